@@ -1,0 +1,39 @@
+"""``coop-pin robots`` and ``coop-pin inspect SCENARIO``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import robots
+from ..scenario import load_scenario
+
+
+def register(sub) -> None:
+    p = sub.add_parser("robots", help="list the registered 7-DoF arms")
+    p.set_defaults(handler=cmd_robots)
+    p = sub.add_parser("inspect", help="closure, conditioning and grasp rank of a scenario")
+    p.add_argument("scenario", help="path of a scenario TOML file (see robots/)")
+    p.set_defaults(handler=cmd_inspect)
+
+
+def cmd_robots(args) -> int:
+    print(f"{'name':14s} {'dof':>3s}  {'ee_frame':16s} urdf (example-robot-data)")
+    for name, nv, ee, urdf in robots.describe():
+        print(f"{name:14s} {nv:3d}  {ee:16s} {urdf}")
+    return 0
+
+
+def cmd_inspect(args) -> int:
+    system = load_scenario(args.scenario)
+    q = system.q0
+    res = system.closure_residual(q, system.object_pose0)
+    print(f"scenario {system.name!r}: {system.N} arms, object {system.object.mass} kg")
+    for i, (arm, qi) in enumerate(zip(system.arms, q)):
+        eig = np.linalg.eigvalsh(arm.task_inertia(qi))
+        eig_s = ", ".join(f"{e:.3g}" for e in eig)
+        print(f"  arm {i} {arm.name:13s} closure residual {res[i]:.2e}  sigma_min(J) {arm.sigma_min(qi):.3f}"
+              f"  eig(M^Lambda) [{eig_s}]")
+    G = system.grasp_matrix(q)
+    print(f"  grasp matrix G: shape {G.shape}, rank {np.linalg.matrix_rank(G)}")
+    print(f"  max closure residual {res.max():.2e} (m, rad; log6 norm)")
+    return 0
