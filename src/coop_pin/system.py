@@ -158,3 +158,13 @@ class CooperativeSystem:
         x = x_g - WinvCt @ np.linalg.lstsq(C @ WinvCt, C @ x_g, rcond=None)[0]
         return np.split(x[:-6], np.cumsum([a.nv for a in self.arms])[:-1])
 
+    # ------------------------------------------------------------------ dynamics
+    def constrained_dynamics(self, q, v, tau, method: str = "gauss", **options):
+        """Closed-chain accelerations and EE wrenches; see :func:`coop_pin.dynamics.constrained_dynamics`.
+
+        ``method`` is ``"gauss"`` (2.47), ``"kkt"`` (2.58) or ``"pinocchio"``; returns a
+        :class:`~coop_pin.dynamics.ConstrainedDynamics`.
+        """
+        from .dynamics import constrained_dynamics
+
+        return constrained_dynamics(self, q, v, tau, method=method, **options)

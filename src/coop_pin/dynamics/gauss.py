@@ -1,0 +1,123 @@
+"""Interaction wrenches by Gauss' principle (2.46)-(2.48): structured O(N) solve and dense references.
+
+With ``A' = [-G^T, I]`` (2.40) the constraint reads ``x_dd_i = G_i^T x_dd_o + b_i`` and the
+object receives ``-h_i`` from every end effector (2.42), so (2.46) is
+
+    M_o x_dd_o = h_o^Sigma - sum_i G_i h_i,        M_i x_dd_i = h_i^Sigma + h_i.
+
+Eliminating ``h_i = M_i (G_i^T x_dd_o + b_i) - h_i^Sigma`` leaves one 6x6 SPD system
+
+    (M_o + sum_i G_i M_i G_i^T) x_dd_o = h_o^Sigma + sum_i G_i (h_i^Sigma - M_i b_i),
+
+i.e. a Schur complement of ``A' M'^-1 A'^T = G^T M_o^-1 G + blockdiag(M_i^-1)``: linear in
+N, batched over (N, 6, 6) arrays. :func:`interaction_wrenches_dense` (the printed (2.47)
+with ``P' = M'^(1/2) (A' M'^(-1/2))^+``) and :func:`interaction_wrenches_lemma1` (the
+full-row-rank form of Lemma 1, (3.10)) are the dense references the tests compare with.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import sqrtm
+
+from .records import ConstrainedDynamics, ObjectLevelResult
+from .terms import ChainTerms
+
+
+def solve_object_level(M_o, h_o_sigma, M, h_sigma, Gb, b) -> ObjectLevelResult:
+    """Structured solve of (2.46) under ``A' x_dd' = b'`` (2.39): O(N) in the arm count.
+
+    Parameters
+    ----------
+    M_o : ndarray, shape (6, 6)        object inertia, world axes (2.24)
+    h_o_sigma : ndarray, shape (6,)    object wrench without contact (2.28)
+    M : ndarray, shape (N, 6, 6)       EE (virtual or apparent) inertias M_i, SPD
+    h_sigma : ndarray, shape (N, 6)    EE wrenches without contact h_i^Sigma (2.20)
+    Gb : ndarray, shape (N, 6, 6)      grasp-matrix blocks G_i (2.45)
+    b : ndarray, shape (N, 6)          ``b_i`` of (2.41) (plus stabilization terms)
+
+    Returns
+    -------
+    ObjectLevelResult
+    """
+    GM = Gb @ M                                            # (N, 6, 6)
+    K = M_o + np.einsum("nij,nkj->ik", GM, Gb)             # M_o + sum G_i M_i G_i^T
+    rhs = h_o_sigma + np.einsum("nij,nj->i", Gb, h_sigma) - np.einsum("nij,nj->i", GM, b)
+    a_o = np.linalg.solve(K, rhs)
+    a = np.einsum("nji,j->ni", Gb, a_o) + b                # G_i^T x_dd_o + b_i
+    h = np.einsum("nij,nj->ni", M, a) - h_sigma            # h_i = M_i x_dd_i - h_i^Sigma
+    h_o = -np.einsum("nij,nj->i", Gb, h)                   # (2.42)-(2.43)
+    return ObjectLevelResult(a_o, a, h, h_o, K)
+
+
+def gauss_dynamics(terms: ChainTerms, tau) -> ConstrainedDynamics:
+    """Closed-chain dynamics of real arms by Gauss' principle (2.47), structured solve.
+
+    Each arm enters in the generic form (2.20) with its apparent inertia
+    ``M_i = M^Lambda_i = (J_i Lambda_i^-1 J_i^T)^-1`` (2.10) and
+    ``h_i^Sigma = M_i (J_i Lambda_i^-1 (tau_i - Gamma_i) + Jdot_i v_i)``, i.e. M_i times the
+    free EE acceleration. Then ``ddq_i = Lambda_i^-1 (tau_i - Gamma_i + J_i^T h_i)`` (2.4).
+
+    Parameters
+    ----------
+    terms : ChainTerms
+        From :func:`coop_pin.dynamics.terms.chain_terms` (regularity already checked).
+    tau : ndarray, shape (N, n)
+        Joint torques, padded like ``terms.Gamma``, N m.
+    """
+    JT = np.swapaxes(terms.J, 1, 2)                        # (N, n, 6)
+    rhs = np.concatenate([JT, (tau - terms.Gamma)[:, :, None]], axis=2)
+    X = np.linalg.solve(terms.Lambda, rhs)                 # Lambda^-1 [J^T, tau - Gamma]
+    LinvJT, ddq_free = X[:, :, :6], X[:, :, 6]
+    M_inv = terms.J @ LinvJT                               # (M^Lambda)^-1 = J Lambda^-1 J^T
+    M = np.linalg.inv(M_inv)
+    M = 0.5 * (M + np.swapaxes(M, 1, 2))
+    a_free = np.einsum("nij,nj->ni", terms.J, ddq_free) + terms.bias
+    h_sigma = np.einsum("nij,nj->ni", M, a_free)
+    res = solve_object_level(terms.M_o, terms.h_o_sigma, M, h_sigma, terms.Gb, terms.b)
+    ddq = ddq_free + np.einsum("nij,nj->ni", LinvJT, res.wrenches)
+    return ConstrainedDynamics(
+        ddq=[ddq[i, :k] for i, k in enumerate(terms.nv)],
+        object_acceleration=res.object_acceleration,
+        wrenches=res.wrenches,
+        object_wrench=terms.M_o @ res.object_acceleration - terms.h_o_sigma,
+        ee_accelerations=res.ee_accelerations,
+        method="gauss",
+        object_matrix=res.object_matrix,
+    )
+
+
+def interaction_wrenches_dense(M_prime, h_sigma_prime, A_prime, b_prime) -> np.ndarray:
+    """``h' = P' (b' - A' M'^-1 h'^Sigma)`` with ``P' = M'^(1/2) (A' M'^(-1/2))^+``, eq. (2.47).
+
+    The printed formula, evaluated densely (matrix square root and Moore-Penrose inverse):
+    the reference for tests, O(N^3).
+
+    Parameters
+    ----------
+    M_prime : ndarray, shape (m, m)     stacked inertia M' (2.46), SPD
+    h_sigma_prime : ndarray, shape (m,)
+    A_prime : ndarray, shape (c, m)     constraint matrix (2.40)
+    b_prime : ndarray, shape (c,)       constraint vector (2.41)
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        ``h' = (h_o, h_1, ..., h_N)``.
+    """
+    M_half = np.real(sqrtm(M_prime))
+    M_half = 0.5 * (M_half + M_half.T)
+    M_minus_half = np.linalg.inv(M_half)
+    P = M_half @ np.linalg.pinv(A_prime @ M_minus_half, rcond=1e-13)
+    return P @ (b_prime - A_prime @ np.linalg.solve(M_prime, h_sigma_prime))
+
+
+def interaction_wrenches_lemma1(M_prime, h_sigma_prime, A_prime, b_prime) -> np.ndarray:
+    """``h' = A'^T (A' M'^-1 A'^T)^-1 (b' - A' M'^-1 h'^Sigma)``: (2.47) for full-row-rank A'.
+
+    The closed form of Lemma 1 (3.10) applied to the augmented system of chapter 2.
+    Same parameters and result as :func:`interaction_wrenches_dense`.
+    """
+    Minv_At = np.linalg.solve(M_prime, A_prime.T)
+    y = np.linalg.solve(A_prime @ Minv_At, b_prime - A_prime @ np.linalg.solve(M_prime, h_sigma_prime))
+    return A_prime.T @ y

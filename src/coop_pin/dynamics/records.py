@@ -1,0 +1,72 @@
+"""Result records of the constrained-dynamics solvers (one dataclass per result)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class ConstrainedDynamics:
+    """Accelerations and interaction wrenches of the closed chain at one state.
+
+    Attributes
+    ----------
+    ddq : list of ndarray, shape (nv_i,)
+        Joint accelerations per arm, rad/s^2.
+    object_acceleration : ndarray, shape (6,)
+        ``[p_dd_o; w_dot_o]`` of the object COM, world axes, classical (2.32).
+    wrenches : ndarray, shape (N, 6)
+        ``h_i``: wrench acting ON end effector i (what a wrist F/T sensor reads), ``[f; t]``
+        at the EE origin, world axes, N and N m. The object receives ``-h_i`` (2.42).
+    object_wrench : ndarray, shape (6,)
+        ``h_o = M_o x_dd_o - h_o^Sigma`` (2.27), the wrench the arms exert on the object at its
+        COM, world axes. Physics requires ``h_o + G h = 0`` (2.43).
+    ee_accelerations : ndarray, shape (N, 6)
+        Classical EE accelerations ``J_i ddq_i + Jdot_i v_i``, world axes.
+    method : str
+        ``"gauss"``, ``"kkt"`` or ``"pinocchio"``.
+    object_matrix : ndarray, shape (6, 6) or None
+        Gauss only: ``M_o + sum_i G_i M_i G_i^T``, the object-level inertia that the
+        structured solve of (2.47) inverts.
+    """
+
+    ddq: list
+    object_acceleration: np.ndarray
+    wrenches: np.ndarray
+    object_wrench: np.ndarray
+    ee_accelerations: np.ndarray
+    method: str
+    object_matrix: np.ndarray | None = None
+
+    @property
+    def condition(self) -> float:
+        """2-norm condition number of :attr:`object_matrix` (SPD: lambda_max / lambda_min).
+
+        ``nan`` for methods that do not form it.
+        """
+        if self.object_matrix is None:
+            return float("nan")
+        ev = np.linalg.eigvalsh(self.object_matrix)
+        return float(ev[-1] / ev[0])
+
+
+@dataclass
+class ObjectLevelResult:
+    """Solution of the object-level Gauss problem (2.46)-(2.47) with given M_i, h_i^Sigma.
+
+    Attributes
+    ----------
+    object_acceleration : ndarray, shape (6,)   ``x_dd_o`` world axes
+    ee_accelerations : ndarray, shape (N, 6)    ``x_dd_i`` world axes
+    wrenches : ndarray, shape (N, 6)            ``h_i`` on EE i, world axes at the EE origin
+    object_wrench : ndarray, shape (6,)         ``h_o = -G h`` (2.42)-(2.43)
+    object_matrix : ndarray, shape (6, 6)       ``M_o + sum_i G_i M_i G_i^T``
+    """
+
+    object_acceleration: np.ndarray
+    ee_accelerations: np.ndarray
+    wrenches: np.ndarray
+    object_wrench: np.ndarray
+    object_matrix: np.ndarray

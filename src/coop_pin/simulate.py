@@ -1,0 +1,312 @@
+"""Time integration of the closed chain with constraint stabilization and a drift monitor.
+
+The state is ``(q, v)`` of all arms; the object follows from arm 1 and its grasp. Each step
+evaluates :func:`coop_pin.dynamics.constrained_dynamics` (any method) with the torques held
+constant over the step, integrates (RK4, semi-implicit Euler or scipy's ``solve_ivp``) and
+then optionally projects back onto the constraint manifold: positions of arms 2..N by
+Gauss-Newton onto ``wMo oMee_i`` (wMo from arm 1), velocities by
+:meth:`CooperativeSystem.project_velocity`. Baumgarte terms (``e_dd + alpha e_dot + beta e =
+0``) can be added to the acceleration constraint. The grasp residual is recorded every step.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .dynamics import METHODS, ConstrainedDynamics, constrained_dynamics
+
+INTEGRATORS = ("rk4", "euler", "solve_ivp")
+UNKNOWN_INTEGRATOR = "unknown integrator {name!r}; expected one of {known}"
+UNKNOWN_METHOD = "unknown method {name!r}; expected one of {known}"
+BAD_STEP = "dt must be a finite number > 0 s; got {dt!r}"
+BAD_DURATION = "duration must be a finite number >= dt = {dt} s; got {duration!r}"
+DRIFT = "grasp residual {res:.3e} exceeds max_residual = {tol:.1e} at t = {t:.4f} s"
+TRAJ_MISSING = "{path}: not a coop_pin trajectory: missing arrays {missing}"
+TRAJ_SHAPES = "{path}: inconsistent trajectory arrays: {what}"
+
+
+class DriftError(RuntimeError):
+    """The grasp residual left the admissible band during a simulation."""
+
+
+class Simulator:
+    """Fixed-step integrator of a :class:`~coop_pin.system.CooperativeSystem`.
+
+    Parameters
+    ----------
+    system : CooperativeSystem
+    method : {"gauss", "kkt", "pinocchio"}
+        Constrained-dynamics formulation used at every stage.
+    integrator : {"rk4", "euler", "solve_ivp"}
+        Classical RK4, semi-implicit (symplectic) Euler ``v+ = v + dt a(q, v)``,
+        ``q+ = q + dt v+``, or scipy's adaptive ``solve_ivp`` (RK45, ``rtol``/``atol``) over
+        each step.
+    baumgarte : (alpha, beta) or None
+        Baumgarte gains in 1/s and 1/s^2 (e.g. ``(2/dt_c, 1/dt_c^2)`` for a time constant dt_c).
+    project : bool
+        Project positions and velocities onto the constraint manifold after every step.
+    project_tol : float
+        Gauss-Newton stops when every closure error is below this (m and rad).
+    rtol, atol : float
+        Tolerances for ``integrator="solve_ivp"``.
+    check_regular : bool
+        Passed to :func:`~coop_pin.dynamics.constrained_dynamics`: raise at singular arm poses.
+        ``"kkt"`` and ``"pinocchio"`` can run through them with ``False``; ``"gauss"`` cannot.
+    """
+
+    def __init__(self, system, method="gauss", integrator="rk4", baumgarte=None, project=True,
+                 project_tol=1e-13, rtol=1e-10, atol=1e-12, check_regular=True):
+        if method not in METHODS:
+            raise ValueError(UNKNOWN_METHOD.format(name=method, known=METHODS))
+        if integrator not in INTEGRATORS:
+            raise ValueError(UNKNOWN_INTEGRATOR.format(name=integrator, known=INTEGRATORS))
+        self.system, self.method, self.integrator = system, method, integrator
+        self.baumgarte, self.project, self.project_tol = baumgarte, bool(project), float(project_tol)
+        self.rtol, self.atol, self.check_regular = rtol, atol, bool(check_regular)
+        self._split = np.cumsum([a.nv for a in system.arms])[:-1]
+
+    def dynamics(self, q, v, tau) -> ConstrainedDynamics:
+        """Constrained dynamics at ``(q, v, tau)`` with this simulator's method and gains."""
+        return constrained_dynamics(self.system, q, v, tau, method=self.method, baumgarte=self.baumgarte,
+                                    check_regular=self.check_regular)
+
+    def step(self, q, v, tau, dt: float):
+        """Advance the state by ``dt`` with ``tau`` held constant.
+
+        Returns
+        -------
+        q_next, v_next : list of ndarray
+        dynamics : ConstrainedDynamics
+            Evaluated at the start state ``(q, v)`` (the first stage).
+        """
+        dt = _check_dt(dt)
+        x_q, x_v = np.concatenate(q), np.concatenate(v)
+        first = self.dynamics(q, v, tau)
+        if self.integrator == "rk4":
+            x_q, x_v = self._rk4(x_q, x_v, tau, dt, first)
+        elif self.integrator == "euler":
+            x_v = x_v + dt * np.concatenate(first.ddq)
+            x_q = x_q + dt * x_v
+        else:
+            x_q, x_v = self._ivp(x_q, x_v, tau, dt)
+        q_next, v_next = np.split(x_q, self._split), np.split(x_v, self._split)
+        if self.project:
+            q_next = project_position(self.system, q_next, self.project_tol)
+            v_next = self.system.project_velocity(q_next, v_next)
+        return q_next, v_next, first
+
+    def _accel(self, x_q, x_v, tau) -> np.ndarray:
+        cd = self.dynamics(np.split(x_q, self._split), np.split(x_v, self._split), tau)
+        return np.concatenate(cd.ddq)
+
+    def _rk4(self, x_q, x_v, tau, dt, first):
+        k1q, k1v = x_v, np.concatenate(first.ddq)
+        k2q = x_v + 0.5 * dt * k1v
+        k2v = self._accel(x_q + 0.5 * dt * k1q, k2q, tau)
+        k3q = x_v + 0.5 * dt * k2v
+        k3v = self._accel(x_q + 0.5 * dt * k2q, k3q, tau)
+        k4q = x_v + dt * k3v
+        k4v = self._accel(x_q + dt * k3q, k4q, tau)
+        return (x_q + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q),
+                x_v + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v))
+
+    def _ivp(self, x_q, x_v, tau, dt):
+        from scipy.integrate import solve_ivp
+
+        n = len(x_q)
+
+        def f(_t, x):
+            return np.concatenate([x[n:], self._accel(x[:n], x[n:], tau)])
+
+        sol = solve_ivp(f, (0.0, dt), np.concatenate([x_q, x_v]), method="RK45", rtol=self.rtol, atol=self.atol)
+        return sol.y[:n, -1], sol.y[n:, -1]
+
+
+def project_position(system, q, tol=1e-13, max_iter=10):
+    """Move arms 2..N onto their grasps of the object placed by arm 1 (Gauss-Newton).
+
+    Each arm i >= 2 solves ``e_i(q_i) = 0`` with the world-axes error
+    ``[p_i - p_des; log3(R_i R_des^T)]`` and the minimum-norm step ``-J^+ e``; arm 1 is kept.
+
+    Returns
+    -------
+    list of ndarray
+        New joint positions (arm 1 unchanged).
+    """
+    wMo = system.object_pose(q)
+    out = [np.asarray(q[0], float)]
+    for arm, qi, g in zip(system.arms[1:], q[1:], system.grasps[1:]):
+        wMdes, qi = wMo * g, np.array(qi, dtype=float)
+        for _ in range(max_iter):
+            wMee = arm.ee_pose(qi)
+            e = np.concatenate([wMee.translation - wMdes.translation,
+                                pin.log3(wMee.rotation @ wMdes.rotation.T)])
+            if np.abs(e).max() <= tol:
+                break
+            J = arm.jacobian(qi)
+            qi = qi - J.T @ np.linalg.solve(J @ J.T, e)
+        out.append(qi)
+    return out
+
+
+@dataclass
+class Trajectory:
+    """A simulated closed-chain trajectory, T samples.
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,)                 s
+    q, v : ndarray, shape (T, N, n)         joint positions / velocities (rad, rad/s)
+    object_pose : ndarray, shape (T, 7)     wMo as xyz + quaternion (x, y, z, w), Pinocchio order
+    object_twist : ndarray, shape (T, 6)    ``[p_dot_o; w_o]`` at the COM, world axes
+    wrenches : ndarray, shape (T, N, 6)     h_i on EE i, world axes at the EE origin
+    residual : ndarray, shape (T,)          max_i ||log6(wMee_i^-1 wMo oMee_i)|| (m and rad)
+    velocity_residual : ndarray, shape (T,) max_i |J_i v_i - G_i^T x_dot_o| (m/s and rad/s)
+    object_wrench : ndarray, shape (T, 6)   h_o from the object's equation (2.27)
+    meta : dict                             JSON-serializable settings and summary
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    object_pose: np.ndarray
+    object_twist: np.ndarray
+    wrenches: np.ndarray
+    residual: np.ndarray
+    velocity_residual: np.ndarray
+    object_wrench: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    ARRAYS = ("t", "q", "v", "object_pose", "object_twist", "wrenches", "residual", "velocity_residual",
+              "object_wrench")
+
+    def save(self, path) -> Path:
+        """Write to ``path`` (.npz) atomically: a temporary file in the same folder, then ``os.replace``."""
+        path = Path(path)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                np.savez(f, meta=np.array(json.dumps(self.meta)), **{k: getattr(self, k) for k in self.ARRAYS})
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path) -> "Trajectory":
+        """Read a file written by :meth:`save`, checking names and shapes (clear error otherwise)."""
+        path = Path(path)
+        with np.load(path, allow_pickle=False) as z:
+            missing = [k for k in cls.ARRAYS + ("meta",) if k not in z.files]
+            if missing:
+                raise ValueError(TRAJ_MISSING.format(path=path, missing=missing))
+            arrays = {k: z[k] for k in cls.ARRAYS}
+            meta = json.loads(str(z["meta"]))
+        _check_shapes(path, arrays)
+        return cls(meta=meta, **arrays)
+
+
+def _check_shapes(path, a) -> None:
+    T = a["t"].shape[0] if a["t"].ndim == 1 else -1
+    expected = {"t": (T,), "residual": (T,), "velocity_residual": (T,), "object_pose": (T, 7),
+                "object_twist": (T, 6), "object_wrench": (T, 6)}
+    bad = [f"{k} {a[k].shape} != {s}" for k, s in expected.items() if a[k].shape != s]
+    if a["q"].ndim != 3 or a["q"].shape[0] != T or a["v"].shape != a["q"].shape:
+        bad.append(f"q {a['q'].shape} / v {a['v'].shape} are not (T={T}, N, n)")
+    elif a["wrenches"].shape != (T, a["q"].shape[1], 6):
+        bad.append(f"wrenches {a['wrenches'].shape} != (T, N, 6)")
+    if bad:
+        raise ValueError(TRAJ_SHAPES.format(path=path, what="; ".join(bad)))
+
+
+def grasp_residuals(system, q, v):
+    """Pose and velocity closure residuals, max over arms: (m and rad, m/s and rad/s)."""
+    pose = float(system.closure_residual(q).max())
+    twist_o = system.object_twist(q, v)
+    r = system.grasp_vectors(system.object_pose(q))
+    vel = 0.0
+    for arm, qi, vi, ri in zip(system.arms, q, v, r):
+        t = arm.jacobian(qi) @ vi
+        err = np.concatenate([t[:3] - twist_o[:3] - np.cross(twist_o[3:], ri), t[3:] - twist_o[3:]])
+        vel = max(vel, float(np.abs(err).max()))
+    return pose, vel
+
+
+def simulate(system, q0, v0, tau_fn, duration: float, dt: float, max_residual: float | None = None,
+             **simulator_kwargs) -> Trajectory:
+    """Integrate the closed chain from ``(q0, v0)`` for ``duration`` s with step ``dt``.
+
+    Parameters
+    ----------
+    system : CooperativeSystem
+    q0, v0 : list of ndarray, shape (nv_i,)
+    tau_fn : callable ``tau_fn(t, q, v) -> list of ndarray``
+        Joint torques, held constant over each step.
+    duration, dt : float
+        s. The trajectory has ``round(duration / dt) + 1`` samples.
+    max_residual : float, optional
+        Drift monitor: raise :class:`DriftError` when the grasp residual exceeds it.
+    **simulator_kwargs
+        Passed to :class:`Simulator` (method, integrator, baumgarte, project, ...).
+    """
+    dt = _check_dt(dt)
+    if not (np.isfinite(duration) and duration >= dt):
+        raise ValueError(BAD_DURATION.format(dt=dt, duration=duration))
+    sim = Simulator(system, **simulator_kwargs)
+    steps = int(round(duration / dt))
+    q, v = [np.array(x, float) for x in q0], [np.array(x, float) for x in v0]
+    rows = []
+    for k in range(steps + 1):
+        t = k * dt
+        tau = tau_fn(t, q, v)
+        if k < steps:
+            q_next, v_next, cd = sim.step(q, v, tau, dt)
+        else:
+            cd = sim.dynamics(q, v, tau)
+        rows.append(_sample(system, t, q, v, cd, max_residual))
+        if k < steps:
+            q, v = q_next, v_next
+    meta = {"system": system.name, "method": sim.method, "integrator": sim.integrator, "dt": dt,
+            "baumgarte": None if sim.baumgarte is None else list(sim.baumgarte), "project": sim.project,
+            "max_residual": float(max(r["residual"] for r in rows))}
+    return _assemble(rows, meta)
+
+
+def _sample(system, t, q, v, cd, max_residual) -> dict:
+    pose_res, vel_res = grasp_residuals(system, q, v)
+    if max_residual is not None and pose_res > max_residual:
+        raise DriftError(DRIFT.format(res=pose_res, tol=max_residual, t=t))
+    return {"t": t, "q": _pad(q), "v": _pad(v), "object_pose": pin.SE3ToXYZQUAT(system.object_pose(q)),
+            "object_twist": system.object_twist(q, v), "wrenches": cd.wrenches, "residual": pose_res,
+            "velocity_residual": vel_res, "object_wrench": cd.object_wrench}
+
+
+def _pad(x) -> np.ndarray:
+    n = max(len(xi) for xi in x)
+    out = np.zeros((len(x), n))
+    for i, xi in enumerate(x):
+        out[i, :len(xi)] = xi
+    return out
+
+
+def _assemble(rows, meta) -> Trajectory:
+    return Trajectory(meta=meta, **{k: np.array([r[k] for r in rows]) for k in Trajectory.ARRAYS})
+
+
+def _check_dt(dt) -> float:
+    try:
+        dt = float(dt)
+    except (TypeError, ValueError):
+        raise ValueError(BAD_STEP.format(dt=dt)) from None
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(BAD_STEP.format(dt=dt))
+    return dt

@@ -1,0 +1,151 @@
+"""Closed-chain dynamics: Gauss (2.47) vs the joint-space DAE (2.58) vs Pinocchio's constraintDynamics.
+
+Expected values come from independent formulations (three solvers, the printed dense
+(2.47), Lemma 1's closed form) or from statics (a known load distribution).
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.linalg import block_diag
+
+from coop_pin.arm import SingularPoseError
+from coop_pin.dynamics import (BAD_BAUMGARTE, UNKNOWN_METHOD, WRONG_COUNT, chain_terms, constrained_dynamics,
+                               interaction_wrenches_dense, interaction_wrenches_lemma1)
+from coop_pin.grasp import constraint_matrix, constraint_vector, grasp_matrix
+from coop_pin.scenario import load_scenario
+
+ROBOTS = Path(__file__).resolve().parents[1] / "robots"
+SCENARIOS = ("dual_panda_beam", "dual_baxter_box", "tri_hetero_plate")
+N_STATES = 200
+TOL_KKT = 1e-9       # max |x_gauss - x_kkt| / max |x|
+TOL_PIN = 1e-8       # max |x_gauss - x_pinocchio| / max |x|
+TOL_CONSTRAINT = 1e-9
+
+
+@pytest.fixture(scope="module", params=SCENARIOS)
+def system(request):
+    return load_scenario(ROBOTS / f"{request.param}.toml")
+
+
+def random_states(system, n, seed=0):
+    """Consistent states: object pose near object_pose0 (<= 3 cm, <= 3 deg), chain closed by IK,
+    random joint velocities projected onto the grasp constraints, torques within 30 % of limits."""
+    rng = np.random.default_rng(seed)
+    q_prev = system.q0
+    for _ in range(n):
+        wMo = system.object_pose0 * pin.exp6(np.concatenate([rng.uniform(-0.03, 0.03, 3),
+                                                               rng.uniform(-0.05, 0.05, 3)]))
+        q = system.close_chain(q_guess=q_prev, object_pose=wMo)
+        v = system.project_velocity(q, [rng.normal(scale=0.5, size=a.nv) for a in system.arms])
+        tau = [rng.uniform(-0.3, 0.3, a.nv) * a.effort_limit for a in system.arms]
+        yield q, v, tau
+
+
+def rel(a, b):
+    return np.abs(np.asarray(a) - np.asarray(b)).max() / max(np.abs(b).max(), 1e-300)
+
+
+def test_three_methods_agree_on_random_consistent_states(system):
+    worst = {"kkt": [0.0, 0.0, 0.0], "pinocchio": [0.0, 0.0, 0.0]}
+    for q, v, tau in random_states(system, N_STATES):
+        ref = constrained_dynamics(system, q, v, tau, method="gauss")
+        for m in worst:
+            other = constrained_dynamics(system, q, v, tau, method=m)
+            errs = (rel(other.wrenches, ref.wrenches),
+                    rel(np.concatenate(other.ddq), np.concatenate(ref.ddq)),
+                    rel(other.object_acceleration, ref.object_acceleration))
+            worst[m] = [max(w, e) for w, e in zip(worst[m], errs)]
+    for m, tol in (("kkt", TOL_KKT), ("pinocchio", TOL_PIN)):
+        assert max(worst[m]) <= tol, f"{system.name}: gauss vs {m} (wrench, ddq, object acc) = {worst[m]} > {tol}"
+
+
+@pytest.mark.parametrize("method", ["gauss", "kkt", "pinocchio"])
+def test_solution_satisfies_constraints_and_newton_euler(system, method):
+    """A' x_dd' = b' (2.39) with A', b' from coop_pin.grasp, and h_o + G h = 0 (2.42)-(2.43)."""
+    for q, v, tau in random_states(system, 5, seed=1):
+        cd = constrained_dynamics(system, q, v, tau, method=method)
+        wMo = system.object_pose(q)
+        r = system.grasp_vectors(wMo)
+        x_dd = np.concatenate([cd.object_acceleration, cd.ee_accelerations.ravel()])
+        b = constraint_vector(r, system.object_twist(q, v)[3:])
+        scale = np.abs(x_dd).max()
+        assert np.abs(constraint_matrix(r) @ x_dd - b).max() <= TOL_CONSTRAINT * scale, "A' x_dd' != b'"
+        h = cd.wrenches.ravel()
+        assert np.abs(cd.object_wrench + grasp_matrix(r) @ h).max() <= TOL_CONSTRAINT * np.abs(h).max(), \
+            "h_o + G h != 0"
+
+
+@pytest.mark.parametrize("method", ["gauss", "kkt", "pinocchio"])
+def test_static_load_distribution_is_reproduced(system, method):
+    """Torques holding a chosen EE wrench distribution h* at rest: ddq = 0, x_dd_o = 0, h = h*.
+
+    h* = G^+ [m g; 0] plus an internal squeeze from Ker(G); tau_i = Gamma_i(q, 0) - J_i^T h*_i.
+    This fixes the sign of Pinocchio's lambda_c independently of the other methods.
+    """
+    q = system.q0
+    v = [np.zeros(a.nv) for a in system.arms]
+    r = system.grasp_vectors(system.object_pose(q))
+    G = grasp_matrix(r)
+    h_star = np.linalg.pinv(G) @ np.concatenate([system.object.mass * system.gravity, np.zeros(3)])
+    h_star += (np.eye(6 * system.N) - np.linalg.pinv(G) @ G) @ np.linspace(-5, 5, 6 * system.N)
+    h_star = h_star.reshape(system.N, 6)
+    tau = [a.nonlinear_effects(qi, vi) - a.jacobian(qi).T @ hi for a, qi, vi, hi in zip(system.arms, q, v, h_star)]
+    cd = constrained_dynamics(system, q, v, tau, method=method)
+    assert np.abs(cd.wrenches - h_star).max() <= 1e-8 * np.abs(h_star).max(), f"{method}: h != h*"
+    assert np.abs(np.concatenate(cd.ddq)).max() <= 1e-8, f"{method}: arms accelerate at static equilibrium"
+    assert np.abs(cd.object_acceleration).max() <= 1e-8, f"{method}: object accelerates at static equilibrium"
+
+
+def test_structured_gauss_matches_dense_247_and_lemma1(system):
+    """The O(N) Schur solve equals the printed (2.47) with P' and Lemma 1's closed form."""
+    for q, v, tau in random_states(system, 3, seed=2):
+        cd = constrained_dynamics(system, q, v, tau, method="gauss")
+        t = chain_terms(system, q, v)
+        Ms, hs = [t.M_o], [t.h_o_sigma]
+        for arm, qi, vi, ti, Ji in zip(system.arms, q, v, tau, t.J):
+            M_i = arm.task_inertia(qi)
+            Ms.append(M_i)
+            hs.append(M_i @ (Ji @ np.linalg.solve(arm.joint_inertia(qi), ti - arm.nonlinear_effects(qi, vi))
+                             + arm.bias_acceleration(qi, vi)))
+        M_prime, h_sigma = block_diag(*Ms), np.concatenate(hs)
+        A, b = constraint_matrix(t.r), constraint_vector(t.r, t.twist_o[3:])
+        expected = np.concatenate([cd.object_wrench, cd.wrenches.ravel()])
+        for name, f in (("(2.47) P'", interaction_wrenches_dense), ("Lemma 1", interaction_wrenches_lemma1)):
+            h_prime = f(M_prime, h_sigma, A, b)
+            assert rel(h_prime, expected) <= 1e-9, f"{system.name}: structured Gauss vs dense {name}"
+
+
+def test_condition_of_object_level_matrix_is_reported(system):
+    cd = constrained_dynamics(system, system.q0, [np.zeros(a.nv) for a in system.arms],
+                              [np.zeros(a.nv) for a in system.arms])
+    K = cd.object_matrix
+    assert np.allclose(K, K.T) and np.linalg.eigvalsh(K)[0] > 0, "object-level matrix must be SPD"
+    assert cd.condition == pytest.approx(np.linalg.cond(K), rel=1e-9)
+
+
+@pytest.mark.parametrize("method", ["gauss", "kkt", "pinocchio"])
+def test_singular_arm_pose_raises(method):
+    system = load_scenario(ROBOTS / "dual_panda_beam.toml")
+    q = [np.zeros(7), system.q0[1]]          # Panda q = 0 is singular (elbow stretched)
+    zeros = [np.zeros(7)] * 2
+    with pytest.raises(SingularPoseError, match="singular pose"):
+        constrained_dynamics(system, q, zeros, zeros, method=method)
+
+
+def test_bad_input_is_rejected_with_clear_messages():
+    system = load_scenario(ROBOTS / "dual_panda_beam.toml")
+    z = [np.zeros(7)] * 2
+    with pytest.raises(ValueError, match="unknown method 'rk'"):
+        system.constrained_dynamics(system.q0, z, z, method="rk")
+    assert "expected one of" in UNKNOWN_METHOD
+    with pytest.raises(ValueError) as e:
+        system.constrained_dynamics(system.q0, z[:1], z)
+    assert str(e.value) == WRONG_COUNT.format(name="v", got=1, N=2)
+    with pytest.raises(ValueError, match=r"v\[1\] has shape \(6,\); expected \(7,\)"):
+        system.constrained_dynamics(system.q0, [z[0], np.zeros(6)], z)
+    with pytest.raises(ValueError) as e:
+        system.constrained_dynamics(system.q0, z, z, baumgarte=(-1.0, 2.0))
+    assert str(e.value) == BAD_BAUMGARTE.format(value=(-1.0, 2.0))
