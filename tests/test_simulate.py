@@ -68,14 +68,20 @@ def test_h_o_plus_G_h_vanishes_at_every_step(systems):
             assert err <= 1e-9 * np.abs(tr.wrenches[k]).max(), f"{m}: h_o + G h = {err:.1e} at t = {tr.t[k]}"
 
 
-def test_passive_fall_of_baxter_pair_agrees_and_stays_closed(systems):
-    """Zero torque: 0.3 s fall, three methods, projection on, dt = 1 ms.
+def passive(t, q, v):
+    """Unactuated joints with viscous friction 5 N m s/rad."""
+    return [-5.0 * vi for vi in v]
 
-    Off the constraint manifold (RK4's inner stages) the formulations legitimately differ
-    (Pinocchio's LOCAL 6D contact has other velocity terms), by O(closure error): the
-    trajectories then differ by O(dt^2): 3e-6 rad at dt = 2 ms after 0.5 s."""
+
+def test_passive_fall_of_baxter_pair_agrees_and_stays_closed(systems):
+    """Passive fall, 0.6 s, three methods, projection on, dt = 2 ms.
+
+    Off the constraint manifold (RK4's inner stages) the formulations legitimately differ by
+    O(closure error) (Pinocchio's LOCAL 6D contact keeps other velocity terms), so the
+    trajectories differ by O(dt^2). Without friction the free fall stretches the arms into a
+    singular pose within seconds (see the Panda test below)."""
     system = systems["dual_baxter_box"]
-    runs = {m: simulate(system, system.q0, zeros(system), lambda t, q, v: zeros(system), 0.3, 0.001, method=m)
+    runs = {m: simulate(system, system.q0, zeros(system), passive, 0.6, 0.002, method=m)
             for m in ("gauss", "kkt", "pinocchio")}
     for m in ("kkt", "pinocchio"):
         assert max_dq(runs[m], runs["gauss"]) <= TOL_TRAJ, f"passive fall: q of gauss vs {m}"
@@ -89,7 +95,7 @@ def test_passive_fall_of_baxter_pair_agrees_and_stays_closed(systems):
 def test_five_second_runs_agree(systems, name):
     """The issue's 5 s runs (torque-driven; passive for the Baxter pair), dt = 2 ms."""
     system = systems[name]
-    tau = pd_wiggle(system) if name != "dual_baxter_box" else (lambda t, q, v: zeros(system))
+    tau = pd_wiggle(system) if name != "dual_baxter_box" else passive
     runs = {m: simulate(system, system.q0, zeros(system), tau, 5.0, 0.002, method=m)
             for m in ("gauss", "kkt", "pinocchio")}
     for m in ("kkt", "pinocchio"):

@@ -14,6 +14,7 @@ import numpy as np
 
 from .gauss import gauss_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1, solve_object_level
 from .kkt import kkt_dynamics
+from .object_level import ObjectLevelModel, ObjectState
 from .pinocchio_ref import pinocchio_dynamics
 from .records import ConstrainedDynamics, ObjectLevelResult
 from .terms import ChainTerms, chain_terms
@@ -26,7 +27,7 @@ NON_FINITE = "{name}[{i}] of arm {i} ({arm!r}) is not finite: {value}"
 BAD_BAUMGARTE = "baumgarte must be None or (alpha, beta) with finite alpha, beta >= 0; got {value!r}"
 
 __all__ = [
-    "METHODS", "ChainTerms", "ConstrainedDynamics", "ObjectLevelResult", "chain_terms", "constrained_dynamics",
+    "METHODS", "ChainTerms", "ObjectLevelModel", "ObjectState", "ConstrainedDynamics", "ObjectLevelResult", "chain_terms", "constrained_dynamics",
     "gauss_dynamics", "interaction_wrenches_dense", "interaction_wrenches_lemma1", "kkt_dynamics",
     "pinocchio_dynamics", "solve_object_level",
 ]

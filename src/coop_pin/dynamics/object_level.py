@@ -1,0 +1,103 @@
+"""The thesis' object-level model: object plus N end effectors in the generic form (2.20).
+
+Each end effector i has a constant (virtual) inertia ``M_i = diag(m_i I_3, I_i)`` (2.13) and
+an arbitrary wrench ``h_i^Sigma`` (2.20) from its controller, e.g. impedance (2.21)-(2.22).
+The grasps are rigid (Assumption 2), so the EE states follow from the object state and the
+interaction wrenches come from the structured Gauss solve of (2.46)-(2.47)
+(:func:`coop_pin.dynamics.gauss.solve_object_level`). The ODE state is the object's
+``(p_o, q_o, p_dot_o, w_o)`` with the unit quaternion scalar-first as in the thesis.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..grasp import constraint_vector
+from ..spatial import quat_rate
+from .gauss import solve_object_level
+from .records import ObjectLevelResult
+from .terms import grasp_blocks, object_bias_wrench
+
+BAD_INERTIAS = "M has shape {shape}; expected (N, 6, 6) matching the {n} grasp vectors"
+
+
+@dataclass
+class ObjectState:
+    """Object state of the object-level ODE, world axes.
+
+    Attributes
+    ----------
+    p : ndarray, shape (3,)        COM position, m
+    quat : ndarray, shape (4,)     unit quaternion (eta, eps), scalar first (thesis order)
+    twist : ndarray, shape (6,)    ``[p_dot_o; w_o]``, m/s and rad/s
+    """
+
+    p: np.ndarray
+    quat: np.ndarray
+    twist: np.ndarray
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """``wRo``, shape (3, 3)."""
+        return pin.Quaternion(*self.quat).normalized().toRotationMatrix()
+
+
+class ObjectLevelModel:
+    """Rigid object with N rigidly attached end effectors of constant inertia (2.13), (2.46).
+
+    Parameters
+    ----------
+    mass : float                    m_o, kg
+    inertia : ndarray, shape (3, 3) I_o about the COM, object axes, kg m^2
+    grasp_points : ndarray, shape (N, 3)   ``^o r_i``, object axes, m (2.29)
+    M : ndarray, shape (N, 6, 6)    EE inertias M_i, world axes, SPD (constant)
+    gravity : array_like, shape (3,)
+    """
+
+    def __init__(self, mass, inertia, grasp_points, M, gravity=(0.0, 0.0, -9.81)):
+        self.mass = float(mass)
+        self.inertia = np.asarray(inertia, dtype=float)
+        self.grasp_points = np.atleast_2d(np.asarray(grasp_points, dtype=float))
+        self.M = np.asarray(M, dtype=float)
+        if self.M.shape != (len(self.grasp_points), 6, 6):
+            raise ValueError(BAD_INERTIAS.format(shape=self.M.shape, n=len(self.grasp_points)))
+        self.gravity = np.asarray(gravity, dtype=float)
+
+    @property
+    def N(self) -> int:
+        return len(self.grasp_points)
+
+    def solve(self, state: ObjectState, h_sigma) -> ObjectLevelResult:
+        """Accelerations and interaction wrenches for EE wrenches ``h_sigma`` (N, 6), (2.47)."""
+        R = state.rotation
+        r = self.grasp_points @ R.T                        # r_i = wRo ^o r_i (2.30)
+        w = state.twist[3:]
+        M_o = np.zeros((6, 6))
+        M_o[:3, :3], M_o[3:, 3:] = self.mass * np.eye(3), R @ self.inertia @ R.T
+        h_o_sigma = object_bias_wrench(self.mass, M_o[3:, 3:], w, self.gravity)
+        b = constraint_vector(r, w).reshape(self.N, 6)
+        return solve_object_level(M_o, h_o_sigma, self.M, np.asarray(h_sigma, float), grasp_blocks(r), b)
+
+    def derivative(self, state: ObjectState, h_sigma) -> tuple:
+        """``(p_dot, quat_dot, twist_dot)`` of the object-level ODE."""
+        a_o = self.solve(state, h_sigma).object_acceleration
+        return state.twist[:3], quat_rate(state.quat, state.twist[3:]), a_o
+
+    def step(self, state: ObjectState, h_sigma_fn, t: float, dt: float) -> ObjectState:
+        """One RK4 step; ``h_sigma_fn(t, state) -> (N, 6)``; the quaternion is renormalized."""
+        def f(tk, s):
+            return self.derivative(s, h_sigma_fn(tk, s))
+
+        def shifted(s, k, h):
+            return ObjectState(s.p + h * k[0], s.quat + h * k[1], s.twist + h * k[2])
+
+        k1 = f(t, state)
+        k2 = f(t + dt / 2, shifted(state, k1, dt / 2))
+        k3 = f(t + dt / 2, shifted(state, k2, dt / 2))
+        k4 = f(t + dt, shifted(state, k3, dt))
+        inc = [(a + 2 * b + 2 * c + d) / 6 for a, b, c, d in zip(k1, k2, k3, k4)]
+        new = shifted(state, inc, dt)
+        return ObjectState(new.p, new.quat / np.linalg.norm(new.quat), new.twist)
