@@ -103,7 +103,7 @@ def test_structured_gauss_matches_dense_247_and_lemma1(system):
     """The O(N) Schur solve equals the printed (2.47) with P' and Lemma 1's closed form."""
     for q, v, tau in random_states(system, 3, seed=2):
         cd = constrained_dynamics(system, q, v, tau, method="gauss")
-        t = chain_terms(system, q, v)
+        t = chain_terms(system, np.concatenate(q), np.concatenate(v))
         Ms, hs = [t.M_o], [t.h_o_sigma]
         for arm, qi, vi, ti, Ji in zip(system.arms, q, v, tau, t.J):
             M_i = arm.task_inertia(qi)

@@ -11,13 +11,17 @@ accelerations, ``h_i`` the wrench on end effector i at its origin.
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
-from .gauss import gauss_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1, solve_object_level
+from ..arm import SingularPoseError
+from .gauss import (TaskTerms, gauss_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1,
+                    solve_object_level, task_terms)
 from .kkt import kkt_dynamics
 from .object_level import ObjectLevelModel, ObjectState
 from .pinocchio_ref import pinocchio_dynamics
 from .records import ConstrainedDynamics, ObjectLevelResult
-from .terms import ChainTerms, chain_terms
+from .stack import ArmStack, stack_for
+from .terms import ChainTerms, ObjectTerms, chain_terms
 
 METHODS = ("gauss", "kkt", "pinocchio")
 UNKNOWN_METHOD = "unknown method {method!r}; expected one of {methods}"
@@ -27,7 +31,8 @@ NON_FINITE = "{name}[{i}] of arm {i} ({arm!r}) is not finite: {value}"
 BAD_BAUMGARTE = "baumgarte must be None or (alpha, beta) with finite alpha, beta >= 0; got {value!r}"
 
 __all__ = [
-    "METHODS", "ChainTerms", "ObjectLevelModel", "ObjectState", "ConstrainedDynamics", "ObjectLevelResult", "chain_terms", "constrained_dynamics",
+    "METHODS", "ArmStack", "ChainTerms", "ObjectLevelModel", "ObjectState", "ObjectTerms", "TaskTerms",
+    "check_regular_arms", "stack_for", "task_terms", "ConstrainedDynamics", "ObjectLevelResult", "chain_terms", "constrained_dynamics",
     "gauss_dynamics", "interaction_wrenches_dense", "interaction_wrenches_lemma1", "kkt_dynamics",
     "pinocchio_dynamics", "solve_object_level",
 ]
@@ -51,7 +56,8 @@ def constrained_dynamics(system, q, v, tau, method: str = "gauss", baumgarte=Non
         arms 2..N (1/s and 1/s^2). For ``"pinocchio"`` these are its corrector gains.
     check_regular : bool
         Raise :class:`~coop_pin.arm.SingularPoseError` when an arm's sigma_min(J) is below
-        its ``singular_tol`` (M^Lambda (2.10) and the wrenches are then not unique).
+        its ``singular_tol`` (M^Lambda (2.10) and the task-space solve do not exist there;
+        ``"kkt"`` and ``"pinocchio"`` still solve with ``False``).
 
     Returns
     -------
@@ -59,35 +65,50 @@ def constrained_dynamics(system, q, v, tau, method: str = "gauss", baumgarte=Non
     """
     if method not in METHODS:
         raise ValueError(UNKNOWN_METHOD.format(method=method, methods=METHODS))
-    q, v, tau = (_per_arm(system, x, name) for x, name in ((q, "q"), (v, "v"), (tau, "tau")))
+    Q, V, T = (_stacked(system, x, name) for x, name in ((q, "q"), (v, "v"), (tau, "tau")))
     baumgarte = _check_baumgarte(baumgarte)
-    if method == "pinocchio":
+    if method == "gauss":
+        terms = task_terms(system, Q, V, T, baumgarte)
+    elif method == "kkt":
+        terms = chain_terms(system, Q, V, baumgarte)
+    else:
         if check_regular:
-            for arm, qi in zip(system.arms, q):
-                arm.check_regular(arm.jacobian(qi))
-        return pinocchio_dynamics(system, q, v, tau, baumgarte)
-    terms = chain_terms(system, q, v, baumgarte)
+            stack = stack_for(system)
+            pin.computeJointJacobians(stack.model, stack.data, Q)
+            check_regular_arms(system, stack.jacobians())
+        return pinocchio_dynamics(system, Q, V, T, baumgarte)
     if check_regular:
-        for arm, Ji in zip(system.arms, terms.J):
-            arm.check_regular(Ji[:, :arm.nv])
-    tau_pad = np.zeros_like(terms.Gamma)
-    for i, ti in enumerate(tau):
-        tau_pad[i, :len(ti)] = ti
-    return (gauss_dynamics if method == "gauss" else kkt_dynamics)(terms, tau_pad)
+        check_regular_arms(system, terms.J)
+    return gauss_dynamics(terms) if method == "gauss" else kkt_dynamics(terms, T)
 
 
-def _per_arm(system, x, name):
+def check_regular_arms(system, J) -> None:
+    """Raise :class:`~coop_pin.arm.SingularPoseError` for the first arm with sigma_min(J_i) < singular_tol.
+
+    ``J`` : ndarray, shape (N, 6, n) (zero padding does not change the singular values).
+    """
+    stack = stack_for(system)
+    JJt = J @ np.swapaxes(J, 1, 2)
+    try:                                   # Cholesky of J J^T - tol^2 I exists iff sigma_min > tol
+        np.linalg.cholesky(JJt - stack.singular_shift)
+    except np.linalg.LinAlgError:
+        sigma_min = np.sqrt(np.maximum(np.linalg.eigvalsh(JJt)[:, 0], 0.0))
+        i = int(np.argmax(sigma_min < stack.singular_tol))
+        raise SingularPoseError(system.arms[i].name, float(sigma_min[i]), float(stack.singular_tol[i])) from None
+
+
+def _stacked(system, x, name) -> np.ndarray:
+    """Per-arm arrays -> one float vector of length sum(nv), with clear errors for bad input."""
     if len(x) != system.N:
         raise ValueError(WRONG_COUNT.format(name=name, got=len(x), N=system.N))
-    out = []
     for i, (arm, xi) in enumerate(zip(system.arms, x)):
-        xi = np.asarray(xi, dtype=float)
-        if xi.shape != (arm.nv,):
-            raise ValueError(WRONG_SHAPE.format(name=name, i=i, shape=xi.shape, n=arm.nv, arm=arm.name))
-        if not np.all(np.isfinite(xi)):
-            raise ValueError(NON_FINITE.format(name=name, i=i, arm=arm.name, value=xi))
-        out.append(xi)
-    return out
+        if np.shape(xi) != (arm.nv,):
+            raise ValueError(WRONG_SHAPE.format(name=name, i=i, shape=np.shape(xi), n=arm.nv, arm=arm.name))
+    flat = np.concatenate(x).astype(float, copy=False)
+    if not np.isfinite(flat).all():
+        i = next(k for k, xi in enumerate(x) if not np.isfinite(xi).all())
+        raise ValueError(NON_FINITE.format(name=name, i=i, arm=system.arms[i].name, value=np.asarray(x[i])))
+    return flat
 
 
 def _check_baumgarte(value):

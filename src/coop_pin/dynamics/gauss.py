@@ -17,11 +17,14 @@ full-row-rank form of Lemma 1, (3.10)) are the dense references the tests compar
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.linalg import sqrtm
 
 from .records import ConstrainedDynamics, ObjectLevelResult
-from .terms import ChainTerms
+from .stack import stack_for
+from .terms import ObjectTerms, object_terms
 
 
 def solve_object_level(M_o, h_o_sigma, M, h_sigma, Gb, b) -> ObjectLevelResult:
@@ -41,41 +44,59 @@ def solve_object_level(M_o, h_o_sigma, M, h_sigma, Gb, b) -> ObjectLevelResult:
     ObjectLevelResult
     """
     GM = Gb @ M                                            # (N, 6, 6)
-    K = M_o + np.einsum("nij,nkj->ik", GM, Gb)             # M_o + sum G_i M_i G_i^T
-    rhs = h_o_sigma + np.einsum("nij,nj->i", Gb, h_sigma) - np.einsum("nij,nj->i", GM, b)
+    K = M_o + (GM @ np.swapaxes(Gb, 1, 2)).sum(axis=0)     # M_o + sum G_i M_i G_i^T
+    rhs = h_o_sigma + (Gb @ h_sigma[:, :, None] - GM @ b[:, :, None]).sum(axis=0)[:, 0]
     a_o = np.linalg.solve(K, rhs)
-    a = np.einsum("nji,j->ni", Gb, a_o) + b                # G_i^T x_dd_o + b_i
-    h = np.einsum("nij,nj->ni", M, a) - h_sigma            # h_i = M_i x_dd_i - h_i^Sigma
-    h_o = -np.einsum("nij,nj->i", Gb, h)                   # (2.42)-(2.43)
+    a = a_o @ Gb + b                                       # G_i^T x_dd_o + b_i, (N, 6)
+    h = (M @ a[:, :, None])[:, :, 0] - h_sigma             # h_i = M_i x_dd_i - h_i^Sigma
+    h_o = -(Gb @ h[:, :, None]).sum(axis=0)[:, 0]          # (2.42)-(2.43)
     return ObjectLevelResult(a_o, a, h, h_o, K)
 
 
-def gauss_dynamics(terms: ChainTerms, tau) -> ConstrainedDynamics:
+@dataclass
+class TaskTerms(ObjectTerms):
+    """Object terms plus the stacked task-space terms of the arms (Gauss path).
+
+    Attributes
+    ----------
+    nv : list of int
+    J : ndarray, shape (N, 6, n)            EE Jacobians (2.3), zero-padded to n = max nv
+    Lambda_inv : ndarray, shape (N, n, n)   inverse joint inertias (2.4), zero padding
+    ddq_free : ndarray, shape (N, n)        ``Lambda^-1 (tau - Gamma)`` (unconstrained arm)
+    a_free : ndarray, shape (N, 6)          ``J ddq_free + Jdot v``: free EE acceleration
+    """
+
+    nv: list = None
+    J: np.ndarray = None
+    Lambda_inv: np.ndarray = None
+    ddq_free: np.ndarray = None
+    a_free: np.ndarray = None
+
+
+def task_terms(system, Q, V, T, baumgarte=None) -> TaskTerms:
+    """Task-space and object terms at stacked ``(Q, V)`` with torques ``T`` (ABA + Minv, O(n))."""
+    stack = stack_for(system)
+    J, Linv, ddq_free, a_free = stack.task_space(Q, V, T)
+    obj = object_terms(system, stack, baumgarte, J, V)
+    return TaskTerms(**vars(obj), nv=stack.nv, J=J, Lambda_inv=Linv, ddq_free=ddq_free, a_free=a_free)
+
+
+def gauss_dynamics(terms: TaskTerms) -> ConstrainedDynamics:
     """Closed-chain dynamics of real arms by Gauss' principle (2.47), structured solve.
 
     Each arm enters in the generic form (2.20) with its apparent inertia
     ``M_i = M^Lambda_i = (J_i Lambda_i^-1 J_i^T)^-1`` (2.10) and
     ``h_i^Sigma = M_i (J_i Lambda_i^-1 (tau_i - Gamma_i) + Jdot_i v_i)``, i.e. M_i times the
     free EE acceleration. Then ``ddq_i = Lambda_i^-1 (tau_i - Gamma_i + J_i^T h_i)`` (2.4).
-
-    Parameters
-    ----------
-    terms : ChainTerms
-        From :func:`coop_pin.dynamics.terms.chain_terms` (regularity already checked).
-    tau : ndarray, shape (N, n)
-        Joint torques, padded like ``terms.Gamma``, N m.
+    Regularity of the arms is checked by the caller (:func:`check_regular`).
     """
-    JT = np.swapaxes(terms.J, 1, 2)                        # (N, n, 6)
-    rhs = np.concatenate([JT, (tau - terms.Gamma)[:, :, None]], axis=2)
-    X = np.linalg.solve(terms.Lambda, rhs)                 # Lambda^-1 [J^T, tau - Gamma]
-    LinvJT, ddq_free = X[:, :, :6], X[:, :, 6]
-    M_inv = terms.J @ LinvJT                               # (M^Lambda)^-1 = J Lambda^-1 J^T
+    LinvJT = terms.Lambda_inv @ np.swapaxes(terms.J, 1, 2)      # (N, n, 6)
+    M_inv = terms.J @ LinvJT                                     # (M^Lambda)^-1 = J Lambda^-1 J^T
     M = np.linalg.inv(M_inv)
     M = 0.5 * (M + np.swapaxes(M, 1, 2))
-    a_free = np.einsum("nij,nj->ni", terms.J, ddq_free) + terms.bias
-    h_sigma = np.einsum("nij,nj->ni", M, a_free)
+    h_sigma = (M @ terms.a_free[:, :, None])[:, :, 0]
     res = solve_object_level(terms.M_o, terms.h_o_sigma, M, h_sigma, terms.Gb, terms.b)
-    ddq = ddq_free + np.einsum("nij,nj->ni", LinvJT, res.wrenches)
+    ddq = terms.ddq_free + (LinvJT @ res.wrenches[:, :, None])[:, :, 0]
     return ConstrainedDynamics(
         ddq=[ddq[i, :k] for i, k in enumerate(terms.nv)],
         object_acceleration=res.object_acceleration,

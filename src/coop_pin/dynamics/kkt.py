@@ -44,18 +44,18 @@ def kkt_matrix(terms: ChainTerms):
     return K, offsets
 
 
-def kkt_dynamics(terms: ChainTerms, tau) -> ConstrainedDynamics:
+def kkt_dynamics(terms: ChainTerms, T) -> ConstrainedDynamics:
     """Solve the corrected closed-chain DAE (2.58) for ``(ddq, x_dd_o, h)`` (dense LU).
 
     Parameters
     ----------
     terms : ChainTerms
-    tau : ndarray, shape (N, n)   joint torques, padded like ``terms.Gamma``
+    T : ndarray, shape (sum nv,)   stacked joint torques, N m
     """
     K, offsets = kkt_matrix(terms)
     N, nv, n = terms.N, terms.nv, offsets[-1]
     rhs = np.concatenate(
-        [(tau - terms.Gamma)[i, :k] for i, k in enumerate(nv)]
+        [T[offsets[i]:offsets[i + 1]] - terms.Gamma[i, :k] for i, k in enumerate(nv)]
         + [terms.h_o_sigma, (terms.b - terms.bias).ravel()]
     )
     x = np.linalg.solve(K, rhs)

@@ -1,15 +1,15 @@
 """Reference closed-chain dynamics from Pinocchio's own constraint solver.
 
 One combined ``pin.Model``: every arm appended at its base placement with its joint and
-frame names prefixed ``arm{i}/`` (``appendModel`` refuses duplicates), plus the object as a
-free-flyer body carrying its spatial inertia. Each grasp is a 6D
+frame names prefixed ``arm{i}/`` (:func:`~coop_pin.dynamics.stack.append_arms`), plus the
+object as a free-flyer body carrying its spatial inertia, last in q and v. Each grasp is a 6D
 ``RigidConstraintModel(CONTACT_6D, model, ee_parent_joint, jMee, object_joint, oMee_i,
-LOCAL)`` solved by ``constraintDynamics``.
+LOCAL)`` solved by ``constraintDynamics`` (exact: proximal mu = 0, one iteration).
 
-Conversions (measured, DESIGN.md and tests): ``data.lambda_c`` stacks per constraint the
-wrench on joint1's body (the end effector) at P1 in P1's axes, i.e. ``h_i`` in EE axes;
-the free-flyer velocity and acceleration are body-frame (LOCAL) and spatial, so
-``p_dot = R v_lin``, ``w = R w_lin``, ``p_dd = R (a_lin + w_b x v_b)``, ``w_dot = R a_ang``.
+Conversions (DESIGN.md; the sign is fixed by the static-load test): ``data.lambda_c`` stacks
+per constraint the wrench on joint1's body (the end effector) at P1 in P1's axes, i.e.
+``h_i`` in EE axes. The free-flyer velocity and acceleration are body-frame (LOCAL) and
+spatial, so ``p_dot = R v_b``, ``w = R w_b``, ``p_dd = R (a_b + w_b x v_b)``, ``w_dot = R alpha_b``.
 """
 
 from __future__ import annotations
@@ -21,9 +21,11 @@ import numpy as np
 import pinocchio as pin
 
 from .records import ConstrainedDynamics
-from .terms import object_bias_wrench
+from .stack import append_arms
+from .terms import cross, object_bias_wrench
 
 _CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 @dataclass
@@ -33,36 +35,19 @@ class PinocchioChain:
     Attributes
     ----------
     model, data : pinocchio.Model, pinocchio.Data
-    cmodels, cdatas : constraint models/datas, one 6D constraint per grasp
-    q_slices : list of slice     each arm's block of the combined q (= v, revolute arms)
-    object_iq, object_iv : int   start of the free-flyer block in q and v
-    ee_frames : list of int      EE frame ids in the combined model
-    ee_joints : list of int      parent joint of each EE frame in the combined model
-    ee_placements : list of pinocchio.SE3   EE frame in its parent joint
+    cmodels, cdatas : one 6D constraint model/data per grasp
+    n : int                      arm joints (the object's q block starts at n, its v block too)
+    ee_frames : list of int      EE frame ids
+    settings : pinocchio.ProximalSettings
     """
 
     model: pin.Model
     data: pin.Data
     cmodels: object
     cdatas: object
-    q_slices: list
-    object_iq: int
-    object_iv: int
+    n: int
     ee_frames: list
-    ee_joints: list
-    ee_placements: list
     settings: object
-
-
-def _prefixed(model: pin.Model, prefix: str) -> pin.Model:
-    """Copy of ``model`` with every joint and frame name (but the universe) prefixed."""
-    m = pin.Model(model)
-    for j in range(1, m.njoints):
-        m.names[j] = prefix + m.names[j]
-    for f in range(len(m.frames)):
-        if m.frames[f].name != "universe":
-            m.frames[f].name = prefix + m.frames[f].name
-    return m
 
 
 def build_chain(system, baumgarte=None) -> PinocchioChain:
@@ -73,22 +58,16 @@ def build_chain(system, baumgarte=None) -> PinocchioChain:
     baumgarte : (alpha, beta) or None
         Set as Pinocchio's corrector gains ``Kd = alpha``, ``Kp = beta``.
     """
-    model = pin.Model()
-    for i, arm in enumerate(system.arms):
-        model = pin.appendModel(model, _prefixed(arm.model, f"arm{i}/"), 0, arm.base)
+    model = append_arms(system)
+    n = model.nv
     obj = system.object
     jo = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "object")
     model.appendBodyToJoint(jo, pin.Inertia(obj.mass, np.zeros(3), np.asarray(obj.inertia, float)), pin.SE3.Identity())
-    model.gravity = pin.Motion(np.asarray(system.gravity, float), np.zeros(3))
-    q_slices, ee_frames, ee_joints, ee_placements = [], [], [], []
+    assert model.joints[jo].idx_q == n and model.joints[jo].idx_v == n, "object block must follow the arms"
+    ee_frames = [model.getFrameId(f"arm{i}/{arm.ee_frame}") for i, arm in enumerate(system.arms)]
     cmodels = pin.StdVec_RigidConstraintModel()
-    for i, (arm, g) in enumerate(zip(system.arms, system.grasps)):
-        first = model.joints[model.getJointId(f"arm{i}/" + arm.model.names[1])]
-        q_slices.append(slice(first.idx_q, first.idx_q + arm.nq))
-        ee_frames.append(model.getFrameId(f"arm{i}/" + arm.ee_frame))
-        frame = model.frames[ee_frames[-1]]
-        ee_joints.append(frame.parentJoint)
-        ee_placements.append(frame.placement)
+    for f, g in zip(ee_frames, system.grasps):
+        frame = model.frames[f]
         cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_6D, model, frame.parentJoint, frame.placement,
                                       jo, g, pin.ReferenceFrame.LOCAL)
         if baumgarte is not None:
@@ -99,9 +78,7 @@ def build_chain(system, baumgarte=None) -> PinocchioChain:
     for cm in cmodels:
         cdatas.append(cm.createData())
     pin.initConstraintDynamics(model, data, cmodels, cdatas)
-    settings = pin.ProximalSettings(1e-14, 0.0, 1)
-    return PinocchioChain(model, data, cmodels, cdatas, q_slices, model.joints[jo].idx_q, model.joints[jo].idx_v,
-                          ee_frames, ee_joints, ee_placements, settings)
+    return PinocchioChain(model, data, cmodels, cdatas, n, ee_frames, pin.ProximalSettings(1e-14, 0.0, 1))
 
 
 def chain_for(system, baumgarte=None) -> PinocchioChain:
@@ -113,38 +90,43 @@ def chain_for(system, baumgarte=None) -> PinocchioChain:
     return per_system[key]
 
 
-def pinocchio_dynamics(system, q, v, tau, baumgarte=None) -> ConstrainedDynamics:
+def pinocchio_dynamics(system, Q, V, T, baumgarte=None) -> ConstrainedDynamics:
     """Closed-chain dynamics by ``pin.constraintDynamics`` on the combined model.
 
     Parameters
     ----------
     system : CooperativeSystem
-    q, v, tau : list of ndarray, shape (nv_i,)
-        The object pose and twist are set from arm 1 (:meth:`CooperativeSystem.object_pose`).
+    Q, V, T : ndarray, shape (sum nv,)
+        Stacked joint positions, velocities, torques. The object pose and twist are set
+        from arm 1 and its grasp.
     """
     ch = chain_for(system, baumgarte)
-    model, data = ch.model, ch.data
-    wMo = system.object_pose(q)
-    twist_o = system.object_twist(q, v)
-    R = wMo.rotation
+    model, data, n = ch.model, ch.data, ch.n
     qc, vc, tc = np.zeros(model.nq), np.zeros(model.nv), np.zeros(model.nv)
-    for s, qi, vi, ti in zip(ch.q_slices, q, v, tau):
-        qc[s], vc[s], tc[s] = qi, vi, ti
-    qc[ch.object_iq:ch.object_iq + 7] = pin.SE3ToXYZQUAT(wMo)
-    v_b = R.T @ twist_o[:3], R.T @ twist_o[3:]
-    vc[ch.object_iv:ch.object_iv + 3], vc[ch.object_iv + 3:ch.object_iv + 6] = v_b
+    qc[:n], vc[:n], tc[:n] = Q, V, T
+    pin.forwardKinematics(model, data, qc, vc)                # arms' part: EE 1 pose and twist
+    wMee1 = pin.updateFramePlacement(model, data, ch.ee_frames[0])
+    tw1 = pin.getFrameVelocity(model, data, ch.ee_frames[0], LWA).vector
+    wMo = wMee1 * system.grasps[0].inverse()
+    R = wMo.rotation
+    w = tw1[3:]
+    p_dot = tw1[:3] - cross(w, R @ system.grasps[0].translation)
+    qc[n:] = pin.SE3ToXYZQUAT(wMo)
+    v_b, w_b = R.T @ p_dot, R.T @ w
+    vc[n:n + 3], vc[n + 3:] = v_b, w_b
     a = pin.constraintDynamics(model, data, qc, vc, tc, ch.cmodels, ch.cdatas, ch.settings)
-    a_b = a[ch.object_iv:ch.object_iv + 6]
-    a_o = np.concatenate([R @ (a_b[:3] + np.cross(v_b[1], v_b[0])), R @ a_b[3:]])
+    a_o = np.concatenate([R @ (a[n:n + 3] + cross(w_b, v_b)), R @ a[n + 3:]])
     lam = np.asarray(data.lambda_c).reshape(system.N, 6)
-    pin.forwardKinematics(model, data, qc, vc, a)          # constraintDynamics leaves data.a unset
+    pin.forwardKinematics(model, data, qc, vc, a)              # constraintDynamics leaves data.a unset
+    pin.updateFramePlacements(model, data)
     h, ee_acc = np.empty_like(lam), np.empty_like(lam)
-    for i, (fid, j, jMee) in enumerate(zip(ch.ee_frames, ch.ee_joints, ch.ee_placements)):
-        wRee = data.oMi[j].rotation @ jMee.rotation
+    for i, f in enumerate(ch.ee_frames):
+        wRee = data.oMf[f].rotation
         h[i, :3], h[i, 3:] = wRee @ lam[i, :3], wRee @ lam[i, 3:]
-        acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.ReferenceFrame.LOCAL)
-        ee_acc[i, :3], ee_acc[i, 3:] = wRee @ acc.linear, wRee @ acc.angular
-    ddq = [a[s].copy() for s in ch.q_slices]
-    M_o = system.object.spatial_inertia(R)
-    h_o_sigma = object_bias_wrench(system.object.mass, M_o[3:, 3:], twist_o[3:], system.gravity)
-    return ConstrainedDynamics(ddq, a_o, h, M_o @ a_o - h_o_sigma, ee_acc, "pinocchio")
+        ee_acc[i] = pin.getFrameClassicalAcceleration(model, data, f, LWA).vector
+    offsets = np.cumsum([0] + [arm.nv for arm in system.arms])
+    ddq = [a[offsets[i]:offsets[i + 1]].copy() for i in range(system.N)]
+    I_w = R @ system.object.inertia @ R.T
+    h_o_sigma = object_bias_wrench(system.object.mass, I_w, w, system.gravity)
+    h_o = np.concatenate([system.object.mass * a_o[:3], I_w @ a_o[3:]]) - h_o_sigma
+    return ConstrainedDynamics(ddq, a_o, h, h_o, ee_acc, "pinocchio")

@@ -1,12 +1,12 @@
-"""Everything the closed-chain solvers need at one state ``(q, v)``, computed once.
+"""Everything the closed-chain solvers need at one state, computed once per call.
 
 The object state is implicit (DESIGN.md): ``wMo = wMee_1 oMee_1^-1`` and its twist follow
 from arm 1. Grasp vectors are the grasp-implied ``r_i = wRo ^o r_i`` (2.30), so for arm 1
 the constraint holds by construction and for arms i >= 2 any drift shows up as a closure
 error that the Baumgarte terms act on.
 
-Per-arm joint-space arrays are stacked and padded to the largest ``nv`` (identity inertia,
-zero Jacobian columns on the padding), which keeps every solve batched and exact.
+Per-arm joint-space arrays are stacked and padded to the largest ``nv`` (zero Jacobian
+columns on the padding), which keeps every solve batched and exact.
 """
 
 from __future__ import annotations
@@ -16,36 +16,45 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..grasp import constraint_vector
-from ..spatial import skew
+from .stack import stack_for
+
+_EYE6 = np.eye(6)
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` for two vectors of shape (3,) (explicit components: much cheaper than np.cross)."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def cross_rows(w: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """``w x r_i`` for one vector w (3,) and rows r (N, 3), shape (N, 3)."""
+    return r @ skew3(w).T
+
+
+def skew3(w: np.ndarray) -> np.ndarray:
+    """S(w) of one vector (3,), shape (3, 3)."""
+    x, y, z = w.tolist()
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 @dataclass
-class ChainTerms:
-    """Stacked task- and joint-space terms of N arms and the object (world axes).
+class ObjectTerms:
+    """Object-side quantities, world axes.
 
     Attributes
     ----------
-    nv : list of int                 joint count per arm
-    J : ndarray, shape (N, 6, n)     EE Jacobians (2.3), padded to n = max nv
-    bias : ndarray, shape (N, 6)     ``Jdot_i v_i`` classical
-    Lambda : ndarray, shape (N, n, n)  joint inertias (2.4), identity on the padding
-    Gamma : ndarray, shape (N, n)    Coriolis + gravity torques (2.4)
     wMo : pinocchio.SE3              object pose from arm 1
     twist_o : ndarray, shape (6,)    object twist ``[p_dot_o; w_o]`` at the COM
     r : ndarray, shape (N, 3)        grasp vectors (2.30)
     Gb : ndarray, shape (N, 6, 6)    grasp-matrix blocks ``G_i = [[I, 0], [S(r_i), I]]`` (2.45)
     b : ndarray, shape (N, 6)        right side of ``x_dd_i = G_i^T x_dd_o + b_i`` (2.41),
                                      including Baumgarte terms when requested
-    M_o : ndarray, shape (6, 6)      object inertia (2.24), world axes
+    M_o : ndarray, shape (6, 6)      object inertia (2.24)
     h_o_sigma : ndarray, shape (6,)  ``-C_o x_dot_o - h_g`` (2.26), (2.28)
     """
 
-    nv: list
-    J: np.ndarray
-    bias: np.ndarray
-    Lambda: np.ndarray
-    Gamma: np.ndarray
     wMo: pin.SE3
     twist_o: np.ndarray
     r: np.ndarray
@@ -54,60 +63,76 @@ class ChainTerms:
     M_o: np.ndarray
     h_o_sigma: np.ndarray
 
+
+@dataclass
+class ChainTerms(ObjectTerms):
+    """Object terms plus the stacked joint-space terms of the arms (KKT path).
+
+    Attributes
+    ----------
+    nv : list of int                 joint count per arm
+    J : ndarray, shape (N, 6, n)     EE Jacobians (2.3), padded to n = max nv
+    bias : ndarray, shape (N, 6)     ``Jdot_i v_i`` classical
+    Lambda : ndarray, shape (N, n, n)  joint inertias (2.4), identity on the padding
+    Gamma : ndarray, shape (N, n)    Coriolis + gravity torques (2.4)
+    """
+
+    nv: list = None
+    J: np.ndarray = None
+    bias: np.ndarray = None
+    Lambda: np.ndarray = None
+    Gamma: np.ndarray = None
+
     @property
     def N(self) -> int:
         return len(self.nv)
 
 
+_S_ROWS, _S_COLS = np.array([3, 3, 4, 4, 5, 5]), np.array([1, 2, 0, 2, 0, 1])
+_S_PICK, _S_SIGN = np.array([2, 1, 2, 0, 1, 0]), np.array([-1.0, 1.0, 1.0, -1.0, -1.0, 1.0])
+
+
 def grasp_blocks(r: np.ndarray) -> np.ndarray:
     """Blocks ``G_i = [[I, 0], [S(r_i), I]]`` of the grasp matrix (2.45), shape (N, 6, 6)."""
     G = np.zeros((len(r), 6, 6))
-    G[:, :3, :3] = G[:, 3:, 3:] = np.eye(3)
-    G[:, 3:, :3] = skew(r)
+    G[:, range(6), range(6)] = 1.0
+    G[:, _S_ROWS, _S_COLS] = r[:, _S_PICK] * _S_SIGN
     return G
 
 
 def object_bias_wrench(mass: float, inertia_world: np.ndarray, omega: np.ndarray, gravity) -> np.ndarray:
     """``h_o^Sigma = -C_o x_dot_o - h_g = [m g; -w x (I w)]`` of (2.26), (2.28), world axes."""
-    return np.concatenate([mass * np.asarray(gravity, float), -np.cross(omega, inertia_world @ omega)])
+    return np.concatenate([mass * np.asarray(gravity, float), -cross(omega, inertia_world @ omega)])
 
 
-def chain_terms(system, q, v, baumgarte=None) -> ChainTerms:
-    """Evaluate :class:`ChainTerms` of ``system`` at joint state ``(q, v)``.
+def object_terms(system, stack, baumgarte=None, J=None, V=None) -> ObjectTerms:
+    """Object terms from the last evaluation of ``stack`` (EE 1 pose and twist).
 
-    Parameters
-    ----------
-    system : CooperativeSystem
-    q, v : list of ndarray, shape (nv_i,)
-    baumgarte : (alpha, beta) or None
-        If given, ``b_i -= alpha e_dot_i + beta e_i`` with the closure error e_i of arm i
-        w.r.t. ``wMo oMee_i`` (see :func:`closure_errors`): the stabilized constraint is
-        ``e_dd + alpha e_dot + beta e = 0``.
+    With ``baumgarte = (alpha, beta)``: ``b_i -= alpha e_dot_i + beta e_i`` with the closure
+    error of EE i w.r.t. ``wMo oMee_i`` (:func:`closure_errors`), so that the constraint reads
+    ``e_dd + alpha e_dot + beta e = 0``; needs ``J`` (N, 6, n) and stacked ``V``.
     """
-    arms, N = system.arms, system.N
-    nv = [a.nv for a in arms]
-    n = max(nv)
-    J, Lam, Gam, bias = np.zeros((N, 6, n)), np.tile(np.eye(n), (N, 1, 1)), np.zeros((N, n)), np.zeros((N, 6))
-    for i, (arm, qi, vi) in enumerate(zip(arms, q, v)):
-        t = arm.terms(qi, vi)
-        k = nv[i]
-        J[i, :, :k], Lam[i, :k, :k], Gam[i, :k], bias[i] = t.J, t.Lambda, t.Gamma, t.bias
-    wMo = system.object_pose(q)
-    twist_ee1 = J[0, :, :nv[0]] @ np.asarray(v[0], float)
-    r = system.grasp_vectors(wMo)
-    w = twist_ee1[3:]
-    twist_o = np.concatenate([twist_ee1[:3] - np.cross(w, r[0]), w])
-    b = constraint_vector(r, w).reshape(N, 6)
+    wMee1, tw1 = stack.ee_placement(0), stack.ee_twist(0)
+    wMo = wMee1 * stack.ee1Mo
+    R = wMo.rotation
+    r = stack.grasp_points @ R.T                                  # r_i = wRo ^o r_i (2.30)
+    w = tw1[3:]
+    Sw = skew3(w)
+    twist_o = np.concatenate([tw1[:3] - Sw @ r[0], w])
+    b = np.zeros((len(r), 6))
+    b[:, :3] = r @ (Sw @ Sw).T                                    # S(w) S(w) r_i (2.41)
     if baumgarte is not None:
-        e, e_dot = closure_errors(system, q, J, v, wMo, twist_o, r)
+        e, e_dot = closure_errors(system, stack, J, V, wMo, twist_o, r)
         b -= baumgarte[0] * e_dot + baumgarte[1] * e
     obj = system.object
-    M_o = obj.spatial_inertia(wMo.rotation)
-    h_o_sigma = object_bias_wrench(obj.mass, M_o[3:, 3:], w, system.gravity)
-    return ChainTerms(nv, J, bias, Lam, Gam, wMo, twist_o, r, grasp_blocks(r), b, M_o, h_o_sigma)
+    M_o = np.zeros((6, 6))
+    M_o[:3, :3] = obj.mass * np.eye(3)
+    M_o[3:, 3:] = R @ obj.inertia @ R.T
+    return ObjectTerms(wMo, twist_o, r, grasp_blocks(r), b, M_o,
+                       object_bias_wrench(obj.mass, M_o[3:, 3:], w, system.gravity))
 
 
-def closure_errors(system, q, J, v, wMo, twist_o, r):
+def closure_errors(system, stack, J, V, wMo, twist_o, r):
     """Pose and velocity closure errors of every EE w.r.t. its grasp on the object of arm 1.
 
     ``e_i = [p_i - (p_o + r_i); log3(R_i R_des,i^T)]`` and
@@ -115,12 +140,20 @@ def closure_errors(system, q, J, v, wMo, twist_o, r):
     round-off since the object follows from arm 1).
     """
     N = system.N
-    e, e_dot = np.zeros((N, 6)), np.zeros((N, 6))
-    for i, (arm, qi, g) in enumerate(zip(system.arms, q, system.grasps)):
-        wMee, wMdes = arm.ee_pose(qi), wMo * g
+    e, twists = np.zeros((N, 6)), np.zeros((N, 6))
+    for i, (g, s) in enumerate(zip(system.grasps, stack.slices)):
+        wMee, wMdes = stack.ee_placement(i), wMo * g
         e[i, :3] = wMee.translation - wMdes.translation
         e[i, 3:] = pin.log3(wMee.rotation @ wMdes.rotation.T)
-        twist = J[i, :, :arm.nv] @ np.asarray(v[i], float)
-        e_dot[i, :3] = twist[:3] - twist_o[:3] - np.cross(twist_o[3:], r[i])
-        e_dot[i, 3:] = twist[3:] - twist_o[3:]
+        twists[i] = J[i, :, :s.stop - s.start] @ V[s]
+    e_dot = twists - twist_o
+    e_dot[:, :3] -= cross_rows(twist_o[3:], r)
     return e, e_dot
+
+
+def chain_terms(system, Q, V, baumgarte=None) -> ChainTerms:
+    """Joint-space terms (KKT path) and object terms at stacked ``(Q, V)``, shape (sum nv,) each."""
+    stack = stack_for(system)
+    J, bias, Lam, Gam = stack.joint_space(np.asarray(Q, float), np.asarray(V, float))
+    obj = object_terms(system, stack, baumgarte, J, V)
+    return ChainTerms(**vars(obj), nv=stack.nv, J=J, bias=bias, Lambda=Lam, Gamma=Gam)

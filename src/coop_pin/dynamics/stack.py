@@ -1,0 +1,144 @@
+"""All arms of a system in one Pinocchio model (world frame), for one-call-per-algorithm evaluation.
+
+Every arm is appended at its base placement with names prefixed ``arm{i}/`` (``appendModel``
+refuses duplicates) and the model's gravity is the world vector, so Pinocchio's world frame
+is this project's world frame and no per-arm base rotation is needed. The joint-space
+inertia of the stack is block-diagonal, one block per arm.
+"""
+
+from __future__ import annotations
+
+import weakref
+
+import numpy as np
+import pinocchio as pin
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def prefixed(model: pin.Model, prefix: str) -> pin.Model:
+    """Copy of ``model`` with every joint and frame name (but the universe) prefixed."""
+    m = pin.Model(model)
+    for j in range(1, m.njoints):
+        m.names[j] = prefix + m.names[j]
+    for f in range(len(m.frames)):
+        if m.frames[f].name != "universe":
+            m.frames[f].name = prefix + m.frames[f].name
+    return m
+
+
+def append_arms(system) -> pin.Model:
+    """One model holding every arm of ``system`` at its base placement, gravity in world axes."""
+    model = pin.Model()
+    for i, arm in enumerate(system.arms):
+        model = pin.appendModel(model, prefixed(arm.model, f"arm{i}/"), 0, arm.base)
+    model.gravity = pin.Motion(np.asarray(system.gravity, float), np.zeros(3))
+    return model
+
+
+class ArmStack:
+    """Stacked evaluation of the arms' section-2.1 terms, world axes at each EE origin.
+
+    Attributes
+    ----------
+    model, data : pinocchio.Model, pinocchio.Data   the arms only
+    slices : list of slice     each arm's block of q and v (revolute arms: nq = nv)
+    ee_frames : list of int    EE frame ids in ``model``
+    n : int                    largest nv (stacked arrays are padded to it)
+    """
+
+    def __init__(self, system):
+        self.model = append_arms(system)
+        self.data = self.model.createData()
+        offsets = np.concatenate([[0], np.cumsum([a.nv for a in system.arms])])
+        self.slices = [slice(a, b) for a, b in zip(offsets[:-1], offsets[1:])]
+        self.ee_frames = [self.model.getFrameId(f"arm{i}/{a.ee_frame}") for i, a in enumerate(system.arms)]
+        self.nv = [a.nv for a in system.arms]
+        self.n = max(self.nv)
+        self.N = len(self.nv)
+        self.uniform = len(set(self.nv)) == 1
+        self.ee1Mo = system.grasps[0].inverse()                                  # oMee_1^-1
+        self.grasp_points = np.array([g.translation for g in system.grasps])      # ^o r_i, (N, 3)
+        self.singular_tol = np.array([a.singular_tol for a in system.arms])
+        self.singular_shift = self.singular_tol[:, None, None] ** 2 * np.eye(6)  # tol_i^2 I, (N, 6, 6)
+        self._upper = np.triu(np.ones((self.n, self.n)))
+        self._strict = np.triu(np.ones((self.n, self.n)), 1)
+
+    def _frames(self, with_acc: bool):
+        model, data = self.model, self.data
+        pin.updateFramePlacements(model, data)
+        J = np.zeros((self.N, 6, self.n))
+        acc = np.empty((self.N, 6))
+        for i, (f, s) in enumerate(zip(self.ee_frames, self.slices)):
+            J[i, :, :s.stop - s.start] = pin.getFrameJacobian(model, data, f, LWA)[:, s]
+            if with_acc:
+                acc[i] = pin.getFrameClassicalAcceleration(model, data, f, LWA).vector
+        return J, acc
+
+    def _blocks(self, A: np.ndarray, fill_identity: bool, upper_only: bool) -> np.ndarray:
+        """Diagonal blocks (N, n, n) of a block-diagonal (nv, nv) matrix; ``upper_only``: only
+        its upper triangle is valid (crba), symmetrize."""
+        n, N = self.n, self.N
+        if self.uniform:
+            out = np.einsum("iaib->iab", A.reshape(N, n, N, n))
+        else:
+            out = np.tile(np.eye(n), (N, 1, 1)) if fill_identity else np.zeros((N, n, n))
+            for i, s in enumerate(self.slices):
+                out[i, :s.stop - s.start, :s.stop - s.start] = A[s, s]
+        if upper_only:
+            out = out * self._upper + np.swapaxes(out * self._strict, 1, 2)
+        return out
+
+    def task_space(self, Q, V, T):
+        """Terms of the task-space (Gauss) path at stacked ``(Q, V)`` and torques ``T``.
+
+        Returns
+        -------
+        J : ndarray, shape (N, 6, n)       EE Jacobians (2.3)
+        Lambda_inv : ndarray, shape (N, n, n)   joint-space inverse inertias (zero padding)
+        ddq_free : ndarray, shape (N, n)   ``Lambda^-1 (tau - Gamma)`` by ABA
+        a_free : ndarray, shape (N, 6)     free EE accelerations ``J ddq_free + Jdot v``, classical
+        """
+        model, data = self.model, self.data
+        ddq = pin.aba(model, data, Q, V, T).copy()
+        pin.computeMinverse(model, data, Q)                      # also fills data.J
+        pin.forwardKinematics(model, data, Q, V, ddq)
+        J, a_free = self._frames(True)
+        return J, self._blocks(data.Minv, False, False), self._pad(ddq), a_free
+
+    def joint_space(self, Q, V):
+        """Terms of the joint-space (KKT) path: J (N,6,n), bias Jdot v (N,6), Lambda (N,n,n), Gamma (N,n)."""
+        model, data = self.model, self.data
+        pin.computeAllTerms(model, data, Q, V)
+        M, nle = self._blocks(data.M, True, True), self._pad(data.nle)
+        pin.forwardKinematics(model, data, Q, V, np.zeros(model.nv))
+        J, bias = self._frames(True)
+        return J, bias, M, nle
+
+    def jacobians(self) -> np.ndarray:
+        """EE Jacobians (N, 6, n) after ``computeJointJacobians`` on :attr:`data`."""
+        return self._frames(False)[0]
+
+    def ee_placement(self, i: int) -> pin.SE3:
+        """``wMee_i`` from the last evaluation."""
+        return self.data.oMf[self.ee_frames[i]]
+
+    def ee_twist(self, i: int) -> np.ndarray:
+        """``[v; w]`` of EE i from the last evaluation, world axes (shape (6,))."""
+        return pin.getFrameVelocity(self.model, self.data, self.ee_frames[i], LWA).vector
+
+    def _pad(self, x: np.ndarray) -> np.ndarray:
+        if self.uniform:
+            return x.reshape(self.N, self.n).copy()
+        out = np.zeros((self.N, self.n))
+        for i, s in enumerate(self.slices):
+            out[i, :s.stop - s.start] = x[s]
+        return out
+
+
+def stack_for(system) -> ArmStack:
+    """The :class:`ArmStack` of ``system``, built once and cached."""
+    if system not in _CACHE:
+        _CACHE[system] = ArmStack(system)
+    return _CACHE[system]
