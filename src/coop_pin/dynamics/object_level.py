@@ -13,13 +13,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
-from ..grasp import constraint_vector
 from ..spatial import quat_rate
 from .gauss import solve_object_level
 from .records import ObjectLevelResult
-from .terms import grasp_blocks, object_bias_wrench
+from .terms import grasp_blocks, object_bias_wrench, skew3
 
 BAD_INERTIAS = "M has shape {shape}; expected (N, 6, 6) matching the {n} grasp vectors"
 
@@ -42,7 +40,10 @@ class ObjectState:
     @property
     def rotation(self) -> np.ndarray:
         """``wRo``, shape (3, 3)."""
-        return pin.Quaternion(*self.quat).normalized().toRotationMatrix()
+        eta, x, y, z = (self.quat / np.linalg.norm(self.quat)).tolist()
+        return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - eta * z), 2 * (x * z + eta * y)],
+                         [2 * (x * y + eta * z), 1 - 2 * (x * x + z * z), 2 * (y * z - eta * x)],
+                         [2 * (x * z - eta * y), 2 * (y * z + eta * x), 1 - 2 * (x * x + y * y)]])
 
 
 class ObjectLevelModel:
@@ -78,7 +79,9 @@ class ObjectLevelModel:
         M_o = np.zeros((6, 6))
         M_o[:3, :3], M_o[3:, 3:] = self.mass * np.eye(3), R @ self.inertia @ R.T
         h_o_sigma = object_bias_wrench(self.mass, M_o[3:, 3:], w, self.gravity)
-        b = constraint_vector(r, w).reshape(self.N, 6)
+        Sw = skew3(w)
+        b = np.zeros((self.N, 6))
+        b[:, :3] = r @ (Sw @ Sw).T                         # S(w) S(w) r_i, (2.41)
         return solve_object_level(M_o, h_o_sigma, self.M, np.asarray(h_sigma, float), grasp_blocks(r), b)
 
     def derivative(self, state: ObjectState, h_sigma) -> tuple:
