@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dpotrf
 
 from ..arm import SingularPoseError
 from .gauss import (TaskTerms, gauss_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1,
@@ -89,22 +90,26 @@ def check_regular_arms(system, J) -> None:
     """
     stack = stack_for(system)
     JJt = J @ np.swapaxes(J, 1, 2)
-    try:                                   # Cholesky of J J^T - tol^2 I exists iff sigma_min > tol
-        np.linalg.cholesky(JJt - stack.singular_shift)
-    except np.linalg.LinAlgError:
-        sigma_min = np.sqrt(np.maximum(np.linalg.eigvalsh(JJt)[:, 0], 0.0))
-        i = int(np.argmax(sigma_min < stack.singular_tol))
-        raise SingularPoseError(system.arms[i].name, float(sigma_min[i]), float(stack.singular_tol[i])) from None
+    for i, A in enumerate(JJt - stack.singular_shift):   # Cholesky exists iff sigma_min(J_i) > tol_i
+        if dpotrf(A)[1] != 0:
+            sigma_min = float(np.sqrt(max(np.linalg.eigvalsh(JJt[i])[0], 0.0)))
+            raise SingularPoseError(system.arms[i].name, sigma_min, float(stack.singular_tol[i]))
 
 
 def _stacked(system, x, name) -> np.ndarray:
     """Per-arm arrays -> one float vector of length sum(nv), with clear errors for bad input."""
     if len(x) != system.N:
         raise ValueError(WRONG_COUNT.format(name=name, got=len(x), N=system.N))
-    for i, (arm, xi) in enumerate(zip(system.arms, x)):
-        if np.shape(xi) != (arm.nv,):
-            raise ValueError(WRONG_SHAPE.format(name=name, i=i, shape=np.shape(xi), n=arm.nv, arm=arm.name))
-    flat = np.concatenate(x).astype(float, copy=False)
+    try:
+        flat = np.concatenate(x)
+        ok = flat.ndim == 1 and [len(xi) for xi in x] == stack_for(system).nv
+    except (ValueError, TypeError):
+        ok = False
+    if not ok:
+        for i, (arm, xi) in enumerate(zip(system.arms, x)):
+            if np.shape(xi) != (arm.nv,):
+                raise ValueError(WRONG_SHAPE.format(name=name, i=i, shape=np.shape(xi), n=arm.nv, arm=arm.name))
+    flat = flat.astype(float, copy=False)
     if not np.isfinite(flat).all():
         i = next(k for k, xi in enumerate(x) if not np.isfinite(xi).all())
         raise ValueError(NON_FINITE.format(name=name, i=i, arm=system.arms[i].name, value=np.asarray(x[i])))

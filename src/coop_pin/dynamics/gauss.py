@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import sqrtm
+from scipy.linalg.lapack import dposv
 
 from .records import ConstrainedDynamics, ObjectLevelResult
 from .stack import stack_for
@@ -46,7 +47,9 @@ def solve_object_level(M_o, h_o_sigma, M, h_sigma, Gb, b) -> ObjectLevelResult:
     GM = Gb @ M                                            # (N, 6, 6)
     K = M_o + (GM @ np.swapaxes(Gb, 1, 2)).sum(axis=0)     # M_o + sum G_i M_i G_i^T
     rhs = h_o_sigma + (Gb @ h_sigma[:, :, None] - GM @ b[:, :, None]).sum(axis=0)[:, 0]
-    a_o = np.linalg.solve(K, rhs)
+    _c, a_o, info = dposv(K, rhs)                         # K is SPD: Cholesky solve
+    if info != 0:
+        raise np.linalg.LinAlgError(f"object-level matrix M_o + sum G_i M_i G_i^T is not positive definite (info {info})")
     a = a_o @ Gb + b                                       # G_i^T x_dd_o + b_i, (N, 6)
     h = (M @ a[:, :, None])[:, :, 0] - h_sigma             # h_i = M_i x_dd_i - h_i^Sigma
     h_o = -(Gb @ h[:, :, None]).sum(axis=0)[:, 0]          # (2.42)-(2.43)
@@ -92,8 +95,7 @@ def gauss_dynamics(terms: TaskTerms) -> ConstrainedDynamics:
     """
     LinvJT = terms.Lambda_inv @ np.swapaxes(terms.J, 1, 2)      # (N, n, 6)
     M_inv = terms.J @ LinvJT                                     # (M^Lambda)^-1 = J Lambda^-1 J^T
-    M = np.linalg.inv(M_inv)
-    M = 0.5 * (M + np.swapaxes(M, 1, 2))
+    M = np.linalg.inv(M_inv)                                     # M^Lambda_i (2.10), (N, 6, 6)
     h_sigma = (M @ terms.a_free[:, :, None])[:, :, 0]
     res = solve_object_level(terms.M_o, terms.h_o_sigma, M, h_sigma, terms.Gb, terms.b)
     ddq = terms.ddq_free + (LinvJT @ res.wrenches[:, :, None])[:, :, 0]

@@ -88,21 +88,27 @@ class ChainTerms(ObjectTerms):
         return len(self.nv)
 
 
-_S_ROWS, _S_COLS = np.array([3, 3, 4, 4, 5, 5]), np.array([1, 2, 0, 2, 0, 1])
+_S_FLAT = np.array([19, 20, 24, 26, 30, 31])          # (row, col) (3,1) (3,2) (4,0) (4,2) (5,0) (5,1) of 6x6
 _S_PICK, _S_SIGN = np.array([2, 1, 2, 0, 1, 0]), np.array([-1.0, 1.0, 1.0, -1.0, -1.0, 1.0])
+_EYE_STACKS: dict = {}
 
 
 def grasp_blocks(r: np.ndarray) -> np.ndarray:
     """Blocks ``G_i = [[I, 0], [S(r_i), I]]`` of the grasp matrix (2.45), shape (N, 6, 6)."""
-    G = np.zeros((len(r), 6, 6))
-    G[:, range(6), range(6)] = 1.0
-    G[:, _S_ROWS, _S_COLS] = r[:, _S_PICK] * _S_SIGN
-    return G
+    N = len(r)
+    if N not in _EYE_STACKS:
+        _EYE_STACKS[N] = np.tile(_EYE6.ravel(), (N, 1))
+    G = _EYE_STACKS[N].copy()
+    G[:, _S_FLAT] = r[:, _S_PICK] * _S_SIGN
+    return G.reshape(N, 6, 6)
 
 
 def object_bias_wrench(mass: float, inertia_world: np.ndarray, omega: np.ndarray, gravity) -> np.ndarray:
     """``h_o^Sigma = -C_o x_dot_o - h_g = [m g; -w x (I w)]`` of (2.26), (2.28), world axes."""
-    return np.concatenate([mass * np.asarray(gravity, float), -cross(omega, inertia_world @ omega)])
+    h = np.empty(6)
+    h[:3] = mass * np.asarray(gravity, float)
+    h[3:] = -cross(omega, inertia_world @ omega)
+    return h
 
 
 def object_terms(system, stack, baumgarte=None, J=None, V=None) -> ObjectTerms:
