@@ -1,0 +1,146 @@
+"""Arm quantities of thesis section 2.1 against finite differences and independent
+Pinocchio formulations (RNEA columns, a world model built with ``pin.appendModel``)."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from coop_pin import ROBOTS, Arm, SingularPoseError
+from coop_pin.spatial import se3_from_xyz_rpy
+
+FD_STEP = 1e-6
+FD_TOL = 1e-7       # central differences, O(h^2) plus rounding
+EXACT_TOL = 1e-9    # two exact formulations of the same quantity
+TILTED = se3_from_xyz_rpy([0.3, -0.2, 0.5], [0.4, -1.1, 2.0])  # a base rotated about all axes
+ROBOT_NAMES = sorted(ROBOTS)
+
+
+def _state(arm, rng):
+    lo, hi = arm.lower, arm.upper
+    q = rng.uniform(lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo))
+    return q, rng.uniform(-1, 1, arm.nv)
+
+
+@pytest.fixture(scope="module", params=ROBOT_NAMES)
+def arm(request):
+    return Arm.from_robot(request.param, base=TILTED)
+
+
+def test_jacobian_matches_finite_differences_of_ee_pose(arm):
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q, dq = _state(arm, rng)
+        Mp, Mm = arm.ee_pose(q + FD_STEP * dq), arm.ee_pose(q - FD_STEP * dq)
+        v_fd = (Mp.translation - Mm.translation) / (2 * FD_STEP)
+        w_fd = pin.log3(Mp.rotation @ Mm.rotation.T) / (2 * FD_STEP)  # world axes
+        assert np.allclose(arm.jacobian(q) @ dq, np.r_[v_fd, w_fd], atol=FD_TOL), "J is not d(pose)/dq"
+
+
+def test_bias_acceleration_matches_finite_differences_of_J_v(arm):
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        q, v = _state(arm, rng)
+        Jv_fd = (arm.jacobian(q + FD_STEP * v) - arm.jacobian(q - FD_STEP * v)) @ v / (2 * FD_STEP)
+        assert np.allclose(arm.bias_acceleration(q, v), Jv_fd, atol=FD_TOL), "Jdot v is not d/dt (J v)"
+
+
+def test_joint_inertia_is_spd_and_matches_rnea_columns(arm):
+    rng = np.random.default_rng(2)
+    q, _ = _state(arm, rng)
+    L = arm.joint_inertia(q)
+    assert np.array_equal(L, L.T) and np.linalg.eigvalsh(L)[0] > 0
+    zero = np.zeros(arm.nv)
+    g = pin.rnea(arm.model, arm.model.createData(), q, zero, zero)
+    cols = [pin.rnea(arm.model, arm.model.createData(), q, zero, e) - g for e in np.eye(arm.nv)]
+    assert np.allclose(L, np.array(cols).T, atol=EXACT_TOL)
+
+
+def test_terms_agree_with_single_calls(arm):
+    q, v = _state(arm, np.random.default_rng(3))
+    t = arm.terms(q, v)
+    assert np.allclose(t.J, arm.jacobian(q), atol=1e-12)
+    assert np.allclose(t.bias, arm.bias_acceleration(q, v), atol=1e-12)
+    assert np.allclose(t.Lambda, arm.joint_inertia(q), atol=1e-12)
+    assert np.allclose(t.Gamma, arm.nonlinear_effects(q, v), atol=1e-12)
+
+
+def test_task_inertia_inverse_and_dynamically_consistent_inverse(arm):
+    q, _ = _state(arm, np.random.default_rng(4))
+    J, L = arm.jacobian(q), arm.joint_inertia(q)
+    assert np.allclose(np.linalg.inv(arm.task_inertia(q)), J @ np.linalg.solve(L, J.T), atol=EXACT_TOL)
+    Jbar = arm.dynamically_consistent_inverse(q)
+    assert np.allclose(J @ Jbar, np.eye(6), atol=EXACT_TOL), "J J_bar != I"
+    assert np.allclose(Jbar, np.linalg.solve(L, J.T) @ arm.task_inertia(q), atol=EXACT_TOL), "(3.82)"
+
+
+def test_nullspace_projector_identities(arm):
+    q, _ = _state(arm, np.random.default_rng(5))
+    N, J, L = arm.nullspace_projector(q), arm.jacobian(q), arm.joint_inertia(q)
+    assert np.allclose(N @ N, N, atol=EXACT_TOL), "N is not a projector"
+    assert np.allclose(J @ N, 0, atol=EXACT_TOL), "N does not map into Ker(J)"
+    assert np.allclose(J @ np.linalg.solve(L, N.T), 0, atol=EXACT_TOL), "N^T torques accelerate the EE"
+    assert np.allclose(L @ N, N.T @ L, atol=EXACT_TOL), "N is not Lambda-symmetric"
+
+
+def test_rotated_base_matches_model_appended_at_that_placement(arm):
+    """Everything in world axes equals the same arm appended to a world model at `base`."""
+    world = pin.appendModel(pin.Model(), arm.model, 0, arm.base)
+    world.gravity = pin.Motion(arm.gravity, np.zeros(3))
+    data, fid = world.createData(), world.getFrameId(arm.ee_frame)
+    q, v = _state(arm, np.random.default_rng(6))
+    pin.computeAllTerms(world, data, q, v)
+    pin.updateFramePlacements(world, data)
+    assert (data.oMf[fid].inverse() * arm.ee_pose(q)).isIdentity(1e-12)
+    J = pin.getFrameJacobian(world, data, fid, pin.LOCAL_WORLD_ALIGNED)
+    assert np.allclose(arm.jacobian(q), J, atol=1e-12)
+    assert np.allclose(arm.nonlinear_effects(q, v), data.nle, atol=1e-10), "gravity not rotated into base"
+
+
+def test_singular_pose_raises_with_sigma_min():
+    arm = Arm.from_robot("panda")
+    with pytest.raises(SingularPoseError, match=r"sigma_min\(J\) = [0-9.e+-]+ < singular_tol"):
+        arm.task_inertia(np.zeros(7))
+    damped = arm.task_inertia(np.zeros(7), damping=1e-2)
+    assert np.all(np.isfinite(damped)) and np.linalg.eigvalsh(damped)[0] > 0
+
+
+def test_inverse_kinematics_reaches_a_reachable_pose(arm):
+    rng = np.random.default_rng(7)
+    q_true, _ = _state(arm, rng)
+    res = arm.inverse_kinematics(arm.ee_pose(q_true), q_true + 0.2 * rng.normal(size=arm.nq))
+    assert res.success and res.residual <= 1e-10
+    assert (arm.ee_pose(res.q).inverse() * arm.ee_pose(q_true)).isIdentity(1e-9)
+    assert np.all(res.q >= arm.lower) and np.all(res.q <= arm.upper)
+
+
+def test_unknown_robot_lists_known_ones():
+    with pytest.raises(KeyError, match="known robots: baxter_left, baxter_right, panda, xarm7"):
+        Arm.from_robot("ur42")
+
+
+def test_bad_state_shape_names_the_arm():
+    with pytest.raises(ValueError, match=r"q for arm 'panda' has shape \(6,\); expected \(7,\)"):
+        Arm.from_robot("panda").jacobian(np.zeros(6))
+
+
+def test_from_urdf_locks_other_joints():
+    from coop_pin import robots
+    arm = Arm.from_urdf(robots.urdf_path("panda"), [f"panda_joint{i}" for i in range(1, 8)], "panda_hand")
+    assert arm.nq == 7 and arm.ee_frame == "panda_hand"
+    with pytest.raises(ValueError, match="joint 'nope' is not in"):
+        Arm.from_urdf(robots.urdf_path("panda"), ["nope"], "panda_hand")
+
+
+def test_baxter_base_is_the_arm_mount():
+    """baxter_left's EE pose at its mount placement equals the full Baxter model's gripper pose."""
+    from coop_pin import robots
+    full = pin.buildModelFromUrdf(str(robots.urdf_path("baxter_left")))
+    data = full.createData()
+    q_full = pin.neutral(full)
+    rng = np.random.default_rng(8)
+    arm = Arm.from_robot("baxter_left", base=robots.load_robot("baxter_left").urdf_M_base)
+    q = rng.uniform(arm.lower, arm.upper)
+    for k, name in enumerate(robots.spec("baxter_left").arm_joints):
+        q_full[full.joints[full.getJointId(name)].idx_q] = q[k]
+    pin.framesForwardKinematics(full, data, q_full)
+    assert (data.oMf[full.getFrameId("left_gripper")].inverse() * arm.ee_pose(q)).isIdentity(1e-12)

@@ -1,0 +1,84 @@
+"""Scenario loading: shipped files close the chain; every bad file names file and key."""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coop_pin import ScenarioError, load_scenario
+
+CLOSURE_TOL = 1e-10
+ROOT = Path(__file__).resolve().parents[1]
+BEAM = (ROOT / "robots" / "dual_panda_beam.toml").read_text()
+
+
+def test_shipped_scenarios_close_the_chain(systems):
+    assert {"dual_panda_beam", "dual_baxter_box", "tri_hetero_plate"} <= set(systems)
+    for name, system in systems.items():
+        res = system.closure_residual(system.q0, system.object_pose0)
+        assert res.max() <= CLOSURE_TOL, f"{name}: closure residual {res}"
+        for arm, q in zip(system.arms, system.q0):
+            assert np.all(q >= arm.lower) and np.all(q <= arm.upper), f"{name}: {arm.name} outside limits"
+
+
+def test_dual_panda_beam_is_the_thesis_setup(systems):
+    s = systems["dual_panda_beam"]
+    assert s.N == 2 and s.object.mass == 1.75 and all(a.nv == 7 for a in s.arms)
+    assert np.allclose([g.translation[1] for g in s.grasps], [-0.4, 0.4])
+
+
+def test_object_pose_follows_from_arm_one(systems):
+    s = systems["tri_hetero_plate"]
+    assert (s.object_pose(s.q0).inverse() * s.object_pose0).isIdentity(1e-12)
+
+
+def test_project_velocity_respects_every_grasp(systems):
+    s = systems["tri_hetero_plate"]
+    rng = np.random.default_rng(0)
+    v = s.project_velocity(s.q0, [rng.normal(size=a.nv) for a in s.arms])
+    t = s.object_twist(s.q0, v)
+    G = s.grasp_matrix(s.q0)
+    for i, (arm, q, vi) in enumerate(zip(s.arms, s.q0, v)):
+        assert np.allclose(arm.jacobian(q) @ vi, G[:, 6 * i:6 * i + 6].T @ t, atol=1e-10), f"arm {i}"
+    again = s.project_velocity(s.q0, v)
+    assert all(np.allclose(a, b, atol=1e-10) for a, b in zip(again, v)), "projection is not idempotent"
+
+
+def _write(tmp_path, text):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    return path
+
+
+BAD_CASES = {
+    "missing key": (BEAM.replace("mass = 1.75\n", ""), "object.mass", "missing key"),
+    "unknown robot": (BEAM.replace('robot = "panda"', 'robot = "pandora"', 1), "arms[0].robot",
+                      "unknown robot 'pandora'; known robots"),
+    "q0 length": (BEAM.replace("q0 = [0.0, 0.3, 0.0, -1.8, 0.0, 2.1, 0.8]", "q0 = [0.0, 0.3]", 1),
+                  "arms[0].q0", "expected a list of 7 numbers"),
+    "negative mass": (BEAM.replace("mass = 1.75", "mass = -1.0"), "object.mass", "must be > 0 kg, got -1.0"),
+    "inertia not PD": (BEAM.replace("inertia = [0.146, 0.0001, 0.146]", "inertia = [0.146, -0.1, 0.146]"),
+                       "object.inertia", "positive definite"),
+    "triangle inequality": (BEAM.replace("inertia = [0.146, 0.0001, 0.146]", "inertia = [0.1, 0.01, 0.5]"),
+                            "object.inertia", "triangle inequality"),
+    "unreachable": (BEAM.replace("pose = { xyz = [0.5, 0.0, 0.45]", "pose = { xyz = [0.5, 0.0, 2.5]"),
+                    "arms[0].grasp", "arm 0 ('panda') cannot reach its grasp"),
+    "base twice": (BEAM.replace("base = {", "urdf_base = { xyz = [0, 0, 0] }\nbase = {", 1), "arms[0].base",
+                   "exactly one of"),
+    "not toml": ("name = [", "<file>", "not valid TOML"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_CASES))
+def test_bad_file_error_names_file_and_key(tmp_path, case):
+    text, key, message = BAD_CASES[case]
+    path = _write(tmp_path, text)
+    with pytest.raises(ScenarioError, match=re.escape(f"{path}: {key}: ") + ".*" + re.escape(message)) as err:
+        load_scenario(path)
+    assert err.value.key == key
+
+
+def test_missing_file_is_named(tmp_path):
+    with pytest.raises(FileNotFoundError, match="nope.toml does not exist"):
+        load_scenario(tmp_path / "nope.toml")
