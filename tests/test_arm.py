@@ -144,3 +144,14 @@ def test_baxter_base_is_the_arm_mount():
         q_full[full.joints[full.getJointId(name)].idx_q] = q[k]
     pin.framesForwardKinematics(full, data, q_full)
     assert (data.oMf[full.getFrameId("left_gripper")].inverse() * arm.ee_pose(q)).isIdentity(1e-12)
+
+
+@pytest.mark.parametrize("name", ["panda", "baxter_left"])
+def test_visual_meshes_resolve(name):
+    """Meshes of the reduced model resolve to files under example-robot-data's share dir."""
+    from pathlib import Path
+    visual = Arm.from_robot(name).visual_model()
+    meshes = [g.meshPath for g in visual.geometryObjects if g.meshPath not in ("", "SPHERE", "BOX", "CYLINDER")]
+    assert meshes, "no mesh geometry loaded"
+    missing = [m for m in meshes if not Path(m).is_file()]
+    assert not missing, f"unresolved meshes: {missing[:3]}"
