@@ -1,0 +1,26 @@
+"""Cooperative force/motion control (thesis sections 2.1, 3.2, 3.3, 3.6).
+
+- :mod:`.impedance`: task-space impedance (2.11) in the generic form (2.20)-(2.22), stiffness (2.16);
+- :mod:`.feedback_linearization`: joint-space feedback linearization (2.5) and PD (2.7);
+- :mod:`.position_impedance`: position-based impedance (2.11) + (2.17) + (2.5)/(2.7);
+- :mod:`.tracking`: task-space tracking (2.23) with M^Lambda;
+- :mod:`.coordination`: inverse object dynamics (2.25), load distribution (3.16)/(3.25),
+  kinematic coordination (3.32), internal wrench command (3.84)/(3.87);
+- :mod:`.loop`: the discrete-time closed loop on :class:`coop_pin.simulate.Simulator`.
+"""
+
+from .coordination import ObjectCoordinator, desired_object_wrench, internal_wrench_command, load_distribution
+from .feedback_linearization import JointGains, controller_arm, feedback_linearization, joint_pd, perturbed_arm
+from .impedance import ImpedanceParams, PoseError, impedance_acceleration, impedance_sigma, kinematic_wrench, \
+    pose_error, stiffness_wrench
+from .position_impedance import NullspacePosture, PositionBasedImpedance
+from .signals import ArmMeasurement, ArmSetpoint
+from .tracking import TaskGains, TaskSpaceTracking
+
+__all__ = [
+    "ArmMeasurement", "ArmSetpoint", "ImpedanceParams", "JointGains", "NullspacePosture", "ObjectCoordinator",
+    "PoseError", "PositionBasedImpedance", "TaskGains", "TaskSpaceTracking", "controller_arm",
+    "desired_object_wrench", "feedback_linearization", "impedance_acceleration", "impedance_sigma",
+    "internal_wrench_command", "joint_pd", "kinematic_wrench", "load_distribution", "perturbed_arm",
+    "pose_error", "stiffness_wrench",
+]

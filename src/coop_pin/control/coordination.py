@@ -1,0 +1,139 @@
+"""Object-level coordination (thesis Fig. 3.5): from a desired object trajectory to one
+setpoint per arm.
+
+- desired object wrench by inverse object dynamics (2.25) with gravity compensation:
+  ``h_o^d = M_o xdd_o^d + C_o xd_o^d + h_g``, ``h_g = [-m_o g; 0]`` (2.26);
+- load distribution (3.16) ``h_bar^d = G^+ h_o^d`` with any generalized inverse (Moore-Penrose
+  (3.25) by default) and ``h_i^d = -h_bar_i^d`` on the end effectors (2.42);
+- kinematic coordination (3.32) ``xd^d = G^T xd_o^d``, integrated from each arm's own initial
+  pose (Remark "Motion setpoint computation"), with the matching accelerations (2.32), (2.36);
+- internal wrench command ``h^{int,d} = A^T z`` (3.84), added to the desired EE wrenches as
+  the feed-forward of (3.87).
+
+Everything uses the coordinator's *estimates* of the object inertia and of the grasps
+``oMee_i``; with biased grasps (Example 8) the setpoints are those the arms would really get.
+World axes throughout; wrenches on the end effectors.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from ..grasp import grasp_matrix, relative_constraint_matrix
+from ..system import RigidObject
+from ..tasks import ObjectSetpoint
+from .signals import ArmSetpoint
+
+BAD_Z = "internal wrench command z has shape {shape}; expected (6 (N - 1),) = ({n},)"
+NOT_STARTED = "call ObjectCoordinator.start(ee_poses0) with the arms' initial EE poses first"
+
+
+def desired_object_wrench(obj: RigidObject, sp: ObjectSetpoint, gravity) -> np.ndarray:
+    """Inverse object dynamics (2.25) without disturbance, shape (6,), N and N m at the COM.
+
+    ``h_o^d = M_o xdd_o^d + C_o xd_o^d + h_g`` with ``C_o xd_o = [0; w x (I_o w)]`` and
+    ``h_g = [-m_o g; 0]`` (2.26); ``I_o`` in world axes at the desired orientation.
+    """
+    I_w = sp.pose.rotation @ obj.inertia @ sp.pose.rotation.T
+    w = sp.twist[3:]
+    force = obj.mass * (sp.acceleration[:3] - np.asarray(gravity, dtype=float))
+    torque = I_w @ sp.acceleration[3:] + np.cross(w, I_w @ w)
+    return np.concatenate([force, torque])
+
+
+def load_distribution(G: np.ndarray, h_o_d: np.ndarray, inverse: Callable | None = None) -> np.ndarray:
+    """Object-side EE wrenches ``h_bar^d = G^+ h_o^d`` (3.16), shape (N, 6).
+
+    Parameters
+    ----------
+    G : ndarray, shape (6, 6N)
+        Grasp matrix (2.45).
+    inverse : callable ``G -> G^+``, optional
+        Any generalized (right) inverse; defaults to Moore-Penrose, which is (3.25).
+    """
+    Gp = np.linalg.pinv(G) if inverse is None else inverse(G)
+    return (Gp @ h_o_d).reshape(-1, 6)
+
+
+def internal_wrench_command(r: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """``h^{int,d} = A^T z`` (3.84), shape (N, 6), wrenches on the end effectors.
+
+    A is the relative-kinematics constraint with reference end effector 1 (grasp.py); row
+    block i of z is a wrench on EE i+1 at its origin, so ``z = [f e; 0]`` with e the unit
+    vector from EE 1 to EE 2 squeezes the object with ``f`` N for f > 0 (the object pushes the
+    end effectors apart) and pulls it apart for f < 0.
+    """
+    A = relative_constraint_matrix(r)
+    z = np.asarray(z, dtype=float)
+    if z.shape != (A.shape[0],):
+        raise ValueError(BAD_Z.format(shape=z.shape, n=A.shape[0]))
+    return (A.T @ z).reshape(-1, 6)
+
+
+class ObjectCoordinator:
+    """Desired object trajectory -> per-arm setpoints x_i^d and wrenches h_i^d (Fig. 3.5).
+
+    Parameters
+    ----------
+    task : callable ``t -> ObjectSetpoint``
+        Desired object trajectory, e.g. :class:`coop_pin.tasks.ObjectTask`.
+    obj : RigidObject
+        The coordinator's model of the object (mass, inertia).
+    grasps : list of pinocchio.SE3
+        The coordinator's estimates of ``oMee_i``; their translations give ``^o r_i``.
+    gravity : array_like, shape (3,)
+        World gravity, m/s^2.
+    inverse : callable ``G -> G^+``, optional
+        Load distribution (3.16); Moore-Penrose (3.25) by default.
+    z : array_like, shape (6(N-1),), optional
+        Internal wrench command in *object* axes (each 6-block rotated by wMo^d(t)); zero if None.
+    """
+
+    def __init__(self, task, obj: RigidObject, grasps, gravity, inverse: Callable | None = None, z=None):
+        self.task, self.object, self.gravity, self.inverse = task, obj, np.asarray(gravity, float), inverse
+        self.o_r = np.array([g.translation for g in grasps])
+        self.N = len(self.o_r)
+        self.z = None if z is None else np.asarray(z, dtype=float)
+        if self.z is not None and self.z.shape != (6 * (self.N - 1),):
+            raise ValueError(BAD_Z.format(shape=self.z.shape, n=6 * (self.N - 1)))
+        self.offsets = self.o_R = None
+
+    @classmethod
+    def from_system(cls, system, task, grasps=None, obj=None, **kwargs) -> "ObjectCoordinator":
+        """Coordinator with ``system``'s object and grasps unless estimates are given."""
+        return cls(task, system.object if obj is None else obj, system.grasps if grasps is None else grasps,
+                   system.gravity, **kwargs)
+
+    def start(self, ee_poses0) -> None:
+        """Anchor the integrated setpoints (3.32) at the arms' measured initial EE poses.
+
+        Integrating ``xd_i^d = G_i^T xd_o^d`` from ``x_i(0)`` gives
+        ``p_i^d(t) = p_o^d(t) + R_o^d(t) ^o r_i + c_i`` with the constant ``c_i`` fixed at t = 0
+        and ``R_i^d(t) = R_o^d(t) R_o^d(0)^T R_i(0)``.
+        """
+        wMo0 = self.task(0.0).pose
+        self.o_R = [wMo0.rotation.T @ M.rotation for M in ee_poses0]
+        self.offsets = np.array([M.translation - wMo0.translation - wMo0.rotation @ r
+                                 for M, r in zip(ee_poses0, self.o_r)])
+
+    def __call__(self, t: float) -> list[ArmSetpoint]:
+        """Setpoints of every arm at time ``t`` (s)."""
+        if self.offsets is None:
+            raise RuntimeError(NOT_STARTED)
+        sp = self.task(t)
+        R = sp.pose.rotation
+        r = self.o_r @ R.T                                                    # world-axes ^o r_i
+        h = -load_distribution(grasp_matrix(r), desired_object_wrench(self.object, sp, self.gravity), self.inverse)
+        if self.z is not None:
+            h = h + internal_wrench_command(r, (self.z.reshape(-1, 2, 3) @ R.T).ravel())
+        w, dw = sp.twist[3:], sp.acceleration[3:]
+        out = []
+        for i in range(self.N):
+            pose = pin.SE3(R @ self.o_R[i], sp.pose.translation + r[i] + self.offsets[i])
+            twist = np.concatenate([sp.twist[:3] + np.cross(w, r[i]), w])
+            acc = np.concatenate([sp.acceleration[:3] + np.cross(dw, r[i]) + np.cross(w, np.cross(w, r[i])), dw])
+            out.append(ArmSetpoint(pose, twist, acc, h[i]))
+        return out

@@ -1,0 +1,92 @@
+"""Joint-space feedback linearization (2.5) with the PD tracking law (2.7).
+
+``tau = Lambda_hat(q) mu + Gamma_hat(q, v) + tau^d`` (2.5) turns the arm dynamics
+``Lambda q_dd + Gamma = tau + J^T h`` (2.4), (2.9) into ``q_dd = mu + Lambda^-1 J^T h`` when the
+model is exact; ``mu = q_dd^d + K_P (q^d - q) + K_D (v^d - v)`` (2.7). The estimates
+``Lambda_hat``, ``Gamma_hat`` come from the controller's own :class:`~coop_pin.arm.Arm`, which
+is either a copy of the true arm (:func:`controller_arm`) or a perturbed one
+(:func:`perturbed_arm`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..arm import Arm
+
+BAD_GAIN = "joint gain {name} must be finite and > 0, got {value!r}"
+BAD_SCALE = "model scale {name} must be finite and > 0, got {value!r}"
+
+
+@dataclass(frozen=True)
+class JointGains:
+    """Diagonal PD gains of (2.7), 1/s^2 and 1/s (they multiply joint errors in mu).
+
+    Attributes
+    ----------
+    kp, kd : float
+    """
+
+    kp: float
+    kd: float
+
+    def __post_init__(self):
+        for name in ("kp", "kd"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(BAD_GAIN.format(name=name, value=value))
+
+    @classmethod
+    def critically_damped(cls, kp: float) -> "JointGains":
+        """``kd = 2 sqrt(kp)``: each decoupled joint error of (2.8) is critically damped."""
+        if not (np.isfinite(kp) and kp > 0):
+            raise ValueError(BAD_GAIN.format(name="kp", value=kp))
+        return cls(float(kp), 2.0 * float(np.sqrt(kp)))
+
+
+def joint_pd(q, v, q_des, v_des, a_des, gains: JointGains) -> np.ndarray:
+    """New control input mu of (2.7), shape (nv,), rad/s^2."""
+    return a_des + gains.kp * (q_des - q) + gains.kd * (v_des - v)
+
+
+def feedback_linearization(model: Arm, q, v, mu, tau_d=None) -> np.ndarray:
+    """Joint torques of (2.5), shape (nv,), N m, with the model ``model`` (true or estimated).
+
+    Parameters
+    ----------
+    model : Arm
+        The controller's model of the arm: Lambda_hat and Gamma_hat are evaluated on it.
+    mu : ndarray, shape (nv,)
+        Commanded joint acceleration.
+    tau_d : ndarray, shape (nv,), optional
+        Feed-forward torque, e.g. ``-J^T h^d`` for an expected EE wrench h^d (2.9).
+    """
+    tau = model.joint_inertia(q) @ mu + model.nonlinear_effects(q, v)
+    return tau if tau_d is None else tau + tau_d
+
+
+def controller_arm(arm: Arm) -> Arm:
+    """A copy of ``arm`` (same model values, own Pinocchio data) for a controller to own."""
+    return Arm(pin.Model(arm.model), arm.base, arm.ee_frame, arm.gravity, name=arm.name,
+               singular_tol=arm.singular_tol)
+
+
+def perturbed_arm(arm: Arm, mass_scale: float = 1.0, inertia_scale: float = 1.0) -> Arm:
+    """An estimated model of ``arm``: every link's mass scaled by ``mass_scale`` and every
+    rotational inertia (about its COM) by ``inertia_scale``; kinematics unchanged.
+
+    Used for non-ideal feedback linearization (Lambda_hat != Lambda, Gamma_hat != Gamma).
+    """
+    for name, value in (("mass_scale", mass_scale), ("inertia_scale", inertia_scale)):
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(BAD_SCALE.format(name=name, value=value))
+    est = controller_arm(arm)
+    for j in range(1, est.model.njoints):
+        I = est.model.inertias[j]
+        est.model.inertias[j] = pin.Inertia(I.mass * mass_scale, I.lever, I.inertia * inertia_scale)
+    est.data = est.model.createData()
+    est.name = f"{arm.name} (estimate)"
+    return est

@@ -1,0 +1,202 @@
+"""Discrete-time cooperative closed loop: controllers at a fixed rate, zero-order hold, plant
+integrated in between by :class:`coop_pin.simulate.Simulator`.
+
+At control instant ``t_k = k / rate`` every arm's controller receives only its own
+:class:`ArmMeasurement` (joints and wrist F/T) and the setpoint the coordinator sends it, and
+returns joint torques. The torques are held for ``1 / rate`` while the plant is integrated
+with ``substeps`` simulator steps. The F/T reading at ``t_k`` is the constraint wrench h_i of
+the last simulator step (evaluated at that step's start), plus optional Gaussian noise and a
+constant bias. At ``t_0`` the reading is the wrench that the static holding torques
+``Gamma_i(q0, v0) - J_i^T h_i^d(0)`` would produce (the arms held the object before t = 0).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from ..simulate import Simulator, Trajectory, grasp_residuals
+from .signals import ArmMeasurement
+
+BAD_RATE = "control rate must be a finite number > 0 Hz, got {value!r}"
+BAD_DURATION = "duration must be a finite number > 0 s and at least one control period (1/rate = {dt} s), got {value!r}"
+BAD_SUBSTEPS = "substeps must be an integer >= 1, got {value!r}"
+BAD_COUNT = "got {n} controllers for a system of N = {N} arms"
+BAD_SENSOR = "F/T {name} must be finite with shape (6,) or (N, 6) = ({N}, 6), got shape {shape}"
+
+
+@dataclass(frozen=True)
+class ForceTorqueSensor:
+    """Wrist F/T model: ``h_meas = h + bias + noise``, noise ~ N(0, std^2) per component.
+
+    Attributes
+    ----------
+    noise_std : ndarray, shape (6,) or (N, 6)
+        Standard deviations, N and N m.
+    bias : ndarray, shape (6,) or (N, 6)
+        Constant offsets, N and N m.
+    seed : int
+    """
+
+    noise_std: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    bias: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    seed: int = 0
+
+    def checked(self, N: int) -> "ForceTorqueSensor":
+        """This sensor with noise and bias broadcast to shape (N, 6), or a clear error."""
+        out = {}
+        for name in ("noise_std", "bias"):
+            x = np.asarray(getattr(self, name), dtype=float)
+            if x.shape not in ((6,), (N, 6)) or not np.all(np.isfinite(x)) or (name == "noise_std" and np.any(x < 0)):
+                raise ValueError(BAD_SENSOR.format(name=name, N=N, shape=x.shape))
+            out[name] = np.broadcast_to(x, (N, 6)).copy()
+        return ForceTorqueSensor(out["noise_std"], out["bias"], self.seed)
+
+
+@dataclass
+class LoopResult:
+    """A closed-loop run, one sample per recorded control instant.
+
+    Attributes
+    ----------
+    trajectory : Trajectory
+        Plant states, true wrenches h_i, residuals (as :func:`coop_pin.simulate.simulate`).
+    object_pose_desired : ndarray, shape (T, 7)
+        ``wMo^d`` as xyz + quaternion (x, y, z, w).
+    tau : ndarray, shape (T, N, n)
+        Joint torques held from each instant, N m.
+    measured_wrenches : ndarray, shape (T, N, 6)
+        F/T readings the controllers saw.
+    desired_wrenches : ndarray, shape (T, N, 6)
+        h_i^d sent by the coordinator (including the internal wrench command).
+    wall_time : float
+        Seconds of wall-clock time for the loop.
+    """
+
+    trajectory: Trajectory
+    object_pose_desired: np.ndarray
+    tau: np.ndarray
+    measured_wrenches: np.ndarray
+    desired_wrenches: np.ndarray
+    wall_time: float
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated time over wall time (> 1: faster than real time)."""
+        t = self.trajectory.t
+        return float((t[-1] - t[0]) / self.wall_time) if self.wall_time > 0 else float("inf")
+
+
+def check_loop_settings(rate, duration, substeps=1) -> tuple[float, int]:
+    """Validate the timing settings; return (control period s, number of control steps)."""
+    if not (isinstance(rate, (int, float)) and np.isfinite(rate) and rate > 0):
+        raise ValueError(BAD_RATE.format(value=rate))
+    dt = 1.0 / float(rate)
+    if not (isinstance(duration, (int, float)) and np.isfinite(duration) and duration >= dt):
+        raise ValueError(BAD_DURATION.format(dt=dt, value=duration))
+    if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
+        raise ValueError(BAD_SUBSTEPS.format(value=substeps))
+    return dt, int(round(duration / dt))
+
+
+def holding_torques(system, q, v, setpoints) -> list[np.ndarray]:
+    """``Gamma_i(q, v) - J_i^T h_i^d``: torques under which every EE feels its h_i^d (N m)."""
+    return [arm.nonlinear_effects(qi, vi) - arm.jacobian(qi).T @ sp.wrench
+            for arm, qi, vi, sp in zip(system.arms, q, v, setpoints)]
+
+
+def run_closed_loop(system, coordinator, controllers, duration: float, rate: float = 1000.0, substeps: int = 1,
+                    sensor: ForceTorqueSensor | None = None, simulator: Simulator | None = None, q0=None,
+                    record_every: int = 1, progress=None) -> LoopResult:
+    """Run the cooperative closed loop for ``duration`` s at ``rate`` Hz from rest at ``q0``.
+
+    Parameters
+    ----------
+    system : CooperativeSystem
+        The plant (true arms, object and grasps).
+    coordinator : ObjectCoordinator
+        Sends each arm its setpoint; started here with the arms' initial EE poses.
+    controllers : list of callables ``(ArmMeasurement, ArmSetpoint) -> tau``
+        One per arm, each with ``reset(q0, v0)``.
+    substeps : int
+        Simulator steps per control period (torques held constant).
+    sensor : ForceTorqueSensor, optional
+        F/T noise and bias; ideal if None.
+    simulator : Simulator, optional
+        Plant integrator; ``Simulator(system)`` (Gauss, RK4, projection) if None.
+    q0 : list of ndarray, optional
+        Initial joints (closed chain); ``system.q0`` if None. Velocities start at zero.
+    record_every : int
+        Record every this many control instants (and the last one).
+    progress : callable ``(k, steps) -> None``, optional
+        Called about 100 times during the run.
+    """
+    dt, steps = check_loop_settings(rate, duration, substeps)
+    if len(controllers) != system.N:
+        raise ValueError(BAD_COUNT.format(n=len(controllers), N=system.N))
+    sensor = (sensor or ForceTorqueSensor()).checked(system.N)
+    rng = np.random.default_rng(sensor.seed)
+    sim = Simulator(system) if simulator is None else simulator
+    q = [np.array(x, dtype=float) for x in (system.q0 if q0 is None else q0)]
+    v = [np.zeros(arm.nv) for arm in system.arms]
+    coordinator.start([arm.ee_pose(qi) for arm, qi in zip(system.arms, q)])
+    for c, qi, vi in zip(controllers, q, v):
+        c.reset(qi, vi)
+    wrench = sim.dynamics(q, v, holding_torques(system, q, v, coordinator(0.0))).wrenches
+    rec, t_start = _Recorder(system), time.perf_counter()
+    for k in range(steps + 1):
+        t, setpoints = k * dt, coordinator(k * dt)
+        h_meas = wrench + sensor.bias + sensor.noise_std * rng.standard_normal(wrench.shape)
+        tau = [c(ArmMeasurement(t, qi, vi, hi), sp) for c, qi, vi, hi, sp in zip(controllers, q, v, h_meas, setpoints)]
+        if k < steps:
+            q_next, v_next, now, last = _advance(sim, q, v, tau, dt, substeps)
+            wrench = last.wrenches
+        else:
+            q_next, v_next, now = q, v, sim.dynamics(q, v, tau)
+        if k % record_every == 0 or k == steps:
+            rec.add(t, q, v, now, coordinator.task(t).pose, tau, h_meas, setpoints)
+        q, v = q_next, v_next
+        if progress is not None and (k % max(1, steps // 100) == 0 or k == steps):
+            progress(k, steps)
+    wall = time.perf_counter() - t_start
+    meta = {"rate": float(rate), "substeps": int(substeps), "duration": steps * dt, "method": sim.method,
+            "integrator": sim.integrator, "baumgarte": None if sim.baumgarte is None else list(sim.baumgarte),
+            "project": sim.project, "wall_time": wall}
+    return rec.result(meta, wall)
+
+
+def _advance(sim, q, v, tau, dt, substeps):
+    """Hold ``tau`` for one control period; return the new state and the first and last
+    stage dynamics (the first is at ``(q, v, tau)``, the last feeds the F/T sensor)."""
+    first = last = None
+    for _ in range(substeps):
+        q, v, last = sim.step(q, v, tau, dt / substeps)
+        first = last if first is None else first
+    return q, v, first, last
+
+
+class _Recorder:
+    """Collects one row per recorded control instant and assembles a :class:`LoopResult`."""
+
+    def __init__(self, system):
+        self.system, self.rows = system, []
+
+    def add(self, t, q, v, cd, wMo_des, tau, h_meas, setpoints) -> None:
+        system = self.system
+        pose_res, vel_res = grasp_residuals(system, q, v)
+        self.rows.append({
+            "t": t, "q": np.array(q), "v": np.array(v), "object_pose": pin.SE3ToXYZQUAT(system.object_pose(q)),
+            "object_twist": system.object_twist(q, v), "wrenches": cd.wrenches, "residual": pose_res,
+            "velocity_residual": vel_res, "object_wrench": cd.object_wrench,
+            "object_pose_desired": pin.SE3ToXYZQUAT(wMo_des), "tau": np.array(tau),
+            "measured_wrenches": np.array(h_meas), "desired_wrenches": np.array([sp.wrench for sp in setpoints]),
+        })
+
+    def result(self, meta: dict, wall: float) -> LoopResult:
+        col = {k: np.array([r[k] for r in self.rows]) for k in self.rows[0]}
+        traj = Trajectory(meta=meta, **{k: col[k] for k in Trajectory.ARRAYS})
+        return LoopResult(traj, col["object_pose_desired"], col["tau"], col["measured_wrenches"],
+                          col["desired_wrenches"], wall)

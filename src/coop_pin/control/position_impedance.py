@@ -1,0 +1,140 @@
+"""Position-based impedance (admittance) control of one arm, thesis section 2.1.2.
+
+At every control instant (period ``dt``) the controller
+
+1. evaluates the impedance (2.11) at the commanded pose ``x* = Phi(xi*)`` with the measured
+   wrench h: ``xdd* = xdd^d + M^-1 (h - h^d - D (xd* - xd^d) - h^K(x*, x^d))``;
+2. maps it to joint space with (2.17):
+   ``xidd* = J^+ (xdd* - Jdot xid*) + (I - J^+ J) xidd*0`` at ``xi*``, with the null-space
+   acceleration ``xidd*0 = -k_n (xi* - xi_rest) - d_n xid*`` (posture) and J^+ the
+   Moore-Penrose or the dynamically consistent inverse;
+3. tracks ``(xi*, xid*, xidd*)`` with feedback linearization (2.5) and the PD law (2.7), with the
+   feed-forward ``tau^d = -J^T h^d`` of the expected EE wrench (2.9);
+4. integrates ``xi*`` over ``dt`` (semi-implicit Euler).
+
+Keeping the commanded state in joint space makes ``x* = Phi(xi*)`` hold by construction (2.18),
+so the commanded pose cannot drift from the commanded joints.
+
+Acceleration feed-forward in (2.7). ``xidd*`` contains ``J^+ M^-1 (h - h^d)``, a direct
+feedthrough of the F/T reading, which in a sampled loop is one period old. Fed forward through
+ideal feedback linearization, a rigid grasp turns it into the recursion
+``h_int,k ~ -(M^Lambda / M) h_int,k-1`` for internal wrenches, which diverges when the physical
+inertia exceeds the virtual one (the Panda beam grasp has M^Lambda_yy = 10.4 kg against the
+thesis' m = 10 kg). ``feedforward="motion"`` (default) therefore feeds forward ``xidd*`` without
+that term (it still enters ``xi*``, ``xid*`` through the integration); ``"full"`` is (2.7)
+verbatim with ``xidd^d = xidd*``; ``"none"`` is a pure PD on ``(xi*, xid*)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..arm import Arm
+from .feedback_linearization import JointGains, feedback_linearization, joint_pd
+from .impedance import ImpedanceParams, impedance_acceleration
+from .signals import ArmMeasurement, ArmSetpoint
+
+JACOBIAN_INVERSES = ("pinv", "dynamic")
+FEEDFORWARDS = ("motion", "full", "none")
+UNKNOWN_FEEDFORWARD = "unknown acceleration feed-forward {name!r}; expected one of {known}"
+UNKNOWN_INVERSE = "unknown Jacobian inverse {name!r}; expected one of {known}"
+BAD_PERIOD = "control period dt must be a finite number > 0 s, got {value!r}"
+
+
+@dataclass(frozen=True)
+class NullspacePosture:
+    """Null-space acceleration of (2.17): ``xidd*0 = -k (xi* - rest) - d xid*`` (1/s^2, 1/s)."""
+
+    k: float = 10.0
+    d: float = 2.0 * np.sqrt(10.0)
+
+    def __call__(self, q, v, rest) -> np.ndarray:
+        return -self.k * (q - rest) - self.d * v
+
+
+class PositionBasedImpedance:
+    """Admittance (2.11) + inverse kinematics (2.17) + joint tracking (2.5)/(2.7) of one arm.
+
+    Parameters
+    ----------
+    arm : Arm
+        The controller's own kinematic model (own Pinocchio data).
+    params : ImpedanceParams
+        Virtual inertia, damping and stiffness.
+    gains : JointGains
+        PD gains of (2.7).
+    dt : float
+        Control period, s.
+    model : Arm, optional
+        Dynamic model for Lambda_hat, Gamma_hat in (2.5); defaults to ``arm`` (ideal
+        feedback linearization if ``arm`` is exact).
+    jacobian_inverse : {"pinv", "dynamic"}
+        J^+ in (2.17): Moore-Penrose, or dynamically consistent (3.82) with ``model``.
+    nullspace : NullspacePosture
+        Null-space acceleration; its rest posture is the configuration at :meth:`reset`.
+    wrench_feedforward : bool
+        Add ``tau^d = -J^T h^d`` (2.9).
+    feedforward : {"motion", "full", "none"}
+        Acceleration feed-forward ``xidd^d`` of (2.7) (module docstring).
+    """
+
+    def __init__(self, arm: Arm, params: ImpedanceParams, gains: JointGains, dt: float, model: Arm | None = None,
+                 jacobian_inverse: str = "pinv", nullspace: NullspacePosture | None = None,
+                 wrench_feedforward: bool = True, feedforward: str = "motion"):
+        if jacobian_inverse not in JACOBIAN_INVERSES:
+            raise ValueError(UNKNOWN_INVERSE.format(name=jacobian_inverse, known=JACOBIAN_INVERSES))
+        if feedforward not in FEEDFORWARDS:
+            raise ValueError(UNKNOWN_FEEDFORWARD.format(name=feedforward, known=FEEDFORWARDS))
+        self.feedforward = feedforward
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(BAD_PERIOD.format(value=dt))
+        self.arm, self.params, self.gains, self.dt = arm, params, gains, float(dt)
+        self.model = arm if model is None else model
+        self.jacobian_inverse = jacobian_inverse
+        self.nullspace = NullspacePosture() if nullspace is None else nullspace
+        self.wrench_feedforward = bool(wrench_feedforward)
+        self.q_cmd = self.v_cmd = self.a_cmd = self.rest = None
+
+    def reset(self, q0, v0=None) -> None:
+        """Start the commanded joint state at the measured state (no initial jump)."""
+        self.q_cmd = np.array(q0, dtype=float)
+        self.v_cmd = np.zeros(self.arm.nv) if v0 is None else np.array(v0, dtype=float)
+        self.a_cmd = np.zeros(self.arm.nv)
+        self.rest = self.q_cmd.copy()
+
+    def commanded_pose(self):
+        """The commanded EE placement x* = Phi(xi*), world."""
+        return self.arm.ee_pose(self.q_cmd)
+
+    def __call__(self, meas: ArmMeasurement, sp: ArmSetpoint) -> np.ndarray:
+        """Joint torques for this control instant, shape (nv,), N m; advances x* by dt."""
+        if self.q_cmd is None:
+            self.reset(meas.q, meas.v)
+        a_cmd, a_wrench = self._commanded_acceleration(meas.wrench, sp)
+        a_ff = {"full": a_cmd, "motion": a_cmd - a_wrench, "none": 0.0 * a_cmd}[self.feedforward]
+        mu = joint_pd(meas.q, meas.v, self.q_cmd, self.v_cmd, a_ff, self.gains)
+        tau_d = -self.arm.jacobian(meas.q).T @ sp.wrench if self.wrench_feedforward else None
+        tau = feedback_linearization(self.model, meas.q, meas.v, mu, tau_d)
+        self.a_cmd = a_cmd
+        self.v_cmd = self.v_cmd + self.dt * a_cmd
+        self.q_cmd = self.q_cmd + self.dt * self.v_cmd
+        return tau
+
+    def _commanded_acceleration(self, wrench, sp: ArmSetpoint):
+        """xidd* of (2.17) from the impedance acceleration (2.11) at the commanded state, and
+        its part ``J^+ M^-1 (h - h^d)`` driven directly by the wrench reading."""
+        q, v = self.q_cmd, self.v_cmd
+        J = self.arm.jacobian(q)
+        x_dd = impedance_acceleration(self.params, self.arm.ee_pose(q), J @ v, sp, wrench)
+        Jp = self._inverse(q, J)
+        a0 = self.nullspace(q, v, self.rest)
+        a_cmd = Jp @ (x_dd - self.arm.bias_acceleration(q, v)) + a0 - Jp @ (J @ a0)
+        return a_cmd, Jp @ (self.params.M_inv @ (np.asarray(wrench) - sp.wrench))
+
+    def _inverse(self, q, J) -> np.ndarray:
+        if self.jacobian_inverse == "pinv":
+            return J.T @ np.linalg.inv(J @ J.T)
+        LinvJT = np.linalg.solve(self.model.joint_inertia(q), J.T)
+        return LinvJT @ np.linalg.inv(J @ LinvJT)

@@ -1,0 +1,84 @@
+"""Task-space tracking control (2.23) with the physical inertia M^Lambda (2.10).
+
+The law ``h^Sigma = M^Lambda [xdd^d - K_D (xd - xd^d) - K_P Delta x]`` (2.23) is realized by
+feedback linearization in task space [35]:
+
+    tau = J^T M^Lambda (a - Jdot v - J Lambda^-1 tau_0) + tau_0 + Gamma - J^T h^d,
+    a = xdd^d - K_D (xd - xd^d) - K_P Delta x,
+
+with ``tau_0`` a posture torque that the dynamically consistent projector removes from the
+EE (``J Lambda^-1 N^T tau_0 = 0``, (3.82)). With an exact model the arm then obeys the generic
+form (2.20) with the physical inertia, ``M^Lambda xdd = h^Sigma - h^d + h`` (h^d = 0 gives
+(2.23) exactly).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..arm import Arm
+from .impedance import pose_error
+from .signals import ArmMeasurement, ArmSetpoint
+
+BAD_TASK_GAIN = "task-space gain {name} must be finite and > 0, got {value!r}"
+
+
+@dataclass(frozen=True)
+class TaskGains:
+    """Scalar gains K_P = kp I_6, K_D = kd I_6 of (2.23) (1/s^2, 1/s) and the posture PD."""
+
+    kp: float = 400.0
+    kd: float = 40.0
+    posture_kp: float = 10.0
+    posture_kd: float = 2.0 * np.sqrt(10.0)
+
+    def __post_init__(self):
+        for name in ("kp", "kd"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(BAD_TASK_GAIN.format(name=name, value=value))
+
+
+class TaskSpaceTracking:
+    """Task-space PD tracking with feedback linearization (2.23) of one arm.
+
+    Parameters
+    ----------
+    arm : Arm
+        The controller's own model (kinematics and Lambda_hat, Gamma_hat).
+    gains : TaskGains
+    wrench_feedforward : bool
+        Add ``-J^T h^d`` so the arm also supplies its share of the object load (3.16).
+    """
+
+    def __init__(self, arm: Arm, gains: TaskGains | None = None, wrench_feedforward: bool = True):
+        self.arm = arm
+        self.gains = TaskGains() if gains is None else gains
+        self.wrench_feedforward = bool(wrench_feedforward)
+        self.rest = None
+
+    def reset(self, q0, v0=None) -> None:
+        """Hold the posture at ``q0`` in the null space."""
+        self.rest = np.array(q0, dtype=float)
+
+    def task_acceleration(self, wMee, twist, sp: ArmSetpoint) -> np.ndarray:
+        """``a = xdd^d - K_D (xd - xd^d) - K_P Delta x`` of (2.23), shape (6,)."""
+        g = self.gains
+        return sp.acceleration - g.kd * (twist - sp.twist) - g.kp * pose_error(wMee, sp.pose).vector
+
+    def __call__(self, meas: ArmMeasurement, sp: ArmSetpoint) -> np.ndarray:
+        """Joint torques, shape (nv,), N m."""
+        if self.rest is None:
+            self.reset(meas.q)
+        q, v, g = meas.q, meas.v, self.gains
+        t = self.arm.terms(q, v)
+        a = self.task_acceleration(self.arm.ee_pose(q), t.J @ v, sp)
+        tau0 = -g.posture_kp * (q - self.rest) - g.posture_kd * v
+        X = np.linalg.solve(t.Lambda, np.column_stack([t.J.T, tau0]))     # Lambda^-1 [J^T, tau_0]
+        M_lambda = np.linalg.inv(t.J @ X[:, :6])                           # (2.10)
+        h_cmd = M_lambda @ (a - t.bias - t.J @ X[:, 6])
+        if self.wrench_feedforward:
+            h_cmd = h_cmd - sp.wrench
+        return t.J.T @ h_cmd + tau0 + t.Gamma

@@ -1,0 +1,169 @@
+"""Desired object trajectories x_o^d(t) for the cooperative controllers (section 3.3).
+
+A task moves the object frame {o} from its initial placement ``wMo0`` by a translation
+``delta`` (world axes, m) and a rotation by ``angle`` (rad) about a fixed world axis through
+the object's COM, along the quintic time law
+
+    s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5,  tau = t / T,
+
+which starts and ends at rest with zero acceleration (so the desired object wrench (2.25)
+is continuous). After ``T`` the object is held still. Twists are ``[p_dot; w]`` and
+accelerations ``[p_dd; w_dot]`` at the COM in world axes (DESIGN.md).
+
+Named tasks (:data:`TASKS`):
+
+- ``lift``: lift 0.2 m while rotating 30 degrees about the world y axis (the dual-Panda
+  beam's long axis) in 3 s;
+- ``rotate``: rotate 30 degrees about the world z axis in 3 s at constant height (the
+  counter-clockwise rotation of Example 8);
+- ``hold``: keep the initial placement (gravity compensation only).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .system import UnreachableGraspError
+
+UNKNOWN_TASK = "unknown task {name!r}; known tasks: {known}"
+BAD_TASK_DURATION = "task duration T must be a finite number > 0 s, got {value!r}"
+BAD_AXIS = "rotation axis must be a non-zero 3-vector, got {value!r}"
+UNREACHABLE_TASK = ("task {task!r} is not reachable: at t = {t:.3f} s (object at {xyz}) "
+                    "{reason}")
+
+
+@dataclass(frozen=True)
+class ObjectSetpoint:
+    """Desired object state at one instant.
+
+    Attributes
+    ----------
+    t : float
+        Time, s.
+    pose : pinocchio.SE3
+        ``wMo^d``, object frame in the world.
+    twist : ndarray, shape (6,)
+        ``[p_dot; w]`` at the COM, world axes, m/s and rad/s.
+    acceleration : ndarray, shape (6,)
+        ``[p_dd; w_dot]`` at the COM, world axes (classical), m/s^2 and rad/s^2.
+    """
+
+    t: float
+    pose: pin.SE3
+    twist: np.ndarray
+    acceleration: np.ndarray
+
+
+def quintic(t: float, T: float) -> tuple[float, float, float]:
+    """Quintic rest-to-rest time law s(t), s'(t), s''(t) on [0, T], clamped outside."""
+    if t <= 0.0:
+        return 0.0, 0.0, 0.0
+    if t >= T:
+        return 1.0, 0.0, 0.0
+    u = t / T
+    s = u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
+    ds = 30.0 * u**2 * (1.0 - u) ** 2 / T
+    dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / T**2
+    return s, ds, dds
+
+
+@dataclass(frozen=True)
+class ObjectTask:
+    """Translation ``delta`` plus rotation ``angle`` about world ``axis`` in ``T`` seconds.
+
+    Attributes
+    ----------
+    name : str
+    wMo0 : pinocchio.SE3
+        Initial object placement (the trajectory starts there, at rest).
+    delta : ndarray, shape (3,)
+        Total COM displacement, world axes, m.
+    angle : float
+        Total rotation, rad, about ``axis`` (right-hand rule).
+    axis : ndarray, shape (3,)
+        Unit rotation axis, world axes.
+    T : float
+        Motion duration, s.
+    """
+
+    name: str
+    wMo0: pin.SE3
+    delta: np.ndarray
+    angle: float
+    axis: np.ndarray
+    T: float
+
+    def __call__(self, t: float) -> ObjectSetpoint:
+        """The desired object placement, twist and acceleration at time ``t`` (s)."""
+        s, ds, dds = quintic(t, self.T)
+        R = pin.exp3(self.axis * (s * self.angle)) @ self.wMo0.rotation
+        pose = pin.SE3(R, self.wMo0.translation + s * self.delta)
+        twist = np.concatenate([ds * self.delta, ds * self.angle * self.axis])
+        acc = np.concatenate([dds * self.delta, dds * self.angle * self.axis])
+        return ObjectSetpoint(float(t), pose, twist, acc)
+
+
+TASKS = {
+    "lift": dict(delta=(0.0, 0.0, 0.2), angle=np.deg2rad(30.0), axis=(0.0, 1.0, 0.0), T=3.0),
+    "rotate": dict(delta=(0.0, 0.0, 0.0), angle=np.deg2rad(30.0), axis=(0.0, 0.0, 1.0), T=3.0),
+    "hold": dict(delta=(0.0, 0.0, 0.0), angle=0.0, axis=(0.0, 0.0, 1.0), T=1.0),
+}
+
+
+def make_task(name: str, wMo0: pin.SE3, **overrides) -> ObjectTask:
+    """The named task of :data:`TASKS` starting at ``wMo0``; keyword arguments override its
+    ``delta``, ``angle``, ``axis`` or ``T``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name, a non-positive or non-finite duration, or a zero axis.
+    """
+    if name not in TASKS:
+        raise ValueError(UNKNOWN_TASK.format(name=name, known=", ".join(sorted(TASKS))))
+    params = {**TASKS[name], **{k: v for k, v in overrides.items() if v is not None}}
+    T = params["T"]
+    if not (isinstance(T, (int, float)) and np.isfinite(T) and T > 0):
+        raise ValueError(BAD_TASK_DURATION.format(value=T))
+    axis = np.asarray(params["axis"], dtype=float)
+    if axis.shape != (3,) or not np.linalg.norm(axis) > 0:
+        raise ValueError(BAD_AXIS.format(value=params["axis"]))
+    return ObjectTask(name, pin.SE3(wMo0), np.asarray(params["delta"], dtype=float), float(params["angle"]),
+                      axis / np.linalg.norm(axis), float(T))
+
+
+def check_reachable(system, task: ObjectTask, samples: int = 16, min_sigma: float = 0.02) -> list:
+    """Close the chain along the task before simulating it; raise if any sample is unreachable.
+
+    Runs inverse kinematics (:meth:`CooperativeSystem.close_chain`) at ``samples`` instants of
+    ``[0, T]``, each from the previous solution, and requires every arm's sigma_min(J) to stay
+    above ``min_sigma`` (a stretched or folded arm cannot track the motion).
+
+    Returns
+    -------
+    list of list of ndarray
+        The joint configurations at the samples (a feasible path), per sample and arm.
+
+    Raises
+    ------
+    ValueError
+        Message :data:`UNREACHABLE_TASK` naming the time, the object position and the arm.
+    """
+    q, path = system.q0, []
+    for t in np.linspace(0.0, task.T, samples):
+        wMo = task(t).pose
+        xyz = np.array2string(wMo.translation, precision=3)
+        try:
+            q = system.close_chain(q, wMo, tol=1e-8)
+        except UnreachableGraspError as e:
+            raise ValueError(UNREACHABLE_TASK.format(task=task.name, t=t, xyz=xyz, reason=str(e))) from None
+        for i, (arm, qi) in enumerate(zip(system.arms, q)):
+            smin = arm.sigma_min(qi)
+            if smin < min_sigma:
+                reason = f"arm {i} ({arm.name!r}) is near a singularity, sigma_min(J) = {smin:.3g} < {min_sigma}"
+                raise ValueError(UNREACHABLE_TASK.format(task=task.name, t=t, xyz=xyz, reason=reason))
+        path.append(q)
+    return path
