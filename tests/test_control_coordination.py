@@ -1,0 +1,137 @@
+"""Object-level coordination and object tasks, against independent formulations.
+
+- inverse object dynamics (2.25) against Pinocchio's spatial-inertia Newton-Euler;
+- load distribution (3.16): G h_bar^d = h_o^d for Moore-Penrose and a weighted inverse;
+- internal wrench command (3.84): in Ker(G) (3.12), squeeze sign of Example 7;
+- kinematic coordination (3.32): setpoint twists are the finite-difference derivatives of the
+  setpoint poses, accelerations those of the twists, and rigid grasps keep EE distances;
+- tasks: quintic law derivatives by finite differences, end pose, clear errors.
+"""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from coop_pin.control import ObjectCoordinator, desired_object_wrench, internal_wrench_command, load_distribution
+from coop_pin.grasp import grasp_matrix
+from coop_pin.system import RigidObject
+from coop_pin.tasks import (BAD_TASK_DURATION, TASKS, UNKNOWN_TASK, ObjectSetpoint, check_reachable, make_task,
+                            quintic)
+
+ALG_TOL = 1e-9
+FD_H = 1e-5
+FD_TOL = 1e-6
+
+
+def test_desired_object_wrench_matches_pinocchio_newton_euler():
+    rng = np.random.default_rng(0)
+    obj = RigidObject(1.75, np.diag([0.146, 0.01, 0.12]))
+    R = pin.exp3(rng.normal(size=3))
+    v, w, a, dw = (rng.normal(size=3) for _ in range(4))
+    g = np.array([0.0, 0.0, -9.81])
+    sp = ObjectSetpoint(0.0, pin.SE3(R, rng.normal(size=3)), np.concatenate([v, w]), np.concatenate([a, dw]))
+    # body-frame spatial quantities at the COM; spatial acceleration = classical - w x v
+    Y = pin.Inertia(obj.mass, np.zeros(3), obj.inertia)
+    vb = pin.Motion(R.T @ v, R.T @ w)
+    ab = pin.Motion(R.T @ (a - np.cross(w, v) - g), R.T @ dw)                 # gravity as fictitious accel
+    fb = Y * ab + vb.cross(Y * vb)
+    expected = np.concatenate([R @ fb.linear, R @ fb.angular])
+    assert np.allclose(desired_object_wrench(obj, sp, g), expected, atol=ALG_TOL), "(2.25) != Newton-Euler"
+
+
+def test_static_object_wrench_is_weight_support():
+    obj = RigidObject(2.0, np.eye(3) * 0.1)
+    sp = ObjectSetpoint(0.0, pin.SE3.Identity(), np.zeros(6), np.zeros(6))
+    h = desired_object_wrench(obj, sp, [0, 0, -9.81])
+    assert np.allclose(h, [0, 0, 2.0 * 9.81, 0, 0, 0]), "h_g = [-m g; 0] (2.26) holds the object up"
+
+
+@pytest.mark.parametrize("N", [2, 3])
+def test_load_distribution_realizes_object_wrench(N):
+    rng = np.random.default_rng(N)
+    r = rng.normal(size=(N, 3)) * 0.4
+    G, h_o = grasp_matrix(r), rng.normal(size=6)
+    h_mp = load_distribution(G, h_o)
+    assert np.allclose(G @ h_mp.ravel(), h_o, atol=ALG_TOL), "G G^+ h_o^d != h_o^d (3.34)"
+    assert np.allclose(h_mp.ravel(), G.T @ np.linalg.solve(G @ G.T, h_o), atol=ALG_TOL), "default is not (3.28)"
+    W = np.diag(rng.uniform(0.5, 2.0, 6 * N))                                  # a weighted right inverse
+    h_w = load_distribution(G, h_o, inverse=lambda G: W @ G.T @ np.linalg.inv(G @ W @ G.T))
+    assert np.allclose(G @ h_w.ravel(), h_o, atol=ALG_TOL) and not np.allclose(h_w, h_mp)
+
+
+def test_internal_wrench_command_is_internal_and_squeezes():
+    r = np.array([[0.0, -0.4, 0.0], [0.0, 0.4, 0.0]])
+    e = (r[1] - r[0]) / np.linalg.norm(r[1] - r[0])
+    h = internal_wrench_command(r, np.concatenate([10.0 * e, np.zeros(3)]))
+    assert np.allclose(grasp_matrix(r) @ h.ravel(), 0, atol=ALG_TOL), "A^T z must lie in Ker(G) (3.12)"
+    assert h[1, :3] @ e == pytest.approx(10.0) and h[0, :3] @ e == pytest.approx(-10.0), "z > 0 squeezes"
+    assert np.allclose(h[:, 3:], 0, atol=ALG_TOL), "a pure squeeze along the beam needs no torques"
+    with pytest.raises(ValueError, match=r"expected \(6 \(N - 1\),\)"):
+        internal_wrench_command(r, np.zeros(5))
+
+
+@pytest.fixture(scope="module")
+def coordinator(systems):
+    system = systems["dual_panda_beam"]
+    task = make_task("lift", system.object_pose0)
+    c = ObjectCoordinator.from_system(system, task)
+    c.start([arm.ee_pose(q) for arm, q in zip(system.arms, system.q0)])
+    return c
+
+
+@pytest.mark.parametrize("t", [0.4, 1.5, 2.7])
+def test_kinematic_coordination_is_consistent_in_time(coordinator, t):
+    before, now, after = coordinator(t - FD_H), coordinator(t), coordinator(t + FD_H)
+    for i, (b, n, a) in enumerate(zip(before, now, after)):
+        v_fd = (a.pose.translation - b.pose.translation) / (2 * FD_H)
+        w_fd = pin.log3(a.pose.rotation @ b.pose.rotation.T) / (2 * FD_H)
+        assert np.allclose(n.twist, np.concatenate([v_fd, w_fd]), atol=FD_TOL), f"arm {i}: twist != d/dt pose"
+        assert np.allclose(n.acceleration, (a.twist - b.twist) / (2 * FD_H), atol=1e-5), f"arm {i}: accel"
+    d = [np.linalg.norm(s[1].pose.translation - s[0].pose.translation) for s in (before, now, after)]
+    assert np.allclose(d, 0.8, atol=1e-9), "exact grasps: the EE setpoints move as one rigid body"
+
+
+def test_coordinator_starts_on_measured_poses(systems, coordinator):
+    system = systems["dual_panda_beam"]
+    for arm, q, sp in zip(system.arms, system.q0, coordinator(0.0)):
+        err = pin.log6(arm.ee_pose(q).actInv(sp.pose)).vector
+        assert np.allclose(err, 0, atol=1e-9), "x_i^d(0) must equal the arm's initial pose"
+    h = np.array([sp.wrench for sp in coordinator(0.0)])
+    G = system.grasp_matrix(system.q0)
+    weight = system.object.mass * 9.81
+    assert np.allclose(G @ (-h).ravel(), [0, 0, weight, 0, 0, 0], atol=1e-9), "arms must carry the weight"
+
+
+def test_quintic_derivatives_by_finite_differences():
+    T = 3.0
+    for t in np.linspace(0.1, 2.9, 7):
+        s, ds, dds = quintic(t, T)
+        assert ds == pytest.approx((quintic(t + FD_H, T)[0] - quintic(t - FD_H, T)[0]) / (2 * FD_H), abs=1e-7)
+        assert dds == pytest.approx((quintic(t + FD_H, T)[1] - quintic(t - FD_H, T)[1]) / (2 * FD_H), abs=1e-6)
+    assert quintic(0.0, T) == (0.0, 0.0, 0.0) and quintic(T, T) == (1.0, 0.0, 0.0)
+
+
+def test_lift_task_end_pose():
+    wMo0 = pin.SE3(pin.rpy.rpyToMatrix(0.1, 0.2, 0.3), np.array([0.5, 0.0, 0.45]))
+    task = make_task("lift", wMo0)
+    end = task(10.0).pose
+    assert np.allclose(end.translation - wMo0.translation, [0, 0, 0.2])
+    angle = np.linalg.norm(pin.log3(end.rotation @ wMo0.rotation.T))
+    assert angle == pytest.approx(np.deg2rad(30.0)), "lift rotates 30 degrees"
+    assert np.allclose(task(10.0).twist, 0) and np.allclose(task(0.0).acceleration, 0)
+
+
+def test_task_errors_are_clear():
+    with pytest.raises(ValueError) as e:
+        make_task("fly", pin.SE3.Identity())
+    assert str(e.value) == UNKNOWN_TASK.format(name="fly", known=", ".join(sorted(TASKS)))
+    with pytest.raises(ValueError) as e:
+        make_task("lift", pin.SE3.Identity(), T=0.0)
+    assert str(e.value) == BAD_TASK_DURATION.format(value=0.0)
+
+
+def test_unreachable_task_is_reported_before_simulation(systems):
+    system = systems["dual_panda_beam"]
+    task = make_task("lift", system.object_pose0, delta=(0.0, 0.0, 1.5))
+    with pytest.raises(ValueError, match=r"task 'lift' is not reachable: at t = .* s \(object at"):
+        check_reachable(system, task, samples=6)
