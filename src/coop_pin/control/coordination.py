@@ -40,7 +40,7 @@ def desired_object_wrench(obj: RigidObject, sp: ObjectSetpoint, gravity) -> np.n
     I_w = sp.pose.rotation @ obj.inertia @ sp.pose.rotation.T
     w = sp.twist[3:]
     force = obj.mass * (sp.acceleration[:3] - np.asarray(gravity, dtype=float))
-    torque = I_w @ sp.acceleration[3:] + np.cross(w, I_w @ w)
+    torque = I_w @ sp.acceleration[3:] + _cross(w, I_w @ w)
     return np.concatenate([force, torque])
 
 
@@ -52,10 +52,12 @@ def load_distribution(G: np.ndarray, h_o_d: np.ndarray, inverse: Callable | None
     G : ndarray, shape (6, 6N)
         Grasp matrix (2.45).
     inverse : callable ``G -> G^+``, optional
-        Any generalized (right) inverse; defaults to Moore-Penrose, which is (3.25).
+        Any generalized (right) inverse; defaults to Moore-Penrose ``G^T (G G^T)^-1``
+        (3.28)-(3.29), which (3.25) writes out for grasps with ``sum_i r_i = 0``.
     """
-    Gp = np.linalg.pinv(G) if inverse is None else inverse(G)
-    return (Gp @ h_o_d).reshape(-1, 6)
+    if inverse is None:                                  # G^T (G G^T)^-1 h_o^d, (3.28)-(3.29)
+        return (G.T @ np.linalg.solve(G @ G.T, h_o_d)).reshape(-1, 6)
+    return (inverse(G) @ h_o_d).reshape(-1, 6)
 
 
 def internal_wrench_command(r: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -130,10 +132,15 @@ class ObjectCoordinator:
         if self.z is not None:
             h = h + internal_wrench_command(r, (self.z.reshape(-1, 2, 3) @ R.T).ravel())
         w, dw = sp.twist[3:], sp.acceleration[3:]
-        out = []
-        for i in range(self.N):
-            pose = pin.SE3(R @ self.o_R[i], sp.pose.translation + r[i] + self.offsets[i])
-            twist = np.concatenate([sp.twist[:3] + np.cross(w, r[i]), w])
-            acc = np.concatenate([sp.acceleration[:3] + np.cross(dw, r[i]) + np.cross(w, np.cross(w, r[i])), dw])
-            out.append(ArmSetpoint(pose, twist, acc, h[i]))
-        return out
+        w_r = _cross(w, r)
+        v = sp.twist[:3] + w_r                                                # (2.31)
+        a = sp.acceleration[:3] + _cross(dw, r) + _cross(w, w_r)             # (2.32)
+        return [ArmSetpoint(pin.SE3(R @ self.o_R[i], sp.pose.translation + r[i] + self.offsets[i]),
+                            np.concatenate([v[i], w]), np.concatenate([a[i], dw]), h[i]) for i in range(self.N)]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` for a (3,) and b (3,) or (n, 3); a fast replacement for ``np.cross``."""
+    b = np.asarray(b)
+    x, y, z = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a[1] * z - a[2] * y, a[2] * x - a[0] * z, a[0] * y - a[1] * x], axis=-1)

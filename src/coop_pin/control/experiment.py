@@ -1,0 +1,162 @@
+"""One call from a scenario and an object task to a checked closed-loop run and its summary.
+
+Shared by the tests, notebook 03, ``coop-pin simulate`` and the benchmark, so that they all
+run the same controllers with the same settings. Every setting is validated, and the task is
+checked for reachability by inverse kinematics along its path, *before* the simulation starts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from ..simulate import Simulator
+from ..tasks import check_reachable
+from .coordination import ObjectCoordinator
+from .feedback_linearization import JointGains, controller_arm
+from .impedance import ImpedanceParams
+from .loop import LoopResult, check_loop_settings, run_closed_loop
+from .position_impedance import PositionBasedImpedance
+from .tracking import TaskGains, TaskSpaceTracking
+
+CONTROLLERS = ("position_impedance", "task_tracking")
+UNKNOWN_CONTROLLER = "unknown controller {name!r}; expected one of {known}"
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """Controller and plant settings of a cooperative run.
+
+    Attributes
+    ----------
+    rate : float
+        Control rate, Hz (default 1 kHz, the thesis' T_s = 1 ms).
+    controller : {"position_impedance", "task_tracking"}
+    kp : float
+        Joint PD gain K_P of (2.7) (K_D = 2 sqrt(K_P)) for position-based impedance.
+    impedance : ImpedanceParams
+        Thesis 3.4.1 values by default.
+    task_gains : TaskGains
+        For ``controller="task_tracking"``.
+    feedforward : str
+        Acceleration feed-forward of the position-based impedance (see its module).
+    method, integrator, baumgarte, project : plant settings of :class:`~coop_pin.simulate.Simulator`.
+    substeps : int
+        Plant steps per control period.
+    """
+
+    rate: float = 1000.0
+    controller: str = "position_impedance"
+    kp: float = 1e3
+    impedance: ImpedanceParams = field(default_factory=ImpedanceParams)
+    task_gains: TaskGains = field(default_factory=TaskGains)
+    feedforward: str = "motion"
+    method: str = "pinocchio"
+    integrator: str = "euler"
+    baumgarte: tuple | None = (40.0, 400.0)
+    project: bool = False
+    substeps: int = 1
+
+    def check(self, duration: float) -> None:
+        """Raise ValueError for a bad rate, duration, substeps or controller name."""
+        check_loop_settings(self.rate, duration, self.substeps)
+        if self.controller not in CONTROLLERS:
+            raise ValueError(UNKNOWN_CONTROLLER.format(name=self.controller, known=CONTROLLERS))
+        JointGains.critically_damped(self.kp)
+
+
+def make_controllers(system, settings: LoopSettings, models=None) -> list:
+    """One controller per arm, each owning a copy of its arm (``models`` overrides the dynamic
+    model used for feedback linearization, e.g. :func:`perturbed_arm` estimates)."""
+    dt = 1.0 / settings.rate
+    out = []
+    for i, arm in enumerate(system.arms):
+        own = controller_arm(arm)
+        if settings.controller == "task_tracking":
+            out.append(TaskSpaceTracking(own if models is None else models[i], settings.task_gains))
+            continue
+        out.append(PositionBasedImpedance(own, settings.impedance, JointGains.critically_damped(settings.kp), dt,
+                                          model=None if models is None else models[i],
+                                          feedforward=settings.feedforward))
+    return out
+
+
+def run_task(system, task, duration: float, settings: LoopSettings | None = None, coordinator=None, models=None,
+             sensor=None, record_every: int = 1, progress=None, reachability: bool = True) -> LoopResult:
+    """Check everything, then run ``task`` on ``system`` in the closed loop.
+
+    Parameters
+    ----------
+    coordinator : ObjectCoordinator, optional
+        Defaults to one with the system's true object and grasps (exact knowledge).
+    reachability : bool
+        Run :func:`coop_pin.tasks.check_reachable` first (raises before any simulation).
+    """
+    settings = LoopSettings() if settings is None else settings
+    settings.check(duration)
+    if reachability:
+        check_reachable(system, task)
+    coordinator = ObjectCoordinator.from_system(system, task) if coordinator is None else coordinator
+    sim = Simulator(system, method=settings.method, integrator=settings.integrator, baumgarte=settings.baumgarte,
+                    project=settings.project)
+    return run_closed_loop(system, coordinator, make_controllers(system, settings, models), duration,
+                           rate=settings.rate, substeps=settings.substeps, sensor=sensor, simulator=sim,
+                           record_every=record_every, progress=progress)
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """Headline numbers of a run (all maxima over the recorded samples).
+
+    Attributes
+    ----------
+    position_error_peak, position_error_final : float     |p_o - p_o^d|, m
+    orientation_error_peak, orientation_error_final : float   angle of R_o R_o^d^T, rad
+    internal_force_peak, internal_torque_peak : float
+        Largest component of the Ker(G) part ``(I - G^+ G) h`` of the EE wrenches, N and N m.
+    residual_peak : float         grasp closure residual, m and rad
+    wall_time, realtime_factor : float
+    """
+
+    position_error_peak: float
+    position_error_final: float
+    orientation_error_peak: float
+    orientation_error_final: float
+    internal_force_peak: float
+    internal_torque_peak: float
+    residual_peak: float
+    wall_time: float
+    realtime_factor: float
+
+
+def pose_errors(result: LoopResult) -> tuple[np.ndarray, np.ndarray]:
+    """Object position (m) and orientation (rad) errors against the desired pose, shape (T,) each."""
+    P, D = result.trajectory.object_pose, result.object_pose_desired
+    dp = np.linalg.norm(P[:, :3] - D[:, :3], axis=1)
+    da = np.array([np.linalg.norm(pin.log3(_rot(a) @ _rot(b).T)) for a, b in zip(P, D)])
+    return dp, da
+
+
+def _rot(xyzquat) -> np.ndarray:
+    return pin.Quaternion(np.asarray(xyzquat[3:])).toRotationMatrix()
+
+
+def kernel_wrenches(system, result: LoopResult) -> np.ndarray:
+    """Ker(G) part ``(I - G^+ G) h`` of the true EE wrenches, shape (T, N, 6) (Theorem 1)."""
+    out = np.empty_like(result.trajectory.wrenches)
+    for k, (q, h) in enumerate(zip(result.trajectory.q, result.trajectory.wrenches)):
+        G = system.grasp_matrix([qi[:arm.nq] for arm, qi in zip(system.arms, q)])
+        hv = h.ravel()
+        out[k] = (hv - G.T @ np.linalg.solve(G @ G.T, G @ hv)).reshape(-1, 6)
+    return out
+
+
+def summarize(system, result: LoopResult) -> RunSummary:
+    """The :class:`RunSummary` of ``result``."""
+    dp, da = pose_errors(result)
+    h_int = kernel_wrenches(system, result)
+    return RunSummary(float(dp.max()), float(dp[-1]), float(da.max()), float(da[-1]),
+                      float(np.abs(h_int[:, :, :3]).max()), float(np.abs(h_int[:, :, 3:]).max()),
+                      float(result.trajectory.residual.max()), result.wall_time, result.realtime_factor)

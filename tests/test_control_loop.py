@@ -1,0 +1,185 @@
+"""The discrete-time cooperative loop on the dual-Panda beam: the thesis' control results on real arms.
+
+- Theorem 4: (3.16) + (3.32) track a 6-DoF object trajectory without internal wrenches;
+- Theorem 8: a commanded squeeze A^T z (3.84), (3.87) is realized and leaves the motion alone;
+- Assumption 1: position-based impedance on the joint-space plant against the task-space
+  ODE with virtual inertias; the discrepancy shrinks as the joint gains grow;
+- Example 8 in 3-D: a biased grasp length squeezes (L_hat < L) or pulls (L_hat > L) and the
+  object lags (leads) the commanded rotation;
+- loop mechanics: errors before any simulation, F/T sample-and-hold with bias and noise, each
+  controller sees only its own arm.
+
+Runs are short (1.5-2 s of a motion compressed to 1.5 s); plant: Pinocchio constraint
+dynamics, semi-implicit Euler at the 1 kHz control rate with Baumgarte stabilization.
+"""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from coop_pin.control import ObjectCoordinator, ImpedanceParams, perturbed_arm
+from coop_pin.control.experiment import LoopSettings, kernel_wrenches, pose_errors, run_task, summarize
+from coop_pin.control.ideal_model import IdealImpedanceModel
+from coop_pin.control.loop import (BAD_COUNT, BAD_DURATION, BAD_RATE, ForceTorqueSensor, check_loop_settings,
+                                   run_closed_loop)
+from coop_pin.tasks import make_task
+
+FAST = dict(T=1.5)                       # the thesis' motions, compressed to 1.5 s
+TRACK_POS_TOL = 1e-4                     # m: Theorem 4 on real arms at K_P = 1e3
+TRACK_ROT_TOL = 2e-4                     # rad
+INTERNAL_TOL = 0.02                      # N, N m: Ker(G) part of the wrenches under Theorem 4
+SQUEEZE = 10.0                           # N (Theorem 8)
+SQUEEZE_REL_TOL = 0.01                   # 1 %
+
+
+@pytest.fixture(scope="module")
+def beam(systems):
+    return systems["dual_panda_beam"]
+
+
+@pytest.fixture(scope="module")
+def lift_runs(beam):
+    """The fast lift without and with a 10 N squeeze along the beam (object axes)."""
+    task = make_task("lift", beam.object_pose0, **FAST)
+    plain = run_task(beam, task, 2.0)
+    z = np.zeros(6)
+    z[1] = SQUEEZE                                        # along the beam: EE 1 -> EE 2 is +y_o
+    squeeze = run_task(beam, task, 2.0, coordinator=ObjectCoordinator.from_system(beam, task, z=z),
+                       reachability=False)
+    return task, plain, squeeze
+
+
+def test_theorem4_tracks_without_internal_wrenches(beam, lift_runs):
+    _, run, _ = lift_runs
+    dp, da = pose_errors(run)
+    s = summarize(beam, run)
+    moving = run.trajectory.t <= 1.5
+    assert dp.max() < TRACK_POS_TOL and da.max() < TRACK_ROT_TOL, f"tracking errors {s}"
+    assert dp[-1] < 0.5 * dp[moving].max(), "position error must decay once the motion stops"
+    assert s.internal_force_peak < INTERNAL_TOL and s.internal_torque_peak < INTERNAL_TOL, f"internal wrench {s}"
+    dh = np.abs(run.trajectory.wrenches - run.desired_wrenches).max()
+    assert dh < 0.05, f"h_i must equal the allocated h_i^d (3.16) within 0.05 N, got {dh:.3g}"
+
+
+def test_theorem8_squeeze_is_realized_and_motion_unchanged(beam, lift_runs):
+    _, plain, squeeze = lift_runs
+    h_int = kernel_wrenches(beam, squeeze) - kernel_wrenches(beam, plain)
+    e = np.array([beam.arms[1].ee_pose(q[1]).translation - beam.arms[0].ee_pose(q[0]).translation
+                  for q in squeeze.trajectory.q])
+    e /= np.linalg.norm(e, axis=1, keepdims=True)
+    f2, f1 = np.einsum("ti,ti->t", h_int[:, 1, :3], e), np.einsum("ti,ti->t", h_int[:, 0, :3], e)
+    assert np.allclose(f2, SQUEEZE, rtol=SQUEEZE_REL_TOL) and np.allclose(f1, -SQUEEZE, rtol=SQUEEZE_REL_TOL), \
+        f"squeeze along the beam {f2.min():.4f}..{f2.max():.4f} N, expected {SQUEEZE} N within 1 %"
+    dpose = np.abs(squeeze.trajectory.object_pose - plain.trajectory.object_pose).max()
+    assert dpose < 1e-6, f"the squeeze changed the object motion by {dpose:.2e}"
+
+
+@pytest.mark.parametrize("scale, sign", [(0.9, +1), (1.1, -1)])
+def test_example8_biased_grasp_length(beam, scale, sign):
+    """L_hat = scale L: squeeze (+) for L_hat < L with a lagging (negative) rotation, pull (-)
+    and a leading rotation for L_hat > L."""
+    task = make_task("rotate", beam.object_pose0, **FAST)
+    grasps = [pin.SE3(g.rotation, scale * g.translation) for g in beam.grasps]
+    run = run_task(beam, task, 1.5, coordinator=ObjectCoordinator.from_system(beam, task, grasps=grasps),
+                   reachability=False, record_every=10)
+    P, D = run.trajectory.object_pose, run.object_pose_desired
+    ez = np.array([pin.log3(_R(a) @ _R(b).T)[2] for a, b in zip(P, D)])       # about the rotation axis z
+    h = kernel_wrenches(beam, run)
+    e = np.array([beam.arms[1].ee_pose(q[1]).translation - beam.arms[0].ee_pose(q[0]).translation
+                  for q in run.trajectory.q])
+    squeeze = np.einsum("ti,ti->t", h[:, 1, :3], e / np.linalg.norm(e, axis=1, keepdims=True))
+    assert sign * squeeze[-1] > 0.5, f"internal force along the beam {squeeze[-1]:.3f} N has the wrong sign"
+    assert -sign * ez[-1] > 5e-3, f"orientation error {ez[-1]:.4f} rad has the wrong sign"
+
+
+def _R(xyzquat):
+    return pin.Quaternion(np.asarray(xyzquat[3:])).toRotationMatrix()
+
+
+def test_assumption1_discrepancy_shrinks_with_joint_gains(beam):
+    """Position-based impedance on the joint-space plant vs the task-space ODE (2.46)-(2.47) with
+    virtual inertias, on the biased-grasp rotation (wrenches differ from h^d there)."""
+    task = make_task("rotate", beam.object_pose0, **FAST)
+    grasps = [pin.SE3(g.rotation, 0.9 * g.translation) for g in beam.grasps]
+
+    def coordinator():
+        return ObjectCoordinator.from_system(beam, task, grasps=grasps)
+
+    ref = coordinator()
+    ref.start([arm.ee_pose(q) for arm, q in zip(beam.arms, beam.q0)])
+    ideal = IdealImpedanceModel(beam, ref, ImpedanceParams()).simulate(1.5, 5e-3)
+    rot, force = [], []
+    for kp in (1e2, 1e3, 1e4):
+        run = run_task(beam, task, 1.5, LoopSettings(kp=kp), coordinator=coordinator(), reachability=False,
+                       record_every=5)
+        rot.append(max(np.linalg.norm(pin.log3(_R(a) @ _R(b).T)) for a, b in zip(run.trajectory.object_pose,
+                                                                                  ideal.object_pose)))
+        force.append(np.abs(run.trajectory.wrenches - ideal.wrenches)[:, :, :3].max())
+    assert rot[0] > rot[1] > rot[2] and rot[2] < 0.5 * rot[0], f"orientation discrepancy per K_P {rot}"
+    assert force[0] > force[1] > force[2] and force[2] < 0.5 * force[0], f"force discrepancy per K_P {force}"
+
+
+def test_hold_is_an_equilibrium_and_ft_sensor_is_sample_and_hold(beam):
+    task = make_task("hold", beam.object_pose0)
+    bias = np.array([[0.3, 0, 0, 0, 0, 0], [0, 0, -0.2, 0, 0, 0.05]])
+    run = run_task(beam, task, 0.05, sensor=ForceTorqueSensor(bias=bias), reachability=False)
+    traj = run.trajectory
+    assert np.allclose(run.measured_wrenches[1:], traj.wrenches[:-1] + bias, atol=1e-12), \
+        "F/T reading at t_k must be the last step's constraint wrench plus bias"
+    noisy = run_task(beam, task, 0.2, sensor=ForceTorqueSensor(noise_std=np.full(6, 0.5), seed=3),
+                     reachability=False)
+    d = noisy.measured_wrenches[1:] - noisy.trajectory.wrenches[:-1]
+    assert 0.45 < d.std() < 0.55 and abs(d.mean()) < 0.05, f"noise std {d.std():.3f} (0.5 asked)"
+    ideal = run_task(beam, task, 0.2, reachability=False)
+    dp, _ = pose_errors(ideal)
+    assert dp.max() < 1e-9, "holding still is an equilibrium of the closed loop"
+
+
+def test_controllers_see_only_their_own_arm(beam):
+    seen = []
+
+    class Spy:
+        def __init__(self, i):
+            self.i = i
+
+        def reset(self, q0, v0):
+            pass
+
+        def __call__(self, meas, sp):
+            seen.append((self.i, meas.q.copy()))
+            return beam.arms[self.i].nonlinear_effects(meas.q, meas.v) - beam.arms[self.i].jacobian(meas.q).T @ sp.wrench
+
+    task = make_task("hold", beam.object_pose0)
+    coord = ObjectCoordinator.from_system(beam, task)
+    run = run_closed_loop(beam, coord, [Spy(0), Spy(1)], 0.003)
+    for i, q in seen:
+        assert any(np.array_equal(q, row[i]) for row in run.trajectory.q), f"controller {i} got another arm's q"
+
+
+def test_bad_loop_settings_fail_before_simulation(beam):
+    task = make_task("hold", beam.object_pose0)
+    coord = ObjectCoordinator.from_system(beam, task)
+    with pytest.raises(ValueError) as e:
+        run_closed_loop(beam, coord, [None, None], 1.0, rate=0.0, simulator=object())
+    assert str(e.value) == BAD_RATE.format(value=0.0)
+    with pytest.raises(ValueError) as e:
+        check_loop_settings(1000.0, 1e-4)
+    assert str(e.value) == BAD_DURATION.format(dt=1e-3, value=1e-4)
+    with pytest.raises(ValueError) as e:
+        run_closed_loop(beam, coord, [None], 1.0, simulator=object())
+    assert str(e.value) == BAD_COUNT.format(n=1, N=2)
+    with pytest.raises(ValueError, match="not reachable"):
+        run_task(beam, make_task("lift", beam.object_pose0, delta=(0.0, 0.0, 1.5)), 1.0)
+
+
+def test_task_tracking_and_estimated_model_also_track(beam):
+    task = make_task("lift", beam.object_pose0, **FAST)
+    tracking = run_task(beam, task, 1.0, LoopSettings(controller="task_tracking"), reachability=False,
+                        record_every=10)
+    models = [perturbed_arm(arm, mass_scale=1.1, inertia_scale=1.1) for arm in beam.arms]
+    estimated = run_task(beam, task, 1.0, models=models, reachability=False, record_every=10)
+    exact = run_task(beam, task, 1.0, reachability=False, record_every=10)
+    for name, run, tol in (("task tracking (2.23)", tracking, 1e-3), ("10 % model error", estimated, 3e-3)):
+        dp, da = pose_errors(run)
+        assert dp.max() < tol and da.max() < tol, f"{name}: errors {dp.max():.2e} m, {da.max():.2e} rad"
+    assert pose_errors(estimated)[0].max() > pose_errors(exact)[0].max(), "model errors must cost accuracy"
