@@ -183,3 +183,18 @@ def test_task_tracking_and_estimated_model_also_track(beam):
         dp, da = pose_errors(run)
         assert dp.max() < tol and da.max() < tol, f"{name}: errors {dp.max():.2e} m, {da.max():.2e} rad"
     assert pose_errors(estimated)[0].max() > pose_errors(exact)[0].max(), "model errors must cost accuracy"
+
+
+def test_full_acceleration_feedforward_diverges_with_delayed_ft(beam):
+    """(2.7) with xidd^d = xidd* verbatim feeds the one-period-old F/T reading straight back
+    through feedback linearization; at the thesis' m = 10 kg against M^Lambda_yy = 10.4 kg the
+    internal wrench grows every sample. The default ("motion") stays at rest."""
+    task = make_task("hold", beam.object_pose0)
+    runs = {}
+    for ff in ("full", "motion"):
+        try:
+            run = run_task(beam, task, 0.06, LoopSettings(feedforward=ff), reachability=False)
+            runs[ff] = float(np.abs(kernel_wrenches(beam, run)).max())
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError):
+            runs[ff] = np.inf
+    assert runs["full"] > 1.0 and runs["motion"] < 1e-6, f"Ker(G) wrench after 60 ms: {runs}"
