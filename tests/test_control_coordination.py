@@ -46,6 +46,13 @@ def test_static_object_wrench_is_weight_support():
     assert np.allclose(h, [0, 0, 2.0 * 9.81, 0, 0, 0]), "h_g = [-m g; 0] (2.26) holds the object up"
 
 
+def test_fast_grasp_matrix_equals_reference():
+    from coop_pin.control.coordination import _grasp_matrix
+
+    r = np.random.default_rng(9).normal(size=(3, 3))
+    assert np.array_equal(_grasp_matrix(r), grasp_matrix(r)), "coordinator's G differs from (2.45) in grasp.py"
+
+
 @pytest.mark.parametrize("N", [2, 3])
 def test_load_distribution_realizes_object_wrench(N):
     rng = np.random.default_rng(N)

@@ -148,6 +148,17 @@ def test_position_impedance_maps_commanded_acceleration(panda, inverse):
     assert np.allclose(x_dd, expected, atol=1e-8), "(2.17) must reproduce xdd* of (2.11) at xi*"
 
 
+def test_ee_kinematics_matches_arm(panda):
+    from coop_pin.control.position_impedance import ee_kinematics
+
+    rng = np.random.default_rng(8)
+    arm = Arm.from_robot("panda", base=random_pose(rng))
+    v = rng.normal(size=7)
+    wMee, J, bias = ee_kinematics(arm, Q, v)
+    assert np.allclose(wMee.homogeneous, arm.ee_pose(Q).homogeneous, atol=ALG_TOL)
+    assert np.allclose(J, arm.jacobian(Q), atol=ALG_TOL) and np.allclose(bias, arm.bias_acceleration(Q, v), atol=ALG_TOL)
+
+
 def test_admittance_settles_at_static_deflection(panda):
     """Constant wrench h - h^d on a still setpoint: x* - x^d -> K^-1 (h - h^d) (translation exact,
     rotation |t| = kappa sin(theta))."""

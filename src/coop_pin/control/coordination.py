@@ -22,7 +22,7 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
-from ..grasp import grasp_matrix, relative_constraint_matrix
+from ..grasp import relative_constraint_matrix
 from ..system import RigidObject
 from ..tasks import ObjectSetpoint
 from .signals import ArmSetpoint
@@ -128,7 +128,7 @@ class ObjectCoordinator:
         sp = self.task(t)
         R = sp.pose.rotation
         r = self.o_r @ R.T                                                    # world-axes ^o r_i
-        h = -load_distribution(grasp_matrix(r), desired_object_wrench(self.object, sp, self.gravity), self.inverse)
+        h = -load_distribution(_grasp_matrix(r), desired_object_wrench(self.object, sp, self.gravity), self.inverse)
         if self.z is not None:
             h = h + internal_wrench_command(r, (self.z.reshape(-1, 2, 3) @ R.T).ravel())
         w, dw = sp.twist[3:], sp.acceleration[3:]
@@ -140,7 +140,15 @@ class ObjectCoordinator:
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` for a (3,) and b (3,) or (n, 3); a fast replacement for ``np.cross``."""
-    b = np.asarray(b)
-    x, y, z = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a[1] * z - a[2] * y, a[2] * x - a[0] * z, a[0] * y - a[1] * x], axis=-1)
+    """``a x b`` for a (3,) and b (3,) or (n, 3), as ``b S(a)^T``; much faster than ``np.cross``."""
+    return np.asarray(b) @ pin.skew(a).T
+
+
+def _grasp_matrix(r: np.ndarray) -> np.ndarray:
+    """G of (2.45) as :func:`coop_pin.grasp.grasp_matrix`, built without per-block temporaries."""
+    N = len(r)
+    G = np.zeros((6, 6 * N))
+    for i in range(N):
+        G[0, 6 * i] = G[1, 6 * i + 1] = G[2, 6 * i + 2] = G[3, 6 * i + 3] = G[4, 6 * i + 4] = G[5, 6 * i + 5] = 1.0
+        G[3:, 6 * i:6 * i + 3] = pin.skew(r[i])
+    return G

@@ -63,9 +63,14 @@ def feedback_linearization(model: Arm, q, v, mu, tau_d=None) -> np.ndarray:
         Commanded joint acceleration.
     tau_d : ndarray, shape (nv,), optional
         Feed-forward torque, e.g. ``-J^T h^d`` for an expected EE wrench h^d (2.9).
+
+    Notes
+    -----
+    ``Lambda_hat mu + Gamma_hat`` is evaluated in one pass as the inverse dynamics
+    ``rnea(q, v, mu)`` of the model (with its gravity), which equals it exactly.
     """
-    tau = model.joint_inertia(q) @ mu + model.nonlinear_effects(q, v)
-    return tau if tau_d is None else tau + tau_d
+    tau = pin.rnea(model.model, model.data, np.asarray(q, float), np.asarray(v, float), np.asarray(mu, float))
+    return tau.copy() if tau_d is None else tau + tau_d
 
 
 def controller_arm(arm: Arm) -> Arm:

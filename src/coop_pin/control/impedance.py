@@ -104,8 +104,19 @@ class PoseError:
 
 def pose_error(wMee: pin.SE3, wMdes: pin.SE3) -> PoseError:
     """Actual minus desired pose as used in (2.16) and (2.23)."""
-    dq = quat_wxyz(wMee.rotation @ wMdes.rotation.T)
-    return PoseError(wMee.translation - wMdes.translation, float(dq[0]), dq[1:])
+    deta, deps = _relative_quaternion(wMee.rotation @ wMdes.rotation.T)
+    return PoseError(wMee.translation - wMdes.translation, deta, deps)
+
+
+def _relative_quaternion(R: np.ndarray) -> tuple[float, np.ndarray]:
+    """Unit quaternion ``(eta >= 0, eps)`` of R: ``eta = sqrt(1 + tr R) / 2`` and
+    ``eps = vee(R - R^T) / (4 eta)``, with Pinocchio's conversion near a half turn."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > -0.5:
+        eta = 0.5 * np.sqrt(1.0 + tr)
+        return float(eta), np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (4.0 * eta)
+    dq = quat_wxyz(R)
+    return float(dq[0]), dq[1:]
 
 
 def stiffness_wrench(wMee: pin.SE3, wMdes: pin.SE3, k: float, kappa: float) -> np.ndarray:

@@ -138,7 +138,7 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
     if len(controllers) != system.N:
         raise ValueError(BAD_COUNT.format(n=len(controllers), N=system.N))
     sensor = (sensor or ForceTorqueSensor()).checked(system.N)
-    rng = np.random.default_rng(sensor.seed)
+    rng = np.random.default_rng(sensor.seed) if np.any(sensor.noise_std) else None
     sim = Simulator(system) if simulator is None else simulator
     q = [np.array(x, dtype=float) for x in (system.q0 if q0 is None else q0)]
     v = [np.zeros(arm.nv) for arm in system.arms]
@@ -149,7 +149,9 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
     rec, t_start = _Recorder(system), time.perf_counter()
     for k in range(steps + 1):
         t, setpoints = k * dt, coordinator(k * dt)
-        h_meas = wrench + sensor.bias + sensor.noise_std * rng.standard_normal(wrench.shape)
+        h_meas = wrench + sensor.bias
+        if rng is not None:
+            h_meas = h_meas + sensor.noise_std * rng.standard_normal(wrench.shape)
         tau = [c(ArmMeasurement(t, qi, vi, hi), sp) for c, qi, vi, hi, sp in zip(controllers, q, v, h_meas, setpoints)]
         if k < steps:
             q_next, v_next, now, last = _advance(sim, q, v, tau, dt, substeps)

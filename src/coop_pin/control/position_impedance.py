@@ -30,6 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from ..arm import Arm
 from .feedback_linearization import JointGains, feedback_linearization, joint_pd
@@ -126,15 +127,32 @@ class PositionBasedImpedance:
         """xidd* of (2.17) from the impedance acceleration (2.11) at the commanded state, and
         its part ``J^+ M^-1 (h - h^d)`` driven directly by the wrench reading."""
         q, v = self.q_cmd, self.v_cmd
-        J = self.arm.jacobian(q)
-        x_dd = impedance_acceleration(self.params, self.arm.ee_pose(q), J @ v, sp, wrench)
+        wMee, J, bias = ee_kinematics(self.arm, q, v)
+        x_dd = impedance_acceleration(self.params, wMee, J @ v, sp, wrench)
         Jp = self._inverse(q, J)
         a0 = self.nullspace(q, v, self.rest)
-        a_cmd = Jp @ (x_dd - self.arm.bias_acceleration(q, v)) + a0 - Jp @ (J @ a0)
+        a_cmd = Jp @ (x_dd - bias) + a0 - Jp @ (J @ a0)
         return a_cmd, Jp @ (self.params.M_inv @ (np.asarray(wrench) - sp.wrench))
 
     def _inverse(self, q, J) -> np.ndarray:
+        """J^+ of (2.17): Moore-Penrose ``J^T (J J^T)^-1`` or ``Lambda^-1 J^T M^Lambda`` (3.82)."""
         if self.jacobian_inverse == "pinv":
             return J.T @ np.linalg.inv(J @ J.T)
         LinvJT = np.linalg.solve(self.model.joint_inertia(q), J.T)
         return LinvJT @ np.linalg.inv(J @ LinvJT)
+
+
+def ee_kinematics(arm: Arm, q, v):
+    """``(wMee, J, Jdot v)`` of ``arm`` at ``(q, v)`` from one forward-kinematics pass.
+
+    Same quantities (world axes at the EE origin, classical acceleration) as
+    :meth:`Arm.ee_pose`, :meth:`Arm.jacobian` and :meth:`Arm.bias_acceleration`.
+    """
+    model, data, R = arm.model, arm.data, arm.base.rotation
+    pin.forwardKinematics(model, data, q, v, np.zeros(arm.nv))
+    bMee = pin.updateFramePlacement(model, data, arm.ee_id)
+    pin.computeJointJacobians(model, data)
+    J = pin.getFrameJacobian(model, data, arm.ee_id, pin.LOCAL_WORLD_ALIGNED)
+    a = pin.getFrameClassicalAcceleration(model, data, arm.ee_id, pin.LOCAL_WORLD_ALIGNED)
+    J = np.vstack([R @ J[:3], R @ J[3:]])
+    return arm.base * bMee, J, np.concatenate([R @ a.linear, R @ a.angular])

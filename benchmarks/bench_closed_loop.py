@@ -1,0 +1,107 @@
+"""Wall time of the dual-Panda cooperative closed loop at 1 kHz, and where it goes.
+
+Run from the repository root::
+
+    PYTHONPATH=src python benchmarks/bench_closed_loop.py [--duration 10] [--repeats 3] [--out FILE]
+
+Target (issue 4): 10 s of simulated time in <= 2 s of wall time on the 2-core container.
+Measured side by side in one process (medians over ``--repeats``):
+
+1. the full loop (``lift`` task, position-based impedance, Pinocchio constraint dynamics,
+   semi-implicit Euler at the control period, Baumgarte (40, 400), recording every 100th
+   instant), and the same with the Gauss (2.47) plant;
+2. its parts per control period: one plant step, the two arm controllers, the coordinator.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from coop_pin.control import ArmMeasurement, ObjectCoordinator  # noqa: E402
+from coop_pin.control.experiment import LoopSettings, make_controllers, run_task  # noqa: E402
+from coop_pin.control.loop import holding_torques  # noqa: E402
+from coop_pin.scenario import load_scenario  # noqa: E402
+from coop_pin.simulate import Simulator  # noqa: E402
+from coop_pin.tasks import make_task  # noqa: E402
+
+SCENARIO = Path(__file__).resolve().parents[1] / "robots" / "dual_panda_beam.toml"
+TARGET_S = 2.0
+CALLS = 2000
+
+
+def per_call_us(fn, calls=CALLS, repeats=3) -> float:
+    """Median over ``repeats`` of the mean time of one call, microseconds."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        times.append((time.perf_counter() - t0) / calls * 1e6)
+    return float(np.median(times))
+
+
+def full_loop(system, task, duration, repeats, method) -> float:
+    settings = LoopSettings(method=method)
+    walls = [run_task(system, task, duration, settings, record_every=100, reachability=False).wall_time
+             for _ in range(repeats)]
+    return float(np.median(walls))
+
+
+def parts(system, task) -> dict:
+    q, v = system.q0, [np.zeros(a.nv) for a in system.arms]
+    coord = ObjectCoordinator.from_system(system, task)
+    coord.start([a.ee_pose(qi) for a, qi in zip(system.arms, q)])
+    sp = coord(0.5)
+    tau = holding_torques(system, q, v, sp)
+    ctrls = make_controllers(system, LoopSettings())
+    for c, qi, vi in zip(ctrls, q, v):
+        c.reset(qi, vi)
+    meas = [ArmMeasurement(0.5, qi, vi, s.wrench) for qi, vi, s in zip(q, v, sp)]
+    out = {"coordinator_us": per_call_us(lambda: coord(0.5)),
+           "controllers_us": per_call_us(lambda: [c(m, s) for c, m, s in zip(ctrls, meas, sp)])}
+    for method in ("pinocchio", "gauss"):
+        sim = Simulator(system, method=method, integrator="euler", baumgarte=(40.0, 400.0), project=False)
+        out[f"plant_step_{method}_us"] = per_call_us(lambda: sim.step(q, v, tau, 1e-3), calls=CALLS // 2)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--duration", type=float, default=10.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--out", type=Path, default=None, help="write the results as JSON (atomically)")
+    args = ap.parse_args(argv)
+    system = load_scenario(SCENARIO)
+    task = make_task("lift", system.object_pose0)
+    res = {"machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.python_version()}",
+           "duration_s": args.duration, "rate_hz": 1000.0, "target_wall_s": TARGET_S}
+    res.update(parts(system, task))
+    for method in ("pinocchio", "gauss"):
+        res[f"wall_{method}_s"] = full_loop(system, task, args.duration, args.repeats, method)
+    res["per_step_pinocchio_us"] = res["wall_pinocchio_s"] / (args.duration * 1000.0) * 1e6
+    res["ratio_to_target"] = res["wall_pinocchio_s"] / TARGET_S
+    for k, val in res.items():
+        print(f"{k:26s} {val:.4g}" if isinstance(val, float) else f"{k:26s} {val}")
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=args.out.parent, suffix=".tmp")
+        with os.fdopen(fd, "w") as f:
+            json.dump(res, f, indent=2)
+        os.replace(tmp, args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
