@@ -49,6 +49,20 @@ def lift_runs(beam):
     return task, plain, squeeze
 
 
+def test_theorem4_is_exact_in_the_task_space_model(beam):
+    """With Assumption 1 holding exactly (the ODE (2.46)-(2.47) with virtual inertias), (3.16) and
+    (3.32) give x_o = x_o^d and h_i = h_i^d to integration accuracy (RK4, 10 ms: 1e-7)."""
+    task = make_task("lift", beam.object_pose0, **FAST)
+    coord = ObjectCoordinator.from_system(beam, task)
+    coord.start([arm.ee_pose(q) for arm, q in zip(beam.arms, beam.q0)])
+    ideal = IdealImpedanceModel(beam, coord, ImpedanceParams()).simulate(1.5, 1e-2)
+    for t, pose, h in zip(ideal.t, ideal.object_pose, ideal.wrenches):
+        des = task(t).pose
+        assert np.linalg.norm(pose[:3] - des.translation) < 1e-7, f"object position off at t = {t}"
+        assert np.linalg.norm(pin.log3(_R(pose) @ des.rotation.T)) < 1e-7, f"object orientation off at t = {t}"
+        assert np.allclose(h, [sp.wrench for sp in coord(t)], atol=1e-6), f"h != h^d at t = {t}"
+
+
 def test_theorem4_tracks_without_internal_wrenches(beam, lift_runs):
     _, run, _ = lift_runs
     dp, da = pose_errors(run)

@@ -2,12 +2,11 @@
 (``x_i = x_i*``, ideal tracking) and Assumption 2 (rigid grasps), i.e. the ODE (2.46)-(2.47)
 with the *virtual* inertias M_i of (2.13) and ``h_i^Sigma = h_i^x - h_i^d`` (2.21).
 
-Its state is the object's pose and twist; EE i follows rigidly, ``wMee_i = wMo oMee_i``. Each
-instant is solved by Gauss' principle in the structured form of
-:func:`coop_pin.dynamics.solve_object_level`; time is integrated by classical RK4 on
-``(p, R, p_dot, w)`` with R re-orthonormalized after every step. The controllers are evaluated
-continuously (no sampling), so comparing this model with the sampled joint-space loop shows
-how good Assumption 1 is on real arms.
+The object-level ODE itself is :class:`coop_pin.dynamics.object_level.ObjectLevelModel`
+(structured Gauss solve, RK4 on the object state); this module supplies the impedance
+controllers (2.21)-(2.22) evaluated on the rigidly attached EE states ``wMee_i = wMo oMee_i``.
+The controllers are evaluated continuously (no sampling), so comparing this model with the
+sampled joint-space loop shows how good Assumption 1 is on real arms.
 """
 
 from __future__ import annotations
@@ -17,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..dynamics import solve_object_level
-from ..dynamics.terms import grasp_blocks
+from ..dynamics.object_level import ObjectLevelModel, ObjectState
+from ..spatial import quat_wxyz
 from .impedance import impedance_sigma
 
 
@@ -56,57 +55,32 @@ class IdealImpedanceModel:
     def __init__(self, system, coordinator, params):
         self.system, self.coordinator = system, coordinator
         self.params = list(params) if isinstance(params, (list, tuple)) else [params] * system.N
-        self.M = np.array([p.M for p in self.params])
+        obj = system.object
+        self.model = ObjectLevelModel(obj.mass, obj.inertia, np.array([g.translation for g in system.grasps]),
+                                      np.array([p.M for p in self.params]), system.gravity)
 
-    def solve(self, t: float, wMo: pin.SE3, twist: np.ndarray):
-        """Object acceleration and EE wrenches at one instant (:class:`ObjectLevelResult`)."""
-        sys = self.system
-        r = sys.grasp_vectors(wMo)
-        w = twist[3:]
-        ee_twists = [np.concatenate([twist[:3] + np.cross(w, ri), w]) for ri in r]
-        h_sigma = np.array([impedance_sigma(p, wMo * g, tw, sp) for p, g, tw, sp
-                            in zip(self.params, sys.grasps, ee_twists, self.coordinator(t))])
-        I_w = wMo.rotation @ sys.object.inertia @ wMo.rotation.T
-        h_o_sigma = np.concatenate([sys.object.mass * sys.gravity, -np.cross(w, I_w @ w)])      # (2.28)
-        b = np.zeros((sys.N, 6))
-        b[:, :3] = np.cross(w, np.cross(w, r))                                                   # (2.41)
-        return solve_object_level(sys.object.spatial_inertia(wMo.rotation), h_o_sigma, self.M, h_sigma,
-                                  grasp_blocks(r), b)
+    def h_sigma(self, t: float, state: ObjectState) -> np.ndarray:
+        """``h_i^Sigma = h_i^x - h_i^d`` (2.21) of every EE at the rigidly attached state, (N, 6)."""
+        wMo = pin.SE3(state.rotation, state.p)
+        w = state.twist[3:]
+        out = []
+        for p, g, sp in zip(self.params, self.system.grasps, self.coordinator(t)):
+            r = wMo.rotation @ g.translation
+            twist = np.concatenate([state.twist[:3] + np.cross(w, r), w])
+            out.append(impedance_sigma(p, wMo * g, twist, sp))
+        return np.array(out)
 
     def simulate(self, duration: float, dt: float, wMo0: pin.SE3 | None = None) -> IdealResult:
         """RK4 from rest at ``wMo0`` (default: the system's initial object pose)."""
-        steps = int(round(duration / dt))
-        x = _pack(self.system.object_pose0 if wMo0 is None else wMo0, np.zeros(6))
-        rows = []
+        wMo0 = self.system.object_pose0 if wMo0 is None else wMo0
+        state = ObjectState(wMo0.translation.copy(), quat_wxyz(wMo0.rotation), np.zeros(6))
+        rows, steps = [], int(round(duration / dt))
         for k in range(steps + 1):
             t = k * dt
-            wMo, tw = _unpack(x)
-            rows.append((t, pin.SE3ToXYZQUAT(wMo), tw, self.solve(t, wMo, tw).wrenches))
+            res = self.model.solve(state, self.h_sigma(t, state))
+            pose = pin.SE3ToXYZQUAT(pin.SE3(state.rotation, state.p))
+            rows.append((t, pose, state.twist.copy(), res.wrenches))
             if k < steps:
-                x = _pack(*_unpack(self._rk4(t, x, dt)))
+                state = self.model.step(state, self.h_sigma, t, dt)
         t, pose, twist, h = (np.array(c) for c in zip(*rows))
         return IdealResult(t, pose, twist, h)
-
-    def _f(self, t, x) -> np.ndarray:
-        wMo, tw = _unpack(x, orthonormalize=False)
-        a = self.solve(t, wMo, tw).object_acceleration
-        return np.concatenate([tw[:3], (pin.skew(tw[3:]) @ wMo.rotation).ravel(), a])
-
-    def _rk4(self, t, x, dt) -> np.ndarray:
-        k1 = self._f(t, x)
-        k2 = self._f(t + dt / 2, x + dt / 2 * k1)
-        k3 = self._f(t + dt / 2, x + dt / 2 * k2)
-        k4 = self._f(t + dt, x + dt * k3)
-        return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-
-
-def _pack(wMo: pin.SE3, twist) -> np.ndarray:
-    return np.concatenate([wMo.translation, wMo.rotation.ravel(), twist])
-
-
-def _unpack(x, orthonormalize=True):
-    R = x[3:12].reshape(3, 3)
-    if orthonormalize:
-        U, _, Vt = np.linalg.svd(R)
-        R = U @ Vt
-    return pin.SE3(R, x[:3].copy()), x[12:18].copy()
