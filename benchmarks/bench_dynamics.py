@@ -7,7 +7,8 @@ Run from the repository root::
 Part 1: ``system.constrained_dynamics`` for N = 2, 3, 4, 8 Franka Pandas on a circle around a
 disc, chain closed by IK, at one random consistent state. The three methods are timed side by
 side in one run (interleaved repeats, medians). Gauss runs with its regularity check (it needs
-M^Lambda); KKT and Pinocchio without (they do not).
+M^Lambda); KKT and Pinocchio without (they do not). Times are CPU time of this process
+(``time.process_time``), medians of interleaved repeats; wall-clock medians are listed too.
 Part 2: the object-level ODE (``ObjectLevelModel``) for N = 2 ... 64 end effectors: one
 Gauss solve and one RK4 step, with the scaling exponent fitted on N = 8 ... 64.
 The results (and the machine) are printed as Markdown and written atomically as JSON.
@@ -60,11 +61,13 @@ def panda_ring(N: int, base_radius=0.8, grasp_radius=0.25, height=0.45) -> Coope
     return system
 
 
-def median_us(fn, number: int) -> float:
-    t0 = time.perf_counter()
+def median_us(fn, number: int, clock=time.process_time) -> float:
+    """Mean time of ``number`` calls in microseconds; CPU time of this process by default
+    (on a shared machine wall time mostly measures the other jobs)."""
+    t0 = clock()
     for _ in range(number):
         fn()
-    return (time.perf_counter() - t0) / number * 1e6
+    return (clock() - t0) / number * 1e6
 
 
 def bench_arms(Ns, repeats, number, seed=0):
@@ -81,11 +84,14 @@ def bench_arms(Ns, repeats, number, seed=0):
         scale = np.abs(res["gauss"].wrenches).max()
         agree = {m: float(np.abs(res[m].wrenches - res["gauss"].wrenches).max() / scale) for m in ("kkt", "pinocchio")}
         samples = {m: [] for m in METHODS}
+        wall = {m: [] for m in METHODS}
         for _ in range(repeats):                      # interleaved: load changes hit all methods alike
             for m in METHODS:
                 samples[m].append(median_us(calls[m], number))
+                wall[m].append(median_us(calls[m], number // 3 + 1, time.perf_counter))
         us = {m: float(np.median(samples[m])) for m in METHODS}
-        rows.append({"N": N, "us": us, "gauss/pinocchio": us["gauss"] / us["pinocchio"],
+        rows.append({"N": N, "us": us, "wall_us": {m: float(np.median(wall[m])) for m in METHODS},
+                     "gauss/pinocchio": us["gauss"] / us["pinocchio"],
                      "gauss/kkt": us["gauss"] / us["kkt"], "rel_wrench_diff": agree,
                      "condition": res["gauss"].condition})
         print(f"  N={N}: " + ", ".join(f"{m} {us[m]:.1f} us" for m in METHODS), flush=True)
@@ -141,12 +147,13 @@ def write_json_atomic(path: Path, payload: dict) -> None:
 
 
 def markdown(result) -> str:
-    lines = ["| N arms | gauss (us) | kkt (us) | pinocchio (us) | gauss / pinocchio | gauss / kkt | max rel. wrench diff (kkt, pin) |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| N arms | gauss (us) | kkt (us) | pinocchio (us) | gauss / pinocchio | gauss / kkt | wall: gauss, kkt, pinocchio (us) | max rel. wrench diff (kkt, pin) |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in result["arms"]:
-        u, d = r["us"], r["rel_wrench_diff"]
+        u, w, d = r["us"], r["wall_us"], r["rel_wrench_diff"]
         lines.append(f"| {r['N']} | {u['gauss']:.1f} | {u['kkt']:.1f} | {u['pinocchio']:.1f} | "
-                     f"{r['gauss/pinocchio']:.2f} | {r['gauss/kkt']:.2f} | {d['kkt']:.1e}, {d['pinocchio']:.1e} |")
+                     f"{r['gauss/pinocchio']:.2f} | {r['gauss/kkt']:.2f} | {w['gauss']:.0f}, {w['kkt']:.0f}, {w['pinocchio']:.0f} | "
+                     f"{d['kkt']:.1e}, {d['pinocchio']:.1e} |")
     lines += ["", "| N end effectors | Gauss solve (us) | RK4 step (us) |", "|---|---|---|"]
     lines += [f"| {r['N']} | {r['solve_us']:.1f} | {r['rk4_step_us']:.1f} |" for r in result["object_level"]]
     e = result["exponents"]

@@ -66,7 +66,7 @@ def constrained_dynamics(system, q, v, tau, method: str = "gauss", baumgarte=Non
     """
     if method not in METHODS:
         raise ValueError(UNKNOWN_METHOD.format(method=method, methods=METHODS))
-    Q, V, T = (_stacked(system, x, name) for x, name in ((q, "q"), (v, "v"), (tau, "tau")))
+    Q, V, T = _stacked(system, q, v, tau)
     baumgarte = _check_baumgarte(baumgarte)
     if method == "gauss":
         terms = task_terms(system, Q, V, T, baumgarte)
@@ -96,24 +96,31 @@ def check_regular_arms(system, J) -> None:
             raise SingularPoseError(system.arms[i].name, sigma_min, float(stack.singular_tol[i]))
 
 
-def _stacked(system, x, name) -> np.ndarray:
-    """Per-arm arrays -> one float vector of length sum(nv), with clear errors for bad input."""
-    if len(x) != system.N:
-        raise ValueError(WRONG_COUNT.format(name=name, got=len(x), N=system.N))
+def _stacked(system, q, v, tau):
+    """Per-arm arrays -> three float vectors of length sum(nv), with clear errors for bad input."""
+    nv = stack_for(system).nv
+    for x, name in ((q, "q"), (v, "v"), (tau, "tau")):
+        if len(x) != system.N:
+            raise ValueError(WRONG_COUNT.format(name=name, got=len(x), N=system.N))
     try:
-        flat = np.concatenate(x)
-        ok = flat.ndim == 1 and [len(xi) for xi in x] == stack_for(system).nv
+        flat = np.concatenate([*q, *v, *tau])
+        ok = flat.ndim == 1 and [len(x) for x in q] == nv and [len(x) for x in v] == nv and [len(x) for x in tau] == nv
     except (ValueError, TypeError):
         ok = False
-    if not ok:
-        for i, (arm, xi) in enumerate(zip(system.arms, x)):
-            if np.shape(xi) != (arm.nv,):
-                raise ValueError(WRONG_SHAPE.format(name=name, i=i, shape=np.shape(xi), n=arm.nv, arm=arm.name))
+    if not ok or not np.isfinite(flat).all():
+        for x, name in ((q, "q"), (v, "v"), (tau, "tau")):
+            _check_per_arm(system, x, name)
+    n = len(flat) // 3
     flat = flat.astype(float, copy=False)
-    if not np.isfinite(flat).all():
-        i = next(k for k, xi in enumerate(x) if not np.isfinite(xi).all())
-        raise ValueError(NON_FINITE.format(name=name, i=i, arm=system.arms[i].name, value=np.asarray(x[i])))
-    return flat
+    return flat[:n], flat[n:2 * n], flat[2 * n:]
+
+
+def _check_per_arm(system, x, name) -> None:
+    for i, (arm, xi) in enumerate(zip(system.arms, x)):
+        if np.shape(xi) != (arm.nv,):
+            raise ValueError(WRONG_SHAPE.format(name=name, i=i, shape=np.shape(xi), n=arm.nv, arm=arm.name))
+        if not np.isfinite(np.asarray(xi, dtype=float)).all():
+            raise ValueError(NON_FINITE.format(name=name, i=i, arm=arm.name, value=np.asarray(xi)))
 
 
 def _check_baumgarte(value):

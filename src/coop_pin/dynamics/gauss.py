@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import sqrtm
-from scipy.linalg.lapack import dposv
+from scipy.linalg.lapack import dposv, dpotrf, dpotri
 
 from .records import ConstrainedDynamics, ObjectLevelResult
 from .stack import stack_for
@@ -76,6 +76,25 @@ class TaskTerms(ObjectTerms):
     a_free: np.ndarray = None
 
 
+_UPPER6, _STRICT6 = np.triu(np.ones((6, 6))), np.triu(np.ones((6, 6)), 1)
+
+
+def spd_inverse(A: np.ndarray) -> np.ndarray:
+    """Inverses of a stack of SPD 6x6 matrices, shape (N, 6, 6), by LAPACK potrf/potri per block.
+
+    Cheaper than ``np.linalg.inv`` at small N (its per-call overhead dominates 6x6 work).
+    """
+    out = np.empty_like(A)
+    for i, Ai in enumerate(A):
+        c, info = dpotrf(Ai)
+        if info == 0:
+            c, info = dpotri(c)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"J Lambda^-1 J^T of arm {i} is not positive definite (LAPACK info {info})")
+        out[i] = c
+    return out * _UPPER6 + np.swapaxes(out * _STRICT6, 1, 2)
+
+
 def task_terms(system, Q, V, T, baumgarte=None) -> TaskTerms:
     """Task-space and object terms at stacked ``(Q, V)`` with torques ``T`` (ABA + Minv, O(n))."""
     stack = stack_for(system)
@@ -92,21 +111,30 @@ def gauss_dynamics(terms: TaskTerms) -> ConstrainedDynamics:
     ``h_i^Sigma = M_i (J_i Lambda_i^-1 (tau_i - Gamma_i) + Jdot_i v_i)``, i.e. M_i times the
     free EE acceleration. Then ``ddq_i = Lambda_i^-1 (tau_i - Gamma_i + J_i^T h_i)`` (2.4).
     Regularity of the arms is checked by the caller (:func:`check_regular`).
+
+    This is :func:`solve_object_level` with ``h_i^Sigma = M_i a_free_i`` substituted, which
+    saves products: ``rhs = h_o^Sigma + sum_i G_i M_i (a_free_i - b_i)`` and
+    ``h_i = M_i (x_dd_i - a_free_i)``.
     """
     LinvJT = terms.Lambda_inv @ np.swapaxes(terms.J, 1, 2)      # (N, n, 6)
-    M_inv = terms.J @ LinvJT                                     # (M^Lambda)^-1 = J Lambda^-1 J^T
-    M = np.linalg.inv(M_inv)                                     # M^Lambda_i (2.10), (N, 6, 6)
-    h_sigma = (M @ terms.a_free[:, :, None])[:, :, 0]
-    res = solve_object_level(terms.M_o, terms.h_o_sigma, M, h_sigma, terms.Gb, terms.b)
-    ddq = terms.ddq_free + (LinvJT @ res.wrenches[:, :, None])[:, :, 0]
+    M = spd_inverse(terms.J @ LinvJT)                            # M^Lambda_i = (J Lambda^-1 J^T)^-1 (2.10)
+    GM = terms.Gb @ M
+    K = terms.M_o + (GM @ np.swapaxes(terms.Gb, 1, 2)).sum(axis=0)
+    d = terms.a_free - terms.b
+    _c, a_o, info = dposv(K, terms.h_o_sigma + np.einsum("nij,nj->i", GM, d))
+    if info != 0:
+        raise np.linalg.LinAlgError(f"object-level matrix M_o + sum G_i M_i G_i^T is not positive definite (info {info})")
+    a = a_o @ terms.Gb + terms.b                                 # x_dd_i = G_i^T x_dd_o + b_i
+    h = np.einsum("nij,nj->ni", M, a - terms.a_free)             # h_i = M_i x_dd_i - h_i^Sigma
+    ddq = terms.ddq_free + np.einsum("nij,nj->ni", LinvJT, h)
     return ConstrainedDynamics(
         ddq=[ddq[i, :k] for i, k in enumerate(terms.nv)],
-        object_acceleration=res.object_acceleration,
-        wrenches=res.wrenches,
-        object_wrench=terms.M_o @ res.object_acceleration - terms.h_o_sigma,
-        ee_accelerations=res.ee_accelerations,
+        object_acceleration=a_o,
+        wrenches=h,
+        object_wrench=terms.M_o @ a_o - terms.h_o_sigma,
+        ee_accelerations=a,
         method="gauss",
-        object_matrix=res.object_matrix,
+        object_matrix=K,
     )
 
 

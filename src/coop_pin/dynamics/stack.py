@@ -62,6 +62,9 @@ class ArmStack:
         self.grasp_points = np.array([g.translation for g in system.grasps])      # ^o r_i, (N, 3)
         self.singular_tol = np.array([a.singular_tol for a in system.arms])
         self.singular_shift = self.singular_tol[:, None, None] ** 2 * np.eye(6)  # tol_i^2 I, (N, 6, 6)
+        self.object_inertia = np.zeros((6, 6))                                  # rotational block set per call
+        self.object_inertia[:3, :3] = system.object.mass * np.eye(3)
+        self.object_weight = np.concatenate([system.object.mass * np.asarray(system.gravity, float), np.zeros(3)])
         self._upper = np.triu(np.ones((self.n, self.n)))
         self._strict = np.triu(np.ones((self.n, self.n)), 1)
 

@@ -124,18 +124,19 @@ def object_terms(system, stack, baumgarte=None, J=None, V=None) -> ObjectTerms:
     r = stack.grasp_points @ R.T                                  # r_i = wRo ^o r_i (2.30)
     w = tw1[3:]
     Sw = skew3(w)
-    twist_o = np.concatenate([tw1[:3] - Sw @ r[0], w])
+    twist_o = tw1.copy()
+    twist_o[:3] -= Sw @ r[0]
     b = np.zeros((len(r), 6))
     b[:, :3] = r @ (Sw @ Sw).T                                    # S(w) S(w) r_i (2.41)
     if baumgarte is not None:
         e, e_dot = closure_errors(system, stack, J, V, wMo, twist_o, r)
         b -= baumgarte[0] * e_dot + baumgarte[1] * e
-    obj = system.object
-    M_o = np.zeros((6, 6))
-    M_o[:3, :3] = obj.mass * np.eye(3)
-    M_o[3:, 3:] = R @ obj.inertia @ R.T
-    return ObjectTerms(wMo, twist_o, r, grasp_blocks(r), b, M_o,
-                       object_bias_wrench(obj.mass, M_o[3:, 3:], w, system.gravity))
+    M_o = stack.object_inertia.copy()                             # diag(m I, wRo I_o wRo^T) (2.24)
+    I_w = R @ system.object.inertia @ R.T
+    M_o[3:, 3:] = I_w
+    h_o_sigma = stack.object_weight.copy()                        # [m g; -w x (I w)] (2.26), (2.28)
+    h_o_sigma[3:] = -cross(w, I_w @ w)
+    return ObjectTerms(wMo, twist_o, r, grasp_blocks(r), b, M_o, h_o_sigma)
 
 
 def closure_errors(system, stack, J, V, wMo, twist_o, r):
