@@ -12,8 +12,8 @@ import pytest
 from scipy.linalg import block_diag
 
 from coop_pin.arm import SingularPoseError
-from coop_pin.dynamics import (BAD_BAUMGARTE, UNKNOWN_METHOD, WRONG_COUNT, chain_terms, constrained_dynamics,
-                               interaction_wrenches_dense, interaction_wrenches_lemma1)
+from coop_pin.dynamics import (BAD_BAUMGARTE, NON_FINITE, UNKNOWN_METHOD, WRONG_COUNT, chain_terms,
+                               constrained_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1)
 from coop_pin.grasp import constraint_matrix, constraint_vector, grasp_matrix
 from coop_pin.scenario import load_scenario
 
@@ -146,6 +146,12 @@ def test_bad_input_is_rejected_with_clear_messages():
     assert str(e.value) == WRONG_COUNT.format(name="v", got=1, N=2)
     with pytest.raises(ValueError, match=r"v\[1\] has shape \(6,\); expected \(7,\)"):
         system.constrained_dynamics(system.q0, [z[0], np.zeros(6)], z)
+    bad_v = [np.zeros(7), np.array([0, 0, np.nan, 0, 0, 0, 0])]
+    with pytest.raises(ValueError) as e:
+        system.constrained_dynamics(system.q0, bad_v, z)
+    assert str(e.value) == NON_FINITE.format(name="v", i=1, arm="panda", value=bad_v[1])
+    with pytest.raises(ValueError, match=r"q\[0\] has shape \(7, 1\)"):
+        system.constrained_dynamics([system.q0[0][:, None], system.q0[1]], z, z)
     with pytest.raises(ValueError) as e:
         system.constrained_dynamics(system.q0, z, z, baumgarte=(-1.0, 2.0))
     assert str(e.value) == BAD_BAUMGARTE.format(value=(-1.0, 2.0))

@@ -59,7 +59,7 @@ def test_methods_agree_along_torque_driven_run(systems, name):
 
 def test_h_o_plus_G_h_vanishes_at_every_step(systems):
     system = systems["tri_hetero_plate"]
-    for m in ("kkt", "pinocchio"):
+    for m in ("gauss", "kkt", "pinocchio"):
         tr = simulate(system, system.q0, zeros(system), pd_wiggle(system), 0.2, 0.01, method=m)
         for k in range(len(tr.t)):
             q = [tr.q[k, i, :a.nv] for i, a in enumerate(system.arms)]
