@@ -39,6 +39,7 @@ from scipy.linalg import block_diag  # noqa: E402
 
 from coop_pin.arm import Arm  # noqa: E402
 from coop_pin.dynamics import ObjectLevelModel, ObjectState  # noqa: E402
+from coop_pin.dynamics.pinocchio_ref import chain_for  # noqa: E402
 from coop_pin.spatial import se3_from_xyz_rpy  # noqa: E402
 from coop_pin.system import CooperativeSystem, RigidObject  # noqa: E402
 
@@ -90,12 +91,24 @@ def bench_arms(Ns, repeats, number, seed=0):
                 samples[m].append(median_us(calls[m], number))
                 wall[m].append(median_us(calls[m], number // 3 + 1, time.perf_counter))
         us = {m: float(np.median(samples[m])) for m in METHODS}
-        rows.append({"N": N, "us": us, "wall_us": {m: float(np.median(wall[m])) for m in METHODS},
+        raw = raw_constraint_dynamics(system, q, v, tau)
+        raw_us = float(np.median([median_us(raw, number) for _ in range(repeats)]))
+        rows.append({"N": N, "us": us, "raw_constraintDynamics_us": raw_us, "wall_us": {m: float(np.median(wall[m])) for m in METHODS},
                      "gauss/pinocchio": us["gauss"] / us["pinocchio"],
                      "gauss/kkt": us["gauss"] / us["kkt"], "rel_wrench_diff": agree,
                      "condition": res["gauss"].condition})
         print(f"  N={N}: " + ", ".join(f"{m} {us[m]:.1f} us" for m in METHODS), flush=True)
     return rows
+
+
+def raw_constraint_dynamics(system, q, v, tau):
+    """The bare ``pin.constraintDynamics`` call of the pinocchio method (no conversions)."""
+    ch = chain_for(system)
+    n = ch.n
+    qc, vc, tc = np.zeros(ch.model.nq), np.zeros(ch.model.nv), np.zeros(ch.model.nv)
+    qc[:n], vc[:n], tc[:n] = np.concatenate(q), np.concatenate(v), np.concatenate(tau)
+    qc[n:] = pin.SE3ToXYZQUAT(system.object_pose(q))
+    return lambda: pin.constraintDynamics(ch.model, ch.data, qc, vc, tc, ch.cmodels, ch.cdatas, ch.settings)
 
 
 def object_level_model(N: int, seed=0):
@@ -147,11 +160,12 @@ def write_json_atomic(path: Path, payload: dict) -> None:
 
 
 def markdown(result) -> str:
-    lines = ["| N arms | gauss (us) | kkt (us) | pinocchio (us) | gauss / pinocchio | gauss / kkt | wall: gauss, kkt, pinocchio (us) | max rel. wrench diff (kkt, pin) |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| N arms | gauss (us) | kkt (us) | pinocchio (us) | of which constraintDynamics (us) | gauss / pinocchio | gauss / kkt | wall: gauss, kkt, pinocchio (us) | max rel. wrench diff (kkt, pin) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in result["arms"]:
         u, w, d = r["us"], r["wall_us"], r["rel_wrench_diff"]
         lines.append(f"| {r['N']} | {u['gauss']:.1f} | {u['kkt']:.1f} | {u['pinocchio']:.1f} | "
+                     f"{r['raw_constraintDynamics_us']:.1f} | "
                      f"{r['gauss/pinocchio']:.2f} | {r['gauss/kkt']:.2f} | {w['gauss']:.0f}, {w['kkt']:.0f}, {w['pinocchio']:.0f} | "
                      f"{d['kkt']:.1e}, {d['pinocchio']:.1e} |")
     lines += ["", "| N end effectors | Gauss solve (us) | RK4 step (us) |", "|---|---|---|"]
