@@ -155,3 +155,25 @@ def test_bad_input_is_rejected_with_clear_messages():
     with pytest.raises(ValueError) as e:
         system.constrained_dynamics(system.q0, z, z, baumgarte=(-1.0, 2.0))
     assert str(e.value) == BAD_BAUMGARTE.format(value=(-1.0, 2.0))
+
+
+def test_arms_with_different_joint_counts_agree():
+    """A 7-DoF and a 6-DoF Panda (joint 7 locked) exercise the padded stacks of every method."""
+    from coop_pin.arm import Arm
+    from coop_pin.robots import urdf_path
+    from coop_pin.system import CooperativeSystem
+
+    beam = load_scenario(ROBOTS / "dual_panda_beam.toml")
+    six = Arm.from_urdf(urdf_path("panda"), [f"panda_joint{i}" for i in range(1, 7)], "panda_hand_tcp",
+                        base=beam.arms[1].base, name="panda6")
+    system = CooperativeSystem([beam.arms[0], six], beam.object, beam.grasps, name="mixed")
+    q = system.close_chain(q_guess=[beam.q0[0], beam.q0[1][:6]], object_pose=beam.object_pose0)
+    rng = np.random.default_rng(5)
+    v = system.project_velocity(q, [rng.normal(size=7), rng.normal(size=6)])
+    tau = [rng.uniform(-5, 5, 7), rng.uniform(-5, 5, 6)]
+    ref = constrained_dynamics(system, q, v, tau, method="gauss")
+    assert [len(x) for x in ref.ddq] == [7, 6]
+    for m, tol in (("kkt", TOL_KKT), ("pinocchio", TOL_PIN)):
+        other = constrained_dynamics(system, q, v, tau, method=m)
+        assert rel(other.wrenches, ref.wrenches) <= tol, f"mixed nv: wrenches gauss vs {m}"
+        assert rel(np.concatenate(other.ddq), np.concatenate(ref.ddq)) <= tol, f"mixed nv: ddq gauss vs {m}"
