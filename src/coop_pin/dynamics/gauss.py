@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import sqrtm
-from scipy.linalg.lapack import dposv, dpotrf, dpotri
+from scipy.linalg.lapack import dposv
 
 from .records import ConstrainedDynamics, ObjectLevelResult
 from .stack import stack_for
@@ -76,25 +76,6 @@ class TaskTerms(ObjectTerms):
     a_free: np.ndarray = None
 
 
-_UPPER6, _STRICT6 = np.triu(np.ones((6, 6))), np.triu(np.ones((6, 6)), 1)
-
-
-def spd_inverse(A: np.ndarray) -> np.ndarray:
-    """Inverses of a stack of SPD 6x6 matrices, shape (N, 6, 6), by LAPACK potrf/potri per block.
-
-    Cheaper than ``np.linalg.inv`` at small N (its per-call overhead dominates 6x6 work).
-    """
-    out = np.empty_like(A)
-    for i, Ai in enumerate(A):
-        c, info = dpotrf(Ai)
-        if info == 0:
-            c, info = dpotri(c)
-        if info != 0:
-            raise np.linalg.LinAlgError(f"J Lambda^-1 J^T of arm {i} is not positive definite (LAPACK info {info})")
-        out[i] = c
-    return out * _UPPER6 + np.swapaxes(out * _STRICT6, 1, 2)
-
-
 def task_terms(system, Q, V, T, baumgarte=None) -> TaskTerms:
     """Task-space and object terms at stacked ``(Q, V)`` with torques ``T`` (ABA + Minv, O(n))."""
     stack = stack_for(system)
@@ -117,7 +98,7 @@ def gauss_dynamics(terms: TaskTerms) -> ConstrainedDynamics:
     ``h_i = M_i (x_dd_i - a_free_i)``.
     """
     LinvJT = terms.Lambda_inv @ np.swapaxes(terms.J, 1, 2)      # (N, n, 6)
-    M = spd_inverse(terms.J @ LinvJT)                            # M^Lambda_i = (J Lambda^-1 J^T)^-1 (2.10)
+    M = np.linalg.inv(terms.J @ LinvJT)                          # M^Lambda_i = (J Lambda^-1 J^T)^-1 (2.10)
     GM = terms.Gb @ M
     K = terms.M_o + (GM @ np.swapaxes(terms.Gb, 1, 2)).sum(axis=0)
     d = terms.a_free - terms.b
