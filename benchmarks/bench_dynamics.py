@@ -9,8 +9,9 @@ disc, chain closed by IK, at one random consistent state. The three methods are 
 side in one run (interleaved repeats, medians). Gauss runs with its regularity check (it needs
 M^Lambda); KKT and Pinocchio without (they do not). Times are CPU time of this process
 (``time.process_time``), medians of interleaved repeats; wall-clock medians are listed too.
-Part 2: the object-level ODE (``ObjectLevelModel``) for N = 2 ... 64 end effectors: one
-Gauss solve and one RK4 step, with the scaling exponent fitted on N = 8 ... 64.
+Part 2: the object-level ODE (``ObjectLevelModel``) for N = 2 ... 1024 end effectors: one
+Gauss solve and one RK4 step, with the scaling exponent fitted on N = 8 ... 64 (the issue's
+range, still overhead-dominated) and on N = 64 ... 1024 (where the O(N) work shows).
 The results (and the machine) are printed as Markdown and written atomically as JSON.
 
 BLAS runs single-threaded (``OPENBLAS_NUM_THREADS=1`` unless set): on this shared 2-core box
@@ -172,7 +173,7 @@ def markdown(result) -> str:
     lines += [f"| {r['N']} | {r['solve_us']:.1f} | {r['rk4_step_us']:.1f} |" for r in result["object_level"]]
     e = result["exponents"]
     lines += ["", f"Fitted exponent t ~ N^k on N = 8..64: solve k = {e['solve']:.2f}, RK4 step k = {e['rk4_step']:.2f}; "
-              f"on N = 2..64: solve k = {e['solve_all']:.2f}.",
+              f"on N = 2..64: solve k = {e['solve_all']:.2f}; RK4 step on N = 64..1024: k = {e['rk4_step_large']:.2f}.",
               f"Machine: {result['machine']['cpu']}, {result['machine']['cores']} cores, "
               f"load average at start {result['machine']['load_average_at_start'][0]:.1f}."]
     return "\n".join(lines)
@@ -188,10 +189,11 @@ def main(argv=None) -> int:
     print("closed chain of real arms (constrained_dynamics):", flush=True)
     result["arms"] = bench_arms((2, 3, 4, 8), repeats, number)
     print("object-level ODE:", flush=True)
-    result["object_level"] = bench_object_level((2, 4, 8, 16, 32, 64), repeats, number)
+    result["object_level"] = bench_object_level((2, 4, 8, 16, 32, 64, 256, 1024), repeats, number)
     ol = result["object_level"]
     result["exponents"] = {"solve": exponent(ol, "solve_us"), "rk4_step": exponent(ol, "rk4_step_us"),
-                           "solve_all": exponent(ol, "solve_us", 2, 64)}
+                           "solve_all": exponent(ol, "solve_us", 2, 64),
+                           "rk4_step_large": exponent(ol, "rk4_step_us", 64, 1024)}
     write_json_atomic(args.out, result)
     print(markdown(result))
     return 0
