@@ -177,3 +177,14 @@ def test_arms_with_different_joint_counts_agree():
         other = constrained_dynamics(system, q, v, tau, method=m)
         assert rel(other.wrenches, ref.wrenches) <= tol, f"mixed nv: wrenches gauss vs {m}"
         assert rel(np.concatenate(other.ddq), np.concatenate(ref.ddq)) <= tol, f"mixed nv: ddq gauss vs {m}"
+
+
+def test_replacing_a_grasp_or_the_mass_rebuilds_the_cached_models():
+    system = load_scenario(ROBOTS / "dual_panda_beam.toml")
+    q, z = system.q0, [np.zeros(7)] * 2
+    before = {m: constrained_dynamics(system, q, z, z, method=m).wrenches for m in ("gauss", "pinocchio")}
+    system.object.mass *= 2.0
+    after = {m: constrained_dynamics(system, q, z, z, method=m).wrenches for m in ("gauss", "pinocchio")}
+    for m in before:
+        assert rel(after[m], before[m]) > 0.01, f"{m}: a heavier object must change the wrenches"
+    assert rel(after["pinocchio"], after["gauss"]) <= TOL_PIN

@@ -32,10 +32,10 @@ NON_FINITE = "{name}[{i}] of arm {i} ({arm!r}) is not finite: {value}"
 BAD_BAUMGARTE = "baumgarte must be None or (alpha, beta) with finite alpha, beta >= 0; got {value!r}"
 
 __all__ = [
-    "METHODS", "ArmStack", "ChainTerms", "ObjectLevelModel", "ObjectState", "ObjectTerms", "TaskTerms",
-    "check_regular_arms", "stack_for", "task_terms", "ConstrainedDynamics", "ObjectLevelResult", "chain_terms", "constrained_dynamics",
+    "METHODS", "ArmStack", "ChainTerms", "ConstrainedDynamics", "ObjectLevelModel", "ObjectLevelResult",
+    "ObjectState", "ObjectTerms", "TaskTerms", "chain_terms", "check_regular_arms", "constrained_dynamics",
     "gauss_dynamics", "interaction_wrenches_dense", "interaction_wrenches_lemma1", "kkt_dynamics",
-    "pinocchio_dynamics", "solve_object_level",
+    "pinocchio_dynamics", "solve_object_level", "stack_for", "task_terms",
 ]
 
 

@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from .records import ConstrainedDynamics
-from .stack import append_arms
+from .stack import append_arms, signature
 from .terms import cross, object_bias_wrench
 
 _CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
@@ -82,12 +82,16 @@ def build_chain(system, baumgarte=None) -> PinocchioChain:
 
 
 def chain_for(system, baumgarte=None) -> PinocchioChain:
-    """The combined model of ``system``, built once per (system, baumgarte) and cached."""
-    per_system = _CACHE.setdefault(system, {})
+    """The combined model of ``system``, built once per (system, baumgarte) and cached; rebuilt
+    when :func:`~coop_pin.dynamics.stack.signature` of the system changes."""
+    sig = signature(system)
+    entry = _CACHE.get(system)
+    if entry is None or entry[0] != sig:
+        entry = _CACHE[system] = (sig, {})
     key = None if baumgarte is None else tuple(float(x) for x in baumgarte)
-    if key not in per_system:
-        per_system[key] = build_chain(system, key)
-    return per_system[key]
+    if key not in entry[1]:
+        entry[1][key] = build_chain(system, key)
+    return entry[1][key]
 
 
 def pinocchio_dynamics(system, Q, V, T, baumgarte=None) -> ConstrainedDynamics:

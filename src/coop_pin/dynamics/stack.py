@@ -140,8 +140,19 @@ class ArmStack:
         return out
 
 
+def signature(system) -> tuple:
+    """Cheap identity of what the cached models depend on: the arm, grasp, object and gravity
+    objects and the object's mass. Replacing any of them (``system.grasps[1] = ...``,
+    ``system.object.mass = ...``) triggers a rebuild; editing their arrays in place does not."""
+    obj = system.object
+    return (tuple(map(id, system.arms)), tuple(map(id, system.grasps)), id(obj), obj.mass, id(obj.inertia),
+            id(system.gravity))
+
+
 def stack_for(system) -> ArmStack:
-    """The :class:`ArmStack` of ``system``, built once and cached."""
-    if system not in _CACHE:
-        _CACHE[system] = ArmStack(system)
-    return _CACHE[system]
+    """The :class:`ArmStack` of ``system``, built once and cached (rebuilt when :func:`signature` changes)."""
+    entry = _CACHE.get(system)
+    sig = signature(system)
+    if entry is None or entry[0] != sig:
+        entry = _CACHE[system] = (sig, ArmStack(system))
+    return entry[1]
