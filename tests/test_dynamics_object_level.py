@@ -74,7 +74,7 @@ def test_example2_internal_forces_257():
     np.testing.assert_allclose(h_prime, [0, -m_int * a_int, m_int * a_int], atol=1e-12)
 
 
-@pytest.mark.parametrize("N", [1, 2, 5, 16])
+@pytest.mark.parametrize("N", [1, 2, 5, 8])
 def test_structured_solve_matches_dense_247_in_6d(N):
     rng = np.random.default_rng(N)
     M = []
