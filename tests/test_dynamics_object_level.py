@@ -97,8 +97,8 @@ def test_structured_solve_matches_dense_247_in_6d(N):
         np.testing.assert_allclose(f(*args), expected, rtol=0, atol=1e-9 * np.abs(expected).max())
 
 
-def test_ode_conserves_momentum_and_energy_without_external_wrenches():
-    """Gravity-free, h_sigma = 0: linear momentum exact, kinetic energy to RK4 order."""
+def test_ode_conserves_energy_without_external_wrenches():
+    """Gravity-free, h_sigma = 0: the kinetic energy of object plus EEs is conserved to RK4 order."""
     rng = np.random.default_rng(0)
     M = np.array([block_diag(m * np.eye(3), np.diag(rng.uniform(0.05, 0.2, 3))) for m in (1.0, 2.0, 3.0)])
     model = ObjectLevelModel(2.0, np.diag([0.1, 0.2, 0.3]), rng.uniform(-0.4, 0.4, (3, 3)), M, gravity=(0, 0, 0))
