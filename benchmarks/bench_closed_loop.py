@@ -11,6 +11,10 @@ Measured side by side in one process (medians over ``--repeats``):
    semi-implicit Euler at the control period, Baumgarte (40, 400), recording every 100th
    instant), and the same with the Gauss (2.47) plant;
 2. its parts per control period: one plant step, the two arm controllers, the coordinator.
+
+The machine is shared: the 1-minute load average is recorded, and the process CPU time is
+reported beside the wall time (CPU time is what the code costs; wall time also counts the
+waits for a core).
 """
 
 from __future__ import annotations
@@ -52,11 +56,15 @@ def per_call_us(fn, calls=CALLS, repeats=3) -> float:
     return float(np.median(times))
 
 
-def full_loop(system, task, duration, repeats, method) -> float:
+def full_loop(system, task, duration, repeats, method) -> tuple[float, float]:
+    """Median wall time and median process CPU time (s) of the whole loop."""
     settings = LoopSettings(method=method)
-    walls = [run_task(system, task, duration, settings, record_every=100, reachability=False).wall_time
-             for _ in range(repeats)]
-    return float(np.median(walls))
+    walls, cpus = [], []
+    for _ in range(repeats):
+        c0 = time.process_time()
+        walls.append(run_task(system, task, duration, settings, record_every=100, reachability=False).wall_time)
+        cpus.append(time.process_time() - c0)
+    return float(np.median(walls)), float(np.median(cpus))
 
 
 def parts(system, task) -> dict:
@@ -88,8 +96,9 @@ def main(argv=None) -> int:
     res = {"machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.python_version()}",
            "duration_s": args.duration, "rate_hz": 1000.0, "target_wall_s": TARGET_S}
     res.update(parts(system, task))
+    res["load_average_1min"] = os.getloadavg()[0]
     for method in ("pinocchio", "gauss"):
-        res[f"wall_{method}_s"] = full_loop(system, task, args.duration, args.repeats, method)
+        res[f"wall_{method}_s"], res[f"cpu_{method}_s"] = full_loop(system, task, args.duration, args.repeats, method)
     res["per_step_pinocchio_us"] = res["wall_pinocchio_s"] / (args.duration * 1000.0) * 1e6
     res["ratio_to_target"] = res["wall_pinocchio_s"] / TARGET_S
     for k, val in res.items():

@@ -137,7 +137,7 @@ class PositionBasedImpedance:
     def _inverse(self, q, J) -> np.ndarray:
         """J^+ of (2.17): Moore-Penrose ``J^T (J J^T)^-1`` or ``Lambda^-1 J^T M^Lambda`` (3.82)."""
         if self.jacobian_inverse == "pinv":
-            return J.T @ np.linalg.inv(J @ J.T)
+            return np.linalg.solve(J @ J.T, J).T                 # J^T (J J^T)^-1, J J^T symmetric
         LinvJT = np.linalg.solve(self.model.joint_inertia(q), J.T)
         return LinvJT @ np.linalg.inv(J @ LinvJT)
 
@@ -148,11 +148,11 @@ def ee_kinematics(arm: Arm, q, v):
     Same quantities (world axes at the EE origin, classical acceleration) as
     :meth:`Arm.ee_pose`, :meth:`Arm.jacobian` and :meth:`Arm.bias_acceleration`.
     """
-    model, data, R = arm.model, arm.data, arm.base.rotation
+    model, data, R6 = arm.model, arm.data, np.zeros((6, 6))
+    R6[:3, :3] = R6[3:, 3:] = arm.base.rotation
     pin.forwardKinematics(model, data, q, v, np.zeros(arm.nv))
     bMee = pin.updateFramePlacement(model, data, arm.ee_id)
     pin.computeJointJacobians(model, data)
     J = pin.getFrameJacobian(model, data, arm.ee_id, pin.LOCAL_WORLD_ALIGNED)
     a = pin.getFrameClassicalAcceleration(model, data, arm.ee_id, pin.LOCAL_WORLD_ALIGNED)
-    J = np.vstack([R @ J[:3], R @ J[3:]])
-    return arm.base * bMee, J, np.concatenate([R @ a.linear, R @ a.angular])
+    return arm.base * bMee, R6 @ J, R6 @ a.vector
