@@ -212,3 +212,13 @@ def test_full_acceleration_feedforward_diverges_with_delayed_ft(beam):
         except (ValueError, np.linalg.LinAlgError, FloatingPointError):
             runs[ff] = np.inf
     assert runs["full"] > 1.0 and runs["motion"] < 1e-6, f"Ker(G) wrench after 60 ms: {runs}"
+
+
+@pytest.mark.slow
+def test_theorem4_full_thesis_timing(beam):
+    """The 5 s run of the CLI example (lift in 3 s); the fast variant above covers the property."""
+    run = run_task(beam, make_task("lift", beam.object_pose0), 5.0, record_every=10)
+    s = summarize(beam, run)
+    assert s.position_error_peak < TRACK_POS_TOL and s.orientation_error_peak < TRACK_ROT_TOL, f"{s}"
+    assert s.position_error_final < 0.1 * s.position_error_peak, f"error must decay after the motion: {s}"
+    assert s.internal_force_peak < INTERNAL_TOL and s.internal_torque_peak < INTERNAL_TOL, f"{s}"
