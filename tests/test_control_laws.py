@@ -104,6 +104,10 @@ def test_feedback_linearization_decouples_joints(panda):
     tau = feedback_linearization(ctrl, Q, v, mu, -panda.jacobian(Q).T @ h_d)
     ddq, _ = aba_ee_acceleration(panda, Q, v, tau, h_d)
     assert np.allclose(ddq, mu, atol=1e-8), "exact model + payload feed-forward must give ddq = mu (2.6)"
+    J = panda.jacobian(Q)
+    ddq_printed, _ = aba_ee_acceleration(panda, Q, v, feedback_linearization(ctrl, Q, v, mu, J.T @ h_d), h_d)
+    doubled = mu + 2 * np.linalg.solve(panda.joint_inertia(Q), J.T @ h_d)
+    assert np.allclose(ddq_printed, doubled, atol=1e-8), "printed tau^d = +J^T h^d doubles the payload (erratum)"
     est = perturbed_arm(panda, mass_scale=1.2)
     ddq_est, _ = aba_ee_acceleration(panda, Q, v, feedback_linearization(est, Q, v, mu), np.zeros(6))
     assert np.linalg.norm(ddq_est - mu) > 1e-2, "a 20 % mass error must disturb the linearization"
