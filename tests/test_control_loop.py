@@ -22,6 +22,7 @@ from coop_pin.control.experiment import LoopSettings, kernel_wrenches, pose_erro
 from coop_pin.control.ideal_model import IdealImpedanceModel
 from coop_pin.control.loop import (BAD_COUNT, BAD_DURATION, BAD_RATE, ForceTorqueSensor, check_loop_settings,
                                    run_closed_loop)
+from coop_pin.grasp import relative_constraint_matrix
 from coop_pin.tasks import make_task
 
 FAST = dict(T=1.5)                       # the thesis' motions, compressed to 1.5 s
@@ -76,14 +77,17 @@ def test_theorem4_tracks_without_internal_wrenches(beam, lift_runs):
 
 
 def test_theorem8_squeeze_is_realized_and_motion_unchanged(beam, lift_runs):
+    """The Ker(G) part of the EE wrenches equals A^T z (3.84) within 1 % of |z| at every sample."""
     _, plain, squeeze = lift_runs
-    h_int = kernel_wrenches(beam, squeeze) - kernel_wrenches(beam, plain)
-    e = np.array([beam.arms[1].ee_pose(q[1]).translation - beam.arms[0].ee_pose(q[0]).translation
-                  for q in squeeze.trajectory.q])
-    e /= np.linalg.norm(e, axis=1, keepdims=True)
-    f2, f1 = np.einsum("ti,ti->t", h_int[:, 1, :3], e), np.einsum("ti,ti->t", h_int[:, 0, :3], e)
-    assert np.allclose(f2, SQUEEZE, rtol=SQUEEZE_REL_TOL) and np.allclose(f1, -SQUEEZE, rtol=SQUEEZE_REL_TOL), \
-        f"squeeze along the beam {f2.min():.4f}..{f2.max():.4f} N, expected {SQUEEZE} N within 1 %"
+    z = np.array([0.0, SQUEEZE, 0.0, 0.0, 0.0, 0.0])
+    h_int = kernel_wrenches(beam, squeeze)
+    worst = 0.0
+    for q, h in zip(squeeze.trajectory.q, h_int):
+        wMo = beam.object_pose(list(q))
+        z_world = np.concatenate([wMo.rotation @ z[:3], wMo.rotation @ z[3:]])
+        target = (relative_constraint_matrix(beam.grasp_vectors(wMo)).T @ z_world).reshape(-1, 6)
+        worst = max(worst, float(np.abs(h - target).max()))
+    assert worst < SQUEEZE_REL_TOL * SQUEEZE, f"|h_int - A^T z| up to {worst:.4f} N (1 % of {SQUEEZE} N allowed)"
     dpose = np.abs(squeeze.trajectory.object_pose - plain.trajectory.object_pose).max()
     assert dpose < 1e-6, f"the squeeze changed the object motion by {dpose:.2e}"
 
