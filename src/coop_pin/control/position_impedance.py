@@ -114,7 +114,7 @@ class PositionBasedImpedance:
         if self.q_cmd is None:
             self.reset(meas.q, meas.v)
         a_cmd, a_wrench = self._commanded_acceleration(meas.wrench, sp)
-        a_ff = {"full": a_cmd, "motion": a_cmd - a_wrench, "none": 0.0 * a_cmd}[self.feedforward]
+        a_ff = a_cmd - a_wrench if self.feedforward == "motion" else a_cmd if self.feedforward == "full" else 0.0
         mu = joint_pd(meas.q, meas.v, self.q_cmd, self.v_cmd, a_ff, self.gains)
         tau_d = -self.arm.jacobian(meas.q).T @ sp.wrench if self.wrench_feedforward else None
         tau = feedback_linearization(self.model, meas.q, meas.v, mu, tau_d)
