@@ -1,0 +1,11 @@
+"""Chapter 3 analysis: internal wrenches (3.10)/(3.15), load distribution (3.17)/(3.25),
+apparent object dynamics (Theorem 5), stability (Lemma 2, Theorems 6-7) and the grey-box
+identification of Section 3.4.1."""
+
+from .internal import classical_internal_wrenches, internal_wrenches
+from .load_distribution import balancing_weights, load_distribution, moore_penrose, weighted_centre
+
+__all__ = [
+    "classical_internal_wrenches", "internal_wrenches",
+    "balancing_weights", "load_distribution", "moore_penrose", "weighted_centre",
+]

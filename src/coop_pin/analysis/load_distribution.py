@@ -1,0 +1,123 @@
+"""Load distributions free of internal wrenches: G_M^+ of Theorem 3 (3.17)-(3.20) and the
+Moore-Penrose inverse of Corollary 1 (3.25).
+
+Wrenches here act on the object (``h_bar = G^+ h_o^d``, (3.16)); world axes; ``r`` (N, 3)
+holds ``r_i = p_i - p_o`` from the frame origin in which ``h_o^d`` is given (the object COM
+unless the origin was moved with :func:`weighted_centre`).
+
+As printed, (3.17) and (3.25) put the torque-to-force block as ``J^-1 S(r_i)^T``; the proof's
+(3.22) with (2.32) gives ``S(r_i)^T J^-1``, which is what is implemented (README errata).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import minimize
+
+from ..grasp import grasp_matrix
+from ..spatial import skew
+from . import _validate as check
+
+NOT_BALANCED = ("condition (3.20) violated: |sum_i m*_i r_i| = {err:.3e} kg m > {thr:.1e} kg m; "
+                "move the frame origin to weighted_centre(r, m_star) = {c} or choose weights "
+                "with balancing_weights(r)")
+NO_BALANCING_WEIGHTS = ("no weights m*_i >= {m_min} satisfy (3.20) for r = {r}: the origin must lie "
+                        "inside the convex hull of the grasp points")
+BALANCE_TOL = 1e-9
+
+
+def weighted_centre(r, m_star) -> np.ndarray:
+    """Origin ``c = sum m*_i r_i / sum m*_i`` about which (3.20) holds, shape (3,), m.
+
+    Grasp vectors about c are ``r - c``; a wrench ``[f; t]`` about the old origin is
+    ``[f; t - S(c) f]`` about c.
+    """
+    r = check.grasp_vectors(r)
+    m = check.positive("m_star", m_star, len(r))
+    return m @ r / m.sum()
+
+
+def balancing_weights(r, m_desired=None, m_min: float = 1e-3) -> np.ndarray:
+    """Weights closest to ``m_desired`` (least squares) that satisfy (3.20), shape (N,).
+
+    Solves ``min |m - m_desired|^2`` s.t. ``sum_i m_i r_i = 0``, ``m_i >= m_min`` (SLSQP).
+    Raises ValueError when no such weights exist (origin outside the grasp points' hull).
+    """
+    r = check.grasp_vectors(r)
+    N = len(r)
+    m_d = np.ones(N) if m_desired is None else check.positive("m_desired", m_desired, N)
+    m = _project_balanced(r, m_d)  # the unconstrained least-squares solution
+    if np.any(m < m_min):
+        scale = max(np.abs(r).max(), 1e-12) * m_d.sum()
+        res = minimize(lambda x: np.sum((x - m_d) ** 2), np.maximum(m, m_min),
+                       jac=lambda x: 2 * (x - m_d), bounds=[(m_min, None)] * N, method="SLSQP",
+                       constraints=[{"type": "eq", "fun": lambda x: x @ r / scale,
+                                     "jac": lambda x: r.T / scale}],
+                       options={"ftol": 1e-15, "maxiter": 500})
+        m = _project_balanced(r, res.x)
+    if np.any(m < m_min * (1 - 1e-6)):
+        raise ValueError(NO_BALANCING_WEIGHTS.format(m_min=m_min, r=r.tolist()))
+    return m
+
+
+def _project_balanced(r: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """Orthogonal projection of weights m onto {m : sum m_i r_i = 0}."""
+    return m - r @ np.linalg.lstsq(r.T @ r, r.T @ m, rcond=None)[0] if np.any(r) else m
+
+
+def load_distribution(r, m_star, J_star, tol: float = BALANCE_TOL) -> np.ndarray:
+    """Load distribution G_M^+ of Theorem 3, eq. (3.17), shape (6N, 6).
+
+    Block i maps ``h_o^d = [f; t]`` to the wrench on the object at grasp i:
+    ``f_i = m*_i/m*_o f + m*_i S(r_i)^T J*_o^-1 t`` and ``t_i = J*_i J*_o^-1 t``, with
+    ``m*_o = sum m*_i`` (3.18) and ``J*_o = sum J*_i + sum m*_i S(r_i) S(r_i)^T`` (3.19).
+    It equals the weighted pseudo-inverse ``W G^T (G W G^T)^-1``, W = diag(m*_i I, J*_i).
+
+    Parameters
+    ----------
+    r : ndarray, shape (N, 3)
+        Grasp vectors, world axes, m; must satisfy (3.20) ``sum m*_i r_i = 0``.
+    m_star : ndarray, shape (N,)
+        Positive virtual masses, kg.
+    J_star : ndarray, shape (N, 3, 3)
+        Symmetric positive-definite virtual inertias, world axes, kg m^2.
+    tol : float
+        Allowed ``|sum m*_i r_i|`` relative to ``max|r| sum m*_i``.
+
+    Raises
+    ------
+    ValueError
+        Bad shapes, non-positive weights or a violated (3.20) (message :data:`NOT_BALANCED`).
+    """
+    r = check.grasp_vectors(r)
+    N = len(r)
+    m = check.positive("m_star", m_star, N)
+    J = check.spd("J_star", J_star, N, 3)
+    err, thr = np.linalg.norm(m @ r), tol * max(np.abs(r).max(), 1.0) * m.sum()
+    if err > thr:
+        raise ValueError(NOT_BALANCED.format(err=err, thr=thr, c=weighted_centre(r, m)))
+    S = skew(r)
+    J_o_inv = np.linalg.inv(J.sum(0) + np.einsum("i,iab,icb->ac", m, S, S))
+    Gp = np.zeros((N, 6, 6))
+    Gp[:, :3, :3] = (m / m.sum())[:, None, None] * np.eye(3)
+    Gp[:, :3, 3:] = m[:, None, None] * np.transpose(S, (0, 2, 1)) @ J_o_inv
+    Gp[:, 3:, 3:] = J @ J_o_inv
+    return Gp.reshape(6 * N, 6)
+
+
+def moore_penrose(r) -> np.ndarray:
+    """Moore-Penrose inverse of G by Corollary 1, eq. (3.25), shape (6N, 6).
+
+    (3.25) with ``J_bar = I + 1/N sum S(r_i) S(r_i)^T`` holds for grasps centred at the
+    origin, ``sum r_i = 0`` ((3.20) with unit weights, which (3.27) assumes). For any other
+    ``r`` it is applied about the centroid c and composed with the wrench transport to c:
+    ``pinv(G(r)) = G_c^+ [[I, 0], [-S(c), I]]`` (both are the right inverse of G with range
+    Im(G^T)).
+    """
+    r = check.grasp_vectors(r)
+    c = r.mean(0)
+    N = len(r)
+    Gp = load_distribution(r - c, np.ones(N), np.tile(np.eye(3), (N, 1, 1)), tol=1e-9)
+    to_c = np.eye(6)
+    to_c[3:, :3] = -skew(c)
+    return Gp @ to_c
