@@ -2,10 +2,14 @@
 apparent object dynamics (Theorem 5), stability (Lemma 2, Theorems 6-7) and the grey-box
 identification of Section 3.4.1."""
 
+from .apparent import (ApparentDynamics, apparent_dynamics, commutation_residual, coriolis_matrix,
+                       spring_potential, stiffness_wrench)
 from .internal import classical_internal_wrenches, internal_wrenches
 from .load_distribution import balancing_weights, load_distribution, moore_penrose, weighted_centre
 
 __all__ = [
+    "ApparentDynamics", "apparent_dynamics", "commutation_residual", "coriolis_matrix",
+    "spring_potential", "stiffness_wrench",
     "classical_internal_wrenches", "internal_wrenches",
     "balancing_weights", "load_distribution", "moore_penrose", "weighted_centre",
 ]
