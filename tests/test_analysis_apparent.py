@@ -262,7 +262,7 @@ def test_commutation_holds_and_fails():
 
 
 def test_bad_input_is_named():
-    with pytest.raises(ValueError, match=r"m must be strictly positive; got \[ 10. -1.\]"):
+    with pytest.raises(ValueError, match=r"m must be strictly positive; got \[10. -1.\]"):
         apparent_dynamics(EXPERIMENT_R, **{**EXPERIMENT, "m": [10.0, -1.0]})
     with pytest.raises(ValueError, match=r"J has shape \(2, 3\); expected \(2, 3, 3\)"):
         apparent_dynamics(EXPERIMENT_R, **{**EXPERIMENT, "J": np.ones((2, 3))})
