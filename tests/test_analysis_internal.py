@@ -120,7 +120,7 @@ def test_example_2_squeeze():
 def test_bad_input_is_named():
     r = np.zeros((2, 3))
     M = np.tile(np.eye(6), (2, 1, 1))
-    with pytest.raises(ValueError, match=r"xdd_cmd has shape \(6,\); expected \(12\)"):
+    with pytest.raises(ValueError, match=r"xdd_cmd has shape \(6,\); expected \(12,\)"):
         internal_wrenches(r, M, np.zeros(6), np.zeros(3))
     with pytest.raises(ValueError, match=r"M\[1\] must be symmetric positive definite"):
         internal_wrenches(r, np.stack([np.eye(6), -np.eye(6)]), np.zeros(12), np.zeros(3))
