@@ -61,8 +61,10 @@ def balancing_weights(r, m_desired=None, m_min: float = 1e-3) -> np.ndarray:
 
 
 def _project_balanced(r: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """Orthogonal projection of weights m onto {m : sum m_i r_i = 0}."""
-    return m - r @ np.linalg.lstsq(r.T @ r, r.T @ m, rcond=None)[0] if np.any(r) else m
+    """Orthogonal projection of weights m onto {m : r^T m = 0} (columns of r below 1e-12 m dropped)."""
+    U, s, _ = np.linalg.svd(r, full_matrices=False)
+    U = U[:, s > 1e-12]
+    return m - U @ (U.T @ m)
 
 
 def load_distribution(r, m_star, J_star, tol: float = BALANCE_TOL) -> np.ndarray:
