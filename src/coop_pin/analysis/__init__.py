@@ -4,6 +4,8 @@ identification of Section 3.4.1."""
 
 from .apparent import (ApparentDynamics, apparent_dynamics, commutation_residual, coriolis_matrix,
                        spring_potential, stiffness_wrench)
+from .stability import EnergyBalance, UltimateBound, energy_balance, port_at_end_effector, ultimate_bound
+from .task_space_model import TaskSpaceModel, TaskSpaceTrajectory, simulate_task_space
 from .internal import classical_internal_wrenches, internal_wrenches
 from .load_distribution import balancing_weights, load_distribution, moore_penrose, weighted_centre
 
@@ -11,5 +13,7 @@ __all__ = [
     "ApparentDynamics", "apparent_dynamics", "commutation_residual", "coriolis_matrix",
     "spring_potential", "stiffness_wrench",
     "classical_internal_wrenches", "internal_wrenches",
+    "EnergyBalance", "UltimateBound", "energy_balance", "port_at_end_effector", "ultimate_bound",
+    "TaskSpaceModel", "TaskSpaceTrajectory", "simulate_task_space",
     "balancing_weights", "load_distribution", "moore_penrose", "weighted_centre",
 ]

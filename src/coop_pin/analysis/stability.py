@@ -1,0 +1,107 @@
+"""Passivity and stability of the apparent object dynamics: the energy balance of Lemma 2
+(storage function (3.64)), the port change of Corollary 3 (3.69), and the ultimate bound of
+Theorem 7 from the linearization (3.83).
+
+World axes about the object COM; twists ``[v; w]``, wrenches ``[f; t]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from ..spatial import skew
+from . import _validate as check
+from .apparent import ApparentDynamics
+from .task_space_model import TaskSpaceTrajectory
+
+BAD_BOUND = "disturbance bounds must be non-negative; got force {f} N, torque {t} N m"
+NOT_STABLE = "the linearization (3.83) is not exponentially stable: max Re(eig) = {re:.3e} 1/s"
+
+
+@dataclass(frozen=True)
+class EnergyBalance:
+    """Cumulative energy terms along a trajectory, J, shape (T,) each.
+
+    Lemma 2 states ``storage_change = supplied - dissipated`` (3.68) with ``dissipated``
+    non-decreasing, hence ``storage_change <= supplied``.
+    """
+
+    storage_change: np.ndarray
+    supplied: np.ndarray
+    dissipated: np.ndarray
+
+    @property
+    def residual(self) -> np.ndarray:
+        """``storage_change - supplied + dissipated``: zero up to integration error."""
+        return self.storage_change - self.supplied + self.dissipated
+
+
+def energy_balance(traj: TaskSpaceTrajectory) -> EnergyBalance:
+    """Storage change against supplied ``int xd^T h_tilde dt`` and dissipated
+    ``int xd^T D xd dt`` energy along a simulated trajectory, (3.68)."""
+    return EnergyBalance(traj.storage - traj.storage[0], traj.supplied, traj.dissipated)
+
+
+def port_at_end_effector(r_i, xd_o, h_o):
+    """Twist and wrench of the port moved from the COM to EE i, (3.69).
+
+    ``xd_i = [[I, S(r_i)^T], [0, I]] xd_o`` and ``h_i = [[I, 0], [S(r_i)^T, I]] h_o`` (the
+    same wrench about the EE origin), so ``xd_i . h_i = xd_o . h_o`` (Corollary 3).
+
+    Parameters
+    ----------
+    r_i : ndarray, shape (3,)
+    xd_o, h_o : ndarray, shape (..., 6)
+
+    Returns
+    -------
+    tuple of ndarray, shapes (..., 6)
+    """
+    S = skew(check.array("r_i", r_i, (3,)))
+    X = np.block([[np.eye(3), S.T], [np.zeros((3, 3)), np.eye(3)]])
+    X_inv = np.block([[np.eye(3), S], [np.zeros((3, 3)), np.eye(3)]])
+    return np.asarray(xd_o) @ X.T, np.asarray(h_o) @ X_inv  # h_i = X^-T h_o
+
+
+@dataclass(frozen=True)
+class UltimateBound:
+    """Theorem 7: ``limsup |dp(t)| <= position`` (m) and ``limsup |dtheta(t)| <= rotation``
+    (rad) for every disturbance with ``|f| <= force_bound`` and ``|t| <= torque_bound``.
+
+    ``decay_rate`` (1/s) is ``-max Re(eig)`` of the linearization (3.83).
+    """
+
+    position: float
+    rotation: float
+    decay_rate: float
+
+
+def ultimate_bound(dyn: ApparentDynamics, force_bound: float, torque_bound: float,
+                   horizon_decays: float = 40.0) -> UltimateBound:
+    """Ultimate bound of the linearization (3.83) for a bounded disturbance (Theorem 7).
+
+    With the impulse response ``H(t) = [I 0] exp(A t) [0; M^-1]``,
+    ``|dx(t)| <= |transient| + int_0^t |H(s) w(t - s)| ds``; the blocks' spectral norms
+    integrated over ``horizon_decays / decay_rate`` seconds give the L_inf-to-L_inf gains
+    from force and torque bounds to position and rotation errors.
+    """
+    if force_bound < 0 or torque_bound < 0:
+        raise ValueError(BAD_BOUND.format(f=force_bound, t=torque_bound))
+    Minv = np.linalg.inv(dyn.M)
+    A = np.block([[np.zeros((6, 6)), np.eye(6)], [-Minv @ dyn.K, -Minv @ dyn.D]])
+    eig = np.linalg.eigvals(A)
+    if eig.real.max() >= 0:
+        raise ValueError(NOT_STABLE.format(re=eig.real.max()))
+    rate, h = -eig.real.max(), 0.05 / np.abs(eig).max()
+    Phi, E = expm(A * h), np.eye(12)
+    norms = []
+    for _ in range(int(horizon_decays / rate / h) + 1):
+        H = (E[:6, 6:] @ Minv)  # [I 0] exp(A t) [0; M^-1]
+        norms.append([np.linalg.norm(H[a:a + 3, b:b + 3], 2) for a in (0, 3) for b in (0, 3)])
+        E = E @ Phi
+    gains = np.trapezoid(np.array(norms), dx=h, axis=0)
+    return UltimateBound(position=gains[0] * force_bound + gains[1] * torque_bound,
+                         rotation=gains[2] * force_bound + gains[3] * torque_bound, decay_rate=rate)

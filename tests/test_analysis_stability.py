@@ -1,0 +1,135 @@
+"""Lemma 2 (energy balance of (3.64)), Corollary 3 (3.69), Theorem 6 (asymptotic stability from
+random offsets) and Theorem 7 (ultimate bound of (3.83)) on the task-space model of Theorem 5."""
+
+import re
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from coop_pin.analysis import (ApparentDynamics, apparent_dynamics, coriolis_matrix, spring_potential,
+                               stiffness_wrench)
+from coop_pin.analysis.stability import (BAD_BOUND, NOT_STABLE, energy_balance, port_at_end_effector,
+                                         ultimate_bound)
+from coop_pin.analysis.task_space_model import BAD_STEP, TaskSpaceModel, simulate_task_space
+from coop_pin.spatial import transport_twist
+
+DT = 0.002
+
+
+def experiment_model(**overrides):
+    """Section 3.4.1: two EEs on a 1.75 kg beam at y = -+0.4 m, gains of the experiment."""
+    p = dict(o_r=np.array([[0.0, -0.4, 0.0], [0.0, 0.4, 0.0]]), m=np.full(2, 10.0),
+             J=np.tile(0.5 * np.eye(3), (2, 1, 1)), d=np.full(2, 180.0), delta=np.full(2, 10.0),
+             k=np.full(2, 300.0), kappa=np.full(2, 50.0), m_o=1.75, o_J_o=np.diag([0.055, 1e-4, 0.055]))
+    p.update(overrides)
+    return TaskSpaceModel(**p)
+
+
+def asymmetric_model():
+    """Three heterogeneous EEs on an asymmetric grasp, equilibrium away from the origin."""
+    return TaskSpaceModel(o_r=np.array([[0.3, -0.2, 0.1], [-0.25, 0.3, 0.0], [0.05, 0.1, -0.3]]),
+                          m=np.array([8.0, 5.0, 3.0]), J=np.array([np.diag([0.3, 0.4, 0.5])] * 3),
+                          d=np.array([150.0, 80.0, 60.0]), delta=np.array([8.0, 5.0, 4.0]),
+                          k=np.array([400.0, 250.0, 150.0]), kappa=np.array([40.0, 30.0, 20.0]),
+                          m_o=2.0, o_J_o=np.diag([0.05, 0.08, 0.1]),
+                          wMo_eq=pin.SE3(pin.exp3(np.array([0.2, -0.1, 0.4])), np.array([0.5, 0.1, 0.6])))
+
+
+def random_wrench(seed, force, torque, hold=0.05):
+    """Piecewise-constant disturbance with |f| = force and |t| = torque, new direction every hold s."""
+    rng = np.random.default_rng(seed)
+    dirs = rng.normal(size=(1000, 2, 3))
+    dirs /= np.linalg.norm(dirs, axis=2, keepdims=True)
+
+    def h(t):
+        f, tq = dirs[int(t / hold)]
+        return np.concatenate([force * f, torque * tq])
+    return h
+
+
+def test_fast_model_terms_match_apparent_dynamics():
+    model = asymmetric_model()
+    rng = np.random.default_rng(0)
+    wMo = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3))
+    xd, h = rng.normal(size=6), rng.normal(size=6)
+    R = wMo.rotation
+    r, J_o = model.o_r @ R.T, R @ model.o_J_o @ R.T
+    dyn = apparent_dynamics(r, model.m, model.J, model.d, model.delta, model.k, model.kappa, model.m_o, J_o)
+    rhs = h - (coriolis_matrix(r, model.m, J_o, xd[3:]) + dyn.D) @ xd \
+        - stiffness_wrench(wMo, model.wMo_eq, model.o_r, model.k, model.kappa)
+    assert np.allclose(model.acceleration(wMo, xd, h), np.linalg.solve(dyn.M, rhs), atol=1e-10)
+    V = 0.5 * xd @ dyn.M @ xd + spring_potential(wMo, model.wMo_eq, model.o_r, model.k, model.kappa)
+    assert np.isclose(model.storage(wMo, xd), V, rtol=1e-12)
+
+
+@pytest.mark.parametrize("make", [experiment_model, asymmetric_model], ids=["experiment", "asymmetric"])
+def test_lemma_2_energy_balance(make):
+    model = make()
+    traj = simulate_task_space(model, model.wMo_eq, np.zeros(6), random_wrench(1, 20.0, 3.0), DT, 1.5)
+    eb = energy_balance(traj)
+    scale = eb.supplied.__abs__().max() + eb.dissipated.max()
+    assert np.abs(eb.residual).max() < 1e-6 * scale, "dV/dt = xd^T h - xd^T D xd (3.68)"
+    assert np.all(np.diff(eb.dissipated) >= 0), "D is positive definite"
+    assert np.all(eb.storage_change <= eb.supplied + 1e-4 * scale), "Lemma 2: V(t) - V(0) <= supply"
+    assert eb.dissipated[-1] > 0.1 * scale, "the check must not be vacuous"
+
+
+def test_corollary_3_port_change():
+    model = asymmetric_model()
+    traj = simulate_task_space(model, model.wMo_eq, np.zeros(6), random_wrench(2, 10.0, 2.0), DT, 0.5)
+    for pose, xd, h in zip(traj.pose[::25], traj.twist[::25], traj.wrench[::25]):
+        for o_ri in model.o_r:
+            r_i = pose.rotation @ o_ri
+            xd_i, h_i = port_at_end_effector(r_i, xd, h)
+            assert np.allclose(xd_i, transport_twist(xd, r_i), atol=1e-12), "(3.69) twist"
+            assert np.allclose(h_i[3:], h[3:] - np.cross(r_i, h[:3]), atol=1e-12), "(3.69) wrench"
+            assert np.isclose(xd_i @ h_i, xd @ h, atol=1e-10), "port power is invariant"
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_theorem_6_asymptotic_stability_from_random_offsets(seed):
+    model = asymmetric_model()
+    rng = np.random.default_rng(seed)
+    axis = rng.normal(size=3)
+    dx = np.concatenate([rng.uniform(-0.15, 0.15, 3), rng.uniform(0.5, 2.5) * axis / np.linalg.norm(axis)])
+    wMo0 = pin.SE3(pin.exp3(dx[3:]) @ model.wMo_eq.rotation, model.wMo_eq.translation + dx[:3])
+    traj = simulate_task_space(model, wMo0, rng.normal(scale=0.3, size=6), None, DT, 4.0)
+    assert np.all(np.diff(traj.storage) <= 1e-9 * traj.storage[0]), "V must not increase without input"
+    err0, err = np.linalg.norm(traj.error[0]), np.linalg.norm(traj.error[-1], axis=-1)
+    assert err < 1e-3 * err0, f"not converging: |dx| {err0:.2e} -> {err:.2e}"
+
+
+def test_theorem_7_bound_is_exact_for_overdamped_translation():
+    """Experiment: translation is decoupled and overdamped, so the gain is 1/k* = 1/600 m/N."""
+    model = experiment_model()
+    ub = ultimate_bound(model.linearization(), force_bound=12.0, torque_bound=0.0)
+    assert np.isclose(ub.position, 12.0 / 600.0, rtol=1e-3)
+    assert ub.rotation < 1e-9
+    traj = simulate_task_space(model, model.wMo_eq, np.zeros(6),
+                               lambda t: np.array([12.0, 0, 0, 0, 0, 0]), 0.005, 4.0)
+    assert np.isclose(np.linalg.norm(traj.error[-1, :3]), ub.position, rtol=1e-3), "attained by a constant push"
+
+
+def test_theorem_7_ultimate_bound_holds_in_simulation():
+    model = asymmetric_model()
+    f_bar, t_bar = 8.0, 1.0
+    ub = ultimate_bound(model.linearization(), f_bar, t_bar)
+    traj = simulate_task_space(model, model.wMo_eq, np.zeros(6), random_wrench(3, f_bar, t_bar, hold=0.15), DT, 3.0)
+    # starting at rest in the equilibrium there is no transient: the bound holds at every t
+    dp, dth = np.linalg.norm(traj.error[:, :3], axis=1), np.linalg.norm(traj.error[:, 3:], axis=1)
+    assert dp.max() <= ub.position and dth.max() <= ub.rotation
+    assert dp.max() > 0.2 * ub.position, "bound should not be vacuous"
+
+
+def test_bad_input_is_named():
+    model = experiment_model()
+    with pytest.raises(ValueError, match=BAD_STEP.format(dt=0.0, duration=1.0).replace("(", r"\(")):
+        simulate_task_space(model, model.wMo_eq, np.zeros(6), None, 0.0, 1.0)
+    with pytest.raises(ValueError, match="disturbance bounds must be non-negative"):
+        ultimate_bound(model.linearization(), -1.0, 0.0)
+    bad = ApparentDynamics(np.eye(6), -np.eye(6), np.eye(6))
+    with pytest.raises(ValueError, match=re.escape(NOT_STABLE.split(":")[0])):
+        ultimate_bound(bad, 1.0, 1.0)
+    with pytest.raises(ValueError, match=r"d must be strictly positive"):
+        experiment_model(d=np.array([180.0, 0.0]))
