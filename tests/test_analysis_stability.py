@@ -11,7 +11,7 @@ from coop_pin.analysis import (ApparentDynamics, apparent_dynamics, coriolis_mat
                                stiffness_wrench)
 from coop_pin.analysis.stability import (BAD_BOUND, NOT_STABLE, energy_balance, port_at_end_effector,
                                          ultimate_bound)
-from coop_pin.analysis.task_space_model import BAD_STEP, TaskSpaceModel, simulate_task_space
+from coop_pin.analysis.task_space_model import BAD_STEP, TaskSpaceModel, experiment_3_4_1, simulate_task_space
 from coop_pin.spatial import transport_twist
 
 DT = 0.002
@@ -19,11 +19,9 @@ DT = 0.002
 
 def experiment_model(**overrides):
     """Section 3.4.1: two EEs on a 1.75 kg beam at y = -+0.4 m, gains of the experiment."""
-    p = dict(o_r=np.array([[0.0, -0.4, 0.0], [0.0, 0.4, 0.0]]), m=np.full(2, 10.0),
-             J=np.tile(0.5 * np.eye(3), (2, 1, 1)), d=np.full(2, 180.0), delta=np.full(2, 10.0),
-             k=np.full(2, 300.0), kappa=np.full(2, 50.0), m_o=1.75, o_J_o=np.diag([0.055, 1e-4, 0.055]))
-    p.update(overrides)
-    return TaskSpaceModel(**p)
+    base = experiment_3_4_1()
+    return TaskSpaceModel(**{**{f: getattr(base, f) for f in ("o_r", "m", "J", "d", "delta", "k", "kappa",
+                                                             "m_o", "o_J_o")}, **overrides})
 
 
 def asymmetric_model():

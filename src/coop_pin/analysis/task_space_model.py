@@ -213,3 +213,18 @@ def simulate_task_space(model: TaskSpaceModel, wMo0: pin.SE3, xd0, wrench, dt: f
     return TaskSpaceTrajectory(t, poses, np.array(twists), W, np.array([model.pose_error(p) for p in poses]),
                                np.array([model.storage(p, v) for p, v in zip(poses, twists)]),
                                energy[:, 0], energy[:, 1])
+
+
+def experiment_3_4_1() -> TaskSpaceModel:
+    """The setup of Section 3.4.1: two EEs at ``^o r = (0, -+0.40, 0)`` m on a 1.75 kg beam,
+    m_i = 10 kg, d_i = 180 N s/m, k_i = 300 N/m, J_i = 0.5 I kg m^2, delta_i = 10 N m s/rad,
+    kappa_i = 50 N m/rad, at rest in the world origin.
+
+    The object inertia is diag(0.055, 0, 0.055) kg m^2: the thesis quotes J_o,x = 0.055 and
+    (3.57)/(3.59) imply the same about z and 0 about the beam axis (a uniform 1 m, 1.75 kg
+    beam would have m L^2 / 12 = 0.146 kg m^2).
+    """
+    return TaskSpaceModel(o_r=np.array([[0.0, -0.40, 0.0], [0.0, 0.40, 0.0]]), m=np.full(2, 10.0),
+                          J=np.tile(0.5 * np.eye(3), (2, 1, 1)), d=np.full(2, 180.0),
+                          delta=np.full(2, 10.0), k=np.full(2, 300.0), kappa=np.full(2, 50.0),
+                          m_o=1.75, o_J_o=np.diag([0.055, 0.0, 0.055]))

@@ -1,0 +1,153 @@
+"""Grey-box identification of the apparent object impedance, as in Section 3.4.1: the scalar
+models (3.53) (translation) and (3.56) (rotation about one axis) and the decoupled (3.83) with
+the structure of (3.59), fitted by output-error least squares (scipy) on sampled wrench/pose
+records. Like Matlab's ``greyest`` it simulates the continuous model, discretized exactly for
+a zero-order-hold input, and minimizes the simulated output error.
+
+Signals are sampled uniformly; the record starts at rest in the equilibrium. Wrenches are
+``[f; t]`` (N, N m) about the object COM, pose errors ``[dp; dtheta]`` (m, rad), world axes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.signal import butter, cont2discrete, lfilter, sosfilt, sosfiltfilt
+
+from . import _validate as check
+from .apparent import ApparentDynamics
+
+NOT_UNIFORM = "sample times must be uniform and increasing; steps range over [{lo:.3e}, {hi:.3e}] s"
+TOO_SHORT = "a record needs at least {n} samples; got {got}"
+
+
+@dataclass(frozen=True)
+class SecondOrderFit:
+    """``mass * y_dd + damping * y_d + stiffness * y = u`` fitted to one or more channels.
+
+    Attributes
+    ----------
+    mass, damping, stiffness : float
+        kg, N s/m, N/m (or kg m^2, N m s/rad, N m/rad for rotations).
+    mse : float
+        Mean squared output error ``mean |y_hat - y|^2`` (m^2 or rad^2), as in 3.4.1.
+    """
+
+    mass: float
+    damping: float
+    stiffness: float
+    mse: float
+
+
+@dataclass(frozen=True)
+class ImpedanceFit:
+    """(3.83) with the structure of (3.59): ``M = diag(m I, J_x, J_y, J_z)`` etc.
+
+    Attributes
+    ----------
+    dynamics : ApparentDynamics
+        Identified diagonal M, D, K (6, 6).
+    translation : SecondOrderFit
+        The shared translational (m, d, k), fitted on the three force/position channels.
+    rotation : tuple of SecondOrderFit
+        Per object axis x, y, z.
+    """
+
+    dynamics: ApparentDynamics
+    translation: SecondOrderFit
+    rotation: tuple
+
+
+def _dt(t) -> float:
+    t = check.array("t", t, (None,))
+    if len(t) < 10:
+        raise ValueError(TOO_SHORT.format(n=10, got=len(t)))
+    steps = np.diff(t)
+    if steps.min() <= 0 or steps.max() - steps.min() > 1e-9 * steps.mean():
+        raise ValueError(NOT_UNIFORM.format(lo=steps.min(), hi=steps.max()))
+    return float(steps.mean())
+
+
+def _simulate(theta: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+    """Response of ``1 / (m s^2 + d s + k)`` to ZOH inputs u (T, C), from rest; theta = log(m, d, k)."""
+    m, d, k = np.exp(np.clip(theta, -40.0, 40.0))
+    num, den, _ = cont2discrete(([1.0], [m, d, k]), dt, method="zoh")
+    return lfilter(num.ravel(), den, u, axis=0)
+
+
+def _initial_guess(u: np.ndarray, y: np.ndarray, dt: float) -> np.ndarray:
+    """Equation-error estimate of log(m, d, k): least squares on ``m y_dd + d y_d + k y = u``
+    after the same zero-phase low-pass (fs/50) on u and y, derivatives by central differences."""
+    sos = butter(2, 0.02 / dt, fs=1.0 / dt, output="sos")
+    uf, yf = sosfiltfilt(sos, u, axis=0), sosfiltfilt(sos, y, axis=0)
+    yd = np.gradient(yf, dt, axis=0)
+    A = np.stack([np.gradient(yd, dt, axis=0).ravel(), yd.ravel(), yf.ravel()], axis=1)
+    theta = np.abs(np.linalg.lstsq(A, uf.ravel(), rcond=None)[0])
+    return np.log(np.maximum(theta, 1e-3 * theta.max()))
+
+
+def fit_second_order(t, u, y, guess=None) -> SecondOrderFit:
+    """Output-error fit of ``m y_dd + d y_d + k y = u``, (3.53) / (3.56).
+
+    Parameters
+    ----------
+    t : ndarray, shape (T,)
+        Uniform sample times, s.
+    u : ndarray, shape (T,) or (T, C)
+        Input force (torque) held over each sample interval; C channels share (m, d, k).
+    y : ndarray, same shape as u
+        Measured displacement (rotation) at the sample times, from rest.
+    guess : tuple of 3 floats, optional
+        Start values (m, d, k); default: an equation-error estimate.
+    """
+    dt = _dt(t)
+    u2 = check.array("u", u, (len(t),) + np.shape(u)[1:]).reshape(len(t), -1)
+    y2 = check.array("y", y, u2.shape if np.ndim(y) == 2 else (len(t),)).reshape(len(t), -1)
+    theta0 = _initial_guess(u2, y2, dt) if guess is None else np.log(check.positive("guess", guess, 3))
+    scale = np.sqrt(np.mean(y2**2)) + 1e-300
+    res = least_squares(lambda th: ((_simulate(th, u2, dt) - y2) / scale).ravel(), theta0,
+                        method="lm", xtol=1e-12, ftol=1e-12)
+    m, d, k = np.exp(res.x)
+    return SecondOrderFit(m, d, k, float(np.mean((_simulate(res.x, u2, dt) - y2) ** 2)))
+
+
+def fit_object_impedance(t, wrench, pose_error) -> ImpedanceFit:
+    """Fit (3.83) with the decoupled structure of (3.59) to a 6-D record.
+
+    Parameters
+    ----------
+    t : ndarray, shape (T,)
+    wrench : ndarray, shape (T, 6)
+        Disturbance ``h_tilde_o`` (object axes aligned with world axes), N and N m.
+    pose_error : ndarray, shape (T, 6)
+        ``[dp; dtheta]``, m and rad.
+    """
+    wrench = check.array("wrench", wrench, (len(t), 6))
+    pose_error = check.array("pose_error", pose_error, (len(t), 6))
+    tr = fit_second_order(t, wrench[:, :3], pose_error[:, :3])
+    rot = tuple(fit_second_order(t, wrench[:, 3 + a], pose_error[:, 3 + a]) for a in range(3))
+    dyn = ApparentDynamics(*(np.diag([getattr(tr, f)] * 3 + [getattr(r, f) for r in rot])
+                             for f in ("mass", "damping", "stiffness")))
+    return ImpedanceFit(dyn, tr, rot)
+
+
+def push_disturbance(duration: float, dt: float, force: float, torque: float, seed: int,
+                     cutoff_hz: float = 3.0, axes=range(6)) -> np.ndarray:
+    """A recorded-push-like disturbance: low-pass filtered white noise, shape (T, 6).
+
+    Each selected axis gets independent Gaussian noise through a 4th-order Butterworth
+    low-pass at ``cutoff_hz`` (a hand pushing the handle), scaled to standard deviation
+    ``force`` (N) on translations and ``torque`` (N m) on rotations; it fades in and out over
+    0.5 s so the record starts and ends at rest.
+    """
+    n = int(round(duration / dt)) + 1
+    rng = np.random.default_rng(seed)
+    sos = butter(4, cutoff_hz, fs=1.0 / dt, output="sos")
+    w = sosfilt(sos, rng.normal(size=(n, 6)), axis=0)
+    w /= w.std(axis=0)
+    w *= np.array([force] * 3 + [torque] * 3)
+    fade = np.clip(np.minimum(np.arange(n), n - 1 - np.arange(n)) * dt / 0.5, 0.0, 1.0)
+    mask = np.isin(np.arange(6), list(axes))
+    return w * fade[:, None] * mask
