@@ -40,6 +40,11 @@ class SecondOrderFit:
     stiffness: float
     mse: float
 
+    def response(self, u, dt: float) -> np.ndarray:
+        """Model output for ZOH inputs u (T,) or (T, C) sampled every dt s, from rest."""
+        u = np.asarray(u, dtype=float)
+        return _simulate(np.log([self.mass, self.damping, self.stiffness]), u, dt)
+
 
 @dataclass(frozen=True)
 class ImpedanceFit:
