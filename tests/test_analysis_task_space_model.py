@@ -1,0 +1,48 @@
+"""The analysis' task-space model (3.35) against the dynamics package's object-level Gauss model
+(2.46)-(2.47) driven by impedance end effectors (2.21)-(2.22) with gravity compensation."""
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import block_diag
+
+from coop_pin.analysis import moore_penrose, simulate_task_space, stiffness_wrench
+from coop_pin.dynamics.object_level import ObjectLevelModel, ObjectState
+from coop_pin.spatial import quat_wxyz, transport_twist
+from test_analysis_stability import asymmetric_model
+
+DT, DURATION = 0.004, 0.8
+
+
+def _impedance_h_sigma(model, gravity):
+    """EE wrenches h_i^Sigma = -D_i xd_i - h_i^K - h_i^d (2.21)-(2.22), x^d const, h_o^d = h_g."""
+    h_g = np.concatenate([-model.m_o * gravity, np.zeros(3)])
+
+    def h_sigma(_t, s):
+        R = s.rotation
+        wMo, r = pin.SE3(R, s.p), model.o_r @ R.T
+        h_d = -(moore_penrose(r) @ h_g).reshape(-1, 6)
+        out = []
+        for i in range(len(r)):
+            hK = stiffness_wrench(wMo, model.wMo_eq, model.o_r[i:i + 1], model.k[i:i + 1], model.kappa[i:i + 1])
+            hK[3:] -= np.cross(r[i], hK[:3])                       # about EE i's origin
+            D_i = block_diag(model.d[i] * np.eye(3), model.delta[i] * np.eye(3))
+            out.append(-D_i @ transport_twist(s.twist, r[i]) - hK - h_d[i])
+        return np.array(out)
+    return h_sigma
+
+
+def test_task_space_model_matches_object_level_gauss_model():
+    model = asymmetric_model()
+    gravity = np.array([0.0, 0.0, -9.81])
+    wMo0 = pin.SE3(pin.exp3(np.array([0.3, -0.4, 0.2])) @ model.wMo_eq.rotation,
+                   model.wMo_eq.translation + np.array([0.05, -0.03, 0.08]))
+    xd0 = np.array([0.1, 0.0, -0.2, 0.5, -0.3, 0.4])
+    ours = simulate_task_space(model, wMo0, xd0, None, DT, DURATION)
+    M_ee = np.array([block_diag(mi * np.eye(3), Ji) for mi, Ji in zip(model.m, model.J)])
+    gauss = ObjectLevelModel(model.m_o, model.o_J_o, model.o_r, M_ee, gravity=gravity)
+    state, h_sigma = ObjectState(wMo0.translation.copy(), quat_wxyz(wMo0.rotation), xd0.copy()), _impedance_h_sigma(model, gravity)
+    for k in range(len(ours.t) - 1):
+        state = gauss.step(state, h_sigma, ours.t[k], DT)
+    assert np.linalg.norm(ours.pose[-1].translation - state.p) < 1e-7, "positions differ"
+    assert np.linalg.norm(pin.log3(ours.pose[-1].rotation.T @ state.rotation)) < 1e-7, "orientations differ"
+    assert np.abs(ours.twist[-1] - state.twist).max() < 1e-6, "twists differ"
