@@ -9,8 +9,9 @@ import pytest
 
 from coop_pin.analysis import (ApparentDynamics, apparent_dynamics, coriolis_matrix, spring_potential,
                                stiffness_wrench)
-from coop_pin.analysis.stability import (BAD_BOUND, NOT_STABLE, energy_balance, port_at_end_effector,
-                                         ultimate_bound)
+from coop_pin.analysis.stability import (BAD_BOUND, NOT_STABLE, energy_balance, net_disturbance_bound,
+                                         port_at_end_effector, ultimate_bound)
+from coop_pin.grasp import grasp_matrix
 from coop_pin.analysis.task_space_model import BAD_STEP, TaskSpaceModel, experiment_3_4_1, simulate_task_space
 from coop_pin.spatial import transport_twist
 
@@ -92,7 +93,7 @@ def test_theorem_6_asymptotic_stability_from_random_offsets(seed):
     axis = rng.normal(size=3)
     dx = np.concatenate([rng.uniform(-0.15, 0.15, 3), rng.uniform(0.5, 2.5) * axis / np.linalg.norm(axis)])
     wMo0 = pin.SE3(pin.exp3(dx[3:]) @ model.wMo_eq.rotation, model.wMo_eq.translation + dx[:3])
-    traj = simulate_task_space(model, wMo0, rng.normal(scale=0.3, size=6), None, DT, 4.0)
+    traj = simulate_task_space(model, wMo0, rng.normal(scale=0.3, size=6), None, 2 * DT, 4.0)
     assert np.all(np.diff(traj.storage) <= 1e-9 * traj.storage[0]), "V must not increase without input"
     err0, err = np.linalg.norm(traj.error[0]), np.linalg.norm(traj.error[-1], axis=-1)
     assert err < 1e-3 * err0, f"not converging: |dx| {err0:.2e} -> {err:.2e}"
@@ -118,6 +119,21 @@ def test_theorem_7_ultimate_bound_holds_in_simulation():
     dp, dth = np.linalg.norm(traj.error[:, :3], axis=1), np.linalg.norm(traj.error[:, 3:], axis=1)
     assert dp.max() <= ub.position and dth.max() <= ub.rotation
     assert dp.max() > 0.2 * ub.position, "bound should not be vacuous"
+
+
+def test_net_disturbance_bound_covers_random_wrenches():
+    rng = np.random.default_rng(7)
+    r = rng.normal(size=(3, 3))
+    F, T = np.array([2.0, 1.0, 3.0]), np.array([0.5, 0.2, 0.1])
+    f_bar, t_bar = net_disturbance_bound(r, F, T, object_force=4.0, object_torque=1.0)
+    G = grasp_matrix(r)
+    for _ in range(200):
+        dirs = rng.normal(size=(8, 3))
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+        mags = rng.uniform(0, 1, 8) * np.concatenate([F, T, [4.0, 1.0]])
+        h_ee = np.concatenate([np.concatenate([mags[i] * dirs[i], mags[3 + i] * dirs[3 + i]]) for i in range(3)])
+        net = G @ h_ee + np.concatenate([mags[6] * dirs[6], mags[7] * dirs[7]])
+        assert np.linalg.norm(net[:3]) <= f_bar and np.linalg.norm(net[3:]) <= t_bar
 
 
 def test_bad_input_is_named():

@@ -4,17 +4,19 @@ identification of Section 3.4.1."""
 
 from .apparent import (ApparentDynamics, apparent_dynamics, commutation_residual, coriolis_matrix,
                        spring_potential, stiffness_wrench)
-from .stability import EnergyBalance, UltimateBound, energy_balance, port_at_end_effector, ultimate_bound
-from .task_space_model import TaskSpaceModel, TaskSpaceTrajectory, experiment_3_4_1, simulate_task_space
 from .identification import ImpedanceFit, SecondOrderFit, fit_object_impedance, fit_second_order, push_disturbance
 from .internal import classical_internal_wrenches, internal_wrenches
 from .load_distribution import balancing_weights, load_distribution, moore_penrose, weighted_centre
+from .stability import (EnergyBalance, UltimateBound, energy_balance, net_disturbance_bound,
+                        port_at_end_effector, ultimate_bound)
+from .task_space_model import TaskSpaceModel, TaskSpaceTrajectory, experiment_3_4_1, simulate_task_space
 
 __all__ = [
     "ApparentDynamics", "apparent_dynamics", "commutation_residual", "coriolis_matrix",
     "spring_potential", "stiffness_wrench",
     "classical_internal_wrenches", "internal_wrenches",
-    "EnergyBalance", "UltimateBound", "energy_balance", "port_at_end_effector", "ultimate_bound",
+    "EnergyBalance", "UltimateBound", "energy_balance", "net_disturbance_bound", "port_at_end_effector",
+    "ultimate_bound",
     "TaskSpaceModel", "TaskSpaceTrajectory", "simulate_task_space", "experiment_3_4_1",
     "ImpedanceFit", "SecondOrderFit", "fit_object_impedance", "fit_second_order", "push_disturbance",
     "balancing_weights", "load_distribution", "moore_penrose", "weighted_centre",

@@ -66,6 +66,32 @@ def port_at_end_effector(r_i, xd_o, h_o):
     return np.asarray(xd_o) @ X.T, np.asarray(h_o) @ X_inv  # h_i = X^-T h_o
 
 
+def net_disturbance_bound(r, force_bounds, torque_bounds, object_force: float = 0.0,
+                          object_torque: float = 0.0) -> tuple:
+    """Bounds on the net wrench ``h_o^Sigma = G h_tilde + h_tilde_o`` of Theorem 7's proof.
+
+    With ``|f_i| <= F_i``, ``|t_i| <= T_i`` (EE disturbances, e.g. Lemma 3) and the object's own
+    ``|f_o| <= F_o``, ``|t_o| <= T_o``: ``|f| <= F_o + sum F_i`` and
+    ``|t| <= T_o + sum (T_i + |r_i| F_i)`` (triangle inequality on (2.45)).
+
+    Parameters
+    ----------
+    r : ndarray, shape (N, 3)
+    force_bounds, torque_bounds : ndarray, shape (N,)
+        N and N m, non-negative.
+
+    Returns
+    -------
+    (float, float)
+        Force (N) and torque (N m) bounds for :func:`ultimate_bound`.
+    """
+    r = check.grasp_vectors(r)
+    F, T = (check.array(n, v, (len(r),)) for n, v in (("force_bounds", force_bounds), ("torque_bounds", torque_bounds)))
+    if min(F.min(), T.min(), object_force, object_torque) < 0:
+        raise ValueError(BAD_BOUND.format(f=F.tolist() + [object_force], t=T.tolist() + [object_torque]))
+    return float(object_force + F.sum()), float(object_torque + T.sum() + np.linalg.norm(r, axis=1) @ F)
+
+
 @dataclass(frozen=True)
 class UltimateBound:
     """Theorem 7: ``limsup |dp(t)| <= position`` (m) and ``limsup |dtheta(t)| <= rotation``
