@@ -14,7 +14,8 @@ def array(name: str, value, shape: tuple) -> np.ndarray:
     """``value`` as a float array of ``shape`` (``None`` entries match any size)."""
     a = np.asarray(value, dtype=float)
     if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape)):
-        expected = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+        dims = ", ".join("N" if s is None else str(s) for s in shape)
+        expected = f"({dims},)" if len(shape) == 1 else f"({dims})"
         raise ValueError(BAD_SHAPE.format(name=name, shape=a.shape, expected=expected))
     if not np.all(np.isfinite(a)):
         raise ValueError(NOT_FINITE.format(name=name, value=a))

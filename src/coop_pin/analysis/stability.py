@@ -86,7 +86,8 @@ def net_disturbance_bound(r, force_bounds, torque_bounds, object_force: float = 
         Force (N) and torque (N m) bounds for :func:`ultimate_bound`.
     """
     r = check.grasp_vectors(r)
-    F, T = (check.array(n, v, (len(r),)) for n, v in (("force_bounds", force_bounds), ("torque_bounds", torque_bounds)))
+    F = check.array("force_bounds", force_bounds, (len(r),))
+    T = check.array("torque_bounds", torque_bounds, (len(r),))
     if min(F.min(), T.min(), object_force, object_torque) < 0:
         raise ValueError(BAD_BOUND.format(f=F.tolist() + [object_force], t=T.tolist() + [object_torque]))
     return float(object_force + F.sum()), float(object_torque + T.sum() + np.linalg.norm(r, axis=1) @ F)
