@@ -6,8 +6,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from coop_pin.analysis import apparent_dynamics
-from coop_pin.analysis.identification import (NOT_UNIFORM, fit_object_impedance, fit_second_order,
-                                              push_disturbance)
+from coop_pin.analysis.identification import (NOT_UNIFORM, fit_coupled_impedance, fit_object_impedance,
+                                              fit_second_order, push_disturbance)
+from test_analysis_stability import asymmetric_model
 from coop_pin.analysis.task_space_model import experiment_3_4_1, simulate_task_space
 
 DT = 0.004           # s; the experiment sampled at 1 ms, the fit is exact for any ZOH step
@@ -89,6 +90,21 @@ def test_se3_3_83_matches_3_59(push_all, nominal):
     for name in ("M", "D", "K"):
         got, want = np.diag(getattr(noisy.dynamics, name)), np.diag(getattr(nominal, name))
         assert _rel(got, want).max() < 0.25, f"{name} with noise: {got} vs {want}"
+
+
+def test_coupled_fit_on_an_asymmetric_grasp():
+    """Three heterogeneous EEs, asymmetric grasp: (3.83) is coupled. The equation-error fit of
+    symmetric M, D, K recovers Theorem 5's matrices; the (3.59) structure cannot."""
+    model = asymmetric_model()
+    W = push_disturbance(4.0, DT, 15.0, 2.0, seed=4)
+    traj = simulate_task_space(model, model.wMo_eq, np.zeros(6), lambda t: W[int(round(t / DT))], DT, 4.0)
+    lin = model.linearization()
+    coupled = fit_coupled_impedance(traj.t, traj.wrench, traj.error)
+    decoupled = fit_object_impedance(traj.t, traj.wrench, traj.error).dynamics
+    for name in ("M", "D", "K"):
+        ref = np.linalg.norm(getattr(lin, name))
+        assert np.linalg.norm(getattr(coupled, name) - getattr(lin, name)) < 0.02 * ref, name
+        assert np.linalg.norm(getattr(decoupled, name) - getattr(lin, name)) > 0.05 * ref, name
 
 
 def test_bad_input_is_named():

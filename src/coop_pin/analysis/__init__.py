@@ -4,8 +4,8 @@ identification of Section 3.4.1."""
 
 from .apparent import (ApparentDynamics, apparent_dynamics, commutation_residual, coriolis_matrix,
                        spring_potential, stiffness_wrench)
-from .identification import (ImpedanceFit, SecondOrderFit, fit_object_impedance, fit_second_order,
-                             push_disturbance)
+from .identification import (ImpedanceFit, SecondOrderFit, fit_coupled_impedance, fit_object_impedance,
+                             fit_second_order, push_disturbance)
 from .internal import classical_internal_wrenches, internal_wrenches
 from .load_distribution import balancing_weights, load_distribution, moore_penrose, weighted_centre
 from .stability import (EnergyBalance, UltimateBound, energy_balance, net_disturbance_bound,
@@ -19,6 +19,6 @@ __all__ = [
     "EnergyBalance", "UltimateBound", "energy_balance", "net_disturbance_bound", "port_at_end_effector",
     "ultimate_bound",
     "TaskSpaceModel", "TaskSpaceTrajectory", "simulate_task_space", "experiment_3_4_1",
-    "ImpedanceFit", "SecondOrderFit", "fit_object_impedance", "fit_second_order", "push_disturbance",
+    "ImpedanceFit", "SecondOrderFit", "fit_coupled_impedance", "fit_object_impedance", "fit_second_order", "push_disturbance",
     "balancing_weights", "load_distribution", "moore_penrose", "weighted_centre",
 ]

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.signal import butter, cont2discrete, lfilter, sosfilt, sosfiltfilt
+from scipy.signal import butter, cont2discrete, lfilter, savgol_filter, sosfilt, sosfiltfilt
 
 from . import _validate as check
 from .apparent import ApparentDynamics
@@ -136,6 +136,51 @@ def fit_object_impedance(t, wrench, pose_error) -> ImpedanceFit:
     dyn = ApparentDynamics(*(np.diag([getattr(tr, f)] * 3 + [getattr(r, f) for r in rot])
                              for f in ("mass", "damping", "stiffness")))
     return ImpedanceFit(dyn, tr, rot)
+
+
+def _symmetric_basis(n: int = 6) -> np.ndarray:
+    """The n(n+1)/2 symmetric unit matrices E_ab = e_a e_b^T + e_b e_a^T (a < b), E_aa."""
+    basis = []
+    for a in range(n):
+        for b in range(a, n):
+            E = np.zeros((n, n))
+            E[a, b] = E[b, a] = 1.0
+            basis.append(E)
+    return np.array(basis)
+
+
+def fit_coupled_impedance(t, wrench, pose_error, window: int = 7, zoh: bool = True) -> ApparentDynamics:
+    """Equation-error fit of the fully coupled (3.83) with symmetric 6 x 6 M, D and K.
+
+    Solves ``M xdd_k + D xd_k + K dx_k = h_k`` over all samples by linear least squares in
+    the 3 x 21 independent entries, with ``xd`` and ``xdd`` from a Savitzky-Golay filter
+    (cubic, ``window`` samples) of the measured pose error. With ``zoh`` the wrench sample k
+    is held over [t_k, t_k+1), and the wrench at t_k is taken as the mean of the values held
+    before and after it. Unlike
+    :func:`fit_object_impedance` it captures the translation-rotation coupling of
+    asymmetric grasps (Theorem 5); it is biased by measurement noise.
+
+    Parameters
+    ----------
+    t : ndarray, shape (T,)
+    wrench, pose_error : ndarray, shape (T, 6)
+    window : int
+        Odd Savitzky-Golay window length (samples).
+    zoh : bool
+        Whether the wrench samples are held (as in :func:`simulate_task_space`).
+    """
+    dt = _dt(t)
+    h = check.array("wrench", wrench, (len(t), 6)).copy()
+    if zoh:
+        h[1:] = 0.5 * (h[1:] + h[:-1])
+    x = check.array("pose_error", pose_error, (len(t), 6))
+    xd, xdd = (savgol_filter(x, window, 3, deriv=k, delta=dt, axis=0) for k in (1, 2))
+    E = _symmetric_basis()
+    cols = [np.einsum("bij,kj->kib", E, sig) for sig in (xdd, xd, x)]  # (T, 6, 21) each
+    A = np.concatenate(cols, axis=2).reshape(-1, 3 * len(E))
+    theta = np.linalg.lstsq(A, h.ravel(), rcond=None)[0]
+    M, D, K = (np.einsum("b,bij->ij", theta[i * len(E):(i + 1) * len(E)], E) for i in range(3))
+    return ApparentDynamics(M, D, K)
 
 
 def push_disturbance(duration: float, dt: float, force: float, torque: float, seed: int,
