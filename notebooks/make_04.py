@@ -151,6 +151,26 @@ p_hat = noisy.translation.response(wn[:, 0], dt)
 ax[1].plot(traj.t, p_hat * 1e3, "--", label="model (3.53), identified"); ax[1].set_ylabel("mm")
 ax[1].set_xlabel("t [s]"); ax[1].legend(); fig.tight_layout()""")
 
+md("""For an asymmetric, heterogeneous three-arm grasp (3.83) is coupled (Theorem 5, Example 6):
+the (3.59) structure cannot represent it, an equation-error fit of symmetric 6 x 6 matrices
+(`fit_coupled_impedance`) recovers it.""")
+code("""from coop_pin.analysis import TaskSpaceModel, fit_coupled_impedance
+asym = TaskSpaceModel(o_r=np.array([[0.3, -0.2, 0.1], [-0.25, 0.3, 0.0], [0.05, 0.1, -0.3]]),
+                      m=np.array([8.0, 5.0, 3.0]), J=np.array([np.diag([0.3, 0.4, 0.5])] * 3),
+                      d=np.array([150.0, 80.0, 60.0]), delta=np.array([8.0, 5.0, 4.0]),
+                      k=np.array([400.0, 250.0, 150.0]), kappa=np.array([40.0, 30.0, 20.0]),
+                      m_o=2.0, o_J_o=np.diag([0.05, 0.08, 0.1]))
+Wa = push_disturbance(4.0, dt, 15.0, 2.0, seed=4)
+ta = simulate_task_space(asym, asym.wMo_eq, np.zeros(6), lambda t: Wa[int(round(t / dt))], dt, 4.0)
+lin = asym.linearization()
+coupled = fit_coupled_impedance(ta.t, ta.wrench, ta.error)
+decoupled = fit_object_impedance(ta.t, ta.wrench, ta.error).dynamics
+print("K of Theorem 5:"); print(lin.K.round(1))
+for name in "MDK":
+    err = [np.linalg.norm(getattr(f, name) - getattr(lin, name)) / np.linalg.norm(getattr(lin, name)) for f in (coupled, decoupled)]
+    print(f"{name}: relative error coupled fit {err[0]:.4f}, (3.59)-structured fit {err[1]:.3f}")
+    assert err[0] < 0.02 and err[1] > 0.05""")
+
 md("""## 5. Stability
 
 **Lemma 2**: along a trajectory driven by a disturbance, the storage function (3.64) changes by
