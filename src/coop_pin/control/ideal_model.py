@@ -1,0 +1,86 @@
+"""The task-space reference model of the impedance-controlled cooperative system: Assumption 1
+(``x_i = x_i*``, ideal tracking) and Assumption 2 (rigid grasps), i.e. the ODE (2.46)-(2.47)
+with the *virtual* inertias M_i of (2.13) and ``h_i^Sigma = h_i^x - h_i^d`` (2.21).
+
+The object-level ODE itself is :class:`coop_pin.dynamics.object_level.ObjectLevelModel`
+(structured Gauss solve, RK4 on the object state); this module supplies the impedance
+controllers (2.21)-(2.22) evaluated on the rigidly attached EE states ``wMee_i = wMo oMee_i``.
+The controllers are evaluated continuously (no sampling), so comparing this model with the
+sampled joint-space loop shows how good Assumption 1 is on real arms.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..dynamics.object_level import ObjectLevelModel, ObjectState
+from ..spatial import quat_wxyz
+from .impedance import impedance_sigma
+
+
+@dataclass
+class IdealResult:
+    """Reference-model trajectory, T samples.
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,)                 s
+    object_pose : ndarray, shape (T, 7)     wMo, xyz + quaternion (x, y, z, w)
+    object_twist : ndarray, shape (T, 6)    world axes at the COM
+    wrenches : ndarray, shape (T, N, 6)     h_i on the end effectors (2.47)
+    """
+
+    t: np.ndarray
+    object_pose: np.ndarray
+    object_twist: np.ndarray
+    wrenches: np.ndarray
+
+
+class IdealImpedanceModel:
+    """Impedance-controlled end effectors (2.11) rigidly holding the object, (2.46)-(2.47).
+
+    Parameters
+    ----------
+    system : CooperativeSystem
+        True object and grasps.
+    coordinator : ObjectCoordinator
+        Setpoints x_i^d, h_i^d (already started).
+    params : ImpedanceParams or list of them
+        Per-arm virtual inertia, damping, stiffness.
+    """
+
+    def __init__(self, system, coordinator, params):
+        self.system, self.coordinator = system, coordinator
+        self.params = list(params) if isinstance(params, (list, tuple)) else [params] * system.N
+        obj = system.object
+        self.model = ObjectLevelModel(obj.mass, obj.inertia, np.array([g.translation for g in system.grasps]),
+                                      np.array([p.M for p in self.params]), system.gravity)
+
+    def h_sigma(self, t: float, state: ObjectState) -> np.ndarray:
+        """``h_i^Sigma = h_i^x - h_i^d`` (2.21) of every EE at the rigidly attached state, (N, 6)."""
+        wMo = pin.SE3(state.rotation, state.p)
+        w = state.twist[3:]
+        out = []
+        for p, g, sp in zip(self.params, self.system.grasps, self.coordinator(t)):
+            r = wMo.rotation @ g.translation
+            twist = np.concatenate([state.twist[:3] + np.cross(w, r), w])
+            out.append(impedance_sigma(p, wMo * g, twist, sp))
+        return np.array(out)
+
+    def simulate(self, duration: float, dt: float, wMo0: pin.SE3 | None = None) -> IdealResult:
+        """RK4 from rest at ``wMo0`` (default: the system's initial object pose)."""
+        wMo0 = self.system.object_pose0 if wMo0 is None else wMo0
+        state = ObjectState(wMo0.translation.copy(), quat_wxyz(wMo0.rotation), np.zeros(6))
+        rows, steps = [], int(round(duration / dt))
+        for k in range(steps + 1):
+            t = k * dt
+            res = self.model.solve(state, self.h_sigma(t, state))
+            pose = pin.SE3ToXYZQUAT(pin.SE3(state.rotation, state.p))
+            rows.append((t, pose, state.twist.copy(), res.wrenches))
+            if k < steps:
+                state = self.model.step(state, self.h_sigma, t, dt)
+        t, pose, twist, h = (np.array(c) for c in zip(*rows))
+        return IdealResult(t, pose, twist, h)
