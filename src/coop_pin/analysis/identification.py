@@ -21,6 +21,8 @@ from .apparent import ApparentDynamics
 
 NOT_UNIFORM = "sample times must be uniform and increasing; steps range over [{lo:.3e}, {hi:.3e}] s"
 TOO_SHORT = "a record needs at least {n} samples; got {got}"
+FD_STEP = 1e-6  # relative Jacobian step on log-parameters; the default (1e-8) is lost in round-off at kHz rates
+MASS_STARTS = np.log([1.0, 10.0, 100.0])  # multi-start factors on the equation-error mass (noise biases it low)
 
 
 @dataclass(frozen=True)
@@ -105,15 +107,18 @@ def fit_second_order(t, u, y, guess=None) -> SecondOrderFit:
     y : ndarray, same shape as u
         Measured displacement (rotation) at the sample times, from rest.
     guess : tuple of 3 floats, optional
-        Start values (m, d, k); default: an equation-error estimate.
+        Start values (m, d, k); default: the best of an equation-error estimate and the same
+        with the mass scaled by 10 and 100 (measurement noise biases it low).
     """
     dt = _dt(t)
     u2 = check.array("u", u, (len(t),) + np.shape(u)[1:]).reshape(len(t), -1)
     y2 = check.array("y", y, u2.shape if np.ndim(y) == 2 else (len(t),)).reshape(len(t), -1)
     theta0 = _initial_guess(u2, y2, dt) if guess is None else np.log(check.positive("guess", guess, 3))
     scale = np.sqrt(np.mean(y2**2)) + 1e-300
-    res = least_squares(lambda th: ((_simulate(th, u2, dt) - y2) / scale).ravel(), theta0,
-                        method="lm", xtol=1e-12, ftol=1e-12)
+    starts = [theta0] if guess is not None else [theta0 + np.array([s, 0.0, 0.0]) for s in MASS_STARTS]
+    res = min((least_squares(lambda th: ((_simulate(th, u2, dt) - y2) / scale).ravel(), th0,
+                             method="lm", xtol=1e-12, ftol=1e-12, diff_step=FD_STEP) for th0 in starts),
+              key=lambda r: r.cost)
     m, d, k = np.exp(res.x)
     return SecondOrderFit(m, d, k, float(np.mean((_simulate(res.x, u2, dt) - y2) ** 2)))
 

@@ -1,0 +1,77 @@
+"""Section 3.4.1 on simulated Pandas: the object push through the arms' joints, and the
+grey-box fit of (3.53) / (3.83) against Theorem 5's nominal values for the scenario's beam."""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coop_pin import load_scenario
+from coop_pin.analysis import apparent_dynamics, fit_object_impedance, fit_second_order, push_disturbance
+from coop_pin.analysis.arm_push import BAD_VIA, PushedSimulator, push_arms
+from coop_pin.control.experiment import LoopSettings
+
+SCENARIO = "robots/dual_panda_beam.toml"
+RATE, KP = 2000.0, 1e5  # Assumption 1 needs a stiff inner loop; see test_identified_mass_approaches_nominal
+NOMINAL_TOL = 0.05
+
+
+@pytest.fixture(scope="module")
+def system():
+    return load_scenario(Path(__file__).parents[1] / SCENARIO)
+
+
+def _nominal(system):
+    """Theorem 5 for the scenario: grasps, object inertia and the thesis' gains (LoopSettings)."""
+    imp = LoopSettings().impedance
+    r = system.grasp_vectors(system.object_pose0)
+    R = system.object_pose0.rotation
+    N = system.N
+    return apparent_dynamics(r, [imp.m] * N, np.tile(imp.inertia, (N, 1, 1)), [imp.d] * N, [imp.delta] * N,
+                             [imp.k] * N, [imp.kappa] * N, system.object.mass, R @ system.object.inertia @ R.T)
+
+
+def test_push_through_either_arm_gives_the_same_motion_and_readings(system):
+    q, v = system.q0, [np.zeros(a.nv) for a in system.arms]
+    h = np.array([4.0, -3.0, 2.0, 0.5, -0.4, 0.3])
+    tau = [arm.nonlinear_effects(qi, vi) + 0.1 for arm, qi, vi in zip(system.arms, q, v)]
+    runs = [PushedSimulator(system, lambda t: h, via=i, method="kkt").dynamics(q, v, tau) for i in range(system.N)]
+    unpushed = PushedSimulator(system, lambda t: np.zeros(6), method="kkt").dynamics(q, v, tau)
+    for i in range(1, system.N):
+        assert np.allclose(np.concatenate(runs[0].ddq), np.concatenate(runs[i].ddq), atol=1e-8), "motion"
+        assert np.allclose(runs[0].wrenches, runs[i].wrenches, atol=1e-7), "wrist readings"
+    assert np.abs(runs[0].object_acceleration - unpushed.object_acceleration).max() > 1e-2, "the push acts"
+    with pytest.raises(ValueError, match=re.escape(BAD_VIA.format(via=2, N=2))):
+        PushedSimulator(system, lambda t: h, via=2)
+
+
+def test_identification_3_53_on_simulated_arms(system):
+    """x push of the dual-Panda beam (impedance-controlled arms, thesis gains): (3.54) +- 5 %."""
+    W = push_disturbance(1.5, 1 / RATE, 10.0, 1.0, seed=0, axes=[0])
+    rec = push_arms(system, W, RATE, LoopSettings(kp=KP))
+    fit = fit_second_order(rec.t, rec.wrench[:, 0], rec.pose_error[:, 0])
+    nom = _nominal(system)
+    expected = np.array([nom.M[0, 0], nom.D[0, 0], nom.K[0, 0]])
+    assert np.allclose(expected, [21.75, 360.0, 600.0])
+    got = np.array([fit.mass, fit.damping, fit.stiffness])
+    assert np.abs(got / expected - 1).max() < NOMINAL_TOL, got
+
+
+@pytest.mark.slow
+def test_identification_3_83_on_simulated_arms(system):
+    """6-D push at 4 kHz with a stiffer inner loop (Assumption 1): (3.59)-structured fit within
+    5 %; with handle F/T and motion-capture noise on the record within 10 %. At 2 kHz and
+    K_P = 1e5 the rotational inertia about z comes out 11 % low (inner-loop compliance)."""
+    rate = 4000.0
+    W = push_disturbance(4.0, 1 / rate, 15.0, 2.0, seed=11)
+    rec = push_arms(system, W, rate, LoopSettings(kp=3e5))
+    rng = np.random.default_rng(2)
+    w = rec.wrench + rng.normal(size=rec.wrench.shape) * np.array([0.3] * 3 + [0.02] * 3)
+    e = rec.pose_error + rng.normal(size=rec.pose_error.shape) * np.array([2e-4] * 3 + [1e-3] * 3)
+    nom = _nominal(system)
+    for (ww, ee), tol in (((rec.wrench, rec.pose_error), NOMINAL_TOL), ((w, e), 0.10)):
+        fit = fit_object_impedance(rec.t, ww, ee)
+        for name in ("M", "D", "K"):
+            rel = np.abs(np.diag(getattr(fit.dynamics, name)) / np.diag(getattr(nom, name)) - 1)
+            assert rel.max() < tol, (name, rel)
