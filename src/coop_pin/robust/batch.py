@@ -1,0 +1,52 @@
+"""Joint-space dynamics of one arm over a batch of states, for sweeps of millions of samples.
+
+One Pinocchio call per sample for ``crba`` (its upper triangle, symmetrized here in numpy),
+and Pinocchio's threaded ``rneaInParallel`` over a ``ModelPool`` for ``Gamma = rnea(q, v, 0)``
+(this Pinocchio 4.1 build has no ``crbaInParallel``). Arrays are ``(B, n)`` and
+``(B, n, n)``, in the arm's base frame (joint space has no frame).
+"""
+
+from __future__ import annotations
+
+import os
+import weakref
+
+import numpy as np
+import pinocchio as pin
+
+from ..arm import Arm
+
+BAD_BATCH = "{what} must have shape (B, {n}) for arm {name!r}; got {shape}"
+N_THREADS = max(1, min(2, os.cpu_count() or 1))
+_POOLS: "weakref.WeakKeyDictionary[Arm, pin.ModelPool]" = weakref.WeakKeyDictionary()
+
+
+def check_batch(arm: Arm, x, what: str) -> np.ndarray:
+    """``x`` as a float array of shape (B, n); a wrong shape raises naming it."""
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 2 or x.shape[1] != arm.nv:
+        raise ValueError(BAD_BATCH.format(what=what, n=arm.nv, name=arm.name, shape=x.shape))
+    return x
+
+
+def batch_inertia(arm: Arm, q) -> np.ndarray:
+    """Joint-space inertia Lambda(q) of (2.4) per sample, shape (B, n, n), symmetric, kg m^2."""
+    q = check_batch(arm, q, "q")
+    model, data = arm.model, arm.data
+    M = np.empty((q.shape[0], arm.nv, arm.nv))
+    for i, qi in enumerate(q):
+        M[i] = pin.crba(model, data, qi)  # upper triangle only
+    return np.triu(M) + np.swapaxes(np.triu(M, 1), 1, 2)
+
+
+def batch_nonlinear(arm: Arm, q, v, num_threads: int = N_THREADS) -> np.ndarray:
+    """Gamma(q, v) of (2.4) per sample (Coriolis, centrifugal, gravity), shape (B, n), N m."""
+    q, v = check_batch(arm, q, "q"), check_batch(arm, v, "v")
+    if q.shape != v.shape:
+        raise ValueError(f"q and v must have the same shape; got {q.shape} and {v.shape}")
+    pool = _POOLS.get(arm)
+    if pool is None:
+        pool = _POOLS[arm] = pin.ModelPool(arm.model, num_threads)
+    zeros = np.zeros((arm.nv, q.shape[0]))
+    tau = pin.rneaInParallel(num_threads, pool, np.ascontiguousarray(q.T), np.ascontiguousarray(v.T), zeros)
+    return np.ascontiguousarray(tau.T)

@@ -1,0 +1,75 @@
+"""Per-sample model-error terms of Lemma 3: alpha (3.75), Phi (3.76), ||Lambda^-1||, ||Lambda||.
+
+All norms are spectral (induced 2-) norms for matrices and Euclidean norms for vectors, as in
+Spong, Hutchinson, Vidyasagar, *Robot Modeling and Control*, (8.72)-(8.74), the book [34]
+that the proof of Lemma 3 follows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..arm import Arm
+from .batch import batch_inertia, batch_nonlinear, check_batch
+from .uncertainty import as_estimate
+
+
+@dataclass
+class ModelErrorTerms:
+    """Lemma 3's model-error terms at B samples ``(q, v)``; every array has shape (B,).
+
+    Attributes
+    ----------
+    alpha : ||I - Lambda^-1 Lambda_hat||, (3.75), dimensionless
+    phi : ||Gamma_hat - Gamma||, (3.76), N m
+    inv_inertia_norm : ||Lambda^-1|| = 1 / lambda_min(Lambda), 1/(kg m^2)
+    inertia_norm : ||Lambda|| = lambda_max(Lambda), kg m^2
+    inv_phi : ||Lambda^-1 (Gamma_hat - Gamma)||, the joint-acceleration error of (3.78)
+        at ``mu = 0``, rad/s^2 (``<= inv_inertia_norm * phi``)
+    """
+
+    alpha: np.ndarray
+    phi: np.ndarray
+    inv_inertia_norm: np.ndarray
+    inertia_norm: np.ndarray
+    inv_phi: np.ndarray
+
+
+def error_terms(Lambda, Gamma, Lambda_hat, Gamma_hat) -> ModelErrorTerms:
+    """Lemma 3's terms from stacked true and estimated models.
+
+    Parameters
+    ----------
+    Lambda, Lambda_hat : ndarray, shape (B, n, n)
+        True and estimated joint-space inertia, symmetric.
+    Gamma, Gamma_hat : ndarray, shape (B, n)
+        True and estimated nonlinear torques.
+    """
+    eig = np.linalg.eigvalsh(Lambda)
+    dGamma = Gamma_hat - Gamma
+    X = np.linalg.solve(Lambda, np.concatenate([Lambda_hat, dGamma[:, :, None]], axis=2))
+    n = Lambda.shape[1]
+    A = np.eye(n) - X[:, :, :n]  # I - Lambda^-1 Lambda_hat
+    alpha = np.linalg.svd(A, compute_uv=False)[:, 0]
+    return ModelErrorTerms(alpha, np.linalg.norm(dGamma, axis=1), 1.0 / eig[:, 0], eig[:, -1],
+                           np.linalg.norm(X[:, :, n], axis=1))
+
+
+def model_error_terms(true_arm: Arm, estimated, q, v) -> ModelErrorTerms:
+    """Lemma 3's terms (3.75)-(3.76) of ``estimated`` against ``true_arm`` at states ``(q, v)``.
+
+    Parameters
+    ----------
+    true_arm : Arm
+        The robot whose dynamics (2.4) are controlled.
+    estimated : Arm or Estimate
+        Source of ``Lambda_hat``, ``Gamma_hat`` in (2.5).
+    q, v : array_like, shape (B, n)
+        Joint positions (rad) and velocities (rad/s).
+    """
+    q, v = check_batch(true_arm, q, "q"), check_batch(true_arm, v, "v")
+    est = as_estimate(estimated)
+    return error_terms(batch_inertia(true_arm, q), batch_nonlinear(true_arm, q, v), est.inertia(q),
+                       est.nonlinear(q, v))

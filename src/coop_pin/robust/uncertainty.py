@@ -1,0 +1,165 @@
+"""Uncertain arm models: the "true" robot and the estimates Lambda_hat, Gamma_hat of (2.5).
+
+Lemma 3 (thesis section 3.5) compares the true joint-space model ``Lambda, Gamma`` of (2.4)
+with the estimate ``Lambda_hat, Gamma_hat`` used by the feedback linearization (2.5).
+:func:`perturbed` builds a true robot from a nominal :class:`~coop_pin.arm.Arm` (unknown
+payload, link mass and inertia errors); an :class:`Estimate` supplies ``Lambda_hat`` and
+``Gamma_hat`` batched over samples, either from a model (:class:`ModelEstimate`) or as the
+constant diagonal choice of the robust-control literature (:class:`DiagonalEstimate`).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..arm import Arm
+from .batch import batch_inertia, batch_nonlinear
+
+BAD_SCALE = "{what} must be a non-negative relative error (float) or {n} positive factors; got {value!r}"
+BAD_PAYLOAD = "payload_mass must be >= 0 kg; got {value!r}"
+BAD_COM = "payload_com must be 3 coordinates (m, EE frame); got {value!r}"
+BAD_DIAGONAL = "diagonal estimate needs 0 < B_m <= B_M (bounds of the eigenvalues of Lambda^-1); got B_m={bm!r}, B_M={bM!r}"
+
+
+def _factors(scale, n: int, rng: np.random.Generator, what: str) -> np.ndarray:
+    """Per-body factors: None -> ones; float s -> uniform in [1 - s, 1 + s]; array -> as given."""
+    if scale is None:
+        return np.ones(n)
+    arr = np.asarray(scale, dtype=float)
+    if arr.ndim == 0:
+        if not 0.0 <= arr < 1.0:
+            raise ValueError(BAD_SCALE.format(what=what, n=n, value=scale))
+        return rng.uniform(1.0 - arr, 1.0 + arr, n)
+    if arr.shape != (n,) or np.any(arr <= 0):
+        raise ValueError(BAD_SCALE.format(what=what, n=n, value=scale))
+    return arr
+
+
+def perturbed(arm: Arm, payload_mass: float = 0.0, payload_com=(0.0, 0.0, 0.0), link_mass_scale=None,
+              link_inertia_scale=None, seed=None, name: str | None = None) -> Arm:
+    """A copy of ``arm`` whose Pinocchio inertias differ: the "true" robot of Lemma 3.
+
+    Parameters
+    ----------
+    arm : Arm
+        Nominal arm; it is not modified (its ``pin.Model`` is copied).
+    payload_mass : float
+        Point mass, kg, rigidly attached to the end effector; added to the inertia of the
+        EE frame's parent joint.
+    payload_com : array_like, shape (3,)
+        Payload position in the **EE frame**, m.
+    link_mass_scale, link_inertia_scale : float or array_like of shape (nbodies,), optional
+        Link (body) errors. A float ``s`` draws seeded factors uniform in ``[1 - s, 1 + s]``
+        per body; an array gives the factors. The mass factor scales mass and rotational
+        inertia about the COM together (same shape, other density), COM kept; the inertia
+        factor scales the rotational inertia about the COM only. Both keep every body
+        inertia physically valid (positive mass, triangle inequalities).
+    seed : int, optional
+        Seed of the factors' generator.
+
+    Returns
+    -------
+    Arm
+        Same base, EE frame, gravity and limits; ``name`` defaults to ``arm.name + "~"``.
+    """
+    if not payload_mass >= 0.0:
+        raise ValueError(BAD_PAYLOAD.format(value=payload_mass))
+    com = np.asarray(payload_com, dtype=float)
+    if com.shape != (3,):
+        raise ValueError(BAD_COM.format(value=payload_com))
+    model = pin.Model(arm.model)
+    nb = model.njoints - 1
+    rng = np.random.default_rng(seed)
+    fm = _factors(link_mass_scale, nb, rng, "link_mass_scale")
+    fi = _factors(link_inertia_scale, nb, rng, "link_inertia_scale")
+    for j in range(1, model.njoints):
+        Y = model.inertias[j]
+        model.inertias[j] = pin.Inertia(fm[j - 1] * Y.mass, Y.lever.copy(), fm[j - 1] * fi[j - 1] * Y.inertia)
+    if payload_mass > 0.0:
+        frame = model.frames[arm.ee_id]
+        Y_ee = pin.Inertia(payload_mass, com, np.zeros((3, 3)))  # point mass, EE frame
+        model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + frame.placement.act(Y_ee)
+    return Arm(model, arm.base, arm.ee_frame, gravity=arm.gravity, name=name or arm.name + "~",
+               singular_tol=arm.singular_tol)
+
+
+class Estimate(ABC):
+    """Estimated model ``Lambda_hat(q)``, ``Gamma_hat(q, v)`` of (2.5), batched over samples."""
+
+    name: str = "estimate"
+
+    @abstractmethod
+    def inertia(self, q: np.ndarray) -> np.ndarray:
+        """Lambda_hat, shape (B, n, n), for ``q`` of shape (B, n)."""
+
+    @abstractmethod
+    def nonlinear(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Gamma_hat, shape (B, n), for ``q, v`` of shape (B, n)."""
+
+
+@dataclass
+class ModelEstimate(Estimate):
+    """Estimate from an arm model: ``Lambda_hat = Lambda_model(q)``, ``Gamma_hat = Gamma_model``."""
+
+    arm: Arm
+    name: str = "model"
+
+    def inertia(self, q):
+        return batch_inertia(self.arm, q)
+
+    def nonlinear(self, q, v):
+        return batch_nonlinear(self.arm, q, v)
+
+
+@dataclass
+class DiagonalEstimate(Estimate):
+    """Constant ``Lambda_hat = c I`` (Spong et al., Robot Modeling and Control, (8.75)).
+
+    With ``B_m <= eig(Lambda^-1) <= B_M`` for all q, ``c = 2 / (B_M + B_m)`` gives
+    ``||I - Lambda^-1 Lambda_hat|| <= (B_M - B_m) / (B_M + B_m) < 1``. ``Gamma_hat`` comes
+    from ``gamma_arm`` (the nominal model), or is zero if it is None.
+    """
+
+    c: float
+    gamma_arm: Arm | None = None
+    name: str = "diagonal"
+
+    @classmethod
+    def from_bounds(cls, B_m: float, B_M: float, gamma_arm: Arm | None = None) -> "DiagonalEstimate":
+        """The choice ``c = 2 / (B_M + B_m)`` for eigenvalue bounds of Lambda^-1 (1/(kg m^2))."""
+        if not 0.0 < B_m <= B_M < np.inf:
+            raise ValueError(BAD_DIAGONAL.format(bm=B_m, bM=B_M))
+        return cls(2.0 / (B_M + B_m), gamma_arm)
+
+    def inertia(self, q):
+        q = np.atleast_2d(q)
+        return np.broadcast_to(self.c * np.eye(q.shape[1]), (q.shape[0], q.shape[1], q.shape[1])).copy()
+
+    def nonlinear(self, q, v):
+        if self.gamma_arm is None:
+            return np.zeros(np.atleast_2d(q).shape)
+        return batch_nonlinear(self.gamma_arm, q, v)
+
+
+def as_estimate(estimated) -> Estimate:
+    """Wrap an :class:`Arm` into a :class:`ModelEstimate`; pass an :class:`Estimate` through."""
+    if isinstance(estimated, Estimate):
+        return estimated
+    if isinstance(estimated, Arm):
+        return ModelEstimate(estimated, name=estimated.name)
+    raise TypeError(f"estimated must be an Arm or an Estimate; got {type(estimated).__name__}")
+
+
+def nominal_estimate(arm: Arm) -> ModelEstimate:
+    """Design 1: the nominal model itself (payload and link errors ignored)."""
+    return ModelEstimate(arm, name="nominal")
+
+
+def payload_estimate(arm: Arm, payload_range=(0.0, 3.0), payload_com=(0.0, 0.0, 0.0)) -> ModelEstimate:
+    """Design 2: nominal model plus the mid-range payload ``mean(payload_range)`` at ``payload_com``."""
+    mid = 0.5 * (float(payload_range[0]) + float(payload_range[1]))
+    return ModelEstimate(perturbed(arm, payload_mass=mid, payload_com=payload_com), name=f"nominal+{mid:g}kg")
