@@ -2,13 +2,14 @@
 
 One Pinocchio call per sample for ``crba`` (its upper triangle, symmetrized here in numpy),
 and Pinocchio's threaded ``rneaInParallel`` over a ``ModelPool`` for ``Gamma = rnea(q, v, 0)``
-(this Pinocchio 4.1 build has no ``crbaInParallel``). Arrays are ``(B, n)`` and
+(this Pinocchio 4.1 build has no ``crbaInParallel``). One thread by default: on this shared
+2-core machine a second OpenMP thread gained nothing at 50k samples and cost ~1 ms per call
+on small batches (spinning threads); ``benchmarks/bench_sweep.py`` measures both. Arrays are ``(B, n)`` and
 ``(B, n, n)``, in the arm's base frame (joint space has no frame).
 """
 
 from __future__ import annotations
 
-import os
 import weakref
 
 import numpy as np
@@ -17,7 +18,8 @@ import pinocchio as pin
 from ..arm import Arm
 
 BAD_BATCH = "{what} must have shape (B, {n}) for arm {name!r}; got {shape}"
-N_THREADS = max(1, min(2, os.cpu_count() or 1))
+N_THREADS = 1
+PARALLEL_MIN_BATCH = 1024  # below this, always one thread
 _POOLS: "weakref.WeakKeyDictionary[Arm, pin.ModelPool]" = weakref.WeakKeyDictionary()
 
 
@@ -44,9 +46,11 @@ def batch_nonlinear(arm: Arm, q, v, num_threads: int = N_THREADS) -> np.ndarray:
     q, v = check_batch(arm, q, "q"), check_batch(arm, v, "v")
     if q.shape != v.shape:
         raise ValueError(f"q and v must have the same shape; got {q.shape} and {v.shape}")
+    if q.shape[0] < PARALLEL_MIN_BATCH:
+        num_threads = 1
     pool = _POOLS.get(arm)
     if pool is None:
-        pool = _POOLS[arm] = pin.ModelPool(arm.model, num_threads)
+        pool = _POOLS[arm] = pin.ModelPool(arm.model, max(2, num_threads))
     zeros = np.zeros((arm.nv, q.shape[0]))
     tau = pin.rneaInParallel(num_threads, pool, np.ascontiguousarray(q.T), np.ascontiguousarray(v.T), zeros)
-    return np.ascontiguousarray(tau.T)
+    return np.ascontiguousarray(np.reshape(tau, (arm.nv, q.shape[0])).T)  # a 1-column result comes back 1-D

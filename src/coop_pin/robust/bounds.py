@@ -1,0 +1,240 @@
+"""Suprema of Lemma 3's terms over an arm's state space and an uncertainty set, eqs. (3.74)-(3.76).
+
+The true robot is unknown within an :class:`UncertainSet`: one seeded realization of link
+mass/inertia errors and any payload mass in ``payload_range`` (a sampled dimension). The
+states ``(q, v, payload)`` fill the box joint limits x velocity limits x payload range with a
+scrambled Sobol sequence; the sampled suprema are then refined by local maximization
+(L-BFGS-B) started from the worst samples, and how far each supremum moved is reported,
+since sampling underestimates a supremum.
+
+The payload enters the dynamics linearly (Lambda and Gamma are linear in the inertial
+parameters), so the true model at payload ``m`` is interpolated exactly between the two
+end-point models.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import minimize
+from scipy.stats import qmc
+
+from ..arm import Arm
+from .batch import batch_inertia, batch_nonlinear
+from .terms import ModelErrorTerms, error_terms
+from .uncertainty import Estimate, as_estimate, perturbed
+
+BAD_RANGE = "payload_range must be (low, high) with 0 <= low <= high kg; got {value!r}"
+#: the quantities whose supremum is sought (ModelErrorTerms fields)
+QUANTITIES = ("alpha", "phi", "inv_inertia_norm", "inertia_norm", "inv_phi")
+
+
+@dataclass
+class UncertainSet:
+    """The set of "true" robots: ``nominal`` with seeded link errors and a payload in a range.
+
+    Parameters
+    ----------
+    nominal : Arm
+    payload_range : (float, float)
+        Payload mass interval, kg, at ``payload_com`` (EE frame, m).
+    link_error : float
+        Relative link mass and inertia error ``s``: factors uniform in ``[1 - s, 1 + s]``,
+        drawn once with ``seed`` (one realization, not sampled).
+    velocity_fraction : float
+        Velocities are sampled in ``+- velocity_fraction * velocity_limit``.
+    """
+
+    nominal: Arm
+    payload_range: tuple = (0.0, 0.0)
+    payload_com: tuple = (0.0, 0.0, 0.0)
+    link_error: float = 0.0
+    seed: int = 0
+    velocity_fraction: float = 1.0
+    ends: tuple = field(init=False, repr=False)
+
+    def __post_init__(self):
+        lo, hi = (float(x) for x in self.payload_range)
+        if not 0.0 <= lo <= hi:
+            raise ValueError(BAD_RANGE.format(value=self.payload_range))
+        self.payload_range = (lo, hi)
+        s = self.link_error or None
+        self.ends = tuple(perturbed(self.nominal, m, self.payload_com, s, s, seed=self.seed) for m in (lo, hi))
+
+    @property
+    def dim(self) -> int:
+        """Dimension of the sampled box: q, v, and the payload if its range is not a point."""
+        return 2 * self.nominal.nv + (self.payload_range[1] > self.payload_range[0])
+
+    def states(self, x: np.ndarray):
+        """Unit-cube points ``x`` (B, dim) -> ``q`` (B, n), ``v`` (B, n), payload mass (B,)."""
+        arm, n = self.nominal, self.nominal.nv
+        q = arm.lower + x[:, :n] * (arm.upper - arm.lower)
+        v = (2.0 * x[:, n:2 * n] - 1.0) * self.velocity_fraction * arm.velocity_limit
+        t = x[:, 2 * n] if self.dim > 2 * n else np.zeros(len(x))
+        lo, hi = self.payload_range
+        return q, v, lo + t * (hi - lo)
+
+    def true_model(self, q, v, mass):
+        """True Lambda (B, n, n) and Gamma (B, n) at payload ``mass`` (B,), exact interpolation."""
+        lo, hi = self.payload_range
+        L0, G0 = batch_inertia(self.ends[0], q), batch_nonlinear(self.ends[0], q, v)
+        if hi == lo:
+            return L0, G0
+        t = (mass - lo) / (hi - lo)
+        L1, G1 = batch_inertia(self.ends[1], q), batch_nonlinear(self.ends[1], q, v)
+        return L0 + t[:, None, None] * (L1 - L0), G0 + t[:, None] * (G1 - G0)
+
+    def terms(self, estimate, x: np.ndarray) -> ModelErrorTerms:
+        """Lemma 3's terms at unit-cube points ``x`` (B, dim)."""
+        q, v, m = self.states(x)
+        est = as_estimate(estimate)
+        L, G = self.true_model(q, v, m)
+        return error_terms(L, G, est.inertia(q), est.nonlinear(q, v))
+
+
+def sobol_points(dim: int, start: int, count: int, seed: int) -> np.ndarray:
+    """Points ``start .. start+count-1`` of one scrambled Sobol sequence in [0, 1)^dim."""
+    engine = qmc.Sobol(dim, scramble=True, seed=seed)
+    if start:
+        engine.fast_forward(start)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="The balance properties of Sobol")
+        return engine.random(count)
+
+
+@dataclass
+class Supremum:
+    """Sampled and locally refined supremum of one quantity.
+
+    Attributes
+    ----------
+    sampled : float          max over the samples
+    refined : float          after local maximization from the worst samples (>= sampled)
+    moved : float            relative increase ``refined / sampled - 1``
+    q, v : ndarray (n,)      state of the refined maximum; ``payload`` its payload mass, kg
+    """
+
+    sampled: float
+    refined: float
+    moved: float
+    q: np.ndarray
+    v: np.ndarray
+    payload: float
+
+
+def _value_and_gradient(x, uset, estimate, quantity, h=1e-7):
+    """``-quantity`` at ``x`` (dim,) and its forward-difference gradient, in one batched call."""
+    steps = np.where(x + h <= 1.0, h, -h)
+    pts = np.vstack([x, x + np.diag(steps)])
+    f = -getattr(uset.terms(estimate, pts), quantity)
+    return float(f[0]), (f[1:] - f[0]) / steps
+
+
+def refine(uset: UncertainSet, estimate: Estimate, quantity: str, starts: np.ndarray, sampled: float,
+           maxiter: int = 40) -> Supremum:
+    """Local maximization of ``quantity`` over the unit cube from ``starts`` (k, dim), L-BFGS-B.
+
+    ``starts`` must be sorted worst first (``starts[0]`` has the value ``sampled``).
+    """
+    best_x, best = starts[0], sampled
+    for x0 in starts:
+        res = minimize(_value_and_gradient, x0, args=(uset, estimate, quantity), jac=True, method="L-BFGS-B",
+                       bounds=[(0.0, 1.0)] * len(x0), options={"maxiter": maxiter})
+        if -res.fun > best:
+            best_x, best = res.x, -res.fun
+    q, v, m = uset.states(best_x[None, :])
+    return Supremum(sampled, best, best / sampled - 1.0 if sampled > 0 else 0.0, q[0], v[0], float(m[0]))
+
+
+@dataclass
+class Extremes:
+    """Running top-``k`` samples of every quantity in :data:`QUANTITIES`, merged chunk by chunk.
+
+    Attributes
+    ----------
+    values : dict of ndarray (<= k,)      largest values seen, descending
+    points : dict of ndarray (<= k, dim)  their unit-cube points
+    n : int                               samples seen
+    n_fail : int                          samples with alpha >= 1, where (3.75) fails
+    """
+
+    k: int = 5
+    values: dict = field(default_factory=dict)
+    points: dict = field(default_factory=dict)
+    n: int = 0
+    n_fail: int = 0
+
+    def update(self, terms: ModelErrorTerms, x: np.ndarray) -> None:
+        """Merge one chunk's terms at its points ``x`` (B, dim)."""
+        self.n += len(x)
+        self.n_fail += int(np.count_nonzero(terms.alpha >= 1.0))
+        for name in QUANTITIES:
+            vals = np.concatenate([self.values.get(name, []), getattr(terms, name)])
+            pts = np.concatenate([self.points.get(name, np.empty((0, x.shape[1]))), x])
+            top = np.argsort(vals)[::-1][: self.k]
+            self.values[name], self.points[name] = vals[top], pts[top]
+
+
+@dataclass
+class Failures:
+    """Where (3.75) fails (alpha >= 1): count, fraction and the worst configurations."""
+
+    count: int
+    fraction: float
+    alpha: np.ndarray    # (<= k,)
+    q: np.ndarray        # (<= k, n), rad
+    payload: np.ndarray  # (<= k,), kg
+
+
+@dataclass
+class LemmaBounds:
+    """Suprema of Lemma 3's terms over an uncertainty set (refined from ``n_samples`` samples).
+
+    ``alpha`` (3.75), ``phi`` = Phi (3.76), ``B_M`` = sup ||Lambda^-1||, ``inertia_max`` =
+    sup ||Lambda|| (so ``B_m = 1 / inertia_max.refined`` bounds eig(Lambda^-1) from below),
+    ``inv_phi`` = sup ||Lambda^-1 (Gamma_hat - Gamma)||.
+    """
+
+    n_samples: int
+    alpha: Supremum
+    phi: Supremum
+    B_M: Supremum
+    inertia_max: Supremum
+    inv_phi: Supremum
+    failures: Failures
+
+    @property
+    def B_m(self) -> float:
+        """Lower bound of the eigenvalues of Lambda^-1, 1/(kg m^2)."""
+        return 1.0 / self.inertia_max.refined
+
+    @property
+    def assumption_375_holds(self) -> bool:
+        """(3.75) as the proof needs it: sup alpha < 1 strictly (the gain divides by 1 - alpha)."""
+        return self.alpha.refined < 1.0
+
+
+def bounds_from_extremes(uset: UncertainSet, estimate, ext: Extremes, n_starts: int = 3) -> LemmaBounds:
+    """Refine every sampled supremum in ``ext`` by local maximization from its worst samples."""
+    est = as_estimate(estimate)
+    sup = {name: refine(uset, est, name, ext.points[name][:n_starts], float(ext.values[name][0]))
+           for name in QUANTITIES}
+    fail = ext.values["alpha"] >= 1.0
+    q, _, m = uset.states(ext.points["alpha"][fail])
+    failures = Failures(ext.n_fail, ext.n_fail / ext.n, ext.values["alpha"][fail], q, m)
+    return LemmaBounds(ext.n, sup["alpha"], sup["phi"], sup["inv_inertia_norm"], sup["inertia_norm"],
+                       sup["inv_phi"], failures)
+
+
+def sweep_bounds(uset: UncertainSet, estimate, n_samples: int, seed: int = 0, chunk: int = 2**15,
+                 k: int = 5, n_starts: int = 3) -> LemmaBounds:
+    """Sobol sweep of ``n_samples`` states in memory, then local refinement; see :mod:`.sweep`
+    for the chunked, resumable on-disk version of the same computation."""
+    est, ext = as_estimate(estimate), Extremes(k)
+    for start in range(0, n_samples, chunk):
+        x = sobol_points(uset.dim, start, min(chunk, n_samples - start), seed)
+        ext.update(uset.terms(est, x), x)
+    return bounds_from_extremes(uset, est, ext, n_starts)

@@ -1,0 +1,111 @@
+"""Sliding gain rho of the robust law (3.72): the book condition against the thesis' (3.79).
+
+The proof of Lemma 3 cites Spong, Hutchinson, Vidyasagar, *Robot Modeling and Control*
+(2006), section 8.4.1: with ``||xi_dd^d|| <= Q_M`` (3.74), ``||I - Lambda^-1 Lambda_hat||
+<= alpha < 1`` (3.75), ``||Gamma_hat - Gamma|| <= Phi`` (3.76), ``||Lambda^-1|| <= B_M`` and
+``mu = xi_dd^d + K e + w`` with ``K = [K_P K_D]``, ``e = (xi_tilde, xi_tilde_dot)``,
+``||w|| = rho``, the error (3.78) obeys
+
+    ||eta|| <= alpha (Q_M + ||K|| ||e|| + rho) + B_M Phi,
+
+so ``||eta|| <= rho`` (what the sliding argument needs) holds for
+
+    rho >= (alpha Q_M + alpha ||K|| ||e|| + B_M Phi) / (1 - alpha),      alpha < 1 strictly.
+
+The thesis' (3.79) ``rho >= ||Gamma_hat - Gamma||`` drops alpha and B_M (and compares an
+acceleration gain with a torque); :func:`eta_check` shows states where it is not enough.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .bounds import LemmaBounds, UncertainSet
+from .uncertainty import as_estimate
+
+ALPHA_NOT_BELOW_ONE = ("the book sliding gain needs alpha < 1 strictly (it divides by 1 - alpha); got "
+                       "alpha = {alpha:.4g}: assumption (3.75) fails for this estimate")
+
+
+def gain_norm(Kp, Kd) -> float:
+    """Spectral norm of ``K = [K_P K_D]``, shape (n, 2n)."""
+    return float(np.linalg.norm(np.hstack([np.atleast_2d(Kp), np.atleast_2d(Kd)]), 2))
+
+
+def book_gain(alpha: float, Q_M: float, K_norm: float, e_max: float, B_M: float, phi: float) -> float:
+    """``rho = (alpha Q_M + alpha ||K|| e_max + B_M Phi) / (1 - alpha)``, rad/s^2 (Spong (8.86))."""
+    if not alpha < 1.0:
+        raise ValueError(ALPHA_NOT_BELOW_ONE.format(alpha=alpha))
+    return (alpha * Q_M + alpha * K_norm * e_max + B_M * phi) / (1.0 - alpha)
+
+
+@dataclass
+class SlidingGains:
+    """Both sliding gains for one arm, estimate and uncertainty set.
+
+    Attributes
+    ----------
+    book : float      book condition with the refined suprema; ``inf`` where alpha >= 1
+    thesis : float    (3.79): ``rho = Phi``
+    alpha, phi, B_M, Q_M, K_norm, e_max : float   the inputs (refined suprema; Q_M rad/s^2;
+        ||K|| 1/s^2 or 1/s; e_max a bound of ||(xi_tilde, xi_tilde_dot)|| for which rho holds)
+    """
+
+    book: float
+    thesis: float
+    alpha: float
+    phi: float
+    B_M: float
+    Q_M: float
+    K_norm: float
+    e_max: float
+
+
+def sliding_gains(bounds: LemmaBounds, Q_M: float, Kp, Kd, e_max: float) -> SlidingGains:
+    """Book and thesis sliding gains from refined suprema ``bounds``."""
+    a, phi, B_M, K = bounds.alpha.refined, bounds.phi.refined, bounds.B_M.refined, gain_norm(Kp, Kd)
+    book = book_gain(a, Q_M, K, e_max, B_M, phi) if a < 1.0 else np.inf
+    return SlidingGains(book, phi, a, phi, B_M, Q_M, K, e_max)
+
+
+@dataclass
+class EtaCheck:
+    """Realized error terms (3.78) at ``e -> 0``, ``xi_dd^d = 0``, ``w = rho d`` (unit d).
+
+    With ``e -> 0`` the direction ``d = u/||u||`` of (3.72) is free (choose ``xi_tilde_dot``),
+    so these states are admissible. Arrays have shape (B,).
+
+    Attributes
+    ----------
+    eta_norm : max over tried d of ||eta||: ``> rho`` violates the bound ||eta|| <= rho
+    drift : max over tried d of ``d^T eta``: ``> rho`` means ``dV/dt > 0`` near ``e = 0``
+        (``dV/dt = -e^T P e + 2 ||u|| (d^T eta - rho)``), the sliding condition itself fails
+    upper : ``alpha rho + ||Lambda^-1 (Gamma_hat - Gamma)||``, the bound of ||eta|| there
+    """
+
+    eta_norm: np.ndarray
+    drift: np.ndarray
+    upper: np.ndarray
+
+
+def eta_check(uset: UncertainSet, estimate, x: np.ndarray, rho: float) -> EtaCheck:
+    """Evaluate (3.78) at unit-cube points ``x`` (B, dim) with ``mu = w``, ``||w|| = rho``."""
+    q, v, m = uset.states(x)
+    est = as_estimate(estimate)
+    L, G = uset.true_model(q, v, m)
+    n = L.shape[1]
+    X = np.linalg.solve(L, np.concatenate([est.inertia(q), (est.nonlinear(q, v) - G)[:, :, None]], axis=2))
+    A, b = np.eye(n) - X[:, :, :n], X[:, :, n]  # eta = A mu - b, (3.78)
+    _, s, Vt = np.linalg.svd(A)
+    _, E = np.linalg.eigh(0.5 * (A + np.swapaxes(A, 1, 2)))
+    cands = [Vt[:, 0], -Vt[:, 0], E[:, :, -1], -E[:, :, -1], -_unit(np.einsum("bji,bj->bi", A, b)), -_unit(b)]
+    eta = [np.einsum("bij,bj->bi", A, rho * d) - b for d in cands]
+    eta_norm = np.max([np.linalg.norm(e, axis=1) for e in eta], axis=0)
+    drift = np.max([np.einsum("bi,bi->b", d, e) for d, e in zip(cands, eta)], axis=0)
+    return EtaCheck(eta_norm, drift, s[:, 0] * rho + np.linalg.norm(b, axis=1))
+
+
+def _unit(x: np.ndarray) -> np.ndarray:
+    return x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-300)
