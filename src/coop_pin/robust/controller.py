@@ -1,0 +1,102 @@
+"""Robust joint-space tracking controller of Lemma 3, eqs. (3.71)-(3.73), on top of (2.5).
+
+With ``e = (xi_tilde, xi_tilde_dot)``, ``xi_tilde = xi^d - xi`` (thesis sign), the closed loop
+of (2.4), (2.5), (3.71) is ``e_dot = H e + D (eta - w)`` with ``H = [[0, I], [-K_P, -K_D]]``,
+``D = [0; I]`` and eta of (3.78). ``Q`` solves ``H^T Q + Q H = -P`` and ``u = D^T Q e`` (3.73);
+``V = e^T Q e`` gives ``dV/dt = -e^T P e + 2 u^T (eta - w)``.
+
+(3.73) as printed stacks ``(xi_tilde, xi_tilde_dot, xi)`` (3n entries) against a 2n x 2n ``Q``;
+the book [34, (8.79)] and this module use ``e = (xi_tilde, xi_tilde_dot)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from scipy.linalg import solve_continuous_lyapunov
+
+from .uncertainty import as_estimate
+
+BAD_EPSILON = "epsilon (boundary-layer width of (3.72)) must be > 0 or None (discontinuous law); got {value!r}"
+
+
+@dataclass
+class RobustTracker:
+    """Feedback linearization (2.5) with the robust outer loop (3.71)-(3.73).
+
+    Parameters
+    ----------
+    estimate : Arm or Estimate
+        Source of ``Lambda_hat``, ``Gamma_hat``.
+    Kp, Kd : ndarray, shape (n, n)
+        Positive-definite gains of (3.71), 1/s^2 and 1/s.
+    rho : float or callable
+        Sliding gain of (3.72), rad/s^2; a callable ``rho(||e||)`` gives a state-dependent gain.
+    P : ndarray, shape (2n, 2n), optional
+        Positive-definite right-hand side of the Lyapunov equation (identity by default).
+    epsilon : float or None
+        None: discontinuous law ``w = rho u / ||u||`` (3.72); else the boundary layer
+        ``w = rho u / epsilon`` inside ``||u|| < epsilon``.
+    """
+
+    estimate: object
+    Kp: np.ndarray
+    Kd: np.ndarray
+    rho: float | Callable[[float], float]
+    P: np.ndarray | None = None
+    epsilon: float | None = None
+    Q: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        self.estimate = as_estimate(self.estimate)
+        self.Kp, self.Kd = np.atleast_2d(self.Kp), np.atleast_2d(self.Kd)
+        n = self.Kp.shape[0]
+        if self.epsilon is not None and not self.epsilon > 0:
+            raise ValueError(BAD_EPSILON.format(value=self.epsilon))
+        self.P = np.eye(2 * n) if self.P is None else np.asarray(self.P, dtype=float)
+        self.Q = solve_continuous_lyapunov(self.H.T, -self.P)  # H^T Q + Q H = -P
+
+    @property
+    def H(self) -> np.ndarray:
+        """Error-system matrix ``[[0, I], [-K_P, -K_D]]``, shape (2n, 2n)."""
+        n = self.Kp.shape[0]
+        return np.block([[np.zeros((n, n)), np.eye(n)], [-self.Kp, -self.Kd]])
+
+    def gain(self, e: np.ndarray) -> float:
+        """The sliding gain at error ``e`` (2n,)."""
+        return float(self.rho(float(np.linalg.norm(e)))) if callable(self.rho) else float(self.rho)
+
+    def robust_term(self, e: np.ndarray) -> np.ndarray:
+        """``w`` of (3.72) with ``u = D^T Q e`` (3.73); ``w = 0`` at ``u = 0``."""
+        n = self.Kp.shape[0]
+        u = self.Q[n:, :] @ e  # D^T Q e
+        nu, rho = float(np.linalg.norm(u)), self.gain(e)
+        if self.epsilon is not None and nu < self.epsilon:
+            return rho * u / self.epsilon
+        return rho * u / nu if nu > 0.0 else np.zeros(n)
+
+    def mu(self, q, v, qd, vd, ad) -> np.ndarray:
+        """Outer loop (3.71): ``mu = xi_dd^d + K_D xi_tilde_dot + K_P xi_tilde + w``, rad/s^2."""
+        e = np.concatenate([qd - q, vd - v])
+        return ad + self.Kd @ e[len(q):] + self.Kp @ e[: len(q)] + self.robust_term(e)
+
+    def torque(self, q, v, qd, vd, ad) -> np.ndarray:
+        """Joint torques (2.5) ``tau = Lambda_hat mu + Gamma_hat``, N m."""
+        mu = self.mu(q, v, qd, vd, ad)
+        Lh = self.estimate.inertia(q[None])[0]
+        return Lh @ mu + self.estimate.nonlinear(q[None], v[None])[0]
+
+    def ultimate_bound(self, rho: float) -> float:
+        """Predicted ultimate bound of ``||e||`` for the boundary-layer law with gain ``rho``.
+
+        Inside the layer ``2 u^T (eta - w) <= rho epsilon / 2`` when ``||eta|| <= rho``, so
+        ``dV/dt < 0`` for ``||e|| > delta = sqrt(rho epsilon / (2 lambda_min(P)))`` and
+        ``||e||`` ends within ``sqrt(lambda_max(Q) / lambda_min(Q)) delta``. The
+        discontinuous law (epsilon = None) predicts 0 (in continuous time).
+        """
+        if self.epsilon is None:
+            return 0.0
+        lq, lp = np.linalg.eigvalsh(self.Q), np.linalg.eigvalsh(self.P)
+        return float(np.sqrt(lq[-1] / lq[0]) * np.sqrt(rho * self.epsilon / (2.0 * lp[0])))

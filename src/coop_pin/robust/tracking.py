@@ -1,0 +1,99 @@
+"""A single true arm tracking a joint trajectory with the robust controller of Lemma 3.
+
+The true arm's joint-space dynamics (2.4), ``ddq = Lambda^-1 (tau - Gamma)`` (Pinocchio's ABA
+on the true model), are integrated with classical RK4 at a fixed step; the torque is held over
+each step (zero-order hold, controller period = step). ``eta = mu - ddq`` (3.77) is recorded
+at the start of each step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..arm import Arm
+from .controller import RobustTracker
+
+BAD_STEP = "dt must be > 0 and duration >= dt (s); got dt={dt!r}, duration={duration!r}"
+
+
+@dataclass
+class SineTrajectory:
+    """``q_d(t) = q0 + a sin(w t + phase)`` per joint (rad, rad/s, rad/s^2)."""
+
+    q0: np.ndarray
+    amplitude: np.ndarray
+    omega: np.ndarray
+    phase: np.ndarray | float = 0.0
+
+    def __call__(self, t: float):
+        s = self.omega * t + self.phase
+        a, w = self.amplitude, self.omega
+        return self.q0 + a * np.sin(s), a * w * np.cos(s), -a * w**2 * np.sin(s)
+
+    @property
+    def acceleration_bound(self) -> float:
+        """``Q_M >= sup ||xi_dd^d||`` of (3.74): ``||a w^2||``, rad/s^2."""
+        return float(np.linalg.norm(self.amplitude * self.omega**2))
+
+
+@dataclass
+class TrackingRun:
+    """Recorded closed loop; arrays have T rows.
+
+    Attributes
+    ----------
+    t : (T,) s;  q, v : (T, n);  e_norm : (T,) ||(xi_tilde, xi_tilde_dot)||
+    eta_norm : (T,) ||eta|| (3.77);  rho : (T,) sliding gain used;  tau : (T, n) N m
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    e_norm: np.ndarray
+    eta_norm: np.ndarray
+    rho: np.ndarray
+    tau: np.ndarray
+
+    def ultimate(self, after: float) -> float:
+        """``max ||e(t)||`` for ``t >= after``: the observed ultimate bound."""
+        return float(self.e_norm[self.t >= after].max())
+
+
+def _ddq(arm: Arm, q, v, tau) -> np.ndarray:
+    return pin.aba(arm.model, arm.data, q, v, tau).copy()
+
+
+def rk4_step(arm: Arm, q, v, tau, dt: float):
+    """One classical RK4 step of (2.4) for the true ``arm`` with ``tau`` held constant."""
+    k1v, k1a = v, _ddq(arm, q, v, tau)
+    k2v, k2a = v + 0.5 * dt * k1a, _ddq(arm, q + 0.5 * dt * k1v, v + 0.5 * dt * k1a, tau)
+    k3v, k3a = v + 0.5 * dt * k2a, _ddq(arm, q + 0.5 * dt * k2v, v + 0.5 * dt * k2a, tau)
+    k4v, k4a = v + dt * k3a, _ddq(arm, q + dt * k3v, v + dt * k3a, tau)
+    return (q + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v), v + dt / 6 * (k1a + 2 * k2a + 2 * k3a + k4a))
+
+
+def simulate_tracking(true_arm: Arm, controller: RobustTracker, trajectory, duration: float, dt: float,
+                      q0=None, v0=None) -> TrackingRun:
+    """Integrate ``true_arm`` under ``controller`` tracking ``trajectory(t) -> (qd, vd, ad)``."""
+    if not (dt > 0 and duration >= dt):
+        raise ValueError(BAD_STEP.format(dt=dt, duration=duration))
+    qd, vd, _ = trajectory(0.0)
+    q = np.array(qd if q0 is None else q0, dtype=float)
+    v = np.array(vd if v0 is None else v0, dtype=float)
+    steps = int(round(duration / dt))
+    rec = {k: [] for k in ("t", "q", "v", "e_norm", "eta_norm", "rho", "tau")}
+    for k in range(steps + 1):
+        t = k * dt
+        qd, vd, ad = trajectory(t)
+        e = np.concatenate([qd - q, vd - v])
+        mu = controller.mu(q, v, qd, vd, ad)
+        tau = controller.torque(q, v, qd, vd, ad)
+        eta = mu - _ddq(true_arm, q, v, tau)  # (3.77)
+        for key, val in zip(rec, (t, q, v, np.linalg.norm(e), np.linalg.norm(eta), controller.gain(e), tau)):
+            rec[key].append(val)
+        if k < steps:
+            q, v = rk4_step(true_arm, q, v, tau, dt)
+    return TrackingRun(**{key: np.array(val) for key, val in rec.items()})
