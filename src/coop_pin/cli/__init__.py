@@ -7,7 +7,7 @@ import argparse
 import importlib
 import sys
 
-COMMAND_MODULES = ("inspect",)
+COMMAND_MODULES = ("inspect", "bounds")
 
 
 def build_parser() -> argparse.ArgumentParser:

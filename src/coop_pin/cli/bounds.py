@@ -1,0 +1,83 @@
+"""``coop-pin bounds ROBOT``: Lemma 3's suprema and sliding gains from a resumable sweep."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..arm import Arm
+from ..robust.bounds import UncertainSet, sweep_bounds
+from ..robust.gain import sliding_gains
+from ..robust.sweep import run_sweep
+from ..robust.uncertainty import DiagonalEstimate, nominal_estimate, payload_estimate
+
+BAD_RANGE_ARG = "--payload must be LOW:HIGH in kg (e.g. 0:3) or one value; got {value!r}"
+BAD_COM_ARG = "--payload-com must be x,y,z in m (EE frame); got {value!r}"
+ESTIMATES = ("nominal", "payload", "diagonal")
+
+
+def _range(text: str) -> tuple[float, float]:
+    try:
+        parts = [float(p) for p in text.split(":")]
+    except ValueError:
+        raise ValueError(BAD_RANGE_ARG.format(value=text)) from None
+    if len(parts) not in (1, 2):
+        raise ValueError(BAD_RANGE_ARG.format(value=text))
+    return (parts[0], parts[-1])
+
+
+def _com(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise ValueError(BAD_COM_ARG.format(value=text))
+    return tuple(float(p) for p in parts)
+
+
+def register(sub) -> None:
+    p = sub.add_parser("bounds", help="Lemma 3: sup alpha (3.75), Phi (3.76), ||Lambda^-1||, sliding gains")
+    p.add_argument("robot", help="registered arm (coop-pin robots)")
+    p.add_argument("--payload", default="0:3", help="payload mass range LOW:HIGH, kg (default 0:3)")
+    p.add_argument("--payload-com", default="0,0,0.05", help="payload COM in the EE frame, m (default 0,0,0.05)")
+    p.add_argument("--link-error", type=float, default=0.1, help="relative link mass/inertia error (default 0.1)")
+    p.add_argument("--samples", type=float, default=1e5, help="Sobol samples of (q, v, payload) (default 1e5)")
+    p.add_argument("--estimate", choices=ESTIMATES, default="nominal", help="Lambda_hat design (default nominal)")
+    p.add_argument("--seed", type=int, default=0, help="seed of link errors and Sobol scrambling")
+    p.add_argument("--chunk", type=int, default=2**16, help="samples per chunk file (default 65536)")
+    p.add_argument("--qdd-max", type=float, default=5.0, help="Q_M >= sup ||xi_dd^d||, rad/s^2 (3.74)")
+    p.add_argument("--kp", type=float, default=100.0, help="K_P = kp I, 1/s^2")
+    p.add_argument("--kd", type=float, default=20.0, help="K_D = kd I, 1/s")
+    p.add_argument("--e-max", type=float, default=0.1, help="bound of ||(xi_tilde, xi_tilde_dot)|| for rho")
+    p.add_argument("--out", required=True, help="directory for chunks and summary.json (resumes)")
+    p.set_defaults(handler=cmd_bounds)
+
+
+def _estimate(args, arm: Arm, uset: UncertainSet):
+    if args.estimate == "nominal":
+        return nominal_estimate(arm)
+    if args.estimate == "payload":
+        return payload_estimate(arm, uset.payload_range, uset.payload_com)
+    pilot = sweep_bounds(uset, nominal_estimate(arm), 4096, seed=args.seed + 1)
+    print(f"diagonal design from a 4096-sample pilot: B_m = {pilot.B_m:.4g}, B_M = {pilot.B_M.refined:.4g}")
+    return DiagonalEstimate.from_bounds(pilot.B_m, pilot.B_M.refined, gamma_arm=arm)
+
+
+def cmd_bounds(args) -> int:
+    n = int(args.samples)
+    if n < 1:
+        raise ValueError(f"--samples must be >= 1; got {args.samples!r}")
+    arm = Arm.from_robot(args.robot)
+    uset = UncertainSet(arm, _range(args.payload), _com(args.payload_com), args.link_error, seed=args.seed)
+    est = _estimate(args, arm, uset)
+    b = run_sweep(uset, est, n, args.out, seed=args.seed, chunk=args.chunk)
+    print(f"{args.robot}: payload {uset.payload_range} kg, link error {args.link_error:g}, estimate {est.name}, "
+          f"{b.n_samples} Sobol samples + local refinement")
+    print(f"  {'quantity':28s} {'sampled':>12s} {'refined':>12s} {'moved':>8s}")
+    for label, s in (("alpha (3.75)", b.alpha), ("Phi (3.76), N m", b.phi), ("B_M = sup||Lambda^-1||", b.B_M),
+                     ("sup||Lambda||, kg m^2", b.inertia_max), ("sup||Lambda^-1 dGamma||", b.inv_phi)):
+        print(f"  {label:28s} {s.sampled:12.5g} {s.refined:12.5g} {100 * s.moved:7.2f}%")
+    print(f"  B_m = 1/sup||Lambda|| = {b.B_m:.5g};  (3.75) fails (alpha >= 1) at {b.failures.count} samples "
+          f"({100 * b.failures.fraction:.2f}%)")
+    g = sliding_gains(b, args.qdd_max, args.kp * np.eye(arm.nv), args.kd * np.eye(arm.nv), args.e_max)
+    print(f"  rho book = {g.book:.5g} rad/s^2 (Q_M {args.qdd_max:g}, ||K|| {g.K_norm:.4g}, e_max {args.e_max:g});"
+          f"  rho (3.79) = Phi = {g.thesis:.5g}")
+    print(f"  results in {args.out}/summary.json")
+    return 0
