@@ -22,7 +22,9 @@ Sample counts are small so that this notebook runs in CI; every number is printe
 sample count, and the suprema are refined by local maximization from the worst samples (the
 "moved" columns say by how much sampling underestimated them). `coop-pin bounds` runs the same
 computation with 10^6 samples (see README)."""),
-    code("""import numpy as np
+    code("""import os
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: threaded BLAS on 7x7 work is 10-30x slower on a loaded 2-core box
+import numpy as np
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -163,13 +165,71 @@ fig, ax = plt.subplots(figsize=(6, 3.2))
 ts = {}
 for arm_name, arm in ARMS.items():
     uset, est, b, g = results[arm_name, "links 5%", "nominal"]
-    ts[arm_name] = tb = task_space_bound(uset.ends[0], g.book, s, n_samples=2048)
+    ts[arm_name] = tb = task_space_bound(uset.ends[0], g.book, s, n_samples=1024)
     ax.loglog(s, tb.h_bound, "o-", label=f"{arm_name} (rho = {g.book:.3g})")
     print(f"{arm_name:12s} rho {g.book:8.4g} rad/s^2; sup ||h_tilde|| over sigma_min(J) >= s "
           f"({tb.n_samples} samples): " + ", ".join(f"s={si:g}: {h:.3g}" for si, h in zip(s, tb.h_bound)))
     assert np.all(np.diff(tb.h_bound) >= 0)
 ax.set_xlabel("s (lower bound of sigma_min(J))"); ax.set_ylabel("bound of ||h_tilde|| [N, N m]"); ax.legend(fontsize=7)
 plt.tight_layout(); plt.show()"""),
+    md("""## Theorem 7: object pose bound of the dual-Panda beam held by estimated models
+
+The beam of section 3.4.1 (`robots/dual_panda_beam.toml`), both "true" Pandas with 5% link
+errors (seeds 10, 11), each controller with the nominal model: `tau_i = Gamma_hat_i +
+J_i^T (W_i + F_i) + N_hat_i^T tau_null` with the experiment's k, d, kappa, delta (no force
+sensor, so the EE inertias in (3.36) are the arms' own `M^Lambda_i`; see
+`coop_pin.robust.cooperative`). The disturbance is `h_tilde_i = J_bar_i^T (Gamma_hat_i - Gamma_i)`
+(3.81); (3.83) gives the static error `K^-1 G h_tilde` and Theorem 7's ultimate bound through
+the peak-to-peak gains of (3.83). Three disturbance bounds: the torque error at the pose
+(+10%), its supremum over the joint box at rest (Sobol sweep), and the latter plus a given
+`||h_tilde_o|| = 5 N`."""),
+    code("""import pinocchio as pin
+from coop_pin.scenario import load_scenario
+from coop_pin.simulate import simulate
+from coop_pin.robust import perturbed
+from coop_pin.robust.objectbound import EXPERIMENT_3_4_1, net_disturbance, object_bound, peak_gains
+from coop_pin.robust.cooperative import (ComplianceHold, disturbance_bounds, hold_linearization,
+                                         static_disturbance, static_pose_error, with_arms)
+
+nominal = load_scenario("../robots/dual_panda_beam.toml")
+true_arms = [perturbed(a, link_mass_scale=0.05, link_inertia_scale=0.05, seed=10 + i) for i, a in enumerate(nominal.arms)]
+true = with_arms(nominal, true_arms)
+ctrl = ComplianceHold.at_rest(nominal, nominal.arms, EXPERIMENT_3_4_1)
+traj = simulate(true, true.q0, [np.zeros(7)] * 2, ctrl, duration=2.5, dt=5e-3)
+wMo0 = nominal.object_pose0
+dp = traj.object_pose[:, :3] - wMo0.translation
+dth = np.array([pin.log3(pin.XYZQUATToSE3(x).rotation @ wMo0.rotation.T) for x in traj.object_pose])
+
+lin = hold_linearization(true, EXPERIMENT_3_4_1)
+r = nominal.grasp_vectors(wMo0)
+h = static_disturbance(true_arms, nominal.arms, nominal.q0)
+dx = static_pose_error(lin, r, h)
+print("h_tilde_i at rest [f (N); t (N m)]:"); print(np.round(h, 4))
+print(f"static error K^-1 G h_tilde: dp = {np.round(dx[:3] * 1e3, 4)} mm, dtheta = {np.round(dx[3:] * 1e3, 4)} mrad")
+print(f"simulated at t = {traj.t[-1]:.1f} s: dp = {np.round(dp[-1] * 1e3, 4)} mm, dtheta = {np.round(dth[-1] * 1e3, 4)} mrad")
+assert np.linalg.norm(dp[-1] - dx[:3]) < 0.05 * np.linalg.norm(dx[:3])
+print("peak-to-peak gains [[m/N, m/(N m)], [rad/N, rad/(N m)]]:", np.round(peak_gains(lin).gains, 6))
+
+zero = np.zeros(7)
+phi_local = [1.1 * np.linalg.norm(e.nonlinear_effects(q, zero) - a.nonlinear_effects(q, zero))
+             for a, e, q in zip(true_arms, nominal.arms, nominal.q0)]
+phi_box = [sweep_bounds(UncertainSet(a, (0, 0), link_error=0.05, seed=10 + i, velocity_fraction=0.0),
+                        nominal_estimate(a), N, n_starts=1).phi.refined for i, a in enumerate(nominal.arms)]
+obs_p, obs_r = np.linalg.norm(dp, axis=1).max(), np.linalg.norm(dth, axis=1).max()
+for label, phis, f_o in (("torque error at the pose +10%", phi_local, 0.0),
+                         (f"sup over joint box at rest ({N} samples)", phi_box, 0.0),
+                         ("same + ||h_tilde_o|| = 5 N", phi_box, 5.0)):
+    fb = [disturbance_bounds(a, q, p) for a, q, p in zip(true_arms, nominal.q0, phis)]
+    F, T = net_disturbance(r, [f for f, _ in fb], [t for _, t in fb], object_force=f_o)
+    b = object_bound(lin, F, T)
+    print(f"{label:40s} Phi_i = {np.round(phis, 3)} N m -> F {F:6.2f} N, T {T:6.2f} N m -> "
+          f"||dp|| <= {b.position * 1e3:7.2f} mm, ||dtheta|| <= {b.rotation * 1e3:7.2f} mrad")
+    assert obs_p <= b.position and obs_r <= b.rotation
+print(f"observed max ||dp|| = {obs_p * 1e3:.3f} mm, max ||dtheta|| = {obs_r * 1e3:.3f} mrad (h_tilde_o = 0)")
+fig, ax = plt.subplots(figsize=(6, 3))
+ax.plot(traj.t, np.linalg.norm(dp, axis=1) * 1e3, label="||dp(t)|| simulated")
+ax.axhline(np.linalg.norm(dx[:3]) * 1e3, color="k", ls=":", label="||K^-1 G h_tilde|| (position)")
+ax.set_xlabel("t [s]"); ax.set_ylabel("mm"); ax.legend(fontsize=7); plt.tight_layout(); plt.show()"""),
 ]
 nb = nbf.v4.new_notebook(cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3",
                                                               "language": "python"}})
