@@ -6,25 +6,31 @@ Prints, side by side on one chunk, the per-sample cost of each stage (median of 
 alternatives tried for Gamma (a Python loop of pin.rnea, rneaInParallel on 1 and 2 threads),
 then times the full chunked on-disk sweep (run_sweep) including the final local refinement.
 Target (issue 6): 1e6 samples in <= 60 s on the 2-core container.
+
+OpenBLAS is limited to one thread unless OPENBLAS_NUM_THREADS is already set: on this shared
+2-core machine its thread pool made the small-matrix work of the sweep 1.5-30x slower.
 """
 
 from __future__ import annotations
 
-import argparse
 import os
-import platform
-import tempfile
-import time
 
-import numpy as np
-import pinocchio as pin
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # must precede the numpy import
 
-from coop_pin.arm import Arm
-from coop_pin.robust import nominal_estimate
-from coop_pin.robust.batch import batch_inertia, batch_nonlinear
-from coop_pin.robust.bounds import UncertainSet, sobol_points
-from coop_pin.robust.sweep import run_sweep
-from coop_pin.robust.terms import error_terms
+import argparse  # noqa: E402
+import platform  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+
+from coop_pin.arm import Arm  # noqa: E402
+from coop_pin.robust import nominal_estimate  # noqa: E402
+from coop_pin.robust.batch import batch_inertia, batch_nonlinear  # noqa: E402
+from coop_pin.robust.bounds import UncertainSet, sobol_points  # noqa: E402
+from coop_pin.robust.sweep import run_sweep  # noqa: E402
+from coop_pin.robust.terms import error_terms  # noqa: E402
 
 
 def median_time(fn, repeat=3) -> float:
@@ -67,7 +73,7 @@ def main() -> None:
     args = ap.parse_args()
     n = int(args.samples)
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; "
-          f"pinocchio {pin.__version__}, numpy {np.__version__}")
+          f"pinocchio {pin.__version__}, numpy {np.__version__}, OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}")
     uset = UncertainSet(Arm.from_robot(args.robot), (0.0, 3.0), (0.0, 0.0, 0.05), 0.1, seed=0)
     stages(uset, 2**16)
     with tempfile.TemporaryDirectory() as out:

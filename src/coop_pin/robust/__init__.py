@@ -1,7 +1,12 @@
 """Lemma 3 of the thesis evaluated on real arm models: robust feedback linearization bounds.
 
 Modules: :mod:`.uncertainty` (true robot, estimate designs), :mod:`.batch` (batched
-Pinocchio dynamics), :mod:`.terms` (alpha, Phi, ||Lambda^-1||, ||Lambda|| per sample).
+Pinocchio dynamics), :mod:`.terms` (alpha, Phi, ||Lambda^-1||, ||Lambda|| per sample),
+:mod:`.bounds` (Sobol sweeps, refined suprema, failures of (3.75)), :mod:`.gain` (sliding
+gain: book condition vs (3.79)), :mod:`.sweep` (chunked resumable on-disk sweep),
+:mod:`.controller` ((3.71)-(3.73)), :mod:`.tracking` (single-arm RK4 closed loop),
+:mod:`.taskspace` ((3.80)-(3.82)), :mod:`.objectbound` (Theorem 7 on (3.83)),
+:mod:`.cooperative` (dual-arm check of Theorem 7 with estimated models).
 """
 
 from .terms import ModelErrorTerms, error_terms, model_error_terms

@@ -35,7 +35,7 @@ def gain_norm(Kp, Kd) -> float:
 
 
 def book_gain(alpha: float, Q_M: float, K_norm: float, e_max: float, B_M: float, phi: float) -> float:
-    """``rho = (alpha Q_M + alpha ||K|| e_max + B_M Phi) / (1 - alpha)``, rad/s^2 (Spong (8.86))."""
+    """``rho = (alpha Q_M + alpha ||K|| e_max + B_M Phi) / (1 - alpha)``, rad/s^2 ([34] section 8.4)."""
     if not alpha < 1.0:
         raise ValueError(ALPHA_NOT_BELOW_ONE.format(alpha=alpha))
     return (alpha * Q_M + alpha * K_norm * e_max + B_M * phi) / (1.0 - alpha)
