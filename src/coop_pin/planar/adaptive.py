@@ -1,0 +1,196 @@
+"""Adaptive cooperative manipulation in SE(2) (Theorem 9, 4.4.5): the force/velocity model
+(4.41)-(4.49), the kinematic controller (4.50)-(4.51) and an online grasp estimator.
+
+The object frame is end effector 1's frame (4.50), so ``object_pose`` is EE 1's pose
+``(x, y, theta)`` in the world. The true grasp places EE j at ``p_1 + R(theta) r_1j`` with
+orientation ``theta + phi_1j``. The arms know only their own frames: the controller uses the
+estimates, each arm's desired twist is converted to the world with its true orientation,
+and Gauss' principle (4.48) gives the actual motion and forces.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..identification import GradientEstimator, LeastSquaresEstimator, gain_matrix, rk4_step
+from .controller import desired_ee_twists
+from .estimators import PlanarMeasurement, ThesisEstimator, VelocityRegressionEstimator
+from .kinematics import rot2, twist_transform
+from .model import force_velocity_response
+
+ESTIMATORS = ("ls", "gradient", "corrected", "thesis")
+DEFAULT_ESTIMATOR = "ls"
+#: Least squares (information form) on the velocity regression: P(0), forgetting (1/s).
+LS_P0, LS_FORGETTING = 1.0e6, 0.1
+#: Normalized gradient on the velocity regression: gain on the (u, r) parameters.
+GRADIENT_GAIN = 200.0
+
+BAD_N = "need N >= 2 end effectors: r_true has shape {shape}; expected (N-1, 2) with N-1 >= 1"
+BAD_SHAPE = "{name} has shape {shape}; expected {expected}"
+BAD_COMPLIANCE = "compliance must be symmetric positive definite, shape (3, 3) or ({N}, 3, 3); got {value!r}"
+BAD_ESTIMATOR = "estimator {value!r} unknown; expected one of {choices} or an estimator object"
+BAD_TWIST = "xdot_o_desired must be a (3,) twist [v_x, v_y, omega] or a callable t -> (3,); got {value!r}"
+BAD_STEP = "need 0 < dt <= duration; got dt={dt!r}, duration={duration!r}"
+
+
+@dataclass(frozen=True)
+class AdaptiveRun:
+    """Record of one simulation; errors are estimate minus truth (``phi`` wrapped to (-pi, pi]).
+
+    Attributes
+    ----------
+    t : (T,) s; r_hat, r_error : (T, N-1, 2) m, frame {1}; phi_hat, phi_error : (T, N-1) rad;
+    forces : (T, N, 2) N, each in its own EE frame; object_pose : (T, 3) world (x, y, theta);
+    ee_poses : (T, N, 3) world; estimator : str
+    """
+
+    t: np.ndarray
+    r_hat: np.ndarray
+    phi_hat: np.ndarray
+    r_error: np.ndarray
+    phi_error: np.ndarray
+    forces: np.ndarray
+    object_pose: np.ndarray
+    ee_poses: np.ndarray
+    estimator: str
+
+
+def _wrap(a):
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+class AdaptiveCooperation:
+    """N end effectors rigidly holding an object in the plane, with biased grasp estimates.
+
+    Parameters
+    ----------
+    r_true, r_hat0 : ndarray, shape (N-1, 2)
+        Grasp of EE 2..N relative to EE 1 in frame {1}, true and initial estimate, m.
+    phi_true, phi_hat0 : ndarray, shape (N-1,)
+        Orientation of frame {j} relative to {1}, rad.
+    compliance : ndarray, shape (3, 3) or (N, 3, 3)
+        End-effector compliance C_i (4.43) in the EE frame, SPD.
+    K_u, K_r : float or ndarray, shape (2(N-1), 2(N-1))
+        Gains of the orientation (4.78) and displacement (4.59) laws, positive definite.
+    """
+
+    def __init__(self, r_true, phi_true, r_hat0, phi_hat0, compliance, K_u, K_r):
+        r = np.asarray(r_true, dtype=float)
+        if r.ndim != 2 or r.shape[1] != 2 or r.shape[0] < 1:
+            raise ValueError(BAD_N.format(shape=r.shape))
+        self.N = m = len(r) + 1
+        self.r_true, self.r_hat0 = r, _shaped(r_hat0, (m - 1, 2), "r_hat0")
+        self.phi_true = _shaped(phi_true, (m - 1,), "phi_true")
+        self.phi_hat0 = _shaped(phi_hat0, (m - 1,), "phi_hat0")
+        self.compliance = _compliance(compliance, m)
+        self.K_u = gain_matrix(K_u, 2 * (m - 1), "K_u")
+        self.K_r = gain_matrix(K_r, 2 * (m - 1), "K_r")
+
+    def make_estimator(self, estimator):
+        """The estimator object for a name of :data:`ESTIMATORS` (objects pass through)."""
+        if not isinstance(estimator, str):
+            return estimator
+        n = 4 * (self.N - 1)
+        if estimator == "ls":
+            base = LeastSquaresEstimator(n, LS_P0, forgetting=LS_FORGETTING, information=True)
+            return VelocityRegressionEstimator(self.N, base)
+        if estimator == "gradient":
+            return VelocityRegressionEstimator(self.N, GradientEstimator(n, GRADIENT_GAIN, normalized=True))
+        if estimator in ("thesis", "corrected"):
+            return ThesisEstimator(self.N, self.K_u, self.K_r, printed=estimator == "thesis")
+        raise ValueError(BAD_ESTIMATOR.format(value=estimator, choices=ESTIMATORS))
+
+    def respond(self, pose, r_hat, phi_hat, twist_world) -> tuple:
+        """Motion and local measurements at object pose ``(x, y, theta)`` for estimates.
+
+        Returns ``(xdot_1 world (3,), PlanarMeasurement)``.
+        """
+        theta = pose[2] + np.concatenate([[0.0], self.phi_true])
+        v_body = rot2(pose[2]).T @ twist_world[:2]
+        xd_local = desired_ee_twists(v_body, twist_world[2], r_hat, phi_hat)
+        T = twist_transform(theta)
+        p_rel = np.vstack([[0.0, 0.0], self.r_true]) @ rot2(pose[2]).T
+        resp = force_velocity_response(p_rel, T @ self.compliance @ np.swapaxes(T, 1, 2),
+                                       np.einsum("iab,ib->ia", T, xd_local))
+        Rt = np.swapaxes(rot2(theta), 1, 2)
+        meas = PlanarMeasurement(forces=np.einsum("iab,ib->ia", Rt, resp.h[:, :2]),
+                                 velocities=np.einsum("iab,ib->ia", Rt, resp.xdot[:, :2]),
+                                 omega=float(resp.xdot[0, 2]))
+        return resp.xdot[0], meas
+
+    def run(self, xdot_o_desired, duration: float, dt: float, adapt: bool = True,
+            estimator=DEFAULT_ESTIMATOR) -> AdaptiveRun:
+        """Simulate from ``x_o = 0`` (4.85) by RK4 with step ``dt`` over ``duration`` (s).
+
+        ``xdot_o_desired``: world-frame object twist (3,), constant, or a callable t -> (3,).
+        ``adapt=False`` keeps the initial estimates.
+        """
+        twist = _twist_fn(xdot_o_desired)
+        if not (dt > 0 and duration > 0 and dt <= duration):
+            raise ValueError(BAD_STEP.format(dt=dt, duration=duration))
+        est = self.make_estimator(estimator)
+        name = estimator if isinstance(estimator, str) else type(estimator).__name__
+        n_steps = int(round(duration / dt))
+        x = np.concatenate([np.zeros(3), est.initial_state(self.r_hat0, self.phi_hat0)])
+        rec = _Recorder(n_steps + 1, self.N)
+
+        def rhs(t, x, out=None):
+            r_hat, phi_hat = est.estimates(x[3:])
+            xdot1, meas = self.respond(x[:3], r_hat, phi_hat, twist(t))
+            if out is not None:
+                rec.store(out, x[:3], r_hat, phi_hat, meas.forces)
+            d_est = est.derivative(x[3:], meas) if adapt else np.zeros(len(x) - 3)
+            return np.concatenate([xdot1, d_est])
+
+        for k in range(n_steps):
+            rhs(k * dt, x, out=k)
+            x = rk4_step(rhs, k * dt, x, dt)
+        rhs(n_steps * dt, x, out=n_steps)
+        return rec.result(np.arange(n_steps + 1) * dt, self, name)
+
+
+class _Recorder:
+    def __init__(self, T, N):
+        self.pose, self.r_hat = np.empty((T, 3)), np.empty((T, N - 1, 2))
+        self.phi_hat, self.forces = np.empty((T, N - 1)), np.empty((T, N, 2))
+
+    def store(self, k, pose, r_hat, phi_hat, forces):
+        self.pose[k], self.r_hat[k], self.phi_hat[k], self.forces[k] = pose, r_hat, phi_hat, forces
+
+    def result(self, t, sim: AdaptiveCooperation, name: str) -> AdaptiveRun:
+        th = self.pose[:, 2]
+        rel = np.vstack([[0.0, 0.0], sim.r_true])
+        ee_p = self.pose[:, None, :2] + np.einsum("tab,ib->tia", rot2(th), rel)
+        ee_th = th[:, None] + np.concatenate([[0.0], sim.phi_true])[None]
+        return AdaptiveRun(t=t, r_hat=self.r_hat, phi_hat=self.phi_hat,
+                           r_error=self.r_hat - sim.r_true, phi_error=_wrap(self.phi_hat - sim.phi_true),
+                           forces=self.forces, object_pose=self.pose,
+                           ee_poses=np.concatenate([ee_p, ee_th[..., None]], axis=-1), estimator=name)
+
+
+def _shaped(value, shape, name) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    if a.shape != shape or not np.all(np.isfinite(a)):
+        raise ValueError(BAD_SHAPE.format(name=name, shape=a.shape, expected=shape))
+    return a
+
+
+def _compliance(value, N) -> np.ndarray:
+    C = np.asarray(value, dtype=float)
+    C = np.broadcast_to(C, (N, 3, 3)).copy() if C.shape == (3, 3) else C
+    ok = C.shape == (N, 3, 3) and np.all(np.isfinite(C)) and np.allclose(C, np.swapaxes(C, 1, 2))
+    if not ok or np.linalg.eigvalsh(C).min() <= 0.0:
+        raise ValueError(BAD_COMPLIANCE.format(N=N, value=value))
+    return C
+
+
+def _twist_fn(xdot_o_desired) -> Callable:
+    if callable(xdot_o_desired):
+        return lambda t: np.asarray(xdot_o_desired(t), dtype=float).reshape(3)
+    a = np.asarray(xdot_o_desired, dtype=float)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(BAD_TWIST.format(value=xdot_o_desired))
+    return lambda t: a
