@@ -1,0 +1,126 @@
+"""Reproduction of 4.4.5 ((4.81)-(4.89), N = 3) and the adaptive scheme's API.
+
+Thesis claims checked (text of Figs. 4.8-4.12): without adaptation the object misses its goal
+and turns more than pi/2, and EE 2's force is non-zero although only EE 3's grasp is biased;
+with adaptation r_tilde_13 -> 0 within about 1.5 s, phi_tilde_13 -> 0, forces -> 0 and the
+goal is reached. The printed law (4.78) and its sign-corrected version are run as well and
+their actual behaviour is asserted."""
+
+import numpy as np
+import pytest
+
+from coop_pin.planar import AdaptiveCooperation
+from coop_pin.planar.adaptive import (
+    BAD_COMPLIANCE, BAD_ESTIMATOR, BAD_N, BAD_SHAPE, BAD_STEP, BAD_TWIST)
+from coop_pin.planar.metrics import convergence, settling_time
+
+R_TRUE = np.array([[1.0, 0.0], [0.5, -0.86]])          # (4.81), (4.82)
+PHI_TRUE = np.array([np.pi, np.pi / 2])
+R_HAT0 = np.array([[1.0, 0.0], [0.5, -1.0]])           # (4.83), (4.84)
+C = np.diag([0.01, 0.01, 0.01])                        # (4.88)
+K_U, K_R = 10.0, 100.0                                 # (4.89)
+GOAL = np.array([2.0, 1.0, np.pi / 2])                 # (4.87)
+T_SIM, DT = 10.0, 2e-3
+THESIS_R13_TIME = 1.5                                   # "converges within approximately 1.5 s"
+
+
+def thesis_example(bias=0.3):
+    """(4.84) prints phi_hat_13 = pi/2 + 0.3; the text of Fig. 4.10 says +0.5 rad."""
+    return AdaptiveCooperation(R_TRUE, PHI_TRUE, R_HAT0, PHI_TRUE + np.array([0.0, bias]), C, K_U, K_R)
+
+
+def test_without_adaptation_object_misses_goal():
+    run = thesis_example().run(GOAL / T_SIM, T_SIM, 5e-3, adapt=False)
+    c = convergence(run, GOAL)
+    assert c.goal_miss[0] > 0.2, f"expected a clear position miss, got {c.goal_miss[0]:.3f} m"
+    assert run.object_pose[-1, 2] > np.pi / 2, "thesis: effective rotation greater than pi/2"
+    assert np.linalg.norm(run.forces[-1, 1]) > 0.5, "EE 2's force is non-zero (all-to-all coupling)"
+    assert np.allclose(run.r_error[-1], R_HAT0 - R_TRUE) and np.allclose(run.phi_error[-1], [0.0, 0.3])
+
+
+@pytest.mark.parametrize("bias", [0.3, 0.5])
+def test_default_estimator_reproduces_fig_4_10_to_4_12(bias):
+    run = thesis_example(bias).run(GOAL / T_SIM, T_SIM, DT)
+    c = convergence(run, GOAL)
+    assert run.estimator == "ls"
+    assert c.r_time[1] < THESIS_R13_TIME, f"r_tilde_13 settled (1 cm) at {c.r_time[1]:.2f} s"
+    assert c.phi_time[1] < THESIS_R13_TIME and c.force_time < THESIS_R13_TIME, (c.phi_time, c.force_time)
+    assert c.r_final.max() < 1e-3 and c.phi_final.max() < 1e-3 and c.force_final < 1e-3
+    assert c.goal_miss[0] < 5e-3 and abs(c.goal_miss[1]) < 5e-3, c.goal_miss
+
+
+def test_corrected_thesis_law_kills_forces_but_parameters_stall():
+    """(4.78) with its sign corrected: forces -> 0 within ~1 s, but the force regressor W_u
+    vanishes with them, so the estimates stop on a wrong but force-free grasp: r_tilde_12
+    (unbiased at start) grows to several cm and nothing settles to 1 cm within T_sim."""
+    run = thesis_example().run(GOAL / T_SIM, T_SIM, DT, estimator="corrected")
+    c = convergence(run, GOAL)
+    assert c.force_time < 2.0, c.force_time
+    assert np.linalg.norm(run.r_error[:, 0], axis=-1).max() > 0.04, "r_tilde_12 is not 'close to zero'"
+    assert c.r_final.max() > 0.01 and np.all(np.isinf(c.r_time)), (c.r_final, c.r_time)
+    assert c.goal_miss[0] < 0.01, "tracking is still good"
+
+
+def test_printed_law_4_78_drives_orientations_to_antipode():
+    run = thesis_example().run(GOAL / T_SIM, 0.03, 1e-4, estimator="thesis")
+    assert np.all(np.abs(run.phi_error[-1]) > 3.0), f"phi_tilde -> +-pi expected, got {run.phi_error[-1]}"
+
+
+@pytest.mark.parametrize("estimator", ["ls", "corrected"])
+def test_faster_rotation_converges(estimator):
+    """4x the thesis' rotation (2 pi in 10 s): both laws settle well within 1 s. (The force
+    loop of (4.78) with the gains (4.89) is stiff: RK4 needs dt <= 1 ms here, 2 ms diverges.)"""
+    run = thesis_example().run(GOAL * [1, 1, 4] / T_SIM, 1.0, 1e-3, estimator=estimator)
+    c = convergence(run, GOAL)
+    assert c.r_time.max() < 0.5 and c.phi_time.max() < 0.5, (c.r_time, c.phi_time)
+
+
+def test_four_arms_default_converges():
+    r = np.vstack([R_TRUE, [[0.0, -0.86]]])
+    phi = np.r_[PHI_TRUE, 0.0]
+    sim = AdaptiveCooperation(r, phi, r + [[0, 0], [0, -0.14], [0.1, 0.06]], phi + [0, 0.3, -0.3], C, K_U, K_R)
+    run = sim.run(GOAL / T_SIM, 5.0, DT)
+    c = convergence(run, GOAL)
+    assert run.r_hat.shape == (len(run.t), 3, 2) and run.forces.shape == (len(run.t), 4, 2)
+    assert c.r_time.max() < 2.0 and c.phi_time.max() < 2.0, (c.r_time, c.phi_time)
+
+
+def test_record_shapes_and_callable_twist():
+    run = thesis_example().run(lambda t: GOAL / T_SIM * (1 + 0 * t), 0.1, 0.01)
+    T = len(run.t)
+    assert run.t.shape == (T,) and T == 11
+    assert run.r_hat.shape == run.r_error.shape == (T, 2, 2)
+    assert run.phi_hat.shape == run.phi_error.shape == (T, 2)
+    assert run.forces.shape == (T, 3, 2) and run.object_pose.shape == (T, 3)
+
+
+def test_settling_time():
+    t = np.arange(5.0)
+    assert settling_time(t, [1, 1, 0, 0, 0], 0.5) == 2.0
+    assert settling_time(t, [0, 0, 0, 0, 1], 0.5) == np.inf
+    assert settling_time(t, np.zeros(5), 0.5) == 0.0
+
+
+def test_bad_parameters_named():
+    with pytest.raises(ValueError) as e:
+        AdaptiveCooperation(np.zeros((0, 2)), [], np.zeros((0, 2)), [], C, 1.0, 1.0)
+    assert str(e.value) == BAD_N.format(shape=(0, 2))
+    with pytest.raises(ValueError) as e:
+        AdaptiveCooperation(R_TRUE, PHI_TRUE, R_HAT0[:1], PHI_TRUE, C, 1.0, 1.0)
+    assert str(e.value) == BAD_SHAPE.format(name="r_hat0", shape=(1, 2), expected=(2, 2))
+    with pytest.raises(ValueError) as e:
+        AdaptiveCooperation(R_TRUE, PHI_TRUE, R_HAT0, PHI_TRUE, -C, 1.0, 1.0)
+    assert str(e.value) == BAD_COMPLIANCE.format(N=3, value=-C)
+    with pytest.raises(ValueError, match=r"K_r must be a positive scalar .* got -100.0"):
+        AdaptiveCooperation(R_TRUE, PHI_TRUE, R_HAT0, PHI_TRUE, C, 1.0, -100.0)
+    with pytest.raises(ValueError, match=r"K_u must be .*\(4, 4\) matrix; got 0"):
+        AdaptiveCooperation(R_TRUE, PHI_TRUE, R_HAT0, PHI_TRUE, C, 0, 1.0)
+    sim = thesis_example()
+    for kwargs, msg in [(dict(dt=0.0), BAD_STEP.format(dt=0.0, duration=1.0)),
+                        (dict(estimator="magic"), BAD_ESTIMATOR.format(value="magic", choices=("ls", "gradient", "corrected", "thesis")))]:
+        with pytest.raises(ValueError) as e:
+            sim.run(GOAL / T_SIM, 1.0, **{"dt": 0.01, **kwargs})
+        assert str(e.value) == msg
+    with pytest.raises(ValueError) as e:
+        sim.run([1.0, 2.0], 1.0, 0.01)
+    assert str(e.value) == BAD_TWIST.format(value=[1.0, 2.0])
