@@ -88,6 +88,8 @@ class AdaptiveCooperation:
         self.compliance = _compliance(compliance, m)
         self.K_u = gain_matrix(K_u, 2 * (m - 1), "K_u")
         self.K_r = gain_matrix(K_r, 2 * (m - 1), "K_r")
+        self._phi_all = np.concatenate([[0.0], self.phi_true])
+        self._rel = np.vstack([[0.0, 0.0], self.r_true])
 
     def make_estimator(self, estimator):
         """The estimator object for a name of :data:`ESTIMATORS` (objects pass through)."""
@@ -108,17 +110,16 @@ class AdaptiveCooperation:
 
         Returns ``(xdot_1 world (3,), PlanarMeasurement)``.
         """
-        theta = pose[2] + np.concatenate([[0.0], self.phi_true])
-        v_body = rot2(pose[2]).T @ twist_world[:2]
+        theta = pose[2] + self._phi_all
+        T = twist_transform(theta)                      # EE frame -> world, (N, 3, 3)
+        Tt = np.swapaxes(T, 1, 2)
+        v_body = T[0, :2, :2].T @ twist_world[:2]
         xd_local = desired_ee_twists(v_body, twist_world[2], r_hat, phi_hat)
-        T = twist_transform(theta)
-        p_rel = np.vstack([[0.0, 0.0], self.r_true]) @ rot2(pose[2]).T
-        resp = force_velocity_response(p_rel, T @ self.compliance @ np.swapaxes(T, 1, 2),
-                                       np.einsum("iab,ib->ia", T, xd_local))
-        Rt = np.swapaxes(rot2(theta), 1, 2)
-        meas = PlanarMeasurement(forces=np.einsum("iab,ib->ia", Rt, resp.h[:, :2]),
-                                 velocities=np.einsum("iab,ib->ia", Rt, resp.xdot[:, :2]),
-                                 omega=float(resp.xdot[0, 2]))
+        p_rel = self._rel @ T[0, :2, :2].T
+        resp = force_velocity_response(p_rel, T @ self.compliance @ Tt, np.einsum("iab,ib->ia", T, xd_local))
+        local_h = np.einsum("iab,ib->ia", Tt, resp.h)
+        local_v = np.einsum("iab,ib->ia", Tt, resp.xdot)
+        meas = PlanarMeasurement(forces=local_h[:, :2], velocities=local_v[:, :2], omega=float(resp.xdot[0, 2]))
         return resp.xdot[0], meas
 
     def run(self, xdot_o_desired, duration: float, dt: float, adapt: bool = True,
