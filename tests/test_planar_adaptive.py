@@ -20,7 +20,8 @@ R_HAT0 = np.array([[1.0, 0.0], [0.5, -1.0]])           # (4.83), (4.84)
 C = np.diag([0.01, 0.01, 0.01])                        # (4.88)
 K_U, K_R = 10.0, 100.0                                 # (4.89)
 GOAL = np.array([2.0, 1.0, np.pi / 2])                 # (4.87)
-T_SIM, DT = 10.0, 2e-3
+T_SIM, DT = 10.0, 5e-3                                 # RK4 step for the default (non-stiff)
+DT_FORCE_LAW = 2e-3                                    # (4.78) with (4.89) is stiff
 THESIS_R13_TIME = 1.5                                   # "converges within approximately 1.5 s"
 
 
@@ -53,7 +54,7 @@ def test_corrected_thesis_law_kills_forces_but_parameters_stall():
     """(4.78) with its sign corrected: forces -> 0 within ~1 s, but the force regressor W_u
     vanishes with them, so the estimates stop on a wrong but force-free grasp: r_tilde_12
     (unbiased at start) grows to several cm and nothing settles to 1 cm within T_sim."""
-    run = thesis_example().run(GOAL / T_SIM, T_SIM, DT, estimator="corrected")
+    run = thesis_example().run(GOAL / T_SIM, T_SIM, DT_FORCE_LAW, estimator="corrected")
     c = convergence(run, GOAL)
     assert c.force_time < 2.0, c.force_time
     assert np.linalg.norm(run.r_error[:, 0], axis=-1).max() > 0.04, "r_tilde_12 is not 'close to zero'"
@@ -70,7 +71,8 @@ def test_printed_law_4_78_drives_orientations_to_antipode():
 def test_faster_rotation_converges(estimator):
     """4x the thesis' rotation (2 pi in 10 s): both laws settle well within 1 s. (The force
     loop of (4.78) with the gains (4.89) is stiff: RK4 needs dt <= 1 ms here, 2 ms diverges.)"""
-    run = thesis_example().run(GOAL * [1, 1, 4] / T_SIM, 1.0, 1e-3, estimator=estimator)
+    dt = 1e-3 if estimator == "corrected" else DT
+    run = thesis_example().run(GOAL * [1, 1, 4] / T_SIM, 1.0, dt, estimator=estimator)
     c = convergence(run, GOAL)
     assert c.r_time.max() < 0.5 and c.phi_time.max() < 0.5, (c.r_time, c.phi_time)
 

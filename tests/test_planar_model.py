@@ -96,3 +96,25 @@ def test_printed_controller_4_51_is_not_rigid():
     for xd_local, rigid in ((desired_ee_twists(v, omega, r, phi), True), (_printed_4_51(v, omega, r, phi), False)):
         h = force_velocity_response(rel, C, np.einsum("iab,ib->ia", T, xd_local)).h
         assert (np.abs(h).max() < 1e-9) == rigid, (rigid, np.abs(h).max())
+
+
+def test_projection_4_79_as_printed_is_zero_on_the_circle():
+    """(4.79) prints I - u^T u (a scalar times I): zero for a unit vector, so (4.78) would never
+    adapt; I - u u^T is the tangent projection the text describes."""
+    u = np.array([np.cos(0.7), np.sin(0.7)])
+    g = np.array([0.3, -1.2])
+    assert np.allclose((1.0 - u @ u) * np.eye(2) @ g, 0.0)
+    tangent = (np.eye(2) - np.outer(u, u)) @ g
+    assert abs(u @ tangent) < 1e-15 and np.linalg.norm(tangent) > 0.1
+
+
+def test_orientation_regressor_4_67_only_valid_at_zero_angle():
+    """d(^1 f_1_hat)/d(phi_hat_1j) with ^1f_1_hat = -sum R(phi_hat_1j) ^j f_j (4.65): finite
+    differences give -s(R(phi_hat) ^j f_j); (4.58) prints s(^j f_j), right only up to sign and
+    only where R(phi_hat) = I (phi = 0, where (4.67) linearizes)."""
+    f_j, h = np.array([0.8, -0.3]), 1e-6
+    for phi in (0.0, np.pi / 2, np.pi):
+        fd = -(rot2(phi + h) @ f_j - rot2(phi - h) @ f_j) / (2 * h)
+        assert np.allclose(fd, -s_op(rot2(phi) @ f_j), atol=1e-8)
+        printed = s_op(f_j)
+        assert np.allclose(fd, -printed, atol=1e-8) == (phi == 0.0), phi
