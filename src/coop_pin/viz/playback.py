@@ -1,0 +1,302 @@
+"""Play a simulated trajectory back: live in meshcat, or as one self-contained HTML file.
+
+Any Trajectory-like record works (``coop_pin.simulate.Trajectory`` or an ``.npz`` it
+saved): ``t`` (T,) s, ``q`` (T, N, n) rad, ``object_pose`` (T, 7) ``wMo`` as xyz +
+quaternion (x, y, z, w), and optionally ``wrenches`` (T, N, 6) h_i on EE i, world axes, [f; t].
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import meshcat
+import numpy as np
+import pinocchio as pin
+from meshcat.animation import Animation
+
+from ..system import CooperativeSystem
+from .scene import SceneStyle, SystemScene
+from .server import visualizer
+from .window import OfflineWindow
+
+BAD_TIME = "t must be a 1-D array of at least 1 strictly increasing finite time (s), got shape {shape}"
+BAD_SHAPE = "{name} must have shape {expected}, got {shape}"
+BAD_QUAT = "object_pose[{k}] has quaternion norm {norm:.3g}; expected a unit quaternion (x, y, z, w)"
+BAD_SPEED = "speed must be a positive finite playback factor, got {speed!r}"
+MISSING_KEY = "{path} has no array {key!r}; a trajectory .npz needs t, q, object_pose (wrenches optional)"
+
+
+@dataclass
+class Ghost:
+    """Desired poses drawn as a ghost frame.
+
+    Attributes
+    ----------
+    poses : ndarray, shape (T, 7)
+        xyz + quaternion (x, y, z, w) per sample, world frame.
+    box : array_like, shape (3,), optional
+        Size of a translucent box drawn at the pose, m.
+    """
+
+    poses: np.ndarray
+    box: np.ndarray | None = None
+
+
+@dataclass
+class Playback:
+    """A Trajectory-like record checked against a system (shapes, times, unit quaternions).
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,)                       s, strictly increasing
+    q : ndarray, shape (T, N, n)                  rad (arm i uses its first nq_i entries)
+    object_pose : ndarray, shape (T, 7)           wMo, xyz + quaternion (x, y, z, w)
+    wrenches, internal : ndarray (T, N, 6) or None  total / internal EE wrenches, world axes
+    ghosts : dict of str -> Ghost
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    object_pose: np.ndarray
+    wrenches: np.ndarray | None = None
+    internal: np.ndarray | None = None
+    ghosts: dict = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, system: CooperativeSystem, traj, internal=None, ghosts=None) -> "Playback":
+        """Check ``traj`` (attributes t, q, object_pose, optional wrenches) against ``system``."""
+        t = np.asarray(traj.t, dtype=float)
+        if t.ndim != 1 or t.size < 1 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+            raise ValueError(BAD_TIME.format(shape=t.shape))
+        T, N = t.size, system.N
+        n = max(arm.nq for arm in system.arms)
+        q = _shaped("q", traj.q, (T, N, n))
+        pose = _shaped("object_pose", traj.object_pose, (T, 7))
+        norms = np.linalg.norm(pose[:, 3:], axis=1)
+        if np.any(np.abs(norms - 1.0) > 1e-6):
+            k = int(np.argmax(np.abs(norms - 1.0)))
+            raise ValueError(BAD_QUAT.format(k=k, norm=norms[k]))
+        wrenches = getattr(traj, "wrenches", None)
+        wrenches = None if wrenches is None else _shaped("wrenches", wrenches, (T, N, 6))
+        internal = None if internal is None else _shaped("internal", internal, (T, N, 6))
+        ghosts = {name: Ghost(_shaped(f"ghosts[{name!r}].poses", g.poses, (T, 7)), g.box)
+                  for name, g in (ghosts or {}).items()}
+        return cls(t, q, pose, wrenches, internal, ghosts)
+
+    def __len__(self) -> int:
+        return self.t.size
+
+    def state(self, system: CooperativeSystem, k: int) -> dict:
+        """Keyword arguments of :meth:`SystemScene.display` for sample ``k``."""
+        return {
+            "q": [self.q[k, i, :arm.nq] for i, arm in enumerate(system.arms)],
+            "object_pose": pin.XYZQUATToSE3(self.object_pose[k]),
+            "wrenches": None if self.wrenches is None else self.wrenches[k],
+            "internal": None if self.internal is None else self.internal[k],
+            "setpoints": {name: pin.XYZQUATToSE3(g.poses[k]) for name, g in self.ghosts.items()},
+        }
+
+
+@dataclass
+class HtmlExport:
+    """Result of :func:`export_html`.
+
+    Attributes
+    ----------
+    path : Path
+    frames : int          keyframes in the animation (one per sample)
+    duration_s : float    playback duration, s (simulated duration / speed)
+    size_bytes : int
+    """
+
+    path: Path
+    frames: int
+    duration_s: float
+    size_bytes: int
+
+
+def build_scene(system: CooperativeSystem, vis: meshcat.Visualizer, playback: Playback,
+                style: SceneStyle = SceneStyle()) -> SystemScene:
+    """A :class:`SystemScene` with the playback's ghosts, showing its first sample, camera set."""
+    scene = SystemScene(system, vis, style=style)
+    for name, ghost in playback.ghosts.items():
+        scene.add_setpoint(name, ghost.box)
+    scene.display(**playback.state(system, 0))
+    _aim_camera(vis, system)
+    return scene
+
+
+def export_html(system: CooperativeSystem, traj, path, speed: float = 1.0, internal=None, ghosts=None,
+                style: SceneStyle = SceneStyle()) -> HtmlExport:
+    """Write a self-contained HTML animation of ``traj`` (no server; opens offline).
+
+    One keyframe per sample at time ``(t_k - t_0) / speed``; the page autoplays once and
+    stays on the last sample. The file is written atomically (temporary file, ``os.replace``).
+    A two-Panda scene is about 30 MB (the meshes are inlined).
+    """
+    speed = _check_speed(speed)
+    playback = Playback.of(system, traj, internal, ghosts)
+    vis = meshcat.Visualizer(window=OfflineWindow(title=f"coop_pin: {system.name}"))
+    scene = build_scene(system, vis, playback, style)
+    fps, frames = _keyframe_times(playback.t, speed)
+    animation = Animation(default_framerate=fps)
+    for k, frame in enumerate(frames):
+        scene.record(animation, frame, **playback.state(system, k))
+    vis.set_animation(animation, play=True, repetitions=1)
+    path = _write_atomic(Path(path), vis.static_html())
+    duration = float(frames[-1] / fps)
+    return HtmlExport(path, len(frames), duration, path.stat().st_size)
+
+
+def play_live(system: CooperativeSystem, traj, vis: meshcat.Visualizer | None = None, speed: float = 1.0,
+              rate_hz: float = 30.0, internal=None, ghosts=None, style: SceneStyle = SceneStyle(),
+              on_ready=None) -> int:
+    """Play ``traj`` in a live meshcat viewer at ``speed`` x real time, at most ``rate_hz`` frames/s.
+
+    Parameters
+    ----------
+    vis : meshcat.Visualizer, optional
+        Reused (and left running) when given; otherwise a local server is started on
+        127.0.0.1 and shut down on return.
+    on_ready : callable ``on_ready(scene) -> bool``, optional
+        Called after the scene is built and before each replay (e.g. to wait for the user);
+        playback repeats while it returns True. Default: play once.
+
+    Returns
+    -------
+    int
+        Number of frames displayed.
+    """
+    speed = _check_speed(speed)
+    playback = Playback.of(system, traj, internal, ghosts)
+    shown = 0
+    with visualizer(vis) as v:
+        scene = build_scene(system, v, playback, style)
+        while on_ready is None or on_ready(scene):
+            shown += _replay(system, scene, playback, speed, rate_hz)
+            if on_ready is None:
+                break
+    return shown
+
+
+def _replay(system, scene: SystemScene, playback: Playback, speed: float, rate_hz: float) -> int:
+    wall = (playback.t - playback.t[0]) / speed
+    ticks = np.arange(0.0, wall[-1] + 1e-12, 1.0 / rate_hz)
+    indices = np.unique(np.minimum(np.searchsorted(wall, ticks), len(playback) - 1))
+    start = time.perf_counter()
+    for k in indices:
+        delay = wall[k] - (time.perf_counter() - start)
+        if delay > 0:
+            time.sleep(delay)
+        scene.display(**playback.state(system, k))
+    return indices.size
+
+
+def read_trajectory(path):
+    """Arrays of a trajectory ``.npz`` (as saved by ``Trajectory.save``) as an attribute record.
+
+    Needs ``t``, ``q``, ``object_pose``; ``wrenches`` and ``meta`` (JSON string) are optional.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"trajectory file {path} does not exist")
+    with np.load(path, allow_pickle=False) as z:
+        for key in ("t", "q", "object_pose"):
+            if key not in z.files:
+                raise ValueError(MISSING_KEY.format(path=path, key=key))
+        record = {k: z[k] for k in ("t", "q", "object_pose", "wrenches") if k in z.files}
+        record["meta"] = json.loads(str(z["meta"])) if "meta" in z.files else {}
+    return _Record(**record)
+
+
+def kinematic_trajectory(system: CooperativeSystem, object_poses, dt: float):
+    """A Trajectory-like record that moves the object through ``object_poses`` by IK alone.
+
+    Each sample closes the chain (:meth:`CooperativeSystem.close_chain`, warm-started from the
+    previous sample) for ``wMo = object_poses[k]``: kinematics only, no dynamics, no wrenches.
+
+    Parameters
+    ----------
+    object_poses : sequence of pinocchio.SE3
+        ``wMo`` per sample, world frame.
+    dt : float
+        Sample spacing, s.
+
+    Returns
+    -------
+    record with ``t`` (T,), ``q`` (T, N, n), ``object_pose`` (T, 7 xyz + quaternion xyzw)
+    """
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive finite time step (s), got {dt!r}")
+    n = max(arm.nq for arm in system.arms)
+    guess, q = system.q0, np.zeros((len(object_poses), system.N, n))
+    for k, wMo in enumerate(object_poses):
+        guess = system.close_chain(guess, wMo)
+        for i, qi in enumerate(guess):
+            q[k, i, :qi.size] = qi
+    poses = np.array([pin.SE3ToXYZQUAT(wMo) for wMo in object_poses])
+    return _Record(t=dt * np.arange(len(object_poses)), q=q, object_pose=poses, meta={"system": system.name})
+
+
+@dataclass
+class _Record:
+    t: np.ndarray
+    q: np.ndarray
+    object_pose: np.ndarray
+    wrenches: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+
+
+def _shaped(name: str, value, expected: tuple) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    if a.shape != expected:
+        raise ValueError(BAD_SHAPE.format(name=name, expected=expected, shape=a.shape))
+    return a
+
+
+def _check_speed(speed) -> float:
+    if not (isinstance(speed, (int, float)) and np.isfinite(speed) and speed > 0):
+        raise ValueError(BAD_SPEED.format(speed=speed))
+    return float(speed)
+
+
+def _keyframe_times(t: np.ndarray, speed: float) -> tuple[float, np.ndarray]:
+    """``(fps, frames)``: frame numbers ``(t_k - t_0) / dt`` with dt the median step, fps = speed / dt."""
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    return speed / dt, (t - t[0]) / dt
+
+
+def _aim_camera(vis: meshcat.Visualizer, system: CooperativeSystem) -> None:
+    """Look at the arms and object from the front-right, above.
+
+    meshcat 0.3.2 orbits its camera about the origin of ``/Cameras/default``: that node is
+    moved to the scene centre, and the camera offset is given in its y-up frame.
+    """
+    points = [arm.base.translation for arm in system.arms]
+    if system.object_pose0 is not None:
+        points.append(system.object_pose0.translation)
+    points = np.array(points)
+    centre = points.mean(axis=0)
+    radius = max(0.8, float(np.ptp(points, axis=0).max()))
+    vis["/Cameras/default"].set_transform(pin.SE3(np.eye(3), centre).homogeneous)
+    x, y, z = radius * np.array([0.75, -0.55, 0.45])
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [float(x), float(z), float(-y)])
+
+
+def _write_atomic(path: Path, text: str) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path

@@ -1,0 +1,237 @@
+"""A CooperativeSystem drawn in meshcat: arm meshes, object box, wrench arrows, setpoint ghosts.
+
+Node tree (under ``/meshcat/<root>``, all placements in the world frame, z up)::
+
+    arm<i>/visuals/<geometry>     arm i's meshes (Pinocchio's MeshcatVisualizer); the node
+                                  ``arm<i>`` carries the arm's base placement ``wMb``
+    object                        box of ``system.object.box`` at ``wMo``
+    wrenches/arm<i>/total         force part of h_i (on EE i, at the EE origin, world axes)
+    wrenches/arm<i>/internal      force part of h_i^int, when given (3.10)
+    setpoints/<name>              ghost frame (triad + translucent box) at a desired pose
+
+Drawing goes either to a live Visualizer or, through :meth:`SystemScene.record`, into one
+keyframe of a ``meshcat.animation.Animation``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass
+
+import meshcat
+import meshcat.geometry as mg
+import numpy as np
+import pinocchio as pin
+from meshcat.animation import Animation, AnimationFrameVisualizer
+from pinocchio.visualize import MeshcatVisualizer
+
+from ..system import CooperativeSystem
+
+WRENCH_SHAPE = "wrenches must have shape ({N}, 6) (one [f; t] per arm), got {shape}"
+Q_LENGTH = "q must hold {N} joint vectors (one per arm), got {n}"
+UNKNOWN_SETPOINT = "setpoint {name!r} was not added with add_setpoint(); known: {known}"
+_Y = np.array([0.0, 1.0, 0.0])
+
+
+@dataclass(frozen=True)
+class SceneStyle:
+    """Colours (0xRRGGBB) and sizes of the drawn scene.
+
+    Attributes
+    ----------
+    force_scale : float
+        Arrow shaft length per newton, m/N.
+    arrow_radius : float
+        Shaft radius, m; the head is 2x wider and ``6 * arrow_radius`` long.
+    """
+
+    object_color: int = 0x2E86C1
+    total_color: int = 0xE67E22
+    internal_color: int = 0x8E44AD
+    ghost_color: int = 0x27AE60
+    ghost_opacity: float = 0.3
+    force_scale: float = 0.02
+    arrow_radius: float = 0.01
+
+
+class SystemScene:
+    """Meshcat scene of a :class:`~coop_pin.system.CooperativeSystem`.
+
+    Parameters
+    ----------
+    system : CooperativeSystem
+    vis : meshcat.Visualizer
+        A live server's Visualizer or one on an :class:`~coop_pin.viz.window.OfflineWindow`.
+    root : str
+        Name of the scene's node under ``/meshcat``.
+    style : SceneStyle
+    """
+
+    def __init__(self, system: CooperativeSystem, vis: meshcat.Visualizer, root: str = "coop_pin",
+                 style: SceneStyle = SceneStyle()):
+        self.system, self.root, self.style = system, root, style
+        self._live = vis  # where objects are created; _vis is where placements go
+        self._vis = vis
+        self._arm_viz = []
+        for i, (arm, geom) in enumerate(zip(system.arms, scene_geometry(system))):
+            viz = MeshcatVisualizer(arm.model, None, geom)
+            viz.initViewer(viewer=vis)
+            viz.loadViewerModel(rootNodeName=f"{root}/arm{i}")
+            vis[f"{root}/arm{i}"].set_transform(arm.base.homogeneous)
+            self._arm_viz.append(viz)
+        box = np.asarray(system.object.box, dtype=float)
+        vis[f"{root}/object"].set_object(mg.Box(box), mg.MeshLambertMaterial(color=style.object_color))
+        self._arrows: set[str] = set()
+        self._setpoints: list[str] = []
+
+    @property
+    def vis(self) -> meshcat.Visualizer:
+        """The Visualizer this scene was built on."""
+        return self._live
+
+    def add_setpoint(self, name: str, box=None) -> None:
+        """Create ghost ``setpoints/<name>``: a triad, plus a translucent box of size ``box`` (m)."""
+        node = self._live[f"{self.root}/setpoints/{name}"]
+        node["triad"].set_object(mg.triad(0.15))
+        if box is not None:
+            material = mg.MeshLambertMaterial(color=self.style.ghost_color, transparent=True,
+                                              opacity=self.style.ghost_opacity)
+            node["ghost"].set_object(mg.Box(np.asarray(box, dtype=float)), material)
+        self._setpoints.append(name)
+
+    def display(self, q, object_pose: pin.SE3 | None = None, wrenches=None, internal=None, setpoints=None):
+        """Place everything for one state.
+
+        Parameters
+        ----------
+        q : list of ndarray (7,)
+            Joint positions per arm, rad.
+        object_pose : pinocchio.SE3, optional
+            ``wMo``; defaults to the pose implied by arm 1 (``system.object_pose(q)``).
+        wrenches, internal : ndarray, shape (N, 6), optional
+            Total ``h_i`` and internal ``h_i^int`` wrenches on the EEs, world axes, [f; t]
+            (N, N m); their forces are drawn as arrows from the EE origins.
+        setpoints : dict of str -> pinocchio.SE3, optional
+            Poses of ghosts created by :meth:`add_setpoint`.
+        """
+        if len(q) != self.system.N:
+            raise ValueError(Q_LENGTH.format(N=self.system.N, n=len(q)))
+        for viz, qi in zip(self._arm_viz, q):
+            viz.display(np.asarray(qi, dtype=float))
+        wMo = self.system.object_pose(q) if object_pose is None else object_pose
+        self._vis[f"{self.root}/object"].set_transform(wMo.homogeneous)
+        origins = [arm.ee_pose(qi).translation for arm, qi in zip(self.system.arms, q)]
+        for kind, h, color in (("total", wrenches, self.style.total_color),
+                               ("internal", internal, self.style.internal_color)):
+            if h is not None:
+                self._draw_forces(kind, origins, h, color)
+        for name, pose in (setpoints or {}).items():
+            if name not in self._setpoints:
+                raise KeyError(UNKNOWN_SETPOINT.format(name=name, known=self._setpoints))
+            self._vis[f"{self.root}/setpoints/{name}"].set_transform(pose.homogeneous)
+
+    def record(self, animation: Animation, frame: float, q, **state) -> None:
+        """Like :meth:`display`, but into keyframe ``frame`` of ``animation``."""
+        with self._drawing_into(animation.at_frame(self._live, frame)):
+            self.display(q, **state)
+
+    @contextlib.contextmanager
+    def _drawing_into(self, target):
+        saved = self._vis
+        self._vis = target
+        for viz in self._arm_viz:
+            viz.viewer = target
+        try:
+            yield
+        finally:
+            self._vis = saved
+            for viz in self._arm_viz:
+                viz.viewer = saved
+
+    def _draw_forces(self, kind: str, origins, h, color: int) -> None:
+        h = np.asarray(h, dtype=float)
+        if h.shape != (self.system.N, 6):
+            raise ValueError(WRENCH_SHAPE.format(N=self.system.N, shape=h.shape))
+        for i, (p, f) in enumerate(zip(origins, h[:, :3])):
+            path = f"{self.root}/wrenches/arm{i}/{kind}"
+            if path not in self._arrows:
+                self._create_arrow(path, color)
+            self._place_arrow(self._vis[path], p, f * self.style.force_scale)
+
+    def _create_arrow(self, path: str, color: int) -> None:
+        """Shaft: unit cylinder along local y from 0 to 1 (scaled per state); head: a cone."""
+        r = self.style.arrow_radius
+        material = mg.MeshLambertMaterial(color=color)
+        node = self._live[path]
+        node["shaft/body"].set_object(mg.Cylinder(1.0, r), material)
+        node["shaft/body"].set_transform(_translation_y(0.5))
+        node["head/body"].set_object(mg.Cylinder(6 * r, radiusTop=0.0, radiusBottom=2 * r), material)
+        node["head/body"].set_transform(_translation_y(3 * r))
+        self._arrows.add(path)
+
+    def _place_arrow(self, node, origin, vector) -> None:
+        """Arrow from ``origin`` along ``vector`` (m, world); a zero vector shrinks it to a point."""
+        length = float(np.linalg.norm(vector))
+        wRa = np.eye(3) if length < 1e-12 else pin.Quaternion.FromTwoVectors(_Y, vector / length).matrix()
+        node.set_transform(pin.SE3(wRa, np.asarray(origin, dtype=float)).homogeneous)
+        head = min(1.0, length / (12 * self.style.arrow_radius))
+        _set_vector(node["shaft"], "scale", [1.0, max(length, 1e-9), 1.0])
+        _set_vector(node["head"], "position", [0.0, length, 0.0])
+        _set_vector(node["head"], "scale", [max(head, 1e-9)] * 3)
+
+
+def scene_geometry(system: CooperativeSystem) -> list[pin.GeometryModel]:
+    """Each arm's visual geometry, with what another arm of the same robot already shows removed.
+
+    Arms cut from one URDF (Baxter's left and right arm) carry the rest of the robot as
+    geometry fixed to the universe: torso, head, pedestal, and the *other* arm frozen at its
+    neutral pose. A universe-fixed geometry of arm i is dropped when an earlier arm already
+    draws it at the same world placement, or when it is a moving link of another arm of the
+    same robot (two arms are the same robot when they share a universe-fixed geometry at the
+    same world placement). Each geometry of a physical robot is thus drawn exactly once.
+
+    Returns
+    -------
+    list of pinocchio.GeometryModel
+        One per arm, placements in the arm's base frame as in ``arm.visual_model()``.
+    """
+    models = [arm.visual_model() for arm in system.arms]
+    fixed = [_world_fixed(arm, m) for arm, m in zip(system.arms, models)]
+    moving = [{(g.name, g.meshPath) for g in m.geometryObjects if g.parentJoint != 0} for m in models]
+    out = []
+    for i, model in enumerate(models):
+        same_robot = [j for j in range(len(models)) if j != i and _overlap(fixed[i], fixed[j])]
+        kept = pin.GeometryModel()
+        for g in model.geometryObjects:
+            key = (g.name, g.meshPath)
+            if g.parentJoint == 0 and (
+                any(key in moving[j] for j in same_robot)
+                or any(j < i and _overlap({key: fixed[i][key]}, fixed[j]) for j in same_robot)
+            ):
+                continue
+            kept.addGeometryObject(g)
+        out.append(kept)
+    return out
+
+
+def _world_fixed(arm, model: pin.GeometryModel) -> dict[tuple[str, str], pin.SE3]:
+    return {(g.name, g.meshPath): arm.base * g.placement for g in model.geometryObjects if g.parentJoint == 0}
+
+
+def _overlap(a: dict, b: dict, tol: float = 1e-9) -> bool:
+    """Whether ``a`` and ``b`` share a key at the same placement (absolute tolerance, m and rad)."""
+    return any(key in b and np.linalg.norm(pin.log6(b[key].actInv(M)).vector) < tol for key, M in a.items())
+
+
+def _translation_y(y: float) -> np.ndarray:
+    T = np.eye(4)
+    T[1, 3] = y
+    return T
+
+
+def _set_vector(node, key: str, value) -> None:
+    """``set_property`` on a live node or as a vector3 track of an animation keyframe."""
+    if isinstance(node, AnimationFrameVisualizer):
+        node.set_property(key, "vector3", list(value))
+    else:
+        node.set_property(key, list(value))

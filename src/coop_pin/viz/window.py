@@ -1,0 +1,102 @@
+"""A meshcat window without a server: records the scene and writes it as one HTML file.
+
+``meshcat.Visualizer(window=OfflineWindow())`` accepts every drawing command (set_object,
+set_transform, set_property, set_animation, delete) and keeps the resulting scene tree
+exactly as meshcat's ZMQ server does (meshcat 0.3.2, ``servers/zmqserver.py``), so
+:meth:`meshcat.Visualizer.static_html` returns the same self-contained page (three.js and
+the meshcat viewer inlined, every command a ``data:`` URL) with no process, socket or port.
+"""
+
+from __future__ import annotations
+
+import umsgpack
+from meshcat.servers.tree import SceneTree, find_node, walk
+from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
+
+NOT_OFFLINE = "{what}() needs a browser connected to a meshcat server; an OfflineWindow has none"
+
+HTML_TEMPLATE = """<!DOCTYPE html>
+<html>
+    <head> <meta charset=utf-8> <title>{title}</title> </head>
+    <body>
+        <div id="meshcat-pane">
+        </div>
+        <script>
+            {mainminjs}
+        </script>
+        <script>
+            var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+            {commands}
+        </script>
+         <style>
+            body {{margin: 0; }}
+            #meshcat-pane {{
+                width: 100vw;
+                height: 100vh;
+                overflow: hidden;
+            }}
+        </style>
+        <script id="embedded-json"></script>
+    </body>
+</html>
+"""
+
+
+class OfflineWindow:
+    """Stand-in for ``meshcat.visualizer.ViewerWindow`` that records instead of sending.
+
+    Parameters
+    ----------
+    title : str
+        ``<title>`` of the exported page.
+    """
+
+    server_proc = None
+
+    def __init__(self, title: str = "coop_pin"):
+        self.title = title
+        self.tree = SceneTree()
+
+    def send(self, command) -> None:
+        """Apply one meshcat command (an object with ``lower()``) to the scene tree."""
+        cmd = command.lower()
+        data = umsgpack.packb(cmd)
+        path = [p for p in cmd["path"].split("/") if p]
+        kind = cmd["type"]
+        if kind == "delete":
+            self._delete(path)
+            return
+        node = find_node(self.tree, path)
+        if kind == "set_object":
+            node.object, node.properties = data, []
+        elif kind == "set_transform":
+            node.transform = data
+        elif kind == "set_property":
+            node.properties.append(data)
+        elif kind == "set_animation":
+            node.animation = data
+        else:
+            raise ValueError(f"meshcat command type {kind!r} is not recorded by OfflineWindow")
+
+    def _delete(self, path: list[str]) -> None:
+        if not path:
+            self.tree = SceneTree()
+            return
+        parent = find_node(self.tree, path[:-1])
+        parent.pop(path[-1], None)
+
+    def get_scene(self) -> str:
+        """The recorded scene as a self-contained HTML page (what ``static_html()`` returns)."""
+        commands = []
+        for node in walk(self.tree):
+            blobs = [node.object] + list(node.properties) + [node.transform, node.animation]
+            commands.extend(create_command(b) for b in blobs if b is not None)
+        with open(f"{VIEWER_ROOT}/main.min.js", encoding="utf-8") as f:
+            mainminjs = f.read()
+        return HTML_TEMPLATE.format(title=self.title, mainminjs=mainminjs, commands="".join(commands))
+
+    def get_image(self):
+        raise RuntimeError(NOT_OFFLINE.format(what="get_image"))
+
+    def wait(self):
+        raise RuntimeError(NOT_OFFLINE.format(what="wait"))

@@ -1,0 +1,234 @@
+"""coop_pin.viz without a server: scene placement, shared Baxter geometry, arrows, HTML export.
+
+The recorded meshcat scene (OfflineWindow's tree of msgpack commands) is decoded and compared
+with quantities computed independently: Pinocchio forward kinematics, the Panda URDF's TCP
+offset, the input trajectory itself.
+"""
+
+from __future__ import annotations
+
+import base64
+import re
+from collections import Counter
+from pathlib import Path
+from types import SimpleNamespace
+
+import meshcat
+import numpy as np
+import pinocchio as pin
+import pytest
+import umsgpack
+from meshcat.servers.tree import find_node
+
+from coop_pin import load_scenario
+from coop_pin.viz import (
+    Ghost, OfflineWindow, SceneStyle, SystemScene, export_html, kinematic_trajectory, scene_geometry,
+)
+from coop_pin.viz import playback as pb
+from coop_pin.viz import scene as sc
+
+ROBOTS = Path(__file__).resolve().parent.parent / "robots"
+PLACE_TOL = 1e-9      # m, rad: recorded transforms vs. Pinocchio FK (pure float copies)
+PANDA_TCP = 0.1034    # m, panda_hand -> panda_hand_tcp along hand z (panda.urdf)
+COMMAND = re.compile(r'fetch\("data:application/octet-binary;base64,([^"]+)"\)')
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return load_scenario(ROBOTS / "dual_panda_beam.toml")
+
+
+@pytest.fixture(scope="module")
+def lift(panda):
+    """Beam lifted 8 cm and yawed 0.1 rad over 5 samples, chain closed by IK."""
+    poses = [panda.object_pose0 * pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, 0.1 * s), np.array([0.0, 0.0, 0.08 * s]))
+             for s in np.linspace(0.0, 1.0, 5)]
+    return kinematic_trajectory(panda, poses, dt=0.1)
+
+
+def offline():
+    window = OfflineWindow()
+    return window, meshcat.Visualizer(window=window)
+
+
+def node(window, path):
+    return find_node(window.tree, ["meshcat"] + path.split("/"))
+
+
+def transform(window, path) -> np.ndarray:
+    return np.array(umsgpack.unpackb(node(window, path).transform)["matrix"]).reshape(4, 4).T
+
+
+def properties(window, path) -> dict:
+    return {p["property"]: p["value"] for p in map(umsgpack.unpackb, node(window, path).properties)}
+
+
+def commands(html: str) -> list[dict]:
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in COMMAND.findall(html)]
+
+
+# ---------------------------------------------------------------------------------------- scene
+def test_every_mesh_is_placed_by_base_and_forward_kinematics(panda):
+    window, vis = offline()
+    SystemScene(panda, vis).display(panda.q0)
+    for i, (arm, q) in enumerate(zip(panda.arms, panda.q0)):
+        geom = arm.visual_model()
+        data, gdata = arm.model.createData(), geom.createData()
+        pin.forwardKinematics(arm.model, data, q)
+        pin.updateGeometryPlacements(arm.model, data, geom, gdata)
+        wMb = transform(window, f"coop_pin/arm{i}")
+        assert np.allclose(wMb, arm.base.homogeneous, atol=PLACE_TOL), f"arm {i}: base placement not applied"
+        for g, bMg in zip(geom.geometryObjects, gdata.oMg):
+            expected = (arm.base * bMg).homogeneous
+            expected[:3, :3] = expected[:3, :3] @ np.diag(g.meshScale)
+            drawn = wMb @ transform(window, f"coop_pin/arm{i}/visuals/{g.name}")
+            assert np.allclose(drawn, expected, atol=PLACE_TOL), f"arm {i} mesh {g.name} misplaced"
+
+
+def test_drawn_hand_sits_on_the_end_effector_frame(panda):
+    """The hand mesh + URDF TCP offset lands on Arm.ee_pose: checks base and FK together."""
+    window, vis = offline()
+    SystemScene(panda, vis).display(panda.q0)
+    for i, (arm, q) in enumerate(zip(panda.arms, panda.q0)):
+        wMhand = transform(window, f"coop_pin/arm{i}") @ transform(window, f"coop_pin/arm{i}/visuals/panda_hand_0")
+        tcp = (wMhand @ np.array([0.0, 0.0, PANDA_TCP, 1.0]))[:3]
+        assert np.allclose(tcp, arm.ee_pose(q).translation, atol=1e-6), f"arm {i}: hand not at its EE"
+
+
+def test_object_box_is_drawn_at_the_object_pose(panda):
+    window, vis = offline()
+    wMo = panda.object_pose0 * pin.SE3(pin.rpy.rpyToMatrix(0.1, 0.2, 0.3), np.array([0.01, 0.02, 0.03]))
+    SystemScene(panda, vis).display(panda.q0, object_pose=wMo)
+    assert np.allclose(transform(window, "coop_pin/object"), wMo.homogeneous, atol=PLACE_TOL)
+    box = umsgpack.unpackb(node(window, "coop_pin/object").object)["object"]["geometries"][0]
+    assert [box["width"], box["height"], box["depth"]] == list(panda.object.box)
+
+
+def test_baxter_shared_body_and_each_arm_are_drawn_exactly_once():
+    system = load_scenario(ROBOTS / "dual_baxter_box.toml")
+    models = [arm.visual_model() for arm in system.arms]
+    everything = {g.name for m in models for g in m.geometryObjects}
+    drawn = Counter(g.name for m in scene_geometry(system) for g in m.geometryObjects)
+    assert set(drawn) == everything, f"missing: {everything - set(drawn)}"
+    assert max(drawn.values()) == 1, f"drawn twice: {[n for n, c in drawn.items() if c > 1]}"
+    kept = scene_geometry(system)
+    for side, model in zip(("left", "right"), kept):
+        moving = {g.name for g in model.geometryObjects if g.parentJoint != 0}
+        assert f"{side}_wrist_0" in moving, f"baxter {side} arm must draw its own moving wrist"
+    assert "torso_0" in {g.name for g in kept[0].geometryObjects}, "the shared torso belongs to the first arm"
+
+
+def test_separate_robots_keep_all_their_geometry(panda):
+    for arm, model in zip(panda.arms, scene_geometry(panda)):
+        assert len(model.geometryObjects) == len(arm.visual_model().geometryObjects)
+
+
+def test_force_arrows_start_at_the_ee_and_end_at_origin_plus_scaled_force(panda):
+    window, vis = offline()
+    style = SceneStyle(force_scale=0.01)
+    h = np.array([[3.0, -4.0, 12.0, 1.0, 2.0, 3.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
+    SystemScene(panda, vis, style=style).display(panda.q0, wrenches=h)
+    for i, arm in enumerate(panda.arms):
+        path = f"coop_pin/wrenches/arm{i}/total"
+        wMa = transform(window, path)
+        length = properties(window, f"{path}/shaft")["scale"][1]
+        tip = wMa @ np.array([*properties(window, f"{path}/head")["position"], 1.0])
+        assert np.allclose(wMa[:3, 3], arm.ee_pose(panda.q0[i]).translation, atol=PLACE_TOL)
+        assert np.allclose(tip[:3], wMa[:3, 3] + style.force_scale * h[i, :3], atol=1e-9), f"arm {i} tip"
+        assert length == pytest.approx(style.force_scale * np.linalg.norm(h[i, :3]), abs=1e-8)
+    assert properties(window, "coop_pin/wrenches/arm1/total/head")["scale"][0] < 1e-8, "zero force: no head"
+    assert "internal" not in node(window, "coop_pin/wrenches/arm0"), "internal arrows only when given"
+
+
+def test_bad_display_input_is_named(panda):
+    scene = SystemScene(panda, offline()[1])
+    with pytest.raises(ValueError, match=re.escape(sc.WRENCH_SHAPE.format(N=2, shape=(6,)))):
+        scene.display(panda.q0, wrenches=np.zeros(6))
+    with pytest.raises(ValueError, match=re.escape(sc.Q_LENGTH.format(N=2, n=1))):
+        scene.display(panda.q0[:1])
+    with pytest.raises(KeyError, match="goal"):
+        scene.display(panda.q0, setpoints={"goal": pin.SE3.Identity()})
+
+
+def test_offline_window_refuses_to_block():
+    window, vis = offline()
+    for call in (vis.get_image, vis.wait):
+        with pytest.raises(RuntimeError, match="OfflineWindow has none"):
+            call()
+
+
+# ----------------------------------------------------------------------------------- HTML export
+@pytest.fixture(scope="module")
+def exported(panda, lift, tmp_path_factory):
+    T = len(lift.t)
+    h = np.zeros((T, 2, 6))
+    h[:, :, 2] = 9.0
+    goal = Ghost(np.repeat(lift.object_pose[-1:], T, axis=0), panda.object.box)
+    traj = SimpleNamespace(t=lift.t, q=lift.q, object_pose=lift.object_pose, wrenches=h)
+    path = tmp_path_factory.mktemp("html") / "lift.html"
+    result = export_html(panda, traj, path, speed=0.5, internal=0.5 * h, ghosts={"goal": goal})
+    return result, path.read_text(encoding="utf-8")
+
+
+def test_html_loads_nothing_from_the_network(exported):
+    _, html = exported
+    assert not re.search(r"<(script|link|img|iframe)[^>]*\s(src|href)\s*=", html), "external element"
+    assert not re.search(r"""(src|href)\s*=\s*["']?https?:|url\(\s*["']?https?:|import\s*\(\s*["']https?:""", html)
+    fetches = re.findall(r'fetch\("([^"]{0,5})', html.split("var viewer = new MeshCat.Viewer")[1])
+    assert fetches and set(fetches) == {"data:"}, "every scene command must be an inline data: URL"
+
+
+def test_html_animation_has_one_keyframe_per_sample(exported, panda, lift):
+    result, html = exported
+    T, dt, speed = len(lift.t), 0.1, 0.5
+    animations = [c for c in commands(html) if c["type"] == "set_animation"]
+    assert len(animations) == 1 and result.frames == T
+    clips = {a["path"]: a["clip"] for a in animations[0]["animations"]}
+    for i, arm in enumerate(panda.arms):
+        for g in arm.visual_model().geometryObjects:
+            assert f"/meshcat/coop_pin/arm{i}/visuals/{g.name}" in clips, f"{g.name} of arm {i} not animated"
+    for path, clip in clips.items():
+        assert clip["fps"] == pytest.approx(speed / dt), path
+        for track in clip["tracks"]:
+            times = [key["time"] for key in track["keys"]]
+            assert np.allclose(times, np.arange(T)), f"{path} {track['name']}: one key per sample"
+    obj = {t["name"]: np.array([k["value"] for k in t["keys"]]) for t in clips["/meshcat/coop_pin/object"]["tracks"]}
+    assert np.allclose(obj[".position"], lift.object_pose[:, :3], atol=1e-12)
+    dots = np.abs(np.sum(obj[".quaternion"] * lift.object_pose[:, 3:], axis=1))  # both (x, y, z, w)
+    assert np.allclose(dots, 1.0, atol=1e-9), "object orientation keys differ from the trajectory"
+    assert result.duration_s == pytest.approx((T - 1) * dt / speed)
+
+
+def test_keyframe_times_follow_uneven_sampling():
+    fps, frames = pb._keyframe_times(np.array([0.0, 0.1, 0.2, 0.4]), speed=2.0)
+    assert fps == pytest.approx(20.0) and np.allclose(frames, [0.0, 1.0, 2.0, 4.0])
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("t", np.array([0.0, 0.1, 0.1, 0.3, 0.4]), pb.BAD_TIME.format(shape=(5,))),
+    ("q", np.zeros((5, 2, 6)), pb.BAD_SHAPE.format(name="q", expected=(5, 2, 7), shape=(5, 2, 6))),
+    ("object_pose", np.zeros((5, 7)), pb.BAD_QUAT.format(k=0, norm=0.0)),
+    ("wrenches", np.zeros((5, 3, 6)), pb.BAD_SHAPE.format(name="wrenches", expected=(5, 2, 6), shape=(5, 3, 6))),
+])
+def test_bad_trajectory_is_named_before_any_drawing(panda, lift, field, value, message):
+    traj = SimpleNamespace(t=lift.t, q=lift.q, object_pose=lift.object_pose, wrenches=None)
+    setattr(traj, field, value)
+    with pytest.raises(ValueError, match=re.escape(message)):
+        pb.Playback.of(panda, traj)
+
+
+@pytest.mark.parametrize("speed", [0.0, -1.0, float("nan"), "fast"])
+def test_bad_speed_is_named(panda, lift, tmp_path, speed):
+    with pytest.raises(ValueError, match=re.escape(pb.BAD_SPEED.format(speed=speed))):
+        export_html(panda, lift, tmp_path / "x.html", speed=speed)
+    assert not list(tmp_path.iterdir()), "nothing is written for bad input"
+
+
+def test_trajectory_npz_round_trip_and_missing_keys(lift, tmp_path):
+    path = tmp_path / "lift.npz"
+    np.savez(path, t=lift.t, q=lift.q, object_pose=lift.object_pose, meta=np.array('{"system": "x"}'))
+    back = pb.read_trajectory(path)
+    assert np.array_equal(back.q, lift.q) and back.wrenches is None and back.meta == {"system": "x"}
+    np.savez(path, t=lift.t, q=lift.q)
+    with pytest.raises(ValueError, match=re.escape(pb.MISSING_KEY.format(path=path, key="object_pose"))):
+        pb.read_trajectory(path)
