@@ -204,6 +204,15 @@ def test_keyframe_times_follow_uneven_sampling():
     assert fps == pytest.approx(20.0) and np.allclose(frames, [0.0, 1.0, 2.0, 4.0])
 
 
+def test_live_replay_is_rate_limited_and_ends_on_the_last_sample():
+    wall = np.linspace(0.0, 1.0, 1001)  # 1 kHz samples, 1 s
+    shown = pb.replay_indices(wall, rate_hz=30.0)
+    assert shown[0] == 0 and shown[-1] == 1000 and np.all(np.diff(shown) > 0)
+    assert len(shown) == 31, "30 ticks in [0, 1) s plus the last sample"
+    assert np.allclose(wall[shown[:-1]], np.arange(30) / 30.0, atol=1e-3)
+    assert list(pb.replay_indices(np.array([0.0]), 30.0)) == [0]
+
+
 @pytest.mark.parametrize("field, value, message", [
     ("t", np.array([0.0, 0.1, 0.1, 0.3, 0.4]), pb.BAD_TIME.format(shape=(5,))),
     ("q", np.zeros((5, 2, 6)), pb.BAD_SHAPE.format(name="q", expected=(5, 2, 7), shape=(5, 2, 6))),

@@ -7,7 +7,7 @@ import argparse
 import importlib
 import sys
 
-COMMAND_MODULES = ("inspect",)
+COMMAND_MODULES = ("inspect", "play")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -186,8 +186,7 @@ def play_live(system: CooperativeSystem, traj, vis: meshcat.Visualizer | None = 
 
 def _replay(system, scene: SystemScene, playback: Playback, speed: float, rate_hz: float) -> int:
     wall = (playback.t - playback.t[0]) / speed
-    ticks = np.arange(0.0, wall[-1] + 1e-12, 1.0 / rate_hz)
-    indices = np.unique(np.minimum(np.searchsorted(wall, ticks), len(playback) - 1))
+    indices = replay_indices(wall, rate_hz)
     start = time.perf_counter()
     for k in indices:
         delay = wall[k] - (time.perf_counter() - start)
@@ -195,6 +194,16 @@ def _replay(system, scene: SystemScene, playback: Playback, speed: float, rate_h
             time.sleep(delay)
         scene.display(**playback.state(system, k))
     return indices.size
+
+
+def replay_indices(wall: np.ndarray, rate_hz: float) -> np.ndarray:
+    """Samples to show for wall-clock times ``wall`` (s, increasing) at most ``rate_hz`` per second.
+
+    The first sample at or after each tick ``j / rate_hz``, always ending on the last sample.
+    """
+    ticks = np.arange(0.0, wall[-1], 1.0 / rate_hz)
+    chosen = np.minimum(np.searchsorted(wall, ticks + wall[0]), wall.size - 1)
+    return np.unique(np.append(chosen, wall.size - 1))
 
 
 def read_trajectory(path):

@@ -1,0 +1,63 @@
+"""``coop-pin play TRAJ.npz --html OUT.html`` or ``--live``: play a saved trajectory back."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..scenario import load_scenario
+
+NO_SCENARIO = (
+    "{traj}: cannot tell which scenario it belongs to (meta has no 'scenario', and {guess} does not "
+    "exist); pass --scenario PATH"
+)
+
+
+def register(sub) -> None:
+    p = sub.add_parser("play", help="play a saved trajectory: self-contained HTML or a live meshcat viewer")
+    p.add_argument("trajectory", help="a trajectory .npz (Trajectory.save, coop-pin demo)")
+    out = p.add_mutually_exclusive_group(required=True)
+    out.add_argument("--html", metavar="OUT.html", help="write a self-contained HTML animation (opens offline)")
+    out.add_argument("--live", action="store_true", help="serve on 127.0.0.1 and play when Enter is pressed")
+    p.add_argument("--scenario", help="scenario TOML (default: the trajectory's meta, else robots/<system>.toml)")
+    p.add_argument("--speed", type=float, default=1.0, help="playback speed factor (default 1 = real time)")
+    p.set_defaults(handler=cmd_play)
+
+
+def scenario_path(traj_path, meta: dict, given: str | None) -> Path:
+    """``given``, else ``meta['scenario']``, else ``robots/<meta['system']>.toml`` (cwd-relative)."""
+    if given:
+        return Path(given)
+    if "scenario" in meta:
+        return Path(meta["scenario"])
+    guess = Path("robots") / f"{meta.get('system', '<system>')}.toml"
+    if not guess.is_file():
+        raise FileNotFoundError(NO_SCENARIO.format(traj=traj_path, guess=guess))
+    return guess
+
+
+def cmd_play(args) -> int:
+    from ..viz import export_html, play_live, read_trajectory  # meshcat loads only when needed
+
+    traj = read_trajectory(args.trajectory)
+    system = load_scenario(scenario_path(args.trajectory, traj.meta, args.scenario))
+    if args.html:
+        result = export_html(system, traj, args.html, speed=args.speed)
+        print(f"wrote {result.path}: {result.frames} frames, {result.duration_s:.2f} s playback, "
+              f"{result.size_bytes / 1e6:.1f} MB")
+        return 0
+    try:
+        frames = play_live(system, traj, speed=args.speed, on_ready=_ask_to_play)
+    except KeyboardInterrupt:
+        return 130
+    print(f"played {frames} frames; meshcat server stopped")
+    return 0
+
+
+def _ask_to_play(scene) -> bool:
+    """Wait for Enter (True: play) or end of input (False: quit)."""
+    try:
+        input("press Enter to play (Ctrl-D to quit): ")
+    except EOFError:
+        print()
+        return False
+    return True

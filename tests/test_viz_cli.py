@@ -1,0 +1,56 @@
+"""``coop-pin play``: HTML export and live playback from a saved trajectory file."""
+
+from __future__ import annotations
+
+import io
+import re
+import json
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from coop_pin import load_scenario
+from coop_pin.cli import main
+from coop_pin.cli import play as play_cli
+from coop_pin.viz import kinematic_trajectory
+
+ROBOTS = Path(__file__).resolve().parent.parent / "robots"
+SCENARIO = ROBOTS / "dual_panda_beam.toml"
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    system = load_scenario(SCENARIO)
+    poses = [system.object_pose0 * pin.SE3(np.eye(3), np.array([0.0, 0.0, z])) for z in (0.0, 0.02, 0.04)]
+    traj = kinematic_trajectory(system, poses, dt=0.05)
+    path = tmp_path_factory.mktemp("play") / "lift.npz"
+    meta = json.dumps({"system": system.name, "scenario": str(SCENARIO)})
+    np.savez(path, t=traj.t, q=traj.q, object_pose=traj.object_pose, wrenches=np.zeros((3, 2, 6)),
+             meta=np.array(meta))
+    return path
+
+
+def test_play_html_writes_one_frame_per_sample(saved, tmp_path, capsys):
+    out = tmp_path / "lift.html"
+    assert main(["play", str(saved), "--html", str(out), "--speed", "2"]) == 0
+    assert out.is_file() and f"wrote {out}: 3 frames, 0.05 s playback" in capsys.readouterr().out
+
+
+def test_play_live_plays_on_enter_and_stops_on_end_of_input(saved, monkeypatch, capsys):
+    monkeypatch.setattr("sys.stdin", io.StringIO("\n"))
+    assert main(["play", str(saved), "--live", "--speed", "10"]) == 0
+    out = capsys.readouterr().out
+    assert "meshcat: open http://127.0.0.1:" in out
+    assert re.search(r"played [23] frames; meshcat server stopped", out), out
+
+
+def test_play_without_a_known_scenario_says_what_to_pass(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "x.npz"
+    np.savez(path, t=np.zeros(1), q=np.zeros((1, 2, 7)), object_pose=np.zeros((1, 7)),
+             meta=np.array('{"system": "nowhere"}'))
+    assert main(["play", str(path), "--html", "x.html"]) == 2
+    expected = play_cli.NO_SCENARIO.format(traj=path, guess=Path("robots") / "nowhere.toml")
+    assert expected in capsys.readouterr().err
