@@ -7,6 +7,12 @@
 - :func:`kinematic_trajectory` makes a Trajectory-like record from object poses by IK.
 """
 
+import warnings
+
+with warnings.catch_warnings():  # meshcat 0.3.2 imports pyzmq's deprecated zmq.eventloop.ioloop
+    warnings.simplefilter("ignore", DeprecationWarning)
+    import meshcat  # noqa: F401
+
 from .playback import (
     Ghost, HtmlExport, Playback, build_scene, export_html, kinematic_trajectory, play_live, read_trajectory,
 )

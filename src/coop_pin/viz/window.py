@@ -9,14 +9,9 @@ the meshcat viewer inlined, every command a ``data:`` URL) with no process, sock
 
 from __future__ import annotations
 
-import warnings
-
 import umsgpack
 from meshcat.servers.tree import SceneTree, find_node, walk
-
-with warnings.catch_warnings():  # meshcat 0.3.2 imports pyzmq's deprecated zmq.eventloop.ioloop
-    warnings.simplefilter("ignore", DeprecationWarning)
-    from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
+from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
 
 NOT_OFFLINE = "{what}() needs a browser connected to a meshcat server; an OfflineWindow has none"
 
