@@ -303,6 +303,9 @@ def _write_atomic(path: Path, text: str) -> Path:
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; a playback is meant to be shared
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
