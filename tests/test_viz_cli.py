@@ -54,3 +54,17 @@ def test_play_without_a_known_scenario_says_what_to_pass(tmp_path, capsys, monke
     assert main(["play", str(path), "--html", "x.html"]) == 2
     expected = play_cli.NO_SCENARIO.format(traj=path, guess=Path("robots") / "nowhere.toml")
     assert expected in capsys.readouterr().err
+
+
+def test_play_reads_a_simulated_trajectory_and_finds_its_scenario(tmp_path, monkeypatch, capsys):
+    """A real Trajectory.save file (meta names the system, not the file): robots/<system>.toml."""
+    from coop_pin.simulate import simulate
+
+    system = load_scenario(SCENARIO)
+    zero = [np.zeros(arm.nv) for arm in system.arms]
+    traj = simulate(system, system.q0, zero, lambda t, q, v: zero, duration=0.004, dt=0.002)
+    saved = traj.save(tmp_path / "sim.npz")
+    monkeypatch.chdir(ROBOTS.parent)
+    out = tmp_path / "sim.html"
+    assert main(["play", str(saved), "--html", str(out)]) == 0, capsys.readouterr().err
+    assert f"wrote {out}: 3 frames" in capsys.readouterr().out
