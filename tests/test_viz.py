@@ -140,14 +140,27 @@ def test_force_arrows_start_at_the_ee_and_end_at_origin_plus_scaled_force(panda)
     assert "internal" not in node(window, "coop_pin/wrenches/arm0"), "internal arrows only when given"
 
 
-def test_bad_display_input_is_named(panda):
-    scene = SystemScene(panda, offline()[1])
+def test_ghost_frame_follows_its_setpoint(panda):
+    window, vis = offline()
+    scene = SystemScene(panda, vis)
+    scene.add_setpoint("goal", box=panda.object.box)
+    wMd = pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.3, 0.0), np.array([0.4, 0.1, 0.6]))
+    scene.display(panda.q0, setpoints={"goal": wMd})
+    assert np.allclose(transform(window, "coop_pin/setpoints/goal"), wMd.homogeneous, atol=PLACE_TOL)
+    ghost = umsgpack.unpackb(node(window, "coop_pin/setpoints/goal/ghost").object)["object"]["materials"][0]
+    assert ghost["transparent"] and ghost["opacity"] == SceneStyle().ghost_opacity
+
+
+def test_bad_display_input_is_named_before_drawing(panda):
+    window, vis = offline()
+    scene = SystemScene(panda, vis)
     with pytest.raises(ValueError, match=re.escape(sc.WRENCH_SHAPE.format(N=2, shape=(6,)))):
         scene.display(panda.q0, wrenches=np.zeros(6))
     with pytest.raises(ValueError, match=re.escape(sc.Q_LENGTH.format(N=2, n=1))):
         scene.display(panda.q0[:1])
     with pytest.raises(KeyError, match="goal"):
         scene.display(panda.q0, setpoints={"goal": pin.SE3.Identity()})
+    assert node(window, "coop_pin/object").transform is None, "nothing may be drawn for bad input"
 
 
 def test_offline_window_refuses_to_block():

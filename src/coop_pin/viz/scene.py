@@ -114,21 +114,29 @@ class SystemScene:
         setpoints : dict of str -> pinocchio.SE3, optional
             Poses of ghosts created by :meth:`add_setpoint`.
         """
-        if len(q) != self.system.N:
-            raise ValueError(Q_LENGTH.format(N=self.system.N, n=len(q)))
+        forces = self._check_state(q, {"total": wrenches, "internal": internal}, setpoints or {})
         for viz, qi in zip(self._arm_viz, q):
             viz.display(np.asarray(qi, dtype=float))
         wMo = self.system.object_pose(q) if object_pose is None else object_pose
         self._vis[f"{self.root}/object"].set_transform(wMo.homogeneous)
         origins = [arm.ee_pose(qi).translation for arm, qi in zip(self.system.arms, q)]
-        for kind, h, color in (("total", wrenches, self.style.total_color),
-                               ("internal", internal, self.style.internal_color)):
-            if h is not None:
-                self._draw_forces(kind, origins, h, color)
+        for kind, h in forces.items():
+            self._draw_forces(kind, origins, h)
         for name, pose in (setpoints or {}).items():
-            if name not in self._setpoints:
-                raise KeyError(UNKNOWN_SETPOINT.format(name=name, known=self._setpoints))
             self._vis[f"{self.root}/setpoints/{name}"].set_transform(pose.homogeneous)
+
+    def _check_state(self, q, wrenches: dict, setpoints: dict) -> dict:
+        """Validate a state before drawing anything; the given wrench arrays, shape (N, 6)."""
+        if len(q) != self.system.N:
+            raise ValueError(Q_LENGTH.format(N=self.system.N, n=len(q)))
+        forces = {kind: np.asarray(h, dtype=float) for kind, h in wrenches.items() if h is not None}
+        for h in forces.values():
+            if h.shape != (self.system.N, 6):
+                raise ValueError(WRENCH_SHAPE.format(N=self.system.N, shape=h.shape))
+        unknown = [name for name in setpoints if name not in self._setpoints]
+        if unknown:
+            raise KeyError(UNKNOWN_SETPOINT.format(name=unknown[0], known=self._setpoints))
+        return forces
 
     def record(self, animation: Animation, frame: float, q, **state) -> None:
         """Like :meth:`display`, but into keyframe ``frame`` of ``animation``."""
@@ -148,10 +156,8 @@ class SystemScene:
             for viz in self._arm_viz:
                 viz.viewer = saved
 
-    def _draw_forces(self, kind: str, origins, h, color: int) -> None:
-        h = np.asarray(h, dtype=float)
-        if h.shape != (self.system.N, 6):
-            raise ValueError(WRENCH_SHAPE.format(N=self.system.N, shape=h.shape))
+    def _draw_forces(self, kind: str, origins, h: np.ndarray) -> None:
+        color = self.style.total_color if kind == "total" else self.style.internal_color
         for i, (p, f) in enumerate(zip(origins, h[:, :3])):
             path = f"{self.root}/wrenches/arm{i}/{kind}"
             if path not in self._arrows:
