@@ -2,7 +2,8 @@
 
 Checks what a user sees: the page renders both arms and the object (the screenshot differs
 from the same page with an empty scene, and robot-white pixels appear on both sides), and
-the browser's own meshcat animator holds one keyframe per recorded sample. Skipped only when
+the browser's own meshcat animator holds one keyframe per recorded sample and, once played,
+has put every animated node on its last keyframe. Skipped only when
 Chromium is missing outside CI; with ``CI=true`` a missing Chromium is a failure (``.ci/run``
 installs Debian's ``chromium``).
 """
@@ -33,12 +34,23 @@ MIN_CHANGED = 0.03     # fraction of changed pixels scene vs. empty scene
 WHITE_MIN = 0.004      # fraction of robot-white pixels required in each image half
 CONTROLS_BAR = 24      # px: meshcat's "Open Controls" bar (white text) is cut off before analysis
 PROBE = """<script>
-window.addEventListener("load", function () { setTimeout(function () {
-  var a = viewer.animator, keys = [];
-  a.actions.forEach(function (x) { x.getClip().tracks.forEach(function (t) { keys.push(t.times.length); }); });
+window.addEventListener("meshcat-scene-loaded", function () { setTimeout(function () {
+  var a = viewer.animator, keys = [], detached = 0, err = 0;
+  a.actions.forEach(function (action) {
+    var root = action.getRoot();
+    if (!root.parent) { detached += 1; }
+    action.getClip().tracks.forEach(function (t) {
+      keys.push(t.times.length);
+      if (t.name === ".position") {
+        for (var j = 0; j < 3; j++) {
+          err = Math.max(err, Math.abs(root.position.getComponent(j) - t.values[t.values.length - 3 + j]));
+        }
+      }
+    });
+  });
   document.title = "probe:" + JSON.stringify({actions: a.actions.length, keys: Array.from(new Set(keys)),
-                                              duration: a.duration});
-}, 2000); });
+                                              duration: a.duration, detached: detached, end_error: err});
+}, 3000); });
 </script>
 """
 
@@ -123,3 +135,5 @@ def test_browser_animation_has_one_keyframe_per_sample(chromium, pages):
     assert probe["keys"] == [len(traj.t)], f"keyframes per track {probe['keys']}, expected {len(traj.t)}"
     assert probe["actions"] >= 2 * 11 + 1, "every arm mesh and the object must be animated"
     assert probe["duration"] == pytest.approx(traj.t[-1] - traj.t[0])
+    assert probe["detached"] == 0, f"{probe['detached']} animations drive objects no longer in the scene"
+    assert probe["end_error"] < 1e-5, f"a node ended {probe['end_error']:.2e} m from its last keyframe"

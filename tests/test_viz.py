@@ -30,7 +30,7 @@ from coop_pin.viz import scene as sc
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 PLACE_TOL = 1e-9      # m, rad: recorded transforms vs. Pinocchio FK (pure float copies)
 PANDA_TCP = 0.1034    # m, panda_hand -> panda_hand_tcp along hand z (panda.urdf)
-COMMAND = re.compile(r'fetch\("data:application/octet-binary;base64,([^"]+)"\)')
+COMMAND = re.compile(r'"data:application/octet-binary;base64,([^"]+)"')
 
 
 @pytest.fixture(scope="module")
@@ -187,8 +187,16 @@ def test_html_loads_nothing_from_the_network(exported):
     _, html = exported
     assert not re.search(r"<(script|link|img|iframe)[^>]*\s(src|href)\s*=", html), "external element"
     assert not re.search(r"""(src|href)\s*=\s*["']?https?:|url\(\s*["']?https?:|import\s*\(\s*["']https?:""", html)
-    fetches = re.findall(r'fetch\("([^"]{0,5})', html.split("var viewer = new MeshCat.Viewer")[1])
-    assert fetches and set(fetches) == {"data:"}, "every scene command must be an inline data: URL"
+    listed = html.split("var commands = [")[1].split("];")[0].split(",\n")
+    assert listed and all(c.strip().startswith('"data:') for c in listed), "every command must be a data: URL"
+    assert len(COMMAND.findall(html)) == len(listed)
+
+
+def test_html_runs_the_animation_after_every_object_exists(exported):
+    """An animation bound before set_object replaces a node's placeholder never moves that mesh."""
+    kinds = [c["type"] for c in commands(exported[1])]
+    assert kinds[-1] == "set_animation" and kinds.count("set_animation") == 1
+    assert "for (const url of commands)" in exported[1] and "await fetch(url)" in exported[1], "run in order"
 
 
 def test_html_animation_has_one_keyframe_per_sample(exported, panda, lift):

@@ -3,15 +3,23 @@
 ``meshcat.Visualizer(window=OfflineWindow())`` accepts every drawing command (set_object,
 set_transform, set_property, set_animation, delete) and keeps the resulting scene tree
 exactly as meshcat's ZMQ server does (meshcat 0.3.2, ``servers/zmqserver.py``), so
-:meth:`meshcat.Visualizer.static_html` returns the same self-contained page (three.js and
-the meshcat viewer inlined, every command a ``data:`` URL) with no process, socket or port.
+:meth:`meshcat.Visualizer.static_html` returns a self-contained page (three.js and the
+meshcat viewer inlined, every command a ``data:`` URL) with no process, socket or port.
+
+One deliberate difference from meshcat's own ``static_html()``: the commands run one after
+the other, animations last. meshcat's page fires them all at once, so an animation can bind
+to a node's placeholder before ``set_object`` replaces it, and those meshes then never move
+(seen with the Panda meshes: part of an arm frozen while the rest plays). When every command
+has run, the page dispatches a ``meshcat-scene-loaded`` event on ``window``.
 """
 
 from __future__ import annotations
 
+import base64
+
 import umsgpack
 from meshcat.servers.tree import SceneTree, find_node, walk
-from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
+from meshcat.servers.zmqserver import VIEWER_ROOT
 
 NOT_OFFLINE = "{what}() needs a browser connected to a meshcat server; an OfflineWindow has none"
 
@@ -26,7 +34,16 @@ HTML_TEMPLATE = """<!DOCTYPE html>
         </script>
         <script>
             var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
-            {commands}
+            var commands = [
+{commands}
+            ];
+            (async function () {{
+                for (const url of commands) {{
+                    const response = await fetch(url);
+                    viewer.handle_command_bytearray(new Uint8Array(await response.arrayBuffer()));
+                }}
+                window.dispatchEvent(new Event("meshcat-scene-loaded"));
+            }})();
         </script>
          <style>
             body {{margin: 0; }}
@@ -86,14 +103,18 @@ class OfflineWindow:
         parent.pop(path[-1], None)
 
     def get_scene(self) -> str:
-        """The recorded scene as a self-contained HTML page (what ``static_html()`` returns)."""
-        commands = []
-        for node in walk(self.tree):
-            blobs = [node.object] + list(node.properties) + [node.transform, node.animation]
-            commands.extend(create_command(b) for b in blobs if b is not None)
+        """The recorded scene as a self-contained HTML page (what ``static_html()`` returns).
+
+        Objects, properties and transforms in tree order, then the animations.
+        """
+        nodes = list(walk(self.tree))
+        blobs = [b for n in nodes for b in (n.object, *n.properties, n.transform) if b is not None]
+        blobs += [n.animation for n in nodes if n.animation is not None]
+        commands = ",\n".join(f'"data:application/octet-binary;base64,{base64.b64encode(b).decode()}"'
+                               for b in blobs)
         with open(f"{VIEWER_ROOT}/main.min.js", encoding="utf-8") as f:
             mainminjs = f.read()
-        return HTML_TEMPLATE.format(title=self.title, mainminjs=mainminjs, commands="".join(commands))
+        return HTML_TEMPLATE.format(title=self.title, mainminjs=mainminjs, commands=commands)
 
     def get_image(self):
         raise RuntimeError(NOT_OFFLINE.format(what="get_image"))
