@@ -2,8 +2,8 @@
 
 Checks what a user sees: the page renders both arms and the object (the screenshot differs
 from the same page with an empty scene, and robot-white pixels appear on both sides), and
-the browser's own meshcat animator holds one keyframe per recorded sample and, once played,
-has put every animated node on its last keyframe. Skipped only when
+the browser's own meshcat animator holds one keyframe per recorded sample and, sought to its
+end, puts every animated node on its last keyframe. Skipped only when
 Chromium is missing outside CI; with ``CI=true`` a missing Chromium is a failure (``.ci/run``
 installs Debian's ``chromium``).
 """
@@ -28,7 +28,7 @@ from coop_pin.viz import playback as pb
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 SIZE = (640, 480)
-CHROMIUM_TIMEOUT_S = 120
+CHROMIUM_TIMEOUT_S = 240  # a run takes 5-20 s; the margin is for a heavily shared machine
 CHANGED = 40           # a pixel "changed" when a channel differs by more than this (0-255)
 MIN_CHANGED = 0.03     # fraction of changed pixels scene vs. empty scene
 WHITE_MIN = 0.004      # fraction of robot-white pixels required in each image half
@@ -36,6 +36,7 @@ CONTROLS_BAR = 24      # px: meshcat's "Open Controls" bar (white text) is cut o
 PROBE = """<script>
 window.addEventListener("meshcat-scene-loaded", function () { setTimeout(function () {
   var a = viewer.animator, keys = [], detached = 0, err = 0;
+  a.seek(a.duration);  // the end state, whether or not headless frames advanced the clock
   a.actions.forEach(function (action) {
     var root = action.getRoot();
     if (!root.parent) { detached += 1; }
@@ -50,7 +51,7 @@ window.addEventListener("meshcat-scene-loaded", function () { setTimeout(functio
   });
   document.title = "probe:" + JSON.stringify({actions: a.actions.length, keys: Array.from(new Set(keys)),
                                               duration: a.duration, detached: detached, end_error: err});
-}, 3000); });
+}, 500); });
 </script>
 """
 
@@ -65,14 +66,21 @@ def chromium() -> str:
     return exe
 
 
-def run_chromium(exe: str, page: Path, profile: Path, *args: str) -> str:
-    """Run headless Chromium on ``page``; kill its whole process group on timeout. Returns stdout."""
+def run_chromium(exe: str, page: Path, *args: str) -> str:
+    """Run headless Chromium on ``page`` with a fresh profile; kill its process group on timeout.
+
+    A profile of its own per run: a second Chromium on a profile still locked by the first
+    hands its work to that instance instead of running. Returns stdout.
+    """
+    profile = page.parent / f"profile-{page.stem}-{len(list(page.parent.glob('profile-*')))}"
     cmd = [exe, "--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
            "--hide-scrollbars", "--mute-audio", "--no-first-run", f"--user-data-dir={profile}",
            f"--window-size={SIZE[0]},{SIZE[1]}", "--virtual-time-budget=5000", *args, page.as_uri()]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
         out, err = proc.communicate(timeout=CHROMIUM_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"chromium did not finish {page.name} within {CHROMIUM_TIMEOUT_S} s")
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
@@ -81,11 +89,11 @@ def run_chromium(exe: str, page: Path, profile: Path, *args: str) -> str:
     return out.decode("utf-8", "replace")
 
 
-def screenshot(exe: str, page: Path, tmp: Path) -> np.ndarray:
+def screenshot(exe: str, page: Path) -> np.ndarray:
     from PIL import Image
 
-    png = tmp / (page.stem + ".png")
-    run_chromium(exe, page, tmp / "profile", f"--screenshot={png}")
+    png = page.with_suffix(".png")
+    run_chromium(exe, page, f"--screenshot={png}")
     return np.asarray(Image.open(png).convert("RGB"), dtype=int)[CONTROLS_BAR:]
 
 
@@ -114,7 +122,7 @@ def pages(tmp_path_factory):
 
 def test_browser_shows_both_arms_and_the_object(chromium, pages):
     tmp, scene, empty, _ = pages
-    shot, blank = screenshot(chromium, scene.path, tmp), screenshot(chromium, empty, tmp)
+    shot, blank = screenshot(chromium, scene.path), screenshot(chromium, empty)
     assert shot.shape == blank.shape == (SIZE[1] - CONTROLS_BAR, SIZE[0], 3)
     changed = float(np.mean(np.abs(shot - blank).max(axis=2) > CHANGED))
     assert changed > MIN_CHANGED, f"only {changed:.1%} of pixels differ from an empty scene: nothing rendered?"
@@ -128,7 +136,7 @@ def test_browser_animation_has_one_keyframe_per_sample(chromium, pages):
     tmp, scene, _, traj = pages
     probed = tmp / "probed.html"
     probed.write_text(scene.path.read_text(encoding="utf-8").replace("</body>", PROBE + "</body>"), encoding="utf-8")
-    dom = run_chromium(chromium, probed, tmp / "profile", "--dump-dom")
+    dom = run_chromium(chromium, probed, "--dump-dom")
     found = re.search(r"<title>probe:(.*?)</title>", dom)
     assert found, "the probe never ran: the page did not load its scene"
     probe = json.loads(found.group(1).replace("&quot;", '"'))
