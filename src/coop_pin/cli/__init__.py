@@ -7,7 +7,7 @@ import argparse
 import importlib
 import sys
 
-COMMAND_MODULES = ("inspect", "play")
+COMMAND_MODULES = ("inspect", "simulate", "play")
 
 
 def build_parser() -> argparse.ArgumentParser:
