@@ -7,7 +7,7 @@ import argparse
 import importlib
 import sys
 
-COMMAND_MODULES = ("inspect", "simulate", "play")
+COMMAND_MODULES = ("inspect", "simulate", "play", "demo")
 
 
 def build_parser() -> argparse.ArgumentParser:
