@@ -56,8 +56,15 @@ def cmd_demo(args) -> int:
 
 
 def _describe(task) -> str:
-    return (f"{np.linalg.norm(task.delta):.2f} m along {np.round(task.delta / max(np.linalg.norm(task.delta), 1e-12), 2)}"
-            f" and {np.degrees(task.angle):.0f} deg about {np.round(task.axis, 2)} in {task.T:g} s")
+    """E.g. ``move 0.20 m along (0, 0, 1), rotate 30 deg about (0, 1, 0), in 3 s``."""
+    distance = float(np.linalg.norm(task.delta))
+    direction = task.delta / distance if distance > 0 else task.delta
+    return (f"move {distance:.2f} m along {_vec(direction)}, rotate {np.degrees(task.angle):.0f} deg about "
+            f"{_vec(task.axis)}, in {task.T:g} s")
+
+
+def _vec(v) -> str:
+    return "(" + ", ".join(f"{x:.3g}" for x in np.asarray(v, dtype=float) + 0.0) + ")"
 
 
 def _print_summary(s) -> None:
