@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.signal import butter, cont2discrete, lfilter, savgol_filter, sosfilt, sosfiltfilt
+from scipy.linalg import expm
+from scipy.signal import butter, lfilter, savgol_filter, sosfilt, sosfiltfilt
 
 from . import _validate as check
 from .apparent import ApparentDynamics
@@ -80,8 +81,14 @@ def _dt(t) -> float:
 def _simulate(theta: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
     """Response of ``1 / (m s^2 + d s + k)`` to ZOH inputs u (T, C), from rest; theta = log(m, d, k)."""
     m, d, k = np.exp(np.clip(theta, -40.0, 40.0))
-    num, den, _ = cont2discrete(([1.0], [m, d, k]), dt, method="zoh")
-    return lfilter(num.ravel(), den, u, axis=0)
+    aug = np.zeros((3, 3))
+    aug[0, 1], aug[1, :] = 1.0, [-k / m, -d / m, 1.0 / m]     # [[A, B], [0, 0]], state (y, y_d)
+    E = expm(aug * dt)
+    Ad, Bd = E[:2, :2], E[:2, 2]
+    # y = [1 0] (zI - Ad)^-1 Bd u: numerator Bd_0 z + (Ad_01 Bd_1 - Ad_11 Bd_0), denominator det(zI - Ad)
+    num = [0.0, Bd[0], Ad[0, 1] * Bd[1] - Ad[1, 1] * Bd[0]]
+    den = [1.0, -np.trace(Ad), np.linalg.det(Ad)]
+    return lfilter(num, den, u, axis=0)
 
 
 def _initial_guess(u: np.ndarray, y: np.ndarray, dt: float) -> np.ndarray:
