@@ -147,3 +147,5 @@ def test_bad_input_is_named():
         ultimate_bound(bad, 1.0, 1.0)
     with pytest.raises(ValueError, match=r"d must be strictly positive"):
         experiment_model(d=np.array([180.0, 0.0]))
+    listed = experiment_model(m=[10.0, 10.0], k=[300.0, 300.0])  # lists are converted
+    assert np.allclose(listed.linearization().K, model.linearization().K)

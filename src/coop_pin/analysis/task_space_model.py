@@ -5,7 +5,7 @@ compensated by the load distribution (h_o^d = h_g), so that (3.35) holds exactly
     M(R) xdd_o + C(R, w) xd_o + D(R) xd_o + h_o^K(x_o) = h_tilde_o.
 
 It is independent of the real-arm simulator (ideal feedback linearization, Assumption 1) and is
-integrated here with RK4 (unit quaternion renormalized every step). World axes; the object
+integrated here with RK4 on SE(3) (rotation re-orthonormalized every step). World axes; the object
 twist is ``[v; w]`` of the COM; poses are ``pin.SE3`` placements ``wMo``.
 """
 
@@ -57,6 +57,9 @@ class TaskSpaceModel:
     def __post_init__(self):
         apparent_dynamics(self.o_r, self.m, self.J, self.d, self.delta, self.k, self.kappa,
                           self.m_o, self.o_J_o)  # validates every shape and sign once
+        for name in ("o_r", "m", "J", "d", "delta", "k", "kappa", "o_J_o"):
+            object.__setattr__(self, name, np.asarray(getattr(self, name), dtype=float))
+        object.__setattr__(self, "m_o", float(self.m_o))
 
     def linearization(self) -> ApparentDynamics:
         """M, D, K of (3.83) at the equilibrium (3.36), (3.37), (3.39)."""
