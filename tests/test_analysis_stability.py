@@ -99,6 +99,20 @@ def test_theorem_6_asymptotic_stability_from_random_offsets(seed):
     assert err < 1e-3 * err0, f"not converging: |dx| {err0:.2e} -> {err:.2e}"
 
 
+def test_theorem_6_half_turn_is_a_second_unstable_equilibrium():
+    """Theorem 6's proof claims h_o^K = 0 only at zero error: for the 3.4.1 grasp a half turn
+    about z also gives h_o^K = 0 (|dtheta| = pi). It is an energy maximum, so nearby states
+    leave it and converge to x_o^d: the stability of Theorem 6 is local, not global."""
+    model = experiment_model()
+    half = pin.SE3(pin.exp3(np.array([0.0, 0.0, np.pi])), np.zeros(3))
+    assert np.abs(stiffness_wrench(half, model.wMo_eq, model.o_r, model.k, model.kappa)).max() < 1e-9
+    assert np.isclose(np.linalg.norm(model.pose_error(half)), np.pi)
+    near = pin.SE3(pin.exp3(np.array([0.0, 0.0, np.pi - 0.05])), np.zeros(3))
+    assert model.storage(near, np.zeros(6)) < model.storage(half, np.zeros(6)), "energy maximum"
+    traj = simulate_task_space(model, near, np.zeros(6), None, 2 * DT, 4.0)
+    assert np.linalg.norm(traj.error[-1]) < 1e-2
+
+
 def test_theorem_7_bound_is_exact_for_overdamped_translation():
     """Experiment: translation is decoupled and overdamped, so the gain is 1/k* = 1/600 m/N."""
     model = experiment_model()
