@@ -7,7 +7,7 @@ import argparse
 import importlib
 import sys
 
-COMMAND_MODULES = ("inspect", "simulate", "bounds", "play", "demo")
+COMMAND_MODULES = ("inspect", "simulate", "bounds", "play", "demo", "impedance")
 
 
 def build_parser() -> argparse.ArgumentParser:
