@@ -151,6 +151,22 @@ p_hat = noisy.translation.response(wn[:, 0], dt)
 ax[1].plot(traj.t, p_hat * 1e3, "--", label="model (3.53), identified"); ax[1].set_ylabel("mm")
 ax[1].set_xlabel("t [s]"); ax[1].legend(); fig.tight_layout()""")
 
+md("""The same push on the simulated dual-Panda beam: impedance-controlled arms (the control
+package's position-based impedance with the thesis gains, 2 kHz, joint gain K_P = 1e5 so that
+Assumption 1 nearly holds), an x push of 10 N for 1.5 s. The scenario's beam has
+J_o = 0.146 kg m², the translational nominal values are those of (3.54).""")
+code("""from coop_pin import load_scenario
+from coop_pin.analysis import push_arms
+from coop_pin.control.experiment import LoopSettings
+beam = load_scenario("../robots/dual_panda_beam.toml")
+rate = 2000.0
+Wx = push_disturbance(1.5, 1 / rate, 10.0, 1.0, seed=0, axes=[0])
+rec = push_arms(beam, Wx, rate, LoopSettings(kp=1e5))
+arm_fit = fit_second_order(rec.t, rec.wrench[:, 0], rec.pose_error[:, 0])
+print(f"(3.53) on the arms: m* {arm_fit.mass:.2f} kg, d* {arm_fit.damping:.1f} N s/m, k* {arm_fit.stiffness:.1f} N/m"
+      f"  (nominal 21.75, 360, 600; thesis (3.55): 21.5, 384, 630)")
+assert abs(arm_fit.mass / 21.75 - 1) < 0.05 and abs(arm_fit.damping / 360 - 1) < 0.05 and abs(arm_fit.stiffness / 600 - 1) < 0.05""")
+
 md("""For an asymmetric, heterogeneous three-arm grasp (3.83) is coupled (Theorem 5, Example 6):
 the (3.59) structure cannot represent it, an equation-error fit of symmetric 6 x 6 matrices
 (`fit_coupled_impedance`) recovers it.""")
