@@ -62,17 +62,19 @@ for arm_name, arm in ARMS.items():
             g = sliding_gains(b, Q_M, KP, KD, E_MAX)
             results[arm_name, level, design] = (uset, est, b, g)
             rows.append((arm_name, level, design, b))
-print(f"{N} Sobol samples each, refined from the worst sample; 'moved' = refined/sampled - 1")
+print(f"{N} Sobol samples each, refined from the worst sample; 'moved' = refined/sampled - 1; "
+      "alpha_L = spectral radius of I - Lambda^-1 Lambda_hat (alpha in the Lambda-weighted norm)")
 print(f"{'arm':12s} {'level':27s} {'design':20s} {'alpha':>8s} {'moved':>6s} {'Phi N m':>8s} {'moved':>6s} "
-      f"{'B_M':>8s} {'B_m':>7s} {'fail%':>6s} {'rho book':>10s} {'rho(3.79)':>9s}")
+      f"{'B_M':>8s} {'B_m':>7s} {'fail%':>6s} {'rho book':>10s} {'rho(3.79)':>9s} {'alpha_L':>8s}")
 for arm_name, level, design, b in rows:
     g = results[arm_name, level, design][3]
     print(f"{arm_name:12s} {level:27s} {design:20s} {b.alpha.refined:8.4f} {100*b.alpha.moved:5.1f}% "
           f"{b.phi.refined:8.2f} {100*b.phi.moved:5.1f}% {b.B_M.refined:8.1f} {b.B_m:7.4f} "
-          f"{100*b.failures.fraction:6.1f} {g.book:10.4g} {g.thesis:9.3g}")"""),
+          f"{100*b.failures.fraction:6.1f} {g.book:10.4g} {g.thesis:9.3g} {b.alpha_radius.refined:8.4f}")"""),
     code("""# checks: the diagonal design always meets (3.75) as the theory says; the nominal design does not
 for (arm_name, level, design), (uset, est, b, g) in results.items():
     assert b.alpha.refined >= b.alpha.sampled and b.phi.refined >= b.phi.sampled
+    assert b.alpha_radius.sampled <= b.alpha.sampled * (1 + 1e-12)  # spectral radius <= norm
     if design == "diagonal":
         a_priori = (b.B_M.refined - b.B_m) / (b.B_M.refined + b.B_m)
         assert b.alpha.sampled < 1.0, (arm_name, level)
@@ -88,7 +90,15 @@ model ignores breaks (3.75) outright (alpha >> 1 at most samples): an unmodelled
 flange is larger than the wrist's own inertia. Adding the mid-range payload to the model makes
 alpha *worse*: over-estimating a small inertia is unbounded in `|1 - lambda_hat/lambda|`, while
 under-estimating it is capped at 1. The diagonal design always gives alpha < 1, but alpha is so
-close to 1 that `1/(1 - alpha)` amplifies rho by 10^2-10^4."""),
+close to 1 that `1/(1 - alpha)` amplifies rho by 10^2-10^4.
+
+**The Euclidean norm of (3.75) is most of the problem.** `alpha_L`, the spectral radius of
+`I - Lambda^-1 Lambda_hat` (its norm in the Lambda-weighted norm `||Lambda^(1/2) x||`), is
+about the relative inertia error (0.04 for 5% link errors) and stays below 1 for an
+unmodelled payload with the nominal model, while the Euclidean alpha is 0.4-0.6 and 6-13.
+Whether Lemma 3's proof can be carried out in a configuration-dependent weighted norm is not
+shown here; the numbers only say that the Euclidean (3.75) is a poor measure of model quality
+for arms whose inertia matrix is this badly conditioned."""),
     md("## Where (3.75) fails"),
     code("""uset, est, b, g = results["panda", "links 10% + payload 0-3 kg", "nominal"]
 print(f"panda, links 10% + payload 0-3 kg, nominal: alpha >= 1 at {b.failures.count} of {N} samples "

@@ -77,6 +77,18 @@ def test_terms_match_per_sample_formulas(panda):
         assert t.inv_inertia_norm[i] == pytest.approx(np.linalg.norm(Linv, 2), rel=TOL), "||Lambda^-1||"
         assert t.inertia_norm[i] == pytest.approx(np.linalg.norm(L, 2), rel=TOL), "||Lambda||"
         assert t.inv_phi[i] == pytest.approx(np.linalg.norm(Linv @ dG), rel=TOL), "||Lambda^-1 dGamma||"
+        radius = np.abs(np.linalg.eigvals(np.eye(7) - Linv @ Lh)).max()
+        assert t.alpha_radius[i] == pytest.approx(radius, rel=1e-7), "spectral radius of I - Lambda^-1 Lambda_hat"
+        assert t.alpha_radius[i] <= t.alpha[i] * (1 + 1e-12), "spectral radius above the norm"
+
+
+def test_uniform_scaling_gives_the_scaling_error_in_the_weighted_norm(panda):
+    """Lambda = f Lambda_hat for every link scaled by f: radius = |1 - 1/f| exactly, any q."""
+    f = 1.08
+    true = perturbed(panda, link_mass_scale=np.full(7, f))  # mass and rotational inertia scaled by f
+    q, v = _samples(panda, 5, seed=4)
+    t = model_error_terms(true, panda, q, v)
+    assert np.allclose(t.alpha_radius, 1 - 1 / f, rtol=1e-9) and np.allclose(t.alpha, 1 - 1 / f, rtol=1e-9)
 
 
 def test_exact_model_gives_zero_error(panda):

@@ -72,7 +72,8 @@ def cmd_bounds(args) -> int:
           f"{b.n_samples} Sobol samples + local refinement")
     print(f"  {'quantity':28s} {'sampled':>12s} {'refined':>12s} {'moved':>8s}")
     for label, s in (("alpha (3.75)", b.alpha), ("Phi (3.76), N m", b.phi), ("B_M = sup||Lambda^-1||", b.B_M),
-                     ("sup||Lambda||, kg m^2", b.inertia_max), ("sup||Lambda^-1 dGamma||", b.inv_phi)):
+                     ("sup||Lambda||, kg m^2", b.inertia_max), ("sup||Lambda^-1 dGamma||", b.inv_phi),
+                     ("alpha, Lambda-weighted norm", b.alpha_radius)):
         print(f"  {label:28s} {s.sampled:12.5g} {s.refined:12.5g} {100 * s.moved:7.2f}%")
     print(f"  B_m = 1/sup||Lambda|| = {b.B_m:.5g};  (3.75) fails (alpha >= 1) at {b.failures.count} samples "
           f"({100 * b.failures.fraction:.2f}%)")

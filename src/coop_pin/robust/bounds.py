@@ -28,7 +28,7 @@ from .uncertainty import Estimate, as_estimate, perturbed
 
 BAD_RANGE = "payload_range must be (low, high) with 0 <= low <= high kg; got {value!r}"
 #: the quantities whose supremum is sought (ModelErrorTerms fields)
-QUANTITIES = ("alpha", "phi", "inv_inertia_norm", "inertia_norm", "inv_phi")
+QUANTITIES = ("alpha", "phi", "inv_inertia_norm", "inertia_norm", "inv_phi", "alpha_radius")
 
 
 @dataclass
@@ -195,7 +195,8 @@ class LemmaBounds:
 
     ``alpha`` (3.75), ``phi`` = Phi (3.76), ``B_M`` = sup ||Lambda^-1||, ``inertia_max`` =
     sup ||Lambda|| (so ``B_m = 1 / inertia_max.refined`` bounds eig(Lambda^-1) from below),
-    ``inv_phi`` = sup ||Lambda^-1 (Gamma_hat - Gamma)||.
+    ``inv_phi`` = sup ||Lambda^-1 (Gamma_hat - Gamma)||, ``alpha_radius`` = sup of the
+    spectral radius of I - Lambda^-1 Lambda_hat (alpha in the Lambda-weighted norm).
     """
 
     n_samples: int
@@ -204,6 +205,7 @@ class LemmaBounds:
     B_M: Supremum
     inertia_max: Supremum
     inv_phi: Supremum
+    alpha_radius: Supremum
     failures: Failures
 
     @property
@@ -226,7 +228,7 @@ def bounds_from_extremes(uset: UncertainSet, estimate, ext: Extremes, n_starts: 
     q, _, m = uset.states(ext.points["alpha"][fail])
     failures = Failures(ext.n_fail, ext.n_fail / ext.n, ext.values["alpha"][fail], q, m)
     return LemmaBounds(ext.n, sup["alpha"], sup["phi"], sup["inv_inertia_norm"], sup["inertia_norm"],
-                       sup["inv_phi"], failures)
+                       sup["inv_phi"], sup["alpha_radius"], failures)
 
 
 def sweep_bounds(uset: UncertainSet, estimate, n_samples: int, seed: int = 0, chunk: int = 2**15,

@@ -28,6 +28,9 @@ class ModelErrorTerms:
     inertia_norm : ||Lambda|| = lambda_max(Lambda), kg m^2
     inv_phi : ||Lambda^-1 (Gamma_hat - Gamma)||, the joint-acceleration error of (3.78)
         at ``mu = 0``, rad/s^2 (``<= inv_inertia_norm * phi``)
+    alpha_radius : spectral radius of I - Lambda^-1 Lambda_hat, ``max |1 - eig(Lambda_hat,
+        Lambda)|``; equals its norm in the Lambda-weighted norm ``||x||_Lambda = ||Lambda^1/2 x||``
+        and is ``<= alpha``. It shows how much of alpha is due to the Euclidean norm of (3.75).
     """
 
     alpha: np.ndarray
@@ -35,6 +38,7 @@ class ModelErrorTerms:
     inv_inertia_norm: np.ndarray
     inertia_norm: np.ndarray
     inv_phi: np.ndarray
+    alpha_radius: np.ndarray
 
 
 def error_terms(Lambda, Gamma, Lambda_hat, Gamma_hat) -> ModelErrorTerms:
@@ -53,8 +57,11 @@ def error_terms(Lambda, Gamma, Lambda_hat, Gamma_hat) -> ModelErrorTerms:
     n = Lambda.shape[1]
     A = np.eye(n) - X[:, :, :n]  # I - Lambda^-1 Lambda_hat
     alpha = np.linalg.svd(A, compute_uv=False)[:, 0]
+    Linv = np.linalg.inv(np.linalg.cholesky(Lambda))  # Lambda = L L^T
+    gen = np.linalg.eigvalsh(Linv @ Lambda_hat @ np.swapaxes(Linv, 1, 2))  # eig(Lambda_hat, Lambda)
+    radius = np.maximum(np.abs(1.0 - gen[:, 0]), np.abs(1.0 - gen[:, -1]))
     return ModelErrorTerms(alpha, np.linalg.norm(dGamma, axis=1), 1.0 / eig[:, 0], eig[:, -1],
-                           np.linalg.norm(X[:, :, n], axis=1))
+                           np.linalg.norm(X[:, :, n], axis=1), radius)
 
 
 def model_error_terms(true_arm: Arm, estimated, q, v) -> ModelErrorTerms:
