@@ -188,7 +188,8 @@ The beam of section 3.4.1 (`robots/dual_panda_beam.toml`), both "true" Pandas wi
 errors (seeds 10, 11), each controller with the nominal model: `tau_i = Gamma_hat_i +
 J_i^T (W_i + F_i) + N_hat_i^T tau_null` with the experiment's k, d, kappa, delta (no force
 sensor, so the EE inertias in (3.36) are the arms' own `M^Lambda_i`; see
-`coop_pin.robust.cooperative`). The disturbance is `h_tilde_i = J_bar_i^T (Gamma_hat_i - Gamma_i)`
+`coop_pin.robust.cooperative`, M from `robust.objectbound.hold_dynamics`, D, K and the bound
+from `coop_pin.analysis`). The disturbance is `h_tilde_i = J_bar_i^T (Gamma_hat_i - Gamma_i)`
 (3.81); (3.83) gives the static error `K^-1 G h_tilde` and Theorem 7's ultimate bound through
 the peak-to-peak gains of (3.83). Three disturbance bounds: the torque error at the pose
 (+10%), its supremum over the joint box at rest (Sobol sweep), and the latter plus a given
@@ -197,7 +198,8 @@ the peak-to-peak gains of (3.83). Three disturbance bounds: the torque error at 
 from coop_pin.scenario import load_scenario
 from coop_pin.simulate import simulate
 from coop_pin.robust import perturbed
-from coop_pin.robust.objectbound import EXPERIMENT_3_4_1, net_disturbance, object_bound, peak_gains
+from coop_pin.analysis import net_disturbance_bound, ultimate_bound
+from coop_pin.robust.objectbound import EXPERIMENT_3_4_1
 from coop_pin.robust.cooperative import (ComplianceHold, disturbance_bounds, hold_linearization,
                                          static_disturbance, static_pose_error, with_arms)
 
@@ -218,7 +220,9 @@ print("h_tilde_i at rest [f (N); t (N m)]:"); print(np.round(h, 4))
 print(f"static error K^-1 G h_tilde: dp = {np.round(dx[:3] * 1e3, 4)} mm, dtheta = {np.round(dx[3:] * 1e3, 4)} mrad")
 print(f"simulated at t = {traj.t[-1]:.1f} s: dp = {np.round(dp[-1] * 1e3, 4)} mm, dtheta = {np.round(dth[-1] * 1e3, 4)} mrad")
 assert np.linalg.norm(dp[-1] - dx[:3]) < 0.05 * np.linalg.norm(dx[:3])
-print("peak-to-peak gains [[m/N, m/(N m)], [rad/N, rad/(N m)]]:", np.round(peak_gains(lin).gains, 6))
+unit = [ultimate_bound(lin, 1.0, 0.0), ultimate_bound(lin, 0.0, 1.0)]
+print(f"peak-to-peak gains: {unit[0].position:.3g} m/N, {unit[1].position:.3g} m/(N m), "
+      f"{unit[0].rotation:.3g} rad/N, {unit[1].rotation:.3g} rad/(N m)")
 
 zero = np.zeros(7)
 phi_local = [1.1 * np.linalg.norm(e.nonlinear_effects(q, zero) - a.nonlinear_effects(q, zero))
@@ -230,8 +234,8 @@ for label, phis, f_o in (("torque error at the pose +10%", phi_local, 0.0),
                          (f"sup over joint box at rest ({N} samples)", phi_box, 0.0),
                          ("same + ||h_tilde_o|| = 5 N", phi_box, 5.0)):
     fb = [disturbance_bounds(a, q, p) for a, q, p in zip(true_arms, nominal.q0, phis)]
-    F, T = net_disturbance(r, [f for f, _ in fb], [t for _, t in fb], object_force=f_o)
-    b = object_bound(lin, F, T)
+    F, T = net_disturbance_bound(r, [f for f, _ in fb], [t for _, t in fb], object_force=f_o)
+    b = ultimate_bound(lin, F, T)
     print(f"{label:40s} Phi_i = {np.round(phis, 3)} N m -> F {F:6.2f} N, T {T:6.2f} N m -> "
           f"||dp|| <= {b.position * 1e3:7.2f} mm, ||dtheta|| <= {b.rotation * 1e3:7.2f} mrad")
     assert obs_p <= b.position and obs_r <= b.rotation

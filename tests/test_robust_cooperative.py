@@ -7,35 +7,31 @@ import pytest
 from coop_pin.robust import perturbed
 from coop_pin.robust.cooperative import (ComplianceHold, disturbance_bounds, hold_linearization, static_disturbance,
                                          static_pose_error, with_arms)
-from coop_pin.robust.objectbound import (EXPERIMENT_3_4_1, LinearizedObject, linearized_object, net_disturbance,
-                                         object_bound, peak_gains)
+from coop_pin.analysis import apparent_dynamics, net_disturbance_bound, ultimate_bound
+from coop_pin.robust.objectbound import EXPERIMENT_3_4_1, hold_dynamics
 from coop_pin.scenario import load_scenario
 from coop_pin.simulate import simulate
+from coop_pin.spatial import skew
 
-QUAD = 1e-3  # trapezoidal quadrature of the impulse-response norm
 
-
-def test_reproduces_the_experiment_matrices_3_59():
-    """Section 3.4.1: m_i = 10 kg, J_i = 0.5 I, r = (0, -+0.4, 0), m_o = 1.75 kg, J_ox = 0.055."""
+def test_full_ee_inertias_reduce_to_theorem_5_for_virtual_masses():
+    """With M_i = diag(m_i I, J_i), hold_dynamics' M equals apparent_dynamics' (3.36), and the
+    experiment of section 3.4.1 gives M* of (3.59)."""
     r = np.array([[0.0, -0.4, 0.0], [0.0, 0.4, 0.0]])
-    M_o = np.diag([1.75] * 3 + [0.055, 0.0, 0.055])
+    J_o = np.diag([0.055, 0.0, 0.055])
     Mi = np.diag([10.0] * 3 + [0.5] * 3)
-    lin = linearized_object(r, M_o, [Mi, Mi], EXPERIMENT_3_4_1)
-    assert np.allclose(np.diag(lin.M), [21.75] * 3 + [4.255, 1.0, 4.255]), "M* of (3.59)"
-    assert np.allclose(np.diag(lin.D), [360] * 3 + [77.6, 20, 77.6]), "D* of (3.59) (78 printed rounded, 77.6 in (3.57))"
-    assert np.allclose(np.diag(lin.K), [600] * 3 + [196, 100, 196]), "K* of (3.59)"
-    assert np.allclose(lin.K, lin.K.T) and np.allclose(lin.M[:3, 3:], 0), "symmetric grasp: decoupled (Cor. 2)"
-
-
-def test_peak_gain_of_an_overdamped_oscillator_is_its_compliance():
-    """For m x'' + d x' + k x = f with d^2 > 4 m k the impulse response is positive: L1 = 1/k."""
-    lin = LinearizedObject(np.eye(6) * 2.0, np.eye(6) * 100.0, np.diag([400.0] * 3 + [50.0] * 3))
-    g = peak_gains(lin).gains
-    assert g[0, 0] == pytest.approx(1 / 400, rel=QUAD) and g[1, 1] == pytest.approx(1 / 50, rel=QUAD)
-    assert g[0, 1] == pytest.approx(0.0, abs=1e-12)
-    b = object_bound(lin, force=4.0, torque=1.0)
-    assert b.position == pytest.approx(0.01, rel=QUAD) and b.rotation == pytest.approx(0.02, rel=QUAD)
-    assert net_disturbance([[0, 0, 2.0]], [3.0], [1.0], 1.0, 0.5) == (4.0, 1.0 + 2.0 * 3.0 + 0.5)
+    dyn = hold_dynamics(r, 1.75, J_o, [Mi, Mi], EXPERIMENT_3_4_1)
+    ref = apparent_dynamics(r, [10.0, 10.0], [0.5 * np.eye(3)] * 2, [180.0] * 2, [10.0] * 2, [300.0] * 2,
+                            [50.0] * 2, 1.75, J_o)
+    assert np.allclose(dyn.M, ref.M) and np.allclose(dyn.D, ref.D) and np.allclose(dyn.K, ref.K)
+    assert np.allclose(np.diag(dyn.M), [21.75] * 3 + [4.255, 1.0, 4.255]), "M* of (3.59)"
+    assert np.allclose(np.diag(dyn.D), [360] * 3 + [77.6, 20, 77.6]), "D* of (3.59) (78 printed rounded, 77.6 in (3.57))"
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(6, 6))
+    full = A @ A.T + np.eye(6)  # a coupled EE inertia: M = M_o + G_1 full G_1^T
+    one = hold_dynamics(r[:1], 1.75, J_o, [full], EXPERIMENT_3_4_1)
+    G1 = np.block([[np.eye(3), np.zeros((3, 3))], [skew(r[0]), np.eye(3)]])
+    assert np.allclose(one.M, np.diag([1.75] * 3 + [0.055, 0.0, 0.055]) + G1 @ full @ G1.T)
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +70,7 @@ def test_estimated_models_settle_at_the_predicted_pose_within_the_bound(beam):
     phi = [1.1 * np.linalg.norm(e.nonlinear_effects(q, zero) - a.nonlinear_effects(q, zero))  # 10% margin
            for a, e, q in zip(true.arms, nominal.arms, nominal.q0)]
     fb = [disturbance_bounds(a, q, p) for a, q, p in zip(true.arms, nominal.q0, phi)]
-    F, T = net_disturbance(r, [f for f, _ in fb], [t for _, t in fb])
-    bound = object_bound(lin, F, T)
+    F, T = net_disturbance_bound(r, [f for f, _ in fb], [t for _, t in fb])
+    bound = ultimate_bound(lin, F, T)
     assert np.linalg.norm(dp, axis=1).max() <= bound.position, "object position left Theorem 7's bound"
     assert np.linalg.norm(dth, axis=1).max() <= bound.rotation, "object rotation left Theorem 7's bound"

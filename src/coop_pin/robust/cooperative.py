@@ -21,9 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from ..analysis import ApparentDynamics
 from ..grasp import grasp_matrix
 from ..system import CooperativeSystem
-from .objectbound import Impedance, LinearizedObject, linearized_object
+from .objectbound import Impedance, hold_dynamics
 
 
 def with_arms(system: CooperativeSystem, arms) -> CooperativeSystem:
@@ -87,15 +88,15 @@ def static_disturbance(true_arms, estimated_arms, q) -> np.ndarray:
     return np.array(out)
 
 
-def hold_linearization(system: CooperativeSystem, impedance: Impedance) -> LinearizedObject:
+def hold_linearization(system: CooperativeSystem, impedance: Impedance) -> ApparentDynamics:
     """(3.83) at ``system.q0`` with the arms' task inertias ``M^Lambda_i`` as EE inertias."""
     q0, wMo = system.q0, system.object_pose0
-    M_o = system.object.spatial_inertia(wMo.rotation)
-    return linearized_object(system.grasp_vectors(wMo), M_o, [a.task_inertia(q) for a, q in zip(system.arms, q0)],
-                             impedance)
+    J_o = wMo.rotation @ system.object.inertia @ wMo.rotation.T
+    return hold_dynamics(system.grasp_vectors(wMo), system.object.mass, J_o,
+                         [a.task_inertia(q) for a, q in zip(system.arms, q0)], impedance)
 
 
-def static_pose_error(lin: LinearizedObject, r, h_tilde) -> np.ndarray:
+def static_pose_error(lin: ApparentDynamics, r, h_tilde) -> np.ndarray:
     """``dx = K^-1 G h_tilde`` (6,), the equilibrium of (3.83) under a constant disturbance."""
     return np.linalg.solve(lin.K, grasp_matrix(r) @ np.asarray(h_tilde).reshape(-1))
 

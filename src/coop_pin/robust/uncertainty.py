@@ -22,7 +22,8 @@ from .batch import batch_inertia, batch_nonlinear
 BAD_SCALE = "{what} must be a non-negative relative error (float) or {n} positive factors; got {value!r}"
 BAD_PAYLOAD = "payload_mass must be >= 0 kg; got {value!r}"
 BAD_COM = "payload_com must be 3 coordinates (m, EE frame); got {value!r}"
-BAD_DIAGONAL = "diagonal estimate needs 0 < B_m <= B_M (bounds of the eigenvalues of Lambda^-1); got B_m={bm!r}, B_M={bM!r}"
+BAD_DIAGONAL = ("diagonal estimate needs 0 < B_m <= B_M (bounds of the eigenvalues of Lambda^-1); "
+                "got B_m={bm!r}, B_M={bM!r}")
 
 
 def _factors(scale, n: int, rng: np.random.Generator, what: str) -> np.ndarray:
