@@ -198,8 +198,8 @@ the peak-to-peak gains of (3.83). Three disturbance bounds: the torque error at 
 from coop_pin.scenario import load_scenario
 from coop_pin.simulate import simulate
 from coop_pin.robust import perturbed
-from coop_pin.analysis import net_disturbance_bound, ultimate_bound
-from coop_pin.robust.objectbound import EXPERIMENT_3_4_1
+from coop_pin.analysis import net_disturbance_bound
+from coop_pin.robust.objectbound import EXPERIMENT_3_4_1, peak_gains
 from coop_pin.robust.cooperative import (ComplianceHold, disturbance_bounds, hold_linearization,
                                          static_disturbance, static_pose_error, with_arms)
 
@@ -220,9 +220,8 @@ print("h_tilde_i at rest [f (N); t (N m)]:"); print(np.round(h, 4))
 print(f"static error K^-1 G h_tilde: dp = {np.round(dx[:3] * 1e3, 4)} mm, dtheta = {np.round(dx[3:] * 1e3, 4)} mrad")
 print(f"simulated at t = {traj.t[-1]:.1f} s: dp = {np.round(dp[-1] * 1e3, 4)} mm, dtheta = {np.round(dth[-1] * 1e3, 4)} mrad")
 assert np.linalg.norm(dp[-1] - dx[:3]) < 0.05 * np.linalg.norm(dx[:3])
-unit = [ultimate_bound(lin, 1.0, 0.0), ultimate_bound(lin, 0.0, 1.0)]
-print(f"peak-to-peak gains: {unit[0].position:.3g} m/N, {unit[1].position:.3g} m/(N m), "
-      f"{unit[0].rotation:.3g} rad/N, {unit[1].rotation:.3g} rad/(N m)")
+gains = peak_gains(lin)
+print("peak-to-peak gains of (3.83) [[m/N, m/(N m)], [rad/N, rad/(N m)]]:", np.round(gains.g, 6))
 
 zero = np.zeros(7)
 phi_local = [1.1 * np.linalg.norm(e.nonlinear_effects(q, zero) - a.nonlinear_effects(q, zero))
@@ -235,15 +234,38 @@ for label, phis, f_o in (("torque error at the pose +10%", phi_local, 0.0),
                          ("same + ||h_tilde_o|| = 5 N", phi_box, 5.0)):
     fb = [disturbance_bounds(a, q, p) for a, q, p in zip(true_arms, nominal.q0, phis)]
     F, T = net_disturbance_bound(r, [f for f, _ in fb], [t for _, t in fb], object_force=f_o)
-    b = ultimate_bound(lin, F, T)
+    bp, br = gains.bound(F, T)
     print(f"{label:40s} Phi_i = {np.round(phis, 3)} N m -> F {F:6.2f} N, T {T:6.2f} N m -> "
-          f"||dp|| <= {b.position * 1e3:7.2f} mm, ||dtheta|| <= {b.rotation * 1e3:7.2f} mrad")
-    assert obs_p <= b.position and obs_r <= b.rotation
+          f"||dp|| <= {bp * 1e3:7.2f} mm, ||dtheta|| <= {br * 1e3:7.2f} mrad")
+    assert obs_p <= bp and obs_r <= br
 print(f"observed max ||dp|| = {obs_p * 1e3:.3f} mm, max ||dtheta|| = {obs_r * 1e3:.3f} mrad (h_tilde_o = 0)")
 fig, ax = plt.subplots(figsize=(6, 3))
 ax.plot(traj.t, np.linalg.norm(dp, axis=1) * 1e3, label="||dp(t)|| simulated")
 ax.axhline(np.linalg.norm(dx[:3]) * 1e3, color="k", ls=":", label="||K^-1 G h_tilde|| (position)")
 ax.set_xlabel("t [s]"); ax.set_ylabel("mm"); ax.legend(fontsize=7); plt.tight_layout(); plt.show()"""),
+    md("""### The thesis' controller: position-based impedance with feedback linearization
+
+The same true arms under `coop_pin.control`'s position-based impedance (2.11) + (2.17) + (2.5)/(2.7)
+(virtual masses m_i = 10 kg, J_i = 0.5 kg m^2, inner joint PD K_P = 1000, 1 kHz), every arm
+linearized with its nominal model. Theorem 7 is evaluated with Theorem 5's M (virtual masses)
+and the same h_tilde bounds; the stiff inner loop absorbs most of the model error, so the
+bound (which treats it as a wrench entering (2.11)) is far from tight."""),
+    code("""from coop_pin.analysis import apparent_dynamics
+from coop_pin.control.experiment import LoopSettings, pose_errors, run_task
+from coop_pin.tasks import make_task
+
+res = run_task(true, make_task("hold", wMo0), 2.0, LoopSettings(), models=list(nominal.arms), record_every=10)
+dp_pbi, dth_pbi = pose_errors(res)
+J_o = wMo0.rotation @ nominal.object.inertia @ wMo0.rotation.T
+thesis_dyn = apparent_dynamics(r, [10.0] * 2, [0.5 * np.eye(3)] * 2, [180.0] * 2, [10.0] * 2, [300.0] * 2, [50.0] * 2,
+                               nominal.object.mass, J_o)
+fb = [disturbance_bounds(a, q, p) for a, q, p in zip(true_arms, nominal.q0, phi_local)]
+F, T = net_disturbance_bound(r, [f for f, _ in fb], [t for _, t in fb])
+bp, br = peak_gains(thesis_dyn).bound(F, T)
+print(f"position-based impedance, nominal models: max ||dp|| = {dp_pbi.max() * 1e3:.3f} mm, "
+      f"max angle = {dth_pbi.max() * 1e3:.3f} mrad; Theorem 7 bound (M of (3.36), F {F:.2f} N, T {T:.2f} N m): "
+      f"{bp * 1e3:.2f} mm, {br * 1e3:.2f} mrad")
+assert dp_pbi.max() <= bp and dth_pbi.max() <= br"""),
 ]
 nb = nbf.v4.new_notebook(cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3",
                                                               "language": "python"}})

@@ -8,10 +8,21 @@ from coop_pin.robust import perturbed
 from coop_pin.robust.cooperative import (ComplianceHold, disturbance_bounds, hold_linearization, static_disturbance,
                                          static_pose_error, with_arms)
 from coop_pin.analysis import apparent_dynamics, net_disturbance_bound, ultimate_bound
-from coop_pin.robust.objectbound import EXPERIMENT_3_4_1, hold_dynamics
+from coop_pin.control.experiment import LoopSettings, pose_errors, run_task
+from coop_pin.robust.objectbound import EXPERIMENT_3_4_1, hold_dynamics, peak_gains
 from coop_pin.scenario import load_scenario
 from coop_pin.simulate import simulate
 from coop_pin.spatial import skew
+from coop_pin.tasks import make_task
+
+
+def test_peak_gains_match_the_analysis_bound():
+    r = np.array([[0.0, -0.4, 0.0], [0.0, 0.4, 0.0]])
+    J_o = np.diag([0.055, 0.0, 0.055])
+    dyn = apparent_dynamics(r, [10.0] * 2, [0.5 * np.eye(3)] * 2, [180.0] * 2, [10.0] * 2, [300.0] * 2, [50.0] * 2,
+                            1.75, J_o)
+    ref = ultimate_bound(dyn, 3.0, 2.0)  # analysis default horizon (40 decays)
+    assert peak_gains(dyn).bound(3.0, 2.0) == pytest.approx((ref.position, ref.rotation), rel=1e-5)
 
 
 def test_full_ee_inertias_reduce_to_theorem_5_for_virtual_masses():
@@ -71,6 +82,26 @@ def test_estimated_models_settle_at_the_predicted_pose_within_the_bound(beam):
            for a, e, q in zip(true.arms, nominal.arms, nominal.q0)]
     fb = [disturbance_bounds(a, q, p) for a, q, p in zip(true.arms, nominal.q0, phi)]
     F, T = net_disturbance_bound(r, [f for f, _ in fb], [t for _, t in fb])
-    bound = ultimate_bound(lin, F, T)
-    assert np.linalg.norm(dp, axis=1).max() <= bound.position, "object position left Theorem 7's bound"
-    assert np.linalg.norm(dth, axis=1).max() <= bound.rotation, "object rotation left Theorem 7's bound"
+    position, rotation = peak_gains(lin).bound(F, T)
+    assert np.linalg.norm(dp, axis=1).max() <= position, "object position left Theorem 7's bound"
+    assert np.linalg.norm(dth, axis=1).max() <= rotation, "object rotation left Theorem 7's bound"
+
+
+def test_position_based_impedance_with_estimated_models_stays_within_the_bound(beam):
+    """The thesis' controller (coop_pin.control, FL with the nominal models) against Theorem 7
+    with Theorem 5's M (virtual masses of 3.4.1) and h_tilde_i = J_bar^T (Gamma_hat - Gamma)."""
+    nominal, true = beam
+    wMo0 = nominal.object_pose0
+    res = run_task(true, make_task("hold", wMo0), 1.0, LoopSettings(), models=list(nominal.arms), record_every=10)
+    dp, dth = pose_errors(res)
+    r = nominal.grasp_vectors(wMo0)
+    zero = np.zeros(7)
+    fb = [disturbance_bounds(a, q, 1.1 * np.linalg.norm(e.nonlinear_effects(q, zero) - a.nonlinear_effects(q, zero)))
+          for a, e, q in zip(true.arms, nominal.arms, nominal.q0)]
+    F, T = net_disturbance_bound(r, [f for f, _ in fb], [t for _, t in fb])
+    J_o = wMo0.rotation @ nominal.object.inertia @ wMo0.rotation.T
+    dyn = apparent_dynamics(r, [10.0] * 2, [0.5 * np.eye(3)] * 2, [180.0] * 2, [10.0] * 2, [300.0] * 2, [50.0] * 2,
+                            nominal.object.mass, J_o)
+    bound = ultimate_bound(dyn, F, T)
+    assert dp.max() > 1e-6, "the model error had no visible effect"
+    assert dp.max() <= bound.position and dth.max() <= bound.rotation, "outside Theorem 7's bound"

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..analysis import ApparentDynamics, apparent_dynamics
+from ..analysis import ApparentDynamics, apparent_dynamics, ultimate_bound
 from ..grasp import grasp_matrix
 
 
@@ -51,3 +51,29 @@ def hold_dynamics(r, m_o: float, J_o, ee_inertias, impedance: Impedance) -> Appa
     M[:3, :3] += m_o * np.eye(3)
     M[3:, 3:] += J_o
     return ApparentDynamics(M, unit.D, unit.K)
+
+
+@dataclass(frozen=True)
+class PeakGains:
+    """Theorem 7's bound is linear in the disturbance bounds: ``||dp|| <= g[0, 0] F + g[0, 1] T``,
+    ``||dtheta|| <= g[1, 0] F + g[1, 1] T`` (m/N, m/(N m); rad/N, rad/(N m))."""
+
+    g: np.ndarray
+
+    def bound(self, force: float, torque: float) -> tuple[float, float]:
+        """(position m, rotation rad) bounds for ``||f_Sigma|| <= force``, ``||t_Sigma|| <= torque``."""
+        p, r = self.g @ np.array([force, torque])
+        return float(p), float(r)
+
+
+def peak_gains(dyn: ApparentDynamics, horizon_decays: float = 12.0) -> PeakGains:
+    """The four gains of :func:`coop_pin.analysis.ultimate_bound` from two unit-bound calls.
+
+    ``horizon_decays = 12`` (the analysis default is 40) leaves a tail below ``e^-12`` of the
+    impulse response: the grasped arms' small rotational task inertia makes (3.83) stiff
+    (|eig| ~ 250 1/s for the Panda beam) and the analysis integrator's step count scales with
+    ``horizon_decays |eig|_max / decay``.
+    """
+    f = ultimate_bound(dyn, 1.0, 0.0, horizon_decays)
+    t = ultimate_bound(dyn, 0.0, 1.0, horizon_decays)
+    return PeakGains(np.array([[f.position, t.position], [f.rotation, t.rotation]]))
