@@ -18,6 +18,7 @@ import signal
 import subprocess
 from pathlib import Path
 
+import meshcat
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -112,8 +113,6 @@ def pages(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("browser")
     scene = export_html(system, traj, tmp / "scene.html", speed=1.0)
     window = OfflineWindow()
-    import meshcat
-
     pb._aim_camera(meshcat.Visualizer(window=window), system)  # same camera, nothing in the scene
     empty = tmp / "empty.html"
     empty.write_text(window.get_scene(), encoding="utf-8")
