@@ -3,19 +3,25 @@
 Checks what a user sees: the page renders both arms and the object (the screenshot differs
 from the same page with an empty scene, and robot-white pixels appear on both sides), and
 the browser's own meshcat animator holds one keyframe per recorded sample and, sought to its
-end, puts every animated node on its last keyframe. Skipped only when
-Chromium is missing outside CI; with ``CI=true`` a missing Chromium is a failure (``.ci/run``
-installs Debian's ``chromium``).
+end, puts every animated node on its last keyframe.
+
+One Chromium process is driven over the DevTools protocol (``--remote-debugging-pipe``): the
+test waits for the page's own "scene loaded" flag instead of guessing a time budget, and
+every wait has a deadline. Skipped only when Chromium is missing outside CI; with
+``CI=true`` a missing Chromium is a failure (``.ci/run`` installs Debian's ``chromium``).
 """
 
 from __future__ import annotations
 
+import base64
+import io
 import json
 import os
-import re
+import select
 import shutil
 import signal
 import subprocess
+import time
 from pathlib import Path
 
 import meshcat
@@ -29,15 +35,20 @@ from coop_pin.viz import playback as pb
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 SIZE = (640, 480)
-CHROMIUM_TIMEOUT_S = 240  # a run takes 5-20 s; the margin is for a heavily shared machine
+STEP_TIMEOUT_S = 180   # one page load takes 5-20 s; the margin is for a heavily shared machine
 CHANGED = 40           # a pixel "changed" when a channel differs by more than this (0-255)
 MIN_CHANGED = 0.03     # fraction of changed pixels scene vs. empty scene
 WHITE_MIN = 0.004      # fraction of robot-white pixels required in each image half
 CONTROLS_BAR = 24      # px: meshcat's "Open Controls" bar (white text) is cut off before analysis
-PROBE = """<script>
-window.addEventListener("meshcat-scene-loaded", function () { setTimeout(function () {
+LOADED = """new Promise(function (done) {
+  if (window.meshcatSceneLoaded) { done(true); return; }
+  window.addEventListener("meshcat-scene-loaded", function () { done(true); });
+}).then(function () { return new Promise(function (done) {
+  requestAnimationFrame(function () { requestAnimationFrame(function () { done(true); }); });
+}); })"""
+PROBE = """(function () {
   var a = viewer.animator, keys = [], detached = 0, err = 0;
-  a.seek(a.duration);  // the end state, whether or not headless frames advanced the clock
+  a.seek(a.duration);  // the end state, whatever the headless clock did
   a.actions.forEach(function (action) {
     var root = action.getRoot();
     if (!root.parent) { detached += 1; }
@@ -50,11 +61,85 @@ window.addEventListener("meshcat-scene-loaded", function () { setTimeout(functio
       }
     });
   });
-  document.title = "probe:" + JSON.stringify({actions: a.actions.length, keys: Array.from(new Set(keys)),
-                                              duration: a.duration, detached: detached, end_error: err});
-}, 500); });
-</script>
-"""
+  return {actions: a.actions.length, keys: Array.from(new Set(keys)), duration: a.duration,
+          detached: detached, end_error: err};
+})()"""
+
+
+class Browser:
+    """Headless Chromium on one page, driven over the DevTools protocol on a pipe (fds 3, 4)."""
+
+    def __init__(self, exe: str, profile: Path):
+        cmd_r, self._cmd_w = os.pipe()
+        self._out_r, out_w = os.pipe()
+
+        def child_fds():
+            os.dup2(cmd_r, 3)
+            os.dup2(out_w, 4)
+
+        self.proc = subprocess.Popen(
+            [exe, "--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+             "--hide-scrollbars", "--mute-audio", "--no-first-run", "--remote-debugging-pipe",
+             f"--user-data-dir={profile}", f"--window-size={SIZE[0]},{SIZE[1]}", "about:blank"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=child_fds, pass_fds=(3, 4),
+            start_new_session=True)
+        os.close(cmd_r)
+        os.close(out_w)
+        self._buffer, self._id = b"", 0
+        page = next(t for t in self.call("Target.getTargets")["targetInfos"] if t["type"] == "page")
+        self._session = self.call("Target.attachToTarget", targetId=page["targetId"], flatten=True)["sessionId"]
+        self.call("Page.enable", session=True)
+        self.call("Emulation.setDeviceMetricsOverride", session=True, width=SIZE[0], height=SIZE[1],
+                  deviceScaleFactor=1, mobile=False)
+
+    def call(self, method: str, session: bool = False, **params) -> dict:
+        """Send one command and return its result (events in between are skipped)."""
+        self._id += 1
+        message = {"id": self._id, "method": method, "params": params}
+        if session:
+            message["sessionId"] = self._session
+        os.write(self._cmd_w, json.dumps(message).encode() + b"\0")
+        deadline = time.monotonic() + STEP_TIMEOUT_S
+        while True:
+            reply = json.loads(self._read_message(deadline))
+            if reply.get("id") == self._id:
+                assert "error" not in reply, f"{method}: {reply['error']}"
+                return reply["result"]
+
+    def _read_message(self, deadline: float) -> bytes:
+        while b"\0" not in self._buffer:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([self._out_r], [], [], left)[0]:
+                pytest.fail(f"chromium did not answer within {STEP_TIMEOUT_S} s")
+            chunk = os.read(self._out_r, 1 << 20)
+            assert chunk, "chromium closed its DevTools pipe"
+            self._buffer += chunk
+        message, self._buffer = self._buffer.split(b"\0", 1)
+        return message
+
+    def evaluate(self, expression: str):
+        result = self.call("Runtime.evaluate", session=True, expression=expression, awaitPromise=True,
+                           returnByValue=True)
+        assert "exceptionDetails" not in result, result["exceptionDetails"]
+        return result["result"].get("value")
+
+    def open(self, page: Path) -> None:
+        """Navigate to ``page`` and wait until its meshcat scene is loaded and drawn twice."""
+        self.call("Page.navigate", session=True, url=page.as_uri())
+        assert self.evaluate(LOADED) is True
+
+    def screenshot(self) -> np.ndarray:
+        from PIL import Image
+
+        png = base64.b64decode(self.call("Page.captureScreenshot", session=True, format="png")["data"])
+        return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=int)[CONTROLS_BAR:]
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        self.proc.wait()
+        os.close(self._cmd_w)
+        os.close(self._out_r)
 
 
 @pytest.fixture(scope="module")
@@ -67,46 +152,9 @@ def chromium() -> str:
     return exe
 
 
-def run_chromium(exe: str, page: Path, *args: str) -> str:
-    """Run headless Chromium on ``page`` with a fresh profile; kill its process group on timeout.
-
-    A profile of its own per run: a second Chromium on a profile still locked by the first
-    hands its work to that instance instead of running. Returns stdout.
-    """
-    profile = page.parent / f"profile-{page.stem}-{len(list(page.parent.glob('profile-*')))}"
-    cmd = [exe, "--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-           "--hide-scrollbars", "--mute-audio", "--no-first-run", f"--user-data-dir={profile}",
-           f"--window-size={SIZE[0]},{SIZE[1]}", "--virtual-time-budget=5000", *args, page.as_uri()]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
-    try:
-        out, err = proc.communicate(timeout=CHROMIUM_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        pytest.fail(f"chromium did not finish {page.name} within {CHROMIUM_TIMEOUT_S} s")
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    assert proc.returncode == 0, f"chromium failed ({proc.returncode}): {err.decode(errors='replace')[-2000:]}"
-    return out.decode("utf-8", "replace")
-
-
-def screenshot(exe: str, page: Path) -> np.ndarray:
-    from PIL import Image
-
-    png = page.with_suffix(".png")
-    run_chromium(exe, page, f"--screenshot={png}")
-    return np.asarray(Image.open(png).convert("RGB"), dtype=int)[CONTROLS_BAR:]
-
-
-def white_fraction(img: np.ndarray) -> float:
-    """Share of light grey pixels (the Panda's links); meshcat's background is a blue gradient."""
-    r, g, b = img[..., 0], img[..., 1], img[..., 2]
-    return float(np.mean((np.minimum(r, g) > 170) & (np.abs(r - b) < 30) & (np.abs(r - g) < 30)))
-
-
 @pytest.fixture(scope="module")
-def pages(tmp_path_factory):
-    """The exported dual-Panda lift (5 samples) and the same page with an empty scene."""
+def seen(chromium, tmp_path_factory):
+    """Export a dual-Panda lift (5 samples) and an empty scene with the same camera; look at both."""
     system = load_scenario(ROBOTS / "dual_panda_beam.toml")
     poses = [system.object_pose0 * pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.1 * s])) for s in np.linspace(0, 1, 5)]
     traj = kinematic_trajectory(system, poses, dt=0.1)
@@ -116,12 +164,26 @@ def pages(tmp_path_factory):
     pb._aim_camera(meshcat.Visualizer(window=window), system)  # same camera, nothing in the scene
     empty = tmp / "empty.html"
     empty.write_text(window.get_scene(), encoding="utf-8")
-    return tmp, scene, empty, traj
+    browser = Browser(chromium, tmp / "profile")
+    try:
+        browser.open(scene.path)
+        shot = browser.screenshot()
+        probe = browser.evaluate(PROBE)
+        browser.open(empty)
+        blank = browser.screenshot()
+    finally:
+        browser.close()
+    return {"shot": shot, "blank": blank, "probe": probe, "traj": traj}
 
 
-def test_browser_shows_both_arms_and_the_object(chromium, pages):
-    tmp, scene, empty, _ = pages
-    shot, blank = screenshot(chromium, scene.path), screenshot(chromium, empty)
+def white_fraction(img: np.ndarray) -> float:
+    """Share of light grey pixels (the Panda's links); meshcat's background is a blue gradient."""
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    return float(np.mean((np.minimum(r, g) > 170) & (np.abs(r - b) < 30) & (np.abs(r - g) < 30)))
+
+
+def test_browser_shows_both_arms_and_the_object(seen):
+    shot, blank = seen["shot"], seen["blank"]
     assert shot.shape == blank.shape == (SIZE[1] - CONTROLS_BAR, SIZE[0], 3)
     changed = float(np.mean(np.abs(shot - blank).max(axis=2) > CHANGED))
     assert changed > MIN_CHANGED, f"only {changed:.1%} of pixels differ from an empty scene: nothing rendered?"
@@ -131,14 +193,8 @@ def test_browser_shows_both_arms_and_the_object(chromium, pages):
     assert white_fraction(blank) < WHITE_MIN / 10, "the empty scene should have no robot-white pixels"
 
 
-def test_browser_animation_has_one_keyframe_per_sample(chromium, pages):
-    tmp, scene, _, traj = pages
-    probed = tmp / "probed.html"
-    probed.write_text(scene.path.read_text(encoding="utf-8").replace("</body>", PROBE + "</body>"), encoding="utf-8")
-    dom = run_chromium(chromium, probed, "--dump-dom")
-    found = re.search(r"<title>probe:(.*?)</title>", dom)
-    assert found, "the probe never ran: the page did not load its scene"
-    probe = json.loads(found.group(1).replace("&quot;", '"'))
+def test_browser_animation_has_one_keyframe_per_sample(seen):
+    probe, traj = seen["probe"], seen["traj"]
     assert probe["keys"] == [len(traj.t)], f"keyframes per track {probe['keys']}, expected {len(traj.t)}"
     assert probe["actions"] >= 2 * 11 + 1, "every arm mesh and the object must be animated"
     assert probe["duration"] == pytest.approx(traj.t[-1] - traj.t[0])

@@ -10,7 +10,8 @@ One deliberate difference from meshcat's own ``static_html()``: the commands run
 the other, animations last. meshcat's page fires them all at once, so an animation can bind
 to a node's placeholder before ``set_object`` replaces it, and those meshes then never move
 (seen with the Panda meshes: part of an arm frozen while the rest plays). When every command
-has run, the page dispatches a ``meshcat-scene-loaded`` event on ``window``.
+has run, the page sets ``window.meshcatSceneLoaded = true`` and dispatches a
+``meshcat-scene-loaded`` event on ``window``.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ HTML_TEMPLATE = """<!DOCTYPE html>
                     const response = await fetch(url);
                     viewer.handle_command_bytearray(new Uint8Array(await response.arrayBuffer()));
                 }}
+                window.meshcatSceneLoaded = true;
                 window.dispatchEvent(new Event("meshcat-scene-loaded"));
             }})();
         </script>
