@@ -18,6 +18,7 @@ import umsgpack
 
 from coop_pin import load_scenario
 from coop_pin.viz import MeshcatServer, kinematic_trajectory, play_live, visualizer
+from coop_pin.viz import server as server_module
 
 pytestmark = pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs Linux /proc to inspect sockets")
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
@@ -118,3 +119,35 @@ def test_play_live_without_a_visualizer_starts_and_stops_its_own_server(panda):
     frames = play_live(panda, traj, speed=2.0, rate_hz=1000.0, on_ready=play_once)
     assert len(seen) == 2 and len(seen[0]) == 1, "play_live must run exactly one server while playing"
     assert frames == 11
+
+
+def test_a_server_that_dies_at_start_is_reported_with_its_exit_code(monkeypatch):
+    monkeypatch.setattr(server_module.sys, "executable", "/bin/false")
+    with pytest.raises(RuntimeError, match=re.escape(server_module.SERVER_EXITED.split("(")[0])):
+        MeshcatServer()
+
+
+def test_a_silent_server_is_killed_after_the_start_timeout(monkeypatch, tmp_path):
+    silent = tmp_path / "silent"
+    silent.write_text("#!/bin/sh\nexec sleep 60\n")
+    silent.chmod(0o755)
+    monkeypatch.setattr(server_module.sys, "executable", str(silent))
+    monkeypatch.setattr(server_module, "START_TIMEOUT_S", 0.5)
+    with pytest.raises(RuntimeError, match=re.escape(server_module.SERVER_SILENT.format(timeout=0.5))):
+        MeshcatServer()
+    sleepers = [p for p in Path("/proc").iterdir() if p.name.isdigit() and _cmdline(p) == b"sleep\x0060\x00"]
+    assert not [p for p in sleepers if _parent(p) == os.getpid()], "the silent server was left running"
+
+
+def _cmdline(proc: Path) -> bytes:
+    try:
+        return (proc / "cmdline").read_bytes()
+    except OSError:
+        return b""
+
+
+def _parent(proc: Path) -> int:
+    try:
+        return int((proc / "stat").read_text().rsplit(")", 1)[1].split()[1])
+    except (OSError, ValueError):
+        return -1

@@ -15,13 +15,18 @@ from __future__ import annotations
 import atexit
 import contextlib
 import os
+import select
 import subprocess
 import sys
+import tempfile
+import time
 
 import meshcat
 
 HOST = "127.0.0.1"
 SERVER_EXITED = "the meshcat server exited before announcing its URLs (exit code {rc}): {err}"
+SERVER_SILENT = "the meshcat server did not announce its URLs within {timeout:g} s; it was killed"
+START_TIMEOUT_S = 30.0
 
 
 class MeshcatServer:
@@ -42,9 +47,10 @@ class MeshcatServer:
     """
 
     def __init__(self):
+        self._stderr = tempfile.TemporaryFile()  # a file, not a pipe: a long session cannot fill it up
         self.proc = subprocess.Popen(
             [sys.executable, "-u", "-m", "coop_pin.viz.server"],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_child_env(), start_new_session=True,
+            stdout=subprocess.PIPE, stderr=self._stderr, env=_child_env(), start_new_session=True,
         )
         atexit.register(self.close)
         try:
@@ -56,15 +62,23 @@ class MeshcatServer:
             raise
 
     def _read_urls(self) -> tuple[str, str]:
-        urls = {}
+        """The two ``key=value`` lines the server prints first, within :data:`START_TIMEOUT_S`."""
+        fd, text, deadline = self.proc.stdout.fileno(), b"", time.monotonic() + START_TIMEOUT_S
+        urls: dict[str, str] = {}
         while len(urls) < 2:
-            line = self.proc.stdout.readline().decode("utf-8").strip()
-            if not line and self.proc.poll() is not None:
-                err = self.proc.stderr.read().decode("utf-8", "replace")[-2000:]
+            if not select.select([fd], [], [], max(0.0, deadline - time.monotonic()))[0]:
+                raise RuntimeError(SERVER_SILENT.format(timeout=START_TIMEOUT_S))
+            chunk = os.read(fd, 4096)
+            if not chunk:
+                self.proc.wait()
+                self._stderr.seek(0)
+                err = self._stderr.read().decode("utf-8", "replace")[-2000:]
                 raise RuntimeError(SERVER_EXITED.format(rc=self.proc.returncode, err=err))
-            key, _, value = line.partition("=")
-            if key in ("zmq_url", "web_url"):
-                urls[key] = value
+            text += chunk
+            for line in text.decode("utf-8", "replace").splitlines()[: text.count(b"\n")]:
+                key, _, value = line.strip().partition("=")
+                if key in ("zmq_url", "web_url"):
+                    urls[key] = value
         return urls["zmq_url"], urls["web_url"]
 
     @property
@@ -81,8 +95,8 @@ class MeshcatServer:
         if self.proc.poll() is None:
             self.proc.kill()
         self.proc.wait()
-        for stream in (self.proc.stdout, self.proc.stderr):
-            stream.close()
+        self.proc.stdout.close()
+        self._stderr.close()
         atexit.unregister(self.close)
 
     def __enter__(self) -> "MeshcatServer":
