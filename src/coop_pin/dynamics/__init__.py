@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dpotrf
 
 from ..arm import SingularPoseError
 from .gauss import (TaskTerms, gauss_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1,
@@ -65,7 +66,7 @@ def constrained_dynamics(system, q, v, tau, method: str = "gauss", baumgarte=Non
     """
     if method not in METHODS:
         raise ValueError(UNKNOWN_METHOD.format(method=method, methods=METHODS))
-    Q, V, T = (_stacked(system, x, name) for x, name in ((q, "q"), (v, "v"), (tau, "tau")))
+    Q, V, T = _stacked(system, q, v, tau)
     baumgarte = _check_baumgarte(baumgarte)
     if method == "gauss":
         terms = task_terms(system, Q, V, T, baumgarte)
@@ -89,26 +90,37 @@ def check_regular_arms(system, J) -> None:
     """
     stack = stack_for(system)
     JJt = J @ np.swapaxes(J, 1, 2)
-    try:                                   # Cholesky of J J^T - tol^2 I exists iff sigma_min > tol
-        np.linalg.cholesky(JJt - stack.singular_shift)
-    except np.linalg.LinAlgError:
-        sigma_min = np.sqrt(np.maximum(np.linalg.eigvalsh(JJt)[:, 0], 0.0))
-        i = int(np.argmax(sigma_min < stack.singular_tol))
-        raise SingularPoseError(system.arms[i].name, float(sigma_min[i]), float(stack.singular_tol[i])) from None
+    for i, A in enumerate(JJt - stack.singular_shift):   # Cholesky exists iff sigma_min(J_i) > tol_i
+        if dpotrf(A)[1] != 0:
+            sigma_min = float(np.sqrt(max(np.linalg.eigvalsh(JJt[i])[0], 0.0)))
+            raise SingularPoseError(system.arms[i].name, sigma_min, float(stack.singular_tol[i]))
 
 
-def _stacked(system, x, name) -> np.ndarray:
-    """Per-arm arrays -> one float vector of length sum(nv), with clear errors for bad input."""
-    if len(x) != system.N:
-        raise ValueError(WRONG_COUNT.format(name=name, got=len(x), N=system.N))
+def _stacked(system, q, v, tau):
+    """Per-arm arrays -> three float vectors of length sum(nv), with clear errors for bad input."""
+    nv = stack_for(system).nv
+    for x, name in ((q, "q"), (v, "v"), (tau, "tau")):
+        if len(x) != system.N:
+            raise ValueError(WRONG_COUNT.format(name=name, got=len(x), N=system.N))
+    try:
+        flat = np.concatenate([*q, *v, *tau])
+        ok = flat.ndim == 1 and [len(x) for x in q] == nv and [len(x) for x in v] == nv and [len(x) for x in tau] == nv
+    except (ValueError, TypeError):
+        ok = False
+    if not ok or not np.isfinite(flat).all():
+        for x, name in ((q, "q"), (v, "v"), (tau, "tau")):
+            _check_per_arm(system, x, name)
+    n = len(flat) // 3
+    flat = flat.astype(float, copy=False)
+    return flat[:n], flat[n:2 * n], flat[2 * n:]
+
+
+def _check_per_arm(system, x, name) -> None:
     for i, (arm, xi) in enumerate(zip(system.arms, x)):
         if np.shape(xi) != (arm.nv,):
             raise ValueError(WRONG_SHAPE.format(name=name, i=i, shape=np.shape(xi), n=arm.nv, arm=arm.name))
-    flat = np.concatenate(x).astype(float, copy=False)
-    if not np.isfinite(flat).all():
-        i = next(k for k, xi in enumerate(x) if not np.isfinite(xi).all())
-        raise ValueError(NON_FINITE.format(name=name, i=i, arm=system.arms[i].name, value=np.asarray(x[i])))
-    return flat
+        if not np.isfinite(np.asarray(xi, dtype=float)).all():
+            raise ValueError(NON_FINITE.format(name=name, i=i, arm=arm.name, value=np.asarray(xi)))
 
 
 def _check_baumgarte(value):

@@ -88,21 +88,27 @@ class ChainTerms(ObjectTerms):
         return len(self.nv)
 
 
-_S_ROWS, _S_COLS = np.array([3, 3, 4, 4, 5, 5]), np.array([1, 2, 0, 2, 0, 1])
+_S_FLAT = np.array([19, 20, 24, 26, 30, 31])          # (row, col) (3,1) (3,2) (4,0) (4,2) (5,0) (5,1) of 6x6
 _S_PICK, _S_SIGN = np.array([2, 1, 2, 0, 1, 0]), np.array([-1.0, 1.0, 1.0, -1.0, -1.0, 1.0])
+_EYE_STACKS: dict = {}
 
 
 def grasp_blocks(r: np.ndarray) -> np.ndarray:
     """Blocks ``G_i = [[I, 0], [S(r_i), I]]`` of the grasp matrix (2.45), shape (N, 6, 6)."""
-    G = np.zeros((len(r), 6, 6))
-    G[:, range(6), range(6)] = 1.0
-    G[:, _S_ROWS, _S_COLS] = r[:, _S_PICK] * _S_SIGN
-    return G
+    N = len(r)
+    if N not in _EYE_STACKS:
+        _EYE_STACKS[N] = np.tile(_EYE6.ravel(), (N, 1))
+    G = _EYE_STACKS[N].copy()
+    G[:, _S_FLAT] = r[:, _S_PICK] * _S_SIGN
+    return G.reshape(N, 6, 6)
 
 
 def object_bias_wrench(mass: float, inertia_world: np.ndarray, omega: np.ndarray, gravity) -> np.ndarray:
     """``h_o^Sigma = -C_o x_dot_o - h_g = [m g; -w x (I w)]`` of (2.26), (2.28), world axes."""
-    return np.concatenate([mass * np.asarray(gravity, float), -cross(omega, inertia_world @ omega)])
+    h = np.empty(6)
+    h[:3] = mass * np.asarray(gravity, float)
+    h[3:] = -cross(omega, inertia_world @ omega)
+    return h
 
 
 def object_terms(system, stack, baumgarte=None, J=None, V=None) -> ObjectTerms:
@@ -118,18 +124,19 @@ def object_terms(system, stack, baumgarte=None, J=None, V=None) -> ObjectTerms:
     r = stack.grasp_points @ R.T                                  # r_i = wRo ^o r_i (2.30)
     w = tw1[3:]
     Sw = skew3(w)
-    twist_o = np.concatenate([tw1[:3] - Sw @ r[0], w])
+    twist_o = tw1.copy()
+    twist_o[:3] -= Sw @ r[0]
     b = np.zeros((len(r), 6))
     b[:, :3] = r @ (Sw @ Sw).T                                    # S(w) S(w) r_i (2.41)
     if baumgarte is not None:
         e, e_dot = closure_errors(system, stack, J, V, wMo, twist_o, r)
         b -= baumgarte[0] * e_dot + baumgarte[1] * e
-    obj = system.object
-    M_o = np.zeros((6, 6))
-    M_o[:3, :3] = obj.mass * np.eye(3)
-    M_o[3:, 3:] = R @ obj.inertia @ R.T
-    return ObjectTerms(wMo, twist_o, r, grasp_blocks(r), b, M_o,
-                       object_bias_wrench(obj.mass, M_o[3:, 3:], w, system.gravity))
+    M_o = stack.object_inertia.copy()                             # diag(m I, wRo I_o wRo^T) (2.24)
+    I_w = R @ system.object.inertia @ R.T
+    M_o[3:, 3:] = I_w
+    h_o_sigma = stack.object_weight.copy()                        # [m g; -w x (I w)] (2.26), (2.28)
+    h_o_sigma[3:] = -cross(w, I_w @ w)
+    return ObjectTerms(wMo, twist_o, r, grasp_blocks(r), b, M_o, h_o_sigma)
 
 
 def closure_errors(system, stack, J, V, wMo, twist_o, r):
