@@ -254,6 +254,12 @@ def test_bad_speed_is_named(panda, lift, tmp_path, speed):
     assert not list(tmp_path.iterdir()), "nothing is written for bad input"
 
 
+@pytest.mark.parametrize("rate", [0.0, float("inf")])
+def test_bad_live_rate_is_named_before_a_server_starts(panda, lift, rate):
+    with pytest.raises(ValueError, match=re.escape(pb.BAD_RATE.format(rate=rate))):
+        pb.play_live(panda, lift, rate_hz=rate)
+
+
 def test_trajectory_npz_round_trip_and_missing_keys(lift, tmp_path):
     path = tmp_path / "lift.npz"
     np.savez(path, t=lift.t, q=lift.q, object_pose=lift.object_pose, meta=np.array('{"system": "x"}'))

@@ -28,6 +28,7 @@ BAD_TIME = "t must be a 1-D array of at least 1 strictly increasing finite time 
 BAD_SHAPE = "{name} must have shape {expected}, got {shape}"
 BAD_QUAT = "object_pose[{k}] has quaternion norm {norm:.3g}; expected a unit quaternion (x, y, z, w)"
 BAD_SPEED = "speed must be a positive finite playback factor, got {speed!r}"
+BAD_RATE = "rate_hz must be a positive finite frame rate (1/s), got {rate!r}"
 MISSING_KEY = "{path} has no array {key!r}; a trajectory .npz needs t, q, object_pose (wrenches optional)"
 
 
@@ -138,6 +139,20 @@ def export_html(system: CooperativeSystem, traj, path, speed: float = 1.0, inter
     One keyframe per sample at time ``(t_k - t_0) / speed``; the page autoplays once and
     stays on the last sample. The file is written atomically (temporary file, ``os.replace``).
     A two-Panda scene is about 30 MB (the meshes are inlined).
+
+    Parameters
+    ----------
+    traj : Trajectory-like
+        ``t`` (T,), ``q`` (T, N, n), ``object_pose`` (T, 7), optional ``wrenches`` (T, N, 6).
+    path : str or Path
+        Output ``.html``.
+    speed : float
+        Playback speed factor (1 = real time).
+    internal : ndarray, shape (T, N, 6), optional
+        Internal EE wrenches, drawn as a second set of force arrows.
+    ghosts : dict of str -> Ghost, optional
+        Desired poses drawn as translucent ghost frames.
+    style : SceneStyle
     """
     speed = _check_speed(speed)
     playback = Playback.of(system, traj, internal, ghosts)
@@ -173,6 +188,8 @@ def play_live(system: CooperativeSystem, traj, vis: meshcat.Visualizer | None = 
         Number of frames displayed.
     """
     speed = _check_speed(speed)
+    if not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise ValueError(BAD_RATE.format(rate=rate_hz))
     playback = Playback.of(system, traj, internal, ghosts)
     shown = 0
     with visualizer(vis) as v:
