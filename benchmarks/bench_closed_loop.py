@@ -5,7 +5,7 @@ Run from the repository root::
     PYTHONPATH=src python benchmarks/bench_closed_loop.py [--duration 10] [--repeats 3] [--out FILE]
 
 Target (issue 4): 10 s of simulated time in <= 2 s of wall time on the 2-core container.
-Measured side by side in one process (medians over ``--repeats``):
+Measured side by side in one process (median and minimum over ``--repeats``):
 
 1. the full loop (``lift`` task, position-based impedance, Pinocchio constraint dynamics,
    semi-implicit Euler at the control period, Baumgarte (40, 400), recording every 100th
@@ -45,26 +45,28 @@ TARGET_S = 2.0
 CALLS = 2000
 
 
-def per_call_us(fn, calls=CALLS, repeats=3) -> float:
-    """Median over ``repeats`` of the mean time of one call, microseconds."""
+def per_call_us(fn, calls=CALLS, repeats=5) -> tuple[float, float]:
+    """(median, min) over ``repeats`` of the mean time of one call, microseconds; the minimum is
+    the least disturbed by other jobs on the shared machine (timeit's convention)."""
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         for _ in range(calls):
             fn()
         times.append((time.perf_counter() - t0) / calls * 1e6)
-    return float(np.median(times))
+    return float(np.median(times)), float(np.min(times))
 
 
-def full_loop(system, task, duration, repeats, method) -> tuple[float, float]:
-    """Median wall time and median process CPU time (s) of the whole loop."""
+def full_loop(system, task, duration, repeats, method) -> dict:
+    """Median and minimum wall time and process CPU time (s) of the whole loop."""
     settings = LoopSettings(method=method)
     walls, cpus = [], []
     for _ in range(repeats):
         c0 = time.process_time()
         walls.append(run_task(system, task, duration, settings, record_every=100, reachability=False).wall_time)
         cpus.append(time.process_time() - c0)
-    return float(np.median(walls)), float(np.median(cpus))
+    return {f"wall_{method}_median_s": float(np.median(walls)), f"wall_{method}_min_s": float(np.min(walls)),
+            f"cpu_{method}_median_s": float(np.median(cpus)), f"cpu_{method}_min_s": float(np.min(cpus))}
 
 
 def parts(system, task) -> dict:
@@ -77,11 +79,14 @@ def parts(system, task) -> dict:
     for c, qi, vi in zip(ctrls, q, v):
         c.reset(qi, vi)
     meas = [ArmMeasurement(0.5, qi, vi, s.wrench) for qi, vi, s in zip(q, v, sp)]
-    out = {"coordinator_us": per_call_us(lambda: coord(0.5)),
-           "controllers_us": per_call_us(lambda: [c(m, s) for c, m, s in zip(ctrls, meas, sp)])}
+    timed = {"coordinator": lambda: coord(0.5),
+             "controllers": lambda: [c(m, s) for c, m, s in zip(ctrls, meas, sp)]}
     for method in ("pinocchio", "gauss"):
         sim = Simulator(system, method=method, integrator="euler", baumgarte=(40.0, 400.0), project=False)
-        out[f"plant_step_{method}_us"] = per_call_us(lambda: sim.step(q, v, tau, 1e-3), calls=CALLS // 2)
+        timed[f"plant_step_{method}"] = lambda sim=sim: sim.step(q, v, tau, 1e-3)
+    out = {}
+    for name, fn in timed.items():
+        out[f"{name}_median_us"], out[f"{name}_min_us"] = per_call_us(fn, calls=CALLS // 2)
     return out
 
 
@@ -96,11 +101,12 @@ def main(argv=None) -> int:
     res = {"machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.python_version()}",
            "duration_s": args.duration, "rate_hz": 1000.0, "target_wall_s": TARGET_S}
     res.update(parts(system, task))
-    res["load_average_1min"] = os.getloadavg()[0]
+    res["load_average_1min_before"] = os.getloadavg()[0]
     for method in ("pinocchio", "gauss"):
-        res[f"wall_{method}_s"], res[f"cpu_{method}_s"] = full_loop(system, task, args.duration, args.repeats, method)
-    res["per_step_pinocchio_us"] = res["wall_pinocchio_s"] / (args.duration * 1000.0) * 1e6
-    res["ratio_to_target"] = res["wall_pinocchio_s"] / TARGET_S
+        res.update(full_loop(system, task, args.duration, args.repeats, method))
+    res["load_average_1min_after"] = os.getloadavg()[0]
+    res["ratio_to_target_median"] = res["wall_pinocchio_median_s"] / TARGET_S
+    res["ratio_to_target_min"] = res["wall_pinocchio_min_s"] / TARGET_S
     for k, val in res.items():
         print(f"{k:26s} {val:.4g}" if isinstance(val, float) else f"{k:26s} {val}")
     if args.out is not None:
