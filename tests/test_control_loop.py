@@ -18,7 +18,8 @@ import pinocchio as pin
 import pytest
 
 from coop_pin.control import ObjectCoordinator, ImpedanceParams, perturbed_arm
-from coop_pin.control.experiment import LoopSettings, kernel_wrenches, pose_errors, run_task, summarize
+from coop_pin.control.experiment import (LoopSettings, definition1_internal_wrenches, kernel_wrenches, pose_errors,
+                                         run_task, summarize)
 from coop_pin.control.ideal_model import IdealImpedanceModel
 from coop_pin.control.loop import (BAD_COUNT, BAD_DURATION, BAD_RATE, ForceTorqueSensor, check_loop_settings,
                                    run_closed_loop)
@@ -42,7 +43,7 @@ def beam(systems):
 def lift_runs(beam):
     """The fast lift without and with a 10 N squeeze along the beam (object axes)."""
     task = make_task("lift", beam.object_pose0, **FAST)
-    plain = run_task(beam, task, 2.0)
+    plain = run_task(beam, task, 2.0, coordinator=ObjectCoordinator.from_system(beam, task))
     z = np.zeros(6)
     z[1] = SQUEEZE                                        # along the beam: EE 1 -> EE 2 is +y_o
     squeeze = run_task(beam, task, 2.0, coordinator=ObjectCoordinator.from_system(beam, task, z=z),
@@ -74,6 +75,10 @@ def test_theorem4_tracks_without_internal_wrenches(beam, lift_runs):
     assert s.internal_force_peak < INTERNAL_TOL and s.internal_torque_peak < INTERNAL_TOL, f"internal wrench {s}"
     dh = np.abs(run.trajectory.wrenches - run.desired_wrenches).max()
     assert dh < 0.05, f"h_i must equal the allocated h_i^d (3.16) within 0.05 N, got {dh:.3g}"
+    coord = ObjectCoordinator.from_system(beam, lift_runs[0])
+    coord.start([arm.ee_pose(q) for arm, q in zip(beam.arms, beam.q0)])
+    h310 = np.abs(definition1_internal_wrenches(beam, run, coord, ImpedanceParams())).max()
+    assert h310 < INTERNAL_TOL, f"internal wrench of Definition 1 (3.10) up to {h310:.3g}"
 
 
 def test_theorem8_squeeze_is_realized_and_motion_unchanged(beam, lift_runs):
