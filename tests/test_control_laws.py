@@ -160,7 +160,8 @@ def test_ee_kinematics_matches_arm(panda):
     v = rng.normal(size=7)
     wMee, J, bias = ee_kinematics(arm, Q, v)
     assert np.allclose(wMee.homogeneous, arm.ee_pose(Q).homogeneous, atol=ALG_TOL)
-    assert np.allclose(J, arm.jacobian(Q), atol=ALG_TOL) and np.allclose(bias, arm.bias_acceleration(Q, v), atol=ALG_TOL)
+    assert np.allclose(J, arm.jacobian(Q), atol=ALG_TOL)
+    assert np.allclose(bias, arm.bias_acceleration(Q, v), atol=ALG_TOL)
 
 
 def test_admittance_settles_at_static_deflection(panda):

@@ -21,8 +21,8 @@ from coop_pin.control import ObjectCoordinator, ImpedanceParams, perturbed_arm
 from coop_pin.control.experiment import (LoopSettings, definition1_internal_wrenches, kernel_wrenches, pose_errors,
                                          run_task, summarize)
 from coop_pin.control.ideal_model import IdealImpedanceModel
-from coop_pin.control.loop import (BAD_COUNT, BAD_DURATION, BAD_RATE, ForceTorqueSensor, check_loop_settings,
-                                   run_closed_loop)
+from coop_pin.control.loop import (BAD_COUNT, BAD_DURATION, BAD_RATE, BAD_RECORD, ForceTorqueSensor,
+                                   check_loop_settings, run_closed_loop)
 from coop_pin.grasp import relative_constraint_matrix
 from coop_pin.tasks import make_task
 
@@ -170,7 +170,8 @@ def test_controllers_see_only_their_own_arm(beam):
 
         def __call__(self, meas, sp):
             seen.append((self.i, meas.q.copy()))
-            return beam.arms[self.i].nonlinear_effects(meas.q, meas.v) - beam.arms[self.i].jacobian(meas.q).T @ sp.wrench
+            arm = beam.arms[self.i]
+            return arm.nonlinear_effects(meas.q, meas.v) - arm.jacobian(meas.q).T @ sp.wrench
 
     task = make_task("hold", beam.object_pose0)
     coord = ObjectCoordinator.from_system(beam, task)
@@ -191,6 +192,9 @@ def test_bad_loop_settings_fail_before_simulation(beam):
     with pytest.raises(ValueError) as e:
         run_closed_loop(beam, coord, [None], 1.0, simulator=object())
     assert str(e.value) == BAD_COUNT.format(n=1, N=2)
+    with pytest.raises(ValueError) as e:
+        run_closed_loop(beam, coord, [None, None], 1.0, simulator=object(), record_every=0)
+    assert str(e.value) == BAD_RECORD.format(value=0)
     with pytest.raises(ValueError, match="not reachable"):
         run_task(beam, make_task("lift", beam.object_pose0, delta=(0.0, 0.0, 1.5)), 1.0)
 

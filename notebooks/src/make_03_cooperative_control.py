@@ -91,8 +91,8 @@ ref.start([a.ee_pose(q) for a, q in zip(beam.arms, beam.q0)])
 ideal = IdealImpedanceModel(beam, ref, ImpedanceParams()).simulate(1.5, 5e-3)
 rows = []
 for kp in (1e2, 1e3, 1e4):
-    r = run_task(beam, rot, 1.5, LoopSettings(kp=kp), coordinator=ObjectCoordinator.from_system(beam, rot, grasps=short),
-                 record_every=5, reachability=False)
+    biased = ObjectCoordinator.from_system(beam, rot, grasps=short)
+    r = run_task(beam, rot, 1.5, LoopSettings(kp=kp), coordinator=biased, record_every=5, reachability=False)
     P = r.trajectory.object_pose
     rows.append((kp, np.linalg.norm(P[:, :3] - ideal.object_pose[:, :3], axis=1).max(),
                  max(np.linalg.norm(pin.log3(R(a) @ R(b).T)) for a, b in zip(P, ideal.object_pose)),
@@ -118,7 +118,8 @@ for scale in (0.9, 1.1):
     ez = np.array([pin.log3(R(a) @ R(b).T)[2] for a, b in zip(r.trajectory.object_pose, r.object_pose_desired)])
     f = along_beam(beam, r, kernel_wrenches(beam, r))
     signs[scale] = (np.sign(f[-1]), np.sign(ez[-1]))
-    ax[0].plot(r.trajectory.t, ez, label=f"L_hat = {scale} L"); ax[1].plot(r.trajectory.t, f, label=f"L_hat = {scale} L")
+    ax[0].plot(r.trajectory.t, ez, label=f"L_hat = {scale} L")
+    ax[1].plot(r.trajectory.t, f, label=f"L_hat = {scale} L")
     print(f"L_hat = {scale} L: internal force {f[-1]:+.3f} N (> 0 squeeze), orientation error {ez[-1]:+.4f} rad")
 ax[0].set_ylabel("orientation error about z (rad)"); ax[1].set_ylabel("internal force along beam (N)")
 for a in ax:

@@ -54,7 +54,8 @@ def cmd_simulate(args) -> int:
     print(f"scenario {system.name!r}, task {task.name!r} (T = {task.T:g} s), {args.duration:g} s at "
           f"{settings.rate:g} Hz, controller {settings.controller} (K_P = {settings.kp:g})")
     print(f"  object position error   peak {s.position_error_peak:.3e} m    final {s.position_error_final:.3e} m")
-    print(f"  object orientation error peak {s.orientation_error_peak:.3e} rad  final {s.orientation_error_final:.3e} rad")
+    print(f"  object orientation error peak {s.orientation_error_peak:.3e} rad  "
+          f"final {s.orientation_error_final:.3e} rad")
     print(f"  peak internal wrench (Ker G part) {s.internal_force_peak:.3e} N, {s.internal_torque_peak:.3e} N m")
     print(f"  max grasp constraint residual {s.residual_peak:.3e} (m, rad)")
     print(f"  wall time {s.wall_time:.2f} s, real-time factor {s.realtime_factor:.2f}")

@@ -25,6 +25,7 @@ BAD_RATE = "control rate must be a finite number > 0 Hz, got {value!r}"
 BAD_DURATION = "duration must be a finite number > 0 s and at least one control period (1/rate = {dt} s), got {value!r}"
 BAD_SUBSTEPS = "substeps must be an integer >= 1, got {value!r}"
 BAD_COUNT = "got {n} controllers for a system of N = {N} arms"
+BAD_RECORD = "record_every must be an integer >= 1, got {value!r}"
 BAD_SENSOR = "F/T {name} must be finite with shape (6,) or (N, 6) = ({N}, 6), got shape {shape}"
 
 
@@ -137,6 +138,8 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
     dt, steps = check_loop_settings(rate, duration, substeps)
     if len(controllers) != system.N:
         raise ValueError(BAD_COUNT.format(n=len(controllers), N=system.N))
+    if not (isinstance(record_every, (int, np.integer)) and record_every >= 1):
+        raise ValueError(BAD_RECORD.format(value=record_every))
     sensor = (sensor or ForceTorqueSensor()).checked(system.N)
     rng = np.random.default_rng(sensor.seed) if np.any(sensor.noise_std) else None
     sim = Simulator(system) if simulator is None else simulator
