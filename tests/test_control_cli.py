@@ -48,3 +48,12 @@ def test_simulate_rejects_unreachable_task(root, tmp_path, capsys, monkeypatch):
     out = tmp_path / "t.npz"
     assert main(["simulate", SCENARIO, "--duration", "0.2", "--out", str(out)]) == 2
     assert "is not reachable" in capsys.readouterr().err and not out.exists()
+
+
+def test_progress_bar_on_a_terminal(root, capsys, monkeypatch):
+    import sys
+
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    assert main(["simulate", SCENARIO, "--task", "hold", "--duration", "0.05"]) == 0
+    err = capsys.readouterr().err
+    assert "100.0 %" in err and err.count("\r") >= 2, f"no progress bar on a terminal: {err!r}"
