@@ -103,15 +103,17 @@ def test_example8_biased_grasp_length(beam, scale, sign):
     and a leading rotation for L_hat > L."""
     task = make_task("rotate", beam.object_pose0, **FAST)
     grasps = [pin.SE3(g.rotation, scale * g.translation) for g in beam.grasps]
-    run = run_task(beam, task, 1.5, coordinator=ObjectCoordinator.from_system(beam, task, grasps=grasps),
-                   reachability=False, record_every=10)
+    coord = ObjectCoordinator.from_system(beam, task, grasps=grasps)
+    run = run_task(beam, task, 1.5, coordinator=coord, reachability=False, record_every=10)
     P, D = run.trajectory.object_pose, run.object_pose_desired
     ez = np.array([pin.log3(_R(a) @ _R(b).T)[2] for a, b in zip(P, D)])       # about the rotation axis z
-    h = kernel_wrenches(beam, run)
     e = np.array([beam.arms[1].ee_pose(q[1]).translation - beam.arms[0].ee_pose(q[0]).translation
                   for q in run.trajectory.q])
-    squeeze = np.einsum("ti,ti->t", h[:, 1, :3], e / np.linalg.norm(e, axis=1, keepdims=True))
-    assert sign * squeeze[-1] > 0.5, f"internal force along the beam {squeeze[-1]:.3f} N has the wrong sign"
+    e /= np.linalg.norm(e, axis=1, keepdims=True)
+    for name, h in (("Ker(G) part", kernel_wrenches(beam, run)),
+                    ("Definition 1 (3.10)", definition1_internal_wrenches(beam, run, coord, ImpedanceParams()))):
+        squeeze = np.einsum("ti,ti->t", h[:, 1, :3], e)
+        assert sign * squeeze[-1] > 0.5, f"{name}: force along the beam {squeeze[-1]:.3f} N has the wrong sign"
     assert -sign * ez[-1] > 5e-3, f"orientation error {ez[-1]:.4f} rad has the wrong sign"
 
 
