@@ -9,7 +9,8 @@ feedback linearization in task space [35]:
 with ``tau_0`` a posture torque that the dynamically consistent projector removes from the
 EE (``J Lambda^-1 N^T tau_0 = 0``, (3.82)). With an exact model the arm then obeys the generic
 form (2.20) with the physical inertia, ``M^Lambda xdd = h^Sigma - h^d + h`` (h^d = 0 gives
-(2.23) exactly).
+(2.23) exactly). As in (2.23), the rotational part of ``Delta x`` is ``Delta eps`` of (2.16),
+about half the rotation angle, so K_P acts on theta/2 for rotations.
 """
 
 from __future__ import annotations
