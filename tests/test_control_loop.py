@@ -18,10 +18,11 @@ import pinocchio as pin
 import pytest
 
 from coop_pin.control import ObjectCoordinator, ImpedanceParams, perturbed_arm
-from coop_pin.control.experiment import LoopSettings, kernel_wrenches, pose_errors, run_task, summarize
+from coop_pin.control.experiment import (LoopSettings, definition1_internal_wrenches, kernel_wrenches, pose_errors,
+                                         run_task, summarize)
 from coop_pin.control.ideal_model import IdealImpedanceModel
-from coop_pin.control.loop import (BAD_COUNT, BAD_DURATION, BAD_RATE, ForceTorqueSensor, check_loop_settings,
-                                   run_closed_loop)
+from coop_pin.control.loop import (BAD_COUNT, BAD_DURATION, BAD_RATE, BAD_RECORD, ForceTorqueSensor,
+                                   check_loop_settings, run_closed_loop)
 from coop_pin.grasp import relative_constraint_matrix
 from coop_pin.tasks import make_task
 
@@ -42,7 +43,7 @@ def beam(systems):
 def lift_runs(beam):
     """The fast lift without and with a 10 N squeeze along the beam (object axes)."""
     task = make_task("lift", beam.object_pose0, **FAST)
-    plain = run_task(beam, task, 2.0)
+    plain = run_task(beam, task, 2.0, coordinator=ObjectCoordinator.from_system(beam, task))
     z = np.zeros(6)
     z[1] = SQUEEZE                                        # along the beam: EE 1 -> EE 2 is +y_o
     squeeze = run_task(beam, task, 2.0, coordinator=ObjectCoordinator.from_system(beam, task, z=z),
@@ -74,6 +75,10 @@ def test_theorem4_tracks_without_internal_wrenches(beam, lift_runs):
     assert s.internal_force_peak < INTERNAL_TOL and s.internal_torque_peak < INTERNAL_TOL, f"internal wrench {s}"
     dh = np.abs(run.trajectory.wrenches - run.desired_wrenches).max()
     assert dh < 0.05, f"h_i must equal the allocated h_i^d (3.16) within 0.05 N, got {dh:.3g}"
+    coord = ObjectCoordinator.from_system(beam, lift_runs[0])
+    coord.start([arm.ee_pose(q) for arm, q in zip(beam.arms, beam.q0)])
+    h310 = np.abs(definition1_internal_wrenches(beam, run, coord, ImpedanceParams())).max()
+    assert h310 < INTERNAL_TOL, f"internal wrench of Definition 1 (3.10) up to {h310:.3g}"
 
 
 def test_theorem8_squeeze_is_realized_and_motion_unchanged(beam, lift_runs):
@@ -98,15 +103,17 @@ def test_example8_biased_grasp_length(beam, scale, sign):
     and a leading rotation for L_hat > L."""
     task = make_task("rotate", beam.object_pose0, **FAST)
     grasps = [pin.SE3(g.rotation, scale * g.translation) for g in beam.grasps]
-    run = run_task(beam, task, 1.5, coordinator=ObjectCoordinator.from_system(beam, task, grasps=grasps),
-                   reachability=False, record_every=10)
+    coord = ObjectCoordinator.from_system(beam, task, grasps=grasps)
+    run = run_task(beam, task, 1.5, coordinator=coord, reachability=False, record_every=10)
     P, D = run.trajectory.object_pose, run.object_pose_desired
     ez = np.array([pin.log3(_R(a) @ _R(b).T)[2] for a, b in zip(P, D)])       # about the rotation axis z
-    h = kernel_wrenches(beam, run)
     e = np.array([beam.arms[1].ee_pose(q[1]).translation - beam.arms[0].ee_pose(q[0]).translation
                   for q in run.trajectory.q])
-    squeeze = np.einsum("ti,ti->t", h[:, 1, :3], e / np.linalg.norm(e, axis=1, keepdims=True))
-    assert sign * squeeze[-1] > 0.5, f"internal force along the beam {squeeze[-1]:.3f} N has the wrong sign"
+    e /= np.linalg.norm(e, axis=1, keepdims=True)
+    for name, h in (("Ker(G) part", kernel_wrenches(beam, run)),
+                    ("Definition 1 (3.10)", definition1_internal_wrenches(beam, run, coord, ImpedanceParams()))):
+        squeeze = np.einsum("ti,ti->t", h[:, 1, :3], e)
+        assert sign * squeeze[-1] > 0.5, f"{name}: force along the beam {squeeze[-1]:.3f} N has the wrong sign"
     assert -sign * ez[-1] > 5e-3, f"orientation error {ez[-1]:.4f} rad has the wrong sign"
 
 
@@ -165,7 +172,8 @@ def test_controllers_see_only_their_own_arm(beam):
 
         def __call__(self, meas, sp):
             seen.append((self.i, meas.q.copy()))
-            return beam.arms[self.i].nonlinear_effects(meas.q, meas.v) - beam.arms[self.i].jacobian(meas.q).T @ sp.wrench
+            arm = beam.arms[self.i]
+            return arm.nonlinear_effects(meas.q, meas.v) - arm.jacobian(meas.q).T @ sp.wrench
 
     task = make_task("hold", beam.object_pose0)
     coord = ObjectCoordinator.from_system(beam, task)
@@ -186,6 +194,9 @@ def test_bad_loop_settings_fail_before_simulation(beam):
     with pytest.raises(ValueError) as e:
         run_closed_loop(beam, coord, [None], 1.0, simulator=object())
     assert str(e.value) == BAD_COUNT.format(n=1, N=2)
+    with pytest.raises(ValueError) as e:
+        run_closed_loop(beam, coord, [None, None], 1.0, simulator=object(), record_every=0)
+    assert str(e.value) == BAD_RECORD.format(value=0)
     with pytest.raises(ValueError, match="not reachable"):
         run_task(beam, make_task("lift", beam.object_pose0, delta=(0.0, 0.0, 1.5)), 1.0)
 
