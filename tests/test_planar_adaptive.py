@@ -11,7 +11,7 @@ import pytest
 
 from coop_pin.planar import AdaptiveCooperation
 from coop_pin.planar.adaptive import (
-    BAD_COMPLIANCE, BAD_ESTIMATOR, BAD_N, BAD_SHAPE, BAD_STEP, BAD_TWIST)
+    BAD_COMPLIANCE, BAD_ESTIMATOR, BAD_INTEGRATOR, BAD_N, BAD_SHAPE, BAD_STEP, BAD_TWIST)
 from coop_pin.planar.metrics import convergence, settling_time
 
 R_TRUE = np.array([[1.0, 0.0], [0.5, -0.86]])          # (4.81), (4.82)
@@ -20,8 +20,7 @@ R_HAT0 = np.array([[1.0, 0.0], [0.5, -1.0]])           # (4.83), (4.84)
 C = np.diag([0.01, 0.01, 0.01])                        # (4.88)
 K_U, K_R = 10.0, 100.0                                 # (4.89)
 GOAL = np.array([2.0, 1.0, np.pi / 2])                 # (4.87)
-T_SIM, DT = 10.0, 5e-3                                 # RK4 step for the default (non-stiff)
-DT_FORCE_LAW = 2e-3                                    # (4.78) with (4.89) is stiff
+T_SIM, DT = 10.0, 0.01                                # recording interval; LSODA adapts its step
 THESIS_R13_TIME = 1.5                                   # "converges within approximately 1.5 s"
 
 
@@ -31,7 +30,7 @@ def thesis_example(bias=0.3):
 
 
 def test_without_adaptation_object_misses_goal():
-    run = thesis_example().run(GOAL / T_SIM, T_SIM, 5e-3, adapt=False)
+    run = thesis_example().run(GOAL / T_SIM, T_SIM, DT, adapt=False)
     c = convergence(run, GOAL)
     assert c.goal_miss[0] > 0.2, f"expected a clear position miss, got {c.goal_miss[0]:.3f} m"
     assert run.object_pose[-1, 2] > np.pi / 2, "thesis: effective rotation greater than pi/2"
@@ -54,7 +53,7 @@ def test_corrected_thesis_law_kills_forces_but_parameters_stall():
     """(4.78) with its sign corrected: forces -> 0 within ~1 s, but the force regressor W_u
     vanishes with them, so the estimates stop on a wrong but force-free grasp: r_tilde_12
     (unbiased at start) grows to several cm and nothing settles to 1 cm within T_sim."""
-    run = thesis_example().run(GOAL / T_SIM, T_SIM, DT_FORCE_LAW, estimator="corrected")
+    run = thesis_example().run(GOAL / T_SIM, T_SIM, DT, estimator="corrected")
     c = convergence(run, GOAL)
     assert c.force_time < 2.0, c.force_time
     assert np.linalg.norm(run.r_error[:, 0], axis=-1).max() > 0.04, "r_tilde_12 is not 'close to zero'"
@@ -63,32 +62,46 @@ def test_corrected_thesis_law_kills_forces_but_parameters_stall():
 
 
 def test_printed_law_4_78_drives_orientations_to_antipode():
-    run = thesis_example().run(GOAL / T_SIM, 0.03, 1e-4, estimator="thesis")
+    run = thesis_example().run(GOAL / T_SIM, 0.03, 1e-3, estimator="thesis")
     assert np.all(np.abs(run.phi_error[-1]) > 3.0), f"phi_tilde -> +-pi expected, got {run.phi_error[-1]}"
 
 
-@pytest.mark.parametrize("estimator", ["ls", "corrected"])
-def test_faster_rotation_converges(estimator):
-    """4x the thesis' rotation (2 pi in 10 s): both laws settle well within 1 s. (The force
-    loop of (4.78) with the gains (4.89) is stiff: RK4 needs dt <= 1 ms here, 2 ms diverges.)"""
-    dt = 1e-3 if estimator == "corrected" else DT
-    run = thesis_example().run(GOAL * [1, 1, 4] / T_SIM, 1.0, dt, estimator=estimator)
-    c = convergence(run, GOAL)
+@pytest.mark.parametrize("factor", [4, 10])
+def test_faster_rotation_default_converges_corrected_stalls(factor):
+    """4x / 10x the thesis' rotation: the default settles within 0.5 s; the corrected force
+    law zeroes the forces even faster but r_tilde_12 (unbiased at start) stays at ~6 cm."""
+    goal = GOAL * [1, 1, factor]
+    c = convergence(thesis_example().run(goal / T_SIM, 2.0, DT), goal)
     assert c.r_time.max() < 0.5 and c.phi_time.max() < 0.5, (c.r_time, c.phi_time)
+    c = convergence(thesis_example().run(goal / T_SIM, 2.0, DT, estimator="corrected"), goal)
+    assert c.force_time < 0.5 and c.r_final[0] > 0.03, (c.force_time, c.r_final)
 
 
-def test_four_arms_default_converges():
+@pytest.mark.parametrize("estimator", ["ls", "corrected"])
+def test_rk4_and_lsoda_agree(estimator):
+    """The adaptive-step results are not integration artifacts. (The least-squares start with
+    P0 = 1e6 is sensitive: RK4 at 0.1 ms and 0.05 ms differ by 2e-4 m in the first 0.1 s.)"""
+    sim = thesis_example()
+    a = sim.run(GOAL / T_SIM, 0.25, 0.01, estimator=estimator)
+    b = sim.run(GOAL / T_SIM, 0.25, 2.5e-4, estimator=estimator, integrator="rk4")
+    assert np.abs(a.r_error - b.r_error[::40]).max() < 2e-3 and np.abs(a.phi_error - b.phi_error[::40]).max() < 2e-3
+
+
+def test_four_arms():
+    """N = 4: the default settles within 1 s; here the corrected law settles too (~1.1 s)."""
     r = np.vstack([R_TRUE, [[0.0, -0.86]]])
     phi = np.r_[PHI_TRUE, 0.0]
     sim = AdaptiveCooperation(r, phi, r + [[0, 0], [0, -0.14], [0.1, 0.06]], phi + [0, 0.3, -0.3], C, K_U, K_R)
-    run = sim.run(GOAL / T_SIM, 5.0, DT)
+    run = sim.run(GOAL / T_SIM, 3.0, DT)
     c = convergence(run, GOAL)
     assert run.r_hat.shape == (len(run.t), 3, 2) and run.forces.shape == (len(run.t), 4, 2)
-    assert c.r_time.max() < 2.0 and c.phi_time.max() < 2.0, (c.r_time, c.phi_time)
+    assert c.r_time.max() < 1.0 and c.phi_time.max() < 1.0, (c.r_time, c.phi_time)
+    c = convergence(sim.run(GOAL / T_SIM, 3.0, DT, estimator="corrected"), GOAL)
+    assert c.r_time.max() < 1.5 and c.phi_time.max() < 1.5, (c.r_time, c.phi_time)
 
 
 def test_record_shapes_and_callable_twist():
-    run = thesis_example().run(lambda t: GOAL / T_SIM * (1 + 0 * t), 0.1, 0.01)
+    run = thesis_example().run(lambda t: GOAL / T_SIM * (1 + 0 * t), 0.1, 0.01, integrator="rk4")
     T = len(run.t)
     assert run.t.shape == (T,) and T == 11
     assert run.r_hat.shape == run.r_error.shape == (T, 2, 2)
@@ -119,7 +132,8 @@ def test_bad_parameters_named():
         AdaptiveCooperation(R_TRUE, PHI_TRUE, R_HAT0, PHI_TRUE, C, 0, 1.0)
     sim = thesis_example()
     for kwargs, msg in [(dict(dt=0.0), BAD_STEP.format(dt=0.0, duration=1.0)),
-                        (dict(estimator="magic"), BAD_ESTIMATOR.format(value="magic", choices=("ls", "gradient", "corrected", "thesis")))]:
+                        (dict(estimator="magic"), BAD_ESTIMATOR.format(value="magic", choices=("ls", "gradient", "corrected", "thesis"))),
+                        (dict(integrator="euler"), BAD_INTEGRATOR.format(value="euler", choices=("rk4", "LSODA", "Radau")))]:
         with pytest.raises(ValueError) as e:
             sim.run(GOAL / T_SIM, 1.0, **{"dt": 0.01, **kwargs})
         assert str(e.value) == msg

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+import scipy.integrate
 
 from ..identification import GradientEstimator, LeastSquaresEstimator, gain_matrix, rk4_step
 from .controller import desired_ee_twists
@@ -22,6 +23,7 @@ from .kinematics import rot2, twist_transform
 from .model import force_velocity_response
 
 ESTIMATORS = ("ls", "gradient", "corrected", "thesis")
+INTEGRATORS = ("rk4", "LSODA", "Radau")
 DEFAULT_ESTIMATOR = "ls"
 #: Least squares (information form) on the velocity regression: P(0), forgetting (1/s).
 LS_P0, LS_FORGETTING = 1.0e6, 0.1
@@ -33,6 +35,7 @@ BAD_SHAPE = "{name} has shape {shape}; expected {expected}"
 BAD_COMPLIANCE = "compliance must be symmetric positive definite, shape (3, 3) or ({N}, 3, 3); got {value!r}"
 BAD_ESTIMATOR = "estimator {value!r} unknown; expected one of {choices} or an estimator object"
 BAD_TWIST = "xdot_o_desired must be a (3,) twist [v_x, v_y, omega] or a callable t -> (3,); got {value!r}"
+BAD_INTEGRATOR = "integrator {value!r} unknown; expected one of {choices}"
 BAD_STEP = "need 0 < dt <= duration; got dt={dt!r}, duration={duration!r}"
 
 
@@ -123,12 +126,16 @@ class AdaptiveCooperation:
         return resp.xdot[0], meas
 
     def run(self, xdot_o_desired, duration: float, dt: float, adapt: bool = True,
-            estimator=DEFAULT_ESTIMATOR) -> AdaptiveRun:
-        """Simulate from ``x_o = 0`` (4.85) by RK4 with step ``dt`` over ``duration`` (s).
+            estimator=DEFAULT_ESTIMATOR, integrator: str = "LSODA", rtol: float = 1e-8) -> AdaptiveRun:
+        """Simulate from ``x_o = 0`` (4.85) over ``duration`` (s), recorded every ``dt`` (s).
 
         ``xdot_o_desired``: world-frame object twist (3,), constant, or a callable t -> (3,).
-        ``adapt=False`` keeps the initial estimates.
+        ``adapt=False`` keeps the initial estimates. ``integrator="rk4"`` steps with ``dt``;
+        ``"LSODA"``/``"Radau"`` (scipy ``solve_ivp``, relative tolerance ``rtol``) adapt the step,
+        which the stiff force loop of (4.78) with the gains (4.89) needs (RK4 wants dt <= 0.25 ms).
         """
+        if integrator not in INTEGRATORS:
+            raise ValueError(BAD_INTEGRATOR.format(value=integrator, choices=INTEGRATORS))
         twist = _twist_fn(xdot_o_desired)
         if not (dt > 0 and duration > 0 and dt <= duration):
             raise ValueError(BAD_STEP.format(dt=dt, duration=duration))
@@ -146,11 +153,19 @@ class AdaptiveCooperation:
             d_est = est.derivative(x[3:], meas) if adapt else np.zeros(len(x) - 3)
             return np.concatenate([xdot1, d_est])
 
-        for k in range(n_steps):
-            rhs(k * dt, x, out=k)
-            x = rk4_step(rhs, k * dt, x, dt)
-        rhs(n_steps * dt, x, out=n_steps)
-        return rec.result(np.arange(n_steps + 1) * dt, self, name)
+        t = np.arange(n_steps + 1) * dt
+        if integrator == "rk4":
+            for k in range(n_steps):
+                rhs(t[k], x, out=k)
+                x = rk4_step(rhs, t[k], x, dt)
+            rhs(t[-1], x, out=n_steps)
+        else:
+            sol = scipy.integrate.solve_ivp(rhs, (0.0, t[-1]), x, method=integrator, t_eval=t, rtol=rtol, atol=rtol * 1e-6)
+            if not sol.success or sol.y.shape[1] != len(t):
+                raise RuntimeError(f"solve_ivp ({integrator}) failed at t = {sol.t[-1]:.4f} s: {sol.message}")
+            for k in range(len(t)):
+                rhs(t[k], sol.y[:, k], out=k)
+        return rec.result(t, self, name)
 
 
 class _Recorder:
