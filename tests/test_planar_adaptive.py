@@ -11,7 +11,7 @@ import pytest
 
 from coop_pin.planar import AdaptiveCooperation
 from coop_pin.planar.adaptive import (
-    BAD_COMPLIANCE, BAD_ESTIMATOR, BAD_INTEGRATOR, BAD_N, BAD_SHAPE, BAD_STEP, BAD_TWIST)
+    BAD_COMPLIANCE, BAD_ESTIMATOR, BAD_INTEGRATOR, BAD_N, BAD_NOISE, BAD_SHAPE, BAD_STEP, BAD_TWIST)
 from coop_pin.planar.metrics import convergence, settling_time
 
 R_TRUE = np.array([[1.0, 0.0], [0.5, -0.86]])          # (4.81), (4.82)
@@ -100,6 +100,15 @@ def test_four_arms():
     assert c.r_time.max() < 1.5 and c.phi_time.max() < 1.5, (c.r_time, c.phi_time)
 
 
+def test_default_with_measurement_noise():
+    """White noise of 1 mm/s on the velocities and 0.01 N on the forces, sampled at 200 Hz:
+    the default still settles to 1 cm (2.3-3.5 s over seeds 0-2, 0.87 s without noise)."""
+    run = thesis_example().run(GOAL / T_SIM, 6.0, 5e-3, integrator="rk4", noise=(1e-3, 0.01))
+    c = convergence(run, GOAL)
+    assert c.r_time.max() < 4.5 and c.r_final.max() < 5e-3 and c.phi_final.max() < 2e-3, (c.r_time, c.r_final)
+    assert np.isfinite(run.forces).all()
+
+
 def test_record_shapes_and_callable_twist():
     run = thesis_example().run(lambda t: GOAL / T_SIM * (1 + 0 * t), 0.1, 0.01, integrator="rk4")
     T = len(run.t)
@@ -137,6 +146,9 @@ def test_bad_parameters_named():
         with pytest.raises(ValueError) as e:
             sim.run(GOAL / T_SIM, 1.0, **{"dt": 0.01, **kwargs})
         assert str(e.value) == msg
+    with pytest.raises(ValueError) as e:
+        sim.run(GOAL / T_SIM, 1.0, 0.01, noise=(1e-3, 0.0))
+    assert str(e.value) == BAD_NOISE.format(value=(1e-3, 0.0), integrator="LSODA")
     with pytest.raises(ValueError) as e:
         sim.run([1.0, 2.0], 1.0, 0.01)
     assert str(e.value) == BAD_TWIST.format(value=[1.0, 2.0])

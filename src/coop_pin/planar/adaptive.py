@@ -10,7 +10,7 @@ and Gauss' principle (4.48) gives the actual motion and forces.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -36,6 +36,7 @@ BAD_COMPLIANCE = "compliance must be symmetric positive definite, shape (3, 3) o
 BAD_ESTIMATOR = "estimator {value!r} unknown; expected one of {choices} or an estimator object"
 BAD_TWIST = "xdot_o_desired must be a (3,) twist [v_x, v_y, omega] or a callable t -> (3,); got {value!r}"
 BAD_INTEGRATOR = "integrator {value!r} unknown; expected one of {choices}"
+BAD_NOISE = "noise must be (sigma_v >= 0 m/s, sigma_f >= 0 N) with integrator='rk4'; got {value!r} with {integrator!r}"
 BAD_STEP = "need 0 < dt <= duration; got dt={dt!r}, duration={duration!r}"
 
 
@@ -126,46 +127,73 @@ class AdaptiveCooperation:
         return resp.xdot[0], meas
 
     def run(self, xdot_o_desired, duration: float, dt: float, adapt: bool = True,
-            estimator=DEFAULT_ESTIMATOR, integrator: str = "LSODA", rtol: float = 1e-8) -> AdaptiveRun:
+            estimator=DEFAULT_ESTIMATOR, integrator: str = "LSODA", rtol: float = 1e-8,
+            noise=None, seed: int = 0) -> AdaptiveRun:
         """Simulate from ``x_o = 0`` (4.85) over ``duration`` (s), recorded every ``dt`` (s).
 
         ``xdot_o_desired``: world-frame object twist (3,), constant, or a callable t -> (3,).
         ``adapt=False`` keeps the initial estimates. ``integrator="rk4"`` steps with ``dt``;
         ``"LSODA"``/``"Radau"`` (scipy ``solve_ivp``, relative tolerance ``rtol``) adapt the step,
-        which the stiff force loop of (4.78) with the gains (4.89) needs (RK4 wants dt <= 0.25 ms).
+        which the stiff force loop of (4.78) with the gains (4.89) needs (RK4 wants dt <= 0.1 ms).
+        ``noise=(sigma_v, sigma_f)`` (m/s, N; RK4 only) adds white noise to the velocities and
+        forces the estimator sees, sampled once per step (a sensor at 1/dt Hz); the record keeps
+        the true forces.
         """
         if integrator not in INTEGRATORS:
             raise ValueError(BAD_INTEGRATOR.format(value=integrator, choices=INTEGRATORS))
         twist = _twist_fn(xdot_o_desired)
         if not (dt > 0 and duration > 0 and dt <= duration):
             raise ValueError(BAD_STEP.format(dt=dt, duration=duration))
+        sigma = _noise(noise, integrator)
         est = self.make_estimator(estimator)
         name = estimator if isinstance(estimator, str) else type(estimator).__name__
-        n_steps = int(round(duration / dt))
-        x = np.concatenate([np.zeros(3), est.initial_state(self.r_hat0, self.phi_hat0)])
-        rec = _Recorder(n_steps + 1, self.N)
+        t = np.arange(int(round(duration / dt)) + 1) * dt
+        rec = _Recorder(len(t), self.N)
+        rng, sample = np.random.default_rng(seed), {"v": 0.0, "f": 0.0}
 
-        def rhs(t, x, out=None):
+        def rhs(tk, x, out=None):
             r_hat, phi_hat = est.estimates(x[3:])
-            xdot1, meas = self.respond(x[:3], r_hat, phi_hat, twist(t))
+            xdot1, meas = self.respond(x[:3], r_hat, phi_hat, twist(tk))
             if out is not None:
                 rec.store(out, x[:3], r_hat, phi_hat, meas.forces)
-            d_est = est.derivative(x[3:], meas) if adapt else np.zeros(len(x) - 3)
-            return np.concatenate([xdot1, d_est])
+                sample["v"], sample["f"] = (s * rng.standard_normal((self.N, 2)) for s in sigma)
+            if not adapt:
+                return np.concatenate([xdot1, np.zeros(len(x) - 3)])
+            seen = replace(meas, velocities=meas.velocities + sample["v"], forces=meas.forces + sample["f"])
+            return np.concatenate([xdot1, est.derivative(x[3:], seen)])
 
-        t = np.arange(n_steps + 1) * dt
-        if integrator == "rk4":
-            for k in range(n_steps):
-                rhs(t[k], x, out=k)
-                x = rk4_step(rhs, t[k], x, dt)
-            rhs(t[-1], x, out=n_steps)
-        else:
-            sol = scipy.integrate.solve_ivp(rhs, (0.0, t[-1]), x, method=integrator, t_eval=t, rtol=rtol, atol=rtol * 1e-6)
-            if not sol.success or sol.y.shape[1] != len(t):
-                raise RuntimeError(f"solve_ivp ({integrator}) failed at t = {sol.t[-1]:.4f} s: {sol.message}")
-            for k in range(len(t)):
-                rhs(t[k], sol.y[:, k], out=k)
+        x0 = np.concatenate([np.zeros(3), est.initial_state(self.r_hat0, self.phi_hat0)])
+        X = _rk4(rhs, x0, t) if integrator == "rk4" else _ivp(rhs, x0, t, integrator, rtol)
+        for k in ([len(t) - 1] if integrator == "rk4" else range(len(t))):   # RK4 recorded the others
+            rhs(t[k], X[k], out=k)
         return rec.result(t, self, name)
+
+
+def _rk4(rhs, x0, t) -> np.ndarray:
+    """States at the times ``t`` by fixed-step RK4; ``rhs(t_k, x, out=k)`` opens each step."""
+    X = np.empty((len(t), len(x0)))
+    X[0] = x0
+    for k in range(len(t) - 1):
+        rhs(t[k], X[k], out=k)
+        X[k + 1] = rk4_step(rhs, t[k], X[k], t[k + 1] - t[k])
+    return X
+
+
+def _ivp(rhs, x0, t, method: str, rtol: float) -> np.ndarray:
+    """States at the times ``t`` by scipy's adaptive ``solve_ivp``."""
+    sol = scipy.integrate.solve_ivp(rhs, (0.0, t[-1]), x0, method=method, t_eval=t, rtol=rtol, atol=rtol * 1e-6)
+    if not sol.success or sol.y.shape[1] != len(t):
+        raise RuntimeError(f"solve_ivp ({method}) failed at t = {sol.t[-1]:.4f} s: {sol.message}")
+    return sol.y.T
+
+
+def _noise(noise, integrator) -> tuple:
+    if noise is None:
+        return (0.0, 0.0)
+    sig = np.asarray(noise, dtype=float)
+    if sig.shape != (2,) or not np.all(np.isfinite(sig)) or np.any(sig < 0) or integrator != "rk4":
+        raise ValueError(BAD_NOISE.format(value=noise, integrator=integrator))
+    return float(sig[0]), float(sig[1])
 
 
 class _Recorder:
