@@ -7,7 +7,7 @@ import argparse
 import importlib
 import sys
 
-COMMAND_MODULES = ("inspect", "simulate")
+COMMAND_MODULES = ("inspect", "simulate", "grasp_estimation")
 
 
 def build_parser() -> argparse.ArgumentParser:
