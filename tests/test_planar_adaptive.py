@@ -66,6 +66,18 @@ def test_printed_law_4_78_drives_orientations_to_antipode():
     assert np.all(np.abs(run.phi_error[-1]) > 3.0), f"phi_tilde -> +-pi expected, got {run.phi_error[-1]}"
 
 
+def test_printed_angle_law_4_57():
+    """(4.57)-(4.58) as printed: on 4.4.5 the forces vanish (1.2 s) with phi_tilde ~0.06-0.09 rad
+    and r_tilde_13 ~0.15 m left; with aligned frames (N = 2, phi_12 = 0) it runs to the antipode,
+    where the default converges."""
+    c = convergence(thesis_example().run(GOAL / T_SIM, T_SIM, DT, estimator="thesis-phi"), GOAL)
+    assert c.force_time < 2.0 and c.r_final[1] > 0.1 and c.phi_final.min() > 0.03, (c.r_final, c.phi_final)
+    sim = AdaptiveCooperation([[1.0, 0.0]], [0.0], [[1.0, 0.1]], [0.1], C, K_U, K_R)
+    run = sim.run(GOAL / T_SIM, 2.0, DT, estimator="thesis-phi")
+    assert abs(run.phi_error[-1, 0]) > 3.0, run.phi_error[-1]
+    assert convergence(sim.run(GOAL / T_SIM, 2.0, DT), GOAL).r_time[0] < 1.0
+
+
 @pytest.mark.parametrize("factor", [4, 10])
 def test_faster_rotation_default_converges_corrected_stalls(factor):
     """4x / 10x the thesis' rotation: the default settles within 0.5 s; the corrected force
@@ -141,7 +153,7 @@ def test_bad_parameters_named():
         AdaptiveCooperation(R_TRUE, PHI_TRUE, R_HAT0, PHI_TRUE, C, 0, 1.0)
     sim = thesis_example()
     for kwargs, msg in [(dict(dt=0.0), BAD_STEP.format(dt=0.0, duration=1.0)),
-                        (dict(estimator="magic"), BAD_ESTIMATOR.format(value="magic", choices=("ls", "gradient", "corrected", "thesis"))),
+                        (dict(estimator="magic"), BAD_ESTIMATOR.format(value="magic", choices=("ls", "gradient", "corrected", "thesis", "thesis-phi"))),
                         (dict(integrator="euler"), BAD_INTEGRATOR.format(value="euler", choices=("rk4", "LSODA", "Radau")))]:
         with pytest.raises(ValueError) as e:
             sim.run(GOAL / T_SIM, 1.0, **{"dt": 0.01, **kwargs})

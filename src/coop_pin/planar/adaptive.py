@@ -18,11 +18,11 @@ import scipy.integrate
 
 from ..identification import GradientEstimator, LeastSquaresEstimator, gain_matrix, rk4_step
 from .controller import desired_ee_twists
-from .estimators import PlanarMeasurement, ThesisEstimator, VelocityRegressionEstimator
+from .estimators import PlanarMeasurement, ThesisEstimator, ThesisPhiEstimator, VelocityRegressionEstimator
 from .kinematics import rot2, twist_transform
 from .model import force_velocity_response
 
-ESTIMATORS = ("ls", "gradient", "corrected", "thesis")
+ESTIMATORS = ("ls", "gradient", "corrected", "thesis", "thesis-phi")
 INTEGRATORS = ("rk4", "LSODA", "Radau")
 DEFAULT_ESTIMATOR = "ls"
 #: Least squares (information form) on the velocity regression: P(0), forgetting (1/s).
@@ -107,6 +107,8 @@ class AdaptiveCooperation:
             return VelocityRegressionEstimator(self.N, GradientEstimator(n, GRADIENT_GAIN, normalized=True))
         if estimator in ("thesis", "corrected"):
             return ThesisEstimator(self.N, self.K_u, self.K_r, printed=estimator == "thesis")
+        if estimator == "thesis-phi":   # K_phi: the per-arm gain on u_1j's first entry
+            return ThesisPhiEstimator(self.N, self.K_u[::2, ::2], self.K_r)
         raise ValueError(BAD_ESTIMATOR.format(value=estimator, choices=ESTIMATORS))
 
     def respond(self, pose, r_hat, phi_hat, twist_world) -> tuple:

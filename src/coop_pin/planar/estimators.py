@@ -89,11 +89,52 @@ class ThesisEstimator:
         P = block_diag(np.eye(2) - u_hat[:, :, None] * u_hat[:, None, :])  # (4.79)
         du = (-self.K_u @ P @ W_u.T @ e_u).reshape(m, 2)
         dphi = np.einsum("ja,ja->j", s_op(u_hat), du)
-        v1, vj = meas.velocities[0], meas.velocities[1:]
-        e_r = v1 + meas.omega * s_op(r_hat) - np.einsum("jab,jb->ja", rot2(phi_hat), vj)  # (4.59)
-        W_r = block_diag(np.broadcast_to(meas.omega * S90, (m, 2, 2)))           # (4.60)
-        dr = -self.K_r @ W_r.T @ e_r.ravel()
-        return np.concatenate([dphi, dr])
+        return np.concatenate([dphi, displacement_rate(self.K_r, r_hat, phi_hat, meas)])
+
+
+def displacement_rate(K_r, r_hat, phi_hat, meas: PlanarMeasurement) -> np.ndarray:
+    """``r_hat_dot`` of (4.59)-(4.60), shape (2(N-1),), with the computable ``R(phi_hat) ^j pdot_j``."""
+    v1, vj = meas.velocities[0], meas.velocities[1:]
+    e_r = v1 + meas.omega * s_op(r_hat) - np.einsum("jab,jb->ja", rot2(phi_hat), vj)
+    W_r = block_diag(np.broadcast_to(meas.omega * S90, (len(r_hat), 2, 2)))
+    return -K_r @ W_r.T @ e_r.ravel()
+
+
+class ThesisPhiEstimator:
+    """Angle law (4.57)-(4.58) exactly as printed, cascaded with (4.59)-(4.60).
+
+    ``phi_hat_dot = -K_phi W_phi^T (-sum_j R(phi_hat_1j) ^j f_j - ^1 f_1)`` with
+    ``W_phi = [s(^2 f_2), ..., s(^N f_N)]``. For one biased arm this is exactly
+    ``phi_hat_dot_j = K_phi |f_j|^2 (sin phi_hat_1j - sin phi_1j)``, to first order
+    ``K_phi |f_j|^2 cos(phi_1j) phi_tilde_j``: it converges only where ``cos(phi_1j) < 0``,
+    only from one side at ``phi_1j = +-pi/2`` and it diverges for ``|phi_1j| < pi/2`` (the
+    printed regressor is the linearization at ``phi = 0``, with a sign error; README errata).
+
+    Parameters
+    ----------
+    n_arms : int
+    K_phi : float or ndarray, shape (N-1, N-1)
+    K_r : float or ndarray, shape (2(N-1), 2(N-1))
+    """
+
+    def __init__(self, n_arms: int, K_phi, K_r):
+        self.m = n_arms - 1
+        self.K_phi = gain_matrix(K_phi, self.m, "K_phi")
+        self.K_r = gain_matrix(K_r, 2 * self.m, "K_r")
+
+    def initial_state(self, r_hat0, phi_hat0) -> np.ndarray:
+        return np.concatenate([np.asarray(phi_hat0, float).ravel(), np.asarray(r_hat0, float).ravel()])
+
+    def estimates(self, state):
+        return state[self.m:].reshape(self.m, 2), state[:self.m].copy()
+
+    def derivative(self, state, meas: PlanarMeasurement) -> np.ndarray:
+        r_hat, phi_hat = self.estimates(state)
+        f1, fj = meas.forces[0], meas.forces[1:]
+        e = -np.einsum("jab,jb->a", rot2(phi_hat), fj) - f1        # (4.57)
+        W_phi = s_op(fj).T                                            # (4.58), (2, N-1)
+        dphi = -self.K_phi @ W_phi.T @ e
+        return np.concatenate([dphi, displacement_rate(self.K_r, r_hat, phi_hat, meas)])
 
 
 def velocity_regressor(meas: PlanarMeasurement):
