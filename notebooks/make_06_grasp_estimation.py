@@ -13,6 +13,7 @@ Chapter 4 of the thesis. Part 1 redraws Figures 4.8-4.12 of the planar example o
 ((4.81)-(4.89), N = 3) from simulation and compares three estimators:
 
 * `"thesis"`: the unit-vector law (4.78) exactly as printed (sign included),
+* `"thesis-phi"`: the angle law (4.57)-(4.58) exactly as printed,
 * `"corrected"`: (4.78) with the sign of its prediction error corrected, the scheme the thesis' figures must come from,
 * `"ls"` (default of `AdaptiveCooperation.run`): least squares (A.9)/(A.13) on the joint velocity regression of
   `(u_1j, r_1j)` behind Proposition 4.
@@ -49,6 +50,7 @@ runs = {"no adaptation": sim.run(GOAL / T_SIM, T_SIM, DT, adapt=False),
         "corrected": sim.run(GOAL / T_SIM, T_SIM, DT, estimator="corrected"),
         "ls": sim.run(GOAL / T_SIM, T_SIM, DT, estimator="ls"),
         "corrected, bias 0.5 rad": example(0.5).run(GOAL / T_SIM, T_SIM, DT, estimator="corrected"),
+        "thesis-phi (4.57)": sim.run(GOAL / T_SIM, T_SIM, DT, estimator="thesis-phi"),
         "ls, bias 0.5 rad": example(0.5).run(GOAL / T_SIM, T_SIM, DT, estimator="ls")}
 printed = sim.run(GOAL / T_SIM, 0.03, 1e-3, estimator="thesis")   # the printed law, first 30 ms""")
 
@@ -103,7 +105,7 @@ r_tilde_13 converges "within approximately 1.5 s", all forces tend to zero and t
 code("""print(f"{'estimator':24s} {'r13 [s]':>8s} {'phi13 [s]':>9s} {'forces [s]':>10s} {'max|r12|':>9s} {'final |r13|':>11s} {'final |phi12|,|phi13|':>22s} {'goal miss':>16s}")
 print(f"{'thesis (text)':24s} {'~1.5':>8s} {'quick':>9s} {'-> 0':>10s} {'~0':>9s} {'-> 0':>11s} {'-> 0':>22s} {'not visible':>16s}")
 table = {}
-for name in ("corrected", "ls", "corrected, bias 0.5 rad", "ls, bias 0.5 rad"):
+for name in ("thesis-phi (4.57)", "corrected", "ls", "corrected, bias 0.5 rad", "ls, bias 0.5 rad"):
     run = runs[name]; c = convergence(run, GOAL); table[name] = c
     print(f"{name:24s} {c.r_time[1]:8.2f} {c.phi_time[1]:9.2f} {c.force_time:10.2f} {np.linalg.norm(run.r_error[:, 0], axis=1).max():9.3f} "
           f"{c.r_final[1]:11.4f} {str(c.phi_final.round(4)):>22s} {c.goal_miss[0]:8.4f} m {c.goal_miss[1]:+.4f}")
