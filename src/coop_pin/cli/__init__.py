@@ -7,7 +7,7 @@ import argparse
 import importlib
 import sys
 
-COMMAND_MODULES = ("inspect", "simulate", "bounds", "play", "demo", "impedance")
+COMMAND_MODULES = ("inspect", "simulate", "bounds", "play", "demo", "impedance", "grasp_estimation")
 
 
 def build_parser() -> argparse.ArgumentParser:
