@@ -62,17 +62,19 @@ for arm_name, arm in ARMS.items():
             g = sliding_gains(b, Q_M, KP, KD, E_MAX)
             results[arm_name, level, design] = (uset, est, b, g)
             rows.append((arm_name, level, design, b))
-print(f"{N} Sobol samples each, refined from the worst sample; 'moved' = refined/sampled - 1")
+print(f"{N} Sobol samples each, refined from the worst sample; 'moved' = refined/sampled - 1; "
+      "alpha_L = spectral radius of I - Lambda^-1 Lambda_hat (alpha in the Lambda-weighted norm)")
 print(f"{'arm':12s} {'level':27s} {'design':20s} {'alpha':>8s} {'moved':>6s} {'Phi N m':>8s} {'moved':>6s} "
-      f"{'B_M':>8s} {'B_m':>7s} {'fail%':>6s} {'rho book':>10s} {'rho(3.79)':>9s}")
+      f"{'B_M':>8s} {'B_m':>7s} {'fail%':>6s} {'rho book':>10s} {'rho(3.79)':>9s} {'alpha_L':>8s}")
 for arm_name, level, design, b in rows:
     g = results[arm_name, level, design][3]
     print(f"{arm_name:12s} {level:27s} {design:20s} {b.alpha.refined:8.4f} {100*b.alpha.moved:5.1f}% "
           f"{b.phi.refined:8.2f} {100*b.phi.moved:5.1f}% {b.B_M.refined:8.1f} {b.B_m:7.4f} "
-          f"{100*b.failures.fraction:6.1f} {g.book:10.4g} {g.thesis:9.3g}")"""),
+          f"{100*b.failures.fraction:6.1f} {g.book:10.4g} {g.thesis:9.3g} {b.alpha_radius.refined:8.4f}")"""),
     code("""# checks: the diagonal design always meets (3.75) as the theory says; the nominal design does not
 for (arm_name, level, design), (uset, est, b, g) in results.items():
     assert b.alpha.refined >= b.alpha.sampled and b.phi.refined >= b.phi.sampled
+    assert b.alpha_radius.sampled <= b.alpha.sampled * (1 + 1e-12)  # spectral radius <= norm
     if design == "diagonal":
         a_priori = (b.B_M.refined - b.B_m) / (b.B_M.refined + b.B_m)
         assert b.alpha.sampled < 1.0, (arm_name, level)
@@ -88,7 +90,15 @@ model ignores breaks (3.75) outright (alpha >> 1 at most samples): an unmodelled
 flange is larger than the wrist's own inertia. Adding the mid-range payload to the model makes
 alpha *worse*: over-estimating a small inertia is unbounded in `|1 - lambda_hat/lambda|`, while
 under-estimating it is capped at 1. The diagonal design always gives alpha < 1, but alpha is so
-close to 1 that `1/(1 - alpha)` amplifies rho by 10^2-10^4."""),
+close to 1 that `1/(1 - alpha)` amplifies rho by 10^2-10^4.
+
+**The Euclidean norm of (3.75) is most of the problem.** `alpha_L`, the spectral radius of
+`I - Lambda^-1 Lambda_hat` (its norm in the Lambda-weighted norm `||Lambda^(1/2) x||`), is
+about the relative inertia error (0.04 for 5% link errors) and stays below 1 for an
+unmodelled payload with the nominal model, while the Euclidean alpha is 0.4-0.6 and 6-13.
+Whether Lemma 3's proof can be carried out in a configuration-dependent weighted norm is not
+shown here; the numbers only say that the Euclidean (3.75) is a poor measure of model quality
+for arms whose inertia matrix is this badly conditioned."""),
     md("## Where (3.75) fails"),
     code("""uset, est, b, g = results["panda", "links 10% + payload 0-3 kg", "nominal"]
 print(f"panda, links 10% + payload 0-3 kg, nominal: alpha >= 1 at {b.failures.count} of {N} samples "
@@ -178,7 +188,8 @@ The beam of section 3.4.1 (`robots/dual_panda_beam.toml`), both "true" Pandas wi
 errors (seeds 10, 11), each controller with the nominal model: `tau_i = Gamma_hat_i +
 J_i^T (W_i + F_i) + N_hat_i^T tau_null` with the experiment's k, d, kappa, delta (no force
 sensor, so the EE inertias in (3.36) are the arms' own `M^Lambda_i`; see
-`coop_pin.robust.cooperative`). The disturbance is `h_tilde_i = J_bar_i^T (Gamma_hat_i - Gamma_i)`
+`coop_pin.robust.cooperative`, M from `robust.objectbound.hold_dynamics`, D, K and the bound
+from `coop_pin.analysis`). The disturbance is `h_tilde_i = J_bar_i^T (Gamma_hat_i - Gamma_i)`
 (3.81); (3.83) gives the static error `K^-1 G h_tilde` and Theorem 7's ultimate bound through
 the peak-to-peak gains of (3.83). Three disturbance bounds: the torque error at the pose
 (+10%), its supremum over the joint box at rest (Sobol sweep), and the latter plus a given
@@ -187,7 +198,8 @@ the peak-to-peak gains of (3.83). Three disturbance bounds: the torque error at 
 from coop_pin.scenario import load_scenario
 from coop_pin.simulate import simulate
 from coop_pin.robust import perturbed
-from coop_pin.robust.objectbound import EXPERIMENT_3_4_1, net_disturbance, object_bound, peak_gains
+from coop_pin.analysis import net_disturbance_bound
+from coop_pin.robust.objectbound import EXPERIMENT_3_4_1, peak_gains
 from coop_pin.robust.cooperative import (ComplianceHold, disturbance_bounds, hold_linearization,
                                          static_disturbance, static_pose_error, with_arms)
 
@@ -208,7 +220,8 @@ print("h_tilde_i at rest [f (N); t (N m)]:"); print(np.round(h, 4))
 print(f"static error K^-1 G h_tilde: dp = {np.round(dx[:3] * 1e3, 4)} mm, dtheta = {np.round(dx[3:] * 1e3, 4)} mrad")
 print(f"simulated at t = {traj.t[-1]:.1f} s: dp = {np.round(dp[-1] * 1e3, 4)} mm, dtheta = {np.round(dth[-1] * 1e3, 4)} mrad")
 assert np.linalg.norm(dp[-1] - dx[:3]) < 0.05 * np.linalg.norm(dx[:3])
-print("peak-to-peak gains [[m/N, m/(N m)], [rad/N, rad/(N m)]]:", np.round(peak_gains(lin).gains, 6))
+gains = peak_gains(lin)
+print("peak-to-peak gains of (3.83) [[m/N, m/(N m)], [rad/N, rad/(N m)]]:", np.round(gains.g, 6))
 
 zero = np.zeros(7)
 phi_local = [1.1 * np.linalg.norm(e.nonlinear_effects(q, zero) - a.nonlinear_effects(q, zero))
@@ -220,16 +233,39 @@ for label, phis, f_o in (("torque error at the pose +10%", phi_local, 0.0),
                          (f"sup over joint box at rest ({N} samples)", phi_box, 0.0),
                          ("same + ||h_tilde_o|| = 5 N", phi_box, 5.0)):
     fb = [disturbance_bounds(a, q, p) for a, q, p in zip(true_arms, nominal.q0, phis)]
-    F, T = net_disturbance(r, [f for f, _ in fb], [t for _, t in fb], object_force=f_o)
-    b = object_bound(lin, F, T)
+    F, T = net_disturbance_bound(r, [f for f, _ in fb], [t for _, t in fb], object_force=f_o)
+    bp, br = gains.bound(F, T)
     print(f"{label:40s} Phi_i = {np.round(phis, 3)} N m -> F {F:6.2f} N, T {T:6.2f} N m -> "
-          f"||dp|| <= {b.position * 1e3:7.2f} mm, ||dtheta|| <= {b.rotation * 1e3:7.2f} mrad")
-    assert obs_p <= b.position and obs_r <= b.rotation
+          f"||dp|| <= {bp * 1e3:7.2f} mm, ||dtheta|| <= {br * 1e3:7.2f} mrad")
+    assert obs_p <= bp and obs_r <= br
 print(f"observed max ||dp|| = {obs_p * 1e3:.3f} mm, max ||dtheta|| = {obs_r * 1e3:.3f} mrad (h_tilde_o = 0)")
 fig, ax = plt.subplots(figsize=(6, 3))
 ax.plot(traj.t, np.linalg.norm(dp, axis=1) * 1e3, label="||dp(t)|| simulated")
 ax.axhline(np.linalg.norm(dx[:3]) * 1e3, color="k", ls=":", label="||K^-1 G h_tilde|| (position)")
 ax.set_xlabel("t [s]"); ax.set_ylabel("mm"); ax.legend(fontsize=7); plt.tight_layout(); plt.show()"""),
+    md("""### The thesis' controller: position-based impedance with feedback linearization
+
+The same true arms under `coop_pin.control`'s position-based impedance (2.11) + (2.17) + (2.5)/(2.7)
+(virtual masses m_i = 10 kg, J_i = 0.5 kg m^2, inner joint PD K_P = 1000, 1 kHz), every arm
+linearized with its nominal model. Theorem 7 is evaluated with Theorem 5's M (virtual masses)
+and the same h_tilde bounds; the stiff inner loop absorbs most of the model error, so the
+bound (which treats it as a wrench entering (2.11)) is far from tight."""),
+    code("""from coop_pin.analysis import apparent_dynamics
+from coop_pin.control.experiment import LoopSettings, pose_errors, run_task
+from coop_pin.tasks import make_task
+
+res = run_task(true, make_task("hold", wMo0), 2.0, LoopSettings(), models=list(nominal.arms), record_every=10)
+dp_pbi, dth_pbi = pose_errors(res)
+J_o = wMo0.rotation @ nominal.object.inertia @ wMo0.rotation.T
+thesis_dyn = apparent_dynamics(r, [10.0] * 2, [0.5 * np.eye(3)] * 2, [180.0] * 2, [10.0] * 2, [300.0] * 2, [50.0] * 2,
+                               nominal.object.mass, J_o)
+fb = [disturbance_bounds(a, q, p) for a, q, p in zip(true_arms, nominal.q0, phi_local)]
+F, T = net_disturbance_bound(r, [f for f, _ in fb], [t for _, t in fb])
+bp, br = peak_gains(thesis_dyn).bound(F, T)
+print(f"position-based impedance, nominal models: max ||dp|| = {dp_pbi.max() * 1e3:.3f} mm, "
+      f"max angle = {dth_pbi.max() * 1e3:.3f} mrad; Theorem 7 bound (M of (3.36), F {F:.2f} N, T {T:.2f} N m): "
+      f"{bp * 1e3:.2f} mm, {br * 1e3:.2f} mrad")
+assert dp_pbi.max() <= bp and dth_pbi.max() <= br"""),
 ]
 nb = nbf.v4.new_notebook(cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3",
                                                               "language": "python"}})

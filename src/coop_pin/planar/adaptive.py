@@ -10,18 +10,20 @@ and Gauss' principle (4.48) gives the actual motion and forces.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
+import scipy.integrate
 
 from ..identification import GradientEstimator, LeastSquaresEstimator, gain_matrix, rk4_step
 from .controller import desired_ee_twists
-from .estimators import PlanarMeasurement, ThesisEstimator, VelocityRegressionEstimator
+from .estimators import PlanarMeasurement, ThesisEstimator, ThesisPhiEstimator, VelocityRegressionEstimator
 from .kinematics import rot2, twist_transform
 from .model import force_velocity_response
 
-ESTIMATORS = ("ls", "gradient", "corrected", "thesis")
+ESTIMATORS = ("ls", "gradient", "corrected", "thesis", "thesis-phi")
+INTEGRATORS = ("rk4", "LSODA", "Radau")
 DEFAULT_ESTIMATOR = "ls"
 #: Least squares (information form) on the velocity regression: P(0), forgetting (1/s).
 LS_P0, LS_FORGETTING = 1.0e6, 0.1
@@ -33,6 +35,8 @@ BAD_SHAPE = "{name} has shape {shape}; expected {expected}"
 BAD_COMPLIANCE = "compliance must be symmetric positive definite, shape (3, 3) or ({N}, 3, 3); got {value!r}"
 BAD_ESTIMATOR = "estimator {value!r} unknown; expected one of {choices} or an estimator object"
 BAD_TWIST = "xdot_o_desired must be a (3,) twist [v_x, v_y, omega] or a callable t -> (3,); got {value!r}"
+BAD_INTEGRATOR = "integrator {value!r} unknown; expected one of {choices}"
+BAD_NOISE = "noise must be (sigma_v >= 0 m/s, sigma_f >= 0 N) with integrator='rk4'; got {value!r} with {integrator!r}"
 BAD_STEP = "need 0 < dt <= duration; got dt={dt!r}, duration={duration!r}"
 
 
@@ -103,6 +107,8 @@ class AdaptiveCooperation:
             return VelocityRegressionEstimator(self.N, GradientEstimator(n, GRADIENT_GAIN, normalized=True))
         if estimator in ("thesis", "corrected"):
             return ThesisEstimator(self.N, self.K_u, self.K_r, printed=estimator == "thesis")
+        if estimator == "thesis-phi":   # K_phi: the per-arm gain on u_1j's first entry
+            return ThesisPhiEstimator(self.N, self.K_u[::2, ::2], self.K_r)
         raise ValueError(BAD_ESTIMATOR.format(value=estimator, choices=ESTIMATORS))
 
     def respond(self, pose, r_hat, phi_hat, twist_world) -> tuple:
@@ -123,34 +129,73 @@ class AdaptiveCooperation:
         return resp.xdot[0], meas
 
     def run(self, xdot_o_desired, duration: float, dt: float, adapt: bool = True,
-            estimator=DEFAULT_ESTIMATOR) -> AdaptiveRun:
-        """Simulate from ``x_o = 0`` (4.85) by RK4 with step ``dt`` over ``duration`` (s).
+            estimator=DEFAULT_ESTIMATOR, integrator: str = "LSODA", rtol: float = 1e-8,
+            noise=None, seed: int = 0) -> AdaptiveRun:
+        """Simulate from ``x_o = 0`` (4.85) over ``duration`` (s), recorded every ``dt`` (s).
 
         ``xdot_o_desired``: world-frame object twist (3,), constant, or a callable t -> (3,).
-        ``adapt=False`` keeps the initial estimates.
+        ``adapt=False`` keeps the initial estimates. ``integrator="rk4"`` steps with ``dt``;
+        ``"LSODA"``/``"Radau"`` (scipy ``solve_ivp``, relative tolerance ``rtol``) adapt the step,
+        which the stiff force loop of (4.78) with the gains (4.89) needs (RK4 wants dt <= 0.1 ms).
+        ``noise=(sigma_v, sigma_f)`` (m/s, N; RK4 only) adds white noise to the velocities and
+        forces the estimator sees, sampled once per step (a sensor at 1/dt Hz); the record keeps
+        the true forces.
         """
+        if integrator not in INTEGRATORS:
+            raise ValueError(BAD_INTEGRATOR.format(value=integrator, choices=INTEGRATORS))
         twist = _twist_fn(xdot_o_desired)
         if not (dt > 0 and duration > 0 and dt <= duration):
             raise ValueError(BAD_STEP.format(dt=dt, duration=duration))
+        sigma = _noise(noise, integrator)
         est = self.make_estimator(estimator)
         name = estimator if isinstance(estimator, str) else type(estimator).__name__
-        n_steps = int(round(duration / dt))
-        x = np.concatenate([np.zeros(3), est.initial_state(self.r_hat0, self.phi_hat0)])
-        rec = _Recorder(n_steps + 1, self.N)
+        t = np.arange(int(round(duration / dt)) + 1) * dt
+        rec = _Recorder(len(t), self.N)
+        rng, sample = np.random.default_rng(seed), {"v": 0.0, "f": 0.0}
 
-        def rhs(t, x, out=None):
+        def rhs(tk, x, out=None):
             r_hat, phi_hat = est.estimates(x[3:])
-            xdot1, meas = self.respond(x[:3], r_hat, phi_hat, twist(t))
+            xdot1, meas = self.respond(x[:3], r_hat, phi_hat, twist(tk))
             if out is not None:
                 rec.store(out, x[:3], r_hat, phi_hat, meas.forces)
-            d_est = est.derivative(x[3:], meas) if adapt else np.zeros(len(x) - 3)
-            return np.concatenate([xdot1, d_est])
+                sample["v"], sample["f"] = (s * rng.standard_normal((self.N, 2)) for s in sigma)
+            if not adapt:
+                return np.concatenate([xdot1, np.zeros(len(x) - 3)])
+            seen = replace(meas, velocities=meas.velocities + sample["v"], forces=meas.forces + sample["f"])
+            return np.concatenate([xdot1, est.derivative(x[3:], seen)])
 
-        for k in range(n_steps):
-            rhs(k * dt, x, out=k)
-            x = rk4_step(rhs, k * dt, x, dt)
-        rhs(n_steps * dt, x, out=n_steps)
-        return rec.result(np.arange(n_steps + 1) * dt, self, name)
+        x0 = np.concatenate([np.zeros(3), est.initial_state(self.r_hat0, self.phi_hat0)])
+        X = _rk4(rhs, x0, t) if integrator == "rk4" else _ivp(rhs, x0, t, integrator, rtol)
+        for k in ([len(t) - 1] if integrator == "rk4" else range(len(t))):   # RK4 recorded the others
+            rhs(t[k], X[k], out=k)
+        return rec.result(t, self, name)
+
+
+def _rk4(rhs, x0, t) -> np.ndarray:
+    """States at the times ``t`` by fixed-step RK4; ``rhs(t_k, x, out=k)`` opens each step."""
+    X = np.empty((len(t), len(x0)))
+    X[0] = x0
+    for k in range(len(t) - 1):
+        rhs(t[k], X[k], out=k)
+        X[k + 1] = rk4_step(rhs, t[k], X[k], t[k + 1] - t[k])
+    return X
+
+
+def _ivp(rhs, x0, t, method: str, rtol: float) -> np.ndarray:
+    """States at the times ``t`` by scipy's adaptive ``solve_ivp``."""
+    sol = scipy.integrate.solve_ivp(rhs, (0.0, t[-1]), x0, method=method, t_eval=t, rtol=rtol, atol=rtol * 1e-6)
+    if not sol.success or sol.y.shape[1] != len(t):
+        raise RuntimeError(f"solve_ivp ({method}) failed at t = {sol.t[-1]:.4f} s: {sol.message}")
+    return sol.y.T
+
+
+def _noise(noise, integrator) -> tuple:
+    if noise is None:
+        return (0.0, 0.0)
+    sig = np.asarray(noise, dtype=float)
+    if sig.shape != (2,) or not np.all(np.isfinite(sig)) or np.any(sig < 0) or integrator != "rk4":
+        raise ValueError(BAD_NOISE.format(value=noise, integrator=integrator))
+    return float(sig[0]), float(sig[1])
 
 
 class _Recorder:
