@@ -237,3 +237,21 @@ def test_theorem4_full_thesis_timing(beam):
     assert s.position_error_peak < TRACK_POS_TOL and s.orientation_error_peak < TRACK_ROT_TOL, f"{s}"
     assert s.position_error_final < 0.1 * s.position_error_peak, f"error must decay after the motion: {s}"
     assert s.internal_force_peak < INTERNAL_TOL and s.internal_torque_peak < INTERNAL_TOL, f"{s}"
+
+
+def test_three_heterogeneous_arms_track(systems):
+    """Panda, xArm7 and a Baxter arm around a plate (N = 3, A has 12 rows): Theorem 4 holds too,
+    and a squeeze between arms 1 and 2 lands in Ker(G)."""
+    plate = systems["tri_hetero_plate"]
+    task = make_task("rotate", plate.object_pose0, T=0.5, angle=np.deg2rad(5.0))
+    z = np.zeros(12)
+    z[:3] = 5.0 * (plate.grasps[1].translation - plate.grasps[0].translation)
+    z[:3] /= np.linalg.norm(plate.grasps[1].translation - plate.grasps[0].translation)
+    run = run_task(plate, task, 0.6, coordinator=ObjectCoordinator.from_system(plate, task, z=z), record_every=10)
+    dp, da = pose_errors(run)
+    assert dp.max() < TRACK_POS_TOL and da.max() < TRACK_ROT_TOL, f"errors {dp.max():.2e} m, {da.max():.2e} rad"
+    wMo = plate.object_pose([qi[:arm.nq] for arm, qi in zip(plate.arms, run.trajectory.q[-1])])
+    z_world = (z.reshape(-1, 3) @ wMo.rotation.T).ravel()
+    target = (relative_constraint_matrix(plate.grasp_vectors(wMo)).T @ z_world).reshape(-1, 6)
+    err = np.abs(kernel_wrenches(plate, run)[-1] - target).max()
+    assert err < 0.05, f"Ker(G) wrench differs from A^T z (5 N squeeze) by {err:.3f} N"
