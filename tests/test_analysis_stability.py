@@ -154,7 +154,7 @@ def test_bad_input_is_named():
     model = experiment_model()
     with pytest.raises(ValueError, match=BAD_STEP.format(dt=0.0, duration=1.0).replace("(", r"\(")):
         simulate_task_space(model, model.wMo_eq, np.zeros(6), None, 0.0, 1.0)
-    with pytest.raises(ValueError, match="disturbance bounds must be non-negative"):
+    with pytest.raises(ValueError, match=re.escape(BAD_BOUND.split(";")[0])):
         ultimate_bound(model.linearization(), -1.0, 0.0)
     bad = ApparentDynamics(np.eye(6), -np.eye(6), np.eye(6))
     with pytest.raises(ValueError, match=re.escape(NOT_STABLE.split(":")[0])):

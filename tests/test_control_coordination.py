@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.control import ObjectCoordinator, desired_object_wrench, internal_wrench_command, load_distribution
+from coop_pin.control import ObjectCoordinator, desired_object_wrench, internal_wrench_command, distribute_object_wrench
 from coop_pin.grasp import grasp_matrix
 from coop_pin.system import RigidObject
 from coop_pin.tasks import (BAD_TASK_DURATION, TASKS, UNKNOWN_TASK, ObjectSetpoint, check_reachable, make_task,
@@ -46,23 +46,16 @@ def test_static_object_wrench_is_weight_support():
     assert np.allclose(h, [0, 0, 2.0 * 9.81, 0, 0, 0]), "h_g = [-m g; 0] (2.26) holds the object up"
 
 
-def test_fast_grasp_matrix_equals_reference():
-    from coop_pin.control.coordination import _grasp_matrix
-
-    r = np.random.default_rng(9).normal(size=(3, 3))
-    assert np.array_equal(_grasp_matrix(r), grasp_matrix(r)), "coordinator's G differs from (2.45) in grasp.py"
-
-
 @pytest.mark.parametrize("N", [2, 3])
 def test_load_distribution_realizes_object_wrench(N):
     rng = np.random.default_rng(N)
     r = rng.normal(size=(N, 3)) * 0.4
     G, h_o = grasp_matrix(r), rng.normal(size=6)
-    h_mp = load_distribution(G, h_o)
+    h_mp = distribute_object_wrench(G, h_o)
     assert np.allclose(G @ h_mp.ravel(), h_o, atol=ALG_TOL), "G G^+ h_o^d != h_o^d (3.34)"
     assert np.allclose(h_mp.ravel(), G.T @ np.linalg.solve(G @ G.T, h_o), atol=ALG_TOL), "default is not (3.28)"
     W = np.diag(rng.uniform(0.5, 2.0, 6 * N))                                  # a weighted right inverse
-    h_w = load_distribution(G, h_o, inverse=lambda G: W @ G.T @ np.linalg.inv(G @ W @ G.T))
+    h_w = distribute_object_wrench(G, h_o, inverse=lambda G: W @ G.T @ np.linalg.inv(G @ W @ G.T))
     assert np.allclose(G @ h_w.ravel(), h_o, atol=ALG_TOL) and not np.allclose(h_w, h_mp)
 
 

@@ -5,7 +5,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.grasp import (constraint_matrix, constraint_vector, grasp_matrix, relative_constraint_matrix,
+from coop_pin.grasp import (constraint_matrix, grasp_blocks, constraint_vector, grasp_matrix, relative_constraint_matrix,
                             relative_constraint_vector)
 
 FD_STEP = 1e-4
@@ -49,6 +49,7 @@ def test_grasp_matrix_is_statics_about_the_com():
     t = (np.cross(r, h[:, :3]) + h[:, 3:]).sum(0)
     assert np.allclose(grasp_matrix(r) @ h.ravel(), np.r_[f, t], atol=1e-12)
     assert np.allclose(constraint_matrix(r)[:, :6], -grasp_matrix(r).T)
+    assert np.array_equal(np.hstack(grasp_blocks(r)), grasp_matrix(r)), "blocks do not stack into G"
 
 
 @pytest.mark.parametrize("N", [2, 3, 5])

@@ -6,7 +6,6 @@ equations), which is what minimizing (xdot - xdot^d)^T C^-1 (xdot - xdot^d) over
 motions means."""
 
 import numpy as np
-import pytest
 
 from coop_pin.planar import (
     AdaptiveCooperation, constraint_matrix, desired_ee_twists, force_velocity_response, rot2, s_op,

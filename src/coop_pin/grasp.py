@@ -9,6 +9,7 @@ Stacked accelerations are ``[p_dd_o; w_dot_o; p_dd_1; w_dot_1; ...]`` (2.38).
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 from .spatial import skew
 
@@ -20,23 +21,35 @@ def _check_r(r) -> np.ndarray:
     return r
 
 
+def grasp_blocks(r) -> np.ndarray:
+    """Blocks ``G_i = [[I, 0], [S(r_i), I]]`` of the grasp matrix (2.45), shape (N, 6, 6)."""
+    r = _check_r(r)
+    G = np.zeros((len(r), 6, 6))
+    G[:, :3, :3] = G[:, 3:, 3:] = np.eye(3)
+    G[:, 3:, :3] = skew(r)
+    return G
+
+
 def grasp_matrix(r) -> np.ndarray:
     """Grasp matrix G of (2.45), shape (6, 6N): ``h_o = G h_bar`` (2.43) about the object COM.
 
     Block i is ``[[I, 0], [S(r_i), I]]``, mapping a wrench ``[f; t]`` applied at EE origin i
-    to the equivalent wrench at the object COM (world axes).
+    to the equivalent wrench at the object COM (world axes). Built in place (no per-block
+    temporaries): it sits in the 1 kHz coordination loop.
     """
     r = _check_r(r)
     N = len(r)
     G = np.zeros((6, 6 * N))
+    idx = np.arange(6 * N)
+    G[idx % 6, idx] = 1.0
     for i in range(N):
-        G[:, 6 * i:6 * i + 6] = _wrench_transport(r[i])
+        G[3:, 6 * i:6 * i + 3] = pin.skew(r[i])
     return G
 
 
 def _wrench_transport(r_i: np.ndarray) -> np.ndarray:
     X = np.eye(6)
-    X[3:, :3] = skew(r_i)
+    X[3:, :3] = pin.skew(r_i)
     return X
 
 

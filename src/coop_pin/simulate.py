@@ -12,14 +12,13 @@ Gauss-Newton onto ``wMo oMee_i`` (wMo from arm 1), velocities by
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
+from .files import atomic_write
 from .dynamics import METHODS, ConstrainedDynamics, constrained_dynamics
 
 INTEGRATORS = ("rk4", "euler", "solve_ivp")
@@ -188,18 +187,9 @@ class Trajectory:
               "object_wrench")
 
     def save(self, path) -> Path:
-        """Write to ``path`` (.npz) atomically: a temporary file in the same folder, then ``os.replace``."""
-        path = Path(path)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.savez(f, meta=np.array(json.dumps(self.meta)), **{k: getattr(self, k) for k in self.ARRAYS})
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
-        return path
+        """Write to ``path`` (.npz) atomically (:func:`coop_pin.files.atomic_write`)."""
+        arrays = {k: getattr(self, k) for k in self.ARRAYS}
+        return atomic_write(path, lambda f: np.savez(f, meta=np.array(json.dumps(self.meta)), **arrays))
 
     @classmethod
     def load(cls, path) -> "Trajectory":

@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import minimize
 
-from ..grasp import grasp_matrix
 from ..spatial import skew
 from . import _validate as check
 

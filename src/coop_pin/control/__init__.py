@@ -9,7 +9,7 @@
 - :mod:`.loop`: the discrete-time closed loop on :class:`coop_pin.simulate.Simulator`.
 """
 
-from .coordination import ObjectCoordinator, desired_object_wrench, internal_wrench_command, load_distribution
+from .coordination import ObjectCoordinator, desired_object_wrench, distribute_object_wrench, internal_wrench_command
 from .feedback_linearization import JointGains, controller_arm, feedback_linearization, joint_pd, perturbed_arm
 from .impedance import ImpedanceParams, PoseError, impedance_acceleration, impedance_sigma, kinematic_wrench, \
     pose_error, stiffness_wrench
@@ -21,6 +21,6 @@ __all__ = [
     "ArmMeasurement", "ArmSetpoint", "ImpedanceParams", "JointGains", "NullspacePosture", "ObjectCoordinator",
     "PoseError", "PositionBasedImpedance", "TaskGains", "TaskSpaceTracking", "controller_arm",
     "desired_object_wrench", "feedback_linearization", "impedance_acceleration", "impedance_sigma",
-    "internal_wrench_command", "joint_pd", "kinematic_wrench", "load_distribution", "perturbed_arm",
+    "internal_wrench_command", "joint_pd", "kinematic_wrench", "distribute_object_wrench", "perturbed_arm",
     "pose_error", "stiffness_wrench",
 ]

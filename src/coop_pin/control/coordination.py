@@ -22,7 +22,8 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
-from ..grasp import relative_constraint_matrix
+from ..grasp import grasp_matrix, relative_constraint_matrix
+from ..spatial import cross
 from ..system import RigidObject
 from ..tasks import ObjectSetpoint
 from .signals import ArmSetpoint
@@ -40,11 +41,11 @@ def desired_object_wrench(obj: RigidObject, sp: ObjectSetpoint, gravity) -> np.n
     I_w = sp.pose.rotation @ obj.inertia @ sp.pose.rotation.T
     w = sp.twist[3:]
     force = obj.mass * (sp.acceleration[:3] - np.asarray(gravity, dtype=float))
-    torque = I_w @ sp.acceleration[3:] + _cross(w, I_w @ w)
+    torque = I_w @ sp.acceleration[3:] + cross(w, I_w @ w)
     return np.concatenate([force, torque])
 
 
-def load_distribution(G: np.ndarray, h_o_d: np.ndarray, inverse: Callable | None = None) -> np.ndarray:
+def distribute_object_wrench(G: np.ndarray, h_o_d: np.ndarray, inverse: Callable | None = None) -> np.ndarray:
     """Object-side EE wrenches ``h_bar^d = G^+ h_o^d`` (3.16), shape (N, 6).
 
     Parameters
@@ -128,27 +129,12 @@ class ObjectCoordinator:
         sp = self.task(t)
         R = sp.pose.rotation
         r = self.o_r @ R.T                                                    # world-axes ^o r_i
-        h = -load_distribution(_grasp_matrix(r), desired_object_wrench(self.object, sp, self.gravity), self.inverse)
+        h = -distribute_object_wrench(grasp_matrix(r), desired_object_wrench(self.object, sp, self.gravity), self.inverse)
         if self.z is not None:
             h = h + internal_wrench_command(r, (self.z.reshape(-1, 2, 3) @ R.T).ravel())
         w, dw = sp.twist[3:], sp.acceleration[3:]
-        w_r = _cross(w, r)
+        w_r = cross(w, r)
         v = sp.twist[:3] + w_r                                                # (2.31)
-        a = sp.acceleration[:3] + _cross(dw, r) + _cross(w, w_r)             # (2.32)
+        a = sp.acceleration[:3] + cross(dw, r) + cross(w, w_r)             # (2.32)
         return [ArmSetpoint(pin.SE3(R @ self.o_R[i], sp.pose.translation + r[i] + self.offsets[i]),
                             np.concatenate([v[i], w]), np.concatenate([a[i], dw]), h[i]) for i in range(self.N)]
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` for a (3,) and b (3,) or (n, 3), as ``b S(a)^T``; much faster than ``np.cross``."""
-    return np.asarray(b) @ pin.skew(a).T
-
-
-def _grasp_matrix(r: np.ndarray) -> np.ndarray:
-    """G of (2.45) as :func:`coop_pin.grasp.grasp_matrix`, built without per-block temporaries."""
-    N = len(r)
-    G = np.zeros((6, 6 * N))
-    for i in range(N):
-        G[0, 6 * i] = G[1, 6 * i + 1] = G[2, 6 * i + 2] = G[3, 6 * i + 3] = G[4, 6 * i + 4] = G[5, 6 * i + 5] = 1.0
-        G[3:, 6 * i:6 * i + 3] = pin.skew(r[i])
-    return G

@@ -13,11 +13,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
+from ..grasp import grasp_blocks
 from ..spatial import quat_rate
 from .gauss import solve_object_level
 from .records import ObjectLevelResult
-from .terms import grasp_blocks, object_bias_wrench, skew3
+from .terms import object_bias_wrench
 
 BAD_INERTIAS = "M has shape {shape}; expected (N, 6, 6) matching the {n} grasp vectors"
 
@@ -79,7 +81,7 @@ class ObjectLevelModel:
         M_o = np.zeros((6, 6))
         M_o[:3, :3], M_o[3:, 3:] = self.mass * np.eye(3), R @ self.inertia @ R.T
         h_o_sigma = object_bias_wrench(self.mass, M_o[3:, 3:], w, self.gravity)
-        Sw = skew3(w)
+        Sw = pin.skew(w)
         b = np.zeros((self.N, 6))
         b[:, :3] = r @ (Sw @ Sw).T                         # S(w) S(w) r_i, (2.41)
         return solve_object_level(M_o, h_o_sigma, self.M, np.asarray(h_sigma, float), grasp_blocks(r), b)

@@ -22,7 +22,8 @@ import pinocchio as pin
 
 from .records import ConstrainedDynamics
 from .stack import append_arms, signature
-from .terms import cross, object_bias_wrench
+from ..spatial import cross
+from .terms import object_bias_wrench
 
 _CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED

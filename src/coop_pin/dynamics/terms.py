@@ -16,27 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from ..grasp import grasp_blocks
+from ..spatial import cross
 from .stack import stack_for
 
 _EYE6 = np.eye(6)
-
-
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` for two vectors of shape (3,) (explicit components: much cheaper than np.cross)."""
-    a0, a1, a2 = a.tolist()
-    b0, b1, b2 = b.tolist()
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
-
-
-def cross_rows(w: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """``w x r_i`` for one vector w (3,) and rows r (N, 3), shape (N, 3)."""
-    return r @ skew3(w).T
-
-
-def skew3(w: np.ndarray) -> np.ndarray:
-    """S(w) of one vector (3,), shape (3, 3)."""
-    x, y, z = w.tolist()
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 @dataclass
@@ -93,16 +77,6 @@ _S_PICK, _S_SIGN = np.array([2, 1, 2, 0, 1, 0]), np.array([-1.0, 1.0, 1.0, -1.0,
 _EYE_STACKS: dict = {}
 
 
-def grasp_blocks(r: np.ndarray) -> np.ndarray:
-    """Blocks ``G_i = [[I, 0], [S(r_i), I]]`` of the grasp matrix (2.45), shape (N, 6, 6)."""
-    N = len(r)
-    if N not in _EYE_STACKS:
-        _EYE_STACKS[N] = np.tile(_EYE6.ravel(), (N, 1))
-    G = _EYE_STACKS[N].copy()
-    G[:, _S_FLAT] = r[:, _S_PICK] * _S_SIGN
-    return G.reshape(N, 6, 6)
-
-
 def object_bias_wrench(mass: float, inertia_world: np.ndarray, omega: np.ndarray, gravity) -> np.ndarray:
     """``h_o^Sigma = -C_o x_dot_o - h_g = [m g; -w x (I w)]`` of (2.26), (2.28), world axes."""
     h = np.empty(6)
@@ -123,7 +97,7 @@ def object_terms(system, stack, baumgarte=None, J=None, V=None) -> ObjectTerms:
     R = wMo.rotation
     r = stack.grasp_points @ R.T                                  # r_i = wRo ^o r_i (2.30)
     w = tw1[3:]
-    Sw = skew3(w)
+    Sw = pin.skew(w)
     twist_o = tw1.copy()
     twist_o[:3] -= Sw @ r[0]
     b = np.zeros((len(r), 6))
@@ -154,7 +128,7 @@ def closure_errors(system, stack, J, V, wMo, twist_o, r):
         e[i, 3:] = pin.log3(wMee.rotation @ wMdes.rotation.T)
         twists[i] = J[i, :, :s.stop - s.start] @ V[s]
     e_dot = twists - twist_o
-    e_dot[:, :3] -= cross_rows(twist_o[3:], r)
+    e_dot[:, :3] -= cross(twist_o[3:], r)
     return e, e_dot
 
 

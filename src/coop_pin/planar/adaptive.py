@@ -16,7 +16,7 @@ from typing import Callable
 import numpy as np
 import scipy.integrate
 
-from ..identification import GradientEstimator, LeastSquaresEstimator, gain_matrix, rk4_step
+from ..estimators import GradientEstimator, LeastSquaresEstimator, gain_matrix, rk4_step
 from .controller import desired_ee_twists
 from .estimators import PlanarMeasurement, ThesisEstimator, ThesisPhiEstimator, VelocityRegressionEstimator
 from .kinematics import rot2, twist_transform

@@ -11,33 +11,20 @@ worst samples of all chunks are refined (:func:`.bounds.bounds_from_extremes`) a
 from __future__ import annotations
 
 import json
-import os
 import sys
-import tempfile
 import time
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
+from ..files import atomic_write
 from .bounds import QUANTITIES, Extremes, LemmaBounds, UncertainSet, bounds_from_extremes, sobol_points
 from .uncertainty import as_estimate
 
 MISMATCH = ("{out} holds a sweep with another configuration ({key}: {old!r} on disk, {new!r} now); "
             "use another --out directory or delete it")
 MANIFEST, SUMMARY = "sweep.json", "summary.json"
-
-
-def _atomic_write(path: Path, write) -> None:
-    """Call ``write(fileobj)`` on a temporary file beside ``path``, then rename it onto ``path``."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 def sweep_config(uset: UncertainSet, estimate, n_samples: int, seed: int, chunk: int) -> dict:
@@ -58,7 +45,7 @@ def _check_manifest(out: Path, config: dict) -> None:
             if old.get(key) != value:
                 raise ValueError(MISMATCH.format(out=out, key=key, old=old.get(key), new=value))
     else:
-        _atomic_write(path, lambda f: f.write(json.dumps(config, indent=1).encode()))
+        atomic_write(path, lambda f: f.write(json.dumps(config, indent=1).encode()))
 
 
 def _chunk_path(out: Path, index: int) -> Path:
@@ -70,7 +57,7 @@ def _save_chunk(path: Path, terms, x: np.ndarray, k: int) -> None:
     for name in QUANTITIES:
         top = np.argsort(arrays[name])[::-1][:k]
         arrays[f"top_{name}_x"] = x[top]
-    _atomic_write(path, lambda f: np.savez(f, **arrays))
+    atomic_write(path, lambda f: np.savez(f, **arrays))
 
 
 def _progress(done: int, total: int, t0: float) -> None:
@@ -106,7 +93,7 @@ def run_sweep(uset: UncertainSet, estimate, n_samples: int, out, seed: int = 0, 
             computed += 1
         _progress(min(start + chunk, n_samples), n_samples, t0)
     bounds = bounds_from_extremes(uset, est, merge_extremes(out, len(starts), k), n_starts)
-    _atomic_write(out / SUMMARY, lambda f: f.write(json.dumps(_jsonable(asdict(bounds)), indent=1).encode()))
+    atomic_write(out / SUMMARY, lambda f: f.write(json.dumps(_jsonable(asdict(bounds)), indent=1).encode()))
     return bounds
 
 

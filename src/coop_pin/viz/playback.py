@@ -8,8 +8,6 @@ quaternion (x, y, z, w), and optionally ``wrenches`` (T, N, 6) h_i on EE i, worl
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 from meshcat.animation import Animation
 
+from ..files import atomic_write
 from ..system import CooperativeSystem
 from .scene import SceneStyle, SystemScene
 from .server import visualizer
@@ -163,7 +162,10 @@ def export_html(system: CooperativeSystem, traj, path, speed: float = 1.0, inter
     for k, frame in enumerate(frames):
         scene.record(animation, frame, **playback.state(system, k))
     vis.set_animation(animation, play=True, repetitions=1)
-    path = _write_atomic(Path(path), vis.static_html())
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    html = vis.static_html()
+    path = atomic_write(path, lambda f: f.write(html), binary=False, shared=True)
     duration = float(frames[-1] / fps)
     return HtmlExport(path, len(frames), duration, path.stat().st_size)
 
@@ -312,20 +314,3 @@ def _aim_camera(vis: meshcat.Visualizer, system: CooperativeSystem) -> None:
     vis["/Cameras/default"].set_transform(pin.SE3(np.eye(3), centre).homogeneous)
     x, y, z = radius * np.array([0.75, -0.55, 0.45])
     vis["/Cameras/default/rotated/<object>"].set_property("position", [float(x), float(z), float(-y)])
-
-
-def _write_atomic(path: Path, text: str) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; a playback is meant to be shared
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
