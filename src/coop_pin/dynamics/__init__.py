@@ -10,17 +10,17 @@ accelerations, ``h_i`` the wrench on end effector i at its origin.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dpotrf
 
-from ..arm import SingularPoseError
-from .gauss import (TaskTerms, gauss_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1,
-                    solve_object_level, task_terms)
+from .gauss import gauss_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1, solve_object_level
 from .kkt import kkt_dynamics
 from .object_level import ObjectLevelModel, ObjectState
 from .pinocchio_ref import pinocchio_dynamics
 from .records import ConstrainedDynamics, ObjectLevelResult
+from .regularity import check_regular_arms
 from .stack import ArmStack, stack_for
 from .terms import ChainTerms, ObjectTerms, chain_terms
 
@@ -30,17 +30,18 @@ WRONG_COUNT = "{name} has {got} entries; expected one array per arm (N = {N})"
 WRONG_SHAPE = "{name}[{i}] has shape {shape}; expected ({n},) for arm {i} ({arm!r})"
 NON_FINITE = "{name}[{i}] of arm {i} ({arm!r}) is not finite: {value}"
 BAD_BAUMGARTE = "baumgarte must be None or (alpha, beta) with finite alpha, beta >= 0; got {value!r}"
+BAD_OBJECT_WRENCH = "object_wrench must be None or a finite (6,) array [f; t] (N, N m); got {value!r}"
 
 __all__ = [
     "METHODS", "ArmStack", "ChainTerms", "ConstrainedDynamics", "ObjectLevelModel", "ObjectLevelResult",
-    "ObjectState", "ObjectTerms", "TaskTerms", "chain_terms", "check_regular_arms", "constrained_dynamics",
+    "ObjectState", "ObjectTerms", "chain_terms", "check_regular_arms", "constrained_dynamics",
     "gauss_dynamics", "interaction_wrenches_dense", "interaction_wrenches_lemma1", "kkt_dynamics",
-    "pinocchio_dynamics", "solve_object_level", "stack_for", "task_terms",
+    "pinocchio_dynamics", "solve_object_level", "stack_for",
 ]
 
 
-def constrained_dynamics(system, q, v, tau, method: str = "gauss", baumgarte=None, check_regular: bool = True
-                         ) -> ConstrainedDynamics:
+def constrained_dynamics(system, q, v, tau, method: str = "gauss", baumgarte=None, check_regular: bool = True,
+                         object_wrench=None) -> ConstrainedDynamics:
     """Joint and object accelerations and EE wrenches of the closed chain at ``(q, v, tau)``.
 
     Parameters
@@ -58,7 +59,13 @@ def constrained_dynamics(system, q, v, tau, method: str = "gauss", baumgarte=Non
     check_regular : bool
         Raise :class:`~coop_pin.arm.SingularPoseError` when an arm's sigma_min(J) is below
         its ``singular_tol`` (M^Lambda (2.10) and the task-space solve do not exist there;
-        ``"kkt"`` and ``"pinocchio"`` still solve with ``False``).
+        ``"kkt"`` and ``"pinocchio"`` still solve with ``False``). Gauss decides by a trace
+        bound on the M^Lambda_i it computes anyway and runs the exact test only where that is
+        inconclusive (:mod:`.regularity`); kkt and pinocchio run the exact test.
+    object_wrench : array_like, shape (6,), optional
+        External (disturbance) wrench ``h_tilde_o`` on the object (2.25), (2.28): ``[f; t]``
+        at the object COM, world axes, N and N m. Then ``h_o = M_o x_dd_o - h_o^Sigma`` still
+        is the wrench of the arms alone and ``h_o + G h = 0`` (2.43) holds.
 
     Returns
     -------
@@ -66,50 +73,42 @@ def constrained_dynamics(system, q, v, tau, method: str = "gauss", baumgarte=Non
     """
     if method not in METHODS:
         raise ValueError(UNKNOWN_METHOD.format(method=method, methods=METHODS))
-    Q, V, T = _stacked(system, q, v, tau)
-    baumgarte = _check_baumgarte(baumgarte)
-    if method == "gauss":
-        terms = task_terms(system, Q, V, T, baumgarte)
-    elif method == "kkt":
-        terms = chain_terms(system, Q, V, baumgarte)
-    else:
-        if check_regular:
-            stack = stack_for(system)
-            pin.computeJointJacobians(stack.model, stack.data, Q)
-            check_regular_arms(system, stack.jacobians())
-        return pinocchio_dynamics(system, Q, V, T, baumgarte)
-    if check_regular:
-        check_regular_arms(system, terms.J)
-    return gauss_dynamics(terms) if method == "gauss" else kkt_dynamics(terms, T)
-
-
-def check_regular_arms(system, J) -> None:
-    """Raise :class:`~coop_pin.arm.SingularPoseError` for the first arm with sigma_min(J_i) < singular_tol.
-
-    ``J`` : ndarray, shape (N, 6, n) (zero padding does not change the singular values).
-    """
     stack = stack_for(system)
-    JJt = J @ np.swapaxes(J, 1, 2)
-    for i, A in enumerate(JJt - stack.singular_shift):   # Cholesky exists iff sigma_min(J_i) > tol_i
-        if dpotrf(A)[1] != 0:
-            sigma_min = float(np.sqrt(max(np.linalg.eigvalsh(JJt[i])[0], 0.0)))
-            raise SingularPoseError(system.arms[i].name, sigma_min, float(stack.singular_tol[i]))
+    Q, V, T = _stacked(system, stack.nv, q, v, tau)
+    baumgarte = _check_baumgarte(baumgarte)
+    object_wrench = _check_object_wrench(object_wrench)
+    if method == "gauss":
+        return gauss_dynamics(system, Q, V, T, baumgarte, check_regular, object_wrench, stack)
+    if method == "kkt":
+        terms = chain_terms(system, Q, V, baumgarte, object_wrench)
+        if check_regular:
+            check_regular_arms(system, terms.J)
+        return kkt_dynamics(terms, T)
+    if check_regular:
+        pin.computeJointJacobians(stack.model, stack.data, Q)
+        check_regular_arms(system, stack.jacobians())
+    return pinocchio_dynamics(system, Q, V, T, baumgarte, object_wrench)
 
 
-def _stacked(system, q, v, tau):
+def _stacked(system, nv, q, v, tau):
     """Per-arm arrays -> three float vectors of length sum(nv), with clear errors for bad input."""
-    nv = stack_for(system).nv
     for x, name in ((q, "q"), (v, "v"), (tau, "tau")):
         if len(x) != system.N:
             raise ValueError(WRONG_COUNT.format(name=name, got=len(x), N=system.N))
     try:
         flat = np.concatenate([*q, *v, *tau])
-        ok = flat.ndim == 1 and [len(x) for x in q] == nv and [len(x) for x in v] == nv and [len(x) for x in tau] == nv
+        ok = flat.ndim == 1 and list(map(len, q)) == nv and list(map(len, v)) == nv and list(map(len, tau)) == nv
     except (ValueError, TypeError):
         ok = False
-    if not ok or not np.isfinite(flat).all():
+    if not ok or not math.isfinite(flat.sum()):    # a finite sum is a cheap proof that every entry is finite
+        if ok and np.isfinite(flat).all():
+            return _split3(flat)
         for x, name in ((q, "q"), (v, "v"), (tau, "tau")):
             _check_per_arm(system, x, name)
+    return _split3(flat)
+
+
+def _split3(flat):
     n = len(flat) // 3
     flat = flat.astype(float, copy=False)
     return flat[:n], flat[n:2 * n], flat[2 * n:]
@@ -133,3 +132,15 @@ def _check_baumgarte(value):
     if not (np.isfinite(alpha) and np.isfinite(beta) and alpha >= 0 and beta >= 0):
         raise ValueError(BAD_BAUMGARTE.format(value=value))
     return alpha, beta
+
+
+def _check_object_wrench(value):
+    if value is None:
+        return None
+    try:
+        w = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(BAD_OBJECT_WRENCH.format(value=value)) from None
+    if w.shape != (6,) or not np.isfinite(w).all():
+        raise ValueError(BAD_OBJECT_WRENCH.format(value=value))
+    return w

@@ -17,15 +17,14 @@ full-row-rank form of Lemma 1, (3.10)) are the dense references the tests compar
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from scipy.linalg import sqrtm
 from scipy.linalg.lapack import dposv
 
 from .records import ConstrainedDynamics, ObjectLevelResult
+from .regularity import check_regular_arms, regular_by_trace_bound
 from .stack import stack_for
-from .terms import ObjectTerms, object_terms
+from .terms import object_terms
 
 
 def solve_object_level(M_o, h_o_sigma, M, h_sigma, Gb, b) -> ObjectLevelResult:
@@ -56,67 +55,75 @@ def solve_object_level(M_o, h_o_sigma, M, h_sigma, Gb, b) -> ObjectLevelResult:
     return ObjectLevelResult(a_o, a, h, h_o, K)
 
 
-@dataclass
-class TaskTerms(ObjectTerms):
-    """Object terms plus the stacked task-space terms of the arms (Gauss path).
-
-    Attributes
-    ----------
-    nv : list of int
-    J : ndarray, shape (N, 6, n)            EE Jacobians (2.3), zero-padded to n = max nv
-    Lambda_inv : ndarray, shape (N, n, n)   inverse joint inertias (2.4), zero padding
-    ddq_free : ndarray, shape (N, n)        ``Lambda^-1 (tau - Gamma)`` (unconstrained arm)
-    a_free : ndarray, shape (N, 6)          ``J ddq_free + Jdot v``: free EE acceleration
-    """
-
-    nv: list = None
-    J: np.ndarray = None
-    Lambda_inv: np.ndarray = None
-    ddq_free: np.ndarray = None
-    a_free: np.ndarray = None
-
-
-def task_terms(system, Q, V, T, baumgarte=None) -> TaskTerms:
-    """Task-space and object terms at stacked ``(Q, V)`` with torques ``T`` (ABA + Minv, O(n))."""
-    stack = stack_for(system)
-    J, Linv, ddq_free, a_free = stack.task_space(Q, V, T)
-    obj = object_terms(system, stack, baumgarte, J, V)
-    return TaskTerms(**vars(obj), nv=stack.nv, J=J, Lambda_inv=Linv, ddq_free=ddq_free, a_free=a_free)
-
-
-def gauss_dynamics(terms: TaskTerms) -> ConstrainedDynamics:
+def gauss_dynamics(system, Q, V, T, baumgarte=None, check_regular: bool = True, object_wrench=None,
+                   stack=None) -> ConstrainedDynamics:
     """Closed-chain dynamics of real arms by Gauss' principle (2.47), structured solve.
 
     Each arm enters in the generic form (2.20) with its apparent inertia
     ``M_i = M^Lambda_i = (J_i Lambda_i^-1 J_i^T)^-1`` (2.10) and
     ``h_i^Sigma = M_i (J_i Lambda_i^-1 (tau_i - Gamma_i) + Jdot_i v_i)``, i.e. M_i times the
-    free EE acceleration. Then ``ddq_i = Lambda_i^-1 (tau_i - Gamma_i + J_i^T h_i)`` (2.4).
-    Regularity of the arms is checked by the caller (:func:`check_regular`).
+    free EE acceleration ``a_free_i``. Then ``ddq_i = Lambda_i^-1 (tau_i - Gamma_i + J_i^T h_i)`` (2.4).
 
     This is :func:`solve_object_level` with ``h_i^Sigma = M_i a_free_i`` substituted, which
     saves products: ``rhs = h_o^Sigma + sum_i G_i M_i (a_free_i - b_i)`` and
-    ``h_i = M_i (x_dd_i - a_free_i)``.
+    ``h_i = M_i (x_dd_i - a_free_i)``. The arm terms come from one ABA pass (WORLD
+    convention, ``Lambda^-1 (tau - Gamma)``), ``computeMinverse`` on that pass and one
+    kinematics pass (:meth:`ArmStack.task_space`).
+
+    Parameters
+    ----------
+    system : CooperativeSystem
+    Q, V, T : ndarray, shape (sum nv,)   stacked joint positions, velocities, torques
+    baumgarte : (alpha, beta) or None
+    check_regular : bool
+        Raise :class:`~coop_pin.arm.SingularPoseError` if an arm is singular, decided by the
+        trace bound of :mod:`.regularity` on the M_i computed here and, only where that is
+        inconclusive, by the exact test.
+    object_wrench : ndarray, shape (6,) or None
+        External wrench ``h_tilde_o`` on the object, ``[f; t]`` at the COM, world axes (2.28).
+    stack : ArmStack, optional
+        ``stack_for(system)``, if the caller has it already.
     """
-    LinvJT = terms.Lambda_inv @ np.swapaxes(terms.J, 1, 2)      # (N, n, 6)
-    M = np.linalg.inv(terms.J @ LinvJT)                          # M^Lambda_i = (J Lambda^-1 J^T)^-1 (2.10)
-    GM = terms.Gb @ M
-    K = terms.M_o + (GM @ np.swapaxes(terms.Gb, 1, 2)).sum(axis=0)
-    d = terms.a_free - terms.b
-    _c, a_o, info = dposv(K, terms.h_o_sigma + np.einsum("nij,nj->i", GM, d))
+    stack = stack_for(system) if stack is None else stack
+    J, Linv, ddq_free, a_free = stack.task_space(Q, V, T)
+    obj = object_terms(system, stack, baumgarte, J, V, object_wrench)
+    LinvJT = Linv @ J.transpose(0, 2, 1)                         # (N, n, 6)
+    M = _apparent_inertias(system, stack, J, Linv, J @ LinvJT, check_regular)
+    Gb = obj.Gb
+    GM = Gb @ M
+    K = (GM @ Gb.transpose(0, 2, 1)).sum(axis=0)
+    K += obj.M_o                                                 # M_o + sum G_i M_i G_i^T
+    rhs = (GM @ (a_free - obj.b)[:, :, None]).sum(axis=0)[:, 0]
+    rhs += obj.h_o_sigma
+    _c, a_o, info = dposv(K, rhs)
     if info != 0:
         raise np.linalg.LinAlgError(f"object-level matrix M_o + sum G_i M_i G_i^T is not positive definite (info {info})")
-    a = a_o @ terms.Gb + terms.b                                 # x_dd_i = G_i^T x_dd_o + b_i
-    h = np.einsum("nij,nj->ni", M, a - terms.a_free)             # h_i = M_i x_dd_i - h_i^Sigma
-    ddq = terms.ddq_free + np.einsum("nij,nj->ni", LinvJT, h)
+    a = a_o @ Gb + obj.b                                         # x_dd_i = G_i^T x_dd_o + b_i
+    h = (M @ (a - a_free)[:, :, None])[:, :, 0]                  # h_i = M_i x_dd_i - h_i^Sigma
+    ddq = ddq_free + (LinvJT @ h[:, :, None])[:, :, 0]
     return ConstrainedDynamics(
-        ddq=[ddq[i, :k] for i, k in enumerate(terms.nv)],
+        ddq=list(ddq) if stack.uniform else [ddq[i, :k] for i, k in enumerate(stack.nv)],
         object_acceleration=a_o,
         wrenches=h,
-        object_wrench=terms.M_o @ a_o - terms.h_o_sigma,
+        object_wrench=obj.M_o @ a_o - obj.h_o_sigma,
         ee_accelerations=a,
         method="gauss",
         object_matrix=K,
     )
+
+
+def _apparent_inertias(system, stack, J, Linv, C, check_regular: bool) -> np.ndarray:
+    """``M^Lambda_i = C_i^-1`` (2.10), shape (N, 6, 6); with ``check_regular`` raise
+    :class:`~coop_pin.arm.SingularPoseError` at singular poses (:mod:`.regularity`)."""
+    try:
+        M = np.linalg.inv(C)
+    except np.linalg.LinAlgError:
+        if check_regular:
+            check_regular_arms(system, J)
+        raise
+    if check_regular and not regular_by_trace_bound(stack, M, Linv):
+        check_regular_arms(system, J)
+    return M
 
 
 def interaction_wrenches_dense(M_prime, h_sigma_prime, A_prime, b_prime) -> np.ndarray:

@@ -10,6 +10,13 @@ Conversions (DESIGN.md; the sign is fixed by the static-load test): ``data.lambd
 per constraint the wrench on joint1's body (the end effector) at P1 in P1's axes, i.e.
 ``h_i`` in EE axes. The free-flyer velocity and acceleration are body-frame (LOCAL) and
 spatial, so ``p_dot = R v_b``, ``w = R w_b``, ``p_dd = R (a_b + w_b x v_b)``, ``w_dot = R alpha_b``.
+
+An external object wrench ``h_tilde_o`` (world axes at the COM) is an external force on the
+free-flyer joint in its LOCAL frame, ``[R^T f; R^T t]`` (the joint frame is the COM frame).
+``constraintDynamics`` has no ``fext`` argument in Pinocchio 4.1's Python bindings; the
+free-flyer's motion subspace is the identity (LOCAL), so that force is exactly the joint's
+generalized force and enters through ``tau`` (``tests/test_dynamics.py`` checks this against
+``aba`` with ``fext``).
 """
 
 from __future__ import annotations
@@ -95,7 +102,7 @@ def chain_for(system, baumgarte=None) -> PinocchioChain:
     return entry[1][key]
 
 
-def pinocchio_dynamics(system, Q, V, T, baumgarte=None) -> ConstrainedDynamics:
+def pinocchio_dynamics(system, Q, V, T, baumgarte=None, object_wrench=None) -> ConstrainedDynamics:
     """Closed-chain dynamics by ``pin.constraintDynamics`` on the combined model.
 
     Parameters
@@ -104,6 +111,8 @@ def pinocchio_dynamics(system, Q, V, T, baumgarte=None) -> ConstrainedDynamics:
     Q, V, T : ndarray, shape (sum nv,)
         Stacked joint positions, velocities, torques. The object pose and twist are set
         from arm 1 and its grasp.
+    object_wrench : ndarray, shape (6,) or None
+        ``h_tilde_o``, ``[f; t]`` at the object COM, world axes (see module docstring).
     """
     ch = chain_for(system, baumgarte)
     model, data, n = ch.model, ch.data, ch.n
@@ -119,6 +128,8 @@ def pinocchio_dynamics(system, Q, V, T, baumgarte=None) -> ConstrainedDynamics:
     qc[n:] = pin.SE3ToXYZQUAT(wMo)
     v_b, w_b = R.T @ p_dot, R.T @ w
     vc[n:n + 3], vc[n + 3:] = v_b, w_b
+    if object_wrench is not None:
+        tc[n:n + 3], tc[n + 3:] = R.T @ object_wrench[:3], R.T @ object_wrench[3:]   # fext, LOCAL
     a = pin.constraintDynamics(model, data, qc, vc, tc, ch.cmodels, ch.cdatas, ch.settings)
     a_o = np.concatenate([R @ (a[n:n + 3] + cross(w_b, v_b)), R @ a[n + 3:]])
     lam = np.asarray(data.lambda_c).reshape(system.N, 6)
@@ -133,5 +144,7 @@ def pinocchio_dynamics(system, Q, V, T, baumgarte=None) -> ConstrainedDynamics:
     ddq = [a[offsets[i]:offsets[i + 1]].copy() for i in range(system.N)]
     I_w = R @ system.object.inertia @ R.T
     h_o_sigma = object_bias_wrench(system.object.mass, I_w, w, system.gravity)
+    if object_wrench is not None:
+        h_o_sigma += object_wrench
     h_o = np.concatenate([system.object.mass * a_o[:3], I_w @ a_o[3:]]) - h_o_sigma
     return ConstrainedDynamics(ddq, a_o, h, h_o, ee_acc, "pinocchio")

@@ -65,13 +65,21 @@ class ArmStack:
         self.object_inertia = np.zeros((6, 6))                                  # rotational block set per call
         self.object_inertia[:3, :3] = system.object.mass * np.eye(3)
         self.object_weight = np.concatenate([system.object.mass * np.asarray(system.gravity, float), np.zeros(3)])
+        self.singular_tol2 = self.singular_tol ** 2                               # for the trace bound
+        self.eye6_flat = np.eye(6).ravel()
+        self.grasp_map = np.zeros((3, 36))                 # r -> vec of the S(r) block (rows 3:6, cols 0:3) of G_i
+        for row, col, k, sign in ((3, 1, 2, -1), (3, 2, 1, 1), (4, 0, 2, 1), (4, 2, 0, -1), (5, 0, 1, -1), (5, 1, 0, 1)):
+            self.grasp_map[k, 6 * row + col] = sign
         self._upper = np.triu(np.ones((self.n, self.n)))
         self._strict = np.triu(np.ones((self.n, self.n)), 1)
+        nv, n, i = offsets[-1], self.n, np.arange(self.N)[:, None, None]
+        a, b = np.arange(n)[None, :, None], np.arange(n)[None, None, :]
+        self._block_index = (i * n + a) * nv + i * n + b                          # flat index of block i's (a, b)
 
     def _frames(self, with_acc: bool):
         model, data = self.model, self.data
         pin.updateFramePlacements(model, data)
-        J = np.zeros((self.N, 6, self.n))
+        J = np.empty((self.N, 6, self.n)) if self.uniform else np.zeros((self.N, 6, self.n))
         acc = np.empty((self.N, 6))
         for i, (f, s) in enumerate(zip(self.ee_frames, self.slices)):
             J[i, :, :s.stop - s.start] = pin.getFrameJacobian(model, data, f, LWA)[:, s]
@@ -84,7 +92,7 @@ class ArmStack:
         its upper triangle is valid (crba), symmetrize."""
         n, N = self.n, self.N
         if self.uniform:
-            out = np.einsum("iaib->iab", A.reshape(N, n, N, n))
+            out = A.take(self._block_index)
         else:
             out = np.tile(np.eye(n), (N, 1, 1)) if fill_identity else np.zeros((N, n, n))
             for i, s in enumerate(self.slices):
@@ -104,11 +112,11 @@ class ArmStack:
         a_free : ndarray, shape (N, 6)     free EE accelerations ``J ddq_free + Jdot v``, classical
         """
         model, data = self.model, self.data
-        ddq = pin.aba(model, data, Q, V, T).copy()
-        pin.computeMinverse(model, data, Q)                      # also fills data.J
+        ddq = pin.aba(model, data, Q, V, T, pin.Convention.WORLD).copy()
+        pin.computeMinverse(model, data)        # from ABA's WORLD-convention pass; also fills data.J
         pin.forwardKinematics(model, data, Q, V, ddq)
         J, a_free = self._frames(True)
-        return J, self._blocks(data.Minv, False, False), self._pad(ddq), a_free
+        return J, self._blocks(data.Minv, False, False), self._pad(ddq, copy=False), a_free
 
     def joint_space(self, Q, V):
         """Terms of the joint-space (KKT) path: J (N,6,n), bias Jdot v (N,6), Lambda (N,n,n), Gamma (N,n)."""
@@ -131,9 +139,11 @@ class ArmStack:
         """``[v; w]`` of EE i from the last evaluation, world axes (shape (6,))."""
         return pin.getFrameVelocity(self.model, self.data, self.ee_frames[i], LWA).vector
 
-    def _pad(self, x: np.ndarray) -> np.ndarray:
+    def _pad(self, x: np.ndarray, copy: bool = True) -> np.ndarray:
+        """(sum nv,) -> (N, n), zero padding; ``copy=False`` may return a view of ``x``."""
         if self.uniform:
-            return x.reshape(self.N, self.n).copy()
+            x = x.reshape(self.N, self.n)
+            return x.copy() if copy else x
         out = np.zeros((self.N, self.n))
         for i, s in enumerate(self.slices):
             out[i, :s.stop - s.start] = x[s]

@@ -16,11 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..grasp import grasp_blocks
 from ..spatial import cross
 from .stack import stack_for
-
-_EYE6 = np.eye(6)
 
 
 @dataclass
@@ -36,7 +33,9 @@ class ObjectTerms:
     b : ndarray, shape (N, 6)        right side of ``x_dd_i = G_i^T x_dd_o + b_i`` (2.41),
                                      including Baumgarte terms when requested
     M_o : ndarray, shape (6, 6)      object inertia (2.24)
-    h_o_sigma : ndarray, shape (6,)  ``-C_o x_dot_o - h_g`` (2.26), (2.28)
+    h_o_sigma : ndarray, shape (6,)  ``h_tilde_o - C_o x_dot_o - h_g`` (2.26), (2.28): the
+                                     external object wrench (zero unless given) plus gravity
+                                     and gyroscopic terms
     """
 
     wMo: pin.SE3
@@ -72,11 +71,6 @@ class ChainTerms(ObjectTerms):
         return len(self.nv)
 
 
-_S_FLAT = np.array([19, 20, 24, 26, 30, 31])          # (row, col) (3,1) (3,2) (4,0) (4,2) (5,0) (5,1) of 6x6
-_S_PICK, _S_SIGN = np.array([2, 1, 2, 0, 1, 0]), np.array([-1.0, 1.0, 1.0, -1.0, -1.0, 1.0])
-_EYE_STACKS: dict = {}
-
-
 def object_bias_wrench(mass: float, inertia_world: np.ndarray, omega: np.ndarray, gravity) -> np.ndarray:
     """``h_o^Sigma = -C_o x_dot_o - h_g = [m g; -w x (I w)]`` of (2.26), (2.28), world axes."""
     h = np.empty(6)
@@ -85,12 +79,21 @@ def object_bias_wrench(mass: float, inertia_world: np.ndarray, omega: np.ndarray
     return h
 
 
-def object_terms(system, stack, baumgarte=None, J=None, V=None) -> ObjectTerms:
+def grasp_blocks_fast(stack, r) -> np.ndarray:
+    """:func:`coop_pin.grasp.grasp_blocks` for trusted ``r`` (N, 3) as one linear map,
+    ``vec(G_i) = vec(I_6) + r_i P`` (:attr:`ArmStack.grasp_map`): two numpy calls instead of seven."""
+    G = r @ stack.grasp_map
+    G += stack.eye6_flat
+    return G.reshape(len(r), 6, 6)
+
+
+def object_terms(system, stack, baumgarte=None, J=None, V=None, object_wrench=None) -> ObjectTerms:
     """Object terms from the last evaluation of ``stack`` (EE 1 pose and twist).
 
     With ``baumgarte = (alpha, beta)``: ``b_i -= alpha e_dot_i + beta e_i`` with the closure
     error of EE i w.r.t. ``wMo oMee_i`` (:func:`closure_errors`), so that the constraint reads
     ``e_dd + alpha e_dot + beta e = 0``; needs ``J`` (N, 6, n) and stacked ``V``.
+    ``object_wrench`` ((6,) or None, checked by the caller) is ``h_tilde_o`` of (2.28).
     """
     wMee1, tw1 = stack.ee_placement(0), stack.ee_twist(0)
     wMo = wMee1 * stack.ee1Mo
@@ -101,7 +104,7 @@ def object_terms(system, stack, baumgarte=None, J=None, V=None) -> ObjectTerms:
     twist_o = tw1.copy()
     twist_o[:3] -= Sw @ r[0]
     b = np.zeros((len(r), 6))
-    b[:, :3] = r @ (Sw @ Sw).T                                    # S(w) S(w) r_i (2.41)
+    b[:, :3] = r @ (Sw @ Sw)                                      # S(w) S(w) r_i (2.41); S(w)^2 is symmetric
     if baumgarte is not None:
         e, e_dot = closure_errors(system, stack, J, V, wMo, twist_o, r)
         b -= baumgarte[0] * e_dot + baumgarte[1] * e
@@ -109,8 +112,10 @@ def object_terms(system, stack, baumgarte=None, J=None, V=None) -> ObjectTerms:
     I_w = R @ system.object.inertia @ R.T
     M_o[3:, 3:] = I_w
     h_o_sigma = stack.object_weight.copy()                        # [m g; -w x (I w)] (2.26), (2.28)
-    h_o_sigma[3:] = -cross(w, I_w @ w)
-    return ObjectTerms(wMo, twist_o, r, grasp_blocks(r), b, M_o, h_o_sigma)
+    h_o_sigma[3:] = (I_w @ w) @ Sw                                # y S(w) = S(w)^T y = -w x y
+    if object_wrench is not None:
+        h_o_sigma += object_wrench
+    return ObjectTerms(wMo, twist_o, r, grasp_blocks_fast(stack, r), b, M_o, h_o_sigma)
 
 
 def closure_errors(system, stack, J, V, wMo, twist_o, r):
@@ -132,9 +137,10 @@ def closure_errors(system, stack, J, V, wMo, twist_o, r):
     return e, e_dot
 
 
-def chain_terms(system, Q, V, baumgarte=None) -> ChainTerms:
-    """Joint-space terms (KKT path) and object terms at stacked ``(Q, V)``, shape (sum nv,) each."""
+def chain_terms(system, Q, V, baumgarte=None, object_wrench=None) -> ChainTerms:
+    """Joint-space terms (KKT path) and object terms at stacked ``(Q, V)``, shape (sum nv,) each;
+    ``object_wrench`` as in :func:`object_terms`."""
     stack = stack_for(system)
     J, bias, Lam, Gam = stack.joint_space(np.asarray(Q, float), np.asarray(V, float))
-    obj = object_terms(system, stack, baumgarte, J, V)
+    obj = object_terms(system, stack, baumgarte, J, V, object_wrench)
     return ChainTerms(**vars(obj), nv=stack.nv, J=J, bias=bias, Lambda=Lam, Gamma=Gam)

@@ -1,0 +1,55 @@
+"""Regularity of the arms: ``sigma_min(J_i) >= singular_tol_i`` (M^Lambda (2.10) exists).
+
+Two tests of the same condition:
+
+- :func:`check_regular_arms`, exact: ``J_i J_i^T - tol_i^2 I`` has a Cholesky factor iff
+  ``sigma_min(J_i) > tol_i`` (one batched factorization, the failing arm is then located);
+- :func:`regular_by_trace_bound`, a sufficient condition from what the Gauss solve computes
+  anyway. With ``C_i = J_i Lambda_i^-1 J_i^T`` and ``x`` the left singular vector of
+  ``sigma_min(J_i)``, ``lambda_min(C_i) <= x^T C_i x <= lambda_max(Lambda_i^-1) sigma_min^2``,
+  and for SPD matrices ``lambda_max <= trace``, so
+
+      sigma_min(J_i)^2 >= lambda_min(C_i) / lambda_max(Lambda_i^-1)
+                       >= 1 / (trace(M^Lambda_i) trace(Lambda_i^-1)).
+
+  When ``trace(M^Lambda_i) trace(Lambda_i^-1) < 1 / tol_i^2`` the arm is regular; otherwise
+  the exact test decides. For the scenarios' arms at their initial poses the product is
+  0.001-0.1 of the threshold, so the exact test runs only near singular poses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..arm import SingularPoseError
+from .stack import stack_for
+
+
+def check_regular_arms(system, J) -> None:
+    """Raise :class:`~coop_pin.arm.SingularPoseError` for the first arm with sigma_min(J_i) < singular_tol.
+
+    ``J`` : ndarray, shape (N, 6, n) (zero padding does not change the singular values).
+    """
+    stack = stack_for(system)
+    JJt = J @ J.transpose(0, 2, 1)
+    try:
+        np.linalg.cholesky(JJt - stack.singular_shift)     # exists iff every sigma_min(J_i) > tol_i
+        return
+    except np.linalg.LinAlgError:
+        pass
+    for i, A in enumerate(JJt):
+        sigma_min = float(np.sqrt(max(np.linalg.eigvalsh(A)[0], 0.0)))
+        if sigma_min < stack.singular_tol[i]:
+            raise SingularPoseError(system.arms[i].name, sigma_min, float(stack.singular_tol[i]))
+
+
+def regular_by_trace_bound(stack, M, Lambda_inv) -> bool:
+    """True if ``0 < trace(M_i) trace(Lambda_inv_i) < 1 / tol_i^2`` for every arm (then all are regular).
+
+    ``M`` : (N, 6, 6) apparent inertias ``(J Lambda^-1 J^T)^-1`` as computed; ``Lambda_inv`` :
+    (N, n, n). At an exactly singular ``C_i`` the computed inverse is dominated by
+    ``u u^T / p`` with a round-off pivot ``p`` of either sign, so its trace is huge or negative:
+    both fail the test, which is why the lower bound 0 is checked too.
+    """
+    x = np.einsum("nii,njj,n->n", M, Lambda_inv, stack.singular_tol2)   # bound * tol_i^2
+    return bool(x.min() > 0 and x.max() < 1)
