@@ -223,3 +223,56 @@ def test_bad_step_is_rejected(systems):
     assert str(e.value) == BAD_STEP.format(dt=-1.0)
     with pytest.raises(ValueError, match="unknown integrator"):
         Simulator(system, integrator="leapfrog")
+
+
+def test_object_wrench_in_simulation(systems):
+    """A constant object wrench and the same wrench as a function of time give the same run;
+    the three methods agree with it; an object wrench carrying the weight holds the chain still
+    under gravity torques (statics), and the Simulator clock advances by dt per step."""
+    system = systems["dual_panda_beam"]
+    w = np.array([6.0, -4.0, 3.0, 0.5, 0.2, -0.3])
+    runs = {m: simulate(system, system.q0, zeros(system), pd_wiggle(system), 0.1, 0.005, method=m, object_wrench=w)
+            for m in ("gauss", "kkt", "pinocchio")}
+    as_fn = simulate(system, system.q0, zeros(system), pd_wiggle(system), 0.1, 0.005, object_wrench=lambda t: w)
+    np.testing.assert_array_equal(as_fn.q, runs["gauss"].q)
+    assert runs["gauss"].meta["object_wrench"] == list(w) and as_fn.meta["object_wrench"] == "callable"
+    for m in ("kkt", "pinocchio"):
+        assert max_dq(runs[m], runs["gauss"]) <= TOL_TRAJ, f"object wrench: q of gauss vs {m}"
+    unpushed = simulate(system, system.q0, zeros(system), pd_wiggle(system), 0.1, 0.005)
+    assert max_dq(unpushed, runs["gauss"]) > 1e-4, "the wrench must move the chain"
+
+    hold = np.concatenate([-system.object.mass * np.asarray(system.gravity, float), np.zeros(3)])
+    gravity = lambda t, q, v: [a.nonlinear_effects(qi, np.zeros(a.nv)) for a, qi in zip(system.arms, q)]
+    held = simulate(system, system.q0, zeros(system), gravity, 0.2, 0.01, object_wrench=hold)
+    assert np.abs(held.q - held.q[0]).max() <= 1e-9, "carried weight: the chain must stay at rest"
+    assert np.abs(held.wrenches).max() <= 1e-7, "carried weight: the arms carry nothing"
+    sim = Simulator(system, object_wrench=lambda t: w * (t < 0.01))
+    q, v = system.q0, zeros(system)
+    for k in range(3):
+        assert sim.t == pytest.approx(0.005 * k)
+        q, v, _cd = sim.step(q, v, gravity(0, q, v), 0.005)
+    with pytest.raises(ValueError, match="object_wrench must be None, a \\(6,\\) array"):
+        Simulator(system, object_wrench=np.zeros(3))
+
+
+def test_saved_trajectory_has_normal_permissions(systems, tmp_path):
+    system = systems["dual_panda_beam"]
+    tr = simulate(system, system.q0, zeros(system), pd_wiggle(system), 0.02, 0.01)
+    umask = os.umask(0o022)
+    try:
+        path = tr.save(tmp_path / "run.npz")
+    finally:
+        os.umask(umask)
+    assert os.stat(path).st_mode & 0o777 == 0o644, oct(os.stat(path).st_mode)
+
+
+def test_check_regular_is_passed_to_every_stage(systems):
+    """Simulator(check_regular=False) lets kkt step through a singular pose (Panda q = 0) where
+    the default raises."""
+    system = systems["dual_panda_beam"]
+    q = [np.zeros(7), system.q0[1]]
+    with pytest.raises(SingularPoseError):
+        Simulator(system, method="kkt", project=False).step(q, zeros(system), zeros(system), 0.001)
+    q1, _v1, _cd = Simulator(system, method="kkt", project=False, check_regular=False).step(
+        q, zeros(system), zeros(system), 0.001)
+    assert np.isfinite(np.concatenate(q1)).all()

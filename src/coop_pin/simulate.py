@@ -7,6 +7,8 @@ then optionally projects back onto the constraint manifold: positions of arms 2.
 Gauss-Newton onto ``wMo oMee_i`` (wMo from arm 1), velocities by
 :meth:`CooperativeSystem.project_velocity`. Baumgarte terms (``e_dd + alpha e_dot + beta e =
 0``) can be added to the acceleration constraint. The grasp residual is recorded every step.
+An external (disturbance) wrench ``h_tilde_o`` on the object (2.25) can be given as a
+constant or as a function of time; like the torques it is held over each step.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ UNKNOWN_INTEGRATOR = "unknown integrator {name!r}; expected one of {known}"
 UNKNOWN_METHOD = "unknown method {name!r}; expected one of {known}"
 BAD_STEP = "dt must be a finite number > 0 s; got {dt!r}"
 BAD_DURATION = "duration must be a finite number >= dt = {dt} s; got {duration!r}"
+BAD_WRENCH_SOURCE = "object_wrench must be None, a (6,) array [f; t] or a callable t -> (6,); got {value!r}"
 DRIFT = "grasp residual {res:.3e} exceeds max_residual = {tol:.1e} at t = {t:.4f} s"
 TRAJ_MISSING = "{path}: not a coop_pin trajectory: missing arrays {missing}"
 TRAJ_SHAPES = "{path}: inconsistent trajectory arrays: {what}"
@@ -56,12 +59,26 @@ class Simulator:
     rtol, atol : float
         Tolerances for ``integrator="solve_ivp"``.
     check_regular : bool
-        Passed to :func:`~coop_pin.dynamics.constrained_dynamics`: raise at singular arm poses.
-        ``"kkt"`` and ``"pinocchio"`` can run through them with ``False``; ``"gauss"`` cannot.
+        Passed to :func:`~coop_pin.dynamics.constrained_dynamics` at every stage: raise
+        :class:`~coop_pin.arm.SingularPoseError` at singular arm poses (default, safe).
+        ``"kkt"`` and ``"pinocchio"`` can run through them with ``False``; ``"gauss"`` cannot
+        (it then fails inside the solve instead of with a clear error). Cost per dynamics call
+        (README "Timings"): small for gauss, which decides by a trace bound on the M^Lambda_i
+        it computes anyway; for kkt and pinocchio one batched Cholesky of ``J_i J_i^T``
+        (pinocchio also needs the Jacobians from an extra ``computeJointJacobians``).
+    object_wrench : None, array_like (6,) or callable ``t -> (6,)``
+        External wrench ``h_tilde_o`` on the object, ``[f; t]`` at its COM, world axes (N, N m),
+        (2.25). A callable is evaluated at the simulator clock :attr:`t` at the start of each
+        step and held over the step.
+
+    Attributes
+    ----------
+    t : float
+        Simulator clock, s: 0 at construction, advanced by ``dt`` by every :meth:`step`.
     """
 
     def __init__(self, system, method="gauss", integrator="rk4", baumgarte=None, project=True,
-                 project_tol=1e-13, rtol=1e-10, atol=1e-12, check_regular=True):
+                 project_tol=1e-13, rtol=1e-10, atol=1e-12, check_regular=True, object_wrench=None):
         if method not in METHODS:
             raise ValueError(UNKNOWN_METHOD.format(name=method, known=METHODS))
         if integrator not in INTEGRATORS:
@@ -69,15 +86,25 @@ class Simulator:
         self.system, self.method, self.integrator = system, method, integrator
         self.baumgarte, self.project, self.project_tol = baumgarte, bool(project), float(project_tol)
         self.rtol, self.atol, self.check_regular = rtol, atol, bool(check_regular)
+        if not (object_wrench is None or callable(object_wrench)):
+            object_wrench = _constant_wrench(object_wrench)
+        self.object_wrench, self.t = object_wrench, 0.0
         self._split = np.cumsum([a.nv for a in system.arms])[:-1]
 
-    def dynamics(self, q, v, tau) -> ConstrainedDynamics:
-        """Constrained dynamics at ``(q, v, tau)`` with this simulator's method and gains."""
+    def wrench_at(self, t: float):
+        """The object wrench ``h_tilde_o`` applied at time ``t`` ((6,) array or None)."""
+        return self.object_wrench(t) if callable(self.object_wrench) else self.object_wrench
+
+    def dynamics(self, q, v, tau, object_wrench=None) -> ConstrainedDynamics:
+        """Constrained dynamics at ``(q, v, tau)`` with this simulator's method and gains; the
+        object wrench is ``object_wrench`` if given, else :meth:`wrench_at` the clock."""
+        w = self.wrench_at(self.t) if object_wrench is None else object_wrench
         return constrained_dynamics(self.system, q, v, tau, method=self.method, baumgarte=self.baumgarte,
-                                    check_regular=self.check_regular)
+                                    check_regular=self.check_regular, object_wrench=w)
 
     def step(self, q, v, tau, dt: float):
-        """Advance the state by ``dt`` with ``tau`` held constant.
+        """Advance the state by ``dt`` with ``tau`` and the object wrench held constant; the clock
+        :attr:`t` advances by ``dt``.
 
         Returns
         -------
@@ -87,42 +114,44 @@ class Simulator:
         """
         dt = _check_dt(dt)
         x_q, x_v = np.concatenate(q), np.concatenate(v)
-        first = self.dynamics(q, v, tau)
+        w = self.wrench_at(self.t)
+        first = self.dynamics(q, v, tau, w)
         if self.integrator == "rk4":
-            x_q, x_v = self._rk4(x_q, x_v, tau, dt, first)
+            x_q, x_v = self._rk4(x_q, x_v, tau, w, dt, first)
         elif self.integrator == "euler":
             x_v = x_v + dt * np.concatenate(first.ddq)
             x_q = x_q + dt * x_v
         else:
-            x_q, x_v = self._ivp(x_q, x_v, tau, dt)
+            x_q, x_v = self._ivp(x_q, x_v, tau, w, dt)
         q_next, v_next = np.split(x_q, self._split), np.split(x_v, self._split)
         if self.project:
             q_next = project_position(self.system, q_next, self.project_tol)
             v_next = self.system.project_velocity(q_next, v_next)
+        self.t += dt
         return q_next, v_next, first
 
-    def _accel(self, x_q, x_v, tau) -> np.ndarray:
-        cd = self.dynamics(np.split(x_q, self._split), np.split(x_v, self._split), tau)
+    def _accel(self, x_q, x_v, tau, w) -> np.ndarray:
+        cd = self.dynamics(np.split(x_q, self._split), np.split(x_v, self._split), tau, w)
         return np.concatenate(cd.ddq)
 
-    def _rk4(self, x_q, x_v, tau, dt, first):
+    def _rk4(self, x_q, x_v, tau, w, dt, first):
         k1q, k1v = x_v, np.concatenate(first.ddq)
         k2q = x_v + 0.5 * dt * k1v
-        k2v = self._accel(x_q + 0.5 * dt * k1q, k2q, tau)
+        k2v = self._accel(x_q + 0.5 * dt * k1q, k2q, tau, w)
         k3q = x_v + 0.5 * dt * k2v
-        k3v = self._accel(x_q + 0.5 * dt * k2q, k3q, tau)
+        k3v = self._accel(x_q + 0.5 * dt * k2q, k3q, tau, w)
         k4q = x_v + dt * k3v
-        k4v = self._accel(x_q + dt * k3q, k4q, tau)
+        k4v = self._accel(x_q + dt * k3q, k4q, tau, w)
         return (x_q + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q),
                 x_v + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v))
 
-    def _ivp(self, x_q, x_v, tau, dt):
+    def _ivp(self, x_q, x_v, tau, w, dt):
         from scipy.integrate import solve_ivp
 
         n = len(x_q)
 
         def f(_t, x):
-            return np.concatenate([x[n:], self._accel(x[:n], x[n:], tau)])
+            return np.concatenate([x[n:], self._accel(x[:n], x[n:], tau, w)])
 
         sol = solve_ivp(f, (0.0, dt), np.concatenate([x_q, x_v]), method="RK45", rtol=self.rtol, atol=self.atol)
         return sol.y[:n, -1], sol.y[n:, -1]
@@ -187,9 +216,11 @@ class Trajectory:
               "object_wrench")
 
     def save(self, path) -> Path:
-        """Write to ``path`` (.npz) atomically (:func:`coop_pin.files.atomic_write`)."""
+        """Write to ``path`` (.npz) atomically (:func:`coop_pin.files.atomic_write`), with the
+        permissions the umask allows (not the owner-only ones of a temporary file)."""
         arrays = {k: getattr(self, k) for k in self.ARRAYS}
-        return atomic_write(path, lambda f: np.savez(f, meta=np.array(json.dumps(self.meta)), **arrays))
+        return atomic_write(path, lambda f: np.savez(f, meta=np.array(json.dumps(self.meta)), **arrays),
+                            shared=True)
 
     @classmethod
     def load(cls, path) -> "Trajectory":
@@ -232,7 +263,7 @@ def grasp_residuals(system, q, v):
 
 
 def simulate(system, q0, v0, tau_fn, duration: float, dt: float, max_residual: float | None = None,
-             **simulator_kwargs) -> Trajectory:
+             object_wrench=None, **simulator_kwargs) -> Trajectory:
     """Integrate the closed chain from ``(q0, v0)`` for ``duration`` s with step ``dt``.
 
     Parameters
@@ -245,13 +276,15 @@ def simulate(system, q0, v0, tau_fn, duration: float, dt: float, max_residual: f
         s. The trajectory has ``round(duration / dt) + 1`` samples.
     max_residual : float, optional
         Drift monitor: raise :class:`DriftError` when the grasp residual exceeds it.
+    object_wrench : None, array_like (6,) or callable ``t -> (6,)``
+        External wrench on the object (see :class:`Simulator`), held over each step.
     **simulator_kwargs
         Passed to :class:`Simulator` (method, integrator, baumgarte, project, ...).
     """
     dt = _check_dt(dt)
     if not (np.isfinite(duration) and duration >= dt):
         raise ValueError(BAD_DURATION.format(dt=dt, duration=duration))
-    sim = Simulator(system, **simulator_kwargs)
+    sim = Simulator(system, object_wrench=object_wrench, **simulator_kwargs)
     steps = int(round(duration / dt))
     q, v = [np.array(x, float) for x in q0], [np.array(x, float) for x in v0]
     rows = []
@@ -267,6 +300,7 @@ def simulate(system, q0, v0, tau_fn, duration: float, dt: float, max_residual: f
             q, v = q_next, v_next
     meta = {"system": system.name, "method": sim.method, "integrator": sim.integrator, "dt": dt,
             "baumgarte": None if sim.baumgarte is None else list(sim.baumgarte), "project": sim.project,
+            "object_wrench": _describe_wrench(object_wrench),
             "max_residual": float(max(r["residual"] for r in rows))}
     return _assemble(rows, meta)
 
@@ -290,6 +324,23 @@ def _pad(x) -> np.ndarray:
 
 def _assemble(rows, meta) -> Trajectory:
     return Trajectory(meta=meta, **{k: np.array([r[k] for r in rows]) for k in Trajectory.ARRAYS})
+
+
+def _constant_wrench(value) -> np.ndarray:
+    try:
+        w = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(BAD_WRENCH_SOURCE.format(value=value)) from None
+    if w.shape != (6,) or not np.isfinite(w).all():
+        raise ValueError(BAD_WRENCH_SOURCE.format(value=value))
+    return w
+
+
+def _describe_wrench(value):
+    """JSON-able note of the object wrench: None, the constant, or "callable"."""
+    if value is None or callable(value):
+        return None if value is None else "callable"
+    return [float(x) for x in np.asarray(value, float)]
 
 
 def _check_dt(dt) -> float:
