@@ -1,7 +1,6 @@
-"""Section 3.4.1 on simulated Pandas: the object push through the arms' joints, and the
+"""Section 3.4.1 on simulated Pandas: the object push (the plant's object wrench), and the
 grey-box fit of (3.53) / (3.83) against Theorem 5's nominal values for the scenario's beam."""
 
-import re
 from pathlib import Path
 
 import numpy as np
@@ -9,8 +8,9 @@ import pytest
 
 from coop_pin import load_scenario
 from coop_pin.analysis import apparent_dynamics, fit_object_impedance, fit_second_order, push_disturbance
-from coop_pin.analysis.arm_push import BAD_VIA, PushedSimulator, push_arms
+from coop_pin.analysis.arm_push import push_arms
 from coop_pin.control.experiment import LoopSettings
+from coop_pin.simulate import Simulator
 
 SCENARIO = "robots/dual_panda_beam.toml"
 RATE, KP = 2000.0, 1e5  # Assumption 1 needs a stiff inner loop; see test_identified_mass_approaches_nominal
@@ -32,18 +32,27 @@ def _nominal(system):
                              [imp.k] * N, [imp.kappa] * N, system.object.mass, R @ system.object.inertia @ R.T)
 
 
-def test_push_through_either_arm_gives_the_same_motion_and_readings(system):
+def test_object_wrench_acts_like_a_push_through_either_arm(system):
+    """For rigid grasps (Assumption 2) the object wrench h_tilde_o at the COM does the virtual
+    work of ``h_tilde_i = [f; t - r_i x f]`` on end effector i (3.69): joint torques
+    ``J_i^T h_tilde_i`` on any one arm give the same motion, and that arm's wrist sensor (between
+    end effector and object) then reads the constraint wrench plus h_tilde_i."""
     q, v = system.q0, [np.zeros(a.nv) for a in system.arms]
     h = np.array([4.0, -3.0, 2.0, 0.5, -0.4, 0.3])
     tau = [arm.nonlinear_effects(qi, vi) + 0.1 for arm, qi, vi in zip(system.arms, q, v)]
-    runs = [PushedSimulator(system, lambda t: h, via=i, method="kkt").dynamics(q, v, tau) for i in range(system.N)]
-    unpushed = PushedSimulator(system, lambda t: np.zeros(6), method="kkt").dynamics(q, v, tau)
-    for i in range(1, system.N):
-        assert np.allclose(np.concatenate(runs[0].ddq), np.concatenate(runs[i].ddq), atol=1e-8), "motion"
-        assert np.allclose(runs[0].wrenches, runs[i].wrenches, atol=1e-7), "wrist readings"
-    assert np.abs(runs[0].object_acceleration - unpushed.object_acceleration).max() > 1e-2, "the push acts"
-    with pytest.raises(ValueError, match=re.escape(BAD_VIA.format(via=2, N=2))):
-        PushedSimulator(system, lambda t: h, via=2)
+    sim = Simulator(system, method="kkt", object_wrench=h)
+    pushed, unpushed = sim.dynamics(q, v, tau), Simulator(system, method="kkt").dynamics(q, v, tau)
+    p_o = system.object_pose(q).translation
+    for i, arm in enumerate(system.arms):
+        r_i = arm.ee_pose(q[i]).translation - p_o
+        h_i = np.concatenate([h[:3], h[3:] - np.cross(r_i, h[:3])])   # the same wrench about EE i
+        tau_i = [t + (arm.jacobian(q[i]).T @ h_i if k == i else 0.0) for k, t in enumerate(tau)]
+        via = Simulator(system, method="kkt").dynamics(q, v, tau_i)
+        readings = via.wrenches.copy()
+        readings[i] += h_i
+        assert np.allclose(np.concatenate(pushed.ddq), np.concatenate(via.ddq), atol=1e-8), f"motion, arm {i}"
+        assert np.allclose(pushed.wrenches, readings, atol=1e-7), f"wrist readings, arm {i}"
+    assert np.abs(pushed.object_acceleration - unpushed.object_acceleration).max() > 1e-2, "the push acts"
 
 
 def test_identification_3_53_on_simulated_arms(system):

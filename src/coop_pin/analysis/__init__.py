@@ -2,7 +2,7 @@
 apparent object dynamics (Theorem 5), stability (Lemma 2, Theorems 6-7) and the grey-box
 identification of Section 3.4.1."""
 
-from .arm_push import ArmPushRecord, PushedSimulator, push_arms
+from .arm_push import ArmPushRecord, push_arms
 from .apparent import (ApparentDynamics, apparent_dynamics, commutation_residual, coriolis_matrix,
                        spring_potential, stiffness_wrench)
 from .identification import (ImpedanceFit, SecondOrderFit, fit_coupled_impedance, fit_object_impedance,
@@ -14,7 +14,7 @@ from .stability import (EnergyBalance, UltimateBound, energy_balance, net_distur
 from .task_space_model import TaskSpaceModel, TaskSpaceTrajectory, experiment_3_4_1, simulate_task_space
 
 __all__ = [
-    "ArmPushRecord", "PushedSimulator", "push_arms",
+    "ArmPushRecord", "push_arms",
     "ApparentDynamics", "apparent_dynamics", "commutation_residual", "coriolis_matrix",
     "spring_potential", "stiffness_wrench",
     "classical_internal_wrenches", "internal_wrenches",

@@ -3,12 +3,9 @@ object of a cooperative system whose arms run the control package's impedance co
 (position-based impedance, (2.11) + (2.17) + (2.5)/(2.7)) while a hold task keeps the
 desired object pose constant and compensates the object's gravity (h_o^d = h_g).
 
-The plant simulator has no external object wrench, so :class:`PushedSimulator` applies the
-disturbance through arm 1: for rigid grasps (Assumption 2) a wrench ``h_tilde_o`` on the
-object COM does the same virtual work as ``h_tilde_1 = [f; t - r_1 x f]`` on end effector 1
-(3.69), i.e. the joint torques ``J_1^T h_tilde_1``; the motion is identical and the wrist
-sensor of arm 1, between end effector and object, reads the constraint wrench plus
-``h_tilde_1``.
+The push is the plant's external object wrench ``h_tilde_o`` of (2.25)
+(:class:`coop_pin.simulate.Simulator` ``object_wrench``), applied at the object COM; the wrist
+sensors read the constraint wrenches between end effectors and object.
 """
 
 from __future__ import annotations
@@ -24,52 +21,6 @@ from ..control.loop import ForceTorqueSensor, LoopResult, run_closed_loop
 from ..simulate import Simulator
 from ..tasks import make_task
 from . import _validate as check
-
-BAD_VIA = "via = {via} must name an arm in [0, {N})"
-
-
-class PushedSimulator(Simulator):
-    """:class:`coop_pin.simulate.Simulator` with a disturbance wrench on the object COM.
-
-    Parameters
-    ----------
-    system : CooperativeSystem
-    wrench_fn : callable ``t -> (6,)``
-        ``h_tilde_o = [f; t]`` about the object COM, world axes (N, N m); held over each step.
-    via : int
-        The arm whose joints carry the push (any arm gives the same motion).
-    **kwargs
-        Passed to :class:`~coop_pin.simulate.Simulator`.
-    """
-
-    def __init__(self, system, wrench_fn, via: int = 0, **kwargs):
-        super().__init__(system, **kwargs)
-        if not 0 <= via < system.N:
-            raise ValueError(BAD_VIA.format(via=via, N=system.N))
-        self.wrench_fn, self.via, self.t = wrench_fn, via, 0.0
-
-    def _push(self, q):
-        h = check.array("wrench_fn(t)", self.wrench_fn(self.t), (6,))
-        i, arm = self.via, self.system.arms[self.via]
-        r_i = arm.ee_pose(q[i]).translation - self.system.object_pose(q).translation
-        h_i = np.concatenate([h[:3], h[3:] - np.cross(r_i, h[:3])])   # the same wrench about EE i
-        return h_i, arm.jacobian(q[i]).T @ h_i
-
-    def dynamics(self, q, v, tau):
-        """Constrained dynamics with the push; ``wrenches`` are what the wrist sensors read."""
-        h_i, tau_i = self._push(q)
-        tau = list(tau)
-        tau[self.via] = tau[self.via] + tau_i
-        cd = super().dynamics(q, v, tau)
-        cd.wrenches = cd.wrenches.copy()
-        cd.wrenches[self.via] = cd.wrenches[self.via] + h_i
-        return cd
-
-    def step(self, q, v, tau, dt: float):
-        """:meth:`Simulator.step` at the current push time, which then advances by dt."""
-        out = super().step(q, v, tau, dt)
-        self.t += dt
-        return out
 
 
 @dataclass(frozen=True)
@@ -113,9 +64,9 @@ def push_arms(system, wrench, rate: float, settings: LoopSettings | None = None,
     duration = (len(wrench) - 1) / rate
     settings.check(duration)
     wMo_d = system.object_pose0
-    sim = PushedSimulator(system, lambda t: wrench[min(int(round(t * rate)), len(wrench) - 1)],
-                          method=settings.method, integrator=settings.integrator, baumgarte=settings.baumgarte,
-                          project=settings.project)
+    sim = Simulator(system, method=settings.method, integrator=settings.integrator, baumgarte=settings.baumgarte,
+                    project=settings.project,
+                    object_wrench=lambda t: wrench[min(int(round(t * rate)), len(wrench) - 1)])
     coordinator = ObjectCoordinator.from_system(system, make_task("hold", wMo_d, T=duration))
     loop = run_closed_loop(system, coordinator, make_controllers(system, settings), duration, rate=rate,
                            substeps=settings.substeps, sensor=sensor, simulator=sim)
