@@ -9,9 +9,10 @@ from .arm import Arm, ArmTerms, IKResult, SingularPoseError
 from .robots import ROBOTS
 from .scenario import ScenarioError, load_scenario
 from .system import CooperativeSystem, RigidObject, UnreachableGraspError
+from .simulate import Simulator, Trajectory
 
 __all__ = [
     "Arm", "ArmTerms", "IKResult", "SingularPoseError", "ROBOTS", "ScenarioError", "load_scenario",
-    "CooperativeSystem", "RigidObject", "UnreachableGraspError",
+    "CooperativeSystem", "RigidObject", "UnreachableGraspError", "Simulator", "Trajectory",
 ]
 __version__ = "0.1.0"
