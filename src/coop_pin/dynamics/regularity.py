@@ -51,5 +51,5 @@ def regular_by_trace_bound(stack, M, Lambda_inv) -> bool:
     ``u u^T / p`` with a round-off pivot ``p`` of either sign, so its trace is huge or negative:
     both fail the test, which is why the lower bound 0 is checked too.
     """
-    x = np.einsum("nii,njj,n->n", M, Lambda_inv, stack.singular_tol2)   # bound * tol_i^2
-    return bool(x.min() > 0 and x.max() < 1)
+    traces = zip(M.trace(axis1=1, axis2=2).tolist(), Lambda_inv.trace(axis1=1, axis2=2).tolist(), stack.singular_tol2)
+    return all(0.0 < m * lam * tol2 < 1.0 for m, lam, tol2 in traces)     # a few floats: plain Python is cheapest
