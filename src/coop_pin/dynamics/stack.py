@@ -55,6 +55,8 @@ class ArmStack:
         self.slices = [slice(a, b) for a, b in zip(offsets[:-1], offsets[1:])]
         self.ee_frames = [self.model.getFrameId(f"arm{i}/{a.ee_frame}") for i, a in enumerate(system.arms)]
         self.nv = [a.nv for a in system.arms]
+        self._frame_items = [(i, f, s, k)
+                             for i, (f, s, k) in enumerate(zip(self.ee_frames, self.slices, self.nv))]
         self.n = max(self.nv)
         self.N = len(self.nv)
         self.uniform = len(set(self.nv)) == 1
@@ -81,10 +83,11 @@ class ArmStack:
         pin.updateFramePlacements(model, data)
         J = np.empty((self.N, 6, self.n)) if self.uniform else np.zeros((self.N, 6, self.n))
         acc = np.empty((self.N, 6))
-        for i, (f, s) in enumerate(zip(self.ee_frames, self.slices)):
-            J[i, :, :s.stop - s.start] = pin.getFrameJacobian(model, data, f, LWA)[:, s]
+        jacobian, acceleration = pin.getFrameJacobian, pin.getFrameClassicalAcceleration
+        for i, f, s, k in self._frame_items:                   # per-arm Python work kept minimal
+            J[i, :, :k] = jacobian(model, data, f, LWA)[:, s]
             if with_acc:
-                acc[i] = pin.getFrameClassicalAcceleration(model, data, f, LWA).vector
+                acc[i] = acceleration(model, data, f, LWA).vector
         return J, acc
 
     def _blocks(self, A: np.ndarray, fill_identity: bool, upper_only: bool) -> np.ndarray:
