@@ -45,22 +45,26 @@ class ArmStack:
     model, data : pinocchio.Model, pinocchio.Data   the arms only
     slices : list of slice     each arm's block of q and v (revolute arms: nq = nv)
     ee_frames : list of int    EE frame ids in ``model``
+    object_frame : int         frame at the object COM rigidly attached to EE 1 (``oMee_1^-1``)
     n : int                    largest nv (stacked arrays are padded to it)
     """
 
     def __init__(self, system):
         self.model = append_arms(system)
-        self.data = self.model.createData()
         offsets = np.concatenate([[0], np.cumsum([a.nv for a in system.arms])])
         self.slices = [slice(a, b) for a, b in zip(offsets[:-1], offsets[1:])]
         self.ee_frames = [self.model.getFrameId(f"arm{i}/{a.ee_frame}") for i, a in enumerate(system.arms)]
+        self.ee1Mo = system.grasps[0].inverse()                                  # oMee_1^-1
+        ee1 = self.model.frames[self.ee_frames[0]]                               # the object as carried by arm 1
+        self.object_frame = self.model.addFrame(pin.Frame("object_by_arm0", ee1.parentJoint, self.ee_frames[0],
+                                                          ee1.placement * self.ee1Mo, pin.FrameType.OP_FRAME))
+        self.data = self.model.createData()
         self.nv = [a.nv for a in system.arms]
         self._frame_items = [(i, f, s, k)
                              for i, (f, s, k) in enumerate(zip(self.ee_frames, self.slices, self.nv))]
         self.n = max(self.nv)
         self.N = len(self.nv)
         self.uniform = len(set(self.nv)) == 1
-        self.ee1Mo = system.grasps[0].inverse()                                  # oMee_1^-1
         self.grasp_points = np.array([g.translation for g in system.grasps])      # ^o r_i, (N, 3)
         self.singular_tol = np.array([a.singular_tol for a in system.arms])
         self.singular_shift = self.singular_tol[:, None, None] ** 2 * np.eye(6)  # tol_i^2 I, (N, 6, 6)
@@ -138,9 +142,11 @@ class ArmStack:
         """``wMee_i`` from the last evaluation."""
         return self.data.oMf[self.ee_frames[i]]
 
-    def ee_twist(self, i: int) -> np.ndarray:
-        """``[v; w]`` of EE i from the last evaluation, world axes (shape (6,))."""
-        return pin.getFrameVelocity(self.model, self.data, self.ee_frames[i], LWA).vector
+    def object_placement_and_twist(self):
+        """``wMo = wMee_1 oMee_1^-1`` and the object twist ``[p_dot_o; w_o]`` at its COM (world
+        axes, (6,)) from the last evaluation: the object follows arm 1 (frame :attr:`object_frame`)."""
+        return (self.data.oMf[self.object_frame],
+                pin.getFrameVelocity(self.model, self.data, self.object_frame, LWA).vector)
 
     def _pad(self, x: np.ndarray, copy: bool = True) -> np.ndarray:
         """(sum nv,) -> (N, n), zero padding; ``copy=False`` may return a view of ``x``."""

@@ -95,14 +95,11 @@ def object_terms(system, stack, baumgarte=None, J=None, V=None, object_wrench=No
     ``e_dd + alpha e_dot + beta e = 0``; needs ``J`` (N, 6, n) and stacked ``V``.
     ``object_wrench`` ((6,) or None, checked by the caller) is ``h_tilde_o`` of (2.28).
     """
-    wMee1, tw1 = stack.ee_placement(0), stack.ee_twist(0)
-    wMo = wMee1 * stack.ee1Mo
+    wMo, twist_o = stack.object_placement_and_twist()             # from arm 1 and its grasp
     R = wMo.rotation
     r = stack.grasp_points @ R.T                                  # r_i = wRo ^o r_i (2.30)
-    w = tw1[3:]
+    w = twist_o[3:]
     Sw = pin.skew(w)
-    twist_o = tw1.copy()
-    twist_o[:3] -= Sw @ r[0]
     b = np.zeros((len(r), 6))
     b[:, :3] = r @ (Sw @ Sw)                                      # S(w) S(w) r_i (2.41); S(w)^2 is symmetric
     if baumgarte is not None:
