@@ -7,7 +7,8 @@ Run from the repository root::
 Part 1: ``system.constrained_dynamics`` for N = 2, 3, 4, 8 Franka Pandas on a circle around a
 disc, chain closed by IK, at one random consistent state. The three methods are timed side by
 side in one run (interleaved repeats, medians). Gauss runs with its regularity check (it needs
-M^Lambda); KKT and Pinocchio without (they do not). Times are CPU time of this process
+M^Lambda); KKT and Pinocchio without (they do not); each method is also timed with the check
+flipped, which gives the cost of ``check_regular``. Times are CPU time of this process
 (``time.process_time``), medians of interleaved repeats; wall-clock medians are listed too.
 Part 2: the object-level ODE (``ObjectLevelModel``) for N = 2 ... 1024 end effectors: one
 Gauss solve and one RK4 step, with the scaling exponent fitted on N = 8 ... 64 (the issue's
@@ -82,21 +83,27 @@ def bench_arms(Ns, repeats, number, seed=0):
         tau = [rng.uniform(-0.3, 0.3, 7) * a.effort_limit for a in system.arms]
         calls = {m: (lambda m=m: system.constrained_dynamics(q, v, tau, method=m, check_regular=(m == "gauss")))
                  for m in METHODS}
+        flipped = {m: (lambda m=m: system.constrained_dynamics(q, v, tau, method=m, check_regular=(m != "gauss")))
+                   for m in METHODS}
         res = {m: f() for m, f in calls.items()}
         scale = np.abs(res["gauss"].wrenches).max()
         agree = {m: float(np.abs(res[m].wrenches - res["gauss"].wrenches).max() / scale) for m in ("kkt", "pinocchio")}
         samples = {m: [] for m in METHODS}
         wall = {m: [] for m in METHODS}
+        check = {m: [] for m in METHODS}              # checked minus unchecked, per repeat
         for _ in range(repeats):                      # interleaved: load changes hit all methods alike
             for m in METHODS:
                 samples[m].append(median_us(calls[m], number))
                 wall[m].append(median_us(calls[m], number // 3 + 1, time.perf_counter))
+                other = median_us(flipped[m], number)
+                check[m].append(samples[m][-1] - other if m == "gauss" else other - samples[m][-1])
         us = {m: float(np.median(samples[m])) for m in METHODS}
         raw = raw_constraint_dynamics(system, q, v, tau)
         raw_us = float(np.median([median_us(raw, number) for _ in range(repeats)]))
         rows.append({"N": N, "us": us, "raw_constraintDynamics_us": raw_us, "wall_us": {m: float(np.median(wall[m])) for m in METHODS},
                      "gauss/pinocchio": us["gauss"] / us["pinocchio"],
                      "gauss/kkt": us["gauss"] / us["kkt"], "rel_wrench_diff": agree,
+                     "check_regular_us": {m: float(np.median(check[m])) for m in METHODS},
                      "condition": res["gauss"].condition})
         print(f"  N={N}: " + ", ".join(f"{m} {us[m]:.1f} us" for m in METHODS), flush=True)
     return rows
@@ -161,13 +168,14 @@ def write_json_atomic(path: Path, payload: dict) -> None:
 
 
 def markdown(result) -> str:
-    lines = ["| N arms | gauss (us) | kkt (us) | pinocchio (us) | of which constraintDynamics (us) | gauss / pinocchio | gauss / kkt | wall: gauss, kkt, pinocchio (us) | max rel. wrench diff (kkt, pin) |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| N arms | gauss (us) | kkt (us) | pinocchio (us) | of which constraintDynamics (us) | gauss / pinocchio | gauss / kkt | wall: gauss, kkt, pinocchio (us) | check_regular: gauss, kkt, pinocchio (us) | max rel. wrench diff (kkt, pin) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in result["arms"]:
-        u, w, d = r["us"], r["wall_us"], r["rel_wrench_diff"]
+        u, w, d, c = r["us"], r["wall_us"], r["rel_wrench_diff"], r["check_regular_us"]
         lines.append(f"| {r['N']} | {u['gauss']:.1f} | {u['kkt']:.1f} | {u['pinocchio']:.1f} | "
                      f"{r['raw_constraintDynamics_us']:.1f} | "
                      f"{r['gauss/pinocchio']:.2f} | {r['gauss/kkt']:.2f} | {w['gauss']:.0f}, {w['kkt']:.0f}, {w['pinocchio']:.0f} | "
+                     f"{c['gauss']:.0f}, {c['kkt']:.0f}, {c['pinocchio']:.0f} | "
                      f"{d['kkt']:.1e}, {d['pinocchio']:.1e} |")
     lines += ["", "| N end effectors | Gauss solve (us) | RK4 step (us) |", "|---|---|---|"]
     lines += [f"| {r['N']} | {r['solve_us']:.1f} | {r['rk4_step_us']:.1f} |" for r in result["object_level"]]
@@ -175,7 +183,8 @@ def markdown(result) -> str:
     lines += ["", f"Fitted exponent t ~ N^k on N = 8..64: solve k = {e['solve']:.2f}, RK4 step k = {e['rk4_step']:.2f}; "
               f"on N = 2..64: solve k = {e['solve_all']:.2f}; RK4 step on N = 64..1024: k = {e['rk4_step_large']:.2f}.",
               f"Machine: {result['machine']['cpu']}, {result['machine']['cores']} cores, "
-              f"load average at start {result['machine']['load_average_at_start'][0]:.1f}."]
+              f"1-min load average {result['machine']['load_average_at_start'][0]:.2f} at start, "
+              f"{result['load_average_at_end'][0]:.2f} at the end."]
     return "\n".join(lines)
 
 
@@ -194,6 +203,7 @@ def main(argv=None) -> int:
     result["exponents"] = {"solve": exponent(ol, "solve_us"), "rk4_step": exponent(ol, "rk4_step_us"),
                            "solve_all": exponent(ol, "solve_us", 2, 64),
                            "rk4_step_large": exponent(ol, "rk4_step_us", 64, 1024)}
+    result["load_average_at_end"] = list(os.getloadavg())
     write_json_atomic(args.out, result)
     print(markdown(result))
     return 0
