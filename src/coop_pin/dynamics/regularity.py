@@ -51,5 +51,7 @@ def regular_by_trace_bound(stack, M, Lambda_inv) -> bool:
     ``u u^T / p`` with a round-off pivot ``p`` of either sign, so its trace is huge or negative:
     both fail the test, which is why the lower bound 0 is checked too.
     """
-    traces = zip(M.trace(axis1=1, axis2=2).tolist(), Lambda_inv.trace(axis1=1, axis2=2).tolist(), stack.singular_tol2)
-    return all(0.0 < m * lam * tol2 < 1.0 for m, lam, tol2 in traces)     # a few floats: plain Python is cheapest
+    N, n = Lambda_inv.shape[:2]
+    trace_M = (M.reshape(N, 36) @ stack.eye6_flat).tolist()           # traces as dot products with vec(I):
+    trace_L = (Lambda_inv.reshape(N, n * n) @ stack.eye_n_flat).tolist()   # cheaper than ndarray.trace here
+    return all(0.0 < m * lam * tol2 < 1.0 for m, lam, tol2 in zip(trace_M, trace_L, stack.singular_tol2))

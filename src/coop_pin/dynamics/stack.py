@@ -72,7 +72,7 @@ class ArmStack:
         self.object_inertia[:3, :3] = system.object.mass * np.eye(3)
         self.object_weight = np.concatenate([system.object.mass * np.asarray(system.gravity, float), np.zeros(3)])
         self.singular_tol2 = (self.singular_tol ** 2).tolist()                    # for the trace bound
-        self.eye6_flat = np.eye(6).ravel()
+        self.eye6_flat, self.eye_n_flat = np.eye(6).ravel(), np.eye(self.n).ravel()
         self.grasp_map = np.zeros((3, 36))                 # r -> vec of the S(r) block (rows 3:6, cols 0:3) of G_i
         for row, col, k, sign in ((3, 1, 2, -1), (3, 2, 1, 1), (4, 0, 2, 1), (4, 2, 0, -1), (5, 0, 1, -1), (5, 1, 0, 1)):
             self.grasp_map[k, 6 * row + col] = sign
