@@ -91,6 +91,32 @@ def test_kinematic_coordination_is_consistent_in_time(coordinator, t):
     assert np.allclose(d, 0.8, atol=1e-9), "exact grasps: the EE setpoints move as one rigid body"
 
 
+@pytest.mark.parametrize("N", [2, 3])
+def test_coordinator_wrenches_equal_world_axes_formulas(N):
+    """The coordinator evaluates G^+ and A^T z once in object axes and rotates them; compare with
+    building G(r), A(r) at the world-axes grasp vectors r = R_o^d ^o r_i at every instant."""
+    rng = np.random.default_rng(10 + N)
+    obj = RigidObject(1.3, np.diag([0.1, 0.02, 0.08]))
+    grasps = [pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3) * 0.4) for _ in range(N)]
+    z = rng.normal(size=6 * (N - 1)) * 5.0
+    task = make_task("lift", pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3)), axis=rng.normal(size=3))
+    c = ObjectCoordinator(task, obj, grasps, [0.0, 0.0, -9.81], z=z)
+    c.start([task(0.0).pose * g for g in grasps])
+    for t in (0.0, 0.7, 1.9, 3.5):
+        sp = task(t)
+        R = sp.pose.rotation
+        r = np.array([g.translation for g in grasps]) @ R.T
+        h_o = desired_object_wrench(obj, sp, [0.0, 0.0, -9.81])
+        expected = (-G_pinv(grasp_matrix(r)) @ h_o).reshape(-1, 6)
+        expected += internal_wrench_command(r, (z.reshape(-1, 2, 3) @ R.T).ravel())
+        got = np.array([s.wrench for s in c(t)])
+        assert np.allclose(got, expected, atol=ALG_TOL), f"t = {t}: object-axes G^+, A^T z != world-axes ones"
+
+
+def G_pinv(G):
+    return G.T @ np.linalg.inv(G @ G.T)
+
+
 def test_coordinator_starts_on_measured_poses(systems, coordinator):
     system = systems["dual_panda_beam"]
     for arm, q, sp in zip(system.arms, system.q0, coordinator(0.0)):

@@ -153,15 +153,19 @@ def test_position_impedance_maps_commanded_acceleration(panda, inverse):
 
 
 def test_ee_kinematics_matches_arm(panda):
-    from coop_pin.control.position_impedance import ee_kinematics
+    """The controllers' world-frame model (base folded into the joints) against Arm's base-frame
+    computation rotated into the world, at a random base placement."""
+    from coop_pin.control.ee_kinematics import EEKinematics
 
     rng = np.random.default_rng(8)
     arm = Arm.from_robot("panda", base=random_pose(rng))
     v = rng.normal(size=7)
-    wMee, J, bias = ee_kinematics(arm, Q, v)
+    kin = EEKinematics(arm)
+    wMee, J, bias = kin.state(Q, v)
     assert np.allclose(wMee.homogeneous, arm.ee_pose(Q).homogeneous, atol=ALG_TOL)
     assert np.allclose(J, arm.jacobian(Q), atol=ALG_TOL)
     assert np.allclose(bias, arm.bias_acceleration(Q, v), atol=ALG_TOL)
+    assert np.allclose(kin.jacobian(Q + 0.1), arm.jacobian(Q + 0.1), atol=ALG_TOL)
 
 
 def test_admittance_settles_at_static_deflection(panda):

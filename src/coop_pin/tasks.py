@@ -22,6 +22,7 @@ Named tasks (:data:`TASKS`):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
@@ -99,11 +100,14 @@ class ObjectTask:
     def __call__(self, t: float) -> ObjectSetpoint:
         """The desired object placement, twist and acceleration at time ``t`` (s)."""
         s, ds, dds = quintic(t, self.T)
-        R = pin.exp3(self.axis * (s * self.angle)) @ self.wMo0.rotation
-        pose = pin.SE3(R, self.wMo0.translation + s * self.delta)
-        twist = np.concatenate([ds * self.delta, ds * self.angle * self.axis])
-        acc = np.concatenate([dds * self.delta, dds * self.angle * self.axis])
-        return ObjectSetpoint(float(t), pose, twist, acc)
+        R0, p0, u = self._start
+        pose = pin.SE3(pin.exp3(self.axis * (s * self.angle)) @ R0, p0 + s * self.delta)
+        return ObjectSetpoint(float(t), pose, ds * u, dds * u)
+
+    @cached_property
+    def _start(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(R_o(0), p_o(0), [delta; angle axis])``: the per-call constants of :meth:`__call__`."""
+        return self.wMo0.rotation, self.wMo0.translation, np.concatenate([self.delta, self.angle * self.axis])
 
 
 TASKS = {

@@ -103,6 +103,8 @@ class ObjectCoordinator:
         if self.z is not None and self.z.shape != (6 * (self.N - 1),):
             raise ValueError(BAD_Z.format(shape=self.z.shape, n=6 * (self.N - 1)))
         self.offsets = self.o_R = None
+        self._pinv_o = _moore_penrose(grasp_matrix(self.o_r)) if inverse is None else None
+        self._h_int_o = None if self.z is None else internal_wrench_command(self.o_r, self.z)
 
     @classmethod
     def from_system(cls, system, task, grasps=None, obj=None, **kwargs) -> "ObjectCoordinator":
@@ -129,12 +131,32 @@ class ObjectCoordinator:
         sp = self.task(t)
         R = sp.pose.rotation
         r = self.o_r @ R.T                                                    # world-axes ^o r_i
-        h = -distribute_object_wrench(grasp_matrix(r), desired_object_wrench(self.object, sp, self.gravity), self.inverse)
-        if self.z is not None:
-            h = h + internal_wrench_command(r, (self.z.reshape(-1, 2, 3) @ R.T).ravel())
+        h = -self._object_side_wrenches(R, r, desired_object_wrench(self.object, sp, self.gravity))
+        if self._h_int_o is not None:
+            h = h + _rotate_blocks(self._h_int_o, R)                          # A^T z (3.84), world
         w, dw = sp.twist[3:], sp.acceleration[3:]
         w_r = cross(w, r)
-        v = sp.twist[:3] + w_r                                                # (2.31)
-        a = sp.acceleration[:3] + cross(dw, r) + cross(w, w_r)             # (2.32)
-        return [ArmSetpoint(pin.SE3(R @ self.o_R[i], sp.pose.translation + r[i] + self.offsets[i]),
-                            np.concatenate([v[i], w]), np.concatenate([a[i], dw]), h[i]) for i in range(self.N)]
+        twist, acc = np.empty((self.N, 6)), np.empty((self.N, 6))
+        twist[:, :3] = sp.twist[:3] + w_r                                     # (2.31)
+        acc[:, :3] = sp.acceleration[:3] + cross(dw, r) + cross(w, w_r)       # (2.32)
+        twist[:, 3:], acc[:, 3:] = w, dw
+        R_i, p_i = R @ self.o_R, sp.pose.translation + r + self.offsets
+        return [ArmSetpoint(pin.SE3(R_i[i], p_i[i]), twist[i], acc[i], h[i]) for i in range(self.N)]
+
+    def _object_side_wrenches(self, R, r, h_o_d) -> np.ndarray:
+        """``h_bar^d = G^+ h_o^d`` (3.16), shape (N, 6). Moore-Penrose as
+        ``blkdiag(R, ..., R) G_o^+ blkdiag(R, R)^T h_o^d`` with G_o^+ of the object-axes grasps
+        (fixed, computed once), which equals ``G^T (G G^T)^-1 h_o^d`` for ``G = G(R ^o r)``."""
+        if self._pinv_o is None:
+            return distribute_object_wrench(grasp_matrix(r), h_o_d, self.inverse)
+        return _rotate_blocks((self._pinv_o @ _rotate_blocks(h_o_d, R.T).ravel()).reshape(-1, 6), R)
+
+
+def _moore_penrose(G: np.ndarray) -> np.ndarray:
+    """``G^T (G G^T)^-1`` (3.28)-(3.29), shape (6N, 6)."""
+    return np.linalg.solve(G @ G.T, G).T
+
+
+def _rotate_blocks(x: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Every 3-block of ``x`` (shape (..., 6)) rotated by R: ``[R f; R t]``, same shape."""
+    return (x.reshape(-1, 3) @ R.T).reshape(x.shape)

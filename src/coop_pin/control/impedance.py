@@ -8,6 +8,7 @@ on the end effector.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -111,12 +112,15 @@ def pose_error(wMee: pin.SE3, wMdes: pin.SE3) -> PoseError:
 def _relative_quaternion(R: np.ndarray) -> tuple[float, np.ndarray]:
     """Unit quaternion ``(eta >= 0, eps)`` of R: ``eta = sqrt(1 + tr R) / 2`` and
     ``eps = vee(R - R^T) / (4 eta)``, with Pinocchio's conversion near a half turn."""
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    tr = float(R.trace())
     if tr > -0.5:
-        eta = 0.5 * np.sqrt(1.0 + tr)
-        return float(eta), np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (4.0 * eta)
+        eta = 0.5 * math.sqrt(1.0 + tr)
+        return eta, (R - R.T).ravel()[_VEE] / (4.0 * eta)
     dq = quat_wxyz(R)
     return float(dq[0]), dq[1:]
+
+
+_VEE = np.array([7, 2, 3])          # flat indices of (2,1), (0,2), (1,0): vee(A) for skew A
 
 
 def stiffness_wrench(wMee: pin.SE3, wMdes: pin.SE3, k: float, kappa: float) -> np.ndarray:
@@ -126,8 +130,11 @@ def stiffness_wrench(wMee: pin.SE3, wMdes: pin.SE3, k: float, kappa: float) -> n
     It is the gradient of the potential ``U = k/2 |Delta p|^2 + 2 kappa |Delta eps|^2`` (3.47)
     with respect to a world-axes displacement of the EE, so ``-h^K`` is the restoring wrench.
     """
-    e = pose_error(wMee, wMdes)
-    return np.concatenate([k * e.dp, 2.0 * kappa * e.deta * e.deps])
+    deta, deps = _relative_quaternion(wMee.rotation @ wMdes.rotation.T)
+    out = np.empty(6)
+    out[:3] = k * (wMee.translation - wMdes.translation)
+    out[3:] = 2.0 * kappa * deta * deps
+    return out
 
 
 def kinematic_wrench(params: ImpedanceParams, wMee: pin.SE3, twist: np.ndarray, sp: ArmSetpoint) -> np.ndarray:

@@ -30,11 +30,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
+from scipy.linalg.lapack import dgesv
 
 from ..arm import Arm
+from .ee_kinematics import EEKinematics
 from .feedback_linearization import JointGains, feedback_linearization, joint_pd
-from .impedance import ImpedanceParams, impedance_acceleration
+from .impedance import ImpedanceParams, stiffness_wrench
 from .signals import ArmMeasurement, ArmSetpoint
 
 JACOBIAN_INVERSES = ("pinv", "dynamic")
@@ -92,6 +93,7 @@ class PositionBasedImpedance:
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(BAD_PERIOD.format(value=dt))
         self.arm, self.params, self.gains, self.dt = arm, params, gains, float(dt)
+        self.kin = EEKinematics(arm)
         self.model = arm if model is None else model
         self.jacobian_inverse = jacobian_inverse
         self.nullspace = NullspacePosture() if nullspace is None else nullspace
@@ -116,7 +118,7 @@ class PositionBasedImpedance:
         a_cmd, a_wrench = self._commanded_acceleration(meas.wrench, sp)
         a_ff = a_cmd - a_wrench if self.feedforward == "motion" else a_cmd if self.feedforward == "full" else 0.0
         mu = joint_pd(meas.q, meas.v, self.q_cmd, self.v_cmd, a_ff, self.gains)
-        tau_d = -self.arm.jacobian(meas.q).T @ sp.wrench if self.wrench_feedforward else None
+        tau_d = -(self.kin.jacobian(meas.q).T @ sp.wrench) if self.wrench_feedforward else None
         tau = feedback_linearization(self.model, meas.q, meas.v, mu, tau_d)
         self.a_cmd = a_cmd
         self.v_cmd = self.v_cmd + self.dt * a_cmd
@@ -125,34 +127,34 @@ class PositionBasedImpedance:
 
     def _commanded_acceleration(self, wrench, sp: ArmSetpoint):
         """xidd* of (2.17) from the impedance acceleration (2.11) at the commanded state, and
-        its part ``J^+ M^-1 (h - h^d)`` driven directly by the wrench reading."""
-        q, v = self.q_cmd, self.v_cmd
-        wMee, J, bias = ee_kinematics(self.arm, q, v)
-        x_dd = impedance_acceleration(self.params, wMee, J @ v, sp, wrench)
-        Jp = self._inverse(q, J)
+        its part ``J^+ M^-1 (h - h^d)`` driven directly by the wrench reading.
+
+        ``xidd* = xidd*0 + J^+ (xdd* - Jdot xid* - J xidd*0)`` (the same as (2.17)), with both
+        J^+ products from one linear solve with two right-hand sides.
+        """
+        q, v, p = self.q_cmd, self.v_cmd, self.params
+        wMee, J, bias = self.kin.state(q, v)
+        dh = np.asarray(wrench) - sp.wrench                                  # h - h^d
+        hK = stiffness_wrench(wMee, sp.pose, p.k, p.kappa)
+        x_dd = sp.acceleration + p.M_inv @ (dh - p.D @ (J @ v - sp.twist) - hK)   # (2.11)
         a0 = self.nullspace(q, v, self.rest)
-        a_cmd = Jp @ (x_dd - bias) + a0 - Jp @ (J @ a0)
-        return a_cmd, Jp @ (self.params.M_inv @ (np.asarray(wrench) - sp.wrench))
+        rhs = np.empty((6, 2), order="F")
+        rhs[:, 0] = x_dd - bias - J @ a0
+        rhs[:, 1] = p.M_inv @ dh
+        Jp_rhs = self._apply_inverse(q, J, rhs)
+        return a0 + Jp_rhs[:, 0], Jp_rhs[:, 1]
 
-    def _inverse(self, q, J) -> np.ndarray:
-        """J^+ of (2.17): Moore-Penrose ``J^T (J J^T)^-1`` or ``Lambda^-1 J^T M^Lambda`` (3.82)."""
-        if self.jacobian_inverse == "pinv":
-            return np.linalg.solve(J @ J.T, J).T                 # J^T (J J^T)^-1, J J^T symmetric
-        LinvJT = np.linalg.solve(self.model.joint_inertia(q), J.T)
-        return LinvJT @ np.linalg.inv(J @ LinvJT)
+    def _apply_inverse(self, q, J, rhs) -> np.ndarray:
+        """``J^+ rhs`` for J^+ of (2.17): Moore-Penrose ``J^T (J J^T)^-1`` or the dynamically
+        consistent ``Lambda^-1 J^T (J Lambda^-1 J^T)^-1`` (3.82)."""
+        W = J.T if self.jacobian_inverse == "pinv" else np.linalg.solve(self.model.joint_inertia(q), J.T)
+        return W @ solve_small(J @ W, rhs)
 
 
-def ee_kinematics(arm: Arm, q, v):
-    """``(wMee, J, Jdot v)`` of ``arm`` at ``(q, v)`` from one forward-kinematics pass.
-
-    Same quantities (world axes at the EE origin, classical acceleration) as
-    :meth:`Arm.ee_pose`, :meth:`Arm.jacobian` and :meth:`Arm.bias_acceleration`.
-    """
-    model, data, R6 = arm.model, arm.data, np.zeros((6, 6))
-    R6[:3, :3] = R6[3:, 3:] = arm.base.rotation
-    pin.forwardKinematics(model, data, q, v, np.zeros(arm.nv))
-    bMee = pin.updateFramePlacement(model, data, arm.ee_id)
-    pin.computeJointJacobians(model, data)
-    J = pin.getFrameJacobian(model, data, arm.ee_id, pin.LOCAL_WORLD_ALIGNED)
-    a = pin.getFrameClassicalAcceleration(model, data, arm.ee_id, pin.LOCAL_WORLD_ALIGNED)
-    return arm.base * bMee, R6 @ J, R6 @ a.vector
+def solve_small(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``A^-1 B`` by LAPACK's LU (``gesv``, as :func:`numpy.linalg.solve`) without numpy's
+    per-call overhead (about 1 us instead of 4 us for 6 x 6); raises LinAlgError if singular."""
+    _, _, x, info = dgesv(A, B)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"singular matrix in solve_small (LAPACK gesv info = {info})")
+    return x
