@@ -255,3 +255,16 @@ def test_three_heterogeneous_arms_track(systems):
     target = (relative_constraint_matrix(plate.grasp_vectors(wMo)).T @ z_world).reshape(-1, 6)
     err = np.abs(kernel_wrenches(plate, run)[-1] - target).max()
     assert err < 0.05, f"Ker(G) wrench differs from A^T z (5 N squeeze) by {err:.3f} N"
+
+
+def test_default_plant_skips_only_the_singular_pose_test(beam):
+    """Without the per-step regularity test the Pinocchio plant gives bit-identical runs; the
+    Gauss plant, which needs M^Lambda (2.10), keeps it."""
+    task = make_task("lift", beam.object_pose0, **FAST)
+    default = run_task(beam, task, 0.3, reachability=False)
+    checked = run_task(beam, task, 0.3, LoopSettings(check_regular=True), reachability=False)
+    assert default.trajectory.meta["check_regular"] is False and checked.trajectory.meta["check_regular"] is True
+    for name in ("q", "v", "wrenches"):
+        assert np.array_equal(getattr(default.trajectory, name), getattr(checked.trajectory, name)), name
+    assert np.array_equal(default.tau, checked.tau), "the test must not change the torques"
+    assert LoopSettings(method="gauss").simulator(beam).check_regular, "Gauss needs regular arms"

@@ -101,7 +101,7 @@ class ObjectTask:
         """The desired object placement, twist and acceleration at time ``t`` (s)."""
         s, ds, dds = quintic(t, self.T)
         R0, p0, u = self._start
-        pose = pin.SE3(pin.exp3(self.axis * (s * self.angle)) @ R0, p0 + s * self.delta)
+        pose = pin.SE3(pin.exp3(self.axis * (s * self.angle)).dot(R0), p0 + s * self.delta)
         return ObjectSetpoint(float(t), pose, ds * u, dds * u)
 
     @cached_property

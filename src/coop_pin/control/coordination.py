@@ -38,11 +38,13 @@ def desired_object_wrench(obj: RigidObject, sp: ObjectSetpoint, gravity) -> np.n
     ``h_o^d = M_o xdd_o^d + C_o xd_o^d + h_g`` with ``C_o xd_o = [0; w x (I_o w)]`` and
     ``h_g = [-m_o g; 0]`` (2.26); ``I_o`` in world axes at the desired orientation.
     """
-    I_w = sp.pose.rotation @ obj.inertia @ sp.pose.rotation.T
+    R = sp.pose.rotation
+    I_w = R.dot(obj.inertia).dot(R.T)
     w = sp.twist[3:]
-    force = obj.mass * (sp.acceleration[:3] - np.asarray(gravity, dtype=float))
-    torque = I_w @ sp.acceleration[3:] + cross(w, I_w @ w)
-    return np.concatenate([force, torque])
+    out = np.empty(6)
+    out[:3] = obj.mass * (sp.acceleration[:3] - np.asarray(gravity, dtype=float))
+    out[3:] = I_w.dot(sp.acceleration[3:]) + cross(w, I_w.dot(w))
+    return out
 
 
 def distribute_object_wrench(G: np.ndarray, h_o_d: np.ndarray, inverse: Callable | None = None) -> np.ndarray:
@@ -120,7 +122,7 @@ class ObjectCoordinator:
         and ``R_i^d(t) = R_o^d(t) R_o^d(0)^T R_i(0)``.
         """
         wMo0 = self.task(0.0).pose
-        self.o_R = [wMo0.rotation.T @ M.rotation for M in ee_poses0]
+        self.o_R = np.array([wMo0.rotation.T @ M.rotation for M in ee_poses0])       # (N, 3, 3)
         self.offsets = np.array([M.translation - wMo0.translation - wMo0.rotation @ r
                                  for M, r in zip(ee_poses0, self.o_r)])
 
@@ -130,18 +132,19 @@ class ObjectCoordinator:
             raise RuntimeError(NOT_STARTED)
         sp = self.task(t)
         R = sp.pose.rotation
-        r = self.o_r @ R.T                                                    # world-axes ^o r_i
+        r = self.o_r.dot(R.T)                                                 # world-axes ^o r_i
         h = -self._object_side_wrenches(R, r, desired_object_wrench(self.object, sp, self.gravity))
         if self._h_int_o is not None:
             h = h + _rotate_blocks(self._h_int_o, R)                          # A^T z (3.84), world
         w, dw = sp.twist[3:], sp.acceleration[3:]
-        w_r = cross(w, r)
+        Sw_T = pin.skew(w).T                                                  # x S(w)^T = w x x per row
+        w_r = r.dot(Sw_T)
         twist, acc = np.empty((self.N, 6)), np.empty((self.N, 6))
         twist[:, :3] = sp.twist[:3] + w_r                                     # (2.31)
-        acc[:, :3] = sp.acceleration[:3] + cross(dw, r) + cross(w, w_r)       # (2.32)
+        acc[:, :3] = sp.acceleration[:3] + r.dot(pin.skew(dw).T) + w_r.dot(Sw_T)   # (2.32)
         twist[:, 3:], acc[:, 3:] = w, dw
-        R_i, p_i = R @ self.o_R, sp.pose.translation + r + self.offsets
-        return [ArmSetpoint(pin.SE3(R_i[i], p_i[i]), twist[i], acc[i], h[i]) for i in range(self.N)]
+        R_i, p_i = R.dot(self.o_R), sp.pose.translation + r + self.offsets  # R_i: (3, N, 3)
+        return [ArmSetpoint(pin.SE3(R_i[:, i], p_i[i]), twist[i], acc[i], h[i]) for i in range(self.N)]
 
     def _object_side_wrenches(self, R, r, h_o_d) -> np.ndarray:
         """``h_bar^d = G^+ h_o^d`` (3.16), shape (N, 6). Moore-Penrose as
@@ -149,7 +152,7 @@ class ObjectCoordinator:
         (fixed, computed once), which equals ``G^T (G G^T)^-1 h_o^d`` for ``G = G(R ^o r)``."""
         if self._pinv_o is None:
             return distribute_object_wrench(grasp_matrix(r), h_o_d, self.inverse)
-        return _rotate_blocks((self._pinv_o @ _rotate_blocks(h_o_d, R.T).ravel()).reshape(-1, 6), R)
+        return _rotate_blocks(self._pinv_o.dot(_rotate_blocks(h_o_d, R.T).ravel()).reshape(-1, 6), R)
 
 
 def _moore_penrose(G: np.ndarray) -> np.ndarray:
@@ -159,4 +162,4 @@ def _moore_penrose(G: np.ndarray) -> np.ndarray:
 
 def _rotate_blocks(x: np.ndarray, R: np.ndarray) -> np.ndarray:
     """Every 3-block of ``x`` (shape (..., 6)) rotated by R: ``[R f; R t]``, same shape."""
-    return (x.reshape(-1, 3) @ R.T).reshape(x.shape)
+    return x.reshape(-1, 3).dot(R.T).reshape(x.shape)

@@ -45,6 +45,13 @@ class LoopSettings:
     method, integrator, baumgarte, project : plant settings of :class:`~coop_pin.simulate.Simulator`.
     substeps : int
         Plant steps per control period.
+    check_regular : bool or None
+        The plant's per-step singular-pose test (``Simulator(check_regular=...)``). None (default):
+        only where the plant needs it, i.e. ``method="gauss"`` (M^Lambda (2.10) must exist);
+        ``"pinocchio"`` and ``"kkt"`` solve through singular poses, so there the test only
+        raises, it never changes a result, and skipping it saves about 20 us of the 1 ms
+        period. The task's reachability check (:func:`coop_pin.tasks.check_reachable`, sigma_min
+        >= 0.02 along the path) still runs before the simulation.
     """
 
     rate: float = 1000.0
@@ -58,6 +65,7 @@ class LoopSettings:
     baumgarte: tuple | None = (40.0, 400.0)
     project: bool = False
     substeps: int = 1
+    check_regular: bool | None = None
 
     def check(self, duration: float) -> None:
         """Raise ValueError for a bad rate, duration, substeps or controller name."""
@@ -65,6 +73,12 @@ class LoopSettings:
         if self.controller not in CONTROLLERS:
             raise ValueError(UNKNOWN_CONTROLLER.format(name=self.controller, known=CONTROLLERS))
         JointGains.critically_damped(self.kp)
+
+    def simulator(self, system) -> Simulator:
+        """The plant integrator of these settings for ``system``."""
+        check = self.method == "gauss" if self.check_regular is None else bool(self.check_regular)
+        return Simulator(system, method=self.method, integrator=self.integrator, baumgarte=self.baumgarte,
+                         project=self.project, check_regular=check)
 
 
 def make_controllers(system, settings: LoopSettings, models=None) -> list:
@@ -99,10 +113,9 @@ def run_task(system, task, duration: float, settings: LoopSettings | None = None
     if reachability:
         check_reachable(system, task)
     coordinator = ObjectCoordinator.from_system(system, task) if coordinator is None else coordinator
-    sim = Simulator(system, method=settings.method, integrator=settings.integrator, baumgarte=settings.baumgarte,
-                    project=settings.project)
     return run_closed_loop(system, coordinator, make_controllers(system, settings, models), duration,
-                           rate=settings.rate, substeps=settings.substeps, sensor=sensor, simulator=sim,
+                           rate=settings.rate, substeps=settings.substeps, sensor=sensor,
+                           simulator=settings.simulator(system),
                            record_every=record_every, progress=progress)
 
 

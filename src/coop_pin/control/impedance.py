@@ -111,16 +111,19 @@ def pose_error(wMee: pin.SE3, wMdes: pin.SE3) -> PoseError:
 
 def _relative_quaternion(R: np.ndarray) -> tuple[float, np.ndarray]:
     """Unit quaternion ``(eta >= 0, eps)`` of R: ``eta = sqrt(1 + tr R) / 2`` and
-    ``eps = vee(R - R^T) / (4 eta)``, with Pinocchio's conversion near a half turn."""
-    tr = float(R.trace())
+    ``eps = vee(R - R^T) / (4 eta)``, with Pinocchio's conversion near a half turn.
+
+    Scalar arithmetic on ``R.tolist()``: on a 3 x 3 matrix numpy's per-call overhead costs
+    more than the arithmetic (this runs twice per 1 ms control period).
+    """
+    r = R.tolist()
+    tr = r[0][0] + r[1][1] + r[2][2]
     if tr > -0.5:
         eta = 0.5 * math.sqrt(1.0 + tr)
-        return eta, (R - R.T).ravel()[_VEE] / (4.0 * eta)
+        f = 4.0 * eta
+        return eta, np.array([(r[2][1] - r[1][2]) / f, (r[0][2] - r[2][0]) / f, (r[1][0] - r[0][1]) / f])
     dq = quat_wxyz(R)
     return float(dq[0]), dq[1:]
-
-
-_VEE = np.array([7, 2, 3])          # flat indices of (2,1), (0,2), (1,0): vee(A) for skew A
 
 
 def stiffness_wrench(wMee: pin.SE3, wMdes: pin.SE3, k: float, kappa: float) -> np.ndarray:
@@ -130,7 +133,7 @@ def stiffness_wrench(wMee: pin.SE3, wMdes: pin.SE3, k: float, kappa: float) -> n
     It is the gradient of the potential ``U = k/2 |Delta p|^2 + 2 kappa |Delta eps|^2`` (3.47)
     with respect to a world-axes displacement of the EE, so ``-h^K`` is the restoring wrench.
     """
-    deta, deps = _relative_quaternion(wMee.rotation @ wMdes.rotation.T)
+    deta, deps = _relative_quaternion(wMee.rotation.dot(wMdes.rotation.T))
     out = np.empty(6)
     out[:3] = k * (wMee.translation - wMdes.translation)
     out[3:] = 2.0 * kappa * deta * deps

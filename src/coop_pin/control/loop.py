@@ -142,6 +142,7 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
         raise ValueError(BAD_RECORD.format(value=record_every))
     sensor = (sensor or ForceTorqueSensor()).checked(system.N)
     rng = np.random.default_rng(sensor.seed) if np.any(sensor.noise_std) else None
+    bias = sensor.bias if np.any(sensor.bias) else None
     sim = Simulator(system) if simulator is None else simulator
     q = [np.array(x, dtype=float) for x in (system.q0 if q0 is None else q0)]
     v = [np.zeros(arm.nv) for arm in system.arms]
@@ -152,7 +153,7 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
     rec, t_start = _Recorder(system), time.perf_counter()
     for k in range(steps + 1):
         t, setpoints = k * dt, coordinator(k * dt)
-        h_meas = wrench + sensor.bias
+        h_meas = wrench if bias is None else wrench + bias
         if rng is not None:
             h_meas = h_meas + sensor.noise_std * rng.standard_normal(wrench.shape)
         tau = [c(ArmMeasurement(t, qi, vi, hi), sp) for c, qi, vi, hi, sp in zip(controllers, q, v, h_meas, setpoints)]
@@ -169,7 +170,7 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
     wall = time.perf_counter() - t_start
     meta = {"rate": float(rate), "substeps": int(substeps), "duration": steps * dt, "method": sim.method,
             "integrator": sim.integrator, "baumgarte": None if sim.baumgarte is None else list(sim.baumgarte),
-            "project": sim.project, "wall_time": wall}
+            "project": sim.project, "check_regular": sim.check_regular, "wall_time": wall}
     return rec.result(meta, wall)
 
 

@@ -118,7 +118,7 @@ class PositionBasedImpedance:
         a_cmd, a_wrench = self._commanded_acceleration(meas.wrench, sp)
         a_ff = a_cmd - a_wrench if self.feedforward == "motion" else a_cmd if self.feedforward == "full" else 0.0
         mu = joint_pd(meas.q, meas.v, self.q_cmd, self.v_cmd, a_ff, self.gains)
-        tau_d = -(self.kin.jacobian(meas.q).T @ sp.wrench) if self.wrench_feedforward else None
+        tau_d = -self.kin.jacobian(meas.q).T.dot(sp.wrench) if self.wrench_feedforward else None
         tau = feedback_linearization(self.model, meas.q, meas.v, mu, tau_d)
         self.a_cmd = a_cmd
         self.v_cmd = self.v_cmd + self.dt * a_cmd
@@ -136,19 +136,20 @@ class PositionBasedImpedance:
         wMee, J, bias = self.kin.state(q, v)
         dh = np.asarray(wrench) - sp.wrench                                  # h - h^d
         hK = stiffness_wrench(wMee, sp.pose, p.k, p.kappa)
-        x_dd = sp.acceleration + p.M_inv @ (dh - p.D @ (J @ v - sp.twist) - hK)   # (2.11)
+        x_dd = sp.acceleration + p.M_inv.dot(dh - p.D.dot(J.dot(v) - sp.twist) - hK)   # (2.11)
         a0 = self.nullspace(q, v, self.rest)
         rhs = np.empty((6, 2), order="F")
-        rhs[:, 0] = x_dd - bias - J @ a0
-        rhs[:, 1] = p.M_inv @ dh
+        rhs[:, 0] = x_dd - bias - J.dot(a0)
+        rhs[:, 1] = p.M_inv.dot(dh)
         Jp_rhs = self._apply_inverse(q, J, rhs)
         return a0 + Jp_rhs[:, 0], Jp_rhs[:, 1]
 
     def _apply_inverse(self, q, J, rhs) -> np.ndarray:
         """``J^+ rhs`` for J^+ of (2.17): Moore-Penrose ``J^T (J J^T)^-1`` or the dynamically
-        consistent ``Lambda^-1 J^T (J Lambda^-1 J^T)^-1`` (3.82)."""
+        consistent ``Lambda^-1 J^T (J Lambda^-1 J^T)^-1`` (3.82). (``A.dot(B)`` rather than
+        ``A @ B`` throughout the 1 kHz path: half the call overhead on these small arrays.)"""
         W = J.T if self.jacobian_inverse == "pinv" else np.linalg.solve(self.model.joint_inertia(q), J.T)
-        return W @ solve_small(J @ W, rhs)
+        return W.dot(solve_small(J.dot(W), rhs))
 
 
 def solve_small(A: np.ndarray, B: np.ndarray) -> np.ndarray:
