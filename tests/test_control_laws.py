@@ -161,10 +161,12 @@ def test_ee_kinematics_matches_arm(panda):
     arm = Arm.from_robot("panda", base=random_pose(rng))
     v = rng.normal(size=7)
     kin = EEKinematics(arm)
-    wMee, J, bias = kin.state(Q, v)
+    a = rng.normal(size=7)
+    wMee, J, acc = kin.state(Q, v, a)
     assert np.allclose(wMee.homogeneous, arm.ee_pose(Q).homogeneous, atol=ALG_TOL)
     assert np.allclose(J, arm.jacobian(Q), atol=ALG_TOL)
-    assert np.allclose(bias, arm.bias_acceleration(Q, v), atol=ALG_TOL)
+    assert np.allclose(acc, arm.jacobian(Q) @ a + arm.bias_acceleration(Q, v), atol=ALG_TOL), "J a + Jdot v"
+    assert np.allclose(kin.state(Q, v, np.zeros(7))[2], arm.bias_acceleration(Q, v), atol=ALG_TOL)
     assert np.allclose(kin.jacobian(Q + 0.1), arm.jacobian(Q + 0.1), atol=ALG_TOL)
 
 

@@ -38,10 +38,9 @@ class EEKinematics:
                 model.frames[k].placement = arm.base * model.frames[k].placement
         model.gravity = pin.Motion(np.asarray(arm.gravity, dtype=float), np.zeros(3))
         self.model, self.data, self.ee_id = model, model.createData(), arm.ee_id
-        self._zero = np.zeros(model.nv)
 
-    def state(self, q, v) -> tuple[pin.SE3, np.ndarray, np.ndarray]:
-        """``(wMee, J, Jdot v)`` at ``(q, v)`` from one forward-kinematics pass.
+    def state(self, q, v, a) -> tuple[pin.SE3, np.ndarray, np.ndarray]:
+        """``(wMee, J, J a + Jdot v)`` at ``(q, v, a)`` from one forward-kinematics pass.
 
         Returns
         -------
@@ -49,11 +48,12 @@ class EEKinematics:
             EE placement in the world (a copy).
         J : ndarray, shape (6, nv)
             ``[v; w]`` of the EE origin, world axes.
-        bias : ndarray, shape (6,)
-            Classical EE acceleration at zero joint acceleration, world axes.
+        acceleration : ndarray, shape (6,)
+            Classical EE acceleration at joint acceleration ``a``, world axes (``a = 0``: the
+            bias ``Jdot v``).
         """
         model, data, ee = self.model, self.data, self.ee_id
-        pin.forwardKinematics(model, data, q, v, self._zero)
+        pin.forwardKinematics(model, data, q, v, a)
         wMee = pin.updateFramePlacement(model, data, ee)                      # returned by value
         pin.computeJointJacobians(model, data)
         J = pin.getFrameJacobian(model, data, ee, LWA)

@@ -129,17 +129,18 @@ class PositionBasedImpedance:
         """xidd* of (2.17) from the impedance acceleration (2.11) at the commanded state, and
         its part ``J^+ M^-1 (h - h^d)`` driven directly by the wrench reading.
 
-        ``xidd* = xidd*0 + J^+ (xdd* - Jdot xid* - J xidd*0)`` (the same as (2.17)), with both
+        ``xidd* = xidd*0 + J^+ (xdd* - Jdot xid* - J xidd*0)`` (the same as (2.17)), with
+        ``Jdot xid* + J xidd*0`` from the forward kinematics at ``(xi*, xid*, xidd*0)`` and both
         J^+ products from one linear solve with two right-hand sides.
         """
         q, v, p = self.q_cmd, self.v_cmd, self.params
-        wMee, J, bias = self.kin.state(q, v)
-        dh = np.asarray(wrench) - sp.wrench                                  # h - h^d
+        a0 = self.nullspace(q, v, self.rest)
+        wMee, J, acc0 = self.kin.state(q, v, a0)                              # acc0 = Jdot v + J a0
+        dh = wrench - sp.wrench                                               # h - h^d
         hK = stiffness_wrench(wMee, sp.pose, p.k, p.kappa)
         x_dd = sp.acceleration + p.M_inv.dot(dh - p.D.dot(J.dot(v) - sp.twist) - hK)   # (2.11)
-        a0 = self.nullspace(q, v, self.rest)
         rhs = np.empty((6, 2), order="F")
-        rhs[:, 0] = x_dd - bias - J.dot(a0)
+        rhs[:, 0] = x_dd - acc0
         rhs[:, 1] = p.M_inv.dot(dh)
         Jp_rhs = self._apply_inverse(q, J, rhs)
         return a0 + Jp_rhs[:, 0], Jp_rhs[:, 1]
