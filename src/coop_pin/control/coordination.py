@@ -23,7 +23,6 @@ import numpy as np
 import pinocchio as pin
 
 from ..grasp import grasp_matrix, relative_constraint_matrix
-from ..spatial import cross
 from ..system import RigidObject
 from ..tasks import ObjectSetpoint
 from .signals import ArmSetpoint
@@ -43,7 +42,7 @@ def desired_object_wrench(obj: RigidObject, sp: ObjectSetpoint, gravity) -> np.n
     w = sp.twist[3:]
     out = np.empty(6)
     out[:3] = obj.mass * (sp.acceleration[:3] - np.asarray(gravity, dtype=float))
-    out[3:] = I_w.dot(sp.acceleration[3:]) + cross(w, I_w.dot(w))
+    out[3:] = I_w.dot(sp.acceleration[3:]) + pin.skew(w).dot(I_w.dot(w))          # w x (I_w w)
     return out
 
 

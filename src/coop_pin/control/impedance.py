@@ -105,13 +105,13 @@ class PoseError:
 
 def pose_error(wMee: pin.SE3, wMdes: pin.SE3) -> PoseError:
     """Actual minus desired pose as used in (2.16) and (2.23)."""
-    deta, deps = _relative_quaternion(wMee.rotation @ wMdes.rotation.T)
-    return PoseError(wMee.translation - wMdes.translation, deta, deps)
+    deta, deps = _relative_quaternion(wMee.rotation.dot(wMdes.rotation.T))
+    return PoseError(wMee.translation - wMdes.translation, deta, np.array(deps))
 
 
-def _relative_quaternion(R: np.ndarray) -> tuple[float, np.ndarray]:
-    """Unit quaternion ``(eta >= 0, eps)`` of R: ``eta = sqrt(1 + tr R) / 2`` and
-    ``eps = vee(R - R^T) / (4 eta)``, with Pinocchio's conversion near a half turn.
+def _relative_quaternion(R: np.ndarray) -> tuple[float, list[float]]:
+    """Unit quaternion ``(eta >= 0, eps)`` of R as Python floats: ``eta = sqrt(1 + tr R) / 2``
+    and ``eps = vee(R - R^T) / (4 eta)``, with Pinocchio's conversion near a half turn.
 
     Scalar arithmetic on ``R.tolist()``: on a 3 x 3 matrix numpy's per-call overhead costs
     more than the arithmetic (this runs twice per 1 ms control period).
@@ -121,9 +121,9 @@ def _relative_quaternion(R: np.ndarray) -> tuple[float, np.ndarray]:
     if tr > -0.5:
         eta = 0.5 * math.sqrt(1.0 + tr)
         f = 4.0 * eta
-        return eta, np.array([(r[2][1] - r[1][2]) / f, (r[0][2] - r[2][0]) / f, (r[1][0] - r[0][1]) / f])
-    dq = quat_wxyz(R)
-    return float(dq[0]), dq[1:]
+        return eta, [(r[2][1] - r[1][2]) / f, (r[0][2] - r[2][0]) / f, (r[1][0] - r[0][1]) / f]
+    w, x, y, z = quat_wxyz(R).tolist()
+    return w, [x, y, z]
 
 
 def stiffness_wrench(wMee: pin.SE3, wMdes: pin.SE3, k: float, kappa: float) -> np.ndarray:
@@ -132,12 +132,12 @@ def stiffness_wrench(wMee: pin.SE3, wMdes: pin.SE3, k: float, kappa: float) -> n
     ``f^K = k Delta p`` and ``t^K = kappa' Delta eps`` with ``kappa' = 2 kappa Delta eta``.
     It is the gradient of the potential ``U = k/2 |Delta p|^2 + 2 kappa |Delta eps|^2`` (3.47)
     with respect to a world-axes displacement of the EE, so ``-h^K`` is the restoring wrench.
+    (Scalar arithmetic, as :func:`_relative_quaternion`.)
     """
-    deta, deps = _relative_quaternion(wMee.rotation.dot(wMdes.rotation.T))
-    out = np.empty(6)
-    out[:3] = k * (wMee.translation - wMdes.translation)
-    out[3:] = 2.0 * kappa * deta * deps
-    return out
+    deta, (e1, e2, e3) = _relative_quaternion(wMee.rotation.dot(wMdes.rotation.T))
+    c = 2.0 * kappa * deta                                                    # kappa'
+    x, y, z = (wMee.translation - wMdes.translation).tolist()
+    return np.array([k * x, k * y, k * z, c * e1, c * e2, c * e3])
 
 
 def kinematic_wrench(params: ImpedanceParams, wMee: pin.SE3, twist: np.ndarray, sp: ArmSetpoint) -> np.ndarray:
