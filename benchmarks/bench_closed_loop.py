@@ -9,8 +9,10 @@ Measured side by side in one process (median and minimum over ``--repeats``):
 
 1. the full loop (``lift`` task, position-based impedance, Pinocchio constraint dynamics,
    semi-implicit Euler at the control period, Baumgarte (40, 400), recording every 100th
-   instant), and the same with the Gauss (2.47) plant;
-2. its parts per control period: one plant step, the two arm controllers, the coordinator.
+   instant: the default :class:`LoopSettings`), and the same with the Gauss (2.47) plant;
+2. its parts per control period: one plant step as the loop makes it (Pinocchio without the
+   per-step singular-pose test, see ``LoopSettings.check_regular``; with it for comparison;
+   Gauss with it), the two arm controllers, the coordinator.
 
 The machine is shared: the 1-minute load average is recorded, and the process CPU time is
 reported beside the wall time (CPU time is what the code costs; wall time also counts the
@@ -37,7 +39,6 @@ from coop_pin.control import ArmMeasurement, ObjectCoordinator  # noqa: E402
 from coop_pin.control.experiment import LoopSettings, make_controllers, run_task  # noqa: E402
 from coop_pin.control.loop import holding_torques  # noqa: E402
 from coop_pin.scenario import load_scenario  # noqa: E402
-from coop_pin.simulate import Simulator  # noqa: E402
 from coop_pin.tasks import make_task  # noqa: E402
 
 SCENARIO = Path(__file__).resolve().parents[1] / "robots" / "dual_panda_beam.toml"
@@ -81,9 +82,11 @@ def parts(system, task) -> dict:
     meas = [ArmMeasurement(0.5, qi, vi, s.wrench) for qi, vi, s in zip(q, v, sp)]
     timed = {"coordinator": lambda: coord(0.5),
              "controllers": lambda: [c(m, s) for c, m, s in zip(ctrls, meas, sp)]}
-    for method in ("pinocchio", "gauss"):
-        sim = Simulator(system, method=method, integrator="euler", baumgarte=(40.0, 400.0), project=False)
-        timed[f"plant_step_{method}"] = lambda sim=sim: sim.step(q, v, tau, 1e-3)
+    sims = {"pinocchio": LoopSettings().simulator(system),
+            "pinocchio_checked": LoopSettings(check_regular=True).simulator(system),
+            "gauss": LoopSettings(method="gauss").simulator(system)}
+    for name, sim in sims.items():
+        timed[f"plant_step_{name}"] = lambda sim=sim: sim.step(q, v, tau, 1e-3)
     out = {}
     for name, fn in timed.items():
         out[f"{name}_median_us"], out[f"{name}_min_us"] = per_call_us(fn, calls=CALLS // 2)
