@@ -30,12 +30,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg.lapack import dgesv
 
 from ..arm import Arm
 from .ee_kinematics import EEKinematics
 from .feedback_linearization import JointGains, feedback_linearization, joint_pd
 from .impedance import ImpedanceParams, stiffness_wrench
+from .linalg import solve_small
 from .signals import ArmMeasurement, ArmSetpoint
 
 JACOBIAN_INVERSES = ("pinv", "dynamic")
@@ -152,11 +152,3 @@ class PositionBasedImpedance:
         W = J.T if self.jacobian_inverse == "pinv" else np.linalg.solve(self.model.joint_inertia(q), J.T)
         return W.dot(solve_small(J.dot(W), rhs))
 
-
-def solve_small(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """``A^-1 B`` by LAPACK's LU (``gesv``, as :func:`numpy.linalg.solve`) without numpy's
-    per-call overhead (about 1 us instead of 4 us for 6 x 6); raises LinAlgError if singular."""
-    _, _, x, info = dgesv(A, B)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"singular matrix in solve_small (LAPACK gesv info = {info})")
-    return x

@@ -20,7 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..arm import Arm
+from .ee_kinematics import EEKinematics
 from .impedance import pose_error
+from .linalg import solve_small
 from .signals import ArmMeasurement, ArmSetpoint
 
 BAD_TASK_GAIN = "task-space gain {name} must be finite and > 0, got {value!r}"
@@ -55,7 +57,8 @@ class TaskSpaceTracking:
     """
 
     def __init__(self, arm: Arm, gains: TaskGains | None = None, wrench_feedforward: bool = True):
-        self.arm = arm
+        self.arm, self.kin = arm, EEKinematics(arm)
+        self._zero = np.zeros(arm.nv)
         self.gains = TaskGains() if gains is None else gains
         self.wrench_feedforward = bool(wrench_feedforward)
         self.rest = None
@@ -74,12 +77,11 @@ class TaskSpaceTracking:
         if self.rest is None:
             self.reset(meas.q)
         q, v, g = meas.q, meas.v, self.gains
-        t = self.arm.terms(q, v)
-        a = self.task_acceleration(self.arm.ee_pose(q), t.J @ v, sp)
+        wMee, J, bias = self.kin.state(q, v, self._zero)
+        a = self.task_acceleration(wMee, J.dot(v), sp)
         tau0 = -g.posture_kp * (q - self.rest) - g.posture_kd * v
-        X = np.linalg.solve(t.Lambda, np.column_stack([t.J.T, tau0]))     # Lambda^-1 [J^T, tau_0]
-        M_lambda = np.linalg.inv(t.J @ X[:, :6])                           # (2.10)
-        h_cmd = M_lambda @ (a - t.bias - t.J @ X[:, 6])
+        X = solve_small(self.arm.joint_inertia(q), np.column_stack([J.T, tau0]))   # Lambda^-1 [J^T, tau_0]
+        h_cmd = solve_small(J.dot(X[:, :6]), a - bias - J.dot(X[:, 6]))            # M^Lambda (...), (2.10)
         if self.wrench_feedforward:
             h_cmd = h_cmd - sp.wrench
-        return t.J.T @ h_cmd + tau0 + t.Gamma
+        return J.T.dot(h_cmd) + tau0 + self.arm.nonlinear_effects(q, v)
