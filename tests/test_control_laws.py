@@ -152,13 +152,14 @@ def test_position_impedance_maps_commanded_acceleration(panda, inverse):
     assert np.allclose(x_dd, expected, atol=1e-8), "(2.17) must reproduce xdd* of (2.11) at xi*"
 
 
-def test_ee_kinematics_matches_arm(panda):
+@pytest.mark.parametrize("robot", ["panda", "xarm7", "baxter_left"])
+def test_ee_kinematics_matches_arm(robot):
     """The controllers' world-frame model (base folded into the joints) against Arm's base-frame
     computation rotated into the world, at a random base placement."""
     from coop_pin.control.ee_kinematics import EEKinematics
 
     rng = np.random.default_rng(8)
-    arm = Arm.from_robot("panda", base=random_pose(rng))
+    arm = Arm.from_robot(robot, base=random_pose(rng))
     v = rng.normal(size=7)
     kin = EEKinematics(arm)
     a = rng.normal(size=7)
