@@ -152,16 +152,23 @@ def test_position_impedance_maps_commanded_acceleration(panda, inverse):
     assert np.allclose(x_dd, expected, atol=1e-8), "(2.17) must reproduce xdd* of (2.11) at xi*"
 
 
-def test_ee_kinematics_matches_arm(panda):
-    from coop_pin.control.position_impedance import ee_kinematics
+@pytest.mark.parametrize("robot", ["panda", "xarm7", "baxter_left"])
+def test_ee_kinematics_matches_arm(robot):
+    """The controllers' world-frame model (base folded into the joints) against Arm's base-frame
+    computation rotated into the world, at a random base placement."""
+    from coop_pin.control.ee_kinematics import EEKinematics
 
     rng = np.random.default_rng(8)
-    arm = Arm.from_robot("panda", base=random_pose(rng))
+    arm = Arm.from_robot(robot, base=random_pose(rng))
     v = rng.normal(size=7)
-    wMee, J, bias = ee_kinematics(arm, Q, v)
+    kin = EEKinematics(arm)
+    a = rng.normal(size=7)
+    wMee, J, acc = kin.state(Q, v, a)
     assert np.allclose(wMee.homogeneous, arm.ee_pose(Q).homogeneous, atol=ALG_TOL)
     assert np.allclose(J, arm.jacobian(Q), atol=ALG_TOL)
-    assert np.allclose(bias, arm.bias_acceleration(Q, v), atol=ALG_TOL)
+    assert np.allclose(acc, arm.jacobian(Q) @ a + arm.bias_acceleration(Q, v), atol=ALG_TOL), "J a + Jdot v"
+    assert np.allclose(kin.state(Q, v, np.zeros(7))[2], arm.bias_acceleration(Q, v), atol=ALG_TOL)
+    assert np.allclose(kin.jacobian(Q + 0.1), arm.jacobian(Q + 0.1), atol=ALG_TOL)
 
 
 def test_admittance_settles_at_static_deflection(panda):

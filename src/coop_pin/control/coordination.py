@@ -23,7 +23,6 @@ import numpy as np
 import pinocchio as pin
 
 from ..grasp import grasp_matrix, relative_constraint_matrix
-from ..spatial import cross
 from ..system import RigidObject
 from ..tasks import ObjectSetpoint
 from .signals import ArmSetpoint
@@ -38,11 +37,13 @@ def desired_object_wrench(obj: RigidObject, sp: ObjectSetpoint, gravity) -> np.n
     ``h_o^d = M_o xdd_o^d + C_o xd_o^d + h_g`` with ``C_o xd_o = [0; w x (I_o w)]`` and
     ``h_g = [-m_o g; 0]`` (2.26); ``I_o`` in world axes at the desired orientation.
     """
-    I_w = sp.pose.rotation @ obj.inertia @ sp.pose.rotation.T
+    R = sp.pose.rotation
+    I_w = R.dot(obj.inertia).dot(R.T)
     w = sp.twist[3:]
-    force = obj.mass * (sp.acceleration[:3] - np.asarray(gravity, dtype=float))
-    torque = I_w @ sp.acceleration[3:] + cross(w, I_w @ w)
-    return np.concatenate([force, torque])
+    out = np.empty(6)
+    out[:3] = obj.mass * (sp.acceleration[:3] - np.asarray(gravity, dtype=float))
+    out[3:] = I_w.dot(sp.acceleration[3:]) + pin.skew(w).dot(I_w.dot(w))          # w x (I_w w)
+    return out
 
 
 def distribute_object_wrench(G: np.ndarray, h_o_d: np.ndarray, inverse: Callable | None = None) -> np.ndarray:
@@ -103,6 +104,8 @@ class ObjectCoordinator:
         if self.z is not None and self.z.shape != (6 * (self.N - 1),):
             raise ValueError(BAD_Z.format(shape=self.z.shape, n=6 * (self.N - 1)))
         self.offsets = self.o_R = None
+        self._pinv_o = _moore_penrose(grasp_matrix(self.o_r)) if inverse is None else None
+        self._h_int_o = None if self.z is None else internal_wrench_command(self.o_r, self.z)
 
     @classmethod
     def from_system(cls, system, task, grasps=None, obj=None, **kwargs) -> "ObjectCoordinator":
@@ -118,7 +121,7 @@ class ObjectCoordinator:
         and ``R_i^d(t) = R_o^d(t) R_o^d(0)^T R_i(0)``.
         """
         wMo0 = self.task(0.0).pose
-        self.o_R = [wMo0.rotation.T @ M.rotation for M in ee_poses0]
+        self.o_R = np.array([wMo0.rotation.T @ M.rotation for M in ee_poses0])       # (N, 3, 3)
         self.offsets = np.array([M.translation - wMo0.translation - wMo0.rotation @ r
                                  for M, r in zip(ee_poses0, self.o_r)])
 
@@ -128,13 +131,34 @@ class ObjectCoordinator:
             raise RuntimeError(NOT_STARTED)
         sp = self.task(t)
         R = sp.pose.rotation
-        r = self.o_r @ R.T                                                    # world-axes ^o r_i
-        h = -distribute_object_wrench(grasp_matrix(r), desired_object_wrench(self.object, sp, self.gravity), self.inverse)
-        if self.z is not None:
-            h = h + internal_wrench_command(r, (self.z.reshape(-1, 2, 3) @ R.T).ravel())
+        r = self.o_r.dot(R.T)                                                 # world-axes ^o r_i
+        h = -self._object_side_wrenches(R, r, desired_object_wrench(self.object, sp, self.gravity))
+        if self._h_int_o is not None:
+            h = h + _rotate_blocks(self._h_int_o, R)                          # A^T z (3.84), world
         w, dw = sp.twist[3:], sp.acceleration[3:]
-        w_r = cross(w, r)
-        v = sp.twist[:3] + w_r                                                # (2.31)
-        a = sp.acceleration[:3] + cross(dw, r) + cross(w, w_r)             # (2.32)
-        return [ArmSetpoint(pin.SE3(R @ self.o_R[i], sp.pose.translation + r[i] + self.offsets[i]),
-                            np.concatenate([v[i], w]), np.concatenate([a[i], dw]), h[i]) for i in range(self.N)]
+        Sw_T = pin.skew(w).T                                                  # x S(w)^T = w x x per row
+        w_r = r.dot(Sw_T)
+        twist, acc = np.empty((self.N, 6)), np.empty((self.N, 6))
+        twist[:, :3] = sp.twist[:3] + w_r                                     # (2.31)
+        acc[:, :3] = sp.acceleration[:3] + r.dot(pin.skew(dw).T) + w_r.dot(Sw_T)   # (2.32)
+        twist[:, 3:], acc[:, 3:] = w, dw
+        R_i, p_i = R.dot(self.o_R), sp.pose.translation + r + self.offsets  # R_i: (3, N, 3)
+        return [ArmSetpoint(pin.SE3(R_i[:, i], p_i[i]), twist[i], acc[i], h[i]) for i in range(self.N)]
+
+    def _object_side_wrenches(self, R, r, h_o_d) -> np.ndarray:
+        """``h_bar^d = G^+ h_o^d`` (3.16), shape (N, 6). Moore-Penrose as
+        ``blkdiag(R, ..., R) G_o^+ blkdiag(R, R)^T h_o^d`` with G_o^+ of the object-axes grasps
+        (fixed, computed once), which equals ``G^T (G G^T)^-1 h_o^d`` for ``G = G(R ^o r)``."""
+        if self._pinv_o is None:
+            return distribute_object_wrench(grasp_matrix(r), h_o_d, self.inverse)
+        return _rotate_blocks(self._pinv_o.dot(_rotate_blocks(h_o_d, R.T).ravel()).reshape(-1, 6), R)
+
+
+def _moore_penrose(G: np.ndarray) -> np.ndarray:
+    """``G^T (G G^T)^-1`` (3.28)-(3.29), shape (6N, 6)."""
+    return np.linalg.solve(G @ G.T, G).T
+
+
+def _rotate_blocks(x: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Every 3-block of ``x`` (shape (..., 6)) rotated by R: ``[R f; R t]``, same shape."""
+    return x.reshape(-1, 3).dot(R.T).reshape(x.shape)
