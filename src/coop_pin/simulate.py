@@ -21,7 +21,8 @@ import numpy as np
 import pinocchio as pin
 
 from .files import atomic_write
-from .dynamics import METHODS, ConstrainedDynamics, constrained_dynamics
+from .dynamics import (METHODS, ConstrainedDynamics, check_baumgarte, check_object_wrench, constrained_dynamics,
+                       stacked_dynamics, stacked_inputs)
 
 INTEGRATORS = ("rk4", "euler", "solve_ivp")
 UNKNOWN_INTEGRATOR = "unknown integrator {name!r}; expected one of {known}"
@@ -84,12 +85,13 @@ class Simulator:
         if integrator not in INTEGRATORS:
             raise ValueError(UNKNOWN_INTEGRATOR.format(name=integrator, known=INTEGRATORS))
         self.system, self.method, self.integrator = system, method, integrator
-        self.baumgarte, self.project, self.project_tol = baumgarte, bool(project), float(project_tol)
+        self.baumgarte, self.project, self.project_tol = check_baumgarte(baumgarte), bool(project), float(project_tol)
         self.rtol, self.atol, self.check_regular = rtol, atol, bool(check_regular)
         if not (object_wrench is None or callable(object_wrench)):
             object_wrench = _constant_wrench(object_wrench)
         self.object_wrench, self.t = object_wrench, 0.0
-        self._split = np.cumsum([a.nv for a in system.arms])[:-1]
+        ends = np.cumsum([a.nv for a in system.arms])
+        self._slices = [slice(int(a), int(b)) for a, b in zip(np.r_[0, ends[:-1]], ends)]
 
     def wrench_at(self, t: float):
         """The object wrench ``h_tilde_o`` applied at time ``t`` ((6,) array or None)."""
@@ -113,45 +115,50 @@ class Simulator:
             Evaluated at the start state ``(q, v)`` (the first stage).
         """
         dt = _check_dt(dt)
-        x_q, x_v = np.concatenate(q), np.concatenate(v)
+        x_q, x_v, T = stacked_inputs(self.system, q, v, tau)     # the step's only input check
         w = self.wrench_at(self.t)
-        first = self.dynamics(q, v, tau, w)
+        if callable(self.object_wrench):
+            w = check_object_wrench(w)
+        first = self._solve(x_q, x_v, T, w)
         if self.integrator == "rk4":
-            x_q, x_v = self._rk4(x_q, x_v, tau, w, dt, first)
+            x_q, x_v = self._rk4(x_q, x_v, T, w, dt, first)
         elif self.integrator == "euler":
             x_v = x_v + dt * np.concatenate(first.ddq)
             x_q = x_q + dt * x_v
         else:
-            x_q, x_v = self._ivp(x_q, x_v, tau, w, dt)
-        q_next, v_next = np.split(x_q, self._split), np.split(x_v, self._split)
+            x_q, x_v = self._ivp(x_q, x_v, T, w, dt)
+        q_next, v_next = [x_q[s] for s in self._slices], [x_v[s] for s in self._slices]
         if self.project:
             q_next = project_position(self.system, q_next, self.project_tol)
             v_next = self.system.project_velocity(q_next, v_next)
         self.t += dt
         return q_next, v_next, first
 
-    def _accel(self, x_q, x_v, tau, w) -> np.ndarray:
-        cd = self.dynamics(np.split(x_q, self._split), np.split(x_v, self._split), tau, w)
-        return np.concatenate(cd.ddq)
+    def _solve(self, x_q, x_v, T, w) -> ConstrainedDynamics:
+        """Dynamics at stacked, already checked inputs (no per-stage validation)."""
+        return stacked_dynamics(self.system, x_q, x_v, T, self.method, self.baumgarte, self.check_regular, w)
 
-    def _rk4(self, x_q, x_v, tau, w, dt, first):
+    def _accel(self, x_q, x_v, T, w) -> np.ndarray:
+        return np.concatenate(self._solve(x_q, x_v, T, w).ddq)
+
+    def _rk4(self, x_q, x_v, T, w, dt, first):
         k1q, k1v = x_v, np.concatenate(first.ddq)
         k2q = x_v + 0.5 * dt * k1v
-        k2v = self._accel(x_q + 0.5 * dt * k1q, k2q, tau, w)
+        k2v = self._accel(x_q + 0.5 * dt * k1q, k2q, T, w)
         k3q = x_v + 0.5 * dt * k2v
-        k3v = self._accel(x_q + 0.5 * dt * k2q, k3q, tau, w)
+        k3v = self._accel(x_q + 0.5 * dt * k2q, k3q, T, w)
         k4q = x_v + dt * k3v
-        k4v = self._accel(x_q + dt * k3q, k4q, tau, w)
+        k4v = self._accel(x_q + dt * k3q, k4q, T, w)
         return (x_q + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q),
                 x_v + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v))
 
-    def _ivp(self, x_q, x_v, tau, w, dt):
+    def _ivp(self, x_q, x_v, T, w, dt):
         from scipy.integrate import solve_ivp
 
         n = len(x_q)
 
         def f(_t, x):
-            return np.concatenate([x[n:], self._accel(x[:n], x[n:], tau, w)])
+            return np.concatenate([x[n:], self._accel(x[:n], x[n:], T, w)])
 
         sol = solve_ivp(f, (0.0, dt), np.concatenate([x_q, x_v]), method="RK45", rtol=self.rtol, atol=self.atol)
         return sol.y[:n, -1], sol.y[n:, -1]

@@ -36,7 +36,8 @@ __all__ = [
     "METHODS", "ArmStack", "ChainTerms", "ConstrainedDynamics", "ObjectLevelModel", "ObjectLevelResult",
     "ObjectState", "ObjectTerms", "chain_terms", "check_regular_arms", "constrained_dynamics",
     "gauss_dynamics", "interaction_wrenches_dense", "interaction_wrenches_lemma1", "kkt_dynamics",
-    "pinocchio_dynamics", "solve_object_level", "stack_for",
+    "pinocchio_dynamics", "solve_object_level", "stack_for", "stacked_dynamics", "stacked_inputs",
+    "check_baumgarte", "check_object_wrench",
 ]
 
 
@@ -73,21 +74,34 @@ def constrained_dynamics(system, q, v, tau, method: str = "gauss", baumgarte=Non
     """
     if method not in METHODS:
         raise ValueError(UNKNOWN_METHOD.format(method=method, methods=METHODS))
-    stack = stack_for(system)
-    Q, V, T = _stacked(system, stack.nv, q, v, tau)
-    baumgarte = _check_baumgarte(baumgarte)
-    object_wrench = _check_object_wrench(object_wrench)
+    Q, V, T = stacked_inputs(system, q, v, tau)
+    return stacked_dynamics(system, Q, V, T, method, check_baumgarte(baumgarte), check_regular,
+                            check_object_wrench(object_wrench))
+
+
+def stacked_dynamics(system, Q, V, T, method, baumgarte, check_regular, object_wrench) -> ConstrainedDynamics:
+    """:func:`constrained_dynamics` for inputs already checked: stacked ``Q, V, T`` (sum nv,) from
+    :func:`stacked_inputs`, ``method`` in :data:`METHODS`, ``baumgarte`` and ``object_wrench``
+    from :func:`check_baumgarte`, :func:`check_object_wrench`. The simulator's hot path: it
+    validates once per step and calls this at every integrator stage."""
     if method == "gauss":
-        return gauss_dynamics(system, Q, V, T, baumgarte, check_regular, object_wrench, stack)
+        return gauss_dynamics(system, Q, V, T, baumgarte, check_regular, object_wrench, stack_for(system))
     if method == "kkt":
         terms = chain_terms(system, Q, V, baumgarte, object_wrench)
         if check_regular:
             check_regular_arms(system, terms.J)
         return kkt_dynamics(terms, T)
     if check_regular:
+        stack = stack_for(system)
         pin.computeJointJacobians(stack.model, stack.data, Q)
         check_regular_arms(system, stack.jacobians())
     return pinocchio_dynamics(system, Q, V, T, baumgarte, object_wrench)
+
+
+def stacked_inputs(system, q, v, tau):
+    """Per-arm ``q, v, tau`` (lists of (nv_i,)) -> three float vectors of length sum(nv), or a
+    clear error (:data:`WRONG_COUNT`, :data:`WRONG_SHAPE`, :data:`NON_FINITE`)."""
+    return _stacked(system, stack_for(system).nv, q, v, tau)
 
 
 def _stacked(system, nv, q, v, tau):
@@ -122,7 +136,8 @@ def _check_per_arm(system, x, name) -> None:
             raise ValueError(NON_FINITE.format(name=name, i=i, arm=arm.name, value=np.asarray(xi)))
 
 
-def _check_baumgarte(value):
+def check_baumgarte(value):
+    """``None`` or ``(alpha, beta)`` as floats, or :data:`BAD_BAUMGARTE`."""
     if value is None:
         return None
     try:
@@ -134,7 +149,8 @@ def _check_baumgarte(value):
     return alpha, beta
 
 
-def _check_object_wrench(value):
+def check_object_wrench(value):
+    """``None`` or a finite (6,) float array, or :data:`BAD_OBJECT_WRENCH`."""
     if value is None:
         return None
     try:

@@ -30,7 +30,6 @@ import pinocchio as pin
 from .records import ConstrainedDynamics
 from .stack import append_arms, signature
 from ..spatial import cross
-from .terms import object_bias_wrench
 
 _CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -47,6 +46,11 @@ class PinocchioChain:
     n : int                      arm joints (the object's q block starts at n, its v block too)
     ee_frames : list of int      EE frame ids
     settings : pinocchio.ProximalSettings
+    object_joint : int           the object's free-flyer joint id
+    grasp0 : pinocchio.SE3       oMee_1 (the object pose and twist follow from EE 1 through it)
+    slices : list of slice       each arm's block of the combined q (= v) vector
+    q, v, tau : ndarray          work buffers of the combined model (nq,), (nv,), (nv,), reused
+        by every :func:`pinocchio_dynamics` call (like ``data``), so a call allocates no inputs
     """
 
     model: pin.Model
@@ -56,6 +60,12 @@ class PinocchioChain:
     n: int
     ee_frames: list
     settings: object
+    object_joint: int
+    grasp0: pin.SE3
+    slices: list
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
 
 
 def build_chain(system, baumgarte=None) -> PinocchioChain:
@@ -86,7 +96,11 @@ def build_chain(system, baumgarte=None) -> PinocchioChain:
     for cm in cmodels:
         cdatas.append(cm.createData())
     pin.initConstraintDynamics(model, data, cmodels, cdatas)
-    return PinocchioChain(model, data, cmodels, cdatas, n, ee_frames, pin.ProximalSettings(1e-14, 0.0, 1))
+    offsets = np.cumsum([0] + [arm.nv for arm in system.arms])
+    slices = [slice(int(a), int(b)) for a, b in zip(offsets[:-1], offsets[1:])]
+    return PinocchioChain(model, data, cmodels, cdatas, n, ee_frames, pin.ProximalSettings(1e-14, 0.0, 1), jo,
+                          pin.SE3(system.grasps[0]), slices, np.zeros(model.nq), np.zeros(model.nv),
+                          np.zeros(model.nv))
 
 
 def chain_for(system, baumgarte=None) -> PinocchioChain:
@@ -96,7 +110,7 @@ def chain_for(system, baumgarte=None) -> PinocchioChain:
     entry = _CACHE.get(system)
     if entry is None or entry[0] != sig:
         entry = _CACHE[system] = (sig, {})
-    key = None if baumgarte is None else tuple(float(x) for x in baumgarte)
+    key = None if baumgarte is None else tuple(map(float, baumgarte))
     if key not in entry[1]:
         entry[1][key] = build_chain(system, key)
     return entry[1][key]
@@ -115,36 +129,39 @@ def pinocchio_dynamics(system, Q, V, T, baumgarte=None, object_wrench=None) -> C
         ``h_tilde_o``, ``[f; t]`` at the object COM, world axes (see module docstring).
     """
     ch = chain_for(system, baumgarte)
-    model, data, n = ch.model, ch.data, ch.n
-    qc, vc, tc = np.zeros(model.nq), np.zeros(model.nv), np.zeros(model.nv)
+    model, data, n, f1 = ch.model, ch.data, ch.n, ch.ee_frames[0]
+    qc, vc, tc = ch.q, ch.v, ch.tau
     qc[:n], vc[:n], tc[:n] = Q, V, T
     pin.forwardKinematics(model, data, qc, vc)                # arms' part: EE 1 pose and twist
-    wMee1 = pin.updateFramePlacement(model, data, ch.ee_frames[0])
-    tw1 = pin.getFrameVelocity(model, data, ch.ee_frames[0], LWA).vector
-    wMo = wMee1 * system.grasps[0].inverse()
+    wMo = pin.updateFramePlacement(model, data, f1) * ch.grasp0.inverse()
     R = wMo.rotation
-    w = tw1[3:]
-    p_dot = tw1[:3] - cross(w, R @ system.grasps[0].translation)
     qc[n:] = pin.SE3ToXYZQUAT(wMo)
-    v_b, w_b = R.T @ p_dot, R.T @ w
-    vc[n:n + 3], vc[n + 3:] = v_b, w_b
-    if object_wrench is not None:
-        tc[n:n + 3], tc[n + 3:] = R.T @ object_wrench[:3], R.T @ object_wrench[3:]   # fext, LOCAL
+    vc[n:] = ch.grasp0.act(pin.getFrameVelocity(model, data, f1, pin.ReferenceFrame.LOCAL)).vector  # [v_b; w_b]
+    if object_wrench is None:
+        tc[n:] = 0.0
+    else:
+        tc[n:] = (object_wrench.reshape(2, 3) @ R).ravel()                  # [R^T f; R^T t]: fext, LOCAL
     a = pin.constraintDynamics(model, data, qc, vc, tc, ch.cmodels, ch.cdatas, ch.settings)
-    a_o = np.concatenate([R @ (a[n:n + 3] + cross(w_b, v_b)), R @ a[n + 3:]])
-    lam = np.asarray(data.lambda_c).reshape(system.N, 6)
+    lam = np.asarray(data.lambda_c).reshape(system.N, 2, 3)
     pin.forwardKinematics(model, data, qc, vc, a)              # constraintDynamics leaves data.a unset
-    pin.updateFramePlacements(model, data)
-    h, ee_acc = np.empty_like(lam), np.empty_like(lam)
+    h, ee_acc = np.empty((system.N, 6)), np.empty((system.N, 6))
     for i, f in enumerate(ch.ee_frames):
-        wRee = data.oMf[f].rotation
-        h[i, :3], h[i, 3:] = wRee @ lam[i, :3], wRee @ lam[i, 3:]
+        h[i] = (lam[i] @ pin.updateFramePlacement(model, data, f).rotation.T).ravel()   # EE axes -> world
         ee_acc[i] = pin.getFrameClassicalAcceleration(model, data, f, LWA).vector
-    offsets = np.cumsum([0] + [arm.nv for arm in system.arms])
-    ddq = [a[offsets[i]:offsets[i + 1]].copy() for i in range(system.N)]
-    I_w = R @ system.object.inertia @ R.T
-    h_o_sigma = object_bias_wrench(system.object.mass, I_w, w, system.gravity)
+    a_o = pin.getClassicalAcceleration(model, data, ch.object_joint, LWA).vector.copy()   # [p_dd; w_dot], COM
+    return ConstrainedDynamics([a[s] for s in ch.slices], a_o, h, _object_wrench(system, R, vc[n + 3:], a_o,
+                               object_wrench), ee_acc, "pinocchio")
+
+
+def _object_wrench(system, R, w_b, a_o, object_wrench) -> np.ndarray:
+    """``h_o = M_o x_dd_o - h_o^Sigma - h_tilde_o = [m (p_dd - g); I_w w_dot + w x (I_w w)] - h_tilde_o``
+    (2.26)-(2.28), world axes at the COM, from the body angular velocity ``w_b`` and ``wRo = R``."""
+    obj = system.object
+    I_w = R @ obj.inertia @ R.T
+    w = R @ w_b
+    h_o = np.empty(6)
+    h_o[:3] = obj.mass * (a_o[:3] - system.gravity)
+    h_o[3:] = I_w @ a_o[3:] + cross(w, I_w @ w)
     if object_wrench is not None:
-        h_o_sigma += object_wrench
-    h_o = np.concatenate([system.object.mass * a_o[:3], I_w @ a_o[3:]]) - h_o_sigma
-    return ConstrainedDynamics(ddq, a_o, h, h_o, ee_acc, "pinocchio")
+        h_o -= object_wrench
+    return h_o
