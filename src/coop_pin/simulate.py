@@ -90,7 +90,8 @@ class Simulator:
         if not (object_wrench is None or callable(object_wrench)):
             object_wrench = _constant_wrench(object_wrench)
         self.object_wrench, self.t = object_wrench, 0.0
-        ends = np.cumsum([a.nv for a in system.arms])
+        self._nv = [a.nv for a in system.arms]
+        ends = np.cumsum(self._nv)
         self._slices = [slice(int(a), int(b)) for a, b in zip(np.r_[0, ends[:-1]], ends)]
 
     def wrench_at(self, t: float):
@@ -115,7 +116,7 @@ class Simulator:
             Evaluated at the start state ``(q, v)`` (the first stage).
         """
         dt = _check_dt(dt)
-        x_q, x_v, T = stacked_inputs(self.system, q, v, tau)     # the step's only input check
+        x_q, x_v, T = stacked_inputs(self.system, q, v, tau, self._nv)     # the step's only input check
         w = self.wrench_at(self.t)
         if callable(self.object_wrench):
             w = check_object_wrench(w)

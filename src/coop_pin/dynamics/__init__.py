@@ -98,10 +98,11 @@ def stacked_dynamics(system, Q, V, T, method, baumgarte, check_regular, object_w
     return pinocchio_dynamics(system, Q, V, T, baumgarte, object_wrench)
 
 
-def stacked_inputs(system, q, v, tau):
+def stacked_inputs(system, q, v, tau, nv=None):
     """Per-arm ``q, v, tau`` (lists of (nv_i,)) -> three float vectors of length sum(nv), or a
-    clear error (:data:`WRONG_COUNT`, :data:`WRONG_SHAPE`, :data:`NON_FINITE`)."""
-    return _stacked(system, stack_for(system).nv, q, v, tau)
+    clear error (:data:`WRONG_COUNT`, :data:`WRONG_SHAPE`, :data:`NON_FINITE`). ``nv``: the
+    list of the arms' ``nv`` if the caller holds it (else read from the cached stack)."""
+    return _stacked(system, stack_for(system).nv if nv is None else nv, q, v, tau)
 
 
 def _stacked(system, nv, q, v, tau):

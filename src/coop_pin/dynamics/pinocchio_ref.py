@@ -29,10 +29,10 @@ import pinocchio as pin
 
 from .records import ConstrainedDynamics
 from .stack import append_arms, signature
-from ..spatial import cross
 
 _CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+LOCAL = pin.ReferenceFrame.LOCAL
 
 
 @dataclass
@@ -47,7 +47,8 @@ class PinocchioChain:
     ee_frames : list of int      EE frame ids
     settings : pinocchio.ProximalSettings
     object_joint : int           the object's free-flyer joint id
-    grasp0 : pinocchio.SE3       oMee_1 (the object pose and twist follow from EE 1 through it)
+    grasp0, grasp0_inv : pinocchio.SE3   oMee_1 and its inverse (the object pose and twist follow
+        from EE 1 through them)
     slices : list of slice       each arm's block of the combined q (= v) vector
     q, v, tau : ndarray          work buffers of the combined model (nq,), (nv,), (nv,), reused
         by every :func:`pinocchio_dynamics` call (like ``data``), so a call allocates no inputs
@@ -62,6 +63,7 @@ class PinocchioChain:
     settings: object
     object_joint: int
     grasp0: pin.SE3
+    grasp0_inv: pin.SE3
     slices: list
     q: np.ndarray
     v: np.ndarray
@@ -99,7 +101,7 @@ def build_chain(system, baumgarte=None) -> PinocchioChain:
     offsets = np.cumsum([0] + [arm.nv for arm in system.arms])
     slices = [slice(int(a), int(b)) for a, b in zip(offsets[:-1], offsets[1:])]
     return PinocchioChain(model, data, cmodels, cdatas, n, ee_frames, pin.ProximalSettings(1e-14, 0.0, 1), jo,
-                          pin.SE3(system.grasps[0]), slices, np.zeros(model.nq), np.zeros(model.nv),
+                          pin.SE3(system.grasps[0]), system.grasps[0].inverse(), slices, np.zeros(model.nq), np.zeros(model.nv),
                           np.zeros(model.nv))
 
 
@@ -133,10 +135,10 @@ def pinocchio_dynamics(system, Q, V, T, baumgarte=None, object_wrench=None) -> C
     qc, vc, tc = ch.q, ch.v, ch.tau
     qc[:n], vc[:n], tc[:n] = Q, V, T
     pin.forwardKinematics(model, data, qc, vc)                # arms' part: EE 1 pose and twist
-    wMo = pin.updateFramePlacement(model, data, f1) * ch.grasp0.inverse()
+    wMo = pin.updateFramePlacement(model, data, f1) * ch.grasp0_inv
     R = wMo.rotation
     qc[n:] = pin.SE3ToXYZQUAT(wMo)
-    vc[n:] = ch.grasp0.act(pin.getFrameVelocity(model, data, f1, pin.ReferenceFrame.LOCAL)).vector  # [v_b; w_b]
+    vc[n:] = ch.grasp0.act(pin.getFrameVelocity(model, data, f1, LOCAL)).vector  # [v_b; w_b]
     if object_wrench is None:
         tc[n:] = 0.0
     else:
@@ -146,22 +148,21 @@ def pinocchio_dynamics(system, Q, V, T, baumgarte=None, object_wrench=None) -> C
     pin.forwardKinematics(model, data, qc, vc, a)              # constraintDynamics leaves data.a unset
     h, ee_acc = np.empty((system.N, 6)), np.empty((system.N, 6))
     for i, f in enumerate(ch.ee_frames):
-        h[i] = (lam[i] @ pin.updateFramePlacement(model, data, f).rotation.T).ravel()   # EE axes -> world
+        np.matmul(lam[i], pin.updateFramePlacement(model, data, f).rotation.T, out=h[i].reshape(2, 3))  # EE -> world
         ee_acc[i] = pin.getFrameClassicalAcceleration(model, data, f, LWA).vector
     a_o = pin.getClassicalAcceleration(model, data, ch.object_joint, LWA).vector.copy()   # [p_dd; w_dot], COM
-    return ConstrainedDynamics([a[s] for s in ch.slices], a_o, h, _object_wrench(system, R, vc[n + 3:], a_o,
-                               object_wrench), ee_acc, "pinocchio")
+    h_o = _object_wrench(system, R, vc[n + 3:], a[n + 3:], a_o, object_wrench)
+    return ConstrainedDynamics([a[s] for s in ch.slices], a_o, h, h_o, ee_acc, "pinocchio")
 
 
-def _object_wrench(system, R, w_b, a_o, object_wrench) -> np.ndarray:
-    """``h_o = M_o x_dd_o - h_o^Sigma - h_tilde_o = [m (p_dd - g); I_w w_dot + w x (I_w w)] - h_tilde_o``
-    (2.26)-(2.28), world axes at the COM, from the body angular velocity ``w_b`` and ``wRo = R``."""
+def _object_wrench(system, R, w_b, alpha_b, a_o, object_wrench) -> np.ndarray:
+    """``h_o = M_o x_dd_o - h_o^Sigma - h_tilde_o`` (2.26)-(2.28), world axes at the COM:
+    ``[m (p_dd - g); R (I alpha_b + w_b x (I w_b))] - h_tilde_o`` with the body (object-axes)
+    angular velocity ``w_b`` and acceleration ``alpha_b``, ``wRo = R`` and ``a_o = x_dd_o``."""
     obj = system.object
-    I_w = R @ obj.inertia @ R.T
-    w = R @ w_b
     h_o = np.empty(6)
     h_o[:3] = obj.mass * (a_o[:3] - system.gravity)
-    h_o[3:] = I_w @ a_o[3:] + cross(w, I_w @ w)
+    h_o[3:] = R @ (obj.inertia @ alpha_b + pin.skew(w_b) @ (obj.inertia @ w_b))     # skew(w) x = w x x
     if object_wrench is not None:
         h_o -= object_wrench
     return h_o
