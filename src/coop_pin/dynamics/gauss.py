@@ -26,6 +26,9 @@ from .regularity import check_regular_arms, regular_by_trace_bound
 from .stack import stack_for
 from .terms import object_terms
 
+_EYE6 = np.eye(6)
+_POSV_MAX_N = 4          # measured crossover (2-core x86): posv loop 3.1 vs inv 4.9 us at N = 2, 11.2 vs 10.0 at N = 8
+
 
 def solve_object_level(M_o, h_o_sigma, M, h_sigma, Gb, b) -> ObjectLevelResult:
     """Structured solve of (2.46) under ``A' x_dd' = b'`` (2.39): O(N) in the arm count.
@@ -116,7 +119,7 @@ def _apparent_inertias(system, stack, J, Linv, C, check_regular: bool) -> np.nda
     """``M^Lambda_i = C_i^-1`` (2.10), shape (N, 6, 6); with ``check_regular`` raise
     :class:`~coop_pin.arm.SingularPoseError` at singular poses (:mod:`.regularity`)."""
     try:
-        M = np.linalg.inv(C)
+        M = _inverse_spd(C)
     except np.linalg.LinAlgError:
         if check_regular:
             check_regular_arms(system, J)
@@ -124,6 +127,21 @@ def _apparent_inertias(system, stack, J, Linv, C, check_regular: bool) -> np.nda
     if check_regular and not regular_by_trace_bound(stack, M, Linv):
         check_regular_arms(system, J)
     return M
+
+
+def _inverse_spd(C) -> np.ndarray:
+    """``C_i^-1`` for SPD (N, 6, 6) ``C``: per-block Cholesky solves (LAPACK ``dposv``) up to
+    :data:`_POSV_MAX_N` blocks, where they beat the batched ``np.linalg.inv`` (its fixed cost is
+    ~5 us at N = 2); beyond that, or if a block is not positive definite, ``np.linalg.inv``."""
+    if len(C) <= _POSV_MAX_N:
+        M = np.empty_like(C)
+        for i, Ci in enumerate(C):
+            _c, M[i], info = dposv(Ci, _EYE6)
+            if info != 0:
+                break
+        else:
+            return M
+    return np.linalg.inv(C)
 
 
 def interaction_wrenches_dense(M_prime, h_sigma_prime, A_prime, b_prime) -> np.ndarray:
