@@ -12,9 +12,10 @@ from coop_pin.arm import SingularPoseError
 from coop_pin.dynamics import BAD_OBJECT_WRENCH, constrained_dynamics, stack_for
 from coop_pin.dynamics.pinocchio_ref import chain_for
 from coop_pin.dynamics.regularity import regular_by_trace_bound
-from coop_pin.dynamics.terms import grasp_blocks_fast
+from coop_pin.dynamics.terms import grasp_blocks_and_bias
 from coop_pin.grasp import grasp_blocks, grasp_matrix
 from coop_pin.scenario import load_scenario
+from coop_pin.spatial import skew
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 SCENARIOS = ("dual_panda_beam", "dual_baxter_box", "tri_hetero_plate")
@@ -142,5 +143,9 @@ def test_trace_bound_never_accepts_a_singular_arm_and_gauss_raises_exactly_at_si
 
 def test_grasp_blocks_by_linear_map_equal_the_grasp_module():
     system = load_scenario(ROBOTS / "tri_hetero_plate.toml")
-    r = np.random.default_rng(4).normal(size=(system.N, 3))
-    assert np.array_equal(grasp_blocks_fast(stack_for(system), r), grasp_blocks(r))
+    rng = np.random.default_rng(4)
+    r, w = rng.normal(size=(system.N, 3)), rng.normal(size=3)
+    Gb, b = grasp_blocks_and_bias(stack_for(system), r, skew(w))
+    assert np.array_equal(Gb, grasp_blocks(r)), "G_i by the linear map differ from coop_pin.grasp.grasp_blocks"
+    expected = np.hstack([np.cross(w, np.cross(w, r)), np.zeros((system.N, 3))])   # w x (w x r_i) = S(w)^2 r_i
+    assert np.allclose(b, expected, rtol=0, atol=1e-13), "b_i differ from w x (w x r_i)"

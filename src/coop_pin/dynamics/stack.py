@@ -76,6 +76,8 @@ class ArmStack:
         self.grasp_map = np.zeros((3, 36))                 # r -> vec of the S(r) block (rows 3:6, cols 0:3) of G_i
         for row, col, k, sign in ((3, 1, 2, -1), (3, 2, 1, 1), (4, 0, 2, 1), (4, 2, 0, -1), (5, 0, 1, -1), (5, 1, 0, 1)):
             self.grasp_map[k, 6 * row + col] = sign
+        self.object_map = np.zeros((3, 42))               # [grasp_map | S(w)^2 | 0]; grasp_blocks_and_bias sets S(w)^2
+        self.object_map[:, :36] = self.grasp_map
         self._upper = np.triu(np.ones((self.n, self.n)))
         self._strict = np.triu(np.ones((self.n, self.n)), 1)
         nv, n, i = offsets[-1], self.n, np.arange(self.N)[:, None, None]

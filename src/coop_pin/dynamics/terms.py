@@ -79,12 +79,15 @@ def object_bias_wrench(mass: float, inertia_world: np.ndarray, omega: np.ndarray
     return h
 
 
-def grasp_blocks_fast(stack, r) -> np.ndarray:
-    """:func:`coop_pin.grasp.grasp_blocks` for trusted ``r`` (N, 3) as one linear map,
-    ``vec(G_i) = vec(I_6) + r_i P`` (:attr:`ArmStack.grasp_map`): two numpy calls instead of seven."""
-    G = r @ stack.grasp_map
-    G += stack.eye6_flat
-    return G.reshape(len(r), 6, 6)
+def grasp_blocks_and_bias(stack, r, Sw):
+    """Grasp blocks ``G_i`` (2.45), shape (N, 6, 6), and ``b_i = [S(w) S(w) r_i; 0]`` (2.41),
+    shape (N, 6), for trusted ``r`` (N, 3) and ``Sw = S(w_o)``, from one product with
+    ``[P | S(w)^2 | 0]`` (:attr:`ArmStack.object_map`): ``vec(G_i) = vec(I_6) + r_i P``, and
+    ``S(w)^2`` is symmetric, so ``r_i S(w)^2 = (S(w)^2 r_i)^T``. ``b`` is a writable view."""
+    W = stack.object_map
+    W[:, 36:39] = Sw @ Sw
+    rW = r @ W
+    return (rW[:, :36] + stack.eye6_flat).reshape(len(r), 6, 6), rW[:, 36:]
 
 
 def object_terms(system, stack, baumgarte=None, J=None, V=None, object_wrench=None) -> ObjectTerms:
@@ -100,8 +103,7 @@ def object_terms(system, stack, baumgarte=None, J=None, V=None, object_wrench=No
     r = stack.grasp_points @ R.T                                  # r_i = wRo ^o r_i (2.30)
     w = twist_o[3:]
     Sw = pin.skew(w)
-    b = np.zeros((len(r), 6))
-    b[:, :3] = r @ (Sw @ Sw)                                      # S(w) S(w) r_i (2.41); S(w)^2 is symmetric
+    Gb, b = grasp_blocks_and_bias(stack, r, Sw)                   # G_i (2.45), S(w) S(w) r_i (2.41)
     if baumgarte is not None:
         e, e_dot = closure_errors(system, stack, J, V, wMo, twist_o, r)
         b -= baumgarte[0] * e_dot + baumgarte[1] * e
@@ -112,7 +114,7 @@ def object_terms(system, stack, baumgarte=None, J=None, V=None, object_wrench=No
     h_o_sigma[3:] = (I_w @ w) @ Sw                                # y S(w) = S(w)^T y = -w x y
     if object_wrench is not None:
         h_o_sigma += object_wrench
-    return ObjectTerms(wMo, twist_o, r, grasp_blocks_fast(stack, r), b, M_o, h_o_sigma)
+    return ObjectTerms(wMo, twist_o, r, Gb, b, M_o, h_o_sigma)
 
 
 def closure_errors(system, stack, J, V, wMo, twist_o, r):
