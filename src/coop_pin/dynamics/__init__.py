@@ -74,25 +74,29 @@ def constrained_dynamics(system, q, v, tau, method: str = "gauss", baumgarte=Non
     """
     if method not in METHODS:
         raise ValueError(UNKNOWN_METHOD.format(method=method, methods=METHODS))
-    Q, V, T = stacked_inputs(system, q, v, tau)
+    stack = stack_for(system)
+    Q, V, T = stacked_inputs(system, q, v, tau, stack.nv)
     return stacked_dynamics(system, Q, V, T, method, check_baumgarte(baumgarte), check_regular,
-                            check_object_wrench(object_wrench))
+                            check_object_wrench(object_wrench), stack)
 
 
-def stacked_dynamics(system, Q, V, T, method, baumgarte, check_regular, object_wrench) -> ConstrainedDynamics:
+def stacked_dynamics(system, Q, V, T, method, baumgarte, check_regular, object_wrench,
+                     stack=None) -> ConstrainedDynamics:
     """:func:`constrained_dynamics` for inputs already checked: stacked ``Q, V, T`` (sum nv,) from
     :func:`stacked_inputs`, ``method`` in :data:`METHODS`, ``baumgarte`` and ``object_wrench``
-    from :func:`check_baumgarte`, :func:`check_object_wrench`. The simulator's hot path: it
+    from :func:`check_baumgarte`, :func:`check_object_wrench`; ``stack``: ``stack_for(system)``
+    if the caller holds it (one cache lookup fewer). The simulator's hot path: it
     validates once per step and calls this at every integrator stage."""
     if method == "gauss":
-        return gauss_dynamics(system, Q, V, T, baumgarte, check_regular, object_wrench, stack_for(system))
+        return gauss_dynamics(system, Q, V, T, baumgarte, check_regular, object_wrench,
+                              stack_for(system) if stack is None else stack)
     if method == "kkt":
         terms = chain_terms(system, Q, V, baumgarte, object_wrench)
         if check_regular:
             check_regular_arms(system, terms.J)
         return kkt_dynamics(terms, T)
     if check_regular:
-        stack = stack_for(system)
+        stack = stack_for(system) if stack is None else stack
         pin.computeJointJacobians(stack.model, stack.data, Q)
         check_regular_arms(system, stack.jacobians())
     return pinocchio_dynamics(system, Q, V, T, baumgarte, object_wrench)
