@@ -335,13 +335,11 @@ def _assemble(rows, meta) -> Trajectory:
 
 
 def _constant_wrench(value) -> np.ndarray:
+    """A constant object wrench, checked by :func:`check_object_wrench` (message names callables too)."""
     try:
-        w = np.array(value, dtype=float)
-    except (TypeError, ValueError):
+        return check_object_wrench(value)
+    except ValueError:
         raise ValueError(BAD_WRENCH_SOURCE.format(value=value)) from None
-    if w.shape != (6,) or not np.isfinite(w).all():
-        raise ValueError(BAD_WRENCH_SOURCE.format(value=value))
-    return w
 
 
 def _describe_wrench(value):
