@@ -263,7 +263,7 @@ class Arm:
         rng = np.random.default_rng(seed)
         q = np.clip(pin.neutral(self.model) if q0 is None else self._q(q0), self.lower, self.upper)
         best = None
-        for attempt in range(restarts + 1):
+        for _ in range(restarts + 1):
             res = self._ik_run(target, q, tol, max_iter)
             if best is None or res.residual < best.residual:
                 best = res

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-import numpy as np
 import pinocchio as pin
 
 UNKNOWN_ROBOT = "unknown robot {name!r}; known robots: {known}"
@@ -157,14 +156,19 @@ def load_robot(name: str, with_visuals: bool = False) -> ArmModel:
     return load_arm_model(urdf_path(name), s.arm_joints, s.mount_frame, with_visuals)
 
 
+def mount_placement(name: str) -> pin.SE3:
+    """Placement of registered arm ``name``'s base (mount) in its URDF root frame, ``urdfMbase``."""
+    return pin.SE3(_mount_placement(name))
+
+
+@lru_cache(maxsize=None)
+def _mount_placement(name: str) -> pin.SE3:
+    return load_robot(name).urdf_M_base
+
+
 def describe() -> list[tuple[str, int, str, str]]:
     """``(name, nv, ee_frame, urdf)`` for each registered arm."""
     out = []
     for name, s in sorted(ROBOTS.items()):
         out.append((name, len(s.arm_joints), s.ee_frame, s.urdf))
     return out
-
-
-def joint_limits(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
-    """Position limits ``(lower, upper)``, each shape (nq,), rad."""
-    return model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()

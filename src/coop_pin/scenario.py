@@ -162,7 +162,7 @@ def _arm(reader: _Reader, doc: dict, i: int, gravity):
     if "base" in doc:
         base = reader.pose(doc, p + "base")
     else:
-        base = reader.pose(doc, p + "urdf_base") * robots.load_robot(name).urdf_M_base
+        base = reader.pose(doc, p + "urdf_base") * robots.mount_placement(name)
     ee_frame = reader.get(doc, "ee_frame", str, default=robots.spec(name).ee_frame, prefix=p)
     try:
         arm = Arm.from_robot(name, base, ee_frame, gravity=gravity)
