@@ -39,11 +39,11 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 from scipy.linalg import block_diag  # noqa: E402
 
-from coop_pin.arm import Arm  # noqa: E402
+from coop_pin.model.arm import Arm  # noqa: E402
 from coop_pin.dynamics import ObjectLevelModel, ObjectState  # noqa: E402
 from coop_pin.dynamics.pinocchio_ref import chain_for  # noqa: E402
-from coop_pin.spatial import se3_from_xyz_rpy  # noqa: E402
-from coop_pin.system import CooperativeSystem, RigidObject  # noqa: E402
+from coop_pin.model.spatial import se3_from_xyz_rpy  # noqa: E402
+from coop_pin.model.system import CooperativeSystem, RigidObject  # noqa: E402
 
 METHODS = ("gauss", "kkt", "pinocchio")
 PANDA_Q0 = np.array([0.0, 0.3, 0.0, -1.8, 0.0, 2.1, 0.8])

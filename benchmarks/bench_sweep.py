@@ -25,7 +25,7 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
-from coop_pin.arm import Arm  # noqa: E402
+from coop_pin.model.arm import Arm  # noqa: E402
 from coop_pin.robust import nominal_estimate  # noqa: E402
 from coop_pin.robust.batch import batch_inertia, batch_nonlinear  # noqa: E402
 from coop_pin.robust.bounds import UncertainSet, sobol_points  # noqa: E402

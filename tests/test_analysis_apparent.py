@@ -11,8 +11,8 @@ from scipy.linalg import block_diag
 from analysis_strategies import geometries, random_spd
 from coop_pin.analysis import (apparent_dynamics, commutation_residual, coriolis_matrix,
                                moore_penrose, spring_potential, stiffness_wrench)
-from coop_pin.grasp import constraint_matrix, constraint_vector
-from coop_pin.spatial import skew, transport_twist
+from coop_pin.model.grasp import constraint_matrix, constraint_vector
+from coop_pin.model.spatial import skew, transport_twist
 
 SETTINGS = settings(max_examples=20, deadline=None)
 TOL = 1e-9

@@ -8,9 +8,9 @@ import pytest
 
 from coop_pin import load_scenario
 from coop_pin.analysis import apparent_dynamics, fit_object_impedance, fit_second_order, push_disturbance
-from coop_pin.analysis.arm_push import push_arms
-from coop_pin.control.experiment import LoopSettings
-from coop_pin.simulate import Simulator
+from coop_pin.experiments.arm_push import push_arms
+from coop_pin.control.task_run import LoopSettings
+from coop_pin.sim.simulator import Simulator
 
 SCENARIO = "robots/dual_panda_beam.toml"
 RATE, KP = 2000.0, 1e5  # Assumption 1 needs a stiff inner loop; see test_identified_mass_approaches_nominal

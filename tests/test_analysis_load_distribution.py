@@ -12,8 +12,8 @@ from analysis_strategies import geometries, random_spd
 from coop_pin.analysis import (balancing_weights, classical_internal_wrenches, internal_wrenches,
                                load_distribution, moore_penrose, weighted_centre)
 from coop_pin.analysis.load_distribution import NO_BALANCING_WEIGHTS
-from coop_pin.grasp import grasp_matrix
-from coop_pin.spatial import skew
+from coop_pin.model.grasp import grasp_matrix
+from coop_pin.model.spatial import skew
 
 TOL = 1e-9
 SETTINGS = settings(max_examples=25, deadline=None)

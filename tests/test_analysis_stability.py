@@ -11,9 +11,9 @@ from coop_pin.analysis import (ApparentDynamics, apparent_dynamics, coriolis_mat
                                stiffness_wrench)
 from coop_pin.analysis.stability import (BAD_BOUND, NOT_STABLE, energy_balance, net_disturbance_bound,
                                          port_at_end_effector, ultimate_bound)
-from coop_pin.grasp import grasp_matrix
+from coop_pin.model.grasp import grasp_matrix
 from coop_pin.analysis.task_space_model import BAD_STEP, TaskSpaceModel, experiment_3_4_1, simulate_task_space
-from coop_pin.spatial import transport_twist
+from coop_pin.model.spatial import transport_twist
 
 DT = 0.002
 

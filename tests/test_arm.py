@@ -6,7 +6,7 @@ import pinocchio as pin
 import pytest
 
 from coop_pin import ROBOTS, Arm, SingularPoseError
-from coop_pin.spatial import se3_from_xyz_rpy
+from coop_pin.model.spatial import se3_from_xyz_rpy
 
 FD_STEP = 1e-6
 FD_TOL = 1e-7       # central differences, O(h^2) plus rounding
@@ -124,7 +124,7 @@ def test_bad_state_shape_names_the_arm():
 
 
 def test_from_urdf_locks_other_joints():
-    from coop_pin import robots
+    from coop_pin.model import robots
     arm = Arm.from_urdf(robots.urdf_path("panda"), [f"panda_joint{i}" for i in range(1, 8)], "panda_hand")
     assert arm.nq == 7 and arm.ee_frame == "panda_hand"
     with pytest.raises(ValueError, match="joint 'nope' is not in"):
@@ -133,7 +133,7 @@ def test_from_urdf_locks_other_joints():
 
 def test_baxter_base_is_the_arm_mount():
     """baxter_left's EE pose at its mount placement equals the full Baxter model's gripper pose."""
-    from coop_pin import robots
+    from coop_pin.model import robots
     full = pin.buildModelFromUrdf(str(robots.urdf_path("baxter_left")))
     data = full.createData()
     q_full = pin.neutral(full)

@@ -9,9 +9,9 @@ import pinocchio as pin
 import pytest
 
 from coop_pin import load_scenario
-from coop_pin.cascaded_estimation import (
+from coop_pin.estimation.cascaded import (
     BAD_TWISTS, cascaded_estimate, ee_local_twists, relative_displacement, wahba_rotation)
-from coop_pin.excitation_runs import BAD_GAINS, drive_rotation
+from coop_pin.experiments.rotation_drive import BAD_GAINS, drive_rotation
 
 ROT_TOL, POS_TOL = 1e-9, 1e-9
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from coop_pin.cli import main
-from coop_pin.simulate import Trajectory
+from coop_pin.sim.simulator import Trajectory
 
 SCENARIO = "robots/dual_panda_beam.toml"
 
@@ -42,7 +42,7 @@ def test_simulate_rejects_bad_parameters(root, capsys, argv, message):
 
 
 def test_simulate_rejects_unreachable_task(root, tmp_path, capsys, monkeypatch):
-    import coop_pin.tasks as tasks
+    import coop_pin.control.tasks as tasks
 
     monkeypatch.setitem(tasks.TASKS, "lift", dict(tasks.TASKS["lift"], delta=(0.0, 0.0, 1.5)))
     out = tmp_path / "t.npz"

@@ -13,9 +13,9 @@ import pinocchio as pin
 import pytest
 
 from coop_pin.control import ObjectCoordinator, desired_object_wrench, internal_wrench_command, distribute_object_wrench
-from coop_pin.grasp import grasp_matrix
-from coop_pin.system import RigidObject
-from coop_pin.tasks import (BAD_TASK_DURATION, TASKS, UNKNOWN_TASK, ObjectSetpoint, check_reachable, make_task,
+from coop_pin.model.grasp import grasp_matrix
+from coop_pin.model.system import RigidObject
+from coop_pin.control.tasks import (BAD_TASK_DURATION, TASKS, UNKNOWN_TASK, ObjectSetpoint, check_reachable, make_task,
                             quintic)
 
 ALG_TOL = 1e-9

@@ -18,13 +18,14 @@ import pinocchio as pin
 import pytest
 
 from coop_pin.control import ObjectCoordinator, ImpedanceParams, perturbed_arm
-from coop_pin.control.experiment import (LoopSettings, definition1_internal_wrenches, kernel_wrenches, pose_errors,
+from coop_pin.experiments.internal_wrenches import definition1_internal_wrenches
+from coop_pin.control.task_run import (LoopSettings, kernel_wrenches, pose_errors,
                                          run_task, summarize)
 from coop_pin.control.ideal_model import IdealImpedanceModel
 from coop_pin.control.loop import (BAD_COUNT, BAD_DURATION, BAD_RATE, BAD_RECORD, ForceTorqueSensor,
                                    check_loop_settings, run_closed_loop)
-from coop_pin.grasp import relative_constraint_matrix
-from coop_pin.tasks import make_task
+from coop_pin.model.grasp import relative_constraint_matrix
+from coop_pin.control.tasks import make_task
 
 FAST = dict(T=1.5)                       # the thesis' motions, compressed to 1.5 s
 TRACK_POS_TOL = 1e-4                     # m: Theorem 4 on real arms at K_P = 1e3

@@ -11,11 +11,12 @@ import pinocchio as pin
 import pytest
 from scipy.linalg import block_diag
 
-from coop_pin.arm import SingularPoseError
-from coop_pin.dynamics import (BAD_BAUMGARTE, NON_FINITE, UNKNOWN_METHOD, WRONG_COUNT, chain_terms,
+from coop_pin.model.arm import SingularPoseError
+from coop_pin.dynamics.solve import BAD_BAUMGARTE, NON_FINITE, UNKNOWN_METHOD, WRONG_COUNT
+from coop_pin.dynamics import (chain_terms,
                                constrained_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1)
-from coop_pin.grasp import constraint_matrix, constraint_vector, grasp_matrix
-from coop_pin.scenario import load_scenario
+from coop_pin.model.grasp import constraint_matrix, constraint_vector, grasp_matrix
+from coop_pin.dynamics.system import load_scenario
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 SCENARIOS = ("dual_panda_beam", "dual_baxter_box", "tri_hetero_plate")
@@ -64,7 +65,7 @@ def test_three_methods_agree_on_random_consistent_states(system):
 
 @pytest.mark.parametrize("method", ["gauss", "kkt", "pinocchio"])
 def test_solution_satisfies_constraints_and_newton_euler(system, method):
-    """A' x_dd' = b' (2.39) with A', b' from coop_pin.grasp, and h_o + G h = 0 (2.42)-(2.43)."""
+    """A' x_dd' = b' (2.39) with A', b' from coop_pin.model.grasp, and h_o + G h = 0 (2.42)-(2.43)."""
     for q, v, tau in random_states(system, 5, seed=1):
         cd = constrained_dynamics(system, q, v, tau, method=method)
         wMo = system.object_pose(q)
@@ -159,9 +160,9 @@ def test_bad_input_is_rejected_with_clear_messages():
 
 def test_arms_with_different_joint_counts_agree():
     """A 7-DoF and a 6-DoF Panda (joint 7 locked) exercise the padded stacks of every method."""
-    from coop_pin.arm import Arm
-    from coop_pin.robots import urdf_path
-    from coop_pin.system import CooperativeSystem
+    from coop_pin.model.arm import Arm
+    from coop_pin.model.robots import urdf_path
+    from coop_pin.dynamics.system import CooperativeSystem
 
     beam = load_scenario(ROBOTS / "dual_panda_beam.toml")
     six = Arm.from_urdf(urdf_path("panda"), [f"panda_joint{i}" for i in range(1, 7)], "panda_hand_tcp",

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from coop_pin.dynamics import ObjectLevelModel, ObjectState, interaction_wrenches_dense, interaction_wrenches_lemma1
-from coop_pin.grasp import constraint_matrix, constraint_vector
-from coop_pin.spatial import quat_wxyz
+from coop_pin.model.grasp import constraint_matrix, constraint_vector
+from coop_pin.model.spatial import quat_wxyz
 from scipy.linalg import block_diag
 from scipy.spatial.transform import Rotation
 

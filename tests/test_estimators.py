@@ -7,7 +7,7 @@ mass-damper, and the invariance of the non-excited direction for the gradient la
 import numpy as np
 import pytest
 
-from coop_pin.estimators import (
+from coop_pin.estimation.estimators import (
     BAD_BANDWIDTH, BAD_FORGETTING, BAD_N_PARAMS, GAIN_NOT_POSITIVE, GradientEstimator,
     LeastSquaresEstimator, RegressorFilter, integrate_estimator, rk4_step)
 

@@ -8,10 +8,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.excitation import (
+from coop_pin.estimation.excitation import (
     BAD_WINDOW, displacement_regressor, orientation_regressor, pe_measure, planar_sensitivity,
     proposition2_margin, proposition4_margin)
-from coop_pin.planar import PlanarMeasurement, rot2, s_op, velocity_regressor
+from coop_pin.estimation.planar import PlanarMeasurement, rot2, s_op, velocity_regressor
 
 T = np.linspace(0.0, 4 * np.pi, 4001)
 

@@ -5,7 +5,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.grasp import (constraint_matrix, grasp_blocks, constraint_vector, grasp_matrix, relative_constraint_matrix,
+from coop_pin.model.grasp import (constraint_matrix, grasp_blocks, constraint_vector, grasp_matrix, relative_constraint_matrix,
                             relative_constraint_vector)
 
 FD_STEP = 1e-4

@@ -6,8 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.grasp import relative_constraint_matrix, relative_constraint_vector
-from coop_pin.grasp_uncertainty import (
+from coop_pin.model.grasp import relative_constraint_matrix, relative_constraint_vector
+from coop_pin.estimation.grasp_uncertainty import (
     BAD_ROTATIONS, augmented_grasp_matrix, augmented_grasp_pinv, estimated_internal_wrench,
     external_wrench_leak, grasp_error_matrix, internal_wrench_leak, rotation_from_quaternion_thesis,
     split_wrench, stacked_rotation)

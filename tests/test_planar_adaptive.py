@@ -9,10 +9,10 @@ their actual behaviour is asserted."""
 import numpy as np
 import pytest
 
-from coop_pin.planar import AdaptiveCooperation
-from coop_pin.planar.adaptive import (
+from coop_pin.estimation.planar import AdaptiveCooperation
+from coop_pin.estimation.planar.adaptive import (
     BAD_COMPLIANCE, BAD_ESTIMATOR, BAD_INTEGRATOR, BAD_N, BAD_NOISE, BAD_SHAPE, BAD_STEP, BAD_TWIST)
-from coop_pin.planar.metrics import convergence, settling_time
+from coop_pin.estimation.planar.metrics import convergence, settling_time
 
 R_TRUE = np.array([[1.0, 0.0], [0.5, -0.86]])          # (4.81), (4.82)
 PHI_TRUE = np.array([np.pi, np.pi / 2])

@@ -7,7 +7,7 @@ motions means."""
 
 import numpy as np
 
-from coop_pin.planar import (
+from coop_pin.estimation.planar import (
     AdaptiveCooperation, constraint_matrix, desired_ee_twists, force_velocity_response, rot2, s_op,
     twist_transform)
 

@@ -4,7 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.arm import Arm
+from coop_pin.model.arm import Arm
 from coop_pin.robust import model_error_terms, nominal_estimate, perturbed
 from coop_pin.robust.bounds import UncertainSet, sobol_points, sweep_bounds
 from coop_pin.robust.gain import ALPHA_NOT_BELOW_ONE, book_gain, eta_check, sliding_gains

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.linalg import block_diag, expm
 
-from coop_pin.arm import Arm
+from coop_pin.model.arm import Arm
 from coop_pin.robust import nominal_estimate
 from coop_pin.robust.bounds import UncertainSet, sweep_bounds
 from coop_pin.robust.controller import BAD_EPSILON, RobustTracker

@@ -5,15 +5,15 @@ import pinocchio as pin
 import pytest
 
 from coop_pin.robust import perturbed
-from coop_pin.robust.cooperative import (ComplianceHold, disturbance_bounds, hold_linearization, static_disturbance,
+from coop_pin.experiments.theorem7_hold import (ComplianceHold, disturbance_bounds, hold_linearization, static_disturbance,
                                          static_pose_error, with_arms)
 from coop_pin.analysis import apparent_dynamics, net_disturbance_bound, ultimate_bound
-from coop_pin.control.experiment import LoopSettings, pose_errors, run_task
-from coop_pin.robust.objectbound import EXPERIMENT_3_4_1, hold_dynamics, peak_gains
-from coop_pin.scenario import load_scenario
-from coop_pin.simulate import simulate
-from coop_pin.spatial import skew
-from coop_pin.tasks import make_task
+from coop_pin.control.task_run import LoopSettings, pose_errors, run_task
+from coop_pin.experiments.theorem7_bound import EXPERIMENT_3_4_1, hold_dynamics, peak_gains
+from coop_pin.dynamics.system import load_scenario
+from coop_pin.sim.simulator import simulate
+from coop_pin.model.spatial import skew
+from coop_pin.control.tasks import make_task
 
 
 def test_peak_gains_match_the_analysis_bound():

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from coop_pin.arm import Arm
+from coop_pin.model.arm import Arm
 from coop_pin.cli import main
 from coop_pin.robust import nominal_estimate
 from coop_pin.robust.bounds import UncertainSet, sweep_bounds

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from coop_pin.arm import Arm
+from coop_pin.model.arm import Arm
 from coop_pin.robust.taskspace import task_space_bound, task_space_map
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.arm import Arm
+from coop_pin.model.arm import Arm
 from coop_pin.robust import DiagonalEstimate, model_error_terms, payload_estimate, perturbed
 from coop_pin.robust.batch import BAD_BATCH
 from coop_pin.robust.uncertainty import BAD_PAYLOAD

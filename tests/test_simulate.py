@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coop_pin.arm import SingularPoseError
-from coop_pin.grasp import constraint_matrix, constraint_vector, grasp_matrix
-from coop_pin.scenario import load_scenario
-from coop_pin.simulate import (BAD_STEP, TRAJ_MISSING, DriftError, Simulator, Trajectory, simulate)
+from coop_pin.model.arm import SingularPoseError
+from coop_pin.model.grasp import constraint_matrix, constraint_vector, grasp_matrix
+from coop_pin.dynamics.system import load_scenario
+from coop_pin.sim.simulator import BAD_STEP, DriftError, Simulator, simulate
+from coop_pin.sim.trajectory import TRAJ_MISSING, Trajectory
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 SCENARIOS = ("dual_panda_beam", "dual_baxter_box", "tri_hetero_plate")

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coop_pin.dynamics import (BAD_BAUMGARTE, BAD_OBJECT_WRENCH, NON_FINITE, WRONG_COUNT, WRONG_SHAPE,
+from coop_pin.dynamics.solve import (BAD_BAUMGARTE, BAD_OBJECT_WRENCH, NON_FINITE, WRONG_COUNT, WRONG_SHAPE,
                                constrained_dynamics)
-from coop_pin.scenario import load_scenario
-from coop_pin.simulate import Simulator
+from coop_pin.dynamics.system import load_scenario
+from coop_pin.sim.simulator import Simulator
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 TOL_STEP = 1e-12          # max |x_fast - x_reference|, rad and rad/s, after one step (round-off only)

@@ -3,7 +3,7 @@
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.spatial import (angular_velocity_from_quat_rate, quat_rate, quat_rate_matrix, quat_wxyz,
+from coop_pin.model.spatial import (angular_velocity_from_quat_rate, quat_rate, quat_rate_matrix, quat_wxyz,
                               se3_from_xyz_rpy, skew, transport_twist)
 
 FD_STEP = 1e-6

@@ -58,7 +58,7 @@ def test_play_without_a_known_scenario_says_what_to_pass(tmp_path, capsys, monke
 
 def test_play_reads_a_simulated_trajectory_and_finds_its_scenario(tmp_path, monkeypatch, capsys):
     """A real Trajectory.save file (meta names the system, not the file): robots/<system>.toml."""
-    from coop_pin.simulate import simulate
+    from coop_pin.sim.simulator import simulate
 
     system = load_scenario(SCENARIO)
     zero = [np.zeros(arm.nv) for arm in system.arms]

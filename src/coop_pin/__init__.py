@@ -3,16 +3,23 @@
 Implements, on real arm models from example-robot-data through Pinocchio, the system of the
 thesis "Cooperative multi-robot manipulation under uncertain kinematic grasp parameters".
 Equation numbers in docstrings, e.g. "(2.47)", refer to it.
+
+Layers, each importing only those below it: :mod:`coop_pin.model` (robots, arms, scenarios,
+the closed chain's kinematics) < :mod:`coop_pin.dynamics` < :mod:`coop_pin.sim` <
+:mod:`coop_pin.control` < :mod:`coop_pin.analysis` / :mod:`coop_pin.robust` /
+:mod:`coop_pin.estimation` < :mod:`coop_pin.experiments` < :mod:`coop_pin.viz`, :mod:`coop_pin.cli`.
 """
 
-from .arm import Arm, ArmTerms, IKResult, SingularPoseError
-from .robots import ROBOTS
-from .scenario import ScenarioError, load_scenario
-from .system import CooperativeSystem, RigidObject, UnreachableGraspError
-from .simulate import Simulator, Trajectory
+from coop_pin.dynamics.system import CooperativeSystem, load_scenario
+from coop_pin.model.arm import Arm, ArmTerms, IKResult, SingularPoseError
+from coop_pin.model.robots import ROBOTS
+from coop_pin.model.scenario import ScenarioError
+from coop_pin.model.system import ClosedChain, RigidObject, UnreachableGraspError
+from coop_pin.sim.simulator import Simulator
+from coop_pin.sim.trajectory import Trajectory
 
 __all__ = [
-    "Arm", "ArmTerms", "IKResult", "SingularPoseError", "ROBOTS", "ScenarioError", "load_scenario",
-    "CooperativeSystem", "RigidObject", "UnreachableGraspError", "Simulator", "Trajectory",
+    "Arm", "ArmTerms", "ClosedChain", "CooperativeSystem", "IKResult", "ROBOTS", "RigidObject", "ScenarioError",
+    "Simulator", "SingularPoseError", "Trajectory", "UnreachableGraspError", "load_scenario",
 ]
 __version__ = "0.1.0"

@@ -1,20 +1,18 @@
 """Chapter 3 analysis: internal wrenches (3.10)/(3.15), load distribution (3.17)/(3.25),
 apparent object dynamics (Theorem 5), stability (Lemma 2, Theorems 6-7) and the grey-box
-identification of Section 3.4.1."""
+identification of Section 3.4.1. Pure functions of model quantities and recorded runs."""
 
-from .arm_push import ArmPushRecord, push_arms
-from .apparent import (ApparentDynamics, apparent_dynamics, commutation_residual, coriolis_matrix,
+from coop_pin.analysis.apparent import (ApparentDynamics, apparent_dynamics, commutation_residual, coriolis_matrix,
                        spring_potential, stiffness_wrench)
-from .identification import (ImpedanceFit, SecondOrderFit, fit_coupled_impedance, fit_object_impedance,
+from coop_pin.analysis.identification import (ImpedanceFit, SecondOrderFit, fit_coupled_impedance, fit_object_impedance,
                              fit_second_order, push_disturbance)
-from .internal import classical_internal_wrenches, internal_wrenches
-from .load_distribution import balancing_weights, load_distribution, moore_penrose, weighted_centre
-from .stability import (EnergyBalance, UltimateBound, energy_balance, net_disturbance_bound,
+from coop_pin.analysis.internal import classical_internal_wrenches, internal_wrenches
+from coop_pin.analysis.load_distribution import balancing_weights, load_distribution, moore_penrose, weighted_centre
+from coop_pin.analysis.stability import (EnergyBalance, UltimateBound, energy_balance, net_disturbance_bound,
                         port_at_end_effector, ultimate_bound)
-from .task_space_model import TaskSpaceModel, TaskSpaceTrajectory, experiment_3_4_1, simulate_task_space
+from coop_pin.analysis.task_space_model import TaskSpaceModel, TaskSpaceTrajectory, experiment_3_4_1, simulate_task_space
 
 __all__ = [
-    "ArmPushRecord", "push_arms",
     "ApparentDynamics", "apparent_dynamics", "commutation_residual", "coriolis_matrix",
     "spring_potential", "stiffness_wrench",
     "classical_internal_wrenches", "internal_wrenches",

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..spatial import quat_wxyz, skew
-from . import _validate as check
+from coop_pin.model.spatial import quat_wxyz, skew
+from coop_pin.analysis import _validate as check
 
 
 @dataclass(frozen=True)

@@ -17,8 +17,8 @@ from scipy.optimize import least_squares
 from scipy.linalg import expm
 from scipy.signal import butter, lfilter, savgol_filter, sosfilt, sosfiltfilt
 
-from . import _validate as check
-from .apparent import ApparentDynamics
+from coop_pin.analysis import _validate as check
+from coop_pin.analysis.apparent import ApparentDynamics
 
 NOT_UNIFORM = "sample times must be uniform and increasing; steps range over [{lo:.3e}, {hi:.3e}] s"
 TOO_SHORT = "a record needs at least {n} samples; got {got}"

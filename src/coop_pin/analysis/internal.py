@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import block_diag, cho_factor, cho_solve
 
-from ..grasp import grasp_matrix, relative_constraint_matrix, relative_constraint_vector
-from . import _validate as check
+from coop_pin.model.grasp import grasp_matrix, relative_constraint_matrix, relative_constraint_vector
+from coop_pin.analysis import _validate as check
 
 NOT_RIGHT_INVERSE = "G_plus is not a right inverse of G: max |G G_plus - I| = {err:.2e} > {tol:.0e}"
 RIGHT_INVERSE_TOL = 1e-9
@@ -24,7 +24,7 @@ def internal_wrenches(r, M, xdd_cmd, omega, j: int = 0) -> np.ndarray:
     They are the constraining wrenches of the end effectors *without* the object (Fig. 3.1):
     the wrenches that make the commanded accelerations (3.5) compatible with the relative
     kinematics ``A xdd = b`` between the end effectors ((3.7)/(3.8), see
-    :func:`coop_pin.grasp.relative_constraint_matrix`). They lie in Ker(G) (Theorem 2) and do
+    :func:`coop_pin.model.grasp.relative_constraint_matrix`). They lie in Ker(G) (Theorem 2) and do
     not depend on the reference end effector ``j``.
 
     Parameters

@@ -12,10 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from ..spatial import skew
-from . import _validate as check
-from .apparent import ApparentDynamics
-from .task_space_model import TaskSpaceTrajectory
+from coop_pin.model.spatial import skew
+from coop_pin.analysis import _validate as check
+from coop_pin.analysis.apparent import ApparentDynamics
+from coop_pin.analysis.task_space_model import TaskSpaceTrajectory
 
 BAD_BOUND = "disturbance bounds must be non-negative; got force {f} N, torque {t} N m"
 NOT_STABLE = "the linearization (3.83) is not exponentially stable: max Re(eig) = {re:.3e} 1/s"

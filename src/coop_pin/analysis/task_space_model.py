@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from . import _validate as check
-from ..spatial import skew
-from .apparent import ApparentDynamics, apparent_dynamics
+from coop_pin.analysis import _validate as check
+from coop_pin.model.spatial import skew
+from coop_pin.analysis.apparent import ApparentDynamics, apparent_dynamics
 
 BAD_STEP = "dt = {dt} s must be positive and at most duration = {duration} s"
 

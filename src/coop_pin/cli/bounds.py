@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..arm import Arm
-from ..robust.bounds import UncertainSet, sweep_bounds
-from ..robust.gain import sliding_gains
-from ..robust.sweep import run_sweep
-from ..robust.uncertainty import DiagonalEstimate, nominal_estimate, payload_estimate
+from coop_pin.model.arm import Arm
+from coop_pin.robust.bounds import UncertainSet, sweep_bounds
+from coop_pin.robust.gain import sliding_gains
+from coop_pin.robust.sweep import run_sweep
+from coop_pin.robust.uncertainty import DiagonalEstimate, nominal_estimate, payload_estimate
 
 BAD_RANGE_ARG = "--payload must be LOW:HIGH in kg (e.g. 0:3) or one value; got {value!r}"
 BAD_COM_ARG = "--payload-com must be x,y,z in m (EE frame); got {value!r}"

@@ -2,7 +2,7 @@
 
 Runs the thesis 3.4.1 setup (``robots/dual_panda_beam.toml``, task ``lift``: 0.2 m up and
 30 degrees about the beam's long axis in 3 s, then hold) with the default controllers of
-:func:`coop_pin.control.experiment.run_task`, prints the headline numbers and writes the
+:func:`coop_pin.control.task_run.run_task`, prints the headline numbers and writes the
 trajectory (``demo.npz``) and its playback (``demo.html``, opens offline in any browser).
 """
 
@@ -18,7 +18,7 @@ DEFAULT_SCENARIO = Path("robots") / "dual_panda_beam.toml"
 def register(sub) -> None:
     p = sub.add_parser("demo", help="simulate the dual-Panda beam lift; write demo.npz and demo.html")
     p.add_argument("--scenario", default=str(DEFAULT_SCENARIO), help=f"scenario TOML (default {DEFAULT_SCENARIO})")
-    p.add_argument("--task", default="lift", help="object task of coop_pin.tasks.TASKS (default lift)")
+    p.add_argument("--task", default="lift", help="object task of coop_pin.control.tasks.TASKS (default lift)")
     p.add_argument("--duration", type=float, default=4.0, help="simulated seconds (default 4: 3 s motion, 1 s hold)")
     p.add_argument("--rate", type=float, default=1000.0, help="control rate, Hz (default 1000)")
     p.add_argument("--record-every", type=int, default=10, help="record every k-th control step (default 10)")
@@ -27,10 +27,10 @@ def register(sub) -> None:
 
 
 def cmd_demo(args) -> int:
-    from ..control.experiment import LoopSettings, kernel_wrenches, run_task, summarize
-    from ..scenario import load_scenario
-    from ..tasks import make_task
-    from ..viz import Ghost, export_html
+    from coop_pin.control.task_run import LoopSettings, kernel_wrenches, run_task, summarize
+    from coop_pin.dynamics.system import load_scenario
+    from coop_pin.control.tasks import make_task
+    from coop_pin.viz import Ghost, export_html
 
     if args.record_every < 1:
         raise ValueError(f"--record-every must be an integer >= 1, got {args.record_every}")

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..planar import ESTIMATORS, AdaptiveCooperation
-from ..planar.metrics import convergence
+from coop_pin.estimation.planar import ESTIMATORS, AdaptiveCooperation
+from coop_pin.estimation.planar.metrics import convergence
 
 R_TRUE, PHI_TRUE = [[1.0, 0.0], [0.5, -0.86]], [np.pi, np.pi / 2]     # (4.81), (4.82)
 R_HAT0 = [[1.0, 0.0], [0.5, -1.0]]                                      # (4.83), (4.84)

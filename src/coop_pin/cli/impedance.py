@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..analysis import apparent_dynamics, commutation_residual, ultimate_bound
-from ..scenario import load_scenario
+from coop_pin.analysis import apparent_dynamics, commutation_residual, ultimate_bound
+from coop_pin.dynamics.system import load_scenario
 
 
 def register(sub) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..scenario import load_scenario
+from coop_pin.dynamics.system import load_scenario
 
 NO_SCENARIO = (
     "{traj}: cannot tell which scenario it belongs to (meta has no 'scenario', and {guess} does not "
@@ -36,7 +36,7 @@ def scenario_path(traj_path, meta: dict, given: str | None) -> Path:
 
 
 def cmd_play(args) -> int:
-    from ..viz import export_html, play_live, read_trajectory  # meshcat loads only when needed
+    from coop_pin.viz import export_html, play_live, read_trajectory  # meshcat loads only when needed
 
     traj = read_trajectory(args.trajectory)
     system = load_scenario(scenario_path(args.trajectory, traj.meta, args.scenario))

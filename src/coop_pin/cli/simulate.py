@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control.coordination import ObjectCoordinator
-from ..control.experiment import CONTROLLERS, LoopSettings, run_task, summarize
-from ..scenario import load_scenario
-from ..tasks import TASKS, check_reachable, make_task
+from coop_pin.control.coordination import ObjectCoordinator
+from coop_pin.control.task_run import CONTROLLERS, LoopSettings, run_task, summarize
+from coop_pin.dynamics.system import load_scenario
+from coop_pin.control.tasks import TASKS, check_reachable, make_task
 
 BAD_OUT = "output folder {folder} does not exist or is not writable (for --out {out})"
 

@@ -6,16 +6,16 @@
 - :mod:`.tracking`: task-space tracking (2.23) with M^Lambda;
 - :mod:`.coordination`: inverse object dynamics (2.25), load distribution (3.16)/(3.25),
   kinematic coordination (3.32), internal wrench command (3.84)/(3.87);
-- :mod:`.loop`: the discrete-time closed loop on :class:`coop_pin.simulate.Simulator`.
+- :mod:`.loop`: the discrete-time closed loop on :class:`coop_pin.sim.simulator.Simulator`.
 """
 
-from .coordination import ObjectCoordinator, desired_object_wrench, distribute_object_wrench, internal_wrench_command
-from .feedback_linearization import JointGains, controller_arm, feedback_linearization, joint_pd, perturbed_arm
-from .impedance import ImpedanceParams, PoseError, impedance_acceleration, impedance_sigma, kinematic_wrench, \
+from coop_pin.control.coordination import ObjectCoordinator, desired_object_wrench, distribute_object_wrench, internal_wrench_command
+from coop_pin.control.feedback_linearization import JointGains, controller_arm, feedback_linearization, joint_pd, perturbed_arm
+from coop_pin.control.impedance import ImpedanceParams, PoseError, impedance_acceleration, impedance_sigma, kinematic_wrench, \
     pose_error, stiffness_wrench
-from .position_impedance import NullspacePosture, PositionBasedImpedance
-from .signals import ArmMeasurement, ArmSetpoint
-from .tracking import TaskGains, TaskSpaceTracking
+from coop_pin.control.position_impedance import NullspacePosture, PositionBasedImpedance
+from coop_pin.control.signals import ArmMeasurement, ArmSetpoint
+from coop_pin.control.tracking import TaskGains, TaskSpaceTracking
 
 __all__ = [
     "ArmMeasurement", "ArmSetpoint", "ImpedanceParams", "JointGains", "NullspacePosture", "ObjectCoordinator",

@@ -22,10 +22,10 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
-from ..grasp import grasp_matrix, relative_constraint_matrix
-from ..system import RigidObject
-from ..tasks import ObjectSetpoint
-from .signals import ArmSetpoint
+from coop_pin.model.grasp import grasp_matrix, relative_constraint_matrix
+from coop_pin.model.system import RigidObject
+from coop_pin.control.tasks import ObjectSetpoint
+from coop_pin.control.signals import ArmSetpoint
 
 BAD_Z = "internal wrench command z has shape {shape}; expected (6 (N - 1),) = ({n},)"
 NOT_STARTED = "call ObjectCoordinator.start(ee_poses0) with the arms' initial EE poses first"
@@ -83,7 +83,7 @@ class ObjectCoordinator:
     Parameters
     ----------
     task : callable ``t -> ObjectSetpoint``
-        Desired object trajectory, e.g. :class:`coop_pin.tasks.ObjectTask`.
+        Desired object trajectory, e.g. :class:`coop_pin.control.tasks.ObjectTask`.
     obj : RigidObject
         The coordinator's model of the object (mass, inertia).
     grasps : list of pinocchio.SE3

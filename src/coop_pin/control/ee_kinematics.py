@@ -1,6 +1,6 @@
 """End-effector kinematics of one arm directly in world axes, for a controller's 1 kHz loop.
 
-:class:`~coop_pin.arm.Arm` computes in its base frame and rotates every result into the world
+:class:`~coop_pin.model.arm.Arm` computes in its base frame and rotates every result into the world
 (``wMee = base * bMee``, ``J = blkdiag(R_b, R_b) J_b``). A controller calls this twice per
 period, so :class:`EEKinematics` instead owns a private copy of the arm's model with the base
 placement folded into the joints and frames attached to the universe: Pinocchio's "world" is
@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..arm import Arm
+from coop_pin.model.arm import Arm
 
 LWA = pin.LOCAL_WORLD_ALIGNED
 

@@ -3,7 +3,7 @@
 ``tau = Lambda_hat(q) mu + Gamma_hat(q, v) + tau^d`` (2.5) turns the arm dynamics
 ``Lambda q_dd + Gamma = tau + J^T h`` (2.4), (2.9) into ``q_dd = mu + Lambda^-1 J^T h`` when the
 model is exact; ``mu = q_dd^d + K_P (q^d - q) + K_D (v^d - v)`` (2.7). The estimates
-``Lambda_hat``, ``Gamma_hat`` come from the controller's own :class:`~coop_pin.arm.Arm`, which
+``Lambda_hat``, ``Gamma_hat`` come from the controller's own :class:`~coop_pin.model.arm.Arm`, which
 is either a copy of the true arm (:func:`controller_arm`) or a perturbed one
 (:func:`perturbed_arm`).
 """
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..arm import Arm
+from coop_pin.model.arm import Arm
 
 BAD_GAIN = "joint gain {name} must be finite and > 0, got {value!r}"
 BAD_SCALE = "model scale {name} must be finite and > 0, got {value!r}"

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..dynamics.object_level import ObjectLevelModel, ObjectState
-from ..spatial import quat_wxyz
-from .impedance import impedance_sigma
+from coop_pin.dynamics.object_level import ObjectLevelModel, ObjectState
+from coop_pin.model.spatial import quat_wxyz
+from coop_pin.control.impedance import impedance_sigma
 
 
 @dataclass

@@ -15,8 +15,8 @@ from functools import cached_property
 import numpy as np
 import pinocchio as pin
 
-from ..spatial import quat_wxyz
-from .signals import ArmSetpoint
+from coop_pin.model.spatial import quat_wxyz
+from coop_pin.control.signals import ArmSetpoint
 
 BAD_IMPEDANCE = "impedance parameter {name} must be positive (definite), got {value!r}"
 

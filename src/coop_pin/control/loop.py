@@ -1,5 +1,5 @@
 """Discrete-time cooperative closed loop: controllers at a fixed rate, zero-order hold, plant
-integrated in between by :class:`coop_pin.simulate.Simulator`.
+integrated in between by :class:`coop_pin.sim.simulator.Simulator`.
 
 At control instant ``t_k = k / rate`` every arm's controller receives only its own
 :class:`ArmMeasurement` (joints and wrist F/T) and the setpoint the coordinator sends it, and
@@ -18,8 +18,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ..simulate import Simulator, Trajectory, grasp_residuals
-from .signals import ArmMeasurement
+from coop_pin.sim.simulator import Simulator, grasp_residuals
+from coop_pin.sim.trajectory import Trajectory
+from coop_pin.control.signals import ArmMeasurement
 
 BAD_RATE = "control rate must be a finite number > 0 Hz, got {value!r}"
 BAD_DURATION = "duration must be a finite number > 0 s and at least one control period (1/rate = {dt} s), got {value!r}"
@@ -64,7 +65,7 @@ class LoopResult:
     Attributes
     ----------
     trajectory : Trajectory
-        Plant states, true wrenches h_i, residuals (as :func:`coop_pin.simulate.simulate`).
+        Plant states, true wrenches h_i, residuals (as :func:`coop_pin.sim.simulator.simulate`).
     object_pose_desired : ndarray, shape (T, 7)
         ``wMo^d`` as xyz + quaternion (x, y, z, w).
     tau : ndarray, shape (T, N, n)

@@ -31,12 +31,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..arm import Arm
-from .ee_kinematics import EEKinematics
-from .feedback_linearization import JointGains, feedback_linearization, joint_pd
-from .impedance import ImpedanceParams, stiffness_wrench
-from .linalg import solve_small
-from .signals import ArmMeasurement, ArmSetpoint
+from coop_pin.model.arm import Arm
+from coop_pin.control.ee_kinematics import EEKinematics
+from coop_pin.control.feedback_linearization import JointGains, feedback_linearization, joint_pd
+from coop_pin.control.impedance import ImpedanceParams, stiffness_wrench
+from coop_pin.control.linalg import solve_small
+from coop_pin.control.signals import ArmMeasurement, ArmSetpoint
 
 JACOBIAN_INVERSES = ("pinv", "dynamic")
 FEEDFORWARDS = ("motion", "full", "none")

@@ -19,11 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..arm import Arm
-from .ee_kinematics import EEKinematics
-from .impedance import pose_error
-from .linalg import solve_small
-from .signals import ArmMeasurement, ArmSetpoint
+from coop_pin.model.arm import Arm
+from coop_pin.control.ee_kinematics import EEKinematics
+from coop_pin.control.impedance import pose_error
+from coop_pin.control.linalg import solve_small
+from coop_pin.control.signals import ArmMeasurement, ArmSetpoint
 
 BAD_TASK_GAIN = "task-space gain {name} must be finite and > 0, got {value!r}"
 

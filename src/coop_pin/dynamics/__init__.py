@@ -4,164 +4,27 @@
 - ``"kkt"``: the joint-space closed-chain DAE (2.58)-(2.61), dense KKT solve (:mod:`.kkt`);
 - ``"pinocchio"``: Pinocchio's ``constraintDynamics`` on one combined model (:mod:`.pinocchio_ref`).
 
-All return a :class:`ConstrainedDynamics` in this project's convention: world axes, classical
-accelerations, ``h_i`` the wrench on end effector i at its origin.
+:func:`constrained_dynamics` (:mod:`.solve`) checks the input and dispatches;
+:class:`CooperativeSystem` (:mod:`.system`) is the closed chain with these dynamics.
 """
 
-from __future__ import annotations
-
-import math
-
-import numpy as np
-import pinocchio as pin
-
-from .gauss import gauss_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1, solve_object_level
-from .kkt import kkt_dynamics
-from .object_level import ObjectLevelModel, ObjectState
-from .pinocchio_ref import pinocchio_dynamics
-from .records import ConstrainedDynamics, ObjectLevelResult
-from .regularity import check_regular_arms
-from .stack import ArmStack, stack_for
-from .terms import ChainTerms, ObjectTerms, chain_terms
-
-METHODS = ("gauss", "kkt", "pinocchio")
-UNKNOWN_METHOD = "unknown method {method!r}; expected one of {methods}"
-WRONG_COUNT = "{name} has {got} entries; expected one array per arm (N = {N})"
-WRONG_SHAPE = "{name}[{i}] has shape {shape}; expected ({n},) for arm {i} ({arm!r})"
-NON_FINITE = "{name}[{i}] of arm {i} ({arm!r}) is not finite: {value}"
-BAD_BAUMGARTE = "baumgarte must be None or (alpha, beta) with finite alpha, beta >= 0; got {value!r}"
-BAD_OBJECT_WRENCH = "object_wrench must be None or a finite (6,) array [f; t] (N, N m); got {value!r}"
+from coop_pin.dynamics.gauss import (gauss_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1,
+                                     solve_object_level)
+from coop_pin.dynamics.kkt import kkt_dynamics
+from coop_pin.dynamics.object_level import ObjectLevelModel, ObjectState
+from coop_pin.dynamics.pinocchio_ref import pinocchio_dynamics
+from coop_pin.dynamics.records import ConstrainedDynamics, ObjectLevelResult
+from coop_pin.dynamics.regularity import check_regular_arms
+from coop_pin.dynamics.solve import (METHODS, check_baumgarte, check_object_wrench, constrained_dynamics,
+                                     stacked_dynamics, stacked_inputs)
+from coop_pin.dynamics.stack import ArmStack, stack_for
+from coop_pin.dynamics.system import CooperativeSystem, load_scenario
+from coop_pin.dynamics.terms import ChainTerms, ObjectTerms, chain_terms
 
 __all__ = [
-    "METHODS", "ArmStack", "ChainTerms", "ConstrainedDynamics", "ObjectLevelModel", "ObjectLevelResult",
-    "ObjectState", "ObjectTerms", "chain_terms", "check_regular_arms", "constrained_dynamics",
-    "gauss_dynamics", "interaction_wrenches_dense", "interaction_wrenches_lemma1", "kkt_dynamics",
-    "pinocchio_dynamics", "solve_object_level", "stack_for", "stacked_dynamics", "stacked_inputs",
-    "check_baumgarte", "check_object_wrench",
+    "METHODS", "ArmStack", "ChainTerms", "ConstrainedDynamics", "CooperativeSystem", "ObjectLevelModel",
+    "ObjectLevelResult", "ObjectState", "ObjectTerms", "chain_terms", "check_baumgarte", "check_object_wrench",
+    "check_regular_arms", "constrained_dynamics", "gauss_dynamics", "interaction_wrenches_dense",
+    "interaction_wrenches_lemma1", "kkt_dynamics", "load_scenario", "pinocchio_dynamics", "solve_object_level",
+    "stack_for", "stacked_dynamics", "stacked_inputs",
 ]
-
-
-def constrained_dynamics(system, q, v, tau, method: str = "gauss", baumgarte=None, check_regular: bool = True,
-                         object_wrench=None) -> ConstrainedDynamics:
-    """Joint and object accelerations and EE wrenches of the closed chain at ``(q, v, tau)``.
-
-    Parameters
-    ----------
-    system : CooperativeSystem
-    q, v : list of ndarray, shape (nv_i,)
-        Joint positions (rad) and velocities (rad/s) per arm; the object state follows from
-        arm 1 and its grasp. The state should satisfy the closure (or be close to it).
-    tau : list of ndarray, shape (nv_i,)
-        Joint torques, N m.
-    method : {"gauss", "kkt", "pinocchio"}
-    baumgarte : (alpha, beta) or None
-        Constraint stabilization ``e_dd + alpha e_dot + beta e = 0`` of the closure error of
-        arms 2..N (1/s and 1/s^2). For ``"pinocchio"`` these are its corrector gains.
-    check_regular : bool
-        Raise :class:`~coop_pin.arm.SingularPoseError` when an arm's sigma_min(J) is below
-        its ``singular_tol`` (M^Lambda (2.10) and the task-space solve do not exist there;
-        ``"kkt"`` and ``"pinocchio"`` still solve with ``False``). Gauss decides by a trace
-        bound on the M^Lambda_i it computes anyway and runs the exact test only where that is
-        inconclusive (:mod:`.regularity`); kkt and pinocchio run the exact test.
-    object_wrench : array_like, shape (6,), optional
-        External (disturbance) wrench ``h_tilde_o`` on the object (2.25), (2.28): ``[f; t]``
-        at the object COM, world axes, N and N m. Then ``h_o = M_o x_dd_o - h_o^Sigma`` still
-        is the wrench of the arms alone and ``h_o + G h = 0`` (2.43) holds.
-
-    Returns
-    -------
-    ConstrainedDynamics
-    """
-    if method not in METHODS:
-        raise ValueError(UNKNOWN_METHOD.format(method=method, methods=METHODS))
-    stack = stack_for(system)
-    Q, V, T = stacked_inputs(system, q, v, tau, stack.nv)
-    return stacked_dynamics(system, Q, V, T, method, check_baumgarte(baumgarte), check_regular,
-                            check_object_wrench(object_wrench), stack)
-
-
-def stacked_dynamics(system, Q, V, T, method, baumgarte, check_regular, object_wrench,
-                     stack=None) -> ConstrainedDynamics:
-    """:func:`constrained_dynamics` for inputs already checked: stacked ``Q, V, T`` (sum nv,) from
-    :func:`stacked_inputs`, ``method`` in :data:`METHODS`, ``baumgarte`` and ``object_wrench``
-    from :func:`check_baumgarte`, :func:`check_object_wrench`; ``stack``: ``stack_for(system)``
-    if the caller holds it (one cache lookup fewer). The simulator's hot path: it
-    validates once per step and calls this at every integrator stage."""
-    if method == "gauss":
-        return gauss_dynamics(system, Q, V, T, baumgarte, check_regular, object_wrench,
-                              stack_for(system) if stack is None else stack)
-    if method == "kkt":
-        terms = chain_terms(system, Q, V, baumgarte, object_wrench)
-        if check_regular:
-            check_regular_arms(system, terms.J)
-        return kkt_dynamics(terms, T)
-    if check_regular:
-        stack = stack_for(system) if stack is None else stack
-        pin.computeJointJacobians(stack.model, stack.data, Q)
-        check_regular_arms(system, stack.jacobians())
-    return pinocchio_dynamics(system, Q, V, T, baumgarte, object_wrench)
-
-
-def stacked_inputs(system, q, v, tau, nv=None):
-    """Per-arm ``q, v, tau`` (lists of (nv_i,)) -> three float vectors of length sum(nv), or a
-    clear error (:data:`WRONG_COUNT`, :data:`WRONG_SHAPE`, :data:`NON_FINITE`). ``nv``: the
-    list of the arms' ``nv`` if the caller holds it (else read from the cached stack)."""
-    return _stacked(system, stack_for(system).nv if nv is None else nv, q, v, tau)
-
-
-def _stacked(system, nv, q, v, tau):
-    """Per-arm arrays -> three float vectors of length sum(nv), with clear errors for bad input."""
-    for x, name in ((q, "q"), (v, "v"), (tau, "tau")):
-        if len(x) != system.N:
-            raise ValueError(WRONG_COUNT.format(name=name, got=len(x), N=system.N))
-    try:
-        flat = np.concatenate([*q, *v, *tau])
-        ok = flat.ndim == 1 and list(map(len, q)) == nv and list(map(len, v)) == nv and list(map(len, tau)) == nv
-    except (ValueError, TypeError):
-        ok = False
-    if not ok or not math.isfinite(flat.sum()):    # a finite sum is a cheap proof that every entry is finite
-        if ok and np.isfinite(flat).all():
-            return _split3(flat)
-        for x, name in ((q, "q"), (v, "v"), (tau, "tau")):
-            _check_per_arm(system, x, name)
-    return _split3(flat)
-
-
-def _split3(flat):
-    n = len(flat) // 3
-    flat = flat.astype(float, copy=False)
-    return flat[:n], flat[n:2 * n], flat[2 * n:]
-
-
-def _check_per_arm(system, x, name) -> None:
-    for i, (arm, xi) in enumerate(zip(system.arms, x)):
-        if np.shape(xi) != (arm.nv,):
-            raise ValueError(WRONG_SHAPE.format(name=name, i=i, shape=np.shape(xi), n=arm.nv, arm=arm.name))
-        if not np.isfinite(np.asarray(xi, dtype=float)).all():
-            raise ValueError(NON_FINITE.format(name=name, i=i, arm=arm.name, value=np.asarray(xi)))
-
-
-def check_baumgarte(value):
-    """``None`` or ``(alpha, beta)`` as floats, or :data:`BAD_BAUMGARTE`."""
-    if value is None:
-        return None
-    try:
-        alpha, beta = (float(x) for x in value)
-    except (TypeError, ValueError):
-        raise ValueError(BAD_BAUMGARTE.format(value=value)) from None
-    if not (np.isfinite(alpha) and np.isfinite(beta) and alpha >= 0 and beta >= 0):
-        raise ValueError(BAD_BAUMGARTE.format(value=value))
-    return alpha, beta
-
-
-def check_object_wrench(value):
-    """``None`` or a finite (6,) float array, or :data:`BAD_OBJECT_WRENCH`."""
-    if value is None:
-        return None
-    try:
-        w = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(BAD_OBJECT_WRENCH.format(value=value)) from None
-    if w.shape != (6,) or not np.isfinite(w).all():
-        raise ValueError(BAD_OBJECT_WRENCH.format(value=value))
-    return w

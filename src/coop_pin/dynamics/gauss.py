@@ -21,10 +21,10 @@ import numpy as np
 from scipy.linalg import sqrtm
 from scipy.linalg.lapack import dposv
 
-from .records import ConstrainedDynamics, ObjectLevelResult
-from .regularity import check_regular_arms, regular_by_trace_bound
-from .stack import stack_for
-from .terms import object_terms
+from coop_pin.dynamics.records import ConstrainedDynamics, ObjectLevelResult
+from coop_pin.dynamics.regularity import check_regular_arms, regular_by_trace_bound
+from coop_pin.dynamics.stack import stack_for
+from coop_pin.dynamics.terms import object_terms
 
 _EYE6 = np.eye(6)
 _POSV_MAX_N = 4          # measured crossover (2-core x86): posv loop 3.1 vs inv 4.9 us at N = 2, 11.2 vs 10.0 at N = 8
@@ -79,7 +79,7 @@ def gauss_dynamics(system, Q, V, T, baumgarte=None, check_regular: bool = True, 
     Q, V, T : ndarray, shape (sum nv,)   stacked joint positions, velocities, torques
     baumgarte : (alpha, beta) or None
     check_regular : bool
-        Raise :class:`~coop_pin.arm.SingularPoseError` if an arm is singular, decided by the
+        Raise :class:`~coop_pin.model.arm.SingularPoseError` if an arm is singular, decided by the
         trace bound of :mod:`.regularity` on the M_i computed here and, only where that is
         inconclusive, by the exact test.
     object_wrench : ndarray, shape (6,) or None
@@ -117,7 +117,7 @@ def gauss_dynamics(system, Q, V, T, baumgarte=None, check_regular: bool = True, 
 
 def _apparent_inertias(system, stack, J, Linv, C, check_regular: bool) -> np.ndarray:
     """``M^Lambda_i = C_i^-1`` (2.10), shape (N, 6, 6); with ``check_regular`` raise
-    :class:`~coop_pin.arm.SingularPoseError` at singular poses (:mod:`.regularity`)."""
+    :class:`~coop_pin.model.arm.SingularPoseError` at singular poses (:mod:`.regularity`)."""
     try:
         M = _inverse_spd(C)
     except np.linalg.LinAlgError:

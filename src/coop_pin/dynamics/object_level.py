@@ -15,11 +15,11 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..grasp import grasp_blocks
-from ..spatial import quat_rate
-from .gauss import solve_object_level
-from .records import ObjectLevelResult
-from .terms import object_bias_wrench
+from coop_pin.model.grasp import grasp_blocks
+from coop_pin.model.spatial import quat_rate
+from coop_pin.dynamics.gauss import solve_object_level
+from coop_pin.dynamics.records import ObjectLevelResult
+from coop_pin.dynamics.terms import object_bias_wrench
 
 BAD_INERTIAS = "M has shape {shape}; expected (N, 6, 6) matching the {n} grasp vectors"
 

@@ -27,8 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .records import ConstrainedDynamics
-from .stack import append_arms, signature
+from coop_pin.dynamics.records import ConstrainedDynamics
+from coop_pin.dynamics.stack import append_arms, signature
 
 _CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -37,7 +37,7 @@ LOCAL = pin.ReferenceFrame.LOCAL
 
 @dataclass
 class PinocchioChain:
-    """Combined model of a :class:`~coop_pin.system.CooperativeSystem` for ``constraintDynamics``.
+    """Combined model of a :class:`~coop_pin.model.system.CooperativeSystem` for ``constraintDynamics``.
 
     Attributes
     ----------

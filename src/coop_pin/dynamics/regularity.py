@@ -21,12 +21,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..arm import SingularPoseError
-from .stack import stack_for
+from coop_pin.model.arm import SingularPoseError
+from coop_pin.dynamics.stack import stack_for
 
 
 def check_regular_arms(system, J) -> None:
-    """Raise :class:`~coop_pin.arm.SingularPoseError` for the first arm with sigma_min(J_i) < singular_tol.
+    """Raise :class:`~coop_pin.model.arm.SingularPoseError` for the first arm with sigma_min(J_i) < singular_tol.
 
     ``J`` : ndarray, shape (N, 6, n) (zero padding does not change the singular values).
     """

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..spatial import cross
-from .stack import stack_for
+from coop_pin.model.spatial import cross
+from coop_pin.dynamics.stack import stack_for
 
 
 @dataclass

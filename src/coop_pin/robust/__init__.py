@@ -5,12 +5,12 @@ Pinocchio dynamics), :mod:`.terms` (alpha, Phi, ||Lambda^-1||, ||Lambda|| per sa
 :mod:`.bounds` (Sobol sweeps, refined suprema, failures of (3.75)), :mod:`.gain` (sliding
 gain: book condition vs (3.79)), :mod:`.sweep` (chunked resumable on-disk sweep),
 :mod:`.controller` ((3.71)-(3.73)), :mod:`.tracking` (single-arm RK4 closed loop),
-:mod:`.taskspace` ((3.80)-(3.82)), :mod:`.objectbound` (Theorem 7 on (3.83)),
-:mod:`.cooperative` (dual-arm check of Theorem 7 with estimated models).
+:mod:`.taskspace` ((3.80)-(3.82)). Theorem 7 on the dual-Panda beam, which needs the
+analysis package too, is in :mod:`coop_pin.experiments`.
 """
 
-from .terms import ModelErrorTerms, error_terms, model_error_terms
-from .uncertainty import (DiagonalEstimate, Estimate, ModelEstimate, as_estimate, nominal_estimate,
+from coop_pin.robust.terms import ModelErrorTerms, error_terms, model_error_terms
+from coop_pin.robust.uncertainty import (DiagonalEstimate, Estimate, ModelEstimate, as_estimate, nominal_estimate,
                           payload_estimate, perturbed)
 
 __all__ = [

@@ -15,7 +15,7 @@ import weakref
 import numpy as np
 import pinocchio as pin
 
-from ..arm import Arm
+from coop_pin.model.arm import Arm
 
 BAD_BATCH = "{what} must have shape (B, {n}) for arm {name!r}; got {shape}"
 N_THREADS = 1

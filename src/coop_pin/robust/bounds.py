@@ -21,10 +21,10 @@ import numpy as np
 from scipy.optimize import minimize
 from scipy.stats import qmc
 
-from ..arm import Arm
-from .batch import batch_inertia, batch_nonlinear
-from .terms import ModelErrorTerms, error_terms
-from .uncertainty import Estimate, as_estimate, perturbed
+from coop_pin.model.arm import Arm
+from coop_pin.robust.batch import batch_inertia, batch_nonlinear
+from coop_pin.robust.terms import ModelErrorTerms, error_terms
+from coop_pin.robust.uncertainty import Estimate, as_estimate, perturbed
 
 BAD_RANGE = "payload_range must be (low, high) with 0 <= low <= high kg; got {value!r}"
 #: the quantities whose supremum is sought (ModelErrorTerms fields)

@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
-from .uncertainty import as_estimate
+from coop_pin.robust.uncertainty import as_estimate
 
 BAD_EPSILON = "epsilon (boundary-layer width of (3.72)) must be > 0 or None (discontinuous law); got {value!r}"
 

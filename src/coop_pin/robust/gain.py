@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bounds import LemmaBounds, UncertainSet
-from .uncertainty import as_estimate
+from coop_pin.robust.bounds import LemmaBounds, UncertainSet
+from coop_pin.robust.uncertainty import as_estimate
 
 ALPHA_NOT_BELOW_ONE = ("the book sliding gain needs alpha < 1 strictly (it divides by 1 - alpha); got "
                        "alpha = {alpha:.4g}: assumption (3.75) fails for this estimate")

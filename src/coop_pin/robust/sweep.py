@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..files import atomic_write
-from .bounds import QUANTITIES, Extremes, LemmaBounds, UncertainSet, bounds_from_extremes, sobol_points
-from .uncertainty import as_estimate
+from coop_pin.model.files import atomic_write
+from coop_pin.robust.bounds import QUANTITIES, Extremes, LemmaBounds, UncertainSet, bounds_from_extremes, sobol_points
+from coop_pin.robust.uncertainty import as_estimate
 
 MISMATCH = ("{out} holds a sweep with another configuration ({key}: {old!r} on disk, {new!r} now); "
             "use another --out directory or delete it")

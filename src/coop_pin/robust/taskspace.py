@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..arm import Arm
-from .batch import batch_inertia, check_batch
-from .bounds import sobol_points
+from coop_pin.model.arm import Arm
+from coop_pin.robust.batch import batch_inertia, check_batch
+from coop_pin.robust.bounds import sobol_points
 
 
 @dataclass

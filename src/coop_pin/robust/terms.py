@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..arm import Arm
-from .batch import batch_inertia, batch_nonlinear, check_batch
-from .uncertainty import as_estimate
+from coop_pin.model.arm import Arm
+from coop_pin.robust.batch import batch_inertia, batch_nonlinear, check_batch
+from coop_pin.robust.uncertainty import as_estimate
 
 
 @dataclass

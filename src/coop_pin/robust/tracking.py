@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..arm import Arm
-from .controller import RobustTracker
+from coop_pin.model.arm import Arm
+from coop_pin.robust.controller import RobustTracker
 
 BAD_STEP = "dt must be > 0 and duration >= dt (s); got dt={dt!r}, duration={duration!r}"
 

@@ -2,7 +2,7 @@
 
 Lemma 3 (thesis section 3.5) compares the true joint-space model ``Lambda, Gamma`` of (2.4)
 with the estimate ``Lambda_hat, Gamma_hat`` used by the feedback linearization (2.5).
-:func:`perturbed` builds a true robot from a nominal :class:`~coop_pin.arm.Arm` (unknown
+:func:`perturbed` builds a true robot from a nominal :class:`~coop_pin.model.arm.Arm` (unknown
 payload, link mass and inertia errors); an :class:`Estimate` supplies ``Lambda_hat`` and
 ``Gamma_hat`` batched over samples, either from a model (:class:`ModelEstimate`) or as the
 constant diagonal choice of the robust-control literature (:class:`DiagonalEstimate`).
@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..arm import Arm
-from .batch import batch_inertia, batch_nonlinear
+from coop_pin.model.arm import Arm
+from coop_pin.robust.batch import batch_inertia, batch_nonlinear
 
 BAD_SCALE = "{what} must be a non-negative relative error (float) or {n} positive factors; got {value!r}"
 BAD_PAYLOAD = "payload_mass must be >= 0 kg; got {value!r}"

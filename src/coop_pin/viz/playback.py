@@ -1,6 +1,6 @@
 """Play a simulated trajectory back: live in meshcat, or as one self-contained HTML file.
 
-Any Trajectory-like record works (``coop_pin.simulate.Trajectory`` or an ``.npz`` it
+Any Trajectory-like record works (``coop_pin.sim.simulator.Trajectory`` or an ``.npz`` it
 saved): ``t`` (T,) s, ``q`` (T, N, n) rad, ``object_pose`` (T, 7) ``wMo`` as xyz +
 quaternion (x, y, z, w), and optionally ``wrenches`` (T, N, 6) h_i on EE i, world axes, [f; t].
 """
@@ -17,11 +17,11 @@ import numpy as np
 import pinocchio as pin
 from meshcat.animation import Animation
 
-from ..files import atomic_write
-from ..system import CooperativeSystem
-from .scene import SceneStyle, SystemScene
-from .server import visualizer
-from .window import OfflineWindow
+from coop_pin.model.files import atomic_write
+from coop_pin.dynamics.system import CooperativeSystem
+from coop_pin.viz.scene import SceneStyle, SystemScene
+from coop_pin.viz.server import visualizer
+from coop_pin.viz.window import OfflineWindow
 
 BAD_TIME = "t must be a 1-D array of at least 1 strictly increasing finite time (s), got shape {shape}"
 BAD_SHAPE = "{name} must have shape {expected}, got {shape}"

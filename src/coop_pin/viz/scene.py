@@ -25,7 +25,7 @@ import pinocchio as pin
 from meshcat.animation import Animation, AnimationFrameVisualizer
 from pinocchio.visualize import MeshcatVisualizer
 
-from ..system import CooperativeSystem
+from coop_pin.dynamics.system import CooperativeSystem
 
 WRENCH_SHAPE = "wrenches must have shape ({N}, 6) (one [f; t] per arm), got {shape}"
 Q_LENGTH = "q must hold {N} joint vectors (one per arm), got {n}"
@@ -55,7 +55,7 @@ class SceneStyle:
 
 
 class SystemScene:
-    """Meshcat scene of a :class:`~coop_pin.system.CooperativeSystem`.
+    """Meshcat scene of a :class:`~coop_pin.model.system.CooperativeSystem`.
 
     Parameters
     ----------

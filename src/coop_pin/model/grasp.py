@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from .spatial import skew
+from coop_pin.model.spatial import skew
 
 
 def _check_r(r) -> np.ndarray:

@@ -6,7 +6,7 @@ Gauss' principle on the velocity constraint ``A xdot = 0`` (4.46)-(4.47) gives t
 
     h = A^T (A C A^T)^-1 (b - A xdot^d),  b = 0    (4.48)
 
-All quantities here are in common (world) axes; :mod:`coop_pin.planar.adaptive` rotates them
+All quantities here are in common (world) axes; :mod:`coop_pin.estimation.planar.adaptive` rotates them
 to and from the end-effector frames.
 """
 
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kinematics import block_diag, constraint_matrix
+from coop_pin.estimation.planar.kinematics import block_diag, constraint_matrix
 
 
 @dataclass(frozen=True)

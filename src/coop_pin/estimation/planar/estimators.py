@@ -13,7 +13,7 @@ phi_hat0)``, ``derivative(state, measurement)`` and ``estimates(state) -> (r_hat
 - :class:`VelocityRegressionEstimator`: a joint linear regression of ``(u_1j, r_1j)`` from
   velocities alone (the model behind Proposition 4):
   ``^1 pdot_1 = [^j pdot_j, s(^j pdot_j)] u_1j - omega s(r_1j)``, solved by any estimator of
-  :mod:`coop_pin.estimators` (least squares or normalized gradient). Its excitation is
+  :mod:`coop_pin.estimation.estimators` (least squares or normalized gradient). Its excitation is
   the object motion itself, not the force error, so it does not fade as the estimates improve.
 """
 
@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..estimators import gain_matrix
-from .kinematics import S90, block_diag, force_matrix, rot2, s_op, unit_vector
+from coop_pin.estimation.estimators import gain_matrix
+from coop_pin.estimation.planar.kinematics import S90, block_diag, force_matrix, rot2, s_op, unit_vector
 
 
 @dataclass(frozen=True)

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from .grasp import grasp_matrix, relative_constraint_matrix, relative_constraint_vector
-from .spatial import skew
+from coop_pin.model.grasp import grasp_matrix, relative_constraint_matrix, relative_constraint_vector
+from coop_pin.model.spatial import skew
 
 BAD_ROTATIONS = "grasp rotations oR have shape {shape}; expected ({N}, 3, 3) rotation matrices"
 
@@ -108,7 +108,7 @@ def estimated_internal_wrench(M, r_hat, oR_hat, omega, xdd_ee) -> np.ndarray:
 
     ``h_int_hat = A_hat^T (A_hat M^-1 A_hat^T)^-1 (b_hat - A_hat calR^T(dq_hat) xdd)``, with
     ``A_hat``, ``b_hat`` the relative-kinematics constraint (3.7)/(3.8) at ``r_hat``
-    (:func:`coop_pin.grasp.relative_constraint_matrix`); with exact grasps it is (3.10).
+    (:func:`coop_pin.model.grasp.relative_constraint_matrix`); with exact grasps it is (3.10).
 
     Parameters
     ----------

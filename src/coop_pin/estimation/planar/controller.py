@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kinematics import rot2, s_op
+from coop_pin.estimation.planar.kinematics import rot2, s_op
 
 
 def desired_ee_twists(v_o_body, omega, r_hat, phi_hat) -> np.ndarray:

@@ -4,7 +4,7 @@ object of a cooperative system whose arms run the control package's impedance co
 desired object pose constant and compensates the object's gravity (h_o^d = h_g).
 
 The push is the plant's external object wrench ``h_tilde_o`` of (2.25)
-(:class:`coop_pin.simulate.Simulator` ``object_wrench``), applied at the object COM; the wrist
+(:class:`coop_pin.sim.simulator.Simulator` ``object_wrench``), applied at the object COM; the wrist
 sensors read the constraint wrenches between end effectors and object.
 """
 
@@ -15,12 +15,12 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..control.coordination import ObjectCoordinator
-from ..control.experiment import LoopSettings, make_controllers
-from ..control.loop import ForceTorqueSensor, LoopResult, run_closed_loop
-from ..simulate import Simulator
-from ..tasks import make_task
-from . import _validate as check
+from coop_pin.control.coordination import ObjectCoordinator
+from coop_pin.control.task_run import LoopSettings, make_controllers
+from coop_pin.control.loop import ForceTorqueSensor, LoopResult, run_closed_loop
+from coop_pin.sim.simulator import Simulator
+from coop_pin.control.tasks import make_task
+from coop_pin.analysis import _validate as check
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""The cooperative system: N arms rigidly grasping one rigid object (Assumption 2).
+"""The closed chain: N arms rigidly grasping one rigid object (Assumption 2), its kinematics.
 
 The object frame {o} sits at the object's centre of mass along its principal axes. A grasp
 is the constant placement ``oMee_i`` of end effector i in {o} (``^o r_i`` and
@@ -14,9 +14,9 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import block_diag
 
-from .arm import Arm
-from .grasp import grasp_matrix
-from .spatial import transport_twist
+from coop_pin.model.arm import Arm
+from coop_pin.model.grasp import grasp_matrix
+from coop_pin.model.spatial import transport_twist
 
 UNREACHABLE = "arm {i} ({name!r}) cannot reach its grasp: IK residual {res:.2e} > {tol:.0e} after restarts"
 
@@ -55,8 +55,10 @@ class RigidObject:
         return M
 
 
-class CooperativeSystem:
-    """N arms, one object, N rigid grasps.
+class ClosedChain:
+    """N arms, one object, N rigid grasps: the kinematics of the closed chain.
+
+    :class:`coop_pin.dynamics.CooperativeSystem` adds the constrained dynamics.
 
     Parameters
     ----------
@@ -157,14 +159,3 @@ class CooperativeSystem:
         WinvCt = np.linalg.solve(W, C.T)
         x = x_g - WinvCt @ np.linalg.lstsq(C @ WinvCt, C @ x_g, rcond=None)[0]
         return np.split(x[:-6], np.cumsum([a.nv for a in self.arms])[:-1])
-
-    # ------------------------------------------------------------------ dynamics
-    def constrained_dynamics(self, q, v, tau, method: str = "gauss", **options):
-        """Closed-chain accelerations and EE wrenches; see :func:`coop_pin.dynamics.constrained_dynamics`.
-
-        ``method`` is ``"gauss"`` (2.47), ``"kkt"`` (2.58) or ``"pinocchio"``; returns a
-        :class:`~coop_pin.dynamics.ConstrainedDynamics`.
-        """
-        from .dynamics import constrained_dynamics
-
-        return constrained_dynamics(self, q, v, tau, method=method, **options)

@@ -21,10 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..analysis import ApparentDynamics
-from ..grasp import grasp_matrix
-from ..system import CooperativeSystem
-from .objectbound import Impedance, hold_dynamics
+from coop_pin.analysis import ApparentDynamics
+from coop_pin.model.grasp import grasp_matrix
+from coop_pin.dynamics.system import CooperativeSystem
+from coop_pin.experiments.theorem7_bound import Impedance, hold_dynamics
 
 
 def with_arms(system: CooperativeSystem, arms) -> CooperativeSystem:
@@ -45,7 +45,7 @@ def weight_share(system: CooperativeSystem, q) -> np.ndarray:
 @dataclass
 class ComplianceHold:
     """The holding law above for the controller's models ``arms`` (one per EE), callable as
-    ``tau_fn(t, q, v)`` for :func:`coop_pin.simulate.simulate`."""
+    ``tau_fn(t, q, v)`` for :func:`coop_pin.sim.simulator.simulate`."""
 
     arms: list
     impedance: Impedance

@@ -13,15 +13,11 @@ constant or as a function of time; like the torques it is held over each step.
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass, field
-from pathlib import Path
-
 import numpy as np
 import pinocchio as pin
 
-from .files import atomic_write
-from .dynamics import (METHODS, ConstrainedDynamics, check_baumgarte, check_object_wrench, constrained_dynamics,
+from coop_pin.sim.trajectory import Trajectory
+from coop_pin.dynamics import (METHODS, ConstrainedDynamics, check_baumgarte, check_object_wrench, constrained_dynamics,
                        stacked_dynamics, stacked_inputs)
 
 INTEGRATORS = ("rk4", "euler", "solve_ivp")
@@ -31,8 +27,6 @@ BAD_STEP = "dt must be a finite number > 0 s; got {dt!r}"
 BAD_DURATION = "duration must be a finite number >= dt = {dt} s; got {duration!r}"
 BAD_WRENCH_SOURCE = "object_wrench must be None, a (6,) array [f; t] or a callable t -> (6,); got {value!r}"
 DRIFT = "grasp residual {res:.3e} exceeds max_residual = {tol:.1e} at t = {t:.4f} s"
-TRAJ_MISSING = "{path}: not a coop_pin trajectory: missing arrays {missing}"
-TRAJ_SHAPES = "{path}: inconsistent trajectory arrays: {what}"
 
 
 class DriftError(RuntimeError):
@@ -40,7 +34,7 @@ class DriftError(RuntimeError):
 
 
 class Simulator:
-    """Fixed-step integrator of a :class:`~coop_pin.system.CooperativeSystem`.
+    """Fixed-step integrator of a :class:`~coop_pin.model.system.CooperativeSystem`.
 
     Parameters
     ----------
@@ -61,7 +55,7 @@ class Simulator:
         Tolerances for ``integrator="solve_ivp"``.
     check_regular : bool
         Passed to :func:`~coop_pin.dynamics.constrained_dynamics` at every stage: raise
-        :class:`~coop_pin.arm.SingularPoseError` at singular arm poses (default, safe).
+        :class:`~coop_pin.model.arm.SingularPoseError` at singular arm poses (default, safe).
         ``"kkt"`` and ``"pinocchio"`` can run through them with ``False``; ``"gauss"`` cannot
         (it then fails inside the solve instead of with a clear error). Cost per dynamics call
         (README "Timings"): small for gauss, which decides by a trace bound on the M^Lambda_i
@@ -190,71 +184,6 @@ def project_position(system, q, tol=1e-13, max_iter=10):
             qi = qi - J.T @ np.linalg.solve(J @ J.T, e)
         out.append(qi)
     return out
-
-
-@dataclass
-class Trajectory:
-    """A simulated closed-chain trajectory, T samples.
-
-    Attributes
-    ----------
-    t : ndarray, shape (T,)                 s
-    q, v : ndarray, shape (T, N, n)         joint positions / velocities (rad, rad/s)
-    object_pose : ndarray, shape (T, 7)     wMo as xyz + quaternion (x, y, z, w), Pinocchio order
-    object_twist : ndarray, shape (T, 6)    ``[p_dot_o; w_o]`` at the COM, world axes
-    wrenches : ndarray, shape (T, N, 6)     h_i on EE i, world axes at the EE origin
-    residual : ndarray, shape (T,)          max_i ||log6(wMee_i^-1 wMo oMee_i)|| (m and rad)
-    velocity_residual : ndarray, shape (T,) max_i |J_i v_i - G_i^T x_dot_o| (m/s and rad/s)
-    object_wrench : ndarray, shape (T, 6)   h_o from the object's equation (2.27)
-    meta : dict                             JSON-serializable settings and summary
-    """
-
-    t: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    object_pose: np.ndarray
-    object_twist: np.ndarray
-    wrenches: np.ndarray
-    residual: np.ndarray
-    velocity_residual: np.ndarray
-    object_wrench: np.ndarray
-    meta: dict = field(default_factory=dict)
-
-    ARRAYS = ("t", "q", "v", "object_pose", "object_twist", "wrenches", "residual", "velocity_residual",
-              "object_wrench")
-
-    def save(self, path) -> Path:
-        """Write to ``path`` (.npz) atomically (:func:`coop_pin.files.atomic_write`), with the
-        permissions the umask allows (not the owner-only ones of a temporary file)."""
-        arrays = {k: getattr(self, k) for k in self.ARRAYS}
-        return atomic_write(path, lambda f: np.savez(f, meta=np.array(json.dumps(self.meta)), **arrays),
-                            shared=True)
-
-    @classmethod
-    def load(cls, path) -> "Trajectory":
-        """Read a file written by :meth:`save`, checking names and shapes (clear error otherwise)."""
-        path = Path(path)
-        with np.load(path, allow_pickle=False) as z:
-            missing = [k for k in cls.ARRAYS + ("meta",) if k not in z.files]
-            if missing:
-                raise ValueError(TRAJ_MISSING.format(path=path, missing=missing))
-            arrays = {k: z[k] for k in cls.ARRAYS}
-            meta = json.loads(str(z["meta"]))
-        _check_shapes(path, arrays)
-        return cls(meta=meta, **arrays)
-
-
-def _check_shapes(path, a) -> None:
-    T = a["t"].shape[0] if a["t"].ndim == 1 else -1
-    expected = {"t": (T,), "residual": (T,), "velocity_residual": (T,), "object_pose": (T, 7),
-                "object_twist": (T, 6), "object_wrench": (T, 6)}
-    bad = [f"{k} {a[k].shape} != {s}" for k, s in expected.items() if a[k].shape != s]
-    if a["q"].ndim != 3 or a["q"].shape[0] != T or a["v"].shape != a["q"].shape:
-        bad.append(f"q {a['q'].shape} / v {a['v'].shape} are not (T={T}, N, n)")
-    elif a["wrenches"].shape != (T, a["q"].shape[1], 6):
-        bad.append(f"wrenches {a['wrenches'].shape} != (T, N, 6)")
-    if bad:
-        raise ValueError(TRAJ_SHAPES.format(path=path, what="; ".join(bad)))
 
 
 def grasp_residuals(system, q, v):

@@ -4,7 +4,7 @@ The object pose ``wMo(t) = wMo0 * exp3(theta(t))`` is turned into joint targets 
 the chain on a grid (Gauss-Newton continued from the previous grid point, so redundant arms
 stay on one IK branch); each arm tracks them with inertia-weighted joint-space PD
 (``Lambda_i(q) (kp e + kd e_dot)``, so every joint has the same bandwidth) plus gravity compensation and an equal share of the object's weight applied at its EE. The closed
-chain itself is integrated by :func:`coop_pin.simulate.simulate` (constrained dynamics), so
+chain itself is integrated by :func:`coop_pin.sim.simulator.simulate` (constrained dynamics), so
 the recorded motion is what the real arm models do, not the reference.
 """
 
@@ -15,7 +15,8 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
-from .simulate import Trajectory, simulate
+from coop_pin.sim.simulator import simulate
+from coop_pin.sim.trajectory import Trajectory
 
 BAD_GAINS = "PD gains must be positive; got kp={kp!r}, kd={kd!r}"
 IK_JUMP = ("inverse kinematics of arm {i} ({arm}) jumps by {jump:.3f} rad between t = {t0:.3f} s and "

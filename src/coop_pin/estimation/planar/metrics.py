@@ -1,4 +1,4 @@
-"""Convergence measures of an :class:`~coop_pin.planar.adaptive.AdaptiveRun`."""
+"""Convergence measures of an :class:`~coop_pin.estimation.planar.adaptive.AdaptiveRun`."""
 
 from __future__ import annotations
 

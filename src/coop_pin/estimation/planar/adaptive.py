@@ -16,11 +16,11 @@ from typing import Callable
 import numpy as np
 import scipy.integrate
 
-from ..estimators import GradientEstimator, LeastSquaresEstimator, gain_matrix, rk4_step
-from .controller import desired_ee_twists
-from .estimators import PlanarMeasurement, ThesisEstimator, ThesisPhiEstimator, VelocityRegressionEstimator
-from .kinematics import rot2, twist_transform
-from .model import force_velocity_response
+from coop_pin.estimation.estimators import GradientEstimator, LeastSquaresEstimator, gain_matrix, rk4_step
+from coop_pin.estimation.planar.controller import desired_ee_twists
+from coop_pin.estimation.planar.estimators import PlanarMeasurement, ThesisEstimator, ThesisPhiEstimator, VelocityRegressionEstimator
+from coop_pin.estimation.planar.kinematics import rot2, twist_transform
+from coop_pin.estimation.planar.model import force_velocity_response
 
 ESTIMATORS = ("ls", "gradient", "corrected", "thesis", "thesis-phi")
 INTEGRATORS = ("rk4", "LSODA", "Radau")

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .excitation import orientation_regressor, pe_measure
+from coop_pin.estimation.excitation import orientation_regressor, pe_measure
 
 NOT_EXCITED = ("not persistently exciting: alpha_1 = {alpha:.3e} (relative {rel:.2e}) of the {window} s "
                "windowed Gram of S(omega) is below min_excitation = {tol:.1e}; omega keeps one direction "

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..analysis import ApparentDynamics, apparent_dynamics, ultimate_bound
-from ..grasp import grasp_matrix
+from coop_pin.analysis import ApparentDynamics, apparent_dynamics, ultimate_bound
+from coop_pin.model.grasp import grasp_matrix
 
 
 @dataclass(frozen=True)

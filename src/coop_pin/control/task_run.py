@@ -12,14 +12,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ..simulate import Simulator
-from ..tasks import check_reachable
-from .coordination import ObjectCoordinator
-from .feedback_linearization import JointGains, controller_arm
-from .impedance import ImpedanceParams, kinematic_wrench
-from .loop import LoopResult, check_loop_settings, run_closed_loop
-from .position_impedance import PositionBasedImpedance
-from .tracking import TaskGains, TaskSpaceTracking
+from coop_pin.sim.simulator import Simulator
+from coop_pin.control.tasks import check_reachable
+from coop_pin.control.coordination import ObjectCoordinator
+from coop_pin.control.feedback_linearization import JointGains, controller_arm
+from coop_pin.control.impedance import ImpedanceParams, kinematic_wrench
+from coop_pin.control.loop import LoopResult, check_loop_settings, run_closed_loop
+from coop_pin.control.position_impedance import PositionBasedImpedance
+from coop_pin.control.tracking import TaskGains, TaskSpaceTracking
 
 CONTROLLERS = ("position_impedance", "task_tracking")
 UNKNOWN_CONTROLLER = "unknown controller {name!r}; expected one of {known}"
@@ -42,7 +42,7 @@ class LoopSettings:
         For ``controller="task_tracking"``.
     feedforward : str
         Acceleration feed-forward of the position-based impedance (see its module).
-    method, integrator, baumgarte, project : plant settings of :class:`~coop_pin.simulate.Simulator`.
+    method, integrator, baumgarte, project : plant settings of :class:`~coop_pin.sim.simulator.Simulator`.
     substeps : int
         Plant steps per control period.
     check_regular : bool or None
@@ -50,7 +50,7 @@ class LoopSettings:
         only where the plant needs it, i.e. ``method="gauss"`` (M^Lambda (2.10) must exist);
         ``"pinocchio"`` and ``"kkt"`` solve through singular poses, so there the test only
         raises, it never changes a result, and skipping it saves about 20 us of the 1 ms
-        period. The task's reachability check (:func:`coop_pin.tasks.check_reachable`, sigma_min
+        period. The task's reachability check (:func:`coop_pin.control.tasks.check_reachable`, sigma_min
         >= 0.02 along the path) still runs before the simulation.
     """
 
@@ -106,7 +106,7 @@ def run_task(system, task, duration: float, settings: LoopSettings | None = None
     coordinator : ObjectCoordinator, optional
         Defaults to one with the system's true object and grasps (exact knowledge).
     reachability : bool
-        Run :func:`coop_pin.tasks.check_reachable` first (raises before any simulation).
+        Run :func:`coop_pin.control.tasks.check_reachable` first (raises before any simulation).
     """
     settings = LoopSettings() if settings is None else settings
     settings.check(duration)
@@ -163,27 +163,6 @@ def kernel_wrenches(system, result: LoopResult) -> np.ndarray:
         G = system.grasp_matrix([qi[:arm.nq] for arm, qi in zip(system.arms, q)])
         hv = h.ravel()
         out[k] = (hv - G.T @ np.linalg.solve(G @ G.T, G @ hv)).reshape(-1, 6)
-    return out
-
-
-def definition1_internal_wrenches(system, result: LoopResult, coordinator, params: ImpedanceParams) -> np.ndarray:
-    """Internal wrenches of Definition 1, (3.10), along a run, shape (T, N, 6).
-
-    ``h_int = A^T (A M^-1 A^T)^-1 (b - A xdd^x)`` (:func:`coop_pin.analysis.internal.internal_wrenches`)
-    with the virtual inertias M_i and the motion-controller accelerations
-    ``xdd^x_i = M_i^-1 h^x_i`` (3.5), (2.22) evaluated at the measured EE states (Assumption 1:
-    ``x_i ~ x_i*``) and the setpoints of ``coordinator`` (the one that ran, already started).
-    """
-    from ..analysis.internal import internal_wrenches
-
-    M = np.array([params.M] * system.N)
-    out = np.empty_like(result.trajectory.wrenches)
-    for k, (t, q, v) in enumerate(zip(result.trajectory.t, result.trajectory.q, result.trajectory.v)):
-        q, v = [qi[:a.nq] for a, qi in zip(system.arms, q)], [vi[:a.nv] for a, vi in zip(system.arms, v)]
-        xdd = [params.M_inv @ kinematic_wrench(params, arm.ee_pose(qi), arm.jacobian(qi) @ vi, sp)
-               for arm, qi, vi, sp in zip(system.arms, q, v, coordinator(t))]
-        r = system.grasp_vectors(system.object_pose(q))
-        out[k] = internal_wrenches(r, M, np.concatenate(xdd), system.object_twist(q, v)[3:]).reshape(-1, 6)
     return out
 
 

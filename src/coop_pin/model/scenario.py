@@ -1,4 +1,4 @@
-"""Scenario files (``robots/*.toml``) -> :class:`~coop_pin.system.CooperativeSystem`.
+"""Scenario files (``robots/*.toml``) -> a closed chain (:class:`~coop_pin.model.system.ClosedChain` or a subclass).
 
 Schema (every error names the file and the key)::
 
@@ -10,7 +10,7 @@ Schema (every error names the file and the key)::
     box = [0.015, 1.0, 0.015]                # display size, m
     pose = { xyz = [0.5, 0.0, 0.5], rpy = [0.0, 0.0, 0.0] }   # initial wMo
     [[arms]]
-    robot = "panda"                          # a name of coop_pin.robots.ROBOTS
+    robot = "panda"                          # a name of coop_pin.model.robots.ROBOTS
     base = { xyz = [...], rpy = [...] }      # arm base (mount) in world, or instead:
     urdf_base = { xyz = [...], rpy = [...] } #   the URDF root in world (e.g. Baxter's pelvis)
     grasp = { xyz = [...], rpy = [...] }     # oMee: EE frame in the object frame
@@ -28,10 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import robots
-from .arm import Arm
-from .spatial import se3_from_xyz_rpy
-from .system import CooperativeSystem, RigidObject, UnreachableGraspError
+from coop_pin.model import robots
+from coop_pin.model.arm import Arm
+from coop_pin.model.spatial import se3_from_xyz_rpy
+from coop_pin.model.system import ClosedChain, RigidObject, UnreachableGraspError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -47,12 +47,15 @@ class ScenarioError(ValueError):
         self.path, self.key = str(path), key
 
 
-def load_scenario(path) -> CooperativeSystem:
+def read_scenario(path, system_type=ClosedChain):
     """Read a scenario TOML file, build its arms and object, and close the chain.
+
+    ``coop_pin.load_scenario`` calls this with ``system_type`` =
+    :class:`coop_pin.dynamics.CooperativeSystem`.
 
     Returns
     -------
-    CooperativeSystem
+    system_type
         With ``object_pose0`` (initial ``wMo``) and ``q0`` (closed joint configurations).
 
     Raises
@@ -77,7 +80,7 @@ def load_scenario(path) -> CooperativeSystem:
     if not arms_doc:
         raise ScenarioError(path, "arms", "expected at least one [[arms]] table")
     arms, grasps, guesses = zip(*(_arm(reader, a, i, gravity) for i, a in enumerate(arms_doc)))
-    system = CooperativeSystem(list(arms), obj, list(grasps), name=doc.get("name", path.stem), gravity=gravity)
+    system = system_type(list(arms), obj, list(grasps), name=doc.get("name", path.stem), gravity=gravity)
     system.object_pose0 = reader.pose(obj_doc, "object.pose")
     try:
         system.q0 = system.close_chain(list(guesses))

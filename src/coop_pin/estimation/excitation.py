@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .planar.kinematics import S90, rot2, s_op
-from .spatial import skew
+from coop_pin.estimation.planar.kinematics import S90, rot2, s_op
+from coop_pin.model.spatial import skew
 
 BAD_REGRESSOR = "regressor samples W have shape {shape}; expected (T, m, d) with T >= 2"
 BAD_TIMES = "times t must be increasing with shape ({T},); got shape {shape}"

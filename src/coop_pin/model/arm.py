@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from . import robots
+from coop_pin.model import robots
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 SINGULAR = (
@@ -110,7 +110,7 @@ class Arm:
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_robot(cls, name: str, base=None, ee_frame: str | None = None, **kwargs) -> "Arm":
-        """Arm ``name`` of the registry (:data:`coop_pin.robots.ROBOTS`) at placement ``base``.
+        """Arm ``name`` of the registry (:data:`coop_pin.model.robots.ROBOTS`) at placement ``base``.
 
         For Baxter arms ``base`` places the arm's mount (``*_arm_mount``), not Baxter's pelvis.
         """

@@ -1,0 +1,34 @@
+"""The cooperative system: the closed chain of :mod:`coop_pin.model.system` with its dynamics.
+
+Defined here, where the dynamics are visible, so that ``system.constrained_dynamics(...)``
+needs no import from the model layer upward.
+"""
+
+from __future__ import annotations
+
+from coop_pin.dynamics.solve import constrained_dynamics
+from coop_pin.model.scenario import read_scenario
+from coop_pin.model.system import ClosedChain
+
+
+class CooperativeSystem(ClosedChain):
+    """N arms, one object, N rigid grasps (Assumption 2), with the closed-chain dynamics.
+
+    Parameters are those of :class:`~coop_pin.model.system.ClosedChain`.
+    """
+
+    def constrained_dynamics(self, q, v, tau, method: str = "gauss", **options):
+        """Closed-chain accelerations and EE wrenches; see :func:`coop_pin.dynamics.constrained_dynamics`.
+
+        ``method`` is ``"gauss"`` (2.47), ``"kkt"`` (2.58) or ``"pinocchio"``; returns a
+        :class:`~coop_pin.dynamics.ConstrainedDynamics`.
+        """
+        return constrained_dynamics(self, q, v, tau, method=method, **options)
+
+
+def load_scenario(path) -> CooperativeSystem:
+    """Read a scenario TOML file into a :class:`CooperativeSystem` with its chain closed.
+
+    See :func:`coop_pin.model.scenario.read_scenario` for the schema and the errors.
+    """
+    return read_scenario(path, CooperativeSystem)
