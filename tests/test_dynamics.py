@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 from scipy.linalg import block_diag
 
-from coop_pin.model.arm import SingularPoseError
+from coop_pin.model.errors import SingularPoseError
 from coop_pin.dynamics.solve import BAD_BAUMGARTE, NON_FINITE, UNKNOWN_METHOD, WRONG_COUNT
 from coop_pin.dynamics import (chain_terms,
                                constrained_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1)

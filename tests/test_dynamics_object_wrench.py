@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.model.arm import SingularPoseError
+from coop_pin.model.errors import SingularPoseError
 from coop_pin.dynamics import constrained_dynamics, stack_for
 from coop_pin.dynamics.solve import BAD_OBJECT_WRENCH
 from coop_pin.dynamics.pinocchio_ref import chain_for

@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coop_pin.model.arm import SingularPoseError
+from coop_pin.model.errors import SingularPoseError
 from coop_pin.model.grasp import constraint_matrix, constraint_vector, grasp_matrix
 from coop_pin.dynamics.system import load_scenario
-from coop_pin.sim.simulator import BAD_STEP, DriftError, Simulator, simulate
+from coop_pin.model.errors import DriftError
+from coop_pin.sim.simulator import BAD_STEP, Simulator, simulate
 from coop_pin.sim.trajectory import TRAJ_MISSING, Trajectory
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
@@ -140,9 +141,10 @@ def test_residual_with_and_without_stabilization(systems):
 
 def test_drift_monitor_raises(systems):
     system = systems["dual_panda_beam"]
-    with pytest.raises(DriftError, match="exceeds max_residual"):
+    with pytest.raises(DriftError) as err:
         simulate(system, system.q0, zeros(system), pd_wiggle(system, 10.0), 1.0, 0.02, method="gauss",
                  project=False, max_residual=1e-12)
+    assert err.value.residual > err.value.tol == 1e-12 and 0.0 < err.value.t <= 1.0
 
 
 def gravity_free(tmp_path):

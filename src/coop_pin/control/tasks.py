@@ -27,7 +27,7 @@ from functools import cached_property
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.model.system import UnreachableGraspError
+from coop_pin.model.errors import UnreachableGraspError
 
 UNKNOWN_TASK = "unknown task {name!r}; known tasks: {known}"
 BAD_TASK_DURATION = "task duration T must be a finite number > 0 s, got {value!r}"

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from coop_pin.model.arm import SingularPoseError
+from coop_pin.model.errors import SingularPoseError
 from coop_pin.dynamics.stack import stack_for
 
 

@@ -14,21 +14,10 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.model import robots
+from coop_pin.model.errors import SingularPoseError
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
-SINGULAR = (
-    "arm {name!r} is at a singular pose: sigma_min(J) = {smin:.3e} < singular_tol = {tol:.1e}; "
-    "M^Lambda (2.10) does not exist there. Pass damping=... to task_inertia for a damped inverse."
-)
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-
-class SingularPoseError(ValueError):
-    """The arm's Jacobian has lost rank: task-space inertia (2.10) is undefined."""
-
-    def __init__(self, name: str, sigma_min: float, tol: float):
-        super().__init__(SINGULAR.format(name=name, smin=sigma_min, tol=tol))
-        self.sigma_min = sigma_min
 
 
 @dataclass

@@ -30,21 +30,14 @@ import numpy as np
 
 from coop_pin.model import robots
 from coop_pin.model.arm import Arm
+from coop_pin.model.errors import ScenarioError, UnreachableGraspError
 from coop_pin.model.spatial import se3_from_xyz_rpy
-from coop_pin.model.system import ClosedChain, RigidObject, UnreachableGraspError
+from coop_pin.model.system import ClosedChain, RigidObject
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
-
-
-class ScenarioError(ValueError):
-    """A scenario file is malformed; the message names the file and the key."""
-
-    def __init__(self, path, key: str, message: str):
-        super().__init__(f"{path}: {key}: {message}")
-        self.path, self.key = str(path), key
 
 
 def read_scenario(path, system_type=ClosedChain):

@@ -15,19 +15,9 @@ import pinocchio as pin
 from scipy.linalg import block_diag
 
 from coop_pin.model.arm import Arm
+from coop_pin.model.errors import UnreachableGraspError
 from coop_pin.model.grasp import grasp_matrix
 from coop_pin.model.spatial import transport_twist
-
-UNREACHABLE = "arm {i} ({name!r}) cannot reach its grasp: IK residual {res:.2e} > {tol:.0e} after restarts"
-
-
-class UnreachableGraspError(ValueError):
-    """An arm's end effector cannot be placed on its grasp within joint limits."""
-
-    def __init__(self, index: int, name: str, residual: float, tol: float):
-        super().__init__(UNREACHABLE.format(i=index, name=name, res=residual, tol=tol))
-        self.index = index
-
 
 @dataclass
 class RigidObject:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from coop_pin.model.errors import DriftError
 from coop_pin.sim.trajectory import Trajectory
 from coop_pin.dynamics import (METHODS, ConstrainedDynamics, check_baumgarte, check_object_wrench, constrained_dynamics,
                        stacked_dynamics, stacked_inputs)
@@ -26,11 +27,6 @@ UNKNOWN_METHOD = "unknown method {name!r}; expected one of {known}"
 BAD_STEP = "dt must be a finite number > 0 s; got {dt!r}"
 BAD_DURATION = "duration must be a finite number >= dt = {dt} s; got {duration!r}"
 BAD_WRENCH_SOURCE = "object_wrench must be None, a (6,) array [f; t] or a callable t -> (6,); got {value!r}"
-DRIFT = "grasp residual {res:.3e} exceeds max_residual = {tol:.1e} at t = {t:.4f} s"
-
-
-class DriftError(RuntimeError):
-    """The grasp residual left the admissible band during a simulation."""
 
 
 class Simulator:
@@ -245,7 +241,7 @@ def simulate(system, q0, v0, tau_fn, duration: float, dt: float, max_residual: f
 def _sample(system, t, q, v, cd, max_residual) -> dict:
     pose_res, vel_res = grasp_residuals(system, q, v)
     if max_residual is not None and pose_res > max_residual:
-        raise DriftError(DRIFT.format(res=pose_res, tol=max_residual, t=t))
+        raise DriftError(t, pose_res, max_residual)
     return {"t": t, "q": _pad(q), "v": _pad(v), "object_pose": pin.SE3ToXYZQUAT(system.object_pose(q)),
             "object_twist": system.object_twist(q, v), "wrenches": cd.wrenches, "residual": pose_res,
             "velocity_residual": vel_res, "object_wrench": cd.object_wrench}
