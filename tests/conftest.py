@@ -33,3 +33,42 @@ def systems():
 @pytest.fixture(scope="session")
 def panda():
     return Arm.from_robot("panda")
+
+
+# ---------------------------------------------------------------- the suite writes nothing into the checkout
+import tempfile  # noqa: E402
+
+from hypothesis import configuration, settings  # noqa: E402
+
+configuration.set_hypothesis_home_dir(tempfile.mkdtemp(prefix="coop_pin_hypothesis_"))   # not .hypothesis/ here
+settings.register_profile("coop_pin", database=None)                                      # no example database
+settings.load_profile("coop_pin")
+
+PYTHON_CACHES = {"__pycache__", ".pytest_cache", ".venv", ".git"}
+
+
+def checkout_files() -> set:
+    """Every file under the checkout but Python's and git's own caches and the virtual environment."""
+    found = set()
+    for folder, dirs, files in os.walk(ROOT):
+        dirs[:] = [d for d in dirs if d not in PYTHON_CACHES and not d.endswith(".egg-info")]
+        found.update(Path(folder, f).relative_to(ROOT).as_posix() for f in files)
+    return found
+
+
+def pytest_sessionstart(session):
+    session.config.stash[CHECKOUT_KEY] = checkout_files()
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Fail the run if a test or notebook left a file in the checkout (scratch belongs in tmp_path)."""
+    before = session.config.stash.get(CHECKOUT_KEY, None)
+    if before is None:
+        return
+    stray = sorted(checkout_files() - before)
+    if stray:
+        session.config.get_terminal_writer().line(f"tests wrote into the checkout: {stray}", red=True)
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+CHECKOUT_KEY = pytest.StashKey[set]()
