@@ -114,8 +114,12 @@ def test_inverse_kinematics_reaches_a_reachable_pose(arm):
 
 
 def test_unknown_robot_lists_known_ones():
-    with pytest.raises(KeyError, match="known robots: baxter_left, baxter_right, panda, xarm7"):
+    from coop_pin.model import robots
+    from coop_pin.model.errors import InputError
+    with pytest.raises(InputError) as err:
         Arm.from_robot("ur42")
+    assert err.value.name == "robot" and err.value.value == "ur42"
+    assert all(name in err.value.expected for name in robots.ROBOTS)
 
 
 def test_bad_state_shape_names_the_arm():
@@ -127,8 +131,9 @@ def test_from_urdf_locks_other_joints():
     from coop_pin.model import robots
     arm = Arm.from_urdf(robots.urdf_path("panda"), [f"panda_joint{i}" for i in range(1, 8)], "panda_hand")
     assert arm.nq == 7 and arm.ee_frame == "panda_hand"
-    with pytest.raises(ValueError, match="joint 'nope' is not in"):
+    with pytest.raises(ValueError) as err:
         Arm.from_urdf(robots.urdf_path("panda"), ["nope"], "panda_hand")
+    assert err.value.name == "arm_joints" and err.value.value == "nope"
 
 
 def test_baxter_base_is_the_arm_mount():

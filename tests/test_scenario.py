@@ -1,6 +1,5 @@
 """Scenario loading: shipped files close the chain; every bad file names file and key."""
 
-import re
 from pathlib import Path
 
 import numpy as np
@@ -51,32 +50,31 @@ def _write(tmp_path, text):
     return path
 
 
-BAD_CASES = {
-    "missing key": (BEAM.replace("mass = 1.75\n", ""), "object.mass", "missing key"),
-    "unknown robot": (BEAM.replace('robot = "panda"', 'robot = "pandora"', 1), "arms[0].robot",
-                      "unknown robot 'pandora'; known robots"),
+BAD_CASES = {                                    # text, key, the offending value
+    "missing key": (BEAM.replace("mass = 1.75\n", ""), "object.mass", None),
+    "unknown robot": (BEAM.replace('robot = "panda"', 'robot = "pandora"', 1), "arms[0].robot", "pandora"),
     "q0 length": (BEAM.replace("q0 = [0.0, 0.3, 0.0, -1.8, 0.0, 2.1, 0.8]", "q0 = [0.0, 0.3]", 1),
-                  "arms[0].q0", "expected a list of 7 numbers"),
-    "negative mass": (BEAM.replace("mass = 1.75", "mass = -1.0"), "object.mass", "must be > 0 kg, got -1.0"),
+                  "arms[0].q0", [0.0, 0.3]),
+    "negative mass": (BEAM.replace("mass = 1.75", "mass = -1.0"), "object.mass", -1.0),
     "inertia not PD": (BEAM.replace("inertia = [0.146, 0.0001, 0.146]", "inertia = [0.146, -0.1, 0.146]"),
-                       "object.inertia", "positive definite"),
+                       "object.inertia", [0.146, -0.1, 0.146]),
     "triangle inequality": (BEAM.replace("inertia = [0.146, 0.0001, 0.146]", "inertia = [0.1, 0.01, 0.5]"),
-                            "object.inertia", "triangle inequality"),
+                            "object.inertia", [0.1, 0.01, 0.5]),
     "unreachable": (BEAM.replace("pose = { xyz = [0.5, 0.0, 0.45]", "pose = { xyz = [0.5, 0.0, 2.5]"),
-                    "arms[0].grasp", "arm 0 ('panda') cannot reach its grasp"),
-    "base twice": (BEAM.replace("base = {", "urdf_base = { xyz = [0, 0, 0] }\nbase = {", 1), "arms[0].base",
-                   "exactly one of"),
-    "not toml": ("name = [", "<file>", "not valid TOML"),
+                    "arms[0].grasp", None),
+    "base twice": (BEAM.replace("base = {", "urdf_base = { xyz = [0, 0, 0] }\nbase = {", 1), "arms[0].base", None),
+    "wrong type": (BEAM.replace('robot = "panda"', "robot = 5", 1), "arms[0].robot", 5),
+    "not toml": ("name = [", "<file>", None),
 }
 
 
 @pytest.mark.parametrize("case", sorted(BAD_CASES))
-def test_bad_file_error_names_file_and_key(tmp_path, case):
-    text, key, message = BAD_CASES[case]
+def test_bad_file_error_names_file_key_and_value(tmp_path, case):
+    text, key, value = BAD_CASES[case]
     path = _write(tmp_path, text)
-    with pytest.raises(ScenarioError, match=re.escape(f"{path}: {key}: ") + ".*" + re.escape(message)) as err:
+    with pytest.raises(ScenarioError) as err:
         load_scenario(path)
-    assert err.value.key == key
+    assert (err.value.path, err.value.key, err.value.value) == (str(path), key, value)
 
 
 def test_missing_file_is_named(tmp_path):

@@ -9,7 +9,7 @@ from coop_pin.dynamics.system import load_scenario
 
 
 def register(sub) -> None:
-    p = sub.add_parser("robots", help="list the registered 7-DoF arms")
+    p = sub.add_parser("robots", help="list the registered arms")
     p.set_defaults(handler=cmd_robots)
     p = sub.add_parser("inspect", help="closure, conditioning and grasp rank of a scenario")
     p.add_argument("scenario", help="path of a scenario TOML file (see robots/)")
@@ -17,9 +17,9 @@ def register(sub) -> None:
 
 
 def cmd_robots(args) -> int:
-    print(f"{'name':14s} {'dof':>3s}  {'ee_frame':16s} urdf (example-robot-data)")
+    print(f"{'name':14s} {'dof':>3s}  {'ee_frame':24s} urdf (example-robot-data)")
     for name, nv, ee, urdf in robots.describe():
-        print(f"{name:14s} {nv:3d}  {ee:16s} {urdf}")
+        print(f"{name:14s} {nv:3d}  {ee:24s} {urdf}")
     return 0
 
 

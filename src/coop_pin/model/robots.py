@@ -1,28 +1,51 @@
-"""Where example-robot-data lives, and the registry of real 7-DoF arms it ships.
+"""Where example-robot-data lives, and the registry of the real fixed-base arms it ships.
 
 example-robot-data 6 installs URDFs and meshes under ``<site-packages>/cmeel.prefix/share``
 and no Python loader; this module finds them through the installed distribution's metadata,
-so no path is hard-coded. Each registered arm is reduced to its 7 arm joints (every other
+so no path is hard-coded. Each registered arm is reduced to its own joints (every other
 joint locked at its neutral value) and re-rooted at its mount, so that the model's universe
 frame is the arm's base frame {i_} of the thesis.
+
+The arms have 7 (Panda, xArm7, Baxter, TIAGo) or 6 (UR5, Kinova Jaco2 j2s6s200) joints; a
+scenario may mix them.
+
+Continuous joints
+-----------------
+Pinocchio models a URDF ``continuous`` joint as an unbounded revolute joint with nq = 2
+(cos, sin) and nv = 1. The toolkit's state is ``q`` in R^n with ``q_dot = v`` (the
+simulator integrates ``q + dt v``, the stack slices q by nv, IK restarts sample
+``[lower, upper]``), so an *arm* joint declared continuous (the Kinova's joints 1, 4 and 6)
+is loaded as a revolute joint with the URDF's ``lower``/``upper`` limits, or +-2 pi where the
+URDF gives none (and unbounded effort and velocity limits where it gives none of those).
++-2 pi covers every orientation of the joint twice, so no pose the real joint reaches is
+lost, while the limits stay finite (IK restarts and limit margins need them) and a run that
+winds the joint further than a full turn is reported as leaving the limits. The kinematics
+and dynamics at any angle are those of the continuous joint. Locked joints keep their URDF
+type (their value is fixed anyway). Any other joint with nq != nv (planar, floating) is
+refused with an :class:`~coop_pin.model.errors.InputError`.
 """
 
 from __future__ import annotations
 
 import importlib.metadata
+import sys
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache, lru_cache
 from pathlib import Path
 
+import numpy as np
 import pinocchio as pin
 
-UNKNOWN_ROBOT = "unknown robot {name!r}; known robots: {known}"
-UNKNOWN_JOINT = "joint {joint!r} is not in {urdf}; its joints are: {known}"
+from coop_pin.model.errors import InputError
+
+CONTINUOUS_LIMIT = 2.0 * np.pi   # rad: limits of a continuous arm joint loaded as revolute, when the URDF gives none
+UNBOUNDED = sys.float_info.max   # its effort (N m) and velocity (rad/s) limits then: a revolute URDF joint needs them
 
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """A 7-DoF arm inside an example-robot-data URDF.
+    """A fixed-base arm inside an example-robot-data URDF.
 
     Attributes
     ----------
@@ -33,8 +56,8 @@ class RobotSpec:
     ee_frame : str
         Default end-effector frame.
     mount_frame : str or None
-        Frame that becomes the arm's base (e.g. Baxter's ``left_arm_mount``); None keeps the
-        URDF root.
+        Frame that becomes the arm's base (e.g. Baxter's ``left_arm_mount``, or the frame of
+        TIAGo's first arm joint at q = 0); None keeps the URDF root.
     """
 
     urdf: str
@@ -48,6 +71,14 @@ def _baxter(side: str) -> RobotSpec:
     return RobotSpec("baxter_description/urdf/baxter.urdf", joints, f"{side}_gripper", f"{side}_arm_mount")
 
 
+def _tiago(side: str) -> RobotSpec:
+    """One arm of TIAGo dual (torso locked at its lowest, 0 m). TIAGo has no mount link: the arm
+    hangs off ``torso_lift_link`` and its base is joint 1's frame at q = 0 (for the left arm its
+    z axis points down). The EE is the wrist F/T tool frame, approach axis local +x."""
+    joints = tuple(f"arm_{side}_{i}_joint" for i in range(1, 8))
+    return RobotSpec("tiago_description/robots/tiago_dual.urdf", joints, f"wrist_{side}_ft_tool_link", joints[0])
+
+
 ROBOTS: dict[str, RobotSpec] = {
     "panda": RobotSpec(
         "panda_description/urdf/panda.urdf", tuple(f"panda_joint{i}" for i in range(1, 8)), "panda_hand_tcp"
@@ -55,6 +86,19 @@ ROBOTS: dict[str, RobotSpec] = {
     "xarm7": RobotSpec("xarm_description/urdf/xarm7.urdf", tuple(f"joint{i}" for i in range(1, 8)), "link_eef"),
     "baxter_left": _baxter("left"),
     "baxter_right": _baxter("right"),
+    "tiago_left": _tiago("left"),
+    "tiago_right": _tiago("right"),
+    "ur5": RobotSpec(
+        "ur_description/urdf/ur5_robot.urdf",
+        ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"),
+        "tool0",
+    ),
+    # Kinova Jaco2, 6 joints, spherical wrist, 2 fingers (locked). Its neutral q = 0 lies outside the
+    # limits of joints 2, 3 and 5 and is folded: scenarios give q0.
+    "j2s6s200": RobotSpec(
+        "kinova_description/robots/kinova.urdf", tuple(f"j2s6s200_joint_{i}" for i in range(1, 7)),
+        "j2s6s200_end_effector",
+    ),
 }
 
 
@@ -69,9 +113,15 @@ def share_dir() -> Path:
 
 
 def spec(name: str) -> RobotSpec:
-    """The registry entry of ``name``; an unknown name raises KeyError listing the known ones."""
+    """The registry entry of ``name``.
+
+    Raises
+    ------
+    InputError
+        ``name="robot"``, ``value=name``, for a name not in :data:`ROBOTS` (``expected`` lists them).
+    """
     if name not in ROBOTS:
-        raise KeyError(UNKNOWN_ROBOT.format(name=name, known=", ".join(sorted(ROBOTS))))
+        raise InputError("robot", name, "one of the registered robots " + ", ".join(sorted(ROBOTS)))
     return ROBOTS[name]
 
 
@@ -87,7 +137,7 @@ class ArmModel:
     Attributes
     ----------
     model : pinocchio.Model
-        Only the arm joints; universe frame = arm base (mount) frame.
+        Only the arm joints (nq = nv); universe frame = arm base (mount) frame.
     visual_model : pinocchio.GeometryModel or None
         Visual geometry of the same reduced model (meshes resolved), when asked for.
     urdf_M_base : pinocchio.SE3
@@ -104,30 +154,58 @@ def load_arm_model(
 ) -> ArmModel:
     """Load ``urdf``, lock every joint not in ``arm_joints`` at neutral, re-root at ``mount_frame``.
 
+    Continuous arm joints become revolute joints with finite limits (module docstring).
+
     Raises
     ------
-    ValueError
-        If a name in ``arm_joints`` or ``mount_frame`` is not in the URDF.
+    InputError
+        ``name="arm_joints"`` if a joint is not in the URDF or keeps nq != nv;
+        ``name="mount_frame"`` if the mount frame is not in the URDF.
     """
-    urdf = str(urdf)
-    full = pin.buildModelFromUrdf(urdf)
+    xml = _revolute_urdf(Path(urdf), tuple(arm_joints))
+    full = pin.buildModelFromXML(xml)
     missing = [j for j in arm_joints if not full.existJointName(j)]
     if missing:
-        raise ValueError(UNKNOWN_JOINT.format(joint=missing[0], urdf=urdf, known=list(full.names)[1:]))
+        raise InputError("arm_joints", missing[0], f"joints of {urdf}: {', '.join(list(full.names)[1:])}")
     locked = [i for i in range(1, full.njoints) if full.names[i] not in arm_joints]
     visual = None
     if with_visuals:
-        geom = pin.buildGeomFromUrdf(full, urdf, pin.GeometryType.VISUAL, package_dirs=[str(share_dir())])
+        geom = pin.buildGeomFromUrdfString(full, xml, pin.GeometryType.VISUAL, package_dirs=[str(share_dir())])
         model, visual = pin.buildReducedModel(full, geom, locked, pin.neutral(full))
     else:
         model = pin.buildReducedModel(full, locked, pin.neutral(full))
+    _check_vector_space(model, urdf)
     urdf_M_base = pin.SE3.Identity()
     if mount_frame is not None:
         if not model.existFrame(mount_frame):
-            raise ValueError(f"mount frame {mount_frame!r} is not in {urdf}")
+            raise InputError("mount_frame", mount_frame, f"a frame of {urdf}")
         urdf_M_base = _frame_in_universe(model, mount_frame)
         _reroot(model, visual, urdf_M_base.inverse())
     return ArmModel(model, visual, urdf_M_base)
+
+
+def _revolute_urdf(urdf: Path, arm_joints: tuple[str, ...]) -> str:
+    """The URDF text with every continuous joint of ``arm_joints`` made revolute (module docstring)."""
+    text = urdf.read_text()
+    root = ET.fromstring(text)
+    changed = False
+    for joint in root.findall("joint"):
+        if joint.get("type") == "continuous" and joint.get("name") in arm_joints:
+            joint.set("type", "revolute")
+            limit = joint.find("limit")
+            limit = ET.SubElement(joint, "limit") if limit is None else limit
+            bounds = {"lower": -CONTINUOUS_LIMIT, "upper": CONTINUOUS_LIMIT, "effort": UNBOUNDED, "velocity": UNBOUNDED}
+            for key, value in bounds.items():
+                limit.set(key, limit.get(key, repr(value)))
+            changed = True
+    return ET.tostring(root, encoding="unicode") if changed else text
+
+
+def _check_vector_space(model: pin.Model, urdf) -> None:
+    """Raise InputError for an arm joint whose configuration is not its velocity's integral (nq != nv)."""
+    bad = [model.names[j] for j in range(1, model.njoints) if model.joints[j].nq != model.joints[j].nv]
+    if bad:
+        raise InputError("arm_joints", bad, f"joints of {urdf} with nq == nv (revolute or prismatic)")
 
 
 def _frame_in_universe(model: pin.Model, frame: str) -> pin.SE3:
@@ -137,13 +215,14 @@ def _frame_in_universe(model: pin.Model, frame: str) -> pin.SE3:
 
 
 def _reroot(model: pin.Model, visual: pin.GeometryModel | None, base_M_urdf: pin.SE3) -> None:
-    """Express everything attached to the universe in the new base frame, in place."""
+    """Express everything attached to the universe in the new base frame, in place; the universe
+    frame itself (frame 0) stays the identity: it *is* the new base frame."""
     for j in range(1, model.njoints):
         if model.parents[j] == 0:
             model.jointPlacements[j] = base_M_urdf * model.jointPlacements[j]
-    for f in model.frames:
-        if f.parentJoint == 0:
-            f.placement = base_M_urdf * f.placement
+    for f in range(1, len(model.frames)):
+        if model.frames[f].parentJoint == 0:
+            model.frames[f].placement = base_M_urdf * model.frames[f].placement
     if visual is not None:
         for g in visual.geometryObjects:
             if g.parentJoint == 0:
@@ -161,7 +240,7 @@ def mount_placement(name: str) -> pin.SE3:
     return pin.SE3(_mount_placement(name))
 
 
-@lru_cache(maxsize=None)
+@cache
 def _mount_placement(name: str) -> pin.SE3:
     return load_robot(name).urdf_M_base
 
