@@ -10,10 +10,12 @@ from coop_pin import ScenarioError, load_scenario
 CLOSURE_TOL = 1e-10
 ROOT = Path(__file__).resolve().parents[1]
 BEAM = (ROOT / "robots" / "dual_panda_beam.toml").read_text()
+MIXED = (ROOT / "robots" / "panda_ur5_beam.toml").read_text()
 
 
 def test_shipped_scenarios_close_the_chain(systems):
-    assert {"dual_panda_beam", "dual_baxter_box", "tri_hetero_plate"} <= set(systems)
+    shipped = {"dual_panda_beam", "dual_baxter_box", "tri_hetero_plate", "panda_ur5_beam", "tiago_dual_box"}
+    assert shipped <= set(systems)
     for name, system in systems.items():
         res = system.closure_residual(system.q0, system.object_pose0)
         assert res.max() <= CLOSURE_TOL, f"{name}: closure residual {res}"
@@ -55,6 +57,9 @@ BAD_CASES = {                                    # text, key, the offending valu
     "unknown robot": (BEAM.replace('robot = "panda"', 'robot = "pandora"', 1), "arms[0].robot", "pandora"),
     "q0 length": (BEAM.replace("q0 = [0.0, 0.3, 0.0, -1.8, 0.0, 2.1, 0.8]", "q0 = [0.0, 0.3]", 1),
                   "arms[0].q0", [0.0, 0.3]),
+    "q0 of a 7-DoF arm for the 6-DoF UR5": (MIXED.replace("q0 = [0.0, -1.2, 1.8, -2.2, -1.57, 0.0]",
+                                                         "q0 = [0.0, -1.2, 1.8, -2.2, -1.57, 0.0, 0.0]"),
+                                            "arms[1].q0", [0.0, -1.2, 1.8, -2.2, -1.57, 0.0, 0.0]),
     "negative mass": (BEAM.replace("mass = 1.75", "mass = -1.0"), "object.mass", -1.0),
     "inertia not PD": (BEAM.replace("inertia = [0.146, 0.0001, 0.146]", "inertia = [0.146, -0.1, 0.146]"),
                        "object.inertia", [0.146, -0.1, 0.146]),
