@@ -31,8 +31,8 @@ def test_simulate_writes_trajectory_and_summary(root, tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, message", [
     (["--task", "fly"], "unknown task 'fly'"),
-    (["--rate", "0"], "control rate must be a finite number > 0 Hz"),
-    (["--duration", "-1"], "duration must be a finite number > 0 s"),
+    (["--rate", "0"], "rate = 0.0: expected"),
+    (["--duration", "-1"], "duration = -1.0: expected"),
     (["--motion-time", "0"], "task duration T must be a finite number > 0 s"),
     (["--out", "/nonexistent-folder/t.npz"], "output folder"),
 ])

@@ -17,15 +17,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.control import ObjectCoordinator, ImpedanceParams, perturbed_arm
-from coop_pin.experiments.internal_wrenches import definition1_internal_wrenches
-from coop_pin.control.task_run import (LoopSettings, kernel_wrenches, pose_errors,
-                                         run_task, summarize)
+from coop_pin.control import ImpedanceParams, ObjectCoordinator, perturbed_arm
 from coop_pin.control.ideal_model import IdealImpedanceModel
-from coop_pin.control.loop import (BAD_COUNT, BAD_DURATION, BAD_RATE, BAD_RECORD, ForceTorqueSensor,
-                                   check_loop_settings, run_closed_loop)
-from coop_pin.model.grasp import relative_constraint_matrix
+from coop_pin.control.loop import ForceTorqueSensor, check_loop_settings, run_closed_loop
+from coop_pin.control.task_run import LoopSettings, kernel_wrenches, pose_errors, run_task, summarize
 from coop_pin.control.tasks import make_task
+from coop_pin.experiments.internal_wrenches import definition1_internal_wrenches
+from coop_pin.model.errors import InputError
+from coop_pin.model.grasp import relative_constraint_matrix
 
 FAST = dict(T=1.5)                       # the thesis' motions, compressed to 1.5 s
 TRACK_POS_TOL = 1e-4                     # m: Theorem 4 on real arms at K_P = 1e3
@@ -186,18 +185,22 @@ def test_controllers_see_only_their_own_arm(beam):
 def test_bad_loop_settings_fail_before_simulation(beam):
     task = make_task("hold", beam.object_pose0)
     coord = ObjectCoordinator.from_system(beam, task)
-    with pytest.raises(ValueError) as e:
-        run_closed_loop(beam, coord, [None, None], 1.0, rate=0.0, simulator=object())
-    assert str(e.value) == BAD_RATE.format(value=0.0)
-    with pytest.raises(ValueError) as e:
-        check_loop_settings(1000.0, 1e-4)
-    assert str(e.value) == BAD_DURATION.format(dt=1e-3, value=1e-4)
-    with pytest.raises(ValueError) as e:
-        run_closed_loop(beam, coord, [None], 1.0, simulator=object())
-    assert str(e.value) == BAD_COUNT.format(n=1, N=2)
-    with pytest.raises(ValueError) as e:
-        run_closed_loop(beam, coord, [None, None], 1.0, simulator=object(), record_every=0)
-    assert str(e.value) == BAD_RECORD.format(value=0)
+    bad = {                                                   # (name, value) each call must name
+        ("rate", 0.0): lambda: run_closed_loop(beam, coord, [None, None], 1.0, rate=0.0, simulator=object()),
+        ("duration", 1e-4): lambda: check_loop_settings(1000.0, 1e-4),
+        ("substeps", 0): lambda: check_loop_settings(1000.0, 1.0, substeps=0),
+        ("controllers", 1): lambda: run_closed_loop(beam, coord, [None], 1.0, simulator=object()),
+        ("record_every", 0): lambda: run_closed_loop(beam, coord, [None, None], 1.0, simulator=object(),
+                                                     record_every=0),
+        ("bias", None): lambda: ForceTorqueSensor(bias=np.zeros(5)).checked(2),
+        ("noise_std", None): lambda: ForceTorqueSensor(noise_std=-np.ones(6)).checked(2),
+    }
+    for (name, value), call in bad.items():
+        with pytest.raises(InputError) as e:
+            call()
+        assert e.value.name == name, f"{name}: got {e.value.name}"
+        if value is not None:
+            assert e.value.value == value, f"{name}: value {e.value.value!r}"
     with pytest.raises(ValueError, match="not reachable"):
         run_task(beam, make_task("lift", beam.object_pose0, delta=(0.0, 0.0, 1.5)), 1.0)
 

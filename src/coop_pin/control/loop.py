@@ -18,16 +18,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from coop_pin.control.signals import ArmMeasurement
+from coop_pin.model.errors import InputError
 from coop_pin.sim.simulator import Simulator, grasp_residuals
 from coop_pin.sim.trajectory import Trajectory
-from coop_pin.control.signals import ArmMeasurement
-
-BAD_RATE = "control rate must be a finite number > 0 Hz, got {value!r}"
-BAD_DURATION = "duration must be a finite number > 0 s and at least one control period (1/rate = {dt} s), got {value!r}"
-BAD_SUBSTEPS = "substeps must be an integer >= 1, got {value!r}"
-BAD_COUNT = "got {n} controllers for a system of N = {N} arms"
-BAD_RECORD = "record_every must be an integer >= 1, got {value!r}"
-BAD_SENSOR = "F/T {name} must be finite with shape (6,) or (N, 6) = ({N}, 6), got shape {shape}"
 
 
 @dataclass(frozen=True)
@@ -47,13 +41,21 @@ class ForceTorqueSensor:
     bias: np.ndarray = field(default_factory=lambda: np.zeros(6))
     seed: int = 0
 
-    def checked(self, N: int) -> "ForceTorqueSensor":
-        """This sensor with noise and bias broadcast to shape (N, 6), or a clear error."""
+    def checked(self, N: int) -> ForceTorqueSensor:
+        """This sensor with noise and bias broadcast to shape (N, 6).
+
+        Raises
+        ------
+        InputError
+            ``name`` = ``"noise_std"`` or ``"bias"``: not finite, not of shape (6,) or (N, 6), or
+            a negative standard deviation.
+        """
         out = {}
         for name in ("noise_std", "bias"):
             x = np.asarray(getattr(self, name), dtype=float)
             if x.shape not in ((6,), (N, 6)) or not np.all(np.isfinite(x)) or (name == "noise_std" and np.any(x < 0)):
-                raise ValueError(BAD_SENSOR.format(name=name, N=N, shape=x.shape))
+                sign = ", >= 0" if name == "noise_std" else ""
+                raise InputError(name, x, f"finite numbers{sign}, shape (6,) or (N, 6) = ({N}, 6)")
             out[name] = np.broadcast_to(x, (N, 6)).copy()
         return ForceTorqueSensor(out["noise_std"], out["bias"], self.seed)
 
@@ -93,14 +95,21 @@ class LoopResult:
 
 
 def check_loop_settings(rate, duration, substeps=1) -> tuple[float, int]:
-    """Validate the timing settings; return (control period s, number of control steps)."""
+    """Validate the timing settings; return (control period s, number of control steps).
+
+    Raises
+    ------
+    InputError
+        ``name`` = ``"rate"`` (not a finite number > 0 Hz), ``"duration"`` (not a finite number
+        of at least one control period 1/rate s) or ``"substeps"`` (not an integer >= 1).
+    """
     if not (isinstance(rate, (int, float)) and np.isfinite(rate) and rate > 0):
-        raise ValueError(BAD_RATE.format(value=rate))
+        raise InputError("rate", rate, "a finite number > 0 Hz")
     dt = 1.0 / float(rate)
     if not (isinstance(duration, (int, float)) and np.isfinite(duration) and duration >= dt):
-        raise ValueError(BAD_DURATION.format(dt=dt, value=duration))
+        raise InputError("duration", duration, f"a finite number >= one control period 1/rate = {dt} s")
     if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
-        raise ValueError(BAD_SUBSTEPS.format(value=substeps))
+        raise InputError("substeps", substeps, "an integer >= 1")
     return dt, int(round(duration / dt))
 
 
@@ -135,12 +144,19 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
         Record every this many control instants (and the last one).
     progress : callable ``(k, steps) -> None``, optional
         Called about 100 times during the run.
+
+    Raises
+    ------
+    InputError
+        Before any simulation: bad timing settings (:func:`check_loop_settings`), ``name`` =
+        ``"controllers"`` (not one per arm), ``"record_every"`` (not an integer >= 1), or a bad
+        sensor (:meth:`ForceTorqueSensor.checked`).
     """
     dt, steps = check_loop_settings(rate, duration, substeps)
     if len(controllers) != system.N:
-        raise ValueError(BAD_COUNT.format(n=len(controllers), N=system.N))
+        raise InputError("controllers", len(controllers), f"one controller per arm, N = {system.N}")
     if not (isinstance(record_every, (int, np.integer)) and record_every >= 1):
-        raise ValueError(BAD_RECORD.format(value=record_every))
+        raise InputError("record_every", record_every, "an integer >= 1")
     sensor = (sensor or ForceTorqueSensor()).checked(system.N)
     rng = np.random.default_rng(sensor.seed) if np.any(sensor.noise_std) else None
     bias = sensor.bias if np.any(sensor.bias) else None
