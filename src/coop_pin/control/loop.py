@@ -21,7 +21,7 @@ import pinocchio as pin
 from coop_pin.control.signals import ArmMeasurement
 from coop_pin.model.errors import InputError
 from coop_pin.sim.simulator import Simulator, grasp_residuals
-from coop_pin.sim.trajectory import Trajectory
+from coop_pin.sim.trajectory import Trajectory, pad_arms
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,8 @@ class LoopResult:
     object_pose_desired : ndarray, shape (T, 7)
         ``wMo^d`` as xyz + quaternion (x, y, z, w).
     tau : ndarray, shape (T, N, n)
-        Joint torques held from each instant, N m.
+        Joint torques held from each instant, N m; n = max_i nv_i, zero-padded like
+        ``trajectory.q`` (:func:`coop_pin.sim.trajectory.pad_arms`).
     measured_wrenches : ndarray, shape (T, N, 6)
         F/T readings the controllers saw.
     desired_wrenches : ndarray, shape (T, N, 6)
@@ -145,6 +146,9 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
     progress : callable ``(k, steps) -> None``, optional
         Called about 100 times during the run.
 
+    The arms may have different joint counts: the recorded q, v and torques are zero-padded
+    to the largest (:func:`coop_pin.sim.trajectory.pad_arms`).
+
     Raises
     ------
     InputError
@@ -211,10 +215,10 @@ class _Recorder:
         system = self.system
         pose_res, vel_res = grasp_residuals(system, q, v)
         self.rows.append({
-            "t": t, "q": np.array(q), "v": np.array(v), "object_pose": pin.SE3ToXYZQUAT(system.object_pose(q)),
+            "t": t, "q": pad_arms(q), "v": pad_arms(v), "object_pose": pin.SE3ToXYZQUAT(system.object_pose(q)),
             "object_twist": system.object_twist(q, v), "wrenches": cd.wrenches, "residual": pose_res,
             "velocity_residual": vel_res, "object_wrench": cd.object_wrench,
-            "object_pose_desired": pin.SE3ToXYZQUAT(wMo_des), "tau": np.array(tau),
+            "object_pose_desired": pin.SE3ToXYZQUAT(wMo_des), "tau": pad_arms(tau),
             "measured_wrenches": np.array(h_meas), "desired_wrenches": np.array([sp.wrench for sp in setpoints]),
         })
 

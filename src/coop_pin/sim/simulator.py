@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.model.errors import DriftError
-from coop_pin.sim.trajectory import Trajectory
+from coop_pin.sim.trajectory import Trajectory, pad_arms
 from coop_pin.dynamics import (METHODS, ConstrainedDynamics, check_baumgarte, check_object_wrench, constrained_dynamics,
                        stacked_dynamics, stacked_inputs)
 
@@ -242,17 +242,9 @@ def _sample(system, t, q, v, cd, max_residual) -> dict:
     pose_res, vel_res = grasp_residuals(system, q, v)
     if max_residual is not None and pose_res > max_residual:
         raise DriftError(t, pose_res, max_residual)
-    return {"t": t, "q": _pad(q), "v": _pad(v), "object_pose": pin.SE3ToXYZQUAT(system.object_pose(q)),
+    return {"t": t, "q": pad_arms(q), "v": pad_arms(v), "object_pose": pin.SE3ToXYZQUAT(system.object_pose(q)),
             "object_twist": system.object_twist(q, v), "wrenches": cd.wrenches, "residual": pose_res,
             "velocity_residual": vel_res, "object_wrench": cd.object_wrench}
-
-
-def _pad(x) -> np.ndarray:
-    n = max(len(xi) for xi in x)
-    out = np.zeros((len(x), n))
-    for i, xi in enumerate(x):
-        out[i, :len(xi)] = xi
-    return out
 
 
 def _assemble(rows, meta) -> Trajectory:

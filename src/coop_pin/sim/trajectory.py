@@ -25,6 +25,7 @@ class Trajectory:
     ----------
     t : ndarray, shape (T,)                 s
     q, v : ndarray, shape (T, N, n)         joint positions / velocities (rad, rad/s)
+                                            n = max_i nv_i, zero-padded (:func:`pad_arms`)
     object_pose : ndarray, shape (T, 7)     wMo as xyz + quaternion (x, y, z, w), Pinocchio order
     object_twist : ndarray, shape (T, 6)    ``[p_dot_o; w_o]`` at the COM, world axes
     wrenches : ndarray, shape (T, N, 6)     h_i on EE i, world axes at the EE origin
@@ -67,6 +68,27 @@ class Trajectory:
             meta = json.loads(str(z["meta"]))
         _check_shapes(path, arrays)
         return cls(meta=meta, **arrays)
+
+
+def pad_arms(x) -> np.ndarray:
+    """Per-arm vectors of different lengths as one zero-padded array, the layout of
+    :attr:`Trajectory.q`, ``v`` (and a closed loop's torques).
+
+    Parameters
+    ----------
+    x : list of array_like, shape (n_i,)
+        One vector per arm (joint positions, velocities or torques), N of them.
+
+    Returns
+    -------
+    ndarray, shape (N, max_i n_i)
+        Row i holds ``x[i]`` in its first n_i entries and zeros after them.
+    """
+    n = max(len(xi) for xi in x)
+    out = np.zeros((len(x), n))
+    for i, xi in enumerate(x):
+        out[i, :len(xi)] = xi
+    return out
 
 
 def _check_shapes(path, a) -> None:
