@@ -1,11 +1,15 @@
 """Arm quantities of thesis section 2.1 against finite differences and independent
-Pinocchio formulations (RNEA columns, a world model built with ``pin.appendModel``)."""
+Pinocchio formulations (RNEA columns, the base-frame model appended to a world model with
+``pin.appendModel``), derived arms, and the one exact regularity test."""
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin import ROBOTS, Arm, SingularPoseError
+from coop_pin import ROBOTS, Arm, InputError, SingularPoseError
+from coop_pin.model import robots
+from coop_pin.model.arm import check_regular_jacobians
+from coop_pin.model.perturbation import perturbed_arm
 from coop_pin.model.spatial import se3_from_xyz_rpy
 
 FD_STEP = 1e-6
@@ -82,26 +86,95 @@ def test_nullspace_projector_identities(arm):
     assert np.allclose(L @ N, N.T @ L, atol=EXACT_TOL), "N is not Lambda-symmetric"
 
 
-def test_rotated_base_matches_model_appended_at_that_placement(arm):
-    """Everything in world axes equals the same arm appended to a world model at `base`."""
-    world = pin.appendModel(pin.Model(), arm.model, 0, arm.base)
+def test_world_axes_match_base_frame_model_appended_at_the_base(arm):
+    """Pose, J, Jdot v, Lambda, Gamma equal those of the registry's base-frame model appended to
+    an empty world model at ``base`` with world gravity (Pinocchio's own re-rooting)."""
+    world = pin.appendModel(pin.Model(), robots.load_robot(arm.name).model, 0, TILTED)
     world.gravity = pin.Motion(arm.gravity, np.zeros(3))
     data, fid = world.createData(), world.getFrameId(arm.ee_frame)
     q, v = _state(arm, np.random.default_rng(6))
     pin.computeAllTerms(world, data, q, v)
     pin.updateFramePlacements(world, data)
-    assert (data.oMf[fid].inverse() * arm.ee_pose(q)).isIdentity(1e-12)
-    J = pin.getFrameJacobian(world, data, fid, pin.LOCAL_WORLD_ALIGNED)
-    assert np.allclose(arm.jacobian(q), J, atol=1e-12)
-    assert np.allclose(arm.nonlinear_effects(q, v), data.nle, atol=1e-10), "gravity not rotated into base"
+    assert (data.oMf[fid].inverse() * arm.ee_pose(q)).isIdentity(1e-12), "wMee"
+    assert np.allclose(arm.jacobian(q), pin.getFrameJacobian(world, data, fid, pin.LOCAL_WORLD_ALIGNED), atol=1e-12)
+    assert np.allclose(arm.joint_inertia(q), np.triu(data.M) + np.triu(data.M, 1).T, atol=1e-12)
+    assert np.allclose(arm.nonlinear_effects(q, v), data.nle, atol=1e-10), "gravity not in world axes"
+    pin.forwardKinematics(world, data, q, v, np.zeros(arm.nv))
+    bias = pin.getFrameClassicalAcceleration(world, data, fid, pin.LOCAL_WORLD_ALIGNED).vector
+    assert np.allclose(arm.bias_acceleration(q, v), bias, atol=1e-12), "Jdot v"
+
+
+def test_ee_state_is_pose_jacobian_and_classical_acceleration(arm):
+    rng = np.random.default_rng(11)
+    q, v = _state(arm, rng)
+    a = rng.normal(size=arm.nv)
+    wMee, J, acc = arm.ee_state(q, v, a)
+    assert (wMee.inverse() * arm.ee_pose(q)).isIdentity(EXACT_TOL)
+    assert np.allclose(J, arm.jacobian(q), atol=EXACT_TOL)
+    assert np.allclose(acc, arm.jacobian(q) @ a + arm.bias_acceleration(q, v), atol=EXACT_TOL), "J a + Jdot v"
+
+
+def test_caller_model_is_not_mutated():
+    base_model = robots.load_robot("baxter_left").model
+    before = pin.Model(base_model)
+    arm = Arm(base_model, TILTED, "left_gripper", gravity=(0.5, -0.2, -9.7), name="baxter_left")
+    assert base_model == before, "the model passed to Arm was modified"
+    assert np.array_equal(arm.gravity, [0.5, -0.2, -9.7]), "the arm's gravity is the world vector given"
+    assert arm.model.nframes == base_model.nframes and arm.ee_id == base_model.getFrameId("left_gripper")
+
+
+def test_derived_arms_keep_base_visuals_and_own_their_data(arm):
+    copy = arm.derived()
+    assert copy.model is not arm.model and copy.data is not arm.data and copy.model == arm.model
+    assert np.array_equal(copy.base.homogeneous, arm.base.homogeneous) and copy.ee_frame == arm.ee_frame
+    q, _ = _state(arm, np.random.default_rng(12))
+    assert np.array_equal(copy.ee_pose(q).homogeneous, arm.ee_pose(q).homogeneous), "same model, same pose"
+    for derived in (copy, perturbed_arm(arm, mass_scale=1.1)):
+        assert derived.visual_model() is arm.visual_model(), "derived arms draw the source's meshes"
+
+    def double_first_link(model):
+        model.inertias[1] = model.inertias[1] + model.inertias[1]
+
+    heavier = arm.derived(double_first_link, name="heavier")
+    assert heavier.name == "heavier" and heavier.model.inertias[1].mass == 2.0 * arm.model.inertias[1].mass
+    assert arm.model == copy.model, "editing a derived arm's model changed the source"
+
+
+def test_bare_arm_has_an_empty_visual_model():
+    arm = Arm(robots.load_robot("panda").model, TILTED, "panda_hand_tcp")
+    assert len(arm.visual_model().geometryObjects) == 0
+    assert len(arm.derived().visual_model().geometryObjects) == 0
 
 
 def test_singular_pose_raises_with_sigma_min():
     arm = Arm.from_robot("panda")
-    with pytest.raises(SingularPoseError, match=r"sigma_min\(J\) = [0-9.e+-]+ < singular_tol"):
+    with pytest.raises(SingularPoseError) as err:
         arm.task_inertia(np.zeros(7))
+    assert err.value.arm == "panda" and err.value.tol == arm.singular_tol
+    assert err.value.sigma_min == pytest.approx(arm.sigma_min(np.zeros(7)), abs=1e-15)
     damped = arm.task_inertia(np.zeros(7), damping=1e-2)
     assert np.all(np.isfinite(damped)) and np.linalg.eigvalsh(damped)[0] > 0
+
+
+def test_regularity_test_agrees_with_singular_values():
+    """check_regular_jacobians (batched Cholesky) raises exactly when an SVD finds sigma_min < tol."""
+    rng = np.random.default_rng(13)
+    tol = np.array([0.05, 0.1, 0.02])
+    for _ in range(200):
+        U, _r = np.linalg.qr(rng.normal(size=(3, 6, 6)))
+        V, _r = np.linalg.qr(rng.normal(size=(3, 7, 7)))
+        s = rng.uniform(0.5, 2.0, (3, 6))
+        s[:, -1] = tol * rng.choice([0.0, 0.5, 0.98, 1.02, 3.0], 3)        # around the threshold
+        J = U @ (s[:, :, None] * V[:, :6, :])                              # singular values s
+        bad = [i for i in range(3) if s[i, -1] < tol[i]]
+        if not bad:
+            check_regular_jacobians(J, tol, ["a", "b", "c"])
+            continue
+        with pytest.raises(SingularPoseError) as err:
+            check_regular_jacobians(J, tol, ["a", "b", "c"])
+        i = bad[0]
+        assert (err.value.arm, err.value.tol) == ("abc"[i], tol[i]), "not the first singular arm"
+        assert err.value.sigma_min == pytest.approx(s[i, -1], abs=1e-14), "sigma_min of the SVD"
 
 
 def test_inverse_kinematics_reaches_a_reachable_pose(arm):
@@ -119,12 +192,15 @@ def test_unknown_robot_lists_known_ones():
 
 
 def test_bad_state_shape_names_the_arm():
-    with pytest.raises(ValueError, match=r"q for arm 'panda' has shape \(6,\); expected \(7,\)"):
+    with pytest.raises(InputError) as err:
         Arm.from_robot("panda").jacobian(np.zeros(6))
+    assert (err.value.name, err.value.value) == ("q", (6,)) and "'panda'" in err.value.expected
+    with pytest.raises(InputError) as err:
+        Arm(robots.load_robot("panda").model, None, "no_such_frame")
+    assert (err.value.name, err.value.value) == ("ee_frame", "no_such_frame")
 
 
 def test_from_urdf_locks_other_joints():
-    from coop_pin.model import robots
     arm = Arm.from_urdf(robots.urdf_path("panda"), [f"panda_joint{i}" for i in range(1, 8)], "panda_hand")
     assert arm.nq == 7 and arm.ee_frame == "panda_hand"
     with pytest.raises(ValueError, match="joint 'nope' is not in"):
@@ -133,7 +209,6 @@ def test_from_urdf_locks_other_joints():
 
 def test_baxter_base_is_the_arm_mount():
     """baxter_left's EE pose at its mount placement equals the full Baxter model's gripper pose."""
-    from coop_pin.model import robots
     full = pin.buildModelFromUrdf(str(robots.urdf_path("baxter_left")))
     data = full.createData()
     q_full = pin.neutral(full)

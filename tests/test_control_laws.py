@@ -13,12 +13,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin import Arm
+from coop_pin import Arm, InputError
 from coop_pin.control import (ArmMeasurement, ArmSetpoint, ImpedanceParams, JointGains, PositionBasedImpedance,
-                              TaskGains, TaskSpaceTracking, controller_arm, feedback_linearization,
-                              impedance_acceleration, joint_pd, kinematic_wrench, perturbed_arm, stiffness_wrench)
+                              TaskGains, TaskSpaceTracking, feedback_linearization, impedance_acceleration, joint_pd,
+                              kinematic_wrench, stiffness_wrench)
 from coop_pin.control.impedance import BAD_IMPEDANCE
-from coop_pin.control.position_impedance import UNKNOWN_FEEDFORWARD
+from coop_pin.model.perturbation import perturbed_arm
 
 FD_STEP = 1e-6
 FD_TOL = 1e-7          # central differences of a smooth potential, O(h^2) plus roundoff
@@ -89,18 +89,18 @@ def test_impedance_params_reject_bad_values():
 
 
 def aba_ee_acceleration(arm: Arm, q, v, tau, h):
-    """Forward dynamics by Pinocchio's ABA with EE wrench h (world, at EE origin): (ddq, EE accel)."""
+    """Forward dynamics by Pinocchio's ABA with EE wrench h (world, at EE origin): (ddq, EE accel,
+    world axes: the arm's model is rooted in the world)."""
     J = arm.jacobian(q)
     ddq = pin.aba(arm.model, arm.data, q, v, tau + J.T @ h)
     pin.forwardKinematics(arm.model, arm.data, q, v, ddq)
-    a = pin.getFrameClassicalAcceleration(arm.model, arm.data, arm.ee_id, pin.LOCAL_WORLD_ALIGNED).vector
-    return ddq, np.kron(np.eye(2), arm.base.rotation) @ a
+    return ddq, pin.getFrameClassicalAcceleration(arm.model, arm.data, arm.ee_id, pin.LOCAL_WORLD_ALIGNED).vector
 
 
 def test_feedback_linearization_decouples_joints(panda):
     rng = np.random.default_rng(4)
     v, mu, h_d = rng.normal(size=7), rng.normal(size=7), rng.normal(size=6) * 5
-    ctrl = controller_arm(panda)
+    ctrl = panda.derived()
     tau = feedback_linearization(ctrl, Q, v, mu, -panda.jacobian(Q).T @ h_d)
     ddq, _ = aba_ee_acceleration(panda, Q, v, tau, h_d)
     assert np.allclose(ddq, mu, atol=1e-8), "exact model + payload feed-forward must give ddq = mu (2.6)"
@@ -108,8 +108,11 @@ def test_feedback_linearization_decouples_joints(panda):
     ddq_printed, _ = aba_ee_acceleration(panda, Q, v, feedback_linearization(ctrl, Q, v, mu, J.T @ h_d), h_d)
     doubled = mu + 2 * np.linalg.solve(panda.joint_inertia(Q), J.T @ h_d)
     assert np.allclose(ddq_printed, doubled, atol=1e-8), "printed tau^d = +J^T h^d doubles the payload (erratum)"
-    est = perturbed_arm(panda, mass_scale=1.2)
+    est = perturbed_arm(panda, mass_scale=1.2)                               # mass and inertia 20 % high
     ddq_est, _ = aba_ee_acceleration(panda, Q, v, feedback_linearization(est, Q, v, mu), np.zeros(6))
+    expected = mu + np.linalg.solve(panda.joint_inertia(Q), (est.joint_inertia(Q) - panda.joint_inertia(Q)) @ mu
+                                    + est.nonlinear_effects(Q, v) - panda.nonlinear_effects(Q, v))
+    assert np.allclose(ddq_est, expected, atol=1e-8), "ddq != mu + Lambda^-1 ((Lambda_hat - Lambda) mu + dGamma)"
     assert np.linalg.norm(ddq_est - mu) > 1e-2, "a 20 % mass error must disturb the linearization"
 
 
@@ -118,14 +121,17 @@ def test_joint_pd_error_dynamics():
     assert g.kd == pytest.approx(40.0)
     mu = joint_pd(np.ones(7), np.zeros(7), np.zeros(7), np.ones(7), np.full(7, 2.0), g)
     assert np.allclose(mu, 2.0 - 400.0 + 40.0), "(2.7): mu = a_d + K_P (q_d - q) + K_D (v_d - v)"
-    with pytest.raises(ValueError, match="kp"):
-        JointGains(kp=0.0, kd=1.0)
+    for bad in (lambda: JointGains(kp=0.0, kd=1.0), lambda: JointGains.critically_damped(np.nan),
+                lambda: TaskGains(kp=-1.0)):
+        with pytest.raises(InputError) as err:
+            bad()
+        assert err.value.name == "kp"
 
 
 def test_task_space_tracking_realizes_2_23_with_physical_inertia(panda):
     rng = np.random.default_rng(5)
     v, h = rng.normal(size=7) * 0.3, rng.normal(size=6) * 3
-    ctrl = TaskSpaceTracking(controller_arm(panda), TaskGains(kp=100.0, kd=20.0))
+    ctrl = TaskSpaceTracking(panda.derived(), TaskGains(kp=100.0, kd=20.0))
     ctrl.reset(Q + 0.1)                                                       # posture torque is active
     sp = ArmSetpoint(random_pose(rng) * panda.ee_pose(Q), rng.normal(size=6), rng.normal(size=6), rng.normal(size=6))
     tau = ctrl(ArmMeasurement(0.0, Q, v, h), sp)
@@ -138,7 +144,7 @@ def test_task_space_tracking_realizes_2_23_with_physical_inertia(panda):
 @pytest.mark.parametrize("inverse", ["pinv", "dynamic"])
 def test_position_impedance_maps_commanded_acceleration(panda, inverse):
     rng = np.random.default_rng(6)
-    c = PositionBasedImpedance(controller_arm(panda), ImpedanceParams(), JointGains.critically_damped(1e3), 1e-3,
+    c = PositionBasedImpedance(panda.derived(), ImpedanceParams(), JointGains.critically_damped(1e3), 1e-3,
                                jacobian_inverse=inverse)
     c.reset(Q, rng.normal(size=7) * 0.2)
     c.rest = Q + 0.2                                                          # null-space term active
@@ -146,36 +152,16 @@ def test_position_impedance_maps_commanded_acceleration(panda, inverse):
     h = rng.normal(size=6)
     a_cmd, _ = c._commanded_acceleration(h, sp)
     pin.forwardKinematics(panda.model, panda.data, c.q_cmd, c.v_cmd, a_cmd)
-    x_dd = np.kron(np.eye(2), panda.base.rotation) @ pin.getFrameClassicalAcceleration(
-        panda.model, panda.data, panda.ee_id, pin.LOCAL_WORLD_ALIGNED).vector
+    x_dd = pin.getFrameClassicalAcceleration(panda.model, panda.data, panda.ee_id, pin.LOCAL_WORLD_ALIGNED).vector
     expected = impedance_acceleration(c.params, panda.ee_pose(c.q_cmd), panda.jacobian(c.q_cmd) @ c.v_cmd, sp, h)
     assert np.allclose(x_dd, expected, atol=1e-8), "(2.17) must reproduce xdd* of (2.11) at xi*"
-
-
-@pytest.mark.parametrize("robot", ["panda", "xarm7", "baxter_left"])
-def test_ee_kinematics_matches_arm(robot):
-    """The controllers' world-frame model (base folded into the joints) against Arm's base-frame
-    computation rotated into the world, at a random base placement."""
-    from coop_pin.control.ee_kinematics import EEKinematics
-
-    rng = np.random.default_rng(8)
-    arm = Arm.from_robot(robot, base=random_pose(rng))
-    v = rng.normal(size=7)
-    kin = EEKinematics(arm)
-    a = rng.normal(size=7)
-    wMee, J, acc = kin.state(Q, v, a)
-    assert np.allclose(wMee.homogeneous, arm.ee_pose(Q).homogeneous, atol=ALG_TOL)
-    assert np.allclose(J, arm.jacobian(Q), atol=ALG_TOL)
-    assert np.allclose(acc, arm.jacobian(Q) @ a + arm.bias_acceleration(Q, v), atol=ALG_TOL), "J a + Jdot v"
-    assert np.allclose(kin.state(Q, v, np.zeros(7))[2], arm.bias_acceleration(Q, v), atol=ALG_TOL)
-    assert np.allclose(kin.jacobian(Q + 0.1), arm.jacobian(Q + 0.1), atol=ALG_TOL)
 
 
 def test_admittance_settles_at_static_deflection(panda):
     """Constant wrench h - h^d on a still setpoint: x* - x^d -> K^-1 (h - h^d) (translation exact,
     rotation |t| = kappa sin(theta))."""
     params = ImpedanceParams(m=2.0, d=60.0, k=300.0, inertia=0.05 * np.eye(3), delta=3.0, kappa=50.0)
-    c = PositionBasedImpedance(controller_arm(panda), params, JointGains.critically_damped(1e3), 1e-3)
+    c = PositionBasedImpedance(panda.derived(), params, JointGains.critically_damped(1e3), 1e-3)
     c.reset(Q)
     sp = ArmSetpoint(panda.ee_pose(Q), np.zeros(6), np.zeros(6), np.zeros(6))
     h = np.array([3.0, -1.5, 6.0, 0.5, 0.0, -1.0])
@@ -189,7 +175,9 @@ def test_admittance_settles_at_static_deflection(panda):
     assert np.allclose(t, h[3:], atol=1e-4), f"rotational spring torque {t} != applied torque {h[3:]}"
 
 
-def test_position_impedance_rejects_unknown_feedforward(panda):
-    with pytest.raises(ValueError) as e:
-        PositionBasedImpedance(panda, ImpedanceParams(), JointGains(1.0, 1.0), 1e-3, feedforward="bogus")
-    assert str(e.value) == UNKNOWN_FEEDFORWARD.format(name="bogus", known=("motion", "full", "none"))
+@pytest.mark.parametrize("name, value", [("feedforward", "bogus"), ("jacobian_inverse", "transpose"), ("dt", 0.0)])
+def test_position_impedance_rejects_bad_settings(panda, name, value):
+    kwargs = {"dt": 1e-3, name: value}
+    with pytest.raises(InputError) as err:
+        PositionBasedImpedance(panda, ImpedanceParams(), JointGains(1.0, 1.0), **kwargs)
+    assert (err.value.name, err.value.value) == (name, value)

@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.control import ObjectCoordinator, ImpedanceParams, perturbed_arm
+from coop_pin.control import ObjectCoordinator, ImpedanceParams
 from coop_pin.experiments.internal_wrenches import definition1_internal_wrenches
 from coop_pin.control.task_run import (LoopSettings, kernel_wrenches, pose_errors,
                                          run_task, summarize)
@@ -25,6 +25,7 @@ from coop_pin.control.ideal_model import IdealImpedanceModel
 from coop_pin.control.loop import (BAD_COUNT, BAD_DURATION, BAD_RATE, BAD_RECORD, ForceTorqueSensor,
                                    check_loop_settings, run_closed_loop)
 from coop_pin.model.grasp import relative_constraint_matrix
+from coop_pin.model.perturbation import perturbed_arm
 from coop_pin.control.tasks import make_task
 
 FAST = dict(T=1.5)                       # the thesis' motions, compressed to 1.5 s
@@ -206,7 +207,7 @@ def test_task_tracking_and_estimated_model_also_track(beam):
     task = make_task("lift", beam.object_pose0, **FAST)
     tracking = run_task(beam, task, 1.0, LoopSettings(controller="task_tracking"), reachability=False,
                         record_every=10)
-    models = [perturbed_arm(arm, mass_scale=1.1, inertia_scale=1.1) for arm in beam.arms]
+    models = [perturbed_arm(arm, mass_scale=1.1) for arm in beam.arms]   # mass and inertia 10 % high
     estimated = run_task(beam, task, 1.0, models=models, reachability=False, record_every=10)
     exact = run_task(beam, task, 1.0, reachability=False, record_every=10)
     for name, run, tol in (("task tracking (2.23)", tracking, 1e-3), ("10 % model error", estimated, 3e-3)):

@@ -4,10 +4,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from coop_pin import InputError
 from coop_pin.model.arm import Arm
+from coop_pin.model.perturbation import perturbed_arm
 from coop_pin.robust import DiagonalEstimate, model_error_terms, payload_estimate, perturbed
-from coop_pin.robust.batch import BAD_BATCH
-from coop_pin.robust.uncertainty import BAD_PAYLOAD
 
 TOL = 1e-9  # relative, double-precision linear algebra on 7x7 matrices
 
@@ -50,17 +50,30 @@ def test_link_scales_are_seeded_bounded_and_leave_nominal_alone(panda):
     assert np.allclose(same.joint_inertia(q[0]), panda.joint_inertia(q[0]), atol=1e-14)
 
 
-def test_bad_input_is_named(panda):
-    with pytest.raises(ValueError, match="payload_mass must be >= 0"):
-        perturbed(panda, payload_mass=-1.0)
-    assert BAD_PAYLOAD.startswith("payload_mass")
-    with pytest.raises(ValueError, match="link_mass_scale must be"):
-        perturbed(panda, link_mass_scale=1.5)
-    with pytest.raises(ValueError, match=r"q must have shape \(B, 7\)"):
-        model_error_terms(panda, panda, np.zeros(7), np.zeros(7))
-    assert "{what} must have shape" in BAD_BATCH
-    with pytest.raises(ValueError, match="0 < B_m <= B_M"):
-        DiagonalEstimate.from_bounds(2.0, 1.0)
+def test_drawn_factors_are_those_of_the_one_perturbation(panda):
+    """perturbed = model.perturbation.perturbed_arm at mass factors, then inertia factors, drawn
+    uniform in [1 - s, 1 + s] from default_rng(seed)."""
+    rng = np.random.default_rng(5)
+    fm, fi = rng.uniform(0.9, 1.1, 7), rng.uniform(0.8, 1.2, 7)
+    drawn = perturbed(panda, 1.0, (0, 0, 0.1), 0.1, 0.2, seed=5)
+    assert drawn.model == perturbed_arm(panda, fm, fi, 1.0, (0, 0, 0.1)).model
+
+
+@pytest.mark.parametrize("call, name, value", [
+    (lambda a: perturbed(a, payload_mass=-1.0), "payload_mass", -1.0),
+    (lambda a: perturbed(a, link_mass_scale=1.5), "link_mass_scale", 1.5),
+    (lambda a: perturbed(a, link_inertia_scale=-np.ones(7)), "link_inertia_scale", None),
+    (lambda a: model_error_terms(a, a, np.zeros(7), np.zeros(7)), "q", (7,)),
+    (lambda a: model_error_terms(a, a, np.zeros((2, 7)), np.zeros((3, 7))), "v", (3, 7)),
+    (lambda a: DiagonalEstimate.from_bounds(2.0, 1.0), "B_M", 1.0),
+    (lambda a: DiagonalEstimate.from_bounds(0.0, 1.0), "B_m", 0.0),
+])
+def test_bad_input_is_named(panda, call, name, value):
+    with pytest.raises(InputError) as err:
+        call(panda)
+    assert err.value.name == name
+    if value is not None:
+        assert err.value.value == value
 
 
 def test_terms_match_per_sample_formulas(panda):

@@ -20,12 +20,12 @@ import pytest
 import umsgpack
 from meshcat.servers.tree import find_node
 
-from coop_pin import load_scenario
+from coop_pin import InputError, load_scenario
+from coop_pin.model import robots
 from coop_pin.viz import (
     Ghost, OfflineWindow, SceneStyle, SystemScene, export_html, kinematic_trajectory, scene_geometry,
 )
 from coop_pin.viz import playback as pb
-from coop_pin.viz import scene as sc
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 PLACE_TOL = 1e-9      # m, rad: recorded transforms vs. Pinocchio FK (pure float copies)
@@ -69,19 +69,21 @@ def commands(html: str) -> list[dict]:
 
 # ---------------------------------------------------------------------------------------- scene
 def test_every_mesh_is_placed_by_base_and_forward_kinematics(panda):
+    """Drawn mesh placements equal ``base * bMg`` from forward kinematics of the registry's
+    base-frame model and geometry (the arm's world-rooted copies are not used)."""
     window, vis = offline()
     SystemScene(panda, vis).display(panda.q0)
+    loaded = robots.load_robot("panda", with_visuals=True)
+    model, geom = loaded.model, loaded.visual_model
     for i, (arm, q) in enumerate(zip(panda.arms, panda.q0)):
-        geom = arm.visual_model()
-        data, gdata = arm.model.createData(), geom.createData()
-        pin.forwardKinematics(arm.model, data, q)
-        pin.updateGeometryPlacements(arm.model, data, geom, gdata)
-        wMb = transform(window, f"coop_pin/arm{i}")
-        assert np.allclose(wMb, arm.base.homogeneous, atol=PLACE_TOL), f"arm {i}: base placement not applied"
+        assert node(window, f"coop_pin/arm{i}").transform is None, "the base is in the model, not on the node"
+        data, gdata = model.createData(), geom.createData()
+        pin.forwardKinematics(model, data, q)
+        pin.updateGeometryPlacements(model, data, geom, gdata)
         for g, bMg in zip(geom.geometryObjects, gdata.oMg):
             expected = (arm.base * bMg).homogeneous
             expected[:3, :3] = expected[:3, :3] @ np.diag(g.meshScale)
-            drawn = wMb @ transform(window, f"coop_pin/arm{i}/visuals/{g.name}")
+            drawn = transform(window, f"coop_pin/arm{i}/visuals/{g.name}")
             assert np.allclose(drawn, expected, atol=PLACE_TOL), f"arm {i} mesh {g.name} misplaced"
 
 
@@ -90,9 +92,22 @@ def test_drawn_hand_sits_on_the_end_effector_frame(panda):
     window, vis = offline()
     SystemScene(panda, vis).display(panda.q0)
     for i, (arm, q) in enumerate(zip(panda.arms, panda.q0)):
-        wMhand = transform(window, f"coop_pin/arm{i}") @ transform(window, f"coop_pin/arm{i}/visuals/panda_hand_0")
+        wMhand = transform(window, f"coop_pin/arm{i}/visuals/panda_hand_0")
         tcp = (wMhand @ np.array([0.0, 0.0, PANDA_TCP, 1.0]))[:3]
         assert np.allclose(tcp, arm.ee_pose(q).translation, atol=1e-6), f"arm {i}: hand not at its EE"
+
+
+def test_derived_arms_are_drawn_like_their_source(panda):
+    """A system of derived arms (controller copies) draws the same meshes at the same places."""
+    from coop_pin import CooperativeSystem
+    derived = CooperativeSystem([a.derived() for a in panda.arms], panda.object, panda.grasps, gravity=panda.gravity)
+    drawn = []
+    for system in (panda, derived):
+        window, vis = offline()
+        SystemScene(system, vis).display(panda.q0)
+        drawn.append([transform(window, f"coop_pin/arm{i}/visuals/{g.name}")
+                      for i, a in enumerate(system.arms) for g in a.visual_model().geometryObjects])
+    assert len(drawn[1]) == len(drawn[0]) > 0 and np.allclose(drawn[0], drawn[1], atol=PLACE_TOL)
 
 
 def test_object_box_is_drawn_at_the_object_pose(panda):
@@ -154,12 +169,13 @@ def test_ghost_frame_follows_its_setpoint(panda):
 def test_bad_display_input_is_named_before_drawing(panda):
     window, vis = offline()
     scene = SystemScene(panda, vis)
-    with pytest.raises(ValueError, match=re.escape(sc.WRENCH_SHAPE.format(N=2, shape=(6,)))):
-        scene.display(panda.q0, wrenches=np.zeros(6))
-    with pytest.raises(ValueError, match=re.escape(sc.Q_LENGTH.format(N=2, n=1))):
-        scene.display(panda.q0[:1])
-    with pytest.raises(KeyError, match="goal"):
-        scene.display(panda.q0, setpoints={"goal": pin.SE3.Identity()})
+    for kwargs, name, value in (({"wrenches": np.zeros(6)}, "wrenches", (6,)),
+                                ({"internal": np.zeros((1, 6))}, "internal", (1, 6)),
+                                ({"q": panda.q0[:1]}, "q", 1),
+                                ({"setpoints": {"goal": pin.SE3.Identity()}}, "setpoints", "goal")):
+        with pytest.raises(InputError) as err:
+            scene.display(**{"q": panda.q0, **kwargs})
+        assert (err.value.name, err.value.value) == (name, value)
     assert node(window, "coop_pin/object").transform is None, "nothing may be drawn for bad input"
 
 

@@ -10,7 +10,7 @@
 """
 
 from coop_pin.control.coordination import ObjectCoordinator, desired_object_wrench, distribute_object_wrench, internal_wrench_command
-from coop_pin.control.feedback_linearization import JointGains, controller_arm, feedback_linearization, joint_pd, perturbed_arm
+from coop_pin.control.feedback_linearization import JointGains, feedback_linearization, joint_pd
 from coop_pin.control.impedance import ImpedanceParams, PoseError, impedance_acceleration, impedance_sigma, kinematic_wrench, \
     pose_error, stiffness_wrench
 from coop_pin.control.position_impedance import NullspacePosture, PositionBasedImpedance
@@ -19,8 +19,8 @@ from coop_pin.control.tracking import TaskGains, TaskSpaceTracking
 
 __all__ = [
     "ArmMeasurement", "ArmSetpoint", "ImpedanceParams", "JointGains", "NullspacePosture", "ObjectCoordinator",
-    "PoseError", "PositionBasedImpedance", "TaskGains", "TaskSpaceTracking", "controller_arm",
+    "PoseError", "PositionBasedImpedance", "TaskGains", "TaskSpaceTracking",
     "desired_object_wrench", "feedback_linearization", "impedance_acceleration", "impedance_sigma",
-    "internal_wrench_command", "joint_pd", "kinematic_wrench", "distribute_object_wrench", "perturbed_arm",
+    "internal_wrench_command", "joint_pd", "kinematic_wrench", "distribute_object_wrench",
     "pose_error", "stiffness_wrench",
 ]

@@ -4,8 +4,8 @@
 ``Lambda q_dd + Gamma = tau + J^T h`` (2.4), (2.9) into ``q_dd = mu + Lambda^-1 J^T h`` when the
 model is exact; ``mu = q_dd^d + K_P (q^d - q) + K_D (v^d - v)`` (2.7). The estimates
 ``Lambda_hat``, ``Gamma_hat`` come from the controller's own :class:`~coop_pin.model.arm.Arm`, which
-is either a copy of the true arm (:func:`controller_arm`) or a perturbed one
-(:func:`perturbed_arm`).
+is either a copy of the true arm (:meth:`Arm.derived() <coop_pin.model.arm.Arm.derived>`) or a
+perturbed one (:func:`coop_pin.model.perturbation.perturbed_arm`).
 """
 
 from __future__ import annotations
@@ -16,9 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.model.arm import Arm
-
-BAD_GAIN = "joint gain {name} must be finite and > 0, got {value!r}"
-BAD_SCALE = "model scale {name} must be finite and > 0, got {value!r}"
+from coop_pin.model.errors import InputError
 
 
 @dataclass(frozen=True)
@@ -37,13 +35,13 @@ class JointGains:
         for name in ("kp", "kd"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
-                raise ValueError(BAD_GAIN.format(name=name, value=value))
+                raise InputError(name, value, "a finite number > 0")
 
     @classmethod
     def critically_damped(cls, kp: float) -> "JointGains":
         """``kd = 2 sqrt(kp)``: each decoupled joint error of (2.8) is critically damped."""
         if not (np.isfinite(kp) and kp > 0):
-            raise ValueError(BAD_GAIN.format(name="kp", value=kp))
+            raise InputError("kp", kp, "a finite number > 0")
         return cls(float(kp), 2.0 * float(np.sqrt(kp)))
 
 
@@ -71,27 +69,3 @@ def feedback_linearization(model: Arm, q, v, mu, tau_d=None) -> np.ndarray:
     """
     tau = pin.rnea(model.model, model.data, np.asarray(q, float), np.asarray(v, float), np.asarray(mu, float))
     return tau.copy() if tau_d is None else tau + tau_d
-
-
-def controller_arm(arm: Arm) -> Arm:
-    """A copy of ``arm`` (same model values, own Pinocchio data) for a controller to own."""
-    return Arm(pin.Model(arm.model), arm.base, arm.ee_frame, arm.gravity, name=arm.name,
-               singular_tol=arm.singular_tol)
-
-
-def perturbed_arm(arm: Arm, mass_scale: float = 1.0, inertia_scale: float = 1.0) -> Arm:
-    """An estimated model of ``arm``: every link's mass scaled by ``mass_scale`` and every
-    rotational inertia (about its COM) by ``inertia_scale``; kinematics unchanged.
-
-    Used for non-ideal feedback linearization (Lambda_hat != Lambda, Gamma_hat != Gamma).
-    """
-    for name, value in (("mass_scale", mass_scale), ("inertia_scale", inertia_scale)):
-        if not (np.isfinite(value) and value > 0):
-            raise ValueError(BAD_SCALE.format(name=name, value=value))
-    est = controller_arm(arm)
-    for j in range(1, est.model.njoints):
-        I = est.model.inertias[j]
-        est.model.inertias[j] = pin.Inertia(I.mass * mass_scale, I.lever, I.inertia * inertia_scale)
-    est.data = est.model.createData()
-    est.name = f"{arm.name} (estimate)"
-    return est

@@ -31,18 +31,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coop_pin.model.arm import Arm
-from coop_pin.control.ee_kinematics import EEKinematics
 from coop_pin.control.feedback_linearization import JointGains, feedback_linearization, joint_pd
 from coop_pin.control.impedance import ImpedanceParams, stiffness_wrench
 from coop_pin.control.linalg import solve_small
 from coop_pin.control.signals import ArmMeasurement, ArmSetpoint
+from coop_pin.model.arm import Arm
+from coop_pin.model.errors import InputError
 
 JACOBIAN_INVERSES = ("pinv", "dynamic")
 FEEDFORWARDS = ("motion", "full", "none")
-UNKNOWN_FEEDFORWARD = "unknown acceleration feed-forward {name!r}; expected one of {known}"
-UNKNOWN_INVERSE = "unknown Jacobian inverse {name!r}; expected one of {known}"
-BAD_PERIOD = "control period dt must be a finite number > 0 s, got {value!r}"
 
 
 @dataclass(frozen=True)
@@ -62,7 +59,8 @@ class PositionBasedImpedance:
     Parameters
     ----------
     arm : Arm
-        The controller's own kinematic model (own Pinocchio data).
+        The controller's own kinematic model (its Pinocchio data is used as scratch: give the
+        controller its own copy, :meth:`Arm.derived`).
     params : ImpedanceParams
         Virtual inertia, damping and stiffness.
     gains : JointGains
@@ -86,14 +84,13 @@ class PositionBasedImpedance:
                  jacobian_inverse: str = "pinv", nullspace: NullspacePosture | None = None,
                  wrench_feedforward: bool = True, feedforward: str = "motion"):
         if jacobian_inverse not in JACOBIAN_INVERSES:
-            raise ValueError(UNKNOWN_INVERSE.format(name=jacobian_inverse, known=JACOBIAN_INVERSES))
+            raise InputError("jacobian_inverse", jacobian_inverse, f"one of {JACOBIAN_INVERSES}")
         if feedforward not in FEEDFORWARDS:
-            raise ValueError(UNKNOWN_FEEDFORWARD.format(name=feedforward, known=FEEDFORWARDS))
+            raise InputError("feedforward", feedforward, f"one of {FEEDFORWARDS}")
         self.feedforward = feedforward
         if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(BAD_PERIOD.format(value=dt))
+            raise InputError("dt", dt, "a finite control period > 0 s")
         self.arm, self.params, self.gains, self.dt = arm, params, gains, float(dt)
-        self.kin = EEKinematics(arm)
         self.model = arm if model is None else model
         self.jacobian_inverse = jacobian_inverse
         self.nullspace = NullspacePosture() if nullspace is None else nullspace
@@ -118,7 +115,7 @@ class PositionBasedImpedance:
         a_cmd, a_wrench = self._commanded_acceleration(meas.wrench, sp)
         a_ff = a_cmd - a_wrench if self.feedforward == "motion" else a_cmd if self.feedforward == "full" else 0.0
         mu = joint_pd(meas.q, meas.v, self.q_cmd, self.v_cmd, a_ff, self.gains)
-        tau_d = -self.kin.jacobian(meas.q).T.dot(sp.wrench) if self.wrench_feedforward else None
+        tau_d = -self.arm.jacobian(meas.q).T.dot(sp.wrench) if self.wrench_feedforward else None
         tau = feedback_linearization(self.model, meas.q, meas.v, mu, tau_d)
         self.a_cmd = a_cmd
         self.v_cmd = self.v_cmd + self.dt * a_cmd
@@ -135,7 +132,7 @@ class PositionBasedImpedance:
         """
         q, v, p = self.q_cmd, self.v_cmd, self.params
         a0 = self.nullspace(q, v, self.rest)
-        wMee, J, acc0 = self.kin.state(q, v, a0)                              # acc0 = Jdot v + J a0
+        wMee, J, acc0 = self.arm.ee_state(q, v, a0)                           # acc0 = Jdot v + J a0
         dh = wrench - sp.wrench                                               # h - h^d
         hK = stiffness_wrench(wMee, sp.pose, p.k, p.kappa)
         x_dd = sp.acceleration + p.M_inv.dot(dh - p.D.dot(J.dot(v) - sp.twist) - hK)   # (2.11)

@@ -15,7 +15,7 @@ import pinocchio as pin
 from coop_pin.sim.simulator import Simulator
 from coop_pin.control.tasks import check_reachable
 from coop_pin.control.coordination import ObjectCoordinator
-from coop_pin.control.feedback_linearization import JointGains, controller_arm
+from coop_pin.control.feedback_linearization import JointGains
 from coop_pin.control.impedance import ImpedanceParams, kinematic_wrench
 from coop_pin.control.loop import LoopResult, check_loop_settings, run_closed_loop
 from coop_pin.control.position_impedance import PositionBasedImpedance
@@ -83,11 +83,11 @@ class LoopSettings:
 
 def make_controllers(system, settings: LoopSettings, models=None) -> list:
     """One controller per arm, each owning a copy of its arm (``models`` overrides the dynamic
-    model used for feedback linearization, e.g. :func:`perturbed_arm` estimates)."""
+    model used for feedback linearization, e.g. :func:`~coop_pin.model.perturbation.perturbed_arm` estimates)."""
     dt = 1.0 / settings.rate
     out = []
     for i, arm in enumerate(system.arms):
-        own = controller_arm(arm)
+        own = arm.derived()
         if settings.controller == "task_tracking":
             out.append(TaskSpaceTracking(own if models is None else models[i], settings.task_gains))
             continue

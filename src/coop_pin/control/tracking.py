@@ -19,13 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coop_pin.model.arm import Arm
-from coop_pin.control.ee_kinematics import EEKinematics
 from coop_pin.control.impedance import pose_error
 from coop_pin.control.linalg import solve_small
 from coop_pin.control.signals import ArmMeasurement, ArmSetpoint
-
-BAD_TASK_GAIN = "task-space gain {name} must be finite and > 0, got {value!r}"
+from coop_pin.model.arm import Arm
+from coop_pin.model.errors import InputError
 
 
 @dataclass(frozen=True)
@@ -41,7 +39,7 @@ class TaskGains:
         for name in ("kp", "kd"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
-                raise ValueError(BAD_TASK_GAIN.format(name=name, value=value))
+                raise InputError(name, value, "a finite number > 0")
 
 
 class TaskSpaceTracking:
@@ -50,14 +48,15 @@ class TaskSpaceTracking:
     Parameters
     ----------
     arm : Arm
-        The controller's own model (kinematics and Lambda_hat, Gamma_hat).
+        The controller's own model (kinematics and Lambda_hat, Gamma_hat; its Pinocchio data
+        is used as scratch, so give the controller its own copy, :meth:`Arm.derived`).
     gains : TaskGains
     wrench_feedforward : bool
         Add ``-J^T h^d`` so the arm also supplies its share of the object load (3.16).
     """
 
     def __init__(self, arm: Arm, gains: TaskGains | None = None, wrench_feedforward: bool = True):
-        self.arm, self.kin = arm, EEKinematics(arm)
+        self.arm = arm
         self._zero = np.zeros(arm.nv)
         self.gains = TaskGains() if gains is None else gains
         self.wrench_feedforward = bool(wrench_feedforward)
@@ -77,7 +76,7 @@ class TaskSpaceTracking:
         if self.rest is None:
             self.reset(meas.q)
         q, v, g = meas.q, meas.v, self.gains
-        wMee, J, bias = self.kin.state(q, v, self._zero)
+        wMee, J, bias = self.arm.ee_state(q, v, self._zero)
         a = self.task_acceleration(wMee, J.dot(v), sp)
         tau0 = -g.posture_kp * (q - self.rest) - g.posture_kd * v
         X = solve_small(self.arm.joint_inertia(q), np.column_stack([J.T, tau0]))   # Lambda^-1 [J^T, tau_0]

@@ -1,8 +1,9 @@
 """All arms of a system in one Pinocchio model (world frame), for one-call-per-algorithm evaluation.
 
-Every arm is appended at its base placement with names prefixed ``arm{i}/`` (``appendModel``
-refuses duplicates) and the model's gravity is the world vector, so Pinocchio's world frame
-is this project's world frame and no per-arm base rotation is needed. The joint-space
+Every arm's model, already rooted in the world at its base (:class:`~coop_pin.model.arm.Arm`),
+is appended at the world origin with names prefixed ``arm{i}/`` (``appendModel`` refuses
+duplicates) and the model's gravity is the world vector, so Pinocchio's world frame is this
+project's world frame and no per-arm base rotation is needed. The joint-space
 inertia of the stack is block-diagonal, one block per arm.
 """
 
@@ -29,10 +30,10 @@ def prefixed(model: pin.Model, prefix: str) -> pin.Model:
 
 
 def append_arms(system) -> pin.Model:
-    """One model holding every arm of ``system`` at its base placement, gravity in world axes."""
+    """One model holding every arm of ``system`` (each already rooted at its base), gravity in world axes."""
     model = pin.Model()
     for i, arm in enumerate(system.arms):
-        model = pin.appendModel(model, prefixed(arm.model, f"arm{i}/"), 0, arm.base)
+        model = pin.appendModel(model, prefixed(arm.model, f"arm{i}/"), 0, pin.SE3.Identity())
     model.gravity = pin.Motion(np.asarray(system.gravity, float), np.zeros(3))
     return model
 

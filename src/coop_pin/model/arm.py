@@ -1,20 +1,26 @@
-"""One robot arm: a Pinocchio model, its base placement in the world, and its end-effector frame.
+"""One robot arm: a Pinocchio model rooted in the world at the arm's base, and its end-effector frame.
 
-Every task-space quantity of thesis section 2.1 is returned in **world axes at the
-end-effector frame origin** (Pinocchio's LOCAL_WORLD_ALIGNED, rotated by the base
-orientation), twists ``[v; w]``, wrenches ``[f; t]``. Gravity is given in world axes and
-rotated into the base frame, so a tilted or upside-down base is handled.
+The arm's model is a **world-rooted copy** of the model it is built from (:func:`world_rooted_model`):
+the base placement ``wMb`` is folded into the joints and frames attached to the universe and
+``model.gravity`` is the world gravity, so Pinocchio's world frame is this project's world frame.
+Every task-space quantity of thesis section 2.1 therefore comes straight out of Pinocchio in
+**world axes at the end-effector frame origin** (LOCAL_WORLD_ALIGNED), twists ``[v; w]``,
+wrenches ``[f; t]``, classical accelerations (2.32); a tilted or upside-down base needs no
+rotation afterwards. Joint-space quantities (2.4) do not depend on the rooting.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from coop_pin.model import robots
-from coop_pin.model.errors import SingularPoseError
+from coop_pin.model.errors import InputError, SingularPoseError
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -57,15 +63,103 @@ class ArmTerms:
     Gamma: np.ndarray
 
 
+class EEState(NamedTuple):
+    """End-effector state from one forward-kinematics pass, world axes at the EE origin.
+
+    Attributes
+    ----------
+    pose : pinocchio.SE3            ``wMee`` (2.1)
+    J : ndarray, shape (6, n)       geometric Jacobian (2.3), ``[v; w]``
+    acceleration : ndarray, shape (6,)
+        Classical EE acceleration ``J a + Jdot v`` at joint acceleration ``a`` (2.32); with
+        ``a = 0`` the bias ``Jdot v``.
+    """
+
+    pose: pin.SE3
+    J: np.ndarray
+    acceleration: np.ndarray
+
+
+def world_rooted_model(model: pin.Model, wMb: pin.SE3, gravity) -> pin.Model:
+    """Copy of ``model`` (an arm rooted at its base) rooted in the world at the base placement ``wMb``.
+
+    What is attached to the universe -- the placements of the root joints and of the frames
+    fixed to the universe, and the inertia locked on it -- is left-multiplied by ``wMb``; the
+    universe frame becomes the world frame and ``gravity`` (world axes, m/s^2) the model's
+    gravity. Joint and frame indices and the body inertias (in their joint frames) are
+    unchanged, and ``model`` itself is not modified. (``pin.appendModel(pin.Model(), model, 0,
+    wMb)`` gives the same numbers but renumbers the frames of models with several
+    universe-fixed frames, e.g. Baxter's.)
+    """
+    m = pin.Model(model)
+    for j in range(1, m.njoints):
+        if m.parents[j] == 0:
+            m.jointPlacements[j] = wMb * m.jointPlacements[j]
+    for k in range(1, m.nframes):
+        if m.frames[k].parentJoint == 0:
+            m.frames[k].placement = wMb * m.frames[k].placement
+    m.frames[0].placement = pin.SE3.Identity()                   # universe = world
+    m.inertias[0] = wMb.act(m.inertias[0])
+    m.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
+    return m
+
+
+def world_rooted_geometry(geometry: pin.GeometryModel, wMb: pin.SE3) -> pin.GeometryModel:
+    """Copy of ``geometry`` (placed on an arm rooted at its base) for the arm rooted at ``wMb``.
+
+    Geometries fixed to the universe are left-multiplied by ``wMb``; the others sit in their
+    joint frames and are unchanged, as are the parent joint and frame indices.
+    """
+    g = geometry.copy()
+    for obj in g.geometryObjects:
+        if obj.parentJoint == 0:
+            obj.placement = wMb * obj.placement
+    return g
+
+
+def check_regular_jacobians(J, singular_tol: Sequence[float], names: Sequence[str], shift=None) -> None:
+    """Raise :class:`SingularPoseError` for the first arm i with ``sigma_min(J_i) < singular_tol_i``.
+
+    The exact test of regularity, i.e. of the existence of M^Lambda (2.10):
+    ``J_i J_i^T - tol_i^2 I`` has a Cholesky factor iff ``sigma_min(J_i) > tol_i``, so one
+    batched factorization decides for every arm. Only when it fails are singular values
+    computed (by SVD of ``J_i``, accurate near rank loss, unlike the eigenvalues of
+    ``J_i J_i^T``) to name the arm and its sigma_min.
+
+    Parameters
+    ----------
+    J : ndarray, shape (N, 6, n)
+        Jacobians (2.3), world axes; zero padding columns do not change the singular values.
+    singular_tol : sequence of float, length N
+        Smallest admissible sigma_min per arm.
+    names : iterable of str, length N
+        Arm names for the error; only read when an arm is singular.
+    shift : ndarray, shape (N, 6, 6), optional
+        ``tol_i^2 I``, precomputed by callers in a hot loop.
+    """
+    if shift is None:
+        shift = np.asarray(singular_tol, dtype=float)[:, None, None] ** 2 * np.eye(6)
+    try:
+        np.linalg.cholesky(J @ J.transpose(0, 2, 1) - shift)
+        return
+    except np.linalg.LinAlgError:
+        pass
+    sigma_min = np.linalg.svd(J, compute_uv=False)[:, -1] if J.shape[2] >= 6 else np.zeros(len(J))
+    for name, s, t in zip(names, sigma_min, singular_tol):
+        if s < t:
+            raise SingularPoseError(name, s, t)
+
+
 class Arm:
-    """A 7-DoF (or any fixed-base) arm with a base placement in the world and an EE frame.
+    """A fixed-base arm rooted in the world at its base placement, with an end-effector frame.
 
     Parameters
     ----------
     model : pinocchio.Model
-        The arm in its own base frame.
-    base : pinocchio.SE3
-        Placement of the base in the world, ``wMb``.
+        The arm in its own base frame. It is copied and never modified: :attr:`model` is the
+        world-rooted copy (:func:`world_rooted_model`).
+    base : pinocchio.SE3, optional
+        Placement of the base in the world, ``wMb``; identity by default.
     ee_frame : str
         Name of the end-effector frame in ``model``.
     gravity : array_like, shape (3,)
@@ -75,58 +169,106 @@ class Arm:
     singular_tol : float
         Smallest admissible sigma_min(J) for undamped task-space inverses.
     visual_model : pinocchio.GeometryModel, optional
-        For display; loaded on demand for registry arms.
+        Visual geometry of ``model`` (base frame), for display; registry and URDF arms load
+        theirs on demand.
+
+    Attributes
+    ----------
+    model, data : pinocchio.Model, pinocchio.Data
+        World-rooted model and its own data.
+    ee_id : int
+        Frame id of ``ee_frame`` (the same in ``model`` and in the model given).
     """
 
     def __init__(self, model, base=None, ee_frame=None, gravity=GRAVITY, name="arm", singular_tol=1e-3,
                  visual_model=None):
-        self.model = model
-        self.base = pin.SE3.Identity() if base is None else pin.SE3(base)
         if ee_frame is None or not model.existFrame(ee_frame):
-            known = [f.name for f in model.frames]
-            raise ValueError(f"end-effector frame {ee_frame!r} is not in model {name!r}; frames: {known}")
-        self.ee_frame = ee_frame
-        self.ee_id = model.getFrameId(ee_frame)
-        self.name = name
-        self.singular_tol = float(singular_tol)
-        self._R6 = np.kron(np.eye(2), self.base.rotation)
-        self.gravity = np.asarray(gravity, dtype=float)
-        model.gravity = pin.Motion(self.base.rotation.T @ self.gravity, np.zeros(3))
-        self.data = model.createData()
-        self._visual_model = visual_model
-        self._robot = None
+            raise InputError("ee_frame", ee_frame, f"a frame of model {name!r}: {[f.name for f in model.frames]}")
+        base = pin.SE3.Identity() if base is None else pin.SE3(base)
+        self._adopt(world_rooted_model(model, base, gravity), base, ee_frame, name, singular_tol)
+        self._visual = None if visual_model is None else world_rooted_geometry(visual_model, base)
+        self._load_visual: Callable[[], pin.GeometryModel] | None = None
+
+    def _adopt(self, world_model: pin.Model, base: pin.SE3, ee_frame: str, name: str, singular_tol: float) -> None:
+        """Take ``world_model`` (already rooted at ``base``) as this arm's model."""
+        self.model, self._base, self.ee_frame = world_model, base, ee_frame
+        self.ee_id = world_model.getFrameId(ee_frame)
+        self.name, self.singular_tol = name, float(singular_tol)
+        self.data = world_model.createData()
+        self._upper = np.triu(np.ones((world_model.nv, world_model.nv), dtype=bool))
+        self._zero = np.zeros(world_model.nv)
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_robot(cls, name: str, base=None, ee_frame: str | None = None, **kwargs) -> "Arm":
+    def from_robot(cls, name: str, base=None, ee_frame: str | None = None, **kwargs) -> Arm:
         """Arm ``name`` of the registry (:data:`coop_pin.model.robots.ROBOTS`) at placement ``base``.
 
         For Baxter arms ``base`` places the arm's mount (``*_arm_mount``), not Baxter's pelvis.
         """
         spec = robots.spec(name)
         arm = cls(robots.load_robot(name).model, base, ee_frame or spec.ee_frame, name=name, **kwargs)
-        arm._robot = name
+        arm._load_visual = partial(_rooted_visual, partial(robots.load_robot, name, with_visuals=True), arm._base)
         return arm
 
     @classmethod
-    def from_urdf(cls, path, arm_joints, ee_frame: str, base=None, mount_frame=None, **kwargs) -> "Arm":
+    def from_urdf(cls, path, arm_joints, ee_frame: str, base=None, mount_frame=None, **kwargs) -> Arm:
         """Arm from any URDF: joints not in ``arm_joints`` are locked at neutral."""
-        loaded = robots.load_arm_model(path, tuple(arm_joints), mount_frame, with_visuals=False)
+        joints = tuple(arm_joints)
+        loaded = robots.load_arm_model(path, joints, mount_frame, with_visuals=False)
         arm = cls(loaded.model, base, ee_frame, name=kwargs.pop("name", str(path)), **kwargs)
-        arm._urdf = (str(path), tuple(arm_joints), mount_frame)
+        load = partial(robots.load_arm_model, path, joints, mount_frame, with_visuals=True)
+        arm._load_visual = partial(_rooted_visual, load, arm._base)
+        return arm
+
+    def derived(self, edit: Callable[[pin.Model], None] | None = None, name: str | None = None) -> Arm:
+        """A copy of this arm with its own Pinocchio model and data, the model optionally edited.
+
+        Controllers own such copies (their Pinocchio data must not be shared), and estimated
+        or "true" models (:func:`coop_pin.model.perturbation.perturbed_arm`) are copies with
+        edited inertias.
+
+        Parameters
+        ----------
+        edit : callable, optional
+            ``edit(model)`` changes, in place, a copy of this arm's world-rooted :attr:`model`.
+            Body inertias ``model.inertias[j]`` (j >= 1) sit in their joint frames, so they
+            read the same as in the base-frame model.
+        name : str, optional
+            Defaults to this arm's name.
+
+        Returns
+        -------
+        Arm
+            Same base, EE frame, singular_tol and visual geometry (shared with this arm).
+        """
+        model = pin.Model(self.model)
+        if edit is not None:
+            edit(model)
+        arm = object.__new__(type(self))
+        arm._adopt(model, self._base, self.ee_frame, self.name if name is None else name, self.singular_tol)
+        arm._visual, arm._load_visual = None, self.visual_model
         return arm
 
     def visual_model(self) -> pin.GeometryModel:
-        """Visual geometry of the arm (meshes resolved), loaded once on first use."""
-        if self._visual_model is None:
-            if self._robot is not None:
-                loaded = robots.load_robot(self._robot, with_visuals=True)
-            else:
-                loaded = robots.load_arm_model(*self._urdf, with_visuals=True)
-            self._visual_model = loaded.visual_model
-        return self._visual_model
+        """Visual geometry (meshes resolved) of :attr:`model`: placements in the parent joints'
+        frames, those fixed to the universe in the world. Loaded once on first use; derived arms
+        share their source's; an arm built from a bare model without ``visual_model`` has none
+        (an empty GeometryModel)."""
+        if self._visual is None:
+            self._visual = pin.GeometryModel() if self._load_visual is None else self._load_visual()
+        return self._visual
 
     # ------------------------------------------------------------------ attributes
+    @property
+    def base(self) -> pin.SE3:
+        """Placement of the base in the world, ``wMb`` (a copy: it is folded into :attr:`model`)."""
+        return pin.SE3(self._base)
+
+    @property
+    def gravity(self) -> np.ndarray:
+        """Gravity of :attr:`model`, world axes, shape (3,), m/s^2."""
+        return self.model.gravity.linear.copy()
+
     @property
     def nq(self) -> int:
         return self.model.nq
@@ -162,24 +304,35 @@ class Arm:
     def ee_pose(self, q) -> pin.SE3:
         """End-effector placement in the world, ``wMee`` (2.1)."""
         pin.forwardKinematics(self.model, self.data, self._q(q))
-        return self.base * pin.updateFramePlacement(self.model, self.data, self.ee_id)
+        return pin.updateFramePlacement(self.model, self.data, self.ee_id)
 
     def jacobian(self, q) -> np.ndarray:
         """Geometric Jacobian (2.3), shape (6, nv): ``[v; w]`` of the EE origin in world axes."""
-        J = pin.computeFrameJacobian(self.model, self.data, self._q(q), self.ee_id, LWA)
-        return self._R6 @ J
+        return pin.computeFrameJacobian(self.model, self.data, self._q(q), self.ee_id, LWA)
 
     def bias_acceleration(self, q, v) -> np.ndarray:
         """``Jdot(q, v) v``, shape (6,): classical EE acceleration at ``ddq = 0``, world axes."""
-        pin.forwardKinematics(self.model, self.data, self._q(q), self._v(v), np.zeros(self.nv))
-        a = pin.getFrameClassicalAcceleration(self.model, self.data, self.ee_id, LWA)
-        return self._R6 @ a.vector
+        pin.forwardKinematics(self.model, self.data, self._q(q), self._v(v), self._zero)
+        return pin.getFrameClassicalAcceleration(self.model, self.data, self.ee_id, LWA).vector
+
+    def ee_state(self, q, v, a) -> EEState:
+        """EE placement, Jacobian and ``J a + Jdot v`` at ``(q, v, a)`` from one forward-kinematics
+        pass: what a controller needs per period (see :class:`EEState`).
+
+        For the 1 kHz control path ``q, v, a`` (float arrays of shape (nv,)) are not checked
+        here; Pinocchio rejects wrong sizes."""
+        model, data, ee = self.model, self.data, self.ee_id
+        pin.forwardKinematics(model, data, q, v, a)
+        wMee = pin.updateFramePlacement(model, data, ee)                      # returned by value
+        pin.computeJointJacobians(model, data)
+        J = pin.getFrameJacobian(model, data, ee, LWA)
+        return EEState(wMee, J, pin.getFrameClassicalAcceleration(model, data, ee, LWA).vector)
 
     # ------------------------------------------------------------------ dynamics
     def joint_inertia(self, q) -> np.ndarray:
         """Joint-space inertia Lambda(q) of (2.4), shape (nv, nv), symmetric."""
         M = pin.crba(self.model, self.data, self._q(q))
-        return np.triu(M) + np.triu(M, 1).T
+        return np.where(self._upper, M, M.T)                        # crba fills the upper triangle only
 
     def nonlinear_effects(self, q, v) -> np.ndarray:
         """Gamma(q, v) of (2.4), shape (nv,): Coriolis, centrifugal and gravity torques, N m."""
@@ -191,11 +344,11 @@ class Arm:
         model, data = self.model, self.data
         pin.computeAllTerms(model, data, q, v)
         pin.updateFramePlacement(model, data, self.ee_id)
-        J = self._R6 @ pin.getFrameJacobian(model, data, self.ee_id, LWA)
-        pin.forwardKinematics(model, data, q, v, np.zeros(self.nv))
-        bias = self._R6 @ pin.getFrameClassicalAcceleration(model, data, self.ee_id, LWA).vector
-        M = data.M
-        return ArmTerms(J, bias, np.triu(M) + np.triu(M, 1).T, data.nle.copy())
+        J = pin.getFrameJacobian(model, data, self.ee_id, LWA)
+        Lambda, Gamma = np.where(self._upper, data.M, data.M.T), data.nle.copy()
+        pin.forwardKinematics(model, data, q, v, self._zero)
+        bias = pin.getFrameClassicalAcceleration(model, data, self.ee_id, LWA).vector
+        return ArmTerms(J, bias, Lambda, Gamma)
 
     def task_inertia(self, q, damping: float | None = None) -> np.ndarray:
         """Operational-space inertia M^Lambda = (J Lambda^-1 J^T)^-1 of (2.10), shape (6, 6).
@@ -235,10 +388,9 @@ class Arm:
         return float(np.linalg.svd(self.jacobian(q), compute_uv=False)[-1])
 
     def check_regular(self, J: np.ndarray) -> None:
-        """Raise :class:`SingularPoseError` when sigma_min(J) < singular_tol."""
-        smin = float(np.linalg.svd(J, compute_uv=False)[-1])
-        if smin < self.singular_tol:
-            raise SingularPoseError(self.name, smin, self.singular_tol)
+        """Raise :class:`SingularPoseError` when sigma_min(J) < singular_tol; ``J``: shape (6, nv),
+        world axes (the exact test :func:`check_regular_jacobians`)."""
+        check_regular_jacobians(np.asarray(J, dtype=float)[None], (self.singular_tol,), (self.name,))
 
     # ------------------------------------------------------------------ inverse kinematics
     def inverse_kinematics(self, target, q0=None, tol=1e-12, max_iter=200, restarts=8, seed=0) -> IKResult:
@@ -248,7 +400,7 @@ class Arm:
         (``Jlog6``), clamped to joint limits, restarted from seeded random configurations
         when a run stalls. Success means residual <= ``tol``.
         """
-        target = self.base.inverse() * pin.SE3(target)  # target in the base frame
+        target = pin.SE3(target)
         rng = np.random.default_rng(seed)
         q = np.clip(pin.neutral(self.model) if q0 is None else self._q(q0), self.lower, self.upper)
         best = None
@@ -279,16 +431,21 @@ class Arm:
 
     # ------------------------------------------------------------------ input checks
     def _q(self, q) -> np.ndarray:
-        q = np.asarray(q, dtype=float)
-        if q.shape != (self.nq,):
-            raise ValueError(f"q for arm {self.name!r} has shape {q.shape}; expected ({self.nq},)")
-        return q
+        return self._vector(q, "q", self.nq)
 
     def _v(self, v) -> np.ndarray:
-        v = np.asarray(v, dtype=float)
-        if v.shape != (self.nv,):
-            raise ValueError(f"v for arm {self.name!r} has shape {v.shape}; expected ({self.nv},)")
-        return v
+        return self._vector(v, "v", self.nv)
+
+    def _vector(self, x, name: str, n: int) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if x.shape != (n,):
+            raise InputError(name, x.shape, f"shape ({n},) for arm {self.name!r}")
+        return x
+
+
+def _rooted_visual(load: Callable[[], robots.ArmModel], wMb: pin.SE3) -> pin.GeometryModel:
+    """The visual geometry ``load()`` returns (base frame), rooted in the world at ``wMb``."""
+    return world_rooted_geometry(load().visual_model, wMb)
 
 
 def _sym_inverse(A: np.ndarray) -> np.ndarray:

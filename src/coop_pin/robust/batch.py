@@ -5,7 +5,7 @@ and Pinocchio's threaded ``rneaInParallel`` over a ``ModelPool`` for ``Gamma = r
 (this Pinocchio 4.1 build has no ``crbaInParallel``). One thread by default: on this shared
 2-core machine a second OpenMP thread gained nothing at 50k samples and cost ~1 ms per call
 on small batches (spinning threads); ``benchmarks/bench_sweep.py`` measures both. Arrays are ``(B, n)`` and
-``(B, n, n)``, in the arm's base frame (joint space has no frame).
+``(B, n, n)``; joint space has no frame, gravity is the arm model's (world axes).
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.model.arm import Arm
+from coop_pin.model.errors import InputError
 
-BAD_BATCH = "{what} must have shape (B, {n}) for arm {name!r}; got {shape}"
 N_THREADS = 1
 PARALLEL_MIN_BATCH = 1024  # below this, always one thread
 _POOLS: "weakref.WeakKeyDictionary[Arm, pin.ModelPool]" = weakref.WeakKeyDictionary()
@@ -27,7 +27,7 @@ def check_batch(arm: Arm, x, what: str) -> np.ndarray:
     """``x`` as a float array of shape (B, n); a wrong shape raises naming it."""
     x = np.asarray(x, dtype=float)
     if x.ndim != 2 or x.shape[1] != arm.nv:
-        raise ValueError(BAD_BATCH.format(what=what, n=arm.nv, name=arm.name, shape=x.shape))
+        raise InputError(what, x.shape, f"shape (B, {arm.nv}) for arm {arm.name!r}")
     return x
 
 
@@ -45,7 +45,7 @@ def batch_nonlinear(arm: Arm, q, v, num_threads: int = N_THREADS) -> np.ndarray:
     """Gamma(q, v) of (2.4) per sample (Coriolis, centrifugal, gravity), shape (B, n), N m."""
     q, v = check_batch(arm, q, "q"), check_batch(arm, v, "v")
     if q.shape != v.shape:
-        raise ValueError(f"q and v must have the same shape; got {q.shape} and {v.shape}")
+        raise InputError("v", v.shape, f"the shape of q, {q.shape}")
     if q.shape[0] < PARALLEL_MIN_BATCH:
         num_threads = 1
     pool = _POOLS.get(arm)

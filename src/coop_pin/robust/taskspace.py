@@ -38,12 +38,13 @@ class TaskSpaceMap:
 
 
 def batch_jacobian(arm: Arm, q) -> np.ndarray:
-    """EE Jacobians (2.3) per sample, shape (B, 6, n), world axes at the EE origin."""
+    """EE Jacobians (2.3) per sample, shape (B, 6, n), world axes at the EE origin (the arm's
+    model is rooted in the world)."""
     q = check_batch(arm, q, "q")
     out = np.empty((q.shape[0], 6, arm.nv))
     for i, qi in enumerate(q):
         out[i] = pin.computeFrameJacobian(arm.model, arm.data, qi, arm.ee_id, pin.LOCAL_WORLD_ALIGNED)
-    return np.einsum("ij,bjk->bik", np.kron(np.eye(2), arm.base.rotation), out)
+    return out
 
 
 def task_space_map(arm: Arm, q) -> TaskSpaceMap:

@@ -14,51 +14,47 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from coop_pin.model.arm import Arm
+from coop_pin.model.errors import InputError
+from coop_pin.model.perturbation import perturbed_arm
 from coop_pin.robust.batch import batch_inertia, batch_nonlinear
-
-BAD_SCALE = "{what} must be a non-negative relative error (float) or {n} positive factors; got {value!r}"
-BAD_PAYLOAD = "payload_mass must be >= 0 kg; got {value!r}"
-BAD_COM = "payload_com must be 3 coordinates (m, EE frame); got {value!r}"
-BAD_DIAGONAL = ("diagonal estimate needs 0 < B_m <= B_M (bounds of the eigenvalues of Lambda^-1); "
-                "got B_m={bm!r}, B_M={bM!r}")
 
 
 def _factors(scale, n: int, rng: np.random.Generator, what: str) -> np.ndarray:
-    """Per-body factors: None -> ones; float s -> uniform in [1 - s, 1 + s]; array -> as given."""
+    """Per-body factors: None -> ones; float s -> seeded uniform in [1 - s, 1 + s]; array -> as given."""
     if scale is None:
         return np.ones(n)
     arr = np.asarray(scale, dtype=float)
     if arr.ndim == 0:
         if not 0.0 <= arr < 1.0:
-            raise ValueError(BAD_SCALE.format(what=what, n=n, value=scale))
+            raise InputError(what, scale, f"a relative error in [0, 1) or {n} factors > 0")
         return rng.uniform(1.0 - arr, 1.0 + arr, n)
-    if arr.shape != (n,) or np.any(arr <= 0):
-        raise ValueError(BAD_SCALE.format(what=what, n=n, value=scale))
+    if arr.shape != (n,) or not np.all(arr > 0):
+        raise InputError(what, scale, f"a relative error in [0, 1) or {n} factors > 0")
     return arr
 
 
 def perturbed(arm: Arm, payload_mass: float = 0.0, payload_com=(0.0, 0.0, 0.0), link_mass_scale=None,
               link_inertia_scale=None, seed=None, name: str | None = None) -> Arm:
-    """A copy of ``arm`` whose Pinocchio inertias differ: the "true" robot of Lemma 3.
+    """A "true" robot of Lemma 3 drawn around the nominal ``arm``: seeded link errors and a payload.
+
+    The perturbation is :func:`coop_pin.model.perturbation.perturbed_arm`'s (its module
+    docstring gives the one meaning of the scales); this function draws the factors.
 
     Parameters
     ----------
     arm : Arm
-        Nominal arm; it is not modified (its ``pin.Model`` is copied).
+        Nominal arm; it is not modified.
     payload_mass : float
-        Point mass, kg, rigidly attached to the end effector; added to the inertia of the
-        EE frame's parent joint.
+        Point mass, kg, rigidly attached to the end effector.
     payload_com : array_like, shape (3,)
         Payload position in the **EE frame**, m.
     link_mass_scale, link_inertia_scale : float or array_like of shape (nbodies,), optional
-        Link (body) errors. A float ``s`` draws seeded factors uniform in ``[1 - s, 1 + s]``
-        per body; an array gives the factors. The mass factor scales mass and rotational
-        inertia about the COM together (same shape, other density), COM kept; the inertia
-        factor scales the rotational inertia about the COM only. Both keep every body
-        inertia physically valid (positive mass, triangle inequalities).
+        A float ``s`` in [0, 1) draws seeded factors uniform in ``[1 - s, 1 + s]`` per body
+        (mass factors first); an array gives the factors. They are ``perturbed_arm``'s
+        ``mass_scale`` (mass and rotational inertia about the COM together) and
+        ``inertia_scale`` (rotational inertia about the COM only).
     seed : int, optional
         Seed of the factors' generator.
 
@@ -67,25 +63,11 @@ def perturbed(arm: Arm, payload_mass: float = 0.0, payload_com=(0.0, 0.0, 0.0), 
     Arm
         Same base, EE frame, gravity and limits; ``name`` defaults to ``arm.name + "~"``.
     """
-    if not payload_mass >= 0.0:
-        raise ValueError(BAD_PAYLOAD.format(value=payload_mass))
-    com = np.asarray(payload_com, dtype=float)
-    if com.shape != (3,):
-        raise ValueError(BAD_COM.format(value=payload_com))
-    model = pin.Model(arm.model)
-    nb = model.njoints - 1
+    nb = arm.model.njoints - 1
     rng = np.random.default_rng(seed)
     fm = _factors(link_mass_scale, nb, rng, "link_mass_scale")
     fi = _factors(link_inertia_scale, nb, rng, "link_inertia_scale")
-    for j in range(1, model.njoints):
-        Y = model.inertias[j]
-        model.inertias[j] = pin.Inertia(fm[j - 1] * Y.mass, Y.lever.copy(), fm[j - 1] * fi[j - 1] * Y.inertia)
-    if payload_mass > 0.0:
-        frame = model.frames[arm.ee_id]
-        Y_ee = pin.Inertia(payload_mass, com, np.zeros((3, 3)))  # point mass, EE frame
-        model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + frame.placement.act(Y_ee)
-    return Arm(model, arm.base, arm.ee_frame, gravity=arm.gravity, name=name or arm.name + "~",
-               singular_tol=arm.singular_tol)
+    return perturbed_arm(arm, fm, fi, payload_mass, payload_com, name)
 
 
 class Estimate(ABC):
@@ -133,7 +115,9 @@ class DiagonalEstimate(Estimate):
     def from_bounds(cls, B_m: float, B_M: float, gamma_arm: Arm | None = None) -> "DiagonalEstimate":
         """The choice ``c = 2 / (B_M + B_m)`` for eigenvalue bounds of Lambda^-1 (1/(kg m^2))."""
         if not 0.0 < B_m <= B_M < np.inf:
-            raise ValueError(BAD_DIAGONAL.format(bm=B_m, bM=B_M))
+            if not B_m > 0.0:
+                raise InputError("B_m", B_m, "a lower eigenvalue bound of Lambda^-1 > 0, 1/(kg m^2)")
+            raise InputError("B_M", B_M, f"an upper eigenvalue bound of Lambda^-1 in [B_m = {B_m!r}, inf)")
         return cls(2.0 / (B_M + B_m), gamma_arm)
 
     def inertia(self, q):

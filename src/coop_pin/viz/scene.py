@@ -2,8 +2,8 @@
 
 Node tree (under ``/meshcat/<root>``, all placements in the world frame, z up)::
 
-    arm<i>/visuals/<geometry>     arm i's meshes (Pinocchio's MeshcatVisualizer); the node
-                                  ``arm<i>`` carries the arm's base placement ``wMb``
+    arm<i>/visuals/<geometry>     arm i's meshes (Pinocchio's MeshcatVisualizer), placed in the
+                                  world by the arm's world-rooted model (the base is in it)
     object                        box of ``system.object.box`` at ``wMo``
     wrenches/arm<i>/total         force part of h_i (on EE i, at the EE origin, world axes)
     wrenches/arm<i>/internal      force part of h_i^int, when given (3.10)
@@ -26,10 +26,8 @@ from meshcat.animation import Animation, AnimationFrameVisualizer
 from pinocchio.visualize import MeshcatVisualizer
 
 from coop_pin.dynamics.system import CooperativeSystem
+from coop_pin.model.errors import InputError
 
-WRENCH_SHAPE = "wrenches must have shape ({N}, 6) (one [f; t] per arm), got {shape}"
-Q_LENGTH = "q must hold {N} joint vectors (one per arm), got {n}"
-UNKNOWN_SETPOINT = "setpoint {name!r} was not added with add_setpoint(); known: {known}"
 _Y = np.array([0.0, 1.0, 0.0])
 
 
@@ -77,7 +75,6 @@ class SystemScene:
             viz = MeshcatVisualizer(arm.model, None, geom)
             viz.initViewer(viewer=vis)
             viz.loadViewerModel(rootNodeName=f"{root}/arm{i}")
-            vis[f"{root}/arm{i}"].set_transform(arm.base.homogeneous)
             self._arm_viz.append(viz)
         box = np.asarray(system.object.box, dtype=float)
         vis[f"{root}/object"].set_object(mg.Box(box), mg.MeshLambertMaterial(color=style.object_color))
@@ -127,15 +124,17 @@ class SystemScene:
 
     def _check_state(self, q, wrenches: dict, setpoints: dict) -> dict:
         """Validate a state before drawing anything; the given wrench arrays, shape (N, 6)."""
-        if len(q) != self.system.N:
-            raise ValueError(Q_LENGTH.format(N=self.system.N, n=len(q)))
+        N = self.system.N
+        if len(q) != N:
+            raise InputError("q", len(q), f"{N} joint vectors (one per arm)")
         forces = {kind: np.asarray(h, dtype=float) for kind, h in wrenches.items() if h is not None}
-        for h in forces.values():
-            if h.shape != (self.system.N, 6):
-                raise ValueError(WRENCH_SHAPE.format(N=self.system.N, shape=h.shape))
+        for kind, h in forces.items():
+            if h.shape != (N, 6):
+                name = "wrenches" if kind == "total" else kind
+                raise InputError(name, h.shape, f"shape ({N}, 6), one [f; t] per arm")
         unknown = [name for name in setpoints if name not in self._setpoints]
         if unknown:
-            raise KeyError(UNKNOWN_SETPOINT.format(name=unknown[0], known=self._setpoints))
+            raise InputError("setpoints", unknown[0], f"a setpoint added with add_setpoint(): one of {self._setpoints}")
         return forces
 
     def record(self, animation: Animation, frame: float, q, **state) -> None:
@@ -199,10 +198,10 @@ def scene_geometry(system: CooperativeSystem) -> list[pin.GeometryModel]:
     Returns
     -------
     list of pinocchio.GeometryModel
-        One per arm, placements in the arm's base frame as in ``arm.visual_model()``.
+        One per arm, placements as in ``arm.visual_model()`` (world-rooted).
     """
     models = [arm.visual_model() for arm in system.arms]
-    fixed = [_world_fixed(arm, m) for arm, m in zip(system.arms, models)]
+    fixed = [_world_fixed(m) for m in models]
     moving = [{(g.name, g.meshPath) for g in m.geometryObjects if g.parentJoint != 0} for m in models]
     out = []
     for i, model in enumerate(models):
@@ -220,8 +219,9 @@ def scene_geometry(system: CooperativeSystem) -> list[pin.GeometryModel]:
     return out
 
 
-def _world_fixed(arm, model: pin.GeometryModel) -> dict[tuple[str, str], pin.SE3]:
-    return {(g.name, g.meshPath): arm.base * g.placement for g in model.geometryObjects if g.parentJoint == 0}
+def _world_fixed(model: pin.GeometryModel) -> dict[tuple[str, str], pin.SE3]:
+    """World placements of the universe-fixed geometries of a world-rooted geometry model."""
+    return {(g.name, g.meshPath): g.placement for g in model.geometryObjects if g.parentJoint == 0}
 
 
 def _overlap(a: dict, b: dict, tol: float = 1e-9) -> bool:
