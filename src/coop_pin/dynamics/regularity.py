@@ -2,8 +2,9 @@
 
 Two tests of the same condition:
 
-- :func:`check_regular_arms`, exact: ``J_i J_i^T - tol_i^2 I`` has a Cholesky factor iff
-  ``sigma_min(J_i) > tol_i`` (one batched factorization, the failing arm is then located);
+- :func:`check_regular_arms`, exact: the one test of :func:`coop_pin.model.arm.check_regular_jacobians`
+  (a batched Cholesky factor of ``J_i J_i^T - tol_i^2 I`` exists iff ``sigma_min(J_i) > tol_i``)
+  with the stack's precomputed ``tol_i^2 I``;
 - :func:`regular_by_trace_bound`, a sufficient condition from what the Gauss solve computes
   anyway. With ``C_i = J_i Lambda_i^-1 J_i^T`` and ``x`` the left singular vector of
   ``sigma_min(J_i)``, ``lambda_min(C_i) <= x^T C_i x <= lambda_max(Lambda_i^-1) sigma_min^2``,
@@ -19,28 +20,17 @@ Two tests of the same condition:
 
 from __future__ import annotations
 
-import numpy as np
-
-from coop_pin.model.errors import SingularPoseError
+from coop_pin.model.arm import check_regular_jacobians
 from coop_pin.dynamics.stack import stack_for
 
 
 def check_regular_arms(system, J) -> None:
-    """Raise :class:`~coop_pin.model.arm.SingularPoseError` for the first arm with sigma_min(J_i) < singular_tol.
+    """Raise :class:`~coop_pin.model.errors.SingularPoseError` for the first arm with sigma_min(J_i) < singular_tol.
 
-    ``J`` : ndarray, shape (N, 6, n) (zero padding does not change the singular values).
+    ``J`` : ndarray, shape (N, 6, n), world axes (zero padding does not change the singular values).
     """
     stack = stack_for(system)
-    JJt = J @ J.transpose(0, 2, 1)
-    try:
-        np.linalg.cholesky(JJt - stack.singular_shift)     # exists iff every sigma_min(J_i) > tol_i
-        return
-    except np.linalg.LinAlgError:
-        pass
-    for i, A in enumerate(JJt):
-        sigma_min = float(np.sqrt(max(np.linalg.eigvalsh(A)[0], 0.0)))
-        if sigma_min < stack.singular_tol[i]:
-            raise SingularPoseError(system.arms[i].name, sigma_min, float(stack.singular_tol[i]))
+    check_regular_jacobians(J, stack.singular_tol, (arm.name for arm in system.arms), stack.singular_shift)
 
 
 def regular_by_trace_bound(stack, M, Lambda_inv) -> bool:
