@@ -11,6 +11,7 @@ from scipy.linalg import block_diag
 from analysis_strategies import geometries, random_spd
 from coop_pin.analysis import (apparent_dynamics, commutation_residual, coriolis_matrix,
                                moore_penrose, spring_potential, stiffness_wrench)
+from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import constraint_matrix, constraint_vector
 from coop_pin.model.spatial import skew, transport_twist
 
@@ -262,11 +263,7 @@ def test_commutation_holds_and_fails():
 
 
 def test_bad_input_is_named():
-    with pytest.raises(ValueError, match=r"m must be strictly positive; got \[10. -1.\]"):
-        apparent_dynamics(EXPERIMENT_R, **{**EXPERIMENT, "m": [10.0, -1.0]})
-    with pytest.raises(ValueError, match=r"J has shape \(2, 3\); expected \(2, 3, 3\)"):
-        apparent_dynamics(EXPERIMENT_R, **{**EXPERIMENT, "J": np.ones((2, 3))})
-    with pytest.raises(ValueError, match=r"kappa has shape \(3,\); expected \(2,\)"):
-        apparent_dynamics(EXPERIMENT_R, **{**EXPERIMENT, "kappa": [1.0, 1.0, 1.0]})
-    with pytest.raises(ValueError, match=r"m_o must be strictly positive; got 0.0"):
-        apparent_dynamics(EXPERIMENT_R, **{**EXPERIMENT, "m_o": 0.0})
+    for name, bad in (("m", [10.0, -1.0]), ("J", np.ones((2, 3))), ("kappa", [1.0, 1.0, 1.0]), ("m_o", 0.0)):
+        with pytest.raises(InputError) as err:
+            apparent_dynamics(EXPERIMENT_R, **{**EXPERIMENT, name: bad})
+        assert err.value.name == name and np.array_equal(err.value.value, bad), name

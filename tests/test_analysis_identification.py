@@ -6,10 +6,11 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from coop_pin.analysis import apparent_dynamics
-from coop_pin.analysis.identification import (NOT_UNIFORM, fit_coupled_impedance, fit_object_impedance,
+from coop_pin.analysis.identification import (fit_coupled_impedance, fit_object_impedance,
                                               fit_second_order, push_disturbance)
 from test_analysis_stability import asymmetric_model
 from coop_pin.analysis.task_space_model import experiment_3_4_1, simulate_task_space
+from coop_pin.model.errors import InputError
 
 DT = 0.004           # s; the experiment sampled at 1 ms, the fit is exact for any ZOH step
 NOMINAL_TOL = 0.05   # issue 5: within 5 % without noise
@@ -109,9 +110,15 @@ def test_coupled_fit_on_an_asymmetric_grasp():
 
 def test_bad_input_is_named():
     t = np.array([0.0, 0.1, 0.2, 0.4] + [0.5 + 0.1 * i for i in range(10)])
-    with pytest.raises(ValueError, match=NOT_UNIFORM.split(";")[0]):
+    with pytest.raises(InputError) as err:
         fit_second_order(t, np.zeros(len(t)), np.zeros(len(t)))
-    with pytest.raises(ValueError, match=r"y has shape \(5,\); expected \(20,\)"):
+    assert err.value.name == "t" and np.array_equal(err.value.value, t), "non-uniform steps"
+    with pytest.raises(InputError) as err:
+        fit_second_order(np.arange(5.0), np.zeros(5), np.zeros(5))
+    assert err.value.name == "t" and len(err.value.value) == 5, "too short a record"
+    with pytest.raises(InputError) as err:
         fit_second_order(np.arange(20.0), np.zeros(20), np.zeros(5))
-    with pytest.raises(ValueError, match=r"wrench has shape \(20, 3\); expected \(20, 6\)"):
+    assert err.value.name == "y" and err.value.value.shape == (5,)
+    with pytest.raises(InputError) as err:
         fit_object_impedance(np.arange(20.0), np.zeros((20, 3)), np.zeros((20, 6)))
+    assert err.value.name == "wrench" and err.value.value.shape == (20, 3)

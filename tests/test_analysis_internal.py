@@ -9,6 +9,7 @@ from scipy.linalg import block_diag, null_space
 from analysis_strategies import ee_inertias, geometries
 from coop_pin.analysis import classical_internal_wrenches, internal_wrenches
 from coop_pin.analysis.internal import NOT_RIGHT_INVERSE
+from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import (constraint_matrix, constraint_vector, grasp_matrix,
                             relative_constraint_matrix, relative_constraint_vector)
 
@@ -120,11 +121,11 @@ def test_example_2_squeeze():
 def test_bad_input_is_named():
     r = np.zeros((2, 3))
     M = np.tile(np.eye(6), (2, 1, 1))
-    with pytest.raises(ValueError, match=r"xdd_cmd has shape \(6,\); expected \(12,\)"):
-        internal_wrenches(r, M, np.zeros(6), np.zeros(3))
-    with pytest.raises(ValueError, match=r"M\[1\] must be symmetric positive definite"):
-        internal_wrenches(r, np.stack([np.eye(6), -np.eye(6)]), np.zeros(12), np.zeros(3))
-    with pytest.raises(ValueError, match="r has shape"):
-        internal_wrenches(np.zeros((2, 2)), M, np.zeros(12), np.zeros(3))
+    for args, name in (((r, M, np.zeros(6), np.zeros(3)), "xdd_cmd"),                   # (6N,) = (12,)
+                       ((r, np.stack([np.eye(6), -np.eye(6)]), np.zeros(12), np.zeros(3)), "M[1]"),  # not SPD
+                       ((np.zeros((2, 2)), M, np.zeros(12), np.zeros(3)), "r")):           # (N, 3)
+        with pytest.raises(InputError) as err:
+            internal_wrenches(*args)
+        assert err.value.name == name
     with pytest.raises(ValueError, match=NOT_RIGHT_INVERSE.split(":")[0]):
         classical_internal_wrenches(r, np.zeros(12), G_plus=np.zeros((12, 6)))

@@ -12,6 +12,7 @@ from analysis_strategies import geometries, random_spd
 from coop_pin.analysis import (balancing_weights, classical_internal_wrenches, internal_wrenches,
                                load_distribution, moore_penrose, weighted_centre)
 from coop_pin.analysis.load_distribution import NO_BALANCING_WEIGHTS
+from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_matrix
 from coop_pin.model.spatial import skew
 
@@ -125,9 +126,11 @@ def test_bad_input_is_named():
     r, J = np.array([[0.0, -0.4, 0], [0.0, 0.5, 0]]), np.tile(np.eye(3), (2, 1, 1))
     with pytest.raises(ValueError, match=r"condition \(3.20\) violated: \|sum_i m\*_i r_i\| = 1.000e-01"):
         load_distribution(r, [1.0, 1.0], J)
-    with pytest.raises(ValueError, match=r"m_star must be strictly positive; got \[ 1. -1.\]"):
+    with pytest.raises(InputError) as err:
         load_distribution(r, [1.0, -1.0], J)
-    with pytest.raises(ValueError, match=r"J_star has shape \(2, 3\); expected \(2, 3, 3\)"):
+    assert err.value.name == "m_star" and np.array_equal(err.value.value, [1.0, -1.0])
+    with pytest.raises(InputError) as err:
         load_distribution(r, [1.0, 1.0], np.ones((2, 3)))
+    assert err.value.name == "J_star" and err.value.value.shape == (2, 3)
     with pytest.raises(ValueError, match=re.escape(NO_BALANCING_WEIGHTS.split("{")[0])):
         balancing_weights(np.array([[1.0, 0, 0], [2.0, 1.0, 0], [1.5, -1.0, 0]]))

@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.model.spatial import quat_wxyz, skew
-from coop_pin.analysis import _validate as check
+from coop_pin.model import checks as check
 
 
 @dataclass(frozen=True)

@@ -17,11 +17,12 @@ from scipy.optimize import least_squares
 from scipy.linalg import expm
 from scipy.signal import butter, lfilter, savgol_filter, sosfilt, sosfiltfilt
 
-from coop_pin.analysis import _validate as check
 from coop_pin.analysis.apparent import ApparentDynamics
+from coop_pin.model import checks as check
+from coop_pin.model.errors import InputError
 
-NOT_UNIFORM = "sample times must be uniform and increasing; steps range over [{lo:.3e}, {hi:.3e}] s"
-TOO_SHORT = "a record needs at least {n} samples; got {got}"
+MIN_SAMPLES = 10  # shortest record fitted
+UNIFORM_RTOL = 1e-9  # sample steps may differ by this fraction of their mean
 FD_STEP = 1e-6  # relative Jacobian step on log-parameters; the default (1e-8) is lost in round-off at kHz rates
 MASS_STARTS = np.log([1.0, 10.0, 100.0])  # multi-start factors on the equation-error mass (noise biases it low)
 
@@ -69,12 +70,14 @@ class ImpedanceFit:
 
 
 def _dt(t) -> float:
+    """The sample step (s) of uniform, increasing times ``t`` (T,), T >= :data:`MIN_SAMPLES`."""
     t = check.array("t", t, (None,))
-    if len(t) < 10:
-        raise ValueError(TOO_SHORT.format(n=10, got=len(t)))
+    expected = f"at least {MIN_SAMPLES} uniformly spaced, increasing sample times (s)"
+    if len(t) < MIN_SAMPLES:
+        raise InputError("t", t, expected)
     steps = np.diff(t)
-    if steps.min() <= 0 or steps.max() - steps.min() > 1e-9 * steps.mean():
-        raise ValueError(NOT_UNIFORM.format(lo=steps.min(), hi=steps.max()))
+    if steps.min() <= 0 or steps.max() - steps.min() > UNIFORM_RTOL * steps.mean():
+        raise InputError("t", t, expected)
     return float(steps.mean())
 
 

@@ -12,7 +12,7 @@ import numpy as np
 from scipy.linalg import block_diag, cho_factor, cho_solve
 
 from coop_pin.model.grasp import grasp_matrix, relative_constraint_matrix, relative_constraint_vector
-from coop_pin.analysis import _validate as check
+from coop_pin.model import checks as check
 
 NOT_RIGHT_INVERSE = "G_plus is not a right inverse of G: max |G G_plus - I| = {err:.2e} > {tol:.0e}"
 RIGHT_INVERSE_TOL = 1e-9

@@ -15,7 +15,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from coop_pin.model.spatial import skew
-from coop_pin.analysis import _validate as check
+from coop_pin.model import checks as check
 
 NOT_BALANCED = ("condition (3.20) violated: |sum_i m*_i r_i| = {err:.3e} kg m > {thr:.1e} kg m; "
                 "move the frame origin to weighted_centre(r, m_star) = {c} or choose weights "

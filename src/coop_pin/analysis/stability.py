@@ -13,7 +13,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from coop_pin.model.spatial import skew
-from coop_pin.analysis import _validate as check
+from coop_pin.model import checks as check
 from coop_pin.analysis.apparent import ApparentDynamics
 from coop_pin.analysis.task_space_model import TaskSpaceTrajectory
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.analysis import _validate as check
+from coop_pin.model import checks as check
 from coop_pin.model.spatial import skew
 from coop_pin.analysis.apparent import ApparentDynamics, apparent_dynamics
 

@@ -20,7 +20,7 @@ from coop_pin.control.task_run import LoopSettings, make_controllers
 from coop_pin.control.loop import ForceTorqueSensor, LoopResult, run_closed_loop
 from coop_pin.sim.simulator import Simulator
 from coop_pin.control.tasks import make_task
-from coop_pin.analysis import _validate as check
+from coop_pin.model import checks as check
 
 
 @dataclass(frozen=True)

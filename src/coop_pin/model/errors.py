@@ -13,8 +13,13 @@ fields (``err.name``, ``err.value``, ``err.path``, ``err.key``), never the wordi
   M^Lambda (2.10) does not exist; carries ``arm``, ``sigma_min`` and ``tol``.
 - :class:`UnreachableGraspError` (also a ``ValueError``): IK cannot put an EE on its grasp;
   carries ``index``, ``arm`` and ``residual``.
+- :class:`UnreachableTaskError` (also a ``ValueError``): an object task leaves the arms' reach
+  along its path; carries ``task``, ``t``, ``position``, ``index``, ``arm`` and ``residual`` (IK)
+  or ``sigma_min`` (near a singularity).
 - :class:`DriftError` (also a ``RuntimeError``): a simulation left the constraint manifold or
   diverged; carries ``t`` and ``residual``.
+- :class:`ServerStartError` (also a ``RuntimeError``): the meshcat server process did not come
+  up; carries ``returncode`` (None: it stayed silent and was killed), ``stderr``, ``timeout``.
 """
 
 from __future__ import annotations
@@ -27,9 +32,10 @@ class CoopPinError(Exception):
 
 
 def _show(value) -> str:
-    """Short ``repr`` of a value for a message (arrays abbreviated)."""
+    """Short ``repr`` of a value for a message (arrays abbreviated, with their shape)."""
     if isinstance(value, np.ndarray):
-        return np.array2string(value, precision=4, threshold=12)
+        text = np.array2string(value, precision=4, threshold=12)
+        return text if value.ndim == 0 else f"{text} (shape {value.shape})"
     text = repr(value)
     return text if len(text) <= 200 else text[:197] + "..."
 
@@ -91,9 +97,59 @@ class UnreachableGraspError(CoopPinError, ValueError):
         self.index, self.arm, self.residual, self.tol = index, arm, float(residual), float(tol)
 
 
+class UnreachableTaskError(CoopPinError, ValueError):
+    """Object task ``task`` leaves the arms' reach at time ``t``: arm ``index`` (``arm``) cannot
+    reach its grasp there (``residual`` > ``tol``, inverse kinematics), or it comes near a
+    singularity (``sigma_min`` < ``tol``).
+
+    Attributes
+    ----------
+    task : str
+    t : float                       s
+    position : ndarray, shape (3,)  desired object COM, world axes, m
+    index : int                     the arm, 0-based
+    arm : str                       its name
+    tol : float                     IK tolerance (m, rad) or the smallest sigma_min(J) accepted
+    residual : float or None        the IK residual, when the grasp is out of reach
+    sigma_min : float or None       sigma_min(J) of the arm, when it is near a singularity
+    """
+
+    def __init__(self, task: str, t: float, position, index: int, arm: str, tol: float,
+                 residual: float | None = None, sigma_min: float | None = None):
+        position = np.asarray(position, dtype=float)
+        why = (f"cannot reach its grasp: IK residual {residual:.2e} > {tol:.0e}" if sigma_min is None
+               else f"is near a singularity: sigma_min(J) = {sigma_min:.3g} < {tol:g}")
+        super().__init__(f"task {task!r} is not reachable: at t = {t:.3f} s (object at "
+                         f"{np.array2string(position, precision=3)}) arm {index} ({arm!r}) {why}")
+        self.task, self.t, self.position, self.index, self.arm = task, float(t), position, index, arm
+        self.tol, self.residual, self.sigma_min = float(tol), residual, sigma_min
+
+
 class DriftError(CoopPinError, RuntimeError):
     """A simulation left the admissible band: ``residual`` exceeded ``tol`` (or was not finite) at ``t``."""
 
     def __init__(self, t: float, residual: float, tol: float, what: str = "grasp residual"):
         super().__init__(f"{what} {residual:.3e} exceeds {tol:.1e} at t = {t:.4f} s")
         self.t, self.residual, self.tol, self.what = float(t), float(residual), float(tol), what
+
+
+class ServerStartError(CoopPinError, RuntimeError):
+    """The meshcat server process did not announce its URLs.
+
+    Attributes
+    ----------
+    returncode : int or None
+        Its exit code, or None when it stayed silent for ``timeout`` s and was killed.
+    stderr : str
+        The end of what it wrote to stderr (empty when it was killed silent).
+    timeout : float
+        The start-up limit, s.
+    """
+
+    def __init__(self, returncode: int | None, stderr: str, timeout: float):
+        if returncode is None:
+            text = f"the meshcat server did not announce its URLs within {timeout:g} s; it was killed"
+        else:
+            text = f"the meshcat server exited before announcing its URLs (exit code {returncode}): {stderr}"
+        super().__init__(text)
+        self.returncode, self.stderr, self.timeout = returncode, stderr, float(timeout)
