@@ -11,8 +11,7 @@ import pinocchio as pin
 import pytest
 from scipy.linalg import block_diag
 
-from coop_pin.model.errors import SingularPoseError
-from coop_pin.dynamics.solve import BAD_BAUMGARTE, NON_FINITE, UNKNOWN_METHOD, WRONG_COUNT
+from coop_pin.model.errors import InputError, SingularPoseError
 from coop_pin.dynamics import (chain_terms,
                                constrained_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1)
 from coop_pin.model.grasp import constraint_matrix, constraint_vector, grasp_matrix
@@ -136,26 +135,23 @@ def test_singular_arm_pose_raises(method):
         constrained_dynamics(system, q, zeros, zeros, method=method)
 
 
-def test_bad_input_is_rejected_with_clear_messages():
+def test_bad_input_is_rejected_with_the_offending_argument_named():
     system = load_scenario(ROBOTS / "dual_panda_beam.toml")
     z = [np.zeros(7)] * 2
-    with pytest.raises(ValueError, match="unknown method 'rk'"):
-        system.constrained_dynamics(system.q0, z, z, method="rk")
-    assert "expected one of" in UNKNOWN_METHOD
-    with pytest.raises(ValueError) as e:
-        system.constrained_dynamics(system.q0, z[:1], z)
-    assert str(e.value) == WRONG_COUNT.format(name="v", got=1, N=2)
-    with pytest.raises(ValueError, match=r"v\[1\] has shape \(6,\); expected \(7,\)"):
-        system.constrained_dynamics(system.q0, [z[0], np.zeros(6)], z)
     bad_v = [np.zeros(7), np.array([0, 0, np.nan, 0, 0, 0, 0])]
-    with pytest.raises(ValueError) as e:
-        system.constrained_dynamics(system.q0, bad_v, z)
-    assert str(e.value) == NON_FINITE.format(name="v", i=1, arm="panda", value=bad_v[1])
-    with pytest.raises(ValueError, match=r"q\[0\] has shape \(7, 1\)"):
-        system.constrained_dynamics([system.q0[0][:, None], system.q0[1]], z, z)
-    with pytest.raises(ValueError) as e:
-        system.constrained_dynamics(system.q0, z, z, baumgarte=(-1.0, 2.0))
-    assert str(e.value) == BAD_BAUMGARTE.format(value=(-1.0, 2.0))
+    cases = [(dict(method="rk"), "method", "rk"),
+             (dict(v=z[:1]), "v", z[:1]),                                  # one array per arm
+             (dict(v=[z[0], np.zeros(6)]), "v[1]", np.zeros(6)),           # arm 1 has 7 joints
+             (dict(v=bad_v), "v[1]", bad_v[1]),                            # not finite
+             (dict(q=[system.q0[0][:, None], system.q0[1]]), "q[0]", system.q0[0][:, None]),
+             (dict(baumgarte=(-1.0, 2.0)), "baumgarte", (-1.0, 2.0))]
+    for change, name, value in cases:
+        args = {"q": system.q0, "v": z, "tau": z, **change}
+        with pytest.raises(InputError) as err:
+            system.constrained_dynamics(**args)
+        got = err.value.value
+        assert err.value.name == name, change
+        assert got == value if isinstance(value, str) else np.array_equal(got, value, equal_nan=True), change
 
 
 def test_arms_with_different_joint_counts_agree():

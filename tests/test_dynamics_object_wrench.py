@@ -8,9 +8,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.model.errors import SingularPoseError
+from coop_pin.model.errors import InputError, SingularPoseError
 from coop_pin.dynamics import constrained_dynamics, stack_for
-from coop_pin.dynamics.solve import BAD_OBJECT_WRENCH
 from coop_pin.dynamics.pinocchio_ref import chain_for
 from coop_pin.dynamics.regularity import regular_by_trace_bound
 from coop_pin.dynamics.terms import grasp_blocks_and_bias
@@ -104,9 +103,9 @@ def test_bad_object_wrench_is_rejected():
     system = load_scenario(ROBOTS / "dual_panda_beam.toml")
     z = [np.zeros(7)] * 2
     for bad in (np.zeros(5), [0, 0, np.inf, 0, 0, 0], "push"):
-        with pytest.raises(ValueError) as e:
+        with pytest.raises(InputError) as e:
             system.constrained_dynamics(system.q0, z, z, object_wrench=bad)
-        assert str(e.value) == BAD_OBJECT_WRENCH.format(value=bad)
+        assert e.value.name == "object_wrench" and e.value.value is bad
 
 
 def test_trace_bound_never_accepts_a_singular_arm_and_gauss_raises_exactly_at_singular_poses():

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coop_pin.dynamics.solve import (BAD_BAUMGARTE, BAD_OBJECT_WRENCH, NON_FINITE, WRONG_COUNT, WRONG_SHAPE,
-                               constrained_dynamics)
+from coop_pin.dynamics.solve import constrained_dynamics
 from coop_pin.dynamics.system import load_scenario
+from coop_pin.model.errors import InputError
 from coop_pin.sim.simulator import Simulator
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
@@ -91,24 +91,24 @@ def test_step_rejects_bad_input_like_constrained_dynamics(system, method):
     z = [np.zeros(7)] * 2
     sim = Simulator(system, method=method, integrator="euler", check_regular=False)
     bad_v = [np.zeros(7), np.array([0, 0, np.nan, 0, 0, 0, 0])]
-    cases = [((system.q0, z[:1], z), WRONG_COUNT.format(name="v", got=1, N=2)),
-             ((system.q0, [z[0], np.zeros(6)], z), WRONG_SHAPE.format(name="v", i=1, shape=(6,), n=7, arm="panda")),
-             ((system.q0, bad_v, z), NON_FINITE.format(name="v", i=1, arm="panda", value=bad_v[1])),
-             ((system.q0, z, [z[0], np.full(7, np.inf)]),
-              NON_FINITE.format(name="tau", i=1, arm="panda", value=np.full(7, np.inf)))]
-    for args, msg in cases:
-        with pytest.raises(ValueError) as e:
+    cases = [((system.q0, z[:1], z), "v"),                          # one array per arm
+             ((system.q0, [z[0], np.zeros(6)], z), "v[1]"),         # arm 1 has 7 joints
+             ((system.q0, bad_v, z), "v[1]"),
+             ((system.q0, z, [z[0], np.full(7, np.inf)]), "tau[1]")]
+    for args, name in cases:
+        with pytest.raises(InputError) as e:
             sim.step(*args, 1e-3)
-        assert str(e.value) == msg
+        assert e.value.name == name
         assert sim.t == 0.0, "the clock must not advance on bad input"
 
 
 def test_bad_gains_and_wrench_values_are_rejected(system):
-    with pytest.raises(ValueError) as e:
+    with pytest.raises(InputError) as e:
         Simulator(system, baumgarte=(-1.0, 2.0))
-    assert str(e.value) == BAD_BAUMGARTE.format(value=(-1.0, 2.0)), "checked at construction"
+    assert (e.value.name, e.value.value) == ("baumgarte", (-1.0, 2.0)), "checked at construction"
     z = [np.zeros(7)] * 2
     sim = Simulator(system, method="pinocchio", object_wrench=lambda t: np.zeros(3))
-    with pytest.raises(ValueError) as e:
+    with pytest.raises(InputError) as e:
         sim.step(system.q0, z, z, 1e-3)
-    assert str(e.value) == BAD_OBJECT_WRENCH.format(value=np.zeros(3)), "a callable's value is checked every step"
+    assert e.value.name == "object_wrench" and np.array_equal(e.value.value, np.zeros(3)), \
+        "a callable's value is checked every step"

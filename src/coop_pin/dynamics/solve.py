@@ -22,14 +22,10 @@ from coop_pin.dynamics.records import ConstrainedDynamics
 from coop_pin.dynamics.regularity import check_regular_arms
 from coop_pin.dynamics.stack import stack_for
 from coop_pin.dynamics.terms import chain_terms
+from coop_pin.model import checks as check
+from coop_pin.model.errors import InputError
 
 METHODS = ("gauss", "kkt", "pinocchio")
-UNKNOWN_METHOD = "unknown method {method!r}; expected one of {methods}"
-WRONG_COUNT = "{name} has {got} entries; expected one array per arm (N = {N})"
-WRONG_SHAPE = "{name}[{i}] has shape {shape}; expected ({n},) for arm {i} ({arm!r})"
-NON_FINITE = "{name}[{i}] of arm {i} ({arm!r}) is not finite: {value}"
-BAD_BAUMGARTE = "baumgarte must be None or (alpha, beta) with finite alpha, beta >= 0; got {value!r}"
-BAD_OBJECT_WRENCH = "object_wrench must be None or a finite (6,) array [f; t] (N, N m); got {value!r}"
 
 def constrained_dynamics(system, q, v, tau, method: str = "gauss", baumgarte=None, check_regular: bool = True,
                          object_wrench=None) -> ConstrainedDynamics:
@@ -61,9 +57,14 @@ def constrained_dynamics(system, q, v, tau, method: str = "gauss", baumgarte=Non
     Returns
     -------
     ConstrainedDynamics
+
+    Raises
+    ------
+    InputError
+        For an unknown ``method`` or a malformed argument (``name`` says which: ``"v"``,
+        ``"tau[1]"``, ``"baumgarte"``, ``"object_wrench"``).
     """
-    if method not in METHODS:
-        raise ValueError(UNKNOWN_METHOD.format(method=method, methods=METHODS))
+    check.one_of("method", method, METHODS)
     stack = stack_for(system)
     Q, V, T = stacked_inputs(system, q, v, tau, stack.nv)
     return stacked_dynamics(system, Q, V, T, method, check_baumgarte(baumgarte), check_regular,
@@ -93,9 +94,10 @@ def stacked_dynamics(system, Q, V, T, method, baumgarte, check_regular, object_w
 
 
 def stacked_inputs(system, q, v, tau, nv=None):
-    """Per-arm ``q, v, tau`` (lists of (nv_i,)) -> three float vectors of length sum(nv), or a
-    clear error (:data:`WRONG_COUNT`, :data:`WRONG_SHAPE`, :data:`NON_FINITE`). ``nv``: the
-    list of the arms' ``nv`` if the caller holds it (else read from the cached stack)."""
+    """Per-arm ``q, v, tau`` (lists of (nv_i,)) -> three float vectors of length sum(nv), or an
+    :class:`~coop_pin.model.errors.InputError` naming the list (``"v"``: not one entry per arm)
+    or the entry (``"v[1]"``: wrong shape or not finite). ``nv``: the list of the arms' ``nv``
+    if the caller holds it (else read from the cached stack)."""
     return _stacked(system, stack_for(system).nv if nv is None else nv, q, v, tau)
 
 
@@ -103,7 +105,7 @@ def _stacked(system, nv, q, v, tau):
     """Per-arm arrays -> three float vectors of length sum(nv), with clear errors for bad input."""
     for x, name in ((q, "q"), (v, "v"), (tau, "tau")):
         if len(x) != system.N:
-            raise ValueError(WRONG_COUNT.format(name=name, got=len(x), N=system.N))
+            raise InputError(name, x, f"one array per arm (N = {system.N})")
     try:
         flat = np.concatenate([*q, *v, *tau])
         ok = flat.ndim == 1 and list(map(len, q)) == nv and list(map(len, v)) == nv and list(map(len, tau)) == nv
@@ -124,34 +126,34 @@ def _split3(flat):
 
 
 def _check_per_arm(system, x, name) -> None:
+    """Only on the error path: find the first entry ``x[i]`` that is not a finite (nv_i,) array."""
     for i, (arm, xi) in enumerate(zip(system.arms, x)):
-        if np.shape(xi) != (arm.nv,):
-            raise ValueError(WRONG_SHAPE.format(name=name, i=i, shape=np.shape(xi), n=arm.nv, arm=arm.name))
-        if not np.isfinite(np.asarray(xi, dtype=float)).all():
-            raise ValueError(NON_FINITE.format(name=name, i=i, arm=arm.name, value=np.asarray(xi)))
+        check.array(f"{name}[{i}]", xi, (arm.nv,))
 
 
 def check_baumgarte(value):
-    """``None`` or ``(alpha, beta)`` as floats, or :data:`BAD_BAUMGARTE`."""
+    """``None`` or ``(alpha, beta)`` as floats; else :class:`~coop_pin.model.errors.InputError`."""
     if value is None:
         return None
     try:
         alpha, beta = (float(x) for x in value)
+        ok = np.isfinite(alpha) and np.isfinite(beta) and alpha >= 0 and beta >= 0
     except (TypeError, ValueError):
-        raise ValueError(BAD_BAUMGARTE.format(value=value)) from None
-    if not (np.isfinite(alpha) and np.isfinite(beta) and alpha >= 0 and beta >= 0):
-        raise ValueError(BAD_BAUMGARTE.format(value=value))
+        ok = False
+    if not ok:
+        raise InputError("baumgarte", value, "None or (alpha, beta) with finite alpha, beta >= 0 (1/s, 1/s^2)")
     return alpha, beta
 
 
 def check_object_wrench(value):
-    """``None`` or a finite (6,) float array, or :data:`BAD_OBJECT_WRENCH`."""
+    """``None`` or a finite (6,) float array; else :class:`~coop_pin.model.errors.InputError`."""
     if value is None:
         return None
     try:
         w = np.asarray(value, dtype=float)
+        ok = w.shape == (6,) and np.isfinite(w).all()
     except (TypeError, ValueError):
-        raise ValueError(BAD_OBJECT_WRENCH.format(value=value)) from None
-    if w.shape != (6,) or not np.isfinite(w).all():
-        raise ValueError(BAD_OBJECT_WRENCH.format(value=value))
+        ok = False
+    if not ok:
+        raise InputError("object_wrench", value, "None or a finite (6,) array [f; t] (N, N m)")
     return w
