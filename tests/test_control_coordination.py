@@ -15,8 +15,8 @@ import pytest
 from coop_pin.control import ObjectCoordinator, desired_object_wrench, internal_wrench_command, distribute_object_wrench
 from coop_pin.model.grasp import grasp_matrix
 from coop_pin.model.system import RigidObject
-from coop_pin.control.tasks import (BAD_TASK_DURATION, TASKS, UNKNOWN_TASK, ObjectSetpoint, check_reachable, make_task,
-                            quintic)
+from coop_pin.control.tasks import ObjectSetpoint, check_reachable, make_task, quintic
+from coop_pin.model.errors import InputError, UnreachableTaskError
 
 ALG_TOL = 1e-9
 FD_H = 1e-5
@@ -66,8 +66,9 @@ def test_internal_wrench_command_is_internal_and_squeezes():
     assert np.allclose(grasp_matrix(r) @ h.ravel(), 0, atol=ALG_TOL), "A^T z must lie in Ker(G) (3.12)"
     assert h[1, :3] @ e == pytest.approx(10.0) and h[0, :3] @ e == pytest.approx(-10.0), "z > 0 squeezes"
     assert np.allclose(h[:, 3:], 0, atol=ALG_TOL), "a pure squeeze along the beam needs no torques"
-    with pytest.raises(ValueError, match=r"expected \(6 \(N - 1\),\)"):
+    with pytest.raises(InputError) as err:
         internal_wrench_command(r, np.zeros(5))
+    assert err.value.name == "z" and err.value.value.shape == (5,), "z needs 6 (N - 1) = 6 entries"
 
 
 @pytest.fixture(scope="module")
@@ -147,17 +148,26 @@ def test_lift_task_end_pose():
     assert np.allclose(task(10.0).twist, 0) and np.allclose(task(0.0).acceleration, 0)
 
 
-def test_task_errors_are_clear():
-    with pytest.raises(ValueError) as e:
-        make_task("fly", pin.SE3.Identity())
-    assert str(e.value) == UNKNOWN_TASK.format(name="fly", known=", ".join(sorted(TASKS)))
-    with pytest.raises(ValueError) as e:
-        make_task("lift", pin.SE3.Identity(), T=0.0)
-    assert str(e.value) == BAD_TASK_DURATION.format(value=0.0)
+def test_task_errors_name_the_argument():
+    for name, kwargs, field, value in (("fly", {}, "name", "fly"), ("lift", dict(T=0.0), "T", 0.0),
+                                       ("lift", dict(T=float("inf")), "T", float("inf")),
+                                       ("lift", dict(axis=(0.0, 0.0, 0.0)), "axis", (0.0, 0.0, 0.0)),
+                                       ("lift", dict(axis=(1.0, 0.0)), "axis", (1.0, 0.0))):
+        with pytest.raises(InputError) as e:
+            make_task(name, pin.SE3.Identity(), **kwargs)
+        assert e.value.name == field and np.array_equal(e.value.value, value), (name, kwargs)
 
 
 def test_unreachable_task_is_reported_before_simulation(systems):
     system = systems["dual_panda_beam"]
     task = make_task("lift", system.object_pose0, delta=(0.0, 0.0, 1.5))
-    with pytest.raises(ValueError, match=r"task 'lift' is not reachable: at t = .* s \(object at"):
+    with pytest.raises(UnreachableTaskError) as e:
         check_reachable(system, task, samples=6)
+    assert e.value.task == "lift" and 0.0 < e.value.t <= task.T
+    assert np.allclose(e.value.position, task(e.value.t).pose.translation), "where the object was asked to be"
+    arm = system.arms[e.value.index]
+    assert e.value.arm == arm.name
+    if e.value.sigma_min is None:            # inverse kinematics failed
+        assert e.value.residual > e.value.tol
+    else:                                    # reached, but too close to a singularity
+        assert e.value.sigma_min < e.value.tol

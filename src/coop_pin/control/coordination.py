@@ -22,13 +22,11 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
+from coop_pin.model import checks as check
 from coop_pin.model.grasp import grasp_matrix, relative_constraint_matrix
 from coop_pin.model.system import RigidObject
 from coop_pin.control.tasks import ObjectSetpoint
 from coop_pin.control.signals import ArmSetpoint
-
-BAD_Z = "internal wrench command z has shape {shape}; expected (6 (N - 1),) = ({n},)"
-NOT_STARTED = "call ObjectCoordinator.start(ee_poses0) with the arms' initial EE poses first"
 
 
 def desired_object_wrench(obj: RigidObject, sp: ObjectSetpoint, gravity) -> np.ndarray:
@@ -71,10 +69,7 @@ def internal_wrench_command(r: np.ndarray, z: np.ndarray) -> np.ndarray:
     end effectors apart) and pulls it apart for f < 0.
     """
     A = relative_constraint_matrix(r)
-    z = np.asarray(z, dtype=float)
-    if z.shape != (A.shape[0],):
-        raise ValueError(BAD_Z.format(shape=z.shape, n=A.shape[0]))
-    return (A.T @ z).reshape(-1, 6)
+    return (A.T @ check.array("z", z, (A.shape[0],))).reshape(-1, 6)
 
 
 class ObjectCoordinator:
@@ -100,9 +95,7 @@ class ObjectCoordinator:
         self.task, self.object, self.gravity, self.inverse = task, obj, np.asarray(gravity, float), inverse
         self.o_r = np.array([g.translation for g in grasps])
         self.N = len(self.o_r)
-        self.z = None if z is None else np.asarray(z, dtype=float)
-        if self.z is not None and self.z.shape != (6 * (self.N - 1),):
-            raise ValueError(BAD_Z.format(shape=self.z.shape, n=6 * (self.N - 1)))
+        self.z = None if z is None else check.array("z", z, (6 * (self.N - 1),))
         self.offsets = self.o_R = None
         self._pinv_o = _moore_penrose(grasp_matrix(self.o_r)) if inverse is None else None
         self._h_int_o = None if self.z is None else internal_wrench_command(self.o_r, self.z)
@@ -128,7 +121,7 @@ class ObjectCoordinator:
     def __call__(self, t: float) -> list[ArmSetpoint]:
         """Setpoints of every arm at time ``t`` (s)."""
         if self.offsets is None:
-            raise RuntimeError(NOT_STARTED)
+            raise RuntimeError("call ObjectCoordinator.start(ee_poses0) with the arms' initial EE poses first")
         sp = self.task(t)
         R = sp.pose.rotation
         r = self.o_r.dot(R.T)                                                 # world-axes ^o r_i

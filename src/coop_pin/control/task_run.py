@@ -20,9 +20,9 @@ from coop_pin.control.impedance import ImpedanceParams, kinematic_wrench
 from coop_pin.control.loop import LoopResult, check_loop_settings, run_closed_loop
 from coop_pin.control.position_impedance import PositionBasedImpedance
 from coop_pin.control.tracking import TaskGains, TaskSpaceTracking
+from coop_pin.model import checks as check
 
 CONTROLLERS = ("position_impedance", "task_tracking")
-UNKNOWN_CONTROLLER = "unknown controller {name!r}; expected one of {known}"
 
 
 @dataclass(frozen=True)
@@ -68,10 +68,10 @@ class LoopSettings:
     check_regular: bool | None = None
 
     def check(self, duration: float) -> None:
-        """Raise ValueError for a bad rate, duration, substeps or controller name."""
+        """Raise :class:`~coop_pin.model.errors.InputError` for a bad rate, duration, substeps,
+        controller name (``name == "controller"``) or joint gain."""
         check_loop_settings(self.rate, duration, self.substeps)
-        if self.controller not in CONTROLLERS:
-            raise ValueError(UNKNOWN_CONTROLLER.format(name=self.controller, known=CONTROLLERS))
+        check.one_of("controller", self.controller, CONTROLLERS)
         JointGains.critically_damped(self.kp)
 
     def simulator(self, system) -> Simulator:

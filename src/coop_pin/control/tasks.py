@@ -27,13 +27,10 @@ from functools import cached_property
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.model.errors import UnreachableGraspError
+from coop_pin.model import checks as check
+from coop_pin.model.errors import InputError, UnreachableGraspError, UnreachableTaskError
 
-UNKNOWN_TASK = "unknown task {name!r}; known tasks: {known}"
-BAD_TASK_DURATION = "task duration T must be a finite number > 0 s, got {value!r}"
-BAD_AXIS = "rotation axis must be a non-zero 3-vector, got {value!r}"
-UNREACHABLE_TASK = ("task {task!r} is not reachable: at t = {t:.3f} s (object at {xyz}) "
-                    "{reason}")
+IK_TOL = 1e-8  # closure residual (m, rad) the reachability check asks of inverse kinematics
 
 
 @dataclass(frozen=True)
@@ -123,20 +120,18 @@ def make_task(name: str, wMo0: pin.SE3, **overrides) -> ObjectTask:
 
     Raises
     ------
-    ValueError
-        For an unknown name, a non-positive or non-finite duration, or a zero axis.
+    InputError
+        ``name`` ``"name"`` for an unknown task, ``"T"`` for a duration that is not a finite
+        number > 0 s, ``"axis"`` for an axis that is not a non-zero finite 3-vector.
     """
-    if name not in TASKS:
-        raise ValueError(UNKNOWN_TASK.format(name=name, known=", ".join(sorted(TASKS))))
+    check.one_of("name", name, sorted(TASKS))
     params = {**TASKS[name], **{k: v for k, v in overrides.items() if v is not None}}
-    T = params["T"]
-    if not (isinstance(T, (int, float)) and np.isfinite(T) and T > 0):
-        raise ValueError(BAD_TASK_DURATION.format(value=T))
-    axis = np.asarray(params["axis"], dtype=float)
-    if axis.shape != (3,) or not np.linalg.norm(axis) > 0:
-        raise ValueError(BAD_AXIS.format(value=params["axis"]))
+    T = check.positive_number("T", params["T"], "s")
+    axis = check.array("axis", params["axis"], (3,))
+    if not np.linalg.norm(axis) > 0:
+        raise InputError("axis", params["axis"], "a non-zero finite 3-vector (world axes)")
     return ObjectTask(name, pin.SE3(wMo0), np.asarray(params["delta"], dtype=float), float(params["angle"]),
-                      axis / np.linalg.norm(axis), float(T))
+                      axis / np.linalg.norm(axis), T)
 
 
 def check_reachable(system, task: ObjectTask, samples: int = 16, min_sigma: float = 0.02) -> list:
@@ -153,21 +148,20 @@ def check_reachable(system, task: ObjectTask, samples: int = 16, min_sigma: floa
 
     Raises
     ------
-    ValueError
-        Message :data:`UNREACHABLE_TASK` naming the time, the object position and the arm.
+    UnreachableTaskError
+        With the time ``t``, the object ``position`` and the arm: its IK ``residual`` (it
+        cannot reach its grasp) or its ``sigma_min`` below ``tol = min_sigma``.
     """
     q, path = system.q0, []
     for t in np.linspace(0.0, task.T, samples):
         wMo = task(t).pose
-        xyz = np.array2string(wMo.translation, precision=3)
         try:
-            q = system.close_chain(q, wMo, tol=1e-8)
+            q = system.close_chain(q, wMo, tol=IK_TOL)
         except UnreachableGraspError as e:
-            raise ValueError(UNREACHABLE_TASK.format(task=task.name, t=t, xyz=xyz, reason=str(e))) from None
+            raise UnreachableTaskError(task.name, t, wMo.translation, e.index, e.arm, e.tol, residual=e.residual) from e
         for i, (arm, qi) in enumerate(zip(system.arms, q)):
             smin = arm.sigma_min(qi)
             if smin < min_sigma:
-                reason = f"arm {i} ({arm.name!r}) is near a singularity, sigma_min(J) = {smin:.3g} < {min_sigma}"
-                raise ValueError(UNREACHABLE_TASK.format(task=task.name, t=t, xyz=xyz, reason=reason))
+                raise UnreachableTaskError(task.name, t, wMo.translation, i, arm.name, min_sigma, sigma_min=smin)
         path.append(q)
     return path
