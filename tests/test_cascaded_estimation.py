@@ -9,9 +9,9 @@ import pinocchio as pin
 import pytest
 
 from coop_pin import load_scenario
-from coop_pin.estimation.cascaded import (
-    BAD_TWISTS, cascaded_estimate, ee_local_twists, relative_displacement, wahba_rotation)
+from coop_pin.estimation.cascaded import cascaded_estimate, ee_local_twists, relative_displacement, wahba_rotation
 from coop_pin.experiments.rotation_drive import BAD_GAINS, drive_rotation
+from coop_pin.model.errors import InputError
 
 ROT_TOL, POS_TOL = 1e-9, 1e-9
 
@@ -58,7 +58,7 @@ def test_fixed_axis_is_flagged_and_really_ambiguous():
     t, tw, R12, r12 = _case(lambda t: (1 + 0.5 * np.sin(t))[:, None] * axis)
     est = cascaded_estimate(t, tw, 1.0)
     assert not est.excited and est.R is None and est.r is None
-    assert "not persistently exciting" in est.message
+    assert est.alpha1 < 1e-9 * est.alpha2, "S(omega) about a fixed axis has rank 2: the Gram is singular (A.12)"
     # a different grasp explains the data equally well: turn about omega, shift along omega
     w1 = tw[:, 0, 3:]
     a = w1[0] / np.linalg.norm(w1[0])
@@ -93,9 +93,9 @@ def test_dual_panda_pe_run_recovers_grasp(beam_run):
 
 
 def test_bad_inputs_named():
-    with pytest.raises(ValueError) as e:
+    with pytest.raises(InputError) as e:
         cascaded_estimate(np.arange(3.0), np.zeros((3, 1, 6)), 1.0)
-    assert str(e.value) == BAD_TWISTS.format(shape=(3, 1, 6))
+    assert e.value.name == "twists" and e.value.value.shape == (3, 1, 6), "one EE only: N >= 2 needed"
     with pytest.raises(ValueError) as e:
         drive_rotation(None, None, 1.0, 0.01, kp=-1.0)
     assert str(e.value) == BAD_GAINS.format(kp=-1.0, kd=20.0)

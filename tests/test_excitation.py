@@ -9,9 +9,10 @@ import pinocchio as pin
 import pytest
 
 from coop_pin.estimation.excitation import (
-    BAD_WINDOW, displacement_regressor, orientation_regressor, pe_measure, planar_sensitivity,
+    displacement_regressor, orientation_regressor, pe_measure, planar_sensitivity,
     proposition2_margin, proposition4_margin)
 from coop_pin.estimation.planar import PlanarMeasurement, rot2, s_op, velocity_regressor
+from coop_pin.model.errors import InputError
 
 T = np.linspace(0.0, 4 * np.pi, 4001)
 
@@ -114,6 +115,6 @@ def test_proposition4_constant_world_twist(v_world, omega, pe):
 
 def test_bad_window_named():
     W = orientation_regressor(coning(T[:10]))
-    with pytest.raises(ValueError) as e:
+    with pytest.raises(InputError) as e:
         pe_measure(W, T[:10], 5.0)
-    assert str(e.value) == BAD_WINDOW.format(value=5.0, span=T[9])
+    assert (e.value.name, e.value.value) == ("window", 5.0), f"longer than the record's span {T[9] - T[0]} s"

@@ -6,9 +6,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import relative_constraint_matrix, relative_constraint_vector
 from coop_pin.estimation.grasp_uncertainty import (
-    BAD_ROTATIONS, augmented_grasp_matrix, augmented_grasp_pinv, estimated_internal_wrench,
+    augmented_grasp_matrix, augmented_grasp_pinv, estimated_internal_wrench,
     external_wrench_leak, grasp_error_matrix, internal_wrench_leak, rotation_from_quaternion_thesis,
     split_wrench, stacked_rotation)
 
@@ -130,6 +131,7 @@ def test_internal_wrench_leak_grows_with_bias():
 
 
 def test_bad_rotations_named():
-    with pytest.raises(ValueError) as e:
-        augmented_grasp_matrix(np.zeros((2, 3)), np.zeros((3, 3, 3)))
-    assert str(e.value) == BAD_ROTATIONS.format(shape=(3, 3, 3), N=2)
+    for oR in (np.zeros((3, 3, 3)), np.zeros((2, 3, 3)), np.array([np.eye(3), np.diag([1.0, 1.0, 1.1])])):
+        with pytest.raises(InputError) as e:
+            augmented_grasp_matrix(np.zeros((2, 3)), oR)
+        assert e.value.name == "oR" and np.array_equal(e.value.value, oR), "two grasps need two rotation matrices"

@@ -21,11 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from coop_pin.estimation.excitation import orientation_regressor, pe_measure
-
-NOT_EXCITED = ("not persistently exciting: alpha_1 = {alpha:.3e} (relative {rel:.2e}) of the {window} s "
-               "windowed Gram of S(omega) is below min_excitation = {tol:.1e}; omega keeps one direction "
-               "(Propositions 2/3), the relative grasp is not identifiable from this motion")
-BAD_TWISTS = "local twists have shape {shape}; expected (T, N, 6) with T >= 2 and N >= 2"
+from coop_pin.model import checks as check
+from coop_pin.model.errors import InputError
 
 
 def ee_local_twists(system, q, v) -> np.ndarray:
@@ -71,14 +68,18 @@ class CascadedEstimate:
     Attributes
     ----------
     excited : bool
-        The PE monitor's verdict; when False, ``R`` and ``r`` are None and ``message`` says why.
+        The PE monitor's verdict ``alpha1 / max(alpha2, 1) >= min_excitation``; when False,
+        ``R`` and ``r`` are None and :attr:`message` says why.
     alpha1, alpha2 : float
         (A.12) constants of ``S(^1 omega)`` over the record (windowed).
     R : ndarray, shape (N-1, 3, 3) or None
         ``1R_j``: EE j's axes in EE 1's frame.
     r : ndarray, shape (N-1, 3) or None
         ``^1 r_1j``: EE j's origin from EE 1's, EE 1 axes, m.
-    message : str
+    window : float
+        The PE window Delta T of (A.12), s.
+    min_excitation : float
+        The threshold on ``alpha1 / max(alpha2, 1)`` (dimensionless).
     """
 
     excited: bool
@@ -86,7 +87,18 @@ class CascadedEstimate:
     alpha2: float
     R: np.ndarray | None
     r: np.ndarray | None
-    message: str
+    window: float
+    min_excitation: float
+
+    @property
+    def message(self) -> str:
+        """The verdict in words."""
+        if self.excited:
+            return "persistently exciting"
+        return (f"not persistently exciting: alpha_1 = {self.alpha1:.3e} (relative "
+                f"{self.alpha1 / max(self.alpha2, 1.0):.2e}) of the {self.window} s windowed Gram of S(omega) "
+                f"is below min_excitation = {self.min_excitation:.1e}; omega keeps one direction "
+                "(Propositions 2/3), the relative grasp is not identifiable from this motion")
 
 
 def cascaded_estimate(t, twists, window: float, min_excitation: float = 1e-3) -> CascadedEstimate:
@@ -94,15 +106,13 @@ def cascaded_estimate(t, twists, window: float, min_excitation: float = 1e-3) ->
 
     ``min_excitation`` bounds ``alpha_1 / max(alpha_2, 1)`` from below (dimensionless).
     """
-    tw = np.asarray(twists, float)
-    if tw.ndim != 3 or tw.shape[2] != 6 or tw.shape[0] < 2 or tw.shape[1] < 2:
-        raise ValueError(BAD_TWISTS.format(shape=tw.shape))
+    tw = check.array("twists", twists, (None, None, 6))
+    if tw.shape[0] < 2 or tw.shape[1] < 2:
+        raise InputError("twists", tw, "local EE twists of shape (T, N, 6) with T >= 2 samples and N >= 2 EEs")
     w1, v1 = tw[:, 0, 3:], tw[:, 0, :3]
     pe = pe_measure(orientation_regressor(w1), t, window)
-    rel = pe.alpha1 / max(pe.alpha2, 1.0)
-    if not rel >= min_excitation:
-        msg = NOT_EXCITED.format(alpha=pe.alpha1, rel=rel, window=window, tol=min_excitation)
-        return CascadedEstimate(False, pe.alpha1, pe.alpha2, None, None, msg)
+    if not pe.alpha1 / max(pe.alpha2, 1.0) >= min_excitation:
+        return CascadedEstimate(False, pe.alpha1, pe.alpha2, None, None, window, min_excitation)
     R = np.array([wahba_rotation(w1, tw[:, j, 3:]) for j in range(1, tw.shape[1])])
     r = np.array([relative_displacement(v1, tw[:, j, :3] @ R[j - 1].T, w1) for j in range(1, tw.shape[1])])
-    return CascadedEstimate(True, pe.alpha1, pe.alpha2, R, r, "persistently exciting")
+    return CascadedEstimate(True, pe.alpha1, pe.alpha2, R, r, window, min_excitation)

@@ -16,11 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from coop_pin.estimation.planar.kinematics import S90, rot2, s_op
+from coop_pin.model import checks as check
+from coop_pin.model.errors import InputError
 from coop_pin.model.spatial import skew
-
-BAD_REGRESSOR = "regressor samples W have shape {shape}; expected (T, m, d) with T >= 2"
-BAD_TIMES = "times t must be increasing with shape ({T},); got shape {shape}"
-BAD_WINDOW = "window {value!r} s must be positive and at most the span {span:.6g} s of t"
 
 
 @dataclass(frozen=True)
@@ -57,16 +55,22 @@ def pe_measure(W, t, window: float) -> PEMeasure:
     t : ndarray, shape (T,)
     window : float
         ``Delta T`` of (A.12), s.
+
+    Raises
+    ------
+    InputError
+        ``name`` ``"W"``, ``"t"`` or ``"window"``: fewer than 2 or non-finite samples, times
+        not strictly increasing, a window outside ``(0, t[-1] - t[0]]``.
     """
-    W = np.asarray(W, dtype=float)
-    if W.ndim != 3 or len(W) < 2:
-        raise ValueError(BAD_REGRESSOR.format(shape=W.shape))
-    t = np.asarray(t, dtype=float)
-    if t.shape != (len(W),) or np.any(np.diff(t) <= 0):
-        raise ValueError(BAD_TIMES.format(T=len(W), shape=t.shape))
+    W = check.array("W", W, (None, None, None))
+    if len(W) < 2:
+        raise InputError("W", W, "regressor samples of shape (T, m, d) with T >= 2")
+    t = check.array("t", t, (len(W),))
+    if np.any(np.diff(t) <= 0):
+        raise InputError("t", t, f"{len(W)} strictly increasing times (s)")
     span = t[-1] - t[0]
     if not (0.0 < window <= span):
-        raise ValueError(BAD_WINDOW.format(value=window, span=span))
+        raise InputError("window", window, f"a length in (0, {span:.6g}] s, the span of t")
     WtW = np.einsum("kmi,kmj->kij", W, W)
     cum = np.concatenate([np.zeros((1,) + WtW.shape[1:]),
                           np.cumsum(0.5 * (WtW[1:] + WtW[:-1]) * np.diff(t)[:, None, None], axis=0)])

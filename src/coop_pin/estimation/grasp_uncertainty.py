@@ -17,17 +17,20 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from coop_pin.model import checks as check
+from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_matrix, relative_constraint_matrix, relative_constraint_vector
 from coop_pin.model.spatial import skew
 
-BAD_ROTATIONS = "grasp rotations oR have shape {shape}; expected ({N}, 3, 3) rotation matrices"
+ORTHONORMAL_TOL = 1e-9  # max |oR oR^T - I| of a rotation matrix given as a grasp
 
 
 def _check(r, oR):
+    """Grasp vectors r (N, 3) and rotations oR (N, 3, 3) as float arrays, or InputError naming ``oR``."""
     r = np.asarray(r, dtype=float)
-    oR = np.asarray(oR, dtype=float)
-    if oR.shape != (len(r), 3, 3) or not np.allclose(oR @ np.swapaxes(oR, 1, 2), np.eye(3), atol=1e-9):
-        raise ValueError(BAD_ROTATIONS.format(shape=oR.shape, N=len(r)))
+    oR = check.array("oR", oR, (len(r), 3, 3))
+    if not np.allclose(oR @ np.swapaxes(oR, 1, 2), np.eye(3), atol=ORTHONORMAL_TOL):
+        raise InputError("oR", oR, f"{len(r)} rotation matrices (orthonormal within {ORTHONORMAL_TOL:g})")
     return r, oR
 
 
