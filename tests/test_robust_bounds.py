@@ -5,9 +5,10 @@ import pinocchio as pin
 import pytest
 
 from coop_pin.model.arm import Arm
+from coop_pin.model.errors import InputError
 from coop_pin.robust import model_error_terms, nominal_estimate, perturbed
 from coop_pin.robust.bounds import UncertainSet, sobol_points, sweep_bounds
-from coop_pin.robust.gain import ALPHA_NOT_BELOW_ONE, book_gain, eta_check, sliding_gains
+from coop_pin.robust.gain import book_gain, eta_check, sliding_gains
 
 TOL = 1e-9
 COM = (0.0, 0.0, 0.05)
@@ -58,12 +59,20 @@ def test_exact_estimate_has_zero_alpha(panda):
     assert b.alpha.refined < 1e-10 and b.phi.refined < 1e-9 and b.assumption_375_holds
 
 
+def test_bad_payload_range_is_named(panda):
+    for bad in ((1.0, 0.5), (-0.1, 1.0), ("a", 1.0), (0.0,), (0.0, np.inf)):
+        with pytest.raises(InputError) as err:
+            UncertainSet(panda, bad)
+        assert err.value.name == "payload_range" and err.value.value == bad
+
+
 def test_book_gain_formula_and_alpha_guard():
     # (alpha Q_M + alpha ||K|| e + B_M Phi) / (1 - alpha) by hand: (1 + 1.5 + 2) / 0.5
     assert book_gain(0.5, 2.0, 3.0, 1.0, 4.0, 0.5) == pytest.approx(9.0)
-    with pytest.raises(ValueError, match="needs alpha < 1 strictly"):
-        book_gain(1.0, 0.0, 0.0, 0.0, 1.0, 1.0)
-    assert "alpha < 1 strictly" in ALPHA_NOT_BELOW_ONE
+    for alpha in (1.0, 1.5, float("nan")):               # (3.75) needs alpha < 1 strictly
+        with pytest.raises(InputError) as err:
+            book_gain(alpha, 0.0, 0.0, 0.0, 1.0, 1.0)
+        assert err.value.name == "alpha" and err.value.value is alpha
 
 
 def test_eta_is_the_closed_loop_acceleration_error(panda, uset):

@@ -5,9 +5,10 @@ import pytest
 from scipy.linalg import block_diag, expm
 
 from coop_pin.model.arm import Arm
+from coop_pin.model.errors import InputError
 from coop_pin.robust import nominal_estimate
 from coop_pin.robust.bounds import UncertainSet, sweep_bounds
-from coop_pin.robust.controller import BAD_EPSILON, RobustTracker
+from coop_pin.robust.controller import RobustTracker
 from coop_pin.robust.gain import book_gain, gain_norm
 from coop_pin.robust.tracking import SineTrajectory, simulate_tracking
 
@@ -34,9 +35,10 @@ def test_lyapunov_and_laws(panda):
     assert np.allclose(d.robust_term(e) / 2.0, u / np.linalg.norm(u)), "w not along u = D^T Q e"
     e_in = e * (0.5 * c.epsilon / np.linalg.norm(u))  # ||u|| = epsilon / 2: inside the layer
     assert np.allclose(c.robust_term(e_in), 2.0 * (c.Q[7:] @ e_in) / c.epsilon), "boundary layer law"
-    with pytest.raises(ValueError, match="epsilon"):
-        RobustTracker(panda, KP, KD, rho=1.0, epsilon=0.0)
-    assert "boundary-layer" in BAD_EPSILON
+    for epsilon in (0.0, -1.0, float("nan")):
+        with pytest.raises(InputError) as err:
+            RobustTracker(panda, KP, KD, rho=1.0, epsilon=epsilon)
+        assert err.value.name == "epsilon" and err.value.value is epsilon
 
 
 def test_exact_model_gives_the_linear_error_dynamics(panda):

@@ -6,6 +6,7 @@ import pytest
 
 from coop_pin.model.arm import Arm
 from coop_pin.cli import main
+from coop_pin.model.errors import FileFormatError
 from coop_pin.robust import nominal_estimate
 from coop_pin.robust.bounds import UncertainSet, sweep_bounds
 from coop_pin.robust.sweep import load_samples, run_sweep
@@ -37,8 +38,11 @@ def test_interrupted_sweep_resumes_to_the_same_result(setup, tmp_path):
 def test_foreign_directory_is_refused(setup, tmp_path):
     uset, est = setup
     run_sweep(uset, est, 100, tmp_path, chunk=64, n_starts=1)
-    with pytest.raises(ValueError, match="another configuration .n_samples"):
+    manifest = (tmp_path / "sweep.json").read_text()
+    with pytest.raises(FileFormatError) as err:
         run_sweep(uset, est, 200, tmp_path, chunk=64)
+    assert err.value.path == str(tmp_path / "sweep.json")
+    assert (tmp_path / "sweep.json").read_text() == manifest, "the refused run must not touch the directory"
 
 
 def test_cli_bounds(tmp_path, capsys):
@@ -47,4 +51,5 @@ def test_cli_bounds(tmp_path, capsys):
     out = capsys.readouterr().out
     assert rc == 0 and "alpha (3.75)" in out and "rho (3.79)" in out and (tmp_path / "summary.json").exists()
     assert main(["bounds", "xarm7", "--payload", "a:b", "--out", str(tmp_path)]) == 2
-    assert "--payload must be LOW:HIGH" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err.startswith("coop-pin bounds: error: --payload") and "'a:b'" in err and err.count("\n") == 1

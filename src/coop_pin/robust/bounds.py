@@ -22,11 +22,11 @@ from scipy.optimize import minimize
 from scipy.stats import qmc
 
 from coop_pin.model.arm import Arm
+from coop_pin.model.errors import InputError
 from coop_pin.robust.batch import batch_inertia, batch_nonlinear
 from coop_pin.robust.terms import ModelErrorTerms, error_terms
 from coop_pin.robust.uncertainty import Estimate, as_estimate, perturbed
 
-BAD_RANGE = "payload_range must be (low, high) with 0 <= low <= high kg; got {value!r}"
 #: the quantities whose supremum is sought (ModelErrorTerms fields)
 QUANTITIES = ("alpha", "phi", "inv_inertia_norm", "inertia_norm", "inv_phi", "alpha_radius")
 
@@ -56,9 +56,13 @@ class UncertainSet:
     ends: tuple = field(init=False, repr=False)
 
     def __post_init__(self):
-        lo, hi = (float(x) for x in self.payload_range)
-        if not 0.0 <= lo <= hi:
-            raise ValueError(BAD_RANGE.format(value=self.payload_range))
+        try:
+            lo, hi = (float(x) for x in self.payload_range)
+            ok = 0.0 <= lo <= hi < np.inf
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise InputError("payload_range", self.payload_range, "(low, high) with 0 <= low <= high < inf kg")
         self.payload_range = (lo, hi)
         s = self.link_error or None
         self.ends = tuple(perturbed(self.nominal, m, self.payload_com, s, s, seed=self.seed) for m in (lo, hi))

@@ -17,9 +17,8 @@ from typing import Callable
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
+from coop_pin.model import checks as check
 from coop_pin.robust.uncertainty import as_estimate
-
-BAD_EPSILON = "epsilon (boundary-layer width of (3.72)) must be > 0 or None (discontinuous law); got {value!r}"
 
 
 @dataclass
@@ -53,8 +52,8 @@ class RobustTracker:
         self.estimate = as_estimate(self.estimate)
         self.Kp, self.Kd = np.atleast_2d(self.Kp), np.atleast_2d(self.Kd)
         n = self.Kp.shape[0]
-        if self.epsilon is not None and not self.epsilon > 0:
-            raise ValueError(BAD_EPSILON.format(value=self.epsilon))
+        if self.epsilon is not None:
+            self.epsilon = check.positive_number("epsilon", self.epsilon, "(boundary-layer width of (3.72), or None)")
         self.P = np.eye(2 * n) if self.P is None else np.asarray(self.P, dtype=float)
         self.Q = solve_continuous_lyapunov(self.H.T, -self.P)  # H^T Q + Q H = -P
 

@@ -22,11 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from coop_pin.model.errors import InputError
 from coop_pin.robust.bounds import LemmaBounds, UncertainSet
 from coop_pin.robust.uncertainty import as_estimate
-
-ALPHA_NOT_BELOW_ONE = ("the book sliding gain needs alpha < 1 strictly (it divides by 1 - alpha); got "
-                       "alpha = {alpha:.4g}: assumption (3.75) fails for this estimate")
 
 
 def gain_norm(Kp, Kd) -> float:
@@ -37,7 +35,8 @@ def gain_norm(Kp, Kd) -> float:
 def book_gain(alpha: float, Q_M: float, K_norm: float, e_max: float, B_M: float, phi: float) -> float:
     """``rho = (alpha Q_M + alpha ||K|| e_max + B_M Phi) / (1 - alpha)``, rad/s^2 ([34] section 8.4)."""
     if not alpha < 1.0:
-        raise ValueError(ALPHA_NOT_BELOW_ONE.format(alpha=alpha))
+        raise InputError("alpha", alpha, "alpha < 1 strictly: the book gain divides by 1 - alpha, "
+                         "and assumption (3.75) fails for this estimate")
     return (alpha * Q_M + alpha * K_norm * e_max + B_M * phi) / (1.0 - alpha)
 
 

@@ -18,12 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+from coop_pin.model.errors import FileFormatError
 from coop_pin.model.files import atomic_write
 from coop_pin.robust.bounds import QUANTITIES, Extremes, LemmaBounds, UncertainSet, bounds_from_extremes, sobol_points
 from coop_pin.robust.uncertainty import as_estimate
 
-MISMATCH = ("{out} holds a sweep with another configuration ({key}: {old!r} on disk, {new!r} now); "
-            "use another --out directory or delete it")
 MANIFEST, SUMMARY = "sweep.json", "summary.json"
 
 
@@ -43,7 +42,9 @@ def _check_manifest(out: Path, config: dict) -> None:
         old = json.loads(path.read_text())
         for key, value in config.items():
             if old.get(key) != value:
-                raise ValueError(MISMATCH.format(out=out, key=key, old=old.get(key), new=value))
+                raise FileFormatError(path, f"a sweep with another configuration ({key}: {old.get(key)!r} on disk, "
+                                      f"{value!r} now)", "this run's configuration: use another --out directory "
+                                      "or delete it")
     else:
         atomic_write(path, lambda f: f.write(json.dumps(config, indent=1).encode()))
 
