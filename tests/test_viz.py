@@ -166,7 +166,7 @@ def test_bad_display_input_is_named_before_drawing(panda):
 def test_offline_window_refuses_to_block():
     window, vis = offline()
     for call in (vis.get_image, vis.wait):
-        with pytest.raises(RuntimeError, match="OfflineWindow has none"):
+        with pytest.raises(NotImplementedError):
             call()
 
 

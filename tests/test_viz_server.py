@@ -18,6 +18,7 @@ import umsgpack
 
 from coop_pin import load_scenario
 from coop_pin.viz import MeshcatServer, kinematic_trajectory, play_live, visualizer
+from coop_pin.model.errors import ServerStartError
 from coop_pin.viz import server as server_module
 
 pytestmark = pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs Linux /proc to inspect sockets")
@@ -123,8 +124,9 @@ def test_play_live_without_a_visualizer_starts_and_stops_its_own_server(panda):
 
 def test_a_server_that_dies_at_start_is_reported_with_its_exit_code(monkeypatch):
     monkeypatch.setattr(server_module.sys, "executable", "/bin/false")
-    with pytest.raises(RuntimeError, match=re.escape(server_module.SERVER_EXITED.split("(")[0])):
+    with pytest.raises(ServerStartError) as err:
         MeshcatServer()
+    assert err.value.returncode == 1, "/bin/false exits with 1"
 
 
 def test_a_silent_server_is_killed_after_the_start_timeout(monkeypatch, tmp_path):
@@ -133,8 +135,9 @@ def test_a_silent_server_is_killed_after_the_start_timeout(monkeypatch, tmp_path
     silent.chmod(0o755)
     monkeypatch.setattr(server_module.sys, "executable", str(silent))
     monkeypatch.setattr(server_module, "START_TIMEOUT_S", 0.5)
-    with pytest.raises(RuntimeError, match=re.escape(server_module.SERVER_SILENT.format(timeout=0.5))):
+    with pytest.raises(ServerStartError) as err:
         MeshcatServer()
+    assert err.value.returncode is None and err.value.timeout == 0.5, "silent, hence killed"
     sleepers = [p for p in Path("/proc").iterdir() if p.name.isdigit() and _cmdline(p) == b"sleep\x0060\x00"]
     assert not [p for p in sleepers if _parent(p) == os.getpid()], "the silent server was left running"
 

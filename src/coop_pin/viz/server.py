@@ -23,9 +23,9 @@ import time
 
 import meshcat
 
+from coop_pin.model.errors import ServerStartError
+
 HOST = "127.0.0.1"
-SERVER_EXITED = "the meshcat server exited before announcing its URLs (exit code {rc}): {err}"
-SERVER_SILENT = "the meshcat server did not announce its URLs within {timeout:g} s; it was killed"
 START_TIMEOUT_S = 30.0
 
 
@@ -62,18 +62,19 @@ class MeshcatServer:
             raise
 
     def _read_urls(self) -> tuple[str, str]:
-        """The two ``key=value`` lines the server prints first, within :data:`START_TIMEOUT_S`."""
+        """The two ``key=value`` lines the server prints first, within :data:`START_TIMEOUT_S`;
+        else :class:`~coop_pin.model.errors.ServerStartError` (the caller kills the process)."""
         fd, text, deadline = self.proc.stdout.fileno(), b"", time.monotonic() + START_TIMEOUT_S
         urls: dict[str, str] = {}
         while len(urls) < 2:
             if not select.select([fd], [], [], max(0.0, deadline - time.monotonic()))[0]:
-                raise RuntimeError(SERVER_SILENT.format(timeout=START_TIMEOUT_S))
+                raise ServerStartError(None, "", START_TIMEOUT_S)
             chunk = os.read(fd, 4096)
             if not chunk:
                 self.proc.wait()
                 self._stderr.seek(0)
                 err = self._stderr.read().decode("utf-8", "replace")[-2000:]
-                raise RuntimeError(SERVER_EXITED.format(rc=self.proc.returncode, err=err))
+                raise ServerStartError(self.proc.returncode, err, START_TIMEOUT_S)
             text += chunk
             for line in text.decode("utf-8", "replace").splitlines()[: text.count(b"\n")]:
                 key, _, value = line.strip().partition("=")

@@ -22,7 +22,7 @@ import umsgpack
 from meshcat.servers.tree import SceneTree, find_node, walk
 from meshcat.servers.zmqserver import VIEWER_ROOT
 
-NOT_OFFLINE = "{what}() needs a browser connected to a meshcat server; an OfflineWindow has none"
+from coop_pin.model.errors import InputError
 
 HTML_TEMPLATE = """<!DOCTYPE html>
 <html>
@@ -95,7 +95,8 @@ class OfflineWindow:
         elif kind == "set_animation":
             node.animation = data
         else:
-            raise ValueError(f"meshcat command type {kind!r} is not recorded by OfflineWindow")
+            raise InputError("command", cmd, "a meshcat set_object, set_transform, set_property, "
+                             "set_animation or delete command")
 
     def _delete(self, path: list[str]) -> None:
         if not path:
@@ -119,7 +120,10 @@ class OfflineWindow:
         return HTML_TEMPLATE.format(title=self.title, mainminjs=mainminjs, commands=commands)
 
     def get_image(self):
-        raise RuntimeError(NOT_OFFLINE.format(what="get_image"))
+        """Not available: it needs a browser connected to a meshcat server (raises NotImplementedError)."""
+        raise NotImplementedError("get_image() needs a browser connected to a meshcat server; an OfflineWindow "
+                                  "has none")
 
     def wait(self):
-        raise RuntimeError(NOT_OFFLINE.format(what="wait"))
+        """Not available: it needs a browser connected to a meshcat server (raises NotImplementedError)."""
+        raise NotImplementedError("wait() needs a browser connected to a meshcat server; an OfflineWindow has none")
