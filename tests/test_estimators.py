@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from coop_pin.estimation.estimators import (
-    BAD_BANDWIDTH, BAD_FORGETTING, BAD_N_PARAMS, GAIN_NOT_POSITIVE, GradientEstimator,
+    BAD_BANDWIDTH, BAD_FORGETTING, GAIN_NOT_POSITIVE, GradientEstimator,
     LeastSquaresEstimator, RegressorFilter, integrate_estimator, rk4_step)
 
 THETA = np.array([1.5, -0.7])
@@ -123,4 +123,3 @@ def test_bad_arguments_named():
     with pytest.raises(ValueError) as e:
         RegressorFilter(0.0)
     assert str(e.value) == BAD_BANDWIDTH.format(value=0.0)
-    assert BAD_N_PARAMS.format(value=0) == "n_params must be a positive integer; got 0"

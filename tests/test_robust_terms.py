@@ -6,8 +6,6 @@ import pytest
 
 from coop_pin.model.arm import Arm
 from coop_pin.robust import DiagonalEstimate, model_error_terms, payload_estimate, perturbed
-from coop_pin.robust.batch import BAD_BATCH
-from coop_pin.robust.uncertainty import BAD_PAYLOAD
 
 TOL = 1e-9  # relative, double-precision linear algebra on 7x7 matrices
 
@@ -53,12 +51,10 @@ def test_link_scales_are_seeded_bounded_and_leave_nominal_alone(panda):
 def test_bad_input_is_named(panda):
     with pytest.raises(ValueError, match="payload_mass must be >= 0"):
         perturbed(panda, payload_mass=-1.0)
-    assert BAD_PAYLOAD.startswith("payload_mass")
     with pytest.raises(ValueError, match="link_mass_scale must be"):
         perturbed(panda, link_mass_scale=1.5)
     with pytest.raises(ValueError, match=r"q must have shape \(B, 7\)"):
         model_error_terms(panda, panda, np.zeros(7), np.zeros(7))
-    assert "{what} must have shape" in BAD_BATCH
     with pytest.raises(ValueError, match="0 < B_m <= B_M"):
         DiagonalEstimate.from_bounds(2.0, 1.0)
 
