@@ -17,7 +17,6 @@ from coop_pin import Arm
 from coop_pin.control import (ArmMeasurement, ArmSetpoint, ImpedanceParams, JointGains, PositionBasedImpedance,
                               TaskGains, TaskSpaceTracking, controller_arm, feedback_linearization,
                               impedance_acceleration, joint_pd, kinematic_wrench, perturbed_arm, stiffness_wrench)
-from coop_pin.control.impedance import BAD_IMPEDANCE
 from coop_pin.control.position_impedance import UNKNOWN_FEEDFORWARD
 
 FD_STEP = 1e-6
@@ -78,14 +77,6 @@ def test_impedance_acceleration_solves_2_11():
     lhs = p.M @ (x_dd - sp.acceleration) + p.D @ (twist - sp.twist) + stiffness_wrench(wMee, sp.pose, p.k, p.kappa)
     assert np.allclose(lhs, h - sp.wrench, atol=ALG_TOL), "generic form (2.20)-(2.22) does not satisfy (2.11)"
     assert np.allclose(p.M @ x_dd, kinematic_wrench(p, wMee, twist, sp) - sp.wrench + h, atol=ALG_TOL)
-
-
-def test_impedance_params_reject_bad_values():
-    with pytest.raises(ValueError) as e:
-        ImpedanceParams(m=-1.0)
-    assert str(e.value) == BAD_IMPEDANCE.format(name="m", value=-1.0)
-    with pytest.raises(ValueError, match="inertia"):
-        ImpedanceParams(inertia=-np.eye(3))
 
 
 def aba_ee_acceleration(arm: Arm, q, v, tau, h):

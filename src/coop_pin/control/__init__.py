@@ -11,11 +11,12 @@
 
 from coop_pin.control.coordination import ObjectCoordinator, desired_object_wrench, distribute_object_wrench, internal_wrench_command
 from coop_pin.control.feedback_linearization import JointGains, controller_arm, feedback_linearization, joint_pd, perturbed_arm
-from coop_pin.control.impedance import ImpedanceParams, PoseError, impedance_acceleration, impedance_sigma, kinematic_wrench, \
+from coop_pin.control.impedance import PoseError, impedance_acceleration, impedance_sigma, kinematic_wrench, \
     pose_error, stiffness_wrench
 from coop_pin.control.position_impedance import NullspacePosture, PositionBasedImpedance
 from coop_pin.control.signals import ArmMeasurement, ArmSetpoint
 from coop_pin.control.tracking import TaskGains, TaskSpaceTracking
+from coop_pin.model.impedance import ImpedanceParams
 
 __all__ = [
     "ArmMeasurement", "ArmSetpoint", "ImpedanceParams", "JointGains", "NullspacePosture", "ObjectCoordinator",

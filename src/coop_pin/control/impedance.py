@@ -1,5 +1,6 @@
 """Task-space impedance (2.11) with the geometrically consistent stiffness (2.16), written in
-the generic form (2.20)-(2.22).
+the generic form (2.20)-(2.22). Its parameters M_i, D_i, K_i (2.13)-(2.15) are one
+:class:`coop_pin.model.impedance.ImpedanceParams` per end effector.
 
 All quantities are in world axes at the EE origin: pose error ``Delta p = p - p^d``,
 ``Delta q = q * (q^d)^-1`` (a rotation in world axes), twists ``[v; w]``, wrenches ``[f; t]``
@@ -9,74 +10,14 @@ on the end effector.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from functools import cached_property
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.model.spatial import quat_wxyz
 from coop_pin.control.signals import ArmSetpoint
-
-BAD_IMPEDANCE = "impedance parameter {name} must be positive (definite), got {value!r}"
-
-
-@dataclass(frozen=True)
-class ImpedanceParams:
-    """Block-diagonal impedance parameters (2.13)-(2.15).
-
-    Attributes
-    ----------
-    m, d, k : float
-        Translational virtual mass (kg), damping (N s/m) and stiffness (N/m).
-    inertia : ndarray, shape (3, 3)
-        Rotational virtual inertia I_i (kg m^2), world axes, symmetric positive definite.
-    delta, kappa : float
-        Rotational damping (N m s/rad) and stiffness (N m/rad).
-    """
-
-    m: float = 10.0
-    d: float = 180.0
-    k: float = 300.0
-    inertia: np.ndarray = field(default_factory=lambda: 0.5 * np.eye(3))
-    delta: float = 10.0
-    kappa: float = 50.0
-
-    def __post_init__(self):
-        for name in ("m", "d", "k", "delta", "kappa"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(BAD_IMPEDANCE.format(name=name, value=value))
-        inertia = np.asarray(self.inertia, dtype=float)
-        if inertia.shape != (3, 3) or not np.allclose(inertia, inertia.T) or np.linalg.eigvalsh(inertia)[0] <= 0:
-            raise ValueError(BAD_IMPEDANCE.format(name="inertia", value=self.inertia))
-        object.__setattr__(self, "inertia", inertia)
-
-    @cached_property
-    def M(self) -> np.ndarray:
-        """Virtual inertia M_i of (2.13), shape (6, 6)."""
-        return _blocks(self.m * np.eye(3), self.inertia)
-
-    @cached_property
-    def M_inv(self) -> np.ndarray:
-        """Inverse of M_i, shape (6, 6)."""
-        return np.linalg.inv(self.M)
-
-    @cached_property
-    def D(self) -> np.ndarray:
-        """Damping D_i of (2.14), shape (6, 6)."""
-        return _blocks(self.d * np.eye(3), self.delta * np.eye(3))
-
-    @cached_property
-    def K(self) -> np.ndarray:
-        """Stiffness K_i of (2.15), shape (6, 6) (the small-displacement stiffness of (2.16))."""
-        return _blocks(self.k * np.eye(3), self.kappa * np.eye(3))
-
-
-def _blocks(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    X = np.zeros((6, 6))
-    X[:3, :3], X[3:, 3:] = A, B
-    return X
+from coop_pin.model.impedance import ImpedanceParams
+from coop_pin.model.spatial import quat_wxyz
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,8 @@ import numpy as np
 from coop_pin.model.arm import Arm
 from coop_pin.control.ee_kinematics import EEKinematics
 from coop_pin.control.feedback_linearization import JointGains, feedback_linearization, joint_pd
-from coop_pin.control.impedance import ImpedanceParams, stiffness_wrench
+from coop_pin.control.impedance import stiffness_wrench
+from coop_pin.model.impedance import ImpedanceParams
 from coop_pin.control.linalg import solve_small
 from coop_pin.control.signals import ArmMeasurement, ArmSetpoint
 

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from coop_pin.analysis.internal import internal_wrenches
-from coop_pin.control.impedance import ImpedanceParams, kinematic_wrench
+from coop_pin.control.impedance import kinematic_wrench
+from coop_pin.model.impedance import ImpedanceParams
 from coop_pin.control.loop import LoopResult
 
 

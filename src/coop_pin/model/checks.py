@@ -76,19 +76,27 @@ def positive_number(name: str, value, unit: str = "") -> float:
     return float(value)
 
 
-def spd(name: str, value, n: int, size: int) -> np.ndarray:
-    """A stack of n symmetric positive-definite matrices, shape (n, size, size).
+def spd(name: str, value, n: int | None, size: int) -> np.ndarray:
+    """A stack of n symmetric positive-definite matrices, shape (n, size, size), or one
+    matrix, shape (size, size), when ``n`` is None.
 
-    Symmetric means ``np.allclose(A, A^T)`` with ``atol = SYMMETRY_ATOL max(1, max|A|)``; positive definite means
-    the smallest eigenvalue of the symmetric part is > 0. ``InputError.name`` is
-    ``"name[i]"`` for the first matrix that fails.
+    Symmetric means ``np.allclose(A, A^T)`` with ``atol = SYMMETRY_ATOL max(1, max|A|)``;
+    positive definite means the smallest eigenvalue of the symmetric part is > 0.
+    ``InputError.name`` is ``"name[i]"`` for the first matrix of a stack that fails.
     """
+    if n is None:
+        return _spd_matrix(name, array(name, value, (size, size)))
     a = array(name, value, (n, size, size))
     for i, Ai in enumerate(a):
-        sym = np.allclose(Ai, Ai.T, atol=SYMMETRY_ATOL * max(1.0, np.abs(Ai).max()))
-        if not sym or np.linalg.eigvalsh(0.5 * (Ai + Ai.T))[0] <= 0.0:
-            raise InputError(f"{name}[{i}]", Ai, f"a symmetric positive definite ({size}, {size}) matrix")
+        _spd_matrix(f"{name}[{i}]", Ai)
     return a
+
+
+def _spd_matrix(name: str, A: np.ndarray) -> np.ndarray:
+    sym = np.allclose(A, A.T, atol=SYMMETRY_ATOL * max(1.0, np.abs(A).max()))
+    if not sym or np.linalg.eigvalsh(0.5 * (A + A.T))[0] <= 0.0:
+        raise InputError(name, A, f"a symmetric positive definite {A.shape} matrix")
+    return A
 
 
 def one_of(name: str, value, choices):
