@@ -10,6 +10,7 @@ from coop_pin import load_scenario
 from coop_pin.analysis import apparent_dynamics, fit_object_impedance, fit_second_order, push_disturbance
 from coop_pin.experiments.arm_push import push_arms
 from coop_pin.control.task_run import LoopSettings
+from coop_pin.model.impedance import per_ee_arrays
 from coop_pin.sim.simulator import Simulator
 
 SCENARIO = "robots/dual_panda_beam.toml"
@@ -24,12 +25,10 @@ def system():
 
 def _nominal(system):
     """Theorem 5 for the scenario: grasps, object inertia and the thesis' gains (LoopSettings)."""
-    imp = LoopSettings().impedance
-    r = system.grasp_vectors(system.object_pose0)
+    gains = per_ee_arrays([LoopSettings().impedance] * system.N)
     R = system.object_pose0.rotation
-    N = system.N
-    return apparent_dynamics(r, [imp.m] * N, np.tile(imp.inertia, (N, 1, 1)), [imp.d] * N, [imp.delta] * N,
-                             [imp.k] * N, [imp.kappa] * N, system.object.mass, R @ system.object.inertia @ R.T)
+    return apparent_dynamics(system.grasp_vectors(system.object_pose0), **gains, m_o=system.object.mass,
+                             J_o=R @ system.object.inertia @ R.T)
 
 
 def test_object_wrench_acts_like_a_push_through_either_arm(system):

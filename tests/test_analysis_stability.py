@@ -11,26 +11,21 @@ from coop_pin.analysis import (ApparentDynamics, apparent_dynamics, coriolis_mat
                                stiffness_wrench)
 from coop_pin.analysis.stability import (BAD_BOUND, NOT_STABLE, energy_balance, net_disturbance_bound,
                                          port_at_end_effector, ultimate_bound)
+from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_matrix
+from coop_pin.model.impedance import ImpedanceParams
 from coop_pin.analysis.task_space_model import BAD_STEP, TaskSpaceModel, experiment_3_4_1, simulate_task_space
 from coop_pin.model.spatial import transport_twist
 
 DT = 0.002
 
 
-def experiment_model(**overrides):
-    """Section 3.4.1: two EEs on a 1.75 kg beam at y = -+0.4 m, gains of the experiment."""
-    base = experiment_3_4_1()
-    return TaskSpaceModel(**{**{f: getattr(base, f) for f in ("o_r", "m", "J", "d", "delta", "k", "kappa",
-                                                             "m_o", "o_J_o")}, **overrides})
-
-
 def asymmetric_model():
     """Three heterogeneous EEs on an asymmetric grasp, equilibrium away from the origin."""
-    return TaskSpaceModel(o_r=np.array([[0.3, -0.2, 0.1], [-0.25, 0.3, 0.0], [0.05, 0.1, -0.3]]),
-                          m=np.array([8.0, 5.0, 3.0]), J=np.array([np.diag([0.3, 0.4, 0.5])] * 3),
-                          d=np.array([150.0, 80.0, 60.0]), delta=np.array([8.0, 5.0, 4.0]),
-                          k=np.array([400.0, 250.0, 150.0]), kappa=np.array([40.0, 30.0, 20.0]),
+    params = [ImpedanceParams(m=m, d=d, k=k, inertia=np.diag([0.3, 0.4, 0.5]), delta=delta, kappa=kappa)
+              for m, d, k, delta, kappa in ((8.0, 150.0, 400.0, 8.0, 40.0), (5.0, 80.0, 250.0, 5.0, 30.0),
+                                            (3.0, 60.0, 150.0, 4.0, 20.0))]
+    return TaskSpaceModel(o_r=np.array([[0.3, -0.2, 0.1], [-0.25, 0.3, 0.0], [0.05, 0.1, -0.3]]), params=params,
                           m_o=2.0, o_J_o=np.diag([0.05, 0.08, 0.1]),
                           wMo_eq=pin.SE3(pin.exp3(np.array([0.2, -0.1, 0.4])), np.array([0.5, 0.1, 0.6])))
 
@@ -62,7 +57,7 @@ def test_fast_model_terms_match_apparent_dynamics():
     assert np.isclose(model.storage(wMo, xd), V, rtol=1e-12)
 
 
-@pytest.mark.parametrize("make", [experiment_model, asymmetric_model], ids=["experiment", "asymmetric"])
+@pytest.mark.parametrize("make", [experiment_3_4_1, asymmetric_model], ids=["experiment", "asymmetric"])
 def test_lemma_2_energy_balance(make):
     model = make()
     traj = simulate_task_space(model, model.wMo_eq, np.zeros(6), random_wrench(1, 20.0, 3.0), DT, 1.5)
@@ -103,7 +98,7 @@ def test_theorem_6_half_turn_is_a_second_unstable_equilibrium():
     """Theorem 6's proof claims h_o^K = 0 only at zero error: for the 3.4.1 grasp a half turn
     about z also gives h_o^K = 0 (|dtheta| = pi). It is an energy maximum, so nearby states
     leave it and converge to x_o^d: the stability of Theorem 6 is local, not global."""
-    model = experiment_model()
+    model = experiment_3_4_1()
     half = pin.SE3(pin.exp3(np.array([0.0, 0.0, np.pi])), np.zeros(3))
     assert np.abs(stiffness_wrench(half, model.wMo_eq, model.o_r, model.k, model.kappa)).max() < 1e-9
     assert np.isclose(np.linalg.norm(model.pose_error(half)), np.pi)
@@ -115,7 +110,7 @@ def test_theorem_6_half_turn_is_a_second_unstable_equilibrium():
 
 def test_theorem_7_bound_is_exact_for_overdamped_translation():
     """Experiment: translation is decoupled and overdamped, so the gain is 1/k* = 1/600 m/N."""
-    model = experiment_model()
+    model = experiment_3_4_1()
     ub = ultimate_bound(model.linearization(), force_bound=12.0, torque_bound=0.0)
     assert np.isclose(ub.position, 12.0 / 600.0, rtol=1e-3)
     assert ub.rotation < 1e-9
@@ -151,7 +146,7 @@ def test_net_disturbance_bound_covers_random_wrenches():
 
 
 def test_bad_input_is_named():
-    model = experiment_model()
+    model = experiment_3_4_1()
     with pytest.raises(ValueError, match=BAD_STEP.format(dt=0.0, duration=1.0).replace("(", r"\(")):
         simulate_task_space(model, model.wMo_eq, np.zeros(6), None, 0.0, 1.0)
     with pytest.raises(ValueError, match=re.escape(BAD_BOUND.split(";")[0])):
@@ -159,7 +154,6 @@ def test_bad_input_is_named():
     bad = ApparentDynamics(np.eye(6), -np.eye(6), np.eye(6))
     with pytest.raises(ValueError, match=re.escape(NOT_STABLE.split(":")[0])):
         ultimate_bound(bad, 1.0, 1.0)
-    with pytest.raises(ValueError, match=r"d must be strictly positive"):
-        experiment_model(d=np.array([180.0, 0.0]))
-    listed = experiment_model(m=[10.0, 10.0], k=[300.0, 300.0])  # lists are converted
-    assert np.allclose(listed.linearization().K, model.linearization().K)
+    with pytest.raises(InputError) as err:                                # one ImpedanceParams per grasp
+        TaskSpaceModel(model.o_r, model.params[:1], model.m_o, model.o_J_o)
+    assert err.value.name == "params"

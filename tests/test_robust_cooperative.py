@@ -9,7 +9,8 @@ from coop_pin.experiments.theorem7_hold import (ComplianceHold, disturbance_boun
                                          static_pose_error, with_arms)
 from coop_pin.analysis import apparent_dynamics, net_disturbance_bound, ultimate_bound
 from coop_pin.control.task_run import LoopSettings, pose_errors, run_task
-from coop_pin.experiments.theorem7_bound import EXPERIMENT_3_4_1, hold_dynamics, peak_gains
+from coop_pin.experiments.theorem7_bound import hold_dynamics, peak_gains
+from coop_pin.model.impedance import ImpedanceParams
 from coop_pin.dynamics.system import load_scenario
 from coop_pin.sim.simulator import simulate
 from coop_pin.model.spatial import skew
@@ -31,7 +32,7 @@ def test_full_ee_inertias_reduce_to_theorem_5_for_virtual_masses():
     r = np.array([[0.0, -0.4, 0.0], [0.0, 0.4, 0.0]])
     J_o = np.diag([0.055, 0.0, 0.055])
     Mi = np.diag([10.0] * 3 + [0.5] * 3)
-    dyn = hold_dynamics(r, 1.75, J_o, [Mi, Mi], EXPERIMENT_3_4_1)
+    dyn = hold_dynamics(r, 1.75, J_o, [Mi, Mi], ImpedanceParams())
     ref = apparent_dynamics(r, [10.0, 10.0], [0.5 * np.eye(3)] * 2, [180.0] * 2, [10.0] * 2, [300.0] * 2,
                             [50.0] * 2, 1.75, J_o)
     assert np.allclose(dyn.M, ref.M) and np.allclose(dyn.D, ref.D) and np.allclose(dyn.K, ref.K)
@@ -40,7 +41,7 @@ def test_full_ee_inertias_reduce_to_theorem_5_for_virtual_masses():
     rng = np.random.default_rng(0)
     A = rng.normal(size=(6, 6))
     full = A @ A.T + np.eye(6)  # a coupled EE inertia: M = M_o + G_1 full G_1^T
-    one = hold_dynamics(r[:1], 1.75, J_o, [full], EXPERIMENT_3_4_1)
+    one = hold_dynamics(r[:1], 1.75, J_o, [full], ImpedanceParams())
     G1 = np.block([[np.eye(3), np.zeros((3, 3))], [skew(r[0]), np.eye(3)]])
     assert np.allclose(one.M, np.diag([1.75] * 3 + [0.055, 0.0, 0.055]) + G1 @ full @ G1.T)
 
@@ -61,7 +62,7 @@ def _pose_error(system, traj):
 
 def test_exact_models_hold_the_beam_still(beam):
     nominal, _ = beam
-    ctrl = ComplianceHold.at_rest(nominal, nominal.arms, EXPERIMENT_3_4_1)
+    ctrl = ComplianceHold.at_rest(nominal, nominal.arms, ImpedanceParams())
     traj = simulate(nominal, nominal.q0, [np.zeros(7)] * 2, ctrl, duration=0.1, dt=5e-3)
     dp, dth = _pose_error(nominal, traj)
     assert np.abs(dp).max() < 1e-12 and np.abs(dth).max() < 1e-12, "h_tilde = 0 but the object moved"
@@ -72,10 +73,10 @@ def test_estimated_models_settle_at_the_static_error_of_3_83(beam):
     J_bar_i^T (Gamma_hat_i - Gamma_i). (Notebook 05 checks it against Theorem 7's bound too;
     that bound needs the stiff (3.83) of M^Lambda_i integrated, ~10 s, so it is not repeated here.)"""
     nominal, true = beam
-    ctrl = ComplianceHold.at_rest(nominal, nominal.arms, EXPERIMENT_3_4_1)
+    ctrl = ComplianceHold.at_rest(nominal, nominal.arms, ImpedanceParams())
     traj = simulate(true, true.q0, [np.zeros(7)] * 2, ctrl, duration=2.5, dt=5e-3)
     dp, dth = _pose_error(true, traj)
-    lin = hold_linearization(true, EXPERIMENT_3_4_1)
+    lin = hold_linearization(true, ImpedanceParams())
     r = nominal.grasp_vectors(nominal.object_pose0)
     dx = static_pose_error(lin, r, static_disturbance(true.arms, nominal.arms, nominal.q0))
     assert np.linalg.norm(dp[-1] - dx[:3]) < 0.05 * np.linalg.norm(dx[:3]), "not at K^-1 G h_tilde (5%)"

@@ -17,6 +17,8 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.model import checks as check
+from coop_pin.model.errors import InputError
+from coop_pin.model.impedance import ImpedanceParams, per_ee_arrays
 from coop_pin.model.spatial import skew
 from coop_pin.analysis.apparent import ApparentDynamics, apparent_dynamics
 
@@ -31,33 +33,43 @@ class TaskSpaceModel:
     ----------
     o_r : ndarray, shape (N, 3)
         Grasp vectors in object axes, m.
-    m, d, k, delta, kappa : ndarray, shape (N,)
-        Impedance gains (2.13)-(2.15): kg, N s/m, N/m, N m s/rad, N m/rad.
-    J : ndarray, shape (N, 3, 3)
-        Rotational impedance inertias, world axes (constant, as in (2.11)), kg m^2.
+    params : tuple of ImpedanceParams, length N
+        Impedance parameters (2.13)-(2.15) of each EE (a list is converted).
     m_o : float
         Object mass, kg.
     o_J_o : ndarray, shape (3, 3)
         Object inertia about the COM in object axes, kg m^2.
     wMo_eq : pinocchio.SE3
         Equilibrium pose: every spring is at rest there (3.45).
+    m, d, k, delta, kappa : ndarray, shape (N,)
+        The parameters stacked per EE (:func:`~coop_pin.model.impedance.per_ee_arrays`, not
+        constructor arguments): kg, N s/m, N/m, N m s/rad, N m/rad.
+    J : ndarray, shape (N, 3, 3)
+        The rotational virtual inertias stacked per EE, world axes, kg m^2.
     """
 
     o_r: np.ndarray
-    m: np.ndarray
-    J: np.ndarray
-    d: np.ndarray
-    delta: np.ndarray
-    k: np.ndarray
-    kappa: np.ndarray
+    params: tuple
     m_o: float
     o_J_o: np.ndarray
     wMo_eq: pin.SE3 = field(default_factory=pin.SE3.Identity)
+    m: np.ndarray = field(init=False, repr=False)
+    J: np.ndarray = field(init=False, repr=False)
+    d: np.ndarray = field(init=False, repr=False)
+    delta: np.ndarray = field(init=False, repr=False)
+    k: np.ndarray = field(init=False, repr=False)
+    kappa: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
+        params = tuple(self.params)
+        if len(params) != len(self.o_r) or not all(isinstance(p, ImpedanceParams) for p in params):
+            raise InputError("params", self.params, f"{len(self.o_r)} ImpedanceParams, one per grasp vector o_r")
+        object.__setattr__(self, "params", params)
+        for name, value in per_ee_arrays(params).items():
+            object.__setattr__(self, name, value)
         apparent_dynamics(self.o_r, self.m, self.J, self.d, self.delta, self.k, self.kappa,
-                          self.m_o, self.o_J_o)  # validates every shape and sign once
-        for name in ("o_r", "m", "J", "d", "delta", "k", "kappa", "o_J_o"):
+                          self.m_o, self.o_J_o)  # validates the shapes and signs of o_r, m_o, o_J_o once
+        for name in ("o_r", "o_J_o"):
             object.__setattr__(self, name, np.asarray(getattr(self, name), dtype=float))
         object.__setattr__(self, "m_o", float(self.m_o))
 
@@ -220,14 +232,12 @@ def simulate_task_space(model: TaskSpaceModel, wMo0: pin.SE3, xd0, wrench, dt: f
 
 def experiment_3_4_1() -> TaskSpaceModel:
     """The setup of Section 3.4.1: two EEs at ``^o r = (0, -+0.40, 0)`` m on a 1.75 kg beam,
-    m_i = 10 kg, d_i = 180 N s/m, k_i = 300 N/m, J_i = 0.5 I kg m^2, delta_i = 10 N m s/rad,
-    kappa_i = 50 N m/rad, at rest in the world origin.
+    with the experiment's impedance parameters (the defaults of
+    :class:`~coop_pin.model.impedance.ImpedanceParams`), at rest in the world origin.
 
     The object inertia is diag(0.055, 0, 0.055) kg m^2: the thesis quotes J_o,x = 0.055 and
     (3.57)/(3.59) imply the same about z and 0 about the beam axis (a uniform 1 m, 1.75 kg
     beam would have m L^2 / 12 = 0.146 kg m^2).
     """
-    return TaskSpaceModel(o_r=np.array([[0.0, -0.40, 0.0], [0.0, 0.40, 0.0]]), m=np.full(2, 10.0),
-                          J=np.tile(0.5 * np.eye(3), (2, 1, 1)), d=np.full(2, 180.0),
-                          delta=np.full(2, 10.0), k=np.full(2, 300.0), kappa=np.full(2, 50.0),
+    return TaskSpaceModel(o_r=np.array([[0.0, -0.40, 0.0], [0.0, 0.40, 0.0]]), params=(ImpedanceParams(),) * 2,
                           m_o=1.75, o_J_o=np.diag([0.055, 0.0, 0.055]))

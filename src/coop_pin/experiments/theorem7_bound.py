@@ -18,20 +18,7 @@ import numpy as np
 
 from coop_pin.analysis import ApparentDynamics, apparent_dynamics, ultimate_bound
 from coop_pin.model.grasp import grasp_matrix
-
-
-@dataclass(frozen=True)
-class Impedance:
-    """Per-EE impedance gains (the same for every arm): N/m, N s/m, N m/rad, N m s/rad."""
-
-    k: float
-    d: float
-    kappa: float
-    delta: float
-
-
-#: gains of the experiment of thesis section 3.4.1 (k_i, d_i, kappa_i, delta_i)
-EXPERIMENT_3_4_1 = Impedance(k=300.0, d=180.0, kappa=50.0, delta=10.0)
+from coop_pin.model.impedance import ImpedanceParams, per_ee_arrays
 
 
 def ee_inertia_sum(r, ee_inertias) -> np.ndarray:
@@ -39,18 +26,18 @@ def ee_inertia_sum(r, ee_inertias) -> np.ndarray:
     return sum(grasp_matrix(ri[None]) @ Mi @ grasp_matrix(ri[None]).T for ri, Mi in zip(np.asarray(r, float), ee_inertias))
 
 
-def hold_dynamics(r, m_o: float, J_o, ee_inertias, impedance: Impedance) -> ApparentDynamics:
+def hold_dynamics(r, m_o: float, J_o, ee_inertias, impedance: ImpedanceParams) -> ApparentDynamics:
     """M, D, K of (3.83) for object mass ``m_o`` (kg), inertia ``J_o`` (3, 3, world axes, COM)
-    and full EE inertias ``ee_inertias`` (N, 6, 6) at the grasps ``r`` (N, 3)."""
+    and full EE inertias ``ee_inertias`` (N, 6, 6) at the grasps ``r`` (N, 3).
+
+    Every EE has the damping and stiffness of ``impedance`` (D (3.37), K (3.39)); its virtual
+    inertia is not used, the arms' ``ee_inertias`` take its place in M."""
     r = np.asarray(r, dtype=float)
-    N = len(r)
-    unit = apparent_dynamics(r, np.ones(N), np.tile(np.eye(3), (N, 1, 1)), np.full(N, impedance.d),
-                             np.full(N, impedance.delta), np.full(N, impedance.k), np.full(N, impedance.kappa),
-                             m_o, J_o)
+    virtual = apparent_dynamics(r, **per_ee_arrays([impedance] * len(r)), m_o=m_o, J_o=J_o)
     M = ee_inertia_sum(r, ee_inertias)
     M[:3, :3] += m_o * np.eye(3)
     M[3:, 3:] += J_o
-    return ApparentDynamics(M, unit.D, unit.K)
+    return ApparentDynamics(M, virtual.D, virtual.K)
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,8 @@ import pinocchio as pin
 from coop_pin.analysis import ApparentDynamics
 from coop_pin.model.grasp import grasp_matrix
 from coop_pin.dynamics.system import CooperativeSystem
-from coop_pin.experiments.theorem7_bound import Impedance, hold_dynamics
+from coop_pin.experiments.theorem7_bound import hold_dynamics
+from coop_pin.model.impedance import ImpedanceParams
 
 
 def with_arms(system: CooperativeSystem, arms) -> CooperativeSystem:
@@ -48,7 +49,7 @@ class ComplianceHold:
     ``tau_fn(t, q, v)`` for :func:`coop_pin.sim.simulator.simulate`."""
 
     arms: list
-    impedance: Impedance
+    impedance: ImpedanceParams
     wMee_des: list
     q_rest: list
     W: np.ndarray
@@ -56,7 +57,7 @@ class ComplianceHold:
     null_d: float = 2.0
 
     @classmethod
-    def at_rest(cls, system: CooperativeSystem, arms, impedance: Impedance, **kw) -> "ComplianceHold":
+    def at_rest(cls, system: CooperativeSystem, arms, impedance: ImpedanceParams, **kw) -> "ComplianceHold":
         """Desired poses = the EE poses at ``system.q0`` (zero spring preload, as in 3.4)."""
         q0 = system.q0
         return cls(list(arms), impedance, [a.ee_pose(q) for a, q in zip(arms, q0)], [q.copy() for q in q0],
@@ -88,7 +89,7 @@ def static_disturbance(true_arms, estimated_arms, q) -> np.ndarray:
     return np.array(out)
 
 
-def hold_linearization(system: CooperativeSystem, impedance: Impedance) -> ApparentDynamics:
+def hold_linearization(system: CooperativeSystem, impedance: ImpedanceParams) -> ApparentDynamics:
     """(3.83) at ``system.q0`` with the arms' task inertias ``M^Lambda_i`` as EE inertias."""
     q0, wMo = system.q0, system.object_pose0
     J_o = wMo.rotation @ system.object.inertia @ wMo.rotation.T
