@@ -16,4 +16,5 @@ def test_impedance_prints_the_nominal_3_4_1_values(capsys):
 
 def test_impedance_names_bad_gains(capsys):
     assert main(["impedance", SCENARIO, "--k", "0"]) == 2
-    assert "k must be strictly positive" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err.startswith("coop-pin impedance: error: k = 0.0") and err.count("\n") == 1, err

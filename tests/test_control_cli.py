@@ -29,16 +29,20 @@ def test_simulate_writes_trajectory_and_summary(root, tmp_path, capsys):
     assert np.all(np.isfinite(traj.wrenches))
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--task", "fly"], "unknown task 'fly'"),
-    (["--rate", "0"], "control rate must be a finite number > 0 Hz"),
-    (["--duration", "-1"], "duration must be a finite number > 0 s"),
-    (["--motion-time", "0"], "task duration T must be a finite number > 0 s"),
-    (["--out", "/nonexistent-folder/t.npz"], "output folder"),
+@pytest.mark.parametrize("argv, named", [
+    (["--task", "fly"], "'fly'"),
+    (["--rate", "0"], "rate"),
+    (["--duration", "-1"], "duration"),
+    (["--motion-time", "0"], "T = 0.0"),
+    (["--out", "/nonexistent-folder/t.npz"], "--out = '/nonexistent-folder/t.npz'"),
+    (["--record-every", "0"], "--record-every = 0"),
 ])
-def test_simulate_rejects_bad_parameters(root, capsys, argv, message):
+def test_simulate_rejects_bad_parameters_in_one_line(root, capsys, argv, named):
+    """One line on stderr that names the offending setting, exit code 2, before any simulation."""
     assert main(["simulate", SCENARIO, "--duration", "0.2", *argv]) == 2
-    assert message in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err.startswith("coop-pin simulate: error: ") and err.count("\n") == 1, err
+    assert named in err, err
 
 
 def test_simulate_rejects_unreachable_task(root, tmp_path, capsys, monkeypatch):
@@ -47,7 +51,9 @@ def test_simulate_rejects_unreachable_task(root, tmp_path, capsys, monkeypatch):
     monkeypatch.setitem(tasks.TASKS, "lift", dict(tasks.TASKS["lift"], delta=(0.0, 0.0, 1.5)))
     out = tmp_path / "t.npz"
     assert main(["simulate", SCENARIO, "--duration", "0.2", "--out", str(out)]) == 2
-    assert "is not reachable" in capsys.readouterr().err and not out.exists()
+    err = capsys.readouterr().err
+    assert err.startswith("coop-pin simulate: error: task 'lift'") and err.count("\n") == 1, err
+    assert not out.exists()
 
 
 def test_progress_bar_on_a_terminal(root, capsys, monkeypatch):

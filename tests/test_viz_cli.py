@@ -13,7 +13,6 @@ import pytest
 
 from coop_pin import load_scenario
 from coop_pin.cli import main
-from coop_pin.cli import play as play_cli
 from coop_pin.viz import kinematic_trajectory
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
@@ -52,8 +51,9 @@ def test_play_without_a_known_scenario_says_what_to_pass(tmp_path, capsys, monke
     np.savez(path, t=np.zeros(1), q=np.zeros((1, 2, 7)), object_pose=np.zeros((1, 7)),
              meta=np.array('{"system": "nowhere"}'))
     assert main(["play", str(path), "--html", "x.html"]) == 2
-    expected = play_cli.NO_SCENARIO.format(traj=path, guess=Path("robots") / "nowhere.toml")
-    assert expected in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err.startswith("coop-pin play: error: --scenario") and err.count("\n") == 1, err
+    assert str(Path("robots") / "nowhere.toml") in err, "it says which file it looked for"
 
 
 def test_play_reads_a_simulated_trajectory_and_finds_its_scenario(tmp_path, monkeypatch, capsys):

@@ -5,31 +5,33 @@ from __future__ import annotations
 import numpy as np
 
 from coop_pin.model.arm import Arm
+from coop_pin.model.errors import InputError
 from coop_pin.robust.bounds import UncertainSet, sweep_bounds
 from coop_pin.robust.gain import sliding_gains
 from coop_pin.robust.sweep import run_sweep
 from coop_pin.robust.uncertainty import DiagonalEstimate, nominal_estimate, payload_estimate
 
-BAD_RANGE_ARG = "--payload must be LOW:HIGH in kg (e.g. 0:3) or one value; got {value!r}"
-BAD_COM_ARG = "--payload-com must be x,y,z in m (EE frame); got {value!r}"
 ESTIMATES = ("nominal", "payload", "diagonal")
 
 
-def _range(text: str) -> tuple[float, float]:
+def _numbers(option: str, text: str, sep: str, counts: tuple, expected: str) -> list[float]:
+    """``text`` split at ``sep`` into ``counts`` floats, or InputError naming ``option``."""
     try:
-        parts = [float(p) for p in text.split(":")]
+        parts = [float(p) for p in text.split(sep)]
     except ValueError:
-        raise ValueError(BAD_RANGE_ARG.format(value=text)) from None
-    if len(parts) not in (1, 2):
-        raise ValueError(BAD_RANGE_ARG.format(value=text))
+        parts = []
+    if len(parts) not in counts:
+        raise InputError(option, text, expected)
+    return parts
+
+
+def _range(text: str) -> tuple[float, float]:
+    parts = _numbers("--payload", text, ":", (1, 2), "LOW:HIGH in kg (e.g. 0:3) or one value")
     return (parts[0], parts[-1])
 
 
 def _com(text: str) -> tuple[float, float, float]:
-    parts = text.split(",")
-    if len(parts) != 3:
-        raise ValueError(BAD_COM_ARG.format(value=text))
-    return tuple(float(p) for p in parts)
+    return tuple(_numbers("--payload-com", text, ",", (3,), "x,y,z in m (EE frame)"))
 
 
 def register(sub) -> None:
@@ -63,7 +65,7 @@ def _estimate(args, arm: Arm, uset: UncertainSet):
 def cmd_bounds(args) -> int:
     n = int(args.samples)
     if n < 1:
-        raise ValueError(f"--samples must be >= 1; got {args.samples!r}")
+        raise InputError("--samples", args.samples, "a number of samples >= 1")
     arm = Arm.from_robot(args.robot)
     uset = UncertainSet(arm, _range(args.payload), _com(args.payload_com), args.link_error, seed=args.seed)
     est = _estimate(args, arm, uset)

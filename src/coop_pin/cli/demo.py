@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from coop_pin.model.errors import InputError
+
 DEFAULT_SCENARIO = Path("robots") / "dual_panda_beam.toml"
 
 
@@ -33,7 +35,7 @@ def cmd_demo(args) -> int:
     from coop_pin.viz import Ghost, export_html
 
     if args.record_every < 1:
-        raise ValueError(f"--record-every must be an integer >= 1, got {args.record_every}")
+        raise InputError("--record-every", args.record_every, "an integer >= 1")
     out = Path(args.out_dir)
     if not out.is_dir():
         raise FileNotFoundError(f"--out-dir {out} is not a directory")

@@ -5,11 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from coop_pin.dynamics.system import load_scenario
-
-NO_SCENARIO = (
-    "{traj}: cannot tell which scenario it belongs to (meta has no 'scenario', and {guess} does not "
-    "exist); pass --scenario PATH"
-)
+from coop_pin.model.errors import InputError
 
 
 def register(sub) -> None:
@@ -24,14 +20,21 @@ def register(sub) -> None:
 
 
 def scenario_path(traj_path, meta: dict, given: str | None) -> Path:
-    """``given``, else ``meta['scenario']``, else ``robots/<meta['system']>.toml`` (cwd-relative)."""
+    """``given``, else ``meta['scenario']``, else ``robots/<meta['system']>.toml`` (cwd-relative).
+
+    Raises
+    ------
+    InputError
+        ``name == "--scenario"`` when none is given, the meta names none and the guess does not exist.
+    """
     if given:
         return Path(given)
     if "scenario" in meta:
         return Path(meta["scenario"])
     guess = Path("robots") / f"{meta.get('system', '<system>')}.toml"
     if not guess.is_file():
-        raise FileNotFoundError(NO_SCENARIO.format(traj=traj_path, guess=guess))
+        raise InputError("--scenario", given, f"the scenario of {traj_path}: its meta has no 'scenario' and "
+                         f"{guess} does not exist")
     return guess
 
 

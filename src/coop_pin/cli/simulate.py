@@ -17,8 +17,7 @@ from coop_pin.control.coordination import ObjectCoordinator
 from coop_pin.control.task_run import CONTROLLERS, LoopSettings, run_task, summarize
 from coop_pin.dynamics.system import load_scenario
 from coop_pin.control.tasks import TASKS, check_reachable, make_task
-
-BAD_OUT = "output folder {folder} does not exist or is not writable (for --out {out})"
+from coop_pin.model.errors import InputError
 
 
 def register(sub) -> None:
@@ -41,7 +40,7 @@ def cmd_simulate(args) -> int:
     settings = LoopSettings(rate=args.rate, controller=args.controller, kp=args.kp)
     settings.check(args.duration)
     if args.record_every < 1:
-        raise ValueError(f"--record-every must be an integer >= 1, got {args.record_every}")
+        raise InputError("--record-every", args.record_every, "an integer >= 1")
     out = _check_out(args.out)
     system = load_scenario(args.scenario)
     task = make_task(args.task, system.object_pose0, T=args.motion_time)
@@ -73,7 +72,7 @@ def _check_out(out):
         return None
     folder = Path(out).resolve().parent
     if not (folder.is_dir() and os.access(folder, os.W_OK)):
-        raise ValueError(BAD_OUT.format(folder=folder, out=out))
+        raise InputError("--out", out, f"a file in an existing, writable folder ({folder} is not)")
     return Path(out)
 
 
