@@ -6,11 +6,15 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from coop_pin.analysis import apparent_dynamics
-from coop_pin.analysis.identification import (fit_coupled_impedance, fit_object_impedance,
-                                              fit_second_order, push_disturbance)
-from test_analysis_stability import asymmetric_model
+from coop_pin.analysis.identification import (
+    fit_coupled_impedance,
+    fit_object_impedance,
+    fit_second_order,
+    push_disturbance,
+)
 from coop_pin.analysis.task_space_model import experiment_3_4_1, simulate_task_space
 from coop_pin.model.errors import InputError
+from test_analysis_stability import asymmetric_model
 
 DT = 0.004           # s; the experiment sampled at 1 ms, the fit is exact for any ZOH step
 NOMINAL_TOL = 0.05   # issue 5: within 5 % without noise

@@ -12,11 +12,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.control import ObjectCoordinator, desired_object_wrench, internal_wrench_command, distribute_object_wrench
-from coop_pin.model.grasp import grasp_matrix
-from coop_pin.model.system import RigidObject
+from coop_pin.control import ObjectCoordinator, desired_object_wrench, distribute_object_wrench, internal_wrench_command
 from coop_pin.control.tasks import ObjectSetpoint, check_reachable, make_task, quintic
 from coop_pin.model.errors import InputError, UnreachableTaskError
+from coop_pin.model.grasp import grasp_matrix
+from coop_pin.model.system import RigidObject
 
 ALG_TOL = 1e-9
 FD_H = 1e-5

@@ -6,12 +6,19 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from coop_pin.estimation.grasp_uncertainty import (
+    augmented_grasp_matrix,
+    augmented_grasp_pinv,
+    estimated_internal_wrench,
+    external_wrench_leak,
+    grasp_error_matrix,
+    internal_wrench_leak,
+    rotation_from_quaternion_thesis,
+    split_wrench,
+    stacked_rotation,
+)
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import relative_constraint_matrix, relative_constraint_vector
-from coop_pin.estimation.grasp_uncertainty import (
-    augmented_grasp_matrix, augmented_grasp_pinv, estimated_internal_wrench,
-    external_wrench_leak, grasp_error_matrix, internal_wrench_leak, rotation_from_quaternion_thesis,
-    split_wrench, stacked_rotation)
 
 TOL = 1e-10
 

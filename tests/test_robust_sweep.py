@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from coop_pin.model.arm import Arm
 from coop_pin.cli import main
+from coop_pin.model.arm import Arm
 from coop_pin.model.errors import FileFormatError
 from coop_pin.robust import nominal_estimate
 from coop_pin.robust.bounds import UncertainSet, sweep_bounds

@@ -66,7 +66,8 @@ def test_demo_summary_matches_the_saved_trajectory(demo):
 
 def test_demo_rejects_bad_options_before_simulating(tmp_path, capsys):
     assert main(["demo", "--record-every", "0", "--out-dir", str(tmp_path)]) == 2
-    assert "--record-every must be an integer >= 1, got 0" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err.startswith("coop-pin demo: error: --record-every = 0") and err.count("\n") == 1, err
     assert main(["demo", "--out-dir", str(tmp_path / "missing")]) == 2
     assert "is not a directory" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())

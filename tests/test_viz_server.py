@@ -17,8 +17,8 @@ import pytest
 import umsgpack
 
 from coop_pin import load_scenario
-from coop_pin.viz import MeshcatServer, kinematic_trajectory, play_live, visualizer
 from coop_pin.model.errors import ServerStartError
+from coop_pin.viz import MeshcatServer, kinematic_trajectory, play_live, visualizer
 from coop_pin.viz import server as server_module
 
 pytestmark = pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs Linux /proc to inspect sockets")

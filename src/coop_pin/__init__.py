@@ -13,7 +13,7 @@ the closed chain's kinematics) < :mod:`coop_pin.dynamics` < :mod:`coop_pin.sim` 
 from coop_pin.dynamics.system import CooperativeSystem, load_scenario
 from coop_pin.model.arm import Arm, ArmTerms, IKResult
 from coop_pin.model.errors import (CoopPinError, DriftError, FileFormatError, InputError, ScenarioError,
-                                   SingularPoseError, UnreachableGraspError)
+                                   ServerStartError, SingularPoseError, UnreachableGraspError, UnreachableTaskError)
 from coop_pin.model.robots import ROBOTS
 from coop_pin.model.system import ClosedChain, RigidObject
 from coop_pin.sim.simulator import Simulator
@@ -21,7 +21,7 @@ from coop_pin.sim.trajectory import Trajectory
 
 __all__ = [
     "Arm", "ArmTerms", "ClosedChain", "CooperativeSystem", "CoopPinError", "DriftError", "FileFormatError",
-    "IKResult", "InputError", "ROBOTS", "RigidObject", "ScenarioError",
-    "Simulator", "SingularPoseError", "Trajectory", "UnreachableGraspError", "load_scenario",
+    "IKResult", "InputError", "ROBOTS", "RigidObject", "ScenarioError", "ServerStartError",
+    "Simulator", "SingularPoseError", "Trajectory", "UnreachableGraspError", "UnreachableTaskError", "load_scenario",
 ]
 __version__ = "0.1.0"

@@ -13,8 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 from scipy.linalg import expm
+from scipy.optimize import least_squares
 from scipy.signal import butter, lfilter, savgol_filter, sosfilt, sosfiltfilt
 
 from coop_pin.analysis.apparent import ApparentDynamics

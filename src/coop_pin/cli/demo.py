@@ -30,8 +30,8 @@ def register(sub) -> None:
 
 def cmd_demo(args) -> int:
     from coop_pin.control.task_run import LoopSettings, kernel_wrenches, run_task, summarize
-    from coop_pin.dynamics.system import load_scenario
     from coop_pin.control.tasks import make_task
+    from coop_pin.dynamics.system import load_scenario
     from coop_pin.viz import Ghost, export_html
 
     if args.record_every < 1:

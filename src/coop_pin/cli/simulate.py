@@ -15,8 +15,8 @@ import numpy as np
 
 from coop_pin.control.coordination import ObjectCoordinator
 from coop_pin.control.task_run import CONTROLLERS, LoopSettings, run_task, summarize
-from coop_pin.dynamics.system import load_scenario
 from coop_pin.control.tasks import TASKS, check_reachable, make_task
+from coop_pin.dynamics.system import load_scenario
 from coop_pin.model.errors import InputError
 
 

@@ -22,11 +22,11 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
+from coop_pin.control.signals import ArmSetpoint
+from coop_pin.control.tasks import ObjectSetpoint
 from coop_pin.model import checks as check
 from coop_pin.model.grasp import grasp_matrix, relative_constraint_matrix
 from coop_pin.model.system import RigidObject
-from coop_pin.control.tasks import ObjectSetpoint
-from coop_pin.control.signals import ArmSetpoint
 
 
 def desired_object_wrench(obj: RigidObject, sp: ObjectSetpoint, gravity) -> np.ndarray:

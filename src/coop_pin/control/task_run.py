@@ -12,16 +12,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.sim.simulator import Simulator
-from coop_pin.control.tasks import check_reachable
 from coop_pin.control.coordination import ObjectCoordinator
 from coop_pin.control.feedback_linearization import JointGains, controller_arm
-from coop_pin.control.impedance import kinematic_wrench
 from coop_pin.control.loop import LoopResult, check_loop_settings, run_closed_loop
 from coop_pin.control.position_impedance import PositionBasedImpedance
+from coop_pin.control.tasks import check_reachable
 from coop_pin.control.tracking import TaskGains, TaskSpaceTracking
 from coop_pin.model import checks as check
 from coop_pin.model.impedance import ImpedanceParams
+from coop_pin.sim.simulator import Simulator
 
 CONTROLLERS = ("position_impedance", "task_tracking")
 

@@ -16,11 +16,11 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.control.coordination import ObjectCoordinator
-from coop_pin.control.task_run import LoopSettings, make_controllers
 from coop_pin.control.loop import ForceTorqueSensor, LoopResult, run_closed_loop
-from coop_pin.sim.simulator import Simulator
+from coop_pin.control.task_run import LoopSettings, make_controllers
 from coop_pin.control.tasks import make_task
 from coop_pin.model import checks as check
+from coop_pin.sim.simulator import Simulator
 
 
 @dataclass(frozen=True)

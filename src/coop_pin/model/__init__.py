@@ -1,4 +1,6 @@
 """The model layer: the robots registry (:mod:`.robots`), one arm (:mod:`.arm`), scenario files
 (:mod:`.scenario`), the closed chain's kinematics (:mod:`.system`), grasp matrix and
-constraints (:mod:`.grasp`), spatial helpers (:mod:`.spatial`) and atomic files (:mod:`.files`).
+constraints (:mod:`.grasp`), spatial helpers (:mod:`.spatial`), atomic files (:mod:`.files`), the
+impedance parameters of one end effector (:mod:`.impedance`), the error types (:mod:`.errors`) and
+the input checks every layer shares (:mod:`.checks`).
 Nothing here imports another coop_pin layer."""
