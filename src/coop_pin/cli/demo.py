@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from coop_pin.model.errors import InputError
+
 DEFAULT_SCENARIO = Path("robots") / "dual_panda_beam.toml"
 
 
@@ -28,12 +30,12 @@ def register(sub) -> None:
 
 def cmd_demo(args) -> int:
     from coop_pin.control.task_run import LoopSettings, kernel_wrenches, run_task, summarize
-    from coop_pin.dynamics.system import load_scenario
     from coop_pin.control.tasks import make_task
+    from coop_pin.dynamics.system import load_scenario
     from coop_pin.viz import Ghost, export_html
 
     if args.record_every < 1:
-        raise ValueError(f"--record-every must be an integer >= 1, got {args.record_every}")
+        raise InputError("--record-every", args.record_every, "an integer >= 1")
     out = Path(args.out_dir)
     if not out.is_dir():
         raise FileNotFoundError(f"--out-dir {out} is not a directory")

@@ -32,7 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from coop_pin.control.feedback_linearization import JointGains, feedback_linearization, joint_pd
-from coop_pin.control.impedance import ImpedanceParams, stiffness_wrench
+from coop_pin.control.impedance import stiffness_wrench
+from coop_pin.model.impedance import ImpedanceParams
 from coop_pin.control.linalg import solve_small
 from coop_pin.control.signals import ArmMeasurement, ArmSetpoint
 from coop_pin.model.arm import Arm
