@@ -1,6 +1,6 @@
 """One robot arm: a Pinocchio model rooted in the world at the arm's base, and its end-effector frame.
 
-The arm's model is a **world-rooted copy** of the model it is built from (:func:`world_rooted_model`):
+The arm's model is a **world-rooted copy** of the model it is built from (:func:`coop_pin.model.rooting.rerooted_model`):
 the base placement ``wMb`` is folded into the joints and frames attached to the universe and
 ``model.gravity`` is the world gravity, so Pinocchio's world frame is this project's world frame.
 Every task-space quantity of thesis section 2.1 therefore comes straight out of Pinocchio in
@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.model import robots
+from coop_pin.model.rooting import rerooted_geometry, rerooted_model
 from coop_pin.model.errors import InputError, SingularPoseError
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -80,43 +81,6 @@ class EEState(NamedTuple):
     acceleration: np.ndarray
 
 
-def world_rooted_model(model: pin.Model, wMb: pin.SE3, gravity) -> pin.Model:
-    """Copy of ``model`` (an arm rooted at its base) rooted in the world at the base placement ``wMb``.
-
-    What is attached to the universe -- the placements of the root joints and of the frames
-    fixed to the universe, and the inertia locked on it -- is left-multiplied by ``wMb``; the
-    universe frame becomes the world frame and ``gravity`` (world axes, m/s^2) the model's
-    gravity. Joint and frame indices and the body inertias (in their joint frames) are
-    unchanged, and ``model`` itself is not modified. (``pin.appendModel(pin.Model(), model, 0,
-    wMb)`` gives the same numbers but renumbers the frames of models with several
-    universe-fixed frames, e.g. Baxter's.)
-    """
-    m = pin.Model(model)
-    for j in range(1, m.njoints):
-        if m.parents[j] == 0:
-            m.jointPlacements[j] = wMb * m.jointPlacements[j]
-    for k in range(1, m.nframes):
-        if m.frames[k].parentJoint == 0:
-            m.frames[k].placement = wMb * m.frames[k].placement
-    m.frames[0].placement = pin.SE3.Identity()                   # universe = world
-    m.inertias[0] = wMb.act(m.inertias[0])
-    m.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
-    return m
-
-
-def world_rooted_geometry(geometry: pin.GeometryModel, wMb: pin.SE3) -> pin.GeometryModel:
-    """Copy of ``geometry`` (placed on an arm rooted at its base) for the arm rooted at ``wMb``.
-
-    Geometries fixed to the universe are left-multiplied by ``wMb``; the others sit in their
-    joint frames and are unchanged, as are the parent joint and frame indices.
-    """
-    g = geometry.copy()
-    for obj in g.geometryObjects:
-        if obj.parentJoint == 0:
-            obj.placement = wMb * obj.placement
-    return g
-
-
 def check_regular_jacobians(J, singular_tol: Sequence[float], names: Sequence[str], shift=None) -> None:
     """Raise :class:`SingularPoseError` for the first arm i with ``sigma_min(J_i) < singular_tol_i``.
 
@@ -157,7 +121,7 @@ class Arm:
     ----------
     model : pinocchio.Model
         The arm in its own base frame. It is copied and never modified: :attr:`model` is the
-        world-rooted copy (:func:`world_rooted_model`).
+        world-rooted copy (:func:`coop_pin.model.rooting.rerooted_model`).
     base : pinocchio.SE3, optional
         Placement of the base in the world, ``wMb``; identity by default.
     ee_frame : str
@@ -185,8 +149,8 @@ class Arm:
         if ee_frame is None or not model.existFrame(ee_frame):
             raise InputError("ee_frame", ee_frame, f"a frame of model {name!r}: {[f.name for f in model.frames]}")
         base = pin.SE3.Identity() if base is None else pin.SE3(base)
-        self._adopt(world_rooted_model(model, base, gravity), base, ee_frame, name, singular_tol)
-        self._visual = None if visual_model is None else world_rooted_geometry(visual_model, base)
+        self._adopt(rerooted_model(model, base, gravity), base, ee_frame, name, singular_tol)
+        self._visual = None if visual_model is None else rerooted_geometry(visual_model, base)
         self._load_visual: Callable[[], pin.GeometryModel] | None = None
 
     def _adopt(self, world_model: pin.Model, base: pin.SE3, ee_frame: str, name: str, singular_tol: float) -> None:
@@ -445,7 +409,7 @@ class Arm:
 
 def _rooted_visual(load: Callable[[], robots.ArmModel], wMb: pin.SE3) -> pin.GeometryModel:
     """The visual geometry ``load()`` returns (base frame), rooted in the world at ``wMb``."""
-    return world_rooted_geometry(load().visual_model, wMb)
+    return rerooted_geometry(load().visual_model, wMb)
 
 
 def _sym_inverse(A: np.ndarray) -> np.ndarray:

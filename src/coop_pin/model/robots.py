@@ -37,6 +37,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from coop_pin.model.rooting import rerooted_geometry, rerooted_model
+
 from coop_pin.model.errors import InputError
 
 CONTINUOUS_LIMIT = 2.0 * np.pi   # rad: limits of a continuous arm joint loaded as revolute, when the URDF gives none
@@ -180,7 +182,8 @@ def load_arm_model(
         if not model.existFrame(mount_frame):
             raise InputError("mount_frame", mount_frame, f"a frame of {urdf}")
         urdf_M_base = _frame_in_universe(model, mount_frame)
-        _reroot(model, visual, urdf_M_base.inverse())
+        model = rerooted_model(model, urdf_M_base.inverse())
+        visual = None if visual is None else rerooted_geometry(visual, urdf_M_base.inverse())
     return ArmModel(model, visual, urdf_M_base)
 
 
@@ -212,21 +215,6 @@ def _frame_in_universe(model: pin.Model, frame: str) -> pin.SE3:
     data = model.createData()
     pin.framesForwardKinematics(model, data, pin.neutral(model))
     return data.oMf[model.getFrameId(frame)].copy()
-
-
-def _reroot(model: pin.Model, visual: pin.GeometryModel | None, base_M_urdf: pin.SE3) -> None:
-    """Express everything attached to the universe in the new base frame, in place; the universe
-    frame itself (frame 0) stays the identity: it *is* the new base frame."""
-    for j in range(1, model.njoints):
-        if model.parents[j] == 0:
-            model.jointPlacements[j] = base_M_urdf * model.jointPlacements[j]
-    for f in range(1, len(model.frames)):
-        if model.frames[f].parentJoint == 0:
-            model.frames[f].placement = base_M_urdf * model.frames[f].placement
-    if visual is not None:
-        for g in visual.geometryObjects:
-            if g.parentJoint == 0:
-                g.placement = base_M_urdf * g.placement
 
 
 def load_robot(name: str, with_visuals: bool = False) -> ArmModel:
