@@ -8,17 +8,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coop_pin.model.errors import SingularPoseError
-from coop_pin.model.grasp import constraint_matrix, constraint_vector, grasp_matrix
 from coop_pin.dynamics.system import load_scenario
-from coop_pin.model.errors import DriftError
-from coop_pin.sim.simulator import BAD_STEP, Simulator, simulate
-from coop_pin.sim.trajectory import TRAJ_MISSING, Trajectory
+from coop_pin.model.errors import DriftError, FileFormatError, InputError, SingularPoseError
+from coop_pin.model.grasp import constraint_matrix, constraint_vector, grasp_matrix
+from coop_pin.sim.simulator import Simulator, simulate
+from coop_pin.sim.trajectory import Trajectory
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 SCENARIOS = ("dual_panda_beam", "dual_baxter_box", "tri_hetero_plate")
-TOL_TRAJ = 1e-6          # max |q_a - q_b| (rad) between methods, same integrator and step
-TOL_RESIDUAL = 1e-8      # grasp residual with stabilization, m / rad
+TOL_TRAJ = 3e-9          # max |q_a - q_b| (rad) between methods, same integrator and step: measured 1.1e-10
+                         # (0.5 s runs, pinocchio vs gauss; kkt vs gauss 8e-15), 2.2e-10 (the slow 5 s runs)
+TOL_WRENCH = 1e-9        # max |h_a - h_b| / max |h| between methods along a run: measured 3.2e-11
+TOL_RESIDUAL = 2e-12     # grasp residual with projection (m / rad; it stops at 1e-13): measured 1.9e-13
+TOL_IVP = 5e-9           # |q_solve_ivp - q_rk4| after 0.1 s (RK4 at 2.5 ms): measured 2.7e-10 rad
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +55,7 @@ def test_methods_agree_along_torque_driven_run(systems, name):
     for m in ("kkt", "pinocchio"):
         assert max_dq(runs[m], runs["gauss"]) <= TOL_TRAJ, f"{name}: q of gauss vs {m}"
         dh = np.abs(runs[m].wrenches - runs["gauss"].wrenches).max() / np.abs(runs["gauss"].wrenches).max()
-        assert dh <= TOL_TRAJ, f"{name}: wrenches of gauss vs {m}, relative {dh:.2e}"
+        assert dh <= TOL_WRENCH, f"{name}: wrenches of gauss vs {m}, relative {dh:.2e}"
     assert runs["gauss"].residual.max() <= TOL_RESIDUAL
     moved = np.abs(runs["gauss"].q[-1] - runs["gauss"].q[0]).max()
     assert moved > 1e-3, f"{name}: the run must actually move the chain (moved {moved:.1e} rad)"
@@ -186,7 +188,7 @@ def test_euler_is_first_order_and_solve_ivp_matches_rk4(systems):
             for dt in (0.01, 0.005)]
     assert 1.5 < errs[0] / errs[1] < 2.6, f"semi-implicit Euler error ratio {errs[0] / errs[1]}"
     ivp = simulate(system, system.q0, zeros(system), tau, 0.1, 0.05, method="gauss", integrator="solve_ivp")
-    assert np.abs(ivp.q[-1] - ref.q[-1]).max() <= 1e-6
+    assert np.abs(ivp.q[-1] - ref.q[-1]).max() <= TOL_IVP
 
 
 def test_trajectory_round_trip_is_atomic_and_validated(systems, tmp_path):
@@ -208,24 +210,40 @@ def test_trajectory_round_trip_is_atomic_and_validated(systems, tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["run.npz"]
     np.testing.assert_array_equal(Trajectory.load(path).q, tr.q)   # old file intact
 
+
+def test_bad_trajectory_files_are_named(systems, tmp_path):
+    """Missing arrays, inconsistent shapes, a non-JSON meta, a file that is no .npz archive."""
+    system = systems["dual_panda_beam"]
+    tr = simulate(system, system.q0, zeros(system), pd_wiggle(system), 0.02, 0.01, method="gauss")
     np.savez(tmp_path / "other.npz", t=np.zeros(3))
-    with pytest.raises(ValueError) as e:
-        Trajectory.load(tmp_path / "other.npz")
-    assert str(e.value).startswith(TRAJ_MISSING.split(":")[0].format(path=tmp_path / "other.npz"))
     bad = {k: getattr(tr, k) for k in Trajectory.ARRAYS}
     bad["residual"] = bad["residual"][:-1]
-    Trajectory(**bad, meta={}).save(tmp_path / "bad.npz")
-    with pytest.raises(ValueError, match="inconsistent trajectory arrays: residual"):
-        Trajectory.load(tmp_path / "bad.npz")
+    Trajectory(**bad, meta={}).save(tmp_path / "short.npz")
+    np.savez(tmp_path / "meta.npz", meta=np.array("{not json"), **{k: getattr(tr, k) for k in Trajectory.ARRAYS})
+    (tmp_path / "text.npz").write_text("t,q\n0,0\n")
+    np.save(tmp_path / "array.npy", np.zeros(3))
+    cases = {"other.npz": "missing arrays", "short.npz": "residual (2,) != (3,)", "meta.npz": "meta",
+             "text.npz": "not an .npz", "array.npy": "not an .npz"}
+    for name, what in cases.items():
+        with pytest.raises(FileFormatError) as err:
+            Trajectory.load(tmp_path / name)
+        assert err.value.path == str(tmp_path / name) and what in err.value.args[0], (name, err.value)
+    with pytest.raises(FileNotFoundError):
+        Trajectory.load(tmp_path / "absent.npz")
 
 
 def test_bad_step_is_rejected(systems):
     system = systems["dual_panda_beam"]
-    with pytest.raises(ValueError) as e:
+    with pytest.raises(InputError) as err:
         Simulator(system).step(system.q0, zeros(system), zeros(system), -1.0)
-    assert str(e.value) == BAD_STEP.format(dt=-1.0)
-    with pytest.raises(ValueError, match="unknown integrator"):
-        Simulator(system, integrator="leapfrog")
+    assert (err.value.name, err.value.value) == ("dt", -1.0)
+    with pytest.raises(InputError) as err:
+        simulate(system, system.q0, zeros(system), lambda t, q, v: zeros(system), 0.001, 0.002)
+    assert (err.value.name, err.value.value) == ("duration", 0.001), "duration shorter than one step"
+    for name, value in (("integrator", "leapfrog"), ("method", "newton")):
+        with pytest.raises(InputError) as err:
+            Simulator(system, **{name: value})
+        assert (err.value.name, err.value.value) == (name, value)
 
 
 def test_object_wrench_in_simulation(systems):
@@ -254,8 +272,9 @@ def test_object_wrench_in_simulation(systems):
     for k in range(3):
         assert sim.t == pytest.approx(0.005 * k)
         q, v, _cd = sim.step(q, v, gravity(0, q, v), 0.005)
-    with pytest.raises(ValueError, match="object_wrench must be None, a \\(6,\\) array"):
+    with pytest.raises(InputError) as err:
         Simulator(system, object_wrench=np.zeros(3))
+    assert err.value.name == "object_wrench" and "callable" in err.value.expected
 
 
 def test_saved_trajectory_has_normal_permissions(systems, tmp_path):

@@ -1,4 +1,5 @@
-"""Time integration of the closed chain: integrators, the Simulator, trajectories and their files."""
+"""Time integration: the one integrator module (:mod:`.integrators`), the closed chain's Simulator,
+trajectories and their files."""
 
 from coop_pin.model.errors import DriftError
 from coop_pin.sim.simulator import Simulator, simulate

@@ -2,9 +2,9 @@
 
 The state is ``(q, v)`` of all arms; the object follows from arm 1 and its grasp. Each step
 evaluates :func:`coop_pin.dynamics.constrained_dynamics` (any method) with the torques held
-constant over the step, integrates (RK4, semi-implicit Euler or scipy's ``solve_ivp``) and
-then optionally projects back onto the constraint manifold: positions of arms 2..N by
-Gauss-Newton onto ``wMo oMee_i`` (wMo from arm 1), velocities by
+constant over the step, integrates (RK4, semi-implicit Euler or scipy's ``solve_ivp``, all from
+:mod:`coop_pin.sim.integrators`) and then optionally projects back onto the constraint manifold:
+positions of arms 2..N by Gauss-Newton onto ``wMo oMee_i`` (wMo from arm 1), velocities by
 :meth:`CooperativeSystem.project_velocity`. Baumgarte terms (``e_dd + alpha e_dot + beta e =
 0``) can be added to the acceleration constraint. The grasp residual is recorded every step.
 An external (disturbance) wrench ``h_tilde_o`` on the object (2.25) can be given as a
@@ -16,17 +16,27 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.model.errors import DriftError
+from coop_pin.dynamics import (
+    METHODS,
+    ConstrainedDynamics,
+    check_baumgarte,
+    check_object_wrench,
+    constrained_dynamics,
+    stacked_dynamics,
+    stacked_inputs,
+)
+from coop_pin.model.errors import DriftError, InputError
+from coop_pin.sim.integrators import (
+    check_dt,
+    rk4_step_second_order,
+    semi_implicit_euler_step,
+    solve_ivp_step,
+    time_grid,
+)
 from coop_pin.sim.trajectory import Trajectory
-from coop_pin.dynamics import (METHODS, ConstrainedDynamics, check_baumgarte, check_object_wrench, constrained_dynamics,
-                       stacked_dynamics, stacked_inputs)
 
 INTEGRATORS = ("rk4", "euler", "solve_ivp")
-UNKNOWN_INTEGRATOR = "unknown integrator {name!r}; expected one of {known}"
-UNKNOWN_METHOD = "unknown method {name!r}; expected one of {known}"
-BAD_STEP = "dt must be a finite number > 0 s; got {dt!r}"
-BAD_DURATION = "duration must be a finite number >= dt = {dt} s; got {duration!r}"
-BAD_WRENCH_SOURCE = "object_wrench must be None, a (6,) array [f; t] or a callable t -> (6,); got {value!r}"
+WRENCH_SOURCES = "None, a (6,) array [f; t] (N, N m) or a callable t -> (6,)"
 
 
 class Simulator:
@@ -38,9 +48,10 @@ class Simulator:
     method : {"gauss", "kkt", "pinocchio"}
         Constrained-dynamics formulation used at every stage.
     integrator : {"rk4", "euler", "solve_ivp"}
-        Classical RK4, semi-implicit (symplectic) Euler ``v+ = v + dt a(q, v)``,
-        ``q+ = q + dt v+``, or scipy's adaptive ``solve_ivp`` (RK45, ``rtol``/``atol``) over
-        each step.
+        From :mod:`coop_pin.sim.integrators`: classical RK4 on ``(q, v)``
+        (:func:`~coop_pin.sim.integrators.rk4_step_second_order`, four dynamics calls a step),
+        semi-implicit (symplectic) Euler ``v+ = v + dt a(q, v)``, ``q+ = q + dt v+`` (one call),
+        or scipy's adaptive ``solve_ivp`` (RK45, ``rtol``/``atol``) over each step.
     baumgarte : (alpha, beta) or None
         Baumgarte gains in 1/s and 1/s^2 (e.g. ``(2/dt_c, 1/dt_c^2)`` for a time constant dt_c).
     project : bool
@@ -66,14 +77,19 @@ class Simulator:
     ----------
     t : float
         Simulator clock, s: 0 at construction, advanced by ``dt`` by every :meth:`step`.
+
+    Raises
+    ------
+    InputError
+        ``name="method"``, ``"integrator"`` or ``"object_wrench"`` for a value not accepted.
     """
 
     def __init__(self, system, method="gauss", integrator="rk4", baumgarte=None, project=True,
                  project_tol=1e-13, rtol=1e-10, atol=1e-12, check_regular=True, object_wrench=None):
         if method not in METHODS:
-            raise ValueError(UNKNOWN_METHOD.format(name=method, known=METHODS))
+            raise InputError("method", method, f"one of {METHODS}")
         if integrator not in INTEGRATORS:
-            raise ValueError(UNKNOWN_INTEGRATOR.format(name=integrator, known=INTEGRATORS))
+            raise InputError("integrator", integrator, f"one of {INTEGRATORS}")
         self.system, self.method, self.integrator = system, method, integrator
         self.baumgarte, self.project, self.project_tol = check_baumgarte(baumgarte), bool(project), float(project_tol)
         self.rtol, self.atol, self.check_regular = rtol, atol, bool(check_regular)
@@ -103,21 +119,21 @@ class Simulator:
         -------
         q_next, v_next : list of ndarray
         dynamics : ConstrainedDynamics
-            Evaluated at the start state ``(q, v)`` (the first stage).
+            Evaluated at the start state ``(q, v)``: the first stage, reused by the integrator.
+
+        Raises
+        ------
+        InputError
+            ``name="dt"`` unless ``dt`` is a finite number > 0 s; bad ``q``, ``v``, ``tau`` as
+            :func:`~coop_pin.dynamics.constrained_dynamics` raises them, before any work.
         """
-        dt = _check_dt(dt)
+        dt = check_dt(dt)
         x_q, x_v, T = stacked_inputs(self.system, q, v, tau, self._nv)     # the step's only input check
         w = self.wrench_at(self.t)
         if callable(self.object_wrench):
             w = check_object_wrench(w)
         first = self._solve(x_q, x_v, T, w)
-        if self.integrator == "rk4":
-            x_q, x_v = self._rk4(x_q, x_v, T, w, dt, first)
-        elif self.integrator == "euler":
-            x_v = x_v + dt * np.concatenate(first.ddq)
-            x_q = x_q + dt * x_v
-        else:
-            x_q, x_v = self._ivp(x_q, x_v, T, w, dt)
+        x_q, x_v = self._advance(x_q, x_v, T, w, dt, np.concatenate(first.ddq))
         q_next, v_next = [x_q[s] for s in self._slices], [x_v[s] for s in self._slices]
         if self.project:
             q_next = project_position(self.system, q_next, self.project_tol)
@@ -129,30 +145,19 @@ class Simulator:
         """Dynamics at stacked, already checked inputs (no per-stage validation)."""
         return stacked_dynamics(self.system, x_q, x_v, T, self.method, self.baumgarte, self.check_regular, w)
 
-    def _accel(self, x_q, x_v, T, w) -> np.ndarray:
-        return np.concatenate(self._solve(x_q, x_v, T, w).ddq)
+    def _advance(self, x_q, x_v, T, w, dt, a1):
+        """Stacked ``(q, v)`` after ``dt`` with ``T`` and ``w`` held; ``a1`` is the first stage's ddq."""
+        def accel(xq, xv):
+            return np.concatenate(self._solve(xq, xv, T, w).ddq)
 
-    def _rk4(self, x_q, x_v, T, w, dt, first):
-        k1q, k1v = x_v, np.concatenate(first.ddq)
-        k2q = x_v + 0.5 * dt * k1v
-        k2v = self._accel(x_q + 0.5 * dt * k1q, k2q, T, w)
-        k3q = x_v + 0.5 * dt * k2v
-        k3v = self._accel(x_q + 0.5 * dt * k2q, k3q, T, w)
-        k4q = x_v + dt * k3v
-        k4v = self._accel(x_q + dt * k3q, k4q, T, w)
-        return (x_q + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q),
-                x_v + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v))
-
-    def _ivp(self, x_q, x_v, T, w, dt):
-        from scipy.integrate import solve_ivp
-
+        if self.integrator == "rk4":
+            return rk4_step_second_order(accel, x_q, x_v, dt, a1)
+        if self.integrator == "euler":
+            return semi_implicit_euler_step(accel, x_q, x_v, dt, a1)
         n = len(x_q)
-
-        def f(_t, x):
-            return np.concatenate([x[n:], self._accel(x[:n], x[n:], T, w)])
-
-        sol = solve_ivp(f, (0.0, dt), np.concatenate([x_q, x_v]), method="RK45", rtol=self.rtol, atol=self.atol)
-        return sol.y[:n, -1], sol.y[n:, -1]
+        x = solve_ivp_step(lambda _t, x: np.concatenate([x[n:], accel(x[:n], x[n:])]), 0.0,
+                           np.concatenate([x_q, x_v]), dt, "RK45", self.rtol, self.atol)
+        return x[:n], x[n:]
 
 
 def project_position(system, q, tol=1e-13, max_iter=10):
@@ -213,16 +218,22 @@ def simulate(system, q0, v0, tau_fn, duration: float, dt: float, max_residual: f
         External wrench on the object (see :class:`Simulator`), held over each step.
     **simulator_kwargs
         Passed to :class:`Simulator` (method, integrator, baumgarte, project, ...).
+
+    Raises
+    ------
+    InputError
+        ``name="dt"`` / ``"duration"`` unless ``0 < dt <= duration`` (finite); bad Simulator
+        settings as :class:`Simulator` raises them.
+    DriftError
+        When ``max_residual`` is exceeded.
     """
-    dt = _check_dt(dt)
-    if not (np.isfinite(duration) and duration >= dt):
-        raise ValueError(BAD_DURATION.format(dt=dt, duration=duration))
+    dt = check_dt(dt)
+    times = time_grid(duration, dt)
+    steps = len(times) - 1
     sim = Simulator(system, object_wrench=object_wrench, **simulator_kwargs)
-    steps = int(round(duration / dt))
     q, v = [np.array(x, float) for x in q0], [np.array(x, float) for x in v0]
     rows = []
-    for k in range(steps + 1):
-        t = k * dt
+    for k, t in enumerate(times):
         tau = tau_fn(t, q, v)
         if k < steps:
             q_next, v_next, cd = sim.step(q, v, tau, dt)
@@ -260,11 +271,11 @@ def _assemble(rows, meta) -> Trajectory:
 
 
 def _constant_wrench(value) -> np.ndarray:
-    """A constant object wrench, checked by :func:`check_object_wrench` (message names callables too)."""
+    """A constant object wrench, checked by :func:`check_object_wrench` (the error names callables too)."""
     try:
         return check_object_wrench(value)
     except ValueError:
-        raise ValueError(BAD_WRENCH_SOURCE.format(value=value)) from None
+        raise InputError("object_wrench", value, WRENCH_SOURCES) from None
 
 
 def _describe_wrench(value):
@@ -273,12 +284,3 @@ def _describe_wrench(value):
         return None if value is None else "callable"
     return [float(x) for x in np.asarray(value, float)]
 
-
-def _check_dt(dt) -> float:
-    try:
-        dt = float(dt)
-    except (TypeError, ValueError):
-        raise ValueError(BAD_STEP.format(dt=dt)) from None
-    if not (np.isfinite(dt) and dt > 0):
-        raise ValueError(BAD_STEP.format(dt=dt))
-    return dt

@@ -6,15 +6,14 @@
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from coop_pin.model.errors import FileFormatError
 from coop_pin.model.files import atomic_write
-
-TRAJ_MISSING = "{path}: not a coop_pin trajectory: missing arrays {missing}"
-TRAJ_SHAPES = "{path}: inconsistent trajectory arrays: {what}"
 
 
 @dataclass
@@ -56,17 +55,43 @@ class Trajectory:
                             shared=True)
 
     @classmethod
-    def load(cls, path) -> "Trajectory":
-        """Read a file written by :meth:`save`, checking names and shapes (clear error otherwise)."""
+    def load(cls, path) -> Trajectory:
+        """Read a file written by :meth:`save`: the one reader of trajectory files.
+
+        Raises
+        ------
+        FileNotFoundError
+            If ``path`` does not exist.
+        FileFormatError
+            If it is not an ``.npz`` archive, lacks one of :attr:`ARRAYS` or ``meta`` (JSON), or
+            its arrays' shapes disagree (``what`` says which).
+        """
         path = Path(path)
-        with np.load(path, allow_pickle=False) as z:
+        expected = f"a coop_pin trajectory .npz (Trajectory.save) with arrays {list(cls.ARRAYS)} and meta"
+        with _open_npz(path, expected) as z:
             missing = [k for k in cls.ARRAYS + ("meta",) if k not in z.files]
             if missing:
-                raise ValueError(TRAJ_MISSING.format(path=path, missing=missing))
+                raise FileFormatError(path, f"missing arrays {missing}", expected)
             arrays = {k: z[k] for k in cls.ARRAYS}
-            meta = json.loads(str(z["meta"]))
+            try:
+                meta = json.loads(str(z["meta"]))
+            except ValueError:
+                raise FileFormatError(path, "meta is not a JSON string", expected) from None
         _check_shapes(path, arrays)
         return cls(meta=meta, **arrays)
+
+
+def _open_npz(path: Path, expected: str):
+    """``np.load(path)`` as an ``NpzFile``; :class:`FileFormatError` for anything else."""
+    try:
+        z = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile):
+        raise FileFormatError(path, "not an .npz archive", expected) from None
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise FileFormatError(path, "a single .npy array, not an .npz archive", expected)
+    return z
 
 
 def _check_shapes(path, a) -> None:
@@ -79,4 +104,6 @@ def _check_shapes(path, a) -> None:
     elif a["wrenches"].shape != (T, a["q"].shape[1], 6):
         bad.append(f"wrenches {a['wrenches'].shape} != (T, N, 6)")
     if bad:
-        raise ValueError(TRAJ_SHAPES.format(path=path, what="; ".join(bad)))
+        raise FileFormatError(path, "inconsistent trajectory arrays: " + "; ".join(bad),
+                              "t, residual, velocity_residual (T,); object_pose (T, 7); object_twist and "
+                              "object_wrench (T, 6); q and v (T, N, n); wrenches (T, N, 6)")
