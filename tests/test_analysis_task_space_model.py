@@ -8,6 +8,7 @@ from scipy.linalg import block_diag
 from coop_pin.analysis import moore_penrose, simulate_task_space, stiffness_wrench
 from coop_pin.dynamics.object_level import ObjectLevelModel, ObjectState
 from coop_pin.model.spatial import quat_wxyz, transport_twist
+from coop_pin.sim.object_level import simulate_object_level
 from test_analysis_stability import asymmetric_model
 
 DT, DURATION = 0.004, 0.8
@@ -40,9 +41,9 @@ def test_task_space_model_matches_object_level_gauss_model():
     ours = simulate_task_space(model, wMo0, xd0, None, DT, DURATION)
     M_ee = np.array([block_diag(mi * np.eye(3), Ji) for mi, Ji in zip(model.m, model.J)])
     gauss = ObjectLevelModel(model.m_o, model.o_J_o, model.o_r, M_ee, gravity=gravity)
-    state, h_sigma = ObjectState(wMo0.translation.copy(), quat_wxyz(wMo0.rotation), xd0.copy()), _impedance_h_sigma(model, gravity)
-    for k in range(len(ours.t) - 1):
-        state = gauss.step(state, h_sigma, ours.t[k], DT)
-    assert np.linalg.norm(ours.pose[-1].translation - state.p) < 1e-7, "positions differ"
-    assert np.linalg.norm(pin.log3(ours.pose[-1].rotation.T @ state.rotation)) < 1e-7, "orientations differ"
-    assert np.abs(ours.twist[-1] - state.twist).max() < 1e-6, "twists differ"
+    state0 = ObjectState(wMo0.translation.copy(), quat_wxyz(wMo0.rotation), xd0.copy())
+    run = simulate_object_level(gauss, state0, _impedance_h_sigma(model, gravity), DURATION, DT)
+    end = pin.XYZQUATToSE3(run.object_pose[-1])
+    assert np.linalg.norm(ours.pose[-1].translation - end.translation) < 1e-7, "positions differ"
+    assert np.linalg.norm(pin.log3(ours.pose[-1].rotation.T @ end.rotation)) < 1e-7, "orientations differ"
+    assert np.abs(ours.twist[-1] - run.object_twist[-1]).max() < 1e-6, "twists differ"

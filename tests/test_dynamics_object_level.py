@@ -1,14 +1,16 @@
 """The thesis' object-level ODE: Examples 1 and 2 of section 2.4.2 reproduced exactly, the
-structured solve against the dense printed (2.47), and the ODE integrator."""
+structured solve against the dense printed (2.47), and its simulation (coop_pin.sim.object_level)."""
 
 import numpy as np
 import pytest
-
-from coop_pin.dynamics import ObjectLevelModel, ObjectState, interaction_wrenches_dense, interaction_wrenches_lemma1
-from coop_pin.model.grasp import constraint_matrix, constraint_vector
-from coop_pin.model.spatial import quat_wxyz
 from scipy.linalg import block_diag
 from scipy.spatial.transform import Rotation
+
+from coop_pin.dynamics import ObjectLevelModel, ObjectState, interaction_wrenches_dense, interaction_wrenches_lemma1
+from coop_pin.model.errors import InputError
+from coop_pin.model.grasp import constraint_matrix, constraint_vector
+from coop_pin.model.spatial import quat_wxyz
+from coop_pin.sim.object_level import simulate_object_level
 
 EX = np.array([1.0, 0, 0, 0, 0, 0])       # force along world x only
 
@@ -115,13 +117,14 @@ def test_ode_conserves_energy_without_external_wrenches():
 
     errors = []
     for dt in (0.01, 0.005):
-        s = s0
-        for k in range(int(round(0.5 / dt))):
-            s = model.step(s, lambda t, st: np.zeros((3, 6)), k * dt, dt)
+        run = simulate_object_level(model, s0, lambda t, st: np.zeros((3, 6)), 0.5, dt)
+        xyzw = run.object_pose[-1, 3:]
+        s = ObjectState(run.object_pose[-1, :3], np.r_[xyzw[3], xyzw[:3]], run.object_twist[-1])
         errors.append(abs(energy(s) - energy(s0)))
     assert 10 < errors[0] / errors[1] < 24, f"RK4 energy error ratio {errors[0] / errors[1]}"
 
 
 def test_bad_inertia_shape_is_rejected():
-    with pytest.raises(ValueError, match=r"M has shape \(1, 6, 6\); expected \(N, 6, 6\) matching the 2"):
+    with pytest.raises(InputError) as err:
         ObjectLevelModel(1.0, np.eye(3), np.zeros((2, 3)), np.eye(6)[None])
+    assert err.value.name == "M" and err.value.value.shape == (1, 6, 6) and "(2, 6, 6)" in err.value.expected

@@ -3,40 +3,22 @@
 with the *virtual* inertias M_i of (2.13) and ``h_i^Sigma = h_i^x - h_i^d`` (2.21).
 
 The object-level ODE itself is :class:`coop_pin.dynamics.object_level.ObjectLevelModel`
-(structured Gauss solve, RK4 on the object state); this module supplies the impedance
-controllers (2.21)-(2.22) evaluated on the rigidly attached EE states ``wMee_i = wMo oMee_i``.
+(structured Gauss solve), integrated by :func:`coop_pin.sim.object_level.simulate_object_level`
+(RK4 on the object state); this module supplies the impedance controllers (2.21)-(2.22)
+evaluated on the rigidly attached EE states ``wMee_i = wMo oMee_i``.
 The controllers are evaluated continuously (no sampling), so comparing this model with the
 sampled joint-space loop shows how good Assumption 1 is on real arms.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pinocchio as pin
 
+from coop_pin.control.impedance import impedance_sigma
 from coop_pin.dynamics.object_level import ObjectLevelModel, ObjectState
 from coop_pin.model.spatial import quat_wxyz
-from coop_pin.control.impedance import impedance_sigma
-
-
-@dataclass
-class IdealResult:
-    """Reference-model trajectory, T samples.
-
-    Attributes
-    ----------
-    t : ndarray, shape (T,)                 s
-    object_pose : ndarray, shape (T, 7)     wMo, xyz + quaternion (x, y, z, w)
-    object_twist : ndarray, shape (T, 6)    world axes at the COM
-    wrenches : ndarray, shape (T, N, 6)     h_i on the end effectors (2.47)
-    """
-
-    t: np.ndarray
-    object_pose: np.ndarray
-    object_twist: np.ndarray
-    wrenches: np.ndarray
+from coop_pin.sim.object_level import ObjectLevelRun, simulate_object_level
 
 
 class IdealImpedanceModel:
@@ -70,17 +52,9 @@ class IdealImpedanceModel:
             out.append(impedance_sigma(p, wMo * g, twist, sp))
         return np.array(out)
 
-    def simulate(self, duration: float, dt: float, wMo0: pin.SE3 | None = None) -> IdealResult:
-        """RK4 from rest at ``wMo0`` (default: the system's initial object pose)."""
+    def simulate(self, duration: float, dt: float, wMo0: pin.SE3 | None = None) -> ObjectLevelRun:
+        """RK4 from rest at ``wMo0`` (default: the system's initial object pose) for ``duration``
+        s with step ``dt`` s; poses, twists and the wrenches h_i (2.47) at every step."""
         wMo0 = self.system.object_pose0 if wMo0 is None else wMo0
-        state = ObjectState(wMo0.translation.copy(), quat_wxyz(wMo0.rotation), np.zeros(6))
-        rows, steps = [], int(round(duration / dt))
-        for k in range(steps + 1):
-            t = k * dt
-            res = self.model.solve(state, self.h_sigma(t, state))
-            pose = pin.SE3ToXYZQUAT(pin.SE3(state.rotation, state.p))
-            rows.append((t, pose, state.twist.copy(), res.wrenches))
-            if k < steps:
-                state = self.model.step(state, self.h_sigma, t, dt)
-        t, pose, twist, h = (np.array(c) for c in zip(*rows))
-        return IdealResult(t, pose, twist, h)
+        state0 = ObjectState(wMo0.translation.copy(), quat_wxyz(wMo0.rotation), np.zeros(6))
+        return simulate_object_level(self.model, state0, self.h_sigma, duration, dt)

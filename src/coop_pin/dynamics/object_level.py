@@ -6,6 +6,9 @@ The grasps are rigid (Assumption 2), so the EE states follow from the object sta
 interaction wrenches come from the structured Gauss solve of (2.46)-(2.47)
 (:func:`coop_pin.dynamics.gauss.solve_object_level`). The ODE state is the object's
 ``(p_o, q_o, p_dot_o, w_o)`` with the unit quaternion scalar-first as in the thesis.
+
+This module holds the ODE's right-hand side only; it is integrated in time by
+:mod:`coop_pin.sim.object_level` (the layer that owns the integrators).
 """
 
 from __future__ import annotations
@@ -15,13 +18,12 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.model.grasp import grasp_blocks
-from coop_pin.model.spatial import quat_rate
 from coop_pin.dynamics.gauss import solve_object_level
 from coop_pin.dynamics.records import ObjectLevelResult
 from coop_pin.dynamics.terms import object_bias_wrench
-
-BAD_INERTIAS = "M has shape {shape}; expected (N, 6, 6) matching the {n} grasp vectors"
+from coop_pin.model.errors import InputError
+from coop_pin.model.grasp import grasp_blocks
+from coop_pin.model.spatial import quat_rate
 
 
 @dataclass
@@ -38,6 +40,20 @@ class ObjectState:
     p: np.ndarray
     quat: np.ndarray
     twist: np.ndarray
+
+    def vector(self) -> np.ndarray:
+        """``[p; quat; twist]``, shape (13,): the state the integrators step."""
+        return np.concatenate([self.p, self.quat, self.twist])
+
+    @classmethod
+    def from_vector(cls, x: np.ndarray) -> ObjectState:
+        """The state of a ``(13,)`` vector :meth:`vector` wrote (the quaternion as it is)."""
+        return cls(x[:3], x[3:7], x[7:])
+
+    def rate(self, object_acceleration: np.ndarray) -> np.ndarray:
+        """Time derivative of :meth:`vector`, shape (13,): ``[p_dot_o; quat_dot; x_dd_o]`` with
+        ``quat_dot`` from (2.12) (:func:`~coop_pin.model.spatial.quat_rate`)."""
+        return np.concatenate([self.twist[:3], quat_rate(self.quat, self.twist[3:]), object_acceleration])
 
     @property
     def rotation(self) -> np.ndarray:
@@ -66,7 +82,8 @@ class ObjectLevelModel:
         self.grasp_points = np.atleast_2d(np.asarray(grasp_points, dtype=float))
         self.M = np.asarray(M, dtype=float)
         if self.M.shape != (len(self.grasp_points), 6, 6):
-            raise ValueError(BAD_INERTIAS.format(shape=self.M.shape, n=len(self.grasp_points)))
+            raise InputError("M", self.M, f"shape (N, 6, 6) = ({len(self.grasp_points)}, 6, 6): one inertia "
+                             "per grasp point")
         self.gravity = np.asarray(gravity, dtype=float)
 
     @property
@@ -86,23 +103,6 @@ class ObjectLevelModel:
         b[:, :3] = r @ (Sw @ Sw).T                         # S(w) S(w) r_i, (2.41)
         return solve_object_level(M_o, h_o_sigma, self.M, np.asarray(h_sigma, float), grasp_blocks(r), b)
 
-    def derivative(self, state: ObjectState, h_sigma) -> tuple:
-        """``(p_dot, quat_dot, twist_dot)`` of the object-level ODE."""
-        a_o = self.solve(state, h_sigma).object_acceleration
-        return state.twist[:3], quat_rate(state.quat, state.twist[3:]), a_o
-
-    def step(self, state: ObjectState, h_sigma_fn, t: float, dt: float) -> ObjectState:
-        """One RK4 step; ``h_sigma_fn(t, state) -> (N, 6)``; the quaternion is renormalized."""
-        def f(tk, s):
-            return self.derivative(s, h_sigma_fn(tk, s))
-
-        def shifted(s, k, h):
-            return ObjectState(s.p + h * k[0], s.quat + h * k[1], s.twist + h * k[2])
-
-        k1 = f(t, state)
-        k2 = f(t + dt / 2, shifted(state, k1, dt / 2))
-        k3 = f(t + dt / 2, shifted(state, k2, dt / 2))
-        k4 = f(t + dt, shifted(state, k3, dt))
-        inc = [(a + 2 * b + 2 * c + d) / 6 for a, b, c, d in zip(k1, k2, k3, k4)]
-        new = shifted(state, inc, dt)
-        return ObjectState(new.p, new.quat / np.linalg.norm(new.quat), new.twist)
+    def derivative(self, state: ObjectState, h_sigma) -> np.ndarray:
+        """Rate of ``state.vector()``, shape (13,), for EE wrenches ``h_sigma`` (N, 6)."""
+        return state.rate(self.solve(state, h_sigma).object_acceleration)
