@@ -8,8 +8,13 @@ import numpy as np
 import pytest
 
 from coop_pin.estimation.estimators import (
-    BAD_BANDWIDTH, BAD_FORGETTING, BAD_N_PARAMS, GAIN_NOT_POSITIVE, GradientEstimator,
-    LeastSquaresEstimator, RegressorFilter, integrate_estimator, rk4_step)
+    GradientEstimator,
+    LeastSquaresEstimator,
+    RegressorFilter,
+    integrate_estimator,
+)
+from coop_pin.model.errors import InputError
+from coop_pin.sim.integrators import rk4_step
 
 THETA = np.array([1.5, -0.7])
 THETA0 = np.zeros(2)
@@ -109,18 +114,21 @@ def test_filtered_regression_identifies_mass_damper_without_acceleration():
 
 @pytest.mark.parametrize("gain", [0.0, -1.0, [[1.0, 2.0], [2.0, 1.0]], np.eye(3)])
 def test_bad_gain_named(gain):
-    with pytest.raises(ValueError) as e:
+    with pytest.raises(InputError) as err:
         GradientEstimator(2, gain)
-    assert str(e.value) == GAIN_NOT_POSITIVE.format(name="gain", n=2, value=gain)
+    assert err.value.name == "gain" and err.value.value is gain and "(2, 2)" in err.value.expected
 
 
-def test_bad_arguments_named():
-    with pytest.raises(ValueError, match="n_params must be a positive integer; got 0"):
-        GradientEstimator(0, 1.0)
-    with pytest.raises(ValueError) as e:
-        LeastSquaresEstimator(2, 1.0, forgetting=-0.1)
-    assert str(e.value) == BAD_FORGETTING.format(value=-0.1)
-    with pytest.raises(ValueError) as e:
-        RegressorFilter(0.0)
-    assert str(e.value) == BAD_BANDWIDTH.format(value=0.0)
-    assert BAD_N_PARAMS.format(value=0) == "n_params must be a positive integer; got 0"
+@pytest.mark.parametrize("make, name, value", [
+    (lambda: GradientEstimator(0, 1.0), "n_params", 0),
+    (lambda: GradientEstimator(2.0, 1.0), "n_params", 2.0),
+    (lambda: LeastSquaresEstimator(2, 1.0, forgetting=-0.1), "forgetting", -0.1),
+    (lambda: LeastSquaresEstimator(2, [[1.0, 0.0], [0.0, -1.0]]), "p0", [[1.0, 0.0], [0.0, -1.0]]),
+    (lambda: RegressorFilter(0.0), "bandwidth", 0.0),
+    (lambda: integrate_estimator(GradientEstimator(2, 1.0), THETA0, pe_signal, 1.0, 0.0), "dt", 0.0),
+    (lambda: integrate_estimator(GradientEstimator(2, 1.0), THETA0, pe_signal, 0.01, 0.1), "duration", 0.01),
+])
+def test_bad_arguments_named(make, name, value):
+    with pytest.raises(InputError) as err:
+        make()
+    assert (err.value.name, err.value.value) == (name, value)

@@ -9,10 +9,10 @@ their actual behaviour is asserted."""
 import numpy as np
 import pytest
 
-from coop_pin.estimation.planar import AdaptiveCooperation
-from coop_pin.estimation.planar.adaptive import (
-    BAD_COMPLIANCE, BAD_ESTIMATOR, BAD_INTEGRATOR, BAD_N, BAD_NOISE, BAD_SHAPE, BAD_STEP, BAD_TWIST)
+from coop_pin.estimation.estimators import GradientEstimator
+from coop_pin.estimation.planar import AdaptiveCooperation, VelocityRegressionEstimator
 from coop_pin.estimation.planar.metrics import convergence, settling_time
+from coop_pin.model.errors import InputError
 
 R_TRUE = np.array([[1.0, 0.0], [0.5, -0.86]])          # (4.81), (4.82)
 PHI_TRUE = np.array([np.pi, np.pi / 2])
@@ -130,6 +130,16 @@ def test_record_shapes_and_callable_twist():
     assert run.forces.shape == (T, 3, 2) and run.object_pose.shape == (T, 3)
 
 
+def test_rk4_evaluates_the_model_four_times_a_step(monkeypatch):
+    """The recording call at t_k is the step's first RK4 stage (not a fifth evaluation)."""
+    sim, calls = thesis_example(), []
+    respond = sim.respond
+    monkeypatch.setattr(sim, "respond", lambda *a: calls.append(1) or respond(*a))
+    run = sim.run(GOAL / T_SIM, 0.1, 0.01, integrator="rk4")
+    steps = len(run.t) - 1
+    assert len(calls) == 4 * steps + 1, f"{len(calls)} evaluations for {steps} steps (+1 for the last sample)"
+
+
 def test_settling_time():
     t = np.arange(5.0)
     assert settling_time(t, [1, 1, 0, 0, 0], 0.5) == 2.0
@@ -137,30 +147,36 @@ def test_settling_time():
     assert settling_time(t, np.zeros(5), 0.5) == 0.0
 
 
-def test_bad_parameters_named():
-    with pytest.raises(ValueError) as e:
-        AdaptiveCooperation(np.zeros((0, 2)), [], np.zeros((0, 2)), [], C, 1.0, 1.0)
-    assert str(e.value) == BAD_N.format(shape=(0, 2))
-    with pytest.raises(ValueError) as e:
-        AdaptiveCooperation(R_TRUE, PHI_TRUE, R_HAT0[:1], PHI_TRUE, C, 1.0, 1.0)
-    assert str(e.value) == BAD_SHAPE.format(name="r_hat0", shape=(1, 2), expected=(2, 2))
-    with pytest.raises(ValueError) as e:
-        AdaptiveCooperation(R_TRUE, PHI_TRUE, R_HAT0, PHI_TRUE, -C, 1.0, 1.0)
-    assert str(e.value) == BAD_COMPLIANCE.format(N=3, value=-C)
-    with pytest.raises(ValueError, match=r"K_r must be a positive scalar .* got -100.0"):
-        AdaptiveCooperation(R_TRUE, PHI_TRUE, R_HAT0, PHI_TRUE, C, 1.0, -100.0)
-    with pytest.raises(ValueError, match=r"K_u must be .*\(4, 4\) matrix; got 0"):
-        AdaptiveCooperation(R_TRUE, PHI_TRUE, R_HAT0, PHI_TRUE, C, 0, 1.0)
-    sim = thesis_example()
-    for kwargs, msg in [(dict(dt=0.0), BAD_STEP.format(dt=0.0, duration=1.0)),
-                        (dict(estimator="magic"), BAD_ESTIMATOR.format(value="magic", choices=("ls", "gradient", "corrected", "thesis", "thesis-phi"))),
-                        (dict(integrator="euler"), BAD_INTEGRATOR.format(value="euler", choices=("rk4", "LSODA", "Radau")))]:
-        with pytest.raises(ValueError) as e:
-            sim.run(GOAL / T_SIM, 1.0, **{"dt": 0.01, **kwargs})
-        assert str(e.value) == msg
-    with pytest.raises(ValueError) as e:
-        sim.run(GOAL / T_SIM, 1.0, 0.01, noise=(1e-3, 0.0))
-    assert str(e.value) == BAD_NOISE.format(value=(1e-3, 0.0), integrator="LSODA")
-    with pytest.raises(ValueError) as e:
-        sim.run([1.0, 2.0], 1.0, 0.01)
-    assert str(e.value) == BAD_TWIST.format(value=[1.0, 2.0])
+@pytest.mark.parametrize("args, name", [
+    ((np.zeros((0, 2)), [], np.zeros((0, 2)), [], C, 1.0, 1.0), "r_true"),
+    ((R_TRUE, PHI_TRUE, R_HAT0[:1], PHI_TRUE, C, 1.0, 1.0), "r_hat0"),
+    ((R_TRUE, PHI_TRUE[:1], R_HAT0, PHI_TRUE, C, 1.0, 1.0), "phi_true"),
+    ((R_TRUE, PHI_TRUE, R_HAT0, PHI_TRUE, -C, 1.0, 1.0), "compliance"),
+    ((R_TRUE, PHI_TRUE, R_HAT0, PHI_TRUE, C, 1.0, -100.0), "K_r"),
+    ((R_TRUE, PHI_TRUE, R_HAT0, PHI_TRUE, C, 0, 1.0), "K_u"),
+])
+def test_bad_parameters_named(args, name):
+    with pytest.raises(InputError) as err:
+        AdaptiveCooperation(*args)
+    assert err.value.name == name
+    assert err.value.value is args[("r_true", "phi_true", "r_hat0", "phi_hat0", "compliance", "K_u", "K_r").index(name)]
+
+
+@pytest.mark.parametrize("kwargs, name, value", [
+    (dict(dt=0.0), "dt", 0.0), (dict(dt=2.0), "duration", 1.0), (dict(estimator="magic"), "estimator", "magic"),
+    (dict(integrator="euler"), "integrator", "euler"), (dict(noise=(1e-3, 0.0)), "noise", (1e-3, 0.0)),
+    (dict(noise=(-1e-3, 0.0), integrator="rk4"), "noise", (-1e-3, 0.0)),
+    (dict(xdot_o_desired=[1.0, 2.0]), "xdot_o_desired", [1.0, 2.0]),
+])
+def test_bad_run_arguments_named(kwargs, name, value):
+    """Each refused argument is named, with the value given (noise: LSODA has no noise model)."""
+    args = {"xdot_o_desired": GOAL / T_SIM, "duration": 1.0, "dt": 0.01, **kwargs}
+    with pytest.raises(InputError) as err:
+        thesis_example().run(**args)
+    assert (err.value.name, err.value.value) == (name, value)
+
+
+def test_base_estimator_of_the_wrong_size_is_named():
+    with pytest.raises(InputError) as err:
+        VelocityRegressionEstimator(3, GradientEstimator(4, 1.0))
+    assert err.value.name == "base" and "8" in err.value.expected

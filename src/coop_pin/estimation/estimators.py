@@ -14,37 +14,41 @@ the adaptation rate independent of the signal scale.
 :class:`RegressorFilter` is the filter of (A.3)-(A.5) that removes derivatives from a
 regression. Estimators are continuous-time: ``derivative(state, W, y)`` returns the state
 rate, so they can be integrated together with a plant; :func:`integrate_estimator` integrates
-one alone (classical RK4).
+one alone (classical RK4, :func:`coop_pin.sim.integrators.rk4_step`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
-GAIN_NOT_POSITIVE = "{name} must be a positive scalar or a symmetric positive definite ({n}, {n}) matrix; got {value!r}"
-BAD_N_PARAMS = "n_params must be a positive integer; got {value!r}"
-BAD_FORGETTING = "forgetting must be >= 0; got {value!r}"
-BAD_BANDWIDTH = "bandwidth must be positive (1/s); got {value!r}"
-BAD_STEP = "dt and duration must be positive with dt <= duration; got dt={dt!r}, duration={duration!r}"
+from coop_pin.model.errors import InputError
+from coop_pin.sim.integrators import rk4_step, time_grid
 
 
 def gain_matrix(gain, n: int, name: str = "gain") -> np.ndarray:
-    """A gain given as positive scalar or SPD matrix, as an ``(n, n)`` array; clear error otherwise."""
+    """A gain given as positive scalar or SPD matrix, as an ``(n, n)`` array.
+
+    Raises
+    ------
+    InputError
+        ``name=name`` unless ``gain`` is a positive scalar or a symmetric positive definite
+        ``(n, n)`` matrix.
+    """
     g = np.asarray(gain, dtype=float)
     if g.ndim == 0:
         g = g * np.eye(n)
     ok = g.shape == (n, n) and np.all(np.isfinite(g)) and np.allclose(g, g.T)
     if not ok or np.linalg.eigvalsh(g).min() <= 0.0:
-        raise ValueError(GAIN_NOT_POSITIVE.format(name=name, n=n, value=gain))
+        raise InputError(name, gain, f"a positive scalar or a symmetric positive definite ({n}, {n}) matrix")
     return g
 
 
 def _check_n(n_params) -> int:
     if not isinstance(n_params, (int, np.integer)) or n_params < 1:
-        raise ValueError(BAD_N_PARAMS.format(value=n_params))
+        raise InputError("n_params", n_params, "a positive integer")
     return int(n_params)
 
 
@@ -117,7 +121,7 @@ class LeastSquaresEstimator:
         self.p0 = gain_matrix(p0, self.n_params, "p0")
         self.omega0 = np.linalg.inv(self.p0)
         if not np.isfinite(forgetting) or forgetting < 0.0:
-            raise ValueError(BAD_FORGETTING.format(value=forgetting))
+            raise InputError("forgetting", forgetting, "a finite number >= 0 (1/s)")
         self.forgetting = float(forgetting)
         self.normalized = bool(normalized)
         self.information = bool(information)
@@ -170,7 +174,7 @@ class RegressorFilter:
 
     def __init__(self, bandwidth: float):
         if not np.isfinite(bandwidth) or bandwidth <= 0.0:
-            raise ValueError(BAD_BANDWIDTH.format(value=bandwidth))
+            raise InputError("bandwidth", bandwidth, "a finite number > 0 (1/s)")
         self.bandwidth = float(bandwidth)
 
     def derivative(self, x_filtered, x):
@@ -192,25 +196,17 @@ class EstimationHistory:
 
 
 def integrate_estimator(estimator, theta0, signal: Callable, duration: float, dt: float) -> EstimationHistory:
-    """Integrate an estimator alone by classical RK4 on a known regression ``signal(t) -> (W, y)``."""
-    if not (dt > 0.0 and duration > 0.0 and dt <= duration):
-        raise ValueError(BAD_STEP.format(dt=dt, duration=duration))
-    steps = int(round(duration / dt))
+    """Integrate an estimator alone by classical RK4 on a known regression ``signal(t) -> (W, y)``.
+
+    ``duration`` and ``dt`` in s; :class:`~coop_pin.model.errors.InputError` (``name="dt"`` or
+    ``"duration"``) unless ``0 < dt <= duration``, both finite.
+    """
+    t = time_grid(duration, dt)
     x = estimator.initial_state(theta0)
-    f = lambda t, s: estimator.derivative(s, *signal(t))  # noqa: E731
-    t = np.arange(steps + 1) * dt
-    out = np.empty((steps + 1, estimator.n_params))
+    f = lambda tk, s: estimator.derivative(s, *signal(tk))  # noqa: E731
+    out = np.empty((len(t), estimator.n_params))
     out[0] = estimator.parameters(x)
-    for k in range(steps):
+    for k in range(len(t) - 1):
         x = rk4_step(f, t[k], x, dt)
         out[k + 1] = estimator.parameters(x)
     return EstimationHistory(t=t, theta=out)
-
-
-def rk4_step(f: Callable, t: float, x: np.ndarray, dt: float) -> np.ndarray:
-    """One classical Runge-Kutta step of ``xdot = f(t, x)``."""
-    k1 = f(t, x)
-    k2 = f(t + dt / 2, x + dt / 2 * k1)
-    k3 = f(t + dt / 2, x + dt / 2 * k2)
-    k4 = f(t + dt, x + dt * k3)
-    return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)

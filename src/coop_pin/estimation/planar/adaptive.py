@@ -10,17 +10,23 @@ and Gauss' principle (4.48) gives the actual motion and forces.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Callable
 
 import numpy as np
-import scipy.integrate
 
-from coop_pin.estimation.estimators import GradientEstimator, LeastSquaresEstimator, gain_matrix, rk4_step
+from coop_pin.estimation.estimators import GradientEstimator, LeastSquaresEstimator, gain_matrix
 from coop_pin.estimation.planar.controller import desired_ee_twists
-from coop_pin.estimation.planar.estimators import PlanarMeasurement, ThesisEstimator, ThesisPhiEstimator, VelocityRegressionEstimator
+from coop_pin.estimation.planar.estimators import (
+    PlanarMeasurement,
+    ThesisEstimator,
+    ThesisPhiEstimator,
+    VelocityRegressionEstimator,
+)
 from coop_pin.estimation.planar.kinematics import rot2, twist_transform
 from coop_pin.estimation.planar.model import force_velocity_response
+from coop_pin.model.errors import InputError
+from coop_pin.sim.integrators import rk4_step, solve_ivp_samples, time_grid
 
 ESTIMATORS = ("ls", "gradient", "corrected", "thesis", "thesis-phi")
 INTEGRATORS = ("rk4", "LSODA", "Radau")
@@ -29,15 +35,6 @@ DEFAULT_ESTIMATOR = "ls"
 LS_P0, LS_FORGETTING = 1.0e6, 0.1
 #: Normalized gradient on the velocity regression: gain on the (u, r) parameters.
 GRADIENT_GAIN = 200.0
-
-BAD_N = "need N >= 2 end effectors: r_true has shape {shape}; expected (N-1, 2) with N-1 >= 1"
-BAD_SHAPE = "{name} has shape {shape}; expected {expected}"
-BAD_COMPLIANCE = "compliance must be symmetric positive definite, shape (3, 3) or ({N}, 3, 3); got {value!r}"
-BAD_ESTIMATOR = "estimator {value!r} unknown; expected one of {choices} or an estimator object"
-BAD_TWIST = "xdot_o_desired must be a (3,) twist [v_x, v_y, omega] or a callable t -> (3,); got {value!r}"
-BAD_INTEGRATOR = "integrator {value!r} unknown; expected one of {choices}"
-BAD_NOISE = "noise must be (sigma_v >= 0 m/s, sigma_f >= 0 N) with integrator='rk4'; got {value!r} with {integrator!r}"
-BAD_STEP = "need 0 < dt <= duration; got dt={dt!r}, duration={duration!r}"
 
 
 @dataclass(frozen=True)
@@ -84,7 +81,7 @@ class AdaptiveCooperation:
     def __init__(self, r_true, phi_true, r_hat0, phi_hat0, compliance, K_u, K_r):
         r = np.asarray(r_true, dtype=float)
         if r.ndim != 2 or r.shape[1] != 2 or r.shape[0] < 1:
-            raise ValueError(BAD_N.format(shape=r.shape))
+            raise InputError("r_true", r_true, "shape (N-1, 2) with N >= 2 end effectors, m")
         self.N = m = len(r) + 1
         self.r_true, self.r_hat0 = r, _shaped(r_hat0, (m - 1, 2), "r_hat0")
         self.phi_true = _shaped(phi_true, (m - 1,), "phi_true")
@@ -109,7 +106,7 @@ class AdaptiveCooperation:
             return ThesisEstimator(self.N, self.K_u, self.K_r, printed=estimator == "thesis")
         if estimator == "thesis-phi":   # K_phi: the per-arm gain on u_1j's first entry
             return ThesisPhiEstimator(self.N, self.K_u[::2, ::2], self.K_r)
-        raise ValueError(BAD_ESTIMATOR.format(value=estimator, choices=ESTIMATORS))
+        raise InputError("estimator", estimator, f"one of {ESTIMATORS} or an estimator object")
 
     def respond(self, pose, r_hat, phi_hat, twist_world) -> tuple:
         """Motion and local measurements at object pose ``(x, y, theta)`` for estimates.
@@ -139,17 +136,23 @@ class AdaptiveCooperation:
         which the stiff force loop of (4.78) with the gains (4.89) needs (RK4 wants dt <= 0.1 ms).
         ``noise=(sigma_v, sigma_f)`` (m/s, N; RK4 only) adds white noise to the velocities and
         forces the estimator sees, sampled once per step (a sensor at 1/dt Hz); the record keeps
-        the true forces.
+        the true forces. Both paths step with :mod:`coop_pin.sim.integrators`.
+
+        Raises
+        ------
+        InputError
+            ``name`` = ``"integrator"``, ``"xdot_o_desired"``, ``"dt"``, ``"duration"`` (unless
+            ``0 < dt <= duration``), ``"noise"`` or ``"estimator"`` for a value not accepted.
+        RuntimeError
+            If ``solve_ivp`` fails.
         """
         if integrator not in INTEGRATORS:
-            raise ValueError(BAD_INTEGRATOR.format(value=integrator, choices=INTEGRATORS))
+            raise InputError("integrator", integrator, f"one of {INTEGRATORS}")
         twist = _twist_fn(xdot_o_desired)
-        if not (dt > 0 and duration > 0 and dt <= duration):
-            raise ValueError(BAD_STEP.format(dt=dt, duration=duration))
+        t = time_grid(duration, dt)
         sigma = _noise(noise, integrator)
         est = self.make_estimator(estimator)
         name = estimator if isinstance(estimator, str) else type(estimator).__name__
-        t = np.arange(int(round(duration / dt)) + 1) * dt
         rec = _Recorder(len(t), self.N)
         rng, sample = np.random.default_rng(seed), {"v": 0.0, "f": 0.0}
 
@@ -165,28 +168,24 @@ class AdaptiveCooperation:
             return np.concatenate([xdot1, est.derivative(x[3:], seen)])
 
         x0 = np.concatenate([np.zeros(3), est.initial_state(self.r_hat0, self.phi_hat0)])
-        X = _rk4(rhs, x0, t) if integrator == "rk4" else _ivp(rhs, x0, t, integrator, rtol)
+        if integrator == "rk4":
+            X = _rk4(rhs, x0, t)
+        else:
+            X = solve_ivp_samples(rhs, x0, t, integrator, rtol, rtol * 1e-6)
         for k in ([len(t) - 1] if integrator == "rk4" else range(len(t))):   # RK4 recorded the others
             rhs(t[k], X[k], out=k)
         return rec.result(t, self, name)
 
 
 def _rk4(rhs, x0, t) -> np.ndarray:
-    """States at the times ``t`` by fixed-step RK4; ``rhs(t_k, x, out=k)`` opens each step."""
+    """States at the times ``t`` by fixed-step RK4. The call ``rhs(t_k, x_k, out=k)`` that
+    records sample k (and draws its noise) is the step's first stage: 4 evaluations a step."""
     X = np.empty((len(t), len(x0)))
     X[0] = x0
     for k in range(len(t) - 1):
-        rhs(t[k], X[k], out=k)
-        X[k + 1] = rk4_step(rhs, t[k], X[k], t[k + 1] - t[k])
+        k1 = rhs(t[k], X[k], out=k)
+        X[k + 1] = rk4_step(rhs, t[k], X[k], t[k + 1] - t[k], k1)
     return X
-
-
-def _ivp(rhs, x0, t, method: str, rtol: float) -> np.ndarray:
-    """States at the times ``t`` by scipy's adaptive ``solve_ivp``."""
-    sol = scipy.integrate.solve_ivp(rhs, (0.0, t[-1]), x0, method=method, t_eval=t, rtol=rtol, atol=rtol * 1e-6)
-    if not sol.success or sol.y.shape[1] != len(t):
-        raise RuntimeError(f"solve_ivp ({method}) failed at t = {sol.t[-1]:.4f} s: {sol.message}")
-    return sol.y.T
 
 
 def _noise(noise, integrator) -> tuple:
@@ -194,7 +193,8 @@ def _noise(noise, integrator) -> tuple:
         return (0.0, 0.0)
     sig = np.asarray(noise, dtype=float)
     if sig.shape != (2,) or not np.all(np.isfinite(sig)) or np.any(sig < 0) or integrator != "rk4":
-        raise ValueError(BAD_NOISE.format(value=noise, integrator=integrator))
+        raise InputError("noise", noise, f"(sigma_v >= 0 m/s, sigma_f >= 0 N) with integrator='rk4' "
+                                         f"(got integrator={integrator!r})")
     return float(sig[0]), float(sig[1])
 
 
@@ -220,7 +220,7 @@ class _Recorder:
 def _shaped(value, shape, name) -> np.ndarray:
     a = np.asarray(value, dtype=float)
     if a.shape != shape or not np.all(np.isfinite(a)):
-        raise ValueError(BAD_SHAPE.format(name=name, shape=a.shape, expected=shape))
+        raise InputError(name, value, f"a finite array of shape {shape}")
     return a
 
 
@@ -229,7 +229,7 @@ def _compliance(value, N) -> np.ndarray:
     C = np.broadcast_to(C, (N, 3, 3)).copy() if C.shape == (3, 3) else C
     ok = C.shape == (N, 3, 3) and np.all(np.isfinite(C)) and np.allclose(C, np.swapaxes(C, 1, 2))
     if not ok or np.linalg.eigvalsh(C).min() <= 0.0:
-        raise ValueError(BAD_COMPLIANCE.format(N=N, value=value))
+        raise InputError("compliance", value, f"symmetric positive definite, shape (3, 3) or ({N}, 3, 3)")
     return C
 
 
@@ -238,5 +238,6 @@ def _twist_fn(xdot_o_desired) -> Callable:
         return lambda t: np.asarray(xdot_o_desired(t), dtype=float).reshape(3)
     a = np.asarray(xdot_o_desired, dtype=float)
     if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(BAD_TWIST.format(value=xdot_o_desired))
+        raise InputError("xdot_o_desired", xdot_o_desired,
+                         "a finite (3,) world twist [v_x, v_y, omega] (m/s, rad/s) or a callable t -> (3,)")
     return lambda t: a

@@ -25,6 +25,7 @@ import numpy as np
 
 from coop_pin.estimation.estimators import gain_matrix
 from coop_pin.estimation.planar.kinematics import S90, block_diag, force_matrix, rot2, s_op, unit_vector
+from coop_pin.model.errors import InputError
 
 
 @dataclass(frozen=True)
@@ -161,7 +162,8 @@ class VelocityRegressionEstimator:
     def __init__(self, n_arms: int, base):
         self.m = n_arms - 1
         if base.n_params != 4 * self.m:
-            raise ValueError(f"base estimator has {base.n_params} parameters; expected 4(N-1) = {4 * self.m}")
+            raise InputError("base", base, f"an Appendix A estimator with n_params = 4 (N - 1) = {4 * self.m}, "
+                                           f"not {base.n_params}")
         self.base = base
 
     def initial_state(self, r_hat0, phi_hat0) -> np.ndarray:
