@@ -12,7 +12,7 @@ from coop_pin.analysis import (ApparentDynamics, apparent_dynamics, coriolis_mat
 from coop_pin.analysis.stability import (BAD_BOUND, NOT_STABLE, energy_balance, net_disturbance_bound,
                                          port_at_end_effector, ultimate_bound)
 from coop_pin.model.grasp import grasp_matrix
-from coop_pin.analysis.task_space_model import BAD_STEP, TaskSpaceModel, experiment_3_4_1, simulate_task_space
+from coop_pin.analysis.task_space_model import TaskSpaceModel, experiment_3_4_1, simulate_task_space
 from coop_pin.model.spatial import transport_twist
 
 DT = 0.002
@@ -152,8 +152,6 @@ def test_net_disturbance_bound_covers_random_wrenches():
 
 def test_bad_input_is_named():
     model = experiment_model()
-    with pytest.raises(ValueError, match=BAD_STEP.format(dt=0.0, duration=1.0).replace("(", r"\(")):
-        simulate_task_space(model, model.wMo_eq, np.zeros(6), None, 0.0, 1.0)
     with pytest.raises(ValueError, match=re.escape(BAD_BOUND.split(";")[0])):
         ultimate_bound(model.linearization(), -1.0, 0.0)
     bad = ApparentDynamics(np.eye(6), -np.eye(6), np.eye(6))

@@ -3,10 +3,12 @@
 
 import numpy as np
 import pinocchio as pin
+import pytest
 from scipy.linalg import block_diag
 
 from coop_pin.analysis import moore_penrose, simulate_task_space, stiffness_wrench
 from coop_pin.dynamics.object_level import ObjectLevelModel, ObjectState
+from coop_pin.model.errors import InputError
 from coop_pin.model.spatial import quat_wxyz, transport_twist
 from coop_pin.sim.object_level import simulate_object_level
 from test_analysis_stability import asymmetric_model
@@ -47,3 +49,11 @@ def test_task_space_model_matches_object_level_gauss_model():
     assert np.linalg.norm(ours.pose[-1].translation - end.translation) < 1e-7, "positions differ"
     assert np.linalg.norm(pin.log3(ours.pose[-1].rotation.T @ end.rotation)) < 1e-7, "orientations differ"
     assert np.abs(ours.twist[-1] - run.object_twist[-1]).max() < 1e-6, "twists differ"
+
+
+@pytest.mark.parametrize("dt, duration, name", [(0.0, 1.0, "dt"), (np.nan, 1.0, "dt"), (0.1, 0.05, "duration")])
+def test_bad_step_is_named(dt, duration, name):
+    model = asymmetric_model()
+    with pytest.raises(InputError) as err:
+        simulate_task_space(model, model.wMo_eq, np.zeros(6), None, dt, duration)
+    assert err.value.name == name

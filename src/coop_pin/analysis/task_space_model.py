@@ -5,8 +5,9 @@ compensated by the load distribution (h_o^d = h_g), so that (3.35) holds exactly
     M(R) xdd_o + C(R, w) xd_o + D(R) xd_o + h_o^K(x_o) = h_tilde_o.
 
 It is independent of the real-arm simulator (ideal feedback linearization, Assumption 1) and is
-integrated here with RK4 on SE(3) (rotation re-orthonormalized every step). World axes; the object
-twist is ``[v; w]`` of the COM; poses are ``pin.SE3`` placements ``wMo``.
+integrated here with :func:`coop_pin.sim.integrators.rk4_step` on SE(3) x R^6 (rotation
+re-orthonormalized every step). World axes; the object twist is ``[v; w]`` of the COM; poses are
+``pin.SE3`` placements ``wMo``.
 """
 
 from __future__ import annotations
@@ -17,10 +18,9 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.analysis import _validate as check
-from coop_pin.model.spatial import skew
 from coop_pin.analysis.apparent import ApparentDynamics, apparent_dynamics
-
-BAD_STEP = "dt = {dt} s must be positive and at most duration = {duration} s"
+from coop_pin.model.spatial import skew
+from coop_pin.sim.integrators import rk4_step, time_grid
 
 
 @dataclass(frozen=True)
@@ -158,31 +158,32 @@ class TaskSpaceTrajectory:
     dissipated: np.ndarray
 
 
-def _integrate(pose: pin.SE3, xd: np.ndarray, dt: float) -> pin.SE3:
-    """Pose after moving with twist ``[v; w]`` (world axes, COM) for dt."""
-    return pin.SE3(pin.exp3(xd[3:] * dt) @ pose.rotation, pose.translation + xd[:3] * dt)
+def _retract(x: tuple, dx: np.ndarray) -> tuple:
+    """``(pose, xd, energy)`` moved by ``dx = [dp; dtheta; dxd; denergy]`` (14,): the pose by the
+    world-axes exponential ``R <- exp(S(dtheta)) R``, ``p <- p + dp``; the rest additively."""
+    pose, xd, energy = x
+    return (pin.SE3(pin.exp3(dx[3:6]) @ pose.rotation, pose.translation + dx[:3]), xd + dx[6:12],
+            energy + dx[12:])
 
 
-def rk4_step(model: TaskSpaceModel, pose: pin.SE3, xd: np.ndarray, h: np.ndarray, dt: float):
+def task_space_step(model: TaskSpaceModel, pose: pin.SE3, xd: np.ndarray, h: np.ndarray, dt: float):
     """One RK4 step of (3.35) with the disturbance h held constant, on SE(3) x R^6.
 
-    The stages use the world-axes exponential ``R <- exp(S(w) dt) R``. The supplied and
-    dissipated energies of the step are integrated with the same stages.
+    The stages and the update move the pose from its start by the world-axes exponential (no
+    ``dexp^-1`` correction: order 2 in the orientation when the rotation axis turns, order 4
+    otherwise). The supplied and dissipated energies of the step are integrated with the same
+    stages.
 
     Returns
     -------
     (pinocchio.SE3, ndarray (6,), ndarray (2,))
         Pose, twist and ``[supplied, dissipated]`` energy over the step, J.
     """
-    def f(p, v):
-        return v, model.acceleration(p, v, h), model.power(v, p, h)
+    def f(_t, x):
+        p, v, _energy = x
+        return np.concatenate([v, model.acceleration(p, v, h), model.power(v, p, h)])
 
-    k1 = f(pose, xd)
-    k2 = f(_integrate(pose, k1[0], dt / 2), xd + dt / 2 * k1[1])
-    k3 = f(_integrate(pose, k2[0], dt / 2), xd + dt / 2 * k2[1])
-    k4 = f(_integrate(pose, k3[0], dt), xd + dt * k3[1])
-    vel, acc, power = ((a + 2 * b + 2 * c + d) / 6 for a, b, c, d in zip(k1, k2, k3, k4))
-    return _integrate(pose, vel, dt), xd + dt * acc, dt * power
+    return rk4_step(f, 0.0, (pose, xd, np.zeros(2)), dt, retract=_retract)
 
 
 def simulate_task_space(model: TaskSpaceModel, wMo0: pin.SE3, xd0, wrench, dt: float,
@@ -199,16 +200,14 @@ def simulate_task_space(model: TaskSpaceModel, wMo0: pin.SE3, xd0, wrench, dt: f
     dt, duration : float
         Step and length, s.
     """
-    if not 0.0 < dt <= duration:
-        raise ValueError(BAD_STEP.format(dt=dt, duration=duration))
-    n = int(round(duration / dt)) + 1
-    t = np.arange(n) * dt
+    t = time_grid(duration, dt)
+    n = len(t)
     W = np.zeros((n, 6)) if wrench is None else np.array([wrench(tk) for tk in t], dtype=float)
     check.array("wrench samples", W, (n, 6))
     pose, xd = wMo0, check.array("xd0", xd0, (6,)).copy()
     poses, twists, energy = [pose], [xd], np.zeros((n, 2))
     for k in range(n - 1):
-        pose, xd, e = rk4_step(model, pose, xd, W[k], dt)
+        pose, xd, e = task_space_step(model, pose, xd, W[k], dt)
         pose = pin.SE3(pin.Quaternion(pose.rotation).normalized().toRotationMatrix(), pose.translation)
         poses.append(pose)
         twists.append(xd)

@@ -1,9 +1,10 @@
 """A single true arm tracking a joint trajectory with the robust controller of Lemma 3.
 
 The true arm's joint-space dynamics (2.4), ``ddq = Lambda^-1 (tau - Gamma)`` (Pinocchio's ABA
-on the true model), are integrated with classical RK4 at a fixed step; the torque is held over
-each step (zero-order hold, controller period = step). ``eta = mu - ddq`` (3.77) is recorded
-at the start of each step.
+on the true model), are integrated with classical RK4 at a fixed step
+(:func:`coop_pin.sim.integrators.rk4_step_second_order`); the torque is held over each step
+(zero-order hold, controller period = step). ``eta = mu - ddq`` (3.77) is recorded at the start
+of each step, from the ``ddq`` that is also the step's first RK4 stage.
 """
 
 from __future__ import annotations
@@ -15,8 +16,7 @@ import pinocchio as pin
 
 from coop_pin.model.arm import Arm
 from coop_pin.robust.controller import RobustTracker
-
-BAD_STEP = "dt must be > 0 and duration >= dt (s); got dt={dt!r}, duration={duration!r}"
+from coop_pin.sim.integrators import rk4_step_second_order, time_grid
 
 
 @dataclass
@@ -66,34 +66,28 @@ def _ddq(arm: Arm, q, v, tau) -> np.ndarray:
     return pin.aba(arm.model, arm.data, q, v, tau).copy()
 
 
-def rk4_step(arm: Arm, q, v, tau, dt: float):
-    """One classical RK4 step of (2.4) for the true ``arm`` with ``tau`` held constant."""
-    k1v, k1a = v, _ddq(arm, q, v, tau)
-    k2v, k2a = v + 0.5 * dt * k1a, _ddq(arm, q + 0.5 * dt * k1v, v + 0.5 * dt * k1a, tau)
-    k3v, k3a = v + 0.5 * dt * k2a, _ddq(arm, q + 0.5 * dt * k2v, v + 0.5 * dt * k2a, tau)
-    k4v, k4a = v + dt * k3a, _ddq(arm, q + dt * k3v, v + dt * k3a, tau)
-    return (q + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v), v + dt / 6 * (k1a + 2 * k2a + 2 * k3a + k4a))
-
-
 def simulate_tracking(true_arm: Arm, controller: RobustTracker, trajectory, duration: float, dt: float,
                       q0=None, v0=None) -> TrackingRun:
-    """Integrate ``true_arm`` under ``controller`` tracking ``trajectory(t) -> (qd, vd, ad)``."""
-    if not (dt > 0 and duration >= dt):
-        raise ValueError(BAD_STEP.format(dt=dt, duration=duration))
+    """Integrate ``true_arm`` under ``controller`` tracking ``trajectory(t) -> (qd, vd, ad)``.
+
+    ``duration`` and ``dt`` in s (``dt`` is also the controller period); ``q0``, ``v0`` default
+    to the trajectory's start. :class:`~coop_pin.model.errors.InputError` (``name="dt"`` or
+    ``"duration"``) unless ``0 < dt <= duration``, both finite.
+    """
+    times = time_grid(duration, dt)
     qd, vd, _ = trajectory(0.0)
     q = np.array(qd if q0 is None else q0, dtype=float)
     v = np.array(vd if v0 is None else v0, dtype=float)
-    steps = int(round(duration / dt))
     rec = {k: [] for k in ("t", "q", "v", "e_norm", "eta_norm", "rho", "tau")}
-    for k in range(steps + 1):
-        t = k * dt
+    for k, t in enumerate(times):
         qd, vd, ad = trajectory(t)
         e = np.concatenate([qd - q, vd - v])
         mu = controller.mu(q, v, qd, vd, ad)
         tau = controller.torque(q, v, qd, vd, ad)
-        eta = mu - _ddq(true_arm, q, v, tau)  # (3.77)
+        ddq = _ddq(true_arm, q, v, tau)
+        eta = mu - ddq  # (3.77)
         for key, val in zip(rec, (t, q, v, np.linalg.norm(e), np.linalg.norm(eta), controller.gain(e), tau)):
             rec[key].append(val)
-        if k < steps:
-            q, v = rk4_step(true_arm, q, v, tau, dt)
+        if k < len(times) - 1:
+            q, v = rk4_step_second_order(lambda x, y, tau=tau: _ddq(true_arm, x, y, tau), q, v, dt, ddq)
     return TrackingRun(**{key: np.array(val) for key, val in rec.items()})
