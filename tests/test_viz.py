@@ -20,9 +20,16 @@ import pytest
 import umsgpack
 from meshcat.servers.tree import find_node
 
-from coop_pin import load_scenario
+from coop_pin import FileFormatError, InputError, Trajectory, load_scenario
+from coop_pin.sim.simulator import simulate
 from coop_pin.viz import (
-    Ghost, OfflineWindow, SceneStyle, SystemScene, export_html, kinematic_trajectory, scene_geometry,
+    Ghost,
+    OfflineWindow,
+    SceneStyle,
+    SystemScene,
+    export_html,
+    kinematic_trajectory,
+    scene_geometry,
 )
 from coop_pin.viz import playback as pb
 from coop_pin.viz import scene as sc
@@ -234,37 +241,45 @@ def test_live_replay_is_rate_limited_and_ends_on_the_last_sample():
     assert list(pb.replay_indices(np.array([0.0]), 30.0)) == [0]
 
 
-@pytest.mark.parametrize("field, value, message", [
-    ("t", np.array([0.0, 0.1, 0.1, 0.3, 0.4]), pb.BAD_TIME.format(shape=(5,))),
-    ("q", np.zeros((5, 2, 6)), pb.BAD_SHAPE.format(name="q", expected=(5, 2, 7), shape=(5, 2, 6))),
-    ("object_pose", np.zeros((5, 7)), pb.BAD_QUAT.format(k=0, norm=0.0)),
-    ("wrenches", np.zeros((5, 3, 6)), pb.BAD_SHAPE.format(name="wrenches", expected=(5, 2, 6), shape=(5, 3, 6))),
+@pytest.mark.parametrize("field, value, name", [
+    ("t", np.array([0.0, 0.1, 0.1, 0.3, 0.4]), "t"),
+    ("q", np.zeros((5, 2, 6)), "q"),
+    ("object_pose", np.zeros((5, 7)), "object_pose[0]"),
+    ("wrenches", np.zeros((5, 3, 6)), "wrenches"),
 ])
-def test_bad_trajectory_is_named_before_any_drawing(panda, lift, field, value, message):
+def test_bad_trajectory_is_named_before_any_drawing(panda, lift, field, value, name):
     traj = SimpleNamespace(t=lift.t, q=lift.q, object_pose=lift.object_pose, wrenches=None)
     setattr(traj, field, value)
-    with pytest.raises(ValueError, match=re.escape(message)):
+    with pytest.raises(InputError) as err:
         pb.Playback.of(panda, traj)
+    assert err.value.name == name
 
 
 @pytest.mark.parametrize("speed", [0.0, -1.0, float("nan"), "fast"])
 def test_bad_speed_is_named(panda, lift, tmp_path, speed):
-    with pytest.raises(ValueError, match=re.escape(pb.BAD_SPEED.format(speed=speed))):
+    with pytest.raises(InputError) as err:
         export_html(panda, lift, tmp_path / "x.html", speed=speed)
+    assert err.value.name == "speed" and err.value.value is speed
     assert not list(tmp_path.iterdir()), "nothing is written for bad input"
 
 
 @pytest.mark.parametrize("rate", [0.0, float("inf")])
 def test_bad_live_rate_is_named_before_a_server_starts(panda, lift, rate):
-    with pytest.raises(ValueError, match=re.escape(pb.BAD_RATE.format(rate=rate))):
+    with pytest.raises(InputError) as err:
         pb.play_live(panda, lift, rate_hz=rate)
+    assert err.value.name == "rate_hz" and err.value.value is rate
 
 
-def test_trajectory_npz_round_trip_and_missing_keys(lift, tmp_path):
+def test_playback_reads_trajectory_files_through_trajectory_load(panda, lift, tmp_path):
+    """The one reader: a Trajectory.save file plays back; the arrays-only .npz the old playback
+    loader accepted is refused with the missing arrays named."""
+    zero = [np.zeros(a.nv) for a in panda.arms]
+    tr = simulate(panda, panda.q0, zero, lambda t, q, v: zero, duration=0.004, dt=0.002)
+    back = Trajectory.load(tr.save(tmp_path / "sim.npz"))
+    played = pb.Playback.of(panda, back)
+    assert np.array_equal(played.q, tr.q) and np.array_equal(played.wrenches, tr.wrenches)
     path = tmp_path / "lift.npz"
     np.savez(path, t=lift.t, q=lift.q, object_pose=lift.object_pose, meta=np.array('{"system": "x"}'))
-    back = pb.read_trajectory(path)
-    assert np.array_equal(back.q, lift.q) and back.wrenches is None and back.meta == {"system": "x"}
-    np.savez(path, t=lift.t, q=lift.q)
-    with pytest.raises(ValueError, match=re.escape(pb.MISSING_KEY.format(path=path, key="object_pose"))):
-        pb.read_trajectory(path)
+    with pytest.raises(FileFormatError) as err:
+        Trajectory.load(path)
+    assert err.value.path == str(path) and "object_twist" in err.value.args[0]

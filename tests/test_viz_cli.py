@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import io
 import re
-import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin import load_scenario
+from coop_pin import Trajectory, load_scenario
 from coop_pin.cli import main
 from coop_pin.cli import play as play_cli
 from coop_pin.viz import kinematic_trajectory
@@ -20,16 +20,22 @@ ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 SCENARIO = ROBOTS / "dual_panda_beam.toml"
 
 
+def trajectory_file(path, record, meta) -> Path:
+    """A Trajectory file (the one format ``coop-pin play`` reads) of a kinematic record: the
+    dynamic arrays are zero."""
+    T, N, n = record.q.shape
+    zeros = {"object_twist": np.zeros((T, 6)), "wrenches": np.zeros((T, N, 6)), "residual": np.zeros(T),
+             "velocity_residual": np.zeros(T), "object_wrench": np.zeros((T, 6)), "v": np.zeros((T, N, n))}
+    return Trajectory(t=record.t, q=record.q, object_pose=record.object_pose, meta=meta, **zeros).save(path)
+
+
 @pytest.fixture(scope="module")
 def saved(tmp_path_factory):
     system = load_scenario(SCENARIO)
     poses = [system.object_pose0 * pin.SE3(np.eye(3), np.array([0.0, 0.0, z])) for z in (0.0, 0.02, 0.04)]
     traj = kinematic_trajectory(system, poses, dt=0.05)
     path = tmp_path_factory.mktemp("play") / "lift.npz"
-    meta = json.dumps({"system": system.name, "scenario": str(SCENARIO)})
-    np.savez(path, t=traj.t, q=traj.q, object_pose=traj.object_pose, wrenches=np.zeros((3, 2, 6)),
-             meta=np.array(meta))
-    return path
+    return trajectory_file(path, traj, {"system": system.name, "scenario": str(SCENARIO)})
 
 
 def test_play_html_writes_one_frame_per_sample(saved, tmp_path, capsys):
@@ -48,9 +54,8 @@ def test_play_live_plays_on_enter_and_stops_on_end_of_input(saved, monkeypatch, 
 
 def test_play_without_a_known_scenario_says_what_to_pass(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    path = tmp_path / "x.npz"
-    np.savez(path, t=np.zeros(1), q=np.zeros((1, 2, 7)), object_pose=np.zeros((1, 7)),
-             meta=np.array('{"system": "nowhere"}'))
+    record = SimpleNamespace(t=np.zeros(1), q=np.zeros((1, 2, 7)), object_pose=np.zeros((1, 7)))
+    path = trajectory_file(tmp_path / "x.npz", record, {"system": "nowhere"})
     assert main(["play", str(path), "--html", "x.html"]) == 2
     expected = play_cli.NO_SCENARIO.format(traj=path, guess=Path("robots") / "nowhere.toml")
     assert expected in capsys.readouterr().err
@@ -68,3 +73,11 @@ def test_play_reads_a_simulated_trajectory_and_finds_its_scenario(tmp_path, monk
     out = tmp_path / "sim.html"
     assert main(["play", str(saved), "--html", str(out)]) == 0, capsys.readouterr().err
     assert f"wrote {out}: 3 frames" in capsys.readouterr().out
+
+
+def test_play_names_a_file_that_is_not_a_trajectory(tmp_path, capsys):
+    path = tmp_path / "x.npz"
+    np.savez(path, t=np.zeros(1), q=np.zeros((1, 2, 7)), object_pose=np.zeros((1, 7)))
+    assert main(["play", str(path), "--html", str(tmp_path / "x.html")]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and "missing arrays" in err, err

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from coop_pin.dynamics.system import load_scenario
+from coop_pin.sim.trajectory import Trajectory
 
 NO_SCENARIO = (
     "{traj}: cannot tell which scenario it belongs to (meta has no 'scenario', and {guess} does not "
@@ -36,9 +37,9 @@ def scenario_path(traj_path, meta: dict, given: str | None) -> Path:
 
 
 def cmd_play(args) -> int:
-    from coop_pin.viz import export_html, play_live, read_trajectory  # meshcat loads only when needed
+    from coop_pin.viz import export_html, play_live  # meshcat loads only when needed
 
-    traj = read_trajectory(args.trajectory)
+    traj = Trajectory.load(args.trajectory)
     system = load_scenario(scenario_path(args.trajectory, traj.meta, args.scenario))
     if args.html:
         result = export_html(system, traj, args.html, speed=args.speed)

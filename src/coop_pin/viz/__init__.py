@@ -13,15 +13,13 @@ with warnings.catch_warnings():  # meshcat 0.3.2 imports pyzmq's deprecated zmq.
     warnings.simplefilter("ignore", DeprecationWarning)
     import meshcat  # noqa: F401
 
-from coop_pin.viz.playback import (
-    Ghost, HtmlExport, Playback, build_scene, export_html, kinematic_trajectory, play_live, read_trajectory,
-)
+from coop_pin.viz.playback import Ghost, HtmlExport, Playback, build_scene, export_html, kinematic_trajectory, play_live
 from coop_pin.viz.scene import SceneStyle, SystemScene, scene_geometry
 from coop_pin.viz.server import MeshcatServer, visualizer
 from coop_pin.viz.window import OfflineWindow
 
 __all__ = [
     "Ghost", "HtmlExport", "Playback", "build_scene", "export_html", "kinematic_trajectory", "play_live",
-    "read_trajectory", "SceneStyle", "SystemScene", "scene_geometry", "MeshcatServer", "visualizer",
+    "SceneStyle", "SystemScene", "scene_geometry", "MeshcatServer", "visualizer",
     "OfflineWindow",
 ]

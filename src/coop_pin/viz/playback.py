@@ -1,13 +1,14 @@
 """Play a simulated trajectory back: live in meshcat, or as one self-contained HTML file.
 
-Any Trajectory-like record works (``coop_pin.sim.simulator.Trajectory`` or an ``.npz`` it
-saved): ``t`` (T,) s, ``q`` (T, N, n) rad, ``object_pose`` (T, 7) ``wMo`` as xyz +
-quaternion (x, y, z, w), and optionally ``wrenches`` (T, N, 6) h_i on EE i, world axes, [f; t].
+Any Trajectory-like record works (a :class:`coop_pin.sim.trajectory.Trajectory`, from a file by
+:meth:`Trajectory.load <coop_pin.sim.trajectory.Trajectory.load>`, the one reader of trajectory
+files, or :func:`kinematic_trajectory`'s record): ``t`` (T,) s, ``q`` (T, N, n) rad,
+``object_pose`` (T, 7) ``wMo`` as xyz + quaternion (x, y, z, w), and optionally ``wrenches``
+(T, N, 6) h_i on EE i, world axes, [f; t].
 """
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,18 +18,13 @@ import numpy as np
 import pinocchio as pin
 from meshcat.animation import Animation
 
-from coop_pin.model.files import atomic_write
 from coop_pin.dynamics.system import CooperativeSystem
+from coop_pin.model.errors import InputError
+from coop_pin.model.files import atomic_write
+from coop_pin.sim.integrators import check_dt
 from coop_pin.viz.scene import SceneStyle, SystemScene
 from coop_pin.viz.server import visualizer
 from coop_pin.viz.window import OfflineWindow
-
-BAD_TIME = "t must be a 1-D array of at least 1 strictly increasing finite time (s), got shape {shape}"
-BAD_SHAPE = "{name} must have shape {expected}, got {shape}"
-BAD_QUAT = "object_pose[{k}] has quaternion norm {norm:.3g}; expected a unit quaternion (x, y, z, w)"
-BAD_SPEED = "speed must be a positive finite playback factor, got {speed!r}"
-BAD_RATE = "rate_hz must be a positive finite frame rate (1/s), got {rate!r}"
-MISSING_KEY = "{path} has no array {key!r}; a trajectory .npz needs t, q, object_pose (wrenches optional)"
 
 
 @dataclass
@@ -69,10 +65,18 @@ class Playback:
 
     @classmethod
     def of(cls, system: CooperativeSystem, traj, internal=None, ghosts=None) -> "Playback":
-        """Check ``traj`` (attributes t, q, object_pose, optional wrenches) against ``system``."""
+        """Check ``traj`` (attributes t, q, object_pose, optional wrenches) against ``system``.
+
+        Raises
+        ------
+        InputError
+            ``name`` = ``"t"`` (not 1-D, empty, not finite or not strictly increasing), the array
+            of the wrong shape (``"q"``, ``"object_pose"``, ``"wrenches"``, ``"internal"``,
+            ``"ghosts[...].poses"``) or ``"object_pose[k]"`` (not a unit quaternion).
+        """
         t = np.asarray(traj.t, dtype=float)
         if t.ndim != 1 or t.size < 1 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-            raise ValueError(BAD_TIME.format(shape=t.shape))
+            raise InputError("t", traj.t, "a 1-D array of at least 1 strictly increasing finite time (s)")
         T, N = t.size, system.N
         n = max(arm.nq for arm in system.arms)
         q = _shaped("q", traj.q, (T, N, n))
@@ -80,7 +84,8 @@ class Playback:
         norms = np.linalg.norm(pose[:, 3:], axis=1)
         if np.any(np.abs(norms - 1.0) > 1e-6):
             k = int(np.argmax(np.abs(norms - 1.0)))
-            raise ValueError(BAD_QUAT.format(k=k, norm=norms[k]))
+            raise InputError(f"object_pose[{k}]", pose[k], "xyz + a unit quaternion (x, y, z, w), "
+                                                          f"not one of norm {norms[k]:.3g}")
         wrenches = getattr(traj, "wrenches", None)
         wrenches = None if wrenches is None else _shaped("wrenches", wrenches, (T, N, 6))
         internal = None if internal is None else _shaped("internal", internal, (T, N, 6))
@@ -191,7 +196,7 @@ def play_live(system: CooperativeSystem, traj, vis: meshcat.Visualizer | None = 
     """
     speed = _check_speed(speed)
     if not (np.isfinite(rate_hz) and rate_hz > 0):
-        raise ValueError(BAD_RATE.format(rate=rate_hz))
+        raise InputError("rate_hz", rate_hz, "a positive finite frame rate (1/s)")
     playback = Playback.of(system, traj, internal, ghosts)
     shown = 0
     with visualizer(vis) as v:
@@ -225,23 +230,6 @@ def replay_indices(wall: np.ndarray, rate_hz: float) -> np.ndarray:
     return np.unique(np.append(chosen, wall.size - 1))
 
 
-def read_trajectory(path):
-    """Arrays of a trajectory ``.npz`` (as saved by ``Trajectory.save``) as an attribute record.
-
-    Needs ``t``, ``q``, ``object_pose``; ``wrenches`` and ``meta`` (JSON string) are optional.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"trajectory file {path} does not exist")
-    with np.load(path, allow_pickle=False) as z:
-        for key in ("t", "q", "object_pose"):
-            if key not in z.files:
-                raise ValueError(MISSING_KEY.format(path=path, key=key))
-        record = {k: z[k] for k in ("t", "q", "object_pose", "wrenches") if k in z.files}
-        record["meta"] = json.loads(str(z["meta"])) if "meta" in z.files else {}
-    return _Record(**record)
-
-
 def kinematic_trajectory(system: CooperativeSystem, object_poses, dt: float):
     """A Trajectory-like record that moves the object through ``object_poses`` by IK alone.
 
@@ -259,8 +247,7 @@ def kinematic_trajectory(system: CooperativeSystem, object_poses, dt: float):
     -------
     record with ``t`` (T,), ``q`` (T, N, n), ``object_pose`` (T, 7 xyz + quaternion xyzw)
     """
-    if not (np.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be a positive finite time step (s), got {dt!r}")
+    dt = check_dt(dt)
     n = max(arm.nq for arm in system.arms)
     guess, q = system.q0, np.zeros((len(object_poses), system.N, n))
     for k, wMo in enumerate(object_poses):
@@ -273,23 +260,24 @@ def kinematic_trajectory(system: CooperativeSystem, object_poses, dt: float):
 
 @dataclass
 class _Record:
+    """:func:`kinematic_trajectory`'s record (no dynamics, so no wrenches)."""
+
     t: np.ndarray
     q: np.ndarray
     object_pose: np.ndarray
-    wrenches: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
 
 
 def _shaped(name: str, value, expected: tuple) -> np.ndarray:
     a = np.asarray(value, dtype=float)
     if a.shape != expected:
-        raise ValueError(BAD_SHAPE.format(name=name, expected=expected, shape=a.shape))
+        raise InputError(name, value, f"shape {expected}, not {a.shape}")
     return a
 
 
 def _check_speed(speed) -> float:
     if not (isinstance(speed, (int, float)) and np.isfinite(speed) and speed > 0):
-        raise ValueError(BAD_SPEED.format(speed=speed))
+        raise InputError("speed", speed, "a positive finite playback factor")
     return float(speed)
 
 
