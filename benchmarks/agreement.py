@@ -30,7 +30,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
-from coop_pin.model.scenario import load_scenario  # noqa: E402
+from coop_pin import load_scenario  # noqa: E402
 from coop_pin.sim.simulator import simulate  # noqa: E402
 
 SCENARIOS = ("dual_panda_beam", "dual_baxter_box", "tri_hetero_plate")
