@@ -22,28 +22,10 @@ import pinocchio as pin
 from coop_pin.model import robots
 from coop_pin.model.rooting import rerooted_geometry, rerooted_model
 from coop_pin.model.errors import InputError, SingularPoseError
+from coop_pin.model.ik import IKResult, solve_ik
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-
-@dataclass
-class IKResult:
-    """Result of :meth:`Arm.inverse_kinematics`.
-
-    Attributes
-    ----------
-    q : ndarray, shape (nq,)
-    residual : float
-        ``||log6(oMdes^-1 oMee)||`` at ``q`` (m and rad mixed).
-    iterations : int
-    success : bool
-    """
-
-    q: np.ndarray
-    residual: float
-    iterations: int
-    success: bool
 
 
 @dataclass
@@ -357,41 +339,16 @@ class Arm:
         check_regular_jacobians(np.asarray(J, dtype=float)[None], (self.singular_tol,), (self.name,))
 
     # ------------------------------------------------------------------ inverse kinematics
-    def inverse_kinematics(self, target, q0=None, tol=1e-12, max_iter=200, restarts=8, seed=0) -> IKResult:
-        """Joint configuration putting the EE at ``target`` (world ``pin.SE3``), within limits.
+    def inverse_kinematics(self, target, q0=None, tol=1e-12, max_iter=200, restarts=8, seed=0,
+                           within_limits=True) -> IKResult:
+        """Joint configuration putting the EE at ``target`` (world ``pin.SE3``): :func:`~coop_pin.model.ik.solve_ik`.
 
-        Levenberg-Marquardt on ``log6(target^-1 wMee)`` with the exact Jacobian of the log
-        (``Jlog6``), clamped to joint limits, restarted from seeded random configurations
-        when a run stalls. Success means residual <= ``tol``.
+        Damped least squares (Levenberg-Marquardt) on the closure error from ``q0`` (default:
+        neutral), clipped to the joint limits unless ``within_limits=False``, with ``restarts``
+        seeded random restarts while a run stalls. Success means residual <= ``tol``.
         """
-        target = pin.SE3(target)
-        rng = np.random.default_rng(seed)
-        q = np.clip(pin.neutral(self.model) if q0 is None else self._q(q0), self.lower, self.upper)
-        best = None
-        for _ in range(restarts + 1):
-            res = self._ik_run(target, q, tol, max_iter)
-            if best is None or res.residual < best.residual:
-                best = res
-            if res.success:
-                break
-            q = rng.uniform(self.lower, self.upper)
-        return best
-
-    def _ik_run(self, bMdes, q, tol, max_iter) -> IKResult:
-        model, data = self.model, self.data
-        err_norm = np.inf
-        for it in range(max_iter):
-            pin.forwardKinematics(model, data, q)
-            bMee = pin.updateFramePlacement(model, data, self.ee_id)
-            err = pin.log6(bMdes.actInv(bMee)).vector
-            err_norm = float(np.linalg.norm(err))
-            if err_norm <= tol:
-                return IKResult(q, err_norm, it, True)
-            J = pin.Jlog6(bMdes.actInv(bMee)) @ pin.computeFrameJacobian(model, data, q, self.ee_id, pin.LOCAL)
-            mu = 1e-10 + 1e-3 * err_norm**2
-            dq = -J.T @ np.linalg.solve(J @ J.T + mu * np.eye(6), err)
-            q = np.clip(pin.integrate(model, q, dq), self.lower, self.upper)
-        return IKResult(q, err_norm, max_iter, err_norm <= tol)
+        q0 = pin.neutral(self.model) if q0 is None else self._q(q0)
+        return solve_ik(self, pin.SE3(target), q0, tol, max_iter, restarts, seed, within_limits)
 
     # ------------------------------------------------------------------ input checks
     def _q(self, q) -> np.ndarray:

@@ -15,9 +15,11 @@ import pinocchio as pin
 from scipy.linalg import block_diag
 
 from coop_pin.model.arm import Arm
-from coop_pin.model.errors import UnreachableGraspError
+from coop_pin.model.errors import InputError, UnreachableGraspError
 from coop_pin.model.grasp import grasp_matrix
+from coop_pin.model.ik import closure_residual
 from coop_pin.model.spatial import transport_twist
+
 
 @dataclass
 class RigidObject:
@@ -63,7 +65,7 @@ class ClosedChain:
 
     def __init__(self, arms, obj, grasps, name="system", gravity=(0.0, 0.0, -9.81)):
         if len(arms) != len(grasps) or len(arms) < 1:
-            raise ValueError(f"got {len(arms)} arms and {len(grasps)} grasps; expected equal counts >= 1")
+            raise InputError("grasps", len(grasps), f"one grasp per arm, {len(arms)} arms (at least one)")
         self.arms: list[Arm] = list(arms)
         self.object = obj
         self.grasps: list[pin.SE3] = [pin.SE3(g) for g in grasps]
@@ -98,15 +100,21 @@ class ClosedChain:
 
     # ------------------------------------------------------------------ closure
     def closure_residual(self, q, wMo: pin.SE3 | None = None) -> np.ndarray:
-        """``||log6(wMee_i^-1 wMo oMee_i)||`` per arm, shape (N,); wMo defaults to arm 1's."""
+        """Closure residual of every EE w.r.t. its grasp ``wMo oMee_i``, shape (N,), m and rad mixed.
+
+        ``||e_i||_2 = ||log6((wMo oMee_i)^-1 wMee_i)||_2`` with e_i the closure error of
+        :mod:`coop_pin.model.ik` (world axes); ``wMo`` defaults to arm 1's, which makes entry 0
+        zero up to round-off.
+        """
         wMo = self.object_pose(q) if wMo is None else wMo
-        return np.array([
-            np.linalg.norm(pin.log6(arm.ee_pose(qi).actInv(wMo * g)).vector)
-            for arm, qi, g in zip(self.arms, q, self.grasps)
-        ])
+        return np.array([closure_residual(arm.ee_pose(qi), wMo * g) for arm, qi, g in zip(self.arms, q, self.grasps)])
 
     def close_chain(self, q_guess=None, object_pose: pin.SE3 | None = None, tol=1e-10) -> list[np.ndarray]:
         """Joint configurations that put every EE on its grasp for ``object_pose``.
+
+        Each arm runs :meth:`Arm.inverse_kinematics` (damped least squares within the joint
+        limits, seeded restarts; :func:`coop_pin.model.ik.solve_ik`) to a closure residual of
+        ``tol / 100``; a residual above ``tol`` (m and rad mixed) is an error.
 
         Parameters
         ----------
@@ -122,7 +130,7 @@ class ClosedChain:
         """
         wMo = self.object_pose0 if object_pose is None else object_pose
         if wMo is None:
-            raise ValueError("close_chain needs object_pose: this system has no object_pose0")
+            raise InputError("object_pose", None, "a pinocchio.SE3 wMo (this system has no object_pose0)")
         guesses = q_guess if q_guess is not None else (self.q0 or [None] * self.N)
         q = []
         for i, (arm, g, q0) in enumerate(zip(self.arms, self.grasps, guesses)):
