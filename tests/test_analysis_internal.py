@@ -8,7 +8,6 @@ from scipy.linalg import block_diag, null_space
 
 from analysis_strategies import ee_inertias, geometries
 from coop_pin.analysis import classical_internal_wrenches, internal_wrenches
-from coop_pin.analysis.internal import NOT_RIGHT_INVERSE
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import (constraint_matrix, constraint_vector, grasp_matrix,
                             relative_constraint_matrix, relative_constraint_vector)
@@ -127,5 +126,6 @@ def test_bad_input_is_named():
         with pytest.raises(InputError) as err:
             internal_wrenches(*args)
         assert err.value.name == name
-    with pytest.raises(ValueError, match=NOT_RIGHT_INVERSE.split(":")[0]):
+    with pytest.raises(InputError) as err:
         classical_internal_wrenches(r, np.zeros(12), G_plus=np.zeros((12, 6)))
+    assert err.value.name == "G_plus" and not err.value.value.any()

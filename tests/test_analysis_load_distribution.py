@@ -1,8 +1,6 @@
 """Load distribution G_M^+ (3.17) and the Moore-Penrose inverse (3.25): right inverse of G,
 weighted pseudo-inverse, numpy.linalg.pinv, no internal wrench (3.10), Examples 3 and 4."""
 
-import re
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -11,7 +9,6 @@ from scipy.linalg import block_diag
 from analysis_strategies import geometries, random_spd
 from coop_pin.analysis import (balancing_weights, classical_internal_wrenches, internal_wrenches,
                                load_distribution, moore_penrose, weighted_centre)
-from coop_pin.analysis.load_distribution import NO_BALANCING_WEIGHTS
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_matrix
 from coop_pin.model.spatial import skew
@@ -124,13 +121,16 @@ def test_balancing_weights_satisfy_3_20(geom):
 
 def test_bad_input_is_named():
     r, J = np.array([[0.0, -0.4, 0], [0.0, 0.5, 0]]), np.tile(np.eye(3), (2, 1, 1))
-    with pytest.raises(ValueError, match=r"condition \(3.20\) violated: \|sum_i m\*_i r_i\| = 1.000e-01"):
+    with pytest.raises(InputError) as err:      # (3.20): sum m*_i r_i = (0, 0.1, 0) != 0
         load_distribution(r, [1.0, 1.0], J)
+    assert err.value.name == "r" and np.array_equal(err.value.value, r)
     with pytest.raises(InputError) as err:
         load_distribution(r, [1.0, -1.0], J)
     assert err.value.name == "m_star" and np.array_equal(err.value.value, [1.0, -1.0])
     with pytest.raises(InputError) as err:
         load_distribution(r, [1.0, 1.0], np.ones((2, 3)))
     assert err.value.name == "J_star" and err.value.value.shape == (2, 3)
-    with pytest.raises(ValueError, match=re.escape(NO_BALANCING_WEIGHTS.split("{")[0])):
-        balancing_weights(np.array([[1.0, 0, 0], [2.0, 1.0, 0], [1.5, -1.0, 0]]))
+    outside = np.array([[1.0, 0, 0], [2.0, 1.0, 0], [1.5, -1.0, 0]])    # the origin is not in their hull
+    with pytest.raises(InputError) as err:
+        balancing_weights(outside)
+    assert err.value.name == "r" and np.array_equal(err.value.value, outside)

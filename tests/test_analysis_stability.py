@@ -1,15 +1,13 @@
 """Lemma 2 (energy balance of (3.64)), Corollary 3 (3.69), Theorem 6 (asymptotic stability from
 random offsets) and Theorem 7 (ultimate bound of (3.83)) on the task-space model of Theorem 5."""
 
-import re
-
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from coop_pin.analysis import (ApparentDynamics, apparent_dynamics, coriolis_matrix, spring_potential,
                                stiffness_wrench)
-from coop_pin.analysis.stability import (BAD_BOUND, NOT_STABLE, energy_balance, net_disturbance_bound,
+from coop_pin.analysis.stability import (energy_balance, net_disturbance_bound,
                                          port_at_end_effector, ultimate_bound)
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_matrix
@@ -147,11 +145,16 @@ def test_net_disturbance_bound_covers_random_wrenches():
 
 def test_bad_input_is_named():
     model = experiment_3_4_1()
-    with pytest.raises(ValueError, match=re.escape(BAD_BOUND.split(";")[0])):
+    with pytest.raises(InputError) as err:
         ultimate_bound(model.linearization(), -1.0, 0.0)
-    bad = ApparentDynamics(np.eye(6), -np.eye(6), np.eye(6))
-    with pytest.raises(ValueError, match=re.escape(NOT_STABLE.split(":")[0])):
+    assert err.value.name == "force_bound" and err.value.value == -1.0
+    with pytest.raises(InputError) as err:
+        net_disturbance_bound(np.zeros((2, 3)), [1.0, 1.0], [0.5, -0.5])
+    assert err.value.name == "torque_bounds" and list(err.value.value) == [0.5, -0.5]
+    bad = ApparentDynamics(np.eye(6), -np.eye(6), np.eye(6))      # negative damping: unstable
+    with pytest.raises(InputError) as err:
         ultimate_bound(bad, 1.0, 1.0)
+    assert err.value.name == "dyn" and err.value.value is bad
     with pytest.raises(InputError) as err:                                # one ImpedanceParams per grasp
         TaskSpaceModel(model.o_r, model.params[:1], model.m_o, model.o_J_o)
     assert err.value.name == "params"

@@ -1,15 +1,21 @@
 """Grasp kinematics (2.39)-(2.45) and the derived relative constraint (3.7)/(3.8), checked
-against the kinematics of a rigidly moving body and against statics by cross products."""
+against the kinematics of a rigidly moving body, against statics by cross products and
+against Pinocchio's dual action matrix."""
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from scipy.linalg import block_diag
 
-from coop_pin.model.grasp import (constraint_matrix, grasp_blocks, constraint_vector, grasp_matrix, relative_constraint_matrix,
-                            relative_constraint_vector)
+from coop_pin.model.errors import InputError
+from coop_pin.model.grasp import (constraint_matrix, constraint_vector, grasp_blocks, grasp_blocks_and_bias,
+                                  grasp_congruence, grasp_matrix, grasp_twists, relative_constraint_matrix,
+                                  relative_constraint_vector)
+from coop_pin.model.spatial import transport_twist
 
 FD_STEP = 1e-4
 FD_TOL = 1e-6
+ROUND_OFF = 1e-12
 
 
 def _rigid_motion(rng, N):
@@ -64,8 +70,41 @@ def test_relative_constraint_is_in_kernel_of_G_and_holds_for_rigid_motion(N, j):
     assert np.allclose(A @ xdd, relative_constraint_vector(r, w, j), atol=FD_TOL * 10)
 
 
+def test_grasp_blocks_are_pinocchios_dual_action_matrix():
+    """G_i (2.45) is the wrench transport of the placement (I, r_i): ``SE3(I, r_i).toDualActionMatrix()``."""
+    r = np.random.default_rng(11).normal(size=(5, 3))
+    expected = [pin.SE3(np.eye(3), ri).toDualActionMatrix() for ri in r]
+    assert np.array_equal(grasp_blocks(r), expected), "G_i differs from Pinocchio's dual action matrix"
+
+
+def test_grasp_congruence_is_the_block_diagonal_product():
+    """sum_i G_i X_i G_i^T = G blockdiag(X_i) G^T, for any (here non-symmetric) 6x6 blocks."""
+    rng = np.random.default_rng(12)
+    r, X = rng.normal(size=(3, 3)), rng.normal(size=(3, 6, 6))
+    G = grasp_matrix(r)
+    assert np.allclose(grasp_congruence(grasp_blocks(r), X), G @ block_diag(*X) @ G.T, rtol=0, atol=ROUND_OFF)
+
+
+def test_grasp_twists_and_the_fused_bias_match_rigid_body_formulas():
+    """G_i^T xdot_o is the rigid-body twist at r_i (2.31); b_i = w x (w x r_i) (2.41)."""
+    rng = np.random.default_rng(13)
+    r, twist_o = rng.normal(size=(4, 3)), rng.normal(size=6)
+    w = twist_o[3:]
+    expected = [transport_twist(twist_o, ri) for ri in r]
+    assert np.allclose(grasp_twists(r, twist_o), expected, rtol=0, atol=ROUND_OFF), "EE twists of a rigid grasp"
+    Gb, b = grasp_blocks_and_bias(r, pin.skew(w))
+    assert np.array_equal(Gb, grasp_blocks(r)), "the Gauss path's G_i differ from grasp_blocks"
+    assert np.allclose(b[:, :3], np.cross(w, np.cross(w, r)), rtol=0, atol=ROUND_OFF) and not b[:, 3:].any()
+    assert np.allclose(constraint_vector(r, w), b.ravel(), rtol=0, atol=ROUND_OFF)
+
+
 def test_bad_shapes_are_named():
-    with pytest.raises(ValueError, match=r"shape \(3,\); expected \(N, 3\)"):
+    with pytest.raises(InputError) as err:
         grasp_matrix(np.zeros(3))
-    with pytest.raises(ValueError, match="reference end effector j=2"):
+    assert err.value.name == "r" and np.shape(err.value.value) == (3,)
+    with pytest.raises(InputError) as err:
         relative_constraint_matrix(np.zeros((2, 3)), j=2)
+    assert err.value.name == "j" and err.value.value == 2
+    with pytest.raises(InputError) as err:
+        relative_constraint_matrix(np.zeros((1, 3)))
+    assert err.value.name == "r"

@@ -18,8 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.model.spatial import quat_wxyz, skew
 from coop_pin.model import checks as check
+from coop_pin.model.grasp import grasp_blocks, grasp_congruence
+from coop_pin.model.spatial import quat_wxyz, skew
 
 
 @dataclass(frozen=True)
@@ -39,13 +40,10 @@ class ApparentDynamics:
 
 def _congruence_sum(r: np.ndarray, lin: np.ndarray, rot: np.ndarray) -> np.ndarray:
     """``sum_i G_i diag(lin_i I, rot_i) G_i^T`` with rot (N, 3, 3), shape (6, 6)."""
-    S = skew(r)
-    out = np.zeros((6, 6))
-    out[:3, :3] = lin.sum() * np.eye(3)
-    out[:3, 3:] = np.einsum("i,iba->ab", lin, S)            # sum lin_i S(r_i)^T
-    out[3:, :3] = out[:3, 3:].T                             # sum lin_i S(r_i)
-    out[3:, 3:] = rot.sum(0) + np.einsum("i,iab,icb->ac", lin, S, S)
-    return out
+    X = np.zeros((len(r), 6, 6))
+    X[:, :3, :3] = lin[:, None, None] * np.eye(3)
+    X[:, 3:, 3:] = rot
+    return grasp_congruence(grasp_blocks(r), X)
 
 
 def apparent_dynamics(r, m, J, d, delta, k, kappa, m_o, J_o) -> ApparentDynamics:

@@ -14,14 +14,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import minimize
 
-from coop_pin.model.spatial import skew
 from coop_pin.model import checks as check
+from coop_pin.model.errors import InputError
+from coop_pin.model.grasp import grasp_blocks
+from coop_pin.model.spatial import skew
 
-NOT_BALANCED = ("condition (3.20) violated: |sum_i m*_i r_i| = {err:.3e} kg m > {thr:.1e} kg m; "
-                "move the frame origin to weighted_centre(r, m_star) = {c} or choose weights "
-                "with balancing_weights(r)")
-NO_BALANCING_WEIGHTS = ("no weights m*_i >= {m_min} satisfy (3.20) for r = {r}: the origin must lie "
-                        "inside the convex hull of the grasp points")
 BALANCE_TOL = 1e-9
 
 
@@ -40,7 +37,8 @@ def balancing_weights(r, m_desired=None, m_min: float = 1e-3) -> np.ndarray:
     """Weights closest to ``m_desired`` (least squares) that satisfy (3.20), shape (N,).
 
     Solves ``min |m - m_desired|^2`` s.t. ``sum_i m_i r_i = 0``, ``m_i >= m_min`` (SLSQP).
-    Raises ValueError when no such weights exist (origin outside the grasp points' hull).
+    Raises :class:`~coop_pin.model.errors.InputError` (``name == "r"``) when no such weights
+    exist (origin outside the grasp points' hull).
     """
     r = check.grasp_vectors(r)
     N = len(r)
@@ -55,7 +53,8 @@ def balancing_weights(r, m_desired=None, m_min: float = 1e-3) -> np.ndarray:
                        options={"ftol": 1e-15, "maxiter": 500})
         m = _project_balanced(r, res.x)
     if np.any(m < m_min * (1 - 1e-6)):
-        raise ValueError(NO_BALANCING_WEIGHTS.format(m_min=m_min, r=r.tolist()))
+        raise InputError("r", r, f"grasp vectors from an origin inside the convex hull of the grasp points, "
+                         f"so that weights m*_i >= {m_min} satisfy (3.20)")
     return m
 
 
@@ -87,8 +86,9 @@ def load_distribution(r, m_star, J_star, tol: float = BALANCE_TOL) -> np.ndarray
 
     Raises
     ------
-    ValueError
-        Bad shapes, non-positive weights or a violated (3.20) (message :data:`NOT_BALANCED`).
+    InputError
+        Bad shapes, non-positive weights, or a violated (3.20) (``name == "r"``, ``value`` the
+        grasp vectors; ``expected`` names :func:`weighted_centre`).
     """
     r = check.grasp_vectors(r)
     N = len(r)
@@ -96,7 +96,9 @@ def load_distribution(r, m_star, J_star, tol: float = BALANCE_TOL) -> np.ndarray
     J = check.spd("J_star", J_star, N, 3)
     err, thr = np.linalg.norm(m @ r), tol * max(np.abs(r).max(), 1.0) * m.sum()
     if err > thr:
-        raise ValueError(NOT_BALANCED.format(err=err, thr=thr, c=weighted_centre(r, m)))
+        raise InputError("r", r, f"grasp vectors satisfying (3.20), |sum_i m*_i r_i| <= {thr:.1e} kg m (here "
+                         f"{err:.3e}): about weighted_centre(r, m_star) = {weighted_centre(r, m)}, or weights "
+                         f"from balancing_weights(r)")
     S = skew(r)
     J_o_inv = np.linalg.inv(J.sum(0) + np.einsum("i,iab,icb->ac", m, S, S))
     Gp = np.zeros((N, 6, 6))
@@ -119,6 +121,4 @@ def moore_penrose(r) -> np.ndarray:
     c = r.mean(0)
     N = len(r)
     Gp = load_distribution(r - c, np.ones(N), np.tile(np.eye(3), (N, 1, 1)), tol=1e-9)
-    to_c = np.eye(6)
-    to_c[3:, :3] = -skew(c)
-    return Gp @ to_c
+    return Gp @ grasp_blocks(-c[None])[0]                    # [[I, 0], [-S(c), I]]: wrench about c

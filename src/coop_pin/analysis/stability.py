@@ -12,13 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from coop_pin.model.spatial import skew
 from coop_pin.model import checks as check
 from coop_pin.analysis.apparent import ApparentDynamics
 from coop_pin.analysis.task_space_model import TaskSpaceTrajectory
-
-BAD_BOUND = "disturbance bounds must be non-negative; got force {f} N, torque {t} N m"
-NOT_STABLE = "the linearization (3.83) is not exponentially stable: max Re(eig) = {re:.3e} 1/s"
+from coop_pin.model.errors import InputError
+from coop_pin.model.grasp import grasp_blocks
 
 
 @dataclass(frozen=True)
@@ -48,8 +46,9 @@ def energy_balance(traj: TaskSpaceTrajectory) -> EnergyBalance:
 def port_at_end_effector(r_i, xd_o, h_o):
     """Twist and wrench of the port moved from the COM to EE i, (3.69).
 
-    ``xd_i = [[I, S(r_i)^T], [0, I]] xd_o`` and ``h_i = [[I, 0], [S(r_i)^T, I]] h_o`` (the
-    same wrench about the EE origin), so ``xd_i . h_i = xd_o . h_o`` (Corollary 3).
+    ``xd_i = G_i^T xd_o = [[I, S(r_i)^T], [0, I]] xd_o`` and
+    ``h_i = G_i^-1 h_o = [[I, 0], [S(r_i)^T, I]] h_o`` (the same wrench about the EE origin), so
+    ``xd_i . h_i = xd_o . h_o`` (Corollary 3); ``G_i`` of (2.45), :func:`~coop_pin.model.grasp.grasp_blocks`.
 
     Parameters
     ----------
@@ -60,10 +59,9 @@ def port_at_end_effector(r_i, xd_o, h_o):
     -------
     tuple of ndarray, shapes (..., 6)
     """
-    S = skew(check.array("r_i", r_i, (3,)))
-    X = np.block([[np.eye(3), S.T], [np.zeros((3, 3)), np.eye(3)]])
-    X_inv = np.block([[np.eye(3), S], [np.zeros((3, 3)), np.eye(3)]])
-    return np.asarray(xd_o) @ X.T, np.asarray(h_o) @ X_inv  # h_i = X^-T h_o
+    r_i = check.array("r_i", r_i, (3,))
+    G, G_back = grasp_blocks(np.stack([r_i, -r_i]))        # G(r_i) (2.45) and its inverse G(-r_i)
+    return np.asarray(xd_o) @ G, np.asarray(h_o) @ G_back.T  # xd_i = G^T xd_o, h_i = G^-1 h_o
 
 
 def net_disturbance_bound(r, force_bounds, torque_bounds, object_force: float = 0.0,
@@ -88,8 +86,9 @@ def net_disturbance_bound(r, force_bounds, torque_bounds, object_force: float = 
     r = check.grasp_vectors(r)
     F = check.array("force_bounds", force_bounds, (len(r),))
     T = check.array("torque_bounds", torque_bounds, (len(r),))
-    if min(F.min(), T.min(), object_force, object_torque) < 0:
-        raise ValueError(BAD_BOUND.format(f=F.tolist() + [object_force], t=T.tolist() + [object_torque]))
+    for name, value in (("force_bounds", F), ("torque_bounds", T), ("object_force", object_force),
+                        ("object_torque", object_torque)):
+        _non_negative(name, value)
     return float(object_force + F.sum()), float(object_torque + T.sum() + np.linalg.norm(r, axis=1) @ F)
 
 
@@ -115,13 +114,14 @@ def ultimate_bound(dyn: ApparentDynamics, force_bound: float, torque_bound: floa
     integrated over ``horizon_decays / decay_rate`` seconds give the L_inf-to-L_inf gains
     from force and torque bounds to position and rotation errors.
     """
-    if force_bound < 0 or torque_bound < 0:
-        raise ValueError(BAD_BOUND.format(f=force_bound, t=torque_bound))
+    _non_negative("force_bound", force_bound)
+    _non_negative("torque_bound", torque_bound)
     Minv = np.linalg.inv(dyn.M)
     A = np.block([[np.zeros((6, 6)), np.eye(6)], [-Minv @ dyn.K, -Minv @ dyn.D]])
     eig = np.linalg.eigvals(A)
     if eig.real.max() >= 0:
-        raise ValueError(NOT_STABLE.format(re=eig.real.max()))
+        raise InputError("dyn", dyn, f"an exponentially stable linearization (3.83), max Re(eig) < 0; "
+                         f"here {eig.real.max():.3e} 1/s")
     rate, h = -eig.real.max(), 0.05 / np.abs(eig).max()
     Phi, E = expm(A * h), np.eye(12)
     norms = []
@@ -132,3 +132,9 @@ def ultimate_bound(dyn: ApparentDynamics, force_bound: float, torque_bound: floa
     gains = np.trapezoid(np.array(norms), dx=h, axis=0)
     return UltimateBound(position=gains[0] * force_bound + gains[1] * torque_bound,
                          rotation=gains[2] * force_bound + gains[3] * torque_bound, decay_rate=rate)
+
+
+def _non_negative(name: str, value) -> None:
+    """Raise :class:`~coop_pin.model.errors.InputError` unless every entry of ``value`` is >= 0."""
+    if np.min(value) < 0:
+        raise InputError(name, value, "disturbance bounds >= 0 (N or N m)")

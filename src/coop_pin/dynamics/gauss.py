@@ -25,6 +25,7 @@ from coop_pin.dynamics.records import ConstrainedDynamics, ObjectLevelResult
 from coop_pin.dynamics.regularity import check_regular_arms, regular_by_trace_bound
 from coop_pin.dynamics.stack import stack_for
 from coop_pin.dynamics.terms import object_terms
+from coop_pin.model.grasp import grasp_congruence
 
 _EYE6 = np.eye(6)
 _POSV_MAX_N = 4          # measured crossover (2-core x86): posv loop 3.1 vs inv 4.9 us at N = 2, 11.2 vs 10.0 at N = 8
@@ -47,7 +48,7 @@ def solve_object_level(M_o, h_o_sigma, M, h_sigma, Gb, b) -> ObjectLevelResult:
     ObjectLevelResult
     """
     GM = Gb @ M                                            # (N, 6, 6)
-    K = M_o + (GM @ np.swapaxes(Gb, 1, 2)).sum(axis=0)     # M_o + sum G_i M_i G_i^T
+    K = M_o + grasp_congruence(Gb, M, GM)                  # M_o + sum G_i M_i G_i^T
     rhs = h_o_sigma + (Gb @ h_sigma[:, :, None] - GM @ b[:, :, None]).sum(axis=0)[:, 0]
     _c, a_o, info = dposv(K, rhs)                         # K is SPD: Cholesky solve
     if info != 0:
@@ -90,13 +91,13 @@ def gauss_dynamics(system, Q, V, T, baumgarte=None, check_regular: bool = True, 
     stack = stack_for(system) if stack is None else stack
     J, Linv, ddq_free, a_free = stack.task_space(Q, V, T)
     obj = object_terms(system, stack, baumgarte, J, V, object_wrench)
-    LinvJT = Linv @ J.transpose(0, 2, 1)                         # (N, n, 6)
+    LinvJT = Linv @ J.mT                                         # (N, n, 6)
     M = _apparent_inertias(system, stack, J, Linv, J @ LinvJT, check_regular)
     Gb = obj.Gb
     GM = Gb @ M
-    K = (GM @ Gb.transpose(0, 2, 1)).sum(axis=0)
+    K = grasp_congruence(Gb, M, GM)
     K += obj.M_o                                                 # M_o + sum G_i M_i G_i^T
-    rhs = (GM @ (a_free - obj.b)[:, :, None]).sum(axis=0)[:, 0]
+    rhs = np.add.reduce(GM @ (a_free - obj.b)[:, :, None], axis=0)[:, 0]
     rhs += obj.h_o_sigma
     _c, a_o, info = dposv(K, rhs)
     if info != 0:

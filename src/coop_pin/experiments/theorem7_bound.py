@@ -17,13 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from coop_pin.analysis import ApparentDynamics, apparent_dynamics, ultimate_bound
-from coop_pin.model.grasp import grasp_matrix
+from coop_pin.model.grasp import grasp_blocks, grasp_congruence
 from coop_pin.model.impedance import ImpedanceParams, per_ee_arrays
-
-
-def ee_inertia_sum(r, ee_inertias) -> np.ndarray:
-    """``sum_i G_i M_i G_i^T`` (6, 6) for EE inertias ``M_i`` (N, 6, 6) at grasp vectors ``r`` (N, 3)."""
-    return sum(grasp_matrix(ri[None]) @ Mi @ grasp_matrix(ri[None]).T for ri, Mi in zip(np.asarray(r, float), ee_inertias))
 
 
 def hold_dynamics(r, m_o: float, J_o, ee_inertias, impedance: ImpedanceParams) -> ApparentDynamics:
@@ -34,7 +29,7 @@ def hold_dynamics(r, m_o: float, J_o, ee_inertias, impedance: ImpedanceParams) -
     inertia is not used, the arms' ``ee_inertias`` take its place in M."""
     r = np.asarray(r, dtype=float)
     virtual = apparent_dynamics(r, **per_ee_arrays([impedance] * len(r)), m_o=m_o, J_o=J_o)
-    M = ee_inertia_sum(r, ee_inertias)
+    M = grasp_congruence(grasp_blocks(r), np.asarray(ee_inertias, dtype=float))   # sum G_i M_i G_i^T
     M[:3, :3] += m_o * np.eye(3)
     M[3:, 3:] += J_o
     return ApparentDynamics(M, virtual.D, virtual.K)
