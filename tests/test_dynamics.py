@@ -4,6 +4,8 @@ Expected values come from independent formulations (three solvers, the printed d
 (2.47), Lemma 1's closed form) or from statics (a known load distribution).
 """
 
+import sys
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -185,3 +187,36 @@ def test_replacing_a_grasp_or_the_mass_rebuilds_the_cached_models():
     for m in before:
         assert rel(after[m], before[m]) > 0.01, f"{m}: a heavier object must change the wrenches"
     assert rel(after["pinocchio"], after["gauss"]) <= TOL_PIN
+
+
+@pytest.mark.parametrize("method", ["gauss", "kkt", "pinocchio"])
+def test_threads_on_one_system_get_the_sequential_results(method):
+    """Two threads evaluating one system, switching every microsecond (so they interleave inside
+    calls), reproduce the sequential results: a call writes no scratch shared with another
+    thread (the cached stack and Pinocchio chain keep their Data per thread). The states are off
+    the constraint manifold and Baumgarte is on, so the closure-error path runs too."""
+    system = load_scenario(ROBOTS / "dual_panda_beam.toml")
+    rng = np.random.default_rng(7)
+    states = [[([qi + 0.05 * rng.normal(size=7) for qi in system.q0], list(rng.normal(size=(2, 7))),
+                list(rng.uniform(-5, 5, (2, 7)))) for _ in range(500)] for _ in range(2)]
+
+    def evaluate(xs):
+        return [constrained_dynamics(system, *x, method=method, baumgarte=(20.0, 100.0)).wrenches for x in xs]
+
+    expected, got = [evaluate(xs) for xs in states], [None, None]
+
+    def work(k):
+        got[k] = evaluate(states[k])
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        threads = [threading.Thread(target=work, args=(k,)) for k in range(2)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(interval)
+    wrong = sum(not np.array_equal(a, b) for k in range(2) for a, b in zip(got[k], expected[k]))
+    assert wrong == 0, f"{method}: {wrong} of 1000 threaded results differ from the sequential ones"

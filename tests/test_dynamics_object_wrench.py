@@ -12,8 +12,7 @@ from coop_pin.model.errors import InputError, SingularPoseError
 from coop_pin.dynamics import constrained_dynamics, stack_for
 from coop_pin.dynamics.pinocchio_ref import chain_for
 from coop_pin.dynamics.regularity import regular_by_trace_bound
-from coop_pin.dynamics.terms import grasp_blocks_and_bias
-from coop_pin.model.grasp import grasp_blocks, grasp_matrix
+from coop_pin.model.grasp import grasp_blocks, grasp_blocks_and_bias, grasp_matrix
 from coop_pin.dynamics.system import load_scenario
 from coop_pin.model.spatial import skew
 
@@ -145,7 +144,7 @@ def test_grasp_blocks_by_linear_map_equal_the_grasp_module():
     system = load_scenario(ROBOTS / "tri_hetero_plate.toml")
     rng = np.random.default_rng(4)
     r, w = rng.normal(size=(system.N, 3)), rng.normal(size=3)
-    Gb, b = grasp_blocks_and_bias(stack_for(system), r, skew(w))
+    Gb, b = grasp_blocks_and_bias(r, skew(w))
     assert np.array_equal(Gb, grasp_blocks(r)), "G_i by the linear map differ from coop_pin.model.grasp.grasp_blocks"
     expected = np.hstack([np.cross(w, np.cross(w, r)), np.zeros((system.N, 3))])   # w x (w x r_i) = S(w)^2 r_i
     assert np.allclose(b, expected, rtol=0, atol=1e-13), "b_i differ from w x (w x r_i)"

@@ -21,6 +21,7 @@ generalized force and enters through ``tau`` (``tests/test_dynamics.py`` checks 
 
 from __future__ import annotations
 
+import threading
 import weakref
 from dataclasses import dataclass
 
@@ -51,7 +52,8 @@ class PinocchioChain:
         from EE 1 through them)
     slices : list of slice       each arm's block of the combined q (= v) vector
     q, v, tau : ndarray          work buffers of the combined model (nq,), (nv,), (nv,), reused
-        by every :func:`pinocchio_dynamics` call (like ``data``), so a call allocates no inputs
+        by every :func:`pinocchio_dynamics` call of one thread (like ``data``, see
+        :func:`chain_for`), so a call allocates no inputs
     """
 
     model: pin.Model
@@ -106,16 +108,23 @@ def build_chain(system, baumgarte=None) -> PinocchioChain:
 
 
 def chain_for(system, baumgarte=None) -> PinocchioChain:
-    """The combined model of ``system``, built once per (system, baumgarte) and cached; rebuilt
-    when :func:`~coop_pin.dynamics.stack.signature` of the system changes."""
+    """The combined model of ``system``, built once per (system, baumgarte, thread) and cached;
+    rebuilt when :func:`~coop_pin.dynamics.stack.signature` of the system changes.
+
+    Every :func:`pinocchio_dynamics` call writes the chain's ``data``, ``cdatas`` and work
+    buffers, so each thread gets a chain of its own and no thread sees another's scratch.
+    """
     sig = signature(system)
     entry = _CACHE.get(system)
     if entry is None or entry[0] != sig:
-        entry = _CACHE[system] = (sig, {})
+        entry = _CACHE[system] = (sig, threading.local())
+    chains = getattr(entry[1], "chains", None)
+    if chains is None:
+        chains = entry[1].chains = {}
     key = None if baumgarte is None else tuple(map(float, baumgarte))
-    if key not in entry[1]:
-        entry[1][key] = build_chain(system, key)
-    return entry[1][key]
+    if key not in chains:
+        chains[key] = build_chain(system, key)
+    return chains[key]
 
 
 def pinocchio_dynamics(system, Q, V, T, baumgarte=None, object_wrench=None) -> ConstrainedDynamics:

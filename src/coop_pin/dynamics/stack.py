@@ -5,10 +5,15 @@ is appended at the world origin with names prefixed ``arm{i}/`` (``appendModel``
 duplicates) and the model's gravity is the world vector, so Pinocchio's world frame is this
 project's world frame and no per-arm base rotation is needed. The joint-space
 inertia of the stack is block-diagonal, one block per arm.
+
+A cached :class:`ArmStack` holds no state shared between calls: its model and constants are
+read-only after construction and its ``pinocchio.Data`` (the scratch every evaluation writes)
+is per thread, so systems evaluated alternately or from several threads do not interfere.
 """
 
 from __future__ import annotations
 
+import threading
 import weakref
 
 import numpy as np
@@ -43,7 +48,8 @@ class ArmStack:
 
     Attributes
     ----------
-    model, data : pinocchio.Model, pinocchio.Data   the arms only
+    model : pinocchio.Model    the arms only; read-only after construction
+    data : pinocchio.Data      the calling thread's scratch for ``model`` (:attr:`data`)
     slices : list of slice     each arm's block of q and v (revolute arms: nq = nv)
     ee_frames : list of int    EE frame ids in ``model``
     object_frame : int         frame at the object COM rigidly attached to EE 1 (``oMee_1^-1``)
@@ -59,7 +65,7 @@ class ArmStack:
         ee1 = self.model.frames[self.ee_frames[0]]                               # the object as carried by arm 1
         self.object_frame = self.model.addFrame(pin.Frame("object_by_arm0", ee1.parentJoint, self.ee_frames[0],
                                                           ee1.placement * self.ee1Mo, pin.FrameType.OP_FRAME))
-        self.data = self.model.createData()
+        self._scratch = threading.local()
         self.nv = [a.nv for a in system.arms]
         self._frame_items = [(i, f, s, k)
                              for i, (f, s, k) in enumerate(zip(self.ee_frames, self.slices, self.nv))]
@@ -69,24 +75,34 @@ class ArmStack:
         self.grasp_points = np.array([g.translation for g in system.grasps])      # ^o r_i, (N, 3)
         self.singular_tol = np.array([a.singular_tol for a in system.arms])
         self.singular_shift = self.singular_tol[:, None, None] ** 2 * np.eye(6)  # tol_i^2 I, (N, 6, 6)
-        self.object_inertia = np.zeros((6, 6))                                  # rotational block set per call
+        self.object_inertia = np.zeros((6, 6))                        # callers copy it and set the rotational block
         self.object_inertia[:3, :3] = system.object.mass * np.eye(3)
         self.object_weight = np.concatenate([system.object.mass * np.asarray(system.gravity, float), np.zeros(3)])
         self.singular_tol2 = (self.singular_tol ** 2).tolist()                    # for the trace bound
         self.eye6_flat, self.eye_n_flat = np.eye(6).ravel(), np.eye(self.n).ravel()
-        self.grasp_map = np.zeros((3, 36))                 # r -> vec of the S(r) block (rows 3:6, cols 0:3) of G_i
-        for row, col, k, sign in ((3, 1, 2, -1), (3, 2, 1, 1), (4, 0, 2, 1), (4, 2, 0, -1), (5, 0, 1, -1), (5, 1, 0, 1)):
-            self.grasp_map[k, 6 * row + col] = sign
-        self.object_map = np.zeros((3, 42))               # [grasp_map | S(w)^2 | 0]; grasp_blocks_and_bias sets S(w)^2
-        self.object_map[:, :36] = self.grasp_map
         self._upper = np.triu(np.ones((self.n, self.n)))
         self._strict = np.triu(np.ones((self.n, self.n)), 1)
         nv, n, i = offsets[-1], self.n, np.arange(self.N)[:, None, None]
         a, b = np.arange(n)[None, :, None], np.arange(n)[None, None, :]
         self._block_index = (i * n + a) * nv + i * n + b                          # flat index of block i's (a, b)
+        for constant in (self.grasp_points, self.singular_tol, self.singular_shift, self.object_inertia,
+                         self.object_weight, self.eye6_flat, self.eye_n_flat, self._upper, self._strict):
+            constant.setflags(write=False)                                        # nothing shared is written
 
-    def _frames(self, with_acc: bool):
-        model, data = self.model, self.data
+    @property
+    def data(self) -> pin.Data:
+        """This thread's ``pinocchio.Data`` of :attr:`model`, created on first use: the scratch of
+        the evaluations (:meth:`task_space`, :meth:`joint_space`) that :meth:`ee_placement` and
+        :meth:`object_placement_and_twist` read back."""
+        scratch = self._scratch
+        try:
+            return scratch.data
+        except AttributeError:
+            scratch.data = self.model.createData()
+            return scratch.data
+
+    def _frames(self, data: pin.Data, with_acc: bool):
+        model = self.model
         pin.updateFramePlacements(model, data)
         J = np.empty((self.N, 6, self.n)) if self.uniform else np.zeros((self.N, 6, self.n))
         acc = np.empty((self.N, 6))
@@ -125,7 +141,7 @@ class ArmStack:
         ddq = pin.aba(model, data, Q, V, T, pin.Convention.WORLD).copy()
         pin.computeMinverse(model, data)        # from ABA's WORLD-convention pass; also fills data.J
         pin.forwardKinematics(model, data, Q, V, ddq)
-        J, a_free = self._frames(True)
+        J, a_free = self._frames(data, True)
         return J, self._blocks(data.Minv, False, False), self._pad(ddq, copy=False), a_free
 
     def joint_space(self, Q, V):
@@ -134,12 +150,12 @@ class ArmStack:
         pin.computeAllTerms(model, data, Q, V)
         M, nle = self._blocks(data.M, True, True), self._pad(data.nle)
         pin.forwardKinematics(model, data, Q, V, np.zeros(model.nv))
-        J, bias = self._frames(True)
+        J, bias = self._frames(data, True)
         return J, bias, M, nle
 
     def jacobians(self) -> np.ndarray:
         """EE Jacobians (N, 6, n) after ``computeJointJacobians`` on :attr:`data`."""
-        return self._frames(False)[0]
+        return self._frames(self.data, False)[0]
 
     def ee_placement(self, i: int) -> pin.SE3:
         """``wMee_i`` from the last evaluation."""
@@ -148,8 +164,8 @@ class ArmStack:
     def object_placement_and_twist(self):
         """``wMo = wMee_1 oMee_1^-1`` and the object twist ``[p_dot_o; w_o]`` at its COM (world
         axes, (6,)) from the last evaluation: the object follows arm 1 (frame :attr:`object_frame`)."""
-        return (self.data.oMf[self.object_frame],
-                pin.getFrameVelocity(self.model, self.data, self.object_frame, LWA).vector)
+        data = self.data
+        return data.oMf[self.object_frame], pin.getFrameVelocity(self.model, data, self.object_frame, LWA).vector
 
     def _pad(self, x: np.ndarray, copy: bool = True) -> np.ndarray:
         """(sum nv,) -> (N, n), zero padding; ``copy=False`` may return a view of ``x``."""

@@ -16,8 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.model.spatial import cross
 from coop_pin.dynamics.stack import stack_for
+from coop_pin.model.grasp import grasp_blocks_and_bias, grasp_twists
+from coop_pin.model.ik import closure_error
+from coop_pin.model.spatial import cross
 
 
 @dataclass
@@ -79,23 +81,12 @@ def object_bias_wrench(mass: float, inertia_world: np.ndarray, omega: np.ndarray
     return h
 
 
-def grasp_blocks_and_bias(stack, r, Sw):
-    """Grasp blocks ``G_i`` (2.45), shape (N, 6, 6), and ``b_i = [S(w) S(w) r_i; 0]`` (2.41),
-    shape (N, 6), for trusted ``r`` (N, 3) and ``Sw = S(w_o)``, from one product with
-    ``[P | S(w)^2 | 0]`` (:attr:`ArmStack.object_map`): ``vec(G_i) = vec(I_6) + r_i P``, and
-    ``S(w)^2`` is symmetric, so ``r_i S(w)^2 = (S(w)^2 r_i)^T``. ``b`` is a writable view."""
-    W = stack.object_map
-    W[:, 36:39] = Sw @ Sw
-    rW = r @ W
-    return (rW[:, :36] + stack.eye6_flat).reshape(len(r), 6, 6), rW[:, 36:]
-
-
 def object_terms(system, stack, baumgarte=None, J=None, V=None, object_wrench=None) -> ObjectTerms:
     """Object terms from the last evaluation of ``stack`` (EE 1 pose and twist).
 
     With ``baumgarte = (alpha, beta)``: ``b_i -= alpha e_dot_i + beta e_i`` with the closure
     error of EE i w.r.t. ``wMo oMee_i`` (:func:`closure_errors`), so that the constraint reads
-    ``e_dd + alpha e_dot + beta e = 0``; needs ``J`` (N, 6, n) and stacked ``V``.
+    ``e_dd + alpha e_dot + beta e = 0`` to first order in e; needs ``J`` (N, 6, n) and stacked ``V``.
     ``object_wrench`` ((6,) or None, checked by the caller) is ``h_tilde_o`` of (2.28).
     """
     wMo, twist_o = stack.object_placement_and_twist()             # from arm 1 and its grasp
@@ -103,7 +94,7 @@ def object_terms(system, stack, baumgarte=None, J=None, V=None, object_wrench=No
     r = stack.grasp_points @ R.T                                  # r_i = wRo ^o r_i (2.30)
     w = twist_o[3:]
     Sw = pin.skew(w)
-    Gb, b = grasp_blocks_and_bias(stack, r, Sw)                   # G_i (2.45), S(w) S(w) r_i (2.41)
+    Gb, b = grasp_blocks_and_bias(r, Sw)                          # G_i (2.45), S(w) S(w) r_i (2.41)
     if baumgarte is not None:
         e, e_dot = closure_errors(system, stack, J, V, wMo, twist_o, r)
         b -= baumgarte[0] * e_dot + baumgarte[1] * e
@@ -120,20 +111,15 @@ def object_terms(system, stack, baumgarte=None, J=None, V=None, object_wrench=No
 def closure_errors(system, stack, J, V, wMo, twist_o, r):
     """Pose and velocity closure errors of every EE w.r.t. its grasp on the object of arm 1.
 
-    ``e_i = [p_i - (p_o + r_i); log3(R_i R_des,i^T)]`` and
-    ``e_dot_i = J_i v_i - G_i^T x_dot_o``, world axes, shape (N, 6) each (row 0 is zero up to
-    round-off since the object follows from arm 1).
+    ``e_i`` is :func:`coop_pin.model.ik.closure_error` of ``wMee_i`` w.r.t. ``wMo oMee_i``
+    (world axes, [m; rad]; ``[p_i - p_des,i; log3(R_i R_des,i^T)]`` to first order) and
+    ``e_dot_i = J_i v_i - G_i^T x_dot_o`` (:func:`coop_pin.model.grasp.grasp_twists`), its rate
+    to first order; shape (N, 6) each. Row 0 is zero up to round-off since the object follows
+    from arm 1.
     """
-    N = system.N
-    e, twists = np.zeros((N, 6)), np.zeros((N, 6))
-    for i, (g, s) in enumerate(zip(system.grasps, stack.slices)):
-        wMee, wMdes = stack.ee_placement(i), wMo * g
-        e[i, :3] = wMee.translation - wMdes.translation
-        e[i, 3:] = pin.log3(wMee.rotation @ wMdes.rotation.T)
-        twists[i] = J[i, :, :s.stop - s.start] @ V[s]
-    e_dot = twists - twist_o
-    e_dot[:, :3] -= cross(twist_o[3:], r)
-    return e, e_dot
+    e = np.array([closure_error(stack.ee_placement(i), wMo * g) for i, g in enumerate(system.grasps)])
+    twists = np.array([J[i, :, :s.stop - s.start] @ V[s] for i, s in enumerate(stack.slices)])
+    return e, twists - grasp_twists(r, twist_o)
 
 
 def chain_terms(system, Q, V, baumgarte=None, object_wrench=None) -> ChainTerms:
