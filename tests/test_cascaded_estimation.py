@@ -10,7 +10,7 @@ import pytest
 
 from coop_pin import load_scenario
 from coop_pin.estimation.cascaded import cascaded_estimate, ee_local_twists, relative_displacement, wahba_rotation
-from coop_pin.experiments.rotation_drive import BAD_GAINS, drive_rotation
+from coop_pin.experiments.rotation_drive import drive_rotation
 from coop_pin.model.errors import InputError
 
 ROT_TOL, POS_TOL = 1e-9, 1e-9
@@ -96,6 +96,6 @@ def test_bad_inputs_named():
     with pytest.raises(InputError) as e:
         cascaded_estimate(np.arange(3.0), np.zeros((3, 1, 6)), 1.0)
     assert e.value.name == "twists" and e.value.value.shape == (3, 1, 6), "one EE only: N >= 2 needed"
-    with pytest.raises(ValueError) as e:
+    with pytest.raises(InputError) as e:
         drive_rotation(None, None, 1.0, 0.01, kp=-1.0)
-    assert str(e.value) == BAD_GAINS.format(kp=-1.0, kd=20.0)
+    assert e.value.name == "kp" and e.value.value == -1.0

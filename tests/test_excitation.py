@@ -1,17 +1,22 @@
-"""Persistent excitation (A.12) and Propositions 2-4, with constructed PE and non-PE motions.
+"""Persistent excitation (A.12) and Propositions 2-4, with constructed PE and non-PE motions,
+and the joint targets of the rotation drive that excites the real arms.
 
 Expected values: the closed-form Gram of a coning motion, the determinant identity
 ``det(S(a) + S(w)^2) = -|w x a|^2`` (expanded by hand), finite differences of the planar
 model (4.30), and rank arguments."""
 
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
+from coop_pin import load_scenario
 from coop_pin.estimation.excitation import (
     displacement_regressor, orientation_regressor, pe_measure, planar_sensitivity,
     proposition2_margin, proposition4_margin)
 from coop_pin.estimation.planar import PlanarMeasurement, rot2, s_op, velocity_regressor
+from coop_pin.experiments.rotation_drive import joint_targets
 from coop_pin.model.errors import InputError
 
 T = np.linspace(0.0, 4 * np.pi, 4001)
@@ -118,3 +123,32 @@ def test_bad_window_named():
     with pytest.raises(InputError) as e:
         pe_measure(W, T[:10], 5.0)
     assert (e.value.name, e.value.value) == ("window", 5.0), f"longer than the record's span {T[9] - T[0]} s"
+
+
+# ---------------------------------------------------------------- the rotation drive's joint targets
+
+
+@pytest.fixture(scope="module")
+def beam():
+    return load_scenario(Path(__file__).resolve().parents[1] / "robots" / "dual_panda_beam.toml")
+
+
+def test_rotation_drive_targets_close_the_chain_on_one_branch(beam):
+    """Forward kinematics of every grid target puts each EE on wMo(t) oMee_i (independent of the
+    IK's own residual), and the continued IK moves the joints smoothly (no branch switch)."""
+    rot = lambda t: [0.15 * np.sin(np.pi * t), 0.15 * np.sin(1.7 * np.pi * t), 0.0]  # noqa: E731
+    t, q = joint_targets(beam, rot, 0.5, 0.01)
+    for tk, qk in zip(t, q):
+        wMo = beam.object_pose0 * pin.SE3(pin.exp3(np.asarray(rot(tk))), np.zeros(3))
+        for arm, qi, g in zip(beam.arms, qk, beam.grasps):
+            gap = arm.ee_pose(qi).inverse() * (wMo * g)
+            assert np.linalg.norm(gap.translation) < 1e-11 and np.linalg.norm(pin.log3(gap.rotation)) < 1e-11
+    assert np.abs(np.diff(q, axis=0)).max() < 0.05, "targets jump between grid points"
+    assert np.allclose(q[0], np.array(beam.q0), atol=1e-10), "t = 0 must be the scenario's closed configuration"
+
+
+def test_rotation_drive_names_a_branch_switch(beam):
+    """A half-radian step of the object rotation between two grid points is reported as a jump."""
+    with pytest.raises(InputError) as err:
+        joint_targets(beam, lambda t: [0.0, 0.5 if t > 0.015 else 0.0, 0.0], 0.05, 0.01)
+    assert err.value.name == "grid" and err.value.value == 0.01

@@ -4,7 +4,8 @@ The state is ``(q, v)`` of all arms; the object follows from arm 1 and its grasp
 evaluates :func:`coop_pin.dynamics.constrained_dynamics` (any method) with the torques held
 constant over the step, integrates (RK4, semi-implicit Euler or scipy's ``solve_ivp``, all from
 :mod:`coop_pin.sim.integrators`) and then optionally projects back onto the constraint manifold:
-positions of arms 2..N by Gauss-Newton onto ``wMo oMee_i`` (wMo from arm 1), velocities by
+positions of arms 2..N by the damped least-squares IK of :mod:`coop_pin.model.ik` onto
+``wMo oMee_i`` (wMo from arm 1), velocities by
 :meth:`CooperativeSystem.project_velocity`. Baumgarte terms (``e_dd + alpha e_dot + beta e =
 0``) can be added to the acceleration constraint. The grasp residual is recorded every step.
 An external (disturbance) wrench ``h_tilde_o`` on the object (2.25) can be given as a
@@ -26,6 +27,7 @@ from coop_pin.dynamics import (
     stacked_inputs,
 )
 from coop_pin.model.errors import DriftError, InputError
+from coop_pin.model.grasp import grasp_twists
 from coop_pin.sim.integrators import (
     check_dt,
     rk4_step_second_order,
@@ -57,7 +59,8 @@ class Simulator:
     project : bool
         Project positions and velocities onto the constraint manifold after every step.
     project_tol : float
-        Gauss-Newton stops when every closure error is below this (m and rad).
+        The position projection stops when every closure residual ``||e_i||_2`` is at most
+        this (m and rad mixed).
     rtol, atol : float
         Tolerances for ``integrator="solve_ivp"``.
     check_regular : bool
@@ -161,10 +164,13 @@ class Simulator:
 
 
 def project_position(system, q, tol=1e-13, max_iter=10):
-    """Move arms 2..N onto their grasps of the object placed by arm 1 (Gauss-Newton).
+    """Move arms 2..N onto their grasps of the object placed by arm 1; arm 1 is kept.
 
-    Each arm i >= 2 solves ``e_i(q_i) = 0`` with the world-axes error
-    ``[p_i - p_des; log3(R_i R_des^T)]`` and the minimum-norm step ``-J^+ e``; arm 1 is kept.
+    Each arm i >= 2 runs the one IK (:meth:`Arm.inverse_kinematics`, damped least squares on
+    the closure error of :mod:`coop_pin.model.ik`) from its current ``q_i`` onto
+    ``wMo oMee_i``, without restarts or joint-limit clipping (a simulated state need not
+    respect the limits), until its closure residual is ``<= tol`` (m and rad mixed) or
+    ``max_iter`` steps.
 
     Returns
     -------
@@ -174,29 +180,21 @@ def project_position(system, q, tol=1e-13, max_iter=10):
     wMo = system.object_pose(q)
     out = [np.asarray(q[0], float)]
     for arm, qi, g in zip(system.arms[1:], q[1:], system.grasps[1:]):
-        wMdes, qi = wMo * g, np.array(qi, dtype=float)
-        for _ in range(max_iter):
-            wMee = arm.ee_pose(qi)
-            e = np.concatenate([wMee.translation - wMdes.translation,
-                                pin.log3(wMee.rotation @ wMdes.rotation.T)])
-            if np.abs(e).max() <= tol:
-                break
-            J = arm.jacobian(qi)
-            qi = qi - J.T @ np.linalg.solve(J @ J.T, e)
-        out.append(qi)
+        out.append(arm.inverse_kinematics(wMo * g, qi, tol, max_iter, restarts=0, within_limits=False).q)
     return out
 
 
 def grasp_residuals(system, q, v):
-    """Pose and velocity closure residuals, max over arms: (m and rad, m/s and rad/s)."""
+    """Pose and velocity closure residuals, max over arms.
+
+    The pose residual is the largest closure residual ``||e_i||_2`` (m and rad mixed,
+    :meth:`ClosedChain.closure_residual`); the velocity residual the largest entry of
+    ``|J_i v_i - G_i^T x_dot_o|`` (m/s and rad/s), x_dot_o the object twist from arm 1.
+    """
     pose = float(system.closure_residual(q).max())
-    twist_o = system.object_twist(q, v)
     r = system.grasp_vectors(system.object_pose(q))
-    vel = 0.0
-    for arm, qi, vi, ri in zip(system.arms, q, v, r):
-        t = arm.jacobian(qi) @ vi
-        err = np.concatenate([t[:3] - twist_o[:3] - np.cross(twist_o[3:], ri), t[3:] - twist_o[3:]])
-        vel = max(vel, float(np.abs(err).max()))
+    twists = np.array([arm.jacobian(qi) @ vi for arm, qi, vi in zip(system.arms, q, v)])
+    vel = float(np.abs(twists - grasp_twists(r, system.object_twist(q, v))).max())
     return pose, vel
 
 
