@@ -30,7 +30,10 @@ def joint_targets(system, rotation: Callable, duration: float, grid: float):
     """Joint configurations closing the chain on ``wMo0 exp3(rotation(t))`` for ``t`` on a grid.
 
     Every arm's IK starts from its solution at the previous grid point (``system.q0`` at
-    t = 0), without restarts, to a closure residual of :data:`IK_TOL`.
+    t = 0), without restarts and without clipping to the joint limits (like the simulation,
+    the drive does not enforce them: on ``tri_hetero_plate`` the 0.15 rad rotations take
+    Baxter's wrist joint w2 up to 0.2 rad past its limit), to a closure residual of
+    :data:`IK_TOL`.
 
     Returns
     -------
@@ -64,7 +67,7 @@ def joint_targets(system, rotation: Callable, duration: float, grid: float):
 
 def _continued_ik(i: int, arm, wMdes: pin.SE3, q: np.ndarray) -> np.ndarray:
     """Arm i's configuration on ``wMdes`` by the one IK from ``q``, no restarts (same branch)."""
-    res = arm.inverse_kinematics(wMdes, q, IK_TOL, IK_STEPS, restarts=0)
+    res = arm.inverse_kinematics(wMdes, q, IK_TOL, IK_STEPS, restarts=0, within_limits=False)
     if not res.success:
         raise UnreachableGraspError(i, arm.name, res.residual, IK_TOL)
     return res.q
