@@ -35,10 +35,10 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from coop_pin.control import ArmMeasurement, ObjectCoordinator  # noqa: E402
-from coop_pin.control.task_run import LoopSettings, make_controllers, run_task  # noqa: E402
-from coop_pin.control.loop import holding_torques  # noqa: E402
 from coop_pin import load_scenario  # noqa: E402
+from coop_pin.control import ArmMeasurement, ObjectCoordinator  # noqa: E402
+from coop_pin.control.loop import holding_torques  # noqa: E402
+from coop_pin.control.task_run import LoopSettings, make_controllers, run_task  # noqa: E402
 from coop_pin.control.tasks import make_task  # noqa: E402
 
 SCENARIO = Path(__file__).resolve().parents[1] / "robots" / "dual_panda_beam.toml"

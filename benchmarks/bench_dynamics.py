@@ -39,13 +39,13 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 from scipy.linalg import block_diag  # noqa: E402
 
-from coop_pin.model.arm import Arm  # noqa: E402
 from coop_pin.dynamics import ObjectLevelModel, ObjectState  # noqa: E402
-from coop_pin.sim.object_level import object_level_step  # noqa: E402
 from coop_pin.dynamics.pinocchio_ref import chain_for  # noqa: E402
-from coop_pin.model.spatial import se3_from_xyz_rpy  # noqa: E402
 from coop_pin.dynamics.system import CooperativeSystem  # noqa: E402
+from coop_pin.model.arm import Arm  # noqa: E402
+from coop_pin.model.spatial import se3_from_xyz_rpy  # noqa: E402
 from coop_pin.model.system import RigidObject  # noqa: E402
+from coop_pin.sim.object_level import object_level_step  # noqa: E402
 
 METHODS = ("gauss", "kkt", "pinocchio")
 PANDA_Q0 = np.array([0.0, 0.3, 0.0, -1.8, 0.0, 2.1, 0.8])
@@ -135,8 +135,12 @@ def bench_object_level(Ns, repeats, number):
     rows = []
     for N in Ns:
         model, state, h = object_level_model(N)
-        solve = lambda: model.solve(state, h)
-        step = lambda: object_level_step(model, state, lambda t, s: h, 0.0, 1e-3)
+        def solve(model=model, state=state, h=h):
+            return model.solve(state, h)
+
+        def step(model=model, state=state, h=h):
+            return object_level_step(model, state, lambda t, s: h, 0.0, 1e-3)
+
         s_us = float(np.median([median_us(solve, number) for _ in range(repeats)]))
         k_us = float(np.median([median_us(step, max(number // 4, 1)) for _ in range(repeats)]))
         rows.append({"N": N, "solve_us": s_us, "rk4_step_us": k_us})

@@ -9,8 +9,14 @@ from hypothesis import given, settings
 from scipy.linalg import block_diag
 
 from analysis_strategies import geometries, random_spd
-from coop_pin.analysis import (apparent_dynamics, commutation_residual, coriolis_matrix,
-                               moore_penrose, spring_potential, stiffness_wrench)
+from coop_pin.analysis import (
+    apparent_dynamics,
+    commutation_residual,
+    coriolis_matrix,
+    moore_penrose,
+    spring_potential,
+    stiffness_wrench,
+)
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import constraint_matrix, constraint_vector
 from coop_pin.model.spatial import skew, transport_twist

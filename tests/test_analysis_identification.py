@@ -62,7 +62,7 @@ def test_fit_recovers_an_independently_simulated_system():
     y = np.zeros(len(t))
     state = np.zeros(2)
     for k in range(len(t) - 1):
-        sol = solve_ivp(lambda _, x: [x[1], (u[k] - 30 * x[1] - 400 * x[0]) / 2], (t[k], t[k + 1]), state,
+        sol = solve_ivp(lambda _, x, uk=u[k]: [x[1], (uk - 30 * x[1] - 400 * x[0]) / 2], (t[k], t[k + 1]), state,
                         rtol=1e-11, atol=1e-14)
         state = sol.y[:, -1]
         y[k + 1] = state[0]

@@ -9,8 +9,13 @@ from scipy.linalg import block_diag, null_space
 from analysis_strategies import ee_inertias, geometries
 from coop_pin.analysis import classical_internal_wrenches, internal_wrenches
 from coop_pin.model.errors import InputError
-from coop_pin.model.grasp import (constraint_matrix, constraint_vector, grasp_matrix,
-                            relative_constraint_matrix, relative_constraint_vector)
+from coop_pin.model.grasp import (
+    constraint_matrix,
+    constraint_vector,
+    grasp_matrix,
+    relative_constraint_matrix,
+    relative_constraint_vector,
+)
 
 TOL = 1e-8  # relative, on O(1) quantities
 SETTINGS = settings(max_examples=25, deadline=None)

@@ -7,8 +7,14 @@ from hypothesis import given, settings
 from scipy.linalg import block_diag
 
 from analysis_strategies import geometries, random_spd
-from coop_pin.analysis import (balancing_weights, classical_internal_wrenches, internal_wrenches,
-                               load_distribution, moore_penrose, weighted_centre)
+from coop_pin.analysis import (
+    balancing_weights,
+    classical_internal_wrenches,
+    internal_wrenches,
+    load_distribution,
+    moore_penrose,
+    weighted_centre,
+)
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_matrix
 from coop_pin.model.spatial import skew

@@ -5,14 +5,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.analysis import (ApparentDynamics, apparent_dynamics, coriolis_matrix, spring_potential,
-                               stiffness_wrench)
-from coop_pin.analysis.stability import (energy_balance, net_disturbance_bound,
-                                         port_at_end_effector, ultimate_bound)
+from coop_pin.analysis import ApparentDynamics, apparent_dynamics, coriolis_matrix, spring_potential, stiffness_wrench
+from coop_pin.analysis.stability import energy_balance, net_disturbance_bound, port_at_end_effector, ultimate_bound
+from coop_pin.analysis.task_space_model import TaskSpaceModel, experiment_3_4_1, simulate_task_space
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_matrix
 from coop_pin.model.impedance import ImpedanceParams
-from coop_pin.analysis.task_space_model import TaskSpaceModel, experiment_3_4_1, simulate_task_space
 from coop_pin.model.spatial import transport_twist
 
 DT = 0.002

@@ -14,9 +14,20 @@ import pinocchio as pin
 import pytest
 
 from coop_pin import Arm, InputError
-from coop_pin.control import (ArmMeasurement, ArmSetpoint, ImpedanceParams, JointGains, PositionBasedImpedance,
-                              TaskGains, TaskSpaceTracking, feedback_linearization, impedance_acceleration, joint_pd,
-                              kinematic_wrench, stiffness_wrench)
+from coop_pin.control import (
+    ArmMeasurement,
+    ArmSetpoint,
+    ImpedanceParams,
+    JointGains,
+    PositionBasedImpedance,
+    TaskGains,
+    TaskSpaceTracking,
+    feedback_linearization,
+    impedance_acceleration,
+    joint_pd,
+    kinematic_wrench,
+    stiffness_wrench,
+)
 from coop_pin.model.perturbation import perturbed_arm
 
 FD_STEP = 1e-6

@@ -13,11 +13,10 @@ import pinocchio as pin
 import pytest
 from scipy.linalg import block_diag
 
-from coop_pin.model.errors import InputError, SingularPoseError
-from coop_pin.dynamics import (chain_terms,
-                               constrained_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1)
-from coop_pin.model.grasp import constraint_matrix, constraint_vector, grasp_matrix
+from coop_pin.dynamics import chain_terms, constrained_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1
 from coop_pin.dynamics.system import load_scenario
+from coop_pin.model.errors import InputError, SingularPoseError
+from coop_pin.model.grasp import constraint_matrix, constraint_vector, grasp_matrix
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 SCENARIOS = ("dual_panda_beam", "dual_baxter_box", "tri_hetero_plate")
@@ -158,9 +157,9 @@ def test_bad_input_is_rejected_with_the_offending_argument_named():
 
 def test_arms_with_different_joint_counts_agree():
     """A 7-DoF and a 6-DoF Panda (joint 7 locked) exercise the padded stacks of every method."""
+    from coop_pin.dynamics.system import CooperativeSystem
     from coop_pin.model.arm import Arm
     from coop_pin.model.robots import urdf_path
-    from coop_pin.dynamics.system import CooperativeSystem
 
     beam = load_scenario(ROBOTS / "dual_panda_beam.toml")
     six = Arm.from_urdf(urdf_path("panda"), [f"panda_joint{i}" for i in range(1, 7)], "panda_hand_tcp",

@@ -8,12 +8,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.model.errors import InputError, SingularPoseError
 from coop_pin.dynamics import constrained_dynamics, stack_for
 from coop_pin.dynamics.pinocchio_ref import chain_for
 from coop_pin.dynamics.regularity import regular_by_trace_bound
-from coop_pin.model.grasp import grasp_blocks, grasp_blocks_and_bias, grasp_matrix
 from coop_pin.dynamics.system import load_scenario
+from coop_pin.model.errors import InputError, SingularPoseError
+from coop_pin.model.grasp import grasp_blocks, grasp_blocks_and_bias, grasp_matrix
 from coop_pin.model.spatial import skew
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"

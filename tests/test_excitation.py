@@ -13,8 +13,13 @@ import pytest
 
 from coop_pin import load_scenario
 from coop_pin.estimation.excitation import (
-    displacement_regressor, orientation_regressor, pe_measure, planar_sensitivity,
-    proposition2_margin, proposition4_margin)
+    displacement_regressor,
+    orientation_regressor,
+    pe_measure,
+    planar_sensitivity,
+    proposition2_margin,
+    proposition4_margin,
+)
 from coop_pin.estimation.planar import PlanarMeasurement, rot2, s_op, velocity_regressor
 from coop_pin.experiments.rotation_drive import joint_targets
 from coop_pin.model.errors import InputError
@@ -86,7 +91,7 @@ def test_planar_sensitivity_4_33_matches_finite_differences():
     assert np.allclose(S, np.column_stack(cols), atol=1e-8)
 
 
-def _planar_motion(v_world, omega, t, r=np.array([0.5, -0.86]), phi=np.pi / 2):
+def _planar_motion(v_world, omega, t, r=(0.5, -0.86), phi=np.pi / 2):
     """Body-frame twist of EE 1 and the sensitivity / velocity regressor of EE 2 over time."""
     theta = omega * t
     v_body = np.einsum("tba,b->ta", rot2(theta), v_world)     # R(theta)^T v_world

@@ -8,9 +8,17 @@ import pytest
 from scipy.linalg import block_diag
 
 from coop_pin.model.errors import InputError
-from coop_pin.model.grasp import (constraint_matrix, constraint_vector, grasp_blocks, grasp_blocks_and_bias,
-                                  grasp_congruence, grasp_matrix, grasp_twists, relative_constraint_matrix,
-                                  relative_constraint_vector)
+from coop_pin.model.grasp import (
+    constraint_matrix,
+    constraint_vector,
+    grasp_blocks,
+    grasp_blocks_and_bias,
+    grasp_congruence,
+    grasp_matrix,
+    grasp_twists,
+    relative_constraint_matrix,
+    relative_constraint_vector,
+)
 from coop_pin.model.spatial import transport_twist
 
 FD_STEP = 1e-4

@@ -8,8 +8,14 @@ motions means."""
 import numpy as np
 
 from coop_pin.estimation.planar import (
-    AdaptiveCooperation, constraint_matrix, desired_ee_twists, force_velocity_response, rot2, s_op,
-    twist_transform)
+    AdaptiveCooperation,
+    constraint_matrix,
+    desired_ee_twists,
+    force_velocity_response,
+    rot2,
+    s_op,
+    twist_transform,
+)
 
 TOL = 1e-10
 

@@ -4,17 +4,23 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.robust import perturbed
-from coop_pin.experiments.theorem7_hold import (ComplianceHold, disturbance_bounds, hold_linearization, static_disturbance,
-                                         static_pose_error, with_arms)
 from coop_pin.analysis import apparent_dynamics, net_disturbance_bound, ultimate_bound
 from coop_pin.control.task_run import LoopSettings, pose_errors, run_task
-from coop_pin.experiments.theorem7_bound import hold_dynamics, peak_gains
-from coop_pin.model.impedance import ImpedanceParams
-from coop_pin.dynamics.system import load_scenario
-from coop_pin.sim.simulator import simulate
-from coop_pin.model.spatial import skew
 from coop_pin.control.tasks import make_task
+from coop_pin.dynamics.system import load_scenario
+from coop_pin.experiments.theorem7_bound import hold_dynamics, peak_gains
+from coop_pin.experiments.theorem7_hold import (
+    ComplianceHold,
+    disturbance_bounds,
+    hold_linearization,
+    static_disturbance,
+    static_pose_error,
+    with_arms,
+)
+from coop_pin.model.impedance import ImpedanceParams
+from coop_pin.model.spatial import skew
+from coop_pin.robust import perturbed
+from coop_pin.sim.simulator import simulate
 
 
 def test_peak_gains_match_the_analysis_bound():
@@ -37,7 +43,8 @@ def test_full_ee_inertias_reduce_to_theorem_5_for_virtual_masses():
                             [50.0] * 2, 1.75, J_o)
     assert np.allclose(dyn.M, ref.M) and np.allclose(dyn.D, ref.D) and np.allclose(dyn.K, ref.K)
     assert np.allclose(np.diag(dyn.M), [21.75] * 3 + [4.255, 1.0, 4.255]), "M* of (3.59)"
-    assert np.allclose(np.diag(dyn.D), [360] * 3 + [77.6, 20, 77.6]), "D* of (3.59) (78 printed rounded, 77.6 in (3.57))"
+    assert np.allclose(np.diag(dyn.D), [360] * 3 + [77.6, 20, 77.6]), \
+        "D* of (3.59) (78 printed rounded, 77.6 in (3.57))"
     rng = np.random.default_rng(0)
     A = rng.normal(size=(6, 6))
     full = A @ A.T + np.eye(6)  # a coupled EE inertia: M = M_o + G_1 full G_1^T
@@ -49,7 +56,8 @@ def test_full_ee_inertias_reduce_to_theorem_5_for_virtual_masses():
 @pytest.fixture(scope="module")
 def beam():
     nominal = load_scenario("robots/dual_panda_beam.toml")
-    true = [perturbed(a, link_mass_scale=0.05, link_inertia_scale=0.05, seed=10 + i) for i, a in enumerate(nominal.arms)]
+    true = [perturbed(a, link_mass_scale=0.05, link_inertia_scale=0.05, seed=10 + i)
+            for i, a in enumerate(nominal.arms)]
     return nominal, with_arms(nominal, true)
 
 

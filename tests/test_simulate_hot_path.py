@@ -13,7 +13,6 @@ from scipy.integrate import solve_ivp
 
 from coop_pin.dynamics.solve import check_baumgarte, constrained_dynamics
 from coop_pin.dynamics.system import load_scenario
-from coop_pin.model.errors import InputError
 from coop_pin.sim.simulator import Simulator
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"

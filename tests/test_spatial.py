@@ -3,8 +3,15 @@
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.model.spatial import (angular_velocity_from_quat_rate, quat_rate, quat_rate_matrix, quat_wxyz,
-                              se3_from_xyz_rpy, skew, transport_twist)
+from coop_pin.model.spatial import (
+    angular_velocity_from_quat_rate,
+    quat_rate,
+    quat_rate_matrix,
+    quat_wxyz,
+    se3_from_xyz_rpy,
+    skew,
+    transport_twist,
+)
 
 FD_STEP = 1e-6
 FD_TOL = 1e-8

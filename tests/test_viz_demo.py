@@ -13,9 +13,9 @@ import pytest
 import umsgpack
 
 from coop_pin.cli import main
+from coop_pin.control.tasks import make_task
 from coop_pin.dynamics.system import load_scenario
 from coop_pin.sim.simulator import Trajectory
-from coop_pin.control.tasks import make_task
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -12,8 +12,17 @@ the closed chain's kinematics) < :mod:`coop_pin.dynamics` < :mod:`coop_pin.sim` 
 
 from coop_pin.dynamics.system import CooperativeSystem, load_scenario
 from coop_pin.model.arm import Arm, ArmTerms
-from coop_pin.model.errors import (CoopPinError, DriftError, FileFormatError, InputError, ScenarioError,
-                                   ServerStartError, SingularPoseError, UnreachableGraspError, UnreachableTaskError)
+from coop_pin.model.errors import (
+                                   CoopPinError,
+                                   DriftError,
+                                   FileFormatError,
+                                   InputError,
+                                   ScenarioError,
+                                   ServerStartError,
+                                   SingularPoseError,
+                                   UnreachableGraspError,
+                                   UnreachableTaskError,
+)
 from coop_pin.model.ik import IKResult
 from coop_pin.model.robots import ROBOTS
 from coop_pin.model.system import ClosedChain, RigidObject

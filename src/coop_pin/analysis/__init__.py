@@ -2,15 +2,38 @@
 apparent object dynamics (Theorem 5), stability (Lemma 2, Theorems 6-7) and the grey-box
 identification of Section 3.4.1. Pure functions of model quantities and recorded runs."""
 
-from coop_pin.analysis.apparent import (ApparentDynamics, apparent_dynamics, commutation_residual, coriolis_matrix,
-                       spring_potential, stiffness_wrench)
-from coop_pin.analysis.identification import (ImpedanceFit, SecondOrderFit, fit_coupled_impedance, fit_object_impedance,
-                             fit_second_order, push_disturbance)
+from coop_pin.analysis.apparent import (
+                       ApparentDynamics,
+                       apparent_dynamics,
+                       commutation_residual,
+                       coriolis_matrix,
+                       spring_potential,
+                       stiffness_wrench,
+)
+from coop_pin.analysis.identification import (
+                       ImpedanceFit,
+                       SecondOrderFit,
+                       fit_coupled_impedance,
+                       fit_object_impedance,
+                       fit_second_order,
+                       push_disturbance,
+)
 from coop_pin.analysis.internal import classical_internal_wrenches, internal_wrenches
 from coop_pin.analysis.load_distribution import balancing_weights, load_distribution, moore_penrose, weighted_centre
-from coop_pin.analysis.stability import (EnergyBalance, UltimateBound, energy_balance, net_disturbance_bound,
-                        port_at_end_effector, ultimate_bound)
-from coop_pin.analysis.task_space_model import TaskSpaceModel, TaskSpaceTrajectory, experiment_3_4_1, simulate_task_space
+from coop_pin.analysis.stability import (
+                       EnergyBalance,
+                       UltimateBound,
+                       energy_balance,
+                       net_disturbance_bound,
+                       port_at_end_effector,
+                       ultimate_bound,
+)
+from coop_pin.analysis.task_space_model import (
+                       TaskSpaceModel,
+                       TaskSpaceTrajectory,
+                       experiment_3_4_1,
+                       simulate_task_space,
+)
 
 __all__ = [
     "ApparentDynamics", "apparent_dynamics", "commutation_residual", "coriolis_matrix",
@@ -19,6 +42,7 @@ __all__ = [
     "EnergyBalance", "UltimateBound", "energy_balance", "net_disturbance_bound", "port_at_end_effector",
     "ultimate_bound",
     "TaskSpaceModel", "TaskSpaceTrajectory", "simulate_task_space", "experiment_3_4_1",
-    "ImpedanceFit", "SecondOrderFit", "fit_coupled_impedance", "fit_object_impedance", "fit_second_order", "push_disturbance",
+    "ImpedanceFit", "SecondOrderFit", "fit_coupled_impedance", "fit_object_impedance", "fit_second_order",
+    "push_disturbance",
     "balancing_weights", "load_distribution", "moore_penrose", "weighted_centre",
 ]

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from coop_pin.model import checks as check
 from coop_pin.analysis.apparent import ApparentDynamics
 from coop_pin.analysis.task_space_model import TaskSpaceTrajectory
+from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_blocks
 

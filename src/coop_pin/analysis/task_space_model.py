@@ -13,15 +13,16 @@ re-orthonormalized every step). World axes; the object twist is ``[v; w]`` of th
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
 
+from coop_pin.analysis.apparent import ApparentDynamics, apparent_dynamics
 from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
+from coop_pin.model.grasp import grasp_blocks, grasp_congruence
 from coop_pin.model.impedance import ImpedanceParams, per_ee_arrays
-from coop_pin.model.spatial import skew
-from coop_pin.analysis.apparent import ApparentDynamics, apparent_dynamics
 from coop_pin.model.spatial import skew
 from coop_pin.sim.integrators import rk4_step, time_grid
 
@@ -87,22 +88,29 @@ class TaskSpaceModel:
         return apparent_dynamics(self.o_r @ R.T, self.m, self.J, self.d, self.delta, self.k,
                                  self.kappa, self.m_o, R @ self.o_J_o @ R.T)
 
+    @cached_property
+    def ee_inertias(self) -> np.ndarray:
+        """Virtual EE inertias ``diag(m_i I_3, J_i)``, shape (N, 6, 6) (the J_i are isotropic)."""
+        X = np.zeros((len(self.m), 6, 6))
+        X[:, :3, :3] = self.m[:, None, None] * np.eye(3)
+        X[:, 3:, 3:] = self.J
+        return X
+
     def acceleration(self, wMo: pin.SE3, xd: np.ndarray, h_tilde: np.ndarray) -> np.ndarray:
         """Object acceleration ``[p_dd; w_dot]`` (world axes) from (3.35), shape (6,).
 
-        Evaluates ``M^-1 (h_tilde - C xd - D xd - h_o^K)`` term by term per end effector (the
-        same sums as :func:`apparent_dynamics`, :func:`coriolis_matrix` and
+        Evaluates ``M^-1 (h_tilde - C xd - D xd - h_o^K)``: M by
+        :func:`~coop_pin.model.grasp.grasp_congruence`, the forces term by term per end effector
+        (the same sums as :func:`apparent_dynamics`, :func:`coriolis_matrix` and
         :func:`stiffness_wrench`, without their input checks; the tests compare them).
         """
         R, v, w = wMo.rotation, xd[:3], xd[3:]
         r = self.o_r @ R.T
         S, Sw = skew(r), skew(w)
         J_o = R @ self.o_J_o @ R.T
-        M = np.empty((6, 6))
-        M[:3, :3] = (self.m_o + self.m.sum()) * np.eye(3)
-        M[:3, 3:] = -np.einsum("i,iab->ab", self.m, S)
-        M[3:, :3] = -M[:3, 3:]
-        M[3:, 3:] = J_o + self.J.sum(0) - np.einsum("i,iab,ibc->ac", self.m, S, S)
+        M = grasp_congruence(grasp_blocks(r, checked=False), self.ee_inertias)   # sum G_i diag(m_i I, J_i) G_i^T
+        M[:3, :3] += self.m_o * np.eye(3)
+        M[3:, 3:] += J_o
         v_i = v + r @ Sw.T                                   # EE velocities (2.31)
         a_c = r @ (Sw @ Sw).T                                # centripetal w x (w x r_i)
         dq = pin.Quaternion(R @ self.wMo_eq.rotation.T)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from coop_pin.model import robots
 from coop_pin.dynamics.system import load_scenario
+from coop_pin.model import robots
 
 
 def register(sub) -> None:

@@ -9,10 +9,21 @@
 - :mod:`.loop`: the discrete-time closed loop on :class:`coop_pin.sim.simulator.Simulator`.
 """
 
-from coop_pin.control.coordination import ObjectCoordinator, desired_object_wrench, distribute_object_wrench, internal_wrench_command
+from coop_pin.control.coordination import (
+    ObjectCoordinator,
+    desired_object_wrench,
+    distribute_object_wrench,
+    internal_wrench_command,
+)
 from coop_pin.control.feedback_linearization import JointGains, feedback_linearization, joint_pd
-from coop_pin.control.impedance import PoseError, impedance_acceleration, impedance_sigma, kinematic_wrench, \
-    pose_error, stiffness_wrench
+from coop_pin.control.impedance import (
+    PoseError,
+    impedance_acceleration,
+    impedance_sigma,
+    kinematic_wrench,
+    pose_error,
+    stiffness_wrench,
+)
 from coop_pin.control.position_impedance import NullspacePosture, PositionBasedImpedance
 from coop_pin.control.signals import ArmMeasurement, ArmSetpoint
 from coop_pin.control.tracking import TaskGains, TaskSpaceTracking

@@ -17,7 +17,7 @@ World axes throughout; wrenches on the end effectors.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
@@ -101,7 +101,7 @@ class ObjectCoordinator:
         self._h_int_o = None if self.z is None else internal_wrench_command(self.o_r, self.z)
 
     @classmethod
-    def from_system(cls, system, task, grasps=None, obj=None, **kwargs) -> "ObjectCoordinator":
+    def from_system(cls, system, task, grasps=None, obj=None, **kwargs) -> ObjectCoordinator:
         """Coordinator with ``system``'s object and grasps unless estimates are given."""
         return cls(task, system.object if obj is None else obj, system.grasps if grasps is None else grasps,
                    system.gravity, **kwargs)

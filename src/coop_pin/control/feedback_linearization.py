@@ -38,7 +38,7 @@ class JointGains:
                 raise InputError(name, value, "a finite number > 0")
 
     @classmethod
-    def critically_damped(cls, kp: float) -> "JointGains":
+    def critically_damped(cls, kp: float) -> JointGains:
         """``kd = 2 sqrt(kp)``: each decoupled joint error of (2.8) is critically damped."""
         if not (np.isfinite(kp) and kp > 0):
             raise InputError("kp", kp, "a finite number > 0")

@@ -33,11 +33,12 @@ import numpy as np
 
 from coop_pin.control.feedback_linearization import JointGains, feedback_linearization, joint_pd
 from coop_pin.control.impedance import stiffness_wrench
-from coop_pin.model.impedance import ImpedanceParams
 from coop_pin.control.linalg import solve_small
 from coop_pin.control.signals import ArmMeasurement, ArmSetpoint
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
+from coop_pin.model.impedance import ImpedanceParams
+from coop_pin.sim.integrators import check_dt, semi_implicit_euler_step
 
 JACOBIAN_INVERSES = ("pinv", "dynamic")
 FEEDFORWARDS = ("motion", "full", "none")
@@ -89,9 +90,7 @@ class PositionBasedImpedance:
         if feedforward not in FEEDFORWARDS:
             raise InputError("feedforward", feedforward, f"one of {FEEDFORWARDS}")
         self.feedforward = feedforward
-        if not (np.isfinite(dt) and dt > 0):
-            raise InputError("dt", dt, "a finite control period > 0 s")
-        self.arm, self.params, self.gains, self.dt = arm, params, gains, float(dt)
+        self.arm, self.params, self.gains, self.dt = arm, params, gains, check_dt(dt)
         self.model = arm if model is None else model
         self.jacobian_inverse = jacobian_inverse
         self.nullspace = NullspacePosture() if nullspace is None else nullspace
@@ -119,8 +118,7 @@ class PositionBasedImpedance:
         tau_d = -self.arm.jacobian(meas.q).T.dot(sp.wrench) if self.wrench_feedforward else None
         tau = feedback_linearization(self.model, meas.q, meas.v, mu, tau_d)
         self.a_cmd = a_cmd
-        self.v_cmd = self.v_cmd + self.dt * a_cmd
-        self.q_cmd = self.q_cmd + self.dt * self.v_cmd
+        self.q_cmd, self.v_cmd = semi_implicit_euler_step(None, self.q_cmd, self.v_cmd, self.dt, a1=a_cmd)
         return tau
 
     def _commanded_acceleration(self, wrench, sp: ArmSetpoint):

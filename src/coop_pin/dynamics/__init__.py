@@ -8,15 +8,25 @@
 :class:`CooperativeSystem` (:mod:`.system`) is the closed chain with these dynamics.
 """
 
-from coop_pin.dynamics.gauss import (gauss_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1,
-                                     solve_object_level)
+from coop_pin.dynamics.gauss import (
+                                     gauss_dynamics,
+                                     interaction_wrenches_dense,
+                                     interaction_wrenches_lemma1,
+                                     solve_object_level,
+)
 from coop_pin.dynamics.kkt import kkt_dynamics
 from coop_pin.dynamics.object_level import ObjectLevelModel, ObjectState
 from coop_pin.dynamics.pinocchio_ref import pinocchio_dynamics
 from coop_pin.dynamics.records import ConstrainedDynamics, ObjectLevelResult
 from coop_pin.dynamics.regularity import check_regular_arms
-from coop_pin.dynamics.solve import (METHODS, check_baumgarte, check_object_wrench, constrained_dynamics,
-                                     stacked_dynamics, stacked_inputs)
+from coop_pin.dynamics.solve import (
+                                     METHODS,
+                                     check_baumgarte,
+                                     check_object_wrench,
+                                     constrained_dynamics,
+                                     stacked_dynamics,
+                                     stacked_inputs,
+)
 from coop_pin.dynamics.stack import ArmStack, stack_for
 from coop_pin.dynamics.system import CooperativeSystem, load_scenario
 from coop_pin.dynamics.terms import ChainTerms, ObjectTerms, chain_terms

@@ -52,7 +52,8 @@ def solve_object_level(M_o, h_o_sigma, M, h_sigma, Gb, b) -> ObjectLevelResult:
     rhs = h_o_sigma + (Gb @ h_sigma[:, :, None] - GM @ b[:, :, None]).sum(axis=0)[:, 0]
     _c, a_o, info = dposv(K, rhs)                         # K is SPD: Cholesky solve
     if info != 0:
-        raise np.linalg.LinAlgError(f"object-level matrix M_o + sum G_i M_i G_i^T is not positive definite (info {info})")
+        raise np.linalg.LinAlgError(f"object-level matrix M_o + sum G_i M_i G_i^T is not positive definite "
+                                    f"(info {info})")
     a = a_o @ Gb + b                                       # G_i^T x_dd_o + b_i, (N, 6)
     h = (M @ a[:, :, None])[:, :, 0] - h_sigma             # h_i = M_i x_dd_i - h_i^Sigma
     h_o = -(Gb @ h[:, :, None]).sum(axis=0)[:, 0]          # (2.42)-(2.43)
@@ -101,7 +102,8 @@ def gauss_dynamics(system, Q, V, T, baumgarte=None, check_regular: bool = True, 
     rhs += obj.h_o_sigma
     _c, a_o, info = dposv(K, rhs)
     if info != 0:
-        raise np.linalg.LinAlgError(f"object-level matrix M_o + sum G_i M_i G_i^T is not positive definite (info {info})")
+        raise np.linalg.LinAlgError(f"object-level matrix M_o + sum G_i M_i G_i^T is not positive definite "
+                                    f"(info {info})")
     a = a_o @ Gb + obj.b                                         # x_dd_i = G_i^T x_dd_o + b_i
     h = (M @ (a - a_free)[:, :, None])[:, :, 0]                  # h_i = M_i x_dd_i - h_i^Sigma
     ddq = ddq_free + (LinvJT @ h[:, :, None])[:, :, 0]

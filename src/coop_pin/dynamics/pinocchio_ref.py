@@ -31,7 +31,7 @@ import pinocchio as pin
 from coop_pin.dynamics.records import ConstrainedDynamics
 from coop_pin.dynamics.stack import append_arms, signature
 
-_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 LOCAL = pin.ReferenceFrame.LOCAL
 
@@ -103,7 +103,8 @@ def build_chain(system, baumgarte=None) -> PinocchioChain:
     offsets = np.cumsum([0] + [arm.nv for arm in system.arms])
     slices = [slice(int(a), int(b)) for a, b in zip(offsets[:-1], offsets[1:])]
     return PinocchioChain(model, data, cmodels, cdatas, n, ee_frames, pin.ProximalSettings(1e-14, 0.0, 1), jo,
-                          pin.SE3(system.grasps[0]), system.grasps[0].inverse(), slices, np.zeros(model.nq), np.zeros(model.nv),
+                          pin.SE3(system.grasps[0]), system.grasps[0].inverse(), slices, np.zeros(model.nq),
+                          np.zeros(model.nv),
                           np.zeros(model.nv))
 
 

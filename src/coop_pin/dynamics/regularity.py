@@ -20,8 +20,8 @@ Two tests of the same condition:
 
 from __future__ import annotations
 
-from coop_pin.model.arm import check_regular_jacobians
 from coop_pin.dynamics.stack import stack_for
+from coop_pin.model.arm import check_regular_jacobians
 
 
 def check_regular_arms(system, J) -> None:

@@ -20,7 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def prefixed(model: pin.Model, prefix: str) -> pin.Model:

@@ -12,14 +12,14 @@ reference.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
 
 from coop_pin.model.errors import InputError, UnreachableGraspError
 from coop_pin.sim.simulator import simulate
-from coop_pin.sim.trajectory import Trajectory
+from coop_pin.sim.trajectory import Trajectory, pad_arms
 
 MAX_JUMP = 0.2      # rad: a larger joint change between grid points is a switch of IK branch
 IK_TOL = 1e-12      # closure residual of the targets, m and rad mixed
@@ -61,7 +61,7 @@ def joint_targets(system, rotation: Callable, duration: float, grid: float):
                              f"arm {i} ({system.arms[i].name}) jumps {jumps[i]:.3f} rad > {MAX_JUMP} rad "
                              f"between t = {t[k - 1]:.3f} s and {tk:.3f} s")
         guess = new
-        q.append(np.array(new))
+        q.append(pad_arms(new))
     return t, np.array(q)
 
 

@@ -22,9 +22,9 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.analysis import ApparentDynamics
-from coop_pin.model.grasp import grasp_matrix
 from coop_pin.dynamics.system import CooperativeSystem
 from coop_pin.experiments.theorem7_bound import hold_dynamics
+from coop_pin.model.grasp import grasp_matrix
 from coop_pin.model.impedance import ImpedanceParams
 
 
@@ -57,7 +57,7 @@ class ComplianceHold:
     null_d: float = 2.0
 
     @classmethod
-    def at_rest(cls, system: CooperativeSystem, arms, impedance: ImpedanceParams, **kw) -> "ComplianceHold":
+    def at_rest(cls, system: CooperativeSystem, arms, impedance: ImpedanceParams, **kw) -> ComplianceHold:
         """Desired poses = the EE poses at ``system.q0`` (zero spring preload, as in 3.4)."""
         q0 = system.q0
         return cls(list(arms), impedance, [a.ee_pose(q) for a, q in zip(arms, q0)], [q.copy() for q in q0],

@@ -1,6 +1,7 @@
 """One robot arm: a Pinocchio model rooted in the world at the arm's base, and its end-effector frame.
 
-The arm's model is a **world-rooted copy** of the model it is built from (:func:`coop_pin.model.rooting.rerooted_model`):
+The arm's model is a **world-rooted copy** of the model it is built from
+(:func:`coop_pin.model.rooting.rerooted_model`):
 the base placement ``wMb`` is folded into the joints and frames attached to the universe and
 ``model.gravity`` is the world gravity, so Pinocchio's world frame is this project's world frame.
 Every task-space quantity of thesis section 2.1 therefore comes straight out of Pinocchio in
@@ -20,9 +21,9 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.model import robots
-from coop_pin.model.rooting import rerooted_geometry, rerooted_model
 from coop_pin.model.errors import InputError, SingularPoseError
 from coop_pin.model.ik import IKResult, solve_ik
+from coop_pin.model.rooting import rerooted_geometry, rerooted_model
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED

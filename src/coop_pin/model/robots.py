@@ -37,9 +37,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.model.rooting import rerooted_geometry, rerooted_model
-
 from coop_pin.model.errors import InputError
+from coop_pin.model.rooting import rerooted_geometry, rerooted_model
 
 CONTINUOUS_LIMIT = 2.0 * np.pi   # rad: limits of a continuous arm joint loaded as revolute, when the URDF gives none
 UNBOUNDED = sys.float_info.max   # its effort (N m) and velocity (rad/s) limits then: a revolute URDF joint needs them

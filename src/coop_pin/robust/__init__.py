@@ -10,8 +10,15 @@ analysis package too, is in :mod:`coop_pin.experiments`.
 """
 
 from coop_pin.robust.terms import ModelErrorTerms, error_terms, model_error_terms
-from coop_pin.robust.uncertainty import (DiagonalEstimate, Estimate, ModelEstimate, as_estimate, nominal_estimate,
-                          payload_estimate, perturbed)
+from coop_pin.robust.uncertainty import (
+                          DiagonalEstimate,
+                          Estimate,
+                          ModelEstimate,
+                          as_estimate,
+                          nominal_estimate,
+                          payload_estimate,
+                          perturbed,
+)
 
 __all__ = [
     "ModelErrorTerms", "error_terms", "model_error_terms", "DiagonalEstimate", "Estimate", "ModelEstimate",

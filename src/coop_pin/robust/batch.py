@@ -20,7 +20,7 @@ from coop_pin.model.errors import InputError
 
 N_THREADS = 1
 PARALLEL_MIN_BATCH = 1024  # below this, always one thread
-_POOLS: "weakref.WeakKeyDictionary[Arm, pin.ModelPool]" = weakref.WeakKeyDictionary()
+_POOLS: weakref.WeakKeyDictionary[Arm, pin.ModelPool] = weakref.WeakKeyDictionary()
 
 
 def check_batch(arm: Arm, x, what: str) -> np.ndarray:

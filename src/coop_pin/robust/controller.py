@@ -11,8 +11,8 @@ the book [34, (8.79)] and this module use ``e = (xi_tilde, xi_tilde_dot)``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov

@@ -112,7 +112,7 @@ class DiagonalEstimate(Estimate):
     name: str = "diagonal"
 
     @classmethod
-    def from_bounds(cls, B_m: float, B_M: float, gamma_arm: Arm | None = None) -> "DiagonalEstimate":
+    def from_bounds(cls, B_m: float, B_M: float, gamma_arm: Arm | None = None) -> DiagonalEstimate:
         """The choice ``c = 2 / (B_M + B_m)`` for eigenvalue bounds of Lambda^-1 (1/(kg m^2))."""
         if not 0.0 < B_m <= B_M < np.inf:
             if not B_m > 0.0:

@@ -64,7 +64,7 @@ class Playback:
     ghosts: dict = field(default_factory=dict)
 
     @classmethod
-    def of(cls, system: CooperativeSystem, traj, internal=None, ghosts=None) -> "Playback":
+    def of(cls, system: CooperativeSystem, traj, internal=None, ghosts=None) -> Playback:
         """Check ``traj`` (attributes t, q, object_pose, optional wrenches) against ``system``.
 
         Raises

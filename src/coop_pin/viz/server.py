@@ -100,7 +100,7 @@ class MeshcatServer:
         self._stderr.close()
         atexit.unregister(self.close)
 
-    def __enter__(self) -> "MeshcatServer":
+    def __enter__(self) -> MeshcatServer:
         return self
 
     def __exit__(self, *exc) -> None:
