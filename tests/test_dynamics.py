@@ -4,6 +4,8 @@ Expected values come from independent formulations (three solvers, the printed d
 (2.47), Lemma 1's closed form) or from statics (a known load distribution).
 """
 
+import sys
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -11,11 +13,10 @@ import pinocchio as pin
 import pytest
 from scipy.linalg import block_diag
 
-from coop_pin.arm import SingularPoseError
-from coop_pin.dynamics import (BAD_BAUMGARTE, NON_FINITE, UNKNOWN_METHOD, WRONG_COUNT, chain_terms,
-                               constrained_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1)
-from coop_pin.grasp import constraint_matrix, constraint_vector, grasp_matrix
-from coop_pin.scenario import load_scenario
+from coop_pin.dynamics import chain_terms, constrained_dynamics, interaction_wrenches_dense, interaction_wrenches_lemma1
+from coop_pin.dynamics.system import load_scenario
+from coop_pin.model.errors import InputError, SingularPoseError
+from coop_pin.model.grasp import constraint_matrix, constraint_vector, grasp_matrix
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 SCENARIOS = ("dual_panda_beam", "dual_baxter_box", "tri_hetero_plate")
@@ -64,7 +65,7 @@ def test_three_methods_agree_on_random_consistent_states(system):
 
 @pytest.mark.parametrize("method", ["gauss", "kkt", "pinocchio"])
 def test_solution_satisfies_constraints_and_newton_euler(system, method):
-    """A' x_dd' = b' (2.39) with A', b' from coop_pin.grasp, and h_o + G h = 0 (2.42)-(2.43)."""
+    """A' x_dd' = b' (2.39) with A', b' from coop_pin.model.grasp, and h_o + G h = 0 (2.42)-(2.43)."""
     for q, v, tau in random_states(system, 5, seed=1):
         cd = constrained_dynamics(system, q, v, tau, method=method)
         wMo = system.object_pose(q)
@@ -135,33 +136,30 @@ def test_singular_arm_pose_raises(method):
         constrained_dynamics(system, q, zeros, zeros, method=method)
 
 
-def test_bad_input_is_rejected_with_clear_messages():
+def test_bad_input_is_rejected_with_the_offending_argument_named():
     system = load_scenario(ROBOTS / "dual_panda_beam.toml")
     z = [np.zeros(7)] * 2
-    with pytest.raises(ValueError, match="unknown method 'rk'"):
-        system.constrained_dynamics(system.q0, z, z, method="rk")
-    assert "expected one of" in UNKNOWN_METHOD
-    with pytest.raises(ValueError) as e:
-        system.constrained_dynamics(system.q0, z[:1], z)
-    assert str(e.value) == WRONG_COUNT.format(name="v", got=1, N=2)
-    with pytest.raises(ValueError, match=r"v\[1\] has shape \(6,\); expected \(7,\)"):
-        system.constrained_dynamics(system.q0, [z[0], np.zeros(6)], z)
     bad_v = [np.zeros(7), np.array([0, 0, np.nan, 0, 0, 0, 0])]
-    with pytest.raises(ValueError) as e:
-        system.constrained_dynamics(system.q0, bad_v, z)
-    assert str(e.value) == NON_FINITE.format(name="v", i=1, arm="panda", value=bad_v[1])
-    with pytest.raises(ValueError, match=r"q\[0\] has shape \(7, 1\)"):
-        system.constrained_dynamics([system.q0[0][:, None], system.q0[1]], z, z)
-    with pytest.raises(ValueError) as e:
-        system.constrained_dynamics(system.q0, z, z, baumgarte=(-1.0, 2.0))
-    assert str(e.value) == BAD_BAUMGARTE.format(value=(-1.0, 2.0))
+    cases = [(dict(method="rk"), "method", "rk"),
+             (dict(v=z[:1]), "v", z[:1]),                                  # one array per arm
+             (dict(v=[z[0], np.zeros(6)]), "v[1]", np.zeros(6)),           # arm 1 has 7 joints
+             (dict(v=bad_v), "v[1]", bad_v[1]),                            # not finite
+             (dict(q=[system.q0[0][:, None], system.q0[1]]), "q[0]", system.q0[0][:, None]),
+             (dict(baumgarte=(-1.0, 2.0)), "baumgarte", (-1.0, 2.0))]
+    for change, name, value in cases:
+        args = {"q": system.q0, "v": z, "tau": z, **change}
+        with pytest.raises(InputError) as err:
+            system.constrained_dynamics(**args)
+        got = err.value.value
+        assert err.value.name == name, change
+        assert got == value if isinstance(value, str) else np.array_equal(got, value, equal_nan=True), change
 
 
 def test_arms_with_different_joint_counts_agree():
     """A 7-DoF and a 6-DoF Panda (joint 7 locked) exercise the padded stacks of every method."""
-    from coop_pin.arm import Arm
-    from coop_pin.robots import urdf_path
-    from coop_pin.system import CooperativeSystem
+    from coop_pin.dynamics.system import CooperativeSystem
+    from coop_pin.model.arm import Arm
+    from coop_pin.model.robots import urdf_path
 
     beam = load_scenario(ROBOTS / "dual_panda_beam.toml")
     six = Arm.from_urdf(urdf_path("panda"), [f"panda_joint{i}" for i in range(1, 7)], "panda_hand_tcp",
@@ -188,3 +186,36 @@ def test_replacing_a_grasp_or_the_mass_rebuilds_the_cached_models():
     for m in before:
         assert rel(after[m], before[m]) > 0.01, f"{m}: a heavier object must change the wrenches"
     assert rel(after["pinocchio"], after["gauss"]) <= TOL_PIN
+
+
+@pytest.mark.parametrize("method", ["gauss", "kkt", "pinocchio"])
+def test_threads_on_one_system_get_the_sequential_results(method):
+    """Two threads evaluating one system, switching every microsecond (so they interleave inside
+    calls), reproduce the sequential results: a call writes no scratch shared with another
+    thread (the cached stack and Pinocchio chain keep their Data per thread). The states are off
+    the constraint manifold and Baumgarte is on, so the closure-error path runs too."""
+    system = load_scenario(ROBOTS / "dual_panda_beam.toml")
+    rng = np.random.default_rng(7)
+    states = [[([qi + 0.05 * rng.normal(size=7) for qi in system.q0], list(rng.normal(size=(2, 7))),
+                list(rng.uniform(-5, 5, (2, 7)))) for _ in range(500)] for _ in range(2)]
+
+    def evaluate(xs):
+        return [constrained_dynamics(system, *x, method=method, baumgarte=(20.0, 100.0)).wrenches for x in xs]
+
+    expected, got = [evaluate(xs) for xs in states], [None, None]
+
+    def work(k):
+        got[k] = evaluate(states[k])
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        threads = [threading.Thread(target=work, args=(k,)) for k in range(2)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(interval)
+    wrong = sum(not np.array_equal(a, b) for k in range(2) for a, b in zip(got[k], expected[k]))
+    assert wrong == 0, f"{method}: {wrong} of 1000 threaded results differ from the sequential ones"

@@ -20,12 +20,19 @@ import pytest
 import umsgpack
 from meshcat.servers.tree import find_node
 
-from coop_pin import load_scenario
+from coop_pin import FileFormatError, InputError, Trajectory, load_scenario
+from coop_pin.model import robots
+from coop_pin.sim.simulator import simulate
 from coop_pin.viz import (
-    Ghost, OfflineWindow, SceneStyle, SystemScene, export_html, kinematic_trajectory, scene_geometry,
+    Ghost,
+    OfflineWindow,
+    SceneStyle,
+    SystemScene,
+    export_html,
+    kinematic_trajectory,
+    scene_geometry,
 )
 from coop_pin.viz import playback as pb
-from coop_pin.viz import scene as sc
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 PLACE_TOL = 1e-9      # m, rad: recorded transforms vs. Pinocchio FK (pure float copies)
@@ -69,19 +76,21 @@ def commands(html: str) -> list[dict]:
 
 # ---------------------------------------------------------------------------------------- scene
 def test_every_mesh_is_placed_by_base_and_forward_kinematics(panda):
+    """Drawn mesh placements equal ``base * bMg`` from forward kinematics of the registry's
+    base-frame model and geometry (the arm's world-rooted copies are not used)."""
     window, vis = offline()
     SystemScene(panda, vis).display(panda.q0)
+    loaded = robots.load_robot("panda", with_visuals=True)
+    model, geom = loaded.model, loaded.visual_model
     for i, (arm, q) in enumerate(zip(panda.arms, panda.q0)):
-        geom = arm.visual_model()
-        data, gdata = arm.model.createData(), geom.createData()
-        pin.forwardKinematics(arm.model, data, q)
-        pin.updateGeometryPlacements(arm.model, data, geom, gdata)
-        wMb = transform(window, f"coop_pin/arm{i}")
-        assert np.allclose(wMb, arm.base.homogeneous, atol=PLACE_TOL), f"arm {i}: base placement not applied"
+        assert node(window, f"coop_pin/arm{i}").transform is None, "the base is in the model, not on the node"
+        data, gdata = model.createData(), geom.createData()
+        pin.forwardKinematics(model, data, q)
+        pin.updateGeometryPlacements(model, data, geom, gdata)
         for g, bMg in zip(geom.geometryObjects, gdata.oMg):
             expected = (arm.base * bMg).homogeneous
             expected[:3, :3] = expected[:3, :3] @ np.diag(g.meshScale)
-            drawn = wMb @ transform(window, f"coop_pin/arm{i}/visuals/{g.name}")
+            drawn = transform(window, f"coop_pin/arm{i}/visuals/{g.name}")
             assert np.allclose(drawn, expected, atol=PLACE_TOL), f"arm {i} mesh {g.name} misplaced"
 
 
@@ -90,9 +99,22 @@ def test_drawn_hand_sits_on_the_end_effector_frame(panda):
     window, vis = offline()
     SystemScene(panda, vis).display(panda.q0)
     for i, (arm, q) in enumerate(zip(panda.arms, panda.q0)):
-        wMhand = transform(window, f"coop_pin/arm{i}") @ transform(window, f"coop_pin/arm{i}/visuals/panda_hand_0")
+        wMhand = transform(window, f"coop_pin/arm{i}/visuals/panda_hand_0")
         tcp = (wMhand @ np.array([0.0, 0.0, PANDA_TCP, 1.0]))[:3]
         assert np.allclose(tcp, arm.ee_pose(q).translation, atol=1e-6), f"arm {i}: hand not at its EE"
+
+
+def test_derived_arms_are_drawn_like_their_source(panda):
+    """A system of derived arms (controller copies) draws the same meshes at the same places."""
+    from coop_pin import CooperativeSystem
+    derived = CooperativeSystem([a.derived() for a in panda.arms], panda.object, panda.grasps, gravity=panda.gravity)
+    drawn = []
+    for system in (panda, derived):
+        window, vis = offline()
+        SystemScene(system, vis).display(panda.q0)
+        drawn.append([transform(window, f"coop_pin/arm{i}/visuals/{g.name}")
+                      for i, a in enumerate(system.arms) for g in a.visual_model().geometryObjects])
+    assert len(drawn[1]) == len(drawn[0]) > 0 and np.allclose(drawn[0], drawn[1], atol=PLACE_TOL)
 
 
 def test_object_box_is_drawn_at_the_object_pose(panda):
@@ -154,19 +176,20 @@ def test_ghost_frame_follows_its_setpoint(panda):
 def test_bad_display_input_is_named_before_drawing(panda):
     window, vis = offline()
     scene = SystemScene(panda, vis)
-    with pytest.raises(ValueError, match=re.escape(sc.WRENCH_SHAPE.format(N=2, shape=(6,)))):
-        scene.display(panda.q0, wrenches=np.zeros(6))
-    with pytest.raises(ValueError, match=re.escape(sc.Q_LENGTH.format(N=2, n=1))):
-        scene.display(panda.q0[:1])
-    with pytest.raises(KeyError, match="goal"):
-        scene.display(panda.q0, setpoints={"goal": pin.SE3.Identity()})
+    for kwargs, name, value in (({"wrenches": np.zeros(6)}, "wrenches", (6,)),
+                                ({"internal": np.zeros((1, 6))}, "internal", (1, 6)),
+                                ({"q": panda.q0[:1]}, "q", 1),
+                                ({"setpoints": {"goal": pin.SE3.Identity()}}, "setpoints", "goal")):
+        with pytest.raises(InputError) as err:
+            scene.display(**{"q": panda.q0, **kwargs})
+        assert (err.value.name, err.value.value) == (name, value)
     assert node(window, "coop_pin/object").transform is None, "nothing may be drawn for bad input"
 
 
 def test_offline_window_refuses_to_block():
     window, vis = offline()
     for call in (vis.get_image, vis.wait):
-        with pytest.raises(RuntimeError, match="OfflineWindow has none"):
+        with pytest.raises(NotImplementedError):
             call()
 
 
@@ -234,37 +257,45 @@ def test_live_replay_is_rate_limited_and_ends_on_the_last_sample():
     assert list(pb.replay_indices(np.array([0.0]), 30.0)) == [0]
 
 
-@pytest.mark.parametrize("field, value, message", [
-    ("t", np.array([0.0, 0.1, 0.1, 0.3, 0.4]), pb.BAD_TIME.format(shape=(5,))),
-    ("q", np.zeros((5, 2, 6)), pb.BAD_SHAPE.format(name="q", expected=(5, 2, 7), shape=(5, 2, 6))),
-    ("object_pose", np.zeros((5, 7)), pb.BAD_QUAT.format(k=0, norm=0.0)),
-    ("wrenches", np.zeros((5, 3, 6)), pb.BAD_SHAPE.format(name="wrenches", expected=(5, 2, 6), shape=(5, 3, 6))),
+@pytest.mark.parametrize("field, value, name", [
+    ("t", np.array([0.0, 0.1, 0.1, 0.3, 0.4]), "t"),
+    ("q", np.zeros((5, 2, 6)), "q"),
+    ("object_pose", np.zeros((5, 7)), "object_pose[0]"),
+    ("wrenches", np.zeros((5, 3, 6)), "wrenches"),
 ])
-def test_bad_trajectory_is_named_before_any_drawing(panda, lift, field, value, message):
+def test_bad_trajectory_is_named_before_any_drawing(panda, lift, field, value, name):
     traj = SimpleNamespace(t=lift.t, q=lift.q, object_pose=lift.object_pose, wrenches=None)
     setattr(traj, field, value)
-    with pytest.raises(ValueError, match=re.escape(message)):
+    with pytest.raises(InputError) as err:
         pb.Playback.of(panda, traj)
+    assert err.value.name == name
 
 
 @pytest.mark.parametrize("speed", [0.0, -1.0, float("nan"), "fast"])
 def test_bad_speed_is_named(panda, lift, tmp_path, speed):
-    with pytest.raises(ValueError, match=re.escape(pb.BAD_SPEED.format(speed=speed))):
+    with pytest.raises(InputError) as err:
         export_html(panda, lift, tmp_path / "x.html", speed=speed)
+    assert err.value.name == "speed" and err.value.value is speed
     assert not list(tmp_path.iterdir()), "nothing is written for bad input"
 
 
 @pytest.mark.parametrize("rate", [0.0, float("inf")])
 def test_bad_live_rate_is_named_before_a_server_starts(panda, lift, rate):
-    with pytest.raises(ValueError, match=re.escape(pb.BAD_RATE.format(rate=rate))):
+    with pytest.raises(InputError) as err:
         pb.play_live(panda, lift, rate_hz=rate)
+    assert err.value.name == "rate_hz" and err.value.value is rate
 
 
-def test_trajectory_npz_round_trip_and_missing_keys(lift, tmp_path):
+def test_playback_reads_trajectory_files_through_trajectory_load(panda, lift, tmp_path):
+    """The one reader: a Trajectory.save file plays back; the arrays-only .npz the old playback
+    loader accepted is refused with the missing arrays named."""
+    zero = [np.zeros(a.nv) for a in panda.arms]
+    tr = simulate(panda, panda.q0, zero, lambda t, q, v: zero, duration=0.004, dt=0.002)
+    back = Trajectory.load(tr.save(tmp_path / "sim.npz"))
+    played = pb.Playback.of(panda, back)
+    assert np.array_equal(played.q, tr.q) and np.array_equal(played.wrenches, tr.wrenches)
     path = tmp_path / "lift.npz"
     np.savez(path, t=lift.t, q=lift.q, object_pose=lift.object_pose, meta=np.array('{"system": "x"}'))
-    back = pb.read_trajectory(path)
-    assert np.array_equal(back.q, lift.q) and back.wrenches is None and back.meta == {"system": "x"}
-    np.savez(path, t=lift.t, q=lift.q)
-    with pytest.raises(ValueError, match=re.escape(pb.MISSING_KEY.format(path=path, key="object_pose"))):
-        pb.read_trajectory(path)
+    with pytest.raises(FileFormatError) as err:
+        Trajectory.load(path)
+    assert err.value.path == str(path) and "object_twist" in err.value.args[0]

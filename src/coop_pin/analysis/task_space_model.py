@@ -5,22 +5,26 @@ compensated by the load distribution (h_o^d = h_g), so that (3.35) holds exactly
     M(R) xdd_o + C(R, w) xd_o + D(R) xd_o + h_o^K(x_o) = h_tilde_o.
 
 It is independent of the real-arm simulator (ideal feedback linearization, Assumption 1) and is
-integrated here with RK4 on SE(3) (rotation re-orthonormalized every step). World axes; the object
-twist is ``[v; w]`` of the COM; poses are ``pin.SE3`` placements ``wMo``.
+integrated here with :func:`coop_pin.sim.integrators.rk4_step` on SE(3) x R^6 (rotation
+re-orthonormalized every step). World axes; the object twist is ``[v; w]`` of the COM; poses are
+``pin.SE3`` placements ``wMo``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
 
-from . import _validate as check
-from ..spatial import skew
-from .apparent import ApparentDynamics, apparent_dynamics
-
-BAD_STEP = "dt = {dt} s must be positive and at most duration = {duration} s"
+from coop_pin.analysis.apparent import ApparentDynamics, apparent_dynamics
+from coop_pin.model import checks as check
+from coop_pin.model.errors import InputError
+from coop_pin.model.grasp import grasp_blocks, grasp_congruence
+from coop_pin.model.impedance import ImpedanceParams, per_ee_arrays
+from coop_pin.model.spatial import skew
+from coop_pin.sim.integrators import rk4_step, time_grid
 
 
 @dataclass(frozen=True)
@@ -31,33 +35,43 @@ class TaskSpaceModel:
     ----------
     o_r : ndarray, shape (N, 3)
         Grasp vectors in object axes, m.
-    m, d, k, delta, kappa : ndarray, shape (N,)
-        Impedance gains (2.13)-(2.15): kg, N s/m, N/m, N m s/rad, N m/rad.
-    J : ndarray, shape (N, 3, 3)
-        Rotational impedance inertias, world axes (constant, as in (2.11)), kg m^2.
+    params : tuple of ImpedanceParams, length N
+        Impedance parameters (2.13)-(2.15) of each EE (a list is converted).
     m_o : float
         Object mass, kg.
     o_J_o : ndarray, shape (3, 3)
         Object inertia about the COM in object axes, kg m^2.
     wMo_eq : pinocchio.SE3
         Equilibrium pose: every spring is at rest there (3.45).
+    m, d, k, delta, kappa : ndarray, shape (N,)
+        The parameters stacked per EE (:func:`~coop_pin.model.impedance.per_ee_arrays`, not
+        constructor arguments): kg, N s/m, N/m, N m s/rad, N m/rad.
+    J : ndarray, shape (N, 3, 3)
+        The rotational virtual inertias stacked per EE, world axes, kg m^2.
     """
 
     o_r: np.ndarray
-    m: np.ndarray
-    J: np.ndarray
-    d: np.ndarray
-    delta: np.ndarray
-    k: np.ndarray
-    kappa: np.ndarray
+    params: tuple
     m_o: float
     o_J_o: np.ndarray
     wMo_eq: pin.SE3 = field(default_factory=pin.SE3.Identity)
+    m: np.ndarray = field(init=False, repr=False)
+    J: np.ndarray = field(init=False, repr=False)
+    d: np.ndarray = field(init=False, repr=False)
+    delta: np.ndarray = field(init=False, repr=False)
+    k: np.ndarray = field(init=False, repr=False)
+    kappa: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
+        params = tuple(self.params)
+        if len(params) != len(self.o_r) or not all(isinstance(p, ImpedanceParams) for p in params):
+            raise InputError("params", self.params, f"{len(self.o_r)} ImpedanceParams, one per grasp vector o_r")
+        object.__setattr__(self, "params", params)
+        for name, value in per_ee_arrays(params).items():
+            object.__setattr__(self, name, value)
         apparent_dynamics(self.o_r, self.m, self.J, self.d, self.delta, self.k, self.kappa,
-                          self.m_o, self.o_J_o)  # validates every shape and sign once
-        for name in ("o_r", "m", "J", "d", "delta", "k", "kappa", "o_J_o"):
+                          self.m_o, self.o_J_o)  # validates the shapes and signs of o_r, m_o, o_J_o once
+        for name in ("o_r", "o_J_o"):
             object.__setattr__(self, name, np.asarray(getattr(self, name), dtype=float))
         object.__setattr__(self, "m_o", float(self.m_o))
 
@@ -74,22 +88,29 @@ class TaskSpaceModel:
         return apparent_dynamics(self.o_r @ R.T, self.m, self.J, self.d, self.delta, self.k,
                                  self.kappa, self.m_o, R @ self.o_J_o @ R.T)
 
+    @cached_property
+    def ee_inertias(self) -> np.ndarray:
+        """Virtual EE inertias ``diag(m_i I_3, J_i)``, shape (N, 6, 6) (the J_i are isotropic)."""
+        X = np.zeros((len(self.m), 6, 6))
+        X[:, :3, :3] = self.m[:, None, None] * np.eye(3)
+        X[:, 3:, 3:] = self.J
+        return X
+
     def acceleration(self, wMo: pin.SE3, xd: np.ndarray, h_tilde: np.ndarray) -> np.ndarray:
         """Object acceleration ``[p_dd; w_dot]`` (world axes) from (3.35), shape (6,).
 
-        Evaluates ``M^-1 (h_tilde - C xd - D xd - h_o^K)`` term by term per end effector (the
-        same sums as :func:`apparent_dynamics`, :func:`coriolis_matrix` and
+        Evaluates ``M^-1 (h_tilde - C xd - D xd - h_o^K)``: M by
+        :func:`~coop_pin.model.grasp.grasp_congruence`, the forces term by term per end effector
+        (the same sums as :func:`apparent_dynamics`, :func:`coriolis_matrix` and
         :func:`stiffness_wrench`, without their input checks; the tests compare them).
         """
         R, v, w = wMo.rotation, xd[:3], xd[3:]
         r = self.o_r @ R.T
         S, Sw = skew(r), skew(w)
         J_o = R @ self.o_J_o @ R.T
-        M = np.empty((6, 6))
-        M[:3, :3] = (self.m_o + self.m.sum()) * np.eye(3)
-        M[:3, 3:] = -np.einsum("i,iab->ab", self.m, S)
-        M[3:, :3] = -M[:3, 3:]
-        M[3:, 3:] = J_o + self.J.sum(0) - np.einsum("i,iab,ibc->ac", self.m, S, S)
+        M = grasp_congruence(grasp_blocks(r, checked=False), self.ee_inertias)   # sum G_i diag(m_i I, J_i) G_i^T
+        M[:3, :3] += self.m_o * np.eye(3)
+        M[3:, 3:] += J_o
         v_i = v + r @ Sw.T                                   # EE velocities (2.31)
         a_c = r @ (Sw @ Sw).T                                # centripetal w x (w x r_i)
         dq = pin.Quaternion(R @ self.wMo_eq.rotation.T)
@@ -158,31 +179,32 @@ class TaskSpaceTrajectory:
     dissipated: np.ndarray
 
 
-def _integrate(pose: pin.SE3, xd: np.ndarray, dt: float) -> pin.SE3:
-    """Pose after moving with twist ``[v; w]`` (world axes, COM) for dt."""
-    return pin.SE3(pin.exp3(xd[3:] * dt) @ pose.rotation, pose.translation + xd[:3] * dt)
+def _retract(x: tuple, dx: np.ndarray) -> tuple:
+    """``(pose, xd, energy)`` moved by ``dx = [dp; dtheta; dxd; denergy]`` (14,): the pose by the
+    world-axes exponential ``R <- exp(S(dtheta)) R``, ``p <- p + dp``; the rest additively."""
+    pose, xd, energy = x
+    return (pin.SE3(pin.exp3(dx[3:6]) @ pose.rotation, pose.translation + dx[:3]), xd + dx[6:12],
+            energy + dx[12:])
 
 
-def rk4_step(model: TaskSpaceModel, pose: pin.SE3, xd: np.ndarray, h: np.ndarray, dt: float):
+def task_space_step(model: TaskSpaceModel, pose: pin.SE3, xd: np.ndarray, h: np.ndarray, dt: float):
     """One RK4 step of (3.35) with the disturbance h held constant, on SE(3) x R^6.
 
-    The stages use the world-axes exponential ``R <- exp(S(w) dt) R``. The supplied and
-    dissipated energies of the step are integrated with the same stages.
+    The stages and the update move the pose from its start by the world-axes exponential (no
+    ``dexp^-1`` correction: order 2 in the orientation when the rotation axis turns, order 4
+    otherwise). The supplied and dissipated energies of the step are integrated with the same
+    stages.
 
     Returns
     -------
     (pinocchio.SE3, ndarray (6,), ndarray (2,))
         Pose, twist and ``[supplied, dissipated]`` energy over the step, J.
     """
-    def f(p, v):
-        return v, model.acceleration(p, v, h), model.power(v, p, h)
+    def f(_t, x):
+        p, v, _energy = x
+        return np.concatenate([v, model.acceleration(p, v, h), model.power(v, p, h)])
 
-    k1 = f(pose, xd)
-    k2 = f(_integrate(pose, k1[0], dt / 2), xd + dt / 2 * k1[1])
-    k3 = f(_integrate(pose, k2[0], dt / 2), xd + dt / 2 * k2[1])
-    k4 = f(_integrate(pose, k3[0], dt), xd + dt * k3[1])
-    vel, acc, power = ((a + 2 * b + 2 * c + d) / 6 for a, b, c, d in zip(k1, k2, k3, k4))
-    return _integrate(pose, vel, dt), xd + dt * acc, dt * power
+    return rk4_step(f, 0.0, (pose, xd, np.zeros(2)), dt, retract=_retract)
 
 
 def simulate_task_space(model: TaskSpaceModel, wMo0: pin.SE3, xd0, wrench, dt: float,
@@ -199,16 +221,14 @@ def simulate_task_space(model: TaskSpaceModel, wMo0: pin.SE3, xd0, wrench, dt: f
     dt, duration : float
         Step and length, s.
     """
-    if not 0.0 < dt <= duration:
-        raise ValueError(BAD_STEP.format(dt=dt, duration=duration))
-    n = int(round(duration / dt)) + 1
-    t = np.arange(n) * dt
+    t = time_grid(duration, dt)
+    n = len(t)
     W = np.zeros((n, 6)) if wrench is None else np.array([wrench(tk) for tk in t], dtype=float)
     check.array("wrench samples", W, (n, 6))
     pose, xd = wMo0, check.array("xd0", xd0, (6,)).copy()
     poses, twists, energy = [pose], [xd], np.zeros((n, 2))
     for k in range(n - 1):
-        pose, xd, e = rk4_step(model, pose, xd, W[k], dt)
+        pose, xd, e = task_space_step(model, pose, xd, W[k], dt)
         pose = pin.SE3(pin.Quaternion(pose.rotation).normalized().toRotationMatrix(), pose.translation)
         poses.append(pose)
         twists.append(xd)
@@ -220,14 +240,12 @@ def simulate_task_space(model: TaskSpaceModel, wMo0: pin.SE3, xd0, wrench, dt: f
 
 def experiment_3_4_1() -> TaskSpaceModel:
     """The setup of Section 3.4.1: two EEs at ``^o r = (0, -+0.40, 0)`` m on a 1.75 kg beam,
-    m_i = 10 kg, d_i = 180 N s/m, k_i = 300 N/m, J_i = 0.5 I kg m^2, delta_i = 10 N m s/rad,
-    kappa_i = 50 N m/rad, at rest in the world origin.
+    with the experiment's impedance parameters (the defaults of
+    :class:`~coop_pin.model.impedance.ImpedanceParams`), at rest in the world origin.
 
     The object inertia is diag(0.055, 0, 0.055) kg m^2: the thesis quotes J_o,x = 0.055 and
     (3.57)/(3.59) imply the same about z and 0 about the beam axis (a uniform 1 m, 1.75 kg
     beam would have m L^2 / 12 = 0.146 kg m^2).
     """
-    return TaskSpaceModel(o_r=np.array([[0.0, -0.40, 0.0], [0.0, 0.40, 0.0]]), m=np.full(2, 10.0),
-                          J=np.tile(0.5 * np.eye(3), (2, 1, 1)), d=np.full(2, 180.0),
-                          delta=np.full(2, 10.0), k=np.full(2, 300.0), kappa=np.full(2, 50.0),
+    return TaskSpaceModel(o_r=np.array([[0.0, -0.40, 0.0], [0.0, 0.40, 0.0]]), params=(ImpedanceParams(),) * 2,
                           m_o=1.75, o_J_o=np.diag([0.055, 0.0, 0.055]))

@@ -4,12 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..scenario import load_scenario
-
-NO_SCENARIO = (
-    "{traj}: cannot tell which scenario it belongs to (meta has no 'scenario', and {guess} does not "
-    "exist); pass --scenario PATH"
-)
+from coop_pin.dynamics.system import load_scenario
+from coop_pin.model.errors import InputError
+from coop_pin.sim.trajectory import Trajectory
 
 
 def register(sub) -> None:
@@ -24,21 +21,28 @@ def register(sub) -> None:
 
 
 def scenario_path(traj_path, meta: dict, given: str | None) -> Path:
-    """``given``, else ``meta['scenario']``, else ``robots/<meta['system']>.toml`` (cwd-relative)."""
+    """``given``, else ``meta['scenario']``, else ``robots/<meta['system']>.toml`` (cwd-relative).
+
+    Raises
+    ------
+    InputError
+        ``name == "--scenario"`` when none is given, the meta names none and the guess does not exist.
+    """
     if given:
         return Path(given)
     if "scenario" in meta:
         return Path(meta["scenario"])
     guess = Path("robots") / f"{meta.get('system', '<system>')}.toml"
     if not guess.is_file():
-        raise FileNotFoundError(NO_SCENARIO.format(traj=traj_path, guess=guess))
+        raise InputError("--scenario", given, f"the scenario of {traj_path}: its meta has no 'scenario' and "
+                         f"{guess} does not exist")
     return guess
 
 
 def cmd_play(args) -> int:
-    from ..viz import export_html, play_live, read_trajectory  # meshcat loads only when needed
+    from coop_pin.viz import export_html, play_live  # meshcat loads only when needed
 
-    traj = read_trajectory(args.trajectory)
+    traj = Trajectory.load(args.trajectory)
     system = load_scenario(scenario_path(args.trajectory, traj.meta, args.scenario))
     if args.html:
         result = export_html(system, traj, args.html, speed=args.speed)

@@ -21,10 +21,11 @@ import numpy as np
 from scipy.linalg import sqrtm
 from scipy.linalg.lapack import dposv
 
-from .records import ConstrainedDynamics, ObjectLevelResult
-from .regularity import check_regular_arms, regular_by_trace_bound
-from .stack import stack_for
-from .terms import object_terms
+from coop_pin.dynamics.records import ConstrainedDynamics, ObjectLevelResult
+from coop_pin.dynamics.regularity import check_regular_arms, regular_by_trace_bound
+from coop_pin.dynamics.stack import stack_for
+from coop_pin.dynamics.terms import object_terms
+from coop_pin.model.grasp import grasp_congruence
 
 _EYE6 = np.eye(6)
 _POSV_MAX_N = 4          # measured crossover (2-core x86): posv loop 3.1 vs inv 4.9 us at N = 2, 11.2 vs 10.0 at N = 8
@@ -47,11 +48,12 @@ def solve_object_level(M_o, h_o_sigma, M, h_sigma, Gb, b) -> ObjectLevelResult:
     ObjectLevelResult
     """
     GM = Gb @ M                                            # (N, 6, 6)
-    K = M_o + (GM @ np.swapaxes(Gb, 1, 2)).sum(axis=0)     # M_o + sum G_i M_i G_i^T
+    K = M_o + grasp_congruence(Gb, M, GM)                  # M_o + sum G_i M_i G_i^T
     rhs = h_o_sigma + (Gb @ h_sigma[:, :, None] - GM @ b[:, :, None]).sum(axis=0)[:, 0]
     _c, a_o, info = dposv(K, rhs)                         # K is SPD: Cholesky solve
     if info != 0:
-        raise np.linalg.LinAlgError(f"object-level matrix M_o + sum G_i M_i G_i^T is not positive definite (info {info})")
+        raise np.linalg.LinAlgError(f"object-level matrix M_o + sum G_i M_i G_i^T is not positive definite "
+                                    f"(info {info})")
     a = a_o @ Gb + b                                       # G_i^T x_dd_o + b_i, (N, 6)
     h = (M @ a[:, :, None])[:, :, 0] - h_sigma             # h_i = M_i x_dd_i - h_i^Sigma
     h_o = -(Gb @ h[:, :, None]).sum(axis=0)[:, 0]          # (2.42)-(2.43)
@@ -79,7 +81,7 @@ def gauss_dynamics(system, Q, V, T, baumgarte=None, check_regular: bool = True, 
     Q, V, T : ndarray, shape (sum nv,)   stacked joint positions, velocities, torques
     baumgarte : (alpha, beta) or None
     check_regular : bool
-        Raise :class:`~coop_pin.arm.SingularPoseError` if an arm is singular, decided by the
+        Raise :class:`~coop_pin.model.arm.SingularPoseError` if an arm is singular, decided by the
         trace bound of :mod:`.regularity` on the M_i computed here and, only where that is
         inconclusive, by the exact test.
     object_wrench : ndarray, shape (6,) or None
@@ -90,17 +92,18 @@ def gauss_dynamics(system, Q, V, T, baumgarte=None, check_regular: bool = True, 
     stack = stack_for(system) if stack is None else stack
     J, Linv, ddq_free, a_free = stack.task_space(Q, V, T)
     obj = object_terms(system, stack, baumgarte, J, V, object_wrench)
-    LinvJT = Linv @ J.transpose(0, 2, 1)                         # (N, n, 6)
+    LinvJT = Linv @ J.mT                                         # (N, n, 6)
     M = _apparent_inertias(system, stack, J, Linv, J @ LinvJT, check_regular)
     Gb = obj.Gb
     GM = Gb @ M
-    K = (GM @ Gb.transpose(0, 2, 1)).sum(axis=0)
+    K = grasp_congruence(Gb, M, GM)
     K += obj.M_o                                                 # M_o + sum G_i M_i G_i^T
-    rhs = (GM @ (a_free - obj.b)[:, :, None]).sum(axis=0)[:, 0]
+    rhs = np.add.reduce(GM @ (a_free - obj.b)[:, :, None], axis=0)[:, 0]
     rhs += obj.h_o_sigma
     _c, a_o, info = dposv(K, rhs)
     if info != 0:
-        raise np.linalg.LinAlgError(f"object-level matrix M_o + sum G_i M_i G_i^T is not positive definite (info {info})")
+        raise np.linalg.LinAlgError(f"object-level matrix M_o + sum G_i M_i G_i^T is not positive definite "
+                                    f"(info {info})")
     a = a_o @ Gb + obj.b                                         # x_dd_i = G_i^T x_dd_o + b_i
     h = (M @ (a - a_free)[:, :, None])[:, :, 0]                  # h_i = M_i x_dd_i - h_i^Sigma
     ddq = ddq_free + (LinvJT @ h[:, :, None])[:, :, 0]
@@ -117,7 +120,7 @@ def gauss_dynamics(system, Q, V, T, baumgarte=None, check_regular: bool = True, 
 
 def _apparent_inertias(system, stack, J, Linv, C, check_regular: bool) -> np.ndarray:
     """``M^Lambda_i = C_i^-1`` (2.10), shape (N, 6, 6); with ``check_regular`` raise
-    :class:`~coop_pin.arm.SingularPoseError` at singular poses (:mod:`.regularity`)."""
+    :class:`~coop_pin.model.arm.SingularPoseError` at singular poses (:mod:`.regularity`)."""
     try:
         M = _inverse_spd(C)
     except np.linalg.LinAlgError:

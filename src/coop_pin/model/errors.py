@@ -1,0 +1,155 @@
+"""The errors coop_pin raises: a small hierarchy whose instances carry the offending fields.
+
+Catch :class:`CoopPinError` for anything the toolkit refuses; tests check the type and the
+fields (``err.name``, ``err.value``, ``err.path``, ``err.key``), never the wording.
+
+- :class:`InputError` (also a ``ValueError``): an argument has the wrong shape, type or range;
+  carries ``name``, ``value`` and ``expected``.
+- :class:`ScenarioError` (an :class:`InputError`): a scenario file is malformed; carries
+  ``path`` and ``key`` as well.
+- :class:`FileFormatError` (an :class:`InputError`): a results file (trajectory, sweep store)
+  is not what it should be; carries ``path``.
+- :class:`SingularPoseError` (also a ``ValueError``): an arm's Jacobian has lost rank, so
+  M^Lambda (2.10) does not exist; carries ``arm``, ``sigma_min`` and ``tol``.
+- :class:`UnreachableGraspError` (also a ``ValueError``): IK cannot put an EE on its grasp;
+  carries ``index``, ``arm`` and ``residual``.
+- :class:`UnreachableTaskError` (also a ``ValueError``): an object task leaves the arms' reach
+  along its path; carries ``task``, ``t``, ``position``, ``index``, ``arm`` and ``residual`` (IK)
+  or ``sigma_min`` (near a singularity).
+- :class:`DriftError` (also a ``RuntimeError``): a simulation left the constraint manifold or
+  diverged; carries ``t`` and ``residual``.
+- :class:`ServerStartError` (also a ``RuntimeError``): the meshcat server process did not come
+  up; carries ``returncode`` (None: it stayed silent and was killed), ``stderr``, ``timeout``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class CoopPinError(Exception):
+    """Base class of every error coop_pin raises on purpose."""
+
+
+def _show(value) -> str:
+    """Short ``repr`` of a value for a message (arrays abbreviated, with their shape)."""
+    if isinstance(value, np.ndarray):
+        text = np.array2string(value, precision=4, threshold=12)
+        return text if value.ndim == 0 else f"{text} (shape {value.shape})"
+    text = repr(value)
+    return text if len(text) <= 200 else text[:197] + "..."
+
+
+class InputError(CoopPinError, ValueError):
+    """An input is not what the function expects.
+
+    Attributes
+    ----------
+    name : str       the argument (``"dt"``, ``"q[1]"``, ``"object_wrench"``)
+    value : object   what was given
+    expected : str   what is accepted, in words (``"a finite number > 0 s"``)
+    """
+
+    def __init__(self, name: str, value, expected: str):
+        super().__init__(f"{name} = {_show(value)}: expected {expected}")
+        self.name, self.value, self.expected = name, value, expected
+
+
+class ScenarioError(InputError):
+    """A scenario file is malformed: ``path`` and the dotted ``key`` (``"arms[1].grasp"``) say where."""
+
+    def __init__(self, path, key: str, message: str, value=None):
+        CoopPinError.__init__(self, f"{path}: {key}: {message}")
+        self.path, self.key = str(path), key
+        self.name, self.value, self.expected = key, value, message
+
+
+class FileFormatError(InputError):
+    """A results file at ``path`` is not a coop_pin file of the expected kind or shape."""
+
+    def __init__(self, path, what: str, expected: str):
+        CoopPinError.__init__(self, f"{path}: {what}; expected {expected}")
+        self.path = str(path)
+        self.name, self.value, self.expected = "path", str(path), expected
+
+
+class SingularPoseError(CoopPinError, ValueError):
+    """An arm's Jacobian has lost rank: the task-space inertia (2.10) is undefined.
+
+    Attributes
+    ----------
+    arm : str          the arm's name
+    sigma_min : float  smallest singular value of its world-axes Jacobian
+    tol : float        the arm's ``singular_tol``
+    """
+
+    def __init__(self, arm: str, sigma_min: float, tol: float):
+        super().__init__(f"arm {arm!r} is at a singular pose: sigma_min(J) = {sigma_min:.3e} < singular_tol = "
+                         f"{tol:.1e}; M^Lambda (2.10) does not exist there")
+        self.arm, self.sigma_min, self.tol = arm, float(sigma_min), float(tol)
+
+
+class UnreachableGraspError(CoopPinError, ValueError):
+    """Inverse kinematics cannot put end effector ``index`` (arm ``arm``) on its grasp."""
+
+    def __init__(self, index: int, arm: str, residual: float, tol: float):
+        super().__init__(f"arm {index} ({arm!r}) cannot reach its grasp: IK residual {residual:.2e} > {tol:.0e}")
+        self.index, self.arm, self.residual, self.tol = index, arm, float(residual), float(tol)
+
+
+class UnreachableTaskError(CoopPinError, ValueError):
+    """Object task ``task`` leaves the arms' reach at time ``t``: arm ``index`` (``arm``) cannot
+    reach its grasp there (``residual`` > ``tol``, inverse kinematics), or it comes near a
+    singularity (``sigma_min`` < ``tol``).
+
+    Attributes
+    ----------
+    task : str
+    t : float                       s
+    position : ndarray, shape (3,)  desired object COM, world axes, m
+    index : int                     the arm, 0-based
+    arm : str                       its name
+    tol : float                     IK tolerance (m, rad) or the smallest sigma_min(J) accepted
+    residual : float or None        the IK residual, when the grasp is out of reach
+    sigma_min : float or None       sigma_min(J) of the arm, when it is near a singularity
+    """
+
+    def __init__(self, task: str, t: float, position, index: int, arm: str, tol: float,
+                 residual: float | None = None, sigma_min: float | None = None):
+        position = np.asarray(position, dtype=float)
+        why = (f"cannot reach its grasp: IK residual {residual:.2e} > {tol:.0e}" if sigma_min is None
+               else f"is near a singularity: sigma_min(J) = {sigma_min:.3g} < {tol:g}")
+        super().__init__(f"task {task!r} is not reachable: at t = {t:.3f} s (object at "
+                         f"{np.array2string(position, precision=3)}) arm {index} ({arm!r}) {why}")
+        self.task, self.t, self.position, self.index, self.arm = task, float(t), position, index, arm
+        self.tol, self.residual, self.sigma_min = float(tol), residual, sigma_min
+
+
+class DriftError(CoopPinError, RuntimeError):
+    """A simulation left the admissible band: ``residual`` exceeded ``tol`` (or was not finite) at ``t``."""
+
+    def __init__(self, t: float, residual: float, tol: float, what: str = "grasp residual"):
+        super().__init__(f"{what} {residual:.3e} exceeds {tol:.1e} at t = {t:.4f} s")
+        self.t, self.residual, self.tol, self.what = float(t), float(residual), float(tol), what
+
+
+class ServerStartError(CoopPinError, RuntimeError):
+    """The meshcat server process did not announce its URLs.
+
+    Attributes
+    ----------
+    returncode : int or None
+        Its exit code, or None when it stayed silent for ``timeout`` s and was killed.
+    stderr : str
+        The end of what it wrote to stderr (empty when it was killed silent).
+    timeout : float
+        The start-up limit, s.
+    """
+
+    def __init__(self, returncode: int | None, stderr: str, timeout: float):
+        if returncode is None:
+            text = f"the meshcat server did not announce its URLs within {timeout:g} s; it was killed"
+        else:
+            text = f"the meshcat server exited before announcing its URLs (exit code {returncode}): {stderr}"
+        super().__init__(text)
+        self.returncode, self.stderr, self.timeout = returncode, stderr, float(timeout)

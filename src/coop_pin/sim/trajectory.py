@@ -1,0 +1,131 @@
+"""A simulated closed-chain trajectory and its file format (.npz arrays + JSON metadata).
+
+:meth:`Trajectory.load` is the one reader of these files: the playback and the CLI use it.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from coop_pin.model.errors import FileFormatError
+from coop_pin.model.files import atomic_write
+
+
+@dataclass
+class Trajectory:
+    """A simulated closed-chain trajectory, T samples.
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,)                 s
+    q, v : ndarray, shape (T, N, n)         joint positions / velocities (rad, rad/s)
+                                            n = max_i nv_i, zero-padded (:func:`pad_arms`)
+    object_pose : ndarray, shape (T, 7)     wMo as xyz + quaternion (x, y, z, w), Pinocchio order
+    object_twist : ndarray, shape (T, 6)    ``[p_dot_o; w_o]`` at the COM, world axes
+    wrenches : ndarray, shape (T, N, 6)     h_i on EE i, world axes at the EE origin
+    residual : ndarray, shape (T,)          max_i ||log6(wMee_i^-1 wMo oMee_i)|| (m and rad)
+    velocity_residual : ndarray, shape (T,) max_i |J_i v_i - G_i^T x_dot_o| (m/s and rad/s)
+    object_wrench : ndarray, shape (T, 6)   h_o from the object's equation (2.27)
+    meta : dict                             JSON-serializable settings and summary
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    object_pose: np.ndarray
+    object_twist: np.ndarray
+    wrenches: np.ndarray
+    residual: np.ndarray
+    velocity_residual: np.ndarray
+    object_wrench: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    ARRAYS = ("t", "q", "v", "object_pose", "object_twist", "wrenches", "residual", "velocity_residual",
+              "object_wrench")
+
+    def save(self, path) -> Path:
+        """Write to ``path`` (.npz) atomically (:func:`coop_pin.model.files.atomic_write`), with the
+        permissions the umask allows (not the owner-only ones of a temporary file)."""
+        arrays = {k: getattr(self, k) for k in self.ARRAYS}
+        return atomic_write(path, lambda f: np.savez(f, meta=np.array(json.dumps(self.meta)), **arrays),
+                            shared=True)
+
+    @classmethod
+    def load(cls, path) -> Trajectory:
+        """Read a file written by :meth:`save`: the one reader of trajectory files.
+
+        Raises
+        ------
+        FileNotFoundError
+            If ``path`` does not exist.
+        FileFormatError
+            If it is not an ``.npz`` archive, lacks one of :attr:`ARRAYS` or ``meta`` (JSON), or
+            its arrays' shapes disagree (``what`` says which).
+        """
+        path = Path(path)
+        expected = f"a coop_pin trajectory .npz (Trajectory.save) with arrays {list(cls.ARRAYS)} and meta"
+        with _open_npz(path, expected) as z:
+            missing = [k for k in cls.ARRAYS + ("meta",) if k not in z.files]
+            if missing:
+                raise FileFormatError(path, f"missing arrays {missing}", expected)
+            arrays = {k: z[k] for k in cls.ARRAYS}
+            try:
+                meta = json.loads(str(z["meta"]))
+            except ValueError:
+                raise FileFormatError(path, "meta is not a JSON string", expected) from None
+        _check_shapes(path, arrays)
+        return cls(meta=meta, **arrays)
+
+
+def pad_arms(x) -> np.ndarray:
+    """Per-arm vectors of different lengths as one zero-padded array, the layout of
+    :attr:`Trajectory.q`, ``v`` (and a closed loop's torques).
+
+    Parameters
+    ----------
+    x : list of array_like, shape (n_i,)
+        One vector per arm (joint positions, velocities or torques), N of them.
+
+    Returns
+    -------
+    ndarray, shape (N, max_i n_i)
+        Row i holds ``x[i]`` in its first n_i entries and zeros after them.
+    """
+    n = max(len(xi) for xi in x)
+    out = np.zeros((len(x), n))
+    for i, xi in enumerate(x):
+        out[i, :len(xi)] = xi
+    return out
+
+
+def _open_npz(path: Path, expected: str):
+    """``np.load(path)`` as an ``NpzFile``; :class:`FileFormatError` for anything else."""
+    try:
+        z = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile):
+        raise FileFormatError(path, "not an .npz archive", expected) from None
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise FileFormatError(path, "a single .npy array, not an .npz archive", expected)
+    return z
+
+
+def _check_shapes(path, a) -> None:
+    T = a["t"].shape[0] if a["t"].ndim == 1 else -1
+    expected = {"t": (T,), "residual": (T,), "velocity_residual": (T,), "object_pose": (T, 7),
+                "object_twist": (T, 6), "object_wrench": (T, 6)}
+    bad = [f"{k} {a[k].shape} != {s}" for k, s in expected.items() if a[k].shape != s]
+    if a["q"].ndim != 3 or a["q"].shape[0] != T or a["v"].shape != a["q"].shape:
+        bad.append(f"q {a['q'].shape} / v {a['v'].shape} are not (T={T}, N, n)")
+    elif a["wrenches"].shape != (T, a["q"].shape[1], 6):
+        bad.append(f"wrenches {a['wrenches'].shape} != (T, N, 6)")
+    if bad:
+        raise FileFormatError(path, "inconsistent trajectory arrays: " + "; ".join(bad),
+                              "t, residual, velocity_residual (T,); object_pose (T, 7); object_twist and "
+                              "object_wrench (T, 6); q and v (T, N, n); wrenches (T, N, 6)")
