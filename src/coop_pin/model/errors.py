@@ -20,6 +20,9 @@ fields (``err.name``, ``err.value``, ``err.path``, ``err.key``), never the wordi
   diverged; carries ``t`` and ``residual``.
 - :class:`ServerStartError` (also a ``RuntimeError``): the meshcat server process did not come
   up; carries ``returncode`` (None: it stayed silent and was killed), ``stderr``, ``timeout``.
+- :class:`ModelMismatchError` (also a ``ValueError``): a model exported to another simulator
+  (MuJoCo) does not reproduce coop_pin's dynamics or kinematics; carries ``quantity``, ``error``
+  and ``tol``.
 """
 
 from __future__ import annotations
@@ -153,3 +156,12 @@ class ServerStartError(CoopPinError, RuntimeError):
             text = f"the meshcat server exited before announcing its URLs (exit code {returncode}): {stderr}"
         super().__init__(text)
         self.returncode, self.stderr, self.timeout = returncode, stderr, float(timeout)
+
+
+class ModelMismatchError(CoopPinError, ValueError):
+    """An exported model differs from coop_pin's: the largest ``error`` of ``quantity`` (e.g.
+    ``"M(q)"``, ``"bias forces"``, ``"EE poses"``) over the sampled states exceeds ``tol``."""
+
+    def __init__(self, quantity: str, error: float, tol: float):
+        super().__init__(f"exported model: {quantity} differs from coop_pin's by {error:.3e} > {tol:.1e}")
+        self.quantity, self.error, self.tol = quantity, float(error), float(tol)

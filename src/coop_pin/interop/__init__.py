@@ -1,0 +1,1 @@
+"""Bridges to other simulators (optional extras): :mod:`coop_pin.interop.mujoco`."""

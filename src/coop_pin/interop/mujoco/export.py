@@ -1,0 +1,275 @@
+"""A cooperative system as a MuJoCo model: the arms, the object as a free body, one weld per grasp.
+
+The arms are written from their world-rooted Pinocchio models (:class:`~coop_pin.model.arm.Arm`),
+i.e. from the same URDFs with the locked joints folded exactly as Pinocchio's
+``buildReducedModel`` folds them: one MuJoCo body per Pinocchio joint, placed by
+``model.jointPlacements[j]`` in its parent, with ``model.inertias[j]`` as its explicit inertial
+(mass, centre of mass ``ipos`` and principal axes ``iquat`` always set: an MjSpec body with an
+inertial but no ``ipos`` compiles to the wrong centre of mass) and one hinge or slide joint
+along the joint's motion subspace. Joint limits are not exported (coop_pin's dynamics has none),
+armature is (Pinocchio's ``crba`` adds it), damping and friction are not: coop_pin's dynamics
+(2.4) has neither, whatever the URDF declares. Visual geometry is the Arm's visual model as
+Pinocchio loaded it: meshes are passed as vertex and face arrays (MuJoCo cannot read the .dae
+files of example-robot-data), primitives as primitives; visual geoms collide with nothing and
+carry no mass (``inertiafromgeom`` off), so the dynamics never depends on them.
+
+The object {o} is a free body at its centre of mass along its principal axes (DESIGN.md), with
+site ``grasp<i>`` at each grasp ``oMee_i``; each arm has a site ``ee<i>`` at its EE frame. Weld
+``weld<i>`` joins ``ee<i>`` to ``grasp<i>`` (the sites coincide on the closed chain). Contacts
+are disabled. Joint torques enter through ``qfrc_applied`` (no actuators).
+
+State layout: ``qpos = [q_1, ..., q_N, p_o, quat_o (w, x, y, z)]``, ``qvel = [v_1, ..., v_N,
+p_dot_o (world axes), w_o (object axes)]`` (MuJoCo's free joint).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from coop_pin.model import checks as check
+from coop_pin.model.errors import InputError
+
+INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4}
+DEFAULT_SOLREF = (0.02, 1.0)                     # MuJoCo's defaults: time constant s, damping ratio
+DEFAULT_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
+STIFF_SOLREF = (0.002, 1.0)                      # timeconst = 2 dt at dt = 1 ms (MuJoCo's lower bound)
+STIFF_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
+
+
+@dataclass(frozen=True)
+class MujocoSettings:
+    """How the welds and the integrator of the exported model are set.
+
+    Attributes
+    ----------
+    timestep : float
+        ``option/timestep``, s.
+    integrator : {"euler", "rk4"}
+        MuJoCo's semi-implicit Euler or RK4.
+    solref : tuple of 2 float
+        Weld ``solref`` (timeconst s, dampratio), MuJoCo's default (0.02, 1).
+    solimp : tuple of 5 float
+        Weld ``solimp`` (dmin, dmax, width m, midpoint, power), MuJoCo's default.
+    exact_diagonal : bool
+        ``<option><flag diagexact="enable"/>``: the constraint regularization uses the exact
+        diagonal of ``J M^-1 J^T`` instead of MuJoCo's approximation.
+    """
+
+    timestep: float = 1e-3
+    integrator: str = "euler"
+    solref: tuple = DEFAULT_SOLREF
+    solimp: tuple = DEFAULT_SOLIMP
+    exact_diagonal: bool = False
+
+    def checked(self) -> MujocoSettings:
+        """These settings, validated.
+
+        Raises
+        ------
+        InputError
+            ``name`` = ``"timestep"``, ``"integrator"``, ``"solref"`` (not 2 finite numbers) or
+            ``"solimp"`` (not 5 finite numbers, dmin and dmax in (0, 1)).
+        """
+        check.positive_number("timestep", self.timestep, "s")
+        check.one_of("integrator", self.integrator, tuple(INTEGRATORS))
+        solref, solimp = np.asarray(self.solref, float), np.asarray(self.solimp, float)
+        if solref.shape != (2,) or not np.all(np.isfinite(solref)):
+            raise InputError("solref", self.solref, "2 finite numbers (timeconst s, dampratio)")
+        if solimp.shape != (5,) or not np.all(np.isfinite(solimp)) or not (0 < solimp[0] < 1 and 0 < solimp[1] < 1):
+            raise InputError("solimp", self.solimp, "5 finite numbers (dmin, dmax, width, midpoint, power), "
+                                                    "0 < dmin, dmax < 1")
+        return self
+
+
+PRESETS = {
+    "default": MujocoSettings(),
+    "stiff": MujocoSettings(solref=STIFF_SOLREF, solimp=STIFF_SOLIMP),
+    "exact_diagonal": MujocoSettings(exact_diagonal=True),
+}
+
+
+@dataclass
+class MujocoExport:
+    """A compiled export and where coop_pin's quantities sit in it.
+
+    Attributes
+    ----------
+    spec : mujoco.MjSpec
+    model : mujoco.MjModel
+    settings : MujocoSettings
+    qpos_arms, dof_arms : list of slice
+        Arm i's joints in ``qpos`` and its dofs in ``qvel`` / ``qM`` rows.
+    qpos_object, dof_object : slice
+        The object's free joint (7 qpos, 6 dofs).
+    ee_sites, grasp_sites, welds, object_body : list of int / int
+        MuJoCo ids.
+    """
+
+    spec: mujoco.MjSpec
+    model: mujoco.MjModel
+    settings: MujocoSettings
+    qpos_arms: list = field(default_factory=list)
+    dof_arms: list = field(default_factory=list)
+    qpos_object: slice = field(default_factory=lambda: slice(0))
+    dof_object: slice = field(default_factory=lambda: slice(0))
+    ee_sites: list = field(default_factory=list)
+    grasp_sites: list = field(default_factory=list)
+    welds: list = field(default_factory=list)
+    object_body: int = -1
+
+    def to_xml(self) -> str:
+        """The MJCF text of :attr:`spec`."""
+        return self.spec.to_xml()
+
+
+def build_spec(system, settings: MujocoSettings | None = None, visuals: bool = True) -> mujoco.MjSpec:
+    """The MjSpec of ``system`` (module docstring); nothing is compiled.
+
+    Parameters
+    ----------
+    system : CooperativeSystem
+    settings : MujocoSettings, optional
+    visuals : bool
+        Add the arms' visual geometry (dynamics does not depend on it).
+    """
+    settings = (settings or MujocoSettings()).checked()
+    spec = mujoco.MjSpec()
+    spec.modelname = system.name
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    _set_options(spec, system, settings)
+    for i, arm in enumerate(system.arms):
+        _add_arm(spec, arm, f"a{i}_", visuals)
+    _add_object(spec, system)
+    for i in range(system.N):
+        weld = spec.add_equality(name=f"weld{i}", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_SITE,
+                                 name1=f"ee{i}", name2=f"grasp{i}")
+        weld.solref, weld.solimp = list(settings.solref), list(settings.solimp)
+        weld.data[10] = 1.0                                   # torquescale: rotation rows as MuJoCo's default
+    return spec
+
+
+def _set_options(spec: mujoco.MjSpec, system, settings: MujocoSettings) -> None:
+    opt = spec.option
+    opt.timestep, opt.gravity, opt.integrator = settings.timestep, np.asarray(system.gravity, float), \
+        INTEGRATORS[settings.integrator]
+    opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    if settings.exact_diagonal:
+        opt.enableflags |= mujoco.mjtEnableBit.mjENBL_DIAGEXACT
+
+
+def _add_arm(spec: mujoco.MjSpec, arm, prefix: str, visuals: bool) -> None:
+    """One body per joint of ``arm.model`` (world-rooted), its EE site ``ee<i>``, its visuals."""
+    model = arm.model
+    data = model.createData()
+    pin.computeJointJacobians(model, data, pin.neutral(model))
+    bodies = {0: spec.worldbody}
+    for j in range(1, model.njoints):
+        placement = model.jointPlacements[j]
+        body = bodies[model.parents[j]].add_body(name=prefix + model.names[j], pos=placement.translation,
+                                                 quat=_wxyz(placement.rotation))
+        _set_inertial(body, model.inertias[j])
+        _add_joint(body, model, data, j, prefix)
+        bodies[j] = body
+    ee = model.frames[arm.ee_id]
+    bodies[ee.parentJoint].add_site(name="ee" + prefix[1:-1], pos=ee.placement.translation,
+                                    quat=_wxyz(ee.placement.rotation))
+    if visuals:
+        for k, obj in enumerate(arm.visual_model().geometryObjects):
+            _add_visual(spec, bodies[obj.parentJoint], obj, f"{prefix}visual{k}")
+
+
+def _set_inertial(body, inertia: pin.Inertia) -> None:
+    """Explicit inertial: mass, COM ``ipos`` and principal axes ``iquat`` (both always set)."""
+    I_c = np.asarray(inertia.inertia)
+    evals, evecs = np.linalg.eigh(0.5 * (I_c + I_c.T))
+    if np.linalg.det(evecs) < 0:
+        evecs[:, 0] *= -1.0
+    body.explicitinertial = True
+    body.mass, body.ipos, body.iquat = float(inertia.mass), np.asarray(inertia.lever), _wxyz(evecs)
+    body.inertia = np.maximum(evals, 0.0)
+
+
+def _add_joint(body, model: pin.Model, data: pin.Data, j: int, prefix: str) -> None:
+    """A hinge or slide along joint j's motion subspace (its Jacobian column in its own frame)."""
+    S = pin.getJointJacobian(model, data, j, pin.ReferenceFrame.LOCAL)[:, model.joints[j].idx_v]
+    hinge = np.linalg.norm(S[3:]) > 0.5
+    axis = S[3:] if hinge else S[:3]
+    if model.joints[j].nv != 1 or not np.allclose(np.linalg.norm(axis), 1.0) or (hinge and np.any(S[:3])):
+        raise InputError("joint", model.names[j], "a revolute or prismatic joint (one dof, axis through its origin)")
+    kind = mujoco.mjtJoint.mjJNT_HINGE if hinge else mujoco.mjtJoint.mjJNT_SLIDE
+    body.add_joint(name=prefix + model.names[j], type=kind, axis=axis,
+                   armature=float(model.armature[model.joints[j].idx_v]))
+
+
+def _add_visual(spec: mujoco.MjSpec, body, obj, name: str) -> None:
+    """A massless, non-colliding geom of Pinocchio geometry object ``obj`` (mesh or primitive)."""
+    shape, geom = obj.geometry, None
+    kind = type(shape).__name__
+    place = dict(pos=obj.placement.translation, quat=_wxyz(obj.placement.rotation), contype=0, conaffinity=0,
+                 group=1, mass=0.0, rgba=np.asarray(obj.meshColor, float))
+    if kind.startswith("BVHModel"):
+        faces = np.array([[shape.tri_indices(t)[k] for k in range(3)] for t in range(shape.num_tris)], dtype=int)
+        spec.add_mesh(name=name, uservert=np.asarray(shape.vertices(), float).ravel(), userface=faces.ravel(),
+                      inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL)
+        geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, **place)
+    elif kind == "Box":
+        geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=np.asarray(shape.halfSide), **place)
+    elif kind == "Sphere":
+        geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[shape.radius, 0, 0], **place)
+    elif kind == "Cylinder":
+        geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                             size=[shape.radius, shape.halfLength, 0], **place)
+    return geom                                   # other shapes (none in the registry) are not drawn
+
+
+def _add_object(spec: mujoco.MjSpec, system) -> None:
+    """The object: a free body at its COM, principal axes; a site per grasp; its box for display."""
+    obj = system.object
+    wMo = system.object_pose0 if system.object_pose0 is not None else pin.SE3.Identity()
+    body = spec.worldbody.add_body(name="object", pos=wMo.translation, quat=_wxyz(wMo.rotation))
+    body.add_freejoint(name="object")
+    body.explicitinertial, body.mass = True, float(obj.mass)
+    body.ipos, body.iquat, body.fullinertia = np.zeros(3), [1.0, 0, 0, 0], _full(obj.inertia)
+    for i, g in enumerate(system.grasps):
+        body.add_site(name=f"grasp{i}", pos=g.translation, quat=_wxyz(g.rotation))
+    body.add_geom(name="object_box", type=mujoco.mjtGeom.mjGEOM_BOX, size=0.5 * np.asarray(obj.box, float),
+                  contype=0, conaffinity=0, mass=0.0, rgba=[0.8, 0.5, 0.2, 1.0])
+
+
+def _full(I: np.ndarray) -> list:
+    """MuJoCo's ``fullinertia`` order (Ixx, Iyy, Izz, Ixy, Ixz, Iyz) of a 3x3 inertia, kg m^2."""
+    I = np.asarray(I, float)
+    return [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+
+
+def _wxyz(R: np.ndarray) -> np.ndarray:
+    """MuJoCo's (w, x, y, z) quaternion of rotation matrix ``R``."""
+    xyzw = pin.Quaternion(np.asarray(R, float)).normalized().coeffs()
+    return np.r_[xyzw[3], xyzw[:3]]
+
+
+def compile_export(system, settings: MujocoSettings | None = None, visuals: bool = True) -> MujocoExport:
+    """Build and compile the export of ``system`` and record where its quantities sit.
+
+    The model is not checked here: :func:`coop_pin.interop.mujoco.check.export_checked` checks it.
+    """
+    settings = (settings or MujocoSettings()).checked()
+    spec = build_spec(system, settings, visuals)
+    model = spec.compile()
+    out = MujocoExport(spec, model, settings)
+    for i, arm in enumerate(system.arms):
+        first = model.joint(f"a{i}_{arm.model.names[1]}")
+        out.qpos_arms.append(slice(int(first.qposadr[0]), int(first.qposadr[0]) + arm.nq))
+        out.dof_arms.append(slice(int(first.dofadr[0]), int(first.dofadr[0]) + arm.nv))
+        out.ee_sites.append(model.site(f"ee{i}").id)
+        out.grasp_sites.append(model.site(f"grasp{i}").id)
+        out.welds.append(model.equality(f"weld{i}").id)
+    free = model.joint("object")
+    out.qpos_object = slice(int(free.qposadr[0]), int(free.qposadr[0]) + 7)
+    out.dof_object = slice(int(free.dofadr[0]), int(free.dofadr[0]) + 6)
+    out.object_body = model.body("object").id
+    return out
