@@ -1,7 +1,7 @@
 """The package's layers, read from its source: every import of a coop_pin module points down.
 
 Order (DESIGN.md): model < dynamics < sim < control < analysis | robust | estimation <
-experiments < viz < cli. The three chapter packages in the middle are siblings and do not
+experiments < interop < viz < cli. The three chapter packages in the middle are siblings and do not
 import each other. Imports inside functions count like those at the top of a module; only
 ``__init__.py`` files may re-export, and only from their own package or below.
 """
@@ -13,7 +13,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "coop_pin"
 RANK = {"model": 0, "dynamics": 1, "sim": 2, "control": 3, "analysis": 4, "robust": 4, "estimation": 4,
-        "experiments": 5, "viz": 6, "cli": 7}
+        "experiments": 5, "interop": 6, "viz": 7, "cli": 8}
 TOP_LEVEL = {"__init__.py", "__main__.py"}         # the package's only top-level modules
 
 

@@ -7,7 +7,8 @@ Equation numbers in docstrings, e.g. "(2.47)", refer to it.
 Layers, each importing only those below it: :mod:`coop_pin.model` (robots, arms, scenarios,
 the closed chain's kinematics) < :mod:`coop_pin.dynamics` < :mod:`coop_pin.sim` <
 :mod:`coop_pin.control` < :mod:`coop_pin.analysis` / :mod:`coop_pin.robust` /
-:mod:`coop_pin.estimation` < :mod:`coop_pin.experiments` < :mod:`coop_pin.viz`, :mod:`coop_pin.cli`.
+:mod:`coop_pin.estimation` < :mod:`coop_pin.experiments` < :mod:`coop_pin.interop` <
+:mod:`coop_pin.viz`, :mod:`coop_pin.cli`.
 """
 
 from coop_pin.dynamics.system import CooperativeSystem, load_scenario
@@ -17,6 +18,7 @@ from coop_pin.model.errors import (
                                    DriftError,
                                    FileFormatError,
                                    InputError,
+                                   ModelMismatchError,
                                    ScenarioError,
                                    ServerStartError,
                                    SingularPoseError,
@@ -31,7 +33,7 @@ from coop_pin.sim.trajectory import Trajectory
 
 __all__ = [
     "Arm", "ArmTerms", "ClosedChain", "CooperativeSystem", "CoopPinError", "DriftError", "FileFormatError",
-    "IKResult", "InputError", "ROBOTS", "RigidObject", "ScenarioError", "ServerStartError",
+    "IKResult", "InputError", "ModelMismatchError", "ROBOTS", "RigidObject", "ScenarioError", "ServerStartError",
     "Simulator", "SingularPoseError", "Trajectory", "UnreachableGraspError", "UnreachableTaskError", "load_scenario",
 ]
 __version__ = "0.1.0"

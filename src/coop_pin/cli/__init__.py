@@ -14,7 +14,7 @@ import sys
 
 from coop_pin.model.errors import CoopPinError
 
-COMMAND_MODULES = ("inspect", "simulate", "bounds", "play", "demo", "impedance", "grasp_estimation")
+COMMAND_MODULES = ("inspect", "simulate", "bounds", "play", "demo", "impedance", "grasp_estimation", "export_mjcf")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -10,6 +10,7 @@ angular velocity in object axes): ``M = diag(m_o I_3, I_o)``,
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import mujoco
@@ -19,6 +20,7 @@ from scipy.linalg import block_diag
 
 from coop_pin.interop.mujoco.export import MujocoExport, MujocoSettings, compile_export
 from coop_pin.model.errors import ModelMismatchError
+from coop_pin.model.files import atomic_write
 
 MODEL_TOL = 1e-10   # largest admissible difference: N m s^2/rad (M), N m (bias), m and rad (EE poses)
 
@@ -104,4 +106,24 @@ def export_checked(system, settings: MujocoSettings | None = None, visuals: bool
     quantity, error = check_export(system, export, samples).worst()
     if not error <= tol:
         raise ModelMismatchError(quantity, error, tol)
+    return export
+
+
+def write_mjcf(system, path, settings: MujocoSettings | None = None, visuals: bool = True) -> MujocoExport:
+    """Export ``system``, check it (:func:`export_checked`), check the MJCF text reloaded from
+    disk the same way, and write it to ``path`` atomically (the folder must exist).
+
+    Meshes are written inline (vertex and face arrays), so the file stands alone.
+
+    Raises
+    ------
+    ModelMismatchError
+        If the compiled export or the model MuJoCo reloads from the written text differs.
+    """
+    export = export_checked(system, settings, visuals)
+    reloaded = dataclasses.replace(export, model=mujoco.MjModel.from_xml_string(export.xml))
+    quantity, error = check_export(system, reloaded).worst()
+    if not error <= MODEL_TOL:
+        raise ModelMismatchError(quantity + " (MJCF reloaded)", error, MODEL_TOL)
+    atomic_write(path, lambda f: f.write(export.xml), binary=False, shared=True)
     return export

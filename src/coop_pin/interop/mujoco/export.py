@@ -4,11 +4,12 @@ The arms are written from their world-rooted Pinocchio models (:class:`~coop_pin
 i.e. from the same URDFs with the locked joints folded exactly as Pinocchio's
 ``buildReducedModel`` folds them: one MuJoCo body per Pinocchio joint, placed by
 ``model.jointPlacements[j]`` in its parent, with ``model.inertias[j]`` as its explicit inertial
-(mass, centre of mass ``ipos`` and principal axes ``iquat`` always set: an MjSpec body with an
-inertial but no ``ipos`` compiles to the wrong centre of mass) and one hinge or slide joint
-along the joint's motion subspace. Joint limits are not exported (coop_pin's dynamics has none),
-armature is (Pinocchio's ``crba`` adds it), damping and friction are not: coop_pin's dynamics
-(2.4) has neither, whatever the URDF declares. Visual geometry is the Arm's visual model as
+(mass, centre of mass ``pos`` and the full inertia about it, always all three: an MjSpec body
+with an inertial but no ``ipos`` compiles to the wrong centre of mass) and one hinge or slide
+joint along the joint's motion subspace. The model is written as MJCF text with every number at
+full precision (``repr``) and parsed by MuJoCo: its own writer keeps 6 digits. Joint limits
+are not exported (coop_pin's dynamics has none), armature is (Pinocchio's ``crba`` adds it),
+damping and friction are not: coop_pin's dynamics (2.4) has neither, whatever the URDF declares. Visual geometry is the Arm's visual model as
 Pinocchio loaded it: meshes are passed as vertex and face arrays (MuJoCo cannot read the .dae
 files of example-robot-data), primitives as primitives; visual geoms collide with nothing and
 carry no mass (``inertiafromgeom`` off), so the dynamics never depends on them.
@@ -24,6 +25,7 @@ p_dot_o (world axes), w_o (object axes)]`` (MuJoCo's free joint).
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 
 import mujoco
@@ -33,7 +35,7 @@ import pinocchio as pin
 from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
 
-INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4}
+INTEGRATORS = ("euler", "rk4")                  # MuJoCo's semi-implicit Euler and RK4
 DEFAULT_SOLREF = (0.02, 1.0)                     # MuJoCo's defaults: time constant s, damping ratio
 DEFAULT_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
 STIFF_SOLREF = (0.002, 1.0)                      # timeconst = 2 dt at dt = 1 ms (MuJoCo's lower bound)
@@ -75,7 +77,7 @@ class MujocoSettings:
             ``"solimp"`` (not 5 finite numbers, dmin and dmax in (0, 1)).
         """
         check.positive_number("timestep", self.timestep, "s")
-        check.one_of("integrator", self.integrator, tuple(INTEGRATORS))
+        check.one_of("integrator", self.integrator, INTEGRATORS)
         solref, solimp = np.asarray(self.solref, float), np.asarray(self.solimp, float)
         if solref.shape != (2,) or not np.all(np.isfinite(solref)):
             raise InputError("solref", self.solref, "2 finite numbers (timeconst s, dampratio)")
@@ -101,6 +103,8 @@ class MujocoExport:
     spec : mujoco.MjSpec
     model : mujoco.MjModel
     settings : MujocoSettings
+    xml : str
+        The MJCF text the spec was parsed from (:func:`build_mjcf`, full precision).
     qpos_arms, dof_arms : list of slice
         Arm i's joints in ``qpos`` and its dofs in ``qvel`` / ``qM`` rows.
     qpos_object, dof_object : slice
@@ -112,6 +116,7 @@ class MujocoExport:
     spec: mujoco.MjSpec
     model: mujoco.MjModel
     settings: MujocoSettings
+    xml: str
     qpos_arms: list = field(default_factory=list)
     dof_arms: list = field(default_factory=list)
     qpos_object: slice = field(default_factory=lambda: slice(0))
@@ -121,13 +126,13 @@ class MujocoExport:
     welds: list = field(default_factory=list)
     object_body: int = -1
 
-    def to_xml(self) -> str:
-        """The MJCF text of :attr:`spec`."""
-        return self.spec.to_xml()
 
+def build_mjcf(system, settings: MujocoSettings | None = None, visuals: bool = True) -> str:
+    """The MJCF text of ``system`` (module docstring), every number of the dynamics at full precision.
 
-def build_spec(system, settings: MujocoSettings | None = None, visuals: bool = True) -> mujoco.MjSpec:
-    """The MjSpec of ``system`` (module docstring); nothing is compiled.
+    MuJoCo's own writer (``MjSpec.to_xml``) rounds to 6 significant digits, which moves the
+    bias forces of a Panda by ~1e-5 N m; this text is the one source, and :func:`build_spec`
+    parses it.
 
     Parameters
     ----------
@@ -137,107 +142,111 @@ def build_spec(system, settings: MujocoSettings | None = None, visuals: bool = T
         Add the arms' visual geometry (dynamics does not depend on it).
     """
     settings = (settings or MujocoSettings()).checked()
-    spec = mujoco.MjSpec()
-    spec.modelname = system.name
-    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
-    _set_options(spec, system, settings)
+    root = ET.Element("mujoco", model=system.name)
+    ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="false")
+    _add_options(root, system, settings)
+    assets, world = ET.SubElement(root, "asset"), ET.SubElement(root, "worldbody")
     for i, arm in enumerate(system.arms):
-        _add_arm(spec, arm, f"a{i}_", visuals)
-    _add_object(spec, system)
+        _add_arm(world, assets, arm, i, visuals)
+    _add_object(world, system)
+    equality = ET.SubElement(root, "equality")
     for i in range(system.N):
-        weld = spec.add_equality(name=f"weld{i}", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_SITE,
-                                 name1=f"ee{i}", name2=f"grasp{i}")
-        weld.solref, weld.solimp = list(settings.solref), list(settings.solimp)
-        weld.data[10] = 1.0                                   # torquescale: rotation rows as MuJoCo's default
-    return spec
+        ET.SubElement(equality, "weld", name=f"weld{i}", site1=f"ee{i}", site2=f"grasp{i}", torquescale="1",
+                      solref=_num(settings.solref), solimp=_num(settings.solimp))
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode")
 
 
-def _set_options(spec: mujoco.MjSpec, system, settings: MujocoSettings) -> None:
-    opt = spec.option
-    opt.timestep, opt.gravity, opt.integrator = settings.timestep, np.asarray(system.gravity, float), \
-        INTEGRATORS[settings.integrator]
-    opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+def build_spec(system, settings: MujocoSettings | None = None, visuals: bool = True) -> mujoco.MjSpec:
+    """The MjSpec parsed from :func:`build_mjcf`; nothing is compiled."""
+    return mujoco.MjSpec.from_string(build_mjcf(system, settings, visuals))
+
+
+def _add_options(root: ET.Element, system, settings: MujocoSettings) -> None:
+    option = ET.SubElement(root, "option", timestep=repr(settings.timestep), gravity=_num(system.gravity),
+                           integrator={"euler": "Euler", "rk4": "RK4"}[settings.integrator])
+    flag = ET.SubElement(option, "flag", contact="disable")
     if settings.exact_diagonal:
-        opt.enableflags |= mujoco.mjtEnableBit.mjENBL_DIAGEXACT
+        flag.set("diagexact", "enable")
 
 
-def _add_arm(spec: mujoco.MjSpec, arm, prefix: str, visuals: bool) -> None:
+def _add_arm(world: ET.Element, assets: ET.Element, arm, i: int, visuals: bool) -> None:
     """One body per joint of ``arm.model`` (world-rooted), its EE site ``ee<i>``, its visuals."""
-    model = arm.model
+    model, prefix = arm.model, f"a{i}_"
     data = model.createData()
     pin.computeJointJacobians(model, data, pin.neutral(model))
-    bodies = {0: spec.worldbody}
+    bodies = {0: world}
     for j in range(1, model.njoints):
-        placement = model.jointPlacements[j]
-        body = bodies[model.parents[j]].add_body(name=prefix + model.names[j], pos=placement.translation,
-                                                 quat=_wxyz(placement.rotation))
-        _set_inertial(body, model.inertias[j])
+        body = ET.SubElement(bodies[model.parents[j]], "body", name=prefix + model.names[j],
+                             **_placement(model.jointPlacements[j]))
+        _add_inertial(body, model.inertias[j])
         _add_joint(body, model, data, j, prefix)
         bodies[j] = body
     ee = model.frames[arm.ee_id]
-    bodies[ee.parentJoint].add_site(name="ee" + prefix[1:-1], pos=ee.placement.translation,
-                                    quat=_wxyz(ee.placement.rotation))
+    ET.SubElement(bodies[ee.parentJoint], "site", name=f"ee{i}", **_placement(ee.placement))
     if visuals:
         for k, obj in enumerate(arm.visual_model().geometryObjects):
-            _add_visual(spec, bodies[obj.parentJoint], obj, f"{prefix}visual{k}")
+            _add_visual(assets, bodies[obj.parentJoint], obj, f"{prefix}visual{k}")
 
 
-def _set_inertial(body, inertia: pin.Inertia) -> None:
-    """Explicit inertial: mass, COM ``ipos`` and principal axes ``iquat`` (both always set)."""
-    I_c = np.asarray(inertia.inertia)
-    evals, evecs = np.linalg.eigh(0.5 * (I_c + I_c.T))
-    if np.linalg.det(evecs) < 0:
-        evecs[:, 0] *= -1.0
-    body.explicitinertial = True
-    body.mass, body.ipos, body.iquat = float(inertia.mass), np.asarray(inertia.lever), _wxyz(evecs)
-    body.inertia = np.maximum(evals, 0.0)
+def _add_inertial(body: ET.Element, inertia: pin.Inertia) -> None:
+    """Explicit inertial: mass, centre of mass ``pos`` and the full rotational inertia about it."""
+    ET.SubElement(body, "inertial", pos=_num(inertia.lever), mass=repr(float(inertia.mass)),
+                  fullinertia=_num(_full(inertia.inertia)))
 
 
-def _add_joint(body, model: pin.Model, data: pin.Data, j: int, prefix: str) -> None:
+def _add_joint(body: ET.Element, model: pin.Model, data: pin.Data, j: int, prefix: str) -> None:
     """A hinge or slide along joint j's motion subspace (its Jacobian column in its own frame)."""
     S = pin.getJointJacobian(model, data, j, pin.ReferenceFrame.LOCAL)[:, model.joints[j].idx_v]
     hinge = np.linalg.norm(S[3:]) > 0.5
     axis = S[3:] if hinge else S[:3]
     if model.joints[j].nv != 1 or not np.allclose(np.linalg.norm(axis), 1.0) or (hinge and np.any(S[:3])):
         raise InputError("joint", model.names[j], "a revolute or prismatic joint (one dof, axis through its origin)")
-    kind = mujoco.mjtJoint.mjJNT_HINGE if hinge else mujoco.mjtJoint.mjJNT_SLIDE
-    body.add_joint(name=prefix + model.names[j], type=kind, axis=axis,
-                   armature=float(model.armature[model.joints[j].idx_v]))
+    ET.SubElement(body, "joint", name=prefix + model.names[j], type="hinge" if hinge else "slide", axis=_num(axis),
+                  armature=repr(float(model.armature[model.joints[j].idx_v])))
 
 
-def _add_visual(spec: mujoco.MjSpec, body, obj, name: str) -> None:
-    """A massless, non-colliding geom of Pinocchio geometry object ``obj`` (mesh or primitive)."""
-    shape, geom = obj.geometry, None
-    kind = type(shape).__name__
-    place = dict(pos=obj.placement.translation, quat=_wxyz(obj.placement.rotation), contype=0, conaffinity=0,
-                 group=1, mass=0.0, rgba=np.asarray(obj.meshColor, float))
+def _add_visual(assets: ET.Element, body: ET.Element, obj, name: str) -> None:
+    """A massless, non-colliding geom of Pinocchio geometry object ``obj`` (mesh or primitive);
+    shapes other than meshes, boxes, spheres and cylinders (none in the registry) are not drawn."""
+    shape, kind = obj.geometry, type(obj.geometry).__name__
+    attrs = dict(name=name, contype="0", conaffinity="0", group="1", mass="0",
+                 rgba=_num(obj.meshColor), **_placement(obj.placement))
     if kind.startswith("BVHModel"):
         faces = np.array([[shape.tri_indices(t)[k] for k in range(3)] for t in range(shape.num_tris)], dtype=int)
-        spec.add_mesh(name=name, uservert=np.asarray(shape.vertices(), float).ravel(), userface=faces.ravel(),
-                      inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL)
-        geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, **place)
+        ET.SubElement(assets, "mesh", name=name, inertia="shell", vertex=_num(shape.vertices(), "%.9g"),
+                      face=" ".join(map(str, faces.ravel())))
+        ET.SubElement(body, "geom", type="mesh", mesh=name, **attrs)
     elif kind == "Box":
-        geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=np.asarray(shape.halfSide), **place)
+        ET.SubElement(body, "geom", type="box", size=_num(shape.halfSide), **attrs)
     elif kind == "Sphere":
-        geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[shape.radius, 0, 0], **place)
+        ET.SubElement(body, "geom", type="sphere", size=repr(float(shape.radius)), **attrs)
     elif kind == "Cylinder":
-        geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                             size=[shape.radius, shape.halfLength, 0], **place)
-    return geom                                   # other shapes (none in the registry) are not drawn
+        ET.SubElement(body, "geom", type="cylinder", size=_num([shape.radius, shape.halfLength]), **attrs)
 
 
-def _add_object(spec: mujoco.MjSpec, system) -> None:
+def _add_object(world: ET.Element, system) -> None:
     """The object: a free body at its COM, principal axes; a site per grasp; its box for display."""
     obj = system.object
     wMo = system.object_pose0 if system.object_pose0 is not None else pin.SE3.Identity()
-    body = spec.worldbody.add_body(name="object", pos=wMo.translation, quat=_wxyz(wMo.rotation))
-    body.add_freejoint(name="object")
-    body.explicitinertial, body.mass = True, float(obj.mass)
-    body.ipos, body.iquat, body.fullinertia = np.zeros(3), [1.0, 0, 0, 0], _full(obj.inertia)
+    body = ET.SubElement(world, "body", name="object", **_placement(wMo))
+    ET.SubElement(body, "freejoint", name="object")
+    ET.SubElement(body, "inertial", pos="0 0 0", mass=repr(float(obj.mass)), fullinertia=_num(_full(obj.inertia)))
     for i, g in enumerate(system.grasps):
-        body.add_site(name=f"grasp{i}", pos=g.translation, quat=_wxyz(g.rotation))
-    body.add_geom(name="object_box", type=mujoco.mjtGeom.mjGEOM_BOX, size=0.5 * np.asarray(obj.box, float),
-                  contype=0, conaffinity=0, mass=0.0, rgba=[0.8, 0.5, 0.2, 1.0])
+        ET.SubElement(body, "site", name=f"grasp{i}", **_placement(g))
+    ET.SubElement(body, "geom", name="object_box", type="box", size=_num(0.5 * np.asarray(obj.box, float)),
+                  contype="0", conaffinity="0", mass="0", rgba="0.8 0.5 0.2 1")
+
+
+def _placement(M: pin.SE3) -> dict:
+    """``pos`` and ``quat`` (w, x, y, z) attributes of placement ``M``, full precision."""
+    return {"pos": _num(M.translation), "quat": _num(_wxyz(M.rotation))}
+
+
+def _num(values, fmt: str | None = None) -> str:
+    """Numbers as an MJCF attribute: ``repr`` (round-trip exact) unless ``fmt`` is given."""
+    flat = np.asarray(values, dtype=float).ravel()
+    return " ".join(repr(float(x)) if fmt is None else fmt % x for x in flat)
 
 
 def _full(I: np.ndarray) -> list:
@@ -258,9 +267,10 @@ def compile_export(system, settings: MujocoSettings | None = None, visuals: bool
     The model is not checked here: :func:`coop_pin.interop.mujoco.check.export_checked` checks it.
     """
     settings = (settings or MujocoSettings()).checked()
-    spec = build_spec(system, settings, visuals)
+    xml = build_mjcf(system, settings, visuals)
+    spec = mujoco.MjSpec.from_string(xml)
     model = spec.compile()
-    out = MujocoExport(spec, model, settings)
+    out = MujocoExport(spec, model, settings, xml)
     for i, arm in enumerate(system.arms):
         first = model.joint(f"a{i}_{arm.model.names[1]}")
         out.qpos_arms.append(slice(int(first.qposadr[0]), int(first.qposadr[0]) + arm.nq))
