@@ -12,7 +12,8 @@ are not exported (coop_pin's dynamics has none), armature is (Pinocchio's ``crba
 damping and friction are not: coop_pin's dynamics (2.4) has neither, whatever the URDF declares.
 Visual geometry is the Arm's visual model as Pinocchio loaded it: meshes are passed as vertex
 and face arrays (MuJoCo cannot read the .dae files of example-robot-data), primitives as
-primitives; visual geoms collide with nothing and carry no mass (``inertiafromgeom`` off), so the dynamics never depends on them.
+primitives; visual geoms collide with nothing and carry no mass (``inertiafromgeom`` off), so
+the dynamics never depends on them.
 
 The object {o} is a free body at its centre of mass along its principal axes (DESIGN.md), with
 site ``grasp<i>`` at each grasp ``oMee_i``; each arm has a site ``ee<i>`` at its EE frame. Weld
