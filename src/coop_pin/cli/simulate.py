@@ -11,9 +11,7 @@ import os
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from coop_pin.control.coordination import ObjectCoordinator
+from coop_pin.control.coordination import ObjectCoordinator, squeeze_command
 from coop_pin.control.task_run import CONTROLLERS, LoopSettings, run_task, summarize
 from coop_pin.control.tasks import TASKS, check_reachable, make_task
 from coop_pin.dynamics.system import load_scenario
@@ -45,7 +43,7 @@ def cmd_simulate(args) -> int:
     system = load_scenario(args.scenario)
     task = make_task(args.task, system.object_pose0, T=args.motion_time)
     check_reachable(system, task)
-    coordinator = ObjectCoordinator.from_system(system, task, z=_squeeze(system, args.squeeze))
+    coordinator = ObjectCoordinator.from_system(system, task, z=squeeze_command(system.grasps, args.squeeze))
     progress = _ProgressBar() if sys.stderr.isatty() else None
     result = run_task(system, task, args.duration, settings, coordinator=coordinator, progress=progress,
                       reachability=False, record_every=args.record_every)
@@ -74,16 +72,6 @@ def _check_out(out):
     if not (folder.is_dir() and os.access(folder, os.W_OK)):
         raise InputError("--out", out, f"a file in an existing, writable folder ({folder} is not)")
     return Path(out)
-
-
-def _squeeze(system, force: float):
-    """z of (3.84) in object axes: ``force`` along the unit vector from grasp 1 to grasp 2."""
-    if force == 0.0:
-        return None
-    e = system.grasps[1].translation - system.grasps[0].translation
-    z = np.zeros(6 * (system.N - 1))
-    z[:3] = force * e / np.linalg.norm(e)
-    return z
 
 
 class _ProgressBar:

@@ -72,6 +72,23 @@ def internal_wrench_command(r: np.ndarray, z: np.ndarray) -> np.ndarray:
     return (A.T @ check.array("z", z, (A.shape[0],))).reshape(-1, 6)
 
 
+def squeeze_command(grasps, force: float) -> np.ndarray | None:
+    """z of (3.84) in object axes: ``force`` (N) along the unit vector from grasp 1 to grasp 2
+    (> 0 squeezes, Theorem 8), shape (6(N-1),); None for zero force.
+
+    Parameters
+    ----------
+    grasps : list of pinocchio.SE3
+        ``oMee_i``; at least two.
+    """
+    if force == 0.0:
+        return None
+    e = grasps[1].translation - grasps[0].translation
+    z = np.zeros(6 * (len(grasps) - 1))
+    z[:3] = force * e / np.linalg.norm(e)
+    return z
+
+
 class ObjectCoordinator:
     """Desired object trajectory -> per-arm setpoints x_i^d and wrenches h_i^d (Fig. 3.5).
 

@@ -1,5 +1,6 @@
 """Discrete-time cooperative closed loop: controllers at a fixed rate, zero-order hold, plant
-integrated in between by :class:`coop_pin.sim.simulator.Simulator`.
+integrated in between by :class:`coop_pin.sim.simulator.Simulator` or any other :class:`Plant`
+(e.g. MuJoCo, :class:`coop_pin.interop.mujoco.plant.MujocoPlant`).
 
 At control instant ``t_k = k / rate`` every arm's controller receives only its own
 :class:`ArmMeasurement` (joints and wrist F/T) and the setpoint the coordinator sends it, and
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -22,6 +24,27 @@ from coop_pin.control.signals import ArmMeasurement
 from coop_pin.model.errors import InputError
 from coop_pin.sim.simulator import Simulator, grasp_residuals
 from coop_pin.sim.trajectory import Trajectory, pad_arms
+
+
+class Plant(Protocol):
+    """What the loop needs of a plant; :class:`~coop_pin.sim.simulator.Simulator` is one.
+
+    ``step(q, v, tau, dt) -> (q_next, v_next, dynamics)`` advances with ``tau`` held for ``dt`` s
+    and returns the dynamics at the start state; ``dynamics(q, v, tau)`` evaluates them without
+    stepping. A dynamics record has ``wrenches`` (N, 6), h_i on EE i, world axes at the EE
+    origin, and ``object_wrench`` (6,) at the object COM, world axes. The attributes go into
+    the run's metadata.
+    """
+
+    method: str
+    integrator: str
+    baumgarte: tuple | None
+    project: bool
+    check_regular: bool
+
+    def step(self, q, v, tau, dt: float): ...
+
+    def dynamics(self, q, v, tau): ...
 
 
 @dataclass(frozen=True)
@@ -121,7 +144,7 @@ def holding_torques(system, q, v, setpoints) -> list[np.ndarray]:
 
 
 def run_closed_loop(system, coordinator, controllers, duration: float, rate: float = 1000.0, substeps: int = 1,
-                    sensor: ForceTorqueSensor | None = None, simulator: Simulator | None = None, q0=None,
+                    sensor: ForceTorqueSensor | None = None, simulator: Plant | None = None, q0=None,
                     record_every: int = 1, progress=None) -> LoopResult:
     """Run the cooperative closed loop for ``duration`` s at ``rate`` Hz from rest at ``q0``.
 
@@ -137,7 +160,7 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
         Simulator steps per control period (torques held constant).
     sensor : ForceTorqueSensor, optional
         F/T noise and bias; ideal if None.
-    simulator : Simulator, optional
+    simulator : Plant, optional
         Plant integrator; ``Simulator(system)`` (Gauss, RK4, projection) if None.
     q0 : list of ndarray, optional
         Initial joints (closed chain); ``system.q0`` if None. Velocities start at zero.
