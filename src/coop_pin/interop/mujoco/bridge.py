@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.interop.mujoco.export import MujocoExport, _wxyz
+from coop_pin.interop.mujoco.export import MujocoExport, quat_wxyz
 
 
 def set_state(system, export: MujocoExport, data: mujoco.MjData, q, v, tau=None) -> None:
@@ -47,7 +47,7 @@ def set_state(system, export: MujocoExport, data: mujoco.MjData, q, v, tau=None)
     twist = system.object_twist(q, v)
     for qi, vi, sq, sv in zip(q, v, export.qpos_arms, export.dof_arms):
         data.qpos[sq], data.qvel[sv] = qi, vi
-    data.qpos[export.qpos_object] = np.r_[wMo.translation, _wxyz(wMo.rotation)]
+    data.qpos[export.qpos_object] = np.r_[wMo.translation, quat_wxyz(wMo.rotation)]
     data.qvel[export.dof_object] = np.r_[twist[:3], wMo.rotation.T @ twist[3:]]
     apply_torques(export, data, tau)
     mujoco.mj_forward(export.model, data)

@@ -241,7 +241,7 @@ def _add_object(world: ET.Element, system) -> None:
 
 def _placement(M: pin.SE3) -> dict:
     """``pos`` and ``quat`` (w, x, y, z) attributes of placement ``M``, full precision."""
-    return {"pos": _num(M.translation), "quat": _num(_wxyz(M.rotation))}
+    return {"pos": _num(M.translation), "quat": _num(quat_wxyz(M.rotation))}
 
 
 def _num(values, fmt: str | None = None) -> str:
@@ -256,7 +256,7 @@ def _full(I: np.ndarray) -> list:
     return [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
 
 
-def _wxyz(R: np.ndarray) -> np.ndarray:
+def quat_wxyz(R: np.ndarray) -> np.ndarray:
     """MuJoCo's (w, x, y, z) quaternion of rotation matrix ``R``."""
     xyzw = pin.Quaternion(np.asarray(R, float)).normalized().coeffs()
     return np.r_[xyzw[3], xyzw[:3]]
