@@ -15,6 +15,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "coop_pin"
 RANK = {"model": 0, "dynamics": 1, "sim": 2, "control": 3, "analysis": 4, "robust": 4, "estimation": 4,
         "experiments": 5, "interop": 6, "viz": 7, "cli": 8}
 TOP_LEVEL = {"__init__.py", "__main__.py"}         # the package's only top-level modules
+DATA = "scenarios"                                    # a link to robots/: the shipped scenario files, no code
 
 
 TOP = "coop_pin (the package top, which re-exports from every layer)"
@@ -57,7 +58,9 @@ def sources():
 
 def test_the_package_top_holds_only_init_and_main():
     assert sorted(p.name for p in PACKAGE.glob("*.py")) == sorted(TOP_LEVEL)
-    assert {p.name for p in PACKAGE.iterdir() if p.is_dir() and p.name != "__pycache__"} == set(RANK) - {TOP}
+    folders = {p.name for p in PACKAGE.iterdir() if p.is_dir() and p.name not in ("__pycache__", DATA)}
+    assert folders == set(RANK) - {TOP}
+    assert not list((PACKAGE / DATA).glob("*.py")), f"{DATA}/ holds data (the shipped robots/*.toml), not code"
 
 
 @pytest.mark.parametrize("path", sources(), ids=lambda p: str(p.relative_to(PACKAGE)))

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from coop_pin import ScenarioError, load_scenario
+from coop_pin.model.scenario import KEYS, shipped_scenarios
 
 CLOSURE_TOL = 1e-10
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,6 +71,24 @@ BAD_CASES = {                                    # text, key, the offending valu
     "base twice": (BEAM.replace("base = {", "urdf_base = { xyz = [0, 0, 0] }\nbase = {", 1), "arms[0].base", None),
     "wrong type": (BEAM.replace('robot = "panda"', "robot = 5", 1), "arms[0].robot", 5),
     "not toml": ("name = [", "<file>", None),
+    "q0 NaN": (BEAM.replace("q0 = [0.0, 0.3,", "q0 = [nan, 0.3,", 1), "arms[0].q0",
+               [float("nan"), 0.3, 0.0, -1.8, 0.0, 2.1, 0.8]),
+    "q0 outside the joint limits": (BEAM.replace("q0 = [0.0, 0.3,", "q0 = [0.0, 3.0,", 1), "arms[0].q0",
+                                    [0.0, 3.0, 0.0, -1.8, 0.0, 2.1, 0.8]),
+    "infinite mass": (BEAM.replace("mass = 1.75", "mass = inf"), "object.mass", float("inf")),
+    "NaN inertia": (BEAM.replace("inertia = [0.146, 0.0001, 0.146]", "inertia = [0.146, nan, 0.146]"),
+                    "object.inertia", [0.146, float("nan"), 0.146]),
+    "negative box": (BEAM.replace("box = [0.03, 1.0, 0.03]", "box = [-0.03, 1.0, 0.03]"), "object.box",
+                     [-0.03, 1.0, 0.03]),
+    "zero box": (BEAM.replace("box = [0.03, 1.0, 0.03]", "box = [0.03, 0.0, 0.03]"), "object.box", [0.03, 0.0, 0.03]),
+    "infinite pose": (BEAM.replace("xyz = [0.5, 0.0, 0.45]", "xyz = [0.5, inf, 0.45]"), "object.pose.xyz",
+                      [0.5, float("inf"), 0.45]),
+    "gravity of 100 g": (BEAM.replace("[object]", "gravity = [0.0, 0.0, -981.0]\n[object]"), "gravity",
+                         [0.0, 0.0, -981.0]),
+    "NaN gravity": (BEAM.replace("[object]", "gravity = [0.0, nan, -9.81]\n[object]"), "gravity",
+                    [0.0, float("nan"), -9.81]),
+    "an arm that is not a table": (BEAM.split("[[arms]]")[0].replace("[object]", "arms = [1]\n[object]"),
+                                   "arms[0]", 1),
 }
 
 
@@ -79,7 +98,61 @@ def test_bad_file_error_names_file_key_and_value(tmp_path, case):
     path = _write(tmp_path, text)
     with pytest.raises(ScenarioError) as err:
         load_scenario(path)
-    assert (err.value.path, err.value.key, err.value.value) == (str(path), key, value)
+    assert (err.value.path, err.value.key) == (str(path), key)
+    np.testing.assert_equal(err.value.value, value)     # NaN == NaN here
+
+
+UNKNOWN_KEYS = {                                 # misspelling, where, the key meant
+    "gravty": (BEAM.replace("[object]", "gravty = [0.0, 0.0, -9.81]\n[object]"), "gravty", "gravity"),
+    "mas": (BEAM.replace("mass = 1.75", "mas = 1.75"), "object.mas", "object.mass"),
+    "bse": (BEAM.replace("base = {", "bse = {", 1), "arms[0].bse", "arms[0].base"),
+    "rpz": (BEAM.replace("rpy = [0.0, 0.0, 0.0] }", "rpz = [0.0, 0.0, 0.0] }", 1), "object.pose.rpz",
+            "object.pose.rpy"),
+    "q_0": (BEAM.replace("q0 = [", "q_0 = [", 1), "arms[0].q_0", "arms[0].q0"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(UNKNOWN_KEYS))
+def test_unknown_key_names_the_file_the_key_and_the_closest_known_key(tmp_path, case):
+    text, key, closest = UNKNOWN_KEYS[case]
+    path = _write(tmp_path, text)
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path)
+    assert (err.value.path, err.value.key, err.value.closest) == (str(path), key, closest)
+
+
+def test_docs_scenarios_md_documents_every_key():
+    doc = (ROOT / "docs" / "scenarios.md").read_text(encoding="utf-8")
+    for table, keys in KEYS.items():
+        missing = [k for k in keys if f"| `{k}` |" not in doc]
+        assert not missing, f"docs/scenarios.md lacks a row for the {table or 'top-level'} keys {missing}"
+
+
+def test_a_binary_file_is_a_scenario_error_naming_it(tmp_path):
+    path = tmp_path / "image.toml"
+    path.write_bytes(bytes(range(256)))
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path)
+    assert (err.value.path, err.value.key) == (str(path), "<file>")
+
+
+def test_a_shipped_name_loads_the_shipped_file(systems):
+    system = load_scenario("dual_panda_beam")
+    assert Path(system.scenario_source).name == "dual_panda_beam.toml"
+    assert system.scenario_text == BEAM and system.robots == ["panda", "panda"]
+    assert all(np.allclose(a, b) for a, b in zip(system.q0, systems["dual_panda_beam"].q0))
+
+
+def test_shipped_scenarios_are_the_files_in_robots():
+    assert set(shipped_scenarios()) == {p.stem for p in (ROOT / "robots").glob("*.toml")}
+    for name, path in shipped_scenarios().items():
+        assert path.read_bytes() == (ROOT / "robots" / f"{name}.toml").read_bytes(), name
+
+
+def test_an_unknown_name_lists_the_shipped_ones(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(FileNotFoundError, match="dual_panda_beam"):
+        load_scenario("dual_panda_bean")
 
 
 def test_missing_file_is_named(tmp_path):

@@ -15,6 +15,7 @@ from coop_pin.dynamics.system import CooperativeSystem, load_scenario
 from coop_pin.model.arm import Arm, ArmTerms
 from coop_pin.model.errors import (
                                    CoopPinError,
+                                   CoopPinWarning,
                                    DriftError,
                                    FileFormatError,
                                    InputError,
@@ -32,8 +33,9 @@ from coop_pin.sim.simulator import Simulator
 from coop_pin.sim.trajectory import Trajectory
 
 __all__ = [
-    "Arm", "ArmTerms", "ClosedChain", "CooperativeSystem", "CoopPinError", "DriftError", "FileFormatError",
-    "IKResult", "InputError", "ModelMismatchError", "ROBOTS", "RigidObject", "ScenarioError", "ServerStartError",
+    "Arm", "ArmTerms", "ClosedChain", "CooperativeSystem", "CoopPinError", "CoopPinWarning", "DriftError",
+    "FileFormatError", "IKResult", "InputError", "ModelMismatchError", "ROBOTS", "RigidObject", "ScenarioError",
+    "ServerStartError",
     "Simulator", "SingularPoseError", "Trajectory", "UnreachableGraspError", "UnreachableTaskError", "load_scenario",
 ]
 __version__ = "0.1.0"

@@ -28,13 +28,14 @@ from coop_pin.dynamics.solve import (
                                      stacked_inputs,
 )
 from coop_pin.dynamics.stack import ArmStack, stack_for
-from coop_pin.dynamics.system import CooperativeSystem, load_scenario
+from coop_pin.dynamics.system import CooperativeSystem, load_scenario, scenario_from_text
 from coop_pin.dynamics.terms import ChainTerms, ObjectTerms, chain_terms
 
 __all__ = [
     "METHODS", "ArmStack", "ChainTerms", "ConstrainedDynamics", "CooperativeSystem", "ObjectLevelModel",
     "ObjectLevelResult", "ObjectState", "ObjectTerms", "chain_terms", "check_baumgarte", "check_object_wrench",
     "check_regular_arms", "constrained_dynamics", "gauss_dynamics", "interaction_wrenches_dense",
-    "interaction_wrenches_lemma1", "kkt_dynamics", "load_scenario", "pinocchio_dynamics", "solve_object_level",
+    "interaction_wrenches_lemma1", "kkt_dynamics", "load_scenario", "pinocchio_dynamics", "scenario_from_text",
+    "solve_object_level",
     "stack_for", "stacked_dynamics", "stacked_inputs",
 ]

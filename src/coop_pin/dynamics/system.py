@@ -7,7 +7,7 @@ needs no import from the model layer upward.
 from __future__ import annotations
 
 from coop_pin.dynamics.solve import constrained_dynamics
-from coop_pin.model.scenario import read_scenario
+from coop_pin.model.scenario import parse_scenario, read_scenario
 from coop_pin.model.system import ClosedChain
 
 
@@ -26,9 +26,17 @@ class CooperativeSystem(ClosedChain):
         return constrained_dynamics(self, q, v, tau, method=method, **options)
 
 
-def load_scenario(path) -> CooperativeSystem:
-    """Read a scenario TOML file into a :class:`CooperativeSystem` with its chain closed.
+def load_scenario(ref) -> CooperativeSystem:
+    """Read a scenario, a TOML file's path or a shipped name (``"dual_panda_beam"``, see
+    ``coop-pin scenarios``), into a :class:`CooperativeSystem` with its chain closed.
 
-    See :func:`coop_pin.model.scenario.read_scenario` for the schema and the errors.
+    See :func:`coop_pin.model.scenario.read_scenario` for the errors and ``docs/scenarios.md``
+    for the format.
     """
-    return read_scenario(path, CooperativeSystem)
+    return read_scenario(ref, CooperativeSystem)
+
+
+def scenario_from_text(text: str, source: str = "<text>") -> CooperativeSystem:
+    """A :class:`CooperativeSystem` from a scenario's TOML text (e.g. the one a trajectory file
+    embeds); ``source`` names it in errors. See :func:`coop_pin.model.scenario.parse_scenario`."""
+    return parse_scenario(text, source, CooperativeSystem)

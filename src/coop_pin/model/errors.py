@@ -17,7 +17,8 @@ fields (``err.name``, ``err.value``, ``err.path``, ``err.key``), never the wordi
   along its path; carries ``task``, ``t``, ``position``, ``index``, ``arm`` and ``residual`` (IK)
   or ``sigma_min`` (near a singularity).
 - :class:`DriftError` (also a ``RuntimeError``): a simulation left the constraint manifold or
-  diverged; carries ``t`` and ``residual``.
+  diverged; carries ``t``, ``residual`` and ``arm`` (None: the whole chain).
+- :class:`CoopPinWarning` (a ``UserWarning``): a legal but questionable setting.
 - :class:`ServerStartError` (also a ``RuntimeError``): the meshcat server process did not come
   up; carries ``returncode`` (None: it stayed silent and was killed), ``stderr``, ``timeout``.
 - :class:`ModelMismatchError` (also a ``ValueError``): a model exported to another simulator
@@ -59,11 +60,12 @@ class InputError(CoopPinError, ValueError):
 
 
 class ScenarioError(InputError):
-    """A scenario file is malformed: ``path`` and the dotted ``key`` (``"arms[1].grasp"``) say where."""
+    """A scenario file is malformed: ``path`` and the dotted ``key`` (``"arms[1].grasp"``) say where;
+    for an unknown key, ``closest`` is the nearest known one (dotted, ``"gravity"``), else None."""
 
-    def __init__(self, path, key: str, message: str, value=None):
+    def __init__(self, path, key: str, message: str, value=None, closest: str | None = None):
         CoopPinError.__init__(self, f"{path}: {key}: {message}")
-        self.path, self.key = str(path), key
+        self.path, self.key, self.closest = str(path), key, closest
         self.name, self.value, self.expected = key, value, message
 
 
@@ -129,11 +131,18 @@ class UnreachableTaskError(CoopPinError, ValueError):
 
 
 class DriftError(CoopPinError, RuntimeError):
-    """A simulation left the admissible band: ``residual`` exceeded ``tol`` (or was not finite) at ``t``."""
+    """A simulation left the admissible band: ``residual`` exceeded ``tol`` (or was not finite) at
+    ``t``; ``arm`` is the arm (0-based) where that was seen, None when it concerns the whole chain."""
 
-    def __init__(self, t: float, residual: float, tol: float, what: str = "grasp residual"):
-        super().__init__(f"{what} {residual:.3e} exceeds {tol:.1e} at t = {t:.4f} s")
-        self.t, self.residual, self.tol, self.what = float(t), float(residual), float(tol), what
+    def __init__(self, t: float, residual: float, tol: float, what: str = "grasp residual", arm: int | None = None):
+        text = (f"{what} is not finite at t = {t:.4f} s" if not np.isfinite(residual)
+                else f"{what} {residual:.3e} exceeds {tol:.1e} at t = {t:.4f} s")
+        super().__init__(text)
+        self.t, self.residual, self.tol, self.what, self.arm = float(t), float(residual), float(tol), what, arm
+
+
+class CoopPinWarning(UserWarning):
+    """A legal but questionable setting (e.g. a control rate far below the loop's bandwidth)."""
 
 
 class ServerStartError(CoopPinError, RuntimeError):

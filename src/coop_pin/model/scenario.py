@@ -1,21 +1,10 @@
 """Scenario files (``robots/*.toml``) -> a closed chain (:class:`~coop_pin.model.system.ClosedChain` or a subclass).
 
-Schema (every error names the file and the key)::
-
-    name = "dual_panda_beam"
-    gravity = [0.0, 0.0, -9.81]              # optional, world axes, m/s^2
-    [object]
-    mass = 1.75                              # kg, > 0
-    inertia = [0.055, 0.0001, 0.055]         # principal moments or a 3x3 list, kg m^2, COM
-    box = [0.015, 1.0, 0.015]                # display size, m
-    pose = { xyz = [0.5, 0.0, 0.5], rpy = [0.0, 0.0, 0.0] }   # initial wMo
-    [[arms]]
-    robot = "panda"                          # a name of coop_pin.model.robots.ROBOTS (6 or 7 joints)
-    base = { xyz = [...], rpy = [...] }      # arm base (mount) in world, or instead:
-    urdf_base = { xyz = [...], rpy = [...] } #   the URDF root in world (e.g. Baxter's pelvis)
-    grasp = { xyz = [...], rpy = [...] }     # oMee: EE frame in the object frame
-    ee_frame = "panda_hand"                  # optional
-    q0 = [nv numbers]                        # optional IK initial guess, one per arm joint, rad
+The format, every key with its unit and range, is documented in ``docs/scenarios.md``. The
+files in ``robots/`` ship inside the package (``coop_pin/scenarios`` is a link to that folder,
+packed into the wheel as data), so :func:`read_scenario` accepts a shipped name
+(``"dual_panda_beam"``) as well as a path. Every error names the file and the dotted key;
+an unknown key is an error that names the closest known one.
 
 Loading closes the kinematic chain (IK for every arm), so an unreachable grasp is reported
 here, not later in a simulation. Arms may have different joint counts (``panda_ur5_beam.toml``).
@@ -23,6 +12,9 @@ here, not later in a simulation. Arms may have different joint counts (``panda_u
 
 from __future__ import annotations
 
+import difflib
+import itertools
+import re
 import sys
 from pathlib import Path
 
@@ -39,46 +31,117 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"   # the shipped robots/*.toml
+KEYS = {"": ("name", "gravity", "object", "arms"), "object": ("mass", "inertia", "box", "pose"),
+        "pose": ("xyz", "rpy"), "arm": ("robot", "base", "urdf_base", "grasp", "ee_frame", "q0")}
+GRAVITY_MAX = 100.0   # m/s^2, about 10 g: larger is a typo, not a planet
 
-def read_scenario(path, system_type=ClosedChain):
-    """Read a scenario TOML file, build its arms and object, and close the chain.
+
+def shipped_scenarios() -> dict[str, Path]:
+    """The scenarios shipped with the package: ``{name: path}``, sorted by name."""
+    return {p.stem: p for p in sorted(SCENARIO_DIR.glob("*.toml"))}
+
+
+def describe_scenarios() -> list[tuple[str, list[str], float, str]]:
+    """``(name, robots, object mass in kg, first sentence of the leading comment)`` of each
+    shipped scenario, from its text alone (no chain is closed)."""
+    rows = []
+    for name, path in shipped_scenarios().items():
+        text = path.read_text(encoding="utf-8")
+        doc = tomllib.loads(text)
+        lines = itertools.takewhile(lambda line: line.startswith("#"), text.splitlines())
+        comment = re.split(r"\.\s+(?=[A-Z])", " ".join(line.lstrip("# ").strip() for line in lines))[0]
+        rows.append((name, [a["robot"] for a in doc["arms"]], float(doc["object"]["mass"]), comment.rstrip(".")))
+    return rows
+
+
+def scenario_path(ref) -> Path:
+    """The file of ``ref``: an existing path, else the shipped scenario of that name.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``ref`` is neither an existing file nor a shipped name (the message lists those).
+    """
+    path = Path(ref)
+    if path.is_file():
+        return path
+    shipped = shipped_scenarios()
+    if str(ref) in shipped:
+        return shipped[str(ref)]
+    raise FileNotFoundError(f"scenario file {path} does not exist and {str(ref)!r} is not a shipped scenario "
+                            f"({', '.join(shipped)})")
+
+
+def read_scenario(ref, system_type=ClosedChain):
+    """Read a scenario (a path or a shipped name) and close its chain: :func:`parse_scenario` of its text.
 
     ``coop_pin.load_scenario`` calls this with ``system_type`` =
     :class:`coop_pin.dynamics.CooperativeSystem`.
 
+    Raises
+    ------
+    FileNotFoundError
+        See :func:`scenario_path`.
+    ScenarioError
+        ``key == "<file>"`` for a file that is not UTF-8 text; otherwise see :func:`parse_scenario`.
+    """
+    path = scenario_path(ref)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise ScenarioError(path, "<file>", f"not a UTF-8 text (TOML) file: byte {e.start} is {e.object[e.start]:#04x}"
+                            ) from None
+    return parse_scenario(text, path, system_type)
+
+
+def parse_scenario(text: str, source, system_type=ClosedChain):
+    """Build the arms and object of a scenario's TOML ``text`` and close the chain.
+
+    Parameters
+    ----------
+    text : str
+        The scenario (``docs/scenarios.md``).
+    source : str or Path
+        Where it came from, for the errors and ``system.scenario_source``.
+
     Returns
     -------
     system_type
-        With ``object_pose0`` (initial ``wMo``) and ``q0`` (closed joint configurations).
+        With ``object_pose0`` (initial ``wMo``), ``q0`` (closed joint configurations),
+        ``scenario_text`` (``text``), ``scenario_source`` and ``robots`` (registry names, per arm).
 
     Raises
     ------
     ScenarioError
-        For a missing key, unknown robot, wrong length of q0, non-positive mass, an inertia
-        that is not positive definite or violates the triangle inequality, or an
-        unreachable grasp.
+        For invalid TOML, an unknown key (``closest`` names the nearest known key), a missing
+        key, unknown robot, wrong length of q0, a number that is not finite or out of range
+        (mass, inertia, box, q0 outside the joint limits, |gravity| > 100 m/s^2), an inertia that
+        is not positive definite or violates the triangle inequality, or an unreachable grasp.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"scenario file {path} does not exist")
     try:
-        doc = tomllib.loads(path.read_text())
+        doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(path, "<file>", f"not valid TOML: {e}") from None
-    reader = _Reader(path)
+        raise ScenarioError(source, "<file>", f"not valid TOML: {e}") from None
+    reader = _Reader(Path(source))
+    reader.known(doc, KEYS[""], "")
     obj_doc = reader.get(doc, "object", dict)
+    reader.known(obj_doc, KEYS["object"], "object.")
     obj = _object(reader, obj_doc)
-    gravity = reader.vector(doc, "gravity", 3, default=(0.0, 0.0, -9.81))
+    gravity = _gravity(reader, doc)
     arms_doc = reader.get(doc, "arms", list)
     if not arms_doc:
-        raise ScenarioError(path, "arms", "expected at least one [[arms]] table")
+        reader.fail("arms", "expected at least one [[arms]] table")
     arms, grasps, guesses = zip(*(_arm(reader, a, i, gravity) for i, a in enumerate(arms_doc)))
-    system = system_type(list(arms), obj, list(grasps), name=doc.get("name", path.stem), gravity=gravity)
+    system = system_type(list(arms), obj, list(grasps), name=reader.get(doc, "name", str, default=Path(source).stem),
+                         gravity=gravity)
     system.object_pose0 = reader.pose(obj_doc, "object.pose")
     try:
         system.q0 = system.close_chain(list(guesses))
     except UnreachableGraspError as e:
-        raise ScenarioError(path, f"arms[{e.index}].grasp", str(e)) from None
+        raise ScenarioError(source, f"arms[{e.index}].grasp", str(e)) from None
+    system.scenario_text, system.scenario_source = text, str(source)
+    system.robots = [a["robot"] for a in arms_doc]
     return system
 
 
@@ -90,6 +153,14 @@ class _Reader:
 
     def fail(self, key: str, message: str, value=None):
         raise ScenarioError(self.path, key, message, value)
+
+    def known(self, table: dict, keys: tuple, prefix: str) -> None:
+        """Refuse a key of ``table`` not in ``keys``, naming the closest known key (difflib)."""
+        for key in table:
+            if key not in keys:
+                closest = difflib.get_close_matches(key, keys, n=1, cutoff=0.0)[0]
+                raise ScenarioError(self.path, prefix + key, f"unknown key; did you mean {closest!r}? (known here: "
+                                    f"{', '.join(keys)})", key, closest=prefix + closest)
 
     def get(self, table: dict, key: str, kind, default=None, prefix=""):
         name = prefix + key
@@ -108,11 +179,15 @@ class _Reader:
         value = self.get(table, key, list, default=list(default) if default is not None else None, prefix=prefix)
         if len(value) != n or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
             self.fail(prefix + key, f"expected a list of {n} numbers, got {value!r}", value)
-        return np.array(value, dtype=float)
+        array = np.array(value, dtype=float)
+        if not np.all(np.isfinite(array)):
+            self.fail(prefix + key, f"expected {n} finite numbers, got {value!r}", value)
+        return array
 
     def pose(self, table: dict, dotted: str):
         prefix, key = dotted.rsplit(".", 1)
         pose = self.get(table, key, dict, prefix=prefix + ".")
+        self.known(pose, KEYS["pose"], dotted + ".")
         xyz = self.vector(pose, "xyz", 3, prefix=dotted + ".")
         rpy = self.vector(pose, "rpy", 3, default=(0.0, 0.0, 0.0), prefix=dotted + ".")
         return se3_from_xyz_rpy(xyz, rpy)
@@ -120,12 +195,21 @@ class _Reader:
 
 def _object(reader: _Reader, doc: dict) -> RigidObject:
     mass = reader.get(doc, "mass", float, prefix="object.")
-    if not mass > 0.0:
-        reader.fail("object.mass", f"must be > 0 kg, got {mass}", mass)
+    if not (np.isfinite(mass) and mass > 0.0):
+        reader.fail("object.mass", f"must be a finite number > 0 kg, got {mass}", mass)
     raw = reader.get(doc, "inertia", list, prefix="object.")
     inertia = _inertia(reader, raw)
     box = reader.vector(doc, "box", 3, default=(0.1, 0.1, 0.1), prefix="object.")
+    if not np.all(box > 0.0):
+        reader.fail("object.box", f"display size must be 3 numbers > 0 m, got {box.tolist()}", box.tolist())
     return RigidObject(mass, inertia, box)
+
+
+def _gravity(reader: _Reader, doc: dict) -> np.ndarray:
+    g = reader.vector(doc, "gravity", 3, default=(0.0, 0.0, -9.81))
+    if np.linalg.norm(g) > GRAVITY_MAX:
+        reader.fail("gravity", f"|gravity| must be <= {GRAVITY_MAX:g} m/s^2, got {np.linalg.norm(g):.4g}", g.tolist())
+    return g
 
 
 def _inertia(reader: _Reader, raw) -> np.ndarray:
@@ -138,6 +222,8 @@ def _inertia(reader: _Reader, raw) -> np.ndarray:
         I = np.diag(I)
     if I.shape != (3, 3):
         reader.fail(key, f"expected 3 principal moments or a 3x3 list, got shape {I.shape}", raw)
+    if not np.all(np.isfinite(I)):
+        reader.fail(key, f"expected finite numbers, kg m^2, got {raw!r}", raw)
     if not np.allclose(I, I.T):
         reader.fail(key, f"inertia must be symmetric, got {I.tolist()}", raw)
     ev = np.linalg.eigvalsh(I)
@@ -150,6 +236,9 @@ def _inertia(reader: _Reader, raw) -> np.ndarray:
 
 def _arm(reader: _Reader, doc: dict, i: int, gravity):
     p = f"arms[{i}]."
+    if not isinstance(doc, dict):
+        reader.fail(f"arms[{i}]", f"expected an [[arms]] table, got {doc!r}", doc)
+    reader.known(doc, KEYS["arm"], p)
     name = reader.get(doc, "robot", str, prefix=p)
     try:
         spec = robots.spec(name)
@@ -167,5 +256,16 @@ def _arm(reader: _Reader, doc: dict, i: int, gravity):
     except ValueError as e:
         reader.fail(p + "ee_frame", str(e), ee_frame)
     grasp = reader.pose(doc, p + "grasp")
-    q0 = reader.vector(doc, "q0", arm.nq, prefix=p) if "q0" in doc else None
+    q0 = _q0(reader, doc, arm, p) if "q0" in doc else None
     return arm, grasp, q0
+
+
+def _q0(reader: _Reader, doc: dict, arm: Arm, p: str) -> np.ndarray:
+    """The IK initial guess: ``arm.nq`` finite numbers within the joint limits, rad."""
+    q0 = reader.vector(doc, "q0", arm.nq, prefix=p)
+    outside = np.flatnonzero((q0 < arm.lower) | (q0 > arm.upper))
+    if outside.size:
+        j = int(outside[0])
+        reader.fail(p + "q0", f"joint {j} = {q0[j]:g} rad is outside its limits [{arm.lower[j]:g}, "
+                    f"{arm.upper[j]:g}]", q0.tolist())
+    return q0
