@@ -18,11 +18,15 @@ def setup():
     return UncertainSet(arm, (0.0, 1.0), (0, 0, 0.05), 0.05, seed=2), nominal_estimate(arm)
 
 
-def test_interrupted_sweep_resumes_to_the_same_result(setup, tmp_path):
+def test_interrupted_sweep_resumes_to_the_same_result(setup, tmp_path, capsys):
     uset, est = setup
     assert run_sweep(uset, est, 700, tmp_path / "a", chunk=256, max_chunks=1, n_starts=1) is None  # "killed"
     assert len(list((tmp_path / "a").glob("chunk_*.npz"))) == 1
-    resumed = run_sweep(uset, est, 700, tmp_path / "a", chunk=256, n_starts=1)
+    assert capsys.readouterr().err == "", "no bar and no message off a terminal for a fresh sweep"
+    resumed = run_sweep(uset, est, 700, tmp_path / "a", chunk=256, n_starts=1, progress=True)
+    err = capsys.readouterr().err
+    assert f"resuming the sweep in {tmp_path / 'a'}: 1 of 3 chunks found" in err, err
+    assert "sweep: 100%" in err and "refine: 100%" in err, f"no progress bars when asked: {err!r}"
     whole = run_sweep(uset, est, 700, tmp_path / "b", chunk=256, n_starts=1)
     memory = sweep_bounds(uset, est, 700, chunk=256, n_starts=1)
     for b in (resumed, memory):

@@ -21,9 +21,10 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.control.signals import ArmMeasurement
-from coop_pin.model.errors import InputError
+from coop_pin.model.errors import DriftError, InputError
+from coop_pin.model.progress import progress_bar
 from coop_pin.sim.simulator import Simulator, grasp_residuals
-from coop_pin.sim.trajectory import Trajectory, pad_arms
+from coop_pin.sim.trajectory import Trajectory, pad_arms, scenario_meta
 
 
 class Plant(Protocol):
@@ -145,7 +146,7 @@ def holding_torques(system, q, v, setpoints) -> list[np.ndarray]:
 
 def run_closed_loop(system, coordinator, controllers, duration: float, rate: float = 1000.0, substeps: int = 1,
                     sensor: ForceTorqueSensor | None = None, simulator: Plant | None = None, q0=None,
-                    record_every: int = 1, progress=None) -> LoopResult:
+                    record_every: int = 1, progress: bool | None = None) -> LoopResult:
     """Run the cooperative closed loop for ``duration`` s at ``rate`` Hz from rest at ``q0``.
 
     Parameters
@@ -166,8 +167,9 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
         Initial joints (closed chain); ``system.q0`` if None. Velocities start at zero.
     record_every : int
         Record every this many control instants (and the last one).
-    progress : callable ``(k, steps) -> None``, optional
-        Called about 100 times during the run.
+    progress : bool or None
+        Draw a progress bar on stderr (:func:`coop_pin.model.progress.progress_bar`; None: on a
+        terminal only).
 
     The arms may have different joint counts: the recorded q, v and torques are zero-padded
     to the largest (:func:`coop_pin.sim.trajectory.pad_arms`).
@@ -178,6 +180,9 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
         Before any simulation: bad timing settings (:func:`check_loop_settings`), ``name`` =
         ``"controllers"`` (not one per arm), ``"record_every"`` (not an integer >= 1), or a bad
         sensor (:meth:`ForceTorqueSensor.checked`).
+    DriftError
+        When an arm's commanded torque stops being finite (the loop diverged): ``t`` and ``arm`` say
+        when and which.
     """
     dt, steps = check_loop_settings(rate, duration, substeps)
     if len(controllers) != system.N:
@@ -195,12 +200,14 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
         c.reset(qi, vi)
     wrench = sim.dynamics(q, v, holding_torques(system, q, v, coordinator(0.0))).wrenches
     rec, t_start = _Recorder(system), time.perf_counter()
+    bar, every = progress_bar(steps * dt, "simulate", "s", progress, bar_format=_BAR), max(1, steps // 100)
     for k in range(steps + 1):
         t, setpoints = k * dt, coordinator(k * dt)
         h_meas = wrench if bias is None else wrench + bias
         if rng is not None:
             h_meas = h_meas + sensor.noise_std * rng.standard_normal(wrench.shape)
         tau = [c(ArmMeasurement(t, qi, vi, hi), sp) for c, qi, vi, hi, sp in zip(controllers, q, v, h_meas, setpoints)]
+        _check_diverged(t, tau)
         if k < steps:
             q_next, v_next, now, last = _advance(sim, q, v, tau, dt, substeps)
             wrench = last.wrenches
@@ -209,13 +216,25 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
         if k % record_every == 0 or k == steps:
             rec.add(t, q, v, now, coordinator.task(t).pose, tau, h_meas, setpoints)
         q, v = q_next, v_next
-        if progress is not None and (k % max(1, steps // 100) == 0 or k == steps):
-            progress(k, steps)
+        if k % every == 0 or k == steps:
+            bar.update(t - bar.n)
+    bar.close()
     wall = time.perf_counter() - t_start
-    meta = {"rate": float(rate), "substeps": int(substeps), "duration": steps * dt, "method": sim.method,
-            "integrator": sim.integrator, "baumgarte": None if sim.baumgarte is None else list(sim.baumgarte),
-            "project": sim.project, "check_regular": sim.check_regular, "wall_time": wall}
+    meta = {**scenario_meta(system), "rate": float(rate), "substeps": int(substeps), "duration": steps * dt,
+            "method": sim.method, "integrator": sim.integrator,
+            "baumgarte": None if sim.baumgarte is None else list(sim.baumgarte), "project": sim.project,
+            "check_regular": sim.check_regular, "wall_time": wall}
     return rec.result(meta, wall)
+
+
+_BAR = "{l_bar}{bar}| {n:.2f}/{total:.2f} s simulated [{elapsed}<{remaining}]"
+
+
+def _check_diverged(t: float, tau) -> None:
+    """:class:`DriftError` (with ``t`` and ``arm``) when an arm's commanded torque is not finite."""
+    for i, tau_i in enumerate(tau):
+        if not np.isfinite(tau_i).all():
+            raise DriftError(t, np.inf, np.inf, what=f"the closed loop diverged: arm {i}'s torque", arm=i)
 
 
 def _advance(sim, q, v, tau, dt, substeps):

@@ -7,6 +7,7 @@ checked for reachability by inverse kinematics along its path, *before* the simu
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -19,10 +20,12 @@ from coop_pin.control.position_impedance import PositionBasedImpedance
 from coop_pin.control.tasks import check_reachable
 from coop_pin.control.tracking import TaskGains, TaskSpaceTracking
 from coop_pin.model import checks as check
+from coop_pin.model.errors import CoopPinWarning
 from coop_pin.model.impedance import ImpedanceParams
 from coop_pin.sim.simulator import Simulator
 
 CONTROLLERS = ("position_impedance", "task_tracking")
+RATE_PER_BANDWIDTH = 10.0   # control samples per cycle of the fastest closed loop below which a run warns
 
 
 @dataclass(frozen=True)
@@ -69,10 +72,30 @@ class LoopSettings:
 
     def check(self, duration: float) -> None:
         """Raise :class:`~coop_pin.model.errors.InputError` for a bad rate, duration, substeps,
-        controller name (``name == "controller"``) or joint gain."""
+        controller name (``name == "controller"``) or joint gain; warn
+        (:class:`~coop_pin.model.errors.CoopPinWarning`) for a rate below
+        ``RATE_PER_BANDWIDTH`` x :meth:`bandwidth`."""
         check_loop_settings(self.rate, duration, self.substeps)
         check.one_of("controller", self.controller, CONTROLLERS)
         JointGains.critically_damped(self.kp)
+        bandwidth = self.bandwidth()
+        if self.rate < RATE_PER_BANDWIDTH * bandwidth:
+            warnings.warn(CoopPinWarning(
+                f"control rate {self.rate:g} Hz is below {RATE_PER_BANDWIDTH:g} x the loop's fastest closed-loop "
+                f"frequency {bandwidth:.3g} Hz ({self.controller}): expect large tracking errors and internal "
+                f"wrenches; use a rate >= {RATE_PER_BANDWIDTH * bandwidth:.3g} Hz"), stacklevel=2)
+
+    def bandwidth(self) -> float:
+        """The fastest closed-loop frequency of these gains, Hz: the largest root magnitude of
+        the joint PD s^2 + 2 sqrt(kp) s + kp of (2.7) and of the impedance m s^2 + d s + k,
+        J s^2 + delta s + kappa of (2.13) (position-based impedance), or of the task PD
+        s^2 + kd s + kp of (2.23) (task tracking), over 2 pi."""
+        if self.controller == "task_tracking":
+            loops = [(1.0, self.task_gains.kd, self.task_gains.kp)]
+        else:
+            imp, J = self.impedance, float(np.linalg.eigvalsh(self.impedance.inertia)[0])
+            loops = [(1.0, 2.0 * np.sqrt(self.kp), self.kp), (imp.m, imp.d, imp.k), (J, imp.delta, imp.kappa)]
+        return max(float(np.max(np.abs(np.roots(c)))) for c in loops) / (2.0 * np.pi)
 
     def simulator(self, system) -> Simulator:
         """The plant integrator of these settings for ``system``."""
@@ -98,7 +121,8 @@ def make_controllers(system, settings: LoopSettings, models=None) -> list:
 
 
 def run_task(system, task, duration: float, settings: LoopSettings | None = None, coordinator=None, models=None,
-             sensor=None, record_every: int = 1, progress=None, reachability: bool = True) -> LoopResult:
+             sensor=None, record_every: int = 1, progress: bool | None = None, reachability: bool = True
+             ) -> LoopResult:
     """Check everything, then run ``task`` on ``system`` in the closed loop.
 
     Parameters

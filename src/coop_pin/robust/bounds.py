@@ -23,6 +23,7 @@ from scipy.stats import qmc
 
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
+from coop_pin.model.progress import progress_bar
 from coop_pin.robust.batch import batch_inertia, batch_nonlinear
 from coop_pin.robust.terms import ModelErrorTerms, error_terms
 from coop_pin.robust.uncertainty import Estimate, as_estimate, perturbed
@@ -223,11 +224,18 @@ class LemmaBounds:
         return self.alpha.refined < 1.0
 
 
-def bounds_from_extremes(uset: UncertainSet, estimate, ext: Extremes, n_starts: int = 3) -> LemmaBounds:
-    """Refine every sampled supremum in ``ext`` by local maximization from its worst samples."""
+def bounds_from_extremes(uset: UncertainSet, estimate, ext: Extremes, n_starts: int = 3,
+                         progress: bool | None = None) -> LemmaBounds:
+    """Refine every sampled supremum in ``ext`` by local maximization from its worst samples.
+
+    ``progress``: a bar over the quantities (None: on a terminal only).
+    """
     est = as_estimate(estimate)
-    sup = {name: refine(uset, est, name, ext.points[name][:n_starts], float(ext.values[name][0]))
-           for name in QUANTITIES}
+    with progress_bar(len(QUANTITIES), "refine", "sup", progress) as bar:
+        sup = {}
+        for name in QUANTITIES:
+            sup[name] = refine(uset, est, name, ext.points[name][:n_starts], float(ext.values[name][0]))
+            bar.update()
     fail = ext.values["alpha"] >= 1.0
     q, _, m = uset.states(ext.points["alpha"][fail])
     failures = Failures(ext.n_fail, ext.n_fail / ext.n, ext.values["alpha"][fail], q, m)

@@ -5,14 +5,14 @@ chunk as ``chunk_NNNNNN.npz`` (temporary file + ``os.replace``, so a chunk on di
 complete). An interrupted sweep started again with the same configuration skips the chunks
 already on disk; a different configuration in the same directory is refused. At the end the
 worst samples of all chunks are refined (:func:`.bounds.bounds_from_extremes`) and
-``summary.json`` is written atomically. A progress bar is drawn only when stderr is a terminal.
+``summary.json`` is written atomically. A progress bar (tqdm) is drawn only when stderr is a
+terminal, unless asked (``progress``); a resumed sweep says how many chunks it found.
 """
 
 from __future__ import annotations
 
 import json
 import sys
-import time
 from dataclasses import asdict
 from pathlib import Path
 
@@ -20,6 +20,7 @@ import numpy as np
 
 from coop_pin.model.errors import FileFormatError
 from coop_pin.model.files import atomic_write
+from coop_pin.model.progress import progress_bar
 from coop_pin.robust.bounds import QUANTITIES, Extremes, LemmaBounds, UncertainSet, bounds_from_extremes, sobol_points
 from coop_pin.robust.uncertainty import as_estimate
 
@@ -61,39 +62,36 @@ def _save_chunk(path: Path, terms, x: np.ndarray, k: int) -> None:
     atomic_write(path, lambda f: np.savez(f, **arrays))
 
 
-def _progress(done: int, total: int, t0: float) -> None:
-    if not sys.stderr.isatty():
-        return
-    frac = done / total
-    bar = "#" * int(40 * frac)
-    sys.stderr.write(f"\r[{bar:40s}] {done:>9d}/{total} samples  {time.perf_counter() - t0:6.1f} s")
-    sys.stderr.write("\n" if done == total else "")
-    sys.stderr.flush()
-
-
 def run_sweep(uset: UncertainSet, estimate, n_samples: int, out, seed: int = 0, chunk: int = 2**16,
-              k: int = 5, n_starts: int = 3, max_chunks: int | None = None) -> LemmaBounds | None:
+              k: int = 5, n_starts: int = 3, max_chunks: int | None = None,
+              progress: bool | None = None) -> LemmaBounds | None:
     """Sweep ``n_samples`` Sobol states into directory ``out``; resume if chunks exist.
 
     ``max_chunks`` stops after computing that many new chunks (returns None, as an
     interruption would); otherwise the refined :class:`LemmaBounds` is returned and saved.
+    ``progress``: a bar over the samples and one over the refinement (None: on a terminal
+    only); unless it is False, a resumed sweep writes how many chunks it found to stderr.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     est = as_estimate(estimate)
     _check_manifest(out, sweep_config(uset, est, n_samples, seed, chunk))
     starts = range(0, n_samples, chunk)
-    t0, computed = time.perf_counter(), 0
-    for index, start in enumerate(starts):
-        path = _chunk_path(out, index)
-        if not path.exists():
-            if max_chunks is not None and computed >= max_chunks:
-                return None
-            x = sobol_points(uset.dim, start, min(chunk, n_samples - start), seed)
-            _save_chunk(path, uset.terms(est, x), x, k)
-            computed += 1
-        _progress(min(start + chunk, n_samples), n_samples, t0)
-    bounds = bounds_from_extremes(uset, est, merge_extremes(out, len(starts), k), n_starts)
+    found = sum(_chunk_path(out, index).exists() for index in range(len(starts)))
+    if found and progress is not False:
+        print(f"resuming the sweep in {out}: {found} of {len(starts)} chunks found", file=sys.stderr)
+    computed = 0
+    with progress_bar(n_samples, "sweep", "sample", progress, unit_scale=True) as bar:
+        for index, start in enumerate(starts):
+            path = _chunk_path(out, index)
+            if not path.exists():
+                if max_chunks is not None and computed >= max_chunks:
+                    return None
+                x = sobol_points(uset.dim, start, min(chunk, n_samples - start), seed)
+                _save_chunk(path, uset.terms(est, x), x, k)
+                computed += 1
+            bar.update(min(chunk, n_samples - start))
+    bounds = bounds_from_extremes(uset, est, merge_extremes(out, len(starts), k), n_starts, progress=progress)
     atomic_write(out / SUMMARY, lambda f: f.write(json.dumps(_jsonable(asdict(bounds)), indent=1).encode()))
     return bounds
 

@@ -28,6 +28,7 @@ from coop_pin.dynamics import (
 )
 from coop_pin.model.errors import DriftError, InputError
 from coop_pin.model.grasp import grasp_twists
+from coop_pin.model.progress import progress_bar
 from coop_pin.sim.integrators import (
     check_dt,
     rk4_step_second_order,
@@ -35,7 +36,7 @@ from coop_pin.sim.integrators import (
     solve_ivp_step,
     time_grid,
 )
-from coop_pin.sim.trajectory import Trajectory, pad_arms
+from coop_pin.sim.trajectory import Trajectory, pad_arms, scenario_meta
 
 INTEGRATORS = ("rk4", "euler", "solve_ivp")
 WRENCH_SOURCES = "None, a (6,) array [f; t] (N, N m) or a callable t -> (6,)"
@@ -199,7 +200,7 @@ def grasp_residuals(system, q, v):
 
 
 def simulate(system, q0, v0, tau_fn, duration: float, dt: float, max_residual: float | None = None,
-             object_wrench=None, **simulator_kwargs) -> Trajectory:
+             object_wrench=None, progress: bool | None = None, **simulator_kwargs) -> Trajectory:
     """Integrate the closed chain from ``(q0, v0)`` for ``duration`` s with step ``dt``.
 
     Parameters
@@ -214,6 +215,8 @@ def simulate(system, q0, v0, tau_fn, duration: float, dt: float, max_residual: f
         Drift monitor: raise :class:`DriftError` when the grasp residual exceeds it.
     object_wrench : None, array_like (6,) or callable ``t -> (6,)``
         External wrench on the object (see :class:`Simulator`), held over each step.
+    progress : bool or None
+        A progress bar over the steps on stderr (None: on a terminal only).
     **simulator_kwargs
         Passed to :class:`Simulator` (method, integrator, baumgarte, project, ...).
 
@@ -231,16 +234,18 @@ def simulate(system, q0, v0, tau_fn, duration: float, dt: float, max_residual: f
     sim = Simulator(system, object_wrench=object_wrench, **simulator_kwargs)
     q, v = [np.array(x, float) for x in q0], [np.array(x, float) for x in v0]
     rows = []
-    for k, t in enumerate(times):
-        tau = tau_fn(t, q, v)
-        if k < steps:
-            q_next, v_next, cd = sim.step(q, v, tau, dt)
-        else:
-            cd = sim.dynamics(q, v, tau)
-        rows.append(_sample(system, t, q, v, cd, max_residual))
-        if k < steps:
-            q, v = q_next, v_next
-    meta = {"system": system.name, "method": sim.method, "integrator": sim.integrator, "dt": dt,
+    with progress_bar(steps, "simulate", "step", progress) as bar:
+        for k, t in enumerate(times):
+            tau = tau_fn(t, q, v)
+            if k < steps:
+                q_next, v_next, cd = sim.step(q, v, tau, dt)
+            else:
+                cd = sim.dynamics(q, v, tau)
+            rows.append(_sample(system, t, q, v, cd, max_residual))
+            if k < steps:
+                q, v = q_next, v_next
+                bar.update()
+    meta = {**scenario_meta(system), "method": sim.method, "integrator": sim.integrator, "dt": dt,
             "baumgarte": None if sim.baumgarte is None else list(sim.baumgarte), "project": sim.project,
             "object_wrench": _describe_wrench(object_wrench),
             "max_residual": float(max(r["residual"] for r in rows))}

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from coop_pin.model.errors import FileFormatError
+from coop_pin.model.errors import FileFormatError, InputError
 from coop_pin.model.files import atomic_write
 
 
@@ -80,6 +80,46 @@ class Trajectory:
                 raise FileFormatError(path, "meta is not a JSON string", expected) from None
         _check_shapes(path, arrays)
         return cls(meta=meta, **arrays)
+
+    def check_system(self, system, source) -> None:
+        """Refuse a ``system`` whose arms are not the ones this trajectory was recorded with.
+
+        Compares the registry names in ``meta["robots"]`` (when recorded) with
+        :func:`robot_names` of ``system``, and the arm count N and padded joint count n of
+        :attr:`q` with the system's.
+
+        Raises
+        ------
+        InputError
+            ``name`` = ``source`` (the scenario's name or path), ``value`` = its robot names.
+        """
+        names = robot_names(system)
+        recorded = self.meta.get("robots")
+        shape = (system.N, max(arm.nv for arm in system.arms))
+        if (recorded is not None and list(recorded) != names) or self.q.shape[1:] != shape:
+            raise InputError(str(source), names, f"a scenario with the trajectory's arms "
+                             f"{recorded if recorded is not None else ''} (N, n) = {self.q.shape[1:]}, "
+                             f"not (N, n) = {shape}")
+
+
+def robot_names(system) -> list[str]:
+    """The registry name of each arm: ``system.robots`` for a scenario's system, else the arms' names."""
+    return list(getattr(system, "robots", None) or [arm.name for arm in system.arms])
+
+
+def scenario_meta(system) -> dict:
+    """What a trajectory file records of its system so that it plays back anywhere.
+
+    Returns
+    -------
+    dict
+        ``system`` (its name), ``robots`` (:func:`robot_names`) and, for a system read from a
+        scenario, ``scenario`` (where it was read) and ``scenario_text`` (the whole TOML text).
+    """
+    meta = {"system": system.name, "robots": robot_names(system)}
+    if getattr(system, "scenario_text", None) is not None:
+        meta.update(scenario=system.scenario_source, scenario_text=system.scenario_text)
+    return meta
 
 
 def pad_arms(x) -> np.ndarray:

@@ -21,6 +21,7 @@ from meshcat.animation import Animation
 from coop_pin.dynamics.system import CooperativeSystem
 from coop_pin.model.errors import InputError
 from coop_pin.model.files import atomic_write
+from coop_pin.model.progress import progress_bar
 from coop_pin.sim.integrators import check_dt
 from coop_pin.viz.scene import SceneStyle, SystemScene
 from coop_pin.viz.server import visualizer
@@ -137,7 +138,7 @@ def build_scene(system: CooperativeSystem, vis: meshcat.Visualizer, playback: Pl
 
 
 def export_html(system: CooperativeSystem, traj, path, speed: float = 1.0, internal=None, ghosts=None,
-                style: SceneStyle = SceneStyle()) -> HtmlExport:
+                style: SceneStyle = SceneStyle(), progress: bool | None = None) -> HtmlExport:
     """Write a self-contained HTML animation of ``traj`` (no server; opens offline).
 
     One keyframe per sample at time ``(t_k - t_0) / speed``; the page autoplays once and
@@ -157,6 +158,8 @@ def export_html(system: CooperativeSystem, traj, path, speed: float = 1.0, inter
     ghosts : dict of str -> Ghost, optional
         Desired poses drawn as translucent ghost frames.
     style : SceneStyle
+    progress : bool or None
+        A progress bar over the frames on stderr (None: on a terminal only).
     """
     speed = _check_speed(speed)
     playback = Playback.of(system, traj, internal, ghosts)
@@ -164,8 +167,10 @@ def export_html(system: CooperativeSystem, traj, path, speed: float = 1.0, inter
     scene = build_scene(system, vis, playback, style)
     fps, frames = _keyframe_times(playback.t, speed)
     animation = Animation(default_framerate=fps)
-    for k, frame in enumerate(frames):
-        scene.record(animation, frame, **playback.state(system, k))
+    with progress_bar(len(frames), "html", "frame", progress) as bar:
+        for k, frame in enumerate(frames):
+            scene.record(animation, frame, **playback.state(system, k))
+            bar.update()
     vis.set_animation(animation, play=True, repetitions=1)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
