@@ -21,7 +21,7 @@ def test_simulate_writes_trajectory_and_summary(root, tmp_path, capsys):
     rc = main(["simulate", SCENARIO, "--task", "lift", "--duration", "0.3", "--out", str(out)])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
-    for phrase in ("object position error", "peak internal wrench", "constraint residual", "real-time factor"):
+    for phrase in ("object position error", "peak internal wrench", "grasp residual", "real-time factor"):
         assert phrase in captured.out, f"summary lacks {phrase!r}:\n{captured.out}"
     assert captured.err == "", "no progress bar when stderr is not a terminal"
     traj = Trajectory.load(out)
@@ -62,4 +62,4 @@ def test_progress_bar_on_a_terminal(root, capsys, monkeypatch):
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
     assert main(["simulate", SCENARIO, "--task", "hold", "--duration", "0.05"]) == 0
     err = capsys.readouterr().err
-    assert "100.0 %" in err and err.count("\r") >= 2, f"no progress bar on a terminal: {err!r}"
+    assert "100%" in err and "s simulated" in err and err.count("\r") >= 2, f"no progress bar on a terminal: {err!r}"

@@ -58,21 +58,32 @@ def test_play_without_a_known_scenario_says_what_to_pass(tmp_path, capsys, monke
     assert main(["play", str(path), "--html", "x.html"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("coop-pin play: error: --scenario") and err.count("\n") == 1, err
-    assert str(Path("robots") / "nowhere.toml") in err, "it says which file it looked for"
+    assert str(path) in err, "it names the trajectory file that embeds no scenario"
 
 
-def test_play_reads_a_simulated_trajectory_and_finds_its_scenario(tmp_path, monkeypatch, capsys):
-    """A real Trajectory.save file (meta names the system, not the file): robots/<system>.toml."""
+def test_play_works_anywhere_from_the_scenario_the_file_embeds(tmp_path, monkeypatch, capsys):
+    """A real Trajectory.save file of a scenario that no longer exists plays from an empty folder,
+    with a progress bar on a terminal."""
+    import sys
+
     from coop_pin.sim.simulator import simulate
 
-    system = load_scenario(SCENARIO)
+    copy = tmp_path / "gone.toml"
+    copy.write_text(SCENARIO.read_text())
+    system = load_scenario(copy)
+    copy.unlink()
     zero = [np.zeros(arm.nv) for arm in system.arms]
     traj = simulate(system, system.q0, zero, lambda t, q, v: zero, duration=0.004, dt=0.002)
     saved = traj.save(tmp_path / "sim.npz")
-    monkeypatch.chdir(ROBOTS.parent)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    monkeypatch.chdir(empty)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
     out = tmp_path / "sim.html"
     assert main(["play", str(saved), "--html", str(out)]) == 0, capsys.readouterr().err
-    assert f"wrote {out}: 3 frames" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert f"wrote {out}: 3 frames" in captured.out
+    assert "html: 100%" in captured.err and "3/3" in captured.err, f"no progress bar: {captured.err!r}"
 
 
 def test_play_names_a_file_that_is_not_a_trajectory(tmp_path, capsys):

@@ -56,9 +56,9 @@ def test_demo_summary_matches_the_saved_trajectory(demo):
     system = load_scenario(ROOT / "robots" / "dual_panda_beam.toml")
     task = make_task("lift", system.object_pose0)
     errors = [np.linalg.norm(p[:3] - task(t).pose.translation) for t, p in zip(traj.t, traj.object_pose)]
-    printed = float(re.search(r"object tracking error\s+peak ([0-9.e+-]+) m", text).group(1))
+    printed = float(re.search(r"object position error\s+peak ([0-9.e+-]+) m", text).group(1))
     assert printed == pytest.approx(max(errors), rel=1e-2, abs=1e-9)
-    residual = float(re.search(r"grasp residual\s+peak ([0-9.e+-]+)", text).group(1))
+    residual = float(re.search(r"max grasp residual\s+([0-9.e+-]+)", text).group(1))
     assert residual == pytest.approx(traj.residual.max(), rel=1e-2)
     for label in ("peak internal wrench", "real-time factor"):
         assert label in text
@@ -69,5 +69,5 @@ def test_demo_rejects_bad_options_before_simulating(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("coop-pin demo: error: --record-every = 0") and err.count("\n") == 1, err
     assert main(["demo", "--out-dir", str(tmp_path / "missing")]) == 2
-    assert "is not a directory" in capsys.readouterr().err
+    assert f"--out-dir = '{tmp_path / 'missing'}'" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())

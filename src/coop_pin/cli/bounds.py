@@ -1,9 +1,14 @@
-"""``coop-pin bounds ROBOT``: Lemma 3's suprema and sliding gains from a resumable sweep."""
+"""``coop-pin bounds ROBOT``: Lemma 3's suprema and sliding gains from a resumable sweep.
+
+Every option is checked before any work; an interrupted sweep keeps its finished chunks in
+``--out`` and the same command resumes it.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
+from coop_pin.cli.common import finite, output_folder
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
 from coop_pin.robust.bounds import UncertainSet, sweep_bounds
@@ -20,7 +25,7 @@ def _numbers(option: str, text: str, sep: str, counts: tuple, expected: str) -> 
         parts = [float(p) for p in text.split(sep)]
     except ValueError:
         parts = []
-    if len(parts) not in counts:
+    if len(parts) not in counts or not np.all(np.isfinite(parts)):
         raise InputError(option, text, expected)
     return parts
 
@@ -39,17 +44,24 @@ def register(sub) -> None:
     p.add_argument("robot", help="registered arm (coop-pin robots)")
     p.add_argument("--payload", default="0:3", help="payload mass range LOW:HIGH, kg (default 0:3)")
     p.add_argument("--payload-com", default="0,0,0.05", help="payload COM in the EE frame, m (default 0,0,0.05)")
-    p.add_argument("--link-error", type=float, default=0.1, help="relative link mass/inertia error (default 0.1)")
-    p.add_argument("--samples", type=float, default=1e5, help="Sobol samples of (q, v, payload) (default 1e5)")
+    p.add_argument("--link-error", type=finite, default=0.1,
+                   help="relative link mass/inertia error, a fraction (default 0.1)")
+    p.add_argument("--samples", type=finite, default=1e5, help="Sobol samples of (q, v, payload) (default 1e5)")
     p.add_argument("--estimate", choices=ESTIMATES, default="nominal", help="Lambda_hat design (default nominal)")
-    p.add_argument("--seed", type=int, default=0, help="seed of link errors and Sobol scrambling")
-    p.add_argument("--chunk", type=int, default=2**16, help="samples per chunk file (default 65536)")
-    p.add_argument("--qdd-max", type=float, default=5.0, help="Q_M >= sup ||xi_dd^d||, rad/s^2 (3.74)")
-    p.add_argument("--kp", type=float, default=100.0, help="K_P = kp I, 1/s^2")
-    p.add_argument("--kd", type=float, default=20.0, help="K_D = kd I, 1/s")
-    p.add_argument("--e-max", type=float, default=0.1, help="bound of ||(xi_tilde, xi_tilde_dot)|| for rho")
-    p.add_argument("--out", required=True, help="directory for chunks and summary.json (resumes)")
-    p.set_defaults(handler=cmd_bounds)
+    p.add_argument("--seed", type=int, default=0, help="seed of link errors and Sobol scrambling (default 0)")
+    p.add_argument("--chunk", type=int, default=2**16, help="samples per chunk file, >= 1 (default 65536)")
+    p.add_argument("--qdd-max", type=finite, default=5.0, help="Q_M >= sup ||xi_dd^d|| of (3.74), rad/s^2 (default 5)")
+    p.add_argument("--kp", type=finite, default=100.0, help="K_P = kp I, 1/s^2 (default 100)")
+    p.add_argument("--kd", type=finite, default=20.0, help="K_D = kd I, 1/s (default 20)")
+    p.add_argument("--e-max", type=finite, default=0.1,
+                   help="bound of ||(xi_tilde, xi_tilde_dot)|| for rho, rad and rad/s (default 0.1)")
+    p.add_argument("--out", required=True,
+                   help="folder for chunks and summary.json: a new one in an existing folder, or a sweep's to resume")
+    p.set_defaults(handler=cmd_bounds, saved=_saved)
+
+
+def _saved(args) -> str:
+    return f"the finished chunks of the sweep are saved in {args.out}: run the same command again to resume"
 
 
 def _estimate(args, arm: Arm, uset: UncertainSet):
@@ -66,6 +78,9 @@ def cmd_bounds(args) -> int:
     n = int(args.samples)
     if n < 1:
         raise InputError("--samples", args.samples, "a number of samples >= 1")
+    if args.chunk < 1:
+        raise InputError("--chunk", args.chunk, "a number of samples per chunk >= 1")
+    output_folder("--out", args.out, create=True)
     arm = Arm.from_robot(args.robot)
     uset = UncertainSet(arm, _range(args.payload), _com(args.payload_com), args.link_error, seed=args.seed)
     est = _estimate(args, arm, uset)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from coop_pin.cli.common import finite
 from coop_pin.estimation.planar import ESTIMATORS, AdaptiveCooperation
 from coop_pin.estimation.planar.metrics import convergence
 
@@ -14,9 +15,12 @@ GOAL, T_SIM = np.array([2.0, 1.0, np.pi / 2]), 10.0                     # (4.87)
 
 def register(sub) -> None:
     p = sub.add_parser("planar-adaptive", help="thesis 4.4.5: N = 3 planar adaptive grasp estimation")
-    p.add_argument("--bias", type=float, default=0.3, help="phi_hat_13 - phi_13 in rad ((4.84): 0.3; text: 0.5)")
-    p.add_argument("--estimator", choices=ESTIMATORS + ("none",), default="ls", help="'none': no adaptation")
-    p.add_argument("--rotation", type=float, default=1.0, help="factor on the desired rotation pi/2 in 10 s")
+    p.add_argument("--bias", type=finite, default=0.3,
+                   help="phi_hat_13 - phi_13, rad (default 0.3 as in (4.84); the text of Fig. 4.10 says 0.5)")
+    p.add_argument("--estimator", choices=ESTIMATORS + ("none",), default="ls",
+                   help="grasp estimator; 'none': no adaptation (default ls)")
+    p.add_argument("--rotation", type=finite, default=1.0,
+                   help="factor on the desired rotation pi/2 in 10 s, dimensionless (default 1)")
     p.set_defaults(handler=cmd_planar_adaptive)
 
 

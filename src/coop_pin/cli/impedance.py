@@ -5,20 +5,24 @@ from __future__ import annotations
 import numpy as np
 
 from coop_pin.analysis import apparent_dynamics, commutation_residual, ultimate_bound
+from coop_pin.cli.common import finite
+from coop_pin.cli.inspect import SCENARIO_HELP
 from coop_pin.dynamics.system import load_scenario
 from coop_pin.model.impedance import UNITS, ImpedanceParams, per_ee_arrays
 
 
 def register(sub) -> None:
     p = sub.add_parser("impedance", help="apparent object inertia, damping and stiffness (Theorem 5)")
-    p.add_argument("scenario", help="path of a scenario TOML file (see robots/)")
+    p.add_argument("scenario", help=SCENARIO_HELP)
     thesis = ImpedanceParams()
     for name, default, unit in (("m", thesis.m, UNITS["m"]), ("d", thesis.d, UNITS["d"]), ("k", thesis.k, UNITS["k"]),
                                 ("J", thesis.inertia[0, 0], UNITS["inertia"] + ", isotropic"),
                                 ("delta", thesis.delta, UNITS["delta"]), ("kappa", thesis.kappa, UNITS["kappa"])):
-        p.add_argument(f"--{name}", type=float, default=default, help=f"every EE's {name}, {unit} (3.4.1: {default:g})")
-    p.add_argument("--force", type=float, default=10.0, help="disturbance force bound for Theorem 7, N")
-    p.add_argument("--torque", type=float, default=1.0, help="disturbance torque bound for Theorem 7, N m")
+        p.add_argument(f"--{name}", type=finite, default=default,
+                       help=f"every EE's {name}, {unit} (default {default:g}, as in 3.4.1)")
+    p.add_argument("--force", type=finite, default=10.0, help="disturbance force bound for Theorem 7, N (default 10)")
+    p.add_argument("--torque", type=finite, default=1.0,
+                   help="disturbance torque bound for Theorem 7, N m (default 1)")
     p.set_defaults(handler=cmd_impedance)
 
 

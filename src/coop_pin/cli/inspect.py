@@ -1,4 +1,4 @@
-"""``coop-pin robots`` and ``coop-pin inspect SCENARIO``."""
+"""``coop-pin robots``, ``coop-pin scenarios`` and ``coop-pin inspect SCENARIO``."""
 
 from __future__ import annotations
 
@@ -6,13 +6,18 @@ import numpy as np
 
 from coop_pin.dynamics.system import load_scenario
 from coop_pin.model import robots
+from coop_pin.model.scenario import describe_scenarios
+
+SCENARIO_HELP = "a shipped scenario's name (see coop-pin scenarios) or the path of a scenario TOML file"
 
 
 def register(sub) -> None:
     p = sub.add_parser("robots", help="list the registered arms")
     p.set_defaults(handler=cmd_robots)
+    p = sub.add_parser("scenarios", help="list the shipped scenarios, one line each")
+    p.set_defaults(handler=cmd_scenarios)
     p = sub.add_parser("inspect", help="closure, conditioning and grasp rank of a scenario")
-    p.add_argument("scenario", help="path of a scenario TOML file (see robots/)")
+    p.add_argument("scenario", help=SCENARIO_HELP)
     p.set_defaults(handler=cmd_inspect)
 
 
@@ -23,11 +28,17 @@ def cmd_robots(args) -> int:
     return 0
 
 
+def cmd_scenarios(args) -> int:
+    for name, arms, mass, comment in describe_scenarios():
+        print(f"{name:18s} {len(arms)} arms ({', '.join(arms)}), object {mass:g} kg: {comment}")
+    return 0
+
+
 def cmd_inspect(args) -> int:
     system = load_scenario(args.scenario)
     q = system.q0
     res = system.closure_residual(q, system.object_pose0)
-    print(f"scenario {system.name!r}: {system.N} arms, object {system.object.mass} kg")
+    print(f"scenario {system.name!r} ({system.scenario_source}): {system.N} arms, object {system.object.mass} kg")
     for i, (arm, qi) in enumerate(zip(system.arms, q)):
         eig = np.linalg.eigvalsh(arm.task_inertia(qi))
         eig_s = ", ".join(f"{e:.3g}" for e in eig)

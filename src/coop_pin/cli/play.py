@@ -1,58 +1,67 @@
-"""``coop-pin play TRAJ.npz --html OUT.html`` or ``--live``: play a saved trajectory back."""
+"""``coop-pin play TRAJ.npz --html OUT.html`` or ``--live``: play a saved trajectory back.
+
+The scenario comes from ``--scenario`` (a shipped name or a path), else from the trajectory
+file itself, which embeds its scenario's text (:func:`coop_pin.sim.trajectory.scenario_meta`),
+so a file plays back from any folder. A scenario whose arms are not the recorded ones is refused.
+"""
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from coop_pin.dynamics.system import load_scenario
+from coop_pin.cli.common import finite, output_file
+from coop_pin.cli.inspect import SCENARIO_HELP
+from coop_pin.dynamics.system import load_scenario, scenario_from_text
 from coop_pin.model.errors import InputError
 from coop_pin.sim.trajectory import Trajectory
 
 
 def register(sub) -> None:
     p = sub.add_parser("play", help="play a saved trajectory: self-contained HTML or a live meshcat viewer")
-    p.add_argument("trajectory", help="a trajectory .npz (Trajectory.save, coop-pin demo)")
+    p.add_argument("trajectory", help="a trajectory .npz (Trajectory.save, coop-pin demo, coop-pin simulate --out)")
     out = p.add_mutually_exclusive_group(required=True)
-    out.add_argument("--html", metavar="OUT.html", help="write a self-contained HTML animation (opens offline)")
+    out.add_argument("--html", metavar="OUT.html",
+                     help="write a self-contained HTML animation (opens offline) to this file, in an existing folder")
     out.add_argument("--live", action="store_true", help="serve on 127.0.0.1 and play when Enter is pressed")
-    p.add_argument("--scenario", help="scenario TOML (default: the trajectory's meta, else robots/<system>.toml)")
-    p.add_argument("--speed", type=float, default=1.0, help="playback speed factor (default 1 = real time)")
+    p.add_argument("--scenario", help=f"{SCENARIO_HELP} (default: the one the trajectory file embeds)")
+    p.add_argument("--speed", type=finite, default=1.0, help="playback speed factor (default 1 = real time)")
     p.set_defaults(handler=cmd_play)
 
 
-def scenario_path(traj_path, meta: dict, given: str | None) -> Path:
-    """``given``, else ``meta['scenario']``, else ``robots/<meta['system']>.toml`` (cwd-relative).
+def trajectory_system(path, traj: Trajectory, given: str | None):
+    """The system to play ``traj`` (read from ``path``) on: ``given`` (a name or path), else the
+    scenario text the file embeds, else (older files) the scenario its meta names.
 
     Raises
     ------
     InputError
-        ``name == "--scenario"`` when none is given, the meta names none and the guess does not exist.
+        ``name == "--scenario"`` when none is given and the file embeds none; ``name`` = the
+        scenario when its arms are not the recorded ones (:meth:`Trajectory.check_system`).
     """
+    meta = traj.meta
     if given:
-        return Path(given)
-    if "scenario" in meta:
-        return Path(meta["scenario"])
-    guess = Path("robots") / f"{meta.get('system', '<system>')}.toml"
-    if not guess.is_file():
-        raise InputError("--scenario", given, f"the scenario of {traj_path}: its meta has no 'scenario' and "
-                         f"{guess} does not exist")
-    return guess
+        system, source = load_scenario(given), given
+    elif "scenario_text" in meta:
+        source = f"{meta.get('scenario', 'the scenario')} (embedded in {path})"
+        system = scenario_from_text(meta["scenario_text"], source)
+    elif "scenario" in meta:
+        system, source = load_scenario(meta["scenario"]), meta["scenario"]
+    else:
+        raise InputError("--scenario", given, f"a scenario name or path: {path} embeds no scenario")
+    traj.check_system(system, source)
+    return system
 
 
 def cmd_play(args) -> int:
     from coop_pin.viz import export_html, play_live  # meshcat loads only when needed
 
+    html = output_file("--html", args.html)
     traj = Trajectory.load(args.trajectory)
-    system = load_scenario(scenario_path(args.trajectory, traj.meta, args.scenario))
-    if args.html:
-        result = export_html(system, traj, args.html, speed=args.speed)
+    system = trajectory_system(args.trajectory, traj, args.scenario)
+    if html is not None:
+        result = export_html(system, traj, html, speed=args.speed)
         print(f"wrote {result.path}: {result.frames} frames, {result.duration_s:.2f} s playback, "
               f"{result.size_bytes / 1e6:.1f} MB")
         return 0
-    try:
-        frames = play_live(system, traj, speed=args.speed, on_ready=_ask_to_play)
-    except KeyboardInterrupt:
-        return 130
+    frames = play_live(system, traj, speed=args.speed, on_ready=_ask_to_play)
     print(f"played {frames} frames; meshcat server stopped")
     return 0
 
