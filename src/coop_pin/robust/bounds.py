@@ -28,7 +28,8 @@ from coop_pin.robust.terms import ModelErrorTerms, error_terms
 from coop_pin.robust.uncertainty import Estimate, as_estimate, perturbed
 
 #: the quantities whose supremum is sought (ModelErrorTerms fields)
-QUANTITIES = ("alpha", "phi", "inv_inertia_norm", "inertia_norm", "inv_phi", "alpha_radius")
+QUANTITIES = ("alpha", "phi", "inv_inertia_norm", "inertia_norm", "inv_phi", "alpha_radius", "cond",
+              "inertia_error", "sym_deficit", "estimate_norm", "inv_phi_weighted")
 
 
 @dataclass
@@ -163,6 +164,8 @@ class Extremes:
     points : dict of ndarray (<= k, dim)  their unit-cube points
     n : int                               samples seen
     n_fail : int                          samples with alpha >= 1, where (3.75) fails
+    n_sym_fail : int                      samples where sym(Lambda^-1 Lambda_hat) is not
+                                          positive definite (``sym_deficit >= 0``)
     """
 
     k: int = 5
@@ -170,11 +173,13 @@ class Extremes:
     points: dict = field(default_factory=dict)
     n: int = 0
     n_fail: int = 0
+    n_sym_fail: int = 0
 
     def update(self, terms: ModelErrorTerms, x: np.ndarray) -> None:
         """Merge one chunk's terms at its points ``x`` (B, dim)."""
         self.n += len(x)
         self.n_fail += int(np.count_nonzero(terms.alpha >= 1.0))
+        self.n_sym_fail += int(np.count_nonzero(terms.sym_deficit >= 0.0))
         for name in QUANTITIES:
             vals = np.concatenate([self.values.get(name, []), getattr(terms, name)])
             pts = np.concatenate([self.points.get(name, np.empty((0, x.shape[1]))), x])
@@ -200,7 +205,11 @@ class LemmaBounds:
     ``alpha`` (3.75), ``phi`` = Phi (3.76), ``B_M`` = sup ||Lambda^-1||, ``inertia_max`` =
     sup ||Lambda|| (so ``B_m = 1 / inertia_max.refined`` bounds eig(Lambda^-1) from below),
     ``inv_phi`` = sup ||Lambda^-1 (Gamma_hat - Gamma)||, ``alpha_radius`` = sup of the
-    spectral radius of I - Lambda^-1 Lambda_hat (alpha in the Lambda-weighted norm).
+    spectral radius of I - Lambda^-1 Lambda_hat (alpha in the Lambda- or Lambda_hat-weighted
+    norm); ``cond``, ``inertia_error``, ``sym_deficit``, ``estimate_norm``, ``inv_phi_weighted``
+    are the suprema of the :class:`~coop_pin.robust.terms.ModelErrorTerms` fields of the same
+    names, and ``sym_fail_fraction`` the fraction of samples where sym(Lambda^-1 Lambda_hat)
+    is not positive definite.
     """
 
     n_samples: int
@@ -211,6 +220,12 @@ class LemmaBounds:
     inv_phi: Supremum
     alpha_radius: Supremum
     failures: Failures
+    cond: Supremum
+    inertia_error: Supremum
+    sym_deficit: Supremum
+    estimate_norm: Supremum
+    inv_phi_weighted: Supremum
+    sym_fail_fraction: float
 
     @property
     def B_m(self) -> float:
@@ -232,7 +247,8 @@ def bounds_from_extremes(uset: UncertainSet, estimate, ext: Extremes, n_starts: 
     q, _, m = uset.states(ext.points["alpha"][fail])
     failures = Failures(ext.n_fail, ext.n_fail / ext.n, ext.values["alpha"][fail], q, m)
     return LemmaBounds(ext.n, sup["alpha"], sup["phi"], sup["inv_inertia_norm"], sup["inertia_norm"],
-                       sup["inv_phi"], sup["alpha_radius"], failures)
+                       sup["inv_phi"], sup["alpha_radius"], failures, sup["cond"], sup["inertia_error"],
+                       sup["sym_deficit"], sup["estimate_norm"], sup["inv_phi_weighted"], ext.n_sym_fail / ext.n)
 
 
 def sweep_bounds(uset: UncertainSet, estimate, n_samples: int, seed: int = 0, chunk: int = 2**15,

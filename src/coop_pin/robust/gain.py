@@ -108,3 +108,61 @@ def eta_check(uset: UncertainSet, estimate, x: np.ndarray, rho: float) -> EtaChe
 
 def _unit(x: np.ndarray) -> np.ndarray:
     return x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-300)
+
+
+def weighted_gain(alpha_L: float, estimate_norm: float, r: float, inv_phi_weighted: float) -> float:
+    """Gain of the Lambda_hat-weighted design, rad/s^2 (kg m^2)^1/2 (docs/lemma3.md).
+
+    ``rho_W = (alpha_L sqrt(||Lambda_hat||) r + ||Lambda_hat^1/2 Lambda^-1 (Gamma_hat - Gamma)||)
+    / (1 - alpha_L)`` with ``alpha_L = ||I - Lambda^-1 Lambda_hat||_(Lambda_hat)`` (the spectral
+    radius, ``ModelErrorTerms.alpha_radius``) and ``r >= ||xi_dd^d + K e||``; it needs
+    ``alpha_L < 1``, i.e. ``0 < Lambda_hat < 2 Lambda``.
+    """
+    if not alpha_L < 1.0:
+        raise InputError("alpha_L", alpha_L, "alpha_L < 1 strictly (Lambda_hat < 2 Lambda): the weighted gain "
+                         "divides by 1 - alpha_L")
+    return (alpha_L * np.sqrt(estimate_norm) * r + inv_phi_weighted) / (1.0 - alpha_L)
+
+
+def torque_gain(cond: float, inertia_error: float, r: float, phi: float) -> float:
+    """Gain of the torque-level design, N m: ``rho' = sqrt(kappa) (Delta r + Phi)``.
+
+    ``kappa >= cond(Lambda)``, ``Delta >= ||Lambda_hat - Lambda||`` (kg m^2),
+    ``r >= ||xi_dd^d + K e||`` (rad/s^2), ``Phi >= ||Gamma_hat - Gamma||`` (N m); see
+    :mod:`coop_pin.robust.torque` for the derivation.
+    """
+    return float(np.sqrt(cond) * (inertia_error * r + phi))
+
+
+@dataclass
+class DesignGains:
+    """The gain each design needs over an uncertainty set, and the torque it can command.
+
+    Attributes
+    ----------
+    r : float            ``Q_M + ||K|| e_max``, the bound of ``||xi_dd^d + K e||``, rad/s^2
+    book : float         rad/s^2, ``inf`` where alpha >= 1
+    weighted : float     rad/s^2 (kg m^2)^1/2, ``inf`` where alpha_L >= 1
+    torque : float       N m
+    book_torque, weighted_torque : float
+        Bounds of the robust torque ``||Lambda_hat w||`` they command: ``||Lambda_hat|| rho``
+        and ``sqrt(||Lambda_hat||) rho_W``, N m (``torque`` is its own).
+    """
+
+    r: float
+    book: float
+    weighted: float
+    torque: float
+    book_torque: float
+    weighted_torque: float
+
+
+def design_gains(bounds: LemmaBounds, Q_M: float, Kp, Kd, e_max: float) -> DesignGains:
+    """Book, weighted and torque-level gains from refined suprema ``bounds``."""
+    r = Q_M + gain_norm(Kp, Kd) * e_max
+    b = bounds
+    book = sliding_gains(b, Q_M, Kp, Kd, e_max).book
+    aL, Lh = b.alpha_radius.refined, b.estimate_norm.refined
+    weighted = weighted_gain(aL, Lh, r, b.inv_phi_weighted.refined) if aL < 1.0 else np.inf
+    torque = torque_gain(b.cond.refined, b.inertia_error.refined, r, b.phi.refined)
+    return DesignGains(r, book, weighted, torque, Lh * book, np.sqrt(Lh) * weighted)

@@ -105,6 +105,7 @@ def merge_extremes(out, n_chunks: int, k: int = 5) -> Extremes:
         with np.load(_chunk_path(Path(out), index)) as z:
             ext.n += len(z["alpha"])
             ext.n_fail += int(np.count_nonzero(z["alpha"] >= 1.0))
+            ext.n_sym_fail += int(np.count_nonzero(z["sym_deficit"] >= 0.0))
             for name in QUANTITIES:
                 vals = np.concatenate([ext.values.get(name, []), np.sort(z[name])[::-1][:k]])
                 pts = np.concatenate([ext.points.get(name, np.empty((0, z[f"top_{name}_x"].shape[1]))),

@@ -1,4 +1,6 @@
-"""Per-sample model-error terms of Lemma 3: alpha (3.75), Phi (3.76), ||Lambda^-1||, ||Lambda||.
+"""Per-sample model-error terms of Lemma 3 (alpha (3.75), Phi (3.76), ||Lambda^-1||, ||Lambda||)
+and of the two designs beyond it (docs/lemma3.md): the Lambda_hat-weighted sliding term and the
+torque-level robust term.
 
 All norms are spectral (induced 2-) norms for matrices and Euclidean norms for vectors, as in
 Spong, Hutchinson, Vidyasagar, *Robot Modeling and Control*, (8.72)-(8.74), the book [34]
@@ -31,6 +33,15 @@ class ModelErrorTerms:
     alpha_radius : spectral radius of I - Lambda^-1 Lambda_hat, ``max |1 - eig(Lambda_hat,
         Lambda)|``; equals its norm in the Lambda-weighted norm ``||x||_Lambda = ||Lambda^1/2 x||``
         and is ``<= alpha``. It shows how much of alpha is due to the Euclidean norm of (3.75).
+        It is also the norm of I - Lambda^-1 Lambda_hat in the *estimate's* weighted norm
+        ``||Lambda_hat^1/2 x||`` (docs/lemma3.md), which the weighted design uses.
+    cond : condition number lambda_max(Lambda) / lambda_min(Lambda) of the torque-level gain
+    inertia_error : ||Lambda_hat - Lambda||, kg m^2
+    sym_deficit : ``-lambda_min(sym(Lambda^-1 Lambda_hat))``; ``>= 0`` where the Euclidean
+        relaxation "sym(Lambda^-1 Lambda_hat) > 0" fails, so no gain of (3.72) gives dV/dt < 0
+    estimate_norm : ||Lambda_hat||, kg m^2
+    inv_phi_weighted : ``||Lambda_hat^1/2 Lambda^-1 (Gamma_hat - Gamma)||``, the Gamma term of
+        the weighted design's gain, rad/s^2 (kg m^2)^1/2
     """
 
     alpha: np.ndarray
@@ -39,6 +50,11 @@ class ModelErrorTerms:
     inertia_norm: np.ndarray
     inv_phi: np.ndarray
     alpha_radius: np.ndarray
+    cond: np.ndarray
+    inertia_error: np.ndarray
+    sym_deficit: np.ndarray
+    estimate_norm: np.ndarray
+    inv_phi_weighted: np.ndarray
 
 
 def error_terms(Lambda, Gamma, Lambda_hat, Gamma_hat) -> ModelErrorTerms:
@@ -55,13 +71,17 @@ def error_terms(Lambda, Gamma, Lambda_hat, Gamma_hat) -> ModelErrorTerms:
     dGamma = Gamma_hat - Gamma
     X = np.linalg.solve(Lambda, np.concatenate([Lambda_hat, dGamma[:, :, None]], axis=2))
     n = Lambda.shape[1]
-    A = np.eye(n) - X[:, :, :n]  # I - Lambda^-1 Lambda_hat
-    alpha = np.linalg.svd(A, compute_uv=False)[:, 0]
+    LinvLh, b = X[:, :, :n], X[:, :, n]  # Lambda^-1 Lambda_hat, Lambda^-1 (Gamma_hat - Gamma)
+    alpha = np.linalg.svd(np.eye(n) - LinvLh, compute_uv=False)[:, 0]
     Linv = np.linalg.inv(np.linalg.cholesky(Lambda))  # Lambda = L L^T
     gen = np.linalg.eigvalsh(Linv @ Lambda_hat @ np.swapaxes(Linv, 1, 2))  # eig(Lambda_hat, Lambda)
     radius = np.maximum(np.abs(1.0 - gen[:, 0]), np.abs(1.0 - gen[:, -1]))
+    sym = np.linalg.eigvalsh(0.5 * (LinvLh + np.swapaxes(LinvLh, 1, 2)))[:, 0]
+    est_eig = np.linalg.eigvalsh(Lambda_hat)[:, -1]
+    dL = np.abs(np.linalg.eigvalsh(Lambda_hat - Lambda)).max(axis=1)
+    weighted = np.sqrt(np.maximum(np.einsum("bi,bij,bj->b", b, Lambda_hat, b), 0.0))
     return ModelErrorTerms(alpha, np.linalg.norm(dGamma, axis=1), 1.0 / eig[:, 0], eig[:, -1],
-                           np.linalg.norm(X[:, :, n], axis=1), radius)
+                           np.linalg.norm(b, axis=1), radius, eig[:, -1] / eig[:, 0], dL, -sym, est_eig, weighted)
 
 
 def model_error_terms(true_arm: Arm, estimated, q, v) -> ModelErrorTerms:

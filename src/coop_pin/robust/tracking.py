@@ -4,7 +4,9 @@ The true arm's joint-space dynamics (2.4), ``ddq = Lambda^-1 (tau - Gamma)`` (Pi
 on the true model), are integrated with classical RK4 at a fixed step
 (:func:`coop_pin.sim.integrators.rk4_step_second_order`); the torque is held over each step
 (zero-order hold, controller period = step). ``eta = mu - ddq`` (3.77) is recorded at the start
-of each step, from the ``ddq`` that is also the step's first RK4 stage.
+of each step, from the ``ddq`` that is also the step's first RK4 stage, and so is
+``dV/dt = 2 e^T Q e_dot`` with ``e_dot = (xi_tilde_dot, xi_dd^d - ddq)`` from the true
+acceleration: the Lyapunov rate the design's gain condition bounds, measured without it.
 """
 
 from __future__ import annotations
@@ -47,6 +49,8 @@ class TrackingRun:
     ----------
     t : (T,) s;  q, v : (T, n);  e_norm : (T,) ||(xi_tilde, xi_tilde_dot)||
     eta_norm : (T,) ||eta|| (3.77);  rho : (T,) sliding gain used;  tau : (T, n) N m
+    v_dot : (T,) dV/dt of ``V = e^T Q e`` from the true ddq;  e_P : (T,) ``e^T P e``
+    in_layer : (T,) bool, inside the boundary layer
     """
 
     t: np.ndarray
@@ -56,6 +60,9 @@ class TrackingRun:
     eta_norm: np.ndarray
     rho: np.ndarray
     tau: np.ndarray
+    v_dot: np.ndarray
+    e_P: np.ndarray
+    in_layer: np.ndarray
 
     def ultimate(self, after: float) -> float:
         """``max ||e(t)||`` for ``t >= after``: the observed ultimate bound."""
@@ -78,7 +85,7 @@ def simulate_tracking(true_arm: Arm, controller: RobustTracker, trajectory, dura
     qd, vd, _ = trajectory(0.0)
     q = np.array(qd if q0 is None else q0, dtype=float)
     v = np.array(vd if v0 is None else v0, dtype=float)
-    rec = {k: [] for k in ("t", "q", "v", "e_norm", "eta_norm", "rho", "tau")}
+    rec = {k: [] for k in ("t", "q", "v", "e_norm", "eta_norm", "rho", "tau", "v_dot", "e_P", "in_layer")}
     for k, t in enumerate(times):
         qd, vd, ad = trajectory(t)
         e = np.concatenate([qd - q, vd - v])
@@ -86,7 +93,10 @@ def simulate_tracking(true_arm: Arm, controller: RobustTracker, trajectory, dura
         tau = controller.torque(q, v, qd, vd, ad)
         ddq = _ddq(true_arm, q, v, tau)
         eta = mu - ddq  # (3.77)
-        for key, val in zip(rec, (t, q, v, np.linalg.norm(e), np.linalg.norm(eta), controller.gain(e), tau)):
+        v_dot = 2.0 * e @ controller.Q @ np.concatenate([e[len(q):], ad - ddq])
+        vals = (t, q, v, np.linalg.norm(e), np.linalg.norm(eta), controller.gain(e), tau, v_dot,
+                e @ controller.P @ e, controller.in_layer(q, e))
+        for key, val in zip(rec, vals):
             rec[key].append(val)
         if k < len(times) - 1:
             q, v = rk4_step_second_order(lambda x, y, tau=tau: _ddq(true_arm, x, y, tau), q, v, dt, ddq)
