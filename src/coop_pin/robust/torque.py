@@ -49,7 +49,8 @@ def _requirement(y, A, M, c, r):
     return num / den, grad_y
 
 
-def exact_gain(Lambda, Lambda_hat, dGamma, r: float, n_random: int = 4, seed: int = 0, maxiter: int = 200) -> np.ndarray:
+def exact_gain(Lambda, Lambda_hat, dGamma, r: float, n_random: int = 4, seed: int = 0,
+               maxiter: int = 200) -> np.ndarray:
     """The smallest ``rho'`` with ``z^T Lambda^-1 (rho' z/||z|| + d) >= 0`` for all z, ||v0|| <= r.
 
     Parameters
