@@ -53,3 +53,10 @@ def test_cli_bounds(tmp_path, capsys):
     assert main(["bounds", "xarm7", "--payload", "a:b", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("coop-pin bounds: error: --payload") and "'a:b'" in err and err.count("\n") == 1
+
+
+def test_cli_bounds_torque_design(tmp_path, capsys):
+    rc = main(["bounds", "panda", "--payload", "0:1", "--samples", "128", "--chunk", "64", "--design", "torque",
+               "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert rc == 0 and "torque-level rho'" in out and "smallest torque limit" in out

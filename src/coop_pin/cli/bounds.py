@@ -1,4 +1,4 @@
-"""``coop-pin bounds ROBOT``: Lemma 3's suprema and sliding gains from a resumable sweep."""
+"""``coop-pin bounds ROBOT``: Lemma 3's suprema and the gain of a robust design from a resumable sweep."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import numpy as np
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
 from coop_pin.robust.bounds import UncertainSet, sweep_bounds
-from coop_pin.robust.gain import sliding_gains
+from coop_pin.robust.designs import DESIGNS
+from coop_pin.robust.gain import design_gains, sliding_gains
 from coop_pin.robust.sweep import run_sweep
 from coop_pin.robust.uncertainty import DiagonalEstimate, nominal_estimate, payload_estimate
 
@@ -48,6 +49,8 @@ def register(sub) -> None:
     p.add_argument("--kp", type=float, default=100.0, help="K_P = kp I, 1/s^2")
     p.add_argument("--kd", type=float, default=20.0, help="K_D = kd I, 1/s")
     p.add_argument("--e-max", type=float, default=0.1, help="bound of ||(xi_tilde, xi_tilde_dot)|| for rho")
+    p.add_argument("--design", choices=DESIGNS, default="book",
+                   help="robust term whose gain is printed: book (3.72), weighted, torque (docs/lemma3.md)")
     p.add_argument("--out", required=True, help="directory for chunks and summary.json (resumes)")
     p.set_defaults(handler=cmd_bounds)
 
@@ -82,5 +85,22 @@ def cmd_bounds(args) -> int:
     g = sliding_gains(b, args.qdd_max, args.kp * np.eye(arm.nv), args.kd * np.eye(arm.nv), args.e_max)
     print(f"  rho book = {g.book:.5g} rad/s^2 (Q_M {args.qdd_max:g}, ||K|| {g.K_norm:.4g}, e_max {args.e_max:g});"
           f"  rho (3.79) = Phi = {g.thesis:.5g}")
+    if args.design != "book":
+        _print_design(args, arm, b)
     print(f"  results in {args.out}/summary.json")
     return 0
+
+
+def _print_design(args, arm: Arm, b) -> None:
+    """The weighted or torque-level gain, with the suprema it uses and against the torque limits."""
+    n = arm.nv
+    g = design_gains(b, args.qdd_max, args.kp * np.eye(n), args.kd * np.eye(n), args.e_max)
+    lim = float(np.min(arm.effort_limit))
+    if args.design == "torque":
+        print(f"  torque-level rho' = sqrt(cond) (Delta r + Phi) = {g.torque:.5g} N m  (cond {b.cond.refined:.4g}, "
+              f"Delta = ||Lambda_hat - Lambda|| {b.inertia_error.refined:.4g} kg m^2, r {g.r:.4g} rad/s^2, "
+              f"Phi {b.phi.refined:.4g} N m);  {g.torque / lim:.3g} x the smallest torque limit ({lim:g} N m)")
+    else:
+        print(f"  weighted rho_W = {g.weighted:.5g} (alpha_L {b.alpha_radius.refined:.4g}, needs < 1), robust torque "
+              f"<= {g.weighted_torque:.5g} N m = {g.weighted_torque / lim:.3g} x the smallest torque limit "
+              f"({lim:g} N m)")
