@@ -148,3 +148,22 @@ def payload_estimate(arm: Arm, payload_range=(0.0, 3.0), payload_com=(0.0, 0.0, 
     """Design 2: nominal model plus the mid-range payload ``mean(payload_range)`` at ``payload_com``."""
     mid = 0.5 * (float(payload_range[0]) + float(payload_range[1]))
     return ModelEstimate(perturbed(arm, payload_mass=mid, payload_com=payload_com), name=f"nominal+{mid:g}kg")
+
+
+@dataclass
+class FrozenEstimate(Estimate):
+    """PD with gravity compensation as an estimate: ``Lambda_hat = Lambda_arm(q_ref)`` (constant)
+    and ``Gamma_hat = g_arm(q)`` (gravity only), so (2.5) with (3.71) is
+    ``tau = Lambda(q_ref) (xi_dd^d + K e) + g(q)``: constant joint gains, feedforward, gravity."""
+
+    arm: Arm
+    q_ref: np.ndarray
+    name: str = "PD + gravity"
+
+    def inertia(self, q):
+        q = np.atleast_2d(q)
+        L0 = batch_inertia(self.arm, np.asarray(self.q_ref, dtype=float)[None])[0]
+        return np.broadcast_to(L0, (q.shape[0],) + L0.shape).copy()
+
+    def nonlinear(self, q, v):
+        return batch_nonlinear(self.arm, q, np.zeros_like(np.atleast_2d(q)))
