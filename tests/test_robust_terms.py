@@ -3,6 +3,7 @@
 import numpy as np
 import pinocchio as pin
 import pytest
+from scipy.linalg import sqrtm
 
 from coop_pin import InputError
 from coop_pin.model.arm import Arm
@@ -93,6 +94,13 @@ def test_terms_match_per_sample_formulas(panda):
         radius = np.abs(np.linalg.eigvals(np.eye(7) - Linv @ Lh)).max()
         assert t.alpha_radius[i] == pytest.approx(radius, rel=1e-7), "spectral radius of I - Lambda^-1 Lambda_hat"
         assert t.alpha_radius[i] <= t.alpha[i] * (1 + 1e-12), "spectral radius above the norm"
+        assert t.cond[i] == pytest.approx(np.linalg.cond(L), rel=1e-7), "cond(Lambda)"
+        assert t.inertia_error[i] == pytest.approx(np.linalg.norm(Lh - L, 2), rel=TOL), "||Lambda_hat - Lambda||"
+        S = Linv @ Lh
+        assert t.sym_deficit[i] == pytest.approx(-np.linalg.eigvalsh(S + S.T).min() / 2, rel=1e-7, abs=1e-12)
+        assert t.estimate_norm[i] == pytest.approx(np.linalg.norm(Lh, 2), rel=TOL), "||Lambda_hat||"
+        Lh_half = np.real(sqrtm(Lh))
+        assert t.inv_phi_weighted[i] == pytest.approx(np.linalg.norm(Lh_half @ Linv @ dG), rel=1e-7)
 
 
 def test_uniform_scaling_gives_the_scaling_error_in_the_weighted_norm(panda):
