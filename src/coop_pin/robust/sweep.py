@@ -33,7 +33,8 @@ def sweep_config(uset: UncertainSet, estimate, n_samples: int, seed: int, chunk:
             "payload_com": [float(c) for c in uset.payload_com], "link_error": float(uset.link_error),
             "link_seed": int(uset.seed), "velocity_fraction": float(uset.velocity_fraction),
             "estimate": est.name, "estimate_c": float(getattr(est, "c", 0.0)), "n_samples": int(n_samples),
-            "sobol_seed": int(seed), "chunk": int(chunk), "dim": uset.dim}
+            "sobol_seed": int(seed), "chunk": int(chunk), "dim": uset.dim,
+            "quantities": list(QUANTITIES)}  # the arrays a chunk file holds: older sweeps are refused
 
 
 def _check_manifest(out: Path, config: dict) -> None:
