@@ -34,7 +34,8 @@ def sweep_config(uset: UncertainSet, estimate, n_samples: int, seed: int, chunk:
             "payload_com": [float(c) for c in uset.payload_com], "link_error": float(uset.link_error),
             "link_seed": int(uset.seed), "velocity_fraction": float(uset.velocity_fraction),
             "estimate": est.name, "estimate_c": float(getattr(est, "c", 0.0)), "n_samples": int(n_samples),
-            "sobol_seed": int(seed), "chunk": int(chunk), "dim": uset.dim}
+            "sobol_seed": int(seed), "chunk": int(chunk), "dim": uset.dim,
+            "quantities": list(QUANTITIES)}  # the arrays a chunk file holds: older sweeps are refused
 
 
 def _check_manifest(out: Path, config: dict) -> None:
@@ -103,6 +104,7 @@ def merge_extremes(out, n_chunks: int, k: int = 5) -> Extremes:
         with np.load(_chunk_path(Path(out), index)) as z:
             ext.n += len(z["alpha"])
             ext.n_fail += int(np.count_nonzero(z["alpha"] >= 1.0))
+            ext.n_sym_fail += int(np.count_nonzero(z["sym_deficit"] >= 0.0))
             for name in QUANTITIES:
                 vals = np.concatenate([ext.values.get(name, []), np.sort(z[name])[::-1][:k]])
                 pts = np.concatenate([ext.points.get(name, np.empty((0, z[f"top_{name}_x"].shape[1]))),
