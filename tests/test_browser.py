@@ -1,9 +1,12 @@
 """An exported HTML playback opened in a real browser (headless Chromium, software GL).
 
-Checks what a user sees: the page renders both arms and the object (the screenshot differs
-from the same page with an empty scene, and robot-white pixels appear on both sides), and
-the browser's own meshcat animator holds one keyframe per recorded sample and, sought to its
-end, puts every animated node on its last keyframe.
+Checks what a user sees: the page renders the scene (the screenshot differs from the same
+page with an empty scene); in the dual-Panda, dual-Baxter and three-arm scenes, each arm and
+the object, shown alone (the page hides the other nodes), changes pixels of the bare sky, and
+none at the image border (the camera frames the whole scene; judged from the
+rendered pixels, not from the camera the code computed); the legend is on the page; and the
+browser's own meshcat animator holds one keyframe per recorded sample and, sought to its end,
+puts every animated node on its last keyframe.
 
 One Chromium process is driven over the DevTools protocol (``--remote-debugging-pipe``): the
 test waits for the page's own "scene loaded" flag instead of guessing a time budget, and
@@ -31,14 +34,31 @@ import pytest
 
 from coop_pin import load_scenario
 from coop_pin.viz import OfflineWindow, export_html, kinematic_trajectory
-from coop_pin.viz import playback as pb
+from coop_pin.viz.framing import aim_camera
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 SIZE = (640, 480)
 STEP_TIMEOUT_S = 180   # one page load takes 5-20 s; the margin is for a heavily shared machine
 CHANGED = 40           # a pixel "changed" when a channel differs by more than this (0-255)
 MIN_CHANGED = 0.03     # fraction of changed pixels scene vs. empty scene
-WHITE_MIN = 0.004      # fraction of robot-white pixels required in each image half
+MIN_PIXELS = 150       # changed pixels each arm and the object must cover
+BORDER_PX = 2          # no changed pixel in this band along the image edges: nothing cut off
+SCENES = ["dual_panda_beam", "dual_baxter_box", "tri_hetero_plate"]
+LEGEND = """(function () {
+  var legend = document.getElementById("coop-pin-legend");
+  return legend ? legend.innerText : null;
+})()"""
+SHOW_ONLY = """(function (parts, shown) {
+  var legend = document.getElementById("coop-pin-legend");
+  if (legend) { legend.style.display = "none"; }
+  viewer.set_property(["Axes"], "visible", false);
+  viewer.set_property(["meshcat", "floor"], "visible", false);
+  parts.forEach(function (p) { viewer.set_property(["meshcat", "coop_pin", p], "visible", p === shown); });
+  viewer.set_dirty();
+  return new Promise(function (done) {
+    requestAnimationFrame(function () { requestAnimationFrame(function () { done(true); }); });
+  });
+})(%s, %s)"""
 CONTROLS_BAR = 24      # px: meshcat's "Open Controls" bar (white text) is cut off before analysis
 LOADED = """new Promise(function (done) {
   if (window.meshcatSceneLoaded) { done(true); return; }
@@ -152,49 +172,83 @@ def chromium() -> str:
     return exe
 
 
+
+
+def isolate(browser: Browser, parts: list[str], shown: str | None) -> np.ndarray:
+    """Screenshot with only node ``coop_pin/<shown>`` of ``parts`` visible (None: none), no grid, triad or legend."""
+    browser.evaluate(SHOW_ONLY % (json.dumps(parts), json.dumps(shown)))
+    return browser.screenshot()
+
+
 @pytest.fixture(scope="module")
-def seen(chromium, tmp_path_factory):
-    """Export a dual-Panda lift (5 samples) and an empty scene with the same camera; look at both."""
-    system = load_scenario(ROBOTS / "dual_panda_beam.toml")
-    poses = [system.object_pose0 * pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.1 * s])) for s in np.linspace(0, 1, 5)]
-    traj = kinematic_trajectory(system, poses, dt=0.1)
+def shots(chromium, tmp_path_factory):
+    """Each scene exported and shot whole, bare (sky only) and with one part at a time; an empty page too."""
     tmp = tmp_path_factory.mktemp("browser")
-    scene = export_html(system, traj, tmp / "scene.html", speed=1.0)
-    window = OfflineWindow()
-    pb._aim_camera(meshcat.Visualizer(window=window), system)  # same camera, nothing in the scene
-    empty = tmp / "empty.html"
-    empty.write_text(window.get_scene(), encoding="utf-8")
     browser = Browser(chromium, tmp / "profile")
+    out = {}
     try:
-        browser.open(scene.path)
-        shot = browser.screenshot()
-        probe = browser.evaluate(PROBE)
+        for name in SCENES:
+            system = load_scenario(ROBOTS / f"{name}.toml")
+            samples = 5 if name == "dual_panda_beam" else 2
+            poses = [system.object_pose0 * pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.1 * s]))
+                     for s in np.linspace(0, 1, samples)]
+            traj = kinematic_trajectory(system, poses, dt=0.1)
+            export = export_html(system, traj, tmp / f"{name}.html")
+            browser.open(export.path)
+            shot = browser.screenshot()
+            probe, legend = browser.evaluate(PROBE), browser.evaluate(LEGEND)
+            parts = [f"arm{i}" for i in range(system.N)] + ["object"]
+            bare = isolate(browser, parts, None)
+            alone = {part: isolate(browser, parts, part) for part in parts}
+            out[name] = {"shot": shot, "bare": bare, "alone": alone, "probe": probe, "legend": legend,
+                         "traj": traj, "view": export.view}
+        window = OfflineWindow()
+        aim_camera(meshcat.Visualizer(window=window), out["dual_panda_beam"]["view"])
+        window.orbit_target = out["dual_panda_beam"]["view"].target
+        empty = tmp / "empty.html"
+        empty.write_text(window.get_scene(), encoding="utf-8")
         browser.open(empty)
-        blank = browser.screenshot()
+        out["empty"] = browser.screenshot()
     finally:
         browser.close()
-    return {"shot": shot, "blank": blank, "probe": probe, "traj": traj}
+    if os.environ.get("COOP_PIN_SHOTS"):   # to look at them: COOP_PIN_SHOTS=/some/folder pytest tests/test_browser.py
+        from PIL import Image
+        for name in SCENES:
+            Image.fromarray(out[name]["shot"].astype(np.uint8)).save(Path(os.environ["COOP_PIN_SHOTS"]) / f"{name}.png")
+    return out
 
 
-def white_fraction(img: np.ndarray) -> float:
-    """Share of light grey pixels (the Panda's links); meshcat's background is a blue gradient."""
-    r, g, b = img[..., 0], img[..., 1], img[..., 2]
-    return float(np.mean((np.minimum(r, g) > 170) & (np.abs(r - b) < 30) & (np.abs(r - g) < 30)))
+def changed(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Mask of pixels where some channel differs by more than CHANGED."""
+    return np.abs(a - b).max(axis=2) > CHANGED
 
 
-def test_browser_shows_both_arms_and_the_object(seen):
-    shot, blank = seen["shot"], seen["blank"]
+def test_browser_renders_the_scene(shots):
+    shot, blank = shots["dual_panda_beam"]["shot"], shots["empty"]
     assert shot.shape == blank.shape == (SIZE[1] - CONTROLS_BAR, SIZE[0], 3)
-    changed = float(np.mean(np.abs(shot - blank).max(axis=2) > CHANGED))
-    assert changed > MIN_CHANGED, f"only {changed:.1%} of pixels differ from an empty scene: nothing rendered?"
-    half = SIZE[0] // 2
-    for name, part in (("left", shot[:, :half]), ("right", shot[:, half:])):
-        assert white_fraction(part) > WHITE_MIN, f"no robot-white pixels in the {name} half: an arm is missing"
-    assert white_fraction(blank) < WHITE_MIN / 10, "the empty scene should have no robot-white pixels"
+    share = float(np.mean(changed(shot, blank)))
+    assert share > MIN_CHANGED, f"only {share:.1%} of pixels differ from an empty scene: nothing rendered?"
 
 
-def test_browser_animation_has_one_keyframe_per_sample(seen):
-    probe, traj = seen["probe"], seen["traj"]
+@pytest.mark.parametrize("name", SCENES)
+def test_browser_frames_every_arm_and_the_object(shots, name):
+    bare = shots[name]["bare"]
+    border = np.ones(bare.shape[:2], dtype=bool)
+    border[BORDER_PX:-BORDER_PX, BORDER_PX:-BORDER_PX] = False
+    for part, img in shots[name]["alone"].items():
+        mask = changed(img, bare)
+        assert mask.sum() >= MIN_PIXELS, f"{name}: {part} covers {mask.sum()} pixels: not in view"
+        assert not (mask & border).any(), f"{name}: {part} reaches the image border: cut off"
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_browser_page_has_a_legend(shots, name):
+    legend = shots[name]["legend"]
+    assert legend is not None and "object" in legend and name in legend, f"legend: {legend!r}"
+
+
+def test_browser_animation_has_one_keyframe_per_sample(shots):
+    probe, traj = shots["dual_panda_beam"]["probe"], shots["dual_panda_beam"]["traj"]
     assert probe["keys"] == [len(traj.t)], f"keyframes per track {probe['keys']}, expected {len(traj.t)}"
     assert probe["actions"] >= 2 * 11 + 1, "every arm mesh and the object must be animated"
     assert probe["duration"] == pytest.approx(traj.t[-1] - traj.t[0])

@@ -22,6 +22,8 @@ from coop_pin.dynamics.system import CooperativeSystem
 from coop_pin.model.errors import InputError
 from coop_pin.model.files import atomic_write
 from coop_pin.sim.integrators import check_dt
+from coop_pin.viz.framing import Bounds, CameraView, aim_camera, draw_floor, frame_bounds, scene_bounds
+from coop_pin.viz.legend import legend_html
 from coop_pin.viz.scene import SceneStyle, SystemScene
 from coop_pin.viz.server import visualizer
 from coop_pin.viz.window import OfflineWindow
@@ -117,23 +119,47 @@ class HtmlExport:
     frames : int          keyframes in the animation (one per sample)
     duration_s : float    playback duration, s (simulated duration / speed)
     size_bytes : int
+    view : CameraView     where the page's camera starts and what it orbits about (world, m)
     """
 
     path: Path
     frames: int
     duration_s: float
     size_bytes: int
+    view: CameraView
 
 
 def build_scene(system: CooperativeSystem, vis: meshcat.Visualizer, playback: Playback,
-                style: SceneStyle = SceneStyle()) -> SystemScene:
-    """A :class:`SystemScene` with the playback's ghosts, showing its first sample, camera set."""
+                style: SceneStyle = SceneStyle()) -> tuple[SystemScene, CameraView]:
+    """A :class:`SystemScene` with the playback's ghosts, showing its first sample, framed.
+
+    The camera frames the bounding box of the whole playback (:func:`playback_bounds`), and
+    the floor grid lies at its lowest point.
+
+    Returns
+    -------
+    (SystemScene, CameraView)
+        The scene and where its camera was put (world frame, m).
+    """
     scene = SystemScene(system, vis, style=style)
     for name, ghost in playback.ghosts.items():
         scene.add_setpoint(name, ghost.box)
     scene.display(**playback.state(system, 0))
-    _aim_camera(vis, system)
-    return scene
+    bounds = playback_bounds(system, scene, playback)
+    view = frame_bounds(bounds)
+    aim_camera(vis, view)
+    draw_floor(vis, bounds)
+    return scene, view
+
+
+def playback_bounds(system: CooperativeSystem, scene: SystemScene, playback: Playback, samples: int = 11) -> Bounds:
+    """World bounding box of the drawn meshes at ``samples`` evenly spaced samples and of the object
+    box (and ghost boxes) at every sample, m."""
+    ks = np.unique(np.linspace(0, len(playback) - 1, min(samples, len(playback))).round().astype(int))
+    qs = [playback.state(system, k)["q"] for k in ks]
+    poses = [pin.XYZQUATToSE3(p) for p in playback.object_pose]
+    poses += [pin.XYZQUATToSE3(p) for g in playback.ghosts.values() if g.box is not None for p in g.poses]
+    return scene_bounds(system, scene.geometry, qs, poses)
 
 
 def export_html(system: CooperativeSystem, traj, path, speed: float = 1.0, internal=None, ghosts=None,
@@ -141,7 +167,9 @@ def export_html(system: CooperativeSystem, traj, path, speed: float = 1.0, inter
     """Write a self-contained HTML animation of ``traj`` (no server; opens offline).
 
     One keyframe per sample at time ``(t_k - t_0) / speed``; the page autoplays once and
-    stays on the last sample. The file is written atomically (temporary file, ``os.replace``).
+    stays on the last sample. The camera frames the whole playback and orbits about its
+    centre; a legend names the object, the arrow colours (with their scale) and the ghosts.
+    The file is written atomically (temporary file, ``os.replace``).
     A two-Panda scene is about 30 MB (the meshes are inlined).
 
     Parameters
@@ -160,8 +188,12 @@ def export_html(system: CooperativeSystem, traj, path, speed: float = 1.0, inter
     """
     speed = _check_speed(speed)
     playback = Playback.of(system, traj, internal, ghosts)
-    vis = meshcat.Visualizer(window=OfflineWindow(title=f"coop_pin: {system.name}"))
-    scene = build_scene(system, vis, playback, style)
+    window = OfflineWindow(title=f"coop_pin: {system.name}")
+    vis = meshcat.Visualizer(window=window)
+    scene, view = build_scene(system, vis, playback, style)
+    window.orbit_target = view.target
+    window.overlay = legend_html(style, system.name, wrenches=playback.wrenches is not None,
+                                 internal=playback.internal is not None, ghosts=bool(playback.ghosts))
     fps, frames = _keyframe_times(playback.t, speed)
     animation = Animation(default_framerate=fps)
     for k, frame in enumerate(frames):
@@ -172,7 +204,7 @@ def export_html(system: CooperativeSystem, traj, path, speed: float = 1.0, inter
     html = vis.static_html()
     path = atomic_write(path, lambda f: f.write(html), binary=False, shared=True)
     duration = float(frames[-1] / fps)
-    return HtmlExport(path, len(frames), duration, path.stat().st_size)
+    return HtmlExport(path, len(frames), duration, path.stat().st_size, view)
 
 
 def play_live(system: CooperativeSystem, traj, vis: meshcat.Visualizer | None = None, speed: float = 1.0,
@@ -200,7 +232,7 @@ def play_live(system: CooperativeSystem, traj, vis: meshcat.Visualizer | None = 
     playback = Playback.of(system, traj, internal, ghosts)
     shown = 0
     with visualizer(vis) as v:
-        scene = build_scene(system, v, playback, style)
+        scene, _ = build_scene(system, v, playback, style)
         while on_ready is None or on_ready(scene):
             shown += _replay(system, scene, playback, speed, rate_hz)
             if on_ready is None:
@@ -285,20 +317,3 @@ def _keyframe_times(t: np.ndarray, speed: float) -> tuple[float, np.ndarray]:
     """``(fps, frames)``: frame numbers ``(t_k - t_0) / dt`` with dt the median step, fps = speed / dt."""
     dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
     return speed / dt, (t - t[0]) / dt
-
-
-def _aim_camera(vis: meshcat.Visualizer, system: CooperativeSystem) -> None:
-    """Look at the arms and object from the front-right, above.
-
-    meshcat 0.3.2 orbits its camera about the origin of ``/Cameras/default``: that node is
-    moved to the scene centre, and the camera offset is given in its y-up frame.
-    """
-    points = [arm.base.translation for arm in system.arms]
-    if system.object_pose0 is not None:
-        points.append(system.object_pose0.translation)
-    points = np.array(points)
-    centre = points.mean(axis=0)
-    radius = max(0.8, float(np.ptp(points, axis=0).max()))
-    vis["/Cameras/default"].set_transform(pin.SE3(np.eye(3), centre).homogeneous)
-    x, y, z = radius * np.array([0.75, -0.55, 0.45])
-    vis["/Cameras/default/rotated/<object>"].set_property("position", [float(x), float(z), float(-y)])

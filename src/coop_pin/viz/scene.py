@@ -7,7 +7,7 @@ Node tree (under ``/meshcat/<root>``, all placements in the world frame, z up)::
     object                        box of ``system.object.box`` at ``wMo``
     wrenches/arm<i>/total         force part of h_i (on EE i, at the EE origin, world axes)
     wrenches/arm<i>/internal      force part of h_i^int, when given (3.10)
-    setpoints/<name>              ghost frame (triad + translucent box) at a desired pose
+    setpoints/<name>              ghost frame at a desired pose: triad, box outline and a faint fill
 
 Drawing goes either to a live Visualizer or, through :meth:`SystemScene.record`, into one
 keyframe of a ``meshcat.animation.Animation``.
@@ -47,7 +47,7 @@ class SceneStyle:
     total_color: int = 0xE67E22
     internal_color: int = 0x8E44AD
     ghost_color: int = 0x27AE60
-    ghost_opacity: float = 0.3
+    ghost_opacity: float = 0.15
     force_scale: float = 0.02
     arrow_radius: float = 0.01
 
@@ -63,6 +63,11 @@ class SystemScene:
     root : str
         Name of the scene's node under ``/meshcat``.
     style : SceneStyle
+
+    Attributes
+    ----------
+    geometry : list of pinocchio.GeometryModel
+        What each arm draws (:func:`scene_geometry`).
     """
 
     def __init__(self, system: CooperativeSystem, vis: meshcat.Visualizer, root: str = "coop_pin",
@@ -71,7 +76,8 @@ class SystemScene:
         self._live = vis  # where objects are created; _vis is where placements go
         self._vis = vis
         self._arm_viz = []
-        for i, (arm, geom) in enumerate(zip(system.arms, scene_geometry(system))):
+        self.geometry = scene_geometry(system)
+        for i, (arm, geom) in enumerate(zip(system.arms, self.geometry)):
             viz = MeshcatVisualizer(arm.model, None, geom)
             viz.initViewer(viewer=vis)
             viz.loadViewerModel(rootNodeName=f"{root}/arm{i}")
@@ -87,13 +93,19 @@ class SystemScene:
         return self._live
 
     def add_setpoint(self, name: str, box=None) -> None:
-        """Create ghost ``setpoints/<name>``: a triad, plus a translucent box of size ``box`` (m)."""
+        """Create ghost ``setpoints/<name>``: a triad, plus, for a ``box`` (m), its 12 edges and a faint fill.
+
+        The outline keeps the ghost distinct from the solid object when the two overlap.
+        """
         node = self._live[f"{self.root}/setpoints/{name}"]
         node["triad"].set_object(mg.triad(0.15))
         if box is not None:
+            box = np.asarray(box, dtype=float)
             material = mg.MeshLambertMaterial(color=self.style.ghost_color, transparent=True,
                                               opacity=self.style.ghost_opacity)
-            node["ghost"].set_object(mg.Box(np.asarray(box, dtype=float)), material)
+            node["ghost"].set_object(mg.Box(box), material)
+            node["outline"].set_object(mg.LineSegments(mg.PointsGeometry(box_edges(box).T),
+                                                       mg.LineBasicMaterial(color=self.style.ghost_color)))
         self._setpoints.append(name)
 
     def display(self, q, object_pose: pin.SE3 | None = None, wrenches=None, internal=None, setpoints=None):
@@ -217,6 +229,14 @@ def scene_geometry(system: CooperativeSystem) -> list[pin.GeometryModel]:
             kept.addGeometryObject(g)
         out.append(kept)
     return out
+
+
+def box_edges(size) -> np.ndarray:
+    """The 12 edges of a box of ``size`` (3,) m centred at the origin: 24 end points, shape (24, 3)."""
+    half = 0.5 * np.asarray(size, dtype=float)
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+    pairs = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
+    return np.array([corners[k] for pair in pairs for k in pair])
 
 
 def _world_fixed(model: pin.GeometryModel) -> dict[tuple[str, str], pin.SE3]:

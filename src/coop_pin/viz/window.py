@@ -10,8 +10,9 @@ One deliberate difference from meshcat's own ``static_html()``: the commands run
 the other, animations last. meshcat's page fires them all at once, so an animation can bind
 to a node's placeholder before ``set_object`` replaces it, and those meshes then never move
 (seen with the Panda meshes: part of an arm frozen while the rest plays). When every command
-has run, the page sets ``window.meshcatSceneLoaded = true`` and dispatches a
-``meshcat-scene-loaded`` event on ``window``.
+has run, the page points the orbit controls at :attr:`OfflineWindow.orbit_target` (when set),
+sets ``window.meshcatSceneLoaded = true`` and dispatches a ``meshcat-scene-loaded`` event on
+``window``. :attr:`OfflineWindow.overlay` is HTML laid over the scene (the legend).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ HTML_TEMPLATE = """<!DOCTYPE html>
     <body>
         <div id="meshcat-pane">
         </div>
+        {overlay}
         <script>
             {mainminjs}
         </script>
@@ -43,6 +45,7 @@ HTML_TEMPLATE = """<!DOCTYPE html>
                     const response = await fetch(url);
                     viewer.handle_command_bytearray(new Uint8Array(await response.arrayBuffer()));
                 }}
+                {after_load}
                 window.meshcatSceneLoaded = true;
                 window.dispatchEvent(new Event("meshcat-scene-loaded"));
             }})();
@@ -68,6 +71,14 @@ class OfflineWindow:
     ----------
     title : str
         ``<title>`` of the exported page.
+
+    Attributes
+    ----------
+    orbit_target : array_like, shape (3,), optional
+        World point (z up, m) the page's orbit controls turn about and look at; meshcat's
+        default is the origin.
+    overlay : str
+        HTML placed over the scene (a legend); empty by default.
     """
 
     server_proc = None
@@ -75,6 +86,8 @@ class OfflineWindow:
     def __init__(self, title: str = "coop_pin"):
         self.title = title
         self.tree = SceneTree()
+        self.orbit_target = None
+        self.overlay = ""
 
     def send(self, command) -> None:
         """Apply one meshcat command (an object with ``lower()``) to the scene tree."""
@@ -117,7 +130,15 @@ class OfflineWindow:
                                for b in blobs)
         with open(f"{VIEWER_ROOT}/main.min.js", encoding="utf-8") as f:
             mainminjs = f.read()
-        return HTML_TEMPLATE.format(title=self.title, mainminjs=mainminjs, commands=commands)
+        return HTML_TEMPLATE.format(title=self.title, mainminjs=mainminjs, commands=commands, overlay=self.overlay,
+                                    after_load=self._orbit_script())
+
+    def _orbit_script(self) -> str:
+        """JavaScript that moves the orbit target; the controls work in the camera's y-up frame."""
+        if self.orbit_target is None:
+            return ""
+        x, y, z = (float(v) for v in self.orbit_target)
+        return f"viewer.controls.target.set({x!r}, {z!r}, {-y!r}); viewer.controls.update(); viewer.set_dirty();"
 
     def get_image(self):
         """Not available: it needs a browser connected to a meshcat server (raises NotImplementedError)."""
