@@ -1,9 +1,14 @@
-"""Every notebook in notebooks/ runs top to bottom, headless, without error.
+"""Every notebook in notebooks/ runs top to bottom, headless, without error, and shows its figures.
 
 Notebooks assert their own checks in code cells, so an executed notebook is a passed check.
-They run with notebooks/ as working directory; display is static HTML only (no server).
+They run with notebooks/ as working directory (through ``docs/render_notebooks.py``, the script
+that renders them to HTML for docs/), display static HTML only (no server), and must draw their
+figures inline: each executed notebook holds the number of PNG outputs listed in FIGURES (a
+notebook that selects a non-inline backend such as Agg shows none). One small notebook is also
+rendered to HTML, into tmp_path.
 """
 
+import importlib.util
 from pathlib import Path
 
 import pytest
@@ -11,13 +16,38 @@ import pytest
 nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
 
-NOTEBOOKS = sorted((Path(__file__).parents[1] / "notebooks").glob("*.ipynb"))
+ROOT = Path(__file__).parents[1]
+NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
+FIGURES = {   # the figures each notebook is meant to draw, by reading its plotting cells
+    "00_quickstart": 1,                        # beam height and EE forces
+    "02_gauss_vs_dae": 4,                      # agreement, drift, timing, benchmark curves
+    "03_cooperative_control": 3,               # Theorem 4, Theorem 8, Example 8
+    "04_internal_wrenches_and_impedance": 2,   # identification push; Lemma 2 / Theorems 6-7
+    "05_lemma3_bounds": 4,                     # alpha histograms, eta vs rho, task-space bound, Theorem 7
+    "06_grasp_estimation": 7,                  # Figs. 4.8-4.12 redrawn, PE over time (3), SE(3) cascade
+}
+RENDERED = "00_quickstart"
 TIMEOUT_S = 300
 
 
+def render_module():
+    spec = importlib.util.spec_from_file_location("render_notebooks", ROOT / "docs" / "render_notebooks.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_every_notebook_has_a_figure_count():
+    assert sorted(FIGURES) == [p.stem for p in NOTEBOOKS]
+
+
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
-def test_notebook_runs(path):
-    nb = nbformat.read(path, as_version=4)
-    client = nbclient.NotebookClient(nb, timeout=TIMEOUT_S, kernel_name="python3",
-                                     resources={"metadata": {"path": str(path.parent)}})
-    client.execute()
+def test_notebook_runs_and_shows_its_figures(path, tmp_path):
+    render = render_module()
+    nb = render.execute(path, TIMEOUT_S)
+    shown = sum("image/png" in out.get("data", {}) for cell in nb.cells if cell.cell_type == "code"
+                for out in cell.get("outputs", []))
+    assert shown == FIGURES[path.stem], f"{path.name} shows {shown} figures, expected {FIGURES[path.stem]}"
+    if path.stem == RENDERED and importlib.util.find_spec("nbconvert") is not None:
+        html = render.write_html(nb, path.stem, tmp_path).read_text(encoding="utf-8")
+        assert html.count("data:image/png;base64,") == FIGURES[path.stem], "the page must embed every figure"
