@@ -9,6 +9,7 @@ rendered to HTML, into tmp_path.
 """
 
 import importlib.util
+import re
 from pathlib import Path
 
 import pytest
@@ -50,4 +51,5 @@ def test_notebook_runs_and_shows_its_figures(path, tmp_path):
     assert shown == FIGURES[path.stem], f"{path.name} shows {shown} figures, expected {FIGURES[path.stem]}"
     if path.stem == RENDERED and importlib.util.find_spec("nbconvert") is not None:
         html = render.write_html(nb, path.stem, tmp_path).read_text(encoding="utf-8")
-        assert html.count("data:image/png;base64,") == FIGURES[path.stem], "the page must embed every figure"
+        images = len(re.findall(r'<img[^>]*src="data:image/png;base64,', html))
+        assert images == FIGURES[path.stem], f"the page embeds {images} figures, expected {FIGURES[path.stem]}"

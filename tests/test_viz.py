@@ -126,18 +126,27 @@ def test_object_box_is_drawn_at_the_object_pose(panda):
     assert [box["width"], box["height"], box["depth"]] == list(panda.object.box)
 
 
-def test_baxter_shared_body_and_each_arm_are_drawn_exactly_once():
-    system = load_scenario(ROBOTS / "dual_baxter_box.toml")
+WHOLE_ROBOT_ARMS = {   # scenario -> (each arm's own moving wrist geometry, a shared body part)
+    "dual_baxter_box": (("left_wrist_0", "right_wrist_0"), "torso_0"),
+    "tiago_dual_box": (("arm_left_6_link_0", "arm_right_6_link_0"), "torso_lift_link_0"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(WHOLE_ROBOT_ARMS))
+def test_whole_robot_arms_draw_the_shared_body_and_each_arm_exactly_once(name):
+    """Baxter's and TIAGo's arm models each carry the whole robot: it must be drawn once."""
+    system = load_scenario(ROBOTS / f"{name}.toml")
+    wrists, shared = WHOLE_ROBOT_ARMS[name]
     models = [arm.visual_model() for arm in system.arms]
     everything = {g.name for m in models for g in m.geometryObjects}
     drawn = Counter(g.name for m in scene_geometry(system) for g in m.geometryObjects)
     assert set(drawn) == everything, f"missing: {everything - set(drawn)}"
     assert max(drawn.values()) == 1, f"drawn twice: {[n for n, c in drawn.items() if c > 1]}"
     kept = scene_geometry(system)
-    for side, model in zip(("left", "right"), kept):
+    for wrist, model in zip(wrists, kept):
         moving = {g.name for g in model.geometryObjects if g.parentJoint != 0}
-        assert f"{side}_wrist_0" in moving, f"baxter {side} arm must draw its own moving wrist"
-    assert "torso_0" in {g.name for g in kept[0].geometryObjects}, "the shared torso belongs to the first arm"
+        assert wrist in moving, f"{name}: each arm must draw its own moving wrist {wrist}"
+    assert shared in {g.name for g in kept[0].geometryObjects}, f"{name}: the shared body belongs to the first arm"
 
 
 def test_separate_robots_keep_all_their_geometry(panda):

@@ -1,0 +1,154 @@
+"""The benchmark tables of README.md and docs/*.md, generated from benchmarks/results/*.json.
+
+    python benchmarks/tables.py           # rewrite every table between its markers
+    python benchmarks/tables.py --check   # exit 1 if a document's table differs from its JSON
+
+A table sits in a document between ``<!-- table: NAME -->`` and ``<!-- end table -->``; NAME is a
+key of :data:`TABLES`. Nothing between the markers is written by hand: edit the JSON (by
+rerunning its benchmark) or the formatter here, then rerun this script.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+DOCUMENTS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+BLOCK = re.compile(r"(<!-- table: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- end table -->)", re.S)
+
+
+def _load(name: str) -> dict:
+    return json.loads((RESULTS / name).read_text(encoding="utf-8"))
+
+
+def _table(header: list[str], rows: list[list[str]], source: str, machine: str | None = None) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    note = f"From `{source}`" + (f"; {machine}" if machine else "") + "."
+    return "\n".join(lines) + "\n\n" + note + "\n"
+
+
+def _machine(m: dict) -> str:
+    parts = [m.get("cpu"), f"{m['cores']} cores" if "cores" in m else None,
+             *(f"{k} {m[k]}" for k in ("python", "numpy", "pinocchio") if k in m)]
+    return "machine: " + ", ".join(p for p in parts if p)
+
+
+def agreement_states() -> str:
+    d = _load("agreement.json")
+    rows = [[name, *(" / ".join(f"{s['states'][m][k]:.1e}" for k in ("wrenches", "ddq", "object_acceleration"))
+                     for m in ("kkt", "pinocchio"))] for name, s in d["scenarios"].items()]
+    return _table(["scenario", "kkt", "pinocchio"], rows, "benchmarks/results/agreement.json")
+
+
+def agreement_runs() -> str:
+    d = _load("agreement.json")
+    rows = []
+    for name, s in d["scenarios"].items():
+        for run in ("torque_driven", "passive"):
+            if run in s:
+                r = s[run]
+                rows.append([f"{name} ({run.replace('_', '-')})", *(f"{r[k]:.1e}" for k in (
+                    "max_dq_kkt", "max_dq_pinocchio", "residual_none", "residual_baumgarte", "residual_projection"))])
+    header = ["run", "max dq kkt (rad)", "max dq pinocchio (rad)", "residual, none", "residual, Baumgarte",
+              "residual, projection"]
+    return _table(header, rows, "benchmarks/results/agreement.json")
+
+
+def dynamics_timings() -> str:
+    d = _load("bench_dynamics.json")
+    rows = [[str(r["N"]), *(f"{r['us'][m]:.1f}" for m in ("gauss", "kkt", "pinocchio")),
+             f"{r['raw_constraintDynamics_us']:.1f}", f"{r['gauss/pinocchio']:.2f}", f"{r['gauss/kkt']:.2f}",
+             ", ".join(f"{r['check_regular_us'][m]:.0f}" for m in ("gauss", "kkt", "pinocchio"))]
+            for r in d["arms"]]
+    header = ["N arms", "gauss (us)", "kkt (us)", "pinocchio (us)", "of which constraintDynamics (us)",
+              "gauss / pinocchio", "gauss / kkt", "check_regular adds: gauss, kkt, pinocchio (us)"]
+    return _table(header, rows, "benchmarks/results/bench_dynamics.json", _machine(d["machine"]))
+
+
+def object_level() -> str:
+    d = _load("bench_dynamics.json")
+    rows = [[str(r["N"]), f"{r['solve_us']:.1f}", f"{r['rk4_step_us']:.1f}"] for r in d["object_level"]]
+    return _table(["N end effectors", "Gauss solve (us)", "RK4 step (us)"], rows,
+                  "benchmarks/results/bench_dynamics.json", _machine(d["machine"]))
+
+
+def closed_loop() -> str:
+    d = _load("closed_loop.json")
+    quantities = [("10 s of `lift` at 1 kHz, Pinocchio plant: wall (s)", "wall_pinocchio", ".2f"),
+                  ("same, CPU (s)", "cpu_pinocchio", ".2f"),
+                  ("10 s of `lift` at 1 kHz, Gauss (2.47) plant: wall (s)", "wall_gauss", ".2f"),
+                  ("per period: plant step, Pinocchio (us)", "plant_step_pinocchio", ".0f"),
+                  ("per period: plant step, Pinocchio with regularity check (us)", "plant_step_pinocchio_checked", ".0f"),
+                  ("per period: plant step, Gauss (us)", "plant_step_gauss", ".0f"),
+                  ("per period: both arm controllers (us)", "controllers", ".0f"),
+                  ("per period: coordinator (us)", "coordinator", ".0f")]
+    suffix = {"wall_pinocchio": "_s", "cpu_pinocchio": "_s", "wall_gauss": "_s"}
+    rows = [[label, format(d[f"{key}_median{suffix.get(key, '_us')}"], fmt), format(d[f"{key}_min{suffix.get(key, '_us')}"], fmt)]
+            for label, key, fmt in quantities]
+    return _table(["quantity", "median", "min"], rows, "benchmarks/results/closed_loop.json", f"machine: {d['machine']}")
+
+
+def openblas() -> str:
+    d = _load("openblas.json")
+    rows = [[name, f"{c['one_thread_us']:.1f}", f"{c['default_us']:.1f}", f"{c['default_over_one_thread']:.2f}"]
+            for name, c in d["cases"].items()]
+    return _table(["case", "1 thread (us)", "default threads (us)", "default / 1 thread"], rows,
+                  "benchmarks/results/openblas.json", _machine(d["machine"]))
+
+
+def performance_summary() -> str:
+    d, c, o = _load("bench_dynamics.json"), _load("closed_loop.json"), _load("openblas.json")
+    two = next(r for r in d["arms"] if r["N"] == 2)
+    gauss_call = o["cases"]["constrained_dynamics gauss, 2 Pandas"]
+    rows = [[f"`constrained_dynamics`, 2 Pandas: {m}", f"{two['us'][m]:.0f} us", "`benchmarks/bench_dynamics.py`"]
+            for m in ("gauss", "kkt", "pinocchio")]
+    rows.append(["10 s of `lift` at 1 kHz (closed loop, Pinocchio plant), wall", f"{c['wall_pinocchio_median_s']:.2f} s",
+                 "`benchmarks/bench_closed_loop.py`"])
+    rows.append(["gauss call with default OpenBLAS threads / one thread", f"{gauss_call['default_over_one_thread']:.1f}x",
+                 "`benchmarks/bench_openblas.py`"])
+    return _table(["quantity", "median", "command"], rows, "benchmarks/results/*.json", _machine(d["machine"]))
+
+
+TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,
+          "dynamics-timings": dynamics_timings, "object-level": object_level, "closed-loop": closed_loop,
+          "openblas": openblas, "performance-summary": performance_summary}
+
+
+def render(text: str, tables: dict[str, str]) -> str:
+    """``text`` with every marked table replaced by its generated version (unknown names left alone)."""
+    return BLOCK.sub(lambda m: m.group(1) + tables.get(m.group("name"), m.group("body")) + m.group(4), text)
+
+
+def generated() -> dict[str, str]:
+    """Every table, freshly formatted from the JSON files."""
+    return {name: make() for name, make in TABLES.items()}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description="Write the benchmark tables into README.md and docs/*.md.")
+    parser.add_argument("--check", action="store_true", help="only report documents whose tables are stale")
+    args = parser.parse_args(argv)
+    tables, stale = generated(), []
+    for doc in DOCUMENTS:
+        text = doc.read_text(encoding="utf-8")
+        new = render(text, tables)
+        if new != text:
+            stale.append(doc.relative_to(ROOT).as_posix())
+            if not args.check:
+                tmp = doc.with_suffix(doc.suffix + ".tmp")
+                tmp.write_text(new, encoding="utf-8")
+                os.replace(tmp, doc)
+    verb = "stale" if args.check else "rewritten"
+    print(f"{verb}: {', '.join(stale) or 'none'}")
+    return 1 if args.check and stale else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
