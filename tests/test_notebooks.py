@@ -10,6 +10,7 @@ rendered to HTML, into tmp_path.
 
 import importlib.util
 import re
+import sys
 from pathlib import Path
 
 import pytest
@@ -31,11 +32,15 @@ RENDERED = "00_quickstart"
 TIMEOUT_S = 300
 
 
-def render_module():
+@pytest.fixture(scope="module")
+def render():
+    """docs/render_notebooks.py as a module (registered, so its dataclass can resolve its annotations)."""
     spec = importlib.util.spec_from_file_location("render_notebooks", ROOT / "docs" / "render_notebooks.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
     spec.loader.exec_module(module)
-    return module
+    yield module
+    sys.modules.pop(spec.name, None)
 
 
 def test_every_notebook_has_a_figure_count():
@@ -43,8 +48,7 @@ def test_every_notebook_has_a_figure_count():
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
-def test_notebook_runs_and_shows_its_figures(path, tmp_path):
-    render = render_module()
+def test_notebook_runs_and_shows_its_figures(render, path, tmp_path):
     nb = render.execute(path, TIMEOUT_S)
     shown = sum("image/png" in out.get("data", {}) for cell in nb.cells if cell.cell_type == "code"
                 for out in cell.get("outputs", []))

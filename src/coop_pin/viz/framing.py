@@ -97,17 +97,19 @@ class CameraView:
     target: np.ndarray
 
 
-def frame_bounds(bounds: Bounds, fov_deg: float = MESHCAT_FOV_DEG, margin: float = 1.15) -> CameraView:
+def frame_bounds(bounds: Bounds, fov_deg: float = MESHCAT_FOV_DEG, aspect: float = 4 / 3,
+                 margin: float = 1.15) -> CameraView:
     """The nearest camera, looking at the box centre, whose view holds all 8 corners of ``bounds``.
 
     The view direction is the centre's own direction from the origin (so a viewer that looks
     at the origin, as meshcat's live viewer does, still has the centre in the middle), unless
     the centre is within ``radius / 4`` of the origin or within 30 deg of the vertical; then it
-    is :data:`DEFAULT_VIEW`. ``fov_deg`` is used both vertically and horizontally (right for a
-    window at least as wide as tall); ``margin`` widens the view to ``margin`` x the corners'.
-    With ``u`` the view direction (from the centre to the camera), ``r``, ``s`` the screen's
-    right and up, a corner ``p`` at offset ``(a, b, e)`` along ``(r, s, u)`` is in view at
-    distance ``d`` when ``max(|a|, |b|) <= (d - e) tan(fov / 2) / margin``.
+    is :data:`DEFAULT_VIEW`. ``fov_deg`` is the vertical field of view, ``aspect`` the smallest
+    width / height of the window to fill (the view fits any wider window); ``margin`` widens
+    the view to ``margin`` x the corners'. With ``u`` the view direction (from the centre to
+    the camera), ``r``, ``s`` the screen's right and up, a corner at offset ``(a, b, e)`` along
+    ``(r, s, u)`` is in view at distance ``d`` when ``|b| <= (d - e) tan(fov / 2) / margin`` and
+    ``|a| <= (d - e) aspect tan(fov / 2) / margin``.
     """
     c, R = bounds.centre, max(bounds.radius, 0.05)
     n = np.linalg.norm(c)
@@ -117,7 +119,8 @@ def frame_bounds(bounds: Bounds, fov_deg: float = MESHCAT_FOV_DEG, margin: float
     s = np.cross(r, -u)
     offsets = _box_corners(bounds.lower, bounds.upper, pin.SE3.Identity()) - c
     a, b, e = np.abs(offsets @ r), np.abs(offsets @ s), offsets @ u
-    distance = float(np.max(e + margin * np.maximum(a, b) / np.tan(np.radians(fov_deg) / 2)))
+    tan_v = np.tan(np.radians(fov_deg) / 2)
+    distance = float(np.max(e + margin * np.maximum(a / aspect, b) / tan_v))
     return CameraView(c + distance * u, c)
 
 
