@@ -1,7 +1,8 @@
 """Shared fixtures: registry arms and shipped scenarios, built once per session.
 
 OpenBLAS is pinned to one thread before numpy loads: the project's linear algebra is on
-6x6 and 7x7 blocks, where a multi-threaded OpenBLAS is 10-40x slower on a 2-core machine.
+6x6 and 7x7 blocks, where a multi-threaded OpenBLAS only adds overhead, and on a shared 2-core
+machine makes whole calls several times slower (benchmarks/bench_openblas.py).
 The setting reaches the notebook kernels too (they inherit the environment).
 """
 
