@@ -12,6 +12,15 @@ setpoint per arm.
 
 Everything uses the coordinator's *estimates* of the object inertia and of the grasps
 ``oMee_i``; with biased grasps (Example 8) the setpoints are those the arms would really get.
+Two ways to place the setpoints:
+
+- ``anchor=True`` (default): integrated from each arm's measured initial pose, so only the grasp
+  *positions* enter (through the motion and the load distribution), never the orientations;
+- ``anchor=False``: built from the estimates themselves, ``wMee_i^d = wMo^d oMee_i_hat`` (the
+  self-tuning scheme of Fig. 4.4), and :meth:`ObjectCoordinator.set_grasps` replaces the
+  estimates while the loop runs: the grasp matrix, the load distribution (4.13) and the desired
+  EE poses are rebuilt from them, so a biased estimate's internal wrench falls as it converges.
+
 World axes throughout; wrenches on the end effectors.
 """
 
@@ -25,6 +34,7 @@ import pinocchio as pin
 from coop_pin.control.signals import ArmSetpoint
 from coop_pin.control.tasks import ObjectSetpoint
 from coop_pin.model import checks as check
+from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_matrix, relative_constraint_matrix
 from coop_pin.model.system import RigidObject
 
@@ -89,16 +99,41 @@ class ObjectCoordinator:
         Load distribution (3.16); Moore-Penrose (3.25) by default.
     z : array_like, shape (6(N-1),), optional
         Internal wrench command in *object* axes (each 6-block rotated by wMo^d(t)); zero if None.
+    anchor : bool
+        Integrate the setpoints from the measured initial EE poses (True) or build them from the
+        grasp estimates (False; required by :meth:`set_grasps`).
     """
 
-    def __init__(self, task, obj: RigidObject, grasps, gravity, inverse: Callable | None = None, z=None):
+    def __init__(self, task, obj: RigidObject, grasps, gravity, inverse: Callable | None = None, z=None,
+                 anchor: bool = True):
         self.task, self.object, self.gravity, self.inverse = task, obj, np.asarray(gravity, float), inverse
-        self.o_r = np.array([g.translation for g in grasps])
-        self.N = len(self.o_r)
+        self.N, self.anchor = len(grasps), bool(anchor)
         self.z = None if z is None else check.array("z", z, (6 * (self.N - 1),))
-        self.offsets = self.o_R = None
-        self._pinv_o = _moore_penrose(grasp_matrix(self.o_r)) if inverse is None else None
+        self.offsets = None
+        self._use(grasps)
+
+    def _use(self, grasps) -> None:
+        """Grasp estimates ``oMee_i`` -> ``^o r_i`` (N, 3), ``oR_i`` (N, 3, 3), ``G_o^+`` and ``A^T z``."""
+        self.o_r = check.array("grasps", [g.translation for g in grasps], (self.N, 3))
+        self.o_R = None if self.anchor else np.array([g.rotation for g in grasps])
+        self._pinv_o = _moore_penrose(grasp_matrix(self.o_r)) if self.inverse is None else None
         self._h_int_o = None if self.z is None else internal_wrench_command(self.o_r, self.z)
+
+    def set_grasps(self, grasps) -> None:
+        """Use new grasp estimates ``oMee_i`` (list of N pinocchio.SE3) from the next call on.
+
+        Rebuilds ``G(^o r_hat)``, its Moore-Penrose inverse (3.28) for the load distribution
+        (4.13), the internal wrench command (3.84) and the setpoint poses ``wMo^d oMee_i_hat``.
+
+        Raises
+        ------
+        InputError
+            ``name="anchor"`` for an anchored coordinator (its setpoints come from the measured
+            initial poses, not from the estimates); ``name="grasps"`` for a wrong count.
+        """
+        if self.anchor:
+            raise InputError("anchor", True, "a coordinator made with anchor=False (setpoints from the estimates)")
+        self._use(grasps)
 
     @classmethod
     def from_system(cls, system, task, grasps=None, obj=None, **kwargs) -> ObjectCoordinator:
@@ -112,14 +147,26 @@ class ObjectCoordinator:
         Integrating ``xd_i^d = G_i^T xd_o^d`` from ``x_i(0)`` gives
         ``p_i^d(t) = p_o^d(t) + R_o^d(t) ^o r_i + c_i`` with the constant ``c_i`` fixed at t = 0
         and ``R_i^d(t) = R_o^d(t) R_o^d(0)^T R_i(0)``.
+        Without ``anchor`` the poses are only checked for count: ``c_i = 0`` and ``oR_i`` stays the
+        estimate.
         """
+        if len(ee_poses0) != self.N:
+            raise InputError("ee_poses0", len(ee_poses0), f"one initial EE pose per arm, N = {self.N}")
+        if not self.anchor:
+            self.offsets = np.zeros((self.N, 3))
+            return
         wMo0 = self.task(0.0).pose
         self.o_R = np.array([wMo0.rotation.T @ M.rotation for M in ee_poses0])       # (N, 3, 3)
         self.offsets = np.array([M.translation - wMo0.translation - wMo0.rotation @ r
                                  for M, r in zip(ee_poses0, self.o_r)])
 
     def __call__(self, t: float) -> list[ArmSetpoint]:
-        """Setpoints of every arm at time ``t`` (s)."""
+        """Setpoints of every arm at time ``t`` (s).
+
+        The wrench ``h_i^d`` is in world axes: with ``anchor=False`` it is the EE-frame command
+        ``-calG^+(r_hat, dq_hat) h_o^d`` of (4.13) (block i: ``-oR_i_hat^T h_bar_i``) expressed
+        through the desired EE orientation ``R_i^d = R_o^d oR_i_hat``, i.e. ``-R_o^d h_bar_i``.
+        """
         if self.offsets is None:
             raise RuntimeError("call ObjectCoordinator.start(ee_poses0) with the arms' initial EE poses first")
         sp = self.task(t)

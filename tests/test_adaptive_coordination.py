@@ -1,0 +1,86 @@
+"""The coordinator on grasp estimates (anchor=False, set_grasps) against the chapter-4 analysis.
+
+Expected values come from :mod:`coop_pin.estimation.grasp_uncertainty`, an independent
+formulation of (4.9)-(4.13) with stacked rotations and ``pinv(G)``: the coordinator's EE-frame
+wrench commands, applied by arms whose true grasps differ from the estimates, must leak exactly
+the internal wrench that analysis predicts, and nothing with exact estimates.
+"""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from coop_pin.control import ObjectCoordinator, desired_object_wrench
+from coop_pin.control.tasks import make_task
+from coop_pin.estimation.grasp_uncertainty import external_wrench_leak, split_wrench
+from coop_pin.model.errors import InputError
+from coop_pin.model.system import RigidObject
+
+ALG_TOL = 1e-9
+GRAVITY = np.array([0.0, 0.0, -9.81])
+
+
+def _blocks(x, R):
+    """Every 3-block of x (6N,) rotated by R."""
+    return (np.asarray(x).reshape(-1, 3) @ R.T).ravel()
+
+
+def _grasps(N, seed=0):
+    rng = np.random.default_rng(seed)
+    true = [pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3) * 0.3) for _ in range(N)]
+    bias = [pin.SE3(pin.exp3(0.3 * rng.normal(size=3) / np.sqrt(3)), 0.03 * rng.normal(size=3) / np.sqrt(3))
+            for _ in range(N)]
+    return true, [M * B for M, B in zip(true, bias)]
+
+
+def _coordinator(grasps, task):
+    c = ObjectCoordinator(task, RigidObject(3.0, np.diag([0.09, 0.09, 0.18])), grasps, GRAVITY, anchor=False)
+    c.start([pin.SE3.Identity()] * len(grasps))
+    return c
+
+
+def _leak(c, true, t):
+    """Internal part, under the true grasps, of the coordinator's EE-frame commands, object axes."""
+    sps, R_o = c(t), c.task(t).pose.rotation
+    h_ee = np.concatenate([-_blocks(sp.wrench, sp.pose.rotation.T) for sp in sps])
+    r, oR = np.array([M.translation for M in true]), np.array([M.rotation for M in true])
+    return split_wrench(r, oR, h_ee), _blocks(desired_object_wrench(c.object, c.task(t), GRAVITY), R_o.T)
+
+
+@pytest.mark.parametrize("N", [2, 3])
+def test_biased_coordination_leak_equals_analysis_4_13(N):
+    true, hat = _grasps(N, N)
+    task = make_task("lift", pin.SE3(pin.exp3(np.array([0.1, -0.2, 0.3])), np.array([0.5, 0.0, 0.45])))
+    c = _coordinator(hat, task)
+    leak, h_o = _leak(c, true, 1.3)
+    predicted = external_wrench_leak(np.array([M.translation for M in true]), np.array([M.rotation for M in true]),
+                                     np.array([M.translation for M in hat]), np.array([M.rotation for M in hat]), h_o)
+    assert np.linalg.norm(predicted.internal) > 0.1, "the case must leak for the comparison to mean anything"
+    assert np.allclose(leak.internal, predicted.internal, atol=ALG_TOL), "leak != (4.13) under the true grasp"
+    assert np.allclose(leak.object_wrench, predicted.object_wrench, atol=ALG_TOL), "(I + U) h_o^d of (4.11)"
+    c.set_grasps(true)
+    exact, _ = _leak(c, true, 1.3)
+    assert np.allclose(exact.internal, 0.0, atol=ALG_TOL) and np.allclose(exact.object_wrench, h_o, atol=ALG_TOL)
+
+
+def test_setpoint_poses_follow_the_estimates():
+    true, hat = _grasps(3)
+    task = make_task("rotate", pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.45])))
+    c = _coordinator(hat, task)
+    for M, sp in zip(hat, c(1.0)):
+        assert np.allclose((task(1.0).pose * M).homogeneous, sp.pose.homogeneous, atol=ALG_TOL)
+    c.set_grasps(true)
+    for M, sp in zip(true, c(1.0)):
+        assert np.allclose((task(1.0).pose * M).homogeneous, sp.pose.homogeneous, atol=ALG_TOL)
+
+
+def test_set_grasps_refused_when_anchored_and_wrong_count_named():
+    true, _ = _grasps(2)
+    task = make_task("hold", pin.SE3.Identity())
+    anchored = ObjectCoordinator(task, RigidObject(1.0, np.eye(3)), true, GRAVITY)
+    with pytest.raises(InputError) as e:
+        anchored.set_grasps(true)
+    assert e.value.name == "anchor"
+    with pytest.raises(InputError) as e:
+        _coordinator(true, task).set_grasps(true[:1])
+    assert e.value.name == "grasps"
