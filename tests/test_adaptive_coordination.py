@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 from coop_pin.control import ObjectCoordinator, desired_object_wrench
-from coop_pin.control.tasks import make_task
+from coop_pin.control.tasks import make_oscillation, make_task
 from coop_pin.estimation.grasp_uncertainty import external_wrench_leak, split_wrench
 from coop_pin.model.errors import InputError
 from coop_pin.model.system import RigidObject
@@ -84,3 +84,26 @@ def test_set_grasps_refused_when_anchored_and_wrong_count_named():
     with pytest.raises(InputError) as e:
         _coordinator(true, task).set_grasps(true[:1])
     assert e.value.name == "grasps"
+
+
+@pytest.mark.parametrize("name", ["wobble", "swing"])
+def test_oscillation_twist_and_acceleration_are_finite_differences(name):
+    task = make_oscillation(name, pin.SE3(pin.exp3(np.array([0.2, 0.1, -0.3])), np.array([0.5, 0.0, 0.45])), 4.0)
+    h = 1e-5
+    for t in (0.0, 0.37, 1.9):
+        sp, sm, s0 = task(t + h), task(t - h), task(t)
+        w_fd = pin.log3(sp.pose.rotation @ sm.pose.rotation.T) / (2 * h)
+        dw_fd = (sp.twist[3:] - sm.twist[3:]) / (2 * h)
+        assert np.allclose(s0.twist[3:], w_fd, atol=1e-6) and np.allclose(s0.acceleration[3:], dw_fd, atol=1e-5)
+        assert np.allclose(s0.twist[:3], 0.0) and np.allclose(sp.pose.translation, task.wMo0.translation)
+    assert np.allclose(task(0.0).pose.homogeneous, task.wMo0.homogeneous) and np.allclose(task(0.0).twist, 0.0)
+    w = np.array([task(t).twist[3:] for t in np.linspace(0.1, 3.9, 40)])
+    fixed_axis = np.allclose(np.cross(w, w[:1]), 0.0, atol=1e-12)
+    assert fixed_axis == (name == "swing")
+
+
+def test_make_oscillation_names_bad_input():
+    for kw, name in ((dict(name="spin", T=1.0), "name"), (dict(name="wobble", T=0.0), "T")):
+        with pytest.raises(InputError) as e:
+            make_oscillation(wMo0=pin.SE3.Identity(), **kw)
+        assert e.value.name == name

@@ -122,7 +122,7 @@ def holding_torques(system, q, v, setpoints) -> list[np.ndarray]:
 
 def run_closed_loop(system, coordinator, controllers, duration: float, rate: float = 1000.0, substeps: int = 1,
                     sensor: ForceTorqueSensor | None = None, simulator: Simulator | None = None, q0=None,
-                    record_every: int = 1, progress=None) -> LoopResult:
+                    record_every: int = 1, progress=None, observer=None) -> LoopResult:
     """Run the cooperative closed loop for ``duration`` s at ``rate`` Hz from rest at ``q0``.
 
     Parameters
@@ -145,6 +145,11 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
         Record every this many control instants (and the last one).
     progress : callable ``(k, steps) -> None``, optional
         Called about 100 times during the run.
+    observer : callable ``(list of ArmMeasurement) -> None``, optional
+        Called at every control instant with all arms' measurements, before the coordinator
+        computes that instant's setpoints: the hook through which a higher layer (e.g. an
+        online grasp estimator, :mod:`coop_pin.experiments.adaptive_cooperation`) updates the
+        coordinator.
 
     The arms may have different joint counts: the recorded q, v and torques are zero-padded
     to the largest (:func:`coop_pin.sim.trajectory.pad_arms`).
@@ -173,11 +178,15 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
     wrench = sim.dynamics(q, v, holding_torques(system, q, v, coordinator(0.0))).wrenches
     rec, t_start = _Recorder(system), time.perf_counter()
     for k in range(steps + 1):
-        t, setpoints = k * dt, coordinator(k * dt)
+        t = k * dt
         h_meas = wrench if bias is None else wrench + bias
         if rng is not None:
             h_meas = h_meas + sensor.noise_std * rng.standard_normal(wrench.shape)
-        tau = [c(ArmMeasurement(t, qi, vi, hi), sp) for c, qi, vi, hi, sp in zip(controllers, q, v, h_meas, setpoints)]
+        meas = [ArmMeasurement(t, qi, vi, hi) for qi, vi, hi in zip(q, v, h_meas)]
+        if observer is not None:
+            observer(meas)
+        setpoints = coordinator(t)
+        tau = [c(m, sp) for c, m, sp in zip(controllers, meas, setpoints)]
         if k < steps:
             q_next, v_next, now, last = _advance(sim, q, v, tau, dt, substeps)
             wrench = last.wrenches

@@ -98,7 +98,8 @@ def make_controllers(system, settings: LoopSettings, models=None) -> list:
 
 
 def run_task(system, task, duration: float, settings: LoopSettings | None = None, coordinator=None, models=None,
-             sensor=None, record_every: int = 1, progress=None, reachability: bool = True) -> LoopResult:
+             sensor=None, record_every: int = 1, progress=None, reachability: bool = True,
+             observer=None) -> LoopResult:
     """Check everything, then run ``task`` on ``system`` in the closed loop.
 
     Parameters
@@ -107,6 +108,8 @@ def run_task(system, task, duration: float, settings: LoopSettings | None = None
         Defaults to one with the system's true object and grasps (exact knowledge).
     reachability : bool
         Run :func:`coop_pin.control.tasks.check_reachable` first (raises before any simulation).
+    observer : callable, optional
+        Per-instant hook of :func:`coop_pin.control.loop.run_closed_loop`.
     """
     settings = LoopSettings() if settings is None else settings
     settings.check(duration)
@@ -116,7 +119,7 @@ def run_task(system, task, duration: float, settings: LoopSettings | None = None
     return run_closed_loop(system, coordinator, make_controllers(system, settings, models), duration,
                            rate=settings.rate, substeps=settings.substeps, sensor=sensor,
                            simulator=settings.simulator(system),
-                           record_every=record_every, progress=progress)
+                           record_every=record_every, progress=progress, observer=observer)
 
 
 @dataclass(frozen=True)

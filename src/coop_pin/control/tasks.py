@@ -114,6 +114,72 @@ TASKS = {
 }
 
 
+@dataclass(frozen=True)
+class OscillationTask:
+    """Rotation ``wRo^d(t) = exp(S(e_x) alpha(t)) exp(S(e_y) beta(t)) R_o(0)`` about the world x
+    and y axes through the COM (which stays at ``wMo0``'s position), with
+    ``alpha = a_1 sin^2(pi f_1 t)``, ``beta = a_2 sin^2(pi f_2 t)``: it starts at rest at ``wMo0``.
+
+    With ``a_2 = 0`` the axis is fixed (``omega_dot in Im(omega)``: Propositions 2/3 fail);
+    with both amplitudes non-zero and ``f_1 != f_2`` the motion excites (4.15)/(4.23).
+    Twist and acceleration at the COM in world axes:
+    ``omega = e_x alpha_dot + R_x e_y beta_dot``,
+    ``omega_dot = e_x alpha_dd + R_x e_y beta_dd + alpha_dot beta_dot e_x x (R_x e_y)``.
+
+    Attributes
+    ----------
+    name : str
+    wMo0 : pinocchio.SE3
+    amplitude : ndarray, shape (2,)
+        ``(a_1, a_2)``, rad.
+    frequency : ndarray, shape (2,)
+        ``(f_1, f_2)``, Hz.
+    T : float
+        Length of the run the task is meant for (reachability is checked over ``[0, T]``), s.
+    """
+
+    name: str
+    wMo0: pin.SE3
+    amplitude: np.ndarray
+    frequency: np.ndarray
+    T: float
+
+    def __call__(self, t: float) -> ObjectSetpoint:
+        """The desired object placement, twist and acceleration at time ``t`` (s)."""
+        w = 2.0 * np.pi * self.frequency * t
+        ang = self.amplitude * np.sin(0.5 * w) ** 2                                # alpha, beta
+        rate = self.amplitude * np.pi * self.frequency * np.sin(w)
+        acc = 2.0 * self.amplitude * (np.pi * self.frequency) ** 2 * np.cos(w)
+        ex, ey = np.eye(3)[0], np.eye(3)[1]
+        Rx = pin.exp3(ex * ang[0])
+        y = Rx @ ey
+        omega = ex * rate[0] + y * rate[1]
+        omega_dot = ex * acc[0] + y * acc[1] + rate[0] * rate[1] * np.array([0.0, -y[2], y[1]])   # e_x x y
+        pose = pin.SE3(Rx @ pin.exp3(ey * ang[1]) @ self.wMo0.rotation, self.wMo0.translation.copy())
+        return ObjectSetpoint(float(t), pose, np.r_[np.zeros(3), omega], np.r_[np.zeros(3), omega_dot])
+
+
+#: oscillations: ``wobble`` excites (two axes, incommensurate rates), ``swing`` keeps one axis
+OSCILLATIONS = {
+    "wobble": dict(amplitude=(0.15, 0.15), frequency=(0.5, 0.8)),
+    "swing": dict(amplitude=(0.2, 0.0), frequency=(0.5, 0.0)),
+}
+
+
+def make_oscillation(name: str, wMo0: pin.SE3, T: float) -> OscillationTask:
+    """The named :data:`OSCILLATIONS` task at ``wMo0`` for a run of ``T`` s.
+
+    Raises
+    ------
+    InputError
+        ``name`` ``"name"`` for an unknown oscillation, ``"T"`` for a bad duration.
+    """
+    check.one_of("name", name, sorted(OSCILLATIONS))
+    p = OSCILLATIONS[name]
+    return OscillationTask(name, pin.SE3(wMo0), np.array(p["amplitude"], float), np.array(p["frequency"], float),
+                           check.positive_number("T", T, "s"))
+
+
 def make_task(name: str, wMo0: pin.SE3, **overrides) -> ObjectTask:
     """The named task of :data:`TASKS` starting at ``wMo0``; keyword arguments override its
     ``delta``, ``angle``, ``axis`` or ``T``.
