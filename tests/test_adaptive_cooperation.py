@@ -10,10 +10,10 @@ import pytest
 
 from coop_pin import load_scenario
 from coop_pin.control.tasks import make_oscillation
-from coop_pin.experiments.adaptive_cooperation import biased_grasps, run_adaptive, settling_time
+from coop_pin.experiments.adaptive_cooperation import biased_grasps, follower_bias, run_adaptive, settling_time
 from coop_pin.model.errors import InputError
 
-ROT_BIAS, POS_BIAS = [[0.0, 0.18, 0.24]], [[0.0, 0.018, 0.024]]     # |.| = 0.3 rad, 3 cm
+ROT_BIAS, POS_BIAS = follower_bias(1, 0.3, 0.03)                   # rad, m
 
 
 @pytest.fixture(scope="module")

@@ -29,6 +29,17 @@ def test_simulate_writes_trajectory_and_summary(root, tmp_path, capsys):
     assert np.all(np.isfinite(traj.wrenches))
 
 
+def test_simulate_adapt_reports_the_estimates(root, tmp_path, capsys):
+    out = tmp_path / "adapt.npz"
+    rc = main(["simulate", SCENARIO, "--task", "wobble", "--duration", "0.3", "--grasp-bias", "0.3", "0.03",
+               "--adapt", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert "grasp estimates adapted online" in captured.out and "final errors 3.000e-01 rad" in captured.out, \
+        "0.3 s is less than one PE window: no update yet, the bias is reported as is"
+    assert Trajectory.load(out).meta["grasp_bias"] == [0.3, 0.03]
+
+
 @pytest.mark.parametrize("argv, named", [
     (["--task", "fly"], "'fly'"),
     (["--rate", "0"], "rate"),
@@ -36,6 +47,7 @@ def test_simulate_writes_trajectory_and_summary(root, tmp_path, capsys):
     (["--motion-time", "0"], "T = 0.0"),
     (["--out", "/nonexistent-folder/t.npz"], "--out = '/nonexistent-folder/t.npz'"),
     (["--record-every", "0"], "--record-every = 0"),
+    (["--adapt", "--squeeze", "5"], "--squeeze = 5.0"),
 ])
 def test_simulate_rejects_bad_parameters_in_one_line(root, capsys, argv, named):
     """One line on stderr that names the offending setting, exit code 2, before any simulation."""

@@ -51,6 +51,18 @@ def biased_grasps(grasps, rotation_bias, displacement_bias) -> list[pin.SE3]:
     return out
 
 
+#: unit directions (object axes) of the follower biases of :func:`follower_bias`, cycled
+BIAS_DIRECTIONS = (np.array([[0.0, 0.6, 0.8], [0.8, -0.6, 0.0], [0.6, 0.0, -0.8]]),
+                   np.array([[0.0, 0.6, 0.8], [0.8, 0.0, -0.6], [-0.6, 0.8, 0.0]]))
+
+
+def follower_bias(n_followers: int, rotation: float, displacement: float) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation vectors (rad) and displacements (m), each (n_followers, 3), of norms ``rotation``
+    and ``displacement`` along :data:`BIAS_DIRECTIONS` (the biases of the study and the CLI)."""
+    rot, disp = (np.resize(d, (n_followers, 3)) for d in BIAS_DIRECTIONS)
+    return float(rotation) * rot, float(displacement) * disp
+
+
 class GraspAdaptation:
     """Observer of the closed loop: estimator step, then (if ``adapt``) new coordinator grasps.
 
@@ -108,13 +120,14 @@ class AdaptiveRun:
 
 
 def run_adaptive(system, task, duration: float, rotation_bias, displacement_bias, adapt: bool = True,
-                 settings: LoopSettings | None = None, sensor=None, estimator_options: dict | None = None
-                 ) -> AdaptiveRun:
+                 settings: LoopSettings | None = None, sensor=None, estimator_options: dict | None = None,
+                 record_every: int = 1, progress=None) -> AdaptiveRun:
     """Run ``task`` with the followers' grasps biased, adapting them online if ``adapt``.
 
     The estimator starts from the biased relative grasps; ``estimator_options`` go to
-    :class:`RecursiveGraspEstimator` (forgetting, window, min_excitation, p0_*). Bad input
-    raises :class:`~coop_pin.model.errors.InputError` before any simulation.
+    :class:`RecursiveGraspEstimator` (forgetting, window, min_excitation, p0_*); ``record_every``
+    and ``progress`` to :func:`~coop_pin.control.task_run.run_task`. Bad input raises
+    :class:`~coop_pin.model.errors.InputError` before any simulation.
     """
     settings = LoopSettings() if settings is None else settings
     hat = biased_grasps(system.grasps, rotation_bias, displacement_bias)
@@ -123,8 +136,11 @@ def run_adaptive(system, task, duration: float, rotation_bias, displacement_bias
     estimator = RecursiveGraspEstimator(np.array([M.rotation for M in rel]), np.array([M.translation for M in rel]),
                                         1.0 / settings.rate, **(estimator_options or {}))
     observer = GraspAdaptation(system, coordinator, estimator, adapt)
-    loop = run_task(system, task, duration, settings, coordinator=coordinator, sensor=sensor, observer=observer)
-    return _measures(system, loop, observer.history())
+    loop = run_task(system, task, duration, settings, coordinator=coordinator, sensor=sensor, observer=observer,
+                    record_every=record_every, progress=progress)
+    hist = observer.history()
+    k = np.searchsorted(hist["t"], loop.trajectory.t)                 # the recorded instants
+    return _measures(system, loop, {key: x[k] for key, x in hist.items()})
 
 
 def _measures(system, loop: LoopResult, hist: dict) -> AdaptiveRun:

@@ -1,0 +1,133 @@
+"""Adaptive against non-adaptive cooperation with biased follower grasps (docs/estimation.md).
+
+Run from the repository root::
+
+    PYTHONPATH=src python benchmarks/adaptive_cooperation.py [--duration 6] \
+        [--out benchmarks/results/adaptive_cooperation.json] [--work DIR]
+
+For the dual-Panda beam and the three-arm plate, each follower's grasp biased by 0.3 rad and
+3 cm (object frame), the 1 kHz loop with position-based impedance on the Simulator, wrist F/T
+noise 0.5 N / 0.02 N m (std per component): an exciting motion (``wobble``, two axes) and a
+non-exciting one (``swing``, one axis), each without and with online adaptation. Per run: the
+times after which the estimation errors stay below 1 mrad / 1 mm, the internal wrench (3.10)
+and object pose error over the last second, when the estimator updated; per pair: the internal
+wrench ratio and the time after which the adaptive internal force stays below 1 % of the
+non-adaptive one. Each run is written to ``--work`` as it finishes (atomically) and reused by a
+rerun, so an interrupted study resumes; the summary goes to ``--out``.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from coop_pin import load_scenario  # noqa: E402
+from coop_pin.control.loop import ForceTorqueSensor  # noqa: E402
+from coop_pin.control.tasks import make_oscillation  # noqa: E402
+from coop_pin.experiments.adaptive_cooperation import follower_bias, run_adaptive, settling_time  # noqa: E402
+
+ROBOTS = Path(__file__).resolve().parents[1] / "robots"
+SCENARIOS = ("dual_panda_beam", "tri_hetero_plate")
+MOTIONS = ("wobble", "swing")
+ROTATION_BIAS, DISPLACEMENT_BIAS = 0.3, 0.03                      # rad, m per follower (follower_bias)
+NOISE_STD = [0.5, 0.5, 0.5, 0.02, 0.02, 0.02]                     # N, N m
+SERIES_EVERY = 10                                                 # periods between stored samples
+
+
+def _none_if_nan(x: float):
+    return None if not np.isfinite(x) else float(x)
+
+
+def run_case(scenario: str, motion: str, adapt: bool, duration: float) -> dict:
+    """One run's summary and down-sampled series (JSON-ready)."""
+    system = load_scenario(ROBOTS / f"{scenario}.toml")
+    task = make_oscillation(motion, system.object_pose(system.q0), duration)
+    t0 = time.perf_counter()
+    run = run_adaptive(system, task, duration, *follower_bias(system.N - 1, ROTATION_BIAS, DISPLACEMENT_BIAS),
+                       adapt=adapt,
+                       sensor=ForceTorqueSensor(noise_std=np.array(NOISE_STD), seed=1))
+    wall = time.perf_counter() - t0
+    last = run.t >= run.t[-1] - 1.0
+    upd = np.flatnonzero(run.excited)
+    s = slice(None, None, SERIES_EVERY)
+    return {
+        "scenario": scenario, "motion": motion, "adapt": adapt, "duration_s": duration, "wall_s": wall,
+        "settle_rotation_1mrad_s": _none_if_nan(settling_time(run.t, run.rotation_error, 1e-3)),
+        "settle_displacement_1mm_s": _none_if_nan(settling_time(run.t, run.displacement_error, 1e-3)),
+        "rotation_error_final_rad": run.rotation_error[-1].tolist(),
+        "displacement_error_final_m": run.displacement_error[-1].tolist(),
+        "internal_force_last_s_mean_N": float(run.internal_force[last].mean()),
+        "internal_torque_last_s_mean_Nm": float(run.internal_torque[last].mean()),
+        "orientation_error_last_s_max_rad": float(run.orientation_error[last].max()),
+        "position_error_last_s_max_m": float(run.position_error[last].max()),
+        "excited_fraction": float(run.excited.mean()),
+        "first_update_s": float(run.t[upd[0]]) if len(upd) else None,
+        "last_update_s": float(run.t[upd[-1]]) if len(upd) else None,
+        "series": {"t": run.t[s].tolist(), "rotation_error": run.rotation_error[s].max(1).tolist(),
+                   "displacement_error": run.displacement_error[s].max(1).tolist(),
+                   "internal_force": run.internal_force[s].tolist(), "internal_torque": run.internal_torque[s].tolist(),
+                   "orientation_error": run.orientation_error[s].tolist(),
+                   "position_error": run.position_error[s].tolist(), "excited": run.excited[s].tolist()},
+    }
+
+
+def _write_json(path: Path, data) -> None:
+    """Write atomically: a temporary file in the same folder, then rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp") as f:
+        json.dump(data, f, indent=1)
+    os.replace(f.name, path)
+
+
+def _pair(fixed: dict, adaptive: dict) -> dict:
+    """Adaptive against non-adaptive: internal wrench ratios, time to 1 % of the fixed level."""
+    ref = fixed["internal_force_last_s_mean_N"]
+    t, f = np.array(adaptive["series"]["t"]), np.array(adaptive["series"]["internal_force"])
+    return {
+        "scenario": fixed["scenario"], "motion": fixed["motion"],
+        "internal_force_ratio_last_s": adaptive["internal_force_last_s_mean_N"] / ref,
+        "internal_torque_ratio_last_s": adaptive["internal_torque_last_s_mean_Nm"] / fixed["internal_torque_last_s_mean_Nm"],
+        "settle_internal_force_1pct_s": _none_if_nan(settling_time(t, f, 0.01 * ref)),
+        "orientation_error_last_s_max_rad": [fixed["orientation_error_last_s_max_rad"],
+                                             adaptive["orientation_error_last_s_max_rad"]],
+    }
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=6.0)
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/adaptive_cooperation.json"))
+    parser.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "coop_pin_adaptive_runs")
+    args = parser.parse_args(argv)
+    runs = {}
+    for scenario in SCENARIOS:
+        for motion in MOTIONS:
+            for adapt in (False, True):
+                key = f"{scenario}-{motion}-{'adaptive' if adapt else 'fixed'}-{args.duration:g}s"
+                part = args.work / f"{key}.json"
+                if not part.exists():
+                    _write_json(part, run_case(scenario, motion, adapt, args.duration))
+                runs[key] = json.loads(part.read_text())
+                print(key, {k: v for k, v in runs[key].items() if k != "series"}, flush=True)
+    pairs = [_pair(runs[k], runs[k.replace("-fixed-", "-adaptive-")]) for k in runs if "-fixed-" in k]
+    _write_json(args.out, {
+        "machine": f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}",
+        "settings": {"rate_hz": 1000.0, "controller": "position_impedance", "rotation_bias_rad": ROTATION_BIAS,
+                     "displacement_bias_m": DISPLACEMENT_BIAS, "ft_noise_std": NOISE_STD,
+                     "estimator": "RecursiveGraspEstimator defaults"},
+        "pairs": pairs, "runs": runs})
+
+
+if __name__ == "__main__":
+    main()
