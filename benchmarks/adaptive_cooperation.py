@@ -12,7 +12,10 @@ non-exciting one (``swing``, one axis), each without and with online adaptation.
 times after which the estimation errors stay below 1 mrad / 1 mm, the internal wrench (3.10)
 and object pose error over the last second, when the estimator updated; per pair: the internal
 wrench ratio and the time after which the adaptive internal force stays below 1 % of the
-non-adaptive one. Each run is written to ``--work`` as it finishes (atomically) and reused by a
+non-adaptive one. Two plants: the loop's default (Baumgarte-stabilized closure, ``baumgarte``)
+and one projected onto the closure every step (``projected``), which shows how much of the
+remaining estimation error is the simulated grasp's own drift; and, as the floor of the
+internal wrench, the same runs with exact grasps (``exact``). Each run is written to ``--work`` as it finishes (atomically) and reused by a
 rerun, so an interrupted study resumes; the summary goes to ``--out``.
 """
 
@@ -34,6 +37,7 @@ import numpy as np  # noqa: E402
 
 from coop_pin import load_scenario  # noqa: E402
 from coop_pin.control.loop import ForceTorqueSensor  # noqa: E402
+from coop_pin.control.task_run import LoopSettings  # noqa: E402
 from coop_pin.control.tasks import make_oscillation  # noqa: E402
 from coop_pin.experiments.adaptive_cooperation import follower_bias, run_adaptive, settling_time  # noqa: E402
 
@@ -49,20 +53,27 @@ def _none_if_nan(x: float):
     return None if not np.isfinite(x) else float(x)
 
 
-def run_case(scenario: str, motion: str, adapt: bool, duration: float) -> dict:
-    """One run's summary and down-sampled series (JSON-ready)."""
+MODES = ("fixed", "adaptive")
+PLANTS = ("baumgarte", "projected")
+
+
+def run_case(scenario: str, motion: str, mode: str, plant: str, duration: float) -> dict:
+    """One run's summary and down-sampled series (JSON-ready); ``mode`` is ``fixed``,
+    ``adaptive`` or ``exact`` (no bias, no adaptation)."""
     system = load_scenario(ROBOTS / f"{scenario}.toml")
     task = make_oscillation(motion, system.object_pose(system.q0), duration)
+    scale = 0.0 if mode == "exact" else 1.0
     t0 = time.perf_counter()
-    run = run_adaptive(system, task, duration, *follower_bias(system.N - 1, ROTATION_BIAS, DISPLACEMENT_BIAS),
-                       adapt=adapt,
+    run = run_adaptive(system, task, duration,
+                       *follower_bias(system.N - 1, scale * ROTATION_BIAS, scale * DISPLACEMENT_BIAS),
+                       adapt=mode == "adaptive", settings=LoopSettings(project=plant == "projected"),
                        sensor=ForceTorqueSensor(noise_std=np.array(NOISE_STD), seed=1))
     wall = time.perf_counter() - t0
     last = run.t >= run.t[-1] - 1.0
     upd = np.flatnonzero(run.excited)
     s = slice(None, None, SERIES_EVERY)
     return {
-        "scenario": scenario, "motion": motion, "adapt": adapt, "duration_s": duration, "wall_s": wall,
+        "scenario": scenario, "motion": motion, "mode": mode, "plant": plant, "duration_s": duration, "wall_s": wall,
         "settle_rotation_1mrad_s": _none_if_nan(settling_time(run.t, run.rotation_error, 1e-3)),
         "settle_displacement_1mm_s": _none_if_nan(settling_time(run.t, run.displacement_error, 1e-3)),
         "rotation_error_final_rad": run.rotation_error[-1].tolist(),
@@ -90,12 +101,14 @@ def _write_json(path: Path, data) -> None:
     os.replace(f.name, path)
 
 
-def _pair(fixed: dict, adaptive: dict) -> dict:
-    """Adaptive against non-adaptive: internal wrench ratios, time to 1 % of the fixed level."""
+def _pair(fixed: dict, adaptive: dict, exact: dict | None) -> dict:
+    """Adaptive against non-adaptive: internal wrench ratios, time to 1 % of the fixed level,
+    and the exact-grasp floor as a fraction of the fixed level."""
     ref = fixed["internal_force_last_s_mean_N"]
     t, f = np.array(adaptive["series"]["t"]), np.array(adaptive["series"]["internal_force"])
     return {
-        "scenario": fixed["scenario"], "motion": fixed["motion"],
+        "scenario": fixed["scenario"], "motion": fixed["motion"], "plant": fixed["plant"],
+        "exact_grasp_internal_force_ratio_last_s": None if exact is None else exact["internal_force_last_s_mean_N"] / ref,
         "internal_force_ratio_last_s": adaptive["internal_force_last_s_mean_N"] / ref,
         "internal_torque_ratio_last_s": adaptive["internal_torque_last_s_mean_Nm"] / fixed["internal_torque_last_s_mean_Nm"],
         "settle_internal_force_1pct_s": _none_if_nan(settling_time(t, f, 0.01 * ref)),
@@ -110,19 +123,21 @@ def main(argv=None) -> None:
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/adaptive_cooperation.json"))
     parser.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "coop_pin_adaptive_runs")
     args = parser.parse_args(argv)
+    cases = [(sc, mo, md, pl) for sc in SCENARIOS for mo in MOTIONS for pl in PLANTS for md in MODES]
+    cases += [(sc, "wobble", "exact", pl) for sc in SCENARIOS for pl in PLANTS]
     runs = {}
-    for scenario in SCENARIOS:
-        for motion in MOTIONS:
-            for adapt in (False, True):
-                key = f"{scenario}-{motion}-{'adaptive' if adapt else 'fixed'}-{args.duration:g}s"
-                part = args.work / f"{key}.json"
-                if not part.exists():
-                    _write_json(part, run_case(scenario, motion, adapt, args.duration))
-                runs[key] = json.loads(part.read_text())
-                print(key, {k: v for k, v in runs[key].items() if k != "series"}, flush=True)
-    pairs = [_pair(runs[k], runs[k.replace("-fixed-", "-adaptive-")]) for k in runs if "-fixed-" in k]
+    for case in cases:
+        key = "-".join(case) + f"-{args.duration:g}s"
+        part = args.work / f"{key}.json"
+        if not part.exists():
+            _write_json(part, run_case(*case, args.duration))
+        runs[key] = json.loads(part.read_text())
+        print(key, {k: v for k, v in runs[key].items() if k != "series"}, flush=True)
+    pairs = [_pair(runs[k], runs[k.replace("-fixed-", "-adaptive-")], runs.get(k.replace("-fixed-", "-exact-")))
+             for k in runs if "-fixed-" in k]
     _write_json(args.out, {
         "machine": f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}",
+        "command": "PYTHONPATH=src python benchmarks/adaptive_cooperation.py --duration " + f"{args.duration:g}",
         "settings": {"rate_hz": 1000.0, "controller": "position_impedance", "rotation_bias_rad": ROTATION_BIAS,
                      "displacement_bias_m": DISPLACEMENT_BIAS, "ft_noise_std": NOISE_STD,
                      "estimator": "RecursiveGraspEstimator defaults"},
