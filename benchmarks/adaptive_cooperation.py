@@ -7,7 +7,7 @@ Run from the repository root::
 
 For the dual-Panda beam and the three-arm plate, each follower's grasp biased by 0.3 rad and
 3 cm (object frame), the 1 kHz loop with position-based impedance on the Simulator, wrist F/T
-noise 0.5 N / 0.02 N m (std per component): an exciting motion (``wobble``, two axes) and a
+noise 0.5 N / 0.02 N m (std per component; the wobble also without, ``-ideal``): an exciting motion (``wobble``, two axes) and a
 non-exciting one (``swing``, one axis), each without and with online adaptation. Per run: the
 times after which the estimation errors stay below 1 mrad / 1 mm, the internal wrench (3.10)
 and object pose error over the last second, when the estimator updated; per pair: the internal
@@ -47,6 +47,7 @@ MOTIONS = ("wobble", "swing")
 ROTATION_BIAS, DISPLACEMENT_BIAS = 0.3, 0.03                      # rad, m per follower (follower_bias)
 NOISE_STD = [0.5, 0.5, 0.5, 0.02, 0.02, 0.02]                     # N, N m
 SERIES_EVERY = 10                                                 # periods between stored samples
+SMOOTH = 10                       # stored samples (100 ms) of the moving mean in the 1 % settling time
 
 
 def _none_if_nan(x: float):
@@ -57,9 +58,9 @@ MODES = ("fixed", "adaptive")
 PLANTS = ("baumgarte", "projected")
 
 
-def run_case(scenario: str, motion: str, mode: str, plant: str, duration: float) -> dict:
+def run_case(scenario: str, motion: str, mode: str, plant: str, duration: float, noise: bool = True) -> dict:
     """One run's summary and down-sampled series (JSON-ready); ``mode`` is ``fixed``,
-    ``adaptive`` or ``exact`` (no bias, no adaptation)."""
+    ``adaptive`` or ``exact`` (no bias, no adaptation); ``noise``: F/T noise on."""
     system = load_scenario(ROBOTS / f"{scenario}.toml")
     task = make_oscillation(motion, system.object_pose(system.q0), duration)
     scale = 0.0 if mode == "exact" else 1.0
@@ -67,13 +68,13 @@ def run_case(scenario: str, motion: str, mode: str, plant: str, duration: float)
     run = run_adaptive(system, task, duration,
                        *follower_bias(system.N - 1, scale * ROTATION_BIAS, scale * DISPLACEMENT_BIAS),
                        adapt=mode == "adaptive", settings=LoopSettings(project=plant == "projected"),
-                       sensor=ForceTorqueSensor(noise_std=np.array(NOISE_STD), seed=1))
+                       sensor=ForceTorqueSensor(noise_std=np.array(NOISE_STD) * float(noise), seed=1))
     wall = time.perf_counter() - t0
     last = run.t >= run.t[-1] - 1.0
     upd = np.flatnonzero(run.excited)
     s = slice(None, None, SERIES_EVERY)
     return {
-        "scenario": scenario, "motion": motion, "mode": mode, "plant": plant, "duration_s": duration, "wall_s": wall,
+        "scenario": scenario, "motion": motion, "mode": mode, "plant": plant, "ft_noise": noise, "duration_s": duration, "wall_s": wall,
         "settle_rotation_1mrad_s": _none_if_nan(settling_time(run.t, run.rotation_error, 1e-3)),
         "settle_displacement_1mm_s": _none_if_nan(settling_time(run.t, run.displacement_error, 1e-3)),
         "rotation_error_final_rad": run.rotation_error[-1].tolist(),
@@ -103,15 +104,18 @@ def _write_json(path: Path, data) -> None:
 
 def _pair(fixed: dict, adaptive: dict, exact: dict | None) -> dict:
     """Adaptive against non-adaptive: internal wrench ratios, time to 1 % of the fixed level,
-    and the exact-grasp floor as a fraction of the fixed level."""
+    and the exact-grasp floor as a fraction of the fixed level (the settling time is that of a
+    100 ms moving mean of the adaptive internal force)."""
     ref = fixed["internal_force_last_s_mean_N"]
-    t, f = np.array(adaptive["series"]["t"]), np.array(adaptive["series"]["internal_force"])
+    t = np.array(adaptive["series"]["t"])[SMOOTH - 1:]                    # trailing mean: window end
+    f = np.convolve(adaptive["series"]["internal_force"], np.ones(SMOOTH) / SMOOTH, mode="valid")
     return {
         "scenario": fixed["scenario"], "motion": fixed["motion"], "plant": fixed["plant"],
+        "ft_noise": fixed.get("ft_noise", True),
         "exact_grasp_internal_force_ratio_last_s": None if exact is None else exact["internal_force_last_s_mean_N"] / ref,
         "internal_force_ratio_last_s": adaptive["internal_force_last_s_mean_N"] / ref,
         "internal_torque_ratio_last_s": adaptive["internal_torque_last_s_mean_Nm"] / fixed["internal_torque_last_s_mean_Nm"],
-        "settle_internal_force_1pct_s": _none_if_nan(settling_time(t, f, 0.01 * ref)),
+        "settle_internal_force_1pct_s": _none_if_nan(settling_time(t, f, 0.01 * ref)),   # 100 ms moving mean
         "orientation_error_last_s_max_rad": [fixed["orientation_error_last_s_max_rad"],
                                              adaptive["orientation_error_last_s_max_rad"]],
     }
@@ -125,12 +129,13 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     cases = [(sc, mo, md, pl) for sc in SCENARIOS for mo in MOTIONS for pl in PLANTS for md in MODES]
     cases += [(sc, "wobble", "exact", pl) for sc in SCENARIOS for pl in PLANTS]
+    cases += [(sc, "wobble", md, "baumgarte", "ideal") for sc in SCENARIOS for md in (*MODES, "exact")]
     runs = {}
     for case in cases:
-        key = "-".join(case) + f"-{args.duration:g}s"
+        key = "-".join(case[:4]) + f"-{args.duration:g}s" + "".join(f"-{c}" for c in case[4:])
         part = args.work / f"{key}.json"
         if not part.exists():
-            _write_json(part, run_case(*case, args.duration))
+            _write_json(part, run_case(*case[:4], args.duration, noise=len(case) == 4))
         runs[key] = json.loads(part.read_text())
         print(key, {k: v for k, v in runs[key].items() if k != "series"}, flush=True)
     pairs = [_pair(runs[k], runs[k.replace("-fixed-", "-adaptive-")], runs.get(k.replace("-fixed-", "-exact-")))
