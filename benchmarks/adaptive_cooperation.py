@@ -46,7 +46,7 @@ SCENARIOS = ("dual_panda_beam", "tri_hetero_plate")
 MOTIONS = ("wobble", "swing")
 ROTATION_BIAS, DISPLACEMENT_BIAS = 0.3, 0.03                      # rad, m per follower (follower_bias)
 NOISE_STD = [0.5, 0.5, 0.5, 0.02, 0.02, 0.02]                     # N, N m
-SERIES_EVERY = 10                                                 # periods between stored samples
+SERIES_EVERY = 10                             # periods between stored samples (the summary keeps every 2nd)
 SMOOTH = 10                       # stored samples (100 ms) of the moving mean in the 1 % settling time
 
 
@@ -94,12 +94,20 @@ def run_case(scenario: str, motion: str, mode: str, plant: str, duration: float,
     }
 
 
-def _write_json(path: Path, data) -> None:
-    """Write atomically: a temporary file in the same folder, then rename."""
+def _write_json(path: Path, data, indent: int | None = 1) -> None:
+    """Write atomically: a temporary file in the same folder, then rename (mode 644)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp") as f:
-        json.dump(data, f, indent=1)
+        json.dump(data, f, indent=indent)
+    os.chmod(f.name, 0o644)
     os.replace(f.name, path)
+
+
+def _compact(run: dict) -> dict:
+    """The run with its series every 20 ms, rounded to 4 significant digits (a small committed file)."""
+    series = {k: [v if isinstance(v, bool) else float(f"{v:.4g}") for v in vals[::2]]
+              for k, vals in run["series"].items()}
+    return {**run, "series": series}
 
 
 def _pair(fixed: dict, adaptive: dict, exact: dict | None) -> dict:
@@ -146,7 +154,7 @@ def main(argv=None) -> None:
         "settings": {"rate_hz": 1000.0, "controller": "position_impedance", "rotation_bias_rad": ROTATION_BIAS,
                      "displacement_bias_m": DISPLACEMENT_BIAS, "ft_noise_std": NOISE_STD,
                      "estimator": "RecursiveGraspEstimator defaults"},
-        "pairs": pairs, "runs": runs})
+        "pairs": pairs, "runs": {k: _compact(r) for k, r in runs.items()}}, indent=None)
 
 
 if __name__ == "__main__":
