@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from coop_pin.control.tasks import OscillationTask
 from coop_pin.model.errors import InputError
 
 
@@ -71,7 +72,11 @@ def print_summary(s) -> None:
 
 
 def describe_task(task) -> str:
-    """E.g. ``move 0.20 m along (0, 0, 1), rotate 30 deg about (0, 1, 0), in 3 s``."""
+    """E.g. ``move 0.20 m along (0, 0, 1), rotate 30 deg about (0, 1, 0), in 3 s``, or for an
+    oscillation ``oscillate 0.3, 0.2 rad about world x, y at 0.4, 0.7 Hz``."""
+    if isinstance(task, OscillationTask):
+        a, f = task.amplitude, task.frequency
+        return f"oscillate {a[0]:.3g}, {a[1]:.3g} rad about world x, y at {f[0]:.3g}, {f[1]:.3g} Hz"
     distance = float(np.linalg.norm(task.delta))
     if distance == 0.0 and task.angle == 0.0:
         return "hold the initial pose"
