@@ -116,9 +116,24 @@ def performance_summary() -> str:
     return _table(["quantity", "median", "command"], rows, "benchmarks/results/*.json", _machine(d["machine"]))
 
 
+def mujoco_side_by_side() -> str:
+    """Per scenario: MuJoCo's speed against coop_pin's exact step, and its default weld's error."""
+    d = _load("bench_mujoco.json")
+    rows = []
+    for name, s in d["scenarios"].items():
+        us, ratio, weld = s["timings"]["us"], s["timings"]["ratios"], s["soft_weld"]
+        rows.append([name, f"{us['mj_step euler']:.1f}", f"{us['coop_pin step loop plant (pinocchio, euler, baumgarte)']:.1f}",
+                     f"{ratio['coop_pin loop plant / mj_step euler']:.1f}x",
+                     f"{100 * weld['default rest']['wrench_rel']:.0f} % / {100 * weld['default moving']['wrench_rel']:.0f} %",
+                     f"{max(weld[k]['rigid_limit_wrench_abs'] for k in weld if 'rigid_limit_wrench_abs' in weld[k]):.0e} N"])
+    header = ["scenario", "mj_step, Euler (us)", "coop_pin exact step (us)", "coop_pin / MuJoCo",
+              "default weld: wrench error at rest / moving", "MuJoCo rigid limit vs coop_pin"]
+    return _table(header, rows, "benchmarks/results/bench_mujoco.json", _machine(d["machine"]))
+
+
 TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,
           "dynamics-timings": dynamics_timings, "object-level": object_level, "closed-loop": closed_loop,
-          "openblas": openblas, "performance-summary": performance_summary}
+          "openblas": openblas, "performance-summary": performance_summary, "mujoco": mujoco_side_by_side}
 
 
 def render(text: str, tables: dict[str, str]) -> str:
