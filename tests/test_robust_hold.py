@@ -1,0 +1,82 @@
+"""The compliance hold with a per-arm torque-level robust term inside the closed chain (issue 16)."""
+
+import numpy as np
+import pytest
+from scipy.linalg import block_diag
+
+from coop_pin.dynamics.system import load_scenario
+from coop_pin.experiments.theorem7_hold import ComplianceHold, static_disturbance, with_arms
+from coop_pin.experiments.theorem7_robust import RobustHold, measured_disturbance, run_hold
+from coop_pin.model.errors import InputError
+from coop_pin.model.impedance import ImpedanceParams
+from coop_pin.robust import nominal_estimate, perturbed
+from coop_pin.robust.controller import RobustTracker
+
+KP, KD = 100.0 * np.eye(7), 20.0 * np.eye(7)
+P = block_diag(KP, np.eye(7))
+RHO, EPS = 25.0, 0.05  # N m, about the exact requirement at the pose (docs/lemma3.md section 6)
+
+
+@pytest.fixture(scope="module")
+def beam():
+    """Nominal beam, and the true one: links 10 %, an unknown 2 kg 5 cm beyond each EE."""
+    nominal = load_scenario("robots/dual_panda_beam.toml")
+    true = [perturbed(a, 2.0, (0.0, 0.0, 0.05), 0.1, 0.1, seed=10 + i) for i, a in enumerate(nominal.arms)]
+    hold = ComplianceHold.at_rest(nominal, nominal.arms, ImpedanceParams())
+    return nominal, with_arms(nominal, true), hold
+
+
+def _robust(nominal, hold, rho=RHO, eps=EPS):
+    trackers = [RobustTracker(nominal_estimate(a), KP, KD, rho, P=P, epsilon=eps, design="torque")
+                for a in nominal.arms]
+    return RobustHold.at_rest(hold, trackers)
+
+
+def test_robust_torque_is_the_torque_level_term(beam):
+    """tau_r = rho' z / eps inside the layer and rho' z / ||z|| outside, z = D^T Q (q0 - q, -v)."""
+    nominal, _, hold = beam
+    ctrl = _robust(nominal, hold)
+    Q = ctrl.trackers[0].Q
+    rng = np.random.default_rng(0)
+    for scale, inside in ((1e-3, True), (1.0, False)):
+        q, v = nominal.q0[0] + scale * rng.normal(size=7), scale * rng.normal(size=7)
+        z = Q[7:] @ np.concatenate([nominal.q0[0] - q, -v])
+        expected = RHO * z / (EPS if inside else np.linalg.norm(z))
+        assert ctrl.in_layer(0, q, v) == inside
+        assert np.allclose(ctrl.robust_torque(0, q, v), expected, rtol=1e-9, atol=1e-12)
+        taus, base = ctrl(0.0, [q, nominal.q0[1]], [v, np.zeros(7)]), hold(0.0, [q, nominal.q0[1]], [v, np.zeros(7)])
+        assert np.allclose(taus[0] - base[0], expected) and np.allclose(taus[1], base[1]), "arm 2 at rest: no term"
+
+
+def test_one_tracker_per_arm(beam):
+    nominal, _, hold = beam
+    with pytest.raises(InputError) as err:
+        RobustHold(hold, _robust(nominal, hold).trackers[:1], hold.q_rest)
+    assert err.value.name == "trackers"
+
+
+def test_measured_disturbance_at_rest_is_the_static_one(beam):
+    """At q0, v = 0 and without a robust term it is (3.81)'s J_bar^T (Gamma_hat - Gamma); a robust
+    torque adds J_bar^T tau_r."""
+    nominal, true, hold = beam
+    ref = static_disturbance(true.arms, nominal.arms, nominal.q0)
+    tau_r = np.linspace(-1.0, 1.0, 7)
+    for i in range(2):
+        q, zero = nominal.q0[i], np.zeros(7)
+        assert np.allclose(measured_disturbance(true.arms[i], nominal.arms[i], hold, i, q, zero, zero), ref[i])
+        JbarT = true.arms[i].dynamically_consistent_inverse(q).T
+        assert np.allclose(measured_disturbance(true.arms[i], nominal.arms[i], hold, i, q, zero, tau_r),
+                           ref[i] + JbarT @ tau_r)
+
+
+def test_robust_term_reduces_the_sag_of_the_unknown_payload(beam):
+    """Closed chain, true arms as plant, each arm's term on its own arm: the 2 kg payloads sag the
+    beam by centimetres under the hold; the torque-level term about q0 cuts that by > 2x."""
+    nominal, true, hold = beam
+    plain = run_hold(true, hold, 0.3, 1e-3)
+    robust = run_hold(true, _robust(nominal, hold), 0.3, 1e-3)
+    assert plain.dp[-1] > 0.02, "the unknown payload had no visible effect"
+    assert robust.dp[-1] < 0.5 * plain.dp[-1], "the robust term did not reduce the sag"
+    assert np.all(robust.in_layer), "left the boundary layer: chattering"
+    limits = np.array([a.effort_limit for a in nominal.arms])
+    assert robust.peak_over_limit(limits) < 1.0, "beyond the Panda's joint torque limits"
