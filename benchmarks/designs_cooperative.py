@@ -10,7 +10,7 @@ Theorem 7's bound through the peak-to-peak gains of (3.83) is evaluated for that
 for the per-arm h_tilde of the torque-level design, ``||h_tilde_i|| <= ||J_bar_i^T|| (rho'_i +
 ||d_i||)`` (3.81) with ``Lambda eta = -(tau_r + d)``, once with the stated gain (T1) and once with
 the exact requirement at the pose (``r = ||K|| e_max``, at rest). The torque-level design itself
-is not simulated in the closed chain.
+is simulated in the closed chain by `designs_cooperative_sim.py`.
 """
 
 from __future__ import annotations
