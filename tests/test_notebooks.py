@@ -24,8 +24,8 @@ FIGURES = {   # the figures each notebook is meant to draw, by reading its plott
     "02_gauss_vs_dae": 4,                      # agreement, drift, timing, benchmark curves
     "03_cooperative_control": 3,               # Theorem 4, Theorem 8, Example 8
     "04_internal_wrenches_and_impedance": 2,   # identification push; Lemma 2 / Theorems 6-7
-    "05_lemma3_bounds": 5,                     # alpha histograms, eta vs rho, task-space bound, Theorem 7,
-                                               # the robust designs' tracking runs
+    "05_lemma3_bounds": 6,                     # alpha histograms, eta vs rho, task-space bound, Theorem 7,
+                                               # the robust designs' tracking runs, the robust hold on the beam
     "06_grasp_estimation": 7,                  # Figs. 4.8-4.12 redrawn, PE over time (3), SE(3) cascade
     "07_mujoco_side_by_side": 2,               # soft-weld errors vs solref/solimp; the two closed loops
     "08_adaptive_cooperation": 2,              # one live adaptive run; the committed study
