@@ -1,7 +1,9 @@
 """``coop-pin bounds ROBOT``: Lemma 3's suprema and the gain of a robust design from a resumable sweep.
 
-Every option is checked before any work; an interrupted sweep keeps its finished chunks in
-``--out`` and the same command resumes it.
+Every option is checked before any work. The sweep runs as a ``lemma3`` campaign
+(:mod:`coop_pin.experiments.campaigns.lemma3`) into the Zarr store ``--out``: in this process by
+default, on ``--workers N`` local processes, or on the Dask scheduler ``--scheduler
+tcp://HOST:PORT``; an interrupted sweep keeps its finished chunks and the same command resumes it.
 """
 
 from __future__ import annotations
@@ -9,12 +11,13 @@ from __future__ import annotations
 import numpy as np
 
 from coop_pin.cli.common import finite, output_folder
+from coop_pin.experiments.campaigns import run_campaign
+from coop_pin.experiments.campaigns.lemma3 import lemma3_spec, sweep_store_bounds
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
 from coop_pin.robust.bounds import UncertainSet, sweep_bounds
 from coop_pin.robust.designs import DESIGNS
 from coop_pin.robust.gain import design_gains, sliding_gains
-from coop_pin.robust.sweep import run_sweep
 from coop_pin.robust.uncertainty import DiagonalEstimate, nominal_estimate, payload_estimate
 
 ESTIMATES = ("nominal", "payload", "diagonal")
@@ -60,7 +63,10 @@ def register(sub) -> None:
                    help="robust term whose gain is printed: book (3.72), weighted, torque (docs/lemma3.md); "
                         "default book")
     p.add_argument("--out", required=True,
-                   help="folder for chunks and summary.json: a new one in an existing folder, or a sweep's to resume")
+                   help="Zarr store of the sweep's chunks and summary.json: a new or empty folder, or a sweep's "
+                        "store to resume")
+    p.add_argument("--workers", type=int, default=0, help="local worker processes (default 0: in this process)")
+    p.add_argument("--scheduler", help="run on the Dask scheduler at tcp://HOST:PORT instead")
     p.set_defaults(handler=cmd_bounds, saved=_saved)
 
 
@@ -88,7 +94,10 @@ def cmd_bounds(args) -> int:
     arm = Arm.from_robot(args.robot)
     uset = UncertainSet(arm, _range(args.payload), _com(args.payload_com), args.link_error, seed=args.seed)
     est = _estimate(args, arm, uset)
-    b = run_sweep(uset, est, n, args.out, seed=args.seed, chunk=args.chunk)
+    spec = lemma3_spec(args.robot, uset.payload_range, uset.payload_com, args.link_error, n, seed=args.seed,
+                       chunk=args.chunk, estimate=args.estimate, estimate_c=getattr(est, "c", 0.0))
+    run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler)
+    b = sweep_store_bounds(args.out)
     print(f"{args.robot}: payload {uset.payload_range} kg, link error {args.link_error:g}, estimate {est.name}, "
           f"{b.n_samples} Sobol samples + local refinement")
     print(f"  {'quantity':28s} {'sampled':>12s} {'refined':>12s} {'moved':>8s}")

@@ -1,0 +1,132 @@
+"""The jobs of a campaign: a closed-loop run or a Lemma 3 sweep chunk, rebuilt from plain data.
+
+A job receives its parameters (:meth:`CampaignSpec.job_params`, TOML types only) and returns
+a dict of float arrays whose shapes :func:`result_shapes` fixes. Workers rebuild the systems
+from the parameters (scenario file, robot name); nothing Pinocchio-made crosses the wire. A
+rebuilt system is kept per process (:func:`functools.lru_cache`), keyed by the parameters it
+depends on.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from coop_pin.control.coordination import ObjectCoordinator
+from coop_pin.control.loop import ForceTorqueSensor
+from coop_pin.control.task_run import LoopSettings, run_task, summarize
+from coop_pin.control.tasks import make_task
+from coop_pin.dynamics.system import load_scenario
+from coop_pin.model.arm import Arm
+from coop_pin.model.errors import DriftError, FileFormatError, InputError, UnreachableTaskError
+from coop_pin.model.perturbation import perturbed_arm
+from coop_pin.model.system import RigidObject
+from coop_pin.robust.bounds import QUANTITIES, UncertainSet
+from coop_pin.robust.sweep import chunk_record
+from coop_pin.robust.uncertainty import DiagonalEstimate, nominal_estimate, payload_estimate
+
+from .spec import CampaignSpec, file_digest
+
+#: Summary metrics of a closed-loop job (maxima over the run; m, rad, N, N m; success 0 or 1).
+METRICS = ("position_error_peak", "position_error_final", "orientation_error_peak", "orientation_error_final",
+           "internal_force_peak", "internal_torque_peak", "residual_peak", "success")
+RECORD_EVERY = 10  # control instants between recorded samples of a closed-loop job
+
+
+def result_shapes(spec: CampaignSpec) -> dict[str, tuple]:
+    """Shape of each result array of one job of ``spec``."""
+    if spec.kind == "closed_loop":
+        return {name: () for name in METRICS}
+    s = spec.settings
+    dim = lemma3_setup(s["robot"], tuple(s["payload"]), tuple(s["payload_com"]), s["link_error"], s["link_seed"],
+                       s["velocity_fraction"], s["estimate"], s["estimate_c"])[0].dim
+    shapes = {name: (s["chunk"],) for name in QUANTITIES}
+    shapes.update({f"top_{name}_x": (s["top_k"], dim) for name in QUANTITIES})
+    return shapes
+
+
+def run_job(kind: str, params: dict) -> tuple[dict, str]:
+    """Run one job: its result arrays and a note (``""``, or why a closed-loop run failed physically)."""
+    return closed_loop_job(params) if kind == "closed_loop" else (lemma3_job(params), "")
+
+
+def closed_loop_job(p: dict) -> tuple[dict, str]:
+    """One closed-loop run with the job's model errors; its :data:`METRICS`.
+
+    The coordinator believes grasp translations ``^o r_i`` displaced by ``grasp_bias_position``
+    (m) along a random unit vector per arm and an object mass ``m_o + payload_error`` (kg,
+    inertia scaled alike); the controllers' arm models have link masses scaled by
+    ``1 + link_mass_error``; the wrist sensors add N(0, std^2) noise. A run that drifts off the
+    constraint manifold or leaves the arms' reach counts as unsuccessful (metrics NaN).
+    """
+    system = scenario_system(p["scenario"], p["scenario_sha256"])
+    rng = np.random.default_rng(p["rng_seed"])
+    task = make_task(p["task"], system.object_pose0, T=p["motion_time"])
+    coordinator = ObjectCoordinator.from_system(system, task, grasps=_biased(system.grasps, p, rng),
+                                                obj=_believed_object(system.object, p["payload_error"]))
+    models = None if p["link_mass_error"] == 0.0 else [
+        perturbed_arm(arm, mass_scale=1.0 + p["link_mass_error"]) for arm in system.arms]
+    std = np.repeat([p["sensor_noise_force"], p["sensor_noise_torque"]], 3)
+    sensor = ForceTorqueSensor(noise_std=std, seed=int(rng.integers(2**31)))
+    settings = LoopSettings(rate=p["rate"], controller=p["controller"], kp=p["kp"])
+    try:
+        result = run_task(system, task, p["duration"], settings, coordinator=coordinator, models=models,
+                          sensor=sensor, record_every=RECORD_EVERY)
+    except (DriftError, UnreachableTaskError) as e:
+        return {**{name: np.nan for name in METRICS}, "success": 0.0}, f"{type(e).__name__}: {e}"
+    s = summarize(system, result)
+    out = {name: getattr(s, name) for name in METRICS[:-1]}
+    out["success"] = float(s.position_error_final <= p["success_tolerance"])
+    return {k: np.float64(v) for k, v in out.items()}, ""
+
+
+def _biased(grasps, p: dict, rng: np.random.Generator) -> list:
+    out = []
+    for g in grasps:
+        d = rng.standard_normal(3)
+        b = g.copy()
+        b.translation = g.translation + p["grasp_bias_position"] * d / np.linalg.norm(d)
+        out.append(b)
+    return out
+
+
+def _believed_object(obj: RigidObject, payload_error: float) -> RigidObject:
+    mass = obj.mass + payload_error
+    if not mass > 0:
+        raise InputError("payload_error", payload_error, f"a mass error > -m_o = {-obj.mass:g} kg")
+    return RigidObject(mass, obj.inertia * (mass / obj.mass), obj.box)
+
+
+@lru_cache(maxsize=8)
+def scenario_system(path: str, sha256: str):
+    """The scenario at ``path``, once per process; refused if the file changed since the spec was read."""
+    if file_digest(path) != sha256:
+        raise FileFormatError(path, "the scenario file changed since the campaign was created",
+                              f"the file with SHA-256 {sha256}")
+    return load_scenario(path)
+
+
+def lemma3_job(p: dict) -> dict:
+    """One Sobol chunk of the Lemma 3 sweep (:func:`coop_pin.robust.sweep.chunk_record`), NaN-padded to ``chunk``."""
+    uset, est = lemma3_setup(p["robot"], tuple(p["payload"]), tuple(p["payload_com"]), p["link_error"],
+                             p["link_seed"], p["velocity_fraction"], p["estimate"], p["estimate_c"])
+    rec = chunk_record(uset, est, p["start"], p["count"], p["sobol_seed"], p["top_k"])
+    for name in QUANTITIES:
+        rec[name] = np.concatenate([rec[name], np.full(p["chunk"] - p["count"], np.nan)])
+        top = rec[f"top_{name}_x"]
+        rec[f"top_{name}_x"] = np.vstack([top, np.full((p["top_k"] - len(top), top.shape[1]), np.nan)])
+    return rec
+
+
+@lru_cache(maxsize=8)
+def lemma3_setup(robot: str, payload: tuple, com: tuple, link_error: float, link_seed: int,
+                 velocity_fraction: float, estimate: str, c: float):
+    """The :class:`UncertainSet` and the estimate design of a Lemma 3 sweep, once per process."""
+    arm = Arm.from_robot(robot)
+    uset = UncertainSet(arm, payload, com, link_error, seed=link_seed, velocity_fraction=velocity_fraction)
+    if estimate == "nominal":
+        return uset, nominal_estimate(arm)
+    if estimate == "payload":
+        return uset, payload_estimate(arm, uset.payload_range, uset.payload_com)
+    return uset, DiagonalEstimate(c, gamma_arm=arm)

@@ -1,0 +1,259 @@
+"""A campaign's study spec: a TOML file read into a :class:`CampaignSpec`, and its jobs.
+
+The file format is documented in ``docs/campaigns.md``. Every key is validated before any
+job runs; a bad key raises :class:`~coop_pin.model.errors.ScenarioError` with ``path`` (the
+spec file) and the dotted ``key`` (``"grid.payload_error"``).
+
+Determinism: job ``i``'s parameters depend only on the spec and ``i``. Its random draws come
+from ``numpy.random.default_rng(SeedSequence([campaign.seed, i]))``, never from the order in
+which jobs run or from the worker that runs them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from coop_pin.model.errors import ScenarioError
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+KINDS = ("closed_loop", "lemma3")
+CONTROLLERS = ("position_impedance", "task_tracking")
+ESTIMATES = ("nominal", "payload", "diagonal")
+#: Numeric closed-loop parameters: each may be fixed ([closed_loop]), a grid axis ([grid]) or
+#: drawn uniformly per job ([random]); default value and the smallest value allowed.
+NUMERIC = {"grasp_bias_position": (0.0, 0.0), "payload_error": (0.0, -math.inf), "link_mass_error": (0.0, -1.0),
+           "sensor_noise_force": (0.0, 0.0), "sensor_noise_torque": (0.0, 0.0), "kp": (1e3, 0.0)}
+#: Other closed-loop settings (fixed only): default value and type.
+CLOSED_LOOP = {"scenario": (None, str), "task": ("lift", str), "duration": (3.0, float),
+               "controller": ("position_impedance", str), "rate": (1000.0, float), "motion_time": (None, float),
+               "success_tolerance": (0.01, float)}
+#: Lemma 3 sweep settings: default value and type.
+LEMMA3 = {"robot": (None, str), "payload": ([0.0, 3.0], list), "payload_com": ([0.0, 0.0, 0.05], list),
+          "link_error": (0.1, float), "link_seed": (0, int), "velocity_fraction": (1.0, float),
+          "estimate": ("nominal", str), "estimate_c": (0.0, float), "samples": (None, int),
+          "chunk": (65536, int), "top_k": (5, int)}
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """A validated campaign.
+
+    Attributes
+    ----------
+    name : str
+    kind : {"closed_loop", "lemma3"}
+    seed : int
+        Root of every job's random draws (closed loop) or the Sobol scrambling seed (Lemma 3).
+    settings : dict
+        The kind's table (``[closed_loop]`` or ``[lemma3]``) with defaults filled in; the
+        closed loop's ``scenario`` is an absolute path and ``scenario_sha256`` its digest.
+    grid : dict of str -> list of float
+        Grid axes; jobs run over their Cartesian product (axes in key order).
+    random : dict of str -> (float, float)
+        Uniform draws ``[low, high]`` per job.
+    draws : int
+        Jobs per grid point (closed loop), each with its own draws.
+    """
+
+    name: str
+    kind: str
+    seed: int
+    settings: dict
+    grid: dict = field(default_factory=dict)
+    random: dict = field(default_factory=dict)
+    draws: int = 1
+
+    @property
+    def n_jobs(self) -> int:
+        """Number of jobs: grid points x draws, or Sobol chunks for Lemma 3."""
+        if self.kind == "lemma3":
+            return -(-self.settings["samples"] // self.settings["chunk"])
+        return math.prod(len(v) for v in self.grid.values()) * self.draws
+
+    def as_dict(self) -> dict:
+        """Plain data (TOML/JSON types only): what the store keeps and workers rebuild from."""
+        return {"name": self.name, "kind": self.kind, "seed": self.seed, "settings": dict(self.settings),
+                "grid": {k: list(v) for k, v in self.grid.items()},
+                "random": {k: list(v) for k, v in self.random.items()}, "draws": self.draws}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> CampaignSpec:
+        """Inverse of :meth:`as_dict` (no validation: the dict came from a validated spec)."""
+        return cls(d["name"], d["kind"], int(d["seed"]), dict(d["settings"]),
+                   {k: list(v) for k, v in d["grid"].items()}, {k: tuple(v) for k, v in d["random"].items()},
+                   int(d["draws"]))
+
+    def job_params(self, index: int) -> dict:
+        """Parameters of job ``index``: fixed settings, its grid point and its draws.
+
+        Closed loop: ``grid point = index // draws``; draws from ``SeedSequence([seed, index])``
+        in the key order of ``random``; ``rng_seed`` seeds the job's own randomness (bias
+        directions, sensor noise). Lemma 3: ``start`` and ``count`` of its Sobol chunk.
+        """
+        if self.kind == "lemma3":
+            chunk, n = self.settings["chunk"], self.settings["samples"]
+            return {**self.settings, "sobol_seed": self.seed, "start": index * chunk,
+                    "count": min(chunk, n - index * chunk)}
+        axes = list(itertools.product(*self.grid.values()))[index // self.draws] if self.grid else ()
+        rng = np.random.default_rng(np.random.SeedSequence([self.seed, index]))
+        drawn = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in self.random.items()}
+        return {**self.settings, **dict(zip(self.grid, axes)), **drawn,
+                "rng_seed": int(rng.integers(2**63 - 1))}
+
+
+def read_spec(path) -> CampaignSpec:
+    """Read and validate the campaign spec TOML file at ``path`` (format: ``docs/campaigns.md``)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"campaign spec {path} does not exist")
+    try:
+        doc = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(path, "<file>", f"not valid TOML: {e}") from None
+    return spec_from_doc(doc, path)
+
+
+def spec_from_doc(doc: dict, path) -> CampaignSpec:
+    """Validate a parsed spec ``doc``; ``path`` names the file in errors and anchors relative paths."""
+    r = _Reader(Path(path))
+    camp = r.table(doc, "campaign")
+    kind = r.choice(camp, "campaign.kind", KINDS)
+    _only(r, doc, "", {"campaign", kind, "grid", "random"})
+    _only(r, camp, "campaign.", {"name", "kind", "seed", "draws"})
+    name = r.typed(camp, "campaign.name", str, Path(path).stem)
+    seed = r.integer(camp, "campaign.seed", 0, 0)
+    draws = r.integer(camp, "campaign.draws", 1, 1)
+    table = r.table(doc, kind)
+    if kind == "lemma3":
+        for key in ("grid", "random"):
+            if key in doc:
+                raise ScenarioError(path, key, "a lemma3 campaign has no grid or random draws (one sweep)")
+        return CampaignSpec(name, kind, seed, _lemma3(r, table), draws=1)
+    settings = _closed_loop(r, table)
+    grid = {k: r.numbers(v, f"grid.{k}", k) for k, v in r.table(doc, "grid", {}).items()}
+    rand = {k: _interval(r, v, k) for k, v in r.table(doc, "random", {}).items()}
+    for key in set(grid) & set(rand) | (set(grid) | set(rand)) & set(table):
+        raise ScenarioError(path, key, "set in more than one of [closed_loop], [grid], [random]")
+    return CampaignSpec(name, kind, seed, settings, grid, rand, draws)
+
+
+def _closed_loop(r: _Reader, table: dict) -> dict:
+    _only(r, table, "closed_loop.", set(CLOSED_LOOP) | set(NUMERIC))
+    out = {k: r.typed(table, f"closed_loop.{k}", t, d) for k, (d, t) in CLOSED_LOOP.items()}
+    if out["scenario"] is None:
+        raise ScenarioError(r.path, "closed_loop.scenario", "missing: the scenario TOML file (relative to the spec)")
+    scenario = (r.path.parent / out["scenario"]).resolve()
+    if not scenario.is_file():
+        raise ScenarioError(r.path, "closed_loop.scenario", f"{scenario} is not a file", out["scenario"])
+    out.update(scenario=str(scenario), scenario_sha256=file_digest(scenario))
+    out["controller"] = r.choice(table, "closed_loop.controller", CONTROLLERS, out["controller"])
+    for key in ("duration", "rate", "success_tolerance") + (("motion_time",) if out["motion_time"] else ()):
+        if not out[key] > 0:
+            raise ScenarioError(r.path, f"closed_loop.{key}", "expected a number > 0", out[key])
+    for key in NUMERIC:
+        out[key] = r.numbers([table.get(key, NUMERIC[key][0])], f"closed_loop.{key}", key)[0]
+    return out
+
+
+def _lemma3(r: _Reader, table: dict) -> dict:
+    _only(r, table, "lemma3.", set(LEMMA3))
+    out = {k: r.typed(table, f"lemma3.{k}", t, d) for k, (d, t) in LEMMA3.items()}
+    for key in ("robot", "samples"):
+        if out[key] is None:
+            raise ScenarioError(r.path, f"lemma3.{key}", "missing")
+    lo_hi = r.numbers(out["payload"], "lemma3.payload", None)
+    if len(lo_hi) != 2 or not 0.0 <= lo_hi[0] <= lo_hi[1]:
+        raise ScenarioError(r.path, "lemma3.payload", "expected [low, high] with 0 <= low <= high, kg", lo_hi)
+    com = r.numbers(out["payload_com"], "lemma3.payload_com", None)
+    if len(com) != 3:
+        raise ScenarioError(r.path, "lemma3.payload_com", "expected [x, y, z] in the EE frame, m", com)
+    out.update(payload=lo_hi, payload_com=com)
+    out["estimate"] = r.choice(table, "lemma3.estimate", ESTIMATES, "nominal")
+    if out["estimate"] == "diagonal" and not out["estimate_c"] > 0:
+        raise ScenarioError(r.path, "lemma3.estimate_c", "expected c > 0 of Lambda_hat = c I, kg m^2",
+                            out["estimate_c"])
+    for key in ("samples", "chunk", "top_k"):
+        if out[key] < 1:
+            raise ScenarioError(r.path, f"lemma3.{key}", "expected an integer >= 1", out[key])
+    if not (0.0 <= out["link_error"] < 1.0 and out["velocity_fraction"] > 0):
+        bad = "link_error" if not 0.0 <= out["link_error"] < 1.0 else "velocity_fraction"
+        raise ScenarioError(r.path, f"lemma3.{bad}", "expected 0 <= link_error < 1 and velocity_fraction > 0",
+                            out[bad])
+    return out
+
+
+def _interval(r: _Reader, value, key: str) -> tuple[float, float]:
+    lo_hi = r.numbers(value, f"random.{key}", key)
+    if len(lo_hi) != 2 or not lo_hi[0] <= lo_hi[1]:
+        raise ScenarioError(r.path, f"random.{key}", "expected [low, high] with low <= high", value)
+    return tuple(lo_hi)
+
+
+def _only(r: _Reader, table: dict, prefix: str, allowed: set) -> None:
+    for key in table:
+        if key not in allowed:
+            raise ScenarioError(r.path, prefix + key, f"unknown key; expected one of {sorted(allowed)}")
+
+
+def file_digest(path) -> str:
+    """SHA-256 of a file's bytes, hex."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+@dataclass
+class _Reader:
+    """Typed access to a parsed TOML document; every refusal names ``path`` and the dotted key."""
+
+    path: Path
+
+    def table(self, doc: dict, key: str, default=None) -> dict:
+        if key not in doc and default is not None:
+            return default
+        value = doc.get(key)
+        if not isinstance(value, dict):
+            raise ScenarioError(self.path, key, "expected a table [" + key + "]", value)
+        return value
+
+    def typed(self, table: dict, key: str, kind: type, default):
+        value = table.get(key.rsplit(".", 1)[-1], default)
+        if value is None:
+            return None
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, kind) or isinstance(value, bool):
+            raise ScenarioError(self.path, key, f"expected a {kind.__name__}", value)
+        return value
+
+    def integer(self, table: dict, key: str, default: int, minimum: int) -> int:
+        value = self.typed(table, key, int, default)
+        if value < minimum:
+            raise ScenarioError(self.path, key, f"expected an integer >= {minimum}", value)
+        return value
+
+    def choice(self, table: dict, key: str, choices, default=None) -> str:
+        value = table.get(key.rsplit(".", 1)[-1], default)
+        if value not in choices:
+            raise ScenarioError(self.path, key, f"expected one of {list(choices)}", value)
+        return value
+
+    def numbers(self, value, key: str, param: str | None) -> list[float]:
+        """A non-empty list of finite numbers; for a closed-loop ``param``, each >= its minimum."""
+        ok = isinstance(value, list) and value and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value)
+        if param is not None and param not in NUMERIC:
+            raise ScenarioError(self.path, key, f"unknown parameter; expected one of {sorted(NUMERIC)}", value)
+        if not ok:
+            raise ScenarioError(self.path, key, "expected a non-empty list of finite numbers", value)
+        if param is not None and min(value) < NUMERIC[param][1]:
+            raise ScenarioError(self.path, key, f"expected values >= {NUMERIC[param][1]}", value)
+        return [float(x) for x in value]

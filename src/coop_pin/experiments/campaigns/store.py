@@ -1,0 +1,133 @@
+"""A campaign's results in a Zarr store: one chunk per job, written atomically by the job.
+
+Layout of ``STORE.zarr`` (Zarr format 3, a directory)::
+
+    attrs["coop_pin_campaign"]   spec (plain data), coop_pin version, n_jobs, result shapes
+    status      (n_jobs,) int8   0 pending, 1 done, 2 failed (the job raised)
+    note        (n_jobs,) str    the failed job's error, or why a run failed physically
+    seconds     (n_jobs,) f8     the job's own wall time, s (not part of its result)
+    params/NAME (n_jobs,) f8     each grid or random parameter of each job
+    results/NAME (n_jobs, *shape) f8, chunks (1, *shape), NaN until the job is done
+
+A job writes its result chunks, then ``seconds`` and ``note``, and its ``status`` chunk last:
+every chunk is written to a temporary file and renamed (Zarr's ``LocalStore``), so a killed
+job leaves either nothing or a complete chunk, and a job counts as done only once all of its
+chunks are there. Jobs write disjoint chunks, so any number of workers can share the store
+(a shared file system when they run on several machines).
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import zarr
+
+from coop_pin.model.errors import FileFormatError
+
+from .spec import CampaignSpec
+
+ATTR = "coop_pin_campaign"
+PENDING, DONE, FAILED = 0, 1, 2
+
+
+def package_version() -> str:
+    """``coop_pin.__version__`` (the package top is loaded before any of its modules)."""
+    return sys.modules["coop_pin"].__version__
+
+
+def create_or_open(path, spec: CampaignSpec, shapes: dict) -> zarr.Group:
+    """The store at ``path`` for ``spec``: created if absent, reopened to resume if it holds this spec.
+
+    Raises
+    ------
+    FileFormatError
+        ``path`` exists but is not a campaign store, or holds another spec (nothing is changed).
+    """
+    path = Path(path)
+    if path.exists():
+        group = open_store(path)
+        if group.attrs[ATTR]["spec"] != spec.as_dict():
+            raise FileFormatError(path, "a campaign store of another spec",
+                                  "the same spec to resume, or a new --out STORE to start another campaign")
+        return group
+    group = zarr.open_group(str(path), mode="w-")
+    n = spec.n_jobs
+    group.create_array("status", shape=(n,), chunks=(1,), dtype="i1", fill_value=PENDING)
+    group.create_array("note", shape=(n,), chunks=(1,), dtype=str, fill_value="")
+    group.create_array("seconds", shape=(n,), chunks=(1,), dtype="f8", fill_value=np.nan)
+    for name, shape in shapes.items():
+        group.create_array(f"results/{name}", shape=(n, *shape), chunks=(1, *shape), dtype="f8", fill_value=np.nan)
+    for name in (*spec.grid, *spec.random):
+        group.create_array(f"params/{name}", shape=(n,), chunks=(max(n, 1),), dtype="f8")[:] = [
+            spec.job_params(i)[name] for i in range(n)]
+    group.attrs[ATTR] = {"spec": spec.as_dict(), "version": package_version(), "n_jobs": n,
+                         "shapes": {k: list(v) for k, v in shapes.items()}}
+    return group
+
+
+def open_store(path, mode: str = "r+") -> zarr.Group:
+    """Open an existing campaign store; FileFormatError if ``path`` is not one."""
+    try:
+        group = zarr.open_group(str(path), mode=mode)
+        group.attrs[ATTR]
+    except (FileNotFoundError, KeyError, zarr.errors.GroupNotFoundError, ValueError) as e:
+        raise FileFormatError(path, f"not a coop_pin campaign store ({type(e).__name__})",
+                              "a directory written by `coop-pin campaign run`") from None
+    return group
+
+
+def write_job(path, index: int, results: dict, seconds: float, note: str, status: int) -> None:
+    """Write job ``index``'s chunks into the store at ``path``, its status chunk last."""
+    group = zarr.open_group(str(path), mode="r+")
+    for name, value in results.items():
+        group[f"results/{name}"][index] = value
+    group["seconds"][index] = seconds
+    group["note"][index] = note
+    group["status"][index] = status
+
+
+@dataclass(frozen=True)
+class StoreStatus:
+    """What a campaign store holds.
+
+    Attributes
+    ----------
+    name, kind, version : str     the spec's name and kind; the coop_pin that created the store
+    n_jobs, done, failed : int
+    failures : list of (int, str) the failed jobs and their errors
+    """
+
+    name: str
+    kind: str
+    version: str
+    n_jobs: int
+    done: int
+    failed: int
+    failures: list
+
+    @property
+    def pending(self) -> int:
+        return self.n_jobs - self.done - self.failed
+
+
+def store_status(path) -> StoreStatus:
+    """Count done, failed and pending jobs of the store at ``path``."""
+    group = open_store(path, mode="r")
+    meta, status = group.attrs[ATTR], group["status"][:]
+    failed = np.flatnonzero(status == FAILED)
+    notes = group["note"]
+    return StoreStatus(meta["spec"]["name"], meta["spec"]["kind"], meta["version"], meta["n_jobs"],
+                       int(np.count_nonzero(status == DONE)), len(failed), [(int(i), str(notes[i])) for i in failed])
+
+
+def read_results(path) -> dict:
+    """Every array of the store at ``path``: ``status``, ``note``, ``seconds``, ``params/*``, ``results/*``."""
+    group = open_store(path, mode="r")
+    out = {name: group[name][:] for name in ("status", "note", "seconds")}
+    for sub in ("params", "results"):
+        if sub in group:
+            out.update({f"{sub}/{k}": a[:] for k, a in group[sub].arrays()})
+    return out
