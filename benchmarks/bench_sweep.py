@@ -4,7 +4,8 @@
 
 Prints, side by side on one chunk, the per-sample cost of each stage (median of 3) and the
 alternatives tried for Gamma (a Python loop of pin.rnea, rneaInParallel on 1 and 2 threads),
-then times the full chunked on-disk sweep (run_sweep) including the final local refinement.
+then times the full sweep as a serial lemma3 campaign into a Zarr store (run_campaign with
+workers=0, then sweep_store_bounds) including the final local refinement.
 Target (issue 6): 1e6 samples in <= 60 s on the 2-core container.
 
 OpenBLAS is limited to one thread unless OPENBLAS_NUM_THREADS is already set: on this shared
@@ -25,11 +26,12 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
+from coop_pin.experiments.campaigns import run_campaign  # noqa: E402
+from coop_pin.experiments.campaigns.lemma3 import lemma3_spec, sweep_store_bounds  # noqa: E402
 from coop_pin.model.arm import Arm  # noqa: E402
 from coop_pin.robust import nominal_estimate  # noqa: E402
 from coop_pin.robust.batch import batch_inertia, batch_nonlinear  # noqa: E402
 from coop_pin.robust.bounds import UncertainSet, sobol_points  # noqa: E402
-from coop_pin.robust.sweep import run_sweep  # noqa: E402
 from coop_pin.robust.terms import error_terms  # noqa: E402
 
 
@@ -78,9 +80,11 @@ def main() -> None:
     stages(uset, 2**16)
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
-        b = run_sweep(uset, nominal_estimate(uset.nominal), n, out, n_starts=3)
+        spec = lemma3_spec(args.robot, (0.0, 3.0), (0.0, 0.0, 0.05), 0.1, n, seed=0)
+        run_campaign(spec, os.path.join(out, "sweep.zarr"), workers=0, progress=False)
+        b = sweep_store_bounds(os.path.join(out, "sweep.zarr"), n_starts=3)
         wall = time.perf_counter() - t0
-    print(f"run_sweep {args.robot}, {n} samples (chunks of 65536, refinement from 3 worst samples x 5 "
+    print(f"lemma3 campaign (serial) {args.robot}, {n} samples (chunks of 65536, refinement from 3 worst samples x 5 "
           f"quantities): {wall:.1f} s wall, {1e6 * wall / n:.1f} us/sample; target 60 s for 1e6 -> "
           f"{'met' if wall * 1e6 / n <= 60 else 'MISSED'} (extrapolated linearly if n != 1e6: {wall * 1e6 / n:.1f} s)")
     print(f"  sup alpha {b.alpha.refined:.4g} (sampled {b.alpha.sampled:.4g}), sup Phi {b.phi.refined:.4g} "

@@ -1,59 +1,84 @@
-"""The chunked on-disk sweep: resume after interruption, refusal of a foreign directory, CLI."""
+"""The Lemma 3 sweep as a campaign: resume after interruption, refusal of a foreign store, CLI."""
 
 import json
+import shutil
 
+import numpy as np
 import pytest
+import zarr
 
 from coop_pin.cli import main
+from coop_pin.experiments.campaigns import read_results, run_campaign, store_status
+from coop_pin.experiments.campaigns.lemma3 import lemma3_spec, sweep_store_bounds
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import FileFormatError
 from coop_pin.robust import nominal_estimate
 from coop_pin.robust.bounds import UncertainSet, sweep_bounds
-from coop_pin.robust.sweep import load_samples, run_sweep
 
 
 @pytest.fixture(scope="module")
 def setup():
     arm = Arm.from_robot("panda")
-    return UncertainSet(arm, (0.0, 1.0), (0, 0, 0.05), 0.05, seed=2), nominal_estimate(arm)
+    uset = UncertainSet(arm, (0.0, 1.0), (0, 0, 0.05), 0.05, seed=2)
+    return uset, nominal_estimate(arm), lemma3_spec("panda", (0.0, 1.0), (0, 0, 0.05), 0.05, 700, seed=2, chunk=256)
 
 
-def test_interrupted_sweep_resumes_to_the_same_result(setup, tmp_path, capsys):
-    uset, est = setup
-    assert run_sweep(uset, est, 700, tmp_path / "a", chunk=256, max_chunks=1, n_starts=1) is None  # "killed"
-    assert len(list((tmp_path / "a").glob("chunk_*.npz"))) == 1
-    assert capsys.readouterr().err == "", "no bar and no message off a terminal for a fresh sweep"
-    resumed = run_sweep(uset, est, 700, tmp_path / "a", chunk=256, n_starts=1, progress=True)
-    err = capsys.readouterr().err
-    assert f"resuming the sweep in {tmp_path / 'a'}: 1 of 3 chunks found" in err, err
-    assert "sweep: 100%" in err and "refine: 100%" in err, f"no progress bars when asked: {err!r}"
-    whole = run_sweep(uset, est, 700, tmp_path / "b", chunk=256, n_starts=1)
-    memory = sweep_bounds(uset, est, 700, chunk=256, n_starts=1)
-    for b in (resumed, memory):
-        assert b.alpha.sampled == whole.alpha.sampled and b.phi.refined == pytest.approx(whole.phi.refined)
-        assert b.failures.count == whole.failures.count
-    samples = load_samples(tmp_path / "a")
-    assert len(samples["alpha"]) == 700 and samples["alpha"].max() == whole.alpha.sampled
-    assert not list((tmp_path / "a").glob("*.tmp")), "temporary files left behind"
+def interrupt(store, jobs) -> None:
+    """What a kill before these jobs' status chunks were written leaves: their chunks gone, status pending."""
+    group = zarr.open_group(str(store), mode="r+")
+    for i in jobs:
+        group["status"][i] = 0
+        for _, arr in group["results"].arrays():
+            arr[i] = np.nan
+
+
+def test_interrupted_sweep_resumes_to_the_same_result(setup, tmp_path):
+    uset, est, spec = setup
+    first = run_campaign(spec, tmp_path / "a", workers=0)
+    assert first.computed == [0, 1, 2] and first.skipped == 0
+    interrupt(tmp_path / "a", [1, 2])
+    assert store_status(tmp_path / "a").pending == 2
+    resumed = run_campaign(spec, tmp_path / "a", workers=0)
+    assert resumed.computed == [1, 2] and resumed.skipped == 1
+    b = sweep_store_bounds(tmp_path / "a", n_starts=1)
+    memory = sweep_bounds(uset, est, 700, seed=2, chunk=256, n_starts=1)   # the in-memory sweep
+    assert b.alpha.sampled == memory.alpha.sampled and b.phi.sampled == memory.phi.sampled
+    assert b.phi.refined == pytest.approx(memory.phi.refined) and b.failures.count == memory.failures.count
+    alpha = read_results(tmp_path / "a")["results/alpha"]
+    assert alpha.shape == (3, 256) and np.isnan(alpha[2, 700 - 512:]).all() and np.nanmax(alpha) == b.alpha.sampled
+    assert np.count_nonzero(~np.isnan(alpha)) == 700 == b.n_samples
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
-    assert summary["n_samples"] == 700 and summary["alpha"]["refined"] == pytest.approx(resumed.alpha.refined)
+    assert summary["n_samples"] == 700 and summary["alpha"]["refined"] == pytest.approx(b.alpha.refined)
+    assert not list((tmp_path / "a").rglob("*.partial")), "temporary files left behind"
 
 
-def test_foreign_directory_is_refused(setup, tmp_path):
-    uset, est = setup
-    run_sweep(uset, est, 100, tmp_path, chunk=64, n_starts=1)
-    manifest = (tmp_path / "sweep.json").read_text()
+def test_foreign_store_is_refused(setup, tmp_path):
+    _, _, spec = setup
+    small = lemma3_spec("panda", (0.0, 1.0), (0, 0, 0.05), 0.05, 100, seed=2, chunk=64)
+    run_campaign(small, tmp_path / "s", workers=0)
+    before = {p: p.stat().st_mtime_ns for p in (tmp_path / "s").rglob("*") if p.is_file()}
     with pytest.raises(FileFormatError) as err:
-        run_sweep(uset, est, 200, tmp_path, chunk=64)
-    assert err.value.path == str(tmp_path / "sweep.json")
-    assert (tmp_path / "sweep.json").read_text() == manifest, "the refused run must not touch the directory"
+        run_campaign(spec, tmp_path / "s", workers=0)
+    assert err.value.path == str(tmp_path / "s")
+    assert before == {p: p.stat().st_mtime_ns for p in (tmp_path / "s").rglob("*") if p.is_file()}, \
+        "the refused run must not touch the store"
+    (tmp_path / "plain").mkdir()
+    with pytest.raises(FileFormatError):
+        store_status(tmp_path / "plain")
+    shutil.rmtree(tmp_path / "s" / "results" / "alpha" / "c")           # chunks lost: the sweep is incomplete
+    interrupt(tmp_path / "s", [0])
+    with pytest.raises(FileFormatError):
+        sweep_store_bounds(tmp_path / "s")
 
 
 def test_cli_bounds(tmp_path, capsys):
-    rc = main(["bounds", "xarm7", "--payload", "0:0.5", "--link-error", "0.05", "--samples", "256",
-               "--chunk", "128", "--out", str(tmp_path)])
+    args = ["bounds", "xarm7", "--payload", "0:0.5", "--link-error", "0.05", "--samples", "256", "--chunk", "128",
+            "--out", str(tmp_path / "b.zarr")]
+    rc = main(args)
     out = capsys.readouterr().out
-    assert rc == 0 and "alpha (3.75)" in out and "rho (3.79)" in out and (tmp_path / "summary.json").exists()
+    assert rc == 0 and "alpha (3.75)" in out and "rho (3.79)" in out and (tmp_path / "b.zarr" / "summary.json").exists()
+    assert store_status(tmp_path / "b.zarr").done == 2
+    assert main(args) == 0 and capsys.readouterr().out == out, "a finished sweep rerun gives the same report"
     assert main(["bounds", "xarm7", "--payload", "a:b", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("coop-pin bounds: error: --payload") and "'a:b'" in err and err.count("\n") == 1

@@ -113,7 +113,8 @@ def _distributed(spec: CampaignSpec, store: Path, pending: list, bar, workers, s
     tag = hashlib.sha256(json.dumps([spec.as_dict(), str(store)], sort_keys=True).encode()).hexdigest()[:12]
     if scheduler is None:
         cluster = LocalCluster(n_workers=workers or os.cpu_count(), threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None)
+                               host="127.0.0.1", dashboard_address="127.0.0.1:0",   # health routes only,
+                               scheduler_kwargs={"dashboard": False})                # on loopback
     else:
         cluster = None
     with Client(cluster if cluster is not None else scheduler, timeout="30s") as client:

@@ -1,0 +1,70 @@
+"""Closed-loop campaigns in this process: metrics equal a direct run, a raising job is recorded, CLI."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coop_pin.cli import main
+from coop_pin.control.task_run import LoopSettings, run_task, summarize
+from coop_pin.control.tasks import make_task
+from coop_pin.dynamics.system import load_scenario
+from coop_pin.experiments.campaigns import read_results, read_spec, run_campaign, store_status
+from coop_pin.experiments.campaigns.jobs import METRICS, RECORD_EVERY
+
+SCENARIO = Path(__file__).resolve().parents[1] / "robots" / "dual_panda_beam.toml"
+TINY = f"""
+[campaign]
+name = "tiny"
+kind = "closed_loop"
+seed = 3
+[closed_loop]
+scenario = "{SCENARIO}"
+duration = 0.05
+motion_time = 0.05
+[grid]
+payload_error = [0.0, -100.0, 0.5]   # -100 kg leaves the coordinator a negative mass: that job raises
+grasp_bias_position = [0.0, 0.01]
+"""
+
+
+@pytest.fixture
+def tiny(tmp_path):
+    (tmp_path / "tiny.toml").write_text(TINY)
+    return read_spec(tmp_path / "tiny.toml")
+
+
+def test_closed_loop_campaign_records_runs_and_a_raising_job(tiny, tmp_path):
+    run = run_campaign(tiny, tmp_path / "s.zarr", workers=0)
+    assert run.computed == list(range(6)) and run.failed == [2, 3]
+    s = store_status(tmp_path / "s.zarr")
+    assert (s.done, s.failed, s.pending, s.kind) == (4, 2, 0, "closed_loop")
+    assert [i for i, _ in s.failures] == [2, 3]
+    assert all(note.startswith("InputError: payload_error") for _, note in s.failures)
+    r = read_results(tmp_path / "s.zarr")
+    assert np.isnan(r["results/success"][[2, 3]]).all() and np.isfinite(r["results/success"][[0, 1, 4, 5]]).all()
+    assert list(r["params/payload_error"]) == [0.0, 0.0, -100.0, -100.0, 0.5, 0.5]
+    system = load_scenario(SCENARIO)                # job 0 has no model error: a plain run of the task
+    task = make_task("lift", system.object_pose0, T=0.05)
+    direct = summarize(system, run_task(system, task, 0.05, LoopSettings(), record_every=RECORD_EVERY))
+    for name in METRICS[:-1]:
+        assert r[f"results/{name}"][0] == getattr(direct, name), name
+    assert r["results/position_error_peak"][1] != r["results/position_error_peak"][0], "the grasp bias acts"
+    again = run_campaign(tiny, tmp_path / "s.zarr", workers=0)
+    assert again.computed == [] and again.skipped == 6, "failed jobs count as complete unless retried"
+    assert run_campaign(tiny, tmp_path / "s.zarr", workers=0, retry_failed=True).computed == [2, 3]
+
+
+def test_cli_campaign_run_status_report(tiny, tmp_path, capsys):
+    spec, store = str(tmp_path / "tiny.toml"), str(tmp_path / "c.zarr")
+    assert main(["campaign", "run", spec, "--out", store, "--workers", "0"]) == 0
+    out = capsys.readouterr().out
+    assert "6 jobs run (2 failed)" in out and "4/6 done, 2 failed, 0 pending" in out and "job 2 failed" in out
+    assert main(["campaign", "status", store]) == 0 and "4/6 done" in capsys.readouterr().out
+    assert main(["campaign", "report", store, "--plots", str(tmp_path / "plots")]) == 0
+    report = capsys.readouterr().out
+    assert "success" in report and len(report.splitlines()) == 2 + 6 + 2
+    assert (tmp_path / "plots" / "success.png").stat().st_size > 0
+    assert main(["campaign", "status", str(tmp_path)]) == 2
+    assert capsys.readouterr().err.startswith("coop-pin campaign: error: ")
+    assert main(["campaign", "run", spec, "--out", store, "--workers", "-1"]) == 2

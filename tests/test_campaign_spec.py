@@ -1,0 +1,100 @@
+"""Campaign specs: typed refusals naming the key, and job parameters that depend only on (spec, index)."""
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coop_pin.experiments.campaigns import read_spec, spec_from_doc
+from coop_pin.model.errors import ScenarioError
+
+SCENARIO = Path(__file__).resolve().parents[1] / "robots" / "dual_panda_beam.toml"
+
+
+def closed_loop_doc(**changes) -> dict:
+    doc = {"campaign": {"name": "t", "kind": "closed_loop", "seed": 7, "draws": 3},
+           "closed_loop": {"scenario": str(SCENARIO), "duration": 0.1},
+           "grid": {"grasp_bias_position": [0.0, 0.01], "payload_error": [-1.0, 0.0, 1.0]},
+           "random": {"link_mass_error": [-0.1, 0.1], "sensor_noise_force": [0.0, 2.0]}}
+    for dotted, value in changes.items():
+        table, key = dotted.split("__")
+        if value is None:
+            doc[table].pop(key)
+        else:
+            doc[table][key] = value
+    return doc
+
+
+@pytest.mark.parametrize("changes, key", [
+    ({"campaign__kind": "monte_carlo"}, "campaign.kind"),
+    ({"campaign__seed": -1}, "campaign.seed"),
+    ({"campaign__draws": 0}, "campaign.draws"),
+    ({"campaign__colour": "red"}, "campaign.colour"),
+    ({"closed_loop__scenario": None}, "closed_loop.scenario"),
+    ({"closed_loop__scenario": "no_such_file.toml"}, "closed_loop.scenario"),
+    ({"closed_loop__duration": -1.0}, "closed_loop.duration"),
+    ({"closed_loop__controller": "pid"}, "closed_loop.controller"),
+    ({"grid__wind_speed": [1.0]}, "grid.wind_speed"),
+    ({"grid__grasp_bias_position": [-0.01]}, "grid.grasp_bias_position"),
+    ({"grid__payload_error": []}, "grid.payload_error"),
+    ({"random__link_mass_error": [0.1, -0.1]}, "random.link_mass_error"),
+    ({"random__payload_error": [0.0, 1.0]}, "payload_error"),      # also on the grid
+])
+def test_bad_closed_loop_spec_names_the_key(changes, key):
+    with pytest.raises(ScenarioError) as err:
+        spec_from_doc(closed_loop_doc(**changes), "spec.toml")
+    assert err.value.key == key and err.value.path == "spec.toml"
+
+
+@pytest.mark.parametrize("table, key", [({"robot": "panda"}, "lemma3.samples"),
+                                        ({"robot": "panda", "samples": 10, "payload": [2.0, 1.0]}, "lemma3.payload"),
+                                        ({"robot": "panda", "samples": 10, "estimate": "diagonal"},
+                                         "lemma3.estimate_c"),
+                                        ({"robot": "panda", "samples": 10, "chunk": 0}, "lemma3.chunk")])
+def test_bad_lemma3_spec_names_the_key(table, key):
+    with pytest.raises(ScenarioError) as err:
+        spec_from_doc({"campaign": {"kind": "lemma3"}, "lemma3": table}, "s.toml")
+    assert err.value.key == key
+
+
+def test_spec_file_is_read_relative_to_itself(tmp_path):
+    (tmp_path / "s.toml").write_text(f'[campaign]\nkind = "closed_loop"\n[closed_loop]\nscenario = '
+                                     f'"{SCENARIO.name}"\n')
+    with pytest.raises(ScenarioError) as err:
+        read_spec(tmp_path / "s.toml")
+    assert err.value.key == "closed_loop.scenario"            # not beside the spec
+    (tmp_path / SCENARIO.name).write_bytes(SCENARIO.read_bytes())
+    spec = read_spec(tmp_path / "s.toml")
+    assert spec.settings["scenario"] == str(tmp_path / SCENARIO.name) and spec.n_jobs == 1
+    (tmp_path / "bad.toml").write_text("[campaign\n")
+    with pytest.raises(ScenarioError) as err:
+        read_spec(tmp_path / "bad.toml")
+    assert err.value.key == "<file>"
+
+
+def test_jobs_follow_the_grid_and_draw_from_seed_and_index_only():
+    spec = spec_from_doc(closed_loop_doc(), "spec.toml")
+    assert spec.n_jobs == 2 * 3 * 3
+    expected_points = [(b, m) for b in (0.0, 0.01) for m in (-1.0, 0.0, 1.0)]   # written out: key order
+    forward = [spec.job_params(i) for i in range(spec.n_jobs)]
+    backward = {i: spec.job_params(i) for i in reversed(range(spec.n_jobs))}
+    for i, p in enumerate(forward):
+        assert p == backward[i], "a job's parameters must not depend on the order of evaluation"
+        assert (p["grasp_bias_position"], p["payload_error"]) == expected_points[i // 3]
+        assert -0.1 <= p["link_mass_error"] <= 0.1 and 0.0 <= p["sensor_noise_force"] <= 2.0
+    draws = np.array([p["link_mass_error"] for p in forward])
+    assert len(set(draws)) == len(draws), "each job has its own draws"
+    rng = np.random.default_rng(np.random.SeedSequence([7, 5]))                 # the documented derivation
+    assert forward[5]["link_mass_error"] == rng.uniform(-0.1, 0.1)
+    other = spec_from_doc(closed_loop_doc(campaign__seed=8), "spec.toml")
+    assert other.job_params(5)["link_mass_error"] != forward[5]["link_mass_error"]
+
+
+def test_lemma3_jobs_are_the_sobol_chunks():
+    spec = spec_from_doc({"campaign": {"kind": "lemma3", "seed": 4},
+                          "lemma3": {"robot": "panda", "samples": 1000, "chunk": 300}}, "s.toml")
+    chunks = [(spec.job_params(i)["start"], spec.job_params(i)["count"]) for i in range(spec.n_jobs)]
+    assert chunks == [(0, 300), (300, 300), (600, 300), (900, 100)]
+    assert {spec.job_params(i)["sobol_seed"] for i in range(4)} == {4}
+    assert list(itertools.chain.from_iterable(range(s, s + c) for s, c in chunks)) == list(range(1000))
