@@ -98,3 +98,9 @@ def test_lemma3_jobs_are_the_sobol_chunks():
     assert chunks == [(0, 300), (300, 300), (600, 300), (900, 100)]
     assert {spec.job_params(i)["sobol_seed"] for i in range(4)} == {4}
     assert list(itertools.chain.from_iterable(range(s, s + c) for s, c in chunks)) == list(range(1000))
+
+
+def test_the_example_spec_is_a_valid_campaign_of_at_least_500_runs():
+    spec = read_spec(Path(__file__).resolve().parents[1] / "campaigns" / "dual_panda_lift_robustness.toml")
+    assert spec.kind == "closed_loop" and spec.n_jobs >= 500
+    assert spec.settings["scenario"] == str(SCENARIO) and set(spec.grid) == {"grasp_bias_position", "payload_mass"}

@@ -17,7 +17,7 @@ from coop_pin.control.coordination import ObjectCoordinator
 from coop_pin.control.loop import ForceTorqueSensor
 from coop_pin.control.task_run import LoopSettings, run_task, summarize
 from coop_pin.control.tasks import make_task
-from coop_pin.dynamics.system import load_scenario
+from coop_pin.dynamics.system import CooperativeSystem, load_scenario
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import DriftError, FileFormatError, InputError, UnreachableTaskError
 from coop_pin.model.perturbation import perturbed_arm
@@ -54,17 +54,20 @@ def run_job(kind: str, params: dict) -> tuple[dict, str]:
 def closed_loop_job(p: dict) -> tuple[dict, str]:
     """One closed-loop run with the job's model errors; its :data:`METRICS`.
 
-    The coordinator believes grasp translations ``^o r_i`` displaced by ``grasp_bias_position``
-    (m) along a random unit vector per arm and an object mass ``m_o + payload_error`` (kg,
-    inertia scaled alike); the controllers' arm models have link masses scaled by
+    The true object carries an unknown ``payload_mass`` (kg, at its COM: mass and inertia
+    scaled by ``(m_o + payload_mass) / m_o``). The coordinator believes grasp translations
+    ``^o r_i`` displaced by ``grasp_bias_position`` (m) along a random unit vector per arm and
+    the scenario's object with mass ``m_o + payload_error`` (kg, inertia scaled alike); the
+    controllers' arm models have link masses scaled by
     ``1 + link_mass_error``; the wrist sensors add N(0, std^2) noise. A run that drifts off the
     constraint manifold or leaves the arms' reach counts as unsuccessful (metrics NaN).
     """
-    system = scenario_system(p["scenario"], p["scenario_sha256"])
+    nominal = scenario_system(p["scenario"], p["scenario_sha256"])
+    system = _with_payload(nominal, p["payload_mass"])
     rng = np.random.default_rng(p["rng_seed"])
     task = make_task(p["task"], system.object_pose0, T=p["motion_time"])
     coordinator = ObjectCoordinator.from_system(system, task, grasps=_biased(system.grasps, p, rng),
-                                                obj=_believed_object(system.object, p["payload_error"]))
+                                                obj=_believed_object(nominal.object, p["payload_error"]))
     models = None if p["link_mass_error"] == 0.0 else [
         perturbed_arm(arm, mass_scale=1.0 + p["link_mass_error"]) for arm in system.arms]
     std = np.repeat([p["sensor_noise_force"], p["sensor_noise_torque"]], 3)
@@ -96,6 +99,17 @@ def _believed_object(obj: RigidObject, payload_error: float) -> RigidObject:
     if not mass > 0:
         raise InputError("payload_error", payload_error, f"a mass error > -m_o = {-obj.mass:g} kg")
     return RigidObject(mass, obj.inertia * (mass / obj.mass), obj.box)
+
+
+def _with_payload(system: CooperativeSystem, payload_mass: float) -> CooperativeSystem:
+    """``system`` whose object is heavier by ``payload_mass`` kg (same arms, grasps and initial state)."""
+    if payload_mass == 0.0:
+        return system
+    obj = system.object
+    heavier = RigidObject(obj.mass + payload_mass, obj.inertia * ((obj.mass + payload_mass) / obj.mass), obj.box)
+    out = CooperativeSystem(system.arms, heavier, system.grasps, name=system.name, gravity=system.gravity)
+    out.object_pose0, out.q0 = system.object_pose0, system.q0
+    return out
 
 
 @lru_cache(maxsize=8)
