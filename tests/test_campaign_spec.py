@@ -1,6 +1,7 @@
 """Campaign specs: typed refusals naming the key, and job parameters that depend only on (spec, index)."""
 
 import itertools
+import json
 from pathlib import Path
 
 import numpy as np
@@ -87,6 +88,7 @@ def test_jobs_follow_the_grid_and_draw_from_seed_and_index_only():
     assert len(set(draws)) == len(draws), "each job has its own draws"
     rng = np.random.default_rng(np.random.SeedSequence([7, 5]))                 # the documented derivation
     assert forward[5]["link_mass_error"] == rng.uniform(-0.1, 0.1)
+    assert json.loads(json.dumps(forward)) == forward, "what crosses the wire is plain data"
     other = spec_from_doc(closed_loop_doc(campaign__seed=8), "spec.toml")
     assert other.job_params(5)["link_mass_error"] != forward[5]["link_mass_error"]
 

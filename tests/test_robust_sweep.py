@@ -65,6 +65,10 @@ def test_foreign_store_is_refused(setup, tmp_path):
     (tmp_path / "plain").mkdir()
     with pytest.raises(FileFormatError):
         store_status(tmp_path / "plain")
+    (tmp_path / "plain" / "notes.txt").write_text("mine")
+    with pytest.raises(FileFormatError):                                # a folder with other files is refused
+        run_campaign(small, tmp_path / "plain", workers=0)
+    assert [p.name for p in (tmp_path / "plain").iterdir()] == ["notes.txt"]
     shutil.rmtree(tmp_path / "s" / "results" / "alpha" / "c")           # chunks lost: the sweep is incomplete
     interrupt(tmp_path / "s", [0])
     with pytest.raises(FileFormatError):
@@ -74,6 +78,7 @@ def test_foreign_store_is_refused(setup, tmp_path):
 def test_cli_bounds(tmp_path, capsys):
     args = ["bounds", "xarm7", "--payload", "0:0.5", "--link-error", "0.05", "--samples", "256", "--chunk", "128",
             "--out", str(tmp_path / "b.zarr")]
+    (tmp_path / "b.zarr").mkdir()                                        # an empty folder becomes the store
     rc = main(args)
     out = capsys.readouterr().out
     assert rc == 0 and "alpha (3.75)" in out and "rho (3.79)" in out and (tmp_path / "b.zarr" / "summary.json").exists()

@@ -31,8 +31,9 @@ CONTROLLERS = ("position_impedance", "task_tracking")
 ESTIMATES = ("nominal", "payload", "diagonal")
 #: Numeric closed-loop parameters: each may be fixed ([closed_loop]), a grid axis ([grid]) or
 #: drawn uniformly per job ([random]); default value and the smallest value allowed.
-NUMERIC = {"grasp_bias_position": (0.0, 0.0), "payload_mass": (0.0, 0.0), "payload_error": (0.0, -math.inf), "link_mass_error": (0.0, -1.0),
-           "sensor_noise_force": (0.0, 0.0), "sensor_noise_torque": (0.0, 0.0), "kp": (1e3, 0.0)}
+NUMERIC = {"grasp_bias_position": (0.0, 0.0), "payload_mass": (0.0, 0.0), "payload_error": (0.0, -math.inf),
+           "link_mass_error": (0.0, -1.0), "sensor_noise_force": (0.0, 0.0), "sensor_noise_torque": (0.0, 0.0),
+           "kp": (1e3, 0.0)}
 #: Other closed-loop settings (fixed only): default value and type.
 CLOSED_LOOP = {"scenario": (None, str), "task": ("lift", str), "duration": (3.0, float),
                "controller": ("position_impedance", str), "rate": (1000.0, float), "motion_time": (None, float),

@@ -18,7 +18,10 @@ chunks are there. Jobs write disjoint chunks, so any number of workers can share
 
 from __future__ import annotations
 
+import os
+import shutil
 import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -39,7 +42,9 @@ def package_version() -> str:
 
 
 def create_or_open(path, spec: CampaignSpec, shapes: dict) -> zarr.Group:
-    """The store at ``path`` for ``spec``: created if absent, reopened to resume if it holds this spec.
+    """The store at ``path`` for ``spec``: created if absent (or an empty folder), reopened to
+    resume if it holds this spec. A new store is built in a temporary folder beside ``path``
+    and renamed onto it, so a store either has all of its arrays and attributes or does not exist.
 
     Raises
     ------
@@ -47,13 +52,27 @@ def create_or_open(path, spec: CampaignSpec, shapes: dict) -> zarr.Group:
         ``path`` exists but is not a campaign store, or holds another spec (nothing is changed).
     """
     path = Path(path)
+    if path.is_dir() and not any(path.iterdir()):
+        path.rmdir()
     if path.exists():
         group = open_store(path)
         if group.attrs[ATTR]["spec"] != spec.as_dict():
             raise FileFormatError(path, "a campaign store of another spec",
                                   "the same spec to resume, or a new --out STORE to start another campaign")
         return group
-    group = zarr.open_group(str(path), mode="w-")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=path.name + ".", suffix=".creating"))
+    try:
+        _build(tmp, spec, shapes)
+        os.rename(tmp, path)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return open_store(path)
+
+
+def _build(folder: Path, spec: CampaignSpec, shapes: dict) -> None:
+    """Every array of a new store of ``spec`` in ``folder``, the attributes last."""
+    group = zarr.open_group(str(folder), mode="w")
     n = spec.n_jobs
     group.create_array("status", shape=(n,), chunks=(1,), dtype="i1", fill_value=PENDING)
     group.create_array("note", shape=(n,), chunks=(1,), dtype=str, fill_value="")
@@ -65,7 +84,6 @@ def create_or_open(path, spec: CampaignSpec, shapes: dict) -> zarr.Group:
             spec.job_params(i)[name] for i in range(n)]
     group.attrs[ATTR] = {"spec": spec.as_dict(), "version": package_version(), "n_jobs": n,
                          "shapes": {k: list(v) for k, v in shapes.items()}}
-    return group
 
 
 def open_store(path, mode: str = "r+") -> zarr.Group:
