@@ -68,3 +68,21 @@ def test_cli_campaign_run_status_report(tiny, tmp_path, capsys):
     assert main(["campaign", "status", str(tmp_path)]) == 2
     assert capsys.readouterr().err.startswith("coop-pin campaign: error: ")
     assert main(["campaign", "run", spec, "--out", store, "--workers", "-1"]) == 2
+
+
+def test_a_bad_or_absent_scheduler_is_refused(tiny, tmp_path):
+    import socket
+
+    import dask
+
+    from coop_pin.model.errors import InputError
+    with pytest.raises(InputError) as err:
+        run_campaign(tiny, tmp_path / "x.zarr", scheduler="127.0.0.1:8786")
+    assert err.value.name == "scheduler" and not (tmp_path / "x.zarr").exists()
+    with socket.socket() as s:                      # a free loopback port: nobody listens there
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}), pytest.raises(InputError) as err:
+        run_campaign(tiny, tmp_path / "y.zarr", scheduler=f"tcp://127.0.0.1:{port}")
+    assert err.value.value == f"tcp://127.0.0.1:{port}"
+    assert store_status(tmp_path / "y.zarr").pending == 6, "the store is made, nothing run"

@@ -14,8 +14,10 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import time
 import traceback
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -85,6 +87,8 @@ def run_campaign(spec: CampaignSpec, store, workers: int | None = None, schedule
     """
     if workers is not None and (not isinstance(workers, int) or workers < 0):
         raise InputError("workers", workers, "an integer >= 0 (0: in this process)")
+    if scheduler is not None and not re.fullmatch(r"[a-z]+://[^/\s]+:\d+", str(scheduler)):
+        raise InputError("scheduler", scheduler, "a Dask scheduler address PROTOCOL://HOST:PORT, e.g. tcp://10.0.0.5:8786")
     t0, store = time.perf_counter(), Path(store).resolve()
     group = create_or_open(store, spec, result_shapes(spec))
     status = group["status"][:]
@@ -108,22 +112,33 @@ def _serial(spec: CampaignSpec, store: Path, pending: list, bar) -> list:
 
 
 def _distributed(spec: CampaignSpec, store: Path, pending: list, bar, workers, scheduler) -> list:
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import as_completed
 
     tag = hashlib.sha256(json.dumps([spec.as_dict(), str(store)], sort_keys=True).encode()).hexdigest()[:12]
-    if scheduler is None:
-        cluster = LocalCluster(n_workers=workers or os.cpu_count(), threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address="127.0.0.1:0",   # health routes only,
-                               scheduler_kwargs={"dashboard": False})                # on loopback
-    else:
-        cluster = None
-    with Client(cluster if cluster is not None else scheduler, timeout="30s") as client:
+    with _client(workers, scheduler) as client:
         futures = [client.submit(execute, spec.kind, spec.job_params(i), str(store), i, pure=False,
                                  key=f"coop-pin-job-{tag}-{i}") for i in pending]
         out = []
         for future in as_completed(futures):
             out.append(future.result())
             bar.update()
-    if cluster is not None:
-        cluster.close()
     return out
+
+
+@contextmanager
+def _client(workers, scheduler):
+    """A Dask client of the scheduler at ``scheduler``, or of an embedded LocalCluster (closed after)."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler)                 # waits distributed.comm.timeouts.connect (30 s)
+        except OSError as e:
+            raise InputError("scheduler", scheduler, f"a running Dask scheduler ({e})") from None
+        with client:
+            yield client
+        return
+    with LocalCluster(n_workers=workers or os.cpu_count(), threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False}) as cluster, \
+            Client(cluster) as client:                 # every socket on loopback; health routes only over HTTP
+        yield client
