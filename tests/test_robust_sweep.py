@@ -84,6 +84,9 @@ def test_cli_bounds(tmp_path, capsys):
     assert rc == 0 and "alpha (3.75)" in out and "rho (3.79)" in out and (tmp_path / "b.zarr" / "summary.json").exists()
     assert store_status(tmp_path / "b.zarr").done == 2
     assert main(args) == 0 and capsys.readouterr().out == out, "a finished sweep rerun gives the same report"
+    assert main(["campaign", "report", str(tmp_path / "b.zarr")]) == 0
+    report = capsys.readouterr().out
+    assert "256 samples" in report and "(3.75) fails" in report
     assert main(["bounds", "xarm7", "--payload", "a:b", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("coop-pin bounds: error: --payload") and "'a:b'" in err and err.count("\n") == 1

@@ -47,14 +47,14 @@ def report_table(path) -> str:
         return _lemma3_table(path)
     spec, rows = grid_summary(path)
     head = [*spec.grid, "done", "success", "median |e_p| final, m", "median peak f_int, N"]
+    width = [max(len(h), 10) for h in head]
     lines = [f"campaign {spec.name!r}: {spec.n_jobs} closed-loop runs ({spec.draws} per grid point)",
-             "  ".join(f"{h:>12s}" for h in head)]
+             "  ".join(f"{h:>{w}s}" for h, w in zip(head, width))]
     for row in rows:
-        cells = [f"{row[k]:12.4g}" for k in spec.grid] + [f"{row['done']:>5d}/{row['runs']:<6d}",
-                                                          f"{row['success_rate']:12.1%}",
-                                                          f"{row['position_error_final_median']:12.3e}",
-                                                          f"{row['internal_force_peak_median']:12.3e}"]
-        lines.append("  ".join(cells))
+        cells = [f"{row[k]:.4g}" for k in spec.grid] + [f"{row['done']}/{row['runs']}", f"{row['success_rate']:.1%}",
+                                                        f"{row['position_error_final_median']:.3e}",
+                                                        f"{row['internal_force_peak_median']:.3e}"]
+        lines.append("  ".join(f"{c:>{w}s}" for c, w in zip(cells, width)))
     return "\n".join(lines)
 
 
