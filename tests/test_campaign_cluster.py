@@ -173,6 +173,8 @@ payload_error = [0.0, -100.0, 0.5]
     s = store_status(tmp_path / "cl.zarr")
     assert run.failed == [1] and (s.done, s.failed) == (2, 1)
     assert s.failures[0][0] == 1 and s.failures[0][1].startswith("InputError: payload_error = -100.0")
+    run_campaign(read_spec(tmp_path / "cl.toml"), tmp_path / "serial.zarr", workers=0)
+    assert_same_store(tmp_path / "cl.zarr", tmp_path / "serial.zarr")      # the closed loop too, error included
 
 
 def test_the_embedded_local_cluster_equals_a_serial_run(tmp_path):
