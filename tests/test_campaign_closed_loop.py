@@ -74,6 +74,7 @@ def test_a_bad_or_absent_scheduler_is_refused(tiny, tmp_path):
     import socket
 
     import dask
+    import distributed  # noqa: F401 - loads its config defaults first: leaving config.set must not remove them
 
     from coop_pin.model.errors import InputError
     with pytest.raises(InputError) as err:

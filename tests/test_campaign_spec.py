@@ -35,6 +35,7 @@ def closed_loop_doc(**changes) -> dict:
     ({"closed_loop__scenario": None}, "closed_loop.scenario"),
     ({"closed_loop__scenario": "no_such_file.toml"}, "closed_loop.scenario"),
     ({"closed_loop__duration": -1.0}, "closed_loop.duration"),
+    ({"closed_loop__motion_time": 0.0}, "closed_loop.motion_time"),
     ({"closed_loop__controller": "pid"}, "closed_loop.controller"),
     ({"grid__wind_speed": [1.0]}, "grid.wind_speed"),
     ({"grid__grasp_bias_position": [-0.01]}, "grid.grasp_bias_position"),

@@ -158,7 +158,7 @@ def _closed_loop(r: _Reader, table: dict) -> dict:
         raise ScenarioError(r.path, "closed_loop.scenario", f"{scenario} is not a file", out["scenario"])
     out.update(scenario=str(scenario), scenario_sha256=file_digest(scenario))
     out["controller"] = r.choice(table, "closed_loop.controller", CONTROLLERS, out["controller"])
-    for key in ("duration", "rate", "success_tolerance") + (("motion_time",) if out["motion_time"] else ()):
+    for key in ("duration", "rate", "success_tolerance") + (("motion_time",) if out["motion_time"] is not None else ()):
         if not out[key] > 0:
             raise ScenarioError(r.path, f"closed_loop.{key}", "expected a number > 0", out[key])
     for key in NUMERIC:
