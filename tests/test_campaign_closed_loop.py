@@ -55,6 +55,19 @@ def test_closed_loop_campaign_records_runs_and_a_raising_job(tiny, tmp_path):
     assert run_campaign(tiny, tmp_path / "s.zarr", workers=0, retry_failed=True).computed == [2, 3]
 
 
+def test_a_store_of_another_coop_pin_version_is_neither_resumed_nor_written(tiny, tmp_path, monkeypatch):
+    import sys
+
+    from coop_pin.experiments.campaigns.engine import execute
+    from coop_pin.model.errors import FileFormatError
+    run_campaign(tiny, tmp_path / "v.zarr", workers=0)
+    monkeypatch.setattr(sys.modules["coop_pin"], "__version__", "99.0")
+    with pytest.raises(FileFormatError):
+        run_campaign(tiny, tmp_path / "v.zarr", workers=0, retry_failed=True)
+    assert execute("closed_loop", tiny.job_params(2), str(tmp_path / "v.zarr"), 2) == (2, 2)   # a worker of 99.0
+    assert "coop_pin 99.0" in read_results(tmp_path / "v.zarr")["note"][2]
+
+
 def test_cli_campaign_run_status_report(tiny, tmp_path, capsys):
     spec, store = str(tmp_path / "tiny.toml"), str(tmp_path / "c.zarr")
     assert main(["campaign", "run", spec, "--out", store, "--workers", "0"]) == 0

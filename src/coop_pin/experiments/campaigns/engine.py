@@ -28,7 +28,7 @@ from coop_pin.model.errors import InputError
 
 from .jobs import result_shapes, run_job
 from .spec import CampaignSpec
-from .store import DONE, FAILED, create_or_open, write_job
+from .store import DONE, FAILED, check_version, create_or_open, write_job
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,7 @@ def execute(kind: str, params: dict, store: str, index: int) -> tuple[int, int]:
     """
     t0 = time.perf_counter()
     try:
+        check_version(store)
         results, note = run_job(kind, params)
         status = DONE
     except Exception as e:  # recorded in the store; the campaign goes on

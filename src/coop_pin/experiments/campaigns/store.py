@@ -59,6 +59,7 @@ def create_or_open(path, spec: CampaignSpec, shapes: dict) -> zarr.Group:
         if group.attrs[ATTR]["spec"] != spec.as_dict():
             raise FileFormatError(path, "a campaign store of another spec",
                                   "the same spec to resume, or a new --out STORE to start another campaign")
+        check_version(path, group)
         return group
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=path.name + ".", suffix=".creating"))
@@ -95,6 +96,14 @@ def open_store(path, mode: str = "r+") -> zarr.Group:
         raise FileFormatError(path, f"not a coop_pin campaign store ({type(e).__name__})",
                               "a directory written by `coop-pin campaign run`") from None
     return group
+
+
+def check_version(path, group: zarr.Group | None = None) -> None:
+    """FileFormatError unless the store at ``path`` was made by this coop_pin version (no mixed results)."""
+    made_by = (group if group is not None else open_store(path, mode="r")).attrs[ATTR]["version"]
+    if made_by != package_version():
+        raise FileFormatError(path, f"a store made by coop_pin {made_by}, this is coop_pin {package_version()}",
+                              "the same coop_pin version on the client and every worker")
 
 
 def write_job(path, index: int, results: dict, seconds: float, note: str, status: int) -> None:
