@@ -10,7 +10,7 @@ from coop_pin.control.task_run import LoopSettings, run_task, summarize
 from coop_pin.control.tasks import make_task
 from coop_pin.dynamics.system import load_scenario
 from coop_pin.experiments.campaigns import read_results, read_spec, run_campaign, store_status
-from coop_pin.experiments.campaigns.jobs import METRICS, RECORD_EVERY
+from coop_pin.experiments.campaigns.jobs import METRICS, RECORD_EVERY, run_job
 
 SCENARIO = Path(__file__).resolve().parents[1] / "robots" / "dual_panda_beam.toml"
 TINY = f"""
@@ -50,6 +50,10 @@ def test_closed_loop_campaign_records_runs_and_a_raising_job(tiny, tmp_path):
     for name in METRICS[:-1]:
         assert r[f"results/{name}"][0] == getattr(direct, name), name
     assert r["results/position_error_peak"][1] != r["results/position_error_peak"][0], "the grasp bias acts"
+    for i in (5, 4, 1, 0):                          # again in another order, in a process that ran them all
+        results, _ = run_job("closed_loop", tiny.job_params(i))
+        for name, value in results.items():
+            assert np.float64(value).tobytes() == r[f"results/{name}"][i].tobytes(), (i, name)
     again = run_campaign(tiny, tmp_path / "s.zarr", workers=0)
     assert again.computed == [] and again.skipped == 6, "failed jobs count as complete unless retried"
     assert run_campaign(tiny, tmp_path / "s.zarr", workers=0, retry_failed=True).computed == [2, 3]
