@@ -87,13 +87,16 @@ def test_divergence_is_a_drift_error_with_time_and_arm(systems):
 @pytest.mark.parametrize("argv, saved", [
     (["simulate", "dual_panda_beam", "--duration", "0.05"], "nothing was saved"),
     (["bounds", "panda", "--samples", "10", "--out", "SWEEP"], "saved in SWEEP"),
+    (["campaign", "run", str(ROBOTS.parent / "campaigns" / "dual_panda_lift_robustness.toml"), "--out", "SWEEP"],
+     "saved in SWEEP"),
 ])
 def test_ctrl_c_is_status_130_saying_what_was_saved(argv, saved, tmp_path, capsys, monkeypatch):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
     monkeypatch.setattr("coop_pin.cli.simulate.run_task", interrupted)
-    monkeypatch.setattr("coop_pin.cli.bounds.run_sweep", interrupted)
+    monkeypatch.setattr("coop_pin.cli.bounds.run_campaign", interrupted)
+    monkeypatch.setattr("coop_pin.cli.campaign.run_campaign", interrupted)
     argv = [str(tmp_path / "s") if a == "SWEEP" else a for a in argv]
     assert main(argv) == 130
     err = capsys.readouterr().err

@@ -14,7 +14,7 @@ from coop_pin.experiments.campaigns.report import plot_report, report_table
 
 def register(sub) -> None:
     p = sub.add_parser("campaign", help="run a study of many jobs (Dask), its status and report (Zarr store)")
-    cmds = p.add_subparsers(dest="campaign_command", required=True, metavar="ACTION")
+    cmds = p.add_subparsers(dest="campaign_command", required=True, metavar="ACTION", help="run, status or report")
     run = cmds.add_parser("run", help="run (or resume) a campaign spec into a store")
     run.add_argument("spec", help="campaign spec TOML file (docs/campaigns.md)")
     run.add_argument("--out", required=True, help="Zarr store directory (created, or resumed)")
@@ -22,7 +22,7 @@ def register(sub) -> None:
                      "0: in this process)")
     run.add_argument("--scheduler", help="address of a running Dask scheduler, tcp://HOST:PORT")
     run.add_argument("--retry-failed", action="store_true", help="run the jobs recorded as failed again")
-    run.set_defaults(handler=cmd_run)
+    run.set_defaults(handler=cmd_run, saved=_saved)
     status = cmds.add_parser("status", help="done, failed and pending jobs of a store")
     status.add_argument("store")
     status.set_defaults(handler=cmd_status)
@@ -30,6 +30,10 @@ def register(sub) -> None:
     report.add_argument("store")
     report.add_argument("--plots", help="folder for PNG plots (success over the grid, histograms)")
     report.set_defaults(handler=cmd_report)
+
+
+def _saved(args) -> str:
+    return f"the finished jobs are saved in {args.out}: run the same command again to resume"
 
 
 def cmd_run(args) -> int:

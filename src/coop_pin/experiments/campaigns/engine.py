@@ -22,9 +22,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from coop_pin.model.errors import InputError
+from coop_pin.model.progress import progress_bar
 
 from .jobs import result_shapes, run_job
 from .spec import CampaignSpec
@@ -84,7 +84,7 @@ def run_campaign(spec: CampaignSpec, store, workers: int | None = None, schedule
     retry_failed : bool
         Run jobs recorded as failed again.
     progress : bool, optional
-        Draw a tqdm bar; None: only when stderr is a terminal.
+        Draw a bar (:func:`coop_pin.model.progress.progress_bar`); None: only when stderr is a terminal.
     """
     if workers is not None and (not isinstance(workers, int) or workers < 0):
         raise InputError("workers", workers, "an integer >= 0 (0: in this process)")
@@ -95,8 +95,7 @@ def run_campaign(spec: CampaignSpec, store, workers: int | None = None, schedule
     status = group["status"][:]
     complete = (status == DONE) | ((status == FAILED) & (not retry_failed))
     pending = [int(i) for i in np.flatnonzero(~complete)]
-    bar = tqdm(total=len(status), initial=int(complete.sum()), unit="job", disable=None if progress is None
-               else not progress, desc=spec.name)
+    bar = progress_bar(len(status), spec.name, "job", progress, initial=int(complete.sum()))
     with bar:
         outcome = _serial(spec, store, pending, bar) if workers == 0 and scheduler is None else \
             _distributed(spec, store, pending, bar, workers, scheduler)
