@@ -69,6 +69,10 @@ def test_spec_file_is_read_relative_to_itself(tmp_path):
     (tmp_path / SCENARIO.name).write_bytes(SCENARIO.read_bytes())
     spec = read_spec(tmp_path / "s.toml")
     assert spec.settings["scenario"] == str(tmp_path / SCENARIO.name) and spec.n_jobs == 1
+    (tmp_path / "named.toml").write_text('[campaign]\nkind = "closed_loop"\n'
+                                         '[closed_loop]\nscenario = "dual_panda_beam"\n')
+    named = read_spec(tmp_path / "named.toml").settings                # a shipped scenario by name
+    assert Path(named["scenario"]).read_bytes() == SCENARIO.read_bytes() and Path(named["scenario"]).is_absolute()
     (tmp_path / "bad.toml").write_text("[campaign\n")
     with pytest.raises(ScenarioError) as err:
         read_spec(tmp_path / "bad.toml")
@@ -106,4 +110,5 @@ def test_lemma3_jobs_are_the_sobol_chunks():
 def test_the_example_spec_is_a_valid_campaign_of_at_least_500_runs():
     spec = read_spec(Path(__file__).resolve().parents[1] / "campaigns" / "dual_panda_lift_robustness.toml")
     assert spec.kind == "closed_loop" and spec.n_jobs >= 500
-    assert spec.settings["scenario"] == str(SCENARIO) and set(spec.grid) == {"grasp_bias_position", "payload_mass"}
+    assert Path(spec.settings["scenario"]).read_bytes() == SCENARIO.read_bytes()
+    assert set(spec.grid) == {"grasp_bias_position", "payload_mass"}

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from coop_pin.model.errors import ScenarioError
+from coop_pin.model.scenario import shipped_scenarios
 
 try:
     import tomllib
@@ -152,10 +153,9 @@ def _closed_loop(r: _Reader, table: dict) -> dict:
     _only(r, table, "closed_loop.", set(CLOSED_LOOP) | set(NUMERIC))
     out = {k: r.typed(table, f"closed_loop.{k}", t, d) for k, (d, t) in CLOSED_LOOP.items()}
     if out["scenario"] is None:
-        raise ScenarioError(r.path, "closed_loop.scenario", "missing: the scenario TOML file (relative to the spec)")
-    scenario = (r.path.parent / out["scenario"]).resolve()
-    if not scenario.is_file():
-        raise ScenarioError(r.path, "closed_loop.scenario", f"{scenario} is not a file", out["scenario"])
+        raise ScenarioError(r.path, "closed_loop.scenario", "missing: a scenario file (relative to the spec) or "
+                            "a shipped scenario's name")
+    scenario = _scenario_file(r, out["scenario"])
     out.update(scenario=str(scenario), scenario_sha256=file_digest(scenario))
     out["controller"] = r.choice(table, "closed_loop.controller", CONTROLLERS, out["controller"])
     for key in ("duration", "rate", "success_tolerance") + (("motion_time",) if out["motion_time"] is not None else ()):
@@ -164,6 +164,17 @@ def _closed_loop(r: _Reader, table: dict) -> dict:
     for key in NUMERIC:
         out[key] = r.numbers([table.get(key, NUMERIC[key][0])], f"closed_loop.{key}", key)[0]
     return out
+
+
+def _scenario_file(r: _Reader, ref: str) -> Path:
+    """``ref`` relative to the spec file, else a shipped scenario's name; absolute."""
+    beside, shipped = r.path.parent / ref, shipped_scenarios()
+    if beside.is_file():
+        return beside.resolve()
+    if ref in shipped:
+        return shipped[ref].resolve()
+    raise ScenarioError(r.path, "closed_loop.scenario", f"{beside} is not a file and {ref!r} is not a shipped "
+                        f"scenario ({', '.join(shipped)})", ref)
 
 
 def _lemma3(r: _Reader, table: dict) -> dict:
