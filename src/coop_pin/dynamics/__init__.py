@@ -1,6 +1,7 @@
 """Cooperative closed-chain dynamics: one entry point, three independent formulations.
 
-- ``"gauss"``: task-space Gauss principle (2.46)-(2.47), structured O(N) solve (:mod:`.gauss`);
+- ``"gauss"``: task-space Gauss principle (2.46)-(2.47), structured O(N) solve (:mod:`.gauss`, the
+  reference; :mod:`.compiled`, the C++ kernel used where built; :mod:`.batch`, B states per call);
 - ``"kkt"``: the joint-space closed-chain DAE (2.58)-(2.61), dense KKT solve (:mod:`.kkt`);
 - ``"pinocchio"``: Pinocchio's ``constraintDynamics`` on one combined model (:mod:`.pinocchio_ref`).
 
@@ -8,6 +9,7 @@
 :class:`CooperativeSystem` (:mod:`.system`) is the closed chain with these dynamics.
 """
 
+from coop_pin.dynamics.batch import gauss_batch
 from coop_pin.dynamics.gauss import (
                                      gauss_dynamics,
                                      interaction_wrenches_dense,
@@ -17,7 +19,7 @@ from coop_pin.dynamics.gauss import (
 from coop_pin.dynamics.kkt import kkt_dynamics
 from coop_pin.dynamics.object_level import ObjectLevelModel, ObjectState
 from coop_pin.dynamics.pinocchio_ref import pinocchio_dynamics
-from coop_pin.dynamics.records import ConstrainedDynamics, ObjectLevelResult
+from coop_pin.dynamics.records import ConstrainedDynamics, GaussBatchResult, ObjectLevelResult
 from coop_pin.dynamics.regularity import check_regular_arms
 from coop_pin.dynamics.solve import (
                                      METHODS,
@@ -32,10 +34,10 @@ from coop_pin.dynamics.system import CooperativeSystem, load_scenario, scenario_
 from coop_pin.dynamics.terms import ChainTerms, ObjectTerms, chain_terms
 
 __all__ = [
-    "METHODS", "ArmStack", "ChainTerms", "ConstrainedDynamics", "CooperativeSystem", "ObjectLevelModel",
-    "ObjectLevelResult", "ObjectState", "ObjectTerms", "chain_terms", "check_baumgarte", "check_object_wrench",
-    "check_regular_arms", "constrained_dynamics", "gauss_dynamics", "interaction_wrenches_dense",
-    "interaction_wrenches_lemma1", "kkt_dynamics", "load_scenario", "pinocchio_dynamics", "scenario_from_text",
-    "solve_object_level",
-    "stack_for", "stacked_dynamics", "stacked_inputs",
+    "METHODS", "ArmStack", "ChainTerms", "ConstrainedDynamics", "CooperativeSystem", "GaussBatchResult",
+    "ObjectLevelModel", "ObjectLevelResult", "ObjectState", "ObjectTerms", "chain_terms", "check_baumgarte",
+    "check_object_wrench", "check_regular_arms", "constrained_dynamics", "gauss_batch", "gauss_dynamics",
+    "interaction_wrenches_dense", "interaction_wrenches_lemma1", "kkt_dynamics", "load_scenario",
+    "pinocchio_dynamics", "scenario_from_text", "solve_object_level", "stack_for", "stacked_dynamics",
+    "stacked_inputs",
 ]

@@ -70,3 +70,22 @@ class ObjectLevelResult:
     wrenches: np.ndarray
     object_wrench: np.ndarray
     object_matrix: np.ndarray
+
+
+@dataclass
+class GaussBatchResult:
+    """Closed-chain dynamics at B states (:func:`coop_pin.dynamics.batch.gauss_batch`), world axes,
+    the fields of :class:`ConstrainedDynamics` stacked.
+
+    Attributes
+    ----------
+    ddq : ndarray, shape (B, sum nv)            joint accelerations, arms stacked, rad/s^2
+    object_acceleration : ndarray, shape (B, 6) ``[p_dd_o; w_dot_o]`` at the COM, classical
+    wrenches : ndarray, shape (B, N, 6)         ``h_i`` on end effector i, ``[f; t]`` at its origin
+    object_wrench : ndarray, shape (B, 6)       ``h_o = M_o x_dd_o - h_o^Sigma`` (2.27)
+    """
+
+    ddq: np.ndarray
+    object_acceleration: np.ndarray
+    wrenches: np.ndarray
+    object_wrench: np.ndarray

@@ -1,6 +1,7 @@
 """The one entry point of the closed-chain dynamics: input checks, then one of three formulations.
 
-- ``"gauss"``: task-space Gauss principle (2.46)-(2.47), structured O(N) solve (:mod:`.gauss`);
+- ``"gauss"``: task-space Gauss principle (2.46)-(2.47), structured O(N) solve: the compiled
+  kernel of :mod:`.compiled` where it is built, else the Python reference of :mod:`.gauss`;
 - ``"kkt"``: the joint-space closed-chain DAE (2.58)-(2.61), dense KKT solve (:mod:`.kkt`);
 - ``"pinocchio"``: Pinocchio's ``constraintDynamics`` on one combined model (:mod:`.pinocchio_ref`).
 
@@ -15,6 +16,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from coop_pin.dynamics import compiled
 from coop_pin.dynamics.gauss import gauss_dynamics
 from coop_pin.dynamics.kkt import kkt_dynamics
 from coop_pin.dynamics.pinocchio_ref import pinocchio_dynamics
@@ -79,8 +81,9 @@ def stacked_dynamics(system, Q, V, T, method, baumgarte, check_regular, object_w
     if the caller holds it (one cache lookup fewer). The simulator's hot path: it
     validates once per step and calls this at every integrator stage."""
     if method == "gauss":
-        return gauss_dynamics(system, Q, V, T, baumgarte, check_regular, object_wrench,
-                              stack_for(system) if stack is None else stack)
+        gauss = compiled.compiled_gauss_dynamics if compiled.AVAILABLE else gauss_dynamics
+        return gauss(system, Q, V, T, baumgarte, check_regular, object_wrench,
+                     stack_for(system) if stack is None else stack)
     if method == "kkt":
         terms = chain_terms(system, Q, V, baumgarte, object_wrench)
         if check_regular:

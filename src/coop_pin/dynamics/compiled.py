@@ -1,0 +1,92 @@
+"""The compiled Gauss kernel behind ``constrained_dynamics(..., method="gauss")``.
+
+``coop_pin.dynamics._core`` is built from ``src/cpp/`` on Pinocchio's C++ API by the
+project's install (setup.py; docs/compiled.md). Its ``GaussKernel`` is the structured solve
+(2.46)-(2.47) of :func:`coop_pin.dynamics.gauss.gauss_dynamics`, step by step in C++; the
+Python function stays the documented reference and the tests' oracle. A kernel owns a copy of
+the stacked model, its ``Data`` and its scratch; this module keeps one kernel per
+:class:`~coop_pin.dynamics.stack.ArmStack` and thread, so systems and threads share nothing.
+
+Errors are the reference's: inputs are checked before the kernel runs (by the callers in
+:mod:`.solve`, here for the batch); the kernel only flags what the Python side then decides
+with the one regularity test (:func:`~coop_pin.dynamics.regularity.check_regular_arms`,
+raising :class:`~coop_pin.model.errors.SingularPoseError`) or reports as
+``numpy.linalg.LinAlgError``.
+
+:data:`AVAILABLE` is False, with :data:`UNAVAILABLE_REASON`, when the extension is not built
+or was built against another Pinocchio than the one imported; then everything here runs the
+Python reference.
+"""
+
+from __future__ import annotations
+
+import threading
+import weakref
+
+import numpy as np
+import pinocchio as pin
+
+from coop_pin.dynamics.records import ConstrainedDynamics
+from coop_pin.dynamics.regularity import check_regular_arms
+from coop_pin.dynamics.stack import stack_for
+
+try:
+    from coop_pin.dynamics import _core
+except ImportError as exc:                                   # not built (e.g. a plain source checkout)
+    _core, UNAVAILABLE_REASON = None, f"coop_pin.dynamics._core is not built ({exc})"
+else:
+    UNAVAILABLE_REASON = ""
+    if _core.pinocchio_version != pin.__version__:
+        UNAVAILABLE_REASON = (f"coop_pin.dynamics._core was built against Pinocchio {_core.pinocchio_version}, "
+                              f"but Pinocchio {pin.__version__} is imported: reinstall coop_pin")
+        _core = None
+AVAILABLE = _core is not None
+
+CHECK_REGULARITY, SINGULAR_C, OBJECT_NOT_SPD = 1, 2, 4      # GaussStatus bits of src/cpp/coop_pin/gauss.hpp
+_NO_WRENCH = np.empty(0)
+_KERNELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # ArmStack -> threading.local
+
+
+def kernel_for(system, stack):
+    """This thread's ``_core.GaussKernel`` of ``stack`` (= ``stack_for(system)``), made on first use."""
+    local = _KERNELS.get(stack)
+    if local is None:
+        local = _KERNELS.setdefault(stack, threading.local())
+    try:
+        return local.kernel
+    except AttributeError:
+        local.kernel = _core.GaussKernel(
+            stack.model, list(stack.ee_frames), int(stack.object_frame), list(stack.nv),
+            np.vstack([g.homogeneous for g in system.grasps]), float(system.object.mass),
+            np.asarray(system.object.inertia, float), np.asarray(system.gravity, float),
+            np.asarray(stack.singular_tol, float))
+        return local.kernel
+
+
+def compiled_gauss_dynamics(system, Q, V, T, baumgarte=None, check_regular: bool = True, object_wrench=None,
+                            stack=None) -> ConstrainedDynamics:
+    """:func:`~coop_pin.dynamics.gauss.gauss_dynamics` by the compiled kernel: same parameters
+    (already checked), same result and errors, to round-off (<= 1e-12 relative, tests/test_compiled.py)."""
+    stack = stack_for(system) if stack is None else stack
+    kernel = kernel_for(system, stack)
+    alpha, beta = (0.0, 0.0) if baumgarte is None else baumgarte
+    ddq, a_o, h, h_o, a, K, status, _flagged = kernel.solve(
+        Q, V, T, alpha, beta, baumgarte is not None, _NO_WRENCH if object_wrench is None else object_wrench)
+    if status:
+        _raise_for_status(system, stack, kernel, status, check_regular)
+    return ConstrainedDynamics(ddq=[ddq[s] for s in stack.slices], object_acceleration=a_o, wrenches=h,
+                               object_wrench=h_o, ee_accelerations=a, method="gauss", object_matrix=K)
+
+
+def _raise_for_status(system, stack, kernel, status: int, check_regular: bool) -> None:
+    """The reference's errors for the kernel's status bits: the exact regularity test where the
+    trace bound was inconclusive (SingularPoseError), then LinAlgError for what cannot be solved."""
+    if check_regular and status & (CHECK_REGULARITY | SINGULAR_C):
+        J = np.zeros((stack.N, 6, stack.n))
+        for i, Ji in enumerate(kernel.jacobians()):
+            J[i, :, :Ji.shape[1]] = Ji
+        check_regular_arms(system, J)
+    if status & SINGULAR_C:
+        raise np.linalg.LinAlgError("an EE matrix J_i Lambda_i^-1 J_i^T is singular")
+    if status & OBJECT_NOT_SPD:
+        raise np.linalg.LinAlgError("object-level matrix M_o + sum G_i M_i G_i^T is not positive definite")

@@ -1,0 +1,145 @@
+// Thin boost.python binding of the kernels in coop_pin/ (module coop_pin.dynamics._core).
+//
+// Functions take the very pinocchio.Model Python holds (pinocchio's own converters, registered
+// by `import pinocchio`) and numpy arrays through eigenpy. A GaussKernel owns a copy of the
+// model, its Data and its workspace: one kernel per system and thread, nothing shared.
+#include <boost/python.hpp>
+#include <eigenpy/eigenpy.hpp>
+
+#include "coop_pin/gauss.hpp"
+
+namespace bp = boost::python;
+
+namespace
+{
+  /// Releases the GIL for the lifetime of the object (the kernels touch no Python object).
+  struct NoGil
+  {
+    NoGil() : state(PyEval_SaveThread()) {}
+    ~NoGil() { PyEval_RestoreThread(state); }
+    PyThreadState * state;
+  };
+
+  coop_pin::ChainConstants chainConstants(
+    const bp::list & ee_frames, int object_frame, const bp::list & nv, const Eigen::MatrixXd & grasps,
+    double mass, const Eigen::MatrixXd & inertia, const Eigen::VectorXd & gravity, const Eigen::VectorXd & tol)
+  {
+    coop_pin::ChainConstants c;
+    Eigen::Index offset = 0;
+    for (bp::ssize_t i = 0; i < bp::len(ee_frames); ++i)
+    {
+      c.ee_frames.push_back(bp::extract<pinocchio::FrameIndex>(ee_frames[i]));
+      c.nv.push_back(bp::extract<Eigen::Index>(nv[i]));
+      c.offset.push_back(offset);
+      offset += c.nv.back();
+      const Eigen::Matrix4d H = grasps.block<4, 4>(4 * i, 0);
+      c.grasps.emplace_back(H.topLeftCorner<3, 3>(), H.topRightCorner<3, 1>());
+      c.singular_tol2.push_back(tol[i] * tol[i]);
+    }
+    c.object_frame = static_cast<pinocchio::FrameIndex>(object_frame);
+    c.mass = mass;
+    c.inertia = inertia;
+    c.gravity = gravity;
+    return c;
+  }
+
+  coop_pin::GaussOptions options(double alpha, double beta, bool baumgarte, const Eigen::VectorXd & wrench)
+  {
+    coop_pin::GaussOptions o;
+    o.baumgarte = baumgarte;
+    o.alpha = alpha;
+    o.beta = beta;
+    o.has_object_wrench = wrench.size() == 6;
+    if (o.has_object_wrench)
+      o.object_wrench = wrench;
+    return o;
+  }
+
+  class GaussKernel
+  {
+  public:
+    GaussKernel(
+      const pinocchio::Model & model, const bp::list & ee_frames, int object_frame, const bp::list & nv,
+      const Eigen::MatrixXd & grasps, double mass, const Eigen::MatrixXd & inertia,
+      const Eigen::VectorXd & gravity, const Eigen::VectorXd & tol)
+    : model_(model)
+    , data_(model_)
+    , chain_(chainConstants(ee_frames, object_frame, nv, grasps, mass, inertia, gravity, tol))
+    , ws_(model_, chain_)
+    {
+    }
+
+    bp::tuple solve(
+      const Eigen::VectorXd & q, const Eigen::VectorXd & v, const Eigen::VectorXd & tau, double alpha,
+      double beta, bool baumgarte, const Eigen::VectorXd & wrench)
+    {
+      {
+        NoGil release;
+        coop_pin::gaussDynamics(model_, data_, chain_, options(alpha, beta, baumgarte, wrench), q, v, tau, ws_,
+                                res_);
+      }
+      bp::list flagged;
+      for (int i : res_.flagged)
+        flagged.append(i);
+      const Eigen::MatrixXd h = res_.h.transpose(), a = res_.a.transpose();
+      const Eigen::VectorXd a_o = res_.a_o, h_o = res_.h_o;
+      const Eigen::MatrixXd K = res_.K;
+      return bp::make_tuple(res_.ddq, a_o, h, h_o, a, K, res_.status, flagged);
+    }
+
+    bp::list jacobians() const
+    {
+      bp::list out;
+      for (const auto & J : ws_.J)
+        out.append(Eigen::MatrixXd(J));
+      return out;
+    }
+
+    bp::tuple solveBatch(
+      const coop_pin::RowMatrixXd & Q, const coop_pin::RowMatrixXd & V, const coop_pin::RowMatrixXd & T,
+      double alpha, double beta, bool baumgarte, const coop_pin::RowMatrixXd & W, int threads) const
+    {
+      coop_pin::GaussBatch out;
+      {
+        NoGil release;
+        coop_pin::gaussDynamicsBatch(model_, chain_, options(alpha, beta, baumgarte, Eigen::VectorXd()), Q, V, T,
+                                     W, threads, out);
+      }
+      return bp::make_tuple(out.ddq, out.a_o, out.h, out.h_o, Eigen::VectorXi(out.status));
+    }
+
+  private:
+    pinocchio::Model model_;
+    pinocchio::Data data_;
+    coop_pin::ChainConstants chain_;
+    coop_pin::GaussWorkspace ws_;
+    coop_pin::GaussResult res_;
+  };
+} // namespace
+
+BOOST_PYTHON_MODULE(_core)
+{
+  bp::import("pinocchio"); // registers the converters of pinocchio.Model
+  eigenpy::enableEigenPy();
+  eigenpy::enableEigenPySpecific<coop_pin::RowMatrixXd>();
+  eigenpy::enableEigenPySpecific<Eigen::VectorXi>();
+  bp::scope().attr("pinocchio_version") = PINOCCHIO_VERSION;
+
+  bp::class_<GaussKernel, boost::noncopyable>(
+    "GaussKernel",
+    "Structured Gauss solve (2.46)-(2.47) of one closed chain; owns a copy of the model, its Data and scratch.",
+    bp::init<const pinocchio::Model &, const bp::list &, int, const bp::list &, const Eigen::MatrixXd &, double,
+             const Eigen::MatrixXd &, const Eigen::VectorXd &, const Eigen::VectorXd &>(
+      bp::args("self", "model", "ee_frames", "object_frame", "nv", "grasps", "mass", "inertia", "gravity",
+               "singular_tol"),
+      "grasps: (4N, 4) stacked homogeneous oMee_i; inertia (3, 3) at the COM, object axes."))
+    .def("solve", &GaussKernel::solve,
+         bp::args("self", "q", "v", "tau", "alpha", "beta", "baumgarte", "object_wrench"),
+         "-> (ddq, a_o, h (N, 6), h_o, a (N, 6), K, status, flagged arms); object_wrench of size 0 for none.")
+    .def("jacobians", &GaussKernel::jacobians, bp::arg("self"),
+         "EE Jacobians J_i (6, nv_i), world axes, of the last solve.")
+    .def("solve_batch", &GaussKernel::solveBatch,
+         bp::args("self", "Q", "V", "T", "alpha", "beta", "baumgarte", "W", "threads"),
+         "Rows of Q, V, T (B, sum nv) -> (ddq (B, sum nv), a_o (B, 6), h (B, 6N), h_o (B, 6), status (B,)); "
+         "W (B, 6) object wrenches or (0, 6) for none.");
+}

@@ -1,0 +1,247 @@
+// Implementation of gauss.hpp: the structured Gauss solve (2.46)-(2.47) and its batched form.
+#include "coop_pin/gauss.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <thread>
+
+#include <Eigen/Cholesky>
+#include <Eigen/LU>
+
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+
+namespace coop_pin
+{
+  namespace
+  {
+    using CRef = Eigen::Ref<const Eigen::VectorXd>;
+    constexpr auto LWA = pinocchio::LOCAL_WORLD_ALIGNED;
+
+    /// Grasp block G_i = [[I, 0], [S(r_i), I]] (2.45) for the grasp vector r_i, world axes.
+    Matrix6 graspBlock(const Eigen::Vector3d & r)
+    {
+      Matrix6 G = Matrix6::Identity();
+      G.block<3, 3>(3, 0) = pinocchio::skew(r);
+      return G;
+    }
+
+    /// Closure error e = blockdiag(R_des, R_des) log6(oMdes^-1 oMee), world axes (coop_pin.model.ik).
+    Vector6 closureError(const pinocchio::SE3 & oMee, const pinocchio::SE3 & oMdes)
+    {
+      const pinocchio::Motion xi = pinocchio::log6(oMdes.actInv(oMee));
+      Vector6 e;
+      e.head<3>() = oMdes.rotation() * xi.linear();
+      e.tail<3>() = oMdes.rotation() * xi.angular();
+      return e;
+    }
+
+    /// M_i = C_i^-1 with C_i = J_i Lambda_i^-1 J_i^T (2.10) and the trace bound of
+    /// coop_pin.dynamics.regularity: flags arm i when 0 < tr(M_i) tr(Lambda_i^-1) tol_i^2 < 1 fails.
+    void apparentInertia(
+      const pinocchio::Data & data, const ChainConstants & chain, std::size_t i, GaussWorkspace & ws,
+      GaussResult & res)
+    {
+      const Eigen::Index o = chain.offset[i], n = chain.nv[i];
+      const auto Linv = data.Minv.block(o, o, n, n).selfadjointView<Eigen::Upper>();
+      ws.LinvJT[i].noalias() = Linv * ws.J[i].transpose();
+      const Matrix6 C = ws.J[i] * ws.LinvJT[i];
+      Eigen::LLT<Matrix6> llt(C);
+      bool flag = llt.info() != Eigen::Success;
+      if (!flag)
+        ws.M[i] = llt.solve(Matrix6::Identity());
+      else
+      {
+        Eigen::FullPivLU<Matrix6> lu(C);
+        if (!lu.isInvertible())
+          res.status |= SINGULAR_C;
+        ws.M[i] = lu.inverse();
+      }
+      const double bound = ws.M[i].trace() * data.Minv.block(o, o, n, n).trace() * chain.singular_tol2[i];
+      if (flag || !(0. < bound && bound < 1.))
+      {
+        res.status |= CHECK_REGULARITY;
+        res.flagged.push_back(static_cast<int>(i));
+      }
+    }
+
+    /// Arm terms after ABA: J_i, free EE acceleration, M_i (needs forwardKinematics with ddq_free).
+    void armTerms(
+      const pinocchio::Model & model, pinocchio::Data & data, const ChainConstants & chain,
+      GaussWorkspace & ws, GaussResult & res)
+    {
+      for (std::size_t i = 0; i < chain.arms(); ++i)
+      {
+        ws.J_full.setZero();
+        pinocchio::getFrameJacobian(model, data, chain.ee_frames[i], LWA, ws.J_full);
+        ws.J[i] = ws.J_full.middleCols(chain.offset[i], chain.nv[i]);
+        ws.a_free.col(i) =
+          pinocchio::getFrameClassicalAcceleration(model, data, chain.ee_frames[i], LWA).toVector();
+        apparentInertia(data, chain, i, ws, res);
+      }
+    }
+
+    /// Object side (terms.py object_terms): G_i, b_i (2.41) with Baumgarte terms, M_o (2.24)
+    /// and h_o^Sigma (2.26), (2.28); returns h_o^Sigma and writes M_o.
+    Vector6 objectTerms(
+      const pinocchio::Model & model, const pinocchio::Data & data, const ChainConstants & chain,
+      const GaussOptions & opt, const CRef & v, GaussWorkspace & ws, Matrix6 & M_o)
+    {
+      const pinocchio::SE3 & wMo = data.oMf[chain.object_frame];
+      const Vector6 twist_o = pinocchio::getFrameVelocity(model, data, chain.object_frame, LWA).toVector();
+      const Eigen::Vector3d w = twist_o.tail<3>();
+      for (std::size_t i = 0; i < chain.arms(); ++i)
+      {
+        const Eigen::Vector3d r = wMo.rotation() * chain.grasps[i].translation(); // (2.30)
+        ws.G[i] = graspBlock(r);
+        ws.b.col(i) << w.cross(w.cross(r)), Eigen::Vector3d::Zero();             // S(w) S(w) r_i
+        if (opt.baumgarte)
+        {
+          const Vector6 e = closureError(data.oMf[chain.ee_frames[i]], wMo * chain.grasps[i]);
+          const Vector6 e_dot = ws.J[i] * v.segment(chain.offset[i], chain.nv[i]) - ws.G[i].transpose() * twist_o;
+          ws.b.col(i) -= opt.alpha * e_dot + opt.beta * e;
+        }
+      }
+      const Eigen::Matrix3d I_w = wMo.rotation() * chain.inertia * wMo.rotation().transpose();
+      M_o.setZero();
+      M_o.topLeftCorner<3, 3>().diagonal().setConstant(chain.mass);
+      M_o.bottomRightCorner<3, 3>() = I_w;
+      Vector6 h_o_sigma;
+      h_o_sigma << chain.mass * chain.gravity, -w.cross(I_w * w);
+      if (opt.has_object_wrench)
+        h_o_sigma += opt.object_wrench;
+      return h_o_sigma;
+    }
+
+    /// The object-level Cholesky solve and the back substitution to x_dd_i, h_i, ddq_i.
+    void solveObjectLevel(
+      const ChainConstants & chain, const Matrix6 & M_o, const Vector6 & h_o_sigma, GaussWorkspace & ws,
+      GaussResult & res)
+    {
+      res.K = M_o;
+      Vector6 rhs = h_o_sigma;
+      for (std::size_t i = 0; i < chain.arms(); ++i)
+      {
+        ws.GM[i].noalias() = ws.G[i] * ws.M[i];
+        res.K.noalias() += ws.GM[i] * ws.G[i].transpose();
+        rhs.noalias() += ws.GM[i] * (ws.a_free.col(i) - ws.b.col(i));
+      }
+      Eigen::LLT<Matrix6> llt(res.K);
+      if (llt.info() != Eigen::Success)
+      {
+        res.status |= OBJECT_NOT_SPD;
+        return;
+      }
+      res.a_o = llt.solve(rhs);
+      for (std::size_t i = 0; i < chain.arms(); ++i)
+      {
+        res.a.col(i).noalias() = ws.G[i].transpose() * res.a_o + ws.b.col(i);
+        res.h.col(i).noalias() = ws.M[i] * (res.a.col(i) - ws.a_free.col(i));
+        res.ddq.segment(chain.offset[i], chain.nv[i]).noalias() += ws.LinvJT[i] * res.h.col(i);
+      }
+      res.h_o.noalias() = M_o * res.a_o - h_o_sigma;
+    }
+  } // namespace
+
+  GaussWorkspace::GaussWorkspace(const pinocchio::Model & model, const ChainConstants & chain)
+  : J_full(Matrix6x::Zero(6, model.nv))
+  , M(chain.arms())
+  , G(chain.arms())
+  , GM(chain.arms())
+  , a_free(6, static_cast<Eigen::Index>(chain.arms()))
+  , b(6, static_cast<Eigen::Index>(chain.arms()))
+  {
+    for (std::size_t i = 0; i < chain.arms(); ++i)
+    {
+      J.emplace_back(6, chain.nv[i]);
+      LinvJT.emplace_back(chain.nv[i], 6);
+    }
+  }
+
+  void gaussDynamics(
+    const pinocchio::Model & model,
+    pinocchio::Data & data,
+    const ChainConstants & chain,
+    const GaussOptions & options,
+    const CRef & q,
+    const CRef & v,
+    const CRef & tau,
+    GaussWorkspace & ws,
+    GaussResult & res)
+  {
+    const auto N = static_cast<Eigen::Index>(chain.arms());
+    res.status = 0;
+    res.flagged.clear();
+    res.h.resize(6, N);
+    res.a.resize(6, N);
+    res.ddq = pinocchio::aba(model, data, q, v, tau, pinocchio::Convention::WORLD); // Lambda^-1 (tau - Gamma)
+    pinocchio::computeMinverse(model, data); // from ABA's WORLD pass; fills data.J too
+    pinocchio::forwardKinematics(model, data, q, v, CRef(res.ddq));
+    pinocchio::updateFramePlacements(model, data);
+    armTerms(model, data, chain, ws, res);
+    Matrix6 M_o;
+    const Vector6 h_o_sigma = objectTerms(model, data, chain, options, v, ws, M_o);
+    solveObjectLevel(chain, M_o, h_o_sigma, ws, res);
+  }
+
+  namespace
+  {
+    /// Rows [begin, end) of a batch with one Data and workspace of this thread's own.
+    void batchRows(
+      const pinocchio::Model & model, const ChainConstants & chain, GaussOptions options,
+      const Eigen::Ref<const RowMatrixXd> & Q, const Eigen::Ref<const RowMatrixXd> & V,
+      const Eigen::Ref<const RowMatrixXd> & T, const Eigen::Ref<const RowMatrixXd> & W, Eigen::Index begin,
+      Eigen::Index end, GaussBatch & out)
+    {
+      pinocchio::Data data(model);
+      GaussWorkspace ws(model, chain);
+      GaussResult res;
+      const Eigen::Index N = static_cast<Eigen::Index>(chain.arms());
+      for (Eigen::Index k = begin; k < end; ++k)
+      {
+        if (W.rows() > 0)
+        {
+          options.has_object_wrench = true;
+          options.object_wrench = W.row(k).transpose();
+        }
+        gaussDynamics(model, data, chain, options, Q.row(k).transpose(), V.row(k).transpose(),
+                      T.row(k).transpose(), ws, res);
+        out.status[k] = res.status;
+        if (res.status & OBJECT_NOT_SPD)
+          continue;
+        out.ddq.row(k) = res.ddq.transpose();
+        out.a_o.row(k) = res.a_o.transpose();
+        out.h_o.row(k) = res.h_o.transpose();
+        out.h.row(k) = Eigen::Map<const Eigen::RowVectorXd>(res.h.data(), 6 * N);
+      }
+    }
+  } // namespace
+
+  void gaussDynamicsBatch(
+    const pinocchio::Model & model,
+    const ChainConstants & chain,
+    GaussOptions options,
+    const Eigen::Ref<const RowMatrixXd> & Q,
+    const Eigen::Ref<const RowMatrixXd> & V,
+    const Eigen::Ref<const RowMatrixXd> & T,
+    const Eigen::Ref<const RowMatrixXd> & W,
+    int threads,
+    GaussBatch & out)
+  {
+    const Eigen::Index B = Q.rows();
+    out.ddq = RowMatrixXd::Zero(B, model.nv);
+    out.a_o = RowMatrixXd::Zero(B, 6);
+    out.h_o = RowMatrixXd::Zero(B, 6);
+    out.h = RowMatrixXd::Zero(B, 6 * static_cast<Eigen::Index>(chain.arms()));
+    out.status = Eigen::VectorXi::Zero(B);
+    const Eigen::Index n = std::max<Eigen::Index>(1, std::min<Eigen::Index>(threads, B));
+    std::vector<std::thread> pool;
+    for (Eigen::Index t = 1; t < n; ++t)
+      pool.emplace_back(batchRows, std::cref(model), std::cref(chain), options, std::cref(Q), std::cref(V),
+                        std::cref(T), std::cref(W), t * B / n, (t + 1) * B / n, std::ref(out));
+    batchRows(model, chain, options, Q, V, T, W, 0, B / n, out);
+    for (auto & th : pool)
+      th.join();
+  }
+} // namespace coop_pin

@@ -1,0 +1,136 @@
+// Structured Gauss solve of the closed-chain dynamics (2.46)-(2.47) on Pinocchio's C++ API.
+//
+// Knows nothing of Python: the caller owns the model, its Data and a GaussWorkspace, so
+// nothing is global and two systems (or two threads, each with its own Data and workspace)
+// never share scratch. The Python reference is coop_pin/dynamics/gauss.py (gauss_dynamics);
+// this file follows it step by step. Conventions (docs/architecture.md): world axes, twists
+// [v; w], wrenches [f; t], EE quantities at the EE origin, classical accelerations (2.32),
+// h_i the wrench ON end effector i (the object receives -h_i, (2.42)).
+#pragma once
+
+#include <vector>
+
+#include <Eigen/Core>
+
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/spatial.hpp>
+
+namespace coop_pin
+{
+  using Vector6 = Eigen::Matrix<double, 6, 1>;
+  using Matrix6 = Eigen::Matrix<double, 6, 6>;
+  using Matrix6x = Eigen::Matrix<double, 6, Eigen::Dynamic>;
+  using RowMatrixXd = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+  /// \brief Read-only constants of one closed chain: N arms stacked in one Pinocchio model
+  ///        (coop_pin.dynamics.stack.ArmStack), the object carried by arm 1, and the grasps.
+  struct ChainConstants
+  {
+    std::vector<pinocchio::FrameIndex> ee_frames; ///< EE frame of arm i in the stacked model
+    pinocchio::FrameIndex object_frame = 0;       ///< frame at the object COM rigidly on EE 1
+    std::vector<Eigen::Index> offset, nv;         ///< arm i's block [offset_i, offset_i + nv_i) of v
+    std::vector<pinocchio::SE3> grasps;           ///< oMee_i: EE i in the object frame
+    double mass = 0.;                             ///< object mass, kg
+    Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero(); ///< object inertia at the COM, object axes, kg m^2
+    Eigen::Vector3d gravity = Eigen::Vector3d::Zero(); ///< world gravity, m/s^2
+    std::vector<double> singular_tol2;            ///< squared sigma_min tolerance of arm i
+
+    std::size_t arms() const { return ee_frames.size(); }
+  };
+
+  /// \brief Options of one solve: Baumgarte gains on the closure error e of arms 2..N,
+  ///        e_dd + alpha e_dot + beta e = 0 (1/s, 1/s^2), and the external object wrench
+  ///        h_tilde_o of (2.28), [f; t] at the object COM, world axes.
+  struct GaussOptions
+  {
+    bool baumgarte = false;
+    double alpha = 0., beta = 0.;
+    bool has_object_wrench = false;
+    Vector6 object_wrench = Vector6::Zero();
+  };
+
+  /// Status bits of a solve (0: solved, nothing to check).
+  enum GaussStatus : int
+  {
+    CHECK_REGULARITY = 1, ///< an arm failed the trace bound or C_i was not SPD: run the exact test
+    SINGULAR_C = 2,       ///< some C_i = J_i Lambda_i^-1 J_i^T could not be inverted
+    OBJECT_NOT_SPD = 4    ///< M_o + sum G_i M_i G_i^T is not SPD; no solution written
+  };
+
+  /// \brief Result of one solve; arm i's columns of the 6 x N arrays.
+  struct GaussResult
+  {
+    Eigen::VectorXd ddq;   ///< joint accelerations (sum nv), rad/s^2
+    Vector6 a_o;           ///< object acceleration [p_dd_o; w_dot_o], world axes, classical
+    Matrix6x h;            ///< wrenches h_i on EE i (6 x N), N and N m
+    Matrix6x a;            ///< EE accelerations x_dd_i (6 x N), classical
+    Vector6 h_o;           ///< h_o = M_o x_dd_o - h_o^Sigma (2.27), the arms' wrench on the object
+    Matrix6 K;             ///< M_o + sum_i G_i M_i G_i^T, the object-level matrix
+    int status = 0;        ///< GaussStatus bits
+    std::vector<int> flagged; ///< arms that need the exact regularity test
+  };
+
+  /// \brief Scratch of one solve for one chain; owned by the caller with its Data.
+  struct GaussWorkspace
+  {
+    GaussWorkspace(const pinocchio::Model & model, const ChainConstants & chain);
+
+    Matrix6x J_full;                   ///< one frame Jacobian, 6 x model.nv
+    std::vector<Matrix6x> J;           ///< EE Jacobians J_i (6 x nv_i), world axes (2.3)
+    std::vector<Eigen::MatrixXd> LinvJT; ///< Lambda_i^-1 J_i^T (nv_i x 6)
+    std::vector<Matrix6> M, G, GM;     ///< apparent inertias M_i (2.10), grasp blocks G_i (2.45), G_i M_i
+    Matrix6x a_free, b;                ///< free EE accelerations, b_i of (2.41) with stabilization
+  };
+
+  ///
+  /// \brief Closed-chain dynamics of real arms by Gauss' principle (2.47), structured O(N) solve.
+  ///
+  /// Arm i enters in the generic form (2.20) with M_i = (J_i Lambda_i^-1 J_i^T)^-1 (2.10) and
+  /// h_i^Sigma = M_i a_free_i; the object-level system
+  ///   (M_o + sum_i G_i M_i G_i^T) x_dd_o = h_o^Sigma + sum_i G_i M_i (a_free_i - b_i)
+  /// is solved by Cholesky, then x_dd_i = G_i^T x_dd_o + b_i, h_i = M_i (x_dd_i - a_free_i),
+  /// ddq_i = ddq_free_i + Lambda_i^-1 J_i^T h_i (2.4).
+  ///
+  /// \param[in] model  the stacked arms (gravity in world axes), with the object frame
+  /// \param[in] data   scratch for model, written
+  /// \param[in] q, v, tau  stacked joint positions, velocities, torques (dim model.nv each)
+  /// \param[out] ws, res  workspace and result (res.status says what the caller must check)
+  ///
+  void gaussDynamics(
+    const pinocchio::Model & model,
+    pinocchio::Data & data,
+    const ChainConstants & chain,
+    const GaussOptions & options,
+    const Eigen::Ref<const Eigen::VectorXd> & q,
+    const Eigen::Ref<const Eigen::VectorXd> & v,
+    const Eigen::Ref<const Eigen::VectorXd> & tau,
+    GaussWorkspace & ws,
+    GaussResult & res);
+
+  /// \brief Results of gaussDynamicsBatch, one row per state.
+  struct GaussBatch
+  {
+    RowMatrixXd ddq;         ///< B x sum nv
+    RowMatrixXd a_o, h_o;    ///< B x 6
+    RowMatrixXd h;           ///< B x 6N, arm i in columns 6i..6i+5
+    Eigen::VectorXi status;  ///< B GaussStatus bits
+  };
+
+  ///
+  /// \brief gaussDynamics over B states (rows of Q, V, T), on `threads` threads, each with its
+  ///        own Data and workspace (nothing shared is written but disjoint rows of `out`).
+  ///
+  /// \param[in] W  external object wrench per state (B x 6), or an empty matrix for none
+  ///
+  void gaussDynamicsBatch(
+    const pinocchio::Model & model,
+    const ChainConstants & chain,
+    GaussOptions options,
+    const Eigen::Ref<const RowMatrixXd> & Q,
+    const Eigen::Ref<const RowMatrixXd> & V,
+    const Eigen::Ref<const RowMatrixXd> & T,
+    const Eigen::Ref<const RowMatrixXd> & W,
+    int threads,
+    GaussBatch & out);
+
+} // namespace coop_pin
