@@ -3,6 +3,9 @@
 // Functions take the very pinocchio.Model Python holds (pinocchio's own converters, registered
 // by `import pinocchio`) and numpy arrays through eigenpy. A GaussKernel owns a copy of the
 // model, its Data and its workspace: one kernel per system and thread, nothing shared.
+#include <cstring>
+#include <string>
+
 #include <boost/python.hpp>
 #include <eigenpy/eigenpy.hpp>
 
@@ -19,6 +22,34 @@ namespace
     ~NoGil() { PyEval_RestoreThread(state); }
     PyThreadState * state;
   };
+
+  /// Copies a list (or tuple) of N one-dimensional float64 buffers of lengths nv_i into x; false
+  /// for anything else or a non-finite entry (the caller then runs the Python checks and conversions).
+  bool readArms(PyObject * seq, const std::vector<Eigen::Index> & nv, Eigen::VectorXd & x)
+  {
+    if (!(PyList_Check(seq) || PyTuple_Check(seq)) || PySequence_Fast_GET_SIZE(seq) != Py_ssize_t(nv.size()))
+      return false;
+    Eigen::Index o = 0;
+    for (std::size_t i = 0; i < nv.size(); ++i)
+    {
+      Py_buffer view;
+      if (PyObject_GetBuffer(PySequence_Fast_GET_ITEM(seq, i), &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
+      {
+        PyErr_Clear();
+        return false;
+      }
+      const std::string format = view.format ? view.format : "";
+      const bool ok = view.ndim == 1 && view.itemsize == 8 && view.shape[0] == nv[i]
+                      && (format == "d" || format == "<d" || format == "=d");
+      if (ok)
+        std::memcpy(x.data() + o, view.buf, sizeof(double) * std::size_t(nv[i]));
+      PyBuffer_Release(&view);
+      if (!ok)
+        return false;
+      o += nv[i];
+    }
+    return x.allFinite();
+  }
 
   coop_pin::ChainConstants chainConstants(
     const bp::list & ee_frames, int object_frame, const bp::list & nv, const Eigen::MatrixXd & grasps,
@@ -64,6 +95,9 @@ namespace
       const Eigen::VectorXd & gravity, const Eigen::VectorXd & tol)
     : model_(model)
     , data_(model_)
+    , q_(model.nv)
+    , v_(model.nv)
+    , tau_(model.nv)
     , chain_(chainConstants(ee_frames, object_frame, nv, grasps, mass, inertia, gravity, tol))
     , ws_(model_, chain_)
     {
@@ -78,6 +112,23 @@ namespace
         coop_pin::gaussDynamics(model_, data_, chain_, options(alpha, beta, baumgarte, wrench), q, v, tau, ws_,
                                 res_);
       }
+      return result();
+    }
+
+    /// solve() on per-arm lists of float64 arrays, read without conversion; None if they are not
+    /// exactly that (then the caller checks and stacks them in Python).
+    bp::object solveArms(
+      const bp::object & q, const bp::object & v, const bp::object & tau, double alpha, double beta,
+      bool baumgarte, const Eigen::VectorXd & wrench)
+    {
+      if (!(readArms(q.ptr(), chain_.nv, q_) && readArms(v.ptr(), chain_.nv, v_)
+            && readArms(tau.ptr(), chain_.nv, tau_)))
+        return bp::object();
+      return solve(q_, v_, tau_, alpha, beta, baumgarte, wrench);
+    }
+
+    bp::tuple result() const
+    {
       bp::list flagged;
       for (int i : res_.flagged)
         flagged.append(i);
@@ -111,6 +162,7 @@ namespace
   private:
     pinocchio::Model model_;
     pinocchio::Data data_;
+    Eigen::VectorXd q_, v_, tau_; // inputs of solveArms
     coop_pin::ChainConstants chain_;
     coop_pin::GaussWorkspace ws_;
     coop_pin::GaussResult res_;
@@ -136,6 +188,9 @@ BOOST_PYTHON_MODULE(_core)
     .def("solve", &GaussKernel::solve,
          bp::args("self", "q", "v", "tau", "alpha", "beta", "baumgarte", "object_wrench"),
          "-> (ddq, a_o, h (N, 6), h_o, a (N, 6), K, status, flagged arms); object_wrench of size 0 for none.")
+    .def("solve_arms", &GaussKernel::solveArms,
+         bp::args("self", "q", "v", "tau", "alpha", "beta", "baumgarte", "object_wrench"),
+         "solve() on lists of N float64 (nv_i,) arrays; None if the inputs are anything else or not finite.")
     .def("jacobians", &GaussKernel::jacobians, bp::arg("self"),
          "EE Jacobians J_i (6, nv_i), world axes, of the last solve.")
     .def("solve_batch", &GaussKernel::solveBatch,

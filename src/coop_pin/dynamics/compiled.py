@@ -70,8 +70,25 @@ def compiled_gauss_dynamics(system, Q, V, T, baumgarte=None, check_regular: bool
     stack = stack_for(system) if stack is None else stack
     kernel = kernel_for(system, stack)
     alpha, beta = (0.0, 0.0) if baumgarte is None else baumgarte
-    ddq, a_o, h, h_o, a, K, status, _flagged = kernel.solve(
-        Q, V, T, alpha, beta, baumgarte is not None, _NO_WRENCH if object_wrench is None else object_wrench)
+    out = kernel.solve(Q, V, T, alpha, beta, baumgarte is not None,
+                       _NO_WRENCH if object_wrench is None else object_wrench)
+    return _result(system, stack, kernel, out, check_regular)
+
+
+def per_arm_gauss_dynamics(system, stack, q, v, tau, baumgarte, check_regular: bool, object_wrench):
+    """:func:`compiled_gauss_dynamics` on per-arm lists ``q, v, tau`` read by the kernel itself, or
+    ``None`` when they are not lists of N finite float64 (nv_i,) arrays (then the caller checks
+    and stacks them). ``baumgarte`` and ``object_wrench`` are checked by the caller."""
+    kernel = kernel_for(system, stack)
+    alpha, beta = (0.0, 0.0) if baumgarte is None else baumgarte
+    out = kernel.solve_arms(q, v, tau, alpha, beta, baumgarte is not None,
+                            _NO_WRENCH if object_wrench is None else object_wrench)
+    return None if out is None else _result(system, stack, kernel, out, check_regular)
+
+
+def _result(system, stack, kernel, out, check_regular: bool) -> ConstrainedDynamics:
+    """The kernel's tuple as a record, after raising the reference's errors for its status bits."""
+    ddq, a_o, h, h_o, a, K, status, _flagged = out
     if status:
         _raise_for_status(system, stack, kernel, status, check_regular)
     return ConstrainedDynamics(ddq=[ddq[s] for s in stack.slices], object_acceleration=a_o, wrenches=h,

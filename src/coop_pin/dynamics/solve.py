@@ -68,9 +68,13 @@ def constrained_dynamics(system, q, v, tau, method: str = "gauss", baumgarte=Non
     """
     check.one_of("method", method, METHODS)
     stack = stack_for(system)
+    baumgarte, object_wrench = check_baumgarte(baumgarte), check_object_wrench(object_wrench)
+    if method == "gauss" and compiled.AVAILABLE:        # the kernel reads float64 arrays itself
+        result = compiled.per_arm_gauss_dynamics(system, stack, q, v, tau, baumgarte, check_regular, object_wrench)
+        if result is not None:
+            return result
     Q, V, T = stacked_inputs(system, q, v, tau, stack.nv)
-    return stacked_dynamics(system, Q, V, T, method, check_baumgarte(baumgarte), check_regular,
-                            check_object_wrench(object_wrench), stack)
+    return stacked_dynamics(system, Q, V, T, method, baumgarte, check_regular, object_wrench, stack)
 
 
 def stacked_dynamics(system, Q, V, T, method, baumgarte, check_regular, object_wrench,

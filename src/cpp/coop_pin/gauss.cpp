@@ -3,14 +3,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 #include <thread>
 
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
 
-#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
 
 namespace coop_pin
 {
@@ -37,36 +39,69 @@ namespace coop_pin
       return e;
     }
 
-    /// M_i = C_i^-1 with C_i = J_i Lambda_i^-1 J_i^T (2.10) and the trace bound of
-    /// coop_pin.dynamics.regularity: flags arm i when 0 < tr(M_i) tr(Lambda_i^-1) tol_i^2 < 1 fails.
-    void apparentInertia(
-      const pinocchio::Data & data, const ChainConstants & chain, std::size_t i, GaussWorkspace & ws,
-      GaussResult & res)
+    /// Ainv = A^-1 for SPD A (n x n, upper triangle read) by Cholesky A = U^T U, A^-1 = U^-1 U^-T.
+    /// Plain loops: for 6-8 joints or a 6x6 C_i, Eigen's blocked solvers cost more than the flops.
+    /// Returns false if A is not positive definite.
+    bool spdInverse(
+      const Eigen::Ref<const Eigen::MatrixXd> & A, Eigen::Ref<Eigen::MatrixXd> W, Eigen::Ref<Eigen::MatrixXd> Ainv)
+    {
+      const Eigen::Index n = A.rows();
+      W.setZero();
+      for (Eigen::Index j = 0; j < n; ++j) // U in the upper triangle of W
+      {
+        const double d = A(j, j) - W.col(j).head(j).squaredNorm();
+        if (!(d > 0.))
+          return false;
+        W(j, j) = std::sqrt(d);
+        for (Eigen::Index k = j + 1; k < n; ++k)
+          W(j, k) = (A(j, k) - W.col(j).head(j).dot(W.col(k).head(j))) / W(j, j);
+      }
+      for (Eigen::Index j = n - 1; j >= 0; --j) // W <- U^-1 in place, column j from its diagonal up
+      {
+        W(j, j) = 1. / W(j, j);
+        for (Eigen::Index i = j - 1; i >= 0; --i)
+          W(i, j) = -W.row(i).segment(i + 1, j - i).dot(W.col(j).segment(i + 1, j - i)) / W(i, i);
+      }
+      Ainv.noalias() = W.lazyProduct(W.transpose());
+      return true;
+    }
+
+    /// Lambda_i^-1 and the free accelerations ddq_free_i = Lambda_i^-1 (tau_i - Gamma_i) (2.4) from
+    /// the arm's diagonal block of crba's M (upper triangle) and nonLinearEffects' Gamma.
+    void jointTerms(
+      const pinocchio::Data & data, const ChainConstants & chain, const CRef & tau, std::size_t i,
+      GaussWorkspace & ws, Eigen::VectorXd & ddq)
     {
       const Eigen::Index o = chain.offset[i], n = chain.nv[i];
-      const auto Linv = data.Minv.block(o, o, n, n).selfadjointView<Eigen::Upper>();
-      ws.LinvJT[i].noalias() = Linv * ws.J[i].transpose();
-      const Matrix6 C = ws.J[i] * ws.LinvJT[i];
-      Eigen::LLT<Matrix6> llt(C);
-      bool flag = llt.info() != Eigen::Success;
-      if (!flag)
-        ws.M[i] = llt.solve(Matrix6::Identity());
-      else
+      if (!spdInverse(data.M.block(o, o, n, n), ws.U[i], ws.Linv[i]))
+        throw std::runtime_error("coop_pin: a joint-space inertia Lambda_i is not positive definite");
+      ddq.segment(o, n).noalias() = ws.Linv[i].lazyProduct(tau.segment(o, n) - data.nle.segment(o, n));
+    }
+
+    /// M_i = C_i^-1 with C_i = J_i Lambda_i^-1 J_i^T (2.10) and the trace bound of
+    /// coop_pin.dynamics.regularity: flags arm i when 0 < tr(M_i) tr(Lambda_i^-1) tol_i^2 < 1 fails.
+    void apparentInertia(const ChainConstants & chain, std::size_t i, GaussWorkspace & ws, GaussResult & res)
+    {
+      ws.LinvJT[i].noalias() = ws.Linv[i].lazyProduct(ws.J[i].transpose());
+      const Matrix6 C = ws.J[i].lazyProduct(ws.LinvJT[i]);
+      Matrix6 W;
+      const bool not_spd = !spdInverse(C, W, ws.M[i]);
+      if (not_spd)
       {
         Eigen::FullPivLU<Matrix6> lu(C);
         if (!lu.isInvertible())
           res.status |= SINGULAR_C;
         ws.M[i] = lu.inverse();
       }
-      const double bound = ws.M[i].trace() * data.Minv.block(o, o, n, n).trace() * chain.singular_tol2[i];
-      if (flag || !(0. < bound && bound < 1.))
+      const double bound = ws.M[i].trace() * ws.Linv[i].trace() * chain.singular_tol2[i];
+      if (not_spd || !(0. < bound && bound < 1.))
       {
         res.status |= CHECK_REGULARITY;
         res.flagged.push_back(static_cast<int>(i));
       }
     }
 
-    /// Arm terms after ABA: J_i, free EE acceleration, M_i (needs forwardKinematics with ddq_free).
+    /// Task-space terms after forwardKinematics with ddq_free: J_i, free EE acceleration, M_i.
     void armTerms(
       const pinocchio::Model & model, pinocchio::Data & data, const ChainConstants & chain,
       GaussWorkspace & ws, GaussResult & res)
@@ -78,7 +113,7 @@ namespace coop_pin
         ws.J[i] = ws.J_full.middleCols(chain.offset[i], chain.nv[i]);
         ws.a_free.col(i) =
           pinocchio::getFrameClassicalAcceleration(model, data, chain.ee_frames[i], LWA).toVector();
-        apparentInertia(data, chain, i, ws, res);
+        apparentInertia(chain, i, ws, res);
       }
     }
 
@@ -138,7 +173,7 @@ namespace coop_pin
       {
         res.a.col(i).noalias() = ws.G[i].transpose() * res.a_o + ws.b.col(i);
         res.h.col(i).noalias() = ws.M[i] * (res.a.col(i) - ws.a_free.col(i));
-        res.ddq.segment(chain.offset[i], chain.nv[i]).noalias() += ws.LinvJT[i] * res.h.col(i);
+        res.ddq.segment(chain.offset[i], chain.nv[i]).noalias() += ws.LinvJT[i].lazyProduct(res.h.col(i));
       }
       res.h_o.noalias() = M_o * res.a_o - h_o_sigma;
     }
@@ -156,6 +191,8 @@ namespace coop_pin
     {
       J.emplace_back(6, chain.nv[i]);
       LinvJT.emplace_back(chain.nv[i], 6);
+      Linv.emplace_back(chain.nv[i], chain.nv[i]);
+      U.emplace_back(chain.nv[i], chain.nv[i]);
     }
   }
 
@@ -175,10 +212,15 @@ namespace coop_pin
     res.flagged.clear();
     res.h.resize(6, N);
     res.a.resize(6, N);
-    res.ddq = pinocchio::aba(model, data, q, v, tau, pinocchio::Convention::WORLD); // Lambda^-1 (tau - Gamma)
-    pinocchio::computeMinverse(model, data); // from ABA's WORLD pass; fills data.J too
+    res.ddq.resize(model.nv);
+    pinocchio::crba(model, data, q, pinocchio::Convention::WORLD); // M (upper triangle), data.J
+    pinocchio::nonLinearEffects(model, data, q, v);                // Gamma = C v + g
+    for (std::size_t i = 0; i < chain.arms(); ++i)
+      jointTerms(data, chain, tau, i, ws, res.ddq);
     pinocchio::forwardKinematics(model, data, q, v, CRef(res.ddq));
-    pinocchio::updateFramePlacements(model, data);
+    for (const pinocchio::FrameIndex f : chain.ee_frames) // only the frames read back (closure error)
+      pinocchio::updateFramePlacement(model, data, f);
+    pinocchio::updateFramePlacement(model, data, chain.object_frame);
     armTerms(model, data, chain, ws, res);
     Matrix6 M_o;
     const Vector6 h_o_sigma = objectTerms(model, data, chain, options, v, ws, M_o);
