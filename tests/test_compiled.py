@@ -1,0 +1,192 @@
+"""The compiled Gauss kernel (coop_pin.dynamics._core) against its Python reference, gauss.py.
+
+The oracle is :func:`coop_pin.dynamics.gauss.gauss_dynamics`, the documented structured solve of
+(2.46)-(2.47), itself checked against the KKT (2.58) and Pinocchio's constraintDynamics in
+test_dynamics.py. The kernel computes the joint terms another way (crba + Cholesky and
+nonLinearEffects, where the reference uses ABA and computeMinverse), so agreement is to
+round-off, not bit for bit.
+
+Without a built extension these tests skip, except under CI (``CI`` set), where README's
+install command must have compiled it.
+"""
+
+import os
+import sys
+import threading
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from coop_pin.dynamics import compiled, constrained_dynamics, gauss_batch, gauss_dynamics, stack_for
+from coop_pin.model.errors import InputError, SingularPoseError
+
+TOL = 1e-12            # max |x_compiled - x_python| / max |x_python|, per field
+N_POSES = 40           # IK-closed configurations per scenario
+VARIANTS = 5           # states per configuration (velocities, torques, wrench, Baumgarte): 200 states
+FIELDS = ("object_acceleration", "wrenches", "object_wrench", "ee_accelerations", "object_matrix")
+
+needs_core = pytest.mark.skipif(not compiled.AVAILABLE, reason=compiled.UNAVAILABLE_REASON)
+
+
+def test_the_extension_is_built_under_ci():
+    if os.environ.get("CI"):
+        assert compiled.AVAILABLE, compiled.UNAVAILABLE_REASON
+    else:
+        assert compiled.AVAILABLE or compiled.UNAVAILABLE_REASON, "an unavailable kernel must say why"
+
+
+def random_states(system, seed):
+    """``N_POSES * VARIANTS`` states: object pose within 3 cm / 3 deg of object_pose0, chain closed
+    by IK; per pose consistent velocities and torques within 30 % of the limits, half of them with
+    an object wrench and Baumgarte gains, and one variant off the manifold (q + 1e-3 rad noise,
+    unprojected v) so that the Baumgarte terms act on a nonzero closure error."""
+    rng = np.random.default_rng(seed)
+    q_prev = system.q0
+    for _ in range(N_POSES):
+        wMo = system.object_pose0 * pin.exp6(np.concatenate([rng.uniform(-0.03, 0.03, 3),
+                                                               rng.uniform(-0.05, 0.05, 3)]))
+        q = q_prev = system.close_chain(q_guess=q_prev, object_pose=wMo)
+        for k in range(VARIANTS):
+            v = [rng.normal(scale=0.5, size=a.nv) for a in system.arms]
+            tau = [rng.uniform(-0.3, 0.3, a.nv) * a.effort_limit for a in system.arms]
+            extras = {} if k < 2 else {"object_wrench": rng.normal(scale=5.0, size=6),
+                                       "baumgarte": tuple(rng.uniform(1.0, 50.0, 2))}
+            if k == VARIANTS - 1:
+                yield [qi + rng.normal(scale=1e-3, size=len(qi)) for qi in q], v, tau, extras
+            else:
+                yield q, system.project_velocity(q, v), tau, extras
+
+
+def rel(a, b):
+    return np.abs(np.asarray(a) - np.asarray(b)).max() / max(np.abs(b).max(), 1e-300)
+
+
+def reference(system, q, v, tau, baumgarte=None, object_wrench=None):
+    Q, V, T = (np.concatenate(x) for x in (q, v, tau))
+    w = None if object_wrench is None else np.asarray(object_wrench, float)
+    return gauss_dynamics(system, Q, V, T, baumgarte, True, w)
+
+
+@needs_core
+def test_compiled_matches_the_python_reference_on_random_consistent_states(systems):
+    """>= 200 states of every shipped scenario (the mixed 7/6-DoF one included)."""
+    for seed, (name, system) in enumerate(sorted(systems.items())):
+        worst = dict.fromkeys(FIELDS + ("ddq",), 0.0)
+        for q, v, tau, extras in random_states(system, seed):
+            ref = reference(system, q, v, tau, **extras)
+            got = constrained_dynamics(system, q, v, tau, **extras)
+            for f in FIELDS:
+                worst[f] = max(worst[f], rel(getattr(got, f), getattr(ref, f)))
+            worst["ddq"] = max(worst["ddq"], rel(np.concatenate(got.ddq), np.concatenate(ref.ddq)))
+            assert [len(x) for x in got.ddq] == [a.nv for a in system.arms]
+        assert max(worst.values()) <= TOL, f"{name}: compiled vs Python {worst}"
+
+
+@needs_core
+def test_the_public_entry_runs_the_kernel(systems, monkeypatch):
+    """Dispatch: with the kernel switched off the result is the Python reference exactly, with it
+    on the two differ by round-off only (the joint terms are computed another way)."""
+    system = systems["dual_panda_beam"]
+    rng = np.random.default_rng(3)
+    q, v, tau = system.q0, [rng.normal(size=7)] * 2, [rng.uniform(-5, 5, 7)] * 2
+    ref = reference(system, q, v, tau)
+    on = constrained_dynamics(system, q, v, tau)
+    monkeypatch.setattr(compiled, "AVAILABLE", False)
+    off = constrained_dynamics(system, q, v, tau)
+    assert np.array_equal(off.wrenches, ref.wrenches), "without the kernel the Python reference runs"
+    assert 0.0 < rel(on.wrenches, ref.wrenches) <= TOL, "with the kernel the compiled path runs"
+
+
+@needs_core
+def test_inputs_the_kernel_does_not_read_are_converted_or_rejected_as_before(systems):
+    """Integer arrays, Python lists and strided views go through the Python conversion; bad entries
+    raise the InputError of test_dynamics.py, naming the entry, before the kernel runs."""
+    system = systems["dual_panda_beam"]
+    q = system.q0
+    expected = constrained_dynamics(system, q, [np.zeros(7)] * 2, [np.ones(7)] * 2)
+    for tau in ([np.ones(7, dtype=int)] * 2, [[1.0] * 7] * 2, [np.ones(14)[::2]] * 2):
+        got = constrained_dynamics(system, q, [np.zeros(7)] * 2, tau)
+        assert rel(got.wrenches, expected.wrenches) == 0.0
+    bad = [np.zeros(7), np.array([0, 0, np.inf, 0, 0, 0, 0])]
+    for args, name in (({"v": bad}, "v[1]"), ({"tau": [np.zeros(7)]}, "tau"), ({"q": [q[0], q[1][:6]]}, "q[1]"),
+                       ({"object_wrench": np.zeros(5)}, "object_wrench")):
+        kwargs = {"q": q, "v": [np.zeros(7)] * 2, "tau": [np.zeros(7)] * 2, **args}
+        with pytest.raises(InputError) as err:
+            constrained_dynamics(system, **kwargs)
+        assert err.value.name == name
+
+
+@needs_core
+def test_singular_pose_raises_the_reference_error_with_its_fields(systems):
+    system = systems["dual_panda_beam"]
+    q = [np.zeros(7), system.q0[1]]                 # Panda q = 0 is singular (elbow stretched)
+    z = [np.zeros(7)] * 2
+    with pytest.raises(SingularPoseError) as ref:
+        reference(system, q, z, z)
+    with pytest.raises(SingularPoseError) as got:
+        constrained_dynamics(system, q, z, z)
+    assert (got.value.arm, got.value.tol) == (ref.value.arm, ref.value.tol)
+    assert got.value.sigma_min == pytest.approx(ref.value.sigma_min, abs=1e-12)
+
+
+@needs_core
+def test_batch_equals_the_reference_row_by_row_on_any_thread_count(systems):
+    system = systems["panda_ur5_beam"]                      # mixed 7/6 joints
+    states = list(random_states(system, seed=11))[:60]
+    Q, V, T = (np.array([np.concatenate(s[k]) for s in states]) for k in range(3))
+    W = np.random.default_rng(2).normal(size=(len(Q), 6))
+    one = gauss_batch(system, Q, V, T, baumgarte=(10.0, 30.0), object_wrench=W)
+    two = gauss_batch(system, Q, V, T, baumgarte=(10.0, 30.0), object_wrench=W, threads=2)
+    for f in ("ddq", "object_acceleration", "wrenches", "object_wrench"):
+        assert np.array_equal(getattr(one, f), getattr(two, f)), f"{f}: a row does not depend on the thread"
+    stack = stack_for(system)
+    for k in range(len(Q)):
+        ref = gauss_dynamics(system, Q[k], V[k], T[k], (10.0, 30.0), True, W[k], stack)
+        assert rel(one.wrenches[k], ref.wrenches) <= TOL and rel(one.ddq[k], np.concatenate(ref.ddq)) <= TOL
+        assert rel(one.object_acceleration[k], ref.object_acceleration) <= TOL
+        assert rel(one.object_wrench[k], ref.object_wrench) <= TOL
+
+
+@needs_core
+def test_batch_rejects_bad_input_and_raises_for_a_singular_row(systems):
+    system = systems["dual_panda_beam"]
+    Q = np.tile(np.concatenate(system.q0), (4, 1))
+    Z = np.zeros_like(Q)
+    for kwargs, name in (({"V": Z[:3]}, "V"), ({"T": Z[:, :13]}, "T"), ({"threads": 0}, "threads"),
+                         ({"object_wrench": np.zeros((4, 5))}, "object_wrench"), ({"baumgarte": (1.0,)}, "baumgarte")):
+        args = {"Q": Q, "V": Z, "T": Z, **kwargs}
+        with pytest.raises(InputError) as err:
+            gauss_batch(system, **args)
+        assert err.value.name == name
+    Q[2, :7] = 0.0                                           # row 2: arm 0 stretched out
+    with pytest.raises(SingularPoseError) as err:
+        gauss_batch(system, Q, Z, Z)
+    assert err.value.arm == system.arms[0].name
+
+
+@needs_core
+def test_threads_on_one_system_get_the_sequential_results(systems):
+    """Each thread has its own kernel (model copy, Data, scratch); the kernel releases the GIL."""
+    system = systems["dual_panda_beam"]
+    rng = np.random.default_rng(7)
+    states = [[([qi + 0.05 * rng.normal(size=7) for qi in system.q0], list(rng.normal(size=(2, 7))),
+                list(rng.uniform(-5, 5, (2, 7)))) for _ in range(300)] for _ in range(2)]
+
+    def evaluate(xs):
+        return [constrained_dynamics(system, *x, baumgarte=(20.0, 100.0)).wrenches for x in xs]
+
+    expected, got = [evaluate(xs) for xs in states], [None, None]
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        threads = [threading.Thread(target=lambda k=k: got.__setitem__(k, evaluate(states[k]))) for k in range(2)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(interval)
+    for k in range(2):
+        assert all(np.array_equal(a, b) for a, b in zip(got[k], expected[k])), f"thread {k} differs"
+
