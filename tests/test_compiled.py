@@ -190,3 +190,64 @@ def test_threads_on_one_system_get_the_sequential_results(systems):
     for k in range(2):
         assert all(np.array_equal(a, b) for a, b in zip(got[k], expected[k])), f"thread {k} differs"
 
+
+
+# ---------------------------------------------------------------- the Simulator step in one kernel call
+TOL_STEP = 1e-12       # one step: max |x_compiled - x_python| / max |x_python| for q, v and the first wrenches
+TOL_RUN = 1e-9         # 5 s run: max |q_compiled - q_python| (rad) and relative wrench difference
+
+
+def pd_wiggle(system, amplitude=2.0):
+    """Computed torque ``Gamma_i(q, 0) + Lambda_i (25 (q0 - q) - 10 v + A sin(2 pi t + k))`` (test_simulate.py)."""
+    def tau(t, q, v):
+        return [a.nonlinear_effects(qi, np.zeros(a.nv)) + a.joint_inertia(qi) @ (
+                25.0 * (q0 - qi) - 10.0 * vi + amplitude * np.sin(2 * np.pi * t + np.arange(a.nv)))
+                for a, qi, vi, q0 in zip(system.arms, q, v, system.q0)]
+    return tau
+
+
+def python_reference(monkeypatch, fn, *args, **kwargs):
+    """``fn(*args, **kwargs)`` with the kernel switched off: Python dynamics, integrators and projections."""
+    with monkeypatch.context() as m:
+        m.setattr(compiled, "AVAILABLE", False)
+        return fn(*args, **kwargs)
+
+
+@needs_core
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+@pytest.mark.parametrize("project", [False, True])
+def test_compiled_step_matches_the_python_step(systems, monkeypatch, integrator, project):
+    """From states off the manifold (so that Baumgarte and the projections act), with an object wrench."""
+    from coop_pin.sim.simulator import Simulator
+
+    for name in ("dual_panda_beam", "panda_ur5_beam", "tri_hetero_plate"):
+        system = systems[name]
+        rng = np.random.default_rng(len(name))
+        opts = dict(integrator=integrator, project=project, baumgarte=(20.0, 100.0),
+                    object_wrench=[1, -2, 3, 0.1, 0, 0.2])
+        for _ in range(10):
+            q = [qi + rng.normal(scale=1e-3, size=len(qi)) for qi in system.q0]
+            v = [rng.normal(scale=0.3, size=a.nv) for a in system.arms]
+            tau = pd_wiggle(system)(0.0, q, v)
+            got = Simulator(system, **opts).step(q, v, tau, 2e-3)
+            ref = python_reference(monkeypatch, Simulator(system, **opts).step, q, v, tau, 2e-3)
+            for k, what in ((0, "q"), (1, "v")):
+                assert rel(np.concatenate(got[k]), np.concatenate(ref[k])) <= TOL_STEP, f"{name} {integrator}: {what}"
+            assert rel(got[2].wrenches, ref[2].wrenches) <= TOL_STEP, f"{name} {integrator}: first-stage wrenches"
+
+
+@needs_core
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+def test_five_second_runs_match_the_python_reference(systems, monkeypatch, integrator):
+    """The dual-Panda beam for 5 s (RK4 with projection at 5 ms, Euler with Baumgarte at 2 ms)."""
+    from coop_pin.sim.simulator import simulate
+
+    system = systems["dual_panda_beam"]
+    zeros = [np.zeros(a.nv) for a in system.arms]
+    opts = (dict(dt=5e-3, integrator="rk4", project=True) if integrator == "rk4"
+            else dict(dt=2e-3, integrator="euler", project=False, baumgarte=(40.0, 400.0)))
+    got = simulate(system, system.q0, zeros, pd_wiggle(system), 5.0, **opts)
+    ref = python_reference(monkeypatch, simulate, system, system.q0, zeros, pd_wiggle(system), 5.0, **opts)
+    assert np.abs(got.q - ref.q).max() <= TOL_RUN, f"{integrator}: q differs"
+    assert rel(got.wrenches, ref.wrenches) <= TOL_RUN, f"{integrator}: wrenches differ"
+    assert np.abs(got.q[-1] - got.q[0]).max() > 0.01, "the run must move"

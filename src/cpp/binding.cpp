@@ -10,6 +10,7 @@
 #include <eigenpy/eigenpy.hpp>
 
 #include "coop_pin/gauss.hpp"
+#include "coop_pin/step.hpp"
 
 namespace bp = boost::python;
 
@@ -100,6 +101,7 @@ namespace
     , tau_(model.nv)
     , chain_(chainConstants(ee_frames, object_frame, nv, grasps, mass, inertia, gravity, tol))
     , ws_(model_, chain_)
+    , step_ws_(model_, chain_)
     {
     }
 
@@ -112,7 +114,7 @@ namespace
         coop_pin::gaussDynamics(model_, data_, chain_, options(alpha, beta, baumgarte, wrench), q, v, tau, ws_,
                                 res_);
       }
-      return result();
+      return result(res_);
     }
 
     /// solve() on per-arm lists of float64 arrays, read without conversion; None if they are not
@@ -127,15 +129,36 @@ namespace
       return solve(q_, v_, tau_, alpha, beta, baumgarte, wrench);
     }
 
-    bp::tuple result() const
+    /// One Simulator step (step.hpp) -> (q_next, v_next, solve() tuple of the first stage, status).
+    bp::tuple step(
+      const Eigen::VectorXd & q, const Eigen::VectorXd & v, const Eigen::VectorXd & tau, double dt, bool rk4,
+      bool project, double project_tol, int max_iter, double mu0, double mu_scale, double alpha, double beta,
+      bool baumgarte, const Eigen::VectorXd & wrench)
+    {
+      coop_pin::StepOptions opt;
+      opt.rk4 = rk4;
+      opt.project = project;
+      opt.project_tol = project_tol;
+      opt.max_iter = max_iter;
+      opt.mu0 = mu0;
+      opt.mu_scale = mu_scale;
+      {
+        NoGil release;
+        coop_pin::simulatorStep(model_, data_, chain_, options(alpha, beta, baumgarte, wrench), opt, q, v, tau, dt,
+                                step_ws_, step_);
+      }
+      return bp::make_tuple(step_.q, step_.v, result(step_.first), step_.status);
+    }
+
+    static bp::tuple result(const coop_pin::GaussResult & r)
     {
       bp::list flagged;
-      for (int i : res_.flagged)
+      for (int i : r.flagged)
         flagged.append(i);
-      const Eigen::MatrixXd h = res_.h.transpose(), a = res_.a.transpose();
-      const Eigen::VectorXd a_o = res_.a_o, h_o = res_.h_o;
-      const Eigen::MatrixXd K = res_.K;
-      return bp::make_tuple(res_.ddq, a_o, h, h_o, a, K, res_.status, flagged);
+      const Eigen::MatrixXd h = r.h.transpose(), a = r.a.transpose();
+      const Eigen::VectorXd a_o = r.a_o, h_o = r.h_o;
+      const Eigen::MatrixXd K = r.K;
+      return bp::make_tuple(r.ddq, a_o, h, h_o, a, K, r.status, flagged);
     }
 
     bp::list jacobians() const
@@ -166,6 +189,8 @@ namespace
     coop_pin::ChainConstants chain_;
     coop_pin::GaussWorkspace ws_;
     coop_pin::GaussResult res_;
+    coop_pin::StepWorkspace step_ws_;
+    coop_pin::StepResult step_;
   };
 } // namespace
 
@@ -191,6 +216,11 @@ BOOST_PYTHON_MODULE(_core)
     .def("solve_arms", &GaussKernel::solveArms,
          bp::args("self", "q", "v", "tau", "alpha", "beta", "baumgarte", "object_wrench"),
          "solve() on lists of N float64 (nv_i,) arrays; None if the inputs are anything else or not finite.")
+    .def("step", &GaussKernel::step,
+         bp::args("self", "q", "v", "tau", "dt", "rk4", "project", "project_tol", "max_iter", "mu0", "mu_scale",
+                  "alpha", "beta", "baumgarte", "object_wrench"),
+         "One Simulator step -> (q_next, v_next, solve() tuple at the start state, status); status != 0: redo "
+         "the step in Python.")
     .def("jacobians", &GaussKernel::jacobians, bp::arg("self"),
          "EE Jacobians J_i (6, nv_i), world axes, of the last solve.")
     .def("solve_batch", &GaussKernel::solveBatch,

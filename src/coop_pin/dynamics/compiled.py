@@ -29,6 +29,7 @@ import pinocchio as pin
 from coop_pin.dynamics.records import ConstrainedDynamics
 from coop_pin.dynamics.regularity import check_regular_arms
 from coop_pin.dynamics.stack import stack_for
+from coop_pin.model.ik import MU0, MU_SCALE
 
 try:
     from coop_pin.dynamics import _core
@@ -107,3 +108,29 @@ def _raise_for_status(system, stack, kernel, status: int, check_regular: bool) -
         raise np.linalg.LinAlgError("an EE matrix J_i Lambda_i^-1 J_i^T is singular")
     if status & OBJECT_NOT_SPD:
         raise np.linalg.LinAlgError("object-level matrix M_o + sum G_i M_i G_i^T is not positive definite")
+
+
+def compiled_step(system, Q, V, T, dt: float, rk4: bool, project: bool, project_tol: float, max_iter: int,
+                  baumgarte, object_wrench, check_regular: bool):
+    """One :class:`~coop_pin.sim.simulator.Simulator` step in one kernel call (inputs checked).
+
+    RK4 or semi-implicit Euler on the stacked ``(Q, V)`` (sum nv,) with Gauss (2.47) at every stage
+    (``T`` and ``object_wrench`` held, ``baumgarte`` as in ``constrained_dynamics``), then with
+    ``project`` the positions of arms 2..N by the damped least squares of :mod:`coop_pin.model.ik`
+    (its ``MU0``, ``MU_SCALE``; ``max_iter`` steps, stop at ``project_tol``) and the velocities by
+    the kinetic-energy projection of ``ClosedChain.project_velocity``.
+
+    Returns
+    -------
+    (Q_next, V_next, ConstrainedDynamics at the start state), or None
+        None when a stage or the projection needs the exact regularity test or cannot factor
+        a matrix: then the caller redoes the step on the Python path, which decides and raises.
+    """
+    stack = stack_for(system)
+    kernel = kernel_for(system, stack)
+    alpha, beta = (0.0, 0.0) if baumgarte is None else baumgarte
+    q, v, first, status = kernel.step(Q, V, T, dt, rk4, project, project_tol, max_iter, MU0, MU_SCALE, alpha, beta,
+                                      baumgarte is not None, _NO_WRENCH if object_wrench is None else object_wrench)
+    if status:
+        return None
+    return q, v, _result(system, stack, kernel, first, check_regular)

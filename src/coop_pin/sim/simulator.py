@@ -22,6 +22,7 @@ from coop_pin.dynamics import (
     ConstrainedDynamics,
     check_baumgarte,
     check_object_wrench,
+    compiled,
     constrained_dynamics,
     stacked_dynamics,
     stacked_inputs,
@@ -39,6 +40,7 @@ from coop_pin.sim.integrators import (
 from coop_pin.sim.trajectory import Trajectory, pad_arms, scenario_meta
 
 INTEGRATORS = ("rk4", "euler", "solve_ivp")
+PROJECT_MAX_ITER = 10      # IK steps per arm of the position projection
 WRENCH_SOURCES = "None, a (6,) array [f; t] (N, N m) or a callable t -> (6,)"
 
 
@@ -136,14 +138,28 @@ class Simulator:
         w = self.wrench_at(self.t)
         if callable(self.object_wrench):
             w = check_object_wrench(w)
-        first = self._solve(x_q, x_v, T, w)
-        x_q, x_v = self._advance(x_q, x_v, T, w, dt, np.concatenate(first.ddq))
-        q_next, v_next = [x_q[s] for s in self._slices], [x_v[s] for s in self._slices]
-        if self.project:
-            q_next = project_position(self.system, q_next, self.project_tol)
-            v_next = self.system.project_velocity(q_next, v_next)
+        out = self._compiled_step(x_q, x_v, T, w, dt)
+        if out is not None:
+            x_q, x_v, first = out
+            q_next, v_next = [x_q[s] for s in self._slices], [x_v[s] for s in self._slices]
+        else:
+            first = self._solve(x_q, x_v, T, w)
+            x_q, x_v = self._advance(x_q, x_v, T, w, dt, np.concatenate(first.ddq))
+            q_next, v_next = [x_q[s] for s in self._slices], [x_v[s] for s in self._slices]
+            if self.project:
+                q_next = project_position(self.system, q_next, self.project_tol)
+                v_next = self.system.project_velocity(q_next, v_next)
         self.t += dt
         return q_next, v_next, first
+
+    def _compiled_step(self, x_q, x_v, T, w, dt):
+        """The whole step in the compiled kernel (:func:`coop_pin.dynamics.compiled.compiled_step`)
+        for Gauss with RK4 or semi-implicit Euler; None where it does not apply or hands the step
+        back (near a singular pose), and :meth:`step` runs the Python path below."""
+        if not (compiled.AVAILABLE and self.method == "gauss" and self.integrator in ("rk4", "euler")):
+            return None
+        return compiled.compiled_step(self.system, x_q, x_v, T, dt, self.integrator == "rk4", self.project,
+                                      self.project_tol, PROJECT_MAX_ITER, self.baumgarte, w, self.check_regular)
 
     def _solve(self, x_q, x_v, T, w) -> ConstrainedDynamics:
         """Dynamics at stacked, already checked inputs (no per-stage validation)."""
@@ -164,7 +180,7 @@ class Simulator:
         return x[:n], x[n:]
 
 
-def project_position(system, q, tol=1e-13, max_iter=10):
+def project_position(system, q, tol=1e-13, max_iter=PROJECT_MAX_ITER):
     """Move arms 2..N onto their grasps of the object placed by arm 1; arm 1 is kept.
 
     Each arm i >= 2 runs the one IK (:meth:`Arm.inverse_kinematics`, damped least squares on

@@ -21,14 +21,6 @@ namespace coop_pin
     using CRef = Eigen::Ref<const Eigen::VectorXd>;
     constexpr auto LWA = pinocchio::LOCAL_WORLD_ALIGNED;
 
-    /// Grasp block G_i = [[I, 0], [S(r_i), I]] (2.45) for the grasp vector r_i, world axes.
-    Matrix6 graspBlock(const Eigen::Vector3d & r)
-    {
-      Matrix6 G = Matrix6::Identity();
-      G.block<3, 3>(3, 0) = pinocchio::skew(r);
-      return G;
-    }
-
     /// Closure error e = blockdiag(R_des, R_des) log6(oMdes^-1 oMee), world axes (coop_pin.model.ik).
     Vector6 closureError(const pinocchio::SE3 & oMee, const pinocchio::SE3 & oMdes)
     {
@@ -66,22 +58,35 @@ namespace coop_pin
       return true;
     }
 
-    /// Lambda_i^-1 and the free accelerations ddq_free_i = Lambda_i^-1 (tau_i - Gamma_i) (2.4) from
-    /// the arm's diagonal block of crba's M (upper triangle) and nonLinearEffects' Gamma.
-    void jointTerms(
+    /// ddq_free_i = Lambda_i^-1 (tau_i - Gamma_i) (2.4), Gamma from nonLinearEffects.
+    void freeAcceleration(
       const pinocchio::Data & data, const ChainConstants & chain, const CRef & tau, std::size_t i,
-      GaussWorkspace & ws, Eigen::VectorXd & ddq)
+      const GaussWorkspace & ws, Eigen::VectorXd & ddq)
+    {
+      const Eigen::Index o = chain.offset[i], n = chain.nv[i];
+      ddq.segment(o, n).noalias() = ws.Linv[i].lazyProduct(tau.segment(o, n) - data.nle.segment(o, n));
+    }
+
+  } // namespace
+
+  namespace detail
+  {
+    void jointInertia(const pinocchio::Data & data, const ChainConstants & chain, std::size_t i, GaussWorkspace & ws)
     {
       const Eigen::Index o = chain.offset[i], n = chain.nv[i];
       if (!spdInverse(data.M.block(o, o, n, n), ws.U[i], ws.Linv[i]))
         throw std::runtime_error("coop_pin: a joint-space inertia Lambda_i is not positive definite");
-      ddq.segment(o, n).noalias() = ws.Linv[i].lazyProduct(tau.segment(o, n) - data.nle.segment(o, n));
     }
 
     /// M_i = C_i^-1 with C_i = J_i Lambda_i^-1 J_i^T (2.10) and the trace bound of
     /// coop_pin.dynamics.regularity: flags arm i when 0 < tr(M_i) tr(Lambda_i^-1) tol_i^2 < 1 fails.
-    void apparentInertia(const ChainConstants & chain, std::size_t i, GaussWorkspace & ws, GaussResult & res)
+    void taskSpaceInertia(
+      const pinocchio::Model & model, pinocchio::Data & data, const ChainConstants & chain, std::size_t i,
+      GaussWorkspace & ws, GaussResult & res)
     {
+      ws.J_full.setZero();
+      pinocchio::getFrameJacobian(model, data, chain.ee_frames[i], LWA, ws.J_full);
+      ws.J[i] = ws.J_full.middleCols(chain.offset[i], chain.nv[i]);
       ws.LinvJT[i].noalias() = ws.Linv[i].lazyProduct(ws.J[i].transpose());
       const Matrix6 C = ws.J[i].lazyProduct(ws.LinvJT[i]);
       Matrix6 W;
@@ -101,21 +106,25 @@ namespace coop_pin
       }
     }
 
-    /// Task-space terms after forwardKinematics with ddq_free: J_i, free EE acceleration, M_i.
-    void armTerms(
-      const pinocchio::Model & model, pinocchio::Data & data, const ChainConstants & chain,
-      GaussWorkspace & ws, GaussResult & res)
+    Matrix6 graspBlock(const Eigen::Vector3d & r)
     {
-      for (std::size_t i = 0; i < chain.arms(); ++i)
-      {
-        ws.J_full.setZero();
-        pinocchio::getFrameJacobian(model, data, chain.ee_frames[i], LWA, ws.J_full);
-        ws.J[i] = ws.J_full.middleCols(chain.offset[i], chain.nv[i]);
-        ws.a_free.col(i) =
-          pinocchio::getFrameClassicalAcceleration(model, data, chain.ee_frames[i], LWA).toVector();
-        apparentInertia(chain, i, ws, res);
-      }
+      Matrix6 G = Matrix6::Identity();
+      G.block<3, 3>(3, 0) = pinocchio::skew(r);
+      return G;
     }
+
+    Matrix6 objectInertia(const ChainConstants & chain, const Eigen::Matrix3d & wRo)
+    {
+      Matrix6 M_o = Matrix6::Zero();
+      M_o.topLeftCorner<3, 3>().diagonal().setConstant(chain.mass);
+      M_o.bottomRightCorner<3, 3>() = wRo * chain.inertia * wRo.transpose();
+      return M_o;
+    }
+  } // namespace detail
+
+  namespace
+  {
+    using namespace detail;
 
     /// Object side (terms.py object_terms): G_i, b_i (2.41) with Baumgarte terms, M_o (2.24)
     /// and h_o^Sigma (2.26), (2.28); returns h_o^Sigma and writes M_o.
@@ -138,10 +147,8 @@ namespace coop_pin
           ws.b.col(i) -= opt.alpha * e_dot + opt.beta * e;
         }
       }
-      const Eigen::Matrix3d I_w = wMo.rotation() * chain.inertia * wMo.rotation().transpose();
-      M_o.setZero();
-      M_o.topLeftCorner<3, 3>().diagonal().setConstant(chain.mass);
-      M_o.bottomRightCorner<3, 3>() = I_w;
+      M_o = objectInertia(chain, wMo.rotation());
+      const Eigen::Matrix3d I_w = M_o.bottomRightCorner<3, 3>();
       Vector6 h_o_sigma;
       h_o_sigma << chain.mass * chain.gravity, -w.cross(I_w * w);
       if (opt.has_object_wrench)
@@ -216,12 +223,19 @@ namespace coop_pin
     pinocchio::crba(model, data, q, pinocchio::Convention::WORLD); // M (upper triangle), data.J
     pinocchio::nonLinearEffects(model, data, q, v);                // Gamma = C v + g
     for (std::size_t i = 0; i < chain.arms(); ++i)
-      jointTerms(data, chain, tau, i, ws, res.ddq);
+    {
+      detail::jointInertia(data, chain, i, ws);
+      freeAcceleration(data, chain, tau, i, ws, res.ddq);
+    }
     pinocchio::forwardKinematics(model, data, q, v, CRef(res.ddq));
     for (const pinocchio::FrameIndex f : chain.ee_frames) // only the frames read back (closure error)
       pinocchio::updateFramePlacement(model, data, f);
     pinocchio::updateFramePlacement(model, data, chain.object_frame);
-    armTerms(model, data, chain, ws, res);
+    for (std::size_t i = 0; i < chain.arms(); ++i)
+    {
+      detail::taskSpaceInertia(model, data, chain, i, ws, res);
+      ws.a_free.col(i) = pinocchio::getFrameClassicalAcceleration(model, data, chain.ee_frames[i], LWA).toVector();
+    }
     Matrix6 M_o;
     const Vector6 h_o_sigma = objectTerms(model, data, chain, options, v, ws, M_o);
     solveObjectLevel(chain, M_o, h_o_sigma, ws, res);

@@ -84,6 +84,26 @@ namespace coop_pin
     Matrix6x a_free, b;                ///< free EE accelerations, b_i of (2.41) with stabilization
   };
 
+  /// Building blocks shared by gaussDynamics and the simulator step (step.hpp).
+  namespace detail
+  {
+    /// ws.Linv[i] = Lambda_i^-1 from arm i's block of data.M (upper triangle, after crba).
+    void jointInertia(const pinocchio::Data & data, const ChainConstants & chain, std::size_t i, GaussWorkspace & ws);
+
+    /// ws.J[i] (world axes, after crba WORLD or computeJointJacobians and forward kinematics),
+    /// ws.LinvJT[i] and M_i = (J_i Lambda_i^-1 J_i^T)^-1 (2.10) into ws.M[i]; res.status and
+    /// res.flagged as documented in GaussStatus (trace bound of coop_pin.dynamics.regularity).
+    void taskSpaceInertia(
+      const pinocchio::Model & model, pinocchio::Data & data, const ChainConstants & chain, std::size_t i,
+      GaussWorkspace & ws, GaussResult & res);
+
+    /// G_i = [[I, 0], [S(r_i), I]] (2.45) for the grasp vector r_i (world axes).
+    Matrix6 graspBlock(const Eigen::Vector3d & r);
+
+    /// M_o = diag(m I, wRo I_o wRo^T) (2.24).
+    Matrix6 objectInertia(const ChainConstants & chain, const Eigen::Matrix3d & wRo);
+  } // namespace detail
+
   ///
   /// \brief Closed-chain dynamics of real arms by Gauss' principle (2.47), structured O(N) solve.
   ///

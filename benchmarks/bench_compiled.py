@@ -1,0 +1,248 @@
+"""The compiled core against the issue's targets: Gauss (2.47) vs bare constraintDynamics, the
+batched solve, one Simulator step vs MuJoCo's mj_step; a profile where a target is missed.
+
+Run from the repository root (with the extension built, e.g. README's install command)::
+
+    PYTHONPATH=src python benchmarks/bench_compiled.py [--quick] [--out benchmarks/results/bench_compiled.json]
+
+1. ``constrained_dynamics(method="gauss")`` (the public call, compiled), the same through the
+   simulator's stacked entry, the bare kernel call, the Python reference, and the bare
+   ``pin.constraintDynamics`` of the pinocchio method on the same chain: N = 2, 3, 8 Pandas
+   on a ring (bench_dynamics.panda_ring). Targets: public gauss / constraintDynamics <= 0.5 at
+   N = 2 and 3, <= 0.35 at N = 8.
+2. ``gauss_batch`` at N = 2 on one thread: states/s (target >= 200,000).
+3. One ``Simulator.step`` on the dual-Panda beam (robots/dual_panda_beam.toml): semi-implicit
+   Euler + Baumgarte vs MuJoCo ``mj_step`` (Euler), RK4 with projection vs ``mj_step`` (RK4),
+   targets <= 1.0. MuJoCo runs a minimal model of our own (coop_pin.interop.mujoco has not
+   landed): the same two Pandas written into MJCF from the Pinocchio models (joint placements,
+   axes, inertias), the beam as a free body, one weld per grasp between EE and grasp sites, no
+   geometry, 1 ms step.
+4. Profile: Pinocchio's passes on the same stacked model, timed one by one from Python (crba,
+   nonLinearEffects, second-order forwardKinematics, frame placements): the floor under the
+   kernel, and the Python-side share of the public call.
+
+All timings are CPU time of this process (``time.process_time``), medians of interleaved
+repeats, side by side in one run; ratios are of medians. Results (and the machine) are printed
+as Markdown and written atomically as JSON beside the table (``.md``).
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402  (BLAS threads must be fixed before numpy loads)
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # the sibling benchmark's chains and helpers
+from bench_dynamics import machine, median_us, panda_ring, raw_constraint_dynamics, write_json_atomic  # noqa: E402
+from coop_pin.dynamics import compiled, gauss_batch, gauss_dynamics, load_scenario, stack_for  # noqa: E402
+from coop_pin.dynamics.solve import stacked_dynamics  # noqa: E402
+from coop_pin.sim.simulator import Simulator  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGETS = {"gauss_2": 0.5, "gauss_3": 0.5, "gauss_8": 0.35, "batch_states_per_s": 200_000.0,
+           "euler_step": 1.0, "rk4_step": 1.0}
+BAUMGARTE = (40.0, 400.0)          # 1/s, 1/s^2: time constant 0.05 s
+DT = 1e-3
+
+
+def medians(fns: dict, repeats: int, number: int) -> dict:
+    """Median us per call of each function, repeats interleaved so load changes hit all alike."""
+    samples = {k: [] for k in fns}
+    for _ in range(repeats):
+        for k, (fn, per) in fns.items():
+            samples[k].append(median_us(fn, max(1, number // per)) / per)
+    return {k: float(np.median(v)) for k, v in samples.items()}
+
+
+def random_state(system, seed=0):
+    rng = np.random.default_rng(seed)
+    q = system.q0
+    v = system.project_velocity(q, [rng.normal(scale=0.5, size=a.nv) for a in system.arms])
+    tau = [rng.uniform(-0.3, 0.3, a.nv) * a.effort_limit for a in system.arms]
+    return q, v, tau
+
+
+def bench_gauss(Ns, repeats, number):
+    rows = []
+    for N in Ns:
+        system = panda_ring(N)
+        stack = stack_for(system)
+        q, v, tau = random_state(system)
+        Q, V, T = (np.concatenate(x) for x in (q, v, tau))
+        kernel, none = compiled.kernel_for(system, stack), np.empty(0)
+        us = medians({"public": (lambda: system.constrained_dynamics(q, v, tau), 1),
+                      "stacked": (lambda: stacked_dynamics(system, Q, V, T, "gauss", None, True, None, stack), 1),
+                      "kernel": (lambda: kernel.solve(Q, V, T, 0.0, 0.0, False, none), 1),
+                      "python_reference": (lambda: gauss_dynamics(system, Q, V, T, None, True, None, stack), 1),
+                      "constraintDynamics": (raw_constraint_dynamics(system, q, v, tau), 1)}, repeats, number)
+        ratio = us["public"] / us["constraintDynamics"]
+        rows.append({"N": N, "us": us, "public/constraintDynamics": ratio,
+                     "kernel/constraintDynamics": us["kernel"] / us["constraintDynamics"],
+                     "python_reference/public": us["python_reference"] / us["public"],
+                     "target": TARGETS[f"gauss_{N}"], "met": ratio <= TARGETS[f"gauss_{N}"]})
+        print(f"  N={N}: " + ", ".join(f"{k} {x:.1f} us" for k, x in us.items()), flush=True)
+    return rows
+
+
+def bench_batch(repeats, B=20_000):
+    system = panda_ring(2)
+    q, v, tau = random_state(system)
+    rng = np.random.default_rng(1)
+    Q = np.concatenate(q) + 0.01 * rng.normal(size=(B, 14))     # states need not be consistent to be timed
+    V, T = np.tile(np.concatenate(v), (B, 1)), np.tile(np.concatenate(tau), (B, 1))
+    us = medians({"batch": (lambda: gauss_batch(system, Q, V, T, threads=1), B)}, repeats, B)["batch"]
+    return {"N": 2, "B": B, "threads": 1, "us_per_state": us, "states_per_s": 1e6 / us,
+            "target": TARGETS["batch_states_per_s"], "met": 1e6 / us >= TARGETS["batch_states_per_s"]}
+
+
+# ---------------------------------------------------------------- MuJoCo: a minimal model of our own
+def mjcf_arm(arm, prefix: str) -> str:
+    """Nested MJCF bodies of a world-rooted revolute arm from its Pinocchio model, EE site last."""
+    m, xml, close = arm.model, [], []
+    for j in range(1, m.njoints):
+        M, I, axis = m.jointPlacements[j], m.inertias[j], _hinge_axis(m.joints[j])
+        xml.append(f'<body name="{prefix}{j}" pos="{_v(M.translation)}" quat="{_quat(M.rotation)}">'
+                   f'<joint name="{prefix}j{j}" type="hinge" axis="{_v(axis)}"/>'
+                   f'<inertial pos="{_v(I.lever)}" mass="{I.mass:.12g}" fullinertia="{_full(I.inertia)}"/>')
+        close.append("</body>")
+    f = m.frames[m.getFrameId(arm.ee_frame)]
+    xml.append(f'<site name="{prefix}ee" pos="{_v(f.placement.translation)}" quat="{_quat(f.placement.rotation)}"/>')
+    return "".join(xml + close)
+
+
+def _hinge_axis(joint) -> np.ndarray:
+    name = joint.shortname()
+    if name.startswith("JointModelR") and name[-1] in "XYZ":
+        return np.eye(3)["XYZ".index(name[-1])]
+    return np.asarray(joint.extract().axis, float)                   # JointModelRevoluteUnaligned
+
+
+def _v(x) -> str:
+    return " ".join(f"{float(a):.12g}" for a in x)
+
+
+def _quat(R) -> str:
+    q = pin.Quaternion(R)
+    return _v([q.w, q.x, q.y, q.z])
+
+
+def _full(I) -> str:
+    return _v([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])
+
+
+def mujoco_model(system, integrator: str):
+    """The closed chain in MuJoCo: arms, beam (free body at its pose), one weld per grasp."""
+    import mujoco
+
+    wMo, obj = system.object_pose(system.q0), system.object
+    sites = "".join(f'<site name="g{i}" pos="{_v(g.translation)}" quat="{_quat(g.rotation)}"/>'
+                    for i, g in enumerate(system.grasps))
+    welds = "".join(f'<weld site1="a{i}ee" site2="g{i}"/>' for i in range(system.N))
+    xml = (f'<mujoco><option timestep="{DT}" integrator="{integrator}" gravity="{_v(system.gravity)}"/>'
+           f'<worldbody>{"".join(mjcf_arm(a, f"a{i}") for i, a in enumerate(system.arms))}'
+           f'<body name="object" pos="{_v(wMo.translation)}" quat="{_quat(wMo.rotation)}"><freejoint/>'
+           f'<inertial pos="0 0 0" mass="{obj.mass:.12g}" fullinertia="{_full(obj.inertia)}"/>{sites}</body>'
+           f'</worldbody><equality>{welds}</equality></mujoco>')
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    data.qpos[:] = np.concatenate([*system.q0, wMo.translation, [pin.Quaternion(wMo.rotation).w],
+                                   pin.Quaternion(wMo.rotation).coeffs()[:3]])
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+def bench_step(repeats, number):
+    import mujoco
+
+    system = load_scenario(ROOT / "robots" / "dual_panda_beam.toml")
+    q, v, tau = random_state(system)
+    euler = Simulator(system, integrator="euler", baumgarte=BAUMGARTE, project=False)
+    rk4 = Simulator(system, integrator="rk4", baumgarte=BAUMGARTE, project=True)
+    mj = {k: mujoco_model(system, k) for k in ("Euler", "RK4")}
+    us = medians({"euler_step": (lambda: euler.step(q, v, tau, DT), 1),
+                  "rk4_projected_step": (lambda: rk4.step(q, v, tau, DT), 1),
+                  "mj_step_euler": (lambda: mujoco.mj_step(*mj["Euler"]), 1),
+                  "mj_step_rk4": (lambda: mujoco.mj_step(*mj["RK4"]), 1)}, repeats, number)
+    return {"us": us, "mujoco": mujoco.__version__, "dt": DT, "baumgarte": BAUMGARTE,
+            "euler/mj_euler": us["euler_step"] / us["mj_step_euler"],
+            "rk4/mj_rk4": us["rk4_projected_step"] / us["mj_step_rk4"]}
+
+
+def profile(repeats, number):
+    """Pinocchio's passes of one Gauss call on the dual-Panda stack, one by one from Python."""
+    system = panda_ring(2)
+    stack = stack_for(system)
+    model, data = stack.model, stack.model.createData()
+    q, v, tau = random_state(system)
+    Q, V, T = (np.concatenate(x) for x in (q, v, tau))
+    frames = [*stack.ee_frames, stack.object_frame]
+    return medians({"crba_world": (lambda: pin.crba(model, data, Q, pin.Convention.WORLD), 1),
+                    "nonLinearEffects": (lambda: pin.nonLinearEffects(model, data, Q, V), 1),
+                    "forwardKinematics_2nd_order": (lambda: pin.forwardKinematics(model, data, Q, V, T), 1),
+                    "frame_placements_3": (lambda: [pin.updateFramePlacement(model, data, f) for f in frames], 1),
+                    "python_call_floor": (lambda: pin.SE3.Identity(), 1)}, repeats, number)
+
+
+def markdown(r) -> str:
+    lines = ["| N | public gauss (us) | kernel (us) | Python reference (us) | bare constraintDynamics (us) | "
+             "public / cD | target | kernel / cD |", "|---|---|---|---|---|---|---|---|"]
+    for g in r["gauss"]:
+        u = g["us"]
+        lines.append(f"| {g['N']} | {u['public']:.1f} | {u['kernel']:.1f} | {u['python_reference']:.1f} | "
+                     f"{u['constraintDynamics']:.1f} | {g['public/constraintDynamics']:.2f} | <= {g['target']} "
+                     f"({'met' if g['met'] else 'missed by ' + format(g['public/constraintDynamics'] / g['target'], '.1f') + 'x'}) | "
+                     f"{g['kernel/constraintDynamics']:.2f} |")
+    b, s, p = r["batch"], r["step"], r["profile"]
+    lines += ["", f"Batched Gauss, N = 2, one thread: {b['states_per_s']:,.0f} states/s ({b['us_per_state']:.2f} us/state; "
+              f"target >= {b['target']:,.0f}: {'met' if b['met'] else 'missed'}).", "",
+              "| dual-Panda beam, dt = 1 ms | coop_pin (us) | MuJoCo mj_step (us) | ratio | target |", "|---|---|---|---|---|",
+              f"| Euler + Baumgarte (no projection) vs Euler | {s['us']['euler_step']:.1f} | {s['us']['mj_step_euler']:.1f} | "
+              f"{s['euler/mj_euler']:.2f} | <= 1.0 |",
+              f"| RK4 + Baumgarte + projection vs RK4 | {s['us']['rk4_projected_step']:.1f} | {s['us']['mj_step_rk4']:.1f} | "
+              f"{s['rk4/mj_rk4']:.2f} | <= 1.0 |", "",
+              "Profile (N = 2, Pinocchio's passes of one Gauss call timed from Python, us): "
+              + ", ".join(f"{k} {x:.2f}" for k, x in p.items()) + ".",
+              f"Machine: {r['machine']['cpu']}, {r['machine']['cores']} cores, 1-min load average "
+              f"{r['machine']['load_average_at_start'][0]:.2f} at start, {r['load_average_at_end'][0]:.2f} at the end."]
+    return "\n".join(lines)
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repeats (smoke run)")
+    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_compiled.json"))
+    args = ap.parse_args(argv)
+    if not compiled.AVAILABLE:
+        print(f"the compiled core is not available: {compiled.UNAVAILABLE_REASON}", file=sys.stderr)
+        return 1
+    repeats, number = (3, 200) if args.quick else (9, 2000)
+    result = {"machine": machine(), "repeats": repeats, "calls_per_repeat": number, "targets": TARGETS}
+    print("gauss vs bare constraintDynamics:", flush=True)
+    result["gauss"] = bench_gauss((2, 3, 8), repeats, number)
+    result["batch"] = bench_batch(repeats)
+    result["step"] = bench_step(repeats, number // 4)
+    result["profile"] = profile(repeats, number)
+    result["load_average_at_end"] = list(os.getloadavg())
+    write_json_atomic(args.out, result)
+    table = markdown(result)
+    write_text_atomic(args.out.with_suffix(".md"), table + "\n")
+    print(table)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
