@@ -194,6 +194,9 @@ def test_threads_on_one_system_get_the_sequential_results(systems):
 
 # ---------------------------------------------------------------- the Simulator step in one kernel call
 TOL_STEP = 1e-12       # one step: max |x_compiled - x_python| / max |x_python| for q, v and the first wrenches
+TOL_PROJECTED_V = 2e-11  # v after the velocity projection: measured 3.8e-12. The reference solves its KKT by
+                         # dense least squares with cond(C W^-1 C^T) ~ 2e5 (dual-Panda beam); the kernel
+                         # uses the closed form through K (docs/compiled.md). q after projection: 1e-15.
 TOL_RUN = 1e-9         # 5 s run: max |q_compiled - q_python| (rad) and relative wrench difference
 
 
@@ -231,8 +234,8 @@ def test_compiled_step_matches_the_python_step(systems, monkeypatch, integrator,
             tau = pd_wiggle(system)(0.0, q, v)
             got = Simulator(system, **opts).step(q, v, tau, 2e-3)
             ref = python_reference(monkeypatch, Simulator(system, **opts).step, q, v, tau, 2e-3)
-            for k, what in ((0, "q"), (1, "v")):
-                assert rel(np.concatenate(got[k]), np.concatenate(ref[k])) <= TOL_STEP, f"{name} {integrator}: {what}"
+            for k, what, tol in ((0, "q", TOL_STEP), (1, "v", TOL_PROJECTED_V if project else TOL_STEP)):
+                assert rel(np.concatenate(got[k]), np.concatenate(ref[k])) <= tol, f"{name} {integrator}: {what}"
             assert rel(got[2].wrenches, ref[2].wrenches) <= TOL_STEP, f"{name} {integrator}: first-stage wrenches"
 
 
