@@ -150,6 +150,19 @@ namespace
       return bp::make_tuple(step_.q, step_.v, result(step_.first), step_.status);
     }
 
+    /// step() on per-arm lists of float64 arrays, read without conversion; None if they are not exactly that.
+    bp::object stepArms(
+      const bp::object & q, const bp::object & v, const bp::object & tau, double dt, bool rk4, bool project,
+      double project_tol, int max_iter, double mu0, double mu_scale, double alpha, double beta, bool baumgarte,
+      const Eigen::VectorXd & wrench)
+    {
+      if (!(readArms(q.ptr(), chain_.nv, q_) && readArms(v.ptr(), chain_.nv, v_)
+            && readArms(tau.ptr(), chain_.nv, tau_)))
+        return bp::object();
+      return step(q_, v_, tau_, dt, rk4, project, project_tol, max_iter, mu0, mu_scale, alpha, beta, baumgarte,
+                  wrench);
+    }
+
     static bp::tuple result(const coop_pin::GaussResult & r)
     {
       bp::list flagged;
@@ -221,6 +234,10 @@ BOOST_PYTHON_MODULE(_core)
                   "alpha", "beta", "baumgarte", "object_wrench"),
          "One Simulator step -> (q_next, v_next, solve() tuple at the start state, status); status != 0: redo "
          "the step in Python.")
+    .def("step_arms", &GaussKernel::stepArms,
+         bp::args("self", "q", "v", "tau", "dt", "rk4", "project", "project_tol", "max_iter", "mu0", "mu_scale",
+                  "alpha", "beta", "baumgarte", "object_wrench"),
+         "step() on lists of N float64 (nv_i,) arrays; None if the inputs are anything else or not finite.")
     .def("jacobians", &GaussKernel::jacobians, bp::arg("self"),
          "EE Jacobians J_i (6, nv_i), world axes, of the last solve.")
     .def("solve_batch", &GaussKernel::solveBatch,

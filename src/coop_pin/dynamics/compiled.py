@@ -111,26 +111,30 @@ def _raise_for_status(system, stack, kernel, status: int, check_regular: bool) -
 
 
 def compiled_step(system, Q, V, T, dt: float, rk4: bool, project: bool, project_tol: float, max_iter: int,
-                  baumgarte, object_wrench, check_regular: bool):
-    """One :class:`~coop_pin.sim.simulator.Simulator` step in one kernel call (inputs checked).
+                  baumgarte, object_wrench, check_regular: bool, per_arm: bool = False):
+    """One :class:`~coop_pin.sim.simulator.Simulator` step in one kernel call.
 
     RK4 or semi-implicit Euler on the stacked ``(Q, V)`` (sum nv,) with Gauss (2.47) at every stage
     (``T`` and ``object_wrench`` held, ``baumgarte`` as in ``constrained_dynamics``), then with
     ``project`` the positions of arms 2..N by the damped least squares of :mod:`coop_pin.model.ik`
     (its ``MU0``, ``MU_SCALE``; ``max_iter`` steps, stop at ``project_tol``) and the velocities by
-    the kinetic-energy projection of ``ClosedChain.project_velocity``.
+    the kinetic-energy projection of ``ClosedChain.project_velocity``. Inputs are checked by the
+    caller; with ``per_arm`` they are per-arm lists that the kernel reads itself if they are
+    finite float64 (nv_i,) arrays.
 
     Returns
     -------
     (Q_next, V_next, ConstrainedDynamics at the start state), or None
-        None when a stage or the projection needs the exact regularity test or cannot factor
-        a matrix: then the caller redoes the step on the Python path, which decides and raises.
+        None when ``per_arm`` inputs are anything else, or when a stage or the projection needs
+        the exact regularity test or cannot factor a matrix: the caller then runs the step on
+        the Python path, which checks, decides and raises.
     """
     stack = stack_for(system)
     kernel = kernel_for(system, stack)
     alpha, beta = (0.0, 0.0) if baumgarte is None else baumgarte
-    q, v, first, status = kernel.step(Q, V, T, dt, rk4, project, project_tol, max_iter, MU0, MU_SCALE, alpha, beta,
-                                      baumgarte is not None, _NO_WRENCH if object_wrench is None else object_wrench)
-    if status:
+    out = (kernel.step_arms if per_arm else kernel.step)(
+        Q, V, T, dt, rk4, project, project_tol, max_iter, MU0, MU_SCALE, alpha, beta, baumgarte is not None,
+        _NO_WRENCH if object_wrench is None else object_wrench)
+    if out is None or out[3]:
         return None
-    return q, v, _result(system, stack, kernel, first, check_regular)
+    return out[0], out[1], _result(system, stack, kernel, out[2], check_regular)

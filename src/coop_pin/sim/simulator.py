@@ -134,32 +134,41 @@ class Simulator:
             :func:`~coop_pin.dynamics.constrained_dynamics` raises them, before any work.
         """
         dt = check_dt(dt)
-        x_q, x_v, T = stacked_inputs(self.system, q, v, tau, self._nv)     # the step's only input check
         w = self.wrench_at(self.t)
         if callable(self.object_wrench):
             w = check_object_wrench(w)
-        out = self._compiled_step(x_q, x_v, T, w, dt)
-        if out is not None:
-            x_q, x_v, first = out
-            q_next, v_next = [x_q[s] for s in self._slices], [x_v[s] for s in self._slices]
-        else:
-            first = self._solve(x_q, x_v, T, w)
-            x_q, x_v = self._advance(x_q, x_v, T, w, dt, np.concatenate(first.ddq))
-            q_next, v_next = [x_q[s] for s in self._slices], [x_v[s] for s in self._slices]
-            if self.project:
-                q_next = project_position(self.system, q_next, self.project_tol)
-                v_next = self.system.project_velocity(q_next, v_next)
+        out = self._compiled_step(q, v, tau, w, dt, per_arm=True)           # float64 arrays: the kernel reads them
+        if out is None:
+            out = self._checked_step(*stacked_inputs(self.system, q, v, tau, self._nv), w, dt)  # the input check
         self.t += dt
+        return out
+
+    def _checked_step(self, x_q, x_v, T, w, dt):
+        """:meth:`step` from stacked, checked inputs: in the kernel where it applies, else in Python."""
+        out = self._compiled_step(x_q, x_v, T, w, dt, per_arm=False)
+        if out is not None:
+            return out
+        first = self._solve(x_q, x_v, T, w)
+        x_q, x_v = self._advance(x_q, x_v, T, w, dt, np.concatenate(first.ddq))
+        q_next, v_next = [x_q[s] for s in self._slices], [x_v[s] for s in self._slices]
+        if self.project:
+            q_next = project_position(self.system, q_next, self.project_tol)
+            v_next = self.system.project_velocity(q_next, v_next)
         return q_next, v_next, first
 
-    def _compiled_step(self, x_q, x_v, T, w, dt):
+    def _compiled_step(self, q, v, tau, w, dt, per_arm: bool):
         """The whole step in the compiled kernel (:func:`coop_pin.dynamics.compiled.compiled_step`)
-        for Gauss with RK4 or semi-implicit Euler; None where it does not apply or hands the step
-        back (near a singular pose), and :meth:`step` runs the Python path below."""
+        for Gauss with RK4 or semi-implicit Euler; None where it does not apply, where the kernel
+        does not read the inputs (``per_arm``) or where it hands the step back (near a singular
+        pose; the kernel is then tried once more before the Python path runs)."""
         if not (compiled.AVAILABLE and self.method == "gauss" and self.integrator in ("rk4", "euler")):
             return None
-        return compiled.compiled_step(self.system, x_q, x_v, T, dt, self.integrator == "rk4", self.project,
-                                      self.project_tol, PROJECT_MAX_ITER, self.baumgarte, w, self.check_regular)
+        out = compiled.compiled_step(self.system, q, v, tau, dt, self.integrator == "rk4", self.project,
+                                     self.project_tol, PROJECT_MAX_ITER, self.baumgarte, w, self.check_regular,
+                                     per_arm)
+        if out is None:
+            return None
+        return [out[0][s] for s in self._slices], [out[1][s] for s in self._slices], out[2]
 
     def _solve(self, x_q, x_v, T, w) -> ConstrainedDynamics:
         """Dynamics at stacked, already checked inputs (no per-stage validation)."""
