@@ -254,3 +254,15 @@ def test_five_second_runs_match_the_python_reference(systems, monkeypatch, integ
     assert np.abs(got.q - ref.q).max() <= TOL_RUN, f"{integrator}: q differs"
     assert rel(got.wrenches, ref.wrenches) <= TOL_RUN, f"{integrator}: wrenches differ"
     assert np.abs(got.q[-1] - got.q[0]).max() > 0.01, "the run must move"
+
+
+@needs_core
+def test_batch_without_the_kernel_runs_the_reference_row_by_row(systems, monkeypatch):
+    system = systems["tri_hetero_plate"]
+    states = list(random_states(system, seed=5))[:8]
+    Q, V, T = (np.array([np.concatenate(s[k]) for s in states]) for k in range(3))
+    got = gauss_batch(system, Q, V, T, object_wrench=np.arange(6.0))
+    ref = python_reference(monkeypatch, gauss_batch, system, Q, V, T, object_wrench=np.arange(6.0))
+    for f in ("ddq", "object_acceleration", "wrenches", "object_wrench"):
+        assert getattr(ref, f).shape == getattr(got, f).shape
+        assert rel(getattr(got, f), getattr(ref, f)) <= TOL, f
