@@ -30,10 +30,10 @@ needs_core = pytest.mark.skipif(not compiled.AVAILABLE, reason=compiled.UNAVAILA
 
 
 def test_the_extension_is_built_under_ci():
-    if os.environ.get("CI"):
-        assert compiled.AVAILABLE, compiled.UNAVAILABLE_REASON
-    else:
-        assert compiled.AVAILABLE or compiled.UNAVAILABLE_REASON, "an unavailable kernel must say why"
+    """README's install command compiles the extension; CI must not skip the comparisons below."""
+    if not os.environ.get("CI"):
+        pytest.skip("only under CI: a source checkout on PYTHONPATH=src may lack the extension")
+    assert compiled.AVAILABLE, compiled.UNAVAILABLE_REASON
 
 
 def random_states(system, seed):
