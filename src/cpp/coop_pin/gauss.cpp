@@ -31,11 +31,11 @@ namespace coop_pin
       return e;
     }
 
-    /// Ainv = A^-1 for SPD A (n x n, upper triangle read) by Cholesky A = U^T U, A^-1 = U^-1 U^-T.
-    /// Plain loops: for 6-8 joints or a 6x6 C_i, Eigen's blocked solvers cost more than the flops.
-    /// Returns false if A is not positive definite.
-    bool spdInverse(
-      const Eigen::Ref<const Eigen::MatrixXd> & A, Eigen::Ref<Eigen::MatrixXd> W, Eigen::Ref<Eigen::MatrixXd> Ainv)
+    /// W = U^-1 for SPD A = U^T U (n x n, upper triangle read), so that A^-1 = W W^T; false if A is
+    /// not positive definite. Plain loops: for 6-8 joints or a 6x6 C_i, Eigen's blocked solvers
+    /// cost more than the flops.
+    template<typename MatA, typename MatW>
+    bool inverseCholeskyFactor(const MatA & A, MatW & W)
     {
       const Eigen::Index n = A.rows();
       W.setZero();
@@ -54,17 +54,17 @@ namespace coop_pin
         for (Eigen::Index i = j - 1; i >= 0; --i)
           W(i, j) = -W.row(i).segment(i + 1, j - i).dot(W.col(j).segment(i + 1, j - i)) / W(i, i);
       }
-      Ainv.noalias() = W.lazyProduct(W.transpose());
       return true;
     }
 
-    /// ddq_free_i = Lambda_i^-1 (tau_i - Gamma_i) (2.4), Gamma from nonLinearEffects.
+    /// ddq_free_i = Lambda_i^-1 (tau_i - Gamma_i) = W_i W_i^T (tau_i - Gamma_i) (2.4), Gamma from nonLinearEffects.
     void freeAcceleration(
       const pinocchio::Data & data, const ChainConstants & chain, const CRef & tau, std::size_t i,
       const GaussWorkspace & ws, Eigen::VectorXd & ddq)
     {
       const Eigen::Index o = chain.offset[i], n = chain.nv[i];
-      ddq.segment(o, n).noalias() = ws.Linv[i].lazyProduct(tau.segment(o, n) - data.nle.segment(o, n));
+      const Eigen::VectorXd y = ws.Uinv[i].transpose().lazyProduct(tau.segment(o, n) - data.nle.segment(o, n));
+      ddq.segment(o, n).noalias() = ws.Uinv[i].lazyProduct(y);
     }
 
   } // namespace
@@ -74,8 +74,9 @@ namespace coop_pin
     void jointInertia(const pinocchio::Data & data, const ChainConstants & chain, std::size_t i, GaussWorkspace & ws)
     {
       const Eigen::Index o = chain.offset[i], n = chain.nv[i];
-      if (!spdInverse(data.M.block(o, o, n, n), ws.U[i], ws.Linv[i]))
+      if (!inverseCholeskyFactor(data.M.block(o, o, n, n), ws.Uinv[i]))
         throw std::runtime_error("coop_pin: a joint-space inertia Lambda_i is not positive definite");
+      ws.trace_Linv[i] = ws.Uinv[i].squaredNorm(); // trace(W W^T)
     }
 
     /// M_i = C_i^-1 with C_i = J_i Lambda_i^-1 J_i^T (2.10) and the trace bound of
@@ -87,18 +88,21 @@ namespace coop_pin
       ws.J_full.setZero();
       pinocchio::getFrameJacobian(model, data, chain.ee_frames[i], LWA, ws.J_full);
       ws.J[i] = ws.J_full.middleCols(chain.offset[i], chain.nv[i]);
-      ws.LinvJT[i].noalias() = ws.Linv[i].lazyProduct(ws.J[i].transpose());
-      const Matrix6 C = ws.J[i].lazyProduct(ws.LinvJT[i]);
+      ws.B[i].noalias() = ws.J[i].lazyProduct(ws.Uinv[i]);          // J_i W_i, so C_i = B_i B_i^T
+      ws.LinvJT[i].noalias() = ws.Uinv[i].lazyProduct(ws.B[i].transpose());
+      const Matrix6 C = ws.B[i].lazyProduct(ws.B[i].transpose());
       Matrix6 W;
-      const bool not_spd = !spdInverse(C, W, ws.M[i]);
-      if (not_spd)
+      const bool not_spd = !inverseCholeskyFactor(C, W);
+      if (!not_spd)
+        ws.M[i].noalias() = W.lazyProduct(W.transpose());
+      else
       {
         Eigen::FullPivLU<Matrix6> lu(C);
         if (!lu.isInvertible())
           res.status |= SINGULAR_C;
         ws.M[i] = lu.inverse();
       }
-      const double bound = ws.M[i].trace() * ws.Linv[i].trace() * chain.singular_tol2[i];
+      const double bound = ws.M[i].trace() * ws.trace_Linv[i] * chain.singular_tol2[i];
       if (not_spd || !(0. < bound && bound < 1.))
       {
         res.status |= CHECK_REGULARITY;
@@ -188,6 +192,7 @@ namespace coop_pin
 
   GaussWorkspace::GaussWorkspace(const pinocchio::Model & model, const ChainConstants & chain)
   : J_full(Matrix6x::Zero(6, model.nv))
+  , trace_Linv(chain.arms())
   , M(chain.arms())
   , G(chain.arms())
   , GM(chain.arms())
@@ -198,8 +203,8 @@ namespace coop_pin
     {
       J.emplace_back(6, chain.nv[i]);
       LinvJT.emplace_back(chain.nv[i], 6);
-      Linv.emplace_back(chain.nv[i], chain.nv[i]);
-      U.emplace_back(chain.nv[i], chain.nv[i]);
+      Uinv.emplace_back(chain.nv[i], chain.nv[i]);
+      B.emplace_back(6, chain.nv[i]);
     }
   }
 

@@ -77,8 +77,9 @@ namespace coop_pin
 
     Matrix6x J_full;                   ///< one frame Jacobian, 6 x model.nv
     std::vector<Matrix6x> J;           ///< EE Jacobians J_i (6 x nv_i), world axes (2.3)
-    std::vector<Eigen::MatrixXd> U;      ///< Cholesky factor of the joint inertia Lambda_i, then its inverse
-    std::vector<Eigen::MatrixXd> Linv;   ///< Lambda_i^-1 (nv_i x nv_i)
+    std::vector<Eigen::MatrixXd> Uinv;   ///< W_i = U_i^-1 of the Cholesky factor Lambda_i = U_i^T U_i (nv_i x nv_i)
+    std::vector<double> trace_Linv;      ///< trace(Lambda_i^-1) = ||W_i||_F^2
+    std::vector<Matrix6x> B;             ///< J_i W_i (6 x nv_i): C_i = B_i B_i^T
     std::vector<Eigen::MatrixXd> LinvJT; ///< Lambda_i^-1 J_i^T (nv_i x 6)
     std::vector<Matrix6> M, G, GM;     ///< apparent inertias M_i (2.10), grasp blocks G_i (2.45), G_i M_i
     Matrix6x a_free, b;                ///< free EE accelerations, b_i of (2.41) with stabilization
@@ -87,7 +88,7 @@ namespace coop_pin
   /// Building blocks shared by gaussDynamics and the simulator step (step.hpp).
   namespace detail
   {
-    /// ws.Linv[i] = Lambda_i^-1 from arm i's block of data.M (upper triangle, after crba).
+    /// ws.Uinv[i] (Lambda_i^-1 = W W^T) and trace(Lambda_i^-1) from arm i's block of data.M (upper triangle, after crba).
     void jointInertia(const pinocchio::Data & data, const ChainConstants & chain, std::size_t i, GaussWorkspace & ws);
 
     /// ws.J[i] (world axes, after crba WORLD or computeJointJacobians and forward kinematics),
@@ -107,7 +108,7 @@ namespace coop_pin
   ///
   /// \brief Closed-chain dynamics of real arms by Gauss' principle (2.47), structured O(N) solve.
   ///
-  /// Per arm, Lambda_i (crba) is inverted by Cholesky and ddq_free_i = Lambda_i^-1 (tau_i - Gamma_i)
+  /// Per arm, Lambda_i (crba) is factored by Cholesky and ddq_free_i = Lambda_i^-1 (tau_i - Gamma_i)
   /// (nonLinearEffects); the Python reference gets the same from ABA and computeMinverse.
   /// Arm i enters in the generic form (2.20) with M_i = (J_i Lambda_i^-1 J_i^T)^-1 (2.10) and
   /// h_i^Sigma = M_i a_free_i; the object-level system
