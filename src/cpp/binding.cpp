@@ -87,6 +87,28 @@ namespace
     return o;
   }
 
+  /// The fixed options of a Simulator's steps, converted once (not at every step).
+  struct StepSettings
+  {
+    coop_pin::GaussOptions gauss;
+    coop_pin::StepOptions step;
+  };
+
+  StepSettings stepSettings(
+    bool rk4, bool project, double project_tol, int max_iter, double mu0, double mu_scale, double alpha, double beta,
+    bool baumgarte)
+  {
+    StepSettings s;
+    s.gauss = options(alpha, beta, baumgarte, Eigen::VectorXd());
+    s.step.rk4 = rk4;
+    s.step.project = project;
+    s.step.project_tol = project_tol;
+    s.step.max_iter = max_iter;
+    s.step.mu0 = mu0;
+    s.step.mu_scale = mu_scale;
+    return s;
+  }
+
   class GaussKernel
   {
   public:
@@ -131,36 +153,29 @@ namespace
 
     /// One Simulator step (step.hpp) -> (q_next, v_next, solve() tuple of the first stage, status).
     bp::tuple step(
-      const Eigen::VectorXd & q, const Eigen::VectorXd & v, const Eigen::VectorXd & tau, double dt, bool rk4,
-      bool project, double project_tol, int max_iter, double mu0, double mu_scale, double alpha, double beta,
-      bool baumgarte, const Eigen::VectorXd & wrench)
+      const Eigen::VectorXd & q, const Eigen::VectorXd & v, const Eigen::VectorXd & tau, double dt,
+      const StepSettings & settings, const Eigen::VectorXd & wrench)
     {
-      coop_pin::StepOptions opt;
-      opt.rk4 = rk4;
-      opt.project = project;
-      opt.project_tol = project_tol;
-      opt.max_iter = max_iter;
-      opt.mu0 = mu0;
-      opt.mu_scale = mu_scale;
+      coop_pin::GaussOptions gauss = settings.gauss;
+      gauss.has_object_wrench = wrench.size() == 6;
+      if (gauss.has_object_wrench)
+        gauss.object_wrench = wrench;
       {
         NoGil release;
-        coop_pin::simulatorStep(model_, data_, chain_, options(alpha, beta, baumgarte, wrench), opt, q, v, tau, dt,
-                                step_ws_, step_);
+        coop_pin::simulatorStep(model_, data_, chain_, gauss, settings.step, q, v, tau, dt, step_ws_, step_);
       }
       return bp::make_tuple(step_.q, step_.v, result(step_.first), step_.status);
     }
 
     /// step() on per-arm lists of float64 arrays, read without conversion; None if they are not exactly that.
     bp::object stepArms(
-      const bp::object & q, const bp::object & v, const bp::object & tau, double dt, bool rk4, bool project,
-      double project_tol, int max_iter, double mu0, double mu_scale, double alpha, double beta, bool baumgarte,
+      const bp::object & q, const bp::object & v, const bp::object & tau, double dt, const StepSettings & settings,
       const Eigen::VectorXd & wrench)
     {
       if (!(readArms(q.ptr(), chain_.nv, q_) && readArms(v.ptr(), chain_.nv, v_)
             && readArms(tau.ptr(), chain_.nv, tau_)))
         return bp::object();
-      return step(q_, v_, tau_, dt, rk4, project, project_tol, max_iter, mu0, mu_scale, alpha, beta, baumgarte,
-                  wrench);
+      return step(q_, v_, tau_, dt, settings, wrench);
     }
 
     static bp::tuple result(const coop_pin::GaussResult & r)
@@ -215,6 +230,12 @@ BOOST_PYTHON_MODULE(_core)
   eigenpy::enableEigenPySpecific<Eigen::VectorXi>();
   bp::scope().attr("pinocchio_version") = PINOCCHIO_VERSION;
 
+  bp::class_<StepSettings>("StepSettings", "Options of a Simulator's steps (make them with step_settings).",
+                           bp::no_init);
+  bp::def("step_settings", &stepSettings,
+          bp::args("rk4", "project", "project_tol", "max_iter", "mu0", "mu_scale", "alpha", "beta", "baumgarte"),
+          "StepSettings: RK4 (else semi-implicit Euler), projection and its IK tolerance, steps and damping, "
+          "Baumgarte gains.");
   bp::class_<GaussKernel, boost::noncopyable>(
     "GaussKernel",
     "Structured Gauss solve (2.46)-(2.47) of one closed chain; owns a copy of the model, its Data and scratch.",
@@ -229,14 +250,10 @@ BOOST_PYTHON_MODULE(_core)
     .def("solve_arms", &GaussKernel::solveArms,
          bp::args("self", "q", "v", "tau", "alpha", "beta", "baumgarte", "object_wrench"),
          "solve() on lists of N float64 (nv_i,) arrays; None if the inputs are anything else or not finite.")
-    .def("step", &GaussKernel::step,
-         bp::args("self", "q", "v", "tau", "dt", "rk4", "project", "project_tol", "max_iter", "mu0", "mu_scale",
-                  "alpha", "beta", "baumgarte", "object_wrench"),
+    .def("step", &GaussKernel::step, bp::args("self", "q", "v", "tau", "dt", "settings", "object_wrench"),
          "One Simulator step -> (q_next, v_next, solve() tuple at the start state, status); status != 0: redo "
          "the step in Python.")
-    .def("step_arms", &GaussKernel::stepArms,
-         bp::args("self", "q", "v", "tau", "dt", "rk4", "project", "project_tol", "max_iter", "mu0", "mu_scale",
-                  "alpha", "beta", "baumgarte", "object_wrench"),
+    .def("step_arms", &GaussKernel::stepArms, bp::args("self", "q", "v", "tau", "dt", "settings", "object_wrench"),
          "step() on lists of N float64 (nv_i,) arrays; None if the inputs are anything else or not finite.")
     .def("jacobians", &GaussKernel::jacobians, bp::arg("self"),
          "EE Jacobians J_i (6, nv_i), world axes, of the last solve.")

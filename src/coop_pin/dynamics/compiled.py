@@ -110,17 +110,24 @@ def _raise_for_status(system, stack, kernel, status: int, check_regular: bool) -
         raise np.linalg.LinAlgError("object-level matrix M_o + sum G_i M_i G_i^T is not positive definite")
 
 
-def compiled_step(system, Q, V, T, dt: float, rk4: bool, project: bool, project_tol: float, max_iter: int,
-                  baumgarte, object_wrench, check_regular: bool, per_arm: bool = False):
+def step_settings(rk4: bool, project: bool, project_tol: float, max_iter: int, baumgarte):
+    """The fixed options of :func:`compiled_step`, converted once for many steps: RK4 (else
+    semi-implicit Euler), projection with its IK tolerance and step count (and the IK damping
+    ``MU0``, ``MU_SCALE`` of :mod:`coop_pin.model.ik`), Baumgarte gains (checked) or None."""
+    alpha, beta = (0.0, 0.0) if baumgarte is None else baumgarte
+    return _core.step_settings(bool(rk4), bool(project), float(project_tol), int(max_iter), MU0, MU_SCALE,
+                               alpha, beta, baumgarte is not None)
+
+
+def compiled_step(system, Q, V, T, dt: float, settings, object_wrench, check_regular: bool, per_arm: bool = False):
     """One :class:`~coop_pin.sim.simulator.Simulator` step in one kernel call.
 
     RK4 or semi-implicit Euler on the stacked ``(Q, V)`` (sum nv,) with Gauss (2.47) at every stage
-    (``T`` and ``object_wrench`` held, ``baumgarte`` as in ``constrained_dynamics``), then with
-    ``project`` the positions of arms 2..N by the damped least squares of :mod:`coop_pin.model.ik`
-    (its ``MU0``, ``MU_SCALE``; ``max_iter`` steps, stop at ``project_tol``) and the velocities by
-    the kinetic-energy projection of ``ClosedChain.project_velocity``. Inputs are checked by the
-    caller; with ``per_arm`` they are per-arm lists that the kernel reads itself if they are
-    finite float64 (nv_i,) arrays.
+    (``T`` and ``object_wrench`` held, Baumgarte terms as in ``constrained_dynamics``), then, if
+    ``settings`` (:func:`step_settings`) say so, the positions of arms 2..N by the damped least
+    squares of :mod:`coop_pin.model.ik` and the velocities by the kinetic-energy projection of
+    ``ClosedChain.project_velocity``. Inputs are checked by the caller; with ``per_arm`` they are
+    per-arm lists that the kernel reads itself if they are finite float64 (nv_i,) arrays.
 
     Returns
     -------
@@ -131,10 +138,8 @@ def compiled_step(system, Q, V, T, dt: float, rk4: bool, project: bool, project_
     """
     stack = stack_for(system)
     kernel = kernel_for(system, stack)
-    alpha, beta = (0.0, 0.0) if baumgarte is None else baumgarte
     out = (kernel.step_arms if per_arm else kernel.step)(
-        Q, V, T, dt, rk4, project, project_tol, max_iter, MU0, MU_SCALE, alpha, beta, baumgarte is not None,
-        _NO_WRENCH if object_wrench is None else object_wrench)
+        Q, V, T, dt, settings, _NO_WRENCH if object_wrench is None else object_wrench)
     if out is None or out[3]:
         return None
     return out[0], out[1], _result(system, stack, kernel, out[2], check_regular)

@@ -102,6 +102,7 @@ class Simulator:
         if not (object_wrench is None or callable(object_wrench)):
             object_wrench = _constant_wrench(object_wrench)
         self.object_wrench, self.t = object_wrench, 0.0
+        self._step_settings = None              # (options, the kernel's converted options) of the last step
         self._nv = [a.nv for a in system.arms]
         ends = np.cumsum(self._nv)
         self._slices = [slice(int(a), int(b)) for a, b in zip(np.r_[0, ends[:-1]], ends)]
@@ -163,8 +164,11 @@ class Simulator:
         pose; the kernel is then tried once more before the Python path runs)."""
         if not (compiled.AVAILABLE and self.method == "gauss" and self.integrator in ("rk4", "euler")):
             return None
-        out = compiled.compiled_step(self.system, q, v, tau, dt, self.integrator == "rk4", self.project,
-                                     self.project_tol, PROJECT_MAX_ITER, self.baumgarte, w, self.check_regular,
+        key = (self.integrator, self.project, self.project_tol, self.baumgarte)
+        if self._step_settings is None or self._step_settings[0] != key:      # options changed since the last step
+            self._step_settings = key, compiled.step_settings(self.integrator == "rk4", self.project,
+                                                              self.project_tol, PROJECT_MAX_ITER, self.baumgarte)
+        out = compiled.compiled_step(self.system, q, v, tau, dt, self._step_settings[1], w, self.check_regular,
                                      per_arm)
         if out is None:
             return None
