@@ -13,10 +13,9 @@ Run from the repository root (with the extension built, e.g. README's install co
 2. ``gauss_batch`` at N = 2 on one thread: states/s (target >= 200,000).
 3. One ``Simulator.step`` on the dual-Panda beam (robots/dual_panda_beam.toml): semi-implicit
    Euler + Baumgarte vs MuJoCo ``mj_step`` (Euler), RK4 with projection vs ``mj_step`` (RK4),
-   targets <= 1.0. MuJoCo runs a minimal model of our own (coop_pin.interop.mujoco has not
-   landed): the same two Pandas written into MJCF from the Pinocchio models (joint placements,
-   axes, inertias), the beam as a free body, one weld per grasp between EE and grasp sites, no
-   geometry, 1 ms step.
+   targets <= 1.0. MuJoCo runs coop_pin.interop.mujoco's export of the same system (arms from
+   the same URDFs, the beam as a free body, one default weld per grasp, contacts off, no
+   visuals), 1 ms step, from the same state and torques.
 4. Profile: Pinocchio's passes on the same stacked model, timed one by one from Python (crba,
    nonLinearEffects, second-order forwardKinematics, frame placements): the floor under the
    kernel, and the Python-side share of the public call.
@@ -103,60 +102,16 @@ def bench_batch(repeats, B=20_000):
             "target": TARGETS["batch_states_per_s"], "met": 1e6 / us >= TARGETS["batch_states_per_s"]}
 
 
-# ---------------------------------------------------------------- MuJoCo: a minimal model of our own
-def mjcf_arm(arm, prefix: str) -> str:
-    """Nested MJCF bodies of a world-rooted revolute arm from its Pinocchio model, EE site last."""
-    m, xml, close = arm.model, [], []
-    for j in range(1, m.njoints):
-        M, I, axis = m.jointPlacements[j], m.inertias[j], _hinge_axis(m.joints[j])
-        xml.append(f'<body name="{prefix}{j}" pos="{_v(M.translation)}" quat="{_quat(M.rotation)}">'
-                   f'<joint name="{prefix}j{j}" type="hinge" axis="{_v(axis)}"/>'
-                   f'<inertial pos="{_v(I.lever)}" mass="{I.mass:.12g}" fullinertia="{_full(I.inertia)}"/>')
-        close.append("</body>")
-    f = m.frames[m.getFrameId(arm.ee_frame)]
-    xml.append(f'<site name="{prefix}ee" pos="{_v(f.placement.translation)}" quat="{_quat(f.placement.rotation)}"/>')
-    return "".join(xml + close)
-
-
-def _hinge_axis(joint) -> np.ndarray:
-    name = joint.shortname()
-    if name.startswith("JointModelR") and name[-1] in "XYZ":
-        return np.eye(3)["XYZ".index(name[-1])]
-    return np.asarray(joint.extract().axis, float)                   # JointModelRevoluteUnaligned
-
-
-def _v(x) -> str:
-    return " ".join(f"{float(a):.12g}" for a in x)
-
-
-def _quat(R) -> str:
-    q = pin.Quaternion(R)
-    return _v([q.w, q.x, q.y, q.z])
-
-
-def _full(I) -> str:
-    return _v([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])
-
-
-def mujoco_model(system, integrator: str):
-    """The closed chain in MuJoCo: arms, beam (free body at its pose), one weld per grasp."""
+def mujoco_plant(system, integrator: str, q, v, tau):
+    """coop_pin.interop.mujoco's export of ``system`` (default welds, no visuals) at ``(q, v, tau)``."""
     import mujoco
 
-    wMo, obj = system.object_pose(system.q0), system.object
-    sites = "".join(f'<site name="g{i}" pos="{_v(g.translation)}" quat="{_quat(g.rotation)}"/>'
-                    for i, g in enumerate(system.grasps))
-    welds = "".join(f'<weld site1="a{i}ee" site2="g{i}"/>' for i in range(system.N))
-    xml = (f'<mujoco><option timestep="{DT}" integrator="{integrator}" gravity="{_v(system.gravity)}"/>'
-           f'<worldbody>{"".join(mjcf_arm(a, f"a{i}") for i, a in enumerate(system.arms))}'
-           f'<body name="object" pos="{_v(wMo.translation)}" quat="{_quat(wMo.rotation)}"><freejoint/>'
-           f'<inertial pos="0 0 0" mass="{obj.mass:.12g}" fullinertia="{_full(obj.inertia)}"/>{sites}</body>'
-           f'</worldbody><equality>{welds}</equality></mujoco>')
-    model = mujoco.MjModel.from_xml_string(xml)
-    data = mujoco.MjData(model)
-    data.qpos[:] = np.concatenate([*system.q0, wMo.translation, [pin.Quaternion(wMo.rotation).w],
-                                   pin.Quaternion(wMo.rotation).coeffs()[:3]])
-    mujoco.mj_forward(model, data)
-    return model, data
+    from coop_pin.interop.mujoco import MujocoSettings, compile_export, set_state
+
+    export = compile_export(system, MujocoSettings(timestep=DT, integrator=integrator), visuals=False)
+    data = mujoco.MjData(export.model)
+    set_state(system, export, data, q, v, tau)
+    return export.model, data
 
 
 def bench_step(repeats, number):
@@ -166,11 +121,11 @@ def bench_step(repeats, number):
     q, v, tau = random_state(system)
     euler = Simulator(system, integrator="euler", baumgarte=BAUMGARTE, project=False)
     rk4 = Simulator(system, integrator="rk4", baumgarte=BAUMGARTE, project=True)
-    mj = {k: mujoco_model(system, k) for k in ("Euler", "RK4")}
+    mj = {k: mujoco_plant(system, k, q, v, tau) for k in ("euler", "rk4")}
     us = medians({"euler_step": (lambda: euler.step(q, v, tau, DT), 1),
                   "rk4_projected_step": (lambda: rk4.step(q, v, tau, DT), 1),
-                  "mj_step_euler": (lambda: mujoco.mj_step(*mj["Euler"]), 1),
-                  "mj_step_rk4": (lambda: mujoco.mj_step(*mj["RK4"]), 1)}, repeats, number)
+                  "mj_step_euler": (lambda: mujoco.mj_step(*mj["euler"]), 1),
+                  "mj_step_rk4": (lambda: mujoco.mj_step(*mj["rk4"]), 1)}, repeats, number)
     return {"us": us, "mujoco": mujoco.__version__, "dt": DT, "baumgarte": BAUMGARTE,
             "euler/mj_euler": us["euler_step"] / us["mj_step_euler"],
             "rk4/mj_rk4": us["rk4_projected_step"] / us["mj_step_rk4"]}
