@@ -22,6 +22,7 @@ from coop_pin.dynamics import (
     ConstrainedDynamics,
     check_baumgarte,
     check_object_wrench,
+    compiled,
     constrained_dynamics,
     stacked_dynamics,
     stacked_inputs,
@@ -39,6 +40,7 @@ from coop_pin.sim.integrators import (
 from coop_pin.sim.trajectory import Trajectory, pad_arms, scenario_meta
 
 INTEGRATORS = ("rk4", "euler", "solve_ivp")
+PROJECT_MAX_ITER = 10      # IK steps per arm of the position projection
 WRENCH_SOURCES = "None, a (6,) array [f; t] (N, N m) or a callable t -> (6,)"
 
 
@@ -100,6 +102,7 @@ class Simulator:
         if not (object_wrench is None or callable(object_wrench)):
             object_wrench = _constant_wrench(object_wrench)
         self.object_wrench, self.t = object_wrench, 0.0
+        self._step_settings = None              # (options, the kernel's converted options) of the last step
         self._nv = [a.nv for a in system.arms]
         ends = np.cumsum(self._nv)
         self._slices = [slice(int(a), int(b)) for a, b in zip(np.r_[0, ends[:-1]], ends)]
@@ -132,18 +135,44 @@ class Simulator:
             :func:`~coop_pin.dynamics.constrained_dynamics` raises them, before any work.
         """
         dt = check_dt(dt)
-        x_q, x_v, T = stacked_inputs(self.system, q, v, tau, self._nv)     # the step's only input check
         w = self.wrench_at(self.t)
         if callable(self.object_wrench):
             w = check_object_wrench(w)
+        out = self._compiled_step(q, v, tau, w, dt, per_arm=True)           # float64 arrays: the kernel reads them
+        if out is None:
+            out = self._checked_step(*stacked_inputs(self.system, q, v, tau, self._nv), w, dt)  # the input check
+        self.t += dt
+        return out
+
+    def _checked_step(self, x_q, x_v, T, w, dt):
+        """:meth:`step` from stacked, checked inputs: in the kernel where it applies, else in Python."""
+        out = self._compiled_step(x_q, x_v, T, w, dt, per_arm=False)
+        if out is not None:
+            return out
         first = self._solve(x_q, x_v, T, w)
         x_q, x_v = self._advance(x_q, x_v, T, w, dt, np.concatenate(first.ddq))
         q_next, v_next = [x_q[s] for s in self._slices], [x_v[s] for s in self._slices]
         if self.project:
             q_next = project_position(self.system, q_next, self.project_tol)
             v_next = self.system.project_velocity(q_next, v_next)
-        self.t += dt
         return q_next, v_next, first
+
+    def _compiled_step(self, q, v, tau, w, dt, per_arm: bool):
+        """The whole step in the compiled kernel (:func:`coop_pin.dynamics.compiled.compiled_step`)
+        for Gauss with RK4 or semi-implicit Euler; None where it does not apply, where the kernel
+        does not read the inputs (``per_arm``) or where it hands the step back (near a singular
+        pose; the kernel is then tried once more before the Python path runs)."""
+        if not (compiled.AVAILABLE and self.method == "gauss" and self.integrator in ("rk4", "euler")):
+            return None
+        key = (self.integrator, self.project, self.project_tol, self.baumgarte)
+        if self._step_settings is None or self._step_settings[0] != key:      # options changed since the last step
+            self._step_settings = key, compiled.step_settings(self.integrator == "rk4", self.project,
+                                                              self.project_tol, PROJECT_MAX_ITER, self.baumgarte)
+        out = compiled.compiled_step(self.system, q, v, tau, dt, self._step_settings[1], w, self.check_regular,
+                                     per_arm)
+        if out is None:
+            return None
+        return [out[0][s] for s in self._slices], [out[1][s] for s in self._slices], out[2]
 
     def _solve(self, x_q, x_v, T, w) -> ConstrainedDynamics:
         """Dynamics at stacked, already checked inputs (no per-stage validation)."""
@@ -164,7 +193,7 @@ class Simulator:
         return x[:n], x[n:]
 
 
-def project_position(system, q, tol=1e-13, max_iter=10):
+def project_position(system, q, tol=1e-13, max_iter=PROJECT_MAX_ITER):
     """Move arms 2..N onto their grasps of the object placed by arm 1; arm 1 is kept.
 
     Each arm i >= 2 runs the one IK (:meth:`Arm.inverse_kinematics`, damped least squares on

@@ -1,0 +1,264 @@
+// Thin boost.python binding of the kernels in coop_pin/ (module coop_pin.dynamics._core).
+//
+// Functions take the very pinocchio.Model Python holds (pinocchio's own converters, registered
+// by `import pinocchio`) and numpy arrays through eigenpy. A GaussKernel owns a copy of the
+// model, its Data and its workspace: one kernel per system and thread, nothing shared.
+#include <cstring>
+#include <string>
+
+#include <boost/python.hpp>
+#include <eigenpy/eigenpy.hpp>
+
+#include "coop_pin/gauss.hpp"
+#include "coop_pin/step.hpp"
+
+namespace bp = boost::python;
+
+namespace
+{
+  /// Releases the GIL for the lifetime of the object (the kernels touch no Python object).
+  struct NoGil
+  {
+    NoGil() : state(PyEval_SaveThread()) {}
+    ~NoGil() { PyEval_RestoreThread(state); }
+    PyThreadState * state;
+  };
+
+  /// Copies a list (or tuple) of N one-dimensional float64 buffers of lengths nv_i into x; false
+  /// for anything else or a non-finite entry (the caller then runs the Python checks and conversions).
+  bool readArms(PyObject * seq, const std::vector<Eigen::Index> & nv, Eigen::VectorXd & x)
+  {
+    if (!(PyList_Check(seq) || PyTuple_Check(seq)) || PySequence_Fast_GET_SIZE(seq) != Py_ssize_t(nv.size()))
+      return false;
+    Eigen::Index o = 0;
+    for (std::size_t i = 0; i < nv.size(); ++i)
+    {
+      Py_buffer view;
+      if (PyObject_GetBuffer(PySequence_Fast_GET_ITEM(seq, i), &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
+      {
+        PyErr_Clear();
+        return false;
+      }
+      const std::string format = view.format ? view.format : "";
+      const bool ok = view.ndim == 1 && view.itemsize == 8 && view.shape[0] == nv[i]
+                      && (format == "d" || format == "<d" || format == "=d");
+      if (ok)
+        std::memcpy(x.data() + o, view.buf, sizeof(double) * std::size_t(nv[i]));
+      PyBuffer_Release(&view);
+      if (!ok)
+        return false;
+      o += nv[i];
+    }
+    return x.allFinite();
+  }
+
+  coop_pin::ChainConstants chainConstants(
+    const bp::list & ee_frames, int object_frame, const bp::list & nv, const Eigen::MatrixXd & grasps,
+    double mass, const Eigen::MatrixXd & inertia, const Eigen::VectorXd & gravity, const Eigen::VectorXd & tol)
+  {
+    coop_pin::ChainConstants c;
+    Eigen::Index offset = 0;
+    for (bp::ssize_t i = 0; i < bp::len(ee_frames); ++i)
+    {
+      c.ee_frames.push_back(bp::extract<pinocchio::FrameIndex>(ee_frames[i]));
+      c.nv.push_back(bp::extract<Eigen::Index>(nv[i]));
+      c.offset.push_back(offset);
+      offset += c.nv.back();
+      const Eigen::Matrix4d H = grasps.block<4, 4>(4 * i, 0);
+      c.grasps.emplace_back(H.topLeftCorner<3, 3>(), H.topRightCorner<3, 1>());
+      c.singular_tol2.push_back(tol[i] * tol[i]);
+    }
+    c.object_frame = static_cast<pinocchio::FrameIndex>(object_frame);
+    c.mass = mass;
+    c.inertia = inertia;
+    c.gravity = gravity;
+    return c;
+  }
+
+  coop_pin::GaussOptions options(double alpha, double beta, bool baumgarte, const Eigen::VectorXd & wrench)
+  {
+    coop_pin::GaussOptions o;
+    o.baumgarte = baumgarte;
+    o.alpha = alpha;
+    o.beta = beta;
+    o.has_object_wrench = wrench.size() == 6;
+    if (o.has_object_wrench)
+      o.object_wrench = wrench;
+    return o;
+  }
+
+  /// The fixed options of a Simulator's steps, converted once (not at every step).
+  struct StepSettings
+  {
+    coop_pin::GaussOptions gauss;
+    coop_pin::StepOptions step;
+  };
+
+  StepSettings stepSettings(
+    bool rk4, bool project, double project_tol, int max_iter, double mu0, double mu_scale, double alpha, double beta,
+    bool baumgarte)
+  {
+    StepSettings s;
+    s.gauss = options(alpha, beta, baumgarte, Eigen::VectorXd());
+    s.step.rk4 = rk4;
+    s.step.project = project;
+    s.step.project_tol = project_tol;
+    s.step.max_iter = max_iter;
+    s.step.mu0 = mu0;
+    s.step.mu_scale = mu_scale;
+    return s;
+  }
+
+  class GaussKernel
+  {
+  public:
+    GaussKernel(
+      const pinocchio::Model & model, const bp::list & ee_frames, int object_frame, const bp::list & nv,
+      const Eigen::MatrixXd & grasps, double mass, const Eigen::MatrixXd & inertia,
+      const Eigen::VectorXd & gravity, const Eigen::VectorXd & tol)
+    : model_(model)
+    , data_(model_)
+    , q_(model.nv)
+    , v_(model.nv)
+    , tau_(model.nv)
+    , chain_(chainConstants(ee_frames, object_frame, nv, grasps, mass, inertia, gravity, tol))
+    , ws_(model_, chain_)
+    , step_ws_(model_, chain_)
+    {
+    }
+
+    bp::tuple solve(
+      const Eigen::VectorXd & q, const Eigen::VectorXd & v, const Eigen::VectorXd & tau, double alpha,
+      double beta, bool baumgarte, const Eigen::VectorXd & wrench)
+    {
+      {
+        NoGil release;
+        coop_pin::gaussDynamics(model_, data_, chain_, options(alpha, beta, baumgarte, wrench), q, v, tau, ws_,
+                                res_);
+      }
+      return result(res_);
+    }
+
+    /// solve() on per-arm lists of float64 arrays, read without conversion; None if they are not
+    /// exactly that (then the caller checks and stacks them in Python).
+    bp::object solveArms(
+      const bp::object & q, const bp::object & v, const bp::object & tau, double alpha, double beta,
+      bool baumgarte, const Eigen::VectorXd & wrench)
+    {
+      if (!(readArms(q.ptr(), chain_.nv, q_) && readArms(v.ptr(), chain_.nv, v_)
+            && readArms(tau.ptr(), chain_.nv, tau_)))
+        return bp::object();
+      return solve(q_, v_, tau_, alpha, beta, baumgarte, wrench);
+    }
+
+    /// One Simulator step (step.hpp) -> (q_next, v_next, solve() tuple of the first stage, status).
+    bp::tuple step(
+      const Eigen::VectorXd & q, const Eigen::VectorXd & v, const Eigen::VectorXd & tau, double dt,
+      const StepSettings & settings, const Eigen::VectorXd & wrench)
+    {
+      coop_pin::GaussOptions gauss = settings.gauss;
+      gauss.has_object_wrench = wrench.size() == 6;
+      if (gauss.has_object_wrench)
+        gauss.object_wrench = wrench;
+      {
+        NoGil release;
+        coop_pin::simulatorStep(model_, data_, chain_, gauss, settings.step, q, v, tau, dt, step_ws_, step_);
+      }
+      return bp::make_tuple(step_.q, step_.v, result(step_.first), step_.status);
+    }
+
+    /// step() on per-arm lists of float64 arrays, read without conversion; None if they are not exactly that.
+    bp::object stepArms(
+      const bp::object & q, const bp::object & v, const bp::object & tau, double dt, const StepSettings & settings,
+      const Eigen::VectorXd & wrench)
+    {
+      if (!(readArms(q.ptr(), chain_.nv, q_) && readArms(v.ptr(), chain_.nv, v_)
+            && readArms(tau.ptr(), chain_.nv, tau_)))
+        return bp::object();
+      return step(q_, v_, tau_, dt, settings, wrench);
+    }
+
+    static bp::tuple result(const coop_pin::GaussResult & r)
+    {
+      bp::list flagged;
+      for (int i : r.flagged)
+        flagged.append(i);
+      const Eigen::MatrixXd h = r.h.transpose(), a = r.a.transpose();
+      const Eigen::VectorXd a_o = r.a_o, h_o = r.h_o;
+      const Eigen::MatrixXd K = r.K;
+      return bp::make_tuple(r.ddq, a_o, h, h_o, a, K, r.status, flagged);
+    }
+
+    bp::list jacobians() const
+    {
+      bp::list out;
+      for (const auto & J : ws_.J)
+        out.append(Eigen::MatrixXd(J));
+      return out;
+    }
+
+    bp::tuple solveBatch(
+      const coop_pin::RowMatrixXd & Q, const coop_pin::RowMatrixXd & V, const coop_pin::RowMatrixXd & T,
+      double alpha, double beta, bool baumgarte, const coop_pin::RowMatrixXd & W, int threads) const
+    {
+      coop_pin::GaussBatch out;
+      {
+        NoGil release;
+        coop_pin::gaussDynamicsBatch(model_, chain_, options(alpha, beta, baumgarte, Eigen::VectorXd()), Q, V, T,
+                                     W, threads, out);
+      }
+      return bp::make_tuple(out.ddq, out.a_o, out.h, out.h_o, Eigen::VectorXi(out.status));
+    }
+
+  private:
+    pinocchio::Model model_;
+    pinocchio::Data data_;
+    Eigen::VectorXd q_, v_, tau_; // inputs of solveArms
+    coop_pin::ChainConstants chain_;
+    coop_pin::GaussWorkspace ws_;
+    coop_pin::GaussResult res_;
+    coop_pin::StepWorkspace step_ws_;
+    coop_pin::StepResult step_;
+  };
+} // namespace
+
+BOOST_PYTHON_MODULE(_core)
+{
+  bp::import("pinocchio"); // registers the converters of pinocchio.Model
+  eigenpy::enableEigenPy();
+  eigenpy::enableEigenPySpecific<coop_pin::RowMatrixXd>();
+  eigenpy::enableEigenPySpecific<Eigen::VectorXi>();
+  bp::scope().attr("pinocchio_version") = PINOCCHIO_VERSION;
+
+  bp::class_<StepSettings>("StepSettings", "Options of a Simulator's steps (make them with step_settings).",
+                           bp::no_init);
+  bp::def("step_settings", &stepSettings,
+          bp::args("rk4", "project", "project_tol", "max_iter", "mu0", "mu_scale", "alpha", "beta", "baumgarte"),
+          "StepSettings: RK4 (else semi-implicit Euler), projection and its IK tolerance, steps and damping, "
+          "Baumgarte gains.");
+  bp::class_<GaussKernel, boost::noncopyable>(
+    "GaussKernel",
+    "Structured Gauss solve (2.46)-(2.47) of one closed chain; owns a copy of the model, its Data and scratch.",
+    bp::init<const pinocchio::Model &, const bp::list &, int, const bp::list &, const Eigen::MatrixXd &, double,
+             const Eigen::MatrixXd &, const Eigen::VectorXd &, const Eigen::VectorXd &>(
+      bp::args("self", "model", "ee_frames", "object_frame", "nv", "grasps", "mass", "inertia", "gravity",
+               "singular_tol"),
+      "grasps: (4N, 4) stacked homogeneous oMee_i; inertia (3, 3) at the COM, object axes."))
+    .def("solve", &GaussKernel::solve,
+         bp::args("self", "q", "v", "tau", "alpha", "beta", "baumgarte", "object_wrench"),
+         "-> (ddq, a_o, h (N, 6), h_o, a (N, 6), K, status, flagged arms); object_wrench of size 0 for none.")
+    .def("solve_arms", &GaussKernel::solveArms,
+         bp::args("self", "q", "v", "tau", "alpha", "beta", "baumgarte", "object_wrench"),
+         "solve() on lists of N float64 (nv_i,) arrays; None if the inputs are anything else or not finite.")
+    .def("step", &GaussKernel::step, bp::args("self", "q", "v", "tau", "dt", "settings", "object_wrench"),
+         "One Simulator step -> (q_next, v_next, solve() tuple at the start state, status); status != 0: redo "
+         "the step in Python.")
+    .def("step_arms", &GaussKernel::stepArms, bp::args("self", "q", "v", "tau", "dt", "settings", "object_wrench"),
+         "step() on lists of N float64 (nv_i,) arrays; None if the inputs are anything else or not finite.")
+    .def("jacobians", &GaussKernel::jacobians, bp::arg("self"),
+         "EE Jacobians J_i (6, nv_i), world axes, of the last solve.")
+    .def("solve_batch", &GaussKernel::solveBatch,
+         bp::args("self", "Q", "V", "T", "alpha", "beta", "baumgarte", "W", "threads"),
+         "Rows of Q, V, T (B, sum nv) -> (ddq (B, sum nv), a_o (B, 6), h (B, 6N), h_o (B, 6), status (B,)); "
+         "W (B, 6) object wrenches or (0, 6) for none.");
+}
