@@ -107,7 +107,9 @@ def performance_summary() -> str:
     d, c, o = _load("bench_dynamics.json"), _load("closed_loop.json"), _load("openblas.json")
     two = next(r for r in d["arms"] if r["N"] == 2)
     gauss_call = o["cases"]["constrained_dynamics gauss, 2 Pandas"]
-    rows = [[f"`constrained_dynamics`, 2 Pandas: {m}", f"{two['us'][m]:.0f} us", "`benchmarks/bench_dynamics.py`"]
+    gauss = "gauss (compiled)" if d.get("gauss_compiled") else "gauss (Python; compiled: table below)"
+    label = {"gauss": gauss, "kkt": "kkt", "pinocchio": "pinocchio"}
+    rows = [[f"`constrained_dynamics`, 2 Pandas: {label[m]}", f"{two['us'][m]:.0f} us", "`benchmarks/bench_dynamics.py`"]
             for m in ("gauss", "kkt", "pinocchio")]
     rows.append(["10 s of `lift` at 1 kHz (closed loop, Pinocchio plant), wall", f"{c['wall_pinocchio_median_s']:.2f} s",
                  "`benchmarks/bench_closed_loop.py`"])
@@ -131,9 +133,27 @@ def mujoco_side_by_side() -> str:
     return _table(header, rows, "benchmarks/results/bench_mujoco.json", _machine(d["machine"]))
 
 
+def compiled_core() -> str:
+    """The compiled Gauss call and step against their references and the issue's targets."""
+    d = _load("bench_compiled.json")
+    rows = [[f"gauss call, N = {g['N']} arms", f"{g['us']['public']:.1f} us", f"{g['us']['python_reference']:.1f} us",
+             f"{g['public/constraintDynamics']:.2f}x `constraintDynamics`", f"<= {g['target']}x"] for g in d["gauss"]]
+    s = d["step"]
+    rows.append(["exact step: Euler + Baumgarte", f"{s['us']['euler_step']:.1f} us", "",
+                 f"{s['euler/mj_euler']:.2f}x MuJoCo `mj_step`", "<= 1.0x"])
+    rows.append(["exact step: RK4 + projection", f"{s['us']['rk4_projected_step']:.1f} us", "",
+                 f"{s['rk4/mj_rk4']:.2f}x MuJoCo RK4", "<= 1.0x"])
+    b = d["batch"]
+    rows.append([f"batched gauss, N = {b['N']}, one thread", f"{b['states_per_s'] / 1e3:.0f}k states/s", "", "",
+                 f">= {b['target'] / 1e3:.0f}k states/s"])
+    return _table(["compiled core", "median", "Python reference", "ratio", "target"], rows,
+                  "benchmarks/results/bench_compiled.json", _machine(d["machine"]))
+
+
 TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,
           "dynamics-timings": dynamics_timings, "object-level": object_level, "closed-loop": closed_loop,
-          "openblas": openblas, "performance-summary": performance_summary, "mujoco": mujoco_side_by_side}
+          "openblas": openblas, "performance-summary": performance_summary, "mujoco": mujoco_side_by_side,
+          "compiled": compiled_core}
 
 
 def render(text: str, tables: dict[str, str]) -> str:
