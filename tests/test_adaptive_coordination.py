@@ -107,3 +107,40 @@ def test_make_oscillation_names_bad_input():
         with pytest.raises(InputError) as e:
             make_oscillation(wMo0=pin.SE3.Identity(), **kw)
         assert e.value.name == name
+
+
+def _blended(hat, task, poses0, blend):
+    c = ObjectCoordinator(task, RigidObject(3.0, np.diag([0.09, 0.09, 0.18])), hat, GRAVITY, anchor=False, blend=blend)
+    c.start(poses0)
+    return c
+
+
+def test_start_blend_goes_from_measured_poses_to_the_estimates_smoothly():
+    """The ramp starts at the measured EE poses at rest (relative to the task), ends on the
+    estimate-based setpoints of a blend-free coordinator, and its twists and classical
+    accelerations (2.31)-(2.32) are the finite differences of its poses and twists."""
+    true, hat = _grasps(3, 4)
+    task = make_oscillation("wobble", pin.SE3(pin.exp3(np.array([0.2, 0.1, -0.3])), np.array([0.5, 0.0, 0.45])), 4.0)
+    poses0 = [task(0.0).pose * M for M in true]
+    c, plain = _blended(hat, task, poses0, 1.5), _coordinator(hat, task)
+    for sp, M in zip(c(0.0), poses0):
+        assert np.allclose(sp.pose.homogeneous, M.homogeneous, atol=ALG_TOL) and np.allclose(sp.twist, 0.0, atol=ALG_TOL)
+    for a, b in zip(c(1.5), plain(1.5)):
+        assert np.allclose(a.pose.homogeneous, b.pose.homogeneous, atol=ALG_TOL)
+        assert np.allclose(a.twist, b.twist, atol=ALG_TOL) and np.allclose(a.acceleration, b.acceleration, atol=ALG_TOL)
+    h = 1e-5
+    for t in (0.2, 0.75, 1.3):
+        for sp, sm, s0 in zip(c(t + h), c(t - h), c(t)):
+            v_fd = (sp.pose.translation - sm.pose.translation) / (2 * h)
+            w_fd = pin.log3(sp.pose.rotation @ sm.pose.rotation.T) / (2 * h)
+            assert np.allclose(s0.twist, np.concatenate([v_fd, w_fd]), atol=1e-6), "twist != d/dt pose"
+            assert np.allclose(s0.acceleration, (sp.twist - sm.twist) / (2 * h), atol=1e-5), "acc != d/dt twist"
+
+
+def test_start_blend_input_named():
+    true, _ = _grasps(2)
+    task = make_task("hold", pin.SE3.Identity())
+    for kw in (dict(blend=-1.0), dict(blend=float("nan")), dict(blend=1.0, anchor=True)):
+        with pytest.raises(InputError) as e:
+            ObjectCoordinator(task, RigidObject(1.0, np.eye(3)), true, GRAVITY, **{"anchor": False, **kw})
+        assert e.value.name == "blend"

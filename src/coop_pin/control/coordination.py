@@ -20,6 +20,8 @@ Two ways to place the setpoints:
   self-tuning scheme of Fig. 4.4), and :meth:`ObjectCoordinator.set_grasps` replaces the
   estimates while the loop runs: the grasp matrix, the load distribution (4.13) and the desired
   EE poses are rebuilt from them, so a biased estimate's internal wrench falls as it converges.
+  With ``blend = T > 0`` the setpoints start at the arms' measured poses and reach the
+  estimate-based ones at ``t = T`` along a quintic ramp (no step into biased setpoints at t = 0).
 
 World axes throughout; wrenches on the end effectors.
 """
@@ -119,14 +121,21 @@ class ObjectCoordinator:
     anchor : bool
         Integrate the setpoints from the measured initial EE poses (True) or build them from the
         grasp estimates (False; required by :meth:`set_grasps`).
+    blend : float
+        Only with ``anchor=False``: seconds over which the setpoint poses go from the measured
+        initial EE poses to ``wMo^d oMee_i_hat`` (see :meth:`start`); 0 (default) steps at t = 0.
     """
 
     def __init__(self, task, obj: RigidObject, grasps, gravity, inverse: Callable | None = None, z=None,
-                 anchor: bool = True):
+                 anchor: bool = True, blend: float = 0.0):
         self.task, self.object, self.gravity, self.inverse = task, obj, np.asarray(gravity, float), inverse
         self.N, self.anchor = len(grasps), bool(anchor)
+        zero = isinstance(blend, (int, float)) and blend == 0
+        self.blend = 0.0 if zero else check.positive_number("blend", blend, "s")
+        if self.blend > 0.0 and self.anchor:
+            raise InputError("blend", blend, "0 with anchor=True (its setpoints start at the measured poses)")
         self.z = None if z is None else check.array("z", z, (6 * (self.N - 1),))
-        self.offsets = None
+        self.offsets, self._gap = None, None
         self._use(grasps)
 
     def _use(self, grasps) -> None:
@@ -164,15 +173,21 @@ class ObjectCoordinator:
         Integrating ``xd_i^d = G_i^T xd_o^d`` from ``x_i(0)`` gives
         ``p_i^d(t) = p_o^d(t) + R_o^d(t) ^o r_i + c_i`` with the constant ``c_i`` fixed at t = 0
         and ``R_i^d(t) = R_o^d(t) R_o^d(0)^T R_i(0)``.
-        Without ``anchor`` the poses are only checked for count: ``c_i = 0`` and ``oR_i`` stays the
-        estimate.
+        Without ``anchor``: ``c_i = 0`` and ``oR_i`` stays the estimate; with ``blend = T > 0`` the
+        gap from the estimate-based to the measured initial pose, in object axes at the desired
+        initial object pose, ``d_i = R_o^d(0)^T (p_i(0) - p_o^d(0)) - ^o r_i_hat`` and
+        ``phi_i = log(R_o^d(0)^T R_i(0) oR_i_hat^T)``, is kept and closed by the ramp of
+        :meth:`__call__` (fixed here: estimates set during the blend do not move its start).
         """
         if len(ee_poses0) != self.N:
             raise InputError("ee_poses0", len(ee_poses0), f"one initial EE pose per arm, N = {self.N}")
+        wMo0 = self.task(0.0).pose
         if not self.anchor:
             self.offsets = np.zeros((self.N, 3))
+            oMee0 = [wMo0.inverse() * M for M in ee_poses0]
+            self._gap = (np.array([M.translation for M in oMee0]) - self.o_r,
+                         np.array([pin.log3(M.rotation @ R.T) for M, R in zip(oMee0, self.o_R)]))
             return
-        wMo0 = self.task(0.0).pose
         self.o_R = np.array([wMo0.rotation.T @ M.rotation for M in ee_poses0])       # (N, 3, 3)
         self.offsets = np.array([M.translation - wMo0.translation - wMo0.rotation @ r
                                  for M, r in zip(ee_poses0, self.o_r)])
@@ -192,6 +207,8 @@ class ObjectCoordinator:
         h = -self._object_side_wrenches(R, r, desired_object_wrench(self.object, sp, self.gravity))
         if self._h_int_o is not None:
             h = h + _rotate_blocks(self._h_int_o, R)                          # A^T z (3.84), world
+        if self.blend > 0.0 and t < self.blend:
+            return self._blended(t, sp, h)
         w, dw = sp.twist[3:], sp.acceleration[3:]
         Sw_T = pin.skew(w).T                                                  # x S(w)^T = w x x per row
         w_r = r.dot(Sw_T)
@@ -202,6 +219,27 @@ class ObjectCoordinator:
         R_i, p_i = R.dot(self.o_R), sp.pose.translation + r + self.offsets  # R_i: (3, N, 3)
         return [ArmSetpoint(pin.SE3(R_i[:, i], p_i[i]), twist[i], acc[i], h[i]) for i in range(self.N)]
 
+    def _blended(self, t: float, sp: ObjectSetpoint, h: np.ndarray) -> list[ArmSetpoint]:
+        """Setpoints during the start blend, ``c = 1 - s(t / T)`` with the quintic ramp s:
+        ``wMee_i^d = wMo^d [exp(c S(phi_i)) oR_i_hat, ^o r_i_hat + c d_i]``, and their exact
+        twists and classical accelerations (2.31)-(2.32) with the ramp's rate ``c' d_i``, ``c' phi_i``
+        (object axes), so that at t = 0 the setpoints are the measured poses at rest."""
+        c, dc, ddc = (-x for x in _quintic_ramp(t / self.blend, self.blend))
+        c += 1.0
+        d, phi = self._gap
+        R, w, dw = sp.pose.rotation, sp.twist[3:], sp.acceleration[3:]
+        u, du, ddu = (R @ x for x in ((self.o_r + c * d).T, dc * d.T, ddc * d.T))        # world, (3, N)
+        nu, dnu = R @ (dc * phi.T), R @ (ddc * phi.T)
+        out = []
+        for i in range(self.N):
+            wu, w_du = np.cross(w, u[:, i]), np.cross(w, du[:, i])
+            twist = np.concatenate([sp.twist[:3] + wu + du[:, i], w + nu[:, i]])
+            a_lin = sp.acceleration[:3] + np.cross(dw, u[:, i]) + np.cross(w, wu) + 2.0 * w_du + ddu[:, i]
+            acc = np.concatenate([a_lin, dw + np.cross(w, nu[:, i]) + dnu[:, i]])
+            pose = pin.SE3(R @ pin.exp3(c * phi[i]) @ self.o_R[i], sp.pose.translation + u[:, i])
+            out.append(ArmSetpoint(pose, twist, acc, h[i]))
+        return out
+
     def _object_side_wrenches(self, R, r, h_o_d) -> np.ndarray:
         """``h_bar^d = G^+ h_o^d`` (3.16), shape (N, 6). Moore-Penrose as
         ``blkdiag(R, ..., R) G_o^+ blkdiag(R, R)^T h_o^d`` with G_o^+ of the object-axes grasps
@@ -209,6 +247,16 @@ class ObjectCoordinator:
         if self._pinv_o is None:
             return distribute_object_wrench(grasp_matrix(r), h_o_d, self.inverse)
         return _rotate_blocks(self._pinv_o.dot(_rotate_blocks(h_o_d, R.T).ravel()).reshape(-1, 6), R)
+
+
+def _quintic_ramp(x: float, T: float) -> tuple[float, float, float]:
+    """``s = 10 x^3 - 15 x^4 + 6 x^5`` on x = t / T in [0, 1] and its time derivatives
+    ``ds/dt``, ``d2s/dt2`` (1/s, 1/s^2): zero rate and acceleration at both ends."""
+    x = min(max(x, 0.0), 1.0)
+    s = x ** 3 * (10.0 - 15.0 * x + 6.0 * x * x)
+    ds = 30.0 * x * x * (1.0 - x) ** 2 / T
+    dds = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / T ** 2
+    return s, ds, dds
 
 
 def _moore_penrose(G: np.ndarray) -> np.ndarray:

@@ -10,6 +10,11 @@ SE(3) as future work. Every control period (the 1 kHz loop of
 3. when it updated, the coordinator (``anchor=False``) is given the object-frame grasps
    ``oMee_1 1M_j_hat``: grasp matrix, load distribution (4.13) and setpoint poses are rebuilt.
 
+The start: the coordinator blends its setpoints from the arms' measured initial EE poses to the
+estimate-based ones over ``blend`` seconds (``ObjectCoordinator(blend=...)``), and the estimator
+(its PE window included) starts when the blend ends, so the start transient itself, which moves
+the object about axes the task does not, is neither a jolt nor data.
+
 The leader's grasp ``oMee_1`` defines the object frame and is taken as known: relative motion
 cannot identify it. Without ``adapt`` the same estimator runs as a monitor only and the
 coordinator keeps the biased grasps: the non-adaptive loop of the comparison.
@@ -51,6 +56,9 @@ def biased_grasps(grasps, rotation_bias, displacement_bias) -> list[pin.SE3]:
     return out
 
 
+#: seconds of the start blend of :func:`run_adaptive` (docs/estimation.md, "The start")
+START_BLEND = 1.0
+
 #: unit directions (object axes) of the follower biases of :func:`follower_bias`, cycled
 BIAS_DIRECTIONS = (np.array([[0.0, 0.6, 0.8], [0.8, -0.6, 0.0], [0.6, 0.0, -0.8]]),
                    np.array([[0.0, 0.6, 0.8], [0.8, 0.0, -0.6], [-0.6, 0.8, 0.0]]))
@@ -67,19 +75,23 @@ class GraspAdaptation:
     """Observer of the closed loop: estimator step, then (if ``adapt``) new coordinator grasps.
 
     Records per period ``t`` (T,), ``R`` (T, N-1, 3, 3), ``r`` (T, N-1, 3), ``excited`` (T,),
-    ``lambda_min`` (T,) (the monitor's Gram eigenvalue, rad^2/s).
+    ``lambda_min`` (T,) (the monitor's Gram eigenvalue, rad^2/s). The estimator is fed from
+    ``start`` (s) on; before, the records hold its initial state (no update, Gram empty).
     """
 
     def __init__(self, system, coordinator: ObjectCoordinator, estimator: RecursiveGraspEstimator,
-                 adapt: bool = True):
+                 adapt: bool = True, start: float = 0.0):
         self.system, self.coordinator, self.estimator, self.adapt = system, coordinator, estimator, bool(adapt)
         self.leader = pin.SE3(coordinator.o_R[0], coordinator.o_r[0])      # oMee_1, defines {o}
+        self.start = float(start) - 0.5 * estimator.dt                     # first period at t >= start
         self.rows = []
 
     def __call__(self, measurements) -> None:
         m0 = measurements[0]
-        tw = ee_local_twists(self.system, [m.q for m in measurements], [m.v for m in measurements])
-        state = self.estimator.update(m0.t, tw)
+        state = self.estimator.monitor
+        if m0.t >= self.start:
+            tw = ee_local_twists(self.system, [m.q for m in measurements], [m.v for m in measurements])
+            state = self.estimator.update(m0.t, tw)
         if self.adapt and state.excited:
             self.coordinator.set_grasps(self.estimator.object_grasps(self.leader))
         self.rows.append((m0.t, self.estimator.R.copy(), self.estimator.r.copy(), state.excited, state.lambda_min))
@@ -121,21 +133,23 @@ class AdaptiveRun:
 
 def run_adaptive(system, task, duration: float, rotation_bias, displacement_bias, adapt: bool = True,
                  settings: LoopSettings | None = None, sensor=None, estimator_options: dict | None = None,
-                 record_every: int = 1, progress=None) -> AdaptiveRun:
+                 record_every: int = 1, progress=None, blend: float = START_BLEND) -> AdaptiveRun:
     """Run ``task`` with the followers' grasps biased, adapting them online if ``adapt``.
 
-    The estimator starts from the biased relative grasps; ``estimator_options`` go to
+    The coordinator blends from the measured initial EE poses to the biased-grasp setpoints over
+    ``blend`` s (0: a step at t = 0) and the estimator starts at ``t = blend``, from the biased
+    relative grasps, adaptive or not (the same start for both); ``estimator_options`` go to
     :class:`RecursiveGraspEstimator` (forgetting, window, min_excitation, p0_*); ``record_every``
     and ``progress`` to :func:`~coop_pin.control.task_run.run_task`. Bad input raises
     :class:`~coop_pin.model.errors.InputError` before any simulation.
     """
     settings = LoopSettings() if settings is None else settings
     hat = biased_grasps(system.grasps, rotation_bias, displacement_bias)
-    coordinator = ObjectCoordinator.from_system(system, task, grasps=hat, anchor=False)
+    coordinator = ObjectCoordinator.from_system(system, task, grasps=hat, anchor=False, blend=blend)
     rel = [hat[0].inverse() * M for M in hat[1:]]
     estimator = RecursiveGraspEstimator(np.array([M.rotation for M in rel]), np.array([M.translation for M in rel]),
                                         1.0 / settings.rate, **(estimator_options or {}))
-    observer = GraspAdaptation(system, coordinator, estimator, adapt)
+    observer = GraspAdaptation(system, coordinator, estimator, adapt, start=coordinator.blend)
     loop = run_task(system, task, duration, settings, coordinator=coordinator, sensor=sensor, observer=observer,
                     record_every=record_every, progress=progress)
     hist = observer.history()
