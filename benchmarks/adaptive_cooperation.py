@@ -7,8 +7,11 @@ Run from the repository root::
 
 For the dual-Panda beam and the three-arm plate, each follower's grasp biased by 0.3 rad and
 3 cm (object frame), the 1 kHz loop with position-based impedance on the Simulator, wrist F/T
-noise 0.5 N / 0.02 N m (std per component; the wobble also without, ``-ideal``): an exciting motion (``wobble``, two axes) and a
-non-exciting one (``swing``, one axis), each without and with online adaptation. Per run: the
+noise 0.5 N / 0.02 N m (std per component; the wobble also without, ``-ideal``, and on the beam
+at half that std, ``-half-noise``, to see what the internal-wrench floor scales with): an
+exciting motion (``wobble``, two axes) and a non-exciting one (``swing``, one axis), each
+without and with online adaptation, all with the blended start of ``run_adaptive``
+(``START_BLEND`` s from the measured poses, estimator started when it ends). Per run: the
 times after which the estimation errors stay below 1 mrad / 1 mm, the internal wrench (3.10)
 and object pose error over the last second, when the estimator updated; per pair: the internal
 wrench ratio and the time after which the adaptive internal force stays below 1 % of the
@@ -39,13 +42,14 @@ from coop_pin import load_scenario  # noqa: E402
 from coop_pin.control.loop import ForceTorqueSensor  # noqa: E402
 from coop_pin.control.task_run import LoopSettings  # noqa: E402
 from coop_pin.control.tasks import make_oscillation  # noqa: E402
-from coop_pin.experiments.adaptive_cooperation import follower_bias, run_adaptive, settling_time  # noqa: E402
+from coop_pin.experiments.adaptive_cooperation import START_BLEND, follower_bias, run_adaptive, settling_time  # noqa: E402
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 SCENARIOS = ("dual_panda_beam", "tri_hetero_plate")
 MOTIONS = ("wobble", "swing")
 ROTATION_BIAS, DISPLACEMENT_BIAS = 0.3, 0.03                      # rad, m per follower (follower_bias)
 NOISE_STD = [0.5, 0.5, 0.5, 0.02, 0.02, 0.02]                     # N, N m
+NOISE_SCALE = {"": 1.0, "ideal": 0.0, "half-noise": 0.5}          # case suffix -> factor on NOISE_STD
 SERIES_EVERY = 10                             # periods between stored samples (the summary keeps every 2nd)
 SMOOTH = 10                       # stored samples (100 ms) of the moving mean in the 1 % settling time
 
@@ -58,9 +62,9 @@ MODES = ("fixed", "adaptive")
 PLANTS = ("baumgarte", "projected")
 
 
-def run_case(scenario: str, motion: str, mode: str, plant: str, duration: float, noise: bool = True) -> dict:
+def run_case(scenario: str, motion: str, mode: str, plant: str, duration: float, noise: float = 1.0) -> dict:
     """One run's summary and down-sampled series (JSON-ready); ``mode`` is ``fixed``,
-    ``adaptive`` or ``exact`` (no bias, no adaptation); ``noise``: F/T noise on."""
+    ``adaptive`` or ``exact`` (no bias, no adaptation); ``noise``: factor on NOISE_STD."""
     system = load_scenario(ROBOTS / f"{scenario}.toml")
     task = make_oscillation(motion, system.object_pose(system.q0), duration)
     scale = 0.0 if mode == "exact" else 1.0
@@ -74,7 +78,8 @@ def run_case(scenario: str, motion: str, mode: str, plant: str, duration: float,
     upd = np.flatnonzero(run.excited)
     s = slice(None, None, SERIES_EVERY)
     return {
-        "scenario": scenario, "motion": motion, "mode": mode, "plant": plant, "ft_noise": noise, "duration_s": duration, "wall_s": wall,
+        "scenario": scenario, "motion": motion, "mode": mode, "plant": plant, "ft_noise": noise > 0, "ft_noise_scale": noise,
+        "start_blend_s": START_BLEND, "duration_s": duration, "wall_s": wall,
         "settle_rotation_1mrad_s": _none_if_nan(settling_time(run.t, run.rotation_error, 1e-3)),
         "settle_displacement_1mm_s": _none_if_nan(settling_time(run.t, run.displacement_error, 1e-3)),
         "rotation_error_final_rad": run.rotation_error[-1].tolist(),
@@ -119,7 +124,7 @@ def _pair(fixed: dict, adaptive: dict, exact: dict | None) -> dict:
     f = np.convolve(adaptive["series"]["internal_force"], np.ones(SMOOTH) / SMOOTH, mode="valid")
     return {
         "scenario": fixed["scenario"], "motion": fixed["motion"], "plant": fixed["plant"],
-        "ft_noise": fixed.get("ft_noise", True),
+        "ft_noise": fixed["ft_noise"], "ft_noise_scale": fixed["ft_noise_scale"],
         "exact_grasp_internal_force_ratio_last_s": None if exact is None else exact["internal_force_last_s_mean_N"] / ref,
         "internal_force_ratio_last_s": adaptive["internal_force_last_s_mean_N"] / ref,
         "internal_torque_ratio_last_s": adaptive["internal_torque_last_s_mean_Nm"] / fixed["internal_torque_last_s_mean_Nm"],
@@ -138,12 +143,13 @@ def main(argv=None) -> None:
     cases = [(sc, mo, md, pl) for sc in SCENARIOS for mo in MOTIONS for pl in PLANTS for md in MODES]
     cases += [(sc, "wobble", "exact", pl) for sc in SCENARIOS for pl in PLANTS]
     cases += [(sc, "wobble", md, "baumgarte", "ideal") for sc in SCENARIOS for md in (*MODES, "exact")]
+    cases += [(SCENARIOS[0], "wobble", md, "baumgarte", "half-noise") for md in (*MODES, "exact")]
     runs = {}
     for case in cases:
-        key = "-".join(case[:4]) + f"-{args.duration:g}s" + "".join(f"-{c}" for c in case[4:])
+        key = "-".join(case[:4]) + f"-{args.duration:g}s-blend{START_BLEND:g}s" + "".join(f"-{c}" for c in case[4:])
         part = args.work / f"{key}.json"
         if not part.exists():
-            _write_json(part, run_case(*case[:4], args.duration, noise=len(case) == 4))
+            _write_json(part, run_case(*case[:4], args.duration, noise=NOISE_SCALE["".join(case[4:])]))
         runs[key] = json.loads(part.read_text())
         print(key, {k: v for k, v in runs[key].items() if k != "series"}, flush=True)
     pairs = [_pair(runs[k], runs[k.replace("-fixed-", "-adaptive-")], runs.get(k.replace("-fixed-", "-exact-")))
@@ -153,7 +159,8 @@ def main(argv=None) -> None:
         "command": "PYTHONPATH=src python benchmarks/adaptive_cooperation.py --duration " + f"{args.duration:g}",
         "settings": {"rate_hz": 1000.0, "controller": "position_impedance", "rotation_bias_rad": ROTATION_BIAS,
                      "displacement_bias_m": DISPLACEMENT_BIAS, "ft_noise_std": NOISE_STD,
-                     "estimator": "RecursiveGraspEstimator defaults"},
+                     "estimator": "RecursiveGraspEstimator defaults", "start_blend_s": START_BLEND,
+                     "estimator_start_s": START_BLEND},
         "pairs": pairs, "runs": {k: _compact(r) for k, r in runs.items()}}, indent=None)
 
 

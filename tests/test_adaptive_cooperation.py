@@ -11,8 +11,13 @@ import pytest
 
 from coop_pin import load_scenario
 from coop_pin.control.tasks import make_oscillation
-from coop_pin.experiments.adaptive_cooperation import (START_BLEND, biased_grasps, follower_bias, run_adaptive,
-                                                       settling_time)
+from coop_pin.experiments.adaptive_cooperation import (
+    START_BLEND,
+    biased_grasps,
+    follower_bias,
+    run_adaptive,
+    settling_time,
+)
 from coop_pin.model.errors import InputError
 
 ROT_BIAS, POS_BIAS = follower_bias(1, 0.3, 0.03)                   # rad, m

@@ -124,7 +124,8 @@ def test_start_blend_goes_from_measured_poses_to_the_estimates_smoothly():
     poses0 = [task(0.0).pose * M for M in true]
     c, plain = _blended(hat, task, poses0, 1.5), _coordinator(hat, task)
     for sp, M in zip(c(0.0), poses0):
-        assert np.allclose(sp.pose.homogeneous, M.homogeneous, atol=ALG_TOL) and np.allclose(sp.twist, 0.0, atol=ALG_TOL)
+        assert np.allclose(sp.pose.homogeneous, M.homogeneous, atol=ALG_TOL), "starts at the measured pose"
+        assert np.allclose(sp.twist, 0.0, atol=ALG_TOL), "at rest (the wobble starts at rest)"
     for a, b in zip(c(1.5), plain(1.5)):
         assert np.allclose(a.pose.homogeneous, b.pose.homogeneous, atol=ALG_TOL)
         assert np.allclose(a.twist, b.twist, atol=ALG_TOL) and np.allclose(a.acceleration, b.acceleration, atol=ALG_TOL)

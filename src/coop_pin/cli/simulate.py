@@ -3,7 +3,9 @@
 ``--grasp-bias ROT DISP`` gives the coordinator each follower's grasp biased by ROT rad and
 DISP m (:func:`coop_pin.experiments.adaptive_cooperation.follower_bias`) with setpoints built
 from the estimates; ``--adapt`` estimates the grasps online and feeds them back
-(:func:`~coop_pin.experiments.adaptive_cooperation.run_adaptive`). Tasks: those of
+(:func:`~coop_pin.experiments.adaptive_cooperation.run_adaptive`); both start with its blend
+(setpoints ramped from the measured EE poses over ``START_BLEND`` = 1 s, the estimator started
+when the ramp ends). Tasks: those of
 :data:`coop_pin.control.tasks.TASKS` and the oscillations ``wobble`` (two axes, exciting) and
 ``swing`` (one axis) of :data:`coop_pin.control.tasks.OSCILLATIONS`.
 
