@@ -16,8 +16,8 @@ except ImportError as e:  # pragma: no cover - exercised only without the extra
 
 from coop_pin.interop.mujoco.bridge import RigidLimit, rigid_limit, set_state, weld_drift, weld_wrenches
 from coop_pin.interop.mujoco.check import MODEL_TOL, ModelCheck, check_export, export_checked, write_mjcf
-from coop_pin.interop.mujoco.export import PRESETS, MujocoExport, MujocoSettings, build_spec, compile_export
+from coop_pin.interop.mujoco.export import PRESETS, MujocoExport, MujocoSettings, compile_export
 
-__all__ = ["MODEL_TOL", "PRESETS", "ModelCheck", "MujocoExport", "MujocoSettings", "RigidLimit", "build_spec",
+__all__ = ["MODEL_TOL", "PRESETS", "ModelCheck", "MujocoExport", "MujocoSettings", "RigidLimit",
            "check_export", "compile_export", "export_checked", "rigid_limit", "set_state", "weld_drift",
            "weld_wrenches", "write_mjcf"]

@@ -132,7 +132,7 @@ def build_mjcf(system, settings: MujocoSettings | None = None, visuals: bool = T
     """The MJCF text of ``system`` (module docstring), every number of the dynamics at full precision.
 
     MuJoCo's own writer (``MjSpec.to_xml``) rounds to 6 significant digits, which moves the
-    bias forces of a Panda by ~1e-5 N m; this text is the one source, and :func:`build_spec`
+    bias forces of a Panda by ~1e-5 N m; this text is the one source, and :func:`compile_export`
     parses it.
 
     Parameters
@@ -156,11 +156,6 @@ def build_mjcf(system, settings: MujocoSettings | None = None, visuals: bool = T
                       solref=_num(settings.solref), solimp=_num(settings.solimp))
     ET.indent(root)
     return ET.tostring(root, encoding="unicode")
-
-
-def build_spec(system, settings: MujocoSettings | None = None, visuals: bool = True) -> mujoco.MjSpec:
-    """The MjSpec parsed from :func:`build_mjcf`; nothing is compiled."""
-    return mujoco.MjSpec.from_string(build_mjcf(system, settings, visuals))
 
 
 def _add_options(root: ET.Element, system, settings: MujocoSettings) -> None:
