@@ -104,3 +104,51 @@ def test_a_bad_or_absent_scheduler_is_refused(tiny, tmp_path):
         run_campaign(tiny, tmp_path / "y.zarr", scheduler=f"tcp://127.0.0.1:{port}")
     assert err.value.value == f"tcp://127.0.0.1:{port}"
     assert store_status(tmp_path / "y.zarr").pending == 6, "the store is made, nothing run"
+
+
+ORIENTED = f"""
+[campaign]
+name = "oriented"
+kind = "closed_loop"
+[closed_loop]
+scenario = "{SCENARIO}"
+duration = 0.05
+motion_time = 0.05
+setpoints = "estimates"
+blend = 0.02
+grasp_bias_axis = "z"
+[grid]
+grasp_bias_orientation = [0.0, 0.05]   # rad
+"""
+
+
+def test_a_grasp_orientation_bias_enters_the_internal_wrench(tmp_path):
+    import pinocchio as pin
+
+    from coop_pin.control.coordination import ObjectCoordinator
+    (tmp_path / "o.toml").write_text(ORIENTED)
+    spec = read_spec(tmp_path / "o.toml")
+    run_campaign(spec, tmp_path / "o.zarr", workers=0)
+    r = read_results(tmp_path / "o.zarr")
+    system = load_scenario(SCENARIO)
+    task = make_task("lift", system.object_pose0, T=0.05)
+    for i, theta in enumerate((0.0, 0.05)):       # direct runs: estimate-based setpoints, oR_i turned about z
+        hat = [pin.SE3(pin.exp3(np.array([0.0, 0.0, theta])) @ g.rotation, g.translation) for g in system.grasps]
+        coordinator = ObjectCoordinator.from_system(system, task, grasps=hat, anchor=False, blend=0.02)
+        direct = summarize(system, run_task(system, task, 0.05, LoopSettings(), coordinator=coordinator,
+                                            record_every=RECORD_EVERY))
+        for name in METRICS[:-1]:
+            assert r[f"results/{name}"][i] == pytest.approx(getattr(direct, name), rel=1e-12, abs=1e-15), (i, name)
+    assert r["results/internal_force_peak"][1] > r["results/internal_force_peak"][0], "the bias squeezes the beam"
+
+
+def test_an_orientation_bias_with_measured_setpoints_is_refused(tmp_path):
+    from coop_pin.model.errors import ScenarioError
+    (tmp_path / "m.toml").write_text(ORIENTED.replace('setpoints = "estimates"', 'setpoints = "measured"'))
+    with pytest.raises(ScenarioError) as err:
+        read_spec(tmp_path / "m.toml")
+    assert err.value.key == "closed_loop.setpoints"
+    (tmp_path / "a.toml").write_text(ORIENTED.replace('"z"', '"w"'))
+    with pytest.raises(ScenarioError) as err:
+        read_spec(tmp_path / "a.toml")
+    assert err.value.key == "closed_loop.grasp_bias_axis"

@@ -12,6 +12,7 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
+import pinocchio as pin
 
 from coop_pin.control.coordination import ObjectCoordinator
 from coop_pin.control.loop import ForceTorqueSensor
@@ -56,18 +57,26 @@ def closed_loop_job(p: dict) -> tuple[dict, str]:
 
     The true object carries an unknown ``payload_mass`` (kg, at its COM: mass and inertia
     scaled by ``(m_o + payload_mass) / m_o``). The coordinator believes grasp translations
-    ``^o r_i`` displaced by ``grasp_bias_position`` (m) along a random unit vector per arm and
-    the scenario's object with mass ``m_o + payload_error`` (kg, inertia scaled alike); the
-    controllers' arm models have link masses scaled by
-    ``1 + link_mass_error``; the wrist sensors add N(0, std^2) noise. A run that drifts off the
+    ``^o r_i`` displaced by ``grasp_bias_position`` (m) along a random unit vector per arm,
+    grasp orientations ``oR_i_hat = exp(S(theta a_i)) oR_i`` turned by ``theta =
+    grasp_bias_orientation`` (rad) about ``a_i`` (object axes: a random unit vector per arm, or
+    the named axis ``grasp_bias_axis``), and the scenario's object with mass
+    ``m_o + payload_error`` (kg, inertia scaled alike); the controllers' arm models have link
+    masses scaled by ``1 + link_mass_error``; the wrist sensors add N(0, std^2) noise. A run that drifts off the
     constraint manifold or leaves the arms' reach counts as unsuccessful (metrics NaN).
+    With ``setpoints = "estimates"`` the coordinator builds its setpoints from the estimates
+    (``anchor=False``, ``wMee_i^d = wMo^d oMee_i_hat``, blended in over ``blend`` s), so the
+    orientation bias enters the desired EE poses and the internal wrench; ``"measured"``
+    anchors them at the measured EE poses (orientations unused; the spec refuses a bias then).
     """
     nominal = scenario_system(p["scenario"], p["scenario_sha256"])
     system = _with_payload(nominal, p["payload_mass"])
     rng = np.random.default_rng(p["rng_seed"])
     task = make_task(p["task"], system.object_pose0, T=p["motion_time"])
-    coordinator = ObjectCoordinator.from_system(system, task, grasps=_biased(system.grasps, p, rng),
-                                                obj=_believed_object(nominal.object, p["payload_error"]))
+    grasps = _rotated(_biased(system.grasps, p, rng), p)
+    mode = {} if p["setpoints"] == "measured" else {"anchor": False, "blend": p["blend"]}
+    coordinator = ObjectCoordinator.from_system(system, task, grasps=grasps,
+                                                obj=_believed_object(nominal.object, p["payload_error"]), **mode)
     models = None if p["link_mass_error"] == 0.0 else [
         perturbed_arm(arm, mass_scale=1.0 + p["link_mass_error"]) for arm in system.arms]
     std = np.repeat([p["sensor_noise_force"], p["sensor_noise_torque"]], 3)
@@ -92,6 +101,21 @@ def _biased(grasps, p: dict, rng: np.random.Generator) -> list:
         b.translation = g.translation + p["grasp_bias_position"] * d / np.linalg.norm(d)
         out.append(b)
     return out
+
+
+def _rotated(grasps, p: dict) -> list:
+    """``grasps`` with ``oR_i`` turned by ``grasp_bias_orientation`` rad about each arm's axis
+    (object axes). Random axes come from their own stream, ``SeedSequence([rng_seed, 1])``, so
+    the job's other draws (bias directions, sensor noise) do not depend on this parameter."""
+    theta = p["grasp_bias_orientation"]
+    if theta == 0.0:
+        return grasps
+    if p["grasp_bias_axis"] == "random":
+        axes = np.random.default_rng(np.random.SeedSequence([p["rng_seed"], 1])).standard_normal((len(grasps), 3))
+    else:
+        axes = np.tile(np.eye(3)["xyz".index(p["grasp_bias_axis"])], (len(grasps), 1))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    return [pin.SE3(pin.exp3(theta * a) @ g.rotation, g.translation.copy()) for g, a in zip(grasps, axes)]
 
 
 def _believed_object(obj: RigidObject, payload_error: float) -> RigidObject:

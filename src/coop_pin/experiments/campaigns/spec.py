@@ -30,15 +30,19 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 KINDS = ("closed_loop", "lemma3")
 CONTROLLERS = ("position_impedance", "task_tracking")
 ESTIMATES = ("nominal", "payload", "diagonal")
+SETPOINTS = ("measured", "estimates")          # ObjectCoordinator anchor=True / anchor=False
+BIAS_AXES = ("random", "x", "y", "z")          # axis of grasp_bias_orientation: per arm, object axes
 #: Numeric closed-loop parameters: each may be fixed ([closed_loop]), a grid axis ([grid]) or
 #: drawn uniformly per job ([random]); default value and the smallest value allowed.
-NUMERIC = {"grasp_bias_position": (0.0, 0.0), "payload_mass": (0.0, 0.0), "payload_error": (0.0, -math.inf),
+NUMERIC = {"grasp_bias_position": (0.0, 0.0), "grasp_bias_orientation": (0.0, 0.0), "payload_mass": (0.0, 0.0),
+           "payload_error": (0.0, -math.inf),
            "link_mass_error": (0.0, -1.0), "sensor_noise_force": (0.0, 0.0), "sensor_noise_torque": (0.0, 0.0),
            "kp": (1e3, 0.0)}
 #: Other closed-loop settings (fixed only): default value and type.
 CLOSED_LOOP = {"scenario": (None, str), "task": ("lift", str), "duration": (3.0, float),
                "controller": ("position_impedance", str), "rate": (1000.0, float), "motion_time": (None, float),
-               "success_tolerance": (0.01, float)}
+               "success_tolerance": (0.01, float), "grasp_bias_axis": ("random", str),
+               "setpoints": ("measured", str), "blend": (1.0, float)}
 #: Lemma 3 sweep settings: default value and type.
 LEMMA3 = {"robot": (None, str), "payload": ([0.0, 3.0], list), "payload_com": ([0.0, 0.0, 0.05], list),
           "link_error": (0.1, float), "link_seed": (0, int), "velocity_fraction": (1.0, float),
@@ -146,7 +150,18 @@ def spec_from_doc(doc: dict, path) -> CampaignSpec:
     rand = {k: _interval(r, v, k) for k, v in r.table(doc, "random", {}).items()}
     for key in set(grid) & set(rand) | (set(grid) | set(rand)) & set(table):
         raise ScenarioError(path, key, "set in more than one of [closed_loop], [grid], [random]")
+    _orientation_bias_needs_estimates(r, settings, grid, rand)
     return CampaignSpec(name, kind, seed, settings, grid, rand, draws)
+
+
+def _orientation_bias_needs_estimates(r: _Reader, settings: dict, grid: dict, rand: dict) -> None:
+    """Refuse an orientation bias the coordinator would ignore: with ``setpoints = "measured"``
+    (anchored at the measured EE poses) the grasp orientations never enter its setpoints."""
+    key = "grasp_bias_orientation"
+    values = [settings[key], *grid.get(key, []), *rand.get(key, [])]
+    if settings["setpoints"] == "measured" and any(v != 0.0 for v in values):
+        raise ScenarioError(r.path, "closed_loop.setpoints", 'expected "estimates" with a nonzero '
+                            "grasp_bias_orientation (measured setpoints ignore grasp orientations)", "measured")
 
 
 def _closed_loop(r: _Reader, table: dict) -> dict:
@@ -158,6 +173,10 @@ def _closed_loop(r: _Reader, table: dict) -> dict:
     scenario = _scenario_file(r, out["scenario"])
     out.update(scenario=str(scenario), scenario_sha256=file_digest(scenario))
     out["controller"] = r.choice(table, "closed_loop.controller", CONTROLLERS, out["controller"])
+    out["grasp_bias_axis"] = r.choice(table, "closed_loop.grasp_bias_axis", BIAS_AXES, out["grasp_bias_axis"])
+    out["setpoints"] = r.choice(table, "closed_loop.setpoints", SETPOINTS, out["setpoints"])
+    if not out["blend"] >= 0:
+        raise ScenarioError(r.path, "closed_loop.blend", "expected a number >= 0, s", out["blend"])
     for key in ("duration", "rate", "success_tolerance") + (("motion_time",) if out["motion_time"] is not None else ()):
         if not out[key] > 0:
             raise ScenarioError(r.path, f"closed_loop.{key}", "expected a number > 0", out[key])
