@@ -1,4 +1,5 @@
-"""The jobs of a campaign: a closed-loop run or a Lemma 3 sweep chunk, rebuilt from plain data.
+"""The jobs of a campaign: a closed-loop run, an identification push or a Lemma 3 sweep chunk,
+rebuilt from plain data.
 
 A job receives its parameters (:meth:`CampaignSpec.job_params`, TOML types only) and returns
 a dict of float arrays whose shapes :func:`result_shapes` fixes. Workers rebuild the systems
@@ -27,6 +28,7 @@ from coop_pin.robust.bounds import QUANTITIES, UncertainSet
 from coop_pin.robust.sweep import chunk_record
 from coop_pin.robust.uncertainty import DiagonalEstimate, nominal_estimate, payload_estimate
 
+from .identification import identification_job, identification_shapes
 from .spec import CampaignSpec, file_digest
 
 #: Summary metrics of a closed-loop job (maxima over the run; m, rad, N, N m; success 0 or 1).
@@ -40,6 +42,8 @@ def result_shapes(spec: CampaignSpec) -> dict[str, tuple]:
     if spec.kind == "closed_loop":
         return {name: () for name in METRICS}
     s = spec.settings
+    if spec.kind == "identification":
+        return identification_shapes(s["fit"])
     dim = lemma3_setup(s["robot"], tuple(s["payload"]), tuple(s["payload_com"]), s["link_error"], s["link_seed"],
                        s["velocity_fraction"], s["estimate"], s["estimate_c"])[0].dim
     shapes = {name: (s["chunk"],) for name in QUANTITIES}
@@ -49,6 +53,8 @@ def result_shapes(spec: CampaignSpec) -> dict[str, tuple]:
 
 def run_job(kind: str, params: dict) -> tuple[dict, str]:
     """Run one job: its result arrays and a note (``""``, or why a closed-loop run failed physically)."""
+    if kind == "identification":
+        return identification_job(params, scenario_system(params["scenario"], params["scenario_sha256"]))
     return closed_loop_job(params) if kind == "closed_loop" else (lemma3_job(params), "")
 
 

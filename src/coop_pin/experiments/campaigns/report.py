@@ -1,5 +1,6 @@
 """Tables and plots of a campaign store: success over the grid and histograms (closed loop), the
-sampled suprema and the share of failures of (3.75) (Lemma 3)."""
+scatter of the identified impedances per grid point (identification), the sampled suprema and
+the share of failures of (3.75) (Lemma 3)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,9 @@ from coop_pin.robust.bounds import QUANTITIES
 from .spec import CampaignSpec
 from .store import ATTR, DONE, open_store, read_results
 
-HISTOGRAMS = ("position_error_final", "internal_force_peak", "residual_peak")
+HISTOGRAMS = {"closed_loop": ("position_error_final", "internal_force_peak", "residual_peak"),
+              "identification": ("mass", "damping", "stiffness"), "lemma3": ("alpha", "phi")}
+IDENTIFIED = ("mass", "damping", "stiffness")   # reported: the translational entry (3.53)
 
 
 def grid_summary(path) -> tuple[CampaignSpec, list[dict]]:
@@ -45,6 +48,12 @@ def report_table(path) -> str:
     spec = CampaignSpec.from_dict(open_store(path, mode="r").attrs[ATTR]["spec"])
     if spec.kind == "lemma3":
         return _lemma3_table(path)
+    if spec.kind == "identification":
+        return _table(spec, identification_summary(path)[1],
+                      [f"{q} {s}" for q in ("m*", "d*", "k*") for s in ("median", "std")],
+                      [f"{q}_{s}" for q in IDENTIFIED for s in ("median", "std")],
+                      f"campaign {spec.name!r}: {spec.n_jobs} identification pushes ({spec.draws} per grid point, "
+                      f"fit {spec.settings['fit']!r}; translation m* kg, d* N s/m, k* N/m)")
     spec, rows = grid_summary(path)
     head = [*spec.grid, "done", "success", "median |e_p| final, m", "median peak f_int, N"]
     width = [max(len(h), 10) for h in head]
@@ -54,6 +63,41 @@ def report_table(path) -> str:
         cells = [f"{row[k]:.4g}" for k in spec.grid] + [f"{row['done']}/{row['runs']}", f"{row['success_rate']:.1%}",
                                                         f"{row['position_error_final_median']:.3e}",
                                                         f"{row['internal_force_peak_median']:.3e}"]
+        lines.append("  ".join(f"{c:>{w}s}" for c, w in zip(cells, width)))
+    return "\n".join(lines)
+
+
+def identification_summary(path) -> tuple[CampaignSpec, list[dict]]:
+    """Per grid point of an identification store: its axis values, runs done, and the median and
+    standard deviation (ddof 1, over the finite fits) of the translational m*, d*, k* (3.53)."""
+    spec = CampaignSpec.from_dict(open_store(path, mode="r").attrs[ATTR]["spec"])
+    r = read_results(path)
+    rows = []
+    for g, point in enumerate(list(itertools.product(*spec.grid.values())) or [()]):
+        jobs = slice(g * spec.draws, (g + 1) * spec.draws)
+        done = r["status"][jobs] == DONE
+        row = {**dict(zip(spec.grid, point)), "done": int(done.sum()), "runs": spec.draws}
+        for q in IDENTIFIED:
+            x = _translational(r[f"results/{q}"][jobs][done])
+            x = x[np.isfinite(x)]
+            row[f"{q}_median"] = float(np.median(x)) if len(x) else np.nan
+            row[f"{q}_std"] = float(np.std(x, ddof=1)) if len(x) > 1 else np.nan
+        rows.append(row)
+    return spec, rows
+
+
+def _translational(x: np.ndarray) -> np.ndarray:
+    """The (3.53) entry of identification results: scalars as they are, else column 0 of (n, 4)."""
+    return x if x.ndim == 1 else x[:, 0]
+
+
+def _table(spec: CampaignSpec, rows: list[dict], heads: list[str], keys: list[str], title: str) -> str:
+    head = [*spec.grid, "done", *heads]
+    width = [max(len(h), 10) for h in head]
+    lines = [title, "  ".join(f"{h:>{w}s}" for h, w in zip(head, width))]
+    for row in rows:
+        cells = [f"{row[k]:.4g}" for k in (*spec.grid, "done", *keys)]
+        cells[len(spec.grid)] = f"{row['done']}/{row['runs']}"
         lines.append("  ".join(f"{c:>{w}s}" for c, w in zip(cells, width)))
     return "\n".join(lines)
 
@@ -83,10 +127,11 @@ def plot_report(path, out_dir) -> list[Path]:
     spec = CampaignSpec.from_dict(open_store(path, mode="r").attrs[ATTR]["spec"])
     r = read_results(path)
     done = r["status"] == DONE
-    names = [f"results/{n}" for n in (HISTOGRAMS if spec.kind == "closed_loop" else ("alpha", "phi"))]
+    names = [f"results/{n}" for n in HISTOGRAMS[spec.kind]]
     fig, axes = plt.subplots(1, len(names), figsize=(4 * len(names), 3.2))
     for ax, name in zip(np.atleast_1d(axes), names):
-        x = r[name][done].ravel()
+        x = r[name][done]
+        x = _translational(x) if spec.kind == "identification" else x.ravel()
         ax.hist(x[np.isfinite(x)], bins=40)
         ax.set_xlabel(name.split("/")[1])
     paths = [_save(fig, out / "histograms.png", plt)]

@@ -27,7 +27,7 @@ try:
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-KINDS = ("closed_loop", "lemma3")
+KINDS = ("closed_loop", "lemma3", "identification")
 CONTROLLERS = ("position_impedance", "task_tracking")
 ESTIMATES = ("nominal", "payload", "diagonal")
 SETPOINTS = ("measured", "estimates")          # ObjectCoordinator anchor=True / anchor=False
@@ -43,6 +43,15 @@ CLOSED_LOOP = {"scenario": (None, str), "task": ("lift", str), "duration": (3.0,
                "controller": ("position_impedance", str), "rate": (1000.0, float), "motion_time": (None, float),
                "success_tolerance": (0.01, float), "grasp_bias_axis": ("random", str),
                "setpoints": ("measured", str), "blend": (1.0, float)}
+#: Numeric identification parameters (fixed, grid or random): default and smallest value allowed.
+IDENT_NUMERIC = {"kp": (1e5, 0.0), "push_force": (10.0, 0.0), "push_torque": (1.0, 0.0),
+                 "wrench_noise_force": (0.0, 0.0), "wrench_noise_torque": (0.0, 0.0),
+                 "pose_noise_position": (0.0, 0.0), "pose_noise_orientation": (0.0, 0.0),
+                 "sensor_noise_force": (0.0, 0.0), "sensor_noise_torque": (0.0, 0.0)}
+#: Other identification settings (fixed only): default value and type.
+IDENTIFICATION = {"scenario": (None, str), "fit": ("translation", str), "rate": (2000.0, float),
+                  "duration": (1.5, float), "cutoff_hz": (3.0, float)}
+FITS = ("translation", "decoupled")
 #: Lemma 3 sweep settings: default value and type.
 LEMMA3 = {"robot": (None, str), "payload": ([0.0, 3.0], list), "payload_com": ([0.0, 0.0, 0.05], list),
           "link_error": (0.1, float), "link_seed": (0, int), "velocity_fraction": (1.0, float),
@@ -57,18 +66,18 @@ class CampaignSpec:
     Attributes
     ----------
     name : str
-    kind : {"closed_loop", "lemma3"}
+    kind : {"closed_loop", "lemma3", "identification"}
     seed : int
         Root of every job's random draws (closed loop) or the Sobol scrambling seed (Lemma 3).
     settings : dict
-        The kind's table (``[closed_loop]`` or ``[lemma3]``) with defaults filled in; the
-        closed loop's ``scenario`` is an absolute path and ``scenario_sha256`` its digest.
+        The kind's table (``[closed_loop]``, ``[identification]`` or ``[lemma3]``) with defaults
+        filled in; a ``scenario`` is an absolute path and ``scenario_sha256`` its digest.
     grid : dict of str -> list of float
         Grid axes; jobs run over their Cartesian product (axes in key order).
     random : dict of str -> (float, float)
         Uniform draws ``[low, high]`` per job.
     draws : int
-        Jobs per grid point (closed loop), each with its own draws.
+        Jobs per grid point (closed loop, identification), each with its own draws.
     """
 
     name: str
@@ -102,7 +111,7 @@ class CampaignSpec:
     def job_params(self, index: int) -> dict:
         """Parameters of job ``index``: fixed settings, its grid point and its draws.
 
-        Closed loop: ``grid point = index // draws``; draws from ``SeedSequence([seed, index])``
+        Closed loop and identification: ``grid point = index // draws``; draws from ``SeedSequence([seed, index])``
         in the key order of ``random``; ``rng_seed`` seeds the job's own randomness (bias
         directions, sensor noise). Lemma 3: ``start`` and ``count`` of its Sobol chunk.
         """
@@ -145,12 +154,14 @@ def spec_from_doc(doc: dict, path) -> CampaignSpec:
             if key in doc:
                 raise ScenarioError(path, key, "a lemma3 campaign has no grid or random draws (one sweep)")
         return CampaignSpec(name, kind, seed, _lemma3(r, table), draws=1)
-    settings = _closed_loop(r, table)
+    r.numeric = NUMERIC if kind == "closed_loop" else IDENT_NUMERIC
+    settings = _closed_loop(r, table) if kind == "closed_loop" else _identification(r, table)
     grid = {k: r.numbers(v, f"grid.{k}", k) for k, v in r.table(doc, "grid", {}).items()}
     rand = {k: _interval(r, v, k) for k, v in r.table(doc, "random", {}).items()}
     for key in set(grid) & set(rand) | (set(grid) | set(rand)) & set(table):
         raise ScenarioError(path, key, "set in more than one of [closed_loop], [grid], [random]")
-    _orientation_bias_needs_estimates(r, settings, grid, rand)
+    if kind == "closed_loop":
+        _orientation_bias_needs_estimates(r, settings, grid, rand)
     return CampaignSpec(name, kind, seed, settings, grid, rand, draws)
 
 
@@ -167,11 +178,7 @@ def _orientation_bias_needs_estimates(r: _Reader, settings: dict, grid: dict, ra
 def _closed_loop(r: _Reader, table: dict) -> dict:
     _only(r, table, "closed_loop.", set(CLOSED_LOOP) | set(NUMERIC))
     out = {k: r.typed(table, f"closed_loop.{k}", t, d) for k, (d, t) in CLOSED_LOOP.items()}
-    if out["scenario"] is None:
-        raise ScenarioError(r.path, "closed_loop.scenario", "missing: a scenario file (relative to the spec) or "
-                            "a shipped scenario's name")
-    scenario = _scenario_file(r, out["scenario"])
-    out.update(scenario=str(scenario), scenario_sha256=file_digest(scenario))
+    _resolve_scenario(r, out, "closed_loop")
     out["controller"] = r.choice(table, "closed_loop.controller", CONTROLLERS, out["controller"])
     out["grasp_bias_axis"] = r.choice(table, "closed_loop.grasp_bias_axis", BIAS_AXES, out["grasp_bias_axis"])
     out["setpoints"] = r.choice(table, "closed_loop.setpoints", SETPOINTS, out["setpoints"])
@@ -185,14 +192,36 @@ def _closed_loop(r: _Reader, table: dict) -> dict:
     return out
 
 
-def _scenario_file(r: _Reader, ref: str) -> Path:
+def _identification(r: _Reader, table: dict) -> dict:
+    _only(r, table, "identification.", set(IDENTIFICATION) | set(IDENT_NUMERIC))
+    out = {k: r.typed(table, f"identification.{k}", t, d) for k, (d, t) in IDENTIFICATION.items()}
+    _resolve_scenario(r, out, "identification")
+    out["fit"] = r.choice(table, "identification.fit", FITS, out["fit"])
+    for key in ("rate", "duration", "cutoff_hz"):
+        if not out[key] > 0:
+            raise ScenarioError(r.path, f"identification.{key}", "expected a number > 0", out[key])
+    for key in IDENT_NUMERIC:
+        out[key] = r.numbers([table.get(key, IDENT_NUMERIC[key][0])], f"identification.{key}", key)[0]
+    return out
+
+
+def _resolve_scenario(r: _Reader, out: dict, kind: str) -> None:
+    """Replace ``out["scenario"]`` by its absolute file and add ``scenario_sha256``."""
+    if out["scenario"] is None:
+        raise ScenarioError(r.path, f"{kind}.scenario", "missing: a scenario file (relative to the spec) or "
+                            "a shipped scenario's name")
+    scenario = _scenario_file(r, out["scenario"], f"{kind}.scenario")
+    out.update(scenario=str(scenario), scenario_sha256=file_digest(scenario))
+
+
+def _scenario_file(r: _Reader, ref: str, key: str) -> Path:
     """``ref`` relative to the spec file, else a shipped scenario's name; absolute."""
     beside, shipped = r.path.parent / ref, shipped_scenarios()
     if beside.is_file():
         return beside.resolve()
     if ref in shipped:
         return shipped[ref].resolve()
-    raise ScenarioError(r.path, "closed_loop.scenario", f"{beside} is not a file and {ref!r} is not a shipped "
+    raise ScenarioError(r.path, key, f"{beside} is not a file and {ref!r} is not a shipped "
                         f"scenario ({', '.join(shipped)})", ref)
 
 
@@ -246,6 +275,7 @@ class _Reader:
     """Typed access to a parsed TOML document; every refusal names ``path`` and the dotted key."""
 
     path: Path
+    numeric: dict = field(default_factory=lambda: NUMERIC)   # the kind's numeric parameters
 
     def table(self, doc: dict, key: str, default=None) -> dict:
         if key not in doc and default is not None:
@@ -278,13 +308,13 @@ class _Reader:
         return value
 
     def numbers(self, value, key: str, param: str | None) -> list[float]:
-        """A non-empty list of finite numbers; for a closed-loop ``param``, each >= its minimum."""
+        """A non-empty list of finite numbers; for a numeric ``param`` of the kind, each >= its minimum."""
         ok = isinstance(value, list) and value and all(
             isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value)
-        if param is not None and param not in NUMERIC:
-            raise ScenarioError(self.path, key, f"unknown parameter; expected one of {sorted(NUMERIC)}", value)
+        if param is not None and param not in self.numeric:
+            raise ScenarioError(self.path, key, f"unknown parameter; expected one of {sorted(self.numeric)}", value)
         if not ok:
             raise ScenarioError(self.path, key, "expected a non-empty list of finite numbers", value)
-        if param is not None and min(value) < NUMERIC[param][1]:
-            raise ScenarioError(self.path, key, f"expected values >= {NUMERIC[param][1]}", value)
+        if param is not None and min(value) < self.numeric[param][1]:
+            raise ScenarioError(self.path, key, f"expected values >= {self.numeric[param][1]}", value)
         return [float(x) for x in value]
