@@ -150,10 +150,30 @@ def compiled_core() -> str:
                   "benchmarks/results/bench_compiled.json", _machine(d["machine"]))
 
 
+def lift_campaign() -> str:
+    """Success rate and median final position error over the lift campaign's 2-D grid."""
+    d = _load("lift_campaign.json")
+    (xa, xs), (ya, ys) = d["grid"].items()
+    cell = {(row[xa], row[ya]): row for row in d["rows"]}
+
+    def fmt(row) -> str:
+        if not row["done"]:
+            return "-"
+        err = row["position_error_final_median"]
+        return f"{row['success_rate']:.0%} ({'nan' if err is None else f'{1e3 * err:.1f}'})"
+
+    rows = [[f"{y:g}", *(fmt(cell[(x, y)]) for x in xs)] for y in ys]
+    note = (f"{d['done']}/{d['n_jobs']} runs done ({d['draws']} per point), {d['failed']} failed; success: final "
+            f"|e_p| <= {1e3 * d['success_tolerance']:g} mm; cell: success rate (median final |e_p|, mm); "
+            f"{d['job_cpu_seconds_total'] / 60:.0f} CPU-minutes of jobs")
+    return _table([f"{ya} \\ {xa}", *(f"{x:g}" for x in xs)], rows,
+                  "benchmarks/results/lift_campaign.json", note)
+
+
 TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,
           "dynamics-timings": dynamics_timings, "object-level": object_level, "closed-loop": closed_loop,
           "openblas": openblas, "performance-summary": performance_summary, "mujoco": mujoco_side_by_side,
-          "compiled": compiled_core}
+          "compiled": compiled_core, "lift-campaign": lift_campaign}
 
 
 def render(text: str, tables: dict[str, str]) -> str:
