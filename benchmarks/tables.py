@@ -164,16 +164,35 @@ def lift_campaign() -> str:
 
     rows = [[f"{y:g}", *(fmt(cell[(x, y)]) for x in xs)] for y in ys]
     note = (f"{d['done']}/{d['n_jobs']} runs done ({d['draws']} per point), {d['failed']} failed; success: final "
-            f"|e_p| <= {1e3 * d['success_tolerance']:g} mm; cell: success rate (median final |e_p|, mm); "
+            f"|e_p| <= {1e3 * d['settings']['success_tolerance']:g} mm; cell: success rate (median final |e_p|, mm); "
             f"{d['job_cpu_seconds_total'] / 60:.0f} CPU-minutes of jobs")
     return _table([f"{ya} \\ {xa}", *(f"{x:g}" for x in xs)], rows,
                   "benchmarks/results/lift_campaign.json", note)
 
 
+def ident_campaign() -> str:
+    """Median +- standard deviation of the identified (3.53) m*, d*, k* per grid point."""
+    d = _load("ident_campaign.json")
+    axes = list(d["grid"])
+
+    def pm(row, q: str) -> str:
+        med, std = row[f"{q}_median"], row[f"{q}_std"]
+        return "-" if med is None else f"{med:.4g} +- {'nan' if std is None else f'{std:.2g}'}"
+
+    rows = [[*(f"{row[a]:g}" for a in axes), f"{row['done']}/{row['runs']}",
+             *(pm(row, q) for q in ("mass", "damping", "stiffness"))] for row in d["rows"]]
+    note = (f"{d['done']}/{d['n_jobs']} pushes done, {d['failed']} failed; {d['settings']['duration']:g} s at "
+            f"{d['settings']['rate']:g} Hz, K_P = {d['settings']['kp']:g}; {d['job_cpu_seconds_total'] / 60:.0f} "
+            "CPU-minutes of jobs")
+    return _table([*axes, "done", "m* (kg)", "d* (N s/m)", "k* (N/m)"], rows,
+                  "benchmarks/results/ident_campaign.json", note)
+
+
 TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,
           "dynamics-timings": dynamics_timings, "object-level": object_level, "closed-loop": closed_loop,
           "openblas": openblas, "performance-summary": performance_summary, "mujoco": mujoco_side_by_side,
-          "compiled": compiled_core, "lift-campaign": lift_campaign}
+          "compiled": compiled_core, "lift-campaign": lift_campaign,
+          "ident-campaign": ident_campaign}
 
 
 def render(text: str, tables: dict[str, str]) -> str:
