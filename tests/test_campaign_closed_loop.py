@@ -60,12 +60,11 @@ def test_closed_loop_campaign_records_runs_and_a_raising_job(tiny, tmp_path):
 
 
 def test_a_store_of_another_coop_pin_version_is_neither_resumed_nor_written(tiny, tmp_path, monkeypatch):
-    import sys
-
+    from coop_pin.experiments.campaigns import store
     from coop_pin.experiments.campaigns.engine import execute
     from coop_pin.model.errors import FileFormatError
     run_campaign(tiny, tmp_path / "v.zarr", workers=0)
-    monkeypatch.setattr(sys.modules["coop_pin"], "__version__", "99.0")
+    monkeypatch.setattr(store, "VERSION", "99.0")
     with pytest.raises(FileFormatError):
         run_campaign(tiny, tmp_path / "v.zarr", workers=0, retry_failed=True)
     assert execute("closed_loop", tiny.job_params(2), str(tmp_path / "v.zarr"), 2) == (2, 2)   # a worker of 99.0

@@ -29,6 +29,7 @@ from coop_pin.model.errors import (
 from coop_pin.model.ik import IKResult
 from coop_pin.model.robots import ROBOTS
 from coop_pin.model.system import ClosedChain, RigidObject
+from coop_pin.model.version import VERSION
 from coop_pin.sim.simulator import Simulator
 from coop_pin.sim.trajectory import Trajectory
 
@@ -38,4 +39,4 @@ __all__ = [
     "ServerStartError",
     "Simulator", "SingularPoseError", "Trajectory", "UnreachableGraspError", "UnreachableTaskError", "load_scenario",
 ]
-__version__ = "0.1.0"
+__version__ = VERSION

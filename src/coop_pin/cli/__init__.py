@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.metadata
 import sys
 import warnings
 
 from coop_pin.model.errors import CoopPinError
+from coop_pin.model.version import VERSION
 
 COMMAND_MODULES = ("inspect", "simulate", "bounds", "play", "demo", "impedance", "grasp_estimation", "export_mjcf",
                    "campaign")
@@ -43,11 +43,8 @@ def build_parser() -> Parser:
 
 
 def _version() -> str:
-    """The installed distribution's version (the wheel's or the editable install's metadata)."""
-    try:
-        return importlib.metadata.version("coop_pin")
-    except importlib.metadata.PackageNotFoundError:
-        return "(not installed: no package metadata)"
+    """The package version (:data:`coop_pin.model.version.VERSION`)."""
+    return VERSION
 
 
 def main(argv=None) -> int:

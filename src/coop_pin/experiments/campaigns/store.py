@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,6 +28,7 @@ import numpy as np
 import zarr
 
 from coop_pin.model.errors import FileFormatError
+from coop_pin.model.version import VERSION
 
 from .spec import CampaignSpec
 
@@ -37,8 +37,8 @@ PENDING, DONE, FAILED = 0, 1, 2
 
 
 def package_version() -> str:
-    """``coop_pin.__version__`` (the package top is loaded before any of its modules)."""
-    return sys.modules["coop_pin"].__version__
+    """The coop_pin version (:data:`coop_pin.model.version.VERSION`) that writes or resumes a store."""
+    return VERSION
 
 
 def create_or_open(path, spec: CampaignSpec, shapes: dict) -> zarr.Group:
