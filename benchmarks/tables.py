@@ -188,11 +188,24 @@ def ident_campaign() -> str:
                   "benchmarks/results/ident_campaign.json", note)
 
 
+def campaign_scaling() -> str:
+    """Jobs/s of one Lemma 3 campaign serially and on 1 and 2 local Dask workers, and the estimate."""
+    d = _load("campaigns.json")
+    names = {"serial": "serial, in process", "local-1": "LocalCluster, 1 worker", "local-2": "LocalCluster, 2 workers"}
+    rows = [[names[k], f"{c['jobs_per_s']:.2f}", f"{c['job_median_s']:.2f} s", f"{1e3 * c['overhead_per_job_s']:.0f} ms"]
+            for k, c in d["configurations"].items()]
+    rows.append(["2 workers / 1 worker", f"{d['ratio_2_over_1']:.2f}x", "", ""])
+    rows.append(["10^8 samples on 100 cores (estimate)", f"{d['estimate_1e8_on_100_cores_s']:.0f} s", "",
+                 f"one core: {d['estimate_1e8_one_core_h']:.1f} h"])
+    return _table(["configuration", "jobs/s", "job median", "overhead per job"], rows,
+                  "benchmarks/results/campaigns.json", "machine: " + d["machine"])
+
+
 TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,
           "dynamics-timings": dynamics_timings, "object-level": object_level, "closed-loop": closed_loop,
           "openblas": openblas, "performance-summary": performance_summary, "mujoco": mujoco_side_by_side,
           "compiled": compiled_core, "lift-campaign": lift_campaign,
-          "ident-campaign": ident_campaign}
+          "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling}
 
 
 def render(text: str, tables: dict[str, str]) -> str:
