@@ -22,16 +22,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from coop_pin.model.errors import InputError
+from coop_pin.model import checks as check
 
 DESIGNS = ("book", "weighted", "torque")
 
 
 def check_design(design: str) -> str:
     """``design`` if it is one of :data:`DESIGNS`, else InputError naming it."""
-    if design not in DESIGNS:
-        raise InputError("design", design, f"one of {DESIGNS}")
-    return design
+    return check.one_of("design", design, DESIGNS)
 
 
 def layer_norm(design: str, Lambda_hat, u) -> np.ndarray:

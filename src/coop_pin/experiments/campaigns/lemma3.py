@@ -22,7 +22,7 @@ from coop_pin.robust.sweep import merge_extremes
 
 from .jobs import lemma3_setup
 from .spec import CampaignSpec, spec_from_doc
-from .store import DONE, open_store
+from .store import ATTR, DONE, open_store
 
 SUMMARY = "summary.json"
 
@@ -48,7 +48,7 @@ def sweep_store_bounds(store, n_starts: int = 3) -> LemmaBounds:
         ``store`` is not a campaign store, or not a complete lemma3 sweep.
     """
     group = open_store(store, mode="r")
-    spec = CampaignSpec.from_dict(group.attrs["coop_pin_campaign"]["spec"])
+    spec = CampaignSpec.from_dict(group.attrs[ATTR]["spec"])
     status = group["status"][:]
     if spec.kind != "lemma3" or not np.all(status == DONE):
         raise FileFormatError(store, f"a {spec.kind} store with {int((status == DONE).sum())}/{len(status)} jobs "

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from coop_pin.control.task_run import CONTROLLERS
 from coop_pin.model.errors import ScenarioError
 from coop_pin.model.scenario import shipped_scenarios
 
@@ -28,7 +29,6 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 KINDS = ("closed_loop", "lemma3", "identification")
-CONTROLLERS = ("position_impedance", "task_tracking")
 ESTIMATES = ("nominal", "payload", "diagonal")
 SETPOINTS = ("measured", "estimates")          # ObjectCoordinator anchor=True / anchor=False
 BIAS_AXES = ("random", "x", "y", "z")          # axis of grasp_bias_orientation: per arm, object axes
