@@ -11,8 +11,6 @@ install command must have compiled it.
 """
 
 import os
-import sys
-import threading
 
 import numpy as np
 import pinocchio as pin
@@ -20,6 +18,7 @@ import pytest
 
 from coop_pin.dynamics import compiled, constrained_dynamics, gauss_batch, gauss_dynamics, stack_for
 from coop_pin.model.errors import InputError, SingularPoseError
+from interleaved import in_two_threads
 
 TOL = 1e-12            # max |x_compiled - x_python| / max |x_python|, per field
 N_POSES = 40           # IK-closed configurations per scenario
@@ -176,17 +175,8 @@ def test_threads_on_one_system_get_the_sequential_results(systems):
     def evaluate(xs):
         return [constrained_dynamics(system, *x, baumgarte=(20.0, 100.0)).wrenches for x in xs]
 
-    expected, got = [evaluate(xs) for xs in states], [None, None]
-    interval = sys.getswitchinterval()
-    sys.setswitchinterval(1e-6)
-    try:
-        threads = [threading.Thread(target=lambda k=k: got.__setitem__(k, evaluate(states[k]))) for k in range(2)]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-    finally:
-        sys.setswitchinterval(interval)
+    expected = [evaluate(xs) for xs in states]
+    got = in_two_threads(evaluate, states)
     for k in range(2):
         assert all(np.array_equal(a, b) for a, b in zip(got[k], expected[k])), f"thread {k} differs"
 

@@ -4,8 +4,6 @@ Expected values come from independent formulations (three solvers, the printed d
 (2.47), Lemma 1's closed form) or from statics (a known load distribution).
 """
 
-import sys
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +15,7 @@ from coop_pin.dynamics import chain_terms, constrained_dynamics, interaction_wre
 from coop_pin.dynamics.system import load_scenario
 from coop_pin.model.errors import InputError, SingularPoseError
 from coop_pin.model.grasp import constraint_matrix, constraint_vector, grasp_matrix
+from interleaved import in_two_threads
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 SCENARIOS = ("dual_panda_beam", "dual_baxter_box", "tri_hetero_plate")
@@ -202,20 +201,7 @@ def test_threads_on_one_system_get_the_sequential_results(method):
     def evaluate(xs):
         return [constrained_dynamics(system, *x, method=method, baumgarte=(20.0, 100.0)).wrenches for x in xs]
 
-    expected, got = [evaluate(xs) for xs in states], [None, None]
-
-    def work(k):
-        got[k] = evaluate(states[k])
-
-    interval = sys.getswitchinterval()
-    sys.setswitchinterval(1e-6)
-    try:
-        threads = [threading.Thread(target=work, args=(k,)) for k in range(2)]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-    finally:
-        sys.setswitchinterval(interval)
+    expected = [evaluate(xs) for xs in states]
+    got = in_two_threads(evaluate, states)
     wrong = sum(not np.array_equal(a, b) for k in range(2) for a, b in zip(got[k], expected[k]))
     assert wrong == 0, f"{method}: {wrong} of 1000 threaded results differ from the sequential ones"
