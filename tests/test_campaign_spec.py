@@ -30,6 +30,7 @@ def closed_loop_doc(**changes) -> dict:
 @pytest.mark.parametrize("changes, key", [
     ({"campaign__kind": "monte_carlo"}, "campaign.kind"),
     ({"campaign__seed": -1}, "campaign.seed"),
+    ({"campaign__seed": True}, "campaign.seed"),                  # a bool is no integer
     ({"campaign__draws": 0}, "campaign.draws"),
     ({"campaign__colour": "red"}, "campaign.colour"),
     ({"closed_loop__scenario": None}, "closed_loop.scenario"),
@@ -47,6 +48,14 @@ def test_bad_closed_loop_spec_names_the_key(changes, key):
     with pytest.raises(ScenarioError) as err:
         spec_from_doc(closed_loop_doc(**changes), "spec.toml")
     assert err.value.key == key and err.value.path == "spec.toml"
+
+
+def test_an_unknown_key_names_the_closest_known_one():
+    doc = closed_loop_doc()
+    doc["closed_loop"]["duraton"] = 1.0
+    with pytest.raises(ScenarioError) as err:
+        spec_from_doc(doc, "spec.toml")
+    assert (err.value.key, err.value.closest) == ("closed_loop.duraton", "closed_loop.duration")
 
 
 @pytest.mark.parametrize("table, key", [({"robot": "panda"}, "lemma3.samples"),
@@ -77,6 +86,10 @@ def test_spec_file_is_read_relative_to_itself(tmp_path):
     with pytest.raises(ScenarioError) as err:
         read_spec(tmp_path / "bad.toml")
     assert err.value.key == "<file>"
+    (tmp_path / "latin1.toml").write_bytes('[campaign]\nname = "\xe9t\xe9"\n'.encode("latin-1"))
+    with pytest.raises(ScenarioError) as err:
+        read_spec(tmp_path / "latin1.toml")
+    assert (err.value.path, err.value.key) == (str(tmp_path / "latin1.toml"), "<file>")
 
 
 def test_jobs_follow_the_grid_and_draw_from_seed_and_index_only():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from coop_pin import ScenarioError, load_scenario
-from coop_pin.model.scenario import KEYS, shipped_scenarios
+from coop_pin.model.scenario import KEYS, scenario_path, shipped_scenarios
 
 CLOSURE_TOL = 1e-10
 ROOT = Path(__file__).resolve().parents[1]
@@ -153,6 +153,16 @@ def test_an_unknown_name_lists_the_shipped_ones(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(FileNotFoundError, match="dual_panda_beam"):
         load_scenario("dual_panda_bean")
+
+
+def test_a_relative_path_is_read_from_the_folder_given(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "mine.toml").write_text(BEAM)
+    assert scenario_path("mine.toml", relative_to=tmp_path / "sub") == tmp_path / "sub" / "mine.toml"
+    with pytest.raises(FileNotFoundError, match="mine.toml does not exist"):
+        scenario_path("mine.toml")                                    # not in the working directory
+    assert scenario_path("dual_panda_beam", relative_to=tmp_path / "sub") == shipped_scenarios()["dual_panda_beam"]
 
 
 def test_missing_file_is_named(tmp_path):

@@ -8,12 +8,17 @@ an unknown key is an error that names the closest known one.
 
 Loading closes the kinematic chain (IK for every arm), so an unreachable grasp is reported
 here, not later in a simulation. Arms may have different joint counts (``panda_ur5_beam.toml``).
+
+:class:`TomlReader` (typed access to a parsed TOML document, every refusal a ScenarioError
+naming the file and the dotted key), :func:`toml_text` and :func:`toml_document` also read the
+campaign specs of :mod:`coop_pin.experiments.campaigns.spec`.
 """
 
 from __future__ import annotations
 
 import difflib
 import itertools
+import math
 import re
 import sys
 from pathlib import Path
@@ -55,15 +60,23 @@ def describe_scenarios() -> list[tuple[str, list[str], float, str]]:
     return rows
 
 
-def scenario_path(ref) -> Path:
+def scenario_path(ref, relative_to=None) -> Path:
     """The file of ``ref``: an existing path, else the shipped scenario of that name.
+
+    Parameters
+    ----------
+    ref : str or Path
+        A path (absolute, or relative to ``relative_to``) or a shipped name (``"dual_panda_beam"``).
+    relative_to : str or Path, optional
+        The folder a relative ``ref`` is read from (a campaign spec's folder); default the
+        working directory.
 
     Raises
     ------
     FileNotFoundError
         If ``ref`` is neither an existing file nor a shipped name (the message lists those).
     """
-    path = Path(ref)
+    path = Path(ref) if relative_to is None else Path(relative_to) / ref
     if path.is_file():
         return path
     shipped = shipped_scenarios()
@@ -87,12 +100,36 @@ def read_scenario(ref, system_type=ClosedChain):
         ``key == "<file>"`` for a file that is not UTF-8 text; otherwise see :func:`parse_scenario`.
     """
     path = scenario_path(ref)
+    return parse_scenario(toml_text(path), path, system_type)
+
+
+def toml_text(path) -> str:
+    """The text of the TOML file at ``path`` (it exists).
+
+    Raises
+    ------
+    ScenarioError
+        ``key == "<file>"`` if the file is not UTF-8 text.
+    """
     try:
-        text = path.read_text(encoding="utf-8")
+        return Path(path).read_text(encoding="utf-8")
     except UnicodeDecodeError as e:
         raise ScenarioError(path, "<file>", f"not a UTF-8 text (TOML) file: byte {e.start} is {e.object[e.start]:#04x}"
                             ) from None
-    return parse_scenario(text, path, system_type)
+
+
+def toml_document(text: str, source) -> dict:
+    """``text`` parsed as TOML; ``source`` (a path or ``"<text>"``) names it in the error.
+
+    Raises
+    ------
+    ScenarioError
+        ``key == "<file>"`` if ``text`` is not valid TOML.
+    """
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(source, "<file>", f"not valid TOML: {e}") from None
 
 
 def parse_scenario(text: str, source, system_type=ClosedChain):
@@ -119,11 +156,8 @@ def parse_scenario(text: str, source, system_type=ClosedChain):
         (mass, inertia, box, q0 outside the joint limits, |gravity| > 100 m/s^2), an inertia that
         is not positive definite or violates the triangle inequality, or an unreachable grasp.
     """
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(source, "<file>", f"not valid TOML: {e}") from None
-    reader = _Reader(Path(source))
+    doc = toml_document(text, source)
+    reader = TomlReader(source)
     reader.known(doc, KEYS[""], "")
     obj_doc = reader.get(doc, "object", dict)
     reader.known(obj_doc, KEYS["object"], "object.")
@@ -145,13 +179,22 @@ def parse_scenario(text: str, source, system_type=ClosedChain):
     return system
 
 
-class _Reader:
-    """Typed access to a parsed TOML document, raising ScenarioError with the key path."""
+REQUIRED = object()   # the default of a TomlReader key that must be given
 
-    def __init__(self, path: Path):
-        self.path = path
+
+class TomlReader:
+    """Typed access to a parsed TOML document; every refusal is a ScenarioError naming ``path``.
+
+    A value is addressed as ``table[key]`` and reported by its dotted key ``prefix + key``
+    (``"arms[0].q0"``, ``"closed_loop.duration"``). A ``default`` of :data:`REQUIRED` makes a
+    missing key an error; any other default (``None`` included) is returned for a missing key.
+    """
+
+    def __init__(self, path):
+        self.path = Path(path)
 
     def fail(self, key: str, message: str, value=None):
+        """Raise ``ScenarioError(path, key, message, value)``."""
         raise ScenarioError(self.path, key, message, value)
 
     def known(self, table: dict, keys: tuple, prefix: str) -> None:
@@ -162,29 +205,45 @@ class _Reader:
                 raise ScenarioError(self.path, prefix + key, f"unknown key; did you mean {closest!r}? (known here: "
                                     f"{', '.join(keys)})", key, closest=prefix + closest)
 
-    def get(self, table: dict, key: str, kind, default=None, prefix=""):
+    def get(self, table: dict, key: str, kind: type, default=REQUIRED, prefix: str = ""):
+        """``table[key]`` if it is a ``kind`` (an int is accepted as a float, a bool is no number)."""
         name = prefix + key
         if key not in table:
-            if default is not None:
-                return default
-            self.fail(name, "missing key")
+            if default is REQUIRED:
+                self.fail(name, "missing key")
+            return default
         value = table[key]
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
-        if not isinstance(value, kind):
+        if not isinstance(value, kind) or (isinstance(value, bool) and kind is not bool):
             self.fail(name, f"expected {kind.__name__}, got {type(value).__name__} {value!r}", value)
         return value
 
-    def vector(self, table: dict, key: str, n: int, default=None, prefix="") -> np.ndarray:
-        value = self.get(table, key, list, default=list(default) if default is not None else None, prefix=prefix)
-        if len(value) != n or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
-            self.fail(prefix + key, f"expected a list of {n} numbers, got {value!r}", value)
-        array = np.array(value, dtype=float)
-        if not np.all(np.isfinite(array)):
-            self.fail(prefix + key, f"expected {n} finite numbers, got {value!r}", value)
-        return array
+    def choice(self, table: dict, key: str, choices, default=REQUIRED, prefix: str = ""):
+        """``table[key]`` if it is one of ``choices`` (the TOML counterpart of ``checks.one_of``)."""
+        value = table.get(key, default)
+        if value is REQUIRED:
+            self.fail(prefix + key, "missing key")
+        if value not in choices:
+            self.fail(prefix + key, f"expected one of {', '.join(map(repr, choices))}", value)
+        return value
+
+    def numbers(self, value, key: str, n: int | None = None) -> list[float]:
+        """``value`` (reported as ``key``) as a list of finite floats: ``n`` of them, or at least one."""
+        count = "a non-empty list" if n is None else f"a list of {n}"
+        ok = isinstance(value, list) and (len(value) == n if n is not None else len(value) > 0) and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value)
+        if not ok:
+            self.fail(key, f"expected {count} finite numbers, got {value!r}", value)
+        return [float(x) for x in value]
+
+    def vector(self, table: dict, key: str, n: int, default=REQUIRED, prefix: str = "") -> np.ndarray:
+        """``table[key]`` as ``n`` finite numbers, shape (n,); a ``default`` is a sequence of them."""
+        value = self.get(table, key, list, default if default is REQUIRED else list(default), prefix)
+        return np.array(self.numbers(value, prefix + key, n))
 
     def pose(self, table: dict, dotted: str):
+        """The placement ``{xyz, rpy}`` at ``dotted`` (``rpy`` defaults to zero), a ``pin.SE3``."""
         prefix, key = dotted.rsplit(".", 1)
         pose = self.get(table, key, dict, prefix=prefix + ".")
         self.known(pose, KEYS["pose"], dotted + ".")
@@ -193,7 +252,7 @@ class _Reader:
         return se3_from_xyz_rpy(xyz, rpy)
 
 
-def _object(reader: _Reader, doc: dict) -> RigidObject:
+def _object(reader: TomlReader, doc: dict) -> RigidObject:
     mass = reader.get(doc, "mass", float, prefix="object.")
     if not (np.isfinite(mass) and mass > 0.0):
         reader.fail("object.mass", f"must be a finite number > 0 kg, got {mass}", mass)
@@ -205,14 +264,14 @@ def _object(reader: _Reader, doc: dict) -> RigidObject:
     return RigidObject(mass, inertia, box)
 
 
-def _gravity(reader: _Reader, doc: dict) -> np.ndarray:
+def _gravity(reader: TomlReader, doc: dict) -> np.ndarray:
     g = reader.vector(doc, "gravity", 3, default=(0.0, 0.0, -9.81))
     if np.linalg.norm(g) > GRAVITY_MAX:
         reader.fail("gravity", f"|gravity| must be <= {GRAVITY_MAX:g} m/s^2, got {np.linalg.norm(g):.4g}", g.tolist())
     return g
 
 
-def _inertia(reader: _Reader, raw) -> np.ndarray:
+def _inertia(reader: TomlReader, raw) -> np.ndarray:
     key = "object.inertia"
     try:
         I = np.array(raw, dtype=float)
@@ -234,7 +293,7 @@ def _inertia(reader: _Reader, raw) -> np.ndarray:
     return I
 
 
-def _arm(reader: _Reader, doc: dict, i: int, gravity):
+def _arm(reader: TomlReader, doc: dict, i: int, gravity):
     p = f"arms[{i}]."
     if not isinstance(doc, dict):
         reader.fail(f"arms[{i}]", f"expected an [[arms]] table, got {doc!r}", doc)
@@ -260,7 +319,7 @@ def _arm(reader: _Reader, doc: dict, i: int, gravity):
     return arm, grasp, q0
 
 
-def _q0(reader: _Reader, doc: dict, arm: Arm, p: str) -> np.ndarray:
+def _q0(reader: TomlReader, doc: dict, arm: Arm, p: str) -> np.ndarray:
     """The IK initial guess: ``arm.nq`` finite numbers within the joint limits, rad."""
     q0 = reader.vector(doc, "q0", arm.nq, prefix=p)
     outside = np.flatnonzero((q0 < arm.lower) | (q0 > arm.upper))

@@ -21,12 +21,7 @@ import numpy as np
 
 from coop_pin.control.task_run import CONTROLLERS
 from coop_pin.model.errors import ScenarioError
-from coop_pin.model.scenario import shipped_scenarios
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
+from coop_pin.model.scenario import TomlReader, scenario_path, toml_document, toml_text
 
 KINDS = ("closed_loop", "lemma3", "identification")
 ESTIMATES = ("nominal", "payload", "diagonal")
@@ -131,33 +126,29 @@ def read_spec(path) -> CampaignSpec:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"campaign spec {path} does not exist")
-    try:
-        doc = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(path, "<file>", f"not valid TOML: {e}") from None
-    return spec_from_doc(doc, path)
+    return spec_from_doc(toml_document(toml_text(path), path), path)
 
 
 def spec_from_doc(doc: dict, path) -> CampaignSpec:
     """Validate a parsed spec ``doc``; ``path`` names the file in errors and anchors relative paths."""
-    r = _Reader(Path(path))
-    camp = r.table(doc, "campaign")
-    kind = r.choice(camp, "campaign.kind", KINDS)
-    _only(r, doc, "", {"campaign", kind, "grid", "random"})
-    _only(r, camp, "campaign.", {"name", "kind", "seed", "draws"})
-    name = r.typed(camp, "campaign.name", str, Path(path).stem)
-    seed = r.integer(camp, "campaign.seed", 0, 0)
-    draws = r.integer(camp, "campaign.draws", 1, 1)
-    table = r.table(doc, kind)
+    r = TomlReader(path)
+    camp = r.get(doc, "campaign", dict)
+    kind = r.choice(camp, "kind", KINDS, prefix="campaign.")
+    r.known(doc, ("campaign", kind, "grid", "random"), "")
+    r.known(camp, ("name", "kind", "seed", "draws"), "campaign.")
+    name = r.get(camp, "name", str, Path(path).stem, "campaign.")
+    seed = _integer(r, camp, "campaign.seed", 0, 0)
+    draws = _integer(r, camp, "campaign.draws", 1, 1)
+    table = r.get(doc, kind, dict)
     if kind == "lemma3":
         for key in ("grid", "random"):
             if key in doc:
                 raise ScenarioError(path, key, "a lemma3 campaign has no grid or random draws (one sweep)")
         return CampaignSpec(name, kind, seed, _lemma3(r, table), draws=1)
-    r.numeric = NUMERIC if kind == "closed_loop" else IDENT_NUMERIC
+    numeric = NUMERIC if kind == "closed_loop" else IDENT_NUMERIC
     settings = _closed_loop(r, table) if kind == "closed_loop" else _identification(r, table)
-    grid = {k: r.numbers(v, f"grid.{k}", k) for k, v in r.table(doc, "grid", {}).items()}
-    rand = {k: _interval(r, v, k) for k, v in r.table(doc, "random", {}).items()}
+    grid = {k: _values(r, numeric, v, f"grid.{k}", k) for k, v in r.get(doc, "grid", dict, {}).items()}
+    rand = {k: _interval(r, numeric, v, k) for k, v in r.get(doc, "random", dict, {}).items()}
     for key in set(grid) & set(rand) | (set(grid) | set(rand)) & set(table):
         raise ScenarioError(path, key, "set in more than one of [closed_loop], [grid], [random]")
     if kind == "closed_loop":
@@ -165,7 +156,7 @@ def spec_from_doc(doc: dict, path) -> CampaignSpec:
     return CampaignSpec(name, kind, seed, settings, grid, rand, draws)
 
 
-def _orientation_bias_needs_estimates(r: _Reader, settings: dict, grid: dict, rand: dict) -> None:
+def _orientation_bias_needs_estimates(r: TomlReader, settings: dict, grid: dict, rand: dict) -> None:
     """Refuse an orientation bias the coordinator would ignore: with ``setpoints = "measured"``
     (anchored at the measured EE poses) the grasp orientations never enter its setpoints."""
     key = "grasp_bias_orientation"
@@ -175,70 +166,62 @@ def _orientation_bias_needs_estimates(r: _Reader, settings: dict, grid: dict, ra
                             "grasp_bias_orientation (measured setpoints ignore grasp orientations)", "measured")
 
 
-def _closed_loop(r: _Reader, table: dict) -> dict:
-    _only(r, table, "closed_loop.", set(CLOSED_LOOP) | set(NUMERIC))
-    out = {k: r.typed(table, f"closed_loop.{k}", t, d) for k, (d, t) in CLOSED_LOOP.items()}
+def _closed_loop(r: TomlReader, table: dict) -> dict:
+    p = "closed_loop."
+    r.known(table, (*CLOSED_LOOP, *NUMERIC), p)
+    out = {k: r.get(table, k, t, d, p) for k, (d, t) in CLOSED_LOOP.items()}
     _resolve_scenario(r, out, "closed_loop")
-    out["controller"] = r.choice(table, "closed_loop.controller", CONTROLLERS, out["controller"])
-    out["grasp_bias_axis"] = r.choice(table, "closed_loop.grasp_bias_axis", BIAS_AXES, out["grasp_bias_axis"])
-    out["setpoints"] = r.choice(table, "closed_loop.setpoints", SETPOINTS, out["setpoints"])
+    out["controller"] = r.choice(table, "controller", CONTROLLERS, out["controller"], p)
+    out["grasp_bias_axis"] = r.choice(table, "grasp_bias_axis", BIAS_AXES, out["grasp_bias_axis"], p)
+    out["setpoints"] = r.choice(table, "setpoints", SETPOINTS, out["setpoints"], p)
     if not out["blend"] >= 0:
         raise ScenarioError(r.path, "closed_loop.blend", "expected a number >= 0, s", out["blend"])
     for key in ("duration", "rate", "success_tolerance") + (("motion_time",) if out["motion_time"] is not None else ()):
         if not out[key] > 0:
             raise ScenarioError(r.path, f"closed_loop.{key}", "expected a number > 0", out[key])
     for key in NUMERIC:
-        out[key] = r.numbers([table.get(key, NUMERIC[key][0])], f"closed_loop.{key}", key)[0]
+        out[key] = _values(r, NUMERIC, [table.get(key, NUMERIC[key][0])], p + key, key)[0]
     return out
 
 
-def _identification(r: _Reader, table: dict) -> dict:
-    _only(r, table, "identification.", set(IDENTIFICATION) | set(IDENT_NUMERIC))
-    out = {k: r.typed(table, f"identification.{k}", t, d) for k, (d, t) in IDENTIFICATION.items()}
+def _identification(r: TomlReader, table: dict) -> dict:
+    p = "identification."
+    r.known(table, (*IDENTIFICATION, *IDENT_NUMERIC), p)
+    out = {k: r.get(table, k, t, d, p) for k, (d, t) in IDENTIFICATION.items()}
     _resolve_scenario(r, out, "identification")
-    out["fit"] = r.choice(table, "identification.fit", FITS, out["fit"])
+    out["fit"] = r.choice(table, "fit", FITS, out["fit"], p)
     for key in ("rate", "duration", "cutoff_hz"):
         if not out[key] > 0:
             raise ScenarioError(r.path, f"identification.{key}", "expected a number > 0", out[key])
     for key in IDENT_NUMERIC:
-        out[key] = r.numbers([table.get(key, IDENT_NUMERIC[key][0])], f"identification.{key}", key)[0]
+        out[key] = _values(r, IDENT_NUMERIC, [table.get(key, IDENT_NUMERIC[key][0])], p + key, key)[0]
     return out
 
 
-def _resolve_scenario(r: _Reader, out: dict, kind: str) -> None:
-    """Replace ``out["scenario"]`` by its absolute file and add ``scenario_sha256``."""
-    if out["scenario"] is None:
-        raise ScenarioError(r.path, f"{kind}.scenario", "missing: a scenario file (relative to the spec) or "
-                            "a shipped scenario's name")
-    scenario = _scenario_file(r, out["scenario"], f"{kind}.scenario")
+def _resolve_scenario(r: TomlReader, out: dict, kind: str) -> None:
+    """Replace ``out["scenario"]`` (a file relative to the spec, else a shipped scenario's name)
+    by its absolute file and add ``scenario_sha256``."""
+    key, ref = f"{kind}.scenario", out["scenario"]
+    if ref is None:
+        raise ScenarioError(r.path, key, "missing: a scenario file (relative to the spec) or a shipped scenario's name")
+    try:
+        scenario = scenario_path(ref, relative_to=r.path.parent).resolve()
+    except FileNotFoundError as e:
+        raise ScenarioError(r.path, key, str(e), ref) from None
     out.update(scenario=str(scenario), scenario_sha256=file_digest(scenario))
 
 
-def _scenario_file(r: _Reader, ref: str, key: str) -> Path:
-    """``ref`` relative to the spec file, else a shipped scenario's name; absolute."""
-    beside, shipped = r.path.parent / ref, shipped_scenarios()
-    if beside.is_file():
-        return beside.resolve()
-    if ref in shipped:
-        return shipped[ref].resolve()
-    raise ScenarioError(r.path, key, f"{beside} is not a file and {ref!r} is not a shipped "
-                        f"scenario ({', '.join(shipped)})", ref)
-
-
-def _lemma3(r: _Reader, table: dict) -> dict:
-    _only(r, table, "lemma3.", set(LEMMA3))
-    out = {k: r.typed(table, f"lemma3.{k}", t, d) for k, (d, t) in LEMMA3.items()}
+def _lemma3(r: TomlReader, table: dict) -> dict:
+    r.known(table, tuple(LEMMA3), "lemma3.")
+    out = {k: r.get(table, k, t, d, "lemma3.") for k, (d, t) in LEMMA3.items()}
     for key in ("robot", "samples"):
         if out[key] is None:
             raise ScenarioError(r.path, f"lemma3.{key}", "missing")
-    lo_hi = r.numbers(out["payload"], "lemma3.payload", None)
-    if len(lo_hi) != 2 or not 0.0 <= lo_hi[0] <= lo_hi[1]:
+    lo_hi = r.numbers(out["payload"], "lemma3.payload", 2)           # [low, high], kg
+    if not 0.0 <= lo_hi[0] <= lo_hi[1]:
         raise ScenarioError(r.path, "lemma3.payload", "expected [low, high] with 0 <= low <= high, kg", lo_hi)
-    com = r.numbers(out["payload_com"], "lemma3.payload_com", None)
-    if len(com) != 3:
-        raise ScenarioError(r.path, "lemma3.payload_com", "expected [x, y, z] in the EE frame, m", com)
-    out.update(payload=lo_hi, payload_com=com)
-    out["estimate"] = r.choice(table, "lemma3.estimate", ESTIMATES, "nominal")
+    out.update(payload=lo_hi, payload_com=r.numbers(out["payload_com"], "lemma3.payload_com", 3))  # EE frame, m
+    out["estimate"] = r.choice(table, "estimate", ESTIMATES, "nominal", "lemma3.")
     if out["estimate"] == "diagonal" and not out["estimate_c"] > 0:
         raise ScenarioError(r.path, "lemma3.estimate_c", "expected c > 0 of Lambda_hat = c I, kg m^2",
                             out["estimate_c"])
@@ -252,69 +235,33 @@ def _lemma3(r: _Reader, table: dict) -> dict:
     return out
 
 
-def _interval(r: _Reader, value, key: str) -> tuple[float, float]:
-    lo_hi = r.numbers(value, f"random.{key}", key)
+def _interval(r: TomlReader, numeric: dict, value, key: str) -> tuple[float, float]:
+    lo_hi = _values(r, numeric, value, f"random.{key}", key)
     if len(lo_hi) != 2 or not lo_hi[0] <= lo_hi[1]:
         raise ScenarioError(r.path, f"random.{key}", "expected [low, high] with low <= high", value)
     return tuple(lo_hi)
 
 
-def _only(r: _Reader, table: dict, prefix: str, allowed: set) -> None:
-    for key in table:
-        if key not in allowed:
-            raise ScenarioError(r.path, prefix + key, f"unknown key; expected one of {sorted(allowed)}")
+def _values(r: TomlReader, numeric: dict, value, key: str, param: str) -> list[float]:
+    """``value`` (at dotted ``key``) as the values of the kind's numeric ``param`` (a key of
+    ``numeric``: :data:`NUMERIC` or :data:`IDENT_NUMERIC`): finite numbers, each >= its minimum."""
+    if param not in numeric:
+        raise ScenarioError(r.path, key, f"unknown parameter; expected one of {sorted(numeric)}", value)
+    values = r.numbers(value, key)
+    if min(values) < numeric[param][1]:
+        raise ScenarioError(r.path, key, f"expected values >= {numeric[param][1]}", value)
+    return values
+
+
+def _integer(r: TomlReader, table: dict, key: str, default: int, minimum: int) -> int:
+    """The integer at dotted ``key`` (``default`` if absent), >= ``minimum``."""
+    prefix, name = key.rsplit(".", 1)
+    value = r.get(table, name, int, default, prefix + ".")
+    if value < minimum:
+        raise ScenarioError(r.path, key, f"expected an integer >= {minimum}", value)
+    return value
 
 
 def file_digest(path) -> str:
     """SHA-256 of a file's bytes, hex."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-@dataclass
-class _Reader:
-    """Typed access to a parsed TOML document; every refusal names ``path`` and the dotted key."""
-
-    path: Path
-    numeric: dict = field(default_factory=lambda: NUMERIC)   # the kind's numeric parameters
-
-    def table(self, doc: dict, key: str, default=None) -> dict:
-        if key not in doc and default is not None:
-            return default
-        value = doc.get(key)
-        if not isinstance(value, dict):
-            raise ScenarioError(self.path, key, "expected a table [" + key + "]", value)
-        return value
-
-    def typed(self, table: dict, key: str, kind: type, default):
-        value = table.get(key.rsplit(".", 1)[-1], default)
-        if value is None:
-            return None
-        if kind is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if not isinstance(value, kind) or isinstance(value, bool):
-            raise ScenarioError(self.path, key, f"expected a {kind.__name__}", value)
-        return value
-
-    def integer(self, table: dict, key: str, default: int, minimum: int) -> int:
-        value = self.typed(table, key, int, default)
-        if value < minimum:
-            raise ScenarioError(self.path, key, f"expected an integer >= {minimum}", value)
-        return value
-
-    def choice(self, table: dict, key: str, choices, default=None) -> str:
-        value = table.get(key.rsplit(".", 1)[-1], default)
-        if value not in choices:
-            raise ScenarioError(self.path, key, f"expected one of {list(choices)}", value)
-        return value
-
-    def numbers(self, value, key: str, param: str | None) -> list[float]:
-        """A non-empty list of finite numbers; for a numeric ``param`` of the kind, each >= its minimum."""
-        ok = isinstance(value, list) and value and all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value)
-        if param is not None and param not in self.numeric:
-            raise ScenarioError(self.path, key, f"unknown parameter; expected one of {sorted(self.numeric)}", value)
-        if not ok:
-            raise ScenarioError(self.path, key, "expected a non-empty list of finite numbers", value)
-        if param is not None and min(value) < self.numeric[param][1]:
-            raise ScenarioError(self.path, key, f"expected values >= {self.numeric[param][1]}", value)
-        return [float(x) for x in value]
