@@ -9,8 +9,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin import Arm, InputError
-from coop_pin.model.perturbation import perturbed_arm
+from coop_pin import Arm, InputError, load_scenario
+from coop_pin.model.perturbation import perturbed_arm, perturbed_object, with_object
 from coop_pin.model.spatial import se3_from_xyz_rpy
 
 TOL = 1e-10   # kg m^2: a sum of 7 body terms against Pinocchio's CRBA
@@ -64,3 +64,19 @@ def test_nominal_arm_is_left_alone_and_bad_scales_are_named(arm):
         with pytest.raises(InputError) as err:
             perturbed_arm(arm, **kwargs)
         assert err.value.name == name
+
+
+def test_a_perturbed_object_is_the_same_body_at_another_density():
+    system = load_scenario("dual_panda_beam")
+    obj, dm = system.object, 0.6
+    heavy = perturbed_object(obj, dm)
+    R = pin.exp3(np.array([0.3, -0.2, 0.9]))
+    assert np.allclose(heavy.spatial_inertia(R), (obj.mass + dm) / obj.mass * obj.spatial_inertia(R), atol=1e-15)
+    moved = with_object(system, heavy)
+    assert type(moved) is type(system) and moved.object is heavy and system.object is obj
+    assert moved.grasps[1] == system.grasps[1] and moved.object_pose0 == system.object_pose0
+    assert max(moved.closure_residual(moved.q0)) < 1e-9, "the object's mass does not enter the closure"
+    for bad in (-obj.mass, float("nan")):
+        with pytest.raises(InputError) as err:
+            perturbed_object(obj, bad, "payload_error")
+        assert err.value.name == "payload_error" and np.array_equal(err.value.value, bad, equal_nan=True)

@@ -12,6 +12,11 @@ shape, other density) and the **inertia scale** ``s_I`` changes the rotational i
 the COM alone (other shape). Positive scales keep every body physically valid (positive mass,
 triangle inequalities of the principal moments). Then an optional point-mass payload is
 added on the end effector's body.
+
+The object gets the same kind of mass scale: :func:`perturbed_object` changes its mass by
+``dm`` and its rotational inertia about the COM by the same factor ``(m_o + dm) / m_o`` (same
+shape and COM, other density); :func:`with_object` puts such an object into a copy of a
+closed chain (the "true" heavier object of a campaign, or the coordinator's belief).
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ import pinocchio as pin
 
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
+from coop_pin.model.system import ClosedChain, RigidObject
 
 
 def perturbed_arm(arm: Arm, mass_scale=1.0, inertia_scale=1.0, payload_mass: float = 0.0,
@@ -68,6 +74,44 @@ def perturbed_arm(arm: Arm, mass_scale=1.0, inertia_scale=1.0, payload_mass: flo
             model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + frame.placement.act(Y_ee)
 
     return arm.derived(edit, name=arm.name + "~" if name is None else name)
+
+
+def perturbed_object(obj: RigidObject, mass_change: float, name: str = "mass_change") -> RigidObject:
+    """``obj`` with mass ``m_o + mass_change`` and inertia ``I_o (m_o + mass_change) / m_o``.
+
+    Parameters
+    ----------
+    obj : RigidObject
+        Nominal object; it is not modified (the box is shared).
+    mass_change : float
+        ``dm``, kg; ``m_o + dm`` must be finite and > 0.
+    name : str
+        The caller's name of ``mass_change`` in the error (``"payload_error"``).
+
+    Returns
+    -------
+    RigidObject
+        Mass ``m_o + dm``, kg; rotational inertia about the COM in object axes scaled by
+        ``(m_o + dm) / m_o``, kg m^2 (the same principal axes, so {o} stays where it is).
+
+    Raises
+    ------
+    InputError
+        ``name``, ``mass_change``, unless ``m_o + dm`` is finite and > 0.
+    """
+    mass = obj.mass + mass_change
+    if not (np.isfinite(mass) and mass > 0.0):
+        raise InputError(name, mass_change, f"a mass change > -m_o = {-obj.mass:g} kg")
+    return RigidObject(mass, obj.inertia * (mass / obj.mass), obj.box)
+
+
+def with_object(system: ClosedChain, obj: RigidObject) -> ClosedChain:
+    """A copy of ``system`` (same class, arms, grasps, name, gravity, ``object_pose0`` and ``q0``)
+    holding ``obj``. The object's inertia does not enter the closure, so ``q0`` still closes
+    the chain; the scenario text, which describes the old object, is not carried over."""
+    out = type(system)(system.arms, obj, system.grasps, name=system.name, gravity=system.gravity)
+    out.object_pose0, out.q0 = system.object_pose0, system.q0
+    return out
 
 
 def _scales(scale, n: int, what: str) -> np.ndarray:

@@ -19,11 +19,10 @@ from coop_pin.control.coordination import ObjectCoordinator
 from coop_pin.control.loop import ForceTorqueSensor
 from coop_pin.control.task_run import LoopSettings, run_task, summarize
 from coop_pin.control.tasks import make_task
-from coop_pin.dynamics.system import CooperativeSystem, load_scenario
+from coop_pin.dynamics.system import load_scenario
 from coop_pin.model.arm import Arm
-from coop_pin.model.errors import DriftError, FileFormatError, InputError, UnreachableTaskError
-from coop_pin.model.perturbation import perturbed_arm
-from coop_pin.model.system import RigidObject
+from coop_pin.model.errors import DriftError, FileFormatError, UnreachableTaskError
+from coop_pin.model.perturbation import perturbed_arm, perturbed_object, with_object
 from coop_pin.robust.bounds import QUANTITIES, UncertainSet
 from coop_pin.robust.sweep import chunk_record
 from coop_pin.robust.uncertainty import DiagonalEstimate, nominal_estimate, payload_estimate
@@ -61,10 +60,10 @@ def run_job(kind: str, params: dict) -> tuple[dict, str]:
 def closed_loop_job(p: dict) -> tuple[dict, str]:
     """One closed-loop run with the job's model errors; its :data:`METRICS`.
 
-    The true object carries an unknown ``payload_mass`` (kg, at its COM: mass and inertia
-    scaled by ``(m_o + payload_mass) / m_o``). The coordinator believes grasp translations
-    ``^o r_i`` displaced by ``grasp_bias_position`` (m) along a random unit vector per arm,
-    grasp orientations ``oR_i_hat = exp(S(theta a_i)) oR_i`` turned by ``theta =
+    The true object carries an unknown ``payload_mass`` (kg, spread like its own mass: mass and
+    inertia scaled by ``(m_o + payload_mass) / m_o``, :func:`~coop_pin.model.perturbation.perturbed_object`).
+    The coordinator believes grasp translations ``^o r_i`` displaced by ``grasp_bias_position``
+    (m) along a random unit vector per arm, grasp orientations ``oR_i_hat = exp(S(theta a_i)) oR_i`` turned by ``theta =
     grasp_bias_orientation`` (rad) about ``a_i`` (object axes: a random unit vector per arm, or
     the named axis ``grasp_bias_axis``), and the scenario's object with mass
     ``m_o + payload_error`` (kg, inertia scaled alike); the controllers' arm models have link
@@ -76,13 +75,15 @@ def closed_loop_job(p: dict) -> tuple[dict, str]:
     anchors them at the measured EE poses (orientations unused; the spec refuses a bias then).
     """
     nominal = scenario_system(p["scenario"], p["scenario_sha256"])
-    system = _with_payload(nominal, p["payload_mass"])
+    system = nominal if p["payload_mass"] == 0.0 else with_object(
+        nominal, perturbed_object(nominal.object, p["payload_mass"], "payload_mass"))
     rng = np.random.default_rng(p["rng_seed"])
     task = make_task(p["task"], system.object_pose0, T=p["motion_time"])
     grasps = _rotated(_biased(system.grasps, p, rng), p)
     mode = {} if p["setpoints"] == "measured" else {"anchor": False, "blend": p["blend"]}
     coordinator = ObjectCoordinator.from_system(system, task, grasps=grasps,
-                                                obj=_believed_object(nominal.object, p["payload_error"]), **mode)
+                                                obj=perturbed_object(nominal.object, p["payload_error"],
+                                                                     "payload_error"), **mode)
     models = None if p["link_mass_error"] == 0.0 else [
         perturbed_arm(arm, mass_scale=1.0 + p["link_mass_error"]) for arm in system.arms]
     std = np.repeat([p["sensor_noise_force"], p["sensor_noise_torque"]], 3)
@@ -122,24 +123,6 @@ def _rotated(grasps, p: dict) -> list:
         axes = np.tile(np.eye(3)["xyz".index(p["grasp_bias_axis"])], (len(grasps), 1))
     axes /= np.linalg.norm(axes, axis=1, keepdims=True)
     return [pin.SE3(pin.exp3(theta * a) @ g.rotation, g.translation.copy()) for g, a in zip(grasps, axes)]
-
-
-def _believed_object(obj: RigidObject, payload_error: float) -> RigidObject:
-    mass = obj.mass + payload_error
-    if not mass > 0:
-        raise InputError("payload_error", payload_error, f"a mass error > -m_o = {-obj.mass:g} kg")
-    return RigidObject(mass, obj.inertia * (mass / obj.mass), obj.box)
-
-
-def _with_payload(system: CooperativeSystem, payload_mass: float) -> CooperativeSystem:
-    """``system`` whose object is heavier by ``payload_mass`` kg (same arms, grasps and initial state)."""
-    if payload_mass == 0.0:
-        return system
-    obj = system.object
-    heavier = RigidObject(obj.mass + payload_mass, obj.inertia * ((obj.mass + payload_mass) / obj.mass), obj.box)
-    out = CooperativeSystem(system.arms, heavier, system.grasps, name=system.name, gravity=system.gravity)
-    out.object_pose0, out.q0 = system.object_pose0, system.q0
-    return out
 
 
 @lru_cache(maxsize=8)
