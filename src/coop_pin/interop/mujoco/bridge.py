@@ -24,7 +24,8 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.interop.mujoco.export import MujocoExport, quat_wxyz
+from coop_pin.interop.mujoco.export import MujocoExport
+from coop_pin.model.spatial import quat_wxyz
 
 
 def set_state(system, export: MujocoExport, data: mujoco.MjData, q, v, tau=None) -> None:

@@ -21,6 +21,7 @@ from scipy.linalg import block_diag
 from coop_pin.interop.mujoco.export import MujocoExport, MujocoSettings, compile_export
 from coop_pin.model.errors import ModelMismatchError
 from coop_pin.model.files import atomic_write
+from coop_pin.model.ik import random_configuration
 
 MODEL_TOL = 1e-10   # largest admissible difference: N m s^2/rad (M), N m (bias), m and rad (EE poses)
 
@@ -50,12 +51,13 @@ class ModelCheck:
 
 def check_export(system, export: MujocoExport, samples: int = 5, seed: int = 0) -> ModelCheck:
     """Compare ``export`` with ``system`` at ``samples`` random states (joints uniform in their
-    limits, velocities ~ N(0, 1) rad/s, a random object pose and twist)."""
+    limits, :func:`coop_pin.model.ik.random_configuration`; velocities ~ N(0, 1) rad/s; a random
+    object pose and twist)."""
     rng = np.random.default_rng(seed)
     model, data = export.model, mujoco.MjData(export.model)
     err = np.zeros(3)
     for _ in range(samples):
-        q = [rng.uniform(np.maximum(a.lower, -np.pi), np.minimum(a.upper, np.pi)) for a in system.arms]
+        q = [random_configuration(a, rng) for a in system.arms]
         v = [rng.standard_normal(a.nv) for a in system.arms]
         for arm_q, arm_v, sq, sv in zip(q, v, export.qpos_arms, export.dof_arms):
             data.qpos[sq], data.qvel[sv] = arm_q, arm_v

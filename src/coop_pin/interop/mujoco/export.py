@@ -35,6 +35,7 @@ import pinocchio as pin
 
 from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
+from coop_pin.model.spatial import quat_wxyz
 
 INTEGRATORS = ("euler", "rk4")                  # MuJoCo's semi-implicit Euler and RK4
 DEFAULT_SOLREF = (0.02, 1.0)                     # MuJoCo's defaults: time constant s, damping ratio
@@ -235,7 +236,8 @@ def _add_object(world: ET.Element, system) -> None:
 
 
 def _placement(M: pin.SE3) -> dict:
-    """``pos`` and ``quat`` (w, x, y, z) attributes of placement ``M``, full precision."""
+    """``pos`` and ``quat`` (w, x, y, z: MuJoCo's order, the thesis' scalar-first) attributes of
+    placement ``M``, full precision."""
     return {"pos": _num(M.translation), "quat": _num(quat_wxyz(M.rotation))}
 
 
@@ -249,12 +251,6 @@ def _full(I: np.ndarray) -> list:
     """MuJoCo's ``fullinertia`` order (Ixx, Iyy, Izz, Ixy, Ixz, Iyz) of a 3x3 inertia, kg m^2."""
     I = np.asarray(I, float)
     return [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
-
-
-def quat_wxyz(R: np.ndarray) -> np.ndarray:
-    """MuJoCo's (w, x, y, z) quaternion of rotation matrix ``R``."""
-    xyzw = pin.Quaternion(np.asarray(R, float)).normalized().coeffs()
-    return np.r_[xyzw[3], xyzw[:3]]
 
 
 def compile_export(system, settings: MujocoSettings | None = None, visuals: bool = True) -> MujocoExport:
