@@ -35,8 +35,8 @@ from coop_pin.control.feedback_linearization import JointGains, feedback_lineari
 from coop_pin.control.impedance import stiffness_wrench
 from coop_pin.control.linalg import solve_small
 from coop_pin.control.signals import ArmMeasurement, ArmSetpoint
+from coop_pin.model import checks as check
 from coop_pin.model.arm import Arm
-from coop_pin.model.errors import InputError
 from coop_pin.model.impedance import ImpedanceParams
 from coop_pin.sim.integrators import check_dt, semi_implicit_euler_step
 
@@ -85,11 +85,8 @@ class PositionBasedImpedance:
     def __init__(self, arm: Arm, params: ImpedanceParams, gains: JointGains, dt: float, model: Arm | None = None,
                  jacobian_inverse: str = "pinv", nullspace: NullspacePosture | None = None,
                  wrench_feedforward: bool = True, feedforward: str = "motion"):
-        if jacobian_inverse not in JACOBIAN_INVERSES:
-            raise InputError("jacobian_inverse", jacobian_inverse, f"one of {JACOBIAN_INVERSES}")
-        if feedforward not in FEEDFORWARDS:
-            raise InputError("feedforward", feedforward, f"one of {FEEDFORWARDS}")
-        self.feedforward = feedforward
+        check.one_of("jacobian_inverse", jacobian_inverse, JACOBIAN_INVERSES)
+        self.feedforward = check.one_of("feedforward", feedforward, FEEDFORWARDS)
         self.arm, self.params, self.gains, self.dt = arm, params, gains, check_dt(dt)
         self.model = arm if model is None else model
         self.jacobian_inverse = jacobian_inverse

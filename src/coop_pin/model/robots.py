@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
 from coop_pin.model.rooting import rerooted_geometry, rerooted_model
 
@@ -121,9 +122,7 @@ def spec(name: str) -> RobotSpec:
     InputError
         ``name="robot"``, ``value=name``, for a name not in :data:`ROBOTS` (``expected`` lists them).
     """
-    if name not in ROBOTS:
-        raise InputError("robot", name, "one of the registered robots " + ", ".join(sorted(ROBOTS)))
-    return ROBOTS[name]
+    return ROBOTS[check.one_of("robot", name, sorted(ROBOTS))]
 
 
 def urdf_path(name: str) -> Path:

@@ -27,6 +27,7 @@ from coop_pin.dynamics import (
     stacked_dynamics,
     stacked_inputs,
 )
+from coop_pin.model import checks as check
 from coop_pin.model.errors import DriftError, InputError
 from coop_pin.model.grasp import grasp_twists
 from coop_pin.model.progress import progress_bar
@@ -92,10 +93,8 @@ class Simulator:
 
     def __init__(self, system, method="gauss", integrator="rk4", baumgarte=None, project=True,
                  project_tol=1e-13, rtol=1e-10, atol=1e-12, check_regular=True, object_wrench=None):
-        if method not in METHODS:
-            raise InputError("method", method, f"one of {METHODS}")
-        if integrator not in INTEGRATORS:
-            raise InputError("integrator", integrator, f"one of {INTEGRATORS}")
+        check.one_of("method", method, METHODS)
+        check.one_of("integrator", integrator, INTEGRATORS)
         self.system, self.method, self.integrator = system, method, integrator
         self.baumgarte, self.project, self.project_tol = check_baumgarte(baumgarte), bool(project), float(project_tol)
         self.rtol, self.atol, self.check_regular = rtol, atol, bool(check_regular)

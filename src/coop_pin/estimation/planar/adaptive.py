@@ -25,6 +25,7 @@ from coop_pin.estimation.planar.estimators import (
 )
 from coop_pin.estimation.planar.kinematics import rot2, twist_transform
 from coop_pin.estimation.planar.model import force_velocity_response
+from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
 from coop_pin.sim.integrators import rk4_step, solve_ivp_samples, time_grid
 
@@ -96,6 +97,7 @@ class AdaptiveCooperation:
         """The estimator object for a name of :data:`ESTIMATORS` (objects pass through)."""
         if not isinstance(estimator, str):
             return estimator
+        check.one_of("estimator", estimator, ESTIMATORS)
         n = 4 * (self.N - 1)
         if estimator == "ls":
             base = LeastSquaresEstimator(n, LS_P0, forgetting=LS_FORGETTING, information=True)
@@ -104,9 +106,8 @@ class AdaptiveCooperation:
             return VelocityRegressionEstimator(self.N, GradientEstimator(n, GRADIENT_GAIN, normalized=True))
         if estimator in ("thesis", "corrected"):
             return ThesisEstimator(self.N, self.K_u, self.K_r, printed=estimator == "thesis")
-        if estimator == "thesis-phi":   # K_phi: the per-arm gain on u_1j's first entry
-            return ThesisPhiEstimator(self.N, self.K_u[::2, ::2], self.K_r)
-        raise InputError("estimator", estimator, f"one of {ESTIMATORS} or an estimator object")
+        # "thesis-phi"; K_phi: the per-arm gain on u_1j's first entry
+        return ThesisPhiEstimator(self.N, self.K_u[::2, ::2], self.K_r)
 
     def respond(self, pose, r_hat, phi_hat, twist_world) -> tuple:
         """Motion and local measurements at object pose ``(x, y, theta)`` for estimates.
@@ -146,8 +147,7 @@ class AdaptiveCooperation:
         RuntimeError
             If ``solve_ivp`` fails.
         """
-        if integrator not in INTEGRATORS:
-            raise InputError("integrator", integrator, f"one of {INTEGRATORS}")
+        check.one_of("integrator", integrator, INTEGRATORS)
         twist = _twist_fn(xdot_o_desired)
         t = time_grid(duration, dt)
         sigma = _noise(noise, integrator)
