@@ -20,7 +20,14 @@ import pytest
 from coop_pin.control import ImpedanceParams, ObjectCoordinator
 from coop_pin.control.ideal_model import IdealImpedanceModel
 from coop_pin.control.loop import ForceTorqueSensor, check_loop_settings, run_closed_loop
-from coop_pin.control.task_run import LoopSettings, kernel_wrenches, pose_errors, run_task, summarize
+from coop_pin.control.task_run import (
+    LoopSettings,
+    kernel_wrenches,
+    object_pose_errors,
+    pose_errors,
+    run_task,
+    summarize,
+)
 from coop_pin.control.tasks import make_task
 from coop_pin.experiments.internal_wrenches import definition1_internal_wrenches
 from coop_pin.model.errors import InputError
@@ -273,3 +280,12 @@ def test_default_plant_skips_only_the_singular_pose_test(beam):
         assert np.array_equal(getattr(default.trajectory, name), getattr(checked.trajectory, name)), name
     assert np.array_equal(default.tau, checked.tau), "the test must not change the torques"
     assert LoopSettings(method="gauss").simulator(beam).check_regular, "Gauss needs regular arms"
+
+
+def test_object_pose_errors_are_the_distance_and_the_rotation_angle():
+    wMd = pin.SE3(pin.exp3(np.array([0.2, -0.4, 0.1])), np.array([0.5, 0.1, 0.3]))     # a fixed desired pose
+    axis, offset = np.array([2.0, -1.0, 2.0]) / 3.0, np.array([0.003, -0.004, 0.0])     # unit axis; 5 mm
+    poses = [pin.SE3(pin.exp3(0.15 * k * axis) @ wMd.rotation, wMd.translation + 0.5 * k * offset) for k in range(3)]
+    dp, da = object_pose_errors(np.array([pin.SE3ToXYZQUAT(M) for M in poses]), pin.SE3ToXYZQUAT(wMd))
+    np.testing.assert_allclose(dp, [0.0, 0.0025, 0.005], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(da, [0.0, 0.15, 0.3], rtol=0, atol=1e-12)

@@ -171,8 +171,28 @@ class RunSummary:
 
 
 def pose_errors(result: LoopResult) -> tuple[np.ndarray, np.ndarray]:
-    """Object position (m) and orientation (rad) errors against the desired pose, shape (T,) each."""
-    P, D = result.trajectory.object_pose, result.object_pose_desired
+    """Object position (m) and orientation (rad) errors against the desired pose, shape (T,) each
+    (:func:`object_pose_errors` of the recorded and the desired object poses)."""
+    return object_pose_errors(result.trajectory.object_pose, result.object_pose_desired)
+
+
+def object_pose_errors(object_pose, desired) -> tuple[np.ndarray, np.ndarray]:
+    """Position and orientation errors of object poses against desired ones.
+
+    Parameters
+    ----------
+    object_pose : array_like, shape (T, 7)
+        ``wMo`` per sample as Pinocchio's XYZQUAT ``[p; x, y, z, w]``, world axes, m.
+    desired : array_like, shape (T, 7) or (7,)
+        The desired pose per sample, or one for every sample (a hold), same layout.
+
+    Returns
+    -------
+    dp, da : ndarray, shape (T,)
+        ``||p - p_d||`` (m) and ``||log3(R R_d^T)||`` (rad).
+    """
+    P = np.asarray(object_pose, dtype=float)
+    D = np.broadcast_to(np.asarray(desired, dtype=float), P.shape)
     dp = np.linalg.norm(P[:, :3] - D[:, :3], axis=1)
     da = np.array([np.linalg.norm(pin.log3(_rot(a) @ _rot(b).T)) for a, b in zip(P, D)])
     return dp, da

@@ -33,6 +33,7 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.analysis import net_disturbance_bound
+from coop_pin.control.task_run import object_pose_errors
 from coop_pin.experiments.theorem7_bound import PeakGains
 from coop_pin.experiments.theorem7_hold import ComplianceHold
 from coop_pin.model.errors import InputError
@@ -144,9 +145,7 @@ def run_hold(true_system, controller, duration: float, dt: float, est_arms=None)
     est_arms = hold.arms if est_arms is None else est_arms
     traj = simulate(true_system, true_system.q0, [np.zeros(a.nv) for a in true_system.arms], controller,
                     duration=duration, dt=dt)
-    R0 = true_system.object_pose0
-    dp = np.linalg.norm(traj.object_pose[:, :3] - R0.translation, axis=1)
-    dth = np.array([np.linalg.norm(pin.log3(pin.XYZQUATToSE3(x).rotation @ R0.rotation.T)) for x in traj.object_pose])
+    dp, dth = object_pose_errors(traj.object_pose, pin.SE3ToXYZQUAT(true_system.object_pose0))
     rows = [_sample(true_system.arms, est_arms, hold, robust, traj, k) for k in range(len(traj.t))]
     tau, tau_r, layer, h = (np.array([row[j] for row in rows]) for j in range(4))
     return HoldRun(traj.t, dp, dth, tau, tau_r, layer, np.linalg.norm(h[:, :, :3], axis=2),
