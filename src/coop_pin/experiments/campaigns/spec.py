@@ -167,34 +167,39 @@ def _orientation_bias_needs_estimates(r: TomlReader, settings: dict, grid: dict,
 
 
 def _closed_loop(r: TomlReader, table: dict) -> dict:
-    p = "closed_loop."
-    r.known(table, (*CLOSED_LOOP, *NUMERIC), p)
-    out = {k: r.get(table, k, t, d, p) for k, (d, t) in CLOSED_LOOP.items()}
-    _resolve_scenario(r, out, "closed_loop")
-    out["controller"] = r.choice(table, "controller", CONTROLLERS, out["controller"], p)
-    out["grasp_bias_axis"] = r.choice(table, "grasp_bias_axis", BIAS_AXES, out["grasp_bias_axis"], p)
-    out["setpoints"] = r.choice(table, "setpoints", SETPOINTS, out["setpoints"], p)
+    choices = {"controller": CONTROLLERS, "grasp_bias_axis": BIAS_AXES, "setpoints": SETPOINTS}
+    out = _settings(r, table, "closed_loop", CLOSED_LOOP, NUMERIC, choices,
+                    ("duration", "rate", "success_tolerance", "motion_time"))
     if not out["blend"] >= 0:
         raise ScenarioError(r.path, "closed_loop.blend", "expected a number >= 0, s", out["blend"])
-    for key in ("duration", "rate", "success_tolerance") + (("motion_time",) if out["motion_time"] is not None else ()):
-        if not out[key] > 0:
-            raise ScenarioError(r.path, f"closed_loop.{key}", "expected a number > 0", out[key])
-    for key in NUMERIC:
-        out[key] = _values(r, NUMERIC, [table.get(key, NUMERIC[key][0])], p + key, key)[0]
     return out
 
 
 def _identification(r: TomlReader, table: dict) -> dict:
-    p = "identification."
-    r.known(table, (*IDENTIFICATION, *IDENT_NUMERIC), p)
-    out = {k: r.get(table, k, t, d, p) for k, (d, t) in IDENTIFICATION.items()}
-    _resolve_scenario(r, out, "identification")
-    out["fit"] = r.choice(table, "fit", FITS, out["fit"], p)
-    for key in ("rate", "duration", "cutoff_hz"):
-        if not out[key] > 0:
-            raise ScenarioError(r.path, f"identification.{key}", "expected a number > 0", out[key])
-    for key in IDENT_NUMERIC:
-        out[key] = _values(r, IDENT_NUMERIC, [table.get(key, IDENT_NUMERIC[key][0])], p + key, key)[0]
+    return _settings(r, table, "identification", IDENTIFICATION, IDENT_NUMERIC, {"fit": FITS},
+                     ("rate", "duration", "cutoff_hz"))
+
+
+def _settings(r: TomlReader, table: dict, kind: str, fixed: dict, numeric: dict, choices: dict,
+              positive: tuple) -> dict:
+    """The ``[kind]`` table of a closed-loop or identification spec, with defaults filled in.
+
+    ``fixed`` maps each fixed setting to ``(default, type)``, ``numeric`` each numeric parameter
+    to ``(default, minimum)`` (one value here; grid and random draws are read apart),
+    ``choices`` a setting to its allowed values; the settings in ``positive`` must be > 0 where
+    given. The scenario is resolved (:func:`_resolve_scenario`).
+    """
+    p = kind + "."
+    r.known(table, (*fixed, *numeric), p)
+    out = {k: r.get(table, k, t, d, p) for k, (d, t) in fixed.items()}
+    _resolve_scenario(r, out, kind)
+    for key, allowed in choices.items():
+        out[key] = r.choice(table, key, allowed, out[key], p)
+    for key in positive:
+        if out[key] is not None and not out[key] > 0:
+            raise ScenarioError(r.path, p + key, "expected a number > 0", out[key])
+    for key in numeric:
+        out[key] = _values(r, numeric, [table.get(key, numeric[key][0])], p + key, key)[0]
     return out
 
 
