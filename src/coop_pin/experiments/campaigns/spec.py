@@ -137,8 +137,8 @@ def spec_from_doc(doc: dict, path) -> CampaignSpec:
     r.known(doc, ("campaign", kind, "grid", "random"), "")
     r.known(camp, ("name", "kind", "seed", "draws"), "campaign.")
     name = r.get(camp, "name", str, Path(path).stem, "campaign.")
-    seed = _integer(r, camp, "campaign.seed", 0, 0)
-    draws = _integer(r, camp, "campaign.draws", 1, 1)
+    seed = _integer(r, camp, "seed", 0, 0, "campaign.")
+    draws = _integer(r, camp, "draws", 1, 1, "campaign.")
     table = r.get(doc, kind, dict)
     if kind == "lemma3":
         for key in ("grid", "random"):
@@ -258,12 +258,11 @@ def _values(r: TomlReader, numeric: dict, value, key: str, param: str) -> list[f
     return values
 
 
-def _integer(r: TomlReader, table: dict, key: str, default: int, minimum: int) -> int:
-    """The integer at dotted ``key`` (``default`` if absent), >= ``minimum``."""
-    prefix, name = key.rsplit(".", 1)
-    value = r.get(table, name, int, default, prefix + ".")
+def _integer(r: TomlReader, table: dict, key: str, default: int, minimum: int, prefix: str) -> int:
+    """``table[key]`` (``default`` if absent; reported as ``prefix + key``), an integer >= ``minimum``."""
+    value = r.get(table, key, int, default, prefix)
     if value < minimum:
-        raise ScenarioError(r.path, key, f"expected an integer >= {minimum}", value)
+        raise ScenarioError(r.path, prefix + key, f"expected an integer >= {minimum}", value)
     return value
 
 
