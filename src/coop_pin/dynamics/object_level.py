@@ -24,6 +24,7 @@ from coop_pin.dynamics.terms import object_bias_wrench
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_blocks
 from coop_pin.model.spatial import quat_rate
+from coop_pin.model.system import spatial_inertia
 
 
 @dataclass
@@ -95,8 +96,7 @@ class ObjectLevelModel:
         R = state.rotation
         r = self.grasp_points @ R.T                        # r_i = wRo ^o r_i (2.30)
         w = state.twist[3:]
-        M_o = np.zeros((6, 6))
-        M_o[:3, :3], M_o[3:, 3:] = self.mass * np.eye(3), R @ self.inertia @ R.T
+        M_o = spatial_inertia(self.mass, self.inertia, R)
         h_o_sigma = object_bias_wrench(self.mass, M_o[3:, 3:], w, self.gravity)
         Sw = pin.skew(w)
         b = np.zeros((self.N, 6))

@@ -41,10 +41,16 @@ class RigidObject:
 
     def spatial_inertia(self, wRo: np.ndarray) -> np.ndarray:
         """M_o = diag(m_o I_3, wRo I_o wRo^T) of (2.24) in world axes, shape (6, 6)."""
-        M = np.zeros((6, 6))
-        M[:3, :3] = self.mass * np.eye(3)
-        M[3:, 3:] = wRo @ self.inertia @ wRo.T
-        return M
+        return spatial_inertia(self.mass, self.inertia, wRo)
+
+
+def spatial_inertia(mass: float, inertia: np.ndarray, wRo: np.ndarray) -> np.ndarray:
+    """M_o = diag(m_o I_3, wRo I_o wRo^T) of (2.24), shape (6, 6): ``mass`` kg, ``inertia`` (3, 3) kg m^2
+    at the COM in object axes, ``wRo`` (3, 3) the object's orientation (the identity gives object axes)."""
+    M = np.zeros((6, 6))
+    M[:3, :3] = mass * np.eye(3)
+    M[3:, 3:] = wRo @ inertia @ wRo.T
+    return M
 
 
 class ClosedChain:

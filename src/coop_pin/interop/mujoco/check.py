@@ -76,7 +76,7 @@ def _differences(system, export: MujocoExport, data: mujoco.MjData, q, v) -> np.
     obj = system.object
     w = data.qvel[export.dof_object][3:]
     M_ref = block_diag(*[a.joint_inertia(qi) for a, qi in zip(system.arms, q)],
-                       obj.mass * np.eye(3), np.asarray(obj.inertia, float))
+                       obj.spatial_inertia(np.eye(3)))             # the free body's twist is in object axes
     bias_ref = np.concatenate([a.nonlinear_effects(qi, vi) for a, qi, vi in zip(system.arms, q, v)]
                               + [-obj.mass * np.asarray(system.gravity, float), np.cross(w, obj.inertia @ w)])
     order = np.concatenate([np.arange(model.nv)[s] for s in export.dof_arms + [export.dof_object]])
