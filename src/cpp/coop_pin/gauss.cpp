@@ -9,10 +9,8 @@
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
 
-#include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
-#include <pinocchio/algorithm/kinematics.hpp>
-#include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/multibody/visitor.hpp>
 
 namespace coop_pin
 {
@@ -57,44 +55,29 @@ namespace coop_pin
       return true;
     }
 
-    /// ddq_free_i = Lambda_i^-1 (tau_i - Gamma_i) = W_i W_i^T (tau_i - Gamma_i) (2.4), Gamma from nonLinearEffects.
-    void freeAcceleration(
-      const pinocchio::Data & data, const ChainConstants & chain, const CRef & tau, std::size_t i,
-      const GaussWorkspace & ws, Eigen::VectorXd & ddq)
+    /// detail::armInertias for arms of NV joints (Eigen::Dynamic: any), on fixed-size maps of the
+    /// workspace blocks so that the small products unroll. Lambda_i = U^T U, W_i = U^-1,
+    /// B_i = J_i W_i, C_i = B_i B_i^T = J_i Lambda_i^-1 J_i^T, M_i = C_i^-1 (2.10), and the trace
+    /// bound of coop_pin.dynamics.regularity: arm i is flagged when 0 < tr(M_i) tr(Lambda_i^-1) tol_i^2 < 1 fails.
+    template<int NV>
+    void armInertiasOf(
+      const pinocchio::Data & data, const ChainConstants & chain, std::size_t i, GaussWorkspace & ws,
+      GaussResult & res)
     {
       const Eigen::Index o = chain.offset[i], n = chain.nv[i];
-      const Eigen::VectorXd y = ws.Uinv[i].transpose().lazyProduct(tau.segment(o, n) - data.nle.segment(o, n));
-      ddq.segment(o, n).noalias() = ws.Uinv[i].lazyProduct(y);
-    }
-
-  } // namespace
-
-  namespace detail
-  {
-    void jointInertia(const pinocchio::Data & data, const ChainConstants & chain, std::size_t i, GaussWorkspace & ws)
-    {
-      const Eigen::Index o = chain.offset[i], n = chain.nv[i];
-      if (!inverseCholeskyFactor(data.M.block(o, o, n, n), ws.Uinv[i]))
+      Eigen::Map<Eigen::Matrix<double, NV, NV>> W(ws.Uinv[i].data(), n, n);
+      if (!inverseCholeskyFactor(data.M.block<NV, NV>(o, o, n, n), W))
         throw std::runtime_error("coop_pin: a joint-space inertia Lambda_i is not positive definite");
-      ws.trace_Linv[i] = ws.Uinv[i].squaredNorm(); // trace(W W^T)
-    }
-
-    /// M_i = C_i^-1 with C_i = J_i Lambda_i^-1 J_i^T (2.10) and the trace bound of
-    /// coop_pin.dynamics.regularity: flags arm i when 0 < tr(M_i) tr(Lambda_i^-1) tol_i^2 < 1 fails.
-    void taskSpaceInertia(
-      const pinocchio::Model & model, pinocchio::Data & data, const ChainConstants & chain, std::size_t i,
-      GaussWorkspace & ws, GaussResult & res)
-    {
-      ws.J_full.setZero();
-      pinocchio::getFrameJacobian(model, data, chain.ee_frames[i], LWA, ws.J_full);
-      ws.J[i] = ws.J_full.middleCols(chain.offset[i], chain.nv[i]);
-      ws.B[i].noalias() = ws.J[i].lazyProduct(ws.Uinv[i]);          // J_i W_i, so C_i = B_i B_i^T
-      ws.LinvJT[i].noalias() = ws.Uinv[i].lazyProduct(ws.B[i].transpose());
-      const Matrix6 C = ws.B[i].lazyProduct(ws.B[i].transpose());
-      Matrix6 W;
-      const bool not_spd = !inverseCholeskyFactor(C, W);
+      ws.trace_Linv[i] = W.squaredNorm(); // trace(W W^T)
+      const Eigen::Map<const Eigen::Matrix<double, 6, NV>> J(ws.J[i].data(), 6, n);
+      Eigen::Map<Eigen::Matrix<double, 6, NV>> B(ws.B[i].data(), 6, n);
+      B.noalias() = J.lazyProduct(W);
+      Eigen::Map<Eigen::Matrix<double, NV, 6>>(ws.LinvJT[i].data(), n, 6).noalias() = W.lazyProduct(B.transpose());
+      Matrix6 C, W6;
+      C.noalias() = B.lazyProduct(B.transpose());
+      const bool not_spd = !inverseCholeskyFactor(C, W6);
       if (!not_spd)
-        ws.M[i].noalias() = W.lazyProduct(W.transpose());
+        ws.M[i].noalias() = W6.lazyProduct(W6.transpose());
       else
       {
         Eigen::FullPivLU<Matrix6> lu(C);
@@ -107,6 +90,129 @@ namespace coop_pin
       {
         res.status |= CHECK_REGULARITY;
         res.flagged.push_back(static_cast<int>(i));
+      }
+    }
+
+    /// ddq_free_i = Lambda_i^-1 (tau_i - Gamma_i) = W_i W_i^T (tau_i - Gamma_i) (2.4), Gamma from chainPasses.
+    void freeAcceleration(
+      const pinocchio::Data & data, const ChainConstants & chain, const CRef & tau, std::size_t i,
+      GaussWorkspace & ws, Eigen::VectorXd & ddq)
+    {
+      const Eigen::Index o = chain.offset[i], n = chain.nv[i];
+      auto y = ws.y.head(n);
+      y.noalias() = ws.Uinv[i].transpose().lazyProduct(tau.segment(o, n) - data.nle.segment(o, n));
+      ddq.segment(o, n).noalias() = ws.Uinv[i].lazyProduct(y);
+    }
+
+    /// Forward step of the fused recursion: joint calc, placements liMi and oMi, body velocity
+    /// v_i and velocity-product acceleration a_i (ddq = 0; body frame), world Jacobian columns,
+    /// world composite inertia seed oYcrb_i = oMi.act(Y_i), and the body bias force
+    /// f_i = Y_i (a_i - g_i) + v_i x* Y_i v_i (RNEA with ddq = 0, g_i = gravity in body i's axes).
+    template<typename ConfigVector, typename TangentVector>
+    struct FusedForwardStep
+    : public pinocchio::fusion::JointUnaryVisitorBase<FusedForwardStep<ConfigVector, TangentVector>>
+    {
+      typedef boost::fusion::vector<const pinocchio::Model &, pinocchio::Data &, const ConfigVector &,
+                                    const TangentVector &>
+        ArgsType;
+
+      template<typename JointModel>
+      static void algo(
+        const pinocchio::JointModelBase<JointModel> & jmodel,
+        pinocchio::JointDataBase<typename JointModel::JointDataDerived> & jdata, const pinocchio::Model & model,
+        pinocchio::Data & data, const Eigen::MatrixBase<ConfigVector> & q, const Eigen::MatrixBase<TangentVector> & v)
+      {
+        const pinocchio::JointIndex i = jmodel.id(), parent = model.parents[i];
+        jmodel.calc(jdata.derived(), q.derived(), v.derived());
+        data.liMi[i] = model.jointPlacements[i] * jdata.M();
+        data.v[i] = jdata.v();
+        data.a[i] = jdata.c();
+        if (parent > 0)
+        {
+          data.oMi[i] = data.oMi[parent] * data.liMi[i];
+          data.v[i] += data.liMi[i].actInv(data.v[parent]);
+          data.a[i] += data.liMi[i].actInv(data.a[parent]);
+        }
+        else
+          data.oMi[i] = data.liMi[i];
+        data.a[i] += data.v[i] ^ jdata.v();
+        jmodel.jointCols(data.J) = data.oMi[i].act(jdata.S());
+        data.oYcrb[i] = data.oMi[i].act(model.inertias[i]);
+        const pinocchio::Inertia & Y = model.inertias[i];
+        data.f[i] = Y * (data.a[i] - data.oMi[i].actInv(model.gravity)) + data.v[i].cross(Y * data.v[i]);
+      }
+    };
+
+    /// Backward step: composite inertias (world), the rows of M above the diagonal (crba WORLD)
+    /// and the bias forces Gamma = C v + g (nonLinearEffects), both joint-space.
+    struct FusedBackwardStep : public pinocchio::fusion::JointUnaryVisitorBase<FusedBackwardStep>
+    {
+      typedef boost::fusion::vector<const pinocchio::Model &, pinocchio::Data &> ArgsType;
+
+      template<typename JointModel>
+      static void algo(
+        const pinocchio::JointModelBase<JointModel> & jmodel,
+        pinocchio::JointDataBase<typename JointModel::JointDataDerived> & jdata, const pinocchio::Model & model,
+        pinocchio::Data & data)
+      {
+        typedef typename pinocchio::SizeDepType<JointModel::NV>::template ColsReturn<pinocchio::Data::Matrix6x>::Type
+          ColsBlock;
+        const pinocchio::JointIndex i = jmodel.id(), parent = model.parents[i];
+        ColsBlock J_cols = jmodel.jointCols(data.J);
+        ColsBlock Ag_cols = jmodel.jointCols(data.Ag);
+        pinocchio::motionSet::inertiaAction(data.oYcrb[i], J_cols, Ag_cols);
+        data.M.block(jmodel.idx_v(), jmodel.idx_v(), jmodel.nv(), data.nvSubtree[i]).noalias() =
+          J_cols.transpose() * data.Ag.middleCols(jmodel.idx_v(), data.nvSubtree[i]);
+        jmodel.jointVelocitySelector(data.nle).noalias() = jdata.S().transpose() * data.f[i];
+        data.oYcrb[parent] += data.oYcrb[i];
+        if (parent > 0)
+          data.f[parent] += data.liMi[i].act(data.f[i]);
+      }
+    };
+  } // namespace
+
+  namespace detail
+  {
+    void chainPasses(const pinocchio::Model & model, pinocchio::Data & data, const CRef & q, const CRef & v)
+    {
+      data.v[0].setZero();
+      data.a[0].setZero();
+      data.oYcrb[0].setZero();
+      typedef FusedForwardStep<CRef, CRef> Forward;
+      for (pinocchio::JointIndex i = 1; i < pinocchio::JointIndex(model.njoints); ++i)
+        Forward::run(model.joints[i], data.joints[i], typename Forward::ArgsType(model, data, q, v));
+      for (pinocchio::JointIndex i = pinocchio::JointIndex(model.njoints - 1); i > 0; --i)
+        FusedBackwardStep::run(model.joints[i], data.joints[i], FusedBackwardStep::ArgsType(model, data));
+      data.M.diagonal() += model.armature;
+    }
+
+    /// The world Jacobian columns data.J are twists at the world origin; at the EE origin p they
+    /// read [v - p x w; w] (LOCAL_WORLD_ALIGNED). Columns outside the EE's support stay zero.
+    void eeTerms(const pinocchio::Model & model, pinocchio::Data & data, const ChainConstants & chain, std::size_t i,
+                 GaussWorkspace & ws)
+    {
+      const pinocchio::FrameIndex f = chain.ee_frames[i];
+      const Eigen::Vector3d & p = pinocchio::updateFramePlacement(model, data, f).translation();
+      for (const Eigen::Index c : ws.ee_cols[i])
+      {
+        const auto Jw = data.J.col(chain.offset[i] + c);
+        ws.J[i].col(c).head<3>() = Jw.head<3>() - p.cross(Jw.tail<3>());
+        ws.J[i].col(c).tail<3>() = Jw.tail<3>();
+      }
+      ws.a_free.col(i) = pinocchio::getFrameClassicalAcceleration(model, data, f, LWA).toVector();
+    }
+
+    void armInertias(const pinocchio::Data & data, const ChainConstants & chain, std::size_t i, GaussWorkspace & ws,
+                     GaussResult & res)
+    {
+      switch (chain.nv[i]) // the usual arm sizes as fixed-size products; any other through Eigen::Dynamic
+      {
+      case 6:
+        return armInertiasOf<6>(data, chain, i, ws, res);
+      case 7:
+        return armInertiasOf<7>(data, chain, i, ws, res);
+      default:
+        return armInertiasOf<Eigen::Dynamic>(data, chain, i, ws, res);
       }
     }
 
@@ -198,10 +304,19 @@ namespace coop_pin
   , GM(chain.arms())
   , a_free(6, static_cast<Eigen::Index>(chain.arms()))
   , b(6, static_cast<Eigen::Index>(chain.arms()))
+  , y(model.nv)
   {
+    if (!model.mimicking_joints.empty())
+      throw std::invalid_argument("coop_pin: the compiled kernel does not treat mimic joints");
     for (std::size_t i = 0; i < chain.arms(); ++i)
     {
-      J.emplace_back(6, chain.nv[i]);
+      ee_cols.emplace_back();
+      const pinocchio::JointIndex ee_joint = model.frames[chain.ee_frames[i]].parentJoint;
+      for (const pinocchio::JointIndex j : model.supports[ee_joint])
+        for (int k = 0; j > 0 && k < model.nvs[j]; ++k)
+          if (model.idx_vs[j] + k >= chain.offset[i] && model.idx_vs[j] + k < chain.offset[i] + chain.nv[i])
+            ee_cols.back().push_back(model.idx_vs[j] + k - chain.offset[i]);
+      J.push_back(Matrix6x::Zero(6, chain.nv[i]));
       LinvJT.emplace_back(chain.nv[i], 6);
       Uinv.emplace_back(chain.nv[i], chain.nv[i]);
       B.emplace_back(6, chain.nv[i]);
@@ -225,21 +340,15 @@ namespace coop_pin
     res.h.resize(6, N);
     res.a.resize(6, N);
     res.ddq.resize(model.nv);
-    pinocchio::crba(model, data, q, pinocchio::Convention::WORLD); // M (upper triangle), data.J
-    pinocchio::nonLinearEffects(model, data, q, v);                // Gamma = C v + g
-    for (std::size_t i = 0; i < chain.arms(); ++i)
-    {
-      detail::jointInertia(data, chain, i, ws);
-      freeAcceleration(data, chain, tau, i, ws, res.ddq);
-    }
-    pinocchio::forwardKinematics(model, data, q, v, CRef(res.ddq));
-    for (const pinocchio::FrameIndex f : chain.ee_frames) // only the frames read back (closure error)
-      pinocchio::updateFramePlacement(model, data, f);
+    detail::chainPasses(model, data, q, v); // Lambda, Gamma, data.J, velocities, Jdot v
     pinocchio::updateFramePlacement(model, data, chain.object_frame);
     for (std::size_t i = 0; i < chain.arms(); ++i)
     {
-      detail::taskSpaceInertia(model, data, chain, i, ws, res);
-      ws.a_free.col(i) = pinocchio::getFrameClassicalAcceleration(model, data, chain.ee_frames[i], LWA).toVector();
+      detail::eeTerms(model, data, chain, i, ws);
+      detail::armInertias(data, chain, i, ws, res);
+      freeAcceleration(data, chain, tau, i, ws, res.ddq);
+      const Eigen::Index o = chain.offset[i], n = chain.nv[i];
+      ws.a_free.col(i).noalias() += ws.J[i].lazyProduct(res.ddq.segment(o, n)); // J_i ddq_free_i + Jdot_i v_i
     }
     Matrix6 M_o;
     const Vector6 h_o_sigma = objectTerms(model, data, chain, options, v, ws, M_o);

@@ -73,9 +73,11 @@ namespace coop_pin
   /// \brief Scratch of one solve for one chain; owned by the caller with its Data.
   struct GaussWorkspace
   {
+    /// \throws std::invalid_argument for a model with mimic joints (the fused passes do not treat them)
     GaussWorkspace(const pinocchio::Model & model, const ChainConstants & chain);
 
-    Matrix6x J_full;                   ///< one frame Jacobian, 6 x model.nv
+    Matrix6x J_full;                   ///< one frame Jacobian, 6 x model.nv (the IK of step.hpp)
+    std::vector<std::vector<Eigen::Index>> ee_cols; ///< columns of arm i's block that support EE i
     std::vector<Matrix6x> J;           ///< EE Jacobians J_i (6 x nv_i), world axes (2.3)
     std::vector<Eigen::MatrixXd> Uinv;   ///< W_i = U_i^-1 of the Cholesky factor Lambda_i = U_i^T U_i (nv_i x nv_i)
     std::vector<double> trace_Linv;      ///< trace(Lambda_i^-1) = ||W_i||_F^2
@@ -83,20 +85,34 @@ namespace coop_pin
     std::vector<Eigen::MatrixXd> LinvJT; ///< Lambda_i^-1 J_i^T (nv_i x 6)
     std::vector<Matrix6> M, G, GM;     ///< apparent inertias M_i (2.10), grasp blocks G_i (2.45), G_i M_i
     Matrix6x a_free, b;                ///< free EE accelerations, b_i of (2.41) with stabilization
+    Eigen::VectorXd y;                 ///< W_i^T (tau_i - Gamma_i), max nv_i
   };
 
   /// Building blocks shared by gaussDynamics and the simulator step (step.hpp).
   namespace detail
   {
-    /// ws.Uinv[i] (Lambda_i^-1 = W W^T) and trace(Lambda_i^-1) from arm i's block of data.M (upper triangle, after crba).
-    void jointInertia(const pinocchio::Data & data, const ChainConstants & chain, std::size_t i, GaussWorkspace & ws);
+    /// The joint terms of every arm in one forward and one backward pass over the stacked model
+    /// (Pinocchio's joint visitor: any joint type but mimic joints), as Pinocchio's computeAllTerms
+    /// fuses them: data.liMi, data.oMi, body velocities data.v and velocity-product accelerations
+    /// data.a (body frames, ddq = 0), world Jacobian columns data.J, the upper triangle of
+    /// data.M = Lambda (crba WORLD, armature included; block diagonal over the arms) and
+    /// data.nle = Gamma = C v + g (nonLinearEffects).
+    void chainPasses(
+      const pinocchio::Model & model, pinocchio::Data & data, const Eigen::Ref<const Eigen::VectorXd> & q,
+      const Eigen::Ref<const Eigen::VectorXd> & v);
 
-    /// ws.J[i] (world axes, after crba WORLD or computeJointJacobians and forward kinematics),
-    /// ws.LinvJT[i] and M_i = (J_i Lambda_i^-1 J_i^T)^-1 (2.10) into ws.M[i]; res.status and
-    /// res.flagged as documented in GaussStatus (trace bound of coop_pin.dynamics.regularity).
-    void taskSpaceInertia(
-      const pinocchio::Model & model, pinocchio::Data & data, const ChainConstants & chain, std::size_t i,
-      GaussWorkspace & ws, GaussResult & res);
+    /// EE i after chainPasses: data.oMf[ee_i], ws.J[i] (LOCAL_WORLD_ALIGNED, arm i's columns) and,
+    /// in ws.a_free.col(i), its classical acceleration at ddq = 0, Jdot_i v_i (2.32).
+    void eeTerms(const pinocchio::Model & model, pinocchio::Data & data, const ChainConstants & chain, std::size_t i,
+                 GaussWorkspace & ws);
+
+    /// Arm i after eeTerms: ws.Uinv[i] (Lambda_i^-1 = W W^T from arm i's block of data.M) and
+    /// trace(Lambda_i^-1), ws.LinvJT[i] = Lambda_i^-1 J_i^T and M_i = (J_i Lambda_i^-1 J_i^T)^-1
+    /// (2.10) into ws.M[i]; res.status and res.flagged as documented in GaussStatus (trace bound of
+    /// coop_pin.dynamics.regularity).
+    /// \throws std::runtime_error if Lambda_i is not positive definite
+    void armInertias(const pinocchio::Data & data, const ChainConstants & chain, std::size_t i, GaussWorkspace & ws,
+                     GaussResult & res);
 
     /// G_i = [[I, 0], [S(r_i), I]] (2.45) for the grasp vector r_i (world axes).
     Matrix6 graspBlock(const Eigen::Vector3d & r);
@@ -108,8 +124,10 @@ namespace coop_pin
   ///
   /// \brief Closed-chain dynamics of real arms by Gauss' principle (2.47), structured O(N) solve.
   ///
-  /// Per arm, Lambda_i (crba) is factored by Cholesky and ddq_free_i = Lambda_i^-1 (tau_i - Gamma_i)
-  /// (nonLinearEffects); the Python reference gets the same from ABA and computeMinverse.
+  /// One fused pass pair (detail::chainPasses) gives Lambda and Gamma = C v + g of every arm, the
+  /// EE Jacobians and Jdot_i v_i. Per arm, Lambda_i is factored by Cholesky and
+  /// ddq_free_i = Lambda_i^-1 (tau_i - Gamma_i), a_free_i = J_i ddq_free_i + Jdot_i v_i; the
+  /// Python reference gets the same from ABA, computeMinverse and second-order kinematics.
   /// Arm i enters in the generic form (2.20) with M_i = (J_i Lambda_i^-1 J_i^T)^-1 (2.10) and
   /// h_i^Sigma = M_i a_free_i; the object-level system
   ///   (M_o + sum_i G_i M_i G_i^T) x_dd_o = h_o^Sigma + sum_i G_i M_i (a_free_i - b_i)

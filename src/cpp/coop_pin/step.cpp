@@ -3,7 +3,6 @@
 
 #include <cmath>
 
-#include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
@@ -99,8 +98,7 @@ namespace coop_pin
     {
       scratch.status = 0;
       scratch.flagged.clear();
-      pinocchio::crba(model, data, q, pinocchio::Convention::WORLD);
-      pinocchio::forwardKinematics(model, data, q, v);
+      detail::chainPasses(model, data, q, v);
       const pinocchio::SE3 & wMo = pinocchio::updateFramePlacement(model, data, chain.object_frame);
       const Vector6 t_g = pinocchio::getFrameVelocity(model, data, chain.object_frame, pinocchio::LOCAL_WORLD_ALIGNED)
                             .toVector();
@@ -109,8 +107,8 @@ namespace coop_pin
       Vector6 rhs = M_o * t_g;
       for (std::size_t i = 0; i < chain.arms(); ++i)
       {
-        detail::jointInertia(data, chain, i, ws);
-        detail::taskSpaceInertia(model, data, chain, i, ws, scratch);
+        detail::eeTerms(model, data, chain, i, ws);
+        detail::armInertias(data, chain, i, ws, scratch);
         ws.G[i] = detail::graspBlock(wMo.rotation() * chain.grasps[i].translation());
         ws.GM[i].noalias() = ws.G[i] * ws.M[i];
         K.noalias() += ws.GM[i] * ws.G[i].transpose();
