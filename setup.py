@@ -25,7 +25,7 @@ DEFINES = [  # what Pinocchio's CMake targets carry (DESIGN.md); the MPL sizes a
     ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"), ("BOOST_FUSION_INVOKE_MAX_ARITY", "12"),
     ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", None),
 ]
-FLAGS = ["-std=c++17", "-O2", "-g0", "-Wno-deprecated-declarations"]   # no -march=native: segfaults (DESIGN.md)
+FLAGS = ["-std=c++17", "-O3", "-g0", "-Wno-deprecated-declarations"]   # no -march=native: segfaults (DESIGN.md)
 
 
 def cmeel_path(dist: str, path: str) -> str:

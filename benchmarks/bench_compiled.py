@@ -76,10 +76,10 @@ def bench_gauss(Ns, repeats, number):
         stack = stack_for(system)
         q, v, tau = random_state(system)
         Q, V, T = (np.concatenate(x) for x in (q, v, tau))
-        kernel, none = compiled.kernel_for(system, stack), np.empty(0)
+        kernel = compiled.kernel_for(system, stack)
         us = medians({"public": (lambda: system.constrained_dynamics(q, v, tau), 1),
                       "stacked": (lambda: stacked_dynamics(system, Q, V, T, "gauss", None, True, None, stack), 1),
-                      "kernel": (lambda: kernel.solve(Q, V, T, 0.0, 0.0, False, none), 1),
+                      "kernel": (lambda: kernel.solve(Q, V, T, 0.0, 0.0, False, None), 1),
                       "python_reference": (lambda: gauss_dynamics(system, Q, V, T, None, True, None, stack), 1),
                       "constraintDynamics": (raw_constraint_dynamics(system, q, v, tau), 1)}, repeats, number)
         ratio = us["public"] / us["constraintDynamics"]

@@ -4,7 +4,6 @@
 // by `import pinocchio`) and numpy arrays through eigenpy. A GaussKernel owns a copy of the
 // model, its Data and its workspace: one kernel per system and thread, nothing shared.
 #include <cstring>
-#include <string>
 
 #include <boost/python.hpp>
 #include <eigenpy/eigenpy.hpp>
@@ -24,8 +23,9 @@ namespace
     PyThreadState * state;
   };
 
-  /// Copies a list (or tuple) of N one-dimensional float64 buffers of lengths nv_i into x; false
-  /// for anything else or a non-finite entry (the caller then runs the Python checks and conversions).
+  /// Copies a list (or tuple) of N aligned, C-contiguous one-dimensional float64 numpy arrays of
+  /// lengths nv_i into x; false for anything else or a non-finite entry (the caller then runs the
+  /// Python checks and conversions).
   bool readArms(PyObject * seq, const std::vector<Eigen::Index> & nv, Eigen::VectorXd & x)
   {
     if (!(PyList_Check(seq) || PyTuple_Check(seq)) || PySequence_Fast_GET_SIZE(seq) != Py_ssize_t(nv.size()))
@@ -33,20 +33,14 @@ namespace
     Eigen::Index o = 0;
     for (std::size_t i = 0; i < nv.size(); ++i)
     {
-      Py_buffer view;
-      if (PyObject_GetBuffer(PySequence_Fast_GET_ITEM(seq, i), &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
-      {
-        PyErr_Clear();
+      PyObject * item = PySequence_Fast_GET_ITEM(seq, i);
+      if (!eigenpy::call_PyArray_Check(item))
         return false;
-      }
-      const std::string format = view.format ? view.format : "";
-      const bool ok = view.ndim == 1 && view.itemsize == 8 && view.shape[0] == nv[i]
-                      && (format == "d" || format == "<d" || format == "=d");
-      if (ok)
-        std::memcpy(x.data() + o, view.buf, sizeof(double) * std::size_t(nv[i]));
-      PyBuffer_Release(&view);
-      if (!ok)
+      PyArrayObject * a = reinterpret_cast<PyArrayObject *>(item);
+      if (PyArray_NDIM(a) != 1 || PyArray_DIM(a, 0) != nv[i] || PyArray_TYPE(a) != NPY_DOUBLE
+          || !PyArray_ISCARRAY_RO(a) || PyArray_ISBYTESWAPPED(a))
         return false;
+      std::memcpy(x.data() + o, PyArray_DATA(a), sizeof(double) * std::size_t(nv[i]));
       o += nv[i];
     }
     return x.allFinite();
@@ -112,6 +106,8 @@ namespace
   class GaussKernel
   {
   public:
+    using CRef = Eigen::Ref<const Eigen::VectorXd>;
+
     GaussKernel(
       const pinocchio::Model & model, const bp::list & ee_frames, int object_frame, const bp::list & nv,
       const Eigen::MatrixXd & grasps, double mass, const Eigen::MatrixXd & inertia,
@@ -127,14 +123,15 @@ namespace
     {
     }
 
+    /// -> (ddq per arm, a_o, h (N, 6), h_o, a (N, 6), K, status, flagged arms), fresh arrays.
     bp::tuple solve(
-      const Eigen::VectorXd & q, const Eigen::VectorXd & v, const Eigen::VectorXd & tau, double alpha,
-      double beta, bool baumgarte, const Eigen::VectorXd & wrench)
+      const CRef & q, const CRef & v, const CRef & tau, double alpha, double beta, bool baumgarte,
+      const bp::object & wrench)
     {
+      const coop_pin::GaussOptions opt = options(alpha, beta, baumgarte, objectWrench(wrench));
       {
         NoGil release;
-        coop_pin::gaussDynamics(model_, data_, chain_, options(alpha, beta, baumgarte, wrench), q, v, tau, ws_,
-                                res_);
+        coop_pin::gaussDynamics(model_, data_, chain_, opt, q, v, tau, ws_, res_);
       }
       return result(res_);
     }
@@ -143,7 +140,7 @@ namespace
     /// exactly that (then the caller checks and stacks them in Python).
     bp::object solveArms(
       const bp::object & q, const bp::object & v, const bp::object & tau, double alpha, double beta,
-      bool baumgarte, const Eigen::VectorXd & wrench)
+      bool baumgarte, const bp::object & wrench)
     {
       if (!(readArms(q.ptr(), chain_.nv, q_) && readArms(v.ptr(), chain_.nv, v_)
             && readArms(tau.ptr(), chain_.nv, tau_)))
@@ -151,26 +148,28 @@ namespace
       return solve(q_, v_, tau_, alpha, beta, baumgarte, wrench);
     }
 
-    /// One Simulator step (step.hpp) -> (q_next, v_next, solve() tuple of the first stage, status).
+    /// One Simulator step (step.hpp) -> (q_next per arm, v_next per arm, solve() tuple of the first
+    /// stage, status).
     bp::tuple step(
-      const Eigen::VectorXd & q, const Eigen::VectorXd & v, const Eigen::VectorXd & tau, double dt,
-      const StepSettings & settings, const Eigen::VectorXd & wrench)
+      const CRef & q, const CRef & v, const CRef & tau, double dt, const StepSettings & settings,
+      const bp::object & wrench)
     {
       coop_pin::GaussOptions gauss = settings.gauss;
-      gauss.has_object_wrench = wrench.size() == 6;
+      const Eigen::VectorXd w = objectWrench(wrench);
+      gauss.has_object_wrench = w.size() == 6;
       if (gauss.has_object_wrench)
-        gauss.object_wrench = wrench;
+        gauss.object_wrench = w;
       {
         NoGil release;
         coop_pin::simulatorStep(model_, data_, chain_, gauss, settings.step, q, v, tau, dt, step_ws_, step_);
       }
-      return bp::make_tuple(step_.q, step_.v, result(step_.first), step_.status);
+      return bp::make_tuple(perArm(step_.q), perArm(step_.v), result(step_.first), step_.status);
     }
 
     /// step() on per-arm lists of float64 arrays, read without conversion; None if they are not exactly that.
     bp::object stepArms(
       const bp::object & q, const bp::object & v, const bp::object & tau, double dt, const StepSettings & settings,
-      const Eigen::VectorXd & wrench)
+      const bp::object & wrench)
     {
       if (!(readArms(q.ptr(), chain_.nv, q_) && readArms(v.ptr(), chain_.nv, v_)
             && readArms(tau.ptr(), chain_.nv, tau_)))
@@ -178,15 +177,46 @@ namespace
       return step(q_, v_, tau_, dt, settings, wrench);
     }
 
-    static bp::tuple result(const coop_pin::GaussResult & r)
+    /// The object wrench argument: None (none) or a float64 (6,) array (checked by the caller).
+    static Eigen::VectorXd objectWrench(const bp::object & wrench)
+    {
+      if (wrench.is_none())
+        return Eigen::VectorXd();
+      return bp::extract<Eigen::VectorXd>(wrench)();
+    }
+
+    /// A fresh C-ordered float64 array of shape (rows,) or (rows, cols) holding src (row-major).
+    static bp::object newArray(npy_intp rows, npy_intp cols, const double * src)
+    {
+      npy_intp shape[2] = {rows, cols};
+      PyObject * a = eigenpy::call_PyArray_SimpleNew(cols ? 2 : 1, shape, NPY_DOUBLE);
+      if (a == nullptr)
+        bp::throw_error_already_set();
+      std::memcpy(PyArray_DATA(reinterpret_cast<PyArrayObject *>(a)), src,
+                  sizeof(double) * std::size_t(rows * (cols ? cols : 1)));
+      return bp::object(bp::handle<>(a));
+    }
+
+    /// Arm i's segment of a stacked vector as its own array, for every arm.
+    bp::list perArm(const Eigen::VectorXd & x) const
+    {
+      bp::list out;
+      for (std::size_t i = 0; i < chain_.arms(); ++i)
+        out.append(newArray(chain_.nv[i], 0, x.data() + chain_.offset[i]));
+      return out;
+    }
+
+    bp::tuple result(const coop_pin::GaussResult & r) const
     {
       bp::list flagged;
       for (int i : r.flagged)
         flagged.append(i);
-      const Eigen::MatrixXd h = r.h.transpose(), a = r.a.transpose();
-      const Eigen::VectorXd a_o = r.a_o, h_o = r.h_o;
-      const Eigen::MatrixXd K = r.K;
-      return bp::make_tuple(r.ddq, a_o, h, h_o, a, K, r.status, flagged);
+      const npy_intp N = static_cast<npy_intp>(chain_.arms());
+      const coop_pin::Matrix6 K = r.K.transpose(); // row-major order
+      // h and a are 6 x N column-major: their memory is the (N, 6) row-major array
+      return bp::make_tuple(perArm(r.ddq), newArray(6, 0, r.a_o.data()), newArray(N, 6, r.h.data()),
+                            newArray(6, 0, r.h_o.data()), newArray(N, 6, r.a.data()), newArray(6, 6, K.data()),
+                            r.status, flagged);
     }
 
     bp::list jacobians() const
@@ -246,12 +276,13 @@ BOOST_PYTHON_MODULE(_core)
       "grasps: (4N, 4) stacked homogeneous oMee_i; inertia (3, 3) at the COM, object axes."))
     .def("solve", &GaussKernel::solve,
          bp::args("self", "q", "v", "tau", "alpha", "beta", "baumgarte", "object_wrench"),
-         "-> (ddq, a_o, h (N, 6), h_o, a (N, 6), K, status, flagged arms); object_wrench of size 0 for none.")
+         "-> (ddq per arm, a_o, h (N, 6), h_o, a (N, 6), K, status, flagged arms); object_wrench None or (6,).")
     .def("solve_arms", &GaussKernel::solveArms,
          bp::args("self", "q", "v", "tau", "alpha", "beta", "baumgarte", "object_wrench"),
          "solve() on lists of N float64 (nv_i,) arrays; None if the inputs are anything else or not finite.")
     .def("step", &GaussKernel::step, bp::args("self", "q", "v", "tau", "dt", "settings", "object_wrench"),
-         "One Simulator step -> (q_next, v_next, solve() tuple at the start state, status); status != 0: redo "
+         "One Simulator step -> (q_next per arm, v_next per arm, solve() tuple at the start state, status); "
+         "status != 0: redo "
          "the step in Python.")
     .def("step_arms", &GaussKernel::stepArms, bp::args("self", "q", "v", "tau", "dt", "settings", "object_wrench"),
          "step() on lists of N float64 (nv_i,) arrays; None if the inputs are anything else or not finite.")

@@ -4,8 +4,8 @@
 project's install (setup.py; docs/compiled.md). Its ``GaussKernel`` is the structured solve
 (2.46)-(2.47) of :func:`coop_pin.dynamics.gauss.gauss_dynamics`, step by step in C++; the
 Python function stays the documented reference and the tests' oracle. A kernel owns a copy of
-the stacked model, its ``Data`` and its scratch; this module keeps one kernel per
-:class:`~coop_pin.dynamics.stack.ArmStack` and thread, so systems and threads share nothing.
+the stacked model, its ``Data`` and its scratch; each :class:`~coop_pin.dynamics.stack.ArmStack`
+keeps one kernel per thread, so systems and threads share nothing.
 
 Errors are the reference's: inputs are checked before the kernel runs (by the callers in
 :mod:`.solve`, here for the batch); the kernel only flags what the Python side then decides
@@ -20,12 +20,10 @@ Python reference.
 
 from __future__ import annotations
 
-import threading
-import weakref
-
 import numpy as np
 import pinocchio as pin
 
+from coop_pin.dynamics.gauss import object_matrix_error
 from coop_pin.dynamics.records import ConstrainedDynamics
 from coop_pin.dynamics.regularity import check_regular_arms
 from coop_pin.dynamics.stack import stack_for
@@ -44,15 +42,12 @@ else:
 AVAILABLE = _core is not None
 
 CHECK_REGULARITY, SINGULAR_C, OBJECT_NOT_SPD = 1, 2, 4      # GaussStatus bits of src/cpp/coop_pin/gauss.hpp
-_NO_WRENCH = np.empty(0)
-_KERNELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # ArmStack -> threading.local
 
 
 def kernel_for(system, stack):
-    """This thread's ``_core.GaussKernel`` of ``stack`` (= ``stack_for(system)``), made on first use."""
-    local = _KERNELS.get(stack)
-    if local is None:
-        local = _KERNELS.setdefault(stack, threading.local())
+    """This thread's ``_core.GaussKernel`` of ``stack`` (= ``stack_for(system)``), made on first use
+    and kept in ``stack.kernels`` (one per thread), so a rebuilt stack gets a fresh kernel."""
+    local = stack.kernels
     try:
         return local.kernel
     except AttributeError:
@@ -71,8 +66,7 @@ def compiled_gauss_dynamics(system, Q, V, T, baumgarte=None, check_regular: bool
     stack = stack_for(system) if stack is None else stack
     kernel = kernel_for(system, stack)
     alpha, beta = (0.0, 0.0) if baumgarte is None else baumgarte
-    out = kernel.solve(Q, V, T, alpha, beta, baumgarte is not None,
-                       _NO_WRENCH if object_wrench is None else object_wrench)
+    out = kernel.solve(Q, V, T, alpha, beta, baumgarte is not None, object_wrench)
     return _result(system, stack, kernel, out, check_regular)
 
 
@@ -82,18 +76,17 @@ def per_arm_gauss_dynamics(system, stack, q, v, tau, baumgarte, check_regular: b
     and stacks them). ``baumgarte`` and ``object_wrench`` are checked by the caller."""
     kernel = kernel_for(system, stack)
     alpha, beta = (0.0, 0.0) if baumgarte is None else baumgarte
-    out = kernel.solve_arms(q, v, tau, alpha, beta, baumgarte is not None,
-                            _NO_WRENCH if object_wrench is None else object_wrench)
+    out = kernel.solve_arms(q, v, tau, alpha, beta, baumgarte is not None, object_wrench)
     return None if out is None else _result(system, stack, kernel, out, check_regular)
 
 
 def _result(system, stack, kernel, out, check_regular: bool) -> ConstrainedDynamics:
-    """The kernel's tuple as a record, after raising the reference's errors for its status bits."""
+    """The kernel's tuple (fresh arrays, ddq per arm) as a record, after raising the reference's
+    errors for its status bits."""
     ddq, a_o, h, h_o, a, K, status, _flagged = out
     if status:
         _raise_for_status(system, stack, kernel, status, check_regular)
-    return ConstrainedDynamics(ddq=[ddq[s] for s in stack.slices], object_acceleration=a_o, wrenches=h,
-                               object_wrench=h_o, ee_accelerations=a, method="gauss", object_matrix=K)
+    return ConstrainedDynamics(ddq, a_o, h, h_o, a, "gauss", K)
 
 
 def _raise_for_status(system, stack, kernel, status: int, check_regular: bool) -> None:
@@ -107,7 +100,7 @@ def _raise_for_status(system, stack, kernel, status: int, check_regular: bool) -
     if status & SINGULAR_C:
         raise np.linalg.LinAlgError("an EE matrix J_i Lambda_i^-1 J_i^T is singular")
     if status & OBJECT_NOT_SPD:
-        raise np.linalg.LinAlgError("object-level matrix M_o + sum G_i M_i G_i^T is not positive definite")
+        raise object_matrix_error()
 
 
 def step_settings(rk4: bool, project: bool, project_tol: float, max_iter: int, baumgarte):
@@ -131,15 +124,15 @@ def compiled_step(system, Q, V, T, dt: float, settings, object_wrench, check_reg
 
     Returns
     -------
-    (Q_next, V_next, ConstrainedDynamics at the start state), or None
+    (q_next, v_next, ConstrainedDynamics at the start state), or None
+        ``q_next``, ``v_next``: lists of the arms' (nv_i,) arrays.
         None when ``per_arm`` inputs are anything else, or when a stage or the projection needs
         the exact regularity test or cannot factor a matrix: the caller then runs the step on
         the Python path, which checks, decides and raises.
     """
     stack = stack_for(system)
     kernel = kernel_for(system, stack)
-    out = (kernel.step_arms if per_arm else kernel.step)(
-        Q, V, T, dt, settings, _NO_WRENCH if object_wrench is None else object_wrench)
+    out = (kernel.step_arms if per_arm else kernel.step)(Q, V, T, dt, settings, object_wrench)
     if out is None or out[3]:
         return None
     return out[0], out[1], _result(system, stack, kernel, out[2], check_regular)

@@ -31,6 +31,13 @@ _EYE6 = np.eye(6)
 _POSV_MAX_N = 4          # measured crossover (2-core x86): posv loop 3.1 vs inv 4.9 us at N = 2, 11.2 vs 10.0 at N = 8
 
 
+def object_matrix_error(info: int | None = None) -> np.linalg.LinAlgError:
+    """The error for an object-level matrix ``M_o + sum G_i M_i G_i^T`` that is not positive
+    definite (LAPACK's Cholesky ``info``, where known): one message for every solver of (2.47)."""
+    detail = "" if info is None else f" (info {info})"
+    return np.linalg.LinAlgError(f"object-level matrix M_o + sum G_i M_i G_i^T is not positive definite{detail}")
+
+
 def solve_object_level(M_o, h_o_sigma, M, h_sigma, Gb, b) -> ObjectLevelResult:
     """Structured solve of (2.46) under ``A' x_dd' = b'`` (2.39): O(N) in the arm count.
 
@@ -52,8 +59,7 @@ def solve_object_level(M_o, h_o_sigma, M, h_sigma, Gb, b) -> ObjectLevelResult:
     rhs = h_o_sigma + (Gb @ h_sigma[:, :, None] - GM @ b[:, :, None]).sum(axis=0)[:, 0]
     _c, a_o, info = dposv(K, rhs)                         # K is SPD: Cholesky solve
     if info != 0:
-        raise np.linalg.LinAlgError(f"object-level matrix M_o + sum G_i M_i G_i^T is not positive definite "
-                                    f"(info {info})")
+        raise object_matrix_error(info)
     a = a_o @ Gb + b                                       # G_i^T x_dd_o + b_i, (N, 6)
     h = (M @ a[:, :, None])[:, :, 0] - h_sigma             # h_i = M_i x_dd_i - h_i^Sigma
     h_o = -(Gb @ h[:, :, None]).sum(axis=0)[:, 0]          # (2.42)-(2.43)
@@ -102,8 +108,7 @@ def gauss_dynamics(system, Q, V, T, baumgarte=None, check_regular: bool = True, 
     rhs += obj.h_o_sigma
     _c, a_o, info = dposv(K, rhs)
     if info != 0:
-        raise np.linalg.LinAlgError(f"object-level matrix M_o + sum G_i M_i G_i^T is not positive definite "
-                                    f"(info {info})")
+        raise object_matrix_error(info)
     a = a_o @ Gb + obj.b                                         # x_dd_i = G_i^T x_dd_o + b_i
     h = (M @ (a - a_free)[:, :, None])[:, :, 0]                  # h_i = M_i x_dd_i - h_i^Sigma
     ddq = ddq_free + (LinvJT @ h[:, :, None])[:, :, 0]

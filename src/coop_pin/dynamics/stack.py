@@ -66,6 +66,7 @@ class ArmStack:
         self.object_frame = self.model.addFrame(pin.Frame("object_by_arm0", ee1.parentJoint, self.ee_frames[0],
                                                           ee1.placement * self.ee1Mo, pin.FrameType.OP_FRAME))
         self._scratch = threading.local()
+        self.kernels = threading.local()    # .kernel: this thread's compiled kernel (dynamics.compiled.kernel_for)
         self.nv = [a.nv for a in system.arms]
         self._frame_items = [(i, f, s, k)
                              for i, (f, s, k) in enumerate(zip(self.ee_frames, self.slices, self.nv))]

@@ -168,11 +168,8 @@ class Simulator:
         if self._step_settings is None or self._step_settings[0] != key:      # options changed since the last step
             self._step_settings = key, compiled.step_settings(self.integrator == "rk4", self.project,
                                                               self.project_tol, PROJECT_MAX_ITER, self.baumgarte)
-        out = compiled.compiled_step(self.system, q, v, tau, dt, self._step_settings[1], w, self.check_regular,
-                                     per_arm)
-        if out is None:
-            return None
-        return [out[0][s] for s in self._slices], [out[1][s] for s in self._slices], out[2]
+        return compiled.compiled_step(self.system, q, v, tau, dt, self._step_settings[1], w, self.check_regular,
+                                      per_arm)
 
     def _solve(self, x_q, x_v, T, w) -> ConstrainedDynamics:
         """Dynamics at stacked, already checked inputs (no per-stage validation)."""

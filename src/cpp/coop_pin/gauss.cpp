@@ -139,7 +139,9 @@ namespace coop_pin
         jmodel.jointCols(data.J) = data.oMi[i].act(jdata.S());
         data.oYcrb[i] = data.oMi[i].act(model.inertias[i]);
         const pinocchio::Inertia & Y = model.inertias[i];
-        data.f[i] = Y * (data.a[i] - data.oMi[i].actInv(model.gravity)) + data.v[i].cross(Y * data.v[i]);
+        pinocchio::Motion a_gf = data.a[i];               // a_i - g_i: gravity is linear (GaussWorkspace checks)
+        a_gf.linear().noalias() -= data.oMi[i].rotation().transpose() * model.gravity.linear();
+        data.f[i] = Y * a_gf + data.v[i].cross(Y * data.v[i]);
       }
     };
 
@@ -308,6 +310,8 @@ namespace coop_pin
   {
     if (!model.mimicking_joints.empty())
       throw std::invalid_argument("coop_pin: the compiled kernel does not treat mimic joints");
+    if (!model.gravity.angular().isZero(0.))
+      throw std::invalid_argument("coop_pin: the compiled kernel takes a gravity without angular part");
     for (std::size_t i = 0; i < chain.arms(); ++i)
     {
       ee_cols.emplace_back();

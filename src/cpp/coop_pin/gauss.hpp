@@ -74,6 +74,7 @@ namespace coop_pin
   struct GaussWorkspace
   {
     /// \throws std::invalid_argument for a model with mimic joints (the fused passes do not treat them)
+    ///         or a gravity with an angular part
     GaussWorkspace(const pinocchio::Model & model, const ChainConstants & chain);
 
     Matrix6x J_full;                   ///< one frame Jacobian, 6 x model.nv (the IK of step.hpp)
