@@ -16,9 +16,8 @@ Run from the repository root (with the extension built, e.g. README's install co
    targets <= 1.0. MuJoCo runs coop_pin.interop.mujoco's export of the same system (arms from
    the same URDFs, the beam as a free body, one default weld per grasp, contacts off, no
    visuals), 1 ms step, from the same state and torques.
-4. Profile: Pinocchio's passes on the same stacked model, timed one by one from Python (crba,
-   nonLinearEffects, second-order forwardKinematics, frame placements): the floor under the
-   kernel, and the Python-side share of the public call.
+4. Profile: the C++ work, the binding's and the Python side's share of one call at N = 2, and
+   for scale the two Pinocchio passes that the kernel's fused recursion replaces.
 
 All timings are CPU time of this process (``time.process_time``), medians of interleaved
 repeats, side by side in one run; ratios are of medians. Results (and the machine) are printed
@@ -131,19 +130,29 @@ def bench_step(repeats, number):
             "rk4/mj_rk4": us["rk4_projected_step"] / us["mj_step_rk4"]}
 
 
-def profile(repeats, number):
-    """Pinocchio's passes of one Gauss call on the dual-Panda stack, one by one from Python."""
+def profile(gauss_rows, batch, repeats, number):
+    """Where one Gauss call's time goes at N = 2, from this run: the C++ work alone (the batch,
+    per state), the binding (bare kernel call minus that: reading the inputs, making the result
+    arrays), the Python side (public call minus bare kernel call: input checks, the stack and
+    kernel lookup, the record); for scale, the two Pinocchio passes that the kernel's one fused
+    recursion replaces (crba WORLD and nonLinearEffects), timed one by one from Python."""
+    g = next(row for row in gauss_rows if row["N"] == 2)["us"]
     system = panda_ring(2)
     stack = stack_for(system)
     model, data = stack.model, stack.model.createData()
-    q, v, tau = random_state(system)
-    Q, V, T = (np.concatenate(x) for x in (q, v, tau))
-    frames = [*stack.ee_frames, stack.object_frame]
-    return medians({"crba_world": (lambda: pin.crba(model, data, Q, pin.Convention.WORLD), 1),
-                    "nonLinearEffects": (lambda: pin.nonLinearEffects(model, data, Q, V), 1),
-                    "forwardKinematics_2nd_order": (lambda: pin.forwardKinematics(model, data, Q, V, T), 1),
-                    "frame_placements_3": (lambda: [pin.updateFramePlacement(model, data, f) for f in frames], 1),
-                    "python_call_floor": (lambda: pin.SE3.Identity(), 1)}, repeats, number)
+    q, v, _tau = random_state(system)
+    Q, V = np.concatenate(q), np.concatenate(v)
+    passes = medians({"crba_world": (lambda: pin.crba(model, data, Q, pin.Convention.WORLD), 1),
+                      "nonLinearEffects": (lambda: pin.nonLinearEffects(model, data, Q, V), 1),
+                      "python_call_floor": (lambda: pin.SE3.Identity(), 1)}, repeats, number)
+    return {"cpp_per_state": batch["us_per_state"], "binding": g["kernel"] - batch["us_per_state"],
+            "python_side": g["public"] - g["kernel"], **passes}
+
+
+def missed(value: float, target: float, below: bool = True) -> str:
+    """'met' or 'missed by 1.4x' (value / target for upper bounds, target / value for lower ones)."""
+    ok = value <= target if below else value >= target
+    return "met" if ok else f"missed by {(value / target if below else target / value):.2f}x"
 
 
 def markdown(r) -> str:
@@ -153,18 +162,20 @@ def markdown(r) -> str:
         u = g["us"]
         lines.append(f"| {g['N']} | {u['public']:.1f} | {u['kernel']:.1f} | {u['python_reference']:.1f} | "
                      f"{u['constraintDynamics']:.1f} | {g['public/constraintDynamics']:.2f} | <= {g['target']} "
-                     f"({'met' if g['met'] else 'missed by ' + format(g['public/constraintDynamics'] / g['target'], '.1f') + 'x'}) | "
-                     f"{g['kernel/constraintDynamics']:.2f} |")
+                     f"({missed(g['public/constraintDynamics'], g['target'])}) | {g['kernel/constraintDynamics']:.2f} |")
     b, s, p = r["batch"], r["step"], r["profile"]
     lines += ["", f"Batched Gauss, N = 2, one thread: {b['states_per_s']:,.0f} states/s ({b['us_per_state']:.2f} us/state; "
-              f"target >= {b['target']:,.0f}: {'met' if b['met'] else 'missed'}).", "",
+              f"target >= {b['target']:,.0f}: {missed(b['states_per_s'], b['target'], below=False)}).", "",
               "| dual-Panda beam, dt = 1 ms | coop_pin (us) | MuJoCo mj_step (us) | ratio | target |", "|---|---|---|---|---|",
               f"| Euler + Baumgarte (no projection) vs Euler | {s['us']['euler_step']:.1f} | {s['us']['mj_step_euler']:.1f} | "
-              f"{s['euler/mj_euler']:.2f} | <= 1.0 |",
+              f"{s['euler/mj_euler']:.2f} | <= 1.0 ({missed(s['euler/mj_euler'], 1.0)}) |",
               f"| RK4 + Baumgarte + projection vs RK4 | {s['us']['rk4_projected_step']:.1f} | {s['us']['mj_step_rk4']:.1f} | "
-              f"{s['rk4/mj_rk4']:.2f} | <= 1.0 |", "",
-              "Profile (N = 2, Pinocchio's passes of one Gauss call timed from Python, us): "
-              + ", ".join(f"{k} {x:.2f}" for k, x in p.items()) + ".",
+              f"{s['rk4/mj_rk4']:.2f} | <= 1.0 ({missed(s['rk4/mj_rk4'], 1.0)}) |", "",
+              f"Profile of one Gauss call, N = 2 (us): C++ work {p['cpp_per_state']:.2f} (batched, per state), "
+              f"binding {p['binding']:.2f} (bare kernel call minus that), Python side {p['python_side']:.2f} "
+              f"(public call minus bare kernel call); for scale, the Pinocchio passes the fused recursion replaces, "
+              f"from Python: crba WORLD {p['crba_world']:.2f}, nonLinearEffects {p['nonLinearEffects']:.2f}, "
+              f"a Python call {p['python_call_floor']:.2f}. Callgrind breakdown: docs/compiled.md.",
               f"Machine: {r['machine']['cpu']}, {r['machine']['cores']} cores, 1-min load average "
               f"{r['machine']['load_average_at_start'][0]:.2f} at start, {r['load_average_at_end'][0]:.2f} at the end."]
     return "\n".join(lines)
@@ -190,7 +201,7 @@ def main(argv=None) -> int:
     result["gauss"] = bench_gauss((2, 3, 8), repeats, number)
     result["batch"] = bench_batch(repeats)
     result["step"] = bench_step(repeats, number // 4)
-    result["profile"] = profile(repeats, number)
+    result["profile"] = profile(result["gauss"], result["batch"], repeats, number)
     result["load_average_at_end"] = list(os.getloadavg())
     write_json_atomic(args.out, result)
     table = markdown(result)
