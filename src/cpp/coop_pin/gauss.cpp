@@ -164,7 +164,7 @@ namespace coop_pin
         ColsBlock Ag_cols = jmodel.jointCols(data.Ag);
         pinocchio::motionSet::inertiaAction(data.oYcrb[i], J_cols, Ag_cols);
         data.M.block(jmodel.idx_v(), jmodel.idx_v(), jmodel.nv(), data.nvSubtree[i]).noalias() =
-          J_cols.transpose() * data.Ag.middleCols(jmodel.idx_v(), data.nvSubtree[i]);
+          J_cols.transpose().lazyProduct(data.Ag.middleCols(jmodel.idx_v(), data.nvSubtree[i]));
         jmodel.jointVelocitySelector(data.nle).noalias() = jdata.S().transpose() * data.f[i];
         data.oYcrb[parent] += data.oYcrb[i];
         if (parent > 0)
@@ -218,11 +218,32 @@ namespace coop_pin
       }
     }
 
-    Matrix6 graspBlock(const Eigen::Vector3d & r)
+    Vector6 graspAct(const Eigen::Vector3d & r, const Vector6 & x)
     {
-      Matrix6 G = Matrix6::Identity();
-      G.block<3, 3>(3, 0) = pinocchio::skew(r);
-      return G;
+      Vector6 y = x;
+      y.tail<3>() += r.cross(x.head<3>());
+      return y;
+    }
+
+    Vector6 graspTransposeAct(const Eigen::Vector3d & r, const Vector6 & t)
+    {
+      Vector6 y = t;
+      y.head<3>() -= r.cross(t.tail<3>());
+      return y;
+    }
+
+    /// With M = [[A, B], [C, D]], S = S(r) and S^T = -S:
+    /// G M G^T = [[A, B - A S], [C + S A, D + S B - (C + S A) S]].
+    void addGraspCongruence(const Eigen::Vector3d & r, const Matrix6 & M, Matrix6 & K)
+    {
+      const Eigen::Matrix3d S = pinocchio::skew(r);
+      const auto A = M.topLeftCorner<3, 3>(), B = M.topRightCorner<3, 3>();
+      const auto C = M.bottomLeftCorner<3, 3>(), D = M.bottomRightCorner<3, 3>();
+      const Eigen::Matrix3d CSA = C + S * A; // bottom-left block of G M
+      K.topLeftCorner<3, 3>() += A;
+      K.topRightCorner<3, 3>().noalias() += B - A * S;
+      K.bottomLeftCorner<3, 3>() += CSA;
+      K.bottomRightCorner<3, 3>().noalias() += D + S * B - CSA * S;
     }
 
     Matrix6 objectInertia(const ChainConstants & chain, const Eigen::Matrix3d & wRo)
@@ -238,7 +259,7 @@ namespace coop_pin
   {
     using namespace detail;
 
-    /// Object side (terms.py object_terms): G_i, b_i (2.41) with Baumgarte terms, M_o (2.24)
+    /// Object side (terms.py object_terms): r_i (so G_i), b_i (2.41) with Baumgarte terms, M_o (2.24)
     /// and h_o^Sigma (2.26), (2.28); returns h_o^Sigma and writes M_o.
     Vector6 objectTerms(
       const pinocchio::Model & model, const pinocchio::Data & data, const ChainConstants & chain,
@@ -249,13 +270,12 @@ namespace coop_pin
       const Eigen::Vector3d w = twist_o.tail<3>();
       for (std::size_t i = 0; i < chain.arms(); ++i)
       {
-        const Eigen::Vector3d r = wMo.rotation() * chain.grasps[i].translation(); // (2.30)
-        ws.G[i] = graspBlock(r);
-        ws.b.col(i) << w.cross(w.cross(r)), Eigen::Vector3d::Zero();             // S(w) S(w) r_i
+        const Eigen::Vector3d & r = ws.r[i] = wMo.rotation() * chain.grasps[i].translation(); // (2.30)
+        ws.b.col(i) << w.cross(w.cross(r)), Eigen::Vector3d::Zero();                           // S(w) S(w) r_i
         if (opt.baumgarte)
         {
           const Vector6 e = closureError(data.oMf[chain.ee_frames[i]], wMo * chain.grasps[i]);
-          const Vector6 e_dot = ws.J[i] * v.segment(chain.offset[i], chain.nv[i]) - ws.G[i].transpose() * twist_o;
+          const Vector6 e_dot = ws.J[i] * v.segment(chain.offset[i], chain.nv[i]) - graspTransposeAct(r, twist_o);
           ws.b.col(i) -= opt.alpha * e_dot + opt.beta * e;
         }
       }
@@ -277,9 +297,8 @@ namespace coop_pin
       Vector6 rhs = h_o_sigma;
       for (std::size_t i = 0; i < chain.arms(); ++i)
       {
-        ws.GM[i].noalias() = ws.G[i] * ws.M[i];
-        res.K.noalias() += ws.GM[i] * ws.G[i].transpose();
-        rhs.noalias() += ws.GM[i] * (ws.a_free.col(i) - ws.b.col(i));
+        addGraspCongruence(ws.r[i], ws.M[i], res.K);
+        rhs += graspAct(ws.r[i], ws.M[i] * (ws.a_free.col(i) - ws.b.col(i)));
       }
       Eigen::LLT<Matrix6> llt(res.K);
       if (llt.info() != Eigen::Success)
@@ -290,7 +309,7 @@ namespace coop_pin
       res.a_o = llt.solve(rhs);
       for (std::size_t i = 0; i < chain.arms(); ++i)
       {
-        res.a.col(i).noalias() = ws.G[i].transpose() * res.a_o + ws.b.col(i);
+        res.a.col(i) = graspTransposeAct(ws.r[i], res.a_o) + ws.b.col(i);
         res.h.col(i).noalias() = ws.M[i] * (res.a.col(i) - ws.a_free.col(i));
         res.ddq.segment(chain.offset[i], chain.nv[i]).noalias() += ws.LinvJT[i].lazyProduct(res.h.col(i));
       }
@@ -302,8 +321,7 @@ namespace coop_pin
   : J_full(Matrix6x::Zero(6, model.nv))
   , trace_Linv(chain.arms())
   , M(chain.arms())
-  , G(chain.arms())
-  , GM(chain.arms())
+  , r(chain.arms())
   , a_free(6, static_cast<Eigen::Index>(chain.arms()))
   , b(6, static_cast<Eigen::Index>(chain.arms()))
   , y(model.nv)

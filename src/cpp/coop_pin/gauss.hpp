@@ -84,7 +84,8 @@ namespace coop_pin
     std::vector<double> trace_Linv;      ///< trace(Lambda_i^-1) = ||W_i||_F^2
     std::vector<Matrix6x> B;             ///< J_i W_i (6 x nv_i): C_i = B_i B_i^T
     std::vector<Eigen::MatrixXd> LinvJT; ///< Lambda_i^-1 J_i^T (nv_i x 6)
-    std::vector<Matrix6> M, G, GM;     ///< apparent inertias M_i (2.10), grasp blocks G_i (2.45), G_i M_i
+    std::vector<Matrix6> M;            ///< apparent inertias M_i (2.10)
+    std::vector<Eigen::Vector3d> r;    ///< grasp vectors r_i = wRo ^o r_i (2.30), world axes: G_i of (2.45)
     Matrix6x a_free, b;                ///< free EE accelerations, b_i of (2.41) with stabilization
     Eigen::VectorXd y;                 ///< W_i^T (tau_i - Gamma_i), max nv_i
   };
@@ -115,8 +116,16 @@ namespace coop_pin
     void armInertias(const pinocchio::Data & data, const ChainConstants & chain, std::size_t i, GaussWorkspace & ws,
                      GaussResult & res);
 
-    /// G_i = [[I, 0], [S(r_i), I]] (2.45) for the grasp vector r_i (world axes).
-    Matrix6 graspBlock(const Eigen::Vector3d & r);
+    /// The grasp block G_i = [[I, 0], [S(r_i), I]] (2.45) of the grasp vector r_i (world axes),
+    /// applied by its 3x3 blocks (coop_pin.model.grasp): G_i x = [x_f; r_i x x_f + x_t] (a wrench
+    /// at EE i moved to the object COM) ...
+    Vector6 graspAct(const Eigen::Vector3d & r, const Vector6 & x);
+
+    /// ... G_i^T t = [t_v - r_i x t_w; t_w] (the object's twist or acceleration at EE i) ...
+    Vector6 graspTransposeAct(const Eigen::Vector3d & r, const Vector6 & t);
+
+    /// ... and K += G_i M_i G_i^T for a 6x6 M_i (coop_pin.model.grasp.grasp_congruence).
+    void addGraspCongruence(const Eigen::Vector3d & r, const Matrix6 & M, Matrix6 & K);
 
     /// M_o = diag(m I, wRo I_o wRo^T) (2.24).
     Matrix6 objectInertia(const ChainConstants & chain, const Eigen::Matrix3d & wRo);

@@ -109,11 +109,10 @@ namespace coop_pin
       {
         detail::eeTerms(model, data, chain, i, ws);
         detail::armInertias(data, chain, i, ws, scratch);
-        ws.G[i] = detail::graspBlock(wMo.rotation() * chain.grasps[i].translation());
-        ws.GM[i].noalias() = ws.G[i] * ws.M[i];
-        K.noalias() += ws.GM[i] * ws.G[i].transpose();
+        ws.r[i] = wMo.rotation() * chain.grasps[i].translation();
+        detail::addGraspCongruence(ws.r[i], ws.M[i], K);
         ws.b.col(i) = ws.J[i] * v.segment(chain.offset[i], chain.nv[i]); // J_i v_i
-        rhs.noalias() += ws.GM[i] * ws.b.col(i);
+        rhs += detail::graspAct(ws.r[i], ws.M[i] * ws.b.col(i));
       }
       status |= scratch.status;
       Eigen::LLT<Matrix6> llt(K);
@@ -125,7 +124,7 @@ namespace coop_pin
       const Vector6 t = llt.solve(rhs);
       for (std::size_t i = 0; i < chain.arms(); ++i)
         v.segment(chain.offset[i], chain.nv[i]) +=
-          ws.LinvJT[i] * (ws.M[i] * (ws.G[i].transpose() * t - ws.b.col(i)));
+          ws.LinvJT[i] * (ws.M[i] * (detail::graspTransposeAct(ws.r[i], t) - ws.b.col(i)));
     }
   } // namespace
 
