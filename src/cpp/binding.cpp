@@ -4,6 +4,7 @@
 // by `import pinocchio`) and numpy arrays through eigenpy. A GaussKernel owns a copy of the
 // model, its Data and its workspace: one kernel per system and thread, nothing shared.
 #include <cstring>
+#include <stdexcept>
 
 #include <boost/python.hpp>
 #include <eigenpy/eigenpy.hpp>
@@ -163,7 +164,9 @@ namespace
         NoGil release;
         coop_pin::simulatorStep(model_, data_, chain_, gauss, settings.step, q, v, tau, dt, step_ws_, step_);
       }
-      return bp::make_tuple(perArm(step_.q), perArm(step_.v), result(step_.first), step_.status);
+      ArrayPack pack(2 * model_.nv + resultSize());
+      bp::list q_next = pack.perArm(chain_, step_.q), v_next = pack.perArm(chain_, step_.v);
+      return bp::make_tuple(q_next, v_next, result(step_.first, pack), step_.status);
     }
 
     /// step() on per-arm lists of float64 arrays, read without conversion; None if they are not exactly that.
@@ -185,28 +188,68 @@ namespace
       return bp::extract<Eigen::VectorXd>(wrench)();
     }
 
-    /// A fresh C-ordered float64 array of shape (rows,) or (rows, cols) holding src (row-major).
-    static bp::object newArray(npy_intp rows, npy_intp cols, const double * src)
+    /// Fresh float64 arrays of one call, made as C-contiguous writable views of one new buffer
+    /// (one allocation per call instead of one per array; each view keeps the buffer alive).
+    class ArrayPack
     {
-      npy_intp shape[2] = {rows, cols};
-      PyObject * a = eigenpy::call_PyArray_SimpleNew(cols ? 2 : 1, shape, NPY_DOUBLE);
-      if (a == nullptr)
-        bp::throw_error_already_set();
-      std::memcpy(PyArray_DATA(reinterpret_cast<PyArrayObject *>(a)), src,
-                  sizeof(double) * std::size_t(rows * (cols ? cols : 1)));
-      return bp::object(bp::handle<>(a));
-    }
+    public:
+      explicit ArrayPack(npy_intp size) : size_(size)
+      {
+        PyObject * a = eigenpy::call_PyArray_SimpleNew(1, &size, NPY_DOUBLE);
+        if (a == nullptr)
+          bp::throw_error_already_set();
+        base_ = bp::object(bp::handle<>(a));
+        data_ = static_cast<double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(a)));
+      }
 
-    /// Arm i's segment of a stacked vector as its own array, for every arm.
-    bp::list perArm(const Eigen::VectorXd & x) const
-    {
-      bp::list out;
-      for (std::size_t i = 0; i < chain_.arms(); ++i)
-        out.append(newArray(chain_.nv[i], 0, x.data() + chain_.offset[i]));
-      return out;
-    }
+      /// The next slice as an array of shape (rows,) (cols == 0) or (rows, cols) holding src (row-major).
+      bp::object add(npy_intp rows, npy_intp cols, const double * src)
+      {
+        const npy_intp n = rows * (cols ? cols : 1);
+        if (used_ + n > size_)
+          throw std::logic_error("coop_pin: ArrayPack too small");
+        double * dst = data_ + used_;
+        std::memcpy(dst, src, sizeof(double) * std::size_t(n));
+        used_ += n;
+        npy_intp shape[2] = {rows, cols};
+        PyObject * view =
+          eigenpy::call_PyArray_New(&PyArray_Type, cols ? 2 : 1, shape, NPY_DOUBLE, dst, NPY_ARRAY_CARRAY);
+        if (view == nullptr)
+          bp::throw_error_already_set();
+        Py_INCREF(base_.ptr()); // PyArray_SetBaseObject steals a reference
+        if (PyArray_SetBaseObject(reinterpret_cast<PyArrayObject *>(view), base_.ptr()) < 0)
+        {
+          Py_DECREF(view);
+          bp::throw_error_already_set();
+        }
+        return bp::object(bp::handle<>(view));
+      }
+
+      /// Arm i's segment of a stacked vector x as its own array, for every arm.
+      bp::list perArm(const coop_pin::ChainConstants & chain, const Eigen::VectorXd & x)
+      {
+        bp::list out;
+        for (std::size_t i = 0; i < chain.arms(); ++i)
+          out.append(add(chain.nv[i], 0, x.data() + chain.offset[i]));
+        return out;
+      }
+
+    private:
+      bp::object base_;
+      double * data_ = nullptr;
+      npy_intp size_, used_ = 0;
+    };
+
+    /// Doubles of one result(): ddq, a_o, h, h_o, a, K.
+    npy_intp resultSize() const { return model_.nv + 6 + 6 * npy_intp(chain_.arms()) * 2 + 6 + 36; }
 
     bp::tuple result(const coop_pin::GaussResult & r) const
+    {
+      ArrayPack pack(resultSize());
+      return result(r, pack);
+    }
+
+    bp::tuple result(const coop_pin::GaussResult & r, ArrayPack & pack) const
     {
       bp::list flagged;
       for (int i : r.flagged)
@@ -214,9 +257,10 @@ namespace
       const npy_intp N = static_cast<npy_intp>(chain_.arms());
       const coop_pin::Matrix6 K = r.K.transpose(); // row-major order
       // h and a are 6 x N column-major: their memory is the (N, 6) row-major array
-      return bp::make_tuple(perArm(r.ddq), newArray(6, 0, r.a_o.data()), newArray(N, 6, r.h.data()),
-                            newArray(6, 0, r.h_o.data()), newArray(N, 6, r.a.data()), newArray(6, 6, K.data()),
-                            r.status, flagged);
+      bp::list ddq = pack.perArm(chain_, r.ddq);
+      bp::object a_o = pack.add(6, 0, r.a_o.data()), h = pack.add(N, 6, r.h.data());
+      bp::object h_o = pack.add(6, 0, r.h_o.data()), a = pack.add(N, 6, r.a.data()), Kp = pack.add(6, 6, K.data());
+      return bp::make_tuple(ddq, a_o, h, h_o, a, Kp, r.status, flagged);
     }
 
     bp::list jacobians() const

@@ -25,6 +25,7 @@ the right-hand sides close over them. :func:`time_grid` is the one check of ``dt
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -182,6 +183,6 @@ def check_dt(dt) -> float:
         value = float(dt)
     except (TypeError, ValueError):
         raise InputError("dt", dt, "a finite number > 0 s") from None
-    if not (np.isfinite(value) and value > 0):
+    if not (math.isfinite(value) and value > 0):      # math, not numpy: a numpy ufunc on a float costs ~1 us per step
         raise InputError("dt", dt, "a finite number > 0 s")
     return value
