@@ -72,7 +72,6 @@ namespace coop_pin
       const Eigen::Map<const Eigen::Matrix<double, 6, NV>> J(ws.J[i].data(), 6, n);
       Eigen::Map<Eigen::Matrix<double, 6, NV>> B(ws.B[i].data(), 6, n);
       B.noalias() = J.lazyProduct(W);
-      Eigen::Map<Eigen::Matrix<double, NV, 6>>(ws.LinvJT[i].data(), n, 6).noalias() = W.lazyProduct(B.transpose());
       Matrix6 C, W6;
       C.noalias() = B.lazyProduct(B.transpose());
       const bool not_spd = !inverseCholeskyFactor(C, W6);
@@ -218,6 +217,15 @@ namespace coop_pin
       }
     }
 
+    void addJointResponse(
+      const ChainConstants & chain, std::size_t i, GaussWorkspace & ws, const Vector6 & f, Eigen::VectorXd & x)
+    {
+      const Eigen::Index n = chain.nv[i];
+      auto y = ws.y.head(n);
+      y.noalias() = ws.B[i].transpose().lazyProduct(f);
+      x.segment(chain.offset[i], n).noalias() += ws.Uinv[i].lazyProduct(y);
+    }
+
     Vector6 graspAct(const Eigen::Vector3d & r, const Vector6 & x)
     {
       Vector6 y = x;
@@ -311,7 +319,7 @@ namespace coop_pin
       {
         res.a.col(i) = graspTransposeAct(ws.r[i], res.a_o) + ws.b.col(i);
         res.h.col(i).noalias() = ws.M[i] * (res.a.col(i) - ws.a_free.col(i));
-        res.ddq.segment(chain.offset[i], chain.nv[i]).noalias() += ws.LinvJT[i].lazyProduct(res.h.col(i));
+        addJointResponse(chain, i, ws, res.h.col(i), res.ddq);
       }
       res.h_o.noalias() = M_o * res.a_o - h_o_sigma;
     }
@@ -339,7 +347,6 @@ namespace coop_pin
           if (model.idx_vs[j] + k >= chain.offset[i] && model.idx_vs[j] + k < chain.offset[i] + chain.nv[i])
             ee_cols.back().push_back(model.idx_vs[j] + k - chain.offset[i]);
       J.push_back(Matrix6x::Zero(6, chain.nv[i]));
-      LinvJT.emplace_back(chain.nv[i], 6);
       Uinv.emplace_back(chain.nv[i], chain.nv[i]);
       B.emplace_back(6, chain.nv[i]);
     }

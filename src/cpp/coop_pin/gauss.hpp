@@ -83,11 +83,10 @@ namespace coop_pin
     std::vector<Eigen::MatrixXd> Uinv;   ///< W_i = U_i^-1 of the Cholesky factor Lambda_i = U_i^T U_i (nv_i x nv_i)
     std::vector<double> trace_Linv;      ///< trace(Lambda_i^-1) = ||W_i||_F^2
     std::vector<Matrix6x> B;             ///< J_i W_i (6 x nv_i): C_i = B_i B_i^T
-    std::vector<Eigen::MatrixXd> LinvJT; ///< Lambda_i^-1 J_i^T (nv_i x 6)
     std::vector<Matrix6> M;            ///< apparent inertias M_i (2.10)
     std::vector<Eigen::Vector3d> r;    ///< grasp vectors r_i = wRo ^o r_i (2.30), world axes: G_i of (2.45)
     Matrix6x a_free, b;                ///< free EE accelerations, b_i of (2.41) with stabilization
-    Eigen::VectorXd y;                 ///< W_i^T (tau_i - Gamma_i), max nv_i
+    Eigen::VectorXd y;                 ///< scratch of length max nv_i: W_i^T (tau_i - Gamma_i), B_i^T f
   };
 
   /// Building blocks shared by gaussDynamics and the simulator step (step.hpp).
@@ -109,12 +108,17 @@ namespace coop_pin
                  GaussWorkspace & ws);
 
     /// Arm i after eeTerms: ws.Uinv[i] (Lambda_i^-1 = W W^T from arm i's block of data.M) and
-    /// trace(Lambda_i^-1), ws.LinvJT[i] = Lambda_i^-1 J_i^T and M_i = (J_i Lambda_i^-1 J_i^T)^-1
+    /// trace(Lambda_i^-1), ws.B[i] = J_i W_i and M_i = (J_i Lambda_i^-1 J_i^T)^-1
     /// (2.10) into ws.M[i]; res.status and res.flagged as documented in GaussStatus (trace bound of
     /// coop_pin.dynamics.regularity).
     /// \throws std::runtime_error if Lambda_i is not positive definite
     void armInertias(const pinocchio::Data & data, const ChainConstants & chain, std::size_t i, GaussWorkspace & ws,
                      GaussResult & res);
+
+    /// x_i += Lambda_i^-1 J_i^T f = W_i (B_i^T f) (2.4): the joint accelerations of arm i's block
+    /// of x that the wrench f on EE i causes (after armInertias).
+    void addJointResponse(
+      const ChainConstants & chain, std::size_t i, GaussWorkspace & ws, const Vector6 & f, Eigen::VectorXd & x);
 
     /// The grasp block G_i = [[I, 0], [S(r_i), I]] (2.45) of the grasp vector r_i (world axes),
     /// applied by its 3x3 blocks (coop_pin.model.grasp): G_i x = [x_f; r_i x x_f + x_t] (a wrench

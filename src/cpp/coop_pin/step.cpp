@@ -123,8 +123,7 @@ namespace coop_pin
       }
       const Vector6 t = llt.solve(rhs);
       for (std::size_t i = 0; i < chain.arms(); ++i)
-        v.segment(chain.offset[i], chain.nv[i]) +=
-          ws.LinvJT[i] * (ws.M[i] * (detail::graspTransposeAct(ws.r[i], t) - ws.b.col(i)));
+        detail::addJointResponse(chain, i, ws, ws.M[i] * (detail::graspTransposeAct(ws.r[i], t) - ws.b.col(i)), v);
     }
   } // namespace
 
