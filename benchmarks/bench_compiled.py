@@ -15,7 +15,10 @@ Run from the repository root (with the extension built, e.g. README's install co
    Euler + Baumgarte vs MuJoCo ``mj_step`` (Euler), RK4 with projection vs ``mj_step`` (RK4),
    targets <= 1.0. MuJoCo runs coop_pin.interop.mujoco's export of the same system (arms from
    the same URDFs, the beam as a free body, one default weld per grasp, contacts off, no
-   visuals), 1 ms step, from the same state and torques.
+   visuals), 1 ms step, from the same state and torques: coop_pin steps from it at every call,
+   MuJoCo's data advance in place and are put back to it before every repeat (each repeat is
+   ``number // 4`` steps, 0.5 s in a full run: left to run on for 4.5 s, the soft-weld plant
+   under these constant torques went unstable at t = 2.6 s and MuJoCo reset itself).
 4. Profile: the C++ work, the binding's and the Python side's share of one call at N = 2, and
    for scale the two Pinocchio passes that the kernel's fused recursion replaces.
 
@@ -51,10 +54,13 @@ BAUMGARTE = (40.0, 400.0)          # 1/s, 1/s^2: time constant 0.05 s
 DT = 1e-3
 
 
-def medians(fns: dict, repeats: int, number: int) -> dict:
-    """Median us per call of each function, repeats interleaved so load changes hit all alike."""
+def medians(fns: dict, repeats: int, number: int, setup=None) -> dict:
+    """Median us per call of each function, repeats interleaved so load changes hit all alike;
+    ``setup()`` (untimed) before every repeat."""
     samples = {k: [] for k in fns}
     for _ in range(repeats):
+        if setup is not None:
+            setup()
         for k, (fn, per) in fns.items():
             samples[k].append(median_us(fn, max(1, number // per)) / per)
     return {k: float(np.median(v)) for k, v in samples.items()}
@@ -102,7 +108,8 @@ def bench_batch(repeats, B=20_000):
 
 
 def mujoco_plant(system, integrator: str, q, v, tau):
-    """coop_pin.interop.mujoco's export of ``system`` (default welds, no visuals) at ``(q, v, tau)``."""
+    """coop_pin.interop.mujoco's export of ``system`` (default welds, no visuals) at ``(q, v, tau)``:
+    (model, data, a function that puts data back to that state)."""
     import mujoco
 
     from coop_pin.interop.mujoco import MujocoSettings, compile_export, set_state
@@ -110,7 +117,7 @@ def mujoco_plant(system, integrator: str, q, v, tau):
     export = compile_export(system, MujocoSettings(timestep=DT, integrator=integrator), visuals=False)
     data = mujoco.MjData(export.model)
     set_state(system, export, data, q, v, tau)
-    return export.model, data
+    return export.model, data, lambda: set_state(system, export, data, q, v, tau)
 
 
 def bench_step(repeats, number):
@@ -123,8 +130,9 @@ def bench_step(repeats, number):
     mj = {k: mujoco_plant(system, k, q, v, tau) for k in ("euler", "rk4")}
     us = medians({"euler_step": (lambda: euler.step(q, v, tau, DT), 1),
                   "rk4_projected_step": (lambda: rk4.step(q, v, tau, DT), 1),
-                  "mj_step_euler": (lambda: mujoco.mj_step(*mj["euler"]), 1),
-                  "mj_step_rk4": (lambda: mujoco.mj_step(*mj["rk4"]), 1)}, repeats, number)
+                  "mj_step_euler": (lambda: mujoco.mj_step(*mj["euler"][:2]), 1),
+                  "mj_step_rk4": (lambda: mujoco.mj_step(*mj["rk4"][:2]), 1)}, repeats, number,
+                 setup=lambda: [reset() for _m, _d, reset in mj.values()])
     return {"us": us, "mujoco": mujoco.__version__, "dt": DT, "baumgarte": BAUMGARTE,
             "euler/mj_euler": us["euler_step"] / us["mj_step_euler"],
             "rk4/mj_rk4": us["rk4_projected_step"] / us["mj_step_rk4"]}
