@@ -2,9 +2,9 @@
 
 The oracle is :func:`coop_pin.dynamics.gauss.gauss_dynamics`, the documented structured solve of
 (2.46)-(2.47), itself checked against the KKT (2.58) and Pinocchio's constraintDynamics in
-test_dynamics.py. The kernel computes the joint terms another way (crba + Cholesky and
-nonLinearEffects, where the reference uses ABA and computeMinverse), so agreement is to
-round-off, not bit for bit.
+test_dynamics.py. The kernel computes the joint terms another way (one fused forward/backward
+pass giving Lambda, C v + g and Jdot v, then Cholesky, where the reference uses ABA,
+computeMinverse and second-order kinematics), so agreement is to round-off, not bit for bit.
 
 Without a built extension these tests skip, except under CI (``CI`` set), where README's
 install command must have compiled it.
@@ -16,13 +16,17 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from coop_pin import Arm, CooperativeSystem, RigidObject
 from coop_pin.dynamics import compiled, constrained_dynamics, gauss_batch, gauss_dynamics, stack_for
+from coop_pin.model import robots
 from coop_pin.model.errors import InputError, SingularPoseError
+from coop_pin.model.spatial import se3_from_xyz_rpy
 from interleaved import in_two_threads
 
 TOL = 1e-12            # max |x_compiled - x_python| / max |x_python|, per field
 N_POSES = 40           # IK-closed configurations per scenario
 VARIANTS = 5           # states per configuration (velocities, torques, wrench, Baumgarte): 200 states
+PANDA_Q = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])   # rad, away from singular poses
 FIELDS = ("object_acceleration", "wrenches", "object_wrench", "ee_accelerations", "object_matrix")
 
 needs_core = pytest.mark.skipif(not compiled.AVAILABLE, reason=compiled.UNAVAILABLE_REASON)
@@ -127,6 +131,41 @@ def test_singular_pose_raises_the_reference_error_with_its_fields(systems):
         constrained_dynamics(system, q, z, z)
     assert (got.value.arm, got.value.tol) == (ref.value.arm, ref.value.tol)
     assert got.value.sigma_min == pytest.approx(ref.value.sigma_min, abs=1e-12)
+
+
+@pytest.fixture(scope="module")
+def panda_with_finger():
+    """A Panda (7 joints) and a Panda with its finger joint unlocked (8 joints, one of them off
+    the EE's support) holding a box: arms the kernel treats with Eigen::Dynamic sizes and a
+    Jacobian column that must stay zero. Grasps from the EE poses at ``PANDA_Q``, so the chain
+    is closed there."""
+    names = tuple(f"panda_joint{i}" for i in range(1, 8))
+    arms = [Arm.from_robot("panda", base=se3_from_xyz_rpy([0.0, -0.6, 0.0], [0.0, 0.0, np.pi / 2])),
+            Arm.from_urdf(robots.urdf_path("panda"), names + ("panda_finger_joint1",), "panda_hand_tcp",
+                          base=se3_from_xyz_rpy([0.0, 0.6, 0.0], [0.0, 0.0, -np.pi / 2]))]
+    q = [PANDA_Q, np.r_[PANDA_Q, 0.02]]
+    wMee = [arm.ee_pose(qi) for arm, qi in zip(arms, q)]
+    wMo = pin.SE3(wMee[0].rotation, 0.5 * (wMee[0].translation + wMee[1].translation))
+    system = CooperativeSystem(arms, RigidObject(2.0, np.diag([0.02, 0.05, 0.05])), [wMo.actInv(M) for M in wMee])
+    return system, q
+
+
+@needs_core
+def test_an_eight_joint_arm_off_the_fixed_sizes_matches_the_reference(panda_with_finger):
+    system, q0 = panda_with_finger
+    assert [a.nv for a in system.arms] == [7, 8]
+    rng = np.random.default_rng(5)
+    for k in range(20):
+        q = [qi + rng.normal(scale=1e-3 if k % 2 else 0.0, size=len(qi)) for qi in q0]
+        v = [rng.normal(scale=0.5, size=a.nv) for a in system.arms]
+        tau = [rng.uniform(-0.3, 0.3, a.nv) * a.effort_limit for a in system.arms]
+        extras = {"baumgarte": (20.0, 100.0), "object_wrench": rng.normal(size=6)} if k % 2 else {}
+        ref, got = reference(system, q, v, tau, **extras), constrained_dynamics(system, q, v, tau, **extras)
+        for f in FIELDS:
+            assert rel(getattr(got, f), getattr(ref, f)) <= TOL, f
+        assert rel(np.concatenate(got.ddq), np.concatenate(ref.ddq)) <= TOL
+    J = compiled.kernel_for(system, stack_for(system)).jacobians()[1]
+    assert np.all(J[:, 7] == 0.0), "the finger joint does not move the EE"
 
 
 @needs_core
