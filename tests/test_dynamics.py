@@ -187,6 +187,38 @@ def test_replacing_a_grasp_or_the_mass_rebuilds_the_cached_models():
     assert rel(after["pinocchio"], after["gauss"]) <= TOL_PIN
 
 
+def test_the_stack_cache_rebuilds_on_replaced_parts_and_forgets_collected_systems():
+    """stack_for's cheap key (dynamics.stack.signature): a replaced arm, grasp, object, inertia
+    array or gravity array gives a new stack, an equal copy of a grasp keeps it, and the entry of
+    a collected system is dropped."""
+    import gc
+
+    from coop_pin.dynamics.stack import _CACHE, stack_for
+    system = load_scenario(ROBOTS / "dual_panda_beam.toml")
+    first = stack_for(system)
+    assert stack_for(system) is first
+    system.grasps[1] = pin.SE3(system.grasps[1])
+    assert stack_for(system) is first, "an equal grasp must keep the cached stack"
+    shift = pin.SE3(np.eye(3), np.array([0.0, 0.0, 1e-3]))
+    replacements = [
+        lambda s: s.grasps.__setitem__(1, s.grasps[1] * shift),
+        lambda s: s.arms.__setitem__(1, s.arms[1]),          # the same arm: no rebuild expected
+        lambda s: setattr(s.object, "inertia", s.object.inertia.copy()),
+        lambda s: setattr(s, "gravity", s.gravity.copy()),
+        lambda s: setattr(s.object, "mass", s.object.mass * 2.0),
+    ]
+    rebuilt = []
+    for replace in replacements:
+        before = stack_for(system)
+        replace(system)
+        rebuilt.append(stack_for(system) is not before)
+    assert rebuilt == [True, False, True, True, True], f"rebuilds after each replacement: {rebuilt}"
+    key = id(system)
+    del system
+    gc.collect()
+    assert key not in _CACHE._entries, "a collected system's stack must not stay cached"
+
+
 @pytest.mark.parametrize("method", ["gauss", "kkt", "pinocchio"])
 def test_threads_on_one_system_get_the_sequential_results(method):
     """Two threads evaluating one system, switching every microsecond (so they interleave inside

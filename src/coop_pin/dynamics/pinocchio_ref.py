@@ -22,16 +22,15 @@ generalized force and enters through ``tau`` (``tests/test_dynamics.py`` checks 
 from __future__ import annotations
 
 import threading
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from coop_pin.dynamics.records import ConstrainedDynamics
-from coop_pin.dynamics.stack import append_arms, signature
+from coop_pin.dynamics.stack import SystemCache, append_arms
 
-_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_CACHE = SystemCache()
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 LOCAL = pin.ReferenceFrame.LOCAL
 
@@ -115,13 +114,10 @@ def chain_for(system, baumgarte=None) -> PinocchioChain:
     Every :func:`pinocchio_dynamics` call writes the chain's ``data``, ``cdatas`` and work
     buffers, so each thread gets a chain of its own and no thread sees another's scratch.
     """
-    sig = signature(system)
-    entry = _CACHE.get(system)
-    if entry is None or entry[0] != sig:
-        entry = _CACHE[system] = (sig, threading.local())
-    chains = getattr(entry[1], "chains", None)
+    local = _CACHE.get(system, lambda _: threading.local())
+    chains = getattr(local, "chains", None)
     if chains is None:
-        chains = entry[1].chains = {}
+        chains = local.chains = {}
     key = None if baumgarte is None else tuple(map(float, baumgarte))
     if key not in chains:
         chains[key] = build_chain(system, key)

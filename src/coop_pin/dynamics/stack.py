@@ -20,7 +20,6 @@ import numpy as np
 import pinocchio as pin
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def prefixed(model: pin.Model, prefix: str) -> pin.Model:
@@ -179,19 +178,50 @@ class ArmStack:
         return out
 
 
-def signature(system) -> tuple:
-    """Cheap identity of what the cached models depend on: the arm, grasp, object and gravity
-    objects and the object's mass. Replacing any of them (``system.grasps[1] = ...``,
-    ``system.object.mass = ...``) triggers a rebuild; editing their arrays in place does not."""
+def signature(system) -> list:
+    """Cheap identity of what the cached models depend on: the arm and grasp objects, the object,
+    its mass and inertia array, and the gravity array. Replacing any of them
+    (``system.grasps[1] = ...``, ``system.object.mass = ...``) triggers a rebuild; editing their
+    arrays in place does not. Compared with ``==``: arms by identity, grasps by identity or equal
+    value (an equal SE3 gives the same models), the rest by ``id`` (:class:`SystemCache` keeps
+    those objects alive, so an id is not reused while its entry lives)."""
     obj = system.object
-    return (tuple(map(id, system.arms)), tuple(map(id, system.grasps)), id(obj), obj.mass, id(obj.inertia),
-            id(system.gravity))
+    return [*system.arms, *system.grasps, id(obj), obj.mass, id(obj.inertia), id(system.gravity)]
+
+
+class SystemCache:
+    """Values built per system and rebuilt when its :func:`signature` changes.
+
+    Keyed by ``id(system)`` with a weak reference that checks the identity and drops the entry
+    when the system is collected: a lookup costs an ``id``, a dict lookup and one list
+    comparison (a ``weakref.WeakKeyDictionary`` makes a new weak reference at every lookup).
+    """
+
+    def __init__(self):
+        self._entries: dict = {}
+
+    def get(self, system, build):
+        """The cached value of ``system``, or ``build(system)`` stored for it if there is none or
+        its signature changed."""
+        key = id(system)
+        entry = self._entries.get(key)
+        sig = signature(system)
+        if entry is None or entry[0]() is not system or entry[1] != sig:
+            entries = self._entries
+
+            def forget(ref, key=key):
+                if entries.get(key, (None,))[0] is ref:
+                    del entries[key]
+
+            obj = system.object
+            entry = entries[key] = (weakref.ref(system, forget), sig, build(system),
+                                    (obj, obj.inertia, system.gravity))   # keeps the signature's ids unique
+        return entry[2]
+
+
+_CACHE = SystemCache()
 
 
 def stack_for(system) -> ArmStack:
     """The :class:`ArmStack` of ``system``, built once and cached (rebuilt when :func:`signature` changes)."""
-    entry = _CACHE.get(system)
-    sig = signature(system)
-    if entry is None or entry[0] != sig:
-        entry = _CACHE[system] = (sig, ArmStack(system))
-    return entry[1]
+    return _CACHE.get(system, ArmStack)
