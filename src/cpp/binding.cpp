@@ -263,6 +263,9 @@ namespace
       return bp::make_tuple(ddq, a_o, h, h_o, a, Kp, r.status, flagged);
     }
 
+    /// True when chainPasses takes the world-frame revolute recursion (RevolutePasses).
+    bool revolutePasses() const { return ws_.passes.active; }
+
     bp::list jacobians() const
     {
       bp::list out;
@@ -330,6 +333,9 @@ BOOST_PYTHON_MODULE(_core)
          "the step in Python.")
     .def("step_arms", &GaussKernel::stepArms, bp::args("self", "q", "v", "tau", "dt", "settings", "object_wrench"),
          "step() on lists of N float64 (nv_i,) arrays; None if the inputs are anything else or not finite.")
+    .add_property("revolute_passes", &GaussKernel::revolutePasses,
+                  "True when every joint is revolute and the passes run in world axes on 3-vectors, "
+                  "False on Pinocchio's joint visitor.")
     .def("jacobians", &GaussKernel::jacobians, bp::arg("self"),
          "EE Jacobians J_i (6, nv_i), world axes, of the last solve.")
     .def("solve_batch", &GaussKernel::solveBatch,

@@ -170,20 +170,167 @@ namespace coop_pin
           data.f[parent] += data.liMi[i].act(data.f[i]);
       }
     };
+
+    /// The momentum Y x of a motion x = [x_v; x_w] (at the world origin, world axes) for Y a
+    /// WorldInertia: [m x_v - h x x_w; h x x_v + I_O x_w].
+    template<typename Lin, typename Ang>
+    Vector6 inertiaAction(const WorldInertia & Y, const Lin & x_v, const Ang & x_w)
+    {
+      Vector6 f;
+      f.head<3>() = Y.m * x_v - Y.h.cross(x_w);
+      f.tail<3>() = Y.h.cross(x_v) + Y.I * x_w;
+      return f;
+    }
+
+    /// Forward step of the world-frame revolute recursion for joint i (angle q, rate qd):
+    /// oMi = oM_parent jointPlacement_i Rot(u_i, q), the joint's world twist column
+    /// S_i = [p_i x z_i; z_i] (z_i its axis in world axes, p_i its origin) into data.J, the world
+    /// velocity ov_i = ov_parent + S_i qd and velocity-product acceleration
+    /// oa_i = oa_parent + ov_parent x S_i qd (spatial, ddq = 0), the body's inertia about the world
+    /// origin (the composite seed Ycrb_i) and its bias force of_i = Y_i (oa_i - g) + ov_i x* Y_i ov_i
+    /// (RNEA with ddq = 0, all at the world origin).
+    void revoluteForwardStep(
+      const pinocchio::Model & model, pinocchio::Data & data, RevolutePasses & passes, pinocchio::JointIndex i,
+      double q, double qd)
+    {
+      const pinocchio::SE3 & oMp = data.oMi[model.parents[i]], & jP = model.jointPlacements[i];
+      const Eigen::Matrix3d R0 = oMp.rotation() * jP.rotation(); // joint frame at q = 0
+      pinocchio::SE3 & oMi = data.oMi[i];
+      oMi.translation() = oMp.translation() + oMp.rotation() * jP.translation();
+      double s, c;
+      pinocchio::SINCOS(q, &s, &c);
+      const int k = passes.axis_index[i];
+      Eigen::Vector3d z;
+      if (k >= 0) // about joint axis k: columns a, b (cyclic after k) turn, column k is the axis
+      {
+        const int a = (k + 1) % 3, b = (k + 2) % 3;
+        oMi.rotation().col(a) = c * R0.col(a) + s * R0.col(b);
+        oMi.rotation().col(b) = c * R0.col(b) - s * R0.col(a);
+        oMi.rotation().col(k) = z = R0.col(k);
+      }
+      else
+      {
+        Eigen::Matrix3d Rq;
+        pinocchio::toRotationMatrix(passes.axis[i], c, s, Rq);
+        oMi.rotation().noalias() = R0 * Rq;
+        z.noalias() = R0 * passes.axis[i];
+      }
+      const Eigen::Vector3d & p = oMi.translation();
+      const pinocchio::JointIndex parent = model.parents[i];
+      const Eigen::Index col = model.idx_vs[i];
+      auto S = data.J.col(col);
+      S.head<3>() = p.cross(z);
+      S.tail<3>() = z;
+      const pinocchio::Motion & ovp = data.ov[parent];
+      data.ov[i].toVector() = ovp.toVector() + qd * S;
+      data.oa[i].linear() = data.oa[parent].linear() + qd * (ovp.angular().cross(S.head<3>()) + ovp.linear().cross(z));
+      data.oa[i].angular() = data.oa[parent].angular() + qd * ovp.angular().cross(z);
+
+      const pinocchio::Inertia & Yb = model.inertias[i]; // body frame: mass, COM, inertia at the COM
+      WorldInertia & Y = passes.Ycrb[i];
+      const Eigen::Vector3d com = oMi.rotation() * Yb.lever() + p;
+      Y.m = Yb.mass();
+      Y.h = Y.m * com;
+      Y.I.noalias() = oMi.rotation() * Yb.inertia().matrix() * oMi.rotation().transpose();
+      Y.I.diagonal().array() += Y.m * com.squaredNorm();
+      Y.I.noalias() -= Y.m * com * com.transpose();
+
+      const pinocchio::Motion & ov = data.ov[i];
+      const Vector6 mom = inertiaAction(Y, ov.linear(), ov.angular());
+      Vector6 f = inertiaAction(Y, data.oa[i].linear() - model.gravity.linear(), data.oa[i].angular());
+      f.head<3>() += ov.angular().cross(mom.head<3>());
+      f.tail<3>() += ov.angular().cross(mom.tail<3>()) + ov.linear().cross(mom.head<3>());
+      data.of[i].toVector() = f;
+    }
+
+    /// Backward step of the world-frame revolute recursion for joint i: F_i = Ycrb_i S_i into
+    /// data.Ag, row i of M above the diagonal M(i, j) = S_i^T Ycrb_j S_j over i's subtree (crba),
+    /// Gamma_i = S_i^T of_i (nonLinearEffects), then Ycrb_i and of_i added to the parent's.
+    void revoluteBackwardStep(const pinocchio::Model & model, pinocchio::Data & data, RevolutePasses & passes,
+                              pinocchio::JointIndex i)
+    {
+      const Eigen::Index col = model.idx_vs[i];
+      const auto S = data.J.col(col);
+      const WorldInertia & Y = passes.Ycrb[i];
+      data.Ag.col(col) = inertiaAction(Y, S.head<3>(), S.tail<3>());
+      const int n = data.nvSubtree[i];
+      data.M.row(col).segment(col, n).noalias() = S.transpose() * data.Ag.middleCols(col, n);
+      data.nle[col] = S.dot(data.of[i].toVector());
+      const pinocchio::JointIndex parent = model.parents[i];
+      if (parent == 0)
+        return;
+      WorldInertia & Yp = passes.Ycrb[parent];
+      Yp.m += Y.m;
+      Yp.h += Y.h;
+      Yp.I += Y.I;
+      data.of[parent].toVector() += data.of[i].toVector();
+    }
+
+    /// chainPasses on the world-frame revolute recursion (passes.active).
+    void revolutePasses(
+      const pinocchio::Model & model, pinocchio::Data & data, RevolutePasses & passes, const CRef & q, const CRef & v)
+    {
+      data.ov[0].setZero();
+      data.oa[0].setZero();
+      for (pinocchio::JointIndex i = 1; i < pinocchio::JointIndex(model.njoints); ++i)
+        revoluteForwardStep(model, data, passes, i, q[model.idx_qs[i]], v[model.idx_vs[i]]);
+      for (pinocchio::JointIndex i = pinocchio::JointIndex(model.njoints - 1); i > 0; --i)
+        revoluteBackwardStep(model, data, passes, i);
+      for (const pinocchio::JointIndex j : passes.frame_joints) // what the frame functions read
+      {
+        data.v[j] = data.oMi[j].actInv(data.ov[j]);
+        data.a[j] = data.oMi[j].actInv(data.oa[j]);
+      }
+    }
   } // namespace
+
+  RevolutePasses::RevolutePasses(const pinocchio::Model & model, const ChainConstants & chain)
+  : axis_index(model.njoints, -1)
+  , axis(model.njoints, Eigen::Vector3d::Zero())
+  , Ycrb(model.njoints)
+  {
+    active = true;
+    for (pinocchio::JointIndex j = 1; j < pinocchio::JointIndex(model.njoints); ++j)
+    {
+      const auto & joint = model.joints[j].toVariant();
+      if (boost::get<pinocchio::JointModelRX>(&joint))
+        axis_index[j] = 0;
+      else if (boost::get<pinocchio::JointModelRY>(&joint))
+        axis_index[j] = 1;
+      else if (boost::get<pinocchio::JointModelRZ>(&joint))
+        axis_index[j] = 2;
+      else if (const auto * u = boost::get<pinocchio::JointModelRevoluteUnaligned>(&joint))
+        axis[j] = u->axis;
+      else
+        active = false;
+      if (axis_index[j] >= 0)
+        axis[j] = Eigen::Vector3d::Unit(axis_index[j]);
+    }
+    for (const pinocchio::FrameIndex f : chain.ee_frames)
+      frame_joints.push_back(model.frames[f].parentJoint);
+    frame_joints.push_back(model.frames[chain.object_frame].parentJoint);
+    std::sort(frame_joints.begin(), frame_joints.end());
+    frame_joints.erase(std::unique(frame_joints.begin(), frame_joints.end()), frame_joints.end());
+  }
 
   namespace detail
   {
-    void chainPasses(const pinocchio::Model & model, pinocchio::Data & data, const CRef & q, const CRef & v)
+    void chainPasses(
+      const pinocchio::Model & model, pinocchio::Data & data, RevolutePasses & passes, const CRef & q, const CRef & v)
     {
-      data.v[0].setZero();
-      data.a[0].setZero();
-      data.oYcrb[0].setZero();
-      typedef FusedForwardStep<CRef, CRef> Forward;
-      for (pinocchio::JointIndex i = 1; i < pinocchio::JointIndex(model.njoints); ++i)
-        Forward::run(model.joints[i], data.joints[i], typename Forward::ArgsType(model, data, q, v));
-      for (pinocchio::JointIndex i = pinocchio::JointIndex(model.njoints - 1); i > 0; --i)
-        FusedBackwardStep::run(model.joints[i], data.joints[i], FusedBackwardStep::ArgsType(model, data));
+      if (passes.active)
+        revolutePasses(model, data, passes, q, v);
+      else
+      {
+        data.v[0].setZero();
+        data.a[0].setZero();
+        data.oYcrb[0].setZero();
+        typedef FusedForwardStep<CRef, CRef> Forward;
+        for (pinocchio::JointIndex i = 1; i < pinocchio::JointIndex(model.njoints); ++i)
+          Forward::run(model.joints[i], data.joints[i], typename Forward::ArgsType(model, data, q, v));
+        for (pinocchio::JointIndex i = pinocchio::JointIndex(model.njoints - 1); i > 0; --i)
+          FusedBackwardStep::run(model.joints[i], data.joints[i], FusedBackwardStep::ArgsType(model, data));
+      }
       data.M.diagonal() += model.armature;
     }
 
@@ -326,7 +473,8 @@ namespace coop_pin
   } // namespace
 
   GaussWorkspace::GaussWorkspace(const pinocchio::Model & model, const ChainConstants & chain)
-  : J_full(Matrix6x::Zero(6, model.nv))
+  : passes(model, chain)
+  , J_full(Matrix6x::Zero(6, model.nv))
   , trace_Linv(chain.arms())
   , M(chain.arms())
   , r(chain.arms())
@@ -369,7 +517,7 @@ namespace coop_pin
     res.h.resize(6, N);
     res.a.resize(6, N);
     res.ddq.resize(model.nv);
-    detail::chainPasses(model, data, q, v); // Lambda, Gamma, data.J, velocities, Jdot v
+    detail::chainPasses(model, data, ws.passes, q, v); // Lambda, Gamma, data.J, velocities, Jdot v
     pinocchio::updateFramePlacement(model, data, chain.object_frame);
     for (std::size_t i = 0; i < chain.arms(); ++i)
     {

@@ -70,6 +70,31 @@ namespace coop_pin
     std::vector<int> flagged; ///< arms that need the exact regularity test
   };
 
+  /// \brief Spatial inertia of a body or subtree about the world origin, world axes, in the 10
+  ///        numbers that add linearly: mass m (kg), first moment h = m c (c the COM, kg m) and
+  ///        rotational inertia about the origin I_O = I_c + m S(c)^T S(c) (kg m^2).
+  struct WorldInertia
+  {
+    double m = 0.;
+    Eigen::Vector3d h = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d I = Eigen::Matrix3d::Zero();
+  };
+
+  /// \brief Which recursion detail::chainPasses takes, decided once from the model's joint types:
+  ///        the world-frame revolute passes when every joint is JointModelRX, RY, RZ or
+  ///        RevoluteUnaligned (nq = nv = 1), else Pinocchio's joint visitor (any joint but mimic
+  ///        joints); and the revolute passes' scratch.
+  struct RevolutePasses
+  {
+    RevolutePasses(const pinocchio::Model & model, const ChainConstants & chain);
+
+    bool active = false;               ///< every joint is revolute: the world-frame passes run
+    std::vector<int> axis_index;       ///< joint j's axis: 0, 1, 2 for RX, RY, RZ, -1 for RevoluteUnaligned
+    std::vector<Eigen::Vector3d> axis; ///< joint j's unit axis in its joint frame
+    std::vector<pinocchio::JointIndex> frame_joints; ///< parents of the EE and object frames (body v, a wanted)
+    std::vector<WorldInertia> Ycrb;    ///< composite inertias of the subtrees, world origin and axes
+  };
+
   /// \brief Scratch of one solve for one chain; owned by the caller with its Data.
   struct GaussWorkspace
   {
@@ -77,6 +102,7 @@ namespace coop_pin
     ///         or a gravity with an angular part
     GaussWorkspace(const pinocchio::Model & model, const ChainConstants & chain);
 
+    RevolutePasses passes;             ///< the recursion chainPasses takes, and its scratch
     Matrix6x J_full;                   ///< one frame Jacobian, 6 x model.nv (the IK of step.hpp)
     std::vector<std::vector<Eigen::Index>> ee_cols; ///< columns of arm i's block that support EE i
     std::vector<Matrix6x> J;           ///< EE Jacobians J_i (6 x nv_i), world axes (2.3)
@@ -92,15 +118,18 @@ namespace coop_pin
   /// Building blocks shared by gaussDynamics and the simulator step (step.hpp).
   namespace detail
   {
-    /// The joint terms of every arm in one forward and one backward pass over the stacked model
-    /// (Pinocchio's joint visitor: any joint type but mimic joints), as Pinocchio's computeAllTerms
-    /// fuses them: data.liMi, data.oMi, body velocities data.v and velocity-product accelerations
-    /// data.a (body frames, ddq = 0), world Jacobian columns data.J, the upper triangle of
-    /// data.M = Lambda (crba WORLD, armature included; block diagonal over the arms) and
-    /// data.nle = Gamma = C v + g (nonLinearEffects).
+    /// The joint terms of every arm in one forward and one backward pass over the stacked model,
+    /// as Pinocchio's computeAllTerms fuses them: data.oMi, world Jacobian columns data.J, the
+    /// upper triangle of data.M = Lambda (crba WORLD, armature included; block diagonal over the
+    /// arms), data.nle = Gamma = C v + g (nonLinearEffects), and the body velocities data.v and
+    /// velocity-product accelerations data.a (body frames, ddq = 0) of passes.frame_joints (of
+    /// every joint on the visitor path). With passes.active the recursion runs in world axes at
+    /// the world origin on 3-vectors (revolute joints only: one sincos, the axis in world
+    /// axes, composite inertias as WorldInertia); else through Pinocchio's joint visitor in body
+    /// frames (any joint type but mimic joints).
     void chainPasses(
-      const pinocchio::Model & model, pinocchio::Data & data, const Eigen::Ref<const Eigen::VectorXd> & q,
-      const Eigen::Ref<const Eigen::VectorXd> & v);
+      const pinocchio::Model & model, pinocchio::Data & data, RevolutePasses & passes,
+      const Eigen::Ref<const Eigen::VectorXd> & q, const Eigen::Ref<const Eigen::VectorXd> & v);
 
     /// EE i after chainPasses: data.oMf[ee_i], ws.J[i] (LOCAL_WORLD_ALIGNED, arm i's columns) and,
     /// in ws.a_free.col(i), its classical acceleration at ddq = 0, Jdot_i v_i (2.32).

@@ -98,7 +98,7 @@ namespace coop_pin
     {
       scratch.status = 0;
       scratch.flagged.clear();
-      detail::chainPasses(model, data, q, v);
+      detail::chainPasses(model, data, ws.passes, q, v);
       const pinocchio::SE3 & wMo = pinocchio::updateFramePlacement(model, data, chain.object_frame);
       const Vector6 t_g = pinocchio::getFrameVelocity(model, data, chain.object_frame, pinocchio::LOCAL_WORLD_ALIGNED)
                             .toVector();
