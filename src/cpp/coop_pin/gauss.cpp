@@ -231,9 +231,7 @@ namespace coop_pin
       const Eigen::Vector3d com = oMi.rotation() * Yb.lever() + p;
       Y.m = Yb.mass();
       Y.h = Y.m * com;
-      Y.I.noalias() = oMi.rotation() * Yb.inertia().matrix() * oMi.rotation().transpose();
-      Y.I.diagonal().array() += Y.m * com.squaredNorm();
-      Y.I.noalias() -= Y.m * com * com.transpose();
+      Y.I = Yb.inertia().rotate(oMi.rotation()) - pinocchio::Symmetric3::AlphaSkewSquare(Y.m, com); // I_c - m S(c)^2
 
       const pinocchio::Motion & ov = data.ov[i];
       const Vector6 mom = inertiaAction(Y, ov.linear(), ov.angular());

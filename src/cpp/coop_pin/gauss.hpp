@@ -77,7 +77,7 @@ namespace coop_pin
   {
     double m = 0.;
     Eigen::Vector3d h = Eigen::Vector3d::Zero();
-    Eigen::Matrix3d I = Eigen::Matrix3d::Zero();
+    pinocchio::Symmetric3 I = pinocchio::Symmetric3::Zero();
   };
 
   /// \brief Which recursion detail::chainPasses takes, decided once from the model's joint types:
