@@ -26,6 +26,7 @@ import numpy as np
 
 from coop_pin.robust.designs import sliding_drift, sliding_term
 from coop_pin.robust.gain import weighted_gain
+from coop_pin.robust.terms import error_terms
 
 
 @dataclass
@@ -59,22 +60,21 @@ def proof_step(Lambda, Lambda_hat, dGamma, r: float, rho=(0.0, 1e1, 1e2, 1e3, 1e
     """Evaluate both proof steps at one state; ``Lambda``, ``Lambda_hat`` (n, n) kg m^2,
     ``dGamma = Gamma_hat - Gamma`` (n,) N m, ``r >= ||v0||`` rad/s^2, gains ``rho`` rad/s^2."""
     n = len(dGamma)
+    terms = error_terms(Lambda[None], np.zeros((1, n)), Lambda_hat[None], dGamma[None])   # alpha, alpha_L, ...
     LinvLh = np.linalg.solve(Lambda, Lambda_hat)
     E = np.eye(n) - LinvLh
     sym, vecs = np.linalg.eigh(0.5 * (LinvLh + LinvLh.T))
     u = vecs[:, 0]
     v0 = r * E.T @ u / max(np.linalg.norm(E.T @ u), 1e-300)  # maximizes u^T E v0
-    gen = np.linalg.eigvals(LinvLh).real  # eig(Lambda_hat, Lambda), real and positive
-    alpha_L = float(np.abs(1.0 - gen).max())
+    alpha_L = float(terms.alpha_radius[0])
     rho = np.asarray(rho, dtype=float)
     stack = (np.repeat(a[None], len(rho), axis=0) for a in (Lambda, Lambda_hat, dGamma, v0, u))
     L, Lh, dG, V0, U = stack
     book = sliding_drift(L, Lh, dG, V0, U, sliding_term("book", Lh, U, rho))
-    ipw = float(np.sqrt(max(np.linalg.solve(Lambda, dGamma) @ Lambda_hat @ np.linalg.solve(Lambda, dGamma), 0.0)))
     if alpha_L < 1.0:
-        rho_W = weighted_gain(alpha_L, float(np.linalg.eigvalsh(Lambda_hat)[-1]), r, ipw)
+        rho_W = weighted_gain(alpha_L, float(terms.estimate_norm[0]), r, float(terms.inv_phi_weighted[0]))
         w = sliding_term("weighted", Lh[:1], U[:1], rho_W)
         weighted = float(sliding_drift(L[:1], Lh[:1], dG[:1], V0[:1], U[:1], w)[0])
     else:
         rho_W, weighted = np.inf, np.nan
-    return ProofStep(float(np.linalg.norm(E, 2)), alpha_L, float(sym[0]), u, v0, rho, book, rho_W, weighted)
+    return ProofStep(float(terms.alpha[0]), alpha_L, float(sym[0]), u, v0, rho, book, rho_W, weighted)
