@@ -10,6 +10,7 @@
 #include <eigenpy/eigenpy.hpp>
 
 #include "coop_pin/gauss.hpp"
+#include "coop_pin/lemma3.hpp"
 #include "coop_pin/step.hpp"
 
 namespace bp = boost::python;
@@ -220,6 +221,33 @@ namespace
     coop_pin::StepWorkspace step_ws_;
     coop_pin::StepResult step_;
   };
+
+  // ---- Lemma 3's per-sample terms (lemma3.hpp) ----
+
+  /// None or a pinocchio.Model -> nullptr or a pointer to the C++ model inside the Python object.
+  const pinocchio::Model * optionalModel(const bp::object & model)
+  {
+    if (model.is_none())
+      return nullptr;
+    return &static_cast<const pinocchio::Model &>(bp::extract<const pinocchio::Model &>(model));
+  }
+
+  /// lemma3Terms -> (LEMMA3_TERMS, B) array, or None if some Lambda is not positive definite.
+  bp::object pyLemma3Terms(
+    const pinocchio::Model & true_lo, const bp::object & true_hi, const bp::object & estimate, double c,
+    const bp::object & gamma, const coop_pin::RowMatrixXd & Q, const coop_pin::RowMatrixXd & V,
+    const Eigen::VectorXd & t, int threads)
+  {
+    const coop_pin::Lemma3Models models{&true_lo, optionalModel(true_hi), optionalModel(estimate), c,
+                                        optionalModel(gamma)};
+    coop_pin::RowMatrixXd out;
+    bool ok;
+    {
+      NoGil release;
+      ok = coop_pin::lemma3Terms(models, Q, V, t, threads, out);
+    }
+    return ok ? bp::object(out) : bp::object();
+  }
 } // namespace
 
 BOOST_PYTHON_MODULE(_core)
@@ -261,4 +289,13 @@ BOOST_PYTHON_MODULE(_core)
          bp::args("self", "Q", "V", "T", "alpha", "beta", "baumgarte", "W", "threads"),
          "Rows of Q, V, T (B, sum nv) -> (ddq (B, sum nv), a_o (B, 6), h (B, 6N), h_o (B, 6), status (B,)); "
          "W (B, 6) object wrenches or (0, 6) for none.");
+
+  bp::scope().attr("LEMMA3_MIN_NV") = coop_pin::LEMMA3_MIN_NV;
+  bp::scope().attr("LEMMA3_MAX_NV") = coop_pin::LEMMA3_MAX_NV;
+  bp::def("lemma3_terms", &pyLemma3Terms,
+          bp::args("true_lo", "true_hi", "estimate", "c", "gamma", "Q", "V", "t", "threads"),
+          "Lemma 3's terms at the rows of Q, V (B, nv) -> (11, B), the fields of robust.terms.ModelErrorTerms, or None "
+          "if some Lambda is not positive definite. True model: true_lo, interpolated to true_hi (or None) at the "
+          "payload fractions t (B,); Lambda_hat from estimate's crba (None: c I), Gamma_hat from gamma's rnea (None: "
+          "0). On `threads` threads, each with its own Data.");
 }

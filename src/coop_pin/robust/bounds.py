@@ -25,6 +25,7 @@ from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
 from coop_pin.model.progress import progress_bar
 from coop_pin.robust.batch import batch_inertia, batch_nonlinear
+from coop_pin.robust.compiled_terms import compiled_terms
 from coop_pin.robust.terms import ModelErrorTerms, error_terms
 from coop_pin.robust.uncertainty import Estimate, as_estimate, perturbed
 
@@ -83,20 +84,36 @@ class UncertainSet:
         lo, hi = self.payload_range
         return q, v, lo + t * (hi - lo)
 
+    def payload_fraction(self, mass) -> np.ndarray | None:
+        """``t = (mass - low) / (high - low)`` (B,) of payload ``mass`` (B,) kg; None for a point range."""
+        lo, hi = self.payload_range
+        return None if hi == lo else (mass - lo) / (hi - lo)
+
     def true_model(self, q, v, mass):
         """True Lambda (B, n, n) and Gamma (B, n) at payload ``mass`` (B,), exact interpolation."""
-        lo, hi = self.payload_range
+        t = self.payload_fraction(mass)
         L0, G0 = batch_inertia(self.ends[0], q), batch_nonlinear(self.ends[0], q, v)
-        if hi == lo:
+        if t is None:
             return L0, G0
-        t = (mass - lo) / (hi - lo)
         L1, G1 = batch_inertia(self.ends[1], q), batch_nonlinear(self.ends[1], q, v)
         return L0 + t[:, None, None] * (L1 - L0), G0 + t[:, None] * (G1 - G0)
 
     def terms(self, estimate, x: np.ndarray) -> ModelErrorTerms:
-        """Lemma 3's terms at unit-cube points ``x`` (B, dim)."""
+        """Lemma 3's terms at unit-cube points ``x`` (B, dim): by the compiled kernel when it is
+        built and knows the estimate (:mod:`.compiled_terms`), else by :meth:`reference_terms`."""
         q, v, m = self.states(x)
         est = as_estimate(estimate)
+        t = self.payload_fraction(m)
+        out = compiled_terms(self.ends[0], None if t is None else self.ends[1], t, est, q, v)
+        return out if out is not None else self._reference(est, q, v, m)
+
+    def reference_terms(self, estimate, x: np.ndarray) -> ModelErrorTerms:
+        """:meth:`terms` by the Python reference (the compiled kernel's oracle): the models of
+        :meth:`true_model` and the estimate, the terms of :func:`~.terms.error_terms`."""
+        q, v, m = self.states(x)
+        return self._reference(as_estimate(estimate), q, v, m)
+
+    def _reference(self, est: Estimate, q, v, m) -> ModelErrorTerms:
         L, G = self.true_model(q, v, m)
         return error_terms(L, G, est.inertia(q), est.nonlinear(q, v))
 

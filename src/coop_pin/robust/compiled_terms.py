@@ -1,0 +1,68 @@
+"""The compiled Lemma 3 kernel (``coop_pin.dynamics._core.lemma3_terms``) behind the sweep.
+
+:meth:`coop_pin.robust.bounds.UncertainSet.terms` evaluates Lemma 3's terms with this kernel
+when the extension is built (:data:`coop_pin.dynamics.compiled.AVAILABLE`) and the estimate is
+one it knows (:class:`~.uncertainty.ModelEstimate`, :class:`~.uncertainty.DiagonalEstimate`);
+the Python path, :meth:`~coop_pin.robust.bounds.UncertainSet.reference_terms` (the models of
+:mod:`.batch`, the terms of :func:`.terms.error_terms`), stays the documented reference and the
+tests' oracle (tests/test_compiled_lemma3.py: <= 1e-12 relative per sample). The kernel
+(src/cpp/coop_pin/lemma3.hpp) follows the reference step by step: the same crba and
+rnea(q, v, 0) of Pinocchio, the same interpolation in the payload, and the same spectral norms
+from symmetric eigenvalue problems (``||E|| = sqrt(lambda_max(E^T E))``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from coop_pin.dynamics import compiled
+from coop_pin.model.arm import Arm
+from coop_pin.robust.batch import N_THREADS, PARALLEL_MIN_BATCH
+from coop_pin.robust.terms import ModelErrorTerms
+from coop_pin.robust.uncertainty import DiagonalEstimate, Estimate, ModelEstimate
+
+
+def estimate_models(estimate: Estimate):
+    """``(estimate model or None, c, gamma model or None)`` of the kernel for ``estimate``, or None
+    for an estimate it does not know (which then runs on the reference)."""
+    if type(estimate) is ModelEstimate:
+        return estimate.arm.model, 0.0, estimate.arm.model
+    if type(estimate) is DiagonalEstimate:
+        return None, float(estimate.c), None if estimate.gamma_arm is None else estimate.gamma_arm.model
+    return None
+
+
+def compiled_terms(true_lo: Arm, true_hi: Arm | None, t, estimate: Estimate, q, v,
+                   num_threads: int = N_THREADS) -> ModelErrorTerms | None:
+    """Lemma 3's terms by the kernel, or None where the reference must run instead.
+
+    Parameters
+    ----------
+    true_lo, true_hi : Arm
+        The true robot at the two ends of the payload range (the same kinematics, other inertias);
+        ``true_hi`` None for a point range.
+    t : ndarray, shape (B,)
+        Payload fraction per sample: ``Lambda = Lambda_lo + t (Lambda_hi - Lambda_lo)``, likewise
+        Gamma (read only with ``true_hi``).
+    estimate : Estimate
+    q, v : ndarray, shape (B, n)
+        Joint positions (rad) and velocities (rad/s), already checked.
+
+    Returns
+    -------
+    ModelErrorTerms or None
+        None when the extension is not built, the estimate or the arm (its joint count outside
+        ``LEMMA3_MIN_NV .. LEMMA3_MAX_NV``, 6 .. 7) is not one the kernel takes, or some Lambda is
+        not positive definite (the reference then raises its own error).
+    """
+    models = estimate_models(estimate)
+    if not (compiled.AVAILABLE and models is not None
+            and compiled._core.LEMMA3_MIN_NV <= true_lo.nv <= compiled._core.LEMMA3_MAX_NV):
+        return None
+    est, c, gamma = models
+    t = np.zeros(0) if true_hi is None else np.ascontiguousarray(t, dtype=float)
+    threads = num_threads if len(q) >= PARALLEL_MIN_BATCH else 1
+    out = compiled._core.lemma3_terms(true_lo.model, None if true_hi is None else true_hi.model, est, c, gamma,
+                                       np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(v, dtype=float),
+                                       t, threads)
+    return None if out is None else ModelErrorTerms(*out)   # rows in the order of the fields (lemma3.hpp)

@@ -1,0 +1,181 @@
+// Implementation of lemma3.hpp: Lemma 3's per-sample terms, coop_pin/robust/terms.py step by step.
+#include "coop_pin/lemma3.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <stdexcept>
+#include <thread>
+#include <vector>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+
+namespace coop_pin
+{
+  namespace
+  {
+    using Sample = Eigen::Matrix<double, LEMMA3_TERMS, 1>;
+
+    /// Scratch of one worker thread for arms of N joints: a Data per model, the eigen solver, the Cholesky factor.
+    template<int N>
+    struct Workspace
+    {
+      using Mat = Eigen::Matrix<double, N, N>;
+      using Vec = Eigen::Matrix<double, N, 1>;
+
+      explicit Workspace(const Lemma3Models & m)
+      : lo(*m.true_lo)
+      , hi(m.true_hi ? pinocchio::Data(*m.true_hi) : pinocchio::Data())
+      , est(m.estimate ? pinocchio::Data(*m.estimate) : pinocchio::Data())
+      , gam(m.gamma && m.gamma != m.estimate ? pinocchio::Data(*m.gamma) : pinocchio::Data())
+      , q(N), v(N), zero(Eigen::VectorXd::Zero(N))
+      {
+      }
+
+      pinocchio::Data lo, hi, est, gam; // gam only when Gamma_hat comes from another model than Lambda_hat
+      Eigen::VectorXd q, v, zero;
+      Eigen::SelfAdjointEigenSolver<Mat> eig;
+      Eigen::LLT<Mat> llt;
+      Mat L, L1, Lh, LinvLh, A;
+      Vec G, G1, Gh, dG, b;
+
+      /// Ascending eigenvalues of the symmetric A (its lower triangle is read).
+      const Vec & eigenvalues(const Mat & A)
+      {
+        eig.compute(A, Eigen::EigenvaluesOnly);
+        return eig.eigenvalues();
+      }
+    };
+
+    /// Lambda(q) of `model` (crba, upper triangle mirrored as robust/batch.py does) into L.
+    template<typename Mat>
+    void inertia(const pinocchio::Model & model, pinocchio::Data & data, const Eigen::VectorXd & q, Mat & L)
+    {
+      pinocchio::crba(model, data, q);
+      L = data.M;
+      L.template triangularView<Eigen::StrictlyLower>() = L.transpose();
+    }
+
+    /// Lambda, Gamma (true, at payload fraction t) and Lambda_hat, Gamma_hat into ws
+    /// (robust/bounds.py UncertainSet.true_model, robust/uncertainty.py); Gamma = rnea(q, v, 0).
+    template<int N>
+    void models(const Lemma3Models & m, double t, Workspace<N> & ws)
+    {
+      inertia(*m.true_lo, ws.lo, ws.q, ws.L);
+      ws.G = pinocchio::rnea(*m.true_lo, ws.lo, ws.q, ws.v, ws.zero);
+      if (m.true_hi)
+      {
+        inertia(*m.true_hi, ws.hi, ws.q, ws.L1);
+        ws.G1 = pinocchio::rnea(*m.true_hi, ws.hi, ws.q, ws.v, ws.zero);
+        ws.L += t * (ws.L1 - ws.L);
+        ws.G += t * (ws.G1 - ws.G);
+      }
+      if (m.estimate)
+        inertia(*m.estimate, ws.est, ws.q, ws.Lh);
+      else
+        ws.Lh = m.c * Workspace<N>::Mat::Identity();
+      if (!m.gamma)
+        ws.Gh.setZero();
+      else
+        ws.Gh = pinocchio::rnea(*m.gamma, m.gamma == m.estimate ? ws.est : ws.gam, ws.q, ws.v, ws.zero);
+    }
+
+    /// The LEMMA3_TERMS terms of one sample from ws.L, G, Lh, Gh (robust/terms.py error_terms);
+    /// false if Lambda is not positive definite.
+    template<int N>
+    bool sampleTerms(Workspace<N> & ws, Sample & r)
+    {
+      using Mat = typename Workspace<N>::Mat;
+      const auto & eL = ws.eigenvalues(ws.L);
+      const double lmin = eL(0), lmax = eL(N - 1);
+      ws.llt.compute(ws.L); // Lambda = L L^T
+      if (ws.llt.info() != Eigen::Success)
+        return false;
+      ws.dG = ws.Gh - ws.G;
+      ws.LinvLh = ws.llt.solve(ws.Lh);
+      ws.b = ws.llt.solve(ws.dG);
+      ws.A.noalias() = (Mat::Identity() - ws.LinvLh).transpose() * (Mat::Identity() - ws.LinvLh); // E^T E, (3.75)
+      r(ALPHA) = std::sqrt(std::max(ws.eigenvalues(ws.A)(N - 1), 0.));
+      ws.A = ws.llt.matrixL().solve(ws.Lh);                    // L^-1 Lambda_hat
+      ws.A = ws.llt.matrixL().solve(ws.A.transpose()).eval(); // L^-1 Lambda_hat L^-T (symmetric)
+      const auto & gen = ws.eigenvalues(ws.A);                 // eig(Lambda_hat, Lambda)
+      r(ALPHA_RADIUS) = std::max(std::abs(1. - gen(0)), std::abs(1. - gen(N - 1)));
+      ws.A = 0.5 * (ws.LinvLh + ws.LinvLh.transpose());
+      r(SYM_DEFICIT) = -ws.eigenvalues(ws.A)(0);
+      r(ESTIMATE_NORM) = ws.eigenvalues(ws.Lh)(N - 1);
+      ws.A = ws.Lh - ws.L;
+      const auto & eD = ws.eigenvalues(ws.A);
+      r(INERTIA_ERROR) = std::max(std::abs(eD(0)), std::abs(eD(N - 1)));
+      r(INV_PHI_WEIGHTED) = std::sqrt(std::max(ws.b.dot(ws.Lh * ws.b), 0.));
+      r(PHI) = ws.dG.norm();
+      r(INV_PHI) = ws.b.norm();
+      r(INV_INERTIA_NORM) = 1. / lmin;
+      r(INERTIA_NORM) = lmax;
+      r(COND) = lmax / lmin;
+      return true;
+    }
+
+    /// Samples [begin, end) into their columns of out, with this thread's own workspace.
+    template<int N>
+    void rows(
+      const Lemma3Models & m, const Eigen::Ref<const RowMatrixXd> & Q, const Eigen::Ref<const RowMatrixXd> & V,
+      const Eigen::Ref<const Eigen::VectorXd> & t, Eigen::Index begin, Eigen::Index end, RowMatrixXd & out,
+      std::atomic<bool> & ok)
+    {
+      Workspace<N> ws(m);
+      Sample terms;
+      for (Eigen::Index k = begin; k < end && ok.load(std::memory_order_relaxed); ++k)
+      {
+        ws.q = Q.row(k).transpose();
+        ws.v = V.row(k).transpose();
+        models(m, m.true_hi ? t(k) : 0., ws);
+        if (!sampleTerms(ws, terms))
+          ok = false;
+        out.col(k) = terms;
+      }
+    }
+
+    /// rows<N> over B samples on `threads` threads.
+    template<int N>
+    bool threaded(
+      const Lemma3Models & m, const Eigen::Ref<const RowMatrixXd> & Q, const Eigen::Ref<const RowMatrixXd> & V,
+      const Eigen::Ref<const Eigen::VectorXd> & t, int threads, RowMatrixXd & out)
+    {
+      const Eigen::Index B = Q.rows();
+      std::atomic<bool> ok(true);
+      const Eigen::Index nt = std::max<Eigen::Index>(1, std::min<Eigen::Index>(threads, B));
+      std::vector<std::thread> pool;
+      for (Eigen::Index i = 1; i < nt; ++i)
+        pool.emplace_back(rows<N>, std::cref(m), std::cref(Q), std::cref(V), std::cref(t), i * B / nt,
+                          (i + 1) * B / nt, std::ref(out), std::ref(ok));
+      rows<N>(m, Q, V, t, 0, B / nt, out, ok);
+      for (auto & th : pool)
+        th.join();
+      return ok;
+    }
+  } // namespace
+
+  bool lemma3Terms(
+    const Lemma3Models & models,
+    const Eigen::Ref<const RowMatrixXd> & Q,
+    const Eigen::Ref<const RowMatrixXd> & V,
+    const Eigen::Ref<const Eigen::VectorXd> & t,
+    int threads,
+    RowMatrixXd & out)
+  {
+    const Eigen::Index B = Q.rows(), n = Q.cols();
+    if (!models.true_lo || n < LEMMA3_MIN_NV || n > LEMMA3_MAX_NV || V.rows() != B || V.cols() != n
+        || (models.true_hi && t.size() != B))
+      throw std::invalid_argument("coop_pin: lemma3Terms: no true model, nv not in [LEMMA3_MIN_NV, "
+                                  "LEMMA3_MAX_NV], or Q, V, t disagree");
+    for (const pinocchio::Model * m : {models.true_lo, models.true_hi, models.estimate, models.gamma})
+      if (m && (m->nq != n || m->nv != n))
+        throw std::invalid_argument("coop_pin: lemma3Terms: a model's nq, nv differ from the columns of Q");
+    out.resize(LEMMA3_TERMS, B);
+    return n == 7 ? threaded<7>(models, Q, V, t, threads, out) : threaded<6>(models, Q, V, t, threads, out);
+  }
+} // namespace coop_pin
