@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <utility>
 #include <stdexcept>
 #include <thread>
 #include <vector>
@@ -40,14 +41,14 @@ namespace coop_pin
       Eigen::VectorXd q, v, zero;
       Eigen::SelfAdjointEigenSolver<Mat> eig;
       Eigen::LLT<Mat> llt;
-      Mat L, L1, Lh, LinvLh, A;
+      Mat L, L1, Lh, W, LinvLh, A;
       Vec G, G1, Gh, dG, b;
 
-      /// Ascending eigenvalues of the symmetric A (its lower triangle is read).
-      const Vec & eigenvalues(const Mat & A)
+      /// Smallest and largest eigenvalue of the symmetric A (its lower triangle is read).
+      std::pair<double, double> extremeEigenvalues(const Mat & A)
       {
         eig.compute(A, Eigen::EigenvaluesOnly);
-        return eig.eigenvalues();
+        return {eig.eigenvalues()(0), eig.eigenvalues()(N - 1)};
       }
     };
 
@@ -90,26 +91,24 @@ namespace coop_pin
     bool sampleTerms(Workspace<N> & ws, Sample & r)
     {
       using Mat = typename Workspace<N>::Mat;
-      const auto & eL = ws.eigenvalues(ws.L);
-      const double lmin = eL(0), lmax = eL(N - 1);
+      const auto [lmin, lmax] = ws.extremeEigenvalues(ws.L);
       ws.llt.compute(ws.L); // Lambda = L L^T
       if (ws.llt.info() != Eigen::Success)
         return false;
+      ws.W = ws.llt.matrixL().solve(Mat::Identity()); // W = L^-1, Lambda^-1 = W^T W
       ws.dG = ws.Gh - ws.G;
-      ws.LinvLh = ws.llt.solve(ws.Lh);
-      ws.b = ws.llt.solve(ws.dG);
-      ws.A.noalias() = (Mat::Identity() - ws.LinvLh).transpose() * (Mat::Identity() - ws.LinvLh); // E^T E, (3.75)
-      r(ALPHA) = std::sqrt(std::max(ws.eigenvalues(ws.A)(N - 1), 0.));
-      ws.A = ws.llt.matrixL().solve(ws.Lh);                    // L^-1 Lambda_hat
-      ws.A = ws.llt.matrixL().solve(ws.A.transpose()).eval(); // L^-1 Lambda_hat L^-T (symmetric)
-      const auto & gen = ws.eigenvalues(ws.A);                 // eig(Lambda_hat, Lambda)
-      r(ALPHA_RADIUS) = std::max(std::abs(1. - gen(0)), std::abs(1. - gen(N - 1)));
-      ws.A = 0.5 * (ws.LinvLh + ws.LinvLh.transpose());
-      r(SYM_DEFICIT) = -ws.eigenvalues(ws.A)(0);
-      r(ESTIMATE_NORM) = ws.eigenvalues(ws.Lh)(N - 1);
-      ws.A = ws.Lh - ws.L;
-      const auto & eD = ws.eigenvalues(ws.A);
-      r(INERTIA_ERROR) = std::max(std::abs(eD(0)), std::abs(eD(N - 1)));
+      ws.A.noalias() = ws.W * ws.Lh;
+      ws.LinvLh.noalias() = ws.W.transpose() * ws.A;
+      ws.b.noalias() = ws.W.transpose() * (ws.W * ws.dG);
+      // eig(L^-1 Lambda_hat L^-T) = eig(Lambda_hat, Lambda)
+      const auto [gmin, gmax] = ws.extremeEigenvalues(ws.A * ws.W.transpose());
+      r(ALPHA_RADIUS) = std::max(std::abs(1. - gmin), std::abs(1. - gmax));
+      ws.A = Mat::Identity() - ws.LinvLh; // E of (3.75); ||E|| = sqrt(lambda_max(E^T E))
+      r(ALPHA) = std::sqrt(std::max(ws.extremeEigenvalues(ws.A.transpose() * ws.A).second, 0.));
+      r(SYM_DEFICIT) = -ws.extremeEigenvalues(0.5 * (ws.LinvLh + ws.LinvLh.transpose())).first;
+      r(ESTIMATE_NORM) = ws.extremeEigenvalues(ws.Lh).second;
+      const auto [dmin, dmax] = ws.extremeEigenvalues(ws.Lh - ws.L);
+      r(INERTIA_ERROR) = std::max(std::abs(dmin), std::abs(dmax));
       r(INV_PHI_WEIGHTED) = std::sqrt(std::max(ws.b.dot(ws.Lh * ws.b), 0.));
       r(PHI) = ws.dG.norm();
       r(INV_PHI) = ws.b.norm();
