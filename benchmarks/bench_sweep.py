@@ -1,15 +1,26 @@
-"""Benchmark: the Lemma 3 sweep of 1,000,000 (q, v, payload) samples for one 7-DoF arm.
+"""Benchmark: the Lemma 3 sweep of 10^6 (q, v, payload) samples of one 7-DoF arm on one core.
 
-    PYTHONPATH=src python benchmarks/bench_sweep.py [--samples 1e6] [--robot panda]
+    PYTHONPATH=src python benchmarks/bench_sweep.py [--samples 1e6] [--robot panda] [--out benchmarks/results/bench_sweep.json]
 
-Prints, side by side on one chunk, the per-sample cost of each stage (median of 3) and the
-alternatives tried for Gamma (a Python loop of pin.rnea, rneaInParallel on 1 and 2 threads),
-then times the full sweep as a serial lemma3 campaign into a Zarr store (run_campaign with
-workers=0, then sweep_store_bounds) including the final local refinement.
-Target (issue 6): 1e6 samples in <= 60 s on the 2-core container.
+The sweep of docs/lemma3.md (links 10 %, seed 0, payload 0-3 kg 5 cm beyond the EE frame, the
+nominal model as estimate), on one core: the process is pinned to one CPU and OpenBLAS to one
+thread (unless OPENBLAS_NUM_THREADS is set: its thread pool made the sweep's small-matrix work
+1.5-30x slower on this shared machine).
 
-OpenBLAS is limited to one thread unless OPENBLAS_NUM_THREADS is already set: on this shared
-2-core machine its thread pool made the small-matrix work of the sweep 1.5-30x slower.
+1. One chunk of 65536 samples side by side (CPU time, medians of 3 interleaved repeats):
+   ``UncertainSet.terms`` (the compiled kernel when built), ``UncertainSet.reference_terms`` (the
+   Python reference), and the stages of each: the bare kernel call, the kernel without the
+   estimate's model (``DiagonalEstimate`` without Gamma_hat: the eigenvalue work and the true
+   model only), the reference's crba loop, ``rneaInParallel`` and numpy terms.
+2. The full sweep as a serial ``lemma3`` campaign into a Zarr store (``run_campaign`` with
+   ``workers=0``), then ``sweep_store_bounds`` (merge and local refinement from the 3 worst
+   samples of every quantity): wall and CPU time. Target (issue 13): 10^6 samples in <= 5 s on
+   one core (about 25 s with the reference).
+3. Where the time goes when the target is missed: the campaign's and the refinement's shares,
+   and per chunk the Sobol points, the kernel and the rest of ``chunk_record``.
+
+Results are printed and written atomically as JSON (``--out``); ``benchmarks/tables.py`` makes
+the table of docs/performance.md from it.
 """
 
 from __future__ import annotations
@@ -19,76 +30,136 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # must precede the numpy import
 
 import argparse  # noqa: E402
-import platform  # noqa: E402
+import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-import pinocchio as pin  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # the sibling benchmark's helpers
+from bench_dynamics import machine, write_json_atomic  # noqa: E402
+from coop_pin.dynamics import compiled  # noqa: E402
 from coop_pin.experiments.campaigns import run_campaign  # noqa: E402
 from coop_pin.experiments.campaigns.lemma3 import lemma3_spec, sweep_store_bounds  # noqa: E402
 from coop_pin.model.arm import Arm  # noqa: E402
 from coop_pin.robust import nominal_estimate  # noqa: E402
 from coop_pin.robust.batch import batch_inertia, batch_nonlinear  # noqa: E402
 from coop_pin.robust.bounds import UncertainSet, sobol_points  # noqa: E402
+from coop_pin.robust.compiled_terms import compiled_terms  # noqa: E402
+from coop_pin.robust.sweep import chunk_record  # noqa: E402
 from coop_pin.robust.terms import error_terms  # noqa: E402
+from coop_pin.robust.uncertainty import DiagonalEstimate  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGET_S = 5.0          # 10^6 samples on one core (issue 13)
+CHUNK = 2**16           # the campaign's default chunk
+PAYLOAD, COM, LINK_ERROR = (0.0, 3.0), (0.0, 0.0, 0.05), 0.1
 
 
-def median_time(fn, repeat=3) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
+def pin_to_one_core() -> int | None:
+    """Pin this process to the first CPU it may use; its number, or None where that is not possible."""
+    if not hasattr(os, "sched_setaffinity"):
+        return None
+    cpu = min(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {cpu})
+    return cpu
 
 
-def stages(uset: UncertainSet, B: int) -> None:
-    arm = uset.ends[0]
+def medians_us_per_sample(fns: dict, samples: int, repeats: int = 3) -> dict:
+    """Median CPU time per sample (us) of each function, repeats interleaved so load changes hit all alike."""
+    times = {k: [] for k in fns}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            t0 = time.process_time()
+            fn()
+            times[k].append(time.process_time() - t0)
+    return {k: 1e6 * float(np.median(v)) / samples for k, v in times.items()}
+
+
+def chunk_side_by_side(uset: UncertainSet, B: int) -> dict:
+    arm, est = uset.nominal, nominal_estimate(uset.nominal)
     x = sobol_points(uset.dim, 0, B, 0)
     q, v, m = uset.states(x)
+    t = uset.payload_fraction(m)
     L, G = uset.true_model(q, v, m)
-    est = nominal_estimate(uset.nominal)
     Lh, Gh = est.inertia(q), est.nonlinear(q, v)
-    z = np.zeros(arm.nv)
+    fns = {"reference": lambda: uset.reference_terms(est, x),
+           "reference: crba loop (2 true models + estimate)": lambda: [batch_inertia(a, q) for a in (*uset.ends, arm)],
+           "reference: rneaInParallel, 1 thread (3 models)": lambda: [batch_nonlinear(a, q, v, 1)
+                                                                    for a in (*uset.ends, arm)],
+           "reference: numpy terms (eigvalsh, solve, svd)": lambda: error_terms(L, G, Lh, Gh),
+           "sobol points": lambda: sobol_points(uset.dim, 0, B, 0)}
+    if compiled.AVAILABLE:
+        fns |= {"kernel": lambda: uset.terms(est, x),
+                "kernel: bare call": lambda: compiled_terms(uset.ends[0], uset.ends[1], t, est, q, v),
+                "kernel: bare call, no estimate model": lambda: compiled_terms(
+                    uset.ends[0], uset.ends[1], t, DiagonalEstimate(1.0), q, v)}
+    us = medians_us_per_sample(fns, B)
+    out = {"samples": B, "us_per_sample": us}
+    if compiled.AVAILABLE:
+        out["reference/kernel"] = us["reference"] / us["kernel"]
+    return out
 
-    def rnea_loop():
-        for qi, vi in zip(q, v):
-            pin.rnea(arm.model, arm.data, qi, vi, z)
 
-    rows = [("crba loop (+ symmetrize), 1 model", lambda: batch_inertia(arm, q)),
-            ("Gamma: python loop of pin.rnea", rnea_loop),
-            ("Gamma: rneaInParallel, 1 thread", lambda: batch_nonlinear(arm, q, v, num_threads=1)),
-            ("Gamma: rneaInParallel, 2 threads", lambda: batch_nonlinear(arm, q, v, num_threads=2)),
-            ("numpy: eigvalsh + solve + svd stacks", lambda: error_terms(L, G, Lh, Gh)),
-            ("whole chunk: UncertainSet.terms", lambda: uset.terms(est, x))]
-    print(f"per-sample cost on one chunk of {B} samples (median of 3):")
-    for label, fn in rows:
-        print(f"  {label:40s} {1e6 * median_time(fn) / B:7.2f} us")
+def full_sweep(robot: str, n: int) -> dict:
+    spec = lemma3_spec(robot, PAYLOAD, COM, LINK_ERROR, n, seed=0, chunk=CHUNK)
+    with tempfile.TemporaryDirectory() as out:
+        store = os.path.join(out, "sweep.zarr")
+        w0, c0 = time.perf_counter(), time.process_time()
+        run_campaign(spec, store, workers=0, progress=False)
+        w1, c1 = time.perf_counter(), time.process_time()
+        b = sweep_store_bounds(store, n_starts=3)
+        w2, c2 = time.perf_counter(), time.process_time()
+    return {"samples": n, "wall_s": w2 - w0, "cpu_s": c2 - c0, "campaign_wall_s": w1 - w0, "campaign_cpu_s": c1 - c0,
+            "refine_wall_s": w2 - w1, "refine_cpu_s": c2 - c1, "wall_1e6_s": (w2 - w0) * 1e6 / n,
+            "summary": {"alpha_sampled": b.alpha.sampled, "alpha_refined": b.alpha.refined,
+                        "phi_sampled": b.phi.sampled, "phi_refined": b.phi.refined,
+                        "B_M_refined": b.B_M.refined, "B_m": b.B_m, "fail_fraction": b.failures.fraction}}
+
+
+def chunk_profile(uset: UncertainSet) -> dict:
+    """CPU time of one campaign chunk's chunk_record and of its Sobol points and kernel call, s."""
+    est = nominal_estimate(uset.nominal)
+    us = medians_us_per_sample({"chunk_record": lambda: chunk_record(uset, est, 0, CHUNK, 0)}, CHUNK)
+    return {"chunk_record_us_per_sample": us["chunk_record"]}
+
+
+def report(res: dict) -> None:
+    print(f"machine: {res['machine']['cpu']}, pinned to CPU {res['pinned_cpu']}, load average at start "
+          f"{res['machine']['load_average_at_start'][0]:.2f}; kernel built: {res['compiled']}")
+    c = res["chunk"]
+    print(f"one chunk of {c['samples']} samples, CPU us per sample (median of 3):")
+    for k, v in c["us_per_sample"].items():
+        print(f"  {k:46s} {v:7.2f}")
+    if "reference/kernel" in c:
+        print(f"  reference / kernel: {c['reference/kernel']:.2f}x")
+    s = res["sweep"]
+    verdict = "met" if s["met"] else f"MISSED by {s['wall_1e6_s'] / TARGET_S:.2f}x"
+    print(f"lemma3 campaign (serial) {res['robot']}, {s['samples']} samples: {s['wall_s']:.2f} s wall "
+          f"({s['cpu_s']:.2f} s CPU): campaign {s['campaign_wall_s']:.2f} s, merge + refinement "
+          f"{s['refine_wall_s']:.2f} s; 10^6 samples: {s['wall_1e6_s']:.2f} s, target {TARGET_S:g} s -> {verdict}")
+    print(f"  chunk_record {res['profile']['chunk_record_us_per_sample']:.2f} us per sample "
+          f"(Sobol points {c['us_per_sample']['sobol points']:.2f}); summary {s['summary']}")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=float, default=1e6)
     ap.add_argument("--robot", default="panda")
+    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "bench_sweep.json")
     args = ap.parse_args()
-    n = int(args.samples)
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; "
-          f"pinocchio {pin.__version__}, numpy {np.__version__}, OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}")
-    uset = UncertainSet(Arm.from_robot(args.robot), (0.0, 3.0), (0.0, 0.0, 0.05), 0.1, seed=0)
-    stages(uset, 2**16)
-    with tempfile.TemporaryDirectory() as out:
-        t0 = time.perf_counter()
-        spec = lemma3_spec(args.robot, (0.0, 3.0), (0.0, 0.0, 0.05), 0.1, n, seed=0)
-        run_campaign(spec, os.path.join(out, "sweep.zarr"), workers=0, progress=False)
-        b = sweep_store_bounds(os.path.join(out, "sweep.zarr"), n_starts=3)
-        wall = time.perf_counter() - t0
-    print(f"lemma3 campaign (serial) {args.robot}, {n} samples (chunks of 65536, refinement from 3 worst samples x 5 "
-          f"quantities): {wall:.1f} s wall, {1e6 * wall / n:.1f} us/sample; target 60 s for 1e6 -> "
-          f"{'met' if wall * 1e6 / n <= 60 else 'MISSED'} (extrapolated linearly if n != 1e6: {wall * 1e6 / n:.1f} s)")
-    print(f"  sup alpha {b.alpha.refined:.4g} (sampled {b.alpha.sampled:.4g}), sup Phi {b.phi.refined:.4g} "
-          f"(sampled {b.phi.sampled:.4g}), fails (3.75) at {100 * b.failures.fraction:.1f}% of samples")
+    cpu = pin_to_one_core()
+    uset = UncertainSet(Arm.from_robot(args.robot), PAYLOAD, COM, LINK_ERROR, seed=0)
+    res = {"machine": machine(), "pinned_cpu": cpu, "robot": args.robot, "compiled": compiled.AVAILABLE,
+           "settings": {"payload": PAYLOAD, "payload_com": COM, "link_error": LINK_ERROR, "estimate": "nominal",
+                        "chunk": CHUNK, "n_starts": 3},
+           "chunk": chunk_side_by_side(uset, CHUNK), "profile": chunk_profile(uset)}
+    sweep = full_sweep(args.robot, int(args.samples))
+    sweep["target_1e6_s"], sweep["met"] = TARGET_S, sweep["wall_1e6_s"] <= TARGET_S
+    res["sweep"] = sweep
+    report(res)
+    write_json_atomic(args.out, res)
 
 
 if __name__ == "__main__":

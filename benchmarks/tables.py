@@ -150,6 +150,20 @@ def compiled_core() -> str:
                   "benchmarks/results/bench_compiled.json", _machine(d["machine"]))
 
 
+def lemma3_sweep() -> str:
+    """The 10^6-sample Lemma 3 sweep on one core with the compiled kernel, and one chunk side by side."""
+    d = _load("bench_sweep.json")
+    c, s = d["chunk"], d["sweep"]
+    us = c["us_per_sample"]
+    rows = [[f"one chunk ({c['samples']} samples), per sample", f"{us['kernel']:.2f} us", f"{us['reference']:.2f} us",
+             f"{c['reference/kernel']:.2f}x faster", ""],
+            [f"sweep of {s['samples']:.0e} samples (campaign + refinement)", f"{s['wall_s']:.1f} s", "", "",
+             f"<= {s['target_1e6_s']:g} s for 10^6: " + ("met" if s["met"] else
+                                                         f"missed by {s['wall_1e6_s'] / s['target_1e6_s']:.2f}x")]]
+    return _table(["Lemma 3 sweep, " + d["robot"] + ", one core", "compiled kernel", "Python reference", "ratio",
+                   "target"], rows, "benchmarks/results/bench_sweep.json", _machine(d["machine"]))
+
+
 def lift_campaign() -> str:
     """Success rate and median final position error over the lift campaign's 2-D grid."""
     d = _load("lift_campaign.json")
@@ -204,7 +218,7 @@ def campaign_scaling() -> str:
 TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,
           "dynamics-timings": dynamics_timings, "object-level": object_level, "closed-loop": closed_loop,
           "openblas": openblas, "performance-summary": performance_summary, "mujoco": mujoco_side_by_side,
-          "compiled": compiled_core, "lift-campaign": lift_campaign,
+          "compiled": compiled_core, "lemma3-sweep": lemma3_sweep, "lift-campaign": lift_campaign,
           "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling}
 
 

@@ -4,8 +4,11 @@ One Pinocchio call per sample for ``crba`` (its upper triangle, symmetrized here
 and Pinocchio's threaded ``rneaInParallel`` over a ``ModelPool`` for ``Gamma = rnea(q, v, 0)``
 (this Pinocchio 4.1 build has no ``crbaInParallel``). One thread by default: on this shared
 2-core machine a second OpenMP thread gained nothing at 50k samples and cost ~1 ms per call
-on small batches (spinning threads); ``benchmarks/bench_sweep.py`` measures both. Arrays are ``(B, n)`` and
-``(B, n, n)``; joint space has no frame, gravity is the arm model's (world axes).
+on small batches (spinning threads). Arrays are ``(B, n)`` and ``(B, n, n)``; joint space has
+no frame, gravity is the arm model's (world axes). With the compiled extension built, the sweep
+computes the same models with the same Pinocchio calls inside its kernel
+(:mod:`coop_pin.robust.compiled_terms`); this module is the reference it is tested against, and
+``N_THREADS`` / ``PARALLEL_MIN_BATCH`` set the kernel's threads too.
 """
 
 from __future__ import annotations
