@@ -15,6 +15,7 @@ import os
 from dataclasses import fields
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from coop_pin.dynamics import compiled
@@ -124,13 +125,18 @@ def test_threads_give_the_same_terms_bit_for_bit(arms):
 
 @needs_core
 def test_the_kernel_refuses_models_and_arrays_that_disagree(arms):
-    """A model of another joint count, or V of another shape than Q: ValueError before any work."""
+    """A model of another joint count, or V of another shape than Q: ValueError before any work;
+    a Lambda that is not positive definite (massless links): None, so the reference runs and raises."""
     uset = sweep_set(arms["panda"])
     q, v, m = uset.states(sobol_points(uset.dim, 0, 4, seed=4))
     t, core = uset.payload_fraction(m), compiled._core
     for est, V in ((arms["ur5"].model, v), (None, v[:3])):
         with pytest.raises(ValueError):
             core.lemma3_terms(uset.ends[0].model, uset.ends[1].model, est, 1.0, None, q, V, t, 1)
+    massless = pin.Model(uset.ends[0].model)
+    for j in range(1, massless.njoints):
+        massless.inertias[j] = pin.Inertia.Zero()
+    assert core.lemma3_terms(massless, None, None, 1.0, None, q, v, t, 1) is None
 
 
 @needs_core

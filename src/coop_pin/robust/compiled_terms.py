@@ -39,8 +39,7 @@ def compiled_terms(true_lo: Arm, true_hi: Arm | None, t, estimate: Estimate, q, 
     Parameters
     ----------
     true_lo, true_hi : Arm
-        The true robot at the two ends of the payload range (the same kinematics, other inertias);
-        ``true_hi`` None for a point range.
+        The true robot at the two ends of the payload range; ``true_hi`` None for a point range.
     t : ndarray, shape (B,)
         Payload fraction per sample: ``Lambda = Lambda_lo + t (Lambda_hi - Lambda_lo)``, likewise
         Gamma (read only with ``true_hi``).
