@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <optional>
 #include <utility>
 #include <stdexcept>
 #include <thread>
@@ -30,14 +31,19 @@ namespace coop_pin
 
       explicit Workspace(const Lemma3Models & m)
       : lo(*m.true_lo)
-      , hi(m.true_hi ? pinocchio::Data(*m.true_hi) : pinocchio::Data())
-      , est(m.estimate ? pinocchio::Data(*m.estimate) : pinocchio::Data())
-      , gam(m.gamma && m.gamma != m.estimate ? pinocchio::Data(*m.gamma) : pinocchio::Data())
       , q(N), v(N), zero(Eigen::VectorXd::Zero(N))
       {
+        // constructed in place: copying a Data would instantiate its joint variants' copies (a minute of compile)
+        if (m.true_hi)
+          hi.emplace(*m.true_hi);
+        if (m.estimate)
+          est.emplace(*m.estimate);
+        if (m.gamma && m.gamma != m.estimate)
+          gam.emplace(*m.gamma);
       }
 
-      pinocchio::Data lo, hi, est, gam; // gam only when Gamma_hat comes from another model than Lambda_hat
+      pinocchio::Data lo;
+      std::optional<pinocchio::Data> hi, est, gam; // gam only when Gamma_hat comes from another model than Lambda_hat
       Eigen::VectorXd q, v, zero;
       Eigen::SelfAdjointEigenSolver<Mat> eig;
       Eigen::LLT<Mat> llt;
@@ -56,7 +62,8 @@ namespace coop_pin
     template<typename Mat>
     void inertia(const pinocchio::Model & model, pinocchio::Data & data, const Eigen::VectorXd & q, Mat & L)
     {
-      pinocchio::crba(model, data, q);
+      const Eigen::Ref<const Eigen::VectorXd> qr(q); // the type libpinocchio instantiates crba for (not compiled here)
+      pinocchio::crba(model, data, qr);
       L = data.M;
       L.template triangularView<Eigen::StrictlyLower>() = L.transpose();
     }
@@ -70,19 +77,19 @@ namespace coop_pin
       ws.G = pinocchio::rnea(*m.true_lo, ws.lo, ws.q, ws.v, ws.zero);
       if (m.true_hi)
       {
-        inertia(*m.true_hi, ws.hi, ws.q, ws.L1);
-        ws.G1 = pinocchio::rnea(*m.true_hi, ws.hi, ws.q, ws.v, ws.zero);
+        inertia(*m.true_hi, *ws.hi, ws.q, ws.L1);
+        ws.G1 = pinocchio::rnea(*m.true_hi, *ws.hi, ws.q, ws.v, ws.zero);
         ws.L += t * (ws.L1 - ws.L);
         ws.G += t * (ws.G1 - ws.G);
       }
       if (m.estimate)
-        inertia(*m.estimate, ws.est, ws.q, ws.Lh);
+        inertia(*m.estimate, *ws.est, ws.q, ws.Lh);
       else
         ws.Lh = m.c * Workspace<N>::Mat::Identity();
       if (!m.gamma)
         ws.Gh.setZero();
       else
-        ws.Gh = pinocchio::rnea(*m.gamma, m.gamma == m.estimate ? ws.est : ws.gam, ws.q, ws.v, ws.zero);
+        ws.Gh = pinocchio::rnea(*m.gamma, m.gamma == m.estimate ? *ws.est : *ws.gam, ws.q, ws.v, ws.zero);
     }
 
     /// The LEMMA3_TERMS terms of one sample from ws.L, G, Lh, Gh (robust/terms.py error_terms);
