@@ -14,8 +14,9 @@ thread (unless OPENBLAS_NUM_THREADS is set: its thread pool made the sweep's sma
    model only), the reference's crba loop, ``rneaInParallel`` and numpy terms.
 2. The full sweep as a serial ``lemma3`` campaign into a Zarr store (``run_campaign`` with
    ``workers=0``), then ``sweep_store_bounds`` (merge and local refinement from the 3 worst
-   samples of every quantity): wall and CPU time. Target (issue 13): 10^6 samples in <= 5 s on
-   one core (about 25 s with the reference).
+   samples of every quantity): CPU time of this process (the verdict: on a shared machine wall
+   time also counts the other jobs on the pinned core) and wall time. Target (issue 13): 10^6
+   samples in <= 5 s on one core (about 25 s with the reference).
 3. Where the time goes when the target is missed: the campaign's and the refinement's shares,
    and per chunk the Sobol points, the kernel and the rest of ``chunk_record``.
 
@@ -112,7 +113,7 @@ def full_sweep(robot: str, n: int) -> dict:
         b = sweep_store_bounds(store, n_starts=3)
         w2, c2 = time.perf_counter(), time.process_time()
     return {"samples": n, "wall_s": w2 - w0, "cpu_s": c2 - c0, "campaign_wall_s": w1 - w0, "campaign_cpu_s": c1 - c0,
-            "refine_wall_s": w2 - w1, "refine_cpu_s": c2 - c1, "wall_1e6_s": (w2 - w0) * 1e6 / n,
+            "refine_wall_s": w2 - w1, "refine_cpu_s": c2 - c1, "cpu_1e6_s": (c2 - c0) * 1e6 / n,
             "summary": {"alpha_sampled": b.alpha.sampled, "alpha_refined": b.alpha.refined,
                         "phi_sampled": b.phi.sampled, "phi_refined": b.phi.refined,
                         "B_M_refined": b.B_M.refined, "B_m": b.B_m, "fail_fraction": b.failures.fraction}}
@@ -135,10 +136,10 @@ def report(res: dict) -> None:
     if "reference/kernel" in c:
         print(f"  reference / kernel: {c['reference/kernel']:.2f}x")
     s = res["sweep"]
-    verdict = "met" if s["met"] else f"MISSED by {s['wall_1e6_s'] / TARGET_S:.2f}x"
-    print(f"lemma3 campaign (serial) {res['robot']}, {s['samples']} samples: {s['wall_s']:.2f} s wall "
-          f"({s['cpu_s']:.2f} s CPU): campaign {s['campaign_wall_s']:.2f} s, merge + refinement "
-          f"{s['refine_wall_s']:.2f} s; 10^6 samples: {s['wall_1e6_s']:.2f} s, target {TARGET_S:g} s -> {verdict}")
+    verdict = "met" if s["met"] else f"MISSED by {s['cpu_1e6_s'] / TARGET_S:.2f}x"
+    print(f"lemma3 campaign (serial) {res['robot']}, {s['samples']} samples: {s['cpu_s']:.2f} s CPU "
+          f"({s['wall_s']:.2f} s wall): campaign {s['campaign_cpu_s']:.2f} s, merge + refinement "
+          f"{s['refine_cpu_s']:.2f} s; 10^6 samples: {s['cpu_1e6_s']:.2f} s CPU, target {TARGET_S:g} s -> {verdict}")
     print(f"  chunk_record {res['profile']['chunk_record_us_per_sample']:.2f} us per sample "
           f"(Sobol points {c['us_per_sample']['sobol points']:.2f}); summary {s['summary']}")
 
@@ -156,7 +157,7 @@ def main() -> None:
                         "chunk": CHUNK, "n_starts": 3},
            "chunk": chunk_side_by_side(uset, CHUNK), "profile": chunk_profile(uset)}
     sweep = full_sweep(args.robot, int(args.samples))
-    sweep["target_1e6_s"], sweep["met"] = TARGET_S, sweep["wall_1e6_s"] <= TARGET_S
+    sweep["target_1e6_s"], sweep["met"] = TARGET_S, sweep["cpu_1e6_s"] <= TARGET_S
     res["sweep"] = sweep
     report(res)
     write_json_atomic(args.out, res)

@@ -157,9 +157,10 @@ def lemma3_sweep() -> str:
     us = c["us_per_sample"]
     rows = [[f"one chunk ({c['samples']} samples), per sample", f"{us['kernel']:.2f} us", f"{us['reference']:.2f} us",
              f"{c['reference/kernel']:.2f}x faster", ""],
-            [f"sweep of {s['samples']:.0e} samples (campaign + refinement)", f"{s['wall_s']:.1f} s", "", "",
+            [f"sweep of {s['samples']:.0e} samples (campaign + refinement), CPU (wall)",
+             f"{s['cpu_s']:.1f} s ({s['wall_s']:.1f} s)", "", "",
              f"<= {s['target_1e6_s']:g} s for 10^6: " + ("met" if s["met"] else
-                                                         f"missed by {s['wall_1e6_s'] / s['target_1e6_s']:.2f}x")]]
+                                                         f"missed by {s['cpu_1e6_s'] / s['target_1e6_s']:.2f}x")]]
     return _table(["Lemma 3 sweep, " + d["robot"] + ", one core", "compiled kernel", "Python reference", "ratio",
                    "target"], rows, "benchmarks/results/bench_sweep.json", _machine(d["machine"]))
 
