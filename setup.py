@@ -40,7 +40,8 @@ def core_extension() -> Extension:
     target_lib = str(Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "lib")
     return Extension(
         "coop_pin.dynamics._core",
-        sources=["src/cpp/coop_pin/gauss.cpp", "src/cpp/coop_pin/step.cpp", "src/cpp/binding.cpp"],
+        sources=["src/cpp/coop_pin/gauss.cpp", "src/cpp/coop_pin/step.cpp",
+                 "src/cpp/coop_pin/arm_terms.cpp", "src/cpp/binding.cpp"],
         include_dirs=["src/cpp", cmeel_path("pin", "include"), cmeel_path("cmeel-eigen", "include/eigen3"),
                       numpy.get_include()],
         define_macros=DEFINES,

@@ -9,6 +9,7 @@
 #include <boost/python.hpp>
 #include <eigenpy/eigenpy.hpp>
 
+#include "coop_pin/arm_terms.hpp"
 #include "coop_pin/gauss.hpp"
 #include "coop_pin/step.hpp"
 
@@ -222,6 +223,82 @@ namespace
   };
 } // namespace
 
+// ---------------------------------------------------------------------------------------------
+// ArmKernel: the per-period model terms of one arm's controller (coop_pin/arm_terms.hpp).
+namespace
+{
+  using VecRef = Eigen::Ref<const Eigen::VectorXd>;
+
+  class ArmKernel
+  {
+  public:
+    ArmKernel(const pinocchio::Model & model, int ee_frame)
+    : model_(model)
+    , data_(model_)
+    , ee_(static_cast<pinocchio::FrameIndex>(ee_frame))
+    , out_(model_)
+    {
+    }
+
+    /// Arm.ee_state -> (wMee, J, J a + Jdot v).
+    bp::tuple eeState(const VecRef & q, const VecRef & v, const VecRef & a)
+    {
+      {
+        NoGil release;
+        coop_pin::armKinematics(model_, data_, ee_, q, v, a, out_);
+      }
+      return bp::make_tuple(out_.wMee, Eigen::MatrixXd(out_.J), Eigen::VectorXd(out_.acc));
+    }
+
+    /// -> (wMee, J, Jdot v, Lambda, Gamma) at (q, v).
+    bp::tuple terms(const VecRef & q, const VecRef & v)
+    {
+      {
+        NoGil release;
+        coop_pin::armDynamicsTerms(model_, data_, ee_, q, v, out_);
+      }
+      return bp::make_tuple(out_.wMee, Eigen::MatrixXd(out_.J), Eigen::VectorXd(out_.acc), out_.M, out_.nle);
+    }
+
+    /// rnea(q, v, mu) - J(q)^T h_d.
+    Eigen::VectorXd torque(const VecRef & q, const VecRef & v, const VecRef & mu, const VecRef & h_d)
+    {
+      NoGil release;
+      coop_pin::armTorque(model_, data_, ee_, q, v, mu, h_d, out_);
+      return out_.tau;
+    }
+
+    Eigen::MatrixXd jacobian(const VecRef & q)
+    {
+      NoGil release;
+      coop_pin::armJacobian(model_, data_, ee_, q, out_);
+      return out_.J;
+    }
+
+  private:
+    pinocchio::Model model_;
+    pinocchio::Data data_;
+    pinocchio::FrameIndex ee_;
+    coop_pin::ArmTerms out_;
+  };
+
+  void exposeArmKernel()
+  {
+    bp::class_<ArmKernel, boost::noncopyable>(
+      "ArmKernel",
+      "Per-period model terms of one arm's controller; owns a copy of the arm's model, its Data and scratch.",
+      bp::init<const pinocchio::Model &, int>(bp::args("self", "model", "ee_frame"),
+                                              "model: the arm's world-rooted model; ee_frame: its EE frame index."))
+      .def("ee_state", &ArmKernel::eeState, bp::args("self", "q", "v", "a"),
+           "-> (wMee, J (6, nv), J a + Jdot v (6,)), world axes at the EE origin (Arm.ee_state).")
+      .def("terms", &ArmKernel::terms, bp::args("self", "q", "v"),
+           "-> (wMee, J (6, nv), Jdot v (6,), Lambda (nv, nv) symmetric, Gamma (nv,)) at (q, v).")
+      .def("torque", &ArmKernel::torque, bp::args("self", "q", "v", "mu", "h_d"),
+           "rnea(q, v, mu) - J(q)^T h_d (nv,): feedback linearization (2.5) with the feed-forward (2.9).")
+      .def("jacobian", &ArmKernel::jacobian, bp::args("self", "q"), "J(q) (6, nv), world axes (Arm.jacobian).");
+  }
+} // namespace
+
 BOOST_PYTHON_MODULE(_core)
 {
   bp::import("pinocchio"); // registers the converters of pinocchio.Model
@@ -261,4 +338,5 @@ BOOST_PYTHON_MODULE(_core)
          bp::args("self", "Q", "V", "T", "alpha", "beta", "baumgarte", "W", "threads"),
          "Rows of Q, V, T (B, sum nv) -> (ddq (B, sum nv), a_o (B, 6), h (B, 6N), h_o (B, 6), status (B,)); "
          "W (B, 6) object wrenches or (0, 6) for none.");
+  exposeArmKernel();
 }

@@ -22,6 +22,7 @@ import numpy as np
 from coop_pin.control.impedance import pose_error
 from coop_pin.control.linalg import solve_small
 from coop_pin.control.signals import ArmMeasurement, ArmSetpoint
+from coop_pin.dynamics.compiled import arm_kernel
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
 
@@ -53,18 +54,33 @@ class TaskSpaceTracking:
     gains : TaskGains
     wrench_feedforward : bool
         Add ``-J^T h^d`` so the arm also supplies its share of the object load (3.16).
+    compiled : bool
+        Take the per-period terms (EE pose, J, Jdot v, Lambda, Gamma) from one call of a compiled
+        kernel (:func:`coop_pin.dynamics.compiled.arm_kernel`, made at :meth:`reset`) where the
+        extension is built; False: from the Python reference (:meth:`reference_terms`).
     """
 
-    def __init__(self, arm: Arm, gains: TaskGains | None = None, wrench_feedforward: bool = True):
+    def __init__(self, arm: Arm, gains: TaskGains | None = None, wrench_feedforward: bool = True,
+                 compiled: bool = True):
         self.arm = arm
         self._zero = np.zeros(arm.nv)
         self.gains = TaskGains() if gains is None else gains
         self.wrench_feedforward = bool(wrench_feedforward)
+        self.compiled = bool(compiled)
         self.rest = None
+        self._terms = self.reference_terms
 
     def reset(self, q0, v0=None) -> None:
         """Hold the posture at ``q0`` in the null space."""
         self.rest = np.array(q0, dtype=float)
+        kernel = arm_kernel(self.arm, self.compiled)
+        self._terms = self.reference_terms if kernel is None else kernel.terms
+
+    def reference_terms(self, q, v):
+        """``(wMee, J, Jdot v, Lambda, Gamma)`` at ``(q, v)`` (world axes at the EE origin, (2.3),
+        (2.4)) from :class:`Arm`'s methods: the reference of the compiled ``terms``."""
+        wMee, J, bias = self.arm.ee_state(q, v, self._zero)
+        return wMee, J, bias, self.arm.joint_inertia(q), self.arm.nonlinear_effects(q, v)
 
     def task_acceleration(self, wMee, twist, sp: ArmSetpoint) -> np.ndarray:
         """``a = xdd^d - K_D (xd - xd^d) - K_P Delta x`` of (2.23), shape (6,)."""
@@ -76,11 +92,11 @@ class TaskSpaceTracking:
         if self.rest is None:
             self.reset(meas.q)
         q, v, g = meas.q, meas.v, self.gains
-        wMee, J, bias = self.arm.ee_state(q, v, self._zero)
+        wMee, J, bias, Lam, Gam = self._terms(q, v)
         a = self.task_acceleration(wMee, J.dot(v), sp)
         tau0 = -g.posture_kp * (q - self.rest) - g.posture_kd * v
-        X = solve_small(self.arm.joint_inertia(q), np.column_stack([J.T, tau0]))   # Lambda^-1 [J^T, tau_0]
+        X = solve_small(Lam, np.column_stack([J.T, tau0]))                         # Lambda^-1 [J^T, tau_0]
         h_cmd = solve_small(J.dot(X[:, :6]), a - bias - J.dot(X[:, 6]))            # M^Lambda (...), (2.10)
         if self.wrench_feedforward:
             h_cmd = h_cmd - sp.wrench
-        return J.T.dot(h_cmd) + tau0 + self.arm.nonlinear_effects(q, v)
+        return J.T.dot(h_cmd) + tau0 + Gam

@@ -1,4 +1,5 @@
-"""The compiled Gauss kernel behind ``constrained_dynamics(..., method="gauss")``.
+"""The compiled kernels: Gauss behind ``constrained_dynamics(..., method="gauss")``, the
+Simulator step, and the per-period terms of the arm controllers.
 
 ``coop_pin.dynamics._core`` is built from ``src/cpp/`` on Pinocchio's C++ API by the
 project's install (setup.py; docs/compiled.md). Its ``GaussKernel`` is the structured solve
@@ -6,6 +7,10 @@ project's install (setup.py; docs/compiled.md). Its ``GaussKernel`` is the struc
 Python function stays the documented reference and the tests' oracle. A kernel owns a copy of
 the stacked model, its ``Data`` and its scratch; this module keeps one kernel per
 :class:`~coop_pin.dynamics.stack.ArmStack` and thread, so systems and threads share nothing.
+
+:func:`arm_kernel` makes the ``_core.ArmKernel`` of one arm: the model terms its controller
+needs each control period (:mod:`coop_pin.control.position_impedance`,
+:mod:`coop_pin.control.tracking`), with :class:`~coop_pin.model.arm.Arm`'s methods as the reference.
 
 Errors are the reference's: inputs are checked before the kernel runs (by the callers in
 :mod:`.solve`, here for the batch); the kernel only flags what the Python side then decides
@@ -143,3 +148,27 @@ def compiled_step(system, Q, V, T, dt: float, settings, object_wrench, check_reg
     if out is None or out[3]:
         return None
     return out[0], out[1], _result(system, stack, kernel, out[2], check_regular)
+
+
+def arm_kernel(arm, compiled: bool = True):
+    """A new ``_core.ArmKernel`` of ``arm`` (:class:`~coop_pin.model.arm.Arm`), or None where the
+    extension is not available or ``compiled`` is False (the caller then runs the Python reference).
+
+    The kernel owns a copy of ``arm.model`` (taken now: edit the model before, as
+    :meth:`Arm.derived <coop_pin.model.arm.Arm.derived>` does), its ``Data`` and its scratch, so a
+    controller that makes its own kernel shares nothing with other controllers or threads. Its
+    methods (inputs float64 arrays of the arm's sizes, not checked: Pinocchio rejects wrong sizes),
+    world axes at the EE origin:
+
+    - ``ee_state(q, v, a) -> (wMee, J (6, nv), J a + Jdot v (6,))``: :meth:`Arm.ee_state`;
+    - ``terms(q, v) -> (wMee, J, Jdot v, Lambda (nv, nv), Gamma (nv,))``: :meth:`Arm.ee_state` at
+      ``a = 0``, :meth:`Arm.joint_inertia`, :meth:`Arm.nonlinear_effects` (2.4);
+    - ``torque(q, v, mu, h_d) -> rnea(q, v, mu) - J(q)^T h_d`` (nv,): (2.5) with the feed-forward
+      (2.9), :func:`~coop_pin.control.feedback_linearization.feedback_linearization`;
+    - ``jacobian(q) -> J (6, nv)``: :meth:`Arm.jacobian`.
+
+    All agree with the reference to <= 1e-12 relative (tests/test_compiled_arm.py).
+    """
+    if _core is None or not compiled:
+        return None
+    return _core.ArmKernel(arm.model, int(arm.ee_id))

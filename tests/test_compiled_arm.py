@@ -1,0 +1,140 @@
+"""The compiled per-period arm terms (``_core.ArmKernel``) against their Python reference.
+
+The oracle is :class:`coop_pin.model.arm.Arm` (``ee_state``, ``jacobian``, ``joint_inertia``,
+``nonlinear_effects``) and :func:`coop_pin.control.feedback_linearization.feedback_linearization`,
+which test_model.py and test_control_laws.py check against finite differences and ABA. The kernel
+makes the same Pinocchio calls, so agreement is to round-off (the products J^T h and the
+symmetrization are Eigen's instead of numpy's). Then the controllers: the compiled and the
+reference path give the same torques and the same commanded state, period after period.
+
+Without a built extension these tests skip (test_compiled.py fails under CI instead).
+"""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from coop_pin.control import ArmMeasurement, ArmSetpoint
+from coop_pin.control.feedback_linearization import JointGains, feedback_linearization
+from coop_pin.control.position_impedance import PositionBasedImpedance
+from coop_pin.control.tracking import TaskSpaceTracking
+from coop_pin.dynamics import compiled
+from coop_pin.model.impedance import ImpedanceParams
+from coop_pin.model.perturbation import perturbed_arm
+from interleaved import in_two_threads
+
+TOL = 1e-12        # max |x_compiled - x_python| / max |x_python|, per quantity
+STATES = 200       # random states per arm of every shipped scenario
+PERIODS = 200      # control periods of each controller comparison
+
+needs_core = pytest.mark.skipif(not compiled.AVAILABLE, reason=compiled.UNAVAILABLE_REASON)
+
+
+def rel(a, b):
+    return np.abs(np.asarray(a) - np.asarray(b)).max() / max(np.abs(b).max(), 1e-300)
+
+
+def random_state(arm, rng):
+    """q uniform within the joint limits, v, a normal (scale 1 rad/s, 5 rad/s^2), h (scale 20 N, N m)."""
+    q = rng.uniform(arm.lower, arm.upper)
+    return q, rng.normal(size=arm.nv), rng.normal(scale=5.0, size=arm.nv), rng.normal(scale=20.0, size=6)
+
+
+def shipped_arms(systems):
+    return [(f"{name}[{i}]", arm) for name, system in sorted(systems.items()) for i, arm in enumerate(system.arms)]
+
+
+def worst_errors(arm, kernel, rng) -> dict:
+    """Largest relative error of each kernel output over ``STATES`` random states."""
+    worst = {}
+    for _ in range(STATES):
+        q, v, a, h = random_state(arm, rng)
+        ref_pose, ref_J, ref_acc = arm.ee_state(q, v, a)
+        pose, J, acc = kernel.ee_state(q, v, a)
+        got = {"pose": (pose.homogeneous, ref_pose.homogeneous), "J": (J, ref_J), "acc": (acc, ref_acc)}
+        pose2, J2, bias, Lam, Gam = kernel.terms(q, v)
+        ref_bias = arm.ee_state(q, v, np.zeros(arm.nv)).acceleration
+        got.update(terms_pose=(pose2.homogeneous, ref_pose.homogeneous), terms_J=(J2, arm.jacobian(q)),
+                   bias=(bias, ref_bias), Lambda=(Lam, arm.joint_inertia(q)), Gamma=(Gam, arm.nonlinear_effects(q, v)))
+        ref_tau = feedback_linearization(arm, q, v, a, -arm.jacobian(q).T @ h)
+        got.update(torque=(kernel.torque(q, v, a, h), ref_tau), jacobian=(kernel.jacobian(q), arm.jacobian(q)))
+        for key, (x, ref) in got.items():
+            worst[key] = max(worst.get(key, 0.0), rel(x, ref))
+    return worst
+
+
+@needs_core
+def test_arm_kernel_matches_the_arm_methods_on_every_shipped_arm(systems):
+    """``STATES`` random states of every arm of every shipped scenario (7- and 6-DoF, rotated bases)."""
+    for seed, (name, arm) in enumerate(shipped_arms(systems)):
+        worst = worst_errors(arm, compiled.arm_kernel(arm), np.random.default_rng(seed))
+        assert max(worst.values()) <= TOL, f"{name}: compiled arm terms off the reference, {worst}"
+
+
+@needs_core
+def test_arm_kernel_owns_a_copy_of_the_model(panda):
+    """Editing the arm's model afterwards changes nothing in a kernel already made (a copy)."""
+    arm = panda.derived()
+    kernel = compiled.arm_kernel(arm)
+    q, v, a, h = random_state(arm, np.random.default_rng(1))
+    before = kernel.torque(q, v, a, h)
+    arm.model.inertias[3] = pin.Inertia(2.0 * arm.model.inertias[3].mass, arm.model.inertias[3].lever,
+                                        arm.model.inertias[3].inertia)
+    assert np.array_equal(kernel.torque(q, v, a, h), before)
+    assert rel(compiled.arm_kernel(arm).torque(q, v, a, h), before) > 1e-6, "a new kernel sees the edited model"
+
+
+@needs_core
+def test_arm_kernels_in_two_threads_share_nothing(panda):
+    """Two kernels (two controllers) evaluated concurrently give what each gives alone."""
+    rng = np.random.default_rng(2)
+    inputs = [[random_state(panda, rng) for _ in range(50)] for _ in range(2)]
+    kernels = [compiled.arm_kernel(panda), compiled.arm_kernel(panda)]
+
+    def evaluate(k):
+        return [kernels[k].torque(*x) for x in inputs[k]], [kernels[k].terms(*x[:2])[3] for x in inputs[k]]
+
+    alone = [evaluate(0), evaluate(1)]
+    both = in_two_threads(evaluate, [0, 1])
+    for k in range(2):
+        for x, y in zip(both[k][0] + both[k][1], alone[k][0] + alone[k][1]):
+            assert np.array_equal(x, y), "the kernels interfered"
+
+
+def controller_pair(kind, arm, model=None, **kwargs):
+    """The same controller twice: on the compiled terms and on the Python reference."""
+    if kind == "tracking":
+        return [TaskSpaceTracking(arm.derived(), compiled=c, **kwargs) for c in (True, False)]
+    return [PositionBasedImpedance(arm.derived(), ImpedanceParams(), JointGains.critically_damped(1e3), 1e-3,
+                                   model=model, compiled=c, **kwargs) for c in (True, False)]
+
+
+@needs_core
+@pytest.mark.parametrize("kind, options", [
+    ("position", {}), ("position", {"wrench_feedforward": False}), ("position", {"jacobian_inverse": "dynamic"}),
+    ("position", {"model": "perturbed"}), ("position", {"model": "perturbed", "wrench_feedforward": False}),
+    ("tracking", {}),
+])
+def test_controllers_on_compiled_terms_match_the_reference(panda, kind, options):
+    """``PERIODS`` periods with random measurements and setpoints near the start pose: the same
+    torques and (position-based impedance) the same commanded joint state, to round-off."""
+    rng = np.random.default_rng(3)
+    options = dict(options)
+    if options.get("model") == "perturbed":
+        options["model"] = perturbed_arm(panda, mass_scale=1.2, payload_mass=0.5)
+    pair = controller_pair(kind, panda, **options)
+    q0 = np.array([0.0, -0.4, 0.0, -2.0, 0.0, 1.6, 0.8])
+    for c in pair:
+        c.reset(q0, np.zeros(7))
+    wMee0 = panda.ee_pose(q0)
+    worst = 0.0
+    for k in range(PERIODS):
+        meas = ArmMeasurement(k * 1e-3, q0 + rng.normal(scale=0.02, size=7), rng.normal(scale=0.3, size=7),
+                              rng.normal(scale=10.0, size=6))
+        sp = ArmSetpoint(wMee0 * pin.exp6(rng.normal(scale=0.01, size=6)), rng.normal(scale=0.1, size=6),
+                         rng.normal(scale=0.5, size=6), rng.normal(scale=10.0, size=6))
+        tau = [c(meas, sp) for c in pair]
+        worst = max(worst, rel(tau[0], tau[1]))
+        if kind == "position":
+            worst = max(worst, rel(pair[0].q_cmd, pair[1].q_cmd), rel(pair[0].v_cmd, pair[1].v_cmd))
+    assert worst <= TOL, f"{kind} {options}: compiled path off the reference by {worst:.2e}"
