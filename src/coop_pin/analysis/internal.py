@@ -13,7 +13,13 @@ from scipy.linalg import block_diag, cho_factor, cho_solve
 
 from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
-from coop_pin.model.grasp import grasp_matrix, relative_constraint_matrix, relative_constraint_vector
+from coop_pin.model.grasp import (
+    grasp_matrix,
+    grasp_pinv,
+    kernel_part,
+    relative_constraint_matrix,
+    relative_constraint_vector,
+)
 
 RIGHT_INVERSE_TOL = 1e-9
 
@@ -67,7 +73,8 @@ def classical_internal_wrenches(r, h, G_plus=None) -> np.ndarray:
     r : ndarray, shape (N, 3)
     h : ndarray, shape (6N,)
     G_plus : ndarray, shape (6N, 6), optional
-        Any right inverse of G (``G G_plus = I`` within :data:`RIGHT_INVERSE_TOL`, else
+        Any right inverse of G; Moore-Penrose (:func:`coop_pin.model.grasp.grasp_pinv`) if None
+        (``G G_plus = I`` within :data:`RIGHT_INVERSE_TOL`, else
         :class:`~coop_pin.model.errors.InputError` with ``name == "G_plus"``).
 
     Returns
@@ -78,9 +85,9 @@ def classical_internal_wrenches(r, h, G_plus=None) -> np.ndarray:
     N = len(r)
     h = check.array("h", h, (6 * N,))
     G = grasp_matrix(r)
-    Gp = np.linalg.pinv(G) if G_plus is None else check.array("G_plus", G_plus, (6 * N, 6))
+    Gp = grasp_pinv(G) if G_plus is None else check.array("G_plus", G_plus, (6 * N, 6))
     err = np.abs(G @ Gp - np.eye(6)).max()
     if err > RIGHT_INVERSE_TOL:
         raise InputError("G_plus", Gp, f"a right inverse of G, max |G G_plus - I| <= {RIGHT_INVERSE_TOL:.0e} "
                          f"(here {err:.2e})")
-    return h - Gp @ (G @ h)
+    return kernel_part(G, h, Gp)

@@ -37,7 +37,7 @@ from coop_pin.control.signals import ArmSetpoint
 from coop_pin.control.tasks import ObjectSetpoint
 from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
-from coop_pin.model.grasp import grasp_matrix, relative_constraint_matrix
+from coop_pin.model.grasp import grasp_matrix, grasp_pinv, relative_constraint_matrix
 from coop_pin.model.system import RigidObject
 
 
@@ -67,9 +67,7 @@ def distribute_object_wrench(G: np.ndarray, h_o_d: np.ndarray, inverse: Callable
         Any generalized (right) inverse; defaults to Moore-Penrose ``G^T (G G^T)^-1``
         (3.28)-(3.29), which (3.25) writes out for grasps with ``sum_i r_i = 0``.
     """
-    if inverse is None:                                  # G^T (G G^T)^-1 h_o^d, (3.28)-(3.29)
-        return (G.T @ np.linalg.solve(G @ G.T, h_o_d)).reshape(-1, 6)
-    return (inverse(G) @ h_o_d).reshape(-1, 6)
+    return ((grasp_pinv if inverse is None else inverse)(G) @ h_o_d).reshape(-1, 6)
 
 
 def internal_wrench_command(r: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -142,7 +140,7 @@ class ObjectCoordinator:
         """Grasp estimates ``oMee_i`` -> ``^o r_i`` (N, 3), ``oR_i`` (N, 3, 3), ``G_o^+`` and ``A^T z``."""
         self.o_r = check.array("grasps", [g.translation for g in grasps], (self.N, 3))
         self.o_R = None if self.anchor else np.array([g.rotation for g in grasps])
-        self._pinv_o = _moore_penrose(grasp_matrix(self.o_r)) if self.inverse is None else None
+        self._pinv_o = grasp_pinv(grasp_matrix(self.o_r)) if self.inverse is None else None
         self._h_int_o = None if self.z is None else internal_wrench_command(self.o_r, self.z)
 
     def set_grasps(self, grasps) -> None:
@@ -257,11 +255,6 @@ def _quintic_ramp(x: float, T: float) -> tuple[float, float, float]:
     ds = 30.0 * x * x * (1.0 - x) ** 2 / T
     dds = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / T ** 2
     return s, ds, dds
-
-
-def _moore_penrose(G: np.ndarray) -> np.ndarray:
-    """``G^T (G G^T)^-1`` (3.28)-(3.29), shape (6N, 6)."""
-    return np.linalg.solve(G @ G.T, G).T
 
 
 def _rotate_blocks(x: np.ndarray, R: np.ndarray) -> np.ndarray:

@@ -21,6 +21,7 @@ from coop_pin.control.tasks import check_reachable
 from coop_pin.control.tracking import TaskGains, TaskSpaceTracking
 from coop_pin.model import checks as check
 from coop_pin.model.errors import CoopPinWarning
+from coop_pin.model.grasp import kernel_part
 from coop_pin.model.impedance import ImpedanceParams
 from coop_pin.sim.simulator import Simulator
 
@@ -55,6 +56,11 @@ class LoopSettings:
         raises, it never changes a result, and skipping it saves about 20 us of the 1 ms
         period. The task's reachability check (:func:`coop_pin.control.tasks.check_reachable`, sigma_min
         >= 0.02 along the path) still runs before the simulation.
+    compiled_terms : bool
+        The controllers take their per-period model terms from compiled kernels where the
+        extension is built (:func:`coop_pin.dynamics.compiled.arm_kernel`; the same to round-off);
+        False: from the Python reference. (The plant uses the compiled step for ``method="gauss"``
+        with ``integrator="euler"`` or ``"rk4"`` wherever the extension is built.)
     """
 
     rate: float = 1000.0
@@ -69,6 +75,7 @@ class LoopSettings:
     project: bool = False
     substeps: int = 1
     check_regular: bool | None = None
+    compiled_terms: bool = True
 
     def check(self, duration: float) -> None:
         """Raise :class:`~coop_pin.model.errors.InputError` for a bad rate, duration, substeps,
@@ -112,11 +119,12 @@ def make_controllers(system, settings: LoopSettings, models=None) -> list:
     for i, arm in enumerate(system.arms):
         own = arm.derived()
         if settings.controller == "task_tracking":
-            out.append(TaskSpaceTracking(own if models is None else models[i], settings.task_gains))
+            out.append(TaskSpaceTracking(own if models is None else models[i], settings.task_gains,
+                                         compiled=settings.compiled_terms))
             continue
         out.append(PositionBasedImpedance(own, settings.impedance, JointGains.critically_damped(settings.kp), dt,
                                           model=None if models is None else models[i],
-                                          feedforward=settings.feedforward))
+                                          feedforward=settings.feedforward, compiled=settings.compiled_terms))
     return out
 
 
@@ -187,8 +195,7 @@ def kernel_wrenches(system, result: LoopResult) -> np.ndarray:
     out = np.empty_like(result.trajectory.wrenches)
     for k, (q, h) in enumerate(zip(result.trajectory.q, result.trajectory.wrenches)):
         G = system.grasp_matrix([qi[:arm.nq] for arm, qi in zip(system.arms, q)])
-        hv = h.ravel()
-        out[k] = (hv - G.T @ np.linalg.solve(G @ G.T, G @ hv)).reshape(-1, 6)
+        out[k] = kernel_part(G, h.ravel()).reshape(-1, 6)
     return out
 
 

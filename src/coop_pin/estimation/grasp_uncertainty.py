@@ -19,7 +19,13 @@ import scipy.linalg
 
 from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
-from coop_pin.model.grasp import grasp_matrix, relative_constraint_matrix, relative_constraint_vector
+from coop_pin.model.grasp import (
+    grasp_matrix,
+    grasp_pinv,
+    kernel_part,
+    relative_constraint_matrix,
+    relative_constraint_vector,
+)
 from coop_pin.model.spatial import skew
 
 ORTHONORMAL_TOL = 1e-9  # max |oR oR^T - I| of a rotation matrix given as a grasp
@@ -63,7 +69,7 @@ def augmented_grasp_matrix(r, oR) -> np.ndarray:
 def augmented_grasp_pinv(r, oR) -> np.ndarray:
     """``calG^+ = calR(delta q) G^+(r)`` of (4.10), shape (6N, 6): the Moore-Penrose inverse."""
     r, oR = _check(r, oR)
-    return stacked_rotation(oR) @ np.linalg.pinv(grasp_matrix(r))
+    return stacked_rotation(oR) @ grasp_pinv(grasp_matrix(r))
 
 
 def grasp_error_matrix(r, oR, r_hat, oR_hat) -> np.ndarray:
@@ -95,8 +101,8 @@ def split_wrench(r, oR, h_ee) -> WrenchLeak:
     r, oR = _check(r, oR)
     h_obj = stacked_rotation(oR).T @ np.asarray(h_ee, dtype=float)
     G = grasp_matrix(r)
-    external = np.linalg.pinv(G) @ (G @ h_obj)
-    return WrenchLeak(object_wrench=G @ h_obj, internal=h_obj - external, external=external)
+    internal = kernel_part(G, h_obj)
+    return WrenchLeak(object_wrench=G @ h_obj, internal=internal, external=h_obj - internal)
 
 
 def external_wrench_leak(r, oR, r_hat, oR_hat, h_o_desired) -> WrenchLeak:

@@ -24,7 +24,7 @@ import pinocchio as pin
 from coop_pin.analysis import ApparentDynamics
 from coop_pin.dynamics.system import CooperativeSystem
 from coop_pin.experiments.theorem7_bound import hold_dynamics
-from coop_pin.model.grasp import grasp_matrix
+from coop_pin.model.grasp import grasp_matrix, grasp_pinv
 from coop_pin.model.impedance import ImpedanceParams
 
 
@@ -40,7 +40,7 @@ def weight_share(system: CooperativeSystem, q) -> np.ndarray:
     """``W = G^+ [-m_o g; 0]``, shape (N, 6): wrenches the EEs apply to hold the object still."""
     G = system.grasp_matrix(q)
     need = np.concatenate([-system.object.mass * system.gravity, np.zeros(3)])
-    return (np.linalg.pinv(G) @ need).reshape(system.N, 6)
+    return (grasp_pinv(G) @ need).reshape(system.N, 6)
 
 
 @dataclass

@@ -65,6 +65,39 @@ def grasp_matrix(r) -> np.ndarray:
     return G.transpose(1, 0, 2).reshape(6, 6 * len(G))
 
 
+def grasp_pinv(G) -> np.ndarray:
+    """Moore-Penrose inverse of a grasp matrix, ``G^+ = G^T (G G^T)^-1`` (3.28)-(3.29), shape (6N, 6).
+
+    The one numerical form of G^+ in coop_pin (the load distribution (3.16) of the coordinator,
+    the classical internal wrenches (3.15)); :func:`coop_pin.analysis.moore_penrose` is the
+    thesis' closed form (3.25) of the same matrix. ``G G^T`` is positive definite for every
+    grasp (each block of G holds I_6).
+
+    Parameters
+    ----------
+    G : ndarray, shape (6, 6N)
+        Grasp matrix (2.45) (:func:`grasp_matrix`), world or object axes.
+    """
+    G = np.asarray(G, dtype=float)
+    return np.linalg.solve(G @ G.T, G).T
+
+
+def kernel_part(G, h, G_plus=None) -> np.ndarray:
+    """The Ker(G) part ``(I - G^+ G) h`` of stacked EE wrenches, eq. (3.15), shape (6N,).
+
+    Parameters
+    ----------
+    G : ndarray, shape (6, 6N)
+        Grasp matrix (2.45).
+    h : ndarray, shape (6N,)
+        Stacked wrenches ``[f_1; t_1; ...]`` at the EE origins, same axes as G, N and N m.
+    G_plus : ndarray, shape (6N, 6), optional
+        A right inverse of G; Moore-Penrose (:func:`grasp_pinv`) if None.
+    """
+    G_plus = grasp_pinv(G) if G_plus is None else G_plus
+    return h - G_plus @ (G @ h)
+
+
 def grasp_twists(r, twist_o) -> np.ndarray:
     """EE twists of a rigid grasp, ``G_i^T xdot_o = [p_dot_o + w_o x r_i; w_o]`` (2.31), shape (N, 6).
 
