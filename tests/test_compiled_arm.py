@@ -17,6 +17,8 @@ import pytest
 from coop_pin.control import ArmMeasurement, ArmSetpoint
 from coop_pin.control.feedback_linearization import JointGains, feedback_linearization
 from coop_pin.control.position_impedance import PositionBasedImpedance
+from coop_pin.control.task_run import LoopSettings, run_task
+from coop_pin.control.tasks import make_task
 from coop_pin.control.tracking import TaskSpaceTracking
 from coop_pin.dynamics import compiled
 from coop_pin.model.impedance import ImpedanceParams
@@ -138,3 +140,21 @@ def test_controllers_on_compiled_terms_match_the_reference(panda, kind, options)
         if kind == "position":
             worst = max(worst, rel(pair[0].q_cmd, pair[1].q_cmd), rel(pair[0].v_cmd, pair[1].v_cmd))
     assert worst <= TOL, f"{kind} {options}: compiled path off the reference by {worst:.2e}"
+
+
+LOOP_TOL = 1e-11   # relative, after 3000 periods: the terms' round-off (<= 5e-16) through a stable loop
+
+
+@needs_core
+@pytest.mark.parametrize("controller", ["position_impedance", "task_tracking"])
+def test_closed_loop_on_compiled_terms_is_the_reference_run(systems, controller):
+    """The ``lift`` motion (3 s at 1 kHz) on the dual-Panda beam: joints, wrenches and torques of
+    the run on compiled terms equal the reference run's to round-off."""
+    beam = systems["dual_panda_beam"]
+    task = make_task("lift", beam.object_pose0)
+    runs = [run_task(beam, task, 3.0, LoopSettings(controller=controller, compiled_terms=c), record_every=10,
+                     reachability=False) for c in (True, False)]
+    for name, got, ref in (("q", runs[0].trajectory.q, runs[1].trajectory.q),
+                           ("wrenches", runs[0].trajectory.wrenches, runs[1].trajectory.wrenches),
+                           ("tau", runs[0].tau, runs[1].tau)):
+        assert rel(got, ref) <= LOOP_TOL, f"{controller}: {name} off the reference run by {rel(got, ref):.2e}"
