@@ -41,7 +41,8 @@ def core_extension() -> Extension:
     return Extension(
         "coop_pin.dynamics._core",
         sources=["src/cpp/coop_pin/gauss.cpp", "src/cpp/coop_pin/step.cpp",
-                 "src/cpp/coop_pin/arm_terms.cpp", "src/cpp/binding.cpp"],
+                 "src/cpp/coop_pin/arm_terms.cpp",
+                 "src/cpp/coop_pin/position_impedance.cpp", "src/cpp/binding.cpp"],
         include_dirs=["src/cpp", cmeel_path("pin", "include"), cmeel_path("cmeel-eigen", "include/eigen3"),
                       numpy.get_include()],
         define_macros=DEFINES,

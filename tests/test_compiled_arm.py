@@ -1,11 +1,11 @@
-"""The compiled per-period arm terms (``_core.ArmKernel``) against their Python reference.
+"""The compiled controller kernels against their Python reference.
 
-The oracle is :class:`coop_pin.model.arm.Arm` (``ee_state``, ``jacobian``, ``joint_inertia``,
-``nonlinear_effects``) and :func:`coop_pin.control.feedback_linearization.feedback_linearization`,
-which test_model.py and test_control_laws.py check against finite differences and ABA. The kernel
-makes the same Pinocchio calls, so agreement is to round-off (the products J^T h and the
-symmetrization are Eigen's instead of numpy's). Then the controllers: the compiled and the
-reference path give the same torques and the same commanded state, period after period.
+``_core.ArmKernel.terms`` (task-space tracking's per-period terms) against :class:`Arm`'s
+``ee_state``, ``joint_inertia``, ``nonlinear_effects``, which test_model.py checks against finite
+differences; it makes the same Pinocchio calls, so agreement is to round-off. Then the
+controllers: position-based impedance in one kernel call per period
+(``_core.PositionImpedanceKernel``) against its Python code, task tracking on either terms, give
+the same torques and commanded state period after period, and the same closed-loop run.
 
 Without a built extension these tests skip (test_compiled.py fails under CI instead).
 """
@@ -15,7 +15,7 @@ import pinocchio as pin
 import pytest
 
 from coop_pin.control import ArmMeasurement, ArmSetpoint
-from coop_pin.control.feedback_linearization import JointGains, feedback_linearization
+from coop_pin.control.feedback_linearization import JointGains
 from coop_pin.control.position_impedance import PositionBasedImpedance
 from coop_pin.control.task_run import LoopSettings, run_task
 from coop_pin.control.tasks import make_task
@@ -47,19 +47,14 @@ def shipped_arms(systems):
 
 
 def worst_errors(arm, kernel, rng) -> dict:
-    """Largest relative error of each kernel output over ``STATES`` random states."""
+    """Largest relative error of each output of ``kernel.terms`` over ``STATES`` random states."""
     worst = {}
     for _ in range(STATES):
-        q, v, a, h = random_state(arm, rng)
-        ref_pose, ref_J, ref_acc = arm.ee_state(q, v, a)
-        pose, J, acc = kernel.ee_state(q, v, a)
-        got = {"pose": (pose.homogeneous, ref_pose.homogeneous), "J": (J, ref_J), "acc": (acc, ref_acc)}
-        pose2, J2, bias, Lam, Gam = kernel.terms(q, v)
-        ref_bias = arm.ee_state(q, v, np.zeros(arm.nv)).acceleration
-        got.update(terms_pose=(pose2.homogeneous, ref_pose.homogeneous), terms_J=(J2, arm.jacobian(q)),
-                   bias=(bias, ref_bias), Lambda=(Lam, arm.joint_inertia(q)), Gamma=(Gam, arm.nonlinear_effects(q, v)))
-        ref_tau = feedback_linearization(arm, q, v, a, -arm.jacobian(q).T @ h)
-        got.update(torque=(kernel.torque(q, v, a, h), ref_tau), jacobian=(kernel.jacobian(q), arm.jacobian(q)))
+        q, v, _, _ = random_state(arm, rng)
+        pose, J, bias, Lam, Gam = kernel.terms(q, v)
+        ref_pose, ref_J, ref_bias = arm.ee_state(q, v, np.zeros(arm.nv))
+        got = {"pose": (pose.homogeneous, ref_pose.homogeneous), "J": (J, ref_J), "bias": (bias, ref_bias),
+               "Lambda": (Lam, arm.joint_inertia(q)), "Gamma": (Gam, arm.nonlinear_effects(q, v))}
         for key, (x, ref) in got.items():
             worst[key] = max(worst.get(key, 0.0), rel(x, ref))
     return worst
@@ -78,12 +73,12 @@ def test_arm_kernel_owns_a_copy_of_the_model(panda):
     """Editing the arm's model afterwards changes nothing in a kernel already made (a copy)."""
     arm = panda.derived()
     kernel = compiled.arm_kernel(arm)
-    q, v, a, h = random_state(arm, np.random.default_rng(1))
-    before = kernel.torque(q, v, a, h)
+    q, v, _, _ = random_state(arm, np.random.default_rng(1))
+    before = kernel.terms(q, v)[3]
     arm.model.inertias[3] = pin.Inertia(2.0 * arm.model.inertias[3].mass, arm.model.inertias[3].lever,
                                         arm.model.inertias[3].inertia)
-    assert np.array_equal(kernel.torque(q, v, a, h), before)
-    assert rel(compiled.arm_kernel(arm).torque(q, v, a, h), before) > 1e-6, "a new kernel sees the edited model"
+    assert np.array_equal(kernel.terms(q, v)[3], before)
+    assert rel(compiled.arm_kernel(arm).terms(q, v)[3], before) > 1e-6, "a new kernel sees the edited model"
 
 
 @needs_core
@@ -94,52 +89,84 @@ def test_arm_kernels_in_two_threads_share_nothing(panda):
     kernels = [compiled.arm_kernel(panda), compiled.arm_kernel(panda)]
 
     def evaluate(k):
-        return [kernels[k].torque(*x) for x in inputs[k]], [kernels[k].terms(*x[:2])[3] for x in inputs[k]]
+        return [kernels[k].terms(*x[:2])[3:] for x in inputs[k]]
 
     alone = [evaluate(0), evaluate(1)]
     both = in_two_threads(evaluate, [0, 1])
     for k in range(2):
-        for x, y in zip(both[k][0] + both[k][1], alone[k][0] + alone[k][1]):
-            assert np.array_equal(x, y), "the kernels interfered"
+        for (L1, G1), (L2, G2) in zip(both[k], alone[k]):
+            assert np.array_equal(L1, L2) and np.array_equal(G1, G2), "the kernels interfered"
 
 
 def controller_pair(kind, arm, model=None, **kwargs):
-    """The same controller twice: on the compiled terms and on the Python reference."""
+    """The same controller twice: compiled and on the Python reference."""
     if kind == "tracking":
         return [TaskSpaceTracking(arm.derived(), compiled=c, **kwargs) for c in (True, False)]
     return [PositionBasedImpedance(arm.derived(), ImpedanceParams(), JointGains.critically_damped(1e3), 1e-3,
                                    model=model, compiled=c, **kwargs) for c in (True, False)]
 
 
-@needs_core
-@pytest.mark.parametrize("kind, options", [
-    ("position", {}), ("position", {"wrench_feedforward": False}), ("position", {"jacobian_inverse": "dynamic"}),
-    ("position", {"model": "perturbed"}), ("position", {"model": "perturbed", "wrench_feedforward": False}),
-    ("tracking", {}),
-])
-def test_controllers_on_compiled_terms_match_the_reference(panda, kind, options):
-    """``PERIODS`` periods with random measurements and setpoints near the start pose: the same
-    torques and (position-based impedance) the same commanded joint state, to round-off."""
-    rng = np.random.default_rng(3)
+def controller_error(kind, arm, q0, options, rng) -> float:
+    """Largest relative difference of the compiled and the reference controller over ``PERIODS``
+    periods with random measurements and setpoints near the pose at ``q0``: torques and (position-
+    based impedance) the commanded joint state."""
     options = dict(options)
     if options.get("model") == "perturbed":
-        options["model"] = perturbed_arm(panda, mass_scale=1.2, payload_mass=0.5)
-    pair = controller_pair(kind, panda, **options)
-    q0 = np.array([0.0, -0.4, 0.0, -2.0, 0.0, 1.6, 0.8])
+        options["model"] = perturbed_arm(arm, mass_scale=1.2, payload_mass=0.5)
+    pair = controller_pair(kind, arm, **options)
     for c in pair:
-        c.reset(q0, np.zeros(7))
-    wMee0 = panda.ee_pose(q0)
-    worst = 0.0
+        c.reset(q0, np.zeros(arm.nv))
+    if kind == "position":
+        assert pair[0]._kernel is not None and pair[1]._kernel is None, "not one compiled, one reference"
+    else:
+        assert pair[0]._terms != pair[0].reference_terms and pair[1]._terms == pair[1].reference_terms
+    wMee0, worst = arm.ee_pose(q0), 0.0
     for k in range(PERIODS):
-        meas = ArmMeasurement(k * 1e-3, q0 + rng.normal(scale=0.02, size=7), rng.normal(scale=0.3, size=7),
+        meas = ArmMeasurement(k * 1e-3, q0 + rng.normal(scale=0.02, size=arm.nv), rng.normal(scale=0.3, size=arm.nv),
                               rng.normal(scale=10.0, size=6))
         sp = ArmSetpoint(wMee0 * pin.exp6(rng.normal(scale=0.01, size=6)), rng.normal(scale=0.1, size=6),
                          rng.normal(scale=0.5, size=6), rng.normal(scale=10.0, size=6))
         tau = [c(meas, sp) for c in pair]
         worst = max(worst, rel(tau[0], tau[1]))
         if kind == "position":
-            worst = max(worst, rel(pair[0].q_cmd, pair[1].q_cmd), rel(pair[0].v_cmd, pair[1].v_cmd))
-    assert worst <= TOL, f"{kind} {options}: compiled path off the reference by {worst:.2e}"
+            worst = max(worst, rel(pair[0].q_cmd, pair[1].q_cmd), rel(pair[0].v_cmd, pair[1].v_cmd),
+                        rel(pair[0].a_cmd, pair[1].a_cmd))
+    return worst
+
+
+@needs_core
+@pytest.mark.parametrize("kind", ["position", "tracking"])
+def test_compiled_controllers_match_the_reference_on_every_shipped_arm(systems, kind):
+    """``PERIODS`` periods on every arm of every shipped scenario, from its scenario pose."""
+    for seed, (name, system) in enumerate(sorted(systems.items())):
+        for i, arm in enumerate(system.arms):
+            err = controller_error(kind, arm, system.q0[i], {}, np.random.default_rng(seed))
+            assert err <= TOL, f"{kind} on {name}[{i}]: compiled off the reference by {err:.2e}"
+
+
+@needs_core
+@pytest.mark.parametrize("options", [
+    {"wrench_feedforward": False}, {"jacobian_inverse": "dynamic"}, {"feedforward": "full"}, {"feedforward": "none"},
+    {"model": "perturbed"}, {"model": "perturbed", "wrench_feedforward": False},
+    {"model": "perturbed", "jacobian_inverse": "dynamic"},
+])
+def test_compiled_position_impedance_options_match_the_reference(panda, options):
+    """Every option of PositionBasedImpedance that the kernel implements, on the Panda."""
+    q0 = np.array([0.0, -0.4, 0.0, -2.0, 0.0, 1.6, 0.8])
+    err = controller_error("position", panda, q0, options, np.random.default_rng(3))
+    assert err <= TOL, f"{options}: compiled off the reference by {err:.2e}"
+
+
+def test_a_custom_nullspace_runs_the_reference(panda):
+    """The kernel implements NullspacePosture only: any other null-space law runs the Python code."""
+    class Still:
+        def __call__(self, q, v, rest):
+            return np.zeros_like(q)
+
+    c = PositionBasedImpedance(panda.derived(), ImpedanceParams(), JointGains.critically_damped(1e3), 1e-3,
+                               nullspace=Still())
+    c.reset(np.array([0.0, -0.4, 0.0, -2.0, 0.0, 1.6, 0.8]))
+    assert c._kernel is None
 
 
 LOOP_TOL = 1e-11   # relative, after 3000 periods: the terms' round-off (<= 5e-16) through a stable loop

@@ -4,6 +4,7 @@
 // by `import pinocchio`) and numpy arrays through eigenpy. A GaussKernel owns a copy of the
 // model, its Data and its workspace: one kernel per system and thread, nothing shared.
 #include <cstring>
+#include <stdexcept>
 #include <string>
 
 #include <boost/python.hpp>
@@ -11,6 +12,7 @@
 
 #include "coop_pin/arm_terms.hpp"
 #include "coop_pin/gauss.hpp"
+#include "coop_pin/position_impedance.hpp"
 #include "coop_pin/step.hpp"
 
 namespace bp = boost::python;
@@ -240,16 +242,6 @@ namespace
     {
     }
 
-    /// Arm.ee_state -> (wMee, J, J a + Jdot v).
-    bp::tuple eeState(const VecRef & q, const VecRef & v, const VecRef & a)
-    {
-      {
-        NoGil release;
-        coop_pin::armKinematics(model_, data_, ee_, q, v, a, out_);
-      }
-      return bp::make_tuple(out_.wMee, Eigen::MatrixXd(out_.J), Eigen::VectorXd(out_.acc));
-    }
-
     /// -> (wMee, J, Jdot v, Lambda, Gamma) at (q, v).
     bp::tuple terms(const VecRef & q, const VecRef & v)
     {
@@ -258,21 +250,6 @@ namespace
         coop_pin::armDynamicsTerms(model_, data_, ee_, q, v, out_);
       }
       return bp::make_tuple(out_.wMee, Eigen::MatrixXd(out_.J), Eigen::VectorXd(out_.acc), out_.M, out_.nle);
-    }
-
-    /// rnea(q, v, mu) - J(q)^T h_d.
-    Eigen::VectorXd torque(const VecRef & q, const VecRef & v, const VecRef & mu, const VecRef & h_d)
-    {
-      NoGil release;
-      coop_pin::armTorque(model_, data_, ee_, q, v, mu, h_d, out_);
-      return out_.tau;
-    }
-
-    Eigen::MatrixXd jacobian(const VecRef & q)
-    {
-      NoGil release;
-      coop_pin::armJacobian(model_, data_, ee_, q, out_);
-      return out_.J;
     }
 
   private:
@@ -289,13 +266,85 @@ namespace
       "Per-period model terms of one arm's controller; owns a copy of the arm's model, its Data and scratch.",
       bp::init<const pinocchio::Model &, int>(bp::args("self", "model", "ee_frame"),
                                               "model: the arm's world-rooted model; ee_frame: its EE frame index."))
-      .def("ee_state", &ArmKernel::eeState, bp::args("self", "q", "v", "a"),
-           "-> (wMee, J (6, nv), J a + Jdot v (6,)), world axes at the EE origin (Arm.ee_state).")
       .def("terms", &ArmKernel::terms, bp::args("self", "q", "v"),
-           "-> (wMee, J (6, nv), Jdot v (6,), Lambda (nv, nv) symmetric, Gamma (nv,)) at (q, v).")
-      .def("torque", &ArmKernel::torque, bp::args("self", "q", "v", "mu", "h_d"),
-           "rnea(q, v, mu) - J(q)^T h_d (nv,): feedback linearization (2.5) with the feed-forward (2.9).")
-      .def("jacobian", &ArmKernel::jacobian, bp::args("self", "q"), "J(q) (6, nv), world axes (Arm.jacobian).");
+           "-> (wMee, J (6, nv), Jdot v (6,), Lambda (nv, nv) symmetric, Gamma (nv,)) at (q, v).");
+  }
+} // namespace
+
+// ---------------------------------------------------------------------------------------------
+// PositionImpedanceKernel: one period of position-based impedance (coop_pin/position_impedance.hpp).
+namespace
+{
+  class PositionImpedanceKernel
+  {
+  public:
+    PositionImpedanceKernel(
+      const pinocchio::Model & arm, int ee_frame, const pinocchio::Model & model, bool same_model,
+      const Eigen::MatrixXd & M_inv, const Eigen::MatrixXd & D, const Eigen::VectorXd & scalars, int feedforward,
+      bool dynamic_inverse, bool wrench_feedforward)
+    : arm_(arm)
+    , arm_data_(arm_)
+    , model_(model)
+    , model_data_(model_)
+    , ee_(static_cast<pinocchio::FrameIndex>(ee_frame))
+    , same_model_(same_model)
+    , ws_(arm_, model_)
+    {
+      s_.M_inv = M_inv;
+      s_.D = D;
+      if (scalars.size() != 7)
+        throw std::invalid_argument("scalars: (k, kappa, kp, kd, null_k, null_d, dt) expected");
+      s_.k = scalars[0];
+      s_.kappa = scalars[1];
+      s_.kp = scalars[2];
+      s_.kd = scalars[3];
+      s_.null_k = scalars[4];
+      s_.null_d = scalars[5];
+      s_.dt = scalars[6];
+      s_.feedforward = feedforward;
+      s_.dynamic_inverse = dynamic_inverse;
+      s_.wrench_feedforward = wrench_feedforward;
+    }
+
+    /// -> (tau, a_cmd, q_cmd after the period, v_cmd after the period).
+    bp::tuple period(
+      const VecRef & q, const VecRef & v, const VecRef & h, const pinocchio::SE3 & wMdes, const VecRef & twist_d,
+      const VecRef & acc_d, const VecRef & h_d, const VecRef & q_cmd, const VecRef & v_cmd, const VecRef & rest)
+    {
+      {
+        NoGil release;
+        const coop_pin::PositionImpedanceInput in{q, v, h, wMdes, twist_d, acc_d, h_d, q_cmd, v_cmd, rest};
+        coop_pin::positionImpedancePeriod(arm_, arm_data_, ee_, model_, model_data_, same_model_, s_, in, ws_, out_);
+      }
+      return bp::make_tuple(out_.tau, out_.a_cmd, out_.q_cmd, out_.v_cmd);
+    }
+
+  private:
+    pinocchio::Model arm_;
+    pinocchio::Data arm_data_;
+    pinocchio::Model model_;
+    pinocchio::Data model_data_;
+    pinocchio::FrameIndex ee_;
+    bool same_model_;
+    coop_pin::PositionImpedanceSettings s_;
+    coop_pin::PositionImpedanceWorkspace ws_;
+    coop_pin::PositionImpedanceOutput out_;
+  };
+
+  void exposePositionImpedanceKernel()
+  {
+    bp::class_<PositionImpedanceKernel, boost::noncopyable>(
+      "PositionImpedanceKernel",
+      "One period of position-based impedance (PositionBasedImpedance.__call__); owns copies of the arm's and "
+      "the dynamic model, their Data and scratch.",
+      bp::init<const pinocchio::Model &, int, const pinocchio::Model &, bool, const Eigen::MatrixXd &,
+               const Eigen::MatrixXd &, const Eigen::VectorXd &, int, bool, bool>(
+        bp::args("self", "arm", "ee_frame", "model", "same_model", "M_inv", "D", "scalars", "feedforward",
+                 "dynamic_inverse", "wrench_feedforward"),
+        "scalars: (k, kappa, kp, kd, null_k, null_d, dt); feedforward: 0 motion, 1 full, 2 none."))
+      .def("period", &PositionImpedanceKernel::period,
+           bp::args("self", "q", "v", "h", "wMdes", "twist_d", "acc_d", "h_d", "q_cmd", "v_cmd", "rest"),
+           "-> (tau, a_cmd, q_cmd, v_cmd after the period).");
   }
 } // namespace
 
@@ -339,4 +388,5 @@ BOOST_PYTHON_MODULE(_core)
          "Rows of Q, V, T (B, sum nv) -> (ddq (B, sum nv), a_o (B, 6), h (B, 6N), h_o (B, 6), status (B,)); "
          "W (B, 6) object wrenches or (0, 6) for none.");
   exposeArmKernel();
+  exposePositionImpedanceKernel();
 }

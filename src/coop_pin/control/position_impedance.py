@@ -28,7 +28,6 @@ verbatim with ``xidd^d = xidd*``; ``"none"`` is a pure PD on ``(xi*, xid*)``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import partial
 
 import numpy as np
 
@@ -36,7 +35,7 @@ from coop_pin.control.feedback_linearization import JointGains, feedback_lineari
 from coop_pin.control.impedance import stiffness_wrench
 from coop_pin.control.linalg import solve_small
 from coop_pin.control.signals import ArmMeasurement, ArmSetpoint
-from coop_pin.dynamics.compiled import arm_kernel
+from coop_pin.dynamics.compiled import position_impedance_kernel
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
 from coop_pin.model.impedance import ImpedanceParams
@@ -83,10 +82,11 @@ class PositionBasedImpedance:
     feedforward : {"motion", "full", "none"}
         Acceleration feed-forward ``xidd^d`` of (2.7) (module docstring).
     compiled : bool
-        Take the per-period model terms (EE state at the commanded state, the torque (2.5)) from
-        compiled kernels (:func:`coop_pin.dynamics.compiled.arm_kernel`, made at :meth:`reset`)
-        where the extension is built; False: from the Python reference (:class:`Arm`'s methods,
-        :func:`feedback_linearization`). The two agree to round-off.
+        Run each period in one call of a compiled kernel
+        (:func:`coop_pin.dynamics.compiled.position_impedance_kernel`, made at :meth:`reset` from
+        the settings then: it copies ``arm``'s and ``model``'s Pinocchio models) where the extension
+        is built and ``nullspace`` is a :class:`NullspacePosture`; False: the Python code of this
+        class, the reference. The two agree to round-off (tests/test_compiled_arm.py).
     """
 
     def __init__(self, arm: Arm, params: ImpedanceParams, gains: JointGains, dt: float, model: Arm | None = None,
@@ -104,7 +104,7 @@ class PositionBasedImpedance:
         self.wrench_feedforward = bool(wrench_feedforward)
         self.compiled = bool(compiled)
         self.q_cmd = self.v_cmd = self.a_cmd = self.rest = None
-        self._ee_state, self._torque = self.arm.ee_state, self._reference_torque
+        self._kernel = None
 
     def reset(self, q0, v0=None) -> None:
         """Start the commanded joint state at the measured state (no initial jump)."""
@@ -112,27 +112,11 @@ class PositionBasedImpedance:
         self.v_cmd = np.zeros(self.arm.nv) if v0 is None else np.array(v0, dtype=float)
         self.a_cmd = np.zeros(self.arm.nv)
         self.rest = self.q_cmd.copy()
-        self._use_kernels()
-
-    def _use_kernels(self) -> None:
-        """The per-period terms from this controller's own compiled kernels, if any: the arm's
-        (kinematics) and, for a separate dynamic model, the model's (torque, and the arm's J(q) for
-        the feed-forward)."""
-        self._ee_state, self._torque = self.arm.ee_state, self._reference_torque
-        kin = arm_kernel(self.arm, self.compiled)
-        if kin is None:
-            return
-        self._ee_state = kin.ee_state
-        if self.model is self.arm:
-            self._torque = kin.torque if self.wrench_feedforward else partial(_no_feedforward, kin.torque)
-            return
-        dyn, feedforward = arm_kernel(self.model), self.wrench_feedforward
-
-        def torque(q, v, mu, h_d):
-            tau = dyn.torque(q, v, mu, _ZERO_WRENCH)
-            return tau - kin.jacobian(q).T.dot(h_d) if feedforward else tau
-
-        self._torque = torque
+        compiled = self.compiled and type(self.nullspace) is NullspacePosture
+        self._kernel = position_impedance_kernel(
+            self.arm, self.model, self.params, self.gains, self.nullspace, self.dt,
+            FEEDFORWARDS.index(self.feedforward), self.jacobian_inverse == "dynamic",
+            self.wrench_feedforward) if compiled else None
 
     def commanded_pose(self):
         """The commanded EE placement x* = Phi(xi*), world."""
@@ -142,19 +126,19 @@ class PositionBasedImpedance:
         """Joint torques for this control instant, shape (nv,), N m; advances x* by dt."""
         if self.q_cmd is None:
             self.reset(meas.q, meas.v)
+        if self._kernel is not None:
+            tau, self.a_cmd, self.q_cmd, self.v_cmd = self._kernel.period(
+                meas.q, meas.v, meas.wrench, sp.pose, sp.twist, sp.acceleration, sp.wrench, self.q_cmd, self.v_cmd,
+                self.rest)
+            return tau
         a_cmd, a_wrench = self._commanded_acceleration(meas.wrench, sp)
         a_ff = a_cmd - a_wrench if self.feedforward == "motion" else a_cmd if self.feedforward == "full" else 0.0
         mu = joint_pd(meas.q, meas.v, self.q_cmd, self.v_cmd, a_ff, self.gains)
-        tau = self._torque(meas.q, meas.v, mu, sp.wrench)
+        tau_d = -self.arm.jacobian(meas.q).T.dot(sp.wrench) if self.wrench_feedforward else None
+        tau = feedback_linearization(self.model, meas.q, meas.v, mu, tau_d)
         self.a_cmd = a_cmd
         self.q_cmd, self.v_cmd = semi_implicit_euler_step(None, self.q_cmd, self.v_cmd, self.dt, a1=a_cmd)
         return tau
-
-    def _reference_torque(self, q, v, mu, h_d) -> np.ndarray:
-        """(2.5) on :attr:`model` with the feed-forward ``tau^d = -J^T h^d`` (2.9) if enabled: the
-        Python reference of the compiled ``torque``."""
-        tau_d = -self.arm.jacobian(q).T.dot(h_d) if self.wrench_feedforward else None
-        return feedback_linearization(self.model, q, v, mu, tau_d)
 
     def _commanded_acceleration(self, wrench, sp: ArmSetpoint):
         """xidd* of (2.17) from the impedance acceleration (2.11) at the commanded state, and
@@ -166,7 +150,7 @@ class PositionBasedImpedance:
         """
         q, v, p = self.q_cmd, self.v_cmd, self.params
         a0 = self.nullspace(q, v, self.rest)
-        wMee, J, acc0 = self._ee_state(q, v, a0)                              # acc0 = Jdot v + J a0
+        wMee, J, acc0 = self.arm.ee_state(q, v, a0)                           # acc0 = Jdot v + J a0
         dh = wrench - sp.wrench                                               # h - h^d
         hK = stiffness_wrench(wMee, sp.pose, p.k, p.kappa)
         x_dd = sp.acceleration + p.M_inv.dot(dh - p.D.dot(J.dot(v) - sp.twist) - hK)   # (2.11)
@@ -182,13 +166,4 @@ class PositionBasedImpedance:
         ``A @ B`` throughout the 1 kHz path: half the call overhead on these small arrays.)"""
         W = J.T if self.jacobian_inverse == "pinv" else np.linalg.solve(self.model.joint_inertia(q), J.T)
         return W.dot(solve_small(J.dot(W), rhs))
-
-
-_ZERO_WRENCH = np.zeros(6)
-_ZERO_WRENCH.setflags(write=False)
-
-
-def _no_feedforward(torque, q, v, mu, h_d) -> np.ndarray:
-    """The compiled ``torque`` without the wrench feed-forward: ``rnea(q, v, mu)`` (``h_d`` ignored)."""
-    return torque(q, v, mu, _ZERO_WRENCH)
 

@@ -8,9 +8,11 @@ Python function stays the documented reference and the tests' oracle. A kernel o
 the stacked model, its ``Data`` and its scratch; this module keeps one kernel per
 :class:`~coop_pin.dynamics.stack.ArmStack` and thread, so systems and threads share nothing.
 
-:func:`arm_kernel` makes the ``_core.ArmKernel`` of one arm: the model terms its controller
-needs each control period (:mod:`coop_pin.control.position_impedance`,
-:mod:`coop_pin.control.tracking`), with :class:`~coop_pin.model.arm.Arm`'s methods as the reference.
+:func:`arm_kernel` makes the ``_core.ArmKernel`` of one arm: the model terms a task-space
+controller needs each control period (:mod:`coop_pin.control.tracking`), with
+:class:`~coop_pin.model.arm.Arm`'s methods as the reference; :func:`position_impedance_kernel`
+the ``_core.PositionImpedanceKernel`` that runs a whole period of
+:class:`~coop_pin.control.position_impedance.PositionBasedImpedance`, whose Python code is the reference.
 
 Errors are the reference's: inputs are checked before the kernel runs (by the callers in
 :mod:`.solve`, here for the batch); the kernel only flags what the Python side then decides
@@ -157,18 +159,41 @@ def arm_kernel(arm, compiled: bool = True):
     The kernel owns a copy of ``arm.model`` (taken now: edit the model before, as
     :meth:`Arm.derived <coop_pin.model.arm.Arm.derived>` does), its ``Data`` and its scratch, so a
     controller that makes its own kernel shares nothing with other controllers or threads. Its
-    methods (inputs float64 arrays of the arm's sizes, not checked: Pinocchio rejects wrong sizes),
-    world axes at the EE origin:
-
-    - ``ee_state(q, v, a) -> (wMee, J (6, nv), J a + Jdot v (6,))``: :meth:`Arm.ee_state`;
-    - ``terms(q, v) -> (wMee, J, Jdot v, Lambda (nv, nv), Gamma (nv,))``: :meth:`Arm.ee_state` at
-      ``a = 0``, :meth:`Arm.joint_inertia`, :meth:`Arm.nonlinear_effects` (2.4);
-    - ``torque(q, v, mu, h_d) -> rnea(q, v, mu) - J(q)^T h_d`` (nv,): (2.5) with the feed-forward
-      (2.9), :func:`~coop_pin.control.feedback_linearization.feedback_linearization`;
-    - ``jacobian(q) -> J (6, nv)``: :meth:`Arm.jacobian`.
-
-    All agree with the reference to <= 1e-12 relative (tests/test_compiled_arm.py).
+    ``terms(q, v) -> (wMee, J (6, nv), Jdot v (6,), Lambda (nv, nv), Gamma (nv,))`` (float64
+    inputs of the arm's sizes, not checked: Pinocchio rejects wrong sizes; world axes at the EE
+    origin) is :meth:`Arm.ee_state` at ``a = 0``, :meth:`Arm.joint_inertia` and
+    :meth:`Arm.nonlinear_effects` (2.3), (2.4), to <= 1e-12 relative (tests/test_compiled_arm.py).
     """
     if _core is None or not compiled:
         return None
     return _core.ArmKernel(arm.model, int(arm.ee_id))
+
+
+def position_impedance_kernel(arm, model, params, gains, nullspace, dt: float, feedforward: int,
+                              dynamic_inverse: bool, wrench_feedforward: bool):
+    """A new ``_core.PositionImpedanceKernel``, or None where the extension is not available.
+
+    Its ``period(q, v, h, wMdes, twist_d, acc_d, h_d, q_cmd, v_cmd, rest) -> (tau, a_cmd,
+    q_cmd_next, v_cmd_next)`` is one call of
+    :class:`~coop_pin.control.position_impedance.PositionBasedImpedance` (float64 arrays, not
+    checked), to <= 1e-12 relative (tests/test_compiled_arm.py). The kernel copies the Pinocchio
+    models of ``arm`` (kinematics) and ``model`` (dynamics; ``model is arm`` shares one copy's
+    role) and the settings now, and owns its ``Data`` and scratch.
+
+    Parameters
+    ----------
+    arm, model : Arm
+    params : ImpedanceParams
+        ``M_inv``, ``D`` (6, 6), ``k``, ``kappa`` of (2.13)-(2.16).
+    gains : JointGains
+    nullspace : NullspacePosture
+    feedforward : int
+        Index into ``("motion", "full", "none")``.
+    """
+    if _core is None:
+        return None
+    return _core.PositionImpedanceKernel(
+        arm.model, int(arm.ee_id), model.model, model is arm, np.asarray(params.M_inv, float),
+        np.asarray(params.D, float),
+        np.array([params.k, params.kappa, gains.kp, gains.kd, nullspace.k, nullspace.d, dt], dtype=float),
+        int(feedforward), bool(dynamic_inverse), bool(wrench_feedforward))
