@@ -174,12 +174,12 @@ LOOP_TOL = 1e-11   # relative, after 3000 periods: the terms' round-off (<= 5e-1
 
 @needs_core
 @pytest.mark.parametrize("controller", ["position_impedance", "task_tracking"])
-def test_closed_loop_on_compiled_terms_is_the_reference_run(systems, controller):
+def test_closed_loop_on_compiled_controllers_is_the_reference_run(systems, controller):
     """The ``lift`` motion (3 s at 1 kHz) on the dual-Panda beam: joints, wrenches and torques of
     the run on compiled terms equal the reference run's to round-off."""
     beam = systems["dual_panda_beam"]
     task = make_task("lift", beam.object_pose0)
-    runs = [run_task(beam, task, 3.0, LoopSettings(controller=controller, compiled_terms=c), record_every=10,
+    runs = [run_task(beam, task, 3.0, LoopSettings(controller=controller, compiled_controllers=c), record_every=10,
                      reachability=False) for c in (True, False)]
     for name, got, ref in (("q", runs[0].trajectory.q, runs[1].trajectory.q),
                            ("wrenches", runs[0].trajectory.wrenches, runs[1].trajectory.wrenches),

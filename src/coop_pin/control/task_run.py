@@ -56,11 +56,12 @@ class LoopSettings:
         raises, it never changes a result, and skipping it saves about 20 us of the 1 ms
         period. The task's reachability check (:func:`coop_pin.control.tasks.check_reachable`, sigma_min
         >= 0.02 along the path) still runs before the simulation.
-    compiled_terms : bool
-        The controllers take their per-period model terms from compiled kernels where the
-        extension is built (:func:`coop_pin.dynamics.compiled.arm_kernel`; the same to round-off);
-        False: from the Python reference. (The plant uses the compiled step for ``method="gauss"``
-        with ``integrator="euler"`` or ``"rk4"`` wherever the extension is built.)
+    compiled_controllers : bool
+        Where the extension is built, position-based impedance runs each period in one compiled
+        call and task tracking takes its model terms from one (:mod:`coop_pin.dynamics.compiled`;
+        the same run to round-off); False: the controllers' Python code, the reference. (The
+        plant uses the compiled step for ``method="gauss"`` with ``integrator="euler"`` or
+        ``"rk4"`` wherever the extension is built.)
     """
 
     rate: float = 1000.0
@@ -75,7 +76,7 @@ class LoopSettings:
     project: bool = False
     substeps: int = 1
     check_regular: bool | None = None
-    compiled_terms: bool = True
+    compiled_controllers: bool = True
 
     def check(self, duration: float) -> None:
         """Raise :class:`~coop_pin.model.errors.InputError` for a bad rate, duration, substeps,
@@ -120,11 +121,11 @@ def make_controllers(system, settings: LoopSettings, models=None) -> list:
         own = arm.derived()
         if settings.controller == "task_tracking":
             out.append(TaskSpaceTracking(own if models is None else models[i], settings.task_gains,
-                                         compiled=settings.compiled_terms))
+                                         compiled=settings.compiled_controllers))
             continue
         out.append(PositionBasedImpedance(own, settings.impedance, JointGains.critically_damped(settings.kp), dt,
                                           model=None if models is None else models[i],
-                                          feedforward=settings.feedforward, compiled=settings.compiled_terms))
+                                          feedforward=settings.feedforward, compiled=settings.compiled_controllers))
     return out
 
 
