@@ -37,7 +37,7 @@ from coop_pin.control.signals import ArmSetpoint
 from coop_pin.control.tasks import ObjectSetpoint
 from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
-from coop_pin.model.grasp import grasp_matrix, grasp_pinv, relative_constraint_matrix
+from coop_pin.model.grasp import grasp_blocks_and_bias, grasp_matrix, grasp_pinv, relative_constraint_matrix
 from coop_pin.model.system import RigidObject
 
 
@@ -207,13 +207,9 @@ class ObjectCoordinator:
             h = h + _rotate_blocks(self._h_int_o, R)                          # A^T z (3.84), world
         if self.blend > 0.0 and t < self.blend:
             return self._blended(t, sp, h)
-        w, dw = sp.twist[3:], sp.acceleration[3:]
-        Sw_T = pin.skew(w).T                                                  # x S(w)^T = w x x per row
-        w_r = r.dot(Sw_T)
-        twist, acc = np.empty((self.N, 6)), np.empty((self.N, 6))
-        twist[:, :3] = sp.twist[:3] + w_r                                     # (2.31)
-        acc[:, :3] = sp.acceleration[:3] + r.dot(pin.skew(dw).T) + w_r.dot(Sw_T)   # (2.32)
-        twist[:, 3:], acc[:, 3:] = w, dw
+        Gb, b = grasp_blocks_and_bias(r, pin.skew(sp.twist[3:]))             # G_i (2.45), b_i (2.41)
+        twist = sp.twist.dot(Gb)                                              # G_i^T xd_o (2.31), (N, 6)
+        acc = sp.acceleration.dot(Gb) + b                                     # G_i^T xdd_o + b_i (2.32)
         R_i, p_i = R.dot(self.o_R), sp.pose.translation + r + self.offsets  # R_i: (3, N, 3)
         return [ArmSetpoint(pin.SE3(R_i[:, i], p_i[i]), twist[i], acc[i], h[i]) for i in range(self.N)]
 
@@ -244,7 +240,7 @@ class ObjectCoordinator:
         (fixed, computed once), which equals ``G^T (G G^T)^-1 h_o^d`` for ``G = G(R ^o r)``."""
         if self._pinv_o is None:
             return distribute_object_wrench(grasp_matrix(r), h_o_d, self.inverse)
-        return _rotate_blocks(self._pinv_o.dot(_rotate_blocks(h_o_d, R.T).ravel()).reshape(-1, 6), R)
+        return _rotate_blocks(self._pinv_o.dot(_rotate_blocks(h_o_d, R.T)).reshape(-1, 6), R)
 
 
 def _quintic_ramp(x: float, T: float) -> tuple[float, float, float]:
