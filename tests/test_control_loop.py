@@ -23,7 +23,7 @@ from coop_pin.control.loop import ForceTorqueSensor, check_loop_settings, run_cl
 from coop_pin.control.task_run import LoopSettings, kernel_wrenches, pose_errors, run_task, summarize
 from coop_pin.control.tasks import make_task
 from coop_pin.experiments.internal_wrenches import definition1_internal_wrenches
-from coop_pin.model.errors import InputError
+from coop_pin.model.errors import DriftError, InputError
 from coop_pin.model.grasp import relative_constraint_matrix
 from coop_pin.model.perturbation import perturbed_arm
 
@@ -273,3 +273,50 @@ def test_default_plant_skips_only_the_singular_pose_test(beam):
         assert np.array_equal(getattr(default.trajectory, name), getattr(checked.trajectory, name)), name
     assert np.array_equal(default.tau, checked.tau), "the test must not change the torques"
     assert LoopSettings(method="gauss").simulator(beam).check_regular, "Gauss needs regular arms"
+
+
+class _Held:
+    """A plant that keeps the state and reports zero wrenches: the divergence check in isolation."""
+
+    method, integrator, baumgarte, project, check_regular = "held", "none", None, False, False
+
+    def __init__(self, N):
+        self.record = type("Dynamics", (), {"wrenches": np.zeros((N, 6)), "object_wrench": np.zeros(6)})()
+
+    def step(self, q, v, tau, dt):
+        return q, v, self.record
+
+    def dynamics(self, q, v, tau):
+        return self.record
+
+
+class _Torque:
+    """A controller that commands ``value`` on every joint from ``t_bad`` on, zero before."""
+
+    def __init__(self, nv, value, t_bad):
+        self.nv, self.value, self.t_bad = nv, value, t_bad
+
+    def reset(self, q0, v0):
+        pass
+
+    def __call__(self, meas, sp):
+        return np.full(self.nv, self.value if meas.t >= self.t_bad else 0.0)
+
+
+@pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_torque_stops_the_loop_naming_the_arm_and_time(beam, value):
+    task = make_task("hold", beam.object_pose0)
+    ctrls = [_Torque(a.nv, 0.0, 1.0) for a in beam.arms]
+    ctrls[1] = _Torque(beam.arms[1].nv, value, 0.0025)
+    with pytest.raises(DriftError) as err:
+        run_closed_loop(beam, ObjectCoordinator.from_system(beam, task), ctrls, 0.01, simulator=_Held(beam.N))
+    assert (err.value.arm, err.value.t) == (1, pytest.approx(0.003))
+
+
+def test_finite_torques_whose_sum_overflows_are_not_divergence(beam):
+    """The sum screen (``_check_diverged``) overflows to inf on these (numpy warns); the entries are finite."""
+    task = make_task("hold", beam.object_pose0)
+    ctrls = [_Torque(a.nv, 1e308, 0.0) for a in beam.arms]
+    with pytest.warns(RuntimeWarning, match="overflow"):
+        run = run_closed_loop(beam, ObjectCoordinator.from_system(beam, task), ctrls, 0.005, simulator=_Held(beam.N))
+    assert np.all(run.tau == 1e308)
