@@ -81,18 +81,34 @@ def object_level() -> str:
 
 def closed_loop() -> str:
     d = _load("closed_loop.json")
-    quantities = [("10 s of `lift` at 1 kHz, Pinocchio plant: wall (s)", "wall_pinocchio", ".2f"),
-                  ("same, CPU (s)", "cpu_pinocchio", ".2f"),
-                  ("10 s of `lift` at 1 kHz, Gauss (2.47) plant: wall (s)", "wall_gauss", ".2f"),
-                  ("per period: plant step, Pinocchio (us)", "plant_step_pinocchio", ".0f"),
-                  ("per period: plant step, Pinocchio with regularity check (us)", "plant_step_pinocchio_checked", ".0f"),
-                  ("per period: plant step, Gauss (us)", "plant_step_gauss", ".0f"),
-                  ("per period: both arm controllers (us)", "controllers", ".0f"),
-                  ("per period: coordinator (us)", "coordinator", ".0f")]
-    suffix = {"wall_pinocchio": "_s", "cpu_pinocchio": "_s", "wall_gauss": "_s"}
-    rows = [[label, format(d[f"{key}_median{suffix.get(key, '_us')}"], fmt), format(d[f"{key}_min{suffix.get(key, '_us')}"], fmt)]
-            for label, key, fmt in quantities]
+    rows = [[f"10 s of `lift` at 1 kHz, `{name}`: plant {c['plant']}, controllers {c['controllers']}: wall (s)",
+             f"{c['wall_median_s']:.2f}", f"{c['wall_min_s']:.2f}"] for name, c in d["loops"].items()]
+    rows += [[f"same, `{name}`: CPU (s)", f"{c['cpu_median_s']:.2f}", f"{c['cpu_min_s']:.2f}"]
+             for name, c in d["loops"].items()]
+    parts = [("plant step, Pinocchio", "plant_step_pinocchio"),
+             ("plant step, Pinocchio with regularity check", "plant_step_pinocchio_checked"),
+             ("plant step, compiled Gauss (with regularity check)", "plant_step_gauss"),
+             ("both arm controllers, Python", "controllers_python"),
+             ("both arm controllers, compiled", "controllers_compiled"),
+             ("coordinator", "coordinator")]
+    rows += [[f"per period: {label} (us)", f"{d[key + '_median_us']:.0f}", f"{d[key + '_min_us']:.0f}"]
+             for label, key in parts]
+    rows.append([f"`fast` / target {d['target_wall_s']} s", f"{d['fast/target_median']:.2f}x",
+                 f"{d['fast/target_min']:.2f}x"])
+    rows.append(["`fast` / `reference`, wall", f"{d['fast/reference_median']:.2f}x", ""])
+    rows.append(["1-minute load average of the 2 cores, before / after the runs",
+                 f"{d['load_average_1min_before']:.1f} / {d['load_average_1min_after']:.1f}", ""])
     return _table(["quantity", "median", "min"], rows, "benchmarks/results/closed_loop.json", f"machine: {d['machine']}")
+
+
+def closed_loop_profile() -> str:
+    d = _load("closed_loop.json")
+    per = d["fast_per_period_us"]
+    rows = [[f"per period: {k.replace('_min', ' (min)').replace('_', ' ')}", f"{v:.0f} us", ""] for k, v in per.items()]
+    rows += [[f"`{p['function']}`", f"{100 * p['own_share']:.1f} %", f"{100 * p['cumulative_share']:.1f} %"]
+             for p in d["fast_profile"]]
+    return _table(["where the `fast` loop's time goes", "own", "cumulative"], rows,
+                  "benchmarks/results/closed_loop.json", f"machine: {d['machine']}")
 
 
 def openblas() -> str:
@@ -111,8 +127,11 @@ def performance_summary() -> str:
     label = {"gauss": gauss, "kkt": "kkt", "pinocchio": "pinocchio"}
     rows = [[f"`constrained_dynamics`, 2 Pandas: {label[m]}", f"{two['us'][m]:.0f} us", "`benchmarks/bench_dynamics.py`"]
             for m in ("gauss", "kkt", "pinocchio")]
-    rows.append(["10 s of `lift` at 1 kHz (closed loop, Pinocchio plant), wall", f"{c['wall_pinocchio_median_s']:.2f} s",
-                 "`benchmarks/bench_closed_loop.py`"])
+    rows.append(["10 s of `lift` at 1 kHz (closed loop, Pinocchio plant, Python controllers), wall",
+                 f"{c['loops']['reference']['wall_median_s']:.2f} s", "`benchmarks/bench_closed_loop.py`"])
+    rows.append([f"same, compiled Gauss step and compiled controllers (`fast`), wall (target <= {c['target_wall_s']} s; "
+                 f"{c['fast/reference_median']:.2f}x the line above, same run)",
+                 f"{c['loops']['fast']['wall_median_s']:.2f} s", "`benchmarks/bench_closed_loop.py`"])
     rows.append(["gauss call with default OpenBLAS threads / one thread", f"{gauss_call['default_over_one_thread']:.1f}x",
                  "`benchmarks/bench_openblas.py`"])
     return _table(["quantity", "median", "command"], rows, "benchmarks/results/*.json", _machine(d["machine"]))
@@ -203,6 +222,7 @@ def campaign_scaling() -> str:
 
 TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,
           "dynamics-timings": dynamics_timings, "object-level": object_level, "closed-loop": closed_loop,
+          "closed-loop-profile": closed_loop_profile,
           "openblas": openblas, "performance-summary": performance_summary, "mujoco": mujoco_side_by_side,
           "compiled": compiled_core, "lift-campaign": lift_campaign,
           "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling}
