@@ -11,6 +11,7 @@
 #include <eigenpy/eigenpy.hpp>
 
 #include "coop_pin/arm_terms.hpp"
+#include "coop_pin/coordinator.hpp"
 #include "coop_pin/gauss.hpp"
 #include "coop_pin/position_impedance.hpp"
 #include "coop_pin/step.hpp"
@@ -348,6 +349,68 @@ namespace
   }
 } // namespace
 
+// ---------------------------------------------------------------------------------------------
+// CoordinatorKernel: the coordinator's per-period setpoints (coop_pin/coordinator.hpp).
+namespace
+{
+  class CoordinatorKernel
+  {
+  public:
+    CoordinatorKernel(
+      double mass, const Eigen::MatrixXd & inertia, const Eigen::VectorXd & gravity, const Eigen::MatrixXd & o_r,
+      const Eigen::MatrixXd & o_R, const Eigen::MatrixXd & offsets, const Eigen::MatrixXd & pinv_o,
+      const Eigen::MatrixXd & h_int_o)
+    {
+      const Eigen::Index N = o_r.rows();
+      if (o_r.cols() != 3 || o_R.rows() != 3 * N || o_R.cols() != 3 || offsets.rows() != N || offsets.cols() != 3
+          || pinv_o.rows() != 6 * N || pinv_o.cols() != 6 || (h_int_o.rows() != 0 && h_int_o.rows() != N)
+          || inertia.rows() != 3 || inertia.cols() != 3 || gravity.size() != 3)
+        throw std::invalid_argument("CoordinatorKernel: inconsistent shapes");
+      c_.mass = mass;
+      c_.inertia = inertia;
+      c_.gravity = gravity;
+      c_.o_r = o_r;
+      for (Eigen::Index i = 0; i < N; ++i)
+        c_.o_R.push_back(o_R.block<3, 3>(3 * i, 0));
+      c_.offsets = offsets;
+      c_.pinv_o = pinv_o;
+      c_.h_int_o = h_int_o;
+    }
+
+    /// -> (list of N wMee_i^d, twists (N, 6), accelerations (N, 6), wrenches (N, 6)).
+    bp::tuple setpoints(const pinocchio::SE3 & wMo, const VecRef & twist_o, const VecRef & acc_o)
+    {
+      if (twist_o.size() != 6 || acc_o.size() != 6)
+        throw std::invalid_argument("CoordinatorKernel.setpoints: twist and acceleration of size 6 expected");
+      {
+        NoGil release;
+        coop_pin::coordinatorSetpoints(c_, wMo, twist_o, acc_o, out_);
+      }
+      bp::list poses;
+      for (const auto & M : out_.poses)
+        poses.append(M);
+      const Eigen::MatrixXd twist = out_.twist, acc = out_.acc, wrench = out_.wrench;
+      return bp::make_tuple(poses, twist, acc, wrench);
+    }
+
+  private:
+    coop_pin::CoordinatorConstants c_;
+    coop_pin::CoordinatorSetpoints out_;
+  };
+
+  void exposeCoordinatorKernel()
+  {
+    bp::class_<CoordinatorKernel, boost::noncopyable>(
+      "CoordinatorKernel", "The coordinator's per-period setpoints (ObjectCoordinator.__call__ outside a blend).",
+      bp::init<double, const Eigen::MatrixXd &, const Eigen::VectorXd &, const Eigen::MatrixXd &,
+               const Eigen::MatrixXd &, const Eigen::MatrixXd &, const Eigen::MatrixXd &, const Eigen::MatrixXd &>(
+        bp::args("self", "mass", "inertia", "gravity", "o_r", "o_R", "offsets", "pinv_o", "h_int_o"),
+        "o_r, offsets (N, 3); o_R (3N, 3) stacked; pinv_o (6N, 6); h_int_o (N, 6) or (0, 6)."))
+      .def("setpoints", &CoordinatorKernel::setpoints, bp::args("self", "wMo", "twist_o", "acc_o"),
+           "-> (list of N SE3 wMee_i^d, twists (N, 6), accelerations (N, 6), wrenches h_i^d (N, 6)).");
+  }
+} // namespace
+
 BOOST_PYTHON_MODULE(_core)
 {
   bp::import("pinocchio"); // registers the converters of pinocchio.Model
@@ -389,4 +452,5 @@ BOOST_PYTHON_MODULE(_core)
          "W (B, 6) object wrenches or (0, 6) for none.");
   exposeArmKernel();
   exposePositionImpedanceKernel();
+  exposeCoordinatorKernel();
 }

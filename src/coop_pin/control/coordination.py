@@ -35,6 +35,7 @@ import pinocchio as pin
 
 from coop_pin.control.signals import ArmSetpoint
 from coop_pin.control.tasks import ObjectSetpoint
+from coop_pin.dynamics.compiled import coordinator_kernel
 from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_blocks_and_bias, grasp_matrix, grasp_pinv, relative_constraint_matrix
@@ -122,10 +123,16 @@ class ObjectCoordinator:
     blend : float
         Only with ``anchor=False``: seconds over which the setpoint poses go from the measured
         initial EE poses to ``wMo^d oMee_i_hat`` (see :meth:`start`); 0 (default) steps at t = 0.
+    compiled : bool
+        With the Moore-Penrose load distribution (``inverse=None``) and outside a start blend,
+        compute the setpoints in one compiled call
+        (:func:`coop_pin.dynamics.compiled.coordinator_kernel`, made at :meth:`start` and
+        :meth:`set_grasps`) where the extension is built; False: the Python code of this class,
+        the reference. The two agree to round-off.
     """
 
     def __init__(self, task, obj: RigidObject, grasps, gravity, inverse: Callable | None = None, z=None,
-                 anchor: bool = True, blend: float = 0.0):
+                 anchor: bool = True, blend: float = 0.0, compiled: bool = True):
         self.task, self.object, self.gravity, self.inverse = task, obj, np.asarray(gravity, float), inverse
         self.N, self.anchor = len(grasps), bool(anchor)
         zero = isinstance(blend, (int, float)) and blend == 0
@@ -133,7 +140,7 @@ class ObjectCoordinator:
         if self.blend > 0.0 and self.anchor:
             raise InputError("blend", blend, "0 with anchor=True (its setpoints start at the measured poses)")
         self.z = None if z is None else check.array("z", z, (6 * (self.N - 1),))
-        self.offsets, self._gap = None, None
+        self.offsets, self._gap, self.compiled, self._kernel = None, None, bool(compiled), None
         self._use(grasps)
 
     def _use(self, grasps) -> None:
@@ -142,6 +149,13 @@ class ObjectCoordinator:
         self.o_R = None if self.anchor else np.array([g.rotation for g in grasps])
         self._pinv_o = grasp_pinv(grasp_matrix(self.o_r)) if self.inverse is None else None
         self._h_int_o = None if self.z is None else internal_wrench_command(self.o_r, self.z)
+        self._make_kernel()
+
+    def _make_kernel(self) -> None:
+        """The compiled setpoints for the current constants, once :meth:`start` has fixed them."""
+        use = self.compiled and self._pinv_o is not None and self.offsets is not None
+        self._kernel = coordinator_kernel(self.object, self.gravity, self.o_r, self.o_R, self.offsets, self._pinv_o,
+                                          self._h_int_o) if use else None
 
     def set_grasps(self, grasps) -> None:
         """Use new grasp estimates ``oMee_i`` (list of N pinocchio.SE3) from the next call on.
@@ -185,10 +199,12 @@ class ObjectCoordinator:
             oMee0 = [wMo0.inverse() * M for M in ee_poses0]
             self._gap = (np.array([M.translation for M in oMee0]) - self.o_r,
                          np.array([pin.log3(M.rotation @ R.T) for M, R in zip(oMee0, self.o_R)]))
+            self._make_kernel()
             return
         self.o_R = np.array([wMo0.rotation.T @ M.rotation for M in ee_poses0])       # (N, 3, 3)
         self.offsets = np.array([M.translation - wMo0.translation - wMo0.rotation @ r
                                  for M, r in zip(ee_poses0, self.o_r)])
+        self._make_kernel()
 
     def __call__(self, t: float) -> list[ArmSetpoint]:
         """Setpoints of every arm at time ``t`` (s).
@@ -200,6 +216,9 @@ class ObjectCoordinator:
         if self.offsets is None:
             raise RuntimeError("call ObjectCoordinator.start(ee_poses0) with the arms' initial EE poses first")
         sp = self.task(t)
+        if self._kernel is not None and not (self.blend > 0.0 and t < self.blend):
+            poses, twist, acc, h = self._kernel.setpoints(sp.pose, sp.twist, sp.acceleration)
+            return [ArmSetpoint(M, twist[i], acc[i], h[i]) for i, M in enumerate(poses)]
         R = sp.pose.rotation
         r = self.o_r.dot(R.T)                                                 # world-axes ^o r_i
         h = -self._object_side_wrenches(R, r, desired_object_wrench(self.object, sp, self.gravity))

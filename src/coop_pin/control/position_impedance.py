@@ -86,7 +86,7 @@ class PositionBasedImpedance:
         (:func:`coop_pin.dynamics.compiled.position_impedance_kernel`, made at :meth:`reset` from
         the settings then: it copies ``arm``'s and ``model``'s Pinocchio models) where the extension
         is built and ``nullspace`` is a :class:`NullspacePosture`; False: the Python code of this
-        class, the reference. The two agree to round-off (tests/test_compiled_arm.py).
+        class, the reference. The two agree to round-off (tests/test_compiled_control.py).
     """
 
     def __init__(self, arm: Arm, params: ImpedanceParams, gains: JointGains, dt: float, model: Arm | None = None,

@@ -58,8 +58,9 @@ class LoopSettings:
         >= 0.02 along the path) still runs before the simulation.
     compiled_controllers : bool
         Where the extension is built, position-based impedance runs each period in one compiled
-        call and task tracking takes its model terms from one (:mod:`coop_pin.dynamics.compiled`;
-        the same run to round-off); False: the controllers' Python code, the reference. (The
+        call, task tracking takes its model terms from one, and so does the coordinator that
+        :func:`run_task` makes (:mod:`coop_pin.dynamics.compiled`; the same run to round-off);
+        False: their Python code, the reference. (The
         plant uses the compiled step for ``method="gauss"`` with ``integrator="euler"`` or
         ``"rk4"`` wherever the extension is built.)
     """
@@ -147,7 +148,8 @@ def run_task(system, task, duration: float, settings: LoopSettings | None = None
     settings.check(duration)
     if reachability:
         check_reachable(system, task)
-    coordinator = ObjectCoordinator.from_system(system, task) if coordinator is None else coordinator
+    coordinator = (ObjectCoordinator.from_system(system, task, compiled=settings.compiled_controllers)
+                   if coordinator is None else coordinator)
     return run_closed_loop(system, coordinator, make_controllers(system, settings, models), duration,
                            rate=settings.rate, substeps=settings.substeps, sensor=sensor,
                            simulator=settings.simulator(system),

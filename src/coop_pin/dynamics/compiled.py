@@ -12,7 +12,10 @@ the stacked model, its ``Data`` and its scratch; this module keeps one kernel pe
 controller needs each control period (:mod:`coop_pin.control.tracking`), with
 :class:`~coop_pin.model.arm.Arm`'s methods as the reference; :func:`position_impedance_kernel`
 the ``_core.PositionImpedanceKernel`` that runs a whole period of
-:class:`~coop_pin.control.position_impedance.PositionBasedImpedance`, whose Python code is the reference.
+:class:`~coop_pin.control.position_impedance.PositionBasedImpedance`, and
+:func:`coordinator_kernel` the ``_core.CoordinatorKernel`` of
+:class:`~coop_pin.control.coordination.ObjectCoordinator`'s setpoints, whose Python code is
+the reference of each.
 
 Errors are the reference's: inputs are checked before the kernel runs (by the callers in
 :mod:`.solve`, here for the batch); the kernel only flags what the Python side then decides
@@ -162,7 +165,7 @@ def arm_kernel(arm, compiled: bool = True):
     ``terms(q, v) -> (wMee, J (6, nv), Jdot v (6,), Lambda (nv, nv), Gamma (nv,))`` (float64
     inputs of the arm's sizes, not checked: Pinocchio rejects wrong sizes; world axes at the EE
     origin) is :meth:`Arm.ee_state` at ``a = 0``, :meth:`Arm.joint_inertia` and
-    :meth:`Arm.nonlinear_effects` (2.3), (2.4), to <= 1e-12 relative (tests/test_compiled_arm.py).
+    :meth:`Arm.nonlinear_effects` (2.3), (2.4), to <= 1e-12 relative (tests/test_compiled_control.py).
     """
     if _core is None or not compiled:
         return None
@@ -176,7 +179,7 @@ def position_impedance_kernel(arm, model, params, gains, nullspace, dt: float, f
     Its ``period(q, v, h, wMdes, twist_d, acc_d, h_d, q_cmd, v_cmd, rest) -> (tau, a_cmd,
     q_cmd_next, v_cmd_next)`` is one call of
     :class:`~coop_pin.control.position_impedance.PositionBasedImpedance` (float64 arrays, not
-    checked), to <= 1e-12 relative (tests/test_compiled_arm.py). The kernel copies the Pinocchio
+    checked), to <= 1e-12 relative (tests/test_compiled_control.py). The kernel copies the Pinocchio
     models of ``arm`` (kinematics) and ``model`` (dynamics; ``model is arm`` shares one copy's
     role) and the settings now, and owns its ``Data`` and scratch.
 
@@ -197,3 +200,29 @@ def position_impedance_kernel(arm, model, params, gains, nullspace, dt: float, f
         np.asarray(params.D, float),
         np.array([params.k, params.kappa, gains.kp, gains.kd, nullspace.k, nullspace.d, dt], dtype=float),
         int(feedforward), bool(dynamic_inverse), bool(wrench_feedforward))
+
+
+def coordinator_kernel(obj, gravity, o_r, o_R, offsets, pinv_o, h_int_o):
+    """A new ``_core.CoordinatorKernel``, or None where the extension is not available.
+
+    Its ``setpoints(wMo_d, twist_o, acc_o) -> (poses, twists (N, 6), accelerations (N, 6),
+    wrenches (N, 6))`` are :class:`~coop_pin.control.coordination.ObjectCoordinator`'s setpoints
+    with the Moore-Penrose load distribution, outside a start blend, to <= 1e-12 relative
+    (tests/test_compiled_control.py). The constants are copied now.
+
+    Parameters
+    ----------
+    obj : RigidObject
+    gravity : ndarray, shape (3,)
+    o_r, offsets : ndarray, shape (N, 3)
+    o_R : ndarray, shape (N, 3, 3)
+    pinv_o : ndarray, shape (6N, 6)
+    h_int_o : ndarray, shape (N, 6), or None
+    """
+    if _core is None:
+        return None
+    N = len(o_r)
+    return _core.CoordinatorKernel(
+        float(obj.mass), np.asarray(obj.inertia, float), np.asarray(gravity, float), np.asarray(o_r, float),
+        np.asarray(o_R, float).reshape(3 * N, 3), np.asarray(offsets, float), np.asarray(pinv_o, float),
+        np.zeros((0, 6)) if h_int_o is None else np.asarray(h_int_o, float))

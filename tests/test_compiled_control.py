@@ -1,11 +1,12 @@
-"""The compiled controller kernels against their Python reference.
+"""The compiled controller and coordinator kernels against their Python reference.
 
 ``_core.ArmKernel.terms`` (task-space tracking's per-period terms) against :class:`Arm`'s
 ``ee_state``, ``joint_inertia``, ``nonlinear_effects``, which test_model.py checks against finite
 differences; it makes the same Pinocchio calls, so agreement is to round-off. Then the
 controllers: position-based impedance in one kernel call per period
 (``_core.PositionImpedanceKernel``) against its Python code, task tracking on either terms, give
-the same torques and commanded state period after period, and the same closed-loop run.
+the same torques and commanded state period after period; the coordinator
+(``_core.CoordinatorKernel``) the same setpoints; and the whole closed loop the same run.
 
 Without a built extension these tests skip (test_compiled.py fails under CI instead).
 """
@@ -14,7 +15,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.control import ArmMeasurement, ArmSetpoint
+from coop_pin.control import ArmMeasurement, ArmSetpoint, ObjectCoordinator
+from coop_pin.control.coordination import squeeze_command
 from coop_pin.control.feedback_linearization import JointGains
 from coop_pin.control.position_impedance import PositionBasedImpedance
 from coop_pin.control.task_run import LoopSettings, run_task
@@ -185,3 +187,57 @@ def test_closed_loop_on_compiled_controllers_is_the_reference_run(systems, contr
                            ("wrenches", runs[0].trajectory.wrenches, runs[1].trajectory.wrenches),
                            ("tau", runs[0].tau, runs[1].tau)):
         assert rel(got, ref) <= LOOP_TOL, f"{controller}: {name} off the reference run by {rel(got, ref):.2e}"
+
+
+def coordinator_pair(system, task, **kwargs):
+    pair = [ObjectCoordinator.from_system(system, task, compiled=c, **kwargs) for c in (True, False)]
+    for c in pair:
+        c.start([a.ee_pose(q) for a, q in zip(system.arms, system.q0)])
+    return pair
+
+
+def setpoint_error(pair, times) -> float:
+    worst = 0.0
+    for t in times:
+        for got, ref in zip(*(c(t) for c in pair)):
+            worst = max(worst, rel(got.pose.homogeneous, ref.pose.homogeneous), rel(got.twist, ref.twist),
+                        rel(got.acceleration, ref.acceleration), rel(got.wrench, ref.wrench))
+    return worst
+
+
+@needs_core
+@pytest.mark.parametrize("task_name", ["lift", "rotate", "hold"])
+def test_compiled_coordinator_matches_the_reference_on_every_shipped_scenario(systems, task_name):
+    """Setpoints at 200 instants through and after the motion, anchored and from the estimates."""
+    times = np.linspace(0.0, 3.5, 200)
+    for name, system in sorted(systems.items()):
+        task = make_task(task_name, system.object_pose0)
+        for kwargs in ({}, {"anchor": False}):
+            pair = coordinator_pair(system, task, **kwargs)
+            assert pair[0]._kernel is not None and pair[1]._kernel is None
+            err = setpoint_error(pair, times)
+            assert err <= TOL, f"{name} {task_name} {kwargs}: compiled setpoints off the reference by {err:.2e}"
+
+
+@needs_core
+def test_compiled_coordinator_with_squeeze_new_grasps_and_blend(systems):
+    """A squeeze command (3.84), estimates replaced while running, and a start blend (Python in
+    the blend, compiled after it): the reference's setpoints throughout."""
+    beam = systems["dual_panda_beam"]
+    task = make_task("lift", beam.object_pose0)
+    z = squeeze_command(beam.grasps, 20.0)
+    assert setpoint_error(coordinator_pair(beam, task, z=z), np.linspace(0.0, 3.5, 100)) <= TOL
+    pair = coordinator_pair(beam, task, anchor=False, blend=0.5, z=z)
+    assert setpoint_error(pair, np.linspace(0.0, 1.0, 50)) <= TOL
+    biased = [g * pin.exp6(np.array([0.01, -0.02, 0.0, 0.0, 0.05, 0.0])) for g in beam.grasps]
+    for c in pair:
+        c.set_grasps(biased)
+    assert pair[0]._kernel is not None
+    assert setpoint_error(pair, np.linspace(1.0, 3.5, 100)) <= TOL
+
+
+def test_a_custom_load_distribution_runs_the_reference(systems):
+    beam = systems["dual_panda_beam"]
+    c = ObjectCoordinator.from_system(beam, make_task("hold", beam.object_pose0), inverse=np.linalg.pinv)
+    c.start([a.ee_pose(q) for a, q in zip(beam.arms, beam.q0)])
+    assert c._kernel is None
