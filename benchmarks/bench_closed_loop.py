@@ -11,14 +11,15 @@ minimum over ``--repeats``); every configuration runs the ``lift`` task with pos
 impedance, semi-implicit Euler at the control period, Baumgarte (40, 400), every 100th instant
 recorded:
 
-1. the full loop in four configurations, the plant and the controllers each on the Python path
-   or compiled (:data:`CONFIGS`): ``reference`` is the path the documented results come from
-   (Pinocchio's ``constraintDynamics`` plant, the controllers' Python code), ``fast`` the
-   compiled Gauss (2.47) Simulator step (exact) with the compiled controllers (one
-   ``_core.PositionImpedanceKernel`` call per arm and period);
+1. the full loop in four configurations, the plant and the controllers with the coordinator each
+   on the Python path or compiled (:data:`CONFIGS`): ``reference`` is the path the documented
+   results come from (Pinocchio's ``constraintDynamics`` plant, the controllers' and the
+   coordinator's Python code), ``fast`` the compiled Gauss (2.47) Simulator step (exact) with the
+   compiled controllers and coordinator (per period one ``_core.PositionImpedanceKernel`` call per
+   arm and one ``_core.CoordinatorKernel`` call);
 2. its parts per control period: one plant step as the loop makes it (Pinocchio without the
    per-step singular-pose test, see ``LoopSettings.check_regular``, and with it; the compiled
-   Gauss step with it), the two arm controllers on either path, the coordinator;
+   Gauss step with it), the two arm controllers and the coordinator on either path;
 3. where the ``fast`` loop's time goes: its minimum wall time per period against the minima of
    its parts (the rest is the loop's own bookkeeping), and cProfile's top functions by own time
    (with cProfile's overhead, so shares, not microseconds).
@@ -59,11 +60,11 @@ CALLS = 2000
 CONFIGS = {   # name -> (plant, controllers, settings)
     "reference": ("Pinocchio constraintDynamics (Python-bound)", "Python (the reference)",
                   LoopSettings(compiled_controllers=False)),
-    "pinocchio_compiled_controllers": ("Pinocchio constraintDynamics (Python-bound)", "compiled (PositionImpedanceKernel)",
+    "pinocchio_compiled_controllers": ("Pinocchio constraintDynamics (Python-bound)", "compiled (PositionImpedanceKernel, CoordinatorKernel)",
                                  LoopSettings()),
     "gauss_python_controllers": ("compiled Gauss step", "Python (the reference)",
                            LoopSettings(method="gauss", compiled_controllers=False)),
-    "fast": ("compiled Gauss step", "compiled (PositionImpedanceKernel)", LoopSettings(method="gauss")),
+    "fast": ("compiled Gauss step", "compiled (PositionImpedanceKernel, CoordinatorKernel)", LoopSettings(method="gauss")),
 }
 PROFILE_TOP = 12
 
@@ -113,12 +114,14 @@ def profile(system, task, duration) -> list[dict]:
 
 def parts(system, task) -> dict:
     q, v = system.q0, [np.zeros(a.nv) for a in system.arms]
-    coord = ObjectCoordinator.from_system(system, task)
-    coord.start([a.ee_pose(qi) for a, qi in zip(system.arms, q)])
-    sp = coord(0.5)
+    coords = {}
+    for name, fast in (("coordinator_python", False), ("coordinator_compiled", True)):
+        coords[name] = ObjectCoordinator.from_system(system, task, compiled=fast)
+        coords[name].start([a.ee_pose(qi) for a, qi in zip(system.arms, q)])
+    sp = coords["coordinator_python"](0.5)
     tau = holding_torques(system, q, v, sp)
     meas = [ArmMeasurement(0.5, qi, vi, s.wrench) for qi, vi, s in zip(q, v, sp)]
-    timed = {"coordinator": lambda: coord(0.5)}
+    timed = {name: (lambda c=c: c(0.5)) for name, c in coords.items()}
     for name, fast in (("controllers_python", False), ("controllers_compiled", True)):
         ctrls = make_controllers(system, LoopSettings(compiled_controllers=fast))
         for c, qi, vi in zip(ctrls, q, v):
@@ -156,7 +159,7 @@ def main(argv=None) -> int:
     res["fast/target_min"] = fast["wall_min_s"] / TARGET_S
     steps = args.duration * res["rate_hz"]       # minima: the least disturbed by the shared machine's load
     per = res["fast_per_period_us"] = {"loop_min": 1e6 * fast["wall_min_s"] / steps,
-                                       "coordinator_min": res["coordinator_min_us"],
+                                       "coordinator_min": res["coordinator_compiled_min_us"],
                                        "controllers_min": res["controllers_compiled_min_us"],
                                        "plant_step_min": res["plant_step_gauss_min_us"]}
     per["rest_of_the_loop"] = per["loop_min"] - per["coordinator_min"] - per["controllers_min"] - per["plant_step_min"]

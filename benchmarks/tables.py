@@ -81,7 +81,8 @@ def object_level() -> str:
 
 def closed_loop() -> str:
     d = _load("closed_loop.json")
-    rows = [[f"10 s of `lift` at 1 kHz, `{name}`: plant {c['plant']}, controllers {c['controllers']}: wall (s)",
+    rows = [[f"10 s of `lift` at 1 kHz, `{name}`: plant {c['plant']}, controllers and coordinator {c['controllers']}: "
+             "wall (s)",
              f"{c['wall_median_s']:.2f}", f"{c['wall_min_s']:.2f}"] for name, c in d["loops"].items()]
     rows += [[f"same, `{name}`: CPU (s)", f"{c['cpu_median_s']:.2f}", f"{c['cpu_min_s']:.2f}"]
              for name, c in d["loops"].items()]
@@ -90,7 +91,8 @@ def closed_loop() -> str:
              ("plant step, compiled Gauss (with regularity check)", "plant_step_gauss"),
              ("both arm controllers, Python", "controllers_python"),
              ("both arm controllers, compiled", "controllers_compiled"),
-             ("coordinator", "coordinator")]
+             ("coordinator, Python", "coordinator_python"),
+             ("coordinator, compiled", "coordinator_compiled")]
     rows += [[f"per period: {label} (us)", f"{d[key + '_median_us']:.0f}", f"{d[key + '_min_us']:.0f}"]
              for label, key in parts]
     rows.append([f"`fast` / target {d['target_wall_s']} s", f"{d['fast/target_median']:.2f}x",
@@ -127,9 +129,9 @@ def performance_summary() -> str:
     label = {"gauss": gauss, "kkt": "kkt", "pinocchio": "pinocchio"}
     rows = [[f"`constrained_dynamics`, 2 Pandas: {label[m]}", f"{two['us'][m]:.0f} us", "`benchmarks/bench_dynamics.py`"]
             for m in ("gauss", "kkt", "pinocchio")]
-    rows.append(["10 s of `lift` at 1 kHz (closed loop, Pinocchio plant, Python controllers), wall",
+    rows.append(["10 s of `lift` at 1 kHz (closed loop, Pinocchio plant, Python controllers and coordinator), wall",
                  f"{c['loops']['reference']['wall_median_s']:.2f} s", "`benchmarks/bench_closed_loop.py`"])
-    rows.append([f"same, compiled Gauss step and compiled controllers (`fast`), wall (target <= {c['target_wall_s']} s; "
+    rows.append([f"same, compiled Gauss step, controllers and coordinator (`fast`), wall (target <= {c['target_wall_s']} s; "
                  f"{c['fast/reference_median']:.2f}x the line above, same run)",
                  f"{c['loops']['fast']['wall_median_s']:.2f} s", "`benchmarks/bench_closed_loop.py`"])
     rows.append(["gauss call with default OpenBLAS threads / one thread", f"{gauss_call['default_over_one_thread']:.1f}x",
