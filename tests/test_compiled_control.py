@@ -241,3 +241,16 @@ def test_a_custom_load_distribution_runs_the_reference(systems):
     c = ObjectCoordinator.from_system(beam, make_task("hold", beam.object_pose0), inverse=np.linalg.pinv)
     c.start([a.ee_pose(q) for a, q in zip(beam.arms, beam.q0)])
     assert c._kernel is None
+
+
+@needs_core
+@pytest.mark.parametrize("bad", ["q", "wrench"])
+def test_wrong_sizes_raise_on_either_path(panda, bad):
+    """The kernel checks its vectors' sizes before it reads them, as the reference fails on them."""
+    q0 = np.array([0.0, -0.4, 0.0, -2.0, 0.0, 1.6, 0.8])
+    sp = ArmSetpoint(panda.ee_pose(q0), np.zeros(6), np.zeros(6), np.zeros(6))
+    meas = ArmMeasurement(0.0, q0[:6] if bad == "q" else q0, np.zeros(7), np.zeros(5 if bad == "wrench" else 6))
+    for c in controller_pair("position", panda):
+        c.reset(q0)
+        with pytest.raises(ValueError):
+            c(meas, sp)

@@ -312,6 +312,15 @@ namespace
       const VecRef & q, const VecRef & v, const VecRef & h, const pinocchio::SE3 & wMdes, const VecRef & twist_d,
       const VecRef & acc_d, const VecRef & h_d, const VecRef & q_cmd, const VecRef & v_cmd, const VecRef & rest)
     {
+      const Eigen::Index nv = arm_.nv;
+      for (const VecRef * x : {&q, &v, &q_cmd, &v_cmd, &rest})
+        if (x->size() != nv)
+          throw std::invalid_argument("PositionImpedanceKernel.period: joint vectors of size nv = " + std::to_string(nv)
+                                      + " expected, got " + std::to_string(x->size()));
+      for (const VecRef * x : {&h, &twist_d, &acc_d, &h_d})
+        if (x->size() != 6)
+          throw std::invalid_argument("PositionImpedanceKernel.period: wrench, twist and acceleration of size 6 "
+                                      "expected, got " + std::to_string(x->size()));
       {
         NoGil release;
         const coop_pin::PositionImpedanceInput in{q, v, h, wMdes, twist_d, acc_d, h_d, q_cmd, v_cmd, rest};
