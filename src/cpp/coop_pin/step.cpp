@@ -3,7 +3,6 @@
 
 #include <cmath>
 
-#include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
@@ -99,8 +98,7 @@ namespace coop_pin
     {
       scratch.status = 0;
       scratch.flagged.clear();
-      pinocchio::crba(model, data, q, pinocchio::Convention::WORLD);
-      pinocchio::forwardKinematics(model, data, q, v);
+      detail::chainPasses(model, data, q, v);
       const pinocchio::SE3 & wMo = pinocchio::updateFramePlacement(model, data, chain.object_frame);
       const Vector6 t_g = pinocchio::getFrameVelocity(model, data, chain.object_frame, pinocchio::LOCAL_WORLD_ALIGNED)
                             .toVector();
@@ -109,13 +107,12 @@ namespace coop_pin
       Vector6 rhs = M_o * t_g;
       for (std::size_t i = 0; i < chain.arms(); ++i)
       {
-        detail::jointInertia(data, chain, i, ws);
-        detail::taskSpaceInertia(model, data, chain, i, ws, scratch);
-        ws.G[i] = detail::graspBlock(wMo.rotation() * chain.grasps[i].translation());
-        ws.GM[i].noalias() = ws.G[i] * ws.M[i];
-        K.noalias() += ws.GM[i] * ws.G[i].transpose();
+        detail::eeTerms(model, data, chain, i, ws);
+        detail::armInertias(data, chain, i, ws, scratch);
+        ws.r[i] = wMo.rotation() * chain.grasps[i].translation();
+        detail::addGraspCongruence(ws.r[i], ws.M[i], K);
         ws.b.col(i) = ws.J[i] * v.segment(chain.offset[i], chain.nv[i]); // J_i v_i
-        rhs.noalias() += ws.GM[i] * ws.b.col(i);
+        rhs += detail::graspAct(ws.r[i], ws.M[i] * ws.b.col(i));
       }
       status |= scratch.status;
       Eigen::LLT<Matrix6> llt(K);
@@ -126,8 +123,7 @@ namespace coop_pin
       }
       const Vector6 t = llt.solve(rhs);
       for (std::size_t i = 0; i < chain.arms(); ++i)
-        v.segment(chain.offset[i], chain.nv[i]) +=
-          ws.LinvJT[i] * (ws.M[i] * (ws.G[i].transpose() * t - ws.b.col(i)));
+        detail::addJointResponse(chain, i, ws, ws.M[i] * (detail::graspTransposeAct(ws.r[i], t) - ws.b.col(i)), v);
     }
   } // namespace
 
