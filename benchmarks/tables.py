@@ -129,7 +129,8 @@ def performance_summary() -> str:
     label = {"gauss": gauss, "kkt": "kkt", "pinocchio": "pinocchio"}
     rows = [[f"`constrained_dynamics`, 2 Pandas: {label[m]}", f"{two['us'][m]:.0f} us", "`benchmarks/bench_dynamics.py`"]
             for m in ("gauss", "kkt", "pinocchio")]
-    rows.append(["10 s of `lift` at 1 kHz (closed loop, Pinocchio plant, Python controllers and coordinator), wall",
+    rows.append([f"10 s of `lift` at 1 kHz (closed loop, Pinocchio plant, Python controllers and coordinator), wall "
+                 f"(1-minute load average {c['load_average_1min_before']:.1f}: other jobs on both cores)",
                  f"{c['loops']['reference']['wall_median_s']:.2f} s", "`benchmarks/bench_closed_loop.py`"])
     rows.append([f"same, compiled Gauss step, controllers and coordinator (`fast`), wall (target <= {c['target_wall_s']} s; "
                  f"{c['fast/reference_median']:.2f}x the line above, same run)",
