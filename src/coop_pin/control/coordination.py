@@ -35,9 +35,10 @@ import pinocchio as pin
 
 from coop_pin.control.signals import ArmSetpoint
 from coop_pin.control.tasks import ObjectSetpoint
+from coop_pin.dynamics.compiled import coordinator_kernel
 from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
-from coop_pin.model.grasp import grasp_matrix, relative_constraint_matrix
+from coop_pin.model.grasp import grasp_blocks_and_bias, grasp_matrix, grasp_pinv, relative_constraint_matrix
 from coop_pin.model.system import RigidObject
 
 
@@ -67,9 +68,7 @@ def distribute_object_wrench(G: np.ndarray, h_o_d: np.ndarray, inverse: Callable
         Any generalized (right) inverse; defaults to Moore-Penrose ``G^T (G G^T)^-1``
         (3.28)-(3.29), which (3.25) writes out for grasps with ``sum_i r_i = 0``.
     """
-    if inverse is None:                                  # G^T (G G^T)^-1 h_o^d, (3.28)-(3.29)
-        return (G.T @ np.linalg.solve(G @ G.T, h_o_d)).reshape(-1, 6)
-    return (inverse(G) @ h_o_d).reshape(-1, 6)
+    return ((grasp_pinv if inverse is None else inverse)(G) @ h_o_d).reshape(-1, 6)
 
 
 def internal_wrench_command(r: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -124,10 +123,16 @@ class ObjectCoordinator:
     blend : float
         Only with ``anchor=False``: seconds over which the setpoint poses go from the measured
         initial EE poses to ``wMo^d oMee_i_hat`` (see :meth:`start`); 0 (default) steps at t = 0.
+    compiled : bool
+        With the Moore-Penrose load distribution (``inverse=None``) and outside a start blend,
+        compute the setpoints in one compiled call
+        (:func:`coop_pin.dynamics.compiled.coordinator_kernel`, made at :meth:`start` and
+        :meth:`set_grasps`) where the extension is built; False: the Python code of this class,
+        the reference. The two agree to round-off.
     """
 
     def __init__(self, task, obj: RigidObject, grasps, gravity, inverse: Callable | None = None, z=None,
-                 anchor: bool = True, blend: float = 0.0):
+                 anchor: bool = True, blend: float = 0.0, compiled: bool = True):
         self.task, self.object, self.gravity, self.inverse = task, obj, np.asarray(gravity, float), inverse
         self.N, self.anchor = len(grasps), bool(anchor)
         zero = isinstance(blend, (int, float)) and blend == 0
@@ -135,15 +140,22 @@ class ObjectCoordinator:
         if self.blend > 0.0 and self.anchor:
             raise InputError("blend", blend, "0 with anchor=True (its setpoints start at the measured poses)")
         self.z = None if z is None else check.array("z", z, (6 * (self.N - 1),))
-        self.offsets, self._gap = None, None
+        self.offsets, self._gap, self.compiled, self._kernel = None, None, bool(compiled), None
         self._use(grasps)
 
     def _use(self, grasps) -> None:
         """Grasp estimates ``oMee_i`` -> ``^o r_i`` (N, 3), ``oR_i`` (N, 3, 3), ``G_o^+`` and ``A^T z``."""
         self.o_r = check.array("grasps", [g.translation for g in grasps], (self.N, 3))
         self.o_R = None if self.anchor else np.array([g.rotation for g in grasps])
-        self._pinv_o = _moore_penrose(grasp_matrix(self.o_r)) if self.inverse is None else None
+        self._pinv_o = grasp_pinv(grasp_matrix(self.o_r)) if self.inverse is None else None
         self._h_int_o = None if self.z is None else internal_wrench_command(self.o_r, self.z)
+        self._make_kernel()
+
+    def _make_kernel(self) -> None:
+        """The compiled setpoints for the current constants, once :meth:`start` has fixed them."""
+        use = self.compiled and self._pinv_o is not None and self.offsets is not None
+        self._kernel = coordinator_kernel(self.object, self.gravity, self.o_r, self.o_R, self.offsets, self._pinv_o,
+                                          self._h_int_o) if use else None
 
     def set_grasps(self, grasps) -> None:
         """Use new grasp estimates ``oMee_i`` (list of N pinocchio.SE3) from the next call on.
@@ -187,10 +199,12 @@ class ObjectCoordinator:
             oMee0 = [wMo0.inverse() * M for M in ee_poses0]
             self._gap = (np.array([M.translation for M in oMee0]) - self.o_r,
                          np.array([pin.log3(M.rotation @ R.T) for M, R in zip(oMee0, self.o_R)]))
+            self._make_kernel()
             return
         self.o_R = np.array([wMo0.rotation.T @ M.rotation for M in ee_poses0])       # (N, 3, 3)
         self.offsets = np.array([M.translation - wMo0.translation - wMo0.rotation @ r
                                  for M, r in zip(ee_poses0, self.o_r)])
+        self._make_kernel()
 
     def __call__(self, t: float) -> list[ArmSetpoint]:
         """Setpoints of every arm at time ``t`` (s).
@@ -202,6 +216,9 @@ class ObjectCoordinator:
         if self.offsets is None:
             raise RuntimeError("call ObjectCoordinator.start(ee_poses0) with the arms' initial EE poses first")
         sp = self.task(t)
+        if self._kernel is not None and not (self.blend > 0.0 and t < self.blend):
+            poses, twist, acc, h = self._kernel.setpoints(sp.pose, sp.twist, sp.acceleration)
+            return [ArmSetpoint(M, twist[i], acc[i], h[i]) for i, M in enumerate(poses)]
         R = sp.pose.rotation
         r = self.o_r.dot(R.T)                                                 # world-axes ^o r_i
         h = -self._object_side_wrenches(R, r, desired_object_wrench(self.object, sp, self.gravity))
@@ -209,13 +226,9 @@ class ObjectCoordinator:
             h = h + _rotate_blocks(self._h_int_o, R)                          # A^T z (3.84), world
         if self.blend > 0.0 and t < self.blend:
             return self._blended(t, sp, h)
-        w, dw = sp.twist[3:], sp.acceleration[3:]
-        Sw_T = pin.skew(w).T                                                  # x S(w)^T = w x x per row
-        w_r = r.dot(Sw_T)
-        twist, acc = np.empty((self.N, 6)), np.empty((self.N, 6))
-        twist[:, :3] = sp.twist[:3] + w_r                                     # (2.31)
-        acc[:, :3] = sp.acceleration[:3] + r.dot(pin.skew(dw).T) + w_r.dot(Sw_T)   # (2.32)
-        twist[:, 3:], acc[:, 3:] = w, dw
+        Gb, b = grasp_blocks_and_bias(r, pin.skew(sp.twist[3:]))             # G_i (2.45), b_i (2.41)
+        twist = sp.twist.dot(Gb)                                              # G_i^T xd_o (2.31), (N, 6)
+        acc = sp.acceleration.dot(Gb) + b                                     # G_i^T xdd_o + b_i (2.32)
         R_i, p_i = R.dot(self.o_R), sp.pose.translation + r + self.offsets  # R_i: (3, N, 3)
         return [ArmSetpoint(pin.SE3(R_i[:, i], p_i[i]), twist[i], acc[i], h[i]) for i in range(self.N)]
 
@@ -246,7 +259,7 @@ class ObjectCoordinator:
         (fixed, computed once), which equals ``G^T (G G^T)^-1 h_o^d`` for ``G = G(R ^o r)``."""
         if self._pinv_o is None:
             return distribute_object_wrench(grasp_matrix(r), h_o_d, self.inverse)
-        return _rotate_blocks(self._pinv_o.dot(_rotate_blocks(h_o_d, R.T).ravel()).reshape(-1, 6), R)
+        return _rotate_blocks(self._pinv_o.dot(_rotate_blocks(h_o_d, R.T)).reshape(-1, 6), R)
 
 
 def _quintic_ramp(x: float, T: float) -> tuple[float, float, float]:
@@ -257,11 +270,6 @@ def _quintic_ramp(x: float, T: float) -> tuple[float, float, float]:
     ds = 30.0 * x * x * (1.0 - x) ** 2 / T
     dds = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / T ** 2
     return s, ds, dds
-
-
-def _moore_penrose(G: np.ndarray) -> np.ndarray:
-    """``G^T (G G^T)^-1`` (3.28)-(3.29), shape (6N, 6)."""
-    return np.linalg.solve(G @ G.T, G).T
 
 
 def _rotate_blocks(x: np.ndarray, R: np.ndarray) -> np.ndarray:

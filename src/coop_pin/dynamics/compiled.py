@@ -1,4 +1,5 @@
-"""The compiled Gauss kernel behind ``constrained_dynamics(..., method="gauss")``.
+"""The compiled kernels: Gauss behind ``constrained_dynamics(..., method="gauss")``, the
+Simulator step, and the per-period terms of the arm controllers.
 
 ``coop_pin.dynamics._core`` is built from ``src/cpp/`` on Pinocchio's C++ API by the
 project's install (setup.py; docs/compiled.md). Its ``GaussKernel`` is the structured solve
@@ -6,6 +7,15 @@ project's install (setup.py; docs/compiled.md). Its ``GaussKernel`` is the struc
 Python function stays the documented reference and the tests' oracle. A kernel owns a copy of
 the stacked model, its ``Data`` and its scratch; each :class:`~coop_pin.dynamics.stack.ArmStack`
 keeps one kernel per thread, so systems and threads share nothing.
+
+:func:`arm_kernel` makes the ``_core.ArmKernel`` of one arm: the model terms a task-space
+controller needs each control period (:mod:`coop_pin.control.tracking`), with
+:class:`~coop_pin.model.arm.Arm`'s methods as the reference; :func:`position_impedance_kernel`
+the ``_core.PositionImpedanceKernel`` that runs a whole period of
+:class:`~coop_pin.control.position_impedance.PositionBasedImpedance`, and
+:func:`coordinator_kernel` the ``_core.CoordinatorKernel`` of
+:class:`~coop_pin.control.coordination.ObjectCoordinator`'s setpoints, whose Python code is
+the reference of each.
 
 Errors are the reference's: inputs are checked before the kernel runs (by the callers in
 :mod:`.solve`, here for the batch); the kernel only flags what the Python side then decides
@@ -136,3 +146,76 @@ def compiled_step(system, Q, V, T, dt: float, settings, object_wrench, check_reg
     if out is None or out[3]:
         return None
     return out[0], out[1], _result(system, stack, kernel, out[2], check_regular)
+
+
+def arm_kernel(arm, compiled: bool = True):
+    """A new ``_core.ArmKernel`` of ``arm`` (:class:`~coop_pin.model.arm.Arm`), or None where the
+    extension is not available or ``compiled`` is False (the caller then runs the Python reference).
+
+    The kernel owns a copy of ``arm.model`` (taken now: edit the model before, as
+    :meth:`Arm.derived <coop_pin.model.arm.Arm.derived>` does), its ``Data`` and its scratch, so a
+    controller that makes its own kernel shares nothing with other controllers or threads. Its
+    ``terms(q, v) -> (wMee, J (6, nv), Jdot v (6,), Lambda (nv, nv), Gamma (nv,))`` (float64
+    inputs of the arm's sizes, not checked: Pinocchio rejects wrong sizes; world axes at the EE
+    origin) is :meth:`Arm.ee_state` at ``a = 0``, :meth:`Arm.joint_inertia` and
+    :meth:`Arm.nonlinear_effects` (2.3), (2.4), to <= 1e-12 relative (tests/test_compiled_control.py).
+    """
+    if _core is None or not compiled:
+        return None
+    return _core.ArmKernel(arm.model, int(arm.ee_id))
+
+
+def position_impedance_kernel(arm, model, params, gains, nullspace, dt: float, feedforward: int,
+                              dynamic_inverse: bool, wrench_feedforward: bool):
+    """A new ``_core.PositionImpedanceKernel``, or None where the extension is not available.
+
+    Its ``period(q, v, h, wMdes, twist_d, acc_d, h_d, q_cmd, v_cmd, rest) -> (tau, a_cmd,
+    q_cmd_next, v_cmd_next)`` is one call of
+    :class:`~coop_pin.control.position_impedance.PositionBasedImpedance` (float64 arrays, not
+    checked), to <= 1e-12 relative (tests/test_compiled_control.py). The kernel copies the Pinocchio
+    models of ``arm`` (kinematics) and ``model`` (dynamics; ``model is arm`` shares one copy's
+    role) and the settings now, and owns its ``Data`` and scratch.
+
+    Parameters
+    ----------
+    arm, model : Arm
+    params : ImpedanceParams
+        ``M_inv``, ``D`` (6, 6), ``k``, ``kappa`` of (2.13)-(2.16).
+    gains : JointGains
+    nullspace : NullspacePosture
+    feedforward : int
+        Index into ``("motion", "full", "none")``.
+    """
+    if _core is None:
+        return None
+    return _core.PositionImpedanceKernel(
+        arm.model, int(arm.ee_id), model.model, model is arm, np.asarray(params.M_inv, float),
+        np.asarray(params.D, float),
+        np.array([params.k, params.kappa, gains.kp, gains.kd, nullspace.k, nullspace.d, dt], dtype=float),
+        int(feedforward), bool(dynamic_inverse), bool(wrench_feedforward))
+
+
+def coordinator_kernel(obj, gravity, o_r, o_R, offsets, pinv_o, h_int_o):
+    """A new ``_core.CoordinatorKernel``, or None where the extension is not available.
+
+    Its ``setpoints(wMo_d, twist_o, acc_o) -> (poses, twists (N, 6), accelerations (N, 6),
+    wrenches (N, 6))`` are :class:`~coop_pin.control.coordination.ObjectCoordinator`'s setpoints
+    with the Moore-Penrose load distribution, outside a start blend, to <= 1e-12 relative
+    (tests/test_compiled_control.py). The constants are copied now.
+
+    Parameters
+    ----------
+    obj : RigidObject
+    gravity : ndarray, shape (3,)
+    o_r, offsets : ndarray, shape (N, 3)
+    o_R : ndarray, shape (N, 3, 3)
+    pinv_o : ndarray, shape (6N, 6)
+    h_int_o : ndarray, shape (N, 6), or None
+    """
+    if _core is None:
+        return None
+    N = len(o_r)
+    return _core.CoordinatorKernel(
+        float(obj.mass), np.asarray(obj.inertia, float), np.asarray(gravity, float), np.asarray(o_r, float),
+        np.asarray(o_R, float).reshape(3 * N, 3), np.asarray(offsets, float), np.asarray(pinv_o, float),
+        np.zeros((0, 6)) if h_int_o is None else np.asarray(h_int_o, float))
