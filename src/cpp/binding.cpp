@@ -5,11 +5,16 @@
 // model, its Data and its workspace: one kernel per system and thread, nothing shared.
 #include <cstring>
 #include <stdexcept>
+#include <string>
 
 #include <boost/python.hpp>
 #include <eigenpy/eigenpy.hpp>
 
+#include "coop_pin/arm_terms.hpp"
+#include "coop_pin/coordinator.hpp"
 #include "coop_pin/gauss.hpp"
+#include "coop_pin/lemma3.hpp"
+#include "coop_pin/position_impedance.hpp"
 #include "coop_pin/step.hpp"
 
 namespace bp = boost::python;
@@ -297,6 +302,227 @@ namespace
     coop_pin::StepWorkspace step_ws_;
     coop_pin::StepResult step_;
   };
+
+  // ---- Lemma 3's per-sample terms (lemma3.hpp) ----
+
+  /// None or a pinocchio.Model -> nullptr or a pointer to the C++ model inside the Python object.
+  const pinocchio::Model * optionalModel(const bp::object & model)
+  {
+    if (model.is_none())
+      return nullptr;
+    return &static_cast<const pinocchio::Model &>(bp::extract<const pinocchio::Model &>(model));
+  }
+
+  /// lemma3Terms -> (LEMMA3_TERMS, B) array, or None if some Lambda is not positive definite.
+  bp::object pyLemma3Terms(
+    const pinocchio::Model & true_lo, const bp::object & true_hi, const bp::object & estimate, double c,
+    const bp::object & gamma, const coop_pin::RowMatrixXd & Q, const coop_pin::RowMatrixXd & V,
+    const Eigen::VectorXd & t, int threads)
+  {
+    const coop_pin::Lemma3Models models{&true_lo, optionalModel(true_hi), optionalModel(estimate), c,
+                                        optionalModel(gamma)};
+    coop_pin::RowMatrixXd out;
+    bool ok;
+    {
+      NoGil release;
+      ok = coop_pin::lemma3Terms(models, Q, V, t, threads, out);
+    }
+    return ok ? bp::object(out) : bp::object();
+  }
+} // namespace
+
+// ---------------------------------------------------------------------------------------------
+// ArmKernel: the per-period model terms of one arm's controller (coop_pin/arm_terms.hpp).
+namespace
+{
+  using VecRef = Eigen::Ref<const Eigen::VectorXd>;
+
+  class ArmKernel
+  {
+  public:
+    ArmKernel(const pinocchio::Model & model, int ee_frame)
+    : model_(model)
+    , data_(model_)
+    , ee_(static_cast<pinocchio::FrameIndex>(ee_frame))
+    , out_(model_)
+    {
+    }
+
+    /// -> (wMee, J, Jdot v, Lambda, Gamma) at (q, v).
+    bp::tuple terms(const VecRef & q, const VecRef & v)
+    {
+      {
+        NoGil release;
+        coop_pin::armDynamicsTerms(model_, data_, ee_, q, v, out_);
+      }
+      return bp::make_tuple(out_.wMee, Eigen::MatrixXd(out_.J), Eigen::VectorXd(out_.acc), out_.M, out_.nle);
+    }
+
+  private:
+    pinocchio::Model model_;
+    pinocchio::Data data_;
+    pinocchio::FrameIndex ee_;
+    coop_pin::ArmTerms out_;
+  };
+
+  void exposeArmKernel()
+  {
+    bp::class_<ArmKernel, boost::noncopyable>(
+      "ArmKernel",
+      "Per-period model terms of one arm's controller; owns a copy of the arm's model, its Data and scratch.",
+      bp::init<const pinocchio::Model &, int>(bp::args("self", "model", "ee_frame"),
+                                              "model: the arm's world-rooted model; ee_frame: its EE frame index."))
+      .def("terms", &ArmKernel::terms, bp::args("self", "q", "v"),
+           "-> (wMee, J (6, nv), Jdot v (6,), Lambda (nv, nv) symmetric, Gamma (nv,)) at (q, v).");
+  }
+} // namespace
+
+// ---------------------------------------------------------------------------------------------
+// PositionImpedanceKernel: one period of position-based impedance (coop_pin/position_impedance.hpp).
+namespace
+{
+  class PositionImpedanceKernel
+  {
+  public:
+    PositionImpedanceKernel(
+      const pinocchio::Model & arm, int ee_frame, const pinocchio::Model & model, bool same_model,
+      const Eigen::MatrixXd & M_inv, const Eigen::MatrixXd & D, const Eigen::VectorXd & scalars, int feedforward,
+      bool dynamic_inverse, bool wrench_feedforward)
+    : arm_(arm)
+    , arm_data_(arm_)
+    , model_(model)
+    , model_data_(model_)
+    , ee_(static_cast<pinocchio::FrameIndex>(ee_frame))
+    , same_model_(same_model)
+    , ws_(arm_, model_)
+    {
+      s_.M_inv = M_inv;
+      s_.D = D;
+      if (scalars.size() != 7)
+        throw std::invalid_argument("scalars: (k, kappa, kp, kd, null_k, null_d, dt) expected");
+      s_.k = scalars[0];
+      s_.kappa = scalars[1];
+      s_.kp = scalars[2];
+      s_.kd = scalars[3];
+      s_.null_k = scalars[4];
+      s_.null_d = scalars[5];
+      s_.dt = scalars[6];
+      s_.feedforward = feedforward;
+      s_.dynamic_inverse = dynamic_inverse;
+      s_.wrench_feedforward = wrench_feedforward;
+    }
+
+    /// -> (tau, a_cmd, q_cmd after the period, v_cmd after the period).
+    bp::tuple period(
+      const VecRef & q, const VecRef & v, const VecRef & h, const pinocchio::SE3 & wMdes, const VecRef & twist_d,
+      const VecRef & acc_d, const VecRef & h_d, const VecRef & q_cmd, const VecRef & v_cmd, const VecRef & rest)
+    {
+      const Eigen::Index nv = arm_.nv;
+      for (const VecRef * x : {&q, &v, &q_cmd, &v_cmd, &rest})
+        if (x->size() != nv)
+          throw std::invalid_argument("PositionImpedanceKernel.period: joint vectors of size nv = " + std::to_string(nv)
+                                      + " expected, got " + std::to_string(x->size()));
+      for (const VecRef * x : {&h, &twist_d, &acc_d, &h_d})
+        if (x->size() != 6)
+          throw std::invalid_argument("PositionImpedanceKernel.period: wrench, twist and acceleration of size 6 "
+                                      "expected, got " + std::to_string(x->size()));
+      {
+        NoGil release;
+        const coop_pin::PositionImpedanceInput in{q, v, h, wMdes, twist_d, acc_d, h_d, q_cmd, v_cmd, rest};
+        coop_pin::positionImpedancePeriod(arm_, arm_data_, ee_, model_, model_data_, same_model_, s_, in, ws_, out_);
+      }
+      return bp::make_tuple(out_.tau, out_.a_cmd, out_.q_cmd, out_.v_cmd);
+    }
+
+  private:
+    pinocchio::Model arm_;
+    pinocchio::Data arm_data_;
+    pinocchio::Model model_;
+    pinocchio::Data model_data_;
+    pinocchio::FrameIndex ee_;
+    bool same_model_;
+    coop_pin::PositionImpedanceSettings s_;
+    coop_pin::PositionImpedanceWorkspace ws_;
+    coop_pin::PositionImpedanceOutput out_;
+  };
+
+  void exposePositionImpedanceKernel()
+  {
+    bp::class_<PositionImpedanceKernel, boost::noncopyable>(
+      "PositionImpedanceKernel",
+      "One period of position-based impedance (PositionBasedImpedance.__call__); owns copies of the arm's and "
+      "the dynamic model, their Data and scratch.",
+      bp::init<const pinocchio::Model &, int, const pinocchio::Model &, bool, const Eigen::MatrixXd &,
+               const Eigen::MatrixXd &, const Eigen::VectorXd &, int, bool, bool>(
+        bp::args("self", "arm", "ee_frame", "model", "same_model", "M_inv", "D", "scalars", "feedforward",
+                 "dynamic_inverse", "wrench_feedforward"),
+        "scalars: (k, kappa, kp, kd, null_k, null_d, dt); feedforward: 0 motion, 1 full, 2 none."))
+      .def("period", &PositionImpedanceKernel::period,
+           bp::args("self", "q", "v", "h", "wMdes", "twist_d", "acc_d", "h_d", "q_cmd", "v_cmd", "rest"),
+           "-> (tau, a_cmd, q_cmd, v_cmd after the period).");
+  }
+} // namespace
+
+// ---------------------------------------------------------------------------------------------
+// CoordinatorKernel: the coordinator's per-period setpoints (coop_pin/coordinator.hpp).
+namespace
+{
+  class CoordinatorKernel
+  {
+  public:
+    CoordinatorKernel(
+      double mass, const Eigen::MatrixXd & inertia, const Eigen::VectorXd & gravity, const Eigen::MatrixXd & o_r,
+      const Eigen::MatrixXd & o_R, const Eigen::MatrixXd & offsets, const Eigen::MatrixXd & pinv_o,
+      const Eigen::MatrixXd & h_int_o)
+    {
+      const Eigen::Index N = o_r.rows();
+      if (o_r.cols() != 3 || o_R.rows() != 3 * N || o_R.cols() != 3 || offsets.rows() != N || offsets.cols() != 3
+          || pinv_o.rows() != 6 * N || pinv_o.cols() != 6 || (h_int_o.rows() != 0 && h_int_o.rows() != N)
+          || inertia.rows() != 3 || inertia.cols() != 3 || gravity.size() != 3)
+        throw std::invalid_argument("CoordinatorKernel: inconsistent shapes");
+      c_.mass = mass;
+      c_.inertia = inertia;
+      c_.gravity = gravity;
+      c_.o_r = o_r;
+      for (Eigen::Index i = 0; i < N; ++i)
+        c_.o_R.push_back(o_R.block<3, 3>(3 * i, 0));
+      c_.offsets = offsets;
+      c_.pinv_o = pinv_o;
+      c_.h_int_o = h_int_o;
+    }
+
+    /// -> (list of N wMee_i^d, twists (N, 6), accelerations (N, 6), wrenches (N, 6)).
+    bp::tuple setpoints(const pinocchio::SE3 & wMo, const VecRef & twist_o, const VecRef & acc_o)
+    {
+      if (twist_o.size() != 6 || acc_o.size() != 6)
+        throw std::invalid_argument("CoordinatorKernel.setpoints: twist and acceleration of size 6 expected");
+      {
+        NoGil release;
+        coop_pin::coordinatorSetpoints(c_, wMo, twist_o, acc_o, out_);
+      }
+      bp::list poses;
+      for (const auto & M : out_.poses)
+        poses.append(M);
+      const Eigen::MatrixXd twist = out_.twist, acc = out_.acc, wrench = out_.wrench;
+      return bp::make_tuple(poses, twist, acc, wrench);
+    }
+
+  private:
+    coop_pin::CoordinatorConstants c_;
+    coop_pin::CoordinatorSetpoints out_;
+  };
+
+  void exposeCoordinatorKernel()
+  {
+    bp::class_<CoordinatorKernel, boost::noncopyable>(
+      "CoordinatorKernel", "The coordinator's per-period setpoints (ObjectCoordinator.__call__ outside a blend).",
+      bp::init<double, const Eigen::MatrixXd &, const Eigen::VectorXd &, const Eigen::MatrixXd &,
+               const Eigen::MatrixXd &, const Eigen::MatrixXd &, const Eigen::MatrixXd &, const Eigen::MatrixXd &>(
+        bp::args("self", "mass", "inertia", "gravity", "o_r", "o_R", "offsets", "pinv_o", "h_int_o"),
+        "o_r, offsets (N, 3); o_R (3N, 3) stacked; pinv_o (6N, 6); h_int_o (N, 6) or (0, 6)."))
+      .def("setpoints", &CoordinatorKernel::setpoints, bp::args("self", "wMo", "twist_o", "acc_o"),
+           "-> (list of N SE3 wMee_i^d, twists (N, 6), accelerations (N, 6), wrenches h_i^d (N, 6)).");
+  }
 } // namespace
 
 BOOST_PYTHON_MODULE(_core)
@@ -342,4 +568,16 @@ BOOST_PYTHON_MODULE(_core)
          bp::args("self", "Q", "V", "T", "alpha", "beta", "baumgarte", "W", "threads"),
          "Rows of Q, V, T (B, sum nv) -> (ddq (B, sum nv), a_o (B, 6), h (B, 6N), h_o (B, 6), status (B,)); "
          "W (B, 6) object wrenches or (0, 6) for none.");
+
+  bp::scope().attr("LEMMA3_MIN_NV") = coop_pin::LEMMA3_MIN_NV;
+  bp::scope().attr("LEMMA3_MAX_NV") = coop_pin::LEMMA3_MAX_NV;
+  bp::def("lemma3_terms", &pyLemma3Terms,
+          bp::args("true_lo", "true_hi", "estimate", "c", "gamma", "Q", "V", "t", "threads"),
+          "Lemma 3's terms at the rows of Q, V (B, nv) -> (11, B), the fields of robust.terms.ModelErrorTerms, or None "
+          "if some Lambda is not positive definite. True model: true_lo, interpolated to true_hi (or None) at the "
+          "payload fractions t (B,); Lambda_hat from estimate's crba (None: c I), Gamma_hat from gamma's rnea (None: "
+          "0). On `threads` threads, each with its own Data.");
+  exposeArmKernel();
+  exposePositionImpedanceKernel();
+  exposeCoordinatorKernel();
 }
