@@ -182,16 +182,12 @@ namespace coop_pin
       return f;
     }
 
-    /// Forward step of the world-frame revolute recursion for joint i (angle q, rate qd):
-    /// oMi = oM_parent jointPlacement_i Rot(u_i, q), the joint's world twist column
-    /// S_i = [p_i x z_i; z_i] (z_i its axis in world axes, p_i its origin) into data.J, the world
-    /// velocity ov_i = ov_parent + S_i qd and velocity-product acceleration
-    /// oa_i = oa_parent + ov_parent x S_i qd (spatial, ddq = 0), the body's inertia about the world
-    /// origin (the composite seed Ycrb_i) and its bias force of_i = Y_i (oa_i - g) + ov_i x* Y_i ov_i
-    /// (RNEA with ddq = 0, all at the world origin).
-    void revoluteForwardStep(
-      const pinocchio::Model & model, pinocchio::Data & data, RevolutePasses & passes, pinocchio::JointIndex i,
-      double q, double qd)
+    /// Kinematics of revolute joint i at angle q: oMi = oM_parent jointPlacement_i Rot(u_i, q) and
+    /// the joint's world twist column S_i = [p_i x z_i; z_i] (z_i its axis in world axes, p_i its
+    /// origin) into data.J.
+    void revolutePlacement(
+      const pinocchio::Model & model, pinocchio::Data & data, const RevolutePasses & passes, pinocchio::JointIndex i,
+      double q)
     {
       const pinocchio::SE3 & oMp = data.oMi[model.parents[i]], & jP = model.jointPlacements[i];
       const Eigen::Matrix3d R0 = oMp.rotation() * jP.rotation(); // joint frame at q = 0
@@ -215,12 +211,26 @@ namespace coop_pin
         oMi.rotation().noalias() = R0 * Rq;
         z.noalias() = R0 * passes.axis[i];
       }
+      auto S = data.J.col(model.idx_vs[i]);
+      S.head<3>() = oMi.translation().cross(z);
+      S.tail<3>() = z;
+    }
+
+    /// Forward step of the world-frame revolute recursion for joint i (angle q, rate qd):
+    /// revolutePlacement, the world velocity ov_i = ov_parent + S_i qd and velocity-product
+    /// acceleration oa_i = oa_parent + ov_parent x S_i qd (spatial, ddq = 0), the body's inertia
+    /// about the world origin (the composite seed Ycrb_i) and its bias force
+    /// of_i = Y_i (oa_i - g) + ov_i x* Y_i ov_i (RNEA with ddq = 0, all at the world origin).
+    void revoluteForwardStep(
+      const pinocchio::Model & model, pinocchio::Data & data, RevolutePasses & passes, pinocchio::JointIndex i,
+      double q, double qd)
+    {
+      revolutePlacement(model, data, passes, i, q);
+      const pinocchio::SE3 & oMi = data.oMi[i];
       const Eigen::Vector3d & p = oMi.translation();
       const pinocchio::JointIndex parent = model.parents[i];
-      const Eigen::Index col = model.idx_vs[i];
-      auto S = data.J.col(col);
-      S.head<3>() = p.cross(z);
-      S.tail<3>() = z;
+      const auto S = data.J.col(model.idx_vs[i]);
+      const Eigen::Vector3d z = S.tail<3>();
       const pinocchio::Motion & ovp = data.ov[parent];
       data.ov[i].toVector() = ovp.toVector() + qd * S;
       data.oa[i].linear() = data.oa[parent].linear() + qd * (ovp.angular().cross(S.head<3>()) + ovp.linear().cross(z));
@@ -281,6 +291,16 @@ namespace coop_pin
       }
     }
   } // namespace
+
+  namespace detail
+  {
+    void revoluteKinematics(
+      const pinocchio::Model & model, pinocchio::Data & data, const RevolutePasses & passes, const CRef & q)
+    {
+      for (pinocchio::JointIndex i = 1; i < pinocchio::JointIndex(model.njoints); ++i)
+        revolutePlacement(model, data, passes, i, q[model.idx_qs[i]]);
+    }
+  } // namespace detail
 
   RevolutePasses::RevolutePasses(const pinocchio::Model & model, const ChainConstants & chain)
   : axis_index(model.njoints, -1)
@@ -425,7 +445,7 @@ namespace coop_pin
       {
         const Eigen::Vector3d & r = ws.r[i] = wMo.rotation() * chain.grasps[i].translation(); // (2.30)
         ws.b.col(i) << w.cross(w.cross(r)), Eigen::Vector3d::Zero();                           // S(w) S(w) r_i
-        if (opt.baumgarte)
+        if (opt.baumgarte && i > 0) // e_1 = 0 and e_dot_1 = 0 by construction: the object follows arm 1
         {
           const Vector6 e = closureError(data.oMf[chain.ee_frames[i]], wMo * chain.grasps[i]);
           const Vector6 e_dot = ws.J[i] * v.segment(chain.offset[i], chain.nv[i]) - graspTransposeAct(r, twist_o);

@@ -131,6 +131,12 @@ namespace coop_pin
       const pinocchio::Model & model, pinocchio::Data & data, RevolutePasses & passes,
       const Eigen::Ref<const Eigen::VectorXd> & q, const Eigen::Ref<const Eigen::VectorXd> & v);
 
+    /// Placements data.oMi and world Jacobian columns data.J at q (what computeJointJacobians
+    /// gives) by the revolute passes' kinematics; only with passes.active.
+    void revoluteKinematics(
+      const pinocchio::Model & model, pinocchio::Data & data, const RevolutePasses & passes,
+      const Eigen::Ref<const Eigen::VectorXd> & q);
+
     /// EE i after chainPasses: data.oMf[ee_i], ws.J[i] (LOCAL_WORLD_ALIGNED, arm i's columns) and,
     /// in ws.a_free.col(i), its classical acceleration at ddq = 0, Jdot_i v_i (2.32).
     void eeTerms(const pinocchio::Model & model, pinocchio::Data & data, const ChainConstants & chain, std::size_t i,

@@ -5,7 +5,6 @@
 
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
-#include <pinocchio/algorithm/kinematics.hpp>
 
 namespace coop_pin
 {
@@ -49,15 +48,20 @@ namespace coop_pin
     /// dq = -J^T (J J^T + mu I)^-1 e, without clipping; the arms iterate side by side, each on its own q_i.
     void projectPosition(
       const pinocchio::Model & model, pinocchio::Data & data, const ChainConstants & chain, const StepOptions & opt,
-      Eigen::VectorXd & q, Matrix6x & J_full)
+      Eigen::VectorXd & q, GaussWorkspace & ws)
     {
-      pinocchio::forwardKinematics(model, data, q);
-      const pinocchio::SE3 wMo = pinocchio::updateFramePlacement(model, data, chain.object_frame);
+      Matrix6x & J_full = ws.J_full;
+      pinocchio::SE3 wMo;
       std::vector<bool> done(chain.arms(), false);
       done[0] = true;
       for (int it = 0; it <= opt.max_iter; ++it)
       {
-        pinocchio::computeJointJacobians(model, data, q);
+        if (ws.passes.active) // placements and world Jacobian columns, as computeJointJacobians
+          detail::revoluteKinematics(model, data, ws.passes, q);
+        else
+          pinocchio::computeJointJacobians(model, data, q);
+        if (it == 0) // arm 1 is kept: the object pose is that of the start
+          wMo = pinocchio::updateFramePlacement(model, data, chain.object_frame);
         bool all = true;
         for (std::size_t i = 1; i < chain.arms(); ++i)
         {
@@ -152,7 +156,7 @@ namespace coop_pin
     integrate(model, data, chain, gauss, options, q, v, tau, dt, ws, res);
     if (res.status || !options.project)
       return;
-    projectPosition(model, data, chain, options, res.q, ws.gauss.J_full);
+    projectPosition(model, data, chain, options, res.q, ws.gauss);
     projectVelocity(model, data, chain, res.q, res.v, ws.gauss, ws.stage, res.status);
   }
 } // namespace coop_pin
