@@ -168,6 +168,61 @@ def test_an_eight_joint_arm_off_the_fixed_sizes_matches_the_reference(panda_with
     assert np.all(J[:, 7] == 0.0), "the finger joint does not move the EE"
 
 
+@pytest.fixture(scope="module")
+def panda_with_other_axes():
+    """Two Pandas, the second with joint 2 an RX and joint 4 a RevoluteUnaligned joint (axis
+    (0.6, 0, 0.8)) instead of RZ: a different arm that takes the revolute passes' other axis
+    branches. Grasps from the EE poses at ``PANDA_Q``, so the chain is closed there."""
+    model = pin.Model(robots.load_robot("panda").model)
+    for j, joint in ((2, pin.JointModelRX()), (4, pin.JointModelRevoluteUnaligned(np.array([0.6, 0.0, 0.8])))):
+        joint.setIndexes(j, model.idx_qs[j], model.idx_vs[j])
+        model.joints[j] = joint
+    ee = robots.spec("panda").ee_frame
+    arms = [Arm.from_robot("panda", base=se3_from_xyz_rpy([0.0, -0.6, 0.0], [0.0, 0.0, np.pi / 2])),
+            Arm(model, se3_from_xyz_rpy([0.0, 0.6, 0.0], [0.0, 0.0, -np.pi / 2]), ee, name="panda_axes")]
+    q = [PANDA_Q, PANDA_Q]
+    wMee = [arm.ee_pose(qi) for arm, qi in zip(arms, q)]
+    wMo = pin.SE3(wMee[0].rotation, 0.5 * (wMee[0].translation + wMee[1].translation))
+    system = CooperativeSystem(arms, RigidObject(2.0, np.diag([0.02, 0.05, 0.05])), [wMo.actInv(M) for M in wMee])
+    stacked = stack_for(system).model
+    assert {"JointModelRX", "JointModelRevoluteUnaligned"} <= {stacked.joints[j].shortname()
+                                                             for j in range(1, stacked.njoints)}
+    return system, q
+
+
+@needs_core
+@pytest.mark.parametrize("fixture, revolute", [("panda_with_finger", False), ("panda_with_other_axes", True)])
+def test_both_recursions_match_the_reference(fixture, revolute, request, monkeypatch):
+    """The world-frame revolute passes (every joint RX, RY, RZ or RevoluteUnaligned; the shipped
+    scenarios take them, RZ and RY) and Pinocchio's joint visitor (a prismatic finger joint)
+    against the reference, solve and RK4 step with projection."""
+    from coop_pin.sim.simulator import Simulator
+
+    system, q0 = request.getfixturevalue(fixture)
+    assert compiled.kernel_for(system, stack_for(system)).revolute_passes is revolute
+    rng = np.random.default_rng(11)
+    for k in range(10):
+        q = [qi + rng.normal(scale=1e-3 if k % 2 else 0.0, size=len(qi)) for qi in q0]
+        v = [rng.normal(scale=0.5, size=a.nv) for a in system.arms]
+        tau = [rng.uniform(-0.3, 0.3, a.nv) * a.effort_limit for a in system.arms]
+        extras = {"baumgarte": (20.0, 100.0), "object_wrench": rng.normal(size=6)} if k % 2 else {}
+        ref, got = reference(system, q, v, tau, **extras), constrained_dynamics(system, q, v, tau, **extras)
+        for f in FIELDS:
+            assert rel(getattr(got, f), getattr(ref, f)) <= TOL, f
+        assert rel(np.concatenate(got.ddq), np.concatenate(ref.ddq)) <= TOL
+        sim = dict(integrator="rk4", project=True, baumgarte=(20.0, 100.0))
+        got = Simulator(system, **sim).step(q, v, tau, 2e-3)
+        ref = python_reference(monkeypatch, Simulator(system, **sim).step, q, v, tau, 2e-3)
+        for i, what, tol in ((0, "q", TOL_STEP), (1, "v", TOL_PROJECTED_V)):
+            assert rel(np.concatenate(got[i]), np.concatenate(ref[i])) <= tol, f"RK4 step with projection: {what}"
+
+
+@needs_core
+def test_the_shipped_scenarios_take_the_revolute_passes(systems):
+    for name, system in systems.items():
+        assert compiled.kernel_for(system, stack_for(system)).revolute_passes, name
+
+
 @needs_core
 def test_batch_equals_the_reference_row_by_row_on_any_thread_count(systems):
     system = systems["panda_ur5_beam"]                      # mixed 7/6 joints
