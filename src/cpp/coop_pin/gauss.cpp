@@ -275,7 +275,7 @@ namespace coop_pin
     }
 
     /// chainPasses on the world-frame revolute recursion (passes.active).
-    void revolutePasses(
+    void worldRevolutePasses(
       const pinocchio::Model & model, pinocchio::Data & data, RevolutePasses & passes, const CRef & q, const CRef & v)
     {
       data.ov[0].setZero();
@@ -321,8 +321,6 @@ namespace coop_pin
         axis[j] = u->axis;
       else
         active = false;
-      if (axis_index[j] >= 0)
-        axis[j] = Eigen::Vector3d::Unit(axis_index[j]);
     }
     for (const pinocchio::FrameIndex f : chain.ee_frames)
       frame_joints.push_back(model.frames[f].parentJoint);
@@ -337,7 +335,7 @@ namespace coop_pin
       const pinocchio::Model & model, pinocchio::Data & data, RevolutePasses & passes, const CRef & q, const CRef & v)
     {
       if (passes.active)
-        revolutePasses(model, data, passes, q, v);
+        worldRevolutePasses(model, data, passes, q, v);
       else
       {
         data.v[0].setZero();

@@ -90,7 +90,7 @@ namespace coop_pin
 
     bool active = false;               ///< every joint is revolute: the world-frame passes run
     std::vector<int> axis_index;       ///< joint j's axis: 0, 1, 2 for RX, RY, RZ, -1 for RevoluteUnaligned
-    std::vector<Eigen::Vector3d> axis; ///< joint j's unit axis in its joint frame
+    std::vector<Eigen::Vector3d> axis; ///< a RevoluteUnaligned joint j's unit axis in its joint frame (else 0)
     std::vector<pinocchio::JointIndex> frame_joints; ///< parents of the EE and object frames (body v, a wanted)
     std::vector<WorldInertia> Ycrb;    ///< composite inertias of the subtrees, world origin and axes
   };
