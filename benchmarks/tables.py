@@ -122,19 +122,13 @@ def openblas() -> str:
 
 
 def performance_summary() -> str:
-    d, c, o = _load("bench_dynamics.json"), _load("closed_loop.json"), _load("openblas.json")
+    d, o = _load("bench_dynamics.json"), _load("openblas.json")
     two = next(r for r in d["arms"] if r["N"] == 2)
     gauss_call = o["cases"]["constrained_dynamics gauss, 2 Pandas"]
     gauss = "gauss (compiled)" if d.get("gauss_compiled") else "gauss (Python; compiled: table below)"
     label = {"gauss": gauss, "kkt": "kkt", "pinocchio": "pinocchio"}
     rows = [[f"`constrained_dynamics`, 2 Pandas: {label[m]}", f"{two['us'][m]:.0f} us", "`benchmarks/bench_dynamics.py`"]
             for m in ("gauss", "kkt", "pinocchio")]
-    rows.append([f"10 s of `lift` at 1 kHz (closed loop, Pinocchio plant, Python controllers and coordinator), wall "
-                 f"(1-minute load average {c['load_average_1min_before']:.1f}: other jobs on both cores)",
-                 f"{c['loops']['reference']['wall_median_s']:.2f} s", "`benchmarks/bench_closed_loop.py`"])
-    rows.append([f"same, compiled Gauss step, controllers and coordinator (`fast`), wall (target <= {c['target_wall_s']} s; "
-                 f"{c['fast/reference_median']:.2f}x the line above, same run)",
-                 f"{c['loops']['fast']['wall_median_s']:.2f} s", "`benchmarks/bench_closed_loop.py`"])
     rows.append(["gauss call with default OpenBLAS threads / one thread", f"{gauss_call['default_over_one_thread']:.1f}x",
                  "`benchmarks/bench_openblas.py`"])
     return _table(["quantity", "median", "command"], rows, "benchmarks/results/*.json", _machine(d["machine"]))
@@ -170,6 +164,35 @@ def compiled_core() -> str:
                  f">= {b['target'] / 1e3:.0f}k states/s"])
     return _table(["compiled core", "median", "Python reference", "ratio", "target"], rows,
                   "benchmarks/results/bench_compiled.json", _machine(d["machine"]))
+
+
+def compiled_targets() -> str:
+    """Every speed target of the compiled core (issue 13) with its measured ratio, from the three benchmarks."""
+    d, sw, cl = _load("bench_compiled.json"), _load("bench_sweep.json"), _load("closed_loop.json")
+
+    def verdict(ratio: float, met: bool) -> str:
+        return "met" if met else f"missed by {ratio:.2f}x"
+
+    rows = [[f"gauss call, N = {g['N']} / bare `pin.constraintDynamics`", f"{g['public/constraintDynamics']:.2f}x "
+             f"(bare kernel call {g['kernel/constraintDynamics']:.2f}x)", f"<= {g['target']}x",
+             verdict(g["public/constraintDynamics"] / g["target"], g["met"])] for g in d["gauss"]]
+    b, s = d["batch"], d["step"]
+    rows.append([f"batched gauss, N = {b['N']}, one thread", f"{b['states_per_s'] / 1e3:.0f}k states/s",
+                 f">= {b['target'] / 1e3:.0f}k states/s", verdict(b["target"] / b["states_per_s"], b["met"])])
+    for label, key, target in (("exact step, Euler + Baumgarte / MuJoCo `mj_step` Euler", "euler/mj_euler", "euler_step"),
+                               ("exact step, RK4 + projection / MuJoCo `mj_step` RK4", "rk4/mj_rk4", "rk4_step")):
+        ratio, limit = s[key], d["targets"][target]
+        rows.append([label, f"{ratio:.2f}x", f"<= {limit:g}x", verdict(ratio / limit, ratio <= limit)])
+    sweep = sw["sweep"]
+    rows.append([f"Lemma 3 sweep, 10^6 {sw['robot']} samples, one core (CPU)", f"{sweep['cpu_1e6_s']:.1f} s",
+                 f"<= {sweep['target_1e6_s']:g} s", verdict(sweep["cpu_1e6_s"] / sweep["target_1e6_s"], sweep["met"])])
+    fast = cl["loops"]["fast"]["wall_median_s"]
+    rows.append(["dual-Panda closed loop, 10 s at 1 kHz (wall)", f"{fast:.2f} s", f"<= {cl['target_wall_s']:g} s",
+                 verdict(fast / cl["target_wall_s"], fast <= cl["target_wall_s"])])
+    machines = {_machine(d["machine"]), _machine(sw["machine"])}
+    return _table(["compiled core (issue 13's targets)", "measured", "target", ""], rows,
+                  "benchmarks/results/bench_compiled.json, bench_sweep.json, closed_loop.json",
+                  "; ".join(sorted(machines)))
 
 
 def lemma3_sweep() -> str:
@@ -242,7 +265,8 @@ TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs
           "dynamics-timings": dynamics_timings, "object-level": object_level, "closed-loop": closed_loop,
           "closed-loop-profile": closed_loop_profile,
           "openblas": openblas, "performance-summary": performance_summary, "mujoco": mujoco_side_by_side,
-          "compiled": compiled_core, "lemma3-sweep": lemma3_sweep, "lift-campaign": lift_campaign,
+          "compiled": compiled_core, "compiled-targets": compiled_targets, "lemma3-sweep": lemma3_sweep,
+          "lift-campaign": lift_campaign,
           "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling}
 
 
