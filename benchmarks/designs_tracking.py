@@ -3,8 +3,7 @@
     PYTHONPATH=src python benchmarks/designs_tracking.py [--duration 1.0] [--out FILE]
 
 True arm: Panda, links 10 % (seed 0) and an unknown 2 kg payload 5 cm beyond the EE frame;
-every controller uses the nominal model. The trajectory, gains and sampling are those of the
-Lemma 3 tracking study (README): ``q_d = q0 + 0.2 sin(w t)``, w = 1..2 rad/s, K_P = 100 I,
+every controller uses the nominal model. Trajectory, gains and sampling: ``q_d = q0 + 0.2 sin(w t)``, w = 1..2 rad/s, K_P = 100 I,
 K_D = 20 I, P = diag(K_P, I), RK4 with a zero-order hold at 0.5 ms, start 0.01 rad off. Gains
 come from a 4096-sample sweep of links 10 %, payload 0-3 kg, state-dependent through
 ``r = Q_M + ||K|| ||e||``. Boundary layers: the study's epsilon = 0.05 and the width a 0.5 ms
