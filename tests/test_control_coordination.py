@@ -148,6 +148,25 @@ def test_lift_task_end_pose():
     assert np.allclose(task(10.0).twist, 0) and np.allclose(task(0.0).acceleration, 0)
 
 
+def test_task_at_rest_is_continuous_and_handed_out_as_copies():
+    """Before 0 and after T the setpoint is evaluated once: it must join the moving law and a
+    caller that changes what it got must not change the next call's setpoint."""
+    task = make_task("lift", pin.SE3(pin.rpy.rpyToMatrix(0.1, 0.2, 0.3), np.array([0.5, 0.0, 0.45])))
+    for t_rest, t_near in ((0.0, 1e-9), (task.T, task.T - 1e-9)):
+        rest, near = task(t_rest), task(t_near)
+        assert np.allclose(pin.log6(rest.pose.actInv(near.pose)).vector, 0, atol=1e-8), "rest pose joins the motion"
+        assert np.allclose(near.twist, rest.twist, atol=1e-7), "rest twist joins the motion"
+        assert np.allclose(near.acceleration, rest.acceleration, atol=1e-6), "rest acceleration joins the motion"
+    first = task(5.0)
+    first.pose.translation = np.zeros(3)
+    first.twist[:] = 1.0
+    first.acceleration[:] = 1.0
+    again = task(6.0)
+    assert np.allclose(again.pose.translation, task.wMo0.translation + [0, 0, 0.2]), "the cached pose was changed"
+    assert not again.twist.any() and not again.acceleration.any(), "the cached twist or acceleration was changed"
+    assert again.t == 6.0
+
+
 def test_task_errors_name_the_argument():
     for name, kwargs, field, value in (("fly", {}, "name", "fly"), ("lift", dict(T=0.0), "T", 0.0),
                                        ("lift", dict(T=float("inf")), "T", float("inf")),

@@ -34,7 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.control.signals import ArmSetpoint
-from coop_pin.control.tasks import ObjectSetpoint
+from coop_pin.control.tasks import ObjectSetpoint, QuinticLaw
 from coop_pin.dynamics.compiled import coordinator_kernel
 from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
@@ -137,6 +137,7 @@ class ObjectCoordinator:
         self.N, self.anchor = len(grasps), bool(anchor)
         zero = isinstance(blend, (int, float)) and blend == 0
         self.blend = 0.0 if zero else check.positive_number("blend", blend, "s")
+        self._ramp = QuinticLaw(self.blend) if self.blend > 0.0 else None
         if self.blend > 0.0 and self.anchor:
             raise InputError("blend", blend, "0 with anchor=True (its setpoints start at the measured poses)")
         self.z = None if z is None else check.array("z", z, (6 * (self.N - 1),))
@@ -237,7 +238,7 @@ class ObjectCoordinator:
         ``wMee_i^d = wMo^d [exp(c S(phi_i)) oR_i_hat, ^o r_i_hat + c d_i]``, and their exact
         twists and classical accelerations (2.31)-(2.32) with the ramp's rate ``c' d_i``, ``c' phi_i``
         (object axes), so that at t = 0 the setpoints are the measured poses at rest."""
-        c, dc, ddc = (-x for x in _quintic_ramp(t / self.blend, self.blend))
+        c, dc, ddc = (-x for x in self._ramp(t))
         c += 1.0
         d, phi = self._gap
         R, w, dw = sp.pose.rotation, sp.twist[3:], sp.acceleration[3:]
@@ -260,16 +261,6 @@ class ObjectCoordinator:
         if self._pinv_o is None:
             return distribute_object_wrench(grasp_matrix(r), h_o_d, self.inverse)
         return _rotate_blocks(self._pinv_o.dot(_rotate_blocks(h_o_d, R.T)).reshape(-1, 6), R)
-
-
-def _quintic_ramp(x: float, T: float) -> tuple[float, float, float]:
-    """``s = 10 x^3 - 15 x^4 + 6 x^5`` on x = t / T in [0, 1] and its time derivatives
-    ``ds/dt``, ``d2s/dt2`` (1/s, 1/s^2): zero rate and acceleration at both ends."""
-    x = min(max(x, 0.0), 1.0)
-    s = x ** 3 * (10.0 - 15.0 * x + 6.0 * x * x)
-    ds = 30.0 * x * x * (1.0 - x) ** 2 / T
-    dds = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / T ** 2
-    return s, ds, dds
 
 
 def _rotate_blocks(x: np.ndarray, R: np.ndarray) -> np.ndarray:

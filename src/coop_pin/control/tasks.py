@@ -57,15 +57,30 @@ class ObjectSetpoint:
 
 def quintic(t: float, T: float) -> tuple[float, float, float]:
     """Quintic rest-to-rest time law s(t), s'(t), s''(t) on [0, T], clamped outside."""
-    if t <= 0.0:
-        return 0.0, 0.0, 0.0
-    if t >= T:
-        return 1.0, 0.0, 0.0
-    u = t / T
-    s = u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
-    ds = 30.0 * u**2 * (1.0 - u) ** 2 / T
-    dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / T**2
-    return s, ds, dds
+    return QuinticLaw(T)(t)
+
+
+class QuinticLaw:
+    """The quintic rest-to-rest law of :func:`quintic` on ``[0, T]`` with its constants
+    ``1/T``, ``30/T``, ``60/T^2`` computed once, for evaluation every control period:
+    ``s = u^3 (10 - 15 u + 6 u^2)``, ``s' = 30 u^2 (1 - u)^2 / T``,
+    ``s'' = 60 u (1 - u) (1 - 2 u) / T^2`` at ``u = t / T`` (1/s, 1/s^2); ``(0, 0, 0)`` for
+    ``t <= 0`` and ``(1, 0, 0)`` for ``t >= T``.
+    """
+
+    __slots__ = ("T", "_inv_T", "_c1", "_c2")
+
+    def __init__(self, T: float):
+        self.T, self._inv_T, self._c1, self._c2 = T, 1.0 / T, 30.0 / T, 60.0 / T**2
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        if t <= 0.0:
+            return 0.0, 0.0, 0.0
+        if t >= self.T:
+            return 1.0, 0.0, 0.0
+        u = t * self._inv_T
+        w = 1.0 - u
+        return u * u * u * (10.0 - 15.0 * u + 6.0 * u * u), self._c1 * u * u * w * w, self._c2 * u * w * (1.0 - 2.0 * u)
 
 
 @dataclass(frozen=True)
@@ -95,16 +110,34 @@ class ObjectTask:
     T: float
 
     def __call__(self, t: float) -> ObjectSetpoint:
-        """The desired object placement, twist and acceleration at time ``t`` (s)."""
-        s, ds, dds = quintic(t, self.T)
-        R0, p0, u = self._start
-        pose = pin.SE3(pin.exp3(self.axis * (s * self.angle)).dot(R0), p0 + s * self.delta)
-        return ObjectSetpoint(float(t), pose, ds * u, dds * u)
+        """The desired object placement, twist and acceleration at time ``t`` (s).
+
+        Before 0 and after ``T`` the setpoint is constant: it is evaluated once and handed out
+        as fresh copies (a caller may change what it gets)."""
+        law, R0, p0, u, rest0, restT = self._start
+        if 0.0 < t < law.T:
+            return self._moving(float(t), *law(t), R0, p0, u)
+        pose, twist, acc = restT if t > 0.0 else rest0
+        return ObjectSetpoint(float(t), pose.copy(), twist.copy(), acc.copy())
+
+    def _moving(self, t: float, s: float, ds: float, dds: float, R0, p0, u) -> ObjectSetpoint:
+        """The setpoint at ``s(t)``, ``s'(t)``, ``s''(t)``: ``wRo = exp3(axis s angle) R_o(0)``,
+        ``p_o = p_o(0) + s delta``, twist ``s' [delta; angle axis]``, acceleration
+        ``s'' [delta; angle axis]``."""
+        pose = self.wMo0.copy()             # filled in place: cheaper than pin.SE3(R, p) (overload resolution)
+        pose.rotation = pin.exp3(self.axis * (s * self.angle)).dot(R0)
+        pose.translation = p0 + s * self.delta
+        return ObjectSetpoint(t, pose, ds * u, dds * u)
 
     @cached_property
-    def _start(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(R_o(0), p_o(0), [delta; angle axis])``: the per-call constants of :meth:`__call__`."""
-        return self.wMo0.rotation, self.wMo0.translation, np.concatenate([self.delta, self.angle * self.axis])
+    def _start(self):
+        """``(QuinticLaw(T), R_o(0), p_o(0), [delta; angle axis], rest0, restT)``: the per-call
+        constants of :meth:`__call__`; ``rest0``, ``restT`` the (pose, twist, acceleration) at rest
+        before 0 (s = 0) and after T (s = 1)."""
+        law, R0, p0 = QuinticLaw(self.T), self.wMo0.rotation, self.wMo0.translation
+        u = np.concatenate([self.delta, self.angle * self.axis])
+        rests = [self._moving(0.0, s, 0.0, 0.0, R0, p0, u) for s in (0.0, 1.0)]
+        return (law, R0, p0, u) + tuple((sp.pose, sp.twist, sp.acceleration) for sp in rests)
 
 
 TASKS = {
