@@ -5,18 +5,21 @@ Frames (DESIGN.md): poses are world placements of the EE frame (``wMee``), twist
 ``[v; w]`` and accelerations ``[p_dd; w_dot]`` of the EE origin in world axes, wrenches
 ``[f; t]`` acting on the end effector (what a wrist F/T sensor reads), world axes at the EE
 origin.
+
+Both records are immutable named tuples (typed fields, read by name): the loop makes two of
+each every control period, and a NamedTuple is built in about half the instructions of a
+frozen dataclass.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 
-@dataclass(frozen=True)
-class ArmSetpoint:
+class ArmSetpoint(NamedTuple):
     """Setpoint x_i^d(t) and desired wrench h_i^d(t) of one end effector.
 
     Attributes
@@ -38,8 +41,7 @@ class ArmSetpoint:
     wrench: np.ndarray
 
 
-@dataclass(frozen=True)
-class ArmMeasurement:
+class ArmMeasurement(NamedTuple):
     """What arm i measures at a control instant.
 
     Attributes

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -33,9 +34,9 @@ from coop_pin.model.errors import InputError, UnreachableGraspError, Unreachable
 IK_TOL = 1e-8  # closure residual (m, rad) the reachability check asks of inverse kinematics
 
 
-@dataclass(frozen=True)
-class ObjectSetpoint:
-    """Desired object state at one instant.
+class ObjectSetpoint(NamedTuple):
+    """Desired object state at one instant (an immutable record, like the signals of
+    :mod:`coop_pin.control.signals`).
 
     Attributes
     ----------
