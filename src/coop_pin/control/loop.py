@@ -243,10 +243,11 @@ _BAR = "{l_bar}{bar}| {n:.2f}/{total:.2f} s simulated [{elapsed}<{remaining}]"
 def _check_diverged(t: float, tau) -> None:
     """:class:`DriftError` (with ``t`` and ``arm``) when an arm's commanded torque is not finite.
 
-    The sum of finite torques is finite unless it overflows, so the sum screens each arm in one
-    numpy call per period and only a non-finite sum is checked entry by entry."""
+    The sum of squares of finite torques is finite unless it overflows, so ``tau_i . tau_i``
+    (one BLAS call, no Python-level reduction wrapper) screens each arm per period and only a
+    non-finite one is checked entry by entry."""
     for i, tau_i in enumerate(tau):
-        if not math.isfinite(tau_i.sum()) and not np.isfinite(tau_i).all():
+        if not math.isfinite(tau_i.dot(tau_i)) and not np.isfinite(tau_i).all():
             raise DriftError(t, np.inf, np.inf, what=f"the closed loop diverged: arm {i}'s torque", arm=i)
 
 
