@@ -21,6 +21,7 @@ from coop_pin.model.system import RigidObject
 ALG_TOL = 1e-9
 FD_H = 1e-5
 FD_TOL = 1e-6
+EVAL_TOL = 1e-14        # two evaluations of one closed form, m, rad and their rates
 
 
 def test_desired_object_wrench_matches_pinocchio_newton_euler():
@@ -146,6 +147,23 @@ def test_lift_task_end_pose():
     angle = np.linalg.norm(pin.log3(end.rotation @ wMo0.rotation.T))
     assert angle == pytest.approx(np.deg2rad(30.0)), "lift rotates 30 degrees"
     assert np.allclose(task(10.0).twist, 0) and np.allclose(task(0.0).acceleration, 0)
+
+
+@pytest.mark.parametrize("name", ["lift", "rotate"])
+def test_task_against_exp3_and_the_quintic_law(name):
+    """The task's one-product evaluation (Rodrigues' formula) against ``exp3(axis s angle) R_o(0)``,
+    ``p_o(0) + s delta`` and ``(s', s'') [delta; angle axis]`` with Pinocchio's exp3."""
+    wMo0 = pin.SE3(pin.rpy.rpyToMatrix(0.1, 0.2, 0.3), np.array([0.5, 0.0, 0.45]))
+    task = make_task(name, wMo0)
+    u = np.concatenate([task.delta, task.angle * task.axis])
+    for t in np.linspace(-0.5, task.T + 0.5, 23):
+        s, ds, dds = quintic(t, task.T)
+        sp = task(t)
+        R = pin.exp3(task.axis * (s * task.angle)) @ wMo0.rotation
+        assert np.allclose(sp.pose.rotation, R, rtol=0, atol=EVAL_TOL), f"rotation at t = {t}"
+        assert np.allclose(sp.pose.translation, wMo0.translation + s * task.delta, rtol=0, atol=EVAL_TOL), t
+        assert np.allclose(sp.twist, ds * u, rtol=0, atol=EVAL_TOL), f"twist at t = {t}"
+        assert np.allclose(sp.acceleration, dds * u, rtol=0, atol=EVAL_TOL), f"acceleration at t = {t}"
 
 
 def test_task_at_rest_is_continuous_and_handed_out_as_copies():

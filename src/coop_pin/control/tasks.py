@@ -21,6 +21,7 @@ Named tasks (:data:`TASKS`):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 from typing import NamedTuple
@@ -115,30 +116,39 @@ class ObjectTask:
 
         Before 0 and after ``T`` the setpoint is constant: it is evaluated once and handed out
         as fresh copies (a caller may change what it gets)."""
-        law, R0, p0, u, rest0, restT = self._start
+        law, basis, rest0, restT = self._start
         if 0.0 < t < law.T:
-            return self._moving(float(t), *law(t), R0, p0, u)
+            return self._moving(float(t), *law(t), basis)
         pose, twist, acc = restT if t > 0.0 else rest0
         return ObjectSetpoint(float(t), pose.copy(), twist.copy(), acc.copy())
 
-    def _moving(self, t: float, s: float, ds: float, dds: float, R0, p0, u) -> ObjectSetpoint:
-        """The setpoint at ``s(t)``, ``s'(t)``, ``s''(t)``: ``wRo = exp3(axis s angle) R_o(0)``,
-        ``p_o = p_o(0) + s delta``, twist ``s' [delta; angle axis]``, acceleration
-        ``s'' [delta; angle axis]``."""
+    def _moving(self, t: float, s: float, ds: float, dds: float, basis: np.ndarray) -> ObjectSetpoint:
+        """The setpoint at ``s(t)``, ``s'(t)``, ``s''(t)`` in one product
+        ``y = [1, sin th, 1 - cos th, s, s', s''] B`` (``th = s angle``, ``B`` of :meth:`_start`):
+        Rodrigues' ``wRo = (I + sin th S(a) + (1 - cos th) S(a)^2) R_o(0)`` (= ``exp3(a th) R_o(0)``),
+        ``p_o = p_o(0) + s delta``, twist ``s' [delta; angle a]``, acceleration ``s'' [delta; angle a]``."""
+        th = s * self.angle
+        y = np.array((1.0, math.sin(th), 1.0 - math.cos(th), s, ds, dds)).dot(basis)
         pose = self.wMo0.copy()             # filled in place: cheaper than pin.SE3(R, p) (overload resolution)
-        pose.rotation = pin.exp3(self.axis * (s * self.angle)).dot(R0)
-        pose.translation = p0 + s * self.delta
-        return ObjectSetpoint(t, pose, ds * u, dds * u)
+        pose.rotation = y[:9].reshape(3, 3)
+        pose.translation = y[9:12]
+        return ObjectSetpoint(t, pose, y[12:18], y[18:])
 
     @cached_property
     def _start(self):
-        """``(QuinticLaw(T), R_o(0), p_o(0), [delta; angle axis], rest0, restT)``: the per-call
-        constants of :meth:`__call__`; ``rest0``, ``restT`` the (pose, twist, acceleration) at rest
+        """``(QuinticLaw(T), B, rest0, restT)``: the per-call constants of :meth:`__call__`.
+
+        ``B`` (6, 24) maps ``[1, sin th, 1 - cos th, s, s', s'']`` to ``[wRo (row-major), p_o,
+        twist, acceleration]``; ``rest0``, ``restT`` are the (pose, twist, acceleration) at rest
         before 0 (s = 0) and after T (s = 1)."""
-        law, R0, p0 = QuinticLaw(self.T), self.wMo0.rotation, self.wMo0.translation
-        u = np.concatenate([self.delta, self.angle * self.axis])
-        rests = [self._moving(0.0, s, 0.0, 0.0, R0, p0, u) for s in (0.0, 1.0)]
-        return (law, R0, p0, u) + tuple((sp.pose, sp.twist, sp.acceleration) for sp in rests)
+        R0, S = self.wMo0.rotation, pin.skew(self.axis)
+        B = np.zeros((6, 24))
+        B[0, :9], B[0, 9:12] = R0.ravel(), self.wMo0.translation
+        B[1, :9], B[2, :9] = (S @ R0).ravel(), (S @ S @ R0).ravel()
+        B[3, 9:12] = self.delta
+        B[4, 12:18] = B[5, 18:] = np.concatenate([self.delta, self.angle * self.axis])
+        rests = [self._moving(0.0, s, 0.0, 0.0, B) for s in (0.0, 1.0)]
+        return (QuinticLaw(self.T), B) + tuple((sp.pose, sp.twist, sp.acceleration) for sp in rests)
 
 
 TASKS = {
