@@ -254,10 +254,11 @@ def _check_diverged(t: float, tau) -> None:
 def _advance(sim, q, v, tau, dt, substeps):
     """Hold ``tau`` for one control period; return the new state and the first and last
     stage dynamics (the first is at ``(q, v, tau)``, the last feeds the F/T sensor)."""
-    first = last = None
-    for _ in range(substeps):
-        q, v, last = sim.step(q, v, tau, dt / substeps)
-        first = last if first is None else first
+    h = dt / substeps
+    q, v, first = sim.step(q, v, tau, h)
+    last = first
+    for _ in range(substeps - 1):
+        q, v, last = sim.step(q, v, tau, h)
     return q, v, first, last
 
 
