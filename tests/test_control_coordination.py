@@ -21,6 +21,7 @@ from coop_pin.model.system import RigidObject
 ALG_TOL = 1e-9
 FD_H = 1e-5
 FD_TOL = 1e-6
+EVAL_TOL = 1e-14        # two evaluations of one closed form, m, rad and their rates
 
 
 def test_desired_object_wrench_matches_pinocchio_newton_euler():
@@ -146,6 +147,42 @@ def test_lift_task_end_pose():
     angle = np.linalg.norm(pin.log3(end.rotation @ wMo0.rotation.T))
     assert angle == pytest.approx(np.deg2rad(30.0)), "lift rotates 30 degrees"
     assert np.allclose(task(10.0).twist, 0) and np.allclose(task(0.0).acceleration, 0)
+
+
+@pytest.mark.parametrize("name", ["lift", "rotate"])
+def test_task_against_exp3_and_the_quintic_law(name):
+    """The task's one-product evaluation (Rodrigues' formula) against ``exp3(axis s angle) R_o(0)``,
+    ``p_o(0) + s delta`` and ``(s', s'') [delta; angle axis]`` with Pinocchio's exp3."""
+    wMo0 = pin.SE3(pin.rpy.rpyToMatrix(0.1, 0.2, 0.3), np.array([0.5, 0.0, 0.45]))
+    task = make_task(name, wMo0)
+    u = np.concatenate([task.delta, task.angle * task.axis])
+    for t in np.linspace(-0.5, task.T + 0.5, 23):
+        s, ds, dds = quintic(t, task.T)
+        sp = task(t)
+        R = pin.exp3(task.axis * (s * task.angle)) @ wMo0.rotation
+        assert np.allclose(sp.pose.rotation, R, rtol=0, atol=EVAL_TOL), f"rotation at t = {t}"
+        assert np.allclose(sp.pose.translation, wMo0.translation + s * task.delta, rtol=0, atol=EVAL_TOL), t
+        assert np.allclose(sp.twist, ds * u, rtol=0, atol=EVAL_TOL), f"twist at t = {t}"
+        assert np.allclose(sp.acceleration, dds * u, rtol=0, atol=EVAL_TOL), f"acceleration at t = {t}"
+
+
+def test_task_at_rest_is_continuous_and_handed_out_as_copies():
+    """Before 0 and after T the setpoint is evaluated once: it must join the moving law and a
+    caller that changes what it got must not change the next call's setpoint."""
+    task = make_task("lift", pin.SE3(pin.rpy.rpyToMatrix(0.1, 0.2, 0.3), np.array([0.5, 0.0, 0.45])))
+    for t_rest, t_near in ((0.0, 1e-9), (task.T, task.T - 1e-9)):
+        rest, near = task(t_rest), task(t_near)
+        assert np.allclose(pin.log6(rest.pose.actInv(near.pose)).vector, 0, atol=1e-8), "rest pose joins the motion"
+        assert np.allclose(near.twist, rest.twist, atol=1e-7), "rest twist joins the motion"
+        assert np.allclose(near.acceleration, rest.acceleration, atol=1e-6), "rest acceleration joins the motion"
+    first = task(5.0)
+    first.pose.translation = np.zeros(3)
+    first.twist[:] = 1.0
+    first.acceleration[:] = 1.0
+    again = task(6.0)
+    assert np.allclose(again.pose.translation, task.wMo0.translation + [0, 0, 0.2]), "the cached pose was changed"
+    assert not again.twist.any() and not again.acceleration.any(), "the cached twist or acceleration was changed"
+    assert again.t == 6.0
 
 
 def test_task_errors_name_the_argument():

@@ -21,8 +21,10 @@ Named tasks (:data:`TASKS`):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -33,9 +35,9 @@ from coop_pin.model.errors import InputError, UnreachableGraspError, Unreachable
 IK_TOL = 1e-8  # closure residual (m, rad) the reachability check asks of inverse kinematics
 
 
-@dataclass(frozen=True)
-class ObjectSetpoint:
-    """Desired object state at one instant.
+class ObjectSetpoint(NamedTuple):
+    """Desired object state at one instant (an immutable record, like the signals of
+    :mod:`coop_pin.control.signals`).
 
     Attributes
     ----------
@@ -57,15 +59,30 @@ class ObjectSetpoint:
 
 def quintic(t: float, T: float) -> tuple[float, float, float]:
     """Quintic rest-to-rest time law s(t), s'(t), s''(t) on [0, T], clamped outside."""
-    if t <= 0.0:
-        return 0.0, 0.0, 0.0
-    if t >= T:
-        return 1.0, 0.0, 0.0
-    u = t / T
-    s = u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
-    ds = 30.0 * u**2 * (1.0 - u) ** 2 / T
-    dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / T**2
-    return s, ds, dds
+    return QuinticLaw(T)(t)
+
+
+class QuinticLaw:
+    """The quintic rest-to-rest law of :func:`quintic` on ``[0, T]`` with its constants
+    ``1/T``, ``30/T``, ``60/T^2`` computed once, for evaluation every control period:
+    ``s = u^3 (10 - 15 u + 6 u^2)``, ``s' = 30 u^2 (1 - u)^2 / T``,
+    ``s'' = 60 u (1 - u) (1 - 2 u) / T^2`` at ``u = t / T`` (1/s, 1/s^2); ``(0, 0, 0)`` for
+    ``t <= 0`` and ``(1, 0, 0)`` for ``t >= T``.
+    """
+
+    __slots__ = ("T", "_inv_T", "_c1", "_c2")
+
+    def __init__(self, T: float):
+        self.T, self._inv_T, self._c1, self._c2 = T, 1.0 / T, 30.0 / T, 60.0 / T**2
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        if t <= 0.0:
+            return 0.0, 0.0, 0.0
+        if t >= self.T:
+            return 1.0, 0.0, 0.0
+        u = t * self._inv_T
+        w = 1.0 - u
+        return u * u * u * (10.0 - 15.0 * u + 6.0 * u * u), self._c1 * u * u * w * w, self._c2 * u * w * (1.0 - 2.0 * u)
 
 
 @dataclass(frozen=True)
@@ -95,16 +112,43 @@ class ObjectTask:
     T: float
 
     def __call__(self, t: float) -> ObjectSetpoint:
-        """The desired object placement, twist and acceleration at time ``t`` (s)."""
-        s, ds, dds = quintic(t, self.T)
-        R0, p0, u = self._start
-        pose = pin.SE3(pin.exp3(self.axis * (s * self.angle)).dot(R0), p0 + s * self.delta)
-        return ObjectSetpoint(float(t), pose, ds * u, dds * u)
+        """The desired object placement, twist and acceleration at time ``t`` (s).
+
+        Before 0 and after ``T`` the setpoint is constant: it is evaluated once and handed out
+        as fresh copies (a caller may change what it gets)."""
+        law, basis, rest0, restT = self._start
+        if 0.0 < t < law.T:
+            return self._moving(float(t), *law(t), basis)
+        pose, twist, acc = restT if t > 0.0 else rest0
+        return ObjectSetpoint(float(t), pose.copy(), twist.copy(), acc.copy())
+
+    def _moving(self, t: float, s: float, ds: float, dds: float, basis: np.ndarray) -> ObjectSetpoint:
+        """The setpoint at ``s(t)``, ``s'(t)``, ``s''(t)`` in one product
+        ``y = [1, sin th, 1 - cos th, s, s', s''] B`` (``th = s angle``, ``B`` of :meth:`_start`):
+        Rodrigues' ``wRo = (I + sin th S(a) + (1 - cos th) S(a)^2) R_o(0)`` (= ``exp3(a th) R_o(0)``),
+        ``p_o = p_o(0) + s delta``, twist ``s' [delta; angle a]``, acceleration ``s'' [delta; angle a]``."""
+        th = s * self.angle
+        y = np.array((1.0, math.sin(th), 1.0 - math.cos(th), s, ds, dds)).dot(basis)
+        pose = self.wMo0.copy()             # filled in place: cheaper than pin.SE3(R, p) (overload resolution)
+        pose.rotation = y[:9].reshape(3, 3)
+        pose.translation = y[9:12]
+        return ObjectSetpoint(t, pose, y[12:18], y[18:])
 
     @cached_property
-    def _start(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(R_o(0), p_o(0), [delta; angle axis])``: the per-call constants of :meth:`__call__`."""
-        return self.wMo0.rotation, self.wMo0.translation, np.concatenate([self.delta, self.angle * self.axis])
+    def _start(self):
+        """``(QuinticLaw(T), B, rest0, restT)``: the per-call constants of :meth:`__call__`.
+
+        ``B`` (6, 24) maps ``[1, sin th, 1 - cos th, s, s', s'']`` to ``[wRo (row-major), p_o,
+        twist, acceleration]``; ``rest0``, ``restT`` are the (pose, twist, acceleration) at rest
+        before 0 (s = 0) and after T (s = 1)."""
+        R0, S = self.wMo0.rotation, pin.skew(self.axis)
+        B = np.zeros((6, 24))
+        B[0, :9], B[0, 9:12] = R0.ravel(), self.wMo0.translation
+        B[1, :9], B[2, :9] = (S @ R0).ravel(), (S @ S @ R0).ravel()
+        B[3, 9:12] = self.delta
+        B[4, 12:18] = B[5, 18:] = np.concatenate([self.delta, self.angle * self.axis])
+        rests = [self._moving(0.0, s, 0.0, 0.0, B) for s in (0.0, 1.0)]
+        return (QuinticLaw(self.T), B) + tuple((sp.pose, sp.twist, sp.acceleration) for sp in rests)
 
 
 TASKS = {
