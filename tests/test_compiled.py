@@ -150,20 +150,27 @@ def panda_with_finger():
     return system, q
 
 
+def solve_matches_reference(system, q0, rng, k: int):
+    """Asserts one compiled solve at a state near ``q0`` equals the reference (odd ``k``: positions
+    1e-3 rad off, Baumgarte terms and an object wrench); returns that state's (q, v, tau)."""
+    q = [qi + rng.normal(scale=1e-3 if k % 2 else 0.0, size=len(qi)) for qi in q0]
+    v = [rng.normal(scale=0.5, size=a.nv) for a in system.arms]
+    tau = [rng.uniform(-0.3, 0.3, a.nv) * a.effort_limit for a in system.arms]
+    extras = {"baumgarte": (20.0, 100.0), "object_wrench": rng.normal(size=6)} if k % 2 else {}
+    ref, got = reference(system, q, v, tau, **extras), constrained_dynamics(system, q, v, tau, **extras)
+    for f in FIELDS:
+        assert rel(getattr(got, f), getattr(ref, f)) <= TOL, f
+    assert rel(np.concatenate(got.ddq), np.concatenate(ref.ddq)) <= TOL
+    return q, v, tau
+
+
 @needs_core
 def test_an_eight_joint_arm_off_the_fixed_sizes_matches_the_reference(panda_with_finger):
     system, q0 = panda_with_finger
     assert [a.nv for a in system.arms] == [7, 8]
     rng = np.random.default_rng(5)
     for k in range(20):
-        q = [qi + rng.normal(scale=1e-3 if k % 2 else 0.0, size=len(qi)) for qi in q0]
-        v = [rng.normal(scale=0.5, size=a.nv) for a in system.arms]
-        tau = [rng.uniform(-0.3, 0.3, a.nv) * a.effort_limit for a in system.arms]
-        extras = {"baumgarte": (20.0, 100.0), "object_wrench": rng.normal(size=6)} if k % 2 else {}
-        ref, got = reference(system, q, v, tau, **extras), constrained_dynamics(system, q, v, tau, **extras)
-        for f in FIELDS:
-            assert rel(getattr(got, f), getattr(ref, f)) <= TOL, f
-        assert rel(np.concatenate(got.ddq), np.concatenate(ref.ddq)) <= TOL
+        solve_matches_reference(system, q0, rng, k)
     J = compiled.kernel_for(system, stack_for(system)).jacobians()[1]
     assert np.all(J[:, 7] == 0.0), "the finger joint does not move the EE"
 
@@ -202,14 +209,7 @@ def test_both_recursions_match_the_reference(fixture, revolute, request, monkeyp
     assert compiled.kernel_for(system, stack_for(system)).revolute_passes is revolute
     rng = np.random.default_rng(11)
     for k in range(10):
-        q = [qi + rng.normal(scale=1e-3 if k % 2 else 0.0, size=len(qi)) for qi in q0]
-        v = [rng.normal(scale=0.5, size=a.nv) for a in system.arms]
-        tau = [rng.uniform(-0.3, 0.3, a.nv) * a.effort_limit for a in system.arms]
-        extras = {"baumgarte": (20.0, 100.0), "object_wrench": rng.normal(size=6)} if k % 2 else {}
-        ref, got = reference(system, q, v, tau, **extras), constrained_dynamics(system, q, v, tau, **extras)
-        for f in FIELDS:
-            assert rel(getattr(got, f), getattr(ref, f)) <= TOL, f
-        assert rel(np.concatenate(got.ddq), np.concatenate(ref.ddq)) <= TOL
+        q, v, tau = solve_matches_reference(system, q0, rng, k)
         sim = dict(integrator="rk4", project=True, baumgarte=(20.0, 100.0))
         got = Simulator(system, **sim).step(q, v, tau, 2e-3)
         ref = python_reference(monkeypatch, Simulator(system, **sim).step, q, v, tau, 2e-3)
