@@ -45,7 +45,7 @@ from coop_pin.dynamics.system import CooperativeSystem  # noqa: E402
 from coop_pin.model.arm import Arm  # noqa: E402
 from coop_pin.model.spatial import se3_from_xyz_rpy  # noqa: E402
 from coop_pin.model.system import RigidObject  # noqa: E402
-from coop_pin.sim.object_level import object_level_step  # noqa: E402
+from coop_pin.sim.object_level_stepping import object_level_step  # noqa: E402
 
 METHODS = ("gauss", "kkt", "pinocchio")
 PANDA_Q0 = np.array([0.0, 0.3, 0.0, -1.8, 0.0, 2.1, 0.8])

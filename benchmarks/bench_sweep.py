@@ -48,8 +48,8 @@ from coop_pin.robust import nominal_estimate  # noqa: E402
 from coop_pin.robust.batch import batch_inertia, batch_nonlinear  # noqa: E402
 from coop_pin.robust.bounds import UncertainSet, sobol_points  # noqa: E402
 from coop_pin.robust.compiled_terms import compiled_terms  # noqa: E402
+from coop_pin.robust.model_errors import error_terms  # noqa: E402
 from coop_pin.robust.sweep import chunk_record  # noqa: E402
-from coop_pin.robust.terms import error_terms  # noqa: E402
 from coop_pin.robust.uncertainty import DiagonalEstimate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

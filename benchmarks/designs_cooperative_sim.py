@@ -37,7 +37,7 @@ from coop_pin.experiments.theorem7_hold import ComplianceHold, disturbance_bound
 from coop_pin.experiments.theorem7_robust import RobustHold, run_hold, theorem7_pose_bound  # noqa: E402
 from coop_pin.model.errors import CoopPinError  # noqa: E402
 from coop_pin.model.files import atomic_write  # noqa: E402
-from coop_pin.model.impedance import ImpedanceParams  # noqa: E402
+from coop_pin.model.impedance_params import ImpedanceParams  # noqa: E402
 from coop_pin.robust import nominal_estimate, perturbed  # noqa: E402
 from coop_pin.robust.batch import batch_inertia, batch_nonlinear  # noqa: E402
 from coop_pin.robust.bounds import UncertainSet, sweep_bounds  # noqa: E402

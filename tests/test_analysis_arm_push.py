@@ -10,7 +10,7 @@ from coop_pin import load_scenario
 from coop_pin.analysis import apparent_dynamics, fit_object_impedance, fit_second_order, push_disturbance
 from coop_pin.control.task_run import LoopSettings
 from coop_pin.experiments.arm_push import push_arms
-from coop_pin.model.impedance import per_ee_arrays
+from coop_pin.model.impedance_params import per_ee_arrays
 from coop_pin.sim.simulator import Simulator
 
 SCENARIO = "robots/dual_panda_beam.toml"

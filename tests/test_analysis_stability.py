@@ -10,7 +10,7 @@ from coop_pin.analysis.stability import energy_balance, net_disturbance_bound, p
 from coop_pin.analysis.task_space_model import TaskSpaceModel, experiment_3_4_1, simulate_task_space
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_matrix
-from coop_pin.model.impedance import ImpedanceParams
+from coop_pin.model.impedance_params import ImpedanceParams
 from coop_pin.model.spatial import transport_twist
 
 DT = 0.002

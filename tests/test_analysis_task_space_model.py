@@ -7,10 +7,10 @@ import pytest
 from scipy.linalg import block_diag
 
 from coop_pin.analysis import moore_penrose, simulate_task_space, stiffness_wrench
-from coop_pin.dynamics.object_level import ObjectLevelModel, ObjectState
+from coop_pin.dynamics.object_level_model import ObjectLevelModel, ObjectState
 from coop_pin.model.errors import InputError
 from coop_pin.model.spatial import quat_wxyz, transport_twist
-from coop_pin.sim.object_level import simulate_object_level
+from coop_pin.sim.object_level_stepping import simulate_object_level
 from test_analysis_stability import asymmetric_model
 
 DT, DURATION = 0.004, 0.8

@@ -20,10 +20,10 @@ from coop_pin.control.coordination import squeeze_command
 from coop_pin.control.feedback_linearization import JointGains
 from coop_pin.control.position_impedance import PositionBasedImpedance
 from coop_pin.control.task_run import LoopSettings, run_task
+from coop_pin.control.task_space_tracking import TaskSpaceTracking
 from coop_pin.control.tasks import make_task
-from coop_pin.control.tracking import TaskSpaceTracking
 from coop_pin.dynamics import compiled
-from coop_pin.model.impedance import ImpedanceParams
+from coop_pin.model.impedance_params import ImpedanceParams
 from coop_pin.model.perturbation import perturbed_arm
 from interleaved import in_two_threads
 

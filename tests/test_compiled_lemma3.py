@@ -2,7 +2,7 @@
 
 The oracle is :meth:`UncertainSet.reference_terms`: the true and estimated models of
 robust/batch.py (Pinocchio's crba and rnea per sample) and the terms of
-:func:`coop_pin.robust.terms.error_terms` (numpy's LAPACK solve, SVD and eigvalsh), itself
+:func:`coop_pin.robust.model_errors.error_terms` (numpy's LAPACK solve, SVD and eigvalsh), itself
 checked in test_robust_terms.py. The kernel computes the same models with the same Pinocchio
 calls, but its linear algebra is Eigen's (Cholesky solves; norms from the symmetric eigensolver,
 ``||E|| = sqrt(lambda_max(E^T E))``), so agreement is to round-off, not bit for bit.
@@ -25,7 +25,7 @@ from coop_pin.robust import nominal_estimate
 from coop_pin.robust.batch import PARALLEL_MIN_BATCH
 from coop_pin.robust.bounds import UncertainSet, refine, sobol_points, sweep_bounds
 from coop_pin.robust.compiled_terms import compiled_terms
-from coop_pin.robust.terms import ModelErrorTerms
+from coop_pin.robust.model_errors import ModelErrorTerms
 from coop_pin.robust.uncertainty import DiagonalEstimate, FrozenEstimate, payload_estimate
 
 TOL = 1e-12       # per sample: |kernel - reference| / |reference| (sym_deficit: / ||sym(Lambda^-1 Lambda_hat)||)

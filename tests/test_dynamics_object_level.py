@@ -1,5 +1,5 @@
 """The thesis' object-level ODE: Examples 1 and 2 of section 2.4.2 reproduced exactly, the
-structured solve against the dense printed (2.47), and its simulation (coop_pin.sim.object_level)."""
+structured solve against the dense printed (2.47), and its simulation (coop_pin.sim.object_level_stepping)."""
 
 import numpy as np
 import pytest
@@ -10,7 +10,7 @@ from coop_pin.dynamics import ObjectLevelModel, ObjectState, interaction_wrenche
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import constraint_matrix, constraint_vector
 from coop_pin.model.spatial import quat_wxyz
-from coop_pin.sim.object_level import simulate_object_level
+from coop_pin.sim.object_level_stepping import simulate_object_level
 
 EX = np.array([1.0, 0, 0, 0, 0, 0])       # force along world x only
 

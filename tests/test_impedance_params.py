@@ -9,7 +9,7 @@ from scipy.linalg import block_diag
 from coop_pin.analysis import apparent_dynamics
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_matrix
-from coop_pin.model.impedance import ImpedanceParams, per_ee_arrays
+from coop_pin.model.impedance_params import ImpedanceParams, per_ee_arrays
 
 TOL = 1e-12
 

@@ -10,7 +10,7 @@ from coop_pin.robust import nominal_estimate
 from coop_pin.robust.bounds import UncertainSet, sweep_bounds
 from coop_pin.robust.controller import RobustTracker
 from coop_pin.robust.gain import book_gain, gain_norm
-from coop_pin.robust.tracking import SineTrajectory, simulate_tracking
+from coop_pin.robust.tracking_simulation import SineTrajectory, simulate_tracking
 
 KP, KD = 100.0 * np.eye(7), 20.0 * np.eye(7)
 P = block_diag(KP, np.eye(7))  # sliding surface xi_tilde_dot + 10 xi_tilde = 0 (see notebook 05)

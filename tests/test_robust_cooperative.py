@@ -17,7 +17,7 @@ from coop_pin.experiments.theorem7_hold import (
     static_pose_error,
     with_arms,
 )
-from coop_pin.model.impedance import ImpedanceParams
+from coop_pin.model.impedance_params import ImpedanceParams
 from coop_pin.model.spatial import skew
 from coop_pin.robust import perturbed
 from coop_pin.sim.simulator import simulate

@@ -12,9 +12,9 @@ from coop_pin.robust.bounds import UncertainSet, sobol_points, sweep_bounds
 from coop_pin.robust.controller import RobustTracker
 from coop_pin.robust.designs import sliding_drift, sliding_term
 from coop_pin.robust.gain import gain_norm, torque_gain, weighted_gain
-from coop_pin.robust.terms import error_terms
+from coop_pin.robust.model_errors import error_terms
 from coop_pin.robust.torque import exact_gain, sufficient_gain
-from coop_pin.robust.tracking import SineTrajectory, simulate_tracking
+from coop_pin.robust.tracking_simulation import SineTrajectory, simulate_tracking
 from coop_pin.robust.weighted import proof_step
 
 KP, KD = 100.0 * np.eye(7), 20.0 * np.eye(7)

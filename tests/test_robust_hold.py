@@ -8,7 +8,7 @@ from coop_pin.dynamics.system import load_scenario
 from coop_pin.experiments.theorem7_hold import ComplianceHold, static_disturbance, with_arms
 from coop_pin.experiments.theorem7_robust import RobustHold, measured_disturbance, run_hold
 from coop_pin.model.errors import InputError
-from coop_pin.model.impedance import ImpedanceParams
+from coop_pin.model.impedance_params import ImpedanceParams
 from coop_pin.robust import nominal_estimate, perturbed
 from coop_pin.robust.controller import RobustTracker
 

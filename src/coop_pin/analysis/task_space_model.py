@@ -22,7 +22,7 @@ from coop_pin.analysis.apparent import ApparentDynamics, apparent_dynamics
 from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_blocks, grasp_congruence
-from coop_pin.model.impedance import ImpedanceParams, per_ee_arrays
+from coop_pin.model.impedance_params import ImpedanceParams, per_ee_arrays
 from coop_pin.model.spatial import skew
 from coop_pin.sim.integrators import rk4_step, time_grid
 
@@ -44,7 +44,7 @@ class TaskSpaceModel:
     wMo_eq : pinocchio.SE3
         Equilibrium pose: every spring is at rest there (3.45).
     m, d, k, delta, kappa : ndarray, shape (N,)
-        The parameters stacked per EE (:func:`~coop_pin.model.impedance.per_ee_arrays`, not
+        The parameters stacked per EE (:func:`~coop_pin.model.impedance_params.per_ee_arrays`, not
         constructor arguments): kg, N s/m, N/m, N m s/rad, N m/rad.
     J : ndarray, shape (N, 3, 3)
         The rotational virtual inertias stacked per EE, world axes, kg m^2.
@@ -241,7 +241,7 @@ def simulate_task_space(model: TaskSpaceModel, wMo0: pin.SE3, xd0, wrench, dt: f
 def experiment_3_4_1() -> TaskSpaceModel:
     """The setup of Section 3.4.1: two EEs at ``^o r = (0, -+0.40, 0)`` m on a 1.75 kg beam,
     with the experiment's impedance parameters (the defaults of
-    :class:`~coop_pin.model.impedance.ImpedanceParams`), at rest in the world origin.
+    :class:`~coop_pin.model.impedance_params.ImpedanceParams`), at rest in the world origin.
 
     The object inertia is diag(0.055, 0, 0.055) kg m^2: the thesis quotes J_o,x = 0.055 and
     (3.57)/(3.59) imply the same about z and 0 about the beam axis (a uniform 1 m, 1.75 kg

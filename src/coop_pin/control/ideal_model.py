@@ -2,8 +2,8 @@
 (``x_i = x_i*``, ideal tracking) and Assumption 2 (rigid grasps), i.e. the ODE (2.46)-(2.47)
 with the *virtual* inertias M_i of (2.13) and ``h_i^Sigma = h_i^x - h_i^d`` (2.21).
 
-The object-level ODE itself is :class:`coop_pin.dynamics.object_level.ObjectLevelModel`
-(structured Gauss solve), integrated by :func:`coop_pin.sim.object_level.simulate_object_level`
+The object-level ODE itself is :class:`coop_pin.dynamics.object_level_model.ObjectLevelModel`
+(structured Gauss solve), integrated by :func:`coop_pin.sim.object_level_stepping.simulate_object_level`
 (RK4 on the object state); this module supplies the impedance controllers (2.21)-(2.22)
 evaluated on the rigidly attached EE states ``wMee_i = wMo oMee_i``.
 The controllers are evaluated continuously (no sampling), so comparing this model with the
@@ -15,10 +15,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.control.impedance import impedance_sigma
-from coop_pin.dynamics.object_level import ObjectLevelModel, ObjectState
+from coop_pin.control.impedance_laws import impedance_sigma
+from coop_pin.dynamics.object_level_model import ObjectLevelModel, ObjectState
 from coop_pin.model.spatial import quat_wxyz
-from coop_pin.sim.object_level import ObjectLevelRun, simulate_object_level
+from coop_pin.sim.object_level_stepping import ObjectLevelRun, simulate_object_level
 
 
 class IdealImpedanceModel:

@@ -32,13 +32,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from coop_pin.control.feedback_linearization import JointGains, feedback_linearization, joint_pd
-from coop_pin.control.impedance import stiffness_wrench
+from coop_pin.control.impedance_laws import stiffness_wrench
 from coop_pin.control.linalg import solve_small
 from coop_pin.control.signals import ArmMeasurement, ArmSetpoint
 from coop_pin.dynamics.compiled import position_impedance_kernel
 from coop_pin.model import checks as check
 from coop_pin.model.arm import Arm
-from coop_pin.model.impedance import ImpedanceParams
+from coop_pin.model.impedance_params import ImpedanceParams
 from coop_pin.sim.integrators import check_dt, semi_implicit_euler_step
 
 JACOBIAN_INVERSES = ("pinv", "dynamic")

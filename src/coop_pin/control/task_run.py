@@ -17,12 +17,12 @@ from coop_pin.control.coordination import ObjectCoordinator
 from coop_pin.control.feedback_linearization import JointGains
 from coop_pin.control.loop import LoopResult, check_loop_settings, run_closed_loop
 from coop_pin.control.position_impedance import PositionBasedImpedance
+from coop_pin.control.task_space_tracking import TaskGains, TaskSpaceTracking
 from coop_pin.control.tasks import check_reachable
-from coop_pin.control.tracking import TaskGains, TaskSpaceTracking
 from coop_pin.model import checks as check
 from coop_pin.model.errors import CoopPinWarning
 from coop_pin.model.grasp import kernel_part
-from coop_pin.model.impedance import ImpedanceParams
+from coop_pin.model.impedance_params import ImpedanceParams
 from coop_pin.sim.simulator import Simulator
 
 CONTROLLERS = ("position_impedance", "task_tracking")

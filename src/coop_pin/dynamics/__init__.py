@@ -1,7 +1,7 @@
 """Cooperative closed-chain dynamics: one entry point, three independent formulations.
 
 - ``"gauss"``: task-space Gauss principle (2.46)-(2.47), structured O(N) solve (:mod:`.gauss`, the
-  reference; :mod:`.compiled`, the C++ kernel used where built; :mod:`.batch`, B states per call);
+  reference; :mod:`.compiled`, the C++ kernel used where built; :mod:`.batched_gauss`, B states per call);
 - ``"kkt"``: the joint-space closed-chain DAE (2.58)-(2.61), dense KKT solve (:mod:`.kkt`);
 - ``"pinocchio"``: Pinocchio's ``constraintDynamics`` on one combined model (:mod:`.pinocchio_ref`).
 
@@ -9,7 +9,8 @@
 :class:`CooperativeSystem` (:mod:`.system`) is the closed chain with these dynamics.
 """
 
-from coop_pin.dynamics.batch import gauss_batch
+from coop_pin.dynamics.batched_gauss import gauss_batch
+from coop_pin.dynamics.closed_chain_terms import ChainTerms, ObjectTerms, chain_terms
 from coop_pin.dynamics.gauss import (
                                      gauss_dynamics,
                                      interaction_wrenches_dense,
@@ -17,7 +18,7 @@ from coop_pin.dynamics.gauss import (
                                      solve_object_level,
 )
 from coop_pin.dynamics.kkt import kkt_dynamics
-from coop_pin.dynamics.object_level import ObjectLevelModel, ObjectState
+from coop_pin.dynamics.object_level_model import ObjectLevelModel, ObjectState
 from coop_pin.dynamics.pinocchio_ref import pinocchio_dynamics
 from coop_pin.dynamics.records import ConstrainedDynamics, GaussBatchResult, ObjectLevelResult
 from coop_pin.dynamics.regularity import check_regular_arms
@@ -31,7 +32,6 @@ from coop_pin.dynamics.solve import (
 )
 from coop_pin.dynamics.stack import ArmStack, stack_for
 from coop_pin.dynamics.system import CooperativeSystem, load_scenario, scenario_from_text
-from coop_pin.dynamics.terms import ChainTerms, ObjectTerms, chain_terms
 
 __all__ = [
     "METHODS", "ArmStack", "ChainTerms", "ConstrainedDynamics", "CooperativeSystem", "GaussBatchResult",

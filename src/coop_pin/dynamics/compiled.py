@@ -9,7 +9,7 @@ the stacked model, its ``Data`` and its scratch; each :class:`~coop_pin.dynamics
 keeps one kernel per thread, so systems and threads share nothing.
 
 :func:`arm_kernel` makes the ``_core.ArmKernel`` of one arm: the model terms a task-space
-controller needs each control period (:mod:`coop_pin.control.tracking`), with
+controller needs each control period (:mod:`coop_pin.control.task_space_tracking`), with
 :class:`~coop_pin.model.arm.Arm`'s methods as the reference; :func:`position_impedance_kernel`
 the ``_core.PositionImpedanceKernel`` that runs a whole period of
 :class:`~coop_pin.control.position_impedance.PositionBasedImpedance`, and

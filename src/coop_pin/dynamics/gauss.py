@@ -21,10 +21,10 @@ import numpy as np
 from scipy.linalg import sqrtm
 from scipy.linalg.lapack import dposv
 
+from coop_pin.dynamics.closed_chain_terms import object_terms
 from coop_pin.dynamics.records import ConstrainedDynamics, ObjectLevelResult
 from coop_pin.dynamics.regularity import check_regular_arms, regular_by_trace_bound
 from coop_pin.dynamics.stack import stack_for
-from coop_pin.dynamics.terms import object_terms
 from coop_pin.model.grasp import grasp_congruence
 
 _EYE6 = np.eye(6)

@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from coop_pin.dynamics.closed_chain_terms import ChainTerms
 from coop_pin.dynamics.records import ConstrainedDynamics
-from coop_pin.dynamics.terms import ChainTerms
 
 
 def kkt_matrix(terms: ChainTerms):

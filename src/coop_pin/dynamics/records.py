@@ -74,7 +74,7 @@ class ObjectLevelResult:
 
 @dataclass
 class GaussBatchResult:
-    """Closed-chain dynamics at B states (:func:`coop_pin.dynamics.batch.gauss_batch`), world axes,
+    """Closed-chain dynamics at B states (:func:`coop_pin.dynamics.batched_gauss.gauss_batch`), world axes,
     the fields of :class:`ConstrainedDynamics` stacked.
 
     Attributes

@@ -17,13 +17,13 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.dynamics import compiled
+from coop_pin.dynamics.closed_chain_terms import chain_terms
 from coop_pin.dynamics.gauss import gauss_dynamics
 from coop_pin.dynamics.kkt import kkt_dynamics
 from coop_pin.dynamics.pinocchio_ref import pinocchio_dynamics
 from coop_pin.dynamics.records import ConstrainedDynamics
 from coop_pin.dynamics.regularity import check_regular_arms
 from coop_pin.dynamics.stack import stack_for
-from coop_pin.dynamics.terms import chain_terms
 from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
 

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from coop_pin.analysis.internal import internal_wrenches
-from coop_pin.control.impedance import kinematic_wrench
+from coop_pin.control.impedance_laws import kinematic_wrench
 from coop_pin.control.loop import LoopResult
-from coop_pin.model.impedance import ImpedanceParams
+from coop_pin.model.impedance_params import ImpedanceParams
 
 
 def definition1_internal_wrenches(system, result: LoopResult, coordinator, params: ImpedanceParams) -> np.ndarray:

@@ -18,7 +18,7 @@ import numpy as np
 
 from coop_pin.analysis import ApparentDynamics, apparent_dynamics, ultimate_bound
 from coop_pin.model.grasp import grasp_blocks, grasp_congruence
-from coop_pin.model.impedance import ImpedanceParams, per_ee_arrays
+from coop_pin.model.impedance_params import ImpedanceParams, per_ee_arrays
 
 
 def hold_dynamics(r, m_o: float, J_o, ee_inertias, impedance: ImpedanceParams) -> ApparentDynamics:

@@ -25,7 +25,7 @@ from coop_pin.analysis import ApparentDynamics
 from coop_pin.dynamics.system import CooperativeSystem
 from coop_pin.experiments.theorem7_bound import hold_dynamics
 from coop_pin.model.grasp import grasp_matrix, grasp_pinv
-from coop_pin.model.impedance import ImpedanceParams
+from coop_pin.model.impedance_params import ImpedanceParams
 
 
 def with_arms(system: CooperativeSystem, arms) -> CooperativeSystem:

@@ -26,7 +26,7 @@ from coop_pin.model.errors import InputError
 from coop_pin.model.progress import progress_bar
 from coop_pin.robust.batch import batch_inertia, batch_nonlinear
 from coop_pin.robust.compiled_terms import compiled_terms
-from coop_pin.robust.terms import ModelErrorTerms, error_terms
+from coop_pin.robust.model_errors import ModelErrorTerms, error_terms
 from coop_pin.robust.uncertainty import Estimate, as_estimate, perturbed
 
 #: the quantities whose supremum is sought (ModelErrorTerms fields)
@@ -225,7 +225,7 @@ class LemmaBounds:
     ``inv_phi`` = sup ||Lambda^-1 (Gamma_hat - Gamma)||, ``alpha_radius`` = sup of the
     spectral radius of I - Lambda^-1 Lambda_hat (alpha in the Lambda- or Lambda_hat-weighted
     norm); ``cond``, ``inertia_error``, ``sym_deficit``, ``estimate_norm``, ``inv_phi_weighted``
-    are the suprema of the :class:`~coop_pin.robust.terms.ModelErrorTerms` fields of the same
+    are the suprema of the :class:`~coop_pin.robust.model_errors.ModelErrorTerms` fields of the same
     names, and ``sym_fail_fraction`` the fraction of samples where sym(Lambda^-1 Lambda_hat)
     is not positive definite.
     """

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import minimize
 
-from coop_pin.robust.terms import ModelErrorTerms
+from coop_pin.robust.model_errors import ModelErrorTerms
 
 
 def sufficient_gain(terms: ModelErrorTerms, r: float) -> np.ndarray:

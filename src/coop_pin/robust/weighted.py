@@ -26,7 +26,7 @@ import numpy as np
 
 from coop_pin.robust.designs import sliding_drift, sliding_term
 from coop_pin.robust.gain import weighted_gain
-from coop_pin.robust.terms import error_terms
+from coop_pin.robust.model_errors import error_terms
 
 
 @dataclass

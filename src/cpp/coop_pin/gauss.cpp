@@ -430,7 +430,7 @@ namespace coop_pin
   {
     using namespace detail;
 
-    /// Object side (terms.py object_terms): r_i (so G_i), b_i (2.41) with Baumgarte terms, M_o (2.24)
+    /// Object side (closed_chain_terms.py object_terms): r_i (so G_i), b_i (2.41) with Baumgarte terms, M_o (2.24)
     /// and h_o^Sigma (2.26), (2.28); returns h_o^Sigma and writes M_o.
     Vector6 objectTerms(
       const pinocchio::Model & model, const pinocchio::Data & data, const ChainConstants & chain,

@@ -2,7 +2,7 @@
 //
 // Knows nothing of Python: the caller owns the models, their Data and the workspace. The Python
 // reference is coop_pin/control/position_impedance.py (PositionBasedImpedance.__call__, with
-// NullspacePosture, stiffness_wrench of control/impedance.py, joint_pd and feedback_linearization
+// NullspacePosture, stiffness_wrench of control/impedance_laws.py, joint_pd and feedback_linearization
 // of control/feedback_linearization.py and the semi-implicit Euler step of sim/integrators.py);
 // this file follows it step by step. Conventions (docs/architecture.md): world axes at the EE
 // origin, twists [v; w], wrenches [f; t] on the EE, classical accelerations (2.32).
@@ -77,7 +77,7 @@ namespace coop_pin
     PositionImpedanceOutput & out);
 
   ///
-  /// \brief Geometrically consistent stiffness h^K(x, x^d) of (2.16), control/impedance.py's
+  /// \brief Geometrically consistent stiffness h^K(x, x^d) of (2.16), control/impedance_laws.py's
   ///        stiffness_wrench: [k (p - p^d); 2 kappa Delta eta Delta eps] with
   ///        Delta q = q (q^d)^-1, Delta eta >= 0.
   ///

@@ -1,6 +1,6 @@
 """Task-space impedance (2.11) with the geometrically consistent stiffness (2.16), written in
 the generic form (2.20)-(2.22). Its parameters M_i, D_i, K_i (2.13)-(2.15) are one
-:class:`coop_pin.model.impedance.ImpedanceParams` per end effector.
+:class:`coop_pin.model.impedance_params.ImpedanceParams` per end effector.
 
 All quantities are in world axes at the EE origin: pose error ``Delta p = p - p^d``,
 ``Delta q = q * (q^d)^-1`` (a rotation in world axes), twists ``[v; w]``, wrenches ``[f; t]``
@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.control.signals import ArmSetpoint
-from coop_pin.model.impedance import ImpedanceParams
+from coop_pin.model.impedance_params import ImpedanceParams
 from coop_pin.model.spatial import quat_wxyz
 
 

@@ -1,5 +1,5 @@
 """Time integration of the object-level ODE (2.46)-(2.47) of
-:class:`~coop_pin.dynamics.object_level.ObjectLevelModel`: classical RK4
+:class:`~coop_pin.dynamics.object_level_model.ObjectLevelModel`: classical RK4
 (:func:`coop_pin.sim.integrators.rk4_step`) on the state ``[p_o; quat_o; x_dot_o]`` with the
 unit quaternion (scalar first) renormalized after every step.
 """
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.dynamics.object_level import ObjectLevelModel, ObjectState
+from coop_pin.dynamics.object_level_model import ObjectLevelModel, ObjectState
 from coop_pin.sim.integrators import rk4_step, time_grid
 
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coop_pin.control.impedance import pose_error
+from coop_pin.control.impedance_laws import pose_error
 from coop_pin.control.linalg import solve_small
 from coop_pin.control.signals import ArmMeasurement, ArmSetpoint
 from coop_pin.dynamics.compiled import arm_kernel

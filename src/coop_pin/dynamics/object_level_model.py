@@ -8,7 +8,7 @@ interaction wrenches come from the structured Gauss solve of (2.46)-(2.47)
 ``(p_o, q_o, p_dot_o, w_o)`` with the unit quaternion scalar-first as in the thesis.
 
 This module holds the ODE's right-hand side only; it is integrated in time by
-:mod:`coop_pin.sim.object_level` (the layer that owns the integrators).
+:mod:`coop_pin.sim.object_level_stepping` (the layer that owns the integrators).
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from coop_pin.dynamics.closed_chain_terms import object_bias_wrench
 from coop_pin.dynamics.gauss import solve_object_level
 from coop_pin.dynamics.records import ObjectLevelResult
-from coop_pin.dynamics.terms import object_bias_wrench
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_blocks
 from coop_pin.model.spatial import quat_rate

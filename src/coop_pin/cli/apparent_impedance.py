@@ -8,7 +8,7 @@ from coop_pin.analysis import apparent_dynamics, commutation_residual, ultimate_
 from coop_pin.cli.common import finite
 from coop_pin.cli.inspect import SCENARIO_HELP
 from coop_pin.dynamics.system import load_scenario
-from coop_pin.model.impedance import UNITS, ImpedanceParams, per_ee_arrays
+from coop_pin.model.impedance_params import UNITS, ImpedanceParams, per_ee_arrays
 
 
 def register(sub) -> None:
