@@ -45,12 +45,18 @@ from coop_pin.experiments.campaigns import run_campaign  # noqa: E402
 from coop_pin.experiments.campaigns.lemma3 import lemma3_spec, sweep_store_bounds  # noqa: E402
 from coop_pin.model.arm import Arm  # noqa: E402
 from coop_pin.robust import nominal_estimate  # noqa: E402
-from coop_pin.robust.batch import batch_inertia, batch_nonlinear  # noqa: E402
-from coop_pin.robust.bounds import UncertainSet, sobol_points  # noqa: E402
 from coop_pin.robust.compiled_terms import compiled_terms  # noqa: E402
 from coop_pin.robust.model_errors import error_terms  # noqa: E402
-from coop_pin.robust.sweep import chunk_record  # noqa: E402
-from coop_pin.robust.uncertainty import DiagonalEstimate  # noqa: E402
+from coop_pin.robust.sweep import (  # noqa: E402
+    UncertainSet,
+    chunk_record,  # noqa: E402
+    sobol_points,
+)
+from coop_pin.robust.uncertain_models import (  # noqa: E402
+    DiagonalEstimate,  # noqa: E402
+    batch_inertia,
+    batch_nonlinear,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = 5.0          # 10^6 samples on one core (issue 13)

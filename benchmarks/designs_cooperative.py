@@ -40,10 +40,13 @@ from coop_pin.experiments.theorem7_hold import (  # noqa: E402
 from coop_pin.model.files import atomic_write  # noqa: E402
 from coop_pin.model.impedance_params import ImpedanceParams  # noqa: E402
 from coop_pin.robust import nominal_estimate, perturbed  # noqa: E402
-from coop_pin.robust.batch import batch_inertia, batch_nonlinear  # noqa: E402
-from coop_pin.robust.bounds import UncertainSet, sweep_bounds  # noqa: E402
-from coop_pin.robust.gain import gain_norm, torque_gain  # noqa: E402
-from coop_pin.robust.torque import exact_gain  # noqa: E402
+from coop_pin.robust.gains import (  # noqa: E402
+    exact_gain,  # noqa: E402
+    gain_norm,
+    torque_gain,
+)
+from coop_pin.robust.sweep import UncertainSet, sweep_bounds  # noqa: E402
+from coop_pin.robust.uncertain_models import batch_inertia, batch_nonlinear  # noqa: E402
 from coop_pin.sim.simulator import simulate  # noqa: E402
 
 SCENARIO = Path(__file__).parents[1] / "robots" / "dual_panda_beam.toml"

@@ -29,9 +29,11 @@ import numpy as np  # noqa: E402
 from coop_pin.model.arm import Arm  # noqa: E402
 from coop_pin.model.files import atomic_write  # noqa: E402
 from coop_pin.robust import nominal_estimate, payload_estimate  # noqa: E402
-from coop_pin.robust.bounds import UncertainSet  # noqa: E402
-from coop_pin.robust.study import design_study  # noqa: E402
-from coop_pin.robust.weighted import proof_step  # noqa: E402
+from coop_pin.robust.studies import (
+    design_study,  # noqa: E402
+    proof_step,  # noqa: E402
+)
+from coop_pin.robust.sweep import UncertainSet  # noqa: E402
 
 ARMS = ("panda", "xarm7", "baxter_left", "tiago_left")
 COM, LINK, Q_M, E_MAX = (0.0, 0.0, 0.05), 0.1, 1.358, 0.1

@@ -29,11 +29,11 @@ from scipy.linalg import block_diag  # noqa: E402
 from coop_pin.model.arm import Arm  # noqa: E402
 from coop_pin.model.files import atomic_write  # noqa: E402
 from coop_pin.robust import nominal_estimate, perturbed  # noqa: E402
-from coop_pin.robust.bounds import UncertainSet, sweep_bounds  # noqa: E402
-from coop_pin.robust.controller import RobustTracker  # noqa: E402
-from coop_pin.robust.gain import gain_norm, torque_gain, weighted_gain  # noqa: E402
+from coop_pin.robust.controllers import RobustTracker  # noqa: E402
+from coop_pin.robust.gains import gain_norm, torque_gain, weighted_gain  # noqa: E402
+from coop_pin.robust.sweep import UncertainSet, sweep_bounds  # noqa: E402
 from coop_pin.robust.tracking_simulation import SineTrajectory, simulate_tracking  # noqa: E402
-from coop_pin.robust.uncertainty import FrozenEstimate  # noqa: E402
+from coop_pin.robust.uncertain_models import FrozenEstimate  # noqa: E402
 
 KP, KD, DT, E0 = 100.0 * np.eye(7), 20.0 * np.eye(7), 5e-4, 0.01
 Q0 = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 2.0, 0.8])

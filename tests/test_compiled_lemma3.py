@@ -1,7 +1,7 @@
 """The compiled Lemma 3 kernel (``_core.lemma3_terms``) against its Python reference.
 
 The oracle is :meth:`UncertainSet.reference_terms`: the true and estimated models of
-robust/batch.py (Pinocchio's crba and rnea per sample) and the terms of
+robust/uncertain_models.py (Pinocchio's crba and rnea per sample) and the terms of
 :func:`coop_pin.robust.model_errors.error_terms` (numpy's LAPACK solve, SVD and eigvalsh), itself
 checked in test_robust_terms.py. The kernel computes the same models with the same Pinocchio
 calls, but its linear algebra is Eigen's (Cholesky solves; norms from the symmetric eigensolver,
@@ -22,11 +22,10 @@ from coop_pin.dynamics import compiled
 from coop_pin.model.arm import Arm
 from coop_pin.model.robots import ROBOTS
 from coop_pin.robust import nominal_estimate
-from coop_pin.robust.batch import PARALLEL_MIN_BATCH
-from coop_pin.robust.bounds import UncertainSet, refine, sobol_points, sweep_bounds
 from coop_pin.robust.compiled_terms import compiled_terms
 from coop_pin.robust.model_errors import ModelErrorTerms
-from coop_pin.robust.uncertainty import DiagonalEstimate, FrozenEstimate, payload_estimate
+from coop_pin.robust.sweep import UncertainSet, refine, sobol_points, sweep_bounds
+from coop_pin.robust.uncertain_models import PARALLEL_MIN_BATCH, DiagonalEstimate, FrozenEstimate, payload_estimate
 
 TOL = 1e-12       # per sample: |kernel - reference| / |reference| (sym_deficit: / ||sym(Lambda^-1 Lambda_hat)||)
 SAMPLES = 256     # Sobol points per arm and estimate

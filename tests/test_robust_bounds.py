@@ -7,8 +7,8 @@ import pytest
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
 from coop_pin.robust import model_error_terms, nominal_estimate, perturbed
-from coop_pin.robust.bounds import UncertainSet, sobol_points, sweep_bounds
-from coop_pin.robust.gain import book_gain, eta_check, sliding_gains
+from coop_pin.robust.gains import book_gain, eta_check, sliding_gains
+from coop_pin.robust.sweep import UncertainSet, sobol_points, sweep_bounds
 
 TOL = 1e-9
 COM = (0.0, 0.0, 0.05)

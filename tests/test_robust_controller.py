@@ -7,9 +7,9 @@ from scipy.linalg import block_diag, expm
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
 from coop_pin.robust import nominal_estimate
-from coop_pin.robust.bounds import UncertainSet, sweep_bounds
-from coop_pin.robust.controller import RobustTracker
-from coop_pin.robust.gain import book_gain, gain_norm
+from coop_pin.robust.controllers import RobustTracker
+from coop_pin.robust.gains import book_gain, gain_norm
+from coop_pin.robust.sweep import UncertainSet, sweep_bounds
 from coop_pin.robust.tracking_simulation import SineTrajectory, simulate_tracking
 
 KP, KD = 100.0 * np.eye(7), 20.0 * np.eye(7)

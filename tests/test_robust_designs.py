@@ -8,14 +8,12 @@ from scipy.linalg import block_diag, sqrtm
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
 from coop_pin.robust import nominal_estimate, payload_estimate
-from coop_pin.robust.bounds import UncertainSet, sobol_points, sweep_bounds
-from coop_pin.robust.controller import RobustTracker
-from coop_pin.robust.designs import sliding_drift, sliding_term
-from coop_pin.robust.gain import gain_norm, torque_gain, weighted_gain
+from coop_pin.robust.controllers import RobustTracker, sliding_drift, sliding_term
+from coop_pin.robust.gains import exact_gain, gain_norm, torque_gain, weighted_gain
 from coop_pin.robust.model_errors import error_terms
-from coop_pin.robust.torque import exact_gain, sufficient_gain
+from coop_pin.robust.studies import proof_step
+from coop_pin.robust.sweep import UncertainSet, sobol_points, sweep_bounds
 from coop_pin.robust.tracking_simulation import SineTrajectory, simulate_tracking
-from coop_pin.robust.weighted import proof_step
 
 KP, KD = 100.0 * np.eye(7), 20.0 * np.eye(7)
 R = 1.358 + gain_norm(KP, KD) * 0.1  # ||v0|| bound of the README numbers (Q_M + ||K|| e_max), rad/s^2
@@ -78,7 +76,7 @@ def test_euclidean_step_fails_where_the_weighted_one_holds(samples):
 @pytest.mark.parametrize("design", ["nominal", "nominal+1.5kg"])
 def test_exact_torque_requirement_never_exceeds_the_sufficient_gain(samples, design):
     L, Lh, dG, t = samples[design]
-    exact, suff = exact_gain(L, Lh, dG, R), sufficient_gain(t, R)
+    exact, suff = exact_gain(L, Lh, dG, R), torque_gain(t.cond, t.inertia_error, R, t.phi)
     assert np.all(exact <= suff * (1 + LINALG_TOL)), "the exact requirement exceeds sqrt(cond)(Delta r + Phi)"
     sup = torque_gain(t.cond.max(), t.inertia_error.max(), R, t.phi.max())
     assert suff.max() <= sup * (1 + LINALG_TOL), "a per-sample gain exceeds the gain from the suprema"

@@ -10,7 +10,7 @@ from coop_pin.experiments.theorem7_robust import RobustHold, measured_disturbanc
 from coop_pin.model.errors import InputError
 from coop_pin.model.impedance_params import ImpedanceParams
 from coop_pin.robust import nominal_estimate, perturbed
-from coop_pin.robust.controller import RobustTracker
+from coop_pin.robust.controllers import RobustTracker
 
 KP, KD = 100.0 * np.eye(7), 20.0 * np.eye(7)
 P = block_diag(KP, np.eye(7))

@@ -13,7 +13,7 @@ from coop_pin.experiments.campaigns.lemma3 import lemma3_spec, sweep_store_bound
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import FileFormatError
 from coop_pin.robust import nominal_estimate
-from coop_pin.robust.bounds import UncertainSet, sweep_bounds
+from coop_pin.robust.sweep import UncertainSet, sweep_bounds
 
 
 @pytest.fixture(scope="module")

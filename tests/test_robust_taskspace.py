@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from coop_pin.model.arm import Arm
-from coop_pin.robust.bounds import sobol_points
-from coop_pin.robust.taskspace import batch_jacobian, task_space_bound, task_space_map
+from coop_pin.robust.sweep import sobol_points
+from coop_pin.robust.task_space_disturbance import batch_jacobian, task_space_bound, task_space_map
 
 EXACT_TOL = 1e-9   # relative: two formulations of the same 6x7 linear algebra
 

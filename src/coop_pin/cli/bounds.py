@@ -15,10 +15,10 @@ from coop_pin.experiments.campaigns import run_campaign
 from coop_pin.experiments.campaigns.lemma3 import lemma3_spec, sweep_store_bounds
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
-from coop_pin.robust.bounds import UncertainSet, sweep_bounds
-from coop_pin.robust.designs import DESIGNS
-from coop_pin.robust.gain import design_gains, sliding_gains
-from coop_pin.robust.uncertainty import DiagonalEstimate, nominal_estimate, payload_estimate
+from coop_pin.robust.controllers import DESIGNS
+from coop_pin.robust.gains import design_gains, sliding_gains
+from coop_pin.robust.sweep import UncertainSet, sweep_bounds
+from coop_pin.robust.uncertain_models import DiagonalEstimate, nominal_estimate, payload_estimate
 
 ESTIMATES = ("nominal", "payload", "diagonal")
 

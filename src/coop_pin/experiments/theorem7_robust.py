@@ -7,7 +7,7 @@ desired poses come from, so the references of all arms agree with the closure), 
     e_i = (q0_i - q_i, -v_i),   z_i = D^T Q e_i  (3.73),   tau_i = hold_i(q_i, v_i) + tau_r,i,
 
 with ``tau_r,i = Lambda_hat_i(q_i) w_i`` and ``w_i`` the robust term of
-:func:`coop_pin.robust.designs.sliding_term` ("torque": ``tau_r = rho' z / ||z||``, "weighted":
+:func:`coop_pin.robust.controllers.sliding_term` ("torque": ``tau_r = rho' z / ||z||``, "weighted":
 ``rho_W z / ||z||_(Lambda_hat^-1)``; inside the boundary layer ``z / epsilon``). Each arm's term
 sees only its own ``q_i, v_i`` and model.
 
@@ -37,7 +37,7 @@ from coop_pin.control.task_run import object_pose_errors
 from coop_pin.experiments.theorem7_bound import PeakGains
 from coop_pin.experiments.theorem7_hold import ComplianceHold
 from coop_pin.model.errors import InputError
-from coop_pin.robust.controller import RobustTracker
+from coop_pin.robust.controllers import RobustTracker
 from coop_pin.sim.simulator import simulate
 
 

@@ -17,9 +17,8 @@ import numpy as np
 
 from coop_pin.dynamics import compiled
 from coop_pin.model.arm import Arm
-from coop_pin.robust.batch import N_THREADS, PARALLEL_MIN_BATCH
 from coop_pin.robust.model_errors import ModelErrorTerms
-from coop_pin.robust.uncertainty import DiagonalEstimate, Estimate, ModelEstimate
+from coop_pin.robust.uncertain_models import N_THREADS, PARALLEL_MIN_BATCH, DiagonalEstimate, Estimate, ModelEstimate
 
 
 def estimate_models(estimate: Estimate):

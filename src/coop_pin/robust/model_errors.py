@@ -9,13 +9,12 @@ that the proof of Lemma 3 follows.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from coop_pin.model.arm import Arm
-from coop_pin.robust.batch import batch_inertia, batch_nonlinear, check_batch
-from coop_pin.robust.uncertainty import as_estimate
+from coop_pin.robust.uncertain_models import as_estimate, batch_inertia, batch_nonlinear, check_batch
 
 
 @dataclass
@@ -55,6 +54,11 @@ class ModelErrorTerms:
     sym_deficit: np.ndarray
     estimate_norm: np.ndarray
     inv_phi_weighted: np.ndarray
+
+
+#: the names of the terms, in the order of the fields: the one list that the sweep, its chunk
+#: records, the campaign store and the report read
+TERM_NAMES = tuple(f.name for f in fields(ModelErrorTerms))
 
 
 def error_terms(Lambda, Gamma, Lambda_hat, Gamma_hat) -> ModelErrorTerms:

@@ -1,19 +1,310 @@
-"""One chunk of the Lemma 3 sweep as a record of arrays, and the merge of many such records.
+"""The Lemma 3 sweep: suprema of the per-sample terms over an arm's state space and an
+uncertainty set, eqs. (3.74)-(3.76).
 
-The sweep over millions of Sobol states runs as a campaign
-(:mod:`coop_pin.experiments.campaigns`, job kind ``lemma3``): each job evaluates one chunk
-with :func:`chunk_record` and stores the record in the campaign's Zarr store; at the end
-:func:`merge_extremes` folds the records' top-k samples into one
-:class:`~coop_pin.robust.bounds.Extremes`, which :func:`~coop_pin.robust.bounds.bounds_from_extremes`
-refines. :func:`~coop_pin.robust.bounds.sweep_bounds` is the same computation in memory.
+The true robot is unknown within an :class:`UncertainSet`: one seeded realization of link
+mass/inertia errors and any payload mass in ``payload_range`` (a sampled dimension). The
+states ``(q, v, payload)`` fill the box joint limits x velocity limits x payload range with a
+scrambled Sobol sequence; the sampled suprema (:class:`Extremes`, the top samples of every
+term of :data:`~coop_pin.robust.model_errors.TERM_NAMES`) are then refined by local
+maximization (L-BFGS-B) started from the worst samples, and how far each supremum moved is
+reported, since sampling underestimates a supremum.
+
+The payload enters the dynamics linearly (Lambda and Gamma are linear in the inertial
+parameters), so the true model at payload ``m`` is interpolated exactly between the two
+end-point models.
+
+:func:`sweep_bounds` runs the sweep in memory. Over millions of states it runs as a campaign
+(:mod:`coop_pin.experiments.campaigns`, job kind ``lemma3``): each job evaluates one chunk with
+:func:`chunk_record` and stores the record in the campaign's Zarr store; at the end
+:func:`merge_extremes` folds the records' top-k samples into one :class:`Extremes`, which
+:func:`bounds_from_extremes` refines.
 """
 
 from __future__ import annotations
 
-import numpy as np
+import warnings
+from dataclasses import dataclass, field
 
-from coop_pin.robust.bounds import QUANTITIES, Extremes, UncertainSet, sobol_points
-from coop_pin.robust.uncertainty import as_estimate
+import numpy as np
+from scipy.optimize import minimize
+from scipy.stats import qmc
+
+from coop_pin.model.arm import Arm
+from coop_pin.model.errors import InputError
+from coop_pin.model.progress import progress_bar
+from coop_pin.robust.compiled_terms import compiled_terms
+from coop_pin.robust.model_errors import TERM_NAMES, ModelErrorTerms, error_terms
+from coop_pin.robust.uncertain_models import Estimate, as_estimate, batch_inertia, batch_nonlinear, perturbed
+
+
+@dataclass
+class UncertainSet:
+    """The set of "true" robots: ``nominal`` with seeded link errors and a payload in a range.
+
+    Parameters
+    ----------
+    nominal : Arm
+    payload_range : (float, float)
+        Payload mass interval, kg, at ``payload_com`` (EE frame, m).
+    link_error : float
+        Relative link mass and inertia error ``s``: factors uniform in ``[1 - s, 1 + s]``,
+        drawn once with ``seed`` (one realization, not sampled).
+    velocity_fraction : float
+        Velocities are sampled in ``+- velocity_fraction * velocity_limit``.
+    """
+
+    nominal: Arm
+    payload_range: tuple = (0.0, 0.0)
+    payload_com: tuple = (0.0, 0.0, 0.0)
+    link_error: float = 0.0
+    seed: int = 0
+    velocity_fraction: float = 1.0
+    ends: tuple = field(init=False, repr=False)
+
+    def __post_init__(self):
+        try:
+            lo, hi = (float(x) for x in self.payload_range)
+            ok = 0.0 <= lo <= hi < np.inf
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise InputError("payload_range", self.payload_range, "(low, high) with 0 <= low <= high < inf kg")
+        self.payload_range = (lo, hi)
+        s = self.link_error or None
+        self.ends = tuple(perturbed(self.nominal, m, self.payload_com, s, s, seed=self.seed) for m in (lo, hi))
+
+    @property
+    def dim(self) -> int:
+        """Dimension of the sampled box: q, v, and the payload if its range is not a point."""
+        return 2 * self.nominal.nv + (self.payload_range[1] > self.payload_range[0])
+
+    def states(self, x: np.ndarray):
+        """Unit-cube points ``x`` (B, dim) -> ``q`` (B, n), ``v`` (B, n), payload mass (B,)."""
+        arm, n = self.nominal, self.nominal.nv
+        q = arm.lower + x[:, :n] * (arm.upper - arm.lower)
+        v = (2.0 * x[:, n:2 * n] - 1.0) * self.velocity_fraction * arm.velocity_limit
+        t = x[:, 2 * n] if self.dim > 2 * n else np.zeros(len(x))
+        lo, hi = self.payload_range
+        return q, v, lo + t * (hi - lo)
+
+    def payload_fraction(self, mass) -> np.ndarray | None:
+        """``t = (mass - low) / (high - low)`` (B,) of payload ``mass`` (B,) kg; None for a point range."""
+        lo, hi = self.payload_range
+        return None if hi == lo else (mass - lo) / (hi - lo)
+
+    def true_model(self, q, v, mass):
+        """True Lambda (B, n, n) and Gamma (B, n) at payload ``mass`` (B,), exact interpolation."""
+        t = self.payload_fraction(mass)
+        L0, G0 = batch_inertia(self.ends[0], q), batch_nonlinear(self.ends[0], q, v)
+        if t is None:
+            return L0, G0
+        L1, G1 = batch_inertia(self.ends[1], q), batch_nonlinear(self.ends[1], q, v)
+        return L0 + t[:, None, None] * (L1 - L0), G0 + t[:, None] * (G1 - G0)
+
+    def terms(self, estimate, x: np.ndarray) -> ModelErrorTerms:
+        """Lemma 3's terms at unit-cube points ``x`` (B, dim): by the compiled kernel when it is
+        built and knows the estimate (:mod:`.compiled_terms`), else by :meth:`reference_terms`."""
+        q, v, m = self.states(x)
+        est = as_estimate(estimate)
+        t = self.payload_fraction(m)
+        out = compiled_terms(self.ends[0], None if t is None else self.ends[1], t, est, q, v)
+        return out if out is not None else self._reference(est, q, v, m)
+
+    def reference_terms(self, estimate, x: np.ndarray) -> ModelErrorTerms:
+        """:meth:`terms` by the Python reference (the compiled kernel's oracle): the models of
+        :meth:`true_model` and the estimate, the terms of :func:`~.model_errors.error_terms`."""
+        q, v, m = self.states(x)
+        return self._reference(as_estimate(estimate), q, v, m)
+
+    def _reference(self, est: Estimate, q, v, m) -> ModelErrorTerms:
+        L, G = self.true_model(q, v, m)
+        return error_terms(L, G, est.inertia(q), est.nonlinear(q, v))
+
+
+def sobol_points(dim: int, start: int, count: int, seed: int) -> np.ndarray:
+    """Points ``start .. start+count-1`` of one scrambled Sobol sequence in [0, 1)^dim."""
+    engine = qmc.Sobol(dim, scramble=True, seed=seed)
+    if start:
+        engine.fast_forward(start)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="The balance properties of Sobol")
+        return engine.random(count)
+
+
+@dataclass
+class Supremum:
+    """Sampled and locally refined supremum of one quantity.
+
+    Attributes
+    ----------
+    sampled : float          max over the samples
+    refined : float          after local maximization from the worst samples (>= sampled)
+    moved : float            relative increase ``refined / sampled - 1``
+    q, v : ndarray (n,)      state of the refined maximum; ``payload`` its payload mass, kg
+    """
+
+    sampled: float
+    refined: float
+    moved: float
+    q: np.ndarray
+    v: np.ndarray
+    payload: float
+
+
+def _value_and_gradient(x, uset, estimate, quantity, h=1e-7):
+    """``-quantity`` at ``x`` (dim,) and its forward-difference gradient, in one batched call."""
+    steps = np.where(x + h <= 1.0, h, -h)
+    pts = np.vstack([x, x + np.diag(steps)])
+    f = -getattr(uset.terms(estimate, pts), quantity)
+    return float(f[0]), (f[1:] - f[0]) / steps
+
+
+def refine(uset: UncertainSet, estimate: Estimate, quantity: str, starts: np.ndarray, sampled: float,
+           maxiter: int = 40) -> Supremum:
+    """Local maximization of ``quantity`` over the unit cube from ``starts`` (k, dim), L-BFGS-B.
+
+    ``starts`` must be sorted worst first (``starts[0]`` has the value ``sampled``).
+    """
+    best_x, best = starts[0], sampled
+    for x0 in starts:
+        res = minimize(_value_and_gradient, x0, args=(uset, estimate, quantity), jac=True, method="L-BFGS-B",
+                       bounds=[(0.0, 1.0)] * len(x0), options={"maxiter": maxiter})
+        if -res.fun > best:
+            best_x, best = res.x, -res.fun
+    q, v, m = uset.states(best_x[None, :])
+    return Supremum(sampled, best, best / sampled - 1.0 if sampled > 0 else 0.0, q[0], v[0], float(m[0]))
+
+
+@dataclass
+class Extremes:
+    """Running top-``k`` samples of every quantity in :data:`TERM_NAMES`, merged chunk by chunk.
+
+    Attributes
+    ----------
+    values : dict of ndarray (<= k,)      largest values seen, descending
+    points : dict of ndarray (<= k, dim)  their unit-cube points
+    n : int                               samples seen
+    n_fail : int                          samples with alpha >= 1, where (3.75) fails
+    n_sym_fail : int                      samples where sym(Lambda^-1 Lambda_hat) is not
+                                          positive definite (``sym_deficit >= 0``)
+    """
+
+    k: int = 5
+    values: dict = field(default_factory=dict)
+    points: dict = field(default_factory=dict)
+    n: int = 0
+    n_fail: int = 0
+    n_sym_fail: int = 0
+
+    def update(self, terms: ModelErrorTerms, x: np.ndarray) -> None:
+        """Merge one chunk's terms at its points ``x`` (B, dim)."""
+        self._count(terms.alpha, terms.sym_deficit)
+        for name in TERM_NAMES:
+            self._keep_top(name, getattr(terms, name), x)
+
+    def update_from_record(self, record: dict) -> None:
+        """Merge one :func:`chunk_record`; its NaN values (padding of a short last chunk in a
+        store) are not samples and are dropped."""
+        valid = ~np.isnan(record["alpha"])
+        self._count(record["alpha"][valid], record["sym_deficit"][valid])
+        for name in TERM_NAMES:
+            vals = np.sort(record[name][valid])[::-1][: self.k]
+            self._keep_top(name, vals, record[f"top_{name}_x"][: len(vals)])
+
+    def _count(self, alpha: np.ndarray, sym_deficit: np.ndarray) -> None:
+        """Count the samples, and those where (3.75) or the Euclidean relaxation fails."""
+        self.n += len(alpha)
+        self.n_fail += int(np.count_nonzero(alpha >= 1.0))
+        self.n_sym_fail += int(np.count_nonzero(sym_deficit >= 0.0))
+
+    def _keep_top(self, name: str, vals: np.ndarray, pts: np.ndarray) -> None:
+        """Keep the ``k`` largest of the values seen and ``vals`` (m,) at ``pts`` (m, dim)."""
+        vals = np.concatenate([self.values.get(name, []), vals])
+        pts = np.concatenate([self.points.get(name, np.empty((0, pts.shape[1]))), pts])
+        top = np.argsort(vals)[::-1][: self.k]
+        self.values[name], self.points[name] = vals[top], pts[top]
+
+
+@dataclass
+class Failures:
+    """Where (3.75) fails (alpha >= 1): count, fraction and the worst configurations."""
+
+    count: int
+    fraction: float
+    alpha: np.ndarray    # (<= k,)
+    q: np.ndarray        # (<= k, n), rad
+    payload: np.ndarray  # (<= k,), kg
+
+
+@dataclass
+class LemmaBounds:
+    """Suprema of Lemma 3's terms over an uncertainty set (refined from ``n_samples`` samples).
+
+    ``alpha`` (3.75), ``phi`` = Phi (3.76), ``B_M`` = sup ||Lambda^-1||, ``inertia_max`` =
+    sup ||Lambda|| (so ``B_m = 1 / inertia_max.refined`` bounds eig(Lambda^-1) from below),
+    ``inv_phi`` = sup ||Lambda^-1 (Gamma_hat - Gamma)||, ``alpha_radius`` = sup of the
+    spectral radius of I - Lambda^-1 Lambda_hat (alpha in the Lambda- or Lambda_hat-weighted
+    norm); ``cond``, ``inertia_error``, ``sym_deficit``, ``estimate_norm``, ``inv_phi_weighted``
+    are the suprema of the :class:`~coop_pin.robust.model_errors.ModelErrorTerms` fields of the same
+    names, and ``sym_fail_fraction`` the fraction of samples where sym(Lambda^-1 Lambda_hat)
+    is not positive definite.
+    """
+
+    n_samples: int
+    alpha: Supremum
+    phi: Supremum
+    B_M: Supremum
+    inertia_max: Supremum
+    inv_phi: Supremum
+    alpha_radius: Supremum
+    failures: Failures
+    cond: Supremum
+    inertia_error: Supremum
+    sym_deficit: Supremum
+    estimate_norm: Supremum
+    inv_phi_weighted: Supremum
+    sym_fail_fraction: float
+
+    @property
+    def B_m(self) -> float:
+        """Lower bound of the eigenvalues of Lambda^-1, 1/(kg m^2)."""
+        return 1.0 / self.inertia_max.refined
+
+    @property
+    def assumption_375_holds(self) -> bool:
+        """(3.75) as the proof needs it: sup alpha < 1 strictly (the gain divides by 1 - alpha)."""
+        return self.alpha.refined < 1.0
+
+
+def bounds_from_extremes(uset: UncertainSet, estimate, ext: Extremes, n_starts: int = 3,
+                         progress: bool | None = None) -> LemmaBounds:
+    """Refine every sampled supremum in ``ext`` by local maximization from its worst samples.
+
+    ``progress``: a bar over the quantities (None: on a terminal only).
+    """
+    est = as_estimate(estimate)
+    with progress_bar(len(TERM_NAMES), "refine", "sup", progress) as bar:
+        sup = {}
+        for name in TERM_NAMES:
+            sup[name] = refine(uset, est, name, ext.points[name][:n_starts], float(ext.values[name][0]))
+            bar.update()
+    fail = ext.values["alpha"] >= 1.0
+    q, _, m = uset.states(ext.points["alpha"][fail])
+    failures = Failures(ext.n_fail, ext.n_fail / ext.n, ext.values["alpha"][fail], q, m)
+    return LemmaBounds(ext.n, sup["alpha"], sup["phi"], sup["inv_inertia_norm"], sup["inertia_norm"],
+                       sup["inv_phi"], sup["alpha_radius"], failures, sup["cond"], sup["inertia_error"],
+                       sup["sym_deficit"], sup["estimate_norm"], sup["inv_phi_weighted"], ext.n_sym_fail / ext.n)
+
+
+def sweep_bounds(uset: UncertainSet, estimate, n_samples: int, seed: int = 0, chunk: int = 2**15,
+                 k: int = 5, n_starts: int = 3) -> LemmaBounds:
+    """Sobol sweep of ``n_samples`` states in memory, then local refinement; :func:`chunk_record`
+    and :func:`merge_extremes` are the chunked, resumable on-disk version of the same computation."""
+    est, ext = as_estimate(estimate), Extremes(k)
+    for start in range(0, n_samples, chunk):
+        x = sobol_points(uset.dim, start, min(chunk, n_samples - start), seed)
+        ext.update(uset.terms(est, x), x)
+    return bounds_from_extremes(uset, est, ext, n_starts)
 
 
 def chunk_record(uset: UncertainSet, estimate, start: int, count: int, seed: int, k: int = 5) -> dict:
@@ -22,14 +313,14 @@ def chunk_record(uset: UncertainSet, estimate, start: int, count: int, seed: int
     Returns
     -------
     dict of ndarray
-        Per quantity of :data:`~coop_pin.robust.bounds.QUANTITIES`: its values, shape (count,),
+        Per quantity of :data:`~coop_pin.robust.model_errors.TERM_NAMES`: its values, shape (count,),
         and ``top_<name>_x``, the unit-cube points of its ``k`` largest values, shape (<= k, dim),
         descending.
     """
     x = sobol_points(uset.dim, start, count, seed)
     terms = uset.terms(as_estimate(estimate), x)
-    record = {name: getattr(terms, name) for name in QUANTITIES}
-    for name in QUANTITIES:
+    record = {name: getattr(terms, name) for name in TERM_NAMES}
+    for name in TERM_NAMES:
         record[f"top_{name}_x"] = x[np.argsort(record[name])[::-1][:k]]
     return record
 
@@ -42,15 +333,5 @@ def merge_extremes(records, k: int = 5) -> Extremes:
     """
     ext = Extremes(k)
     for rec in records:
-        valid = ~np.isnan(rec["alpha"])
-        ext.n += int(np.count_nonzero(valid))
-        ext.n_fail += int(np.count_nonzero(rec["alpha"][valid] >= 1.0))
-        ext.n_sym_fail += int(np.count_nonzero(rec["sym_deficit"][valid] >= 0.0))
-        for name in QUANTITIES:
-            vals = np.sort(rec[name][valid])[::-1][:k]
-            pts = rec[f"top_{name}_x"][: len(vals)]
-            vals = np.concatenate([ext.values.get(name, []), vals])
-            pts = np.concatenate([ext.points.get(name, np.empty((0, pts.shape[1]))), pts])
-            top = np.argsort(vals)[::-1][:k]
-            ext.values[name], ext.points[name] = vals[top], pts[top]
+        ext.update_from_record(rec)
     return ext

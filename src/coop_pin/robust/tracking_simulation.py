@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.model.arm import Arm
-from coop_pin.robust.controller import RobustTracker
+from coop_pin.robust.controllers import RobustTracker
 from coop_pin.sim.integrators import rk4_step_second_order, time_grid
 
 

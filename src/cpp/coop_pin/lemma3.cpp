@@ -58,7 +58,7 @@ namespace coop_pin
       }
     };
 
-    /// Lambda(q) of `model` (crba, upper triangle mirrored as robust/batch.py does) into L.
+    /// Lambda(q) of `model` (crba, upper triangle mirrored as robust/uncertain_models.py does) into L.
     template<typename Mat>
     void inertia(const pinocchio::Model & model, pinocchio::Data & data, const Eigen::VectorXd & q, Mat & L)
     {
@@ -69,7 +69,7 @@ namespace coop_pin
     }
 
     /// Lambda, Gamma (true, at payload fraction t) and Lambda_hat, Gamma_hat into ws
-    /// (robust/bounds.py UncertainSet.true_model, robust/uncertainty.py); Gamma = rnea(q, v, 0).
+    /// (robust/sweep.py UncertainSet.true_model, robust/uncertain_models.py); Gamma = rnea(q, v, 0).
     template<int N>
     void models(const Lemma3Models & m, double t, Workspace<N> & ws)
     {

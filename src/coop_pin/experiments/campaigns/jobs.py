@@ -23,9 +23,9 @@ from coop_pin.dynamics.system import load_scenario
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import DriftError, FileFormatError, UnreachableTaskError
 from coop_pin.model.perturbation import perturbed_arm, perturbed_object, with_object
-from coop_pin.robust.bounds import QUANTITIES, UncertainSet
-from coop_pin.robust.sweep import chunk_record
-from coop_pin.robust.uncertainty import DiagonalEstimate, nominal_estimate, payload_estimate
+from coop_pin.robust.model_errors import TERM_NAMES
+from coop_pin.robust.sweep import UncertainSet, chunk_record
+from coop_pin.robust.uncertain_models import DiagonalEstimate, nominal_estimate, payload_estimate
 
 from .identification import identification_job, identification_shapes
 from .spec import CampaignSpec, file_digest
@@ -45,8 +45,8 @@ def result_shapes(spec: CampaignSpec) -> dict[str, tuple]:
         return identification_shapes(s["fit"])
     dim = lemma3_setup(s["robot"], tuple(s["payload"]), tuple(s["payload_com"]), s["link_error"], s["link_seed"],
                        s["velocity_fraction"], s["estimate"], s["estimate_c"])[0].dim
-    shapes = {name: (s["chunk"],) for name in QUANTITIES}
-    shapes.update({f"top_{name}_x": (s["top_k"], dim) for name in QUANTITIES})
+    shapes = {name: (s["chunk"],) for name in TERM_NAMES}
+    shapes.update({f"top_{name}_x": (s["top_k"], dim) for name in TERM_NAMES})
     return shapes
 
 
@@ -139,7 +139,7 @@ def lemma3_job(p: dict) -> dict:
     uset, est = lemma3_setup(p["robot"], tuple(p["payload"]), tuple(p["payload_com"]), p["link_error"],
                              p["link_seed"], p["velocity_fraction"], p["estimate"], p["estimate_c"])
     rec = chunk_record(uset, est, p["start"], p["count"], p["sobol_seed"], p["top_k"])
-    for name in QUANTITIES:
+    for name in TERM_NAMES:
         rec[name] = np.concatenate([rec[name], np.full(p["chunk"] - p["count"], np.nan)])
         top = rec[f"top_{name}_x"]
         rec[f"top_{name}_x"] = np.vstack([top, np.full((p["top_k"] - len(top), top.shape[1]), np.nan)])

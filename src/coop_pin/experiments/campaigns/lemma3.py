@@ -3,7 +3,7 @@
 ``coop-pin bounds`` builds a ``lemma3`` spec (:func:`lemma3_spec`), runs it with
 :func:`~.engine.run_campaign` (resumable; serial, local cluster or a scheduler) and refines the
 merged extremes of its chunks (:func:`sweep_store_bounds`), which writes ``summary.json`` into
-the store. The numbers are those of :func:`coop_pin.robust.bounds.sweep_bounds` for the same
+the store. The numbers are those of :func:`coop_pin.robust.sweep.sweep_bounds` for the same
 settings: the chunks are the same Sobol points, evaluated by the same code.
 """
 
@@ -17,8 +17,8 @@ import numpy as np
 
 from coop_pin.model.errors import FileFormatError
 from coop_pin.model.files import atomic_write
-from coop_pin.robust.bounds import QUANTITIES, LemmaBounds, bounds_from_extremes
-from coop_pin.robust.sweep import merge_extremes
+from coop_pin.robust.model_errors import TERM_NAMES
+from coop_pin.robust.sweep import LemmaBounds, bounds_from_extremes, merge_extremes
 
 from .jobs import lemma3_setup
 from .spec import CampaignSpec, spec_from_doc
@@ -56,7 +56,7 @@ def sweep_store_bounds(store, n_starts: int = 3) -> LemmaBounds:
     s = spec.settings
     uset, est = lemma3_setup(s["robot"], tuple(s["payload"]), tuple(s["payload_com"]), s["link_error"],
                              s["link_seed"], s["velocity_fraction"], s["estimate"], s["estimate_c"])
-    names = [*QUANTITIES, *(f"top_{q}_x" for q in QUANTITIES)]
+    names = [*TERM_NAMES, *(f"top_{q}_x" for q in TERM_NAMES)]
     records = ({n: group[f"results/{n}"][i] for n in names} for i in range(len(status)))
     bounds = bounds_from_extremes(uset, est, merge_extremes(records, s["top_k"]), n_starts)
     atomic_write(Path(store) / SUMMARY, lambda f: f.write(json.dumps(_jsonable(asdict(bounds)), indent=1).encode()))

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from coop_pin.robust.bounds import QUANTITIES
+from coop_pin.robust.model_errors import TERM_NAMES
 
 from .spec import CampaignSpec
 from .store import ATTR, DONE, open_store, read_results
@@ -108,7 +108,7 @@ def _lemma3_table(path) -> str:
     alpha = r["results/alpha"][done].ravel()
     alpha = alpha[~np.isnan(alpha)]
     lines = [f"Lemma 3 sweep: {done.sum()}/{len(done)} chunks, {len(alpha)} samples (sampled, not refined)"]
-    for name in QUANTITIES:
+    for name in TERM_NAMES:
         x = r[f"results/{name}"][done]
         lines.append(f"  sup {name:18s} {np.nanmax(x) if x.size else np.nan:12.5g}")
     lines.append(f"  (3.75) fails (alpha >= 1) at {int((alpha >= 1).sum())} samples "

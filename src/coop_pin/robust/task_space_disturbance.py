@@ -16,8 +16,8 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.model.arm import Arm
-from coop_pin.robust.batch import batch_inertia, check_batch
-from coop_pin.robust.bounds import sobol_points
+from coop_pin.robust.sweep import sobol_points
+from coop_pin.robust.uncertain_models import batch_inertia, check_batch
 
 
 @dataclass

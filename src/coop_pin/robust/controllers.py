@@ -1,16 +1,31 @@
-"""Robust joint-space tracking controller of Lemma 3, eqs. (3.71)-(3.73), on top of (2.5).
+"""Robust joint-space tracking of Lemma 3, eqs. (3.71)-(3.73), on top of (2.5), and the robust
+term of its three designs.
 
 With ``e = (xi_tilde, xi_tilde_dot)``, ``xi_tilde = xi^d - xi`` (thesis sign), the closed loop
 of (2.4), (2.5), (3.71) is ``e_dot = H e + D (eta - w)`` with ``H = [[0, I], [-K_P, -K_D]]``,
 ``D = [0; I]`` and eta of (3.78). ``Q`` solves ``H^T Q + Q H = -P`` and ``u = D^T Q e`` (3.73);
 ``V = e^T Q e`` gives ``dV/dt = -e^T P e + 2 u^T (eta - w)``.
 
-``design`` switches the robust term (:mod:`.designs`): "book" is (3.72); "weighted" takes the
-direction of (3.72) in the estimate's metric; "torque" adds ``tau_r = rho' u / ||u||`` to the
-torque. All three command ``tau = Lambda_hat mu + Gamma_hat`` with ``mu = v0 + w``.
-
 (3.73) as printed stacks ``(xi_tilde, xi_tilde_dot, xi)`` (3n entries) against a 2n x 2n ``Q``;
 the book [34, (8.79)] and this module use ``e = (xi_tilde, xi_tilde_dot)``.
+
+Every design commands ``tau = Lambda_hat (v0 + w) + Gamma_hat`` with ``v0 = xi_dd^d + K e``
+(the outer loop (3.71) without its robust part) and differs in the acceleration term ``w``
+(:func:`sliding_term`, docs/lemma3.md):
+
+- ``"book"``: ``w = rho u / ||u||`` (3.72), rho in rad/s^2;
+- ``"weighted"``: ``w = rho Lambda_hat^-1 u / ||u||_(Lambda_hat^-1)`` with
+  ``||u||_W = sqrt(u^T W u)``: the direction of (3.72) in the estimate's metric, rho in
+  rad/s^2 (kg m^2)^1/2 (``||w||_(Lambda_hat) = rho``);
+- ``"torque"``: ``Lambda_hat w = tau_r = rho u / ||u||``, a torque-level term, rho in N m.
+
+With the boundary layer of width ``epsilon`` the unit direction ``u / ||u||_N`` becomes
+``u / epsilon`` where ``||u||_N < epsilon`` (``N`` the design's norm of u: Euclidean for book and
+torque, ``Lambda_hat^-1``-weighted for weighted). For the true model ``Lambda, Gamma`` (2.4)
+the closed loop is ``e_dot = H e + D (v0 - xi_dd)``, so ``V = e^T Q e`` has
+``dV/dt = -e^T P e + 2 s`` with the sliding drift ``s = u^T (v0 - Lambda^-1 (tau - Gamma))``
+(:func:`sliding_drift`); each design's gain condition (:mod:`.gains`) makes ``s <= 0`` outside
+the layer.
 """
 
 from __future__ import annotations
@@ -23,8 +38,9 @@ from scipy.linalg import solve_continuous_lyapunov
 
 from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
-from coop_pin.robust.designs import check_design, layer_norm, sliding_term
-from coop_pin.robust.uncertainty import as_estimate
+from coop_pin.robust.uncertain_models import as_estimate
+
+DESIGNS = ("book", "weighted", "torque")
 
 
 @dataclass
@@ -46,7 +62,7 @@ class RobustTracker:
         None: discontinuous law ``w = rho u / ||u||`` (3.72); else the boundary layer
         ``w = rho u / epsilon`` inside ``||u|| < epsilon`` (the design's norm of u).
     design : {"book", "weighted", "torque"}
-        The robust term, see :mod:`coop_pin.robust.designs`.
+        The robust term, see :func:`sliding_term`.
     """
 
     estimate: object
@@ -130,3 +146,46 @@ class RobustTracker:
             c = rho * self.epsilon / 2.0
         lq, lp = np.linalg.eigvalsh(self.Q), np.linalg.eigvalsh(self.P)
         return float(np.sqrt(lq[-1] / lq[0]) * np.sqrt(c / lp[0]))
+
+
+def check_design(design: str) -> str:
+    """``design`` if it is one of :data:`DESIGNS`, else InputError naming it."""
+    return check.one_of("design", design, DESIGNS)
+
+
+def layer_norm(design: str, Lambda_hat, u) -> np.ndarray:
+    """The design's norm of ``u`` (B, n): ``||u||`` (book, torque) or ``sqrt(u^T Lambda_hat^-1 u)``."""
+    if design == "weighted":
+        return np.sqrt(np.einsum("bi,bi->b", u, np.linalg.solve(Lambda_hat, u[:, :, None])[:, :, 0]))
+    return np.linalg.norm(u, axis=1)
+
+
+def sliding_term(design: str, Lambda_hat, u, rho, epsilon: float | None = None) -> np.ndarray:
+    """The acceleration term ``w`` (B, n) of ``design`` for ``u`` (B, n) and gains ``rho`` (B,).
+
+    ``Lambda_hat`` (B, n, n) kg m^2 (unused by "book"); ``w = 0`` where ``u = 0``.
+    """
+    check_design(design)
+    u, rho = np.atleast_2d(u), np.broadcast_to(np.asarray(rho, dtype=float), (np.atleast_2d(u).shape[0],))
+    norm = layer_norm(design, Lambda_hat, u)
+    scale = np.where(norm > 0.0, 1.0 / np.where(norm > 0.0, norm, 1.0), 0.0)
+    if epsilon is not None:
+        scale = np.where(norm < epsilon, 1.0 / epsilon, scale)
+    direction = rho[:, None] * scale[:, None] * u
+    if design == "book":
+        return direction
+    return np.linalg.solve(Lambda_hat, direction[:, :, None])[:, :, 0]
+
+
+def sliding_drift(Lambda, Lambda_hat, dGamma, v0, u, w) -> np.ndarray:
+    """``s = u^T (v0 - Lambda^-1 (Lambda_hat (v0 + w) + Gamma_hat - Gamma))`` per sample, (B,).
+
+    Parameters
+    ----------
+    Lambda, Lambda_hat : (B, n, n) true and estimated inertia, kg m^2
+    dGamma : (B, n) ``Gamma_hat - Gamma``, N m
+    v0, w : (B, n) outer loop without and with its robust term, rad/s^2
+    u : (B, n) ``D^T Q e``
+    """
+    tau = np.einsum("bij,bj->bi", Lambda_hat, v0 + w) + dGamma
+    return np.einsum("bi,bi->b", u, v0 - np.linalg.solve(Lambda, tau[:, :, None])[:, :, 0])

@@ -1,8 +1,9 @@
-"""Sliding gain rho of the robust law (3.72): the book condition against the thesis' (3.79).
+"""Gains of the robust designs on top of (2.5): each gain condition written once.
 
-The proof of Lemma 3 cites Spong, Hutchinson, Vidyasagar, *Robot Modeling and Control*
-(2006), section 8.4.1: with ``||xi_dd^d|| <= Q_M`` (3.74), ``||I - Lambda^-1 Lambda_hat||
-<= alpha < 1`` (3.75), ``||Gamma_hat - Gamma|| <= Phi`` (3.76), ``||Lambda^-1|| <= B_M`` and
+Book design (3.72). The proof of Lemma 3 cites Spong, Hutchinson, Vidyasagar, *Robot Modeling
+and Control* (2006), section 8.4.1: with ``||xi_dd^d|| <= Q_M`` (3.74),
+``||I - Lambda^-1 Lambda_hat|| <= alpha < 1`` (3.75), ``||Gamma_hat - Gamma|| <= Phi`` (3.76),
+``||Lambda^-1|| <= B_M`` and
 ``mu = xi_dd^d + K e + w`` with ``K = [K_P K_D]``, ``e = (xi_tilde, xi_tilde_dot)``,
 ``||w|| = rho``, the error (3.78) obeys
 
@@ -14,6 +15,28 @@ so ``||eta|| <= rho`` (what the sliding argument needs) holds for
 
 The thesis' (3.79) ``rho >= ||Gamma_hat - Gamma||`` drops alpha and B_M (and compares an
 acceleration gain with a torque); :func:`eta_check` shows states where it is not enough.
+
+Weighted design: :func:`weighted_gain` (docs/lemma3.md).
+
+Torque-level design (:func:`torque_gain`): with ``tau = Lambda_hat v0 + Gamma_hat + tau_r``,
+``tau_r = rho' z / ||z||``, ``z = D^T Q e`` (:mod:`.controllers`), the true closed loop is
+``e_dot = H e - D Lambda^-1 (tau_r + d)`` with the torque disturbance
+``d = (Lambda_hat - Lambda) v0 + Gamma_hat - Gamma`` and
+``dV/dt = -e^T P e - 2 z^T Lambda^-1 (tau_r + d)``. With ``A = Lambda^-1`` and
+``||A^1/2 z|| >= ||z|| / sqrt(lambda_max(Lambda))``, ``|z^T A d| <= ||A^1/2 z|| ||A^1/2 d||``:
+
+    z^T A (tau_r + d) >= ||A^1/2 z|| (rho' ||A^1/2 z|| / ||z|| - ||A^1/2 d||) >= 0
+    if rho' >= sqrt(cond(Lambda)) ||d||,  ||d|| <= ||Lambda_hat - Lambda|| ||v0|| + ||Gamma_hat - Gamma||,
+
+so ``dV/dt <= -e^T P e`` outside the layer (docs/lemma3.md, "torque-level design"). No alpha < 1
+is needed: ``Lambda^-1`` is positive definite whatever the estimate.
+
+The exact requirement at one state, for every ``||v0|| <= r`` and every direction ``z``, is
+
+    rho'_exact = max_{||z|| = 1} (r ||(Lambda_hat - Lambda) A z|| + z^T A (Gamma_hat - Gamma)) / (z^T A z),
+
+found by :func:`exact_gain` by local maximization over the unit sphere from several starts (not
+from the bound).
 """
 
 from __future__ import annotations
@@ -21,10 +44,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import minimize
 
 from coop_pin.model.errors import InputError
-from coop_pin.robust.bounds import LemmaBounds, UncertainSet
-from coop_pin.robust.uncertainty import as_estimate
+from coop_pin.robust.sweep import LemmaBounds, UncertainSet
+from coop_pin.robust.uncertain_models import as_estimate
 
 
 def gain_norm(Kp, Kd) -> float:
@@ -124,14 +148,17 @@ def weighted_gain(alpha_L: float, estimate_norm: float, r: float, inv_phi_weight
     return (alpha_L * np.sqrt(estimate_norm) * r + inv_phi_weighted) / (1.0 - alpha_L)
 
 
-def torque_gain(cond: float, inertia_error: float, r: float, phi: float) -> float:
+def torque_gain(cond, inertia_error, r: float, phi):
     """Gain of the torque-level design, N m: ``rho' = sqrt(kappa) (Delta r + Phi)``.
 
     ``kappa >= cond(Lambda)``, ``Delta >= ||Lambda_hat - Lambda||`` (kg m^2),
-    ``r >= ||xi_dd^d + K e||`` (rad/s^2), ``Phi >= ||Gamma_hat - Gamma||`` (N m); see
-    :mod:`coop_pin.robust.torque` for the derivation.
+    ``r >= ||xi_dd^d + K e||`` (rad/s^2), ``Phi >= ||Gamma_hat - Gamma||`` (N m); the
+    derivation is in this module's docstring. Suprema (floats) give the design's gain, a float;
+    the per-sample terms (arrays (B,), e.g. of :class:`~.model_errors.ModelErrorTerms`) give the
+    gain sufficient at each sample, (B,).
     """
-    return float(np.sqrt(cond) * (inertia_error * r + phi))
+    gain = np.sqrt(cond) * (inertia_error * r + phi)
+    return float(gain) if np.ndim(gain) == 0 else gain
 
 
 @dataclass
@@ -166,3 +193,56 @@ def design_gains(bounds: LemmaBounds, Q_M: float, Kp, Kd, e_max: float) -> Desig
     weighted = weighted_gain(aL, Lh, r, b.inv_phi_weighted.refined) if aL < 1.0 else np.inf
     torque = torque_gain(b.cond.refined, b.inertia_error.refined, r, b.phi.refined)
     return DesignGains(r, book, weighted, torque, Lh * book, np.sqrt(Lh) * weighted)
+
+
+def _requirement(y, A, M, c, r):
+    """``g(z)`` at ``z = y / ||y||`` per sample (B,) and its gradient with respect to y (B, n)."""
+    ny = np.linalg.norm(y, axis=1, keepdims=True)
+    z = y / ny
+    Mz = np.einsum("bij,bj->bi", M, z)
+    nMz = np.maximum(np.linalg.norm(Mz, axis=1, keepdims=True), 1e-300)
+    Az = np.einsum("bij,bj->bi", A, z)
+    num = r * nMz[:, 0] + np.einsum("bi,bi->b", z, c)
+    den = np.einsum("bi,bi->b", z, Az)
+    grad_z = (r * np.einsum("bji,bj->bi", M, Mz) / nMz + c) / den[:, None] - 2.0 * (num / den**2)[:, None] * Az
+    grad_y = (grad_z - np.einsum("bi,bi->b", grad_z, z)[:, None] * z) / ny  # tangent to the sphere
+    return num / den, grad_y
+
+
+def exact_gain(Lambda, Lambda_hat, dGamma, r: float, n_random: int = 4, seed: int = 0,
+               maxiter: int = 200) -> np.ndarray:
+    """The smallest ``rho'`` with ``z^T Lambda^-1 (rho' z/||z|| + d) >= 0`` for all z, ||v0|| <= r.
+
+    Parameters
+    ----------
+    Lambda, Lambda_hat : ndarray, shape (B, n, n)   true and estimated inertia, kg m^2
+    dGamma : ndarray, shape (B, n)                  ``Gamma_hat - Gamma``, N m
+    r : float                                       bound of ``||v0||``, rad/s^2
+
+    Returns
+    -------
+    ndarray, shape (B,)
+        Max over the local maxima from ``2 n + 2 + n_random`` starts per sample (eigenvectors
+        of Lambda with both signs, ``+-Lambda^-1 dGamma``, seeded random), N m; a lower bound of
+        the true maximum that local search makes tight in practice.
+    """
+    A = np.linalg.inv(Lambda)
+    M = (Lambda_hat - Lambda) @ A
+    c = np.einsum("bij,bj->bi", A, dGamma)
+    B, n = c.shape
+    _, V = np.linalg.eigh(Lambda)
+    rng = np.random.default_rng(seed)
+    starts = [s * V[:, :, k] for k in range(n) for s in (1.0, -1.0)]
+    starts += [c, -c] + [rng.normal(size=(B, n)) for _ in range(n_random)]
+    best = np.full(B, -np.inf)
+    for y0 in starts:
+        y0 = np.where(np.linalg.norm(y0, axis=1, keepdims=True) > 0, y0, 1.0)
+
+        def f(x):
+            g, dg = _requirement(x.reshape(B, n), A, M, c, r)
+            return -g.sum(), -dg.ravel()
+
+        res = minimize(f, y0.ravel(), jac=True, method="L-BFGS-B", options={"maxiter": maxiter})
+        for y in (y0, res.x.reshape(B, n)):
+            best = np.maximum(best, _requirement(y, A, M, c, r)[0])
+    return best
