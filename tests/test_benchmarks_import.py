@@ -1,14 +1,16 @@
-"""Every benchmark script still imports against the package (they are run by hand, not by the suite)."""
+"""Every benchmark (timing) and study script still imports against the package (they are run by hand,
+not by the suite)."""
 
 import importlib.util
 from pathlib import Path
 
 import pytest
 
-BENCHMARKS = sorted((Path(__file__).resolve().parents[1] / "benchmarks").glob("*.py"))
+ROOT = Path(__file__).resolve().parents[1]
+BENCHMARKS = sorted([*(ROOT / "benchmarks").glob("*.py"), *(ROOT / "studies").glob("*.py")])
 
 
-@pytest.mark.parametrize("path", BENCHMARKS, ids=[p.name for p in BENCHMARKS])
+@pytest.mark.parametrize("path", BENCHMARKS, ids=[f"{p.parent.name}/{p.name}" for p in BENCHMARKS])
 def test_benchmark_imports(path):
     spec = importlib.util.spec_from_file_location(f"benchmark_{path.stem}", path)
     module = importlib.util.module_from_spec(spec)

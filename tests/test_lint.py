@@ -14,6 +14,6 @@ def test_ruff_finds_nothing():
     ruff = shutil.which("ruff", path=str(Path(sys.executable).parent)) or shutil.which("ruff")
     if ruff is None:
         pytest.fail("ruff is not installed: pip install -e '.[test]' brings it")
-    run = subprocess.run([ruff, "check", "--no-cache", "src", "tests", "benchmarks", "docs"], cwd=ROOT,
+    run = subprocess.run([ruff, "check", "--no-cache", "src", "tests", "benchmarks", "studies", "docs"], cwd=ROOT,
                          capture_output=True, text=True)
     assert run.returncode == 0, run.stdout + run.stderr

@@ -4,7 +4,8 @@ The snippets run in order, as one script (later ones use what earlier ones defin
 interpreter whose working directory is tmp_path with a copy of robots/ in it: the snippets
 name scenario files relative to the repository root, where README tells a newcomer to run
 them, and whatever they write lands in tmp_path. The tables between ``<!-- table: NAME -->``
-markers must equal what ``benchmarks/tables.py`` generates from ``benchmarks/results/*.json``.
+markers must equal what ``benchmarks/tables.py`` generates from ``benchmarks/results/*.json`` and
+``studies/results/*.json``.
 """
 
 import importlib.util

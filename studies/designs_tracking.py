@@ -1,6 +1,6 @@
 """Study (not a timing): one true Panda tracking with each robust design, issue 16 (docs/lemma3.md).
 
-    PYTHONPATH=src python benchmarks/designs_tracking.py [--duration 1.0] [--out FILE]
+    PYTHONPATH=src python studies/designs_tracking.py [--duration 1.0] [--out FILE]
 
 True arm: Panda, links 10 % (seed 0) and an unknown 2 kg payload 5 cm beyond the EE frame;
 every controller uses the nominal model. Trajectory, gains and sampling: ``q_d = q0 + 0.2 sin(w t)``, w = 1..2 rad/s, K_P = 100 I,

@@ -2,8 +2,8 @@
 
 Run from the repository root::
 
-    PYTHONPATH=src python benchmarks/adaptive_cooperation.py [--duration 6] \
-        [--out benchmarks/results/adaptive_cooperation.json] [--work DIR]
+    PYTHONPATH=src python studies/adaptive_cooperation.py [--duration 6] \
+        [--out studies/results/adaptive_cooperation.json] [--work DIR]
 
 For the dual-Panda beam and the three-arm plate, each follower's grasp biased by 0.3 rad and
 3 cm (object frame), the 1 kHz loop with position-based impedance on the Simulator, wrist F/T
@@ -137,7 +137,7 @@ def _pair(fixed: dict, adaptive: dict, exact: dict | None) -> dict:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=6.0)
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/adaptive_cooperation.json"))
+    parser.add_argument("--out", type=Path, default=Path("studies/results/adaptive_cooperation.json"))
     parser.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "coop_pin_adaptive_runs")
     args = parser.parse_args(argv)
     cases = [(sc, mo, md, pl) for sc in SCENARIOS for mo in MOTIONS for pl in PLANTS for md in MODES]
@@ -156,7 +156,7 @@ def main(argv=None) -> None:
              for k in runs if "-fixed-" in k]
     _write_json(args.out, {
         "machine": f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}",
-        "command": "PYTHONPATH=src python benchmarks/adaptive_cooperation.py --duration " + f"{args.duration:g}",
+        "command": "PYTHONPATH=src python studies/adaptive_cooperation.py --duration " + f"{args.duration:g}",
         "settings": {"rate_hz": 1000.0, "controller": "position_impedance", "rotation_bias_rad": ROTATION_BIAS,
                      "displacement_bias_m": DISPLACEMENT_BIAS, "ft_noise_std": NOISE_STD,
                      "estimator": "RecursiveGraspEstimator defaults", "start_blend_s": START_BLEND,

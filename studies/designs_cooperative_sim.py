@@ -1,6 +1,6 @@
 """Study (not a timing): the robust terms simulated inside the dual-Panda beam, issue 16 (docs/lemma3.md).
 
-    PYTHONPATH=src python benchmarks/designs_cooperative_sim.py [--duration 2.5] [--out FILE]
+    PYTHONPATH=src python studies/designs_cooperative_sim.py [--duration 2.5] [--out FILE]
 
 The beam of section 3.4.1 (`robots/dual_panda_beam.toml`), true arms as in
 `designs_cooperative.py` (links 10 %, seeds 10, 11, an unknown 2 kg 5 cm beyond each EE frame),

@@ -1,6 +1,6 @@
 """Study (not a timing): the gain each robust design needs on the real arms, issue 16 (docs/lemma3.md).
 
-    PYTHONPATH=src python benchmarks/designs_study.py [--samples 131072] [--exact 2048] [--out FILE]
+    PYTHONPATH=src python studies/designs_study.py [--samples 131072] [--exact 2048] [--out FILE]
 
 Panda, xArm7, Baxter (left) and TIAGo (left); links 10 % (seed 0), payload 0-3 kg at 5 cm
 beyond the EE frame; estimates: the nominal model, nominal + 1.5 kg (mid-range), and, for

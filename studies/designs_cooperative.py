@@ -1,6 +1,6 @@
 """Study (not a timing): the dual-Panda beam with an unknown 2 kg on each arm, issue 16 (docs/lemma3.md).
 
-    PYTHONPATH=src python benchmarks/designs_cooperative.py [--out FILE]
+    PYTHONPATH=src python studies/designs_cooperative.py [--out FILE]
 
 The beam of section 3.4.1 (`robots/dual_panda_beam.toml`); true arms: links 10 % (seeds 10, 11)
 and 2 kg at 5 cm beyond each EE frame; every controller uses the nominal models. Simulated: the

@@ -2,7 +2,7 @@
 
 Run from the repository root::
 
-    PYTHONPATH=src python benchmarks/agreement.py [--states 200] [--duration 5] [--out benchmarks/results/agreement.json]
+    PYTHONPATH=src python studies/agreement.py [--states 200] [--duration 5] [--out studies/results/agreement.json]
 
 1. For every shipped scenario, ``--states`` random consistent states (object within 3 cm /
    3 deg of its initial pose, chain closed by IK, joint velocities projected onto the grasp
@@ -90,7 +90,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--states", type=int, default=200)
     ap.add_argument("--duration", type=float, default=5.0)
-    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/agreement.json"))
+    ap.add_argument("--out", type=Path, default=Path("studies/results/agreement.json"))
     args = ap.parse_args(argv)
     out = {"states": args.states, "duration": args.duration, "scenarios": {}}
     for name in SCENARIOS:

@@ -1,8 +1,8 @@
 """The report of a closed-loop or identification campaign store as a results JSON (the tables
 of docs/campaigns.md).
 
-    PYTHONPATH=src python benchmarks/campaign_results.py /tmp/lift.zarr --out benchmarks/results/lift_campaign.json
-    PYTHONPATH=src python benchmarks/campaign_results.py /tmp/ident.zarr --out benchmarks/results/ident_campaign.json
+    PYTHONPATH=src python studies/campaign_results.py /tmp/lift.zarr --out studies/results/lift_campaign.json
+    PYTHONPATH=src python studies/campaign_results.py /tmp/ident.zarr --out studies/results/ident_campaign.json
     python benchmarks/tables.py        # renders them into docs/campaigns.md
 
 Per grid point the rows of :func:`coop_pin.experiments.campaigns.report.grid_summary` (runs
