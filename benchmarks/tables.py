@@ -19,13 +19,16 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+STUDY_RESULTS = ROOT / "studies" / "results"
 DOCUMENTS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 BLOCK = re.compile(r"(<!-- table: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- end table -->)", re.S)
 
 
-def _load(path: str) -> dict:
-    """The results JSON at ``path``, relative to the repository root."""
-    return json.loads((ROOT / path).read_text(encoding="utf-8"))
+def _load(name: str) -> dict:
+    """The results file ``name``: a timing's in benchmarks/results/, else a study's in studies/results/."""
+    path = RESULTS / name
+    return json.loads((path if path.exists() else STUDY_RESULTS / name).read_text(encoding="utf-8"))
 
 
 def _table(header: list[str], rows: list[list[str]], source: str, machine: str | None = None) -> str:
@@ -42,14 +45,14 @@ def _machine(m: dict) -> str:
 
 
 def agreement_states() -> str:
-    d = _load("studies/results/agreement.json")
+    d = _load("agreement.json")
     rows = [[name, *(" / ".join(f"{s['states'][m][k]:.1e}" for k in ("wrenches", "ddq", "object_acceleration"))
                      for m in ("kkt", "pinocchio"))] for name, s in d["scenarios"].items()]
     return _table(["scenario", "kkt", "pinocchio"], rows, "studies/results/agreement.json")
 
 
 def agreement_runs() -> str:
-    d = _load("studies/results/agreement.json")
+    d = _load("agreement.json")
     rows = []
     for name, s in d["scenarios"].items():
         for run in ("torque_driven", "passive"):
@@ -63,7 +66,7 @@ def agreement_runs() -> str:
 
 
 def dynamics_timings() -> str:
-    d = _load("benchmarks/results/bench_dynamics.json")
+    d = _load("bench_dynamics.json")
     rows = [[str(r["N"]), *(f"{r['us'][m]:.1f}" for m in ("gauss", "kkt", "pinocchio")),
              f"{r['raw_constraintDynamics_us']:.1f}", f"{r['gauss/pinocchio']:.2f}", f"{r['gauss/kkt']:.2f}",
              ", ".join(f"{r['check_regular_us'][m]:.0f}" for m in ("gauss", "kkt", "pinocchio"))]
@@ -74,14 +77,14 @@ def dynamics_timings() -> str:
 
 
 def object_level() -> str:
-    d = _load("benchmarks/results/bench_dynamics.json")
+    d = _load("bench_dynamics.json")
     rows = [[str(r["N"]), f"{r['solve_us']:.1f}", f"{r['rk4_step_us']:.1f}"] for r in d["object_level"]]
     return _table(["N end effectors", "Gauss solve (us)", "RK4 step (us)"], rows,
                   "benchmarks/results/bench_dynamics.json", _machine(d["machine"]))
 
 
 def closed_loop() -> str:
-    d = _load("benchmarks/results/closed_loop.json")
+    d = _load("closed_loop.json")
     rows = [[f"10 s of `lift` at 1 kHz, `{name}`: plant {c['plant']}, controllers and coordinator {c['controllers']}: "
              "wall (s)",
              f"{c['wall_median_s']:.2f}", f"{c['wall_min_s']:.2f}"] for name, c in d["loops"].items()]
@@ -105,7 +108,7 @@ def closed_loop() -> str:
 
 
 def closed_loop_profile() -> str:
-    d = _load("benchmarks/results/closed_loop.json")
+    d = _load("closed_loop.json")
     per = d["fast_per_period_us"]
     rows = [[f"per period: {k.replace('_min', ' (min)').replace('_', ' ')}", f"{v:.0f} us", ""] for k, v in per.items()]
     rows += [[f"`{p['function']}`", f"{100 * p['own_share']:.1f} %", f"{100 * p['cumulative_share']:.1f} %"]
@@ -115,7 +118,7 @@ def closed_loop_profile() -> str:
 
 
 def openblas() -> str:
-    d = _load("benchmarks/results/openblas.json")
+    d = _load("openblas.json")
     rows = [[name, f"{c['one_thread_us']:.1f}", f"{c['default_us']:.1f}", f"{c['default_over_one_thread']:.2f}"]
             for name, c in d["cases"].items()]
     return _table(["case", "1 thread (us)", "default threads (us)", "default / 1 thread"], rows,
@@ -123,7 +126,7 @@ def openblas() -> str:
 
 
 def performance_summary() -> str:
-    d, o = _load("benchmarks/results/bench_dynamics.json"), _load("benchmarks/results/openblas.json")
+    d, o = _load("bench_dynamics.json"), _load("openblas.json")
     two = next(r for r in d["arms"] if r["N"] == 2)
     gauss_call = o["cases"]["constrained_dynamics gauss, 2 Pandas"]
     gauss = "gauss (compiled)" if d.get("gauss_compiled") else "gauss (Python; compiled: table below)"
@@ -137,7 +140,7 @@ def performance_summary() -> str:
 
 def mujoco_side_by_side() -> str:
     """Per scenario: MuJoCo's speed against coop_pin's exact step, and its default weld's error."""
-    d = _load("benchmarks/results/bench_mujoco.json")
+    d = _load("bench_mujoco.json")
     rows = []
     for name, s in d["scenarios"].items():
         us, ratio, weld = s["timings"]["us"], s["timings"]["ratios"], s["soft_weld"]
@@ -152,7 +155,7 @@ def mujoco_side_by_side() -> str:
 
 def compiled_core() -> str:
     """The compiled Gauss call and step against their references and the issue's targets."""
-    d = _load("benchmarks/results/bench_compiled.json")
+    d = _load("bench_compiled.json")
     rows = [[f"gauss call, N = {g['N']} arms", f"{g['us']['public']:.1f} us", f"{g['us']['python_reference']:.1f} us",
              f"{g['public/constraintDynamics']:.2f}x `constraintDynamics`", f"<= {g['target']}x"] for g in d["gauss"]]
     s = d["step"]
@@ -169,7 +172,7 @@ def compiled_core() -> str:
 
 def compiled_targets() -> str:
     """Every speed target of the compiled core (issue 13) with its measured ratio, from the three benchmarks."""
-    d, sw, cl = (_load(f"benchmarks/results/{name}.json") for name in ("bench_compiled", "bench_sweep", "closed_loop"))
+    d, sw, cl = _load("bench_compiled.json"), _load("bench_sweep.json"), _load("closed_loop.json")
 
     def verdict(ratio: float, met: bool) -> str:
         return "met" if met else f"missed by {ratio:.2f}x"
@@ -198,7 +201,7 @@ def compiled_targets() -> str:
 
 def lemma3_sweep() -> str:
     """The 10^6-sample Lemma 3 sweep on one core with the compiled kernel, and one chunk side by side."""
-    d = _load("benchmarks/results/bench_sweep.json")
+    d = _load("bench_sweep.json")
     c, s = d["chunk"], d["sweep"]
     us = c["us_per_sample"]
     rows = [[f"one chunk ({c['samples']} samples), per sample", f"{us['kernel']:.2f} us", f"{us['reference']:.2f} us",
@@ -213,7 +216,7 @@ def lemma3_sweep() -> str:
 
 def lift_campaign() -> str:
     """Success rate and median final position error over the lift campaign's 2-D grid."""
-    d = _load("studies/results/lift_campaign.json")
+    d = _load("lift_campaign.json")
     (xa, xs), (ya, ys) = d["grid"].items()
     cell = {(row[xa], row[ya]): row for row in d["rows"]}
 
@@ -233,7 +236,7 @@ def lift_campaign() -> str:
 
 def ident_campaign() -> str:
     """Median +- standard deviation of the identified (3.53) m*, d*, k* per grid point."""
-    d = _load("studies/results/ident_campaign.json")
+    d = _load("ident_campaign.json")
     axes = list(d["grid"])
 
     def pm(row, q: str) -> str:
@@ -251,7 +254,7 @@ def ident_campaign() -> str:
 
 def campaign_scaling() -> str:
     """Jobs/s of one Lemma 3 campaign serially and on 1 and 2 local Dask workers, and the estimate."""
-    d = _load("benchmarks/results/campaigns.json")
+    d = _load("campaigns.json")
     names = {"serial": "serial, in process", "local-1": "LocalCluster, 1 worker", "local-2": "LocalCluster, 2 workers"}
     rows = [[names[k], f"{c['jobs_per_s']:.2f}", f"{c['job_median_s']:.2f} s", f"{1e3 * c['overhead_per_job_s']:.0f} ms"]
             for k, c in d["configurations"].items()]

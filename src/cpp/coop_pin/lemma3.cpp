@@ -92,7 +92,7 @@ namespace coop_pin
         ws.Gh = pinocchio::rnea(*m.gamma, m.gamma == m.estimate ? *ws.est : *ws.gam, ws.q, ws.v, ws.zero);
     }
 
-    /// The LEMMA3_TERMS terms of one sample from ws.L, G, Lh, Gh (robust/model_errors.py error_terms);
+    /// The LEMMA3_TERMS terms of one sample from ws.L, G, Lh, Gh (robust/terms.py error_terms);
     /// false if Lambda is not positive definite.
     template<int N>
     bool sampleTerms(Workspace<N> & ws, Sample & r)
