@@ -236,6 +236,11 @@ class Failures:
     payload: np.ndarray  # (<= k,), kg
 
 
+#: the :class:`LemmaBounds` fields of the terms whose supremum has a name of its own in the proof;
+#: every other term's supremum is the field of the term's name
+SUPREMUM_NAMES = {"inv_inertia_norm": "B_M", "inertia_norm": "inertia_max"}
+
+
 @dataclass
 class LemmaBounds:
     """Suprema of Lemma 3's terms over an uncertainty set (refined from ``n_samples`` samples).
@@ -291,9 +296,8 @@ def bounds_from_extremes(uset: UncertainSet, estimate, ext: Extremes, n_starts: 
     fail = ext.values["alpha"] >= 1.0
     q, _, m = uset.states(ext.points["alpha"][fail])
     failures = Failures(ext.n_fail, ext.n_fail / ext.n, ext.values["alpha"][fail], q, m)
-    return LemmaBounds(ext.n, sup["alpha"], sup["phi"], sup["inv_inertia_norm"], sup["inertia_norm"],
-                       sup["inv_phi"], sup["alpha_radius"], failures, sup["cond"], sup["inertia_error"],
-                       sup["sym_deficit"], sup["estimate_norm"], sup["inv_phi_weighted"], ext.n_sym_fail / ext.n)
+    suprema = {SUPREMUM_NAMES.get(name, name): s for name, s in sup.items()}
+    return LemmaBounds(n_samples=ext.n, failures=failures, sym_fail_fraction=ext.n_sym_fail / ext.n, **suprema)
 
 
 def sweep_bounds(uset: UncertainSet, estimate, n_samples: int, seed: int = 0, chunk: int = 2**15,
