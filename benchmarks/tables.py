@@ -1,4 +1,5 @@
-"""The benchmark tables of README.md and docs/*.md, generated from benchmarks/results/*.json.
+"""The tables of README.md and docs/*.md, generated from benchmarks/results/*.json (timings) and
+studies/results/*.json (studies).
 
     python benchmarks/tables.py           # rewrite every table between its markers
     python benchmarks/tables.py --check   # exit 1 if a document's table differs from its JSON
@@ -19,12 +20,15 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
+STUDY_RESULTS = ROOT / "studies" / "results"
 DOCUMENTS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 BLOCK = re.compile(r"(<!-- table: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- end table -->)", re.S)
 
 
 def _load(name: str) -> dict:
-    return json.loads((RESULTS / name).read_text(encoding="utf-8"))
+    """The results file ``name``: a timing's in benchmarks/results/, else a study's in studies/results/."""
+    path = RESULTS / name
+    return json.loads((path if path.exists() else STUDY_RESULTS / name).read_text(encoding="utf-8"))
 
 
 def _table(header: list[str], rows: list[list[str]], source: str, machine: str | None = None) -> str:
@@ -44,7 +48,7 @@ def agreement_states() -> str:
     d = _load("agreement.json")
     rows = [[name, *(" / ".join(f"{s['states'][m][k]:.1e}" for k in ("wrenches", "ddq", "object_acceleration"))
                      for m in ("kkt", "pinocchio"))] for name, s in d["scenarios"].items()]
-    return _table(["scenario", "kkt", "pinocchio"], rows, "benchmarks/results/agreement.json")
+    return _table(["scenario", "kkt", "pinocchio"], rows, "studies/results/agreement.json")
 
 
 def agreement_runs() -> str:
@@ -58,7 +62,7 @@ def agreement_runs() -> str:
                     "max_dq_kkt", "max_dq_pinocchio", "residual_none", "residual_baumgarte", "residual_projection"))])
     header = ["run", "max dq kkt (rad)", "max dq pinocchio (rad)", "residual, none", "residual, Baumgarte",
               "residual, projection"]
-    return _table(header, rows, "benchmarks/results/agreement.json")
+    return _table(header, rows, "studies/results/agreement.json")
 
 
 def dynamics_timings() -> str:
@@ -227,7 +231,7 @@ def lift_campaign() -> str:
             f"|e_p| <= {1e3 * d['settings']['success_tolerance']:g} mm; cell: success rate (median final |e_p|, mm); "
             f"{d['job_cpu_seconds_total'] / 60:.0f} CPU-minutes of jobs")
     return _table([f"{ya} \\ {xa}", *(f"{x:g}" for x in xs)], rows,
-                  "benchmarks/results/lift_campaign.json", note)
+                  "studies/results/lift_campaign.json", note)
 
 
 def ident_campaign() -> str:
@@ -245,7 +249,7 @@ def ident_campaign() -> str:
             f"{d['settings']['rate']:g} Hz, K_P = {d['settings']['kp']:g}; {d['job_cpu_seconds_total'] / 60:.0f} "
             "CPU-minutes of jobs")
     return _table([*axes, "done", "m* (kg)", "d* (N s/m)", "k* (N/m)"], rows,
-                  "benchmarks/results/ident_campaign.json", note)
+                  "studies/results/ident_campaign.json", note)
 
 
 def campaign_scaling() -> str:

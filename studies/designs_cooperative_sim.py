@@ -1,6 +1,6 @@
 """Study (not a timing): the robust terms simulated inside the dual-Panda beam, issue 16 (docs/lemma3.md).
 
-    PYTHONPATH=src python benchmarks/designs_cooperative_sim.py [--duration 2.5] [--out FILE]
+    PYTHONPATH=src python studies/designs_cooperative_sim.py [--duration 2.5] [--out FILE]
 
 The beam of section 3.4.1 (`robots/dual_panda_beam.toml`), true arms as in
 `designs_cooperative.py` (links 10 %, seeds 10, 11, an unknown 2 kg 5 cm beyond each EE frame),
@@ -37,13 +37,17 @@ from coop_pin.experiments.theorem7_hold import ComplianceHold, disturbance_bound
 from coop_pin.experiments.theorem7_robust import RobustHold, run_hold, theorem7_pose_bound  # noqa: E402
 from coop_pin.model.errors import CoopPinError  # noqa: E402
 from coop_pin.model.files import atomic_write  # noqa: E402
-from coop_pin.model.impedance import ImpedanceParams  # noqa: E402
+from coop_pin.model.impedance_params import ImpedanceParams  # noqa: E402
 from coop_pin.robust import nominal_estimate, perturbed  # noqa: E402
-from coop_pin.robust.batch import batch_inertia, batch_nonlinear  # noqa: E402
-from coop_pin.robust.bounds import UncertainSet, sweep_bounds  # noqa: E402
-from coop_pin.robust.controller import RobustTracker  # noqa: E402
-from coop_pin.robust.gain import gain_norm, torque_gain, weighted_gain  # noqa: E402
-from coop_pin.robust.torque import exact_gain  # noqa: E402
+from coop_pin.robust.controllers import RobustTracker  # noqa: E402
+from coop_pin.robust.gains import (  # noqa: E402
+    exact_gain,  # noqa: E402
+    gain_norm,
+    torque_gain,
+    weighted_gain,
+)
+from coop_pin.robust.sweep import UncertainSet, sweep_bounds  # noqa: E402
+from coop_pin.robust.uncertain_models import batch_inertia, batch_nonlinear  # noqa: E402
 
 SCENARIO = Path(__file__).parents[1] / "robots" / "dual_panda_beam.toml"
 PAYLOAD, COM, LINK, E_MAX, DT = 2.0, (0.0, 0.0, 0.05), 0.1, 0.1, 1e-3
