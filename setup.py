@@ -1,4 +1,4 @@
-"""Build of coop_pin's compiled core, ``coop_pin.dynamics._core``, against the ``pin`` wheel.
+"""Build of coop_pin's compiled core, ``coop_pin.kernels._kernels``, against the ``pin`` wheel.
 
 Everything else of the build is declared in pyproject.toml. The headers and libraries come
 from the build environment's ``pin`` (``cmeel.prefix`` in its site-packages: Pinocchio,
@@ -39,7 +39,7 @@ def core_extension() -> Extension:
     lib = cmeel_path("pin", "lib")
     target_lib = str(Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "lib")
     return Extension(
-        "coop_pin.dynamics._core",
+        "coop_pin.kernels._kernels",
         sources=["src/cpp/coop_pin/gauss.cpp", "src/cpp/coop_pin/step.cpp", "src/cpp/coop_pin/lemma3.cpp",
                  "src/cpp/coop_pin/arm_terms.cpp",
                  "src/cpp/coop_pin/position_impedance.cpp", "src/cpp/coop_pin/coordinator.cpp",

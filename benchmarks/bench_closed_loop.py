@@ -15,8 +15,9 @@ recorded:
    on the Python path or compiled (:data:`CONFIGS`): ``reference`` is the path the documented
    results come from (Pinocchio's ``constraintDynamics`` plant, the controllers' and the
    coordinator's Python code), ``fast`` the compiled Gauss (2.47) Simulator step (exact) with the
-   compiled controllers and coordinator (per period one ``_core.PositionImpedanceKernel`` call per
-   arm and one ``_core.CoordinatorKernel`` call);
+   compiled controllers and coordinator (per period one ``PositionImpedanceKernel`` call per
+   arm and one ``CoordinatorKernel`` call); a configuration's Python parts run under
+   ``coop_pin.reference(...)`` of their kernels;
 2. its parts per control period: one plant step as the loop makes it (Pinocchio without the
    per-step singular-pose test, see ``LoopSettings.check_regular``, and with it; the compiled
    Gauss step with it), the two arm controllers and the coordinator on either path;
@@ -43,29 +44,36 @@ import platform  # noqa: E402
 import pstats  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
+from contextlib import nullcontext  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from coop_pin import load_scenario  # noqa: E402
+from coop_pin import kernels, load_scenario  # noqa: E402
 from coop_pin.control import ArmMeasurement, ObjectCoordinator  # noqa: E402
 from coop_pin.control.loop import holding_torques  # noqa: E402
 from coop_pin.control.task_run import LoopSettings, make_controllers, run_task  # noqa: E402
 from coop_pin.control.tasks import make_task  # noqa: E402
-from coop_pin.dynamics import compiled  # noqa: E402
 
 SCENARIO = Path(__file__).resolve().parents[1] / "robots" / "dual_panda_beam.toml"
 TARGET_S = 0.6
 CALLS = 2000
-CONFIGS = {   # name -> (plant, controllers, settings)
+CONTROL_KERNELS = ("arm_terms", "position_impedance", "coordinator")
+CONFIGS = {   # name -> (plant, controllers, settings, kernels run on the reference)
     "reference": ("Pinocchio constraintDynamics (Python-bound)", "Python (the reference)",
-                  LoopSettings(compiled_controllers=False)),
-    "pinocchio_compiled_controllers": ("Pinocchio constraintDynamics (Python-bound)", "compiled (PositionImpedanceKernel, CoordinatorKernel)",
-                                 LoopSettings()),
+                  LoopSettings(), tuple(kernels.KERNELS)),
+    "pinocchio_compiled_controllers": ("Pinocchio constraintDynamics (Python-bound)",
+                                       "compiled (PositionImpedanceKernel, CoordinatorKernel)", LoopSettings(), ()),
     "gauss_python_controllers": ("compiled Gauss step", "Python (the reference)",
-                           LoopSettings(method="gauss", compiled_controllers=False)),
-    "fast": ("compiled Gauss step", "compiled (PositionImpedanceKernel, CoordinatorKernel)", LoopSettings(method="gauss")),
+                                 LoopSettings(method="gauss"), CONTROL_KERNELS),
+    "fast": ("compiled Gauss step", "compiled (PositionImpedanceKernel, CoordinatorKernel)",
+             LoopSettings(method="gauss"), ()),
 }
+
+
+def on_reference(names):
+    """``coop_pin.reference(*names)``, or no switch for no names."""
+    return kernels.reference(*names) if names else nullcontext()
 PROFILE_TOP = 12
 
 
@@ -86,13 +94,14 @@ def full_loops(system, task, duration, repeats) -> dict:
     the repeats interleaved across configurations."""
     walls, cpus = {name: [] for name in CONFIGS}, {name: [] for name in CONFIGS}
     for _ in range(repeats):
-        for name, (_, _, settings) in CONFIGS.items():
+        for name, (_, _, settings, forced) in CONFIGS.items():
             c0 = time.process_time()
-            walls[name].append(run_task(system, task, duration, settings, record_every=100,
-                                        reachability=False).wall_time)
+            with on_reference(forced):
+                walls[name].append(run_task(system, task, duration, settings, record_every=100,
+                                            reachability=False).wall_time)
             cpus[name].append(time.process_time() - c0)
     out = {}
-    for name, (plant, controllers, _) in CONFIGS.items():
+    for name, (plant, controllers, _, _) in CONFIGS.items():
         out[name] = {"plant": plant, "controllers": controllers,
                      "wall_median_s": float(np.median(walls[name])), "wall_min_s": float(np.min(walls[name])),
                      "cpu_median_s": float(np.median(cpus[name])), "cpu_min_s": float(np.min(cpus[name]))}
@@ -115,17 +124,19 @@ def profile(system, task, duration) -> list[dict]:
 def parts(system, task) -> dict:
     q, v = system.q0, [np.zeros(a.nv) for a in system.arms]
     coords = {}
-    for name, fast in (("coordinator_python", False), ("coordinator_compiled", True)):
-        coords[name] = ObjectCoordinator.from_system(system, task, compiled=fast)
-        coords[name].start([a.ee_pose(qi) for a, qi in zip(system.arms, q)])
+    for name, forced in (("coordinator_python", CONTROL_KERNELS), ("coordinator_compiled", ())):
+        coords[name] = ObjectCoordinator.from_system(system, task)
+        with on_reference(forced):                      # the kernel is made (or not) at start
+            coords[name].start([a.ee_pose(qi) for a, qi in zip(system.arms, q)])
     sp = coords["coordinator_python"](0.5)
     tau = holding_torques(system, q, v, sp)
     meas = [ArmMeasurement(0.5, qi, vi, s.wrench) for qi, vi, s in zip(q, v, sp)]
     timed = {name: (lambda c=c: c(0.5)) for name, c in coords.items()}
-    for name, fast in (("controllers_python", False), ("controllers_compiled", True)):
-        ctrls = make_controllers(system, LoopSettings(compiled_controllers=fast))
-        for c, qi, vi in zip(ctrls, q, v):
-            c.reset(qi, vi)
+    for name, forced in (("controllers_python", CONTROL_KERNELS), ("controllers_compiled", ())):
+        ctrls = make_controllers(system, LoopSettings())
+        with on_reference(forced):                      # the kernels are made (or not) at reset
+            for c, qi, vi in zip(ctrls, q, v):
+                c.reset(qi, vi)
         timed[name] = lambda ctrls=ctrls: [c(m, s) for c, m, s in zip(ctrls, meas, sp)]
     sims = {"pinocchio": LoopSettings().simulator(system),
             "pinocchio_checked": LoopSettings(check_regular=True).simulator(system),
@@ -147,7 +158,7 @@ def main(argv=None) -> int:
     system = load_scenario(SCENARIO)
     task = make_task("lift", system.object_pose0)
     res = {"machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.python_version()}",
-           "compiled_available": compiled.AVAILABLE, "duration_s": args.duration, "rate_hz": 1000.0,
+           "compiled_available": kernels.EXTENSION is not None, "duration_s": args.duration, "rate_hz": 1000.0,
            "repeats": args.repeats, "target_wall_s": TARGET_S}
     res.update(parts(system, task))
     res["load_average_1min_before"] = os.getloadavg()[0]

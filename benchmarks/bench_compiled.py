@@ -43,6 +43,7 @@ import pinocchio as pin  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))   # the sibling benchmark's chains and helpers
 from bench_dynamics import machine, median_us, panda_ring, raw_constraint_dynamics, write_json_atomic  # noqa: E402
+from coop_pin import kernels  # noqa: E402
 from coop_pin.dynamics import compiled, gauss_batch, gauss_dynamics, load_scenario, stack_for  # noqa: E402
 from coop_pin.dynamics.solve import stacked_dynamics  # noqa: E402
 from coop_pin.sim.simulator import Simulator  # noqa: E402
@@ -200,8 +201,10 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer repeats (smoke run)")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_compiled.json"))
     args = ap.parse_args(argv)
-    if not compiled.AVAILABLE:
-        print(f"the compiled core is not available: {compiled.UNAVAILABLE_REASON}", file=sys.stderr)
+    paths = kernels.status()
+    off = {k: paths[k].reason for k in ("gauss", "gauss_batch", "step") if not paths[k].compiled}
+    if off:
+        print(f"the kernels this benchmark times do not run compiled: {off}", file=sys.stderr)
         return 1
     repeats, number = (3, 200) if args.quick else (9, 2000)
     result = {"machine": machine(), "repeats": repeats, "calls_per_repeat": number, "targets": TARGETS}

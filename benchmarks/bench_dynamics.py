@@ -39,7 +39,8 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 from scipy.linalg import block_diag  # noqa: E402
 
-from coop_pin.dynamics import ObjectLevelModel, ObjectState, compiled  # noqa: E402
+from coop_pin import kernels  # noqa: E402
+from coop_pin.dynamics import ObjectLevelModel, ObjectState  # noqa: E402
 from coop_pin.dynamics.pinocchio_ref import chain_for  # noqa: E402
 from coop_pin.dynamics.system import CooperativeSystem  # noqa: E402
 from coop_pin.model.arm import Arm  # noqa: E402
@@ -201,7 +202,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     repeats, number = (3, 50) if args.quick else (9, 300)
     result = {"machine": machine(), "repeats": repeats, "calls_per_repeat": number,
-              "gauss_compiled": compiled.AVAILABLE}     # which gauss the numbers time
+              "gauss_compiled": kernels.compiled("gauss")}     # which gauss the numbers time
     print("closed chain of real arms (constrained_dynamics):", flush=True)
     result["arms"] = bench_arms((2, 3, 4, 8), repeats, number)
     print("object-level ODE:", flush=True)

@@ -40,7 +40,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))   # the sibling benchmark's helpers
 from bench_dynamics import machine, write_json_atomic  # noqa: E402
-from coop_pin.dynamics import compiled  # noqa: E402
+from coop_pin import kernels  # noqa: E402
 from coop_pin.experiments.campaigns import run_campaign  # noqa: E402
 from coop_pin.experiments.campaigns.lemma3 import lemma3_spec, sweep_store_bounds  # noqa: E402
 from coop_pin.model.arm import Arm  # noqa: E402
@@ -91,14 +91,14 @@ def chunk_side_by_side(uset: UncertainSet, B: int) -> dict:
                                                                     for a in (*uset.ends, arm)],
            "reference: numpy terms (eigvalsh, solve, svd)": lambda: error_terms(L, G, Lh, Gh),
            "sobol points": lambda: sobol_points(uset.dim, 0, B, 0)}
-    if compiled.AVAILABLE:
+    if kernels.compiled("lemma3"):
         fns |= {"kernel": lambda: uset.terms(est, x),
                 "kernel: bare call": lambda: compiled_terms(uset.ends[0], uset.ends[1], t, est, q, v),
                 "kernel: bare call, no estimate model": lambda: compiled_terms(
                     uset.ends[0], uset.ends[1], t, DiagonalEstimate(1.0), q, v)}
     us = medians_us_per_sample(fns, B)
     out = {"samples": B, "us_per_sample": us}
-    if compiled.AVAILABLE:
+    if kernels.compiled("lemma3"):
         out["reference/kernel"] = us["reference"] / us["kernel"]
     return out
 
@@ -152,7 +152,7 @@ def main() -> None:
     args = ap.parse_args()
     cpu = pin_to_one_core()
     uset = UncertainSet(Arm.from_robot(args.robot), PAYLOAD, COM, LINK_ERROR, seed=0)
-    res = {"machine": machine(), "pinned_cpu": cpu, "robot": args.robot, "compiled": compiled.AVAILABLE,
+    res = {"machine": machine(), "pinned_cpu": cpu, "robot": args.robot, "compiled": kernels.compiled("lemma3"),
            "settings": {"payload": PAYLOAD, "payload_com": COM, "link_error": LINK_ERROR, "estimate": "nominal",
                         "chunk": CHUNK, "n_starts": 3},
            "chunk": chunk_side_by_side(uset, CHUNK), "profile": chunk_profile(uset)}

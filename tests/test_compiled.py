@@ -1,4 +1,4 @@
-"""The compiled Gauss kernel (coop_pin.dynamics._core) against its Python reference, gauss.py.
+"""The compiled Gauss kernel (coop_pin.kernels._kernels) against its Python reference, gauss.py.
 
 The oracle is :func:`coop_pin.dynamics.gauss.gauss_dynamics`, the documented structured solve of
 (2.46)-(2.47), itself checked against the KKT (2.58) and Pinocchio's constraintDynamics in
@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin import Arm, CooperativeSystem, RigidObject
+from coop_pin import Arm, CooperativeSystem, RigidObject, kernels
 from coop_pin.dynamics import compiled, constrained_dynamics, gauss_batch, gauss_dynamics, stack_for
 from coop_pin.model import robots
 from coop_pin.model.errors import InputError, SingularPoseError
@@ -29,14 +29,14 @@ VARIANTS = 5           # states per configuration (velocities, torques, wrench, 
 PANDA_Q = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])   # rad, away from singular poses
 FIELDS = ("object_acceleration", "wrenches", "object_wrench", "ee_accelerations", "object_matrix")
 
-needs_core = pytest.mark.skipif(not compiled.AVAILABLE, reason=compiled.UNAVAILABLE_REASON)
+needs_core = pytest.mark.skipif(kernels.EXTENSION is None, reason=kernels.UNAVAILABLE_REASON)
 
 
 def test_the_extension_is_built_under_ci():
     """README's install command compiles the extension; CI must not skip the comparisons below."""
     if not os.environ.get("CI"):
         pytest.skip("only under CI: a source checkout on PYTHONPATH=src may lack the extension")
-    assert compiled.AVAILABLE, compiled.UNAVAILABLE_REASON
+    assert kernels.EXTENSION is not None, kernels.UNAVAILABLE_REASON
 
 
 def random_states(system, seed):
@@ -87,7 +87,7 @@ def test_compiled_matches_the_python_reference_on_random_consistent_states(syste
 
 
 @needs_core
-def test_the_public_entry_runs_the_kernel(systems, monkeypatch):
+def test_the_public_entry_runs_the_kernel(systems):
     """Dispatch: with the kernel switched off the result is the Python reference exactly, with it
     on the two differ by round-off only (the joint terms are computed another way)."""
     system = systems["dual_panda_beam"]
@@ -95,8 +95,8 @@ def test_the_public_entry_runs_the_kernel(systems, monkeypatch):
     q, v, tau = system.q0, [rng.normal(size=7)] * 2, [rng.uniform(-5, 5, 7)] * 2
     ref = reference(system, q, v, tau)
     on = constrained_dynamics(system, q, v, tau)
-    monkeypatch.setattr(compiled, "AVAILABLE", False)
-    off = constrained_dynamics(system, q, v, tau)
+    with kernels.reference("gauss"):
+        off = constrained_dynamics(system, q, v, tau)
     assert np.array_equal(off.wrenches, ref.wrenches), "without the kernel the Python reference runs"
     assert 0.0 < rel(on.wrenches, ref.wrenches) <= TOL, "with the kernel the compiled path runs"
 
@@ -199,7 +199,7 @@ def panda_with_other_axes():
 
 @needs_core
 @pytest.mark.parametrize("fixture, revolute", [("panda_with_finger", False), ("panda_with_other_axes", True)])
-def test_both_recursions_match_the_reference(fixture, revolute, request, monkeypatch):
+def test_both_recursions_match_the_reference(fixture, revolute, request):
     """The world-frame revolute passes (every joint RX, RY, RZ or RevoluteUnaligned; the shipped
     scenarios take them, RZ and RY) and Pinocchio's joint visitor (a prismatic finger joint)
     against the reference, solve and RK4 step with projection."""
@@ -212,7 +212,7 @@ def test_both_recursions_match_the_reference(fixture, revolute, request, monkeyp
         q, v, tau = solve_matches_reference(system, q0, rng, k)
         sim = dict(integrator="rk4", project=True, baumgarte=(20.0, 100.0))
         got = Simulator(system, **sim).step(q, v, tau, 2e-3)
-        ref = python_reference(monkeypatch, Simulator(system, **sim).step, q, v, tau, 2e-3)
+        ref = python_reference(Simulator(system, **sim).step, q, v, tau, 2e-3)
         for i, what, tol in ((0, "q", TOL_STEP), (1, "v", TOL_PROJECTED_V)):
             assert rel(np.concatenate(got[i]), np.concatenate(ref[i])) <= tol, f"RK4 step with projection: {what}"
 
@@ -293,17 +293,16 @@ def pd_wiggle(system, amplitude=2.0):
     return tau
 
 
-def python_reference(monkeypatch, fn, *args, **kwargs):
-    """``fn(*args, **kwargs)`` with the kernel switched off: Python dynamics, integrators and projections."""
-    with monkeypatch.context() as m:
-        m.setattr(compiled, "AVAILABLE", False)
+def python_reference(fn, *args, **kwargs):
+    """``fn(*args, **kwargs)`` with every kernel switched off: Python dynamics, integrators and projections."""
+    with kernels.reference():
         return fn(*args, **kwargs)
 
 
 @needs_core
 @pytest.mark.parametrize("integrator", ["euler", "rk4"])
 @pytest.mark.parametrize("project", [False, True])
-def test_compiled_step_matches_the_python_step(systems, monkeypatch, integrator, project):
+def test_compiled_step_matches_the_python_step(systems, integrator, project):
     """From states off the manifold (so that Baumgarte and the projections act), with an object wrench."""
     from coop_pin.sim.simulator import Simulator
 
@@ -317,7 +316,7 @@ def test_compiled_step_matches_the_python_step(systems, monkeypatch, integrator,
             v = [rng.normal(scale=0.3, size=a.nv) for a in system.arms]
             tau = pd_wiggle(system)(0.0, q, v)
             got = Simulator(system, **opts).step(q, v, tau, 2e-3)
-            ref = python_reference(monkeypatch, Simulator(system, **opts).step, q, v, tau, 2e-3)
+            ref = python_reference(Simulator(system, **opts).step, q, v, tau, 2e-3)
             for k, what, tol in ((0, "q", TOL_STEP), (1, "v", TOL_PROJECTED_V if project else TOL_STEP)):
                 assert rel(np.concatenate(got[k]), np.concatenate(ref[k])) <= tol, f"{name} {integrator}: {what}"
             assert rel(got[2].wrenches, ref[2].wrenches) <= TOL_STEP, f"{name} {integrator}: first-stage wrenches"
@@ -325,7 +324,7 @@ def test_compiled_step_matches_the_python_step(systems, monkeypatch, integrator,
 
 @needs_core
 @pytest.mark.parametrize("integrator", ["euler", "rk4"])
-def test_five_second_runs_match_the_python_reference(systems, monkeypatch, integrator):
+def test_five_second_runs_match_the_python_reference(systems, integrator):
     """The dual-Panda beam for 5 s (RK4 with projection at 5 ms, Euler with Baumgarte at 2 ms)."""
     from coop_pin.sim.simulator import simulate
 
@@ -334,19 +333,19 @@ def test_five_second_runs_match_the_python_reference(systems, monkeypatch, integ
     opts = (dict(dt=5e-3, integrator="rk4", project=True) if integrator == "rk4"
             else dict(dt=2e-3, integrator="euler", project=False, baumgarte=(40.0, 400.0)))
     got = simulate(system, system.q0, zeros, pd_wiggle(system), 5.0, **opts)
-    ref = python_reference(monkeypatch, simulate, system, system.q0, zeros, pd_wiggle(system), 5.0, **opts)
+    ref = python_reference(simulate, system, system.q0, zeros, pd_wiggle(system), 5.0, **opts)
     assert np.abs(got.q - ref.q).max() <= TOL_RUN, f"{integrator}: q differs"
     assert rel(got.wrenches, ref.wrenches) <= TOL_RUN, f"{integrator}: wrenches differ"
     assert np.abs(got.q[-1] - got.q[0]).max() > 0.01, "the run must move"
 
 
 @needs_core
-def test_batch_without_the_kernel_runs_the_reference_row_by_row(systems, monkeypatch):
+def test_batch_without_the_kernel_runs_the_reference_row_by_row(systems):
     system = systems["tri_hetero_plate"]
     states = list(random_states(system, seed=5))[:8]
     Q, V, T = (np.array([np.concatenate(s[k]) for s in states]) for k in range(3))
     got = gauss_batch(system, Q, V, T, object_wrench=np.arange(6.0))
-    ref = python_reference(monkeypatch, gauss_batch, system, Q, V, T, object_wrench=np.arange(6.0))
+    ref = python_reference(gauss_batch, system, Q, V, T, object_wrench=np.arange(6.0))
     for f in ("ddq", "object_acceleration", "wrenches", "object_wrench"):
         assert getattr(ref, f).shape == getattr(got, f).shape
         assert rel(getattr(got, f), getattr(ref, f)) <= TOL, f

@@ -1,12 +1,12 @@
 """The compiled controller and coordinator kernels against their Python reference.
 
-``_core.ArmKernel.terms`` (task-space tracking's per-period terms) against :class:`Arm`'s
+``_kernels.ArmKernel.terms`` (task-space tracking's per-period terms) against :class:`Arm`'s
 ``ee_state``, ``joint_inertia``, ``nonlinear_effects``, which test_model.py checks against finite
 differences; it makes the same Pinocchio calls, so agreement is to round-off. Then the
 controllers: position-based impedance in one kernel call per period
-(``_core.PositionImpedanceKernel``) against its Python code, task tracking on either terms, give
+(``_kernels.PositionImpedanceKernel``) against its Python code, task tracking on either terms, give
 the same torques and commanded state period after period; the coordinator
-(``_core.CoordinatorKernel``) the same setpoints; and the whole closed loop the same run.
+(``_kernels.CoordinatorKernel``) the same setpoints; and the whole closed loop the same run.
 
 Without a built extension these tests skip (test_compiled.py fails under CI instead).
 """
@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from coop_pin import kernels
 from coop_pin.control import ArmMeasurement, ArmSetpoint, ObjectCoordinator
 from coop_pin.control.coordination import squeeze_command
 from coop_pin.control.feedback_linearization import JointGains
@@ -31,7 +32,9 @@ TOL = 1e-12        # max |x_compiled - x_python| / max |x_python|, per quantity
 STATES = 200       # random states per arm of every shipped scenario
 PERIODS = 200      # control periods of each controller comparison
 
-needs_core = pytest.mark.skipif(not compiled.AVAILABLE, reason=compiled.UNAVAILABLE_REASON)
+needs_core = pytest.mark.skipif(kernels.EXTENSION is None, reason=kernels.UNAVAILABLE_REASON)
+CONTROL_KERNELS = ("arm_terms", "position_impedance", "coordinator")
+KERNEL_OF = {"tracking": "arm_terms", "position": "position_impedance"}
 
 
 def rel(a, b):
@@ -88,10 +91,10 @@ def test_arm_kernels_in_two_threads_share_nothing(panda):
     """Two kernels (two controllers) evaluated concurrently give what each gives alone."""
     rng = np.random.default_rng(2)
     inputs = [[random_state(panda, rng) for _ in range(50)] for _ in range(2)]
-    kernels = [compiled.arm_kernel(panda), compiled.arm_kernel(panda)]
+    two = [compiled.arm_kernel(panda), compiled.arm_kernel(panda)]
 
     def evaluate(k):
-        return [kernels[k].terms(*x[:2])[3:] for x in inputs[k]]
+        return [two[k].terms(*x[:2])[3:] for x in inputs[k]]
 
     alone = [evaluate(0), evaluate(1)]
     both = in_two_threads(evaluate, [0, 1])
@@ -100,12 +103,18 @@ def test_arm_kernels_in_two_threads_share_nothing(panda):
             assert np.array_equal(L1, L2) and np.array_equal(G1, G2), "the kernels interfered"
 
 
-def controller_pair(kind, arm, model=None, **kwargs):
-    """The same controller twice: compiled and on the Python reference."""
+def controller_pair(kind, arm, q0, model=None, **kwargs):
+    """The same controller twice, reset at ``q0``: compiled, and reset under
+    ``coop_pin.reference(kernel)`` (so it runs the Python reference)."""
     if kind == "tracking":
-        return [TaskSpaceTracking(arm.derived(), compiled=c, **kwargs) for c in (True, False)]
-    return [PositionBasedImpedance(arm.derived(), ImpedanceParams(), JointGains.critically_damped(1e3), 1e-3,
-                                   model=model, compiled=c, **kwargs) for c in (True, False)]
+        pair = [TaskSpaceTracking(arm.derived(), **kwargs) for _ in range(2)]
+    else:
+        pair = [PositionBasedImpedance(arm.derived(), ImpedanceParams(), JointGains.critically_damped(1e3), 1e-3,
+                                       model=model, **kwargs) for _ in range(2)]
+    pair[0].reset(q0, np.zeros(arm.nv))
+    with kernels.reference(KERNEL_OF[kind]):
+        pair[1].reset(q0, np.zeros(arm.nv))
+    return pair
 
 
 def controller_error(kind, arm, q0, options, rng) -> float:
@@ -115,13 +124,8 @@ def controller_error(kind, arm, q0, options, rng) -> float:
     options = dict(options)
     if options.get("model") == "perturbed":
         options["model"] = perturbed_arm(arm, mass_scale=1.2, payload_mass=0.5)
-    pair = controller_pair(kind, arm, **options)
-    for c in pair:
-        c.reset(q0, np.zeros(arm.nv))
-    if kind == "position":
-        assert pair[0]._kernel is not None and pair[1]._kernel is None, "not one compiled, one reference"
-    else:
-        assert pair[0]._terms != pair[0].reference_terms and pair[1]._terms == pair[1].reference_terms
+    pair = controller_pair(kind, arm, q0, **options)
+    assert pair[0]._kernel is not None and pair[1]._kernel is None, "not one compiled, one reference"
     wMee0, worst = arm.ee_pose(q0), 0.0
     for k in range(PERIODS):
         meas = ArmMeasurement(k * 1e-3, q0 + rng.normal(scale=0.02, size=arm.nv), rng.normal(scale=0.3, size=arm.nv),
@@ -181,8 +185,12 @@ def test_closed_loop_on_compiled_controllers_is_the_reference_run(systems, contr
     the run on compiled terms equal the reference run's to round-off."""
     beam = systems["dual_panda_beam"]
     task = make_task("lift", beam.object_pose0)
-    runs = [run_task(beam, task, 3.0, LoopSettings(controller=controller, compiled_controllers=c), record_every=10,
-                     reachability=False) for c in (True, False)]
+    def run():
+        return run_task(beam, task, 3.0, LoopSettings(controller=controller), record_every=10, reachability=False)
+
+    runs = [run()]
+    with kernels.reference(*CONTROL_KERNELS):
+        runs.append(run())
     for name, got, ref in (("q", runs[0].trajectory.q, runs[1].trajectory.q),
                            ("wrenches", runs[0].trajectory.wrenches, runs[1].trajectory.wrenches),
                            ("tau", runs[0].tau, runs[1].tau)):
@@ -190,9 +198,13 @@ def test_closed_loop_on_compiled_controllers_is_the_reference_run(systems, contr
 
 
 def coordinator_pair(system, task, **kwargs):
-    pair = [ObjectCoordinator.from_system(system, task, compiled=c, **kwargs) for c in (True, False)]
-    for c in pair:
-        c.start([a.ee_pose(q) for a, q in zip(system.arms, system.q0)])
+    """The same coordinator twice, started at the scenario pose: compiled, and started under
+    ``coop_pin.reference("coordinator")`` (so it runs the Python reference)."""
+    pair = [ObjectCoordinator.from_system(system, task, **kwargs) for _ in range(2)]
+    poses = [a.ee_pose(q) for a, q in zip(system.arms, system.q0)]
+    pair[0].start(poses)
+    with kernels.reference("coordinator"):
+        pair[1].start(poses)
     return pair
 
 
@@ -230,9 +242,10 @@ def test_compiled_coordinator_with_squeeze_new_grasps_and_blend(systems):
     pair = coordinator_pair(beam, task, anchor=False, blend=0.5, z=z)
     assert setpoint_error(pair, np.linspace(0.0, 1.0, 50)) <= TOL
     biased = [g * pin.exp6(np.array([0.01, -0.02, 0.0, 0.0, 0.05, 0.0])) for g in beam.grasps]
-    for c in pair:
-        c.set_grasps(biased)
-    assert pair[0]._kernel is not None
+    pair[0].set_grasps(biased)
+    with kernels.reference("coordinator"):
+        pair[1].set_grasps(biased)
+    assert pair[0]._kernel is not None and pair[1]._kernel is None
     assert setpoint_error(pair, np.linspace(1.0, 3.5, 100)) <= TOL
 
 
@@ -250,7 +263,6 @@ def test_wrong_sizes_raise_on_either_path(panda, bad):
     q0 = np.array([0.0, -0.4, 0.0, -2.0, 0.0, 1.6, 0.8])
     sp = ArmSetpoint(panda.ee_pose(q0), np.zeros(6), np.zeros(6), np.zeros(6))
     meas = ArmMeasurement(0.0, q0[:6] if bad == "q" else q0, np.zeros(7), np.zeros(5 if bad == "wrench" else 6))
-    for c in controller_pair("position", panda):
-        c.reset(q0)
+    for c in controller_pair("position", panda, q0):
         with pytest.raises(ValueError):
             c(meas, sp)

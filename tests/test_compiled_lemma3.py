@@ -1,4 +1,4 @@
-"""The compiled Lemma 3 kernel (``_core.lemma3_terms``) against its Python reference.
+"""The compiled Lemma 3 kernel (``coop_pin.kernels._kernels.lemma3_terms``) against its Python reference.
 
 The oracle is :meth:`UncertainSet.reference_terms`: the true and estimated models of
 robust/batch.py (Pinocchio's crba and rnea per sample) and the terms of
@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.dynamics import compiled
+from coop_pin import kernels
 from coop_pin.model.arm import Arm
 from coop_pin.model.robots import ROBOTS
 from coop_pin.robust import nominal_estimate
@@ -32,7 +32,8 @@ TOL = 1e-12       # per sample: |kernel - reference| / |reference| (sym_deficit:
 SAMPLES = 256     # Sobol points per arm and estimate
 FIELDS = tuple(f.name for f in fields(ModelErrorTerms))
 
-needs_core = pytest.mark.skipif(not (compiled.AVAILABLE or os.environ.get("CI")), reason=compiled.UNAVAILABLE_REASON)
+needs_core = pytest.mark.skipif(kernels.EXTENSION is None and not os.environ.get("CI"),
+                               reason=kernels.UNAVAILABLE_REASON)
 
 
 @pytest.fixture(scope="module")
@@ -92,7 +93,7 @@ def test_kernel_matches_the_reference_per_sample_on_every_arm_and_estimate(arms,
 
 
 @needs_core
-def test_the_sweep_runs_the_kernel_and_the_reference_without_it(arms, monkeypatch):
+def test_the_sweep_runs_the_kernel_and_the_reference_without_it(arms):
     """Dispatch of UncertainSet.terms: the kernel when built (round-off away from the reference),
     the reference exactly without it and for an estimate the kernel does not know."""
     arm = arms["panda"]
@@ -105,8 +106,8 @@ def test_the_sweep_runs_the_kernel_and_the_reference_without_it(arms, monkeypatc
     frozen = FrozenEstimate(arm, 0.5 * (arm.lower + arm.upper))
     assert all(np.array_equal(getattr(uset.terms(frozen, x), f), getattr(uset.reference_terms(frozen, x), f))
                for f in FIELDS), "an estimate the kernel does not know runs on the reference"
-    monkeypatch.setattr(compiled, "AVAILABLE", False)
-    off = uset.terms(est, x)
+    with kernels.reference("lemma3"):
+        off = uset.terms(est, x)
     assert all(np.array_equal(getattr(off, f), getattr(ref, f)) for f in FIELDS), "without the kernel: the reference"
 
 
@@ -129,7 +130,7 @@ def test_the_kernel_refuses_models_and_arrays_that_disagree(arms):
     a Lambda that is not positive definite (massless links): None, so the reference runs and raises."""
     uset = sweep_set(arms["panda"])
     q, v, m = uset.states(sobol_points(uset.dim, 0, 4, seed=4))
-    t, core = uset.payload_fraction(m), compiled._core
+    t, core = uset.payload_fraction(m), kernels.EXTENSION
     for est, V in ((arms["ur5"].model, v), (None, v[:3])):
         with pytest.raises(ValueError):
             core.lemma3_terms(uset.ends[0].model, uset.ends[1].model, est, 1.0, None, q, V, t, 1)
@@ -140,7 +141,7 @@ def test_the_kernel_refuses_models_and_arrays_that_disagree(arms):
 
 
 @needs_core
-def test_sweep_summary_is_the_reference_one(arms, monkeypatch):
+def test_sweep_summary_is_the_reference_one(arms):
     """sweep_bounds with the kernel and with the reference: the same failure counts and sampled
     suprema to round-off. (Their refined suprema can differ by ~1e-4: L-BFGS-B stops at
     ``maxiter`` = 40 before it converges, and the forward differences of h = 1e-7 magnify
@@ -148,8 +149,8 @@ def test_sweep_summary_is_the_reference_one(arms, monkeypatch):
     arm = arms["panda"]
     uset = sweep_set(arm)
     on = sweep_bounds(uset, nominal_estimate(arm), 4096, chunk=2048, n_starts=1)
-    monkeypatch.setattr(compiled, "AVAILABLE", False)
-    off = sweep_bounds(uset, nominal_estimate(arm), 4096, chunk=2048, n_starts=1)
+    with kernels.reference("lemma3"):
+        off = sweep_bounds(uset, nominal_estimate(arm), 4096, chunk=2048, n_starts=1)
     assert (on.failures.count, on.sym_fail_fraction) == (off.failures.count, off.sym_fail_fraction)
     for name in ("alpha", "phi", "B_M", "inertia_max", "inv_phi", "alpha_radius", "cond", "inertia_error",
                  "sym_deficit", "estimate_norm", "inv_phi_weighted"):
@@ -157,7 +158,7 @@ def test_sweep_summary_is_the_reference_one(arms, monkeypatch):
 
 
 @needs_core
-def test_converged_refinement_reaches_the_reference_supremum(arms, monkeypatch):
+def test_converged_refinement_reaches_the_reference_supremum(arms):
     """From the same worst sample, L-BFGS-B run to convergence finds the same local supremum of alpha
     and Phi with the kernel as with the reference (to the 1e-8 that its difference gradients allow)."""
     arm = arms["panda"]
@@ -168,7 +169,6 @@ def test_converged_refinement_reaches_the_reference_supremum(arms, monkeypatch):
         k = int(np.argmax(getattr(ref, name)))
         start, value = x[k:k + 1], float(getattr(ref, name)[k])
         on = refine(uset, est, name, start, value, maxiter=400)
-        with monkeypatch.context() as m:
-            m.setattr(compiled, "AVAILABLE", False)
+        with kernels.reference("lemma3"):
             off = refine(uset, est, name, start, value, maxiter=400)
         assert on.refined > value and on.refined == pytest.approx(off.refined, rel=1e-8), name

@@ -1,19 +1,20 @@
 """The package's layers, read from its source: every import of a coop_pin module points down.
 
-Order (DESIGN.md): model < dynamics < sim < control < analysis | robust | estimation <
+Order (DESIGN.md): kernels < model < dynamics < sim < control < analysis | robust | estimation <
 experiments < interop < viz < cli. The three chapter packages in the middle are siblings and do not
 import each other. Imports inside functions count like those at the top of a module; only
 ``__init__.py`` files may re-export, and only from their own package or below.
 """
 
 import ast
+import sys
 from pathlib import Path
 
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "coop_pin"
-RANK = {"model": 0, "dynamics": 1, "sim": 2, "control": 3, "analysis": 4, "robust": 4, "estimation": 4,
-        "experiments": 5, "interop": 6, "viz": 7, "cli": 8}
+RANK = {"kernels": 0, "model": 1, "dynamics": 2, "sim": 3, "control": 4, "analysis": 5, "robust": 5,
+        "estimation": 5, "experiments": 6, "interop": 7, "viz": 8, "cli": 9}
 TOP_LEVEL = {"__init__.py", "__main__.py"}         # the package's only top-level modules
 DATA = "scenarios"                                    # a link to robots/: the shipped scenario files, no code
 
@@ -87,3 +88,18 @@ def test_the_checker_sees_upward_and_relative_imports(tmp_path):
         PACKAGE = saved
     assert found == ["coop_pin.sim", "coop_pin.viz.scene", "coop_pin.load_scenario"]
     assert [layer_of(name) for name in found] == ["sim", "viz", TOP]
+
+
+BOTTOM_IMPORTS = set(sys.stdlib_module_names) | {"__future__", "numpy", "pinocchio"}
+
+
+def test_the_bottom_layer_imports_only_the_standard_library_numpy_and_pinocchio():
+    """``coop_pin.kernels`` sits below ``model``: besides its own extension, nothing of coop_pin or beyond."""
+    found = set()
+    for path in (PACKAGE / "kernels").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                found |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module != "coop_pin.kernels":
+                found.add((node.module or "").split(".")[0])
+    assert found <= BOTTOM_IMPORTS, f"coop_pin.kernels imports {sorted(found - BOTTOM_IMPORTS)}"

@@ -4,7 +4,8 @@ Implements, on real arm models from example-robot-data through Pinocchio, the sy
 thesis "Cooperative multi-robot manipulation under uncertain kinematic grasp parameters".
 Equation numbers in docstrings, e.g. "(2.47)", refer to it.
 
-Layers, each importing only those below it: :mod:`coop_pin.model` (robots, arms, scenarios,
+Layers, each importing only those below it: :mod:`coop_pin.kernels` (the compiled extension
+and the switch to the Python references) < :mod:`coop_pin.model` (robots, arms, scenarios,
 the closed chain's kinematics) < :mod:`coop_pin.dynamics` < :mod:`coop_pin.sim` <
 :mod:`coop_pin.control` < :mod:`coop_pin.analysis` / :mod:`coop_pin.robust` /
 :mod:`coop_pin.estimation` < :mod:`coop_pin.experiments` < :mod:`coop_pin.interop` <
@@ -12,6 +13,7 @@ the closed chain's kinematics) < :mod:`coop_pin.dynamics` < :mod:`coop_pin.sim` 
 """
 
 from coop_pin.dynamics.system import CooperativeSystem, load_scenario
+from coop_pin.kernels import reference
 from coop_pin.model.arm import Arm, ArmTerms
 from coop_pin.model.errors import (
                                    CoopPinError,
@@ -38,5 +40,6 @@ __all__ = [
     "FileFormatError", "IKResult", "InputError", "ModelMismatchError", "ROBOTS", "RigidObject", "ScenarioError",
     "ServerStartError",
     "Simulator", "SingularPoseError", "Trajectory", "UnreachableGraspError", "UnreachableTaskError", "load_scenario",
+    "reference",
 ]
 __version__ = VERSION

@@ -525,7 +525,7 @@ namespace
   }
 } // namespace
 
-BOOST_PYTHON_MODULE(_core)
+BOOST_PYTHON_MODULE(_kernels)
 {
   bp::import("pinocchio"); // registers the converters of pinocchio.Model
   eigenpy::enableEigenPy();

@@ -36,6 +36,7 @@ import pinocchio as pin
 from coop_pin.control.signals import ArmSetpoint
 from coop_pin.control.tasks import ObjectSetpoint, QuinticLaw
 from coop_pin.dynamics.compiled import coordinator_kernel
+from coop_pin.kernels import compiled
 from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_blocks_and_bias, grasp_matrix, grasp_pinv, relative_constraint_matrix
@@ -123,16 +124,17 @@ class ObjectCoordinator:
     blend : float
         Only with ``anchor=False``: seconds over which the setpoint poses go from the measured
         initial EE poses to ``wMo^d oMee_i_hat`` (see :meth:`start`); 0 (default) steps at t = 0.
-    compiled : bool
-        With the Moore-Penrose load distribution (``inverse=None``) and outside a start blend,
-        compute the setpoints in one compiled call
-        (:func:`coop_pin.dynamics.compiled.coordinator_kernel`, made at :meth:`start` and
-        :meth:`set_grasps`) where the extension is built; False: the Python code of this class,
-        the reference. The two agree to round-off.
+
+    With the Moore-Penrose load distribution (``inverse=None``) and outside a start blend, the
+    setpoints come from one call of the compiled kernel ``"coordinator"``
+    (:func:`coop_pin.dynamics.compiled.coordinator_kernel`, made at :meth:`start` and
+    :meth:`set_grasps`) at the instants where :func:`coop_pin.kernels.compiled` allows it both when
+    the kernel was made and then; else from the Python code of this class, the reference
+    (:func:`coop_pin.reference`). The two agree to round-off.
     """
 
     def __init__(self, task, obj: RigidObject, grasps, gravity, inverse: Callable | None = None, z=None,
-                 anchor: bool = True, blend: float = 0.0, compiled: bool = True):
+                 anchor: bool = True, blend: float = 0.0):
         self.task, self.object, self.gravity, self.inverse = task, obj, np.asarray(gravity, float), inverse
         self.N, self.anchor = len(grasps), bool(anchor)
         zero = isinstance(blend, (int, float)) and blend == 0
@@ -141,7 +143,7 @@ class ObjectCoordinator:
         if self.blend > 0.0 and self.anchor:
             raise InputError("blend", blend, "0 with anchor=True (its setpoints start at the measured poses)")
         self.z = None if z is None else check.array("z", z, (6 * (self.N - 1),))
-        self.offsets, self._gap, self.compiled, self._kernel = None, None, bool(compiled), None
+        self.offsets, self._gap, self._kernel = None, None, None
         self._use(grasps)
 
     def _use(self, grasps) -> None:
@@ -154,7 +156,7 @@ class ObjectCoordinator:
 
     def _make_kernel(self) -> None:
         """The compiled setpoints for the current constants, once :meth:`start` has fixed them."""
-        use = self.compiled and self._pinv_o is not None and self.offsets is not None
+        use = compiled("coordinator") and self._pinv_o is not None and self.offsets is not None
         self._kernel = coordinator_kernel(self.object, self.gravity, self.o_r, self.o_R, self.offsets, self._pinv_o,
                                           self._h_int_o) if use else None
 
@@ -217,7 +219,7 @@ class ObjectCoordinator:
         if self.offsets is None:
             raise RuntimeError("call ObjectCoordinator.start(ee_poses0) with the arms' initial EE poses first")
         sp = self.task(t)
-        if self._kernel is not None and not (self.blend > 0.0 and t < self.blend):
+        if self._kernel is not None and compiled("coordinator") and not (self.blend > 0.0 and t < self.blend):
             poses, twist, acc, h = self._kernel.setpoints(sp.pose, sp.twist, sp.acceleration)
             return [ArmSetpoint(M, twist[i], acc[i], h[i]) for i, M in enumerate(poses)]
         R = sp.pose.rotation

@@ -36,6 +36,7 @@ from coop_pin.control.impedance import stiffness_wrench
 from coop_pin.control.linalg import solve_small
 from coop_pin.control.signals import ArmMeasurement, ArmSetpoint
 from coop_pin.dynamics.compiled import position_impedance_kernel
+from coop_pin.kernels import compiled
 from coop_pin.model import checks as check
 from coop_pin.model.arm import Arm
 from coop_pin.model.impedance import ImpedanceParams
@@ -81,17 +82,18 @@ class PositionBasedImpedance:
         Add ``tau^d = -J^T h^d`` (2.9).
     feedforward : {"motion", "full", "none"}
         Acceleration feed-forward ``xidd^d`` of (2.7) (module docstring).
-    compiled : bool
-        Run each period in one call of a compiled kernel
-        (:func:`coop_pin.dynamics.compiled.position_impedance_kernel`, made at :meth:`reset` from
-        the settings then: it copies ``arm``'s and ``model``'s Pinocchio models) where the extension
-        is built and ``nullspace`` is a :class:`NullspacePosture`; False: the Python code of this
-        class, the reference. The two agree to round-off (tests/test_compiled_control.py).
+
+    With a :class:`NullspacePosture`, each period runs in one call of the compiled kernel
+    ``"position_impedance"`` (:func:`coop_pin.dynamics.compiled.position_impedance_kernel`, made at
+    :meth:`reset` from the settings then: it copies ``arm``'s and ``model``'s Pinocchio models) in
+    the periods where :func:`coop_pin.kernels.compiled` allows it both at that reset and then; else
+    the Python code of this class, the reference (:func:`coop_pin.reference`). The two agree to
+    round-off (tests/test_compiled_control.py).
     """
 
     def __init__(self, arm: Arm, params: ImpedanceParams, gains: JointGains, dt: float, model: Arm | None = None,
                  jacobian_inverse: str = "pinv", nullspace: NullspacePosture | None = None,
-                 wrench_feedforward: bool = True, feedforward: str = "motion", compiled: bool = True):
+                 wrench_feedforward: bool = True, feedforward: str = "motion"):
         check.one_of("jacobian_inverse", jacobian_inverse, JACOBIAN_INVERSES)
         self.feedforward = check.one_of("feedforward", feedforward, FEEDFORWARDS)
         self.arm, self.params, self.gains, self.dt = arm, params, gains, check_dt(dt)
@@ -99,7 +101,6 @@ class PositionBasedImpedance:
         self.jacobian_inverse = jacobian_inverse
         self.nullspace = NullspacePosture() if nullspace is None else nullspace
         self.wrench_feedforward = bool(wrench_feedforward)
-        self.compiled = bool(compiled)
         self.q_cmd = self.v_cmd = self.a_cmd = self.rest = None
         self._kernel = None
 
@@ -109,11 +110,11 @@ class PositionBasedImpedance:
         self.v_cmd = np.zeros(self.arm.nv) if v0 is None else np.array(v0, dtype=float)
         self.a_cmd = np.zeros(self.arm.nv)
         self.rest = self.q_cmd.copy()
-        compiled = self.compiled and type(self.nullspace) is NullspacePosture
+        use = compiled("position_impedance") and type(self.nullspace) is NullspacePosture
         self._kernel = position_impedance_kernel(
             self.arm, self.model, self.params, self.gains, self.nullspace, self.dt,
             FEEDFORWARDS.index(self.feedforward), self.jacobian_inverse == "dynamic",
-            self.wrench_feedforward) if compiled else None
+            self.wrench_feedforward) if use else None
 
     def commanded_pose(self):
         """The commanded EE placement x* = Phi(xi*), world."""
@@ -123,7 +124,7 @@ class PositionBasedImpedance:
         """Joint torques for this control instant, shape (nv,), N m; advances x* by dt."""
         if self.q_cmd is None:
             self.reset(meas.q, meas.v)
-        if self._kernel is not None:
+        if self._kernel is not None and compiled("position_impedance"):
             tau, self.a_cmd, self.q_cmd, self.v_cmd = self._kernel.period(
                 meas.q, meas.v, meas.wrench, sp.pose, sp.twist, sp.acceleration, sp.wrench, self.q_cmd, self.v_cmd,
                 self.rest)

@@ -56,13 +56,12 @@ class LoopSettings:
         raises, it never changes a result, and skipping it saves about 20 us of the 1 ms
         period. The task's reachability check (:func:`coop_pin.control.tasks.check_reachable`, sigma_min
         >= 0.02 along the path) still runs before the simulation.
-    compiled_controllers : bool
-        Where the extension is built, position-based impedance runs each period in one compiled
-        call, task tracking takes its model terms from one, and so does the coordinator that
-        :func:`run_task` makes (:mod:`coop_pin.dynamics.compiled`; the same run to round-off);
-        False: their Python code, the reference. (The
-        plant uses the compiled step for ``method="gauss"`` with ``integrator="euler"`` or
-        ``"rk4"`` wherever the extension is built.)
+
+    Where the extension is built, position-based impedance runs each period in one compiled call,
+    task tracking takes its model terms from one, the coordinator its setpoints, and the plant
+    uses the compiled step for ``method="gauss"`` with ``integrator="euler"`` or ``"rk4"`` (the
+    same run to round-off); :func:`coop_pin.reference` around :func:`run_task` (or
+    ``COOP_PIN_REFERENCE``) runs the Python references instead (docs/compiled.md).
     """
 
     rate: float = 1000.0
@@ -77,7 +76,6 @@ class LoopSettings:
     project: bool = False
     substeps: int = 1
     check_regular: bool | None = None
-    compiled_controllers: bool = True
 
     def check(self, duration: float) -> None:
         """Raise :class:`~coop_pin.model.errors.InputError` for a bad rate, duration, substeps,
@@ -121,12 +119,11 @@ def make_controllers(system, settings: LoopSettings, models=None) -> list:
     for i, arm in enumerate(system.arms):
         own = arm.derived()
         if settings.controller == "task_tracking":
-            out.append(TaskSpaceTracking(own if models is None else models[i], settings.task_gains,
-                                         compiled=settings.compiled_controllers))
+            out.append(TaskSpaceTracking(own if models is None else models[i], settings.task_gains))
             continue
         out.append(PositionBasedImpedance(own, settings.impedance, JointGains.critically_damped(settings.kp), dt,
                                           model=None if models is None else models[i],
-                                          feedforward=settings.feedforward, compiled=settings.compiled_controllers))
+                                          feedforward=settings.feedforward))
     return out
 
 
@@ -148,8 +145,7 @@ def run_task(system, task, duration: float, settings: LoopSettings | None = None
     settings.check(duration)
     if reachability:
         check_reachable(system, task)
-    coordinator = (ObjectCoordinator.from_system(system, task, compiled=settings.compiled_controllers)
-                   if coordinator is None else coordinator)
+    coordinator = ObjectCoordinator.from_system(system, task) if coordinator is None else coordinator
     return run_closed_loop(system, coordinator, make_controllers(system, settings, models), duration,
                            rate=settings.rate, substeps=settings.substeps, sensor=sensor,
                            simulator=settings.simulator(system),

@@ -23,6 +23,7 @@ from coop_pin.control.impedance import pose_error
 from coop_pin.control.linalg import solve_small
 from coop_pin.control.signals import ArmMeasurement, ArmSetpoint
 from coop_pin.dynamics.compiled import arm_kernel
+from coop_pin.kernels import compiled
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
 
@@ -54,27 +55,24 @@ class TaskSpaceTracking:
     gains : TaskGains
     wrench_feedforward : bool
         Add ``-J^T h^d`` so the arm also supplies its share of the object load (3.16).
-    compiled : bool
-        Take the per-period terms (EE pose, J, Jdot v, Lambda, Gamma) from one call of a compiled
-        kernel (:func:`coop_pin.dynamics.compiled.arm_kernel`, made at :meth:`reset`) where the
-        extension is built; False: from the Python reference (:meth:`reference_terms`).
+
+    The per-period terms (EE pose, J, Jdot v, Lambda, Gamma) come from one call of the compiled
+    kernel ``"arm_terms"`` (:func:`coop_pin.dynamics.compiled.arm_kernel`), made at :meth:`reset`,
+    in the periods where :func:`coop_pin.kernels.compiled` allows it both at that reset and then;
+    else from the Python reference, :meth:`reference_terms` (:func:`coop_pin.reference`).
     """
 
-    def __init__(self, arm: Arm, gains: TaskGains | None = None, wrench_feedforward: bool = True,
-                 compiled: bool = True):
+    def __init__(self, arm: Arm, gains: TaskGains | None = None, wrench_feedforward: bool = True):
         self.arm = arm
         self._zero = np.zeros(arm.nv)
         self.gains = TaskGains() if gains is None else gains
         self.wrench_feedforward = bool(wrench_feedforward)
-        self.compiled = bool(compiled)
-        self.rest = None
-        self._terms = self.reference_terms
+        self.rest = self._kernel = None
 
     def reset(self, q0, v0=None) -> None:
         """Hold the posture at ``q0`` in the null space."""
         self.rest = np.array(q0, dtype=float)
-        kernel = arm_kernel(self.arm, self.compiled)
-        self._terms = self.reference_terms if kernel is None else kernel.terms
+        self._kernel = arm_kernel(self.arm) if compiled("arm_terms") else None
 
     def reference_terms(self, q, v):
         """``(wMee, J, Jdot v, Lambda, Gamma)`` at ``(q, v)`` (world axes at the EE origin, (2.3),
@@ -92,7 +90,8 @@ class TaskSpaceTracking:
         if self.rest is None:
             self.reset(meas.q)
         q, v, g = meas.q, meas.v, self.gains
-        wMee, J, bias, Lam, Gam = self._terms(q, v)
+        terms = self._kernel.terms if self._kernel is not None and compiled("arm_terms") else self.reference_terms
+        wMee, J, bias, Lam, Gam = terms(q, v)
         a = self.task_acceleration(wMee, J.dot(v), sp)
         tau0 = -g.posture_kp * (q - self.rest) - g.posture_kd * v
         X = solve_small(Lam, np.column_stack([J.T, tau0]))                         # Lambda^-1 [J^T, tau_0]

@@ -1,13 +1,15 @@
 """Gauss' closed-chain dynamics (2.47) at B states in one call: the compiled kernel's batch.
 
 The reference is :func:`coop_pin.dynamics.gauss.gauss_dynamics` row by row, which is also what
-runs when the extension is not built (:data:`coop_pin.dynamics.compiled.AVAILABLE`).
+runs where ``coop_pin.kernels.compiled("gauss_batch")`` is False (the extension not built, or
+switched to the reference: :func:`coop_pin.reference`, ``COOP_PIN_REFERENCE``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from coop_pin import kernels
 from coop_pin.dynamics import compiled
 from coop_pin.dynamics.gauss import gauss_dynamics
 from coop_pin.dynamics.records import GaussBatchResult
@@ -47,7 +49,7 @@ def gauss_batch(system, Q, V, T, baumgarte=None, object_wrench=None, threads: in
     baumgarte = check_baumgarte(baumgarte)
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
         raise InputError("threads", threads, "an integer >= 1")
-    if not compiled.AVAILABLE:
+    if not kernels.compiled("gauss_batch"):
         return _reference_batch(system, Q, V, T, W, baumgarte, check_regular)
     stack = stack_for(system)
     alpha, beta = (0.0, 0.0) if baumgarte is None else baumgarte

@@ -1,7 +1,8 @@
-"""The compiled kernels: Gauss behind ``constrained_dynamics(..., method="gauss")``, the
-Simulator step, and the per-period terms of the arm controllers.
+"""The compiled kernels' Python side: Gauss behind ``constrained_dynamics(..., method="gauss")``,
+the Simulator step, and the per-period terms of the arm controllers.
 
-``coop_pin.dynamics._core`` is built from ``src/cpp/`` on Pinocchio's C++ API by the
+The extension ``coop_pin.kernels._kernels`` (``_core`` here; :mod:`coop_pin.kernels` loads it and
+holds the switch to the references) is built from ``src/cpp/`` on Pinocchio's C++ API by the
 project's install (setup.py; docs/compiled.md). Its ``GaussKernel`` is the structured solve
 (2.46)-(2.47) of :func:`coop_pin.dynamics.gauss.gauss_dynamics`, step by step in C++; the
 Python function stays the documented reference and the tests' oracle. A kernel owns a copy of
@@ -23,33 +24,21 @@ with the one regularity test (:func:`~coop_pin.dynamics.regularity.check_regular
 raising :class:`~coop_pin.model.errors.SingularPoseError`) or reports as
 ``numpy.linalg.LinAlgError``.
 
-:data:`AVAILABLE` is False, with :data:`UNAVAILABLE_REASON`, when the extension is not built
-or was built against another Pinocchio than the one imported; then everything here runs the
-Python reference.
+The callers decide, per call, by :func:`coop_pin.kernels.compiled` whether a kernel runs (the
+extension built against this Pinocchio, and not switched to the reference); the functions here
+assume it does.
 """
 
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
 from coop_pin.dynamics.gauss import object_matrix_error
 from coop_pin.dynamics.records import ConstrainedDynamics
 from coop_pin.dynamics.regularity import check_regular_arms
 from coop_pin.dynamics.stack import stack_for
+from coop_pin.kernels import EXTENSION as _core
 from coop_pin.model.ik import MU0, MU_SCALE
-
-try:
-    from coop_pin.dynamics import _core
-except ImportError as exc:                                   # not built (e.g. a plain source checkout)
-    _core, UNAVAILABLE_REASON = None, f"coop_pin.dynamics._core is not built ({exc})"
-else:
-    UNAVAILABLE_REASON = ""
-    if _core.pinocchio_version != pin.__version__:
-        UNAVAILABLE_REASON = (f"coop_pin.dynamics._core was built against Pinocchio {_core.pinocchio_version}, "
-                              f"but Pinocchio {pin.__version__} is imported: reinstall coop_pin")
-        _core = None
-AVAILABLE = _core is not None
 
 CHECK_REGULARITY, SINGULAR_C, OBJECT_NOT_SPD = 1, 2, 4      # GaussStatus bits of src/cpp/coop_pin/gauss.hpp
 
@@ -148,9 +137,8 @@ def compiled_step(system, Q, V, T, dt: float, settings, object_wrench, check_reg
     return out[0], out[1], _result(system, stack, kernel, out[2], check_regular)
 
 
-def arm_kernel(arm, compiled: bool = True):
-    """A new ``_core.ArmKernel`` of ``arm`` (:class:`~coop_pin.model.arm.Arm`), or None where the
-    extension is not available or ``compiled`` is False (the caller then runs the Python reference).
+def arm_kernel(arm):
+    """A new ``_core.ArmKernel`` of ``arm`` (:class:`~coop_pin.model.arm.Arm`).
 
     The kernel owns a copy of ``arm.model`` (taken now: edit the model before, as
     :meth:`Arm.derived <coop_pin.model.arm.Arm.derived>` does), its ``Data`` and its scratch, so a
@@ -160,14 +148,12 @@ def arm_kernel(arm, compiled: bool = True):
     origin) is :meth:`Arm.ee_state` at ``a = 0``, :meth:`Arm.joint_inertia` and
     :meth:`Arm.nonlinear_effects` (2.3), (2.4), to <= 1e-12 relative (tests/test_compiled_control.py).
     """
-    if _core is None or not compiled:
-        return None
     return _core.ArmKernel(arm.model, int(arm.ee_id))
 
 
 def position_impedance_kernel(arm, model, params, gains, nullspace, dt: float, feedforward: int,
                               dynamic_inverse: bool, wrench_feedforward: bool):
-    """A new ``_core.PositionImpedanceKernel``, or None where the extension is not available.
+    """A new ``_core.PositionImpedanceKernel``.
 
     Its ``period(q, v, h, wMdes, twist_d, acc_d, h_d, q_cmd, v_cmd, rest) -> (tau, a_cmd,
     q_cmd_next, v_cmd_next)`` is one call of
@@ -186,8 +172,6 @@ def position_impedance_kernel(arm, model, params, gains, nullspace, dt: float, f
     feedforward : int
         Index into ``("motion", "full", "none")``.
     """
-    if _core is None:
-        return None
     return _core.PositionImpedanceKernel(
         arm.model, int(arm.ee_id), model.model, model is arm, np.asarray(params.M_inv, float),
         np.asarray(params.D, float),
@@ -196,7 +180,7 @@ def position_impedance_kernel(arm, model, params, gains, nullspace, dt: float, f
 
 
 def coordinator_kernel(obj, gravity, o_r, o_R, offsets, pinv_o, h_int_o):
-    """A new ``_core.CoordinatorKernel``, or None where the extension is not available.
+    """A new ``_core.CoordinatorKernel``.
 
     Its ``setpoints(wMo_d, twist_o, acc_o) -> (poses, twists (N, 6), accelerations (N, 6),
     wrenches (N, 6))`` are :class:`~coop_pin.control.coordination.ObjectCoordinator`'s setpoints
@@ -212,8 +196,6 @@ def coordinator_kernel(obj, gravity, o_r, o_R, offsets, pinv_o, h_int_o):
     pinv_o : ndarray, shape (6N, 6)
     h_int_o : ndarray, shape (N, 6), or None
     """
-    if _core is None:
-        return None
     N = len(o_r)
     return _core.CoordinatorKernel(
         float(obj.mass), np.asarray(obj.inertia, float), np.asarray(gravity, float), np.asarray(o_r, float),

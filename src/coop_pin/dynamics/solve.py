@@ -1,7 +1,8 @@
 """The one entry point of the closed-chain dynamics: input checks, then one of three formulations.
 
 - ``"gauss"``: task-space Gauss principle (2.46)-(2.47), structured O(N) solve: the compiled
-  kernel of :mod:`.compiled` where it is built, else the Python reference of :mod:`.gauss`;
+  kernel of :mod:`.compiled` where ``coop_pin.kernels.compiled("gauss")``, else the Python
+  reference of :mod:`.gauss`;
 - ``"kkt"``: the joint-space closed-chain DAE (2.58)-(2.61), dense KKT solve (:mod:`.kkt`);
 - ``"pinocchio"``: Pinocchio's ``constraintDynamics`` on one combined model (:mod:`.pinocchio_ref`).
 
@@ -16,6 +17,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from coop_pin import kernels
 from coop_pin.dynamics import compiled
 from coop_pin.dynamics.gauss import gauss_dynamics
 from coop_pin.dynamics.kkt import kkt_dynamics
@@ -69,7 +71,7 @@ def constrained_dynamics(system, q, v, tau, method: str = "gauss", baumgarte=Non
     check.one_of("method", method, METHODS)
     stack = stack_for(system)
     baumgarte, object_wrench = check_baumgarte(baumgarte), check_object_wrench(object_wrench)
-    if method == "gauss" and compiled.AVAILABLE:        # the kernel reads float64 arrays itself
+    if method == "gauss" and kernels.compiled("gauss"):        # the kernel reads float64 arrays itself
         result = compiled.per_arm_gauss_dynamics(system, stack, q, v, tau, baumgarte, check_regular, object_wrench)
         if result is not None:
             return result
@@ -85,7 +87,7 @@ def stacked_dynamics(system, Q, V, T, method, baumgarte, check_regular, object_w
     if the caller holds it (one cache lookup fewer). The simulator's hot path: it
     validates once per step and calls this at every integrator stage."""
     if method == "gauss":
-        gauss = compiled.compiled_gauss_dynamics if compiled.AVAILABLE else gauss_dynamics
+        gauss = compiled.compiled_gauss_dynamics if kernels.compiled("gauss") else gauss_dynamics
         return gauss(system, Q, V, T, baumgarte, check_regular, object_wrench,
                      stack_for(system) if stack is None else stack)
     if method == "kkt":

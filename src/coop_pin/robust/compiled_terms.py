@@ -1,7 +1,7 @@
-"""The compiled Lemma 3 kernel (``coop_pin.dynamics._core.lemma3_terms``) behind the sweep.
+"""The compiled Lemma 3 kernel (``coop_pin.kernels._kernels.lemma3_terms``) behind the sweep.
 
 :meth:`coop_pin.robust.bounds.UncertainSet.terms` evaluates Lemma 3's terms with this kernel
-when the extension is built (:data:`coop_pin.dynamics.compiled.AVAILABLE`) and the estimate is
+where ``coop_pin.kernels.compiled("lemma3")`` (built, not switched to the reference) and the estimate is
 one it knows (:class:`~.uncertainty.ModelEstimate`, :class:`~.uncertainty.DiagonalEstimate`);
 the Python path, :meth:`~coop_pin.robust.bounds.UncertainSet.reference_terms` (the models of
 :mod:`.batch`, the terms of :func:`.terms.error_terms`), stays the documented reference and the
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from coop_pin.dynamics import compiled
+from coop_pin import kernels
 from coop_pin.model.arm import Arm
 from coop_pin.robust.batch import N_THREADS, PARALLEL_MIN_BATCH
 from coop_pin.robust.terms import ModelErrorTerms
@@ -50,18 +50,19 @@ def compiled_terms(true_lo: Arm, true_hi: Arm | None, t, estimate: Estimate, q, 
     Returns
     -------
     ModelErrorTerms or None
-        None when the extension is not built, the estimate or the arm (its joint count outside
-        ``LEMMA3_MIN_NV .. LEMMA3_MAX_NV``, 6 .. 7) is not one the kernel takes, or some Lambda is
-        not positive definite (the reference then raises its own error).
+        None when the kernel is not compiled (not built, or switched to the reference), the
+        estimate or the arm (its joint count outside ``LEMMA3_MIN_NV .. LEMMA3_MAX_NV``, 6 .. 7) is
+        not one the kernel takes, or some Lambda is not positive definite (the reference then
+        raises its own error).
     """
     models = estimate_models(estimate)
-    if not (compiled.AVAILABLE and models is not None
-            and compiled._core.LEMMA3_MIN_NV <= true_lo.nv <= compiled._core.LEMMA3_MAX_NV):
+    if not (kernels.compiled("lemma3") and models is not None
+            and kernels.EXTENSION.LEMMA3_MIN_NV <= true_lo.nv <= kernels.EXTENSION.LEMMA3_MAX_NV):
         return None
     est, c, gamma = models
     t = np.zeros(0) if true_hi is None else np.ascontiguousarray(t, dtype=float)
     threads = num_threads if len(q) >= PARALLEL_MIN_BATCH else 1
-    out = compiled._core.lemma3_terms(true_lo.model, None if true_hi is None else true_hi.model, est, c, gamma,
-                                       np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(v, dtype=float),
-                                       t, threads)
+    out = kernels.EXTENSION.lemma3_terms(true_lo.model, None if true_hi is None else true_hi.model, est, c, gamma,
+                                          np.ascontiguousarray(q, dtype=float),
+                                          np.ascontiguousarray(v, dtype=float), t, threads)
     return None if out is None else ModelErrorTerms(*out)   # rows in the order of the fields (lemma3.hpp)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from coop_pin import kernels
 from coop_pin.dynamics import (
     METHODS,
     ConstrainedDynamics,
@@ -161,7 +162,7 @@ class Simulator:
         for Gauss with RK4 or semi-implicit Euler; None where it does not apply, where the kernel
         does not read the inputs (``per_arm``) or where it hands the step back (near a singular
         pose; the kernel is then tried once more before the Python path runs)."""
-        if not (compiled.AVAILABLE and self.method == "gauss" and self.integrator in ("rk4", "euler")):
+        if not (kernels.compiled("step") and self.method == "gauss" and self.integrator in ("rk4", "euler")):
             return None
         key = (self.integrator, self.project, self.project_tol, self.baumgarte)
         if self._step_settings is None or self._step_settings[0] != key:      # options changed since the last step
