@@ -6,7 +6,8 @@ test_dynamics.py. The kernel computes the joint terms another way (one fused for
 pass giving Lambda, C v + g and Jdot v, then Cholesky, where the reference uses ABA,
 computeMinverse and second-order kinematics), so agreement is to round-off, not bit for bit.
 
-Without a built extension these tests skip, except under CI (``CI`` set), where README's
+Without a built extension, or with ``COOP_PIN_REFERENCE`` naming their kernels, these tests skip;
+without the extension under CI (``CI`` set) test_the_extension_is_built_under_ci fails: README's
 install command must have compiled it.
 """
 
@@ -29,7 +30,9 @@ VARIANTS = 5           # states per configuration (velocities, torques, wrench, 
 PANDA_Q = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])   # rad, away from singular poses
 FIELDS = ("object_acceleration", "wrenches", "object_wrench", "ee_accelerations", "object_matrix")
 
-needs_core = pytest.mark.skipif(kernels.EXTENSION is None, reason=kernels.UNAVAILABLE_REASON)
+OWN_KERNELS = ("gauss", "gauss_batch", "step")
+needs_core = pytest.mark.skipif(not all(map(kernels.compiled, OWN_KERNELS)),   # not built, or COOP_PIN_REFERENCE
+                                reason="; ".join(f"{k}: {kernels.status()[k].reason}" for k in OWN_KERNELS))
 
 
 def test_the_extension_is_built_under_ci():

@@ -8,7 +8,8 @@ controllers: position-based impedance in one kernel call per period
 the same torques and commanded state period after period; the coordinator
 (``_kernels.CoordinatorKernel``) the same setpoints; and the whole closed loop the same run.
 
-Without a built extension these tests skip (test_compiled.py fails under CI instead).
+Without a built extension, or with ``COOP_PIN_REFERENCE`` naming their kernels, these tests skip
+(test_compiled.py fails under CI instead).
 """
 
 import numpy as np
@@ -32,8 +33,9 @@ TOL = 1e-12        # max |x_compiled - x_python| / max |x_python|, per quantity
 STATES = 200       # random states per arm of every shipped scenario
 PERIODS = 200      # control periods of each controller comparison
 
-needs_core = pytest.mark.skipif(kernels.EXTENSION is None, reason=kernels.UNAVAILABLE_REASON)
 CONTROL_KERNELS = ("arm_terms", "position_impedance", "coordinator")
+needs_core = pytest.mark.skipif(not all(map(kernels.compiled, CONTROL_KERNELS)),   # not built, or COOP_PIN_REFERENCE
+                                reason="; ".join(f"{k}: {kernels.status()[k].reason}" for k in CONTROL_KERNELS))
 KERNEL_OF = {"tracking": "arm_terms", "position": "position_impedance"}
 
 

@@ -8,7 +8,8 @@ calls, but its linear algebra is Eigen's (Cholesky solves; norms from the symmet
 ``||E|| = sqrt(lambda_max(E^T E))``), so agreement is to round-off, not bit for bit.
 
 Without a built extension these tests skip, except under CI (``CI`` set), where README's install
-command must have compiled it (tests/test_compiled.py checks that), and they then fail.
+command must have compiled it (tests/test_compiled.py checks that), and they then fail; with
+``COOP_PIN_REFERENCE`` naming ``lemma3`` they skip.
 """
 
 import os
@@ -32,8 +33,9 @@ TOL = 1e-12       # per sample: |kernel - reference| / |reference| (sym_deficit:
 SAMPLES = 256     # Sobol points per arm and estimate
 FIELDS = tuple(f.name for f in fields(ModelErrorTerms))
 
-needs_core = pytest.mark.skipif(kernels.EXTENSION is None and not os.environ.get("CI"),
-                               reason=kernels.UNAVAILABLE_REASON)
+LEMMA3 = kernels.status()["lemma3"]
+needs_core = pytest.mark.skipif(LEMMA3.switched_by == kernels.ENV_VAR
+                                or (kernels.EXTENSION is None and not os.environ.get("CI")), reason=LEMMA3.reason)
 
 
 @pytest.fixture(scope="module")
