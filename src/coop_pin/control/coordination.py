@@ -104,6 +104,13 @@ def squeeze_command(grasps, force: float) -> np.ndarray | None:
 class ObjectCoordinator:
     """Desired object trajectory -> per-arm setpoints x_i^d and wrenches h_i^d (Fig. 3.5).
 
+    With the Moore-Penrose load distribution (``inverse=None``) and outside a start blend, the
+    setpoints come from one call of the compiled kernel ``"coordinator"``
+    (:func:`coop_pin.dynamics.compiled.coordinator_kernel`, made at :meth:`start` and
+    :meth:`set_grasps`) at the instants where :func:`coop_pin.kernels.compiled` allows it both when
+    the kernel was made and then; else from the Python code of this class, the reference
+    (:func:`coop_pin.reference`). The two agree to round-off.
+
     Parameters
     ----------
     task : callable ``t -> ObjectSetpoint``
@@ -124,13 +131,6 @@ class ObjectCoordinator:
     blend : float
         Only with ``anchor=False``: seconds over which the setpoint poses go from the measured
         initial EE poses to ``wMo^d oMee_i_hat`` (see :meth:`start`); 0 (default) steps at t = 0.
-
-    With the Moore-Penrose load distribution (``inverse=None``) and outside a start blend, the
-    setpoints come from one call of the compiled kernel ``"coordinator"``
-    (:func:`coop_pin.dynamics.compiled.coordinator_kernel`, made at :meth:`start` and
-    :meth:`set_grasps`) at the instants where :func:`coop_pin.kernels.compiled` allows it both when
-    the kernel was made and then; else from the Python code of this class, the reference
-    (:func:`coop_pin.reference`). The two agree to round-off.
     """
 
     def __init__(self, task, obj: RigidObject, grasps, gravity, inverse: Callable | None = None, z=None,

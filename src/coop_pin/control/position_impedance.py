@@ -60,6 +60,13 @@ class NullspacePosture:
 class PositionBasedImpedance:
     """Admittance (2.11) + inverse kinematics (2.17) + joint tracking (2.5)/(2.7) of one arm.
 
+    With a :class:`NullspacePosture`, each period runs in one call of the compiled kernel
+    ``"position_impedance"`` (:func:`coop_pin.dynamics.compiled.position_impedance_kernel`, made at
+    :meth:`reset` from the settings then: it copies ``arm``'s and ``model``'s Pinocchio models) in
+    the periods where :func:`coop_pin.kernels.compiled` allows it both at that reset and then; else
+    the Python code of this class, the reference (:func:`coop_pin.reference`). The two agree to
+    round-off (tests/test_compiled_control.py).
+
     Parameters
     ----------
     arm : Arm
@@ -82,13 +89,6 @@ class PositionBasedImpedance:
         Add ``tau^d = -J^T h^d`` (2.9).
     feedforward : {"motion", "full", "none"}
         Acceleration feed-forward ``xidd^d`` of (2.7) (module docstring).
-
-    With a :class:`NullspacePosture`, each period runs in one call of the compiled kernel
-    ``"position_impedance"`` (:func:`coop_pin.dynamics.compiled.position_impedance_kernel`, made at
-    :meth:`reset` from the settings then: it copies ``arm``'s and ``model``'s Pinocchio models) in
-    the periods where :func:`coop_pin.kernels.compiled` allows it both at that reset and then; else
-    the Python code of this class, the reference (:func:`coop_pin.reference`). The two agree to
-    round-off (tests/test_compiled_control.py).
     """
 
     def __init__(self, arm: Arm, params: ImpedanceParams, gains: JointGains, dt: float, model: Arm | None = None,

@@ -33,6 +33,12 @@ RATE_PER_BANDWIDTH = 10.0   # control samples per cycle of the fastest closed lo
 class LoopSettings:
     """Controller and plant settings of a cooperative run.
 
+    Where the extension is built, position-based impedance runs each period in one compiled call,
+    task tracking takes its model terms from one, the coordinator its setpoints, and the plant
+    uses the compiled step for ``method="gauss"`` with ``integrator="euler"`` or ``"rk4"`` (the
+    same run to round-off); :func:`coop_pin.reference` around :func:`run_task` (or
+    ``COOP_PIN_REFERENCE``) runs the Python references instead (docs/compiled.md).
+
     Attributes
     ----------
     rate : float
@@ -56,12 +62,6 @@ class LoopSettings:
         raises, it never changes a result, and skipping it saves about 20 us of the 1 ms
         period. The task's reachability check (:func:`coop_pin.control.tasks.check_reachable`, sigma_min
         >= 0.02 along the path) still runs before the simulation.
-
-    Where the extension is built, position-based impedance runs each period in one compiled call,
-    task tracking takes its model terms from one, the coordinator its setpoints, and the plant
-    uses the compiled step for ``method="gauss"`` with ``integrator="euler"`` or ``"rk4"`` (the
-    same run to round-off); :func:`coop_pin.reference` around :func:`run_task` (or
-    ``COOP_PIN_REFERENCE``) runs the Python references instead (docs/compiled.md).
     """
 
     rate: float = 1000.0

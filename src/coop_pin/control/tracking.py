@@ -47,6 +47,11 @@ class TaskGains:
 class TaskSpaceTracking:
     """Task-space PD tracking with feedback linearization (2.23) of one arm.
 
+    The per-period terms (EE pose, J, Jdot v, Lambda, Gamma) come from one call of the compiled
+    kernel ``"arm_terms"`` (:func:`coop_pin.dynamics.compiled.arm_kernel`), made at :meth:`reset`,
+    in the periods where :func:`coop_pin.kernels.compiled` allows it both at that reset and then;
+    else from the Python reference, :meth:`reference_terms` (:func:`coop_pin.reference`).
+
     Parameters
     ----------
     arm : Arm
@@ -55,11 +60,6 @@ class TaskSpaceTracking:
     gains : TaskGains
     wrench_feedforward : bool
         Add ``-J^T h^d`` so the arm also supplies its share of the object load (3.16).
-
-    The per-period terms (EE pose, J, Jdot v, Lambda, Gamma) come from one call of the compiled
-    kernel ``"arm_terms"`` (:func:`coop_pin.dynamics.compiled.arm_kernel`), made at :meth:`reset`,
-    in the periods where :func:`coop_pin.kernels.compiled` allows it both at that reset and then;
-    else from the Python reference, :meth:`reference_terms` (:func:`coop_pin.reference`).
     """
 
     def __init__(self, arm: Arm, gains: TaskGains | None = None, wrench_feedforward: bool = True):
