@@ -1,7 +1,8 @@
 """Cooperative closed-chain dynamics: one entry point, three independent formulations.
 
 - ``"gauss"``: task-space Gauss principle (2.46)-(2.47), structured O(N) solve (:mod:`.gauss`, the
-  reference; :mod:`.compiled`, the C++ kernel used where built; :mod:`.batch`, B states per call);
+  reference; :mod:`.compiled`, the C++ kernel, used where ``coop_pin.kernels.compiled("gauss")``;
+  :mod:`.batch`, B states per call);
 - ``"kkt"``: the joint-space closed-chain DAE (2.58)-(2.61), dense KKT solve (:mod:`.kkt`);
 - ``"pinocchio"``: Pinocchio's ``constraintDynamics`` on one combined model (:mod:`.pinocchio_ref`).
 
