@@ -36,8 +36,11 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from coop_pin.experiments.campaigns import read_results, run_campaign  # noqa: E402
-from coop_pin.experiments.campaigns.lemma3 import lemma3_spec  # noqa: E402
+from coop_pin.experiments.campaigns import (  # noqa: E402
+    lemma3_spec,  # noqa: E402
+    read_results,
+    run_campaign,
+)
 from coop_pin.model.files import atomic_write  # noqa: E402
 
 BIG_SAMPLES, BIG_CHUNK, BIG_CORES = 10**8, 65536, 100
@@ -57,7 +60,7 @@ def measure(spec, folder: Path, label: str, workers: int) -> dict:
                           dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False}) as cluster:
             with Client(cluster) as client:
                 warm = lemma3_spec("panda", (0.0, 3.0), (0.0, 0.0, 0.05), 0.1, 64, chunk=64, name="warm")
-                client.run(lambda: __import__("coop_pin.experiments.campaigns.jobs") and None)
+                client.run(lambda: __import__("coop_pin.experiments.campaigns.kinds") and None)
                 run_campaign(warm, folder / f"{label}-warm.zarr", scheduler=cluster.scheduler_address,
                              progress=False)
                 startup = time.perf_counter() - t0

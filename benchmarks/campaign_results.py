@@ -5,9 +5,9 @@ of docs/campaigns.md).
     PYTHONPATH=src python benchmarks/campaign_results.py /tmp/ident.zarr --out benchmarks/results/ident_campaign.json
     python benchmarks/tables.py        # renders them into docs/campaigns.md
 
-Per grid point the rows of :func:`coop_pin.experiments.campaigns.report.grid_summary` (runs
+Per grid point the rows of :func:`coop_pin.experiments.campaigns.grid_summary` (runs
 done, success rate, median final object position error in m and peak internal force in N) or
-of :func:`~coop_pin.experiments.campaigns.report.identification_summary` (median and standard
+of :func:`~coop_pin.experiments.campaigns.identification_summary` (median and standard
 deviation of the translational m*, d*, k*); and the store's totals (jobs done, failed, runs
 that ended in a physical error, CPU seconds of the jobs).
 """
@@ -23,9 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from coop_pin.experiments.campaigns import read_results, store_status
-from coop_pin.experiments.campaigns.report import grid_summary, identification_summary
-from coop_pin.experiments.campaigns.store import DONE
+from coop_pin.experiments.campaigns import DONE, grid_summary, identification_summary, read_results, store_status
 from coop_pin.model.files import atomic_write
 
 

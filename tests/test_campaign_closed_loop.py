@@ -9,8 +9,8 @@ from coop_pin.cli import main
 from coop_pin.control.task_run import LoopSettings, run_task, summarize
 from coop_pin.control.tasks import make_task
 from coop_pin.dynamics.system import load_scenario
-from coop_pin.experiments.campaigns import read_results, read_spec, run_campaign, store_status
-from coop_pin.experiments.campaigns.jobs import METRICS, RECORD_EVERY, run_job
+from coop_pin.experiments.campaigns import job_params, read_results, read_spec, run_campaign, run_job, store_status
+from coop_pin.experiments.campaigns.closed_loop_runs import METRICS, RECORD_EVERY
 
 SCENARIO = Path(__file__).resolve().parents[1] / "robots" / "dual_panda_beam.toml"
 TINY = f"""
@@ -51,7 +51,7 @@ def test_closed_loop_campaign_records_runs_and_a_raising_job(tiny, tmp_path):
         assert r[f"results/{name}"][0] == getattr(direct, name), name
     assert r["results/position_error_peak"][1] != r["results/position_error_peak"][0], "the grasp bias acts"
     for i in (5, 4, 1, 0):                          # again in another order, in a process that ran them all
-        results, _ = run_job("closed_loop", tiny.job_params(i))
+        results, _ = run_job("closed_loop", job_params(tiny, i))
         for name, value in results.items():
             assert np.float64(value).tobytes() == r[f"results/{name}"][i].tobytes(), (i, name)
     again = run_campaign(tiny, tmp_path / "s.zarr", workers=0)
@@ -67,7 +67,7 @@ def test_a_store_of_another_coop_pin_version_is_neither_resumed_nor_written(tiny
     monkeypatch.setattr(store, "VERSION", "99.0")
     with pytest.raises(FileFormatError):
         run_campaign(tiny, tmp_path / "v.zarr", workers=0, retry_failed=True)
-    assert execute("closed_loop", tiny.job_params(2), str(tmp_path / "v.zarr"), 2) == (2, 2)   # a worker of 99.0
+    assert execute("closed_loop", job_params(tiny, 2), str(tmp_path / "v.zarr"), 2) == (2, 2)   # a worker of 99.0
     assert "coop_pin 99.0" in read_results(tmp_path / "v.zarr")["note"][2]
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coop_pin.experiments.campaigns import read_results, read_spec, run_campaign, store_status
+from coop_pin.experiments.campaigns import n_jobs, read_results, read_spec, run_campaign, store_status
 
 ROOT = Path(__file__).resolve().parents[1]
 DASK = Path(sys.executable).with_name("dask")
@@ -90,7 +90,7 @@ def cluster(scheduler):
     from distributed import Client
     with Client(address, timeout="20s") as client:
         wait_for(lambda: len(client.scheduler_info()["workers"]) == 2, "two workers")   # none dead, two alive
-        client.run(lambda: importlib.import_module("coop_pin.experiments.campaigns.jobs") and None)  # warm
+        client.run(lambda: importlib.import_module("coop_pin.experiments.campaigns.kinds") and None)  # warm
     return address, workers, env
 
 
@@ -126,10 +126,10 @@ def test_a_worker_killed_mid_campaign(cluster, spec, tmp_path):
     thread.start()
     wait_for(lambda: done(tmp_path / "d.zarr") >= 2, "two jobs done")
     os.kill(workers[0].pid, signal.SIGKILL)
-    assert done(tmp_path / "d.zarr") < spec.n_jobs, "the worker must die mid-campaign"
+    assert done(tmp_path / "d.zarr") < n_jobs(spec), "the worker must die mid-campaign"
     thread.join(3 * TIMEOUT)
-    assert not thread.is_alive() and sorted(result["run"].computed) == list(range(spec.n_jobs))
-    assert store_status(tmp_path / "d.zarr").done == spec.n_jobs
+    assert not thread.is_alive() and sorted(result["run"].computed) == list(range(n_jobs(spec)))
+    assert store_status(tmp_path / "d.zarr").done == n_jobs(spec)
     run_campaign(spec, tmp_path / "serial.zarr", workers=0)
     assert_same_store(tmp_path / "d.zarr", tmp_path / "serial.zarr")
 
@@ -149,10 +149,10 @@ def test_a_client_killed_and_restarted_recomputes_only_what_was_missing(cluster,
     status = read_results(store)["status"]
     kept = np.flatnonzero(status == 1)
     chunks = {i: (store / "results" / "alpha" / "c" / str(i) / "0").stat() for i in kept}
-    assert 2 <= len(kept) < spec.n_jobs, "the client must die mid-campaign"
+    assert 2 <= len(kept) < n_jobs(spec), "the client must die mid-campaign"
     run = run_campaign(spec, store, scheduler=address)
     assert not set(run.computed) & set(kept.tolist()), "a job done before the restart was run again"
-    assert run.skipped >= len(kept) and store_status(store).done == spec.n_jobs
+    assert run.skipped >= len(kept) and store_status(store).done == n_jobs(spec)
     for i, st in chunks.items():
         now = (store / "results" / "alpha" / "c" / str(i) / "0").stat()
         assert (now.st_ino, now.st_mtime_ns) == (st.st_ino, st.st_mtime_ns), f"job {i} rewritten"
@@ -181,6 +181,6 @@ def test_the_embedded_local_cluster_equals_a_serial_run(tmp_path):
     (tmp_path / "small.toml").write_text(SPEC.replace("samples = 16384", "samples = 3000"))
     small = read_spec(tmp_path / "small.toml")
     run = run_campaign(small, tmp_path / "local.zarr", workers=1)
-    assert sorted(run.computed) == list(range(small.n_jobs))
+    assert sorted(run.computed) == list(range(n_jobs(small)))
     run_campaign(small, tmp_path / "serial.zarr", workers=0)
     assert_same_store(tmp_path / "local.zarr", tmp_path / "serial.zarr")

@@ -11,7 +11,7 @@ from coop_pin.control.loop import ForceTorqueSensor
 from coop_pin.control.task_run import LoopSettings
 from coop_pin.dynamics.system import load_scenario
 from coop_pin.experiments.arm_push import push_arms
-from coop_pin.experiments.campaigns import read_results, read_spec, run_campaign
+from coop_pin.experiments.campaigns import job_params, read_results, read_spec, run_campaign
 from coop_pin.model.errors import ScenarioError
 
 SCENARIO = Path(__file__).resolve().parents[1] / "robots" / "dual_panda_beam.toml"
@@ -36,7 +36,7 @@ def test_identification_campaign_fits_the_push_and_scatters_under_noise(tmp_path
     run_campaign(spec, tmp_path / "id.zarr", workers=0)
     r = read_results(tmp_path / "id.zarr")
     got = np.column_stack([r[f"results/{q}"] for q in ("mass", "damping", "stiffness")])   # (2 jobs, 3)
-    p = spec.job_params(0)                          # job 0 by hand: the documented draws, the analysis API
+    p = job_params(spec, 0)                         # job 0 by hand: the documented draws, the analysis API
     rng = np.random.default_rng(p["rng_seed"])
     W = push_disturbance(1.0, 1 / 2000.0, 10.0, 1.0, seed=int(rng.integers(2**31)), axes=[0])
     sensor = ForceTorqueSensor(noise_std=np.zeros(6), seed=int(rng.integers(2**31)))

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coop_pin.experiments.campaigns import read_spec, spec_from_doc
+from coop_pin.experiments.campaigns import job_params, n_jobs, read_spec, spec_from_doc
 from coop_pin.model.errors import ScenarioError
 
 SCENARIO = Path(__file__).resolve().parents[1] / "robots" / "dual_panda_beam.toml"
@@ -77,7 +77,7 @@ def test_spec_file_is_read_relative_to_itself(tmp_path):
     assert err.value.key == "closed_loop.scenario"            # not beside the spec
     (tmp_path / SCENARIO.name).write_bytes(SCENARIO.read_bytes())
     spec = read_spec(tmp_path / "s.toml")
-    assert spec.settings["scenario"] == str(tmp_path / SCENARIO.name) and spec.n_jobs == 1
+    assert spec.settings["scenario"] == str(tmp_path / SCENARIO.name) and n_jobs(spec) == 1
     (tmp_path / "named.toml").write_text('[campaign]\nkind = "closed_loop"\n'
                                          '[closed_loop]\nscenario = "dual_panda_beam"\n')
     named = read_spec(tmp_path / "named.toml").settings                # a shipped scenario by name
@@ -94,10 +94,10 @@ def test_spec_file_is_read_relative_to_itself(tmp_path):
 
 def test_jobs_follow_the_grid_and_draw_from_seed_and_index_only():
     spec = spec_from_doc(closed_loop_doc(), "spec.toml")
-    assert spec.n_jobs == 2 * 3 * 3
+    assert n_jobs(spec) == 2 * 3 * 3
     expected_points = [(b, m) for b in (0.0, 0.01) for m in (-1.0, 0.0, 1.0)]   # written out: key order
-    forward = [spec.job_params(i) for i in range(spec.n_jobs)]
-    backward = {i: spec.job_params(i) for i in reversed(range(spec.n_jobs))}
+    forward = [job_params(spec, i) for i in range(n_jobs(spec))]
+    backward = {i: job_params(spec, i) for i in reversed(range(n_jobs(spec)))}
     for i, p in enumerate(forward):
         assert p == backward[i], "a job's parameters must not depend on the order of evaluation"
         assert (p["grasp_bias_position"], p["payload_error"]) == expected_points[i // 3]
@@ -108,20 +108,20 @@ def test_jobs_follow_the_grid_and_draw_from_seed_and_index_only():
     assert forward[5]["link_mass_error"] == rng.uniform(-0.1, 0.1)
     assert json.loads(json.dumps(forward)) == forward, "what crosses the wire is plain data"
     other = spec_from_doc(closed_loop_doc(campaign__seed=8), "spec.toml")
-    assert other.job_params(5)["link_mass_error"] != forward[5]["link_mass_error"]
+    assert job_params(other, 5)["link_mass_error"] != forward[5]["link_mass_error"]
 
 
 def test_lemma3_jobs_are_the_sobol_chunks():
     spec = spec_from_doc({"campaign": {"kind": "lemma3", "seed": 4},
                           "lemma3": {"robot": "panda", "samples": 1000, "chunk": 300}}, "s.toml")
-    chunks = [(spec.job_params(i)["start"], spec.job_params(i)["count"]) for i in range(spec.n_jobs)]
+    chunks = [(job_params(spec, i)["start"], job_params(spec, i)["count"]) for i in range(n_jobs(spec))]
     assert chunks == [(0, 300), (300, 300), (600, 300), (900, 100)]
-    assert {spec.job_params(i)["sobol_seed"] for i in range(4)} == {4}
+    assert {job_params(spec, i)["sobol_seed"] for i in range(4)} == {4}
     assert list(itertools.chain.from_iterable(range(s, s + c) for s, c in chunks)) == list(range(1000))
 
 
 def test_the_example_spec_is_a_valid_campaign_of_at_least_500_runs():
     spec = read_spec(Path(__file__).resolve().parents[1] / "campaigns" / "dual_panda_lift_robustness.toml")
-    assert spec.kind == "closed_loop" and spec.n_jobs >= 500
+    assert spec.kind == "closed_loop" and n_jobs(spec) >= 500
     assert Path(spec.settings["scenario"]).read_bytes() == SCENARIO.read_bytes()
     assert set(spec.grid) == {"grasp_bias_position", "payload_mass"}

@@ -8,8 +8,7 @@ import pytest
 import zarr
 
 from coop_pin.cli import main
-from coop_pin.experiments.campaigns import read_results, run_campaign, store_status
-from coop_pin.experiments.campaigns.lemma3 import lemma3_spec, sweep_store_bounds
+from coop_pin.experiments.campaigns import lemma3_spec, read_results, run_campaign, store_status, sweep_store_bounds
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import FileFormatError
 from coop_pin.robust import nominal_estimate

@@ -1,7 +1,7 @@
 """``coop-pin bounds ROBOT``: Lemma 3's suprema and the gain of a robust design from a resumable sweep.
 
 Every option is checked before any work. The sweep runs as a ``lemma3`` campaign
-(:mod:`coop_pin.experiments.campaigns.lemma3`) into the Zarr store ``--out``: in this process by
+(:mod:`coop_pin.experiments.campaigns.lemma3_chunks`) into the Zarr store ``--out``: in this process by
 default, on ``--workers N`` local processes, or on the Dask scheduler ``--scheduler
 tcp://HOST:PORT``; an interrupted sweep keeps its finished chunks and the same command resumes it.
 """
@@ -11,16 +11,14 @@ from __future__ import annotations
 import numpy as np
 
 from coop_pin.cli.common import finite, output_folder
-from coop_pin.experiments.campaigns import run_campaign
-from coop_pin.experiments.campaigns.lemma3 import lemma3_spec, sweep_store_bounds
+from coop_pin.experiments.campaigns import lemma3_spec, run_campaign, sweep_store_bounds
+from coop_pin.experiments.campaigns.lemma3_chunks import ESTIMATES
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
 from coop_pin.robust.bounds import UncertainSet, sweep_bounds
 from coop_pin.robust.designs import DESIGNS
 from coop_pin.robust.gain import design_gains, sliding_gains
 from coop_pin.robust.uncertainty import DiagonalEstimate, nominal_estimate, payload_estimate
-
-ESTIMATES = ("nominal", "payload", "diagonal")
 
 
 def _numbers(option: str, text: str, sep: str, counts: tuple, expected: str) -> list[float]:

@@ -8,8 +8,7 @@ counts done, failed and pending jobs; ``report`` prints a table and can write pl
 
 from __future__ import annotations
 
-from coop_pin.experiments.campaigns import read_spec, run_campaign, store_status
-from coop_pin.experiments.campaigns.report import plot_report, report_table
+from coop_pin.experiments.campaigns import plot_report, read_spec, report_table, run_campaign, store_status
 
 
 def register(sub) -> None:
@@ -28,7 +27,7 @@ def register(sub) -> None:
     status.set_defaults(handler=cmd_status)
     report = cmds.add_parser("report", help="table of a store's results; --plots DIR writes figures")
     report.add_argument("store")
-    report.add_argument("--plots", help="folder for PNG plots (success over the grid, histograms)")
+    report.add_argument("--plots", help="folder for PNG figures (histograms; closed loop: success over the grid)")
     report.set_defaults(handler=cmd_report)
 
 

@@ -2,7 +2,7 @@
 Dask scheduler at ``tcp://HOST:PORT``.
 
 The client sends each worker the job's parameters (plain data) and the store's path; the
-worker rebuilds the system (:mod:`.jobs`), runs the job and writes its chunks into the store
+worker rebuilds the system (the kind's module, :mod:`.kinds`), runs the job and writes its chunks into the store
 (:func:`.store.write_job`). A job that raises is recorded as failed with its error and the
 others go on. Jobs already done (or failed, unless ``retry_failed``) are skipped, so running
 a campaign again resumes it. If a worker dies, Dask runs its jobs again elsewhere; a job's
@@ -26,7 +26,7 @@ import numpy as np
 from coop_pin.model.errors import InputError
 from coop_pin.model.progress import progress_bar
 
-from .jobs import result_shapes, run_job
+from .kinds import job_params, n_jobs, result_shapes, run_job
 from .spec import CampaignSpec
 from .store import DONE, FAILED, check_version, create_or_open, write_job
 
@@ -91,32 +91,33 @@ def run_campaign(spec: CampaignSpec, store, workers: int | None = None, schedule
     if scheduler is not None and not re.fullmatch(r"[a-z]+://[^/\s]+:\d+", str(scheduler)):
         raise InputError("scheduler", scheduler, "a Dask scheduler address PROTOCOL://HOST:PORT, e.g. tcp://10.0.0.5:8786")
     t0, store = time.perf_counter(), Path(store).resolve()
-    group = create_or_open(store, spec, result_shapes(spec))
+    params = [job_params(spec, i) for i in range(n_jobs(spec))]
+    group = create_or_open(store, spec, result_shapes(spec), params)
     status = group["status"][:]
     complete = (status == DONE) | ((status == FAILED) & (not retry_failed))
     pending = [int(i) for i in np.flatnonzero(~complete)]
     bar = progress_bar(len(status), spec.name, "job", progress, initial=int(complete.sum()))
     with bar:
-        outcome = _serial(spec, store, pending, bar) if workers == 0 and scheduler is None else \
-            _distributed(spec, store, pending, bar, workers, scheduler)
+        outcome = _serial(spec, store, pending, params, bar) if workers == 0 and scheduler is None else \
+            _distributed(spec, store, pending, params, bar, workers, scheduler)
     return CampaignRun(store, pending, int(complete.sum()), [i for i, s in outcome if s == FAILED],
                        time.perf_counter() - t0)
 
 
-def _serial(spec: CampaignSpec, store: Path, pending: list, bar) -> list:
+def _serial(spec: CampaignSpec, store: Path, pending: list, params: list, bar) -> list:
     out = []
     for i in pending:
-        out.append(execute(spec.kind, spec.job_params(i), str(store), i))
+        out.append(execute(spec.kind, params[i], str(store), i))
         bar.update()
     return out
 
 
-def _distributed(spec: CampaignSpec, store: Path, pending: list, bar, workers, scheduler) -> list:
+def _distributed(spec: CampaignSpec, store: Path, pending: list, params: list, bar, workers, scheduler) -> list:
     from distributed import as_completed
 
     tag = hashlib.sha256(json.dumps([spec.as_dict(), str(store)], sort_keys=True).encode()).hexdigest()[:12]
     with _client(workers, scheduler) as client:
-        futures = [client.submit(execute, spec.kind, spec.job_params(i), str(store), i, pure=False,
+        futures = [client.submit(execute, spec.kind, params[i], str(store), i, pure=False,
                                  key=f"coop-pin-job-{tag}-{i}") for i in pending]
         out = []
         for future in as_completed(futures):

@@ -1,12 +1,16 @@
-"""A campaign's study spec: a TOML file read into a :class:`CampaignSpec`, and its jobs.
+"""A campaign's validated spec, and what every kind's spec section is read and run with.
 
-The file format is documented in ``docs/campaigns.md``. Every key is validated before any
-job runs; a bad key raises :class:`~coop_pin.model.errors.ScenarioError` with ``path`` (the
-spec file) and the dotted ``key`` (``"grid.payload_error"``).
+:class:`CampaignSpec` is plain data (what the store keeps and a worker rebuilds from). The
+spec file itself is read by :func:`.kinds.read_spec`, which dispatches its ``[KIND]`` table to
+the kind's module; the helpers here read the pieces the kinds share: a table of fixed
+settings, the numeric parameters of ``[grid]`` and ``[random]``, the scenario reference. A bad
+key raises :class:`~coop_pin.model.errors.ScenarioError` with ``path`` (the spec file) and the
+dotted ``key`` (``"grid.payload_error"``).
 
-Determinism: job ``i``'s parameters depend only on the spec and ``i``. Its random draws come
-from ``numpy.random.default_rng(SeedSequence([campaign.seed, i]))``, never from the order in
-which jobs run or from the worker that runs them.
+Determinism of the grid kinds (closed loop, identification): job ``i``'s parameters depend
+only on the spec and ``i`` (:func:`grid_job_params`). Its random draws come from
+``numpy.random.default_rng(SeedSequence([campaign.seed, i]))``, never from the order in which
+jobs run or from the worker that runs them.
 """
 
 from __future__ import annotations
@@ -15,43 +19,15 @@ import hashlib
 import itertools
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
-from coop_pin.control.task_run import CONTROLLERS
-from coop_pin.model.errors import ScenarioError
-from coop_pin.model.scenario import TomlReader, scenario_path, toml_document, toml_text
-
-KINDS = ("closed_loop", "lemma3", "identification")
-ESTIMATES = ("nominal", "payload", "diagonal")
-SETPOINTS = ("measured", "estimates")          # ObjectCoordinator anchor=True / anchor=False
-BIAS_AXES = ("random", "x", "y", "z")          # axis of grasp_bias_orientation: per arm, object axes
-#: Numeric closed-loop parameters: each may be fixed ([closed_loop]), a grid axis ([grid]) or
-#: drawn uniformly per job ([random]); default value and the smallest value allowed.
-NUMERIC = {"grasp_bias_position": (0.0, 0.0), "grasp_bias_orientation": (0.0, 0.0), "payload_mass": (0.0, 0.0),
-           "payload_error": (0.0, -math.inf),
-           "link_mass_error": (0.0, -1.0), "sensor_noise_force": (0.0, 0.0), "sensor_noise_torque": (0.0, 0.0),
-           "kp": (1e3, 0.0)}
-#: Other closed-loop settings (fixed only): default value and type.
-CLOSED_LOOP = {"scenario": (None, str), "task": ("lift", str), "duration": (3.0, float),
-               "controller": ("position_impedance", str), "rate": (1000.0, float), "motion_time": (None, float),
-               "success_tolerance": (0.01, float), "grasp_bias_axis": ("random", str),
-               "setpoints": ("measured", str), "blend": (1.0, float)}
-#: Numeric identification parameters (fixed, grid or random): default and smallest value allowed.
-IDENT_NUMERIC = {"kp": (1e5, 0.0), "push_force": (10.0, 0.0), "push_torque": (1.0, 0.0),
-                 "wrench_noise_force": (0.0, 0.0), "wrench_noise_torque": (0.0, 0.0),
-                 "pose_noise_position": (0.0, 0.0), "pose_noise_orientation": (0.0, 0.0),
-                 "sensor_noise_force": (0.0, 0.0), "sensor_noise_torque": (0.0, 0.0)}
-#: Other identification settings (fixed only): default value and type.
-IDENTIFICATION = {"scenario": (None, str), "fit": ("translation", str), "rate": (2000.0, float),
-                  "duration": (1.5, float), "cutoff_hz": (3.0, float)}
-FITS = ("translation", "decoupled")
-#: Lemma 3 sweep settings: default value and type.
-LEMMA3 = {"robot": (None, str), "payload": ([0.0, 3.0], list), "payload_com": ([0.0, 0.0, 0.05], list),
-          "link_error": (0.1, float), "link_seed": (0, int), "velocity_fraction": (1.0, float),
-          "estimate": ("nominal", str), "estimate_c": (0.0, float), "samples": (None, int),
-          "chunk": (65536, int), "top_k": (5, int)}
+from coop_pin.dynamics.system import load_scenario
+from coop_pin.model.errors import FileFormatError, ScenarioError
+from coop_pin.model.scenario import TomlReader, scenario_path
 
 
 @dataclass(frozen=True)
@@ -62,8 +38,9 @@ class CampaignSpec:
     ----------
     name : str
     kind : {"closed_loop", "lemma3", "identification"}
+        The key of its module in :data:`.kinds.KINDS`.
     seed : int
-        Root of every job's random draws (closed loop) or the Sobol scrambling seed (Lemma 3).
+        Root of every job's random draws (grid kinds) or the Sobol scrambling seed (Lemma 3).
     settings : dict
         The kind's table (``[closed_loop]``, ``[identification]`` or ``[lemma3]``) with defaults
         filled in; a ``scenario`` is an absolute path and ``scenario_sha256`` its digest.
@@ -72,7 +49,7 @@ class CampaignSpec:
     random : dict of str -> (float, float)
         Uniform draws ``[low, high]`` per job.
     draws : int
-        Jobs per grid point (closed loop, identification), each with its own draws.
+        Jobs per grid point (grid kinds), each with its own draws.
     """
 
     name: str
@@ -82,13 +59,6 @@ class CampaignSpec:
     grid: dict = field(default_factory=dict)
     random: dict = field(default_factory=dict)
     draws: int = 1
-
-    @property
-    def n_jobs(self) -> int:
-        """Number of jobs: grid points x draws, or Sobol chunks for Lemma 3."""
-        if self.kind == "lemma3":
-            return -(-self.settings["samples"] // self.settings["chunk"])
-        return math.prod(len(v) for v in self.grid.values()) * self.draws
 
     def as_dict(self) -> dict:
         """Plain data (TOML/JSON types only): what the store keeps and workers rebuild from."""
@@ -103,92 +73,63 @@ class CampaignSpec:
                    {k: list(v) for k, v in d["grid"].items()}, {k: tuple(v) for k, v in d["random"].items()},
                    int(d["draws"]))
 
-    def job_params(self, index: int) -> dict:
-        """Parameters of job ``index``: fixed settings, its grid point and its draws.
 
-        Closed loop and identification: ``grid point = index // draws``; draws from ``SeedSequence([seed, index])``
-        in the key order of ``random``; ``rng_seed`` seeds the job's own randomness (bias
-        directions, sensor noise). Lemma 3: ``start`` and ``count`` of its Sobol chunk.
-        """
-        if self.kind == "lemma3":
-            chunk, n = self.settings["chunk"], self.settings["samples"]
-            return {**self.settings, "sobol_seed": self.seed, "start": index * chunk,
-                    "count": min(chunk, n - index * chunk)}
-        axes = list(itertools.product(*self.grid.values()))[index // self.draws] if self.grid else ()
-        rng = np.random.default_rng(np.random.SeedSequence([self.seed, index]))
-        drawn = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in self.random.items()}
-        return {**self.settings, **dict(zip(self.grid, axes)), **drawn,
-                "rng_seed": int(rng.integers(2**63 - 1))}
+class Numeric(NamedTuple):
+    """A numeric parameter of a grid kind: fixed in the kind's table, a grid axis or a random interval."""
+
+    default: float
+    minimum: float    # smallest value allowed
+    unit: str         # on report axes
 
 
-def read_spec(path) -> CampaignSpec:
-    """Read and validate the campaign spec TOML file at ``path`` (format: ``docs/campaigns.md``)."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"campaign spec {path} does not exist")
-    return spec_from_doc(toml_document(toml_text(path), path), path)
+# --- the jobs of a grid kind ---------------------------------------------------------------
+
+def grid_n_jobs(spec: CampaignSpec) -> int:
+    """Jobs of a grid kind: grid points x draws."""
+    return math.prod(len(v) for v in spec.grid.values()) * spec.draws
 
 
-def spec_from_doc(doc: dict, path) -> CampaignSpec:
-    """Validate a parsed spec ``doc``; ``path`` names the file in errors and anchors relative paths."""
-    r = TomlReader(path)
-    camp = r.get(doc, "campaign", dict)
-    kind = r.choice(camp, "kind", KINDS, prefix="campaign.")
-    r.known(doc, ("campaign", kind, "grid", "random"), "")
-    r.known(camp, ("name", "kind", "seed", "draws"), "campaign.")
-    name = r.get(camp, "name", str, Path(path).stem, "campaign.")
-    seed = _integer(r, camp, "seed", 0, 0, "campaign.")
-    draws = _integer(r, camp, "draws", 1, 1, "campaign.")
+def grid_job_params(spec: CampaignSpec, index: int) -> dict:
+    """Parameters of job ``index`` of a grid kind: fixed settings, its grid point and its draws.
+
+    Grid point ``index // draws``; draws from ``SeedSequence([seed, index])`` in the key order of
+    ``random``; ``rng_seed`` (the same generator's next integer) seeds the job's own randomness.
+    """
+    axes = list(itertools.product(*spec.grid.values()))[index // spec.draws] if spec.grid else ()
+    rng = np.random.default_rng(np.random.SeedSequence([spec.seed, index]))
+    drawn = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in spec.random.items()}
+    return {**spec.settings, **dict(zip(spec.grid, axes)), **drawn, "rng_seed": int(rng.integers(2**63 - 1))}
+
+
+def grid_points(spec: CampaignSpec) -> list[tuple[dict, slice]]:
+    """Each grid point of a grid kind (axis name -> value; ``{}`` without a grid) and its jobs."""
+    points = list(itertools.product(*spec.grid.values())) or [()]
+    return [(dict(zip(spec.grid, point)), slice(g * spec.draws, (g + 1) * spec.draws))
+            for g, point in enumerate(points)]
+
+
+# --- reading a grid kind's section ---------------------------------------------------------
+
+def read_grid_section(r: TomlReader, doc: dict, kind: str, fixed: dict, numeric: dict, choices: dict,
+                      positive: tuple, draws: int) -> dict:
+    """The ``[kind]``, ``[grid]`` and ``[random]`` tables of a grid kind, as CampaignSpec fields.
+
+    ``fixed`` maps each fixed setting to ``(default, type)``, ``numeric`` each numeric parameter
+    to its :class:`Numeric`, ``choices`` a setting to its allowed values; the settings in
+    ``positive`` must be > 0 where given. A numeric parameter is set in one place only.
+    """
     table = r.get(doc, kind, dict)
-    if kind == "lemma3":
-        for key in ("grid", "random"):
-            if key in doc:
-                raise ScenarioError(path, key, "a lemma3 campaign has no grid or random draws (one sweep)")
-        return CampaignSpec(name, kind, seed, _lemma3(r, table), draws=1)
-    numeric = NUMERIC if kind == "closed_loop" else IDENT_NUMERIC
-    settings = _closed_loop(r, table) if kind == "closed_loop" else _identification(r, table)
-    grid = {k: _values(r, numeric, v, f"grid.{k}", k) for k, v in r.get(doc, "grid", dict, {}).items()}
+    settings = _settings(r, table, kind, fixed, numeric, choices, positive)
+    grid = {k: numeric_values(r, numeric, v, f"grid.{k}", k) for k, v in r.get(doc, "grid", dict, {}).items()}
     rand = {k: _interval(r, numeric, v, k) for k, v in r.get(doc, "random", dict, {}).items()}
     for key in set(grid) & set(rand) | (set(grid) | set(rand)) & set(table):
-        raise ScenarioError(path, key, "set in more than one of [closed_loop], [grid], [random]")
-    if kind == "closed_loop":
-        _orientation_bias_needs_estimates(r, settings, grid, rand)
-    return CampaignSpec(name, kind, seed, settings, grid, rand, draws)
-
-
-def _orientation_bias_needs_estimates(r: TomlReader, settings: dict, grid: dict, rand: dict) -> None:
-    """Refuse an orientation bias the coordinator would ignore: with ``setpoints = "measured"``
-    (anchored at the measured EE poses) the grasp orientations never enter its setpoints."""
-    key = "grasp_bias_orientation"
-    values = [settings[key], *grid.get(key, []), *rand.get(key, [])]
-    if settings["setpoints"] == "measured" and any(v != 0.0 for v in values):
-        raise ScenarioError(r.path, "closed_loop.setpoints", 'expected "estimates" with a nonzero '
-                            "grasp_bias_orientation (measured setpoints ignore grasp orientations)", "measured")
-
-
-def _closed_loop(r: TomlReader, table: dict) -> dict:
-    choices = {"controller": CONTROLLERS, "grasp_bias_axis": BIAS_AXES, "setpoints": SETPOINTS}
-    out = _settings(r, table, "closed_loop", CLOSED_LOOP, NUMERIC, choices,
-                    ("duration", "rate", "success_tolerance", "motion_time"))
-    if not out["blend"] >= 0:
-        raise ScenarioError(r.path, "closed_loop.blend", "expected a number >= 0, s", out["blend"])
-    return out
-
-
-def _identification(r: TomlReader, table: dict) -> dict:
-    return _settings(r, table, "identification", IDENTIFICATION, IDENT_NUMERIC, {"fit": FITS},
-                     ("rate", "duration", "cutoff_hz"))
+        raise ScenarioError(r.path, key, f"set in more than one of [{kind}], [grid], [random]")
+    return {"settings": settings, "grid": grid, "random": rand, "draws": draws}
 
 
 def _settings(r: TomlReader, table: dict, kind: str, fixed: dict, numeric: dict, choices: dict,
               positive: tuple) -> dict:
-    """The ``[kind]`` table of a closed-loop or identification spec, with defaults filled in.
-
-    ``fixed`` maps each fixed setting to ``(default, type)``, ``numeric`` each numeric parameter
-    to ``(default, minimum)`` (one value here; grid and random draws are read apart),
-    ``choices`` a setting to its allowed values; the settings in ``positive`` must be > 0 where
-    given. The scenario is resolved (:func:`_resolve_scenario`).
-    """
+    """The ``[kind]`` table with defaults filled in; the scenario resolved (:func:`_resolve_scenario`)."""
     p = kind + "."
     r.known(table, (*fixed, *numeric), p)
     out = {k: r.get(table, k, t, d, p) for k, (d, t) in fixed.items()}
@@ -199,7 +140,7 @@ def _settings(r: TomlReader, table: dict, kind: str, fixed: dict, numeric: dict,
         if out[key] is not None and not out[key] > 0:
             raise ScenarioError(r.path, p + key, "expected a number > 0", out[key])
     for key in numeric:
-        out[key] = _values(r, numeric, [table.get(key, numeric[key][0])], p + key, key)[0]
+        out[key] = numeric_values(r, numeric, [table.get(key, numeric[key].default)], p + key, key)[0]
     return out
 
 
@@ -216,49 +157,25 @@ def _resolve_scenario(r: TomlReader, out: dict, kind: str) -> None:
     out.update(scenario=str(scenario), scenario_sha256=file_digest(scenario))
 
 
-def _lemma3(r: TomlReader, table: dict) -> dict:
-    r.known(table, tuple(LEMMA3), "lemma3.")
-    out = {k: r.get(table, k, t, d, "lemma3.") for k, (d, t) in LEMMA3.items()}
-    for key in ("robot", "samples"):
-        if out[key] is None:
-            raise ScenarioError(r.path, f"lemma3.{key}", "missing")
-    lo_hi = r.numbers(out["payload"], "lemma3.payload", 2)           # [low, high], kg
-    if not 0.0 <= lo_hi[0] <= lo_hi[1]:
-        raise ScenarioError(r.path, "lemma3.payload", "expected [low, high] with 0 <= low <= high, kg", lo_hi)
-    out.update(payload=lo_hi, payload_com=r.numbers(out["payload_com"], "lemma3.payload_com", 3))  # EE frame, m
-    out["estimate"] = r.choice(table, "estimate", ESTIMATES, "nominal", "lemma3.")
-    if out["estimate"] == "diagonal" and not out["estimate_c"] > 0:
-        raise ScenarioError(r.path, "lemma3.estimate_c", "expected c > 0 of Lambda_hat = c I, kg m^2",
-                            out["estimate_c"])
-    for key in ("samples", "chunk", "top_k"):
-        if out[key] < 1:
-            raise ScenarioError(r.path, f"lemma3.{key}", "expected an integer >= 1", out[key])
-    if not (0.0 <= out["link_error"] < 1.0 and out["velocity_fraction"] > 0):
-        bad = "link_error" if not 0.0 <= out["link_error"] < 1.0 else "velocity_fraction"
-        raise ScenarioError(r.path, f"lemma3.{bad}", "expected 0 <= link_error < 1 and velocity_fraction > 0",
-                            out[bad])
-    return out
-
-
 def _interval(r: TomlReader, numeric: dict, value, key: str) -> tuple[float, float]:
-    lo_hi = _values(r, numeric, value, f"random.{key}", key)
+    lo_hi = numeric_values(r, numeric, value, f"random.{key}", key)
     if len(lo_hi) != 2 or not lo_hi[0] <= lo_hi[1]:
         raise ScenarioError(r.path, f"random.{key}", "expected [low, high] with low <= high", value)
     return tuple(lo_hi)
 
 
-def _values(r: TomlReader, numeric: dict, value, key: str, param: str) -> list[float]:
+def numeric_values(r: TomlReader, numeric: dict, value, key: str, param: str) -> list[float]:
     """``value`` (at dotted ``key``) as the values of the kind's numeric ``param`` (a key of
-    ``numeric``: :data:`NUMERIC` or :data:`IDENT_NUMERIC`): finite numbers, each >= its minimum."""
+    ``numeric``): finite numbers, each >= its minimum."""
     if param not in numeric:
         raise ScenarioError(r.path, key, f"unknown parameter; expected one of {sorted(numeric)}", value)
     values = r.numbers(value, key)
-    if min(values) < numeric[param][1]:
-        raise ScenarioError(r.path, key, f"expected values >= {numeric[param][1]}", value)
+    if min(values) < numeric[param].minimum:
+        raise ScenarioError(r.path, key, f"expected values >= {numeric[param].minimum}", value)
     return values
 
 
-def _integer(r: TomlReader, table: dict, key: str, default: int, minimum: int, prefix: str) -> int:
+def integer(r: TomlReader, table: dict, key: str, default: int, minimum: int, prefix: str) -> int:
     """``table[key]`` (``default`` if absent; reported as ``prefix + key``), an integer >= ``minimum``."""
     value = r.get(table, key, int, default, prefix)
     if value < minimum:
@@ -266,6 +183,17 @@ def _integer(r: TomlReader, table: dict, key: str, default: int, minimum: int, p
     return value
 
 
+# --- the scenario a worker rebuilds ---------------------------------------------------------
+
 def file_digest(path) -> str:
     """SHA-256 of a file's bytes, hex."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+@lru_cache(maxsize=8)
+def scenario_system(path: str, sha256: str):
+    """The scenario at ``path``, once per process; refused if the file changed since the spec was read."""
+    if file_digest(path) != sha256:
+        raise FileFormatError(path, "the scenario file changed since the campaign was created",
+                              f"the file with SHA-256 {sha256}")
+    return load_scenario(path)

@@ -41,10 +41,12 @@ def package_version() -> str:
     return VERSION
 
 
-def create_or_open(path, spec: CampaignSpec, shapes: dict) -> zarr.Group:
+def create_or_open(path, spec: CampaignSpec, shapes: dict, params: list[dict]) -> zarr.Group:
     """The store at ``path`` for ``spec``: created if absent (or an empty folder), reopened to
-    resume if it holds this spec. A new store is built in a temporary folder beside ``path``
-    and renamed onto it, so a store either has all of its arrays and attributes or does not exist.
+    resume if it holds this spec. ``shapes`` gives each result's shape per job, ``params`` each
+    job's parameters (one dict per job: their count is the store's ``n_jobs``). A new store is
+    built in a temporary folder beside ``path`` and renamed onto it, so a store either has all of
+    its arrays and attributes or does not exist.
 
     Raises
     ------
@@ -64,17 +66,17 @@ def create_or_open(path, spec: CampaignSpec, shapes: dict) -> zarr.Group:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=path.name + ".", suffix=".creating"))
     try:
-        _build(tmp, spec, shapes)
+        _build(tmp, spec, shapes, params)
         os.rename(tmp, path)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return open_store(path)
 
 
-def _build(folder: Path, spec: CampaignSpec, shapes: dict) -> None:
+def _build(folder: Path, spec: CampaignSpec, shapes: dict, params: list[dict]) -> None:
     """Every array of a new store of ``spec`` in ``folder``, the attributes last."""
     group = zarr.open_group(str(folder), mode="w")
-    n = spec.n_jobs
+    n = len(params)
     group.create_array("status", shape=(n,), chunks=(1,), dtype="i1", fill_value=PENDING)
     group.create_array("note", shape=(n,), chunks=(1,), dtype=str, fill_value="")
     group.create_array("seconds", shape=(n,), chunks=(1,), dtype="f8", fill_value=np.nan)
@@ -82,7 +84,7 @@ def _build(folder: Path, spec: CampaignSpec, shapes: dict) -> None:
         group.create_array(f"results/{name}", shape=(n, *shape), chunks=(1, *shape), dtype="f8", fill_value=np.nan)
     for name in (*spec.grid, *spec.random):
         group.create_array(f"params/{name}", shape=(n,), chunks=(max(n, 1),), dtype="f8")[:] = [
-            spec.job_params(i)[name] for i in range(n)]
+            p[name] for p in params]
     group.attrs[ATTR] = {"spec": spec.as_dict(), "version": package_version(), "n_jobs": n,
                          "shapes": {k: list(v) for k, v in shapes.items()}}
 
@@ -96,6 +98,11 @@ def open_store(path, mode: str = "r+") -> zarr.Group:
         raise FileFormatError(path, f"not a coop_pin campaign store ({type(e).__name__})",
                               "a directory written by `coop-pin campaign run`") from None
     return group
+
+
+def store_spec(path) -> CampaignSpec:
+    """The spec of the campaign store at ``path``."""
+    return CampaignSpec.from_dict(open_store(path, mode="r").attrs[ATTR]["spec"])
 
 
 def check_version(path, group: zarr.Group | None = None) -> None:

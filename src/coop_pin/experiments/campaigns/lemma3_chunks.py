@@ -1,0 +1,197 @@
+"""The ``lemma3`` campaign kind: a Lemma 3 sweep cut into chunks of Sobol points.
+
+Spec section ``[lemma3]`` (settings :data:`LEMMA3`; no grid, no random draws); job ``i`` is
+Sobol points ``i * chunk ..`` scrambled with ``campaign.seed``
+(:func:`coop_pin.robust.sweep.chunk_record`); the report gives the sampled suprema and the
+share of samples where (3.75) fails, and plots the histograms of alpha (3.75) and Phi (3.76).
+
+``coop-pin bounds`` builds such a spec (:func:`lemma3_spec`), runs it with
+:func:`~.engine.run_campaign` (resumable; serial, local cluster or a scheduler) and refines the
+merged extremes of its chunks (:func:`sweep_store_bounds`), which writes ``summary.json`` into
+the store. The numbers are those of :func:`coop_pin.robust.bounds.sweep_bounds` for the same
+settings: the chunks are the same Sobol points, evaluated by the same code.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from coop_pin.model.arm import Arm
+from coop_pin.model.errors import FileFormatError, ScenarioError
+from coop_pin.model.files import atomic_write
+from coop_pin.model.scenario import TomlReader
+from coop_pin.robust import DiagonalEstimate, nominal_estimate, payload_estimate
+from coop_pin.robust.bounds import QUANTITIES, LemmaBounds, UncertainSet, bounds_from_extremes
+from coop_pin.robust.sweep import chunk_record, merge_extremes
+
+from .report import histograms
+from .spec import CampaignSpec
+from .store import ATTR, DONE, open_store
+
+ESTIMATES = ("nominal", "payload", "diagonal")
+#: Sweep settings: default value and type.
+LEMMA3 = {"robot": (None, str), "payload": ([0.0, 3.0], list), "payload_com": ([0.0, 0.0, 0.05], list),
+          "link_error": (0.1, float), "link_seed": (0, int), "velocity_fraction": (1.0, float),
+          "estimate": ("nominal", str), "estimate_c": (0.0, float), "samples": (None, int),
+          "chunk": (65536, int), "top_k": (5, int)}
+SUMMARY = "summary.json"
+#: Plotted quantities and their axis labels.
+HISTOGRAMS = {"alpha": "alpha (3.75), 1 (dimensionless)", "phi": "Phi (3.76), N m"}
+
+
+# --- spec section ----------------------------------------------------------------------------
+
+def read_section(r: TomlReader, doc: dict, draws: int) -> dict:
+    """The ``[lemma3]`` table as CampaignSpec fields (one sweep: no grid, no random draws, one draw)."""
+    table = r.get(doc, "lemma3", dict)
+    for key in ("grid", "random"):
+        if key in doc:
+            raise ScenarioError(r.path, key, "a lemma3 campaign has no grid or random draws (one sweep)")
+    return {"settings": _settings(r, table), "draws": 1}
+
+
+def _settings(r: TomlReader, table: dict) -> dict:
+    r.known(table, tuple(LEMMA3), "lemma3.")
+    out = {k: r.get(table, k, t, d, "lemma3.") for k, (d, t) in LEMMA3.items()}
+    for key in ("robot", "samples"):
+        if out[key] is None:
+            raise ScenarioError(r.path, f"lemma3.{key}", "missing")
+    lo_hi = r.numbers(out["payload"], "lemma3.payload", 2)           # [low, high], kg
+    if not 0.0 <= lo_hi[0] <= lo_hi[1]:
+        raise ScenarioError(r.path, "lemma3.payload", "expected [low, high] with 0 <= low <= high, kg", lo_hi)
+    out.update(payload=lo_hi, payload_com=r.numbers(out["payload_com"], "lemma3.payload_com", 3))  # EE frame, m
+    out["estimate"] = r.choice(table, "estimate", ESTIMATES, "nominal", "lemma3.")
+    if out["estimate"] == "diagonal" and not out["estimate_c"] > 0:
+        raise ScenarioError(r.path, "lemma3.estimate_c", "expected c > 0 of Lambda_hat = c I, kg m^2",
+                            out["estimate_c"])
+    for key in ("samples", "chunk", "top_k"):
+        if out[key] < 1:
+            raise ScenarioError(r.path, f"lemma3.{key}", "expected an integer >= 1", out[key])
+    if not (0.0 <= out["link_error"] < 1.0 and out["velocity_fraction"] > 0):
+        bad = "link_error" if not 0.0 <= out["link_error"] < 1.0 else "velocity_fraction"
+        raise ScenarioError(r.path, f"lemma3.{bad}", "expected 0 <= link_error < 1 and velocity_fraction > 0",
+                            out[bad])
+    return out
+
+
+def lemma3_spec(robot: str, payload, payload_com, link_error: float, samples: int, seed: int = 0,
+                chunk: int = 2**16, estimate: str = "nominal", estimate_c: float = 0.0, top_k: int = 5,
+                name: str | None = None) -> CampaignSpec:
+    """The validated ``lemma3`` campaign of a sweep (``seed`` seeds the link errors and the Sobol scrambling)."""
+    table = {"robot": robot, "payload": [float(p) for p in payload], "payload_com": [float(c) for c in payload_com],
+             "link_error": float(link_error), "link_seed": int(seed), "samples": int(samples), "chunk": int(chunk),
+             "estimate": estimate, "estimate_c": float(estimate_c), "top_k": int(top_k)}
+    fields = read_section(TomlReader("<lemma3 sweep>"), {"lemma3": table}, 1)
+    return CampaignSpec(name or f"lemma3-{robot}", "lemma3", int(seed), **fields)
+
+
+def n_jobs(spec: CampaignSpec) -> int:
+    """The Sobol chunks: ``ceil(samples / chunk)``."""
+    return -(-spec.settings["samples"] // spec.settings["chunk"])
+
+
+def job_params(spec: CampaignSpec, index: int) -> dict:
+    """The settings, ``sobol_seed`` and ``start``, ``count`` of job ``index``'s Sobol chunk."""
+    chunk, n = spec.settings["chunk"], spec.settings["samples"]
+    return {**spec.settings, "sobol_seed": spec.seed, "start": index * chunk, "count": min(chunk, n - index * chunk)}
+
+
+def result_shapes(spec: CampaignSpec) -> dict[str, tuple]:
+    """Each quantity of :data:`~coop_pin.robust.bounds.QUANTITIES` per sample, ``(chunk,)``, and the
+    points of its ``top_k`` largest values, ``(top_k, dim)``."""
+    s = spec.settings
+    dim = _setup(s)[0].dim
+    shapes = {name: (s["chunk"],) for name in QUANTITIES}
+    shapes.update({f"top_{name}_x": (s["top_k"], dim) for name in QUANTITIES})
+    return shapes
+
+
+# --- job -------------------------------------------------------------------------------------
+
+def run_job(p: dict) -> tuple[dict, str]:
+    """One Sobol chunk of the sweep (:func:`coop_pin.robust.sweep.chunk_record`), NaN-padded to ``chunk``."""
+    uset, est = _setup(p)
+    rec = chunk_record(uset, est, p["start"], p["count"], p["sobol_seed"], p["top_k"])
+    for name in QUANTITIES:
+        rec[name] = np.concatenate([rec[name], np.full(p["chunk"] - p["count"], np.nan)])
+        top = rec[f"top_{name}_x"]
+        rec[f"top_{name}_x"] = np.vstack([top, np.full((p["top_k"] - len(top), top.shape[1]), np.nan)])
+    return rec, ""
+
+
+def _setup(s: dict):
+    return lemma3_setup(s["robot"], tuple(s["payload"]), tuple(s["payload_com"]), s["link_error"], s["link_seed"],
+                        s["velocity_fraction"], s["estimate"], s["estimate_c"])
+
+
+@lru_cache(maxsize=8)
+def lemma3_setup(robot: str, payload: tuple, com: tuple, link_error: float, link_seed: int,
+                 velocity_fraction: float, estimate: str, c: float):
+    """The :class:`UncertainSet` and the estimate design of a Lemma 3 sweep, once per process."""
+    arm = Arm.from_robot(robot)
+    uset = UncertainSet(arm, payload, com, link_error, seed=link_seed, velocity_fraction=velocity_fraction)
+    if estimate == "nominal":
+        return uset, nominal_estimate(arm)
+    if estimate == "payload":
+        return uset, payload_estimate(arm, uset.payload_range, uset.payload_com)
+    return uset, DiagonalEstimate(c, gamma_arm=arm)
+
+
+# --- report ----------------------------------------------------------------------------------
+
+def report_table(spec: CampaignSpec, r: dict) -> str:
+    """Chunks done, the sampled supremum of each quantity, and where (3.75) fails (alpha >= 1)."""
+    done = r["status"] == DONE
+    alpha = r["results/alpha"][done].ravel()
+    alpha = alpha[~np.isnan(alpha)]
+    lines = [f"Lemma 3 sweep: {done.sum()}/{len(done)} chunks, {len(alpha)} samples (sampled, not refined)"]
+    for name in QUANTITIES:
+        x = r[f"results/{name}"][done]
+        lines.append(f"  sup {name:18s} {np.nanmax(x) if x.size else np.nan:12.5g}")
+    lines.append(f"  (3.75) fails (alpha >= 1) at {int((alpha >= 1).sum())} samples "
+                 f"({100 * np.mean(alpha >= 1) if len(alpha) else np.nan:.2f}%)")
+    return "\n".join(lines)
+
+
+def plot_report(spec: CampaignSpec, r: dict, out: Path) -> list[Path]:
+    """``histograms.png``: alpha (with the line alpha = 1 where (3.75) fails) and Phi of the sampled points."""
+    done = r["status"] == DONE
+    panels = [(r[f"results/{n}"][done], label) for n, label in HISTOGRAMS.items()]
+    return [histograms(out / "histograms.png", panels, "samples", marks={0: (1.0, "alpha = 1: (3.75) fails above")})]
+
+
+def sweep_store_bounds(store, n_starts: int = 3) -> LemmaBounds:
+    """Refined Lemma 3 bounds from a complete ``lemma3`` store; also written to ``STORE/summary.json``.
+
+    Raises
+    ------
+    FileFormatError
+        ``store`` is not a campaign store, or not a complete lemma3 sweep.
+    """
+    group = open_store(store, mode="r")
+    spec = CampaignSpec.from_dict(group.attrs[ATTR]["spec"])
+    status = group["status"][:]
+    if spec.kind != "lemma3" or not np.all(status == DONE):
+        raise FileFormatError(store, f"a {spec.kind} store with {int((status == DONE).sum())}/{len(status)} jobs "
+                              "done", "a complete lemma3 sweep (run it again to resume)")
+    uset, est = _setup(spec.settings)
+    names = [*QUANTITIES, *(f"top_{q}_x" for q in QUANTITIES)]
+    records = ({n: group[f"results/{n}"][i] for n in names} for i in range(len(status)))
+    bounds = bounds_from_extremes(uset, est, merge_extremes(records, spec.settings["top_k"]), n_starts)
+    atomic_write(Path(store) / SUMMARY, lambda f: f.write(json.dumps(_jsonable(asdict(bounds)), indent=1).encode()))
+    return bounds
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {key: _jsonable(val) for key, val in obj.items()}
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    return obj
