@@ -10,7 +10,6 @@ histograms of the metrics and the success rate over the grid. Format: ``docs/cam
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -22,7 +21,7 @@ from coop_pin.control.tasks import make_task
 from coop_pin.model.errors import DriftError, ScenarioError, UnreachableTaskError
 from coop_pin.model.perturbation import perturbed_arm, perturbed_object, with_object
 
-from .report import grid_table, histograms, pyplot, save
+from .report import grid_table, histograms, pyplot
 from .spec import Numeric, grid_job_params, grid_n_jobs, grid_points, read_grid_section, scenario_system
 from .store import DONE, read_results, store_spec
 
@@ -191,17 +190,16 @@ def report_table(spec, r: dict) -> str:
                       spec, _rows(spec, r), columns)
 
 
-def plot_report(spec, r: dict, out: Path) -> list[Path]:
-    """``histograms.png`` of :data:`HISTOGRAMS` over the done runs, and with a grid ``success.png``."""
+def figures(spec, r: dict) -> dict:
+    """``histograms``: :data:`HISTOGRAMS` over the done runs; with a grid, ``success`` over it."""
     done = r["status"] == DONE
-    paths = [histograms(out / "histograms.png", [(r[f"results/{n}"][done], label) for n, label in HISTOGRAMS.items()],
-                        "runs")]
+    out = {"histograms": histograms([(r[f"results/{n}"][done], label) for n, label in HISTOGRAMS.items()], "runs")}
     if spec.grid:
-        paths.append(_success_plot(spec, _rows(spec, r), out / "success.png"))
-    return paths
+        out["success"] = _success_figure(spec, _rows(spec, r))
+    return out
 
 
-def _success_plot(spec, rows: list[dict], target: Path) -> Path:
+def _success_figure(spec, rows: list[dict]):
     """The success rate over the grid: a heat map over two axes, a line over one, else per grid point."""
     plt = pyplot()
     axes = list(spec.grid)
@@ -213,6 +211,9 @@ def _success_plot(spec, rows: list[dict], target: Path) -> Path:
         im = ax.imshow(rate.reshape(shape).T, origin="lower", vmin=0, vmax=1, aspect="auto", cmap="viridis")
         ax.set_xticks(range(shape[0]), [f"{v:g}" for v in spec.grid[axes[0]]])
         ax.set_yticks(range(shape[1]), [f"{v:g}" for v in spec.grid[axes[1]]])
+        for (i, j), value in np.ndenumerate(rate.reshape(shape)):
+            ax.text(i, j, f"{value:.0%}" if np.isfinite(value) else "-", ha="center", va="center", fontsize="small",
+                    color="black" if value > 0.5 else "white")
         ax.set_xlabel(label[axes[0]])
         ax.set_ylabel(label[axes[1]])
         fig.colorbar(im, label="success rate, fraction of runs")
@@ -224,4 +225,4 @@ def _success_plot(spec, rows: list[dict], target: Path) -> Path:
         ax.set_ylim(-0.05, 1.05)
     ax.set_title(f"success: final |e_p| <= {spec.settings['success_tolerance']:g} m, {spec.draws} runs per point",
                  fontsize="small")
-    return save(fig, target)
+    return fig

@@ -16,8 +16,6 @@ their histograms. Format: ``docs/campaigns.md``.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from coop_pin.analysis.identification import fit_object_impedance, fit_second_order, push_disturbance
@@ -146,9 +144,9 @@ def report_table(spec, r: dict) -> str:
                       f"point, fit {spec.settings['fit']!r}; translation {units})", spec, _rows(spec, r), columns)
 
 
-def plot_report(spec, r: dict, out: Path) -> list[Path]:
-    """``histograms.png``: the translational m*, d*, k* of the done pushes."""
+def figures(spec, r: dict) -> dict:
+    """``histograms``: the translational m*, d*, k* of the done pushes."""
     done = r["status"] == DONE
     panels = [(_translational(r[f"results/{q}"][done]), f"identified {symbol} (translation), {unit}")
               for q, (symbol, unit) in IDENTIFIED.items()]
-    return [histograms(out / "histograms.png", panels, "pushes")]
+    return {"histograms": histograms(panels, "pushes")}

@@ -13,6 +13,7 @@ from typing import Protocol
 from coop_pin.model.scenario import TomlReader, toml_document, toml_text
 
 from . import closed_loop_runs, identification_pushes, lemma3_chunks
+from .report import save
 from .spec import CampaignSpec, integer
 from .store import read_results, store_spec
 
@@ -40,8 +41,8 @@ class CampaignKind(Protocol):
     def report_table(self, spec: CampaignSpec, results: dict) -> str:
         """The store's report (``results`` as :func:`.store.read_results` returns them) as text."""
 
-    def plot_report(self, spec: CampaignSpec, results: dict, out: Path) -> list[Path]:
-        """Write the report's PNG figures into the folder ``out``; their paths."""
+    def figures(self, spec: CampaignSpec, results: dict) -> dict:
+        """The report's figures (matplotlib Figures) by name."""
 
 
 KINDS: dict[str, CampaignKind] = {"closed_loop": closed_loop_runs, "lemma3": lemma3_chunks,
@@ -97,8 +98,8 @@ def report_table(path) -> str:
 
 
 def plot_report(path, out_dir) -> list[Path]:
-    """Write the report's PNG figures of the store at ``path`` into ``out_dir`` (created); their paths."""
+    """Write the report's figures of the store at ``path`` as ``out_dir/NAME.png`` (folder created); their paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     spec = store_spec(path)
-    return KINDS[spec.kind].plot_report(spec, read_results(path), out)
+    return save(KINDS[spec.kind].figures(spec, read_results(path)), out)

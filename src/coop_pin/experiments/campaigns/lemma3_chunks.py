@@ -158,11 +158,16 @@ def report_table(spec: CampaignSpec, r: dict) -> str:
     return "\n".join(lines)
 
 
-def plot_report(spec: CampaignSpec, r: dict, out: Path) -> list[Path]:
-    """``histograms.png``: alpha (with the line alpha = 1 where (3.75) fails) and Phi of the sampled points."""
-    done = r["status"] == DONE
-    panels = [(r[f"results/{n}"][done], label) for n, label in HISTOGRAMS.items()]
-    return [histograms(out / "histograms.png", panels, "samples", marks={0: (1.0, "alpha = 1: (3.75) fails above")})]
+def figures(spec: CampaignSpec, r: dict) -> dict:
+    """``histograms``: alpha (with the line alpha = 1, above which (3.75) fails) and Phi of the sampled points."""
+    panels = [(_sampled(spec, r, n), label) for n, label in HISTOGRAMS.items()]
+    return {"histograms": histograms(panels, "samples", marks={0: (1.0, "alpha = 1: (3.75) fails above")})}
+
+
+def _sampled(spec: CampaignSpec, r: dict, name: str) -> np.ndarray:
+    """``name`` at the sampled points of the done chunks (the NaN padding of the last one left out)."""
+    done = np.flatnonzero(r["status"] == DONE)
+    return np.concatenate([r[f"results/{name}"][i, :job_params(spec, i)["count"]] for i in done] + [np.empty(0)])
 
 
 def sweep_store_bounds(store, n_starts: int = 3) -> LemmaBounds:

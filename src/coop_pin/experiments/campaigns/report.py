@@ -2,8 +2,8 @@
 read at a glance.
 
 Figures follow one set of conventions: constrained layout, a unit on every axis, a histogram
-on a log axis (positive data spanning at least :data:`LOG_SPAN`) with log-spaced bins and its
-axis clipped to the range the data occupy, legends outside the axes.
+on a log axis (non-negative data spanning at least :data:`LOG_SPAN`) with log-spaced bins and
+its axis clipped to the range the data occupy, legends outside the axes.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import numpy as np
 
 LOG_SPAN = 100.0      # max / min of positive data from which a histogram goes on a log axis
 LOG_FLOOR = 1e-6      # a log axis starts no lower than this times the largest value
-BINS = 40
+BINS = 40             # most bins of a histogram (fewer for few values: 2 sqrt(n), at least 5)
 
 
 def grid_table(title: str, spec, rows: list[dict], columns: list[tuple[str, object]]) -> str:
@@ -38,8 +38,8 @@ def pyplot():
     return plt
 
 
-def histograms(target: Path, panels: list[tuple[np.ndarray, str]], counted: str, marks: dict | None = None) -> Path:
-    """One row of histograms, written to ``target``.
+def histograms(panels: list[tuple[np.ndarray, str]], counted: str, marks: dict | None = None):
+    """A figure of one row of histograms.
 
     Parameters
     ----------
@@ -60,36 +60,46 @@ def histograms(target: Path, panels: list[tuple[np.ndarray, str]], counted: str,
             value, text = marks[i]
             ax.axvline(value, color="C3", linestyle="--", label=text)
             ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.08), frameon=False, borderaxespad=0.0)
-    return save(fig, target)
+    return fig
 
 
 def histogram(ax, x: np.ndarray, label: str, counted: str) -> None:
-    """Histogram of the finite values of ``x`` on ``ax``: on a log axis with log-spaced bins,
-    clipped to ``[max(min, LOG_FLOOR max), max]``, when they are positive and span >= LOG_SPAN."""
+    """Histogram of the finite values of ``x`` on ``ax``.
+
+    Non-negative values whose positive part spans at least :data:`LOG_SPAN` go on a log axis
+    with log-spaced bins, clipped to the positive values from ``LOG_FLOOR * max`` up; what is
+    left out (non-finite, zero, below the floor) is counted in the axes' title.
+    """
     finite = x[np.isfinite(x)]
     left_out = [f"{len(x) - len(finite)} not finite"] if len(finite) < len(x) else []
     ax.set_xlabel(label)
     ax.set_ylabel(f"{counted} (count)")
-    if len(finite) == 0:
-        ax.set_title("no finite values", fontsize="small")
-        return
-    lo, hi = finite.min(), finite.max()
-    if lo > 0 and hi / lo >= LOG_SPAN:
-        lo = max(lo, LOG_FLOOR * hi)
-        shown = finite[finite >= lo]
-        if len(shown) < len(finite):
-            left_out.append(f"{len(finite) - len(shown)} below {lo:.2g}")
-        ax.hist(shown, bins=np.geomspace(lo, hi, BINS + 1))
+    ax.yaxis.get_major_locator().set_params(integer=True)
+    positive = finite[finite > 0]
+    if len(positive) and finite.min() >= 0 and positive.max() / positive.min() >= LOG_SPAN:
+        shown = positive[positive >= LOG_FLOOR * positive.max()]
+        left_out += [f"{n} {what}" for n, what in ((len(finite) - len(positive), "zero"),
+                                                   (len(positive) - len(shown), "below 1e-6 x max")) if n]
+        ax.hist(shown, bins=np.geomspace(shown.min(), shown.max(), _bins(len(shown)) + 1))
         ax.set_xscale("log")
-        ax.set_xlim(lo, hi)
-    else:
-        ax.hist(finite, bins=BINS)
-    if left_out:
-        ax.set_title(", ".join(left_out) + " (not shown)", fontsize="small")
+        ax.set_xlim(shown.min(), shown.max())
+    elif len(finite):
+        ax.hist(finite, bins=_bins(len(finite)))
+        ax.locator_params(axis="x", nbins=4)                  # short tick labels, apart
+        ax.xaxis.set_major_formatter(lambda value, _: f"{value:.3g}")
+    if left_out or not len(finite):
+        ax.set_title(", ".join(left_out) + " (not shown)" if len(finite) else "no finite values", fontsize="small")
 
 
-def save(fig, target: Path) -> Path:
-    """Write ``fig`` to ``target`` (PNG, 100 dpi) and close it."""
-    fig.savefig(target, dpi=100)
-    pyplot().close(fig)
-    return target
+def _bins(n: int) -> int:
+    return int(np.clip(np.ceil(2 * np.sqrt(n)), 5, BINS))
+
+
+def save(figures: dict, out: Path) -> list[Path]:
+    """Write each figure of ``figures`` (name -> Figure) to ``out / NAME.png`` (100 dpi) and close it."""
+    paths = []
+    for name, fig in figures.items():
+        paths.append(out / f"{name}.png")
+        fig.savefig(paths[-1], dpi=100)
+        pyplot().close(fig)
+    return paths
