@@ -67,6 +67,9 @@ def test_every_report_figure_reads_at_a_glance(case, tmp_path):
     spec, r = CASES[case](np.random.default_rng(0))
     figures = KINDS[spec.kind].figures(spec, r)
     assert "histograms" in figures and ("success" in figures) == (spec.kind == "closed_loop")
+    scales = {ax.get_xscale() for ax in figures["histograms"].axes}
+    assert scales == ({"linear"} if spec.kind == "identification" else {"log"}), "five decades go on log axes"
+    legends = 0
     for name, fig in figures.items():
         fig.canvas.draw()
         assert isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine), name
@@ -76,8 +79,10 @@ def test_every_report_figure_reads_at_a_glance(case, tmp_path):
                 assert UNIT.search(label), (name, label, "every axis names its unit")
             legend = ax.get_legend()
             if legend is not None:                  # off the data: outside every axes' area
+                legends += 1
                 box = legend.get_window_extent()
                 assert not any(box.overlaps(other.get_window_extent()) for other in fig.axes), (name, "legend")
+    assert legends == (spec.kind == "lemma3"), "the line alpha = 1 has its legend"
     paths = save(figures, tmp_path)
     assert [p.name for p in paths] == [f"{n}.png" for n in figures] and all(p.stat().st_size > 10_000 for p in paths)
 

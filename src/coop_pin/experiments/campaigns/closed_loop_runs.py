@@ -195,11 +195,11 @@ def figures(spec, r: dict) -> dict:
     done = r["status"] == DONE
     out = {"histograms": histograms([(r[f"results/{n}"][done], label) for n, label in HISTOGRAMS.items()], "runs")}
     if spec.grid:
-        out["success"] = _success_figure(spec, _rows(spec, r))
+        out["success"] = success_figure(spec, _rows(spec, r))
     return out
 
 
-def _success_figure(spec, rows: list[dict]):
+def success_figure(spec, rows: list[dict]):
     """The success rate over the grid: a heat map over two axes, a line over one, else per grid point."""
     plt = pyplot()
     axes = list(spec.grid)
