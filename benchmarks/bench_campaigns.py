@@ -36,11 +36,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from coop_pin.experiments.campaigns import (  # noqa: E402
-    lemma3_spec,  # noqa: E402
-    read_results,
-    run_campaign,
-)
+from coop_pin.experiments.campaigns import lemma3_spec, read_results, run_campaign  # noqa: E402
 from coop_pin.model.files import atomic_write  # noqa: E402
 
 BIG_SAMPLES, BIG_CHUNK, BIG_CORES = 10**8, 65536, 100

@@ -41,11 +41,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))   # the sibling benchmark's helpers
 from bench_dynamics import machine, write_json_atomic  # noqa: E402
 from coop_pin.dynamics import compiled  # noqa: E402
-from coop_pin.experiments.campaigns import (  # noqa: E402
-    lemma3_spec,
-    run_campaign,  # noqa: E402
-    sweep_store_bounds,
-)
+from coop_pin.experiments.campaigns import lemma3_spec, run_campaign, sweep_store_bounds  # noqa: E402
 from coop_pin.model.arm import Arm  # noqa: E402
 from coop_pin.robust import nominal_estimate  # noqa: E402
 from coop_pin.robust.batch import batch_inertia, batch_nonlinear  # noqa: E402

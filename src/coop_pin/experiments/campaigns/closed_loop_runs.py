@@ -70,7 +70,7 @@ def _orientation_bias_needs_estimates(r, settings: dict, grid: dict, random: dic
                             "grasp_bias_orientation (measured setpoints ignore grasp orientations)", "measured")
 
 
-n_jobs = grid_n_jobs
+n_jobs = grid_n_jobs            # grid points x draws; draws seeded by (campaign.seed, job index)
 job_params = grid_job_params
 
 

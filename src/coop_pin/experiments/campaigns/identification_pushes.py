@@ -52,7 +52,7 @@ def read_section(r, doc: dict, draws: int) -> dict:
                              ("rate", "duration", "cutoff_hz"), draws)
 
 
-n_jobs = grid_n_jobs
+n_jobs = grid_n_jobs            # grid points x draws; draws seeded by (campaign.seed, job index)
 job_params = grid_job_params
 
 
