@@ -20,12 +20,12 @@ from pathlib import Path
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
-DEFINES = [  # what Pinocchio's CMake targets carry (DESIGN.md); the MPL sizes are needed by boost::variant
+DEFINES = [  # what Pinocchio's CMake targets carry (docs/compiled.md#build); the MPL sizes are needed by boost::variant
     ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None), ("BOOST_MPL_LIMIT_LIST_SIZE", "30"),
     ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"), ("BOOST_FUSION_INVOKE_MAX_ARITY", "12"),
     ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", None),
 ]
-FLAGS = ["-std=c++17", "-O3", "-g0", "-Wno-deprecated-declarations"]   # no -march=native: segfaults (DESIGN.md)
+FLAGS = ["-std=c++17", "-O3", "-g0", "-Wno-deprecated-declarations"]   # no -march=native: segfaults (docs/pinocchio.md)
 
 
 def cmeel_path(dist: str, path: str) -> str:

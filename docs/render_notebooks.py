@@ -54,7 +54,7 @@ class Rendered:
 
 
 def write_html(nb, name: str, out_dir: Path) -> Path:
-    """Write executed notebook ``nb`` as ``out_dir/<name>.html`` (atomically), figures embedded."""
+    """Write executed notebook ``nb`` as ``<name>.html`` in ``out_dir`` (atomically), figures embedded."""
     from nbconvert import HTMLExporter
 
     from coop_pin.model.files import atomic_write

@@ -1,7 +1,7 @@
 """The compiled controller and coordinator kernels against their Python reference.
 
 ``_core.ArmKernel.terms`` (task-space tracking's per-period terms) against :class:`Arm`'s
-``ee_state``, ``joint_inertia``, ``nonlinear_effects``, which test_model.py checks against finite
+``ee_state``, ``joint_inertia``, ``nonlinear_effects``, which test_arm.py checks against finite
 differences; it makes the same Pinocchio calls, so agreement is to round-off. Then the
 controllers: position-based impedance in one kernel call per period
 (``_core.PositionImpedanceKernel``) against its Python code, task tracking on either terms, give

@@ -1,6 +1,6 @@
 """The package's layers, read from its source: every import of a coop_pin module points down.
 
-Order (DESIGN.md): model < dynamics < sim < control < analysis | robust | estimation <
+Order (docs/architecture.md): model < dynamics < sim < control < analysis | robust | estimation <
 experiments < interop < viz < cli. The three chapter packages in the middle are siblings and do not
 import each other. Imports inside functions count like those at the top of a module; only
 ``__init__.py`` files may re-export, and only from their own package or below.

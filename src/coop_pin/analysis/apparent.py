@@ -7,7 +7,7 @@ All quantities are in world axes about the object COM; twists ``[v; w]``, wrench
 effectors of the congruence ``G_i X_i G_i^T`` with ``G_i = [[I, 0], [S(r_i), I]]`` (2.45) and
 ``X_i`` = diag(m_i I, J_i), diag(d_i I, delta_i I) or diag(k_i I, kappa_i I) ((2.13)-(2.15)),
 because the twist of EE i is ``G_i^T xdot_o`` (2.31), (2.35). (3.36) and (3.37) are that sum
-as printed; (3.39) is not (README errata): its (1,2) block is ``sum k_i S(r_i)^T``, not 0, and
+as printed; (3.39) is not (docs/errata.md): its (1,2) block is ``sum k_i S(r_i)^T``, not 0, and
 its (2,1) block ``sum k_i S(r_i)``, not ``sum S(r_i)^T k_i``, so K is symmetric.
 """
 
@@ -99,7 +99,7 @@ def stiffness_wrench(wMo: pin.SE3, wMo_eq: pin.SE3, o_r, k, kappa) -> np.ndarray
     (2.16) of EE i, whose rest pose is the grasp pose at the equilibrium ``wMo_eq`` (3.45); the
     object feels ``-h_o^K``. Unlike the printed (3.38), the force includes the grasp points'
     displacement by the rotation (``dp_i = dp_o + (R - R_eq) ^o r_i``) and the torque is
-    ``+S(r_i) f_i`` (README errata).
+    ``+S(r_i) f_i`` (docs/errata.md).
 
     Parameters
     ----------

@@ -1,7 +1,7 @@
 """Internal wrenches: Definition 1 by the constraining wrenches of the end effectors alone
 ((3.10), Lemma 1), and the classical null-space decomposition (3.15) for comparison.
 
-Conventions (DESIGN.md): world axes; EE wrenches ``h_i = [f_i; t_i]`` act on end effector i
+Conventions (docs/conventions.md): world axes; EE wrenches ``h_i = [f_i; t_i]`` act on end effector i
 at its frame origin; stacked EE accelerations are ``[p_dd_1; w_dot_1; ...; p_dd_N; w_dot_N]``
 (classical accelerations of the EE origins); ``r`` (N, 3) holds ``r_i = p_i - p_o``.
 """

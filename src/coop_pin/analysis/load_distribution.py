@@ -6,7 +6,7 @@ holds ``r_i = p_i - p_o`` from the frame origin in which ``h_o^d`` is given (the
 unless the origin was moved with :func:`weighted_centre`).
 
 As printed, (3.17) and (3.25) put the torque-to-force block as ``J^-1 S(r_i)^T``; the proof's
-(3.22) with (2.32) gives ``S(r_i)^T J^-1``, which is what is implemented (README errata).
+(3.22) with (2.32) gives ``S(r_i)^T J^-1``, which is what is implemented (docs/errata.md).
 """
 
 from __future__ import annotations

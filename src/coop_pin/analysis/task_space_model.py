@@ -131,7 +131,7 @@ class TaskSpaceModel:
 
         The EE twists are ``G_i^T xd`` (2.31), (2.35). The object's gravity potential U_o is
         cancelled by the potential of the constant gravity-compensating wrench h_o^d = h_g,
-        so it does not appear (README errata).
+        so it does not appear (docs/errata.md).
         """
         R, v, w = wMo.rotation, xd[:3], xd[3:]
         r = self.o_r @ R.T

@@ -1,7 +1,7 @@
 """The signals that cross a controller's boundary: what one arm measures and what the
 object-level coordinator sends it. A controller sees nothing else (no global state).
 
-Frames (DESIGN.md): poses are world placements of the EE frame (``wMee``), twists
+Frames (docs/conventions.md): poses are world placements of the EE frame (``wMee``), twists
 ``[v; w]`` and accelerations ``[p_dd; w_dot]`` of the EE origin in world axes, wrenches
 ``[f; t]`` acting on the end effector (what a wrist F/T sensor reads), world axes at the EE
 origin.

@@ -8,7 +8,7 @@ the object's COM, along the quintic time law
 
 which starts and ends at rest with zero acceleration (so the desired object wrench (2.25)
 is continuous). After ``T`` the object is held still. Twists are ``[p_dot; w]`` and
-accelerations ``[p_dd; w_dot]`` at the COM in world axes (DESIGN.md).
+accelerations ``[p_dd; w_dot]`` at the COM in world axes (docs/conventions.md).
 
 Named tasks (:data:`TASKS`):
 

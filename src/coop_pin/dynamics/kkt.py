@@ -9,7 +9,7 @@ so the multiplier enters the arm equations with a plus sign:
 
 The printed (2.58) has ``+J^T``, ``-G`` (so its lambda is ``-h``, the wrench on the object,
 contradicting (2.61)), the right side ``x_dot_o - C_o`` (for ``-C_o x_dot_o - h_g``) and in
-(2.59) a ``+`` on the ``Jdot xi_dot`` term and ``G`` for ``G^T``; README errata.
+(2.59) a ``+`` on the ``Jdot xi_dot`` term and ``G`` for ``G^T``; docs/errata.md.
 """
 
 from __future__ import annotations

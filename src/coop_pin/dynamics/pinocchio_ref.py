@@ -6,7 +6,7 @@ object as a free-flyer body carrying its spatial inertia, last in q and v. Each 
 ``RigidConstraintModel(CONTACT_6D, model, ee_parent_joint, jMee, object_joint, oMee_i,
 LOCAL)`` solved by ``constraintDynamics`` (exact: proximal mu = 0, one iteration).
 
-Conversions (DESIGN.md; the sign is fixed by the static-load test): ``data.lambda_c`` stacks
+Conversions (docs/pinocchio.md; the sign is fixed by the static-load test): ``data.lambda_c`` stacks
 per constraint the wrench on joint1's body (the end effector) at P1 in P1's axes, i.e.
 ``h_i`` in EE axes. The free-flyer velocity and acceleration are body-frame (LOCAL) and
 spatial, so ``p_dot = R v_b``, ``w = R w_b``, ``p_dd = R (a_b + w_b x v_b)``, ``w_dot = R alpha_b``.

@@ -1,6 +1,6 @@
 """Everything the closed-chain solvers need at one state, computed once per call.
 
-The object state is implicit (DESIGN.md): ``wMo = wMee_1 oMee_1^-1`` and its twist follow
+The object state is implicit (docs/architecture.md, the closed chain): ``wMo = wMee_1 oMee_1^-1`` and its twist follow
 from arm 1. Grasp vectors are the grasp-implied ``r_i = wRo ^o r_i`` (2.30), so for arm 1
 the constraint holds by construction and for arms i >= 2 any drift shows up as a closure
 error that the Baumgarte terms act on.

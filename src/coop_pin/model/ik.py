@@ -94,7 +94,7 @@ def solve_ik(arm, oMdes: pin.SE3, q0, tol: float = 1e-12, max_iter: int = 200, r
     arm : Arm
         Uses ``arm.model``, ``arm.data`` (scratch), ``arm.ee_id``, ``arm.lower``, ``arm.upper``.
     oMdes : pinocchio.SE3
-        Desired EE placement in the frame ``arm.model`` is rooted in (the world, DESIGN.md).
+        Desired EE placement in the frame ``arm.model`` is rooted in (the world, docs/conventions.md).
     q0 : ndarray, shape (nq,)
         Start of the first run (clipped to the limits if ``within_limits``).
     tol : float

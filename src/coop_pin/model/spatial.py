@@ -1,6 +1,6 @@
 """Spatial algebra helpers: skew matrix S(.), poses, quaternions (2.12) and rigid-body transport.
 
-Conventions (DESIGN.md):
+Conventions (docs/conventions.md):
 
 - twists are ``[v; w]`` (linear first), wrenches ``[f; t]`` (force first);
 - the thesis writes unit quaternions scalar-first ``(eta, eps)``, Pinocchio/Eigen store
@@ -62,7 +62,7 @@ def quat_rate_matrix(q_wxyz: np.ndarray) -> np.ndarray:
     As printed, (2.12) reads ``(0, w) = E(q) dq/dt``. Differentiating a unit quaternion
     gives instead ``dq/dt = 1/2 E(q) (0, w_body)``, i.e. ``(0, w_body) = 2 E(q)^T dq/dt``
     (E is orthogonal): the printed form lacks the factor 2 and the transpose, and its
-    angular velocity is in body axes (README errata). Use
+    angular velocity is in body axes (docs/errata.md). Use
     :func:`quat_rate` / :func:`angular_velocity_from_quat_rate` for the checked relations.
 
     Parameters

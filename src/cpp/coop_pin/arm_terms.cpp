@@ -41,7 +41,7 @@ namespace coop_pin
     const Eigen::Ref<const Eigen::VectorXd> & q, const Eigen::Ref<const Eigen::VectorXd> & v, ArmTerms & out)
   {
     armKinematics(model, data, ee, q, v, Eigen::VectorXd::Zero(model.nv), out);
-    pinocchio::crba(model, data, q);                     // upper triangle only (DESIGN.md)
+    pinocchio::crba(model, data, q);                     // upper triangle only (docs/pinocchio.md)
     out.M = data.M;
     out.M.triangularView<Eigen::StrictlyLower>() = out.M.transpose();
     out.nle = pinocchio::nonLinearEffects(model, data, q, v);

@@ -7,7 +7,7 @@ its own frame {j}:
     ^j xdot_j^d = ( R(phi_hat_1j)^T [ ^1 pdot_o^d + omega s(r_hat_1j) ],  omega )
 
 (4.51) prints ``R(phi_hat_1j) [ ^1 pdot_o^d - omega s(r_hat_1j) ]``: with exact estimates
-that twist is not a rigid-body motion, see README errata and
+that twist is not a rigid-body motion, see docs/errata.md and
 ``tests/test_planar_model.py::test_printed_controller_4_51_is_not_rigid``.
 """
 

@@ -109,7 +109,7 @@ class ThesisPhiEstimator:
     ``phi_hat_dot_j = K_phi |f_j|^2 (sin phi_hat_1j - sin phi_1j)``, to first order
     ``K_phi |f_j|^2 cos(phi_1j) phi_tilde_j``: it converges only where ``cos(phi_1j) < 0``,
     only from one side at ``phi_1j = +-pi/2`` and it diverges for ``|phi_1j| < pi/2`` (the
-    printed regressor is the linearization at ``phi = 0``, with a sign error; README errata).
+    printed regressor is the linearization at ``phi = 0``, with a sign error; docs/errata.md).
 
     Parameters
     ----------

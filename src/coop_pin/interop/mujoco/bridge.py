@@ -1,6 +1,6 @@
 """coop_pin state in, coop_pin wrenches out: MuJoCo at a closed-chain state, its weld wrenches, its rigid limit.
 
-Conventions are coop_pin's (DESIGN.md): ``h_i`` is the wrench acting on end effector i,
+Conventions are coop_pin's (docs/conventions.md): ``h_i`` is the wrench acting on end effector i,
 ``[f; t]`` at the EE origin in world axes, N and N m.
 
 - :func:`set_state` writes ``(q, v)`` and the object's pose and twist implied by the closure

@@ -15,7 +15,7 @@ and face arrays (MuJoCo cannot read the .dae files of example-robot-data), primi
 primitives; visual geoms collide with nothing and carry no mass (``inertiafromgeom`` off), so
 the dynamics never depends on them.
 
-The object {o} is a free body at its centre of mass along its principal axes (DESIGN.md), with
+The object {o} is a free body at its centre of mass along its principal axes (docs/conventions.md), with
 site ``grasp<i>`` at each grasp ``oMee_i``; each arm has a site ``ee<i>`` at its EE frame. Weld
 ``weld<i>`` joins ``ee<i>`` to ``grasp<i>`` (the sites coincide on the closed chain). Contacts
 are disabled. Joint torques enter through ``qfrc_applied`` (no actuators).
