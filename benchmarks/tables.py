@@ -5,7 +5,9 @@
 
 A table sits in a document between ``<!-- table: NAME -->`` and ``<!-- end table -->``; NAME is a
 key of :data:`TABLES`. Nothing between the markers is written by hand: edit the JSON (by
-rerunning its benchmark) or the formatter here, then rerun this script.
+rerunning its benchmark) or the formatter here, then rerun this script. Each table comes from
+one results file, i.e. one benchmark run on one machine, which the line under the table names:
+numbers quoted side by side are comparable.
 """
 
 from __future__ import annotations
@@ -95,11 +97,7 @@ def closed_loop() -> str:
              ("coordinator, compiled", "coordinator_compiled")]
     rows += [[f"per period: {label} (us)", f"{d[key + '_median_us']:.0f}", f"{d[key + '_min_us']:.0f}"]
              for label, key in parts]
-    rows.append([f"`fast` / target {d['target_wall_s']} s", f"{d['fast/target_median']:.2f}x",
-                 f"{d['fast/target_min']:.2f}x"])
     rows.append(["`fast` / `reference`, wall", f"{d['fast/reference_median']:.2f}x", ""])
-    rows.append(["1-minute load average of the 2 cores, before / after the runs",
-                 f"{d['load_average_1min_before']:.1f} / {d['load_average_1min_after']:.1f}", ""])
     return _table(["quantity", "median", "min"], rows, "benchmarks/results/closed_loop.json", f"machine: {d['machine']}")
 
 
@@ -121,19 +119,6 @@ def openblas() -> str:
                   "benchmarks/results/openblas.json", _machine(d["machine"]))
 
 
-def performance_summary() -> str:
-    d, o = _load("bench_dynamics.json"), _load("openblas.json")
-    two = next(r for r in d["arms"] if r["N"] == 2)
-    gauss_call = o["cases"]["constrained_dynamics gauss, 2 Pandas"]
-    gauss = "gauss (compiled)" if d.get("gauss_compiled") else "gauss (Python; compiled: table below)"
-    label = {"gauss": gauss, "kkt": "kkt", "pinocchio": "pinocchio"}
-    rows = [[f"`constrained_dynamics`, 2 Pandas: {label[m]}", f"{two['us'][m]:.0f} us", "`benchmarks/bench_dynamics.py`"]
-            for m in ("gauss", "kkt", "pinocchio")]
-    rows.append(["gauss call with default OpenBLAS threads / one thread", f"{gauss_call['default_over_one_thread']:.1f}x",
-                 "`benchmarks/bench_openblas.py`"])
-    return _table(["quantity", "median", "command"], rows, "benchmarks/results/*.json", _machine(d["machine"]))
-
-
 def mujoco_side_by_side() -> str:
     """Per scenario: MuJoCo's speed against coop_pin's exact step, and its default weld's error."""
     d = _load("bench_mujoco.json")
@@ -150,49 +135,21 @@ def mujoco_side_by_side() -> str:
 
 
 def compiled_core() -> str:
-    """The compiled Gauss call and step against their references and the issue's targets."""
+    """The compiled Gauss call, batch and step against the Python reference, Pinocchio and MuJoCo, one run."""
     d = _load("bench_compiled.json")
     rows = [[f"gauss call, N = {g['N']} arms", f"{g['us']['public']:.1f} us", f"{g['us']['python_reference']:.1f} us",
-             f"{g['public/constraintDynamics']:.2f}x `constraintDynamics`", f"<= {g['target']}x"] for g in d["gauss"]]
+             f"`pin.constraintDynamics` {g['us']['constraintDynamics']:.1f} us",
+             f"{g['public/constraintDynamics']:.2f}x (kernel alone {g['kernel/constraintDynamics']:.2f}x)"]
+            for g in d["gauss"]]
     s = d["step"]
     rows.append(["exact step: Euler + Baumgarte", f"{s['us']['euler_step']:.1f} us", "",
-                 f"{s['euler/mj_euler']:.2f}x MuJoCo `mj_step`", "<= 1.0x"])
+                 f"MuJoCo `mj_step` Euler {s['us']['mj_step_euler']:.1f} us", f"{s['euler/mj_euler']:.2f}x"])
     rows.append(["exact step: RK4 + projection", f"{s['us']['rk4_projected_step']:.1f} us", "",
-                 f"{s['rk4/mj_rk4']:.2f}x MuJoCo RK4", "<= 1.0x"])
+                 f"MuJoCo `mj_step` RK4 {s['us']['mj_step_rk4']:.1f} us", f"{s['rk4/mj_rk4']:.2f}x"])
     b = d["batch"]
-    rows.append([f"batched gauss, N = {b['N']}, one thread", f"{b['states_per_s'] / 1e3:.0f}k states/s", "", "",
-                 f">= {b['target'] / 1e3:.0f}k states/s"])
-    return _table(["compiled core", "median", "Python reference", "ratio", "target"], rows,
+    rows.append([f"batched gauss, N = {b['N']}, one thread", f"{b['states_per_s'] / 1e3:.0f}k states/s", "", "", ""])
+    return _table(["compiled core", "median", "Python reference", "library", "compiled / library"], rows,
                   "benchmarks/results/bench_compiled.json", _machine(d["machine"]))
-
-
-def compiled_targets() -> str:
-    """Every speed target of the compiled core (issue 13) with its measured ratio, from the three benchmarks."""
-    d, sw, cl = _load("bench_compiled.json"), _load("bench_sweep.json"), _load("closed_loop.json")
-
-    def verdict(ratio: float, met: bool) -> str:
-        return "met" if met else f"missed by {ratio:.2f}x"
-
-    rows = [[f"gauss call, N = {g['N']} / bare `pin.constraintDynamics`", f"{g['public/constraintDynamics']:.2f}x "
-             f"(bare kernel call {g['kernel/constraintDynamics']:.2f}x)", f"<= {g['target']}x",
-             verdict(g["public/constraintDynamics"] / g["target"], g["met"])] for g in d["gauss"]]
-    b, s = d["batch"], d["step"]
-    rows.append([f"batched gauss, N = {b['N']}, one thread", f"{b['states_per_s'] / 1e3:.0f}k states/s",
-                 f">= {b['target'] / 1e3:.0f}k states/s", verdict(b["target"] / b["states_per_s"], b["met"])])
-    for label, key, target in (("exact step, Euler + Baumgarte / MuJoCo `mj_step` Euler", "euler/mj_euler", "euler_step"),
-                               ("exact step, RK4 + projection / MuJoCo `mj_step` RK4", "rk4/mj_rk4", "rk4_step")):
-        ratio, limit = s[key], d["targets"][target]
-        rows.append([label, f"{ratio:.2f}x", f"<= {limit:g}x", verdict(ratio / limit, ratio <= limit)])
-    sweep = sw["sweep"]
-    rows.append([f"Lemma 3 sweep, 10^6 {sw['robot']} samples, one core (CPU)", f"{sweep['cpu_1e6_s']:.1f} s",
-                 f"<= {sweep['target_1e6_s']:g} s", verdict(sweep["cpu_1e6_s"] / sweep["target_1e6_s"], sweep["met"])])
-    fast = cl["loops"]["fast"]["wall_median_s"]
-    rows.append(["dual-Panda closed loop, 10 s at 1 kHz (wall)", f"{fast:.2f} s", f"<= {cl['target_wall_s']:g} s",
-                 verdict(fast / cl["target_wall_s"], fast <= cl["target_wall_s"])])
-    machines = {_machine(d["machine"]), _machine(sw["machine"])}
-    return _table(["compiled core (issue 13's targets)", "measured", "target", ""], rows,
-                  "benchmarks/results/bench_compiled.json, bench_sweep.json, closed_loop.json",
-                  "; ".join(sorted(machines)))
 
 
 def lemma3_sweep() -> str:
@@ -201,13 +158,11 @@ def lemma3_sweep() -> str:
     c, s = d["chunk"], d["sweep"]
     us = c["us_per_sample"]
     rows = [[f"one chunk ({c['samples']} samples), per sample", f"{us['kernel']:.2f} us", f"{us['reference']:.2f} us",
-             f"{c['reference/kernel']:.2f}x faster", ""],
+             f"{c['reference/kernel']:.2f}x faster"],
             [f"sweep of {s['samples']:.0e} samples (campaign + refinement), CPU (wall)",
-             f"{s['cpu_s']:.1f} s ({s['wall_s']:.1f} s)", "", "",
-             f"<= {s['target_1e6_s']:g} s for 10^6: " + ("met" if s["met"] else
-                                                         f"missed by {s['cpu_1e6_s'] / s['target_1e6_s']:.2f}x")]]
-    return _table(["Lemma 3 sweep, " + d["robot"] + ", one core", "compiled kernel", "Python reference", "ratio",
-                   "target"], rows, "benchmarks/results/bench_sweep.json", _machine(d["machine"]))
+             f"{s['cpu_s']:.1f} s ({s['wall_s']:.1f} s)", "", ""]]
+    return _table(["Lemma 3 sweep, " + d["robot"] + ", one core", "compiled kernel", "Python reference", "ratio"],
+                  rows, "benchmarks/results/bench_sweep.json", _machine(d["machine"]))
 
 
 def lift_campaign() -> str:
@@ -258,14 +213,14 @@ def campaign_scaling() -> str:
     rows.append(["10^8 samples on 100 cores (estimate)", f"{d['estimate_1e8_on_100_cores_s']:.0f} s", "",
                  f"one core: {d['estimate_1e8_one_core_h']:.1f} h"])
     return _table(["configuration", "jobs/s", "job median", "overhead per job"], rows,
-                  "benchmarks/results/campaigns.json", "machine: " + d["machine"])
+                  "benchmarks/results/campaigns.json", "machine: " + re.sub(r", load average [^,]*", "", d["machine"]))
 
 
 TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,
           "dynamics-timings": dynamics_timings, "object-level": object_level, "closed-loop": closed_loop,
           "closed-loop-profile": closed_loop_profile,
-          "openblas": openblas, "performance-summary": performance_summary, "mujoco": mujoco_side_by_side,
-          "compiled": compiled_core, "compiled-targets": compiled_targets, "lemma3-sweep": lemma3_sweep,
+          "openblas": openblas, "mujoco": mujoco_side_by_side,
+          "compiled": compiled_core, "lemma3-sweep": lemma3_sweep,
           "lift-campaign": lift_campaign,
           "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling}
 

@@ -1,18 +1,23 @@
-"""Execute the notebooks and write each executed copy as HTML under docs/notebooks/, to read without running.
+"""Execute the notebooks and write each executed copy to docs/notebooks/, to read without running.
 
     python docs/render_notebooks.py                     # every notebook in notebooks/
-    python docs/render_notebooks.py notebooks/00_quickstart.ipynb --out /tmp/html
+    python docs/render_notebooks.py notebooks/00_quickstart.ipynb --out /tmp/copies
 
-Needs the ``docs`` extra (``pip install -e ".[test,docs]"``: nbconvert). Each notebook runs with
-notebooks/ as working directory, as in the test suite, with one OpenBLAS thread; its figures are
-embedded in the page as PNG. Each page is written atomically, so an interrupted run leaves the
-previous page of every notebook not yet rendered; rerunning renders them all again.
+Needs nbclient, nbformat, ipykernel and matplotlib (the ``docs`` extra). Each notebook runs
+with notebooks/ as working directory, as in the test suite, with one OpenBLAS thread, and is
+written as ``.ipynb`` (GitHub and JupyterLab show it as it ran): figures as PNG; an HTML or
+JavaScript output larger than :data:`HTML_LIMIT_BYTES` (a meshcat playback is 15-30 MB) is
+replaced by a line saying what it was; the cells' run-time metadata is dropped, so a copy changes
+only when its code or its results do. ``tests/test_docs_notebooks.py`` checks that every copy's
+cells are the notebook's and that it stays under :data:`COPY_LIMIT_BYTES`. Each copy is written
+atomically: an interrupted run leaves the previous copy of every notebook not yet rendered.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import platform
 import sys
 import time
 from dataclasses import dataclass
@@ -23,7 +28,10 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # the work is on 6 x 6 and 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = ROOT / "notebooks"
 OUT = ROOT / "docs" / "notebooks"
-TIMEOUT_S = 600   # per cell
+TIMEOUT_S = 600             # per cell
+HTML_LIMIT_BYTES = 100_000  # larger HTML / JavaScript outputs are not kept in a copy
+COPY_LIMIT_BYTES = 1_500_000
+BULKY = ("text/html", "application/javascript")
 
 
 def execute(path: Path, timeout_s: int = TIMEOUT_S):
@@ -43,37 +51,62 @@ def figures(nb) -> int:
                for out in cell.get("outputs", []))
 
 
+def slim(nb):
+    """``nb`` without run-time cell metadata and with every bulky HTML output replaced by a note (in place)."""
+    for cell in nb.cells:
+        cell.metadata.pop("execution", None)
+        for out in cell.get("outputs", []):
+            data = out.get("data", {})
+            size = sum(len(str(data[k])) for k in BULKY if k in data)
+            if size > HTML_LIMIT_BYTES:
+                for key in BULKY:
+                    data.pop(key, None)
+                data["text/plain"] = f"[an HTML output of {size / 1e6:.1f} MB, not kept in this copy: run the notebook]"
+    return nb
+
+
 @dataclass
 class Rendered:
-    """One rendered notebook: ``html`` written, ``figures`` PNG outputs in it, ``seconds`` to execute."""
+    """One rendered notebook: ``copy`` written, ``figures`` PNG outputs in it, ``seconds`` to execute."""
 
     notebook: Path
-    html: Path
+    copy: Path
     figures: int
     seconds: float
 
 
-def write_html(nb, name: str, out_dir: Path) -> Path:
-    """Write executed notebook ``nb`` as ``<name>.html`` in ``out_dir`` (atomically), figures embedded."""
-    from nbconvert import HTMLExporter
+def machine() -> str:
+    """The CPU model, core count and Python version, e.g. ``AMD EPYC, 2 cores, python 3.11.7``."""
+    cpuinfo = Path("/proc/cpuinfo")
+    names = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines()
+             if line.startswith("model name")] if cpuinfo.exists() else []
+    cpu = names[0] if names else platform.processor() or platform.machine()
+    return f"{cpu}, {os.cpu_count()} cores, python {platform.python_version()}"
+
+
+def write_copy(nb, name: str, out_dir: Path) -> Path:
+    """Write executed notebook ``nb``, slimmed, as ``<name>.ipynb`` in ``out_dir`` (atomically)."""
+    import nbformat
 
     from coop_pin.model.files import atomic_write
 
-    body, _ = HTMLExporter().from_notebook_node(nb)
+    nb = slim(nb)
+    nb.metadata["coop_pin"] = {"executed_by": "python docs/render_notebooks.py", "machine": machine()}
+    text = nbformat.writes(nb) + "\n"
     out_dir.mkdir(parents=True, exist_ok=True)
-    return atomic_write(out_dir / f"{name}.html", lambda f: f.write(body), binary=False, shared=True)
+    return atomic_write(out_dir / f"{name}.ipynb", lambda f: f.write(text), binary=False, shared=True)
 
 
 def render(path: Path, out_dir: Path = OUT) -> Rendered:
-    """Execute ``path`` and write its HTML page into ``out_dir``."""
+    """Execute ``path`` and write its executed copy into ``out_dir``."""
     start = time.perf_counter()
     nb = execute(path)
     seconds = time.perf_counter() - start
-    return Rendered(path, write_html(nb, path.stem, out_dir), figures(nb), seconds)
+    return Rendered(path, write_copy(nb, path.stem, out_dir), figures(nb), seconds)
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description="Render executed notebooks to HTML.")
+    parser = argparse.ArgumentParser(description="Execute notebooks and write small executed copies.")
     parser.add_argument("notebooks", nargs="*", type=Path, help="notebooks to render (default: notebooks/*.ipynb)")
     parser.add_argument("--out", type=Path, default=OUT, help=f"output folder (default: {OUT.relative_to(ROOT)})")
     args = parser.parse_args(argv)
@@ -84,7 +117,8 @@ def main(argv=None) -> int:
         return 2
     for path in paths:
         r = render(path.resolve(), args.out)
-        print(f"{path.name}: {r.figures} figures, executed in {r.seconds:.0f} s -> {r.html}")
+        print(f"{path.name}: {r.figures} figures, executed in {r.seconds:.0f} s -> {r.copy} "
+              f"({r.copy.stat().st_size / 1e3:.0f} kB)")
     return 0
 
 

@@ -1,17 +1,17 @@
 """Every file a reader is sent to exists: links and path references in README, docs/ and the code.
 
-Read: README.md and docs/*.md (markdown links and inline paths), the markdown
-cells of notebooks/*.ipynb, and the comments and docstrings of every Python file of src/, tests/,
-benchmarks/, docs/ and setup.py and the comments of src/cpp/ (inline paths only; string literals
-in code are data, not references). A reference is a relative path with a file suffix
-(``docs/compiled.md``, ``tests/test_dynamics.py``, ``benchmarks/tables.py``, ``dynamics/gauss.py``,
-``robots/*.toml``); it resolves against the citing file's folder, the repository root, ``src/``,
-``src/coop_pin/`` or ``src/cpp/``; a bare ``*.md`` or ``test_*.py`` name against the citing folder,
-those, or docs/. A folder in capitals (``STORE/``, ``DIR/``) is a placeholder for the reader's own.
-``tests/test_readme.py::test_name`` also needs that test function (or class) in the file. Wildcards
-(``*``, ``<...>``) check the folder before them. Paths inside other projects (Pinocchio's headers,
-an installed wheel's tree) and URLs are not references into this repository.
-A failure names file, line and the missing path.
+Read: README.md and docs/*.md (markdown links, which resolve from their file's folder as on
+GitHub, and inline paths), the markdown cells of notebooks/*.ipynb, the comments and docstrings
+of every Python file of src/, tests/, benchmarks/, docs/ and setup.py, and the comments of
+src/cpp/ (string literals in code are data, not references). A reference is a relative path with
+a file suffix (``docs/compiled.md``, ``tests/test_dynamics.py``, ``benchmarks/tables.py``,
+``dynamics/gauss.py``, ``robots/*.toml``); it resolves against the citing file's folder, the
+repository root, ``src/``, ``src/coop_pin/`` or ``src/cpp/``; a bare ``*.md`` or ``test_*.py`` name
+also against docs/ and tests/. A folder in capitals (``STORE/``) is a placeholder for the reader's
+own. ``tests/test_readme.py::test_readme_snippets_run_as_written`` also needs that function (or
+class) in the file. Wildcards (``*``, ``<...>``) check the folder before them. Paths inside other
+projects (Pinocchio's headers, an installed wheel's tree) and URLs are not references into this
+repository. A failure names file, line (or notebook cell) and the missing path.
 """
 
 import io
@@ -23,8 +23,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 BASES = (ROOT, ROOT / "src", ROOT / "src" / "coop_pin", ROOT / "src" / "cpp")
 SUFFIXES = "md|py|ipynb|toml|json|cpp|hpp|txt|png|zarr|npz|html|cfg|yml|yaml"
-# A relative path with at least one folder, or a bare markdown file name, optionally ::test_name.
-PATH = re.compile(rf"(?<![\w./:<$-])((?:[\w.*<>-]+/)+[\w.*<>-]*\.(?:{SUFFIXES})|[\w-]+\.md|test_\w+\.py)(?![\w/])(::\w+)?")
+# A relative path with at least one folder, or a bare markdown or test file name, optionally ::test_name.
+PATH = re.compile(rf"(?<![\w./:<$-])((?:[\w.*<>-]+/)+[\w.*<>-]*\.(?:{SUFFIXES})|[\w-]+\.md|test_\w+\.py)"
+                  r"(?![\w/])(::\w+)?")
 LINK = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
 FOREIGN = ("pinocchio/", "cmeel.prefix/", "site-packages/", "include/", "bindings/", "lib/", "share/",
            "example-robot-data/", "examples/", "servers/", "./")   # Pinocchio's, meshcat's, the reader's
@@ -98,9 +99,9 @@ def defines(path: Path, name: str) -> bool:
 
 def missing_in_line(line: str, folder: Path):
     """The references in one line of prose that do not resolve, as strings."""
-    for target in LINK.findall(line):
+    for target in LINK.findall(line):   # a link resolves from its own file's folder, as on GitHub
         ref = target.split("#")[0]
-        if ref and not re.match(r"[a-z]+:", target) and not resolves(ref, folder):
+        if ref and not re.match(r"[a-z]+:", target) and not (folder / ref).exists():
             yield ref
     line = LINK.sub(lambda m: " ", line)   # a link's target is checked above, its text below
     for m in PATH.finditer(line):

@@ -2,14 +2,13 @@
 
 Notebooks assert their own checks in code cells, so an executed notebook is a passed check.
 They run with notebooks/ as working directory (through ``docs/render_notebooks.py``, the script
-that renders them to HTML for docs/), display static HTML only (no server), and must draw their
-figures inline: each executed notebook holds the number of PNG outputs listed in FIGURES (a
-notebook that selects a non-inline backend such as Agg shows none). One small notebook is also
-rendered to HTML, into tmp_path.
+that writes their executed copies to docs/notebooks/), display static HTML only (no server), and must
+draw their figures inline: each executed notebook holds the number of PNG outputs listed in FIGURES
+(a notebook that selects a non-inline backend such as Agg shows none). One small notebook's executed
+copy is also written, into tmp_path.
 """
 
 import importlib.util
-import re
 import sys
 from pathlib import Path
 
@@ -67,7 +66,7 @@ def test_notebook_runs_and_shows_its_figures(render, path, tmp_path):
     shown = sum("image/png" in out.get("data", {}) for cell in nb.cells if cell.cell_type == "code"
                 for out in cell.get("outputs", []))
     assert shown == FIGURES[path.stem], f"{path.name} shows {shown} figures, expected {FIGURES[path.stem]}"
-    if path.stem == RENDERED and importlib.util.find_spec("nbconvert") is not None:
-        html = render.write_html(nb, path.stem, tmp_path).read_text(encoding="utf-8")
-        images = len(re.findall(r'<img[^>]*src="data:image/png;base64,', html))
-        assert images == FIGURES[path.stem], f"the page embeds {images} figures, expected {FIGURES[path.stem]}"
+    if path.stem == RENDERED:
+        copy = render.write_copy(nb, path.stem, tmp_path)
+        assert render.figures(nbformat.read(copy, as_version=4)) == FIGURES[path.stem], "the copy keeps the figures"
+        assert copy.stat().st_size <= render.COPY_LIMIT_BYTES, f"{copy.name}: {copy.stat().st_size} bytes"
