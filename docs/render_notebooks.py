@@ -3,7 +3,7 @@
     python docs/render_notebooks.py                     # every notebook in notebooks/
     python docs/render_notebooks.py notebooks/00_quickstart.ipynb --out /tmp/copies
 
-Needs nbclient, nbformat, ipykernel and matplotlib (the ``docs`` extra). Each notebook runs
+Needs nbclient, nbformat, ipykernel and matplotlib (the ``test`` extra has them). Each notebook runs
 with notebooks/ as working directory, as in the test suite, with one OpenBLAS thread, and is
 written as ``.ipynb`` (GitHub and JupyterLab show it as it ran): figures as PNG; an HTML or
 JavaScript output larger than :data:`HTML_LIMIT_BYTES` (a meshcat playback is 15-30 MB) is

@@ -10,6 +10,7 @@ that differs.
 
 import importlib.util
 import json
+import sys
 from pathlib import Path
 
 import pytest
@@ -20,9 +21,14 @@ COPIES = ROOT / "docs" / "notebooks"
 
 
 def render_module():
+    """docs/render_notebooks.py as a module, for its limits and ``slim`` (registered while its dataclass is made)."""
     spec = importlib.util.spec_from_file_location("render_notebooks_limits", ROOT / "docs" / "render_notebooks.py")
     module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    sys.modules[spec.name] = module
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        sys.modules.pop(spec.name, None)
     return module
 
 
