@@ -9,8 +9,9 @@ a file suffix (``docs/compiled.md``, ``tests/test_dynamics.py``, ``benchmarks/ta
 repository root, ``src/``, ``src/coop_pin/`` or ``src/cpp/``; a bare ``*.md`` or ``test_*.py`` name
 also against docs/ and tests/. A folder in capitals (``STORE/``) is a placeholder for the reader's
 own. ``tests/test_readme.py::test_readme_snippets_run_as_written`` also needs that function (or
-class) in the file. Wildcards (``*``, ``<...>``) check the folder before them. Paths inside other
-projects (Pinocchio's headers, an installed wheel's tree) and URLs are not references into this
+class) in the file, and a link ``compiled.md#build`` a heading of that page with that anchor.
+Wildcards (``*``, ``<...>``) check the folder before them. Paths inside other projects
+(Pinocchio's headers, an installed wheel's tree) and URLs are not references into this
 repository. A failure names file, line (or notebook cell) and the missing path.
 """
 
@@ -93,6 +94,12 @@ def resolves(ref: str, folder: Path) -> bool:
     return any((base / ref).exists() for base in bases)
 
 
+def anchors(path: Path) -> set[str]:
+    """GitHub's anchors of the headings of markdown file ``path``: lower case, punctuation dropped, spaces as -."""
+    headings = re.findall(r"^#+\s+(.*?)\s*$", path.read_text(encoding="utf-8"), re.M)
+    return {re.sub(r"[^\w\- ]", "", h.lower()).replace(" ", "-") for h in headings}
+
+
 def defines(path: Path, name: str) -> bool:
     return re.search(rf"^\s*(?:def|class) {re.escape(name)}\b", path.read_text(encoding="utf-8"), re.M) is not None
 
@@ -100,9 +107,13 @@ def defines(path: Path, name: str) -> bool:
 def missing_in_line(line: str, folder: Path):
     """The references in one line of prose that do not resolve, as strings."""
     for target in LINK.findall(line):   # a link resolves from its own file's folder, as on GitHub
-        ref = target.split("#")[0]
-        if ref and not re.match(r"[a-z]+:", target) and not (folder / ref).exists():
+        ref, _, anchor = target.partition("#")
+        if not ref or re.match(r"[a-z]+:", target):
+            continue
+        if not (folder / ref).exists():
             yield ref
+        elif anchor and ref.endswith(".md") and anchor not in anchors(folder / ref):
+            yield target
     line = LINK.sub(lambda m: " ", line)   # a link's target is checked above, its text below
     for m in PATH.finditer(line):
         ref, test = m.group(1), m.group(2)
@@ -137,12 +148,13 @@ def test_every_cited_path_exists():
 def test_the_checker_finds_missing_paths_and_tests(tmp_path):
     """It flags a missing doc, module and test function and accepts what exists, wildcards included."""
     folder = ROOT / "docs"
-    line = ("see [a](nothing_here.md), DESIGN.md, `dynamics/no_such_module.py`, tests/test_readme.py::test_nope, "
-            "README errata; fine: [b](compiled.md#build), `tests/test_readme.py::test_a_table_cell_is_the_json_value`, "
+    line = ("see [a](nothing_here.md), [c](compiled.md#no-such-heading), DESIGN.md, `dynamics/no_such_module.py`, "
+            "tests/test_readme.py::test_nope, README errata; fine: [b](compiled.md#build), "
+            "`tests/test_readme.py::test_a_table_cell_is_the_json_value`, "
             "`robots/*.toml`, dynamics/gauss.py, https://example.org/x/y.py, `<pinocchio/algorithm/aba.hpp>`")
     assert list(missing_in_line(line, folder)) == [
-        "nothing_here.md", "DESIGN.md", "dynamics/no_such_module.py", "tests/test_readme.py::test_nope",
-        "'README errata' (now docs/errata.md)"]
+        "nothing_here.md", "compiled.md#no-such-heading", "DESIGN.md", "dynamics/no_such_module.py",
+        "tests/test_readme.py::test_nope", "'README errata' (now docs/errata.md)"]
     source = tmp_path / "m.py"
     source.write_text('"""Doc: docs/gone.md."""\nx = "docs/data_not_prose.md"  # see benchmarks/gone.py\n')
     assert [(n, t.strip()) for n, t in python_prose(source.read_text())] == [
