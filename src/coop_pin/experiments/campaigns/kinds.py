@@ -98,7 +98,7 @@ def report_table(path) -> str:
 
 
 def plot_report(path, out_dir) -> list[Path]:
-    """Write the report's figures of the store at ``path`` as ``out_dir/NAME.png`` (folder created); their paths."""
+    """Write the report's figures of the store at ``path`` as PNG files named after each figure in the folder ``out_dir`` (created); their paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     spec = store_spec(path)
