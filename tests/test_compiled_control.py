@@ -53,7 +53,8 @@ def worst_errors(arm, kernel, rng) -> dict:
     worst = {}
     for _ in range(STATES):
         q, v, _, _ = random_state(arm, rng)
-        pose, J, bias, Lam, Gam = kernel.terms(q, v)
+        out = kernel.terms(q, v)
+        pose, J, bias, Lam, Gam = out.wMee, out.J, out.Jdot_v, out.Lambda, out.Gamma
         ref_pose, ref_J, ref_bias = arm.ee_state(q, v, np.zeros(arm.nv))
         got = {"pose": (pose.homogeneous, ref_pose.homogeneous), "J": (J, ref_J), "bias": (bias, ref_bias),
                "Lambda": (Lam, arm.joint_inertia(q)), "Gamma": (Gam, arm.nonlinear_effects(q, v))}
@@ -76,11 +77,11 @@ def test_arm_kernel_owns_a_copy_of_the_model(panda):
     arm = panda.derived()
     kernel = compiled.arm_kernel(arm)
     q, v, _, _ = random_state(arm, np.random.default_rng(1))
-    before = kernel.terms(q, v)[3]
+    before = kernel.terms(q, v).Lambda
     arm.model.inertias[3] = pin.Inertia(2.0 * arm.model.inertias[3].mass, arm.model.inertias[3].lever,
                                         arm.model.inertias[3].inertia)
-    assert np.array_equal(kernel.terms(q, v)[3], before)
-    assert rel(compiled.arm_kernel(arm).terms(q, v)[3], before) > 1e-6, "a new kernel sees the edited model"
+    assert np.array_equal(kernel.terms(q, v).Lambda, before)
+    assert rel(compiled.arm_kernel(arm).terms(q, v).Lambda, before) > 1e-6, "a new kernel sees the edited model"
 
 
 @needs_core
@@ -91,7 +92,7 @@ def test_arm_kernels_in_two_threads_share_nothing(panda):
     kernels = [compiled.arm_kernel(panda), compiled.arm_kernel(panda)]
 
     def evaluate(k):
-        return [kernels[k].terms(*x[:2])[3:] for x in inputs[k]]
+        return [(out.Lambda, out.Gamma) for out in (kernels[k].terms(*x[:2]) for x in inputs[k])]
 
     alone = [evaluate(0), evaluate(1)]
     both = in_two_threads(evaluate, [0, 1])

@@ -126,7 +126,7 @@ def test_threads_give_the_same_terms_bit_for_bit(arms):
 @needs_core
 def test_the_kernel_refuses_models_and_arrays_that_disagree(arms):
     """A model of another joint count, or V of another shape than Q: ValueError before any work;
-    a Lambda that is not positive definite (massless links): None, so the reference runs and raises."""
+    a Lambda that is not positive definite (massless links): that sample's status, NaN terms."""
     uset = sweep_set(arms["panda"])
     q, v, m = uset.states(sobol_points(uset.dim, 0, 4, seed=4))
     t, core = uset.payload_fraction(m), compiled._core
@@ -136,7 +136,8 @@ def test_the_kernel_refuses_models_and_arrays_that_disagree(arms):
     massless = pin.Model(uset.ends[0].model)
     for j in range(1, massless.njoints):
         massless.inertias[j] = pin.Inertia.Zero()
-    assert core.lemma3_terms(massless, None, None, 1.0, None, q, v, t, 1) is None
+    out = core.lemma3_terms(massless, None, None, 1.0, None, q, v, t, 1)
+    assert np.all(out.status == core.Lemma3Status.NOT_SPD) and np.isnan(out.terms).all()
 
 
 @needs_core

@@ -3,7 +3,16 @@
 // Functions take the very pinocchio.Model Python holds (pinocchio's own converters, registered
 // by `import pinocchio`) and numpy arrays through eigenpy. A GaussKernel owns a copy of the
 // model, its Data and its workspace: one kernel per system and thread, nothing shared.
+//
+// The boundary: every entry point checks the shape of each array it indexes with (and that the
+// solvers' inputs are finite) before any work, and throws std::invalid_argument naming the
+// argument, which boost.python raises as ValueError (a wrong dtype or rank is eigenpy's
+// ArgumentError, a TypeError). Results come back as named records (PyStructSequence types made
+// once at import: tuples whose fields are read by name); status bits and modes are the kernels'
+// enums, exposed as _core.GaussStatus, _core.Lemma3Status, _core.FeedForward.
+#include <cmath>
 #include <cstring>
+#include <initializer_list>
 #include <stdexcept>
 #include <string>
 
@@ -29,6 +38,144 @@ namespace
     PyThreadState * state;
   };
 
+  // ---- argument checks: std::invalid_argument (ValueError) naming the argument ----
+
+  /// "(rows,)" for cols < 0, else "(rows, cols)"; a negative rows is written "B" (any).
+  std::string shape(Eigen::Index rows, Eigen::Index cols = -1)
+  {
+    const std::string r = rows < 0 ? std::string("B") : std::to_string(rows);
+    return "(" + r + (cols < 0 ? std::string(",)") : ", " + std::to_string(cols) + ")");
+  }
+
+  [[noreturn]] void badArgument(const char * where, const char * arg, const std::string & what)
+  {
+    throw std::invalid_argument(std::string(where) + ": " + arg + " " + what);
+  }
+
+  /// A vector argument of size n.
+  template<typename Vec>
+  void requireSize(const char * where, const char * arg, const Vec & x, Eigen::Index n)
+  {
+    if (x.size() != n)
+      badArgument(where, arg, "has shape " + shape(x.size()) + ", expected " + shape(n));
+  }
+
+  /// A matrix argument of shape (rows, cols); rows < 0: any number of rows.
+  template<typename Mat>
+  void requireShape(const char * where, const char * arg, const Mat & x, Eigen::Index rows, Eigen::Index cols)
+  {
+    if ((rows >= 0 && x.rows() != rows) || x.cols() != cols)
+      badArgument(where, arg, "has shape " + shape(x.rows(), x.cols()) + ", expected " + shape(rows, cols));
+  }
+
+  /// An argument with only finite entries (what the kernels solve with; NaN would be garbage out).
+  template<typename Mat>
+  void requireFinite(const char * where, const char * arg, const Mat & x)
+  {
+    if (!x.allFinite())
+      badArgument(where, arg, "has non-finite entries, finite values expected");
+  }
+
+  /// A frame index of model.
+  void requireFrame(const char * where, const char * arg, const pinocchio::Model & model, long frame)
+  {
+    if (frame < 0 || frame >= long(model.nframes))
+      badArgument(where, arg, "is " + std::to_string(frame) + ", expected a frame index in [0, "
+                                + std::to_string(model.nframes) + ")");
+  }
+
+  // ---- named records ----
+
+  /// A named record type: a PyStructSequence (a tuple subclass whose fields are read by name,
+  /// as cheap to make as a tuple), made once at import and exposed in the module.
+  class RecordType
+  {
+  public:
+    /// qualified: "coop_pin.dynamics._core.Name"; fields: {name, doc} ending with {nullptr, nullptr}.
+    /// All static: the type keeps pointers to them.
+    void expose(const char * qualified, const char * doc, PyStructSequence_Field * fields)
+    {
+      size_ = 0;
+      while (fields[size_].name)
+        ++size_;
+      desc_ = {qualified, doc, fields, int(size_)};
+      type_ = PyStructSequence_NewType(&desc_);
+      if (type_ == nullptr)
+        bp::throw_error_already_set();
+      const char * name = std::strrchr(qualified, '.') + 1;
+      bp::scope().attr(name) = bp::object(bp::handle<>(reinterpret_cast<PyObject *>(type_)));
+    }
+
+    /// A new record of `values`, in the order of the fields.
+    bp::object operator()(std::initializer_list<bp::object> values) const
+    {
+      if (values.size() != size_)
+        throw std::logic_error("coop_pin: a record got another number of values than it has fields");
+      PyObject * r = PyStructSequence_New(type_);
+      if (r == nullptr)
+        bp::throw_error_already_set();
+      Py_ssize_t i = 0;
+      for (const bp::object & v : values)
+        PyStructSequence_SetItem(r, i++, bp::incref(v.ptr()));
+      return bp::object(bp::handle<>(r));
+    }
+
+  private:
+    PyTypeObject * type_ = nullptr;
+    std::size_t size_ = 0;
+    PyStructSequence_Desc desc_{};
+  };
+
+  PyStructSequence_Field GAUSS_SOLUTION_FIELDS[] = {
+    {"ddq", "joint accelerations per arm: list of N (nv_i,) arrays, rad/s^2"},
+    {"a_o", "object acceleration (6,), world axes, classical"},
+    {"h", "wrenches h_i on EE i (N, 6)"},
+    {"h_o", "the arms' wrench on the object h_o (6,) of (2.27)"},
+    {"a", "EE accelerations (N, 6), classical"},
+    {"K", "object-level matrix M_o + sum G_i M_i G_i^T (6, 6)"},
+    {"status", "GaussStatus bits (int); with KERNEL_FAILED the arrays are None"},
+    {"flagged", "arms that need the exact regularity test (list of int)"},
+    {nullptr, nullptr}};
+  PyStructSequence_Field STEP_SOLUTION_FIELDS[] = {
+    {"q", "joint positions after the step per arm: list of N (nv_i,) arrays, or None with a status"},
+    {"v", "joint velocities after the step per arm, or None with a status"},
+    {"first", "GaussSolution of the first stage (at the start state), or None with a status"},
+    {"status", "GaussStatus bits of any stage or of the projection (int): nonzero, redo the step in Python"},
+    {nullptr, nullptr}};
+  PyStructSequence_Field BATCH_SOLUTION_FIELDS[] = {
+    {"ddq", "joint accelerations (B, sum nv)"},
+    {"a_o", "object accelerations (B, 6)"},
+    {"h", "EE wrenches (B, 6N), arm i in columns 6i..6i+5"},
+    {"h_o", "the arms' wrench on the object (B, 6)"},
+    {"status", "GaussStatus bits per row (B,); rows with OBJECT_NOT_SPD or KERNEL_FAILED are zero"},
+    {nullptr, nullptr}};
+  PyStructSequence_Field LEMMA3_SOLUTION_FIELDS[] = {
+    {"terms", "(len(LEMMA3_TERMS), B): row j is the term named LEMMA3_TERMS[j] of every sample"},
+    {"status", "Lemma3Status bits per sample (B,); a failed sample's terms are NaN"},
+    {nullptr, nullptr}};
+  PyStructSequence_Field ARM_TERMS_FIELDS[] = {
+    {"wMee", "EE placement in the world (pinocchio.SE3)"},
+    {"J", "EE Jacobian (6, nv), world axes at the EE origin"},
+    {"Jdot_v", "EE classical acceleration at a = 0 (6,)"},
+    {"Lambda", "joint-space inertia (nv, nv), symmetric"},
+    {"Gamma", "Coriolis, centrifugal and gravity torques (nv,)"},
+    {nullptr, nullptr}};
+  PyStructSequence_Field IMPEDANCE_PERIOD_FIELDS[] = {
+    {"tau", "joint torques (nv,), N m"},
+    {"a_cmd", "commanded joint acceleration (nv,)"},
+    {"q_cmd", "commanded joint positions after the period (nv,)"},
+    {"v_cmd", "commanded joint velocities after the period (nv,)"},
+    {nullptr, nullptr}};
+  PyStructSequence_Field COORDINATOR_SETPOINTS_FIELDS[] = {
+    {"poses", "list of N desired EE placements wMee_i^d (pinocchio.SE3)"},
+    {"twists", "desired EE twists (N, 6)"},
+    {"accelerations", "desired EE classical accelerations (N, 6)"},
+    {"wrenches", "desired EE wrenches h_i^d (N, 6)"},
+    {nullptr, nullptr}};
+
+  RecordType GaussSolution, StepSolution, BatchSolution, Lemma3Solution, ArmTermsRecord, ImpedancePeriod,
+    CoordinatorSetpointsRecord;
+
   /// Copies a list (or tuple) of N aligned, C-contiguous one-dimensional float64 numpy arrays of
   /// lengths nv_i into x; false for anything else or a non-finite entry (the caller then runs the
   /// Python checks and conversions).
@@ -52,22 +199,43 @@ namespace
     return x.allFinite();
   }
 
+  /// The chain's constants, each argument checked against the model and N = len(ee_frames).
   coop_pin::ChainConstants chainConstants(
-    const bp::list & ee_frames, int object_frame, const bp::list & nv, const Eigen::MatrixXd & grasps,
-    double mass, const Eigen::MatrixXd & inertia, const Eigen::VectorXd & gravity, const Eigen::VectorXd & tol)
+    const pinocchio::Model & model, const bp::list & ee_frames, int object_frame, const bp::list & nv,
+    const Eigen::MatrixXd & grasps, double mass, const Eigen::MatrixXd & inertia, const Eigen::VectorXd & gravity,
+    const Eigen::VectorXd & tol)
   {
+    const char * where = "GaussKernel";
+    const Eigen::Index N = bp::len(ee_frames);
+    if (N < 1)
+      badArgument(where, "ee_frames", "is empty, expected one EE frame per arm");
+    if (bp::len(nv) != N)
+      badArgument(where, "nv", "has " + std::to_string(bp::len(nv)) + " entries, expected len(ee_frames) = "
+                                 + std::to_string(N));
+    requireShape(where, "grasps", grasps, 4 * N, 4);
+    requireShape(where, "inertia", inertia, 3, 3);
+    requireSize(where, "gravity", gravity, 3);
+    requireSize(where, "singular_tol", tol, N);
+    requireFrame(where, "object_frame", model, object_frame);
     coop_pin::ChainConstants c;
     Eigen::Index offset = 0;
-    for (bp::ssize_t i = 0; i < bp::len(ee_frames); ++i)
+    for (Eigen::Index i = 0; i < N; ++i)
     {
-      c.ee_frames.push_back(bp::extract<pinocchio::FrameIndex>(ee_frames[i]));
-      c.nv.push_back(bp::extract<Eigen::Index>(nv[i]));
+      const long frame = bp::extract<long>(ee_frames[i]), n = bp::extract<long>(nv[i]);
+      requireFrame(where, "ee_frames[i]", model, frame);
+      if (n < 1)
+        badArgument(where, "nv[i]", "is " + std::to_string(n) + ", expected >= 1");
+      c.ee_frames.push_back(static_cast<pinocchio::FrameIndex>(frame));
+      c.nv.push_back(n);
       c.offset.push_back(offset);
-      offset += c.nv.back();
+      offset += n;
       const Eigen::Matrix4d H = grasps.block<4, 4>(4 * i, 0);
       c.grasps.emplace_back(H.topLeftCorner<3, 3>(), H.topRightCorner<3, 1>());
       c.singular_tol2.push_back(tol[i] * tol[i]);
     }
+    if (offset != model.nv)
+      badArgument(where, "nv",
+                  "sums to " + std::to_string(offset) + ", expected model.nv = " + std::to_string(model.nv));
     c.object_frame = static_cast<pinocchio::FrameIndex>(object_frame);
     c.mass = mass;
     c.inertia = inertia;
@@ -123,23 +291,20 @@ namespace
     , q_(model.nv)
     , v_(model.nv)
     , tau_(model.nv)
-    , chain_(chainConstants(ee_frames, object_frame, nv, grasps, mass, inertia, gravity, tol))
+    , chain_(chainConstants(model_, ee_frames, object_frame, nv, grasps, mass, inertia, gravity, tol))
     , ws_(model_, chain_)
     , step_ws_(model_, chain_)
     {
     }
 
-    /// -> (ddq per arm, a_o, h (N, 6), h_o, a (N, 6), K, status, flagged arms), fresh arrays.
-    bp::tuple solve(
+    /// -> GaussSolution (fresh arrays); a solve that throws gives status KERNEL_FAILED (and last_error).
+    bp::object solve(
       const CRef & q, const CRef & v, const CRef & tau, double alpha, double beta, bool baumgarte,
       const bp::object & wrench)
     {
-      const coop_pin::GaussOptions opt = options(alpha, beta, baumgarte, objectWrench(wrench));
-      {
-        NoGil release;
-        coop_pin::gaussDynamics(model_, data_, chain_, opt, q, v, tau, ws_, res_);
-      }
-      return result(res_);
+      checkState("GaussKernel.solve", q, v, tau);
+      const coop_pin::GaussOptions opt = options(alpha, beta, baumgarte, objectWrench("GaussKernel.solve", wrench));
+      return solveChecked(q, v, tau, opt);
     }
 
     /// solve() on per-arm lists of float64 arrays, read without conversion; None if they are not
@@ -151,27 +316,18 @@ namespace
       if (!(readArms(q.ptr(), chain_.nv, q_) && readArms(v.ptr(), chain_.nv, v_)
             && readArms(tau.ptr(), chain_.nv, tau_)))
         return bp::object();
-      return solve(q_, v_, tau_, alpha, beta, baumgarte, wrench);
+      const coop_pin::GaussOptions opt =
+        options(alpha, beta, baumgarte, objectWrench("GaussKernel.solve_arms", wrench));
+      return solveChecked(q_, v_, tau_, opt);
     }
 
-    /// One Simulator step (step.hpp) -> (q_next per arm, v_next per arm, solve() tuple of the first
-    /// stage, status).
-    bp::tuple step(
+    /// One Simulator step (step.hpp) -> StepSolution; status != 0: redo the step in Python.
+    bp::object step(
       const CRef & q, const CRef & v, const CRef & tau, double dt, const StepSettings & settings,
       const bp::object & wrench)
     {
-      coop_pin::GaussOptions gauss = settings.gauss;
-      const Eigen::VectorXd w = objectWrench(wrench);
-      gauss.has_object_wrench = w.size() == 6;
-      if (gauss.has_object_wrench)
-        gauss.object_wrench = w;
-      {
-        NoGil release;
-        coop_pin::simulatorStep(model_, data_, chain_, gauss, settings.step, q, v, tau, dt, step_ws_, step_);
-      }
-      ArrayPack pack(2 * model_.nv + resultSize());
-      bp::list q_next = pack.perArm(chain_, step_.q), v_next = pack.perArm(chain_, step_.v);
-      return bp::make_tuple(q_next, v_next, result(step_.first, pack), step_.status);
+      checkState("GaussKernel.step", q, v, tau);
+      return stepChecked(q, v, tau, dt, settings, objectWrench("GaussKernel.step", wrench));
     }
 
     /// step() on per-arm lists of float64 arrays, read without conversion; None if they are not exactly that.
@@ -182,15 +338,130 @@ namespace
       if (!(readArms(q.ptr(), chain_.nv, q_) && readArms(v.ptr(), chain_.nv, v_)
             && readArms(tau.ptr(), chain_.nv, tau_)))
         return bp::object();
-      return step(q_, v_, tau_, dt, settings, wrench);
+      return stepChecked(q_, v_, tau_, dt, settings, objectWrench("GaussKernel.step_arms", wrench));
     }
 
-    /// The object wrench argument: None (none) or a float64 (6,) array (checked by the caller).
-    static Eigen::VectorXd objectWrench(const bp::object & wrench)
+    /// The message of the last exception a solve or step turned into KERNEL_FAILED.
+    std::string lastError() const { return last_error_; }
+
+    /// True when chainPasses takes the world-frame revolute recursion (RevolutePasses).
+    bool revolutePasses() const { return ws_.passes.active; }
+
+    bp::list jacobians() const
+    {
+      bp::list out;
+      for (const auto & J : ws_.J)
+        out.append(Eigen::MatrixXd(J));
+      return out;
+    }
+
+    /// -> BatchSolution; a row whose solve throws gets KERNEL_FAILED, the others are solved.
+    bp::object solveBatch(
+      const coop_pin::RowMatrixXd & Q, const coop_pin::RowMatrixXd & V, const coop_pin::RowMatrixXd & T,
+      double alpha, double beta, bool baumgarte, const coop_pin::RowMatrixXd & W, int threads) const
+    {
+      const char * where = "GaussKernel.solve_batch";
+      const Eigen::Index B = Q.rows();
+      requireShape(where, "Q", Q, -1, model_.nv);
+      requireShape(where, "V", V, B, model_.nv);
+      requireShape(where, "T", T, B, model_.nv);
+      if (W.rows() != 0)
+        requireShape(where, "W", W, B, 6);
+      requireShape(where, "W", W, W.rows(), 6);
+      if (threads < 1)
+        badArgument(where, "threads", "is " + std::to_string(threads) + ", expected >= 1");
+      requireFinite(where, "Q", Q);
+      requireFinite(where, "V", V);
+      requireFinite(where, "T", T);
+      requireFinite(where, "W", W);
+      coop_pin::GaussBatch out;
+      {
+        NoGil release;
+        coop_pin::gaussDynamicsBatch(model_, chain_, options(alpha, beta, baumgarte, Eigen::VectorXd()), Q, V, T,
+                                     W, threads, out);
+      }
+      return BatchSolution({bp::object(out.ddq), bp::object(out.a_o), bp::object(out.h), bp::object(out.h_o),
+                            bp::object(Eigen::VectorXi(out.status))});
+    }
+
+  private:
+    /// Stacked q, v, tau of size model.nv, finite.
+    void checkState(const char * where, const CRef & q, const CRef & v, const CRef & tau) const
+    {
+      requireSize(where, "q", q, model_.nv);
+      requireSize(where, "v", v, model_.nv);
+      requireSize(where, "tau", tau, model_.nv);
+      requireFinite(where, "q", q);
+      requireFinite(where, "v", v);
+      requireFinite(where, "tau", tau);
+    }
+
+    /// The object wrench argument: None (none) or a finite (6,) array.
+    static Eigen::VectorXd objectWrench(const char * where, const bp::object & wrench)
     {
       if (wrench.is_none())
         return Eigen::VectorXd();
-      return bp::extract<Eigen::VectorXd>(wrench)();
+      const Eigen::VectorXd w = bp::extract<Eigen::VectorXd>(wrench)();
+      requireSize(where, "object_wrench", w, 6);
+      requireFinite(where, "object_wrench", w);
+      return w;
+    }
+
+    bp::object solveChecked(const CRef & q, const CRef & v, const CRef & tau, const coop_pin::GaussOptions & opt)
+    {
+      bool failed = false;
+      {
+        NoGil release;
+        try
+        {
+          coop_pin::gaussDynamics(model_, data_, chain_, opt, q, v, tau, ws_, res_);
+        }
+        catch (const std::exception & e)
+        {
+          failed = true;
+          last_error_ = e.what();
+        }
+      }
+      if (failed)
+        return failedSolution();
+      return result(res_);
+    }
+
+    bp::object stepChecked(
+      const CRef & q, const CRef & v, const CRef & tau, double dt, const StepSettings & settings,
+      const Eigen::VectorXd & w)
+    {
+      if (!(std::isfinite(dt) && dt > 0.))
+        badArgument("GaussKernel.step", "dt", "is " + std::to_string(dt) + ", expected a finite dt > 0");
+      coop_pin::GaussOptions gauss = settings.gauss;
+      gauss.has_object_wrench = w.size() == 6;
+      if (gauss.has_object_wrench)
+        gauss.object_wrench = w;
+      bool failed = false;
+      {
+        NoGil release;
+        try
+        {
+          coop_pin::simulatorStep(model_, data_, chain_, gauss, settings.step, q, v, tau, dt, step_ws_, step_);
+        }
+        catch (const std::exception & e)
+        {
+          failed = true;
+          last_error_ = e.what();
+        }
+      }
+      if (failed)
+        return StepSolution({bp::object(), bp::object(), bp::object(), bp::object(int(coop_pin::KERNEL_FAILED))});
+      ArrayPack pack(2 * model_.nv + resultSize());
+      bp::list q_next = pack.perArm(chain_, step_.q), v_next = pack.perArm(chain_, step_.v);
+      return StepSolution({q_next, v_next, result(step_.first, pack), bp::object(step_.status)});
+    }
+
+    /// A GaussSolution of status KERNEL_FAILED, no arrays.
+    static bp::object failedSolution()
+    {
+      const bp::object none;
+      return GaussSolution({none, none, none, none, none, none, bp::object(int(coop_pin::KERNEL_FAILED)), bp::list()});
     }
 
     /// Fresh float64 arrays of one call, made as C-contiguous writable views of one new buffer
@@ -233,6 +504,8 @@ namespace
       /// Arm i's segment of a stacked vector x as its own array, for every arm.
       bp::list perArm(const coop_pin::ChainConstants & chain, const Eigen::VectorXd & x)
       {
+        if (x.size() != chain.offset.back() + chain.nv.back())
+          throw std::logic_error("coop_pin: a stacked vector of another size than the chain's");
         bp::list out;
         for (std::size_t i = 0; i < chain.arms(); ++i)
           out.append(add(chain.nv[i], 0, x.data() + chain.offset[i]));
@@ -248,13 +521,13 @@ namespace
     /// Doubles of one result(): ddq, a_o, h, h_o, a, K.
     npy_intp resultSize() const { return model_.nv + 6 + 6 * npy_intp(chain_.arms()) * 2 + 6 + 36; }
 
-    bp::tuple result(const coop_pin::GaussResult & r) const
+    bp::object result(const coop_pin::GaussResult & r) const
     {
       ArrayPack pack(resultSize());
       return result(r, pack);
     }
 
-    bp::tuple result(const coop_pin::GaussResult & r, ArrayPack & pack) const
+    bp::object result(const coop_pin::GaussResult & r, ArrayPack & pack) const
     {
       bp::list flagged;
       for (int i : r.flagged)
@@ -265,34 +538,9 @@ namespace
       bp::list ddq = pack.perArm(chain_, r.ddq);
       bp::object a_o = pack.add(6, 0, r.a_o.data()), h = pack.add(N, 6, r.h.data());
       bp::object h_o = pack.add(6, 0, r.h_o.data()), a = pack.add(N, 6, r.a.data()), Kp = pack.add(6, 6, K.data());
-      return bp::make_tuple(ddq, a_o, h, h_o, a, Kp, r.status, flagged);
+      return GaussSolution({ddq, a_o, h, h_o, a, Kp, bp::object(r.status), flagged});
     }
 
-    /// True when chainPasses takes the world-frame revolute recursion (RevolutePasses).
-    bool revolutePasses() const { return ws_.passes.active; }
-
-    bp::list jacobians() const
-    {
-      bp::list out;
-      for (const auto & J : ws_.J)
-        out.append(Eigen::MatrixXd(J));
-      return out;
-    }
-
-    bp::tuple solveBatch(
-      const coop_pin::RowMatrixXd & Q, const coop_pin::RowMatrixXd & V, const coop_pin::RowMatrixXd & T,
-      double alpha, double beta, bool baumgarte, const coop_pin::RowMatrixXd & W, int threads) const
-    {
-      coop_pin::GaussBatch out;
-      {
-        NoGil release;
-        coop_pin::gaussDynamicsBatch(model_, chain_, options(alpha, beta, baumgarte, Eigen::VectorXd()), Q, V, T,
-                                     W, threads, out);
-      }
-      return bp::make_tuple(out.ddq, out.a_o, out.h, out.h_o, Eigen::VectorXi(out.status));
-    }
-
-  private:
     pinocchio::Model model_;
     pinocchio::Data data_;
     Eigen::VectorXd q_, v_, tau_; // inputs of solveArms
@@ -301,6 +549,7 @@ namespace
     coop_pin::GaussResult res_;
     coop_pin::StepWorkspace step_ws_;
     coop_pin::StepResult step_;
+    std::string last_error_;
   };
 
   // ---- Lemma 3's per-sample terms (lemma3.hpp) ----
@@ -313,21 +562,52 @@ namespace
     return &static_cast<const pinocchio::Model &>(bp::extract<const pinocchio::Model &>(model));
   }
 
-  /// lemma3Terms -> (LEMMA3_TERMS, B) array, or None if some Lambda is not positive definite.
+  /// lemma3Terms -> Lemma3Solution (terms, status); each argument checked before any work.
   bp::object pyLemma3Terms(
     const pinocchio::Model & true_lo, const bp::object & true_hi, const bp::object & estimate, double c,
     const bp::object & gamma, const coop_pin::RowMatrixXd & Q, const coop_pin::RowMatrixXd & V,
     const Eigen::VectorXd & t, int threads)
   {
+    const char * where = "lemma3_terms";
     const coop_pin::Lemma3Models models{&true_lo, optionalModel(true_hi), optionalModel(estimate), c,
                                         optionalModel(gamma)};
+    const Eigen::Index B = Q.rows(), n = true_lo.nv;
+    if (n < coop_pin::LEMMA3_MIN_NV || n > coop_pin::LEMMA3_MAX_NV || true_lo.nq != n)
+      badArgument(where, "true_lo", "has nq = " + std::to_string(true_lo.nq) + ", nv = " + std::to_string(n)
+                                      + ", expected nq = nv in [LEMMA3_MIN_NV, LEMMA3_MAX_NV]");
+    const std::pair<const char *, const pinocchio::Model *> others[] = {
+      {"true_hi", models.true_hi}, {"estimate", models.estimate}, {"gamma", models.gamma}};
+    for (const auto & [arg, m] : others)
+      if (m && (m->nq != n || m->nv != n))
+        badArgument(where, arg, "has nq = " + std::to_string(m->nq) + ", nv = " + std::to_string(m->nv)
+                                  + ", expected those of true_lo, " + std::to_string(n));
+    requireShape(where, "Q", Q, -1, n);
+    requireShape(where, "V", V, B, n);
+    if (models.true_hi)
+      requireSize(where, "t", t, B);
+    if (threads < 1)
+      badArgument(where, "threads", "is " + std::to_string(threads) + ", expected >= 1");
+    requireFinite(where, "Q", Q);
+    requireFinite(where, "V", V);
+    requireFinite(where, "t", t);
+    if (!std::isfinite(c))
+      badArgument(where, "c", "is not finite");
     coop_pin::RowMatrixXd out;
-    bool ok;
+    Eigen::VectorXi status;
     {
       NoGil release;
-      ok = coop_pin::lemma3Terms(models, Q, V, t, threads, out);
+      coop_pin::lemma3Terms(models, Q, V, t, threads, out, status);
     }
-    return ok ? bp::object(out) : bp::object();
+    return Lemma3Solution({bp::object(out), bp::object(status)});
+  }
+
+  /// LEMMA3_TERM_NAMES as a tuple of str: the names of the rows of Lemma3Solution.terms.
+  bp::tuple lemma3TermNames()
+  {
+    bp::list names;
+    for (const char * name : coop_pin::LEMMA3_TERM_NAMES)
+      names.append(name);
+    return bp::tuple(names);
   }
 } // namespace
 
@@ -343,19 +623,28 @@ namespace
     ArmKernel(const pinocchio::Model & model, int ee_frame)
     : model_(model)
     , data_(model_)
-    , ee_(static_cast<pinocchio::FrameIndex>(ee_frame))
+    , ee_(checkedFrame(model_, ee_frame))
     , out_(model_)
     {
     }
 
-    /// -> (wMee, J, Jdot v, Lambda, Gamma) at (q, v).
-    bp::tuple terms(const VecRef & q, const VecRef & v)
+    /// -> ArmTerms (wMee, J, Jdot_v, Lambda, Gamma) at (q, v).
+    bp::object terms(const VecRef & q, const VecRef & v)
     {
+      requireSize("ArmKernel.terms", "q", q, model_.nq);
+      requireSize("ArmKernel.terms", "v", v, model_.nv);
       {
         NoGil release;
         coop_pin::armDynamicsTerms(model_, data_, ee_, q, v, out_);
       }
-      return bp::make_tuple(out_.wMee, Eigen::MatrixXd(out_.J), Eigen::VectorXd(out_.acc), out_.M, out_.nle);
+      return ArmTermsRecord({bp::object(out_.wMee), bp::object(Eigen::MatrixXd(out_.J)),
+                             bp::object(Eigen::VectorXd(out_.acc)), bp::object(out_.M), bp::object(out_.nle)});
+    }
+
+    static pinocchio::FrameIndex checkedFrame(const pinocchio::Model & model, int ee_frame)
+    {
+      requireFrame("ArmKernel", "ee_frame", model, ee_frame);
+      return static_cast<pinocchio::FrameIndex>(ee_frame);
     }
 
   private:
@@ -373,7 +662,7 @@ namespace
       bp::init<const pinocchio::Model &, int>(bp::args("self", "model", "ee_frame"),
                                               "model: the arm's world-rooted model; ee_frame: its EE frame index."))
       .def("terms", &ArmKernel::terms, bp::args("self", "q", "v"),
-           "-> (wMee, J (6, nv), Jdot v (6,), Lambda (nv, nv) symmetric, Gamma (nv,)) at (q, v).");
+           "-> ArmTerms (wMee, J (6, nv), Jdot_v (6,), Lambda (nv, nv) symmetric, Gamma (nv,)) at (q (nq,), v (nv,)).");
   }
 } // namespace
 
@@ -386,8 +675,8 @@ namespace
   public:
     PositionImpedanceKernel(
       const pinocchio::Model & arm, int ee_frame, const pinocchio::Model & model, bool same_model,
-      const Eigen::MatrixXd & M_inv, const Eigen::MatrixXd & D, const Eigen::VectorXd & scalars, int feedforward,
-      bool dynamic_inverse, bool wrench_feedforward)
+      const Eigen::MatrixXd & M_inv, const Eigen::MatrixXd & D, const Eigen::VectorXd & scalars,
+      coop_pin::FeedForward feedforward, bool dynamic_inverse, bool wrench_feedforward)
     : arm_(arm)
     , arm_data_(arm_)
     , model_(model)
@@ -396,10 +685,16 @@ namespace
     , same_model_(same_model)
     , ws_(arm_, model_)
     {
+      const char * where = "PositionImpedanceKernel";
+      requireFrame(where, "ee_frame", arm_, ee_frame);
+      if (model_.nv != arm_.nv || model_.nq != arm_.nq || arm_.nq != arm_.nv)
+        badArgument(where, "model", "has nq = " + std::to_string(model_.nq) + ", nv = " + std::to_string(model_.nv)
+                                      + ", expected those of arm, nq = nv = " + std::to_string(arm_.nv));
+      requireShape(where, "M_inv", M_inv, 6, 6);
+      requireShape(where, "D", D, 6, 6);
+      requireSize(where, "scalars", scalars, 7); // (k, kappa, kp, kd, null_k, null_d, dt)
       s_.M_inv = M_inv;
       s_.D = D;
-      if (scalars.size() != 7)
-        throw std::invalid_argument("scalars: (k, kappa, kp, kd, null_k, null_d, dt) expected");
       s_.k = scalars[0];
       s_.kappa = scalars[1];
       s_.kp = scalars[2];
@@ -412,26 +707,28 @@ namespace
       s_.wrench_feedforward = wrench_feedforward;
     }
 
-    /// -> (tau, a_cmd, q_cmd after the period, v_cmd after the period).
-    bp::tuple period(
+    /// -> ImpedancePeriod (tau, a_cmd, q_cmd and v_cmd after the period).
+    bp::object period(
       const VecRef & q, const VecRef & v, const VecRef & h, const pinocchio::SE3 & wMdes, const VecRef & twist_d,
       const VecRef & acc_d, const VecRef & h_d, const VecRef & q_cmd, const VecRef & v_cmd, const VecRef & rest)
     {
+      const char * where = "PositionImpedanceKernel.period";
       const Eigen::Index nv = arm_.nv;
-      for (const VecRef * x : {&q, &v, &q_cmd, &v_cmd, &rest})
-        if (x->size() != nv)
-          throw std::invalid_argument("PositionImpedanceKernel.period: joint vectors of size nv = " + std::to_string(nv)
-                                      + " expected, got " + std::to_string(x->size()));
-      for (const VecRef * x : {&h, &twist_d, &acc_d, &h_d})
-        if (x->size() != 6)
-          throw std::invalid_argument("PositionImpedanceKernel.period: wrench, twist and acceleration of size 6 "
-                                      "expected, got " + std::to_string(x->size()));
+      const std::pair<const char *, const VecRef *> joints[] = {
+        {"q", &q}, {"v", &v}, {"q_cmd", &q_cmd}, {"v_cmd", &v_cmd}, {"rest", &rest}};
+      for (const auto & [arg, x] : joints)
+        requireSize(where, arg, *x, nv);
+      const std::pair<const char *, const VecRef *> spatial[] = {
+        {"h", &h}, {"twist_d", &twist_d}, {"acc_d", &acc_d}, {"h_d", &h_d}};
+      for (const auto & [arg, x] : spatial)
+        requireSize(where, arg, *x, 6);
       {
         NoGil release;
         const coop_pin::PositionImpedanceInput in{q, v, h, wMdes, twist_d, acc_d, h_d, q_cmd, v_cmd, rest};
         coop_pin::positionImpedancePeriod(arm_, arm_data_, ee_, model_, model_data_, same_model_, s_, in, ws_, out_);
       }
-      return bp::make_tuple(out_.tau, out_.a_cmd, out_.q_cmd, out_.v_cmd);
+      return ImpedancePeriod({bp::object(out_.tau), bp::object(out_.a_cmd), bp::object(out_.q_cmd),
+                              bp::object(out_.v_cmd)});
     }
 
   private:
@@ -453,13 +750,13 @@ namespace
       "One period of position-based impedance (PositionBasedImpedance.__call__); owns copies of the arm's and "
       "the dynamic model, their Data and scratch.",
       bp::init<const pinocchio::Model &, int, const pinocchio::Model &, bool, const Eigen::MatrixXd &,
-               const Eigen::MatrixXd &, const Eigen::VectorXd &, int, bool, bool>(
+               const Eigen::MatrixXd &, const Eigen::VectorXd &, coop_pin::FeedForward, bool, bool>(
         bp::args("self", "arm", "ee_frame", "model", "same_model", "M_inv", "D", "scalars", "feedforward",
                  "dynamic_inverse", "wrench_feedforward"),
-        "scalars: (k, kappa, kp, kd, null_k, null_d, dt); feedforward: 0 motion, 1 full, 2 none."))
+        "M_inv, D (6, 6); scalars: (k, kappa, kp, kd, null_k, null_d, dt); feedforward: a FeedForward."))
       .def("period", &PositionImpedanceKernel::period,
            bp::args("self", "q", "v", "h", "wMdes", "twist_d", "acc_d", "h_d", "q_cmd", "v_cmd", "rest"),
-           "-> (tau, a_cmd, q_cmd, v_cmd after the period).");
+           "-> ImpedancePeriod (tau, a_cmd, q_cmd, v_cmd after the period); joint vectors (nv,), the others (6,).");
   }
 } // namespace
 
@@ -475,11 +772,17 @@ namespace
       const Eigen::MatrixXd & o_R, const Eigen::MatrixXd & offsets, const Eigen::MatrixXd & pinv_o,
       const Eigen::MatrixXd & h_int_o)
     {
+      const char * where = "CoordinatorKernel";
       const Eigen::Index N = o_r.rows();
-      if (o_r.cols() != 3 || o_R.rows() != 3 * N || o_R.cols() != 3 || offsets.rows() != N || offsets.cols() != 3
-          || pinv_o.rows() != 6 * N || pinv_o.cols() != 6 || (h_int_o.rows() != 0 && h_int_o.rows() != N)
-          || inertia.rows() != 3 || inertia.cols() != 3 || gravity.size() != 3)
-        throw std::invalid_argument("CoordinatorKernel: inconsistent shapes");
+      if (N < 1)
+        badArgument(where, "o_r", "has no rows, expected one grasp vector per arm");
+      requireShape(where, "inertia", inertia, 3, 3);
+      requireSize(where, "gravity", gravity, 3);
+      requireShape(where, "o_r", o_r, N, 3);
+      requireShape(where, "o_R", o_R, 3 * N, 3);
+      requireShape(where, "offsets", offsets, N, 3);
+      requireShape(where, "pinv_o", pinv_o, 6 * N, 6);
+      requireShape(where, "h_int_o", h_int_o, h_int_o.rows() == 0 ? 0 : N, 6);
       c_.mass = mass;
       c_.inertia = inertia;
       c_.gravity = gravity;
@@ -491,11 +794,11 @@ namespace
       c_.h_int_o = h_int_o;
     }
 
-    /// -> (list of N wMee_i^d, twists (N, 6), accelerations (N, 6), wrenches (N, 6)).
-    bp::tuple setpoints(const pinocchio::SE3 & wMo, const VecRef & twist_o, const VecRef & acc_o)
+    /// -> CoordinatorSetpoints (list of N wMee_i^d, twists (N, 6), accelerations (N, 6), wrenches (N, 6)).
+    bp::object setpoints(const pinocchio::SE3 & wMo, const VecRef & twist_o, const VecRef & acc_o)
     {
-      if (twist_o.size() != 6 || acc_o.size() != 6)
-        throw std::invalid_argument("CoordinatorKernel.setpoints: twist and acceleration of size 6 expected");
+      requireSize("CoordinatorKernel.setpoints", "twist_o", twist_o, 6);
+      requireSize("CoordinatorKernel.setpoints", "acc_o", acc_o, 6);
       {
         NoGil release;
         coop_pin::coordinatorSetpoints(c_, wMo, twist_o, acc_o, out_);
@@ -504,7 +807,7 @@ namespace
       for (const auto & M : out_.poses)
         poses.append(M);
       const Eigen::MatrixXd twist = out_.twist, acc = out_.acc, wrench = out_.wrench;
-      return bp::make_tuple(poses, twist, acc, wrench);
+      return CoordinatorSetpointsRecord({poses, bp::object(twist), bp::object(acc), bp::object(wrench)});
     }
 
   private:
@@ -521,7 +824,8 @@ namespace
         bp::args("self", "mass", "inertia", "gravity", "o_r", "o_R", "offsets", "pinv_o", "h_int_o"),
         "o_r, offsets (N, 3); o_R (3N, 3) stacked; pinv_o (6N, 6); h_int_o (N, 6) or (0, 6)."))
       .def("setpoints", &CoordinatorKernel::setpoints, bp::args("self", "wMo", "twist_o", "acc_o"),
-           "-> (list of N SE3 wMee_i^d, twists (N, 6), accelerations (N, 6), wrenches h_i^d (N, 6)).");
+           "-> CoordinatorSetpoints (list of N SE3 wMee_i^d, twists (N, 6), accelerations (N, 6), wrenches h_i^d "
+           "(N, 6)); twist_o, acc_o (6,).");
   }
 } // namespace
 
@@ -532,6 +836,36 @@ BOOST_PYTHON_MODULE(_core)
   eigenpy::enableEigenPySpecific<coop_pin::RowMatrixXd>();
   eigenpy::enableEigenPySpecific<Eigen::VectorXi>();
   bp::scope().attr("pinocchio_version") = PINOCCHIO_VERSION;
+
+  const auto record = [](RecordType & type, const char * qualified, const char * doc, PyStructSequence_Field * fields)
+  { type.expose(qualified, doc, fields); };
+  record(GaussSolution, "coop_pin.dynamics._core.GaussSolution", "One Gauss solve (GaussKernel.solve).",
+         GAUSS_SOLUTION_FIELDS);
+  record(StepSolution, "coop_pin.dynamics._core.StepSolution", "One Simulator step (GaussKernel.step).",
+         STEP_SOLUTION_FIELDS);
+  record(BatchSolution, "coop_pin.dynamics._core.BatchSolution", "Gauss at B states (GaussKernel.solve_batch).",
+         BATCH_SOLUTION_FIELDS);
+  record(Lemma3Solution, "coop_pin.dynamics._core.Lemma3Solution", "Lemma 3's terms at B samples (lemma3_terms).",
+         LEMMA3_SOLUTION_FIELDS);
+  record(ArmTermsRecord, "coop_pin.dynamics._core.ArmTerms", "One arm's model terms (ArmKernel.terms).",
+         ARM_TERMS_FIELDS);
+  record(ImpedancePeriod, "coop_pin.dynamics._core.ImpedancePeriod",
+         "One period of position-based impedance (PositionImpedanceKernel.period).", IMPEDANCE_PERIOD_FIELDS);
+  record(CoordinatorSetpointsRecord, "coop_pin.dynamics._core.CoordinatorSetpoints",
+         "The coordinator's setpoints (CoordinatorKernel.setpoints).", COORDINATOR_SETPOINTS_FIELDS);
+  bp::enum_<coop_pin::GaussStatus>("GaussStatus", "Status bits of a Gauss solve, step or batch row (gauss.hpp).")
+    .value("CHECK_REGULARITY", coop_pin::CHECK_REGULARITY)
+    .value("SINGULAR_C", coop_pin::SINGULAR_C)
+    .value("OBJECT_NOT_SPD", coop_pin::OBJECT_NOT_SPD)
+    .value("KERNEL_FAILED", coop_pin::KERNEL_FAILED);
+  bp::enum_<coop_pin::Lemma3Status>("Lemma3Status", "Status bits of one Lemma 3 sample (lemma3.hpp).")
+    .value("NOT_SPD", coop_pin::LEMMA3_NOT_SPD)
+    .value("FAILED", coop_pin::LEMMA3_FAILED);
+  bp::enum_<coop_pin::FeedForward>("FeedForward",
+                                   "PositionBasedImpedance's feed-forward modes (position_impedance.hpp).")
+    .value("motion", coop_pin::FeedForward::motion)
+    .value("full", coop_pin::FeedForward::full)
+    .value("none", coop_pin::FeedForward::none);
 
   bp::class_<StepSettings>("StepSettings", "Options of a Simulator's steps (make them with step_settings).",
                            bp::no_init);
@@ -549,33 +883,35 @@ BOOST_PYTHON_MODULE(_core)
       "grasps: (4N, 4) stacked homogeneous oMee_i; inertia (3, 3) at the COM, object axes."))
     .def("solve", &GaussKernel::solve,
          bp::args("self", "q", "v", "tau", "alpha", "beta", "baumgarte", "object_wrench"),
-         "-> (ddq per arm, a_o, h (N, 6), h_o, a (N, 6), K, status, flagged arms); object_wrench None or (6,).")
+         "-> GaussSolution at q, v, tau (sum nv,) each, finite; object_wrench None or (6,).")
     .def("solve_arms", &GaussKernel::solveArms,
          bp::args("self", "q", "v", "tau", "alpha", "beta", "baumgarte", "object_wrench"),
          "solve() on lists of N float64 (nv_i,) arrays; None if the inputs are anything else or not finite.")
     .def("step", &GaussKernel::step, bp::args("self", "q", "v", "tau", "dt", "settings", "object_wrench"),
-         "One Simulator step -> (q_next per arm, v_next per arm, solve() tuple at the start state, status); "
-         "status != 0: redo "
-         "the step in Python.")
+         "One Simulator step -> StepSolution; status != 0: redo the step in Python.")
     .def("step_arms", &GaussKernel::stepArms, bp::args("self", "q", "v", "tau", "dt", "settings", "object_wrench"),
          "step() on lists of N float64 (nv_i,) arrays; None if the inputs are anything else or not finite.")
     .add_property("revolute_passes", &GaussKernel::revolutePasses,
                   "True when every joint is revolute and the passes run in world axes on 3-vectors, "
                   "False on Pinocchio's joint visitor.")
+    .add_property("last_error", &GaussKernel::lastError,
+                  "The message of the last exception that a solve or step reported as KERNEL_FAILED.")
     .def("jacobians", &GaussKernel::jacobians, bp::arg("self"),
          "EE Jacobians J_i (6, nv_i), world axes, of the last solve.")
     .def("solve_batch", &GaussKernel::solveBatch,
          bp::args("self", "Q", "V", "T", "alpha", "beta", "baumgarte", "W", "threads"),
-         "Rows of Q, V, T (B, sum nv) -> (ddq (B, sum nv), a_o (B, 6), h (B, 6N), h_o (B, 6), status (B,)); "
-         "W (B, 6) object wrenches or (0, 6) for none.");
+         "Rows of Q, V, T (B, sum nv), finite -> BatchSolution; W (B, 6) object wrenches or (0, 6) for none; "
+         "threads >= 1.");
 
   bp::scope().attr("LEMMA3_MIN_NV") = coop_pin::LEMMA3_MIN_NV;
   bp::scope().attr("LEMMA3_MAX_NV") = coop_pin::LEMMA3_MAX_NV;
+  bp::scope().attr("LEMMA3_TERMS") = lemma3TermNames();
   bp::def("lemma3_terms", &pyLemma3Terms,
           bp::args("true_lo", "true_hi", "estimate", "c", "gamma", "Q", "V", "t", "threads"),
-          "Lemma 3's terms at the rows of Q, V (B, nv) -> (11, B), the fields of robust.terms.ModelErrorTerms, or None "
-          "if some Lambda is not positive definite. True model: true_lo, interpolated to true_hi (or None) at the "
-          "payload fractions t (B,); Lambda_hat from estimate's crba (None: c I), Gamma_hat from gamma's rnea (None: "
+          "Lemma 3's terms at the rows of Q, V (B, nv) -> Lemma3Solution: terms (len(LEMMA3_TERMS), B), rows named "
+          "by LEMMA3_TERMS (the fields of robust.terms.ModelErrorTerms), and a Lemma3Status per sample. True "
+          "model: true_lo, interpolated to true_hi (or None) at the payload fractions t (B,); Lambda_hat from "
+          "estimate's crba (None: c I), Gamma_hat from gamma's rnea (None: "
           "0). On `threads` threads, each with its own Data.");
   exposeArmKernel();
   exposePositionImpedanceKernel();

@@ -218,8 +218,9 @@ class ObjectCoordinator:
             raise RuntimeError("call ObjectCoordinator.start(ee_poses0) with the arms' initial EE poses first")
         sp = self.task(t)
         if self._kernel is not None and not (self.blend > 0.0 and t < self.blend):
-            poses, twist, acc, h = self._kernel.setpoints(sp.pose, sp.twist, sp.acceleration)
-            return [ArmSetpoint(M, twist[i], acc[i], h[i]) for i, M in enumerate(poses)]
+            out = self._kernel.setpoints(sp.pose, sp.twist, sp.acceleration)
+            return [ArmSetpoint(M, out.twists[i], out.accelerations[i], out.wrenches[i])
+                    for i, M in enumerate(out.poses)]
         R = sp.pose.rotation
         r = self.o_r.dot(R.T)                                                 # world-axes ^o r_i
         h = -self._object_side_wrenches(R, r, desired_object_wrench(self.object, sp, self.gravity))

@@ -112,7 +112,7 @@ class PositionBasedImpedance:
         compiled = self.compiled and type(self.nullspace) is NullspacePosture
         self._kernel = position_impedance_kernel(
             self.arm, self.model, self.params, self.gains, self.nullspace, self.dt,
-            FEEDFORWARDS.index(self.feedforward), self.jacobian_inverse == "dynamic",
+            self.feedforward, self.jacobian_inverse == "dynamic",
             self.wrench_feedforward) if compiled else None
 
     def commanded_pose(self):
@@ -124,10 +124,10 @@ class PositionBasedImpedance:
         if self.q_cmd is None:
             self.reset(meas.q, meas.v)
         if self._kernel is not None:
-            tau, self.a_cmd, self.q_cmd, self.v_cmd = self._kernel.period(
-                meas.q, meas.v, meas.wrench, sp.pose, sp.twist, sp.acceleration, sp.wrench, self.q_cmd, self.v_cmd,
-                self.rest)
-            return tau
+            out = self._kernel.period(meas.q, meas.v, meas.wrench, sp.pose, sp.twist, sp.acceleration, sp.wrench,
+                                      self.q_cmd, self.v_cmd, self.rest)
+            self.a_cmd, self.q_cmd, self.v_cmd = out.a_cmd, out.q_cmd, out.v_cmd
+            return out.tau
         a_cmd, a_wrench = self._commanded_acceleration(meas.wrench, sp)
         a_ff = a_cmd - a_wrench if self.feedforward == "motion" else a_cmd if self.feedforward == "full" else 0.0
         mu = joint_pd(meas.q, meas.v, self.q_cmd, self.v_cmd, a_ff, self.gains)

@@ -51,12 +51,14 @@ def gauss_batch(system, Q, V, T, baumgarte=None, object_wrench=None, threads: in
         return _reference_batch(system, Q, V, T, W, baumgarte, check_regular)
     stack = stack_for(system)
     alpha, beta = (0.0, 0.0) if baumgarte is None else baumgarte
-    ddq, a_o, h, h_o, status = compiled.kernel_for(system, stack).solve_batch(
+    out = compiled.kernel_for(system, stack).solve_batch(
         Q, V, T, alpha, beta, baumgarte is not None, np.empty((0, 6)) if W is None else W, int(threads))
-    for k in np.flatnonzero(status):                       # the single solve decides and raises the error
-        compiled.compiled_gauss_dynamics(system, Q[k], V[k], T[k], baumgarte, check_regular,
-                                         None if W is None else W[k], stack)
-    return GaussBatchResult(ddq, a_o, h.reshape(len(Q), stack.N, 6), h_o)
+    for k in np.flatnonzero(out.status):        # the single solve decides and raises the error, or solves the row
+        row = compiled.compiled_gauss_dynamics(system, Q[k], V[k], T[k], baumgarte, check_regular,
+                                               None if W is None else W[k], stack)
+        out.ddq[k], out.a_o[k], out.h[k], out.h_o[k] = (np.concatenate(row.ddq), row.object_acceleration,
+                                                        row.wrenches.ravel(), row.object_wrench)
+    return GaussBatchResult(out.ddq, out.a_o, out.h.reshape(len(Q), stack.N, 6), out.h_o)
 
 
 def _batch_inputs(system, Q, V, T, object_wrench):

@@ -18,10 +18,12 @@ the ``_core.PositionImpedanceKernel`` that runs a whole period of
 the reference of each.
 
 Errors are the reference's: inputs are checked before the kernel runs (by the callers in
-:mod:`.solve`, here for the batch); the kernel only flags what the Python side then decides
-with the one regularity test (:func:`~coop_pin.dynamics.regularity.check_regular_arms`,
-raising :class:`~coop_pin.model.errors.SingularPoseError`) or reports as
-``numpy.linalg.LinAlgError``.
+:mod:`.solve`, here for the batch), and the binding checks every array's shape again
+(``ValueError`` naming the argument); the kernel only flags, in the ``status`` of its named
+records (bits ``_core.GaussStatus``), what the Python side then decides with the one regularity
+test (:func:`~coop_pin.dynamics.regularity.check_regular_arms`, raising
+:class:`~coop_pin.model.errors.SingularPoseError`) or reports as ``numpy.linalg.LinAlgError``
+(a matrix it could not factor, a singular pose under ``check_regular=False``, a solve that threw).
 
 :data:`AVAILABLE` is False, with :data:`UNAVAILABLE_REASON`, when the extension is not built
 or was built against another Pinocchio than the one imported; then everything here runs the
@@ -33,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.dynamics.gauss import object_matrix_error
+from coop_pin.dynamics.gauss import gauss_dynamics, object_matrix_error
 from coop_pin.dynamics.records import ConstrainedDynamics
 from coop_pin.dynamics.regularity import check_regular_arms
 from coop_pin.dynamics.stack import stack_for
@@ -50,8 +52,6 @@ else:
                               f"but Pinocchio {pin.__version__} is imported: reinstall coop_pin")
         _core = None
 AVAILABLE = _core is not None
-
-CHECK_REGULARITY, SINGULAR_C, OBJECT_NOT_SPD = 1, 2, 4      # GaussStatus bits of src/cpp/coop_pin/gauss.hpp
 
 
 def kernel_for(system, stack):
@@ -77,7 +77,7 @@ def compiled_gauss_dynamics(system, Q, V, T, baumgarte=None, check_regular: bool
     kernel = kernel_for(system, stack)
     alpha, beta = (0.0, 0.0) if baumgarte is None else baumgarte
     out = kernel.solve(Q, V, T, alpha, beta, baumgarte is not None, object_wrench)
-    return _result(system, stack, kernel, out, check_regular)
+    return _result(system, stack, kernel, out, check_regular, (Q, V, T, baumgarte, object_wrench))
 
 
 def per_arm_gauss_dynamics(system, stack, q, v, tau, baumgarte, check_regular: bool, object_wrench):
@@ -87,29 +87,50 @@ def per_arm_gauss_dynamics(system, stack, q, v, tau, baumgarte, check_regular: b
     kernel = kernel_for(system, stack)
     alpha, beta = (0.0, 0.0) if baumgarte is None else baumgarte
     out = kernel.solve_arms(q, v, tau, alpha, beta, baumgarte is not None, object_wrench)
-    return None if out is None else _result(system, stack, kernel, out, check_regular)
+    return None if out is None else _result(system, stack, kernel, out, check_regular,
+                                            (q, v, tau, baumgarte, object_wrench))
 
 
-def _result(system, stack, kernel, out, check_regular: bool) -> ConstrainedDynamics:
-    """The kernel's tuple (fresh arrays, ddq per arm) as a record, after raising the reference's
-    errors for its status bits."""
-    ddq, a_o, h, h_o, a, K, status, _flagged = out
-    if status:
-        _raise_for_status(system, stack, kernel, status, check_regular)
-    return ConstrainedDynamics(ddq, a_o, h, h_o, a, "gauss", K)
+def _result(system, stack, kernel, out, check_regular: bool, state) -> ConstrainedDynamics:
+    """The kernel's ``_core.GaussSolution`` as a record, after raising the reference's errors for
+    its status bits (``_core.GaussStatus``).
+
+    An arm the kernel flags (``CHECK_REGULARITY``: its trace bound inconclusive, or ``C_i`` not
+    positive definite) under ``check_regular=False`` is decided by the reference itself, which
+    solves ``state = (q, v, tau, baumgarte, object_wrench)`` (stacked or per arm, checked): near a
+    singular pose the two inverses of ``C_i`` differ beyond round-off, and at an exactly singular
+    one the reference raises LinAlgError where the kernel's Cholesky of ``B_i B_i^T`` may succeed.
+    """
+    if out.status:
+        bits = _core.GaussStatus
+        if not check_regular and out.status & bits.CHECK_REGULARITY and not out.status & bits.KERNEL_FAILED:
+            q, v, tau, baumgarte, object_wrench = state
+            return gauss_dynamics(system, np.hstack(q), np.hstack(v), np.hstack(tau), baumgarte,
+                                  False, object_wrench, stack)
+        _raise_for_status(system, stack, kernel, out.status, check_regular)
+    return _record(out)
+
+
+def _record(out) -> ConstrainedDynamics:
+    """A ``_core.GaussSolution`` of status 0 (fresh arrays, ddq per arm) as the public record."""
+    return ConstrainedDynamics(out.ddq, out.a_o, out.h, out.h_o, out.a, "gauss", out.K)
 
 
 def _raise_for_status(system, stack, kernel, status: int, check_regular: bool) -> None:
-    """The reference's errors for the kernel's status bits: the exact regularity test where the
-    trace bound was inconclusive (SingularPoseError), then LinAlgError for what cannot be solved."""
-    if check_regular and status & (CHECK_REGULARITY | SINGULAR_C):
+    """The reference's errors for the kernel's status bits (``_core.GaussStatus``): LinAlgError
+    for a solve that threw, the exact regularity test where the trace bound was inconclusive or an
+    EE matrix ``C_i`` is singular (SingularPoseError), then LinAlgError for what cannot be solved."""
+    bits = _core.GaussStatus
+    if status & bits.KERNEL_FAILED:
+        raise np.linalg.LinAlgError(f"the compiled Gauss solve failed: {kernel.last_error}")
+    if check_regular and status & (bits.CHECK_REGULARITY | bits.SINGULAR_C):
         J = np.zeros((stack.N, 6, stack.n))
         for i, Ji in enumerate(kernel.jacobians()):
             J[i, :, :Ji.shape[1]] = Ji
         check_regular_arms(system, J)
-    if status & SINGULAR_C:
-        raise np.linalg.LinAlgError("an EE matrix J_i Lambda_i^-1 J_i^T is singular")
-    if status & OBJECT_NOT_SPD:
+    if status & bits.SINGULAR_C:
+        raise np.linalg.LinAlgError("an EE matrix J_i Lambda_i^-1 J_i^T is singular (a singular pose)")
+    if status & bits.OBJECT_NOT_SPD:
         raise object_matrix_error()
 
 
@@ -143,9 +164,9 @@ def compiled_step(system, Q, V, T, dt: float, settings, object_wrench, check_reg
     stack = stack_for(system)
     kernel = kernel_for(system, stack)
     out = (kernel.step_arms if per_arm else kernel.step)(Q, V, T, dt, settings, object_wrench)
-    if out is None or out[3]:
+    if out is None or out.status:
         return None
-    return out[0], out[1], _result(system, stack, kernel, out[2], check_regular)
+    return out.q, out.v, _record(out.first)
 
 
 def arm_kernel(arm, compiled: bool = True):
@@ -155,9 +176,9 @@ def arm_kernel(arm, compiled: bool = True):
     The kernel owns a copy of ``arm.model`` (taken now: edit the model before, as
     :meth:`Arm.derived <coop_pin.model.arm.Arm.derived>` does), its ``Data`` and its scratch, so a
     controller that makes its own kernel shares nothing with other controllers or threads. Its
-    ``terms(q, v) -> (wMee, J (6, nv), Jdot v (6,), Lambda (nv, nv), Gamma (nv,))`` (float64
-    inputs of the arm's sizes, not checked: Pinocchio rejects wrong sizes; world axes at the EE
-    origin) is :meth:`Arm.ee_state` at ``a = 0``, :meth:`Arm.joint_inertia` and
+    ``terms(q, v) -> _core.ArmTerms(wMee, J (6, nv), Jdot_v (6,), Lambda (nv, nv), Gamma (nv,))``
+    (q (nq,), v (nv,); a wrong size is a ValueError naming it; world axes at the EE origin) is
+    :meth:`Arm.ee_state` at ``a = 0``, :meth:`Arm.joint_inertia` and
     :meth:`Arm.nonlinear_effects` (2.3), (2.4), to <= 1e-12 relative (tests/test_compiled_control.py).
     """
     if _core is None or not compiled:
@@ -165,16 +186,16 @@ def arm_kernel(arm, compiled: bool = True):
     return _core.ArmKernel(arm.model, int(arm.ee_id))
 
 
-def position_impedance_kernel(arm, model, params, gains, nullspace, dt: float, feedforward: int,
+def position_impedance_kernel(arm, model, params, gains, nullspace, dt: float, feedforward: str,
                               dynamic_inverse: bool, wrench_feedforward: bool):
     """A new ``_core.PositionImpedanceKernel``, or None where the extension is not available.
 
-    Its ``period(q, v, h, wMdes, twist_d, acc_d, h_d, q_cmd, v_cmd, rest) -> (tau, a_cmd,
-    q_cmd_next, v_cmd_next)`` is one call of
-    :class:`~coop_pin.control.position_impedance.PositionBasedImpedance` (float64 arrays, not
-    checked), to <= 1e-12 relative (tests/test_compiled_control.py). The kernel copies the Pinocchio
-    models of ``arm`` (kinematics) and ``model`` (dynamics; ``model is arm`` shares one copy's
-    role) and the settings now, and owns its ``Data`` and scratch.
+    Its ``period(q, v, h, wMdes, twist_d, acc_d, h_d, q_cmd, v_cmd, rest) ->
+    _core.ImpedancePeriod(tau, a_cmd, q_cmd, v_cmd)`` (the commanded state after the period) is one
+    call of :class:`~coop_pin.control.position_impedance.PositionBasedImpedance` (float64 arrays;
+    a wrong size is a ValueError naming it), to <= 1e-12 relative (tests/test_compiled_control.py).
+    The kernel copies the Pinocchio models of ``arm`` (kinematics) and ``model`` (dynamics;
+    ``model is arm`` shares one copy's role) and the settings now, and owns its ``Data`` and scratch.
 
     Parameters
     ----------
@@ -183,8 +204,8 @@ def position_impedance_kernel(arm, model, params, gains, nullspace, dt: float, f
         ``M_inv``, ``D`` (6, 6), ``k``, ``kappa`` of (2.13)-(2.16).
     gains : JointGains
     nullspace : NullspacePosture
-    feedforward : int
-        Index into ``("motion", "full", "none")``.
+    feedforward : {"motion", "full", "none"}
+        The mode, a name of ``_core.FeedForward``.
     """
     if _core is None:
         return None
@@ -192,14 +213,14 @@ def position_impedance_kernel(arm, model, params, gains, nullspace, dt: float, f
         arm.model, int(arm.ee_id), model.model, model is arm, np.asarray(params.M_inv, float),
         np.asarray(params.D, float),
         np.array([params.k, params.kappa, gains.kp, gains.kd, nullspace.k, nullspace.d, dt], dtype=float),
-        int(feedforward), bool(dynamic_inverse), bool(wrench_feedforward))
+        _core.FeedForward.names[feedforward], bool(dynamic_inverse), bool(wrench_feedforward))
 
 
 def coordinator_kernel(obj, gravity, o_r, o_R, offsets, pinv_o, h_int_o):
     """A new ``_core.CoordinatorKernel``, or None where the extension is not available.
 
-    Its ``setpoints(wMo_d, twist_o, acc_o) -> (poses, twists (N, 6), accelerations (N, 6),
-    wrenches (N, 6))`` are :class:`~coop_pin.control.coordination.ObjectCoordinator`'s setpoints
+    Its ``setpoints(wMo_d, twist_o, acc_o) -> _core.CoordinatorSetpoints(poses, twists (N, 6),
+    accelerations (N, 6), wrenches (N, 6))`` are :class:`~coop_pin.control.coordination.ObjectCoordinator`'s setpoints
     with the Moore-Penrose load distribution, outside a start blend, to <= 1e-12 relative
     (tests/test_compiled_control.py). The constants are copied now.
 

@@ -51,8 +51,10 @@ def compiled_terms(true_lo: Arm, true_hi: Arm | None, t, estimate: Estimate, q, 
     -------
     ModelErrorTerms or None
         None when the extension is not built, the estimate or the arm (its joint count outside
-        ``LEMMA3_MIN_NV .. LEMMA3_MAX_NV``, 6 .. 7) is not one the kernel takes, or some Lambda is
-        not positive definite (the reference then raises its own error).
+        ``LEMMA3_MIN_NV .. LEMMA3_MAX_NV``, 6 .. 7) is not one the kernel takes, or a sample's
+        status (``_core.Lemma3Status``) says its Lambda is not positive definite or it failed (the
+        reference then raises its own error). The kernel's rows are named by ``_core.LEMMA3_TERMS``
+        and the record is built by those names.
     """
     models = estimate_models(estimate)
     if not (compiled.AVAILABLE and models is not None
@@ -64,4 +66,6 @@ def compiled_terms(true_lo: Arm, true_hi: Arm | None, t, estimate: Estimate, q, 
     out = compiled._core.lemma3_terms(true_lo.model, None if true_hi is None else true_hi.model, est, c, gamma,
                                        np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(v, dtype=float),
                                        t, threads)
-    return None if out is None else ModelErrorTerms(*out)   # rows in the order of the fields (lemma3.hpp)
+    if out.status.any():                        # a Lambda not positive definite, or a sample that failed
+        return None
+    return ModelErrorTerms(**dict(zip(compiled._core.LEMMA3_TERMS, out.terms)))   # rows by name (lemma3.hpp)

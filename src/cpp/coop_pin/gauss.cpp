@@ -4,13 +4,13 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
-#include <thread>
 
 #include <Eigen/Cholesky>
-#include <Eigen/LU>
 
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/multibody/visitor.hpp>
+
+#include "coop_pin/parallel_rows.hpp"
 
 namespace coop_pin
 {
@@ -77,12 +77,10 @@ namespace coop_pin
       const bool not_spd = !inverseCholeskyFactor(C, W6);
       if (!not_spd)
         ws.M[i].noalias() = W6.lazyProduct(W6.transpose());
-      else
+      else // C_i is positive semidefinite: not definite in floating point means singular
       {
-        Eigen::FullPivLU<Matrix6> lu(C);
-        if (!lu.isInvertible())
-          res.status |= SINGULAR_C;
-        ws.M[i] = lu.inverse();
+        res.status |= SINGULAR_C;
+        ws.M[i].setZero();
       }
       const double bound = ws.M[i].trace() * ws.trace_Linv[i] * chain.singular_tol2[i];
       if (not_spd || !(0. < bound && bound < 1.))
@@ -548,39 +546,6 @@ namespace coop_pin
     solveObjectLevel(chain, M_o, h_o_sigma, ws, res);
   }
 
-  namespace
-  {
-    /// Rows [begin, end) of a batch with one Data and workspace of this thread's own.
-    void batchRows(
-      const pinocchio::Model & model, const ChainConstants & chain, GaussOptions options,
-      const Eigen::Ref<const RowMatrixXd> & Q, const Eigen::Ref<const RowMatrixXd> & V,
-      const Eigen::Ref<const RowMatrixXd> & T, const Eigen::Ref<const RowMatrixXd> & W, Eigen::Index begin,
-      Eigen::Index end, GaussBatch & out)
-    {
-      pinocchio::Data data(model);
-      GaussWorkspace ws(model, chain);
-      GaussResult res;
-      const Eigen::Index N = static_cast<Eigen::Index>(chain.arms());
-      for (Eigen::Index k = begin; k < end; ++k)
-      {
-        if (W.rows() > 0)
-        {
-          options.has_object_wrench = true;
-          options.object_wrench = W.row(k).transpose();
-        }
-        gaussDynamics(model, data, chain, options, Q.row(k).transpose(), V.row(k).transpose(),
-                      T.row(k).transpose(), ws, res);
-        out.status[k] = res.status;
-        if (res.status & OBJECT_NOT_SPD)
-          continue;
-        out.ddq.row(k) = res.ddq.transpose();
-        out.a_o.row(k) = res.a_o.transpose();
-        out.h_o.row(k) = res.h_o.transpose();
-        out.h.row(k) = Eigen::Map<const Eigen::RowVectorXd>(res.h.data(), 6 * N);
-      }
-    }
-  } // namespace
-
   void gaussDynamicsBatch(
     const pinocchio::Model & model,
     const ChainConstants & chain,
@@ -592,19 +557,47 @@ namespace coop_pin
     int threads,
     GaussBatch & out)
   {
-    const Eigen::Index B = Q.rows();
+    const Eigen::Index B = Q.rows(), N = static_cast<Eigen::Index>(chain.arms());
     out.ddq = RowMatrixXd::Zero(B, model.nv);
     out.a_o = RowMatrixXd::Zero(B, 6);
     out.h_o = RowMatrixXd::Zero(B, 6);
-    out.h = RowMatrixXd::Zero(B, 6 * static_cast<Eigen::Index>(chain.arms()));
+    out.h = RowMatrixXd::Zero(B, 6 * N);
     out.status = Eigen::VectorXi::Zero(B);
-    const Eigen::Index n = std::max<Eigen::Index>(1, std::min<Eigen::Index>(threads, B));
-    std::vector<std::thread> pool;
-    for (Eigen::Index t = 1; t < n; ++t)
-      pool.emplace_back(batchRows, std::cref(model), std::cref(chain), options, std::cref(Q), std::cref(V),
-                        std::cref(T), std::cref(W), t * B / n, (t + 1) * B / n, std::ref(out));
-    batchRows(model, chain, options, Q, V, T, W, 0, B / n, out);
-    for (auto & th : pool)
-      th.join();
+    // rows [begin, end) with one Data and workspace of this thread's own; a row that throws is marked
+    const auto rows = [&](Eigen::Index begin, Eigen::Index end)
+    {
+      pinocchio::Data data(model);
+      GaussWorkspace ws(model, chain);
+      GaussResult res;
+      GaussOptions opt = options;
+      for (Eigen::Index k = begin; k < end; ++k)
+      {
+        if (W.rows() > 0)
+        {
+          opt.has_object_wrench = true;
+          opt.object_wrench = W.row(k).transpose();
+        }
+        try
+        {
+          gaussDynamics(model, data, chain, opt, Q.row(k).transpose(), V.row(k).transpose(), T.row(k).transpose(),
+                        ws, res);
+        }
+        catch (...)
+        {
+          out.status[k] = KERNEL_FAILED;
+          continue;
+        }
+        out.status[k] = res.status;
+        if (res.status & OBJECT_NOT_SPD)
+          continue;
+        out.ddq.row(k) = res.ddq.transpose();
+        out.a_o.row(k) = res.a_o.transpose();
+        out.h_o.row(k) = res.h_o.transpose();
+        out.h.row(k) = Eigen::Map<const Eigen::RowVectorXd>(res.h.data(), 6 * N);
+      }
+    };
+    const auto fail = [&](Eigen::Index begin, Eigen::Index end)
+    { out.status.segment(begin, end - begin).setConstant(KERNEL_FAILED); };
+    detail::parallelRows(B, threads, rows, fail);
   }
 } // namespace coop_pin

@@ -53,8 +53,9 @@ namespace coop_pin
   enum GaussStatus : int
   {
     CHECK_REGULARITY = 1, ///< an arm failed the trace bound or C_i was not SPD: run the exact test
-    SINGULAR_C = 2,       ///< some C_i = J_i Lambda_i^-1 J_i^T could not be inverted
-    OBJECT_NOT_SPD = 4    ///< M_o + sum G_i M_i G_i^T is not SPD; no solution written
+    SINGULAR_C = 2,       ///< some C_i = J_i Lambda_i^-1 J_i^T is not positive definite (a singular pose)
+    OBJECT_NOT_SPD = 4,   ///< M_o + sum G_i M_i G_i^T is not SPD; no solution written
+    KERNEL_FAILED = 8     ///< the solve threw (e.g. a Lambda_i not positive definite); no solution written
   };
 
   /// \brief Result of one solve; arm i's columns of the 6 x N arrays.
@@ -205,13 +206,15 @@ namespace coop_pin
     RowMatrixXd ddq;         ///< B x sum nv
     RowMatrixXd a_o, h_o;    ///< B x 6
     RowMatrixXd h;           ///< B x 6N, arm i in columns 6i..6i+5
-    Eigen::VectorXi status;  ///< B GaussStatus bits
+    Eigen::VectorXi status;  ///< B GaussStatus bits; a row with OBJECT_NOT_SPD or KERNEL_FAILED is left zero
   };
 
   ///
   /// \brief gaussDynamics over B states (rows of Q, V, T), on `threads` threads, each with its
   ///        own Data and workspace (nothing shared is written but disjoint rows of `out`).
   ///
+  /// No exception leaves a worker thread (detail::parallelRows): a row whose solve throws gets
+  /// KERNEL_FAILED in out.status, and the other rows are solved.
   /// \param[in] W  external object wrench per state (B x 6), or an empty matrix for none
   ///
   void gaussDynamicsBatch(

@@ -2,13 +2,11 @@
 #include "coop_pin/lemma3.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
+#include <limits>
 #include <optional>
-#include <utility>
 #include <stdexcept>
-#include <thread>
-#include <vector>
+#include <utility>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
@@ -16,11 +14,13 @@
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 
+#include "coop_pin/parallel_rows.hpp"
+
 namespace coop_pin
 {
   namespace
   {
-    using Sample = Eigen::Matrix<double, LEMMA3_TERMS, 1>;
+    using Sample = Eigen::Matrix<double, LEMMA3_TERM_COUNT, 1>;
 
     /// Scratch of one worker thread for arms of N joints: a Data per model, the eigen solver, the Cholesky factor.
     template<int N>
@@ -92,7 +92,7 @@ namespace coop_pin
         ws.Gh = pinocchio::rnea(*m.gamma, m.gamma == m.estimate ? *ws.est : *ws.gam, ws.q, ws.v, ws.zero);
     }
 
-    /// The LEMMA3_TERMS terms of one sample from ws.L, G, Lh, Gh (robust/terms.py error_terms);
+    /// The LEMMA3_TERM_COUNT terms of one sample from ws.L, G, Lh, Gh (robust/terms.py error_terms);
     /// false if Lambda is not positive definite.
     template<int N>
     bool sampleTerms(Workspace<N> & ws, Sample & r)
@@ -125,53 +125,44 @@ namespace coop_pin
       return true;
     }
 
-    /// Samples [begin, end) into their columns of out, with this thread's own workspace.
+    /// Samples [begin, end) into their columns of out and their status, with this thread's own
+    /// workspace; a sample that fails gets NaN terms and its status bit.
     template<int N>
     void rows(
       const Lemma3Models & m, const Eigen::Ref<const RowMatrixXd> & Q, const Eigen::Ref<const RowMatrixXd> & V,
       const Eigen::Ref<const Eigen::VectorXd> & t, Eigen::Index begin, Eigen::Index end, RowMatrixXd & out,
-      std::atomic<bool> & ok)
+      Eigen::VectorXi & status)
     {
       Workspace<N> ws(m);
       Sample terms;
-      for (Eigen::Index k = begin; k < end && ok.load(std::memory_order_relaxed); ++k)
+      for (Eigen::Index k = begin; k < end; ++k)
       {
-        ws.q = Q.row(k).transpose();
-        ws.v = V.row(k).transpose();
-        models(m, m.true_hi ? t(k) : 0., ws);
-        if (!sampleTerms(ws, terms))
-          ok = false;
+        try
+        {
+          ws.q = Q.row(k).transpose();
+          ws.v = V.row(k).transpose();
+          models(m, m.true_hi ? t(k) : 0., ws);
+          status[k] = sampleTerms(ws, terms) ? 0 : LEMMA3_NOT_SPD;
+        }
+        catch (...)
+        {
+          status[k] = LEMMA3_FAILED;
+        }
+        if (status[k])
+          terms.setConstant(std::numeric_limits<double>::quiet_NaN());
         out.col(k) = terms;
       }
     }
-
-    /// rows<N> over B samples on `threads` threads.
-    template<int N>
-    bool threaded(
-      const Lemma3Models & m, const Eigen::Ref<const RowMatrixXd> & Q, const Eigen::Ref<const RowMatrixXd> & V,
-      const Eigen::Ref<const Eigen::VectorXd> & t, int threads, RowMatrixXd & out)
-    {
-      const Eigen::Index B = Q.rows();
-      std::atomic<bool> ok(true);
-      const Eigen::Index nt = std::max<Eigen::Index>(1, std::min<Eigen::Index>(threads, B));
-      std::vector<std::thread> pool;
-      for (Eigen::Index i = 1; i < nt; ++i)
-        pool.emplace_back(rows<N>, std::cref(m), std::cref(Q), std::cref(V), std::cref(t), i * B / nt,
-                          (i + 1) * B / nt, std::ref(out), std::ref(ok));
-      rows<N>(m, Q, V, t, 0, B / nt, out, ok);
-      for (auto & th : pool)
-        th.join();
-      return ok;
-    }
   } // namespace
 
-  bool lemma3Terms(
+  void lemma3Terms(
     const Lemma3Models & models,
     const Eigen::Ref<const RowMatrixXd> & Q,
     const Eigen::Ref<const RowMatrixXd> & V,
     const Eigen::Ref<const Eigen::VectorXd> & t,
     int threads,
-    RowMatrixXd & out)
+    RowMatrixXd & out,
+    Eigen::VectorXi & status)
   {
     const Eigen::Index B = Q.rows(), n = Q.cols();
     if (!models.true_lo || n < LEMMA3_MIN_NV || n > LEMMA3_MAX_NV || V.rows() != B || V.cols() != n
@@ -181,7 +172,20 @@ namespace coop_pin
     for (const pinocchio::Model * m : {models.true_lo, models.true_hi, models.estimate, models.gamma})
       if (m && (m->nq != n || m->nv != n))
         throw std::invalid_argument("coop_pin: lemma3Terms: a model's nq, nv differ from the columns of Q");
-    out.resize(LEMMA3_TERMS, B);
-    return n == 7 ? threaded<7>(models, Q, V, t, threads, out) : threaded<6>(models, Q, V, t, threads, out);
+    out.resize(LEMMA3_TERM_COUNT, B);
+    status = Eigen::VectorXi::Zero(B);
+    const auto fail = [&](Eigen::Index begin, Eigen::Index end)
+    {
+      status.segment(begin, end - begin).setConstant(LEMMA3_FAILED);
+      out.middleCols(begin, end - begin).setConstant(std::numeric_limits<double>::quiet_NaN());
+    };
+    if (n == 7)
+      detail::parallelRows(
+        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<7>(models, Q, V, t, begin, end, out, status); },
+        fail);
+    else
+      detail::parallelRows(
+        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<6>(models, Q, V, t, begin, end, out, status); },
+        fail);
   }
 } // namespace coop_pin

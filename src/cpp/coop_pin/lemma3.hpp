@@ -19,21 +19,44 @@ namespace coop_pin
   /// other arms use the reference.
   constexpr int LEMMA3_MIN_NV = 6, LEMMA3_MAX_NV = 7;
 
-  /// Rows of lemma3Terms' output: the fields of coop_pin.robust.terms.ModelErrorTerms, in their order.
+  /// The columns of lemma3Terms' output, in their order: X(ID, name, meaning) per term. The one list
+  /// of the terms on the C++ side: it makes the enum Lemma3Term and LEMMA3_TERM_NAMES, which the
+  /// binding exposes as `_core.LEMMA3_TERMS`, the names of coop_pin.robust.terms.ModelErrorTerms'
+  /// fields that robust/compiled_terms.py builds its record by.
+#define COOP_PIN_LEMMA3_TERMS(X)                                                                       \
+  X(ALPHA, alpha, "||I - Lambda^-1 Lambda_hat|| (3.75), spectral norm")                              \
+  X(PHI, phi, "||Gamma_hat - Gamma|| (3.76), N m")                                                    \
+  X(INV_INERTIA_NORM, inv_inertia_norm, "||Lambda^-1|| = 1 / lambda_min(Lambda), 1/(kg m^2)")          \
+  X(INERTIA_NORM, inertia_norm, "||Lambda|| = lambda_max(Lambda), kg m^2")                           \
+  X(INV_PHI, inv_phi, "||Lambda^-1 (Gamma_hat - Gamma)||, rad/s^2")                                  \
+  X(ALPHA_RADIUS, alpha_radius, "max |1 - eig(Lambda_hat, Lambda)|, spectral radius of I - Lambda^-1 Lambda_hat") \
+  X(COND, cond, "lambda_max(Lambda) / lambda_min(Lambda)")                                           \
+  X(INERTIA_ERROR, inertia_error, "||Lambda_hat - Lambda||, kg m^2")                                 \
+  X(SYM_DEFICIT, sym_deficit, "-lambda_min(sym(Lambda^-1 Lambda_hat))")                              \
+  X(ESTIMATE_NORM, estimate_norm, "||Lambda_hat|| = lambda_max(Lambda_hat), kg m^2")                 \
+  X(INV_PHI_WEIGHTED, inv_phi_weighted, "||Lambda_hat^1/2 Lambda^-1 (Gamma_hat - Gamma)||")
+
+  /// Row index of each term in lemma3Terms' output (COOP_PIN_LEMMA3_TERMS).
   enum Lemma3Term : int
   {
-    ALPHA,            ///< ||I - Lambda^-1 Lambda_hat|| (3.75), spectral norm
-    PHI,              ///< ||Gamma_hat - Gamma|| (3.76), N m
-    INV_INERTIA_NORM, ///< ||Lambda^-1|| = 1 / lambda_min(Lambda), 1/(kg m^2)
-    INERTIA_NORM,     ///< ||Lambda|| = lambda_max(Lambda), kg m^2
-    INV_PHI,          ///< ||Lambda^-1 (Gamma_hat - Gamma)||, rad/s^2
-    ALPHA_RADIUS,     ///< max |1 - eig(Lambda_hat, Lambda)|, spectral radius of I - Lambda^-1 Lambda_hat
-    COND,             ///< lambda_max(Lambda) / lambda_min(Lambda)
-    INERTIA_ERROR,    ///< ||Lambda_hat - Lambda||, kg m^2
-    SYM_DEFICIT,      ///< -lambda_min(sym(Lambda^-1 Lambda_hat))
-    ESTIMATE_NORM,    ///< ||Lambda_hat|| = lambda_max(Lambda_hat), kg m^2
-    INV_PHI_WEIGHTED, ///< ||Lambda_hat^1/2 Lambda^-1 (Gamma_hat - Gamma)||
-    LEMMA3_TERMS      ///< number of columns
+#define COOP_PIN_LEMMA3_ENUM(id, name, meaning) id,
+    COOP_PIN_LEMMA3_TERMS(COOP_PIN_LEMMA3_ENUM)
+#undef COOP_PIN_LEMMA3_ENUM
+    LEMMA3_TERM_COUNT ///< number of rows
+  };
+
+  /// The terms' names, indexed by Lemma3Term (the field names of ModelErrorTerms).
+  constexpr const char * LEMMA3_TERM_NAMES[LEMMA3_TERM_COUNT] = {
+#define COOP_PIN_LEMMA3_NAME(id, name, meaning) #name,
+    COOP_PIN_LEMMA3_TERMS(COOP_PIN_LEMMA3_NAME)
+#undef COOP_PIN_LEMMA3_NAME
+  };
+
+  /// Status bits of one sample (0: its terms are written).
+  enum Lemma3Status : int
+  {
+    LEMMA3_NOT_SPD = 1, ///< Lambda is not positive definite; the sample's terms are NaN
+    LEMMA3_FAILED = 2   ///< the sample threw (e.g. out of memory); its terms are NaN
   };
 
   /// \brief The true robot and the estimate of one sweep (pointers to models owned by the caller).
@@ -66,15 +89,21 @@ namespace coop_pin
   ///
   /// \param[in] Q, V  joint positions (rad) and velocities (rad/s), B x nv
   /// \param[in] t     payload fraction per sample (B), read only with models.true_hi
-  /// \param[out] out  LEMMA3_TERMS x B: row j is term j (Lemma3Term) of every sample
-  /// \return false if some Lambda was not positive definite (out is then incomplete)
+  /// No exception leaves a worker thread (detail::parallelRows): a sample that throws gets
+  /// LEMMA3_FAILED, and the other samples are computed.
   ///
-  bool lemma3Terms(
+  /// \param[out] out     LEMMA3_TERM_COUNT x B: row j is term j (Lemma3Term) of every sample
+  /// \param[out] status  B Lemma3Status bits
+  /// \throws std::invalid_argument (before any work) for no true model, nv not in
+  ///         [LEMMA3_MIN_NV, LEMMA3_MAX_NV], Q, V, t of other sizes, or a model of another nv
+  ///
+  void lemma3Terms(
     const Lemma3Models & models,
     const Eigen::Ref<const RowMatrixXd> & Q,
     const Eigen::Ref<const RowMatrixXd> & V,
     const Eigen::Ref<const Eigen::VectorXd> & t,
     int threads,
-    RowMatrixXd & out);
+    RowMatrixXd & out,
+    Eigen::VectorXi & status);
 
 } // namespace coop_pin

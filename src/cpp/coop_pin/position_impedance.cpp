@@ -77,9 +77,9 @@ namespace coop_pin
     const Eigen::MatrixXd Jp_rhs = ws.W * JW.partialPivLu().solve(rhs); // J^+ [x_dd - acc0, M^-1 dh]
     out.a_cmd = ws.a0 + Jp_rhs.col(0);
     // mu = xidd^d + K_P (xi* - q) + K_D (xid* - v) (2.7), xidd^d by the feed-forward mode
-    if (s.feedforward == 0)
+    if (s.feedforward == FeedForward::motion)
       ws.mu = (out.a_cmd - Jp_rhs.col(1)) + s.kp * (in.q_cmd - in.q) + s.kd * (in.v_cmd - in.v);
-    else if (s.feedforward == 1)
+    else if (s.feedforward == FeedForward::full)
       ws.mu = out.a_cmd + s.kp * (in.q_cmd - in.q) + s.kd * (in.v_cmd - in.v);
     else
       ws.mu = s.kp * (in.q_cmd - in.q) + s.kd * (in.v_cmd - in.v);

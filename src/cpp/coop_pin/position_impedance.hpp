@@ -14,6 +14,15 @@
 
 namespace coop_pin
 {
+  /// The feed-forward xidd^d of the joint PD (2.7): PositionBasedImpedance's `feedforward` modes
+  /// (the binding's _core.FeedForward names them as Python does).
+  enum class FeedForward : int
+  {
+    motion, ///< the commanded acceleration without its wrench part
+    full,   ///< the whole commanded acceleration a*
+    none    ///< no feed-forward
+  };
+
   /// \brief Constant settings of one controller (PositionBasedImpedance's attributes).
   struct PositionImpedanceSettings
   {
@@ -22,7 +31,7 @@ namespace coop_pin
     double kp = 0., kd = 0.;              ///< joint PD gains of (2.7), 1/s^2 and 1/s
     double null_k = 0., null_d = 0.;      ///< null-space posture -k (q* - rest) - d v* of (2.17)
     double dt = 0.;                       ///< control period, s
-    int feedforward = 0;                  ///< 0 "motion", 1 "full", 2 "none" (the module docstring)
+    FeedForward feedforward = FeedForward::motion; ///< the feed-forward mode of (2.7)
     bool dynamic_inverse = false;         ///< J^+ dynamically consistent (3.82), else Moore-Penrose
     bool wrench_feedforward = true;       ///< add tau^d = -J^T h^d (2.9)
   };
