@@ -22,6 +22,7 @@ from coop_pin.control.position_impedance import FEEDFORWARDS
 from coop_pin.dynamics import compiled, constrained_dynamics, gauss_batch, gauss_dynamics, stack_for
 from coop_pin.model.errors import SingularPoseError
 from coop_pin.robust.terms import ModelErrorTerms
+from coop_pin.sim.simulator import Simulator
 from interleaved import in_two_threads
 
 needs_core = pytest.mark.skipif(not compiled.AVAILABLE, reason=compiled.UNAVAILABLE_REASON)
@@ -263,8 +264,8 @@ def test_a_lemma3_sample_without_positive_definite_lambda_is_a_status(panda):
 @needs_core
 def test_an_exactly_singular_pose_raises_without_check_regular(system):
     """At the Panda's q = 0, C_1 = J_1 Lambda_1^-1 J_1^T is singular: the reference raises
-    LinAlgError under ``check_regular=False``, and so does the kernel (single, batch, Simulator
-    step on the Python path), instead of returning a solution of a round-off inverse."""
+    LinAlgError under ``check_regular=False``, and so does the kernel path (single, batch,
+    Simulator step), instead of returning a solution of a round-off inverse."""
     q = [PANDA_SINGULAR, system.q0[1]]
     z = [np.zeros(7), np.zeros(7)]
     Q, Z = np.concatenate(q), np.zeros(14)
@@ -274,6 +275,8 @@ def test_an_exactly_singular_pose_raises_without_check_regular(system):
         constrained_dynamics(system, q, z, z, method="gauss", check_regular=False)
     with pytest.raises(np.linalg.LinAlgError):
         gauss_batch(system, Q[None], Z[None], Z[None], threads=2, check_regular=False)
+    with pytest.raises(np.linalg.LinAlgError):
+        Simulator(system, method="gauss", project=False, check_regular=False).step(q, z, z, 1e-3)
     with pytest.raises(SingularPoseError):
         constrained_dynamics(system, q, z, z, method="gauss")
 

@@ -137,9 +137,9 @@ namespace
     {"flagged", "arms that need the exact regularity test (list of int)"},
     {nullptr, nullptr}};
   PyStructSequence_Field STEP_SOLUTION_FIELDS[] = {
-    {"q", "joint positions after the step per arm: list of N (nv_i,) arrays, or None with a status"},
-    {"v", "joint velocities after the step per arm, or None with a status"},
-    {"first", "GaussSolution of the first stage (at the start state), or None with a status"},
+    {"q", "joint positions after the step per arm: list of N (nv_i,) arrays; None with a nonzero status"},
+    {"v", "joint velocities after the step per arm; None with a nonzero status"},
+    {"first", "GaussSolution of the first stage (at the start state); None with a nonzero status"},
     {"status", "GaussStatus bits of any stage or of the projection (int): nonzero, redo the step in Python"},
     {nullptr, nullptr}};
   PyStructSequence_Field BATCH_SOLUTION_FIELDS[] = {
@@ -321,7 +321,7 @@ namespace
       return solveChecked(q_, v_, tau_, opt);
     }
 
-    /// One Simulator step (step.hpp) -> StepSolution; status != 0: redo the step in Python.
+    /// One Simulator step (step.hpp) -> StepSolution; status != 0 (then no arrays): redo the step in Python.
     bp::object step(
       const CRef & q, const CRef & v, const CRef & tau, double dt, const StepSettings & settings,
       const bp::object & wrench)
@@ -451,7 +451,9 @@ namespace
         }
       }
       if (failed)
-        return StepSolution({bp::object(), bp::object(), bp::object(), bp::object(int(coop_pin::KERNEL_FAILED))});
+        step_.status = coop_pin::KERNEL_FAILED;
+      if (step_.status) // the step stopped where it flagged: q, v and the first stage may not be written
+        return StepSolution({bp::object(), bp::object(), bp::object(), bp::object(step_.status)});
       ArrayPack pack(2 * model_.nv + resultSize());
       bp::list q_next = pack.perArm(chain_, step_.q), v_next = pack.perArm(chain_, step_.v);
       return StepSolution({q_next, v_next, result(step_.first, pack), bp::object(step_.status)});
