@@ -108,11 +108,6 @@ def _result(system, stack, kernel, out, check_regular: bool, state) -> Constrain
             return gauss_dynamics(system, np.hstack(q), np.hstack(v), np.hstack(tau), baumgarte,
                                   False, object_wrench, stack)
         _raise_for_status(system, stack, kernel, out.status, check_regular)
-    return _record(out)
-
-
-def _record(out) -> ConstrainedDynamics:
-    """A ``_core.GaussSolution`` of status 0 (fresh arrays, ddq per arm) as the public record."""
     return ConstrainedDynamics(out.ddq, out.a_o, out.h, out.h_o, out.a, "gauss", out.K)
 
 
@@ -166,7 +161,7 @@ def compiled_step(system, Q, V, T, dt: float, settings, object_wrench, check_reg
     out = (kernel.step_arms if per_arm else kernel.step)(Q, V, T, dt, settings, object_wrench)
     if out is None or out.status:
         return None
-    return out.q, out.v, _record(out.first)
+    return out.q, out.v, _result(system, stack, kernel, out.first, check_regular, None)   # status 0: no state read
 
 
 def arm_kernel(arm, compiled: bool = True):
