@@ -7,16 +7,19 @@
 // The boundary: every entry point checks the shape of each array it indexes with (and that the
 // solvers' inputs are finite) before any work, and throws std::invalid_argument naming the
 // argument, which boost.python raises as ValueError (a wrong dtype or rank is eigenpy's
-// ArgumentError, a TypeError). Results come back as named records (PyStructSequence types made
-// once at import: tuples whose fields are read by name); status bits and modes are the kernels'
+// ArgumentError, a TypeError). Results come back as named records (RecordType: types made once
+// at import, whose fields are read by name); status bits and modes are the kernels'
 // enums, exposed as _core.GaussStatus, _core.Lemma3Status, _core.FeedForward.
 #include <cmath>
+#include <cstddef>
 #include <cstring>
 #include <initializer_list>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include <boost/python.hpp>
+#include <structmember.h>
 #include <eigenpy/eigenpy.hpp>
 
 #include "coop_pin/arm_terms.hpp"
@@ -88,24 +91,58 @@ namespace
 
   // ---- named records ----
 
-  /// A named record type: a PyStructSequence (a tuple subclass whose fields are read by name,
-  /// as cheap to make as a tuple), made once at import and exposed in the module.
+  /// One field of a record type: its name and docstring.
+  struct RecordField
+  {
+    const char * name;
+    const char * doc;
+  };
+
+  /// A record instance: the object head and one reference per field.
+  struct RecordObject
+  {
+    PyObject_HEAD
+    PyObject * items[1]; // tp_basicsize holds one per field
+  };
+
+  /// A named record type, made once at import and exposed in the module: a heap type whose
+  /// instances hold one object per field, read-only, read by name (T_OBJECT_EX member
+  /// descriptors, which CPython's LOAD_ATTR specializes to a slot read) or by position (len,
+  /// indexing, unpacking). Made as cheaply as a tuple of its fields; unlike a PyStructSequence,
+  /// whose fields CPython 3.11 reads through its generic attribute lookup (~200 instructions a
+  /// field on the single-state solve's hot path).
   class RecordType
   {
   public:
-    /// qualified: "coop_pin.dynamics._core.Name"; fields: {name, doc} ending with {nullptr, nullptr}.
+    /// qualified: "coop_pin.dynamics._core.Name"; fields: ending with {nullptr, nullptr}.
     /// All static: the type keeps pointers to them.
-    void expose(const char * qualified, const char * doc, PyStructSequence_Field * fields)
+    void expose(const char * qualified, const char * doc, const RecordField * fields)
     {
       size_ = 0;
       while (fields[size_].name)
         ++size_;
-      desc_ = {qualified, doc, fields, int(size_)};
-      type_ = PyStructSequence_NewType(&desc_);
+      members_.clear();
+      for (std::size_t i = 0; i < size_; ++i)
+      {
+        const auto offset = Py_ssize_t(offsetof(RecordObject, items) + i * sizeof(PyObject *));
+        members_.push_back({fields[i].name, T_OBJECT_EX, offset, READONLY, fields[i].doc});
+      }
+      members_.push_back({nullptr, 0, 0, 0, nullptr});
+      slots_ = {{Py_tp_doc, const_cast<char *>(doc)},
+                {Py_tp_members, members_.data()},
+                {Py_tp_dealloc, reinterpret_cast<void *>(&dealloc)},
+                {Py_tp_traverse, reinterpret_cast<void *>(&traverse)},
+                {Py_tp_clear, reinterpret_cast<void *>(&clear)},
+                {Py_sq_length, reinterpret_cast<void *>(&length)},
+                {Py_sq_item, reinterpret_cast<void *>(&item)},
+                {0, nullptr}};
+      spec_ = {qualified, int(offsetof(RecordObject, items) + size_ * sizeof(PyObject *)), 0,
+               Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_GC, slots_.data()};
+      type_ = reinterpret_cast<PyTypeObject *>(PyType_FromSpec(&spec_));
       if (type_ == nullptr)
         bp::throw_error_already_set();
       const char * name = std::strrchr(qualified, '.') + 1;
-      bp::scope().attr(name) = bp::object(bp::handle<>(reinterpret_cast<PyObject *>(type_)));
+      bp::scope().attr(name) = bp::object(bp::handle<>(bp::borrowed(reinterpret_cast<PyObject *>(type_))));
     }
 
     /// A new record of `values`, in the order of the fields.
@@ -113,22 +150,65 @@ namespace
     {
       if (values.size() != size_)
         throw std::logic_error("coop_pin: a record got another number of values than it has fields");
-      PyObject * r = PyStructSequence_New(type_);
+      PyObject * r = type_->tp_alloc(type_, 0); // zeroed, GC-tracked, holds a reference to the type
       if (r == nullptr)
         bp::throw_error_already_set();
-      Py_ssize_t i = 0;
+      PyObject ** items = reinterpret_cast<RecordObject *>(r)->items;
       for (const bp::object & v : values)
-        PyStructSequence_SetItem(r, i++, bp::incref(v.ptr()));
+        *items++ = bp::incref(v.ptr());
       return bp::object(bp::handle<>(r));
     }
 
   private:
+    static Py_ssize_t length(PyObject * self)
+    {
+      return (Py_TYPE(self)->tp_basicsize - Py_ssize_t(offsetof(RecordObject, items))) / Py_ssize_t(sizeof(PyObject *));
+    }
+
+    static PyObject * item(PyObject * self, Py_ssize_t i)
+    {
+      if (i < 0 || i >= length(self))
+      {
+        PyErr_SetString(PyExc_IndexError, "record index out of range");
+        return nullptr;
+      }
+      PyObject * x = reinterpret_cast<RecordObject *>(self)->items[i];
+      Py_INCREF(x);
+      return x;
+    }
+
+    static int traverse(PyObject * self, visitproc visit, void * arg)
+    {
+      Py_VISIT(Py_TYPE(self));
+      for (Py_ssize_t i = 0; i < length(self); ++i)
+        Py_VISIT(reinterpret_cast<RecordObject *>(self)->items[i]);
+      return 0;
+    }
+
+    static int clear(PyObject * self)
+    {
+      for (Py_ssize_t i = 0; i < length(self); ++i)
+        Py_CLEAR(reinterpret_cast<RecordObject *>(self)->items[i]);
+      return 0;
+    }
+
+    static void dealloc(PyObject * self)
+    {
+      PyTypeObject * type = Py_TYPE(self);
+      PyObject_GC_UnTrack(self);
+      clear(self);
+      type->tp_free(self);
+      Py_DECREF(type);
+    }
+
     PyTypeObject * type_ = nullptr;
     std::size_t size_ = 0;
-    PyStructSequence_Desc desc_{};
+    std::vector<PyMemberDef> members_;
+    std::vector<PyType_Slot> slots_;
+    PyType_Spec spec_{};
   };
 
-  PyStructSequence_Field GAUSS_SOLUTION_FIELDS[] = {
+  RecordField GAUSS_SOLUTION_FIELDS[] = {
     {"ddq", "joint accelerations per arm: list of N (nv_i,) arrays, rad/s^2"},
     {"a_o", "object acceleration (6,), world axes, classical"},
     {"h", "wrenches h_i on EE i (N, 6)"},
@@ -138,37 +218,37 @@ namespace
     {"status", "GaussStatus bits (int); with KERNEL_FAILED the arrays are None"},
     {"flagged", "arms that need the exact regularity test (list of int)"},
     {nullptr, nullptr}};
-  PyStructSequence_Field STEP_SOLUTION_FIELDS[] = {
+  RecordField STEP_SOLUTION_FIELDS[] = {
     {"q", "joint positions after the step per arm: list of N (nv_i,) arrays; None with a nonzero status"},
     {"v", "joint velocities after the step per arm; None with a nonzero status"},
     {"first", "GaussSolution of the first stage (at the start state); None with a nonzero status"},
     {"status", "GaussStatus bits of any stage or of the projection (int): nonzero, redo the step in Python"},
     {nullptr, nullptr}};
-  PyStructSequence_Field BATCH_SOLUTION_FIELDS[] = {
+  RecordField BATCH_SOLUTION_FIELDS[] = {
     {"ddq", "joint accelerations (B, sum nv)"},
     {"a_o", "object accelerations (B, 6)"},
     {"h", "EE wrenches (B, 6N), arm i in columns 6i..6i+5"},
     {"h_o", "the arms' wrench on the object (B, 6)"},
     {"status", "GaussStatus bits per row (B,); rows with OBJECT_NOT_SPD or KERNEL_FAILED are zero"},
     {nullptr, nullptr}};
-  PyStructSequence_Field LEMMA3_SOLUTION_FIELDS[] = {
+  RecordField LEMMA3_SOLUTION_FIELDS[] = {
     {"terms", "(len(LEMMA3_TERMS), B): row j is the term named LEMMA3_TERMS[j] of every sample"},
     {"status", "Lemma3Status bits per sample (B,); a failed sample's terms are NaN"},
     {nullptr, nullptr}};
-  PyStructSequence_Field ARM_TERMS_FIELDS[] = {
+  RecordField ARM_TERMS_FIELDS[] = {
     {"wMee", "EE placement in the world (pinocchio.SE3)"},
     {"J", "EE Jacobian (6, nv), world axes at the EE origin"},
     {"Jdot_v", "EE classical acceleration at a = 0 (6,)"},
     {"Lambda", "joint-space inertia (nv, nv), symmetric"},
     {"Gamma", "Coriolis, centrifugal and gravity torques (nv,)"},
     {nullptr, nullptr}};
-  PyStructSequence_Field IMPEDANCE_PERIOD_FIELDS[] = {
+  RecordField IMPEDANCE_PERIOD_FIELDS[] = {
     {"tau", "joint torques (nv,), N m"},
     {"a_cmd", "commanded joint acceleration (nv,)"},
     {"q_cmd", "commanded joint positions after the period (nv,)"},
     {"v_cmd", "commanded joint velocities after the period (nv,)"},
     {nullptr, nullptr}};
-  PyStructSequence_Field COORDINATOR_SETPOINTS_FIELDS[] = {
+  RecordField COORDINATOR_SETPOINTS_FIELDS[] = {
     {"poses", "list of N desired EE placements wMee_i^d (pinocchio.SE3)"},
     {"twists", "desired EE twists (N, 6)"},
     {"accelerations", "desired EE classical accelerations (N, 6)"},
@@ -841,7 +921,7 @@ BOOST_PYTHON_MODULE(_core)
   eigenpy::enableEigenPySpecific<Eigen::VectorXi>();
   bp::scope().attr("pinocchio_version") = PINOCCHIO_VERSION;
 
-  const auto record = [](RecordType & type, const char * qualified, const char * doc, PyStructSequence_Field * fields)
+  const auto record = [](RecordType & type, const char * qualified, const char * doc, RecordField * fields)
   { type.expose(qualified, doc, fields); };
   record(GaussSolution, "coop_pin.dynamics._core.GaussSolution", "One Gauss solve (GaussKernel.solve).",
          GAUSS_SOLUTION_FIELDS);
