@@ -43,6 +43,7 @@ KERNEL_CALLS = {   # kernel name -> the extension's calls that run it (a class n
     "position_impedance": {"PositionImpedanceKernel", "PositionImpedanceKernel.period"},
     "coordinator": {"CoordinatorKernel", "CoordinatorKernel.setpoints"},
 }
+RUNNERS = {call.split(".")[0] for calls in KERNEL_CALLS.values() for call in calls}   # logged by the recorder
 SITE_KERNEL = {   # call site -> the kernel it may run
     "constrained_dynamics": "gauss", "stacked_dynamics": "gauss", "gauss_batch": "gauss_batch",
     "Simulator.step": "step", "UncertainSet.terms": "lemma3", "TaskSpaceTracking": "arm_terms",
@@ -75,8 +76,8 @@ class Recorder:
 
     def __getattr__(self, attr):
         real = getattr(self._extension, attr)
-        if not callable(real):
-            return real                                    # constants: pinocchio_version, LEMMA3_MIN_NV, ...
+        if attr not in RUNNERS:
+            return real                                    # constants and enums: LEMMA3_TERMS, FeedForward, ...
 
         def call(*args):
             self.calls.append(attr)

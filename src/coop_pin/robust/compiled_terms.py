@@ -51,8 +51,9 @@ def compiled_terms(true_lo: Arm, true_hi: Arm | None, t, estimate: Estimate, q, 
     ModelErrorTerms or None
         None when the kernel is not compiled (not built, or switched to the reference), the
         estimate or the arm (its joint count outside ``LEMMA3_MIN_NV .. LEMMA3_MAX_NV``, 6 .. 7) is
-        not one the kernel takes, or some Lambda is not positive definite (the reference then
-        raises its own error).
+        not one the kernel takes, or a sample's status (``Lemma3Status`` of the extension) says its
+        Lambda is not positive definite or it failed (the reference then raises its own error). The
+        kernel's rows are named by the extension's ``LEMMA3_TERMS`` and the record is built by those names.
     """
     models = estimate_models(estimate)
     if not (kernels.compiled("lemma3") and models is not None
@@ -62,6 +63,8 @@ def compiled_terms(true_lo: Arm, true_hi: Arm | None, t, estimate: Estimate, q, 
     t = np.zeros(0) if true_hi is None else np.ascontiguousarray(t, dtype=float)
     threads = num_threads if len(q) >= PARALLEL_MIN_BATCH else 1
     out = kernels.EXTENSION.lemma3_terms(true_lo.model, None if true_hi is None else true_hi.model, est, c, gamma,
-                                          np.ascontiguousarray(q, dtype=float),
-                                          np.ascontiguousarray(v, dtype=float), t, threads)
-    return None if out is None else ModelErrorTerms(*out)   # rows in the order of the fields (lemma3.hpp)
+                                          np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(v, dtype=float),
+                                       t, threads)
+    if out.status.any():                        # a Lambda not positive definite, or a sample that failed
+        return None
+    return ModelErrorTerms(**dict(zip(kernels.EXTENSION.LEMMA3_TERMS, out.terms)))   # rows by name (lemma3.hpp)
