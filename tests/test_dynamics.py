@@ -20,9 +20,14 @@ from interleaved import in_two_threads
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 SCENARIOS = ("dual_panda_beam", "dual_baxter_box", "tri_hetero_plate")
 N_STATES = 200
-TOL_KKT = 1e-9       # max |x_gauss - x_kkt| / max |x|
-TOL_PIN = 1e-8       # max |x_gauss - x_pinocchio| / max |x|
-TOL_CONSTRAINT = 1e-9
+# Tolerances 15-25x the worst measured over every state of every test (compiled and reference Gauss alike)
+TOL_KKT = 5e-12          # max |x_gauss - x_kkt| / max |x|; measured 3.2e-13
+TOL_PIN = 1e-10          # max |x_gauss - x_pinocchio| / max |x|; measured 5.3e-12
+TOL_CONSTRAINT = 5e-12   # A' x_dd' - b' and h_o + G h relative to their terms; measured 2.2e-13
+TOL_STATIC_H = 2e-13     # |h - h*| / max |h*| at static equilibrium; measured 1.0e-14
+TOL_STATIC_ACC = 5e-11   # ddq [rad/s^2] and object acceleration [m/s^2, rad/s^2] there; measured 1.3e-12, 3.2e-12
+TOL_DENSE = 5e-12        # structured Gauss vs the dense (2.47) and Lemma 1; measured 3.0e-13
+TOL_CONDITION = 1e-13    # reported condition number vs numpy's; measured 6.2e-15 relative
 
 
 @pytest.fixture(scope="module", params=SCENARIOS)
@@ -94,9 +99,10 @@ def test_static_load_distribution_is_reproduced(system, method):
     h_star = h_star.reshape(system.N, 6)
     tau = [a.nonlinear_effects(qi, vi) - a.jacobian(qi).T @ hi for a, qi, vi, hi in zip(system.arms, q, v, h_star)]
     cd = constrained_dynamics(system, q, v, tau, method=method)
-    assert np.abs(cd.wrenches - h_star).max() <= 1e-8 * np.abs(h_star).max(), f"{method}: h != h*"
-    assert np.abs(np.concatenate(cd.ddq)).max() <= 1e-8, f"{method}: arms accelerate at static equilibrium"
-    assert np.abs(cd.object_acceleration).max() <= 1e-8, f"{method}: object accelerates at static equilibrium"
+    assert np.abs(cd.wrenches - h_star).max() <= TOL_STATIC_H * np.abs(h_star).max(), f"{method}: h != h*"
+    assert np.abs(np.concatenate(cd.ddq)).max() <= TOL_STATIC_ACC, f"{method}: arms accelerate at static equilibrium"
+    assert np.abs(cd.object_acceleration).max() <= TOL_STATIC_ACC, \
+        f"{method}: object accelerates at static equilibrium"
 
 
 def test_structured_gauss_matches_dense_247_and_lemma1(system):
@@ -115,7 +121,7 @@ def test_structured_gauss_matches_dense_247_and_lemma1(system):
         expected = np.concatenate([cd.object_wrench, cd.wrenches.ravel()])
         for name, f in (("(2.47) P'", interaction_wrenches_dense), ("Lemma 1", interaction_wrenches_lemma1)):
             h_prime = f(M_prime, h_sigma, A, b)
-            assert rel(h_prime, expected) <= 1e-9, f"{system.name}: structured Gauss vs dense {name}"
+            assert rel(h_prime, expected) <= TOL_DENSE, f"{system.name}: structured Gauss vs dense {name}"
 
 
 def test_condition_of_object_level_matrix_is_reported(system):
@@ -123,7 +129,7 @@ def test_condition_of_object_level_matrix_is_reported(system):
                               [np.zeros(a.nv) for a in system.arms])
     K = cd.object_matrix
     assert np.allclose(K, K.T) and np.linalg.eigvalsh(K)[0] > 0, "object-level matrix must be SPD"
-    assert cd.condition == pytest.approx(np.linalg.cond(K), rel=1e-9)
+    assert cd.condition == pytest.approx(np.linalg.cond(K), rel=TOL_CONDITION)
 
 
 @pytest.mark.parametrize("method", ["gauss", "kkt", "pinocchio"])
