@@ -1,4 +1,6 @@
-"""Shared fixtures: registry arms and shipped scenarios, built once per session.
+"""Shared fixtures: registry arms and shipped scenarios, built once per session (per worker
+under ``pytest -n``); how a parallel run deals out the tests; the check that the suite writes
+nothing into the checkout.
 
 OpenBLAS is pinned to one thread before numpy loads: the project's linear algebra is on
 6x6 and 7x7 blocks, where a multi-threaded OpenBLAS only adds overhead, and on a shared 2-core
@@ -57,12 +59,21 @@ def checkout_files() -> set:
     return found
 
 
+def is_xdist_worker(config) -> bool:
+    """True in a ``pytest -n`` worker; False in the controller of a parallel run and in a serial run."""
+    return hasattr(config, "workerinput")
+
+
 def pytest_sessionstart(session):
-    session.config.stash[CHECKOUT_KEY] = checkout_files()
+    if not is_xdist_worker(session.config):   # the controller sees every worker's files; a worker sees others' scratch
+        session.config.stash[CHECKOUT_KEY] = checkout_files()
 
 
 def pytest_sessionfinish(session, exitstatus):
-    """Fail the run if a test or notebook left a file in the checkout (scratch belongs in tmp_path)."""
+    """Fail the run if a test or notebook left a file in the checkout (scratch belongs in tmp_path).
+
+    Under ``pytest -n`` the controller checks, once, after every worker has finished: its snapshot
+    is taken before the workers start, and its exit status is the run's."""
     before = session.config.stash.get(CHECKOUT_KEY, None)
     if before is None:
         return
@@ -73,3 +84,30 @@ def pytest_sessionfinish(session, exitstatus):
 
 
 CHECKOUT_KEY = pytest.StashKey[set]()
+
+
+# ---------------------------------------------------------------- parallel runs: pytest -n 2 --dist loadgroup
+# README's test command runs the suite on two workers. pyproject.toml's addopts select xdist's loadgroup
+# scheduler, which hands out one group at a time to whichever worker is free, in collection order. Each test
+# module is one group, so a module's fixtures (a wheel build, a browser, a Dask scheduler, a closed-loop run)
+# are built on one worker only; a test that names its own group (each notebook) is dealt out alone. The groups
+# are ordered longest first, so that no long one starts last while the other worker idles.
+LONGEST_FIRST = [   # test modules by measured duration, --durations of a `pytest -n 2` run; the rest follow
+    "test_notebooks.py",
+]
+
+
+def module_group(item) -> str:
+    return item.path.name
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(module_group(item)))
+    unknown = set(LONGEST_FIRST) - {p.name for p in Path(__file__).parent.glob("test_*.py")}
+    if unknown:
+        raise pytest.UsageError(f"conftest.LONGEST_FIRST names test modules that do not exist: {sorted(unknown)}")
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))   # stable: each module keeps its order

@@ -39,7 +39,8 @@ def _param(path: Path):
     extra = NEEDS.get(path.stem)
     missing = extra is not None and importlib.util.find_spec(extra) is None
     reason = f"needs the optional extra [{extra}]: pip install 'coop_pin[{extra}]'"
-    return pytest.param(path, id=path.name, marks=pytest.mark.skipif(missing, reason=reason))
+    return pytest.param(path, id=path.name, marks=[pytest.mark.skipif(missing, reason=reason),
+                                                   pytest.mark.xdist_group(path.stem)])   # a worker each (conftest)
 
 
 PATHS = sorted((ROOT / "notebooks").glob("*.ipynb"))
