@@ -30,6 +30,11 @@ FIGURES = {   # the figures each notebook is meant to draw, by reading its plott
     "07_mujoco_side_by_side": 2,               # soft-weld errors vs solref/solimp; the two closed loops
     "08_adaptive_cooperation": 2,              # one live adaptive run; the committed study
 }
+SECONDS = {   # to execute, measured in a `pytest -n 2` run: the longest start first, one worker each (conftest.py)
+    "05_lemma3_bounds": 69, "06_grasp_estimation": 41, "04_internal_wrenches_and_impedance": 29,
+    "03_cooperative_control": 16, "02_gauss_vs_dae": 14, "08_adaptive_cooperation": 13,
+    "07_mujoco_side_by_side": 13, "00_quickstart": 12,
+}
 RENDERED = "00_quickstart"
 NEEDS = {"07_mujoco_side_by_side": "mujoco"}     # notebook -> optional extra it imports
 TIMEOUT_S = 300
@@ -43,7 +48,7 @@ def _param(path: Path):
                                                    pytest.mark.xdist_group(path.stem)])   # a worker each (conftest)
 
 
-PATHS = sorted((ROOT / "notebooks").glob("*.ipynb"))
+PATHS = sorted((ROOT / "notebooks").glob("*.ipynb"), key=lambda p: (-SECONDS.get(p.stem, 0), p.name))
 NOTEBOOKS = [_param(p) for p in PATHS]
 
 
@@ -58,8 +63,8 @@ def render():
     sys.modules.pop(spec.name, None)
 
 
-def test_every_notebook_has_a_figure_count():
-    assert sorted(FIGURES) == [p.stem for p in PATHS]
+def test_every_notebook_has_a_figure_count_and_a_duration():
+    assert sorted(FIGURES) == sorted(SECONDS) == sorted(p.stem for p in PATHS)
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS)
