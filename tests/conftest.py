@@ -92,9 +92,9 @@ CHECKOUT_KEY = pytest.StashKey[set]()
 # module is one group, so a module's fixtures (a wheel build, a browser, a Dask scheduler, a closed-loop run)
 # are built on one worker only; a test that names its own group (each notebook) is dealt out alone. The groups
 # are ordered longest first, so that no long one starts last while the other worker idles.
-LONGEST_FIRST = [   # test modules, longest first (seconds summed from --durations of a `pytest -n 2` run); the rest follow
+LONGEST_FIRST = [   # test modules, longest first (seconds: --durations of a `pytest -n 2` run); the rest follow
     "test_browser.py",             # 190: one Chromium renders three scenes (module fixture)
-    "test_notebooks.py",           # 210 in eight groups, longest first (test_notebooks.SECONDS)
+    "test_notebooks.py",           # 207 in eight groups, longest first (test_notebooks.SECONDS)
     "test_campaign_cluster.py",    # 86: a Dask scheduler and workers (module fixture)
     "test_viz.py",                 # 60
     "test_arm.py",                 # 42
@@ -111,15 +111,11 @@ LONGEST_FIRST = [   # test modules, longest first (seconds summed from --duratio
 ]
 
 
-def module_group(item) -> str:
-    return item.path.name
-
-
 @pytest.hookimpl(trylast=True)   # after pytest's own reordering by fixture parameters
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.get_closest_marker("xdist_group") is None:
-            item.add_marker(pytest.mark.xdist_group(module_group(item)))
+            item.add_marker(pytest.mark.xdist_group(item.path.name))
     unknown = set(LONGEST_FIRST) - {p.name for p in Path(__file__).parent.glob("test_*.py")}
     if unknown:
         raise pytest.UsageError(f"conftest.LONGEST_FIRST names test modules that do not exist: {sorted(unknown)}")
