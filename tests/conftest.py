@@ -88,7 +88,8 @@ CHECKOUT_KEY = pytest.StashKey[set]()
 
 # ---------------------------------------------------------------- parallel runs: pytest -n 2 --dist loadgroup
 # README's test command runs the suite on two workers. pyproject.toml's addopts select xdist's loadgroup
-# scheduler, which hands out one group at a time to whichever worker is free, in collection order. Each test
+# scheduler, which hands out one group at a time to whichever worker is free, in collection order (and
+# --no-loadscope-reorder keeps that order; by default xdist sorts the groups by their number of tests). Each test
 # module is one group, so a module's fixtures (a wheel build, a browser, a Dask scheduler, a closed-loop run)
 # are built on one worker only; a test that names its own group (each notebook) is dealt out alone. The groups
 # are ordered longest first, so that no long one starts last while the other worker idles.
