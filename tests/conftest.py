@@ -93,22 +93,22 @@ CHECKOUT_KEY = pytest.StashKey[set]()
 # module is one group, so a module's fixtures (a wheel build, a browser, a Dask scheduler, a closed-loop run)
 # are built on one worker only; a test that names its own group (each notebook) is dealt out alone. The groups
 # are ordered longest first, so that no long one starts last while the other worker idles.
-LONGEST_FIRST = [   # test modules, longest first (seconds: --durations of a `pytest -n 2` run); the rest follow
-    "test_browser.py",             # 190: one Chromium renders three scenes (module fixture)
-    "test_notebooks.py",           # 207 in eight groups, longest first (test_notebooks.SECONDS)
-    "test_campaign_cluster.py",    # 86: a Dask scheduler and workers (module fixture)
-    "test_viz.py",                 # 60
-    "test_arm.py",                 # 42
-    "test_compiled.py",            # 40
-    "test_compiled_control.py",    # 39
-    "test_estimators.py",          # 38
-    "test_adaptive_cooperation.py",   # 37
-    "test_viz_server.py",          # 37
-    "test_planar_adaptive.py",     # 36
-    "test_control_loop.py",        # 29
-    "test_readme.py",              # 25
-    "test_robust_sweep.py",        # 23
-    "test_interop_mujoco.py",      # 22
+LONGEST_FIRST = [   # test modules, longest first (--durations of a `pytest -n 2` run, seconds); the rest follow
+    "test_browser.py",             # 61: one Chromium renders three scenes (module fixture)
+    "test_notebooks.py",           # 150 in eight groups, longest first (test_notebooks.SECONDS)
+    "test_campaign_cluster.py",    # 54: a Dask scheduler and workers (module fixture)
+    "test_adaptive_cooperation.py",   # then modules with tests of 5-16 s
+    "test_viz.py",
+    "test_estimators.py",
+    "test_readme.py",
+    "test_compiled.py",
+    "test_compiled_control.py",
+    "test_arm.py",
+    "test_viz_server.py",
+    "test_planar_adaptive.py",
+    "test_control_loop.py",
+    "test_robust_sweep.py",
+    "test_interop_mujoco.py",
 ]
 
 

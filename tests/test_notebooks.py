@@ -31,9 +31,9 @@ FIGURES = {   # the figures each notebook is meant to draw, by reading its plott
     "08_adaptive_cooperation": 2,              # one live adaptive run; the committed study
 }
 SECONDS = {   # to execute, measured in a `pytest -n 2` run: the longest start first, one worker each (conftest.py)
-    "05_lemma3_bounds": 69, "06_grasp_estimation": 41, "04_internal_wrenches_and_impedance": 29,
-    "03_cooperative_control": 16, "02_gauss_vs_dae": 14, "08_adaptive_cooperation": 13,
-    "07_mujoco_side_by_side": 13, "00_quickstart": 12,
+    "05_lemma3_bounds": 49, "08_adaptive_cooperation": 24, "06_grasp_estimation": 23,
+    "04_internal_wrenches_and_impedance": 17, "03_cooperative_control": 13, "07_mujoco_side_by_side": 11,
+    "00_quickstart": 7, "02_gauss_vs_dae": 6,
 }
 RENDERED = "00_quickstart"
 NEEDS = {"07_mujoco_side_by_side": "mujoco"}     # notebook -> optional extra it imports
