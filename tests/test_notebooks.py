@@ -29,6 +29,11 @@ FIGURES = {   # the figures each notebook is meant to draw, by reading its plott
     "07_mujoco_side_by_side": 2,               # soft-weld errors vs solref/solimp; the two closed loops
     "08_adaptive_cooperation": 2,              # one live adaptive run; the committed study
 }
+SECONDS = {   # to execute, measured in a `pytest -n 2` run: the longest start first, one worker each (conftest.py)
+    "05_lemma3_bounds": 49, "08_adaptive_cooperation": 24, "06_grasp_estimation": 23,
+    "04_internal_wrenches_and_impedance": 17, "03_cooperative_control": 13, "07_mujoco_side_by_side": 11,
+    "00_quickstart": 7, "02_gauss_vs_dae": 6,
+}
 RENDERED = "00_quickstart"
 NEEDS = {"07_mujoco_side_by_side": "mujoco"}     # notebook -> optional extra it imports
 TIMEOUT_S = 300
@@ -38,10 +43,11 @@ def _param(path: Path):
     extra = NEEDS.get(path.stem)
     missing = extra is not None and importlib.util.find_spec(extra) is None
     reason = f"needs the optional extra [{extra}]: pip install 'coop_pin[{extra}]'"
-    return pytest.param(path, id=path.name, marks=pytest.mark.skipif(missing, reason=reason))
+    return pytest.param(path, id=path.name, marks=[pytest.mark.skipif(missing, reason=reason),
+                                                   pytest.mark.xdist_group(path.stem)])   # a worker each (conftest)
 
 
-PATHS = sorted((ROOT / "notebooks").glob("*.ipynb"))
+PATHS = sorted((ROOT / "notebooks").glob("*.ipynb"), key=lambda p: (-SECONDS.get(p.stem, 0), p.name))
 NOTEBOOKS = [_param(p) for p in PATHS]
 
 
@@ -56,8 +62,8 @@ def render():
     sys.modules.pop(spec.name, None)
 
 
-def test_every_notebook_has_a_figure_count():
-    assert sorted(FIGURES) == [p.stem for p in PATHS]
+def test_every_notebook_has_a_figure_count_and_a_duration():
+    assert sorted(FIGURES) == sorted(SECONDS) == sorted(p.stem for p in PATHS)
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS)
