@@ -21,6 +21,7 @@ from coop_pin.model.errors import (
                                    DriftError,
                                    FileFormatError,
                                    InputError,
+                                   MeshError,
                                    ModelMismatchError,
                                    ScenarioError,
                                    ServerStartError,
@@ -37,8 +38,8 @@ from coop_pin.sim.trajectory import Trajectory
 
 __all__ = [
     "Arm", "ArmTerms", "ClosedChain", "CooperativeSystem", "CoopPinError", "CoopPinWarning", "DriftError",
-    "FileFormatError", "IKResult", "InputError", "ModelMismatchError", "ROBOTS", "RigidObject", "ScenarioError",
-    "ServerStartError",
+    "FileFormatError", "IKResult", "InputError", "MeshError", "ModelMismatchError", "ROBOTS", "RigidObject",
+    "ScenarioError", "ServerStartError",
     "Simulator", "SingularPoseError", "Trajectory", "UnreachableGraspError", "UnreachableTaskError", "load_scenario",
     "reference",
 ]

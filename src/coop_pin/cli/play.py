@@ -7,6 +7,8 @@ so a file plays back from any folder. A scenario whose arms are not the recorded
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from coop_pin.cli.common import finite, output_file
 from coop_pin.cli.inspect import SCENARIO_HELP
 from coop_pin.dynamics.system import load_scenario, scenario_from_text
@@ -41,7 +43,7 @@ def trajectory_system(path, traj: Trajectory, given: str | None):
         system, source = load_scenario(given), given
     elif "scenario_text" in meta:
         source = f"{meta.get('scenario', 'the scenario')} (embedded in {path})"
-        system = scenario_from_text(meta["scenario_text"], source)
+        system = scenario_from_text(meta["scenario_text"], source, Path(meta.get("scenario", ".")).parent)
     elif "scenario" in meta:
         system, source = load_scenario(meta["scenario"]), meta["scenario"]
     else:

@@ -36,7 +36,8 @@ def load_scenario(ref) -> CooperativeSystem:
     return read_scenario(ref, CooperativeSystem)
 
 
-def scenario_from_text(text: str, source: str = "<text>") -> CooperativeSystem:
+def scenario_from_text(text: str, source: str = "<text>", folder=None) -> CooperativeSystem:
     """A :class:`CooperativeSystem` from a scenario's TOML text (e.g. the one a trajectory file
-    embeds); ``source`` names it in errors. See :func:`coop_pin.model.scenario.parse_scenario`."""
-    return parse_scenario(text, source, CooperativeSystem)
+    embeds); ``source`` names it in errors, relative file names (``object.mesh``) are read from
+    ``folder`` (default ``source``'s). See :func:`coop_pin.model.scenario.parse_scenario`."""
+    return parse_scenario(text, source, CooperativeSystem, folder)

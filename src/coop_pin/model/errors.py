@@ -9,6 +9,8 @@ fields (``err.name``, ``err.value``, ``err.path``, ``err.key``), never the wordi
   ``path`` and ``key`` as well.
 - :class:`FileFormatError` (an :class:`InputError`): a results file (trajectory, sweep store)
   is not what it should be; carries ``path``.
+- :class:`MeshError` (an :class:`InputError`): a mesh file does not bound a solid; carries
+  ``path`` and ``reason``.
 - :class:`SingularPoseError` (also a ``ValueError``): an arm's Jacobian has lost rank, so
   M^Lambda (2.10) does not exist; carries ``arm``, ``sigma_min`` and ``tol``.
 - :class:`UnreachableGraspError` (also a ``ValueError``): IK cannot put an EE on its grasp;
@@ -76,6 +78,17 @@ class FileFormatError(InputError):
         CoopPinError.__init__(self, f"{path}: {what}; expected {expected}")
         self.path = str(path)
         self.name, self.value, self.expected = "path", str(path), expected
+
+
+class MeshError(InputError):
+    """The mesh at ``path`` does not bound a solid: ``reason`` is ``"unreadable"``, ``"open"`` (an
+    edge that does not join exactly two faces), ``"winding"`` (neighbours wound oppositely),
+    ``"inside_out"`` (normals inward) or ``"flat"`` (no volume); ``detail`` says it in words."""
+
+    def __init__(self, path, reason: str, detail: str):
+        CoopPinError.__init__(self, f"{path}: {detail}")
+        self.path, self.reason, self.detail = str(path), reason, detail
+        self.name, self.value, self.expected = "mesh", str(path), "a closed, consistently wound, outward mesh"
 
 
 class SingularPoseError(CoopPinError, ValueError):

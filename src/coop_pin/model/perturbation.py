@@ -21,6 +21,8 @@ closed chain (the "true" heavier object of a campaign, or the coordinator's beli
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 
@@ -82,7 +84,7 @@ def perturbed_object(obj: RigidObject, mass_change: float, name: str = "mass_cha
     Parameters
     ----------
     obj : RigidObject
-        Nominal object; it is not modified (the box is shared).
+        Nominal object; it is not modified (the box and mesh are shared).
     mass_change : float
         ``dm``, kg; ``m_o + dm`` must be finite and > 0.
     name : str
@@ -102,7 +104,7 @@ def perturbed_object(obj: RigidObject, mass_change: float, name: str = "mass_cha
     mass = obj.mass + mass_change
     if not (np.isfinite(mass) and mass > 0.0):
         raise InputError(name, mass_change, f"a mass change > -m_o = {-obj.mass:g} kg")
-    return RigidObject(mass, obj.inertia * (mass / obj.mass), obj.box)
+    return dataclasses.replace(obj, mass=mass, inertia=obj.inertia * (mass / obj.mass))
 
 
 def with_object(system: ClosedChain, obj: RigidObject) -> ClosedChain:

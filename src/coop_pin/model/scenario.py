@@ -27,7 +27,8 @@ import numpy as np
 
 from coop_pin.model import robots
 from coop_pin.model.arm import Arm
-from coop_pin.model.errors import InputError, ScenarioError, UnreachableGraspError
+from coop_pin.model.errors import InputError, MeshError, ScenarioError, UnreachableGraspError
+from coop_pin.model.object_mesh import mesh_body
 from coop_pin.model.spatial import se3_from_xyz_rpy
 from coop_pin.model.system import ClosedChain, RigidObject
 
@@ -37,7 +38,8 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"   # the shipped robots/*.toml
-KEYS = {"": ("name", "gravity", "object", "arms"), "object": ("mass", "inertia", "box", "pose"),
+KEYS = {"": ("name", "gravity", "object", "arms"),
+        "object": ("mass", "inertia", "box", "pose", "mesh", "density", "scale"),
         "pose": ("xyz", "rpy"), "arm": ("robot", "base", "urdf_base", "grasp", "ee_frame", "q0")}
 GRAVITY_MAX = 100.0   # m/s^2, about 10 g: larger is a typo, not a planet
 
@@ -132,7 +134,7 @@ def toml_document(text: str, source) -> dict:
         raise ScenarioError(source, "<file>", f"not valid TOML: {e}") from None
 
 
-def parse_scenario(text: str, source, system_type=ClosedChain):
+def parse_scenario(text: str, source, system_type=ClosedChain, folder=None):
     """Build the arms and object of a scenario's TOML ``text`` and close the chain.
 
     Parameters
@@ -141,6 +143,8 @@ def parse_scenario(text: str, source, system_type=ClosedChain):
         The scenario (``docs/scenarios.md``).
     source : str or Path
         Where it came from, for the errors and ``system.scenario_source``.
+    folder : str or Path, optional
+        Where relative file names (``object.mesh``) are read from; default ``source``'s folder.
 
     Returns
     -------
@@ -154,14 +158,15 @@ def parse_scenario(text: str, source, system_type=ClosedChain):
         For invalid TOML, an unknown key (``closest`` names the nearest known key), a missing
         key, unknown robot, wrong length of q0, a number that is not finite or out of range
         (mass, inertia, box, q0 outside the joint limits, |gravity| > 100 m/s^2), an inertia that
-        is not positive definite or violates the triangle inequality, or an unreachable grasp.
+        is not positive definite or violates the triangle inequality, a mesh that does not bound a
+        solid (``key == "object.mesh"``, the reason in the message), or an unreachable grasp.
     """
     doc = toml_document(text, source)
     reader = TomlReader(source)
     reader.known(doc, KEYS[""], "")
     obj_doc = reader.get(doc, "object", dict)
     reader.known(obj_doc, KEYS["object"], "object.")
-    obj = _object(reader, obj_doc)
+    obj = _object(reader, obj_doc, Path(source).parent if folder is None else Path(folder))
     gravity = _gravity(reader, doc)
     arms_doc = reader.get(doc, "arms", list)
     if not arms_doc:
@@ -170,6 +175,9 @@ def parse_scenario(text: str, source, system_type=ClosedChain):
     system = system_type(list(arms), obj, list(grasps), name=reader.get(doc, "name", str, default=Path(source).stem),
                          gravity=gravity)
     system.object_pose0 = reader.pose(obj_doc, "object.pose")
+    if obj.mesh is not None:   # pose and grasps were given in the mesh frame: wMo = wMm mMo, oMee = oMm mMee
+        system.object_pose0 = system.object_pose0 * obj.mesh.oMm.inverse()
+        system.grasps = [obj.mesh.oMm * g for g in system.grasps]
     try:
         system.q0 = system.close_chain(list(guesses))
     except UnreachableGraspError as e:
@@ -252,16 +260,47 @@ class TomlReader:
         return se3_from_xyz_rpy(xyz, rpy)
 
 
-def _object(reader: TomlReader, doc: dict) -> RigidObject:
-    mass = reader.get(doc, "mass", float, prefix="object.")
-    if not (np.isfinite(mass) and mass > 0.0):
-        reader.fail("object.mass", f"must be a finite number > 0 kg, got {mass}", mass)
+def _object(reader: TomlReader, doc: dict, folder: Path) -> RigidObject:
+    if "mesh" in doc:
+        return _mesh_object(reader, doc, folder)
+    for key in ("density", "scale"):
+        if key in doc:
+            reader.fail("object." + key, "only with object.mesh", doc[key])
+    mass = _positive(reader, doc, "mass", "kg")
     raw = reader.get(doc, "inertia", list, prefix="object.")
     inertia = _inertia(reader, raw)
     box = reader.vector(doc, "box", 3, default=(0.1, 0.1, 0.1), prefix="object.")
     if not np.all(box > 0.0):
         reader.fail("object.box", f"display size must be 3 numbers > 0 m, got {box.tolist()}", box.tolist())
     return RigidObject(mass, inertia, box)
+
+
+def _mesh_object(reader: TomlReader, doc: dict, folder: Path) -> RigidObject:
+    """The solid a closed mesh bounds (``object.mesh``, with ``mass`` or ``density`` and ``scale``)."""
+    for key in ("inertia", "box"):
+        if key in doc:
+            reader.fail("object." + key, "not with object.mesh: the mesh gives it", doc[key])
+    if ("mass" in doc) == ("density" in doc):
+        reader.fail("object.mass", "with object.mesh give exactly one of 'mass' (kg) or 'density' (kg/m^3)")
+    path = folder / reader.get(doc, "mesh", str, prefix="object.")
+    if not path.is_file():
+        reader.fail("object.mesh", f"no file {path}", str(path))
+    given = {key: _positive(reader, doc, key, unit) for key, unit in (("mass", "kg"), ("density", "kg/m^3"))
+             if key in doc}
+    scale = _positive(reader, doc, "scale", "m per mesh unit") if "scale" in doc else 1.0
+    try:
+        body = mesh_body(path, scale=scale, **given)
+    except MeshError as e:
+        reader.fail("object.mesh", e.detail, str(path))
+    return RigidObject(body.mass, body.inertia, 2.0 * body.mesh.half_extents(), body.mesh)
+
+
+def _positive(reader: TomlReader, doc: dict, key: str, unit: str) -> float:
+    """``object.<key>``: a finite number > 0 (in ``unit``)."""
+    value = reader.get(doc, key, float, prefix="object.")
+    if not (np.isfinite(value) and value > 0.0):
+        reader.fail("object." + key, f"must be a finite number > 0 {unit}, got {value}", value)
+    return value
 
 
 def _gravity(reader: TomlReader, doc: dict) -> np.ndarray:

@@ -18,6 +18,7 @@ from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError, UnreachableGraspError
 from coop_pin.model.grasp import grasp_matrix
 from coop_pin.model.ik import closure_residual
+from coop_pin.model.object_mesh import ObjectMesh
 from coop_pin.model.spatial import transport_twist
 
 
@@ -32,12 +33,15 @@ class RigidObject:
     inertia : ndarray, shape (3, 3)
         I_o about the COM in object axes, kg m^2.
     box : ndarray, shape (3,)
-        Box size for display, m.
+        Box size for display, m (for a mesh: the box about the COM along {o} that holds it).
+    mesh : ObjectMesh or None
+        The part's surface, drawn instead of the box, and its frame ``oMm``.
     """
 
     mass: float
     inertia: np.ndarray
     box: np.ndarray = field(default_factory=lambda: np.full(3, 0.1))
+    mesh: ObjectMesh | None = None
 
     def spatial_inertia(self, wRo: np.ndarray) -> np.ndarray:
         """M_o = diag(m_o I_3, wRo I_o wRo^T) of (2.24) in world axes, shape (6, 6)."""

@@ -82,8 +82,8 @@ class SystemScene:
             viz.initViewer(viewer=vis)
             viz.loadViewerModel(rootNodeName=f"{root}/arm{i}")
             self._arm_viz.append(viz)
-        box = np.asarray(system.object.box, dtype=float)
-        vis[f"{root}/object"].set_object(mg.Box(box), mg.MeshLambertMaterial(color=style.object_color))
+        vis[f"{root}/object"].set_object(object_geometry(system.object),
+                                         mg.MeshLambertMaterial(color=style.object_color))
         self._arrows: set[str] = set()
         self._setpoints: list[str] = []
 
@@ -229,6 +229,13 @@ def scene_geometry(system: CooperativeSystem) -> list[pin.GeometryModel]:
             kept.addGeometryObject(g)
         out.append(kept)
     return out
+
+
+def object_geometry(obj):
+    """What the object draws, in its frame {o}: its mesh (vertices moved by ``oMm``), else its box."""
+    if obj.mesh is None:
+        return mg.Box(np.asarray(obj.box, dtype=float))
+    return mg.TriangularMeshGeometry(obj.mesh.vertices_in_object(), obj.mesh.faces)
 
 
 def box_edges(size) -> np.ndarray:

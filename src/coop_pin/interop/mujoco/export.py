@@ -150,7 +150,7 @@ def build_mjcf(system, settings: MujocoSettings | None = None, visuals: bool = T
     assets, world = ET.SubElement(root, "asset"), ET.SubElement(root, "worldbody")
     for i, arm in enumerate(system.arms):
         _add_arm(world, assets, arm, i, visuals)
-    _add_object(world, system)
+    _add_object(world, assets, system)
     equality = ET.SubElement(root, "equality")
     for i in range(system.N):
         ET.SubElement(equality, "weld", name=f"weld{i}", site1=f"ee{i}", site2=f"grasp{i}", torquescale="1",
@@ -222,8 +222,8 @@ def _add_visual(assets: ET.Element, body: ET.Element, obj, name: str) -> None:
         ET.SubElement(body, "geom", type="cylinder", size=_num([shape.radius, shape.halfLength]), **attrs)
 
 
-def _add_object(world: ET.Element, system) -> None:
-    """The object: a free body at its COM, principal axes; a site per grasp; its box for display."""
+def _add_object(world: ET.Element, assets: ET.Element, system) -> None:
+    """The object: a free body at its COM, principal axes; a site per grasp; its mesh or box for display."""
     obj = system.object
     wMo = system.object_pose0 if system.object_pose0 is not None else pin.SE3.Identity()
     body = ET.SubElement(world, "body", name="object", **_placement(wMo))
@@ -231,8 +231,15 @@ def _add_object(world: ET.Element, system) -> None:
     ET.SubElement(body, "inertial", pos="0 0 0", mass=repr(float(obj.mass)), fullinertia=_num(_full(obj.inertia)))
     for i, g in enumerate(system.grasps):
         ET.SubElement(body, "site", name=f"grasp{i}", **_placement(g))
-    ET.SubElement(body, "geom", name="object_box", type="box", size=_num(0.5 * np.asarray(obj.box, float)),
-                  contype="0", conaffinity="0", mass="0", rgba="0.8 0.5 0.2 1")
+    display = dict(contype="0", conaffinity="0", mass="0", rgba="0.8 0.5 0.2 1")
+    if obj.mesh is None:
+        ET.SubElement(body, "geom", name="object_box", type="box", size=_num(0.5 * np.asarray(obj.box, float)),
+                      **display)
+        return
+    ET.SubElement(assets, "mesh", name="object_mesh", inertia="shell", vertex=_num(obj.mesh.vertices, "%.9g"),
+                  face=" ".join(map(str, obj.mesh.faces.ravel())))
+    ET.SubElement(body, "geom", name="object_mesh", type="mesh", mesh="object_mesh", **display,
+                  **_placement(obj.mesh.oMm))
 
 
 def _placement(M: pin.SE3) -> dict:
