@@ -68,7 +68,14 @@ def test_terms_agree_with_single_calls(arm):
     assert np.allclose(t.Gamma, arm.nonlinear_effects(q, v), atol=1e-12)
 
 
+def needs_six_joints(arm):
+    """Skip for an arm with fewer than 6 joints (the SO-100): J (6 x n) has no right inverse, M^Lambda (2.10) none."""
+    if arm.nv < 6:
+        pytest.skip(f"{arm.name} has {arm.nv} joints: no task-space inertia")
+
+
 def test_task_inertia_inverse_and_dynamically_consistent_inverse(arm):
+    needs_six_joints(arm)
     q, _ = _state(arm, np.random.default_rng(4))
     J, L = arm.jacobian(q), arm.joint_inertia(q)
     assert np.allclose(np.linalg.inv(arm.task_inertia(q)), J @ np.linalg.solve(L, J.T), atol=EXACT_TOL)
@@ -78,6 +85,7 @@ def test_task_inertia_inverse_and_dynamically_consistent_inverse(arm):
 
 
 def test_nullspace_projector_identities(arm):
+    needs_six_joints(arm)
     q, _ = _state(arm, np.random.default_rng(5))
     N, J, L = arm.nullspace_projector(q), arm.jacobian(q), arm.joint_inertia(q)
     assert np.allclose(N @ N, N, atol=EXACT_TOL), "N is not a projector"

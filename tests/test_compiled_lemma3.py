@@ -39,7 +39,8 @@ needs_core = pytest.mark.skipif(LEMMA3.switched_by == kernels.ENV_VAR
 
 @pytest.fixture(scope="module")
 def arms():
-    return {name: Arm.from_robot(name) for name in sorted(ROBOTS)}
+    """Every registered arm that can track a task-space reference (6 joints or more: Lemma 3 needs M^Lambda)."""
+    return {name: Arm.from_robot(name) for name in sorted(ROBOTS) if len(ROBOTS[name].arm_joints) >= 6}
 
 
 def sweep_set(arm, payload=(0.0, 3.0)):

@@ -19,7 +19,8 @@ from coop_pin.cli import main
 from coop_pin.model import robots
 from coop_pin.model.errors import InputError
 
-NEW_ARMS = {"tiago_left": 7, "tiago_right": 7, "ur5": 6, "j2s6s200": 6}
+NEW_ARMS = {"tiago_left": 7, "tiago_right": 7, "ur5": 6, "j2s6s200": 6, "talos_left": 7, "talos_right": 7,
+            "pr2_left": 7, "pr2_right": 7, "tiago_pro_left": 7, "tiago_pro_right": 7, "z1": 6, "so100": 5}
 POSE_TOL = 1e-12          # m and rad (entries of the homogeneous matrix)
 INERTIA_TOL = 1e-12       # kg m^2
 
@@ -83,7 +84,8 @@ def test_reduced_arm_matches_the_full_urdf_model(name):
         pin.framesForwardKinematics(model, data, q)
         pin.framesForwardKinematics(full, full_data, q_full)
         urdf_M_ee = loaded.urdf_M_base * data.oMf[model.getFrameId(spec.ee_frame)]
-        err = np.abs(urdf_M_ee.homogeneous - full_data.oMf[full.getFrameId(spec.ee_frame)].homogeneous).max()
+        full_ee = full.getFrameId(spec.ee_frame, pin.BODY)   # the SO-100's "gripper" also names a joint
+        err = np.abs(urdf_M_ee.homogeneous - full_data.oMf[full_ee].homogeneous).max()
         assert err < POSE_TOL, f"{name}: EE pose differs from the full model by {err:.2e}"
         M, M_full = pin.crba(model, data, q), pin.crba(full, full_data, q_full)
         dM = np.abs(np.triu(M) - np.triu(M_full[np.ix_(idx_v, idx_v)])).max()
@@ -150,7 +152,10 @@ def test_robots_command_lists_every_arm_with_its_joint_count(capsys):
     assert main(["robots"]) == 0
     out = capsys.readouterr().out
     for name, spec in robots.ROBOTS.items():
-        assert re.search(rf"^{name}\s+{len(spec.arm_joints)}\s+{spec.ee_frame}\s", out, re.M), f"{name}:\n{out}"
+        row = re.search(rf"^{name}\s+{len(spec.arm_joints)}\s+{spec.ee_frame}\s.*\n\s+position (.*)\n", out, re.M)
+        assert row, f"{name}:\n{out}"
+        ranges = [tuple(map(float, r)) for r in re.findall(r"\[(\S+), (\S+)\]", row.group(1))]
+        assert len(ranges) == len(spec.arm_joints) and all(lo < hi for lo, hi in ranges), f"{name}: {row.group(1)}"
 
 
 _URDF = """<robot name="one_joint">

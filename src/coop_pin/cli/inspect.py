@@ -22,10 +22,23 @@ def register(sub) -> None:
 
 
 def cmd_robots(args) -> int:
-    print(f"{'name':14s} {'dof':>3s}  {'ee_frame':24s} urdf (example-robot-data)")
+    print(f"{'name':16s} {'dof':>3s}  {'ee_frame':24s} urdf (example-robot-data)")
+    print(f"{'':16s} joint limits, root to tip: position [lower, upper] rad, velocity rad/s, effort N m")
     for name, nv, ee, urdf in robots.describe():
-        print(f"{name:14s} {nv:3d}  {ee:24s} {urdf}")
+        limits = robots.joint_limits(name)
+        print(f"{name:16s} {nv:3d}  {ee:24s} {urdf}")
+        print(f"{'':16s} position {_ranges(limits.lower, limits.upper)}")
+        print(f"{'':16s} velocity {_values(limits.velocity)}  effort {_values(limits.effort)}")
     return 0
+
+
+def _ranges(lower, upper) -> str:
+    return " ".join(f"[{lo:.2f}, {hi:.2f}]" for lo, hi in zip(lower, upper))
+
+
+def _values(values) -> str:
+    """Limits to 3 digits; a joint the URDF leaves unbounded (continuous: robots.UNBOUNDED) as 'none'."""
+    return " ".join("none" if v >= robots.UNBOUNDED else f"{v:.3g}" for v in values)
 
 
 def cmd_scenarios(args) -> int:

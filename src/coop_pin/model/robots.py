@@ -81,6 +81,30 @@ def _tiago(side: str) -> RobotSpec:
     return RobotSpec("tiago_description/robots/tiago_dual.urdf", joints, f"wrist_{side}_ft_tool_link", joints[0])
 
 
+def _talos(side: str) -> RobotSpec:
+    """One 7-DoF arm of Talos (legs, torso, head, grippers locked at zero). The base is arm joint 1's
+    frame at q = 0 on ``torso_2_link``; the EE is the wrist F/T tool frame."""
+    joints = tuple(f"arm_{side}_{i}_joint" for i in range(1, 8))
+    return RobotSpec("talos_data/robots/talos_reduced.urdf", joints, f"wrist_{side}_ft_tool_link", joints[0])
+
+
+def _pr2(side: str) -> RobotSpec:
+    """One 7-DoF arm of PR2 (torso lift, head, grippers locked at zero; the continuous forearm and
+    wrist rolls loaded as revolute, module docstring). The base is the shoulder pan joint's frame at
+    q = 0; the EE is the gripper's tool frame between the fingertips."""
+    names = ("shoulder_pan", "shoulder_lift", "upper_arm_roll", "elbow_flex", "forearm_roll", "wrist_flex",
+             "wrist_roll")
+    joints = tuple(f"{side}_{j}_joint" for j in names)
+    return RobotSpec("pr2_description/urdf/pr2.urdf", joints, f"{side}_gripper_tool_frame", joints[0])
+
+
+def _tiago_pro(side: str) -> RobotSpec:
+    """One 7-DoF arm of TIAGo Pro (wheels, torso lift, head, grippers locked). The base is arm joint
+    1's frame at q = 0; the EE is the arm's tool flange frame."""
+    joints = tuple(f"arm_{side}_{i}_joint" for i in range(1, 8))
+    return RobotSpec("tiago_pro_description/robots/tiago_pro.urdf", joints, f"arm_{side}_tool_link", joints[0])
+
+
 ROBOTS: dict[str, RobotSpec] = {
     "panda": RobotSpec(
         "panda_description/urdf/panda.urdf", tuple(f"panda_joint{i}" for i in range(1, 8)), "panda_hand_tcp"
@@ -100,6 +124,21 @@ ROBOTS: dict[str, RobotSpec] = {
     "j2s6s200": RobotSpec(
         "kinova_description/robots/kinova.urdf", tuple(f"j2s6s200_joint_{i}" for i in range(1, 7)),
         "j2s6s200_end_effector",
+    ),
+    "talos_left": _talos("left"),
+    "talos_right": _talos("right"),
+    "pr2_left": _pr2("l"),
+    "pr2_right": _pr2("r"),
+    "tiago_pro_left": _tiago_pro("left"),
+    "tiago_pro_right": _tiago_pro("right"),
+    # Unitree Z1, 6 joints, gripper locked; the EE is the flange (link06: its stator shares the name
+    # "gripperStator" with its joint, which Pinocchio cannot pick by name).
+    "z1": RobotSpec("z1_description/urdf/z1.urdf", tuple(f"joint{i}" for i in range(1, 7)), "link06"),
+    # SO-100 (classroom arm), 5 joints, jaw locked: J is 6 x 5, so it cannot hold a rigid grasp
+    # (M^Lambda (2.10) does not exist); it is registered for single-arm kinematics and dynamics.
+    "so100": RobotSpec(
+        "so_arm_description/urdf/so100.urdf",
+        ("shoulder_pan", "shoulder_lift", "elbow_flex", "wrist_flex", "wrist_roll"), "gripper",
     ),
 }
 
@@ -186,11 +225,17 @@ def load_arm_model(
 
 
 def _revolute_urdf(urdf: Path, arm_joints: tuple[str, ...]) -> str:
-    """The URDF text with every continuous joint of ``arm_joints`` made revolute (module docstring)."""
+    """The URDF text with every continuous joint of ``arm_joints`` made revolute (module docstring),
+    and every other joint that shares its name with a link renamed ``<name>_locked`` (the SO-100's
+    ``gripper``): Pinocchio cannot lock a joint whose frame name is not unique."""
     text = urdf.read_text()
     root = ET.fromstring(text)
     changed = False
+    links = {link.get("name") for link in root.findall("link")}
     for joint in root.findall("joint"):
+        if joint.get("name") in links and joint.get("name") not in arm_joints:
+            joint.set("name", joint.get("name") + "_locked")
+            changed = True
         if joint.get("type") == "continuous" and joint.get("name") in arm_joints:
             joint.set("type", "revolute")
             limit = joint.find("limit")
@@ -229,6 +274,33 @@ def mount_placement(name: str) -> pin.SE3:
 @cache
 def _mount_placement(name: str) -> pin.SE3:
     return load_robot(name).urdf_M_base
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """The URDF's limits of an arm's joints, root to tip, each shape (n,).
+
+    Attributes
+    ----------
+    lower, upper : ndarray
+        Position, rad (m for a prismatic joint).
+    velocity : ndarray
+        rad/s (m/s).
+    effort : ndarray
+        N m (N).
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+def joint_limits(name: str) -> JointLimits:
+    """The joint limits of registered arm ``name`` (its reduced model's, continuous joints as loaded)."""
+    model = load_robot(name).model
+    return JointLimits(model.lowerPositionLimit.copy(), model.upperPositionLimit.copy(), model.velocityLimit.copy(),
+                       model.effortLimit.copy())
 
 
 def describe() -> list[tuple[str, int, str, str]]:
