@@ -222,8 +222,14 @@ def test_both_recursions_match_the_reference(fixture, revolute, request):
 
 @needs_core
 def test_the_shipped_scenarios_take_the_revolute_passes(systems):
+    """Every shipped scenario whose joints are all revolute (by Pinocchio's joint types) takes the
+    revolute passes; quad_mixed_plate, whose PR2 arm rides its prismatic torso lift, the visitor."""
+    revolute = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
     for name, system in systems.items():
-        assert compiled.kernel_for(system, stack_for(system)).revolute_passes, name
+        expected = all(a.model.joints[j].shortname() in revolute
+                       for a in system.arms for j in range(1, a.model.njoints))
+        assert expected == (name != "quad_mixed_plate"), name
+        assert compiled.kernel_for(system, stack_for(system)).revolute_passes == expected, name
 
 
 @needs_core

@@ -20,7 +20,8 @@ from coop_pin.model import robots
 from coop_pin.model.errors import InputError
 
 NEW_ARMS = {"tiago_left": 7, "tiago_right": 7, "ur5": 6, "j2s6s200": 6, "talos_left": 7, "talos_right": 7,
-            "pr2_left": 7, "pr2_right": 7, "tiago_pro_left": 7, "tiago_pro_right": 7, "z1": 6, "so100": 5}
+            "pr2_left": 7, "pr2_right": 7, "pr2_left_torso": 8, "tiago_pro_left": 7, "tiago_pro_right": 7,
+            "z1": 6, "so100": 5}
 POSE_TOL = 1e-12          # m and rad (entries of the homogeneous matrix)
 INERTIA_TOL = 1e-12       # kg m^2
 

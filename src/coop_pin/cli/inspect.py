@@ -51,7 +51,12 @@ def cmd_inspect(args) -> int:
     system = load_scenario(args.scenario)
     q = system.q0
     res = system.closure_residual(q, system.object_pose0)
-    print(f"scenario {system.name!r} ({system.scenario_source}): {system.N} arms, object {system.object.mass} kg")
+    print(f"scenario {system.name!r} ({system.scenario_source}): {system.N} arms, object {system.object.mass:.6g} kg")
+    if system.object.mesh is not None:
+        mesh = system.object.mesh
+        moments = ", ".join(f"{m:.4g}" for m in np.diag(system.object.inertia))
+        print(f"  object mesh {mesh.path}: principal moments [{moments}] kg m^2 about the COM; mesh frame in the "
+              f"object frame at {np.round(mesh.oMm.translation, 6).tolist()} m")
     for i, (arm, qi) in enumerate(zip(system.arms, q)):
         eig = np.linalg.eigvalsh(arm.task_inertia(qi))
         eig_s = ", ".join(f"{e:.3g}" for e in eig)

@@ -6,8 +6,9 @@ so no path is hard-coded. Each registered arm is reduced to its own joints (ever
 joint locked at its neutral value) and re-rooted at its mount, so that the model's universe
 frame is the arm's base frame {i_} of the thesis.
 
-The arms have 7 (Panda, xArm7, Baxter, TIAGo) or 6 (UR5, Kinova Jaco2 j2s6s200) joints; a
-scenario may mix them.
+The arms have 8 (PR2's left arm on its torso lift), 7 (Panda, xArm7, Baxter, TIAGo, TIAGo Pro,
+Talos, PR2), 6 (UR5, Kinova Jaco2 j2s6s200, Unitree Z1) or 5 (SO-100) joints; a scenario may mix
+those with 6 or more (a 5-joint arm has no task-space inertia, so it cannot hold a rigid grasp).
 
 Continuous joints
 -----------------
@@ -98,6 +99,13 @@ def _pr2(side: str) -> RobotSpec:
     return RobotSpec("pr2_description/urdf/pr2.urdf", joints, f"{side}_gripper_tool_frame", joints[0])
 
 
+def _pr2_on_torso() -> RobotSpec:
+    """PR2's left arm on its torso lift: 8 joints (the prismatic lift, then the arm), a redundant arm
+    that reaches higher and lower; the base is the lift joint's frame at q = 0 on ``base_link``."""
+    return RobotSpec("pr2_description/urdf/pr2.urdf", ("torso_lift_joint",) + _pr2("l").arm_joints,
+                     "l_gripper_tool_frame", "torso_lift_joint")
+
+
 def _tiago_pro(side: str) -> RobotSpec:
     """One 7-DoF arm of TIAGo Pro (wheels, torso lift, head, grippers locked). The base is arm joint
     1's frame at q = 0; the EE is the arm's tool flange frame."""
@@ -129,6 +137,7 @@ ROBOTS: dict[str, RobotSpec] = {
     "talos_right": _talos("right"),
     "pr2_left": _pr2("l"),
     "pr2_right": _pr2("r"),
+    "pr2_left_torso": _pr2_on_torso(),
     "tiago_pro_left": _tiago_pro("left"),
     "tiago_pro_right": _tiago_pro("right"),
     # Unitree Z1, 6 joints, gripper locked; the EE is the flange (link06: its stator shares the name
