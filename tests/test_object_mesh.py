@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin import MeshError, ScenarioError, load_scenario
+from coop_pin import InputError, MeshError, ScenarioError, load_scenario
 from coop_pin.model.object_mesh import mesh_body
 from coop_pin.model.perturbation import perturbed_object
 from coop_pin.viz.scene import object_geometry
@@ -146,6 +146,15 @@ def test_a_mesh_that_bounds_no_solid_is_refused_with_the_reason(tmp_path, reason
     with pytest.raises(MeshError) as err:
         mesh_body(path, mass=1.0)
     assert err.value.reason == reason and err.value.path == str(path)
+
+
+@pytest.mark.parametrize("kwargs, name", [({}, "mass"), ({"mass": 1.0, "density": 2.0}, "mass"),
+                                          ({"density": -1.0}, "density"), ({"mass": 1.0, "scale": 0.0}, "scale")])
+def test_mass_density_and_scale_are_checked(tmp_path, kwargs, name):
+    path = write_mesh(tmp_path / "part.obj", *box_surface((0.1, 0.1, 0.1)))
+    with pytest.raises(InputError) as err:
+        mesh_body(path, **kwargs)
+    assert err.value.name == name
 
 
 def test_an_unreadable_file_is_refused(tmp_path):

@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.model.errors import MeshError
+from coop_pin.model import checks as check
+from coop_pin.model.errors import InputError, MeshError
 
 DIAGONAL_TOL = 1e-9   # off-diagonal inertia / trace below which the mesh axes are principal
 FLAT_TOL = 1e-9       # enclosed volume / (largest extent)^3 below which a closed mesh is flat
@@ -94,13 +95,18 @@ def mesh_body(path, mass: float | None = None, density: float | None = None, sca
 
     Raises
     ------
+    InputError
+        ``name="mass"`` unless exactly one of ``mass`` and ``density`` is given; ``mass``,
+        ``density`` or ``scale`` if not a finite number > 0.
     MeshError
         If the file cannot be read as a triangle mesh, or the mesh is open, inconsistently wound,
         turned inside out or flat (``reason`` says which).
     """
     if (mass is None) == (density is None):
-        raise ValueError("give exactly one of mass and density")
-    surface = _read(Path(path), scale)
+        raise InputError("mass", (mass, density), "exactly one of mass (kg) and density (kg/m^3)")
+    given = ("mass", mass, "kg") if density is None else ("density", density, "kg/m^3")
+    check.positive_number(*given)
+    surface = _read(Path(path), check.positive_number("scale", scale, "m per mesh unit"))
     volume = float(surface.volume)
     surface.density = mass / volume if density is None else density
     props = surface.mass_properties
