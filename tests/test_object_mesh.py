@@ -242,14 +242,15 @@ def test_the_mujoco_export_draws_the_mesh_where_the_object_is(mesh_scenario):
 
 def test_a_trajectory_of_a_mesh_scenario_plays_back_with_its_mesh(tmp_path, monkeypatch):
     """``coop-pin play`` rebuilds the system from the embedded scenario text: the mesh is found again
-    beside the scenario file it was read from, whatever the working directory."""
+    in the folder the file records (``scenario_folder``), from any working directory."""
     from coop_pin import Trajectory
     from coop_pin.cli import main
     from coop_pin.cli.play import trajectory_system
     write_mesh(tmp_path / "part.obj", *box_surface((0.3, 0.24, 0.2), centre=(0.15, 0.12, 0.1)))
     scenario = _mesh_scenario(tmp_path, 'mesh = "part.obj"\nmass = 1.5\n')
     out = tmp_path / "run.npz"
-    assert main(["simulate", str(scenario), "--task", "hold", "--duration", "0.02", "--out", str(out)]) == 0
+    monkeypatch.chdir(tmp_path)   # the scenario named relative to the working directory, as a user does
+    assert main(["simulate", scenario.name, "--task", "hold", "--duration", "0.02", "--out", str(out)]) == 0
     monkeypatch.chdir(tmp_path.parent)
     system = trajectory_system(out, Trajectory.load(out), None)
     assert system.object.mesh is not None and system.object.mesh.path == tmp_path / "part.obj"

@@ -43,7 +43,8 @@ def trajectory_system(path, traj: Trajectory, given: str | None):
         system, source = load_scenario(given), given
     elif "scenario_text" in meta:
         source = f"{meta.get('scenario', 'the scenario')} (embedded in {path})"
-        system = scenario_from_text(meta["scenario_text"], source, Path(meta.get("scenario", ".")).parent)
+        folder = meta.get("scenario_folder", Path(meta.get("scenario", ".")).parent)   # older files: no folder
+        system = scenario_from_text(meta["scenario_text"], source, folder)
     elif "scenario" in meta:
         system, source = load_scenario(meta["scenario"]), meta["scenario"]
     else:

@@ -150,7 +150,8 @@ def parse_scenario(text: str, source, system_type=ClosedChain, folder=None):
     -------
     system_type
         With ``object_pose0`` (initial ``wMo``), ``q0`` (closed joint configurations),
-        ``scenario_text`` (``text``), ``scenario_source`` and ``robots`` (registry names, per arm).
+        ``scenario_text`` (``text``), ``scenario_source``, ``scenario_folder`` (``folder``,
+        absolute) and ``robots`` (registry names, per arm).
 
     Raises
     ------
@@ -166,7 +167,8 @@ def parse_scenario(text: str, source, system_type=ClosedChain, folder=None):
     reader.known(doc, KEYS[""], "")
     obj_doc = reader.get(doc, "object", dict)
     reader.known(obj_doc, KEYS["object"], "object.")
-    obj = _object(reader, obj_doc, Path(source).parent if folder is None else Path(folder))
+    folder = (Path(source).parent if folder is None else Path(folder)).resolve()
+    obj = _object(reader, obj_doc, folder)
     gravity = _gravity(reader, doc)
     arms_doc = reader.get(doc, "arms", list)
     if not arms_doc:
@@ -182,7 +184,7 @@ def parse_scenario(text: str, source, system_type=ClosedChain, folder=None):
         system.q0 = system.close_chain(list(guesses))
     except UnreachableGraspError as e:
         raise ScenarioError(source, f"arms[{e.index}].grasp", str(e)) from None
-    system.scenario_text, system.scenario_source = text, str(source)
+    system.scenario_text, system.scenario_source, system.scenario_folder = text, str(source), str(folder)
     system.robots = [a["robot"] for a in arms_doc]
     return system
 

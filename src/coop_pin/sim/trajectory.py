@@ -114,11 +114,13 @@ def scenario_meta(system) -> dict:
     -------
     dict
         ``system`` (its name), ``robots`` (:func:`robot_names`) and, for a system read from a
-        scenario, ``scenario`` (where it was read) and ``scenario_text`` (the whole TOML text).
+        scenario, ``scenario`` (where it was read), ``scenario_text`` (the whole TOML text) and
+        ``scenario_folder`` (the absolute folder its relative file names, e.g. ``object.mesh``, are read from).
     """
     meta = {"system": system.name, "robots": robot_names(system)}
     if getattr(system, "scenario_text", None) is not None:
-        meta.update(scenario=system.scenario_source, scenario_text=system.scenario_text)
+        meta.update(scenario=system.scenario_source, scenario_text=system.scenario_text,
+                    scenario_folder=system.scenario_folder)
     return meta
 
 
