@@ -148,12 +148,12 @@ def test_every_cited_path_exists():
 def test_the_checker_finds_missing_paths_and_tests(tmp_path):
     """It flags a missing doc, module and test function and accepts what exists, wildcards included."""
     folder = ROOT / "docs"
-    line = ("see [a](nothing_here.md), [c](compiled.md#no-such-heading), DESIGN.md, `dynamics/no_such_module.py`, "
+    line = ("see [a](nothing_here.md), [c](compiled.md#no-such-heading), NOTES.md, `dynamics/no_such_module.py`, "
             "tests/test_readme.py::test_nope, README errata; fine: [b](compiled.md#build), "
             "`tests/test_readme.py::test_a_table_cell_is_the_json_value`, "
             "`robots/*.toml`, dynamics/gauss.py, https://example.org/x/y.py, `<pinocchio/algorithm/aba.hpp>`")
     assert list(missing_in_line(line, folder)) == [
-        "nothing_here.md", "compiled.md#no-such-heading", "DESIGN.md", "dynamics/no_such_module.py",
+        "nothing_here.md", "compiled.md#no-such-heading", "NOTES.md", "dynamics/no_such_module.py",
         "tests/test_readme.py::test_nope", "'README errata' (now docs/errata.md)"]
     source = tmp_path / "m.py"
     source.write_text('"""Doc: docs/gone.md."""\nx = "docs/data_not_prose.md"  # see benchmarks/gone.py\n')

@@ -90,8 +90,11 @@ class TaskSpaceTracking:
         if self.rest is None:
             self.reset(meas.q)
         q, v, g = meas.q, meas.v, self.gains
-        terms = self._kernel.terms if self._kernel is not None and compiled("arm_terms") else self.reference_terms
-        wMee, J, bias, Lam, Gam = terms(q, v)
+        if self._kernel is not None and compiled("arm_terms"):
+            t = self._kernel.terms(q, v)                                        # the extension's ArmTerms record
+            wMee, J, bias, Lam, Gam = t.wMee, t.J, t.Jdot_v, t.Lambda, t.Gamma
+        else:
+            wMee, J, bias, Lam, Gam = self.reference_terms(q, v)
         a = self.task_acceleration(wMee, J.dot(v), sp)
         tau0 = -g.posture_kp * (q - self.rest) - g.posture_kd * v
         X = solve_small(Lam, np.column_stack([J.T, tau0]))                         # Lambda^-1 [J^T, tau_0]
