@@ -16,7 +16,7 @@ from coop_pin.estimation.grasp_uncertainty import external_wrench_leak, split_wr
 from coop_pin.model.errors import InputError
 from coop_pin.model.system import RigidObject
 
-ALG_TOL = 1e-9
+ALG_TOL = 1e-12   # absolute, rtol=0: the measured differences lie between 1e-14 and 1e-13
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
 
@@ -56,11 +56,12 @@ def test_biased_coordination_leak_equals_analysis_4_13(N):
     predicted = external_wrench_leak(np.array([M.translation for M in true]), np.array([M.rotation for M in true]),
                                      np.array([M.translation for M in hat]), np.array([M.rotation for M in hat]), h_o)
     assert np.linalg.norm(predicted.internal) > 0.1, "the case must leak for the comparison to mean anything"
-    assert np.allclose(leak.internal, predicted.internal, atol=ALG_TOL), "leak != (4.13) under the true grasp"
-    assert np.allclose(leak.object_wrench, predicted.object_wrench, atol=ALG_TOL), "(I + U) h_o^d of (4.11)"
+    assert np.allclose(leak.internal, predicted.internal, rtol=0, atol=ALG_TOL), "leak != (4.13) under the true grasp"
+    assert np.allclose(leak.object_wrench, predicted.object_wrench, rtol=0, atol=ALG_TOL), "(I + U) h_o^d of (4.11)"
     c.set_grasps(true)
     exact, _ = _leak(c, true, 1.3)
-    assert np.allclose(exact.internal, 0.0, atol=ALG_TOL) and np.allclose(exact.object_wrench, h_o, atol=ALG_TOL)
+    assert np.allclose(exact.internal, 0.0, rtol=0, atol=ALG_TOL)
+    assert np.allclose(exact.object_wrench, h_o, rtol=0, atol=ALG_TOL)
 
 
 def test_setpoint_poses_follow_the_estimates():
@@ -68,10 +69,10 @@ def test_setpoint_poses_follow_the_estimates():
     task = make_task("rotate", pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.45])))
     c = _coordinator(hat, task)
     for M, sp in zip(hat, c(1.0)):
-        assert np.allclose((task(1.0).pose * M).homogeneous, sp.pose.homogeneous, atol=ALG_TOL)
+        assert np.allclose((task(1.0).pose * M).homogeneous, sp.pose.homogeneous, rtol=0, atol=ALG_TOL)
     c.set_grasps(true)
     for M, sp in zip(true, c(1.0)):
-        assert np.allclose((task(1.0).pose * M).homogeneous, sp.pose.homogeneous, atol=ALG_TOL)
+        assert np.allclose((task(1.0).pose * M).homogeneous, sp.pose.homogeneous, rtol=0, atol=ALG_TOL)
 
 
 def test_set_grasps_refused_when_anchored_and_wrong_count_named():
@@ -124,11 +125,12 @@ def test_start_blend_goes_from_measured_poses_to_the_estimates_smoothly():
     poses0 = [task(0.0).pose * M for M in true]
     c, plain = _blended(hat, task, poses0, 1.5), _coordinator(hat, task)
     for sp, M in zip(c(0.0), poses0):
-        assert np.allclose(sp.pose.homogeneous, M.homogeneous, atol=ALG_TOL), "starts at the measured pose"
-        assert np.allclose(sp.twist, 0.0, atol=ALG_TOL), "at rest (the wobble starts at rest)"
+        assert np.allclose(sp.pose.homogeneous, M.homogeneous, rtol=0, atol=ALG_TOL), "starts at the measured pose"
+        assert np.allclose(sp.twist, 0.0, rtol=0, atol=ALG_TOL), "at rest (the wobble starts at rest)"
     for a, b in zip(c(1.5), plain(1.5)):
-        assert np.allclose(a.pose.homogeneous, b.pose.homogeneous, atol=ALG_TOL)
-        assert np.allclose(a.twist, b.twist, atol=ALG_TOL) and np.allclose(a.acceleration, b.acceleration, atol=ALG_TOL)
+        assert np.allclose(a.pose.homogeneous, b.pose.homogeneous, rtol=0, atol=ALG_TOL)
+        assert np.allclose(a.twist, b.twist, rtol=0, atol=ALG_TOL)
+        assert np.allclose(a.acceleration, b.acceleration, rtol=0, atol=ALG_TOL)
     h = 1e-5
     for t in (0.2, 0.75, 1.3):
         for sp, sm, s0 in zip(c(t + h), c(t - h), c(t)):

@@ -19,7 +19,7 @@ from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_matrix
 from coop_pin.model.spatial import skew
 
-TOL = 1e-9
+TOL = 1e-12   # measured below 1e-14 on the drawn grasps; margin for the ill-conditioned draws Hypothesis may find
 SETTINGS = settings(max_examples=25, deadline=None)
 
 

@@ -32,7 +32,7 @@ from coop_pin.model.perturbation import perturbed_arm
 
 FD_STEP = 1e-6
 FD_TOL = 1e-7          # central differences of a smooth potential, O(h^2) plus roundoff
-ALG_TOL = 1e-9         # two algebraic formulations of the same quantity
+ALG_TOL = 1e-12        # two algebraic formulations of the same quantity (measured 1e-14 .. 1e-13, absolute)
 Q = np.array([0.1, -0.4, 0.2, -2.0, 0.1, 1.8, 0.6])
 
 
@@ -75,8 +75,8 @@ def test_stiffness_torque_matches_rotation_matrix_form(angle):
     R = wMee.rotation @ wMdes.rotation.T
     expected = 30.0 * 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
     tK = stiffness_wrench(wMee, wMdes, 1.0, 30.0)[3:]
-    assert np.allclose(tK, expected, atol=ALG_TOL), f"t^K {tK} != kappa vee(R - R^T)/2 {expected}"
-    assert np.isclose(np.linalg.norm(tK), 30.0 * np.sin(angle), atol=ALG_TOL), "|t^K| != kappa sin(theta)"
+    assert np.allclose(tK, expected, rtol=0, atol=ALG_TOL), f"t^K {tK} != kappa vee(R - R^T)/2 {expected}"
+    assert np.isclose(np.linalg.norm(tK), 30.0 * np.sin(angle), rtol=0, atol=ALG_TOL), "|t^K| != kappa sin(theta)"
 
 
 def test_impedance_acceleration_solves_2_11():
@@ -86,8 +86,8 @@ def test_impedance_acceleration_solves_2_11():
     wMee, twist, h = random_pose(rng), rng.normal(size=6), rng.normal(size=6)
     x_dd = impedance_acceleration(p, wMee, twist, sp, h)
     lhs = p.M @ (x_dd - sp.acceleration) + p.D @ (twist - sp.twist) + stiffness_wrench(wMee, sp.pose, p.k, p.kappa)
-    assert np.allclose(lhs, h - sp.wrench, atol=ALG_TOL), "generic form (2.20)-(2.22) does not satisfy (2.11)"
-    assert np.allclose(p.M @ x_dd, kinematic_wrench(p, wMee, twist, sp) - sp.wrench + h, atol=ALG_TOL)
+    assert np.allclose(lhs, h - sp.wrench, rtol=0, atol=ALG_TOL), "generic form (2.20)-(2.22) does not satisfy (2.11)"
+    assert np.allclose(p.M @ x_dd, kinematic_wrench(p, wMee, twist, sp) - sp.wrench + h, rtol=0, atol=ALG_TOL)
 
 
 def aba_ee_acceleration(arm: Arm, q, v, tau, h):
