@@ -189,6 +189,20 @@ def lift_campaign() -> str:
                   "studies/results/lift_campaign.json", note)
 
 
+def lift_stiffness() -> str:
+    """The lift campaign's median final error per payload (zero bias) against its static predictions."""
+    d = _load("lift_stiffness.json")
+    rows = [[f"{r['payload_mass']:g}", f"{1e3 * r['campaign_median']:.2f}", f"{1e3 * r['predicted_median']:.2f}",
+             f"{1e3 * r['theorem5']:.2f}"] for r in d["rows"]]
+    rows.append(["slope (mm/kg)", f"{1e3 * d['campaign_slope']:.2f}", f"{1e3 * d['predicted_slope']:.2f}",
+                 f"{1e3 * d['theorem5_slope']:.2f}"])
+    note = (f"K_P = {d['kp']:g} 1/s^2, k* = {d['k_star']:g} N/m; with exact models the loop sags "
+            f"{1e3 * d['exact_loop_slope']:.2f} mm/kg at the end of the run, the prediction "
+            f"{1e3 * d['exact_prediction_slope']:.2f} mm/kg")
+    return _table(["payload (kg)", "campaign median (mm)", "impedance + joint PD in series (mm)",
+                   "Theorem 5, g m / k* (mm)"], rows, "studies/results/lift_stiffness.json", note)
+
+
 def ident_campaign() -> str:
     """Median +- standard deviation of the identified (3.53) m*, d*, k* per grid point."""
     d = _load("ident_campaign.json")
@@ -225,7 +239,7 @@ TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs
           "closed-loop-profile": closed_loop_profile,
           "openblas": openblas, "mujoco": mujoco_side_by_side,
           "compiled": compiled_core, "lemma3-sweep": lemma3_sweep,
-          "lift-campaign": lift_campaign,
+          "lift-campaign": lift_campaign, "lift-stiffness": lift_stiffness,
           "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling}
 
 

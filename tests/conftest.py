@@ -99,6 +99,7 @@ LONGEST_FIRST = [   # test modules, longest first (--durations of a `pytest -n 2
     "test_campaign_cluster.py",    # 54: a Dask scheduler and workers (module fixture)
     "test_adaptive_cooperation.py",   # then modules with tests of 5-16 s
     "test_viz.py",
+    "test_payload_sag.py",
     "test_estimators.py",
     "test_readme.py",
     "test_compiled.py",

@@ -1,6 +1,7 @@
 """Chapter 3 analysis: internal wrenches (3.10)/(3.15), load distribution (3.17)/(3.25),
-apparent object dynamics (Theorem 5), stability (Lemma 2, Theorems 6-7) and the grey-box
-identification of Section 3.4.1. Pure functions of model quantities and recorded runs."""
+apparent object dynamics (Theorem 5) and its static compliance with the joint PD in series,
+stability (Lemma 2, Theorems 6-7) and the grey-box identification of Section 3.4.1. Pure
+functions of model quantities and recorded runs."""
 
 from coop_pin.analysis.apparent import (
                        ApparentDynamics,
@@ -20,6 +21,7 @@ from coop_pin.analysis.identification import (
 )
 from coop_pin.analysis.internal import classical_internal_wrenches, internal_wrenches
 from coop_pin.analysis.load_distribution import balancing_weights, load_distribution, moore_penrose, weighted_centre
+from coop_pin.analysis.series_compliance import ee_compliance, gravity_offset, object_displacement
 from coop_pin.analysis.stability import (
                        EnergyBalance,
                        UltimateBound,
@@ -45,4 +47,5 @@ __all__ = [
     "ImpedanceFit", "SecondOrderFit", "fit_coupled_impedance", "fit_object_impedance", "fit_second_order",
     "push_disturbance",
     "balancing_weights", "load_distribution", "moore_penrose", "weighted_centre",
+    "ee_compliance", "gravity_offset", "object_displacement",
 ]
