@@ -1,11 +1,13 @@
 """The one integrator module against closed-form solutions: the order of each method (error
-ratio on step halving), scipy's adaptive path, the Lie-group retraction, and the step checks."""
+ratio on step halving), scipy's adaptive path, the Lie-group retraction with and without
+dexp^-1 (Runge-Kutta-Munthe-Kaas), and the step checks."""
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from coop_pin.model.errors import InputError
+from coop_pin.model.spatial import dexp3_inverse
 from coop_pin.sim.integrators import (
     check_dt,
     rk4_step,
@@ -106,6 +108,26 @@ def test_retracted_rk4_on_so3_is_exact_for_a_fixed_axis_and_second_order_for_a_t
         errors.append(np.linalg.norm(pin.log3(R.T @ exact)))
     r = ratios(errors)
     assert all(LIE_RATIO[0] < x < LIE_RATIO[1] for x in r), f"retracted RK4 on SO(3): error ratios {r}"
+
+
+def turning_axis(t):
+    """A world-axes angular velocity whose axis turns, rad/s."""
+    return 2.0 * np.array([np.cos(3 * t), np.sin(3 * t), 0.5])
+
+
+def test_munthe_kaas_rk4_on_so3_is_fourth_order_for_a_turning_axis():
+    """The same R' = S(w(t)) R with each stage's w mapped by dexp^-1 at the stage's increment
+    (Runge-Kutta-Munthe-Kaas): order 4 again against the DOP853 reference."""
+    exact = solve_ivp_step(lambda t, x: (pin.skew(turning_axis(t)) @ x.reshape(3, 3)).ravel(), 0.0,
+                           np.eye(3).ravel(), 1.0, "DOP853", 1e-13, 1e-14).reshape(3, 3)
+    errors = []
+    for dt in STEPS:
+        R = np.eye(3)
+        for k in range(int(round(1.0 / dt))):
+            R = rk4_step(lambda t, R: turning_axis(t), k * dt, R, dt, retract=rotate, dexpinv=dexp3_inverse)
+        errors.append(np.linalg.norm(pin.log3(R.T @ exact)))
+    r = ratios(errors)
+    assert all(RK4_RATIO[0] < x < RK4_RATIO[1] for x in r), f"RKMK4 on SO(3): error ratios {r}"
 
 
 def test_solve_ivp_paths_match_the_closed_form():

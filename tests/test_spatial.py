@@ -5,6 +5,7 @@ import pinocchio as pin
 
 from coop_pin.model.spatial import (
     angular_velocity_from_quat_rate,
+    dexp3_inverse,
     quat_rate,
     quat_rate_matrix,
     quat_wxyz,
@@ -33,6 +34,18 @@ def test_quaternion_rate_matches_finite_differences():
         q = quat_wxyz(R)
         assert np.allclose(quat_rate(q, w), dq_fd, atol=FD_TOL), "quaternion rate wrong"
         assert np.allclose(angular_velocity_from_quat_rate(q, dq_fd), w, atol=FD_TOL), "inverse map wrong"
+
+
+def test_dexp3_inverse_is_the_rate_of_exponential_coordinates():
+    """``R(t) = exp(S(theta + t theta_dot)) R_0`` turns at w (world axes, central differences of
+    R R^T) exactly when theta_dot = dexp3_inverse(theta, w); at theta = 0 it is the identity."""
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        theta, w = rng.uniform(-1.5, 1.5, 3), rng.normal(size=3)
+        theta_dot = dexp3_inverse(theta, w)
+        R_dot = (pin.exp3(theta + FD_STEP * theta_dot) - pin.exp3(theta - FD_STEP * theta_dot)) / (2 * FD_STEP)
+        assert np.allclose(pin.unSkew(R_dot @ pin.exp3(theta).T), w, atol=FD_TOL), "dexp^-1 wrong"
+    assert np.allclose(dexp3_inverse(np.zeros(3), w), w, atol=1e-15), "identity at theta = 0"
 
 
 def test_printed_2_12_is_not_the_rate_map():

@@ -5,8 +5,9 @@ compensated by the load distribution (h_o^d = h_g), so that (3.35) holds exactly
     M(R) xdd_o + C(R, w) xd_o + D(R) xd_o + h_o^K(x_o) = h_tilde_o.
 
 It is independent of the real-arm simulator (ideal feedback linearization, Assumption 1) and is
-integrated here with :func:`coop_pin.sim.integrators.rk4_step` on SE(3) x R^6 (rotation
-re-orthonormalized every step). World axes; the object twist is ``[v; w]`` of the COM; poses are
+integrated here with :func:`coop_pin.sim.integrators.rk4_step` on SE(3) x R^6 as a
+Runge-Kutta-Munthe-Kaas step (order 4 in the orientation too; rotation re-orthonormalized every
+step). World axes; the object twist is ``[v; w]`` of the COM; poses are
 ``pin.SE3`` placements ``wMo``.
 """
 
@@ -23,7 +24,7 @@ from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_blocks, grasp_congruence
 from coop_pin.model.impedance_params import ImpedanceParams, per_ee_arrays
-from coop_pin.model.spatial import skew
+from coop_pin.model.spatial import dexp3_inverse, skew
 from coop_pin.sim.integrators import rk4_step, time_grid
 
 
@@ -187,13 +188,22 @@ def _retract(x: tuple, dx: np.ndarray) -> tuple:
             energy + dx[12:])
 
 
+def _dexpinv(dx: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """The stage rate ``k = [v; w; a; power]`` (14,) as the rate of the increment ``dx`` of
+    :func:`_retract`: ``w`` through ``dexp^-1`` at ``dx[3:6]``; the additive parts as they are."""
+    out = k.copy()
+    out[3:6] = dexp3_inverse(dx[3:6], k[3:6])
+    return out
+
+
 def task_space_step(model: TaskSpaceModel, pose: pin.SE3, xd: np.ndarray, h: np.ndarray, dt: float):
     """One RK4 step of (3.35) with the disturbance h held constant, on SE(3) x R^6.
 
-    The stages and the update move the pose from its start by the world-axes exponential (no
-    ``dexp^-1`` correction: order 2 in the orientation when the rotation axis turns, order 4
-    otherwise). The supplied and dissipated energies of the step are integrated with the same
-    stages.
+    The stages and the update move the pose from its start by the world-axes exponential, and
+    each stage's angular velocity is mapped to the rate of those exponential coordinates by
+    ``dexp^-1`` (:func:`~coop_pin.model.spatial.dexp3_inverse`): the Runge-Kutta-Munthe-Kaas
+    method, order 4 in the orientation also when the rotation axis turns. The supplied and
+    dissipated energies of the step are integrated with the same stages.
 
     Returns
     -------
@@ -204,7 +214,7 @@ def task_space_step(model: TaskSpaceModel, pose: pin.SE3, xd: np.ndarray, h: np.
         p, v, _energy = x
         return np.concatenate([v, model.acceleration(p, v, h), model.power(v, p, h)])
 
-    return rk4_step(f, 0.0, (pose, xd, np.zeros(2)), dt, retract=_retract)
+    return rk4_step(f, 0.0, (pose, xd, np.zeros(2)), dt, retract=_retract, dexpinv=_dexpinv)
 
 
 def simulate_task_space(model: TaskSpaceModel, wMo0: pin.SE3, xd0, wrench, dt: float,

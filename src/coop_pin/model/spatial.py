@@ -99,6 +99,25 @@ def angular_velocity_from_quat_rate(q_wxyz: np.ndarray, dq_wxyz: np.ndarray) -> 
     return R @ (2.0 * quat_rate_matrix(q_wxyz).T @ np.asarray(dq_wxyz))[1:]
 
 
+def dexp3_inverse(theta: np.ndarray, w_world: np.ndarray) -> np.ndarray:
+    """Rate of the exponential coordinates theta of ``R = exp(S(theta)) R_0`` for the world-axes
+    angular velocity w: ``theta_dot = dexp_theta^-1 w``, shape (3,), rad/s.
+
+    ``dexp^-1`` of the left (world-axes) trivialization is the inverse left Jacobian of SO(3),
+    ``I - S(theta)/2 + (1/|theta|^2 - (1 + cos|theta|) / (2 |theta| sin|theta|)) S(theta)^2``
+    (Iserles, Munthe-Kaas, Norsett & Zanna, *Lie-group methods*, Acta Numerica 2000, sec. 2.3);
+    it is the transpose of the inverse right Jacobian, Pinocchio's ``Jlog3(exp3(theta))``.
+
+    Parameters
+    ----------
+    theta : ndarray, shape (3,)
+        Exponential coordinates, world axes, rad, |theta| < pi.
+    w_world : ndarray, shape (3,)
+        Angular velocity, world axes, rad/s.
+    """
+    return pin.Jlog3(pin.exp3(theta)).T.dot(w_world)
+
+
 def transport_twist(twist_a: np.ndarray, r_ab: np.ndarray) -> np.ndarray:
     """Twist of a rigid body at point b from its twist at point a, world axes (2.31).
 

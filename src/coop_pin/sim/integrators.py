@@ -6,7 +6,10 @@ Fixed step:
   Butcher tableau ``c = (0, 1/2, 1/2, 1)``, ``b = (1/6, 1/3, 1/3, 1/6)`` (Hairer, Norsett &
   Wanner, *Solving Ordinary Differential Equations I*, 2nd ed., sec. II.1, Table 1.2; Butcher,
   *Numerical Methods for ODEs*, sec. 235). An optional ``retract`` moves a state that is not a
-  vector (a pose on SE(3)) along an increment.
+  vector (a pose on SE(3)) along an increment; with ``dexpinv`` as well it is the
+  Runge-Kutta-Munthe-Kaas method, of order 4 on the Lie group too (Munthe-Kaas, *High order
+  Runge-Kutta methods on manifolds*, Appl. Numer. Math. 29, 1999; Hairer, Lubich & Wanner,
+  *Geometric Numerical Integration*, 2nd ed., sec. IV.8.2).
 - :func:`rk4_step_second_order`: the same method on ``q_dot = v``, ``v_dot = a(q, v)``, written
   on the pair ``(q, v)`` (no stacking) with one evaluation of ``a`` per stage; the first stage
   can be passed in (the Simulator evaluates it anyway to report the step's dynamics).
@@ -37,7 +40,8 @@ def _add(x, dx):
     return x + dx
 
 
-def rk4_step(f: Callable, t: float, x, dt: float, k1=None, retract: Callable = _add):
+def rk4_step(f: Callable, t: float, x, dt: float, k1=None, retract: Callable = _add,
+             dexpinv: Callable | None = None):
     """One classical RK4 step of ``x_dot = f(t, x)``: order 4, four evaluations of ``f``.
 
     Parameters
@@ -53,18 +57,29 @@ def rk4_step(f: Callable, t: float, x, dt: float, k1=None, retract: Callable = _
         ``f(t, x)`` if the caller has it already (saves one evaluation).
     retract : callable ``retract(x, dx) -> state``, optional
         The state moved by the increment ``dx`` (shape (n,)); default ``x + dx``. On a Lie group
-        e.g. ``exp(dx) x``: every stage and the update then start from ``x`` (no ``dexp^-1``
-        correction, so the method is of order 4 only in the vector-space components).
+        e.g. ``exp(dx) x``: every stage and the update then start from ``x``. Without
+        ``dexpinv`` the stages' rates are used as rates of ``dx`` (order 4 only in the
+        vector-space components; 2 on a group whose rotation axis turns).
+    dexpinv : callable ``dexpinv(dx, k) -> ndarray, shape (n,)``, optional
+        The rate of the increment coordinates ``dx`` when the state ``retract(x, dx)`` moves at
+        ``k`` (on SO(3) in world axes :func:`coop_pin.model.spatial.dexp3_inverse`): each stage
+        rate becomes ``dexpinv(dx_i, f(t_i, retract(x, dx_i)))``, the
+        Runge-Kutta-Munthe-Kaas step, of order 4 on the group. The first stage is at ``dx = 0``,
+        where ``dexpinv`` is the identity, so ``k1`` is taken as it is.
 
     Returns
     -------
     state
         ``retract(x, dt/6 (k1 + 2 k2 + 2 k3 + k4))``.
     """
+    def stage(tau, dx):
+        k = f(tau, retract(x, dx))
+        return k if dexpinv is None else dexpinv(dx, k)
+
     k1 = f(t, x) if k1 is None else k1
-    k2 = f(t + dt / 2, retract(x, dt / 2 * k1))
-    k3 = f(t + dt / 2, retract(x, dt / 2 * k2))
-    k4 = f(t + dt, retract(x, dt * k3))
+    k2 = stage(t + dt / 2, dt / 2 * k1)
+    k3 = stage(t + dt / 2, dt / 2 * k2)
+    k4 = stage(t + dt, dt * k3)
     return retract(x, dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4))
 
 
