@@ -12,8 +12,15 @@ import pytest
 
 from coop_pin.control import ObjectCoordinator, desired_object_wrench
 from coop_pin.control.tasks import make_oscillation, make_task
-from coop_pin.estimation.grasp_uncertainty import external_wrench_leak, split_wrench
+from coop_pin.estimation.grasp_uncertainty import (
+    estimated_internal_wrench,
+    external_wrench_leak,
+    internal_wrench_leak,
+    split_wrench,
+    stacked_rotation,
+)
 from coop_pin.model.errors import InputError
+from coop_pin.model.grasp import relative_constraint_matrix, relative_constraint_vector
 from coop_pin.model.system import RigidObject
 
 ALG_TOL = 1e-9
@@ -145,3 +152,64 @@ def test_start_blend_input_named():
         with pytest.raises(InputError) as e:
             ObjectCoordinator(task, RigidObject(1.0, np.eye(3)), true, GRAVITY, **{"anchor": False, **kw})
         assert e.value.name == "blend"
+
+
+def _internal_command_leak(hat, true, task, z, t):
+    """The part of the coordinator's EE-frame commands that its internal wrench command z (3.84)
+    adds, split under the true grasps (the load distribution's leak subtracted)."""
+    with_z = ObjectCoordinator(task, RigidObject(3.0, np.diag([0.09, 0.09, 0.18])), hat, GRAVITY, z=z, anchor=False)
+    with_z.start([pin.SE3.Identity()] * len(hat))
+    leak, _ = _leak(with_z, true, t)
+    base, _ = _leak(_coordinator(hat, task), true, t)
+    return leak.object_wrench - base.object_wrench, leak.internal - base.internal
+
+
+def _accelerations_for_multiplier(M, r_hat, oR_hat, omega, z):
+    """EE-frame accelerations for which (4.12)'s multiplier ``(A M^-1 A^T)^-1 (b - A calR^T xdd)`` is z."""
+    A, b = relative_constraint_matrix(r_hat), relative_constraint_vector(r_hat, omega)
+    xdd_o = np.linalg.pinv(A) @ (b - A @ np.linalg.solve(M, A.T) @ z)
+    return stacked_rotation(oR_hat) @ xdd_o
+
+
+@pytest.mark.parametrize("N", [2, 3])
+def test_biased_internal_wrench_command_leak_equals_analysis_4_12(N):
+    """The coordinator's internal wrench command ``A(^o r_hat)^T z`` (3.84), sent as EE-frame
+    wrenches through the estimated orientations, is (4.12)'s ``h_int_hat`` for the accelerations
+    whose multiplier is z; under the true grasps it leaks out of ker G(r) exactly as
+    :func:`~coop_pin.estimation.grasp_uncertainty.internal_wrench_leak` predicts, and not at all
+    with exact estimates (Theorem 2)."""
+    true, hat = _grasps(N, 10 + N)
+    rng = np.random.default_rng(N)
+    z, omega = rng.normal(size=6 * (N - 1)), rng.normal(size=3)
+    L = rng.normal(size=(6 * N, 6 * N))
+    M = L @ L.T + 6 * N * np.eye(6 * N)
+    task = make_task("lift", pin.SE3(pin.exp3(np.array([0.1, -0.2, 0.3])), np.array([0.5, 0.0, 0.45])))
+    object_wrench, internal = _internal_command_leak(hat, true, task, z, 1.3)
+    r, oR = np.array([M_.translation for M_ in true]), np.array([M_.rotation for M_ in true])
+    r_hat, oR_hat = np.array([M_.translation for M_ in hat]), np.array([M_.rotation for M_ in hat])
+    xdd = _accelerations_for_multiplier(M, r_hat, oR_hat, omega, z)
+    assert np.allclose(estimated_internal_wrench(M, r_hat, oR_hat, omega, xdd), relative_constraint_matrix(r_hat).T @ z,
+                       atol=ALG_TOL), "(4.12) at these accelerations is A_hat^T z"
+    predicted = internal_wrench_leak(M, r, oR, r_hat, oR_hat, omega, xdd)
+    assert np.linalg.norm(predicted.object_wrench) > 0.1, "the case must leak for the comparison to mean anything"
+    assert np.allclose(object_wrench, predicted.object_wrench, atol=ALG_TOL), "net object wrench != (4.12) leak"
+    assert np.allclose(internal, predicted.internal, atol=ALG_TOL), "ker G(r) part != (4.12) under the true grasp"
+    exact_wrench, _ = _internal_command_leak(true, true, task, z, 1.3)
+    assert np.allclose(exact_wrench, 0.0, atol=ALG_TOL), "exact estimates: A^T z is internal (Theorem 2)"
+
+
+def test_common_grasp_shift_leaves_4_12_internal():
+    """A(r) depends on the grasp vectors only through ``r_i - r_j`` (3.7), so estimates shifted
+    by one common vector (a misplaced COM, exact orientations) leave (4.12)'s internal command
+    internal; the load distribution (4.13) then squeezes nothing either, but its net wrench is
+    off (``G(r) G^+(r + c)`` is the transport of the wrench by -c, not I)."""
+    true, _ = _grasps(3, 7)
+    hat = [pin.SE3(M.rotation, M.translation + np.array([0.02, -0.03, 0.01])) for M in true]
+    task = make_task("lift", pin.SE3(pin.exp3(np.array([0.1, -0.2, 0.3])), np.array([0.5, 0.0, 0.45])))
+    z = np.random.default_rng(7).normal(size=12)
+    object_wrench, internal = _internal_command_leak(hat, true, task, z, 1.3)
+    assert np.allclose(object_wrench, 0.0, atol=ALG_TOL), "(4.12)'s command must not reach the object"
+    assert np.linalg.norm(internal) > 0.1, "it still squeezes: the comparison means something"
+    load, h_o = _leak(_coordinator(hat, task), true, 1.3)
+    assert np.allclose(load.internal, 0.0, atol=ALG_TOL), "(4.13) under a common shift: no squeeze"
+    assert np.linalg.norm(load.object_wrench - h_o) > 0.1, "(4.13) under a common shift: the net torque is off"

@@ -142,7 +142,11 @@ def internal_wrench_leak(M, r, oR, r_hat, oR_hat, omega, xdd_ee) -> WrenchLeak:
     ``dq_hat`` and applied under the true grasp: ``object_wrench`` is their net effect on the
     object (zero with exact grasps, Theorem 2), ``external`` the part leaking out of ``ker G``.
 
+    ``h_int_hat`` of (4.12), like (3.10), are wrenches on the end effectors (``M xdd + h``); the
+    object receives ``-h_int_hat``, which is what is split here (as :func:`external_wrench_leak`
+    splits the object-side wrenches of (4.13)).
+
     Parameters as :func:`estimated_internal_wrench`, plus the true ``r`` (N, 3), ``oR`` (N, 3, 3).
     """
     h_hat = estimated_internal_wrench(M, r_hat, oR_hat, omega, xdd_ee)
-    return split_wrench(r, oR, stacked_rotation(oR_hat) @ h_hat)
+    return split_wrench(r, oR, -stacked_rotation(oR_hat) @ h_hat)
