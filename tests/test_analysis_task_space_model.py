@@ -57,7 +57,8 @@ def test_task_space_model_matches_object_level_gauss_model():
 def test_task_space_step_is_fourth_order_when_the_rotation_axis_turns():
     """From a twist off every principal axis (the axis turns under the springs and the
     gyroscopic torque), the final pose and twist against DOP853 on ``(p, R, xd)`` with R as nine
-    numbers: the error ratio per halved step is ~16 in the orientation too (without dexp^-1 it was 4)."""
+    numbers: the error ratio per halved step is ~16 in the orientation too (dexp^-1 on every stage;
+    the plain retraction gives 4 here)."""
     model = asymmetric_model()
     wMo0 = pin.SE3(pin.exp3(np.array([0.3, -0.4, 0.2])) @ model.wMo_eq.rotation,
                    model.wMo_eq.translation + np.array([0.05, -0.03, 0.08]))
