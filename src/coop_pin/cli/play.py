@@ -3,9 +3,14 @@
 The scenario comes from ``--scenario`` (a shipped name or a path), else from the trajectory
 file itself, which embeds its scenario's text (:func:`coop_pin.sim.trajectory.scenario_meta`),
 so a file plays back from any folder. A scenario whose arms are not the recorded ones is refused.
+An arm from a URDF file is found again beside the recorded scenario, beside the trajectory or in a
+``--package-dir`` (which also holds its ``package://`` meshes); a URDF whose SHA-256 is not the
+recorded one is refused.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 from coop_pin.cli.common import finite, output_file
 from coop_pin.cli.inspect import SCENARIO_HELP
@@ -23,27 +28,37 @@ def register(sub) -> None:
     out.add_argument("--live", action="store_true", help="serve on 127.0.0.1 and play when Enter is pressed")
     p.add_argument("--scenario", help=f"{SCENARIO_HELP} (default: the one the trajectory file embeds)")
     p.add_argument("--speed", type=finite, default=1.0, help="playback speed factor (default 1 = real time)")
+    p.add_argument("--package-dir", action="append", default=[], metavar="DIR",
+                   help="a folder holding the scenario's URDF files or their package:// meshes (repeatable)")
     p.set_defaults(handler=cmd_play)
 
 
-def trajectory_system(path, traj: Trajectory, given: str | None):
+def trajectory_system(path, traj: Trajectory, given: str | None, package_dirs=()):
     """The system to play ``traj`` (read from ``path``) on: ``given`` (a name or path), else the
     scenario text the file embeds, else (older files) the scenario its meta names.
+
+    URDF arms are looked for beside the scenario, then beside ``path`` and in ``package_dirs``;
+    the embedded scenario's are checked against the recorded SHA-256 before they are loaded.
 
     Raises
     ------
     InputError
         ``name == "--scenario"`` when none is given and the file embeds none; ``name`` = the
         scenario when its arms are not the recorded ones (:meth:`Trajectory.check_system`).
+    ScenarioError
+        ``key = "arms[i].urdf"`` for a URDF not found or changed since the recording.
     """
     meta = traj.meta
+    dirs = [*package_dirs, Path(path).parent]
     if given:
-        system, source = load_scenario(given), given
+        system, source = load_scenario(given, urdf_dirs=dirs), given
     elif "scenario_text" in meta:
         source = f"{meta.get('scenario', 'the scenario')} (embedded in {path})"
-        system = scenario_from_text(meta["scenario_text"], source)
+        recorded = [u and u["sha256"] for u in meta["urdfs"]] if "urdfs" in meta else None
+        beside = [Path(meta["scenario"]).parent] if "scenario" in meta else []
+        system = scenario_from_text(meta["scenario_text"], source, urdf_dirs=beside + dirs, urdf_sha256=recorded)
     elif "scenario" in meta:
-        system, source = load_scenario(meta["scenario"]), meta["scenario"]
+        system, source = load_scenario(meta["scenario"], urdf_dirs=dirs), meta["scenario"]
     else:
         raise InputError("--scenario", given, f"a scenario name or path: {path} embeds no scenario")
     traj.check_system(system, source)
@@ -55,7 +70,7 @@ def cmd_play(args) -> int:
 
     html = output_file("--html", args.html)
     traj = Trajectory.load(args.trajectory)
-    system = trajectory_system(args.trajectory, traj, args.scenario)
+    system = trajectory_system(args.trajectory, traj, args.scenario, args.package_dir)
     if html is not None:
         result = export_html(system, traj, html, speed=args.speed)
         print(f"wrote {result.path}: {result.frames} frames, {result.duration_s:.2f} s playback, "

@@ -26,17 +26,18 @@ class CooperativeSystem(ClosedChain):
         return constrained_dynamics(self, q, v, tau, method=method, **options)
 
 
-def load_scenario(ref) -> CooperativeSystem:
+def load_scenario(ref, **urdf) -> CooperativeSystem:
     """Read a scenario, a TOML file's path or a shipped name (``"dual_panda_beam"``, see
     ``coop-pin scenarios``), into a :class:`CooperativeSystem` with its chain closed.
 
-    See :func:`coop_pin.model.scenario.read_scenario` for the errors and ``docs/scenarios.md``
-    for the format.
+    See :func:`coop_pin.model.scenario.read_scenario` for the errors and ``urdf_dirs`` /
+    ``urdf_sha256``, and ``docs/scenarios.md`` for the format.
     """
-    return read_scenario(ref, CooperativeSystem)
+    return read_scenario(ref, CooperativeSystem, **urdf)
 
 
-def scenario_from_text(text: str, source: str = "<text>") -> CooperativeSystem:
+def scenario_from_text(text: str, source: str = "<text>", **urdf) -> CooperativeSystem:
     """A :class:`CooperativeSystem` from a scenario's TOML text (e.g. the one a trajectory file
-    embeds); ``source`` names it in errors. See :func:`coop_pin.model.scenario.parse_scenario`."""
-    return parse_scenario(text, source, CooperativeSystem)
+    embeds); ``source`` names it in errors. See :func:`coop_pin.model.scenario.parse_scenario`
+    (also for ``urdf_dirs`` and ``urdf_sha256``)."""
+    return parse_scenario(text, source, CooperativeSystem, **urdf)

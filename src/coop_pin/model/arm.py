@@ -158,13 +158,25 @@ class Arm:
         return arm
 
     @classmethod
-    def from_urdf(cls, path, arm_joints, ee_frame: str, base=None, mount_frame=None, **kwargs) -> Arm:
-        """Arm from any URDF: joints not in ``arm_joints`` are locked at neutral."""
-        joints = tuple(arm_joints)
-        loaded = robots.load_arm_model(path, joints, mount_frame, with_visuals=False)
+    def from_urdf(cls, path, arm_joints, ee_frame: str, base=None, mount_frame=None, package_dirs=(), locked=None,
+                  urdf_base=None, **kwargs) -> Arm:
+        """Arm from any URDF (:func:`coop_pin.model.robots.load_arm_model`): joints not in
+        ``arm_joints`` are locked at their ``locked`` value (rad or m) or at neutral.
+
+        ``base`` places the mount (``mount_frame``, default the URDF root) in the world;
+        ``urdf_base`` places the URDF root instead (give at most one). ``package_dirs`` are
+        searched for ``package://`` meshes. Scenario files and ``coop-pin check-arm`` also
+        require ``ee_frame`` downstream of the last arm joint
+        (:func:`~coop_pin.model.robots.check_ee_downstream`).
+        """
+        joints, locked = tuple(arm_joints), dict(locked or {})
+        load = partial(robots.load_arm_model, path, joints, mount_frame, package_dirs=tuple(package_dirs),
+                       locked=locked)
+        loaded = load(with_visuals=False)
+        if urdf_base is not None:
+            base = pin.SE3(urdf_base) * loaded.urdf_M_base
         arm = cls(loaded.model, base, ee_frame, name=kwargs.pop("name", str(path)), **kwargs)
-        load = partial(robots.load_arm_model, path, joints, mount_frame, with_visuals=True)
-        arm._load_visual = partial(_rooted_visual, load, arm._base)
+        arm._load_visual = partial(_rooted_visual, partial(load, with_visuals=True), arm._base)
         return arm
 
     def derived(self, edit: Callable[[pin.Model], None] | None = None, name: str | None = None) -> Arm:

@@ -150,45 +150,129 @@ class ArmModel:
 
 
 def load_arm_model(
-    urdf: str | Path, arm_joints, mount_frame: str | None = None, with_visuals: bool = False
+    urdf: str | Path, arm_joints, mount_frame: str | None = None, with_visuals: bool = False,
+    package_dirs=(), locked: dict[str, float] | None = None,
 ) -> ArmModel:
-    """Load ``urdf``, lock every joint not in ``arm_joints`` at neutral, re-root at ``mount_frame``.
+    """Load ``urdf``, lock every joint not in ``arm_joints``, re-root at ``mount_frame``.
 
     Continuous arm joints become revolute joints with finite limits (module docstring).
+
+    Parameters
+    ----------
+    urdf : str or Path
+        The URDF file.
+    arm_joints : sequence of str
+        The arm's joints, root to tip: they must form one serial chain (each one's parent is
+        the one before, the first hangs off the mount).
+    mount_frame : str, optional
+        The frame that becomes the arm's base; default the URDF root.
+    with_visuals : bool
+        Also load the visual geometry.
+    package_dirs : sequence of str or Path
+        Folders ``package://`` meshes are found in, searched before example-robot-data's.
+    locked : dict of str to float, optional
+        Value (rad or m) of locked joints of one coordinate; the others lock at neutral.
 
     Raises
     ------
     InputError
-        ``name="arm_joints"`` if a joint is not in the URDF or keeps nq != nv;
-        ``name="mount_frame"`` if the mount frame is not in the URDF.
+        ``name="urdf"`` for a file that is not URDF; ``name="arm_joints"`` if a joint is not in
+        the URDF, keeps nq != nv, is a mimic joint, or the joints are not
+        one serial chain in the order given (``value`` names the joint); ``name="locked"`` for a
+        locked value of a joint that is not a locked one-coordinate joint; ``name="mount_frame"``
+        if the mount frame is not in the URDF or sits downstream of an arm joint.
     """
-    xml = _revolute_urdf(Path(urdf), tuple(arm_joints))
-    full = pin.buildModelFromXML(xml)
-    missing = [j for j in arm_joints if not full.existJointName(j)]
+    joints = tuple(arm_joints)
+    xml = _revolute_urdf(Path(urdf), joints)
+    try:
+        full = pin.buildModelFromXML(xml)
+    except (RuntimeError, ValueError) as e:
+        raise InputError("urdf", str(urdf), f"a URDF file Pinocchio can read ({e})") from None
+    missing = [j for j in joints if not full.existJointName(j)]
     if missing:
         raise InputError("arm_joints", missing[0], f"joints of {urdf}: {', '.join(list(full.names)[1:])}")
-    locked = [i for i in range(1, full.njoints) if full.names[i] not in arm_joints]
+    locked_ids = [i for i in range(1, full.njoints) if full.names[i] not in joints]
+    q_locked = _locked_configuration(full, locked_ids, locked or {}, urdf)
     visual = None
     if with_visuals:
-        geom = pin.buildGeomFromUrdfString(full, xml, pin.GeometryType.VISUAL, package_dirs=[str(share_dir())])
-        model, visual = pin.buildReducedModel(full, geom, locked, pin.neutral(full))
+        dirs = [str(d) for d in package_dirs] + [str(share_dir())]
+        geom = pin.buildGeomFromUrdfString(full, xml, pin.GeometryType.VISUAL, package_dirs=dirs)
+        model, visual = pin.buildReducedModel(full, geom, locked_ids, q_locked)
     else:
-        model = pin.buildReducedModel(full, locked, pin.neutral(full))
+        model = pin.buildReducedModel(full, locked_ids, q_locked)
     _check_vector_space(model, urdf)
+    _check_serial(model, joints, urdf)
     urdf_M_base = pin.SE3.Identity()
     if mount_frame is not None:
-        if not model.existFrame(mount_frame):
-            raise InputError("mount_frame", mount_frame, f"a frame of {urdf}")
+        _check_mount(model, mount_frame, urdf)
         urdf_M_base = _frame_in_universe(model, mount_frame)
         model = rerooted_model(model, urdf_M_base.inverse())
         visual = None if visual is None else rerooted_geometry(visual, urdf_M_base.inverse())
     return ArmModel(model, visual, urdf_M_base)
 
 
+def _locked_configuration(full: pin.Model, locked_ids: list[int], values: dict, urdf) -> np.ndarray:
+    """Neutral configuration of ``full`` with the given locked joints' values, shape (full.nq,)."""
+    q = pin.neutral(full)
+    names = [full.names[i] for i in locked_ids if full.joints[i].nq == 1]
+    for name, value in values.items():
+        if name not in names:
+            raise InputError("locked", name, f"a locked one-coordinate joint of {urdf}: {', '.join(names)}")
+        q[full.joints[full.getJointId(name)].idx_q] = float(value)
+    return q
+
+
+def _check_serial(model: pin.Model, joints: tuple[str, ...], urdf) -> None:
+    """Raise InputError naming the first arm joint that breaks the serial chain root to tip."""
+    for k in range(1, model.njoints):
+        if model.names[k] != joints[k - 1] or model.parents[k] != k - 1:
+            name, parent = model.names[k], model.names[model.parents[k]]
+            raise InputError("arm_joints", name, f"one serial chain of {urdf}, listed root to tip: {name!r} "
+                             f"hangs off {parent!r} (the joints in tree order: {', '.join(model.names[1:])})")
+
+
+def _check_mount(model: pin.Model, mount_frame: str, urdf) -> None:
+    """Raise InputError unless ``mount_frame`` is fixed to the URDF root or is the first joint's frame."""
+    if not model.existFrame(mount_frame):
+        raise InputError("mount_frame", mount_frame, f"a frame of {urdf}")
+    frame = model.frames[model.getFrameId(mount_frame)]
+    if frame.parentJoint != 0 and not (frame.parentJoint == 1 and frame.type == pin.FrameType.JOINT):
+        raise InputError("mount_frame", mount_frame, f"a frame upstream of the arm's joints in {urdf}; it moves "
+                         f"with joint {model.names[frame.parentJoint]!r}")
+
+
+def check_ee_downstream(model: pin.Model, ee_frame: str, urdf) -> None:
+    """Raise InputError unless ``ee_frame`` is carried by the last joint of the serial arm ``model``.
+
+    Raises
+    ------
+    InputError
+        ``name="ee_frame"``: a frame of ``model`` fixed to an earlier joint (or the base), so
+        some arm joints would not move it.
+    """
+    if not model.existFrame(ee_frame):
+        raise InputError("ee_frame", ee_frame, f"a frame of {urdf}: {[f.name for f in model.frames]}")
+    parent = model.frames[model.getFrameId(ee_frame)].parentJoint
+    if parent != model.njoints - 1:
+        raise InputError("ee_frame", ee_frame, f"a frame downstream of the last arm joint "
+                         f"{model.names[model.njoints - 1]!r} in {urdf}; it is fixed to {model.names[parent]!r}")
+
+
 def _revolute_urdf(urdf: Path, arm_joints: tuple[str, ...]) -> str:
-    """The URDF text with every continuous joint of ``arm_joints`` made revolute (module docstring)."""
+    """The URDF text with every continuous joint of ``arm_joints`` made revolute (module docstring).
+
+    Raises
+    ------
+    InputError
+        ``name="urdf"`` for a file that is not XML; ``name="arm_joints"`` for a mimic joint
+        among ``arm_joints`` or a joint that mimics one of them.
+    """
     text = urdf.read_text()
-    root = ET.fromstring(text)
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as e:
+        raise InputError("urdf", str(urdf), f"a URDF (XML) file ({e})") from None
+    _check_no_mimic(root, arm_joints, urdf)
     changed = False
     for joint in root.findall("joint"):
         if joint.get("type") == "continuous" and joint.get("name") in arm_joints:
@@ -200,6 +284,17 @@ def _revolute_urdf(urdf: Path, arm_joints: tuple[str, ...]) -> str:
                 limit.set(key, limit.get(key, repr(value)))
             changed = True
     return ET.tostring(root, encoding="unicode") if changed else text
+
+
+def _check_no_mimic(root: ET.Element, arm_joints: tuple[str, ...], urdf) -> None:
+    """Raise InputError for a mimic joint among ``arm_joints``: an arm's joints move
+    independently, and Pinocchio would load a mimic joint as an independent one. A locked joint
+    that mimics an arm joint (a gripper finger) stays locked like any other."""
+    for joint in root.findall("joint"):
+        mimic = joint.find("mimic")
+        if mimic is not None and joint.get("name") in arm_joints:
+            raise InputError("arm_joints", joint.get("name"), f"independent joints: {joint.get('name')!r} of {urdf} "
+                             f"is a mimic joint following {mimic.get('joint')!r}")
 
 
 def _check_vector_space(model: pin.Model, urdf) -> None:

@@ -17,6 +17,7 @@ campaign specs of :mod:`coop_pin.experiments.campaigns.spec`.
 from __future__ import annotations
 
 import difflib
+import hashlib
 import itertools
 import math
 import re
@@ -38,7 +39,10 @@ else:  # pragma: no cover
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"   # the shipped robots/*.toml
 KEYS = {"": ("name", "gravity", "object", "arms"), "object": ("mass", "inertia", "box", "pose"),
-        "pose": ("xyz", "rpy"), "arm": ("robot", "base", "urdf_base", "grasp", "ee_frame", "q0")}
+        "pose": ("xyz", "rpy"), "arm": ("robot", "urdf", "joints", "locked", "mount_frame", "package_dirs", "base",
+                                        "urdf_base", "grasp", "ee_frame", "q0")}
+URDF_KEYS = {"arm_joints": "joints", "locked": "locked", "mount_frame": "mount_frame", "ee_frame": "ee_frame",
+             "urdf": "urdf"}   # Arm.from_urdf's InputError names -> the [[arms]] key they come from
 GRAVITY_MAX = 100.0   # m/s^2, about 10 g: larger is a typo, not a planet
 
 
@@ -56,7 +60,7 @@ def describe_scenarios() -> list[tuple[str, list[str], float, str]]:
         doc = tomllib.loads(text)
         lines = itertools.takewhile(lambda line: line.startswith("#"), text.splitlines())
         comment = re.split(r"\.\s+(?=[A-Z])", " ".join(line.lstrip("# ").strip() for line in lines))[0]
-        rows.append((name, [a["robot"] for a in doc["arms"]], float(doc["object"]["mass"]), comment.rstrip(".")))
+        rows.append((name, [arm_label(a) for a in doc["arms"]], float(doc["object"]["mass"]), comment.rstrip(".")))
     return rows
 
 
@@ -86,11 +90,17 @@ def scenario_path(ref, relative_to=None) -> Path:
                             f"({', '.join(shipped)})")
 
 
-def read_scenario(ref, system_type=ClosedChain):
+def arm_label(doc: dict) -> str:
+    """The name of an ``[[arms]]`` table's arm: its registry name, or its URDF file's stem."""
+    return doc["robot"] if "robot" in doc else Path(doc["urdf"]).stem
+
+
+def read_scenario(ref, system_type=ClosedChain, urdf_dirs=(), urdf_sha256=None):
     """Read a scenario (a path or a shipped name) and close its chain: :func:`parse_scenario` of its text.
 
     ``coop_pin.load_scenario`` calls this with ``system_type`` =
-    :class:`coop_pin.dynamics.CooperativeSystem`.
+    :class:`coop_pin.dynamics.CooperativeSystem`; ``urdf_dirs`` and ``urdf_sha256`` are
+    :func:`parse_scenario`'s.
 
     Raises
     ------
@@ -100,7 +110,7 @@ def read_scenario(ref, system_type=ClosedChain):
         ``key == "<file>"`` for a file that is not UTF-8 text; otherwise see :func:`parse_scenario`.
     """
     path = scenario_path(ref)
-    return parse_scenario(toml_text(path), path, system_type)
+    return parse_scenario(toml_text(path), path, system_type, urdf_dirs, urdf_sha256)
 
 
 def toml_text(path) -> str:
@@ -132,7 +142,7 @@ def toml_document(text: str, source) -> dict:
         raise ScenarioError(source, "<file>", f"not valid TOML: {e}") from None
 
 
-def parse_scenario(text: str, source, system_type=ClosedChain):
+def parse_scenario(text: str, source, system_type=ClosedChain, urdf_dirs=(), urdf_sha256=None):
     """Build the arms and object of a scenario's TOML ``text`` and close the chain.
 
     Parameters
@@ -140,13 +150,21 @@ def parse_scenario(text: str, source, system_type=ClosedChain):
     text : str
         The scenario (``docs/scenarios.md``).
     source : str or Path
-        Where it came from, for the errors and ``system.scenario_source``.
+        Where it came from, for the errors and ``system.scenario_source``; a relative ``urdf``
+        or ``package_dirs`` entry is read relative to its folder.
+    urdf_dirs : sequence of str or Path
+        More folders a relative ``urdf`` is looked for in (as written, then by file name) when
+        it is not beside ``source``; also searched for ``package://`` meshes.
+    urdf_sha256 : sequence of (str or None), optional
+        Per arm, the SHA-256 its URDF must have (a trajectory's record, ``system.urdfs``).
 
     Returns
     -------
     system_type
         With ``object_pose0`` (initial ``wMo``), ``q0`` (closed joint configurations),
-        ``scenario_text`` (``text``), ``scenario_source`` and ``robots`` (registry names, per arm).
+        ``scenario_text`` (``text``), ``scenario_source``, ``robots`` (per arm its registry name or
+        URDF stem, :func:`arm_label`) and ``urdfs`` (per arm None or ``{"path": as written,
+        "sha256": hex digest}``).
 
     Raises
     ------
@@ -154,7 +172,9 @@ def parse_scenario(text: str, source, system_type=ClosedChain):
         For invalid TOML, an unknown key (``closest`` names the nearest known key), a missing
         key, unknown robot, wrong length of q0, a number that is not finite or out of range
         (mass, inertia, box, q0 outside the joint limits, |gravity| > 100 m/s^2), an inertia that
-        is not positive definite or violates the triangle inequality, or an unreachable grasp.
+        is not positive definite or violates the triangle inequality, an unreachable grasp, or a URDF
+        arm that cannot be loaded, is not one serial chain from mount to EE, has a mimic joint or
+        (``urdf_sha256``) is not the recorded file.
     """
     doc = toml_document(text, source)
     reader = TomlReader(source)
@@ -166,7 +186,10 @@ def parse_scenario(text: str, source, system_type=ClosedChain):
     arms_doc = reader.get(doc, "arms", list)
     if not arms_doc:
         reader.fail("arms", "expected at least one [[arms]] table")
-    arms, grasps, guesses = zip(*(_arm(reader, a, i, gravity) for i, a in enumerate(arms_doc)))
+    sha = list(urdf_sha256) if urdf_sha256 is not None else [None] * len(arms_doc)
+    urdfs = UrdfFinder(reader, urdf_dirs)
+    arms, grasps, guesses, files = zip(*(_arm(reader, a, i, gravity, urdfs, sha[i] if i < len(sha) else None)
+                                         for i, a in enumerate(arms_doc)))
     system = system_type(list(arms), obj, list(grasps), name=reader.get(doc, "name", str, default=Path(source).stem),
                          gravity=gravity)
     system.object_pose0 = reader.pose(obj_doc, "object.pose")
@@ -175,7 +198,7 @@ def parse_scenario(text: str, source, system_type=ClosedChain):
     except UnreachableGraspError as e:
         raise ScenarioError(source, f"arms[{e.index}].grasp", str(e)) from None
     system.scenario_text, system.scenario_source = text, str(source)
-    system.robots = [a["robot"] for a in arms_doc]
+    system.robots, system.urdfs = [arm_label(a) for a in arms_doc], list(files)
     return system
 
 
@@ -293,30 +316,96 @@ def _inertia(reader: TomlReader, raw) -> np.ndarray:
     return I
 
 
-def _arm(reader: TomlReader, doc: dict, i: int, gravity):
+def _arm(reader: TomlReader, doc: dict, i: int, gravity, urdfs: UrdfFinder, sha256: str | None):
+    """Arm ``i``, its grasp, IK guess and URDF record (None for a registered arm)."""
     p = f"arms[{i}]."
     if not isinstance(doc, dict):
         reader.fail(f"arms[{i}]", f"expected an [[arms]] table, got {doc!r}", doc)
     reader.known(doc, KEYS["arm"], p)
+    if ("robot" in doc) == ("urdf" in doc):
+        reader.fail(p + "robot", "give exactly one of 'robot' (a registered arm) or 'urdf' (a URDF file)")
+    if ("base" in doc) == ("urdf_base" in doc):
+        reader.fail(p + "base", "give exactly one of 'base' (arm mount in world) or 'urdf_base' (URDF root in world)")
+    record = None
+    if "robot" in doc:
+        arm = _registered_arm(reader, doc, p, gravity)
+    else:
+        arm, record = _urdf_arm(reader, doc, p, gravity, urdfs, sha256)
+    grasp = reader.pose(doc, p + "grasp")
+    q0 = _q0(reader, doc, arm, p) if "q0" in doc else None
+    return arm, grasp, q0, record
+
+
+def _registered_arm(reader: TomlReader, doc: dict, p: str, gravity) -> Arm:
     name = reader.get(doc, "robot", str, prefix=p)
     try:
         spec = robots.spec(name)
     except InputError as e:
         reader.fail(p + "robot", str(e), name)
-    if ("base" in doc) == ("urdf_base" in doc):
-        reader.fail(p + "base", "give exactly one of 'base' (arm mount in world) or 'urdf_base' (URDF root in world)")
+    for key in ("joints", "locked", "mount_frame", "package_dirs"):
+        if key in doc:
+            reader.fail(p + key, "only a 'urdf' arm takes this key (a registered arm has its own)")
     if "base" in doc:
         base = reader.pose(doc, p + "base")
     else:
         base = reader.pose(doc, p + "urdf_base") * robots.mount_placement(name)
     ee_frame = reader.get(doc, "ee_frame", str, default=spec.ee_frame, prefix=p)
     try:
-        arm = Arm.from_robot(name, base, ee_frame, gravity=gravity)
+        return Arm.from_robot(name, base, ee_frame, gravity=gravity)
     except ValueError as e:
         reader.fail(p + "ee_frame", str(e), ee_frame)
-    grasp = reader.pose(doc, p + "grasp")
-    q0 = _q0(reader, doc, arm, p) if "q0" in doc else None
-    return arm, grasp, q0
+
+
+def _urdf_arm(reader: TomlReader, doc: dict, p: str, gravity, urdfs: UrdfFinder, sha256: str | None):
+    """An arm from the scenario's ``urdf`` (``docs/robots.md``) and its record ``{path, sha256}``."""
+    written = reader.get(doc, "urdf", str, prefix=p)
+    path = urdfs.find(written, p + "urdf")
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    if sha256 is not None and digest != sha256:
+        reader.fail(p + "urdf", f"{path} changed since the trajectory was recorded: sha256 {digest}, recorded "
+                    f"{sha256}", written)
+    joints = reader.get(doc, "joints", list, prefix=p)
+    if not joints or not all(isinstance(j, str) for j in joints):
+        reader.fail(p + "joints", f"expected a non-empty list of joint names, root to tip, got {joints!r}", joints)
+    locked = reader.get(doc, "locked", dict, default={}, prefix=p)
+    values = reader.numbers(list(locked.values()), p + "locked") if locked else []
+    packages = [urdfs.folder(d, p + "package_dirs") for d in reader.get(doc, "package_dirs", list, default=[],
+                                                                        prefix=p)]
+    base_key = "base" if "base" in doc else "urdf_base"
+    placement = reader.pose(doc, p + base_key)
+    try:
+        arm = Arm.from_urdf(path, joints, reader.get(doc, "ee_frame", str, prefix=p),
+                            mount_frame=reader.get(doc, "mount_frame", str, default=None, prefix=p),
+                            package_dirs=packages + urdfs.dirs, locked=dict(zip(locked, values)),
+                            gravity=gravity, name=Path(written).stem, **{base_key: placement})
+        robots.check_ee_downstream(arm.model, arm.ee_frame, path)
+    except InputError as e:
+        reader.fail(p + URDF_KEYS.get(e.name, "urdf"), str(e), e.value)
+    return arm, {"path": written, "sha256": digest}
+
+
+class UrdfFinder:
+    """Where a scenario's relative ``urdf`` and ``package_dirs`` are: beside the scenario file,
+    then in ``dirs`` (as written, then by file name)."""
+
+    def __init__(self, reader: TomlReader, dirs=()):
+        self.here, self.dirs = reader.path.parent, [str(d) for d in dirs]
+        self.reader = reader
+
+    def find(self, written: str, key: str) -> Path:
+        """The existing file ``written`` names; ScenarioError at ``key`` listing where it was looked for."""
+        candidates = [Path(written)] if Path(written).is_absolute() else [self.here / written] + [
+            c for d in self.dirs for c in (Path(d) / written, Path(d) / Path(written).name)]
+        for path in candidates:
+            if path.is_file():
+                return path
+        self.reader.fail(key, f"no such file; looked for {', '.join(map(str, candidates))}", written)
+
+    def folder(self, written, key: str) -> str:
+        """A ``package_dirs`` entry (reported as ``key``), relative to the scenario's folder."""
+        if not isinstance(written, str):
+            self.reader.fail(key, f"expected a list of folder names, got {written!r}", written)
+        return str(self.here / written)
 
 
 def _q0(reader: TomlReader, doc: dict, arm: Arm, p: str) -> np.ndarray:

@@ -85,13 +85,15 @@ class Trajectory:
         """Refuse a ``system`` whose arms are not the ones this trajectory was recorded with.
 
         Compares the registry names in ``meta["robots"]`` (when recorded) with
-        :func:`robot_names` of ``system``, and the arm count N and padded joint count n of
-        :attr:`q` with the system's.
+        :func:`robot_names` of ``system``, the arm count N and padded joint count n of
+        :attr:`q` with the system's, and the SHA-256 of each URDF arm's file in
+        ``meta["urdfs"]`` (when recorded) with the system's ``urdfs``.
 
         Raises
         ------
         InputError
-            ``name`` = ``source`` (the scenario's name or path), ``value`` = its robot names.
+            ``name`` = ``source`` (the scenario's name or path), ``value`` = its robot names, or
+            the URDF records of its arms when a file is not the recorded one.
         """
         names = robot_names(system)
         recorded = self.meta.get("robots")
@@ -100,6 +102,10 @@ class Trajectory:
             raise InputError(str(source), names, f"a scenario with the trajectory's arms "
                              f"{recorded if recorded is not None else ''} (N, n) = {self.q.shape[1:]}, "
                              f"not (N, n) = {shape}")
+        files = getattr(system, "urdfs", None) or [None] * system.N
+        urdfs = self.meta.get("urdfs")
+        if urdfs is not None and [u and u["sha256"] for u in urdfs] != [u and u["sha256"] for u in files]:
+            raise InputError(str(source), files, f"the URDF files the trajectory was recorded with: {urdfs}")
 
 
 def robot_names(system) -> list[str]:
@@ -114,11 +120,15 @@ def scenario_meta(system) -> dict:
     -------
     dict
         ``system`` (its name), ``robots`` (:func:`robot_names`) and, for a system read from a
-        scenario, ``scenario`` (where it was read) and ``scenario_text`` (the whole TOML text).
+        scenario, ``scenario`` (where it was read), ``scenario_text`` (the whole TOML text) and,
+        when an arm comes from a URDF file, ``urdfs`` (per arm None or ``{"path": as the scenario
+        writes it, "sha256": hex digest}``, so playback finds the file and refuses a changed one).
     """
     meta = {"system": system.name, "robots": robot_names(system)}
     if getattr(system, "scenario_text", None) is not None:
         meta.update(scenario=system.scenario_source, scenario_text=system.scenario_text)
+    if any(getattr(system, "urdfs", None) or ()):
+        meta["urdfs"] = list(system.urdfs)
     return meta
 
 
