@@ -88,7 +88,7 @@ def arm_report(urdf, joints, ee_frame: str, mount_frame: str | None = None, pack
     masses = np.array([model.inertias[j].mass for j in range(1, model.njoints)])
     sigma, cond = _sampled_conditioning(arm, samples, seed)
     regular = cond[np.isfinite(cond)]
-    problems = _problems(arm, missing, samples, regular.size)
+    problems = _problems(arm, missing, int(np.sum(sigma >= arm.singular_tol)), regular.size)
     return ArmReport(arm, tuple(joints), limits, missing, masses, _chain(arm), Spread.of(sigma),
                      Spread.of(regular) if regular.size else None, samples, tuple(problems))
 
@@ -131,8 +131,9 @@ def _chain(arm: Arm) -> tuple:
     return ("base", *reversed(names), arm.ee_frame)
 
 
-def _problems(arm: Arm, missing: dict, samples: int, regular: int) -> list[str]:
-    """One line per zero mass or inertia, missing limit, and a workspace with no regular sample."""
+def _problems(arm: Arm, missing: dict, regular_J: int, regular: int) -> list[str]:
+    """One line per zero mass or inertia, missing limit, and a sample without a regular pose
+    (``regular_J`` samples had sigma_min(J) >= singular_tol, ``regular`` of them a finite M^Lambda)."""
     model, lines = arm.model, []
     for j in range(1, model.njoints):
         inertia = model.inertias[j]
@@ -144,6 +145,8 @@ def _problems(arm: Arm, missing: dict, samples: int, regular: int) -> list[str]:
     for name, keys in missing.items():
         if keys:
             lines.append(f"joint {name!r} has no {', '.join(keys)} limit in the URDF")
-    if regular == 0:
-        lines.append(f"sigma_min(J) < {arm.singular_tol:g} at every one of {samples} samples: no regular pose found")
+    if regular_J == 0:
+        lines.append(f"sigma_min(J) < {arm.singular_tol:g} at every sample: no regular pose found")
+    elif regular == 0:
+        lines.append("Lambda(q) is singular at every regular sample: M^Lambda (2.10) does not exist")
     return lines

@@ -16,7 +16,8 @@ Pinocchio models a URDF ``continuous`` joint as an unbounded revolute joint with
 simulator integrates ``q + dt v``, the stack slices q by nv, IK restarts sample
 ``[lower, upper]``), so an *arm* joint declared continuous (the Kinova's joints 1, 4 and 6)
 is loaded as a revolute joint with the URDF's ``lower``/``upper`` limits, or +-2 pi where the
-URDF gives none (and unbounded effort and velocity limits where it gives none of those).
+URDF gives none. An arm joint without effort or velocity limits (continuous or not) gets
+unbounded ones (``coop-pin check-arm`` reports them as missing).
 +-2 pi covers every orientation of the joint twice, so no pose the real joint reaches is
 lost, while the limits stay finite (IK restarts and limit margins need them) and a run that
 winds the joint further than a full turn is reported as leaving the limits. The kinematics
@@ -183,7 +184,7 @@ def load_arm_model(
         if the mount frame is not in the URDF or sits downstream of an arm joint.
     """
     joints = tuple(arm_joints)
-    xml = _revolute_urdf(Path(urdf), joints)
+    xml = _loadable_urdf(Path(urdf), joints)
     try:
         full = pin.buildModelFromXML(xml)
     except (RuntimeError, ValueError) as e:
@@ -258,14 +259,16 @@ def check_ee_downstream(model: pin.Model, ee_frame: str, urdf) -> None:
                          f"{model.names[model.njoints - 1]!r} in {urdf}; it is fixed to {model.names[parent]!r}")
 
 
-def _revolute_urdf(urdf: Path, arm_joints: tuple[str, ...]) -> str:
-    """The URDF text with every continuous joint of ``arm_joints`` made revolute (module docstring).
+def _loadable_urdf(urdf: Path, arm_joints: tuple[str, ...]) -> str:
+    """The URDF text with every continuous joint of ``arm_joints`` made revolute, and the velocity
+    and effort limits an arm joint lacks (urdfdom refuses a revolute joint without them) set
+    unbounded (module docstring).
 
     Raises
     ------
     InputError
         ``name="urdf"`` for a file that is not XML; ``name="arm_joints"`` for a mimic joint
-        among ``arm_joints`` or a joint that mimics one of them.
+        among ``arm_joints``.
     """
     text = urdf.read_text()
     try:
@@ -275,14 +278,18 @@ def _revolute_urdf(urdf: Path, arm_joints: tuple[str, ...]) -> str:
     _check_no_mimic(root, arm_joints, urdf)
     changed = False
     for joint in root.findall("joint"):
-        if joint.get("type") == "continuous" and joint.get("name") in arm_joints:
+        if joint.get("name") not in arm_joints or joint.get("type") not in ("continuous", "revolute", "prismatic"):
+            continue
+        bounds = {"effort": UNBOUNDED, "velocity": UNBOUNDED}
+        if joint.get("type") == "continuous":
             joint.set("type", "revolute")
-            limit = joint.find("limit")
-            limit = ET.SubElement(joint, "limit") if limit is None else limit
-            bounds = {"lower": -CONTINUOUS_LIMIT, "upper": CONTINUOUS_LIMIT, "effort": UNBOUNDED, "velocity": UNBOUNDED}
-            for key, value in bounds.items():
-                limit.set(key, limit.get(key, repr(value)))
-            changed = True
+            bounds.update(lower=-CONTINUOUS_LIMIT, upper=CONTINUOUS_LIMIT)
+        limit = joint.find("limit")
+        limit = ET.SubElement(joint, "limit") if limit is None else limit
+        for key, value in bounds.items():
+            if limit.get(key) is None:
+                limit.set(key, repr(value))
+                changed = True
     return ET.tostring(root, encoding="unicode") if changed else text
 
 

@@ -1,0 +1,188 @@
+"""Arms from any URDF, written by the tests (tests/urdf_arms.py): through a scenario file, the
+dynamics (gauss = kkt = pinocchio), the CLI (check-arm, inspect, simulate's closed loop, play,
+export-mjcf), and the refusals, each naming the joint or key."""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import urdf_arms
+from coop_pin import load_scenario
+from coop_pin.cli import main
+from coop_pin.dynamics import constrained_dynamics
+from coop_pin.model.arm import Arm
+from coop_pin.model.errors import InputError, ScenarioError
+from coop_pin.model.robots import CONTINUOUS_LIMIT
+from test_dynamics import TOL_KKT, TOL_PIN, random_states, rel
+
+CLOSURE_TOL = 1e-10     # m and rad: the closed chain of a loaded scenario (IK tolerance 1e-12)
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    """A folder with own_pair.toml and its two URDFs (seven.urdf, six.urdf)."""
+    path = tmp_path_factory.mktemp("own")
+    urdf_arms.pair_scenario(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def pair(folder):
+    return load_scenario(folder / "own_pair.toml")
+
+
+def scenario_with(folder, **replace) -> str:
+    """own_pair.toml's text with ``old=new`` replacements (keys are the text's lines' starts)."""
+    text = (folder / "own_pair.toml").read_text()
+    for old, new in replace.values():
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    return text
+
+
+def test_a_scenario_loads_urdf_arms_and_records_each_files_sha256(folder, pair):
+    assert [arm.nv for arm in pair.arms] == [7, 6] and pair.robots == ["seven", "six"]
+    assert pair.closure_residual(pair.q0, pair.object_pose0).max() <= CLOSURE_TOL
+    for record, name in zip(pair.urdfs, ("seven.urdf", "six.urdf")):
+        assert record == {"path": name, "sha256": hashlib.sha256((folder / name).read_bytes()).hexdigest()}
+
+
+def test_a_continuous_joint_loads_as_revolute_within_two_pi(pair):
+    six = pair.arms[1]
+    assert six.nq == six.nv == 6
+    assert six.lower[5] == -CONTINUOUS_LIMIT and six.upper[5] == CONTINUOUS_LIMIT
+    assert np.all(six.upper[:5] == 2.8), "the other joints keep their URDF limits"
+
+
+def test_a_locked_joint_sits_at_its_stated_value(folder):
+    """finger1 (0.05 kg, prismatic along +y) locked at 1 cm moves the COM of joint 7's body
+    (link7 0.4 kg + two fingers) by 0.05 * 0.01 / 0.5 = 1 mm along y."""
+    joints = [f"j{k}" for k in range(1, 8)]
+    at = {v: Arm.from_urdf(folder / "seven.urdf", joints, "tool", locked={"finger1": v}) for v in (0.0, 0.01)}
+    com = {v: arm.model.inertias[7].lever for v, arm in at.items()}
+    assert np.isclose(at[0.0].model.inertias[7].mass, 0.5)
+    assert np.allclose(com[0.01] - com[0.0], [0.0, 0.05 * 0.01 / 0.5, 0.0], atol=1e-12)
+
+
+def test_gauss_kkt_and_pinocchio_agree_on_urdf_arms(pair):
+    """On consistent random states; torques up to 20 N m (the continuous joint has no effort limit)."""
+    rng = np.random.default_rng(4)
+    for q, v, _ in random_states(pair, 4, seed=3):
+        tau = [rng.uniform(-20.0, 20.0, arm.nv) for arm in pair.arms]
+        ref = constrained_dynamics(pair, q, v, tau, method="gauss")
+        for method, tol in (("kkt", TOL_KKT), ("pinocchio", TOL_PIN)):
+            other = constrained_dynamics(pair, q, v, tau, method=method)
+            assert rel(other.wrenches, ref.wrenches) <= tol, f"wrenches gauss vs {method}"
+            assert rel(np.concatenate(other.ddq), np.concatenate(ref.ddq)) <= tol, f"ddq gauss vs {method}"
+
+
+def test_check_arm_prints_limits_masses_chain_and_conditioning(folder, capsys):
+    assert main(["check-arm", str(folder / "seven.urdf"), "--joints", *[f"j{k}" for k in range(1, 8)],
+                 "--ee", "tool", "--samples", "20"]) == 0
+    out = capsys.readouterr().out
+    assert "7 joints, moving mass 11.8 kg" in out, "3 + 2.5 + 2 + 1.8 + 1.2 + 0.8 + 0.4 + 2 x 0.05 fingers"
+    assert "EE chain: base -> j1 -> j2 -> j3 -> j4 -> j5 -> j6 -> j7 -> tool" in out
+    assert "sigma_min(J) over 20 samples" in out and "cond(M^Lambda)" in out and "0 problem(s) found" in out
+
+
+def test_check_arm_lists_every_problem_one_line_each(tmp_path, capsys):
+    text = urdf_arms.arm_urdf("flawed", urdf_arms.SIX, continuous=(1,), no_limits=(3,), massless=(6,))
+    path = urdf_arms.write(tmp_path, "flawed", text)
+    assert main(["check-arm", str(path), "--joints", *[f"j{k}" for k in range(1, 7)], "--ee", "tool",
+                 "--samples", "10"]) == 1
+    problems = [line for line in capsys.readouterr().out.splitlines() if "problem:" in line]
+    assert len(problems) == 4, problems
+    assert "'j6' moves a body of zero mass" in problems[0]
+    assert "'j1' has no lower, upper, velocity, effort limit" in problems[1]
+    assert "'j3' has no velocity, effort limit" in problems[2]
+    assert "Lambda(q) is singular" in problems[3], "j6 moves nothing: a zero row and column of Lambda"
+
+
+@pytest.mark.parametrize("joints, ee, key, named", [
+    (["j1", "j2", "j3", "j4", "j5", "j6", "j7"], "link5", "ee_frame", "link5"),    # EE not downstream of j7
+    (["j1", "j3", "j2", "j4", "j5", "j6", "j7"], "tool", "joints", "j2"),           # not root to tip
+    (["j1", "j2", "j3", "j4", "j5", "j6", "j7", "finger2"], "tool", "joints", "finger2"),   # a mimic joint
+    (["j1", "j2", "j3", "j4", "j5", "j6", "j7", "finger1"], "tool", "ee_frame", "tool"),  # a branch off the EE
+])
+def test_a_urdf_arm_that_is_not_one_serial_chain_names_the_joint(folder, joints, ee, key, named):
+    joint_list = ", ".join(f'"{j}"' for j in joints)
+    text = scenario_with(folder, joints=('joints = ["j1", "j2", "j3", "j4", "j5", "j6", "j7"]',
+                                         f"joints = [{joint_list}]"), ee=('ee_frame = "tool"', f'ee_frame = "{ee}"'),
+                         locked=("locked = { finger1 = 0.01 }\n", ""))
+    path = folder / f"bad_{key}_{named}.toml"
+    path.write_text(text)
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path)
+    assert err.value.key == f"arms[0].{key}" and err.value.value == named, str(err.value)
+
+
+def test_a_mimic_arm_joint_is_refused_by_the_loader(tmp_path):
+    path = urdf_arms.write(tmp_path, "mimic", urdf_arms.arm_urdf("mimic", urdf_arms.SEVEN, mimic=7))
+    with pytest.raises(InputError) as err:
+        Arm.from_urdf(path, [f"j{k}" for k in range(1, 8)], "tool")
+    assert err.value.name == "arm_joints" and err.value.value == "j7"
+
+
+@pytest.mark.parametrize("replace, key", [
+    (('urdf = "six.urdf"', 'robot = "ur5"\nurdf = "six.urdf"'), "arms[1].robot"),
+    (('urdf = "six.urdf"', 'urdf = "nowhere.urdf"'), "arms[1].urdf"),
+    (("locked = { finger1 = 0.01 }", "locked = { j3 = 0.01 }"), "arms[0].locked"),
+    (("locked = { finger1 = 0.01 }", "locked = { finger1 = nan }"), "arms[0].locked"),
+    (('urdf = "six.urdf"', 'urdf = "six.urdf"\npackage_dirs = [3]'), "arms[1].package_dirs"),
+])
+def test_bad_urdf_keys_name_the_key(folder, replace, key):
+    path = folder / "bad_keys.toml"
+    path.write_text(scenario_with(folder, one=replace))
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path)
+    assert err.value.key == key, str(err.value)
+
+
+def test_closed_loop_playback_and_a_changed_urdf(folder, tmp_path, capsys):
+    """simulate's closed loop records the URDFs' SHA-256; play finds the files beside the
+    scenario, or in --package-dir once moved, and refuses one that changed."""
+    work = tmp_path / "work"
+    shutil.copytree(folder, work)
+    traj = tmp_path / "own.npz"
+    assert main(["simulate", str(work / "own_pair.toml"), "--task", "lift", "--duration", "0.2",
+                 "--out", str(traj)]) == 0, capsys.readouterr().err
+    assert main(["play", str(traj), "--html", str(tmp_path / "a.html")]) == 0, capsys.readouterr().err
+    moved = tmp_path / "moved"
+    work.rename(moved)
+    assert main(["play", str(traj), "--html", str(tmp_path / "b.html")]) == 2
+    assert "arms[0].urdf: no such file" in capsys.readouterr().err
+    assert main(["play", str(traj), "--html", str(tmp_path / "b.html"), "--package-dir", str(moved)]) == 0
+    capsys.readouterr()
+    seven = moved / "seven.urdf"
+    seven.write_text(seven.read_text().replace('mass value="0.4"', 'mass value="0.5"'))
+    assert main(["play", str(traj), "--html", str(tmp_path / "c.html"), "--package-dir", str(moved)]) == 2
+    err = capsys.readouterr().err
+    assert "arms[0].urdf" in err and "changed since the trajectory was recorded" in err, err
+    assert main(["play", str(traj), "--html", str(tmp_path / "c.html"), "--scenario",
+                 str(moved / "own_pair.toml")]) == 2
+    assert "the URDF files the trajectory was recorded with" in capsys.readouterr().err
+
+
+def test_inspect_and_mujoco_export_of_urdf_arms(folder, tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    assert main(["inspect", str(folder / "own_pair.toml")]) == 0
+    assert "arm 0 seven" in capsys.readouterr().out
+    out = tmp_path / "own.xml"
+    assert main(["export-mjcf", str(folder / "own_pair.toml"), str(out)]) == 0, capsys.readouterr().err
+    assert "2 arms, nq 20, nv 19, 2 welds" in capsys.readouterr().out, "7 + 6 joints, the object's free joint"
+
+
+def test_a_urdf_arm_at_its_urdf_root_and_mount(folder, pair):
+    """``urdf_base`` with ``mount_frame = "link1"``'s parent (the root) is ``base``: the same arm."""
+    text = scenario_with(folder, b=("base = { xyz = [0.0, 0.55, 0.0] }", "urdf_base = { xyz = [0.0, 0.55, 0.0] }"),
+                         m=('urdf = "six.urdf"', 'urdf = "six.urdf"\nmount_frame = "base_link"'))
+    path = folder / "rooted.toml"
+    path.write_text(text)
+    system = load_scenario(path)
+    assert system.arms[1].base.isApprox(pin.SE3(np.eye(3), np.array([0.0, 0.55, 0.0])), 1e-14)
+    assert np.allclose(system.q0[1], pair.q0[1], atol=1e-9)
