@@ -30,8 +30,8 @@ def box_inertia(size, mass: float) -> str:
     """A URDF <inertial> of a solid box about its centre: I_xx = m (y^2 + z^2) / 12, ..."""
     x, y, z = size
     ixx, iyy, izz = (mass * (b * b + c * c) / 12.0 for b, c in ((y, z), (x, z), (x, y)))
-    return (f'<inertial><origin xyz="0 0 {z / 2}"/><mass value="{mass}"/><inertia ixx="{ixx}" iyy="{iyy}" '
-            f'izz="{izz}" ixy="0" ixz="0" iyz="0"/></inertial>')
+    return (f'<inertial><origin xyz="0 0 {z / 2}"/><mass value="{mass}"/><inertia ixx="{ixx:.6g}" iyy="{iyy:.6g}" '
+            f'izz="{izz:.6g}" ixy="0" ixz="0" iyz="0"/></inertial>')
 
 
 def arm_urdf(name: str, links, continuous=(), no_limits=(), massless=(), mimic: int | None = None,
@@ -71,7 +71,7 @@ def arm_urdf(name: str, links, continuous=(), no_limits=(), massless=(), mimic: 
 
 
 def write(folder: Path, name: str, text: str) -> Path:
-    """``folder/name.urdf`` holding ``text``."""
+    """``FOLDER/name.urdf`` holding ``text``."""
     path = Path(folder) / f"{name}.urdf"
     path.write_text(text, encoding="utf-8")
     return path
@@ -106,7 +106,7 @@ q0 = [0.0, -0.8, -1.2, 0.4, 0.0, 0.0]
 
 
 def pair_scenario(folder: Path) -> Path:
-    """``folder/own_pair.toml`` with its two URDFs beside it (the 7-DoF with a mimic gripper, the
+    """``FOLDER/own_pair.toml`` with its two URDFs beside it (the 7-DoF with a mimic gripper, the
     6-DoF with a continuous wrist joint), relative paths."""
     write(folder, "seven", arm_urdf("seven", SEVEN, gripper=True))
     write(folder, "six", arm_urdf("six", SIX, continuous=(6,)))

@@ -19,7 +19,8 @@ def register(sub) -> None:
     p.add_argument("--ee", required=True, metavar="FRAME", help="the end-effector frame")
     p.add_argument("--mount", metavar="FRAME", help="the frame that becomes the arm's base (default the URDF root)")
     p.add_argument("--package-dir", action="append", default=[], metavar="DIR",
-                   help="a folder holding the URDF's package:// meshes (repeatable)")
+                   help="a folder holding the URDF's package:// meshes (repeatable; default: none, then "
+                        "example-robot-data's)")
     p.add_argument("--samples", type=int, default=SAMPLES,
                    help=f"random configurations for sigma_min(J) and cond(M^Lambda) (default {SAMPLES})")
     p.set_defaults(handler=cmd_check_arm)

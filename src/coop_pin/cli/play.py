@@ -29,7 +29,8 @@ def register(sub) -> None:
     p.add_argument("--scenario", help=f"{SCENARIO_HELP} (default: the one the trajectory file embeds)")
     p.add_argument("--speed", type=finite, default=1.0, help="playback speed factor (default 1 = real time)")
     p.add_argument("--package-dir", action="append", default=[], metavar="DIR",
-                   help="a folder holding the scenario's URDF files or their package:// meshes (repeatable)")
+                   help="a folder holding the scenario's URDF files or their package:// meshes (repeatable; "
+                        "default: none, the files are looked for beside the scenario and the trajectory)")
     p.set_defaults(handler=cmd_play)
 
 

@@ -284,6 +284,7 @@ def _loadable_urdf(urdf: Path, arm_joints: tuple[str, ...]) -> str:
         if joint.get("type") == "continuous":
             joint.set("type", "revolute")
             bounds.update(lower=-CONTINUOUS_LIMIT, upper=CONTINUOUS_LIMIT)
+            changed = True
         limit = joint.find("limit")
         limit = ET.SubElement(joint, "limit") if limit is None else limit
         for key, value in bounds.items():
