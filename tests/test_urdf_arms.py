@@ -186,3 +186,23 @@ def test_a_urdf_arm_at_its_urdf_root_and_mount(folder, pair):
     system = load_scenario(path)
     assert system.arms[1].base.isApprox(pin.SE3(np.eye(3), np.array([0.0, 0.55, 0.0])), 1e-14)
     assert np.allclose(system.q0[1], pair.q0[1], atol=1e-9)
+
+
+def test_a_campaign_on_urdf_arms_refuses_a_urdf_changed_after_the_spec(folder, tmp_path):
+    from coop_pin.experiments.campaigns import job_params, read_spec, run_campaign, run_job
+    from coop_pin.experiments.campaigns.spec import _scenario_system
+
+    work = tmp_path / "cell"
+    shutil.copytree(folder, work)
+    (tmp_path / "c.toml").write_text(f'[campaign]\nname = "own"\nkind = "closed_loop"\n[closed_loop]\n'
+                                     f'scenario = "{work / "own_pair.toml"}"\nduration = 0.02\nmotion_time = 0.02\n')
+    spec = read_spec(tmp_path / "c.toml")
+    six = hashlib.sha256((work / "six.urdf").read_bytes()).hexdigest()
+    assert spec.settings["urdf_sha256"][1] == six
+    run = run_campaign(spec, tmp_path / "s.zarr", workers=0)
+    assert run.computed == [0] and run.failed == []
+    (work / "six.urdf").write_text((work / "six.urdf").read_text().replace('mass value="0.3"', 'mass value="0.4"'))
+    _scenario_system.cache_clear()                  # as in a fresh worker process
+    with pytest.raises(ScenarioError) as err:
+        run_job("closed_loop", job_params(spec, 0))
+    assert err.value.key == "arms[1].urdf"

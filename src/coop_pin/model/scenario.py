@@ -95,6 +95,23 @@ def arm_label(doc: dict) -> str:
     return doc["robot"] if "robot" in doc else Path(doc["urdf"]).stem
 
 
+def urdf_files(path) -> list[Path | None]:
+    """Per arm of the scenario file at ``path``, the URDF file it reads (None for a registered
+    arm), found as :func:`parse_scenario` finds it; no model is loaded, no chain closed.
+
+    Raises
+    ------
+    ScenarioError
+        For a file that is not TOML, or ``key = "arms[i].urdf"`` naming a file that does not exist.
+    """
+    reader = TomlReader(path)
+    doc = toml_document(toml_text(path), path)
+    finder = UrdfFinder(reader)
+    arms = doc.get("arms") if isinstance(doc.get("arms"), list) else []
+    return [finder.find(reader.get(a, "urdf", str, prefix=f"arms[{i}]."), f"arms[{i}].urdf")
+            if isinstance(a, dict) and "urdf" in a else None for i, a in enumerate(arms)]
+
+
 def read_scenario(ref, system_type=ClosedChain, urdf_dirs=(), urdf_sha256=None):
     """Read a scenario (a path or a shipped name) and close its chain: :func:`parse_scenario` of its text.
 

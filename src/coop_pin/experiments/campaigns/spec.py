@@ -27,7 +27,7 @@ import numpy as np
 
 from coop_pin.dynamics.system import load_scenario
 from coop_pin.model.errors import FileFormatError, ScenarioError
-from coop_pin.model.scenario import TomlReader, scenario_path
+from coop_pin.model.scenario import TomlReader, scenario_path, urdf_files
 
 
 @dataclass(frozen=True)
@@ -43,7 +43,8 @@ class CampaignSpec:
         Root of every job's random draws (grid kinds) or the Sobol scrambling seed (Lemma 3).
     settings : dict
         The kind's table (``[closed_loop]``, ``[identification]`` or ``[lemma3]``) with defaults
-        filled in; a ``scenario`` is an absolute path and ``scenario_sha256`` its digest.
+        filled in; a ``scenario`` is an absolute path and ``scenario_sha256`` its digest; a
+        scenario with arms from URDF files adds ``urdf_sha256`` (per arm a digest or None).
     grid : dict of str -> list of float
         Grid axes; jobs run over their Cartesian product (axes in key order).
     random : dict of str -> (float, float)
@@ -146,7 +147,7 @@ def _settings(r: TomlReader, table: dict, kind: str, fixed: dict, numeric: dict,
 
 def _resolve_scenario(r: TomlReader, out: dict, kind: str) -> None:
     """Replace ``out["scenario"]`` (a file relative to the spec, else a shipped scenario's name)
-    by its absolute file and add ``scenario_sha256``."""
+    by its absolute file and add ``scenario_sha256`` (and ``urdf_sha256`` when an arm reads a URDF)."""
     key, ref = f"{kind}.scenario", out["scenario"]
     if ref is None:
         raise ScenarioError(r.path, key, "missing: a scenario file (relative to the spec) or a shipped scenario's name")
@@ -155,6 +156,9 @@ def _resolve_scenario(r: TomlReader, out: dict, kind: str) -> None:
     except FileNotFoundError as e:
         raise ScenarioError(r.path, key, str(e), ref) from None
     out.update(scenario=str(scenario), scenario_sha256=file_digest(scenario))
+    urdfs = urdf_files(scenario)
+    if any(urdfs):
+        out["urdf_sha256"] = [u and file_digest(u) for u in urdfs]
 
 
 def _interval(r: TomlReader, numeric: dict, value, key: str) -> tuple[float, float]:
@@ -190,10 +194,15 @@ def file_digest(path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def scenario_system(path: str, sha256: str, urdf_sha256=None):
+    """The scenario at ``path``, once per process; refused if the file, or a URDF file it reads
+    (``urdf_sha256``: per arm a digest or None), changed since the spec was read."""
+    return _scenario_system(path, sha256, None if urdf_sha256 is None else tuple(urdf_sha256))
+
+
 @lru_cache(maxsize=8)
-def scenario_system(path: str, sha256: str):
-    """The scenario at ``path``, once per process; refused if the file changed since the spec was read."""
+def _scenario_system(path: str, sha256: str, urdf_sha256: tuple | None):
     if file_digest(path) != sha256:
         raise FileFormatError(path, "the scenario file changed since the campaign was created",
                               f"the file with SHA-256 {sha256}")
-    return load_scenario(path)
+    return load_scenario(path, urdf_sha256=urdf_sha256)
