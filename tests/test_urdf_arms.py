@@ -1,6 +1,7 @@
 """Arms from any URDF, written by the tests (tests/urdf_arms.py): through a scenario file, the
-dynamics (gauss = kkt = pinocchio), the CLI (check-arm, inspect, simulate's closed loop, play,
-export-mjcf), and the refusals, each naming the joint or key."""
+dynamics (gauss = kkt = pinocchio), Lemma 3's compiled terms, the CLI (check-arm, inspect,
+simulate's closed loop, play, export-mjcf), a campaign, and the refusals, each naming the joint
+or key."""
 
 from __future__ import annotations
 
@@ -18,6 +19,9 @@ from coop_pin.dynamics import constrained_dynamics
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError, ScenarioError
 from coop_pin.model.robots import CONTINUOUS_LIMIT
+from coop_pin.robust.sweep import sobol_points
+from test_compiled_lemma3 import TOL as LEMMA3_TOL
+from test_compiled_lemma3 import estimates, needs_core, sweep_set, worst_errors
 from test_dynamics import TOL_KKT, TOL_PIN, random_states, rel
 
 CLOSURE_TOL = 1e-10     # m and rad: the closed chain of a loaded scenario (IK tolerance 1e-12)
@@ -206,3 +210,37 @@ def test_a_campaign_on_urdf_arms_refuses_a_urdf_changed_after_the_spec(folder, t
     with pytest.raises(ScenarioError) as err:
         run_job("closed_loop", job_params(spec, 0))
     assert err.value.key == "arms[1].urdf"
+
+
+@needs_core
+def test_lemma3_terms_of_a_urdf_arm_by_the_kernel_match_the_reference(folder):
+    """The sweep's compiled terms on the 7-DoF URDF arm, every estimate design (test_compiled_lemma3's check)."""
+    arm = Arm.from_urdf(folder / "seven.urdf", [f"j{k}" for k in range(1, 8)], "tool")
+    uset = sweep_set(arm)
+    x = sobol_points(uset.dim, 0, 64, seed=1)
+    for est in estimates(arm, uset):
+        worst = worst_errors(uset, est, x)
+        assert max(worst.values()) <= LEMMA3_TOL, f"{est.name}: kernel vs reference {worst}"
+
+
+def test_package_meshes_are_found_in_the_scenarios_package_dirs(folder, tmp_path):
+    """A package:// mesh (an STL box written by trimesh) found through ``package_dirs``, drawn by
+    the playback's visual model and the MuJoCo export."""
+    trimesh = pytest.importorskip("trimesh")
+    pytest.importorskip("mujoco")
+    from coop_pin.interop.mujoco import compile_export
+
+    meshes = tmp_path / "pkg" / "own_description" / "meshes"
+    meshes.mkdir(parents=True)
+    trimesh.creation.box((0.05, 0.05, 0.05)).export(meshes / "tip.stl")
+    seven = urdf_arms.arm_urdf("seven", urdf_arms.SEVEN, gripper=True).replace(
+        '<box size="0.05 0.05 0.05"/>', '<mesh filename="package://own_description/meshes/tip.stl"/>')
+    urdf_arms.write(tmp_path, "seven", seven)
+    shutil.copy(folder / "six.urdf", tmp_path)
+    text = scenario_with(folder, p=('urdf = "seven.urdf"', 'urdf = "seven.urdf"\npackage_dirs = ["pkg"]'))
+    (tmp_path / "meshed.toml").write_text(text)
+    system = load_scenario(tmp_path / "meshed.toml")
+    paths = [g.meshPath for g in system.arms[0].visual_model().geometryObjects]
+    assert str(meshes / "tip.stl") in paths, paths
+    xml = compile_export(system).xml
+    assert xml.count("<mesh ") == 1, "the one mesh, passed to MuJoCo as vertices and faces"
