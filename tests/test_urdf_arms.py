@@ -166,7 +166,7 @@ def test_closed_loop_playback_and_a_changed_urdf(folder, tmp_path, capsys):
     seven.write_text(seven.read_text().replace('mass value="0.4"', 'mass value="0.5"'))
     assert main(["play", str(traj), "--html", str(tmp_path / "c.html"), "--package-dir", str(moved)]) == 2
     err = capsys.readouterr().err
-    assert "arms[0].urdf" in err and "changed since the trajectory was recorded" in err, err
+    assert "arms[0].urdf" in err and "changed since it was recorded" in err, err
     assert main(["play", str(traj), "--html", str(tmp_path / "c.html"), "--scenario",
                  str(moved / "own_pair.toml")]) == 2
     assert "the URDF files the trajectory was recorded with" in capsys.readouterr().err

@@ -379,8 +379,8 @@ def _urdf_arm(reader: TomlReader, doc: dict, p: str, gravity, urdfs: UrdfFinder,
     path = urdfs.find(written, p + "urdf")
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
     if sha256 is not None and digest != sha256:
-        reader.fail(p + "urdf", f"{path} changed since the trajectory was recorded: sha256 {digest}, recorded "
-                    f"{sha256}", written)
+        reader.fail(p + "urdf", f"{path} changed since it was recorded (trajectory, campaign): sha256 {digest}, "
+                    f"recorded {sha256}", written)
     joints = reader.get(doc, "joints", list, prefix=p)
     if not joints or not all(isinstance(j, str) for j in joints):
         reader.fail(p + "joints", f"expected a non-empty list of joint names, root to tip, got {joints!r}", joints)
