@@ -107,6 +107,14 @@ def test_check_arm_lists_every_problem_one_line_each(tmp_path, capsys):
     assert "Lambda(q) is singular" in problems[3], "j6 moves nothing: a zero row and column of Lambda"
 
 
+def test_check_arm_reports_an_ee_frame_upstream_of_the_last_joint(folder, capsys):
+    assert main(["check-arm", str(folder / "six.urdf"), "--joints", *[f"j{k}" for k in range(1, 7)],
+                 "--ee", "link4", "--samples", "5"]) == 1
+    out = capsys.readouterr().out
+    assert "EE chain: base -> j1 -> j2 -> j3 -> j4 -> link4" in out
+    assert "problem: ee_frame 'link4' is not a frame downstream of the last arm joint 'j6'" in out, out
+
+
 @pytest.mark.parametrize("joints, ee, key, named", [
     (["j1", "j2", "j3", "j4", "j5", "j6", "j7"], "link5", "ee_frame", "link5"),    # EE not downstream of j7
     (["j1", "j3", "j2", "j4", "j5", "j6", "j7"], "tool", "joints", "j2"),           # not root to tip

@@ -4,7 +4,8 @@ Prints the joint count, each joint's limits (and the ones the URDF leaves out), 
 bodies' masses, the EE frame's chain, sigma_min(J) and cond(M^Lambda) over random
 configurations, and every problem found, one line each (:func:`coop_pin.model.arm_report.arm_report`).
 Exit status 0 when no problem was found, 1 when some were, 2 when the arm cannot be loaded
-(the one error line says why: a mimic joint, joints that are not one serial chain, ...).
+(the one error line says why: a mimic joint, joints that are not one serial chain, a mount frame
+downstream of a joint, ...).
 """
 
 from __future__ import annotations

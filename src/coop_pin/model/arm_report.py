@@ -17,6 +17,7 @@ import numpy as np
 
 from coop_pin.model import robots
 from coop_pin.model.arm import Arm
+from coop_pin.model.errors import InputError
 
 LIMIT_KEYS = ("lower", "upper", "velocity", "effort")   # the attributes of a URDF <limit>
 SAMPLES = 200              # configurations drawn for sigma_min(J) and cond(M^Lambda)
@@ -72,23 +73,29 @@ def arm_report(urdf, joints, ee_frame: str, mount_frame: str | None = None, pack
                samples: int = SAMPLES, seed: int = 0) -> ArmReport:
     """Load the arm of ``urdf`` with ``joints`` and ``ee_frame`` and report on it (module docstring).
 
+    An EE frame that is not downstream of the last joint (a scenario refuses it:
+    :func:`coop_pin.model.robots.check_ee_downstream`) is one of the problems.
+
     Raises
     ------
     InputError
-        What :meth:`Arm.from_urdf` and :func:`coop_pin.model.robots.check_ee_downstream` refuse:
-        a joint not in the URDF, a mimic joint, joints that are not one serial chain, a mount
-        frame downstream of a joint, an EE frame not downstream of the last joint.
+        What :meth:`Arm.from_urdf` refuses: a joint or frame not in the URDF, a mimic joint,
+        joints that are not one serial chain, a mount frame downstream of a joint.
     """
     arm = Arm.from_urdf(urdf, joints, ee_frame, mount_frame=mount_frame, package_dirs=package_dirs,
                         name=Path(urdf).stem)
-    robots.check_ee_downstream(arm.model, ee_frame, urdf)
+    try:
+        robots.check_ee_downstream(arm.model, ee_frame, urdf)
+        downstream = []
+    except InputError as e:
+        downstream = [f"ee_frame {ee_frame!r} is not {e.expected}"]
     model = arm.model
     limits = np.column_stack([arm.lower, arm.upper, arm.velocity_limit, arm.effort_limit])
     missing = _missing_limits(Path(urdf), tuple(joints))
     masses = np.array([model.inertias[j].mass for j in range(1, model.njoints)])
     sigma, cond = _sampled_conditioning(arm, samples, seed)
     regular = cond[np.isfinite(cond)]
-    problems = _problems(arm, missing, int(np.sum(sigma >= arm.singular_tol)), regular.size)
+    problems = downstream + _problems(arm, missing, int(np.sum(sigma >= arm.singular_tol)), regular.size)
     return ArmReport(arm, tuple(joints), limits, missing, masses, _chain(arm), Spread.of(sigma),
                      Spread.of(regular) if regular.size else None, samples, tuple(problems))
 
