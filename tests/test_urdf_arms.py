@@ -232,8 +232,8 @@ def test_lemma3_terms_of_a_urdf_arm_by_the_kernel_match_the_reference(folder):
 
 
 def test_package_meshes_are_found_in_the_scenarios_package_dirs(folder, tmp_path):
-    """A package:// mesh (an STL box written by trimesh) found through ``package_dirs``, drawn by
-    the playback's visual model and the MuJoCo export."""
+    """A package:// mesh (an STL box written by trimesh) found through ``package_dirs`` and a mesh
+    relative to the URDF's folder, drawn by the playback's visual model and the MuJoCo export."""
     trimesh = pytest.importorskip("trimesh")
     pytest.importorskip("mujoco")
     from coop_pin.interop.mujoco import compile_export
@@ -241,14 +241,17 @@ def test_package_meshes_are_found_in_the_scenarios_package_dirs(folder, tmp_path
     meshes = tmp_path / "pkg" / "own_description" / "meshes"
     meshes.mkdir(parents=True)
     trimesh.creation.box((0.05, 0.05, 0.05)).export(meshes / "tip.stl")
+    (tmp_path / "meshes").mkdir()
+    trimesh.creation.box((0.06, 0.06, 0.08)).export(tmp_path / "meshes" / "wrist.stl")
     seven = urdf_arms.arm_urdf("seven", urdf_arms.SEVEN, gripper=True).replace(
-        '<box size="0.05 0.05 0.05"/>', '<mesh filename="package://own_description/meshes/tip.stl"/>')
+        '<box size="0.05 0.05 0.05"/>', '<mesh filename="package://own_description/meshes/tip.stl"/>').replace(
+        '<box size="0.06 0.06 0.08"/>', '<mesh filename="meshes/wrist.stl"/>')
     urdf_arms.write(tmp_path, "seven", seven)
     shutil.copy(folder / "six.urdf", tmp_path)
     text = scenario_with(folder, p=('urdf = "seven.urdf"', 'urdf = "seven.urdf"\npackage_dirs = ["pkg"]'))
     (tmp_path / "meshed.toml").write_text(text)
     system = load_scenario(tmp_path / "meshed.toml")
     paths = [g.meshPath for g in system.arms[0].visual_model().geometryObjects]
-    assert str(meshes / "tip.stl") in paths, paths
+    assert str(meshes / "tip.stl") in paths and str(tmp_path / "meshes" / "wrist.stl") in paths, paths
     xml = compile_export(system).xml
-    assert xml.count("<mesh ") == 1, "the one mesh, passed to MuJoCo as vertices and faces"
+    assert xml.count("<mesh ") == 2, "the two meshes, passed to MuJoCo as vertices and faces"

@@ -170,7 +170,8 @@ def load_arm_model(
     with_visuals : bool
         Also load the visual geometry.
     package_dirs : sequence of str or Path
-        Folders ``package://`` meshes are found in, searched before example-robot-data's.
+        Folders ``package://`` meshes are found in, searched before the URDF's own folder (where
+        a relative mesh path is found) and example-robot-data's.
     locked : dict of str to float, optional
         Value (rad or m) of locked joints of one coordinate; the others lock at neutral.
 
@@ -196,7 +197,7 @@ def load_arm_model(
     q_locked = _locked_configuration(full, locked_ids, locked or {}, urdf)
     visual = None
     if with_visuals:
-        dirs = [str(d) for d in package_dirs] + [str(share_dir())]
+        dirs = [str(d) for d in package_dirs] + [str(Path(urdf).parent), str(share_dir())]
         geom = pin.buildGeomFromUrdfString(full, xml, pin.GeometryType.VISUAL, package_dirs=dirs)
         model, visual = pin.buildReducedModel(full, geom, locked_ids, q_locked)
     else:
