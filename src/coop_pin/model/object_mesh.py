@@ -163,8 +163,9 @@ def _check_volume(path: Path, surface) -> None:
     if not surface.is_winding_consistent:
         raise MeshError(path, "winding", "its faces are not wound consistently (neighbours' normals disagree)")
     extent = float(np.max(surface.extents))
-    if abs(surface.volume) <= FLAT_TOL * extent ** 3:
-        raise MeshError(path, "flat", f"it encloses no volume ({surface.volume:.3e} m^3 within a "
-                        f"{extent:.3g} m extent)")
-    if surface.volume < 0:
-        raise MeshError(path, "inside_out", f"its normals point inward (signed volume {surface.volume:.3e} m^3)")
+    with np.errstate(divide="ignore", invalid="ignore"):   # trimesh divides by the volume for the COM
+        volume = float(surface.volume)
+    if abs(volume) <= FLAT_TOL * extent ** 3:
+        raise MeshError(path, "flat", f"it encloses no volume ({volume:.3e} m^3 within a {extent:.3g} m extent)")
+    if volume < 0:
+        raise MeshError(path, "inside_out", f"its normals point inward (signed volume {volume:.3e} m^3)")
