@@ -39,8 +39,9 @@ needs_core = pytest.mark.skipif(LEMMA3.switched_by == kernels.ENV_VAR
 
 @pytest.fixture(scope="module")
 def arms():
-    """Every registered arm that can track a task-space reference (6 joints or more: Lemma 3 needs M^Lambda)."""
-    return {name: Arm.from_robot(name) for name in sorted(ROBOTS) if len(ROBOTS[name].arm_joints) >= 6}
+    """Every registered arm of the joint counts the kernel takes (LEMMA3_MIN_NV .. LEMMA3_MAX_NV, 6 .. 7:
+    the SO-100's 5 have no M^Lambda, PR2's 8 on its torso take the reference)."""
+    return {name: Arm.from_robot(name) for name in sorted(ROBOTS) if 6 <= len(ROBOTS[name].arm_joints) <= 7}
 
 
 def sweep_set(arm, payload=(0.0, 3.0)):
