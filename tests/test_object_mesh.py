@@ -242,7 +242,8 @@ def test_the_mujoco_export_draws_the_mesh_where_the_object_is(mesh_scenario):
 
 def test_a_trajectory_of_a_mesh_scenario_plays_back_with_its_mesh(tmp_path, monkeypatch):
     """``coop-pin play`` rebuilds the system from the embedded scenario text: the mesh is found again
-    in the folder the file records (``scenario_folder``), from any working directory."""
+    in the folder the file records (``scenario_folder``), from any working directory, and refused
+    once it changed (its SHA-256 is recorded)."""
     from coop_pin import Trajectory
     from coop_pin.cli import main
     from coop_pin.cli.play import trajectory_system
@@ -254,3 +255,8 @@ def test_a_trajectory_of_a_mesh_scenario_plays_back_with_its_mesh(tmp_path, monk
     monkeypatch.chdir(tmp_path.parent)
     system = trajectory_system(out, Trajectory.load(out), None)
     assert system.object.mesh is not None and system.object.mesh.path == tmp_path / "part.obj"
+    v, f = box_surface((0.3, 0.24, 0.2), centre=(0.15, 0.12, 0.1))
+    write_mesh(tmp_path / "part.obj", v * 1.01, f)   # the part edited: another inertia would play
+    with pytest.raises(ScenarioError) as err:
+        trajectory_system(out, Trajectory.load(out), None)
+    assert err.value.key == "object.mesh"

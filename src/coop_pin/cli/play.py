@@ -47,7 +47,8 @@ def trajectory_system(path, traj: Trajectory, given: str | None, package_dirs=()
         ``name == "--scenario"`` when none is given and the file embeds none; ``name`` = the
         scenario when its arms are not the recorded ones (:meth:`Trajectory.check_system`).
     ScenarioError
-        ``key = "arms[i].urdf"`` for a URDF not found or changed since the recording.
+        ``key = "arms[i].urdf"`` for a URDF not found or changed since the recording;
+        ``key = "object.mesh"`` for a part's mesh not found or changed.
     """
     meta = traj.meta
     dirs = [*package_dirs, Path(path).parent]
@@ -59,7 +60,7 @@ def trajectory_system(path, traj: Trajectory, given: str | None, package_dirs=()
         beside = [Path(meta["scenario"]).parent] if "scenario" in meta else []
         folder = meta.get("scenario_folder", Path(meta.get("scenario", ".")).parent)   # older files: no folder
         system = scenario_from_text(meta["scenario_text"], source, folder, urdf_dirs=beside + dirs,
-                                    urdf_sha256=recorded)
+                                    urdf_sha256=recorded, mesh_sha256=meta.get("object_mesh_sha256"))
     elif "scenario" in meta:
         system, source = load_scenario(meta["scenario"], urdf_dirs=dirs), meta["scenario"]
     else:

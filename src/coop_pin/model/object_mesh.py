@@ -15,6 +15,7 @@ pointing the same way.
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,12 +44,15 @@ class ObjectMesh:
         Vertex indices of each triangle, counter-clockwise seen from outside.
     oMm : pinocchio.SE3
         The mesh frame in the object frame (COM, principal axes).
+    sha256 : str
+        The file's SHA-256 (hex), which trajectory files record.
     """
 
     path: Path
     vertices: np.ndarray
     faces: np.ndarray
     oMm: pin.SE3
+    sha256: str
 
     def vertices_in_object(self) -> np.ndarray:
         """The vertices in {o}, shape (n, 3), m."""
@@ -112,7 +116,8 @@ def mesh_body(path, mass: float | None = None, density: float | None = None, sca
     props = surface.mass_properties
     mRo, moments = principal_axes(np.asarray(props.inertia))
     oMm = pin.SE3(mRo, np.asarray(props.center_mass, float)).inverse()
-    mesh = ObjectMesh(Path(path), np.asarray(surface.vertices, float), np.asarray(surface.faces, int), oMm)
+    digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    mesh = ObjectMesh(Path(path), np.asarray(surface.vertices, float), np.asarray(surface.faces, int), oMm, digest)
     return MeshBody(float(props.mass), np.diag(moments), volume, mesh)
 
 

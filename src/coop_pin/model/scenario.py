@@ -161,7 +161,8 @@ def toml_document(text: str, source) -> dict:
         raise ScenarioError(source, "<file>", f"not valid TOML: {e}") from None
 
 
-def parse_scenario(text: str, source, system_type=ClosedChain, urdf_dirs=(), urdf_sha256=None, folder=None):
+def parse_scenario(text: str, source, system_type=ClosedChain, urdf_dirs=(), urdf_sha256=None, folder=None,
+                   mesh_sha256=None):
     """Build the arms and object of a scenario's TOML ``text`` and close the chain.
 
     Parameters
@@ -178,6 +179,8 @@ def parse_scenario(text: str, source, system_type=ClosedChain, urdf_dirs=(), urd
         Per arm, the SHA-256 its URDF must have (a trajectory's record, ``system.urdfs``).
     folder : str or Path, optional
         Where a relative ``object.mesh`` is read from; default ``source``'s folder.
+    mesh_sha256 : str, optional
+        The SHA-256 ``object.mesh`` must have (a trajectory's record, ``system.object.mesh.sha256``).
 
     Returns
     -------
@@ -196,7 +199,7 @@ def parse_scenario(text: str, source, system_type=ClosedChain, urdf_dirs=(), urd
         is not positive definite or violates the triangle inequality, a mesh that does not bound a
         solid (``key == "object.mesh"``, the reason in the message), an unreachable grasp, or a URDF
         arm that cannot be loaded, is not one serial chain from mount to EE, has a mimic joint or
-        (``urdf_sha256``) is not the recorded file.
+        (``urdf_sha256``) is not the recorded file, or (``mesh_sha256``) a mesh that is not.
     """
     doc = toml_document(text, source)
     reader = TomlReader(source)
@@ -204,7 +207,7 @@ def parse_scenario(text: str, source, system_type=ClosedChain, urdf_dirs=(), urd
     obj_doc = reader.get(doc, "object", dict)
     reader.known(obj_doc, KEYS["object"], "object.")
     folder = (Path(source).parent if folder is None else Path(folder)).resolve()
-    obj = _object(reader, obj_doc, folder)
+    obj = _object(reader, obj_doc, folder, mesh_sha256)
     gravity = _gravity(reader, doc)
     arms_doc = reader.get(doc, "arms", list)
     if not arms_doc:
@@ -301,9 +304,9 @@ class TomlReader:
         return se3_from_xyz_rpy(xyz, rpy)
 
 
-def _object(reader: TomlReader, doc: dict, folder: Path) -> RigidObject:
+def _object(reader: TomlReader, doc: dict, folder: Path, mesh_sha256: str | None) -> RigidObject:
     if "mesh" in doc:
-        return _mesh_object(reader, doc, folder)
+        return _mesh_object(reader, doc, folder, mesh_sha256)
     for key in ("density", "scale"):
         if key in doc:
             reader.fail("object." + key, "only with object.mesh", doc[key])
@@ -316,8 +319,9 @@ def _object(reader: TomlReader, doc: dict, folder: Path) -> RigidObject:
     return RigidObject(mass, inertia, box)
 
 
-def _mesh_object(reader: TomlReader, doc: dict, folder: Path) -> RigidObject:
-    """The solid a closed mesh bounds (``object.mesh``, with ``mass`` or ``density`` and ``scale``)."""
+def _mesh_object(reader: TomlReader, doc: dict, folder: Path, sha256: str | None) -> RigidObject:
+    """The solid a closed mesh bounds (``object.mesh``, with ``mass`` or ``density`` and ``scale``),
+    refused when it is not the file of SHA-256 ``sha256`` (if given)."""
     for key in ("inertia", "box"):
         if key in doc:
             reader.fail("object." + key, "not with object.mesh: the mesh gives it", doc[key])
@@ -333,6 +337,9 @@ def _mesh_object(reader: TomlReader, doc: dict, folder: Path) -> RigidObject:
         body = mesh_body(path, scale=scale, **given)
     except MeshError as e:
         reader.fail("object.mesh", e.detail, str(path))
+    if sha256 is not None and body.mesh.sha256 != sha256:
+        reader.fail("object.mesh", f"{path} changed since it was recorded (trajectory): sha256 {body.mesh.sha256}, "
+                    f"recorded {sha256}", str(path))
     return RigidObject(body.mass, body.inertia, 2.0 * body.mesh.half_extents(), body.mesh)
 
 

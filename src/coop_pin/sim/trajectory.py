@@ -123,7 +123,8 @@ def scenario_meta(system) -> dict:
         scenario, ``scenario`` (where it was read), ``scenario_text`` (the whole TOML text),
         ``scenario_folder`` (the absolute folder a relative ``object.mesh`` is read from) and,
         when an arm comes from a URDF file, ``urdfs`` (per arm None or ``{"path": as the scenario
-        writes it, "sha256": hex digest}``, so playback finds the file and refuses a changed one).
+        writes it, "sha256": hex digest}``, so playback finds the file and refuses a changed one);
+        for a part given by a mesh, ``object_mesh_sha256`` (the same for the mesh file).
     """
     meta = {"system": system.name, "robots": robot_names(system)}
     if getattr(system, "scenario_text", None) is not None:
@@ -131,6 +132,8 @@ def scenario_meta(system) -> dict:
                     scenario_folder=system.scenario_folder)
     if any(getattr(system, "urdfs", None) or ()):
         meta["urdfs"] = list(system.urdfs)
+    if getattr(system.object, "mesh", None) is not None:
+        meta["object_mesh_sha256"] = system.object.mesh.sha256
     return meta
 
 
