@@ -1,6 +1,7 @@
-"""docs/robots.md's worked example runs as written: its bash lines (coop-pin commands) and its
+"""docs/robots.md's worked examples run as written: the arm's bash lines (coop-pin commands) and
 python snippet, from a folder holding a copy of docs/examples/ (the paths are the repository
-root's, where the page tells the reader to run them); whatever they write lands in tmp_path."""
+root's, where the page tells the reader to run them), and the part's python snippet in an empty
+folder; whatever they write lands in tmp_path."""
 
 import re
 import shlex
@@ -13,10 +14,10 @@ ROOT = Path(__file__).resolve().parents[1]
 PAGE = (ROOT / "docs" / "robots.md").read_text(encoding="utf-8")
 
 
-def block(language: str) -> str:
-    """The one fenced block of ``language`` in the page."""
-    blocks = re.findall(rf"^```{language}\n(.*?)^```", PAGE, re.S | re.M)
-    assert len(blocks) == 1, f"docs/robots.md has {len(blocks)} {language} blocks, the test runs one"
+def block(language: str, holding: str = "") -> str:
+    """The one fenced block of ``language`` in the page whose text holds ``holding``."""
+    blocks = [b for b in re.findall(rf"^```{language}\n(.*?)^```", PAGE, re.S | re.M) if holding in b]
+    assert len(blocks) == 1, f"docs/robots.md has {len(blocks)} {language} blocks holding {holding!r}, one expected"
     return blocks[0]
 
 
@@ -35,6 +36,14 @@ def test_the_worked_example_runs_as_written(tmp_path, monkeypatch, capsys):
 def test_the_python_snippet_runs_as_written(tmp_path, monkeypatch, capsys):
     shutil.copytree(ROOT / "docs" / "examples", tmp_path / "docs" / "examples")
     monkeypatch.chdir(tmp_path)
-    exec(compile(block("python"), "docs/robots.md", "exec"), {})
+    exec(compile(block("python", "Arm.from_urdf"), "docs/robots.md", "exec"), {})
     nv, sha = capsys.readouterr().out.split()
     assert nv == "7" and len(sha) == 64
+
+
+def test_the_part_example_runs_and_prints_what_the_page_says(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    exec(compile(block("python", "trimesh"), "docs/robots.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert "mass 2.318 kg, principal moments [0.19402 0.00176 0.19402]" in out, out
+    assert "grasp matrix G: shape (6, 12), rank 6" in out, out

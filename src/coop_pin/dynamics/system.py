@@ -36,8 +36,9 @@ def load_scenario(ref, **urdf) -> CooperativeSystem:
     return read_scenario(ref, CooperativeSystem, **urdf)
 
 
-def scenario_from_text(text: str, source: str = "<text>", **urdf) -> CooperativeSystem:
+def scenario_from_text(text: str, source: str = "<text>", folder=None, **urdf) -> CooperativeSystem:
     """A :class:`CooperativeSystem` from a scenario's TOML text (e.g. the one a trajectory file
-    embeds); ``source`` names it in errors. See :func:`coop_pin.model.scenario.parse_scenario`
-    (also for ``urdf_dirs`` and ``urdf_sha256``)."""
-    return parse_scenario(text, source, CooperativeSystem, **urdf)
+    embeds); ``source`` names it in errors, a relative ``object.mesh`` is read from ``folder``
+    (default ``source``'s). See :func:`coop_pin.model.scenario.parse_scenario` (also for
+    ``urdf_dirs`` and ``urdf_sha256``)."""
+    return parse_scenario(text, source, CooperativeSystem, folder=folder, **urdf)

@@ -120,15 +120,20 @@ def scenario_meta(system) -> dict:
     -------
     dict
         ``system`` (its name), ``robots`` (:func:`robot_names`) and, for a system read from a
-        scenario, ``scenario`` (where it was read), ``scenario_text`` (the whole TOML text) and,
+        scenario, ``scenario`` (where it was read), ``scenario_text`` (the whole TOML text),
+        ``scenario_folder`` (the absolute folder a relative ``object.mesh`` is read from) and,
         when an arm comes from a URDF file, ``urdfs`` (per arm None or ``{"path": as the scenario
-        writes it, "sha256": hex digest}``, so playback finds the file and refuses a changed one).
+        writes it, "sha256": hex digest}``, so playback finds the file and refuses a changed one);
+        for a part given by a mesh, ``object_mesh_sha256`` (the same for the mesh file).
     """
     meta = {"system": system.name, "robots": robot_names(system)}
     if getattr(system, "scenario_text", None) is not None:
-        meta.update(scenario=system.scenario_source, scenario_text=system.scenario_text)
+        meta.update(scenario=system.scenario_source, scenario_text=system.scenario_text,
+                    scenario_folder=system.scenario_folder)
     if any(getattr(system, "urdfs", None) or ()):
         meta["urdfs"] = list(system.urdfs)
+    if getattr(system.object, "mesh", None) is not None:
+        meta["object_mesh_sha256"] = system.object.mesh.sha256
     return meta
 
 
