@@ -18,7 +18,11 @@ wrench ratio and the time after which the adaptive internal force stays below 1 
 non-adaptive one. Two plants: the loop's default (Baumgarte-stabilized closure, ``baumgarte``)
 and one projected onto the closure every step (``projected``), which shows how much of the
 remaining estimation error is the simulated grasp's own drift; and, as the floor of the
-internal wrench, the same runs with exact grasps (``exact``). Each run is written to ``--work`` as it finishes (atomically) and reused by a
+internal wrench, the same runs with exact grasps (``exact``). The wobble again with the
+controllers fed the wrenches of the chain's wrench observer instead of the raw readings
+(``-filtered``, :class:`coop_pin.control.wrench_filter.ObjectWrenchFilter` with its defaults),
+on both plants and, for the beam, on MuJoCo (``mujoco``, the default soft weld, raw and
+filtered). Each run is written to ``--work`` as it finishes (atomically) and reused by a
 rerun, so an interrupted study resumes; the summary goes to ``--out``.
 """
 
@@ -49,7 +53,7 @@ SCENARIOS = ("dual_panda_beam", "tri_hetero_plate")
 MOTIONS = ("wobble", "swing")
 ROTATION_BIAS, DISPLACEMENT_BIAS = 0.3, 0.03                      # rad, m per follower (follower_bias)
 NOISE_STD = [0.5, 0.5, 0.5, 0.02, 0.02, 0.02]                     # N, N m
-NOISE_SCALE = {"": 1.0, "ideal": 0.0, "half-noise": 0.5}          # case suffix -> factor on NOISE_STD
+NOISE_SCALE = {"": 1.0, "ideal": 0.0, "half-noise": 0.5, "filtered": 1.0}   # case suffix -> factor on NOISE_STD
 SERIES_EVERY = 10                             # periods between stored samples (the summary keeps every 2nd)
 SMOOTH = 10                       # stored samples (100 ms) of the moving mean in the 1 % settling time
 
@@ -62,9 +66,20 @@ MODES = ("fixed", "adaptive")
 PLANTS = ("baumgarte", "projected")
 
 
-def run_case(scenario: str, motion: str, mode: str, plant: str, duration: float, noise: float = 1.0) -> dict:
+def _plant(system, plant: str):
+    """None (the Simulator of the loop settings) or, for ``"mujoco"``, MuJoCo's default soft weld."""
+    if plant != "mujoco":
+        return None
+    from coop_pin.interop.mujoco import PRESETS
+    from coop_pin.interop.mujoco.plant import MujocoPlant
+    return MujocoPlant(system, PRESETS["default"])
+
+
+def run_case(scenario: str, motion: str, mode: str, plant: str, duration: float, noise: float = 1.0,
+             filtered: bool = False) -> dict:
     """One run's summary and down-sampled series (JSON-ready); ``mode`` is ``fixed``,
-    ``adaptive`` or ``exact`` (no bias, no adaptation); ``noise``: factor on NOISE_STD."""
+    ``adaptive`` or ``exact`` (no bias, no adaptation); ``plant`` ``baumgarte``, ``projected`` or
+    ``mujoco``; ``noise``: factor on NOISE_STD; ``filtered``: the wrench observer's defaults."""
     system = load_scenario(ROBOTS / f"{scenario}.toml")
     task = make_oscillation(motion, system.object_pose(system.q0), duration)
     scale = 0.0 if mode == "exact" else 1.0
@@ -72,13 +87,15 @@ def run_case(scenario: str, motion: str, mode: str, plant: str, duration: float,
     run = run_adaptive(system, task, duration,
                        *follower_bias(system.N - 1, scale * ROTATION_BIAS, scale * DISPLACEMENT_BIAS),
                        adapt=mode == "adaptive", settings=LoopSettings(project=plant == "projected"),
-                       sensor=ForceTorqueSensor(noise_std=np.array(NOISE_STD) * float(noise), seed=1))
+                       sensor=ForceTorqueSensor(noise_std=np.array(NOISE_STD) * float(noise), seed=1),
+                       wrench_filter={} if filtered else None, plant=_plant(system, plant))
     wall = time.perf_counter() - t0
     last = run.t >= run.t[-1] - 1.0
     upd = np.flatnonzero(run.excited)
     s = slice(None, None, SERIES_EVERY)
     return {
         "scenario": scenario, "motion": motion, "mode": mode, "plant": plant, "ft_noise": noise > 0, "ft_noise_scale": noise,
+        "wrench_filter": filtered,
         "start_blend_s": START_BLEND, "duration_s": duration, "wall_s": wall,
         "settle_rotation_1mrad_s": _none_if_nan(settling_time(run.t, run.rotation_error, 1e-3)),
         "settle_displacement_1mm_s": _none_if_nan(settling_time(run.t, run.displacement_error, 1e-3)),
@@ -125,6 +142,7 @@ def _pair(fixed: dict, adaptive: dict, exact: dict | None) -> dict:
     return {
         "scenario": fixed["scenario"], "motion": fixed["motion"], "plant": fixed["plant"],
         "ft_noise": fixed["ft_noise"], "ft_noise_scale": fixed["ft_noise_scale"],
+        "wrench_filter": fixed.get("wrench_filter", False),
         "exact_grasp_internal_force_ratio_last_s": None if exact is None else exact["internal_force_last_s_mean_N"] / ref,
         "internal_force_ratio_last_s": adaptive["internal_force_last_s_mean_N"] / ref,
         "internal_torque_ratio_last_s": adaptive["internal_torque_last_s_mean_Nm"] / fixed["internal_torque_last_s_mean_Nm"],
@@ -144,12 +162,15 @@ def main(argv=None) -> None:
     cases += [(sc, "wobble", "exact", pl) for sc in SCENARIOS for pl in PLANTS]
     cases += [(sc, "wobble", md, "baumgarte", "ideal") for sc in SCENARIOS for md in (*MODES, "exact")]
     cases += [(SCENARIOS[0], "wobble", md, "baumgarte", "half-noise") for md in (*MODES, "exact")]
+    cases += [(sc, "wobble", md, pl, "filtered") for sc in SCENARIOS for pl in PLANTS for md in (*MODES, "exact")]
+    cases += [(SCENARIOS[0], "wobble", md, "mujoco", *f) for f in ((), ("filtered",)) for md in (*MODES, "exact")]
     runs = {}
     for case in cases:
         key = "-".join(case[:4]) + f"-{args.duration:g}s-blend{START_BLEND:g}s" + "".join(f"-{c}" for c in case[4:])
         part = args.work / f"{key}.json"
         if not part.exists():
-            _write_json(part, run_case(*case[:4], args.duration, noise=NOISE_SCALE["".join(case[4:])]))
+            _write_json(part, run_case(*case[:4], args.duration, noise=NOISE_SCALE["".join(case[4:])],
+                                       filtered="filtered" in case[4:]))
         runs[key] = json.loads(part.read_text())
         print(key, {k: v for k, v in runs[key].items() if k != "series"}, flush=True)
     pairs = [_pair(runs[k], runs[k.replace("-fixed-", "-adaptive-")], runs.get(k.replace("-fixed-", "-exact-")))

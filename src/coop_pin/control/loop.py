@@ -147,7 +147,8 @@ def holding_torques(system, q, v, setpoints) -> list[np.ndarray]:
 
 def run_closed_loop(system, coordinator, controllers, duration: float, rate: float = 1000.0, substeps: int = 1,
                     sensor: ForceTorqueSensor | None = None, simulator: Plant | None = None, q0=None,
-                    record_every: int = 1, progress: bool | None = None, observer=None) -> LoopResult:
+                    record_every: int = 1, progress: bool | None = None, observer=None,
+                    wrench_filter=None) -> LoopResult:
     """Run the cooperative closed loop for ``duration`` s at ``rate`` Hz from rest at ``q0``.
 
     Parameters
@@ -176,6 +177,11 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
         computes that instant's setpoints: the hook through which a higher layer (e.g. an
         online grasp estimator, :mod:`coop_pin.experiments.adaptive_cooperation`) updates the
         coordinator.
+    wrench_filter : callable ``(list of ArmMeasurement, tau) -> list of ArmMeasurement``, optional
+        Applied to the measurements every period before the observer and the controllers see
+        them, with ``tau`` the torques held over the period just ended (the holding torques at
+        t = 0), e.g. :class:`coop_pin.control.wrench_filter.ObjectWrenchFilter`; the run records
+        the raw readings.
 
     The arms may have different joint counts: the recorded q, v and torques are zero-padded
     to the largest (:func:`coop_pin.sim.trajectory.pad_arms`).
@@ -204,7 +210,8 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
     coordinator.start([arm.ee_pose(qi) for arm, qi in zip(system.arms, q)])
     for c, qi, vi in zip(controllers, q, v):
         c.reset(qi, vi)
-    wrench = sim.dynamics(q, v, holding_torques(system, q, v, coordinator(0.0))).wrenches
+    tau = holding_torques(system, q, v, coordinator(0.0))
+    wrench = sim.dynamics(q, v, tau).wrenches
     rec, t_start = _Recorder(system), time.perf_counter()
     bar, every = progress_bar(steps * dt, "simulate", "s", progress, bar_format=_BAR), max(1, steps // 100)
     for k in range(steps + 1):
@@ -213,6 +220,8 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
         if rng is not None:
             h_meas = h_meas + sensor.noise_std * rng.standard_normal(wrench.shape)
         meas = [ArmMeasurement(t, qi, vi, hi) for qi, vi, hi in zip(q, v, h_meas)]
+        if wrench_filter is not None:
+            meas = wrench_filter(meas, tau)
         if observer is not None:
             observer(meas)
         setpoints = coordinator(t)

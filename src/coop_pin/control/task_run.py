@@ -129,7 +129,7 @@ def make_controllers(system, settings: LoopSettings, models=None) -> list:
 
 def run_task(system, task, duration: float, settings: LoopSettings | None = None, coordinator=None, models=None,
              sensor=None, record_every: int = 1, progress: bool | None = None, reachability: bool = True,
-             observer=None) -> LoopResult:
+             observer=None, wrench_filter=None, plant=None) -> LoopResult:
     """Check everything, then run ``task`` on ``system`` in the closed loop.
 
     Parameters
@@ -140,6 +140,11 @@ def run_task(system, task, duration: float, settings: LoopSettings | None = None
         Run :func:`coop_pin.control.tasks.check_reachable` first (raises before any simulation).
     observer : callable, optional
         Per-instant hook of :func:`coop_pin.control.loop.run_closed_loop`.
+    wrench_filter : callable, optional
+        F/T filter of :func:`coop_pin.control.loop.run_closed_loop`.
+    plant : Plant, optional
+        Another plant than the settings' Simulator (e.g.
+        :class:`coop_pin.interop.mujoco.plant.MujocoPlant`); the settings' plant options are then unused.
     """
     settings = LoopSettings() if settings is None else settings
     settings.check(duration)
@@ -148,8 +153,9 @@ def run_task(system, task, duration: float, settings: LoopSettings | None = None
     coordinator = ObjectCoordinator.from_system(system, task) if coordinator is None else coordinator
     return run_closed_loop(system, coordinator, make_controllers(system, settings, models), duration,
                            rate=settings.rate, substeps=settings.substeps, sensor=sensor,
-                           simulator=settings.simulator(system),
-                           record_every=record_every, progress=progress, observer=observer)
+                           simulator=settings.simulator(system) if plant is None else plant,
+                           record_every=record_every, progress=progress, observer=observer,
+                           wrench_filter=wrench_filter)
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,7 @@ import pinocchio as pin
 from coop_pin.control.coordination import ObjectCoordinator
 from coop_pin.control.loop import LoopResult
 from coop_pin.control.task_run import LoopSettings, kernel_wrenches, pose_errors, run_task
+from coop_pin.control.wrench_filter import ObjectWrenchFilter
 from coop_pin.estimation.cascaded import ee_local_twists
 from coop_pin.estimation.recursive import RecursiveGraspEstimator
 from coop_pin.model import checks as check
@@ -133,14 +134,19 @@ class AdaptiveRun:
 
 def run_adaptive(system, task, duration: float, rotation_bias, displacement_bias, adapt: bool = True,
                  settings: LoopSettings | None = None, sensor=None, estimator_options: dict | None = None,
-                 record_every: int = 1, progress=None, blend: float = START_BLEND) -> AdaptiveRun:
+                 record_every: int = 1, progress=None, blend: float = START_BLEND,
+                 wrench_filter: dict | None = None, plant=None) -> AdaptiveRun:
     """Run ``task`` with the followers' grasps biased, adapting them online if ``adapt``.
 
     The coordinator blends from the measured initial EE poses to the biased-grasp setpoints over
     ``blend`` s (0: a step at t = 0) and the estimator starts at ``t = blend``, from the biased
     relative grasps, adaptive or not (the same start for both); ``estimator_options`` go to
     :class:`RecursiveGraspEstimator` (forgetting, window, min_excitation, p0_*); ``record_every``
-    and ``progress`` to :func:`~coop_pin.control.task_run.run_task`. Bad input raises
+    and ``progress`` to :func:`~coop_pin.control.task_run.run_task`. ``wrench_filter``: the time
+    constants (keyword arguments, s; ``{}`` for the defaults) of an
+    :class:`~coop_pin.control.wrench_filter.ObjectWrenchFilter` on the coordinator's object model and
+    estimates between the F/T sensors and the controllers (None: the raw readings); ``plant``:
+    another plant than the Simulator of ``settings`` (:func:`~coop_pin.control.task_run.run_task`). Bad input raises
     :class:`~coop_pin.model.errors.InputError` before any simulation.
     """
     settings = LoopSettings() if settings is None else settings
@@ -150,8 +156,10 @@ def run_adaptive(system, task, duration: float, rotation_bias, displacement_bias
     estimator = RecursiveGraspEstimator(np.array([M.rotation for M in rel]), np.array([M.translation for M in rel]),
                                         1.0 / settings.rate, **(estimator_options or {}))
     observer = GraspAdaptation(system, coordinator, estimator, adapt, start=coordinator.blend)
+    filt = None if wrench_filter is None else ObjectWrenchFilter([arm.derived() for arm in system.arms], coordinator,
+                                                                 1.0 / settings.rate, **wrench_filter)
     loop = run_task(system, task, duration, settings, coordinator=coordinator, sensor=sensor, observer=observer,
-                    record_every=record_every, progress=progress)
+                    record_every=record_every, progress=progress, wrench_filter=filt, plant=plant)
     hist = observer.history()
     k = np.searchsorted(hist["t"], loop.trajectory.t)                 # the recorded instants
     return _measures(system, loop, {key: x[k] for key, x in hist.items()})
