@@ -35,6 +35,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import json  # noqa: E402
+import multiprocessing  # noqa: E402
 import platform  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -157,32 +158,59 @@ def main(argv=None) -> None:
     parser.add_argument("--duration", type=float, default=6.0)
     parser.add_argument("--out", type=Path, default=Path("studies/results/adaptive_cooperation.json"))
     parser.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "coop_pin_adaptive_runs")
+    parser.add_argument("--cases", choices=("all", "observer"), default="all",
+                        help="observer: only the beam's wobble with raw and observed wrenches (OBSERVER_CASES)")
+    parser.add_argument("--jobs", type=int, default=1, help="runs computed in parallel processes")
     args = parser.parse_args(argv)
+    cases = OBSERVER_CASES if args.cases == "observer" else _all_cases()
+    keys = [_key(case, args.duration) for case in cases]
+    missing = [(c, args.work / f"{k}.json", args.duration) for c, k in zip(cases, keys) if not (args.work / f"{k}.json").exists()]
+    with multiprocessing.get_context("spawn").Pool(max(1, args.jobs)) as pool:
+        for key in pool.imap_unordered(_compute, missing):
+            print("computed", key, flush=True)
+    runs = {}
+    for key in keys:
+        runs[key] = json.loads((args.work / f"{key}.json").read_text())
+        print(key, {k: v for k, v in runs[key].items() if k != "series"}, flush=True)
+    pairs = [_pair(runs[k], runs[k.replace("-fixed-", "-adaptive-")], runs.get(k.replace("-fixed-", "-exact-")))
+             for k in runs if "-fixed-" in k]
+    command = "PYTHONPATH=src python studies/adaptive_cooperation.py --duration " + f"{args.duration:g}" + \
+        ("" if args.cases == "all" else f" --cases {args.cases}")
+    _write_json(args.out, {
+        "machine": f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}",
+        "command": command,
+        "settings": {"rate_hz": 1000.0, "controller": "position_impedance", "rotation_bias_rad": ROTATION_BIAS,
+                     "displacement_bias_m": DISPLACEMENT_BIAS, "ft_noise_std": NOISE_STD,
+                     "estimator": "RecursiveGraspEstimator defaults", "start_blend_s": START_BLEND,
+                     "estimator_start_s": START_BLEND, "wrench_observer": "ObjectWrenchFilter defaults"},
+        "pairs": pairs, "runs": {k: _compact(r) for k, r in runs.items()}}, indent=None)
+
+
+def _key(case, duration: float) -> str:
+    return "-".join(case[:4]) + f"-{duration:g}s-blend{START_BLEND:g}s" + "".join(f"-{c}" for c in case[4:])
+
+
+def _compute(job) -> str:
+    """Run one case and write it to its part file (atomically); return its key."""
+    case, part, duration = job
+    _write_json(part, run_case(*case[:4], duration, noise=NOISE_SCALE["".join(case[4:])],
+                               filtered="filtered" in case[4:]))
+    return part.stem
+
+
+#: the beam's wobble with raw and observed wrenches: MuJoCo (adaptive, exact grasps), the projected
+#: Simulator (the same), the Baumgarte-stabilized one (also the fixed biased grasps)
+OBSERVER_CASES = [(SCENARIOS[0], "wobble", md, pl, *f) for pl in ("mujoco", "projected", "baumgarte")
+                  for md in ((*MODES, "exact") if pl == "baumgarte" else ("adaptive", "exact")) for f in ((), ("filtered",))]
+
+
+def _all_cases() -> list:
+    """The cases of the main table of docs/estimation.md."""
     cases = [(sc, mo, md, pl) for sc in SCENARIOS for mo in MOTIONS for pl in PLANTS for md in MODES]
     cases += [(sc, "wobble", "exact", pl) for sc in SCENARIOS for pl in PLANTS]
     cases += [(sc, "wobble", md, "baumgarte", "ideal") for sc in SCENARIOS for md in (*MODES, "exact")]
     cases += [(SCENARIOS[0], "wobble", md, "baumgarte", "half-noise") for md in (*MODES, "exact")]
-    cases += [(sc, "wobble", md, pl, "filtered") for sc in SCENARIOS for pl in PLANTS for md in (*MODES, "exact")]
-    cases += [(SCENARIOS[0], "wobble", md, "mujoco", *f) for f in ((), ("filtered",)) for md in (*MODES, "exact")]
-    runs = {}
-    for case in cases:
-        key = "-".join(case[:4]) + f"-{args.duration:g}s-blend{START_BLEND:g}s" + "".join(f"-{c}" for c in case[4:])
-        part = args.work / f"{key}.json"
-        if not part.exists():
-            _write_json(part, run_case(*case[:4], args.duration, noise=NOISE_SCALE["".join(case[4:])],
-                                       filtered="filtered" in case[4:]))
-        runs[key] = json.loads(part.read_text())
-        print(key, {k: v for k, v in runs[key].items() if k != "series"}, flush=True)
-    pairs = [_pair(runs[k], runs[k.replace("-fixed-", "-adaptive-")], runs.get(k.replace("-fixed-", "-exact-")))
-             for k in runs if "-fixed-" in k]
-    _write_json(args.out, {
-        "machine": f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}",
-        "command": "PYTHONPATH=src python studies/adaptive_cooperation.py --duration " + f"{args.duration:g}",
-        "settings": {"rate_hz": 1000.0, "controller": "position_impedance", "rotation_bias_rad": ROTATION_BIAS,
-                     "displacement_bias_m": DISPLACEMENT_BIAS, "ft_noise_std": NOISE_STD,
-                     "estimator": "RecursiveGraspEstimator defaults", "start_blend_s": START_BLEND,
-                     "estimator_start_s": START_BLEND},
-        "pairs": pairs, "runs": {k: _compact(r) for k, r in runs.items()}}, indent=None)
+    return cases
 
 
 if __name__ == "__main__":

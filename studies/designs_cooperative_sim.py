@@ -13,8 +13,10 @@ with the exact requirement at the pose and with the stated gain (T1) over the ar
 weighted design with its gain. Boundary layers: the study's epsilon = 0.05 and the width a 1 ms
 hold allows, ``2 dt Q_22 B_M T`` for a robust torque of norm T. Reported per run: the object pose
 error over time, Theorem 7's bound a priori (per-arm ``||tau_tilde_i|| = 1.1 ||Gamma_hat_i -
-Gamma_i|| + T_i`` at the pose) and a posteriori (the sup of the measured ``h_tilde_i``), peak
-|tau| / limit, chattering (mean ||tau_k+1 - tau_k||, N m) and the time inside the layer.
+Gamma_i|| + T_i`` at the pose) and a posteriori (the sup of the measured ``h_tilde_i``), Theorem 7
+with the in-layer term credited as stiffness and damping (docs/lemma3.md section 7: the sup of the
+measured net ``sum G_i h_tilde'_i``), peak |tau| / limit, chattering (mean ||tau_k+1 - tau_k||, N m)
+and the time inside the layer.
 """
 
 from __future__ import annotations
@@ -34,7 +36,15 @@ from scipy.linalg import block_diag  # noqa: E402
 from coop_pin.dynamics.system import load_scenario  # noqa: E402
 from coop_pin.experiments.theorem7_bound import peak_gains  # noqa: E402
 from coop_pin.experiments.theorem7_hold import ComplianceHold, disturbance_bounds, hold_linearization, with_arms  # noqa: E402
-from coop_pin.experiments.theorem7_robust import RobustHold, run_hold, theorem7_pose_bound  # noqa: E402
+from coop_pin.experiments.theorem7_robust import (  # noqa: E402
+    RobustHold,
+    credited_disturbance,
+    credited_linearization,
+    credited_terms,
+    run_hold,
+    theorem7_pose_bound,
+)
+from coop_pin.model.grasp import grasp_blocks  # noqa: E402
 from coop_pin.model.errors import CoopPinError  # noqa: E402
 from coop_pin.model.files import atomic_write  # noqa: E402
 from coop_pin.model.impedance_params import ImpedanceParams  # noqa: E402
@@ -90,8 +100,21 @@ def controllers(nominal, gains) -> dict:
     return out
 
 
-def run_metrics(run, nominal, true, gains, pg, T) -> dict:
-    """Pose error over time, Theorem 7 a priori and a posteriori, torques, chattering, layer time."""
+def credited_bound(run, ctrl, true, r) -> dict:
+    """Theorem 7 with the in-layer robust term as stiffness and damping (docs/lemma3.md section 7):
+    the peak gains of the credited (3.83) times the sup of the measured net ``sum G_i h_tilde'_i``."""
+    n = true.N
+    K_x, D_x = credited_terms(true, ctrl) if isinstance(ctrl, RobustHold) else (np.zeros((n, 6, 6)),) * 2
+    pg = peak_gains(credited_linearization(hold_linearization(true, ImpedanceParams()), r, K_x, D_x))
+    net = np.einsum("nij,tnj->ti", grasp_blocks(r), credited_disturbance(run, r, K_x, D_x))
+    F, T = (float(np.linalg.norm(net[:, s], axis=1).max()) for s in (slice(0, 3), slice(3, 6)))
+    p, a = pg.bound(F, T)
+    return {"position_m": p, "rotation_rad": a, "sup_net_force_N": F, "sup_net_torque_Nm": T,
+            "stiffness_added_N_per_m": [float(np.linalg.eigvalsh(0.5 * (k[:3, :3] + k[:3, :3].T))[0]) for k in K_x]}
+
+
+def run_metrics(run, nominal, true, gains, pg, T, ctrl) -> dict:
+    """Pose error over time, Theorem 7 a priori, a posteriori and credited, torques, chattering, layer time."""
     r = nominal.grasp_vectors(nominal.object_pose0)
     fb = [disturbance_bounds(a, q, 1.1 * g["dGamma_at_pose_Nm"] + t)
           for a, q, g, t in zip(true.arms, nominal.q0, gains, T)]
@@ -106,6 +129,7 @@ def run_metrics(run, nominal, true, gains, pg, T) -> dict:
             "theorem7_measured_h": {"position_m": post[0], "rotation_rad": post[1],
                                     "sup_force_N": run.h_force.max(axis=0).tolist(),
                                     "sup_torque_Nm": run.h_torque.max(axis=0).tolist()},
+            "theorem7_credited": credited_bound(run, ctrl, true, r),
             "peak_tau_over_limit": run.peak_over_limit(limits), "max_robust_torque_Nm":
                 float(np.linalg.norm(run.tau_r, axis=2).max()), "chatter_Nm_per_step": run.chattering(),
             "in_layer_fraction": float(run.in_layer.mean())}
@@ -128,7 +152,7 @@ def main(argv=None) -> int:
         try:
             with np.errstate(all="ignore"):
                 run = run_hold(true, ctrl, args.duration, DT)
-            m = run_metrics(run, nominal, true, gains, pg, T)
+            m = run_metrics(run, nominal, true, gains, pg, T, ctrl)
         except (CoopPinError, np.linalg.LinAlgError) as exc:  # a chattering run can leave the manifold
             m = {"failed": f"{type(exc).__name__}: {exc}"}
         out["runs"][label] = m

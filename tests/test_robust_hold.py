@@ -1,12 +1,23 @@
 """The compliance hold with a per-arm torque-level robust term inside the closed chain (issue 16)."""
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from scipy.linalg import block_diag
 
 from coop_pin.dynamics.system import load_scenario
-from coop_pin.experiments.theorem7_hold import ComplianceHold, static_disturbance, with_arms
-from coop_pin.experiments.theorem7_robust import RobustHold, measured_disturbance, run_hold
+from coop_pin.experiments.theorem7_bound import peak_gains
+from coop_pin.experiments.theorem7_hold import ComplianceHold, hold_linearization, static_disturbance, with_arms
+from coop_pin.experiments.theorem7_robust import (
+    RobustHold,
+    credited_disturbance,
+    credited_linearization,
+    credited_terms,
+    measured_disturbance,
+    run_hold,
+    theorem7_pose_bound,
+)
+from coop_pin.model.grasp import grasp_blocks
 from coop_pin.model.errors import InputError
 from coop_pin.model.impedance_params import ImpedanceParams
 from coop_pin.robust import nominal_estimate, perturbed
@@ -80,3 +91,43 @@ def test_robust_term_reduces_the_sag_of_the_unknown_payload(beam):
     assert np.all(robust.in_layer), "left the boundary layer: chattering"
     limits = np.array([a.effort_limit for a in nominal.arms])
     assert robust.peak_over_limit(limits) < 1.0, "beyond the Panda's joint torque limits"
+
+
+def test_the_in_layer_term_is_the_credited_end_effector_stiffness_and_damping(beam):
+    """docs/lemma3.md section 7: inside the layer, (3.81) maps the term at the rest pose to
+    ``J_bar^T tau_r = -(K_x dx + D_x dx_dot)`` to first order, dx the EE pose change (forward
+    kinematics) and dx_dot = J v the EE twist of a joint motion in the range of J_bar."""
+    nominal, true, hold = beam
+    ctrl = _robust(nominal, hold)
+    K_x, D_x = credited_terms(true, ctrl)
+    arm, q0 = true.arms[0], nominal.q0[0]
+    rng = np.random.default_rng(1)
+    dq, dv = arm.dynamically_consistent_inverse(q0) @ rng.normal(size=6), rng.normal(size=7)
+    Jb, M0 = arm.dynamically_consistent_inverse(q0), arm.ee_pose(q0)
+    errors = []
+    for step in (1e-3, 1e-4):
+        q, v = q0 + step * dq, step * Jb @ arm.jacobian(q0) @ dv
+        assert ctrl.in_layer(0, q, v)
+        M = arm.ee_pose(q)
+        dx = np.concatenate([M.translation - M0.translation, pin.log3(M.rotation @ M0.rotation.T)])
+        mapped = Jb.T @ ctrl.robust_torque(0, q, v)
+        errors.append(np.linalg.norm(mapped + K_x[0] @ dx + D_x[0] @ (arm.jacobian(q0) @ v)) / np.linalg.norm(mapped))
+    assert errors[0] < 1e-2 and errors[1] < 0.2 * errors[0], errors      # first order: the error falls with the step
+
+
+def test_theorem_7_with_the_credited_term_bounds_the_sag_within_10x(beam):
+    """The credited variant holds and is within 10x of the observed sag on a 0.3 s hold with the
+    term in its layer, where Theorem 7 with the term as a disturbance is more than 10x off."""
+    nominal, true, hold = beam
+    ctrl = _robust(nominal, hold)
+    run = run_hold(true, ctrl, 0.3, 1e-3)
+    r = nominal.grasp_vectors(nominal.object_pose0)
+    lin = hold_linearization(true, ImpedanceParams())
+    K_x, D_x = credited_terms(true, ctrl)
+    net = np.einsum("nij,tnj->ti", grasp_blocks(r), credited_disturbance(run, r, K_x, D_x))
+    credited = peak_gains(credited_linearization(lin, r, K_x, D_x)).bound(
+        np.linalg.norm(net[:, :3], axis=1).max(), np.linalg.norm(net[:, 3:], axis=1).max())[0]
+    plain = theorem7_pose_bound(peak_gains(lin), r, run.h_force.max(axis=0), run.h_torque.max(axis=0))[0]
+    observed = run.dp.max()
+    assert observed <= credited <= 10 * observed, (observed, credited)
+    assert plain > 10 * observed, (observed, plain)

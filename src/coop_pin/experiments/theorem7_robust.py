@@ -23,6 +23,15 @@ gives the ``h_tilde_i`` that actually acted along a run (true models), for the a
 bound. The Lyapunov proof of the torque-level design (docs/lemma3.md section 2) does not carry
 over: it assumes the inner loop ``Lambda_hat v0 + Gamma_hat``, and here the hold's torques and the
 constraint wrench ``J_i^T h_i`` enter its ``d``.
+
+Theorem 7 with the term credited (docs/lemma3.md section 7): inside its layer the term is the
+joint PD ``tau_r,i = gamma_i (Q_21 (q0_i - q_i) - Q_22 v_i)``, ``gamma_i = rho_i / epsilon_i``,
+which (3.81) maps at the rest pose to the EE stiffness and damping
+``K_x,i = gamma_i J_bar_i^T Q_21 J_bar_i``, ``D_x,i = gamma_i J_bar_i^T Q_22 J_bar_i``
+(:func:`credited_terms`). Adding ``sum G_i (K_x,i G_i^T e + D_x,i G_i^T e_dot)`` to both sides of
+(3.83) gives the same linearization with ``K + sum G_i K_x,i G_i^T``, ``D + sum G_i D_x,i G_i^T``
+(:func:`credited_linearization`) and the disturbance ``h_tilde'_i = h_tilde_i + K_x,i G_i^T e +
+D_x,i G_i^T e_dot`` (:func:`credited_disturbance`), in which the in-layer term cancels to first order.
 """
 
 from __future__ import annotations
@@ -32,11 +41,12 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.analysis import net_disturbance_bound
+from coop_pin.analysis import ApparentDynamics, net_disturbance_bound
 from coop_pin.control.task_run import object_pose_errors
 from coop_pin.experiments.theorem7_bound import PeakGains
 from coop_pin.experiments.theorem7_hold import ComplianceHold
 from coop_pin.model.errors import InputError
+from coop_pin.model.grasp import grasp_blocks, grasp_congruence
 from coop_pin.robust.controllers import RobustTracker
 from coop_pin.sim.simulator import simulate
 
@@ -99,6 +109,9 @@ class HoldRun:
     in_layer : (T, N) bool, z_i inside arm i's boundary layer (all True without a robust term)
     h_force, h_torque : (T, N) ``||f_tilde_i||`` N and ``||t_tilde_i||`` N m of the measured
         ``h_tilde_i`` (:func:`measured_disturbance`)
+    h : (T, N, 6) the measured ``h_tilde_i`` themselves, world axes at the EE origin
+    e, e_dot : (T, 6) object pose error ``[p - p_0; log3(R R_0^T)]`` (m, rad) and twist at the COM
+        (m/s, rad/s), world axes: the state of (3.83)
     """
 
     t: np.ndarray
@@ -109,6 +122,9 @@ class HoldRun:
     in_layer: np.ndarray
     h_force: np.ndarray
     h_torque: np.ndarray
+    h: np.ndarray
+    e: np.ndarray
+    e_dot: np.ndarray
 
     def chattering(self) -> float:
         """Mean over steps of ``||tau_k+1 - tau_k||`` (all arms stacked), N m."""
@@ -148,8 +164,12 @@ def run_hold(true_system, controller, duration: float, dt: float, est_arms=None)
     dp, dth = object_pose_errors(traj.object_pose, pin.SE3ToXYZQUAT(true_system.object_pose0))
     rows = [_sample(true_system.arms, est_arms, hold, robust, traj, k) for k in range(len(traj.t))]
     tau, tau_r, layer, h = (np.array([row[j] for row in rows]) for j in range(4))
+    wMo0 = true_system.object_pose0
+    e = np.array([np.concatenate([p[:3] - wMo0.translation,
+                                  pin.log3(pin.Quaternion(p[3:]).toRotationMatrix() @ wMo0.rotation.T)])
+                  for p in traj.object_pose])
     return HoldRun(traj.t, dp, dth, tau, tau_r, layer, np.linalg.norm(h[:, :, :3], axis=2),
-                   np.linalg.norm(h[:, :, 3:], axis=2))
+                   np.linalg.norm(h[:, :, 3:], axis=2), h, e, np.array(traj.object_twist))
 
 
 def _sample(true_arms, est_arms, hold, robust, traj, k):
@@ -169,3 +189,35 @@ def theorem7_pose_bound(gains: PeakGains, r, force_bounds, torque_bounds) -> tup
     ``||t_tilde_i|| <= T_i`` (N m) at the grasps ``r`` (N, 3), m, through ``gains`` of (3.83)."""
     F, T = net_disturbance_bound(r, force_bounds, torque_bounds)
     return gains.bound(F, T)
+
+
+def credited_terms(true_system, robust: RobustHold) -> tuple[np.ndarray, np.ndarray]:
+    """The in-layer robust term as EE stiffness and damping at the rest pose, (N, 6, 6) each.
+
+    ``K_x,i = gamma_i J_bar_i^T Q_21 J_bar_i``, ``D_x,i = gamma_i J_bar_i^T Q_22 J_bar_i`` with
+    ``gamma_i = rho_i / epsilon_i`` (N m per unit of u), ``Q_21``, ``Q_22`` the lower blocks of the
+    tracker's Q and ``J_bar_i`` the true arm's dynamically consistent inverse at ``q0_i``
+    (3.81); N/m, N/rad mixed as the 6 x 6 blocks of (3.83)'s K and D.
+    """
+    K, D = [], []
+    for trk, arm, q in zip(robust.trackers, true_system.arms, true_system.q0):
+        n = arm.nv
+        gamma = trk.gain(np.zeros(2 * n)) / trk.epsilon
+        Jb = arm.dynamically_consistent_inverse(q)                                      # (n, 6)
+        K.append(gamma * Jb.T @ trk.Q[n:, :n] @ Jb)
+        D.append(gamma * Jb.T @ trk.Q[n:, n:] @ Jb)
+    return np.array(K), np.array(D)
+
+
+def credited_linearization(lin: ApparentDynamics, r, K_x, D_x) -> ApparentDynamics:
+    """(3.83) with the credited stiffness and damping: ``K + sum G_i K_x,i G_i^T``,
+    ``D + sum G_i D_x,i G_i^T`` at the grasps ``r`` (N, 3), m; M unchanged."""
+    Gb = grasp_blocks(np.asarray(r, dtype=float))
+    return ApparentDynamics(lin.M, lin.D + grasp_congruence(Gb, D_x), lin.K + grasp_congruence(Gb, K_x))
+
+
+def credited_disturbance(run: HoldRun, r, K_x, D_x) -> np.ndarray:
+    """``h_tilde'_i = h_tilde_i + K_x,i G_i^T e + D_x,i G_i^T e_dot`` along ``run``, (T, N, 6)."""
+    GT = grasp_blocks(np.asarray(r, dtype=float)).transpose(0, 2, 1)                     # G_i^T, (N, 6, 6)
+    dx, dxd = np.einsum("nij,tj->tni", GT, run.e), np.einsum("nij,tj->tni", GT, run.e_dot)   # EE errors, (T, N, 6)
+    return run.h + np.einsum("nij,tnj->tni", K_x, dx) + np.einsum("nij,tnj->tni", D_x, dxd)
