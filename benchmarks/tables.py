@@ -220,13 +220,62 @@ def campaign_scaling() -> str:
                   "benchmarks/results/campaigns.json", "machine: " + re.sub(r", load average [^,]*", "", d["machine"]))
 
 
+def adaptive_observer() -> str:
+    """The beam's wobble with raw F/T readings and with the chain's wrench observer fed back."""
+    d = _load("adaptive_observer.json")
+    runs = d["runs"]
+    ref = next(r for r in runs.values() if r["mode"] == "fixed" and not r["wrench_filter"])
+    grasps = {"fixed": "biased, fixed", "adaptive": "biased, adapted", "exact": "exact"}
+
+    def settle(x) -> str:
+        return "never" if x is None else f"{x:.2f} s"
+
+    rows = []
+    for r in runs.values():
+        head = [r["plant"], grasps[r["mode"]], "observer" if r["wrench_filter"] else "raw F/T"]
+        if "failed" in r:
+            rows.append([*head, r["failed"], "", "", "", ""])
+            continue
+        f = r["internal_force_last_s_mean_N"]
+        est = r["mode"] == "adaptive"
+        rows.append([*head, settle(r["settle_rotation_1mrad_s"]) if est else "", settle(r["settle_displacement_1mm_s"]) if est else "",
+                     f"{f:.4f} N", f"{100 * f / ref['internal_force_last_s_mean_N']:.2f} %",
+                     f"{r['orientation_error_last_s_max_rad']:.4f} rad"])
+    note = (f"F/T noise {d['settings']['ft_noise_std'][0]:g} N / {d['settings']['ft_noise_std'][3]:g} N m; "
+            f"internal force: last-second mean; %: of the fixed biased grasps' {ref['internal_force_last_s_mean_N']:.2f} N "
+            f"(Baumgarte, raw); {d['machine']}")
+    return _table(["plant", "grasps", "wrenches fed back", "rotation < 1 mrad", "displacement < 1 mm",
+                   "internal force", "of fixed", "object orientation error"], rows,
+                  "studies/results/adaptive_observer.json", note)
+
+
+def theorem7_credited() -> str:
+    """Per run of the hold study: the observed sag, Theorem 7 with the term as a disturbance and with
+    its in-layer part credited as stiffness and damping (docs/lemma3.md section 7)."""
+    d = _load("designs_cooperative_sim.json")
+    rows = []
+    for label, r in d["runs"].items():
+        if "failed" in r:
+            rows.append([label, "failed", "", "", "", ""])
+            continue
+        c, m = r["theorem7_credited"], r["theorem7_measured_h"]
+        rows.append([label, f"{1e3 * r['max_dp_m']:.2f} mm, {1e3 * r['max_dtheta_rad']:.3f} mrad",
+                     f"{1e3 * m['position_m']:.1f} mm, {m['rotation_rad']:.3g} rad",
+                     f"{1e3 * c['position_m']:.1f} mm, {1e3 * c['rotation_rad']:.1f} mrad",
+                     f"{c['position_m'] / r['max_dp_m']:.1f}x", f"{100 * r['in_layer_fraction']:.1f} %"])
+    return _table(["controller, layer epsilon", "max observed ||dp||, ||dtheta||", "Theorem 7, measured h",
+                   "credited: ||dp||, ||dtheta|| <=", "credited / observed ||dp||", "time in layer"], rows,
+                  "studies/results/designs_cooperative_sim.json", d["machine"])
+
+
 TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,
           "dynamics-timings": dynamics_timings, "object-level": object_level, "closed-loop": closed_loop,
           "closed-loop-profile": closed_loop_profile,
           "openblas": openblas, "mujoco": mujoco_side_by_side,
           "compiled": compiled_core, "lemma3-sweep": lemma3_sweep,
           "lift-campaign": lift_campaign,
-          "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling}
+          "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling,
+          "adaptive-observer": adaptive_observer, "theorem7-credited": theorem7_credited}
 
 
 def render(text: str, tables: dict[str, str]) -> str:

@@ -21,8 +21,7 @@ remaining estimation error is the simulated grasp's own drift; and, as the floor
 internal wrench, the same runs with exact grasps (``exact``). The wobble again with the
 controllers fed the wrenches of the chain's wrench observer instead of the raw readings
 (``-filtered``, :class:`coop_pin.control.wrench_filter.ObjectWrenchFilter` with its defaults),
-on both plants and, for the beam, on MuJoCo (``mujoco``, the default soft weld, raw and
-filtered). Each run is written to ``--work`` as it finishes (atomically) and reused by a
+on both plants and on MuJoCo (``mujoco``, the stiff weld), raw and filtered (``--cases observer``). Each run is written to ``--work`` as it finishes (atomically) and reused by a
 rerun, so an interrupted study resumes; the summary goes to ``--out``.
 """
 
@@ -48,6 +47,7 @@ from coop_pin.control.loop import ForceTorqueSensor  # noqa: E402
 from coop_pin.control.task_run import LoopSettings  # noqa: E402
 from coop_pin.control.tasks import make_oscillation  # noqa: E402
 from coop_pin.experiments.adaptive_cooperation import START_BLEND, follower_bias, run_adaptive, settling_time  # noqa: E402
+from coop_pin.model.errors import CoopPinError  # noqa: E402
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 SCENARIOS = ("dual_panda_beam", "tri_hetero_plate")
@@ -68,12 +68,13 @@ PLANTS = ("baumgarte", "projected")
 
 
 def _plant(system, plant: str):
-    """None (the Simulator of the loop settings) or, for ``"mujoco"``, MuJoCo's default soft weld."""
+    """None (the Simulator of the loop settings) or, for ``"mujoco"``, MuJoCo with its stiff weld
+    (docs/mujoco.md; on the default soft weld the adaptive loop diverged at about 1.7 s, raw and observed)."""
     if plant != "mujoco":
         return None
     from coop_pin.interop.mujoco import PRESETS
     from coop_pin.interop.mujoco.plant import MujocoPlant
-    return MujocoPlant(system, PRESETS["default"])
+    return MujocoPlant(system, PRESETS["stiff"])
 
 
 def run_case(scenario: str, motion: str, mode: str, plant: str, duration: float, noise: float = 1.0,
@@ -193,8 +194,12 @@ def _key(case, duration: float) -> str:
 def _compute(job) -> str:
     """Run one case and write it to its part file (atomically); return its key."""
     case, part, duration = job
-    _write_json(part, run_case(*case[:4], duration, noise=NOISE_SCALE["".join(case[4:])],
-                               filtered="filtered" in case[4:]))
+    try:
+        run = run_case(*case[:4], duration, noise=NOISE_SCALE["".join(case[4:])], filtered="filtered" in case[4:])
+    except CoopPinError as exc:                                              # a diverged loop is a result
+        run = dict(zip(("scenario", "motion", "mode", "plant"), case), wrench_filter="filtered" in case[4:],
+                   failed=f"{type(exc).__name__}: {exc}")
+    _write_json(part, run)
     return part.stem
 
 

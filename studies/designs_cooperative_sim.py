@@ -44,9 +44,9 @@ from coop_pin.experiments.theorem7_robust import (  # noqa: E402
     run_hold,
     theorem7_pose_bound,
 )
-from coop_pin.model.grasp import grasp_blocks  # noqa: E402
 from coop_pin.model.errors import CoopPinError  # noqa: E402
 from coop_pin.model.files import atomic_write  # noqa: E402
+from coop_pin.model.grasp import grasp_blocks  # noqa: E402
 from coop_pin.model.impedance_params import ImpedanceParams  # noqa: E402
 from coop_pin.robust import nominal_estimate, perturbed  # noqa: E402
 from coop_pin.robust.controllers import RobustTracker  # noqa: E402

@@ -17,8 +17,8 @@ from coop_pin.experiments.theorem7_robust import (
     run_hold,
     theorem7_pose_bound,
 )
-from coop_pin.model.grasp import grasp_blocks
 from coop_pin.model.errors import InputError
+from coop_pin.model.grasp import grasp_blocks
 from coop_pin.model.impedance_params import ImpedanceParams
 from coop_pin.robust import nominal_estimate, perturbed
 from coop_pin.robust.controllers import RobustTracker

@@ -70,8 +70,8 @@ def test_the_residual_is_low_passed_by_its_two_time_constants(beam):
     for e in noise:
         out = observer([ArmMeasurement(0.0, qi, vi, hi) for qi, vi, hi in zip(q, v, h + e.reshape(2, 6))], tau)
         errors.append(np.concatenate([m.wrench for m in out]) - h.ravel())
-    ref = sum(lfilter([L], [1.0, L - 1.0], part, axis=0)
-              for L, part in ((1 - np.exp(-DT / T_ext), noise @ P_ext.T), (1 - np.exp(-DT / T_int), noise @ (np.eye(12) - P_ext).T)))
+    parts = ((1 - np.exp(-DT / T_ext), noise @ P_ext.T), (1 - np.exp(-DT / T_int), noise @ (np.eye(12) - P_ext).T))
+    ref = sum(lfilter([L], [1.0, L - 1.0], part, axis=0) for L, part in parts)
     assert np.abs(np.array(errors) - ref).max() < 1e-9
 
 
