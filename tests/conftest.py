@@ -98,6 +98,8 @@ LONGEST_FIRST = [   # test modules, longest first (--durations of a `pytest -n 2
     "test_notebooks.py",           # 150 in eight groups, longest first (test_notebooks.SECONDS)
     "test_campaign_cluster.py",    # 54: a Dask scheduler and workers (module fixture)
     "test_adaptive_cooperation.py",   # then modules with tests of 5-16 s
+    "test_robust_hold.py",         # three 0.3 s holds and two peak-gain integrations
+    "test_wrench_filter.py",       # three 0.6 s closed-loop holds
     "test_viz.py",
     "test_estimators.py",
     "test_readme.py",
