@@ -86,7 +86,7 @@ def test_the_noise_floor_of_the_internal_force_is_the_force_loop_and_the_observe
     """docs/estimation.md: with exact grasps the internal force under F/T noise is the noise fed
     through the impedance's force feedback. A 0.6 s hold on the projected plant: without noise
     there is no internal force, with noise it is the noise's, the observer cuts it by 8x
-    (measured: 3e-14, 0.037, 0.0047 N over 0.3-0.6 s; its long Ker(G) time constant has barely
+    (measured: 3e-14, 0.037, 0.0044 N over 0.3-0.6 s; its long Ker(G) time constant has barely
     begun to pass noise)."""
     task = make_task("hold", beam.object_pose0)
 

@@ -56,7 +56,7 @@ class ObjectWrenchFilter:
         Of the low-pass on its Ker(G) part, s.
     """
 
-    def __init__(self, arms, coordinator, dt: float, time_constant: float = 0.02, internal_time_constant: float = 10.0):
+    def __init__(self, arms, coordinator, dt: float, time_constant: float = 0.2, internal_time_constant: float = 60.0):
         self.arms, self.coordinator = list(arms), coordinator
         self.dt = check.positive_number("dt", dt, "s")
         gains = [1.0 - np.exp(-self.dt / check.positive_number(name, T, "s"))
