@@ -226,13 +226,14 @@ def adaptive_observer() -> str:
     runs = d["runs"]
     ref = next(r for r in runs.values() if r["mode"] == "fixed" and not r["wrench_filter"])
     grasps = {"fixed": "biased, fixed", "adaptive": "biased, adapted", "exact": "exact"}
+    plants = {"mujoco": "MuJoCo, stiff weld", "projected": "projected", "baumgarte": "Baumgarte"}
 
     def settle(x) -> str:
         return "never" if x is None else f"{x:.2f} s"
 
     rows = []
     for r in runs.values():
-        head = [r["plant"], grasps[r["mode"]], "observer" if r["wrench_filter"] else "raw F/T"]
+        head = [plants[r["plant"]], grasps[r["mode"]], "observer" if r["wrench_filter"] else "raw F/T"]
         if "failed" in r:
             rows.append([*head, r["failed"], "", "", "", ""])
             continue
