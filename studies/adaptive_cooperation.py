@@ -3,7 +3,9 @@
 Run from the repository root::
 
     PYTHONPATH=src python studies/adaptive_cooperation.py [--duration 6] \
-        [--out studies/results/adaptive_cooperation.json] [--work DIR]
+        [--out studies/results/adaptive_cooperation.json] [--work DIR] [--jobs N]
+    PYTHONPATH=src python studies/adaptive_cooperation.py --cases observer --jobs 2 \
+        --out studies/results/adaptive_observer.json
 
 For the dual-Panda beam and the three-arm plate, each follower's grasp biased by 0.3 rad and
 3 cm (object frame), the 1 kHz loop with position-based impedance on the Simulator, wrist F/T
@@ -18,11 +20,12 @@ wrench ratio and the time after which the adaptive internal force stays below 1 
 non-adaptive one. Two plants: the loop's default (Baumgarte-stabilized closure, ``baumgarte``)
 and one projected onto the closure every step (``projected``), which shows how much of the
 remaining estimation error is the simulated grasp's own drift; and, as the floor of the
-internal wrench, the same runs with exact grasps (``exact``). The wobble again with the
-controllers fed the wrenches of the chain's wrench observer instead of the raw readings
-(``-filtered``, :class:`coop_pin.control.wrench_filter.ObjectWrenchFilter` with its defaults),
-on both plants and on MuJoCo (``mujoco``, the stiff weld), raw and filtered (``--cases observer``). Each run is written to ``--work`` as it finishes (atomically) and reused by a
-rerun, so an interrupted study resumes; the summary goes to ``--out``.
+internal wrench, the same runs with exact grasps (``exact``). ``--cases observer``: the beam's
+wobble with raw readings and with the controllers fed the wrenches of the chain's wrench
+observer (``-filtered``, :class:`coop_pin.control.wrench_filter.ObjectWrenchFilter` with its
+defaults), on both plants and on MuJoCo (``mujoco``, the stiff weld). Each run is written to
+``--work`` as it finishes (atomically) and reused by a rerun, so an interrupted study resumes
+(``--jobs``: runs in parallel processes); the summary goes to ``--out``.
 """
 
 from __future__ import annotations
