@@ -3,9 +3,11 @@
 The oracle is :meth:`UncertainSet.reference_terms`: the true and estimated models of
 robust/uncertain_models.py (Pinocchio's crba and rnea per sample) and the terms of
 :func:`coop_pin.robust.model_errors.error_terms` (numpy's LAPACK solve, SVD and eigvalsh), itself
-checked in test_robust_terms.py. The kernel computes the same models with the same Pinocchio
-calls, but its linear algebra is Eigen's (Cholesky solves; norms from the symmetric eigensolver,
-``||E|| = sqrt(lambda_max(E^T E))``), so agreement is to round-off, not bit for bit.
+checked in test_robust_terms.py. The kernel computes the true model as the low end's crba and rnea
+plus the payload's rank-6 term (not the high end's passes) and its own linear algebra (Cholesky
+solves; extreme eigenvalues by tridiagonalization and Laguerre's iteration,
+``||E|| = sqrt(lambda_max(E^T E))``), so the two agree to round-off, and each term is judged
+against its backward-error bound (:func:`error_bounds`), not one relative tolerance.
 
 Without a built extension these tests skip, except under CI (``CI`` set), where README's install
 command must have compiled it (tests/test_compiled.py checks that), and they then fail; with
@@ -28,7 +30,9 @@ from coop_pin.robust.model_errors import ModelErrorTerms
 from coop_pin.robust.sweep import UncertainSet, refine, sobol_points, sweep_bounds
 from coop_pin.robust.uncertain_models import PARALLEL_MIN_BATCH, DiagonalEstimate, FrozenEstimate, payload_estimate
 
-TOL = 1e-12       # per sample: |kernel - reference| / |reference| (sym_deficit: / ||sym(Lambda^-1 Lambda_hat)||)
+C_EPS = 64 * np.finfo(float).eps   # c eps of the bounds: both sides' errors, a few O(n) steps each (n <= 7)
+CATCHES = 1e-7    # every bound is below this fraction of its term's scale, so an error of that size fails
+SUPREMUM_REL = 1e-9   # sampled suprema: |max a - max b| <= max |a - b|, <= 1e-9 relative here (measured <= 2e-10)
 SAMPLES = 256     # Sobol points per arm and estimate
 FIELDS = tuple(f.name for f in fields(ModelErrorTerms))
 
@@ -53,24 +57,63 @@ def estimates(arm, uset):
             DiagonalEstimate(0.5, gamma_arm=arm), DiagonalEstimate(0.5)]
 
 
-def sym_scale(uset, estimate, x):
-    """||sym(Lambda^-1 Lambda_hat)|| per sample from the reference's models: the scale of sym_deficit's
-    round-off (an eigenvalue that changes sign inside the sweep's box, so its own size can be ~0)."""
+def error_bounds(uset, estimate, x):
+    """Per sample, the bound on |kernel - reference| of every term, and the term's scale; from the
+    reference's models (numpy, independent of the kernel).
+
+    Both sides are backward stable, so each error is c eps times the size of what it is computed
+    from, and their difference at most the sum (C_EPS covers both). With k = cond(Lambda),
+    X = Lambda^-1 Lambda_hat, b = Lambda^-1 (Gamma_hat - Gamma) and s_G = ||Gamma|| + ||Gamma_hat||:
+
+    - eigenvalues of a symmetric A move by at most ||dA|| (Weyl), dA ~ eps ||A||: inertia_norm
+      eps ||Lambda||, estimate_norm eps ||Lambda_hat||, inertia_error eps (||Lambda|| + ||Lambda_hat||);
+    - 1 / lambda_min: eps ||Lambda|| / lambda_min^2 = eps k ||Lambda^-1||; cond = lambda_max / lambda_min:
+      eps k (1 + k);
+    - a solve with Lambda: ||dX|| <= eps (k ||X|| + ||Lambda^-1|| ||Lambda_hat||) (the residual's
+      eps ||Lambda_hat|| through Lambda^-1 and the backward error of Lambda through k); a singular
+      value or eigenvalue of X, I - X, sym(X) or the congruent L^-1 Lambda_hat L^-T moves by at
+      most that: alpha, alpha_radius, sym_deficit;
+    - Gamma_hat - Gamma cancels: eps s_G (phi); through Lambda^-1: eps (k ||b|| + ||Lambda^-1|| s_G)
+      (inv_phi), and times ||Lambda_hat^1/2|| with the weight's own eps ||b|| (inv_phi_weighted).
+
+    The scale is the term itself, except for sym_deficit, an eigenvalue that changes sign inside
+    the sweep's box (its scale: ||X||).
+    """
     q, v, m = uset.states(x)
-    L, _ = uset.true_model(q, v, m)
-    LinvLh = np.linalg.solve(L, estimate.inertia(q))
-    return np.abs(np.linalg.eigvalsh(0.5 * (LinvLh + np.swapaxes(LinvLh, 1, 2)))).max(axis=1)
+    L, G = uset.true_model(q, v, m)
+    Lh, Gh = estimate.inertia(q), estimate.nonlinear(q, v)
+    eig = np.linalg.eigvalsh(L)
+    nL, nLi, k = eig[:, -1], 1.0 / eig[:, 0], eig[:, -1] / eig[:, 0]
+    nLh = np.abs(np.linalg.eigvalsh(Lh)).max(axis=1)
+    X = np.linalg.solve(L, Lh)
+    nX = np.linalg.norm(X, 2, axis=(1, 2))
+    nb = np.linalg.norm(np.linalg.solve(L, (Gh - G)[:, :, None])[:, :, 0], axis=1)
+    sG = np.linalg.norm(G, axis=1) + np.linalg.norm(Gh, axis=1)
+    solve = k * nX + nLi * nLh
+    inv_phi = k * nb + nLi * sG
+    bounds = {"inertia_norm": nL, "estimate_norm": nLh, "inertia_error": nL + nLh, "inv_inertia_norm": k * nLi,
+              "cond": k * (1.0 + k), "alpha": solve, "alpha_radius": solve, "sym_deficit": solve, "phi": sG,
+              "inv_phi": inv_phi, "inv_phi_weighted": np.sqrt(nLh) * (inv_phi + nb)}
+    return {f: C_EPS * b for f, b in bounds.items()}, nX
 
 
-def worst_errors(uset, estimate, x):
-    got, ref = compiled_terms_at(uset, estimate, x), uset.reference_terms(estimate, x)
+def check_within_bounds(got, ref, bounds, sym_scale):
+    """The worst ratio |got - ref| / bound per term (<= 1 passes); asserts that the reference is
+    finite and that every bound is below CATCHES of its scale (so that the check can fail)."""
     worst = {}
     for f in FIELDS:
         a, b = getattr(got, f), getattr(ref, f)
-        scale = sym_scale(uset, estimate, x) if f == "sym_deficit" else np.abs(b)
         assert np.all(np.isfinite(b)), f"{f}: the reference is not finite"
-        worst[f] = float(np.max(np.abs(a - b) / scale))
+        scale = sym_scale if f == "sym_deficit" else np.abs(b)
+        assert np.all(bounds[f] <= CATCHES * scale), f"{f}: bound {np.max(bounds[f] / scale):.2g} of its scale"
+        worst[f] = float(np.max(np.abs(a - b) / bounds[f]))
     return worst
+
+
+def worst_errors(uset, estimate, x):
+    bounds, sym_scale = error_bounds(uset, estimate, x)
+    return check_within_bounds(compiled_terms_at(uset, estimate, x), uset.reference_terms(estimate, x), bounds,
+                               sym_scale)
 
 
 def compiled_terms_at(uset, estimate, x):
@@ -84,13 +127,28 @@ def compiled_terms_at(uset, estimate, x):
 @needs_core
 @pytest.mark.parametrize("payload", [(0.0, 3.0), (0.0, 0.0)], ids=["payload 0-3 kg", "no payload"])
 def test_kernel_matches_the_reference_per_sample_on_every_arm_and_estimate(arms, payload):
-    """256 Sobol samples of every registered arm (the sweep takes any), every estimate design."""
+    """256 Sobol samples of every registered arm (the sweep takes any), every estimate design: each
+    term within its backward-error bound (error_bounds)."""
     for name, arm in arms.items():
         uset = sweep_set(arm, payload)
         x = sobol_points(uset.dim, 0, SAMPLES, seed=1)
         for est in estimates(arm, uset):
             worst = worst_errors(uset, est, x)
-            assert max(worst.values()) <= TOL, f"{name}, {est.name}: kernel vs reference {worst}"
+            assert max(worst.values()) <= 1.0, f"{name}, {est.name}: |kernel - reference| / bound {worst}"
+
+
+@needs_core
+def test_an_error_above_round_off_fails_the_bounds(arms):
+    """The check can fail: the kernel's terms moved by 1e-6 of their scale leave every term's bound."""
+    uset = sweep_set(arms["panda"])
+    x = sobol_points(uset.dim, 0, 64, seed=5)
+    est = nominal_estimate(arms["panda"])
+    bounds, sym_scale = error_bounds(uset, est, x)
+    got, ref = compiled_terms_at(uset, est, x), uset.reference_terms(est, x)
+    for f in FIELDS:
+        scale = sym_scale if f == "sym_deficit" else np.abs(getattr(ref, f))
+        moved = ModelErrorTerms(**{g: getattr(got, g) + (1e-6 * scale if g == f else 0.0) for g in FIELDS})
+        assert check_within_bounds(moved, ref, bounds, sym_scale)[f] > 1.0, f
 
 
 @needs_core
@@ -103,7 +161,8 @@ def test_the_sweep_runs_the_kernel_and_the_reference_without_it(arms):
     est = nominal_estimate(arm)
     ref, on = uset.reference_terms(est, x), uset.terms(est, x)
     assert all(np.array_equal(getattr(on, f), getattr(compiled_terms_at(uset, est, x), f)) for f in FIELDS)
-    assert 0.0 < np.max(np.abs(on.alpha - ref.alpha) / ref.alpha) <= TOL
+    bounds, _ = error_bounds(uset, est, x)
+    assert 0.0 < np.max(np.abs(on.alpha - ref.alpha) / bounds["alpha"]) <= 1.0
     frozen = FrozenEstimate(arm, 0.5 * (arm.lower + arm.upper))
     assert all(np.array_equal(getattr(uset.terms(frozen, x), f), getattr(uset.reference_terms(frozen, x), f))
                for f in FIELDS), "an estimate the kernel does not know runs on the reference"
@@ -127,7 +186,8 @@ def test_threads_give_the_same_terms_bit_for_bit(arms):
 
 @needs_core
 def test_the_kernel_refuses_models_and_arrays_that_disagree(arms):
-    """A model of another joint count, or V of another shape than Q: ValueError before any work;
+    """A model of another joint count, V of another shape than Q, or a high end that is not the low
+    end with a payload: ValueError before any work;
     a Lambda that is not positive definite (massless links): that sample's status, NaN terms."""
     uset = sweep_set(arms["panda"])
     q, v, m = uset.states(sobol_points(uset.dim, 0, 4, seed=4))
@@ -135,6 +195,9 @@ def test_the_kernel_refuses_models_and_arrays_that_disagree(arms):
     for est, V in ((arms["ur5"].model, v), (None, v[:3])):
         with pytest.raises(ValueError):
             core.lemma3_terms(uset.ends[0].model, uset.ends[1].model, est, 1.0, None, q, V, t, 1)
+    other_links = UncertainSet(arms["panda"], (0.0, 3.0), (0.0, 0.0, 0.05), 0.1, seed=1).ends[1].model
+    with pytest.raises(ValueError, match="true_hi"):   # not true_lo with a payload: links of another draw
+        core.lemma3_terms(uset.ends[0].model, other_links, None, 1.0, None, q, v, t, 1)
     massless = pin.Model(uset.ends[0].model)
     for j in range(1, massless.njoints):
         massless.inertias[j] = pin.Inertia.Zero()
@@ -156,7 +219,7 @@ def test_sweep_summary_is_the_reference_one(arms):
     assert (on.failures.count, on.sym_fail_fraction) == (off.failures.count, off.sym_fail_fraction)
     for name in ("alpha", "phi", "B_M", "inertia_max", "inv_phi", "alpha_radius", "cond", "inertia_error",
                  "sym_deficit", "estimate_norm", "inv_phi_weighted"):
-        assert getattr(on, name).sampled == pytest.approx(getattr(off, name).sampled, rel=TOL), name
+        assert getattr(on, name).sampled == pytest.approx(getattr(off, name).sampled, rel=SUPREMUM_REL), name
 
 
 @needs_core

@@ -668,7 +668,17 @@ namespace
     requireShape(where, "Q", Q, -1, n);
     requireShape(where, "V", V, B, n);
     if (models.true_hi)
+    {
       requireSize(where, "t", t, B);
+      try
+      {
+        coop_pin::lemma3Payload(true_lo, *models.true_hi);
+      }
+      catch (const std::invalid_argument & e)
+      {
+        badArgument(where, "true_hi", std::string("is not true_lo with a payload: ") + e.what());
+      }
+    }
     if (threads < 1)
       badArgument(where, "threads", "is " + std::to_string(threads) + ", expected >= 1");
     requireFinite(where, "Q", Q);

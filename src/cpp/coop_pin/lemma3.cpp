@@ -6,10 +6,10 @@
 #include <limits>
 #include <optional>
 #include <stdexcept>
+#include <string>
 #include <utility>
 
 #include <Eigen/Cholesky>
-#include <Eigen/Eigenvalues>
 
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
@@ -22,7 +22,8 @@ namespace coop_pin
   {
     using Sample = Eigen::Matrix<double, LEMMA3_TERM_COUNT, 1>;
 
-    /// Scratch of one worker thread for arms of N joints: a Data per model, the eigen solver, the Cholesky factor.
+    /// Scratch of one worker thread for arms of N joints: a Data per model, the Cholesky factor,
+    /// the payload's Jacobian.
     template<int N>
     struct Workspace
     {
@@ -34,8 +35,6 @@ namespace coop_pin
       , q(N), v(N), zero(Eigen::VectorXd::Zero(N))
       {
         // constructed in place: copying a Data would instantiate its joint variants' copies (a minute of compile)
-        if (m.true_hi)
-          hi.emplace(*m.true_hi);
         if (m.estimate)
           est.emplace(*m.estimate);
         if (m.gamma && m.gamma != m.estimate)
@@ -43,47 +42,206 @@ namespace coop_pin
       }
 
       pinocchio::Data lo;
-      std::optional<pinocchio::Data> hi, est, gam; // gam only when Gamma_hat comes from another model than Lambda_hat
+      std::optional<pinocchio::Data> est, gam; // gam only when Gamma_hat comes from another model than Lambda_hat
       Eigen::VectorXd q, v, zero;
-      Eigen::SelfAdjointEigenSolver<Mat> eig;
       Eigen::LLT<Mat> llt;
-      Mat L, L1, Lh, W, LinvLh, A;
-      Vec G, G1, Gh, dG, b;
-
-      /// Smallest and largest eigenvalue of the symmetric A (its lower triangle is read).
-      std::pair<double, double> extremeEigenvalues(const Mat & A)
-      {
-        eig.compute(A, Eigen::EigenvaluesOnly);
-        return {eig.eigenvalues()(0), eig.eigenvalues()(N - 1)};
-      }
+      Mat L, Lh, W, LinvLh, A;
+      Vec G, Gh, dG, b;
+      Eigen::Matrix<double, 6, N> Jb, F; // the payload body's Jacobian (body frame) and dY Jb
     };
 
-    /// Lambda(q) of `model` (crba, upper triangle mirrored as robust/uncertain_models.py does) into L.
+    /// A symmetric tridiagonal matrix: diagonal d, off-diagonal e (e(k) couples k and k + 1; e(N - 1) = 0).
+    template<int N>
+    struct Tridiagonal
+    {
+      Eigen::Matrix<double, N, 1> d, e;
+    };
+
+    /// Householder reduction of the symmetric A (both triangles read) to tridiagonal form Q^T A Q = T. Plain
+    /// loops on a fixed-size copy, which unroll (Eigen's blocked reduction costs more than its
+    /// ~4 N^3 / 3 flops at N = 6, 7). Backward stable: eig(T) = eig(A + dA), ||dA|| <= c eps ||A||
+    /// (Golub, Van Loan, Matrix Computations, 4th ed., 8.3.1).
+    template<int N>
+    void tridiagonalize(const Eigen::Matrix<double, N, N> & A0, Tridiagonal<N> & T)
+    {
+      auto & d = T.d;
+      auto & e = T.e;
+      double A[N][N], v[N], p[N];
+      for (int i = 0; i < N; ++i)
+        for (int j = 0; j < N; ++j)
+          A[i][j] = A0(i, j);
+      e(N - 1) = 0.;
+      for (int k = 0; k < N - 2; ++k)
+      {
+        d(k) = A[k][k];
+        double tail = 0.; // ||A(k+2:, k)||^2
+        for (int i = k + 2; i < N; ++i)
+          tail += A[i][k] * A[i][k];
+        const double x0 = A[k + 1][k];
+        if (tail == 0.) // already tridiagonal in this column
+        {
+          e(k) = x0;
+          continue;
+        }
+        const double alpha = x0 > 0. ? -std::sqrt(x0 * x0 + tail) : std::sqrt(x0 * x0 + tail);
+        v[k + 1] = x0 - alpha; // H = I - beta v v^T maps A(k+1:, k) to alpha e_1
+        for (int i = k + 2; i < N; ++i)
+          v[i] = A[i][k];
+        const double beta = 1. / (alpha * (alpha - x0)); // 2 / v^T v
+        double K = 0.;
+        for (int i = k + 1; i < N; ++i) // p = beta A v, then w = p - (beta / 2)(v^T p) v
+        {
+          double s = 0.;
+          for (int j = k + 1; j < N; ++j)
+            s += A[i][j] * v[j];
+          p[i] = beta * s;
+          K += v[i] * p[i];
+        }
+        K *= 0.5 * beta;
+        for (int i = k + 1; i < N; ++i)
+          p[i] -= K * v[i];
+        for (int i = k + 1; i < N; ++i) // A <- H A H = A - v w^T - w v^T on the trailing block
+          for (int j = k + 1; j < N; ++j)
+            A[i][j] -= v[i] * p[j] + p[i] * v[j];
+        e(k) = alpha;
+      }
+      d(N - 2) = A[N - 2][N - 2];
+      d(N - 1) = A[N - 1][N - 1];
+      e(N - 2) = A[N - 1][N - 2];
+    }
+
+    /// One extreme eigenvalue wanted: of which tridiagonal matrix, the largest or the smallest.
+    struct Wanted
+    {
+      int matrix;
+      bool largest;
+    };
+
+    /// The extreme eigenvalues `wanted` of the symmetric tridiagonal matrices T (tridiagonalize)
+    /// into x, by Laguerre's iteration on p(x) = det(x I - T) from the Gershgorin bounds: for a
+    /// polynomial with real roots it converges monotonically (cubically for a simple root) from
+    /// outside the spectrum to the extreme root. S1 = p'/p = sum 1/(x - lambda_i) and
+    /// S2 = sum 1/(x - lambda_i)^2 come from the ratios r_k = u_k / u_(k-1) of the leading
+    /// minors' recurrence u_k = (x - d_k) u_(k-1) - e_(k-1)^2 u_(k-2) (the pivots of the LDL^T
+    /// of x I - T, as in a Sturm count; a zero pivot is replaced by a tiny one, as LAPACK's
+    /// dstebz does) and their derivatives. An iteration stops when sqrt(N / S2), which bounds
+    /// the distance from x to the nearest eigenvalue (here the extreme one), is below 2 eps times
+    /// the Gershgorin scale of its matrix: the result is within c eps ||T|| of eig(T). All M
+    /// iterations advance in one loop, so that their division chains overlap.
+    template<int N, int M, int K>
+    void extremeEigenvalues(const Tridiagonal<N> (&T)[K], const Wanted (&wanted)[M], double (&x)[M])
+    {
+      double tol[M], tiny[M];
+      bool run[M];
+      for (int s = 0; s < M; ++s)
+      {
+        const Tridiagonal<N> & t = T[wanted[s].matrix];
+        double lo = t.d(0), hi = t.d(0);
+        for (int k = 0; k < N; ++k)
+        {
+          const double r = std::abs(t.e(k)) + (k > 0 ? std::abs(t.e(k - 1)) : 0.);
+          lo = std::min(lo, t.d(k) - r);
+          hi = std::max(hi, t.d(k) + r);
+        }
+        const double scale = std::max(std::abs(lo), std::abs(hi));
+        x[s] = wanted[s].largest ? hi : lo;
+        tol[s] = 2. * std::numeric_limits<double>::epsilon() * scale;
+        tiny[s] = std::numeric_limits<double>::min() * (1. + scale);
+        run[s] = scale > 0.;
+      }
+      for (int it = 0; it < 64; ++it)
+      {
+        double ik[M], rd[M], rdd[M], S1[M], dS1[M]; // 1/r_k, r_k', r_k'', p'/p, (p'/p)'
+        for (int s = 0; s < M; ++s)
+        {
+          const double r = x[s] - T[wanted[s].matrix].d(0);
+          ik[s] = 1. / (std::abs(r) < tiny[s] ? tiny[s] : r);
+          rd[s] = 1.;
+          rdd[s] = 0.;
+          S1[s] = ik[s];
+          dS1[s] = -ik[s] * ik[s];
+        }
+        for (int k = 1; k < N; ++k)
+          for (int s = 0; s < M; ++s)
+          {
+            const Tridiagonal<N> & t = T[wanted[s].matrix];
+            const double q = t.e(k - 1) * t.e(k - 1) * ik[s]; // r_k = x - d_k - e_(k-1)^2 / r_(k-1)
+            const double r = x[s] - t.d(k) - q;
+            rdd[s] = q * ik[s] * (rdd[s] - 2. * rd[s] * rd[s] * ik[s]);
+            rd[s] = 1. + q * rd[s] * ik[s];
+            ik[s] = 1. / (std::abs(r) < tiny[s] ? tiny[s] : r);
+            const double u = rd[s] * ik[s];
+            S1[s] += u;
+            dS1[s] += rdd[s] * ik[s] - u * u;
+          }
+        bool any = false;
+        for (int s = 0; s < M; ++s)
+        {
+          const double S2 = -dS1[s];
+          if (!run[s] || tol[s] * tol[s] * S2 >= N) // sqrt(N / S2) <= tol: within tol of the extreme eigenvalue
+          {
+            run[s] = false;
+            continue;
+          }
+          const double disc = std::sqrt(std::max((N - 1) * (N * S2 - S1[s] * S1[s]), 0.));
+          const double xn = x[s] - N / (S1[s] > 0. ? S1[s] + disc : S1[s] - disc);
+          run[s] = wanted[s].largest ? xn < x[s] : xn > x[s]; // no more monotone progress: round-off level
+          if (run[s])
+            x[s] = xn;
+          any = any || run[s];
+        }
+        if (!any)
+          return;
+      }
+    }
+
+    /// Lambda(q) of `model` (crba, upper triangle mirrored as robust/uncertain_models.py does) into L;
+    /// the WORLD convention also leaves data.oMi and the world Jacobian columns data.J.
     template<typename Mat>
-    void inertia(const pinocchio::Model & model, pinocchio::Data & data, const Eigen::VectorXd & q, Mat & L)
+    void inertia(const pinocchio::Model & model, pinocchio::Data & data, const Eigen::VectorXd & q, Mat & L,
+                 pinocchio::Convention convention)
     {
       const Eigen::Ref<const Eigen::VectorXd> qr(q); // the type libpinocchio instantiates crba for (not compiled here)
-      pinocchio::crba(model, data, qr);
+      pinocchio::crba(model, data, qr, convention);
       L = data.M;
       L.template triangularView<Eigen::StrictlyLower>() = L.transpose();
+    }
+
+    /// The payload's part of the true model at fraction t, added to ws.L and ws.G after the low
+    /// end's crba (WORLD) and rnea: with J_b the Jacobian of the payload's body b (body frame;
+    /// the world columns data.J moved into b by oMi[b]^-1) and dY its inertia,
+    /// Lambda += t J_b^T dY J_b and Gamma += t J_b^T (dY a_b + v_b x* dY v_b), a_b = a_gf[b] the
+    /// body's bias acceleration minus gravity and v_b its velocity (rnea's). Exact: the high end's
+    /// crba and rnea differ from the low end's by these terms alone.
+    template<int N>
+    void addPayload(const pinocchio::Model & model, const Lemma3Payload & payload, double t, Workspace<N> & ws)
+    {
+      const pinocchio::JointIndex b = payload.joint;
+      const pinocchio::SE3 & oMb = ws.lo.oMi[b];
+      ws.Jb.setZero();
+      for (const pinocchio::JointIndex j : model.supports[b])
+        for (int c = model.idx_vs[j]; c < model.idx_vs[j] + model.nvs[j]; ++c)
+        {
+          ws.Jb.col(c) = oMb.actInv(pinocchio::Motion(ws.lo.J.col(c))).toVector();
+          ws.F.col(c) = (payload.dY * pinocchio::Motion(ws.Jb.col(c))).toVector();
+        }
+      ws.L.noalias() += t * (ws.Jb.transpose() * ws.F);
+      const pinocchio::Motion & vb = ws.lo.v[b];
+      const pinocchio::Force f = payload.dY * ws.lo.a_gf[b] + vb.cross(payload.dY * vb);
+      ws.G.noalias() += t * (ws.Jb.transpose() * f.toVector());
     }
 
     /// Lambda, Gamma (true, at payload fraction t) and Lambda_hat, Gamma_hat into ws
     /// (robust/sweep.py UncertainSet.true_model, robust/uncertain_models.py); Gamma = rnea(q, v, 0).
     template<int N>
-    void models(const Lemma3Models & m, double t, Workspace<N> & ws)
+    void models(const Lemma3Models & m, const Lemma3Payload & payload, double t, Workspace<N> & ws)
     {
-      inertia(*m.true_lo, ws.lo, ws.q, ws.L);
+      inertia(*m.true_lo, ws.lo, ws.q, ws.L, pinocchio::Convention::WORLD);
       ws.G = pinocchio::rnea(*m.true_lo, ws.lo, ws.q, ws.v, ws.zero);
-      if (m.true_hi)
-      {
-        inertia(*m.true_hi, *ws.hi, ws.q, ws.L1);
-        ws.G1 = pinocchio::rnea(*m.true_hi, *ws.hi, ws.q, ws.v, ws.zero);
-        ws.L += t * (ws.L1 - ws.L);
-        ws.G += t * (ws.G1 - ws.G);
-      }
+      if (payload.joint > 0)
+        addPayload(*m.true_lo, payload, t, ws);
       if (m.estimate)
-        inertia(*m.estimate, *ws.est, ws.q, ws.Lh);
+        inertia(*m.estimate, *ws.est, ws.q, ws.Lh, pinocchio::Convention::LOCAL);
       else
         ws.Lh = m.c * Workspace<N>::Mat::Identity();
       if (!m.gamma)
@@ -98,7 +256,6 @@ namespace coop_pin
     bool sampleTerms(Workspace<N> & ws, Sample & r)
     {
       using Mat = typename Workspace<N>::Mat;
-      const auto [lmin, lmax] = ws.extremeEigenvalues(ws.L);
       ws.llt.compute(ws.L); // Lambda = L L^T
       if (ws.llt.info() != Eigen::Success)
         return false;
@@ -107,15 +264,26 @@ namespace coop_pin
       ws.A.noalias() = ws.W * ws.Lh;
       ws.LinvLh.noalias() = ws.W.transpose() * ws.A;
       ws.b.noalias() = ws.W.transpose() * (ws.W * ws.dG);
-      // eig(L^-1 Lambda_hat L^-T) = eig(Lambda_hat, Lambda)
-      const auto [gmin, gmax] = ws.extremeEigenvalues(ws.A * ws.W.transpose());
-      r(ALPHA_RADIUS) = std::max(std::abs(1. - gmin), std::abs(1. - gmax));
-      ws.A = Mat::Identity() - ws.LinvLh; // E of (3.75); ||E|| = sqrt(lambda_max(E^T E))
-      r(ALPHA) = std::sqrt(std::max(ws.extremeEigenvalues(ws.A.transpose() * ws.A).second, 0.));
-      r(SYM_DEFICIT) = -ws.extremeEigenvalues(0.5 * (ws.LinvLh + ws.LinvLh.transpose())).first;
-      r(ESTIMATE_NORM) = ws.extremeEigenvalues(ws.Lh).second;
-      const auto [dmin, dmax] = ws.extremeEigenvalues(ws.Lh - ws.L);
-      r(INERTIA_ERROR) = std::max(std::abs(dmin), std::abs(dmax));
+      enum { LAMBDA, CONGRUENT, ETE, SYM, ESTIMATE, DIFFERENCE };
+      Tridiagonal<N> T[6];
+      tridiagonalize<N>(ws.L, T[LAMBDA]);
+      tridiagonalize<N>(ws.A * ws.W.transpose(), T[CONGRUENT]); // L^-1 Lambda_hat L^-T: eig = eig(Lambda_hat, Lambda)
+      ws.A = Mat::Identity() - ws.LinvLh;                        // E of (3.75); ||E|| = sqrt(lambda_max(E^T E))
+      tridiagonalize<N>(ws.A.transpose() * ws.A, T[ETE]);
+      tridiagonalize<N>(0.5 * (ws.LinvLh + ws.LinvLh.transpose()), T[SYM]);
+      tridiagonalize<N>(ws.Lh, T[ESTIMATE]);
+      tridiagonalize<N>(ws.Lh - ws.L, T[DIFFERENCE]);
+      constexpr Wanted wanted[] = {{LAMBDA, false}, {LAMBDA, true}, {CONGRUENT, false}, {CONGRUENT, true},
+                                   {ETE, true}, {SYM, false}, {ESTIMATE, true}, {DIFFERENCE, false},
+                                   {DIFFERENCE, true}};
+      double x[9];
+      extremeEigenvalues<N>(T, wanted, x);
+      const double lmin = x[0], lmax = x[1];
+      r(ALPHA_RADIUS) = std::max(std::abs(1. - x[2]), std::abs(1. - x[3]));
+      r(ALPHA) = std::sqrt(std::max(x[4], 0.));
+      r(SYM_DEFICIT) = -x[5];
+      r(ESTIMATE_NORM) = x[6];
+      r(INERTIA_ERROR) = std::max(std::abs(x[7]), std::abs(x[8]));
       r(INV_PHI_WEIGHTED) = std::sqrt(std::max(ws.b.dot(ws.Lh * ws.b), 0.));
       r(PHI) = ws.dG.norm();
       r(INV_PHI) = ws.b.norm();
@@ -129,9 +297,9 @@ namespace coop_pin
     /// workspace; a sample that fails gets NaN terms and its status bit.
     template<int N>
     void rows(
-      const Lemma3Models & m, const Eigen::Ref<const RowMatrixXd> & Q, const Eigen::Ref<const RowMatrixXd> & V,
-      const Eigen::Ref<const Eigen::VectorXd> & t, Eigen::Index begin, Eigen::Index end, RowMatrixXd & out,
-      Eigen::VectorXi & status)
+      const Lemma3Models & m, const Lemma3Payload & payload, const Eigen::Ref<const RowMatrixXd> & Q,
+      const Eigen::Ref<const RowMatrixXd> & V, const Eigen::Ref<const Eigen::VectorXd> & t, Eigen::Index begin,
+      Eigen::Index end, RowMatrixXd & out, Eigen::VectorXi & status)
     {
       Workspace<N> ws(m);
       Sample terms;
@@ -141,7 +309,7 @@ namespace coop_pin
         {
           ws.q = Q.row(k).transpose();
           ws.v = V.row(k).transpose();
-          models(m, m.true_hi ? t(k) : 0., ws);
+          models(m, payload, m.true_hi ? t(k) : 0., ws);
           status[k] = sampleTerms(ws, terms) ? 0 : LEMMA3_NOT_SPD;
         }
         catch (...)
@@ -154,6 +322,30 @@ namespace coop_pin
       }
     }
   } // namespace
+
+  Lemma3Payload lemma3Payload(const pinocchio::Model & lo, const pinocchio::Model & hi)
+  {
+    const auto fail = [](const std::string & what)
+    { throw std::invalid_argument("coop_pin: lemma3Payload: true_hi " + what + " (expected true_lo with one body's inertia changed)"); };
+    if (hi.njoints != lo.njoints || hi.nv != lo.nv || hi.parents != lo.parents)
+      fail("has another tree");
+    if (hi.armature != lo.armature || hi.rotorInertia != lo.rotorInertia || hi.rotorGearRatio != lo.rotorGearRatio
+        || hi.gravity != lo.gravity)
+      fail("has another armature, rotor or gravity");
+    Lemma3Payload payload;
+    for (pinocchio::JointIndex j = 1; j < pinocchio::JointIndex(lo.njoints); ++j)
+    {
+      if (!(hi.joints[j] == lo.joints[j]) || !(hi.jointPlacements[j] == lo.jointPlacements[j]))
+        fail("has another joint " + std::to_string(j));
+      if (hi.inertias[j] == lo.inertias[j])
+        continue;
+      if (payload.joint > 0)
+        fail("differs in the inertias of bodies " + std::to_string(payload.joint) + " and " + std::to_string(j));
+      payload.joint = j;
+      payload.dY = hi.inertias[j] - lo.inertias[j];
+    }
+    return payload;
+  }
 
   void lemma3Terms(
     const Lemma3Models & models,
@@ -172,6 +364,7 @@ namespace coop_pin
     for (const pinocchio::Model * m : {models.true_lo, models.true_hi, models.estimate, models.gamma})
       if (m && (m->nq != n || m->nv != n))
         throw std::invalid_argument("coop_pin: lemma3Terms: a model's nq, nv differ from the columns of Q");
+    const Lemma3Payload payload = models.true_hi ? lemma3Payload(*models.true_lo, *models.true_hi) : Lemma3Payload{};
     out.resize(LEMMA3_TERM_COUNT, B);
     status = Eigen::VectorXi::Zero(B);
     const auto fail = [&](Eigen::Index begin, Eigen::Index end)
@@ -181,11 +374,11 @@ namespace coop_pin
     };
     if (n == 7)
       detail::parallelRows(
-        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<7>(models, Q, V, t, begin, end, out, status); },
+        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<7>(models, payload, Q, V, t, begin, end, out, status); },
         fail);
     else
       detail::parallelRows(
-        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<6>(models, Q, V, t, begin, end, out, status); },
+        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<6>(models, payload, Q, V, t, begin, end, out, status); },
         fail);
   }
 } // namespace coop_pin

@@ -10,6 +10,7 @@
 #include <Eigen/Core>
 
 #include <pinocchio/multibody.hpp>
+#include <pinocchio/spatial.hpp>
 
 #include "coop_pin/gauss.hpp" // RowMatrixXd
 
@@ -62,10 +63,9 @@ namespace coop_pin
   /// \brief The true robot and the estimate of one sweep (pointers to models owned by the caller).
   ///
   /// True model at payload fraction t: Lambda = Lambda_lo + t (Lambda_hi - Lambda_lo), likewise
-  /// Gamma (exact: both are linear in the payload mass), computed as the reference does, from both
-  /// end models. (One crba and rnea with the bodies' dynamic parameters interpolated would be
-  /// cheaper and exact too, but its round-off, amplified by cond(Lambda) ~ 4e4 and the cancellation
-  /// in Gamma_hat - Gamma, moved ||Lambda^-1 (Gamma_hat - Gamma)|| by up to 2.7e-12 relative.) Estimate:
+  /// Gamma (exact: both are linear in the payload's inertia). true_hi must be true_lo with one
+  /// body's inertia changed (lemma3Payload; UncertainSet's ends are), so the difference is the
+  /// payload's rank-6 term through that body's Jacobian, not a second crba and rnea. Estimate:
   /// Lambda_hat from `estimate`'s crba, or c I without one; Gamma_hat from `gamma`'s
   /// rnea(q, v, 0), or zero without one.
   struct Lemma3Models
@@ -77,15 +77,30 @@ namespace coop_pin
     const pinocchio::Model * gamma = nullptr;    ///< source of Gamma_hat; nullptr: Gamma_hat = 0
   };
 
+  /// \brief The payload of a sweep: true_hi's inertia of body `joint` minus true_lo's (dY, body frame).
+  struct Lemma3Payload
+  {
+    pinocchio::JointIndex joint = 0; ///< the body that carries it; 0: none (true_hi's inertias are true_lo's)
+    pinocchio::Inertia dY = pinocchio::Inertia::Zero();
+  };
+
+  /// The payload that makes `hi` out of `lo`.
+  /// \throws std::invalid_argument unless hi is lo (same tree, joints, placements, armature,
+  ///         rotor parameters, gravity) with at most one body's inertia changed
+  Lemma3Payload lemma3Payload(const pinocchio::Model & lo, const pinocchio::Model & hi);
+
   ///
   /// \brief Lemma 3's terms at B samples (rows of Q, V, t), on `threads` threads, each with its own Data.
   ///
   /// Per sample: Lambda (crba, upper triangle mirrored) and Gamma = rnea(q, v, 0) of the true
-  /// model at t (Lemma3Models), Lambda_hat and Gamma_hat of the estimate; then, with Lambda = L L^T (Cholesky),
-  /// E = I - Lambda^-1 Lambda_hat and b = Lambda^-1 (Gamma_hat - Gamma), the 2-norms and
-  /// eigenvalues of Lemma3Term from symmetric eigenvalue problems: eig(Lambda), eig(E^T E)
-  /// (alpha = sqrt of its largest), eig(L^-1 Lambda_hat L^-T) (= eig(Lambda_hat, Lambda)),
-  /// eig(sym(Lambda^-1 Lambda_hat)), eig(Lambda_hat), eig(Lambda_hat - Lambda).
+  /// model at t (Lemma3Models: the low end's passes plus t times the payload's J_b^T dY J_b and
+  /// J_b^T of its bias wrench), Lambda_hat and Gamma_hat of the estimate; then, with
+  /// Lambda = L L^T (Cholesky), E = I - Lambda^-1 Lambda_hat and b = Lambda^-1 (Gamma_hat - Gamma),
+  /// the 2-norms and eigenvalues of Lemma3Term as extreme eigenvalues of symmetric matrices
+  /// (Householder tridiagonalization, then Laguerre's iteration from the Gershgorin bounds for the
+  /// extremes wanted, no eigenvectors): eig(Lambda), eig(E^T E) (alpha = sqrt of its largest),
+  /// eig(L^-1 Lambda_hat L^-T) (= eig(Lambda_hat, Lambda)), eig(sym(Lambda^-1 Lambda_hat)),
+  /// eig(Lambda_hat), eig(Lambda_hat - Lambda), each to c eps times the matrix's norm.
   ///
   /// \param[in] Q, V  joint positions (rad) and velocities (rad/s), B x nv
   /// \param[in] t     payload fraction per sample (B), read only with models.true_hi
@@ -95,7 +110,8 @@ namespace coop_pin
   /// \param[out] out     LEMMA3_TERM_COUNT x B: row j is term j (Lemma3Term) of every sample
   /// \param[out] status  B Lemma3Status bits
   /// \throws std::invalid_argument (before any work) for no true model, nv not in
-  ///         [LEMMA3_MIN_NV, LEMMA3_MAX_NV], Q, V, t of other sizes, or a model of another nv
+  ///         [LEMMA3_MIN_NV, LEMMA3_MAX_NV], Q, V, t of other sizes, a model of another nv, or a
+  ///         true_hi that is not true_lo with a payload (lemma3Payload)
   ///
   void lemma3Terms(
     const Lemma3Models & models,
