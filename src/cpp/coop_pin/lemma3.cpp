@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include <Eigen/Cholesky>
 
@@ -208,27 +209,44 @@ namespace coop_pin
     }
 
     /// The payload's part of the true model at fraction t, added to ws.L and ws.G after the low
-    /// end's crba (WORLD) and rnea: with J_b the Jacobian of the payload's body b (body frame;
-    /// the world columns data.J moved into b by oMi[b]^-1) and dY its inertia,
-    /// Lambda += t J_b^T dY J_b and Gamma += t J_b^T (dY a_b + v_b x* dY v_b), a_b = a_gf[b] the
-    /// body's bias acceleration minus gravity and v_b its velocity (rnea's). Exact: the high end's
-    /// crba and rnea differ from the low end's by these terms alone.
+    /// end's crba (WORLD) and rnea: with J_b the Jacobian of the payload's body b (body frame: the
+    /// world columns data.J of the joints that support b, moved into b by oMi[b]^-1) and dY its
+    /// inertia, Lambda += t J_b^T dY J_b and Gamma += t J_b^T (dY a_b + v_b x* dY v_b), a_b = a_gf[b]
+    /// the body's bias acceleration minus gravity and v_b its velocity (rnea's). Exact: the high
+    /// end's crba and rnea differ from the low end's by these terms alone. Fixed-size 6 x 6 and
+    /// 6 x N products.
     template<int N>
-    void addPayload(const pinocchio::Model & model, const Lemma3Payload & payload, double t, Workspace<N> & ws)
+    void addPayload(const Lemma3Payload & payload, double t, Workspace<N> & ws)
     {
       const pinocchio::JointIndex b = payload.joint;
-      const pinocchio::SE3 & oMb = ws.lo.oMi[b];
-      ws.Jb.setZero();
-      for (const pinocchio::JointIndex j : model.supports[b])
-        for (int c = model.idx_vs[j]; c < model.idx_vs[j] + model.nvs[j]; ++c)
-        {
-          ws.Jb.col(c) = oMb.actInv(pinocchio::Motion(ws.lo.J.col(c))).toVector();
-          ws.F.col(c) = (payload.dY * pinocchio::Motion(ws.Jb.col(c))).toVector();
-        }
-      ws.L.noalias() += t * (ws.Jb.transpose() * ws.F);
+      ws.Jb.noalias() = ws.lo.oMi[b].toActionMatrixInverse() * ws.lo.J.template leftCols<N>();
+      for (const int c : payload.other_columns)
+        ws.Jb.col(c).setZero();
+      ws.F.noalias() = payload.dY.matrix() * ws.Jb;
+      ws.L.noalias() += t * ws.Jb.transpose() * ws.F;
       const pinocchio::Motion & vb = ws.lo.v[b];
       const pinocchio::Force f = payload.dY * ws.lo.a_gf[b] + vb.cross(payload.dY * vb);
-      ws.G.noalias() += t * (ws.Jb.transpose() * f.toVector());
+      ws.G.noalias() += t * ws.Jb.transpose() * f.toVector();
+    }
+
+    /// W = L^-1 of the lower triangular L (plain loops: Eigen's triangular solve with a matrix
+    /// right-hand side takes its blocked path).
+    template<typename Mat>
+    void lowerInverse(const Mat & L, Mat & W)
+    {
+      const int n = int(L.rows());
+      W.setZero();
+      for (int j = 0; j < n; ++j)
+      {
+        W(j, j) = 1. / L(j, j);
+        for (int i = j + 1; i < n; ++i)
+        {
+          double s = 0.;
+          for (int k = j; k < i; ++k)
+            s += L(i, k) * W(k, j);
+          W(i, j) = -s / L(i, i);
+        }
+      }
     }
 
     /// Lambda, Gamma (true, at payload fraction t) and Lambda_hat, Gamma_hat into ws
@@ -239,7 +257,7 @@ namespace coop_pin
       inertia(*m.true_lo, ws.lo, ws.q, ws.L, pinocchio::Convention::WORLD);
       ws.G = pinocchio::rnea(*m.true_lo, ws.lo, ws.q, ws.v, ws.zero);
       if (payload.joint > 0)
-        addPayload(*m.true_lo, payload, t, ws);
+        addPayload(payload, t, ws);
       if (m.estimate)
         inertia(*m.estimate, *ws.est, ws.q, ws.Lh, pinocchio::Convention::LOCAL);
       else
@@ -259,7 +277,7 @@ namespace coop_pin
       ws.llt.compute(ws.L); // Lambda = L L^T
       if (ws.llt.info() != Eigen::Success)
         return false;
-      ws.W = ws.llt.matrixL().solve(Mat::Identity()); // W = L^-1, Lambda^-1 = W^T W
+      lowerInverse(ws.llt.matrixLLT(), ws.W); // W = L^-1 (lower triangle of matrixLLT), Lambda^-1 = W^T W
       ws.dG = ws.Gh - ws.G;
       ws.A.noalias() = ws.W * ws.Lh;
       ws.LinvLh.noalias() = ws.W.transpose() * ws.A;
@@ -344,6 +362,13 @@ namespace coop_pin
       payload.joint = j;
       payload.dY = hi.inertias[j] - lo.inertias[j];
     }
+    std::vector<bool> supports(lo.nv, false);
+    for (const pinocchio::JointIndex j : lo.supports[payload.joint])
+      for (int c = lo.idx_vs[j]; c < lo.idx_vs[j] + lo.nvs[j]; ++c)
+        supports[c] = true;
+    for (int c = 0; c < lo.nv; ++c)
+      if (!supports[c])
+        payload.other_columns.push_back(c);
     return payload;
   }
 

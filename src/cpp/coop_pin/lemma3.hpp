@@ -7,6 +7,8 @@
 // this file follows it step by step. Joint space has no frame; gravity is each model's.
 #pragma once
 
+#include <vector>
+
 #include <Eigen/Core>
 
 #include <pinocchio/multibody.hpp>
@@ -82,6 +84,7 @@ namespace coop_pin
   {
     pinocchio::JointIndex joint = 0; ///< the body that carries it; 0: none (true_hi's inertias are true_lo's)
     pinocchio::Inertia dY = pinocchio::Inertia::Zero();
+    std::vector<int> other_columns; ///< the columns of v whose joints do not support `joint`
   };
 
   /// The payload that makes `hi` out of `lo`.
