@@ -76,11 +76,12 @@ def test_foreign_store_is_refused(setup, tmp_path):
 
 def test_cli_bounds(tmp_path, capsys):
     args = ["bounds", "xarm7", "--payload", "0:0.5", "--link-error", "0.05", "--samples", "256", "--chunk", "128",
-            "--out", str(tmp_path / "b.zarr")]
+            "--out", str(tmp_path / "b.zarr"), "--workers", "0"]
     (tmp_path / "b.zarr").mkdir()                                        # an empty folder becomes the store
     rc = main(args)
-    out = capsys.readouterr().out
+    rate, out = capsys.readouterr().out.split("\n", 1)
     assert rc == 0 and "alpha (3.75)" in out and "rho (3.79)" in out and (tmp_path / "b.zarr" / "summary.json").exists()
+    assert rate.startswith("sweep: 256 samples in ") and "samples/s (this process)" in rate
     assert store_status(tmp_path / "b.zarr").done == 2
     assert main(args) == 0 and capsys.readouterr().out == out, "a finished sweep rerun gives the same report"
     assert main(["campaign", "report", str(tmp_path / "b.zarr")]) == 0
@@ -93,6 +94,19 @@ def test_cli_bounds(tmp_path, capsys):
 
 def test_cli_bounds_torque_design(tmp_path, capsys):
     rc = main(["bounds", "panda", "--payload", "0:1", "--samples", "128", "--chunk", "64", "--design", "torque",
-               "--out", str(tmp_path)])
+               "--out", str(tmp_path), "--workers", "0"])
     out = capsys.readouterr().out
     assert rc == 0 and "torque-level rho'" in out and "smallest torque limit" in out
+
+
+def test_cli_bounds_runs_on_every_core_by_default(tmp_path, monkeypatch):
+    """Without --workers the sweep's campaign gets workers=None: a local cluster of one process per core."""
+    seen = {}
+
+    def recorded(spec, store, workers, scheduler):
+        seen["workers"] = workers
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("coop_pin.cli.bounds.run_campaign", recorded)
+    assert main(["bounds", "panda", "--samples", "10", "--out", str(tmp_path / "s")]) == 130
+    assert seen == {"workers": None}

@@ -1,12 +1,15 @@
 """``coop-pin bounds ROBOT``: Lemma 3's suprema and the gain of a robust design from a resumable sweep.
 
 Every option is checked before any work. The sweep runs as a ``lemma3`` campaign
-(:mod:`coop_pin.experiments.campaigns.lemma3_chunks`) into the Zarr store ``--out``: in this process by
-default, on ``--workers N`` local processes, or on the Dask scheduler ``--scheduler
-tcp://HOST:PORT``; an interrupted sweep keeps its finished chunks and the same command resumes it.
+(:mod:`coop_pin.experiments.campaigns.lemma3_chunks`) into the Zarr store ``--out``: on a local
+cluster of one worker process per core by default (``--workers N``: N processes, ``--workers 0``:
+in this process), or on the Dask scheduler ``--scheduler tcp://HOST:PORT``; it prints the samples
+per second it computed. An interrupted sweep keeps its finished chunks and the same command resumes it.
 """
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 
@@ -63,7 +66,8 @@ def register(sub) -> None:
     p.add_argument("--out", required=True,
                    help="Zarr store of the sweep's chunks and summary.json: a new or empty folder, or a sweep's "
                         "store to resume")
-    p.add_argument("--workers", type=int, default=0, help="local worker processes (default 0: in this process)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes (default: one per core; 0: in this process)")
     p.add_argument("--scheduler", help="run on the Dask scheduler at tcp://HOST:PORT instead")
     p.set_defaults(handler=cmd_bounds, saved=_saved)
 
@@ -94,7 +98,8 @@ def cmd_bounds(args) -> int:
     est = _estimate(args, arm, uset)
     spec = lemma3_spec(args.robot, uset.payload_range, uset.payload_com, args.link_error, n, seed=args.seed,
                        chunk=args.chunk, estimate=args.estimate, estimate_c=getattr(est, "c", 0.0))
-    run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler)
+    run = run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler)
+    _print_rate(args, n, run)
     b = sweep_store_bounds(args.out)
     print(f"{args.robot}: payload {uset.payload_range} kg, link error {args.link_error:g}, estimate {est.name}, "
           f"{b.n_samples} Sobol samples + local refinement")
@@ -112,6 +117,15 @@ def cmd_bounds(args) -> int:
         _print_design(args, arm, b)
     print(f"  results in {args.out}/summary.json")
     return 0
+
+
+def _print_rate(args, n: int, run) -> None:
+    """Samples per second of the chunks this call computed (none on a finished sweep's rerun)."""
+    computed = sum(min(args.chunk, n - i * args.chunk) for i in run.computed)
+    if computed:
+        where = (f"scheduler {args.scheduler}" if args.scheduler else "this process" if args.workers == 0
+                 else f"{args.workers or os.cpu_count()} local worker processes")
+        print(f"sweep: {computed} samples in {run.seconds:.3g} s wall, {computed / run.seconds:.4g} samples/s ({where})")
 
 
 def _print_design(args, arm: Arm, b) -> None:
