@@ -11,11 +11,13 @@ thread (unless OPENBLAS_NUM_THREADS is set: its thread pool made the sweep's sma
    ``UncertainSet.terms`` (the compiled kernel when built), ``UncertainSet.reference_terms`` (the
    Python reference), and the stages of each: the bare kernel call, the kernel without the
    estimate's model (``DiagonalEstimate`` without Gamma_hat: the eigenvalue work and the true
-   model only), the reference's crba loop, ``rneaInParallel`` and numpy terms.
+   model only), the reference's crba loop, ``rneaInParallel`` and numpy terms. The floor of the
+   kernel's Pinocchio passes, the estimate's crba and rnea alone, is the difference of the bare
+   call and the call without the estimate's model; target: the bare call within 1.5x the floor.
 2. The full sweep as a serial ``lemma3`` campaign into a Zarr store (``run_campaign`` with
    ``workers=0``), then ``sweep_store_bounds`` (merge and local refinement from the 3 worst
    samples of every quantity): CPU time of this process (the verdict: on a shared machine wall
-   time also counts the other jobs on the pinned core) and wall time. Target (issue 13): 10^6
+   time also counts the other jobs on the pinned core) and wall time. Target: 10^6
    samples in <= 5 s on one core (about 25 s with the reference).
 3. Where the time goes when the target is missed: the campaign's and the refinement's shares,
    and per chunk the Sobol points, the kernel and the rest of ``chunk_record``.
@@ -58,7 +60,8 @@ from coop_pin.robust.uncertain_models import (  # noqa: E402
 )
 
 ROOT = Path(__file__).resolve().parents[1]
-TARGET_S = 5.0          # 10^6 samples on one core (issue 13)
+TARGET_S = 5.0          # 10^6 samples on one core
+FLOOR_TARGET = 1.5      # the kernel's per-sample cost / the estimate's crba + rnea
 CHUNK = 2**16           # the campaign's default chunk
 PAYLOAD, COM, LINK_ERROR = (0.0, 3.0), (0.0, 0.0, 0.05), 0.1
 
@@ -105,6 +108,9 @@ def chunk_side_by_side(uset: UncertainSet, B: int) -> dict:
     out = {"samples": B, "us_per_sample": us}
     if kernels.compiled("lemma3"):
         out["reference/kernel"] = us["reference"] / us["kernel"]
+        floor = us["kernel: bare call"] - us["kernel: bare call, no estimate model"]
+        out["floor_us"], out["kernel/floor"] = floor, us["kernel: bare call"] / floor
+        out["floor_target"], out["floor_met"] = FLOOR_TARGET, out["kernel/floor"] <= FLOOR_TARGET
     return out
 
 
@@ -140,6 +146,9 @@ def report(res: dict) -> None:
         print(f"  {k:46s} {v:7.2f}")
     if "reference/kernel" in c:
         print(f"  reference / kernel: {c['reference/kernel']:.2f}x")
+        verdict = "met" if c["floor_met"] else "MISSED"
+        print(f"  floor (the estimate's crba + rnea in the kernel: bare call minus the call without it) "
+              f"{c['floor_us']:.2f} us; bare call / floor {c['kernel/floor']:.2f}x, target {FLOOR_TARGET:g}x -> {verdict}")
     s = res["sweep"]
     verdict = "met" if s["met"] else f"MISSED by {s['cpu_1e6_s'] / TARGET_S:.2f}x"
     print(f"lemma3 campaign (serial) {res['robot']}, {s['samples']} samples: {s['cpu_s']:.2f} s CPU "

@@ -163,6 +163,8 @@ def lemma3_sweep() -> str:
     us = c["us_per_sample"]
     rows = [[f"one chunk ({c['samples']} samples), per sample", f"{us['kernel']:.2f} us", f"{us['reference']:.2f} us",
              f"{c['reference/kernel']:.2f}x faster"],
+            ["floor: the estimate's crba + rnea alone (in the kernel), per sample", f"{c['floor_us']:.2f} us", "",
+             f"kernel {c['kernel/floor']:.2f}x the floor"],
             [f"sweep of {s['samples']:.0e} samples (campaign + refinement), CPU (wall)",
              f"{s['cpu_s']:.1f} s ({s['wall_s']:.1f} s)", "", ""]]
     return _table(["Lemma 3 sweep, " + d["robot"] + ", one core", "compiled kernel", "Python reference", "ratio"],

@@ -125,7 +125,8 @@ def _print_rate(args, n: int, run) -> None:
     if computed:
         where = (f"scheduler {args.scheduler}" if args.scheduler else "this process" if args.workers == 0
                  else f"{args.workers or os.cpu_count()} local worker processes")
-        print(f"sweep: {computed} samples in {run.seconds:.3g} s wall, {computed / run.seconds:.4g} samples/s ({where})")
+        print(f"sweep: {computed} samples in {run.seconds:.3g} s wall, {computed / run.seconds:.4g} samples/s "
+              f"({where})")
 
 
 def _print_design(args, arm: Arm, b) -> None:

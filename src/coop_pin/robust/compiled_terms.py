@@ -5,10 +5,12 @@ where ``coop_pin.kernels.compiled("lemma3")`` (built, not switched to the refere
 one it knows (:class:`~.uncertainty.ModelEstimate`, :class:`~.uncertainty.DiagonalEstimate`);
 the Python path, :meth:`~coop_pin.robust.bounds.UncertainSet.reference_terms` (the models of
 :mod:`.batch`, the terms of :func:`.terms.error_terms`), stays the documented reference and the
-tests' oracle (tests/test_compiled_lemma3.py: <= 1e-12 relative per sample). The kernel
-(src/cpp/coop_pin/lemma3.hpp) follows the reference step by step: the same crba and
-rnea(q, v, 0) of Pinocchio, the same interpolation in the payload, and the same spectral norms
-from symmetric eigenvalue problems (``||E|| = sqrt(lambda_max(E^T E))``).
+tests' oracle (tests/test_compiled_lemma3.py: each term within its backward-error bound). The
+kernel (src/cpp/coop_pin/lemma3.hpp) computes the same models: Pinocchio's crba and
+rnea(q, v, 0) of the low end and the estimate, the payload's part of the high end as a rank-6
+term through its body's Jacobian (exact: Lambda and Gamma are linear in the payload's inertia),
+and the same spectral norms as extreme eigenvalues of symmetric matrices
+(``||E|| = sqrt(lambda_max(E^T E))``), without eigenvectors.
 """
 
 from __future__ import annotations
@@ -38,7 +40,8 @@ def compiled_terms(true_lo: Arm, true_hi: Arm | None, t, estimate: Estimate, q, 
     Parameters
     ----------
     true_lo, true_hi : Arm
-        The true robot at the two ends of the payload range; ``true_hi`` None for a point range.
+        The true robot at the two ends of the payload range; ``true_hi`` None for a point range,
+        else ``true_lo`` with one body's inertia changed (the payload; ``UncertainSet.ends`` are).
     t : ndarray, shape (B,)
         Payload fraction per sample: ``Lambda = Lambda_lo + t (Lambda_hi - Lambda_lo)``, likewise
         Gamma (read only with ``true_hi``).
