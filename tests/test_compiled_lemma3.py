@@ -32,7 +32,8 @@ from coop_pin.robust.uncertain_models import PARALLEL_MIN_BATCH, DiagonalEstimat
 
 C_EPS = 64 * np.finfo(float).eps   # c eps of the bounds: both sides' errors, a few O(n) steps each (n <= 7)
 CATCHES = 1e-7    # every bound is below this fraction of its term's scale, so an error of that size fails
-SUPREMUM_REL = 1e-9   # sampled suprema: |max a - max b| <= max |a - b|, <= 1e-9 relative here (measured <= 2e-10)
+SUPREMUM_REL = 1e-9   # sampled suprema of the Panda sweep: measured <= 7e-14 relative; a tolerance, tighter than
+                      # the per-sample bounds allow (|max a - max b| <= max |a - b|, up to 5e-8 of a term's scale)
 SAMPLES = 256     # Sobol points per arm and estimate
 FIELDS = tuple(f.name for f in fields(ModelErrorTerms))
 
