@@ -1,4 +1,4 @@
-// Implementation of lemma3.hpp: Lemma 3's per-sample terms, coop_pin/robust/model_errors.py step by step.
+// Implementation of lemma3.hpp: Lemma 3's per-sample terms of coop_pin/robust/model_errors.py.
 #include "coop_pin/lemma3.hpp"
 
 #include <algorithm>

@@ -4,7 +4,9 @@
 // worker thread makes its own Data and scratch, so nothing mutable is shared. The Python
 // reference is coop_pin/robust/model_errors.py (error_terms) on the models of
 // coop_pin/robust/sweep.py (UncertainSet.true_model, the estimates of robust/uncertain_models.py);
-// this file follows it step by step. Joint space has no frame; gravity is each model's.
+// this file computes the same models and terms (the payload as a rank-6 term, the norms as extreme
+// eigenvalues), equal to round-off within each term's backward-error bound. Joint space has no
+// frame; gravity is each model's.
 #pragma once
 
 #include <vector>
