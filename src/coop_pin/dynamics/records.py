@@ -89,3 +89,33 @@ class GaussBatchResult:
     object_acceleration: np.ndarray
     wrenches: np.ndarray
     object_wrench: np.ndarray
+
+
+@dataclass
+class DynamicsDerivatives:
+    """Values of the Gauss closed-chain dynamics (2.46)-(2.47) at one state and their partial
+    derivatives w.r.t. the stacked joint positions ``Q``, velocities ``V`` and torques ``T`` of all
+    arms (nv = sum of the arms' nv), world axes, SI units (docs/derivatives.md).
+
+    Attributes
+    ----------
+    ddq : ndarray, shape (nv,)                  joint accelerations, arms stacked, rad/s^2
+    object_acceleration : ndarray, shape (6,)   ``x_dd_o = [p_dd_o; w_dot_o]`` at the COM, classical
+    wrenches : ndarray, shape (N, 6)            ``h_i`` on end effector i, ``[f; t]`` at its origin
+    ddq_dq, ddq_dv, ddq_dtau : ndarray, shape (nv, nv)
+    dh_dq, dh_dv, dh_dtau : ndarray, shape (6N, nv)     rows: ``wrenches.ravel()``
+    da_o_dq, da_o_dv, da_o_dtau : ndarray, shape (6, nv)
+    """
+
+    ddq: np.ndarray
+    object_acceleration: np.ndarray
+    wrenches: np.ndarray
+    ddq_dq: np.ndarray
+    ddq_dv: np.ndarray
+    ddq_dtau: np.ndarray
+    dh_dq: np.ndarray
+    dh_dv: np.ndarray
+    dh_dtau: np.ndarray
+    da_o_dq: np.ndarray
+    da_o_dv: np.ndarray
+    da_o_dtau: np.ndarray

@@ -6,6 +6,7 @@ needs no import from the model layer upward.
 
 from __future__ import annotations
 
+from coop_pin.dynamics.derivatives import dynamics_derivatives
 from coop_pin.dynamics.solve import constrained_dynamics
 from coop_pin.model.scenario import parse_scenario, read_scenario
 from coop_pin.model.system import ClosedChain
@@ -24,6 +25,12 @@ class CooperativeSystem(ClosedChain):
         :class:`~coop_pin.dynamics.ConstrainedDynamics`.
         """
         return constrained_dynamics(self, q, v, tau, method=method, **options)
+
+    def dynamics_derivatives(self, q, v, tau, baumgarte=None, object_wrench=None):
+        """Values of the Gauss dynamics (2.47) and their partials w.r.t. the stacked joint positions,
+        velocities and torques; see :func:`coop_pin.dynamics.dynamics_derivatives`. Returns a
+        :class:`~coop_pin.dynamics.DynamicsDerivatives`."""
+        return dynamics_derivatives(self, q, v, tau, baumgarte=baumgarte, object_wrench=object_wrench)
 
 
 def load_scenario(ref) -> CooperativeSystem:
