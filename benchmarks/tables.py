@@ -220,11 +220,23 @@ def campaign_scaling() -> str:
                   "benchmarks/results/campaigns.json", "machine: " + re.sub(r", load average [^,]*", "", d["machine"]))
 
 
+def derivatives() -> str:
+    """Values and derivatives of the Gauss dynamics against Pinocchio's constrained-dynamics derivatives."""
+    d = _load("bench_derivatives.json")
+    rows = [[f"{r['system']} (N = {r['N']}, nv = {r['nv']})", f"{r['us']['derivatives']:.0f} us",
+             f"{r['us']['gauss']:.1f} us", f"{r['us']['constraintDynamics']:.1f} us",
+             f"{r['us']['constraintDynamics+derivatives']:.1f} us", f"{r['derivatives/pair']:.1f}x"]
+            for r in d["rows"]]
+    return _table(["chain", "`dynamics_derivatives`", "`constrained_dynamics` (gauss)", "`pin.constraintDynamics`",
+                   "+ `computeConstraintDynamicsDerivatives`", "derivatives / Pinocchio pair"], rows,
+                  "benchmarks/results/bench_derivatives.json", _machine(d["machine"]))
+
+
 TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,
           "dynamics-timings": dynamics_timings, "object-level": object_level, "closed-loop": closed_loop,
           "closed-loop-profile": closed_loop_profile,
           "openblas": openblas, "mujoco": mujoco_side_by_side,
-          "compiled": compiled_core, "lemma3-sweep": lemma3_sweep,
+          "compiled": compiled_core, "derivatives": derivatives, "lemma3-sweep": lemma3_sweep,
           "lift-campaign": lift_campaign,
           "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling}
 
