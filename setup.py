@@ -42,7 +42,7 @@ def core_extension() -> Extension:
         "coop_pin.kernels._kernels",
         sources=["src/cpp/coop_pin/gauss.cpp", "src/cpp/coop_pin/step.cpp", "src/cpp/coop_pin/lemma3.cpp",
                  "src/cpp/coop_pin/arm_terms.cpp",
-                 "src/cpp/coop_pin/position_impedance.cpp", "src/cpp/coop_pin/coordinator.cpp",
+                 "src/cpp/coop_pin/position_impedance.cpp", "src/cpp/coop_pin/coordinator.cpp", "src/cpp/coop_pin/derivatives.cpp",
                  "src/cpp/binding.cpp"],
         include_dirs=["src/cpp", cmeel_path("pin", "include"), cmeel_path("cmeel-eigen", "include/eigen3"),
                       numpy.get_include()],

@@ -8,6 +8,8 @@ Side by side in one run, on the dual-Panda beam (robots/dual_panda_beam.toml) an
 Pandas on a ring (bench_dynamics.panda_ring), at one consistent state:
 
 - ``system.dynamics_derivatives(q, v, tau)``: the public call, values and the nine partials;
+- the bare kernel call ``GaussKernel.derivatives`` (where the extension is built) and the Python
+  reference (``with coop_pin.reference("derivatives")``);
 - ``system.constrained_dynamics(q, v, tau)``: the values alone (the compiled Gauss call where built);
 - ``pin.constraintDynamics`` and ``pin.computeConstraintDynamicsDerivatives`` on the same chain
   (arms + free-flyer object, one LOCAL CONTACT_6D constraint per grasp), called from Python,
@@ -34,8 +36,9 @@ import pinocchio as pin  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))   # the sibling benchmarks' chains and helpers
 from bench_compiled import medians, random_state  # noqa: E402
 from bench_dynamics import machine, panda_ring, write_json_atomic  # noqa: E402
+import coop_pin  # noqa: E402
 from coop_pin import kernels  # noqa: E402
-from coop_pin.dynamics import load_scenario  # noqa: E402
+from coop_pin.dynamics import compiled, load_scenario, stack_for  # noqa: E402
 from coop_pin.dynamics.pinocchio_ref import chain_for  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -67,14 +70,28 @@ def pinocchio_calls(system, q, v, tau):
 def bench(name, system, repeats, number):
     q, v, tau = random_state(system)
     dynamics, pair = pinocchio_calls(system, q, v, tau)
-    us = medians({"derivatives": (lambda: system.dynamics_derivatives(q, v, tau), 1),
-                  "gauss": (lambda: system.constrained_dynamics(q, v, tau), 1),
-                  "constraintDynamics": (dynamics, 1),
-                  "constraintDynamics+derivatives": (pair, 1)}, repeats, number)
+    fns = {"derivatives": (lambda: system.dynamics_derivatives(q, v, tau), 1),
+           "python_reference": (lambda: reference_derivatives(system, q, v, tau), 1),
+           "gauss": (lambda: system.constrained_dynamics(q, v, tau), 1),
+           "constraintDynamics": (dynamics, 1),
+           "constraintDynamics+derivatives": (pair, 1)}
+    if kernels.compiled("derivatives"):
+        kernel = compiled.kernel_for(system, stack_for(system))
+        Q, V, T = (np.concatenate(x) for x in (q, v, tau))
+        fns["kernel"] = (lambda: kernel.derivatives(Q, V, T, 0.0, 0.0, False, None), 1)
+    us = medians(fns, repeats, number)
     ratio = us["derivatives"] / us["constraintDynamics+derivatives"]
     print(f"  {name}: " + ", ".join(f"{k} {x:.1f} us" for k, x in us.items()) + f"; ratio {ratio:.2f}", flush=True)
-    return {"system": name, "N": system.N, "nv": sum(a.nv for a in system.arms), "us": us,
-            "derivatives/pair": ratio, "target": TARGET, "met": ratio <= TARGET}
+    row = {"system": name, "N": system.N, "nv": sum(a.nv for a in system.arms), "us": us,
+           "derivatives/pair": ratio, "target": TARGET, "met": ratio <= TARGET}
+    if "kernel" in us:
+        row["kernel/pair"] = us["kernel"] / us["constraintDynamics+derivatives"]
+    return row
+
+
+def reference_derivatives(system, q, v, tau):
+    with coop_pin.reference("derivatives"):
+        return system.dynamics_derivatives(q, v, tau)
 
 
 def main(argv=None) -> int:
@@ -88,7 +105,7 @@ def main(argv=None) -> int:
                ("panda_ring_8", panda_ring(8))]
     rows = [bench(name, system, repeats, number) for name, system in systems]
     write_json_atomic(args.out, {"machine": machine(), "repeats": repeats, "number": number,
-                                 "derivatives_compiled": False, "rows": rows})
+                                 "derivatives_compiled": kernels.compiled("derivatives"), "rows": rows})
     print(f"wrote {args.out}")
     return 0
 

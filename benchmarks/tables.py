@@ -223,12 +223,17 @@ def campaign_scaling() -> str:
 def derivatives() -> str:
     """Values and derivatives of the Gauss dynamics against Pinocchio's constrained-dynamics derivatives."""
     d = _load("bench_derivatives.json")
-    rows = [[f"{r['system']} (N = {r['N']}, nv = {r['nv']})", f"{r['us']['derivatives']:.0f} us",
-             f"{r['us']['gauss']:.1f} us", f"{r['us']['constraintDynamics']:.1f} us",
-             f"{r['us']['constraintDynamics+derivatives']:.1f} us", f"{r['derivatives/pair']:.1f}x"]
+    def kernel(r) -> str:
+        return f"{r['us']['kernel']:.1f} us ({r['kernel/pair']:.2f}x)" if "kernel" in r["us"] else "not built"
+
+    rows = [[f"{r['system']} (N = {r['N']}, nv = {r['nv']})", f"{r['us']['derivatives']:.1f} us",
+             kernel(r), f"{r['us']['python_reference']:.0f} us", f"{r['us']['gauss']:.1f} us",
+             f"{r['us']['constraintDynamics']:.1f} us", f"{r['us']['constraintDynamics+derivatives']:.1f} us",
+             f"{r['derivatives/pair']:.2f}x"]
             for r in d["rows"]]
-    return _table(["chain", "`dynamics_derivatives`", "`constrained_dynamics` (gauss)", "`pin.constraintDynamics`",
-                   "+ `computeConstraintDynamicsDerivatives`", "derivatives / Pinocchio pair"], rows,
+    return _table(["chain", "`dynamics_derivatives`", "bare kernel (/ pair)", "Python reference",
+                   "`constrained_dynamics` (gauss)", "`pin.constraintDynamics`",
+                   "+ `computeConstraintDynamicsDerivatives` (the pair)", "public call / pair"], rows,
                   "benchmarks/results/bench_derivatives.json", _machine(d["machine"]))
 
 

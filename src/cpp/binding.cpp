@@ -24,6 +24,7 @@
 
 #include "coop_pin/arm_terms.hpp"
 #include "coop_pin/coordinator.hpp"
+#include "coop_pin/derivatives.hpp"
 #include "coop_pin/gauss.hpp"
 #include "coop_pin/lemma3.hpp"
 #include "coop_pin/position_impedance.hpp"
@@ -224,6 +225,16 @@ namespace
     {"first", "GaussSolution of the first stage (at the start state); None with a nonzero status"},
     {"status", "GaussStatus bits of any stage or of the projection (int): nonzero, redo the step in Python"},
     {nullptr, nullptr}};
+  RecordField DERIVATIVES_SOLUTION_FIELDS[] = {
+    {"ddq", "joint accelerations (sum nv,), arms stacked, rad/s^2"},
+    {"a_o", "object acceleration (6,), world axes, classical"},
+    {"h", "wrenches h_i on EE i (N, 6)"},
+    {"ddq_dx", "partials of ddq (nv, 3 nv), columns (dq | dv | dtau)"},
+    {"h_dx", "partials of h.ravel() (6N, 3 nv)"},
+    {"a_o_dx", "partials of a_o (6, 3 nv)"},
+    {"status", "GaussStatus bits (int); with OBJECT_NOT_SPD or KERNEL_FAILED the arrays are None"},
+    {"flagged", "arms that need the exact regularity test (list of int)"},
+    {nullptr, nullptr}};
   RecordField BATCH_SOLUTION_FIELDS[] = {
     {"ddq", "joint accelerations (B, sum nv)"},
     {"a_o", "object accelerations (B, 6)"},
@@ -255,7 +266,7 @@ namespace
     {"wrenches", "desired EE wrenches h_i^d (N, 6)"},
     {nullptr, nullptr}};
 
-  RecordType GaussSolution, StepSolution, BatchSolution, Lemma3Solution, ArmTermsRecord, ImpedancePeriod,
+  RecordType GaussSolution, StepSolution, DerivativesSolution, BatchSolution, Lemma3Solution, ArmTermsRecord, ImpedancePeriod,
     CoordinatorSetpointsRecord;
 
   /// Copies a list (or tuple) of N aligned, C-contiguous one-dimensional float64 numpy arrays of
@@ -376,7 +387,47 @@ namespace
     , chain_(chainConstants(model_, ee_frames, object_frame, nv, grasps, mass, inertia, gravity, tol))
     , ws_(model_, chain_)
     , step_ws_(model_, chain_)
+    , dws_(model_, chain_)
     {
+    }
+
+    /// -> DerivativesSolution: the Gauss solve and its exact partials (derivatives.hpp); a solve
+    /// that throws gives status KERNEL_FAILED (and last_error), no arrays.
+    bp::object derivatives(
+      const CRef & q, const CRef & v, const CRef & tau, double alpha, double beta, bool baumgarte,
+      const bp::object & wrench)
+    {
+      checkState("GaussKernel.derivatives", q, v, tau);
+      const coop_pin::GaussOptions opt =
+        options(alpha, beta, baumgarte, objectWrench("GaussKernel.derivatives", wrench));
+      bool failed = false;
+      {
+        NoGil release;
+        try
+        {
+          coop_pin::gaussDerivatives(model_, data_, chain_, opt, q, v, tau, ws_, dws_, dres_);
+        }
+        catch (const std::exception & e)
+        {
+          failed = true;
+          last_error_ = e.what();
+        }
+      }
+      const int status = failed ? int(coop_pin::KERNEL_FAILED) : dres_.values.status;
+      bp::list flagged;
+      const bp::object none;
+      if (status & (coop_pin::OBJECT_NOT_SPD | coop_pin::KERNEL_FAILED))
+        return DerivativesSolution({none, none, none, none, none, none, bp::object(status), flagged});
+      for (int i : dres_.values.flagged)
+        flagged.append(i);
+      const npy_intp n = model_.nv, N = static_cast<npy_intp>(chain_.arms());
+      ArrayPack pack(n + 6 + 6 * N + 3 * n * (n + 6 * N + 6));
+      const coop_pin::RowMatrixXd ddq_dx = dres_.ddq_dx, h_dx = dres_.h_dx, a_o_dx = dres_.a_o_dx; // row-major
+      bp::object ddq = pack.add(n, 0, dres_.values.ddq.data()), a_o = pack.add(6, 0, dres_.values.a_o.data());
+      bp::object h = pack.add(N, 6, dres_.values.h.data()); // 6 x N column-major: the (N, 6) row-major array
+      bp::object d_ddq = pack.add(n, 3 * n, ddq_dx.data()), d_h = pack.add(6 * N, 3 * n, h_dx.data());
+      bp::object d_ao = pack.add(6, 3 * n, a_o_dx.data());
+      return DerivativesSolution({ddq, a_o, h, d_ddq, d_h, d_ao, bp::object(status), flagged});
     }
 
     /// -> GaussSolution (fresh arrays); a solve that throws gives status KERNEL_FAILED (and last_error).
@@ -633,6 +684,8 @@ namespace
     coop_pin::GaussResult res_;
     coop_pin::StepWorkspace step_ws_;
     coop_pin::StepResult step_;
+    coop_pin::DerivativesWorkspace dws_;
+    coop_pin::DerivativesResult dres_;
     std::string last_error_;
   };
 
@@ -927,6 +980,8 @@ BOOST_PYTHON_MODULE(_kernels)
          GAUSS_SOLUTION_FIELDS);
   record(StepSolution, "coop_pin.kernels._kernels.StepSolution", "One Simulator step (GaussKernel.step).",
          STEP_SOLUTION_FIELDS);
+  record(DerivativesSolution, "coop_pin.kernels._kernels.DerivativesSolution",
+         "The Gauss solve and its exact partials (GaussKernel.derivatives).", DERIVATIVES_SOLUTION_FIELDS);
   record(BatchSolution, "coop_pin.kernels._kernels.BatchSolution", "Gauss at B states (GaussKernel.solve_batch).",
          BATCH_SOLUTION_FIELDS);
   record(Lemma3Solution, "coop_pin.kernels._kernels.Lemma3Solution", "Lemma 3's terms at B samples (lemma3_terms).",
@@ -971,6 +1026,9 @@ BOOST_PYTHON_MODULE(_kernels)
     .def("solve_arms", &GaussKernel::solveArms,
          bp::args("self", "q", "v", "tau", "alpha", "beta", "baumgarte", "object_wrench"),
          "solve() on lists of N float64 (nv_i,) arrays; None if the inputs are anything else or not finite.")
+    .def("derivatives", &GaussKernel::derivatives,
+         bp::args("self", "q", "v", "tau", "alpha", "beta", "baumgarte", "object_wrench"),
+         "-> DerivativesSolution at q, v, tau (sum nv,) each, finite; object_wrench None or (6,).")
     .def("step", &GaussKernel::step, bp::args("self", "q", "v", "tau", "dt", "settings", "object_wrench"),
          "One Simulator step -> StepSolution; status != 0: redo the step in Python.")
     .def("step_arms", &GaussKernel::stepArms, bp::args("self", "q", "v", "tau", "dt", "settings", "object_wrench"),

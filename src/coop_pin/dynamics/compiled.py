@@ -36,7 +36,7 @@ from __future__ import annotations
 import numpy as np
 
 from coop_pin.dynamics.gauss import gauss_dynamics, object_matrix_error
-from coop_pin.dynamics.records import ConstrainedDynamics
+from coop_pin.dynamics.records import ConstrainedDynamics, DynamicsDerivatives
 from coop_pin.dynamics.regularity import check_regular_arms
 from coop_pin.dynamics.stack import stack_for
 from coop_pin.kernels import EXTENSION as _core
@@ -67,6 +67,19 @@ def compiled_gauss_dynamics(system, Q, V, T, baumgarte=None, check_regular: bool
     alpha, beta = (0.0, 0.0) if baumgarte is None else baumgarte
     out = kernel.solve(Q, V, T, alpha, beta, baumgarte is not None, object_wrench)
     return _result(system, stack, kernel, out, check_regular, (Q, V, T, baumgarte, object_wrench))
+
+
+def compiled_derivatives(system, stack, Q, V, T, baumgarte, object_wrench) -> DynamicsDerivatives | None:
+    """:func:`~coop_pin.dynamics.derivatives.dynamics_derivatives` by the compiled kernel
+    (derivatives.hpp) at checked stacked inputs, or ``None`` for any nonzero status (a flagged arm,
+    a failed solve): then the caller runs the reference, which raises its errors. Agreement with
+    the reference <= 1e-10 relative (tests/test_compiled_derivatives.py)."""
+    alpha, beta = (0.0, 0.0) if baumgarte is None else baumgarte
+    out = kernel_for(system, stack).derivatives(Q, V, T, alpha, beta, baumgarte is not None, object_wrench)
+    if out.status:
+        return None
+    ddq_dx, h_dx, a_o_dx = (np.split(x, 3, axis=1) for x in (out.ddq_dx, out.h_dx, out.a_o_dx))
+    return DynamicsDerivatives(out.ddq, out.a_o, out.h, *ddq_dx, *h_dx, *a_o_dx)
 
 
 def per_arm_gauss_dynamics(system, stack, q, v, tau, baumgarte, check_regular: bool, object_wrench):

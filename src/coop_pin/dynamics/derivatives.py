@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from coop_pin import kernels
+from coop_pin.dynamics import compiled
 from coop_pin.dynamics.gauss import gauss_dynamics
 from coop_pin.dynamics.records import DynamicsDerivatives
 from coop_pin.dynamics.solve import check_baumgarte, check_object_wrench, stacked_inputs
@@ -145,7 +147,9 @@ def dynamics_derivatives(system, q, v, tau, baumgarte=None, object_wrench=None) 
     Returns
     -------
     DynamicsDerivatives
-        The values of ``constrained_dynamics(..., method="gauss")`` and the nine partials.
+        The values of ``constrained_dynamics(..., method="gauss")`` and the nine partials: by the
+        compiled kernel where ``coop_pin.kernels.compiled("derivatives")`` (the reference below
+        for a state it flags), else by this module.
 
     Raises
     ------
@@ -155,6 +159,10 @@ def dynamics_derivatives(system, q, v, tau, baumgarte=None, object_wrench=None) 
     stack = stack_for(system)
     baumgarte, object_wrench = check_baumgarte(baumgarte), check_object_wrench(object_wrench)
     Q, V, T = stacked_inputs(system, q, v, tau, stack.nv)
+    if kernels.compiled("derivatives"):
+        result = compiled.compiled_derivatives(system, stack, Q, V, T, baumgarte, object_wrench)
+        if result is not None:
+            return result
     dyn = gauss_dynamics(system, Q, V, T, baumgarte, True, object_wrench, stack)
     ddq = np.concatenate(dyn.ddq)
     J, Linv, _, _ = stack.task_space(Q, V, T)
