@@ -34,9 +34,9 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))   # the sibling benchmarks' chains and helpers
+import coop_pin  # noqa: E402
 from bench_compiled import medians, random_state  # noqa: E402
 from bench_dynamics import machine, panda_ring, write_json_atomic  # noqa: E402
-import coop_pin  # noqa: E402
 from coop_pin import kernels  # noqa: E402
 from coop_pin.dynamics import compiled, load_scenario, stack_for  # noqa: E402
 from coop_pin.dynamics.pinocchio_ref import chain_for  # noqa: E402
