@@ -1,4 +1,4 @@
-"""The compiled derivatives kernel (derivatives.hpp) against its Python reference (dynamics/derivatives.py).
+"""The compiled derivatives kernels (derivatives.hpp: one state, a batch) against the Python reference.
 
 The oracle is the reference, itself checked against finite differences and Pinocchio's
 constraint derivatives in test_derivatives.py. The kernel gets the value from the compiled Gauss
@@ -12,8 +12,14 @@ import pytest
 
 import coop_pin
 from coop_pin import kernels
-from coop_pin.dynamics import compiled, constrained_dynamics, dynamics_derivatives, stack_for
-from coop_pin.model.errors import SingularPoseError
+from coop_pin.dynamics import (
+    compiled,
+    constrained_dynamics,
+    dynamics_derivatives,
+    dynamics_derivatives_batch,
+    stack_for,
+)
+from coop_pin.model.errors import InputError, SingularPoseError
 from test_derivatives import consistent_state, inconsistent_state
 
 TOL = 1e-10            # max |compiled - reference| / max |reference| per partial; measured <= 3e-13
@@ -59,3 +65,37 @@ def test_a_singular_pose_raises_as_the_dynamics_do(systems):
     with pytest.raises(SingularPoseError) as got:
         dynamics_derivatives(system, q, v, tau)
     assert got.value.arm == expected.value.arm
+
+
+def batch_states(system, rng, B=6):
+    """Stacked (B, nv) states, half of them off the closure."""
+    states = [(consistent_state if k % 2 else inconsistent_state)(system, rng) for k in range(B)]
+    return [np.array([np.concatenate(s[j]) for s in states]) for j in range(3)]
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_the_batch_is_the_single_call_row_by_row(systems, threads):
+    """Compiled or not, on the mixed 7/6-joint beam, with Baumgarte gains and one object wrench per row."""
+    system = systems["panda_ur5_beam"]
+    rng = np.random.default_rng(5)
+    Q, V, T = batch_states(system, rng)
+    W = rng.normal(size=(len(Q), 6))
+    got = dynamics_derivatives_batch(system, Q, V, T, baumgarte=(4.0, 25.0), object_wrench=W, threads=threads)
+    split = np.cumsum([a.nv for a in system.arms])[:-1]
+    for k in range(len(Q)):
+        with coop_pin.reference("derivatives"):
+            ref = dynamics_derivatives(system, np.split(Q[k], split), np.split(V[k], split), np.split(T[k], split),
+                                       baumgarte=(4.0, 25.0), object_wrench=W[k])
+        for field in FIELDS:
+            a, b = getattr(got, field)[k], getattr(ref, field)
+            assert np.abs(a - b).max() <= TOL * np.abs(b).max(), f"row {k}: {field}"
+
+
+def test_a_singular_row_of_the_batch_raises_and_bad_threads_are_refused(systems):
+    system = systems["dual_panda_beam"]
+    Q = np.vstack([np.concatenate(system.q0), np.zeros(14)])
+    with pytest.raises(SingularPoseError):
+        dynamics_derivatives_batch(system, Q, np.zeros_like(Q), np.zeros_like(Q))
+    with pytest.raises(InputError) as err:
+        dynamics_derivatives_batch(system, Q, np.zeros_like(Q), np.zeros_like(Q), threads=0)
+    assert err.value.name == "threads"

@@ -22,7 +22,14 @@ from coop_pin.control.feedback_linearization import JointGains
 from coop_pin.control.position_impedance import PositionBasedImpedance
 from coop_pin.control.task_space_tracking import TaskSpaceTracking
 from coop_pin.control.tasks import make_task
-from coop_pin.dynamics import compiled, constrained_dynamics, dynamics_derivatives, gauss_batch, stacked_dynamics
+from coop_pin.dynamics import (
+    compiled,
+    constrained_dynamics,
+    dynamics_derivatives,
+    dynamics_derivatives_batch,
+    gauss_batch,
+    stacked_dynamics,
+)
 from coop_pin.model.arm import Arm
 from coop_pin.model.impedance_params import ImpedanceParams
 from coop_pin.robust import nominal_estimate
@@ -38,6 +45,7 @@ KERNEL_CALLS = {   # kernel name -> the extension's calls that run it (a class n
     "gauss": {"GaussKernel.solve", "GaussKernel.solve_arms"},
     "gauss_batch": {"GaussKernel.solve_batch"},
     "derivatives": {"GaussKernel.derivatives"},
+    "derivatives_batch": {"GaussKernel.derivatives_batch"},
     "step": {"step_settings", "GaussKernel.step", "GaussKernel.step_arms"},
     "lemma3": {"lemma3_terms"},
     "arm_terms": {"ArmKernel", "ArmKernel.terms"},
@@ -47,7 +55,7 @@ KERNEL_CALLS = {   # kernel name -> the extension's calls that run it (a class n
 RUNNERS = {call.split(".")[0] for calls in KERNEL_CALLS.values() for call in calls}   # logged by the recorder
 SITE_KERNEL = {   # call site -> the kernel it may run
     "constrained_dynamics": "gauss", "stacked_dynamics": "gauss", "gauss_batch": "gauss_batch",
-    "dynamics_derivatives": "derivatives",
+    "dynamics_derivatives": "derivatives", "dynamics_derivatives_batch": "derivatives_batch",
     "Simulator.step": "step", "UncertainSet.terms": "lemma3", "TaskSpaceTracking": "arm_terms",
     "PositionBasedImpedance": "position_impedance", "ObjectCoordinator": "coordinator",
 }
@@ -120,6 +128,7 @@ def sites():
         "stacked_dynamics": lambda: stacked_dynamics(system, Q, V, T, "gauss", None, True, None),
         "gauss_batch": lambda: gauss_batch(system, Q[None], V[None], T[None]),
         "dynamics_derivatives": lambda: dynamics_derivatives(system, q, v, tau),
+        "dynamics_derivatives_batch": lambda: dynamics_derivatives_batch(system, Q[None], V[None], T[None]),
         "Simulator.step": lambda: Simulator(system, integrator="euler", project=False).step(q, v, tau, 1e-3),
         "UncertainSet.terms": lambda: uset.terms(nominal_estimate(panda), x),
         "TaskSpaceTracking": lambda: one_period(TaskSpaceTracking(arm.derived()), arm, q0),

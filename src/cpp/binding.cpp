@@ -235,6 +235,15 @@ namespace
     {"status", "GaussStatus bits (int); with OBJECT_NOT_SPD or KERNEL_FAILED the arrays are None"},
     {"flagged", "arms that need the exact regularity test (list of int)"},
     {nullptr, nullptr}};
+  RecordField DERIVATIVES_BATCH_FIELDS[] = {
+    {"ddq", "joint accelerations (B, sum nv)"},
+    {"a_o", "object accelerations (B, 6)"},
+    {"h", "EE wrenches (B, 6N), arm i in columns 6i..6i+5"},
+    {"ddq_dx", "partials of ddq (B, nv * 3 nv): row k is state k's (nv, 3 nv) matrix, row-major"},
+    {"h_dx", "partials of h (B, 6N * 3 nv)"},
+    {"a_o_dx", "partials of a_o (B, 6 * 3 nv)"},
+    {"status", "GaussStatus bits per row (B,); rows with a nonzero status are zero"},
+    {nullptr, nullptr}};
   RecordField BATCH_SOLUTION_FIELDS[] = {
     {"ddq", "joint accelerations (B, sum nv)"},
     {"a_o", "object accelerations (B, 6)"},
@@ -266,7 +275,7 @@ namespace
     {"wrenches", "desired EE wrenches h_i^d (N, 6)"},
     {nullptr, nullptr}};
 
-  RecordType GaussSolution, StepSolution, DerivativesSolution, BatchSolution, Lemma3Solution, ArmTermsRecord, ImpedancePeriod,
+  RecordType GaussSolution, StepSolution, DerivativesSolution, DerivativesBatchSolution, BatchSolution, Lemma3Solution, ArmTermsRecord, ImpedancePeriod,
     CoordinatorSetpointsRecord;
 
   /// Copies a list (or tuple) of N aligned, C-contiguous one-dimensional float64 numpy arrays of
@@ -515,6 +524,36 @@ namespace
       }
       return BatchSolution({bp::object(out.ddq), bp::object(out.a_o), bp::object(out.h), bp::object(out.h_o),
                             bp::object(Eigen::VectorXi(out.status))});
+    }
+
+    /// Rows of Q, V, T (B, sum nv) -> DerivativesBatchSolution (derivatives.hpp gaussDerivativesBatch).
+    bp::object derivativesBatch(
+      const coop_pin::RowMatrixXd & Q, const coop_pin::RowMatrixXd & V, const coop_pin::RowMatrixXd & T,
+      double alpha, double beta, bool baumgarte, const coop_pin::RowMatrixXd & W, int threads) const
+    {
+      const char * where = "GaussKernel.derivatives_batch";
+      const Eigen::Index B = Q.rows();
+      requireShape(where, "Q", Q, -1, model_.nv);
+      requireShape(where, "V", V, B, model_.nv);
+      requireShape(where, "T", T, B, model_.nv);
+      if (W.rows() != 0)
+        requireShape(where, "W", W, B, 6);
+      requireShape(where, "W", W, W.rows(), 6);
+      if (threads < 1)
+        badArgument(where, "threads", "is " + std::to_string(threads) + ", expected >= 1");
+      requireFinite(where, "Q", Q);
+      requireFinite(where, "V", V);
+      requireFinite(where, "T", T);
+      requireFinite(where, "W", W);
+      coop_pin::DerivativesBatch out;
+      {
+        NoGil release;
+        coop_pin::gaussDerivativesBatch(model_, chain_, options(alpha, beta, baumgarte, Eigen::VectorXd()), Q, V, T,
+                                        W, threads, out);
+      }
+      return DerivativesBatchSolution({bp::object(out.ddq), bp::object(out.a_o), bp::object(out.h),
+                                       bp::object(out.ddq_dx), bp::object(out.h_dx), bp::object(out.a_o_dx),
+                                       bp::object(Eigen::VectorXi(out.status))});
     }
 
   private:
@@ -982,6 +1021,8 @@ BOOST_PYTHON_MODULE(_kernels)
          STEP_SOLUTION_FIELDS);
   record(DerivativesSolution, "coop_pin.kernels._kernels.DerivativesSolution",
          "The Gauss solve and its exact partials (GaussKernel.derivatives).", DERIVATIVES_SOLUTION_FIELDS);
+  record(DerivativesBatchSolution, "coop_pin.kernels._kernels.DerivativesBatchSolution",
+         "The derivatives at B states (GaussKernel.derivatives_batch).", DERIVATIVES_BATCH_FIELDS);
   record(BatchSolution, "coop_pin.kernels._kernels.BatchSolution", "Gauss at B states (GaussKernel.solve_batch).",
          BATCH_SOLUTION_FIELDS);
   record(Lemma3Solution, "coop_pin.kernels._kernels.Lemma3Solution", "Lemma 3's terms at B samples (lemma3_terms).",
@@ -1029,6 +1070,10 @@ BOOST_PYTHON_MODULE(_kernels)
     .def("derivatives", &GaussKernel::derivatives,
          bp::args("self", "q", "v", "tau", "alpha", "beta", "baumgarte", "object_wrench"),
          "-> DerivativesSolution at q, v, tau (sum nv,) each, finite; object_wrench None or (6,).")
+    .def("derivatives_batch", &GaussKernel::derivativesBatch,
+         bp::args("self", "Q", "V", "T", "alpha", "beta", "baumgarte", "W", "threads"),
+         "Rows of Q, V, T (B, sum nv), finite -> DerivativesBatchSolution; W (B, 6) object wrenches or (0, 6) for "
+         "none; threads >= 1.")
     .def("step", &GaussKernel::step, bp::args("self", "q", "v", "tau", "dt", "settings", "object_wrench"),
          "One Simulator step -> StepSolution; status != 0: redo the step in Python.")
     .def("step_arms", &GaussKernel::stepArms, bp::args("self", "q", "v", "tau", "dt", "settings", "object_wrench"),

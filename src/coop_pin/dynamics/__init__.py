@@ -14,7 +14,7 @@
 
 from coop_pin.dynamics.batched_gauss import gauss_batch
 from coop_pin.dynamics.closed_chain_terms import ChainTerms, ObjectTerms, chain_terms
-from coop_pin.dynamics.derivatives import dynamics_derivatives
+from coop_pin.dynamics.derivatives import dynamics_derivatives, dynamics_derivatives_batch
 from coop_pin.dynamics.gauss import (
                                      gauss_dynamics,
                                      interaction_wrenches_dense,
@@ -41,7 +41,7 @@ __all__ = [
     "METHODS", "ArmStack", "ChainTerms", "ConstrainedDynamics", "CooperativeSystem", "DynamicsDerivatives",
     "GaussBatchResult", "ObjectLevelModel", "ObjectLevelResult", "ObjectState", "ObjectTerms", "chain_terms",
     "check_baumgarte", "check_object_wrench", "check_regular_arms", "constrained_dynamics", "dynamics_derivatives",
-    "gauss_batch", "gauss_dynamics", "interaction_wrenches_dense", "interaction_wrenches_lemma1", "kkt_dynamics",
-    "load_scenario", "pinocchio_dynamics", "scenario_from_text", "solve_object_level", "stack_for",
-    "stacked_dynamics", "stacked_inputs",
+    "dynamics_derivatives_batch", "gauss_batch", "gauss_dynamics", "interaction_wrenches_dense",
+    "interaction_wrenches_lemma1", "kkt_dynamics", "load_scenario", "pinocchio_dynamics", "scenario_from_text",
+    "solve_object_level", "stack_for", "stacked_dynamics", "stacked_inputs",
 ]

@@ -45,7 +45,7 @@ def gauss_batch(system, Q, V, T, baumgarte=None, object_wrench=None, threads: in
     SingularPoseError
         For the first row at which an arm is singular (with ``check_regular``).
     """
-    Q, V, T, W = _batch_inputs(system, Q, V, T, object_wrench)
+    Q, V, T, W = batch_inputs(system, Q, V, T, object_wrench)
     baumgarte = check_baumgarte(baumgarte)
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
         raise InputError("threads", threads, "an integer >= 1")
@@ -63,8 +63,9 @@ def gauss_batch(system, Q, V, T, baumgarte=None, object_wrench=None, threads: in
     return GaussBatchResult(out.ddq, out.a_o, out.h.reshape(len(Q), stack.N, 6), out.h_o)
 
 
-def _batch_inputs(system, Q, V, T, object_wrench):
-    """Checked C-contiguous float (B, sum nv) arrays and the (B, 6) wrenches or None."""
+def batch_inputs(system, Q, V, T, object_wrench):
+    """Checked C-contiguous float (B, sum nv) arrays and the (B, 6) wrenches or None (errors name
+    ``"Q"``, ``"V"``, ``"T"``, ``"object_wrench"``); also the batched derivatives' check."""
     nv = sum(arm.nv for arm in system.arms)
     Q = np.ascontiguousarray(check.array("Q", Q, (None, nv)))
     V = np.ascontiguousarray(check.array("V", V, (len(Q), nv)))

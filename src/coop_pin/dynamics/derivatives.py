@@ -25,17 +25,19 @@ object terms below.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 import pinocchio as pin
 
 from coop_pin import kernels
 from coop_pin.dynamics import compiled
+from coop_pin.dynamics.batched_gauss import batch_inputs
 from coop_pin.dynamics.gauss import gauss_dynamics
 from coop_pin.dynamics.records import DynamicsDerivatives
 from coop_pin.dynamics.solve import check_baumgarte, check_object_wrench, stacked_inputs
 from coop_pin.dynamics.stack import stack_for
+from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_blocks
 from coop_pin.model.spatial import skew
 
@@ -170,6 +172,51 @@ def dynamics_derivatives(system, q, v, tau, baumgarte=None, object_wrench=None) 
     d_ddq, d_h, d_ao = solve_linearized(stack, J, Linv, dyn.object_matrix, Gb, r1, r2, r3)
     parts = [np.split(x, 3, axis=1) for x in (d_ddq, d_h, d_ao)]
     return DynamicsDerivatives(ddq, dyn.object_acceleration, dyn.wrenches, *parts[0], *parts[1], *parts[2])
+
+
+def dynamics_derivatives_batch(system, Q, V, T, baumgarte=None, object_wrench=None,
+                               threads: int = 1) -> DynamicsDerivatives:
+    """:func:`dynamics_derivatives` at the rows of ``Q, V, T``, shape (B, sum nv) each (arms stacked).
+
+    Parameters
+    ----------
+    object_wrench : array_like, shape (B, 6) or (6,), optional   per row, or one for all rows
+    threads : int   worker threads of the compiled kernel, each with its own scratch
+
+    Returns
+    -------
+    DynamicsDerivatives
+        Every field with a leading axis B: ``ddq`` (B, nv), ``wrenches`` (B, N, 6), ``ddq_dq``
+        (B, nv, nv), ``dh_dq`` (B, 6N, nv), ...: by the compiled kernel where
+        ``coop_pin.kernels.compiled("derivatives_batch")`` (a row it flags by the single call, which
+        raises its errors), else :func:`dynamics_derivatives` row by row.
+    """
+    Q, V, T, W = batch_inputs(system, Q, V, T, object_wrench)
+    baumgarte = check_baumgarte(baumgarte)
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+        raise InputError("threads", threads, "an integer >= 1")
+    stack = stack_for(system)
+    split = np.cumsum(stack.nv)[:-1]
+
+    def single(k) -> DynamicsDerivatives:
+        return dynamics_derivatives(system, np.split(Q[k], split), np.split(V[k], split), np.split(T[k], split),
+                                    baumgarte, None if W is None else W[k])
+
+    if not kernels.compiled("derivatives_batch"):
+        rows = [single(k) for k in range(len(Q))]
+        return DynamicsDerivatives(*(np.array([getattr(r, f.name) for r in rows]).reshape(
+            (len(Q),) + np.shape(getattr(rows[0], f.name)) if rows else (0,)) for f in fields(DynamicsDerivatives)))
+    alpha, beta = (0.0, 0.0) if baumgarte is None else baumgarte
+    out = compiled.kernel_for(system, stack).derivatives_batch(
+        Q, V, T, alpha, beta, baumgarte is not None, np.empty((0, 6)) if W is None else W, int(threads))
+    B, nv = Q.shape
+    parts = [np.split(x.reshape(B, -1, 3 * nv), 3, axis=2) for x in (out.ddq_dx, out.h_dx, out.a_o_dx)]
+    batch = DynamicsDerivatives(out.ddq, out.a_o, out.h.reshape(B, stack.N, 6), *parts[0], *parts[1], *parts[2])
+    for k in np.flatnonzero(out.status):
+        row = single(k)
+        for f in fields(DynamicsDerivatives):
+            getattr(batch, f.name)[k] = getattr(row, f.name)
+    return batch
 
 
 def residual_partials(system, stack, Q, V, ddq, dyn, baumgarte):

@@ -34,6 +34,7 @@ KERNELS = {
     "gauss": "structured Gauss solve (2.46)-(2.47) behind constrained_dynamics(method='gauss')",
     "gauss_batch": "the Gauss solve over B states, coop_pin.dynamics.gauss_batch",
     "derivatives": "the Gauss values and their exact partials, system.dynamics_derivatives",
+    "derivatives_batch": "the derivatives over B states, coop_pin.dynamics.dynamics_derivatives_batch",
     "step": "one Simulator.step (method='gauss', integrator 'euler' or 'rk4')",
     "lemma3": "Lemma 3's per-sample terms, UncertainSet.terms",
     "arm_terms": "TaskSpaceTracking's per-period model terms",

@@ -5,6 +5,8 @@
 
 #include <Eigen/Cholesky>
 
+#include "coop_pin/parallel_rows.hpp"
+
 #include <pinocchio/algorithm/frames-derivatives.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
@@ -277,5 +279,67 @@ namespace coop_pin
     std::vector<Eigen::Vector3d> r;
     residualPartials(model, data, chain, options, q, v, res.values, dws, r);
     solveLinearized(chain, ws, res.values, r, dws, res);
+  }
+
+  void gaussDerivativesBatch(
+    const pinocchio::Model & model,
+    const ChainConstants & chain,
+    GaussOptions options,
+    const Eigen::Ref<const RowMatrixXd> & Q,
+    const Eigen::Ref<const RowMatrixXd> & V,
+    const Eigen::Ref<const RowMatrixXd> & T,
+    const Eigen::Ref<const RowMatrixXd> & W,
+    int threads,
+    DerivativesBatch & out)
+  {
+    const Eigen::Index B = Q.rows(), n = model.nv, N = static_cast<Eigen::Index>(chain.arms());
+    out.ddq = RowMatrixXd::Zero(B, n);
+    out.a_o = RowMatrixXd::Zero(B, 6);
+    out.h = RowMatrixXd::Zero(B, 6 * N);
+    out.ddq_dx = RowMatrixXd::Zero(B, n * 3 * n);
+    out.h_dx = RowMatrixXd::Zero(B, 6 * N * 3 * n);
+    out.a_o_dx = RowMatrixXd::Zero(B, 6 * 3 * n);
+    out.status = Eigen::VectorXi::Zero(B);
+    const auto rows = [&](Eigen::Index begin, Eigen::Index end)
+    {
+      pinocchio::Data data(model);
+      GaussWorkspace ws(model, chain);
+      DerivativesWorkspace dws(model, chain);
+      DerivativesResult res;
+      GaussOptions opt = options;
+      for (Eigen::Index k = begin; k < end; ++k)
+      {
+        if (W.rows() > 0)
+        {
+          opt.has_object_wrench = true;
+          opt.object_wrench = W.row(k).transpose();
+        }
+        try
+        {
+          gaussDerivatives(model, data, chain, opt, Q.row(k).transpose(), V.row(k).transpose(),
+                           T.row(k).transpose(), ws, dws, res);
+        }
+        catch (...)
+        {
+          out.status[k] = KERNEL_FAILED;
+          continue;
+        }
+        out.status[k] = res.values.status;
+        if (res.values.status)
+          continue;
+        out.ddq.row(k) = res.values.ddq.transpose();
+        out.a_o.row(k) = res.values.a_o.transpose();
+        out.h.row(k) = Eigen::Map<const Eigen::RowVectorXd>(res.values.h.data(), 6 * N); // 6 x N column-major
+        Eigen::Map<RowMatrixXd>(out.ddq_dx.row(k).data(), n, 3 * n) = res.ddq_dx;
+        Eigen::Map<RowMatrixXd>(out.h_dx.row(k).data(), 6 * N, 3 * n) = res.h_dx;
+        Eigen::Map<RowMatrixXd>(out.a_o_dx.row(k).data(), 6, 3 * n) = res.a_o_dx;
+      }
+    };
+    const auto fail = [&](Eigen::Index begin, Eigen::Index end) noexcept
+    {
+      for (Eigen::Index k = begin; k < end; ++k)
+        out.status[k] = KERNEL_FAILED;
+    };
+    detail::parallelRows(B, threads, rows, fail);
   }
 } // namespace coop_pin

@@ -54,4 +54,28 @@ namespace coop_pin
     GaussWorkspace & ws,
     DerivativesWorkspace & dws,
     DerivativesResult & res);
+
+  /// \brief Results of gaussDerivativesBatch, one row per state; a partial's row is its matrix in row-major order.
+  struct DerivativesBatch
+  {
+    RowMatrixXd ddq, a_o, h;          ///< B x nv, B x 6, B x 6N
+    RowMatrixXd ddq_dx, h_dx, a_o_dx; ///< B x (nv 3nv), B x (6N 3nv), B x (6 3nv)
+    Eigen::VectorXi status;           ///< GaussStatus bits per row; a row with a nonzero status is left zero
+  };
+
+  ///
+  /// \brief gaussDerivatives over B states (rows of Q, V, T), on `threads` threads, each with its
+  ///        own Data and workspaces (detail::parallelRows: a row that throws gets KERNEL_FAILED).
+  /// \param[in] W  external object wrench per state (B x 6), or an empty matrix for none
+  ///
+  void gaussDerivativesBatch(
+    const pinocchio::Model & model,
+    const ChainConstants & chain,
+    GaussOptions options,
+    const Eigen::Ref<const RowMatrixXd> & Q,
+    const Eigen::Ref<const RowMatrixXd> & V,
+    const Eigen::Ref<const RowMatrixXd> & T,
+    const Eigen::Ref<const RowMatrixXd> & W,
+    int threads,
+    DerivativesBatch & out);
 } // namespace coop_pin
