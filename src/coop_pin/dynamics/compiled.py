@@ -78,8 +78,10 @@ def compiled_derivatives(system, stack, Q, V, T, baumgarte, object_wrench) -> Dy
     out = kernel_for(system, stack).derivatives(Q, V, T, alpha, beta, baumgarte is not None, object_wrench)
     if out.status:
         return None
-    ddq_dx, h_dx, a_o_dx = (np.split(x, 3, axis=1) for x in (out.ddq_dx, out.h_dx, out.a_o_dx))
-    return DynamicsDerivatives(out.ddq, out.a_o, out.h, *ddq_dx, *h_dx, *a_o_dx)
+    n = len(Q)
+    x, y, z = out.ddq_dx, out.h_dx, out.a_o_dx                   # columns (dq | dv | dtau): views of each
+    return DynamicsDerivatives(out.ddq, out.a_o, out.h, x[:, :n], x[:, n:2 * n], x[:, 2 * n:], y[:, :n],
+                               y[:, n:2 * n], y[:, 2 * n:], z[:, :n], z[:, n:2 * n], z[:, 2 * n:])
 
 
 def per_arm_gauss_dynamics(system, stack, q, v, tau, baumgarte, check_regular: bool, object_wrench):
