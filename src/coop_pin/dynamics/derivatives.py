@@ -10,7 +10,7 @@ arms. Its value ``y = (ddq, h, x_dd_o)`` is the unique root of the residuals
 
 where the object pose and twist follow from arm 1 and its grasp, ``r_i = wRo ^o r_i`` are the
 grasp-implied vectors (2.30), ``b_i = [S(w) S(w) r_i; 0] - alpha e_dot_i - beta e_i`` with the
-closure errors of ``closure_terms.closure_errors`` for arms 2..N (arm 1's are zero by
+closure errors of :func:`~coop_pin.dynamics.closed_chain_terms.closure_errors` for arms 2..N (arm 1's are zero by
 construction), and ``h_o^Sigma`` includes ``h_tilde_o``. Off the closure manifold this is still a
 smooth function of ``x``: every end effector is made to accelerate as the point ``r_i`` of the
 object carried by arm 1 does, corrected by the Baumgarte terms (docs/derivatives.md).
