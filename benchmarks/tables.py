@@ -285,11 +285,28 @@ def theorem7_credited() -> str:
                   "studies/results/designs_cooperative_sim.json", d["machine"])
 
 
+def derivatives() -> str:
+    """Values and derivatives of the Gauss dynamics against Pinocchio's constrained-dynamics derivatives."""
+    d = _load("bench_derivatives.json")
+    def kernel(r) -> str:
+        return f"{r['us']['kernel']:.1f} us ({r['kernel/pair']:.2f}x)" if "kernel" in r["us"] else "not built"
+
+    rows = [[f"{r['system']} (N = {r['N']}, nv = {r['nv']})", f"{r['us']['derivatives']:.1f} us",
+             kernel(r), f"{r['us']['python_reference']:.0f} us", f"{r['us']['gauss']:.1f} us",
+             f"{r['us']['constraintDynamics']:.1f} us", f"{r['us']['constraintDynamics+derivatives']:.1f} us",
+             f"{r['derivatives/pair']:.2f}x"]
+            for r in d["rows"]]
+    return _table(["chain", "`dynamics_derivatives`", "bare kernel (/ pair)", "Python reference",
+                   "`constrained_dynamics` (gauss)", "`pin.constraintDynamics`",
+                   "+ `computeConstraintDynamicsDerivatives` (the pair)", "public call / pair"], rows,
+                  "benchmarks/results/bench_derivatives.json", _machine(d["machine"]))
+
+
 TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,
           "dynamics-timings": dynamics_timings, "object-level": object_level, "closed-loop": closed_loop,
           "closed-loop-profile": closed_loop_profile,
           "openblas": openblas, "mujoco": mujoco_side_by_side,
-          "compiled": compiled_core, "lemma3-sweep": lemma3_sweep,
+          "compiled": compiled_core, "derivatives": derivatives, "lemma3-sweep": lemma3_sweep,
           "lift-campaign": lift_campaign, "lift-stiffness": lift_stiffness,
           "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling,
           "adaptive-observer": adaptive_observer, "theorem7-credited": theorem7_credited}
