@@ -131,6 +131,25 @@ def sobol_points(dim: int, start: int, count: int, seed: int) -> np.ndarray:
         return engine.random(count)
 
 
+#: Refinement: central-difference step in the unit cube (the kernel's values carry ~1e-12 relative
+#: round-off, so the gradient's noise is ~1e-7 of the value per unit of the cube)
+STEP = 1e-5
+#: Refinement's certified stop: the projected gradient of ``quantity / |sampled|`` on the cube
+#: (first-order optimality of a maximum on a box) at most this, well above the noise of ``STEP``
+GRADIENT_TOL = 1e-5
+#: L-BFGS-B iterations per start (a converged start on the Panda takes 20-60)
+MAXITER = 1000
+#: Two local maxima within this relative tolerance are the same value
+AGREE = 1e-6
+#: Multi-start: the worst samples are tried in rounds of this many, doubled each round, while a
+#: round still finds a higher maximum
+FIRST_ROUND = 8
+#: The worst samples kept per quantity, the refinement's starts
+TOP_K = 32
+#: Reflection hops (:func:`_hop`) start from this many of the highest distinct local maxima
+HOPS = 3
+
+
 @dataclass
 class Supremum:
     """Sampled and locally refined supremum of one quantity.
@@ -138,9 +157,16 @@ class Supremum:
     Attributes
     ----------
     sampled : float          max over the samples
-    refined : float          after local maximization from the worst samples (>= sampled)
+    refined : float          best local maximum reached (>= sampled); a supremum only where
+                             ``converged``, else a lower bound of it
     moved : float            relative increase ``refined / sampled - 1``
     q, v : ndarray (n,)      state of the refined maximum; ``payload`` its payload mass, kg
+    converged : bool         the run that reached ``refined`` stopped at a certified local maximum:
+                             projected gradient <= :data:`GRADIENT_TOL` within :data:`MAXITER` iterations
+    gradient : float         that projected gradient, ``|d(quantity / |sampled|)/dx|_inf`` on the cube
+    last_step : float        relative change of the value in that run's last iteration
+    starts : int             local maximizations run (sample starts and reflection hops)
+    agreeing : int           of them, those that reached ``refined`` within :data:`AGREE`
     """
 
     sampled: float
@@ -149,30 +175,114 @@ class Supremum:
     q: np.ndarray
     v: np.ndarray
     payload: float
+    converged: bool = False
+    gradient: float = np.inf
+    last_step: float = np.inf
+    starts: int = 0
+    agreeing: int = 0
 
 
-def _value_and_gradient(x, uset, estimate, quantity, h=1e-7):
-    """``-quantity`` at ``x`` (dim,) and its forward-difference gradient, in one batched call."""
-    steps = np.where(x + h <= 1.0, h, -h)
-    pts = np.vstack([x, x + np.diag(steps)])
-    f = -getattr(uset.terms(estimate, pts), quantity)
-    return float(f[0]), (f[1:] - f[0]) / steps
+@dataclass
+class LocalMax:
+    """One local maximization: the value reached at unit-cube point ``x`` and how it stopped."""
+
+    value: float
+    x: np.ndarray
+    gradient: float
+    last_step: float
+    converged: bool
+
+
+def _value_and_gradient(x, uset, estimate, quantity, scale, trace):
+    """``-quantity / scale`` at ``x`` (dim,) and its central-difference gradient (one-sided on
+    the cube's faces), from one batched call of ``2 dim + 1`` points; the value goes to ``trace``."""
+    up, down = np.minimum(x + STEP, 1.0) - x, x - np.maximum(x - STEP, 0.0)
+    pts = np.vstack([x, x + np.diag(up), x - np.diag(down)])
+    f = getattr(uset.terms(estimate, pts), quantity) / scale
+    trace.append(f[0])
+    d = len(x)
+    return -float(f[0]), -(f[1:d + 1] - f[d + 1:]) / (up + down)
+
+
+def _projected_gradient(x, g) -> float:
+    """``|P(g)|_inf`` for minimization on [0, 1]^dim: a component pointing out of the cube at a
+    face (nothing to gain inside) counts zero."""
+    g = np.where(((x <= 0.0) & (g > 0.0)) | ((x >= 1.0) & (g < 0.0)), 0.0, g)
+    return float(np.max(np.abs(g)))
+
+
+def local_max(uset: UncertainSet, estimate: Estimate, quantity: str, x0: np.ndarray, scale: float) -> LocalMax:
+    """L-BFGS-B on ``-quantity / scale`` over the unit cube from ``x0`` (dim,), to its certified stop."""
+    trace = []
+    res = minimize(_value_and_gradient, x0, args=(uset, estimate, quantity, scale, trace), jac=True,
+                   method="L-BFGS-B", bounds=[(0.0, 1.0)] * len(x0),
+                   options={"maxiter": MAXITER, "ftol": 0.0, "gtol": 0.1 * GRADIENT_TOL})
+    grad = _projected_gradient(res.x, res.jac)
+    last = abs(trace[-1] - trace[-2]) / max(abs(trace[-1]), 1e-300) if len(trace) > 1 else 0.0
+    return LocalMax(-res.fun * scale, res.x, grad, last, grad <= GRADIENT_TOL and res.nit < MAXITER)
 
 
 def refine(uset: UncertainSet, estimate: Estimate, quantity: str, starts: np.ndarray, sampled: float,
-           maxiter: int = 40) -> Supremum:
-    """Local maximization of ``quantity`` over the unit cube from ``starts`` (k, dim), L-BFGS-B.
+           hops: int = HOPS) -> Supremum:
+    """Multi-start local maximization of ``quantity`` over the unit cube.
 
-    ``starts`` must be sorted worst first (``starts[0]`` has the value ``sampled``).
+    ``starts`` (k, dim) are the worst samples, worst first (``starts[0]`` has the value
+    ``sampled``). They are tried in rounds (:data:`FIRST_ROUND`, then twice as many, ...) while a
+    round finds a higher maximum; then :func:`_hop` leaves each of the ``hops`` highest distinct
+    local maxima by reflections. The supremum is the highest maximum reached.
     """
-    best_x, best = starts[0], sampled
-    for x0 in starts:
-        res = minimize(_value_and_gradient, x0, args=(uset, estimate, quantity), jac=True, method="L-BFGS-B",
-                       bounds=[(0.0, 1.0)] * len(x0), options={"maxiter": maxiter})
-        if -res.fun > best:
-            best_x, best = res.x, -res.fun
-    q, v, m = uset.states(best_x[None, :])
-    return Supremum(sampled, best, best / sampled - 1.0 if sampled > 0 else 0.0, q[0], v[0], float(m[0]))
+    scale = abs(sampled) if sampled != 0.0 else 1.0
+    found = []
+    for end in _rounds(len(starts)):
+        before = max((r.value for r in found), default=-np.inf)
+        found += [local_max(uset, estimate, quantity, x0, scale) for x0 in starts[len(found):end]]
+        if max(r.value for r in found) <= before + AGREE * abs(before):
+            break
+    for peak in _distinct(found)[:hops]:
+        found += _hop(uset, estimate, quantity, peak, scale)
+    best = max(found, key=lambda r: r.value)
+    agreeing = sum(r.value >= best.value - AGREE * abs(best.value) for r in found)
+    q, v, m = uset.states(best.x[None, :])
+    return Supremum(sampled, best.value, best.value / sampled - 1.0 if sampled > 0 else 0.0, q[0], v[0], float(m[0]),
+                    best.converged, best.gradient, best.last_step, len(found), agreeing)
+
+
+def _rounds(k: int):
+    """Cumulative start counts of the rounds: FIRST_ROUND, 2 FIRST_ROUND, 4 FIRST_ROUND, ... then ``k``."""
+    end = FIRST_ROUND
+    while end < k:
+        yield end
+        end *= 2
+    yield k
+
+
+def _distinct(found: list) -> list:
+    """The local maxima of ``found`` with distinct values (within :data:`AGREE`), highest first."""
+    out = []
+    for r in sorted(found, key=lambda r: -r.value):
+        if all(abs(r.value - o.value) > AGREE * abs(o.value) for o in out):
+            out.append(r)
+    return out
+
+
+def _hop(uset, estimate, quantity, peak: LocalMax, scale: float) -> list:
+    """Reflection hops from a local maximum: restart from the ``dim`` points that mirror one
+    coordinate, ``x_i -> 1 - x_i`` (a coordinate at a joint or velocity limit goes to the opposite
+    one), move to the best maximum reached while it is higher, and return every run made.
+
+    The terms of Lemma 3 peak at corners of the velocity box (Gamma is quadratic in v), so two
+    local maxima often differ in the sign of a velocity, which no local search crosses.
+    """
+    runs = []
+    while True:
+        mirrored = np.repeat(peak.x[None, :], len(peak.x), axis=0)
+        np.fill_diagonal(mirrored, 1.0 - peak.x)
+        step = [local_max(uset, estimate, quantity, x0, scale) for x0 in mirrored]
+        runs += step
+        top = max(step, key=lambda r: r.value)
+        if top.value <= peak.value + AGREE * abs(peak.value):
+            return runs
+        peak = top
 
 
 @dataclass
@@ -189,7 +299,7 @@ class Extremes:
                                           positive definite (``sym_deficit >= 0``)
     """
 
-    k: int = 5
+    k: int = TOP_K
     values: dict = field(default_factory=dict)
     points: dict = field(default_factory=dict)
     n: int = 0
@@ -281,9 +391,10 @@ class LemmaBounds:
         return self.alpha.refined < 1.0
 
 
-def bounds_from_extremes(uset: UncertainSet, estimate, ext: Extremes, n_starts: int = 3,
-                         progress: bool | None = None) -> LemmaBounds:
-    """Refine every sampled supremum in ``ext`` by local maximization from its worst samples.
+def bounds_from_extremes(uset: UncertainSet, estimate, ext: Extremes, n_starts: int | None = None,
+                         hops: int = HOPS, progress: bool | None = None) -> LemmaBounds:
+    """Refine every sampled supremum in ``ext`` by :func:`refine` from its ``n_starts`` worst
+    samples (None: all ``ext.k``) and ``hops`` reflection hops.
 
     ``progress``: a bar over the quantities (None: on a terminal only).
     """
@@ -291,7 +402,7 @@ def bounds_from_extremes(uset: UncertainSet, estimate, ext: Extremes, n_starts: 
     with progress_bar(len(TERM_NAMES), "refine", "sup", progress) as bar:
         sup = {}
         for name in TERM_NAMES:
-            sup[name] = refine(uset, est, name, ext.points[name][:n_starts], float(ext.values[name][0]))
+            sup[name] = refine(uset, est, name, ext.points[name][:n_starts], float(ext.values[name][0]), hops)
             bar.update()
     fail = ext.values["alpha"] >= 1.0
     q, _, m = uset.states(ext.points["alpha"][fail])
@@ -301,17 +412,17 @@ def bounds_from_extremes(uset: UncertainSet, estimate, ext: Extremes, n_starts: 
 
 
 def sweep_bounds(uset: UncertainSet, estimate, n_samples: int, seed: int = 0, chunk: int = 2**15,
-                 k: int = 5, n_starts: int = 3) -> LemmaBounds:
+                 k: int = TOP_K, n_starts: int | None = None, hops: int = HOPS) -> LemmaBounds:
     """Sobol sweep of ``n_samples`` states in memory, then local refinement; :func:`chunk_record`
     and :func:`merge_extremes` are the chunked, resumable on-disk version of the same computation."""
     est, ext = as_estimate(estimate), Extremes(k)
     for start in range(0, n_samples, chunk):
         x = sobol_points(uset.dim, start, min(chunk, n_samples - start), seed)
         ext.update(uset.terms(est, x), x)
-    return bounds_from_extremes(uset, est, ext, n_starts)
+    return bounds_from_extremes(uset, est, ext, n_starts, hops)
 
 
-def chunk_record(uset: UncertainSet, estimate, start: int, count: int, seed: int, k: int = 5) -> dict:
+def chunk_record(uset: UncertainSet, estimate, start: int, count: int, seed: int, k: int = TOP_K) -> dict:
     """Lemma 3's terms at Sobol points ``start .. start+count-1`` (scrambling ``seed``).
 
     Returns
@@ -329,7 +440,7 @@ def chunk_record(uset: UncertainSet, estimate, start: int, count: int, seed: int
     return record
 
 
-def merge_extremes(records, k: int = 5) -> Extremes:
+def merge_extremes(records, k: int = TOP_K) -> Extremes:
     """Top-``k`` samples and the failure counts (alpha >= 1, (3.75); ``sym_deficit >= 0``) over chunk records.
 
     ``records`` is an iterable of :func:`chunk_record` dicts; NaN values (padding of a short

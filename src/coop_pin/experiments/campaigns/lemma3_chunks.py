@@ -27,7 +27,8 @@ from coop_pin.model.files import atomic_write
 from coop_pin.model.scenario import TomlReader
 from coop_pin.robust import DiagonalEstimate, nominal_estimate, payload_estimate
 from coop_pin.robust.model_errors import TERM_NAMES
-from coop_pin.robust.sweep import LemmaBounds, UncertainSet, bounds_from_extremes, chunk_record, merge_extremes
+from coop_pin.robust.sweep import (TOP_K, LemmaBounds, UncertainSet, bounds_from_extremes, chunk_record,
+                                  merge_extremes)
 
 from .report import histograms
 from .spec import CampaignSpec
@@ -38,7 +39,7 @@ ESTIMATES = ("nominal", "payload", "diagonal")
 LEMMA3 = {"robot": (None, str), "payload": ([0.0, 3.0], list), "payload_com": ([0.0, 0.0, 0.05], list),
           "link_error": (0.1, float), "link_seed": (0, int), "velocity_fraction": (1.0, float),
           "estimate": ("nominal", str), "estimate_c": (0.0, float), "samples": (None, int),
-          "chunk": (65536, int), "top_k": (5, int)}
+          "chunk": (65536, int), "top_k": (TOP_K, int)}
 SUMMARY = "summary.json"
 #: Plotted quantities and their axis labels.
 HISTOGRAMS = {"alpha": "alpha (3.75), 1 (dimensionless)", "phi": "Phi (3.76), N m"}
@@ -80,7 +81,7 @@ def _settings(r: TomlReader, table: dict) -> dict:
 
 
 def lemma3_spec(robot: str, payload, payload_com, link_error: float, samples: int, seed: int = 0,
-                chunk: int = 2**16, estimate: str = "nominal", estimate_c: float = 0.0, top_k: int = 5,
+                chunk: int = 2**16, estimate: str = "nominal", estimate_c: float = 0.0, top_k: int = TOP_K,
                 name: str | None = None) -> CampaignSpec:
     """The validated ``lemma3`` campaign of a sweep (``seed`` seeds the link errors and the Sobol scrambling)."""
     table = {"robot": robot, "payload": [float(p) for p in payload], "payload_com": [float(c) for c in payload_com],
@@ -170,7 +171,7 @@ def _sampled(spec: CampaignSpec, r: dict, name: str) -> np.ndarray:
     return np.concatenate([r[f"results/{name}"][i, :job_params(spec, i)["count"]] for i in done] + [np.empty(0)])
 
 
-def sweep_store_bounds(store, n_starts: int = 3) -> LemmaBounds:
+def sweep_store_bounds(store, n_starts: int | None = None) -> LemmaBounds:
     """Refined Lemma 3 bounds from a complete ``lemma3`` store; also written to ``STORE/summary.json``.
 
     Raises
