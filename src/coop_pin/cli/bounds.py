@@ -17,7 +17,7 @@ from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
 from coop_pin.robust.controllers import DESIGNS
 from coop_pin.robust.gains import design_gains, sliding_gains
-from coop_pin.robust.sweep import UncertainSet, sweep_bounds
+from coop_pin.robust.sweep import LemmaBounds, UncertainSet, sweep_bounds
 from coop_pin.robust.uncertain_models import DiagonalEstimate, nominal_estimate, payload_estimate
 
 
@@ -50,7 +50,9 @@ def register(sub) -> None:
                    help="relative link mass/inertia error, a fraction (default 0.1)")
     p.add_argument("--samples", type=finite, default=1e5, help="Sobol samples of (q, v, payload) (default 1e5)")
     p.add_argument("--estimate", choices=ESTIMATES, default="nominal", help="Lambda_hat design (default nominal)")
-    p.add_argument("--seed", type=int, default=0, help="seed of link errors and Sobol scrambling (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the link errors and the Sobol scrambling (default 0)")
+    p.add_argument("--sobol-seed", type=int,
+                   help="seed of the Sobol scrambling alone (default: --seed): the same uncertainty set, other samples")
     p.add_argument("--chunk", type=int, default=2**16, help="samples per chunk file, >= 1 (default 65536)")
     p.add_argument("--qdd-max", type=finite, default=5.0, help="Q_M >= sup ||xi_dd^d|| of (3.74), rad/s^2 (default 5)")
     p.add_argument("--kp", type=finite, default=100.0, help="K_P = kp I, 1/s^2 (default 100)")
@@ -78,7 +80,8 @@ def _estimate(args, arm: Arm, uset: UncertainSet):
     if args.estimate == "payload":
         return payload_estimate(arm, uset.payload_range, uset.payload_com)
     pilot = sweep_bounds(uset, nominal_estimate(arm), 4096, seed=args.seed + 1)
-    print(f"diagonal design from a 4096-sample pilot: B_m = {pilot.B_m:.4g}, B_M = {pilot.B_M.refined:.4g}")
+    print(f"diagonal design from a 4096-sample pilot: B_m = {_bound(pilot.inertia_max, 1.0 / pilot.B_m, '.4g')}, "
+          f"B_M = {_bound(pilot.B_M, pilot.B_M.refined, '.4g')}")
     return DiagonalEstimate.from_bounds(pilot.B_m, pilot.B_M.refined, gamma_arm=arm)
 
 
@@ -92,26 +95,52 @@ def cmd_bounds(args) -> int:
     arm = Arm.from_robot(args.robot)
     uset = UncertainSet(arm, _range(args.payload), _com(args.payload_com), args.link_error, seed=args.seed)
     est = _estimate(args, arm, uset)
-    spec = lemma3_spec(args.robot, uset.payload_range, uset.payload_com, args.link_error, n, seed=args.seed,
-                       chunk=args.chunk, estimate=args.estimate, estimate_c=getattr(est, "c", 0.0))
+    sobol_seed = args.seed if args.sobol_seed is None else args.sobol_seed
+    spec = lemma3_spec(args.robot, uset.payload_range, uset.payload_com, args.link_error, n, seed=sobol_seed,
+                       chunk=args.chunk, estimate=args.estimate, estimate_c=getattr(est, "c", 0.0),
+                       link_seed=args.seed)
     run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler)
     b = sweep_store_bounds(args.out)
     print(f"{args.robot}: payload {uset.payload_range} kg, link error {args.link_error:g}, estimate {est.name}, "
           f"{b.n_samples} Sobol samples + local refinement")
-    print(f"  {'quantity':28s} {'sampled':>12s} {'refined':>12s} {'moved':>8s}")
-    for label, s in (("alpha (3.75)", b.alpha), ("Phi (3.76), N m", b.phi), ("B_M = sup||Lambda^-1||", b.B_M),
-                     ("sup||Lambda||, kg m^2", b.inertia_max), ("sup||Lambda^-1 dGamma||", b.inv_phi),
-                     ("alpha, Lambda-weighted norm", b.alpha_radius)):
-        print(f"  {label:28s} {s.sampled:12.5g} {s.refined:12.5g} {100 * s.moved:7.2f}%")
-    print(f"  B_m = 1/sup||Lambda|| = {b.B_m:.5g};  (3.75) fails (alpha >= 1) at {b.failures.count} samples "
-          f"({100 * b.failures.fraction:.2f}%)")
+    _print_suprema(b)
+    print(f"  B_m = 1/sup||Lambda|| = {_bound(b.inertia_max, b.B_m, '.5g', '<=')};  (3.75) fails (alpha >= 1) at "
+          f"{b.failures.count} samples ({100 * b.failures.fraction:.2f}%)")
     g = sliding_gains(b, args.qdd_max, args.kp * np.eye(arm.nv), args.kd * np.eye(arm.nv), args.e_max)
-    print(f"  rho book = {g.book:.5g} rad/s^2 (Q_M {args.qdd_max:g}, ||K|| {g.K_norm:.4g}, e_max {args.e_max:g});"
-          f"  rho (3.79) = Phi = {g.thesis:.5g}")
+    book = _bound((b.alpha, b.phi, b.B_M), g.book, '.5g')
+    print(f"  rho book = {book} rad/s^2 (Q_M {args.qdd_max:g}, ||K|| {g.K_norm:.4g}, e_max {args.e_max:g});"
+          f"  rho (3.79) = Phi = {_bound(b.phi, g.thesis, '.5g')}")
     if args.design != "book":
         _print_design(args, arm, b)
     print(f"  results in {args.out}/summary.json")
     return 0
+
+
+SUPREMA = (("alpha (3.75)", "alpha"), ("Phi (3.76), N m", "phi"), ("B_M = sup||Lambda^-1||", "B_M"),
+           ("sup||Lambda||, kg m^2", "inertia_max"), ("sup||Lambda^-1 dGamma||", "inv_phi"),
+           ("alpha, Lambda-weighted norm", "alpha_radius"))
+
+
+def _print_suprema(b: LemmaBounds) -> None:
+    """The sampled and refined suprema, whether each refinement converged, its last step and how
+    many of its starts reached it; a value that did not converge is printed as a lower bound."""
+    print(f"  {'quantity':28s} {'sampled':>12s} {'refined':>13s} {'moved':>8s} {'converged':>9s} {'last step':>9s} "
+          f"{'agree/starts':>12s}")
+    for label, name in SUPREMA:
+        s = getattr(b, name)
+        print(f"  {label:28s} {s.sampled:12.5g} {_bound(s, s.refined, '.5g'):>13s} {100 * s.moved:7.2f}% "
+              f"{'yes' if s.converged else 'NO':>9s} {s.last_step:9.1e} {f'{s.agreeing}/{s.starts}':>12s}")
+    if b.not_converged():
+        print(f"  not converged (printed as '>= lower bound', not a supremum): {', '.join(b.not_converged())}")
+
+
+def _bound(sups, value: float, fmt: str, sign: str = ">=") -> str:
+    """``value`` formatted, prefixed by ``sign`` where a supremum of ``sups`` (one or a tuple) it comes
+    from did not converge: a sampled value then only bounds the true one (``>=`` for a supremum and
+    the gains that grow with it, ``<=`` for B_m = 1 / sup ||Lambda||)."""
+    sups = sups if isinstance(sups, tuple) else (sups,)
+    text = format(value, fmt)
+    return text if all(s.converged for s in sups) else f"{sign} {text}"
 
 
 def _print_design(args, arm: Arm, b) -> None:
@@ -120,10 +149,15 @@ def _print_design(args, arm: Arm, b) -> None:
     g = design_gains(b, args.qdd_max, args.kp * np.eye(n), args.kd * np.eye(n), args.e_max)
     lim = float(np.min(arm.effort_limit))
     if args.design == "torque":
-        print(f"  torque-level rho' = sqrt(cond) (Delta r + Phi) = {g.torque:.5g} N m  (cond {b.cond.refined:.4g}, "
-              f"Delta = ||Lambda_hat - Lambda|| {b.inertia_error.refined:.4g} kg m^2, r {g.r:.4g} rad/s^2, "
-              f"Phi {b.phi.refined:.4g} N m);  {g.torque / lim:.3g} x the smallest torque limit ({lim:g} N m)")
+        used = (b.cond, b.inertia_error, b.phi)
+        print(f"  torque-level rho' = sqrt(cond) (Delta r + Phi) = {_bound(used, g.torque, '.5g')} N m  "
+              f"(cond {_bound(b.cond, b.cond.refined, '.4g')}, Delta = ||Lambda_hat - Lambda|| "
+              f"{_bound(b.inertia_error, b.inertia_error.refined, '.4g')} kg m^2, r {g.r:.4g} rad/s^2, "
+              f"Phi {_bound(b.phi, b.phi.refined, '.4g')} N m);  {_bound(used, g.torque / lim, '.3g')} x the smallest "
+              f"torque limit ({lim:g} N m)")
     else:
-        print(f"  weighted rho_W = {g.weighted:.5g} (alpha_L {b.alpha_radius.refined:.4g}, needs < 1), robust torque "
-              f"<= {g.weighted_torque:.5g} N m = {g.weighted_torque / lim:.3g} x the smallest torque limit "
-              f"({lim:g} N m)")
+        used = (b.alpha_radius, b.estimate_norm, b.inv_phi_weighted)
+        print(f"  weighted rho_W = {_bound(used, g.weighted, '.5g')} (alpha_L "
+              f"{_bound(b.alpha_radius, b.alpha_radius.refined, '.4g')}, needs < 1), robust torque "
+              f"<= {_bound(used, g.weighted_torque, '.5g')} N m = {_bound(used, g.weighted_torque / lim, '.3g')} x "
+              f"the smallest torque limit ({lim:g} N m)")

@@ -6,8 +6,11 @@ mass/inertia errors and any payload mass in ``payload_range`` (a sampled dimensi
 states ``(q, v, payload)`` fill the box joint limits x velocity limits x payload range with a
 scrambled Sobol sequence; the sampled suprema (:class:`Extremes`, the top samples of every
 term of :data:`~coop_pin.robust.model_errors.TERM_NAMES`) are then refined by local
-maximization (L-BFGS-B) started from the worst samples, and how far each supremum moved is
-reported, since sampling underestimates a supremum.
+maximization (:func:`refine`: L-BFGS-B on central differences, multi-start from the worst
+samples and reflection hops across the velocity box's corners), since sampling underestimates a
+supremum. Each refined value says how far it moved from the sampled one and whether its run
+stopped at a certified local maximum (projected gradient below :data:`GRADIENT_TOL`); one that
+did not is a lower bound of the supremum, not the supremum.
 
 The payload enters the dynamics linearly (Lambda and Gamma are linear in the inertial
 parameters), so the true model at payload ``m`` is interpolated exactly between the two
@@ -23,7 +26,7 @@ end-point models.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from scipy.optimize import minimize
@@ -384,6 +387,11 @@ class LemmaBounds:
     def B_m(self) -> float:
         """Lower bound of the eigenvalues of Lambda^-1, 1/(kg m^2)."""
         return 1.0 / self.inertia_max.refined
+
+    def not_converged(self) -> tuple[str, ...]:
+        """The fields whose refinement did not stop at a certified local maximum (lower bounds only)."""
+        return tuple(f.name for f in fields(self) if isinstance(getattr(self, f.name), Supremum)
+                     and not getattr(self, f.name).converged)
 
     @property
     def assumption_375_holds(self) -> bool:

@@ -27,8 +27,7 @@ from coop_pin.model.files import atomic_write
 from coop_pin.model.scenario import TomlReader
 from coop_pin.robust import DiagonalEstimate, nominal_estimate, payload_estimate
 from coop_pin.robust.model_errors import TERM_NAMES
-from coop_pin.robust.sweep import (TOP_K, LemmaBounds, UncertainSet, bounds_from_extremes, chunk_record,
-                                  merge_extremes)
+from coop_pin.robust.sweep import TOP_K, LemmaBounds, UncertainSet, bounds_from_extremes, chunk_record, merge_extremes
 
 from .report import histograms
 from .spec import CampaignSpec
@@ -82,10 +81,12 @@ def _settings(r: TomlReader, table: dict) -> dict:
 
 def lemma3_spec(robot: str, payload, payload_com, link_error: float, samples: int, seed: int = 0,
                 chunk: int = 2**16, estimate: str = "nominal", estimate_c: float = 0.0, top_k: int = TOP_K,
-                name: str | None = None) -> CampaignSpec:
-    """The validated ``lemma3`` campaign of a sweep (``seed`` seeds the link errors and the Sobol scrambling)."""
+                name: str | None = None, link_seed: int | None = None) -> CampaignSpec:
+    """The validated ``lemma3`` campaign of a sweep: ``seed`` seeds the Sobol scrambling and, unless
+    ``link_seed`` is given, the link errors."""
     table = {"robot": robot, "payload": [float(p) for p in payload], "payload_com": [float(c) for c in payload_com],
-             "link_error": float(link_error), "link_seed": int(seed), "samples": int(samples), "chunk": int(chunk),
+             "link_error": float(link_error), "link_seed": int(seed if link_seed is None else link_seed),
+             "samples": int(samples), "chunk": int(chunk),
              "estimate": estimate, "estimate_c": float(estimate_c), "top_k": int(top_k)}
     fields = read_section(TomlReader("<lemma3 sweep>"), {"lemma3": table}, 1)
     return CampaignSpec(name or f"lemma3-{robot}", "lemma3", int(seed), **fields)
