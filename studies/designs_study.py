@@ -64,7 +64,8 @@ def row(arm: Arm, label: str, uset: UncertainSet, est, n: int, n_exact: int) -> 
     t0 = time.perf_counter()
     st = design_study(uset, est, n, Q_M, KP * np.eye(arm.nv), KD * np.eye(arm.nv), E_MAX, n_exact)
     b, g = st.bounds, st.gains
-    sup = {k: {"sampled": getattr(b, k).sampled, "refined": getattr(b, k).refined}
+    sup = {k: {"sampled": getattr(b, k).sampled, "refined": getattr(b, k).refined,
+               "converged": getattr(b, k).converged, "last_step": getattr(b, k).last_step}
            for k in ("alpha", "alpha_radius", "phi", "B_M", "cond", "inertia_error", "sym_deficit", "estimate_norm",
                      "inv_phi_weighted")}
     gains = {"book_rad_s2": g.book, "book_torque_Nm": g.book_torque, "weighted": g.weighted,

@@ -108,6 +108,7 @@ LONGEST_FIRST = [   # test modules, longest first (--durations of a `pytest -n 2
     "test_planar_adaptive.py",
     "test_control_loop.py",
     "test_robust_sweep.py",
+    "test_robust_refinement.py",
     "test_interop_mujoco.py",
 ]
 

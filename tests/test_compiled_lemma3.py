@@ -25,7 +25,7 @@ from coop_pin.model.robots import ROBOTS
 from coop_pin.robust import nominal_estimate
 from coop_pin.robust.compiled_terms import compiled_terms
 from coop_pin.robust.model_errors import ModelErrorTerms
-from coop_pin.robust.sweep import UncertainSet, refine, sobol_points, sweep_bounds
+from coop_pin.robust.sweep import UncertainSet, local_max, sobol_points, sweep_bounds
 from coop_pin.robust.uncertain_models import PARALLEL_MIN_BATCH, DiagonalEstimate, FrozenEstimate, payload_estimate
 
 TOL = 1e-12       # per sample: |kernel - reference| / |reference| (sym_deficit: / ||sym(Lambda^-1 Lambda_hat)||)
@@ -145,14 +145,13 @@ def test_the_kernel_refuses_models_and_arrays_that_disagree(arms):
 @needs_core
 def test_sweep_summary_is_the_reference_one(arms):
     """sweep_bounds with the kernel and with the reference: the same failure counts and sampled
-    suprema to round-off. (Their refined suprema can differ by ~1e-4: L-BFGS-B stops at
-    ``maxiter`` = 40 before it converges, and the forward differences of h = 1e-7 magnify
-    round-off ~1e7 in the gradient, so the two take other paths; converged, they agree, below.)"""
+    suprema to round-off (the refined ones, below: round-off in the difference gradients can
+    send the two paths' many starts to other local maxima of equal height)."""
     arm = arms["panda"]
     uset = sweep_set(arm)
-    on = sweep_bounds(uset, nominal_estimate(arm), 4096, chunk=2048, n_starts=1)
+    on = sweep_bounds(uset, nominal_estimate(arm), 4096, chunk=2048, n_starts=1, hops=0)
     with kernels.reference("lemma3"):
-        off = sweep_bounds(uset, nominal_estimate(arm), 4096, chunk=2048, n_starts=1)
+        off = sweep_bounds(uset, nominal_estimate(arm), 4096, chunk=2048, n_starts=1, hops=0)
     assert (on.failures.count, on.sym_fail_fraction) == (off.failures.count, off.sym_fail_fraction)
     for name in ("alpha", "phi", "B_M", "inertia_max", "inv_phi", "alpha_radius", "cond", "inertia_error",
                  "sym_deficit", "estimate_norm", "inv_phi_weighted"):
@@ -161,16 +160,17 @@ def test_sweep_summary_is_the_reference_one(arms):
 
 @needs_core
 def test_converged_refinement_reaches_the_reference_supremum(arms):
-    """From the same worst sample, L-BFGS-B run to convergence finds the same local supremum of alpha
-    and Phi with the kernel as with the reference (to the 1e-8 that its difference gradients allow)."""
+    """From the same worst sample, L-BFGS-B run to its certified stop finds the same local supremum of
+    alpha and Phi with the kernel as with the reference (to the 1e-8 that its difference gradients allow)."""
     arm = arms["panda"]
     uset, est = sweep_set(arm), nominal_estimate(arm)
     x = sobol_points(uset.dim, 0, 4096, seed=0)
     ref = uset.reference_terms(est, x)
     for name in ("alpha", "phi"):
         k = int(np.argmax(getattr(ref, name)))
-        start, value = x[k:k + 1], float(getattr(ref, name)[k])
-        on = refine(uset, est, name, start, value, maxiter=400)
+        start, value = x[k], float(getattr(ref, name)[k])
+        on = local_max(uset, est, name, start, value)
         with kernels.reference("lemma3"):
-            off = refine(uset, est, name, start, value, maxiter=400)
-        assert on.refined > value and on.refined == pytest.approx(off.refined, rel=1e-8), name
+            off = local_max(uset, est, name, start, value)
+        assert on.converged and off.converged, name
+        assert on.value > value and on.value == pytest.approx(off.value, rel=1e-8), name

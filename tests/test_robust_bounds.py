@@ -36,7 +36,7 @@ def test_payload_interpolation_is_exact(panda, uset):
 
 def test_sweep_suprema_are_attained_and_failures_counted(panda, uset):
     est = nominal_estimate(panda)
-    b = sweep_bounds(uset, est, 512, seed=1, chunk=200, n_starts=1)
+    b = sweep_bounds(uset, est, 512, seed=1, chunk=200, n_starts=1, hops=0)
     x = sobol_points(uset.dim, 0, 512, seed=1)
     q, v, m = uset.states(x)
     for name, sup in (("alpha", b.alpha), ("phi", b.phi), ("inv_inertia_norm", b.B_M)):
@@ -55,7 +55,7 @@ def test_sweep_suprema_are_attained_and_failures_counted(panda, uset):
 
 def test_exact_estimate_has_zero_alpha(panda):
     exact = UncertainSet(panda)
-    b = sweep_bounds(exact, nominal_estimate(panda), 64, n_starts=1)
+    b = sweep_bounds(exact, nominal_estimate(panda), 64, n_starts=1, hops=0)
     assert b.alpha.refined < 1e-10 and b.phi.refined < 1e-9 and b.assumption_375_holds
 
 
@@ -95,7 +95,7 @@ def test_eta_is_the_closed_loop_acceleration_error(panda, uset):
 def test_book_gain_suffices_and_thesis_gain_does_not(panda, uset):
     est = nominal_estimate(panda)
     small = UncertainSet(panda, (0.0, 0.0), COM, link_error=0.05, seed=4)  # alpha < 1 here
-    b = sweep_bounds(small, est, 1024, n_starts=2)
+    b = sweep_bounds(small, est, 1024, n_starts=2, hops=0)
     assert b.assumption_375_holds, f"expected alpha < 1 for 5% link errors, got {b.alpha.refined}"
     g = sliding_gains(b, Q_M=0.0, Kp=np.eye(7), Kd=np.eye(7), e_max=0.0)  # states e -> 0, xi_dd^d = 0
     x = sobol_points(small.dim, 0, 1024, seed=9)  # other points than the sweep's

@@ -59,7 +59,7 @@ def test_exact_model_gives_the_linear_error_dynamics(panda):
 def test_boundary_layer_meets_the_predicted_ultimate_bound(panda):
     uset = UncertainSet(panda, (0.0, 0.0), link_error=0.05, seed=0)
     est = nominal_estimate(panda)
-    b = sweep_bounds(uset, est, 512, n_starts=1)
+    b = sweep_bounds(uset, est, 512, n_starts=1, hops=0)
     traj = SineTrajectory(Q0, np.full(7, 0.2), np.linspace(1.0, 2.0, 7))
     a, K = b.alpha.refined, gain_norm(KP, KD)
 

@@ -114,7 +114,7 @@ def test_torque_design_decreases_V_outside_the_layer():
     arm = Arm.from_robot("panda")
     uset = UncertainSet(arm, (0.0, 0.0), link_error=0.05, seed=0)
     est = nominal_estimate(arm)
-    b = sweep_bounds(uset, est, 512, n_starts=1)
+    b = sweep_bounds(uset, est, 512, n_starts=1, hops=0)
     traj = SineTrajectory(np.array([0.0, -0.3, 0.0, -2.0, 0.0, 2.0, 0.8]), np.full(7, 0.2), np.linspace(1.0, 2.0, 7))
     K = gain_norm(KP, KD)
 

@@ -39,8 +39,8 @@ def test_interrupted_sweep_resumes_to_the_same_result(setup, tmp_path):
     assert store_status(tmp_path / "a").pending == 2
     resumed = run_campaign(spec, tmp_path / "a", workers=0)
     assert resumed.computed == [1, 2] and resumed.skipped == 1
-    b = sweep_store_bounds(tmp_path / "a", n_starts=1)
-    memory = sweep_bounds(uset, est, 700, seed=2, chunk=256, n_starts=1)   # the in-memory sweep
+    b = sweep_store_bounds(tmp_path / "a", n_starts=1, hops=0)
+    memory = sweep_bounds(uset, est, 700, seed=2, chunk=256, n_starts=1, hops=0)   # the in-memory sweep
     assert b.alpha.sampled == memory.alpha.sampled and b.phi.sampled == memory.phi.sampled
     assert b.phi.refined == pytest.approx(memory.phi.refined) and b.failures.count == memory.failures.count
     alpha = read_results(tmp_path / "a")["results/alpha"]
@@ -76,7 +76,7 @@ def test_foreign_store_is_refused(setup, tmp_path):
 
 def test_cli_bounds(tmp_path, capsys):
     args = ["bounds", "xarm7", "--payload", "0:0.5", "--link-error", "0.05", "--samples", "256", "--chunk", "128",
-            "--out", str(tmp_path / "b.zarr")]
+            "--starts", "2", "--hops", "0", "--out", str(tmp_path / "b.zarr")]
     (tmp_path / "b.zarr").mkdir()                                        # an empty folder becomes the store
     rc = main(args)
     out = capsys.readouterr().out
@@ -93,6 +93,6 @@ def test_cli_bounds(tmp_path, capsys):
 
 def test_cli_bounds_torque_design(tmp_path, capsys):
     rc = main(["bounds", "panda", "--payload", "0:1", "--samples", "128", "--chunk", "64", "--design", "torque",
-               "--out", str(tmp_path)])
+               "--starts", "2", "--hops", "0", "--out", str(tmp_path)])
     out = capsys.readouterr().out
     assert rc == 0 and "torque-level rho'" in out and "smallest torque limit" in out

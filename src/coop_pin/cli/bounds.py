@@ -17,7 +17,7 @@ from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
 from coop_pin.robust.controllers import DESIGNS
 from coop_pin.robust.gains import design_gains, sliding_gains
-from coop_pin.robust.sweep import LemmaBounds, UncertainSet, sweep_bounds
+from coop_pin.robust.sweep import HOPS, TOP_K, LemmaBounds, UncertainSet, sweep_bounds
 from coop_pin.robust.uncertain_models import DiagonalEstimate, nominal_estimate, payload_estimate
 
 
@@ -54,6 +54,10 @@ def register(sub) -> None:
     p.add_argument("--sobol-seed", type=int,
                    help="seed of the Sobol scrambling alone (default: --seed): the same uncertainty set, other samples")
     p.add_argument("--chunk", type=int, default=2**16, help="samples per chunk file, >= 1 (default 65536)")
+    p.add_argument("--starts", type=int, default=TOP_K,
+                   help=f"worst samples kept per quantity, the refinement's starts, >= 1 (default {TOP_K})")
+    p.add_argument("--hops", type=int, default=HOPS,
+                   help=f"local maxima per quantity left by reflection hops, >= 0 (default {HOPS})")
     p.add_argument("--qdd-max", type=finite, default=5.0, help="Q_M >= sup ||xi_dd^d|| of (3.74), rad/s^2 (default 5)")
     p.add_argument("--kp", type=finite, default=100.0, help="K_P = kp I, 1/s^2 (default 100)")
     p.add_argument("--kd", type=finite, default=20.0, help="K_D = kd I, 1/s (default 20)")
@@ -91,6 +95,9 @@ def cmd_bounds(args) -> int:
         raise InputError("--samples", args.samples, "a number of samples >= 1")
     if args.chunk < 1:
         raise InputError("--chunk", args.chunk, "a number of samples per chunk >= 1")
+    if args.starts < 1 or args.hops < 0:
+        bad = ("--starts", args.starts, ">= 1") if args.starts < 1 else ("--hops", args.hops, ">= 0")
+        raise InputError(bad[0], bad[1], f"a number of {bad[0][2:]} {bad[2]}")
     output_folder("--out", args.out, create=True)
     arm = Arm.from_robot(args.robot)
     uset = UncertainSet(arm, _range(args.payload), _com(args.payload_com), args.link_error, seed=args.seed)
@@ -98,9 +105,9 @@ def cmd_bounds(args) -> int:
     sobol_seed = args.seed if args.sobol_seed is None else args.sobol_seed
     spec = lemma3_spec(args.robot, uset.payload_range, uset.payload_com, args.link_error, n, seed=sobol_seed,
                        chunk=args.chunk, estimate=args.estimate, estimate_c=getattr(est, "c", 0.0),
-                       link_seed=args.seed)
+                       link_seed=args.seed, top_k=args.starts)
     run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler)
-    b = sweep_store_bounds(args.out)
+    b = sweep_store_bounds(args.out, hops=args.hops)
     print(f"{args.robot}: payload {uset.payload_range} kg, link error {args.link_error:g}, estimate {est.name}, "
           f"{b.n_samples} Sobol samples + local refinement")
     _print_suprema(b)

@@ -27,7 +27,15 @@ from coop_pin.model.files import atomic_write
 from coop_pin.model.scenario import TomlReader
 from coop_pin.robust import DiagonalEstimate, nominal_estimate, payload_estimate
 from coop_pin.robust.model_errors import TERM_NAMES
-from coop_pin.robust.sweep import TOP_K, LemmaBounds, UncertainSet, bounds_from_extremes, chunk_record, merge_extremes
+from coop_pin.robust.sweep import (
+    HOPS,
+    TOP_K,
+    LemmaBounds,
+    UncertainSet,
+    bounds_from_extremes,
+    chunk_record,
+    merge_extremes,
+)
 
 from .report import histograms
 from .spec import CampaignSpec
@@ -172,8 +180,9 @@ def _sampled(spec: CampaignSpec, r: dict, name: str) -> np.ndarray:
     return np.concatenate([r[f"results/{name}"][i, :job_params(spec, i)["count"]] for i in done] + [np.empty(0)])
 
 
-def sweep_store_bounds(store, n_starts: int | None = None) -> LemmaBounds:
-    """Refined Lemma 3 bounds from a complete ``lemma3`` store; also written to ``STORE/summary.json``.
+def sweep_store_bounds(store, n_starts: int | None = None, hops: int = HOPS) -> LemmaBounds:
+    """Refined Lemma 3 bounds from a complete ``lemma3`` store (``n_starts``, ``hops``: those of
+    :func:`~coop_pin.robust.sweep.bounds_from_extremes`); also written to ``STORE/summary.json``.
 
     Raises
     ------
@@ -189,7 +198,7 @@ def sweep_store_bounds(store, n_starts: int | None = None) -> LemmaBounds:
     uset, est = _setup(spec.settings)
     names = [*TERM_NAMES, *(f"top_{q}_x" for q in TERM_NAMES)]
     records = ({n: group[f"results/{n}"][i] for n in names} for i in range(len(status)))
-    bounds = bounds_from_extremes(uset, est, merge_extremes(records, spec.settings["top_k"]), n_starts)
+    bounds = bounds_from_extremes(uset, est, merge_extremes(records, spec.settings["top_k"]), n_starts, hops)
     atomic_write(Path(store) / SUMMARY, lambda f: f.write(json.dumps(_jsonable(asdict(bounds)), indent=1).encode()))
     return bounds
 

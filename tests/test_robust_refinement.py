@@ -1,0 +1,79 @@
+"""Lemma 3's refinement: a certified stop, suprema that do not depend on the samples, and a value
+that did not converge never reported as a supremum."""
+
+import numpy as np
+import pytest
+
+from coop_pin.cli import main
+from coop_pin.model.arm import Arm
+from coop_pin.robust import nominal_estimate, sweep
+from coop_pin.robust.sweep import GRADIENT_TOL, Extremes, UncertainSet, refine, sobol_points
+
+SAMPLES = 1024          # per seed: the 4096-sample property of docs/lemma3.md at a quarter of the samples
+STARTS, HOPS = 8, 1     # CI size (the default is 32 starts and 3 hops)
+AGREEMENT = 0.02        # refined suprema of different Sobol seeds agree within 2 %
+NEIGHBOURHOOD = 1e-3    # half-width of the unit-cube box searched around a refined maximum
+ABOVE_TOL = 1e-7        # relative: |gradient| <= GRADIENT_TOL times the box, plus round-off
+
+
+@pytest.fixture(scope="module")
+def setup():
+    arm = Arm.from_robot("panda")      # links 10 % (one realization, seed 0), payload 0-3 kg unknown
+    return UncertainSet(arm, (0.0, 3.0), (0.0, 0.0, 0.05), 0.1, seed=0), nominal_estimate(arm)
+
+
+@pytest.fixture(scope="module")
+def refined(setup):
+    """alpha (3.75), Phi (3.76) and ||Lambda^-1|| refined from three Sobol seeds of the same set."""
+    uset, est = setup
+    out = {}
+    for seed in (0, 1, 2):
+        x = sobol_points(uset.dim, 0, SAMPLES, seed)
+        ext = Extremes(STARTS)
+        ext.update(uset.terms(est, x), x)
+        for name in ("alpha", "phi", "inv_inertia_norm"):
+            out[name, seed] = refine(uset, est, name, ext.points[name], float(ext.values[name][0]), HOPS)
+    return out
+
+
+def test_suprema_of_three_sobol_seeds_agree(refined):
+    for name in ("alpha", "phi", "inv_inertia_norm"):
+        values = [refined[name, seed].refined for seed in (0, 1, 2)]
+        assert all(refined[name, seed].converged for seed in (0, 1, 2)), f"{name}: a seed did not converge"
+        assert max(values) <= (1 + AGREEMENT) * min(values), f"{name}: seeds disagree, {values}"
+        sampled = [refined[name, seed].sampled for seed in (0, 1, 2)]
+        assert min(values) > max(sampled), f"{name}: refinement did not move beyond every seed's samples"
+
+
+def test_refined_value_is_a_local_maximum(setup, refined):
+    """No point of a small box around the refined state (cube coordinates, clipped to the cube) is
+    higher, by the Python reference (not the kernel the refinement ran on)."""
+    uset, est = setup
+    rng = np.random.default_rng(7)
+    for (name, seed), s in refined.items():
+        if seed:
+            continue
+        n = uset.nominal.nv
+        arm = uset.nominal
+        centre = np.concatenate([(s.q - arm.lower) / (arm.upper - arm.lower),
+                                 0.5 * (s.v / arm.velocity_limit + 1.0), [s.payload / 3.0]])
+        pts = np.clip(centre + rng.uniform(-NEIGHBOURHOOD, NEIGHBOURHOOD, (256, 2 * n + 1)), 0.0, 1.0)
+        near = getattr(uset.reference_terms(est, pts), name)
+        assert s.gradient <= GRADIENT_TOL
+        assert near.max() <= s.refined * (1 + ABOVE_TOL), f"{name}: a higher point next to the refined maximum"
+
+
+def test_a_run_stopped_early_is_a_lower_bound_not_a_supremum(setup, tmp_path, capsys, monkeypatch):
+    uset, est = setup
+    monkeypatch.setattr(sweep, "MAXITER", 2)
+    x = sobol_points(uset.dim, 0, 64, 0)
+    ext = Extremes(1)
+    ext.update(uset.terms(est, x), x)
+    s = refine(uset, est, "alpha", ext.points["alpha"], float(ext.values["alpha"][0]), hops=0)
+    assert not s.converged and s.gradient > GRADIENT_TOL and s.starts == 1
+    rc = main(["bounds", "panda", "--samples", "64", "--starts", "1", "--hops", "0", "--out", str(tmp_path / "s")])
+    out = capsys.readouterr().out
+    assert rc == 0
+    alpha = next(line for line in out.splitlines() if line.strip().startswith("alpha (3.75)")).split()
+    assert alpha[3] == ">=" and "NO" in alpha, f"a non-converged alpha printed as a supremum: {alpha}"
+    assert "rho (3.79) = Phi = >=" in out, "a gain from a non-converged Phi printed as a value"
