@@ -160,8 +160,8 @@ class Supremum:
     Attributes
     ----------
     sampled : float          max over the samples
-    refined : float          best local maximum reached (>= sampled); a supremum only where
-                             ``converged``, else a lower bound of it
+    refined : float          highest local maximum reached (>= sampled), reported as the supremum
+                             only where ``converged``; else a lower bound of it
     moved : float            relative increase ``refined / sampled - 1``
     q, v : ndarray (n,)      state of the refined maximum; ``payload`` its payload mass, kg
     converged : bool         the run that reached ``refined`` stopped at a certified local maximum:
@@ -178,11 +178,11 @@ class Supremum:
     q: np.ndarray
     v: np.ndarray
     payload: float
-    converged: bool = False
-    gradient: float = np.inf
-    last_step: float = np.inf
-    starts: int = 0
-    agreeing: int = 0
+    converged: bool
+    gradient: float
+    last_step: float
+    starts: int
+    agreeing: int
 
 
 @dataclass
