@@ -1,0 +1,92 @@
+"""Crocoddyl's differential action model of the closed chain: Gauss' dynamics (2.47) of the
+stacked arms and a sum of the cost terms of :mod:`coop_pin.optimal.costs`.
+
+State ``x = [q_1; ...; q_N; v_1; ...; v_N]`` (a ``crocoddyl.StateVector``: every shipped arm
+has ``nq == nv``), control ``u = [tau_1; ...; tau_N]`` (N m), ``xout = ddq``. The URDF torque
+limits are the control bounds (box-FDDP). Derivatives: ``Fx = [ddq_dq, ddq_dv]``,
+``Fu = ddq_dtau`` from :func:`coop_pin.optimal.derivatives.dynamics_derivatives`; the cost's
+gradient is exact and its Hessian the Gauss-Newton ``R^T A'' R`` of every term.
+"""
+
+from __future__ import annotations
+
+import crocoddyl
+import numpy as np
+
+from coop_pin.model.errors import InputError
+from coop_pin.optimal.knot import Knot
+
+
+class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
+    """The closed chain with ``costs`` (a list of :class:`~coop_pin.optimal.costs.CostTerm`).
+
+    Parameters
+    ----------
+    system : CooperativeSystem
+    costs : list of CostTerm
+    baumgarte : (alpha, beta) or None
+        Closure stabilization of the dynamics (1/s, 1/s^2), as in ``constrained_dynamics``.
+    terminal : bool
+        A terminal model: no dynamics, the costs read only ``x``.
+    """
+
+    def __init__(self, system, costs, baumgarte=None, terminal=False):
+        if any(arm.nq != arm.nv for arm in system.arms):
+            raise InputError("system", [arm.name for arm in system.arms], "arms with nq == nv (revolute joints)")
+        nv = sum(arm.nv for arm in system.arms)
+        crocoddyl.DifferentialActionModelAbstract.__init__(self, crocoddyl.StateVector(2 * nv), nv,
+                                                           sum(c.nr for c in costs))
+        self.system, self.costs, self.baumgarte, self.terminal = system, list(costs), baumgarte, terminal
+        limit = np.concatenate([arm.effort_limit for arm in system.arms])
+        self.u_lb, self.u_ub = -limit, limit
+
+    def createData(self):
+        return ClosedChainActionData(self)
+
+    def calc(self, data, x, u=None):
+        k = data.knot = Knot(self.system, x, None if self.terminal else u, self.baumgarte)
+        data.xout[:] = 0.0 if self.terminal else k.ddq
+        data.cost = 0.0
+        for term, ad in zip(self.costs, data.activations):
+            term.activation.calc(ad, term.residual(k))
+            data.cost += term.weight * ad.a_value
+
+    def calcDiff(self, data, x, u=None):
+        k = data.knot
+        nv = k.nv
+        if not self.terminal:
+            d = k.differentiate()
+            data.Fx[:, :nv], data.Fx[:, nv:], data.Fu[:] = d.ddq_dq, d.ddq_dv, d.ddq_dtau
+        Lx, Lu = np.zeros(2 * nv), np.zeros(nv)
+        Lxx, Lxu, Luu = np.zeros((2 * nv, 2 * nv)), np.zeros((2 * nv, nv)), np.zeros((nv, nv))
+        for term, ad in zip(self.costs, data.activations):
+            r = term.residual(k)
+            term.activation.calcDiff(ad, r)
+            Rq, Rv, Ru = term.jacobians(k)
+            Rx = np.hstack([np.zeros((len(r), nv)) if Rq is None else Rq, np.zeros((len(r), nv)) if Rv is None else Rv])
+            g, H = term.weight * ad.Ar, term.weight * ad.Arr
+            Lx += Rx.T @ g
+            Lxx += Rx.T @ H @ Rx
+            if Ru is not None:
+                Lu += Ru.T @ g
+                Lxu += Rx.T @ H @ Ru
+                Luu += Ru.T @ H @ Ru
+        data.Lx[:], data.Lu[:], data.Lxx[:], data.Lxu[:], data.Luu[:] = Lx, Lu, Lxx, Lxu, Luu
+
+    def quasiStatic(self, data, x, maxiter=0, tol=0.0):
+        """The least-norm torques that hold the chain still at ``x``: ``ddq(u) = 0`` solved in the
+        least-squares sense (``ddq`` is affine in ``u``; internal-wrench torques do not move it)."""
+        nv = len(x) // 2
+        z = np.r_[x[:nv], np.zeros(nv)]
+        d = Knot(self.system, z, np.zeros(nv), self.baumgarte).differentiate()
+        return np.linalg.lstsq(d.ddq_dtau, -d.ddq, rcond=None)[0]
+
+
+class ClosedChainActionData(crocoddyl.DifferentialActionDataAbstract):
+    """Crocoddyl's data of :class:`ClosedChainActionModel`, with one activation data per cost
+    term and the last :class:`~coop_pin.optimal.knot.Knot`."""
+
+    def __init__(self, model):
+        crocoddyl.DifferentialActionDataAbstract.__init__(self, model)
+        self.activations = [c.activation.createData() for c in model.costs]
+        self.knot = None

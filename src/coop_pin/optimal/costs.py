@@ -1,0 +1,194 @@
+"""The planner's cost terms: a residual of the knot (:class:`~coop_pin.optimal.knot.Knot`), its
+Jacobians, and a Crocoddyl activation (weighted quadratic, or a weighted quadratic barrier for
+the boxes).
+
+Each term's :meth:`~CostTerm.residual` returns ``r``; :meth:`~CostTerm.jacobians` returns
+``(dr/dq, dr/dv, dr/du)``, each (nr, nv) or None where zero. The action model sums
+``weight * a(r)`` (:mod:`coop_pin.optimal.action_model`).
+"""
+
+from __future__ import annotations
+
+import crocoddyl
+import numpy as np
+import pinocchio as pin
+
+from coop_pin.model.grasp import grasp_pinv
+
+
+class CostTerm:
+    """A weighted residual ``weight * a(r(x, u))``; ``weights`` (nr,) scale components inside
+    the activation: ``a = 1/2 sum_j w_j r_j^2`` (outside ``[lower, upper]`` for a box)."""
+
+    name = "term"
+
+    def __init__(self, weight: float, weights, lower=None, upper=None):
+        self.weight = float(weight)
+        w = np.asarray(weights, dtype=float)
+        if lower is None:
+            self.activation = crocoddyl.ActivationModelWeightedQuad(w)
+        else:
+            bounds = crocoddyl.ActivationBounds(np.asarray(lower, float), np.asarray(upper, float))
+            self.activation = crocoddyl.ActivationModelWeightedQuadraticBarrier(bounds, w)
+        self.nr = len(w)
+
+    def residual(self, k) -> np.ndarray:
+        raise NotImplementedError
+
+    def jacobians(self, k):
+        raise NotImplementedError
+
+
+def _rotation_error(R_d, R):
+    """``e = log3(R_d^T R)`` and ``de/d theta = Jlog3(e) R^T`` (world-axes increments of R)."""
+    E = R_d.T @ R
+    return pin.log3(E), pin.Jlog3(E) @ R.T
+
+
+class ObjectPose(CostTerm):
+    """Object pose error ``[p_o - p_d; log3(R_d^T R_o)]`` (m, rad) against ``wMo_d``."""
+
+    name = "object_pose"
+
+    def __init__(self, target: pin.SE3, weight, weights=np.ones(6)):
+        super().__init__(weight, weights)
+        self.target = pin.SE3(target)
+
+    def residual(self, k):
+        e, _ = _rotation_error(self.target.rotation, k.wMo.rotation)
+        return np.r_[k.wMo.translation - self.target.translation, e]
+
+    def jacobians(self, k):
+        _, Je = _rotation_error(self.target.rotation, k.wMo.rotation)
+        return np.vstack([k.object_position_jacobian(), Je @ k.rotation_jacobian(0)]), None, None
+
+
+class ObjectTwist(CostTerm):
+    """Object twist error ``t_o - t_d`` (``[p_dot; w]`` at the COM, world axes, m/s, rad/s)."""
+
+    name = "object_twist"
+
+    def __init__(self, target, weight, weights=np.ones(6)):
+        super().__init__(weight, weights)
+        self.target = np.asarray(target, dtype=float)
+
+    def residual(self, k):
+        return k.object_twist - self.target
+
+    def jacobians(self, k):
+        dq, dv = k.object_twist_jacobians()
+        return dq, dv, None
+
+
+class Torque(CostTerm):
+    """Joint torques ``u`` (N m), arms stacked."""
+
+    name = "torque"
+
+    def residual(self, k):
+        return k.u
+
+    def jacobians(self, k):
+        return None, None, np.eye(len(k.u))
+
+
+class InternalWrench(CostTerm):
+    """The Ker(G) part ``P h = (I - G^+ G) h`` of the EE wrenches (3.15), Theorem 1, with
+    ``G^+`` Moore-Penrose; ``weights`` (6,) per component ``[f; t]``, the same for every arm.
+
+    With ``dG = [[0, 0], [S(d theta x r_i), 0]]`` per block (``r_i`` rotates with the object),
+    ``d(G^+ G) = G^+ dG P + (G^+ dG P)^T`` and ``dP = -d(G^+ G)``."""
+
+    name = "internal_wrench"
+
+    def __init__(self, weight, weights, N):
+        super().__init__(weight, np.tile(np.asarray(weights, float), N))
+
+    def residual(self, k):
+        return k.h - grasp_pinv(k.G) @ (k.G @ k.h)
+
+    def jacobians(self, k):
+        d = k.differentiate()
+        Gp = grasp_pinv(k.G)
+        P = np.eye(len(k.h)) - Gp @ k.G
+        dPh = np.empty((len(k.h), 3))
+        for a in range(3):
+            dG = np.zeros_like(k.G)
+            for i, ri in enumerate(k.r):
+                dG[3:, 6 * i:6 * i + 3] = pin.skew(np.cross(np.eye(3)[a], ri))
+            X = Gp @ dG @ P
+            dPh[:, a] = -(X + X.T) @ k.h
+        return P @ d.dh_dq + dPh @ k.rotation_jacobian(0), P @ d.dh_dv, P @ d.dh_dtau
+
+
+class GraspWrenchBox(CostTerm):
+    """Each grasp's wrench in its EE frame, ``[R_i^T f_i; R_i^T t_i]``, kept in the box
+    ``|.| <= limit`` (N, N m) by a quadratic barrier: what a gripper can hold."""
+
+    name = "grasp_wrench"
+
+    def __init__(self, weight, limit, N):
+        limit = np.tile(np.asarray(limit, float), N)
+        super().__init__(weight, np.ones(6 * N), -limit, limit)
+
+    def residual(self, k):
+        return np.concatenate([np.r_[E.rotation.T @ h[:3], E.rotation.T @ h[3:]]
+                               for E, h in zip(k.ee, k.h.reshape(-1, 6))])
+
+    def jacobians(self, k):
+        d = k.differentiate()
+        R = [E.rotation.T for E in k.ee]
+        Rt = np.zeros((6 * len(R), 6 * len(R)))
+        dq = np.zeros((6 * len(R), k.nv))
+        for i, (RiT, h) in enumerate(zip(R, k.h.reshape(-1, 6))):
+            Rt[6 * i:6 * i + 3, 6 * i:6 * i + 3] = Rt[6 * i + 3:6 * i + 6, 6 * i + 3:6 * i + 6] = RiT
+            Jw = k.rotation_jacobian(i)
+            dq[6 * i:6 * i + 3] = RiT @ pin.skew(h[:3]) @ Jw         # d(R^T f) = R^T S(f) d theta
+            dq[6 * i + 3:6 * i + 6] = RiT @ pin.skew(h[3:]) @ Jw
+        return Rt @ d.dh_dq + dq, Rt @ d.dh_dv, Rt @ d.dh_dtau
+
+
+class ClosureDrift(CostTerm):
+    """Closure error of arms 2..N, ``[p_i - p_i^d; log3(R_i^d^T R_i)]`` against their grasp on
+    arm 1's object pose, ``wMo oMee_i`` (m, rad): the drift the integration leaves."""
+
+    name = "closure"
+
+    def __init__(self, weight, N):
+        super().__init__(weight, np.ones(6 * (N - 1)))
+
+    def residual(self, k):
+        out = []
+        for i in range(1, len(k.ee)):
+            target = k.wMo * k.system.grasps[i]
+            e, _ = _rotation_error(target.rotation, k.ee[i].rotation)
+            out.append(np.r_[k.ee[i].translation - target.translation, e])
+        return np.concatenate(out)
+
+    def jacobians(self, k):
+        rows, S = [], pin.skew
+        dp_o, dth_o = k.object_position_jacobian(), k.rotation_jacobian(0)
+        for i in range(1, len(k.ee)):
+            target = k.wMo * k.system.grasps[i]
+            _, Je = _rotation_error(target.rotation, k.ee[i].rotation)
+            dp = -dp_o + S(k.r[i]) @ dth_o                         # d r_i = -S(r_i) d theta_o
+            dp[:, k.cols[i]] += k.J[i][:3]
+            rows += [dp, Je @ (k.rotation_jacobian(i) - dth_o)]
+        return np.vstack(rows), None, None
+
+
+class StateBox(CostTerm):
+    """Joint positions and velocities inside ``[lower, upper]`` (rad, rad/s), arms stacked,
+    by a quadratic barrier."""
+
+    name = "joint_limits"
+
+    def __init__(self, weight, lower, upper):
+        super().__init__(weight, np.ones(len(lower)), lower, upper)
+
+    def residual(self, k):
+        return np.r_[k.Q, k.V]
+
+    def jacobians(self, k):
+        n = k.nv
+        return np.eye(2 * n, n), np.eye(2 * n, n, -n), None
