@@ -1,7 +1,7 @@
 """The package's layers, read from its source: every import of a coop_pin module points down.
 
-Order (docs/architecture.md): kernels < model < dynamics < sim < control < analysis | robust | estimation <
-experiments < interop < viz < cli. The three chapter packages in the middle are siblings and do not
+Order (docs/architecture.md): kernels < model < dynamics < sim < control < analysis | robust | estimation | optimal <
+experiments < interop < viz < cli. The four packages in the middle are siblings and do not
 import each other. Imports inside functions count like those at the top of a module; only
 ``__init__.py`` files may re-export, and only from their own package or below.
 """
@@ -14,7 +14,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "coop_pin"
 RANK = {"kernels": 0, "model": 1, "dynamics": 2, "sim": 3, "control": 4, "analysis": 5, "robust": 5,
-        "estimation": 5, "experiments": 6, "interop": 7, "viz": 8, "cli": 9}
+        "estimation": 5, "optimal": 5, "experiments": 6, "interop": 7, "viz": 8, "cli": 9}
 TOP_LEVEL = {"__init__.py", "__main__.py"}         # the package's only top-level modules
 DATA = "scenarios"                                    # a link to robots/: the shipped scenario files, no code
 

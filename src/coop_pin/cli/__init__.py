@@ -20,7 +20,7 @@ from coop_pin.model.errors import CoopPinError
 from coop_pin.model.version import VERSION
 
 COMMAND_MODULES = ("inspect", "simulate", "bounds", "play", "demo", "apparent_impedance", "grasp_estimation",
-                   "export_mjcf", "campaign")
+                   "export_mjcf", "campaign", "optimize")
 DESCRIPTION = ("Dynamics, control and analysis of several robot arms rigidly holding one object (thesis: "
                "Cooperative multi-robot manipulation under uncertain kinematic grasp parameters).")
 NOTHING_SAVED = "nothing was saved (files are written only when a command completes)"

@@ -141,6 +141,19 @@ class DriftError(CoopPinError, RuntimeError):
         self.t, self.residual, self.tol, self.what, self.arm = float(t), float(residual), float(tol), what, arm
 
 
+class ConvergenceError(CoopPinError, RuntimeError):
+    """An optimizer stopped without meeting its stopping criterion: after ``iterations`` the
+    criterion was ``stop`` (> ``tol``), or the result is not feasible; ``saved`` says what was
+    written (or None)."""
+
+    def __init__(self, solver: str, iterations: int, stop: float, tol: float, feasible: bool, saved: str | None = None):
+        why = f"stopping criterion {stop:.3e} > {tol:.1e}" if feasible else "the result is not feasible"
+        text = f"{solver} did not converge in {iterations} iterations ({why})"
+        super().__init__(text + (f"; {saved}" if saved else ""))
+        self.solver, self.iterations, self.stop, self.tol = solver, int(iterations), float(stop), float(tol)
+        self.feasible, self.saved = bool(feasible), saved
+
+
 class CoopPinWarning(UserWarning):
     """A legal but questionable setting (e.g. a control rate far below the loop's bandwidth)."""
 

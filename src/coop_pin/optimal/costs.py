@@ -50,7 +50,7 @@ class ObjectPose(CostTerm):
 
     name = "object_pose"
 
-    def __init__(self, target: pin.SE3, weight, weights=np.ones(6)):
+    def __init__(self, target: pin.SE3, weight, weights=(1.0,) * 6):
         super().__init__(weight, weights)
         self.target = pin.SE3(target)
 
@@ -68,7 +68,7 @@ class ObjectTwist(CostTerm):
 
     name = "object_twist"
 
-    def __init__(self, target, weight, weights=np.ones(6)):
+    def __init__(self, target, weight, weights=(1.0,) * 6):
         super().__init__(weight, weights)
         self.target = np.asarray(target, dtype=float)
 

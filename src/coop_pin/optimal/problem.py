@@ -1,0 +1,256 @@
+"""The optimal-control problem of an object task and its solve by Crocoddyl's box-FDDP.
+
+:func:`plan_task` builds one :class:`~coop_pin.optimal.action_model.ClosedChainActionModel`
+per knot (Euler-integrated, ``dt``), tracking the task's object pose and twist, with the
+terminal object pose at rest, starting from the scenario's closed, standing chain, warm-started
+with the least-norm static torques, and solves it with ``crocoddyl.SolverBoxFDDP`` (the URDF
+torque limits as control bounds) to Crocoddyl's default stopping criterion.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, replace
+
+import crocoddyl
+import numpy as np
+
+from coop_pin.model import checks as check
+from coop_pin.model.errors import InputError
+from coop_pin.model.progress import progress_bar
+from coop_pin.optimal import costs as C
+from coop_pin.optimal.action_model import ClosedChainActionModel
+from coop_pin.optimal.derivatives import has_exact_derivatives
+
+#: closure stabilization of the planner's dynamics, (alpha, beta) in 1/s, 1/s^2
+BAUMGARTE = (20.0, 100.0)
+#: fraction of each joint's position range kept clear of the URDF limits
+POSITION_MARGIN = 0.02
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """Weights of the planner's cost terms (each multiplies ``1/2 ||r||^2`` of its residual,
+    integrated over time by the Euler step).
+
+    Attributes
+    ----------
+    object_pose, object_twist : float       tracking of the task, 1/m^2 (and 1/rad^2), s^2/m^2
+    terminal_pose, terminal_twist : float   the final object pose and rest
+    torque : float                          joint torques, 1/(N m)^2
+    internal_wrench : float                 the Ker(G) part of h (3.15), 1/N^2
+    internal_components : tuple of 6 float  its per-component weights ``[f; t]`` (torques in N m)
+    grasp_wrench : float                    the barrier of the grasp-wrench box
+    closure : float                         closure drift of arms 2..N
+    joint_limits : float                    the barrier of the joint position and velocity limits
+    """
+
+    object_pose: float = 1e3
+    object_twist: float = 10.0
+    terminal_pose: float = 1e5
+    terminal_twist: float = 1e3
+    torque: float = 1e-3
+    internal_wrench: float = 0.0
+    internal_components: tuple = (1.0, 1.0, 1.0, 10.0, 10.0, 10.0)
+    grasp_wrench: float = 1e2
+    closure: float = 1e2
+    joint_limits: float = 1e1
+
+    def with_text(self, text: str) -> CostWeights:
+        """These weights with ``"name=value,name=value"`` applied (``--cost``).
+
+        Raises
+        ------
+        InputError
+            ``name == "--cost"`` for an unknown name or a value that is not a finite number >= 0.
+        """
+        out = {}
+        for item in filter(None, (s.strip() for s in text.split(","))):
+            key, _, value = item.partition("=")
+            if key not in self.__dataclass_fields__ or key == "internal_components":
+                raise InputError("--cost", item, f"name=value with a name in {sorted(PRESET_NAMES_FIELDS)}")
+            try:
+                out[key] = float(value)
+            except ValueError:
+                out[key] = float("nan")
+            if not (np.isfinite(out[key]) and out[key] >= 0):
+                raise InputError("--cost", item, "a finite weight >= 0")
+        return replace(self, **out)
+
+
+PRESET_NAMES_FIELDS = [f for f in CostWeights.__dataclass_fields__ if f != "internal_components"]
+
+#: the plans of the lift study: least torque, least internal wrench, both
+PRESETS = {
+    "min-torque": CostWeights(),
+    "min-internal": CostWeights(torque=1e-5, internal_wrench=1e-1),
+    "mixed": CostWeights(internal_wrench=1e-2),
+}
+
+
+@dataclass
+class SolveReport:
+    """What the solver did.
+
+    Attributes
+    ----------
+    converged : bool          Crocoddyl's stopping criterion met (``stop < th_stop``) and the plan feasible
+    iterations : int
+    cost : float
+    stop : float              the stopping criterion's value at the end
+    tolerance : float         the criterion's threshold (Crocoddyl's default ``th_stop``)
+    feasible : bool           no dynamic gaps left
+    feasibility : float       the dynamic gaps' norm at the end
+    solve_time : float        wall time of the solve, s
+    time_per_iteration : float  s
+    derivatives : str         ``"exact"`` or ``"finite differences"`` (:mod:`coop_pin.optimal.derivatives`)
+    """
+
+    converged: bool
+    iterations: int
+    cost: float
+    stop: float
+    tolerance: float
+    feasible: bool
+    feasibility: float
+    solve_time: float
+    time_per_iteration: float
+    derivatives: str
+
+
+@dataclass
+class Plan:
+    """A planned motion of K knots (K + 1 states), arms stacked.
+
+    Attributes
+    ----------
+    t : ndarray, shape (K + 1,)            s
+    q, v : ndarray, shape (K + 1, nv)      rad, rad/s
+    tau : ndarray, shape (K, nv)           N m, held over ``[t_k, t_k+1)``
+    object_pose : ndarray, shape (K + 1, 7)  wMo, xyz + quaternion (x, y, z, w)
+    report : SolveReport
+    meta : dict                            scenario (:func:`coop_pin.sim.trajectory.scenario_meta`), task, weights
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
+    object_pose: np.ndarray
+    report: SolveReport
+    meta: dict
+
+
+def build_problem(system, task, dt=0.01, weights: CostWeights | None = None, grasp_wrench_limit=None,
+                  baumgarte=BAUMGARTE) -> crocoddyl.ShootingProblem:
+    """The shooting problem of ``task`` (a :mod:`coop_pin.control.tasks` task) over ``[0, task.T]``.
+
+    Parameters
+    ----------
+    system : CooperativeSystem      starts at rest at ``system.q0`` (closed on ``object_pose0``)
+    task : callable                 ``task(t)`` -> ``ObjectSetpoint``; ``task.T`` its duration, s
+    dt : float                      knot spacing, s
+    weights : CostWeights
+    grasp_wrench_limit : array_like, shape (6,), optional
+        The box on each grasp's wrench in its EE frame, N and N m; None for none.
+    baumgarte : (alpha, beta) or None
+    """
+    weights = CostWeights() if weights is None else weights
+    dt = check.positive_number("dt", dt, "s")
+    K = int(round(task.T / dt))
+    if K < 1:
+        raise InputError("dt", dt, f"a step below the task's duration {task.T} s")
+    shared = _shared_terms(system, weights, grasp_wrench_limit)
+    running = []
+    for k in range(K):
+        sp = task(k * dt)
+        terms = [C.ObjectPose(sp.pose, weights.object_pose), C.ObjectTwist(sp.twist, weights.object_twist)]
+        terms += shared
+        dam = ClosedChainActionModel(system, [t for t in terms if t.weight > 0], baumgarte)
+        running.append(crocoddyl.IntegratedActionModelEuler(dam, dt))
+    end = task(K * dt)
+    terminal = [C.ObjectPose(end.pose, weights.terminal_pose), C.ObjectTwist(np.zeros(6), weights.terminal_twist)]
+    terminal += [t for t in shared if t.name in ("closure", "joint_limits")]
+    dam = ClosedChainActionModel(system, [t for t in terminal if t.weight > 0], baumgarte, terminal=True)
+    x0 = np.r_[np.concatenate(system.q0), np.zeros(sum(a.nv for a in system.arms))]
+    return crocoddyl.ShootingProblem(x0, running, crocoddyl.IntegratedActionModelEuler(dam, 0.0))
+
+
+def _shared_terms(system, w: CostWeights, grasp_wrench_limit) -> list:
+    """The terms every running knot has: torque, internal wrench, grasp box, closure, limits."""
+    nv = sum(a.nv for a in system.arms)
+    lower = np.concatenate([a.lower for a in system.arms])
+    upper = np.concatenate([a.upper for a in system.arms])
+    margin = POSITION_MARGIN * (upper - lower)
+    vlim = np.concatenate([a.velocity_limit for a in system.arms])
+    terms = [C.Torque(w.torque, np.ones(nv)),
+             C.InternalWrench(w.internal_wrench, w.internal_components, system.N),
+             C.StateBox(w.joint_limits, np.r_[lower + margin, -vlim], np.r_[upper - margin, vlim])]
+    if system.N > 1:
+        terms.append(C.ClosureDrift(w.closure, system.N))
+    if grasp_wrench_limit is not None:
+        limit = check.array("grasp_wrench_limit", grasp_wrench_limit, (6,))
+        if not (limit > 0).all():
+            raise InputError("grasp_wrench_limit", grasp_wrench_limit, "six limits > 0, [f; t] in N and N m")
+        terms.append(C.GraspWrenchBox(w.grasp_wrench, limit, system.N))
+    return terms
+
+
+def solve(problem, max_iter=100, progress=None) -> tuple[crocoddyl.SolverBoxFDDP, SolveReport]:
+    """Box-FDDP on ``problem`` from the standing start (the least-norm static torques at ``x0``),
+    to Crocoddyl's default stopping criterion or ``max_iter`` iterations.
+
+    ``progress``: as :func:`coop_pin.model.progress.progress_bar` (iterations and cost)."""
+    solver = crocoddyl.SolverBoxFDDP(problem)
+    x0 = problem.x0
+    xs = [x0] * (problem.T + 1)
+    us = problem.quasiStatic([x0] * problem.T)
+    with progress_bar(total=max_iter, desc="box-FDDP", unit="it", progress=progress) as bar:
+        solver.setCallbacks([_ProgressCallback(bar)])
+        start = time.perf_counter()
+        done = solver.solve(xs, us, max_iter, False)
+        elapsed = time.perf_counter() - start
+    iters = max(solver.iter, 1)
+    converged = bool(done) and solver.isFeasible and solver.stop < solver.th_stop
+    system = problem.runningModels[0].differential.system
+    return solver, SolveReport(converged, int(solver.iter), float(solver.cost), float(solver.stop),
+                               float(solver.th_stop), bool(solver.isFeasible), float(solver.ffeas), elapsed,
+                               elapsed / iters,
+                               "exact" if has_exact_derivatives(system) else "finite differences")
+
+
+class _ProgressCallback(crocoddyl.CallbackAbstract):
+    """One tick of the progress bar per iteration, with the cost."""
+
+    def __init__(self, bar):
+        crocoddyl.CallbackAbstract.__init__(self)
+        self.bar = bar
+
+    def __call__(self, solver):
+        self.bar.update(1)
+        self.bar.set_postfix(cost=f"{solver.cost:.4g}", stop=f"{solver.stop:.2e}", refresh=False)
+
+
+def plan_task(system, task, dt=0.01, weights: CostWeights | None = None, grasp_wrench_limit=None,
+              max_iter=100, progress=None, baumgarte=BAUMGARTE) -> Plan:
+    """Plan ``task`` on ``system``: :func:`build_problem`, then :func:`solve`; the :class:`Plan`.
+
+    The plan is returned whether or not the solve converged: read ``plan.report.converged``."""
+    from coop_pin.sim.trajectory import scenario_meta
+
+    weights = CostWeights() if weights is None else weights
+    problem = build_problem(system, task, dt, weights, grasp_wrench_limit, baumgarte)
+    solver, report = solve(problem, max_iter, progress)
+    xs, nv = np.array(solver.xs), problem.runningModels[0].differential.nu
+    poses = np.array([_xyzquat(system, x[:nv]) for x in xs])
+    meta = {**scenario_meta(system), "task": task.name, "task_T": float(task.T), "dt": float(dt),
+            "weights": asdict(weights), "baumgarte": None if baumgarte is None else list(baumgarte),
+            "grasp_wrench_limit": None if grasp_wrench_limit is None else list(map(float, grasp_wrench_limit))}
+    return Plan(dt * np.arange(len(xs)), xs[:, :nv], xs[:, nv:], np.array(solver.us), poses, report, meta)
+
+
+def _xyzquat(system, Q) -> np.ndarray:
+    import pinocchio as pin
+
+    split = np.cumsum([a.nv for a in system.arms])[:-1]
+    return pin.SE3ToXYZQUAT(system.object_pose(np.split(Q, split)))

@@ -1,0 +1,115 @@
+"""The planner (coop_pin.optimal): its action model's derivatives against Crocoddyl's finite
+differences, a short solve, the plan file, and the CLI's error path."""
+
+import os
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+if not os.environ.get("CI"):
+    pytest.importorskip("crocoddyl", reason="the planner is an optional extra: pip install 'coop_pin[optimal]'")
+import crocoddyl  # noqa: E402
+
+from coop_pin import load_scenario  # noqa: E402
+from coop_pin.cli import main  # noqa: E402
+from coop_pin.control.tasks import make_task  # noqa: E402
+from coop_pin.model.errors import FileFormatError  # noqa: E402
+from coop_pin.optimal import ClosedChainActionModel, CostWeights, load_plan, plan_task, save_plan  # noqa: E402
+from coop_pin.optimal import costs as C  # noqa: E402
+
+# Crocoddyl's NumDiff differentiates by forward differences of step 1e-6 (the dynamics themselves
+# by central differences where the exact derivatives are missing): agreement to 1e-4 of the
+# largest entry (measured: <= 1.2e-5 on both scenarios).
+NUMDIFF_RTOL = 1e-4
+
+
+def all_terms(system, nv):
+    lower = np.r_[np.concatenate([a.lower for a in system.arms]),
+                  -np.concatenate([a.velocity_limit for a in system.arms])]
+    target = system.object_pose0 * pin.SE3(pin.exp3(np.array([0.1, 0.2, 0.3])), np.array([0.0, 0.0, 0.05]))
+    return [C.ObjectPose(target, 1.0), C.ObjectTwist(np.full(6, 0.1), 1.0), C.Torque(1e-3, np.ones(nv)),
+            C.InternalWrench(1.0, np.ones(6), system.N), C.GraspWrenchBox(1.0, [5, 5, 5, 1, 1, 1], system.N),
+            C.ClosureDrift(1.0, system.N), C.StateBox(1.0, 0.3 * lower, -0.3 * lower)]
+
+
+@pytest.mark.parametrize("scenario", ["dual_panda_beam", "tri_hetero_plate"])
+def test_action_model_derivatives_match_crocoddyl_numdiff(scenario):
+    system = load_scenario(scenario)
+    nv = sum(a.nv for a in system.arms)
+    rng = np.random.default_rng(0)
+    x = np.r_[np.concatenate(system.q0) + 0.01 * rng.standard_normal(nv), 0.3 * rng.standard_normal(nv)]
+    for terms in [all_terms(system, nv)] + [[t] for t in all_terms(system, nv)]:
+        model = ClosedChainActionModel(system, terms)
+        data = model.createData()
+        u = model.quasiStatic(data, x) + rng.standard_normal(nv)
+        model.calc(data, x, u)
+        model.calcDiff(data, x, u)
+        num = crocoddyl.DifferentialActionModelNumDiff(model, False)
+        num_data = num.createData()
+        num.calc(num_data, x, u)
+        num.calcDiff(num_data, x, u)
+        for field in ("Fx", "Fu", "Lx", "Lu"):
+            ours, theirs = getattr(data, field), getattr(num_data, field)
+            err = np.abs(ours - theirs).max()
+            assert err <= NUMDIFF_RTOL * max(np.abs(theirs).max(), 1.0), \
+                f"{scenario} {[t.name for t in terms]}: {field} differs from NumDiff by {err:.2e}"
+
+
+def test_quasi_static_torques_hold_the_chain_still():
+    system = load_scenario("dual_panda_beam")
+    nv = sum(a.nv for a in system.arms)
+    x = np.r_[np.concatenate(system.q0), np.zeros(nv)]
+    model = ClosedChainActionModel(system, [C.Torque(1.0, np.ones(nv))])
+    data = model.createData()
+    tau = model.quasiStatic(data, x)
+    split = np.cumsum([a.nv for a in system.arms])[:-1]
+    zero = [np.zeros(a.nv) for a in system.arms]
+    d = system.constrained_dynamics(np.split(x[:nv], split), zero, np.split(tau, split))
+    assert np.abs(np.concatenate(d.ddq)).max() < 1e-8, "least-norm static torques leave an acceleration"
+
+
+@pytest.fixture(scope="module")
+def short_plan():
+    system = load_scenario("dual_panda_beam")
+    task = make_task("hold", system.object_pose0, T=0.1)
+    return system, plan_task(system, task, dt=0.02, max_iter=100, progress=False)
+
+
+def test_a_short_hold_converges_within_the_limits(short_plan):
+    system, plan = short_plan
+    assert plan.report.converged and plan.report.stop < plan.report.tolerance
+    limit = np.concatenate([a.effort_limit for a in system.arms])
+    assert (np.abs(plan.tau) <= limit + 1e-9).all(), "a torque outside the URDF limits (box-FDDP bounds)"
+    p0 = system.object_pose0.translation
+    assert np.abs(plan.object_pose[:, :3] - p0).max() < 1e-3, "the hold moved the object by > 1 mm"
+
+
+def test_plan_file_round_trip_and_refusals(short_plan, tmp_path):
+    _, plan = short_plan
+    path = save_plan(plan, tmp_path / "plan.npz")
+    back = load_plan(path)
+    for name in ("t", "q", "v", "tau", "object_pose"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(plan, name))
+    assert back.report == plan.report and "scenario_text" in back.meta
+    np.savez(tmp_path / "bad.npz", t=np.zeros(3))
+    with pytest.raises(FileFormatError):
+        load_plan(tmp_path / "bad.npz")
+
+
+def test_cli_unconverged_plan_is_an_error_and_is_saved(tmp_path, capsys):
+    out = tmp_path / "plan.npz"
+    code = main(["optimize", "dual_panda_beam", "--task", "lift", "--motion-time", "0.1", "--dt", "0.02",
+                 "--max-iter", "1", "--out", str(out)])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("coop-pin optimize: error:") and str(out) in err
+    assert not load_plan(out).report.converged
+
+
+def test_cost_option_refuses_unknown_names():
+    from coop_pin.model.errors import InputError
+
+    with pytest.raises(InputError) as e:
+        CostWeights().with_text("torque=1,nope=2")
+    assert e.value.name == "--cost"
