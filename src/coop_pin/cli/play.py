@@ -7,16 +7,19 @@ so a file plays back from any folder. A scenario whose arms are not the recorded
 
 from __future__ import annotations
 
+import numpy as np
+
 from coop_pin.cli.common import finite, output_file
 from coop_pin.cli.inspect import SCENARIO_HELP
 from coop_pin.dynamics.system import load_scenario, scenario_from_text
-from coop_pin.model.errors import InputError
+from coop_pin.model.errors import FileFormatError, InputError
 from coop_pin.sim.trajectory import Trajectory
 
 
 def register(sub) -> None:
     p = sub.add_parser("play", help="play a saved trajectory: self-contained HTML or a live meshcat viewer")
-    p.add_argument("trajectory", help="a trajectory .npz (Trajectory.save, coop-pin demo, coop-pin simulate --out)")
+    p.add_argument("trajectory", help="a trajectory .npz (Trajectory.save, coop-pin demo, coop-pin simulate --out) "
+                                      "or a plan .npz (coop-pin optimize --out)")
     out = p.add_mutually_exclusive_group(required=True)
     out.add_argument("--html", metavar="OUT.html",
                      help="write a self-contained HTML animation (opens offline) to this file, in an existing folder")
@@ -36,7 +39,15 @@ def trajectory_system(path, traj: Trajectory, given: str | None):
         ``name == "--scenario"`` when none is given and the file embeds none; ``name`` = the
         scenario when its arms are not the recorded ones (:meth:`Trajectory.check_system`).
     """
-    meta = traj.meta
+    system, source = embedded_system(path, traj.meta, given)
+    traj.check_system(system, source)
+    return system
+
+
+def embedded_system(path, meta: dict, given: str | None):
+    """``(system, source)``: ``given`` (a name or path), else the scenario text ``meta`` embeds
+    (:func:`coop_pin.sim.trajectory.scenario_meta`), else the scenario it names; see
+    :func:`trajectory_system` for the error."""
     if given:
         system, source = load_scenario(given), given
     elif "scenario_text" in meta:
@@ -46,15 +57,14 @@ def trajectory_system(path, traj: Trajectory, given: str | None):
         system, source = load_scenario(meta["scenario"]), meta["scenario"]
     else:
         raise InputError("--scenario", given, f"a scenario name or path: {path} embeds no scenario")
-    traj.check_system(system, source)
-    return system
+    return system, source
 
 
 def cmd_play(args) -> int:
     from coop_pin.viz import export_html, play_live  # meshcat loads only when needed
 
     html = output_file("--html", args.html)
-    traj = Trajectory.load(args.trajectory)
+    traj = _load(args.trajectory, args.scenario)
     system = trajectory_system(args.trajectory, traj, args.scenario)
     if html is not None:
         result = export_html(system, traj, html, speed=args.speed)
@@ -64,6 +74,23 @@ def cmd_play(args) -> int:
     frames = play_live(system, traj, speed=args.speed, on_ready=_ask_to_play)
     print(f"played {frames} frames; meshcat server stopped")
     return 0
+
+
+def _load(path, given: str | None) -> Trajectory:
+    """A trajectory file, or a plan file (:mod:`coop_pin.optimal.plan_file`, recognized by its
+    ``tau``) as the trajectory of its knots (:func:`~coop_pin.optimal.plan_file.plan_trajectory`)
+    on its embedded scenario or ``given``."""
+    try:
+        return Trajectory.load(path)
+    except FileFormatError:
+        with np.load(path, allow_pickle=False) as z:
+            if "tau" not in z.files:
+                raise
+    from coop_pin.optimal.plan_file import load_plan, plan_trajectory     # crocoddyl loads only for a plan
+
+    plan = load_plan(path)
+    system, source = embedded_system(path, plan.meta, given)
+    return plan_trajectory(system, plan, source)
 
 
 def _ask_to_play(scene) -> bool:

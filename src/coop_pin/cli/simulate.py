@@ -49,6 +49,9 @@ def register(sub) -> None:
                    help="bias every follower's grasp in the coordinator by ROT rad and DISP m (default: none)")
     p.add_argument("--adapt", action="store_true",
                    help="estimate the grasps online and feed them back to the coordinator (default off)")
+    p.add_argument("--plan", metavar="PLAN.npz", default=None,
+                   help="track a plan (coop-pin optimize) instead of --task: its torques as feed-forward plus "
+                        "the impedance feedback (2.22) about its motion (default: none)")
     p.set_defaults(handler=cmd_simulate)
 
 
@@ -62,6 +65,8 @@ def cmd_simulate(args) -> int:
         raise InputError("--squeeze", args.squeeze, "0 together with --grasp-bias or --adapt")
     out = output_file("--out", args.out)
     system = load_scenario(args.scenario)
+    if args.plan is not None:
+        return _simulate_plan(system, args, settings, out)
     task = _task(system, args)
     check_reachable(system, task)
     print_header(system, task, settings, args.duration)
@@ -85,6 +90,33 @@ def cmd_simulate(args) -> int:
         traj.save(out)
         print(f"  trajectory written to {out}")
     return 0
+
+
+def _simulate_plan(system, args, settings, out) -> int:
+    """``--plan``: the plan in the closed loop (:func:`coop_pin.optimal.execution.run_plan`) on the exact plant."""
+    from coop_pin.optimal.execution import run_plan        # crocoddyl loads only for a plan
+    from coop_pin.optimal.plan_file import check_plan_system, load_plan
+
+    if estimates_or_squeeze(args):
+        raise InputError("--plan", args.plan, "a plan without --grasp-bias, --adapt or --squeeze")
+    plan = load_plan(args.plan)
+    check_plan_system(plan, system, args.scenario)
+    print(f"scenario {system.name!r}, plan {args.plan} ({plan.t[-1]:g} s, {plan.meta.get('task')}, "
+          f"{'converged' if plan.report.converged else 'NOT converged'}), {args.duration:g} s at {settings.rate:g} Hz, "
+          f"plan torques + impedance feedback", flush=True)
+    result = run_plan(system, plan, args.duration, rate=settings.rate, simulator=settings.simulator(system),
+                      record_every=args.record_every)
+    s = summarize(system, result)
+    print_summary(s)
+    if out is not None:
+        result.trajectory.meta.update(plan=str(args.plan), summary=s.__dict__)
+        result.trajectory.save(out)
+        print(f"  trajectory written to {out}")
+    return 0
+
+
+def estimates_or_squeeze(args) -> bool:
+    return args.adapt or args.grasp_bias is not None or args.squeeze != 0.0
 
 
 def _task(system, args):

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from coop_pin.model.errors import FileFormatError
+from coop_pin.model.errors import FileFormatError, InputError
 from coop_pin.model.files import atomic_write
 from coop_pin.optimal.problem import Plan, SolveReport
 
@@ -72,3 +72,45 @@ def _check_shapes(path, a) -> None:
     if bad:
         raise FileFormatError(path, "inconsistent plan arrays: " + "; ".join(bad),
                               "t (K + 1,), q and v (K + 1, nv), tau (K, nv), object_pose (K + 1, 7)")
+
+
+def plan_trajectory(system, plan: Plan, source="the system"):
+    """The plan as a :class:`~coop_pin.sim.trajectory.Trajectory` of its knots (for playback):
+    per-arm padded ``q, v``, the object's pose and twist, the EE wrenches of Gauss (2.47) under
+    the knot's torques (the last knot's under the last torques) and the closure residuals.
+
+    Raises
+    ------
+    InputError
+        ``name`` = ``source`` when ``system``'s arms are not the plan's (:func:`check_plan_system`).
+    """
+    check_plan_system(plan, system, source)
+    from coop_pin.sim.simulator import grasp_residuals
+    from coop_pin.sim.trajectory import Trajectory, pad_arms
+
+    split = np.cumsum([arm.nv for arm in system.arms])[:-1]
+    rows = []
+    for k, t in enumerate(plan.t):
+        q, v = np.split(plan.q[k], split), np.split(plan.v[k], split)
+        d = system.constrained_dynamics(q, v, np.split(plan.tau[min(k, len(plan.tau) - 1)], split))
+        rows.append((pad_arms(q), pad_arms(v), system.object_twist(q, v), d.wrenches, *grasp_residuals(system, q, v),
+                     d.object_wrench))
+    q, v, twist, h, res, vres, h_o = (np.array(c) for c in zip(*rows))
+    return Trajectory(plan.t, q, v, plan.object_pose, twist, h, res, vres, h_o, meta=dict(plan.meta))
+
+
+def check_plan_system(plan: Plan, system, source) -> None:
+    """Refuse a ``system`` whose arms (registry names, stacked joint count) are not the plan's.
+
+    Raises
+    ------
+    InputError
+        ``name`` = ``source``, ``value`` = the system's robot names.
+    """
+    from coop_pin.sim.trajectory import robot_names
+
+    names, nv = robot_names(system), sum(arm.nv for arm in system.arms)
+    recorded = plan.meta.get("robots")
+    if (recorded is not None and list(recorded) != names) or plan.q.shape[1] != nv:
+        raise InputError(str(source), names, f"a scenario with the plan's arms {recorded} ({plan.q.shape[1]} joints), "
+                         f"not {nv} joints")
