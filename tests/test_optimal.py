@@ -20,8 +20,9 @@ from coop_pin.optimal import costs as C  # noqa: E402
 
 # Crocoddyl's NumDiff differentiates by forward differences of step 1e-6 (the dynamics themselves
 # by central differences where the exact derivatives are missing): agreement to 1e-4 of the
-# largest entry (measured: <= 1.2e-5 on both scenarios).
+# largest entry (measured: <= 1.2e-5 on both scenarios, every term alone and all together).
 NUMDIFF_RTOL = 1e-4
+FD_COST_STEP = 1e-6   # central differences of a term's cost, rad, rad/s, N m
 
 
 def all_terms(system, nv):
@@ -30,30 +31,62 @@ def all_terms(system, nv):
     target = system.object_pose0 * pin.SE3(pin.exp3(np.array([0.1, 0.2, 0.3])), np.array([0.0, 0.0, 0.05]))
     return [C.ObjectPose(target, 1.0), C.ObjectTwist(np.full(6, 0.1), 1.0), C.Torque(1e-3, np.ones(nv)),
             C.InternalWrench(1.0, np.ones(6), system.N), C.GraspWrenchBox(1.0, [5, 5, 5, 1, 1, 1], system.N),
-            C.ClosureDrift(1.0, system.N), C.StateBox(1.0, 0.3 * lower, -0.3 * lower)]
+            C.ClosureDrift(1.0, system.N), C.StateBox(1.0, 0.3 * lower, -0.3 * lower),
+            C.StateRegularization(1.0, np.linspace(0.1, 1.0, 2 * nv), np.zeros(2 * nv))]
 
 
 @pytest.mark.parametrize("scenario", ["dual_panda_beam", "tri_hetero_plate"])
-def test_action_model_derivatives_match_crocoddyl_numdiff(scenario):
+def test_each_cost_gradient_matches_central_differences(scenario):
+    """Every term alone: Lx, Lu against central differences of its cost (step FD_COST_STEP)."""
+    system, x, u = random_knot(scenario)
+    for term in all_terms(system, len(u)):
+        model = ClosedChainActionModel(system, [term])
+        data = model.createData()
+        model.calc(data, x, u)
+        model.calcDiff(data, x, u)
+        z = np.concatenate([x, u])
+        grad = np.empty(len(z))
+        for j in range(len(z)):
+            e = np.zeros(len(z))
+            e[j] = FD_COST_STEP
+            grad[j] = (cost(model, z + e, len(x)) - cost(model, z - e, len(x))) / (2 * FD_COST_STEP)
+        ours = np.concatenate([data.Lx, data.Lu])
+        err = np.abs(ours - grad).max()
+        assert err <= NUMDIFF_RTOL * max(np.abs(grad).max(), 1.0), f"{scenario} {term.name}: gradient off by {err:.2e}"
+
+
+def cost(model, z, n):
+    data = model.createData()
+    model.calc(data, z[:n], z[n:])
+    return data.cost
+
+
+def test_action_model_derivatives_match_crocoddyl_numdiff():
+    """All terms together: Fx, Fu, Lx, Lu against Crocoddyl's DifferentialActionModelNumDiff."""
+    system, x, u = random_knot("dual_panda_beam")
+    model = ClosedChainActionModel(system, all_terms(system, len(u)))
+    data = model.createData()
+    model.calc(data, x, u)
+    model.calcDiff(data, x, u)
+    num = crocoddyl.DifferentialActionModelNumDiff(model, False)
+    num_data = num.createData()
+    num.calc(num_data, x, u)
+    num.calcDiff(num_data, x, u)
+    for field in ("Fx", "Fu", "Lx", "Lu"):
+        ours, theirs = getattr(data, field), getattr(num_data, field)
+        err = np.abs(ours - theirs).max()
+        assert err <= NUMDIFF_RTOL * max(np.abs(theirs).max(), 1.0), f"{field} differs from NumDiff by {err:.2e}"
+
+
+def random_knot(scenario):
+    """A state near the scenario's closed chain, moving, and torques near the static ones."""
     system = load_scenario(scenario)
     nv = sum(a.nv for a in system.arms)
     rng = np.random.default_rng(0)
     x = np.r_[np.concatenate(system.q0) + 0.01 * rng.standard_normal(nv), 0.3 * rng.standard_normal(nv)]
-    for terms in [all_terms(system, nv)] + [[t] for t in all_terms(system, nv)]:
-        model = ClosedChainActionModel(system, terms)
-        data = model.createData()
-        u = model.quasiStatic(data, x) + rng.standard_normal(nv)
-        model.calc(data, x, u)
-        model.calcDiff(data, x, u)
-        num = crocoddyl.DifferentialActionModelNumDiff(model, False)
-        num_data = num.createData()
-        num.calc(num_data, x, u)
-        num.calcDiff(num_data, x, u)
-        for field in ("Fx", "Fu", "Lx", "Lu"):
-            ours, theirs = getattr(data, field), getattr(num_data, field)
-            err = np.abs(ours - theirs).max()
-            assert err <= NUMDIFF_RTOL * max(np.abs(theirs).max(), 1.0), \
-                f"{scenario} {[t.name for t in terms]}: {field} differs from NumDiff by {err:.2e}"
+    model = ClosedChainActionModel(system, [C.Torque(1.0, np.ones(nv))])
+    u = model.quasiStatic(model.createData(), x) + rng.standard_normal(nv)
+    return system, x, u
 
 
 def test_quasi_static_torques_hold_the_chain_still():

@@ -33,7 +33,7 @@ def register(sub) -> None:
     p.add_argument("--cost", default="", metavar="NAME=W,...",
                    help="override weights of the preset, e.g. torque=1e-3,internal_wrench=1e-2 (names: "
                         "object_pose, object_twist, terminal_pose, terminal_twist, torque, internal_wrench, "
-                        "grasp_wrench, closure, joint_limits; defaults: coop_pin.optimal.CostWeights)")
+                        "grasp_wrench, closure, joint_limits, posture, joint_velocity; defaults: coop_pin.optimal.CostWeights)")
     p.add_argument("--grasp-wrench-limit", type=finite, nargs=6, default=None,
                    metavar=("FX", "FY", "FZ", "TX", "TY", "TZ"),
                    help="box on each grasp's wrench in its EE frame, N and N m (default: none)")

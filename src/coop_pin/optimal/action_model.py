@@ -14,7 +14,7 @@ import crocoddyl
 import numpy as np
 
 from coop_pin.model.errors import InputError
-from coop_pin.optimal.knot import Knot
+from coop_pin.optimal.knot import Knot, arm_columns
 
 
 class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
@@ -39,12 +39,13 @@ class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
         self.system, self.costs, self.baumgarte, self.terminal = system, list(costs), baumgarte, terminal
         limit = np.concatenate([arm.effort_limit for arm in system.arms])
         self.u_lb, self.u_ub = -limit, limit
+        self.cols = arm_columns(system)
 
     def createData(self):
         return ClosedChainActionData(self)
 
     def calc(self, data, x, u=None):
-        k = data.knot = Knot(self.system, x, None if self.terminal else u, self.baumgarte)
+        k = data.knot = Knot(self.system, x, None if self.terminal else u, self.baumgarte, self.cols)
         data.xout[:] = 0.0 if self.terminal else k.ddq
         data.cost = 0.0
         for term, ad in zip(self.costs, data.activations):

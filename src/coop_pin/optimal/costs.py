@@ -56,7 +56,7 @@ class ObjectPose(CostTerm):
 
     def residual(self, k):
         e, _ = _rotation_error(self.target.rotation, k.wMo.rotation)
-        return np.r_[k.wMo.translation - self.target.translation, e]
+        return np.concatenate((k.wMo.translation - self.target.translation, e))
 
     def jacobians(self, k):
         _, Je = _rotation_error(self.target.rotation, k.wMo.rotation)
@@ -132,7 +132,7 @@ class GraspWrenchBox(CostTerm):
         super().__init__(weight, np.ones(6 * N), -limit, limit)
 
     def residual(self, k):
-        return np.concatenate([np.r_[E.rotation.T @ h[:3], E.rotation.T @ h[3:]]
+        return np.concatenate([(E.rotation.T @ h.reshape(2, 3).T).T.ravel()
                                for E, h in zip(k.ee, k.h.reshape(-1, 6))])
 
     def jacobians(self, k):
@@ -162,7 +162,7 @@ class ClosureDrift(CostTerm):
         for i in range(1, len(k.ee)):
             target = k.wMo * k.system.grasps[i]
             e, _ = _rotation_error(target.rotation, k.ee[i].rotation)
-            out.append(np.r_[k.ee[i].translation - target.translation, e])
+            out.append(np.concatenate((k.ee[i].translation - target.translation, e)))
         return np.concatenate(out)
 
     def jacobians(self, k):
@@ -187,7 +187,26 @@ class StateBox(CostTerm):
         super().__init__(weight, np.ones(len(lower)), lower, upper)
 
     def residual(self, k):
-        return np.r_[k.Q, k.V]
+        return k.x
+
+    def jacobians(self, k):
+        n = k.nv
+        return np.eye(2 * n, n), np.eye(2 * n, n, -n), None
+
+
+class StateRegularization(CostTerm):
+    """Deviation ``x - x_ref`` of the joint positions and velocities (rad, rad/s) from a posture
+    at rest, ``weights`` (2 nv,): it keeps the arms' self-motion (a redundant arm's null space,
+    which moves no end effector) from drifting."""
+
+    name = "regularization"
+
+    def __init__(self, weight, weights, reference):
+        super().__init__(weight, weights)
+        self.reference = np.asarray(reference, dtype=float)
+
+    def residual(self, k):
+        return k.x - self.reference
 
     def jacobians(self, k):
         n = k.nv

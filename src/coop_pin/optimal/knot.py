@@ -23,6 +23,7 @@ class Knot:
 
     Attributes
     ----------
+    x : ndarray, shape (2 nv,)                 the stacked state [q; v]
     q, v : list of ndarray, shape (nv_i,)      per arm
     ee : list of pinocchio.SE3                 ``wMee_i``
     J : list of ndarray, shape (6, nv_i)       EE Jacobians, world axes at the EE origin (2.3)
@@ -34,12 +35,12 @@ class Knot:
     cols : list of slice                       arm i's columns in a (., nv) Jacobian
     """
 
-    def __init__(self, system, x, u, baumgarte):
+    def __init__(self, system, x, u, baumgarte, cols=None):
         self.system, self.baumgarte = system, baumgarte
-        nv = self.nv = sum(arm.nv for arm in system.arms)
-        ends = np.cumsum([0] + [arm.nv for arm in system.arms])
-        self.cols = [slice(a, b) for a, b in zip(ends[:-1], ends[1:])]
-        self.Q, self.V = np.array(x[:nv]), np.array(x[nv:])
+        self.cols = arm_columns(system) if cols is None else cols
+        nv = self.nv = self.cols[-1].stop
+        self.x = np.array(x)
+        self.Q, self.V = self.x[:nv], self.x[nv:]
         self.q = [self.Q[c] for c in self.cols]
         self.v = [self.V[c] for c in self.cols]
         self.ee, self.J = [], []
@@ -61,7 +62,7 @@ class Knot:
     def object_twist(self) -> np.ndarray:
         """``[p_dot_o; w_o]`` at the COM, world axes (2.31), from arm 1."""
         t1 = self.J[0] @ self.v[0]
-        return np.r_[t1[:3] + np.cross(self.r[0], t1[3:]), t1[3:]]
+        return np.concatenate((t1[:3] + np.cross(self.r[0], t1[3:]), t1[3:]))
 
     def object_position_jacobian(self) -> np.ndarray:
         """``d p_o / d q``, shape (3, nv): ``J_1v + S(r_1) J_1w`` in arm 1's columns."""
@@ -100,3 +101,9 @@ class Knot:
         if self.derivatives is None:
             self.derivatives = dynamics_derivatives(self.system, self.Q, self.V, self.u, self.baumgarte)
         return self.derivatives
+
+
+def arm_columns(system) -> list[slice]:
+    """Arm i's columns in the stacked joint vectors, one slice per arm."""
+    ends = np.cumsum([0] + [arm.nv for arm in system.arms]).tolist()
+    return [slice(a, b) for a, b in zip(ends[:-1], ends[1:])]

@@ -43,6 +43,7 @@ class CostWeights:
     grasp_wrench : float                    the barrier of the grasp-wrench box
     closure : float                         closure drift of arms 2..N
     joint_limits : float                    the barrier of the joint position and velocity limits
+    posture, joint_velocity : float         regularization of ``q - q0`` and ``v`` (rad, rad/s)
     """
 
     object_pose: float = 1e3
@@ -55,6 +56,8 @@ class CostWeights:
     grasp_wrench: float = 1e2
     closure: float = 1e2
     joint_limits: float = 1e1
+    posture: float = 1e-2
+    joint_velocity: float = 1e-1
 
     def with_text(self, text: str) -> CostWeights:
         """These weights with ``"name=value,name=value"`` applied (``--cost``).
@@ -170,7 +173,7 @@ def build_problem(system, task, dt=0.01, weights: CostWeights | None = None, gra
         running.append(crocoddyl.IntegratedActionModelEuler(dam, dt))
     end = task(K * dt)
     terminal = [C.ObjectPose(end.pose, weights.terminal_pose), C.ObjectTwist(np.zeros(6), weights.terminal_twist)]
-    terminal += [t for t in shared if t.name in ("closure", "joint_limits")]
+    terminal += [t for t in shared if t.name in ("closure", "joint_limits", "regularization")]
     dam = ClosedChainActionModel(system, [t for t in terminal if t.weight > 0], baumgarte, terminal=True)
     x0 = np.r_[np.concatenate(system.q0), np.zeros(sum(a.nv for a in system.arms))]
     return crocoddyl.ShootingProblem(x0, running, crocoddyl.IntegratedActionModelEuler(dam, 0.0))
@@ -183,7 +186,9 @@ def _shared_terms(system, w: CostWeights, grasp_wrench_limit) -> list:
     upper = np.concatenate([a.upper for a in system.arms])
     margin = POSITION_MARGIN * (upper - lower)
     vlim = np.concatenate([a.velocity_limit for a in system.arms])
+    x0 = np.r_[np.concatenate(system.q0), np.zeros(nv)]
     terms = [C.Torque(w.torque, np.ones(nv)),
+             C.StateRegularization(1.0, np.r_[np.full(nv, w.posture), np.full(nv, w.joint_velocity)], x0),
              C.InternalWrench(w.internal_wrench, w.internal_components, system.N),
              C.StateBox(w.joint_limits, np.r_[lower + margin, -vlim], np.r_[upper - margin, vlim])]
     if system.N > 1:
