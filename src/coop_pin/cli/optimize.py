@@ -16,8 +16,7 @@ from coop_pin.control.tasks import TASKS, check_reachable, make_task
 from coop_pin.dynamics.system import load_scenario
 from coop_pin.model import checks as check
 from coop_pin.model.errors import ConvergenceError, InputError
-
-PRESET_NAMES = ("min-torque", "min-internal", "mixed")
+from coop_pin.optimal.weights import PRESETS, describe
 
 
 def register(sub) -> None:
@@ -28,12 +27,13 @@ def register(sub) -> None:
     p.add_argument("--dt", type=finite, default=0.01, help="knot spacing, s (default 0.01)")
     p.add_argument("--motion-time", type=finite, default=None,
                    help="the task's duration T, s (default: the task's own, 3 s for lift)")
-    p.add_argument("--preset", default="min-torque", choices=PRESET_NAMES,
-                   help="cost weights: min-torque, min-internal or mixed (default min-torque)")
+    p.add_argument("--preset", default="min-torque", choices=sorted(PRESETS),
+                   help="cost weights: min-torque (those of --cost), "
+                        + ", ".join(f"{k} ({describe(w, PRESETS['min-torque'])})" for k, w in PRESETS.items()
+                                    if k != "min-torque") + " (default min-torque)")
     p.add_argument("--cost", default="", metavar="NAME=W,...",
-                   help="override weights of the preset, e.g. torque=1e-3,internal_wrench=1e-2 (names: "
-                        "object_pose, object_twist, terminal_pose, terminal_twist, torque, internal_wrench, "
-                        "grasp_wrench, closure, joint_limits, posture, joint_velocity; defaults: coop_pin.optimal.CostWeights)")
+                   help="override weights of the preset (default: none; the min-torque weights are "
+                        f"{describe(PRESETS['min-torque'])})")
     p.add_argument("--grasp-wrench-limit", type=finite, nargs=6, default=None,
                    metavar=("FX", "FY", "FZ", "TX", "TY", "TZ"),
                    help="box on each grasp's wrench in its EE frame, N and N m (default: none)")
@@ -42,7 +42,7 @@ def register(sub) -> None:
 
 
 def cmd_optimize(args) -> int:
-    from coop_pin.optimal import PRESETS, plan_task, save_plan  # crocoddyl loads only when needed
+    from coop_pin.optimal import plan_task, save_plan  # crocoddyl loads only when needed
 
     out = output_file("--out", args.out)
     if args.max_iter < 1:
@@ -58,7 +58,7 @@ def cmd_optimize(args) -> int:
     plan = plan_task(system, task, dt=args.dt, weights=weights, grasp_wrench_limit=args.grasp_wrench_limit,
                      max_iter=args.max_iter)
     save_plan(plan, out)
-    _print_plan(system, plan)
+    _print_plan(system, task, plan)
     r = plan.report
     if not r.converged:
         raise ConvergenceError("box-FDDP", r.iterations, r.stop, r.tolerance, r.feasible,
@@ -67,13 +67,17 @@ def cmd_optimize(args) -> int:
     return 0
 
 
-def _print_plan(system, plan) -> None:
+def _print_plan(system, task, plan) -> None:
     import numpy as np
+    import pinocchio as pin
 
+    from coop_pin.control.task_run import object_pose_errors
+
+    dp, da = object_pose_errors(plan.object_pose[-1:], pin.SE3ToXYZQUAT(task(task.T).pose))
     r = plan.report
     limit = np.concatenate([arm.effort_limit for arm in system.arms])
     print(f"  {'converged' if r.converged else 'NOT converged'} after {r.iterations} iterations in "
           f"{r.solve_time:.2f} s ({1e3 * r.time_per_iteration:.1f} ms per iteration, {r.derivatives} "
           f"derivatives); cost {r.cost:.4g}, stop {r.stop:.2e}")
-    print(f"  peak |tau| / limit {np.max(np.abs(plan.tau) / limit):.3f}; final object pose "
-          f"{np.round(plan.object_pose[-1, :3], 4).tolist()} m")
+    print(f"  peak |tau| / limit {np.max(np.abs(plan.tau) / limit):.3f}; final object pose error "
+          f"{dp[0]:.2e} m, {da[0]:.2e} rad")

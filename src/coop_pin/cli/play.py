@@ -86,7 +86,7 @@ def _load(path, given: str | None) -> Trajectory:
         with np.load(path, allow_pickle=False) as z:
             if "tau" not in z.files:
                 raise
-    from coop_pin.optimal.plan_file import load_plan, plan_trajectory     # crocoddyl loads only for a plan
+    from coop_pin.optimal.plan_file import load_plan, plan_trajectory  # crocoddyl loads only for a plan
 
     plan = load_plan(path)
     system, source = embedded_system(path, plan.meta, given)

@@ -94,7 +94,7 @@ def cmd_simulate(args) -> int:
 
 def _simulate_plan(system, args, settings, out) -> int:
     """``--plan``: the plan in the closed loop (:func:`coop_pin.optimal.execution.run_plan`) on the exact plant."""
-    from coop_pin.optimal.execution import run_plan        # crocoddyl loads only for a plan
+    from coop_pin.optimal.execution import run_plan  # crocoddyl loads only for a plan
     from coop_pin.optimal.plan_file import check_plan_system, load_plan
 
     if estimates_or_squeeze(args):

@@ -1,17 +1,29 @@
 """Optimal motions of the closed chain, planned with Crocoddyl (the optional extra ``[optimal]``).
 
+- :mod:`.weights`: the cost weights and the presets (importable without Crocoddyl);
 - :mod:`.derivatives`: the dynamics (2.47) and their Jacobians, as the planner reads them;
 - :mod:`.knot`: the chain's kinematics and dynamics at one knot;
 - :mod:`.costs`: the cost terms (object pose and twist, torques, internal wrench (3.15),
-  grasp-wrench box, closure drift, joint limits);
+  grasp-wrench box, closure drift, joint limits, regularization);
 - :mod:`.action_model`: Crocoddyl's differential action model of the closed chain;
 - :mod:`.problem`: the problem of an object task, its box-FDDP solve, the :class:`Plan`;
-- :mod:`.plan_file`: the plan file (.npz).
+- :mod:`.plan_file`: the plan file (.npz); :mod:`.execution`: a plan in the closed loop.
+
+The names below other than the weights import Crocoddyl when first used.
 """
 
-from coop_pin.optimal.action_model import ClosedChainActionModel
-from coop_pin.optimal.plan_file import load_plan, save_plan
-from coop_pin.optimal.problem import PRESETS, CostWeights, Plan, SolveReport, build_problem, plan_task, solve
+import importlib
 
-__all__ = ["ClosedChainActionModel", "CostWeights", "PRESETS", "Plan", "SolveReport", "build_problem",
-           "load_plan", "plan_task", "save_plan", "solve"]
+from coop_pin.optimal.weights import PRESETS, WEIGHT_NAMES, CostWeights
+
+_LAZY = {"ClosedChainActionModel": "action_model", "Plan": "problem", "SolveReport": "problem",
+         "build_problem": "problem", "plan_task": "problem", "solve": "problem", "load_plan": "plan_file",
+         "save_plan": "plan_file", "plan_trajectory": "plan_file", "run_plan": "execution"}
+
+__all__ = ["CostWeights", "PRESETS", "WEIGHT_NAMES", *_LAZY]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -90,7 +90,7 @@ def plan_trajectory(system, plan: Plan, source="the system"):
 
     split = np.cumsum([arm.nv for arm in system.arms])[:-1]
     rows = []
-    for k, t in enumerate(plan.t):
+    for k in range(len(plan.t)):
         q, v = np.split(plan.q[k], split), np.split(plan.v[k], split)
         d = system.constrained_dynamics(q, v, np.split(plan.tau[min(k, len(plan.tau) - 1)], split))
         rows.append((pad_arms(q), pad_arms(v), system.object_twist(q, v), d.wrenches, *grasp_residuals(system, q, v),

@@ -10,7 +10,7 @@ torque limits as control bounds) to Crocoddyl's default stopping criterion.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 
 import crocoddyl
 import numpy as np
@@ -21,74 +21,12 @@ from coop_pin.model.progress import progress_bar
 from coop_pin.optimal import costs as C
 from coop_pin.optimal.action_model import ClosedChainActionModel
 from coop_pin.optimal.derivatives import has_exact_derivatives
+from coop_pin.optimal.weights import CostWeights
 
 #: closure stabilization of the planner's dynamics, (alpha, beta) in 1/s, 1/s^2
 BAUMGARTE = (20.0, 100.0)
 #: fraction of each joint's position range kept clear of the URDF limits
 POSITION_MARGIN = 0.02
-
-
-@dataclass(frozen=True)
-class CostWeights:
-    """Weights of the planner's cost terms (each multiplies ``1/2 ||r||^2`` of its residual,
-    integrated over time by the Euler step).
-
-    Attributes
-    ----------
-    object_pose, object_twist : float       tracking of the task, 1/m^2 (and 1/rad^2), s^2/m^2
-    terminal_pose, terminal_twist : float   the final object pose and rest
-    torque : float                          joint torques, 1/(N m)^2
-    internal_wrench : float                 the Ker(G) part of h (3.15), 1/N^2
-    internal_components : tuple of 6 float  its per-component weights ``[f; t]`` (torques in N m)
-    grasp_wrench : float                    the barrier of the grasp-wrench box
-    closure : float                         closure drift of arms 2..N
-    joint_limits : float                    the barrier of the joint position and velocity limits
-    posture, joint_velocity : float         regularization of ``q - q0`` and ``v`` (rad, rad/s)
-    """
-
-    object_pose: float = 1e3
-    object_twist: float = 10.0
-    terminal_pose: float = 1e5
-    terminal_twist: float = 1e3
-    torque: float = 1e-3
-    internal_wrench: float = 0.0
-    internal_components: tuple = (1.0, 1.0, 1.0, 10.0, 10.0, 10.0)
-    grasp_wrench: float = 1e2
-    closure: float = 1e2
-    joint_limits: float = 1e1
-    posture: float = 1e-2
-    joint_velocity: float = 1e-1
-
-    def with_text(self, text: str) -> CostWeights:
-        """These weights with ``"name=value,name=value"`` applied (``--cost``).
-
-        Raises
-        ------
-        InputError
-            ``name == "--cost"`` for an unknown name or a value that is not a finite number >= 0.
-        """
-        out = {}
-        for item in filter(None, (s.strip() for s in text.split(","))):
-            key, _, value = item.partition("=")
-            if key not in self.__dataclass_fields__ or key == "internal_components":
-                raise InputError("--cost", item, f"name=value with a name in {sorted(PRESET_NAMES_FIELDS)}")
-            try:
-                out[key] = float(value)
-            except ValueError:
-                out[key] = float("nan")
-            if not (np.isfinite(out[key]) and out[key] >= 0):
-                raise InputError("--cost", item, "a finite weight >= 0")
-        return replace(self, **out)
-
-
-PRESET_NAMES_FIELDS = [f for f in CostWeights.__dataclass_fields__ if f != "internal_components"]
-
-#: the plans of the lift study: least torque, least internal wrench, both
-PRESETS = {
-    "min-torque": CostWeights(),
-    "min-internal": CostWeights(torque=1e-5, internal_wrench=1e-1),
-    "mixed": CostWeights(internal_wrench=1e-2),
-}
 
 
 @dataclass
