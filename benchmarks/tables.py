@@ -220,13 +220,51 @@ def campaign_scaling() -> str:
                   "benchmarks/results/campaigns.json", "machine: " + re.sub(r", load average [^,]*", "", d["machine"]))
 
 
+def planner_solves() -> str:
+    """The planner's box-FDDP solves per scenario and horizon, and the split of one knot's work."""
+    d = _load("bench_planner.json")
+    rows = [[f"{r['scenario']} (N = {r['N']}, {r['nv']} joints)", f"{r['T']:g} s, {r['knots']} knots",
+             f"{r['iterations']}", "yes" if r["converged"] else "**no**", f"{r['solve_time']:.1f} s",
+             f"{r['cpu_time']:.1f} s", f"{1e3 * r['time_per_iteration']:.0f} ms", r["derivatives"]]
+            for r in d["solves"]]
+    k = d["per_knot"]
+    note = (f"\nPer knot (dual Panda, mean over a 0.5 s problem): `calc` {k['calc']['cpu_ms']:.2f} ms, "
+            f"`calcDiff` {k['calcDiff']['cpu_ms']:.2f} ms CPU, of which the dynamics' derivatives "
+            f"({k['derivatives']['kind']}) {k['derivatives']['cpu_ms']:.2f} ms.\n")
+    return _table(["scenario", "horizon", "iterations", "converged", "solve (wall)", "solve (CPU)",
+                   "per iteration (wall)", "derivatives"], rows, "benchmarks/results/bench_planner.json",
+                  _machine(d["machine"])) + note
+
+
+def planner_lift() -> str:
+    """The lift's plans against the thesis' closed loop: torques, internal wrench, pose error, execution."""
+    d = _load(f"planner_lift_{PLANNER_SCENARIO}.json")
+    rows = []
+    for r in d["rows"]:
+        t, h, ex = r["torque"], r["internal"], r.get("executed", {})
+        run = "; ".join(f"{plant} {1e3 * e['position_error_peak']:.1f} mm, {e['internal_force_peak']:.0f} N"
+                        for plant, e in ex.items()) or ""
+        rows.append([r["name"], f"{t['peak_over_limit']:.2f}", f"{t['rms_total']:.1f}",
+                     f"{h['force_rms']:.1f} / {h['force_peak']:.1f}", f"{h['torque_rms']:.2f} / {h['torque_peak']:.2f}",
+                     f"{1e3 * r['final_position_error']:.2f} mm, {r['final_orientation_error']:.1e} rad",
+                     "" if "report" not in r else ("yes" if r["report"]["converged"] else "**no**"), run])
+    header = ["plan", "peak / limit torque", "RMS torque (N m)", "internal force RMS / peak (N)",
+              "internal torque RMS / peak (N m)", "final object pose error", "converged",
+              "executed at 1 kHz: peak position error, peak internal force"]
+    return _table(header, rows, f"studies/results/planner_lift_{PLANNER_SCENARIO}.json",
+                  f"knots of {d['dt']:g} s")
+
+
+PLANNER_SCENARIO = "dual_panda_beam"
+
 TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,
           "dynamics-timings": dynamics_timings, "object-level": object_level, "closed-loop": closed_loop,
           "closed-loop-profile": closed_loop_profile,
           "openblas": openblas, "mujoco": mujoco_side_by_side,
           "compiled": compiled_core, "lemma3-sweep": lemma3_sweep,
           "lift-campaign": lift_campaign,
-          "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling}
+          "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling,
+          "planner-solves": planner_solves, "planner-lift": planner_lift}
 
 
 def render(text: str, tables: dict[str, str]) -> str:

@@ -14,7 +14,7 @@ import crocoddyl  # noqa: E402
 from coop_pin import load_scenario  # noqa: E402
 from coop_pin.cli import main  # noqa: E402
 from coop_pin.control.tasks import make_task  # noqa: E402
-from coop_pin.model.errors import FileFormatError  # noqa: E402
+from coop_pin.model.errors import FileFormatError, SingularPoseError  # noqa: E402
 from coop_pin.optimal import ClosedChainActionModel, CostWeights, load_plan, plan_task, save_plan  # noqa: E402
 from coop_pin.optimal import costs as C  # noqa: E402
 
@@ -32,7 +32,8 @@ def all_terms(system, nv):
     return [C.ObjectPose(target, 1.0), C.ObjectTwist(np.full(6, 0.1), 1.0), C.Torque(1e-3, np.ones(nv)),
             C.InternalWrench(1.0, np.ones(6), system.N), C.GraspWrenchBox(1.0, [5, 5, 5, 1, 1, 1], system.N),
             C.ClosureDrift(1.0, system.N), C.StateBox(1.0, 0.3 * lower, -0.3 * lower),
-            C.StateRegularization(1.0, np.linspace(0.1, 1.0, 2 * nv), np.zeros(2 * nv))]
+            C.StateRegularization(1.0, np.linspace(0.1, 1.0, 2 * nv), np.zeros(2 * nv)),
+            C.Regularity(1.0, 0.5, system.N)]   # margin above every arm's sigma_min: the barrier is active
 
 
 @pytest.mark.parametrize("scenario", ["dual_panda_beam", "tri_hetero_plate"])
@@ -146,3 +147,16 @@ def test_cost_option_refuses_unknown_names():
     with pytest.raises(InputError) as e:
         CostWeights().with_text("torque=1,nope=2")
     assert e.value.name == "--cost"
+
+
+def test_a_singular_state_gives_nan_not_an_exception():
+    """An exception raised inside calc would cross Crocoddyl's C++ and end the process."""
+    system = load_scenario("dual_panda_beam")
+    nv = sum(a.nv for a in system.arms)
+    model = ClosedChainActionModel(system, [C.Torque(1.0, np.ones(nv))])
+    data = model.createData()
+    x = np.zeros(2 * nv)                        # the Pandas' zero configuration is singular
+    model.calc(data, x, np.zeros(nv))
+    model.calcDiff(data, x, np.zeros(nv))
+    assert np.isnan(data.cost) and np.isnan(data.Fx).all()
+    assert isinstance(data.error, SingularPoseError) and data.error.arm == "panda"

@@ -13,7 +13,7 @@ from __future__ import annotations
 import crocoddyl
 import numpy as np
 
-from coop_pin.model.errors import InputError
+from coop_pin.model.errors import CoopPinError, InputError
 from coop_pin.optimal.knot import Knot, arm_columns
 
 
@@ -45,6 +45,16 @@ class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
         return ClosedChainActionData(self)
 
     def calc(self, data, x, u=None):
+        """Dynamics and cost at ``(x, u)``. A state the dynamics refuse (an arm at a singular pose)
+        (``SingularPoseError``) gives ``nan``: an exception must not cross Crocoddyl's C++ (it would end the process),
+        and the solver rejects a step whose cost is not finite."""
+        try:
+            self._calc(data, x, u)
+        except (CoopPinError, np.linalg.LinAlgError) as e:
+            data.error, data.knot = e, None
+            data.xout[:], data.cost = np.nan, np.nan
+
+    def _calc(self, data, x, u):
         k = data.knot = Knot(self.system, x, None if self.terminal else u, self.baumgarte, self.cols)
         data.xout[:] = 0.0 if self.terminal else k.ddq
         data.cost = 0.0
@@ -53,6 +63,17 @@ class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
             data.cost += term.weight * ad.a_value
 
     def calcDiff(self, data, x, u=None):
+        """Derivatives at the ``(x, u)`` of the last :meth:`calc`; ``nan`` where it failed or they do."""
+        try:
+            if data.knot is None:
+                raise data.error
+            self._calc_diff(data)
+        except (CoopPinError, np.linalg.LinAlgError) as e:
+            data.error = e
+            for name in ("Fx", "Fu", "Lx", "Lu", "Lxx", "Lxu", "Luu"):
+                getattr(data, name)[:] = np.nan
+
+    def _calc_diff(self, data):
         k = data.knot
         nv = k.nv
         if not self.terminal:
@@ -85,9 +106,9 @@ class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
 
 class ClosedChainActionData(crocoddyl.DifferentialActionDataAbstract):
     """Crocoddyl's data of :class:`ClosedChainActionModel`, with one activation data per cost
-    term and the last :class:`~coop_pin.optimal.knot.Knot`."""
+    term, the last :class:`~coop_pin.optimal.knot.Knot` and the last error (None if none)."""
 
     def __init__(self, model):
         crocoddyl.DifferentialActionDataAbstract.__init__(self, model)
         self.activations = [c.activation.createData() for c in model.costs]
-        self.knot = None
+        self.knot = self.error = None

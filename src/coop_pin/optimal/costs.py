@@ -211,3 +211,32 @@ class StateRegularization(CostTerm):
     def jacobians(self, k):
         n = k.nv
         return np.eye(2 * n, n), np.eye(2 * n, n, -n), None
+
+
+class Regularity(CostTerm):
+    """Each arm's smallest singular value ``sigma_min(J_i)`` (2.3) kept above ``margin`` by a
+    quadratic barrier: M^Lambda (2.10) and the closed-chain solve need a regular arm, and a
+    plan that grazes a singularity cannot be tracked. ``d sigma / d q_i`` by central
+    differences of Pinocchio's Jacobian (step :data:`SIGMA_STEP`)."""
+
+    name = "regularity"
+
+    def __init__(self, weight, margin, N):
+        super().__init__(weight, np.ones(N), np.full(N, float(margin)), np.full(N, np.inf))
+
+    def residual(self, k):
+        return np.array([np.linalg.svd(J, compute_uv=False)[-1] for J in k.J])
+
+    def jacobians(self, k):
+        dq = np.zeros((len(k.J), k.nv))
+        for i, (arm, qi) in enumerate(zip(k.system.arms, k.q)):
+            for j in range(arm.nv):
+                e = np.zeros(arm.nv)
+                e[j] = SIGMA_STEP
+                up, down = (np.linalg.svd(arm.jacobian(qi + s * e), compute_uv=False)[-1] for s in (1, -1))
+                dq[i, k.cols[i].start + j] = (up - down) / (2 * SIGMA_STEP)
+        return dq, None, None
+
+
+#: central-difference step of :class:`Regularity`, rad
+SIGMA_STEP = 1e-6

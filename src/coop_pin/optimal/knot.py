@@ -54,7 +54,7 @@ class Knot:
         self.u = None if u is None else np.array(u)
         self.h = self.ddq = self.derivatives = None
         if u is not None:
-            d = stacked_dynamics(system, self.Q, self.V, self.u, "gauss", baumgarte, False, None)
+            d = stacked_dynamics(system, self.Q, self.V, self.u, "gauss", baumgarte, True, None)
             self.ddq, self.h = np.concatenate(d.ddq), d.wrenches.ravel()
 
     # ------------------------------------------------------------------ object

@@ -27,6 +27,8 @@ from coop_pin.optimal.weights import CostWeights
 BAUMGARTE = (20.0, 100.0)
 #: fraction of each joint's position range kept clear of the URDF limits
 POSITION_MARGIN = 0.02
+#: smallest singular value of each arm's Jacobian the plan keeps (the tasks' reachability check asks 0.02)
+SIGMA_MARGIN = 0.05
 
 
 @dataclass
@@ -111,7 +113,7 @@ def build_problem(system, task, dt=0.01, weights: CostWeights | None = None, gra
         running.append(crocoddyl.IntegratedActionModelEuler(dam, dt))
     end = task(K * dt)
     terminal = [C.ObjectPose(end.pose, weights.terminal_pose), C.ObjectTwist(np.zeros(6), weights.terminal_twist)]
-    terminal += [t for t in shared if t.name in ("closure", "joint_limits", "regularization")]
+    terminal += [t for t in shared if t.name in ("closure", "joint_limits", "regularization", "regularity")]
     dam = ClosedChainActionModel(system, [t for t in terminal if t.weight > 0], baumgarte, terminal=True)
     x0 = np.r_[np.concatenate(system.q0), np.zeros(sum(a.nv for a in system.arms))]
     return crocoddyl.ShootingProblem(x0, running, crocoddyl.IntegratedActionModelEuler(dam, 0.0))
@@ -129,6 +131,7 @@ def _shared_terms(system, w: CostWeights, grasp_wrench_limit) -> list:
              C.StateRegularization(1.0, np.r_[np.full(nv, w.posture), np.full(nv, w.joint_velocity)], x0),
              C.InternalWrench(w.internal_wrench, w.internal_components, system.N),
              C.StateBox(w.joint_limits, np.r_[lower + margin, -vlim], np.r_[upper - margin, vlim])]
+    terms.append(C.Regularity(w.regularity, SIGMA_MARGIN, system.N))
     if system.N > 1:
         terms.append(C.ClosureDrift(w.closure, system.N))
     if grasp_wrench_limit is not None:

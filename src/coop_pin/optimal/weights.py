@@ -26,6 +26,7 @@ class CostWeights:
     closure : float                         closure drift of arms 2..N
     joint_limits : float                    the barrier of the joint position and velocity limits
     posture, joint_velocity : float         regularization of ``q - q0`` and ``v`` (rad, rad/s)
+    regularity : float                      the barrier keeping each arm's sigma_min(J) above its margin
     """
 
     object_pose: float = 1e3
@@ -40,6 +41,7 @@ class CostWeights:
     joint_limits: float = 1e1
     posture: float = 1e-2
     joint_velocity: float = 1e-1
+    regularity: float = 1e4
 
     def with_text(self, text: str) -> CostWeights:
         """These weights with ``"name=value,name=value"`` applied (``--cost``).
