@@ -54,6 +54,10 @@ CASES = {   # name: argv builder (tmp_path, panda_npz) -> (argv, what the line m
     "inspect an unknown name": lambda d, npz: (["inspect", "dual_panda_bean"], "dual_panda_bean"),
     "simulate --duration inf": lambda d, npz: (["simulate", "dual_panda_beam", "--duration", "inf"], "--duration"),
     "an unknown option": lambda d, npz: (["simulate", "dual_panda_beam", "--gain", "3"], "--gain"),
+    "optimize --cost unknown": lambda d, npz: (["optimize", "dual_panda_beam", "--cost", "speed=1", "--out",
+                                                str(d / "p.npz")], "speed=1"),
+    "optimize --dt 0": lambda d, npz: (["optimize", "dual_panda_beam", "--dt", "0", "--out", str(d / "p.npz")], "--dt"),
+    "simulate --plan a trajectory": lambda d, npz: (["simulate", "dual_panda_beam", "--plan", str(npz)], str(npz)),
 }
 
 

@@ -7,6 +7,8 @@ so a file plays back from any folder. A scenario whose arms are not the recorded
 
 from __future__ import annotations
 
+import zipfile
+
 import numpy as np
 
 from coop_pin.cli.common import finite, output_file
@@ -83,6 +85,8 @@ def _load(path, given: str | None) -> Trajectory:
     try:
         return Trajectory.load(path)
     except FileFormatError:
+        if not zipfile.is_zipfile(path):
+            raise
         with np.load(path, allow_pickle=False) as z:
             if "tau" not in z.files:
                 raise
