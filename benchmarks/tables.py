@@ -242,7 +242,8 @@ def planner_lift() -> str:
     rows = []
     for r in d["rows"]:
         t, h, ex = r["torque"], r["internal"], r.get("executed", {})
-        run = "; ".join(f"{plant} {1e3 * e['position_error_peak']:.1f} mm, {e['internal_force_peak']:.0f} N"
+        run = "; ".join(f"{plant}: failed ({e['failed']})" if "failed" in e else
+                        f"{plant} {1e3 * e['position_error_peak']:.1f} mm, {e['internal_force_peak']:.0f} N"
                         for plant, e in ex.items()) or ""
         rows.append([r["name"], f"{t['peak_over_limit']:.2f}", f"{t['rms_total']:.1f}",
                      f"{h['force_rms']:.1f} / {h['force_peak']:.1f}", f"{h['torque_rms']:.2f} / {h['torque_peak']:.2f}",

@@ -40,6 +40,7 @@ import pinocchio as pin  # noqa: E402
 from coop_pin import load_scenario  # noqa: E402
 from coop_pin.control.task_run import kernel_wrenches, object_pose_errors, pose_errors, run_task  # noqa: E402
 from coop_pin.control.tasks import make_task  # noqa: E402
+from coop_pin.model.errors import DriftError, SingularPoseError  # noqa: E402
 from coop_pin.model.grasp import kernel_part  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -73,7 +74,7 @@ def wrench_stats(system, Q, H) -> dict:
 
 
 def plan_row(system, task, dt, name, weights, grasp_limit=None, mujoco=False, execute=True) -> dict:
-    from coop_pin.optimal import plan_task, plan_trajectory, run_plan
+    from coop_pin.optimal import plan_task, plan_trajectory
 
     plan = plan_task(system, task, dt, weights, grasp_limit, max_iter=300, progress=False)
     traj = plan_trajectory(system, plan)
@@ -83,17 +84,23 @@ def plan_row(system, task, dt, name, weights, grasp_limit=None, mujoco=False, ex
            "internal": wrench_stats(system, plan.q, traj.wrenches),
            "final_position_error": float(dp[0]), "final_orientation_error": float(da[0])}
     if execute:
-        row["executed"] = {"exact": executed(system, plan, run_plan(system, plan, progress=False))}
+        row["executed"] = {"exact": executed(system, plan)}
     if execute and mujoco:
         from coop_pin.interop.mujoco.plant import MujocoPlant
 
-        row["executed"]["mujoco"] = executed(system, plan, run_plan(system, plan, simulator=MujocoPlant(system),
-                                                                    progress=False))
+        row["executed"]["mujoco"] = executed(system, plan, MujocoPlant(system))
     return row
 
 
-def executed(system, plan, result) -> dict:
-    """A plan's closed-loop run: object pose error against the plan, internal wrench (Ker G part)."""
+def executed(system, plan, simulator=None) -> dict:
+    """A plan's closed-loop run: object pose error against the plan, internal wrench (Ker G part);
+    a run that fails (an arm reaching a singular pose, a diverging loop) is recorded as such."""
+    from coop_pin.optimal import run_plan
+
+    try:
+        result = run_plan(system, plan, simulator=simulator, progress=False)
+    except (SingularPoseError, DriftError) as e:
+        return {"failed": str(e)}
     dp, da = pose_errors(result)
     h = kernel_wrenches(system, result)
     return {"position_error_peak": float(dp.max()), "orientation_error_peak": float(da.max()),

@@ -3,13 +3,18 @@ thesis' impedance feedback (2.22) about the plan's end-effector motion.
 
 Arm i's controller commands
 
-    tau_i = tau_i^plan(t) + J_i^T (-D_i (xd_i - xd_i^plan) - h_i^K(x_i, x_i^plan)),
+    tau_i = tau_i^plan(t) + J_i^T (-D_i (xd_i - xd_i^plan) - h_i^K(x_i, x_i^plan))
+            + N_i^T Lambda_i a0_i,   a0_i = -k (q_i - q_i^plan) - d (v_i - v_i^plan),
 
 ``tau^plan`` held over each knot interval, ``x_i^plan``, ``xd_i^plan`` the EE pose and twist of
-the plan's joint motion (interpolated linearly between knots), ``D_i`` and the stiffness
-``h^K`` (2.16) of :class:`~coop_pin.model.impedance_params.ImpedanceParams` (section 3.4.1's
-gains by default). The inertial term ``M_i xdd_i^d`` of (2.22) is absent: the plan's torques
-carry the dynamics. The coordinator only records the plan's object pose as the desired one.
+the plan's joint motion ``q^plan``, ``v^plan`` (interpolated linearly between knots), ``D_i`` and
+the stiffness ``h^K`` (2.16) of :class:`~coop_pin.model.impedance_params.ImpedanceParams`
+(section 3.4.1's gains by default). The inertial term ``M_i xdd_i^d`` of (2.22) is absent: the
+plan's torques carry the dynamics. A redundant arm's self-motion, which the EE law leaves free,
+follows the plan's joints through the null-space posture law of (2.17)
+(:class:`~coop_pin.control.position_impedance.NullspacePosture`, its gains), applied as the
+torque ``N^T Lambda a0`` that moves no end effector (``N`` the dynamically consistent null-space
+projector). The coordinator only records the plan's object pose as the desired one.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import pinocchio as pin
 from coop_pin.control.coordination import ObjectCoordinator
 from coop_pin.control.impedance_laws import stiffness_wrench
 from coop_pin.control.loop import run_closed_loop
+from coop_pin.control.position_impedance import NullspacePosture
 from coop_pin.control.tasks import ObjectSetpoint
 from coop_pin.model.impedance_params import ImpedanceParams
 
@@ -66,6 +72,7 @@ class PlanTracker:
     def __init__(self, arm, plan, columns: slice, params: ImpedanceParams | None = None):
         self.arm, self.plan, self.cols = arm, plan, columns
         self.params = ImpedanceParams() if params is None else params
+        self.posture = NullspacePosture()
 
     def reset(self, q0, v0) -> None:
         """Nothing to reset: the law is static."""
@@ -82,7 +89,9 @@ class PlanTracker:
         xd_d = J_d @ v_d
         x, J = arm.ee_pose(meas.q), arm.jacobian(meas.q)
         feedback = -self.params.D @ (J @ meas.v - xd_d) - stiffness_wrench(x, x_d, self.params.k, self.params.kappa)
-        return tau_ff + J.T @ feedback
+        a0 = self.posture(meas.q, meas.v - v_d, q_d)
+        null = arm.nullspace_projector(meas.q).T @ arm.joint_inertia(meas.q) @ a0
+        return tau_ff + J.T @ feedback + null
 
 
 def run_plan(system, plan, duration: float | None = None, rate: float = 1000.0, params=None, simulator=None,
