@@ -119,6 +119,15 @@ def test_a_short_hold_converges_within_the_limits(short_plan):
     assert np.abs(plan.object_pose[:, :3] - p0).max() < 1e-3, "the hold moved the object by > 1 mm"
 
 
+def test_a_plan_in_the_closed_loop_holds_the_object(short_plan):
+    from coop_pin.control.task_run import pose_errors
+    from coop_pin.optimal import run_plan
+
+    system, plan = short_plan
+    dp, da = pose_errors(run_plan(system, plan, duration=0.1, progress=False))
+    assert dp.max() < 1e-3 and da.max() < 1e-3, f"plan tracking error {dp.max():.2e} m, {da.max():.2e} rad"
+
+
 def test_plan_file_round_trip_and_refusals(short_plan, tmp_path):
     _, plan = short_plan
     path = save_plan(plan, tmp_path / "plan.npz")
