@@ -225,14 +225,16 @@ def planner_solves() -> str:
     d = _load("bench_planner.json")
     rows = [[f"{r['scenario']} (N = {r['N']}, {r['nv']} joints)", f"{r['T']:g} s, {r['knots']} knots",
              f"{r['iterations']}", "yes" if r["converged"] else "**no**", f"{r['solve_time']:.1f} s",
-             f"{r['cpu_time']:.1f} s", f"{1e3 * r['time_per_iteration']:.0f} ms", r["derivatives"]]
+             f"{r['cpu_time']:.1f} s", f"{1e3 * r['cpu_time'] / max(r['iterations'], 1):.0f} ms", r["derivatives"]]
             for r in d["solves"]]
     k = d["per_knot"]
+    python = k["calc"]["cpu_ms"] + k["calcDiff"]["cpu_ms"] - k["derivatives"]["cpu_ms"]
     note = (f"\nPer knot (dual Panda, mean over a 0.5 s problem): `calc` {k['calc']['cpu_ms']:.2f} ms, "
             f"`calcDiff` {k['calcDiff']['cpu_ms']:.2f} ms CPU, of which the dynamics' derivatives "
-            f"({k['derivatives']['kind']}) {k['derivatives']['cpu_ms']:.2f} ms.\n")
+            f"({k['derivatives']['kind']}) {k['derivatives']['cpu_ms']:.2f} ms: the Python part, "
+            f"{python:.2f} ms a knot, is {0.3 * python:.2f} s CPU per iteration at 300 knots.\n")
     return _table(["scenario", "horizon", "iterations", "converged", "solve (wall)", "solve (CPU)",
-                   "per iteration (wall)", "derivatives"], rows, "benchmarks/results/bench_planner.json",
+                   "per iteration (CPU)", "derivatives"], rows, "benchmarks/results/bench_planner.json",
                   _machine(d["machine"])) + note
 
 

@@ -109,6 +109,7 @@ LONGEST_FIRST = [   # test modules, longest first (--durations of a `pytest -n 2
     "test_control_loop.py",
     "test_robust_sweep.py",
     "test_interop_mujoco.py",
+    "test_optimal.py",             # ~20 on the shared machine: NumDiff of the action model, short solves
 ]
 
 
