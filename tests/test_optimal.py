@@ -112,7 +112,7 @@ def short_plan():
 
 def test_a_short_hold_converges_within_the_limits(short_plan):
     system, plan = short_plan
-    assert plan.report.converged and plan.report.stop < plan.report.tolerance
+    assert plan.report.converged and plan.report.stop < plan.report.tolerance and plan.report.limit_excess == 0
     limit = np.concatenate([a.effort_limit for a in system.arms])
     assert (np.abs(plan.tau) <= limit + 1e-9).all(), "a torque outside the URDF limits (box-FDDP bounds)"
     p0 = system.object_pose0.translation

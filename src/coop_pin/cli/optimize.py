@@ -18,6 +18,9 @@ from coop_pin.model import checks as check
 from coop_pin.model.errors import ConvergenceError, InputError
 from coop_pin.optimal.weights import PRESETS, describe
 
+#: how far a plan may leave the URDF's limits (rad, rad/s, N m) and still be reported as a plan
+LIMIT_TOL = 1e-3
+
 
 def register(sub) -> None:
     p = sub.add_parser("optimize", help="plan an object task: least torque and internal wrench (Crocoddyl)")
@@ -63,6 +66,9 @@ def cmd_optimize(args) -> int:
     if not r.converged:
         raise ConvergenceError("box-FDDP", r.iterations, r.stop, r.tolerance, r.feasible,
                                saved=f"the unconverged plan was written to {out} (report.converged = false)")
+    if r.limit_excess > LIMIT_TOL:
+        raise InputError("limits", r.limit_excess, f"a task the arms can do within their URDF limits: the plan "
+                         f"leaves them by {r.limit_excess:.3g} (rad, rad/s or N m); it was written to {out}")
     print(f"  plan written to {out}")
     return 0
 
@@ -79,5 +85,6 @@ def _print_plan(system, task, plan) -> None:
     print(f"  {'converged' if r.converged else 'NOT converged'} after {r.iterations} iterations in "
           f"{r.solve_time:.2f} s ({1e3 * r.time_per_iteration:.1f} ms per iteration, {r.derivatives} "
           f"derivatives); cost {r.cost:.4g}, stop {r.stop:.2e}")
-    print(f"  peak |tau| / limit {np.max(np.abs(plan.tau) / limit):.3f}; final object pose error "
+    print(f"  peak |tau| / limit {np.max(np.abs(plan.tau) / limit):.3f}, beyond the limits by "
+          f"{r.limit_excess:.2e}; final object pose error "
           f"{dp[0]:.2e} m, {da[0]:.2e} rad")

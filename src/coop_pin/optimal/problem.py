@@ -10,7 +10,7 @@ torque limits as control bounds) to Crocoddyl's default stopping criterion.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import crocoddyl
 import numpy as np
@@ -47,6 +47,9 @@ class SolveReport:
     solve_time : float        wall time of the solve, s
     time_per_iteration : float  s
     derivatives : str         ``"exact"`` or ``"finite differences"`` (:mod:`coop_pin.optimal.derivatives`)
+    limit_excess : float      how far the plan leaves the URDF's position (rad), velocity (rad/s) or
+                              torque (N m) limits at worst, 0 within them (the position and velocity
+                              limits are barriers of the cost, so a plan can leave them)
     """
 
     converged: bool
@@ -59,6 +62,7 @@ class SolveReport:
     solve_time: float
     time_per_iteration: float
     derivatives: str
+    limit_excess: float = 0.0
 
 
 @dataclass
@@ -192,7 +196,18 @@ def plan_task(system, task, dt=0.01, weights: CostWeights | None = None, grasp_w
     meta = {**scenario_meta(system), "task": task.name, "task_T": float(task.T), "dt": float(dt),
             "weights": asdict(weights), "baumgarte": None if baumgarte is None else list(baumgarte),
             "grasp_wrench_limit": None if grasp_wrench_limit is None else list(map(float, grasp_wrench_limit))}
-    return Plan(dt * np.arange(len(xs)), xs[:, :nv], xs[:, nv:], np.array(solver.us), poses, report, meta)
+    us = np.array(solver.us)
+    report = replace(report, limit_excess=limit_excess(system, xs[:, :nv], xs[:, nv:], us))
+    return Plan(dt * np.arange(len(xs)), xs[:, :nv], xs[:, nv:], us, poses, report, meta)
+
+
+def limit_excess(system, Q, V, tau) -> float:
+    """The largest excess of stacked joint positions ``Q``, velocities ``V`` (K + 1, nv) and torques
+    ``tau`` (K, nv) over the URDF's limits (rad, rad/s, N m; 0 when every one is within)."""
+    stack = lambda name: np.concatenate([getattr(arm, name) for arm in system.arms])   # noqa: E731
+    excess = [Q - stack("upper"), stack("lower") - Q, np.abs(V) - stack("velocity_limit"),
+              np.abs(tau) - stack("effort_limit")]
+    return float(max(0.0, *(e.max() for e in excess)))
 
 
 def _xyzquat(system, Q) -> np.ndarray:
