@@ -19,7 +19,8 @@ For the ``lift`` task (0.2 m and 30 degrees in 3 s) on the scenario, from the st
    MuJoCo's: object tracking error against the plan and internal wrench;
 4. the trade-off: RMS torque against RMS internal wrench over ``TRADE_OFF`` internal-wrench weights.
 
-Writes ``studies/results/planner_lift_<scenario>.json``.
+Writes ``studies/results/planner_lift_<scenario>.json``; ``--figure`` draws the trade-off of a
+results file into ``docs/img/planner_trade_off_<scenario>.png`` without solving again.
 """
 
 from __future__ import annotations
@@ -122,6 +123,28 @@ def thesis_row(system, task) -> dict:
             "final_position_error": float(dp[0]), "final_orientation_error": float(da[0])}
 
 
+def figure(results: dict, path: Path) -> None:
+    """RMS torque against RMS internal force of the trade-off plans, the presets and the thesis' loop."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    trade = results["trade_off"]
+    ax.plot([r["internal"]["force_rms"] for r in trade], [r["torque"]["rms_total"] for r in trade], "o-",
+            label="plans, internal-wrench weight 0 ... 0.1")
+    for r in results["rows"]:
+        ax.plot(r["internal"]["force_rms"], r["torque"]["rms_total"], "s" if "report" in r else "*", ms=8,
+                label=r["name"])
+    ax.set_xlabel("RMS internal force, Ker(G) part (N)")
+    ax.set_ylabel("RMS joint torque, all joints (N m)")
+    ax.set_title(f"lift on {results['scenario']}: torque against internal wrench")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
 def main(argv=None) -> int:
     from coop_pin.optimal import PRESETS
 
@@ -131,7 +154,14 @@ def main(argv=None) -> int:
     parser.add_argument("--mujoco", action="store_true", help="also execute each plan on MuJoCo's plant")
     parser.add_argument("--motion-time", type=float, default=None, help="the lift's duration, s (default 3)")
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--figure", action="store_true", help="only draw the trade-off of the results file")
     args = parser.parse_args(argv)
+    out = args.out or RESULTS / f"planner_lift_{args.scenario}.json"
+    if args.figure:
+        path = Path(__file__).resolve().parents[1] / "docs" / "img" / f"planner_trade_off_{args.scenario}.png"
+        figure(json.loads(out.read_text(encoding="utf-8")), path)
+        print(f"wrote {path}")
+        return 0
     system = load_scenario(args.scenario)
     task = make_task("lift", system.object_pose0, T=args.motion_time)
     rows = [thesis_row(system, task)]
@@ -142,7 +172,6 @@ def main(argv=None) -> int:
     rows.append(plan_row(system, task, args.dt, "mixed, grasp box", PRESETS["mixed"], grasp_limit, args.mujoco))
     trade = [plan_row(system, task, args.dt, f"internal_wrench={w:g}",
                       replace(PRESETS["min-torque"], internal_wrench=w), execute=False) for w in TRADE_OFF]
-    out = args.out or RESULTS / f"planner_lift_{args.scenario}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"scenario": args.scenario, "dt": args.dt, "grasp_limit": grasp_limit,
                                "rows": rows, "trade_off": trade}, indent=1) + "\n", encoding="utf-8")
