@@ -238,9 +238,9 @@ def planner_solves() -> str:
                   _machine(d["machine"])) + note
 
 
-def planner_lift() -> str:
+def planner_lift(scenario: str) -> str:
     """The lift's plans against the thesis' closed loop: torques, internal wrench, pose error, execution."""
-    d = _load(f"planner_lift_{PLANNER_SCENARIO}.json")
+    d = _load(f"planner_lift_{scenario}.json")
     rows = []
     for r in d["rows"]:
         t, h, ex = r["torque"], r["internal"], r.get("executed", {})
@@ -254,11 +254,8 @@ def planner_lift() -> str:
     header = ["plan", "peak / limit torque", "RMS torque (N m)", "internal force RMS / peak (N)",
               "internal torque RMS / peak (N m)", "final object pose error", "converged",
               "executed at 1 kHz: peak position error, peak internal force"]
-    return _table(header, rows, f"studies/results/planner_lift_{PLANNER_SCENARIO}.json",
-                  f"knots of {d['dt']:g} s")
+    return _table(header, rows, f"studies/results/planner_lift_{scenario}.json", f"knots of {d['dt']:g} s")
 
-
-PLANNER_SCENARIO = "dual_panda_beam"
 
 TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,
           "dynamics-timings": dynamics_timings, "object-level": object_level, "closed-loop": closed_loop,
@@ -267,7 +264,8 @@ TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs
           "compiled": compiled_core, "lemma3-sweep": lemma3_sweep,
           "lift-campaign": lift_campaign,
           "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling,
-          "planner-solves": planner_solves, "planner-lift": planner_lift}
+          "planner-solves": planner_solves, "planner-lift": lambda: planner_lift("dual_panda_beam"),
+          "planner-lift-panda-ur5": lambda: planner_lift("panda_ur5_beam")}
 
 
 def render(text: str, tables: dict[str, str]) -> str:
