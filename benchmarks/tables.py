@@ -302,6 +302,43 @@ def derivatives() -> str:
                   "benchmarks/results/bench_derivatives.json", _machine(d["machine"]))
 
 
+def planner_solves() -> str:
+    """The planner's box-FDDP solves per scenario and horizon, and the split of one knot's work."""
+    d = _load("bench_planner.json")
+    rows = [[f"{r['scenario']} (N = {r['N']}, {r['nv']} joints)", f"{r['T']:g} s, {r['knots']} knots",
+             f"{r['iterations']}", "yes" if r["converged"] else "**no**", f"{r['solve_time']:.1f} s",
+             f"{r['cpu_time']:.1f} s", f"{1e3 * r['cpu_time'] / max(r['iterations'], 1):.0f} ms", r["derivatives"]]
+            for r in d["solves"]]
+    k = d["per_knot"]
+    python = k["calc"]["cpu_ms"] + k["calcDiff"]["cpu_ms"] - k["derivatives"]["cpu_ms"]
+    note = (f"\nPer knot (dual Panda, mean over a 0.5 s problem): `calc` {k['calc']['cpu_ms']:.2f} ms, "
+            f"`calcDiff` {k['calcDiff']['cpu_ms']:.2f} ms CPU, of which the dynamics' derivatives "
+            f"({k['derivatives']['kind']}) {k['derivatives']['cpu_ms']:.2f} ms: the Python part, "
+            f"{python:.2f} ms a knot, is {0.3 * python:.2f} s CPU per iteration at 300 knots.\n")
+    return _table(["scenario", "horizon", "iterations", "converged", "solve (wall)", "solve (CPU)",
+                   "per iteration (CPU)", "derivatives"], rows, "benchmarks/results/bench_planner.json",
+                  _machine(d["machine"])) + note
+
+
+def planner_lift(scenario: str) -> str:
+    """The lift's plans against the thesis' closed loop: torques, internal wrench, pose error, execution."""
+    d = _load(f"planner_lift_{scenario}.json")
+    rows = []
+    for r in d["rows"]:
+        t, h, ex = r["torque"], r["internal"], r.get("executed", {})
+        run = "; ".join(f"{plant}: failed ({e['failed']})" if "failed" in e else
+                        f"{plant} {1e3 * e['position_error_peak']:.1f} mm, {e['internal_force_peak']:.0f} N"
+                        for plant, e in ex.items()) or ""
+        rows.append([r["name"], f"{t['peak_over_limit']:.2f}", f"{t['rms_total']:.1f}",
+                     f"{h['force_rms']:.1f} / {h['force_peak']:.1f}", f"{h['torque_rms']:.2f} / {h['torque_peak']:.2f}",
+                     f"{1e3 * r['final_position_error']:.2f} mm, {r['final_orientation_error']:.1e} rad",
+                     "" if "report" not in r else ("yes" if r["report"]["converged"] else "**no**"), run])
+    header = ["plan", "peak / limit torque", "RMS torque (N m)", "internal force RMS / peak (N)",
+              "internal torque RMS / peak (N m)", "final object pose error", "converged",
+              "executed at 1 kHz: peak position error, peak internal force"]
+    return _table(header, rows, f"studies/results/planner_lift_{scenario}.json", f"knots of {d['dt']:g} s")
+
+
 TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,
           "dynamics-timings": dynamics_timings, "object-level": object_level, "closed-loop": closed_loop,
           "closed-loop-profile": closed_loop_profile,
@@ -309,7 +346,9 @@ TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs
           "compiled": compiled_core, "derivatives": derivatives, "lemma3-sweep": lemma3_sweep,
           "lift-campaign": lift_campaign, "lift-stiffness": lift_stiffness,
           "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling,
-          "adaptive-observer": adaptive_observer, "theorem7-credited": theorem7_credited}
+          "adaptive-observer": adaptive_observer, "theorem7-credited": theorem7_credited,
+          "planner-solves": planner_solves, "planner-lift": lambda: planner_lift("dual_panda_beam"),
+          "planner-lift-panda-ur5": lambda: planner_lift("panda_ur5_beam")}
 
 
 def render(text: str, tables: dict[str, str]) -> str:

@@ -1,0 +1,217 @@
+"""The optimal-control problem of an object task and its solve by Crocoddyl's box-FDDP.
+
+:func:`plan_task` builds one :class:`~coop_pin.optimal.action_model.ClosedChainActionModel`
+per knot (Euler-integrated, ``dt``), tracking the task's object pose and twist, with the
+terminal object pose at rest, starting from the scenario's closed, standing chain, warm-started
+with the least-norm static torques, and solves it with ``crocoddyl.SolverBoxFDDP`` (the URDF
+torque limits as control bounds) to Crocoddyl's default stopping criterion.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, replace
+
+import crocoddyl
+import numpy as np
+
+from coop_pin.model import checks as check
+from coop_pin.model.errors import InputError
+from coop_pin.model.progress import progress_bar
+from coop_pin.optimal import costs as C
+from coop_pin.optimal.action_model import ClosedChainActionModel
+from coop_pin.optimal.derivatives import has_exact_derivatives
+from coop_pin.optimal.weights import CostWeights
+
+#: closure stabilization of the planner's dynamics, (alpha, beta) in 1/s, 1/s^2
+BAUMGARTE = (20.0, 100.0)
+#: fraction of each joint's position range kept clear of the URDF limits
+POSITION_MARGIN = 0.02
+#: smallest singular value of each arm's Jacobian the plan keeps (the tasks' reachability check asks 0.02)
+SIGMA_MARGIN = 0.05
+
+
+@dataclass
+class SolveReport:
+    """What the solver did.
+
+    Attributes
+    ----------
+    converged : bool          Crocoddyl's stopping criterion met (``stop < th_stop``) and the plan feasible
+    iterations : int
+    cost : float
+    stop : float              the stopping criterion's value at the end
+    tolerance : float         the criterion's threshold (Crocoddyl's default ``th_stop``)
+    feasible : bool           no dynamic gaps left
+    feasibility : float       the dynamic gaps' norm at the end
+    solve_time : float        wall time of the solve, s
+    time_per_iteration : float  s
+    derivatives : str         ``"exact"`` or ``"finite differences"`` (:mod:`coop_pin.optimal.derivatives`)
+    limit_excess : float      how far the plan leaves the URDF's position (rad), velocity (rad/s) or
+                              torque (N m) limits at worst, 0 within them (the position and velocity
+                              limits are barriers of the cost, so a plan can leave them)
+    """
+
+    converged: bool
+    iterations: int
+    cost: float
+    stop: float
+    tolerance: float
+    feasible: bool
+    feasibility: float
+    solve_time: float
+    time_per_iteration: float
+    derivatives: str
+    limit_excess: float = 0.0
+
+
+@dataclass
+class Plan:
+    """A planned motion of K knots (K + 1 states), arms stacked.
+
+    Attributes
+    ----------
+    t : ndarray, shape (K + 1,)            s
+    q, v : ndarray, shape (K + 1, nv)      rad, rad/s
+    tau : ndarray, shape (K, nv)           N m, held over ``[t_k, t_k+1)``
+    object_pose : ndarray, shape (K + 1, 7)  wMo, xyz + quaternion (x, y, z, w)
+    report : SolveReport
+    meta : dict                            scenario (:func:`coop_pin.sim.trajectory.scenario_meta`), task, weights
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
+    object_pose: np.ndarray
+    report: SolveReport
+    meta: dict
+
+
+def build_problem(system, task, dt=0.01, weights: CostWeights | None = None, grasp_wrench_limit=None,
+                  baumgarte=BAUMGARTE) -> crocoddyl.ShootingProblem:
+    """The shooting problem of ``task`` (a :mod:`coop_pin.control.tasks` task) over ``[0, task.T]``.
+
+    Parameters
+    ----------
+    system : CooperativeSystem      starts at rest at ``system.q0`` (closed on ``object_pose0``)
+    task : callable                 ``task(t)`` -> ``ObjectSetpoint``; ``task.T`` its duration, s
+    dt : float                      knot spacing, s
+    weights : CostWeights
+    grasp_wrench_limit : array_like, shape (6,), optional
+        The box on each grasp's wrench in its EE frame, N and N m; None for none.
+    baumgarte : (alpha, beta) or None
+    """
+    weights = CostWeights() if weights is None else weights
+    dt = check.positive_number("dt", dt, "s")
+    K = int(round(task.T / dt))
+    if K < 1:
+        raise InputError("dt", dt, f"a step below the task's duration {task.T} s")
+    shared = _shared_terms(system, weights, grasp_wrench_limit)
+    running = []
+    for k in range(K):
+        sp = task(k * dt)
+        terms = [C.ObjectPose(sp.pose, weights.object_pose), C.ObjectTwist(sp.twist, weights.object_twist)]
+        terms += shared
+        dam = ClosedChainActionModel(system, [t for t in terms if t.weight > 0], baumgarte)
+        running.append(crocoddyl.IntegratedActionModelEuler(dam, dt))
+    end = task(K * dt)
+    terminal = [C.ObjectPose(end.pose, weights.terminal_pose), C.ObjectTwist(np.zeros(6), weights.terminal_twist)]
+    terminal += [t for t in shared if t.name in ("closure", "joint_limits", "regularization", "regularity")]
+    dam = ClosedChainActionModel(system, [t for t in terminal if t.weight > 0], baumgarte, terminal=True)
+    x0 = np.r_[np.concatenate(system.q0), np.zeros(sum(a.nv for a in system.arms))]
+    return crocoddyl.ShootingProblem(x0, running, crocoddyl.IntegratedActionModelEuler(dam, 0.0))
+
+
+def _shared_terms(system, w: CostWeights, grasp_wrench_limit) -> list:
+    """The terms every running knot has: torque, internal wrench, grasp box, closure, limits."""
+    nv = sum(a.nv for a in system.arms)
+    lower = np.concatenate([a.lower for a in system.arms])
+    upper = np.concatenate([a.upper for a in system.arms])
+    margin = POSITION_MARGIN * (upper - lower)
+    vlim = np.concatenate([a.velocity_limit for a in system.arms])
+    x0 = np.r_[np.concatenate(system.q0), np.zeros(nv)]
+    terms = [C.Torque(w.torque, np.ones(nv)),
+             C.StateRegularization(1.0, np.r_[np.full(nv, w.posture), np.full(nv, w.joint_velocity)], x0),
+             C.InternalWrench(w.internal_wrench, w.internal_components, system.N),
+             C.StateBox(w.joint_limits, np.r_[lower + margin, -vlim], np.r_[upper - margin, vlim])]
+    terms.append(C.Regularity(w.regularity, SIGMA_MARGIN, system.N))
+    if system.N > 1:
+        terms.append(C.ClosureDrift(w.closure, system.N))
+    if grasp_wrench_limit is not None:
+        limit = check.array("grasp_wrench_limit", grasp_wrench_limit, (6,))
+        if not (limit > 0).all():
+            raise InputError("grasp_wrench_limit", grasp_wrench_limit, "six limits > 0, [f; t] in N and N m")
+        terms.append(C.GraspWrenchBox(w.grasp_wrench, limit, system.N))
+    return terms
+
+
+def solve(problem, max_iter=100, progress=None) -> tuple[crocoddyl.SolverBoxFDDP, SolveReport]:
+    """Box-FDDP on ``problem`` from the standing start (the least-norm static torques at ``x0``),
+    to Crocoddyl's default stopping criterion or ``max_iter`` iterations.
+
+    ``progress``: as :func:`coop_pin.model.progress.progress_bar` (iterations and cost)."""
+    solver = crocoddyl.SolverBoxFDDP(problem)
+    x0 = problem.x0
+    xs = [x0] * (problem.T + 1)
+    us = problem.quasiStatic([x0] * problem.T)
+    with progress_bar(total=max_iter, desc="box-FDDP", unit="it", progress=progress) as bar:
+        solver.setCallbacks([_ProgressCallback(bar)])
+        start = time.perf_counter()
+        done = solver.solve(xs, us, max_iter, False)
+        elapsed = time.perf_counter() - start
+    iters = max(solver.iter, 1)
+    converged = bool(done) and solver.isFeasible and solver.stop < solver.th_stop
+    system = problem.runningModels[0].differential.system
+    return solver, SolveReport(converged, int(solver.iter), float(solver.cost), float(solver.stop),
+                               float(solver.th_stop), bool(solver.isFeasible), float(solver.ffeas), elapsed,
+                               elapsed / iters,
+                               "exact" if has_exact_derivatives(system) else "finite differences")
+
+
+class _ProgressCallback(crocoddyl.CallbackAbstract):
+    """One tick of the progress bar per iteration, with the cost."""
+
+    def __init__(self, bar):
+        crocoddyl.CallbackAbstract.__init__(self)
+        self.bar = bar
+
+    def __call__(self, solver):
+        self.bar.update(1)
+        self.bar.set_postfix(cost=f"{solver.cost:.4g}", stop=f"{solver.stop:.2e}", refresh=False)
+
+
+def plan_task(system, task, dt=0.01, weights: CostWeights | None = None, grasp_wrench_limit=None,
+              max_iter=100, progress=None, baumgarte=BAUMGARTE) -> Plan:
+    """Plan ``task`` on ``system``: :func:`build_problem`, then :func:`solve`; the :class:`Plan`.
+
+    The plan is returned whether or not the solve converged: read ``plan.report.converged``."""
+    from coop_pin.sim.trajectory import scenario_meta
+
+    weights = CostWeights() if weights is None else weights
+    problem = build_problem(system, task, dt, weights, grasp_wrench_limit, baumgarte)
+    solver, report = solve(problem, max_iter, progress)
+    xs, nv = np.array(solver.xs), problem.runningModels[0].differential.nu
+    poses = np.array([_xyzquat(system, x[:nv]) for x in xs])
+    meta = {**scenario_meta(system), "task": task.name, "task_T": float(task.T), "dt": float(dt),
+            "weights": asdict(weights), "baumgarte": None if baumgarte is None else list(baumgarte),
+            "grasp_wrench_limit": None if grasp_wrench_limit is None else list(map(float, grasp_wrench_limit))}
+    us = np.array(solver.us)
+    report = replace(report, limit_excess=limit_excess(system, xs[:, :nv], xs[:, nv:], us))
+    return Plan(dt * np.arange(len(xs)), xs[:, :nv], xs[:, nv:], us, poses, report, meta)
+
+
+def limit_excess(system, Q, V, tau) -> float:
+    """The largest excess of stacked joint positions ``Q``, velocities ``V`` (K + 1, nv) and torques
+    ``tau`` (K, nv) over the URDF's limits (rad, rad/s, N m; 0 when every one is within)."""
+    stack = lambda name: np.concatenate([getattr(arm, name) for arm in system.arms])   # noqa: E731
+    excess = [Q - stack("upper"), stack("lower") - Q, np.abs(V) - stack("velocity_limit"),
+              np.abs(tau) - stack("effort_limit")]
+    return float(max(0.0, *(e.max() for e in excess)))
+
+
+def _xyzquat(system, Q) -> np.ndarray:
+    import pinocchio as pin
+
+    split = np.cumsum([a.nv for a in system.arms])[:-1]
+    return pin.SE3ToXYZQUAT(system.object_pose(np.split(Q, split)))

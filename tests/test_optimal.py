@@ -1,0 +1,171 @@
+"""The planner (coop_pin.optimal): its action model's derivatives against Crocoddyl's finite
+differences, a short solve, the plan file, and the CLI's error path."""
+
+import os
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+if not os.environ.get("CI"):
+    pytest.importorskip("crocoddyl", reason="the planner is an optional extra: pip install 'coop_pin[optimal]'")
+import crocoddyl  # noqa: E402
+
+from coop_pin import load_scenario  # noqa: E402
+from coop_pin.cli import main  # noqa: E402
+from coop_pin.control.tasks import make_task  # noqa: E402
+from coop_pin.model.errors import FileFormatError, SingularPoseError  # noqa: E402
+from coop_pin.optimal import ClosedChainActionModel, CostWeights, load_plan, plan_task, save_plan  # noqa: E402
+from coop_pin.optimal import costs as C  # noqa: E402
+
+# Crocoddyl's NumDiff differentiates by forward differences of step 1e-6 (the dynamics themselves
+# by central differences where the exact derivatives are missing): agreement to 1e-4 of the
+# largest entry (measured: <= 1.2e-5 on both scenarios, every term alone and all together).
+NUMDIFF_RTOL = 1e-4
+FD_COST_STEP = 1e-6   # central differences of a term's cost, rad, rad/s, N m
+
+
+def all_terms(system, nv):
+    lower = np.r_[np.concatenate([a.lower for a in system.arms]),
+                  -np.concatenate([a.velocity_limit for a in system.arms])]
+    target = system.object_pose0 * pin.SE3(pin.exp3(np.array([0.1, 0.2, 0.3])), np.array([0.0, 0.0, 0.05]))
+    return [C.ObjectPose(target, 1.0), C.ObjectTwist(np.full(6, 0.1), 1.0), C.Torque(1e-3, np.ones(nv)),
+            C.InternalWrench(1.0, np.ones(6), system.N), C.GraspWrenchBox(1.0, [5, 5, 5, 1, 1, 1], system.N),
+            C.ClosureDrift(1.0, system.N), C.StateBox(1.0, 0.3 * lower, -0.3 * lower),
+            C.StateRegularization(1.0, np.linspace(0.1, 1.0, 2 * nv), np.zeros(2 * nv)),
+            C.Regularity(1.0, 0.5, system.N)]   # margin above every arm's sigma_min: the barrier is active
+
+
+@pytest.mark.parametrize("scenario", ["dual_panda_beam", "tri_hetero_plate"])
+def test_each_cost_gradient_matches_central_differences(scenario):
+    """Every term alone: Lx, Lu against central differences of its cost (step FD_COST_STEP)."""
+    system, x, u = random_knot(scenario)
+    for term in all_terms(system, len(u)):
+        model = ClosedChainActionModel(system, [term])
+        data = model.createData()
+        model.calc(data, x, u)
+        model.calcDiff(data, x, u)
+        z = np.concatenate([x, u])
+        grad = np.empty(len(z))
+        for j in range(len(z)):
+            e = np.zeros(len(z))
+            e[j] = FD_COST_STEP
+            grad[j] = (cost(model, z + e, len(x)) - cost(model, z - e, len(x))) / (2 * FD_COST_STEP)
+        ours = np.concatenate([data.Lx, data.Lu])
+        err = np.abs(ours - grad).max()
+        assert err <= NUMDIFF_RTOL * max(np.abs(grad).max(), 1.0), f"{scenario} {term.name}: gradient off by {err:.2e}"
+
+
+def cost(model, z, n):
+    data = model.createData()
+    model.calc(data, z[:n], z[n:])
+    return data.cost
+
+
+def test_action_model_derivatives_match_crocoddyl_numdiff():
+    """All terms together: Fx, Fu, Lx, Lu against Crocoddyl's DifferentialActionModelNumDiff."""
+    system, x, u = random_knot("dual_panda_beam")
+    model = ClosedChainActionModel(system, all_terms(system, len(u)))
+    data = model.createData()
+    model.calc(data, x, u)
+    model.calcDiff(data, x, u)
+    num = crocoddyl.DifferentialActionModelNumDiff(model, False)
+    num_data = num.createData()
+    num.calc(num_data, x, u)
+    num.calcDiff(num_data, x, u)
+    for field in ("Fx", "Fu", "Lx", "Lu"):
+        ours, theirs = getattr(data, field), getattr(num_data, field)
+        err = np.abs(ours - theirs).max()
+        assert err <= NUMDIFF_RTOL * max(np.abs(theirs).max(), 1.0), f"{field} differs from NumDiff by {err:.2e}"
+
+
+def random_knot(scenario):
+    """A state near the scenario's closed chain, moving, and torques near the static ones."""
+    system = load_scenario(scenario)
+    nv = sum(a.nv for a in system.arms)
+    rng = np.random.default_rng(0)
+    x = np.r_[np.concatenate(system.q0) + 0.01 * rng.standard_normal(nv), 0.3 * rng.standard_normal(nv)]
+    model = ClosedChainActionModel(system, [C.Torque(1.0, np.ones(nv))])
+    u = model.quasiStatic(model.createData(), x) + rng.standard_normal(nv)
+    return system, x, u
+
+
+def test_quasi_static_torques_hold_the_chain_still():
+    system = load_scenario("dual_panda_beam")
+    nv = sum(a.nv for a in system.arms)
+    x = np.r_[np.concatenate(system.q0), np.zeros(nv)]
+    model = ClosedChainActionModel(system, [C.Torque(1.0, np.ones(nv))])
+    data = model.createData()
+    tau = model.quasiStatic(data, x)
+    split = np.cumsum([a.nv for a in system.arms])[:-1]
+    zero = [np.zeros(a.nv) for a in system.arms]
+    d = system.constrained_dynamics(np.split(x[:nv], split), zero, np.split(tau, split))
+    assert np.abs(np.concatenate(d.ddq)).max() < 1e-8, "least-norm static torques leave an acceleration"
+
+
+@pytest.fixture(scope="module")
+def short_plan():
+    system = load_scenario("dual_panda_beam")
+    task = make_task("hold", system.object_pose0, T=0.1)
+    return system, plan_task(system, task, dt=0.02, max_iter=100, progress=False)
+
+
+def test_a_short_hold_converges_within_the_limits(short_plan):
+    system, plan = short_plan
+    assert plan.report.converged and plan.report.stop < plan.report.tolerance and plan.report.limit_excess == 0
+    limit = np.concatenate([a.effort_limit for a in system.arms])
+    assert (np.abs(plan.tau) <= limit + 1e-9).all(), "a torque outside the URDF limits (box-FDDP bounds)"
+    p0 = system.object_pose0.translation
+    assert np.abs(plan.object_pose[:, :3] - p0).max() < 1e-3, "the hold moved the object by > 1 mm"
+
+
+def test_a_plan_in_the_closed_loop_holds_the_object(short_plan):
+    from coop_pin.control.task_run import pose_errors
+    from coop_pin.optimal import run_plan
+
+    system, plan = short_plan
+    dp, da = pose_errors(run_plan(system, plan, duration=0.1, progress=False))
+    assert dp.max() < 1e-3 and da.max() < 1e-3, f"plan tracking error {dp.max():.2e} m, {da.max():.2e} rad"
+
+
+def test_plan_file_round_trip_and_refusals(short_plan, tmp_path):
+    _, plan = short_plan
+    path = save_plan(plan, tmp_path / "plan.npz")
+    back = load_plan(path)
+    for name in ("t", "q", "v", "tau", "object_pose"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(plan, name))
+    assert back.report == plan.report and "scenario_text" in back.meta
+    np.savez(tmp_path / "bad.npz", t=np.zeros(3))
+    with pytest.raises(FileFormatError):
+        load_plan(tmp_path / "bad.npz")
+
+
+def test_cli_unconverged_plan_is_an_error_and_is_saved(tmp_path, capsys):
+    out = tmp_path / "plan.npz"
+    code = main(["optimize", "dual_panda_beam", "--task", "lift", "--motion-time", "0.1", "--dt", "0.02",
+                 "--max-iter", "1", "--out", str(out)])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("coop-pin optimize: error:") and str(out) in err
+    assert not load_plan(out).report.converged
+
+
+def test_cost_option_refuses_unknown_names():
+    from coop_pin.model.errors import InputError
+
+    with pytest.raises(InputError) as e:
+        CostWeights().with_text("torque=1,nope=2")
+    assert e.value.name == "--cost"
+
+
+def test_a_singular_state_gives_nan_not_an_exception():
+    """An exception raised inside calc would cross Crocoddyl's C++ and end the process."""
+    system = load_scenario("dual_panda_beam")
+    nv = sum(a.nv for a in system.arms)
+    model = ClosedChainActionModel(system, [C.Torque(1.0, np.ones(nv))])
+    data = model.createData()
+    x = np.zeros(2 * nv)                        # the Pandas' zero configuration is singular
+    model.calc(data, x, np.zeros(nv))
+    model.calcDiff(data, x, np.zeros(nv))
+    assert np.isnan(data.cost) and np.isnan(data.Fx).all()
+    assert isinstance(data.error, SingularPoseError) and data.error.arm == "panda"
