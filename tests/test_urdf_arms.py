@@ -20,7 +20,6 @@ from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError, ScenarioError
 from coop_pin.model.robots import CONTINUOUS_LIMIT
 from coop_pin.robust.sweep import sobol_points
-from test_compiled_lemma3 import TOL as LEMMA3_TOL
 from test_compiled_lemma3 import estimates, needs_core, sweep_set, worst_errors
 from test_dynamics import TOL_KKT, TOL_PIN, random_states, rel
 
@@ -228,7 +227,7 @@ def test_lemma3_terms_of_a_urdf_arm_by_the_kernel_match_the_reference(folder):
     x = sobol_points(uset.dim, 0, 64, seed=1)
     for est in estimates(arm, uset):
         worst = worst_errors(uset, est, x)
-        assert max(worst.values()) <= LEMMA3_TOL, f"{est.name}: kernel vs reference {worst}"
+        assert max(worst.values()) <= 1.0, f"{est.name}: kernel vs reference, error / backward-error bound {worst}"
 
 
 def test_package_meshes_are_found_in_the_scenarios_package_dirs(folder, tmp_path):
