@@ -47,7 +47,7 @@ ARMS = {2: "dual_panda_beam", 3: "tri_hetero_plate"}
 def knot_times(system, T=0.5) -> dict:
     """Mean wall and CPU time per knot of calc, calcDiff and the dynamics' derivatives, ms."""
     from coop_pin.optimal import build_problem
-    from coop_pin.optimal.derivatives import dynamics_derivatives, has_exact_derivatives
+    from coop_pin.optimal.derivatives import dynamics_derivatives
 
     problem = build_problem(system, make_task("lift", system.object_pose0, T=T), DT)
     xs, us = [problem.x0] * (problem.T + 1), problem.quasiStatic([problem.x0] * problem.T)
@@ -62,7 +62,7 @@ def knot_times(system, T=0.5) -> dict:
             dynamics_derivatives(system, x[:nv], x[nv:], u, (20.0, 100.0))
     wall, cpu = _timed(derivatives)
     out["derivatives"] = {"wall_ms": 1e3 * wall / problem.T, "cpu_ms": 1e3 * cpu / problem.T,
-                          "kind": "exact" if has_exact_derivatives(system) else "finite differences"}
+                          "kind": "exact"}
     return out
 
 

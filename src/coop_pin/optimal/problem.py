@@ -20,7 +20,6 @@ from coop_pin.model.errors import InputError
 from coop_pin.model.progress import progress_bar
 from coop_pin.optimal import costs as C
 from coop_pin.optimal.action_model import ClosedChainActionModel
-from coop_pin.optimal.derivatives import has_exact_derivatives
 from coop_pin.optimal.weights import CostWeights
 
 #: closure stabilization of the planner's dynamics, (alpha, beta) in 1/s, 1/s^2
@@ -46,7 +45,9 @@ class SolveReport:
     feasibility : float       the dynamic gaps' norm at the end
     solve_time : float        wall time of the solve, s
     time_per_iteration : float  s
-    derivatives : str         ``"exact"`` or ``"finite differences"`` (:mod:`coop_pin.optimal.derivatives`)
+    derivatives : str         the dynamics' derivatives the solve used: ``"exact"``
+                              (:mod:`coop_pin.optimal.derivatives`); plan files of earlier versions may say
+                              ``"finite differences"``
     limit_excess : float      how far the plan leaves the URDF's position (rad), velocity (rad/s) or
                               torque (N m) limits at worst, 0 within them (the position and velocity
                               limits are barriers of the cost, so a plan can leave them)
@@ -162,11 +163,9 @@ def solve(problem, max_iter=100, progress=None) -> tuple[crocoddyl.SolverBoxFDDP
         elapsed = time.perf_counter() - start
     iters = max(solver.iter, 1)
     converged = bool(done) and solver.isFeasible and solver.stop < solver.th_stop
-    system = problem.runningModels[0].differential.system
     return solver, SolveReport(converged, int(solver.iter), float(solver.cost), float(solver.stop),
                                float(solver.th_stop), bool(solver.isFeasible), float(solver.ffeas), elapsed,
-                               elapsed / iters,
-                               "exact" if has_exact_derivatives(system) else "finite differences")
+                               elapsed / iters, "exact")
 
 
 class _ProgressCallback(crocoddyl.CallbackAbstract):
