@@ -497,12 +497,10 @@ namespace
       return out;
     }
 
-    /// -> BatchSolution; a row whose solve throws gets KERNEL_FAILED, the others are solved.
-    bp::object solveBatch(
-      const coop_pin::RowMatrixXd & Q, const coop_pin::RowMatrixXd & V, const coop_pin::RowMatrixXd & T,
-      double alpha, double beta, bool baumgarte, const coop_pin::RowMatrixXd & W, int threads) const
+    /// The batch entries' checks: Q, V, T (B, sum nv), W (B, 6) or (0, 6), all finite; threads >= 1.
+    void checkBatch(const char * where, const coop_pin::RowMatrixXd & Q, const coop_pin::RowMatrixXd & V,
+                    const coop_pin::RowMatrixXd & T, const coop_pin::RowMatrixXd & W, int threads) const
     {
-      const char * where = "GaussKernel.solve_batch";
       const Eigen::Index B = Q.rows();
       requireShape(where, "Q", Q, -1, model_.nv);
       requireShape(where, "V", V, B, model_.nv);
@@ -516,6 +514,15 @@ namespace
       requireFinite(where, "V", V);
       requireFinite(where, "T", T);
       requireFinite(where, "W", W);
+    }
+
+    /// -> BatchSolution; a row whose solve throws gets KERNEL_FAILED, the others are solved.
+    bp::object solveBatch(
+      const coop_pin::RowMatrixXd & Q, const coop_pin::RowMatrixXd & V, const coop_pin::RowMatrixXd & T,
+      double alpha, double beta, bool baumgarte, const coop_pin::RowMatrixXd & W, int threads) const
+    {
+      const char * where = "GaussKernel.solve_batch";
+      checkBatch(where, Q, V, T, W, threads);
       coop_pin::GaussBatch out;
       {
         NoGil release;
@@ -532,19 +539,7 @@ namespace
       double alpha, double beta, bool baumgarte, const coop_pin::RowMatrixXd & W, int threads) const
     {
       const char * where = "GaussKernel.derivatives_batch";
-      const Eigen::Index B = Q.rows();
-      requireShape(where, "Q", Q, -1, model_.nv);
-      requireShape(where, "V", V, B, model_.nv);
-      requireShape(where, "T", T, B, model_.nv);
-      if (W.rows() != 0)
-        requireShape(where, "W", W, B, 6);
-      requireShape(where, "W", W, W.rows(), 6);
-      if (threads < 1)
-        badArgument(where, "threads", "is " + std::to_string(threads) + ", expected >= 1");
-      requireFinite(where, "Q", Q);
-      requireFinite(where, "V", V);
-      requireFinite(where, "T", T);
-      requireFinite(where, "W", W);
+      checkBatch(where, Q, V, T, W, threads);
       coop_pin::DerivativesBatch out;
       {
         NoGil release;
