@@ -39,11 +39,15 @@ def panda():
 
 
 # ---------------------------------------------------------------- the suite writes nothing into the checkout
+import atexit  # noqa: E402
+import shutil  # noqa: E402
 import tempfile  # noqa: E402
 
 from hypothesis import configuration, settings  # noqa: E402
 
-configuration.set_hypothesis_home_dir(tempfile.mkdtemp(prefix="coop_pin_hypothesis_"))   # not .hypothesis/ here
+HYPOTHESIS_HOME = tempfile.mkdtemp(prefix="coop_pin_hypothesis_")   # not .hypothesis/ here
+atexit.register(shutil.rmtree, HYPOTHESIS_HOME, ignore_errors=True)
+configuration.set_hypothesis_home_dir(HYPOTHESIS_HOME)
 settings.register_profile("coop_pin", database=None)                                      # no example database
 settings.load_profile("coop_pin")
 

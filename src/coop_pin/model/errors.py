@@ -34,7 +34,21 @@ import numpy as np
 
 
 class CoopPinError(Exception):
-    """Base class of every error coop_pin raises on purpose."""
+    """Base class of every error coop_pin raises on purpose.
+
+    Instances pickle with their message and fields (a process pool hands a worker's error back to
+    its parent by pickling it; the subclasses' constructors take other arguments than ``args``)."""
+
+    def __reduce__(self):
+        return _rebuild, (type(self), self.args, self.__dict__)
+
+
+def _rebuild(cls: type, args: tuple, fields: dict) -> CoopPinError:
+    """An error of class ``cls`` with message arguments ``args`` and attributes ``fields``, its constructor bypassed."""
+    error = cls.__new__(cls)
+    Exception.__init__(error, *args)
+    error.__dict__.update(fields)
+    return error
 
 
 def _show(value) -> str:
