@@ -136,6 +136,26 @@ def test_a_joint_with_nq_not_nv_is_refused(tmp_path):
     assert err.value.name == "arm_joints" and err.value.value == ["j1"]
 
 
+def test_the_so100_jaw_locks_by_its_urdf_name():
+    """The SO-100's jaw joint ``gripper`` shares its name with a link, so the loader renames it;
+    ``locked = { gripper = v }`` still sets it: the reduced arm's COM at neutral equals the full
+    URDF model's with the jaw at v (and the jaw's 0.3 rad moves it). The loader's own name is refused
+    with a message naming the URDF's."""
+    urdf, spec = robots.urdf_path("so100"), robots.spec("so100")
+    full = pin.buildModelFromUrdf(str(urdf))
+    com = {}
+    for v in (0.0, 0.3):
+        arm = robots.load_arm_model(urdf, spec.arm_joints, locked={"gripper": v}).model
+        q = pin.neutral(full)
+        q[full.joints[full.getJointId("gripper")].idx_q] = v
+        com[v] = pin.centerOfMass(arm, arm.createData(), pin.neutral(arm))
+        assert np.allclose(com[v], pin.centerOfMass(full, full.createData(), q), atol=1e-12)
+    assert np.linalg.norm(com[0.3] - com[0.0]) > 1e-4
+    with pytest.raises(InputError, match=r"named as the URDF names it: gripper$") as e:
+        robots.load_arm_model(urdf, spec.arm_joints, locked={"gripper_locked": 0.3})
+    assert e.value.name == "locked" and e.value.value == "gripper_locked"
+
+
 def test_unknown_robot_and_joint_name_the_value():
     with pytest.raises(InputError) as err:
         robots.spec("ur42")

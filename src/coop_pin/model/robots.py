@@ -233,7 +233,7 @@ def load_arm_model(
         if the mount frame is not in the URDF or sits downstream of an arm joint.
     """
     joints = tuple(arm_joints)
-    xml = _loadable_urdf(Path(urdf), joints)
+    xml, renamed = _loadable_urdf(Path(urdf), joints)
     try:
         full = pin.buildModelFromXML(xml)
     except (RuntimeError, ValueError) as e:
@@ -242,7 +242,7 @@ def load_arm_model(
     if missing:
         raise InputError("arm_joints", missing[0], f"joints of {urdf}: {', '.join(list(full.names)[1:])}")
     locked_ids = [i for i in range(1, full.njoints) if full.names[i] not in joints]
-    q_locked = _locked_configuration(full, locked_ids, locked or {}, urdf)
+    q_locked = _locked_configuration(full, locked_ids, locked or {}, renamed, urdf)
     visual = None
     if with_visuals:
         dirs = [str(d) for d in package_dirs] + [str(Path(urdf).parent), str(share_dir())]
@@ -261,14 +261,22 @@ def load_arm_model(
     return ArmModel(model, visual, urdf_M_base)
 
 
-def _locked_configuration(full: pin.Model, locked_ids: list[int], values: dict, urdf) -> np.ndarray:
-    """Neutral configuration of ``full`` with the given locked joints' values, shape (full.nq,)."""
+def _locked_configuration(full: pin.Model, locked_ids: list[int], values: dict, renamed: dict, urdf) -> np.ndarray:
+    """Neutral configuration of ``full`` with the given locked joints' values, shape (full.nq,).
+
+    ``values`` names the joints as the URDF does; ``renamed`` maps a URDF name to the one
+    :func:`_loadable_urdf` gave the joint in ``full`` (the SO-100's ``gripper`` is ``gripper_locked``).
+    """
     q = pin.neutral(full)
+    as_loaded = {name: renamed.get(name, name) for name in values}
+    in_urdf = {loaded: urdf_name for urdf_name, loaded in renamed.items()}
     names = [full.names[i] for i in locked_ids if full.joints[i].nq == 1]
     for name, value in values.items():
-        if name not in names:
-            raise InputError("locked", name, f"a locked one-coordinate joint of {urdf}: {', '.join(names)}")
-        q[full.joints[full.getJointId(name)].idx_q] = float(value)
+        if as_loaded[name] not in names or name in in_urdf:
+            known = ", ".join(in_urdf.get(n, n) for n in names)
+            raise InputError("locked", name, f"a locked one-coordinate joint of {urdf}, named as the URDF names it: "
+                             f"{known}")
+        q[full.joints[full.getJointId(as_loaded[name])].idx_q] = float(value)
     return q
 
 
@@ -308,12 +316,12 @@ def check_ee_downstream(model: pin.Model, ee_frame: str, urdf) -> None:
                          f"{model.names[model.njoints - 1]!r} in {urdf}; it is fixed to {model.names[parent]!r}")
 
 
-def _loadable_urdf(urdf: Path, arm_joints: tuple[str, ...]) -> str:
+def _loadable_urdf(urdf: Path, arm_joints: tuple[str, ...]) -> tuple[str, dict[str, str]]:
     """The URDF text with every continuous joint of ``arm_joints`` made revolute, the velocity
     and effort limits an arm joint lacks (urdfdom refuses a revolute joint without them) set
     unbounded (module docstring), and every other joint that shares its name with a link renamed
     ``<name>_locked`` (the SO-100's ``gripper``): Pinocchio cannot lock a joint whose frame name is
-    not unique.
+    not unique. Also returns those renamings, ``{URDF name: loaded name}``.
 
     Raises
     ------
@@ -327,11 +335,12 @@ def _loadable_urdf(urdf: Path, arm_joints: tuple[str, ...]) -> str:
     except ET.ParseError as e:
         raise InputError("urdf", str(urdf), f"a URDF (XML) file ({e})") from None
     _check_no_mimic(root, arm_joints, urdf)
-    changed = False
+    changed, renamed = False, {}
     links = {link.get("name") for link in root.findall("link")}
     for joint in root.findall("joint"):
         if joint.get("name") in links and joint.get("name") not in arm_joints:
-            joint.set("name", joint.get("name") + "_locked")
+            renamed[joint.get("name")] = joint.get("name") + "_locked"
+            joint.set("name", renamed[joint.get("name")])
             changed = True
         if joint.get("name") not in arm_joints or joint.get("type") not in ("continuous", "revolute", "prismatic"):
             continue
@@ -346,7 +355,7 @@ def _loadable_urdf(urdf: Path, arm_joints: tuple[str, ...]) -> str:
             if limit.get(key) is None:
                 limit.set(key, repr(value))
                 changed = True
-    return ET.tostring(root, encoding="unicode") if changed else text
+    return (ET.tostring(root, encoding="unicode") if changed else text), renamed
 
 
 def _check_no_mimic(root: ET.Element, arm_joints: tuple[str, ...], urdf) -> None:
