@@ -139,6 +139,18 @@ def test_a_mimic_arm_joint_is_refused_by_the_loader(tmp_path):
     assert err.value.name == "arm_joints" and err.value.value == "j7"
 
 
+def test_a_urdf_urdfdom_refuses_is_one_error_line_with_its_reason(folder, tmp_path, capfd):
+    """urdfdom writes its own "Error:" lines on the C-level stderr; the user sees coop-pin's one line,
+    which carries urdfdom's reason (here a joint whose child link is missing)."""
+    broken = (folder / "six.urdf").read_text().replace('<child link="link6"/>', '<child link="nowhere"/>')
+    path = urdf_arms.write(tmp_path, "broken", broken)
+    joints = [f"j{k}" for k in range(1, 7)]
+    assert main(["check-arm", str(path), "--joints", *joints, "--ee", "tool"]) == 2
+    err = capfd.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("coop-pin check-arm: error: urdf = "), err
+    assert "child link [nowhere] of joint [j6] not found" in err, err
+
+
 @pytest.mark.parametrize("replace, key", [
     (('urdf = "six.urdf"', 'robot = "ur5"\nurdf = "six.urdf"'), "arms[1].robot"),
     (('urdf = "six.urdf"', 'urdf = "nowhere.urdf"'), "arms[1].urdf"),

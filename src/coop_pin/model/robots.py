@@ -30,8 +30,11 @@ refused with an :class:`~coop_pin.model.errors.InputError`.
 from __future__ import annotations
 
 import importlib.metadata
+import os
 import sys
+import tempfile
 import xml.etree.ElementTree as ET
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cache, lru_cache
 from pathlib import Path
@@ -234,10 +237,7 @@ def load_arm_model(
     """
     joints = tuple(arm_joints)
     xml, renamed = _loadable_urdf(Path(urdf), joints)
-    try:
-        full = pin.buildModelFromXML(xml)
-    except (RuntimeError, ValueError) as e:
-        raise InputError("urdf", str(urdf), f"a URDF file Pinocchio can read ({e})") from None
+    full = _urdf_model(xml, urdf)
     missing = [j for j in joints if not full.existJointName(j)]
     if missing:
         raise InputError("arm_joints", missing[0], f"joints of {urdf}: {', '.join(list(full.names)[1:])}")
@@ -246,7 +246,9 @@ def load_arm_model(
     visual = None
     if with_visuals:
         dirs = [str(d) for d in package_dirs] + [str(Path(urdf).parent), str(share_dir())]
-        geom = pin.buildGeomFromUrdfString(full, xml, pin.GeometryType.VISUAL, package_dirs=dirs)
+        with native_stderr() as urdfdom:
+            geom = pin.buildGeomFromUrdfString(full, xml, pin.GeometryType.VISUAL, package_dirs=dirs)
+        sys.stderr.write(urdfdom.text)   # a file that loads: whatever urdfdom warned about, as it was
         model, visual = pin.buildReducedModel(full, geom, locked_ids, q_locked)
     else:
         model = pin.buildReducedModel(full, locked_ids, q_locked)
@@ -259,6 +261,50 @@ def load_arm_model(
         model = rerooted_model(model, urdf_M_base.inverse())
         visual = None if visual is None else rerooted_geometry(visual, urdf_M_base.inverse())
     return ArmModel(model, visual, urdf_M_base)
+
+
+def _urdf_model(xml: str, urdf) -> pin.Model:
+    """Pinocchio's model of the URDF text ``xml`` (read from ``urdf``); urdfdom's own messages,
+    which it prints on the C-level stderr, are held back and, for a file it refuses, told in the
+    one error.
+
+    Raises
+    ------
+    InputError
+        ``name="urdf"`` for a text Pinocchio cannot read (urdfdom's reason in the message).
+    """
+    with native_stderr() as urdfdom:
+        try:
+            return pin.buildModelFromXML(xml)
+        except (RuntimeError, ValueError) as e:
+            error = e
+    reasons = [line.split("Error:", 1)[1].strip() for line in urdfdom.text.splitlines() if "Error:" in line]
+    raise InputError("urdf", str(urdf), f"a URDF file Pinocchio can read ({'; '.join(reasons + [str(error)])})")
+
+
+class NativeOutput:
+    """What C code wrote on file descriptor 2 inside :func:`native_stderr` (``text``, after the block)."""
+
+    text = ""
+
+
+@contextmanager
+def native_stderr():
+    """Hold back what C libraries (urdfdom) write on the process's stderr (descriptor 2) during the
+    block: yields a :class:`NativeOutput` whose ``text`` it is once the block ends. The descriptor
+    is the process's, so output of other threads in that window is held back too (URDF loads
+    are short)."""
+    sys.stderr.flush()
+    saved, held = os.dup(2), NativeOutput()
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield held
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            held.text = tmp.read().decode(errors="replace")
 
 
 def _locked_configuration(full: pin.Model, locked_ids: list[int], values: dict, renamed: dict, urdf) -> np.ndarray:
