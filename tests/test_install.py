@@ -22,6 +22,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted(p.name for p in (ROOT / "robots").glob("*.toml"))
+SHIPPED = sorted(SCENARIOS + [p.name for p in (ROOT / "robots").glob("*.obj")])   # scenarios and their meshes
 
 
 def _copy_tracked_files(dest: Path) -> None:
@@ -79,7 +80,7 @@ def wheel(tmp_path_factory, built):
 def test_the_wheel_holds_every_scenario(wheel):
     names = zipfile.ZipFile(wheel).namelist()
     shipped = sorted(Path(n).name for n in names if n.startswith("coop_pin/scenarios/"))
-    assert shipped == SCENARIOS, f"robots/*.toml {SCENARIOS}, in the wheel {shipped}"
+    assert shipped == SHIPPED, f"robots/ {SHIPPED}, in the wheel {shipped}"
 
 
 def test_the_wheel_holds_the_compiled_extensions(wheel):

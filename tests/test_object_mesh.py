@@ -9,6 +9,7 @@ Every mesh is written by the test itself (OBJ or ASCII STL text), not made by th
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 from pathlib import Path
 
@@ -259,4 +260,24 @@ def test_a_trajectory_of_a_mesh_scenario_plays_back_with_its_mesh(tmp_path, monk
     write_mesh(tmp_path / "part.obj", v * 1.01, f)   # the part edited: another inertia would play
     with pytest.raises(ScenarioError) as err:
         trajectory_system(out, Trajectory.load(out), None)
+    assert err.value.key == "object.mesh"
+
+
+def test_a_campaign_spec_records_the_mesh_and_its_workers_refuse_a_changed_one(tmp_path):
+    """The spec holds the mesh file's SHA-256 beside the scenario's; a job run after the part was
+    edited (another inertia) is refused at ``object.mesh``, as ``coop-pin play`` refuses it."""
+    from coop_pin.experiments.campaigns import job_params, read_spec, run_job
+    from coop_pin.experiments.campaigns.spec import _scenario_system
+
+    v, f = box_surface((0.3, 0.24, 0.2), centre=(0.15, 0.12, 0.1))
+    write_mesh(tmp_path / "part.obj", v, f)
+    scenario = _mesh_scenario(tmp_path, 'mesh = "part.obj"\nmass = 1.5\n')
+    (tmp_path / "c.toml").write_text(f'[campaign]\nname = "part"\nkind = "closed_loop"\n[closed_loop]\n'
+                                     f'scenario = "{scenario}"\nduration = 0.01\nmotion_time = 0.01\n')
+    spec = read_spec(tmp_path / "c.toml")
+    assert spec.settings["mesh_sha256"] == hashlib.sha256((tmp_path / "part.obj").read_bytes()).hexdigest()
+    write_mesh(tmp_path / "part.obj", v * 1.01, f)
+    _scenario_system.cache_clear()                  # as in a fresh worker process
+    with pytest.raises(ScenarioError) as err:
+        run_job("closed_loop", job_params(spec, 0))
     assert err.value.key == "object.mesh"

@@ -1,5 +1,6 @@
 """The shipped scenarios of the arms example-robot-data 6 adds (Talos, PR2, Unitree Z1, and a four-arm
-plate of 8-, 7- and 6-joint arms), each as a user meets it: ``coop-pin inspect``, a short
+plate of 8-, 7- and 6-joint arms) and of a part given by its mesh (dual_panda_panel), each as a user
+meets it: ``coop-pin inspect``, a short
 ``coop-pin simulate`` whose trajectory file reloads, and ``coop-pin export-mjcf``, whose file MuJoCo
 compiles with one weld per arm. The dynamics of these scenarios are checked with every other
 shipped one (tests/test_compiled.py: Gauss kernel = reference; tests/test_interop_mujoco.py:
@@ -8,19 +9,25 @@ the export reproduces M, bias and EE poses)."""
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from coop_pin import Trajectory, load_scenario
 from coop_pin.cli import main
+from coop_pin.model.scenario import describe_scenarios
 
 NEW_SCENARIOS = {   # name -> (registry names of the arms, a task it can run)
     "talos_box": (["talos_left", "talos_right"], "lift"),
     "pr2_tray": (["pr2_left", "pr2_right"], "lift"),
     "dual_z1_beam": (["z1", "z1"], "lift"),
     "quad_mixed_plate": (["panda", "ur5", "z1", "pr2_left_torso"], "rotate"),
+    "dual_panda_panel": (["panda", "panda"], "lift"),
 }
+ROBOTS = Path(__file__).resolve().parents[1] / "robots"
+PANEL = dict(length=0.8, height=0.25, thickness=0.012, slot=(0.14, 0.04), slot_z=0.19, density=600.0)   # m, kg/m^3
+PANEL_TOL = 1e-9        # relative: the OBJ stores 8 decimals of m, exact for these dimensions
 CLOSURE_TOL = 1e-9      # m, rad: IK closes the chain at load
 RESIDUAL_TOL = 1e-5     # m, rad: the grasp residual a 0.1 s run may reach
 MIN_SIGMA = 0.05        # sigma_min(J) at the closed configuration: away from singularities
@@ -48,3 +55,43 @@ def test_new_scenario_inspects_simulates_and_exports(name, tmp_path, capsys):
     assert main(["export-mjcf", name, str(tmp_path / "model.xml"), "--no-visuals"]) == 0
     model = mujoco.MjModel.from_xml_path(str(tmp_path / "model.xml"))
     assert model.neq == len(arms) and model.nv == sum(a.nv for a in system.arms) + 6
+
+
+def slotted_panel():
+    """The mesh of robots/slotted_panel.obj, as it was made: a panel of :data:`PANEL` (x thick, y long,
+    z up, the mesh frame at the bottom edge's centre) with a rectangular through-slot centred at
+    y = 0, z = slot_z; the ring between the outer and the slot's rectangles is four quads per face."""
+    trimesh = pytest.importorskip("trimesh")
+    L, H, t, (w, h), zs = (PANEL[k] for k in ("length", "height", "thickness", "slot", "slot_z"))
+    ring = [(-L / 2, 0.0), (L / 2, 0.0), (L / 2, H), (-L / 2, H),
+            (-w / 2, zs - h / 2), (w / 2, zs - h / 2), (w / 2, zs + h / 2), (-w / 2, zs + h / 2)]
+    vertices = [(x, y, z) for x in (-t / 2, t / 2) for (y, z) in ring]   # 0..7 at -x, 8..15 at +x
+    faces = []
+    for i in range(4):   # outer corner i, i + 1 and slot corner i + 1, i (counter-clockwise seen from +x)
+        a, b, c, d = i, (i + 1) % 4, 4 + (i + 1) % 4, 4 + i
+        faces += [(8 + a, 8 + b, 8 + c), (8 + a, 8 + c, 8 + d), (a, c, b), (a, d, c),   # the +x and -x faces
+                  (a, b, 8 + b), (a, 8 + b, 8 + a), (d, 8 + c, c), (d, 8 + d, 8 + c)]   # outer and slot walls
+    return trimesh.Trimesh(np.array(vertices), np.array(faces), process=False)
+
+
+def test_the_shipped_panel_mesh_is_the_slotted_panel_with_its_closed_form_mass_properties():
+    """The committed OBJ is :func:`slotted_panel`'s mesh; the loaded object has the mass, COM and
+    moments of a plate minus the slot's plate (parallel axes), from the density, and
+    ``coop-pin scenarios`` lists that mass (density x volume)."""
+    import trimesh
+
+    made, shipped = slotted_panel(), trimesh.load(ROBOTS / "slotted_panel.obj", force="mesh", process=False)
+    assert np.allclose(shipped.vertices, made.vertices, atol=1e-12) and np.array_equal(shipped.faces, made.faces)
+    L, H, t, (w, h), zs, rho = PANEL.values()
+    plates = [(rho * t * L * H, (L, H), H / 2), (-rho * t * w * h, (w, h), zs)]   # (mass, (y, z) size, z of COM)
+    mass = sum(m for m, _, _ in plates)
+    com_z = sum(m * z for m, _, z in plates) / mass
+    moments = [sum(m * (y * y + z * z) / 12 + m * (zc - com_z) ** 2 for m, (y, z), zc in plates),   # about x
+               sum(m * (t * t + z * z) / 12 + m * (zc - com_z) ** 2 for m, (_, z), zc in plates),   # about y
+               sum(m * (t * t + y * y) / 12 for m, (y, _), _ in plates)]                             # about z
+    panel = load_scenario("dual_panda_panel")
+    assert abs(panel.object.mass - mass) <= PANEL_TOL * mass
+    assert np.allclose(np.diag(panel.object.inertia), moments, rtol=PANEL_TOL, atol=0.0)
+    assert np.allclose(panel.object.mesh.oMm.translation, [0.0, 0.0, -com_z], atol=PANEL_TOL)
+    listed = {name: m for name, _, m, _ in describe_scenarios()}
+    assert abs(listed["dual_panda_panel"] - mass) <= PANEL_TOL * mass

@@ -38,7 +38,7 @@ def load_scenario(ref, **urdf) -> CooperativeSystem:
     ``coop-pin scenarios``), into a :class:`CooperativeSystem` with its chain closed.
 
     See :func:`coop_pin.model.scenario.read_scenario` for the errors and ``urdf_dirs`` /
-    ``urdf_sha256``, and ``docs/scenarios.md`` for the format.
+    ``urdf_sha256`` / ``mesh_sha256``, and ``docs/scenarios.md`` for the format.
     """
     return read_scenario(ref, CooperativeSystem, **urdf)
 

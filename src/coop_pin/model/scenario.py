@@ -55,14 +55,16 @@ def shipped_scenarios() -> dict[str, Path]:
 
 def describe_scenarios() -> list[tuple[str, list[str], float, str]]:
     """``(name, robots, object mass in kg, first sentence of the leading comment)`` of each
-    shipped scenario, from its text alone (no chain is closed)."""
+    shipped scenario: the object as the loader builds it (a mesh's mass from its density and
+    volume), no arm loaded, no chain closed."""
     rows = []
     for name, path in shipped_scenarios().items():
         text = path.read_text(encoding="utf-8")
         doc = tomllib.loads(text)
         lines = itertools.takewhile(lambda line: line.startswith("#"), text.splitlines())
         comment = re.split(r"\.\s+(?=[A-Z])", " ".join(line.lstrip("# ").strip() for line in lines))[0]
-        rows.append((name, [arm_label(a) for a in doc["arms"]], float(doc["object"]["mass"]), comment.rstrip(".")))
+        mass = _object(TomlReader(path), doc["object"], path.parent.resolve(), None).mass
+        rows.append((name, [arm_label(a) for a in doc["arms"]], mass, comment.rstrip(".")))
     return rows
 
 
@@ -114,12 +116,28 @@ def urdf_files(path) -> list[Path | None]:
             if isinstance(a, dict) and "urdf" in a else None for i, a in enumerate(arms)]
 
 
-def read_scenario(ref, system_type=ClosedChain, urdf_dirs=(), urdf_sha256=None):
+def mesh_file(path) -> Path | None:
+    """The mesh file of the scenario file at ``path``'s ``object.mesh`` (None for a typed
+    inertia), found as :func:`parse_scenario` finds it; the mesh is not read, no chain closed.
+
+    Raises
+    ------
+    ScenarioError
+        For a file that is not TOML, or ``key = "object.mesh"`` naming a file that does not exist.
+    """
+    reader = TomlReader(path)
+    obj = toml_document(toml_text(path), path).get("object")
+    if not isinstance(obj, dict) or "mesh" not in obj:
+        return None
+    return _mesh_path(reader, obj, Path(path).parent.resolve())
+
+
+def read_scenario(ref, system_type=ClosedChain, urdf_dirs=(), urdf_sha256=None, mesh_sha256=None):
     """Read a scenario (a path or a shipped name) and close its chain: :func:`parse_scenario` of its text.
 
     ``coop_pin.load_scenario`` calls this with ``system_type`` =
-    :class:`coop_pin.dynamics.CooperativeSystem`; ``urdf_dirs`` and ``urdf_sha256`` are
-    :func:`parse_scenario`'s.
+    :class:`coop_pin.dynamics.CooperativeSystem`; ``urdf_dirs``, ``urdf_sha256`` and
+    ``mesh_sha256`` are :func:`parse_scenario`'s.
 
     Raises
     ------
@@ -129,7 +147,7 @@ def read_scenario(ref, system_type=ClosedChain, urdf_dirs=(), urdf_sha256=None):
         ``key == "<file>"`` for a file that is not UTF-8 text; otherwise see :func:`parse_scenario`.
     """
     path = scenario_path(ref)
-    return parse_scenario(toml_text(path), path, system_type, urdf_dirs, urdf_sha256)
+    return parse_scenario(toml_text(path), path, system_type, urdf_dirs, urdf_sha256, mesh_sha256=mesh_sha256)
 
 
 def toml_text(path) -> str:
@@ -327,9 +345,7 @@ def _mesh_object(reader: TomlReader, doc: dict, folder: Path, sha256: str | None
             reader.fail("object." + key, "not with object.mesh: the mesh gives it", doc[key])
     if ("mass" in doc) == ("density" in doc):
         reader.fail("object.mass", "with object.mesh give exactly one of 'mass' (kg) or 'density' (kg/m^3)")
-    path = folder / reader.get(doc, "mesh", str, prefix="object.")
-    if not path.is_file():
-        reader.fail("object.mesh", f"no file {path}", str(path))
+    path = _mesh_path(reader, doc, folder)
     given = {key: _positive(reader, doc, key, unit) for key, unit in (("mass", "kg"), ("density", "kg/m^3"))
              if key in doc}
     scale = _positive(reader, doc, "scale", "m per mesh unit") if "scale" in doc else 1.0
@@ -341,6 +357,14 @@ def _mesh_object(reader: TomlReader, doc: dict, folder: Path, sha256: str | None
         reader.fail("object.mesh", f"{path} changed since it was recorded (trajectory): sha256 {body.mesh.sha256}, "
                     f"recorded {sha256}", str(path))
     return RigidObject(body.mass, body.inertia, 2.0 * body.mesh.half_extents(), body.mesh)
+
+
+def _mesh_path(reader: TomlReader, doc: dict, folder: Path) -> Path:
+    """The existing file ``object.mesh`` names, relative to ``folder``."""
+    path = folder / reader.get(doc, "mesh", str, prefix="object.")
+    if not path.is_file():
+        reader.fail("object.mesh", f"no file {path}", str(path))
+    return path
 
 
 def _positive(reader: TomlReader, doc: dict, key: str, unit: str) -> float:

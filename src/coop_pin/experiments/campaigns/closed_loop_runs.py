@@ -98,7 +98,7 @@ def run_job(p: dict) -> tuple[dict, str]:
     orientation bias enters the desired EE poses and the internal wrench; ``"measured"``
     anchors them at the measured EE poses (orientations unused; the spec refuses a bias then).
     """
-    nominal = scenario_system(p["scenario"], p["scenario_sha256"], p.get("urdf_sha256"))
+    nominal = scenario_system(p)
     system = nominal if p["payload_mass"] == 0.0 else with_object(
         nominal, perturbed_object(nominal.object, p["payload_mass"], "payload_mass"))
     rng = np.random.default_rng(p["rng_seed"])

@@ -75,7 +75,7 @@ def run_job(p: dict) -> tuple[dict, str]:
     N / N m; pose ``[pose_noise_position] * 3 + [pose_noise_orientation] * 3``, m / rad). A
     closed loop that diverges (``DriftError``) gives NaN results and its reason as the note.
     """
-    system = scenario_system(p["scenario"], p["scenario_sha256"], p.get("urdf_sha256"))
+    system = scenario_system(p)
     rng = np.random.default_rng(p["rng_seed"])
     dt = 1.0 / p["rate"]
     axes = [0] if p["fit"] == "translation" else range(6)

@@ -27,7 +27,7 @@ import numpy as np
 
 from coop_pin.dynamics.system import load_scenario
 from coop_pin.model.errors import FileFormatError, ScenarioError
-from coop_pin.model.scenario import TomlReader, scenario_path, urdf_files
+from coop_pin.model.scenario import TomlReader, mesh_file, scenario_path, urdf_files
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,8 @@ class CampaignSpec:
     settings : dict
         The kind's table (``[closed_loop]``, ``[identification]`` or ``[lemma3]``) with defaults
         filled in; a ``scenario`` is an absolute path and ``scenario_sha256`` its digest; a
-        scenario with arms from URDF files adds ``urdf_sha256`` (per arm a digest or None).
+        scenario with arms from URDF files adds ``urdf_sha256`` (per arm a digest or None), one
+        whose object is a mesh ``mesh_sha256`` (the mesh file's digest).
     grid : dict of str -> list of float
         Grid axes; jobs run over their Cartesian product (axes in key order).
     random : dict of str -> (float, float)
@@ -147,7 +148,8 @@ def _settings(r: TomlReader, table: dict, kind: str, fixed: dict, numeric: dict,
 
 def _resolve_scenario(r: TomlReader, out: dict, kind: str) -> None:
     """Replace ``out["scenario"]`` (a file relative to the spec, else a shipped scenario's name)
-    by its absolute file and add ``scenario_sha256`` (and ``urdf_sha256`` when an arm reads a URDF)."""
+    by its absolute file and add ``scenario_sha256`` (and ``urdf_sha256`` when an arm reads a URDF,
+    ``mesh_sha256`` when the object is a mesh)."""
     key, ref = f"{kind}.scenario", out["scenario"]
     if ref is None:
         raise ScenarioError(r.path, key, "missing: a scenario file (relative to the spec) or a shipped scenario's name")
@@ -156,9 +158,11 @@ def _resolve_scenario(r: TomlReader, out: dict, kind: str) -> None:
     except FileNotFoundError as e:
         raise ScenarioError(r.path, key, str(e), ref) from None
     out.update(scenario=str(scenario), scenario_sha256=file_digest(scenario))
-    urdfs = urdf_files(scenario)
+    urdfs, mesh = urdf_files(scenario), mesh_file(scenario)
     if any(urdfs):
         out["urdf_sha256"] = [u and file_digest(u) for u in urdfs]
+    if mesh is not None:
+        out["mesh_sha256"] = file_digest(mesh)
 
 
 def _interval(r: TomlReader, numeric: dict, value, key: str) -> tuple[float, float]:
@@ -194,15 +198,19 @@ def file_digest(path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def scenario_system(path: str, sha256: str, urdf_sha256=None):
-    """The scenario at ``path``, once per process; refused if the file, or a URDF file it reads
-    (``urdf_sha256``: per arm a digest or None), changed since the spec was read."""
-    return _scenario_system(path, sha256, None if urdf_sha256 is None else tuple(urdf_sha256))
+def scenario_system(settings: dict):
+    """The scenario of a kind's ``settings`` (``scenario``, ``scenario_sha256`` and, where the
+    spec recorded them, ``urdf_sha256`` and ``mesh_sha256``: :func:`_resolve_scenario`), once per
+    process; refused if the file, a URDF file it reads or its object's mesh changed since the spec
+    was read (:class:`~coop_pin.model.errors.ScenarioError` at ``arms[i].urdf`` or ``object.mesh``)."""
+    urdf_sha256 = settings.get("urdf_sha256")
+    return _scenario_system(settings["scenario"], settings["scenario_sha256"],
+                            None if urdf_sha256 is None else tuple(urdf_sha256), settings.get("mesh_sha256"))
 
 
 @lru_cache(maxsize=8)
-def _scenario_system(path: str, sha256: str, urdf_sha256: tuple | None):
+def _scenario_system(path: str, sha256: str, urdf_sha256: tuple | None, mesh_sha256: str | None):
     if file_digest(path) != sha256:
         raise FileFormatError(path, "the scenario file changed since the campaign was created",
                               f"the file with SHA-256 {sha256}")
-    return load_scenario(path, urdf_sha256=urdf_sha256)
+    return load_scenario(path, urdf_sha256=urdf_sha256, mesh_sha256=mesh_sha256)
