@@ -18,11 +18,11 @@ from coop_pin import Trajectory, load_scenario
 from coop_pin.cli import main
 from coop_pin.model.scenario import describe_scenarios
 
-NEW_SCENARIOS = {   # name -> (registry names of the arms, a task it can run)
+NEW_SCENARIOS = {   # name -> (registry names of the arms, the task coop-pin simulate runs without --task)
     "talos_box": (["talos_left", "talos_right"], "lift"),
     "pr2_tray": (["pr2_left", "pr2_right"], "lift"),
     "dual_z1_beam": (["z1", "z1"], "lift"),
-    "quad_mixed_plate": (["panda", "ur5", "z1", "pr2_left_torso"], "rotate"),
+    "quad_mixed_plate": (["panda", "ur5", "z1", "pr2_left_torso"], "rotate"),   # its task key: the Z1 cannot lift
     "dual_panda_panel": (["panda", "panda"], "lift"),
 }
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
@@ -45,8 +45,9 @@ def test_new_scenario_inspects_simulates_and_exports(name, tmp_path, capsys):
     assert float(re.search(r"max closure residual (\S+)", out).group(1)) <= CLOSURE_TOL, out
 
     traj = tmp_path / "run.npz"
-    assert main(["simulate", name, "--task", task, "--duration", "0.1", "--out", str(traj)]) == 0
+    assert main(["simulate", name, "--duration", "0.1", "--out", str(traj)]) == 0   # the default task
     out = capsys.readouterr().out
+    assert out.startswith(f"scenario {name!r}, task {task!r}"), out
     assert float(re.search(r"max grasp residual\s+(\S+)", out).group(1)) <= RESIDUAL_TOL, out
     run = Trajectory.load(traj)
     assert run.meta["robots"] == arms and np.all(np.isfinite(run.q))
@@ -95,3 +96,17 @@ def test_the_shipped_panel_mesh_is_the_slotted_panel_with_its_closed_form_mass_p
     assert np.allclose(panel.object.mesh.oMm.translation, [0.0, 0.0, -com_z], atol=PANEL_TOL)
     listed = {name: m for name, _, m, _ in describe_scenarios()}
     assert abs(listed["dual_panda_panel"] - mass) <= PANEL_TOL * mass
+
+
+def test_a_scenario_task_key_is_checked_where_it_runs_and_yields_to_the_option(tmp_path, capsys):
+    """``task`` names the default task; --task overrides it; an unknown name is refused at ``task``."""
+    text = (ROBOTS / "dual_z1_beam.toml").read_text()
+    (tmp_path / "hold.toml").write_text('task = "hold"\n' + text)
+    (tmp_path / "bad.toml").write_text('task = "lfit"\n' + text)
+    assert load_scenario(tmp_path / "hold.toml").default_task == "hold"
+    for args, task in (([], "hold"), (["--task", "rotate"], "rotate")):
+        assert main(["simulate", str(tmp_path / "hold.toml"), "--duration", "0.01", *args]) == 0
+        assert capsys.readouterr().out.startswith(f"scenario 'dual_z1_beam', task {task!r}")
+    assert main(["simulate", str(tmp_path / "bad.toml"), "--duration", "0.01"]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml: task: 'lfit' is not a task; expected one of" in err, err

@@ -10,7 +10,10 @@ from pathlib import Path
 import numpy as np
 
 from coop_pin.control.tasks import OscillationTask
-from coop_pin.model.errors import InputError
+from coop_pin.model import checks as check
+from coop_pin.model.errors import InputError, ScenarioError
+
+DEFAULT_TASK = "lift"   # the object task of a scenario without a ``task`` key
 
 
 def output_file(option: str, value) -> Path | None:
@@ -50,6 +53,20 @@ def finite(text: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
     return value
+
+
+def task_name(option, system, names) -> str:
+    """The object task to run: ``option`` (``--task``) if given, else the scenario's ``task`` key,
+    else :data:`DEFAULT_TASK`; one of ``names`` (InputError at ``--task``, ScenarioError at the
+    scenario's ``task``)."""
+    if option is not None:
+        return check.one_of("--task", option, names)
+    if system.default_task is None:
+        return DEFAULT_TASK
+    if system.default_task not in names:
+        raise ScenarioError(system.scenario_source, "task", f"{system.default_task!r} is not a task; expected one of "
+                            f"{', '.join(names)}", system.default_task)
+    return system.default_task
 
 
 def print_header(system, task, settings, duration: float) -> None:

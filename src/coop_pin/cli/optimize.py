@@ -10,7 +10,7 @@ Crocoddyl's stopping criterion is an error (status 2); its plan is still written
 
 from __future__ import annotations
 
-from coop_pin.cli.common import finite, output_file
+from coop_pin.cli.common import finite, output_file, task_name
 from coop_pin.cli.inspect import SCENARIO_HELP
 from coop_pin.control.tasks import TASKS, check_reachable, make_task
 from coop_pin.dynamics.system import load_scenario
@@ -25,7 +25,8 @@ LIMIT_TOL = 1e-3
 def register(sub) -> None:
     p = sub.add_parser("optimize", help="plan an object task: least torque and internal wrench (Crocoddyl)")
     p.add_argument("scenario", help=SCENARIO_HELP)
-    p.add_argument("--task", default="lift", help=f"object task, one of {', '.join(sorted(TASKS))} (default lift)")
+    p.add_argument("--task", help=f"object task, one of {', '.join(sorted(TASKS))} (default: the scenario's task "
+                                  "key, else lift)")
     p.add_argument("--out", required=True, help="write the plan (.npz) to this file, in an existing folder")
     p.add_argument("--dt", type=finite, default=0.01, help="knot spacing, s (default 0.01)")
     p.add_argument("--motion-time", type=finite, default=None,
@@ -53,8 +54,7 @@ def cmd_optimize(args) -> int:
     check.positive_number("--dt", args.dt, "s")
     weights = PRESETS[args.preset].with_text(args.cost)
     system = load_scenario(args.scenario)
-    check.one_of("--task", args.task, sorted(TASKS))
-    task = make_task(args.task, system.object_pose0, T=args.motion_time)
+    task = make_task(task_name(args.task, system, sorted(TASKS)), system.object_pose0, T=args.motion_time)
     check_reachable(system, task)
     print(f"scenario {system.name!r}, task {task.name!r} ({task.T:g} s), {round(task.T / args.dt)} knots of "
           f"{args.dt:g} s, preset {args.preset}", flush=True)

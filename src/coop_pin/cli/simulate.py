@@ -16,14 +16,13 @@ so logs and CI stay quiet.
 
 from __future__ import annotations
 
-from coop_pin.cli.common import finite, output_file, print_header, print_summary
+from coop_pin.cli.common import finite, output_file, print_header, print_summary, task_name
 from coop_pin.cli.inspect import SCENARIO_HELP
 from coop_pin.control.coordination import ObjectCoordinator, squeeze_command
 from coop_pin.control.task_run import CONTROLLERS, LoopSettings, run_task, summarize
 from coop_pin.control.tasks import OSCILLATIONS, TASKS, check_reachable, make_oscillation, make_task
 from coop_pin.dynamics.system import load_scenario
 from coop_pin.experiments.adaptive_cooperation import follower_bias, run_adaptive
-from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError
 
 TASK_NAMES = sorted({*TASKS, *OSCILLATIONS})
@@ -32,7 +31,8 @@ TASK_NAMES = sorted({*TASKS, *OSCILLATIONS})
 def register(sub) -> None:
     p = sub.add_parser("simulate", help="run an object task in the cooperative closed loop")
     p.add_argument("scenario", help=SCENARIO_HELP)
-    p.add_argument("--task", default="lift", help=f"object task, one of {', '.join(TASK_NAMES)} (default lift)")
+    p.add_argument("--task", help=f"object task, one of {', '.join(TASK_NAMES)} (default: the scenario's task key, "
+                                  "else lift)")
     p.add_argument("--duration", type=finite, default=5.0, help="simulated time, s (default 5)")
     p.add_argument("--out", help="write the trajectory (.npz) to this file, in an existing folder (default: none)")
     p.add_argument("--rate", type=finite, default=1000.0, help="control rate, Hz (default 1000)")
@@ -120,11 +120,11 @@ def estimates_or_squeeze(args) -> bool:
 
 
 def _task(system, args):
-    """The named object task (oscillations run for the whole ``--duration``)."""
-    check.one_of("--task", args.task, TASK_NAMES)
-    if args.task in OSCILLATIONS:
-        return make_oscillation(args.task, system.object_pose0, args.duration)
-    return make_task(args.task, system.object_pose0, T=args.motion_time)
+    """The object task (:func:`~coop_pin.cli.common.task_name`; oscillations run for the whole ``--duration``)."""
+    name = task_name(args.task, system, TASK_NAMES)
+    if name in OSCILLATIONS:
+        return make_oscillation(name, system.object_pose0, args.duration)
+    return make_task(name, system.object_pose0, T=args.motion_time)
 
 
 def _print_estimates(run, args) -> None:

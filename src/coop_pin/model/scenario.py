@@ -39,7 +39,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"   # the shipped robots/*.toml
-KEYS = {"": ("name", "gravity", "object", "arms"),
+KEYS = {"": ("name", "gravity", "task", "object", "arms"),
         "object": ("mass", "inertia", "box", "pose", "mesh", "density", "scale"),
         "pose": ("xyz", "rpy"), "arm": ("robot", "urdf", "joints", "locked", "mount_frame", "package_dirs", "base",
                                         "urdf_base", "grasp", "ee_frame", "q0")}
@@ -205,8 +205,9 @@ def parse_scenario(text: str, source, system_type=ClosedChain, urdf_dirs=(), urd
     system_type
         With ``object_pose0`` (initial ``wMo``), ``q0`` (closed joint configurations),
         ``scenario_text`` (``text``), ``scenario_source``, ``scenario_folder`` (``folder``,
-        absolute), ``robots`` (per arm its registry name or URDF stem, :func:`arm_label`) and
-        ``urdfs`` (per arm None or ``{"path": as written, "sha256": hex digest}``).
+        absolute), ``robots`` (per arm its registry name or URDF stem, :func:`arm_label`),
+        ``urdfs`` (per arm None or ``{"path": as written, "sha256": hex digest}``) and
+        ``default_task`` (the ``task`` key, None if absent).
 
     Raises
     ------
@@ -245,6 +246,7 @@ def parse_scenario(text: str, source, system_type=ClosedChain, urdf_dirs=(), urd
     except UnreachableGraspError as e:
         raise ScenarioError(source, f"arms[{e.index}].grasp", str(e)) from None
     system.scenario_text, system.scenario_source, system.scenario_folder = text, str(source), str(folder)
+    system.default_task = reader.get(doc, "task", str, default=None)   # a task name, checked where it is run
     system.robots, system.urdfs = [arm_label(a) for a in arms_doc], list(files)
     return system
 

@@ -83,6 +83,7 @@ class ClosedChain:
         self.gravity = np.asarray(gravity, dtype=float)
         self.object_pose0: pin.SE3 | None = None
         self.q0: list[np.ndarray] | None = None
+        self.default_task: str | None = None   # a scenario's ``task``: the object task commands run by default
 
     @property
     def N(self) -> int:
