@@ -266,3 +266,83 @@ def test_package_meshes_are_found_in_the_scenarios_package_dirs(folder, tmp_path
     assert str(meshes / "tip.stl") in paths and str(tmp_path / "meshes" / "wrist.stl") in paths, paths
     xml = compile_export(system).xml
     assert xml.count("<mesh ") == 2, "the two meshes, passed to MuJoCo as vertices and faces"
+
+
+def test_bounds_sweeps_a_scenario_arm_and_refuses_one_without_velocity_limits(folder, tmp_path, capfd):
+    """``coop-pin bounds --scenario FILE --arm I``: the six-joint arm's continuous wrist has no
+    velocity limit, refused in one line (naming the joint and the key) before any work; with
+    ``velocity_limits`` the sweep runs on the arm as the scenario mounts it (the in-memory sweep's
+    sampled suprema) and the spec records the scenario's and URDFs' SHA-256."""
+    import json
+
+    from coop_pin.experiments.campaigns.store import ATTR, open_store
+    from coop_pin.robust import nominal_estimate
+    from coop_pin.robust.sweep import UncertainSet, sweep_bounds
+
+    work = tmp_path / "cell"
+    shutil.copytree(folder, work)
+    scenario, out = work / "own_pair.toml", tmp_path / "s.zarr"
+    sweep = ["bounds", "--scenario", str(scenario), "--arm", "1", "--samples", "64", "--chunk", "64", "--workers", "0",
+             "--starts", "2", "--hops", "0", "--payload", "0:1", "--out", str(out)]
+    assert main(sweep) == 2
+    err = capfd.readouterr().err
+    assert err.count("\n") == 1 and "velocity_limit = ['j6']" in err and "velocity_limits = { j6 = 2.0 }" in err, err
+    assert not out.exists()
+    scenario.write_text(scenario_with(work, six=('joints = ["j1", "j2", "j3", "j4", "j5", "j6"]',
+                                                 'joints = ["j1", "j2", "j3", "j4", "j5", "j6"]\n'
+                                                 'velocity_limits = { j6 = 3.0 }')))
+    assert main(sweep) == 0
+    assert "arm 1 of own_pair.toml" in capfd.readouterr().out
+    arm = load_scenario(scenario).arms[1]
+    assert arm.velocity_limit[5] == 3.0 and np.all(arm.velocity_limit[:5] == 2.0)
+    memory = sweep_bounds(UncertainSet(arm, (0.0, 1.0), (0.0, 0.0, 0.05), 0.1), nominal_estimate(arm), 64,
+                          n_starts=1, hops=0)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["alpha"]["sampled"] == memory.alpha.sampled and summary["phi"]["sampled"] == memory.phi.sampled
+    settings = open_store(out, mode="r").attrs[ATTR]["spec"]["settings"]
+    digests = [hashlib.sha256((work / f).read_bytes()).hexdigest() for f in ("seven.urdf", "six.urdf")]
+    assert settings["urdf_sha256"] == digests and settings["arm"] == 1 and "robot" not in settings
+
+
+def test_a_lemma3_campaign_on_a_scenario_arm_refuses_a_changed_urdf(folder, tmp_path):
+    from coop_pin.experiments.campaigns import job_params, read_spec, run_job
+    from coop_pin.experiments.campaigns.lemma3_chunks import lemma3_setup
+    from coop_pin.experiments.campaigns.spec import _scenario_system
+
+    work = tmp_path / "cell"
+    shutil.copytree(folder, work)
+    (tmp_path / "c.toml").write_text(f'[campaign]\nkind = "lemma3"\n[lemma3]\nscenario = "{work / "own_pair.toml"}"\n'
+                                     'arm = 0\nsamples = 16\nchunk = 16\ntop_k = 1\n')
+    spec = read_spec(tmp_path / "c.toml")
+    assert spec.settings["urdf_sha256"][0] == hashlib.sha256((work / "seven.urdf").read_bytes()).hexdigest()
+    (work / "seven.urdf").write_text((work / "seven.urdf").read_text().replace('mass value="0.4"', 'mass value="0.5"'))
+    _scenario_system.cache_clear()                  # as in a fresh worker process
+    lemma3_setup.cache_clear()
+    with pytest.raises(ScenarioError) as err:
+        run_job("lemma3", job_params(spec, 0))
+    assert err.value.key == "arms[0].urdf"
+
+
+@pytest.mark.parametrize("table, key", [
+    ('robot = "panda"\nscenario = "own_pair.toml"', "lemma3.robot"),
+    ('scenario = "own_pair.toml"\narm = 2', "lemma3.arm"),
+    ('robot = "panda"\narm = 0', "lemma3.arm"),
+])
+def test_a_lemma3_spec_takes_one_arm(folder, table, key):
+    from coop_pin.experiments.campaigns import read_spec
+
+    path = folder / "bad_lemma3.toml"
+    path.write_text(f'[campaign]\nkind = "lemma3"\n[lemma3]\n{table}\nsamples = 16\n')
+    with pytest.raises(ScenarioError) as err:
+        read_spec(path)
+    assert err.value.key == key
+
+
+def test_velocity_limits_name_an_arm_joint_and_a_positive_value(folder):
+    for limits, key in (("{ j9 = 1.0 }", "arms[1].velocity_limits.j9"), ("{ j6 = 0.0 }", "arms[1].velocity_limits.j6")):
+        path = folder / "bad_limits.toml"
+        text = scenario_with(folder, six=('urdf = "six.urdf"', f'urdf = "six.urdf"\nvelocity_limits = {limits}'))
+        path.write_text(text)
+        with pytest.raises(ScenarioError) as err:
+            load_scenario(path)
+        assert err.value.key == key, str(err.value)

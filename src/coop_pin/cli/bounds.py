@@ -1,6 +1,11 @@
-"""``coop-pin bounds ROBOT``: Lemma 3's suprema and the gain of a robust design from a resumable sweep.
+"""``coop-pin bounds ROBOT`` or ``coop-pin bounds --scenario FILE --arm I``: Lemma 3's suprema and the
+gain of a robust design from a resumable sweep.
 
-Every option is checked before any work. The sweep runs as a ``lemma3`` campaign
+The arm is a registered one (at the origin, gravity -z) or arm I of a scenario file as the
+scenario mounts it (any arm a scenario takes: a URDF of your own too); the campaign records the
+SHA-256 of the scenario, its URDFs and its mesh. Every option is checked before any work, an
+arm without finite velocity limits (the sweep draws joint velocities within them) included.
+The sweep runs as a ``lemma3`` campaign
 (:mod:`coop_pin.experiments.campaigns.lemma3_chunks`) into the Zarr store ``--out``: on a local
 cluster of one worker process per core by default (``--workers N``: N processes, ``--workers 0``:
 in this process), or on the Dask scheduler ``--scheduler tcp://HOST:PORT``; it prints the samples
@@ -10,12 +15,13 @@ per second it computed. An interrupted sweep keeps its finished chunks and the s
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import numpy as np
 
 from coop_pin.cli.common import finite, output_folder
 from coop_pin.experiments.campaigns import lemma3_spec, run_campaign, sweep_store_bounds
-from coop_pin.experiments.campaigns.lemma3_chunks import ESTIMATES
+from coop_pin.experiments.campaigns.lemma3_chunks import ESTIMATES, sweep_arm, sweep_arm_key
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
 from coop_pin.robust.controllers import DESIGNS
@@ -46,7 +52,9 @@ def _com(text: str) -> tuple[float, float, float]:
 
 def register(sub) -> None:
     p = sub.add_parser("bounds", help="Lemma 3: sup alpha (3.75), Phi (3.76), ||Lambda^-1||, sliding gains")
-    p.add_argument("robot", help="registered arm (coop-pin robots)")
+    p.add_argument("robot", nargs="?", help="registered arm (coop-pin robots); or give --scenario")
+    p.add_argument("--scenario", help="instead of ROBOT: a scenario file (or shipped name) whose arm --arm is swept")
+    p.add_argument("--arm", type=int, default=None, help="with --scenario: the arm's index, from 0 (default 0)")
     p.add_argument("--payload", default="0:3", help="payload mass range LOW:HIGH, kg (default 0:3)")
     p.add_argument("--payload-com", default="0,0,0.05", help="payload COM in the EE frame, m (default 0,0,0.05)")
     p.add_argument("--link-error", type=finite, default=0.1,
@@ -103,17 +111,18 @@ def cmd_bounds(args) -> int:
         bad = ("--starts", args.starts, ">= 1") if args.starts < 1 else ("--hops", args.hops, ">= 0")
         raise InputError(bad[0], bad[1], f"a number of {bad[0][2:]} {bad[2]}")
     output_folder("--out", args.out, create=True)
-    arm = Arm.from_robot(args.robot)
+    key, label = _arm(args)
+    arm = sweep_arm(key)
     uset = UncertainSet(arm, _range(args.payload), _com(args.payload_com), args.link_error, seed=args.seed)
     est = _estimate(args, arm, uset)
     sobol_seed = args.seed if args.sobol_seed is None else args.sobol_seed
     spec = lemma3_spec(args.robot, uset.payload_range, uset.payload_com, args.link_error, n, seed=sobol_seed,
                        chunk=args.chunk, estimate=args.estimate, estimate_c=getattr(est, "c", 0.0),
-                       link_seed=args.seed, top_k=args.starts)
+                       link_seed=args.seed, top_k=args.starts, scenario=args.scenario, arm=args.arm or 0)
     run = run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler)
     _print_rate(args, n, run)
     b = sweep_store_bounds(args.out, hops=args.hops)
-    print(f"{args.robot}: payload {uset.payload_range} kg, link error {args.link_error:g}, estimate {est.name}, "
+    print(f"{label}: payload {uset.payload_range} kg, link error {args.link_error:g}, estimate {est.name}, "
           f"{b.n_samples} Sobol samples + local refinement")
     _print_suprema(b)
     print(f"  B_m = 1/sup||Lambda|| = {_bound(b.inertia_max, b.B_m, '.5g', '<=')};  (3.75) fails (alpha >= 1) at "
@@ -126,6 +135,20 @@ def cmd_bounds(args) -> int:
         _print_design(args, arm, b)
     print(f"  results in {args.out}/summary.json")
     return 0
+
+
+def _arm(args) -> tuple[tuple, str]:
+    """The swept arm's key (:func:`~coop_pin.experiments.campaigns.lemma3_chunks.sweep_arm`) and label:
+    ROBOT, or --scenario's arm --arm (its file resolved as the campaign spec resolves it)."""
+    if (args.robot is None) == (args.scenario is None):
+        raise InputError("ROBOT", args.robot, "a registered arm (coop-pin robots), or --scenario FILE --arm I instead")
+    if args.robot is not None:
+        if args.arm is not None:
+            raise InputError("--arm", args.arm, "no --arm without --scenario")
+        return ("robot", args.robot), args.robot
+    settings = lemma3_spec(None, (0.0, 0.0), (0.0, 0.0, 0.0), 0.0, 1, scenario=args.scenario,   # the arm's part only
+                           arm=args.arm or 0).settings
+    return sweep_arm_key(settings), f"arm {settings['arm']} of {Path(settings['scenario']).name}"
 
 
 def _print_rate(args, n: int, run) -> None:

@@ -41,8 +41,8 @@ else:  # pragma: no cover
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"   # the shipped robots/*.toml
 KEYS = {"": ("name", "gravity", "task", "object", "arms"),
         "object": ("mass", "inertia", "box", "pose", "mesh", "density", "scale"),
-        "pose": ("xyz", "rpy"), "arm": ("robot", "urdf", "joints", "locked", "mount_frame", "package_dirs", "base",
-                                        "urdf_base", "grasp", "ee_frame", "q0")}
+        "pose": ("xyz", "rpy"), "arm": ("robot", "urdf", "joints", "locked", "mount_frame", "package_dirs",
+                                        "velocity_limits", "base", "urdf_base", "grasp", "ee_frame", "q0")}
 URDF_KEYS = {"arm_joints": "joints", "locked": "locked", "mount_frame": "mount_frame", "ee_frame": "ee_frame",
              "urdf": "urdf"}   # Arm.from_urdf's InputError names -> the [[arms]] key they come from
 GRAVITY_MAX = 100.0   # m/s^2, about 10 g: larger is a typo, not a planet
@@ -432,7 +432,7 @@ def _registered_arm(reader: TomlReader, doc: dict, p: str, gravity) -> Arm:
         spec = robots.spec(name)
     except InputError as e:
         reader.fail(p + "robot", str(e), name)
-    for key in ("joints", "locked", "mount_frame", "package_dirs"):
+    for key in ("joints", "locked", "mount_frame", "package_dirs", "velocity_limits"):
         if key in doc:
             reader.fail(p + key, "only a 'urdf' arm takes this key (a registered arm has its own)")
     if "base" in doc:
@@ -471,7 +471,24 @@ def _urdf_arm(reader: TomlReader, doc: dict, p: str, gravity, urdfs: UrdfFinder,
         robots.check_ee_downstream(arm.model, arm.ee_frame, path)
     except InputError as e:
         reader.fail(p + URDF_KEYS.get(e.name, "urdf"), str(e), e.value)
+    _velocity_limits(reader, doc, p, arm)
     return arm, {"path": written, "sha256": digest}
+
+
+def _velocity_limits(reader: TomlReader, doc: dict, p: str, arm: Arm) -> None:
+    """``velocity_limits = { joint = rad/s }``: set the velocity limits of arm joints (those the URDF
+    leaves out, which load unbounded, or any other), each a finite number > 0."""
+    given = reader.get(doc, "velocity_limits", dict, default={}, prefix=p)
+    limits = arm.model.velocityLimit.copy()
+    for name in given:
+        key = f"{p}velocity_limits.{name}"
+        if not arm.model.existJointName(name):
+            reader.fail(key, f"not a joint of the arm; its joints: {', '.join(arm.model.names[1:])}", name)
+        limit = reader.get(given, name, float, prefix=p + "velocity_limits.")
+        if not (math.isfinite(limit) and limit > 0.0):
+            reader.fail(key, f"expected a finite number > 0 rad/s (m/s), got {limit}", limit)
+        limits[arm.model.joints[arm.model.getJointId(name)].idx_v] = limit
+    arm.model.velocityLimit = limits
 
 
 class UrdfFinder:

@@ -35,9 +35,21 @@ from scipy.stats import qmc
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
 from coop_pin.model.progress import progress_bar
+from coop_pin.model.robots import UNBOUNDED
 from coop_pin.robust.compiled_terms import compiled_terms
 from coop_pin.robust.model_errors import TERM_NAMES, ModelErrorTerms, error_terms
 from coop_pin.robust.uncertain_models import Estimate, as_estimate, batch_inertia, batch_nonlinear, perturbed
+
+
+def _check_velocity_limits(arm) -> None:
+    """Refuse an arm with a joint whose velocity limit is not finite (a URDF that gives none): the
+    sweep draws joint velocities within the limits, so its suprema would be infinite."""
+    missing = [arm.model.names[int(j) + 1] for j in np.flatnonzero(~(arm.velocity_limit < UNBOUNDED))]
+    if missing:
+        example = f"{{ {missing[0]} = 2.0 }}"
+        raise InputError("velocity_limit", missing, f"finite joint velocity limits (Lemma 3's sweep draws joint "
+                         f"velocities within them) for every joint of arm {arm.name!r}: give each a <limit "
+                         f"velocity=...> in the URDF, or in the scenario the arm's velocity_limits = {example} (rad/s)")
 
 
 @dataclass
@@ -73,6 +85,7 @@ class UncertainSet:
         if not ok:
             raise InputError("payload_range", self.payload_range, "(low, high) with 0 <= low <= high < inf kg")
         self.payload_range = (lo, hi)
+        _check_velocity_limits(self.nominal)
         s = self.link_error or None
         self.ends = tuple(perturbed(self.nominal, m, self.payload_com, s, s, seed=self.seed) for m in (lo, hi))
 

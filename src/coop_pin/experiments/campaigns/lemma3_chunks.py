@@ -1,6 +1,9 @@
 """The ``lemma3`` campaign kind: a Lemma 3 sweep cut into chunks of Sobol points.
 
-Spec section ``[lemma3]`` (settings :data:`LEMMA3`; no grid, no random draws); job ``i`` is
+Spec section ``[lemma3]`` (settings :data:`LEMMA3`; no grid, no random draws): the arm is a
+registered one (``robot``) or arm ``arm`` of a scenario file (``scenario``, as that scenario
+mounts it: its base and gravity), whose file, URDFs and mesh the spec records by SHA-256 and a
+worker refuses once changed (:func:`.spec.scenario_system`); job ``i`` is
 Sobol points ``i * chunk ..`` scrambled with ``campaign.seed``
 (:func:`coop_pin.robust.sweep.chunk_record`); the report gives the sampled suprema and the
 share of samples where (3.75) fails, and plots the histograms of alpha (3.75) and Phi (3.76).
@@ -24,7 +27,7 @@ import numpy as np
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import FileFormatError, ScenarioError
 from coop_pin.model.files import atomic_write
-from coop_pin.model.scenario import TomlReader
+from coop_pin.model.scenario import TomlReader, urdf_files
 from coop_pin.robust import DiagonalEstimate, nominal_estimate, payload_estimate
 from coop_pin.robust.model_errors import TERM_NAMES
 from coop_pin.robust.sweep import (
@@ -38,12 +41,13 @@ from coop_pin.robust.sweep import (
 )
 
 from .report import histograms
-from .spec import CampaignSpec
+from .spec import CampaignSpec, resolve_scenario, scenario_system
 from .store import ATTR, DONE, open_store
 
 ESTIMATES = ("nominal", "payload", "diagonal")
 #: Sweep settings: default value and type.
-LEMMA3 = {"robot": (None, str), "payload": ([0.0, 3.0], list), "payload_com": ([0.0, 0.0, 0.05], list),
+LEMMA3 = {"robot": (None, str), "scenario": (None, str), "arm": (0, int),
+          "payload": ([0.0, 3.0], list), "payload_com": ([0.0, 0.0, 0.05], list),
           "link_error": (0.1, float), "link_seed": (0, int), "velocity_fraction": (1.0, float),
           "estimate": ("nominal", str), "estimate_c": (0.0, float), "samples": (None, int),
           "chunk": (65536, int), "top_k": (TOP_K, int)}
@@ -66,9 +70,9 @@ def read_section(r: TomlReader, doc: dict, draws: int) -> dict:
 def _settings(r: TomlReader, table: dict) -> dict:
     r.known(table, tuple(LEMMA3), "lemma3.")
     out = {k: r.get(table, k, t, d, "lemma3.") for k, (d, t) in LEMMA3.items()}
-    for key in ("robot", "samples"):
-        if out[key] is None:
-            raise ScenarioError(r.path, f"lemma3.{key}", "missing")
+    _sweep_arm(r, table, out)
+    if out["samples"] is None:
+        raise ScenarioError(r.path, "lemma3.samples", "missing")
     lo_hi = r.numbers(out["payload"], "lemma3.payload", 2)           # [low, high], kg
     if not 0.0 <= lo_hi[0] <= lo_hi[1]:
         raise ScenarioError(r.path, "lemma3.payload", "expected [low, high] with 0 <= low <= high, kg", lo_hi)
@@ -87,17 +91,38 @@ def _settings(r: TomlReader, table: dict) -> dict:
     return out
 
 
-def lemma3_spec(robot: str, payload, payload_com, link_error: float, samples: int, seed: int = 0,
+def _sweep_arm(r: TomlReader, table: dict, out: dict) -> None:
+    """Exactly one of ``robot`` (a registered arm) and ``scenario`` (with ``arm``, an index into
+    its arms); a scenario is resolved and recorded with its files' SHA-256 (:func:`.spec.resolve_scenario`)."""
+    if (out["robot"] is None) == (out["scenario"] is None):
+        raise ScenarioError(r.path, "lemma3.robot", "give exactly one of 'robot' (a registered arm) or 'scenario' "
+                            "(a scenario file, with 'arm' its index)")
+    if out["robot"] is not None:
+        if "arm" in table:
+            raise ScenarioError(r.path, "lemma3.arm", "only with 'scenario'", table["arm"])
+        del out["scenario"], out["arm"]
+        return
+    del out["robot"]
+    resolve_scenario(r, out, "lemma3")
+    n_arms = len(urdf_files(out["scenario"]))
+    if not 0 <= out["arm"] < n_arms:
+        raise ScenarioError(r.path, "lemma3.arm", f"an arm index of {out['scenario']}: 0 to {n_arms - 1}", out["arm"])
+
+
+def lemma3_spec(robot: str | None, payload, payload_com, link_error: float, samples: int, seed: int = 0,
                 chunk: int = 2**16, estimate: str = "nominal", estimate_c: float = 0.0, top_k: int = TOP_K,
-                name: str | None = None, link_seed: int | None = None) -> CampaignSpec:
-    """The validated ``lemma3`` campaign of a sweep: ``seed`` seeds the Sobol scrambling and, unless
-    ``link_seed`` is given, the link errors."""
-    table = {"robot": robot, "payload": [float(p) for p in payload], "payload_com": [float(c) for c in payload_com],
+                name: str | None = None, link_seed: int | None = None, scenario=None, arm: int = 0) -> CampaignSpec:
+    """The validated ``lemma3`` campaign of a sweep over registered arm ``robot``, or (``robot``
+    None) over arm ``arm`` of the scenario file ``scenario``: ``seed`` seeds the Sobol scrambling
+    and, unless ``link_seed`` is given, the link errors."""
+    table = {"payload": [float(p) for p in payload], "payload_com": [float(c) for c in payload_com],
              "link_error": float(link_error), "link_seed": int(seed if link_seed is None else link_seed),
              "samples": int(samples), "chunk": int(chunk),
              "estimate": estimate, "estimate_c": float(estimate_c), "top_k": int(top_k)}
+    table.update({"robot": robot} if robot is not None else {"scenario": str(scenario), "arm": int(arm)})
     fields = read_section(TomlReader("<lemma3 sweep>"), {"lemma3": table}, 1)
-    return CampaignSpec(name or f"lemma3-{robot}", "lemma3", int(seed), **fields)
+    label = robot if robot is not None else f"{Path(scenario).stem}-arm{arm}"
+    return CampaignSpec(name or f"lemma3-{label}", "lemma3", int(seed), **fields)
 
 
 def n_jobs(spec: CampaignSpec) -> int:
@@ -135,15 +160,33 @@ def run_job(p: dict) -> tuple[dict, str]:
 
 
 def _setup(s: dict):
-    return lemma3_setup(s["robot"], tuple(s["payload"]), tuple(s["payload_com"]), s["link_error"], s["link_seed"],
-                        s["velocity_fraction"], s["estimate"], s["estimate_c"])
+    return lemma3_setup(sweep_arm_key(s), tuple(s["payload"]), tuple(s["payload_com"]), s["link_error"],
+                        s["link_seed"], s["velocity_fraction"], s["estimate"], s["estimate_c"])
+
+
+def sweep_arm_key(s: dict) -> tuple:
+    """The swept arm, hashable: ``("robot", name)`` or ``("scenario", settings of it, index)``."""
+    if "robot" in s:
+        return ("robot", s["robot"])
+    recorded = tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in sorted(s.items())
+                     if k in ("scenario", "scenario_sha256", "urdf_sha256", "mesh_sha256"))
+    return ("scenario", recorded, s["arm"])
+
+
+def sweep_arm(key: tuple) -> Arm:
+    """The arm of ``key`` (:func:`sweep_arm_key`): a registered arm at the origin, or a scenario's arm as
+    the scenario mounts it (its base and gravity), the scenario refused if a recorded file changed."""
+    if key[0] == "robot":
+        return Arm.from_robot(key[1])
+    settings = {k: list(v) if isinstance(v, tuple) else v for k, v in key[1]}
+    return scenario_system(settings).arms[key[2]]
 
 
 @lru_cache(maxsize=8)
-def lemma3_setup(robot: str, payload: tuple, com: tuple, link_error: float, link_seed: int,
+def lemma3_setup(arm_key: tuple, payload: tuple, com: tuple, link_error: float, link_seed: int,
                  velocity_fraction: float, estimate: str, c: float):
     """The :class:`UncertainSet` and the estimate design of a Lemma 3 sweep, once per process."""
-    arm = Arm.from_robot(robot)
+    arm = sweep_arm(arm_key)
     uset = UncertainSet(arm, payload, com, link_error, seed=link_seed, velocity_fraction=velocity_fraction)
     if estimate == "nominal":
         return uset, nominal_estimate(arm)

@@ -131,11 +131,11 @@ def read_grid_section(r: TomlReader, doc: dict, kind: str, fixed: dict, numeric:
 
 def _settings(r: TomlReader, table: dict, kind: str, fixed: dict, numeric: dict, choices: dict,
               positive: tuple) -> dict:
-    """The ``[kind]`` table with defaults filled in; the scenario resolved (:func:`_resolve_scenario`)."""
+    """The ``[kind]`` table with defaults filled in; the scenario resolved (:func:`resolve_scenario`)."""
     p = kind + "."
     r.known(table, (*fixed, *numeric), p)
     out = {k: r.get(table, k, t, d, p) for k, (d, t) in fixed.items()}
-    _resolve_scenario(r, out, kind)
+    resolve_scenario(r, out, kind)
     for key, allowed in choices.items():
         out[key] = r.choice(table, key, allowed, out[key], p)
     for key in positive:
@@ -146,7 +146,7 @@ def _settings(r: TomlReader, table: dict, kind: str, fixed: dict, numeric: dict,
     return out
 
 
-def _resolve_scenario(r: TomlReader, out: dict, kind: str) -> None:
+def resolve_scenario(r: TomlReader, out: dict, kind: str) -> None:
     """Replace ``out["scenario"]`` (a file relative to the spec, else a shipped scenario's name)
     by its absolute file and add ``scenario_sha256`` (and ``urdf_sha256`` when an arm reads a URDF,
     ``mesh_sha256`` when the object is a mesh)."""
@@ -200,7 +200,7 @@ def file_digest(path) -> str:
 
 def scenario_system(settings: dict):
     """The scenario of a kind's ``settings`` (``scenario``, ``scenario_sha256`` and, where the
-    spec recorded them, ``urdf_sha256`` and ``mesh_sha256``: :func:`_resolve_scenario`), once per
+    spec recorded them, ``urdf_sha256`` and ``mesh_sha256``: :func:`resolve_scenario`), once per
     process; refused if the file, a URDF file it reads or its object's mesh changed since the spec
     was read (:class:`~coop_pin.model.errors.ScenarioError` at ``arms[i].urdf`` or ``object.mesh``)."""
     urdf_sha256 = settings.get("urdf_sha256")
