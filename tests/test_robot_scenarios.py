@@ -110,3 +110,35 @@ def test_a_scenario_task_key_is_checked_where_it_runs_and_yields_to_the_option(t
     assert main(["simulate", str(tmp_path / "bad.toml"), "--duration", "0.01"]) == 2
     err = capsys.readouterr().err
     assert "bad.toml: task: 'lfit' is not a task; expected one of" in err, err
+
+
+def test_talos_grippers_approach_the_box_side_faces_with_the_fingertips_on_them():
+    """Computed on Pinocchio's model of the whole Talos URDF at the closed configuration (not the
+    scenario's reduced arms): each gripper hangs along -z of its wrist tool frame (its three fingertips
+    at one depth beyond the frame along -z), that axis is the inward normal of a side face (the tool
+    frame's z axis points out of the face), and every fingertip lies on that face, the fingertips'
+    centre at the face's centre."""
+    import pinocchio as pin
+
+    from coop_pin.model import robots
+
+    system = load_scenario("talos_box")
+    full = pin.buildModelFromUrdf(str(robots.urdf_path("talos_left")))
+    data, q = full.createData(), pin.neutral(full)
+    for name, qi in zip(system.robots, system.q0):
+        for joint, value in zip(robots.spec(name).arm_joints, qi):
+            q[full.joints[full.getJointId(joint)].idx_q] = value
+    pin.framesForwardKinematics(full, data, q)
+    wMu = pin.SE3(np.eye(3), np.array([0.0, 0.0, 1.0]))   # the file's urdf_base: base_link 1 m up
+    oMw = system.object_pose0.inverse()
+    half = np.array(system.object.box) / 2.0
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        oMtool = oMw * wMu * data.oMf[full.getFrameId(f"wrist_{side}_ft_tool_link")]
+        tips = np.array([(oMw * wMu * data.oMf[full.getFrameId(f"gripper_{side}_fingertip_{k}_link")]).translation
+                         for k in (1, 2, 3)])
+        inward = np.array([0.0, -sign, 0.0])           # into the face y = sign * half_y, object axes
+        depth = (tips - oMtool.translation) @ -oMtool.rotation[:, 2]
+        assert np.all(depth > 0.1) and np.ptp(depth) < 1e-9, (side, depth)
+        assert np.dot(oMtool.rotation[:, 2], inward) < -1 + 1e-9, side
+        assert np.allclose(tips[:, 1], sign * half[1], atol=1e-4), (side, tips)
+        assert np.allclose(tips.mean(axis=0)[[0, 2]], 0.0, atol=1e-4) and np.all(np.abs(tips[:, [0, 2]]) < half[[0, 2]])
