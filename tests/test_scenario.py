@@ -16,7 +16,7 @@ MIXED = (ROOT / "robots" / "panda_ur5_beam.toml").read_text()
 
 def test_shipped_scenarios_close_the_chain(systems):
     shipped = {"dual_panda_beam", "dual_baxter_box", "tri_hetero_plate", "panda_ur5_beam", "tiago_dual_box",
-               "talos_box", "pr2_tray", "dual_z1_beam", "quad_mixed_plate"}
+               "talos_box", "pr2_tray", "dual_z1_beam", "quad_mixed_plate", "dual_panda_panel"}
     assert shipped <= set(systems)
     for name, system in systems.items():
         res = system.closure_residual(system.q0, system.object_pose0)
