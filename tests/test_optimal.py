@@ -169,3 +169,30 @@ def test_a_singular_state_gives_nan_not_an_exception():
     model.calcDiff(data, x, np.zeros(nv))
     assert np.isnan(data.cost) and np.isnan(data.Fx).all()
     assert isinstance(data.error, SingularPoseError) and data.error.arm == "panda"
+
+
+def test_a_plan_of_urdf_arms_records_their_sha256_and_play_refuses_a_changed_urdf(tmp_path, capsys):
+    """A short, coarse lift (two knots, a few iterations: converged or not, the file is the same
+    kind) on the tests' own URDF arms: the plan file records each URDF's SHA-256, its embedded
+    scenario loads again from it, and ``coop-pin play`` refuses the plan once a URDF changed."""
+    import hashlib
+
+    import urdf_arms
+    from coop_pin.cli.play import embedded_system
+
+    scenario = urdf_arms.pair_scenario(tmp_path)
+    system = load_scenario(scenario)
+    plan = plan_task(system, make_task("lift", system.object_pose0, T=0.1), dt=0.05, max_iter=3, progress=False)
+    path = save_plan(plan, tmp_path / "plan.npz")
+    meta = load_plan(path).meta
+    digests = [hashlib.sha256((tmp_path / f"{n}.urdf").read_bytes()).hexdigest() for n in ("seven", "six")]
+    assert [u["sha256"] for u in meta["urdfs"]] == digests and [u["path"] for u in meta["urdfs"]] == [
+        "seven.urdf", "six.urdf"]
+    again, _ = embedded_system(path, meta, None)
+    assert again.robots == ["seven", "six"] and again.urdfs == system.urdfs
+    six = tmp_path / "six.urdf"
+    six.write_text(six.read_text().replace('mass value="0.3"', 'mass value="0.4"'))
+    assert main(["play", str(path), "--html", str(tmp_path / "plan.html")]) == 2
+    err = capsys.readouterr().err
+    assert "arms[1].urdf" in err and "changed since it was recorded" in err, err
+    assert not (tmp_path / "plan.html").exists()
