@@ -41,17 +41,6 @@ from coop_pin.robust.model_errors import TERM_NAMES, ModelErrorTerms, error_term
 from coop_pin.robust.uncertain_models import Estimate, as_estimate, batch_inertia, batch_nonlinear, perturbed
 
 
-def _check_velocity_limits(arm) -> None:
-    """Refuse an arm with a joint whose velocity limit is not finite (a URDF that gives none): the
-    sweep draws joint velocities within the limits, so its suprema would be infinite."""
-    missing = [arm.model.names[int(j) + 1] for j in np.flatnonzero(~(arm.velocity_limit < UNBOUNDED))]
-    if missing:
-        example = f"{{ {missing[0]} = 2.0 }}"
-        raise InputError("velocity_limit", missing, f"finite joint velocity limits (Lemma 3's sweep draws joint "
-                         f"velocities within them) for every joint of arm {arm.name!r}: give each a <limit "
-                         f"velocity=...> in the URDF, or in the scenario the arm's velocity_limits = {example} (rad/s)")
-
-
 @dataclass
 class UncertainSet:
     """The set of "true" robots: ``nominal`` with seeded link errors and a payload in a range.
@@ -66,6 +55,13 @@ class UncertainSet:
         drawn once with ``seed`` (one realization, not sampled).
     velocity_fraction : float
         Velocities are sampled in ``+- velocity_fraction * velocity_limit``.
+
+    Raises
+    ------
+    InputError
+        ``name="payload_range"`` for a range that is not ``0 <= low <= high < inf``;
+        ``name="velocity_limit"`` (``value``: the joints) when a joint's velocity limit is not
+        finite (a URDF that gives none), which would make every supremum infinite.
     """
 
     nominal: Arm
@@ -135,6 +131,17 @@ class UncertainSet:
     def _reference(self, est: Estimate, q, v, m) -> ModelErrorTerms:
         L, G = self.true_model(q, v, m)
         return error_terms(L, G, est.inertia(q), est.nonlinear(q, v))
+
+
+def _check_velocity_limits(arm) -> None:
+    """Refuse an arm with a joint whose velocity limit is not finite (a URDF that gives none): the
+    sweep draws joint velocities within the limits, so its suprema would be infinite."""
+    missing = [arm.model.names[int(j) + 1] for j in np.flatnonzero(~(arm.velocity_limit < UNBOUNDED))]
+    if missing:
+        example = f"{{ {missing[0]} = 2.0 }}"
+        raise InputError("velocity_limit", missing, f"finite joint velocity limits (Lemma 3's sweep draws joint "
+                         f"velocities within them) for every joint of arm {arm.name!r}: give each a <limit "
+                         f"velocity=...> in the URDF, or in the scenario the arm's velocity_limits = {example} (rad/s)")
 
 
 def sobol_points(dim: int, start: int, count: int, seed: int) -> np.ndarray:
