@@ -264,9 +264,9 @@ def load_arm_model(
 
 
 def _urdf_model(xml: str, urdf) -> pin.Model:
-    """Pinocchio's model of the URDF text ``xml`` (read from ``urdf``); urdfdom's own messages,
-    which it prints on the C-level stderr, are held back and, for a file it refuses, told in the
-    one error.
+    """Pinocchio's model of the URDF text ``xml`` (read from ``urdf``). urdfdom's own messages,
+    which it prints on the C-level stderr, are held back: for a file it refuses they are told in
+    the one error, for a file that loads they are passed on unchanged.
 
     Raises
     ------
@@ -275,9 +275,12 @@ def _urdf_model(xml: str, urdf) -> pin.Model:
     """
     with native_stderr() as urdfdom:
         try:
-            return pin.buildModelFromXML(xml)
+            model, error = pin.buildModelFromXML(xml), None
         except (RuntimeError, ValueError) as e:
-            error = e
+            model, error = None, e
+    if error is None:
+        sys.stderr.write(urdfdom.text)   # a file that loads: whatever urdfdom warned about, as it was
+        return model
     reasons = [line.split("Error:", 1)[1].strip() for line in urdfdom.text.splitlines() if "Error:" in line]
     raise InputError("urdf", str(urdf), f"a URDF file Pinocchio can read ({'; '.join(reasons + [str(error)])})")
 
