@@ -339,7 +339,8 @@ def test_a_lemma3_spec_takes_one_arm(folder, table, key):
 
 
 def test_velocity_limits_name_an_arm_joint_and_a_positive_value(folder):
-    for limits, key in (("{ j9 = 1.0 }", "arms[1].velocity_limits.j9"), ("{ j6 = 0.0 }", "arms[1].velocity_limits.j6")):
+    for limits, key in (("{ j9 = 1.0 }", "arms[1].velocity_limits.j9"), ("{ j6 = 0.0 }", "arms[1].velocity_limits.j6"),
+                        ("{ universe = 1.0 }", "arms[1].velocity_limits.universe")):
         path = folder / "bad_limits.toml"
         text = scenario_with(folder, six=('urdf = "six.urdf"', f'urdf = "six.urdf"\nvelocity_limits = {limits}'))
         path.write_text(text)

@@ -482,7 +482,7 @@ def _velocity_limits(reader: TomlReader, doc: dict, p: str, arm: Arm) -> None:
     limits = arm.model.velocityLimit.copy()
     for name in given:
         key = f"{p}velocity_limits.{name}"
-        if not arm.model.existJointName(name):
+        if name not in list(arm.model.names)[1:]:   # names[0] is the universe
             reader.fail(key, f"not a joint of the arm; its joints: {', '.join(arm.model.names[1:])}", name)
         limit = reader.get(given, name, float, prefix=p + "velocity_limits.")
         if not (math.isfinite(limit) and limit > 0.0):
