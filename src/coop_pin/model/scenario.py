@@ -39,10 +39,10 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"   # the shipped robots/*.toml
-KEYS = {"": ("name", "gravity", "object", "arms"),
+KEYS = {"": ("name", "gravity", "task", "object", "arms"),
         "object": ("mass", "inertia", "box", "pose", "mesh", "density", "scale"),
-        "pose": ("xyz", "rpy"), "arm": ("robot", "urdf", "joints", "locked", "mount_frame", "package_dirs", "base",
-                                        "urdf_base", "grasp", "ee_frame", "q0")}
+        "pose": ("xyz", "rpy"), "arm": ("robot", "urdf", "joints", "locked", "mount_frame", "package_dirs",
+                                        "velocity_limits", "base", "urdf_base", "grasp", "ee_frame", "q0")}
 URDF_KEYS = {"arm_joints": "joints", "locked": "locked", "mount_frame": "mount_frame", "ee_frame": "ee_frame",
              "urdf": "urdf"}   # Arm.from_urdf's InputError names -> the [[arms]] key they come from
 GRAVITY_MAX = 100.0   # m/s^2, about 10 g: larger is a typo, not a planet
@@ -55,14 +55,16 @@ def shipped_scenarios() -> dict[str, Path]:
 
 def describe_scenarios() -> list[tuple[str, list[str], float, str]]:
     """``(name, robots, object mass in kg, first sentence of the leading comment)`` of each
-    shipped scenario, from its text alone (no chain is closed)."""
+    shipped scenario: the object as the loader builds it (a mesh's mass from its density and
+    volume), no arm loaded, no chain closed."""
     rows = []
     for name, path in shipped_scenarios().items():
         text = path.read_text(encoding="utf-8")
         doc = tomllib.loads(text)
         lines = itertools.takewhile(lambda line: line.startswith("#"), text.splitlines())
         comment = re.split(r"\.\s+(?=[A-Z])", " ".join(line.lstrip("# ").strip() for line in lines))[0]
-        rows.append((name, [arm_label(a) for a in doc["arms"]], float(doc["object"]["mass"]), comment.rstrip(".")))
+        mass = _object(TomlReader(path), doc["object"], path.parent.resolve(), None).mass
+        rows.append((name, [arm_label(a) for a in doc["arms"]], mass, comment.rstrip(".")))
     return rows
 
 
@@ -114,12 +116,28 @@ def urdf_files(path) -> list[Path | None]:
             if isinstance(a, dict) and "urdf" in a else None for i, a in enumerate(arms)]
 
 
-def read_scenario(ref, system_type=ClosedChain, urdf_dirs=(), urdf_sha256=None):
+def mesh_file(path) -> Path | None:
+    """The mesh file of the scenario file at ``path``'s ``object.mesh`` (None for a typed
+    inertia), found as :func:`parse_scenario` finds it; the mesh is not read, no chain closed.
+
+    Raises
+    ------
+    ScenarioError
+        For a file that is not TOML, or ``key = "object.mesh"`` naming a file that does not exist.
+    """
+    reader = TomlReader(path)
+    obj = toml_document(toml_text(path), path).get("object")
+    if not isinstance(obj, dict) or "mesh" not in obj:
+        return None
+    return _mesh_path(reader, obj, Path(path).parent.resolve())
+
+
+def read_scenario(ref, system_type=ClosedChain, urdf_dirs=(), urdf_sha256=None, mesh_sha256=None):
     """Read a scenario (a path or a shipped name) and close its chain: :func:`parse_scenario` of its text.
 
     ``coop_pin.load_scenario`` calls this with ``system_type`` =
-    :class:`coop_pin.dynamics.CooperativeSystem`; ``urdf_dirs`` and ``urdf_sha256`` are
-    :func:`parse_scenario`'s.
+    :class:`coop_pin.dynamics.CooperativeSystem`; ``urdf_dirs``, ``urdf_sha256`` and
+    ``mesh_sha256`` are :func:`parse_scenario`'s.
 
     Raises
     ------
@@ -129,7 +147,7 @@ def read_scenario(ref, system_type=ClosedChain, urdf_dirs=(), urdf_sha256=None):
         ``key == "<file>"`` for a file that is not UTF-8 text; otherwise see :func:`parse_scenario`.
     """
     path = scenario_path(ref)
-    return parse_scenario(toml_text(path), path, system_type, urdf_dirs, urdf_sha256)
+    return parse_scenario(toml_text(path), path, system_type, urdf_dirs, urdf_sha256, mesh_sha256=mesh_sha256)
 
 
 def toml_text(path) -> str:
@@ -187,8 +205,9 @@ def parse_scenario(text: str, source, system_type=ClosedChain, urdf_dirs=(), urd
     system_type
         With ``object_pose0`` (initial ``wMo``), ``q0`` (closed joint configurations),
         ``scenario_text`` (``text``), ``scenario_source``, ``scenario_folder`` (``folder``,
-        absolute), ``robots`` (per arm its registry name or URDF stem, :func:`arm_label`) and
-        ``urdfs`` (per arm None or ``{"path": as written, "sha256": hex digest}``).
+        absolute), ``robots`` (per arm its registry name or URDF stem, :func:`arm_label`),
+        ``urdfs`` (per arm None or ``{"path": as written, "sha256": hex digest}``) and
+        ``default_task`` (the ``task`` key, None if absent).
 
     Raises
     ------
@@ -227,6 +246,7 @@ def parse_scenario(text: str, source, system_type=ClosedChain, urdf_dirs=(), urd
     except UnreachableGraspError as e:
         raise ScenarioError(source, f"arms[{e.index}].grasp", str(e)) from None
     system.scenario_text, system.scenario_source, system.scenario_folder = text, str(source), str(folder)
+    system.default_task = reader.get(doc, "task", str, default=None)   # a task name, checked where it is run
     system.robots, system.urdfs = [arm_label(a) for a in arms_doc], list(files)
     return system
 
@@ -327,9 +347,7 @@ def _mesh_object(reader: TomlReader, doc: dict, folder: Path, sha256: str | None
             reader.fail("object." + key, "not with object.mesh: the mesh gives it", doc[key])
     if ("mass" in doc) == ("density" in doc):
         reader.fail("object.mass", "with object.mesh give exactly one of 'mass' (kg) or 'density' (kg/m^3)")
-    path = folder / reader.get(doc, "mesh", str, prefix="object.")
-    if not path.is_file():
-        reader.fail("object.mesh", f"no file {path}", str(path))
+    path = _mesh_path(reader, doc, folder)
     given = {key: _positive(reader, doc, key, unit) for key, unit in (("mass", "kg"), ("density", "kg/m^3"))
              if key in doc}
     scale = _positive(reader, doc, "scale", "m per mesh unit") if "scale" in doc else 1.0
@@ -341,6 +359,14 @@ def _mesh_object(reader: TomlReader, doc: dict, folder: Path, sha256: str | None
         reader.fail("object.mesh", f"{path} changed since it was recorded (trajectory): sha256 {body.mesh.sha256}, "
                     f"recorded {sha256}", str(path))
     return RigidObject(body.mass, body.inertia, 2.0 * body.mesh.half_extents(), body.mesh)
+
+
+def _mesh_path(reader: TomlReader, doc: dict, folder: Path) -> Path:
+    """The existing file ``object.mesh`` names, relative to ``folder``."""
+    path = folder / reader.get(doc, "mesh", str, prefix="object.")
+    if not path.is_file():
+        reader.fail("object.mesh", f"no file {path}", str(path))
+    return path
 
 
 def _positive(reader: TomlReader, doc: dict, key: str, unit: str) -> float:
@@ -406,7 +432,7 @@ def _registered_arm(reader: TomlReader, doc: dict, p: str, gravity) -> Arm:
         spec = robots.spec(name)
     except InputError as e:
         reader.fail(p + "robot", str(e), name)
-    for key in ("joints", "locked", "mount_frame", "package_dirs"):
+    for key in ("joints", "locked", "mount_frame", "package_dirs", "velocity_limits"):
         if key in doc:
             reader.fail(p + key, "only a 'urdf' arm takes this key (a registered arm has its own)")
     if "base" in doc:
@@ -445,7 +471,24 @@ def _urdf_arm(reader: TomlReader, doc: dict, p: str, gravity, urdfs: UrdfFinder,
         robots.check_ee_downstream(arm.model, arm.ee_frame, path)
     except InputError as e:
         reader.fail(p + URDF_KEYS.get(e.name, "urdf"), str(e), e.value)
+    _velocity_limits(reader, doc, p, arm)
     return arm, {"path": written, "sha256": digest}
+
+
+def _velocity_limits(reader: TomlReader, doc: dict, p: str, arm: Arm) -> None:
+    """``velocity_limits = { joint = rad/s }``: set the velocity limits of arm joints (those the URDF
+    leaves out, which load unbounded, or any other), each a finite number > 0."""
+    given = reader.get(doc, "velocity_limits", dict, default={}, prefix=p)
+    limits = arm.model.velocityLimit.copy()
+    for name in given:
+        key = f"{p}velocity_limits.{name}"
+        if name not in list(arm.model.names)[1:]:   # names[0] is the universe
+            reader.fail(key, f"not a joint of the arm; its joints: {', '.join(arm.model.names[1:])}", name)
+        limit = reader.get(given, name, float, prefix=p + "velocity_limits.")
+        if not (math.isfinite(limit) and limit > 0.0):
+            reader.fail(key, f"expected a finite number > 0 rad/s (m/s), got {limit}", limit)
+        limits[arm.model.joints[arm.model.getJointId(name)].idx_v] = limit
+    arm.model.velocityLimit = limits
 
 
 class UrdfFinder:
