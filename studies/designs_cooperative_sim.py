@@ -33,8 +33,9 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.linalg import block_diag  # noqa: E402
 
+from coop_pin.analysis import axis_gains  # noqa: E402
 from coop_pin.dynamics.system import load_scenario  # noqa: E402
-from coop_pin.experiments.theorem7_bound import peak_gains  # noqa: E402
+from coop_pin.experiments.theorem7_bound import HORIZON_DECAYS, peak_gains  # noqa: E402
 from coop_pin.experiments.theorem7_hold import ComplianceHold, disturbance_bounds, hold_linearization, with_arms  # noqa: E402
 from coop_pin.experiments.theorem7_robust import (  # noqa: E402
     RobustHold,
@@ -102,14 +103,18 @@ def controllers(nominal, gains) -> dict:
 
 def credited_bound(run, ctrl, true, r) -> dict:
     """Theorem 7 with the in-layer robust term as stiffness and damping (docs/lemma3.md section 7):
-    the peak gains of the credited (3.83) times the sup of the measured net ``sum G_i h_tilde'_i``."""
+    the peak gains of the credited (3.83) times the sup of the measured net ``sum G_i h_tilde'_i``, in
+    norms and per axis (``axis_*``: the per-axis gains times the sup of each component)."""
     n = true.N
     K_x, D_x = credited_terms(true, ctrl) if isinstance(ctrl, RobustHold) else (np.zeros((n, 6, 6)),) * 2
-    pg = peak_gains(credited_linearization(hold_linearization(true, ImpedanceParams()), r, K_x, D_x))
+    dyn = credited_linearization(hold_linearization(true, ImpedanceParams()), r, K_x, D_x)
     net = np.einsum("nij,tnj->ti", grasp_blocks(r), credited_disturbance(run, r, K_x, D_x))
     F, T = (float(np.linalg.norm(net[:, s], axis=1).max()) for s in (slice(0, 3), slice(3, 6)))
-    p, a = pg.bound(F, T)
+    p, a = peak_gains(dyn).bound(F, T)
+    w = np.abs(net).max(axis=0)
+    ap, aa = axis_gains(dyn, HORIZON_DECAYS).bound(w)
     return {"position_m": p, "rotation_rad": a, "sup_net_force_N": F, "sup_net_torque_Nm": T,
+            "axis_position_m": ap, "axis_rotation_rad": aa, "sup_net_abs": w.tolist(),
             "stiffness_added_N_per_m": [float(np.linalg.eigvalsh(0.5 * (k[:3, :3] + k[:3, :3].T))[0]) for k in K_x]}
 
 

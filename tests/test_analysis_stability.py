@@ -6,7 +6,13 @@ import pinocchio as pin
 import pytest
 
 from coop_pin.analysis import ApparentDynamics, apparent_dynamics, coriolis_matrix, spring_potential, stiffness_wrench
-from coop_pin.analysis.stability import energy_balance, net_disturbance_bound, port_at_end_effector, ultimate_bound
+from coop_pin.analysis.stability import (
+    axis_gains,
+    energy_balance,
+    net_disturbance_bound,
+    port_at_end_effector,
+    ultimate_bound,
+)
 from coop_pin.analysis.task_space_model import TaskSpaceModel, experiment_3_4_1, simulate_task_space
 from coop_pin.model.errors import InputError
 from coop_pin.model.grasp import grasp_matrix
@@ -113,6 +119,10 @@ def test_theorem_7_bound_is_exact_for_overdamped_translation():
     traj = simulate_task_space(model, model.wMo_eq, np.zeros(6),
                                lambda t: np.array([12.0, 0, 0, 0, 0, 0]), 0.005, 4.0)
     assert np.isclose(np.linalg.norm(traj.error[-1, :3]), ub.position, rtol=1e-3), "attained by a constant push"
+    g = axis_gains(model.linearization()).g       # overdamped and decoupled: int |H| = int H = K^-1 per axis
+    assert np.allclose(np.diag(g)[:3], 1.0 / 600.0, rtol=1e-3)
+    assert np.abs(g[:3, :3] - np.diag(np.diag(g)[:3])).max() < 1e-9, "translation axes decoupled"
+    assert np.abs(g[3:, :3]).max() < 1e-9, "translation drives no rotation"
 
 
 def test_theorem_7_ultimate_bound_holds_in_simulation():
@@ -124,6 +134,8 @@ def test_theorem_7_ultimate_bound_holds_in_simulation():
     dp, dth = np.linalg.norm(traj.error[:, :3], axis=1), np.linalg.norm(traj.error[:, 3:], axis=1)
     assert dp.max() <= ub.position and dth.max() <= ub.rotation
     assert dp.max() > 0.2 * ub.position, "bound should not be vacuous"
+    per_axis = axis_gains(model.linearization()).axes(np.repeat([f_bar, t_bar], 3))   # |h_k| <= its norm
+    assert np.all(np.abs(traj.error).max(axis=0) <= per_axis), (np.abs(traj.error).max(axis=0), per_axis)
 
 
 def test_net_disturbance_bound_covers_random_wrenches():
@@ -149,10 +161,16 @@ def test_bad_input_is_named():
     with pytest.raises(InputError) as err:
         net_disturbance_bound(np.zeros((2, 3)), [1.0, 1.0], [0.5, -0.5])
     assert err.value.name == "torque_bounds" and list(err.value.value) == [0.5, -0.5]
+    with pytest.raises(InputError) as err:
+        axis_gains(model.linearization()).axes([1.0, 1.0, -1.0, 0.0, 0.0, 0.0])
+    assert err.value.name == "wrench_bound"
     bad = ApparentDynamics(np.eye(6), -np.eye(6), np.eye(6))      # negative damping: unstable
     with pytest.raises(InputError) as err:
         ultimate_bound(bad, 1.0, 1.0)
     assert err.value.name == "dyn" and err.value.value is bad
+    with pytest.raises(InputError) as err:
+        axis_gains(bad)
+    assert err.value.name == "dyn"
     with pytest.raises(InputError) as err:                                # one ImpedanceParams per grasp
         TaskSpaceModel(model.o_r, model.params[:1], model.m_o, model.o_J_o)
     assert err.value.name == "params"

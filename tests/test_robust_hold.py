@@ -5,8 +5,9 @@ import pinocchio as pin
 import pytest
 from scipy.linalg import block_diag
 
+from coop_pin.analysis import axis_gains
 from coop_pin.dynamics.system import load_scenario
-from coop_pin.experiments.theorem7_bound import peak_gains
+from coop_pin.experiments.theorem7_bound import HORIZON_DECAYS, peak_gains
 from coop_pin.experiments.theorem7_hold import ComplianceHold, hold_linearization, static_disturbance, with_arms
 from coop_pin.experiments.theorem7_robust import (
     RobustHold,
@@ -117,17 +118,23 @@ def test_the_in_layer_term_is_the_credited_end_effector_stiffness_and_damping(be
 
 def test_theorem_7_with_the_credited_term_bounds_the_sag_within_10x(beam):
     """The credited variant holds and is within 10x of the observed sag on a 0.3 s hold with the
-    term in its layer, where Theorem 7 with the term as a disturbance is more than 10x off."""
+    term in its layer, where Theorem 7 with the term as a disturbance is more than 10x off; per axis
+    (docs/lemma3.md section 7) it is within 10x for the rotation too, which the norms' bound is not:
+    they turn the payloads' vertical net force into rotation through the coupled block's norm."""
     nominal, true, hold = beam
     ctrl = _robust(nominal, hold)
     run = run_hold(true, ctrl, 0.3, 1e-3)
     r = nominal.grasp_vectors(nominal.object_pose0)
     lin = hold_linearization(true, ImpedanceParams())
     K_x, D_x = credited_terms(true, ctrl)
+    dyn = credited_linearization(lin, r, K_x, D_x)
     net = np.einsum("nij,tnj->ti", grasp_blocks(r), credited_disturbance(run, r, K_x, D_x))
-    credited = peak_gains(credited_linearization(lin, r, K_x, D_x)).bound(
-        np.linalg.norm(net[:, :3], axis=1).max(), np.linalg.norm(net[:, 3:], axis=1).max())[0]
+    credited = peak_gains(dyn).bound(np.linalg.norm(net[:, :3], axis=1).max(), np.linalg.norm(net[:, 3:], axis=1).max())
+    per_axis = axis_gains(dyn, HORIZON_DECAYS).bound(np.abs(net).max(axis=0))
     plain = theorem7_pose_bound(peak_gains(lin), r, run.h_force.max(axis=0), run.h_torque.max(axis=0))[0]
-    observed = run.dp.max()
-    assert observed <= credited <= 10 * observed, (observed, credited)
-    assert plain > 10 * observed, (observed, plain)
+    observed = run.dp.max(), run.dtheta.max()
+    assert observed[0] <= credited[0] <= 10 * observed[0], (observed, credited)
+    assert plain > 10 * observed[0], (observed, plain)
+    for axis, name in enumerate(("position", "rotation")):
+        assert observed[axis] <= per_axis[axis] <= 10 * observed[axis], (name, observed, per_axis)
+    assert credited[1] > 10 * observed[1], "the norms' rotation bound was expected loose here"

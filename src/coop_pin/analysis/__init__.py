@@ -23,9 +23,13 @@ from coop_pin.analysis.internal import classical_internal_wrenches, internal_wre
 from coop_pin.analysis.load_distribution import balancing_weights, load_distribution, moore_penrose, weighted_centre
 from coop_pin.analysis.series_compliance import ee_compliance, gravity_offset, object_displacement
 from coop_pin.analysis.stability import (
+                       AxisGains,
                        EnergyBalance,
                        UltimateBound,
+                       axis_gains,
+                       block_gains,
                        energy_balance,
+                       impulse_response,
                        net_disturbance_bound,
                        port_at_end_effector,
                        ultimate_bound,
@@ -41,8 +45,8 @@ __all__ = [
     "ApparentDynamics", "apparent_dynamics", "commutation_residual", "coriolis_matrix",
     "spring_potential", "stiffness_wrench",
     "classical_internal_wrenches", "internal_wrenches",
-    "EnergyBalance", "UltimateBound", "energy_balance", "net_disturbance_bound", "port_at_end_effector",
-    "ultimate_bound",
+    "AxisGains", "EnergyBalance", "UltimateBound", "axis_gains", "block_gains", "energy_balance", "impulse_response",
+    "net_disturbance_bound", "port_at_end_effector", "ultimate_bound",
     "TaskSpaceModel", "TaskSpaceTrajectory", "simulate_task_space", "experiment_3_4_1",
     "ImpedanceFit", "SecondOrderFit", "fit_coupled_impedance", "fit_object_impedance", "fit_second_order",
     "push_disturbance",

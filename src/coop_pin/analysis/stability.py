@@ -1,6 +1,6 @@
 """Passivity and stability of the apparent object dynamics: the energy balance of Lemma 2
 (storage function (3.64)), the port change of Corollary 3 (3.69), and the ultimate bound of
-Theorem 7 from the linearization (3.83).
+Theorem 7 from the linearization (3.83), in norms and per axis.
 
 World axes about the object COM; twists ``[v; w]``, wrenches ``[f; t]``.
 """
@@ -112,26 +112,87 @@ def ultimate_bound(dyn: ApparentDynamics, force_bound: float, torque_bound: floa
     With the impulse response ``H(t) = [I 0] exp(A t) [0; M^-1]``,
     ``|dx(t)| <= |transient| + int_0^t |H(s) w(t - s)| ds``; the blocks' spectral norms
     integrated over ``horizon_decays / decay_rate`` seconds give the L_inf-to-L_inf gains
-    from force and torque bounds to position and rotation errors.
+    (:func:`block_gains`) from force and torque bounds to position and rotation errors.
     """
     _non_negative("force_bound", force_bound)
     _non_negative("torque_bound", torque_bound)
+    gains, rate = block_gains(dyn, horizon_decays)
+    position, rotation = gains @ np.array([force_bound, torque_bound], dtype=float)
+    return UltimateBound(position=float(position), rotation=float(rotation), decay_rate=rate)
+
+
+def block_gains(dyn: ApparentDynamics, horizon_decays: float = 40.0) -> tuple[np.ndarray, float]:
+    """The gains of :func:`ultimate_bound`: ``int ||H_ab(s)||_2 ds`` of the 3 x 3 blocks, shape (2, 2)
+    (rows position m, rotation rad; columns per N, per N m), and the decay rate (1/s)."""
+    step, H, rate = impulse_response(dyn, horizon_decays)
+    norms = [np.linalg.norm(H[:, a:a + 3, b:b + 3], 2, axis=(1, 2)) for a in (0, 3) for b in (0, 3)]
+    return np.trapezoid(np.array(norms), dx=step, axis=1).reshape(2, 2), rate
+
+
+@dataclass(frozen=True)
+class AxisGains:
+    """Per-axis L_inf-to-L_inf gains of (3.83): ``|dx_j(t)| <= sum_k g[j, k] sup_s |h_k(s)|``
+    from rest, ``g[j, k] = int_0^inf |H_jk(s)| ds`` (:func:`axis_gains`).
+
+    ``g`` (6, 6): rows ``dx = [dp; dtheta]`` (m, rad), columns ``h = [f; t]`` (N, N m), world axes
+    about the COM; ``decay_rate`` (1/s) as in :class:`UltimateBound`.
+    """
+
+    g: np.ndarray
+    decay_rate: float
+
+    def axes(self, wrench_bound) -> np.ndarray:
+        """Per-axis bounds (6,) on ``|dx_j|`` for ``|h_k| <= wrench_bound[k]`` (6,), N and N m."""
+        w = check.array("wrench_bound", wrench_bound, (6,))
+        _non_negative("wrench_bound", w)
+        return self.g @ w
+
+    def bound(self, wrench_bound) -> tuple[float, float]:
+        """(position m, rotation rad) bounds: the norms of the per-axis bounds' two halves."""
+        b = self.axes(wrench_bound)
+        return float(np.linalg.norm(b[:3])), float(np.linalg.norm(b[3:]))
+
+
+def axis_gains(dyn: ApparentDynamics, horizon_decays: float = 40.0) -> AxisGains:
+    """Theorem 7 per axis: the entries' L1 norms ``int |H_jk|`` of the impulse response of (3.83).
+
+    From rest, ``dx_j(t) = sum_k int_0^t H_jk(s) h_k(t - s) ds``, so ``|dx_j(t)| <= sum_k
+    (int_0^inf |H_jk|) sup |h_k|``: a bound that sees in which axes the disturbance acts, where
+    :func:`ultimate_bound` couples them through the 3 x 3 blocks' spectral norms
+    (docs/lemma3.md section 7). Integrated as there, over ``horizon_decays / decay_rate`` s.
+    """
+    step, H, rate = impulse_response(dyn, horizon_decays)
+    return AxisGains(np.trapezoid(np.abs(H), dx=step, axis=0), rate)
+
+
+def impulse_response(dyn: ApparentDynamics, horizon_decays: float = 40.0) -> tuple[float, np.ndarray, float]:
+    """Samples of ``H(t) = [I 0] exp(A t) [0; M^-1]`` of (3.83) from ``t = 0`` over
+    ``horizon_decays / decay_rate`` s.
+
+    Returns
+    -------
+    (float, ndarray of shape (n, 6, 6), float)
+        The sampling step (s, a twentieth of the fastest mode's time scale), the samples
+        (m/N, rad/(N m) mixed, per second) and the decay rate ``-max Re(eig(A))`` (1/s).
+
+    Raises
+    ------
+    InputError
+        ``name="dyn"`` unless (3.83) is exponentially stable.
+    """
     Minv = np.linalg.inv(dyn.M)
     A = np.block([[np.zeros((6, 6)), np.eye(6)], [-Minv @ dyn.K, -Minv @ dyn.D]])
     eig = np.linalg.eigvals(A)
     if eig.real.max() >= 0:
         raise InputError("dyn", dyn, f"an exponentially stable linearization (3.83), max Re(eig) < 0; "
                          f"here {eig.real.max():.3e} 1/s")
-    rate, h = -eig.real.max(), 0.05 / np.abs(eig).max()
-    Phi, E = expm(A * h), np.eye(12)
-    norms = []
-    for _ in range(int(horizon_decays / rate / h) + 1):
-        H = (E[:6, 6:] @ Minv)  # [I 0] exp(A t) [0; M^-1]
-        norms.append([np.linalg.norm(H[a:a + 3, b:b + 3], 2) for a in (0, 3) for b in (0, 3)])
+    rate, step = -eig.real.max(), 0.05 / np.abs(eig).max()
+    Phi, E = expm(A * step), np.eye(12)
+    H = np.empty((int(horizon_decays / rate / step) + 1, 6, 6))
+    for k in range(len(H)):
+        H[k] = E[:6, 6:] @ Minv                                    # [I 0] exp(A t_k) [0; M^-1]
         E = E @ Phi
-    gains = np.trapezoid(np.array(norms), dx=h, axis=0)
-    return UltimateBound(position=gains[0] * force_bound + gains[1] * torque_bound,
-                         rotation=gains[2] * force_bound + gains[3] * torque_bound, decay_rate=rate)
+    return step, H, rate
 
 
 def _non_negative(name: str, value) -> None:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coop_pin.analysis import ApparentDynamics, apparent_dynamics, ultimate_bound
+from coop_pin.analysis import ApparentDynamics, apparent_dynamics, block_gains
 from coop_pin.model.grasp import grasp_blocks, grasp_congruence
 from coop_pin.model.impedance_params import ImpedanceParams, per_ee_arrays
 
@@ -48,14 +48,17 @@ class PeakGains:
         return float(p), float(r)
 
 
-def peak_gains(dyn: ApparentDynamics, horizon_decays: float = 12.0) -> PeakGains:
-    """The four gains of :func:`coop_pin.analysis.ultimate_bound` from two unit-bound calls.
+#: decay times of the impulse response integrated by :func:`peak_gains` (and by the per-axis gains
+#: :func:`coop_pin.analysis.axis_gains` of docs/lemma3.md section 7)
+HORIZON_DECAYS = 12.0
+
+
+def peak_gains(dyn: ApparentDynamics, horizon_decays: float = HORIZON_DECAYS) -> PeakGains:
+    """The four gains of :func:`coop_pin.analysis.ultimate_bound` (:func:`coop_pin.analysis.block_gains`).
 
     ``horizon_decays = 12`` (the analysis default is 40) leaves a tail below ``e^-12`` of the
     impulse response: the grasped arms' small rotational task inertia makes (3.83) stiff
     (|eig| ~ 250 1/s for the Panda beam) and the analysis integrator's step count scales with
     ``horizon_decays |eig|_max / decay``.
     """
-    f = ultimate_bound(dyn, 1.0, 0.0, horizon_decays)
-    t = ultimate_bound(dyn, 0.0, 1.0, horizon_decays)
-    return PeakGains(np.array([[f.position, t.position], [f.rotation, t.rotation]]))
+    return PeakGains(block_gains(dyn, horizon_decays)[0])
