@@ -247,9 +247,13 @@ def adaptive_observer() -> str:
     def settle(x) -> str:
         return "never" if x is None else f"{x:.2f} s"
 
+    def estimates(r) -> str:
+        closure = r.get("closure_time_constant_s")
+        return "" if r["mode"] != "adaptive" else "twists" if closure is None else f"twists + closure ({closure:g} s)"
+
     rows = []
     for r in runs.values():
-        head = [plants[r["plant"]], grasps[r["mode"]], "observer" if r["wrench_filter"] else "raw F/T"]
+        head = [plants[r["plant"]], grasps[r["mode"]], estimates(r), "observer" if r["wrench_filter"] else "raw F/T"]
         if "failed" in r:
             rows.append([*head, r["failed"], "", "", "", ""])
             continue
@@ -261,7 +265,7 @@ def adaptive_observer() -> str:
     note = (f"F/T noise {d['settings']['ft_noise_std'][0]:g} N / {d['settings']['ft_noise_std'][3]:g} N m; "
             f"internal force: last-second mean; %: of the fixed biased grasps' {ref['internal_force_last_s_mean_N']:.2f} N "
             f"(Baumgarte, raw); {d['machine']}")
-    return _table(["plant", "grasps", "wrenches fed back", "rotation < 1 mrad", "displacement < 1 mm",
+    return _table(["plant", "grasps", "estimates from", "wrenches fed back", "rotation < 1 mrad", "displacement < 1 mm",
                    "internal force", "of fixed", "object orientation error"], rows,
                   "studies/results/adaptive_observer.json", note)
 

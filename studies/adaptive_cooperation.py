@@ -23,7 +23,9 @@ remaining estimation error is the simulated grasp's own drift; and, as the floor
 internal wrench, the same runs with exact grasps (``exact``). ``--cases observer``: the beam's
 wobble with raw readings and with the controllers fed the wrenches of the chain's wrench
 observer (``-filtered``, :class:`coop_pin.control.wrench_filter.ObjectWrenchFilter` with its
-defaults), on both plants and on MuJoCo (``mujoco``, the stiff weld). Each run is written to
+defaults), on both plants and on MuJoCo (``mujoco``, the stiff weld), the adaptive runs also with
+the estimates pulled toward the measured closure (``-closure``, ``run_adaptive(...,
+closure_time_constant=CLOSURE_TIME_CONSTANT)``, docs/estimation.md). Each run is written to
 ``--work`` as it finishes (atomically) and reused by a rerun, so an interrupted study resumes
 (``--jobs``: runs in parallel processes); the summary goes to ``--out``.
 """
@@ -57,7 +59,8 @@ SCENARIOS = ("dual_panda_beam", "tri_hetero_plate")
 MOTIONS = ("wobble", "swing")
 ROTATION_BIAS, DISPLACEMENT_BIAS = 0.3, 0.03                      # rad, m per follower (follower_bias)
 NOISE_STD = [0.5, 0.5, 0.5, 0.02, 0.02, 0.02]                     # N, N m
-NOISE_SCALE = {"": 1.0, "ideal": 0.0, "half-noise": 0.5, "filtered": 1.0}   # case suffix -> factor on NOISE_STD
+NOISE_SCALE = {"ideal": 0.0, "half-noise": 0.5}              # case suffix -> factor on NOISE_STD (others 1)
+CLOSURE_TIME_CONSTANT = 0.01                  # s, of the pull toward the measured closure (suffix "closure")
 SERIES_EVERY = 10                             # periods between stored samples (the summary keeps every 2nd)
 SMOOTH = 10                       # stored samples (100 ms) of the moving mean in the 1 % settling time
 
@@ -81,10 +84,11 @@ def _plant(system, plant: str):
 
 
 def run_case(scenario: str, motion: str, mode: str, plant: str, duration: float, noise: float = 1.0,
-             filtered: bool = False) -> dict:
+             filtered: bool = False, closure: bool = False) -> dict:
     """One run's summary and down-sampled series (JSON-ready); ``mode`` is ``fixed``,
     ``adaptive`` or ``exact`` (no bias, no adaptation); ``plant`` ``baumgarte``, ``projected`` or
-    ``mujoco``; ``noise``: factor on NOISE_STD; ``filtered``: the wrench observer's defaults."""
+    ``mujoco``; ``noise``: factor on NOISE_STD; ``filtered``: the wrench observer's defaults;
+    ``closure``: the estimates pulled toward the measured closure (CLOSURE_TIME_CONSTANT)."""
     system = load_scenario(ROBOTS / f"{scenario}.toml")
     task = make_oscillation(motion, system.object_pose(system.q0), duration)
     scale = 0.0 if mode == "exact" else 1.0
@@ -93,14 +97,15 @@ def run_case(scenario: str, motion: str, mode: str, plant: str, duration: float,
                        *follower_bias(system.N - 1, scale * ROTATION_BIAS, scale * DISPLACEMENT_BIAS),
                        adapt=mode == "adaptive", settings=LoopSettings(project=plant == "projected"),
                        sensor=ForceTorqueSensor(noise_std=np.array(NOISE_STD) * float(noise), seed=1),
-                       wrench_filter={} if filtered else None, plant=_plant(system, plant))
+                       wrench_filter={} if filtered else None, plant=_plant(system, plant),
+                       closure_time_constant=CLOSURE_TIME_CONSTANT if closure else None)
     wall = time.perf_counter() - t0
     last = run.t >= run.t[-1] - 1.0
     upd = np.flatnonzero(run.excited)
     s = slice(None, None, SERIES_EVERY)
     return {
         "scenario": scenario, "motion": motion, "mode": mode, "plant": plant, "ft_noise": noise > 0, "ft_noise_scale": noise,
-        "wrench_filter": filtered,
+        "wrench_filter": filtered, "closure_time_constant_s": CLOSURE_TIME_CONSTANT if closure else None,
         "start_blend_s": START_BLEND, "duration_s": duration, "wall_s": wall,
         "settle_rotation_1mrad_s": _none_if_nan(settling_time(run.t, run.rotation_error, 1e-3)),
         "settle_displacement_1mm_s": _none_if_nan(settling_time(run.t, run.displacement_error, 1e-3)),
@@ -198,18 +203,22 @@ def _compute(job) -> str:
     """Run one case and write it to its part file (atomically); return its key."""
     case, part, duration = job
     try:
-        run = run_case(*case[:4], duration, noise=NOISE_SCALE["".join(case[4:])], filtered="filtered" in case[4:])
+        run = run_case(*case[:4], duration, noise=float(np.prod([NOISE_SCALE.get(c, 1.0) for c in case[4:]])),
+                       filtered="filtered" in case[4:], closure="closure" in case[4:])
     except CoopPinError as exc:                                              # a diverged loop is a result
         run = dict(zip(("scenario", "motion", "mode", "plant"), case), wrench_filter="filtered" in case[4:],
+                   closure_time_constant_s=CLOSURE_TIME_CONSTANT if "closure" in case[4:] else None,
                    failed=f"{type(exc).__name__}: {exc}")
     _write_json(part, run)
     return part.stem
 
 
 #: the beam's wobble with raw and observed wrenches: MuJoCo (adaptive, exact grasps), the projected
-#: Simulator (the same), the Baumgarte-stabilized one (also the fixed biased grasps)
-OBSERVER_CASES = [(SCENARIOS[0], "wobble", md, pl, *f) for pl in ("mujoco", "projected", "baumgarte")
-                  for md in ((*MODES, "exact") if pl == "baumgarte" else ("adaptive", "exact")) for f in ((), ("filtered",))]
+#: Simulator (the same), the Baumgarte-stabilized one (also the fixed biased grasps); the adaptive
+#: runs also with the estimates pulled toward the measured closure
+OBSERVER_CASES = [(SCENARIOS[0], "wobble", md, pl, *f, *c) for pl in ("mujoco", "projected", "baumgarte")
+                  for md in ((*MODES, "exact") if pl == "baumgarte" else ("adaptive", "exact"))
+                  for c in (((), ("closure",)) if md == "adaptive" else ((),)) for f in ((), ("filtered",))]
 
 
 def _all_cases() -> list:

@@ -46,6 +46,17 @@ def test_exciting_motion_removes_the_bias_internal_wrench(beam):
     assert not adaptive.excited[adaptive.t < START_BLEND].any(), "the estimator starts after the blend"
 
 
+def test_estimates_pulled_toward_the_measured_closure_do_not_follow_the_drift(beam):
+    """On the Baumgarte plant the twists violate the closure (the estimates of the run above end at
+    2.4e-4 rad, 2.9e-4 m); pulled toward the relative EE poses the encoders give (10 ms), they stay
+    at the level of the closure itself (about 1.5e-5) through the estimator's updates."""
+    T = START_BLEND + 0.8
+    run = _run(beam, "wobble", T, True, closure_time_constant=0.01)
+    updating = run.t >= 1.6                                              # the PE gate opens at 1.5 s
+    assert run.excited[updating].any(), "the estimator never updated"
+    assert run.rotation_error[updating].max() < 5e-5 and run.displacement_error[updating].max() < 5e-5
+
+
 def test_fixed_axis_withholds_every_update_with_the_blended_start(beam):
     """Propositions 2/3: a rotation about a fixed axis does not excite. With the blended start
     the actual beam motion keeps the swing's axis, the gate lets no period through, and the
@@ -70,3 +81,6 @@ def test_bias_input_named(beam):
     with pytest.raises(InputError) as e:
         biased_grasps(beam.grasps, np.zeros((2, 3)), np.zeros((1, 3)))
     assert e.value.name == "rotation_bias" and e.value.value.shape == (2, 3)
+    with pytest.raises(InputError) as e:
+        _run(beam, "wobble", 0.1, True, closure_time_constant=0.0)
+    assert e.value.name == "closure_time_constant"

@@ -124,6 +124,27 @@ def test_bad_inputs_named():
     assert e.value.name == "twists" and e.value.value.shape == (3, 6)
 
 
+def test_closure_correction_moves_along_the_geodesic():
+    """correct(M, g) leaves (1 - g) of the angle of R_hat^T R^m and of the displacement error (the
+    geodesic of SO(3) from R_hat to R^m), stays on SO(3), and g = 1 lands on the measurement."""
+    R12, r12 = _case(_coning, duration=0.01)[2:]
+    R0, r0 = _biased(R12, r12)
+    est, gain = RecursiveGraspEstimator(R0[None], r0[None], DT), 0.1
+    angle0 = np.linalg.norm(pin.log3(R0.T @ R12))
+    for n in range(1, 6):
+        est.correct([pin.SE3(R12, r12)], gain)
+        assert np.isclose(np.linalg.norm(pin.log3(est.R[0].T @ R12)), (1 - gain) ** n * angle0, rtol=1e-9)
+        assert np.allclose(est.r[0] - r12, (1 - gain) ** n * (r0 - r12), atol=1e-15)
+    assert np.allclose(est.R[0] @ est.R[0].T, np.eye(3), atol=1e-12)
+    est.correct([pin.SE3(R12, r12)], 1.0)
+    assert np.allclose(est.R[0], R12, atol=1e-12) and np.allclose(est.r[0], r12, atol=1e-15)
+    truth = [pin.SE3(R12, r12)]
+    for measured, g, name in ((truth, 0.0, "gain"), (truth, 1.5, "gain"), ([], 0.5, "measured")):
+        with pytest.raises(InputError) as e:
+            est.correct(measured, g)
+        assert e.value.name == name
+
+
 def test_dual_panda_simulated_run_recovers_grasp():
     system = load_scenario("robots/dual_panda_beam.toml")
     rot = lambda t: [0.15 * np.sin(np.pi * t), 0.15 * np.sin(1.7 * np.pi * t), 0.0]  # noqa: E731

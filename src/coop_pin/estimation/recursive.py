@@ -167,6 +167,24 @@ class RecursiveGraspEstimator:
         self._info[which, j] = x[:9].reshape(3, 3)
         return ls.parameters(x)
 
+    def correct(self, measured, gain: float) -> None:
+        """Move every estimate the fraction ``gain`` (0 < gain <= 1) toward a measured relative grasp.
+
+        ``1R_j_hat <- exp(gain log3(1R_j^m 1R_j_hat^T)) 1R_j_hat``,
+        ``^1 r_1j_hat <- ^1 r_1j_hat + gain (^1 r_1j^m - ^1 r_1j_hat)``: one period of a first-order
+        pull toward ``measured`` (list of N-1 pinocchio.SE3, ``1M_j^m`` in EE 1's frame, e.g. the
+        relative EE poses the encoders give, ``wMee_1^-1 wMee_j``: the closure, docs/estimation.md).
+        The least-squares information is left as it is.
+        """
+        if len(measured) != len(self.r):
+            raise InputError("measured", len(measured), f"{len(self.r)} relative grasps (one per follower)")
+        gain = check.positive_number("gain", gain)
+        if gain > 1.0:
+            raise InputError("gain", gain, "a fraction of the way, 0 < gain <= 1")
+        for j, M in enumerate(measured):
+            self.R[j] = pin.exp3(gain * pin.log3(M.rotation @ self.R[j].T)) @ self.R[j]
+            self.r[j] += gain * (M.translation - self.r[j])
+
     def relative_grasps(self) -> list[pin.SE3]:
         """``1M_j_hat`` for j = 2..N."""
         return [pin.SE3(R, r) for R, r in zip(self.R, self.r)]

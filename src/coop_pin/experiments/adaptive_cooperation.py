@@ -7,7 +7,10 @@ SE(3) as future work. Every control period (the 1 kHz loop of
 1. each arm's local EE twist from its own encoders (:func:`~coop_pin.estimation.cascaded.ee_local_twists`);
 2. one step of :class:`~coop_pin.estimation.recursive.RecursiveGraspEstimator` (relative grasps
    of the followers in the leader's EE frame, gated by the online PE monitor (A.12));
-3. when it updated, the coordinator (``anchor=False``) is given the object-frame grasps
+3. optionally (``closure_time_constant``), the estimates pulled toward the relative EE poses the
+   encoders give, ``wMee_1^-1 wMee_j`` (the closure, :meth:`RecursiveGraspEstimator.correct`;
+   docs/estimation.md, "The closure against the twists");
+4. when the estimator updated, the coordinator (``anchor=False``) is given the object-frame grasps
    ``oMee_1 1M_j_hat``: grasp matrix, load distribution (4.13) and setpoint poses are rebuilt.
 
 The start: the coordinator blends its setpoints from the arms' measured initial EE poses to the
@@ -78,21 +81,27 @@ class GraspAdaptation:
     Records per period ``t`` (T,), ``R`` (T, N-1, 3, 3), ``r`` (T, N-1, 3), ``excited`` (T,),
     ``lambda_min`` (T,) (the monitor's Gram eigenvalue, rad^2/s). The estimator is fed from
     ``start`` (s) on; before, the records hold its initial state (no update, Gram empty).
+    ``closure_gain`` (0 < gain <= 1, None: off): after every estimator step, the fraction of the way
+    the estimates move toward the measured relative EE poses (:meth:`RecursiveGraspEstimator.correct`).
     """
 
     def __init__(self, system, coordinator: ObjectCoordinator, estimator: RecursiveGraspEstimator,
-                 adapt: bool = True, start: float = 0.0):
+                 adapt: bool = True, start: float = 0.0, closure_gain: float | None = None):
         self.system, self.coordinator, self.estimator, self.adapt = system, coordinator, estimator, bool(adapt)
         self.leader = pin.SE3(coordinator.o_R[0], coordinator.o_r[0])      # oMee_1, defines {o}
         self.start = float(start) - 0.5 * estimator.dt                     # first period at t >= start
+        self.closure_gain = closure_gain
         self.rows = []
 
     def __call__(self, measurements) -> None:
         m0 = measurements[0]
         state = self.estimator.monitor
         if m0.t >= self.start:
-            tw = ee_local_twists(self.system, [m.q for m in measurements], [m.v for m in measurements])
-            state = self.estimator.update(m0.t, tw)
+            q = [m.q for m in measurements]
+            state = self.estimator.update(m0.t, ee_local_twists(self.system, q, [m.v for m in measurements]))
+            if self.closure_gain is not None:
+                ee = [arm.ee_pose(qi) for arm, qi in zip(self.system.arms, q)]
+                self.estimator.correct([ee[0].inverse() * M for M in ee[1:]], self.closure_gain)
         if self.adapt and state.excited:
             self.coordinator.set_grasps(self.estimator.object_grasps(self.leader))
         self.rows.append((m0.t, self.estimator.R.copy(), self.estimator.r.copy(), state.excited, state.lambda_min))
@@ -135,7 +144,8 @@ class AdaptiveRun:
 def run_adaptive(system, task, duration: float, rotation_bias, displacement_bias, adapt: bool = True,
                  settings: LoopSettings | None = None, sensor=None, estimator_options: dict | None = None,
                  record_every: int = 1, progress=None, blend: float = START_BLEND,
-                 wrench_filter: dict | None = None, plant=None) -> AdaptiveRun:
+                 wrench_filter: dict | None = None, plant=None,
+                 closure_time_constant: float | None = None) -> AdaptiveRun:
     """Run ``task`` with the followers' grasps biased, adapting them online if ``adapt``.
 
     The coordinator blends from the measured initial EE poses to the biased-grasp setpoints over
@@ -146,18 +156,23 @@ def run_adaptive(system, task, duration: float, rotation_bias, displacement_bias
     constants (keyword arguments, s; ``{}`` for the defaults) of an
     :class:`~coop_pin.control.wrench_filter.ObjectWrenchFilter` on the coordinator's object model and
     estimates between the F/T sensors and the controllers (None: the raw readings); ``plant``:
-    another plant than the Simulator of ``settings`` (:func:`~coop_pin.control.task_run.run_task`). Bad input raises
+    another plant than the Simulator of ``settings`` (:func:`~coop_pin.control.task_run.run_task`);
+    ``closure_time_constant`` (s, None: off): the estimates pulled toward the measured closure with
+    gain ``1 - exp(-dt / T)`` per period (:class:`GraspAdaptation`). Bad input raises
     :class:`~coop_pin.model.errors.InputError` before any simulation.
     """
     settings = LoopSettings() if settings is None else settings
+    dt = 1.0 / settings.rate
+    gain = None if closure_time_constant is None else \
+        1.0 - np.exp(-dt / check.positive_number("closure_time_constant", closure_time_constant, "s"))
     hat = biased_grasps(system.grasps, rotation_bias, displacement_bias)
     coordinator = ObjectCoordinator.from_system(system, task, grasps=hat, anchor=False, blend=blend)
     rel = [hat[0].inverse() * M for M in hat[1:]]
     estimator = RecursiveGraspEstimator(np.array([M.rotation for M in rel]), np.array([M.translation for M in rel]),
-                                        1.0 / settings.rate, **(estimator_options or {}))
-    observer = GraspAdaptation(system, coordinator, estimator, adapt, start=coordinator.blend)
+                                        dt, **(estimator_options or {}))
+    observer = GraspAdaptation(system, coordinator, estimator, adapt, start=coordinator.blend, closure_gain=gain)
     filt = None if wrench_filter is None else ObjectWrenchFilter([arm.derived() for arm in system.arms], coordinator,
-                                                                 1.0 / settings.rate, **wrench_filter)
+                                                                 dt, **wrench_filter)
     loop = run_task(system, task, duration, settings, coordinator=coordinator, sensor=sensor, observer=observer,
                     record_every=record_every, progress=progress, wrench_filter=filt, plant=plant)
     hist = observer.history()
