@@ -247,9 +247,13 @@ def adaptive_observer() -> str:
     def settle(x) -> str:
         return "never" if x is None else f"{x:.2f} s"
 
+    def estimates(r) -> str:
+        closure = r.get("closure_time_constant_s")
+        return "" if r["mode"] != "adaptive" else "twists" if closure is None else f"twists + closure ({closure:g} s)"
+
     rows = []
     for r in runs.values():
-        head = [plants[r["plant"]], grasps[r["mode"]], "observer" if r["wrench_filter"] else "raw F/T"]
+        head = [plants[r["plant"]], grasps[r["mode"]], estimates(r), "observer" if r["wrench_filter"] else "raw F/T"]
         if "failed" in r:
             rows.append([*head, r["failed"], "", "", "", ""])
             continue
@@ -261,27 +265,30 @@ def adaptive_observer() -> str:
     note = (f"F/T noise {d['settings']['ft_noise_std'][0]:g} N / {d['settings']['ft_noise_std'][3]:g} N m; "
             f"internal force: last-second mean; %: of the fixed biased grasps' {ref['internal_force_last_s_mean_N']:.2f} N "
             f"(Baumgarte, raw); {d['machine']}")
-    return _table(["plant", "grasps", "wrenches fed back", "rotation < 1 mrad", "displacement < 1 mm",
+    return _table(["plant", "grasps", "estimates from", "wrenches fed back", "rotation < 1 mrad", "displacement < 1 mm",
                    "internal force", "of fixed", "object orientation error"], rows,
                   "studies/results/adaptive_observer.json", note)
 
 
 def theorem7_credited() -> str:
     """Per run of the hold study: the observed sag, Theorem 7 with the term as a disturbance and with
-    its in-layer part credited as stiffness and damping (docs/lemma3.md section 7)."""
+    its in-layer part credited as stiffness and damping, in norms and per axis (docs/lemma3.md section 7)."""
     d = _load("designs_cooperative_sim.json")
     rows = []
     for label, r in d["runs"].items():
         if "failed" in r:
-            rows.append([label, "failed", "", "", "", ""])
+            rows.append([label, "failed", "", "", "", "", ""])
             continue
         c, m = r["theorem7_credited"], r["theorem7_measured_h"]
         rows.append([label, f"{1e3 * r['max_dp_m']:.2f} mm, {1e3 * r['max_dtheta_rad']:.3f} mrad",
                      f"{1e3 * m['position_m']:.1f} mm, {m['rotation_rad']:.3g} rad",
                      f"{1e3 * c['position_m']:.1f} mm, {1e3 * c['rotation_rad']:.1f} mrad",
-                     f"{c['position_m'] / r['max_dp_m']:.1f}x", f"{100 * r['in_layer_fraction']:.1f} %"])
+                     f"{1e3 * c['axis_position_m']:.2f} mm, {1e3 * c['axis_rotation_rad']:.3f} mrad",
+                     f"{c['axis_position_m'] / r['max_dp_m']:.1f}x, {c['axis_rotation_rad'] / r['max_dtheta_rad']:.1f}x",
+                     f"{100 * r['in_layer_fraction']:.1f} %"])
     return _table(["controller, layer epsilon", "max observed ||dp||, ||dtheta||", "Theorem 7, measured h",
-                   "credited: ||dp||, ||dtheta|| <=", "credited / observed ||dp||", "time in layer"], rows,
+                   "credited, norms: ||dp||, ||dtheta|| <=", "credited, per axis: ||dp||, ||dtheta|| <=",
+                   "per axis / observed", "time in layer"], rows,
                   "studies/results/designs_cooperative_sim.json", d["machine"])
 
 
