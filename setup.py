@@ -26,6 +26,10 @@ DEFINES = [  # what Pinocchio's CMake targets carry (docs/compiled.md#build); th
     ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", None),
 ]
 FLAGS = ["-std=c++17", "-O3", "-g0", "-Wno-deprecated-declarations"]   # no -march=native: segfaults (docs/pinocchio.md)
+UNITS = [   # the translation units, longest to compile first, so that two cores finish them together
+    "coop_pin/gauss", "coop_pin/derivatives", "coop_pin/lemma3", "binding", "coop_pin/step",
+    "coop_pin/position_impedance", "coop_pin/arm_terms", "coop_pin/coordinator",
+]
 
 
 def cmeel_path(dist: str, path: str) -> str:
@@ -40,10 +44,7 @@ def core_extension() -> Extension:
     target_lib = str(Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "lib")
     return Extension(
         "coop_pin.kernels._kernels",
-        sources=["src/cpp/coop_pin/gauss.cpp", "src/cpp/coop_pin/step.cpp", "src/cpp/coop_pin/lemma3.cpp",
-                 "src/cpp/coop_pin/arm_terms.cpp",
-                 "src/cpp/coop_pin/position_impedance.cpp", "src/cpp/coop_pin/coordinator.cpp", "src/cpp/coop_pin/derivatives.cpp",
-                 "src/cpp/binding.cpp"],
+        sources=[f"src/cpp/{unit}.cpp" for unit in UNITS],
         include_dirs=["src/cpp", cmeel_path("pin", "include"), cmeel_path("cmeel-eigen", "include/eigen3"),
                       numpy.get_include()],
         define_macros=DEFINES,

@@ -61,8 +61,12 @@ namespace coop_pin
     const pinocchio::Model & model, pinocchio::Data & data, pinocchio::FrameIndex ee,
     const Eigen::Ref<const Eigen::VectorXd> & q, ArmTerms & out)
   {
+    // computeJointJacobians + getFrameJacobian is computeFrameJacobian's result; the library holds the
+    // former compiled for a Ref configuration, the latter only for a plain VectorXd (a Ref would
+    // compile the whole Jacobian algorithm into this unit again).
+    pinocchio::computeJointJacobians(model, data, q);
     out.J.setZero();
-    pinocchio::computeFrameJacobian(model, data, q, ee, LWA, out.J);
+    pinocchio::getFrameJacobian(model, data, ee, LWA, out.J);
   }
 
 } // namespace coop_pin

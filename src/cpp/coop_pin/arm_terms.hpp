@@ -75,7 +75,7 @@ namespace coop_pin
     ArmTerms & out);
 
   ///
-  /// \brief Geometric Jacobian (2.3) at q (computeFrameJacobian, world axes): Arm.jacobian.
+  /// \brief Geometric Jacobian (2.3) at q (world axes, at the EE origin): Arm.jacobian.
   ///
   void armJacobian(
     const pinocchio::Model & model,
