@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,19 @@ from coop_pin.model import checks as check
 from coop_pin.model.errors import InputError, ScenarioError
 
 DEFAULT_TASK = "lift"   # the object task of a scenario without a ``task`` key
+
+
+def missing_extra(command: str, require) -> int | None:
+    """Call ``require`` (e.g. :func:`coop_pin.optimal.require_crocoddyl`, which raises an
+    ``ImportError`` naming the install command when an optional extra is missing); if it raises,
+    print its message as the one line ``coop-pin COMMAND: error: ...`` and return the status 2,
+    else return None."""
+    try:
+        require()
+    except ImportError as e:
+        print(f"coop-pin {command}: error: {e}", file=sys.stderr)
+        return 2
+    return None
 
 
 def output_file(option: str, value) -> Path | None:

@@ -10,12 +10,13 @@ Crocoddyl's stopping criterion is an error (status 2); its plan is still written
 
 from __future__ import annotations
 
-from coop_pin.cli.common import finite, output_file, task_name
+from coop_pin.cli.common import finite, missing_extra, output_file, task_name
 from coop_pin.cli.inspect import SCENARIO_HELP
 from coop_pin.control.tasks import TASKS, check_reachable, make_task
 from coop_pin.dynamics.system import load_scenario
 from coop_pin.model import checks as check
 from coop_pin.model.errors import ConvergenceError, InputError
+from coop_pin.optimal import require_crocoddyl
 from coop_pin.optimal.weights import PRESETS, describe
 
 #: how far a plan may leave the URDF's limits (rad, rad/s, N m) and still be reported as a plan
@@ -46,6 +47,8 @@ def register(sub) -> None:
 
 
 def cmd_optimize(args) -> int:
+    if (status := missing_extra("optimize", require_crocoddyl)) is not None:
+        return status
     from coop_pin.optimal import plan_task, save_plan  # crocoddyl loads only when needed
 
     out = output_file("--out", args.out)

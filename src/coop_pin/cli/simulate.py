@@ -16,7 +16,7 @@ so logs and CI stay quiet.
 
 from __future__ import annotations
 
-from coop_pin.cli.common import finite, output_file, print_header, print_summary, task_name
+from coop_pin.cli.common import finite, missing_extra, output_file, print_header, print_summary, task_name
 from coop_pin.cli.inspect import SCENARIO_HELP
 from coop_pin.control.coordination import ObjectCoordinator, squeeze_command
 from coop_pin.control.task_run import CONTROLLERS, LoopSettings, run_task, summarize
@@ -24,6 +24,7 @@ from coop_pin.control.tasks import OSCILLATIONS, TASKS, check_reachable, make_os
 from coop_pin.dynamics.system import load_scenario
 from coop_pin.experiments.adaptive_cooperation import follower_bias, run_adaptive
 from coop_pin.model.errors import InputError
+from coop_pin.optimal import require_crocoddyl
 
 TASK_NAMES = sorted({*TASKS, *OSCILLATIONS})
 
@@ -64,6 +65,8 @@ def cmd_simulate(args) -> int:
     if estimates and args.squeeze != 0.0:
         raise InputError("--squeeze", args.squeeze, "0 together with --grasp-bias or --adapt")
     out = output_file("--out", args.out)
+    if args.plan is not None and (status := missing_extra("simulate", require_crocoddyl)) is not None:
+        return status
     system = load_scenario(args.scenario)
     if args.plan is not None:
         return _simulate_plan(system, args, settings, out)

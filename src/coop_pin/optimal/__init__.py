@@ -9,7 +9,8 @@
 - :mod:`.problem`: the problem of an object task, its box-FDDP solve, the :class:`Plan`;
 - :mod:`.plan_file`: the plan file (.npz); :mod:`.execution`: a plan in the closed loop.
 
-The names below other than the weights import Crocoddyl when first used.
+The names below other than the weights import Crocoddyl when first used; without it they raise
+the ``ImportError`` of :func:`require_crocoddyl`, which names the install command.
 """
 
 import importlib
@@ -20,10 +21,28 @@ _LAZY = {"ClosedChainActionModel": "action_model", "Plan": "problem", "SolveRepo
          "build_problem": "problem", "plan_task": "problem", "solve": "problem", "load_plan": "plan_file",
          "save_plan": "plan_file", "plan_trajectory": "plan_file", "run_plan": "execution"}
 
-__all__ = ["CostWeights", "PRESETS", "WEIGHT_NAMES", *_LAZY]
+__all__ = ["CostWeights", "INSTALL", "PRESETS", "WEIGHT_NAMES", "require_crocoddyl", *_LAZY]
+
+#: how to install the planner's extra (README's install command: the binding without its pins)
+INSTALL = 'pip install "coop_pin[optimal]" && pip install --no-deps crocoddyl==3.2.1'
+
+
+def require_crocoddyl() -> None:
+    """Import Crocoddyl, the planner's solver.
+
+    Raises
+    ------
+    ImportError
+        If it is not installed, one line naming what is missing and :data:`INSTALL`.
+    """
+    try:
+        import crocoddyl  # noqa: F401
+    except ImportError as e:
+        raise ImportError(f"the planner (coop_pin.optimal) needs Crocoddyl, which is not installed: {INSTALL}") from e
 
 
 def __getattr__(name):
     if name in _LAZY:
+        require_crocoddyl()
         return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
