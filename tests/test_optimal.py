@@ -196,3 +196,67 @@ def test_a_plan_of_urdf_arms_records_their_sha256_and_play_refuses_a_changed_urd
     err = capsys.readouterr().err
     assert "arms[1].urdf" in err and "changed since it was recorded" in err, err
     assert not (tmp_path / "plan.html").exists()
+
+
+def _self_motion(arm, q, s, n):
+    """The joints ``s`` rad along the null vector ``n`` of J(q), projected back onto the EE pose of ``q``."""
+    target, x = arm.ee_pose(q), q + s * n
+    for _ in range(20):
+        e = pin.log6(target.inverse() * arm.ee_pose(x)).vector
+        x = x - np.linalg.pinv(pin.computeFrameJacobian(arm.model, arm.data, x, arm.ee_id, pin.ReferenceFrame.LOCAL)) @ e
+    return x
+
+
+def _self_motion_stiffness(arm, q, tau, h=1e-4):
+    """``kappa = -d/ds [q'(s)^T (tau - g(q(s)))] / (q'^T M q')`` (1/s^2) along the self-motion
+    ``q(s)`` through ``q``, by central differences (the constant torque ``tau`` less gravity)."""
+    n = np.linalg.svd(arm.jacobian(q))[2][-1]
+    path = {s: _self_motion(arm, q, s, n) for s in (-2 * h, -h, 0.0, h, 2 * h)}
+    force = {s: (path[s + h] - path[s - h]) / (2 * h) @ (tau - pin.computeGeneralizedGravity(arm.model, arm.data,
+                                                                                              path[s]))
+             for s in (-h, h)}
+    dq = (path[h] - path[-h]) / (2 * h)
+    return -(force[h] - force[-h]) / (2 * h) / (dq @ arm.joint_inertia(q) @ dq)
+
+
+def test_plan_tracking_is_stable_where_the_posture_gain_beats_the_self_motion_softening():
+    """Why internal-free plans drifted in the closed loop: along a Panda's self-motion the
+    constant feed-forward less gravity is a negative stiffness kappa (-97 1/s^2 for the
+    internal-free static torques of the dual-Panda start, measured here by finite differences),
+    and the tracker's null-space posture law holds the self-motion only where its ``k > -kappa``.
+    A hold plan 0.01 rad along each arm's self-motion from the start (the internal-free static
+    torques there) is reached with ``k = -2 kappa`` (the default :data:`PLAN_POSTURE` is stiffer)
+    and left with ``k = -kappa / 2``."""
+    from coop_pin.control.position_impedance import NullspacePosture
+    from coop_pin.model.grasp import kernel_part
+    from coop_pin.optimal.execution import PLAN_POSTURE, run_plan
+    from coop_pin.optimal.problem import Plan, SolveReport
+
+    system = load_scenario("dual_panda_beam")
+    cols, zero = [slice(0, 7), slice(7, 14)], [np.zeros(7)] * 2
+    q0 = np.concatenate(system.q0)
+    qp = [_self_motion(arm, q, 0.01, np.linalg.svd(arm.jacobian(q))[2][-1]) for arm, q in zip(system.arms, system.q0)]
+    model = ClosedChainActionModel(system, [])
+    u = model.quasiStatic(model.createData(), np.r_[np.concatenate(qp), np.zeros(14)])
+    h = system.constrained_dynamics(qp, zero, [u[c] for c in cols]).wrenches.ravel()
+    h_int = kernel_part(system.grasp_matrix(qp), h).reshape(-1, 6)
+    tau = np.concatenate([u[c] + arm.jacobian(q).T @ hi for arm, q, c, hi in zip(system.arms, qp, cols, h_int)])
+    d = system.constrained_dynamics(qp, zero, [tau[c] for c in cols])
+    assert np.abs(np.concatenate(d.ddq)).max() < 1e-9, "not static at the plan's posture"
+    assert np.linalg.norm(kernel_part(system.grasp_matrix(qp), d.wrenches.ravel())) < 1e-9, "not internal-free"
+    kappa = min(_self_motion_stiffness(arm, q, tau[c]) for arm, q, c in zip(system.arms, qp, cols))
+    assert kappa < -50, f"the self-motion is not softened (kappa = {kappa:.1f} 1/s^2)"
+    shifted = np.concatenate(qp)
+    T = 0.8
+    report = SolveReport(True, 0, 0.0, 0.0, 1.0, True, 0.0, 0.0, 0.0, "exact")
+    plan = Plan(np.array([0.0, T]), np.array([shifted] * 2), np.zeros((2, 14)), tau[None],
+                np.array([pin.SE3ToXYZQUAT(system.object_pose0)] * 2), report, {})
+    start = np.abs(q0 - shifted).max()
+
+    def final_error(k):
+        traj = run_plan(system, plan, T, posture=NullspacePosture(k, 2 * np.sqrt(k)), progress=False).trajectory
+        return np.abs(np.concatenate([traj.q[-1][i, :7] for i in range(2)]) - shifted).max()
+
+    assert final_error(-kappa / 2) > 3 * start, "k = -kappa / 2 held the self-motion"
+    assert final_error(-2 * kappa) < start / 3, "k = -2 kappa did not hold the self-motion"
+    assert PLAN_POSTURE.k >= -2 * kappa

@@ -4,7 +4,7 @@ thesis' impedance feedback (2.22) about the plan's end-effector motion.
 Arm i's controller commands
 
     tau_i = tau_i^plan(t) + J_i^T (-D_i (xd_i - xd_i^plan) - h_i^K(x_i, x_i^plan))
-            + N_i^T Lambda_i a0_i,   a0_i = -k (q_i - q_i^plan) - d (v_i - v_i^plan),
+            + N_i^T M_i a0_i,   a0_i = -k (q_i - q_i^plan) - d (v_i - v_i^plan),
 
 ``tau^plan`` held over each knot interval, ``x_i^plan``, ``xd_i^plan`` the EE pose and twist of
 the plan's joint motion ``q^plan``, ``v^plan`` (interpolated linearly between knots), ``D_i`` and
@@ -12,9 +12,19 @@ the stiffness ``h^K`` (2.16) of :class:`~coop_pin.model.impedance_params.Impedan
 (section 3.4.1's gains by default). The inertial term ``M_i xdd_i^d`` of (2.22) is absent: the
 plan's torques carry the dynamics. A redundant arm's self-motion, which the EE law leaves free,
 follows the plan's joints through the null-space posture law of (2.17)
-(:class:`~coop_pin.control.position_impedance.NullspacePosture`, its gains), applied as the
-torque ``N^T Lambda a0`` that moves no end effector (``N`` the dynamically consistent null-space
-projector). The coordinator only records the plan's object pose as the desired one.
+(:class:`~coop_pin.control.position_impedance.NullspacePosture` with the gains
+:data:`PLAN_POSTURE`), applied as the torque ``N^T M a0`` that moves no end effector (``N`` the
+dynamically consistent null-space projector). The coordinator only records the plan's object
+pose as the desired one.
+
+Why the posture gains are stiff: along a Panda's self-motion (the curve of joint positions that
+keeps its EE pose) the constant feed-forward torque less gravity is a negative stiffness, an
+inverted pendulum of the elbow. Measured on the internal-free lift plan of ``dual_panda_beam``,
+``kappa = -d/ds [q'^T (tau^plan - g(q(s)))] / (q'^T M q')`` is -98 1/s^2 at the start (-18 for the
+least-torque plan, whose squeeze stiffens it through the curvature of the self-motion). The
+thesis' posture gain ``k`` = 10 1/s^2 leaves ``k + kappa < 0``: the self-motion grows like
+``exp(6.7 t)`` and the arms fold away after 1.5 s while the EE error is still below 1 mm.
+``k`` = 400 1/s^2 (critically damped) keeps four times that margin.
 """
 
 from __future__ import annotations
@@ -28,6 +38,10 @@ from coop_pin.control.loop import run_closed_loop
 from coop_pin.control.position_impedance import NullspacePosture
 from coop_pin.control.tasks import ObjectSetpoint
 from coop_pin.model.impedance_params import ImpedanceParams
+
+#: the null-space posture law of the plan tracker, ``k`` 1/s^2, ``d`` 1/s (critically damped):
+#: above the largest negative self-motion stiffness measured on the lift plans (see the module's text)
+PLAN_POSTURE = NullspacePosture(k=400.0, d=40.0)
 
 
 class PlannedObjectTask:
@@ -67,12 +81,14 @@ class PlanTracker:
     index : int                  the arm's place in the system (0-based)
     columns : slice              its columns in the plan's stacked ``q, v, tau``
     params : ImpedanceParams     ``D_i``, ``k_i``, ``kappa_i``
+    posture : NullspacePosture   the null-space law about the plan's joints (:data:`PLAN_POSTURE`)
     """
 
-    def __init__(self, arm, plan, columns: slice, params: ImpedanceParams | None = None):
+    def __init__(self, arm, plan, columns: slice, params: ImpedanceParams | None = None,
+                 posture: NullspacePosture = PLAN_POSTURE):
         self.arm, self.plan, self.cols = arm, plan, columns
         self.params = ImpedanceParams() if params is None else params
-        self.posture = NullspacePosture()
+        self.posture = posture
 
     def reset(self, q0, v0) -> None:
         """Nothing to reset: the law is static."""
@@ -95,15 +111,16 @@ class PlanTracker:
 
 
 def run_plan(system, plan, duration: float | None = None, rate: float = 1000.0, params=None, simulator=None,
-             record_every: int = 10, progress=None):
+             record_every: int = 10, progress=None, posture: NullspacePosture = PLAN_POSTURE):
     """Execute ``plan`` on ``system`` in :func:`coop_pin.control.loop.run_closed_loop` at ``rate`` Hz
-    with one :class:`PlanTracker` per arm, for ``duration`` s (the plan's length by default),
-    on ``simulator`` (a :class:`~coop_pin.control.loop.Plant`; the exact plant by default).
+    with one :class:`PlanTracker` per arm (impedance ``params``, null-space law ``posture``), for
+    ``duration`` s (the plan's length by default), on ``simulator`` (a
+    :class:`~coop_pin.control.loop.Plant`; the exact plant by default).
 
     Returns the :class:`~coop_pin.control.loop.LoopResult`; its desired object pose is the plan's."""
     duration = float(plan.t[-1]) if duration is None else duration
     ends = np.cumsum([0] + [arm.nv for arm in system.arms])
-    controllers = [PlanTracker(arm.derived(), plan, slice(a, b), params)
+    controllers = [PlanTracker(arm.derived(), plan, slice(a, b), params, posture)
                    for arm, a, b in zip(system.arms, ends[:-1], ends[1:])]
     coordinator = ObjectCoordinator.from_system(system, PlannedObjectTask(plan))
     return run_closed_loop(system, coordinator, controllers, duration, rate=rate, simulator=simulator,
