@@ -2,17 +2,18 @@
 
 Run from the repository root::
 
-    PYTHONPATH=src python benchmarks/bench_planner.py [--full] [--out FILE]
+    PYTHONPATH=src python benchmarks/bench_planner.py [--horizons 1 2 3] [--arms 2 3 4] [--out FILE]
 
 1. per knot of the dual-Panda lift: the action model's ``calc`` and ``calcDiff`` (mean over the
    knots of one problem, from the standing start), and inside ``calcDiff`` the share of the
    dynamics' derivatives (:func:`coop_pin.optimal.derivatives.dynamics_derivatives`: the exact ones
    where ``system.dynamics_derivatives`` exists, else finite differences of Gauss in one batch);
 2. box-FDDP solves from the standing start to Crocoddyl's default stopping criterion (the
-   ``min-torque`` weights): the ``lift`` task on the dual Panda at 10 ms knots for horizons of
-   0.5 and 1 s (with ``--full`` also 2 and 3 s: the 300-knot target case), and for N = 2, 3
-   (``dual_panda_beam``, ``tri_hetero_plate``) at 0.5 s; iterations, solve time, time per
-   iteration, converged or not, and which derivatives ran.
+   ``min-torque`` weights) of the ``lift`` task at 10 ms knots, for horizons of 1, 2 and 3 s (the
+   3 s dual-Panda lift, 300 knots, is the target case) and N = 2, 3, 4 arms
+   (``dual_panda_beam``; ``tri_hetero_plate`` and ``quad_mixed_plate`` with the lift halved,
+   :data:`LIFT_SCALE`, which every one of their arms reaches); iterations, solve time, time per
+   iteration, converged or not. ``--horizons 0.1 --arms 2`` is the smallest run (seconds).
 
 Writes ``benchmarks/results/bench_planner.json``; ``benchmarks/tables.py`` formats it into
 docs/planner.md. The machine is shared: CPU time is reported beside wall time.
@@ -36,12 +37,14 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
 from coop_pin import load_scenario  # noqa: E402
-from coop_pin.control.tasks import make_task  # noqa: E402
+from coop_pin.control.tasks import TASKS, make_task  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "results" / "bench_planner.json"
 DT = 0.01
-HORIZONS, FULL_HORIZONS = (0.5, 1.0), (2.0, 3.0)
-ARMS = {2: "dual_panda_beam", 3: "tri_hetero_plate"}
+HORIZONS = (1.0, 2.0, 3.0)
+ARMS = {2: "dual_panda_beam", 3: "tri_hetero_plate", 4: "quad_mixed_plate"}
+#: the lift's rise and rotation per scenario: the plates' arms (an xArm7, a Z1) lose reach in the whole lift
+LIFT_SCALE = {"dual_panda_beam": 1.0, "tri_hetero_plate": 0.5, "quad_mixed_plate": 0.5}
 
 
 def knot_times(system, T=0.5) -> dict:
@@ -72,18 +75,26 @@ def _timed(work):
     return time.perf_counter() - w, time.process_time() - c
 
 
+def lift(system, T: float, scale: float):
+    """The ``lift`` task over ``T`` s with its rise and rotation scaled by ``scale``."""
+    base = TASKS["lift"]
+    return make_task("lift", system.object_pose0, T=T, delta=[scale * x for x in base["delta"]],
+                     angle=scale * base["angle"])
+
+
 def solve_row(scenario: str, T: float) -> dict:
     """One planned lift from the standing start: the solver's report and the CPU time."""
     from coop_pin.optimal import plan_task
 
     system = load_scenario(scenario)
-    task = make_task("lift", system.object_pose0, T=T)
+    task = lift(system, T, LIFT_SCALE[scenario])
     cpu = time.process_time()
     plan = plan_task(system, task, DT, max_iter=300, progress=False)
     cpu = time.process_time() - cpu
     final = pin.XYZQUATToSE3(plan.object_pose[-1])
     target = task(T).pose
     return {"scenario": scenario, "N": system.N, "nv": int(plan.q.shape[1]), "T": T, "knots": len(plan.tau),
+            "lift_scale": LIFT_SCALE[scenario],
             **asdict(plan.report), "cpu_time": cpu,
             "final_position_error": float(np.linalg.norm(final.translation - target.translation)),
             "final_orientation_error": float(np.linalg.norm(pin.log3(final.rotation @ target.rotation.T)))}
@@ -91,17 +102,21 @@ def solve_row(scenario: str, T: float) -> dict:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--full", action="store_true", help="also the 2 s and 3 s horizons (minutes)")
+    parser.add_argument("--horizons", type=float, nargs="+", default=HORIZONS,
+                        help=f"lift durations, s (default {' '.join(map(str, HORIZONS))})")
+    parser.add_argument("--arms", type=int, nargs="+", default=list(ARMS), choices=list(ARMS),
+                        help=f"numbers of arms (default {' '.join(map(str, ARMS))})")
     parser.add_argument("--out", type=Path, default=OUT, help=f"results file (default {OUT})")
     args = parser.parse_args(argv)
     import crocoddyl
 
-    rows = [solve_row(ARMS[2], T) for T in HORIZONS + (FULL_HORIZONS if args.full else ())]
-    rows += [solve_row(ARMS[N], HORIZONS[0]) for N in ARMS if N != 2]
-    for r in rows:
-        print(f"{r['scenario']} T = {r['T']} s ({r['knots']} knots): {r['iterations']} iterations, "
-              f"{r['solve_time']:.2f} s ({1e3 * r['time_per_iteration']:.0f} ms/iteration), "
-              f"converged {r['converged']}, {r['derivatives']}")
+    rows = []
+    for N in args.arms:
+        for T in args.horizons:
+            rows.append(r := solve_row(ARMS[N], T))
+            print(f"{r['scenario']} T = {r['T']} s ({r['knots']} knots): {r['iterations']} iterations, "
+                  f"{r['solve_time']:.2f} s ({1e3 * r['time_per_iteration']:.0f} ms/iteration), "
+                  f"converged {r['converged']}", flush=True)
     knots = knot_times(load_scenario(ARMS[2]))
     print("per knot (ms):", json.dumps(knots))
     result = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
@@ -109,7 +124,9 @@ def main(argv=None) -> int:
                           "pinocchio": pin.__version__, "crocoddyl": crocoddyl.__version__},
               "dt": DT, "per_knot": knots, "solves": rows}
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
+    tmp = args.out.with_suffix(".tmp")
+    tmp.write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
+    os.replace(tmp, args.out)
     print(f"wrote {args.out}")
     return 0
 

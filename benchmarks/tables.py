@@ -312,7 +312,8 @@ def derivatives() -> str:
 def planner_solves() -> str:
     """The planner's box-FDDP solves per scenario and horizon, and the split of one knot's work."""
     d = _load("bench_planner.json")
-    rows = [[f"{r['scenario']} (N = {r['N']}, {r['nv']} joints)", f"{r['T']:g} s, {r['knots']} knots",
+    rows = [[f"{r['scenario']} (N = {r['N']}, {r['nv']} joints)",
+             f"{r['T']:g} s, {r['knots']} knots" + ("" if r.get("lift_scale", 1.0) == 1.0 else f", lift x {r['lift_scale']:g}"),
              f"{r['iterations']}", "yes" if r["converged"] else "**no**", f"{r['solve_time']:.1f} s",
              f"{r['cpu_time']:.1f} s", f"{1e3 * r['cpu_time'] / max(r['iterations'], 1):.0f} ms", r["derivatives"]]
             for r in d["solves"]]
@@ -343,7 +344,9 @@ def planner_lift(scenario: str) -> str:
     header = ["plan", "peak / limit torque", "RMS torque (N m)", "internal force RMS / peak (N)",
               "internal torque RMS / peak (N m)", "final object pose error", "converged",
               "executed at 1 kHz: peak position error, peak internal force"]
-    return _table(header, rows, f"studies/results/planner_lift_{scenario}.json", f"knots of {d['dt']:g} s")
+    scale = d.get("lift_scale", 1.0)
+    lift = "" if scale == 1.0 else f"; the lift scaled by {scale:g} (rise and rotation)"
+    return _table(header, rows, f"studies/results/planner_lift_{scenario}.json", f"knots of {d['dt']:g} s{lift}")
 
 
 TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,

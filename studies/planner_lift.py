@@ -2,13 +2,15 @@
 
 Run from the repository root::
 
-    PYTHONPATH=src python studies/planner_lift.py [--scenario dual_panda_beam] [--dt 0.01] [--mujoco] [--motion-time T] [--out FILE]
+    PYTHONPATH=src python studies/planner_lift.py [--scenario dual_panda_beam] [--dt 0.01] [--mujoco] [--motion-time T] [--lift-scale S] [--out FILE]
 
-For the ``lift`` task (0.2 m and 30 degrees in 3 s) on the scenario, from the standing start:
+For the ``lift`` task (0.2 m and 30 degrees in 3 s; ``--lift-scale`` scales both, for an arm that
+cannot reach the whole lift) on the scenario, from the standing start:
 
-1. three plans (the presets ``min-torque``, ``min-internal``, ``mixed``) and one with a box on
-   each grasp's wrench in its EE frame (``GRASP_SHARE`` of the thesis loop's peak per component,
-   so that the thesis' controller leaves it; the mixed weights); per plan the solver's
+1. three plans (the presets ``min-torque``, ``min-internal``, ``mixed``) and two with a box on
+   each grasp's wrench in its EE frame that the thesis' controller leaves (the mixed weights):
+   ``GRASP_SHARE`` of the thesis loop's peak on every component, and with ``--grasp-box J SHARE``
+   component J of ``[f; t]`` alone at SHARE of that peak (the others free); per plan the solver's
    report, peak and RMS torque per joint against the URDF limits, RMS and peak of the Ker(G) part
    of the EE wrenches (3.15) at the knots, the peak grasp wrench in the EE frame, and the final
    object pose error;
@@ -40,13 +42,25 @@ import pinocchio as pin  # noqa: E402
 
 from coop_pin import load_scenario  # noqa: E402
 from coop_pin.control.task_run import kernel_wrenches, object_pose_errors, pose_errors, run_task  # noqa: E402
-from coop_pin.control.tasks import make_task  # noqa: E402
+from coop_pin.control.tasks import TASKS, make_task  # noqa: E402
 from coop_pin.model.errors import DriftError, SingularPoseError  # noqa: E402
 from coop_pin.model.grasp import kernel_part  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 GRASP_SHARE = 0.8    # the grasp-wrench box: this share of the thesis loop's peak |component| in the EE frame
+BOX_ITERATIONS = 100  # iterations at most of the all-component box (it does not converge: 300 at 20 ms knots)
+FREE = 1e3           # the limit of a component the one-component box leaves free, N or N m
 TRADE_OFF = (0.0, 1e-3, 1e-2, 1e-1)                 # internal_wrench weights (torque weight 1e-3)
+
+
+COMPONENTS = ("f_x", "f_y", "f_z", "t_x", "t_y", "t_z")   # of a grasp's wrench in its EE frame
+
+
+def lift(system, T=None, scale=1.0):
+    """The ``lift`` task of :data:`coop_pin.control.tasks.TASKS` with its rise and rotation scaled by ``scale``."""
+    base = TASKS["lift"]
+    return make_task("lift", system.object_pose0, T=T, delta=[scale * x for x in base["delta"]],
+                     angle=scale * base["angle"])
 
 
 def torque_stats(system, tau) -> dict:
@@ -74,10 +88,10 @@ def wrench_stats(system, Q, H) -> dict:
             "grasp_wrench_peak": local.max(axis=(0, 1)).tolist()}
 
 
-def plan_row(system, task, dt, name, weights, grasp_limit=None, mujoco=False, execute=True) -> dict:
+def plan_row(system, task, dt, name, weights, grasp_limit=None, mujoco=False, execute=True, max_iter=300) -> dict:
     from coop_pin.optimal import plan_task, plan_trajectory
 
-    plan = plan_task(system, task, dt, weights, grasp_limit, max_iter=300, progress=False)
+    plan = plan_task(system, task, dt, weights, grasp_limit, max_iter=max_iter, progress=False)
     traj = plan_trajectory(system, plan)
     dp, da = object_pose_errors(plan.object_pose[-1:], pin.SE3ToXYZQUAT(task(task.T).pose))
     row = {"name": name, "weights": asdict(weights), "grasp_wrench_limit": grasp_limit,
@@ -91,6 +105,18 @@ def plan_row(system, task, dt, name, weights, grasp_limit=None, mujoco=False, ex
 
         row["executed"]["mujoco"] = executed(system, plan, MujocoPlant(system))
     return row
+
+
+def trade_row(rows, system, task, dt, w) -> dict:
+    """The trade-off plan of internal-wrench weight ``w`` (torque weight 1e-3): a preset's row
+    where its weights are these (without its execution), else a new plan."""
+    from coop_pin.optimal import PRESETS
+
+    weights = replace(PRESETS["min-torque"], internal_wrench=w)
+    same = [r for r in rows if r.get("weights") == asdict(weights) and r.get("grasp_wrench_limit") is None]
+    if same:
+        return {**{k: v for k, v in same[0].items() if k != "executed"}, "name": f"internal_wrench={w:g}"}
+    return plan_row(system, task, dt, f"internal_wrench={w:g}", weights, execute=False)
 
 
 def executed(system, plan, simulator=None) -> dict:
@@ -153,6 +179,11 @@ def main(argv=None) -> int:
     parser.add_argument("--dt", type=float, default=0.01, help="knot spacing, s (default 0.01)")
     parser.add_argument("--mujoco", action="store_true", help="also execute each plan on MuJoCo's plant")
     parser.add_argument("--motion-time", type=float, default=None, help="the lift's duration, s (default 3)")
+    parser.add_argument("--lift-scale", type=float, default=1.0,
+                        help="scale of the lift's rise and rotation (default 1: 0.2 m, 30 degrees)")
+    parser.add_argument("--grasp-box", type=float, nargs=2, metavar=("J", "SHARE"), default=None,
+                        help="also a plan with component J (0-5) of [f; t] in the EE frame boxed at SHARE of the "
+                             "thesis loop's peak, the others free (default: none)")
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--figure", action="store_true", help="only draw the trade-off of the results file")
     args = parser.parse_args(argv)
@@ -163,18 +194,28 @@ def main(argv=None) -> int:
         print(f"wrote {path}")
         return 0
     system = load_scenario(args.scenario)
-    task = make_task("lift", system.object_pose0, T=args.motion_time)
+    task = lift(system, args.motion_time, args.lift_scale)
     rows = [thesis_row(system, task)]
     for name, weights in PRESETS.items():
         rows.append(plan_row(system, task, args.dt, name, weights, mujoco=args.mujoco))
         print(name, json.dumps(rows[-1]["report"]), flush=True)
-    grasp_limit = [GRASP_SHARE * x for x in rows[0]["internal"]["grasp_wrench_peak"]]
-    rows.append(plan_row(system, task, args.dt, "mixed, grasp box", PRESETS["mixed"], grasp_limit, args.mujoco))
-    trade = [plan_row(system, task, args.dt, f"internal_wrench={w:g}",
-                      replace(PRESETS["min-torque"], internal_wrench=w), execute=False) for w in TRADE_OFF]
+    peak = rows[0]["internal"]["grasp_wrench_peak"]
+    grasp_limit = [GRASP_SHARE * x for x in peak]
+    rows.append(plan_row(system, task, args.dt, f"mixed, grasp box {100 * GRASP_SHARE:g} % (all components)",
+                         PRESETS["mixed"], grasp_limit, args.mujoco, max_iter=BOX_ITERATIONS))
+    box = None
+    if args.grasp_box is not None:
+        component, share = int(args.grasp_box[0]), args.grasp_box[1]
+        box = [share * peak[j] if j == component else FREE for j in range(6)]
+        rows.append(plan_row(system, task, args.dt, f"mixed, grasp box {100 * share:g} % on {COMPONENTS[component]}",
+                             PRESETS["mixed"], box, args.mujoco))
+    trade = [trade_row(rows, system, task, args.dt, w) for w in TRADE_OFF]
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"scenario": args.scenario, "dt": args.dt, "grasp_limit": grasp_limit,
-                               "rows": rows, "trade_off": trade}, indent=1) + "\n", encoding="utf-8")
+    text = json.dumps({"scenario": args.scenario, "dt": args.dt, "lift_scale": args.lift_scale,
+                       "grasp_limit": grasp_limit, "grasp_box": box, "rows": rows, "trade_off": trade}, indent=1)
+    tmp = out.with_suffix(".tmp")
+    tmp.write_text(text + "\n", encoding="utf-8")
+    os.replace(tmp, out)
     print(f"wrote {out}")
     return 0
 

@@ -203,7 +203,8 @@ def _self_motion(arm, q, s, n):
     target, x = arm.ee_pose(q), q + s * n
     for _ in range(20):
         e = pin.log6(target.inverse() * arm.ee_pose(x)).vector
-        x = x - np.linalg.pinv(pin.computeFrameJacobian(arm.model, arm.data, x, arm.ee_id, pin.ReferenceFrame.LOCAL)) @ e
+        J = pin.computeFrameJacobian(arm.model, arm.data, x, arm.ee_id, pin.ReferenceFrame.LOCAL)
+        x = x - np.linalg.pinv(J) @ e
     return x
 
 
