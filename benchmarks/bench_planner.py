@@ -47,25 +47,39 @@ ARMS = {2: "dual_panda_beam", 3: "tri_hetero_plate", 4: "quad_mixed_plate"}
 LIFT_SCALE = {"dual_panda_beam": 1.0, "tri_hetero_plate": 0.5, "quad_mixed_plate": 0.5}
 
 
-def knot_times(system, T=0.5) -> dict:
-    """Mean wall and CPU time per knot of calc, calcDiff and the dynamics' derivatives, ms."""
+def knot_times(system, T=3.0) -> dict:
+    """Where one iteration's work goes, per knot of the ``T`` s dual-Panda lift (300 knots at
+    10 ms) at the standing start, wall and CPU ms: ``calc`` and ``calcDiff`` of every knot (the
+    Python action model), the dynamics' derivatives inside ``calcDiff`` (knot by knot, and all
+    knots in one ``dynamics_derivatives_batch`` call of the compiled kernel on 1 and 2 threads),
+    and box-FDDP's backward pass (Crocoddyl's C++)."""
+    import crocoddyl
+
+    from coop_pin.dynamics import dynamics_derivatives_batch
     from coop_pin.optimal import build_problem
     from coop_pin.optimal.derivatives import dynamics_derivatives
+    from coop_pin.optimal.problem import BAUMGARTE
 
     problem = build_problem(system, make_task("lift", system.object_pose0, T=T), DT)
     xs, us = [problem.x0] * (problem.T + 1), problem.quasiStatic([problem.x0] * problem.T)
-    out = {}
+    per_knot = lambda wall, cpu: {"wall_ms": 1e3 * wall / problem.T, "cpu_ms": 1e3 * cpu / problem.T}  # noqa: E731
+    out = {"knots": problem.T}
     for name, work in (("calc", lambda: problem.calc(xs, us)), ("calcDiff", lambda: problem.calcDiff(xs, us))):
-        wall, cpu = _timed(work)
-        out[name] = {"wall_ms": 1e3 * wall / problem.T, "cpu_ms": 1e3 * cpu / problem.T}
+        out[name] = per_knot(*_timed(work))
     nv = len(us[0])
+    X, U = np.array(xs[:-1]), np.array(us)
 
     def derivatives():
-        for x, u in zip(xs, us):
-            dynamics_derivatives(system, x[:nv], x[nv:], u, (20.0, 100.0))
-    wall, cpu = _timed(derivatives)
-    out["derivatives"] = {"wall_ms": 1e3 * wall / problem.T, "cpu_ms": 1e3 * cpu / problem.T,
-                          "kind": "exact"}
+        for x, u in zip(X, U):
+            dynamics_derivatives(system, x[:nv], x[nv:], u, BAUMGARTE)
+    out["derivatives"] = {**per_knot(*_timed(derivatives)), "kind": "exact"}
+    for threads in (1, 2):
+        out[f"derivatives_batch_{threads}"] = per_knot(*_timed(
+            lambda: dynamics_derivatives_batch(system, X[:, :nv], X[:, nv:], U, BAUMGARTE, threads=threads)))
+    solver = crocoddyl.SolverBoxFDDP(problem)
+    solver.setCandidate(xs, us, False)
+    solver.calcDiff()
+    out["backward_pass"] = per_knot(*_timed(solver.backwardPass))
     return out
 
 

@@ -318,11 +318,15 @@ def planner_solves() -> str:
              f"{r['cpu_time']:.1f} s", f"{1e3 * r['cpu_time'] / max(r['iterations'], 1):.0f} ms", r["derivatives"]]
             for r in d["solves"]]
     k = d["per_knot"]
+    knots = k["knots"]
     python = k["calc"]["cpu_ms"] + k["calcDiff"]["cpu_ms"] - k["derivatives"]["cpu_ms"]
-    note = (f"\nPer knot (dual Panda, mean over a 0.5 s problem): `calc` {k['calc']['cpu_ms']:.2f} ms, "
-            f"`calcDiff` {k['calcDiff']['cpu_ms']:.2f} ms CPU, of which the dynamics' derivatives "
-            f"({k['derivatives']['kind']}) {k['derivatives']['cpu_ms']:.2f} ms: the Python part, "
-            f"{python:.2f} ms a knot, is {0.3 * python:.2f} s CPU per iteration at 300 knots.\n")
+    note = (f"\nPer knot (dual Panda, mean over a {knots}-knot problem, CPU): `calc` {k['calc']['cpu_ms']:.2f} ms, "
+            f"`calcDiff` {k['calcDiff']['cpu_ms']:.2f} ms, of which the dynamics' derivatives "
+            f"({k['derivatives']['kind']}) {k['derivatives']['cpu_ms']:.2f} ms")
+    if "derivatives_batch_1" in k:
+        note += (f" ({k['derivatives_batch_1']['cpu_ms']:.3f} ms a knot when all knots are one "
+                 f"`dynamics_derivatives_batch` call); box-FDDP's backward pass {k['backward_pass']['cpu_ms']:.3f} ms")
+    note += f": the Python part, {python:.2f} ms a knot, is {0.3 * python:.2f} s CPU per iteration at 300 knots.\n"
     return _table(["scenario", "horizon", "iterations", "converged", "solve (wall)", "solve (CPU)",
                    "per iteration (CPU)", "derivatives"], rows, "benchmarks/results/bench_planner.json",
                   _machine(d["machine"])) + note

@@ -2,7 +2,8 @@
 
 Run from the repository root::
 
-    PYTHONPATH=src python studies/planner_lift.py [--scenario dual_panda_beam] [--dt 0.01] [--mujoco] [--motion-time T] [--lift-scale S] [--out FILE]
+    PYTHONPATH=src python studies/planner_lift.py [--scenario dual_panda_beam] [--dt 0.01] [--mujoco] [--motion-time T] [--lift-scale S]
+        [--grasp-box J SHARE] [--skip all-box trade-off] [--out FILE]
 
 For the ``lift`` task (0.2 m and 30 degrees in 3 s; ``--lift-scale`` scales both, for an arm that
 cannot reach the whole lift) on the scenario, from the standing start:
@@ -184,6 +185,8 @@ def main(argv=None) -> int:
     parser.add_argument("--grasp-box", type=float, nargs=2, metavar=("J", "SHARE"), default=None,
                         help="also a plan with component J (0-5) of [f; t] in the EE frame boxed at SHARE of the "
                              "thesis loop's peak, the others free (default: none)")
+    parser.add_argument("--skip", nargs="*", default=[], choices=("all-box", "trade-off"),
+                        help="leave out the all-component grasp box and/or the trade-off plans (default: none)")
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--figure", action="store_true", help="only draw the trade-off of the results file")
     args = parser.parse_args(argv)
@@ -201,15 +204,16 @@ def main(argv=None) -> int:
         print(name, json.dumps(rows[-1]["report"]), flush=True)
     peak = rows[0]["internal"]["grasp_wrench_peak"]
     grasp_limit = [GRASP_SHARE * x for x in peak]
-    rows.append(plan_row(system, task, args.dt, f"mixed, grasp box {100 * GRASP_SHARE:g} % (all components)",
-                         PRESETS["mixed"], grasp_limit, args.mujoco, max_iter=BOX_ITERATIONS))
+    if "all-box" not in args.skip:
+        rows.append(plan_row(system, task, args.dt, f"mixed, grasp box {100 * GRASP_SHARE:g} % (all components)",
+                             PRESETS["mixed"], grasp_limit, args.mujoco, max_iter=BOX_ITERATIONS))
     box = None
     if args.grasp_box is not None:
         component, share = int(args.grasp_box[0]), args.grasp_box[1]
         box = [share * peak[j] if j == component else FREE for j in range(6)]
         rows.append(plan_row(system, task, args.dt, f"mixed, grasp box {100 * share:g} % on {COMPONENTS[component]}",
                              PRESETS["mixed"], box, args.mujoco))
-    trade = [trade_row(rows, system, task, args.dt, w) for w in TRADE_OFF]
+    trade = [] if "trade-off" in args.skip else [trade_row(rows, system, task, args.dt, w) for w in TRADE_OFF]
     out.parent.mkdir(parents=True, exist_ok=True)
     text = json.dumps({"scenario": args.scenario, "dt": args.dt, "lift_scale": args.lift_scale,
                        "grasp_limit": grasp_limit, "grasp_box": box, "rows": rows, "trade_off": trade}, indent=1)
