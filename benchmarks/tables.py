@@ -332,6 +332,21 @@ def planner_solves() -> str:
                   _machine(d["machine"])) + note
 
 
+def _converged(row) -> str:
+    """A plan row's "converged" cell; with a grasp-wrench box, the component furthest past it (peak / limit)."""
+    if "report" not in row:
+        return ""
+    text = "yes" if row["report"]["converged"] else "**no**"
+    limit = row.get("grasp_wrench_limit")
+    if limit is None:
+        return text
+    peak = row["internal"]["grasp_wrench_peak"]
+    j = max(range(6), key=lambda i: peak[i] / limit[i])
+    name, unit = ("f_x", "f_y", "f_z", "t_x", "t_y", "t_z")[j], "N" if j < 3 else "N m"
+    kept = "kept" if peak[j] <= limit[j] * (1 + 1e-6) else "**left**"
+    return f"{text}; box {kept}: {name} peak {peak[j]:.3g} / limit {limit[j]:.2g} {unit}"
+
+
 def planner_lift(scenario: str) -> str:
     """The lift's plans against the thesis' closed loop: torques, internal wrench, pose error, execution."""
     d = _load(f"planner_lift_{scenario}.json")
@@ -344,7 +359,7 @@ def planner_lift(scenario: str) -> str:
         rows.append([r["name"], f"{t['peak_over_limit']:.2f}", f"{t['rms_total']:.1f}",
                      f"{h['force_rms']:.1f} / {h['force_peak']:.1f}", f"{h['torque_rms']:.2f} / {h['torque_peak']:.2f}",
                      f"{1e3 * r['final_position_error']:.2f} mm, {r['final_orientation_error']:.1e} rad",
-                     "" if "report" not in r else ("yes" if r["report"]["converged"] else "**no**"), run])
+                     _converged(r), run])
     header = ["plan", "peak / limit torque", "RMS torque (N m)", "internal force RMS / peak (N)",
               "internal torque RMS / peak (N m)", "final object pose error", "converged",
               "executed at 1 kHz: peak position error, peak internal force"]
@@ -362,7 +377,8 @@ TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs
           "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling,
           "adaptive-observer": adaptive_observer, "theorem7-credited": theorem7_credited,
           "planner-solves": planner_solves, "planner-lift": lambda: planner_lift("dual_panda_beam"),
-          "planner-lift-panda-ur5": lambda: planner_lift("panda_ur5_beam")}
+          "planner-lift-panda-ur5": lambda: planner_lift("panda_ur5_beam"),
+          "planner-lift-tri-hetero": lambda: planner_lift("tri_hetero_plate")}
 
 
 def render(text: str, tables: dict[str, str]) -> str:
