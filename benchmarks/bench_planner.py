@@ -13,7 +13,7 @@ Run from the repository root::
    3 s dual-Panda lift, 300 knots, is the target case) and N = 2, 3, 4 arms
    (``dual_panda_beam``; ``tri_hetero_plate`` and ``quad_mixed_plate`` with the lift halved,
    :data:`LIFT_SCALE`, which every one of their arms reaches); iterations, solve time, time per
-   iteration, converged or not. ``--horizons 0.1 --arms 2`` is the smallest run (seconds).
+   iteration, converged or not. ``--horizons 1 --arms 2`` is the smallest run (one solve, 32 iterations).
 
 Writes ``benchmarks/results/bench_planner.json``; ``benchmarks/tables.py`` formats it into
 docs/planner.md. The machine is shared: CPU time is reported beside wall time.
