@@ -261,3 +261,34 @@ def test_plan_tracking_is_stable_where_the_posture_gain_beats_the_self_motion_so
     assert final_error(-kappa / 2) > 3 * start, "k = -kappa / 2 held the self-motion"
     assert final_error(-2 * kappa) < start / 3, "k = -2 kappa did not hold the self-motion"
     assert PLAN_POSTURE.k >= -2 * kappa
+
+
+def test_a_plan_that_leaves_its_grasp_box_says_so_and_the_cli_refuses_it(tmp_path, capsys, monkeypatch):
+    """The grasp-wrench box is a barrier of the cost, so a plan can leave it: ``report.box_excess``
+    is how far, recomputed here from the plan's knots by Gauss (``plan_trajectory``'s wrenches,
+    rotated into each EE frame); ``coop-pin optimize`` ends a converged plan that leaves it with
+    status 2 naming the option."""
+    from coop_pin.optimal import plan_trajectory
+
+    system = load_scenario("dual_panda_beam")
+    limit = np.full(6, 0.5)                       # each grasp carries half the beam (about 9 N): not holdable
+    plan = plan_task(system, make_task("hold", system.object_pose0, T=0.04), dt=0.02, grasp_wrench_limit=limit,
+                     max_iter=3, progress=False)
+    wrenches = plan_trajectory(system, plan).wrenches[:-1]          # the running knots, under their torques
+    split = np.cumsum([a.nv for a in system.arms])[:-1]
+    local = [np.r_[arm.ee_pose(qi).rotation.T @ h[:3], arm.ee_pose(qi).rotation.T @ h[3:]]
+             for q, H in zip(plan.q[:-1], wrenches) for arm, qi, h in zip(system.arms, np.split(q, split), H)]
+    expected = (np.abs(np.array(local)) - limit).max()
+    assert expected > 1.0
+    assert plan.report.box_excess == pytest.approx(expected, rel=1e-6)
+    from dataclasses import replace
+
+    import coop_pin.optimal.problem as problem
+    converged = replace(plan, report=replace(plan.report, converged=True))
+    monkeypatch.setattr(problem, "plan_task", lambda *a, **k: converged)
+    out = tmp_path / "plan.npz"
+    code = main(["optimize", "dual_panda_beam", "--task", "hold", "--motion-time", "0.04", "--dt", "0.02",
+                 "--grasp-wrench-limit", *["0.5"] * 6, "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert code == 2 and err.startswith("coop-pin optimize: error: --grasp-wrench-limit") and str(out) in err
+    assert load_plan(out).report.box_excess == pytest.approx(expected, rel=1e-6)

@@ -72,6 +72,9 @@ def cmd_optimize(args) -> int:
     if r.limit_excess > LIMIT_TOL:
         raise InputError("limits", r.limit_excess, f"a task the arms can do within their URDF limits: the plan "
                          f"leaves them by {r.limit_excess:.3g} (rad, rad/s or N m); it was written to {out}")
+    if r.box_excess > LIMIT_TOL:
+        raise InputError("--grasp-wrench-limit", args.grasp_wrench_limit, f"a box the plan can keep: it leaves it "
+                         f"by {r.box_excess:.3g} N or N m; the plan was written to {out}")
     print(f"  plan written to {out}")
     return 0
 

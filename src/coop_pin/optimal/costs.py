@@ -128,8 +128,9 @@ class GraspWrenchBox(CostTerm):
     name = "grasp_wrench"
 
     def __init__(self, weight, limit, N):
-        limit = np.tile(np.asarray(limit, float), N)
-        super().__init__(weight, np.ones(6 * N), -limit, limit)
+        self.limit = np.asarray(limit, float)
+        tiled = np.tile(self.limit, N)
+        super().__init__(weight, np.ones(6 * N), -tiled, tiled)
 
     def residual(self, k):
         return np.concatenate([(E.rotation.T @ h.reshape(2, 3).T).T.ravel()

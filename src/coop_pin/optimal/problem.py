@@ -20,6 +20,7 @@ from coop_pin.model.errors import InputError
 from coop_pin.model.progress import progress_bar
 from coop_pin.optimal import costs as C
 from coop_pin.optimal.action_model import ClosedChainActionModel
+from coop_pin.optimal.knot import Knot
 from coop_pin.optimal.weights import CostWeights
 
 #: closure stabilization of the planner's dynamics, (alpha, beta) in 1/s, 1/s^2
@@ -51,6 +52,9 @@ class SolveReport:
     limit_excess : float      how far the plan leaves the URDF's position (rad), velocity (rad/s) or
                               torque (N m) limits at worst, 0 within them (the position and velocity
                               limits are barriers of the cost, so a plan can leave them)
+    box_excess : float        how far a grasp's wrench in its EE frame leaves the grasp-wrench box at
+                              worst over the knots (N or N m), 0 within it or without a box (the box
+                              is a barrier of the cost too)
     """
 
     converged: bool
@@ -64,6 +68,7 @@ class SolveReport:
     time_per_iteration: float
     derivatives: str
     limit_excess: float = 0.0
+    box_excess: float = 0.0
 
 
 @dataclass
@@ -196,7 +201,8 @@ def plan_task(system, task, dt=0.01, weights: CostWeights | None = None, grasp_w
             "weights": asdict(weights), "baumgarte": None if baumgarte is None else list(baumgarte),
             "grasp_wrench_limit": None if grasp_wrench_limit is None else list(map(float, grasp_wrench_limit))}
     us = np.array(solver.us)
-    report = replace(report, limit_excess=limit_excess(system, xs[:, :nv], xs[:, nv:], us))
+    report = replace(report, limit_excess=limit_excess(system, xs[:, :nv], xs[:, nv:], us),
+                     box_excess=box_excess(system, xs, us, grasp_wrench_limit, baumgarte))
     return Plan(dt * np.arange(len(xs)), xs[:, :nv], xs[:, nv:], us, poses, report, meta)
 
 
@@ -207,6 +213,18 @@ def limit_excess(system, Q, V, tau) -> float:
     excess = [Q - stack("upper"), stack("lower") - Q, np.abs(V) - stack("velocity_limit"),
               np.abs(tau) - stack("effort_limit")]
     return float(max(0.0, *(e.max() for e in excess)))
+
+
+def box_excess(system, xs, us, grasp_wrench_limit, baumgarte=BAUMGARTE) -> float:
+    """The largest excess (N or N m) of a grasp's wrench in its EE frame over ``grasp_wrench_limit``
+    (6,) at the running knots ``(xs[k], us[k])``, as :class:`~coop_pin.optimal.costs.GraspWrenchBox`
+    reads it; 0 within the box or without one (None)."""
+    if grasp_wrench_limit is None:
+        return 0.0
+    box = C.GraspWrenchBox(1.0, grasp_wrench_limit, system.N)
+    bound = np.tile(box.limit, system.N)
+    return float(max(0.0, *((np.abs(box.residual(Knot(system, x, u, baumgarte))) - bound).max()
+                            for x, u in zip(xs, us))))
 
 
 def _xyzquat(system, Q) -> np.ndarray:
