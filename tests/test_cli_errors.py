@@ -153,19 +153,20 @@ def test_demo_and_simulate_print_one_summary_format(tmp_path, capsys):
     assert all(label in printed for label in labels), printed
 
 
-@pytest.mark.parametrize("argv", [["optimize", "dual_panda_beam", "--out", "{tmp}/plan.npz"],
-                                  ["simulate", "dual_panda_beam", "--plan", "{tmp}/plan.npz"]])
-def test_planner_commands_without_crocoddyl_say_how_to_install_it(argv, tmp_path):
+def test_planner_commands_without_crocoddyl_say_how_to_install_it(tmp_path):
     """With the import of crocoddyl made to fail (``sys.modules['crocoddyl'] = None``), the
-    planner's commands end with one line naming Crocoddyl and the install command, status 2."""
+    planner's commands end with one line naming Crocoddyl and the install command, status 2
+    (both commands in one interpreter: its start is the cost)."""
     import subprocess
     import sys
 
+    commands = [["optimize", "dual_panda_beam", "--out", f"{tmp_path}/plan.npz"],
+                ["simulate", "dual_panda_beam", "--plan", f"{tmp_path}/plan.npz"]]
     code = ("import sys; sys.modules['crocoddyl'] = None; from coop_pin.cli import main; "
-            f"sys.exit(main({[a.format(tmp=tmp_path) for a in argv]!r}))")
+            f"sys.exit(sum(10 ** i * main(argv) for i, argv in enumerate({commands!r})))")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     lines = run.stderr.strip().splitlines()
-    assert run.returncode == 2, run.stderr
-    assert len(lines) == 1 and lines[0].startswith(f"coop-pin {argv[0]}: error: "), run.stderr
-    assert "Crocoddyl" in lines[0] and "pip install --no-deps crocoddyl==3.2.1" in lines[0]
+    assert run.returncode == 22, run.stderr                     # each returned 2
+    assert [line.split(": error: ")[0] for line in lines] == ["coop-pin optimize", "coop-pin simulate"], run.stderr
+    assert all("Crocoddyl" in line and "pip install --no-deps crocoddyl==3.2.1" in line for line in lines)
     assert not (tmp_path / "plan.npz").exists()

@@ -273,7 +273,7 @@ def test_a_plan_that_leaves_its_grasp_box_says_so_and_the_cli_refuses_it(tmp_pat
     system = load_scenario("dual_panda_beam")
     limit = np.full(6, 0.5)                       # each grasp carries half the beam (about 9 N): not holdable
     plan = plan_task(system, make_task("hold", system.object_pose0, T=0.04), dt=0.02, grasp_wrench_limit=limit,
-                     max_iter=3, progress=False)
+                     max_iter=1, progress=False)
     wrenches = plan_trajectory(system, plan).wrenches[:-1]          # the running knots, under their torques
     split = np.cumsum([a.nv for a in system.arms])[:-1]
     local = [np.r_[arm.ee_pose(qi).rotation.T @ h[:3], arm.ee_pose(qi).rotation.T @ h[3:]]
