@@ -202,7 +202,7 @@ def plan_task(system, task, dt=0.01, weights: CostWeights | None = None, grasp_w
             "grasp_wrench_limit": None if grasp_wrench_limit is None else list(map(float, grasp_wrench_limit))}
     us = np.array(solver.us)
     report = replace(report, limit_excess=limit_excess(system, xs[:, :nv], xs[:, nv:], us),
-                     box_excess=box_excess(system, xs, us, grasp_wrench_limit, baumgarte))
+                     box_excess=box_excess(system, xs, us, grasp_wrench_limit))
     return Plan(dt * np.arange(len(xs)), xs[:, :nv], xs[:, nv:], us, poses, report, meta)
 
 
@@ -215,16 +215,18 @@ def limit_excess(system, Q, V, tau) -> float:
     return float(max(0.0, *(e.max() for e in excess)))
 
 
-def box_excess(system, xs, us, grasp_wrench_limit, baumgarte=BAUMGARTE) -> float:
+def box_excess(system, xs, us, grasp_wrench_limit) -> float:
     """The largest excess (N or N m) of a grasp's wrench in its EE frame over ``grasp_wrench_limit``
-    (6,) at the running knots ``(xs[k], us[k])``, as :class:`~coop_pin.optimal.costs.GraspWrenchBox`
-    reads it; 0 within the box or without one (None)."""
+    (6,) at the running knots ``(xs[k], us[k])``, 0 within the box or without one (None).
+
+    The wrenches are Gauss' (2.47) without the planner's closure stabilization, as the plan's
+    trajectory (:func:`~coop_pin.optimal.plan_file.plan_trajectory`) and the plant read them: the
+    stabilized ones, which the box's barrier sees, differ where the knots leave the closure."""
     if grasp_wrench_limit is None:
         return 0.0
     box = C.GraspWrenchBox(1.0, grasp_wrench_limit, system.N)
     bound = np.tile(box.limit, system.N)
-    return float(max(0.0, *((np.abs(box.residual(Knot(system, x, u, baumgarte))) - bound).max()
-                            for x, u in zip(xs, us))))
+    return float(max(0.0, *((np.abs(box.residual(Knot(system, x, u, None))) - bound).max() for x, u in zip(xs, us))))
 
 
 def _xyzquat(system, Q) -> np.ndarray:
