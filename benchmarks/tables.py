@@ -312,19 +312,39 @@ def derivatives() -> str:
 def planner_solves() -> str:
     """The planner's box-FDDP solves per scenario and horizon, and the split of one knot's work."""
     d = _load("bench_planner.json")
-    rows = [[f"{r['scenario']} (N = {r['N']}, {r['nv']} joints)", f"{r['T']:g} s, {r['knots']} knots",
+    rows = [[f"{r['scenario']} (N = {r['N']}, {r['nv']} joints)",
+             f"{r['T']:g} s, {r['knots']} knots" + ("" if r.get("lift_scale", 1.0) == 1.0 else f", lift x {r['lift_scale']:g}"),
              f"{r['iterations']}", "yes" if r["converged"] else "**no**", f"{r['solve_time']:.1f} s",
              f"{r['cpu_time']:.1f} s", f"{1e3 * r['cpu_time'] / max(r['iterations'], 1):.0f} ms", r["derivatives"]]
             for r in d["solves"]]
     k = d["per_knot"]
+    knots = k["knots"]
     python = k["calc"]["cpu_ms"] + k["calcDiff"]["cpu_ms"] - k["derivatives"]["cpu_ms"]
-    note = (f"\nPer knot (dual Panda, mean over a 0.5 s problem): `calc` {k['calc']['cpu_ms']:.2f} ms, "
-            f"`calcDiff` {k['calcDiff']['cpu_ms']:.2f} ms CPU, of which the dynamics' derivatives "
-            f"({k['derivatives']['kind']}) {k['derivatives']['cpu_ms']:.2f} ms: the Python part, "
-            f"{python:.2f} ms a knot, is {0.3 * python:.2f} s CPU per iteration at 300 knots.\n")
+    note = (f"\nPer knot (dual Panda, mean over a {knots}-knot problem, CPU): `calc` {k['calc']['cpu_ms']:.2f} ms, "
+            f"`calcDiff` {k['calcDiff']['cpu_ms']:.2f} ms, of which the dynamics' derivatives "
+            f"({k['derivatives']['kind']}) {k['derivatives']['cpu_ms']:.2f} ms")
+    if "derivatives_batch_1" in k:
+        note += (f" ({k['derivatives_batch_1']['cpu_ms']:.3f} ms a knot when all knots are one "
+                 f"`dynamics_derivatives_batch` call); box-FDDP's backward pass {k['backward_pass']['cpu_ms']:.3f} ms")
+    note += f": the Python part, {python:.2f} ms a knot, is {0.3 * python:.2f} s CPU per iteration at 300 knots.\n"
     return _table(["scenario", "horizon", "iterations", "converged", "solve (wall)", "solve (CPU)",
                    "per iteration (CPU)", "derivatives"], rows, "benchmarks/results/bench_planner.json",
                   _machine(d["machine"])) + note
+
+
+def _converged(row) -> str:
+    """A plan row's "converged" cell; with a grasp-wrench box, the component furthest past it (peak / limit)."""
+    if "report" not in row:
+        return ""
+    text = "yes" if row["report"]["converged"] else "**no**"
+    limit = row.get("grasp_wrench_limit")
+    if limit is None:
+        return text
+    peak = row["internal"]["grasp_wrench_peak"]
+    j = max(range(6), key=lambda i: peak[i] / limit[i])
+    name, unit = ("f_x", "f_y", "f_z", "t_x", "t_y", "t_z")[j], "N" if j < 3 else "N m"
+    kept = "kept" if peak[j] <= limit[j] * (1 + 1e-6) else "**left**"
+    return f"{text}; box {kept}: {name} peak {peak[j]:.3g} / limit {limit[j]:.2g} {unit}"
 
 
 def planner_lift(scenario: str) -> str:
@@ -339,11 +359,13 @@ def planner_lift(scenario: str) -> str:
         rows.append([r["name"], f"{t['peak_over_limit']:.2f}", f"{t['rms_total']:.1f}",
                      f"{h['force_rms']:.1f} / {h['force_peak']:.1f}", f"{h['torque_rms']:.2f} / {h['torque_peak']:.2f}",
                      f"{1e3 * r['final_position_error']:.2f} mm, {r['final_orientation_error']:.1e} rad",
-                     "" if "report" not in r else ("yes" if r["report"]["converged"] else "**no**"), run])
+                     _converged(r), run])
     header = ["plan", "peak / limit torque", "RMS torque (N m)", "internal force RMS / peak (N)",
               "internal torque RMS / peak (N m)", "final object pose error", "converged",
               "executed at 1 kHz: peak position error, peak internal force"]
-    return _table(header, rows, f"studies/results/planner_lift_{scenario}.json", f"knots of {d['dt']:g} s")
+    scale = d.get("lift_scale", 1.0)
+    lift = "" if scale == 1.0 else f"; the lift scaled by {scale:g} (rise and rotation)"
+    return _table(header, rows, f"studies/results/planner_lift_{scenario}.json", f"knots of {d['dt']:g} s{lift}")
 
 
 TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,
@@ -355,7 +377,8 @@ TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs
           "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling,
           "adaptive-observer": adaptive_observer, "theorem7-credited": theorem7_credited,
           "planner-solves": planner_solves, "planner-lift": lambda: planner_lift("dual_panda_beam"),
-          "planner-lift-panda-ur5": lambda: planner_lift("panda_ur5_beam")}
+          "planner-lift-panda-ur5": lambda: planner_lift("panda_ur5_beam"),
+          "planner-lift-tri-hetero": lambda: planner_lift("tri_hetero_plate")}
 
 
 def render(text: str, tables: dict[str, str]) -> str:

@@ -151,3 +151,22 @@ def test_demo_and_simulate_print_one_summary_format(tmp_path, capsys):
     assert main(["simulate", "dual_panda_beam", "--task", "hold", "--duration", "0.02"]) == 0
     printed = capsys.readouterr().out
     assert all(label in printed for label in labels), printed
+
+
+def test_planner_commands_without_crocoddyl_say_how_to_install_it(tmp_path):
+    """With the import of crocoddyl made to fail (``sys.modules['crocoddyl'] = None``), the
+    planner's commands end with one line naming Crocoddyl and the install command, status 2
+    (both commands in one interpreter: its start is the cost)."""
+    import subprocess
+    import sys
+
+    commands = [["optimize", "dual_panda_beam", "--out", f"{tmp_path}/plan.npz"],
+                ["simulate", "dual_panda_beam", "--plan", f"{tmp_path}/plan.npz"]]
+    code = ("import sys; sys.modules['crocoddyl'] = None; from coop_pin.cli import main; "
+            f"sys.exit(sum(10 ** i * main(argv) for i, argv in enumerate({commands!r})))")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    lines = run.stderr.strip().splitlines()
+    assert run.returncode == 22, run.stderr                     # each returned 2
+    assert [line.split(": error: ")[0] for line in lines] == ["coop-pin optimize", "coop-pin simulate"], run.stderr
+    assert all("Crocoddyl" in line and "pip install --no-deps crocoddyl==3.2.1" in line for line in lines)
+    assert not (tmp_path / "plan.npz").exists()
