@@ -28,21 +28,22 @@ FIGURES = {   # the figures each notebook is meant to draw, by reading its plott
     "06_grasp_estimation": 7,                  # Figs. 4.8-4.12 redrawn, PE over time (3), SE(3) cascade
     "07_mujoco_side_by_side": 2,               # soft-weld errors vs solref/solimp; the two closed loops
     "08_adaptive_cooperation": 2,              # one live adaptive run; the committed study
+    "09_planning": 3,                          # the torque / internal-wrench trade-off, a live plan, its execution
 }
 SECONDS = {   # to execute, measured in a `pytest -n 2` run: the longest start first, one worker each (conftest.py)
     "05_lemma3_bounds": 49, "08_adaptive_cooperation": 24, "06_grasp_estimation": 23,
     "04_internal_wrenches_and_impedance": 17, "03_cooperative_control": 13, "07_mujoco_side_by_side": 11,
-    "00_quickstart": 7, "02_gauss_vs_dae": 6,
+    "09_planning": 8, "00_quickstart": 7, "02_gauss_vs_dae": 6,
 }
 RENDERED = "00_quickstart"
-NEEDS = {"07_mujoco_side_by_side": "mujoco"}     # notebook -> optional extra it imports
+NEEDS = {"07_mujoco_side_by_side": ("mujoco", "mujoco"), "09_planning": ("crocoddyl", "optimal")}   # notebook -> (module, extra)
 TIMEOUT_S = 300
 
 
 def _param(path: Path):
-    extra = NEEDS.get(path.stem)
-    missing = extra is not None and importlib.util.find_spec(extra) is None
-    reason = f"needs the optional extra [{extra}]: pip install 'coop_pin[{extra}]'"
+    module, extra = NEEDS.get(path.stem, (None, None))
+    missing = module is not None and importlib.util.find_spec(module) is None
+    reason = f"needs {module}, of the optional extra [{extra}] (README's install command)"
     return pytest.param(path, id=path.name, marks=[pytest.mark.skipif(missing, reason=reason),
                                                    pytest.mark.xdist_group(path.stem)])   # a worker each (conftest)
 
