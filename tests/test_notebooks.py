@@ -36,7 +36,9 @@ SECONDS = {   # to execute, measured in a `pytest -n 2` run: the longest start f
     "09_planning": 8, "00_quickstart": 7, "02_gauss_vs_dae": 6,
 }
 RENDERED = "00_quickstart"
-NEEDS = {"07_mujoco_side_by_side": ("mujoco", "mujoco"), "09_planning": ("crocoddyl", "optimal")}   # notebook -> (module, extra)
+NEEDS = {   # notebook -> (the module it needs, the optional extra that brings it)
+    "07_mujoco_side_by_side": ("mujoco", "mujoco"), "09_planning": ("crocoddyl", "optimal"),
+}
 TIMEOUT_S = 300
 
 
