@@ -10,7 +10,7 @@ from coop_pin.robust import nominal_estimate, sweep
 from coop_pin.robust.sweep import GRADIENT_TOL, Extremes, UncertainSet, refine, sobol_points
 
 SAMPLES = 1024          # per seed: the 4096-sample property of docs/lemma3.md at a quarter of the samples
-STARTS, HOPS = 8, 1     # CI size (the default is 32 starts and 3 hops)
+STARTS, HOPS = 8, 1     # CI size (the default is 32 starts, hopping until 3 idle hops in a row)
 AGREEMENT = 0.02        # refined suprema of different Sobol seeds agree within 2 %
 NEIGHBOURHOOD = 1e-3    # half-width of the unit-cube box searched around a refined maximum
 ABOVE_TOL = 1e-7        # relative: |gradient| <= GRADIENT_TOL times the box, plus round-off
@@ -77,3 +77,29 @@ def test_a_run_stopped_early_is_a_lower_bound_not_a_supremum(setup, tmp_path, ca
     alpha = next(line for line in out.splitlines() if line.strip().startswith("alpha (3.75)")).split()
     assert alpha[3] == ">=" and "NO" in alpha, f"a non-converged alpha printed as a supremum: {alpha}"
     assert "rho (3.79) = Phi = >=" in out, "a gain from a non-converged Phi printed as a value"
+
+
+def test_hops_go_on_while_the_maxima_they_leave_climb(monkeypatch):
+    """The hop rule on a landscape of known maxima (each start its own local maximum, a fake
+    local_max): of six maxima 10 > 9 > ... > 5, hopping from 9 climbs to 9.5 (below the best) and
+    from 7 to 12. Hopping the 3 highest alone (the old default) ends at 10; the rule, three idle
+    hops in a row, goes past 9's climb to 7's and reaches 12; hops=1 stops after the idle 10."""
+    dim = 15
+    starts = np.full((6, dim), 0.5)
+    starts[np.arange(6), np.arange(6)] = 0.2                # start k: coordinate k at 0.2
+    climbs = {1: 9.5, 3: 12.0}                              # start k mirrored in coordinate k (0.8)
+    values = {tuple(s): 10.0 - k for k, s in enumerate(starts)}
+    for k, v in climbs.items():
+        values[tuple(np.where(np.arange(dim) == k, 0.8, starts[k]))] = v
+    hopped = []
+
+    def fake_local_max(uset, estimate, quantity, x0, scale):
+        hopped.append(tuple(x0))
+        return sweep.LocalMax(values.get(tuple(x0), 0.0), x0, 0.0, 0.0, True)
+
+    monkeypatch.setattr(sweep, "local_max", fake_local_max)
+    cube = type("Cube", (), {"states": staticmethod(lambda x: (x[:, :7], x[:, 7:14], x[:, 14]))})()
+    assert refine(cube, None, "inv_phi", starts, 10.0, hops=3).refined == 12.0
+    assert refine(cube, None, "inv_phi", starts, 10.0, hops=1).refined == 10.0
+    hopped.clear()
+    assert refine(cube, None, "inv_phi", starts, 10.0, hops=0).refined == 10.0 and len(hopped) == 6

@@ -149,7 +149,8 @@ AGREE = 1e-6
 FIRST_ROUND = 8
 #: The worst samples kept per quantity, the refinement's starts
 TOP_K = 32
-#: Reflection hops (:func:`_hop`) start from this many of the highest distinct local maxima
+#: Reflection hops (:func:`_hop`) leave the highest distinct local maxima in turn, and stop after
+#: this many in a row whose hops climbed no higher than the maximum they left
 HOPS = 3
 
 
@@ -231,8 +232,10 @@ def refine(uset: UncertainSet, estimate: Estimate, quantity: str, starts: np.nda
 
     ``starts`` (k, dim) are the worst samples, worst first (``starts[0]`` has the value
     ``sampled``). They are tried in rounds (:data:`FIRST_ROUND`, then twice as many, ...) while a
-    round finds a higher maximum; then :func:`_hop` leaves each of the ``hops`` highest distinct
-    local maxima by reflections. The supremum is the highest maximum reached.
+    round finds a higher maximum; then :func:`_hop` leaves the distinct local maxima by
+    reflections, highest first, until ``hops`` in a row have climbed no higher than the maximum
+    they left (so a landscape whose maxima lead by hops to higher ones is hopped further; 0: no
+    hops). The supremum is the highest maximum reached.
     """
     scale = abs(sampled) if sampled != 0.0 else 1.0
     found = []
@@ -241,8 +244,13 @@ def refine(uset: UncertainSet, estimate: Estimate, quantity: str, starts: np.nda
         found += [local_max(uset, estimate, quantity, x0, scale) for x0 in starts[len(found):end]]
         if max(r.value for r in found) <= before + AGREE * abs(before):
             break
-    for peak in _distinct(found)[:hops]:
-        found += _hop(uset, estimate, quantity, peak, scale)
+    idle = 0
+    for peak in _distinct(found) if hops > 0 else []:
+        runs = _hop(uset, estimate, quantity, peak, scale)
+        found += runs
+        idle = idle + 1 if max(r.value for r in runs) <= peak.value + AGREE * abs(peak.value) else 0
+        if idle == hops:
+            break
     best = max(found, key=lambda r: r.value)
     agreeing = sum(r.value >= best.value - AGREE * abs(best.value) for r in found)
     q, v, m = uset.states(best.x[None, :])
