@@ -9,7 +9,8 @@ is exactly 3 kg (links still 10 %). K_P = 100 I, K_D = 20 I, Q_M = 1.358 rad/s^2
 (the README's Lemma 3 numbers), so ``r = Q_M + ||K|| e_max``. For every row: the refined
 suprema, the three designs' gains, the exact torque-level requirement on fresh states, and
 Lemma 3's proof step at the state where sym(Lambda^-1 Lambda_hat) is most indefinite.
-The JSON is written atomically.
+The JSON is written atomically after every row; a rerun with the same ``--out`` and settings
+resumes: it keeps the rows already there and computes the others.
 """
 
 from __future__ import annotations
@@ -80,6 +81,15 @@ def row(arm: Arm, label: str, uset: UncertainSet, est, n: int, n_exact: int) -> 
             "proof_step": demo(uset, est, b, g.r), "seconds": time.perf_counter() - t0}
 
 
+def done_rows(out: Path | None, settings: dict) -> list:
+    """The rows of an earlier run into ``out`` with the same ``settings``, to resume; none without one."""
+    if out is None or not out.exists():
+        return []
+    old = json.loads(out.read_text())
+    same = all(old.get(k) == v for k, v in settings.items())
+    return old["rows"] if same else []
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=float, default=131072, help="Sobol samples per row (refined)")
@@ -87,11 +97,17 @@ def main(argv=None) -> int:
     ap.add_argument("--arms", default=",".join(ARMS), help="comma-separated registry names")
     ap.add_argument("--out", type=Path, default=None, help="write the results as JSON (atomically)")
     args = ap.parse_args(argv)
-    res = {"machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.python_version()}",
-           "link_error": LINK, "payload_com": COM, "Q_M": Q_M, "Kp": KP, "Kd": KD, "e_max": E_MAX, "rows": []}
+    settings = {"link_error": LINK, "payload_com": list(COM), "Q_M": Q_M, "Kp": KP, "Kd": KD, "e_max": E_MAX,
+                "n_samples": int(args.samples), "n_exact": args.exact}
+    res = {"machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.python_version()}", **settings,
+           "rows": []}
+    done = {(r["arm"], r["case"]): r for r in done_rows(args.out, settings)}
     for name in args.arms.split(","):
         arm = Arm.from_robot(name)
         for label, uset, est in cases(arm):
+            if (name, label) in done:
+                res["rows"].append(done[(name, label)])
+                continue
             r = row(arm, label, uset, est, int(args.samples), args.exact)
             g = r["gains"]
             print(f"{name:12s} {label:34s} alpha {r['suprema']['alpha']['refined']:8.3g} "
@@ -99,8 +115,8 @@ def main(argv=None) -> int:
                   f"weighted {g['weighted_torque_Nm']:9.3g} Nm  torque {g['torque_Nm']:9.3g} Nm  "
                   f"exact {g['exact_torque_max_Nm']:7.3g} Nm  ({r['seconds']:.0f} s)", flush=True)
             res["rows"].append(r)
-    if args.out:
-        atomic_write(args.out, lambda f: f.write(json.dumps(res, indent=1, default=float).encode()))
+            if args.out:
+                atomic_write(args.out, lambda f: f.write(json.dumps(res, indent=1, default=float).encode()))
     return 0
 
 
