@@ -3,8 +3,9 @@
 The oracle is :meth:`UncertainSet.reference_terms`: the true and estimated models of
 robust/uncertain_models.py (Pinocchio's crba and rnea per sample) and the terms of
 :func:`coop_pin.robust.model_errors.error_terms` (numpy's LAPACK solve, SVD and eigvalsh), itself
-checked in test_robust_terms.py. The kernel computes the true model as the low end's crba and rnea
-plus the payload's rank-6 term (not the high end's passes) and its own linear algebra (Cholesky
+checked in test_robust_terms.py. The kernel computes the true model and the estimate from one
+kinematic pass (world-frame crba and rnea recursions over it, the payload as dynamic parameters
+on its body, checked against Pinocchio's crba and rnea here) and its own linear algebra (Cholesky
 solves; extreme eigenvalues by tridiagonalization and Laguerre's iteration,
 ``||E|| = sqrt(lambda_max(E^T E))``), so the two agree to round-off, and each term is judged
 against its backward-error bound (:func:`error_bounds`), not one relative tolerance.
@@ -138,6 +139,55 @@ def test_kernel_matches_the_reference_per_sample_on_every_arm_and_estimate(arms,
         for est in estimates(arm, uset):
             worst = worst_errors(uset, est, x)
             assert max(worst.values()) <= 1.0, f"{name}, {est.name}: |kernel - reference| / bound {worst}"
+
+
+def pinocchio_models(model, q, v):
+    """Lambda (crba, upper triangle mirrored) and Gamma = rnea(q, v, 0) of ``model`` per row of q, v."""
+    data, zero = model.createData(), np.zeros(model.nv)
+    L, G = [], []
+    for qk, vk in zip(q, v):
+        M = pin.crba(model, data, qk).copy()
+        L.append(np.triu(M) + np.triu(M, 1).T)
+        G.append(pin.rnea(model, data, qk, vk, zero).copy())
+    return np.array(L), np.array(G)
+
+
+def assert_round_off(got, ref, what):
+    """Row by row, ||got - ref|| <= C_EPS ||ref|| (2-norm of matrices, of vectors): round-off of a
+    backward stable pass on both sides, and far below the CATCHES a real error would leave."""
+    axis = (1, 2) if ref.ndim == 3 else 1
+    err = np.linalg.norm(got - ref, 2 if ref.ndim == 3 else None, axis=axis)
+    scale = np.linalg.norm(ref, 2 if ref.ndim == 3 else None, axis=axis)
+    assert np.all(err <= C_EPS * scale), f"{what}: |kernel - Pinocchio| / bound {np.max(err / (C_EPS * scale)):.3g}"
+
+
+@needs_core
+def test_the_kernels_models_are_pinocchios_crba_and_rnea(arms):
+    """The kernel's one kinematic pass and world-frame recursions give Pinocchio's crba and
+    rnea(q, v, 0) to round-off: the true model at payload fraction t (the ends' passes interpolated,
+    UncertainSet.true_model), the estimate's own model, Gamma_hat of a diagonal design's model,
+    and an estimate of other gravity (which gets its own kinematic pass)."""
+    core = kernels.EXTENSION
+    for name, arm in arms.items():
+        uset = sweep_set(arm)
+        q, v, m = uset.states(sobol_points(uset.dim, 0, 32, seed=6))
+        t, n = uset.payload_fraction(m), arm.nv
+        lo, hi = uset.ends[0].model, uset.ends[1].model
+        L_ref, G_ref = uset.true_model(q, v, m)
+        Lh_ref, Gh_ref = pinocchio_models(arm.model, q, v)
+        L, G, Lh, Gh = core.lemma3_models(lo, hi, arm.model, 0.0, arm.model, q, v, t)
+        assert_round_off(L.reshape(-1, n, n), L_ref, f"{name}: Lambda")
+        assert_round_off(G, G_ref, f"{name}: Gamma")
+        assert_round_off(Lh.reshape(-1, n, n), Lh_ref, f"{name}: Lambda_hat")
+        assert_round_off(Gh, Gh_ref, f"{name}: Gamma_hat")
+        _, _, Lh, Gh = core.lemma3_models(lo, hi, None, 0.5, arm.model, q, v, t)
+        assert np.array_equal(Lh.reshape(-1, n, n), np.broadcast_to(0.5 * np.eye(n), (len(q), n, n)))
+        assert_round_off(Gh, Gh_ref, f"{name}: Gamma_hat of the diagonal design")
+        moon = pin.Model(arm.model)
+        moon.gravity.linear = np.array([0.0, 0.0, -1.62])
+        _, Gm_ref = pinocchio_models(moon, q, v)
+        _, _, _, Gm = core.lemma3_models(lo, hi, moon, 0.0, moon, q, v, t)
+        assert_round_off(Gm, Gm_ref, f"{name}: Gamma_hat of a model of other gravity")
 
 
 @needs_core

@@ -733,13 +733,12 @@ namespace
     return &static_cast<const pinocchio::Model &>(bp::extract<const pinocchio::Model &>(model));
   }
 
-  /// lemma3Terms -> Lemma3Solution (terms, status); each argument checked before any work.
-  bp::object pyLemma3Terms(
-    const pinocchio::Model & true_lo, const bp::object & true_hi, const bp::object & estimate, double c,
-    const bp::object & gamma, const coop_pin::RowMatrixXd & Q, const coop_pin::RowMatrixXd & V,
-    const Eigen::VectorXd & t, int threads)
+  /// The Lemma3Models of lemma3_terms' and lemma3_models' arguments, each checked (`where` names the call).
+  coop_pin::Lemma3Models checkedLemma3Models(
+    const char * where, const pinocchio::Model & true_lo, const bp::object & true_hi, const bp::object & estimate,
+    double c, const bp::object & gamma, const coop_pin::RowMatrixXd & Q, const coop_pin::RowMatrixXd & V,
+    const Eigen::VectorXd & t)
   {
-    const char * where = "lemma3_terms";
     const coop_pin::Lemma3Models models{&true_lo, optionalModel(true_hi), optionalModel(estimate), c,
                                         optionalModel(gamma)};
     const Eigen::Index B = Q.rows(), n = true_lo.nv;
@@ -766,13 +765,24 @@ namespace
         badArgument(where, "true_hi", std::string("is not true_lo with a payload: ") + e.what());
       }
     }
-    if (threads < 1)
-      badArgument(where, "threads", "is " + std::to_string(threads) + ", expected >= 1");
     requireFinite(where, "Q", Q);
     requireFinite(where, "V", V);
     requireFinite(where, "t", t);
     if (!std::isfinite(c))
       badArgument(where, "c", "is not finite");
+    return models;
+  }
+
+  /// lemma3Terms -> Lemma3Solution (terms, status); each argument checked before any work.
+  bp::object pyLemma3Terms(
+    const pinocchio::Model & true_lo, const bp::object & true_hi, const bp::object & estimate, double c,
+    const bp::object & gamma, const coop_pin::RowMatrixXd & Q, const coop_pin::RowMatrixXd & V,
+    const Eigen::VectorXd & t, int threads)
+  {
+    const coop_pin::Lemma3Models models = checkedLemma3Models("lemma3_terms", true_lo, true_hi, estimate, c, gamma,
+                                                              Q, V, t);
+    if (threads < 1)
+      badArgument("lemma3_terms", "threads", "is " + std::to_string(threads) + ", expected >= 1");
     coop_pin::RowMatrixXd out;
     Eigen::VectorXi status;
     {
@@ -780,6 +790,36 @@ namespace
       coop_pin::lemma3Terms(models, Q, V, t, threads, out, status);
     }
     return Lemma3Solution({bp::object(out), bp::object(status)});
+  }
+
+  /// lemma3Models -> (Lambda (B, nv * nv), Gamma (B, nv), Lambda_hat (B, nv * nv), Gamma_hat (B, nv)).
+  bp::tuple pyLemma3Models(
+    const pinocchio::Model & true_lo, const bp::object & true_hi, const bp::object & estimate, double c,
+    const bp::object & gamma, const coop_pin::RowMatrixXd & Q, const coop_pin::RowMatrixXd & V,
+    const Eigen::VectorXd & t)
+  {
+    const coop_pin::Lemma3Models models = checkedLemma3Models("lemma3_models", true_lo, true_hi, estimate, c, gamma,
+                                                              Q, V, t);
+    coop_pin::RowMatrixXd L, G, Lh, Gh;
+    {
+      NoGil release;
+      coop_pin::lemma3Models(models, Q, V, t, L, G, Lh, Gh);
+    }
+    return bp::make_tuple(L, G, Lh, Gh);
+  }
+
+  /// lemma3Floor, the arrays checked: the sum it returns.
+  double pyLemma3Floor(const pinocchio::Model & model, const coop_pin::RowMatrixXd & Q, const coop_pin::RowMatrixXd & V)
+  {
+    const char * where = "lemma3_floor";
+    requireShape(where, "Q", Q, -1, model.nv);
+    requireShape(where, "V", V, Q.rows(), model.nv);
+    if (model.nq != model.nv)
+      badArgument(where, "model", "has nq = " + std::to_string(model.nq) + ", expected nq = nv");
+    requireFinite(where, "Q", Q);
+    requireFinite(where, "V", V);
+    NoGil release;
+    return coop_pin::lemma3Floor(model, Q, V);
   }
 
   /// LEMMA3_TERM_NAMES as a tuple of str: the names of the rows of Lemma3Solution.terms.
@@ -1105,6 +1145,14 @@ BOOST_PYTHON_MODULE(_kernels)
           "model: true_lo, interpolated to true_hi (or None) at the payload fractions t (B,); Lambda_hat from "
           "estimate's crba (None: c I), Gamma_hat from gamma's rnea (None: "
           "0). On `threads` threads, each with its own Data.");
+  bp::def("lemma3_models", &pyLemma3Models, bp::args("true_lo", "true_hi", "estimate", "c", "gamma", "Q", "V", "t"),
+          "The models lemma3_terms computes its terms from, on this thread -> (Lambda (B, nv * nv), Gamma (B, nv), "
+          "Lambda_hat (B, nv * nv), Gamma_hat (B, nv)), row-major per sample; arguments as lemma3_terms'. For "
+          "checking the kernel's passes against Pinocchio's crba and rnea.");
+  bp::def("lemma3_floor", &pyLemma3Floor, bp::args("model", "Q", "V"),
+          "Pinocchio's crba and rnea(q, v, 0) of `model` at each row of Q, V (B, nv), on this thread (the floor "
+          "of lemma3_terms' per-sample cost, benchmarks/bench_sweep.py); returns the sum of every M[0, 0] and "
+          "tau[0].");
   exposeArmKernel();
   exposePositionImpedanceKernel();
   exposeCoordinatorKernel();

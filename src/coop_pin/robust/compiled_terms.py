@@ -6,9 +6,10 @@ one it knows (:class:`~.uncertainty.ModelEstimate`, :class:`~.uncertainty.Diagon
 the Python path, :meth:`~coop_pin.robust.bounds.UncertainSet.reference_terms` (the models of
 :mod:`.batch`, the terms of :func:`.terms.error_terms`), stays the documented reference and the
 tests' oracle (tests/test_compiled_lemma3.py: each term within its backward-error bound). The
-kernel (src/cpp/coop_pin/lemma3.hpp) computes the same models: Pinocchio's crba and
-rnea(q, v, 0) of the low end and the estimate, the payload's part of the high end as a rank-6
-term through its body's Jacobian (exact: Lambda and Gamma are linear in the payload's inertia),
+kernel (src/cpp/coop_pin/lemma3.hpp) computes the same models: the crba and rnea(q, v, 0)
+recursions of the low end and the estimate over one shared kinematic pass, the payload's part
+of the high end as t times its dynamic parameters on its body (exact: Lambda and Gamma are
+linear in them),
 and the same spectral norms as extreme eigenvalues of symmetric matrices
 (``||E|| = sqrt(lambda_max(E^T E))``), without eigenvectors.
 """

@@ -13,6 +13,7 @@
 #include <Eigen/Cholesky>
 
 #include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 
 #include "coop_pin/parallel_rows.hpp"
@@ -23,8 +24,137 @@ namespace coop_pin
   {
     using Sample = Eigen::Matrix<double, LEMMA3_TERM_COUNT, 1>;
 
-    /// Scratch of one worker thread for arms of N joints: a Data per model, the Cholesky factor,
-    /// the payload's Jacobian.
+    /// Whether `other` has `model`'s tree, joints, joint placements and gravity: then the two differ in
+    /// their inertias and armature alone, and `other`'s passes take `model`'s Kinematics.
+    bool sharesKinematics(const pinocchio::Model & model, const pinocchio::Model & other)
+    {
+      if (&model == &other)
+        return true;
+      if (other.njoints != model.njoints || other.parents != model.parents || other.gravity != model.gravity)
+        return false;
+      for (pinocchio::JointIndex j = 1; j < pinocchio::JointIndex(model.njoints); ++j)
+        if (!(other.joints[j] == model.joints[j]) || !(other.jointPlacements[j] == model.jointPlacements[j]))
+          return false;
+      return true;
+    }
+
+    /// The kinematics every model of a sample shares (the true model and the estimate differ in
+    /// their inertias alone): joint placements and world Jacobian columns (computeJointJacobians:
+    /// data.oMi, data.J), and per joint the world spatial velocity ov_i = ov_parent + J_i v_i and
+    /// the world spatial acceleration at qdd = 0 minus gravity, oa_i = oa_parent + (ov_i x J_i) v_i,
+    /// oa_0 = -g (the time derivative of a world column J_i is ov_i x J_i).
+    struct Kinematics
+    {
+      explicit Kinematics(const pinocchio::Model & model)
+      : data(model)
+      , ov(model.njoints, pinocchio::Motion::Zero())
+      , oa(model.njoints, pinocchio::Motion::Zero())
+      {
+      }
+
+      pinocchio::Data data;
+      std::vector<pinocchio::Motion> ov, oa;
+    };
+
+    /// Kinematics of `model` at (q, v) into k.
+    void kinematics(const pinocchio::Model & model, const Eigen::VectorXd & q, const Eigen::VectorXd & v,
+                    Kinematics & k)
+    {
+      const Eigen::Ref<const Eigen::VectorXd> qr(q); // the type libpinocchio instantiates it for
+      pinocchio::computeJointJacobians(model, k.data, qr);
+      k.oa[0] = -model.gravity;
+      for (pinocchio::JointIndex i = 1; i < pinocchio::JointIndex(model.njoints); ++i)
+      {
+        const pinocchio::JointIndex p = model.parents[i];
+        pinocchio::Motion & ov = k.ov[i];
+        ov = k.ov[p];
+        for (int c = model.idx_vs[i]; c < model.idx_vs[i] + model.nvs[i]; ++c)
+          ov += pinocchio::Motion(k.data.J.col(c)) * v(c);
+        k.oa[i] = k.oa[p];
+        for (int c = model.idx_vs[i]; c < model.idx_vs[i] + model.nvs[i]; ++c)
+          k.oa[i] += ov.cross(pinocchio::Motion(k.data.J.col(c))) * v(c);
+      }
+    }
+
+    /// A body's inertia as its linear dynamic parameters about a frame's origin: mass m (kg), first
+    /// moment h = m c (kg m, c the COM), rotational inertia about the origin I (kg m^2). Sums and
+    /// scalings of bodies are sums and scalings of these (the payload's fraction t of dY is t dP).
+    struct Parameters
+    {
+      double m = 0.;
+      Eigen::Vector3d h = Eigen::Vector3d::Zero();
+      Eigen::Matrix3d I = Eigen::Matrix3d::Zero();
+
+      /// The parameters of Y in its body frame: I = I_c + m (|c|^2 1 - c c^T) (parallel axes).
+      static Parameters of(const pinocchio::Inertia & Y)
+      {
+        const Eigen::Vector3d c = Y.lever();
+        return {Y.mass(), Y.mass() * c,
+                Y.inertia().matrix() + Y.mass() * (c.squaredNorm() * Eigen::Matrix3d::Identity() - c * c.transpose())};
+      }
+
+      /// These parameters plus t times o's.
+      void add(const Parameters & o, double t)
+      {
+        m += t * o.m;
+        h += t * o.h;
+        I += t * o.I;
+      }
+
+      /// These parameters moved by M = (R, p) (body into world): h' = R h + m p,
+      /// I' = R I R^T + 2 (a.p) 1 - a p^T - p a^T + m (|p|^2 1 - p p^T), a = R h.
+      Parameters moved(const pinocchio::SE3 & M) const
+      {
+        const Eigen::Matrix3d & R = M.rotation();
+        const Eigen::Vector3d & p = M.translation();
+        const Eigen::Vector3d a = R * h;
+        Parameters w;
+        w.m = m;
+        w.h = a + m * p;
+        w.I.noalias() = R * I * R.transpose();
+        w.I.diagonal().array() += 2. * a.dot(p) + m * p.squaredNorm();
+        w.I.noalias() -= a * p.transpose() + p * a.transpose() + m * p * p.transpose();
+        return w;
+      }
+
+      /// The momentum of the body at spatial velocity v (same frame): (m v_lin - h x w, h x v_lin + I w).
+      pinocchio::Force operator*(const pinocchio::Motion & v) const
+      {
+        return pinocchio::Force(m * v.linear() - h.cross(v.angular()), h.cross(v.linear()) + I * v.angular());
+      }
+    };
+
+    /// One model's inertias in the form the passes use: its bodies' Parameters (body frames; none for the universe).
+    std::vector<Parameters> bodyParameters(const pinocchio::Model * model)
+    {
+      std::vector<Parameters> P(model ? model->njoints : 0);
+      for (pinocchio::JointIndex i = 1; i < P.size(); ++i)
+        P[i] = Parameters::of(model->inertias[i]);
+      return P;
+    }
+
+    /// The bodies of a sweep's models, made once and read by every thread: the Parameters of true_lo,
+    /// the estimate and the gamma model, and the payload dP = P(hi) - P(lo) of body `payload`
+    /// (0: none), so that the true model at fraction t has body `payload` at P(lo) + t dP.
+    struct Bodies
+    {
+      explicit Bodies(const Lemma3Models & m, const Lemma3Payload & payload)
+      : lo(bodyParameters(m.true_lo)), estimate(bodyParameters(m.estimate)), gamma(bodyParameters(m.gamma))
+      , payload(payload.joint)
+      {
+        if (payload.joint == 0)
+          return;
+        dP = Parameters::of(payload.hi);
+        dP.add(Parameters::of(payload.lo), -1.);
+      }
+
+      std::vector<Parameters> lo, estimate, gamma;
+      pinocchio::JointIndex payload;
+      Parameters dP;
+    };
+
+    /// Scratch of one worker thread for arms of N joints: the kinematics of the true model and, where
+    /// their kinematics differ from it, of the estimate's models; the world inertias; the matrices.
     template<int N>
     struct Workspace
     {
@@ -33,22 +163,25 @@ namespace coop_pin
 
       explicit Workspace(const Lemma3Models & m)
       : lo(*m.true_lo)
-      , q(N), v(N), zero(Eigen::VectorXd::Zero(N))
+      , q(N), v(N)
+      , composite(m.true_lo->njoints)
+      , force(m.true_lo->njoints)
       {
         // constructed in place: copying a Data would instantiate its joint variants' copies (a minute of compile)
-        if (m.estimate)
+        if (m.estimate && !sharesKinematics(*m.true_lo, *m.estimate))
           est.emplace(*m.estimate);
-        if (m.gamma && m.gamma != m.estimate)
+        if (m.gamma && m.gamma != m.estimate && !sharesKinematics(*m.true_lo, *m.gamma))
           gam.emplace(*m.gamma);
       }
 
-      pinocchio::Data lo;
-      std::optional<pinocchio::Data> est, gam; // gam only when Gamma_hat comes from another model than Lambda_hat
-      Eigen::VectorXd q, v, zero;
+      Kinematics lo;
+      std::optional<Kinematics> est, gam; // the estimate's and the gamma model's, only where not true_lo's
+      Eigen::VectorXd q, v;
+      std::vector<Parameters> composite;   // per body: world parameters, then of its subtree
+      std::vector<pinocchio::Force> force; // per body: world force, then of its subtree
       Eigen::LLT<Mat> llt;
       Mat L, Lh, W, LinvLh, A;
       Vec G, Gh, dG, b;
-      Eigen::Matrix<double, 6, N> Jb, F; // the payload body's Jacobian (body frame) and dY Jb
     };
 
     /// A symmetric tridiagonal matrix: diagonal d, off-diagonal e (e(k) couples k and k + 1; e(N - 1) = 0).
@@ -67,9 +200,9 @@ namespace coop_pin
     {
       auto & d = T.d;
       auto & e = T.e;
-      double A[N][N], v[N], p[N];
+      double A[N][N], v[N], p[N]; // A: the lower triangle only (A(i, j) = A[max(i, j)][min(i, j)])
       for (int i = 0; i < N; ++i)
-        for (int j = 0; j < N; ++j)
+        for (int j = 0; j <= i; ++j)
           A[i][j] = A0(i, j);
       e(N - 1) = 0.;
       for (int k = 0; k < N - 2; ++k)
@@ -94,15 +227,15 @@ namespace coop_pin
         {
           double s = 0.;
           for (int j = k + 1; j < N; ++j)
-            s += A[i][j] * v[j];
+            s += (j <= i ? A[i][j] : A[j][i]) * v[j];
           p[i] = beta * s;
           K += v[i] * p[i];
         }
         K *= 0.5 * beta;
         for (int i = k + 1; i < N; ++i)
           p[i] -= K * v[i];
-        for (int i = k + 1; i < N; ++i) // A <- H A H = A - v w^T - w v^T on the trailing block
-          for (int j = k + 1; j < N; ++j)
+        for (int i = k + 1; i < N; ++i) // A <- H A H = A - v w^T - w v^T on the trailing block (lower triangle)
+          for (int j = k + 1; j <= i; ++j)
             A[i][j] -= v[i] * p[j] + p[i] * v[j];
         e(k) = alpha;
       }
@@ -196,37 +329,60 @@ namespace coop_pin
       }
     }
 
-    /// Lambda(q) of `model` (crba, upper triangle mirrored as robust/uncertain_models.py does) into L;
-    /// the WORLD convention also leaves data.oMi and the world Jacobian columns data.J.
-    template<typename Mat>
-    void inertia(const pinocchio::Model & model, pinocchio::Data & data, const Eigen::VectorXd & q, Mat & L,
-                 pinocchio::Convention convention)
+    /// Lambda (into *L unless L is null) and Gamma = rnea(q, v, 0) (into G) of `model` with the
+    /// bodies P (body `b` at P[b] + t dP) at the kinematics k: the world-frame recursions of Pinocchio's
+    /// crba (WORLD convention) and rnea over the stored placements. With oY_i the world parameters
+    /// of body i, f_i = oY_i oa_i + ov_i x* (oY_i ov_i); backwards, the subtree's parameters Yc_i and
+    /// force fc_i are sums (one frame), Gamma_c = J_c . fc_i and Lambda(c', c) = J_c' . (Yc_i J_c)
+    /// for the columns c of joint i and c' of its supports (upper triangle, mirrored; armature on
+    /// the diagonal, as crba adds it).
+    template<int N>
+    void passes(const pinocchio::Model & model, const Kinematics & k, const std::vector<Parameters> & P,
+                pinocchio::JointIndex b, const Parameters & dP, double t, Workspace<N> & ws,
+                typename Workspace<N>::Mat * L, typename Workspace<N>::Vec & G)
     {
-      const Eigen::Ref<const Eigen::VectorXd> qr(q); // the type libpinocchio instantiates crba for (not compiled here)
-      pinocchio::crba(model, data, qr, convention);
-      L = data.M;
-      L.template triangularView<Eigen::StrictlyLower>() = L.transpose();
+      const auto & J = k.data.J;
+      for (pinocchio::JointIndex i = 1; i < pinocchio::JointIndex(model.njoints); ++i)
+      {
+        Parameters body = P[i];
+        if (i == b)
+          body.add(dP, t);
+        const Parameters & w = ws.composite[i] = body.moved(k.data.oMi[i]);
+        ws.force[i] = w * k.oa[i] + k.ov[i].cross(w * k.ov[i]);
+      }
+      for (pinocchio::JointIndex i = pinocchio::JointIndex(model.njoints) - 1; i > 0; --i)
+      {
+        for (int c = model.idx_vs[i]; c < model.idx_vs[i] + model.nvs[i]; ++c)
+        {
+          G(c) = J.col(c).dot(ws.force[i].toVector());
+          if (!L)
+            continue;
+          const pinocchio::Force F = ws.composite[i] * pinocchio::Motion(J.col(c));
+          for (const pinocchio::JointIndex j : model.supports[i])
+            for (int r = model.idx_vs[j]; r < model.idx_vs[j] + model.nvs[j] && r <= c; ++r)
+              (*L)(r, c) = J.col(r).dot(F.toVector());
+        }
+        const pinocchio::JointIndex p = model.parents[i];
+        if (p > 0)
+        {
+          ws.composite[p].add(ws.composite[i], 1.);
+          ws.force[p] += ws.force[i];
+        }
+      }
+      if (!L)
+        return;
+      L->template triangularView<Eigen::StrictlyLower>() = L->transpose();
+      L->diagonal() += model.armature;
     }
 
-    /// The payload's part of the true model at fraction t, added to ws.L and ws.G after the low
-    /// end's crba (WORLD) and rnea: with J_b the Jacobian of the payload's body b (body frame: the
-    /// world columns data.J of the joints that support b, moved into b by oMi[b]^-1) and dY its
-    /// inertia, Lambda += t J_b^T dY J_b and Gamma += t J_b^T (dY a_b + v_b x* dY v_b), a_b = a_gf[b]
-    /// the body's bias acceleration minus gravity and v_b its velocity (rnea's). Exact: the high
-    /// end's crba and rnea differ from the low end's by these terms alone. Fixed-size 6 x 6 and
-    /// 6 x N products.
+    /// Kinematics k, computed at the sample's (q, v) where they are a model's own (not true_lo's), else ws.lo.
     template<int N>
-    void addPayload(const Lemma3Payload & payload, double t, Workspace<N> & ws)
+    const Kinematics & kinematicsOf(const pinocchio::Model & model, std::optional<Kinematics> & own, Workspace<N> & ws)
     {
-      const pinocchio::JointIndex b = payload.joint;
-      ws.Jb.noalias() = ws.lo.oMi[b].toActionMatrixInverse() * ws.lo.J.template leftCols<N>();
-      for (const int c : payload.other_columns)
-        ws.Jb.col(c).setZero();
-      ws.F.noalias() = payload.dY.matrix() * ws.Jb;
-      ws.L.noalias() += t * ws.Jb.transpose() * ws.F;
-      const pinocchio::Motion & vb = ws.lo.v[b];
-      const pinocchio::Force f = payload.dY * ws.lo.a_gf[b] + vb.cross(payload.dY * vb);
-      ws.G.noalias() += t * ws.Jb.transpose() * f.toVector();
+      if (!own)
+        return ws.lo;
+      kinematics(model, ws.q, ws.v, *own);
+      return *own;
     }
 
     /// W = L^-1 of the lower triangular L (plain loops: Eigen's triangular solve with a matrix
@@ -237,35 +393,34 @@ namespace coop_pin
       const int n = int(L.rows());
       W.setZero();
       for (int j = 0; j < n; ++j)
-      {
         W(j, j) = 1. / L(j, j);
+      for (int j = 0; j < n; ++j)
         for (int i = j + 1; i < n; ++i)
         {
           double s = 0.;
           for (int k = j; k < i; ++k)
             s += L(i, k) * W(k, j);
-          W(i, j) = -s / L(i, i);
+          W(i, j) = -s * W(i, i);
         }
-      }
     }
 
     /// Lambda, Gamma (true, at payload fraction t) and Lambda_hat, Gamma_hat into ws
     /// (robust/sweep.py UncertainSet.true_model, robust/uncertain_models.py); Gamma = rnea(q, v, 0).
+    /// One kinematic pass serves every model that shares true_lo's kinematics.
     template<int N>
-    void models(const Lemma3Models & m, const Lemma3Payload & payload, double t, Workspace<N> & ws)
+    void models(const Lemma3Models & m, const Bodies & bodies, double t, Workspace<N> & ws)
     {
-      inertia(*m.true_lo, ws.lo, ws.q, ws.L, pinocchio::Convention::WORLD);
-      ws.G = pinocchio::rnea(*m.true_lo, ws.lo, ws.q, ws.v, ws.zero);
-      if (payload.joint > 0)
-        addPayload(payload, t, ws);
+      kinematics(*m.true_lo, ws.q, ws.v, ws.lo);
+      passes(*m.true_lo, ws.lo, bodies.lo, bodies.payload, bodies.dP, t, ws, &ws.L, ws.G);
       if (m.estimate)
-        inertia(*m.estimate, *ws.est, ws.q, ws.Lh, pinocchio::Convention::LOCAL);
+        passes(*m.estimate, kinematicsOf(*m.estimate, ws.est, ws), bodies.estimate, 0, bodies.dP, 0., ws, &ws.Lh,
+               ws.Gh);
       else
         ws.Lh = m.c * Workspace<N>::Mat::Identity();
       if (!m.gamma)
         ws.Gh.setZero();
-      else
-        ws.Gh = pinocchio::rnea(*m.gamma, m.gamma == m.estimate ? *ws.est : *ws.gam, ws.q, ws.v, ws.zero);
+      else if (m.gamma != m.estimate)
+        passes(*m.gamma, kinematicsOf(*m.gamma, ws.gam, ws), bodies.gamma, 0, bodies.dP, 0., ws, nullptr, ws.Gh);
     }
 
     /// The LEMMA3_TERM_COUNT terms of one sample from ws.L, G, Lh, Gh (robust/model_errors.py error_terms);
@@ -315,7 +470,7 @@ namespace coop_pin
     /// workspace; a sample that fails gets NaN terms and its status bit.
     template<int N>
     void rows(
-      const Lemma3Models & m, const Lemma3Payload & payload, const Eigen::Ref<const RowMatrixXd> & Q,
+      const Lemma3Models & m, const Bodies & bodies, const Eigen::Ref<const RowMatrixXd> & Q,
       const Eigen::Ref<const RowMatrixXd> & V, const Eigen::Ref<const Eigen::VectorXd> & t, Eigen::Index begin,
       Eigen::Index end, RowMatrixXd & out, Eigen::VectorXi & status)
     {
@@ -327,7 +482,7 @@ namespace coop_pin
         {
           ws.q = Q.row(k).transpose();
           ws.v = V.row(k).transpose();
-          models(m, payload, m.true_hi ? t(k) : 0., ws);
+          models(m, bodies, m.true_hi ? t(k) : 0., ws);
           status[k] = sampleTerms(ws, terms) ? 0 : LEMMA3_NOT_SPD;
         }
         catch (...)
@@ -359,17 +514,93 @@ namespace coop_pin
         continue;
       if (payload.joint > 0)
         fail("differs in the inertias of bodies " + std::to_string(payload.joint) + " and " + std::to_string(j));
-      payload.joint = j;
-      payload.dY = hi.inertias[j] - lo.inertias[j];
+      payload = {j, lo.inertias[j], hi.inertias[j]};
     }
-    std::vector<bool> supports(lo.nv, false);
-    for (const pinocchio::JointIndex j : lo.supports[payload.joint])
-      for (int c = lo.idx_vs[j]; c < lo.idx_vs[j] + lo.nvs[j]; ++c)
-        supports[c] = true;
-    for (int c = 0; c < lo.nv; ++c)
-      if (!supports[c])
-        payload.other_columns.push_back(c);
     return payload;
+  }
+
+  namespace
+  {
+    /// The Bodies of `models` after lemma3Terms' checks of the models and of Q, V, t.
+    Bodies checkedBodies(const Lemma3Models & models, const Eigen::Ref<const RowMatrixXd> & Q,
+                         const Eigen::Ref<const RowMatrixXd> & V, const Eigen::Ref<const Eigen::VectorXd> & t)
+    {
+      const Eigen::Index B = Q.rows(), n = Q.cols();
+      if (!models.true_lo || n < LEMMA3_MIN_NV || n > LEMMA3_MAX_NV || V.rows() != B || V.cols() != n
+          || (models.true_hi && t.size() != B))
+        throw std::invalid_argument("coop_pin: lemma3Terms: no true model, nv not in [LEMMA3_MIN_NV, "
+                                    "LEMMA3_MAX_NV], or Q, V, t disagree");
+      for (const pinocchio::Model * m : {models.true_lo, models.true_hi, models.estimate, models.gamma})
+        if (m && (m->nq != n || m->nv != n))
+          throw std::invalid_argument("coop_pin: lemma3Terms: a model's nq, nv differ from the columns of Q");
+      for (const pinocchio::Model * m : {models.true_lo, models.estimate, models.gamma})
+        if (m && !m->mimicking_joints.empty())
+          throw std::invalid_argument("coop_pin: lemma3Terms: a model has mimic joints (the kernel's passes take none)");
+      return Bodies(models, models.true_hi ? lemma3Payload(*models.true_lo, *models.true_hi) : Lemma3Payload{});
+    }
+
+    /// lemma3Models for arms of N joints.
+    template<int N>
+    void modelRows(const Lemma3Models & m, const Bodies & bodies, const Eigen::Ref<const RowMatrixXd> & Q,
+                   const Eigen::Ref<const RowMatrixXd> & V, const Eigen::Ref<const Eigen::VectorXd> & t,
+                   RowMatrixXd & L, RowMatrixXd & G, RowMatrixXd & Lh, RowMatrixXd & Gh)
+    {
+      Workspace<N> ws(m);
+      const Eigen::Index B = Q.rows();
+      L.resize(B, N * N);
+      G.resize(B, N);
+      Lh.resize(B, N * N);
+      Gh.resize(B, N);
+      for (Eigen::Index k = 0; k < B; ++k)
+      {
+        ws.q = Q.row(k).transpose();
+        ws.v = V.row(k).transpose();
+        models(m, bodies, m.true_hi ? t(k) : 0., ws);
+        for (int i = 0; i < N; ++i)
+        {
+          L.row(k).segment<N>(N * i) = ws.L.row(i);
+          Lh.row(k).segment<N>(N * i) = ws.Lh.row(i);
+        }
+        G.row(k) = ws.G.transpose();
+        Gh.row(k) = ws.Gh.transpose();
+      }
+    }
+  } // namespace
+
+  void lemma3Models(
+    const Lemma3Models & models,
+    const Eigen::Ref<const RowMatrixXd> & Q,
+    const Eigen::Ref<const RowMatrixXd> & V,
+    const Eigen::Ref<const Eigen::VectorXd> & t,
+    RowMatrixXd & inertia,
+    RowMatrixXd & bias,
+    RowMatrixXd & estimate_inertia,
+    RowMatrixXd & estimate_bias)
+  {
+    const Bodies bodies = checkedBodies(models, Q, V, t);
+    if (Q.cols() == 7)
+      modelRows<7>(models, bodies, Q, V, t, inertia, bias, estimate_inertia, estimate_bias);
+    else
+      modelRows<6>(models, bodies, Q, V, t, inertia, bias, estimate_inertia, estimate_bias);
+  }
+
+  double lemma3Floor(const pinocchio::Model & model, const Eigen::Ref<const RowMatrixXd> & Q,
+                     const Eigen::Ref<const RowMatrixXd> & V)
+  {
+    if (Q.cols() != model.nv || V.cols() != model.nv || V.rows() != Q.rows() || model.nq != model.nv)
+      throw std::invalid_argument("coop_pin: lemma3Floor: Q, V are not B x nv");
+    pinocchio::Data data(model);
+    Eigen::VectorXd q(model.nv), v(model.nv), zero = Eigen::VectorXd::Zero(model.nv);
+    double sum = 0.;
+    for (Eigen::Index k = 0; k < Q.rows(); ++k)
+    {
+      q = Q.row(k).transpose();
+      v = V.row(k).transpose();
+      const Eigen::Ref<const Eigen::VectorXd> qr(q), vr(v), ar(zero); // the types libpinocchio instantiates
+      sum += pinocchio::crba(model, data, qr, pinocchio::Convention::LOCAL)(0, 0);
+      sum += pinocchio::rnea(model, data, qr, vr, ar)(0);
+    }
+    return sum;
   }
 
   void lemma3Terms(
@@ -381,15 +612,8 @@ namespace coop_pin
     RowMatrixXd & out,
     Eigen::VectorXi & status)
   {
+    const Bodies bodies = checkedBodies(models, Q, V, t);
     const Eigen::Index B = Q.rows(), n = Q.cols();
-    if (!models.true_lo || n < LEMMA3_MIN_NV || n > LEMMA3_MAX_NV || V.rows() != B || V.cols() != n
-        || (models.true_hi && t.size() != B))
-      throw std::invalid_argument("coop_pin: lemma3Terms: no true model, nv not in [LEMMA3_MIN_NV, "
-                                  "LEMMA3_MAX_NV], or Q, V, t disagree");
-    for (const pinocchio::Model * m : {models.true_lo, models.true_hi, models.estimate, models.gamma})
-      if (m && (m->nq != n || m->nv != n))
-        throw std::invalid_argument("coop_pin: lemma3Terms: a model's nq, nv differ from the columns of Q");
-    const Lemma3Payload payload = models.true_hi ? lemma3Payload(*models.true_lo, *models.true_hi) : Lemma3Payload{};
     out.resize(LEMMA3_TERM_COUNT, B);
     status = Eigen::VectorXi::Zero(B);
     const auto fail = [&](Eigen::Index begin, Eigen::Index end)
@@ -399,11 +623,11 @@ namespace coop_pin
     };
     if (n == 7)
       detail::parallelRows(
-        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<7>(models, payload, Q, V, t, begin, end, out, status); },
+        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<7>(models, bodies, Q, V, t, begin, end, out, status); },
         fail);
     else
       detail::parallelRows(
-        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<6>(models, payload, Q, V, t, begin, end, out, status); },
+        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<6>(models, bodies, Q, V, t, begin, end, out, status); },
         fail);
   }
 } // namespace coop_pin

@@ -4,7 +4,7 @@
 // worker thread makes its own Data and scratch, so nothing mutable is shared. The Python
 // reference is coop_pin/robust/model_errors.py (error_terms) on the models of
 // coop_pin/robust/sweep.py (UncertainSet.true_model, the estimates of robust/uncertain_models.py);
-// this file computes the same models and terms (the payload as a rank-6 term, the norms as extreme
+// this file computes the same models and terms (one kinematic pass for every model, the norms as extreme
 // eigenvalues), equal to round-off within each term's backward-error bound. Joint space has no
 // frame; gravity is each model's.
 #pragma once
@@ -69,7 +69,7 @@ namespace coop_pin
   /// True model at payload fraction t: Lambda = Lambda_lo + t (Lambda_hi - Lambda_lo), likewise
   /// Gamma (exact: both are linear in the payload's inertia). true_hi must be true_lo with one
   /// body's inertia changed (lemma3Payload; UncertainSet's ends are), so the difference is the
-  /// payload's rank-6 term through that body's Jacobian, not a second crba and rnea. Estimate:
+  /// payload's dynamic parameters on that body, not a second model. Estimate:
   /// Lambda_hat from `estimate`'s crba, or c I without one; Gamma_hat from `gamma`'s
   /// rnea(q, v, 0), or zero without one.
   struct Lemma3Models
@@ -81,12 +81,11 @@ namespace coop_pin
     const pinocchio::Model * gamma = nullptr;    ///< source of Gamma_hat; nullptr: Gamma_hat = 0
   };
 
-  /// \brief The payload of a sweep: true_hi's inertia of body `joint` minus true_lo's (dY, body frame).
+  /// \brief The payload of a sweep: the body whose inertia true_hi changes, and that inertia at both ends (body frame).
   struct Lemma3Payload
   {
     pinocchio::JointIndex joint = 0; ///< the body that carries it; 0: none (true_hi's inertias are true_lo's)
-    pinocchio::Inertia dY = pinocchio::Inertia::Zero();
-    std::vector<int> other_columns; ///< the columns of v whose joints do not support `joint`
+    pinocchio::Inertia lo = pinocchio::Inertia::Zero(), hi = pinocchio::Inertia::Zero();
   };
 
   /// The payload that makes `hi` out of `lo`.
@@ -97,7 +96,9 @@ namespace coop_pin
   ///
   /// \brief Lemma 3's terms at B samples (rows of Q, V, t), on `threads` threads, each with its own Data.
   ///
-  /// Per sample: Lambda (crba, upper triangle mirrored) and Gamma = rnea(q, v, 0) of the true
+  /// Per sample: one kinematic pass (computeJointJacobians, world velocities and bias
+  /// accelerations) shared by every model of true_lo's kinematics and gravity, then Lambda and
+  /// Gamma = rnea(q, v, 0) by the world-frame crba and rnea recursions over it, of the true
   /// model at t (Lemma3Models: the low end's passes plus t times the payload's J_b^T dY J_b and
   /// J_b^T of its bias wrench), Lambda_hat and Gamma_hat of the estimate; then, with
   /// Lambda = L L^T (Cholesky), E = I - Lambda^-1 Lambda_hat and b = Lambda^-1 (Gamma_hat - Gamma),
@@ -126,5 +127,30 @@ namespace coop_pin
     int threads,
     RowMatrixXd & out,
     Eigen::VectorXi & status);
+
+  ///
+  /// \brief The models lemma3Terms computes its terms from, at B samples on this thread: row k of
+  /// `inertia` and `estimate_inertia` is Lambda and Lambda_hat of sample k (row-major, nv * nv),
+  /// of `bias` and `estimate_bias` Gamma and Gamma_hat (nv). For checking the kernel's passes
+  /// against Pinocchio's crba and rnea; arguments and exceptions as lemma3Terms'.
+  ///
+  void lemma3Models(
+    const Lemma3Models & models,
+    const Eigen::Ref<const RowMatrixXd> & Q,
+    const Eigen::Ref<const RowMatrixXd> & V,
+    const Eigen::Ref<const Eigen::VectorXd> & t,
+    RowMatrixXd & inertia,
+    RowMatrixXd & bias,
+    RowMatrixXd & estimate_inertia,
+    RowMatrixXd & estimate_bias);
+
+  ///
+  /// \brief The floor of lemma3Terms' per-sample cost: Pinocchio's crba and rnea(q, v, 0) of `model`
+  /// at each row of Q, V (B x nv), on this thread, the two passes a kernel with its own estimate
+  /// cannot do without. Returns the sum of every M(0, 0) and tau(0) (so that no pass is left out).
+  /// \throws std::invalid_argument for Q, V not B x model.nv
+  ///
+  double lemma3Floor(const pinocchio::Model & model, const Eigen::Ref<const RowMatrixXd> & Q,
+                     const Eigen::Ref<const RowMatrixXd> & V);
 
 } // namespace coop_pin
