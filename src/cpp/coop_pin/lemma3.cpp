@@ -252,20 +252,21 @@ namespace coop_pin
     };
 
     /// The extreme eigenvalues `wanted` of the symmetric tridiagonal matrices T (tridiagonalize)
-    /// into x, by Laguerre's iteration on p(x) = det(x I - T) from the Gershgorin bounds: for a
-    /// polynomial with real roots it converges monotonically (cubically for a simple root) from
-    /// outside the spectrum to the extreme root. S1 = p'/p = sum 1/(x - lambda_i) and
-    /// S2 = sum 1/(x - lambda_i)^2 come from the ratios r_k = u_k / u_(k-1) of the leading
-    /// minors' recurrence u_k = (x - d_k) u_(k-1) - e_(k-1)^2 u_(k-2) (the pivots of the LDL^T
-    /// of x I - T, as in a Sturm count; a zero pivot is replaced by a tiny one, as LAPACK's
-    /// dstebz does) and their derivatives. An iteration stops when sqrt(N / S2), which bounds
-    /// the distance from x to the nearest eigenvalue (here the extreme one), is below 2 eps times
-    /// the Gershgorin scale of its matrix: the result is within c eps ||T|| of eig(T). All M
-    /// iterations advance in one loop, so that their division chains overlap.
+    /// into x, by Laguerre's iteration on p(y) = det(y I - T / s) from the Gershgorin bounds (s the
+    /// Gershgorin scale of the matrix, so that p and its derivatives stay far inside the range of a
+    /// double for N <= 7): for a polynomial with real roots it converges monotonically (cubically for
+    /// a simple root) from outside the spectrum to the extreme root. p, p' and p'' come from the
+    /// leading minors' recurrence u_k = (y - d_k) u_(k-1) - e_(k-1)^2 u_(k-2) and its derivatives
+    /// (the Sturm sequence, no division), then S1 = p'/p = sum 1/(y - lambda_i) and
+    /// S2 = S1^2 - p''/p = sum 1/(y - lambda_i)^2 (one division per iteration). An iteration stops
+    /// when sqrt(N / S2), which bounds the distance from y to the nearest eigenvalue (here the
+    /// extreme one), is below 2 eps, or where p(y) = 0 (y is the eigenvalue): the result is within
+    /// c eps ||T|| of eig(T). All M iterations advance in one loop, so that their chains overlap.
     template<int N, int M, int K>
     void extremeEigenvalues(const Tridiagonal<N> (&T)[K], const Wanted (&wanted)[M], double (&x)[M])
     {
-      double tol[M], tiny[M];
+      constexpr double tol = 2. * std::numeric_limits<double>::epsilon();
+      double d[M][N], e2[M][N], y[M], scale[M];
       bool run[M];
       for (int s = 0; s < M; ++s)
       {
@@ -277,56 +278,68 @@ namespace coop_pin
           lo = std::min(lo, t.d(k) - r);
           hi = std::max(hi, t.d(k) + r);
         }
-        const double scale = std::max(std::abs(lo), std::abs(hi));
-        x[s] = wanted[s].largest ? hi : lo;
-        tol[s] = 2. * std::numeric_limits<double>::epsilon() * scale;
-        tiny[s] = std::numeric_limits<double>::min() * (1. + scale);
-        run[s] = scale > 0.;
+        scale[s] = std::max(std::abs(lo), std::abs(hi));
+        run[s] = scale[s] > 0.;
+        const double inv = run[s] ? 1. / scale[s] : 0.;
+        for (int k = 0; k < N; ++k)
+        {
+          d[s][k] = t.d(k) * inv;
+          e2[s][k] = t.e(k) * inv * (t.e(k) * inv);
+        }
+        y[s] = (wanted[s].largest ? hi : lo) * inv;
       }
       for (int it = 0; it < 64; ++it)
       {
-        double ik[M], rd[M], rdd[M], S1[M], dS1[M]; // 1/r_k, r_k', r_k'', p'/p, (p'/p)'
+        double u[M], u1[M], du[M], du1[M], ddu[M], ddu1[M]; // u_k, u_(k-1) and their derivatives
         for (int s = 0; s < M; ++s)
         {
-          const double r = x[s] - T[wanted[s].matrix].d(0);
-          ik[s] = 1. / (std::abs(r) < tiny[s] ? tiny[s] : r);
-          rd[s] = 1.;
-          rdd[s] = 0.;
-          S1[s] = ik[s];
-          dS1[s] = -ik[s] * ik[s];
+          u1[s] = 1.;
+          u[s] = y[s] - d[s][0];
+          du1[s] = 0.;
+          du[s] = 1.;
+          ddu1[s] = 0.;
+          ddu[s] = 0.;
         }
         for (int k = 1; k < N; ++k)
           for (int s = 0; s < M; ++s)
           {
-            const Tridiagonal<N> & t = T[wanted[s].matrix];
-            const double q = t.e(k - 1) * t.e(k - 1) * ik[s]; // r_k = x - d_k - e_(k-1)^2 / r_(k-1)
-            const double r = x[s] - t.d(k) - q;
-            rdd[s] = q * ik[s] * (rdd[s] - 2. * rd[s] * rd[s] * ik[s]);
-            rd[s] = 1. + q * rd[s] * ik[s];
-            ik[s] = 1. / (std::abs(r) < tiny[s] ? tiny[s] : r);
-            const double u = rd[s] * ik[s];
-            S1[s] += u;
-            dS1[s] += rdd[s] * ik[s] - u * u;
+            const double a = y[s] - d[s][k], b = e2[s][k - 1];
+            const double nu = a * u[s] - b * u1[s];
+            const double ndu = u[s] + a * du[s] - b * du1[s];
+            const double nddu = 2. * du[s] + a * ddu[s] - b * ddu1[s];
+            u1[s] = u[s];
+            u[s] = nu;
+            du1[s] = du[s];
+            du[s] = ndu;
+            ddu1[s] = ddu[s];
+            ddu[s] = nddu;
           }
         bool any = false;
         for (int s = 0; s < M; ++s)
         {
-          const double S2 = -dS1[s];
-          if (!run[s] || tol[s] * tol[s] * S2 >= N) // sqrt(N / S2) <= tol: within tol of the extreme eigenvalue
+          if (!run[s] || u[s] == 0.)
           {
             run[s] = false;
             continue;
           }
-          const double disc = std::sqrt(std::max((N - 1) * (N * S2 - S1[s] * S1[s]), 0.));
-          const double xn = x[s] - N / (S1[s] > 0. ? S1[s] + disc : S1[s] - disc);
-          run[s] = wanted[s].largest ? xn < x[s] : xn > x[s]; // no more monotone progress: round-off level
+          const double ip = 1. / u[s], S1 = du[s] * ip, S2 = S1 * S1 - ddu[s] * ip;
+          if (tol * tol * S2 >= N) // sqrt(N / S2) <= tol: within tol of the extreme eigenvalue
+          {
+            run[s] = false;
+            continue;
+          }
+          const double disc = std::sqrt(std::max((N - 1) * (N * S2 - S1 * S1), 0.));
+          const double yn = y[s] - N / (S1 > 0. ? S1 + disc : S1 - disc);
+          run[s] = wanted[s].largest ? yn < y[s] : yn > y[s]; // no more monotone progress: round-off level
           if (run[s])
-            x[s] = xn;
+            y[s] = yn;
           any = any || run[s];
         }
         if (!any)
-          return;
+          break;
       }
+      for (int s = 0; s < M; ++s)
+        x[s] = y[s] * scale[s];
     }
 
     /// Lambda (into *L unless L is null) and Gamma = rnea(q, v, 0) (into G) of `model` with the
