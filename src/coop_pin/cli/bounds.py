@@ -60,8 +60,8 @@ def register(sub) -> None:
     p.add_argument("--starts", type=int, default=TOP_K,
                    help=f"worst samples kept per quantity, the refinement's starts, >= 1 (default {TOP_K})")
     p.add_argument("--hops", type=int, default=HOPS,
-                   help=f"reflection hops leave the local maxima of a quantity, highest first, until this many in a row "
-                        f"climbed no higher, >= 0 (default {HOPS})")
+                   help=f"reflection hops leave the local maxima of a quantity, highest first, until this many "
+                        f"in a row climbed no higher, >= 0 (default {HOPS})")
     p.add_argument("--qdd-max", type=finite, default=5.0, help="Q_M >= sup ||xi_dd^d|| of (3.74), rad/s^2 (default 5)")
     p.add_argument("--kp", type=finite, default=100.0, help="K_P = kp I, 1/s^2 (default 100)")
     p.add_argument("--kd", type=finite, default=20.0, help="K_D = kd I, 1/s (default 20)")
