@@ -163,7 +163,7 @@ def lemma3_sweep() -> str:
     us = c["us_per_sample"]
     rows = [[f"one chunk ({c['samples']} samples), per sample", f"{us['kernel']:.2f} us", f"{us['reference']:.2f} us",
              f"{c['reference/kernel']:.2f}x faster"],
-            ["floor: the estimate's crba + rnea alone (in the kernel), per sample", f"{c['floor_us']:.2f} us", "",
+            ["floor: the estimate's crba + rnea alone, per sample", f"{c['floor_us']:.2f} us", "",
              f"kernel {c['kernel/floor']:.2f}x the floor"],
             [f"sweep of {s['samples']:.0e} samples (campaign + refinement), CPU (wall)",
              f"{s['cpu_s']:.1f} s ({s['wall_s']:.1f} s)", "", ""]]
@@ -285,6 +285,43 @@ def theorem7_credited() -> str:
                   "studies/results/designs_cooperative_sim.json", d["machine"])
 
 
+def _sig(x: float, digits: int = 3) -> str:
+    """``x`` to ``digits`` significant digits, trailing zeros kept, exponents as ``2.07e3``."""
+    text = f"{x:#.{digits}g}".rstrip(".")
+    if "e" in text:
+        mantissa, power = text.split("e")
+        text = f"{mantissa}e{int(power)}"
+    return text
+
+
+def _multiple(x: float) -> str:
+    """A multiple of a torque limit: two significant digits, whole numbers from 10 to 1000."""
+    return _sig(x, 2) if x >= 1000 or x < 1 else f"{x:.0f}" if x >= 10 else f"{x:#.2g}"
+
+
+def designs() -> str:
+    """Per arm and case of the designs study: the refined suprema, the three designs' gains and the
+    exact requirement (docs/lemma3.md, Beyond Lemma 3, section 3)."""
+    d = _load("designs.json")
+    case = {"payload 0-3 kg, nominal": "0-3 kg, nominal", "payload 0-3 kg, nominal + 1.5 kg": "0-3 kg, nominal + 1.5 kg",
+            "payload 3 kg identified": "3 kg identified"}
+    rows = []
+    for r in d["rows"]:
+        s, g, f = r["suprema"], r["gains"], r["fraction_of_min_limit"]
+        alpha, alpha_L = s["alpha"]["refined"], s["alpha_radius"]["refined"]
+        book = "none" if alpha >= 1 else f"{_sig(g['book_rad_s2'], 2)} ({_sig(g['book_torque_Nm'], 2)})"
+        weighted = "none" if alpha_L >= 1 else _sig(g["weighted_torque_Nm"])
+        rows.append([r["arm"], case[r["case"]], _sig(alpha), f"{100 * r['alpha_fail_fraction']:.1f}%",
+                     f"{alpha_L:.3f}" if alpha_L < 1 else _sig(alpha_L), f"{100 * r['sym_fail_fraction']:.1f}%",
+                     _sig(s["cond"]["refined"]), _sig(s["inertia_error"]["refined"]), _sig(s["phi"]["refined"]), book,
+                     weighted, _sig(g["torque_Nm"]), _sig(g["exact_torque_max_Nm"]),
+                     " / ".join(["-" if weighted == "none" else _multiple(f["weighted_torque_Nm"]),
+                                 _multiple(f["torque_Nm"]), _multiple(f["exact_torque_max_Nm"])])])
+    return _table(["arm", "case", "alpha", "alpha >= 1", "alpha_L", "sym not PD", "cond", "Delta kg m^2", "Phi N m",
+                   "book rho rad/s^2 (torque N m)", "weighted torque N m", "torque-level (T1) N m", "exact N m",
+                   "x smallest limit: weighted / (T1) / exact"], rows, "studies/results/designs.json", d["machine"])
+
+
 def derivatives() -> str:
     """Values and derivatives of the Gauss dynamics against Pinocchio's constrained-dynamics derivatives."""
     d = _load("bench_derivatives.json")
@@ -346,7 +383,7 @@ TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs
           "compiled": compiled_core, "derivatives": derivatives, "lemma3-sweep": lemma3_sweep,
           "lift-campaign": lift_campaign, "lift-stiffness": lift_stiffness,
           "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling,
-          "adaptive-observer": adaptive_observer, "theorem7-credited": theorem7_credited,
+          "adaptive-observer": adaptive_observer, "theorem7-credited": theorem7_credited, "designs": designs,
           "planner-solves": planner_solves, "planner-lift": lambda: planner_lift("dual_panda_beam"),
           "planner-lift-panda-ur5": lambda: planner_lift("panda_ur5_beam")}
 
