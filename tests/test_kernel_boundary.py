@@ -159,6 +159,19 @@ def test_lemma3_terms_checks_every_size(panda):
 
 
 @needs_core
+def test_lemma3_models_and_floor_check_their_arrays(panda):
+    """lemma3_models takes lemma3_terms' checks (its own name in the message); lemma3_floor checks Q and V."""
+    model, q = panda.model, np.tile(PANDA_Q, (4, 1))
+    for args, name in (((model, None, None, 1.0, None, q[:, :6], q[:, :6], np.zeros(0)), "Q"),
+                       ((model, None, None, 1.0, None, q, q[:3], np.zeros(0)), "V"),
+                       ((model, model, None, 1.0, None, q, q, np.zeros(3)), "t")):
+        refuses(core.lemma3_models, args, "lemma3_models", name)
+    for args, name in (((model, q[:, :6], q[:, :6]), "Q"), ((model, q, q[:3]), "V"),
+                       ((model, np.where(q > 0, np.nan, q), q), "Q")):
+        refuses(core.lemma3_floor, args, "lemma3_floor", name)
+
+
+@needs_core
 def test_controller_kernels_check_every_size(panda):
     model, ee, nv = panda.model, int(panda.ee_id), panda.nv
     refuses(core.ArmKernel, (model, model.nframes), "ArmKernel", "ee_frame")
