@@ -11,9 +11,10 @@ thread (unless OPENBLAS_NUM_THREADS is set: its thread pool made the sweep's sma
    ``UncertainSet.terms`` (the compiled kernel when built), ``UncertainSet.reference_terms`` (the
    Python reference), and the stages of each: the bare kernel call, the kernel without the
    estimate's model (``DiagonalEstimate`` without Gamma_hat: the eigenvalue work and the true
-   model only), the reference's crba loop, ``rneaInParallel`` and numpy terms. The floor of the
-   kernel's Pinocchio passes, the estimate's crba and rnea alone, is the difference of the bare
-   call and the call without the estimate's model; target: the bare call within 1.5x the floor.
+   model only), the reference's crba loop, ``rneaInParallel`` and numpy terms. The floor is
+   Pinocchio's crba and rnea(q, v, 0) of the estimate alone at the same samples, in C++ on one
+   thread (``lemma3_floor``): the two passes a kernel that builds its own estimate cannot do
+   without. Target: the bare call within 1.5x the floor.
 2. The full sweep as a serial ``lemma3`` campaign into a Zarr store (``run_campaign`` with
    ``workers=0``), then ``sweep_store_bounds`` (merge and local refinement from the 3 worst
    samples of every quantity): CPU time of this process (the verdict: on a shared machine wall
@@ -101,15 +102,18 @@ def chunk_side_by_side(uset: UncertainSet, B: int) -> dict:
            "sobol points": lambda: sobol_points(uset.dim, 0, B, 0)}
     if kernels.compiled("lemma3"):
         fns |= {"kernel": lambda: uset.terms(est, x),
-                "kernel: bare call": lambda: compiled_terms(uset.ends[0], uset.ends[1], t, est, q, v),
+                "kernel: bare call": lambda: compiled_terms(uset.ends[0], uset.ends[1], t, est, q, v, num_threads=1),
                 "kernel: bare call, no estimate model": lambda: compiled_terms(
-                    uset.ends[0], uset.ends[1], t, DiagonalEstimate(1.0), q, v)}
+                    uset.ends[0], uset.ends[1], t, DiagonalEstimate(1.0), q, v, num_threads=1),
+                "floor: crba + rnea of the estimate (lemma3_floor)": lambda: kernels.EXTENSION.lemma3_floor(
+                    arm.model, np.ascontiguousarray(q), np.ascontiguousarray(v))}
     us = medians_us_per_sample(fns, B)
     out = {"samples": B, "us_per_sample": us}
     if kernels.compiled("lemma3"):
         out["reference/kernel"] = us["reference"] / us["kernel"]
-        floor = us["kernel: bare call"] - us["kernel: bare call, no estimate model"]
+        floor = us["floor: crba + rnea of the estimate (lemma3_floor)"]
         out["floor_us"], out["kernel/floor"] = floor, us["kernel: bare call"] / floor
+        out["kernel_samples_per_s"] = 1e6 / us["kernel: bare call"]
         out["floor_target"], out["floor_met"] = FLOOR_TARGET, out["kernel/floor"] <= FLOOR_TARGET
     return out
 
@@ -125,6 +129,7 @@ def full_sweep(robot: str, n: int) -> dict:
         w2, c2 = time.perf_counter(), time.process_time()
     return {"samples": n, "wall_s": w2 - w0, "cpu_s": c2 - c0, "campaign_wall_s": w1 - w0, "campaign_cpu_s": c1 - c0,
             "refine_wall_s": w2 - w1, "refine_cpu_s": c2 - c1, "cpu_1e6_s": (c2 - c0) * 1e6 / n,
+            "samples_per_cpu_s": n / (c2 - c0),
             "summary": {"alpha_sampled": b.alpha.sampled, "alpha_refined": b.alpha.refined,
                         "phi_sampled": b.phi.sampled, "phi_refined": b.phi.refined,
                         "B_M_refined": b.B_M.refined, "B_m": b.B_m, "fail_fraction": b.failures.fraction}}
@@ -147,13 +152,15 @@ def report(res: dict) -> None:
     if "reference/kernel" in c:
         print(f"  reference / kernel: {c['reference/kernel']:.2f}x")
         verdict = "met" if c["floor_met"] else "MISSED"
-        print(f"  floor (the estimate's crba + rnea in the kernel: bare call minus the call without it) "
-              f"{c['floor_us']:.2f} us; bare call / floor {c['kernel/floor']:.2f}x, target {FLOOR_TARGET:g}x -> {verdict}")
+        print(f"  kernel {c['kernel_samples_per_s']:.3g} samples/s on one core; floor (Pinocchio's crba + rnea of the "
+              f"estimate alone) {c['floor_us']:.2f} us; bare call / floor {c['kernel/floor']:.2f}x, "
+              f"target {FLOOR_TARGET:g}x -> {verdict}")
     s = res["sweep"]
     verdict = "met" if s["met"] else f"MISSED by {s['cpu_1e6_s'] / TARGET_S:.2f}x"
     print(f"lemma3 campaign (serial) {res['robot']}, {s['samples']} samples: {s['cpu_s']:.2f} s CPU "
           f"({s['wall_s']:.2f} s wall): campaign {s['campaign_cpu_s']:.2f} s, merge + refinement "
-          f"{s['refine_cpu_s']:.2f} s; 10^6 samples: {s['cpu_1e6_s']:.2f} s CPU, target {TARGET_S:g} s -> {verdict}")
+          f"{s['refine_cpu_s']:.2f} s; {s['samples_per_cpu_s']:.3g} samples per CPU s; 10^6 samples: "
+          f"{s['cpu_1e6_s']:.2f} s CPU, target {TARGET_S:g} s -> {verdict}")
     print(f"  chunk_record {res['profile']['chunk_record_us_per_sample']:.2f} us per sample "
           f"(Sobol points {c['us_per_sample']['sobol points']:.2f}); summary {s['summary']}")
 
