@@ -159,6 +159,20 @@ def test_lemma3_terms_checks_every_size(panda):
 
 
 @needs_core
+def test_lemma3_refuses_joints_its_passes_do_not_take():
+    """A joint other than a revolute or prismatic one (here a ZYX spherical one, nq = nv = 3, with a
+    joint bias the passes do not carry): ValueError naming it, before any work."""
+    model = pin.Model()
+    parent = model.addJoint(0, pin.JointModelSphericalZYX(), pin.SE3.Identity(), "wrist")
+    for k in range(4):
+        parent = model.addJoint(parent, pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.1])), f"j{k}")
+    for j in range(1, model.njoints):
+        model.appendBodyToJoint(j, pin.Inertia.Random(), pin.SE3.Identity())
+    q = np.zeros((2, 7))
+    refuses(core.lemma3_terms, (model, None, None, 1.0, None, q, q, np.zeros(0), 1), "JointModelSphericalZYX")
+
+
+@needs_core
 def test_lemma3_models_and_floor_check_their_arrays(panda):
     """lemma3_models takes lemma3_terms' checks (its own name in the message); lemma3_floor checks Q and V."""
     model, q = panda.model, np.tile(PANDA_Q, (4, 1))

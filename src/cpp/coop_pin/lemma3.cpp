@@ -534,6 +534,17 @@ namespace coop_pin
 
   namespace
   {
+    /// Whether a joint of this Pinocchio short name turns or slides about one axis fixed in its
+    /// body (revolute or prismatic, aligned or not, bounded: nq = nv = 1).
+    bool oneAxis(const std::string & shortname)
+    {
+      for (const char * kind : {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
+                                "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"})
+        if (shortname == kind)
+          return true;
+      return false;
+    }
+
     /// The Bodies of `models` after lemma3Terms' checks of the models and of Q, V, t.
     Bodies checkedBodies(const Lemma3Models & models, const Eigen::Ref<const RowMatrixXd> & Q,
                          const Eigen::Ref<const RowMatrixXd> & V, const Eigen::Ref<const Eigen::VectorXd> & t)
@@ -547,8 +558,15 @@ namespace coop_pin
         if (m && (m->nq != n || m->nv != n))
           throw std::invalid_argument("coop_pin: lemma3Terms: a model's nq, nv differ from the columns of Q");
       for (const pinocchio::Model * m : {models.true_lo, models.estimate, models.gamma})
+      {
         if (m && !m->mimicking_joints.empty())
           throw std::invalid_argument("coop_pin: lemma3Terms: a model has mimic joints (the kernel's passes take none)");
+        for (pinocchio::JointIndex j = 1; m && j < pinocchio::JointIndex(m->njoints); ++j)
+          if (!oneAxis(m->joints[j].shortname()))
+            throw std::invalid_argument("coop_pin: lemma3Terms: joint " + std::to_string(j) + " is a "
+                                        + m->joints[j].shortname() + " (the kernel's passes take revolute and "
+                                        "prismatic joints, whose world columns J_c move as ov x J_c, no joint bias)");
+      }
       return Bodies(models, models.true_hi ? lemma3Payload(*models.true_lo, *models.true_hi) : Lemma3Payload{});
     }
 
