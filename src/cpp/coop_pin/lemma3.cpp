@@ -191,6 +191,9 @@ namespace coop_pin
       Eigen::Matrix<double, N, 1> d, e;
     };
 
+    template<int N, int K>
+    void householderSteps(double (&A)[N][N], Tridiagonal<N> & T);
+
     /// Householder reduction of the symmetric A (both triangles read) to tridiagonal form Q^T A Q = T. Plain
     /// loops on a fixed-size copy, which unroll (Eigen's blocked reduction costs more than its
     /// ~4 N^3 / 3 flops at N = 6, 7). Backward stable: eig(T) = eig(A + dA), ||dA|| <= c eps ||A||
@@ -198,50 +201,58 @@ namespace coop_pin
     template<int N>
     void tridiagonalize(const Eigen::Matrix<double, N, N> & A0, Tridiagonal<N> & T)
     {
-      auto & d = T.d;
-      auto & e = T.e;
-      double A[N][N], v[N], p[N]; // A: the lower triangle only (A(i, j) = A[max(i, j)][min(i, j)])
+      double A[N][N]; // the lower triangle only (A(i, j) = A[max(i, j)][min(i, j)])
       for (int i = 0; i < N; ++i)
         for (int j = 0; j <= i; ++j)
           A[i][j] = A0(i, j);
-      e(N - 1) = 0.;
-      for (int k = 0; k < N - 2; ++k)
+      T.e(N - 1) = 0.;
+      householderSteps<N, 0>(A, T);
+      T.d(N - 2) = A[N - 2][N - 2];
+      T.d(N - 1) = A[N - 1][N - 1];
+      T.e(N - 2) = A[N - 1][N - 2];
+    }
+
+    /// The Householder steps of tridiagonalize from column K on (K a constant, so that every loop
+    /// has a fixed trip count and unrolls): d(K), e(K), and A's trailing block reduced.
+    template<int N, int K>
+    void householderSteps(double (&A)[N][N], Tridiagonal<N> & T)
+    {
+      if constexpr (K < N - 2)
       {
-        d(k) = A[k][k];
-        double tail = 0.; // ||A(k+2:, k)||^2
-        for (int i = k + 2; i < N; ++i)
-          tail += A[i][k] * A[i][k];
-        const double x0 = A[k + 1][k];
+        double v[N], p[N];
+        T.d(K) = A[K][K];
+        double tail = 0.; // ||A(K+2:, K)||^2
+        for (int i = K + 2; i < N; ++i)
+          tail += A[i][K] * A[i][K];
+        const double x0 = A[K + 1][K];
         if (tail == 0.) // already tridiagonal in this column
+          T.e(K) = x0;
+        else
         {
-          e(k) = x0;
-          continue;
+          const double alpha = x0 > 0. ? -std::sqrt(x0 * x0 + tail) : std::sqrt(x0 * x0 + tail);
+          v[K + 1] = x0 - alpha; // H = I - beta v v^T maps A(K+1:, K) to alpha e_1
+          for (int i = K + 2; i < N; ++i)
+            v[i] = A[i][K];
+          const double beta = 1. / (alpha * (alpha - x0)); // 2 / v^T v
+          double c = 0.;
+          for (int i = K + 1; i < N; ++i) // p = beta A v, then w = p - (beta / 2)(v^T p) v
+          {
+            double s = 0.;
+            for (int j = K + 1; j < N; ++j)
+              s += (j <= i ? A[i][j] : A[j][i]) * v[j];
+            p[i] = beta * s;
+            c += v[i] * p[i];
+          }
+          c *= 0.5 * beta;
+          for (int i = K + 1; i < N; ++i)
+            p[i] -= c * v[i];
+          for (int i = K + 1; i < N; ++i) // A <- H A H = A - v w^T - w v^T on the trailing block (lower triangle)
+            for (int j = K + 1; j <= i; ++j)
+              A[i][j] -= v[i] * p[j] + p[i] * v[j];
+          T.e(K) = alpha;
         }
-        const double alpha = x0 > 0. ? -std::sqrt(x0 * x0 + tail) : std::sqrt(x0 * x0 + tail);
-        v[k + 1] = x0 - alpha; // H = I - beta v v^T maps A(k+1:, k) to alpha e_1
-        for (int i = k + 2; i < N; ++i)
-          v[i] = A[i][k];
-        const double beta = 1. / (alpha * (alpha - x0)); // 2 / v^T v
-        double K = 0.;
-        for (int i = k + 1; i < N; ++i) // p = beta A v, then w = p - (beta / 2)(v^T p) v
-        {
-          double s = 0.;
-          for (int j = k + 1; j < N; ++j)
-            s += (j <= i ? A[i][j] : A[j][i]) * v[j];
-          p[i] = beta * s;
-          K += v[i] * p[i];
-        }
-        K *= 0.5 * beta;
-        for (int i = k + 1; i < N; ++i)
-          p[i] -= K * v[i];
-        for (int i = k + 1; i < N; ++i) // A <- H A H = A - v w^T - w v^T on the trailing block (lower triangle)
-          for (int j = k + 1; j <= i; ++j)
-            A[i][j] -= v[i] * p[j] + p[i] * v[j];
-        e(k) = alpha;
+        householderSteps<N, K + 1>(A, T);
       }
-      d(N - 2) = A[N - 2][N - 2];
-      d(N - 1) = A[N - 1][N - 1];
-      e(N - 2) = A[N - 1][N - 2];
     }
 
     /// One extreme eigenvalue wanted: of which tridiagonal matrix, the largest or the smallest.
