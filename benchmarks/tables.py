@@ -286,19 +286,24 @@ def theorem7_credited() -> str:
 
 
 def derivatives() -> str:
-    """Values and derivatives of the Gauss dynamics against Pinocchio's constrained-dynamics derivatives."""
+    """Values and derivatives of the Gauss dynamics against Pinocchio's constrained-dynamics derivatives,
+    from Python and in C++."""
     d = _load("bench_derivatives.json")
-    def kernel(r) -> str:
-        return f"{r['us']['kernel']:.1f} us ({r['kernel/pair']:.2f}x)" if "kernel" in r["us"] else "not built"
 
-    rows = [[f"{r['system']} (N = {r['N']}, nv = {r['nv']})", f"{r['us']['derivatives']:.1f} us",
-             kernel(r), f"{r['us']['python_reference']:.0f} us", f"{r['us']['gauss']:.1f} us",
-             f"{r['us']['constraintDynamics']:.1f} us", f"{r['us']['constraintDynamics+derivatives']:.1f} us",
-             f"{r['derivatives/pair']:.2f}x"]
+    def us(r, key, digits=1) -> str:
+        return f"{r['us'][key]:.{digits}f} us" if key in r["us"] else "not timed"
+
+    def cpp_ratio(r) -> str:
+        return f"{r['cpp kernel/pair']:.2f}x" if "cpp kernel/pair" in r else "not timed"
+
+    rows = [[f"{r['system']} (N = {r['N']}, nv = {r['nv']})", us(r, "derivatives"),
+             us(r, "constraintDynamics+derivatives"), f"{r['derivatives/pair']:.2f}x", us(r, "cpp_kernel"),
+             us(r, "cpp_pair"), cpp_ratio(r), us(r, "kernel"), us(r, "python_reference", 0), us(r, "gauss"),
+             us(r, "constraintDynamics")]
             for r in d["rows"]]
-    return _table(["chain", "`dynamics_derivatives`", "bare kernel (/ pair)", "Python reference",
-                   "`constrained_dynamics` (gauss)", "`pin.constraintDynamics`",
-                   "+ `computeConstraintDynamicsDerivatives` (the pair)", "public call / pair"], rows,
+    return _table(["chain", "`dynamics_derivatives`", "the pair from Python", "public call / pair",
+                   "bare kernel in C++", "the pair in C++", "kernel / pair (C++)", "bare kernel from Python",
+                   "Python reference", "`constrained_dynamics` (gauss)", "`pin.constraintDynamics`"], rows,
                   "benchmarks/results/bench_derivatives.json", _machine(d["machine"]))
 
 
