@@ -124,6 +124,9 @@ def test_gauss_kernel_calls_check_every_size(system):
     per_arm[0][1] = per_arm[0][1][:6]              # not exactly the arms' sizes: None, the caller checks
     assert kernel.solve_arms(*per_arm, 0.0, 0.0, False, None) is None
     assert kernel.step_arms(*per_arm, 1e-3, settings, None) is None
+    assert kernel.derivatives_arms(*per_arm, 0.0, 0.0, False, None) is None
+    per_arm[0][1] = np.full(7, np.nan)             # not finite: None too
+    assert kernel.derivatives_arms(*per_arm, 0.0, 0.0, False, None) is None
     B = np.tile(Q, (3, 1))
     for k, name in enumerate(("Q", "V", "T")):
         args = [B, B, B]

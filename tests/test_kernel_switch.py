@@ -44,7 +44,7 @@ unswitched = pytest.mark.skipif(bool(FROM_ENV), reason=f"{kernels.ENV_VAR} switc
 KERNEL_CALLS = {   # kernel name -> the extension's calls that run it (a class name: its constructor)
     "gauss": {"GaussKernel.solve", "GaussKernel.solve_arms"},
     "gauss_batch": {"GaussKernel.solve_batch"},
-    "derivatives": {"GaussKernel.derivatives"},
+    "derivatives": {"GaussKernel.derivatives", "GaussKernel.derivatives_arms"},
     "derivatives_batch": {"GaussKernel.derivatives_batch"},
     "step": {"step_settings", "GaussKernel.step", "GaussKernel.step_arms"},
     "lemma3": {"lemma3_terms"},

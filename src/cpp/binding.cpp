@@ -229,9 +229,15 @@ namespace
     {"ddq", "joint accelerations (sum nv,), arms stacked, rad/s^2"},
     {"a_o", "object acceleration (6,), world axes, classical"},
     {"h", "wrenches h_i on EE i (N, 6)"},
-    {"ddq_dx", "partials of ddq (nv, 3 nv), columns (dq | dv | dtau)"},
-    {"h_dx", "partials of h.ravel() (6N, 3 nv)"},
-    {"a_o_dx", "partials of a_o (6, 3 nv)"},
+    {"ddq_dq", "partials of ddq w.r.t. the stacked q (nv, nv)"},
+    {"ddq_dv", "... w.r.t. v (nv, nv)"},
+    {"ddq_dtau", "... w.r.t. tau (nv, nv)"},
+    {"dh_dq", "partials of h.ravel() w.r.t. q (6N, nv)"},
+    {"dh_dv", "... w.r.t. v (6N, nv)"},
+    {"dh_dtau", "... w.r.t. tau (6N, nv)"},
+    {"da_o_dq", "partials of a_o w.r.t. q (6, nv)"},
+    {"da_o_dv", "... w.r.t. v (6, nv)"},
+    {"da_o_dtau", "... w.r.t. tau (6, nv)"},
     {"status", "GaussStatus bits (int); with OBJECT_NOT_SPD or KERNEL_FAILED the arrays are None"},
     {"flagged", "arms that need the exact regularity test (list of int)"},
     {nullptr, nullptr}};
@@ -407,36 +413,21 @@ namespace
       const bp::object & wrench)
     {
       checkState("GaussKernel.derivatives", q, v, tau);
-      const coop_pin::GaussOptions opt =
-        options(alpha, beta, baumgarte, objectWrench("GaussKernel.derivatives", wrench));
-      bool failed = false;
-      {
-        NoGil release;
-        try
-        {
-          coop_pin::gaussDerivatives(model_, data_, chain_, opt, q, v, tau, ws_, dws_, dres_);
-        }
-        catch (const std::exception & e)
-        {
-          failed = true;
-          last_error_ = e.what();
-        }
-      }
-      const int status = failed ? int(coop_pin::KERNEL_FAILED) : dres_.values.status;
-      bp::list flagged;
-      const bp::object none;
-      if (status & (coop_pin::OBJECT_NOT_SPD | coop_pin::KERNEL_FAILED))
-        return DerivativesSolution({none, none, none, none, none, none, bp::object(status), flagged});
-      for (int i : dres_.values.flagged)
-        flagged.append(i);
-      const npy_intp n = model_.nv, N = static_cast<npy_intp>(chain_.arms());
-      ArrayPack pack(n + 6 + 6 * N + 3 * n * (n + 6 * N + 6));
-      const coop_pin::RowMatrixXd ddq_dx = dres_.ddq_dx, h_dx = dres_.h_dx, a_o_dx = dres_.a_o_dx; // row-major
-      bp::object ddq = pack.add(n, 0, dres_.values.ddq.data()), a_o = pack.add(6, 0, dres_.values.a_o.data());
-      bp::object h = pack.add(N, 6, dres_.values.h.data()); // 6 x N column-major: the (N, 6) row-major array
-      bp::object d_ddq = pack.add(n, 3 * n, ddq_dx.data()), d_h = pack.add(6 * N, 3 * n, h_dx.data());
-      bp::object d_ao = pack.add(6, 3 * n, a_o_dx.data());
-      return DerivativesSolution({ddq, a_o, h, d_ddq, d_h, d_ao, bp::object(status), flagged});
+      return derivativesChecked(q, v, tau,
+                                options(alpha, beta, baumgarte, objectWrench("GaussKernel.derivatives", wrench)));
+    }
+
+    /// derivatives() on per-arm lists of float64 arrays, read without conversion; None if they are
+    /// not exactly that (then the caller checks and stacks them in Python).
+    bp::object derivativesArms(
+      const bp::object & q, const bp::object & v, const bp::object & tau, double alpha, double beta,
+      bool baumgarte, const bp::object & wrench)
+    {
+      if (!(readArms(q.ptr(), chain_.nv, q_) && readArms(v.ptr(), chain_.nv, v_)
+            && readArms(tau.ptr(), chain_.nv, tau_)))
+        return bp::object();
+      return derivativesChecked(q_, v_, tau_,
+                                options(alpha, beta, baumgarte, objectWrench("GaussKernel.derivatives_arms", wrench)));
     }
 
     /// -> GaussSolution (fresh arrays); a solve that throws gives status KERNEL_FAILED (and last_error).
@@ -656,18 +647,20 @@ namespace
         double * dst = data_ + used_;
         std::memcpy(dst, src, sizeof(double) * std::size_t(n));
         used_ += n;
-        npy_intp shape[2] = {rows, cols};
-        PyObject * view =
-          eigenpy::call_PyArray_New(&PyArray_Type, cols ? 2 : 1, shape, NPY_DOUBLE, dst, NPY_ARRAY_CARRAY);
-        if (view == nullptr)
-          bp::throw_error_already_set();
-        Py_INCREF(base_.ptr()); // PyArray_SetBaseObject steals a reference
-        if (PyArray_SetBaseObject(reinterpret_cast<PyArrayObject *>(view), base_.ptr()) < 0)
-        {
-          Py_DECREF(view);
-          bp::throw_error_already_set();
-        }
-        return bp::object(bp::handle<>(view));
+        return view(dst, rows, cols);
+      }
+
+      /// The next slice as a (rows, cols) array holding columns [col, col + cols) of the row-major
+      /// (rows, stride) matrix at src.
+      bp::object addColumns(npy_intp rows, npy_intp stride, npy_intp col, npy_intp cols, const double * src)
+      {
+        if (used_ + rows * cols > size_)
+          throw std::logic_error("coop_pin: ArrayPack too small");
+        double * dst = data_ + used_;
+        for (npy_intp r = 0; r < rows; ++r)
+          std::memcpy(dst + r * cols, src + r * stride + col, sizeof(double) * std::size_t(cols));
+        used_ += rows * cols;
+        return view(dst, rows, cols);
       }
 
       /// Arm i's segment of a stacked vector x as its own array, for every arm.
@@ -682,10 +675,64 @@ namespace
       }
 
     private:
+      /// An array of shape (rows,) (cols == 0) or (rows, cols) on dst, inside the buffer (its base).
+      bp::object view(double * dst, npy_intp rows, npy_intp cols)
+      {
+        npy_intp shape[2] = {rows, cols};
+        PyObject * view =
+          eigenpy::call_PyArray_New(&PyArray_Type, cols ? 2 : 1, shape, NPY_DOUBLE, dst, NPY_ARRAY_CARRAY);
+        if (view == nullptr)
+          bp::throw_error_already_set();
+        Py_INCREF(base_.ptr()); // PyArray_SetBaseObject steals a reference
+        if (PyArray_SetBaseObject(reinterpret_cast<PyArrayObject *>(view), base_.ptr()) < 0)
+        {
+          Py_DECREF(view);
+          bp::throw_error_already_set();
+        }
+        return bp::object(bp::handle<>(view));
+      }
+
       bp::object base_;
       double * data_ = nullptr;
       npy_intp size_, used_ = 0;
     };
+
+    /// gaussDerivatives at checked inputs -> DerivativesSolution, each partial split into its
+    /// (dq | dv | dtau) column blocks (C-contiguous arrays, views of one buffer).
+    bp::object derivativesChecked(const CRef & q, const CRef & v, const CRef & tau, const coop_pin::GaussOptions & opt)
+    {
+      bool failed = false;
+      {
+        NoGil release;
+        try
+        {
+          coop_pin::gaussDerivatives(model_, data_, chain_, opt, q, v, tau, ws_, dws_, dres_);
+        }
+        catch (const std::exception & e)
+        {
+          failed = true;
+          last_error_ = e.what();
+        }
+      }
+      const int status = failed ? int(coop_pin::KERNEL_FAILED) : dres_.values.status;
+      bp::list flagged;
+      const bp::object none;
+      if (status & (coop_pin::OBJECT_NOT_SPD | coop_pin::KERNEL_FAILED))
+        return DerivativesSolution(
+          {none, none, none, none, none, none, none, none, none, none, none, none, bp::object(status), flagged});
+      for (int i : dres_.values.flagged)
+        flagged.append(i);
+      const npy_intp n = model_.nv, N = static_cast<npy_intp>(chain_.arms());
+      ArrayPack pack(n + 6 + 6 * N + 3 * n * (n + 6 * N + 6));
+      bp::object ddq = pack.add(n, 0, dres_.values.ddq.data()), a_o = pack.add(6, 0, dres_.values.a_o.data());
+      bp::object h = pack.add(N, 6, dres_.values.h.data()); // 6 x N column-major: the (N, 6) row-major array
+      const auto split = [&](const coop_pin::RowMatrixXd & x, npy_intp block)
+      { return pack.addColumns(x.rows(), 3 * n, block * n, n, x.data()); };
+      return DerivativesSolution({ddq, a_o, h, split(dres_.ddq_dx, 0), split(dres_.ddq_dx, 1), split(dres_.ddq_dx, 2),
+                                  split(dres_.h_dx, 0), split(dres_.h_dx, 1), split(dres_.h_dx, 2),
+                                  split(dres_.a_o_dx, 0), split(dres_.a_o_dx, 1), split(dres_.a_o_dx, 2),
+                                  bp::object(status), flagged});
+    }
 
     /// Doubles of one result(): ddq, a_o, h, h_o, a, K.
     npy_intp resultSize() const { return model_.nv + 6 + 6 * npy_intp(chain_.arms()) * 2 + 6 + 36; }
@@ -1075,6 +1122,9 @@ BOOST_PYTHON_MODULE(_kernels)
     .def("derivatives", &GaussKernel::derivatives,
          bp::args("self", "q", "v", "tau", "alpha", "beta", "baumgarte", "object_wrench"),
          "-> DerivativesSolution at q, v, tau (sum nv,) each, finite; object_wrench None or (6,).")
+    .def("derivatives_arms", &GaussKernel::derivativesArms,
+         bp::args("self", "q", "v", "tau", "alpha", "beta", "baumgarte", "object_wrench"),
+         "derivatives() on lists of N float64 (nv_i,) arrays; None if the inputs are anything else or not finite.")
     .def("derivatives_batch", &GaussKernel::derivativesBatch,
          bp::args("self", "Q", "V", "T", "alpha", "beta", "baumgarte", "W", "threads"),
          "Rows of Q, V, T (B, sum nv), finite -> DerivativesBatchSolution; W (B, 6) object wrenches or (0, 6) for "

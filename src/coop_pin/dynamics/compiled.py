@@ -69,19 +69,23 @@ def compiled_gauss_dynamics(system, Q, V, T, baumgarte=None, check_regular: bool
     return _result(system, stack, kernel, out, check_regular, (Q, V, T, baumgarte, object_wrench))
 
 
-def compiled_derivatives(system, stack, Q, V, T, baumgarte, object_wrench) -> DynamicsDerivatives | None:
+def compiled_derivatives(system, stack, q, v, tau, baumgarte, object_wrench, stacked: bool = False):
     """:func:`~coop_pin.dynamics.derivatives.dynamics_derivatives` by the compiled kernel
-    (derivatives.hpp) at checked stacked inputs, or ``None`` for any nonzero status (a flagged arm,
-    a failed solve): then the caller runs the reference, which raises its errors. Agreement with
-    the reference <= 1e-10 relative (tests/test_compiled_derivatives.py)."""
+    (derivatives.hpp): the kernel's ``_core.DerivativesSolution`` at per-arm lists ``q, v, tau``
+    that it reads itself, or (``stacked``) at checked stacked vectors ``(sum nv,)``; ``None`` when
+    the lists are not N finite float64 (nv_i,) arrays (then the caller checks and stacks them).
+    ``baumgarte`` and ``object_wrench`` are checked by the caller. Agreement with the reference
+    <= 1e-10 relative (tests/test_compiled_derivatives.py)."""
+    kernel = kernel_for(system, stack)
     alpha, beta = (0.0, 0.0) if baumgarte is None else baumgarte
-    out = kernel_for(system, stack).derivatives(Q, V, T, alpha, beta, baumgarte is not None, object_wrench)
-    if out.status:
-        return None
-    n = len(Q)
-    x, y, z = out.ddq_dx, out.h_dx, out.a_o_dx                   # columns (dq | dv | dtau): views of each
-    return DynamicsDerivatives(out.ddq, out.a_o, out.h, x[:, :n], x[:, n:2 * n], x[:, 2 * n:], y[:, :n],
-                               y[:, n:2 * n], y[:, 2 * n:], z[:, :n], z[:, n:2 * n], z[:, 2 * n:])
+    call = kernel.derivatives if stacked else kernel.derivatives_arms
+    return call(q, v, tau, alpha, beta, baumgarte is not None, object_wrench)
+
+
+def derivatives_record(out) -> DynamicsDerivatives:
+    """The kernel's ``_core.DerivativesSolution`` of status 0 as the public record (its arrays, no copy)."""
+    return DynamicsDerivatives(out.ddq, out.a_o, out.h, out.ddq_dq, out.ddq_dv, out.ddq_dtau, out.dh_dq, out.dh_dv,
+                               out.dh_dtau, out.da_o_dq, out.da_o_dv, out.da_o_dtau)
 
 
 def per_arm_gauss_dynamics(system, stack, q, v, tau, baumgarte, check_regular: bool, object_wrench):

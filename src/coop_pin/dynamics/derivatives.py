@@ -160,11 +160,14 @@ def dynamics_derivatives(system, q, v, tau, baumgarte=None, object_wrench=None) 
     """
     stack = stack_for(system)
     baumgarte, object_wrench = check_baumgarte(baumgarte), check_object_wrench(object_wrench)
-    Q, V, T = stacked_inputs(system, q, v, tau, stack.nv)
     if kernels.compiled("derivatives"):
-        result = compiled.compiled_derivatives(system, stack, Q, V, T, baumgarte, object_wrench)
-        if result is not None:
-            return result
+        out = compiled.compiled_derivatives(system, stack, q, v, tau, baumgarte, object_wrench)
+        if out is None:              # not N finite float64 (nv_i,) arrays as they are: checked and stacked first
+            out = compiled.compiled_derivatives(system, stack, *stacked_inputs(system, q, v, tau, stack.nv),
+                                                baumgarte, object_wrench, stacked=True)
+        if not out.status:           # else a flagged arm or a failed solve: the reference, which raises its errors
+            return compiled.derivatives_record(out)
+    Q, V, T = stacked_inputs(system, q, v, tau, stack.nv)
     dyn = gauss_dynamics(system, Q, V, T, baumgarte, True, object_wrench, stack)
     ddq = np.concatenate(dyn.ddq)
     J, Linv, _, _ = stack.task_space(Q, V, T)

@@ -5,12 +5,8 @@
 
 #include <Eigen/Cholesky>
 
-#include "coop_pin/parallel_rows.hpp"
-
 #include <pinocchio/algorithm/frames-derivatives.hpp>
 #include <pinocchio/algorithm/frames.hpp>
-#include <pinocchio/algorithm/jacobian.hpp>
-#include <pinocchio/algorithm/kinematics-derivatives.hpp>
 #include <pinocchio/algorithm/rnea-derivatives.hpp>
 
 namespace coop_pin
@@ -18,7 +14,6 @@ namespace coop_pin
   namespace
   {
     using CRef = Eigen::Ref<const Eigen::VectorXd>;
-    using Matrix3x = Eigen::Matrix<double, 3, Eigen::Dynamic>;
     constexpr pinocchio::ReferenceFrame LOCAL = pinocchio::LOCAL;
 
     Eigen::Matrix3d skew(const Eigen::Vector3d & a)
@@ -26,78 +21,65 @@ namespace coop_pin
       return pinocchio::skew(a);
     }
 
-    /// One frame's twist and classical acceleration, world axes at its origin, and their partials
-    /// (derivatives.py FrameTerms): Pinocchio's LOCAL partials rotated, dx_w/dq = R dx_l/dq - S(x_w) J_theta.
-    struct FrameTerms
+    /// out = blockdiag(R, R) x (6 x n).
+    template<typename In, typename Out>
+    void rotate(const Eigen::Matrix3d & R, const In & x, Out && out)
     {
-      Vector6 vel, acc;
-      Matrix6x dvel_dq, dvel_dv, dacc_dq, dacc_dv; ///< 6 x nv; dvel_dv is the frame Jacobian, world axes
-      pinocchio::SE3 oMf;
-    };
-
-    /// [dq | dv | 0] of a term that does not depend on tau (rows x 3 nv).
-    template<typename Mat>
-    Mat columns(const Mat & dq, const Mat & dv)
-    {
-      const Eigen::Index n = dq.cols();
-      Mat out = Mat::Zero(dq.rows(), 3 * n);
-      out.leftCols(n) = dq;
-      out.middleCols(n, n) = dv;
-      return out;
+      out.template topRows<3>().noalias() = R.lazyProduct(x.template topRows<3>());
+      out.template bottomRows<3>().noalias() = R.lazyProduct(x.template bottomRows<3>());
     }
 
-    void rotate(const Eigen::Matrix3d & R, const Matrix6x & dx, Matrix6x & out)
+    /// Frame `frame` on arm `a` (derivatives.py frame_terms) into f: Pinocchio's LOCAL partials over
+    /// arm a's columns, the classical acceleration's, rotated: dx_w/dq = R dx_l/dq - S(x_w) J_theta.
+    /// The frame quantities come from computeRNEADerivatives' forward pass (data.oMi, v, a, ov,
+    /// oa, J, dJ: what computeForwardKinematicsDerivatives would write again) and gaussDynamics'
+    /// data.oMf.
+    void framePartials(
+      const pinocchio::Model & model, pinocchio::Data & data, const ChainConstants & chain, pinocchio::FrameIndex frame,
+      std::size_t a, DerivativesWorkspace & w, FramePartials & f)
     {
-      out.resize(6, dx.cols());
-      out.topRows<3>().noalias() = R * dx.topRows<3>();
-      out.bottomRows<3>().noalias() = R * dx.bottomRows<3>();
-    }
-
-    void frameTerms(
-      const pinocchio::Model & model, pinocchio::Data & data, pinocchio::FrameIndex frame,
-      DerivativesWorkspace & w, FrameTerms & out)
-    {
-      for (Matrix6x * m : {&w.vq, &w.aq, &w.av, &w.vv})
-        m->setZero();
-      // LOCAL: the acceleration partials w.r.t. ddq are the frame Jacobian, those of v w.r.t. v too
+      const Eigen::Index o = chain.offset[a], n = chain.nv[a];
+      for (Matrix6x * m : {&w.vq, &w.aq, &w.av, &w.vv}) // Pinocchio writes the frame's support columns only
+        m->middleCols(o, n).setZero();
       pinocchio::getFrameAccelerationDerivatives(model, data, frame, LOCAL, w.vq, w.aq, w.av, w.vv);
+      const auto vq = w.vq.middleCols(o, n), vv = w.vv.middleCols(o, n);
+      const auto aq = w.aq.middleCols(o, n), av = w.av.middleCols(o, n);
       const Vector6 v_l = pinocchio::getFrameVelocity(model, data, frame, LOCAL).toVector();
       const Vector6 a_l = pinocchio::getFrameAcceleration(model, data, frame, LOCAL).toVector();
       const Eigen::Matrix3d Sv = skew(v_l.head<3>()), Sw = skew(v_l.tail<3>());
-      Vector6 c_l; // classical acceleration, LOCAL axes
-      c_l << a_l.head<3>() + v_l.tail<3>().cross(v_l.head<3>()), a_l.tail<3>();
-      Matrix6x cq(6, model.nv), cv(6, model.nv);
-      cq.topRows<3>() = w.aq.topRows<3>() + Sw * w.vq.topRows<3>() - Sv * w.vq.bottomRows<3>();
-      cq.bottomRows<3>() = w.aq.bottomRows<3>();
-      cv.topRows<3>() = w.av.topRows<3>() + Sw * w.vv.topRows<3>() - Sv * w.vv.bottomRows<3>();
-      cv.bottomRows<3>() = w.av.bottomRows<3>();
-      out.oMf = data.oMf[frame];
-      const Eigen::Matrix3d R = out.oMf.rotation();
-      const Matrix3x J_theta = R * w.vv.bottomRows<3>();
-      out.vel << R * v_l.head<3>(), R * v_l.tail<3>();
-      out.acc << R * c_l.head<3>(), R * c_l.tail<3>();
-      rotate(R, w.vq, out.dvel_dq);
-      rotate(R, w.vv, out.dvel_dv);
-      rotate(R, cq, out.dacc_dq);
-      rotate(R, cv, out.dacc_dv);
-      out.dvel_dq.topRows<3>() -= skew(out.vel.head<3>()) * J_theta;
-      out.dvel_dq.bottomRows<3>() -= skew(out.vel.tail<3>()) * J_theta;
-      out.dacc_dq.topRows<3>() -= skew(out.acc.head<3>()) * J_theta;
-      out.dacc_dq.bottomRows<3>() -= skew(out.acc.tail<3>()) * J_theta;
+      auto cq = w.cq.leftCols(n), cv = w.cv.leftCols(n); // classical acceleration's partials, LOCAL
+      cq.topRows<3>() = aq.topRows<3>() + Sw.lazyProduct(vq.topRows<3>()) - Sv.lazyProduct(vq.bottomRows<3>());
+      cq.bottomRows<3>() = aq.bottomRows<3>();
+      cv.topRows<3>() = av.topRows<3>() + Sw.lazyProduct(vv.topRows<3>()) - Sv.lazyProduct(vv.bottomRows<3>());
+      cv.bottomRows<3>() = av.bottomRows<3>();
+      f.oMf = data.oMf[frame];
+      const Eigen::Matrix3d R = f.oMf.rotation();
+      f.J_local = vv;
+      f.J_theta.noalias() = R.lazyProduct(vv.bottomRows<3>());
+      f.vel << R * v_l.head<3>(), R * v_l.tail<3>();
+      f.acc << R * (a_l.head<3>() + v_l.tail<3>().cross(v_l.head<3>())), R * a_l.tail<3>();
+      rotate(R, vq, f.dvel_dq);
+      rotate(R, vv, f.dvel_dv);
+      rotate(R, cq, f.dacc_dq);
+      rotate(R, cv, f.dacc_dv);
+      const Eigen::Matrix3d Svw = skew(f.vel.head<3>()), Sww = skew(f.vel.tail<3>());
+      const Eigen::Matrix3d Saw = skew(f.acc.head<3>()), Sdw = skew(f.acc.tail<3>());
+      f.dvel_dq.topRows<3>().noalias() -= Svw.lazyProduct(f.J_theta);
+      f.dvel_dq.bottomRows<3>().noalias() -= Sww.lazyProduct(f.J_theta);
+      f.dacc_dq.topRows<3>().noalias() -= Saw.lazyProduct(f.J_theta);
+      f.dacc_dq.bottomRows<3>().noalias() -= Sdw.lazyProduct(f.J_theta);
     }
 
-    /// d(J_i^T h_i)/dq at fixed h_i (world axes at EE i), arm i's block (derivatives.py
-    /// jacobian_transpose_derivative): [(S_j x S_k) . f_w]_{kj} - J_theta^T S(f) J_p.
-    Eigen::MatrixXd jacobianTransposeDerivative(
-      const pinocchio::Model & model, pinocchio::Data & data, const ChainConstants & chain, std::size_t i,
+    /// d(J_i^T h_i)/dq_i at fixed h_i (world axes at EE i) into w.D (derivatives.py
+    /// jacobian_transpose_derivative): [(S_j x S_k) . f_w]_{kj} - J_theta^T S(f) J_p, with the world
+    /// Jacobian columns S_k of data.J and the EE Jacobian ws.J[i] of the value's solve.
+    void jacobianTransposeDerivative(
+      const pinocchio::Data & data, const ChainConstants & chain, const GaussWorkspace & ws, std::size_t i,
       const Vector6 & h, DerivativesWorkspace & w)
     {
-      const pinocchio::FrameIndex frame = chain.ee_frames[i];
       const Eigen::Index o = chain.offset[i], n = chain.nv[i];
-      w.Jw.setZero();
-      pinocchio::getJointJacobian(model, data, model.frames[frame].parentJoint, pinocchio::WORLD, w.Jw);
-      const Eigen::Vector3d f = h.head<3>(), t = h.tail<3>() + data.oMf[frame].translation().cross(f);
-      Eigen::MatrixXd D(n, n);
+      const Eigen::Vector3d f = h.head<3>(), t = h.tail<3>() + data.oMf[chain.ee_frames[i]].translation().cross(f);
+      auto D = w.D.topLeftCorner(n, n);
       for (Eigen::Index k = 0; k < n; ++k)
         for (Eigen::Index j = 0; j < n; ++j)
         {
@@ -106,159 +88,230 @@ namespace coop_pin
             D(k, j) = 0.;
             continue;
           }
-          const Eigen::Vector3d vj = w.Jw.col(o + j).head<3>(), wj = w.Jw.col(o + j).tail<3>();
-          const Eigen::Vector3d vk = w.Jw.col(o + k).head<3>(), wk = w.Jw.col(o + k).tail<3>();
+          const Eigen::Vector3d vj = data.J.col(o + j).head<3>(), wj = data.J.col(o + j).tail<3>();
+          const Eigen::Vector3d vk = data.J.col(o + k).head<3>(), wk = data.J.col(o + k).tail<3>();
           D(k, j) = (wj.cross(vk) + vj.cross(wk)).dot(f) + wj.cross(wk).dot(t);
         }
-      w.Jl.setZero();
-      pinocchio::getFrameJacobian(model, data, frame, pinocchio::LOCAL_WORLD_ALIGNED, w.Jl);
-      const auto Jl = w.Jl.middleCols(o, n);
-      D.noalias() -= Jl.bottomRows<3>().transpose() * (skew(f) * Jl.topRows<3>());
-      return D;
+      auto SfJp = w.t3.leftCols(n);
+      SfJp.noalias() = skew(f).lazyProduct(ws.J[i].topRows<3>());
+      D.noalias() -= ws.J[i].bottomRows<3>().transpose().lazyProduct(SfJp);
     }
 
-    /// Partials of arm i's closure error e_i and its rate e_dot_i (derivatives.py closure_partials), 6 x 3nv.
-    void closurePartials(
-      const pinocchio::Model & model, pinocchio::Data & data, const ChainConstants & chain, std::size_t i,
-      const FrameTerms & ee, const FrameTerms & obj, const Eigen::Vector3d & r, const Matrix3x & dr,
-      const Matrix3x & dw, const Matrix3x & dth, DerivativesWorkspace & w, Matrix6x & de_rate, Matrix6x & de)
+    /// Adds alpha de_rate_i + beta de_i, the Baumgarte terms of arm i > 1 (derivatives.py
+    /// closure_partials), to r2_own (over (q_i | v_i)) and r2_obj (over (q_1 | v_1)).
+    void addClosurePartials(
+      const ChainConstants & chain, const GaussOptions & opt, std::size_t i, const FramePartials & ee,
+      const FramePartials & obj, const Eigen::Vector3d & r, DerivativesWorkspace & w)
     {
-      const Eigen::Index n = model.nv;
+      const Eigen::Index n = chain.nv[i], n1 = chain.nv[0];
       const pinocchio::SE3 & g = chain.grasps[i];
       const pinocchio::SE3 wMd = obj.oMf * g, X = wMd.actInv(ee.oMf);
-      w.Jl.setZero();
-      pinocchio::getFrameJacobian(model, data, chain.ee_frames[i], LOCAL, w.Jl);
-      Matrix6x J_rel = w.Jl;
-      w.Jl.setZero();
-      pinocchio::getFrameJacobian(model, data, chain.object_frame, LOCAL, w.Jl);
-      J_rel.noalias() -= (X.inverse().toActionMatrix() * g.inverse().toActionMatrix()) * w.Jl;
       Matrix6 Jlog;
       pinocchio::Jlog6(X, Jlog);
       const Vector6 xi = pinocchio::log6(X).toVector();
       const Eigen::Matrix3d Rd = wMd.rotation();
-      const Matrix6x dxi = Jlog * J_rel;
-      de = Matrix6x::Zero(6, 3 * n);
-      de.topLeftCorner(3, n) = Rd * dxi.topRows<3>();
-      de.bottomLeftCorner(3, n) = Rd * dxi.bottomRows<3>();
-      de.topRows<3>() -= skew(Rd * xi.head<3>()) * dth;
-      de.bottomRows<3>() -= skew(Rd * xi.tail<3>()) * dth;
-      de_rate = columns<Matrix6x>(ee.dvel_dq, ee.dvel_dv);
-      const Matrix3x dv_o = columns<Matrix3x>(obj.dvel_dq.topRows<3>(), obj.dvel_dv.topRows<3>());
-      de_rate.topRows<3>() -= dv_o - skew(r) * dw + skew(obj.vel.tail<3>()) * dr;
-      de_rate.bottomRows<3>() -= dw;
+      const Matrix6 RJlog = (Matrix6() << Rd * Jlog.topRows<3>(), Rd * Jlog.bottomRows<3>()).finished();
+      // arm i's own columns: de = blockdiag(Rd, Rd) Jlog J_ee (q_i only), de_rate = d(J_i v_i)
+      Matrix6x & r2 = w.r2_own[i];
+      r2.leftCols(n).noalias() += opt.beta * RJlog.lazyProduct(ee.J_local);
+      r2.leftCols(n) += opt.alpha * ee.dvel_dq;
+      r2.rightCols(n) += opt.alpha * ee.dvel_dv;
+      // arm 1's columns: the object frame's part of the relative Jacobian and of G_i^T [p_dot_o; w_o]
+      auto J_rel = w.J_rel.leftCols(n1);
+      J_rel.noalias() = ((X.inverse().toActionMatrix() * g.inverse().toActionMatrix())).lazyProduct(obj.J_local);
+      auto de = w.de.leftCols(n1);
+      de.noalias() = -RJlog.lazyProduct(J_rel);
+      de.topRows<3>().noalias() -= skew(Rd * xi.head<3>()).lazyProduct(obj.J_theta);
+      de.bottomRows<3>().noalias() -= skew(Rd * xi.tail<3>()).lazyProduct(obj.J_theta);
+      Matrix6x & r2o = w.r2_obj[i];
+      r2o.leftCols(n1) += opt.beta * de;
+      // de_rate over (q_1 | v_1): -[dv_o - S(r) dw + S(w_o) dr; dw]
+      auto & rate = w.de_rate;
+      rate.topLeftCorner(3, n1) = obj.dvel_dq.topRows<3>();
+      rate.topRightCorner(3, n1) = obj.dvel_dv.topRows<3>();
+      rate.topRows<3>().noalias() -= skew(r).lazyProduct(w.dw);
+      rate.topRows<3>().noalias() += skew(obj.vel.tail<3>()).lazyProduct(w.dr);
+      rate.bottomRows<3>() = w.dw;
+      r2o -= opt.alpha * rate;
     }
 
-    /// dR/dx at the solution (derivatives.py residual_partials) into dws.r1, dws.r2, dws.r3; grasp vectors into r.
+    /// dR/dx at the solution (derivatives.py residual_partials), block by block into w.r1, r2_own,
+    /// r2_obj, r3; needs the value's solve (ws.J, ws.r) and data after it.
     void residualPartials(
       const pinocchio::Model & model, pinocchio::Data & data, const ChainConstants & chain, const GaussOptions & opt,
-      const CRef & q, const CRef & v, const GaussResult & val, DerivativesWorkspace & w,
-      std::vector<Eigen::Vector3d> & r)
+      const CRef & q, const CRef & v, const GaussWorkspace & ws, const GaussResult & val, DerivativesWorkspace & w)
     {
-      const Eigen::Index n = model.nv;
       const std::size_t N = chain.arms();
+      const Eigen::Index n1 = chain.nv[0];
       pinocchio::computeRNEADerivatives(model, data, q, v, val.ddq, w.dtau_dq, w.dtau_dv, w.dtau_da);
-      w.r1.setZero();
-      w.r1.leftCols(n) = w.dtau_dq;
-      w.r1.middleCols(n, n) = w.dtau_dv;
-      w.r1.rightCols(n).diagonal().setConstant(-1.);
-      pinocchio::computeForwardKinematicsDerivatives(model, data, q, v, val.ddq);
-      pinocchio::updateFramePlacements(model, data);
-      for (std::size_t i = 0; i < N; ++i)
-        w.r1.block(chain.offset[i], chain.offset[i], chain.nv[i], chain.nv[i]) -=
-          jacobianTransposeDerivative(model, data, chain, i, val.h.col(i), w);
-      std::vector<FrameTerms> ees(N);
-      for (std::size_t i = 0; i < N; ++i)
-        frameTerms(model, data, chain.ee_frames[i], w, ees[i]);
-      FrameTerms obj;
-      frameTerms(model, data, chain.object_frame, w, obj);
-      const Eigen::Matrix3d R = obj.oMf.rotation(), Sw = skew(obj.vel.tail<3>());
-      const Eigen::Vector3d w_o = obj.vel.tail<3>(), alpha = val.a_o.tail<3>();
-      const Matrix3x dth = columns<Matrix3x>(obj.dvel_dv.bottomRows<3>(), Matrix3x::Zero(3, n));
-      const Matrix3x dw = columns<Matrix3x>(obj.dvel_dq.bottomRows<3>(), obj.dvel_dv.bottomRows<3>());
-      w.r3.setZero(6, 3 * n);
-      const Eigen::Matrix3d I_w = R * chain.inertia * R.transpose();
-      const Eigen::Vector3d Iw_w = I_w * w_o, Iw_a = I_w * alpha;
-      w.r3.bottomRows<3>() = (I_w * skew(alpha) - skew(Iw_a)) * dth;
-      w.r3.bottomRows<3>() -= (skew(Iw_w) - Sw * I_w) * dw - Sw * (I_w * Sw - skew(Iw_w)) * dth;
-      r.resize(N);
       for (std::size_t i = 0; i < N; ++i)
       {
-        r[i] = R * chain.grasps[i].translation(); // (2.30)
-        const Matrix3x dr = -skew(r[i]) * dth;
-        Matrix6x & r2 = w.r2[i];
-        r2 = columns<Matrix6x>(ees[i].dacc_dq, ees[i].dacc_dv);
-        r2.topRows<3>() -= (skew(alpha) + Sw * Sw) * dr - (skew(w_o.cross(r[i])) + Sw * skew(r[i])) * dw;
+        const Eigen::Index o = chain.offset[i], n = chain.nv[i];
+        jacobianTransposeDerivative(data, chain, ws, i, val.h.col(i), w);
+        w.r1[i].leftCols(n) = w.dtau_dq.block(o, o, n, n) - w.D.topLeftCorner(n, n);
+        w.r1[i].rightCols(n) = w.dtau_dv.block(o, o, n, n);
+        framePartials(model, data, chain, chain.ee_frames[i], i, w, w.frames[i]);
+      }
+      FramePartials & obj = w.frames[N];
+      framePartials(model, data, chain, chain.object_frame, 0, w, obj);
+      const Eigen::Matrix3d R = obj.oMf.rotation(), Sw = skew(obj.vel.tail<3>());
+      const Eigen::Vector3d w_o = obj.vel.tail<3>(), alpha = val.a_o.tail<3>();
+      w.dth.leftCols(n1) = obj.J_theta;                                   // over (q_1 | v_1): [J_theta | 0]
+      w.dw << obj.dvel_dq.bottomRows<3>(), obj.dvel_dv.bottomRows<3>();
+      const Eigen::Matrix3d I_w = R * chain.inertia * R.transpose();
+      const Eigen::Vector3d Iw_w = I_w * w_o, Iw_a = I_w * alpha;
+      const Eigen::Matrix3d K_th = I_w * skew(alpha) - skew(Iw_a) + Sw * (I_w * Sw - skew(Iw_w));
+      auto r3 = w.r3.bottomRows<3>();
+      r3.noalias() = K_th.lazyProduct(w.dth);
+      r3.noalias() -= (skew(Iw_w) - Sw * I_w).lazyProduct(w.dw);
+      for (std::size_t i = 0; i < N; ++i)
+      {
+        const Eigen::Vector3d & r = ws.r[i]; // (2.30)
+        w.dr.noalias() = -skew(r).lazyProduct(w.dth);
+        const FramePartials & ee = w.frames[i];
+        w.r2_own[i] << ee.dacc_dq, ee.dacc_dv;
+        Matrix6x & r2o = w.r2_obj[i];
+        r2o.bottomRows<3>().setZero();
+        r2o.topRows<3>().noalias() = -(skew(alpha) + Sw * Sw).lazyProduct(w.dr);
+        r2o.topRows<3>().noalias() += (skew(w_o.cross(r)) + Sw * skew(r)).lazyProduct(w.dw);
         if (opt.baumgarte && i > 0) // arm 1's errors vanish identically
-        {
-          Matrix6x de_rate, de;
-          closurePartials(model, data, chain, i, ees[i], obj, r[i], dr, dw, dth, w, de_rate, de);
-          r2 += opt.alpha * de_rate + opt.beta * de;
-        }
-        w.r3.bottomRows<3>() -= skew(val.h.col(i).head<3>()) * dr;
+          addClosurePartials(chain, opt, i, ee, obj, r, w);
+        if (i == 0) // arm 1's own columns are the object's
+          w.r2_own[0] += r2o;
+        r3.noalias() -= skew(val.h.col(i).head<3>()).lazyProduct(w.dr);
       }
     }
 
-    /// dy = -(dR/dy)^-1 dR/dx by the value's Gauss factors (derivatives.py solve_linearized).
+    /// Columns (q_i | v_i | tau_i) of arm i in the 3 nv columns of a partial.
+    template<typename Mat, typename Fn>
+    void forOwnColumns(Eigen::Index nv, Eigen::Index o, Eigen::Index n, Mat && x, Fn && fn)
+    {
+      for (Eigen::Index c = 0; c < 3; ++c)
+        fn(x.middleCols(c * nv + o, n), c);
+    }
+
+    /// dy = -(dR/dy)^-1 dR/dx by the value's Gauss factors (derivatives.py solve_linearized), block-sparse:
+    /// u_i = J_i Lambda_i^-1 dR1_i - dR2_i on arm i's and arm 1's columns, X_i = M_i u_i,
+    /// K dx_o = -dR3 - sum_i G_i X_i, dh_i = M_i G_i^T dx_o + X_i, dddq_i = Lambda_i^-1 (J_i^T dh_i - dR1_i).
     void solveLinearized(
-      const ChainConstants & chain, const GaussWorkspace & ws, const GaussResult & val,
-      const std::vector<Eigen::Vector3d> & r, const DerivativesWorkspace & w, DerivativesResult & res)
+      const pinocchio::Model & model, const ChainConstants & chain, const GaussWorkspace & ws, const GaussResult & val,
+      DerivativesWorkspace & w, DerivativesResult & res)
     {
       const std::size_t N = chain.arms();
-      const Eigen::Index m = w.r1.cols();
-      Matrix6x rhs = -w.r3;
-      std::vector<Matrix6x> u(N);
-      std::vector<Eigen::MatrixXd> L(N);
+      const Eigen::Index nv = model.nv, o1 = chain.offset[0], n1 = chain.nv[0];
+      Matrix6x & rhs = w.a_o_dx; // 6 x 3nv
+      rhs.setZero();
+      rhs.middleCols(o1, n1) = -w.r3.leftCols(n1);
+      rhs.middleCols(nv + o1, n1) = -w.r3.rightCols(n1);
+      const auto subtractGrasp = [](const Eigen::Vector3d & r, const auto & X, auto && out)
+      { // out -= G_i X = [X_f; r_i x X_f + X_t]
+        out.template topRows<3>() -= X.template topRows<3>();
+        out.template bottomRows<3>().noalias() -= skew(r).lazyProduct(X.template topRows<3>());
+        out.template bottomRows<3>() -= X.template bottomRows<3>();
+      };
       for (std::size_t i = 0; i < N; ++i)
       {
-        L[i].noalias() = ws.Uinv[i] * ws.Uinv[i].transpose(); // Lambda_i^-1 = W_i W_i^T
-        u[i].noalias() = ws.J[i] * (L[i] * w.r1.middleRows(chain.offset[i], chain.nv[i]));
-        u[i] -= w.r2[i];
-        const Matrix6x X = ws.M[i] * u[i];
-        rhs.topRows<3>() -= X.topRows<3>();                          // G_i X = [X_f; r_i x X_f + X_t]
-        rhs.bottomRows<3>() -= skew(r[i]) * X.topRows<3>() + X.bottomRows<3>();
+        const Eigen::Index o = chain.offset[i], n = chain.nv[i];
+        w.A[i].noalias() = ws.B[i].lazyProduct(ws.Uinv[i].transpose()); // J_i W_i W_i^T
+        w.L[i].noalias() = ws.Uinv[i].lazyProduct(ws.Uinv[i].transpose());
+        auto u = w.U.leftCols(3 * n); // u_i on (q_i | v_i | tau_i)
+        u.leftCols(2 * n).noalias() = w.A[i].lazyProduct(w.r1[i]);
+        u.leftCols(2 * n) -= w.r2_own[i];
+        u.rightCols(n) = -w.A[i];
+        Matrix6x & X = w.X_own[i];
+        X.noalias() = ws.M[i].lazyProduct(u);
+        forOwnColumns(nv, o, n, rhs, [&](auto && cols, Eigen::Index c) { subtractGrasp(ws.r[i], X.middleCols(c * n, n), cols); });
+        if (i > 0)
+        {
+          w.X_obj[i].noalias() = -ws.M[i].lazyProduct(w.r2_obj[i]);
+          subtractGrasp(ws.r[i], w.X_obj[i].leftCols(n1), rhs.middleCols(o1, n1));
+          subtractGrasp(ws.r[i], w.X_obj[i].rightCols(n1), rhs.middleCols(nv + o1, n1));
+        }
       }
-      res.a_o_dx = val.K.llt().solve(rhs);
-      res.h_dx.resize(6 * Eigen::Index(N), m);
-      res.ddq_dx.resize(w.r1.rows(), m);
+      Eigen::LLT<Matrix6> llt(val.K);
+      llt.solveInPlace(rhs);
+      res.a_o_dx = rhs;
       for (std::size_t i = 0; i < N; ++i)
       {
-        Matrix6x Gt = res.a_o_dx;                                    // G_i^T d = [d_v - r_i x d_w; d_w]
-        Gt.topRows<3>() -= skew(r[i]) * res.a_o_dx.bottomRows<3>();
+        const Eigen::Index o = chain.offset[i], n = chain.nv[i];
+        const Eigen::Matrix3d S = skew(ws.r[i]);
+        Matrix6 Z = ws.M[i]; // M_i G_i^T: G_i^T = [[I, -S(r_i)], [0, I]]
+        Z.rightCols<3>().noalias() -= ws.M[i].leftCols<3>() * S;
         auto dh = res.h_dx.middleRows(6 * Eigen::Index(i), 6);
-        dh.noalias() = ws.M[i] * (Gt + u[i]);
-        res.ddq_dx.middleRows(chain.offset[i], chain.nv[i]).noalias() =
-          L[i] * (ws.J[i].transpose() * dh - w.r1.middleRows(chain.offset[i], chain.nv[i]));
+        dh.noalias() = Z.lazyProduct(rhs);
+        forOwnColumns(nv, o, n, dh, [&](auto && cols, Eigen::Index c) { cols += w.X_own[i].middleCols(c * n, n); });
+        if (i > 0)
+        {
+          dh.middleCols(o1, n1) += w.X_obj[i].leftCols(n1);
+          dh.middleCols(nv + o1, n1) += w.X_obj[i].rightCols(n1);
+        }
+        auto dddq = res.ddq_dx.middleRows(o, n);
+        dddq.noalias() = w.A[i].transpose().lazyProduct(dh);
+        dddq.middleCols(o, n).noalias() -= w.L[i].lazyProduct(w.r1[i].leftCols(n));
+        dddq.middleCols(nv + o, n).noalias() -= w.L[i].lazyProduct(w.r1[i].rightCols(n));
+        dddq.middleCols(2 * nv + o, n) += w.L[i];
       }
     }
   } // namespace
 
+  FramePartials::FramePartials(Eigen::Index n)
+  : vel(Vector6::Zero())
+  , acc(Vector6::Zero())
+  , dvel_dq(Matrix6x::Zero(6, n))
+  , dvel_dv(dvel_dq), dacc_dq(dvel_dq), dacc_dv(dvel_dq), J_local(dvel_dq)
+  , J_theta(Matrix3x::Zero(3, n))
+  {
+  }
+
   DerivativesWorkspace::DerivativesWorkspace(const pinocchio::Model & model, const ChainConstants & chain)
   : dtau_dq(Eigen::MatrixXd::Zero(model.nv, model.nv))
-  , dtau_dv(Eigen::MatrixXd::Zero(model.nv, model.nv))
-  , dtau_da(Eigen::MatrixXd::Zero(model.nv, model.nv))
+  , dtau_dv(dtau_dq), dtau_da(dtau_dq)
   , vq(Matrix6x::Zero(6, model.nv))
-  , vv(vq), aq(vq), av(vq), Jl(vq), Jw(vq)
-  , r1(Eigen::MatrixXd::Zero(model.nv, 3 * model.nv))
-  , r2(chain.arms(), Matrix6x::Zero(6, 3 * model.nv))
-  , r3(Matrix6x::Zero(6, 3 * model.nv))
+  , vv(vq), aq(vq), av(vq)
+  , r3(Matrix6x::Zero(6, 2 * chain.nv.at(0)))
+  , dth(Matrix3x::Zero(3, 2 * chain.nv[0]))
+  , dw(dth), dr(dth)
+  , de(Matrix6x::Zero(6, chain.nv[0]))
+  , de_rate(Matrix6x::Zero(6, 2 * chain.nv[0]))
+  , J_rel(de)
+  , a_o_dx(Matrix6x::Zero(6, 3 * model.nv))
   {
+    const Eigen::Index n_max = *std::max_element(chain.nv.begin(), chain.nv.end());
+    cq = cv = Matrix6x::Zero(6, n_max);
+    U = Matrix6x::Zero(6, 3 * n_max);
+    t3 = Matrix3x::Zero(3, n_max);
+    D = Eigen::MatrixXd::Zero(n_max, n_max);
     std::vector<pinocchio::JointIndex> joint_of(static_cast<std::size_t>(model.nv));
     for (pinocchio::JointIndex j = 1; j < pinocchio::JointIndex(model.njoints); ++j)
       for (int k = 0; k < model.joints[j].nv(); ++k)
         joint_of[static_cast<std::size_t>(model.joints[j].idx_v() + k)] = j;
+    const auto supported = [&](pinocchio::JointIndex a, pinocchio::JointIndex b) // a supports b
+    {
+      const auto & s = model.supports[b];
+      return std::find(s.begin(), s.end(), a) != s.end();
+    };
     for (std::size_t i = 0; i < chain.arms(); ++i)
     {
       const Eigen::Index o = chain.offset[i], n = chain.nv[i];
-      Eigen::MatrixXd A = Eigen::MatrixXd::Zero(n, n);
+      const pinocchio::JointIndex ee_joint = model.frames[chain.ee_frames[i]].parentJoint;
+      Eigen::MatrixXd S = Eigen::MatrixXd::Zero(n, n);
       for (Eigen::Index a = 0; a < n; ++a)
         for (Eigen::Index b = 0; b < n; ++b)
         {
           const auto ja = joint_of[std::size_t(o + a)], jb = joint_of[std::size_t(o + b)];
-          const auto & s = model.supports[jb];
-          A(a, b) = (ja != jb && std::find(s.begin(), s.end(), ja) != s.end()) ? 1. : 0.;
+          S(a, b) = (ja != jb && supported(ja, jb) && supported(jb, ee_joint)) ? 1. : 0.;
         }
-      supports.push_back(A);
+      supports.push_back(S);
+      frames.emplace_back(n);
+      r1.push_back(Eigen::MatrixXd::Zero(n, 2 * n));
+      r2_own.push_back(Matrix6x::Zero(6, 2 * n));
+      r2_obj.push_back(Matrix6x::Zero(6, 2 * chain.nv[0]));
+      A.push_back(Matrix6x::Zero(6, n));
+      L.push_back(Eigen::MatrixXd::Zero(n, n));
+      X_own.push_back(Matrix6x::Zero(6, 3 * n));
+      X_obj.push_back(Matrix6x::Zero(6, 2 * chain.nv[0]));
     }
+    frames.emplace_back(chain.nv[0]); // the object frame, rigidly on EE 1
   }
 
   void gaussDerivatives(
@@ -266,9 +319,9 @@ namespace coop_pin
     pinocchio::Data & data,
     const ChainConstants & chain,
     const GaussOptions & options,
-    const Eigen::Ref<const Eigen::VectorXd> & q,
-    const Eigen::Ref<const Eigen::VectorXd> & v,
-    const Eigen::Ref<const Eigen::VectorXd> & tau,
+    const CRef & q,
+    const CRef & v,
+    const CRef & tau,
     GaussWorkspace & ws,
     DerivativesWorkspace & dws,
     DerivativesResult & res)
@@ -276,9 +329,12 @@ namespace coop_pin
     gaussDynamics(model, data, chain, options, q, v, tau, ws, res.values);
     if (res.values.status & (OBJECT_NOT_SPD | KERNEL_FAILED))
       return;
-    std::vector<Eigen::Vector3d> r;
-    residualPartials(model, data, chain, options, q, v, res.values, dws, r);
-    solveLinearized(chain, ws, res.values, r, dws, res);
+    const Eigen::Index nv = model.nv;
+    res.ddq_dx.resize(nv, 3 * nv);
+    res.h_dx.resize(6 * Eigen::Index(chain.arms()), 3 * nv);
+    res.a_o_dx.resize(6, 3 * nv);
+    residualPartials(model, data, chain, options, q, v, ws, res.values, dws);
+    solveLinearized(model, chain, ws, res.values, dws, res);
   }
 
   void gaussDerivativesBatch(
@@ -300,46 +356,29 @@ namespace coop_pin
     out.h_dx = RowMatrixXd::Zero(B, 6 * N * 3 * n);
     out.a_o_dx = RowMatrixXd::Zero(B, 6 * 3 * n);
     out.status = Eigen::VectorXi::Zero(B);
-    const auto rows = [&](Eigen::Index begin, Eigen::Index end)
+    struct Scratch
     {
-      pinocchio::Data data(model);
-      GaussWorkspace ws(model, chain);
-      DerivativesWorkspace dws(model, chain);
+      Scratch(const pinocchio::Model & model, const ChainConstants & chain) : ws(model, chain), dws(model, chain) {}
+      GaussWorkspace ws;
+      DerivativesWorkspace dws;
       DerivativesResult res;
-      GaussOptions opt = options;
-      for (Eigen::Index k = begin; k < end; ++k)
-      {
-        if (W.rows() > 0)
-        {
-          opt.has_object_wrench = true;
-          opt.object_wrench = W.row(k).transpose();
-        }
-        try
-        {
-          gaussDerivatives(model, data, chain, opt, Q.row(k).transpose(), V.row(k).transpose(),
-                           T.row(k).transpose(), ws, dws, res);
-        }
-        catch (...)
-        {
-          out.status[k] = KERNEL_FAILED;
-          continue;
-        }
-        out.status[k] = res.values.status;
-        if (res.values.status)
-          continue;
-        out.ddq.row(k) = res.values.ddq.transpose();
-        out.a_o.row(k) = res.values.a_o.transpose();
-        out.h.row(k) = Eigen::Map<const Eigen::RowVectorXd>(res.values.h.data(), 6 * N); // 6 x N column-major
-        Eigen::Map<RowMatrixXd>(out.ddq_dx.row(k).data(), n, 3 * n) = res.ddq_dx;
-        Eigen::Map<RowMatrixXd>(out.h_dx.row(k).data(), 6 * N, 3 * n) = res.h_dx;
-        Eigen::Map<RowMatrixXd>(out.a_o_dx.row(k).data(), 6, 3 * n) = res.a_o_dx;
-      }
     };
-    const auto fail = [&](Eigen::Index begin, Eigen::Index end) noexcept
+    const auto solve = [&](Eigen::Index k, pinocchio::Data & data, Scratch & s, const GaussOptions & opt)
     {
-      for (Eigen::Index k = begin; k < end; ++k)
-        out.status[k] = KERNEL_FAILED;
+      gaussDerivatives(model, data, chain, opt, Q.row(k).transpose(), V.row(k).transpose(), T.row(k).transpose(),
+                       s.ws, s.dws, s.res);
+      const int status = s.res.values.status;
+      if (status == 0)
+      {
+        out.ddq.row(k) = s.res.values.ddq.transpose();
+        out.a_o.row(k) = s.res.values.a_o.transpose();
+        out.h.row(k) = Eigen::Map<const Eigen::RowVectorXd>(s.res.values.h.data(), 6 * N); // 6 x N column-major
+        Eigen::Map<RowMatrixXd>(out.ddq_dx.row(k).data(), n, 3 * n) = s.res.ddq_dx;
+        Eigen::Map<RowMatrixXd>(out.h_dx.row(k).data(), 6 * N, 3 * n) = s.res.h_dx;
+        Eigen::Map<RowMatrixXd>(out.a_o_dx.row(k).data(), 6, 3 * n) = s.res.a_o_dx;
+      }
+      return status;
     };
-    detail::parallelRows(B, threads, rows, fail);
+    detail::batchRows<Scratch>(model, chain, options, W, threads, out.status, solve);
   }
 } // namespace coop_pin

@@ -10,7 +10,6 @@
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/multibody/visitor.hpp>
 
-#include "coop_pin/parallel_rows.hpp"
 
 namespace coop_pin
 {
@@ -563,41 +562,25 @@ namespace coop_pin
     out.h_o = RowMatrixXd::Zero(B, 6);
     out.h = RowMatrixXd::Zero(B, 6 * N);
     out.status = Eigen::VectorXi::Zero(B);
-    // rows [begin, end) with one Data and workspace of this thread's own; a row that throws is marked
-    const auto rows = [&](Eigen::Index begin, Eigen::Index end)
+    struct Scratch
     {
-      pinocchio::Data data(model);
-      GaussWorkspace ws(model, chain);
+      Scratch(const pinocchio::Model & model, const ChainConstants & chain) : ws(model, chain) {}
+      GaussWorkspace ws;
       GaussResult res;
-      GaussOptions opt = options;
-      for (Eigen::Index k = begin; k < end; ++k)
-      {
-        if (W.rows() > 0)
-        {
-          opt.has_object_wrench = true;
-          opt.object_wrench = W.row(k).transpose();
-        }
-        try
-        {
-          gaussDynamics(model, data, chain, opt, Q.row(k).transpose(), V.row(k).transpose(), T.row(k).transpose(),
-                        ws, res);
-        }
-        catch (...)
-        {
-          out.status[k] = KERNEL_FAILED;
-          continue;
-        }
-        out.status[k] = res.status;
-        if (res.status & OBJECT_NOT_SPD)
-          continue;
-        out.ddq.row(k) = res.ddq.transpose();
-        out.a_o.row(k) = res.a_o.transpose();
-        out.h_o.row(k) = res.h_o.transpose();
-        out.h.row(k) = Eigen::Map<const Eigen::RowVectorXd>(res.h.data(), 6 * N);
-      }
     };
-    const auto fail = [&](Eigen::Index begin, Eigen::Index end)
-    { out.status.segment(begin, end - begin).setConstant(KERNEL_FAILED); };
-    detail::parallelRows(B, threads, rows, fail);
+    const auto solve = [&](Eigen::Index k, pinocchio::Data & data, Scratch & s, const GaussOptions & opt)
+    {
+      gaussDynamics(model, data, chain, opt, Q.row(k).transpose(), V.row(k).transpose(), T.row(k).transpose(), s.ws,
+                    s.res);
+      if (!(s.res.status & OBJECT_NOT_SPD))
+      {
+        out.ddq.row(k) = s.res.ddq.transpose();
+        out.a_o.row(k) = s.res.a_o.transpose();
+        out.h_o.row(k) = s.res.h_o.transpose();
+        out.h.row(k) = Eigen::Map<const Eigen::RowVectorXd>(s.res.h.data(), 6 * N);
+      }
+      return s.res.status;
+    };
+    detail::batchRows<Scratch>(model, chain, options, W, threads, out.status, solve);
   }
 } // namespace coop_pin

@@ -15,6 +15,8 @@
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/spatial.hpp>
 
+#include "coop_pin/parallel_rows.hpp"
+
 namespace coop_pin
 {
   using Vector6 = Eigen::Matrix<double, 6, 1>;
@@ -169,6 +171,45 @@ namespace coop_pin
 
     /// M_o = diag(m I, wRo I_o wRo^T) (2.24).
     Matrix6 objectInertia(const ChainConstants & chain, const Eigen::Matrix3d & wRo);
+
+    ///
+    /// \brief The rows of a batch of states (gaussDynamicsBatch, gaussDerivativesBatch) on `threads`
+    ///        threads (detail::parallelRows): each range makes one Data and one Scratch(model, chain)
+    ///        of its own and sets status[k] = solve(k, data, scratch, options_k), options_k being
+    ///        `options` with row k of W as the object wrench where W has rows; a row whose solve
+    ///        throws, or a range that cannot make its scratch, gets KERNEL_FAILED.
+    ///
+    template<typename Scratch, typename Solve>
+    void batchRows(
+      const pinocchio::Model & model, const ChainConstants & chain, const GaussOptions & options,
+      const Eigen::Ref<const RowMatrixXd> & W, int threads, Eigen::VectorXi & status, const Solve & solve)
+    {
+      const auto rows = [&](Eigen::Index begin, Eigen::Index end)
+      {
+        pinocchio::Data data(model);
+        Scratch scratch(model, chain);
+        GaussOptions opt = options;
+        for (Eigen::Index k = begin; k < end; ++k)
+        {
+          if (W.rows() > 0)
+          {
+            opt.has_object_wrench = true;
+            opt.object_wrench = W.row(k).transpose();
+          }
+          try
+          {
+            status[k] = solve(k, data, scratch, opt);
+          }
+          catch (...)
+          {
+            status[k] = KERNEL_FAILED;
+          }
+        }
+      };
+      const auto fail = [&](Eigen::Index begin, Eigen::Index end) noexcept
+      { status.segment(begin, end - begin).setConstant(KERNEL_FAILED); };
+      parallelRows(status.size(), threads, rows, fail);
+    }
   } // namespace detail
 
   ///
