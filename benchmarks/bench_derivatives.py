@@ -36,8 +36,8 @@ import importlib.util  # noqa: E402
 import runpy  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
-from unittest import mock  # noqa: E402
 from pathlib import Path  # noqa: E402
+from unittest import mock  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402

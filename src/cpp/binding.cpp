@@ -517,8 +517,8 @@ namespace
       coop_pin::GaussBatch out;
       {
         NoGil release;
-        coop_pin::gaussDynamicsBatch(model_, chain_, options(alpha, beta, baumgarte, Eigen::VectorXd()), Q, V, T,
-                                     W, threads, out);
+        coop_pin::gaussDynamicsBatch(model_, chain_, options(alpha, beta, baumgarte, Eigen::VectorXd()),
+                                     {Q, V, T, W, threads}, out);
       }
       return BatchSolution({bp::object(out.ddq), bp::object(out.a_o), bp::object(out.h), bp::object(out.h_o),
                             bp::object(Eigen::VectorXi(out.status))});
@@ -534,8 +534,8 @@ namespace
       coop_pin::DerivativesBatch out;
       {
         NoGil release;
-        coop_pin::gaussDerivativesBatch(model_, chain_, options(alpha, beta, baumgarte, Eigen::VectorXd()), Q, V, T,
-                                        W, threads, out);
+        coop_pin::gaussDerivativesBatch(model_, chain_, options(alpha, beta, baumgarte, Eigen::VectorXd()),
+                                        {Q, V, T, W, threads}, out);
       }
       return DerivativesBatchSolution({bp::object(out.ddq), bp::object(out.a_o), bp::object(out.h),
                                        bp::object(out.ddq_dx), bp::object(out.h_dx), bp::object(out.a_o_dx),

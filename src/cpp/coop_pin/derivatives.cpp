@@ -182,6 +182,17 @@ namespace coop_pin
       }
     }
 
+    /// out.row(r) = sum_k C(r, k) X.row(k) over the 6 rows of the row-major X: a product by a
+    /// 6-column C as one pass of contiguous, vectorized row updates per output row (Eigen's
+    /// general product costs more than the flops at these sizes).
+    template<typename Coef, typename In, typename Out>
+    void combineRows(const Coef & C, const In & X, Out && out)
+    {
+      for (Eigen::Index r = 0; r < out.rows(); ++r)
+        out.row(r) = C(r, 0) * X.row(0) + C(r, 1) * X.row(1) + C(r, 2) * X.row(2) + C(r, 3) * X.row(3)
+                     + C(r, 4) * X.row(4) + C(r, 5) * X.row(5);
+    }
+
     /// Columns (q_i | v_i | tau_i) of arm i in the 3 nv columns of a partial.
     template<typename Mat, typename Fn>
     void forOwnColumns(Eigen::Index nv, Eigen::Index o, Eigen::Index n, Mat && x, Fn && fn)
@@ -199,7 +210,7 @@ namespace coop_pin
     {
       const std::size_t N = chain.arms();
       const Eigen::Index nv = model.nv, o1 = chain.offset[0], n1 = chain.nv[0];
-      Matrix6x & rhs = w.a_o_dx; // 6 x 3nv
+      RowMatrixXd & rhs = w.rhs; // 6 x 3nv
       rhs.setZero();
       rhs.middleCols(o1, n1) = -w.r3.leftCols(n1);
       rhs.middleCols(nv + o1, n1) = -w.r3.rightCols(n1);
@@ -228,9 +239,8 @@ namespace coop_pin
           subtractGrasp(ws.r[i], w.X_obj[i].rightCols(n1), rhs.middleCols(nv + o1, n1));
         }
       }
-      Eigen::LLT<Matrix6> llt(val.K);
-      llt.solveInPlace(rhs);
-      res.a_o_dx = rhs;
+      const Matrix6 K_inv = Eigen::LLT<Matrix6>(val.K).solve(Matrix6::Identity());
+      combineRows(K_inv, rhs, res.a_o_dx);
       for (std::size_t i = 0; i < N; ++i)
       {
         const Eigen::Index o = chain.offset[i], n = chain.nv[i];
@@ -238,7 +248,7 @@ namespace coop_pin
         Matrix6 Z = ws.M[i]; // M_i G_i^T: G_i^T = [[I, -S(r_i)], [0, I]]
         Z.rightCols<3>().noalias() -= ws.M[i].leftCols<3>() * S;
         auto dh = res.h_dx.middleRows(6 * Eigen::Index(i), 6);
-        dh.noalias() = Z.lazyProduct(rhs);
+        combineRows(Z, res.a_o_dx, dh);
         forOwnColumns(nv, o, n, dh, [&](auto && cols, Eigen::Index c) { cols += w.X_own[i].middleCols(c * n, n); });
         if (i > 0)
         {
@@ -246,7 +256,7 @@ namespace coop_pin
           dh.middleCols(nv + o1, n1) += w.X_obj[i].rightCols(n1);
         }
         auto dddq = res.ddq_dx.middleRows(o, n);
-        dddq.noalias() = w.A[i].transpose().lazyProduct(dh);
+        combineRows(w.A[i].transpose(), dh, dddq);
         dddq.middleCols(o, n).noalias() -= w.L[i].lazyProduct(w.r1[i].leftCols(n));
         dddq.middleCols(nv + o, n).noalias() -= w.L[i].lazyProduct(w.r1[i].rightCols(n));
         dddq.middleCols(2 * nv + o, n) += w.L[i];
@@ -274,7 +284,7 @@ namespace coop_pin
   , de(Matrix6x::Zero(6, chain.nv[0]))
   , de_rate(Matrix6x::Zero(6, 2 * chain.nv[0]))
   , J_rel(de)
-  , a_o_dx(Matrix6x::Zero(6, 3 * model.nv))
+  , rhs(RowMatrixXd::Zero(6, 3 * model.nv))
   {
     const Eigen::Index n_max = *std::max_element(chain.nv.begin(), chain.nv.end());
     cq = cv = Matrix6x::Zero(6, n_max);
@@ -338,17 +348,10 @@ namespace coop_pin
   }
 
   void gaussDerivativesBatch(
-    const pinocchio::Model & model,
-    const ChainConstants & chain,
-    GaussOptions options,
-    const Eigen::Ref<const RowMatrixXd> & Q,
-    const Eigen::Ref<const RowMatrixXd> & V,
-    const Eigen::Ref<const RowMatrixXd> & T,
-    const Eigen::Ref<const RowMatrixXd> & W,
-    int threads,
+    const pinocchio::Model & model, const ChainConstants & chain, const GaussOptions & options, const BatchStates & states,
     DerivativesBatch & out)
   {
-    const Eigen::Index B = Q.rows(), n = model.nv, N = static_cast<Eigen::Index>(chain.arms());
+    const Eigen::Index B = states.Q.rows(), n = model.nv, N = static_cast<Eigen::Index>(chain.arms());
     out.ddq = RowMatrixXd::Zero(B, n);
     out.a_o = RowMatrixXd::Zero(B, 6);
     out.h = RowMatrixXd::Zero(B, 6 * N);
@@ -365,8 +368,8 @@ namespace coop_pin
     };
     const auto solve = [&](Eigen::Index k, pinocchio::Data & data, Scratch & s, const GaussOptions & opt)
     {
-      gaussDerivatives(model, data, chain, opt, Q.row(k).transpose(), V.row(k).transpose(), T.row(k).transpose(),
-                       s.ws, s.dws, s.res);
+      gaussDerivatives(model, data, chain, opt, states.Q.row(k).transpose(), states.V.row(k).transpose(),
+                       states.T.row(k).transpose(), s.ws, s.dws, s.res);
       const int status = s.res.values.status;
       if (status == 0)
       {
@@ -379,6 +382,6 @@ namespace coop_pin
       }
       return status;
     };
-    detail::batchRows<Scratch>(model, chain, options, W, threads, out.status, solve);
+    detail::batchRows<Scratch>(model, chain, options, states, out.status, solve);
   }
 } // namespace coop_pin

@@ -55,7 +55,7 @@ namespace coop_pin
     Matrix6x U;                                 ///< u_i = J_i Lambda_i^-1 dR1_i - dR2_i on (q_i | v_i | tau_i) (6 x 3 max n_i)
     std::vector<Matrix6x> X_own, X_obj;         ///< M_i u_i on (q_i | v_i | tau_i) and (q_1 | v_1)
     Eigen::MatrixXd D;                          ///< d(J_i^T h_i)/dq_i (max n_i square)
-    Matrix6x a_o_dx;                            ///< the object-level solve, column-major (6 x 3nv)
+    RowMatrixXd rhs;                            ///< -dR3 - sum_i G_i M_i u_i, the object level's right side (6 x 3nv)
   };
 
   /// \brief Values and partials of one state; the partials' columns are (dq | dv | dtau), row-major
@@ -98,16 +98,8 @@ namespace coop_pin
   ///
   /// \brief gaussDerivatives over B states (rows of Q, V, T), on `threads` threads, each with its
   ///        own Data and workspaces (detail::parallelRows: a row that throws gets KERNEL_FAILED).
-  /// \param[in] W  external object wrench per state (B x 6), or an empty matrix for none
   ///
   void gaussDerivativesBatch(
-    const pinocchio::Model & model,
-    const ChainConstants & chain,
-    GaussOptions options,
-    const Eigen::Ref<const RowMatrixXd> & Q,
-    const Eigen::Ref<const RowMatrixXd> & V,
-    const Eigen::Ref<const RowMatrixXd> & T,
-    const Eigen::Ref<const RowMatrixXd> & W,
-    int threads,
+    const pinocchio::Model & model, const ChainConstants & chain, const GaussOptions & options, const BatchStates & states,
     DerivativesBatch & out);
 } // namespace coop_pin

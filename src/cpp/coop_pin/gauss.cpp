@@ -546,17 +546,10 @@ namespace coop_pin
   }
 
   void gaussDynamicsBatch(
-    const pinocchio::Model & model,
-    const ChainConstants & chain,
-    GaussOptions options,
-    const Eigen::Ref<const RowMatrixXd> & Q,
-    const Eigen::Ref<const RowMatrixXd> & V,
-    const Eigen::Ref<const RowMatrixXd> & T,
-    const Eigen::Ref<const RowMatrixXd> & W,
-    int threads,
+    const pinocchio::Model & model, const ChainConstants & chain, const GaussOptions & options, const BatchStates & states,
     GaussBatch & out)
   {
-    const Eigen::Index B = Q.rows(), N = static_cast<Eigen::Index>(chain.arms());
+    const Eigen::Index B = states.Q.rows(), N = static_cast<Eigen::Index>(chain.arms());
     out.ddq = RowMatrixXd::Zero(B, model.nv);
     out.a_o = RowMatrixXd::Zero(B, 6);
     out.h_o = RowMatrixXd::Zero(B, 6);
@@ -570,8 +563,8 @@ namespace coop_pin
     };
     const auto solve = [&](Eigen::Index k, pinocchio::Data & data, Scratch & s, const GaussOptions & opt)
     {
-      gaussDynamics(model, data, chain, opt, Q.row(k).transpose(), V.row(k).transpose(), T.row(k).transpose(), s.ws,
-                    s.res);
+      gaussDynamics(model, data, chain, opt, states.Q.row(k).transpose(), states.V.row(k).transpose(),
+                    states.T.row(k).transpose(), s.ws, s.res);
       if (!(s.res.status & OBJECT_NOT_SPD))
       {
         out.ddq.row(k) = s.res.ddq.transpose();
@@ -581,6 +574,6 @@ namespace coop_pin
       }
       return s.res.status;
     };
-    detail::batchRows<Scratch>(model, chain, options, W, threads, out.status, solve);
+    detail::batchRows<Scratch>(model, chain, options, states, out.status, solve);
   }
 } // namespace coop_pin

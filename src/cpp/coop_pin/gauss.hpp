@@ -51,6 +51,14 @@ namespace coop_pin
     Vector6 object_wrench = Vector6::Zero();
   };
 
+  /// \brief The B states of a batch and how to run them: rows of Q, V, T (B x sum nv), the external
+  ///        object wrench per state (W, B x 6, or an empty matrix for none), on `threads` threads.
+  struct BatchStates
+  {
+    Eigen::Ref<const RowMatrixXd> Q, V, T, W;
+    int threads;
+  };
+
   /// Status bits of a solve (0: solved, nothing to check).
   enum GaussStatus : int
   {
@@ -182,8 +190,9 @@ namespace coop_pin
     template<typename Scratch, typename Solve>
     void batchRows(
       const pinocchio::Model & model, const ChainConstants & chain, const GaussOptions & options,
-      const Eigen::Ref<const RowMatrixXd> & W, int threads, Eigen::VectorXi & status, const Solve & solve)
+      const BatchStates & states, Eigen::VectorXi & status, const Solve & solve)
     {
+      const auto & W = states.W;
       const auto rows = [&](Eigen::Index begin, Eigen::Index end)
       {
         pinocchio::Data data(model);
@@ -208,7 +217,7 @@ namespace coop_pin
       };
       const auto fail = [&](Eigen::Index begin, Eigen::Index end) noexcept
       { status.segment(begin, end - begin).setConstant(KERNEL_FAILED); };
-      parallelRows(status.size(), threads, rows, fail);
+      parallelRows(status.size(), states.threads, rows, fail);
     }
   } // namespace detail
 
@@ -256,17 +265,9 @@ namespace coop_pin
   ///
   /// No exception leaves a worker thread (detail::parallelRows): a row whose solve throws gets
   /// KERNEL_FAILED in out.status, and the other rows are solved.
-  /// \param[in] W  external object wrench per state (B x 6), or an empty matrix for none
   ///
   void gaussDynamicsBatch(
-    const pinocchio::Model & model,
-    const ChainConstants & chain,
-    GaussOptions options,
-    const Eigen::Ref<const RowMatrixXd> & Q,
-    const Eigen::Ref<const RowMatrixXd> & V,
-    const Eigen::Ref<const RowMatrixXd> & T,
-    const Eigen::Ref<const RowMatrixXd> & W,
-    int threads,
+    const pinocchio::Model & model, const ChainConstants & chain, const GaussOptions & options, const BatchStates & states,
     GaussBatch & out);
 
 } // namespace coop_pin
