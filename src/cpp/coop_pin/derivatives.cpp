@@ -2,6 +2,7 @@
 #include "coop_pin/derivatives.hpp"
 
 #include <algorithm>
+#include <type_traits>
 
 #include <Eigen/Cholesky>
 
@@ -201,6 +202,58 @@ namespace coop_pin
         fn(x.middleCols(c * nv + o, n), c);
     }
 
+    /// fn(std::integral_constant<int, NV>()) with NV = n for the usual arm sizes 6 and 7 (fixed-size
+    /// products that unroll), Eigen::Dynamic for any other.
+    template<typename Fn>
+    void withArmSize(Eigen::Index n, Fn && fn)
+    {
+      switch (n)
+      {
+      case 6:
+        return fn(std::integral_constant<int, 6>());
+      case 7:
+        return fn(std::integral_constant<int, 7>());
+      default:
+        return fn(std::integral_constant<int, Eigen::Dynamic>());
+      }
+    }
+
+    /// Arm i's own block of the linearized solve: w.A[i] = J_i Lambda_i^-1 = B_i W_i^T,
+    /// w.L[i] = Lambda_i^-1 = W_i W_i^T and w.X_own[i] = M_i u_i over (q_i | v_i | tau_i), with
+    /// u_i = [A_i dR1_i - dR2_i | -A_i].
+    template<int NV>
+    void ownBlock(const GaussWorkspace & ws, std::size_t i, Eigen::Index n, DerivativesWorkspace & w)
+    {
+      constexpr int NV2 = NV == Eigen::Dynamic ? Eigen::Dynamic : 2 * NV;
+      constexpr int NV3 = NV == Eigen::Dynamic ? Eigen::Dynamic : 3 * NV;
+      const Eigen::Map<const Eigen::Matrix<double, NV, NV>> W(ws.Uinv[i].data(), n, n);
+      const Eigen::Map<const Eigen::Matrix<double, 6, NV>> B(ws.B[i].data(), 6, n);
+      const Eigen::Map<const Eigen::Matrix<double, NV, NV2>> r1(w.r1[i].data(), n, 2 * n);
+      const Eigen::Map<const Eigen::Matrix<double, 6, NV2>> r2(w.r2_own[i].data(), 6, 2 * n);
+      Eigen::Map<Eigen::Matrix<double, 6, NV>> A(w.A[i].data(), 6, n);
+      Eigen::Map<Eigen::Matrix<double, NV, NV>> L(w.L[i].data(), n, n);
+      Eigen::Map<Eigen::Matrix<double, 6, NV3>> u(w.U.data(), 6, 3 * n), X(w.X_own[i].data(), 6, 3 * n);
+      A.noalias() = B.lazyProduct(W.transpose());
+      L.noalias() = W.lazyProduct(W.transpose());
+      u.template leftCols<NV2>(2 * n).noalias() = A.lazyProduct(r1);
+      u.template leftCols<NV2>(2 * n) -= r2;
+      u.template rightCols<NV>(n) = -A;
+      X.noalias() = ws.M[i].lazyProduct(u);
+    }
+
+    /// dddq_i -= Lambda_i^-1 dR1_i on arm i's own columns (q_i | v_i | tau_i; d/dtau_i of R1_i is -I).
+    template<int NV, typename Rows>
+    void ownCorrection(const DerivativesWorkspace & w, std::size_t i, Eigen::Index nv, Eigen::Index o, Eigen::Index n,
+                       Rows && dddq)
+    {
+      constexpr int NV2 = NV == Eigen::Dynamic ? Eigen::Dynamic : 2 * NV;
+      const Eigen::Map<const Eigen::Matrix<double, NV, NV>> L(w.L[i].data(), n, n);
+      const Eigen::Map<const Eigen::Matrix<double, NV, NV2>> r1(w.r1[i].data(), n, 2 * n);
+      dddq.middleCols(o, n).noalias() -= L.lazyProduct(r1.template leftCols<NV>(n));
+      dddq.middleCols(nv + o, n).noalias() -= L.lazyProduct(r1.template rightCols<NV>(n));
+      dddq.middleCols(2 * nv + o, n) += L;
+    }
+
     /// dy = -(dR/dy)^-1 dR/dx by the value's Gauss factors (derivatives.py solve_linearized), block-sparse:
     /// u_i = J_i Lambda_i^-1 dR1_i - dR2_i on arm i's and arm 1's columns, X_i = M_i u_i,
     /// K dx_o = -dR3 - sum_i G_i X_i, dh_i = M_i G_i^T dx_o + X_i, dddq_i = Lambda_i^-1 (J_i^T dh_i - dR1_i).
@@ -223,14 +276,8 @@ namespace coop_pin
       for (std::size_t i = 0; i < N; ++i)
       {
         const Eigen::Index o = chain.offset[i], n = chain.nv[i];
-        w.A[i].noalias() = ws.B[i].lazyProduct(ws.Uinv[i].transpose()); // J_i W_i W_i^T
-        w.L[i].noalias() = ws.Uinv[i].lazyProduct(ws.Uinv[i].transpose());
-        auto u = w.U.leftCols(3 * n); // u_i on (q_i | v_i | tau_i)
-        u.leftCols(2 * n).noalias() = w.A[i].lazyProduct(w.r1[i]);
-        u.leftCols(2 * n) -= w.r2_own[i];
-        u.rightCols(n) = -w.A[i];
-        Matrix6x & X = w.X_own[i];
-        X.noalias() = ws.M[i].lazyProduct(u);
+        withArmSize(n, [&](auto size) { ownBlock<decltype(size)::value>(ws, i, n, w); });
+        const Matrix6x & X = w.X_own[i];
         forOwnColumns(nv, o, n, rhs, [&](auto && cols, Eigen::Index c) { subtractGrasp(ws.r[i], X.middleCols(c * n, n), cols); });
         if (i > 0)
         {
@@ -257,9 +304,7 @@ namespace coop_pin
         }
         auto dddq = res.ddq_dx.middleRows(o, n);
         combineRows(w.A[i].transpose(), dh, dddq);
-        dddq.middleCols(o, n).noalias() -= w.L[i].lazyProduct(w.r1[i].leftCols(n));
-        dddq.middleCols(nv + o, n).noalias() -= w.L[i].lazyProduct(w.r1[i].rightCols(n));
-        dddq.middleCols(2 * nv + o, n) += w.L[i];
+        withArmSize(n, [&](auto size) { ownCorrection<decltype(size)::value>(w, i, nv, o, n, dddq); });
       }
     }
   } // namespace
