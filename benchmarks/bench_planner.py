@@ -11,8 +11,9 @@ Run from the repository root::
 2. box-FDDP solves from the standing start to Crocoddyl's default stopping criterion (the
    ``min-torque`` weights) of the ``lift`` task at 10 ms knots, for horizons of 1, 2 and 3 s (the
    3 s dual-Panda lift, 300 knots, is the target case) and N = 2, 3, 4 arms
-   (``dual_panda_beam``; ``tri_hetero_plate`` and ``quad_mixed_plate`` with the lift halved,
-   :data:`LIFT_SCALE`, which every one of their arms reaches); iterations, solve time, time per
+   (``dual_panda_beam``; ``tri_hetero_plate`` with the lift halved, which every one of its arms
+   reaches; ``quad_mixed_plate`` its own task, ``rotate``, since no lift keeps its Z1 in reach:
+   :data:`TASK`); iterations, solve time, time per
    iteration, converged or not. ``--horizons 1 --arms 2`` is the smallest run (one solve, 32 iterations).
 
 Writes ``benchmarks/results/bench_planner.json``; ``benchmarks/tables.py`` formats it into
@@ -43,8 +44,9 @@ OUT = Path(__file__).resolve().parent / "results" / "bench_planner.json"
 DT = 0.01
 HORIZONS = (1.0, 2.0, 3.0)
 ARMS = {2: "dual_panda_beam", 3: "tri_hetero_plate", 4: "quad_mixed_plate"}
-#: the lift's rise and rotation per scenario: the plates' arms (an xArm7, a Z1) lose reach in the whole lift
-LIFT_SCALE = {"dual_panda_beam": 1.0, "tri_hetero_plate": 0.5, "quad_mixed_plate": 0.5}
+#: the task planned per scenario and the scale of its motion: the three-arm plate's xArm7 loses reach in the
+#: whole lift (half of it is reached); the four-arm plate's Z1 in any lift, so it plans its own task, rotate
+TASK = {"dual_panda_beam": ("lift", 1.0), "tri_hetero_plate": ("lift", 0.5), "quad_mixed_plate": ("rotate", 1.0)}
 
 
 def knot_times(system, T=3.0) -> dict:
@@ -89,10 +91,10 @@ def _timed(work):
     return time.perf_counter() - w, time.process_time() - c
 
 
-def lift(system, T: float, scale: float):
-    """The ``lift`` task over ``T`` s with its rise and rotation scaled by ``scale``."""
-    base = TASKS["lift"]
-    return make_task("lift", system.object_pose0, T=T, delta=[scale * x for x in base["delta"]],
+def scaled_task(system, name: str, T: float, scale: float):
+    """The task ``name`` over ``T`` s with its displacement and rotation scaled by ``scale``."""
+    base = TASKS[name]
+    return make_task(name, system.object_pose0, T=T, delta=[scale * x for x in base["delta"]],
                      angle=scale * base["angle"])
 
 
@@ -101,14 +103,15 @@ def solve_row(scenario: str, T: float) -> dict:
     from coop_pin.optimal import plan_task
 
     system = load_scenario(scenario)
-    task = lift(system, T, LIFT_SCALE[scenario])
+    name, scale = TASK[scenario]
+    task = scaled_task(system, name, T, scale)
     cpu = time.process_time()
     plan = plan_task(system, task, DT, max_iter=300, progress=False)
     cpu = time.process_time() - cpu
     final = pin.XYZQUATToSE3(plan.object_pose[-1])
     target = task(T).pose
     return {"scenario": scenario, "N": system.N, "nv": int(plan.q.shape[1]), "T": T, "knots": len(plan.tau),
-            "lift_scale": LIFT_SCALE[scenario],
+            "task": name, "task_scale": scale,
             **asdict(plan.report), "cpu_time": cpu,
             "final_position_error": float(np.linalg.norm(final.translation - target.translation)),
             "final_orientation_error": float(np.linalg.norm(pin.log3(final.rotation @ target.rotation.T)))}

@@ -355,7 +355,7 @@ def planner_solves() -> str:
     """The planner's box-FDDP solves per scenario and horizon, and the split of one knot's work."""
     d = _load("bench_planner.json")
     rows = [[f"{r['scenario']} (N = {r['N']}, {r['nv']} joints)",
-             f"{r['T']:g} s, {r['knots']} knots" + ("" if r.get("lift_scale", 1.0) == 1.0 else f", lift x {r['lift_scale']:g}"),
+             f"{r['task']}" + ("" if r["task_scale"] == 1.0 else f" x {r['task_scale']:g}") + f", {r['T']:g} s, {r['knots']} knots",
              f"{r['iterations']}", "yes" if r["converged"] else "**no**", f"{r['solve_time']:.1f} s",
              f"{r['cpu_time']:.1f} s", f"{1e3 * r['cpu_time'] / max(r['iterations'], 1):.0f} ms", r["derivatives"]]
             for r in d["solves"]]
@@ -369,7 +369,7 @@ def planner_solves() -> str:
         note += (f" ({k['derivatives_batch_1']['cpu_ms']:.3f} ms a knot when all knots are one "
                  f"`dynamics_derivatives_batch` call); box-FDDP's backward pass {k['backward_pass']['cpu_ms']:.3f} ms")
     note += f": the Python part, {python:.2f} ms a knot, is {0.3 * python:.2f} s CPU per iteration at 300 knots.\n"
-    return _table(["scenario", "horizon", "iterations", "converged", "solve (wall)", "solve (CPU)",
+    return _table(["scenario", "task, horizon", "iterations", "converged", "solve (wall)", "solve (CPU)",
                    "per iteration (CPU)", "derivatives"], rows, "benchmarks/results/bench_planner.json",
                   _machine(d["machine"])) + note
 
