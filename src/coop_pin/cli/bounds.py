@@ -26,8 +26,8 @@ from coop_pin.model.arm import Arm
 from coop_pin.model.errors import InputError
 from coop_pin.robust.controllers import DESIGNS
 from coop_pin.robust.gains import design_gains, sliding_gains
-from coop_pin.robust.sweep import HOPS, TOP_K, LemmaBounds, UncertainSet, sweep_bounds
-from coop_pin.robust.uncertain_models import DiagonalEstimate, nominal_estimate, payload_estimate
+from coop_pin.robust.sweep import HOPS, PILOT_SAMPLES, TOP_K, LemmaBounds, UncertainSet, diagonal_design
+from coop_pin.robust.uncertain_models import nominal_estimate, payload_estimate
 
 
 def _numbers(option: str, text: str, sep: str, counts: tuple, expected: str) -> list[float]:
@@ -96,10 +96,11 @@ def _estimate(args, arm: Arm, uset: UncertainSet):
         return nominal_estimate(arm)
     if args.estimate == "payload":
         return payload_estimate(arm, uset.payload_range, uset.payload_com)
-    pilot = sweep_bounds(uset, nominal_estimate(arm), 4096, seed=args.seed + 1)
-    print(f"diagonal design from a 4096-sample pilot: B_m = {_bound(pilot.inertia_max, 1.0 / pilot.B_m, '.4g')}, "
+    est, pilot = diagonal_design(uset, seed=args.seed + 1)
+    print(f"diagonal design from a {PILOT_SAMPLES}-sample pilot: "
+          f"B_m = {_bound(pilot.inertia_max, pilot.B_m, '.4g', '<=')}, "
           f"B_M = {_bound(pilot.B_M, pilot.B_M.refined, '.4g')}")
-    return DiagonalEstimate.from_bounds(pilot.B_m, pilot.B_M.refined, gamma_arm=arm)
+    return est
 
 
 def cmd_bounds(args) -> int:

@@ -38,7 +38,15 @@ from coop_pin.model.progress import progress_bar
 from coop_pin.model.robots import UNBOUNDED
 from coop_pin.robust.compiled_terms import compiled_terms
 from coop_pin.robust.model_errors import TERM_NAMES, ModelErrorTerms, error_terms
-from coop_pin.robust.uncertain_models import Estimate, as_estimate, batch_inertia, batch_nonlinear, perturbed
+from coop_pin.robust.uncertain_models import (
+    DiagonalEstimate,
+    Estimate,
+    as_estimate,
+    batch_inertia,
+    batch_nonlinear,
+    nominal_estimate,
+    perturbed,
+)
 
 
 @dataclass
@@ -456,6 +464,18 @@ def sweep_bounds(uset: UncertainSet, estimate, n_samples: int, seed: int = 0, ch
         x = sobol_points(uset.dim, start, min(chunk, n_samples - start), seed)
         ext.update(uset.terms(est, x), x)
     return bounds_from_extremes(uset, est, ext, n_starts, hops)
+
+
+#: Samples of the pilot sweep that sizes the diagonal design (:func:`diagonal_design`)
+PILOT_SAMPLES = 4096
+
+
+def diagonal_design(uset: UncertainSet, seed: int) -> tuple[DiagonalEstimate, LemmaBounds]:
+    """The diagonal design ``Lambda_hat = 2/(B_M+B_m) I`` (:meth:`DiagonalEstimate.from_bounds`), its
+    ``B_m``, ``B_M`` from a :data:`PILOT_SAMPLES`-sample sweep of the nominal model over ``uset``
+    (Sobol scrambling ``seed``); returns the estimate and the pilot's bounds."""
+    pilot = sweep_bounds(uset, nominal_estimate(uset.nominal), PILOT_SAMPLES, seed=seed)
+    return DiagonalEstimate.from_bounds(pilot.B_m, pilot.B_M.refined, gamma_arm=uset.nominal), pilot
 
 
 def chunk_record(uset: UncertainSet, estimate, start: int, count: int, seed: int, k: int = TOP_K) -> dict:
