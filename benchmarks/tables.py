@@ -329,6 +329,67 @@ def designs() -> str:
                    "x smallest limit: weighted / (T1) / exact"], rows, "studies/results/designs.json", d["machine"])
 
 
+def _alpha(x: float) -> str:
+    """alpha to 3 significant digits, to 5 decimals just below 1 (where 1 / (1 - alpha) matters)."""
+    return f"{x:.5f}" if 0.99 <= x < 1.0 else _sig(x)
+
+
+def _refined(s: dict, fmt, sign: str = ">=") -> str:
+    """A refined supremum's value, ``>= value`` where its refinement did not converge (a lower bound)."""
+    return fmt(s["refined"]) if s["converged"] else f"{sign} {fmt(s['refined'])}"
+
+
+def _moved(s: dict, fmt, fmt_refined=None) -> str:
+    """``sampled -> refined``, or one value where the two print the same."""
+    sampled, refined = fmt(s["sampled"]), _refined(s, fmt_refined or fmt)
+    return refined if sampled == refined else f"{sampled} -> {refined}"
+
+
+def lemma3_bounds() -> str:
+    """docs/lemma3.md's first table: per arm, uncertainty and Lambda_hat design the sampled and
+    refined suprema and the sliding gains of ``coop-pin bounds`` (studies/lemma3_bounds.py)."""
+    d = _load("lemma3_bounds.json")
+    designs = {"nominal": "nominal", "payload": "nominal + 1.5 kg", "diagonal": "diagonal"}
+    rows, sups = [], []
+    for r in d["rows"]:
+        s = r["suprema"]
+        sups += s.values()
+        a, aL = s["alpha"], s["alpha_radius"]
+        same = abs(aL["refined"] - a["refined"]) <= 1e-6 * a["refined"] and aL["converged"] == a["converged"]
+        book = r["rho_book"]
+        converged = all(s[q]["converged"] for q in ("alpha", "phi", "B_M"))
+        rho = ("none (alpha >= 1)" if book is None else
+               (f"{book:.0f}" if book < 1000 else _sig(book, 2)) if converged else f">= {_sig(book, 3)}")
+        rows.append([r["arm"], r["uncertainty"], designs[r["estimate"]], _moved(a, _alpha),
+                     "= alpha" if same else _refined(aL, _sig), _moved(s["phi"], _sig, lambda x: _sig(x, 4)),
+                     _refined(s["B_M"], lambda x: _sig(x, 4)),
+                     _sig(r["B_m"]) if s["inertia_max"]["converged"] else f"<= {_sig(r['B_m'])}",
+                     f"{100 * r['alpha_fail_fraction']:.1f}%", rho, _refined(s["phi"], lambda x: _sig(x, 4))])
+    unconverged = sum(not q["converged"] for q in sups)
+    note = (f"{d['n_samples']} samples a row, {d['starts']} starts, hops until {d['hops']} in a row climb no higher; "
+            + ("every refined supremum converged" if not unconverged else
+               f"{unconverged} of {len(sups)} refined suprema did not converge (printed as bounds)")
+            + f"; {d['machine']}")
+    return _table(["arm", "uncertainty", "Lambda_hat", "alpha sampled -> refined", "alpha_L",
+                   "Phi sampled -> refined", "B_M", "B_m", "alpha >= 1", "rho book", "rho (3.79)"], rows,
+                  "studies/results/lemma3_bounds.json", note)
+
+
+def lemma3_million() -> str:
+    """The 10^6-sample benchmark sweep's suprema, in a sentence under docs/lemma3.md's first table."""
+    d = _load("bench_sweep.json")
+    s, m = d["sweep"]["summary"], d["settings"]
+    payload = "-".join(f"{p:g}" for p in m["payload"])
+    n = d["sweep"]["samples"]
+    count = f"10^{len(str(n)) - 1}" if str(n).strip("0") == "1" else str(n)
+    return (f"The {count}-sample sweep of `benchmarks/bench_sweep.py` ({d['robot']}, links "
+            f"{100 * m['link_error']:g}%, payload {payload} kg, {m['estimate']} model, refined from the "
+            f"{m['n_starts']} worst samples of each quantity) gives alpha {_sig(s['alpha_sampled'])} -> "
+            f"{_sig(s['alpha_refined'])}, Phi {_sig(s['phi_sampled'])} -> {_sig(s['phi_refined'], 4)} and "
+            f"alpha >= 1 at {100 * s['fail_fraction']:.1f}% of the samples.\n\n"
+            "From `benchmarks/results/bench_sweep.json`.\n")
+
+
 def derivatives() -> str:
     """Values and derivatives of the Gauss dynamics against Pinocchio's constrained-dynamics derivatives."""
     d = _load("bench_derivatives.json")
@@ -410,6 +471,7 @@ TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs
           "closed-loop-profile": closed_loop_profile,
           "openblas": openblas, "mujoco": mujoco_side_by_side,
           "compiled": compiled_core, "derivatives": derivatives, "lemma3-sweep": lemma3_sweep,
+          "lemma3-bounds": lemma3_bounds, "lemma3-million": lemma3_million,
           "lift-campaign": lift_campaign, "lift-stiffness": lift_stiffness,
           "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling,
           "adaptive-observer": adaptive_observer, "theorem7-credited": theorem7_credited, "designs": designs,
