@@ -306,6 +306,81 @@ def _multiple(x: float) -> str:
     return _sig(x, 2) if x >= 1000 or x < 1 else f"{x:.0f}" if x >= 10 else f"{x:#.2g}"
 
 
+def _length(x: float) -> str:
+    """A length in metres to 3 significant digits: in mm below 1 m, in m above."""
+    return f"{_sig(1e3 * x)} mm" if x < 1 else f"{_sig(x)} m"
+
+
+def proof_step() -> str:
+    """Lemma 3's proof step per arm at the refined state of most indefinite sym(Lambda^-1 Lambda_hat),
+    nominal model (docs/lemma3.md, Beyond Lemma 3, section 1)."""
+    d = _load("designs.json")
+    rows = [[r["arm"], _sig(p["alpha"]), _sig(p["alpha_L"]), _sig(p["sym_min"]), ", ".join(map(_sig, p["book_drift"])),
+             _sig(p["rho_W"]), _sig(p["weighted_drift"])]
+            for r in d["rows"] if r["case"] == "payload 0-3 kg, nominal" for p in [r["proof_step"]]]
+    rhos = ", ".join(f"{x:g}" for x in d["rows"][0]["proof_step"]["rho"])
+    return _table(["arm", "alpha", "alpha_L", "lambda_min(sym)", f"s of (3.72) at rho = {rhos}", "rho_W",
+                   "s of the weighted design at rho_W"], rows, "studies/results/designs.json", d["machine"])
+
+
+def designs_tracking() -> str:
+    """One true Panda with an unknown 2 kg tracked by each controller (docs/lemma3.md, section 4)."""
+    d = _load("designs_tracking.json")
+    names = {"computed torque (nominal)": "computed torque (nominal, no robust term)",
+             "PD + gravity (nominal)": "PD + gravity (constant Lambda(q0), nominal gravity)",
+             "weighted": "weighted", "torque": "torque-level (T1)"}
+    rows = []
+    for label, r in d["runs"].items():
+        name, _, layer = label.partition(", epsilon ")
+        finite = r["finite"]
+        rows.append([names[name], layer or "-", _sig(r["ultimate"]) if finite else "diverges",
+                     "-" if r["predicted"] is None else _sig(r["predicted"]),
+                     f"{r['peak_tau_over_limit']:.2f}" if finite else "-",
+                     _sig(r["chatter_Nm_per_step"], 2) if finite else "-"])
+    return _table(["controller", "boundary layer", "ultimate ||e||", "predicted", "peak max_i abs(tau_i)/limit_i",
+                   "chattering, mean ||tau_k+1 - tau_k|| N m"], rows, "studies/results/designs_tracking.json",
+                  d["machine"])
+
+
+def designs_cooperative() -> str:
+    """Theorem 7's a-priori bound on the dual-Panda beam per per-arm torque error (docs/lemma3.md, section 5)."""
+    d = _load("designs_cooperative.json")
+    names = {"hold, torque error at the pose +10%": "the hold's own, `Gamma_hat - Gamma` at the pose, +10 %",
+             "torque-level design, (T1) gain": "torque-level design, gain (T1) over the arm's set",
+             "torque-level design, exact requirement at the pose": "torque-level design, exact requirement at the pose"}
+
+    def torque(x: float) -> str:
+        return _sig(x) if x < 1000 else f"{x:.0f}"
+
+    rows = [[names[label], ", ".join(map(torque, b["tau_tilde_Nm"])), _length(b["position_m"]),
+             f"{_sig(b['rotation_rad'])} rad"] for label, b in d["theorem7_bounds"].items()]
+    return _table(["per-arm torque error used", "||tau_tilde_i|| N m", "Theorem 7: ||dp|| <=", "||dtheta|| <="], rows,
+                  "studies/results/designs_cooperative.json", d["machine"])
+
+
+def designs_cooperative_sim() -> str:
+    """Per run of the hold study: sag, Theorem 7 a priori and with the measured h, torques, chattering and
+    time in layer (docs/lemma3.md, section 6)."""
+    d = _load("designs_cooperative_sim.json")
+    rows = []
+    for label, r in d["runs"].items():
+        if "failed" in r:
+            rows.append([label, "failed", "", "", "", "", "", "", ""])
+            continue
+        prior, measured = r["theorem7_prior"], r["theorem7_measured_h"]
+        robust = any(r["robust_torque_bound_Nm"])
+        rows.append([label, f"{_sig(1e3 * r['max_dp_m'])} ({_sig(1e3 * r['final_dp_m'])})",
+                     _sig(1e3 * r["max_dtheta_rad"]),
+                     f"{_length(prior['position_m'])}, {_sig(prior['rotation_rad'])} rad",
+                     f"{_sig(1e3 * measured['position_m'])}, {_sig(measured['rotation_rad'])}",
+                     f"{r['peak_tau_over_limit']:.2f}", _sig(r["max_robust_torque_Nm"]) if robust else "0",
+                     _sig(r["chatter_Nm_per_step"], 2), f"{100 * r['in_layer_fraction']:.1f} %" if robust else "-"])
+    return _table(["controller, layer epsilon", f"max ||dp|| mm (at {d['duration_s']:g} s)", "max ||dtheta|| mrad",
+                   "Theorem 7 a priori: ||dp||, ||dtheta||", "Theorem 7, measured h: ||dp|| mm, ||dtheta|| rad",
+                   "peak max abs(tau)/limit", "max ||tau_r|| N m", "chattering N m/step", "time in layer"], rows,
+                  "studies/results/designs_cooperative_sim.json", d["machine"])
+
+
 def designs() -> str:
     """Per arm and case of the designs study: the refined suprema, the three designs' gains and the
     exact requirement (docs/lemma3.md, Beyond Lemma 3, section 3)."""
@@ -480,6 +555,8 @@ TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs
           "lift-campaign": lift_campaign, "lift-stiffness": lift_stiffness,
           "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling,
           "adaptive-observer": adaptive_observer, "theorem7-credited": theorem7_credited, "designs": designs,
+          "proof-step": proof_step, "designs-tracking": designs_tracking,
+          "designs-cooperative": designs_cooperative, "designs-cooperative-sim": designs_cooperative_sim,
           "planner-solves": planner_solves, "planner-lift": lambda: planner_lift("dual_panda_beam"),
           "planner-lift-panda-ur5": lambda: planner_lift("panda_ur5_beam"),
           "planner-lift-tri-hetero": lambda: planner_lift("tri_hetero_plate")}
