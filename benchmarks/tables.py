@@ -311,14 +311,14 @@ def _length(x: float) -> str:
     return f"{_sig(1e3 * x)} mm" if x < 1 else f"{_sig(x)} m"
 
 
-def proof_step() -> str:
+def lemma3_proof_step() -> str:
     """Lemma 3's proof step per arm at the refined state of most indefinite sym(Lambda^-1 Lambda_hat),
     nominal model (docs/lemma3.md, Beyond Lemma 3, section 1)."""
     d = _load("designs.json")
-    rows = [[r["arm"], _sig(p["alpha"]), _sig(p["alpha_L"]), _sig(p["sym_min"]), ", ".join(map(_sig, p["book_drift"])),
-             _sig(p["rho_W"]), _sig(p["weighted_drift"])]
-            for r in d["rows"] if r["case"] == "payload 0-3 kg, nominal" for p in [r["proof_step"]]]
-    rhos = ", ".join(f"{x:g}" for x in d["rows"][0]["proof_step"]["rho"])
+    steps = {r["arm"]: r["proof_step"] for r in d["rows"] if r["case"] == "payload 0-3 kg, nominal"}
+    rows = [[arm, _sig(p["alpha"]), _sig(p["alpha_L"]), _sig(p["sym_min"]), ", ".join(map(_sig, p["book_drift"])),
+             _sig(p["rho_W"]), _sig(p["weighted_drift"])] for arm, p in steps.items()]
+    rhos = ", ".join(f"{x:g}" for x in next(iter(steps.values()))["rho"])
     return _table(["arm", "alpha", "alpha_L", "lambda_min(sym)", f"s of (3.72) at rho = {rhos}", "rho_W",
                    "s of the weighted design at rho_W"], rows, "studies/results/designs.json", d["machine"])
 
@@ -555,7 +555,7 @@ TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs
           "lift-campaign": lift_campaign, "lift-stiffness": lift_stiffness,
           "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling,
           "adaptive-observer": adaptive_observer, "theorem7-credited": theorem7_credited, "designs": designs,
-          "proof-step": proof_step, "designs-tracking": designs_tracking,
+          "proof-step": lemma3_proof_step, "designs-tracking": designs_tracking,
           "designs-cooperative": designs_cooperative, "designs-cooperative-sim": designs_cooperative_sim,
           "planner-solves": planner_solves, "planner-lift": lambda: planner_lift("dual_panda_beam"),
           "planner-lift-panda-ur5": lambda: planner_lift("panda_ur5_beam"),
