@@ -14,6 +14,7 @@ import crocoddyl  # noqa: E402
 from coop_pin import load_scenario  # noqa: E402
 from coop_pin.cli import main  # noqa: E402
 from coop_pin.control.tasks import make_task  # noqa: E402
+from coop_pin.model.grasp import grasp_matrix  # noqa: E402
 from coop_pin.model.errors import FileFormatError, SingularPoseError  # noqa: E402
 from coop_pin.optimal import ClosedChainActionModel, CostWeights, load_plan, plan_task, save_plan  # noqa: E402
 from coop_pin.optimal import costs as C  # noqa: E402
@@ -90,17 +91,25 @@ def random_knot(scenario):
     return system, x, u
 
 
-def test_quasi_static_torques_hold_the_chain_still():
-    system = load_scenario("dual_panda_beam")
+@pytest.mark.parametrize("scenario", ["dual_panda_beam", "quad_mixed_plate"])
+def test_standing_start_holds_the_chain_still_without_internal_wrench(scenario):
+    """The planner's initial torques: Gauss (2.47) at (q0, 0, tau) gives ddq = 0, and the EE wrenches
+    have no Ker(G) part (3.15), with Ker(G) taken from an SVD of G (not the library's G^+)."""
+    system = load_scenario(scenario)
     nv = sum(a.nv for a in system.arms)
     x = np.r_[np.concatenate(system.q0), np.zeros(nv)]
     model = ClosedChainActionModel(system, [C.Torque(1.0, np.ones(nv))])
-    data = model.createData()
-    tau = model.quasiStatic(data, x)
+    tau = model.quasiStatic(model.createData(), x)
     split = np.cumsum([a.nv for a in system.arms])[:-1]
     zero = [np.zeros(a.nv) for a in system.arms]
-    d = system.constrained_dynamics(np.split(x[:nv], split), zero, np.split(tau, split))
-    assert np.abs(np.concatenate(d.ddq)).max() < 1e-8, "least-norm static torques leave an acceleration"
+    d = system.constrained_dynamics(np.split(x[:nv], split), zero, np.split(tau, split), "gauss")
+    assert np.abs(np.concatenate(d.ddq)).max() < 1e-9, "the standing torques leave an acceleration"
+    h = d.wrenches.ravel()
+    G = grasp_matrix(np.array([system.object_pose0.rotation @ g.translation for g in system.grasps]))
+    kernel = np.linalg.svd(G)[2][6:]                      # rows: an orthonormal basis of Ker(G)
+    assert np.abs(kernel @ h).max() < 1e-9 * max(1.0, np.abs(h).max()), "the standing start squeezes the object"
+    weight = system.object.mass * np.linalg.norm(system.gravity)
+    assert np.linalg.norm(G @ h) == pytest.approx(weight, rel=1e-9), "the arms do not carry the object's weight"
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,10 @@ from __future__ import annotations
 
 import crocoddyl
 import numpy as np
+import pinocchio as pin
 
+from coop_pin.control.coordination import desired_object_wrench, distribute_object_wrench
+from coop_pin.control.tasks import ObjectSetpoint
 from coop_pin.model.errors import CoopPinError, InputError
 from coop_pin.optimal.knot import Knot, arm_columns
 
@@ -96,12 +99,30 @@ class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
         data.Lx[:], data.Lu[:], data.Lxx[:], data.Lxu[:], data.Luu[:] = Lx, Lu, Lxx, Lxu, Luu
 
     def quasiStatic(self, data, x, maxiter=0, tol=0.0):
-        """The least-norm torques that hold the chain still at ``x``: ``ddq(u) = 0`` solved in the
-        least-squares sense (``ddq`` is affine in ``u``; internal-wrench torques do not move it)."""
+        """The torques that hold the chain still at ``x``'s joint positions, free of internal
+        wrenches: :func:`internal_free_static_torques` (Crocoddyl's hook for the initial guess)."""
         nv = len(x) // 2
-        z = np.r_[x[:nv], np.zeros(nv)]
-        d = Knot(self.system, z, np.zeros(nv), self.baumgarte).differentiate()
-        return np.linalg.lstsq(d.ddq_dtau, -d.ddq, rcond=None)[0]
+        return internal_free_static_torques(self.system, x[:nv])
+
+
+def internal_free_static_torques(system, Q) -> np.ndarray:
+    """The standing torques of the thesis' load distribution at rest, shape (nv,), N m.
+
+    ``tau_i = g_i(q_i) + J_i^T h_bar_i`` with ``h_bar = G^+ h_o`` (3.16), Moore-Penrose
+    ``G^+`` (3.25), and ``h_o = [-m_o g; 0]`` (2.25)-(2.26) the object wrench that holds it still:
+    ``h_bar_i`` is the wrench EE i exerts on the object, world axes at the EE origin (``-h_bar_i``
+    acts on the EE, (2.42)), so the chain's EE wrenches have no Ker(G) part (Theorem 1).
+
+    Parameters
+    ----------
+    system : CooperativeSystem
+    Q : ndarray, shape (nv,)   stacked joint positions of a closed chain, rad
+    """
+    k = Knot(system, np.r_[Q, np.zeros(len(Q))], None, None)
+    rest = ObjectSetpoint(0.0, k.wMo, np.zeros(6), np.zeros(6))
+    h_bar = distribute_object_wrench(k.G, desired_object_wrench(system.object, rest, system.gravity))
+    return np.concatenate([pin.computeGeneralizedGravity(arm.model, arm.data, qi) + J.T @ hi
+                           for arm, qi, J, hi in zip(system.arms, k.q, k.J, h_bar)])
 
 
 class ClosedChainActionData(crocoddyl.DifferentialActionDataAbstract):
