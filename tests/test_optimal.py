@@ -14,8 +14,8 @@ import crocoddyl  # noqa: E402
 from coop_pin import load_scenario  # noqa: E402
 from coop_pin.cli import main  # noqa: E402
 from coop_pin.control.tasks import make_task  # noqa: E402
-from coop_pin.model.grasp import grasp_matrix  # noqa: E402
 from coop_pin.model.errors import FileFormatError, SingularPoseError  # noqa: E402
+from coop_pin.model.grasp import grasp_matrix  # noqa: E402
 from coop_pin.optimal import ClosedChainActionModel, CostWeights, load_plan, plan_task, save_plan  # noqa: E402
 from coop_pin.optimal import costs as C  # noqa: E402
 

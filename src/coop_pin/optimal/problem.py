@@ -3,8 +3,10 @@
 :func:`plan_task` builds one :class:`~coop_pin.optimal.action_model.ClosedChainActionModel`
 per knot (Euler-integrated, ``dt``), tracking the task's object pose and twist, with the
 terminal object pose at rest, starting from the scenario's closed, standing chain, warm-started
-with the least-norm static torques, and solves it with ``crocoddyl.SolverBoxFDDP`` (the URDF
-torque limits as control bounds) to Crocoddyl's default stopping criterion.
+with the static torques of the thesis' internal-free load distribution
+(:func:`~coop_pin.optimal.action_model.internal_free_static_torques`), and solves it with
+``crocoddyl.SolverBoxFDDP`` (the URDF torque limits as control bounds) to Crocoddyl's default
+stopping criterion.
 """
 
 from __future__ import annotations
@@ -153,7 +155,7 @@ def _shared_terms(system, w: CostWeights, grasp_wrench_limit) -> list:
 
 
 def solve(problem, max_iter=100, progress=None) -> tuple[crocoddyl.SolverBoxFDDP, SolveReport]:
-    """Box-FDDP on ``problem`` from the standing start (the least-norm static torques at ``x0``),
+    """Box-FDDP on ``problem`` from the standing start (the internal-free static torques at ``x0``),
     to Crocoddyl's default stopping criterion or ``max_iter`` iterations.
 
     ``progress``: as :func:`coop_pin.model.progress.progress_bar` (iterations and cost)."""
