@@ -48,7 +48,8 @@ def test_without_noise_and_with_the_true_model_the_reading_passes_unchanged(beam
     independent formulation): the observer then hands the controllers the very reading."""
     coordinator, observer = _observer(beam)
     q, v = _moving_state(beam)
-    tau = [t + 3.0 * np.sin(np.arange(len(t))) for t in holding_torques(beam, q, v, coordinator(0.0))]
+    held = holding_torques(beam, q, v, [sp.wrench for sp in coordinator(0.0)])
+    tau = [t + 3.0 * np.sin(np.arange(len(t))) for t in held]
     h = Simulator(beam, method="pinocchio").dynamics(q, v, tau).wrenches
     out = observer([ArmMeasurement(0.0, qi, vi, hi) for qi, vi, hi in zip(q, v, h)], tau)
     assert np.abs(np.array([m.wrench for m in out]) - h).max() < 1e-8 * np.abs(h).max()
@@ -61,7 +62,7 @@ def test_the_residual_is_low_passed_by_its_two_time_constants(beam):
     T_ext, T_int = 0.02, 0.5
     coordinator, observer = _observer(beam, time_constant=T_ext, internal_time_constant=T_int)
     q, v = beam.q0, [np.zeros(a.nv) for a in beam.arms]
-    tau = holding_torques(beam, q, v, coordinator(0.0))
+    tau = holding_torques(beam, q, v, [sp.wrench for sp in coordinator(0.0)])
     h = beam.constrained_dynamics(q, v, tau).wrenches
     G = beam.grasp_matrix(q)
     P_ext = grasp_pinv(G) @ G

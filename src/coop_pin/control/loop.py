@@ -139,10 +139,11 @@ def check_loop_settings(rate, duration, substeps=1) -> tuple[float, int]:
     return dt, int(round(duration / dt))
 
 
-def holding_torques(system, q, v, setpoints) -> list[np.ndarray]:
-    """``Gamma_i(q, v) - J_i^T h_i^d``: torques under which every EE feels its h_i^d (N m)."""
-    return [arm.nonlinear_effects(qi, vi) - arm.jacobian(qi).T @ sp.wrench
-            for arm, qi, vi, sp in zip(system.arms, q, v, setpoints)]
+def holding_torques(system, q, v, wrenches) -> list[np.ndarray]:
+    """``Gamma_i(q, v) - J_i^T h_i^d``: torques under which every EE feels its wrench h_i^d
+    (``wrenches[i]``, shape (6,), N and N m, world axes at the EE origin), N m."""
+    return [arm.nonlinear_effects(qi, vi) - arm.jacobian(qi).T @ h
+            for arm, qi, vi, h in zip(system.arms, q, v, wrenches)]
 
 
 def run_closed_loop(system, coordinator, controllers, duration: float, rate: float = 1000.0, substeps: int = 1,
@@ -210,7 +211,7 @@ def run_closed_loop(system, coordinator, controllers, duration: float, rate: flo
     coordinator.start([arm.ee_pose(qi) for arm, qi in zip(system.arms, q)])
     for c, qi, vi in zip(controllers, q, v):
         c.reset(qi, vi)
-    tau = holding_torques(system, q, v, coordinator(0.0))
+    tau = holding_torques(system, q, v, [sp.wrench for sp in coordinator(0.0)])
     wrench = sim.dynamics(q, v, tau).wrenches
     rec, t_start = _Recorder(system), time.perf_counter()
     bar, every = progress_bar(steps * dt, "simulate", "s", progress, bar_format=_BAR), max(1, steps // 100)

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import crocoddyl
 import numpy as np
-import pinocchio as pin
 
 from coop_pin.control.coordination import desired_object_wrench, distribute_object_wrench
+from coop_pin.control.loop import holding_torques
 from coop_pin.control.tasks import ObjectSetpoint
 from coop_pin.model.errors import CoopPinError, InputError
 from coop_pin.optimal.knot import Knot, arm_columns
@@ -121,8 +121,8 @@ def internal_free_static_torques(system, Q) -> np.ndarray:
     k = Knot(system, np.r_[Q, np.zeros(len(Q))], None, None)
     rest = ObjectSetpoint(0.0, k.wMo, np.zeros(6), np.zeros(6))
     h_bar = distribute_object_wrench(k.G, desired_object_wrench(system.object, rest, system.gravity))
-    return np.concatenate([pin.computeGeneralizedGravity(arm.model, arm.data, qi) + J.T @ hi
-                           for arm, qi, J, hi in zip(system.arms, k.q, k.J, h_bar)])
+    at_rest = [np.zeros_like(qi) for qi in k.q]
+    return np.concatenate(holding_torques(system, k.q, at_rest, [-h for h in h_bar]))   # EE i feels -h_bar_i
 
 
 class ClosedChainActionData(crocoddyl.DifferentialActionDataAbstract):
