@@ -546,6 +546,29 @@ def planner_lift(scenario: str) -> str:
     return _table(header, rows, f"studies/results/planner_lift_{scenario}.json", f"knots of {d['dt']:g} s{lift}")
 
 
+def planner_grasp_box() -> str:
+    """The fast lift's grasp-wrench box on f_z: the thesis' loop against plans, RK4 and Euler knots."""
+    d = _load("planner_grasp_box_dual_panda_beam.json")
+    j, box = d["component"], d["box"][d["component"]]
+    rows = []
+    for r in d["rows"]:
+        t = f"{r['torque']['peak_over_limit']:.2f}"
+        if "report" not in r:
+            peak = r["grasp_wrench_peak"][j]
+            rows.append([r["name"], "", f"{peak:.2f} (1 kHz)", f"{peak - box:.2f}", "", "", "", t])
+            continue
+        rep, ex = r["report"], r["executed"]
+        rows.append([r["name"], r["integrator"], f"{r['knots_grasp_wrench_peak'][j]:.2f}", f"{rep['box_excess']:.3f}",
+                     f"{1e3 * r['closure_drift']:.2f} mm",
+                     f"{'yes' if rep['converged'] else '**no**'}, {rep['iterations']}, {rep['solve_time']:.1f} s",
+                     f"{ex['grasp_wrench_peak'][j]:.2f} N, {1e3 * ex['position_error_peak']:.2f} mm", t])
+    header = ["plan", "knots", "peak f_z (N)", "over the box (N)", "closure drift at the knots",
+              "converged, iterations, solve", "executed at 1 kHz: peak f_z, object error", "peak / limit torque"]
+    return _table(header, rows, f"studies/results/planner_grasp_box_{d['scenario']}.json",
+                  f"the lift in {d['T']:g} s, knots of {d['dt']:g} s; box f_z <= {box:.2f} N "
+                  f"({100 * d['share']:g} % of the thesis loop's peak; the static share m g / 2 is {d['static_share']:.2f} N)")
+
+
 TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs,
           "dynamics-timings": dynamics_timings, "object-level": object_level, "closed-loop": closed_loop,
           "closed-loop-profile": closed_loop_profile,
@@ -559,7 +582,8 @@ TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs
           "designs-cooperative": designs_cooperative, "designs-cooperative-sim": designs_cooperative_sim,
           "planner-solves": planner_solves, "planner-lift": lambda: planner_lift("dual_panda_beam"),
           "planner-lift-panda-ur5": lambda: planner_lift("panda_ur5_beam"),
-          "planner-lift-tri-hetero": lambda: planner_lift("tri_hetero_plate")}
+          "planner-lift-tri-hetero": lambda: planner_lift("tri_hetero_plate"),
+          "planner-grasp-box": planner_grasp_box}
 
 
 def render(text: str, tables: dict[str, str]) -> str:

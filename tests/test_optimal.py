@@ -301,3 +301,34 @@ def test_a_plan_that_leaves_its_grasp_box_says_so_and_the_cli_refuses_it(tmp_pat
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert code == 2 and err.startswith("coop-pin optimize: error: --grasp-wrench-limit") and str(out) in err
     assert load_plan(out).report.box_excess == pytest.approx(expected, rel=1e-6)
+
+
+def test_on_a_fast_lift_a_plan_keeps_a_grasp_box_that_the_thesis_loop_leaves():
+    """The thesis' loop tracks the 0.5 s lift's quintic, so each Panda's grasp carries, along its
+    EE's z axis, ``m (g + a) / 2`` with the quintic's peak acceleration ``a = 10 d / (sqrt(3) T^2)``;
+    a rise of ``d`` in ``T`` from rest to rest needs only ``4 d / T^2`` (bang-bang). A box between
+    the two is left by the loop and kept by a plan (RK4 knots, which stay on the closure)."""
+    from coop_pin.control.task_run import run_task
+    from coop_pin.optimal import PRESETS, plan_trajectory
+
+    system = load_scenario("dual_panda_beam")
+    T, d = 0.5, 0.2
+    task = make_task("lift", system.object_pose0, T=T)
+    m, g = system.object.mass, np.linalg.norm(system.gravity)
+
+    def peak_fz(Q, H):
+        split = np.cumsum([a.nv for a in system.arms])[:-1]
+        return max(abs((arm.ee_pose(qi).rotation.T @ h[:3])[2])
+                   for q, Hk in zip(Q, H) for arm, qi, h in zip(system.arms, np.split(q, split), Hk))
+
+    traj = run_task(system, task, T, record_every=1, progress=False).trajectory
+    Q = [np.concatenate([qk[i, :arm.nv] for i, arm in enumerate(system.arms)]) for qk in traj.q]
+    assert peak_fz(Q, traj.wrenches) == pytest.approx(m * (g + 10 / np.sqrt(3) * d / T ** 2) / 2, rel=1e-3)
+    box = np.full(6, 1e3)
+    box[2] = m * (g + 4.5 * d / T ** 2) / 2                       # 11.7 N against the loop's 12.6 N
+    plan = plan_task(system, task, dt=0.05, weights=PRESETS["mixed"], grasp_wrench_limit=box, max_iter=50,
+                     progress=False, integrator="rk4")
+    assert plan.report.converged
+    assert peak_fz(plan.q[:-1], plan_trajectory(system, plan).wrenches[:-1]) <= box[2] * (1 + 1e-3)
+    end = np.linalg.norm(plan.object_pose[-1, :3] - task(T).pose.translation)
+    assert end < 1e-3, f"the plan ends {end:.2e} m off the lift's final position"

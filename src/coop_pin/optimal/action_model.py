@@ -50,8 +50,11 @@ class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
     def calc(self, data, x, u=None):
         """Dynamics and cost at ``(x, u)``. A state the dynamics refuse (an arm at a singular pose)
         (``SingularPoseError``) gives ``nan``: an exception must not cross Crocoddyl's C++ (it would end the process),
-        and the solver rejects a step whose cost is not finite."""
+        and the solver rejects a step whose cost is not finite. A non-finite ``x`` or ``u`` (a
+        Runge-Kutta stage after a failed one) gives ``nan`` too."""
         try:
+            if not (np.isfinite(x).all() and (u is None or np.isfinite(u).all())):
+                raise InputError("(x, u)", "non-finite entries", "finite values")
             self._calc(data, x, u)
         except (CoopPinError, np.linalg.LinAlgError) as e:
             data.error, data.knot = e, None

@@ -1,7 +1,7 @@
 """The optimal-control problem of an object task and its solve by Crocoddyl's box-FDDP.
 
 :func:`plan_task` builds one :class:`~coop_pin.optimal.action_model.ClosedChainActionModel`
-per knot (Euler-integrated, ``dt``), tracking the task's object pose and twist, with the
+per knot (integrated over the knot spacing ``dt`` by :data:`INTEGRATORS`), tracking the task's object pose and twist, with the
 terminal object pose at rest, starting from the scenario's closed, standing chain, warm-started
 with the static torques of the thesis' internal-free load distribution
 (:func:`~coop_pin.optimal.action_model.internal_free_static_torques`), and solves it with
@@ -31,6 +31,14 @@ BAUMGARTE = (20.0, 100.0)
 POSITION_MARGIN = 0.02
 #: smallest singular value of each arm's Jacobian the plan keeps (the tasks' reachability check asks 0.02)
 SIGMA_MARGIN = 0.05
+#: the integrators of a knot interval, ``dt`` s, of a differential action model: Crocoddyl's
+#: (semi-implicit) Euler step, one evaluation a knot; its classical fourth-order Runge-Kutta, four.
+#: Euler's knots leave the closure by O(dt) (7.6 mm at 20 ms on a 0.5 s dual-Panda lift, where the
+#: Baumgarte term then shifts the wrenches the costs see from the plant's), RK4's by O(dt^4)
+INTEGRATORS = {
+    "euler": lambda dam, dt: crocoddyl.IntegratedActionModelEuler(dam, dt),
+    "rk4": lambda dam, dt: crocoddyl.IntegratedActionModelRK(dam, crocoddyl.RKType.four, dt),
+}
 
 
 @dataclass
@@ -97,7 +105,7 @@ class Plan:
 
 
 def build_problem(system, task, dt=0.01, weights: CostWeights | None = None, grasp_wrench_limit=None,
-                  baumgarte=BAUMGARTE) -> crocoddyl.ShootingProblem:
+                  baumgarte=BAUMGARTE, integrator="euler") -> crocoddyl.ShootingProblem:
     """The shooting problem of ``task`` (a :mod:`coop_pin.control.tasks` task) over ``[0, task.T]``.
 
     Parameters
@@ -109,9 +117,13 @@ def build_problem(system, task, dt=0.01, weights: CostWeights | None = None, gra
     grasp_wrench_limit : array_like, shape (6,), optional
         The box on each grasp's wrench in its EE frame, N and N m; None for none.
     baumgarte : (alpha, beta) or None
+    integrator : str                a key of :data:`INTEGRATORS`
     """
     weights = CostWeights() if weights is None else weights
     dt = check.positive_number("dt", dt, "s")
+    if integrator not in INTEGRATORS:
+        raise InputError("integrator", integrator, f"one of {', '.join(INTEGRATORS)}")
+    integrate = INTEGRATORS[integrator]
     K = int(round(task.T / dt))
     if K < 1:
         raise InputError("dt", dt, f"a step below the task's duration {task.T} s")
@@ -122,7 +134,7 @@ def build_problem(system, task, dt=0.01, weights: CostWeights | None = None, gra
         terms = [C.ObjectPose(sp.pose, weights.object_pose), C.ObjectTwist(sp.twist, weights.object_twist)]
         terms += shared
         dam = ClosedChainActionModel(system, [t for t in terms if t.weight > 0], baumgarte)
-        running.append(crocoddyl.IntegratedActionModelEuler(dam, dt))
+        running.append(integrate(dam, dt))
     end = task(K * dt)
     terminal = [C.ObjectPose(end.pose, weights.terminal_pose), C.ObjectTwist(np.zeros(6), weights.terminal_twist)]
     terminal += [t for t in shared if t.name in ("closure", "joint_limits", "regularization", "regularity")]
@@ -188,19 +200,21 @@ class _ProgressCallback(crocoddyl.CallbackAbstract):
 
 
 def plan_task(system, task, dt=0.01, weights: CostWeights | None = None, grasp_wrench_limit=None,
-              max_iter=100, progress=None, baumgarte=BAUMGARTE) -> Plan:
-    """Plan ``task`` on ``system``: :func:`build_problem`, then :func:`solve`; the :class:`Plan`.
+              max_iter=100, progress=None, baumgarte=BAUMGARTE, integrator="euler") -> Plan:
+    """Plan ``task`` on ``system``: :func:`build_problem` (``integrator`` a key of
+    :data:`INTEGRATORS`), then :func:`solve`; the :class:`Plan`.
 
     The plan is returned whether or not the solve converged: read ``plan.report.converged``."""
     from coop_pin.sim.trajectory import scenario_meta
 
     weights = CostWeights() if weights is None else weights
-    problem = build_problem(system, task, dt, weights, grasp_wrench_limit, baumgarte)
+    problem = build_problem(system, task, dt, weights, grasp_wrench_limit, baumgarte, integrator)
     solver, report = solve(problem, max_iter, progress)
     xs, nv = np.array(solver.xs), problem.runningModels[0].differential.nu
     poses = np.array([_xyzquat(system, x[:nv]) for x in xs])
     meta = {**scenario_meta(system), "task": task.name, "task_T": float(task.T), "dt": float(dt),
             "weights": asdict(weights), "baumgarte": None if baumgarte is None else list(baumgarte),
+            "integrator": integrator,
             "grasp_wrench_limit": None if grasp_wrench_limit is None else list(map(float, grasp_wrench_limit))}
     us = np.array(solver.us)
     report = replace(report, limit_excess=limit_excess(system, xs[:, :nv], xs[:, nv:], us),
