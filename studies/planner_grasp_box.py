@@ -38,10 +38,10 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
-from planner_lift import RESULTS, FREE, lift, torque_stats, wrench_stats  # noqa: E402
 
 from coop_pin import load_scenario  # noqa: E402
 from coop_pin.control.task_run import object_pose_errors, pose_errors, run_task  # noqa: E402
+from planner_lift import FREE, RESULTS, lift, torque_stats, wrench_stats  # noqa: E402
 
 SCENARIO = "dual_panda_beam"
 COMPONENT = 2          # f_z of [f; t] in the EE frame: the component the lift's acceleration loads

@@ -112,6 +112,29 @@ def test_standing_start_holds_the_chain_still_without_internal_wrench(scenario):
     assert np.linalg.norm(G @ h) == pytest.approx(weight, rel=1e-9), "the arms do not carry the object's weight"
 
 
+def test_the_four_arm_plate_starts_within_its_torque_limits_where_internal_free_torques_are_not():
+    """The internal-free start asks more of a PR2 joint than its URDF allows; the standing start
+    (:func:`coop_pin.optimal.standing.standing_torques`) then holds the plate still (Gauss (2.47):
+    ddq = 0, the EE wrenches carrying its weight) within every limit, squeezing it."""
+    from coop_pin.optimal.standing import standing_torques
+
+    system = load_scenario("quad_mixed_plate")
+    nv = sum(a.nv for a in system.arms)
+    Q = np.concatenate(system.q0)
+    limit = np.concatenate([a.effort_limit for a in system.arms])
+    model = ClosedChainActionModel(system, [C.Torque(1.0, np.ones(nv))])
+    assert (np.abs(model.quasiStatic(model.createData(), np.r_[Q, np.zeros(nv)])) > limit).any()
+    tau = standing_torques(system, Q)
+    assert (np.abs(tau) <= limit * (1 + 1e-9)).all()
+    split = np.cumsum([a.nv for a in system.arms])[:-1]
+    d = system.constrained_dynamics(np.split(Q, split), [np.zeros(a.nv) for a in system.arms], np.split(tau, split),
+                                    "gauss")
+    assert np.abs(np.concatenate(d.ddq)).max() < 1e-9, "the standing torques leave an acceleration"
+    G = grasp_matrix(np.array([system.object_pose0.rotation @ g.translation for g in system.grasps]))
+    weight = system.object.mass * np.linalg.norm(system.gravity)
+    assert np.linalg.norm(G @ d.wrenches.ravel()) == pytest.approx(weight, rel=1e-9)
+
+
 @pytest.fixture(scope="module")
 def short_plan():
     system = load_scenario("dual_panda_beam")
@@ -233,7 +256,7 @@ def test_plan_tracking_is_stable_where_the_posture_gain_beats_the_self_motion_so
     """Why internal-free plans drifted in the closed loop: along a Panda's self-motion the
     constant feed-forward less gravity is a negative stiffness kappa (-97 1/s^2 for the
     internal-free static torques of the dual-Panda start, measured here by finite differences),
-    and the tracker's null-space posture law holds the self-motion only where its ``k > -kappa``.
+    and the tracker's posture law holds the self-motion only where its ``k > -kappa``.
     A hold plan 0.01 rad along each arm's self-motion from the start (the internal-free static
     torques there) is reached with ``k = -2 kappa`` (the default :data:`PLAN_POSTURE` is stiffer)
     and left with ``k = -kappa / 2``."""

@@ -6,6 +6,7 @@
 - :mod:`.costs`: the cost terms (object pose and twist, torques, internal wrench (3.15),
   grasp-wrench box, closure drift, joint limits, regularization);
 - :mod:`.action_model`: Crocoddyl's differential action model of the closed chain;
+- :mod:`.standing`: the standing start, torques that hold the chain still within the limits;
 - :mod:`.problem`: the problem of an object task, its box-FDDP solve, the :class:`Plan`;
 - :mod:`.plan_file`: the plan file (.npz); :mod:`.execution`: a plan in the closed loop.
 

@@ -4,18 +4,17 @@ thesis' impedance feedback (2.22) about the plan's end-effector motion.
 Arm i's controller commands
 
     tau_i = tau_i^plan(t) + J_i^T (-D_i (xd_i - xd_i^plan) - h_i^K(x_i, x_i^plan))
-            + N_i^T M_i a0_i,   a0_i = -k (q_i - q_i^plan) - d (v_i - v_i^plan),
+            + M_i a0_i,   a0_i = -k (q_i - q_i^plan) - d (v_i - v_i^plan),
 
 ``tau^plan`` held over each knot interval, ``x_i^plan``, ``xd_i^plan`` the EE pose and twist of
 the plan's joint motion ``q^plan``, ``v^plan`` (interpolated linearly between knots), ``D_i`` and
 the stiffness ``h^K`` (2.16) of :class:`~coop_pin.model.impedance_params.ImpedanceParams`
 (section 3.4.1's gains by default). The inertial term ``M_i xdd_i^d`` of (2.22) is absent: the
-plan's torques carry the dynamics. A redundant arm's self-motion, which the EE law leaves free,
-follows the plan's joints through the null-space posture law of (2.17)
-(:class:`~coop_pin.control.position_impedance.NullspacePosture` with the gains
-:data:`PLAN_POSTURE`), applied as the torque ``N^T M a0`` that moves no end effector (``N`` the
-dynamically consistent null-space projector). The coordinator only records the plan's object
-pose as the desired one.
+plan's torques carry the dynamics. The joints follow the plan's through the posture law of
+(2.17) (:class:`~coop_pin.control.position_impedance.NullspacePosture` with the gains
+:data:`PLAN_POSTURE`), applied in every joint direction as ``M a0``, not only through the
+dynamically consistent null-space projector ``N`` as (2.17) applies it (``N^T M a0``). The
+coordinator only records the plan's object pose as the desired one.
 
 Why the posture gains are stiff: along a Panda's self-motion (the curve of joint positions that
 keeps its EE pose) the constant feed-forward torque less gravity is a negative stiffness, an
@@ -25,6 +24,16 @@ least-torque plan, whose squeeze stiffens it through the curvature of the self-m
 thesis' posture gain ``k`` = 10 1/s^2 leaves ``k + kappa < 0``: the self-motion grows like
 ``exp(6.7 t)`` and the arms fold away after 1.5 s while the EE error is still below 1 mm.
 ``k`` = 400 1/s^2 (critically damped) keeps four times that margin.
+
+Why in every joint direction: the EE law's joint stiffness ``J^T K J`` is ``sigma_j^2`` times the
+EE stiffness along each right singular vector ``v_j`` of ``J``, so near a singular pose a
+row-space direction is nearly as free as the self-motion: at the end of the three-arm plate's
+half lift the plans keep the xArm7 at ``sigma_min`` = 0.05 (a four-hundredth of the EE
+stiffness), and executed with ``N^T M a0`` its joints left the plan along ``v_min`` (98-99.5 % of
+the deviation) like ``exp(4 t)`` until the pose was singular. On MuJoCo's soft welds the
+least-torque dual-Panda plan was left from the start along the Pandas' weakest row-space
+direction (``sigma`` = 0.19, 87-93 % of the deviation; the self-motion under 6 %): 0.09 rad at
+0.06 s, singular at 0.72 s. With ``M a0`` both plans are tracked.
 """
 
 from __future__ import annotations
@@ -39,7 +48,7 @@ from coop_pin.control.position_impedance import NullspacePosture
 from coop_pin.control.tasks import ObjectSetpoint
 from coop_pin.model.impedance_params import ImpedanceParams
 
-#: the null-space posture law of the plan tracker, ``k`` 1/s^2, ``d`` 1/s (critically damped):
+#: the posture law of the plan tracker, ``k`` 1/s^2, ``d`` 1/s (critically damped):
 #: above the largest negative self-motion stiffness measured on the lift plans (see the module's text)
 PLAN_POSTURE = NullspacePosture(k=400.0, d=40.0)
 
@@ -81,7 +90,7 @@ class PlanTracker:
     index : int                  the arm's place in the system (0-based)
     columns : slice              its columns in the plan's stacked ``q, v, tau``
     params : ImpedanceParams     ``D_i``, ``k_i``, ``kappa_i``
-    posture : NullspacePosture   the null-space law about the plan's joints (:data:`PLAN_POSTURE`)
+    posture : NullspacePosture   the joint law about the plan's joints, ``M a0`` (:data:`PLAN_POSTURE`)
     """
 
     def __init__(self, arm, plan, columns: slice, params: ImpedanceParams | None = None,
@@ -106,14 +115,13 @@ class PlanTracker:
         x, J = arm.ee_pose(meas.q), arm.jacobian(meas.q)
         feedback = -self.params.D @ (J @ meas.v - xd_d) - stiffness_wrench(x, x_d, self.params.k, self.params.kappa)
         a0 = self.posture(meas.q, meas.v - v_d, q_d)
-        null = arm.nullspace_projector(meas.q).T @ arm.joint_inertia(meas.q) @ a0
-        return tau_ff + J.T @ feedback + null
+        return tau_ff + J.T @ feedback + arm.joint_inertia(meas.q) @ a0
 
 
 def run_plan(system, plan, duration: float | None = None, rate: float = 1000.0, params=None, simulator=None,
              record_every: int = 10, progress=None, posture: NullspacePosture = PLAN_POSTURE):
     """Execute ``plan`` on ``system`` in :func:`coop_pin.control.loop.run_closed_loop` at ``rate`` Hz
-    with one :class:`PlanTracker` per arm (impedance ``params``, null-space law ``posture``), for
+    with one :class:`PlanTracker` per arm (impedance ``params``, joint law ``posture``), for
     ``duration`` s (the plan's length by default), on ``simulator`` (a
     :class:`~coop_pin.control.loop.Plant`; the exact plant by default).
 

@@ -1,10 +1,11 @@
 """The optimal-control problem of an object task and its solve by Crocoddyl's box-FDDP.
 
 :func:`plan_task` builds one :class:`~coop_pin.optimal.action_model.ClosedChainActionModel`
-per knot (integrated over the knot spacing ``dt`` by :data:`INTEGRATORS`), tracking the task's object pose and twist, with the
-terminal object pose at rest, starting from the scenario's closed, standing chain, warm-started
-with the static torques of the thesis' internal-free load distribution
-(:func:`~coop_pin.optimal.action_model.internal_free_static_torques`), and solves it with
+per knot (integrated over the knot spacing ``dt`` by :data:`INTEGRATORS`), tracking the task's
+object pose and twist, with the terminal object pose at rest, starting from the scenario's
+closed, standing chain, warm-started with the static torques of the thesis' internal-free load
+distribution where they are within the torque limits
+(:func:`~coop_pin.optimal.standing.standing_torques`), and solves it with
 ``crocoddyl.SolverBoxFDDP`` (the URDF torque limits as control bounds) to Crocoddyl's default
 stopping criterion.
 """
@@ -23,6 +24,7 @@ from coop_pin.model.progress import progress_bar
 from coop_pin.optimal import costs as C
 from coop_pin.optimal.action_model import ClosedChainActionModel
 from coop_pin.optimal.knot import Knot
+from coop_pin.optimal.standing import standing_torques
 from coop_pin.optimal.weights import CostWeights
 
 #: closure stabilization of the planner's dynamics, (alpha, beta) in 1/s, 1/s^2
@@ -166,15 +168,16 @@ def _shared_terms(system, w: CostWeights, grasp_wrench_limit) -> list:
     return terms
 
 
-def solve(problem, max_iter=100, progress=None) -> tuple[crocoddyl.SolverBoxFDDP, SolveReport]:
-    """Box-FDDP on ``problem`` from the standing start (the internal-free static torques at ``x0``),
-    to Crocoddyl's default stopping criterion or ``max_iter`` iterations.
+def solve(problem, max_iter=100, progress=None, u0=None) -> tuple[crocoddyl.SolverBoxFDDP, SolveReport]:
+    """Box-FDDP on ``problem`` from rest at ``x0`` with the torques ``u0`` (nu,) N m at every knot
+    (by default the action model's ``quasiStatic``, the internal-free static torques), to
+    Crocoddyl's default stopping criterion or ``max_iter`` iterations.
 
     ``progress``: as :func:`coop_pin.model.progress.progress_bar` (iterations and cost)."""
     solver = crocoddyl.SolverBoxFDDP(problem)
     x0 = problem.x0
     xs = [x0] * (problem.T + 1)
-    us = problem.quasiStatic([x0] * problem.T)
+    us = problem.quasiStatic([x0] * problem.T) if u0 is None else [np.asarray(u0, float)] * problem.T
     with progress_bar(total=max_iter, desc="box-FDDP", unit="it", progress=progress) as bar:
         solver.setCallbacks([_ProgressCallback(bar)])
         start = time.perf_counter()
@@ -202,14 +205,15 @@ class _ProgressCallback(crocoddyl.CallbackAbstract):
 def plan_task(system, task, dt=0.01, weights: CostWeights | None = None, grasp_wrench_limit=None,
               max_iter=100, progress=None, baumgarte=BAUMGARTE, integrator="euler") -> Plan:
     """Plan ``task`` on ``system``: :func:`build_problem` (``integrator`` a key of
-    :data:`INTEGRATORS`), then :func:`solve`; the :class:`Plan`.
+    :data:`INTEGRATORS`), then :func:`solve` from the standing start
+    (:func:`~coop_pin.optimal.standing.standing_torques`); the :class:`Plan`.
 
     The plan is returned whether or not the solve converged: read ``plan.report.converged``."""
     from coop_pin.sim.trajectory import scenario_meta
 
     weights = CostWeights() if weights is None else weights
     problem = build_problem(system, task, dt, weights, grasp_wrench_limit, baumgarte, integrator)
-    solver, report = solve(problem, max_iter, progress)
+    solver, report = solve(problem, max_iter, progress, standing_torques(system, np.concatenate(system.q0)))
     xs, nv = np.array(solver.xs), problem.runningModels[0].differential.nu
     poses = np.array([_xyzquat(system, x[:nv]) for x in xs])
     meta = {**scenario_meta(system), "task": task.name, "task_T": float(task.T), "dt": float(dt),
