@@ -493,7 +493,8 @@ def planner_solves() -> str:
     rows = [[f"{r['scenario']} (N = {r['N']}, {r['nv']} joints)",
              f"{r['task']}" + ("" if r["task_scale"] == 1.0 else f" x {r['task_scale']:g}") + f", {r['T']:g} s, {r['knots']} knots",
              f"{r['iterations']}", "yes" if r["converged"] else "**no**", f"{r['solve_time']:.1f} s",
-             f"{r['cpu_time']:.1f} s", f"{1e3 * r['cpu_time'] / max(r['iterations'], 1):.0f} ms", r["derivatives"]]
+             f"{r['cpu_time']:.1f} s", f"{1e3 * r['cpu_time'] / max(r['iterations'], 1):.0f} ms", r["derivatives"],
+             "within" if r.get("limit_excess", 0.0) == 0.0 else f"**{r['limit_excess']:.3g}** beyond"]
             for r in d["solves"]]
     k = d["per_knot"]
     knots = k["knots"]
@@ -506,7 +507,7 @@ def planner_solves() -> str:
                  f"`dynamics_derivatives_batch` call); box-FDDP's backward pass {k['backward_pass']['cpu_ms']:.3f} ms")
     note += f": the Python part, {python:.2f} ms a knot, is {0.3 * python:.2f} s CPU per iteration at 300 knots.\n"
     return _table(["scenario", "task, horizon", "iterations", "converged", "solve (wall)", "solve (CPU)",
-                   "per iteration (CPU)", "derivatives"], rows, "benchmarks/results/bench_planner.json",
+                   "per iteration (CPU)", "derivatives", "URDF limits (rad, rad/s, m, m/s, N m)"], rows, "benchmarks/results/bench_planner.json",
                   _machine(d["machine"])) + note
 
 
