@@ -98,7 +98,8 @@ def test_hops_go_on_while_the_maxima_they_leave_climb(monkeypatch):
         return sweep.LocalMax(values.get(tuple(x0), 0.0), x0, 0.0, 0.0, True)
 
     monkeypatch.setattr(sweep, "local_max", fake_local_max)
-    cube = type("Cube", (), {"states": staticmethod(lambda x: (x[:, :7], x[:, 7:14], x[:, 14]))})()
+    cube = type("Cube", (), {"states": staticmethod(lambda x: (x[:, :7], x[:, 7:14], x[:, 14])),
+                             "coordinates": staticmethod(lambda quantity: np.arange(dim))})()
     assert refine(cube, None, "inv_phi", starts, 10.0, hops=3).refined == 12.0
     assert refine(cube, None, "inv_phi", starts, 10.0, hops=1).refined == 10.0
     hopped.clear()

@@ -37,7 +37,7 @@ from coop_pin.model.errors import InputError
 from coop_pin.model.progress import progress_bar
 from coop_pin.model.robots import UNBOUNDED
 from coop_pin.robust.compiled_terms import compiled_terms
-from coop_pin.robust.model_errors import TERM_NAMES, ModelErrorTerms, error_terms
+from coop_pin.robust.model_errors import PAYLOAD_FREE, TERM_NAMES, VELOCITY_FREE, ModelErrorTerms, error_terms
 from coop_pin.robust.uncertain_models import (
     DiagonalEstimate,
     Estimate,
@@ -97,6 +97,15 @@ class UncertainSet:
     def dim(self) -> int:
         """Dimension of the sampled box: q, v, and the payload if its range is not a point."""
         return 2 * self.nominal.nv + (self.payload_range[1] > self.payload_range[0])
+
+    def coordinates(self, quantity: str) -> np.ndarray:
+        """Indices of the unit-cube coordinates that ``quantity`` (a name of
+        :data:`~coop_pin.robust.model_errors.TERM_NAMES`) depends on: q always, v unless it is a
+        term of Lambda and Lambda_hat alone (:data:`~.model_errors.VELOCITY_FREE`), the payload
+        unless it is one of Lambda_hat alone (:data:`~.model_errors.PAYLOAD_FREE`) or its range is a point."""
+        n = self.nominal.nv
+        return np.concatenate([np.arange(n), [] if quantity in VELOCITY_FREE else np.arange(n, 2 * n),
+                               [] if quantity in PAYLOAD_FREE else np.arange(2 * n, self.dim)]).astype(int)
 
     def states(self, x: np.ndarray):
         """Unit-cube points ``x`` (B, dim) -> ``q`` (B, n), ``v`` (B, n), payload mass (B,)."""
@@ -225,14 +234,16 @@ class LocalMax:
     converged: bool
 
 
-def _value_and_gradient(x, uset, estimate, quantity, scale, trace):
-    """``-quantity / scale`` at ``x`` (dim,) and its central-difference gradient (one-sided on
-    the cube's faces), from one batched call of ``2 dim + 1`` points; the value goes to ``trace``."""
-    up, down = np.minimum(x + STEP, 1.0) - x, x - np.maximum(x - STEP, 0.0)
-    pts = np.vstack([x, x + np.diag(up), x - np.diag(down)])
+def _value_and_gradient(y, x, free, uset, estimate, quantity, scale, trace):
+    """``-quantity / scale`` at the unit-cube point ``x`` (dim,) with its coordinates ``free`` set to
+    ``y``, and its central-difference gradient in those coordinates (one-sided on the cube's faces),
+    from one batched call of ``2 len(free) + 1`` points; the value goes to ``trace``."""
+    up, down = np.minimum(y + STEP, 1.0) - y, y - np.maximum(y - STEP, 0.0)
+    pts = np.repeat(x[None, :], 2 * len(y) + 1, axis=0)
+    pts[:, free] = np.vstack([y, y + np.diag(up), y - np.diag(down)])
     f = getattr(uset.terms(estimate, pts), quantity) / scale
     trace.append(f[0])
-    d = len(x)
+    d = len(y)
     return -float(f[0]), -(f[1:d + 1] - f[d + 1:]) / (up + down)
 
 
@@ -244,14 +255,20 @@ def _projected_gradient(x, g) -> float:
 
 
 def local_max(uset: UncertainSet, estimate: Estimate, quantity: str, x0: np.ndarray, scale: float) -> LocalMax:
-    """L-BFGS-B on ``-quantity / scale`` over the unit cube from ``x0`` (dim,), to its certified stop."""
-    trace = []
-    res = minimize(_value_and_gradient, x0, args=(uset, estimate, quantity, scale, trace), jac=True,
-                   method="L-BFGS-B", bounds=[(0.0, 1.0)] * len(x0),
+    """L-BFGS-B on ``-quantity / scale`` over the unit cube from ``x0`` (dim,), to its certified stop.
+
+    It searches the coordinates the quantity depends on (:meth:`UncertainSet.coordinates`); the
+    others keep their values of ``x0`` (the quantity's gradient in them is zero).
+    """
+    trace, free = [], uset.coordinates(quantity)
+    res = minimize(_value_and_gradient, x0[free], args=(x0, free, uset, estimate, quantity, scale, trace), jac=True,
+                   method="L-BFGS-B", bounds=[(0.0, 1.0)] * len(free),
                    options={"maxiter": MAXITER, "ftol": 0.0, "gtol": 0.1 * GRADIENT_TOL})
     grad = _projected_gradient(res.x, res.jac)
     last = abs(trace[-1] - trace[-2]) / max(abs(trace[-1]), 1e-300) if len(trace) > 1 else 0.0
-    return LocalMax(-res.fun * scale, res.x, grad, last, grad <= GRADIENT_TOL and res.nit < MAXITER)
+    x = x0.copy()
+    x[free] = res.x
+    return LocalMax(-res.fun * scale, x, grad, last, grad <= GRADIENT_TOL and res.nit < MAXITER)
 
 
 def refine(uset: UncertainSet, estimate: Estimate, quantity: str, starts: np.ndarray, sampled: float,
@@ -305,17 +322,17 @@ def _distinct(found: list) -> list:
 
 
 def _hop(uset, estimate, quantity, peak: LocalMax, scale: float) -> list:
-    """Reflection hops from a local maximum: restart from the ``dim`` points that mirror one
-    coordinate, ``x_i -> 1 - x_i`` (a coordinate at a joint or velocity limit goes to the opposite
+    """Reflection hops from a local maximum: restart from the points that mirror one coordinate
+    the quantity depends on (:meth:`UncertainSet.coordinates`), ``x_i -> 1 - x_i`` (a coordinate at a joint or velocity limit goes to the opposite
     one), move to the best maximum reached while it is higher, and return every run made.
 
     The terms of Lemma 3 peak at corners of the velocity box (Gamma is quadratic in v), so two
     local maxima often differ in the sign of a velocity, which no local search crosses.
     """
-    runs = []
+    runs, free = [], uset.coordinates(quantity)
     while True:
-        mirrored = np.repeat(peak.x[None, :], len(peak.x), axis=0)
-        np.fill_diagonal(mirrored, 1.0 - peak.x)
+        mirrored = np.repeat(peak.x[None, :], len(free), axis=0)
+        mirrored[np.arange(len(free)), free] = 1.0 - peak.x[free]
         step = [local_max(uset, estimate, quantity, x0, scale) for x0 in mirrored]
         runs += step
         top = max(step, key=lambda r: r.value)
