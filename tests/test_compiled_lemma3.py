@@ -27,7 +27,7 @@ from coop_pin.model.arm import Arm
 from coop_pin.model.robots import ROBOTS
 from coop_pin.robust import nominal_estimate
 from coop_pin.robust.compiled_terms import compiled_terms
-from coop_pin.robust.model_errors import ModelErrorTerms
+from coop_pin.robust.model_errors import GAMMA_TERMS, ModelErrorTerms
 from coop_pin.robust.sweep import UncertainSet, local_max, sobol_points, sweep_bounds
 from coop_pin.robust.uncertain_models import PARALLEL_MIN_BATCH, DiagonalEstimate, FrozenEstimate, payload_estimate
 
@@ -235,6 +235,28 @@ def test_threads_give_the_same_terms_bit_for_bit(arms):
     one = compiled_terms(uset.ends[0], uset.ends[1], t, est, q, v, num_threads=1)
     two = compiled_terms(uset.ends[0], uset.ends[1], t, est, q, v, num_threads=2)
     assert all(np.array_equal(getattr(one, f), getattr(two, f)) for f in FIELDS)
+
+
+@needs_core
+def test_the_gamma_terms_alone_are_the_full_calls_bit_for_bit(arms):
+    """eigenvalues=False, what the refinement of a term of GAMMA_TERMS asks (UncertainSet.terms with
+    that quantity): those terms are the full call's bit for bit, every other term NaN."""
+    arm = arms["panda"]
+    uset = sweep_set(arm)
+    q, v, m = uset.states(sobol_points(uset.dim, 0, 64, seed=8))
+    t = uset.payload_fraction(m)
+    for est in estimates(arm, uset):
+        full = compiled_terms(uset.ends[0], uset.ends[1], t, est, q, v)
+        alone = compiled_terms(uset.ends[0], uset.ends[1], t, est, q, v, eigenvalues=False)
+        for f in FIELDS:
+            if f in GAMMA_TERMS:
+                assert np.array_equal(getattr(alone, f), getattr(full, f)), f"{est.name}: {f}"
+            else:
+                assert np.isnan(getattr(alone, f)).all(), f"{est.name}: {f} computed without eigenvalues"
+    est = nominal_estimate(arm)
+    x = sobol_points(uset.dim, 0, 64, seed=8)
+    assert np.array_equal(uset.terms(est, x, "phi").phi, uset.terms(est, x).phi)
+    assert np.isnan(uset.terms(est, x, "phi").alpha).all() and not np.isnan(uset.terms(est, x, "alpha").alpha).any()
 
 
 @needs_core

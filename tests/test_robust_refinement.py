@@ -7,6 +7,7 @@ import pytest
 from coop_pin.cli import main
 from coop_pin.model.arm import Arm
 from coop_pin.robust import nominal_estimate, sweep
+from coop_pin.robust.model_errors import PAYLOAD_FREE, TERM_NAMES, VELOCITY_FREE
 from coop_pin.robust.sweep import GRADIENT_TOL, Extremes, UncertainSet, refine, sobol_points
 
 SAMPLES = 1024          # per seed: the 4096-sample property of docs/lemma3.md at a quarter of the samples
@@ -61,6 +62,29 @@ def test_refined_value_is_a_local_maximum(setup, refined):
         near = getattr(uset.reference_terms(est, pts), name)
         assert s.gradient <= GRADIENT_TOL
         assert near.max() <= s.refined * (1 + ABOVE_TOL), f"{name}: a higher point next to the refined maximum"
+
+
+def test_a_quantity_is_searched_over_the_coordinates_it_depends_on(setup):
+    """UncertainSet.coordinates: the terms of VELOCITY_FREE do not move with v, nor those of
+    PAYLOAD_FREE with the payload, by the reference and by the terms the refinement runs on; the
+    others do (so the coordinates a search leaves out are exactly those it has nothing to gain in)."""
+    uset, est = setup
+    n = uset.nominal.nv
+    x = sobol_points(uset.dim, 0, 32, 3)
+    other = x.copy()
+    other[:, n:] = sobol_points(uset.dim, 32, 32, 3)[:, n:]       # other velocities and payloads
+    payload_only = x.copy()
+    payload_only[:, 2 * n:] = other[:, 2 * n:]
+    for terms in (uset.reference_terms, uset.terms):
+        at, moved, paid = terms(est, x), terms(est, other), terms(est, payload_only)
+        for name in TERM_NAMES:
+            free = uset.coordinates(name)
+            assert np.array_equal(free[:n], np.arange(n)), name
+            assert (n in free) == (name not in VELOCITY_FREE) and (2 * n in free) == (name not in PAYLOAD_FREE)
+            with_v = getattr(moved, name) != getattr(paid, name)          # the two differ in v alone
+            with_payload = getattr(paid, name) != getattr(at, name)       # in the payload alone
+            assert (not with_v.any()) if name in VELOCITY_FREE else with_v.all(), f"{name} and v"
+            assert (not with_payload.any()) if name in PAYLOAD_FREE else with_payload.all(), f"{name} and the payload"
 
 
 def test_a_run_stopped_early_is_a_lower_bound_not_a_supremum(setup, tmp_path, capsys, monkeypatch):

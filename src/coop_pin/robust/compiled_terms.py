@@ -35,7 +35,7 @@ def estimate_models(estimate: Estimate):
 
 
 def compiled_terms(true_lo: Arm, true_hi: Arm | None, t, estimate: Estimate, q, v,
-                   num_threads: int = N_THREADS) -> ModelErrorTerms | None:
+                   num_threads: int = N_THREADS, eigenvalues: bool = True) -> ModelErrorTerms | None:
     """Lemma 3's terms by the kernel, or None where the reference must run instead.
 
     Parameters
@@ -49,6 +49,9 @@ def compiled_terms(true_lo: Arm, true_hi: Arm | None, t, estimate: Estimate, q, 
     estimate : Estimate
     q, v : ndarray, shape (B, n)
         Joint positions (rad) and velocities (rad/s), already checked.
+    eigenvalues : bool
+        False: the kernel computes the terms of :data:`~.model_errors.GAMMA_TERMS` alone (same
+        values, no eigenvalue work) and the record's other fields are NaN.
 
     Returns
     -------
@@ -68,7 +71,7 @@ def compiled_terms(true_lo: Arm, true_hi: Arm | None, t, estimate: Estimate, q, 
     threads = num_threads if len(q) >= PARALLEL_MIN_BATCH else 1
     out = kernels.EXTENSION.lemma3_terms(true_lo.model, None if true_hi is None else true_hi.model, est, c, gamma,
                                           np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(v, dtype=float),
-                                       t, threads)
+                                          t, threads, eigenvalues)
     if out.status.any():                        # a Lambda not positive definite, or a sample that failed
         return None
     return ModelErrorTerms(**dict(zip(kernels.EXTENSION.LEMMA3_TERMS, out.terms)))   # rows by name (lemma3.hpp)

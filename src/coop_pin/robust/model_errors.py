@@ -59,10 +59,12 @@ class ModelErrorTerms:
 #: the names of the terms, in the order of the fields: the one list that the sweep, its chunk
 #: records, the campaign store and the report read
 TERM_NAMES = tuple(f.name for f in fields(ModelErrorTerms))
-#: the terms that :func:`error_terms` computes from Lambda and Lambda_hat alone, not from Gamma or
-#: Gamma_hat: functions of q and the payload, not of the joint velocities
-VELOCITY_FREE = frozenset({"alpha", "inv_inertia_norm", "inertia_norm", "alpha_radius", "cond", "inertia_error",
-                           "sym_deficit", "estimate_norm"})
+#: the terms of Gamma and Gamma_hat (with Lambda and Lambda_hat), the only ones that depend on the
+#: joint velocities; none of them is an eigenvalue (the compiled kernel computes them alone on request)
+GAMMA_TERMS = frozenset({"phi", "inv_phi", "inv_phi_weighted"})
+#: the terms that :func:`error_terms` computes from Lambda and Lambda_hat alone: functions of q and
+#: the payload, not of the joint velocities
+VELOCITY_FREE = frozenset(TERM_NAMES) - GAMMA_TERMS
 #: the terms of Lambda_hat alone: functions of q only, not of the (true) payload either
 PAYLOAD_FREE = frozenset({"estimate_norm"})
 

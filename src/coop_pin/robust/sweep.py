@@ -37,7 +37,14 @@ from coop_pin.model.errors import InputError
 from coop_pin.model.progress import progress_bar
 from coop_pin.model.robots import UNBOUNDED
 from coop_pin.robust.compiled_terms import compiled_terms
-from coop_pin.robust.model_errors import PAYLOAD_FREE, TERM_NAMES, VELOCITY_FREE, ModelErrorTerms, error_terms
+from coop_pin.robust.model_errors import (
+    GAMMA_TERMS,
+    PAYLOAD_FREE,
+    TERM_NAMES,
+    VELOCITY_FREE,
+    ModelErrorTerms,
+    error_terms,
+)
 from coop_pin.robust.uncertain_models import (
     DiagonalEstimate,
     Estimate,
@@ -79,6 +86,7 @@ class UncertainSet:
     seed: int = 0
     velocity_fraction: float = 1.0
     ends: tuple = field(init=False, repr=False)
+    box: tuple = field(init=False, repr=False)
 
     def __post_init__(self):
         try:
@@ -92,6 +100,8 @@ class UncertainSet:
         _check_velocity_limits(self.nominal)
         s = self.link_error or None
         self.ends = tuple(perturbed(self.nominal, m, self.payload_com, s, s, seed=self.seed) for m in (lo, hi))
+        arm = self.nominal    # the sampled box, read once (every Arm limit is a copy out of Pinocchio's model)
+        self.box = (arm.lower.copy(), arm.upper - arm.lower, arm.velocity_limit.copy())
 
     @property
     def dim(self) -> int:
@@ -109,9 +119,9 @@ class UncertainSet:
 
     def states(self, x: np.ndarray):
         """Unit-cube points ``x`` (B, dim) -> ``q`` (B, n), ``v`` (B, n), payload mass (B,)."""
-        arm, n = self.nominal, self.nominal.nv
-        q = arm.lower + x[:, :n] * (arm.upper - arm.lower)
-        v = (2.0 * x[:, n:2 * n] - 1.0) * self.velocity_fraction * arm.velocity_limit
+        (lower, span, vlim), n = self.box, len(self.box[0])
+        q = lower + x[:, :n] * span
+        v = (2.0 * x[:, n:2 * n] - 1.0) * self.velocity_fraction * vlim
         t = x[:, 2 * n] if self.dim > 2 * n else np.zeros(len(x))
         lo, hi = self.payload_range
         return q, v, lo + t * (hi - lo)
@@ -130,13 +140,16 @@ class UncertainSet:
         L1, G1 = batch_inertia(self.ends[1], q), batch_nonlinear(self.ends[1], q, v)
         return L0 + t[:, None, None] * (L1 - L0), G0 + t[:, None] * (G1 - G0)
 
-    def terms(self, estimate, x: np.ndarray) -> ModelErrorTerms:
+    def terms(self, estimate, x: np.ndarray, quantity: str | None = None) -> ModelErrorTerms:
         """Lemma 3's terms at unit-cube points ``x`` (B, dim): by the compiled kernel when it is
-        built and knows the estimate (:mod:`.compiled_terms`), else by :meth:`reference_terms`."""
+        built and knows the estimate (:mod:`.compiled_terms`), else by :meth:`reference_terms`.
+        ``quantity``: the one term the caller reads (None: all); where it is one of
+        :data:`~.model_errors.GAMMA_TERMS` the kernel leaves the others NaN (no eigenvalue work)."""
         q, v, m = self.states(x)
         est = as_estimate(estimate)
         t = self.payload_fraction(m)
-        out = compiled_terms(self.ends[0], None if t is None else self.ends[1], t, est, q, v)
+        out = compiled_terms(self.ends[0], None if t is None else self.ends[1], t, est, q, v,
+                             eigenvalues=quantity not in GAMMA_TERMS)
         return out if out is not None else self._reference(est, q, v, m)
 
     def reference_terms(self, estimate, x: np.ndarray) -> ModelErrorTerms:
@@ -241,7 +254,7 @@ def _value_and_gradient(y, x, free, uset, estimate, quantity, scale, trace):
     up, down = np.minimum(y + STEP, 1.0) - y, y - np.maximum(y - STEP, 0.0)
     pts = np.repeat(x[None, :], 2 * len(y) + 1, axis=0)
     pts[:, free] = np.vstack([y, y + np.diag(up), y - np.diag(down)])
-    f = getattr(uset.terms(estimate, pts), quantity) / scale
+    f = getattr(uset.terms(estimate, pts, quantity), quantity) / scale
     trace.append(f[0])
     d = len(y)
     return -float(f[0]), -(f[1:d + 1] - f[d + 1:]) / (up + down)
@@ -341,6 +354,13 @@ def _hop(uset, estimate, quantity, peak: LocalMax, scale: float) -> list:
         peak = top
 
 
+def largest(values: np.ndarray, k: int) -> np.ndarray:
+    """Indices of the ``k`` largest of ``values`` (m,), largest first: a partition, then a sort of those
+    ``k`` alone (a chunk's full sort cost as much as the rest of its record)."""
+    top = np.argpartition(values, len(values) - k)[len(values) - k:] if len(values) > k else np.arange(len(values))
+    return top[np.argsort(values[top])[::-1]]
+
+
 @dataclass
 class Extremes:
     """Running top-``k`` samples of every quantity in :data:`TERM_NAMES`, merged chunk by chunk.
@@ -374,7 +394,8 @@ class Extremes:
         valid = ~np.isnan(record["alpha"])
         self._count(record["alpha"][valid], record["sym_deficit"][valid])
         for name in TERM_NAMES:
-            vals = np.sort(record[name][valid])[::-1][: self.k]
+            vals = record[name][valid]
+            vals = vals[largest(vals, self.k)]
             self._keep_top(name, vals, record[f"top_{name}_x"][: len(vals)])
 
     def _count(self, alpha: np.ndarray, sym_deficit: np.ndarray) -> None:
@@ -387,7 +408,7 @@ class Extremes:
         """Keep the ``k`` largest of the values seen and ``vals`` (m,) at ``pts`` (m, dim)."""
         vals = np.concatenate([self.values.get(name, []), vals])
         pts = np.concatenate([self.points.get(name, np.empty((0, pts.shape[1]))), pts])
-        top = np.argsort(vals)[::-1][: self.k]
+        top = largest(vals, self.k)
         self.values[name], self.points[name] = vals[top], pts[top]
 
 
@@ -509,7 +530,7 @@ def chunk_record(uset: UncertainSet, estimate, start: int, count: int, seed: int
     terms = uset.terms(as_estimate(estimate), x)
     record = {name: getattr(terms, name) for name in TERM_NAMES}
     for name in TERM_NAMES:
-        record[f"top_{name}_x"] = x[np.argsort(record[name])[::-1][:k]]
+        record[f"top_{name}_x"] = x[largest(record[name], k)]
     return record
 
 

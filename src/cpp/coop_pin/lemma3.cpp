@@ -447,10 +447,11 @@ namespace coop_pin
         passes(*m.gamma, kinematicsOf(*m.gamma, ws.gam, ws), bodies.gamma, 0, bodies.dP, 0., ws, nullptr, ws.Gh);
     }
 
-    /// The LEMMA3_TERM_COUNT terms of one sample from ws.L, G, Lh, Gh (robust/model_errors.py error_terms);
-    /// false if Lambda is not positive definite.
+    /// The LEMMA3_TERM_COUNT terms of one sample from ws.L, G, Lh, Gh (robust/model_errors.py error_terms),
+    /// or without `eigenvalues` those of Gamma and Gamma_hat alone (PHI, INV_PHI, INV_PHI_WEIGHTED; the
+    /// others NaN); false if Lambda is not positive definite.
     template<int N>
-    bool sampleTerms(Workspace<N> & ws, Sample & r)
+    bool sampleTerms(Workspace<N> & ws, bool eigenvalues, Sample & r)
     {
       using Mat = typename Workspace<N>::Mat;
       ws.llt.compute(ws.L); // Lambda = L L^T
@@ -458,9 +459,19 @@ namespace coop_pin
         return false;
       lowerInverse(ws.llt.matrixLLT(), ws.W); // W = L^-1 (lower triangle of matrixLLT), Lambda^-1 = W^T W
       ws.dG = ws.Gh - ws.G;
+      ws.b.noalias() = ws.W.transpose() * (ws.W * ws.dG);
+      r(INV_PHI_WEIGHTED) = std::sqrt(std::max(ws.b.dot(ws.Lh * ws.b), 0.));
+      r(PHI) = ws.dG.norm();
+      r(INV_PHI) = ws.b.norm();
+      if (!eigenvalues)
+      {
+        for (const Lemma3Term term : {ALPHA, INV_INERTIA_NORM, INERTIA_NORM, ALPHA_RADIUS, COND, INERTIA_ERROR,
+                                      SYM_DEFICIT, ESTIMATE_NORM})
+          r(term) = std::numeric_limits<double>::quiet_NaN();
+        return true;
+      }
       ws.A.noalias() = ws.W * ws.Lh;
       ws.LinvLh.noalias() = ws.W.transpose() * ws.A;
-      ws.b.noalias() = ws.W.transpose() * (ws.W * ws.dG);
       enum { LAMBDA, CONGRUENT, ETE, SYM, ESTIMATE, DIFFERENCE };
       Tridiagonal<N> T[6];
       tridiagonalize<N>(ws.L, T[LAMBDA]);
@@ -481,9 +492,6 @@ namespace coop_pin
       r(SYM_DEFICIT) = -x[5];
       r(ESTIMATE_NORM) = x[6];
       r(INERTIA_ERROR) = std::max(std::abs(x[7]), std::abs(x[8]));
-      r(INV_PHI_WEIGHTED) = std::sqrt(std::max(ws.b.dot(ws.Lh * ws.b), 0.));
-      r(PHI) = ws.dG.norm();
-      r(INV_PHI) = ws.b.norm();
       r(INV_INERTIA_NORM) = 1. / lmin;
       r(INERTIA_NORM) = lmax;
       r(COND) = lmax / lmin;
@@ -495,8 +503,8 @@ namespace coop_pin
     template<int N>
     void rows(
       const Lemma3Models & m, const Bodies & bodies, const Eigen::Ref<const RowMatrixXd> & Q,
-      const Eigen::Ref<const RowMatrixXd> & V, const Eigen::Ref<const Eigen::VectorXd> & t, Eigen::Index begin,
-      Eigen::Index end, RowMatrixXd & out, Eigen::VectorXi & status)
+      const Eigen::Ref<const RowMatrixXd> & V, const Eigen::Ref<const Eigen::VectorXd> & t, bool eigenvalues,
+      Eigen::Index begin, Eigen::Index end, RowMatrixXd & out, Eigen::VectorXi & status)
     {
       Workspace<N> ws(m);
       Sample terms;
@@ -507,7 +515,7 @@ namespace coop_pin
           ws.q = Q.row(k).transpose();
           ws.v = V.row(k).transpose();
           models(m, bodies, m.true_hi ? t(k) : 0., ws);
-          status[k] = sampleTerms(ws, terms) ? 0 : LEMMA3_NOT_SPD;
+          status[k] = sampleTerms(ws, eigenvalues, terms) ? 0 : LEMMA3_NOT_SPD;
         }
         catch (...)
         {
@@ -652,7 +660,8 @@ namespace coop_pin
     const Eigen::Ref<const Eigen::VectorXd> & t,
     int threads,
     RowMatrixXd & out,
-    Eigen::VectorXi & status)
+    Eigen::VectorXi & status,
+    bool eigenvalues)
   {
     const Bodies bodies = checkedBodies(models, Q, V, t);
     const Eigen::Index B = Q.rows(), n = Q.cols();
@@ -665,11 +674,11 @@ namespace coop_pin
     };
     if (n == 7)
       detail::parallelRows(
-        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<7>(models, bodies, Q, V, t, begin, end, out, status); },
+        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<7>(models, bodies, Q, V, t, eigenvalues, begin, end, out, status); },
         fail);
     else
       detail::parallelRows(
-        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<6>(models, bodies, Q, V, t, begin, end, out, status); },
+        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<6>(models, bodies, Q, V, t, eigenvalues, begin, end, out, status); },
         fail);
   }
 } // namespace coop_pin

@@ -113,6 +113,9 @@ namespace coop_pin
   /// No exception leaves a worker thread (detail::parallelRows): a sample that throws gets
   /// LEMMA3_FAILED, and the other samples are computed.
   ///
+  /// \param[in] eigenvalues  false: only the terms of Gamma and Gamma_hat (PHI, INV_PHI,
+  ///                 INV_PHI_WEIGHTED; the same values as with it) are computed, the other rows are
+  ///                 NaN (no eigenvalue work: the refinement of one of those terms reads nothing else)
   /// \param[out] out     LEMMA3_TERM_COUNT x B: row j is term j (Lemma3Term) of every sample
   /// \param[out] status  B Lemma3Status bits
   /// \throws std::invalid_argument (before any work) for no true model, nv not in
@@ -126,7 +129,8 @@ namespace coop_pin
     const Eigen::Ref<const Eigen::VectorXd> & t,
     int threads,
     RowMatrixXd & out,
-    Eigen::VectorXi & status);
+    Eigen::VectorXi & status,
+    bool eigenvalues = true);
 
   ///
   /// \brief The models lemma3Terms computes its terms from, at B samples on this thread: row k of
