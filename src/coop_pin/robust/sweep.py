@@ -252,11 +252,13 @@ def _value_and_gradient(y, x, free, uset, estimate, quantity, scale, trace):
     ``y``, and its central-difference gradient in those coordinates (one-sided on the cube's faces),
     from one batched call of ``2 len(free) + 1`` points; the value goes to ``trace``."""
     up, down = np.minimum(y + STEP, 1.0) - y, y - np.maximum(y - STEP, 0.0)
-    pts = np.repeat(x[None, :], 2 * len(y) + 1, axis=0)
-    pts[:, free] = np.vstack([y, y + np.diag(up), y - np.diag(down)])
+    d, steps = len(y), np.arange(1, len(y) + 1)
+    pts = np.repeat(x[None, :], 2 * d + 1, axis=0)
+    pts[:, free] = y
+    pts[steps, free] += up
+    pts[steps + d, free] -= down
     f = getattr(uset.terms(estimate, pts, quantity), quantity) / scale
     trace.append(f[0])
-    d = len(y)
     return -float(f[0]), -(f[1:d + 1] - f[d + 1:]) / (up + down)
 
 

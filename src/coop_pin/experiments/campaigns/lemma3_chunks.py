@@ -239,11 +239,25 @@ def sweep_store_bounds(store, n_starts: int | None = None, hops: int = HOPS) -> 
         raise FileFormatError(store, f"a {spec.kind} store with {int((status == DONE).sum())}/{len(status)} jobs "
                               "done", "a complete lemma3 sweep (run it again to resume)")
     uset, est = _setup(spec.settings)
-    names = [*TERM_NAMES, *(f"top_{q}_x" for q in TERM_NAMES)]
-    records = ({n: group[f"results/{n}"][i] for n in names} for i in range(len(status)))
-    bounds = bounds_from_extremes(uset, est, merge_extremes(records, spec.settings["top_k"]), n_starts, hops)
+    bounds = bounds_from_extremes(uset, est, merge_extremes(_records(group, len(status)), spec.settings["top_k"]),
+                                  n_starts, hops)
     atomic_write(Path(store) / SUMMARY, lambda f: f.write(json.dumps(_jsonable(asdict(bounds)), indent=1).encode()))
     return bounds
+
+
+#: Chunk records read from a store in one call per array: each call costs ~1 ms of Zarr's own
+#: machinery, the 22 arrays of every chunk read apart cost as much as the merge itself
+READ_BLOCK = 8
+
+
+def _records(group, n_jobs: int):
+    """The :func:`~coop_pin.robust.sweep.chunk_record` dicts of a store's ``n_jobs`` chunks, in order,
+    :data:`READ_BLOCK` chunks per read of each array."""
+    names = [*TERM_NAMES, *(f"top_{q}_x" for q in TERM_NAMES)]
+    for begin in range(0, n_jobs, READ_BLOCK):
+        block = {n: group[f"results/{n}"][begin:begin + READ_BLOCK] for n in names}
+        for i in range(len(block[names[0]])):
+            yield {n: block[n][i] for n in names}
 
 
 def _jsonable(obj):

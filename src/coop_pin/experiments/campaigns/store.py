@@ -7,7 +7,7 @@ Layout of ``STORE.zarr`` (Zarr format 3, a directory)::
     note        (n_jobs,) str    the failed job's error, or why a run failed physically
     seconds     (n_jobs,) f8     the job's own wall time, s (not part of its result)
     params/NAME (n_jobs,) f8     each grid or random parameter of each job
-    results/NAME (n_jobs, *shape) f8, chunks (1, *shape), NaN until the job is done
+    results/NAME (n_jobs, *shape) f8, chunks (1, *shape), uncompressed, NaN until the job is done
 
 A job writes its result chunks, then ``seconds`` and ``note``, and its ``status`` chunk last:
 every chunk is written to a temporary file and renamed (Zarr's ``LocalStore``), so a killed
@@ -80,8 +80,10 @@ def _build(folder: Path, spec: CampaignSpec, shapes: dict, params: list[dict]) -
     group.create_array("status", shape=(n,), chunks=(1,), dtype="i1", fill_value=PENDING)
     group.create_array("note", shape=(n,), chunks=(1,), dtype=str, fill_value="")
     group.create_array("seconds", shape=(n,), chunks=(1,), dtype="f8", fill_value=np.nan)
-    for name, shape in shapes.items():
-        group.create_array(f"results/{name}", shape=(n, *shape), chunks=(1, *shape), dtype="f8", fill_value=np.nan)
+    for name, shape in shapes.items():   # uncompressed: results are scalars per job, or per-sample doubles that
+        # Zstd shrinks by ~5 % for ~0.03 us of CPU each (0.37 us a sample of a Lemma 3 sweep, 11 terms)
+        group.create_array(f"results/{name}", shape=(n, *shape), chunks=(1, *shape), dtype="f8", fill_value=np.nan,
+                           compressors=None)
     for name in (*spec.grid, *spec.random):
         group.create_array(f"params/{name}", shape=(n,), chunks=(max(n, 1),), dtype="f8")[:] = [
             p[name] for p in params]
