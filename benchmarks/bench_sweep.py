@@ -11,7 +11,8 @@ thread (unless OPENBLAS_NUM_THREADS is set: its thread pool made the sweep's sma
    ``UncertainSet.terms`` (the compiled kernel when built), ``UncertainSet.reference_terms`` (the
    Python reference), and the stages of each: the bare kernel call, the kernel without the
    estimate's model (``DiagonalEstimate`` without Gamma_hat: the eigenvalue work and the true
-   model only), the reference's crba loop, ``rneaInParallel`` and numpy terms. The floor is
+   model only), the kernel's Gamma terms alone (``eigenvalues=False``, what the refinement of
+   those terms runs), the reference's crba loop, ``rneaInParallel`` and numpy terms. The floor is
    Pinocchio's crba and rnea(q, v, 0) of the estimate alone at the same samples, in C++ on one
    thread (``lemma3_floor``): the two passes a kernel that builds its own estimate cannot do
    without. Target: the bare call within 1.5x the floor.
@@ -105,6 +106,8 @@ def chunk_side_by_side(uset: UncertainSet, B: int) -> dict:
                 "kernel: bare call": lambda: compiled_terms(uset.ends[0], uset.ends[1], t, est, q, v, num_threads=1),
                 "kernel: bare call, no estimate model": lambda: compiled_terms(
                     uset.ends[0], uset.ends[1], t, DiagonalEstimate(1.0), q, v, num_threads=1),
+                "kernel: bare call, Gamma terms alone": lambda: compiled_terms(
+                    uset.ends[0], uset.ends[1], t, est, q, v, num_threads=1, eigenvalues=False),
                 "floor: crba + rnea of the estimate (lemma3_floor)": lambda: kernels.EXTENSION.lemma3_floor(
                     arm.model, np.ascontiguousarray(q), np.ascontiguousarray(v))}
     us = medians_us_per_sample(fns, B)

@@ -272,13 +272,16 @@ namespace coop_pin
     /// S2 = S1^2 - p''/p = sum 1/(y - lambda_i)^2 (one division per iteration). An iteration stops
     /// when sqrt(N / S2), which bounds the distance from y to the nearest eigenvalue (here the
     /// extreme one), is below 2 eps, or where p(y) = 0 (y is the eigenvalue): the result is within
-    /// c eps ||T|| of eig(T). All M iterations advance in one loop, so that their chains overlap.
+    /// c eps ||T|| of eig(T). The runs still iterating advance in one loop, so that their chains
+    /// overlap, stored by position (d[k][p]); a run that stops hands its position to the last one, so
+    /// that no finished run is iterated on (they take 4-7 iterations, the slowest up to 12).
     template<int N, int M, int K>
     void extremeEigenvalues(const Tridiagonal<N> (&T)[K], const Wanted (&wanted)[M], double (&x)[M])
     {
       constexpr double tol = 2. * std::numeric_limits<double>::epsilon();
-      double d[M][N], e2[M][N], y[M], scale[M];
-      bool run[M];
+      double d[N][M], e2[N][M], y[M], scale[M];
+      bool largest[M];
+      int slot[M], na = 0; // the runs still iterating: positions 0 .. na-1, slot[p] their index in wanted
       for (int s = 0; s < M; ++s)
       {
         const Tridiagonal<N> & t = T[wanted[s].matrix];
@@ -289,68 +292,83 @@ namespace coop_pin
           lo = std::min(lo, t.d(k) - r);
           hi = std::max(hi, t.d(k) + r);
         }
-        scale[s] = std::max(std::abs(lo), std::abs(hi));
-        run[s] = scale[s] > 0.;
-        const double inv = run[s] ? 1. / scale[s] : 0.;
+        const double sc = std::max(std::abs(lo), std::abs(hi));
+        if (!(sc > 0.)) // the zero matrix, or one with a NaN
+        {
+          x[s] = sc == 0. ? 0. : std::numeric_limits<double>::quiet_NaN();
+          continue;
+        }
+        const int p = na++;
+        const double inv = 1. / sc;
         for (int k = 0; k < N; ++k)
         {
-          d[s][k] = t.d(k) * inv;
-          e2[s][k] = t.e(k) * inv * (t.e(k) * inv);
+          d[k][p] = t.d(k) * inv;
+          e2[k][p] = t.e(k) * inv * (t.e(k) * inv);
         }
-        y[s] = (wanted[s].largest ? hi : lo) * inv;
+        y[p] = (wanted[s].largest ? hi : lo) * inv;
+        scale[p] = sc;
+        largest[p] = wanted[s].largest;
+        slot[p] = s;
       }
-      for (int it = 0; it < 64; ++it)
+      for (int it = 0; it < 64 && na > 0; ++it)
       {
         double u[M], u1[M], du[M], du1[M], ddu[M], ddu1[M]; // u_k, u_(k-1) and their derivatives
-        for (int s = 0; s < M; ++s)
+        for (int p = 0; p < na; ++p)
         {
-          u1[s] = 1.;
-          u[s] = y[s] - d[s][0];
-          du1[s] = 0.;
-          du[s] = 1.;
-          ddu1[s] = 0.;
-          ddu[s] = 0.;
+          u1[p] = 1.;
+          u[p] = y[p] - d[0][p];
+          du1[p] = 0.;
+          du[p] = 1.;
+          ddu1[p] = 0.;
+          ddu[p] = 0.;
         }
         for (int k = 1; k < N; ++k)
-          for (int s = 0; s < M; ++s)
+          for (int p = 0; p < na; ++p)
           {
-            const double a = y[s] - d[s][k], b = e2[s][k - 1];
-            const double nu = a * u[s] - b * u1[s];
-            const double ndu = u[s] + a * du[s] - b * du1[s];
-            const double nddu = 2. * du[s] + a * ddu[s] - b * ddu1[s];
-            u1[s] = u[s];
-            u[s] = nu;
-            du1[s] = du[s];
-            du[s] = ndu;
-            ddu1[s] = ddu[s];
-            ddu[s] = nddu;
+            const double a = y[p] - d[k][p], b = e2[k - 1][p];
+            const double nu = a * u[p] - b * u1[p];
+            const double ndu = u[p] + a * du[p] - b * du1[p];
+            const double nddu = 2. * du[p] + a * ddu[p] - b * ddu1[p];
+            u1[p] = u[p];
+            u[p] = nu;
+            du1[p] = du[p];
+            du[p] = ndu;
+            ddu1[p] = ddu[p];
+            ddu[p] = nddu;
           }
-        bool any = false;
-        for (int s = 0; s < M; ++s)
+        for (int p = na - 1; p >= 0; --p) // downwards: a finished run's place takes the last one, already done
         {
-          if (!run[s] || u[s] == 0.)
+          bool more = u[p] != 0.;
+          if (more)
           {
-            run[s] = false;
-            continue;
+            const double ip = 1. / u[p], S1 = du[p] * ip, S2 = S1 * S1 - ddu[p] * ip;
+            more = tol * tol * S2 < N; // sqrt(N / S2) <= tol: within tol of the extreme eigenvalue
+            if (more)
+            {
+              const double disc = std::sqrt(std::max((N - 1) * (N * S2 - S1 * S1), 0.));
+              const double yn = y[p] - N / (S1 > 0. ? S1 + disc : S1 - disc);
+              more = largest[p] ? yn < y[p] : yn > y[p]; // no more monotone progress: round-off level
+              if (more)
+                y[p] = yn;
+            }
           }
-          const double ip = 1. / u[s], S1 = du[s] * ip, S2 = S1 * S1 - ddu[s] * ip;
-          if (tol * tol * S2 >= N) // sqrt(N / S2) <= tol: within tol of the extreme eigenvalue
+          if (more)
+            continue;
+          x[slot[p]] = y[p] * scale[p];
+          const int q = --na;
+          for (int k = 0; k < N; ++k)
           {
-            run[s] = false;
-            continue;
+            d[k][p] = d[k][q];
+            e2[k][p] = e2[k][q];
           }
-          const double disc = std::sqrt(std::max((N - 1) * (N * S2 - S1 * S1), 0.));
-          const double yn = y[s] - N / (S1 > 0. ? S1 + disc : S1 - disc);
-          run[s] = wanted[s].largest ? yn < y[s] : yn > y[s]; // no more monotone progress: round-off level
-          if (run[s])
-            y[s] = yn;
-          any = any || run[s];
+          y[p] = y[q];
+          scale[p] = scale[q];
+          largest[p] = largest[q];
+          slot[p] = slot[q];
         }
-        if (!any)
-          break;
       }
-      for (int s = 0; s < M; ++s)
-        x[s] = y[s] * scale[s];
+      for (int p = 0; p < na; ++p) // runs that reached 64 iterations
+        x[slot[p]] = y[p] * scale[p];
     }
 
     /// Lambda (into *L unless L is null) and Gamma = rnea(q, v, 0) (into G) of `model` with the
