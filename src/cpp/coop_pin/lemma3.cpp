@@ -191,67 +191,85 @@ namespace coop_pin
       Eigen::Matrix<double, N, 1> d, e;
     };
 
-    template<int N, int K>
-    void householderSteps(double (&A)[N][N], Tridiagonal<N> & T);
+    template<int N, int M, int K>
+    void householderSteps(double (&A)[M][N][N], Tridiagonal<N> (&T)[M]);
 
-    /// Householder reduction of the symmetric A (both triangles read) to tridiagonal form Q^T A Q = T. Plain
-    /// loops on a fixed-size copy, which unroll (Eigen's blocked reduction costs more than its
-    /// ~4 N^3 / 3 flops at N = 6, 7). Backward stable: eig(T) = eig(A + dA), ||dA|| <= c eps ||A||
+    /// Householder reductions of the M symmetric matrices A0 (lower triangles read) to tridiagonal form
+    /// Q^T A Q = T. Plain loops on fixed-size copies, which unroll (Eigen's blocked reduction costs more
+    /// than its ~4 N^3 / 3 flops at N = 6, 7), the M reductions step by step together, so that their
+    /// chains of square roots and divisions overlap (each matrix's operations are its own reduction's,
+    /// in the same order). Backward stable: eig(T) = eig(A + dA), ||dA|| <= c eps ||A||
     /// (Golub, Van Loan, Matrix Computations, 4th ed., 8.3.1).
-    template<int N>
-    void tridiagonalize(const Eigen::Matrix<double, N, N> & A0, Tridiagonal<N> & T)
+    template<int N, int M>
+    void tridiagonalize(const Eigen::Matrix<double, N, N> (&A0)[M], Tridiagonal<N> (&T)[M])
     {
-      double A[N][N]; // the lower triangle only (A(i, j) = A[max(i, j)][min(i, j)])
-      for (int i = 0; i < N; ++i)
-        for (int j = 0; j <= i; ++j)
-          A[i][j] = A0(i, j);
-      T.e(N - 1) = 0.;
-      householderSteps<N, 0>(A, T);
-      T.d(N - 2) = A[N - 2][N - 2];
-      T.d(N - 1) = A[N - 1][N - 1];
-      T.e(N - 2) = A[N - 1][N - 2];
+      double A[M][N][N]; // the lower triangles only (A(i, j) = A[max(i, j)][min(i, j)])
+      for (int m = 0; m < M; ++m)
+      {
+        for (int i = 0; i < N; ++i)
+          for (int j = 0; j <= i; ++j)
+            A[m][i][j] = A0[m](i, j);
+        T[m].e(N - 1) = 0.;
+      }
+      householderSteps<N, M, 0>(A, T);
+      for (int m = 0; m < M; ++m)
+      {
+        T[m].d(N - 2) = A[m][N - 2][N - 2];
+        T[m].d(N - 1) = A[m][N - 1][N - 1];
+        T[m].e(N - 2) = A[m][N - 1][N - 2];
+      }
     }
 
     /// The Householder steps of tridiagonalize from column K on (K a constant, so that every loop
-    /// has a fixed trip count and unrolls): d(K), e(K), and A's trailing block reduced.
-    template<int N, int K>
-    void householderSteps(double (&A)[N][N], Tridiagonal<N> & T)
+    /// has a fixed trip count and unrolls): d(K), e(K), and each A's trailing block reduced.
+    template<int N, int M, int K>
+    void householderSteps(double (&A)[M][N][N], Tridiagonal<N> (&T)[M])
     {
       if constexpr (K < N - 2)
       {
-        double v[N], p[N];
-        T.d(K) = A[K][K];
-        double tail = 0.; // ||A(K+2:, K)||^2
-        for (int i = K + 2; i < N; ++i)
-          tail += A[i][K] * A[i][K];
-        const double x0 = A[K + 1][K];
-        if (tail == 0.) // already tridiagonal in this column
-          T.e(K) = x0;
-        else
+        double v[M][N], p[M][N], beta[M];
+        bool reflect[M];
+        for (int m = 0; m < M; ++m)
         {
-          const double alpha = x0 > 0. ? -std::sqrt(x0 * x0 + tail) : std::sqrt(x0 * x0 + tail);
-          v[K + 1] = x0 - alpha; // H = I - beta v v^T maps A(K+1:, K) to alpha e_1
+          T[m].d(K) = A[m][K][K];
+          double tail = 0.; // ||A(K+2:, K)||^2
           for (int i = K + 2; i < N; ++i)
-            v[i] = A[i][K];
-          const double beta = 1. / (alpha * (alpha - x0)); // 2 / v^T v
+            tail += A[m][i][K] * A[m][i][K];
+          const double x0 = A[m][K + 1][K];
+          reflect[m] = tail != 0.;
+          if (!reflect[m]) // already tridiagonal in this column
+          {
+            T[m].e(K) = x0;
+            continue;
+          }
+          const double alpha = x0 > 0. ? -std::sqrt(x0 * x0 + tail) : std::sqrt(x0 * x0 + tail);
+          v[m][K + 1] = x0 - alpha; // H = I - beta v v^T maps A(K+1:, K) to alpha e_1
+          for (int i = K + 2; i < N; ++i)
+            v[m][i] = A[m][i][K];
+          beta[m] = 1. / (alpha * (alpha - x0)); // 2 / v^T v
+          T[m].e(K) = alpha;
+        }
+        for (int m = 0; m < M; ++m)
+        {
+          if (!reflect[m])
+            continue;
           double c = 0.;
           for (int i = K + 1; i < N; ++i) // p = beta A v, then w = p - (beta / 2)(v^T p) v
           {
             double s = 0.;
             for (int j = K + 1; j < N; ++j)
-              s += (j <= i ? A[i][j] : A[j][i]) * v[j];
-            p[i] = beta * s;
-            c += v[i] * p[i];
+              s += (j <= i ? A[m][i][j] : A[m][j][i]) * v[m][j];
+            p[m][i] = beta[m] * s;
+            c += v[m][i] * p[m][i];
           }
-          c *= 0.5 * beta;
+          c *= 0.5 * beta[m];
           for (int i = K + 1; i < N; ++i)
-            p[i] -= c * v[i];
+            p[m][i] -= c * v[m][i];
           for (int i = K + 1; i < N; ++i) // A <- H A H = A - v w^T - w v^T on the trailing block (lower triangle)
             for (int j = K + 1; j <= i; ++j)
-              A[i][j] -= v[i] * p[j] + p[i] * v[j];
-          T.e(K) = alpha;
+              A[m][i][j] -= v[m][i] * p[m][j] + p[m][i] * v[m][j];
         }
-        householderSteps<N, K + 1>(A, T);
+        householderSteps<N, M, K + 1>(A, T);
       }
     }
 
@@ -491,14 +509,16 @@ namespace coop_pin
       ws.A.noalias() = ws.W * ws.Lh;
       ws.LinvLh.noalias() = ws.W.transpose() * ws.A;
       enum { LAMBDA, CONGRUENT, ETE, SYM, ESTIMATE, DIFFERENCE };
+      Mat S[6]; // the symmetric matrices whose extreme eigenvalues are wanted
+      S[LAMBDA] = ws.L;
+      S[CONGRUENT].noalias() = ws.A * ws.W.transpose(); // L^-1 Lambda_hat L^-T: eig = eig(Lambda_hat, Lambda)
+      ws.A = Mat::Identity() - ws.LinvLh;               // E of (3.75); ||E|| = sqrt(lambda_max(E^T E))
+      S[ETE].noalias() = ws.A.transpose() * ws.A;
+      S[SYM] = 0.5 * (ws.LinvLh + ws.LinvLh.transpose());
+      S[ESTIMATE] = ws.Lh;
+      S[DIFFERENCE] = ws.Lh - ws.L;
       Tridiagonal<N> T[6];
-      tridiagonalize<N>(ws.L, T[LAMBDA]);
-      tridiagonalize<N>(ws.A * ws.W.transpose(), T[CONGRUENT]); // L^-1 Lambda_hat L^-T: eig = eig(Lambda_hat, Lambda)
-      ws.A = Mat::Identity() - ws.LinvLh;                        // E of (3.75); ||E|| = sqrt(lambda_max(E^T E))
-      tridiagonalize<N>(ws.A.transpose() * ws.A, T[ETE]);
-      tridiagonalize<N>(0.5 * (ws.LinvLh + ws.LinvLh.transpose()), T[SYM]);
-      tridiagonalize<N>(ws.Lh, T[ESTIMATE]);
-      tridiagonalize<N>(ws.Lh - ws.L, T[DIFFERENCE]);
+      tridiagonalize<N>(S, T);
       constexpr Wanted wanted[] = {{LAMBDA, false}, {LAMBDA, true}, {CONGRUENT, false}, {CONGRUENT, true},
                                    {ETE, true}, {SYM, false}, {ESTIMATE, true}, {DIFFERENCE, false},
                                    {DIFFERENCE, true}};
