@@ -338,8 +338,9 @@ def _distinct(found: list) -> list:
 
 def _hop(uset, estimate, quantity, peak: LocalMax, scale: float) -> list:
     """Reflection hops from a local maximum: restart from the points that mirror one coordinate
-    the quantity depends on (:meth:`UncertainSet.coordinates`), ``x_i -> 1 - x_i`` (a coordinate at a joint or velocity limit goes to the opposite
-    one), move to the best maximum reached while it is higher, and return every run made.
+    the quantity depends on (:meth:`UncertainSet.coordinates`), ``x_i -> 1 - x_i`` (a coordinate at
+    a joint or velocity limit goes to the opposite one), move to the best maximum reached while it
+    is higher, and return every run made.
 
     The terms of Lemma 3 peak at corners of the velocity box (Gamma is quadratic in v), so two
     local maxima often differ in the sign of a velocity, which no local search crosses.
