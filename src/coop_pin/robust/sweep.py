@@ -100,7 +100,7 @@ class UncertainSet:
         _check_velocity_limits(self.nominal)
         s = self.link_error or None
         self.ends = tuple(perturbed(self.nominal, m, self.payload_com, s, s, seed=self.seed) for m in (lo, hi))
-        arm = self.nominal    # the sampled box, read once (every Arm limit is a copy out of Pinocchio's model)
+        arm = self.nominal    # the sampled box, read once (each Arm limit is a property call into Pinocchio)
         self.box = (arm.lower.copy(), arm.upper - arm.lower, arm.velocity_limit.copy())
 
     @property
@@ -357,7 +357,7 @@ def _hop(uset, estimate, quantity, peak: LocalMax, scale: float) -> list:
         peak = top
 
 
-def largest(values: np.ndarray, k: int) -> np.ndarray:
+def _largest(values: np.ndarray, k: int) -> np.ndarray:
     """Indices of the ``k`` largest of ``values`` (m,), largest first: a partition, then a sort of those
     ``k`` alone (a chunk's full sort cost as much as the rest of its record)."""
     top = np.argpartition(values, len(values) - k)[len(values) - k:] if len(values) > k else np.arange(len(values))
@@ -398,7 +398,7 @@ class Extremes:
         self._count(record["alpha"][valid], record["sym_deficit"][valid])
         for name in TERM_NAMES:
             vals = record[name][valid]
-            vals = vals[largest(vals, self.k)]
+            vals = vals[_largest(vals, self.k)]
             self._keep_top(name, vals, record[f"top_{name}_x"][: len(vals)])
 
     def _count(self, alpha: np.ndarray, sym_deficit: np.ndarray) -> None:
@@ -411,7 +411,7 @@ class Extremes:
         """Keep the ``k`` largest of the values seen and ``vals`` (m,) at ``pts`` (m, dim)."""
         vals = np.concatenate([self.values.get(name, []), vals])
         pts = np.concatenate([self.points.get(name, np.empty((0, pts.shape[1]))), pts])
-        top = largest(vals, self.k)
+        top = _largest(vals, self.k)
         self.values[name], self.points[name] = vals[top], pts[top]
 
 
@@ -533,7 +533,7 @@ def chunk_record(uset: UncertainSet, estimate, start: int, count: int, seed: int
     terms = uset.terms(as_estimate(estimate), x)
     record = {name: getattr(terms, name) for name in TERM_NAMES}
     for name in TERM_NAMES:
-        record[f"top_{name}_x"] = x[largest(record[name], k)]
+        record[f"top_{name}_x"] = x[_largest(record[name], k)]
     return record
 
 
