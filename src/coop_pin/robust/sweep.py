@@ -37,7 +37,14 @@ from coop_pin.model.errors import InputError
 from coop_pin.model.progress import progress_bar
 from coop_pin.model.robots import UNBOUNDED
 from coop_pin.robust.compiled_terms import compiled_terms
-from coop_pin.robust.model_errors import TERM_NAMES, ModelErrorTerms, error_terms
+from coop_pin.robust.model_errors import (
+    GAMMA_TERMS,
+    PAYLOAD_FREE,
+    TERM_NAMES,
+    VELOCITY_FREE,
+    ModelErrorTerms,
+    error_terms,
+)
 from coop_pin.robust.uncertain_models import (
     DiagonalEstimate,
     Estimate,
@@ -79,6 +86,7 @@ class UncertainSet:
     seed: int = 0
     velocity_fraction: float = 1.0
     ends: tuple = field(init=False, repr=False)
+    box: tuple = field(init=False, repr=False)
 
     def __post_init__(self):
         try:
@@ -92,17 +100,28 @@ class UncertainSet:
         _check_velocity_limits(self.nominal)
         s = self.link_error or None
         self.ends = tuple(perturbed(self.nominal, m, self.payload_com, s, s, seed=self.seed) for m in (lo, hi))
+        arm = self.nominal    # the sampled box, read once (each Arm limit is a property call into Pinocchio)
+        self.box = (arm.lower.copy(), arm.upper - arm.lower, arm.velocity_limit.copy())
 
     @property
     def dim(self) -> int:
         """Dimension of the sampled box: q, v, and the payload if its range is not a point."""
         return 2 * self.nominal.nv + (self.payload_range[1] > self.payload_range[0])
 
+    def coordinates(self, quantity: str) -> np.ndarray:
+        """Indices of the unit-cube coordinates that ``quantity`` (a name of
+        :data:`~coop_pin.robust.model_errors.TERM_NAMES`) depends on: q always, v unless it is a
+        term of Lambda and Lambda_hat alone (:data:`~.model_errors.VELOCITY_FREE`), the payload
+        unless it is one of Lambda_hat alone (:data:`~.model_errors.PAYLOAD_FREE`) or its range is a point."""
+        n = self.nominal.nv
+        return np.concatenate([np.arange(n), [] if quantity in VELOCITY_FREE else np.arange(n, 2 * n),
+                               [] if quantity in PAYLOAD_FREE else np.arange(2 * n, self.dim)]).astype(int)
+
     def states(self, x: np.ndarray):
         """Unit-cube points ``x`` (B, dim) -> ``q`` (B, n), ``v`` (B, n), payload mass (B,)."""
-        arm, n = self.nominal, self.nominal.nv
-        q = arm.lower + x[:, :n] * (arm.upper - arm.lower)
-        v = (2.0 * x[:, n:2 * n] - 1.0) * self.velocity_fraction * arm.velocity_limit
+        (lower, span, vlim), n = self.box, len(self.box[0])
+        q = lower + x[:, :n] * span
+        v = (2.0 * x[:, n:2 * n] - 1.0) * self.velocity_fraction * vlim
         t = x[:, 2 * n] if self.dim > 2 * n else np.zeros(len(x))
         lo, hi = self.payload_range
         return q, v, lo + t * (hi - lo)
@@ -121,13 +140,16 @@ class UncertainSet:
         L1, G1 = batch_inertia(self.ends[1], q), batch_nonlinear(self.ends[1], q, v)
         return L0 + t[:, None, None] * (L1 - L0), G0 + t[:, None] * (G1 - G0)
 
-    def terms(self, estimate, x: np.ndarray) -> ModelErrorTerms:
+    def terms(self, estimate, x: np.ndarray, quantity: str | None = None) -> ModelErrorTerms:
         """Lemma 3's terms at unit-cube points ``x`` (B, dim): by the compiled kernel when it is
-        built and knows the estimate (:mod:`.compiled_terms`), else by :meth:`reference_terms`."""
+        built and knows the estimate (:mod:`.compiled_terms`), else by :meth:`reference_terms`.
+        ``quantity``: the one term the caller reads (None: all); where it is one of
+        :data:`~.model_errors.GAMMA_TERMS` the kernel leaves the others NaN (no eigenvalue work)."""
         q, v, m = self.states(x)
         est = as_estimate(estimate)
         t = self.payload_fraction(m)
-        out = compiled_terms(self.ends[0], None if t is None else self.ends[1], t, est, q, v)
+        out = compiled_terms(self.ends[0], None if t is None else self.ends[1], t, est, q, v,
+                             eigenvalues=quantity not in GAMMA_TERMS)
         return out if out is not None else self._reference(est, q, v, m)
 
     def reference_terms(self, estimate, x: np.ndarray) -> ModelErrorTerms:
@@ -225,14 +247,18 @@ class LocalMax:
     converged: bool
 
 
-def _value_and_gradient(x, uset, estimate, quantity, scale, trace):
-    """``-quantity / scale`` at ``x`` (dim,) and its central-difference gradient (one-sided on
-    the cube's faces), from one batched call of ``2 dim + 1`` points; the value goes to ``trace``."""
-    up, down = np.minimum(x + STEP, 1.0) - x, x - np.maximum(x - STEP, 0.0)
-    pts = np.vstack([x, x + np.diag(up), x - np.diag(down)])
-    f = getattr(uset.terms(estimate, pts), quantity) / scale
+def _value_and_gradient(y, x, free, uset, estimate, quantity, scale, trace):
+    """``-quantity / scale`` at the unit-cube point ``x`` (dim,) with its coordinates ``free`` set to
+    ``y``, and its central-difference gradient in those coordinates (one-sided on the cube's faces),
+    from one batched call of ``2 len(free) + 1`` points; the value goes to ``trace``."""
+    up, down = np.minimum(y + STEP, 1.0) - y, y - np.maximum(y - STEP, 0.0)
+    d, steps = len(y), np.arange(1, len(y) + 1)
+    pts = np.repeat(x[None, :], 2 * d + 1, axis=0)
+    pts[:, free] = y
+    pts[steps, free] += up
+    pts[steps + d, free] -= down
+    f = getattr(uset.terms(estimate, pts, quantity), quantity) / scale
     trace.append(f[0])
-    d = len(x)
     return -float(f[0]), -(f[1:d + 1] - f[d + 1:]) / (up + down)
 
 
@@ -244,14 +270,20 @@ def _projected_gradient(x, g) -> float:
 
 
 def local_max(uset: UncertainSet, estimate: Estimate, quantity: str, x0: np.ndarray, scale: float) -> LocalMax:
-    """L-BFGS-B on ``-quantity / scale`` over the unit cube from ``x0`` (dim,), to its certified stop."""
-    trace = []
-    res = minimize(_value_and_gradient, x0, args=(uset, estimate, quantity, scale, trace), jac=True,
-                   method="L-BFGS-B", bounds=[(0.0, 1.0)] * len(x0),
+    """L-BFGS-B on ``-quantity / scale`` over the unit cube from ``x0`` (dim,), to its certified stop.
+
+    It searches the coordinates the quantity depends on (:meth:`UncertainSet.coordinates`); the
+    others keep their values of ``x0`` (the quantity's gradient in them is zero).
+    """
+    trace, free = [], uset.coordinates(quantity)
+    res = minimize(_value_and_gradient, x0[free], args=(x0, free, uset, estimate, quantity, scale, trace), jac=True,
+                   method="L-BFGS-B", bounds=[(0.0, 1.0)] * len(free),
                    options={"maxiter": MAXITER, "ftol": 0.0, "gtol": 0.1 * GRADIENT_TOL})
     grad = _projected_gradient(res.x, res.jac)
     last = abs(trace[-1] - trace[-2]) / max(abs(trace[-1]), 1e-300) if len(trace) > 1 else 0.0
-    return LocalMax(-res.fun * scale, res.x, grad, last, grad <= GRADIENT_TOL and res.nit < MAXITER)
+    x = x0.copy()
+    x[free] = res.x
+    return LocalMax(-res.fun * scale, x, grad, last, grad <= GRADIENT_TOL and res.nit < MAXITER)
 
 
 def refine(uset: UncertainSet, estimate: Estimate, quantity: str, starts: np.ndarray, sampled: float,
@@ -305,23 +337,31 @@ def _distinct(found: list) -> list:
 
 
 def _hop(uset, estimate, quantity, peak: LocalMax, scale: float) -> list:
-    """Reflection hops from a local maximum: restart from the ``dim`` points that mirror one
-    coordinate, ``x_i -> 1 - x_i`` (a coordinate at a joint or velocity limit goes to the opposite
-    one), move to the best maximum reached while it is higher, and return every run made.
+    """Reflection hops from a local maximum: restart from the points that mirror one coordinate
+    the quantity depends on (:meth:`UncertainSet.coordinates`), ``x_i -> 1 - x_i`` (a coordinate at
+    a joint or velocity limit goes to the opposite one), move to the best maximum reached while it
+    is higher, and return every run made.
 
     The terms of Lemma 3 peak at corners of the velocity box (Gamma is quadratic in v), so two
     local maxima often differ in the sign of a velocity, which no local search crosses.
     """
-    runs = []
+    runs, free = [], uset.coordinates(quantity)
     while True:
-        mirrored = np.repeat(peak.x[None, :], len(peak.x), axis=0)
-        np.fill_diagonal(mirrored, 1.0 - peak.x)
+        mirrored = np.repeat(peak.x[None, :], len(free), axis=0)
+        mirrored[np.arange(len(free)), free] = 1.0 - peak.x[free]
         step = [local_max(uset, estimate, quantity, x0, scale) for x0 in mirrored]
         runs += step
         top = max(step, key=lambda r: r.value)
         if top.value <= peak.value + AGREE * abs(peak.value):
             return runs
         peak = top
+
+
+def _largest(values: np.ndarray, k: int) -> np.ndarray:
+    """Indices of the ``k`` largest of ``values`` (m,), largest first: a partition, then a sort of those
+    ``k`` alone (a chunk's full sort cost as much as the rest of its record)."""
+    top = np.argpartition(values, len(values) - k)[len(values) - k:] if len(values) > k else np.arange(len(values))
+    return top[np.argsort(values[top])[::-1]]
 
 
 @dataclass
@@ -357,7 +397,8 @@ class Extremes:
         valid = ~np.isnan(record["alpha"])
         self._count(record["alpha"][valid], record["sym_deficit"][valid])
         for name in TERM_NAMES:
-            vals = np.sort(record[name][valid])[::-1][: self.k]
+            vals = record[name][valid]
+            vals = vals[_largest(vals, self.k)]
             self._keep_top(name, vals, record[f"top_{name}_x"][: len(vals)])
 
     def _count(self, alpha: np.ndarray, sym_deficit: np.ndarray) -> None:
@@ -370,7 +411,7 @@ class Extremes:
         """Keep the ``k`` largest of the values seen and ``vals`` (m,) at ``pts`` (m, dim)."""
         vals = np.concatenate([self.values.get(name, []), vals])
         pts = np.concatenate([self.points.get(name, np.empty((0, pts.shape[1]))), pts])
-        top = np.argsort(vals)[::-1][: self.k]
+        top = _largest(vals, self.k)
         self.values[name], self.points[name] = vals[top], pts[top]
 
 
@@ -492,7 +533,7 @@ def chunk_record(uset: UncertainSet, estimate, start: int, count: int, seed: int
     terms = uset.terms(as_estimate(estimate), x)
     record = {name: getattr(terms, name) for name in TERM_NAMES}
     for name in TERM_NAMES:
-        record[f"top_{name}_x"] = x[np.argsort(record[name])[::-1][:k]]
+        record[f"top_{name}_x"] = x[_largest(record[name], k)]
     return record
 
 

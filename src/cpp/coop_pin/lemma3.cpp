@@ -191,67 +191,85 @@ namespace coop_pin
       Eigen::Matrix<double, N, 1> d, e;
     };
 
-    template<int N, int K>
-    void householderSteps(double (&A)[N][N], Tridiagonal<N> & T);
+    template<int N, int M, int K>
+    void householderSteps(double (&A)[M][N][N], Tridiagonal<N> (&T)[M]);
 
-    /// Householder reduction of the symmetric A (both triangles read) to tridiagonal form Q^T A Q = T. Plain
-    /// loops on a fixed-size copy, which unroll (Eigen's blocked reduction costs more than its
-    /// ~4 N^3 / 3 flops at N = 6, 7). Backward stable: eig(T) = eig(A + dA), ||dA|| <= c eps ||A||
+    /// Householder reductions of the M symmetric matrices A0 (lower triangles read) to tridiagonal form
+    /// Q^T A Q = T. Plain loops on fixed-size copies, which unroll (Eigen's blocked reduction costs more
+    /// than its ~4 N^3 / 3 flops at N = 6, 7), the M reductions step by step together, so that their
+    /// chains of square roots and divisions overlap (each matrix's operations are its own reduction's,
+    /// in the same order). Backward stable: eig(T) = eig(A + dA), ||dA|| <= c eps ||A||
     /// (Golub, Van Loan, Matrix Computations, 4th ed., 8.3.1).
-    template<int N>
-    void tridiagonalize(const Eigen::Matrix<double, N, N> & A0, Tridiagonal<N> & T)
+    template<int N, int M>
+    void tridiagonalize(const Eigen::Matrix<double, N, N> (&A0)[M], Tridiagonal<N> (&T)[M])
     {
-      double A[N][N]; // the lower triangle only (A(i, j) = A[max(i, j)][min(i, j)])
-      for (int i = 0; i < N; ++i)
-        for (int j = 0; j <= i; ++j)
-          A[i][j] = A0(i, j);
-      T.e(N - 1) = 0.;
-      householderSteps<N, 0>(A, T);
-      T.d(N - 2) = A[N - 2][N - 2];
-      T.d(N - 1) = A[N - 1][N - 1];
-      T.e(N - 2) = A[N - 1][N - 2];
+      double A[M][N][N]; // the lower triangles only (A(i, j) = A[max(i, j)][min(i, j)])
+      for (int m = 0; m < M; ++m)
+      {
+        for (int i = 0; i < N; ++i)
+          for (int j = 0; j <= i; ++j)
+            A[m][i][j] = A0[m](i, j);
+        T[m].e(N - 1) = 0.;
+      }
+      householderSteps<N, M, 0>(A, T);
+      for (int m = 0; m < M; ++m)
+      {
+        T[m].d(N - 2) = A[m][N - 2][N - 2];
+        T[m].d(N - 1) = A[m][N - 1][N - 1];
+        T[m].e(N - 2) = A[m][N - 1][N - 2];
+      }
     }
 
     /// The Householder steps of tridiagonalize from column K on (K a constant, so that every loop
-    /// has a fixed trip count and unrolls): d(K), e(K), and A's trailing block reduced.
-    template<int N, int K>
-    void householderSteps(double (&A)[N][N], Tridiagonal<N> & T)
+    /// has a fixed trip count and unrolls): d(K), e(K), and each A's trailing block reduced.
+    template<int N, int M, int K>
+    void householderSteps(double (&A)[M][N][N], Tridiagonal<N> (&T)[M])
     {
       if constexpr (K < N - 2)
       {
-        double v[N], p[N];
-        T.d(K) = A[K][K];
-        double tail = 0.; // ||A(K+2:, K)||^2
-        for (int i = K + 2; i < N; ++i)
-          tail += A[i][K] * A[i][K];
-        const double x0 = A[K + 1][K];
-        if (tail == 0.) // already tridiagonal in this column
-          T.e(K) = x0;
-        else
+        double v[M][N], p[M][N], beta[M];
+        bool reflect[M];
+        for (int m = 0; m < M; ++m)
         {
-          const double alpha = x0 > 0. ? -std::sqrt(x0 * x0 + tail) : std::sqrt(x0 * x0 + tail);
-          v[K + 1] = x0 - alpha; // H = I - beta v v^T maps A(K+1:, K) to alpha e_1
+          T[m].d(K) = A[m][K][K];
+          double tail = 0.; // ||A(K+2:, K)||^2
           for (int i = K + 2; i < N; ++i)
-            v[i] = A[i][K];
-          const double beta = 1. / (alpha * (alpha - x0)); // 2 / v^T v
+            tail += A[m][i][K] * A[m][i][K];
+          const double x0 = A[m][K + 1][K];
+          reflect[m] = tail != 0.;
+          if (!reflect[m]) // already tridiagonal in this column
+          {
+            T[m].e(K) = x0;
+            continue;
+          }
+          const double alpha = x0 > 0. ? -std::sqrt(x0 * x0 + tail) : std::sqrt(x0 * x0 + tail);
+          v[m][K + 1] = x0 - alpha; // H = I - beta v v^T maps A(K+1:, K) to alpha e_1
+          for (int i = K + 2; i < N; ++i)
+            v[m][i] = A[m][i][K];
+          beta[m] = 1. / (alpha * (alpha - x0)); // 2 / v^T v
+          T[m].e(K) = alpha;
+        }
+        for (int m = 0; m < M; ++m)
+        {
+          if (!reflect[m])
+            continue;
           double c = 0.;
           for (int i = K + 1; i < N; ++i) // p = beta A v, then w = p - (beta / 2)(v^T p) v
           {
             double s = 0.;
             for (int j = K + 1; j < N; ++j)
-              s += (j <= i ? A[i][j] : A[j][i]) * v[j];
-            p[i] = beta * s;
-            c += v[i] * p[i];
+              s += (j <= i ? A[m][i][j] : A[m][j][i]) * v[m][j];
+            p[m][i] = beta[m] * s;
+            c += v[m][i] * p[m][i];
           }
-          c *= 0.5 * beta;
+          c *= 0.5 * beta[m];
           for (int i = K + 1; i < N; ++i)
-            p[i] -= c * v[i];
+            p[m][i] -= c * v[m][i];
           for (int i = K + 1; i < N; ++i) // A <- H A H = A - v w^T - w v^T on the trailing block (lower triangle)
             for (int j = K + 1; j <= i; ++j)
-              A[i][j] -= v[i] * p[j] + p[i] * v[j];
-          T.e(K) = alpha;
+              A[m][i][j] -= v[m][i] * p[m][j] + p[m][i] * v[m][j];
         }
-        householderSteps<N, K + 1>(A, T);
+        householderSteps<N, M, K + 1>(A, T);
       }
     }
 
@@ -272,13 +290,16 @@ namespace coop_pin
     /// S2 = S1^2 - p''/p = sum 1/(y - lambda_i)^2 (one division per iteration). An iteration stops
     /// when sqrt(N / S2), which bounds the distance from y to the nearest eigenvalue (here the
     /// extreme one), is below 2 eps, or where p(y) = 0 (y is the eigenvalue): the result is within
-    /// c eps ||T|| of eig(T). All M iterations advance in one loop, so that their chains overlap.
+    /// c eps ||T|| of eig(T). The runs still iterating advance in one loop, so that their chains
+    /// overlap, stored by position (d[k][p]); a run that stops hands its position to the last one, so
+    /// that no finished run is iterated on (they take 4-7 iterations, the slowest up to 12).
     template<int N, int M, int K>
     void extremeEigenvalues(const Tridiagonal<N> (&T)[K], const Wanted (&wanted)[M], double (&x)[M])
     {
       constexpr double tol = 2. * std::numeric_limits<double>::epsilon();
-      double d[M][N], e2[M][N], y[M], scale[M];
-      bool run[M];
+      double d[N][M], e2[N][M], y[M], scale[M];
+      bool largest[M];
+      int slot[M], na = 0; // the runs still iterating: positions 0 .. na-1, slot[p] their index in wanted
       for (int s = 0; s < M; ++s)
       {
         const Tridiagonal<N> & t = T[wanted[s].matrix];
@@ -289,68 +310,83 @@ namespace coop_pin
           lo = std::min(lo, t.d(k) - r);
           hi = std::max(hi, t.d(k) + r);
         }
-        scale[s] = std::max(std::abs(lo), std::abs(hi));
-        run[s] = scale[s] > 0.;
-        const double inv = run[s] ? 1. / scale[s] : 0.;
+        const double sc = std::max(std::abs(lo), std::abs(hi));
+        if (!(sc > 0.)) // the zero matrix, or one with a NaN
+        {
+          x[s] = sc == 0. ? 0. : std::numeric_limits<double>::quiet_NaN();
+          continue;
+        }
+        const int p = na++;
+        const double inv = 1. / sc;
         for (int k = 0; k < N; ++k)
         {
-          d[s][k] = t.d(k) * inv;
-          e2[s][k] = t.e(k) * inv * (t.e(k) * inv);
+          d[k][p] = t.d(k) * inv;
+          e2[k][p] = t.e(k) * inv * (t.e(k) * inv);
         }
-        y[s] = (wanted[s].largest ? hi : lo) * inv;
+        y[p] = (wanted[s].largest ? hi : lo) * inv;
+        scale[p] = sc;
+        largest[p] = wanted[s].largest;
+        slot[p] = s;
       }
-      for (int it = 0; it < 64; ++it)
+      for (int it = 0; it < 64 && na > 0; ++it)
       {
         double u[M], u1[M], du[M], du1[M], ddu[M], ddu1[M]; // u_k, u_(k-1) and their derivatives
-        for (int s = 0; s < M; ++s)
+        for (int p = 0; p < na; ++p)
         {
-          u1[s] = 1.;
-          u[s] = y[s] - d[s][0];
-          du1[s] = 0.;
-          du[s] = 1.;
-          ddu1[s] = 0.;
-          ddu[s] = 0.;
+          u1[p] = 1.;
+          u[p] = y[p] - d[0][p];
+          du1[p] = 0.;
+          du[p] = 1.;
+          ddu1[p] = 0.;
+          ddu[p] = 0.;
         }
         for (int k = 1; k < N; ++k)
-          for (int s = 0; s < M; ++s)
+          for (int p = 0; p < na; ++p)
           {
-            const double a = y[s] - d[s][k], b = e2[s][k - 1];
-            const double nu = a * u[s] - b * u1[s];
-            const double ndu = u[s] + a * du[s] - b * du1[s];
-            const double nddu = 2. * du[s] + a * ddu[s] - b * ddu1[s];
-            u1[s] = u[s];
-            u[s] = nu;
-            du1[s] = du[s];
-            du[s] = ndu;
-            ddu1[s] = ddu[s];
-            ddu[s] = nddu;
+            const double a = y[p] - d[k][p], b = e2[k - 1][p];
+            const double nu = a * u[p] - b * u1[p];
+            const double ndu = u[p] + a * du[p] - b * du1[p];
+            const double nddu = 2. * du[p] + a * ddu[p] - b * ddu1[p];
+            u1[p] = u[p];
+            u[p] = nu;
+            du1[p] = du[p];
+            du[p] = ndu;
+            ddu1[p] = ddu[p];
+            ddu[p] = nddu;
           }
-        bool any = false;
-        for (int s = 0; s < M; ++s)
+        for (int p = na - 1; p >= 0; --p) // downwards: a finished run's place takes the last one, already done
         {
-          if (!run[s] || u[s] == 0.)
+          bool more = u[p] != 0.;
+          if (more)
           {
-            run[s] = false;
-            continue;
+            const double ip = 1. / u[p], S1 = du[p] * ip, S2 = S1 * S1 - ddu[p] * ip;
+            more = tol * tol * S2 < N; // sqrt(N / S2) <= tol: within tol of the extreme eigenvalue
+            if (more)
+            {
+              const double disc = std::sqrt(std::max((N - 1) * (N * S2 - S1 * S1), 0.));
+              const double yn = y[p] - N / (S1 > 0. ? S1 + disc : S1 - disc);
+              more = largest[p] ? yn < y[p] : yn > y[p]; // no more monotone progress: round-off level
+              if (more)
+                y[p] = yn;
+            }
           }
-          const double ip = 1. / u[s], S1 = du[s] * ip, S2 = S1 * S1 - ddu[s] * ip;
-          if (tol * tol * S2 >= N) // sqrt(N / S2) <= tol: within tol of the extreme eigenvalue
+          if (more)
+            continue;
+          x[slot[p]] = y[p] * scale[p];
+          const int q = --na;
+          for (int k = 0; k < N; ++k)
           {
-            run[s] = false;
-            continue;
+            d[k][p] = d[k][q];
+            e2[k][p] = e2[k][q];
           }
-          const double disc = std::sqrt(std::max((N - 1) * (N * S2 - S1 * S1), 0.));
-          const double yn = y[s] - N / (S1 > 0. ? S1 + disc : S1 - disc);
-          run[s] = wanted[s].largest ? yn < y[s] : yn > y[s]; // no more monotone progress: round-off level
-          if (run[s])
-            y[s] = yn;
-          any = any || run[s];
+          y[p] = y[q];
+          scale[p] = scale[q];
+          largest[p] = largest[q];
+          slot[p] = slot[q];
         }
-        if (!any)
-          break;
       }
-      for (int s = 0; s < M; ++s)
-        x[s] = y[s] * scale[s];
+      for (int p = 0; p < na; ++p) // runs that reached 64 iterations
+        x[slot[p]] = y[p] * scale[p];
     }
 
     /// Lambda (into *L unless L is null) and Gamma = rnea(q, v, 0) (into G) of `model` with the
@@ -447,10 +483,11 @@ namespace coop_pin
         passes(*m.gamma, kinematicsOf(*m.gamma, ws.gam, ws), bodies.gamma, 0, bodies.dP, 0., ws, nullptr, ws.Gh);
     }
 
-    /// The LEMMA3_TERM_COUNT terms of one sample from ws.L, G, Lh, Gh (robust/model_errors.py error_terms);
-    /// false if Lambda is not positive definite.
+    /// The LEMMA3_TERM_COUNT terms of one sample from ws.L, G, Lh, Gh (robust/model_errors.py error_terms),
+    /// or without `eigenvalues` those of Gamma and Gamma_hat alone (PHI, INV_PHI, INV_PHI_WEIGHTED; the
+    /// others NaN); false if Lambda is not positive definite.
     template<int N>
-    bool sampleTerms(Workspace<N> & ws, Sample & r)
+    bool sampleTerms(Workspace<N> & ws, bool eigenvalues, Sample & r)
     {
       using Mat = typename Workspace<N>::Mat;
       ws.llt.compute(ws.L); // Lambda = L L^T
@@ -458,18 +495,30 @@ namespace coop_pin
         return false;
       lowerInverse(ws.llt.matrixLLT(), ws.W); // W = L^-1 (lower triangle of matrixLLT), Lambda^-1 = W^T W
       ws.dG = ws.Gh - ws.G;
+      ws.b.noalias() = ws.W.transpose() * (ws.W * ws.dG);
+      r(INV_PHI_WEIGHTED) = std::sqrt(std::max(ws.b.dot(ws.Lh * ws.b), 0.));
+      r(PHI) = ws.dG.norm();
+      r(INV_PHI) = ws.b.norm();
+      if (!eigenvalues)
+      {
+        for (const Lemma3Term term : {ALPHA, INV_INERTIA_NORM, INERTIA_NORM, ALPHA_RADIUS, COND, INERTIA_ERROR,
+                                      SYM_DEFICIT, ESTIMATE_NORM})
+          r(term) = std::numeric_limits<double>::quiet_NaN();
+        return true;
+      }
       ws.A.noalias() = ws.W * ws.Lh;
       ws.LinvLh.noalias() = ws.W.transpose() * ws.A;
-      ws.b.noalias() = ws.W.transpose() * (ws.W * ws.dG);
       enum { LAMBDA, CONGRUENT, ETE, SYM, ESTIMATE, DIFFERENCE };
+      Mat S[6]; // the symmetric matrices whose extreme eigenvalues are wanted
+      S[LAMBDA] = ws.L;
+      S[CONGRUENT].noalias() = ws.A * ws.W.transpose(); // L^-1 Lambda_hat L^-T: eig = eig(Lambda_hat, Lambda)
+      ws.A = Mat::Identity() - ws.LinvLh;               // E of (3.75); ||E|| = sqrt(lambda_max(E^T E))
+      S[ETE].noalias() = ws.A.transpose() * ws.A;
+      S[SYM] = 0.5 * (ws.LinvLh + ws.LinvLh.transpose());
+      S[ESTIMATE] = ws.Lh;
+      S[DIFFERENCE] = ws.Lh - ws.L;
       Tridiagonal<N> T[6];
-      tridiagonalize<N>(ws.L, T[LAMBDA]);
-      tridiagonalize<N>(ws.A * ws.W.transpose(), T[CONGRUENT]); // L^-1 Lambda_hat L^-T: eig = eig(Lambda_hat, Lambda)
-      ws.A = Mat::Identity() - ws.LinvLh;                        // E of (3.75); ||E|| = sqrt(lambda_max(E^T E))
-      tridiagonalize<N>(ws.A.transpose() * ws.A, T[ETE]);
-      tridiagonalize<N>(0.5 * (ws.LinvLh + ws.LinvLh.transpose()), T[SYM]);
-      tridiagonalize<N>(ws.Lh, T[ESTIMATE]);
-      tridiagonalize<N>(ws.Lh - ws.L, T[DIFFERENCE]);
+      tridiagonalize<N>(S, T);
       constexpr Wanted wanted[] = {{LAMBDA, false}, {LAMBDA, true}, {CONGRUENT, false}, {CONGRUENT, true},
                                    {ETE, true}, {SYM, false}, {ESTIMATE, true}, {DIFFERENCE, false},
                                    {DIFFERENCE, true}};
@@ -481,9 +530,6 @@ namespace coop_pin
       r(SYM_DEFICIT) = -x[5];
       r(ESTIMATE_NORM) = x[6];
       r(INERTIA_ERROR) = std::max(std::abs(x[7]), std::abs(x[8]));
-      r(INV_PHI_WEIGHTED) = std::sqrt(std::max(ws.b.dot(ws.Lh * ws.b), 0.));
-      r(PHI) = ws.dG.norm();
-      r(INV_PHI) = ws.b.norm();
       r(INV_INERTIA_NORM) = 1. / lmin;
       r(INERTIA_NORM) = lmax;
       r(COND) = lmax / lmin;
@@ -495,8 +541,8 @@ namespace coop_pin
     template<int N>
     void rows(
       const Lemma3Models & m, const Bodies & bodies, const Eigen::Ref<const RowMatrixXd> & Q,
-      const Eigen::Ref<const RowMatrixXd> & V, const Eigen::Ref<const Eigen::VectorXd> & t, Eigen::Index begin,
-      Eigen::Index end, RowMatrixXd & out, Eigen::VectorXi & status)
+      const Eigen::Ref<const RowMatrixXd> & V, const Eigen::Ref<const Eigen::VectorXd> & t, bool eigenvalues,
+      Eigen::Index begin, Eigen::Index end, RowMatrixXd & out, Eigen::VectorXi & status)
     {
       Workspace<N> ws(m);
       Sample terms;
@@ -507,7 +553,7 @@ namespace coop_pin
           ws.q = Q.row(k).transpose();
           ws.v = V.row(k).transpose();
           models(m, bodies, m.true_hi ? t(k) : 0., ws);
-          status[k] = sampleTerms(ws, terms) ? 0 : LEMMA3_NOT_SPD;
+          status[k] = sampleTerms(ws, eigenvalues, terms) ? 0 : LEMMA3_NOT_SPD;
         }
         catch (...)
         {
@@ -652,7 +698,8 @@ namespace coop_pin
     const Eigen::Ref<const Eigen::VectorXd> & t,
     int threads,
     RowMatrixXd & out,
-    Eigen::VectorXi & status)
+    Eigen::VectorXi & status,
+    bool eigenvalues)
   {
     const Bodies bodies = checkedBodies(models, Q, V, t);
     const Eigen::Index B = Q.rows(), n = Q.cols();
@@ -665,11 +712,11 @@ namespace coop_pin
     };
     if (n == 7)
       detail::parallelRows(
-        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<7>(models, bodies, Q, V, t, begin, end, out, status); },
+        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<7>(models, bodies, Q, V, t, eigenvalues, begin, end, out, status); },
         fail);
     else
       detail::parallelRows(
-        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<6>(models, bodies, Q, V, t, begin, end, out, status); },
+        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<6>(models, bodies, Q, V, t, eigenvalues, begin, end, out, status); },
         fail);
   }
 } // namespace coop_pin
