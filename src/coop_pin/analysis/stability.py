@@ -180,12 +180,7 @@ def impulse_response(dyn: ApparentDynamics, horizon_decays: float = 40.0) -> tup
     InputError
         ``name="dyn"`` unless (3.83) is exponentially stable.
     """
-    Minv = np.linalg.inv(dyn.M)
-    A = np.block([[np.zeros((6, 6)), np.eye(6)], [-Minv @ dyn.K, -Minv @ dyn.D]])
-    eig = np.linalg.eigvals(A)
-    if eig.real.max() >= 0:
-        raise InputError("dyn", dyn, f"an exponentially stable linearization (3.83), max Re(eig) < 0; "
-                         f"here {eig.real.max():.3e} 1/s")
+    A, Minv, eig = state_matrix(dyn)
     rate, step = -eig.real.max(), 0.05 / np.abs(eig).max()
     Phi, E = expm(A * step), np.eye(12)
     H = np.empty((int(horizon_decays / rate / step) + 1, 6, 6))
@@ -193,6 +188,24 @@ def impulse_response(dyn: ApparentDynamics, horizon_decays: float = 40.0) -> tup
         H[k] = E[:6, 6:] @ Minv                                    # [I 0] exp(A t_k) [0; M^-1]
         E = E @ Phi
     return step, H, rate
+
+
+def state_matrix(dyn: ApparentDynamics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``A = [[0, I], [-M^-1 K, -M^-1 D]]`` (12, 12) of (3.83) in the state ``[dx; dx_dot]``, ``M^-1``
+    (6, 6) and the eigenvalues of A (12,), 1/s.
+
+    Raises
+    ------
+    InputError
+        ``name="dyn"`` unless (3.83) is exponentially stable.
+    """
+    Minv = np.linalg.inv(dyn.M)
+    A = np.block([[np.zeros((6, 6)), np.eye(6)], [-Minv @ dyn.K, -Minv @ dyn.D]])
+    eig = np.linalg.eigvals(A)
+    if eig.real.max() >= 0:
+        raise InputError("dyn", dyn, f"an exponentially stable linearization (3.83), max Re(eig) < 0; "
+                         f"here {eig.real.max():.3e} 1/s")
+    return A, Minv, eig
 
 
 def _non_negative(name: str, value) -> None:

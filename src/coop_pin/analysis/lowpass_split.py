@@ -1,0 +1,147 @@
+"""Theorem 7 per axis with the disturbance split by a causal low pass (docs/lemma3.md section 7).
+
+From rest, ``dx = H * h`` (the impulse response H of (3.83), ``*`` the convolution from 0). For
+any causal filter G with impulse response g, ``h = g * h + (h - g * h)`` and
+``H * (h - g * h) = (H - H * g) * h``, so on each axis
+
+    |dx_j(t)| <= sum_k ( int |H_jk| sup |(g * h)_k| + int |H_jk - (H * g)_jk| sup |h_k| ).
+
+A disturbance that changes sign every step has a small low-passed part, and the object's
+low-pass H leaves ``H - H * g`` small when G's corner lies above the object's modes. The bound
+holds for every G, so each term may take its own corner from a set, ``G = 0`` (no split, the plain
+per-axis bound of :func:`~coop_pin.analysis.stability.axis_gains`) included.
+
+World axes about the object COM; ``dx = [dp; dtheta]`` (m, rad), ``h = [f; t]`` (N, N m).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from coop_pin.analysis.apparent import ApparentDynamics
+from coop_pin.analysis.stability import axis_gains, state_matrix
+from coop_pin.model import checks as check
+
+_BLOCK = 256  # samples of the impulse responses evaluated per batched product
+
+
+@dataclass(frozen=True)
+class LowPass:
+    """Second-order Butterworth low pass ``G(s) = w^2 / (s^2 + sqrt(2) w s + w^2)`` on each of
+    the six wrench axes; ``corner`` w in rad/s (> 0)."""
+
+    corner: float
+
+    def __post_init__(self):
+        check.positive_number("corner", self.corner, "rad/s")
+
+    def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(A_f, B_f, C_f)`` of one axis, shapes (2, 2), (2, 1), (1, 2): state ``[y; y_dot]``."""
+        w = self.corner
+        return (np.array([[0.0, 1.0], [-w * w, -np.sqrt(2.0) * w]]), np.array([[0.0], [w * w]]),
+                np.array([[1.0, 0.0]]))
+
+    def filter(self, h, dt: float) -> np.ndarray:
+        """``g * h`` at the samples, (T, 6), for samples ``h`` (T, 6) each held over ``dt`` s (the
+        exact response to the piecewise-constant input, from rest at ``t = 0``)."""
+        h = check.array("h", h, (None, 6))
+        dt = check.positive_number("dt", dt, "s")
+        Af, Bf, Cf = self.matrices()
+        Z = np.zeros((3, 3))
+        Z[:2, :2], Z[:2, 2:] = Af, Bf
+        E = expm(Z * dt)                                            # zero-order hold over one step
+        x, out = np.zeros((2, 6)), np.empty_like(h)
+        for k, hk in enumerate(h):
+            out[k] = Cf @ x
+            x = E[:2, :2] @ x + E[:2, 2:] @ hk[None]
+        return out
+
+
+@dataclass(frozen=True)
+class SplitGains:
+    """The two gains of the split for one low pass, (6, 6) each (rows ``dx``, columns ``h``):
+    ``g = int |H_jk|`` and ``g_high = int |H_jk - (H * g)_jk|`` (m/N, rad/(N m) mixed)."""
+
+    low_pass: LowPass
+    g: np.ndarray
+    g_high: np.ndarray
+
+    def terms(self, h, dt: float) -> np.ndarray:
+        """``g_jk sup |(g * h)_k| + g_high,jk sup |h_k|`` (6, 6), m or rad, for samples ``h`` (T, 6)
+        held over ``dt`` s (:meth:`LowPass.filter`); summed over k: the bound on ``|dx_j|``."""
+        low = np.abs(self.low_pass.filter(h, dt)).max(axis=0)
+        return self.g * low + self.g_high * np.abs(h).max(axis=0)
+
+
+def split_gains(dyn: ApparentDynamics, low_pass: LowPass, horizon_decays: float = 40.0) -> SplitGains:
+    """``int |H|`` and ``int |H - H * g|`` of (3.83) and the low pass, entry by entry.
+
+    Both are impulse responses of the plant in series with the filter,
+    ``[A, B C_f; 0, A_f]`` (``B = [0; M^-1]``, six filter copies): H from the plant's input,
+    H * g from the filter's. Sampled at a twentieth of the fastest mode's time scale and
+    integrated (trapezoid) over ``horizon_decays`` decay times of the slowest, as
+    :func:`~coop_pin.analysis.stability.impulse_response`.
+    """
+    A, Minv, _ = state_matrix(dyn)
+    Af, Bf, Cf = (np.kron(m, np.eye(6)) for m in low_pass.matrices())
+    Aa = np.block([[A, np.vstack([np.zeros((6, 6)), Minv]) @ Cf], [np.zeros((12, 12)), Af]])
+    X_H = np.vstack([np.zeros((6, 6)), Minv, np.zeros((12, 6))])    # the plant's input
+    X_G = np.vstack([np.zeros((12, 6)), Bf])                          # the filter's input
+    L = _entry_l1(Aa, np.hstack([X_H, X_H - X_G]), horizon_decays)
+    return SplitGains(low_pass, L[:, :6], L[:, 6:])
+
+
+@dataclass(frozen=True)
+class SplitBound:
+    """Per-axis bounds ``|dx_j| <= axes[j]`` (6,), m and rad, and the corner (rad/s) each term
+    ``(j, k)`` took, (6, 6) (0: no split)."""
+
+    axes: np.ndarray
+    corner: np.ndarray
+
+    @property
+    def position(self) -> float:
+        """``||dp|| <= ||axes[:3]||``, m."""
+        return float(np.linalg.norm(self.axes[:3]))
+
+    @property
+    def rotation(self) -> float:
+        """``||dtheta|| <= ||axes[3:]||``, rad."""
+        return float(np.linalg.norm(self.axes[3:]))
+
+
+def split_bound(dyn: ApparentDynamics, h, dt: float, corners, horizon_decays: float = 40.0) -> SplitBound:
+    """The split bound for the measured disturbance ``h`` (T, 6), samples held over ``dt`` s, each
+    term taking the smallest over ``G = 0`` and the low passes of ``corners`` (rad/s, > 0)."""
+    h = check.array("h", h, (None, 6))
+    corners = check.positive("corners", corners, np.size(corners))
+    best = axis_gains(dyn, horizon_decays).g * np.abs(h).max(axis=0)     # G = 0: the plain per-axis terms
+    chosen = np.zeros((6, 6))
+    for c in corners:
+        terms = split_gains(dyn, LowPass(float(c)), horizon_decays).terms(h, dt)
+        chosen = np.where(terms < best, c, chosen)
+        best = np.minimum(best, terms)
+    return SplitBound(best.sum(axis=1), chosen)
+
+
+def _entry_l1(A: np.ndarray, X0: np.ndarray, horizon_decays: float) -> np.ndarray:
+    """``int_0^T |[I_6 0] exp(A t) X0|`` entry by entry (6, cols), T = ``horizon_decays`` / decay rate
+    of A (stable), trapezoid at a twentieth of its fastest mode's time scale."""
+    eig = np.linalg.eigvals(A)
+    step = 0.05 / np.abs(eig).max()
+    n = int(horizon_decays / -eig.real.max() / step) + 1
+    Phi = expm(A * step)
+    powers = np.empty((_BLOCK, 6, len(A)))                          # rows 0..5 of Phi^j, j < _BLOCK
+    P = np.eye(len(A))
+    for j in range(_BLOCK):
+        powers[j] = P[:6]
+        P = P @ Phi
+    total, X, last = np.zeros((6, X0.shape[1])), X0.copy(), None
+    for start in range(0, n, _BLOCK):
+        block = np.abs(powers[:min(_BLOCK, n - start)] @ X)           # samples start ...
+        total += block.sum(axis=0)
+        last, X = block[-1], P @ X                                    # P = Phi^_BLOCK
+    return step * (total - 0.5 * (np.abs(X0[:6]) + last))
