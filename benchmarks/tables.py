@@ -272,12 +272,13 @@ def adaptive_observer() -> str:
 
 def theorem7_credited() -> str:
     """Per run of the hold study: the observed sag, Theorem 7 with the term as a disturbance and with
-    its in-layer part credited as stiffness and damping, in norms and per axis (docs/lemma3.md section 7)."""
+    its in-layer part credited as stiffness and damping, in norms, per axis and per axis with the low-pass
+    split (docs/lemma3.md section 7)."""
     d = _load("designs_cooperative_sim.json")
     rows = []
     for label, r in d["runs"].items():
         if "failed" in r:
-            rows.append([label, "failed", "", "", "", "", ""])
+            rows.append([label, "failed", "", "", "", "", "", "", ""])
             continue
         c, m = r["theorem7_credited"], r["theorem7_measured_h"]
         rows.append([label, f"{1e3 * r['max_dp_m']:.2f} mm, {1e3 * r['max_dtheta_rad']:.3f} mrad",
@@ -285,10 +286,13 @@ def theorem7_credited() -> str:
                      f"{1e3 * c['position_m']:.1f} mm, {1e3 * c['rotation_rad']:.1f} mrad",
                      f"{1e3 * c['axis_position_m']:.2f} mm, {1e3 * c['axis_rotation_rad']:.3f} mrad",
                      f"{c['axis_position_m'] / r['max_dp_m']:.1f}x, {c['axis_rotation_rad'] / r['max_dtheta_rad']:.1f}x",
+                     f"{1e3 * c['split_position_m']:.2f} mm, {1e3 * c['split_rotation_rad']:.3f} mrad",
+                     f"{c['split_position_m'] / r['max_dp_m']:.2f}x, {c['split_rotation_rad'] / r['max_dtheta_rad']:.2f}x",
                      f"{100 * r['in_layer_fraction']:.1f} %"])
     return _table(["controller, layer epsilon", "max observed ||dp||, ||dtheta||", "Theorem 7, measured h",
                    "credited, norms: ||dp||, ||dtheta|| <=", "credited, per axis: ||dp||, ||dtheta|| <=",
-                   "per axis / observed", "time in layer"], rows,
+                   "per axis / observed", "per axis, low-pass split: ||dp||, ||dtheta|| <=", "split / observed",
+                   "time in layer"], rows,
                   "studies/results/designs_cooperative_sim.json", d["machine"])
 
 

@@ -15,7 +15,7 @@ hold allows, ``2 dt Q_22 B_M T`` for a robust torque of norm T. Reported per run
 error over time, Theorem 7's bound a priori (per-arm ``||tau_tilde_i|| = 1.1 ||Gamma_hat_i -
 Gamma_i|| + T_i`` at the pose) and a posteriori (the sup of the measured ``h_tilde_i``), Theorem 7
 with the in-layer term credited as stiffness and damping (docs/lemma3.md section 7: the sup of the
-measured net ``sum G_i h_tilde'_i``), peak |tau| / limit, chattering (mean ||tau_k+1 - tau_k||, N m)
+measured net ``sum G_i h_tilde'_i``, and per axis with that net split by a low pass), peak |tau| / limit, chattering (mean ||tau_k+1 - tau_k||, N m)
 and the time inside the layer.
 """
 
@@ -33,7 +33,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.linalg import block_diag  # noqa: E402
 
-from coop_pin.analysis import axis_gains  # noqa: E402
+from coop_pin.analysis import axis_gains, split_bound  # noqa: E402
 from coop_pin.dynamics.system import load_scenario  # noqa: E402
 from coop_pin.experiments.theorem7_bound import HORIZON_DECAYS, peak_gains  # noqa: E402
 from coop_pin.experiments.theorem7_hold import ComplianceHold, disturbance_bounds, hold_linearization, with_arms  # noqa: E402
@@ -43,6 +43,7 @@ from coop_pin.experiments.theorem7_robust import (  # noqa: E402
     credited_linearization,
     credited_terms,
     run_hold,
+    split_corners,
     theorem7_pose_bound,
 )
 from coop_pin.model.errors import CoopPinError  # noqa: E402
@@ -104,7 +105,8 @@ def controllers(nominal, gains) -> dict:
 def credited_bound(run, ctrl, true, r) -> dict:
     """Theorem 7 with the in-layer robust term as stiffness and damping (docs/lemma3.md section 7):
     the peak gains of the credited (3.83) times the sup of the measured net ``sum G_i h_tilde'_i``, in
-    norms and per axis (``axis_*``: the per-axis gains times the sup of each component)."""
+    norms, per axis (``axis_*``: the per-axis gains times the sup of each component) and per axis with
+    the net split by the low passes of ``split_corners(DT)`` (``split_*``; the corner each term took, 0: none)."""
     n = true.N
     K_x, D_x = credited_terms(true, ctrl) if isinstance(ctrl, RobustHold) else (np.zeros((n, 6, 6)),) * 2
     dyn = credited_linearization(hold_linearization(true, ImpedanceParams()), r, K_x, D_x)
@@ -113,8 +115,11 @@ def credited_bound(run, ctrl, true, r) -> dict:
     p, a = peak_gains(dyn).bound(F, T)
     w = np.abs(net).max(axis=0)
     ap, aa = axis_gains(dyn, HORIZON_DECAYS).bound(w)
+    split = split_bound(dyn, net, DT, split_corners(DT), HORIZON_DECAYS)
     return {"position_m": p, "rotation_rad": a, "sup_net_force_N": F, "sup_net_torque_Nm": T,
             "axis_position_m": ap, "axis_rotation_rad": aa, "sup_net_abs": w.tolist(),
+            "split_position_m": split.position, "split_rotation_rad": split.rotation,
+            "split_axes": split.axes.tolist(), "split_corners_rad_s": split.corner.tolist(),
             "stiffness_added_N_per_m": [float(np.linalg.eigvalsh(0.5 * (k[:3, :3] + k[:3, :3].T))[0]) for k in K_x]}
 
 

@@ -4,13 +4,18 @@ random offsets) and Theorem 7 (ultimate bound of (3.83)) on the task-space model
 import numpy as np
 import pinocchio as pin
 import pytest
+from scipy.linalg import expm
+from scipy.signal import fftconvolve
 
 from coop_pin.analysis import ApparentDynamics, apparent_dynamics, coriolis_matrix, spring_potential, stiffness_wrench
+from coop_pin.analysis.lowpass_split import LowPass, split_bound, split_gains
 from coop_pin.analysis.stability import (
     axis_gains,
     energy_balance,
+    impulse_response,
     net_disturbance_bound,
     port_at_end_effector,
+    state_matrix,
     ultimate_bound,
 )
 from coop_pin.analysis.task_space_model import TaskSpaceModel, experiment_3_4_1, simulate_task_space
@@ -138,6 +143,55 @@ def test_theorem_7_ultimate_bound_holds_in_simulation():
     assert np.all(np.abs(traj.error).max(axis=0) <= per_axis), (np.abs(traj.error).max(axis=0), per_axis)
 
 
+def test_split_gains_match_the_convolution_of_the_sampled_responses():
+    """int |H - H * g| of the plant in series with the filter against H * g by quadrature of the sampled
+    H of (3.83) and the Butterworth's closed-form impulse response
+    g(t) = sqrt(2) w exp(-w t / sqrt(2)) sin(w t / sqrt(2)) (both vanish at t = 0: the sum is the trapezoid)."""
+    dyn, w = asymmetric_model().linearization(), 40.0
+    gains = split_gains(dyn, LowPass(w), horizon_decays=12.0)
+    step, H, _ = impulse_response(dyn, horizon_decays=12.0)
+    t = step * np.arange(len(H))
+    g = np.sqrt(2.0) * w * np.exp(-w * t / np.sqrt(2.0)) * np.sin(w * t / np.sqrt(2.0))
+    HG = step * fftconvolve(H, g[:, None, None], axes=0)[:len(t)]
+    assert np.allclose(gains.g, axis_gains(dyn, 12.0).g, rtol=1e-3, atol=1e-9 * gains.g.max())
+    assert np.allclose(gains.g_high, np.trapezoid(np.abs(H - HG), dx=step, axis=0), rtol=1e-2,
+                       atol=1e-3 * gains.g_high.max()), "int |H - H * g|"
+    assert np.all(gains.g_high < 0.6 * gains.g + 1e-12), "a corner above the modes leaves a small H - H * g"
+
+
+def _zoh_response(dyn, h, dt):
+    """Exact response of (3.83) from rest to samples h (T, 6) held over dt: dx at the samples, (T, 6)."""
+    A, Minv, _ = state_matrix(dyn)
+    Z = np.zeros((18, 18))
+    Z[:12, :12], Z[6:12, 12:] = A, Minv
+    E = expm(Z * dt)
+    x, out = np.zeros(12), np.empty_like(h)
+    for k, hk in enumerate(h):
+        out[k] = x[:6]
+        x = E[:12, :12] @ x + E[:12, 12:] @ hk
+    return out
+
+
+def test_split_bound_holds_and_sees_through_a_sign_alternating_disturbance():
+    """docs/lemma3.md section 7: a slow 1 N / 0.1 N m disturbance plus 20 N / 2 N m that changes sign
+    every 2 ms step. The plain per-axis bound multiplies the sup (21 N) by int |H|; the split one sees
+    the slow part through the low pass and the fast one through int |H - H * g|, and stays above the
+    exact response on every axis."""
+    dyn, dt = asymmetric_model().linearization(), 0.002
+    rng = np.random.default_rng(3)
+    n = 1500
+    slow = np.repeat(rng.uniform(-1.0, 1.0, size=(n // 150, 6)), 150, axis=0) * np.repeat([1.0, 0.1], 3)
+    fast = (-1.0) ** np.arange(n)[:, None] * rng.uniform(0.5, 1.0, size=6) * np.repeat([20.0, 2.0], 3)
+    h = slow + fast
+    observed = np.abs(_zoh_response(dyn, h, dt)).max(axis=0)
+    split = split_bound(dyn, h, dt, [25.0, 50.0, 100.0, 200.0], horizon_decays=12.0)
+    plain = axis_gains(dyn, 12.0).axes(np.abs(h).max(axis=0))
+    assert np.all(observed <= split.axes), (observed, split.axes)
+    assert np.all(split.axes <= plain) and np.all(split.axes < 0.25 * plain), (split.axes, plain)
+    assert np.all(split.axes < 10.0 * observed), (split.axes, observed)
+    assert set(np.unique(split.corner)) <= {0.0, 25.0, 50.0, 100.0, 200.0}
+
+
 def test_net_disturbance_bound_covers_random_wrenches():
     rng = np.random.default_rng(7)
     r = rng.normal(size=(3, 3))
@@ -164,6 +218,15 @@ def test_bad_input_is_named():
     with pytest.raises(InputError) as err:
         axis_gains(model.linearization()).axes([1.0, 1.0, -1.0, 0.0, 0.0, 0.0])
     assert err.value.name == "wrench_bound"
+    with pytest.raises(InputError) as err:
+        LowPass(0.0)
+    assert err.value.name == "corner" and err.value.value == 0.0
+    with pytest.raises(InputError) as err:
+        split_bound(model.linearization(), np.zeros((10, 3)), 1e-3, [10.0])
+    assert err.value.name == "h"
+    with pytest.raises(InputError) as err:
+        split_bound(model.linearization(), np.zeros((10, 6)), 1e-3, [10.0, -1.0])
+    assert err.value.name == "corners"
     bad = ApparentDynamics(np.eye(6), -np.eye(6), np.eye(6))      # negative damping: unstable
     with pytest.raises(InputError) as err:
         ultimate_bound(bad, 1.0, 1.0)

@@ -5,7 +5,7 @@ import pinocchio as pin
 import pytest
 from scipy.linalg import block_diag
 
-from coop_pin.analysis import axis_gains
+from coop_pin.analysis import axis_gains, split_bound
 from coop_pin.dynamics.system import load_scenario
 from coop_pin.experiments.theorem7_bound import HORIZON_DECAYS, peak_gains
 from coop_pin.experiments.theorem7_hold import ComplianceHold, hold_linearization, static_disturbance, with_arms
@@ -16,6 +16,7 @@ from coop_pin.experiments.theorem7_robust import (
     credited_terms,
     measured_disturbance,
     run_hold,
+    split_corners,
     theorem7_pose_bound,
 )
 from coop_pin.model.errors import InputError
@@ -27,6 +28,7 @@ from coop_pin.robust.controllers import RobustTracker
 KP, KD = 100.0 * np.eye(7), 20.0 * np.eye(7)
 P = block_diag(KP, np.eye(7))
 RHO, EPS = 25.0, 0.05  # N m, about the exact requirement at the pose (docs/lemma3.md section 6)
+RHO_W = 112.7  # the weighted design's gain of arm 1 (docs/lemma3.md section 6), used for both arms
 
 
 @pytest.fixture(scope="module")
@@ -38,8 +40,8 @@ def beam():
     return nominal, with_arms(nominal, true), hold
 
 
-def _robust(nominal, hold, rho=RHO, eps=EPS):
-    trackers = [RobustTracker(nominal_estimate(a), KP, KD, rho, P=P, epsilon=eps, design="torque")
+def _robust(nominal, hold, rho=RHO, eps=EPS, design="torque"):
+    trackers = [RobustTracker(nominal_estimate(a), KP, KD, rho, P=P, epsilon=eps, design=design)
                 for a in nominal.arms]
     return RobustHold.at_rest(hold, trackers)
 
@@ -138,3 +140,24 @@ def test_theorem_7_with_the_credited_term_bounds_the_sag_within_10x(beam):
     for axis, name in enumerate(("position", "rotation")):
         assert observed[axis] <= per_axis[axis] <= 10 * observed[axis], (name, observed, per_axis)
     assert credited[1] > 10 * observed[1], "the norms' rotation bound was expected loose here"
+
+
+def test_the_low_pass_split_bounds_the_chattering_weighted_hold_within_10x(beam):
+    """docs/lemma3.md section 7: the weighted design at epsilon = 0.05 leaves its layer and its net
+    torque changes sign every 1 ms step; the per-axis bound by the sup is more than 10x above the
+    observed rotation, the low-pass split holds and is within 10x (0.3 s hold)."""
+    nominal, true, hold = beam
+    ctrl = _robust(nominal, hold, rho=RHO_W, design="weighted")
+    with np.errstate(all="ignore"):
+        run = run_hold(true, ctrl, 0.3, 1e-3)
+    r = nominal.grasp_vectors(nominal.object_pose0)
+    K_x, D_x = credited_terms(true, ctrl)
+    dyn = credited_linearization(hold_linearization(true, ImpedanceParams()), r, K_x, D_x)
+    net = np.einsum("nij,tnj->ti", grasp_blocks(r), credited_disturbance(run, r, K_x, D_x))
+    assert run.in_layer.mean() < 0.1 and run.chattering() > 10.0, "expected the term to chatter"
+    split = split_bound(dyn, net, 1e-3, split_corners(1e-3), HORIZON_DECAYS)
+    plain = axis_gains(dyn, HORIZON_DECAYS).bound(np.abs(net).max(axis=0))
+    observed = run.dp.max(), run.dtheta.max()
+    assert plain[1] > 10 * observed[1], (observed, plain)
+    assert observed[0] <= split.position <= 10 * observed[0], (observed, split)
+    assert observed[1] <= split.rotation <= 10 * observed[1], (observed, split)

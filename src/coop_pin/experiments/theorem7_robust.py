@@ -216,6 +216,14 @@ def credited_linearization(lin: ApparentDynamics, r, K_x, D_x) -> ApparentDynami
     return ApparentDynamics(lin.M, lin.D + grasp_congruence(Gb, D_x), lin.K + grasp_congruence(Gb, K_x))
 
 
+def split_corners(dt: float) -> np.ndarray:
+    """Corners (rad/s) of the low passes for the split bound of :func:`coop_pin.analysis.split_bound`
+    on a hold sampled every ``dt`` s: from half the period's Nyquist frequency ``pi / dt``, where a
+    sliding term chatters, down by half octaves to a 32nd of it, (9,). The bound holds for every
+    corner; the set only decides how tight it is (docs/lemma3.md section 7)."""
+    return np.pi / dt * 2.0 ** -np.arange(1.0, 5.5, 0.5)
+
+
 def credited_disturbance(run: HoldRun, r, K_x, D_x) -> np.ndarray:
     """``h_tilde'_i = h_tilde_i + K_x,i G_i^T e + D_x,i G_i^T e_dot`` along ``run``, (T, N, 6)."""
     GT = grasp_blocks(np.asarray(r, dtype=float)).transpose(0, 2, 1)                     # G_i^T, (N, 6, 6)
