@@ -33,7 +33,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.linalg import block_diag  # noqa: E402
 
-from coop_pin.analysis import axis_gains, split_bound  # noqa: E402
+from coop_pin.analysis import LowPass, axis_gains, split_bound  # noqa: E402
 from coop_pin.dynamics.system import load_scenario  # noqa: E402
 from coop_pin.experiments.theorem7_bound import HORIZON_DECAYS, peak_gains  # noqa: E402
 from coop_pin.experiments.theorem7_hold import ComplianceHold, disturbance_bounds, hold_linearization, with_arms  # noqa: E402
@@ -42,6 +42,7 @@ from coop_pin.experiments.theorem7_robust import (  # noqa: E402
     credited_disturbance,
     credited_linearization,
     credited_terms,
+    rotation_floor,
     run_hold,
     split_corners,
     theorem7_pose_bound,
@@ -106,11 +107,14 @@ def credited_bound(run, ctrl, true, r) -> dict:
     """Theorem 7 with the in-layer robust term as stiffness and damping (docs/lemma3.md section 7):
     the peak gains of the credited (3.83) times the sup of the measured net ``sum G_i h_tilde'_i``, in
     norms, per axis (``axis_*``: the per-axis gains times the sup of each component) and per axis with
-    the net split by the low passes of ``split_corners(DT)`` (``split_*``; the corner each term took, 0: none)."""
+    the net split by the low passes of ``split_corners(DT)`` (``split_*``; the corner each term took, 0:
+    none; the sup of each component of the low-passed net per corner), and the least rotation bound that
+    per-arm force suprema as large as the measured ``||f_tilde'_i||`` allow a priori."""
     n = true.N
     K_x, D_x = credited_terms(true, ctrl) if isinstance(ctrl, RobustHold) else (np.zeros((n, 6, 6)),) * 2
     dyn = credited_linearization(hold_linearization(true, ImpedanceParams()), r, K_x, D_x)
-    net = np.einsum("nij,tnj->ti", grasp_blocks(r), credited_disturbance(run, r, K_x, D_x))
+    per_arm = credited_disturbance(run, r, K_x, D_x)                                   # h_tilde'_i, (T, N, 6)
+    net = np.einsum("nij,tnj->ti", grasp_blocks(r), per_arm)
     F, T = (float(np.linalg.norm(net[:, s], axis=1).max()) for s in (slice(0, 3), slice(3, 6)))
     p, a = peak_gains(dyn).bound(F, T)
     w = np.abs(net).max(axis=0)
@@ -120,6 +124,9 @@ def credited_bound(run, ctrl, true, r) -> dict:
             "axis_position_m": ap, "axis_rotation_rad": aa, "sup_net_abs": w.tolist(),
             "split_position_m": split.position, "split_rotation_rad": split.rotation,
             "split_axes": split.axes.tolist(), "split_corners_rad_s": split.corner.tolist(),
+            "prior_rotation_floor_rad": rotation_floor(dyn, r, np.linalg.norm(per_arm[:, :, :3], axis=2).max(axis=0)),
+            "split_sup_low_passed": {f"{c:.0f}": np.abs(LowPass(float(c)).filter(net, DT)).max(axis=0).tolist()
+                                     for c in split_corners(DT)},
             "stiffness_added_N_per_m": [float(np.linalg.eigvalsh(0.5 * (k[:3, :3] + k[:3, :3].T))[0]) for k in K_x]}
 
 

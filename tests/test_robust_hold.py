@@ -3,7 +3,7 @@
 import numpy as np
 import pinocchio as pin
 import pytest
-from scipy.linalg import block_diag
+from scipy.linalg import block_diag, expm
 
 from coop_pin.analysis import axis_gains, split_bound
 from coop_pin.dynamics.system import load_scenario
@@ -15,6 +15,7 @@ from coop_pin.experiments.theorem7_robust import (
     credited_linearization,
     credited_terms,
     measured_disturbance,
+    rotation_floor,
     run_hold,
     split_corners,
     theorem7_pose_bound,
@@ -161,3 +162,25 @@ def test_the_low_pass_split_bounds_the_chattering_weighted_hold_within_10x(beam)
     assert plain[1] > 10 * observed[1], (observed, plain)
     assert observed[0] <= split.position <= 10 * observed[0], (observed, split)
     assert observed[1] <= split.rotation <= 10 * observed[1], (observed, split)
+
+
+def test_the_rotation_floor_is_attained_by_one_arms_constant_force(beam):
+    """docs/lemma3.md section 7, a priori: the force of ``rotation_floor`` (one arm, its bound, the
+    worst direction: vertical, 0.4 m from the COM) drives the linearization (3.83), exactly discretized,
+    to that rotation; the same force along the grasp's lever arm (y) turns the beam less."""
+    nominal, true, _ = beam
+    r = nominal.grasp_vectors(nominal.object_pose0)
+    dyn = hold_linearization(true, ImpedanceParams())
+    F = [18.0, 0.0]
+    floor = rotation_floor(dyn, r, F)
+    C = np.linalg.solve(dyn.K, grasp_blocks(r)[0])[3:, :3]
+    u = np.linalg.svd(C)[2][0]
+    Minv = np.linalg.inv(dyn.M)
+    A = np.block([[np.zeros((6, 6)), np.eye(6)], [-Minv @ dyn.K, -Minv @ dyn.D]])
+    for f, attains in ((F[0] * u, True), (F[0] * np.array([0.0, 1.0, 0.0]), False)):   # along its lever arm
+        B = np.concatenate([np.zeros(6), Minv @ grasp_blocks(r)[0] @ np.concatenate([f, np.zeros(3)])])
+        Z = np.zeros((13, 13))
+        Z[:12, :12], Z[:12, 12] = A, B
+        x = (expm(Z * 20.0) @ np.concatenate([np.zeros(12), [1.0]]))[:12]    # 20 s from rest under f
+        rot = np.linalg.norm(x[3:6])
+        assert np.isclose(rot, floor, rtol=1e-6) if attains else rot < 0.5 * floor, (rot, floor)

@@ -224,6 +224,19 @@ def split_corners(dt: float) -> np.ndarray:
     return np.pi / dt * 2.0 ** -np.arange(1.0, 5.5, 0.5)
 
 
+def rotation_floor(dyn: ApparentDynamics, r, force_bounds) -> float:
+    """The least value (rad) of any bound on ``||dtheta||`` of (3.83) from rest that knows the per-arm
+    disturbance only through ``||f_i|| <= F_i`` (``force_bounds`` (N,), N; grasps ``r`` (N, 3), m).
+
+    One arm's constant force ``f_i = F_i u`` (u the top right singular vector of the force-to-rotation
+    block ``C_i`` of ``K^-1 G_i``), the other arms' zero, satisfies every such bound; the exponentially
+    stable linearization settles at ``K^-1 G_i [f_i; 0]``, so the bound is at least
+    ``max_i F_i sigma_max(C_i)`` (docs/lemma3.md section 7, a priori).
+    """
+    Kinv_G = np.linalg.solve(dyn.K, grasp_blocks(np.asarray(r, dtype=float)))       # K^-1 G_i, (N, 6, 6)
+    return float(max(F * np.linalg.norm(C[3:, :3], 2) for F, C in zip(force_bounds, Kinv_G)))
+
+
 def credited_disturbance(run: HoldRun, r, K_x, D_x) -> np.ndarray:
     """``h_tilde'_i = h_tilde_i + K_x,i G_i^T e + D_x,i G_i^T e_dot`` along ``run``, (T, N, 6)."""
     GT = grasp_blocks(np.asarray(r, dtype=float)).transpose(0, 2, 1)                     # G_i^T, (N, 6, 6)
