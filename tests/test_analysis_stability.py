@@ -192,6 +192,18 @@ def test_split_bound_holds_and_sees_through_a_sign_alternating_disturbance():
     assert set(np.unique(split.corner)) <= {0.0, 25.0, 50.0, 100.0, 200.0}
 
 
+def test_split_bound_holds_when_the_low_pass_removes_what_moves_the_object():
+    """A 8 rad/s sinusoid (among the modes of (3.83)) through a 0.5 rad/s corner: its low-passed part
+    is nearly nothing, so the bound rests on int |H - H * g| sup |h|, and still covers the response."""
+    dyn, dt = asymmetric_model().linearization(), 0.002
+    t = dt * np.arange(2000)
+    h = np.sin(8.0 * t)[:, None] * np.repeat([10.0, 1.0], 3)
+    observed = np.abs(_zoh_response(dyn, h, dt)).max(axis=0)
+    split = split_bound(dyn, h, dt, [0.5], horizon_decays=12.0)
+    assert np.all(observed <= split.axes), (observed, split.axes)
+    assert np.abs(LowPass(0.5).filter(h, dt)).max() < 0.05 * np.abs(h).max(), "the low pass removes the sinusoid"
+
+
 def test_net_disturbance_bound_covers_random_wrenches():
     rng = np.random.default_rng(7)
     r = rng.normal(size=(3, 3))
