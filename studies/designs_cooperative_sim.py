@@ -15,7 +15,8 @@ hold allows, ``2 dt Q_22 B_M T`` for a robust torque of norm T. Reported per run
 error over time, Theorem 7's bound a priori (per-arm ``||tau_tilde_i|| = 1.1 ||Gamma_hat_i -
 Gamma_i|| + T_i`` at the pose) and a posteriori (the sup of the measured ``h_tilde_i``), Theorem 7
 with the in-layer term credited as stiffness and damping (docs/lemma3.md section 7: the sup of the
-measured net ``sum G_i h_tilde'_i``, and per axis with that net split by a low pass), peak |tau| / limit, chattering (mean ||tau_k+1 - tau_k||, N m)
+measured net ``sum G_i h_tilde'_i``, per axis with that net split by a low pass, and the least
+rotation bound that per-arm force suprema allow a priori), peak |tau| / limit, chattering (mean ||tau_k+1 - tau_k||, N m)
 and the time inside the layer.
 """
 
