@@ -109,7 +109,9 @@ def credited_bound(run, ctrl, true, r) -> dict:
     the peak gains of the credited (3.83) times the sup of the measured net ``sum G_i h_tilde'_i``, in
     norms, per axis (``axis_*``: the per-axis gains times the sup of each component) and per axis with
     the net split by the low passes of ``split_corners(DT)`` (``split_*``; the corner each term took, 0:
-    none; the sup of each component of the low-passed net per corner), and the least rotation bound that
+    none; the bounds in wrench and in static-displacement coordinates per axis; the sup of each component
+    of the low-passed net per corner; ``int |H_zz|`` against ``(K'^-1)_zz``, equal for the sag axis's
+    impulse response, which does not change sign: the integration's error), and the least rotation bound that
     per-arm force suprema as large as the measured ``||f_tilde'_i||`` allow a priori."""
     n = true.N
     K_x, D_x = credited_terms(true, ctrl) if isinstance(ctrl, RobustHold) else (np.zeros((n, 6, 6)),) * 2
@@ -119,12 +121,15 @@ def credited_bound(run, ctrl, true, r) -> dict:
     F, T = (float(np.linalg.norm(net[:, s], axis=1).max()) for s in (slice(0, 3), slice(3, 6)))
     p, a = peak_gains(dyn).bound(F, T)
     w = np.abs(net).max(axis=0)
-    ap, aa = axis_gains(dyn, HORIZON_DECAYS).bound(w)
+    gains = axis_gains(dyn, HORIZON_DECAYS)
+    ap, aa = gains.bound(w)
     split = split_bound(dyn, net, DT, split_corners(DT), HORIZON_DECAYS)
     return {"position_m": p, "rotation_rad": a, "sup_net_force_N": F, "sup_net_torque_Nm": T,
             "axis_position_m": ap, "axis_rotation_rad": aa, "sup_net_abs": w.tolist(),
             "split_position_m": split.position, "split_rotation_rad": split.rotation,
             "split_axes": split.axes.tolist(), "split_corners_rad_s": split.corner.tolist(),
+            "split_wrench_axes": split.wrench.tolist(), "split_static_axes": split.static.tolist(),
+            "sag_gain_integration_error": float(gains.g[2, 2] / np.linalg.inv(dyn.K)[2, 2] - 1.0),
             "prior_rotation_floor_rad": rotation_floor(dyn, r, np.linalg.norm(per_arm[:, :, :3], axis=2).max(axis=0)),
             "split_sup_low_passed": {f"{c:.0f}": np.abs(LowPass(float(c)).filter(net, DT)).max(axis=0).tolist()
                                      for c in split_corners(DT)},

@@ -8,7 +8,7 @@ from scipy.linalg import expm
 from scipy.signal import fftconvolve
 
 from coop_pin.analysis import ApparentDynamics, apparent_dynamics, coriolis_matrix, spring_potential, stiffness_wrench
-from coop_pin.analysis.lowpass_split import LowPass, split_bound, split_gains
+from coop_pin.analysis.lowpass_split import LowPass, split_bound, split_gains, static_coordinates
 from coop_pin.analysis.stability import (
     axis_gains,
     energy_balance,
@@ -190,6 +190,24 @@ def test_split_bound_holds_and_sees_through_a_sign_alternating_disturbance():
     assert np.all(split.axes <= plain) and np.all(split.axes < 0.25 * plain), (split.axes, plain)
     assert np.all(split.axes < 10.0 * observed), (split.axes, observed)
     assert set(np.unique(split.corner)) <= {0.0, 25.0, 50.0, 100.0, 200.0}
+
+
+def test_static_coordinates_keep_the_signs_of_a_constant_disturbance():
+    """h = K e_1 held from rest: its static response is 1 m along x and nothing else. In wrench
+    coordinates the per-axis sum of |H_jk| |h_k| gives the other axes their share of every component;
+    in static coordinates u = K^-1 h = e_1 and only the transient of (H K)_j1 is left. Both bounds hold."""
+    dyn, dt = asymmetric_model().linearization(), 0.002
+    h = np.tile(dyn.K[:, 0], (3000, 1))
+    observed = np.abs(_zoh_response(dyn, h, dt)).max(axis=0)
+    split = split_bound(dyn, h, dt, [10.0])
+    plain = axis_gains(dyn).axes(np.abs(h).max(axis=0))
+    static_dyn, u = static_coordinates(dyn, h)
+    assert np.allclose(u, np.eye(6)[0], atol=1e-12) and np.allclose(static_dyn.K, np.eye(6))
+    # on x the bound is attained (int (H K)_xx = 1); the trapezoid at a twentieth of the fastest time
+    # scale integrates it 5e-5 short here (1e-6 on the beam's sag axis, docs/lemma3.md section 7)
+    assert np.all(observed <= split.axes * (1 + 1e-4)) and np.all(observed <= plain), (observed, split.axes, plain)
+    assert np.isclose(observed[0], 1.0, rtol=1e-3), "the static response, reached from rest"
+    assert np.all(split.static <= split.wrench) and np.all(split.axes[1:] < 0.5 * plain[1:]), (split, plain)
 
 
 def test_split_bound_holds_when_the_low_pass_removes_what_moves_the_object():

@@ -21,7 +21,14 @@ from coop_pin.analysis.identification import (
 )
 from coop_pin.analysis.internal import classical_internal_wrenches, internal_wrenches
 from coop_pin.analysis.load_distribution import balancing_weights, load_distribution, moore_penrose, weighted_centre
-from coop_pin.analysis.lowpass_split import LowPass, SplitBound, SplitGains, split_bound, split_gains
+from coop_pin.analysis.lowpass_split import (
+                       LowPass,
+                       SplitBound,
+                       SplitGains,
+                       split_bound,
+                       split_gains,
+                       static_coordinates,
+)
 from coop_pin.analysis.series_compliance import ee_compliance, gravity_offset, object_displacement
 from coop_pin.analysis.stability import (
                        AxisGains,
@@ -48,7 +55,7 @@ __all__ = [
     "classical_internal_wrenches", "internal_wrenches",
     "AxisGains", "EnergyBalance", "UltimateBound", "axis_gains", "block_gains", "energy_balance", "impulse_response",
     "net_disturbance_bound", "port_at_end_effector", "ultimate_bound",
-    "LowPass", "SplitBound", "SplitGains", "split_bound", "split_gains",
+    "LowPass", "SplitBound", "SplitGains", "split_bound", "split_gains", "static_coordinates",
     "TaskSpaceModel", "TaskSpaceTrajectory", "simulate_task_space", "experiment_3_4_1",
     "ImpedanceFit", "SecondOrderFit", "fit_coupled_impedance", "fit_object_impedance", "fit_second_order",
     "push_disturbance",

@@ -9,7 +9,9 @@ any causal filter G with impulse response g, ``h = g * h + (h - g * h)`` and
 A disturbance that changes sign every step has a small low-passed part, and the object's
 low-pass H leaves ``H - H * g`` small when G's corner lies above the object's modes. The bound
 holds for every G, so each term may take its own corner from a set, ``G = 0`` (no split, the plain
-per-axis bound of :func:`~coop_pin.analysis.stability.axis_gains`) included.
+per-axis bound of :func:`~coop_pin.analysis.stability.axis_gains`) included; and since
+``H * h = (H K) * (K^-1 h)``, each axis may take the bound written in the static displacements
+``K^-1 h`` instead (:func:`static_coordinates`).
 
 World axes about the object COM; ``dx = [dp; dtheta]`` (m, rad), ``h = [f; t]`` (N, N m).
 """
@@ -96,11 +98,18 @@ def split_gains(dyn: ApparentDynamics, low_pass: LowPass, horizon_decays: float 
 
 @dataclass(frozen=True)
 class SplitBound:
-    """Per-axis bounds ``|dx_j| <= axes[j]`` (6,), m and rad, and the corner (rad/s) each term
-    ``(j, k)`` took, (6, 6) (0: no split)."""
+    """The split bounds on ``|dx_j|`` (6,), m and rad, in wrench coordinates (``wrench``) and in
+    static-displacement coordinates (``static``, :func:`static_coordinates`), and the corner (rad/s)
+    each term ``(j, k)`` of the smaller took, (6, 6) (0: no split)."""
 
-    axes: np.ndarray
+    wrench: np.ndarray
+    static: np.ndarray
     corner: np.ndarray
+
+    @property
+    def axes(self) -> np.ndarray:
+        """``|dx_j| <= axes[j]`` (6,): the smaller of the two on each axis."""
+        return np.minimum(self.wrench, self.static)
 
     @property
     def position(self) -> float:
@@ -113,18 +122,40 @@ class SplitBound:
         return float(np.linalg.norm(self.axes[3:]))
 
 
+def static_coordinates(dyn: ApparentDynamics, h) -> tuple[ApparentDynamics, np.ndarray]:
+    """(3.83) driven by the static displacement ``u = K^-1 h`` (T, 6) of the disturbance ``h`` (T, 6):
+    ``(K^-1 M, K^-1 D, I)``, whose impulse response is ``H K`` (m per m, rad per rad mixed; DC gain I).
+
+    For any invertible T, ``H * h = (H T) * (T^-1 h)``; with T = K the sups of ``u`` keep the signs by
+    which the components of a slow ``h`` cancel in its static response, which the per-axis sum of
+    ``|h_k|`` drops.
+    """
+    Kinv = np.linalg.inv(dyn.K)
+    return ApparentDynamics(Kinv @ dyn.M, Kinv @ dyn.D, np.eye(6)), np.asarray(h, dtype=float) @ Kinv.T
+
+
 def split_bound(dyn: ApparentDynamics, h, dt: float, corners, horizon_decays: float = 40.0) -> SplitBound:
-    """The split bound for the measured disturbance ``h`` (T, 6), samples held over ``dt`` s, each
-    term taking the smallest over ``G = 0`` and the low passes of ``corners`` (rad/s, > 0)."""
+    """The split bound for the measured disturbance ``h`` (T, 6), samples held over ``dt`` s: each term
+    the smallest over ``G = 0`` and the low passes of ``corners`` (rad/s, > 0), each axis the smaller
+    of the bounds in wrench and in static-displacement coordinates (:func:`static_coordinates`)."""
     h = check.array("h", h, (None, 6))
     corners = check.positive("corners", corners, np.size(corners))
+    wrench, w_corner = _split_terms(dyn, h, dt, corners, horizon_decays)
+    static, s_corner = _split_terms(*static_coordinates(dyn, h), dt, corners, horizon_decays)
+    use_static = static.sum(axis=1) < wrench.sum(axis=1)
+    return SplitBound(wrench.sum(axis=1), static.sum(axis=1), np.where(use_static[:, None], s_corner, w_corner))
+
+
+def _split_terms(dyn: ApparentDynamics, h: np.ndarray, dt: float, corners, horizon_decays: float):
+    """The terms (6, 6) of the bound on ``dx = H * h``, each the smallest over G = 0 and ``corners``,
+    and the corner each took (6, 6), 0 for G = 0."""
     best = axis_gains(dyn, horizon_decays).g * np.abs(h).max(axis=0)     # G = 0: the plain per-axis terms
     chosen = np.zeros((6, 6))
     for c in corners:
         terms = split_gains(dyn, LowPass(float(c)), horizon_decays).terms(h, dt)
         chosen = np.where(terms < best, c, chosen)
         best = np.minimum(best, terms)
-    return SplitBound(best.sum(axis=1), chosen)
+    return best, chosen
 
 
 def _entry_l1(A: np.ndarray, X0: np.ndarray, horizon_decays: float) -> np.ndarray:
