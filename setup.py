@@ -27,7 +27,7 @@ DEFINES = [  # what Pinocchio's CMake targets carry (docs/compiled.md#build); th
 ]
 FLAGS = ["-std=c++17", "-O3", "-g0", "-Wno-deprecated-declarations"]   # no -march=native: segfaults (docs/pinocchio.md)
 UNITS = [   # the translation units, longest to compile first, so that two cores finish them together
-    "coop_pin/gauss", "coop_pin/derivatives", "coop_pin/lemma3", "binding", "coop_pin/step",
+    "coop_pin/gauss", "coop_pin/derivatives", "coop_pin/lemma3", "binding", "coop_pin/step", "coop_pin/planner_knot",
     "coop_pin/position_impedance", "coop_pin/arm_terms", "coop_pin/coordinator",
 ]
 

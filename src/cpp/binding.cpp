@@ -27,6 +27,7 @@
 #include "coop_pin/derivatives.hpp"
 #include "coop_pin/gauss.hpp"
 #include "coop_pin/lemma3.hpp"
+#include "coop_pin/planner_knot.hpp"
 #include "coop_pin/position_impedance.hpp"
 #include "coop_pin/step.hpp"
 
@@ -385,6 +386,42 @@ namespace
     return s;
   }
 
+
+  // ---- the planner's knot (planner_knot.hpp) ----
+
+  /// The cost terms of one action model, checked against a chain of nv joints and N arms once,
+  /// when made (GaussKernel.knot_costs); GaussKernel.knot only compares nv and N.
+  struct KnotCostsHandle
+  {
+    coop_pin::KnotCosts costs;
+    Eigen::Index nv = 0, arms = 0;
+  };
+
+  /// Crocoddyl's arrays of one knot's data (KnotOutput's pointers into their memory), checked
+  /// once when made (GaussKernel.knot_buffers). Valid while the arrays' memory lives: the
+  /// action data that owns the arrays holds this object.
+  struct KnotBuffers
+  {
+    coop_pin::KnotOutput out;
+    Eigen::Index nv = 0;
+  };
+
+  /// The data pointer of `array`: a writable, aligned, native float64 numpy array of shape
+  /// (rows,) (cols < 0) or (rows, cols) in Eigen's column-major layout (Crocoddyl's arrays).
+  double * columnMajorArray(const char * arg, const bp::object & array, npy_intp rows, npy_intp cols)
+  {
+    const char * where = "GaussKernel.knot_buffers";
+    if (!eigenpy::call_PyArray_Check(array.ptr()))
+      badArgument(where, arg, "is not a numpy array, expected float64 " + shape(rows, cols));
+    PyArrayObject * a = reinterpret_cast<PyArrayObject *>(array.ptr());
+    const int ndim = cols < 0 ? 1 : 2;
+    const bool sized = PyArray_NDIM(a) == ndim && PyArray_DIM(a, 0) == rows && (cols < 0 || PyArray_DIM(a, 1) == cols);
+    if (!sized || PyArray_TYPE(a) != NPY_DOUBLE || PyArray_ISBYTESWAPPED(a) || !PyArray_ISWRITEABLE(a)
+        || !PyArray_ISALIGNED(a) || !PyArray_IS_F_CONTIGUOUS(a))
+      badArgument(where, arg, "is not a writable, Fortran-ordered float64 array of shape " + shape(rows, cols));
+    return static_cast<double *>(PyArray_DATA(a));
+  }
+
   class GaussKernel
   {
   public:
@@ -403,6 +440,7 @@ namespace
     , ws_(model_, chain_)
     , step_ws_(model_, chain_)
     , dws_(model_, chain_)
+    , kws_(model_, chain_)
     {
     }
 
@@ -472,6 +510,91 @@ namespace
             && readArms(tau.ptr(), chain_.nv, tau_)))
         return bp::object();
       return stepChecked(q_, v_, tau_, dt, settings, objectWrench("GaussKernel.step_arms", wrench));
+    }
+
+    /// KnotCosts of one action model from its terms, each checked here (planner_knot.hpp): names
+    /// (costs.py `name`s), weights (one per term), per-component weights, lower and upper bounds
+    /// (empty for a weighted quadratic, else those of its barrier), targets (knotTargetSize).
+    KnotCostsHandle knotCosts(
+      const bp::list & names, const Eigen::VectorXd & weights, const bp::list & components, const bp::list & lower,
+      const bp::list & upper, const bp::list & targets, bool terminal, double alpha, double beta, bool baumgarte) const
+    {
+      const char * where = "GaussKernel.knot_costs";
+      const Eigen::Index T = bp::len(names), nv = model_.nv, N = Eigen::Index(chain_.arms());
+      requireSize(where, "weights", weights, T);
+      const std::pair<const char *, const bp::list *> lists[] = {
+        {"components", &components}, {"lower", &lower}, {"upper", &upper}, {"targets", &targets}};
+      for (const auto & [arg, list] : lists)
+        if (bp::len(*list) != T)
+          badArgument(where, arg, "has " + std::to_string(bp::len(*list)) + " entries, expected one per term ("
+                                    + std::to_string(T) + ")");
+      KnotCostsHandle h;
+      h.nv = nv;
+      h.arms = N;
+      h.costs.terminal = terminal;
+      h.costs.options = options(alpha, beta, baumgarte, Eigen::VectorXd());
+      for (Eigen::Index j = 0; j < T; ++j)
+      {
+        coop_pin::KnotTerm t;
+        const std::string name = bp::extract<std::string>(names[j]);
+        if (!coop_pin::knotTermKind(name, t.kind))
+          badArgument(where, "names[j]", "is '" + name + "', expected the name of a term of coop_pin.optimal.costs");
+        if (terminal && coop_pin::knotTermReadsControl(t.kind))
+          badArgument(where, "names[j]", "is '" + name + "', a term of u, expected none at a terminal knot");
+        const Eigen::Index rows = coop_pin::knotTermRows(t.kind, nv, N);
+        t.weight = weights[j];
+        t.weights = bp::extract<Eigen::VectorXd>(components[j])();
+        t.lower = bp::extract<Eigen::VectorXd>(lower[j])();
+        t.upper = bp::extract<Eigen::VectorXd>(upper[j])();
+        const Eigen::VectorXd target = bp::extract<Eigen::VectorXd>(targets[j])();
+        requireSize(where, "components[j]", t.weights, rows);
+        t.barrier = t.lower.size() > 0;
+        requireSize(where, "lower[j]", t.lower, t.barrier ? rows : 0);
+        requireSize(where, "upper[j]", t.upper, t.lower.size());
+        requireSize(where, "targets[j]", target, coop_pin::knotTargetSize(t.kind, nv));
+        if (t.kind == coop_pin::KnotTermKind::object_pose)
+        {
+          const Eigen::Matrix4d H = Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(target.data());
+          t.pose = pinocchio::SE3(H.topLeftCorner<3, 3>(), H.topRightCorner<3, 1>());
+        }
+        else
+          t.target = target;
+        h.costs.terms.push_back(t);
+      }
+      coop_pin::layoutKnotCosts(h.costs);
+      return h;
+    }
+
+    /// KnotBuffers on Crocoddyl's arrays of one differential action data, each checked here.
+    KnotBuffers knotBuffers(
+      const bp::object & xout, const bp::object & Fx, const bp::object & Fu, const bp::object & Lx,
+      const bp::object & Lu, const bp::object & Lxx, const bp::object & Lxu, const bp::object & Luu) const
+    {
+      const npy_intp n = model_.nv;
+      KnotBuffers b;
+      b.nv = n;
+      b.out = {columnMajorArray("xout", xout, n, -1), columnMajorArray("Fx", Fx, n, 2 * n),
+               columnMajorArray("Fu", Fu, n, n),      columnMajorArray("Lx", Lx, 2 * n, -1),
+               columnMajorArray("Lu", Lu, n, -1),     columnMajorArray("Lxx", Lxx, 2 * n, 2 * n),
+               columnMajorArray("Lxu", Lxu, 2 * n, n), columnMajorArray("Luu", Luu, n, n)};
+      return b;
+    }
+
+    /// One knot (plannerKnot) at x (2 nv,), u (nv,), written into the buffers -> the cost; NaN
+    /// where the kernel leaves the knot to the reference. Holds the GIL (a knot is tens of
+    /// microseconds; the caller uses its own thread's kernel, as every caller does).
+    double knot(const KnotCostsHandle & costs, const KnotBuffers & buffers, const CRef & x, const CRef & u,
+                bool derivatives)
+    {
+      const char * where = "GaussKernel.knot";
+      if (costs.nv != model_.nv || costs.arms != Eigen::Index(chain_.arms()))
+        badArgument(where, "costs", "were made for another chain, expected this kernel's");
+      if (buffers.nv != model_.nv)
+        badArgument(where, "buffers", "were made for another chain, expected this kernel's");
+      requireSize(where, "x", x, 2 * model_.nv);
+      requireSize(where, "u", u, model_.nv);
+      return coop_pin::plannerKnot(model_, data_, chain_, costs.costs, x, u, derivatives, ws_, dws_, dres_, kws_,
+                                   buffers.out);
     }
 
     /// The message of the last exception a solve or step turned into KERNEL_FAILED.
@@ -767,6 +890,7 @@ namespace
     coop_pin::StepResult step_;
     coop_pin::DerivativesWorkspace dws_;
     coop_pin::DerivativesResult dres_;
+    coop_pin::KnotWorkspace kws_;
     std::string last_error_;
   };
 
@@ -1145,6 +1269,12 @@ BOOST_PYTHON_MODULE(_kernels)
           bp::args("rk4", "project", "project_tol", "max_iter", "mu0", "mu_scale", "alpha", "beta", "baumgarte"),
           "StepSettings: RK4 (else semi-implicit Euler), projection and its IK tolerance, steps and damping, "
           "Baumgarte gains.");
+  bp::class_<KnotCostsHandle>("KnotCosts", "The cost terms of one planner action model (GaussKernel.knot_costs).",
+                              bp::no_init);
+  bp::class_<KnotBuffers>("KnotBuffers",
+                          "Crocoddyl's arrays of one knot's data, written in place (GaussKernel.knot_buffers); "
+                          "valid while those arrays' memory lives.",
+                          bp::no_init);
   bp::class_<GaussKernel, boost::noncopyable>(
     "GaussKernel",
     "Structured Gauss solve (2.46)-(2.47) of one closed chain; owns a copy of the model, its Data and scratch.",
@@ -1180,6 +1310,18 @@ BOOST_PYTHON_MODULE(_kernels)
                   "The message of the last exception that a solve or step reported as KERNEL_FAILED.")
     .def("jacobians", &GaussKernel::jacobians, bp::arg("self"),
          "EE Jacobians J_i (6, nv_i), world axes, of the last solve.")
+    .def("knot_costs", &GaussKernel::knotCosts,
+         bp::args("self", "names", "weights", "components", "lower", "upper", "targets", "terminal", "alpha", "beta",
+                  "baumgarte"),
+         "-> KnotCosts of the terms named `names` (coop_pin.optimal.costs), weights (T,), per-component weights, "
+         "bounds ((0,) for a weighted quadratic) and targets (ObjectPose: wMo_d homogeneous (4, 4) raveled; "
+         "ObjectTwist: (6,); StateRegularization: (2 nv,); else (0,)) per term; Baumgarte gains.")
+    .def("knot_buffers", &GaussKernel::knotBuffers,
+         bp::args("self", "xout", "Fx", "Fu", "Lx", "Lu", "Lxx", "Lxu", "Luu"),
+         "-> KnotBuffers on a differential action data's arrays (writable, Fortran-ordered float64).")
+    .def("knot", &GaussKernel::knot, bp::args("self", "costs", "buffers", "x", "u", "derivatives"),
+         "The planner's knot at x (2 nv,), u (nv,) into the buffers: xout, and with derivatives Fx, Fu, Lx, Lu, Lxx, "
+         "Lxu, Luu -> the cost; NaN (nothing written) where the reference must decide the knot.")
     .def("solve_batch", &GaussKernel::solveBatch,
          bp::args("self", "Q", "V", "T", "alpha", "beta", "baumgarte", "W", "threads"),
          "Rows of Q, V, T (B, sum nv), finite -> BatchSolution; W (B, 6) object wrenches or (0, 6) for none; "

@@ -40,6 +40,7 @@ KERNELS = {
     "arm_terms": "TaskSpaceTracking's per-period model terms",
     "position_impedance": "one period of PositionBasedImpedance",
     "coordinator": "ObjectCoordinator's setpoints (Moore-Penrose distribution, outside a start blend)",
+    "planner_knot": "one knot of the planner: dynamics, costs and their derivatives, ClosedChainActionModel",
 }
 """Kernel name -> what it computes (docs/compiled.md lists the C++ and the Python reference of each)."""
 

@@ -6,16 +6,28 @@ has ``nq == nv``), control ``u = [tau_1; ...; tau_N]`` (N m), ``xout = ddq``. Th
 limits are the control bounds (box-FDDP). Derivatives: ``Fx = [ddq_dq, ddq_dv]``,
 ``Fu = ddq_dtau`` from :func:`coop_pin.optimal.derivatives.dynamics_derivatives`; the cost's
 gradient is exact and its Hessian the Gauss-Newton ``R^T A'' R`` of every term.
+
+Where ``coop_pin.kernels.compiled("planner_knot")``, ``calc`` and ``calcDiff`` are one call each
+of the compiled knot (``GaussKernel.knot``, src/cpp/coop_pin/planner_knot.cpp), which computes
+what the terms of :mod:`coop_pin.optimal.costs` compute (and Regularity's ``d sigma_min / dq``
+analytically where they take central differences) and writes Crocoddyl's arrays in place; a knot
+the kernel leaves undecided (an arm that needs the exact regularity test, a failed solve) runs the
+Python terms, which stay the reference and the tests' oracle.
 """
 
 from __future__ import annotations
 
+import threading
+
 import crocoddyl
 import numpy as np
 
+from coop_pin import kernels
 from coop_pin.control.coordination import desired_object_wrench, distribute_object_wrench
 from coop_pin.control.loop import holding_torques
 from coop_pin.control.tasks import ObjectSetpoint
+from coop_pin.dynamics.compiled import kernel_for
+from coop_pin.dynamics.stack import stack_for
 from coop_pin.model.errors import CoopPinError, InputError
 from coop_pin.optimal.knot import Knot, arm_columns
 
@@ -43,6 +55,8 @@ class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
         limit = np.concatenate([arm.effort_limit for arm in system.arms])
         self.u_lb, self.u_ub = -limit, limit
         self.cols = arm_columns(system)
+        self.knot_costs = None                    # the compiled knot's terms, made on its first call
+        self.no_control = np.zeros(nv)            # the u of a terminal knot's compiled call
 
     def createData(self):
         return ClosedChainActionData(self)
@@ -51,11 +65,38 @@ class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
         """Dynamics and cost at ``(x, u)``. A state the dynamics refuse (an arm at a singular pose)
         (``SingularPoseError``) gives ``nan``: an exception must not cross Crocoddyl's C++ (it would end the process),
         and the solver rejects a step whose cost is not finite."""
+        if kernels.compiled("planner_knot") and self._compiled_knot(data, x, u, False):
+            return
         try:
             self._calc(data, x, u)
         except (CoopPinError, np.linalg.LinAlgError) as e:
             data.error, data.knot = e, None
             data.xout[:], data.cost = np.nan, np.nan
+
+    def _compiled_knot(self, data, x, u, derivatives: bool) -> bool:
+        """One call of the compiled knot at ``(x, u)``, writing ``data``'s arrays (with
+        ``derivatives`` the dynamics' and the cost's derivatives too); False where it leaves the
+        knot to the reference (it then wrote nothing)."""
+        kernel, buffers = data.compiled_knot(self)
+        cost = kernel.knot(self.knot_costs, buffers, x, self.no_control if u is None else u, derivatives)
+        if cost != cost:                          # NaN: the reference decides
+            return False
+        data.cost = cost
+        data.knot = data.error = None
+        return True
+
+    def compiled_costs(self, kernel):
+        """The ``KnotCosts`` of this model's terms for the compiled knot, made by ``kernel`` (which
+        checks every term's sizes once)."""
+        terms = self.costs
+        bounds = [(t.activation.bounds.lb, t.activation.bounds.ub) if hasattr(t.activation, "bounds")
+                  else (np.zeros(0), np.zeros(0)) for t in terms]
+        alpha, beta = (0.0, 0.0) if self.baumgarte is None else self.baumgarte
+        return kernel.knot_costs([t.name for t in terms], np.array([t.weight for t in terms], float),
+                                 [np.asarray(t.activation.weights, float) for t in terms],
+                                 [np.asarray(lo, float) for lo, _ in bounds], [np.asarray(up, float) for _, up in bounds],
+                                 [np.asarray(t.target_vector(), float) for t in terms], self.terminal, alpha, beta,
+                                 self.baumgarte is not None)
 
     def _calc(self, data, x, u):
         k = data.knot = Knot(self.system, x, None if self.terminal else u, self.baumgarte, self.cols)
@@ -67,9 +108,13 @@ class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
 
     def calcDiff(self, data, x, u=None):
         """Derivatives at the ``(x, u)`` of the last :meth:`calc`; ``nan`` where it failed or they do."""
+        if kernels.compiled("planner_knot") and self._compiled_knot(data, x, u, True):
+            return
         try:
             if data.knot is None:
-                raise data.error
+                if data.error is not None:
+                    raise data.error
+                self._calc(data, x, u)              # the last calc ran compiled: the reference's knot
             self._calc_diff(data)
         except (CoopPinError, np.linalg.LinAlgError) as e:
             data.error = e
@@ -127,9 +172,25 @@ def internal_free_static_torques(system, Q) -> np.ndarray:
 
 class ClosedChainActionData(crocoddyl.DifferentialActionDataAbstract):
     """Crocoddyl's data of :class:`ClosedChainActionModel`, with one activation data per cost
-    term, the last :class:`~coop_pin.optimal.knot.Knot` and the last error (None if none)."""
+    term, the last :class:`~coop_pin.optimal.knot.Knot` and the last error (None if none; both
+    None after a compiled call), and the compiled knot's view of Crocoddyl's arrays."""
 
     def __init__(self, model):
         crocoddyl.DifferentialActionDataAbstract.__init__(self, model)
         self.activations = [c.activation.createData() for c in model.costs]
         self.knot = self.error = None
+        self.thread = self.kernel = self.buffers = None
+
+    def compiled_knot(self, model):
+        """``(kernel, buffers)``: this thread's ``GaussKernel`` of the system
+        (:func:`~coop_pin.dynamics.compiled.kernel_for`) and the ``KnotBuffers`` on this data's
+        arrays (Crocoddyl's memory, which lives as long as this data), made on the first call of
+        each thread; ``model.knot_costs`` made too on its first call."""
+        if self.thread != threading.get_ident():
+            self.kernel = kernel_for(model.system, stack_for(model.system))
+            self.buffers = self.kernel.knot_buffers(self.xout, self.Fx, self.Fu, self.Lx, self.Lu, self.Lxx,
+                                                    self.Lxu, self.Luu)
+            self.thread = threading.get_ident()
+            if model.knot_costs is None:
+                model.knot_costs = model.compiled_costs(self.kernel)
+        return self.kernel, self.buffers

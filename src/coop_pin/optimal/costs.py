@@ -38,6 +38,11 @@ class CostTerm:
     def jacobians(self, k):
         raise NotImplementedError
 
+    def target_vector(self) -> np.ndarray:
+        """What the residual compares against, as the compiled knot reads it (the kernel
+        ``planner_knot``, :mod:`coop_pin.optimal.action_model`): empty for a term without one."""
+        return np.zeros(0)
+
 
 def _rotation_error(R_d, R):
     """``e = log3(R_d^T R)`` and ``de/d theta = Jlog3(e) R^T`` (world-axes increments of R)."""
@@ -62,6 +67,10 @@ class ObjectPose(CostTerm):
         _, Je = _rotation_error(self.target.rotation, k.wMo.rotation)
         return np.vstack([k.object_position_jacobian(), Je @ k.rotation_jacobian(0)]), None, None
 
+    def target_vector(self):
+        """``wMo_d`` as its homogeneous (4, 4) matrix, raveled row by row."""
+        return self.target.homogeneous.ravel()
+
 
 class ObjectTwist(CostTerm):
     """Object twist error ``t_o - t_d`` (``[p_dot; w]`` at the COM, world axes, m/s, rad/s)."""
@@ -78,6 +87,9 @@ class ObjectTwist(CostTerm):
     def jacobians(self, k):
         dq, dv = k.object_twist_jacobians()
         return dq, dv, None
+
+    def target_vector(self):
+        return self.target
 
 
 class Torque(CostTerm):
@@ -212,6 +224,9 @@ class StateRegularization(CostTerm):
     def jacobians(self, k):
         n = k.nv
         return np.eye(2 * n, n), np.eye(2 * n, n, -n), None
+
+    def target_vector(self):
+        return self.reference
 
 
 class Regularity(CostTerm):
