@@ -8,7 +8,7 @@
 #include <limits>
 
 #include <Eigen/Cholesky>
-#include <Eigen/SVD>
+#include <Eigen/Eigenvalues>
 
 namespace coop_pin
 {
@@ -69,11 +69,12 @@ namespace coop_pin
       return pinocchio::log3(E);
     }
 
-    /// d p_o / d q_1 = J_1v + S(r_1) J_1w (3 x n_1), arm 1's columns (Knot.object_position_jacobian).
-    Eigen::Matrix<double, 3, Eigen::Dynamic> objectPositionJacobian(const KnotState & k, const KnotWorkspace & w)
+    /// d p_o / d q_1 = J_1v + S(r_1) J_1w (3 x n_1), arm 1's columns (Knot.object_position_jacobian), into w.dp_o.
+    void objectPositionJacobian(const KnotState & k, KnotWorkspace & w)
     {
       const Matrix6x & J1 = k.ws.J[0];
-      return J1.topRows<3>() + skew(w.r_grasp[0]) * J1.bottomRows<3>();
+      w.dp_o = J1.topRows<3>();
+      w.dp_o.noalias() += skew(w.r_grasp[0]) * J1.bottomRows<3>();
     }
 
     void objectPose(const KnotState & k, const KnotTerm & t, KnotWorkspace & w)
@@ -86,7 +87,7 @@ namespace coop_pin
         return;
       auto R = w.R.middleRows<6>(t.dense_row);
       const Eigen::Index o = k.col(0), n = k.n(0);
-      R.block(0, o, 3, n) = objectPositionJacobian(k, w);
+      R.block(0, o, 3, n) = w.dp_o;
       R.block(3, o, 3, n).noalias() = Je * k.ws.J[0].bottomRows<3>();
     }
 
@@ -187,7 +188,8 @@ namespace coop_pin
           continue;
         auto R = w.R.middleRows<6>(t.dense_row + s);
         const Eigen::Index o = k.col(i), n = k.n(i);
-        R.block(0, o1, 3, n1) = -objectPositionJacobian(k, w) + skew(w.r_grasp[i]) * Jw1; // d r_i = -S(r_i) d theta_o
+        R.block(0, o1, 3, n1) = -w.dp_o; // d r_i = -S(r_i) d theta_o
+        R.block(0, o1, 3, n1).noalias() += skew(w.r_grasp[i]) * Jw1;
         R.block(0, o, 3, n) = k.ws.J[i].topRows<3>();
         R.block(3, o, 3, n).noalias() = Je * k.ws.J[i].bottomRows<3>();
         R.block(3, o1, 3, n1).noalias() = -Je * Jw1;
@@ -221,21 +223,70 @@ namespace coop_pin
       return d;
     }
 
-    /// sigma_min(J_i) per arm (Regularity) and, with derivatives, its analytic partials.
+    /// The smallest singular triplet (sigma, u, v) of the 6 x n matrix J, J v = sigma u: from the
+    /// smallest eigenpair of J J^T (n >= 6; v = J^T u / sigma) or of J^T J (n < 6; u = J v / sigma),
+    /// the vectors only with `vectors`. sigma^2 is exact to round-off relative to sigma_max^2.
+    double smallestSingular(const Matrix6x & J, bool vectors, Vector6 & u, Eigen::VectorXd & v)
+    {
+      const int options = vectors ? Eigen::ComputeEigenvectors : Eigen::EigenvaluesOnly;
+      if (J.cols() >= 6)
+      {
+        const Eigen::SelfAdjointEigenSolver<Matrix6> eig(J * J.transpose(), options);
+        const double sigma = std::sqrt(std::max(eig.eigenvalues()(0), 0.));
+        if (vectors)
+        {
+          u = eig.eigenvectors().col(0);
+          v.noalias() = J.transpose() * u / sigma;
+        }
+        return sigma;
+      }
+      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(J.transpose() * J, options);
+      const double sigma = std::sqrt(std::max(eig.eigenvalues()(0), 0.));
+      if (vectors)
+      {
+        v = eig.eigenvectors().col(0);
+        u.noalias() = J * v / sigma;
+      }
+      return sigma;
+    }
+
+    /// True where sigma_min(J) > margin > 0 is proven by a Cholesky factorization of
+    /// J J^T - margin^2 I (n >= 6) or J^T J - margin^2 I (n < 6): a barrier above the margin is then
+    /// inactive, its cost and derivatives zero whatever sigma_min is.
+    bool clearOfMargin(const Matrix6x & J, double margin)
+    {
+      if (!(margin > 0.))
+        return false;
+      if (J.cols() >= 6)
+      {
+        Matrix6 C = J * J.transpose();
+        C.diagonal().array() -= margin * margin;
+        return Eigen::LLT<Matrix6>(C).info() == Eigen::Success;
+      }
+      Eigen::MatrixXd C = J.transpose() * J;
+      C.diagonal().array() -= margin * margin;
+      return Eigen::LLT<Eigen::MatrixXd>(C).info() == Eigen::Success;
+    }
+
+    /// sigma_min(J_i) per arm (Regularity) and, with derivatives, its analytic partials; an arm
+    /// clear of the barrier's margin (clearOfMargin) is flagged in w.clear instead, its residual
+    /// left NaN (not computed: activation() gives it zero cost and derivatives).
     void regularity(const KnotState & k, const KnotTerm & t, KnotWorkspace & w)
     {
       for (std::size_t i = 0; i < k.chain.arms(); ++i)
       {
-        const Eigen::Index n = k.n(i), last = std::min<Eigen::Index>(6, n) - 1;
-        const Eigen::JacobiSVD<Eigen::MatrixXd> svd(
-          Eigen::MatrixXd(k.ws.J[i]), k.derivatives ? (Eigen::ComputeThinU | Eigen::ComputeThinV) : 0);
-        w.r(t.row + Eigen::Index(i)) = svd.singularValues()(last);
+        const Eigen::Index row = t.row + Eigen::Index(i);
+        w.clear[std::size_t(row)] = clearOfMargin(k.ws.J[i], t.lower(Eigen::Index(i)));
+        if (w.clear[std::size_t(row)])
+        {
+          w.r(row) = std::numeric_limits<double>::quiet_NaN();
+          continue;
+        }
+        w.r(row) = smallestSingular(k.ws.J[i], k.derivatives, w.u_sigma, w.v_sigma);
         if (!k.derivatives)
           continue;
-        const Vector6 u = svd.matrixU().col(last);
-        const Eigen::VectorXd v = svd.matrixV().col(last);
-        for (Eigen::Index j = 0; j < n; ++j)
-          w.R(t.dense_row + Eigen::Index(i), k.col(i) + j) = regularityPartial(k, i, j, u, v);
+        for (Eigen::Index j = 0; j < k.n(i); ++j)
+          w.R(t.dense_row + Eigen::Index(i), k.col(i) + j) = regularityPartial(k, i, j, w.u_sigma, w.v_sigma);
       }
     }
 
@@ -285,12 +336,21 @@ namespace coop_pin
         H = t.weight * t.weights;
         return t.weight * a;
       }
-      const Eigen::VectorXd lo = (r - t.lower).cwiseMin(0.).cwiseProduct(t.weights);
-      const Eigen::VectorXd hi = (r - t.upper).cwiseMax(0.).cwiseProduct(t.weights);
-      g = t.weight * (lo + hi).cwiseProduct(t.weights);
+      double a = 0.;
       for (Eigen::Index j = 0; j < m; ++j)
-        H(j) = t.weight * t.weights(j) * ((r(j) - t.lower(j) <= 0. || r(j) - t.upper(j) >= 0.) ? 1. : 0.);
-      return t.weight * 0.5 * (lo.squaredNorm() + hi.squaredNorm());
+      {
+        if (t.kind == KnotTermKind::regularity && w.clear[std::size_t(t.row + j)])
+        {
+          g(j) = H(j) = 0.;
+          continue;
+        }
+        const double below = r(j) - t.lower(j), above = r(j) - t.upper(j);
+        const double lo = std::min(below, 0.) * t.weights(j), hi = std::max(above, 0.) * t.weights(j);
+        a += lo * lo + hi * hi;
+        g(j) = t.weight * (lo + hi) * t.weights(j);
+        H(j) = t.weight * t.weights(j) * ((below <= 0. || above >= 0.) ? 1. : 0.);
+      }
+      return t.weight * 0.5 * a;
     }
 
     /// The gradient and Gauss-Newton Hessian over (q | v | u): R^T g and R^T diag(H) R of the
@@ -329,11 +389,13 @@ namespace coop_pin
         w.r.resize(costs.rows);
         w.g.resize(costs.rows);
         w.H.resize(costs.rows);
+        w.clear.assign(std::size_t(costs.rows), 0);
       }
       if (k.derivatives)
       {
         w.R.setZero(costs.dense_rows, 3 * k.nv);
         w.HR.resize(costs.dense_rows, 3 * k.nv);
+        objectPositionJacobian(k, w);
       }
       double cost = 0.;
       for (const KnotTerm & t : costs.terms)
@@ -445,6 +507,9 @@ namespace coop_pin
   , G(Matrix6x::Zero(6, 6 * Eigen::Index(chain.arms())))
   , dPh(Eigen::MatrixXd::Zero(6 * Eigen::Index(chain.arms()), 3))
   , r_grasp(chain.arms(), Eigen::Vector3d::Zero())
+  , dp_o(Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, chain.nv.at(0)))
+  , u_sigma(Vector6::Zero())
+  , v_sigma(Eigen::VectorXd::Zero(*std::max_element(chain.nv.begin(), chain.nv.end())))
   {
   }
 

@@ -105,6 +105,10 @@ namespace coop_pin
     Eigen::MatrixXd dPh;         ///< d(P h) / d theta_o (6N x 3)
     std::vector<Eigen::Vector3d> r_grasp; ///< grasp vectors r_i, world axes (2.30)
     pinocchio::SE3 wMo;          ///< the object pose from arm 1 and its grasp
+    Eigen::Matrix<double, 3, Eigen::Dynamic> dp_o; ///< d p_o / d q_1 (3 x n_1)
+    Vector6 u_sigma;             ///< left singular vector of sigma_min(J_i)
+    Eigen::VectorXd v_sigma;     ///< its right singular vector (n_i)
+    std::vector<char> clear;     ///< per residual row: a Regularity arm clear of its margin (rows)
   };
 
   ///
