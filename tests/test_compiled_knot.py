@@ -143,3 +143,24 @@ def test_the_knot_checks_its_terms_and_arrays_once():
     kernel.knot_buffers(*arrays)
     with pytest.raises(ValueError, match="Fx"):
         kernel.knot_buffers(arrays[0], np.zeros((nv, 2 * nv)), *arrays[2:])      # C-ordered: not Crocoddyl's
+
+
+@needs_kernel
+def test_the_knot_refuses_wrong_sizes_and_turns_a_throwing_solve_into_nan():
+    """x, u of other sizes: ValueError naming them; a solve that throws inside the kernel (a
+    massless model: Lambda not positive definite) returns NaN, nothing crosses into Crocoddyl."""
+    from test_kernel_boundary import kernel_args, massless
+
+    system = load_scenario("dual_panda_beam")
+    nv = 14
+    model = ClosedChainActionModel(system, [C.Torque(1.0, np.ones(nv))])
+    data = model.createData()
+    kernel, buffers = data.compiled_knot(model)
+    x, u = np.r_[np.concatenate(system.q0), np.zeros(nv)], np.zeros(nv)
+    with pytest.raises(ValueError, match="x"):
+        kernel.knot(model.knot_costs, buffers, x[:-1], u, False)
+    with pytest.raises(ValueError, match="u"):
+        kernel.knot(model.knot_costs, buffers, x, u[:-1], True)
+    bad = compiled._core.GaussKernel(*kernel_args(system, massless(stack_for(system).model)))
+    assert np.isnan(bad.knot(model.knot_costs, bad.knot_buffers(data.xout, data.Fx, data.Fu, data.Lx, data.Lu,
+                                                                 data.Lxx, data.Lxu, data.Luu), x, u, True))

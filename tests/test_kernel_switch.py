@@ -51,6 +51,7 @@ KERNEL_CALLS = {   # kernel name -> the extension's calls that run it (a class n
     "arm_terms": {"ArmKernel", "ArmKernel.terms"},
     "position_impedance": {"PositionImpedanceKernel", "PositionImpedanceKernel.period"},
     "coordinator": {"CoordinatorKernel", "CoordinatorKernel.setpoints"},
+    "planner_knot": {"GaussKernel.knot_costs", "GaussKernel.knot_buffers", "GaussKernel.knot"},
 }
 RUNNERS = {call.split(".")[0] for calls in KERNEL_CALLS.values() for call in calls}   # logged by the recorder
 SITE_KERNEL = {   # call site -> the kernel it may run
@@ -58,6 +59,7 @@ SITE_KERNEL = {   # call site -> the kernel it may run
     "dynamics_derivatives": "derivatives", "dynamics_derivatives_batch": "derivatives_batch",
     "Simulator.step": "step", "UncertainSet.terms": "lemma3", "TaskSpaceTracking": "arm_terms",
     "PositionBasedImpedance": "position_impedance", "ObjectCoordinator": "coordinator",
+    "ClosedChainActionModel": "planner_knot",
 }
 
 
@@ -123,6 +125,15 @@ def sites():
         c.start([a.ee_pose(qi) for a, qi in zip(system.arms, q)])
         return c(0.5)
 
+    def planner_knot():
+        from coop_pin.optimal import ClosedChainActionModel
+        from coop_pin.optimal.costs import Torque
+
+        model = ClosedChainActionModel(system, [Torque(1.0, np.ones(len(Q)))])
+        data = model.createData()
+        model.calc(data, np.r_[Q, V], T)
+        model.calcDiff(data, np.r_[Q, V], T)
+
     return {
         "constrained_dynamics": lambda: constrained_dynamics(system, q, v, tau),
         "stacked_dynamics": lambda: stacked_dynamics(system, Q, V, T, "gauss", None, True, None),
@@ -134,6 +145,7 @@ def sites():
         "TaskSpaceTracking": lambda: one_period(TaskSpaceTracking(arm.derived()), arm, q0),
         "PositionBasedImpedance": lambda: one_period(position_impedance(arm), arm, q0),
         "ObjectCoordinator": coordinator,
+        "ClosedChainActionModel": planner_knot,
     }
 
 

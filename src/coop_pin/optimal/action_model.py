@@ -88,15 +88,15 @@ class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
     def compiled_costs(self, kernel):
         """The ``KnotCosts`` of this model's terms for the compiled knot, made by ``kernel`` (which
         checks every term's sizes once)."""
-        terms = self.costs
-        bounds = [(t.activation.bounds.lb, t.activation.bounds.ub) if hasattr(t.activation, "bounds")
-                  else (np.zeros(0), np.zeros(0)) for t in terms]
+        terms, none = self.costs, np.zeros(0)
+        barriers = [getattr(t.activation, "bounds", None) for t in terms]    # None: a weighted quadratic
+        lower = [none if b is None else np.asarray(b.lb, float) for b in barriers]
+        upper = [none if b is None else np.asarray(b.ub, float) for b in barriers]
         alpha, beta = (0.0, 0.0) if self.baumgarte is None else self.baumgarte
         return kernel.knot_costs([t.name for t in terms], np.array([t.weight for t in terms], float),
-                                 [np.asarray(t.activation.weights, float) for t in terms],
-                                 [np.asarray(lo, float) for lo, _ in bounds], [np.asarray(up, float) for _, up in bounds],
-                                 [np.asarray(t.target_vector(), float) for t in terms], self.terminal, alpha, beta,
-                                 self.baumgarte is not None)
+                                 [np.asarray(t.activation.weights, float) for t in terms], lower, upper,
+                                 [np.asarray(t.target_vector(), float) for t in terms], self.terminal,
+                                 alpha, beta, self.baumgarte is not None)
 
     def _calc(self, data, x, u):
         k = data.knot = Knot(self.system, x, None if self.terminal else u, self.baumgarte, self.cols)
