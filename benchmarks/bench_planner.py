@@ -5,16 +5,17 @@ Run from the repository root::
     PYTHONPATH=src python benchmarks/bench_planner.py [--horizons 1 2 3] [--arms 2 3 4] [--out FILE]
 
 1. per knot of the dual-Panda lift: the action model's ``calc`` and ``calcDiff`` (mean over the
-   knots of one problem, from the standing start), and inside ``calcDiff`` the share of the
-   dynamics' derivatives (:func:`coop_pin.optimal.derivatives.dynamics_derivatives`: the exact ones
-   where ``system.dynamics_derivatives`` exists, else finite differences of Gauss in one batch);
+   knots of one problem, from the standing start), side by side on the compiled knot (the kernel
+   ``planner_knot``, where the extension is built) and on the Python terms (the reference), and
+   inside the reference's ``calcDiff`` the share of the dynamics' derivatives
+   (:func:`coop_pin.optimal.derivatives.dynamics_derivatives`, exact);
 2. box-FDDP solves from the standing start to Crocoddyl's default stopping criterion (the
    ``min-torque`` weights) of the ``lift`` task at 10 ms knots, for horizons of 1, 2 and 3 s (the
    3 s dual-Panda lift, 300 knots, is the target case) and N = 2, 3, 4 arms
    (``dual_panda_beam``; ``tri_hetero_plate`` with the lift halved, which every one of its arms
    reaches; ``quad_mixed_plate`` its own task, ``rotate``, since no lift keeps its Z1 in reach:
    :data:`TASK`); iterations, solve time, time per
-   iteration, converged or not. ``--horizons 1 --arms 2`` is the smallest run (one solve, 32 iterations).
+   iteration, converged or not. ``--horizons 1 --arms 2`` is the smallest run (one solve, 20 iterations).
 
 Writes ``benchmarks/results/bench_planner.json``; ``benchmarks/tables.py`` formats it into
 docs/planner.md. The machine is shared: CPU time is reported beside wall time.
@@ -28,6 +29,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import contextlib  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
 import time  # noqa: E402
@@ -51,12 +53,15 @@ TASK = {"dual_panda_beam": ("lift", 1.0), "tri_hetero_plate": ("lift", 0.5), "qu
 
 def knot_times(system, T=3.0) -> dict:
     """Where one iteration's work goes, per knot of the ``T`` s dual-Panda lift (300 knots at
-    10 ms) at the standing start, wall and CPU ms: ``calc`` and ``calcDiff`` of every knot (the
-    Python action model), the dynamics' derivatives inside ``calcDiff`` (knot by knot, and all
-    knots in one ``dynamics_derivatives_batch`` call of the compiled kernel on 1 and 2 threads),
-    and box-FDDP's backward pass (Crocoddyl's C++)."""
+    10 ms) at the standing start, wall and CPU ms: ``calc`` and ``calcDiff`` of every knot on the
+    compiled knot (``compiled``; absent where the kernel is unavailable) and on the Python terms
+    (``reference``), the dynamics' derivatives inside the reference's ``calcDiff`` (knot by knot,
+    and all knots in one ``dynamics_derivatives_batch`` call of the compiled kernel on 1 and 2
+    threads), and box-FDDP's backward pass (Crocoddyl's C++)."""
     import crocoddyl
 
+    import coop_pin
+    from coop_pin import kernels
     from coop_pin.dynamics import dynamics_derivatives_batch
     from coop_pin.optimal import build_problem
     from coop_pin.optimal.derivatives import dynamics_derivatives
@@ -66,8 +71,14 @@ def knot_times(system, T=3.0) -> dict:
     xs, us = [problem.x0] * (problem.T + 1), problem.quasiStatic([problem.x0] * problem.T)
     per_knot = lambda wall, cpu: {"wall_ms": 1e3 * wall / problem.T, "cpu_ms": 1e3 * cpu / problem.T}  # noqa: E731
     out = {"knots": problem.T}
-    for name, work in (("calc", lambda: problem.calc(xs, us)), ("calcDiff", lambda: problem.calcDiff(xs, us))):
-        out[name] = per_knot(*_timed(work))
+    paths = {"reference": lambda: coop_pin.reference("planner_knot")}
+    if kernels.compiled("planner_knot"):
+        paths = {"compiled": contextlib.nullcontext, **paths}
+    for path, switch in paths.items():
+        with switch():
+            problem.calc(xs, us)                  # the first call of each knot makes its kernel's views
+            out[path] = {name: per_knot(*_timed(work)) for name, work in (
+                ("calc", lambda: problem.calc(xs, us)), ("calcDiff", lambda: problem.calcDiff(xs, us)))}
     nv = len(us[0])
     X, U = np.array(xs[:-1]), np.array(us)
 

@@ -495,19 +495,24 @@ def planner_solves() -> str:
              f"{r['iterations']}", "yes" if r["converged"] else "**no**", f"{r['solve_time']:.1f} s",
              f"{r['cpu_time']:.1f} s", f"{1e3 * r['cpu_time'] / max(r['iterations'], 1):.0f} ms", r["derivatives"]]
             for r in d["solves"]]
-    k = d["per_knot"]
-    knots = k["knots"]
-    python = k["calc"]["cpu_ms"] + k["calcDiff"]["cpu_ms"] - k["derivatives"]["cpu_ms"]
-    note = (f"\nPer knot (dual Panda, mean over a {knots}-knot problem, CPU): `calc` {k['calc']['cpu_ms']:.2f} ms, "
-            f"`calcDiff` {k['calcDiff']['cpu_ms']:.2f} ms, of which the dynamics' derivatives "
-            f"({k['derivatives']['kind']}) {k['derivatives']['cpu_ms']:.2f} ms")
-    if "derivatives_batch_1" in k:
-        note += (f" ({k['derivatives_batch_1']['cpu_ms']:.3f} ms a knot when all knots are one "
-                 f"`dynamics_derivatives_batch` call); box-FDDP's backward pass {k['backward_pass']['cpu_ms']:.3f} ms")
-    note += f": the Python part, {python:.2f} ms a knot, is {0.3 * python:.2f} s CPU per iteration at 300 knots.\n"
     return _table(["scenario", "task, horizon", "iterations", "converged", "solve (wall)", "solve (CPU)",
                    "per iteration (CPU)", "derivatives"], rows, "benchmarks/results/bench_planner.json",
-                  _machine(d["machine"])) + note
+                  _machine(d["machine"])) + _knot_note(d["per_knot"])
+
+
+def _knot_note(k) -> str:
+    """Where one knot's work goes, compiled knot and Python terms side by side (bench_planner's ``per_knot``)."""
+    ms = lambda path, name: k[path][name]["cpu_ms"]   # noqa: E731
+    note = f"\nPer knot (dual Panda, mean over a {k['knots']}-knot problem, CPU): "
+    if "compiled" in k:
+        note += (f"on the compiled knot (`planner_knot`) `calc` {ms('compiled', 'calc'):.3f} ms and `calcDiff` "
+                 f"{ms('compiled', 'calcDiff'):.3f} ms; ")
+    note += (f"on the Python terms (the reference) `calc` {ms('reference', 'calc'):.2f} ms and `calcDiff` "
+             f"{ms('reference', 'calcDiff'):.2f} ms, of which the dynamics' derivatives (exact) "
+             f"{k['derivatives']['cpu_ms']:.3f} ms ({k['derivatives_batch_1']['cpu_ms']:.3f} ms a knot when all "
+             f"knots are one `dynamics_derivatives_batch` call); box-FDDP's backward pass "
+             f"{k['backward_pass']['cpu_ms']:.3f} ms.\n")
+    return note
 
 
 def _converged(row) -> str:
