@@ -25,6 +25,7 @@ from coop_pin.control.tasks import make_task  # noqa: E402
 from coop_pin.dynamics import compiled, stack_for  # noqa: E402
 from coop_pin.optimal import ClosedChainActionModel, build_problem  # noqa: E402
 from coop_pin.optimal import costs as C  # noqa: E402
+from coop_pin.optimal.knot import Knot  # noqa: E402
 from coop_pin.optimal.problem import BAUMGARTE, solve  # noqa: E402
 
 TOL = 1e-10          # max |compiled - reference| / max |reference| per array
@@ -62,6 +63,21 @@ def every_term(system, x, rng, boxes_active: bool, terminal: bool = False):
     return terms
 
 
+def boxes_active(system, terms, x, u) -> bool:
+    """True if both boxes (joint limits, grasp wrenches) have components outside and inside, False
+    if no component is outside; anything else fails (the reference's residuals)."""
+    k = Knot(system, x, u, BAUMGARTE)
+    outside = []
+    for term in terms:
+        if term.name in ("joint_limits", "grasp_wrench"):
+            r, b = term.residual(k), term.activation.bounds
+            out = (r <= b.lb) | (r >= b.ub)
+            assert not out.all(), f"{term.name}: every component outside"
+            outside.append(out.any())
+    assert len(set(outside)) == 1, f"one box active, the other not: {outside}"
+    return outside[0]
+
+
 def knot_arrays(model, x, u, reference: bool):
     """cost, xout, Fx, ... of ``model`` at (x, u) after calc and calcDiff, and whether the knot ran compiled."""
     data = model.createData()
@@ -92,7 +108,9 @@ def test_the_compiled_knot_matches_the_python_terms(scenario):
     for trial in range(2):
         x, u = random_knot(system, rng)
         for active in (False, True):
-            model = ClosedChainActionModel(system, every_term(system, x, rng, active), BAUMGARTE)
+            terms = every_term(system, x, rng, active)
+            assert boxes_active(system, terms, x, u) == active
+            model = ClosedChainActionModel(system, terms, BAUMGARTE)
             assert_agree(model, x, u, f"{scenario} state {trial} boxes active {active}")
         terminal = ClosedChainActionModel(system, every_term(system, x, rng, True, terminal=True), BAUMGARTE,
                                           terminal=True)

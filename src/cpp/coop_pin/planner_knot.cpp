@@ -354,10 +354,11 @@ namespace coop_pin
     }
 
     /// The gradient and Gauss-Newton Hessian over (q | v | u): R^T g and R^T diag(H) R of the
-    /// dense rows, then the identity Jacobians' g and H on their columns.
+    /// dense rows (over (q | v) only where none of them reads u: their u columns are zero), then
+    /// the identity Jacobians' g and H on their columns.
     void gaussNewton(const KnotCosts & costs, Eigen::Index nv, KnotWorkspace & w)
     {
-      const Eigen::Index d = costs.dense_rows;
+      const Eigen::Index d = costs.dense_rows, c = costs.dense_control ? 3 * nv : 2 * nv;
       w.grad.setZero();
       w.hess.setZero();
       for (const KnotTerm & t : costs.terms)
@@ -365,16 +366,17 @@ namespace coop_pin
         const Eigen::Index m = t.weights.size();
         if (t.dense_row >= 0)
         {
-          w.grad.noalias() += w.R.middleRows(t.dense_row, m).transpose() * w.g.segment(t.row, m);
-          w.HR.middleRows(t.dense_row, m) = w.H.segment(t.row, m).asDiagonal() * w.R.middleRows(t.dense_row, m);
+          const auto R = w.R.block(t.dense_row, 0, m, c);
+          w.grad.head(c).noalias() += R.transpose() * w.g.segment(t.row, m);
+          w.HR.block(t.dense_row, 0, m, c) = w.H.segment(t.row, m).asDiagonal() * R;
           continue;
         }
-        const Eigen::Index c = t.kind == KnotTermKind::torque ? 2 * nv : 0; // u or x
-        w.grad.segment(c, m) += w.g.segment(t.row, m);
-        w.hess.diagonal().segment(c, m) += w.H.segment(t.row, m);
+        const Eigen::Index o = t.kind == KnotTermKind::torque ? 2 * nv : 0; // u or x
+        w.grad.segment(o, m) += w.g.segment(t.row, m);
+        w.hess.diagonal().segment(o, m) += w.H.segment(t.row, m);
       }
       if (d > 0)
-        w.hess.noalias() += w.R.topRows(d).transpose() * w.HR.topRows(d);
+        w.hess.topLeftCorner(c, c).noalias() += w.R.topLeftCorner(d, c).transpose() * w.HR.topLeftCorner(d, c);
     }
 
     /// Every term's residual and activation at the state k: the cost (w.r, w.g, w.H, w.R written).
@@ -488,13 +490,16 @@ namespace coop_pin
   void layoutKnotCosts(KnotCosts & costs)
   {
     costs.rows = costs.dense_rows = 0;
+    costs.dense_control = false;
     for (KnotTerm & t : costs.terms)
     {
       t.row = costs.rows;
       costs.rows += t.weights.size();
       t.dense_row = identityJacobian(t.kind) ? -1 : costs.dense_rows;
-      if (t.dense_row >= 0)
-        costs.dense_rows += t.weights.size();
+      if (t.dense_row < 0)
+        continue;
+      costs.dense_rows += t.weights.size();
+      costs.dense_control = costs.dense_control || knotTermReadsControl(t.kind);
     }
   }
 

@@ -71,9 +71,11 @@ namespace coop_pin
     GaussOptions options;  ///< Baumgarte terms of the dynamics (no object wrench)
     Eigen::Index rows = 0;       ///< sum of the terms' rows
     Eigen::Index dense_rows = 0; ///< sum of the rows of the terms with dense Jacobians
+    bool dense_control = false;  ///< a term with dense Jacobian rows reads u (internal_wrench, grasp_wrench)
   };
 
-  /// Sets every term's row and dense_row and costs.rows, dense_rows from the terms' weights' sizes.
+  /// Sets every term's row and dense_row and costs.rows, dense_rows, dense_control from the terms'
+  /// kinds and weights' sizes.
   void layoutKnotCosts(KnotCosts & costs);
 
   /// Crocoddyl's arrays of one knot's data, column-major (Eigen's layout), written in place.
