@@ -233,7 +233,8 @@ class Regularity(CostTerm):
     """Each arm's smallest singular value ``sigma_min(J_i)`` (2.3) kept above ``margin`` by a
     quadratic barrier: M^Lambda (2.10) and the closed-chain solve need a regular arm, and a
     plan that grazes a singularity cannot be tracked. ``d sigma / d q_i`` by central
-    differences of Pinocchio's Jacobian (step :data:`SIGMA_STEP`)."""
+    differences of Pinocchio's Jacobian (step :data:`SIGMA_STEP`); the compiled knot
+    (planner_knot.cpp) takes it analytically, ``u^T (dJ/dq_j) v``."""
 
     name = "regularity"
 
