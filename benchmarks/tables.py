@@ -272,12 +272,13 @@ def adaptive_observer() -> str:
 
 def theorem7_credited() -> str:
     """Per run of the hold study: the observed sag, Theorem 7 with the term as a disturbance and with
-    its in-layer part credited as stiffness and damping, in norms and per axis (docs/lemma3.md section 7)."""
+    its in-layer part credited as stiffness and damping, in norms, per axis and per axis with the low-pass
+    split (docs/lemma3.md section 7)."""
     d = _load("designs_cooperative_sim.json")
     rows = []
     for label, r in d["runs"].items():
         if "failed" in r:
-            rows.append([label, "failed", "", "", "", "", ""])
+            rows.append([label, "failed", "", "", "", "", "", "", ""])
             continue
         c, m = r["theorem7_credited"], r["theorem7_measured_h"]
         rows.append([label, f"{1e3 * r['max_dp_m']:.2f} mm, {1e3 * r['max_dtheta_rad']:.3f} mrad",
@@ -285,10 +286,13 @@ def theorem7_credited() -> str:
                      f"{1e3 * c['position_m']:.1f} mm, {1e3 * c['rotation_rad']:.1f} mrad",
                      f"{1e3 * c['axis_position_m']:.2f} mm, {1e3 * c['axis_rotation_rad']:.3f} mrad",
                      f"{c['axis_position_m'] / r['max_dp_m']:.1f}x, {c['axis_rotation_rad'] / r['max_dtheta_rad']:.1f}x",
+                     f"{1e3 * c['split_position_m']:.2f} mm, {1e3 * c['split_rotation_rad']:.3f} mrad",
+                     f"{c['split_position_m'] / r['max_dp_m']:.2f}x, {c['split_rotation_rad'] / r['max_dtheta_rad']:.2f}x",
                      f"{100 * r['in_layer_fraction']:.1f} %"])
     return _table(["controller, layer epsilon", "max observed ||dp||, ||dtheta||", "Theorem 7, measured h",
                    "credited, norms: ||dp||, ||dtheta|| <=", "credited, per axis: ||dp||, ||dtheta|| <=",
-                   "per axis / observed", "time in layer"], rows,
+                   "per axis / observed", "per axis, low-pass split: ||dp||, ||dtheta|| <=", "split / observed",
+                   "time in layer"], rows,
                   "studies/results/designs_cooperative_sim.json", d["machine"])
 
 
@@ -496,19 +500,25 @@ def planner_solves() -> str:
              f"{r['cpu_time']:.1f} s", f"{1e3 * r['cpu_time'] / max(r['iterations'], 1):.0f} ms", r["derivatives"],
              "within" if r.get("limit_excess", 0.0) == 0.0 else f"**{r['limit_excess']:.3g}** beyond"]
             for r in d["solves"]]
-    k = d["per_knot"]
-    knots = k["knots"]
-    python = k["calc"]["cpu_ms"] + k["calcDiff"]["cpu_ms"] - k["derivatives"]["cpu_ms"]
-    note = (f"\nPer knot (dual Panda, mean over a {knots}-knot problem, CPU): `calc` {k['calc']['cpu_ms']:.2f} ms, "
-            f"`calcDiff` {k['calcDiff']['cpu_ms']:.2f} ms, of which the dynamics' derivatives "
-            f"({k['derivatives']['kind']}) {k['derivatives']['cpu_ms']:.2f} ms")
-    if "derivatives_batch_1" in k:
-        note += (f" ({k['derivatives_batch_1']['cpu_ms']:.3f} ms a knot when all knots are one "
-                 f"`dynamics_derivatives_batch` call); box-FDDP's backward pass {k['backward_pass']['cpu_ms']:.3f} ms")
-    note += f": the Python part, {python:.2f} ms a knot, is {0.3 * python:.2f} s CPU per iteration at 300 knots.\n"
     return _table(["scenario", "task, horizon", "iterations", "converged", "solve (wall)", "solve (CPU)",
-                   "per iteration (CPU)", "derivatives", "URDF limits (rad, rad/s, m, m/s, N m)"], rows, "benchmarks/results/bench_planner.json",
-                  _machine(d["machine"])) + note
+                   "per iteration (CPU)", "derivatives", "URDF limits (rad, rad/s, m, m/s, N m)"], rows,
+                  "benchmarks/results/bench_planner.json",
+                  _machine(d["machine"])) + _knot_note(d["per_knot"])
+
+
+def _knot_note(k) -> str:
+    """Where one knot's work goes, compiled knot and Python terms side by side (bench_planner's ``per_knot``)."""
+    ms = lambda path, name: k[path][name]["cpu_ms"]   # noqa: E731
+    note = f"\nPer knot (dual Panda, mean over a {k['knots']}-knot problem, CPU): "
+    if "compiled" in k:
+        note += (f"on the compiled knot (`planner_knot`) `calc` {ms('compiled', 'calc'):.3f} ms and `calcDiff` "
+                 f"{ms('compiled', 'calcDiff'):.3f} ms; ")
+    note += (f"on the Python terms (the reference) `calc` {ms('reference', 'calc'):.2f} ms and `calcDiff` "
+             f"{ms('reference', 'calcDiff'):.2f} ms, of which the dynamics' derivatives (exact) "
+             f"{k['derivatives']['cpu_ms']:.3f} ms ({k['derivatives_batch_1']['cpu_ms']:.3f} ms a knot when all "
+             f"knots are one `dynamics_derivatives_batch` call); box-FDDP's backward pass "
+             f"{k['backward_pass']['cpu_ms']:.3f} ms.\n")
+    return note
 
 
 def _converged(row) -> str:

@@ -3,9 +3,9 @@
 import numpy as np
 import pinocchio as pin
 import pytest
-from scipy.linalg import block_diag
+from scipy.linalg import block_diag, expm
 
-from coop_pin.analysis import axis_gains
+from coop_pin.analysis import axis_gains, split_bound
 from coop_pin.dynamics.system import load_scenario
 from coop_pin.experiments.theorem7_bound import HORIZON_DECAYS, peak_gains
 from coop_pin.experiments.theorem7_hold import ComplianceHold, hold_linearization, static_disturbance, with_arms
@@ -15,7 +15,9 @@ from coop_pin.experiments.theorem7_robust import (
     credited_linearization,
     credited_terms,
     measured_disturbance,
+    rotation_floor,
     run_hold,
+    split_corners,
     theorem7_pose_bound,
 )
 from coop_pin.model.errors import InputError
@@ -27,6 +29,7 @@ from coop_pin.robust.controllers import RobustTracker
 KP, KD = 100.0 * np.eye(7), 20.0 * np.eye(7)
 P = block_diag(KP, np.eye(7))
 RHO, EPS = 25.0, 0.05  # N m, about the exact requirement at the pose (docs/lemma3.md section 6)
+RHO_W = 112.7  # the weighted design's gain of arm 1 (docs/lemma3.md section 6), used for both arms
 
 
 @pytest.fixture(scope="module")
@@ -38,8 +41,8 @@ def beam():
     return nominal, with_arms(nominal, true), hold
 
 
-def _robust(nominal, hold, rho=RHO, eps=EPS):
-    trackers = [RobustTracker(nominal_estimate(a), KP, KD, rho, P=P, epsilon=eps, design="torque")
+def _robust(nominal, hold, rho=RHO, eps=EPS, design="torque"):
+    trackers = [RobustTracker(nominal_estimate(a), KP, KD, rho, P=P, epsilon=eps, design=design)
                 for a in nominal.arms]
     return RobustHold.at_rest(hold, trackers)
 
@@ -138,3 +141,46 @@ def test_theorem_7_with_the_credited_term_bounds_the_sag_within_10x(beam):
     for axis, name in enumerate(("position", "rotation")):
         assert observed[axis] <= per_axis[axis] <= 10 * observed[axis], (name, observed, per_axis)
     assert credited[1] > 10 * observed[1], "the norms' rotation bound was expected loose here"
+
+
+def test_the_low_pass_split_bounds_the_chattering_weighted_hold_within_10x(beam):
+    """docs/lemma3.md section 7: the weighted design at epsilon = 0.05 leaves its layer and its net
+    torque changes sign every 1 ms step; the per-axis bound by the sup is more than 10x above the
+    observed rotation, the low-pass split holds and is within 10x (0.3 s hold)."""
+    nominal, true, hold = beam
+    ctrl = _robust(nominal, hold, rho=RHO_W, design="weighted")
+    with np.errstate(all="ignore"):
+        run = run_hold(true, ctrl, 0.3, 1e-3)
+    r = nominal.grasp_vectors(nominal.object_pose0)
+    K_x, D_x = credited_terms(true, ctrl)
+    dyn = credited_linearization(hold_linearization(true, ImpedanceParams()), r, K_x, D_x)
+    net = np.einsum("nij,tnj->ti", grasp_blocks(r), credited_disturbance(run, r, K_x, D_x))
+    assert run.in_layer.mean() < 0.1 and run.chattering() > 10.0, "expected the term to chatter"
+    split = split_bound(dyn, net, 1e-3, split_corners(1e-3), HORIZON_DECAYS)
+    plain = axis_gains(dyn, HORIZON_DECAYS).bound(np.abs(net).max(axis=0))
+    observed = run.dp.max(), run.dtheta.max()
+    assert plain[1] > 10 * observed[1], (observed, plain)
+    assert observed[0] <= split.position <= 10 * observed[0], (observed, split)
+    assert observed[1] <= split.rotation <= 10 * observed[1], (observed, split)
+
+
+def test_the_rotation_floor_is_attained_by_one_arms_constant_force(beam):
+    """docs/lemma3.md section 7, a priori: the force of ``rotation_floor`` (one arm, its bound, the
+    worst direction: vertical, 0.4 m from the COM) drives the linearization (3.83), exactly discretized,
+    to that rotation; the same force along the grasp's lever arm (y) turns the beam less."""
+    nominal, true, _ = beam
+    r = nominal.grasp_vectors(nominal.object_pose0)
+    dyn = hold_linearization(true, ImpedanceParams())
+    F = [18.0, 0.0]
+    floor = rotation_floor(dyn, r, F)
+    C = np.linalg.solve(dyn.K, grasp_blocks(r)[0])[3:, :3]
+    u = np.linalg.svd(C)[2][0]
+    Minv = np.linalg.inv(dyn.M)
+    A = np.block([[np.zeros((6, 6)), np.eye(6)], [-Minv @ dyn.K, -Minv @ dyn.D]])
+    for f, attains in ((F[0] * u, True), (F[0] * np.array([0.0, 1.0, 0.0]), False)):   # along its lever arm
+        B = np.concatenate([np.zeros(6), Minv @ grasp_blocks(r)[0] @ np.concatenate([f, np.zeros(3)])])
+        Z = np.zeros((13, 13))
+        Z[:12, :12], Z[:12, 12] = A, B
+        x = (expm(Z * 20.0) @ np.concatenate([np.zeros(12), [1.0]]))[:12]    # 20 s from rest under f
+        rot = np.linalg.norm(x[3:6])
+        assert np.isclose(rot, floor, rtol=1e-6) if attains else rot < 0.5 * floor, (rot, floor)
