@@ -34,8 +34,8 @@ the deviation) like ``exp(4 t)`` until the pose was singular. On MuJoCo's soft w
 least-torque dual-Panda plan was left from the start along the Pandas' weakest row-space
 direction (``sigma`` = 0.19, 87-93 % of the deviation; the self-motion under 6 %): 0.09 rad at
 0.06 s, singular at 0.72 s. With ``M a0`` the xArm7 follows its plan (within 8 mrad) and the
-MuJoCo run reaches no singular pose (it ends 56 mm off the plan: its second weld gives way under
-the squeeze, docs/planner.md).
+MuJoCo run reaches no singular pose (it ends 56 mm off the plan: its welds give way under the
+squeeze, docs/planner.md).
 """
 
 from __future__ import annotations
