@@ -182,6 +182,17 @@ def test_cli_unconverged_plan_is_an_error_and_is_saved(tmp_path, capsys):
     assert not load_plan(out).report.converged
 
 
+def test_cli_plans_with_rk4_knots_on_request(tmp_path):
+    from coop_pin.cli.optimize import INTEGRATOR_NAMES
+    from coop_pin.optimal.problem import INTEGRATORS
+
+    assert set(INTEGRATOR_NAMES) == set(INTEGRATORS)
+    out = tmp_path / "plan.npz"
+    assert main(["optimize", "dual_panda_beam", "--task", "hold", "--motion-time", "0.04", "--dt", "0.02",
+                 "--integrator", "rk4", "--out", str(out)]) == 0
+    assert load_plan(out).meta["integrator"] == "rk4"
+
+
 def test_cost_option_refuses_unknown_names():
     from coop_pin.model.errors import InputError
 

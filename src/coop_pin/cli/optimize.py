@@ -21,6 +21,8 @@ from coop_pin.optimal.weights import PRESETS, describe
 
 #: how far a plan may leave the URDF's limits (rad, rad/s, N m) and still be reported as a plan
 LIMIT_TOL = 1e-3
+#: the names of :data:`coop_pin.optimal.problem.INTEGRATORS` (that module imports Crocoddyl)
+INTEGRATOR_NAMES = ("euler", "rk4")
 
 
 def register(sub) -> None:
@@ -42,6 +44,9 @@ def register(sub) -> None:
     p.add_argument("--grasp-wrench-limit", type=finite, nargs=6, default=None,
                    metavar=("FX", "FY", "FZ", "TX", "TY", "TZ"),
                    help="box on each grasp's wrench in its EE frame, N and N m (default: none)")
+    p.add_argument("--integrator", choices=INTEGRATOR_NAMES, default="euler",
+                   help="the knots' integrator: euler (one evaluation of the model a knot) or rk4 (four; knots "
+                        "that stay on the closure, for fast motions and grasp boxes) (default euler)")
     p.add_argument("--max-iter", type=int, default=200, help="solver iterations at most (default 200)")
     p.set_defaults(handler=cmd_optimize)
 
@@ -62,7 +67,7 @@ def cmd_optimize(args) -> int:
     print(f"scenario {system.name!r}, task {task.name!r} ({task.T:g} s), {round(task.T / args.dt)} knots of "
           f"{args.dt:g} s, preset {args.preset}", flush=True)
     plan = plan_task(system, task, dt=args.dt, weights=weights, grasp_wrench_limit=args.grasp_wrench_limit,
-                     max_iter=args.max_iter)
+                     max_iter=args.max_iter, integrator=args.integrator)
     save_plan(plan, out)
     _print_plan(system, task, plan)
     r = plan.report
