@@ -112,6 +112,29 @@ def test_standing_start_holds_the_chain_still_without_internal_wrench(scenario):
     assert np.linalg.norm(G @ h) == pytest.approx(weight, rel=1e-9), "the arms do not carry the object's weight"
 
 
+def test_the_four_arm_plate_starts_within_its_torque_limits_where_internal_free_torques_are_not():
+    """The internal-free start asks more of a PR2 joint than its URDF allows; the standing start
+    (:func:`coop_pin.optimal.standing.standing_torques`) then holds the plate still (Gauss (2.47):
+    ddq = 0, the EE wrenches carrying its weight) within every limit, squeezing it."""
+    from coop_pin.optimal.standing import standing_torques
+
+    system = load_scenario("quad_mixed_plate")
+    nv = sum(a.nv for a in system.arms)
+    Q = np.concatenate(system.q0)
+    limit = np.concatenate([a.effort_limit for a in system.arms])
+    model = ClosedChainActionModel(system, [C.Torque(1.0, np.ones(nv))])
+    assert (np.abs(model.quasiStatic(model.createData(), np.r_[Q, np.zeros(nv)])) > limit).any()
+    tau = standing_torques(system, Q)
+    assert (np.abs(tau) <= limit * (1 + 1e-9)).all()
+    split = np.cumsum([a.nv for a in system.arms])[:-1]
+    d = system.constrained_dynamics(np.split(Q, split), [np.zeros(a.nv) for a in system.arms], np.split(tau, split),
+                                    "gauss")
+    assert np.abs(np.concatenate(d.ddq)).max() < 1e-9, "the standing torques leave an acceleration"
+    G = grasp_matrix(np.array([system.object_pose0.rotation @ g.translation for g in system.grasps]))
+    weight = system.object.mass * np.linalg.norm(system.gravity)
+    assert np.linalg.norm(G @ d.wrenches.ravel()) == pytest.approx(weight, rel=1e-9)
+
+
 @pytest.fixture(scope="module")
 def short_plan():
     system = load_scenario("dual_panda_beam")
@@ -157,6 +180,17 @@ def test_cli_unconverged_plan_is_an_error_and_is_saved(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert err.startswith("coop-pin optimize: error:") and str(out) in err
     assert not load_plan(out).report.converged
+
+
+def test_cli_plans_with_rk4_knots_on_request(tmp_path):
+    from coop_pin.cli.optimize import INTEGRATOR_NAMES
+    from coop_pin.optimal.problem import INTEGRATORS
+
+    assert set(INTEGRATOR_NAMES) == set(INTEGRATORS)
+    out = tmp_path / "plan.npz"
+    assert main(["optimize", "dual_panda_beam", "--task", "hold", "--motion-time", "0.04", "--dt", "0.02",
+                 "--integrator", "rk4", "--out", str(out)]) == 0
+    assert load_plan(out).meta["integrator"] == "rk4"
 
 
 def test_cost_option_refuses_unknown_names():
@@ -233,7 +267,7 @@ def test_plan_tracking_is_stable_where_the_posture_gain_beats_the_self_motion_so
     """Why internal-free plans drifted in the closed loop: along a Panda's self-motion the
     constant feed-forward less gravity is a negative stiffness kappa (-97 1/s^2 for the
     internal-free static torques of the dual-Panda start, measured here by finite differences),
-    and the tracker's null-space posture law holds the self-motion only where its ``k > -kappa``.
+    and the tracker's posture law holds the self-motion only where its ``k > -kappa``.
     A hold plan 0.01 rad along each arm's self-motion from the start (the internal-free static
     torques there) is reached with ``k = -2 kappa`` (the default :data:`PLAN_POSTURE` is stiffer)
     and left with ``k = -kappa / 2``."""
@@ -301,3 +335,34 @@ def test_a_plan_that_leaves_its_grasp_box_says_so_and_the_cli_refuses_it(tmp_pat
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert code == 2 and err.startswith("coop-pin optimize: error: --grasp-wrench-limit") and str(out) in err
     assert load_plan(out).report.box_excess == pytest.approx(expected, rel=1e-6)
+
+
+def test_on_a_fast_lift_a_plan_keeps_a_grasp_box_that_the_thesis_loop_leaves():
+    """The thesis' loop tracks the 0.5 s lift's quintic, so each Panda's grasp carries, along its
+    EE's z axis, ``m (g + a) / 2`` with the quintic's peak acceleration ``a = 10 d / (sqrt(3) T^2)``;
+    a rise of ``d`` in ``T`` from rest to rest needs only ``4 d / T^2`` (bang-bang). A box between
+    the two is left by the loop and kept by a plan (RK4 knots, which stay on the closure)."""
+    from coop_pin.control.task_run import run_task
+    from coop_pin.optimal import PRESETS, plan_trajectory
+
+    system = load_scenario("dual_panda_beam")
+    T, d = 0.5, 0.2
+    task = make_task("lift", system.object_pose0, T=T)
+    m, g = system.object.mass, np.linalg.norm(system.gravity)
+
+    def peak_fz(Q, H):
+        split = np.cumsum([a.nv for a in system.arms])[:-1]
+        return max(abs((arm.ee_pose(qi).rotation.T @ h[:3])[2])
+                   for q, Hk in zip(Q, H) for arm, qi, h in zip(system.arms, np.split(q, split), Hk))
+
+    traj = run_task(system, task, T, record_every=1, progress=False).trajectory
+    Q = [np.concatenate([qk[i, :arm.nv] for i, arm in enumerate(system.arms)]) for qk in traj.q]
+    assert peak_fz(Q, traj.wrenches) == pytest.approx(m * (g + 10 / np.sqrt(3) * d / T ** 2) / 2, rel=1e-3)
+    box = np.full(6, 1e3)
+    box[2] = m * (g + 4.5 * d / T ** 2) / 2                       # 11.7 N against the loop's 12.6 N
+    plan = plan_task(system, task, dt=0.05, weights=PRESETS["mixed"], grasp_wrench_limit=box, max_iter=50,
+                     progress=False, integrator="rk4")
+    assert plan.report.converged
+    assert peak_fz(plan.q[:-1], plan_trajectory(system, plan).wrenches[:-1]) <= box[2] * (1 + 1e-3)
+    end = np.linalg.norm(plan.object_pose[-1, :3] - task(T).pose.translation)
+    assert end < 1e-3, f"the plan ends {end:.2e} m off the lift's final position"

@@ -64,10 +64,14 @@ class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
     def calc(self, data, x, u=None):
         """Dynamics and cost at ``(x, u)``. A state the dynamics refuse (an arm at a singular pose)
         (``SingularPoseError``) gives ``nan``: an exception must not cross Crocoddyl's C++ (it would end the process),
-        and the solver rejects a step whose cost is not finite."""
-        if kernels.compiled("planner_knot") and self._compiled_knot(data, x, u, False):
+        and the solver rejects a step whose cost is not finite. A non-finite ``x`` or ``u`` (a
+        Runge-Kutta stage after a failed one) gives ``nan`` too."""
+        finite = _finite(x, u)
+        if finite and kernels.compiled("planner_knot") and self._compiled_knot(data, x, u, False):
             return
         try:
+            if not finite:
+                raise InputError("(x, u)", "non-finite entries", "finite values")
             self._calc(data, x, u)
         except (CoopPinError, np.linalg.LinAlgError) as e:
             data.error, data.knot = e, None
@@ -108,7 +112,7 @@ class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
 
     def calcDiff(self, data, x, u=None):
         """Derivatives at the ``(x, u)`` of the last :meth:`calc`; ``nan`` where it failed or they do."""
-        if kernels.compiled("planner_knot") and self._compiled_knot(data, x, u, True):
+        if _finite(x, u) and kernels.compiled("planner_knot") and self._compiled_knot(data, x, u, True):
             return
         try:
             if data.knot is None:
@@ -148,6 +152,11 @@ class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
         wrenches: :func:`internal_free_static_torques` (Crocoddyl's hook for the initial guess)."""
         nv = len(x) // 2
         return internal_free_static_torques(self.system, x[:nv])
+
+
+def _finite(x, u) -> bool:
+    """``x`` and ``u`` (None at a terminal knot) hold only finite numbers."""
+    return bool(np.isfinite(x).all() and (u is None or np.isfinite(u).all()))
 
 
 def internal_free_static_torques(system, Q) -> np.ndarray:
