@@ -6,7 +6,6 @@
 
 #include <Eigen/Cholesky>
 
-#include <pinocchio/algorithm/frames-derivatives.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/rnea-derivatives.hpp>
 
@@ -15,60 +14,58 @@ namespace coop_pin
   namespace
   {
     using CRef = Eigen::Ref<const Eigen::VectorXd>;
-    constexpr pinocchio::ReferenceFrame LOCAL = pinocchio::LOCAL;
 
     Eigen::Matrix3d skew(const Eigen::Vector3d & a)
     {
       return pinocchio::skew(a);
     }
 
-    /// out = blockdiag(R, R) x (6 x n).
-    template<typename In, typename Out>
-    void rotate(const Eigen::Matrix3d & R, const In & x, Out && out)
+    /// Frame f.frame (derivatives.py frame_terms) into f, in world axes from the world-frame terms of
+    /// computeRNEADerivatives' forward pass at the solution's ddq: the spatial twist ov_j and
+    /// acceleration oa_j = d/dt ov_j of the frame's joint j at the world origin, the world Jacobian
+    /// columns S_k (data.J) and dJ_k = ov_k x S_k (data.dJ); the placement data.oMf is the value
+    /// solve's. The joint's partials are those of Pinocchio's getJointAccelerationDerivatives (WORLD),
+    ///   dov_j/dq_k = (ov_p - ov_j) x S_k, doa_j/dv_k = dov_j/dq_k + dJ_k,
+    ///   doa_j/dq_k = (oa_p - oa_j) x S_k + (ov_p - ov_j) x dJ_k   (p the parent of k's joint),
+    /// moved to the frame origin x: the twist [v_O + w x x; w] and classical acceleration
+    /// [a_O + w_dot x x + w x v_x; w_dot], differentiated with dx/dq_k = S_k,v + S_k,w x x. Columns
+    /// off the frame's support stay zero.
+    void framePartials(const pinocchio::Data & data, const ChainConstants & chain, FramePartials & f)
     {
-      out.template topRows<3>().noalias() = R.lazyProduct(x.template topRows<3>());
-      out.template bottomRows<3>().noalias() = R.lazyProduct(x.template bottomRows<3>());
-    }
-
-    /// Frame `frame` on arm `a` (derivatives.py frame_terms) into f: Pinocchio's LOCAL partials over
-    /// arm a's columns, the classical acceleration's, rotated: dx_w/dq = R dx_l/dq - S(x_w) J_theta.
-    /// The frame quantities come from computeRNEADerivatives' forward pass (data.oMi, v, a, ov,
-    /// oa, J, dJ: what computeForwardKinematicsDerivatives would write again) and gaussDynamics'
-    /// data.oMf.
-    void framePartials(
-      const pinocchio::Model & model, pinocchio::Data & data, const ChainConstants & chain, pinocchio::FrameIndex frame,
-      std::size_t a, DerivativesWorkspace & w, FramePartials & f)
-    {
-      const Eigen::Index o = chain.offset[a], n = chain.nv[a];
-      for (Matrix6x * m : {&w.vq, &w.aq, &w.av, &w.vv}) // Pinocchio writes the frame's support columns only
-        m->middleCols(o, n).setZero();
-      pinocchio::getFrameAccelerationDerivatives(model, data, frame, LOCAL, w.vq, w.aq, w.av, w.vv);
-      const auto vq = w.vq.middleCols(o, n), vv = w.vv.middleCols(o, n);
-      const auto aq = w.aq.middleCols(o, n), av = w.av.middleCols(o, n);
-      const Vector6 v_l = pinocchio::getFrameVelocity(model, data, frame, LOCAL).toVector();
-      const Vector6 a_l = pinocchio::getFrameAcceleration(model, data, frame, LOCAL).toVector();
-      const Eigen::Matrix3d Sv = skew(v_l.head<3>()), Sw = skew(v_l.tail<3>());
-      auto cq = w.cq.leftCols(n), cv = w.cv.leftCols(n); // classical acceleration's partials, LOCAL
-      cq.topRows<3>() = aq.topRows<3>() + Sw.lazyProduct(vq.topRows<3>()) - Sv.lazyProduct(vq.bottomRows<3>());
-      cq.bottomRows<3>() = aq.bottomRows<3>();
-      cv.topRows<3>() = av.topRows<3>() + Sw.lazyProduct(vv.topRows<3>()) - Sv.lazyProduct(vv.bottomRows<3>());
-      cv.bottomRows<3>() = av.bottomRows<3>();
-      f.oMf = data.oMf[frame];
-      const Eigen::Matrix3d R = f.oMf.rotation();
-      f.J_local = vv;
-      f.J_theta.noalias() = R.lazyProduct(vv.bottomRows<3>());
-      f.vel << R * v_l.head<3>(), R * v_l.tail<3>();
-      f.acc << R * (a_l.head<3>() + v_l.tail<3>().cross(v_l.head<3>())), R * a_l.tail<3>();
-      rotate(R, vq, f.dvel_dq);
-      rotate(R, vv, f.dvel_dv);
-      rotate(R, cq, f.dacc_dq);
-      rotate(R, cv, f.dacc_dv);
-      const Eigen::Matrix3d Svw = skew(f.vel.head<3>()), Sww = skew(f.vel.tail<3>());
-      const Eigen::Matrix3d Saw = skew(f.acc.head<3>()), Sdw = skew(f.acc.tail<3>());
-      f.dvel_dq.topRows<3>().noalias() -= Svw.lazyProduct(f.J_theta);
-      f.dvel_dq.bottomRows<3>().noalias() -= Sww.lazyProduct(f.J_theta);
-      f.dacc_dq.topRows<3>().noalias() -= Saw.lazyProduct(f.J_theta);
-      f.dacc_dq.bottomRows<3>().noalias() -= Sdw.lazyProduct(f.J_theta);
+      using Vec3 = Eigen::Vector3d;
+      const Eigen::Index o = chain.offset[f.arm];
+      const pinocchio::Motion & V = data.ov[f.joint], & A = data.oa[f.joint];
+      f.oMf = data.oMf[f.frame];
+      const Vec3 & x = f.oMf.translation();
+      const Vec3 w = V.angular(), w_dot = A.angular();
+      const Vec3 v_x = V.linear() + w.cross(x);
+      f.vel << v_x, w;
+      f.acc << A.linear() + w_dot.cross(x) + w.cross(v_x), w_dot;
+      for (std::size_t c = 0; c < f.cols.size(); ++c)
+      {
+        const Eigen::Index k = f.cols[c];
+        const auto S = data.J.col(o + k), dJ = data.dJ.col(o + k);
+        const Vec3 Sv = S.head<3>(), Sw = S.tail<3>();
+        const pinocchio::JointIndex p = f.parents[c];
+        const Vector6 Vr = (p > 0 ? data.ov[p].toVector() : Vector6::Zero()) - V.toVector();
+        const Vector6 Ar = (p > 0 ? data.oa[p].toVector() : Vector6::Zero()) - A.toVector();
+        const Vec3 Vr_v = Vr.head<3>(), Vr_w = Vr.tail<3>(), Ar_v = Ar.head<3>(), Ar_w = Ar.tail<3>();
+        const Vec3 dJv = dJ.head<3>(), dJw = dJ.tail<3>();
+        const Vec3 dV_v = Vr_w.cross(Sv) + Vr_v.cross(Sw), dV_w = Vr_w.cross(Sw);          // dov_j/dq_k
+        const Vec3 dA_v = Ar_w.cross(Sv) + Ar_v.cross(Sw) + Vr_w.cross(dJv) + Vr_v.cross(dJw); // doa_j/dq_k
+        const Vec3 dA_w = Ar_w.cross(Sw) + Vr_w.cross(dJw);
+        const Vec3 dAv_v = dV_v + dJv, dAv_w = dV_w + dJw;                                     // doa_j/dv_k
+        const Vec3 Jx = Sv + Sw.cross(x);                                                      // dx/dq_k
+        const Vec3 dvx = dV_v + dV_w.cross(x) + w.cross(Jx);                                   // dv_x/dq_k
+        f.dvel_dq.col(k) << dvx, dV_w;
+        f.dvel_dv.col(k) << Jx, Sw;
+        f.dacc_dq.col(k) << dA_v + dA_w.cross(x) + w_dot.cross(Jx) + dV_w.cross(v_x) + w.cross(dvx), dA_w;
+        f.dacc_dv.col(k) << dAv_v + dAv_w.cross(x) + Sw.cross(v_x) + w.cross(Jx), dAv_w;
+        f.J_theta.col(k) = Sw;
+      }
+      const Eigen::Matrix3d Rt = f.oMf.rotation().transpose();
+      f.J_local.topRows<3>().noalias() = Rt.lazyProduct(f.dvel_dv.topRows<3>());
+      f.J_local.bottomRows<3>().noalias() = Rt.lazyProduct(f.J_theta);
     }
 
     /// d(J_i^T h_i)/dq_i at fixed h_i (world axes at EE i) into w.D (derivatives.py
@@ -151,10 +148,10 @@ namespace coop_pin
         jacobianTransposeDerivative(data, chain, ws, i, val.h.col(i), w);
         w.r1[i].leftCols(n) = w.dtau_dq.block(o, o, n, n) - w.D.topLeftCorner(n, n);
         w.r1[i].rightCols(n) = w.dtau_dv.block(o, o, n, n);
-        framePartials(model, data, chain, chain.ee_frames[i], i, w, w.frames[i]);
+        framePartials(data, chain, w.frames[i]);
       }
       FramePartials & obj = w.frames[N];
-      framePartials(model, data, chain, chain.object_frame, 0, w, obj);
+      framePartials(data, chain, obj);
       const Eigen::Matrix3d R = obj.oMf.rotation(), Sw = skew(obj.vel.tail<3>());
       const Eigen::Vector3d w_o = obj.vel.tail<3>(), alpha = val.a_o.tail<3>();
       w.dth.leftCols(n1) = obj.J_theta;                                   // over (q_1 | v_1): [J_theta | 0]
@@ -309,20 +306,30 @@ namespace coop_pin
     }
   } // namespace
 
-  FramePartials::FramePartials(Eigen::Index n)
-  : vel(Vector6::Zero())
+  FramePartials::FramePartials(
+    const pinocchio::Model & model, const ChainConstants & chain, pinocchio::FrameIndex frame_, std::size_t arm_)
+  : frame(frame_)
+  , joint(model.frames[frame_].parentJoint)
+  , arm(arm_)
+  , vel(Vector6::Zero())
   , acc(Vector6::Zero())
-  , dvel_dq(Matrix6x::Zero(6, n))
+  , dvel_dq(Matrix6x::Zero(6, chain.nv[arm_]))
   , dvel_dv(dvel_dq), dacc_dq(dvel_dq), dacc_dv(dvel_dq), J_local(dvel_dq)
-  , J_theta(Matrix3x::Zero(3, n))
+  , J_theta(Matrix3x::Zero(3, chain.nv[arm_]))
   {
+    const Eigen::Index o = chain.offset[arm], n = chain.nv[arm];
+    for (const pinocchio::JointIndex j : model.supports[joint])
+      for (int k = 0; j > 0 && k < model.nvs[j]; ++k)
+        if (model.idx_vs[j] + k >= o && model.idx_vs[j] + k < o + n)
+        {
+          cols.push_back(model.idx_vs[j] + k - o);
+          parents.push_back(model.parents[j]);
+        }
   }
 
   DerivativesWorkspace::DerivativesWorkspace(const pinocchio::Model & model, const ChainConstants & chain)
   : dtau_dq(Eigen::MatrixXd::Zero(model.nv, model.nv))
   , dtau_dv(dtau_dq), dtau_da(dtau_dq)
-  , vq(Matrix6x::Zero(6, model.nv))
-  , vv(vq), aq(vq), av(vq)
   , r3(Matrix6x::Zero(6, 2 * chain.nv.at(0)))
   , dth(Matrix3x::Zero(3, 2 * chain.nv[0]))
   , dw(dth), dr(dth)
@@ -332,7 +339,6 @@ namespace coop_pin
   , rhs(RowMatrixXd::Zero(6, 3 * model.nv))
   {
     const Eigen::Index n_max = *std::max_element(chain.nv.begin(), chain.nv.end());
-    cq = cv = Matrix6x::Zero(6, n_max);
     U = Matrix6x::Zero(6, 3 * n_max);
     t3 = Matrix3x::Zero(3, n_max);
     D = Eigen::MatrixXd::Zero(n_max, n_max);
@@ -357,7 +363,7 @@ namespace coop_pin
           S(a, b) = (ja != jb && supported(ja, jb) && supported(jb, ee_joint)) ? 1. : 0.;
         }
       supports.push_back(S);
-      frames.emplace_back(n);
+      frames.emplace_back(model, chain, chain.ee_frames[i], i);
       r1.push_back(Eigen::MatrixXd::Zero(n, 2 * n));
       r2_own.push_back(Matrix6x::Zero(6, 2 * n));
       r2_obj.push_back(Matrix6x::Zero(6, 2 * chain.nv[0]));
@@ -366,7 +372,7 @@ namespace coop_pin
       X_own.push_back(Matrix6x::Zero(6, 3 * n));
       X_obj.push_back(Matrix6x::Zero(6, 2 * chain.nv[0]));
     }
-    frames.emplace_back(chain.nv[0]); // the object frame, rigidly on EE 1
+    frames.emplace_back(model, chain, chain.object_frame, 0); // the object frame, rigidly on EE 1
   }
 
   void gaussDerivatives(

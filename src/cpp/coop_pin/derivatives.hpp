@@ -2,7 +2,7 @@
 //
 // The Python reference is coop_pin/dynamics/derivatives.py (dynamics_derivatives); this file
 // computes what it computes: the value by gaussDynamics, then dR/dx of the residuals R1 (joint
-// space), R2 (EE accelerations), R3 (object) from computeRNEADerivatives and the LOCAL frame
+// space), R2 (EE accelerations), R3 (object) from computeRNEADerivatives and the frame
 // derivatives (rotated to world axes), and dy/dx = -(dR/dy)^-1 dR/dx by the Gauss solve of the
 // value (its W_i, M_i, K). Columns of every partial: (dq | dv | dtau), nv each.
 //
@@ -24,8 +24,13 @@ namespace coop_pin
   ///        partials over its arm's columns (the frame moves with that arm only).
   struct FramePartials
   {
-    explicit FramePartials(Eigen::Index n);
+    FramePartials(const pinocchio::Model & model, const ChainConstants & chain, pinocchio::FrameIndex frame, std::size_t arm);
 
+    pinocchio::FrameIndex frame;                 ///< the frame, on joint `joint` of arm `arm`
+    pinocchio::JointIndex joint;
+    std::size_t arm;
+    std::vector<Eigen::Index> cols;              ///< the arm's columns that support the frame (the others stay zero)
+    std::vector<pinocchio::JointIndex> parents;  ///< the parent joint of each column's joint
     Vector6 vel, acc;                            ///< [v; w] and [classical a; w_dot]
     Matrix6x dvel_dq, dvel_dv, dacc_dq, dacc_dv; ///< 6 x n; dvel_dv is the frame Jacobian, world axes
     Matrix6x J_local;                            ///< the frame Jacobian, LOCAL (6 x n)
@@ -39,8 +44,6 @@ namespace coop_pin
     DerivativesWorkspace(const pinocchio::Model & model, const ChainConstants & chain);
 
     Eigen::MatrixXd dtau_dq, dtau_dv, dtau_da;  ///< computeRNEADerivatives' outputs (nv x nv, block diagonal)
-    Matrix6x vq, vv, aq, av;                    ///< Pinocchio's LOCAL frame partials (6 x nv; one arm's block read)
-    Matrix6x cq, cv;                            ///< classical-acceleration partials, LOCAL (6 x max n_i)
     std::vector<FramePartials> frames;          ///< EE 1..N, then the object frame (on arm 1)
     std::vector<Eigen::MatrixXd> supports;      ///< arm i: A(j, k) = 1 where joint j strictly supports k and k EE i
     std::vector<Eigen::MatrixXd> r1;            ///< dR1_i/d(q_i | v_i), n_i x 2 n_i (d/dtau_i = -I)
