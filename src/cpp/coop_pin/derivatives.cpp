@@ -133,6 +133,114 @@ namespace coop_pin
       r2o -= opt.alpha * rate;
     }
 
+    /// a x b for motions a = [a_v; a_w], b = [b_v; b_w]: [a_w x b_v + a_v x b_w; a_w x b_w].
+    template<typename A, typename B>
+    Vector6 motionCross(const A & a, const B & b)
+    {
+      Vector6 out;
+      out.head<3>() = a.template tail<3>().cross(b.template head<3>()) + a.template head<3>().cross(b.template tail<3>());
+      out.tail<3>() = a.template tail<3>().cross(b.template tail<3>());
+      return out;
+    }
+
+    /// m x* f for a motion m = [m_v; m_w] and a force f = [f_l; f_a]: [m_w x f_l; m_w x f_a + m_v x f_l].
+    template<typename M, typename F>
+    Vector6 forceCross(const M & m, const F & f)
+    {
+      Vector6 out;
+      out.head<3>() = m.template tail<3>().cross(f.template head<3>());
+      out.tail<3>() = m.template tail<3>().cross(f.template tail<3>()) + m.template head<3>().cross(f.template head<3>());
+      return out;
+    }
+
+    /// dtau/dq and dtau/dv of the RNEA at (q, v, ddq) into w.dtau_dq, w.dtau_dv for an all-revolute model
+    /// (ws.passes.active), on the value pass's placements, world twists ov_i and Jacobian columns S_i
+    /// (gaussDynamics' chainPasses at the same q, v): Pinocchio's computeRNEADerivatives in world axes at
+    /// the world origin, term for term, on one column per joint and WorldInertia, without dtau/da
+    /// (Lambda is the value's). Forward: oa_i = oa_p + S_i ddq_i + (ov_p x S_i) qd_i, dJ_i = ov_i x S_i,
+    /// dVdq_i = ov_p x S_i, dAdq_i = (oa_p - g) x S_i + ov_p x dVdq_i, dAdv_i = dJ_i + dVdq_i, the body's
+    /// force of_i = Y_i (oa_i - g) + ov_i x* Y_i ov_i and the variation of its inertia
+    /// dY_i x = d/dt(Y_i) x + x x* (Y_i ov_i) (Pinocchio's doYcrb): with the momentum [f_l; f_a] = Y_i ov_i
+    /// and d/dt h = f_l, dY_i [x_v; x_w] = [-2 f_l x x_w; (d/dt I_O - S(f_a)) x_w],
+    /// d/dt I_O = S(w) I_O - I_O S(w) - S(v) S(h) - S(h) S(v). Backward, over composites (Y, dY, of summed
+    /// over the subtree): dFda_i = Y S_i, dFdq_i = dY dVdq_i + Y dAdq_i, dYtJ_i = dY^T S_i,
+    /// dtau_j/dq_i = dFda_j . dAdq_i + dYtJ_j . dVdq_i and dtau_j/dv_i = dFda_j . dAdv_i + dYtJ_j . S_i for j
+    /// strictly below i, dtau_i/dq_j = S_i . dFdq_j (then dFdq_i += S_i x* of_i), dFdv_i = dY S_i + Y dAdv_i and
+    /// dtau_i/dv_j = S_i . dFdv_j for j in i's subtree. Writes data.oa (with ddq) and data.dJ, which
+    /// framePartials reads, as computeRNEADerivatives does.
+    void revoluteRneaDerivatives(
+      const pinocchio::Model & model, pinocchio::Data & data, const CRef & v, const Eigen::VectorXd & ddq,
+      DerivativesWorkspace & w)
+    {
+      using Vec3 = Eigen::Vector3d;
+      const pinocchio::JointIndex njoints = pinocchio::JointIndex(model.njoints);
+      Vector6 g = Vector6::Zero();
+      g.head<3>() = model.gravity.linear();
+      for (pinocchio::JointIndex i = 1; i < njoints; ++i)
+      {
+        const Eigen::Index c = model.idx_vs[i];
+        const pinocchio::JointIndex p = model.parents[i];
+        const auto S = data.J.col(c);
+        const Vector6 ov = data.ov[i].toVector();
+        const Vector6 ovp = p > 0 ? data.ov[p].toVector() : Vector6::Zero();
+        const Vector6 oap = p > 0 ? data.oa[p].toVector() : Vector6::Zero();
+        const Vector6 dVdq = motionCross(ovp, S);
+        data.dVdq.col(c) = dVdq;
+        data.dJ.col(c) = motionCross(ov, S);
+        const Vector6 oa = oap + ddq[c] * S + v[c] * dVdq;
+        data.oa[i].toVector() = oa;
+        data.dAdq.col(c) = motionCross(oap - g, S) + motionCross(ovp, dVdq);
+        data.dAdv.col(c) = data.dJ.col(c) + dVdq;
+        const WorldInertia & Y = w.Y[i] = WorldInertia::placed(model.inertias[i], data.oMi[i]);
+        const Vector6 mom = Y.act(ov.head<3>(), ov.tail<3>());
+        data.of[i].toVector() = Y.act(oa.head<3>() - g.head<3>(), oa.tail<3>()) + forceCross(ov, mom);
+        const Eigen::Matrix3d I = Y.I.matrix(), Sw = pinocchio::skew(Vec3(ov.tail<3>()));
+        const Eigen::Matrix3d Sv = pinocchio::skew(Vec3(ov.head<3>())), Sh = pinocchio::skew(Y.h);
+        w.dY_w[i] = -2. * mom.head<3>();
+        w.dY_ww[i].noalias() = Sw * I - I * Sw - Sv * Sh - Sh * Sv;
+        w.dY_ww[i] -= pinocchio::skew(Vec3(mom.tail<3>()));
+      }
+      for (pinocchio::JointIndex i = njoints - 1; i > 0; --i)
+      {
+        const Eigen::Index c = model.idx_vs[i], n = data.nvSubtree[i];
+        const pinocchio::JointIndex p = model.parents[i];
+        const auto S = data.J.col(c);
+        const WorldInertia & Y = w.Y[i];
+        const Vec3 & b = w.dY_w[i];
+        const Eigen::Matrix3d & B = w.dY_ww[i];
+        const auto dY = [&](const auto & x) // dY x, composite
+        {
+          Vector6 out;
+          out.head<3>() = b.cross(x.template tail<3>());
+          out.tail<3>().noalias() = B * x.template tail<3>();
+          return out;
+        };
+        const auto dVdq = data.dVdq.col(c), dAdq = data.dAdq.col(c), dAdv = data.dAdv.col(c);
+        data.dFda.col(c) = Y.act(S.head<3>(), S.tail<3>());
+        data.dFdq.col(c) = dY(dVdq) + Y.act(dAdq.head<3>(), dAdq.tail<3>());
+        w.dYtJ.col(c).head<3>().setZero();
+        w.dYtJ.col(c).tail<3>().noalias() = B.transpose() * S.tail<3>() - b.cross(S.head<3>());
+        for (Eigen::Index j = c + 1; j < c + n; ++j)
+        {
+          w.dtau_dq(j, c) = data.dFda.col(j).dot(dAdq) + w.dYtJ.col(j).dot(dVdq);
+          w.dtau_dv(j, c) = data.dFda.col(j).dot(dAdv) + w.dYtJ.col(j).dot(S);
+        }
+        for (Eigen::Index j = c; j < c + n; ++j)
+          w.dtau_dq(c, j) = S.dot(data.dFdq.col(j));
+        data.dFdq.col(c) += forceCross(S, data.of[i].toVector());
+        data.dFdv.col(c) = dY(S) + Y.act(dAdv.head<3>(), dAdv.tail<3>());
+        for (Eigen::Index j = c; j < c + n; ++j)
+          w.dtau_dv(c, j) = S.dot(data.dFdv.col(j));
+        if (p > 0)
+        {
+          w.Y[p] += Y;
+          w.dY_w[p] += b;
+          w.dY_ww[p] += B;
+          data.of[p] += data.of[i];
+        }
+      }
+    }
+
     /// dR/dx at the solution (derivatives.py residual_partials), block by block into w.r1, r2_own,
     /// r2_obj, r3; needs the value's solve (ws.J, ws.r) and data after it.
     void residualPartials(
@@ -141,7 +249,10 @@ namespace coop_pin
     {
       const std::size_t N = chain.arms();
       const Eigen::Index n1 = chain.nv[0];
-      pinocchio::computeRNEADerivatives(model, data, q, v, val.ddq, w.dtau_dq, w.dtau_dv, w.dtau_da);
+      if (ws.passes.active)
+        revoluteRneaDerivatives(model, data, v, val.ddq, w);
+      else
+        pinocchio::computeRNEADerivatives(model, data, q, v, val.ddq, w.dtau_dq, w.dtau_dv, w.dtau_da);
       for (std::size_t i = 0; i < N; ++i)
       {
         const Eigen::Index o = chain.offset[i], n = chain.nv[i];
@@ -330,6 +441,10 @@ namespace coop_pin
   DerivativesWorkspace::DerivativesWorkspace(const pinocchio::Model & model, const ChainConstants & chain)
   : dtau_dq(Eigen::MatrixXd::Zero(model.nv, model.nv))
   , dtau_dv(dtau_dq), dtau_da(dtau_dq)
+  , Y(model.njoints)
+  , dY_w(model.njoints, Eigen::Vector3d::Zero())
+  , dY_ww(model.njoints, Eigen::Matrix3d::Zero())
+  , dYtJ(Matrix6x::Zero(6, model.nv))
   , r3(Matrix6x::Zero(6, 2 * chain.nv.at(0)))
   , dth(Matrix3x::Zero(3, 2 * chain.nv[0]))
   , dw(dth), dr(dth)

@@ -43,7 +43,11 @@ namespace coop_pin
   {
     DerivativesWorkspace(const pinocchio::Model & model, const ChainConstants & chain);
 
-    Eigen::MatrixXd dtau_dq, dtau_dv, dtau_da;  ///< computeRNEADerivatives' outputs (nv x nv, block diagonal)
+    Eigen::MatrixXd dtau_dq, dtau_dv, dtau_da;  ///< the RNEA's partials (nv x nv, block diagonal; dtau_da: Pinocchio's path only)
+    std::vector<WorldInertia> Y;                ///< revolute path: body, then composite inertias (per joint)
+    std::vector<Eigen::Vector3d> dY_w;          ///< ... their variation dY [x_v; x_w] = [dY_w x x_w; dY_ww x_w]
+    std::vector<Eigen::Matrix3d> dY_ww;
+    Matrix6x dYtJ;                              ///< ... dY^T S_i per column (6 x nv)
     std::vector<FramePartials> frames;          ///< EE 1..N, then the object frame (on arm 1)
     std::vector<Eigen::MatrixXd> supports;      ///< arm i: A(j, k) = 1 where joint j strictly supports k and k EE i
     std::vector<Eigen::MatrixXd> r1;            ///< dR1_i/d(q_i | v_i), n_i x 2 n_i (d/dtau_i = -I)

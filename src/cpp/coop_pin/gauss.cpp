@@ -168,17 +168,6 @@ namespace coop_pin
       }
     };
 
-    /// The momentum Y x of a motion x = [x_v; x_w] (at the world origin, world axes) for Y a
-    /// WorldInertia: [m x_v - h x x_w; h x x_v + I_O x_w].
-    template<typename Lin, typename Ang>
-    Vector6 inertiaAction(const WorldInertia & Y, const Lin & x_v, const Ang & x_w)
-    {
-      Vector6 f;
-      f.head<3>() = Y.m * x_v - Y.h.cross(x_w);
-      f.tail<3>() = Y.h.cross(x_v) + Y.I * x_w;
-      return f;
-    }
-
     /// Kinematics of revolute joint i at angle q: oMi = oM_parent jointPlacement_i Rot(u_i, q) and
     /// the joint's world twist column S_i = [p_i x z_i; z_i] (z_i its axis in world axes, p_i its
     /// origin) into data.J.
@@ -224,7 +213,6 @@ namespace coop_pin
     {
       revolutePlacement(model, data, passes, i, q);
       const pinocchio::SE3 & oMi = data.oMi[i];
-      const Eigen::Vector3d & p = oMi.translation();
       const pinocchio::JointIndex parent = model.parents[i];
       const auto S = data.J.col(model.idx_vs[i]);
       const Eigen::Vector3d z = S.tail<3>();
@@ -233,16 +221,11 @@ namespace coop_pin
       data.oa[i].linear() = data.oa[parent].linear() + qd * (ovp.angular().cross(S.head<3>()) + ovp.linear().cross(z));
       data.oa[i].angular() = data.oa[parent].angular() + qd * ovp.angular().cross(z);
 
-      const pinocchio::Inertia & Yb = model.inertias[i]; // body frame: mass, COM, inertia at the COM
-      WorldInertia & Y = passes.Ycrb[i];
-      const Eigen::Vector3d com = oMi.rotation() * Yb.lever() + p;
-      Y.m = Yb.mass();
-      Y.h = Y.m * com;
-      Y.I = Yb.inertia().rotate(oMi.rotation()) - pinocchio::Symmetric3::AlphaSkewSquare(Y.m, com); // I_c - m S(c)^2
+      const WorldInertia & Y = passes.Ycrb[i] = WorldInertia::placed(model.inertias[i], oMi);
 
       const pinocchio::Motion & ov = data.ov[i];
-      const Vector6 mom = inertiaAction(Y, ov.linear(), ov.angular());
-      Vector6 f = inertiaAction(Y, data.oa[i].linear() - model.gravity.linear(), data.oa[i].angular());
+      const Vector6 mom = Y.act(ov.linear(), ov.angular());
+      Vector6 f = Y.act(data.oa[i].linear() - model.gravity.linear(), data.oa[i].angular());
       f.head<3>() += ov.angular().cross(mom.head<3>());
       f.tail<3>() += ov.angular().cross(mom.tail<3>()) + ov.linear().cross(mom.head<3>());
       data.of[i].toVector() = f;
@@ -257,17 +240,14 @@ namespace coop_pin
       const Eigen::Index col = model.idx_vs[i];
       const auto S = data.J.col(col);
       const WorldInertia & Y = passes.Ycrb[i];
-      data.Ag.col(col) = inertiaAction(Y, S.head<3>(), S.tail<3>());
+      data.Ag.col(col) = Y.act(S.head<3>(), S.tail<3>());
       const int n = data.nvSubtree[i];
       data.M.row(col).segment(col, n).noalias() = S.transpose() * data.Ag.middleCols(col, n);
       data.nle[col] = S.dot(data.of[i].toVector());
       const pinocchio::JointIndex parent = model.parents[i];
       if (parent == 0)
         return;
-      WorldInertia & Yp = passes.Ycrb[parent];
-      Yp.m += Y.m;
-      Yp.h += Y.h;
-      Yp.I += Y.I;
+      passes.Ycrb[parent] += Y;
       data.of[parent].toVector() += data.of[i].toVector();
     }
 

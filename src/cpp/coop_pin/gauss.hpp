@@ -89,6 +89,35 @@ namespace coop_pin
     double m = 0.;
     Eigen::Vector3d h = Eigen::Vector3d::Zero();
     pinocchio::Symmetric3 I = pinocchio::Symmetric3::Zero();
+
+    /// The body of inertia Y (body frame: mass, COM, inertia at the COM) placed at oMi.
+    static WorldInertia placed(const pinocchio::Inertia & Y, const pinocchio::SE3 & oMi)
+    {
+      WorldInertia out;
+      const Eigen::Vector3d com = oMi.rotation() * Y.lever() + oMi.translation();
+      out.m = Y.mass();
+      out.h = out.m * com;
+      out.I = Y.inertia().rotate(oMi.rotation()) - pinocchio::Symmetric3::AlphaSkewSquare(out.m, com); // I_c - m S(c)^2
+      return out;
+    }
+
+    /// The momentum Y x of a motion x = [x_v; x_w] (at the world origin, world axes):
+    /// [m x_v - h x x_w; h x x_v + I_O x_w].
+    template<typename Lin, typename Ang>
+    Vector6 act(const Lin & x_v, const Ang & x_w) const
+    {
+      Vector6 f;
+      f.template head<3>() = m * x_v - h.cross(x_w);
+      f.template tail<3>() = h.cross(x_v) + I * x_w;
+      return f;
+    }
+
+    void operator+=(const WorldInertia & Y)
+    {
+      m += Y.m;
+      h += Y.h;
+      I += Y.I;
+    }
   };
 
   /// \brief Which recursion detail::chainPasses takes, decided once from the model's joint types:
