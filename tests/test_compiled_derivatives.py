@@ -22,7 +22,7 @@ from coop_pin.dynamics import (
 from coop_pin.model.errors import InputError, SingularPoseError
 from test_derivatives import consistent_state, inconsistent_state
 
-TOL = 1e-10            # max |compiled - reference| / max |reference| per partial; measured <= 3e-13
+TOL = 1e-10            # max |compiled - reference| / max |reference| per partial; measured <= 7e-13
 FIELDS = ("ddq", "object_acceleration", "wrenches", "ddq_dq", "ddq_dv", "ddq_dtau", "dh_dq", "dh_dv", "dh_dtau",
           "da_o_dq", "da_o_dv", "da_o_dtau")
 

@@ -6,7 +6,6 @@
 
 #include <Eigen/Cholesky>
 
-#include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/rnea-derivatives.hpp>
 
 namespace coop_pin
@@ -21,7 +20,8 @@ namespace coop_pin
     }
 
     /// Frame f.frame (derivatives.py frame_terms) into f, in world axes from the world-frame terms of
-    /// computeRNEADerivatives' forward pass at the solution's ddq: the spatial twist ov_j and
+    /// the RNEA partials' forward pass at the solution's ddq (revoluteRneaDerivatives or
+    /// computeRNEADerivatives): the spatial twist ov_j and
     /// acceleration oa_j = d/dt ov_j of the frame's joint j at the world origin, the world Jacobian
     /// columns S_k (data.J) and dJ_k = ov_k x S_k (data.dJ); the placement data.oMf is the value
     /// solve's. The joint's partials are those of Pinocchio's getJointAccelerationDerivatives (WORLD),

@@ -2,9 +2,10 @@
 //
 // The Python reference is coop_pin/dynamics/derivatives.py (dynamics_derivatives); this file
 // computes what it computes: the value by gaussDynamics, then dR/dx of the residuals R1 (joint
-// space), R2 (EE accelerations), R3 (object) from computeRNEADerivatives and the frame
-// derivatives (rotated to world axes), and dy/dx = -(dR/dy)^-1 dR/dx by the Gauss solve of the
-// value (its W_i, M_i, K). Columns of every partial: (dq | dv | dtau), nv each.
+// space), R2 (EE accelerations), R3 (object) from the RNEA partials (Pinocchio's
+// computeRNEADerivatives recursion, in world axes on the value pass's kinematics for an
+// all-revolute chain) and the frame partials in world axes, and dy/dx = -(dR/dy)^-1 dR/dx by the
+// Gauss solve of the value (its W_i, M_i, K). Columns of every partial: (dq | dv | dtau), nv each.
 //
 // Block-sparse: dR1_i/dx lives on arm i's own columns (q_i, v_i, tau_i), dR2_i/dx on arm i's
 // (q_i, v_i) and arm 1's (q_1, v_1) (the object state comes from arm 1), dR3/dx on arm 1's
