@@ -2,9 +2,8 @@
 #include "coop_pin/derivatives.hpp"
 
 #include <algorithm>
+#include <stdexcept>
 #include <type_traits>
-
-#include <Eigen/Cholesky>
 
 #include <pinocchio/algorithm/rnea-derivatives.hpp>
 
@@ -394,7 +393,9 @@ namespace coop_pin
           subtractGrasp(ws.r[i], w.X_obj[i].rightCols(n1), rhs.middleCols(nv + o1, n1));
         }
       }
-      const Matrix6 K_inv = Eigen::LLT<Matrix6>(val.K).solve(Matrix6::Identity());
+      Matrix6 K_inv;
+      if (!detail::inverseSpd(val.K, K_inv)) // the value's Cholesky of K succeeded: round-off at the edge
+        throw std::runtime_error("coop_pin: the object-level matrix K is not positive definite");
       combineRows(K_inv, rhs, res.a_o_dx);
       for (std::size_t i = 0; i < N; ++i)
       {

@@ -394,6 +394,15 @@ namespace coop_pin
       K.bottomRightCorner<3, 3>().noalias() += D + S * B - CSA * S;
     }
 
+    bool inverseSpd(const Matrix6 & A, Matrix6 & A_inv)
+    {
+      Matrix6 W;
+      if (!inverseCholeskyFactor(A, W))
+        return false;
+      A_inv.noalias() = W.lazyProduct(W.transpose());
+      return true;
+    }
+
     Matrix6 objectInertia(const ChainConstants & chain, const Eigen::Matrix3d & wRo)
     {
       Matrix6 M_o = Matrix6::Zero();

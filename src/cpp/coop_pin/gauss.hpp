@@ -209,6 +209,10 @@ namespace coop_pin
     /// M_o = diag(m I, wRo I_o wRo^T) (2.24).
     Matrix6 objectInertia(const ChainConstants & chain, const Eigen::Matrix3d & wRo);
 
+    /// A_inv = A^-1 = W W^T for a symmetric 6x6 A = U^T U (upper triangle read), W = U^-1 by the
+    /// plain-loop Cholesky of the arm inertias; false (A_inv unwritten) if A is not positive definite.
+    bool inverseSpd(const Matrix6 & A, Matrix6 & A_inv);
+
     ///
     /// \brief The rows of a batch of states (gaussDynamicsBatch, gaussDerivativesBatch) on `threads`
     ///        threads (detail::parallelRows): each range makes one Data and one Scratch(model, chain)
