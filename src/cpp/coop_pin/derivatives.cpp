@@ -2,12 +2,9 @@
 #include "coop_pin/derivatives.hpp"
 
 #include <algorithm>
+#include <stdexcept>
 #include <type_traits>
 
-#include <Eigen/Cholesky>
-
-#include <pinocchio/algorithm/frames-derivatives.hpp>
-#include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/rnea-derivatives.hpp>
 
 namespace coop_pin
@@ -15,60 +12,59 @@ namespace coop_pin
   namespace
   {
     using CRef = Eigen::Ref<const Eigen::VectorXd>;
-    constexpr pinocchio::ReferenceFrame LOCAL = pinocchio::LOCAL;
 
     Eigen::Matrix3d skew(const Eigen::Vector3d & a)
     {
       return pinocchio::skew(a);
     }
 
-    /// out = blockdiag(R, R) x (6 x n).
-    template<typename In, typename Out>
-    void rotate(const Eigen::Matrix3d & R, const In & x, Out && out)
+    /// Frame f.frame (derivatives.py frame_terms) into f, in world axes from the world-frame terms of
+    /// the RNEA partials' forward pass at the solution's ddq (revoluteRneaDerivatives or
+    /// computeRNEADerivatives): the spatial twist ov_j and
+    /// acceleration oa_j = d/dt ov_j of the frame's joint j at the world origin, the world Jacobian
+    /// columns S_k (data.J) and dJ_k = ov_k x S_k (data.dJ); the placement data.oMf is the value
+    /// solve's. The joint's partials are those of Pinocchio's getJointAccelerationDerivatives (WORLD),
+    ///   dov_j/dq_k = (ov_p - ov_j) x S_k, doa_j/dv_k = dov_j/dq_k + dJ_k,
+    ///   doa_j/dq_k = (oa_p - oa_j) x S_k + (ov_p - ov_j) x dJ_k   (p the parent of k's joint),
+    /// moved to the frame origin x: the twist [v_O + w x x; w] and classical acceleration
+    /// [a_O + w_dot x x + w x v_x; w_dot], differentiated with dx/dq_k = S_k,v + S_k,w x x. Columns
+    /// off the frame's support stay zero.
+    void framePartials(const pinocchio::Data & data, const ChainConstants & chain, FramePartials & f)
     {
-      out.template topRows<3>().noalias() = R.lazyProduct(x.template topRows<3>());
-      out.template bottomRows<3>().noalias() = R.lazyProduct(x.template bottomRows<3>());
-    }
-
-    /// Frame `frame` on arm `a` (derivatives.py frame_terms) into f: Pinocchio's LOCAL partials over
-    /// arm a's columns, the classical acceleration's, rotated: dx_w/dq = R dx_l/dq - S(x_w) J_theta.
-    /// The frame quantities come from computeRNEADerivatives' forward pass (data.oMi, v, a, ov,
-    /// oa, J, dJ: what computeForwardKinematicsDerivatives would write again) and gaussDynamics'
-    /// data.oMf.
-    void framePartials(
-      const pinocchio::Model & model, pinocchio::Data & data, const ChainConstants & chain, pinocchio::FrameIndex frame,
-      std::size_t a, DerivativesWorkspace & w, FramePartials & f)
-    {
-      const Eigen::Index o = chain.offset[a], n = chain.nv[a];
-      for (Matrix6x * m : {&w.vq, &w.aq, &w.av, &w.vv}) // Pinocchio writes the frame's support columns only
-        m->middleCols(o, n).setZero();
-      pinocchio::getFrameAccelerationDerivatives(model, data, frame, LOCAL, w.vq, w.aq, w.av, w.vv);
-      const auto vq = w.vq.middleCols(o, n), vv = w.vv.middleCols(o, n);
-      const auto aq = w.aq.middleCols(o, n), av = w.av.middleCols(o, n);
-      const Vector6 v_l = pinocchio::getFrameVelocity(model, data, frame, LOCAL).toVector();
-      const Vector6 a_l = pinocchio::getFrameAcceleration(model, data, frame, LOCAL).toVector();
-      const Eigen::Matrix3d Sv = skew(v_l.head<3>()), Sw = skew(v_l.tail<3>());
-      auto cq = w.cq.leftCols(n), cv = w.cv.leftCols(n); // classical acceleration's partials, LOCAL
-      cq.topRows<3>() = aq.topRows<3>() + Sw.lazyProduct(vq.topRows<3>()) - Sv.lazyProduct(vq.bottomRows<3>());
-      cq.bottomRows<3>() = aq.bottomRows<3>();
-      cv.topRows<3>() = av.topRows<3>() + Sw.lazyProduct(vv.topRows<3>()) - Sv.lazyProduct(vv.bottomRows<3>());
-      cv.bottomRows<3>() = av.bottomRows<3>();
-      f.oMf = data.oMf[frame];
-      const Eigen::Matrix3d R = f.oMf.rotation();
-      f.J_local = vv;
-      f.J_theta.noalias() = R.lazyProduct(vv.bottomRows<3>());
-      f.vel << R * v_l.head<3>(), R * v_l.tail<3>();
-      f.acc << R * (a_l.head<3>() + v_l.tail<3>().cross(v_l.head<3>())), R * a_l.tail<3>();
-      rotate(R, vq, f.dvel_dq);
-      rotate(R, vv, f.dvel_dv);
-      rotate(R, cq, f.dacc_dq);
-      rotate(R, cv, f.dacc_dv);
-      const Eigen::Matrix3d Svw = skew(f.vel.head<3>()), Sww = skew(f.vel.tail<3>());
-      const Eigen::Matrix3d Saw = skew(f.acc.head<3>()), Sdw = skew(f.acc.tail<3>());
-      f.dvel_dq.topRows<3>().noalias() -= Svw.lazyProduct(f.J_theta);
-      f.dvel_dq.bottomRows<3>().noalias() -= Sww.lazyProduct(f.J_theta);
-      f.dacc_dq.topRows<3>().noalias() -= Saw.lazyProduct(f.J_theta);
-      f.dacc_dq.bottomRows<3>().noalias() -= Sdw.lazyProduct(f.J_theta);
+      using Vec3 = Eigen::Vector3d;
+      const Eigen::Index o = chain.offset[f.arm];
+      const pinocchio::Motion & V = data.ov[f.joint], & A = data.oa[f.joint];
+      f.oMf = data.oMf[f.frame];
+      const Vec3 & x = f.oMf.translation();
+      const Vec3 w = V.angular(), w_dot = A.angular();
+      const Vec3 v_x = V.linear() + w.cross(x);
+      f.vel << v_x, w;
+      f.acc << A.linear() + w_dot.cross(x) + w.cross(v_x), w_dot;
+      for (std::size_t c = 0; c < f.cols.size(); ++c)
+      {
+        const Eigen::Index k = f.cols[c];
+        const auto S = data.J.col(o + k), dJ = data.dJ.col(o + k);
+        const Vec3 Sv = S.head<3>(), Sw = S.tail<3>();
+        const pinocchio::JointIndex p = f.parents[c];
+        const Vector6 Vr = (p > 0 ? data.ov[p].toVector() : Vector6::Zero()) - V.toVector();
+        const Vector6 Ar = (p > 0 ? data.oa[p].toVector() : Vector6::Zero()) - A.toVector();
+        const Vec3 Vr_v = Vr.head<3>(), Vr_w = Vr.tail<3>(), Ar_v = Ar.head<3>(), Ar_w = Ar.tail<3>();
+        const Vec3 dJv = dJ.head<3>(), dJw = dJ.tail<3>();
+        const Vec3 dV_v = Vr_w.cross(Sv) + Vr_v.cross(Sw), dV_w = Vr_w.cross(Sw);          // dov_j/dq_k
+        const Vec3 dA_v = Ar_w.cross(Sv) + Ar_v.cross(Sw) + Vr_w.cross(dJv) + Vr_v.cross(dJw); // doa_j/dq_k
+        const Vec3 dA_w = Ar_w.cross(Sw) + Vr_w.cross(dJw);
+        const Vec3 dAv_v = dV_v + dJv, dAv_w = dV_w + dJw;                                     // doa_j/dv_k
+        const Vec3 Jx = Sv + Sw.cross(x);                                                      // dx/dq_k
+        const Vec3 dvx = dV_v + dV_w.cross(x) + w.cross(Jx);                                   // dv_x/dq_k
+        f.dvel_dq.col(k) << dvx, dV_w;
+        f.dvel_dv.col(k) << Jx, Sw;
+        f.dacc_dq.col(k) << dA_v + dA_w.cross(x) + w_dot.cross(Jx) + dV_w.cross(v_x) + w.cross(dvx), dA_w;
+        f.dacc_dv.col(k) << dAv_v + dAv_w.cross(x) + Sw.cross(v_x) + w.cross(Jx), dAv_w;
+        f.J_theta.col(k) = Sw;
+      }
+      const Eigen::Matrix3d Rt = f.oMf.rotation().transpose();
+      f.J_local.topRows<3>().noalias() = Rt.lazyProduct(f.dvel_dv.topRows<3>());
+      f.J_local.bottomRows<3>().noalias() = Rt.lazyProduct(f.J_theta);
     }
 
     /// d(J_i^T h_i)/dq_i at fixed h_i (world axes at EE i) into w.D (derivatives.py
@@ -136,6 +132,114 @@ namespace coop_pin
       r2o -= opt.alpha * rate;
     }
 
+    /// a x b for motions a = [a_v; a_w], b = [b_v; b_w]: [a_w x b_v + a_v x b_w; a_w x b_w].
+    template<typename A, typename B>
+    Vector6 motionCross(const A & a, const B & b)
+    {
+      Vector6 out;
+      out.head<3>() = a.template tail<3>().cross(b.template head<3>()) + a.template head<3>().cross(b.template tail<3>());
+      out.tail<3>() = a.template tail<3>().cross(b.template tail<3>());
+      return out;
+    }
+
+    /// m x* f for a motion m = [m_v; m_w] and a force f = [f_l; f_a]: [m_w x f_l; m_w x f_a + m_v x f_l].
+    template<typename M, typename F>
+    Vector6 forceCross(const M & m, const F & f)
+    {
+      Vector6 out;
+      out.head<3>() = m.template tail<3>().cross(f.template head<3>());
+      out.tail<3>() = m.template tail<3>().cross(f.template tail<3>()) + m.template head<3>().cross(f.template head<3>());
+      return out;
+    }
+
+    /// dtau/dq and dtau/dv of the RNEA at (q, v, ddq) into w.dtau_dq, w.dtau_dv for an all-revolute model
+    /// (ws.passes.active), on the value pass's placements, world twists ov_i and Jacobian columns S_i
+    /// (gaussDynamics' chainPasses at the same q, v): Pinocchio's computeRNEADerivatives in world axes at
+    /// the world origin, term for term, on one column per joint and WorldInertia, without dtau/da
+    /// (Lambda is the value's). Forward: oa_i = oa_p + S_i ddq_i + (ov_p x S_i) qd_i, dJ_i = ov_i x S_i,
+    /// dVdq_i = ov_p x S_i, dAdq_i = (oa_p - g) x S_i + ov_p x dVdq_i, dAdv_i = dJ_i + dVdq_i, the body's
+    /// force of_i = Y_i (oa_i - g) + ov_i x* Y_i ov_i and the variation of its inertia
+    /// dY_i x = d/dt(Y_i) x + x x* (Y_i ov_i) (Pinocchio's doYcrb): with the momentum [f_l; f_a] = Y_i ov_i
+    /// and d/dt h = f_l, dY_i [x_v; x_w] = [-2 f_l x x_w; (d/dt I_O - S(f_a)) x_w],
+    /// d/dt I_O = S(w) I_O - I_O S(w) - S(v) S(h) - S(h) S(v). Backward, over composites (Y, dY, of summed
+    /// over the subtree): dFda_i = Y S_i, dFdq_i = dY dVdq_i + Y dAdq_i, dYtJ_i = dY^T S_i,
+    /// dtau_j/dq_i = dFda_j . dAdq_i + dYtJ_j . dVdq_i and dtau_j/dv_i = dFda_j . dAdv_i + dYtJ_j . S_i for j
+    /// strictly below i, dtau_i/dq_j = S_i . dFdq_j (then dFdq_i += S_i x* of_i), dFdv_i = dY S_i + Y dAdv_i and
+    /// dtau_i/dv_j = S_i . dFdv_j for j in i's subtree. Writes data.oa (with ddq) and data.dJ, which
+    /// framePartials reads, as computeRNEADerivatives does.
+    void revoluteRneaDerivatives(
+      const pinocchio::Model & model, pinocchio::Data & data, const CRef & v, const Eigen::VectorXd & ddq,
+      DerivativesWorkspace & w)
+    {
+      using Vec3 = Eigen::Vector3d;
+      const pinocchio::JointIndex njoints = pinocchio::JointIndex(model.njoints);
+      Vector6 g = Vector6::Zero();
+      g.head<3>() = model.gravity.linear();
+      for (pinocchio::JointIndex i = 1; i < njoints; ++i)
+      {
+        const Eigen::Index c = model.idx_vs[i];
+        const pinocchio::JointIndex p = model.parents[i];
+        const auto S = data.J.col(c);
+        const Vector6 ov = data.ov[i].toVector();
+        const Vector6 ovp = p > 0 ? data.ov[p].toVector() : Vector6::Zero();
+        const Vector6 oap = p > 0 ? data.oa[p].toVector() : Vector6::Zero();
+        const Vector6 dVdq = motionCross(ovp, S);
+        data.dVdq.col(c) = dVdq;
+        data.dJ.col(c) = motionCross(ov, S);
+        const Vector6 oa = oap + ddq[c] * S + v[c] * dVdq;
+        data.oa[i].toVector() = oa;
+        data.dAdq.col(c) = motionCross(oap - g, S) + motionCross(ovp, dVdq);
+        data.dAdv.col(c) = data.dJ.col(c) + dVdq;
+        const WorldInertia & Y = w.Y[i] = WorldInertia::placed(model.inertias[i], data.oMi[i]);
+        const Vector6 mom = Y.act(ov.head<3>(), ov.tail<3>());
+        data.of[i].toVector() = Y.act(oa.head<3>() - g.head<3>(), oa.tail<3>()) + forceCross(ov, mom);
+        const Eigen::Matrix3d I = Y.I.matrix(), Sw = pinocchio::skew(Vec3(ov.tail<3>()));
+        const Eigen::Matrix3d Sv = pinocchio::skew(Vec3(ov.head<3>())), Sh = pinocchio::skew(Y.h);
+        w.dY_w[i] = -2. * mom.head<3>();
+        w.dY_ww[i].noalias() = Sw * I - I * Sw - Sv * Sh - Sh * Sv;
+        w.dY_ww[i] -= pinocchio::skew(Vec3(mom.tail<3>()));
+      }
+      for (pinocchio::JointIndex i = njoints - 1; i > 0; --i)
+      {
+        const Eigen::Index c = model.idx_vs[i], n = data.nvSubtree[i];
+        const pinocchio::JointIndex p = model.parents[i];
+        const auto S = data.J.col(c);
+        const WorldInertia & Y = w.Y[i];
+        const Vec3 & b = w.dY_w[i];
+        const Eigen::Matrix3d & B = w.dY_ww[i];
+        const auto dY = [&](const auto & x) // dY x, composite
+        {
+          Vector6 out;
+          out.head<3>() = b.cross(x.template tail<3>());
+          out.tail<3>().noalias() = B * x.template tail<3>();
+          return out;
+        };
+        const auto dVdq = data.dVdq.col(c), dAdq = data.dAdq.col(c), dAdv = data.dAdv.col(c);
+        data.dFda.col(c) = Y.act(S.head<3>(), S.tail<3>());
+        data.dFdq.col(c) = dY(dVdq) + Y.act(dAdq.head<3>(), dAdq.tail<3>());
+        w.dYtJ.col(c).head<3>().setZero();
+        w.dYtJ.col(c).tail<3>().noalias() = B.transpose() * S.tail<3>() - b.cross(S.head<3>());
+        for (Eigen::Index j = c + 1; j < c + n; ++j)
+        {
+          w.dtau_dq(j, c) = data.dFda.col(j).dot(dAdq) + w.dYtJ.col(j).dot(dVdq);
+          w.dtau_dv(j, c) = data.dFda.col(j).dot(dAdv) + w.dYtJ.col(j).dot(S);
+        }
+        for (Eigen::Index j = c; j < c + n; ++j)
+          w.dtau_dq(c, j) = S.dot(data.dFdq.col(j));
+        data.dFdq.col(c) += forceCross(S, data.of[i].toVector());
+        data.dFdv.col(c) = dY(S) + Y.act(dAdv.head<3>(), dAdv.tail<3>());
+        for (Eigen::Index j = c; j < c + n; ++j)
+          w.dtau_dv(c, j) = S.dot(data.dFdv.col(j));
+        if (p > 0)
+        {
+          w.Y[p] += Y;
+          w.dY_w[p] += b;
+          w.dY_ww[p] += B;
+          data.of[p] += data.of[i];
+        }
+      }
+    }
+
     /// dR/dx at the solution (derivatives.py residual_partials), block by block into w.r1, r2_own,
     /// r2_obj, r3; needs the value's solve (ws.J, ws.r) and data after it.
     void residualPartials(
@@ -144,17 +248,20 @@ namespace coop_pin
     {
       const std::size_t N = chain.arms();
       const Eigen::Index n1 = chain.nv[0];
-      pinocchio::computeRNEADerivatives(model, data, q, v, val.ddq, w.dtau_dq, w.dtau_dv, w.dtau_da);
+      if (ws.passes.active)
+        revoluteRneaDerivatives(model, data, v, val.ddq, w);
+      else
+        pinocchio::computeRNEADerivatives(model, data, q, v, val.ddq, w.dtau_dq, w.dtau_dv, w.dtau_da);
       for (std::size_t i = 0; i < N; ++i)
       {
         const Eigen::Index o = chain.offset[i], n = chain.nv[i];
         jacobianTransposeDerivative(data, chain, ws, i, val.h.col(i), w);
         w.r1[i].leftCols(n) = w.dtau_dq.block(o, o, n, n) - w.D.topLeftCorner(n, n);
         w.r1[i].rightCols(n) = w.dtau_dv.block(o, o, n, n);
-        framePartials(model, data, chain, chain.ee_frames[i], i, w, w.frames[i]);
+        framePartials(data, chain, w.frames[i]);
       }
       FramePartials & obj = w.frames[N];
-      framePartials(model, data, chain, chain.object_frame, 0, w, obj);
+      framePartials(data, chain, obj);
       const Eigen::Matrix3d R = obj.oMf.rotation(), Sw = skew(obj.vel.tail<3>());
       const Eigen::Vector3d w_o = obj.vel.tail<3>(), alpha = val.a_o.tail<3>();
       w.dth.leftCols(n1) = obj.J_theta;                                   // over (q_1 | v_1): [J_theta | 0]
@@ -286,7 +393,9 @@ namespace coop_pin
           subtractGrasp(ws.r[i], w.X_obj[i].rightCols(n1), rhs.middleCols(nv + o1, n1));
         }
       }
-      const Matrix6 K_inv = Eigen::LLT<Matrix6>(val.K).solve(Matrix6::Identity());
+      Matrix6 K_inv;
+      if (!detail::inverseSpd(val.K, K_inv)) // the value's Cholesky of K succeeded: round-off at the edge
+        throw std::runtime_error("coop_pin: the object-level matrix K is not positive definite");
       combineRows(K_inv, rhs, res.a_o_dx);
       for (std::size_t i = 0; i < N; ++i)
       {
@@ -309,20 +418,34 @@ namespace coop_pin
     }
   } // namespace
 
-  FramePartials::FramePartials(Eigen::Index n)
-  : vel(Vector6::Zero())
+  FramePartials::FramePartials(
+    const pinocchio::Model & model, const ChainConstants & chain, pinocchio::FrameIndex frame_, std::size_t arm_)
+  : frame(frame_)
+  , joint(model.frames[frame_].parentJoint)
+  , arm(arm_)
+  , vel(Vector6::Zero())
   , acc(Vector6::Zero())
-  , dvel_dq(Matrix6x::Zero(6, n))
+  , dvel_dq(Matrix6x::Zero(6, chain.nv[arm_]))
   , dvel_dv(dvel_dq), dacc_dq(dvel_dq), dacc_dv(dvel_dq), J_local(dvel_dq)
-  , J_theta(Matrix3x::Zero(3, n))
+  , J_theta(Matrix3x::Zero(3, chain.nv[arm_]))
   {
+    const Eigen::Index o = chain.offset[arm], n = chain.nv[arm];
+    for (const pinocchio::JointIndex j : model.supports[joint])
+      for (int k = 0; j > 0 && k < model.nvs[j]; ++k)
+        if (model.idx_vs[j] + k >= o && model.idx_vs[j] + k < o + n)
+        {
+          cols.push_back(model.idx_vs[j] + k - o);
+          parents.push_back(model.parents[j]);
+        }
   }
 
   DerivativesWorkspace::DerivativesWorkspace(const pinocchio::Model & model, const ChainConstants & chain)
   : dtau_dq(Eigen::MatrixXd::Zero(model.nv, model.nv))
   , dtau_dv(dtau_dq), dtau_da(dtau_dq)
-  , vq(Matrix6x::Zero(6, model.nv))
-  , vv(vq), aq(vq), av(vq)
+  , Y(model.njoints)
+  , dY_w(model.njoints, Eigen::Vector3d::Zero())
+  , dY_ww(model.njoints, Eigen::Matrix3d::Zero())
+  , dYtJ(Matrix6x::Zero(6, model.nv))
   , r3(Matrix6x::Zero(6, 2 * chain.nv.at(0)))
   , dth(Matrix3x::Zero(3, 2 * chain.nv[0]))
   , dw(dth), dr(dth)
@@ -332,7 +455,6 @@ namespace coop_pin
   , rhs(RowMatrixXd::Zero(6, 3 * model.nv))
   {
     const Eigen::Index n_max = *std::max_element(chain.nv.begin(), chain.nv.end());
-    cq = cv = Matrix6x::Zero(6, n_max);
     U = Matrix6x::Zero(6, 3 * n_max);
     t3 = Matrix3x::Zero(3, n_max);
     D = Eigen::MatrixXd::Zero(n_max, n_max);
@@ -357,7 +479,7 @@ namespace coop_pin
           S(a, b) = (ja != jb && supported(ja, jb) && supported(jb, ee_joint)) ? 1. : 0.;
         }
       supports.push_back(S);
-      frames.emplace_back(n);
+      frames.emplace_back(model, chain, chain.ee_frames[i], i);
       r1.push_back(Eigen::MatrixXd::Zero(n, 2 * n));
       r2_own.push_back(Matrix6x::Zero(6, 2 * n));
       r2_obj.push_back(Matrix6x::Zero(6, 2 * chain.nv[0]));
@@ -366,7 +488,7 @@ namespace coop_pin
       X_own.push_back(Matrix6x::Zero(6, 3 * n));
       X_obj.push_back(Matrix6x::Zero(6, 2 * chain.nv[0]));
     }
-    frames.emplace_back(chain.nv[0]); // the object frame, rigidly on EE 1
+    frames.emplace_back(model, chain, chain.object_frame, 0); // the object frame, rigidly on EE 1
   }
 
   void gaussDerivatives(
