@@ -14,6 +14,7 @@
 #include <cstddef>
 #include <cstring>
 #include <initializer_list>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -581,7 +582,7 @@ namespace
     }
 
     /// One knot (plannerKnot) at x (2 nv,), u (nv,), written into the buffers -> the cost; NaN
-    /// where the kernel leaves the knot to the reference. Holds the GIL (a knot is tens of
+    /// where the kernel leaves the knot to the reference (a non-finite x or u among them). Holds the GIL (a knot is tens of
     /// microseconds; the caller uses its own thread's kernel, as every caller does).
     double knot(const KnotCostsHandle & costs, const KnotBuffers & buffers, const CRef & x, const CRef & u,
                 bool derivatives)
@@ -593,6 +594,8 @@ namespace
         badArgument(where, "buffers", "were made for another chain, expected this kernel's");
       requireSize(where, "x", x, 2 * model_.nv);
       requireSize(where, "u", u, model_.nv);
+      if (!x.allFinite() || !u.allFinite()) // a Runge-Kutta stage after a failed one: the reference says so
+        return std::numeric_limits<double>::quiet_NaN();
       return coop_pin::plannerKnot(model_, data_, chain_, costs.costs, x, u, derivatives, ws_, dws_, dres_, kws_,
                                    buffers.out);
     }

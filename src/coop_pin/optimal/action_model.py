@@ -66,11 +66,10 @@ class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
         (``SingularPoseError``) gives ``nan``: an exception must not cross Crocoddyl's C++ (it would end the process),
         and the solver rejects a step whose cost is not finite. A non-finite ``x`` or ``u`` (a
         Runge-Kutta stage after a failed one) gives ``nan`` too."""
-        finite = _finite(x, u)
-        if finite and kernels.compiled("planner_knot") and self._compiled_knot(data, x, u, False):
+        if kernels.compiled("planner_knot") and self._compiled_knot(data, x, u, False):
             return
         try:
-            if not finite:
+            if not _finite(x, u):
                 raise InputError("(x, u)", "non-finite entries", "finite values")
             self._calc(data, x, u)
         except (CoopPinError, np.linalg.LinAlgError) as e:
@@ -112,7 +111,7 @@ class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
 
     def calcDiff(self, data, x, u=None):
         """Derivatives at the ``(x, u)`` of the last :meth:`calc`; ``nan`` where it failed or they do."""
-        if _finite(x, u) and kernels.compiled("planner_knot") and self._compiled_knot(data, x, u, True):
+        if kernels.compiled("planner_knot") and self._compiled_knot(data, x, u, True):
             return
         try:
             if data.knot is None:
