@@ -12,7 +12,7 @@ BENCHMARKS = sorted([*(ROOT / "benchmarks").glob("*.py"), *(ROOT / "studies").gl
 
 @pytest.mark.parametrize("path", BENCHMARKS, ids=[f"{p.parent.name}/{p.name}" for p in BENCHMARKS])
 def test_benchmark_imports(path, monkeypatch):
-    monkeypatch.syspath_prepend(str(path.parent))   # as `python studies/x.py` runs it: its siblings import
+    monkeypatch.syspath_prepend(str(path.parent))   # as running the script does: its siblings import
     spec = importlib.util.spec_from_file_location(f"benchmark_{path.stem}", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)              # top level only: each runs its work under __main__
