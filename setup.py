@@ -26,10 +26,12 @@ DEFINES = [  # what Pinocchio's CMake targets carry (docs/compiled.md#build); th
     ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", None),
 ]
 FLAGS = ["-std=c++17", "-O3", "-g0", "-Wno-deprecated-declarations"]   # no -march=native: segfaults (docs/pinocchio.md)
-UNITS = [   # the translation units, longest to compile first, so that two cores finish them together
-    "coop_pin/gauss", "coop_pin/derivatives", "coop_pin/lemma3", "binding", "coop_pin/step", "coop_pin/planner_knot",
+UNITS = [   # the translation units, longest to compile first (measured: 92, 56, 44, 34, 33, 28, 18, 15, 9 s), so
+    # that two cores finish them together
+    "coop_pin/gauss", "coop_pin/planner_knot", "coop_pin/derivatives", "binding", "coop_pin/lemma3", "coop_pin/step",
     "coop_pin/position_impedance", "coop_pin/arm_terms", "coop_pin/coordinator",
 ]
+UNIT_SOURCES = [f"src/cpp/{unit}.cpp" for unit in UNITS]
 
 
 def cmeel_path(dist: str, path: str) -> str:
@@ -44,7 +46,7 @@ def core_extension() -> Extension:
     target_lib = str(Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "lib")
     return Extension(
         "coop_pin.kernels._kernels",
-        sources=[f"src/cpp/{unit}.cpp" for unit in UNITS],
+        sources=UNIT_SOURCES,
         include_dirs=["src/cpp", cmeel_path("pin", "include"), cmeel_path("cmeel-eigen", "include/eigen3"),
                       numpy.get_include()],
         define_macros=DEFINES,
@@ -64,9 +66,11 @@ class ParallelBuildExt(build_ext):
         compile_one = self.compiler.compile
 
         def parallel_compile(sources, *args, **kwargs):
+            rank = {src: i for i, src in enumerate(UNIT_SOURCES)}    # setuptools sorted them by name
+            longest_first = sorted(sources, key=lambda src: rank.get(src, len(rank)))
             with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-                parts = pool.map(lambda s: compile_one([s], *args, **kwargs), sources)
-            return [obj for objs in parts for obj in objs]
+                parts = dict(zip(longest_first, pool.map(lambda s: compile_one([s], *args, **kwargs), longest_first)))
+            return [obj for s in sources for obj in parts[s]]
 
         self.compiler.compile = parallel_compile
         try:
