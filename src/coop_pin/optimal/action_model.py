@@ -23,13 +23,11 @@ import crocoddyl
 import numpy as np
 
 from coop_pin import kernels
-from coop_pin.control.coordination import desired_object_wrench, distribute_object_wrench
-from coop_pin.control.loop import holding_torques
-from coop_pin.control.tasks import ObjectSetpoint
 from coop_pin.dynamics.compiled import kernel_for
 from coop_pin.dynamics.stack import stack_for
 from coop_pin.model.errors import CoopPinError, InputError
 from coop_pin.optimal.knot import Knot, arm_columns
+from coop_pin.optimal.standing import internal_free_static_torques
 
 
 class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
@@ -111,7 +109,8 @@ class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
 
     def calcDiff(self, data, x, u=None):
         """Derivatives at the ``(x, u)`` of the last :meth:`calc`; ``nan`` where it failed or they do."""
-        if kernels.compiled("planner_knot") and self._compiled_knot(data, x, u, True):
+        ran_compiled = data.knot is None and data.error is None       # the last calc ran the compiled knot
+        if ran_compiled and kernels.compiled("planner_knot") and self._compiled_knot(data, x, u, True):
             return
         try:
             if data.knot is None:
@@ -156,26 +155,6 @@ class ClosedChainActionModel(crocoddyl.DifferentialActionModelAbstract):
 def _finite(x, u) -> bool:
     """``x`` and ``u`` (None at a terminal knot) hold only finite numbers."""
     return bool(np.isfinite(x).all() and (u is None or np.isfinite(u).all()))
-
-
-def internal_free_static_torques(system, Q) -> np.ndarray:
-    """The standing torques of the thesis' load distribution at rest, shape (nv,), N m.
-
-    ``tau_i = g_i(q_i) + J_i^T h_bar_i`` with ``h_bar = G^+ h_o`` (3.16), Moore-Penrose
-    ``G^+`` (3.25), and ``h_o = [-m_o g; 0]`` (2.25)-(2.26) the object wrench that holds it still:
-    ``h_bar_i`` is the wrench EE i exerts on the object, world axes at the EE origin (``-h_bar_i``
-    acts on the EE, (2.42)), so the chain's EE wrenches have no Ker(G) part (Theorem 1).
-
-    Parameters
-    ----------
-    system : CooperativeSystem
-    Q : ndarray, shape (nv,)   stacked joint positions of a closed chain, rad
-    """
-    k = Knot(system, np.r_[Q, np.zeros(len(Q))], None, None)
-    rest = ObjectSetpoint(0.0, k.wMo, np.zeros(6), np.zeros(6))
-    h_bar = distribute_object_wrench(k.G, desired_object_wrench(system.object, rest, system.gravity))
-    at_rest = [np.zeros_like(qi) for qi in k.q]
-    return np.concatenate(holding_torques(system, k.q, at_rest, [-h for h in h_bar]))   # EE i feels -h_bar_i
 
 
 class ClosedChainActionData(crocoddyl.DifferentialActionDataAbstract):
