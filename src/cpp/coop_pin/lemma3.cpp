@@ -494,18 +494,15 @@ namespace coop_pin
       if (ws.llt.info() != Eigen::Success)
         return false;
       lowerInverse(ws.llt.matrixLLT(), ws.W); // W = L^-1 (lower triangle of matrixLLT), Lambda^-1 = W^T W
+      if (!eigenvalues)
+        r.setConstant(std::numeric_limits<double>::quiet_NaN()); // all but the three of Gamma below
       ws.dG = ws.Gh - ws.G;
       ws.b.noalias() = ws.W.transpose() * (ws.W * ws.dG);
       r(INV_PHI_WEIGHTED) = std::sqrt(std::max(ws.b.dot(ws.Lh * ws.b), 0.));
       r(PHI) = ws.dG.norm();
       r(INV_PHI) = ws.b.norm();
       if (!eigenvalues)
-      {
-        for (const Lemma3Term term : {ALPHA, INV_INERTIA_NORM, INERTIA_NORM, ALPHA_RADIUS, COND, INERTIA_ERROR,
-                                      SYM_DEFICIT, ESTIMATE_NORM})
-          r(term) = std::numeric_limits<double>::quiet_NaN();
         return true;
-      }
       ws.A.noalias() = ws.W * ws.Lh;
       ws.LinvLh.noalias() = ws.W.transpose() * ws.A;
       enum { LAMBDA, CONGRUENT, ETE, SYM, ESTIMATE, DIFFERENCE };

@@ -137,7 +137,8 @@ namespace coop_pin
         return;
       auto R = w.R.middleRows(t.dense_row, m);
       R.noalias() = w.P * k.h_dx;
-      const Eigen::VectorXd Ph = w.P * h, Gpt_h = w.Gp.transpose() * h;
+      const auto Ph = w.r.segment(t.row, m); // P h, written above
+      const Eigen::VectorXd Gpt_h = w.Gp.transpose() * h;
       Matrix6x dG = Matrix6x::Zero(6, m);
       for (int a = 0; a < 3; ++a)
       {
