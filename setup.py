@@ -26,6 +26,7 @@ DEFINES = [  # what Pinocchio's CMake targets carry (docs/compiled.md#build); th
     ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", None),
 ]
 FLAGS = ["-std=c++17", "-O3", "-g0", "-Wno-deprecated-declarations",   # no -march=native: segfaults (docs/pinocchio.md)
+         "-fno-math-errno", "-fno-trapping-math",   # sqrt and selects in SIMD lanes: errno and FP traps unused
          "-Wno-ignored-attributes"]   # Eigen's headers turn it off, which g++ 12 forgets through a precompiled header
 UNITS = [   # the translation units, longest to compile first (CPU s without the precompiled header: 56, 44, 41, 34,
     # 33, 28, 18, 15, 9), so that two cores finish them together

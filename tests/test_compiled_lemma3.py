@@ -16,6 +16,7 @@ command must have compiled it (tests/test_compiled.py checks that), and they the
 """
 
 import os
+import platform
 from dataclasses import fields
 
 import numpy as np
@@ -235,6 +236,43 @@ def test_threads_give_the_same_terms_bit_for_bit(arms):
     one = compiled_terms(uset.ends[0], uset.ends[1], t, est, q, v, num_threads=1)
     two = compiled_terms(uset.ends[0], uset.ends[1], t, est, q, v, num_threads=2)
     assert all(np.array_equal(getattr(one, f), getattr(two, f)) for f in FIELDS)
+
+
+@needs_core
+def test_a_samples_terms_do_not_depend_on_its_block_or_instruction_set(arms):
+    """The kernel computes 8 samples at a time side by side, one per SIMD lane, in two copies (the
+    build's default instruction set and, where the CPU has it, AVX2 without FMA: the same operations
+    in the same order). A sample's terms are the same bits whichever block and lane it lands in
+    (rows 3.. of a call alone equal those rows of the whole call: every lane shifted, a partial last
+    block) and in both copies (``portable=True`` runs the default one), with and without eigenvalues."""
+    core = kernels.EXTENSION
+    for name, arm in arms.items():
+        uset = sweep_set(arm)
+        q, v, m = uset.states(sobol_points(uset.dim, 0, 37, seed=4))
+        t = uset.payload_fraction(m)
+        est = nominal_estimate(arm)
+        models = (uset.ends[0].model, uset.ends[1].model, est.arm.model, 0.0, est.arm.model)
+        for eig in (True, False):
+            whole = kernel_terms(core, models, q, v, t, eig)
+            assert np.array_equal(kernel_terms(core, models, q[3:], v[3:], t[3:], eig), whole[:, 3:],
+                                  equal_nan=True), f"{name}: lanes"
+            assert np.array_equal(kernel_terms(core, models, q, v, t, eig, portable=True), whole,
+                                  equal_nan=True), f"{name}: portable copy"
+    assert not core.lemma3_avx2() or (platform.machine() == "x86_64" and " avx2" in cpu_flags()), "AVX2 without AVX2"
+
+
+def kernel_terms(core, models, q, v, t, eigenvalues, portable=False):
+    """lemma3_terms' terms (11, B) of `models` (true_lo, true_hi, estimate, c, gamma) on one thread."""
+    return core.lemma3_terms(*models, np.ascontiguousarray(q), np.ascontiguousarray(v), np.ascontiguousarray(t), 1,
+                             eigenvalues, portable).terms
+
+
+def cpu_flags() -> str:
+    """The CPU's flags line of /proc/cpuinfo ('' where there is none)."""
+    try:
+        return next((line for line in open("/proc/cpuinfo") if line.startswith("flags")), "")
+    except OSError:
+        return ""
 
 
 @needs_core

@@ -951,7 +951,7 @@ namespace
   bp::object pyLemma3Terms(
     const pinocchio::Model & true_lo, const bp::object & true_hi, const bp::object & estimate, double c,
     const bp::object & gamma, const coop_pin::RowMatrixXd & Q, const coop_pin::RowMatrixXd & V,
-    const Eigen::VectorXd & t, int threads, bool eigenvalues)
+    const Eigen::VectorXd & t, int threads, bool eigenvalues, bool portable)
   {
     const coop_pin::Lemma3Models models = checkedLemma3Models("lemma3_terms", true_lo, true_hi, estimate, c, gamma,
                                                               Q, V, t);
@@ -961,7 +961,7 @@ namespace
     Eigen::VectorXi status;
     {
       NoGil release;
-      coop_pin::lemma3Terms(models, Q, V, t, threads, out, status, eigenvalues);
+      coop_pin::lemma3Terms(models, Q, V, t, threads, out, status, eigenvalues, portable);
     }
     return Lemma3Solution({bp::object(out), bp::object(status)});
   }
@@ -1335,13 +1335,17 @@ BOOST_PYTHON_MODULE(_kernels)
   bp::scope().attr("LEMMA3_TERMS") = lemma3TermNames();
   bp::def("lemma3_terms", &pyLemma3Terms,
           (bp::arg("true_lo"), bp::arg("true_hi"), bp::arg("estimate"), bp::arg("c"), bp::arg("gamma"), bp::arg("Q"),
-           bp::arg("V"), bp::arg("t"), bp::arg("threads"), bp::arg("eigenvalues") = true),
+           bp::arg("V"), bp::arg("t"), bp::arg("threads"), bp::arg("eigenvalues") = true, bp::arg("portable") = false),
           "Lemma 3's terms at the rows of Q, V (B, nv) -> Lemma3Solution: terms (len(LEMMA3_TERMS), B), rows named "
           "by LEMMA3_TERMS (the fields of robust.terms.ModelErrorTerms), and a Lemma3Status per sample. True "
           "model: true_lo, interpolated to true_hi (or None) at the payload fractions t (B,); Lambda_hat from "
           "estimate's crba (None: c I), Gamma_hat from gamma's rnea (None: "
           "0). On `threads` threads, each with its own Data. eigenvalues=False: only the rows phi, inv_phi and "
-          "inv_phi_weighted (the terms of Gamma and Gamma_hat, same values), the others NaN.");
+          "inv_phi_weighted (the terms of Gamma and Gamma_hat, same values), the others NaN. portable=True: "
+          "the build's default instruction set even where lemma3_avx2() (the same bits).");
+  bp::def("lemma3_avx2", &coop_pin::lemma3Avx2,
+          "Whether lemma3_terms runs the AVX2 copy of its block linear algebra (this build is g++ on x86-64 "
+          "and this CPU has AVX2); it gives the portable copy's bits.");
   bp::def("lemma3_models", &pyLemma3Models, bp::args("true_lo", "true_hi", "estimate", "c", "gamma", "Q", "V", "t"),
           "The models lemma3_terms computes its terms from, on this thread -> (Lambda (B, nv * nv), Gamma (B, nv), "
           "Lambda_hat (B, nv * nv), Gamma_hat (B, nv)), row-major per sample; arguments as lemma3_terms'. For "

@@ -10,20 +10,23 @@
 #include <utility>
 #include <vector>
 
-#include <Eigen/Cholesky>
-
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 
 #include "coop_pin/parallel_rows.hpp"
 
+// Whether this build has lemma3Terms' AVX2 copy of its block linear algebra (g++ on x86-64).
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+#define COOP_PIN_LEMMA3_AVX2 1
+#else
+#define COOP_PIN_LEMMA3_AVX2 0
+#endif
+
 namespace coop_pin
 {
   namespace
   {
-    using Sample = Eigen::Matrix<double, LEMMA3_TERM_COUNT, 1>;
-
     /// Whether `other` has `model`'s tree, joints, joint placements and gravity: then the two differ in
     /// their inertias and armature alone, and `other`'s passes take `model`'s Kinematics.
     bool sharesKinematics(const pinocchio::Model & model, const pinocchio::Model & other)
@@ -77,50 +80,31 @@ namespace coop_pin
     }
 
     /// A body's inertia as its linear dynamic parameters about a frame's origin: mass m (kg), first
-    /// moment h = m c (kg m, c the COM), rotational inertia about the origin I (kg m^2). Sums and
-    /// scalings of bodies are sums and scalings of these (the payload's fraction t of dY is t dP).
+    /// moment h = m c (kg m, c the COM), rotational inertia about the origin I (kg m^2, symmetric:
+    /// xx, xy, xz, yy, yz, zz). Sums and scalings of bodies are sums and scalings of these (the
+    /// payload's fraction t of dY is t dP).
     struct Parameters
     {
-      double m = 0.;
-      Eigen::Vector3d h = Eigen::Vector3d::Zero();
-      Eigen::Matrix3d I = Eigen::Matrix3d::Zero();
+      double m = 0., h[3] = {}, I[6] = {};
 
       /// The parameters of Y in its body frame: I = I_c + m (|c|^2 1 - c c^T) (parallel axes).
       static Parameters of(const pinocchio::Inertia & Y)
       {
-        const Eigen::Vector3d c = Y.lever();
-        return {Y.mass(), Y.mass() * c,
-                Y.inertia().matrix() + Y.mass() * (c.squaredNorm() * Eigen::Matrix3d::Identity() - c * c.transpose())};
+        const Eigen::Vector3d c = Y.lever(), h = Y.mass() * c;
+        const Eigen::Matrix3d I =
+          Y.inertia().matrix() + Y.mass() * (c.squaredNorm() * Eigen::Matrix3d::Identity() - c * c.transpose());
+        return {Y.mass(), {h(0), h(1), h(2)}, {I(0, 0), I(0, 1), I(0, 2), I(1, 1), I(1, 2), I(2, 2)}};
       }
 
-      /// These parameters plus t times o's.
-      void add(const Parameters & o, double t)
+      /// These parameters less o's.
+      Parameters minus(const Parameters & o) const
       {
-        m += t * o.m;
-        h += t * o.h;
-        I += t * o.I;
-      }
-
-      /// These parameters moved by M = (R, p) (body into world): h' = R h + m p,
-      /// I' = R I R^T + 2 (a.p) 1 - a p^T - p a^T + m (|p|^2 1 - p p^T), a = R h.
-      Parameters moved(const pinocchio::SE3 & M) const
-      {
-        const Eigen::Matrix3d & R = M.rotation();
-        const Eigen::Vector3d & p = M.translation();
-        const Eigen::Vector3d a = R * h;
-        Parameters w;
-        w.m = m;
-        w.h = a + m * p;
-        w.I.noalias() = R * I * R.transpose();
-        w.I.diagonal().array() += 2. * a.dot(p) + m * p.squaredNorm();
-        w.I.noalias() -= a * p.transpose() + p * a.transpose() + m * p * p.transpose();
-        return w;
-      }
-
-      /// The momentum of the body at spatial velocity v (same frame): (m v_lin - h x w, h x v_lin + I w).
-      pinocchio::Force operator*(const pinocchio::Motion & v) const
-      {
-        return pinocchio::Force(m * v.linear() - h.cross(v.angular()), h.cross(v.linear()) + I * v.angular());
+        Parameters d{m - o.m};
+        for (int c = 0; c < 3; ++c)
+          d.h[c] = h[c] - o.h[c];
+        for (int c = 0; c < 6; ++c)
+          d.I[c] = I[c] - o.I[c];
+        return d;
       }
     };
 
@@ -142,10 +126,8 @@ namespace coop_pin
       : lo(bodyParameters(m.true_lo)), estimate(bodyParameters(m.estimate)), gamma(bodyParameters(m.gamma))
       , payload(payload.joint)
       {
-        if (payload.joint == 0)
-          return;
-        dP = Parameters::of(payload.hi);
-        dP.add(Parameters::of(payload.lo), -1.);
+        if (payload.joint > 0)
+          dP = Parameters::of(payload.hi).minus(Parameters::of(payload.lo));
       }
 
       std::vector<Parameters> lo, estimate, gamma;
@@ -153,128 +135,96 @@ namespace coop_pin
       Parameters dP;
     };
 
-    /// Scratch of one worker thread for arms of N joints: the kinematics of the true model and, where
-    /// their kinematics differ from it, of the estimate's models; the world inertias; the matrices.
+    /// One model as blockPasses reads it, for arms of N one-axis joints (joint i, 1 <= i <= N, has the
+    /// velocity column column[i]): its tree (parents; supports[i][0 .. depth[i]), the joints from the
+    /// root to i), its armature per column and its bodies' Parameters (body frames).
     template<int N>
-    struct Workspace
+    struct Chain
     {
-      using Mat = Eigen::Matrix<double, N, N>;
-      using Vec = Eigen::Matrix<double, N, 1>;
-
-      explicit Workspace(const Lemma3Models & m)
-      : lo(*m.true_lo)
-      , q(N), v(N)
-      , composite(m.true_lo->njoints)
-      , force(m.true_lo->njoints)
+      Chain(const pinocchio::Model & model, const std::vector<Parameters> & P)
       {
-        // constructed in place: copying a Data would instantiate its joint variants' copies (a minute of compile)
-        if (m.estimate && !sharesKinematics(*m.true_lo, *m.estimate))
-          est.emplace(*m.estimate);
-        if (m.gamma && m.gamma != m.estimate && !sharesKinematics(*m.true_lo, *m.gamma))
-          gam.emplace(*m.gamma);
+        for (int i = 1; i <= N; ++i)
+        {
+          parent[i] = int(model.parents[i]);
+          column[i] = model.idx_vs[i];
+          depth[i] = 0;
+          for (const pinocchio::JointIndex j : model.supports[i])
+            if (j > 0)
+              supports[i][depth[i]++] = int(j);
+          body[i] = P[i];
+        }
+        for (int c = 0; c < N; ++c)
+          armature[c] = model.armature[c];
       }
 
-      Kinematics lo;
-      std::optional<Kinematics> est, gam; // the estimate's and the gamma model's, only where not true_lo's
-      Eigen::VectorXd q, v;
-      std::vector<Parameters> composite;   // per body: world parameters, then of its subtree
-      std::vector<pinocchio::Force> force; // per body: world force, then of its subtree
-      Eigen::LLT<Mat> llt;
-      Mat L, Lh, W, LinvLh, A;
-      Vec G, Gh, dG, b;
+      int parent[N + 1], column[N + 1], depth[N + 1], supports[N + 1][N];
+      double armature[N];
+      Parameters body[N + 1];
     };
 
-    /// A symmetric tridiagonal matrix: diagonal d, off-diagonal e (e(k) couples k and k + 1; e(N - 1) = 0).
-    template<int N>
-    struct Tridiagonal
+    /// Samples per block: 8 lanes fill two AVX2 registers per operation.
+    constexpr int BLOCK = 8;
+
+    /// The Kinematics of S samples side by side (lane s: sample s), what blockPasses reads: per joint
+    /// i its world placement (R row-major, p), ov_i and oa_i, and per velocity column its world
+    /// Jacobian column (linear rows 0-2, angular 3-5, as Motion).
+    template<int N, int S>
+    struct KinematicsBlock
     {
-      Eigen::Matrix<double, N, 1> d, e;
+      double R[N + 1][9][S], p[N + 1][3][S], ov[N + 1][6][S], oa[N + 1][6][S], J[N][6][S];
+
+      /// Kinematics k of one sample into lane s.
+      void set(int s, const Kinematics & k)
+      {
+        for (int i = 1; i <= N; ++i)
+        {
+          const pinocchio::SE3 & M = k.data.oMi[i];
+          for (int r = 0; r < 3; ++r)
+          {
+            for (int c = 0; c < 3; ++c)
+              R[i][3 * r + c][s] = M.rotation()(r, c);
+            p[i][r][s] = M.translation()(r);
+          }
+          for (int x = 0; x < 6; ++x)
+          {
+            ov[i][x][s] = k.ov[i].toVector()(x);
+            oa[i][x][s] = k.oa[i].toVector()(x);
+          }
+        }
+        for (int c = 0; c < N; ++c)
+          for (int x = 0; x < 6; ++x)
+            J[c][x][s] = k.data.J(x, c);
+      }
     };
 
-    template<int N, int M, int K>
-    void householderSteps(double (&A)[N][N][M], Tridiagonal<N> (&T)[M]);
+    /// The symmetric matrices whose extreme eigenvalues give the terms (sampleTerms).
+    enum Symmetric : int
+    {
+      LAMBDA,     ///< Lambda
+      CONGRUENT,  ///< L^-1 Lambda_hat L^-T: eig = eig(Lambda_hat, Lambda)
+      ETE,        ///< E^T E, E = I - Lambda^-1 Lambda_hat of (3.75): ||E|| = sqrt(lambda_max(E^T E))
+      SYM,        ///< sym(Lambda^-1 Lambda_hat)
+      ESTIMATE,   ///< Lambda_hat
+      DIFFERENCE, ///< Lambda_hat - Lambda
+      SYMMETRIC_COUNT
+    };
 
-    /// Householder reductions of M symmetric matrices to tridiagonal form Q^T A Q = T, in place in A
-    /// (their lower triangles, A[i][j][m] = A_m(i, j) for j <= i, the matrix index innermost). Plain
-    /// loops of fixed trip counts, which unroll (Eigen's blocked reduction costs more than its
-    /// ~4 N^3 / 3 flops at N = 6, 7), the M reductions step by step together: each step's square
-    /// roots and divisions are one loop over the matrices, so that their chains overlap, and its
-    /// products run across the matrices, in SIMD lanes (each matrix's operations are its own
-    /// reduction's, in the same order). Backward stable: eig(T) = eig(A + dA), ||dA|| <= c eps ||A||
-    /// (Golub, Van Loan, Matrix Computations, 4th ed., 8.3.1).
+    /// S samples side by side, the sample index innermost: each sample's Lambda, Lambda_hat (full,
+    /// symmetric), Gamma and Gamma_hat (blockTerms' input), and whether its Lambda is positive definite.
+    template<int N, int S>
+    struct Block
+    {
+      double L[N][N][S], Lh[N][N][S], G[N][S], Gh[N][S];
+      bool spd[S];
+    };
+
+    /// M symmetric tridiagonal matrices, the matrix index innermost: diagonals d, off-diagonals e
+    /// (e[k][m] couples k and k + 1 of matrix m; e[N - 1][m] = 0).
     template<int N, int M>
-    void tridiagonalize(double (&A)[N][N][M], Tridiagonal<N> (&T)[M])
+    struct Tridiagonals
     {
-      householderSteps<N, M, 0>(A, T);
-      for (int m = 0; m < M; ++m)
-      {
-        T[m].d(N - 2) = A[N - 2][N - 2][m];
-        T[m].d(N - 1) = A[N - 1][N - 1][m];
-        T[m].e(N - 2) = A[N - 1][N - 2][m];
-        T[m].e(N - 1) = 0.;
-      }
-    }
-
-    /// The Householder steps of tridiagonalize from column K on (K a constant, so that every loop
-    /// has a fixed trip count and unrolls): d(K), e(K), and each A's trailing block reduced. A matrix
-    /// already tridiagonal in column K gets beta = 0, v = 0 (H = I): its update subtracts zeros.
-    template<int N, int M, int K>
-    void householderSteps(double (&A)[N][N][M], Tridiagonal<N> (&T)[M])
-    {
-      if constexpr (K < N - 2)
-      {
-        double v[N][M], p[N][M], beta[M], c[M];
-        for (int m = 0; m < M; ++m)
-        {
-          T[m].d(K) = A[K][K][m];
-          double tail = 0.; // ||A(K+2:, K)||^2
-          for (int i = K + 2; i < N; ++i)
-            tail += A[i][K][m] * A[i][K][m];
-          const double x0 = A[K + 1][K][m];
-          if (tail == 0.) // already tridiagonal in this column
-          {
-            T[m].e(K) = x0;
-            beta[m] = 0.;
-            for (int i = K + 1; i < N; ++i)
-              v[i][m] = 0.;
-            continue;
-          }
-          const double alpha = x0 > 0. ? -std::sqrt(x0 * x0 + tail) : std::sqrt(x0 * x0 + tail);
-          v[K + 1][m] = x0 - alpha; // H = I - beta v v^T maps A(K+1:, K) to alpha e_1
-          for (int i = K + 2; i < N; ++i)
-            v[i][m] = A[i][K][m];
-          beta[m] = 1. / (alpha * (alpha - x0)); // 2 / v^T v
-          T[m].e(K) = alpha;
-        }
-        for (int m = 0; m < M; ++m)
-          c[m] = 0.;
-        for (int i = K + 1; i < N; ++i) // p = beta A v, then w = p - (beta / 2)(v^T p) v
-        {
-          double s[M] = {};
-          for (int j = K + 1; j <= i; ++j)
-            for (int m = 0; m < M; ++m)
-              s[m] += A[i][j][m] * v[j][m];
-          for (int j = i + 1; j < N; ++j)
-            for (int m = 0; m < M; ++m)
-              s[m] += A[j][i][m] * v[j][m];
-          for (int m = 0; m < M; ++m)
-          {
-            p[i][m] = beta[m] * s[m];
-            c[m] += v[i][m] * p[i][m];
-          }
-        }
-        for (int m = 0; m < M; ++m)
-          c[m] *= 0.5 * beta[m];
-        for (int i = K + 1; i < N; ++i)
-          for (int m = 0; m < M; ++m)
-            p[i][m] -= c[m] * v[i][m];
-        for (int i = K + 1; i < N; ++i) // A <- H A H = A - v w^T - w v^T on the trailing block (lower triangle)
-          for (int j = K + 1; j <= i; ++j)
-            for (int m = 0; m < M; ++m)
-              A[i][j][m] -= v[i][m] * p[j][m] + p[i][m] * v[j][m];
-        householderSteps<N, M, K + 1>(A, T);
-      }
-    }
+      double d[N][M], e[N][M];
+    };
 
     /// One extreme eigenvalue wanted: of which tridiagonal matrix, the largest or the smallest, and
     /// where known a bound on it from outside the spectrum, tighter than Gershgorin's (NaN: none).
@@ -298,384 +248,172 @@ namespace coop_pin
     /// tol (cubic convergence: the step before the last is about this small, at the scale 1).
     constexpr double BRACKET_STEP = 1e-6;
 
-    /// Whether the extreme eigenvalue of the scaled tridiagonal matrix T at position p of extremeEigenvalues'
-    /// d, e2 lies between a Laguerre iterate y (below the smallest, or above the largest, eigenvalue)
-    /// and z = y + tol (or y - tol): then an odd number of eigenvalues is on the other side of z
-    /// than y, p(z) = det(z I - T) has the sign opposite to p(y)'s ((-1)^N below the spectrum, + above),
-    /// or is 0. One pass of the Sturm recurrence, no derivatives; a double eigenvalue in [y, z]
-    /// reads as outside (the iteration goes on).
-    template<int N, int M>
-    bool within(const double (&d)[N][M], const double (&e2)[N][M], int p, double z, bool largest)
+    // The block's passes and linear algebra twice: for the build's default instruction set, and for
+    // AVX2 where g++ targets x86-64 (lemma3_block.inc: the same operations in the same order, the same bits).
+    namespace baseline
     {
-      double u1 = 1., u = z - d[0][p];
-      for (int k = 1; k < N; ++k)
-      {
-        const double nu = (z - d[k][p]) * u - e2[k - 1][p] * u1;
-        u1 = u;
-        u = nu;
-      }
-      return (largest || N % 2 == 0 ? u : -u) <= 0.;
-    }
-
-    /// The extreme eigenvalues `wanted` of the symmetric tridiagonal matrices T (tridiagonalize)
-    /// into x, by Laguerre's iteration on p(y) = det(y I - T / s) from the Gershgorin bound, or the
-    /// wanted one where it is tighter (Wanted::bound; s the
-    /// Gershgorin scale of the matrix, so that p and its derivatives stay far inside the range of a
-    /// double for N <= 7): for a polynomial with real roots it converges monotonically (cubically for
-    /// a simple root) from outside the spectrum to the extreme root. p, p' and p'' come from the
-    /// leading minors' recurrence u_k = (y - d_k) u_(k-1) - e_(k-1)^2 u_(k-2) and its derivatives
-    /// (the Sturm sequence, no division), then S1 = p'/p = sum 1/(y - lambda_i) and
-    /// S2 = S1^2 - p''/p = sum 1/(y - lambda_i)^2 (one division per iteration). An iteration stops
-    /// when sqrt(N / S2), which bounds the distance from y to the nearest eigenvalue (here the
-    /// extreme one), is below tol = 2 eps, where p(y) = 0 (y is the eigenvalue), or, after a step
-    /// below BRACKET_STEP, where the sign of p at tol beyond the new iterate puts the eigenvalue
-    /// within tol of it (within: one pass of the recurrence instead of another iteration): the
-    /// result is within c eps ||T|| of eig(T). The runs still iterating advance in one loop, so that
-    /// their chains overlap, stored by position (d[k][p]); a run that stops hands its position to the
-    /// last one, so that no finished run is iterated on. Of two rival runs (Wanted::rival) one stops
-    /// without its eigenvalue once its iterate, a bound on it, shows that its side does not reach
-    /// beyond the other's: at the start from the diagonal, a bound on the rival's eigenvalue, or
-    /// when the rival has found its own.
-    template<int N, int M, int K>
-    void extremeEigenvalues(const Tridiagonal<N> (&T)[K], const Wanted (&wanted)[M], double (&x)[M])
+#include "coop_pin/lemma3_block.inc"
+    } // namespace baseline
+#if COOP_PIN_LEMMA3_AVX2
+#pragma GCC push_options
+#pragma GCC target("avx2")
+    namespace avx2
     {
-      constexpr double tol = 2. * std::numeric_limits<double>::epsilon();
-      double d[N][M], e2[N][M], y[M], scale[M];
-      double beaten[M]; // by wanted index: what the rival's side reaches at least (-inf: no rival)
-      bool largest[M];
-      int slot[M], na = 0; // the runs still iterating: positions 0 .. na-1, slot[p] their index in wanted
-      for (int s = 0; s < M; ++s)
-      {
-        const Tridiagonal<N> & t = T[wanted[s].matrix];
-        // the rival's eigenvalue lies beyond the diagonal's extreme on its side (d(k) = e_k^T T e_k)
-        beaten[s] = wanted[s].rival < 0 ? -std::numeric_limits<double>::infinity()
-                                        : wanted[wanted[s].rival].reach(wanted[s].largest ? t.d.minCoeff() : t.d.maxCoeff());
-        double lo = t.d(0), hi = t.d(0);
-        for (int k = 0; k < N; ++k)
-        {
-          const double r = std::abs(t.e(k)) + (k > 0 ? std::abs(t.e(k - 1)) : 0.);
-          lo = std::min(lo, t.d(k) - r);
-          hi = std::max(hi, t.d(k) + r);
-        }
-        const double sc = std::max(std::abs(lo), std::abs(hi));
-        if (!(sc > 0.)) // the zero matrix, or one with a NaN
-        {
-          x[s] = sc == 0. ? 0. : std::numeric_limits<double>::quiet_NaN();
-          continue;
-        }
-        double start = wanted[s].largest ? hi : lo;
-        if (!std::isnan(wanted[s].bound))
-          start = wanted[s].largest ? std::min(start, wanted[s].bound) : std::max(start, wanted[s].bound);
-        if (wanted[s].reach(start) <= beaten[s]) // this side cannot win: no run
-        {
-          x[s] = start;
-          continue;
-        }
-        const int p = na++;
-        const double inv = 1. / sc;
-        for (int k = 0; k < N; ++k)
-        {
-          d[k][p] = t.d(k) * inv;
-          e2[k][p] = t.e(k) * inv * (t.e(k) * inv);
-        }
-        y[p] = start * inv;
-        scale[p] = sc;
-        largest[p] = wanted[s].largest;
-        slot[p] = s;
-      }
-      for (int it = 0; it < 64 && na > 0; ++it)
-      {
-        double u[M], u1[M], du[M], du1[M], ddu[M], ddu1[M]; // u_k, u_(k-1) and their derivatives
-        for (int p = 0; p < na; ++p)
-        {
-          u1[p] = 1.;
-          u[p] = y[p] - d[0][p];
-          du1[p] = 0.;
-          du[p] = 1.;
-          ddu1[p] = 0.;
-          ddu[p] = 0.;
-        }
-        for (int k = 1; k < N; ++k)
-          for (int p = 0; p < na; ++p)
-          {
-            const double a = y[p] - d[k][p], b = e2[k - 1][p];
-            const double nu = a * u[p] - b * u1[p];
-            const double ndu = u[p] + a * du[p] - b * du1[p];
-            const double nddu = 2. * du[p] + a * ddu[p] - b * ddu1[p];
-            u1[p] = u[p];
-            u[p] = nu;
-            du1[p] = du[p];
-            du[p] = ndu;
-            ddu1[p] = ddu[p];
-            ddu[p] = nddu;
-          }
-        for (int p = na - 1; p >= 0; --p) // downwards: a finished run's place takes the last one, already done
-        {
-          bool more = u[p] != 0.;
-          if (more)
-          {
-            const double ip = 1. / u[p], S1 = du[p] * ip, S2 = S1 * S1 - ddu[p] * ip;
-            more = tol * tol * S2 < N; // sqrt(N / S2) <= tol: within tol of the extreme eigenvalue
-            if (more)
-            {
-              const double disc = std::sqrt(std::max((N - 1) * (N * S2 - S1 * S1), 0.));
-              const double yn = y[p] - N / (S1 > 0. ? S1 + disc : S1 - disc);
-              more = largest[p] ? yn < y[p] : yn > y[p]; // no more monotone progress: round-off level
-              if (more)
-              {
-                const bool small = std::abs(yn - y[p]) < BRACKET_STEP;
-                y[p] = yn; // within tol of the eigenvalue already: no further iteration to find that out
-                more = !(small && within(d, e2, p, largest[p] ? yn - tol : yn + tol, largest[p]));
-              }
-            }
-          }
-          const Wanted & w = wanted[slot[p]];
-          const bool lost = more && w.reach(y[p] * scale[p]) <= beaten[slot[p]]; // y bounds this side's reach
-          if (more && !lost)
-            continue;
-          x[slot[p]] = y[p] * scale[p];
-          if (!lost && w.rival >= 0) // found: the rival's side must reach beyond it to win
-            beaten[w.rival] = std::max(beaten[w.rival], w.reach(x[slot[p]]));
-          const int q = --na;
-          for (int k = 0; k < N; ++k)
-          {
-            d[k][p] = d[k][q];
-            e2[k][p] = e2[k][q];
-          }
-          y[p] = y[q];
-          scale[p] = scale[q];
-          largest[p] = largest[q];
-          slot[p] = slot[q];
-        }
-      }
-      for (int p = 0; p < na; ++p) // runs that reached 64 iterations
-        x[slot[p]] = y[p] * scale[p];
-    }
+#include "coop_pin/lemma3_block.inc"
+    } // namespace avx2
+#pragma GCC pop_options
+#endif
 
-    /// Lambda (into *L unless L is null) and Gamma = rnea(q, v, 0) (into G) of `model` with the
-    /// bodies P (body `b` at P[b] + t dP) at the kinematics k: the world-frame recursions of Pinocchio's
-    /// crba (WORLD convention) and rnea over the stored placements. With oY_i the world parameters
-    /// of body i, f_i = oY_i oa_i + ov_i x* (oY_i ov_i); backwards, the subtree's parameters Yc_i and
-    /// force fc_i are sums (one frame), Gamma_c = J_c . fc_i and Lambda(c', c) = J_c' . (Yc_i J_c)
-    /// for the columns c of joint i and c' of its supports (upper triangle, mirrored; armature on
-    /// the diagonal, as crba adds it).
+    /// blockPasses in the AVX2 copy where the CPU has AVX2 and `portable` is false, else in the baseline one.
     template<int N>
-    void passes(const pinocchio::Model & model, const Kinematics & k, const std::vector<Parameters> & P,
-                pinocchio::JointIndex b, const Parameters & dP, double t, Workspace<N> & ws,
-                typename Workspace<N>::Mat * L, typename Workspace<N>::Vec & G)
+    void passesOn(bool portable, const Chain<N> & chain, int payload, const Parameters & dP, const double (&t)[BLOCK],
+                  const KinematicsBlock<N, BLOCK> & k, double (*L)[N][N][BLOCK], double (&G)[N][BLOCK])
     {
-      const auto & J = k.data.J;
-      for (pinocchio::JointIndex i = 1; i < pinocchio::JointIndex(model.njoints); ++i)
-      {
-        Parameters body = P[i];
-        if (i == b)
-          body.add(dP, t);
-        const Parameters & w = ws.composite[i] = body.moved(k.data.oMi[i]);
-        ws.force[i] = w * k.oa[i] + k.ov[i].cross(w * k.ov[i]);
-      }
-      for (pinocchio::JointIndex i = pinocchio::JointIndex(model.njoints) - 1; i > 0; --i)
-      {
-        for (int c = model.idx_vs[i]; c < model.idx_vs[i] + model.nvs[i]; ++c)
-        {
-          G(c) = J.col(c).dot(ws.force[i].toVector());
-          if (!L)
-            continue;
-          const pinocchio::Force F = ws.composite[i] * pinocchio::Motion(J.col(c));
-          for (const pinocchio::JointIndex j : model.supports[i])
-            for (int r = model.idx_vs[j]; r < model.idx_vs[j] + model.nvs[j] && r <= c; ++r)
-              (*L)(r, c) = J.col(r).dot(F.toVector());
-        }
-        const pinocchio::JointIndex p = model.parents[i];
-        if (p > 0)
-        {
-          ws.composite[p].add(ws.composite[i], 1.);
-          ws.force[p] += ws.force[i];
-        }
-      }
-      if (!L)
-        return;
-      L->template triangularView<Eigen::StrictlyLower>() = L->transpose();
-      L->diagonal() += model.armature;
+#if COOP_PIN_LEMMA3_AVX2
+      if (!portable && lemma3Avx2())
+        return avx2::blockPasses(chain, payload, dP, t, k, L, G);
+#endif
+      baseline::blockPasses(chain, payload, dP, t, k, L, G);
     }
 
-    /// Kinematics k, computed at the sample's (q, v) where they are a model's own (not true_lo's), else ws.lo.
+    /// blockTerms in the AVX2 copy where the CPU has AVX2 and `portable` is false, else in the baseline one.
     template<int N>
-    const Kinematics & kinematicsOf(const pinocchio::Model & model, std::optional<Kinematics> & own, Workspace<N> & ws)
+    void termsOn(bool portable, Block<N, BLOCK> & b, bool eigenvalues, double (&r)[LEMMA3_TERM_COUNT][BLOCK])
     {
-      if (!own)
-        return ws.lo;
-      kinematics(model, ws.q, ws.v, *own);
-      return *own;
+#if COOP_PIN_LEMMA3_AVX2
+      if (!portable && lemma3Avx2())
+        return avx2::blockTerms(b, eigenvalues, r);
+#endif
+      baseline::blockTerms(b, eigenvalues, r);
     }
 
-    /// W = L^-1 of the lower triangular L (plain loops: Eigen's triangular solve with a matrix
-    /// right-hand side takes its blocked path).
-    template<typename Mat>
-    void lowerInverse(const Mat & L, Mat & W)
-    {
-      const int n = int(L.rows());
-      W.setZero();
-      for (int j = 0; j < n; ++j)
-        W(j, j) = 1. / L(j, j);
-      for (int j = 0; j < n; ++j)
-        for (int i = j + 1; i < n; ++i)
-        {
-          double s = 0.;
-          for (int k = j; k < i; ++k)
-            s += L(i, k) * W(k, j);
-          W(i, j) = -s * W(i, i);
-        }
-    }
-
-    /// Lambda, Gamma (true, at payload fraction t) and Lambda_hat, Gamma_hat into ws
-    /// (robust/sweep.py UncertainSet.true_model, robust/uncertain_models.py); Gamma = rnea(q, v, 0).
-    /// One kinematic pass serves every model that shares true_lo's kinematics.
+    /// Scratch of one worker thread for arms of N joints: one sample's kinematics of the true model
+    /// and, where their kinematics differ from it, of the estimate's models; the block's kinematics
+    /// (lane s: sample s), models and payload fractions.
     template<int N>
-    void models(const Lemma3Models & m, const Bodies & bodies, double t, Workspace<N> & ws)
+    struct Workspace
     {
-      kinematics(*m.true_lo, ws.q, ws.v, ws.lo);
-      passes(*m.true_lo, ws.lo, bodies.lo, bodies.payload, bodies.dP, t, ws, &ws.L, ws.G);
-      if (m.estimate)
-        passes(*m.estimate, kinematicsOf(*m.estimate, ws.est, ws), bodies.estimate, 0, bodies.dP, 0., ws, &ws.Lh,
-               ws.Gh);
-      else
-        ws.Lh = m.c * Workspace<N>::Mat::Identity();
-      if (!m.gamma)
-        ws.Gh.setZero();
-      else if (m.gamma != m.estimate)
-        passes(*m.gamma, kinematicsOf(*m.gamma, ws.gam, ws), bodies.gamma, 0, bodies.dP, 0., ws, nullptr, ws.Gh);
-    }
+      Workspace(const Lemma3Models & m, const Bodies & bodies)
+      : lo(*m.true_lo)
+      , q(N), v(N)
+      , lo_chain(*m.true_lo, bodies.lo)
+      {
+        // constructed in place: copying a Data would instantiate its joint variants' copies (a minute of compile)
+        if (m.estimate && !sharesKinematics(*m.true_lo, *m.estimate))
+          est.emplace(*m.estimate);
+        if (m.gamma && m.gamma != m.estimate && !sharesKinematics(*m.true_lo, *m.gamma))
+          gam.emplace(*m.gamma);
+        if (m.estimate)
+          est_chain.emplace(*m.estimate, bodies.estimate);
+        if (m.gamma && m.gamma != m.estimate)
+          gam_chain.emplace(*m.gamma, bodies.gamma);
+      }
 
-    /// The symmetric matrices whose extreme eigenvalues give the terms (sampleTerms).
-    enum Symmetric : int
-    {
-      LAMBDA,     ///< Lambda
-      CONGRUENT,  ///< L^-1 Lambda_hat L^-T: eig = eig(Lambda_hat, Lambda)
-      ETE,        ///< E^T E, E = I - Lambda^-1 Lambda_hat of (3.75): ||E|| = sqrt(lambda_max(E^T E))
-      SYM,        ///< sym(Lambda^-1 Lambda_hat)
-      ESTIMATE,   ///< Lambda_hat
-      DIFFERENCE, ///< Lambda_hat - Lambda
-      SYMMETRIC_COUNT
+      Kinematics lo;
+      std::optional<Kinematics> est, gam; // the estimate's and the gamma model's, only where not true_lo's
+      Eigen::VectorXd q, v;
+      Chain<N> lo_chain;
+      std::optional<Chain<N>> est_chain, gam_chain;
+      KinematicsBlock<N, BLOCK> lo_block{}, est_block{}, gam_block{}; // zeros: lanes no sample has filled yet
+      Block<N, BLOCK> block;
+      double t[BLOCK] = {};
     };
 
-    /// The lower triangles of the Symmetric matrices into S (tridiagonalize's layout), from ws.L, ws.Lh
-    /// and W = L^-1 (ws.W, lower triangular, Lambda = L L^T); on the way ws.A = W Lambda_hat and
-    /// ws.LinvLh = W^T ws.A = Lambda^-1 Lambda_hat. Plain loops over W's triangle and the results'
-    /// lower triangles (Eigen's triangular products take their blocked path at this size).
+    /// The kinematics of sample k (ws.q, ws.v set) into lane s of the workspace's blocks: true_lo's,
+    /// and the estimate's and gamma model's where they are their own.
     template<int N>
-    void symmetricMatrices(Workspace<N> & ws, double (&S)[N][N][SYMMETRIC_COUNT])
+    void sampleKinematics(const Lemma3Models & m, int s, Workspace<N> & ws)
     {
-      const auto &W = ws.W, &L = ws.L, &Lh = ws.Lh;
-      auto &A = ws.A, &X = ws.LinvLh;
-      for (int i = 0; i < N; ++i)
-        for (int j = 0; j < N; ++j)
-        {
-          double s = 0.;
-          for (int k = 0; k <= i; ++k)
-            s += W(i, k) * Lh(k, j);
-          A(i, j) = s;
-        }
-      for (int i = 0; i < N; ++i)
-        for (int j = 0; j < N; ++j)
-        {
-          double s = 0.;
-          for (int k = i; k < N; ++k)
-            s += W(k, i) * A(k, j);
-          X(i, j) = s;
-        }
-      for (int i = 0; i < N; ++i)
-        for (int j = 0; j <= i; ++j)
-        {
-          double c = 0.; // (A W^T)(i, j)
-          for (int k = 0; k <= j; ++k)
-            c += A(i, k) * W(j, k);
-          S[i][j][LAMBDA] = L(i, j);
-          S[i][j][CONGRUENT] = c;
-          S[i][j][SYM] = 0.5 * (X(i, j) + X(j, i));
-          S[i][j][ESTIMATE] = Lh(i, j);
-          S[i][j][DIFFERENCE] = Lh(i, j) - L(i, j);
-        }
-      A = Workspace<N>::Mat::Identity() - X; // E
-      for (int i = 0; i < N; ++i)
-        for (int j = 0; j <= i; ++j)
-          S[i][j][ETE] = A.col(i).dot(A.col(j));
+      kinematics(*m.true_lo, ws.q, ws.v, ws.lo);
+      ws.lo_block.set(s, ws.lo);
+      if (ws.est)
+      {
+        kinematics(*m.estimate, ws.q, ws.v, *ws.est);
+        ws.est_block.set(s, *ws.est);
+      }
+      if (ws.gam)
+      {
+        kinematics(*m.gamma, ws.q, ws.v, *ws.gam);
+        ws.gam_block.set(s, *ws.gam);
+      }
     }
 
-    /// The LEMMA3_TERM_COUNT terms of one sample from ws.L, G, Lh, Gh (robust/model_errors.py error_terms),
-    /// or without `eigenvalues` those of Gamma and Gamma_hat alone (PHI, INV_PHI, INV_PHI_WEIGHTED; the
-    /// others NaN); false if Lambda is not positive definite.
+    /// Lambda, Gamma (true, at the lanes' payload fractions ws.t) and Lambda_hat, Gamma_hat of every
+    /// lane into ws.block (robust/sweep.py UncertainSet.true_model, robust/uncertain_models.py);
+    /// Gamma = rnea(q, v, 0). One kinematic pass serves every model that shares true_lo's kinematics.
     template<int N>
-    bool sampleTerms(Workspace<N> & ws, bool eigenvalues, Sample & r)
+    void blockModels(const Lemma3Models & m, const Bodies & bodies, bool portable, Workspace<N> & ws)
     {
-      ws.llt.compute(ws.L); // Lambda = L L^T
-      if (ws.llt.info() != Eigen::Success)
-        return false;
-      lowerInverse(ws.llt.matrixLLT(), ws.W); // W = L^-1 (lower triangle of matrixLLT), Lambda^-1 = W^T W
-      if (!eigenvalues)
-        r.setConstant(std::numeric_limits<double>::quiet_NaN()); // all but the three of Gamma below
-      ws.dG = ws.Gh - ws.G;
-      ws.b.noalias() = ws.W.transpose() * (ws.W * ws.dG);
-      r(INV_PHI_WEIGHTED) = std::sqrt(std::max(ws.b.dot(ws.Lh * ws.b), 0.));
-      r(PHI) = ws.dG.norm();
-      r(INV_PHI) = ws.b.norm();
-      if (!eigenvalues)
-        return true;
-      double S[N][N][SYMMETRIC_COUNT];
-      symmetricMatrices(ws, S);
-      Tridiagonal<N> T[SYMMETRIC_COUNT];
-      tridiagonalize<N>(S, T);
-      // lambda_min(Lambda) >= 1 / trace(Lambda^-1) = 1 / ||W||_F^2, less 1e-6 of it for the round-off of W
-      // (c eps cond(Lambda) relative): a start from below within a factor N, where Gershgorin's is far below
-      const double lmin_bound = (1. - 1e-6) / ws.W.squaredNorm();
-      const double none = std::numeric_limits<double>::quiet_NaN();
-      // alpha_radius and inertia_error are max |lambda - c| over eig(L^-1 Lambda_hat L^-T) (c = 1) and
-      // eig(Lambda_hat - Lambda) (c = 0): rival runs, only the winning side found
-      const Wanted wanted[] = {{LAMBDA, false, lmin_bound}, {LAMBDA, true}, {CONGRUENT, false, none, 3, 1.},
-                               {CONGRUENT, true, none, 2, 1.}, {ETE, true}, {SYM, false}, {ESTIMATE, true},
-                               {DIFFERENCE, false, none, 8, 0.}, {DIFFERENCE, true, none, 7, 0.}};
-      double x[9];
-      extremeEigenvalues<N>(T, wanted, x);
-      const double lmin = x[0], lmax = x[1];
-      r(ALPHA_RADIUS) = std::max(wanted[2].reach(x[2]), wanted[3].reach(x[3])); // max |1 - lambda|
-      r(ALPHA) = std::sqrt(std::max(x[4], 0.));
-      r(SYM_DEFICIT) = -x[5];
-      r(ESTIMATE_NORM) = x[6];
-      r(INERTIA_ERROR) = std::max(wanted[7].reach(x[7]), wanted[8].reach(x[8])); // max |lambda|
-      r(INV_INERTIA_NORM) = 1. / lmin;
-      r(INERTIA_NORM) = lmax;
-      r(COND) = lmax / lmin;
-      return true;
+      auto & b = ws.block;
+      passesOn(portable, ws.lo_chain, int(bodies.payload), bodies.dP, ws.t, ws.lo_block, &b.L, b.G);
+      if (m.estimate)
+        passesOn(portable, *ws.est_chain, 0, bodies.dP, ws.t, ws.est ? ws.est_block : ws.lo_block, &b.Lh, b.Gh);
+      else
+        for (int i = 0; i < N; ++i)
+          for (int j = 0; j < N; ++j)
+            std::fill(std::begin(b.Lh[i][j]), std::end(b.Lh[i][j]), i == j ? m.c : 0.);
+      if (!m.gamma)
+        for (auto & row : b.Gh)
+          std::fill(std::begin(row), std::end(row), 0.);
+      else if (m.gamma != m.estimate)
+        passesOn(portable, *ws.gam_chain, 0, bodies.dP, ws.t, ws.gam ? ws.gam_block : ws.lo_block,
+                 static_cast<decltype(&b.L)>(nullptr), b.Gh); // Gamma_hat alone
     }
 
     /// Samples [begin, end) into their columns of out and their status, with this thread's own
-    /// workspace; a sample that fails gets NaN terms and its status bit.
+    /// workspace, BLOCK samples at a time: each sample's kinematics (a sample that throws gets
+    /// LEMMA3_FAILED), then the block's models and terms together (a Lambda not positive definite:
+    /// LEMMA3_NOT_SPD). The lanes of failed samples and those past `end` hold whatever kinematics they
+    /// held before; their terms are read by no one. Failed samples get NaN terms.
     template<int N>
     void rows(
       const Lemma3Models & m, const Bodies & bodies, const Eigen::Ref<const RowMatrixXd> & Q,
       const Eigen::Ref<const RowMatrixXd> & V, const Eigen::Ref<const Eigen::VectorXd> & t, bool eigenvalues,
-      Eigen::Index begin, Eigen::Index end, RowMatrixXd & out, Eigen::VectorXi & status)
+      bool portable, Eigen::Index begin, Eigen::Index end, RowMatrixXd & out, Eigen::VectorXi & status)
     {
-      Workspace<N> ws(m);
-      Sample terms;
-      for (Eigen::Index k = begin; k < end; ++k)
+      Workspace<N> ws(m, bodies);
+      double r[LEMMA3_TERM_COUNT][BLOCK];
+      constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+      for (Eigen::Index k0 = begin; k0 < end; k0 += BLOCK)
       {
-        try
+        const int lanes = int(std::min<Eigen::Index>(BLOCK, end - k0));
+        for (int s = 0; s < lanes; ++s)
+          try
+          {
+            ws.q = Q.row(k0 + s).transpose();
+            ws.v = V.row(k0 + s).transpose();
+            sampleKinematics(m, s, ws);
+            ws.t[s] = m.true_hi ? t(k0 + s) : 0.;
+          }
+          catch (...)
+          {
+            status[k0 + s] = LEMMA3_FAILED;
+          }
+        blockModels(m, bodies, portable, ws);
+        for (auto & row : r)
+          std::fill(std::begin(row), std::end(row), nan);
+        termsOn(portable, ws.block, eigenvalues, r);
+        for (int s = 0; s < lanes; ++s)
         {
-          ws.q = Q.row(k).transpose();
-          ws.v = V.row(k).transpose();
-          models(m, bodies, m.true_hi ? t(k) : 0., ws);
-          status[k] = sampleTerms(ws, eigenvalues, terms) ? 0 : LEMMA3_NOT_SPD;
+          const Eigen::Index k = k0 + s;
+          if (status[k] == 0 && !ws.block.spd[s])
+            status[k] = LEMMA3_NOT_SPD;
+          for (int j = 0; j < LEMMA3_TERM_COUNT; ++j)
+            out(j, k) = status[k] ? nan : r[j][s];
         }
-        catch (...)
-        {
-          status[k] = LEMMA3_FAILED;
-        }
-        if (status[k])
-          terms.setConstant(std::numeric_limits<double>::quiet_NaN());
-        out.col(k) = terms;
       }
     }
   } // namespace
+
+  bool lemma3Avx2()
+  {
+#if COOP_PIN_LEMMA3_AVX2
+    static const bool avx2 = (__builtin_cpu_init(), __builtin_cpu_supports("avx2"));
+    return avx2;
+#else
+    return false;
+#endif
+  }
 
   Lemma3Payload lemma3Payload(const pinocchio::Model & lo, const pinocchio::Model & hi)
   {
@@ -738,30 +476,40 @@ namespace coop_pin
       return Bodies(models, models.true_hi ? lemma3Payload(*models.true_lo, *models.true_hi) : Lemma3Payload{});
     }
 
-    /// lemma3Models for arms of N joints.
+    /// lemma3Models for arms of N joints, BLOCK samples at a time as rows() computes them.
     template<int N>
     void modelRows(const Lemma3Models & m, const Bodies & bodies, const Eigen::Ref<const RowMatrixXd> & Q,
                    const Eigen::Ref<const RowMatrixXd> & V, const Eigen::Ref<const Eigen::VectorXd> & t,
                    RowMatrixXd & L, RowMatrixXd & G, RowMatrixXd & Lh, RowMatrixXd & Gh)
     {
-      Workspace<N> ws(m);
+      Workspace<N> ws(m, bodies);
       const Eigen::Index B = Q.rows();
       L.resize(B, N * N);
       G.resize(B, N);
       Lh.resize(B, N * N);
       Gh.resize(B, N);
-      for (Eigen::Index k = 0; k < B; ++k)
+      for (Eigen::Index k0 = 0; k0 < B; k0 += BLOCK)
       {
-        ws.q = Q.row(k).transpose();
-        ws.v = V.row(k).transpose();
-        models(m, bodies, m.true_hi ? t(k) : 0., ws);
-        for (int i = 0; i < N; ++i)
+        const int lanes = int(std::min<Eigen::Index>(BLOCK, B - k0));
+        for (int s = 0; s < lanes; ++s)
         {
-          L.row(k).segment<N>(N * i) = ws.L.row(i);
-          Lh.row(k).segment<N>(N * i) = ws.Lh.row(i);
+          ws.q = Q.row(k0 + s).transpose();
+          ws.v = V.row(k0 + s).transpose();
+          sampleKinematics(m, s, ws);
+          ws.t[s] = m.true_hi ? t(k0 + s) : 0.;
         }
-        G.row(k) = ws.G.transpose();
-        Gh.row(k) = ws.Gh.transpose();
+        blockModels(m, bodies, false, ws);
+        for (int s = 0; s < lanes; ++s)
+          for (int i = 0; i < N; ++i)
+          {
+            for (int j = 0; j < N; ++j)
+            {
+              L(k0 + s, N * i + j) = ws.block.L[i][j][s];
+              Lh(k0 + s, N * i + j) = ws.block.Lh[i][j][s];
+            }
+            G(k0 + s, i) = ws.block.G[i][s];
+            Gh(k0 + s, i) = ws.block.Gh[i][s];
+          }
       }
     }
   } // namespace
@@ -810,7 +558,8 @@ namespace coop_pin
     int threads,
     RowMatrixXd & out,
     Eigen::VectorXi & status,
-    bool eigenvalues)
+    bool eigenvalues,
+    bool portable)
   {
     const Bodies bodies = checkedBodies(models, Q, V, t);
     const Eigen::Index B = Q.rows(), n = Q.cols();
@@ -823,11 +572,11 @@ namespace coop_pin
     };
     if (n == 7)
       detail::parallelRows(
-        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<7>(models, bodies, Q, V, t, eigenvalues, begin, end, out, status); },
+        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<7>(models, bodies, Q, V, t, eigenvalues, portable, begin, end, out, status); },
         fail);
     else
       detail::parallelRows(
-        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<6>(models, bodies, Q, V, t, eigenvalues, begin, end, out, status); },
+        B, threads, [&](Eigen::Index begin, Eigen::Index end) { rows<6>(models, bodies, Q, V, t, eigenvalues, portable, begin, end, out, status); },
         fail);
   }
 } // namespace coop_pin
