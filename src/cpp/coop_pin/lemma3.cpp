@@ -28,7 +28,7 @@ namespace coop_pin
   namespace
   {
     /// Whether `other` has `model`'s tree, joints, joint placements and gravity: then the two differ in
-    /// their inertias and armature alone, and `other`'s passes take `model`'s Kinematics.
+    /// their inertias and armature alone, and `other`'s passes take `model`'s kinematics.
     bool sharesKinematics(const pinocchio::Model & model, const pinocchio::Model & other)
     {
       if (&model == &other)
@@ -39,44 +39,6 @@ namespace coop_pin
         if (!(other.joints[j] == model.joints[j]) || !(other.jointPlacements[j] == model.jointPlacements[j]))
           return false;
       return true;
-    }
-
-    /// The kinematics every model of a sample shares (the true model and the estimate differ in
-    /// their inertias alone): joint placements and world Jacobian columns (computeJointJacobians:
-    /// data.oMi, data.J), and per joint the world spatial velocity ov_i = ov_parent + J_i v_i and
-    /// the world spatial acceleration at qdd = 0 minus gravity, oa_i = oa_parent + (ov_i x J_i) v_i,
-    /// oa_0 = -g (the time derivative of a world column J_i is ov_i x J_i).
-    struct Kinematics
-    {
-      explicit Kinematics(const pinocchio::Model & model)
-      : data(model)
-      , ov(model.njoints, pinocchio::Motion::Zero())
-      , oa(model.njoints, pinocchio::Motion::Zero())
-      {
-      }
-
-      pinocchio::Data data;
-      std::vector<pinocchio::Motion> ov, oa;
-    };
-
-    /// Kinematics of `model` at (q, v) into k.
-    void kinematics(const pinocchio::Model & model, const Eigen::VectorXd & q, const Eigen::VectorXd & v,
-                    Kinematics & k)
-    {
-      const Eigen::Ref<const Eigen::VectorXd> qr(q); // the type libpinocchio instantiates it for
-      pinocchio::computeJointJacobians(model, k.data, qr);
-      k.oa[0] = -model.gravity;
-      for (pinocchio::JointIndex i = 1; i < pinocchio::JointIndex(model.njoints); ++i)
-      {
-        const pinocchio::JointIndex p = model.parents[i];
-        pinocchio::Motion & ov = k.ov[i];
-        ov = k.ov[p];
-        for (int c = model.idx_vs[i]; c < model.idx_vs[i] + model.nvs[i]; ++c)
-          ov += pinocchio::Motion(k.data.J.col(c)) * v(c);
-        k.oa[i] = k.oa[p];
-        for (int c = model.idx_vs[i]; c < model.idx_vs[i] + model.nvs[i]; ++c)
-          k.oa[i] += ov.cross(pinocchio::Motion(k.data.J.col(c))) * v(c);
-      }
     }
 
     /// A body's inertia as its linear dynamic parameters about a frame's origin: mass m (kg), first
@@ -135,9 +97,10 @@ namespace coop_pin
       Parameters dP;
     };
 
-    /// One model as blockPasses reads it, for arms of N one-axis joints (joint i, 1 <= i <= N, has the
-    /// velocity column column[i]): its tree (parents; supports[i][0 .. depth[i]), the joints from the
-    /// root to i), its armature per column and its bodies' Parameters (body frames).
+    /// One model as blockVelocities and blockPasses read it, for arms of N one-axis joints (joint i,
+    /// 1 <= i <= N, has the velocity column column[i]): its tree (parents; supports[i][0 .. depth[i]),
+    /// the joints from the root to i), its armature per column, its gravity and its bodies'
+    /// Parameters (body frames).
     template<int N>
     struct Chain
     {
@@ -155,45 +118,47 @@ namespace coop_pin
         }
         for (int c = 0; c < N; ++c)
           armature[c] = model.armature[c];
+        for (int x = 0; x < 6; ++x)
+          gravity[x] = model.gravity.toVector()(x);
       }
 
       int parent[N + 1], column[N + 1], depth[N + 1], supports[N + 1][N];
-      double armature[N];
+      double armature[N], gravity[6]; // gravity: a Motion (linear rows 0-2), m/s^2
       Parameters body[N + 1];
     };
 
     /// Samples per block: 8 lanes fill two AVX2 registers per operation.
     constexpr int BLOCK = 8;
 
-    /// The Kinematics of S samples side by side (lane s: sample s), what blockPasses reads: per joint
-    /// i its world placement (R row-major, p), ov_i and oa_i, and per velocity column its world
-    /// Jacobian column (linear rows 0-2, angular 3-5, as Motion).
+    /// The kinematics of S samples side by side (lane s: sample s) that the passes read: per joint i
+    /// its world placement (R row-major, p; computeJointJacobians' data.oMi), world spatial velocity
+    /// ov_i and world spatial acceleration at qdd = 0 minus gravity oa_i (blockVelocities), and per
+    /// velocity column c the world Jacobian column J_c (data.J; linear rows 0-2, angular 3-5, as
+    /// Motion) and the joint velocity v_c (rad/s).
     template<int N, int S>
     struct KinematicsBlock
     {
-      double R[N + 1][9][S], p[N + 1][3][S], ov[N + 1][6][S], oa[N + 1][6][S], J[N][6][S];
+      double R[N + 1][9][S], p[N + 1][3][S], ov[N + 1][6][S], oa[N + 1][6][S], J[N][6][S], v[N][S];
 
-      /// Kinematics k of one sample into lane s.
-      void set(int s, const Kinematics & k)
+      /// computeJointJacobians' data and the joint velocities v of one sample into lane s.
+      void set(int s, const pinocchio::Data & data, const Eigen::VectorXd & qd)
       {
         for (int i = 1; i <= N; ++i)
         {
-          const pinocchio::SE3 & M = k.data.oMi[i];
+          const pinocchio::SE3 & M = data.oMi[i];
           for (int r = 0; r < 3; ++r)
           {
             for (int c = 0; c < 3; ++c)
               R[i][3 * r + c][s] = M.rotation()(r, c);
             p[i][r][s] = M.translation()(r);
           }
-          for (int x = 0; x < 6; ++x)
-          {
-            ov[i][x][s] = k.ov[i].toVector()(x);
-            oa[i][x][s] = k.oa[i].toVector()(x);
-          }
         }
         for (int c = 0; c < N; ++c)
+        {
           for (int x = 0; x < 6; ++x)
-            J[c][x][s] = k.data.J(x, c);
+            J[c][x][s] = data.J(x, c);
+          v[c][s] = qd(c);
+        }
       }
     };
 
@@ -264,6 +229,17 @@ namespace coop_pin
 #pragma GCC pop_options
 #endif
 
+    /// blockVelocities in the AVX2 copy where the CPU has AVX2 and `portable` is false, else in the baseline one.
+    template<int N>
+    void velocitiesOn(bool portable, const Chain<N> & chain, KinematicsBlock<N, BLOCK> & k)
+    {
+#if COOP_PIN_LEMMA3_AVX2
+      if (!portable && lemma3Avx2())
+        return avx2::blockVelocities(chain, k);
+#endif
+      baseline::blockVelocities(chain, k);
+    }
+
     /// blockPasses in the AVX2 copy where the CPU has AVX2 and `portable` is false, else in the baseline one.
     template<int N>
     void passesOn(bool portable, const Chain<N> & chain, int payload, const Parameters & dP, const double (&t)[BLOCK],
@@ -287,9 +263,9 @@ namespace coop_pin
       baseline::blockTerms(b, eigenvalues, r);
     }
 
-    /// Scratch of one worker thread for arms of N joints: one sample's kinematics of the true model
-    /// and, where their kinematics differ from it, of the estimate's models; the block's kinematics
-    /// (lane s: sample s), models and payload fractions.
+    /// Scratch of one worker thread for arms of N joints: one sample's Data for computeJointJacobians
+    /// of the true model and, where their kinematics differ from it, of the estimate's models; the
+    /// block's kinematics (lane s: sample s), models and payload fractions.
     template<int N>
     struct Workspace
     {
@@ -309,8 +285,8 @@ namespace coop_pin
           gam_chain.emplace(*m.gamma, bodies.gamma);
       }
 
-      Kinematics lo;
-      std::optional<Kinematics> est, gam; // the estimate's and the gamma model's, only where not true_lo's
+      pinocchio::Data lo;
+      std::optional<pinocchio::Data> est, gam; // the estimate's and the gamma model's, only where not true_lo's
       Eigen::VectorXd q, v;
       Chain<N> lo_chain;
       std::optional<Chain<N>> est_chain, gam_chain;
@@ -319,23 +295,26 @@ namespace coop_pin
       double t[BLOCK] = {};
     };
 
-    /// The kinematics of sample k (ws.q, ws.v set) into lane s of the workspace's blocks: true_lo's,
+    /// computeJointJacobians of `model` at q into `data` and, with v, into lane s of `block`.
+    template<int N>
+    void jointJacobians(const pinocchio::Model & model, const Eigen::VectorXd & q, const Eigen::VectorXd & v, int s,
+                        pinocchio::Data & data, KinematicsBlock<N, BLOCK> & block)
+    {
+      const Eigen::Ref<const Eigen::VectorXd> qr(q); // the type libpinocchio instantiates it for
+      pinocchio::computeJointJacobians(model, data, qr);
+      block.set(s, data, v);
+    }
+
+    /// The kinematics of one sample (ws.q, ws.v set) into lane s of the workspace's blocks: true_lo's,
     /// and the estimate's and gamma model's where they are their own.
     template<int N>
     void sampleKinematics(const Lemma3Models & m, int s, Workspace<N> & ws)
     {
-      kinematics(*m.true_lo, ws.q, ws.v, ws.lo);
-      ws.lo_block.set(s, ws.lo);
+      jointJacobians(*m.true_lo, ws.q, ws.v, s, ws.lo, ws.lo_block);
       if (ws.est)
-      {
-        kinematics(*m.estimate, ws.q, ws.v, *ws.est);
-        ws.est_block.set(s, *ws.est);
-      }
+        jointJacobians(*m.estimate, ws.q, ws.v, s, *ws.est, ws.est_block);
       if (ws.gam)
-      {
-        kinematics(*m.gamma, ws.q, ws.v, *ws.gam);
-        ws.gam_block.set(s, *ws.gam);
-      }
+        jointJacobians(*m.gamma, ws.q, ws.v, s, *ws.gam, ws.gam_block);
     }
 
     /// Lambda, Gamma (true, at the lanes' payload fractions ws.t) and Lambda_hat, Gamma_hat of every
@@ -345,6 +324,11 @@ namespace coop_pin
     void blockModels(const Lemma3Models & m, const Bodies & bodies, bool portable, Workspace<N> & ws)
     {
       auto & b = ws.block;
+      velocitiesOn(portable, ws.lo_chain, ws.lo_block);
+      if (ws.est)
+        velocitiesOn(portable, *ws.est_chain, ws.est_block);
+      if (ws.gam)
+        velocitiesOn(portable, *ws.gam_chain, ws.gam_block);
       passesOn(portable, ws.lo_chain, int(bodies.payload), bodies.dP, ws.t, ws.lo_block, &b.L, b.G);
       if (m.estimate)
         passesOn(portable, *ws.est_chain, 0, bodies.dP, ws.t, ws.est ? ws.est_block : ws.lo_block, &b.Lh, b.Gh);

@@ -1,5 +1,6 @@
 // Lemma 3's per-sample work on blocks of S samples side by side, once each sample's kinematics are
-// known: the models' passes (blockPasses) and the terms' linear algebra (blockTerms).
+// known: the models' velocities and passes (blockVelocities, blockPasses) and the terms' linear
+// algebra (blockTerms).
 //
 // Included by lemma3.cpp twice, inside two namespaces: once for the build's default instruction set,
 // once under `#pragma GCC target("avx2")` where the compiler has it (the CPU is asked at run time).
@@ -25,6 +26,37 @@ inline void blockMomentum(const double (&m)[S], const double (&h)[3][S], const d
     f[3][s] = (hy * vz - hz * vy) + (I[0][s] * wx + I[1][s] * wy + I[2][s] * wz);
     f[4][s] = (hz * vx - hx * vz) + (I[1][s] * wx + I[3][s] * wy + I[4][s] * wz);
     f[5][s] = (hx * vy - hy * vx) + (I[2][s] * wx + I[4][s] * wy + I[5][s] * wz);
+  }
+}
+
+/// The world spatial velocity ov_i = ov_parent + J_c v_c and the world spatial acceleration at
+/// qdd = 0 minus gravity, oa_i = oa_parent + (ov_i x J_c) v_c with oa_0 = -g, of every joint i (column
+/// c) and lane, into k.ov, k.oa, from the block's world Jacobian columns and joint velocities (the
+/// time derivative of a world column J_c is ov_i x J_c; x is the motion cross product
+/// (v_lin, w) x (m_lin, m_ang) = (w x m_lin + v_lin x m_ang, w x m_ang)).
+template<int N, int S>
+void blockVelocities(const Chain<N> & chain, KinematicsBlock<N, S> & k)
+{
+  for (int i = 1; i <= N; ++i)
+  {
+    const int p = chain.parent[i], c = chain.column[i];
+    const auto & J = k.J[c];
+    for (int s = 0; s < S; ++s)
+    {
+      double ov[6];
+      for (int x = 0; x < 6; ++x)
+        ov[x] = (p > 0 ? k.ov[p][x][s] : 0.) + J[x][s] * k.v[c][s];
+      const double vx = ov[0], vy = ov[1], vz = ov[2], wx = ov[3], wy = ov[4], wz = ov[5];
+      const double lx = J[0][s], ly = J[1][s], lz = J[2][s], ax = J[3][s], ay = J[4][s], az = J[5][s];
+      const double cross[6] = {(wy * lz - wz * ly) + (vy * az - vz * ay), (wz * lx - wx * lz) + (vz * ax - vx * az),
+                               (wx * ly - wy * lx) + (vx * ay - vy * ax), wy * az - wz * ay,
+                               wz * ax - wx * az, wx * ay - wy * ax};
+      for (int x = 0; x < 6; ++x)
+      {
+        k.ov[i][x][s] = ov[x];
+        k.oa[i][x][s] = (p > 0 ? k.oa[p][x][s] : -chain.gravity[x]) + cross[x] * k.v[c][s];
+      }
+    }
   }
 }
 
