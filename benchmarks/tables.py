@@ -220,9 +220,13 @@ def lemma3_sweep() -> str:
     rows = [[f"one chunk ({c['samples']} samples), per sample", f"{us['kernel']:.2f} us", f"{us['reference']:.2f} us",
              f"{c['reference/kernel']:.2f}x faster"],
             ["floor: the estimate's crba + rnea alone, per sample", f"{c['floor_us']:.2f} us", "",
-             f"kernel {c['kernel/floor']:.2f}x the floor"],
-            [f"sweep of {s['samples']:.0e} samples (campaign + refinement), CPU (wall)",
-             f"{s['cpu_s']:.1f} s ({s['wall_s']:.1f} s)", "", ""]]
+             f"kernel {c['kernel/floor']:.2f}x the floor"]]
+    if c.get("avx2"):
+        base = us["kernel: bare call, baseline instruction set (portable=True)"]
+        rows += [["the kernel's baseline copy (no AVX2), per sample", f"{base:.2f} us", "",
+                  f"AVX2 copy {base / us['kernel: bare call']:.2f}x faster"]]
+    rows += [[f"sweep of {s['samples']:.0e} samples (campaign + refinement), CPU (wall)",
+              f"{s['cpu_s']:.1f} s ({s['wall_s']:.1f} s)", "", ""]]
     return _table(["Lemma 3 sweep, " + d["robot"] + ", one core", "compiled kernel", "Python reference", "ratio"],
                   rows, "benchmarks/results/bench_sweep.json", _machine(d["machine"]))
 
@@ -525,6 +529,16 @@ def lemma3_million() -> str:
             "From `benchmarks/results/bench_sweep.json`.\n")
 
 
+def lemma3_speed() -> str:
+    """README's sentence on the Lemma 3 sweep's cost on one core, from the benchmark."""
+    d = _load("bench_sweep.json")
+    c, s = d["chunk"], d["sweep"]
+    how = "" if s["cpu_1e6_measured"] else f" (extrapolated from {s['samples']} samples)"
+    return (f"A 10^6-sample sweep, refinement included, takes {s['cpu_1e6_s']:.1f} s of CPU on one core{how}; "
+            f"per sample the kernel costs {c['kernel/floor']:.2f}x Pinocchio's `crba` + `rnea` of one model "
+            f"(`benchmarks/bench_sweep.py` on an {d['machine']['cpu']} of {d['machine']['cores']} cores).\n")
+
+
 def derivatives() -> str:
     """Values and derivatives of the Gauss dynamics against Pinocchio's constrained-dynamics derivatives,
     from Python and in C++."""
@@ -642,7 +656,7 @@ TABLES = {"agreement-states": agreement_states, "agreement-runs": agreement_runs
           "openblas": openblas, "mujoco": mujoco_side_by_side,
           "mujoco-welds-held": mujoco_welds_held, "mujoco-welds-executed": mujoco_welds_executed,
           "compiled": compiled_core, "derivatives": derivatives, "lemma3-sweep": lemma3_sweep,
-          "lemma3-bounds": lemma3_bounds, "lemma3-million": lemma3_million,
+          "lemma3-bounds": lemma3_bounds, "lemma3-million": lemma3_million, "lemma3-speed": lemma3_speed,
           "lift-campaign": lift_campaign, "lift-stiffness": lift_stiffness,
           "ident-campaign": ident_campaign, "campaign-scaling": campaign_scaling,
           "adaptive-observer": adaptive_observer, "theorem7-credited": theorem7_credited, "designs": designs,
