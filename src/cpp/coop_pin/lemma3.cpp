@@ -229,38 +229,16 @@ namespace coop_pin
 #pragma GCC pop_options
 #endif
 
-    /// blockVelocities in the AVX2 copy where the CPU has AVX2 and `portable` is false, else in the baseline one.
-    template<int N>
-    void velocitiesOn(bool portable, const Chain<N> & chain, KinematicsBlock<N, BLOCK> & k)
+    /// f(copy) with the Copy (the block code's entry points) of the AVX2 copy where the CPU has AVX2
+    /// and `portable` is false, else of the baseline one.
+    template<typename F>
+    void onCopy(bool portable, F && f)
     {
 #if COOP_PIN_LEMMA3_AVX2
       if (!portable && lemma3Avx2())
-        return avx2::blockVelocities(chain, k);
+        return f(avx2::Copy{});
 #endif
-      baseline::blockVelocities(chain, k);
-    }
-
-    /// blockPasses in the AVX2 copy where the CPU has AVX2 and `portable` is false, else in the baseline one.
-    template<int N>
-    void passesOn(bool portable, const Chain<N> & chain, int payload, const Parameters & dP, const double (&t)[BLOCK],
-                  const KinematicsBlock<N, BLOCK> & k, double (*L)[N][N][BLOCK], double (&G)[N][BLOCK])
-    {
-#if COOP_PIN_LEMMA3_AVX2
-      if (!portable && lemma3Avx2())
-        return avx2::blockPasses(chain, payload, dP, t, k, L, G);
-#endif
-      baseline::blockPasses(chain, payload, dP, t, k, L, G);
-    }
-
-    /// blockTerms in the AVX2 copy where the CPU has AVX2 and `portable` is false, else in the baseline one.
-    template<int N>
-    void termsOn(bool portable, Block<N, BLOCK> & b, bool eigenvalues, double (&r)[LEMMA3_TERM_COUNT][BLOCK])
-    {
-#if COOP_PIN_LEMMA3_AVX2
-      if (!portable && lemma3Avx2())
-        return avx2::blockTerms(b, eigenvalues, r);
-#endif
-      baseline::blockTerms(b, eigenvalues, r);
+      f(baseline::Copy{});
     }
 
     /// Scratch of one worker thread for arms of N joints: one sample's Data for computeJointJacobians
@@ -324,24 +302,27 @@ namespace coop_pin
     void blockModels(const Lemma3Models & m, const Bodies & bodies, bool portable, Workspace<N> & ws)
     {
       auto & b = ws.block;
-      velocitiesOn(portable, ws.lo_chain, ws.lo_block);
-      if (ws.est)
-        velocitiesOn(portable, *ws.est_chain, ws.est_block);
-      if (ws.gam)
-        velocitiesOn(portable, *ws.gam_chain, ws.gam_block);
-      passesOn(portable, ws.lo_chain, int(bodies.payload), bodies.dP, ws.t, ws.lo_block, &b.L, b.G);
-      if (m.estimate)
-        passesOn(portable, *ws.est_chain, 0, bodies.dP, ws.t, ws.est ? ws.est_block : ws.lo_block, &b.Lh, b.Gh);
-      else
+      onCopy(portable, [&](auto copy)
+      {
+        copy.velocities(ws.lo_chain, ws.lo_block);
+        if (ws.est)
+          copy.velocities(*ws.est_chain, ws.est_block);
+        if (ws.gam)
+          copy.velocities(*ws.gam_chain, ws.gam_block);
+        copy.passes(ws.lo_chain, int(bodies.payload), bodies.dP, ws.t, ws.lo_block, &b.L, b.G);
+        if (m.estimate)
+          copy.passes(*ws.est_chain, 0, bodies.dP, ws.t, ws.est ? ws.est_block : ws.lo_block, &b.Lh, b.Gh);
+        if (m.gamma && m.gamma != m.estimate) // Gamma_hat alone
+          copy.passes(*ws.gam_chain, 0, bodies.dP, ws.t, ws.gam ? ws.gam_block : ws.lo_block,
+                      static_cast<decltype(&b.L)>(nullptr), b.Gh);
+      });
+      if (!m.estimate)
         for (int i = 0; i < N; ++i)
           for (int j = 0; j < N; ++j)
             std::fill(std::begin(b.Lh[i][j]), std::end(b.Lh[i][j]), i == j ? m.c : 0.);
       if (!m.gamma)
         for (auto & row : b.Gh)
           std::fill(std::begin(row), std::end(row), 0.);
-      else if (m.gamma != m.estimate)
-        passesOn(portable, *ws.gam_chain, 0, bodies.dP, ws.t, ws.gam ? ws.gam_block : ws.lo_block,
-                 static_cast<decltype(&b.L)>(nullptr), b.Gh); // Gamma_hat alone
     }
 
     /// Samples [begin, end) into their columns of out and their status, with this thread's own
@@ -376,7 +357,7 @@ namespace coop_pin
         blockModels(m, bodies, portable, ws);
         for (auto & row : r)
           std::fill(std::begin(row), std::end(row), nan);
-        termsOn(portable, ws.block, eigenvalues, r);
+        onCopy(portable, [&](auto copy) { copy.terms(ws.block, eigenvalues, r); });
         for (int s = 0; s < lanes; ++s)
         {
           const Eigen::Index k = k0 + s;

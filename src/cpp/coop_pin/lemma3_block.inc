@@ -627,3 +627,26 @@ void blockTerms(Block<N, S> & b, bool eigenvalues, double (&r)[LEMMA3_TERM_COUNT
     r[COND][s] = X(1) / X(0);
   }
 }
+
+/// This copy's entry points, for lemma3.cpp's onCopy.
+struct Copy
+{
+  template<int N, int S>
+  static void velocities(const Chain<N> & chain, KinematicsBlock<N, S> & k)
+  {
+    blockVelocities(chain, k);
+  }
+
+  template<int N, int S>
+  static void passes(const Chain<N> & chain, int payload, const Parameters & dP, const double (&t)[S],
+                     const KinematicsBlock<N, S> & k, double (*L)[N][N][S], double (&G)[N][S])
+  {
+    blockPasses(chain, payload, dP, t, k, L, G);
+  }
+
+  template<int N, int S>
+  static void terms(Block<N, S> & b, bool eigenvalues, double (&r)[LEMMA3_TERM_COUNT][S])
+  {
+    blockTerms(b, eigenvalues, r);
+  }
+};
