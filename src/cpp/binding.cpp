@@ -1344,7 +1344,7 @@ BOOST_PYTHON_MODULE(_kernels)
           "inv_phi_weighted (the terms of Gamma and Gamma_hat, same values), the others NaN. portable=True: "
           "the build's default instruction set even where lemma3_avx2() (the same bits).");
   bp::def("lemma3_avx2", &coop_pin::lemma3Avx2,
-          "Whether lemma3_terms runs the AVX2 copy of its block linear algebra (this build is g++ on x86-64 "
+          "Whether lemma3_terms runs the AVX2 copy of its block code (this build is g++ on x86-64 "
           "and this CPU has AVX2); it gives the portable copy's bits.");
   bp::def("lemma3_models", &pyLemma3Models, bp::args("true_lo", "true_hi", "estimate", "c", "gamma", "Q", "V", "t"),
           "The models lemma3_terms computes its terms from, on this thread -> (Lambda (B, nv * nv), Gamma (B, nv), "

@@ -7,7 +7,6 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
-#include <utility>
 #include <vector>
 
 #include <pinocchio/algorithm/crba.hpp>
@@ -16,7 +15,7 @@
 
 #include "coop_pin/parallel_rows.hpp"
 
-// Whether this build has lemma3Terms' AVX2 copy of its block linear algebra (g++ on x86-64).
+// Whether this build has the AVX2 copy of lemma3Terms' block code (g++ on x86-64).
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
 #define COOP_PIN_LEMMA3_AVX2 1
 #else
@@ -162,7 +161,7 @@ namespace coop_pin
       }
     };
 
-    /// The symmetric matrices whose extreme eigenvalues give the terms (sampleTerms).
+    /// The symmetric matrices whose extreme eigenvalues give the terms (blockTerms).
     enum Symmetric : int
     {
       LAMBDA,     ///< Lambda

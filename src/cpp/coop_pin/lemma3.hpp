@@ -96,14 +96,14 @@ namespace coop_pin
   ///
   /// \brief Lemma 3's terms at B samples (rows of Q, V, t), on `threads` threads, each with its own Data.
   ///
-  /// Per sample: one kinematic pass (computeJointJacobians, world velocities and bias
-  /// accelerations) shared by every model of true_lo's kinematics and gravity, then Lambda and
-  /// Gamma = rnea(q, v, 0) by the world-frame crba and rnea recursions over it, of the true
-  /// model at t (Lemma3Models: the low end's passes plus t times the payload's J_b^T dY J_b and
-  /// J_b^T of its bias wrench), Lambda_hat and Gamma_hat of the estimate. Then, 8 samples at a
-  /// time side by side (the sample index innermost, so that each operation runs across them in
-  /// SIMD lanes; lemma3_block_terms.inc), with Lambda = L L^T (Cholesky), E = I - Lambda^-1 Lambda_hat
-  /// and b = Lambda^-1 (Gamma_hat - Gamma): the 2-norms and eigenvalues of Lemma3Term as extreme
+  /// Per sample: one kinematic pass (computeJointJacobians) shared by every model of true_lo's
+  /// kinematics and gravity. Then, 8 samples at a time side by side (the sample index innermost, so
+  /// that each operation runs across them in SIMD lanes; lemma3_block.inc): world velocities and
+  /// bias accelerations, Lambda and Gamma = rnea(q, v, 0) by the world-frame crba and rnea
+  /// recursions over them, of the true model at t (Lemma3Models: the low end's bodies plus t times
+  /// the payload's dynamic parameters on its body) and of the estimate, and with Lambda = L L^T
+  /// (Cholesky), E = I - Lambda^-1 Lambda_hat and b = Lambda^-1 (Gamma_hat - Gamma):
+  /// the 2-norms and eigenvalues of Lemma3Term as extreme
   /// eigenvalues of symmetric matrices (Householder tridiagonalization, then Laguerre's iteration
   /// from the Gershgorin bounds for the extremes wanted, Lambda's smallest from 1 / trace(Lambda^-1),
   /// no eigenvectors): eig(Lambda), eig(E^T E) (alpha = sqrt of its largest),
@@ -118,7 +118,7 @@ namespace coop_pin
   /// \param[in] eigenvalues  false: only the terms of Gamma and Gamma_hat (PHI, INV_PHI,
   ///                 INV_PHI_WEIGHTED; the same values as with it) are computed, the other rows are
   ///                 NaN (no eigenvalue work: the refinement of one of those terms reads nothing else)
-  /// \param[in] portable  true: the block linear algebra of the build's default instruction set even
+  /// \param[in] portable  true: the block code of the build's default instruction set even
   ///                 where lemma3Avx2() (the same bits: for checking that)
   /// \param[out] out     LEMMA3_TERM_COUNT x B: row j is term j (Lemma3Term) of every sample
   /// \param[out] status  B Lemma3Status bits
@@ -137,8 +137,8 @@ namespace coop_pin
     bool eigenvalues = true,
     bool portable = false);
 
-  /// Whether lemma3Terms runs the AVX2 copy of its block linear algebra: this build has it (g++ on
-  /// x86-64) and this CPU has AVX2. Both copies do the same operations in the same order (no FMA), so
+  /// Whether lemma3Terms runs the AVX2 copy of its block code: this build has it (g++ on x86-64)
+  /// and this CPU has AVX2. Both copies do the same operations in the same order (no FMA), so
   /// they give the same bits; the AVX2 one runs twice as many samples per instruction.
   bool lemma3Avx2();
 
