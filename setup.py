@@ -27,6 +27,7 @@ DEFINES = [  # what Pinocchio's CMake targets carry (docs/compiled.md#build); th
 ]
 FLAGS = ["-std=c++17", "-O3", "-g0", "-Wno-deprecated-declarations",   # no -march=native: segfaults (docs/pinocchio.md)
          "-fno-math-errno", "-fno-trapping-math",   # sqrt and selects in SIMD lanes: errno and FP traps unused
+         "-ffp-contract=off",   # no FMA contraction whatever the target: lemma3's two copies round alike
          "-Wno-ignored-attributes"]   # Eigen's headers turn it off, which g++ 12 forgets through a precompiled header
 UNITS = [   # the translation units, longest to compile first (CPU s without the precompiled header: 56, 44, 41, 34,
     # 33, 28, 18, 15, 9), so that two cores finish them together
@@ -34,7 +35,8 @@ UNITS = [   # the translation units, longest to compile first (CPU s without the
     "coop_pin/position_impedance", "coop_pin/arm_terms", "coop_pin/coordinator",
 ]
 UNIT_SOURCES = [f"src/cpp/{unit}.cpp" for unit in UNITS]
-PRECOMPILED = Path(__file__).resolve().parent / "src/cpp/pinocchio_headers.hpp"   # parsed once for all units
+ROOT = Path(__file__).resolve().parent
+PRECOMPILED = ROOT / "src/cpp/pinocchio_headers.hpp"   # parsed once for all units
 
 
 def cmeel_path(dist: str, path: str) -> str:
@@ -50,7 +52,7 @@ def core_extension() -> Extension:
     return Extension(
         "coop_pin.kernels._kernels",
         sources=UNIT_SOURCES,
-        depends=[str(PRECOMPILED.relative_to(Path(__file__).resolve().parent))],
+        depends=[str(f.relative_to(ROOT)) for f in sorted(ROOT.glob("src/cpp/**/*")) if f.suffix in (".hpp", ".inc")],
         include_dirs=["src/cpp", cmeel_path("pin", "include"), cmeel_path("cmeel-eigen", "include/eigen3"),
                       numpy.get_include()],
         define_macros=DEFINES,

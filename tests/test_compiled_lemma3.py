@@ -191,6 +191,40 @@ def test_the_kernels_models_are_pinocchios_crba_and_rnea(arms):
         assert_round_off(Gm, Gm_ref, f"{name}: Gamma_hat of a model of other gravity")
 
 
+def branched_tree() -> pin.Model:
+    """Six one-axis joints that are no chain (0-1-2-3, 1-4-5 with 4 prismatic, 0-6), random
+    placements, bodies and armature: the kernel's passes follow Pinocchio's parents and supports."""
+    rng = np.random.default_rng(7)
+    model = pin.Model()
+    joints = [(0, pin.JointModelRZ()), (1, pin.JointModelRY()), (2, pin.JointModelRX()), (1, pin.JointModelPZ()),
+              (4, pin.JointModelRZ()), (0, pin.JointModelRY())]
+    for k, (parent, joint) in enumerate(joints, 1):
+        placement = pin.SE3(pin.rpy.rpyToMatrix(*rng.uniform(-1.0, 1.0, 3)), rng.uniform(-0.3, 0.3, 3))
+        j = model.addJoint(parent, joint, placement, f"joint{k}")
+        A = rng.uniform(-0.1, 0.1, (3, 3))
+        body = pin.Inertia(rng.uniform(0.5, 3.0), rng.uniform(-0.1, 0.1, 3), A @ A.T + 0.01 * np.eye(3))
+        model.appendBodyToJoint(j, body, pin.SE3.Identity())
+    model.armature = rng.uniform(0.0, 0.1, model.nv)
+    return model
+
+
+@needs_core
+def test_the_kernels_passes_follow_a_tree_that_is_no_chain():
+    """Lambda and Gamma of a branched tree (a true model and an estimate of other bodies and
+    armature) are Pinocchio's crba and rnea(q, v, 0) to round-off, with a sample count that
+    leaves the last block of 8 partial."""
+    true = branched_tree()
+    estimate = pin.Model(true)
+    estimate.inertias[3] = pin.Inertia(2.0, np.array([0.05, 0.0, 0.02]), np.diag([0.02, 0.03, 0.01]))
+    estimate.armature = 2.0 * true.armature
+    rng = np.random.default_rng(8)
+    q, v = rng.uniform(-2.0, 2.0, (13, true.nv)), rng.uniform(-2.0, 2.0, (13, true.nv))
+    L, G, Lh, Gh = kernels.EXTENSION.lemma3_models(true, None, estimate, 0.0, estimate, q, v, np.zeros(0))
+    for got, ref, what in zip((L, G, Lh, Gh), (*pinocchio_models(true, q, v), *pinocchio_models(estimate, q, v)),
+                              ("Lambda", "Gamma", "Lambda_hat", "Gamma_hat")):
+        assert_round_off(got.reshape(ref.shape), ref, what)
+
+
 @needs_core
 def test_an_error_above_round_off_fails_the_bounds(arms):
     """The check can fail: the kernel's terms moved by 1e-6 of their scale leave every term's bound."""
@@ -244,7 +278,8 @@ def test_a_samples_terms_do_not_depend_on_its_block_or_instruction_set(arms):
     build's default instruction set and, where the CPU has it, AVX2 without FMA: the same operations
     in the same order). A sample's terms are the same bits whichever block and lane it lands in
     (rows 3.. of a call alone equal those rows of the whole call: every lane shifted, a partial last
-    block) and in both copies (``portable=True`` runs the default one), with and without eigenvalues."""
+    block; a sample alone, the other lanes unfilled; 37 samples on 3 threads, ranges of no multiple of 8)
+    and in both copies (``portable=True`` runs the default one), with and without eigenvalues."""
     core = kernels.EXTENSION
     for name, arm in arms.items():
         uset = sweep_set(arm)
@@ -254,17 +289,18 @@ def test_a_samples_terms_do_not_depend_on_its_block_or_instruction_set(arms):
         models = (uset.ends[0].model, uset.ends[1].model, est.arm.model, 0.0, est.arm.model)
         for eig in (True, False):
             whole = kernel_terms(core, models, q, v, t, eig)
-            assert np.array_equal(kernel_terms(core, models, q[3:], v[3:], t[3:], eig), whole[:, 3:],
-                                  equal_nan=True), f"{name}: lanes"
-            assert np.array_equal(kernel_terms(core, models, q, v, t, eig, portable=True), whole,
-                                  equal_nan=True), f"{name}: portable copy"
+            for rows, kw, what in ((slice(3, None), {}, "lanes"), (slice(0, 1), {}, "alone"),
+                                   (slice(None), {"threads": 3}, "3 threads"),
+                                   (slice(None), {"portable": True}, "portable copy")):
+                got = kernel_terms(core, models, q[rows], v[rows], t[rows], eig, **kw)
+                assert np.array_equal(got, whole[:, rows], equal_nan=True), f"{name}: {what}"
     assert not core.lemma3_avx2() or (platform.machine() == "x86_64" and " avx2" in cpu_flags()), "AVX2 without AVX2"
 
 
-def kernel_terms(core, models, q, v, t, eigenvalues, portable=False):
-    """lemma3_terms' terms (11, B) of `models` (true_lo, true_hi, estimate, c, gamma) on one thread."""
-    return core.lemma3_terms(*models, np.ascontiguousarray(q), np.ascontiguousarray(v), np.ascontiguousarray(t), 1,
-                             eigenvalues, portable).terms
+def kernel_terms(core, models, q, v, t, eigenvalues, portable=False, threads=1):
+    """lemma3_terms' terms (11, B) of `models` (true_lo, true_hi, estimate, c, gamma)."""
+    return core.lemma3_terms(*models, np.ascontiguousarray(q), np.ascontiguousarray(v), np.ascontiguousarray(t),
+                             threads, eigenvalues, portable).terms
 
 
 def cpu_flags() -> str:

@@ -947,6 +947,19 @@ namespace
     return models;
   }
 
+  /// `m` as a numpy array of shape (rows, cols) whatever its sizes (eigenpy's conversion makes a
+  /// matrix of one row or one column a 1-D array: a batch of one sample would lose its axis).
+  bp::object array2d(const coop_pin::RowMatrixXd & m)
+  {
+    npy_intp shape[2] = {npy_intp(m.rows()), npy_intp(m.cols())};
+    PyObject * a = eigenpy::call_PyArray_SimpleNew(2, shape, NPY_DOUBLE);
+    if (a == nullptr)
+      bp::throw_error_already_set();
+    if (m.size() > 0)
+      std::memcpy(PyArray_DATA(reinterpret_cast<PyArrayObject *>(a)), m.data(), sizeof(double) * std::size_t(m.size()));
+    return bp::object(bp::handle<>(a));
+  }
+
   /// lemma3Terms -> Lemma3Solution (terms, status); each argument checked before any work.
   bp::object pyLemma3Terms(
     const pinocchio::Model & true_lo, const bp::object & true_hi, const bp::object & estimate, double c,
@@ -963,7 +976,7 @@ namespace
       NoGil release;
       coop_pin::lemma3Terms(models, Q, V, t, threads, out, status, eigenvalues, portable);
     }
-    return Lemma3Solution({bp::object(out), bp::object(status)});
+    return Lemma3Solution({array2d(out), bp::object(status)});
   }
 
   /// lemma3Models -> (Lambda (B, nv * nv), Gamma (B, nv), Lambda_hat (B, nv * nv), Gamma_hat (B, nv)).
@@ -979,7 +992,7 @@ namespace
       NoGil release;
       coop_pin::lemma3Models(models, Q, V, t, L, G, Lh, Gh);
     }
-    return bp::make_tuple(L, G, Lh, Gh);
+    return bp::make_tuple(array2d(L), array2d(G), array2d(Lh), array2d(Gh));
   }
 
   /// lemma3Floor, the arrays checked: the sum it returns.

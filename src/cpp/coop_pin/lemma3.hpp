@@ -60,7 +60,7 @@ namespace coop_pin
   /// Status bits of one sample (0: its terms are written).
   enum Lemma3Status : int
   {
-    LEMMA3_NOT_SPD = 1, ///< Lambda is not positive definite; the sample's terms are NaN
+    LEMMA3_NOT_SPD = 1, ///< Lambda is not positive definite (a pivot <= 0 or not finite); the sample's terms are NaN
     LEMMA3_FAILED = 2   ///< the sample threw (e.g. out of memory); its terms are NaN
   };
 

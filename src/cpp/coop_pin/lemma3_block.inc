@@ -37,25 +37,31 @@ inline void blockMomentum(const double (&m)[S], const double (&h)[3][S], const d
 template<int N, int S>
 void blockVelocities(const Chain<N> & chain, KinematicsBlock<N, S> & k)
 {
+  for (int x = 0; x < 6; ++x) // the universe: at rest, accelerating at -g
+    for (int s = 0; s < S; ++s)
+    {
+      k.ov[0][x][s] = 0.;
+      k.oa[0][x][s] = -chain.gravity[x];
+    }
   for (int i = 1; i <= N; ++i)
   {
     const int p = chain.parent[i], c = chain.column[i];
-    const auto & J = k.J[c];
+    const auto &J = k.J[c], &op = k.ov[p], &ap = k.oa[p];
+    auto &ov = k.ov[i], &oa = k.oa[i];
+    const auto & v = k.v[c];
+    for (int x = 0; x < 6; ++x)
+      for (int s = 0; s < S; ++s)
+        ov[x][s] = op[x][s] + J[x][s] * v[s];
     for (int s = 0; s < S; ++s)
     {
-      double ov[6];
-      for (int x = 0; x < 6; ++x)
-        ov[x] = (p > 0 ? k.ov[p][x][s] : 0.) + J[x][s] * k.v[c][s];
-      const double vx = ov[0], vy = ov[1], vz = ov[2], wx = ov[3], wy = ov[4], wz = ov[5];
+      const double vx = ov[0][s], vy = ov[1][s], vz = ov[2][s], wx = ov[3][s], wy = ov[4][s], wz = ov[5][s];
       const double lx = J[0][s], ly = J[1][s], lz = J[2][s], ax = J[3][s], ay = J[4][s], az = J[5][s];
-      const double cross[6] = {(wy * lz - wz * ly) + (vy * az - vz * ay), (wz * lx - wx * lz) + (vz * ax - vx * az),
-                               (wx * ly - wy * lx) + (vx * ay - vy * ax), wy * az - wz * ay,
-                               wz * ax - wx * az, wx * ay - wy * ax};
-      for (int x = 0; x < 6; ++x)
-      {
-        k.ov[i][x][s] = ov[x];
-        k.oa[i][x][s] = (p > 0 ? k.oa[p][x][s] : -chain.gravity[x]) + cross[x] * k.v[c][s];
-      }
+      oa[0][s] = ap[0][s] + ((wy * lz - wz * ly) + (vy * az - vz * ay)) * v[s];
+      oa[1][s] = ap[1][s] + ((wz * lx - wx * lz) + (vz * ax - vx * az)) * v[s];
+      oa[2][s] = ap[2][s] + ((wx * ly - wy * lx) + (vx * ay - vy * ax)) * v[s];
+      oa[3][s] = ap[3][s] + (wy * az - wz * ay) * v[s];
+      oa[4][s] = ap[4][s] + (wz * ax - wx * az) * v[s];
+      oa[5][s] = ap[5][s] + (wx * ay - wy * ax) * v[s];
     }
   }
 }
@@ -565,7 +571,6 @@ void extremeEigenvalues(const Tridiagonals<N, K> & T, const Wanted (&wanted)[M],
       dir[p] = dir[q];
       outside[p] = outside[q];
       slot[p] = slot[q];
-      more[p] = more[q];
     }
   }
   for (int p = 0; p < na; ++p) // runs that reached 64 iterations
