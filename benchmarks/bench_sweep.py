@@ -12,8 +12,9 @@ thread (unless OPENBLAS_NUM_THREADS is set: its thread pool made the sweep's sma
    Python reference), and the stages of each: the bare kernel call, the kernel without the
    estimate's model (``DiagonalEstimate`` without Gamma_hat: the eigenvalue work and the true
    model only), the kernel's Gamma terms alone (``eigenvalues=False``, what the refinement of
-   those terms runs), the kernel's baseline copy (``portable=True``: the build's default
-   instruction set where the call runs the AVX2 copy; ``avx2`` says which), the reference's
+   those terms runs), the binding's call alone in either copy of the kernel's block code (the
+   default one, and ``portable=True``: the build's default instruction set where the default
+   runs the AVX2 copy; ``avx2`` says which), the reference's
    crba loop, ``rneaInParallel`` and numpy terms. The floor is
    Pinocchio's crba and rnea(q, v, 0) of the estimate alone at the same samples, in C++ on one
    thread (``lemma3_floor``): the two passes a kernel that builds its own estimate cannot do
@@ -100,6 +101,7 @@ def chunk_side_by_side(uset: UncertainSet, B: int) -> dict:
     L, G = uset.true_model(q, v, m)
     Lh, Gh = est.inertia(q), est.nonlinear(q, v)
     qc, vc, tc = (np.ascontiguousarray(a, dtype=float) for a in (q, v, t))
+    models = (uset.ends[0].model, uset.ends[1].model, arm.model, 0.0, arm.model)   # true_lo, true_hi, estimate, c, gamma
     fns = {"reference": lambda: uset.reference_terms(est, x),
            "reference: crba loop (2 true models + estimate)": lambda: [batch_inertia(a, q) for a in (*uset.ends, arm)],
            "reference: rneaInParallel, 1 thread (3 models)": lambda: [batch_nonlinear(a, q, v, 1)
@@ -113,8 +115,9 @@ def chunk_side_by_side(uset: UncertainSet, B: int) -> dict:
                     uset.ends[0], uset.ends[1], t, DiagonalEstimate(1.0), q, v, num_threads=1),
                 "kernel: bare call, Gamma terms alone": lambda: compiled_terms(
                     uset.ends[0], uset.ends[1], t, est, q, v, num_threads=1, eigenvalues=False),
-                "kernel: bare call, baseline instruction set (portable=True)": lambda: kernels.EXTENSION.lemma3_terms(
-                    uset.ends[0].model, uset.ends[1].model, arm.model, 0.0, arm.model, qc, vc, tc, 1, True, True),
+                "kernel: binding call": lambda: kernels.EXTENSION.lemma3_terms(*models, qc, vc, tc, 1, True, False),
+                "kernel: binding call, baseline instruction set (portable=True)": lambda: kernels.EXTENSION.lemma3_terms(
+                    *models, qc, vc, tc, 1, True, True),
                 "floor: crba + rnea of the estimate (lemma3_floor)": lambda: kernels.EXTENSION.lemma3_floor(
                     arm.model, qc, vc)}
     us = medians_us_per_sample(fns, B)

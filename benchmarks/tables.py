@@ -222,9 +222,9 @@ def lemma3_sweep() -> str:
             ["floor: the estimate's crba + rnea alone, per sample", f"{c['floor_us']:.2f} us", "",
              f"kernel {c['kernel/floor']:.2f}x the floor"]]
     if c.get("avx2"):
-        base = us["kernel: bare call, baseline instruction set (portable=True)"]
+        base = us["kernel: binding call, baseline instruction set (portable=True)"]
         rows += [["the kernel's baseline copy (no AVX2), per sample", f"{base:.2f} us", "",
-                  f"AVX2 copy {base / us['kernel: bare call']:.2f}x faster"]]
+                  f"AVX2 copy {base / us['kernel: binding call']:.2f}x faster"]]
     rows += [[f"sweep of {s['samples']:.0e} samples (campaign + refinement), CPU (wall)",
               f"{s['cpu_s']:.1f} s ({s['wall_s']:.1f} s)", "", ""]]
     return _table(["Lemma 3 sweep, " + d["robot"] + ", one core", "compiled kernel", "Python reference", "ratio"],
