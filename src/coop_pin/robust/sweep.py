@@ -256,28 +256,93 @@ def local_max(uset: UncertainSet, estimate: Estimate, quantity: str, x0: np.ndar
 
 def local_maxima(uset: UncertainSet, estimate: Estimate, quantity: str, starts: np.ndarray,
                  scale: float) -> list[LocalMax]:
-    """:func:`local_max` from each of ``starts`` (m, dim), the m runs in lockstep: every round is
-    one kernel call of the central-difference stencils (:func:`_stencils`) of every run still going.
+    """:func:`local_max` from each of ``starts`` (m, dim), the m runs in lockstep (:class:`_Lockstep`):
+    every round is one kernel call of the central-difference stencils of every run still going."""
+    lockstep = _Lockstep(uset, estimate)
+    lockstep.add(quantity, quantity, starts, scale)
+    while not (done := lockstep.round()):
+        pass
+    return done[0][1]
 
-    Each run (:class:`_Run`) is L-BFGS-B on ``-quantity / scale`` over the coordinates the quantity
-    depends on (:meth:`UncertainSet.coordinates`; the others keep their start values, the
-    quantity's gradient in them is zero). The kernel computes each point apart, so a run's values,
-    and where it stops, are those it reaches alone; one call a round instead of one a run saves the
-    kernel's fixed cost and the Python around it, and driving L-BFGS-B's core directly saves
-    ``scipy.optimize.minimize``'s own ~0.1 ms an evaluation.
+
+@dataclass
+class _Search:
+    """The runs of one :meth:`_Lockstep.add`: L-BFGS-B on ``-quantity / scale`` from each start."""
+
+    key: object
+    quantity: str
+    scale: float
+    coordinates: tuple
+    runs: list
+
+
+class _Lockstep:
+    """Local maximizations (:class:`_Run`) of one or more quantities advancing in lockstep.
+
+    Each run is L-BFGS-B on ``-quantity / scale`` over the coordinates the quantity depends on
+    (:meth:`UncertainSet.coordinates`; the others keep their start values, the quantity's gradient
+    in them is zero). A :meth:`round` evaluates the central-difference stencils (:func:`_stencils`)
+    of every run still going, of every search added, in one kernel call per kind of evaluation (with
+    or without the kernel's eigenvalue work, :data:`~.model_errors.GAMMA_TERMS`). The kernel computes
+    each point apart, so a run's values, and where it stops, are those it reaches alone; one call a
+    round instead of one a run saves the kernel's fixed cost and the Python around it, and driving
+    L-BFGS-B's core directly saves ``scipy.optimize.minimize``'s own ~0.1 ms an evaluation.
     """
-    free = uset.coordinates(quantity)
-    runs = [_Run(x0, free) for x0 in starts]
-    going = [i for i, r in enumerate(runs) if r.advance()]
-    while going:
-        pts, widths = _stencils(starts[going], free, np.array([runs[i].y for i in going]))
-        f = getattr(uset.terms(estimate, pts.reshape(-1, pts.shape[-1]), quantity), quantity).reshape(len(going), -1)
-        f = f / scale
-        grads = (f[:, 1:len(free) + 1] - f[:, len(free) + 1:]) / widths
-        for i, value, grad in zip(going, f[:, 0], grads):
-            runs[i].answer(value, grad)
-        going = [i for i in going if runs[i].advance()]
-    return [r.result(scale) for r in runs]
+
+    def __init__(self, uset: UncertainSet, estimate: Estimate):
+        self.uset, self.estimate, self.searches = uset, estimate, []
+
+    def add(self, key, quantity: str, starts: np.ndarray, scale: float) -> None:
+        """Start the runs of ``quantity / scale`` from ``starts`` (m, dim), known as ``key`` in :meth:`round`."""
+        free = self.uset.coordinates(quantity)
+        runs = [_Run(x0, free) for x0 in starts]
+        for run in runs:
+            run.going = run.advance()
+        self.searches.append(_Search(key, quantity, scale, tuple(free), runs))
+
+    def round(self) -> list:
+        """Evaluate every run still going once; returns ``(key, [LocalMax of each start])`` of the
+        searches whose runs have all stopped now (they leave the lockstep)."""
+        going = [(s, r) for s in self.searches for r in s.runs if r.going]
+        for eigenvalues in (True, False):
+            group = [(s, r) for s, r in going if (s.quantity not in GAMMA_TERMS) == eigenvalues]
+            if group:
+                self._evaluate(group)
+        done = [s for s in self.searches if not any(r.going for r in s.runs)]
+        self.searches = [s for s in self.searches if any(r.going for r in s.runs)]
+        return [(s.key, [r.result(s.scale) for r in s.runs]) for s in done]
+
+    def _evaluate(self, group: list) -> None:
+        """One kernel call of the stencils of the runs of ``group`` ((search, run) pairs of one kind
+        of evaluation), runs of the same coordinates stacked together; answer each run and advance it
+        to its next request."""
+        blocks = {}
+        for s, r in group:
+            blocks.setdefault(s.coordinates, []).append((s, r))
+        stencils = [_stencils(np.array([r.x0 for _, r in b]), b[0][1].free, np.array([r.y for _, r in b]))
+                    for b in blocks.values()]
+        pts = np.concatenate([p.reshape(-1, p.shape[-1]) for p, _ in stencils])
+        terms = self.uset.terms(self.estimate, pts, group[0][0].quantity)
+        at = 0
+        for block, (p, widths) in zip(blocks.values(), stencils):
+            f = _objective(terms, block, at, p.shape[1])
+            at += p.shape[0] * p.shape[1]
+            d = widths.shape[1]
+            grads = (f[:, 1:d + 1] - f[:, d + 1:]) / widths
+            for (_, run), value, grad in zip(block, f[:, 0], grads):
+                run.answer(value, grad)
+                run.going = run.advance()
+
+
+def _objective(terms: ModelErrorTerms, block: list, at: int, width: int) -> np.ndarray:
+    """``quantity / scale`` of each run of ``block`` ((search, run) pairs) at its ``width`` stencil
+    points, rows ``at ..`` of ``terms``: shape (runs, width)."""
+    f, rows = np.empty((len(block), width)), np.arange(len(block))
+    for search in {id(s): s for s, _ in block}.values():
+        mine = rows[[s is search for s, _ in block]]
+        values = getattr(terms, search.quantity)[at:at + len(block) * width].reshape(len(block), width)
+        f[mine] = values[mine] / search.scale
+    return f
 
 
 def _stencils(x: np.ndarray, free: np.ndarray, y: np.ndarray):
@@ -312,7 +377,7 @@ class _Run:
         self.work = (np.zeros(2 * m * d + 5 * d + 11 * m * m + 8 * m), np.zeros(3 * d, np.int32))
         self.task, self.line_task = np.zeros(2, np.int32), np.zeros(2, np.int32)
         self.saved = (np.zeros(4, np.int32), np.zeros(44, np.int32), np.zeros(29))
-        self.iterations, self.trace, self.evaluated = 0, [], None
+        self.iterations, self.trace, self.evaluated, self.going = 0, [], None, False
 
     def advance(self) -> bool:
         """Run the core to its next request: True when it asks for the objective at ``y`` (a point
@@ -323,7 +388,7 @@ class _Run:
             core.setulb(self.MEMORY, self.y, *self.bounds, self.f, self.g, 0.0, 0.1 * GRADIENT_TOL, *self.work,
                         self.task, *self.saved, self.LINE_SEARCH, self.line_task)
             if self.task[0] == 3:                  # FG: f and g at y
-                if self.evaluated is None or not (self.y == self.evaluated).all():
+                if self.y.tolist() != self.evaluated:     # lists of floats: compared by value, as ==
                     return True
             elif self.task[0] == 1:                # a new iteration
                 self.iterations += 1
@@ -340,7 +405,7 @@ class _Run:
     def answer(self, value: float, grad: np.ndarray) -> None:
         """``quantity / scale`` at ``y`` and its gradient (d,): the objective is their negative."""
         self.f, self.g = -float(value), np.ascontiguousarray(-grad, dtype=np.float64)
-        self.evaluated = self.y.copy()
+        self.evaluated = self.y.tolist()
         self.trace.append(value)
 
     def result(self, scale: float) -> LocalMax:
@@ -393,18 +458,58 @@ def refine(uset: UncertainSet, estimate: Estimate, quantity: str, starts: np.nda
     round finds a higher maximum; then :func:`_hop` leaves the distinct local maxima by
     reflections, highest first, until ``hops`` in a row have climbed no higher than the maximum
     they left (so a landscape whose maxima lead by hops to higher ones is hopped further; 0: no
-    hops). The supremum is the highest maximum reached.
+    hops). The supremum is the highest maximum reached. (:func:`_refinement` is the rule, run here
+    on :func:`local_maxima`; :func:`refine_together` runs it for several quantities at once.)
     """
-    scale = abs(sampled) if sampled != 0.0 else 1.0
+    search, maxima = _refinement(uset, quantity, starts, sampled, hops), None
+    while True:
+        try:
+            x0s = search.send(maxima)
+        except StopIteration as stop:
+            return stop.value
+        maxima = local_maxima(uset, estimate, quantity, x0s, _scale(sampled))
+
+
+def refine_together(uset: UncertainSet, estimate: Estimate, starts: dict, sampled: dict, hops: int = HOPS):
+    """:func:`refine` of every quantity of ``starts`` (name -> (k, dim)) from its ``sampled`` value
+    (name -> float), the local maximizations of all of them in one :class:`_Lockstep` (a quantity's
+    next ones join it as soon as its last ones stopped): each Supremum is the one :func:`refine`
+    gives alone, in fewer kernel calls. Yields ``(name, Supremum)`` as each quantity finishes."""
+    lockstep, searches = _Lockstep(uset, estimate), {n: _refinement(uset, n, starts[n], sampled[n], hops) for n in starts}
+    finished = []
+
+    def advance(name, maxima):
+        try:
+            lockstep.add(name, name, searches[name].send(maxima), _scale(sampled[name]))
+        except StopIteration as stop:
+            finished.append((name, stop.value))
+
+    for name in searches:
+        advance(name, None)
+    while finished or lockstep.searches:
+        yield from finished
+        finished.clear()
+        for name, maxima in lockstep.round():
+            advance(name, maxima)
+
+
+def _scale(sampled: float) -> float:
+    """The refinement's objective is ``quantity / scale``, scale ``|sampled|`` (1 where it is 0)."""
+    return abs(sampled) if sampled != 0.0 else 1.0
+
+
+def _refinement(uset: UncertainSet, quantity: str, starts: np.ndarray, sampled: float, hops: int):
+    """The rule of :func:`refine` as a generator: it yields the starts (m, dim) of each local
+    maximization in turn, is sent their :class:`LocalMax` list, and returns the Supremum."""
     found = []
     for end in _rounds(len(starts)):
         before = max((r.value for r in found), default=-np.inf)
-        found += local_maxima(uset, estimate, quantity, starts[len(found):end], scale)
+        found += yield starts[len(found):end]
         if max(r.value for r in found) <= before + AGREE * abs(before):
             break
     idle = 0
     for peak in _distinct(found) if hops > 0 else []:
-        runs = _hop(uset, estimate, quantity, peak, scale)
+        runs = yield from _hop(uset, quantity, peak)
         found += runs
         idle = idle + 1 if max(r.value for r in runs) <= peak.value + AGREE * abs(peak.value) else 0
         if idle == hops:
@@ -434,11 +539,12 @@ def _distinct(found: list) -> list:
     return out
 
 
-def _hop(uset, estimate, quantity, peak: LocalMax, scale: float) -> list:
+def _hop(uset, quantity, peak: LocalMax):
     """Reflection hops from a local maximum: restart from the points that mirror one coordinate
     the quantity depends on (:meth:`UncertainSet.coordinates`), ``x_i -> 1 - x_i`` (a coordinate at
     a joint or velocity limit goes to the opposite one), move to the best maximum reached while it
-    is higher, and return every run made.
+    is higher, and return every run made (a generator, as :func:`_refinement`: it yields the starts
+    of each local maximization and is sent their results).
 
     The terms of Lemma 3 peak at corners of the velocity box (Gamma is quadratic in v), so two
     local maxima often differ in the sign of a velocity, which no local search crosses.
@@ -447,7 +553,7 @@ def _hop(uset, estimate, quantity, peak: LocalMax, scale: float) -> list:
     while True:
         mirrored = np.repeat(peak.x[None, :], len(free), axis=0)
         mirrored[np.arange(len(free)), free] = 1.0 - peak.x[free]
-        step = local_maxima(uset, estimate, quantity, mirrored, scale)
+        step = yield mirrored
         runs += step
         top = max(step, key=lambda r: r.value)
         if top.value <= peak.value + AGREE * abs(peak.value):
@@ -577,15 +683,17 @@ class LemmaBounds:
 def bounds_from_extremes(uset: UncertainSet, estimate, ext: Extremes, n_starts: int | None = None,
                          hops: int = HOPS, progress: bool | None = None) -> LemmaBounds:
     """Refine every sampled supremum in ``ext`` by :func:`refine` from its ``n_starts`` worst
-    samples (None: all ``ext.k``) and ``hops`` reflection hops.
+    samples (None: all ``ext.k``) and ``hops`` reflection hops, all quantities together
+    (:func:`refine_together`).
 
     ``progress``: a bar over the quantities (None: on a terminal only).
     """
-    est = as_estimate(estimate)
+    est, sup = as_estimate(estimate), {}
+    starts = {name: ext.points[name][:n_starts] for name in TERM_NAMES}
+    sampled = {name: float(ext.values[name][0]) for name in TERM_NAMES}
     with progress_bar(len(TERM_NAMES), "refine", "sup", progress) as bar:
-        sup = {}
-        for name in TERM_NAMES:
-            sup[name] = refine(uset, est, name, ext.points[name][:n_starts], float(ext.values[name][0]), hops)
+        for name, supremum in refine_together(uset, est, starts, sampled, hops):
+            sup[name] = supremum
             bar.update()
     fail = ext.values["alpha"] >= 1.0
     q, _, m = uset.states(ext.points["alpha"][fail])
