@@ -475,8 +475,8 @@ def refine_together(uset: UncertainSet, estimate: Estimate, starts: dict, sample
     (name -> float), the local maximizations of all of them in one :class:`_Lockstep` (a quantity's
     next ones join it as soon as its last ones stopped): each Supremum is the one :func:`refine`
     gives alone, in fewer kernel calls. Yields ``(name, Supremum)`` as each quantity finishes."""
-    lockstep, searches = _Lockstep(uset, estimate), {n: _refinement(uset, n, starts[n], sampled[n], hops) for n in starts}
-    finished = []
+    searches = {name: _refinement(uset, name, starts[name], sampled[name], hops) for name in starts}
+    lockstep, finished = _Lockstep(uset, estimate), []
 
     def advance(name, maxima):
         try:
