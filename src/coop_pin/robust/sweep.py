@@ -325,24 +325,23 @@ class _Lockstep:
         terms = self.uset.terms(self.estimate, pts, group[0][0].quantity)
         at = 0
         for block, (p, widths) in zip(blocks.values(), stencils):
-            f = _objective(terms, block, at, p.shape[1])
+            f = _objective(terms, [s for s, _ in block], at, p.shape[1])
             at += p.shape[0] * p.shape[1]
             d = widths.shape[1]
             grads = (f[:, 1:d + 1] - f[:, d + 1:]) / widths
-            for (_, run), value, grad in zip(block, f[:, 0], grads):
+            for (_, run), value, grad in zip(block, f[:, 0].tolist(), grads):
                 run.answer(value, grad)
                 run.going = run.advance()
 
 
-def _objective(terms: ModelErrorTerms, block: list, at: int, width: int) -> np.ndarray:
-    """``quantity / scale`` of each run of ``block`` ((search, run) pairs) at its ``width`` stencil
-    points, rows ``at ..`` of ``terms``: shape (runs, width)."""
-    f, rows = np.empty((len(block), width)), np.arange(len(block))
-    for search in {id(s): s for s, _ in block}.values():
-        mine = rows[[s is search for s, _ in block]]
-        values = getattr(terms, search.quantity)[at:at + len(block) * width].reshape(len(block), width)
-        f[mine] = values[mine] / search.scale
-    return f
+def _objective(terms: ModelErrorTerms, searches: list, at: int, width: int) -> np.ndarray:
+    """``quantity / scale`` of each run's search (``searches``, one a run) at the run's ``width``
+    stencil points, rows ``at ..`` of ``terms``: shape (runs, width)."""
+    names = sorted({s.quantity for s in searches})
+    runs = len(searches)
+    table = [getattr(terms, name)[at:at + runs * width].reshape(runs, width) for name in names]
+    f = table[0] if len(names) == 1 else np.stack(table)[[names.index(s.quantity) for s in searches], np.arange(runs)]
+    return f / np.array([s.scale for s in searches])[:, None]
 
 
 def _stencils(x: np.ndarray, free: np.ndarray, y: np.ndarray):
@@ -404,7 +403,7 @@ class _Run:
 
     def answer(self, value: float, grad: np.ndarray) -> None:
         """``quantity / scale`` at ``y`` and its gradient (d,): the objective is their negative."""
-        self.f, self.g = -float(value), np.ascontiguousarray(-grad, dtype=np.float64)
+        self.f, self.g = -value, -grad
         self.evaluated = self.y.tolist()
         self.trace.append(value)
 
