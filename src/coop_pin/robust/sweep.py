@@ -121,11 +121,16 @@ class UncertainSet:
     def states(self, x: np.ndarray):
         """Unit-cube points ``x`` (B, dim) -> ``q`` (B, n), ``v`` (B, n), payload mass (B,)."""
         (lower, span, vlim), n = self.box, len(self.box[0])
-        q = lower + x[:, :n] * span
-        v = (2.0 * x[:, n:2 * n] - 1.0) * self.velocity_fraction * vlim
-        t = x[:, 2 * n] if self.dim > 2 * n else np.zeros(len(x))
+        q = np.multiply(x[:, :n], span)               # lower + x span, in place (a chunk's arrays are MB)
+        q += lower
+        v = np.multiply(x[:, n:2 * n], 2.0)           # (2 x - 1) velocity_fraction vlim
+        v -= 1.0
+        v *= self.velocity_fraction
+        v *= vlim
         lo, hi = self.payload_range
-        return q, v, lo + t * (hi - lo)
+        m = x[:, 2 * n] * (hi - lo) if self.dim > 2 * n else np.zeros(len(x))
+        m += lo
+        return q, v, m
 
     def payload_fraction(self, mass) -> np.ndarray | None:
         """``t = (mass - low) / (high - low)`` (B,) of payload ``mass`` (B,) kg; None for a point range."""
