@@ -19,6 +19,7 @@ from coop_pin.robust.sweep import (
     UncertainSet,
     local_maxima,
     refine,
+    refine_together,
     sobol_points,
 )
 
@@ -74,6 +75,27 @@ def test_refined_value_is_a_local_maximum(setup, refined):
         near = getattr(uset.reference_terms(est, pts), name)
         assert s.gradient <= GRADIENT_TOL
         assert near.max() <= s.refined * (1 + ABOVE_TOL), f"{name}: a higher point next to the refined maximum"
+
+
+def test_quantities_refined_together_reach_what_each_reaches_alone(setup, refined):
+    """refine_together runs the local maximizations of several quantities in one lockstep (their
+    rounds share kernel calls, those of the Gamma terms without the eigenvalue work): each supremum,
+    its state, convergence, gradient, last step and start counts are, bit for bit, those of
+    refine run alone on that quantity (the ``refined`` fixture, seed 0)."""
+    uset, est = setup
+    x = sobol_points(uset.dim, 0, SAMPLES, 0)
+    ext = Extremes(STARTS)
+    ext.update(uset.terms(est, x), x)
+    names = ("alpha", "phi", "inv_inertia_norm")
+    together = dict(refine_together(uset, est, {n: ext.points[n] for n in names},
+                                    {n: float(ext.values[n][0]) for n in names}, HOPS))
+    assert sorted(together) == sorted(names)
+    for name in names:
+        alone, both = refined[name, 0], together[name]
+        for field in ("sampled", "refined", "moved", "payload", "converged", "gradient", "last_step", "starts",
+                      "agreeing"):
+            assert getattr(both, field) == getattr(alone, field), f"{name}.{field}"
+        assert np.array_equal(both.q, alone.q) and np.array_equal(both.v, alone.v), name
 
 
 def central_differences(y, x0, uset, est, name, scale):
