@@ -603,6 +603,7 @@ class Extremes:
         """Merge one :func:`chunk_record`; its NaN values (padding of a short last chunk in a
         store) are not samples and are dropped."""
         valid = ~np.isnan(record["alpha"])
+        valid = slice(None) if valid.all() else valid        # a full chunk: views, not copies
         self._count(record["alpha"][valid], record["sym_deficit"][valid])
         for name in TERM_NAMES:
             vals = record[name][valid]

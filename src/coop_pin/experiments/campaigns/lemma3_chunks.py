@@ -158,7 +158,8 @@ def run_job(p: dict) -> tuple[dict, str]:
     :func:`result_shapes`, NaN-padded to ``chunk`` samples and ``top_k`` points."""
     uset, est = _setup(p)
     rec = chunk_record(uset, est, p["start"], p["count"], p["sobol_seed"], p["top_k"])
-    terms = np.full((len(TERM_NAMES), p["chunk"]), np.nan)
+    terms = np.empty((len(TERM_NAMES), p["chunk"]))    # filled row by row below: one pass over its MB, not two
+    terms[:, p["count"]:] = np.nan
     top_x = np.full((len(TERM_NAMES), p["top_k"], uset.dim), np.nan)
     for name, row in ROW.items():
         terms[row, :p["count"]] = rec[name]
