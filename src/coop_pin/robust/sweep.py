@@ -465,13 +465,13 @@ def refine(uset: UncertainSet, estimate: Estimate, quantity: str, starts: np.nda
     hops). The supremum is the highest maximum reached. (:func:`_refinement` is the rule, run here
     on :func:`local_maxima`; :func:`refine_together` runs it for several quantities at once.)
     """
-    search, maxima = _refinement(uset, quantity, starts, sampled, hops), None
+    search, answers = _refinement(uset, quantity, starts, sampled, hops), None
     while True:
         try:
-            x0s = search.send(maxima)
+            requests = search.send(answers)
         except StopIteration as stop:
             return stop.value
-        maxima = local_maxima(uset, estimate, quantity, x0s, _scale(sampled))
+        answers = [local_maxima(uset, estimate, quantity, x0s, _scale(sampled)) for x0s in requests]
 
 
 def refine_together(uset: UncertainSet, estimate: Estimate, starts: dict, sampled: dict, hops: int = HOPS):
@@ -480,21 +480,27 @@ def refine_together(uset: UncertainSet, estimate: Estimate, starts: dict, sample
     next ones join it as soon as its last ones stopped): each Supremum is the one :func:`refine`
     gives alone, in fewer kernel calls. Yields ``(name, Supremum)`` as each quantity finishes."""
     searches = {name: _refinement(uset, name, starts[name], sampled[name], hops) for name in starts}
-    lockstep, finished = _Lockstep(uset, estimate), []
+    lockstep, answers, finished = _Lockstep(uset, estimate), {}, []
 
-    def advance(name, maxima):
+    def advance(name):
         try:
-            lockstep.add(name, name, searches[name].send(maxima), _scale(sampled[name]))
+            requests = searches[name].send(answers.pop(name, None))
         except StopIteration as stop:
             finished.append((name, stop.value))
+            return
+        answers[name] = [None] * len(requests)
+        for i, x0s in enumerate(requests):
+            lockstep.add((name, i), name, x0s, _scale(sampled[name]))
 
     for name in searches:
-        advance(name, None)
+        advance(name)
     while finished or lockstep.searches:
         yield from finished
         finished.clear()
-        for name, maxima in lockstep.round():
-            advance(name, maxima)
+        for (name, i), maxima in lockstep.round():
+            answers[name][i] = maxima
+            if all(a is not None for a in answers[name]):
+                advance(name)
 
 
 def _scale(sampled: float) -> float:
@@ -503,26 +509,55 @@ def _scale(sampled: float) -> float:
 
 
 def _refinement(uset: UncertainSet, quantity: str, starts: np.ndarray, sampled: float, hops: int):
-    """The rule of :func:`refine` as a generator: it yields the starts (m, dim) of each local
-    maximization in turn, is sent their :class:`LocalMax` list, and returns the Supremum."""
+    """The rule of :func:`refine` as a generator: it yields lists of independent local maximizations,
+    each the starts (m, dim) of one, is sent their lists of :class:`LocalMax` (in the same order),
+    and returns the Supremum.
+
+    The hops from the next ``hops - idle`` maxima (``idle``: the idle hops in a row so far) are
+    certain to be made whatever they reach, since each adds at most one idle hop: they are asked
+    for together, and their runs are taken in the order of the maxima, as one after the other.
+    """
     found = []
     for end in _rounds(len(starts)):
         before = max((r.value for r in found), default=-np.inf)
-        found += yield starts[len(found):end]
+        [maxima] = yield [starts[len(found):end]]
+        found += maxima
         if max(r.value for r in found) <= before + AGREE * abs(before):
             break
-    idle = 0
-    for peak in _distinct(found) if hops > 0 else []:
-        runs = yield from _hop(uset, quantity, peak)
-        found += runs
-        idle = idle + 1 if max(r.value for r in runs) <= peak.value + AGREE * abs(peak.value) else 0
-        if idle == hops:
-            break
+    peaks, idle = _distinct(found) if hops > 0 else [], 0
+    while peaks and idle < hops:
+        batch, peaks = peaks[:hops - idle], peaks[hops - idle:]
+        for peak, runs in zip(batch, (yield from _side_by_side([_hop(uset, quantity, p) for p in batch]))):
+            found += runs
+            idle = idle + 1 if max(r.value for r in runs) <= peak.value + AGREE * abs(peak.value) else 0
     best = max(found, key=lambda r: r.value)
     agreeing = sum(r.value >= best.value - AGREE * abs(best.value) for r in found)
     q, v, m = uset.states(best.x[None, :])
     return Supremum(sampled, best.value, best.value / sampled - 1.0 if sampled > 0 else 0.0, q[0], v[0], float(m[0]),
                     best.converged, best.gradient, best.last_step, len(found), agreeing)
+
+
+def _side_by_side(chains: list):
+    """Run the generators ``chains`` (each as :func:`_hop`) side by side: each yield asks for the
+    requests of every chain still going, together; returns the chains' results, in their order."""
+    results, asked = [None] * len(chains), {}
+
+    def advance(i, answer):
+        try:
+            asked[i] = chains[i].send(answer)
+        except StopIteration as stop:
+            results[i] = stop.value
+            asked.pop(i, None)
+
+    for i in range(len(chains)):
+        advance(i, None)
+    while asked:
+        going = [(i, len(asked[i])) for i in asked]
+        answers, at = (yield [x0s for i, _ in going for x0s in asked[i]]), 0
+        for i, n in going:
+            advance(i, answers[at:at + n])
+            at += n
+    return results
 
 
 def _rounds(k: int):
@@ -557,7 +592,7 @@ def _hop(uset, quantity, peak: LocalMax):
     while True:
         mirrored = np.repeat(peak.x[None, :], len(free), axis=0)
         mirrored[np.arange(len(free)), free] = 1.0 - peak.x[free]
-        step = yield mirrored
+        [step] = yield [mirrored]
         runs += step
         top = max(step, key=lambda r: r.value)
         if top.value <= peak.value + AGREE * abs(peak.value):
