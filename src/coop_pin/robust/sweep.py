@@ -527,7 +527,8 @@ def _refinement(uset: UncertainSet, quantity: str, starts: np.ndarray, sampled: 
     peaks, idle = _distinct(found) if hops > 0 else [], 0
     while peaks and idle < hops:
         batch, peaks = peaks[:hops - idle], peaks[hops - idle:]
-        for peak, runs in zip(batch, (yield from _side_by_side([_hop(uset, quantity, p) for p in batch]))):
+        chains = yield from _side_by_side([_hop(uset, quantity, peak) for peak in batch])
+        for peak, runs in zip(batch, chains):
             found += runs
             idle = idle + 1 if max(r.value for r in runs) <= peak.value + AGREE * abs(peak.value) else 0
     best = max(found, key=lambda r: r.value)
