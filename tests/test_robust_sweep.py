@@ -2,10 +2,12 @@
 
 import json
 import shutil
+import warnings
 
 import numpy as np
 import pytest
 import zarr
+from scipy.stats import qmc
 
 from coop_pin.cli import main
 from coop_pin.experiments.campaigns import lemma3_spec, read_results, run_campaign, store_status, sweep_store_bounds
@@ -13,7 +15,7 @@ from coop_pin.experiments.campaigns.lemma3_chunks import ROW
 from coop_pin.model.arm import Arm
 from coop_pin.model.errors import FileFormatError
 from coop_pin.robust import nominal_estimate
-from coop_pin.robust.sweep import UncertainSet, sweep_bounds
+from coop_pin.robust.sweep import UncertainSet, sobol_points, sweep_bounds
 
 
 @pytest.fixture(scope="module")
@@ -117,3 +119,17 @@ def test_cli_bounds_runs_on_every_core_by_default(tmp_path, monkeypatch):
     monkeypatch.setattr("coop_pin.cli.bounds.run_campaign", recorded)
     assert main(["bounds", "panda", "--samples", "10", "--out", str(tmp_path / "s")]) == 130
     assert seen == {"workers": None}
+
+
+def test_sobol_points_of_a_chunk_are_those_after_scipy_fast_forward():
+    """sobol_points skips to ``start`` by the Gray-code state (sweep._skip), not scipy's loop over the
+    skipped points: the points are, bit for bit, those of scipy's engine after ``fast_forward(start)``,
+    at chunk starts, odd starts and the first points, in 15 and 14 dimensions."""
+    for dim in (15, 14):
+        for start in (1, 2, 3, 7, 8, 1000, 12345, 65536, 5 * 65536, 2**20 + 17):
+            engine = qmc.Sobol(dim, scramble=True, seed=4)
+            engine.fast_forward(start)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                expected = engine.random(64)
+            assert sobol_points(dim, start, 64, 4).tobytes() == expected.tobytes(), (dim, start)

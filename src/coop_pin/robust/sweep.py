@@ -184,10 +184,31 @@ def sobol_points(dim: int, start: int, count: int, seed: int) -> np.ndarray:
     """Points ``start .. start+count-1`` of one scrambled Sobol sequence in [0, 1)^dim."""
     engine = qmc.Sobol(dim, scramble=True, seed=seed)
     if start:
-        engine.fast_forward(start)
+        _skip(engine, start)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="The balance properties of Sobol")
         return engine.random(count)
+
+
+def _skip(engine: qmc.Sobol, n: int) -> None:
+    """``engine.fast_forward(n)`` of a fresh engine in O(log n) steps instead of scipy's loop over the
+    ``n`` points skipped (~17 ns a point of 15 dimensions: the 16 chunks of a 10^6-sample sweep skip
+    7.9e6 points, 0.14 s; its skips grow with the square of the samples).
+
+    The generator runs in Gray-code order (Antonov and Saleev, USSR Comput. Math. Math. Phys. 19,
+    1979): ``m`` steps from the first point XOR into the (scrambled) shift the direction numbers of
+    the bits of ``gray(m) = m ^ (m >> 1)``, and scipy's ``fast_forward`` of a fresh engine makes
+    ``n - 1`` steps and counts ``n`` points generated; this sets that state (scipy's private
+    ``_quasi``, from ``_shift`` and ``_sv``), or calls ``fast_forward`` where the engine has no such
+    attributes (another scipy). tests/test_robust_sweep.py compares the points with ``fast_forward``'s.
+    """
+    if not all(hasattr(engine, name) for name in ("_quasi", "_shift", "_sv", "bits", "num_generated")):
+        engine.fast_forward(n)
+        return
+    gray = (n - 1) ^ ((n - 1) >> 1)
+    bits = [j for j in range(engine.bits) if gray >> j & 1]
+    engine._quasi = engine._shift ^ np.bitwise_xor.reduce(engine._sv[:, bits], axis=1) if bits else engine._shift.copy()
+    engine.num_generated = n
 
 
 #: Refinement: central-difference step in the unit cube (the kernel's values carry ~1e-12 relative
