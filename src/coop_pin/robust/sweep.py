@@ -398,10 +398,13 @@ class _Run:
         d, m = len(free), self.MEMORY
         self.x0, self.free, self.y = x0, free, x0[free].astype(float)
         self.f, self.g = 0.0, np.zeros(d)
-        self.bounds = (np.zeros(d), np.ones(d), np.full(d, 2, np.int32))     # 2: bounded on both sides
-        self.work = (np.zeros(2 * m * d + 5 * d + 11 * m * m + 8 * m), np.zeros(3 * d, np.int32))
-        self.task, self.line_task = np.zeros(2, np.int32), np.zeros(2, np.int32)
-        self.saved = (np.zeros(4, np.int32), np.zeros(44, np.int32), np.zeros(29))
+        bounds = (np.zeros(d), np.ones(d), np.full(d, 2, np.int32))     # 2: bounded on both sides
+        work = (np.zeros(2 * m * d + 5 * d + 11 * m * m + 8 * m), np.zeros(3 * d, np.int32))
+        self.task, line_task = np.zeros(2, np.int32), np.zeros(2, np.int32)
+        saved = (np.zeros(4, np.int32), np.zeros(44, np.int32), np.zeros(29))
+        # the core's arguments before and after f (a float, passed by value): arrays it reads or updates in place
+        self.before_f = (self.MEMORY, self.y, *bounds)
+        self.after_f = (self.g, 0.0, 0.1 * GRADIENT_TOL, *work, self.task, *saved, self.LINE_SEARCH, line_task)
         self.iterations, self.trace, self.evaluated, self.going = 0, [], None, False
 
     def advance(self) -> bool:
@@ -410,18 +413,18 @@ class _Run:
         the problem (its ERROR task)."""
         core = _lbfgsb_core()
         while True:
-            core.setulb(self.MEMORY, self.y, *self.bounds, self.f, self.g, 0.0, 0.1 * GRADIENT_TOL, *self.work,
-                        self.task, *self.saved, self.LINE_SEARCH, self.line_task)
-            if self.task[0] == 3:                  # FG: f and g at y
+            core.setulb(*self.before_f, self.f, *self.after_f)
+            task = self.task.item(0)
+            if task == 3:                          # FG: f and g at y
                 if self.y.tolist() != self.evaluated:     # lists of floats: compared by value, as ==
                     return True
-            elif self.task[0] == 1:                # a new iteration
+            elif task == 1:                        # a new iteration
                 self.iterations += 1
                 if self.iterations >= MAXITER:
                     self.task[:] = 5, 504          # STOP: the iteration limit
                 elif len(self.trace) > self.MAXFUN:
                     self.task[:] = 5, 502          # STOP: the evaluation limit
-            elif self.task[0] == 7:                # ERROR: the core refused the problem
+            elif task == 7:                        # ERROR: the core refused the problem
                 raise RuntimeError(f"L-BFGS-B refused the refinement's run on {len(self.y)} coordinates: "
                                    f"task {self.task[1]} (scipy.optimize._lbfgsb_py.task_messages)")
             else:
@@ -429,7 +432,8 @@ class _Run:
 
     def answer(self, value: float, grad: np.ndarray) -> None:
         """``quantity / scale`` at ``y`` and its gradient (d,): the objective is their negative."""
-        self.f, self.g = -value, -grad
+        self.f = -value
+        np.negative(grad, out=self.g)
         self.evaluated = self.y.tolist()
         self.trace.append(value)
 
