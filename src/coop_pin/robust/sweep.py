@@ -121,11 +121,16 @@ class UncertainSet:
     def states(self, x: np.ndarray):
         """Unit-cube points ``x`` (B, dim) -> ``q`` (B, n), ``v`` (B, n), payload mass (B,)."""
         (lower, span, vlim), n = self.box, len(self.box[0])
-        q = lower + x[:, :n] * span
-        v = (2.0 * x[:, n:2 * n] - 1.0) * self.velocity_fraction * vlim
-        t = x[:, 2 * n] if self.dim > 2 * n else np.zeros(len(x))
+        q = np.multiply(x[:, :n], span)               # lower + x span, in place (a chunk's arrays are MB)
+        q += lower
+        v = np.multiply(x[:, n:2 * n], 2.0)           # (2 x - 1) velocity_fraction vlim
+        v -= 1.0
+        v *= self.velocity_fraction
+        v *= vlim
         lo, hi = self.payload_range
-        return q, v, lo + t * (hi - lo)
+        m = x[:, 2 * n] * (hi - lo) if self.dim > 2 * n else np.zeros(len(x))
+        m += lo
+        return q, v, m
 
     def payload_fraction(self, mass) -> np.ndarray | None:
         """``t = (mass - low) / (high - low)`` (B,) of payload ``mass`` (B,) kg; None for a point range."""
@@ -179,10 +184,31 @@ def sobol_points(dim: int, start: int, count: int, seed: int) -> np.ndarray:
     """Points ``start .. start+count-1`` of one scrambled Sobol sequence in [0, 1)^dim."""
     engine = qmc.Sobol(dim, scramble=True, seed=seed)
     if start:
-        engine.fast_forward(start)
+        _skip(engine, start)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="The balance properties of Sobol")
         return engine.random(count)
+
+
+def _skip(engine: qmc.Sobol, n: int) -> None:
+    """``engine.fast_forward(n)`` of a fresh engine in O(log n) steps instead of scipy's loop over the
+    ``n`` points skipped (~17 ns a point of 15 dimensions: the 16 chunks of a 10^6-sample sweep skip
+    7.9e6 points, 0.14 s; its skips grow with the square of the samples).
+
+    The generator runs in Gray-code order (Antonov and Saleev, USSR Comput. Math. Math. Phys. 19,
+    1979): ``m`` steps from the first point XOR into the (scrambled) shift the direction numbers of
+    the bits of ``gray(m) = m ^ (m >> 1)``, and scipy's ``fast_forward`` of a fresh engine makes
+    ``n - 1`` steps and counts ``n`` points generated; this sets that state (scipy's private
+    ``_quasi``, from ``_shift`` and ``_sv``), or calls ``fast_forward`` where the engine has no such
+    attributes (another scipy). tests/test_robust_sweep.py compares the points with ``fast_forward``'s.
+    """
+    if not all(hasattr(engine, name) for name in ("_quasi", "_shift", "_sv", "bits", "num_generated")):
+        engine.fast_forward(n)
+        return
+    gray = (n - 1) ^ ((n - 1) >> 1)
+    bits = [j for j in range(engine.bits) if gray >> j & 1]
+    engine._quasi = engine._shift ^ np.bitwise_xor.reduce(engine._sv[:, bits], axis=1) if bits else engine._shift.copy()
+    engine.num_generated = n
 
 
 #: Refinement: central-difference step in the unit cube (the kernel's values carry ~1e-12 relative
@@ -256,28 +282,92 @@ def local_max(uset: UncertainSet, estimate: Estimate, quantity: str, x0: np.ndar
 
 def local_maxima(uset: UncertainSet, estimate: Estimate, quantity: str, starts: np.ndarray,
                  scale: float) -> list[LocalMax]:
-    """:func:`local_max` from each of ``starts`` (m, dim), the m runs in lockstep: every round is
-    one kernel call of the central-difference stencils (:func:`_stencils`) of every run still going.
+    """:func:`local_max` from each of ``starts`` (m, dim), the m runs in lockstep (:class:`_Lockstep`):
+    every round is one kernel call of the central-difference stencils of every run still going."""
+    lockstep = _Lockstep(uset, estimate)
+    lockstep.add(quantity, quantity, starts, scale)
+    while not (done := lockstep.round()):
+        pass
+    return done[0][1]
 
-    Each run (:class:`_Run`) is L-BFGS-B on ``-quantity / scale`` over the coordinates the quantity
-    depends on (:meth:`UncertainSet.coordinates`; the others keep their start values, the
-    quantity's gradient in them is zero). The kernel computes each point apart, so a run's values,
-    and where it stops, are those it reaches alone; one call a round instead of one a run saves the
-    kernel's fixed cost and the Python around it, and driving L-BFGS-B's core directly saves
-    ``scipy.optimize.minimize``'s own ~0.1 ms an evaluation.
+
+@dataclass
+class _Search:
+    """The runs of one :meth:`_Lockstep.add`: L-BFGS-B on ``-quantity / scale`` from each start."""
+
+    key: object
+    quantity: str
+    scale: float
+    coordinates: tuple
+    runs: list
+
+
+class _Lockstep:
+    """Local maximizations (:class:`_Run`) of one or more quantities advancing in lockstep.
+
+    Each run is L-BFGS-B on ``-quantity / scale`` over the coordinates the quantity depends on
+    (:meth:`UncertainSet.coordinates`; the others keep their start values, the quantity's gradient
+    in them is zero). A :meth:`round` evaluates the central-difference stencils (:func:`_stencils`)
+    of every run still going, of every search added, in one kernel call per kind of evaluation (with
+    or without the kernel's eigenvalue work, :data:`~.model_errors.GAMMA_TERMS`). The kernel computes
+    each point apart, so a run's values, and where it stops, are those it reaches alone; one call a
+    round instead of one a run saves the kernel's fixed cost and the Python around it, and driving
+    L-BFGS-B's core directly saves ``scipy.optimize.minimize``'s own ~0.1 ms an evaluation.
     """
-    free = uset.coordinates(quantity)
-    runs = [_Run(x0, free) for x0 in starts]
-    going = [i for i, r in enumerate(runs) if r.advance()]
-    while going:
-        pts, widths = _stencils(starts[going], free, np.array([runs[i].y for i in going]))
-        f = getattr(uset.terms(estimate, pts.reshape(-1, pts.shape[-1]), quantity), quantity).reshape(len(going), -1)
-        f = f / scale
-        grads = (f[:, 1:len(free) + 1] - f[:, len(free) + 1:]) / widths
-        for i, value, grad in zip(going, f[:, 0], grads):
-            runs[i].answer(value, grad)
-        going = [i for i in going if runs[i].advance()]
-    return [r.result(scale) for r in runs]
+
+    def __init__(self, uset: UncertainSet, estimate: Estimate):
+        self.uset, self.estimate, self.searches = uset, estimate, []
+
+    def add(self, key, quantity: str, starts: np.ndarray, scale: float) -> None:
+        """Start the runs of ``quantity / scale`` from ``starts`` (m, dim), known as ``key`` in :meth:`round`."""
+        free = self.uset.coordinates(quantity)
+        runs = [_Run(x0, free) for x0 in starts]
+        for run in runs:
+            run.going = run.advance()
+        self.searches.append(_Search(key, quantity, scale, tuple(free), runs))
+
+    def round(self) -> list:
+        """Evaluate every run still going once; returns ``(key, [LocalMax of each start])`` of the
+        searches whose runs have all stopped now (they leave the lockstep)."""
+        going = [(s, r) for s in self.searches for r in s.runs if r.going]
+        for eigenvalues in (True, False):
+            group = [(s, r) for s, r in going if (s.quantity not in GAMMA_TERMS) == eigenvalues]
+            if group:
+                self._evaluate(group)
+        done = [s for s in self.searches if not any(r.going for r in s.runs)]
+        self.searches = [s for s in self.searches if any(r.going for r in s.runs)]
+        return [(s.key, [r.result(s.scale) for r in s.runs]) for s in done]
+
+    def _evaluate(self, group: list) -> None:
+        """One kernel call of the stencils of the runs of ``group`` ((search, run) pairs of one kind
+        of evaluation), runs of the same coordinates stacked together; answer each run and advance it
+        to its next request."""
+        blocks = {}
+        for s, r in group:
+            blocks.setdefault(s.coordinates, []).append((s, r))
+        stencils = [_stencils(np.array([r.x0 for _, r in b]), b[0][1].free, np.array([r.y for _, r in b]))
+                    for b in blocks.values()]
+        pts = np.concatenate([p.reshape(-1, p.shape[-1]) for p, _ in stencils])
+        terms = self.uset.terms(self.estimate, pts, group[0][0].quantity)
+        at = 0
+        for block, (p, widths) in zip(blocks.values(), stencils):
+            f = _objective(terms, [s for s, _ in block], at, p.shape[1])
+            at += p.shape[0] * p.shape[1]
+            d = widths.shape[1]
+            grads = (f[:, 1:d + 1] - f[:, d + 1:]) / widths
+            for (_, run), value, grad in zip(block, f[:, 0].tolist(), grads):
+                run.answer(value, grad)
+                run.going = run.advance()
+
+
+def _objective(terms: ModelErrorTerms, searches: list, at: int, width: int) -> np.ndarray:
+    """``quantity / scale`` of each run's search (``searches``, one a run) at the run's ``width``
+    stencil points, rows ``at ..`` of ``terms``: shape (runs, width)."""
+    names = sorted({s.quantity for s in searches})
+    runs = len(searches)
+    table = [getattr(terms, name)[at:at + runs * width].reshape(runs, width) for name in names]
+    f = table[0] if len(names) == 1 else np.stack(table)[[names.index(s.quantity) for s in searches], np.arange(runs)]
+    return f / np.array([s.scale for s in searches])[:, None]
 
 
 def _stencils(x: np.ndarray, free: np.ndarray, y: np.ndarray):
@@ -308,11 +398,14 @@ class _Run:
         d, m = len(free), self.MEMORY
         self.x0, self.free, self.y = x0, free, x0[free].astype(float)
         self.f, self.g = 0.0, np.zeros(d)
-        self.bounds = (np.zeros(d), np.ones(d), np.full(d, 2, np.int32))     # 2: bounded on both sides
-        self.work = (np.zeros(2 * m * d + 5 * d + 11 * m * m + 8 * m), np.zeros(3 * d, np.int32))
-        self.task, self.line_task = np.zeros(2, np.int32), np.zeros(2, np.int32)
-        self.saved = (np.zeros(4, np.int32), np.zeros(44, np.int32), np.zeros(29))
-        self.iterations, self.trace, self.evaluated = 0, [], None
+        bounds = (np.zeros(d), np.ones(d), np.full(d, 2, np.int32))     # 2: bounded on both sides
+        work = (np.zeros(2 * m * d + 5 * d + 11 * m * m + 8 * m), np.zeros(3 * d, np.int32))
+        self.task, line_task = np.zeros(2, np.int32), np.zeros(2, np.int32)
+        saved = (np.zeros(4, np.int32), np.zeros(44, np.int32), np.zeros(29))
+        # the core's arguments before and after f (a float, passed by value): arrays it reads or updates in place
+        self.before_f = (self.MEMORY, self.y, *bounds)
+        self.after_f = (self.g, 0.0, 0.1 * GRADIENT_TOL, *work, self.task, *saved, self.LINE_SEARCH, line_task)
+        self.iterations, self.trace, self.evaluated, self.going = 0, [], None, False
 
     def advance(self) -> bool:
         """Run the core to its next request: True when it asks for the objective at ``y`` (a point
@@ -320,18 +413,18 @@ class _Run:
         the problem (its ERROR task)."""
         core = _lbfgsb_core()
         while True:
-            core.setulb(self.MEMORY, self.y, *self.bounds, self.f, self.g, 0.0, 0.1 * GRADIENT_TOL, *self.work,
-                        self.task, *self.saved, self.LINE_SEARCH, self.line_task)
-            if self.task[0] == 3:                  # FG: f and g at y
-                if self.evaluated is None or not (self.y == self.evaluated).all():
+            core.setulb(*self.before_f, self.f, *self.after_f)
+            task = self.task.item(0)
+            if task == 3:                          # FG: f and g at y
+                if self.y.tolist() != self.evaluated:     # lists of floats: compared by value, as ==
                     return True
-            elif self.task[0] == 1:                # a new iteration
+            elif task == 1:                        # a new iteration
                 self.iterations += 1
                 if self.iterations >= MAXITER:
                     self.task[:] = 5, 504          # STOP: the iteration limit
                 elif len(self.trace) > self.MAXFUN:
                     self.task[:] = 5, 502          # STOP: the evaluation limit
-            elif self.task[0] == 7:                # ERROR: the core refused the problem
+            elif task == 7:                        # ERROR: the core refused the problem
                 raise RuntimeError(f"L-BFGS-B refused the refinement's run on {len(self.y)} coordinates: "
                                    f"task {self.task[1]} (scipy.optimize._lbfgsb_py.task_messages)")
             else:
@@ -339,8 +432,9 @@ class _Run:
 
     def answer(self, value: float, grad: np.ndarray) -> None:
         """``quantity / scale`` at ``y`` and its gradient (d,): the objective is their negative."""
-        self.f, self.g = -float(value), np.ascontiguousarray(-grad, dtype=np.float64)
-        self.evaluated = self.y.copy()
+        self.f = -value
+        np.negative(grad, out=self.g)
+        self.evaluated = self.y.tolist()
         self.trace.append(value)
 
     def result(self, scale: float) -> LocalMax:
@@ -393,27 +487,103 @@ def refine(uset: UncertainSet, estimate: Estimate, quantity: str, starts: np.nda
     round finds a higher maximum; then :func:`_hop` leaves the distinct local maxima by
     reflections, highest first, until ``hops`` in a row have climbed no higher than the maximum
     they left (so a landscape whose maxima lead by hops to higher ones is hopped further; 0: no
-    hops). The supremum is the highest maximum reached.
+    hops). The supremum is the highest maximum reached. (:func:`_refinement` is the rule, run here
+    on :func:`local_maxima`; :func:`refine_together` runs it for several quantities at once.)
     """
-    scale = abs(sampled) if sampled != 0.0 else 1.0
+    search, answers = _refinement(uset, quantity, starts, sampled, hops), None
+    while True:
+        try:
+            requests = search.send(answers)
+        except StopIteration as stop:
+            return stop.value
+        answers = [local_maxima(uset, estimate, quantity, x0s, _scale(sampled)) for x0s in requests]
+
+
+def refine_together(uset: UncertainSet, estimate: Estimate, starts: dict, sampled: dict, hops: int = HOPS):
+    """:func:`refine` of every quantity of ``starts`` (name -> (k, dim)) from its ``sampled`` value
+    (name -> float), the local maximizations of all of them in one :class:`_Lockstep` (a quantity's
+    next ones join it as soon as its last ones stopped): each Supremum is the one :func:`refine`
+    gives alone, in fewer kernel calls. Yields ``(name, Supremum)`` as each quantity finishes."""
+    searches = {name: _refinement(uset, name, starts[name], sampled[name], hops) for name in starts}
+    lockstep, answers, finished = _Lockstep(uset, estimate), {}, []
+
+    def advance(name):
+        try:
+            requests = searches[name].send(answers.pop(name, None))
+        except StopIteration as stop:
+            finished.append((name, stop.value))
+            return
+        answers[name] = [None] * len(requests)
+        for i, x0s in enumerate(requests):
+            lockstep.add((name, i), name, x0s, _scale(sampled[name]))
+
+    for name in searches:
+        advance(name)
+    while finished or lockstep.searches:
+        yield from finished
+        finished.clear()
+        for (name, i), maxima in lockstep.round():
+            answers[name][i] = maxima
+            if all(a is not None for a in answers[name]):
+                advance(name)
+
+
+def _scale(sampled: float) -> float:
+    """The refinement's objective is ``quantity / scale``, scale ``|sampled|`` (1 where it is 0)."""
+    return abs(sampled) if sampled != 0.0 else 1.0
+
+
+def _refinement(uset: UncertainSet, quantity: str, starts: np.ndarray, sampled: float, hops: int):
+    """The rule of :func:`refine` as a generator: it yields lists of independent local maximizations,
+    each the starts (m, dim) of one, is sent their lists of :class:`LocalMax` (in the same order),
+    and returns the Supremum.
+
+    The hops from the next ``hops - idle`` maxima (``idle``: the idle hops in a row so far) are
+    certain to be made whatever they reach, since each adds at most one idle hop: they are asked
+    for together, and their runs are taken in the order of the maxima, as one after the other.
+    """
     found = []
     for end in _rounds(len(starts)):
         before = max((r.value for r in found), default=-np.inf)
-        found += local_maxima(uset, estimate, quantity, starts[len(found):end], scale)
+        [maxima] = yield [starts[len(found):end]]
+        found += maxima
         if max(r.value for r in found) <= before + AGREE * abs(before):
             break
-    idle = 0
-    for peak in _distinct(found) if hops > 0 else []:
-        runs = _hop(uset, estimate, quantity, peak, scale)
-        found += runs
-        idle = idle + 1 if max(r.value for r in runs) <= peak.value + AGREE * abs(peak.value) else 0
-        if idle == hops:
-            break
+    peaks, idle = _distinct(found) if hops > 0 else [], 0
+    while peaks and idle < hops:
+        batch, peaks = peaks[:hops - idle], peaks[hops - idle:]
+        chains = yield from _side_by_side([_hop(uset, quantity, peak) for peak in batch])
+        for peak, runs in zip(batch, chains):
+            found += runs
+            idle = idle + 1 if max(r.value for r in runs) <= peak.value + AGREE * abs(peak.value) else 0
     best = max(found, key=lambda r: r.value)
     agreeing = sum(r.value >= best.value - AGREE * abs(best.value) for r in found)
     q, v, m = uset.states(best.x[None, :])
     return Supremum(sampled, best.value, best.value / sampled - 1.0 if sampled > 0 else 0.0, q[0], v[0], float(m[0]),
                     best.converged, best.gradient, best.last_step, len(found), agreeing)
+
+
+def _side_by_side(chains: list):
+    """Run the generators ``chains`` (each as :func:`_hop`) side by side: each yield asks for the
+    requests of every chain still going, together; returns the chains' results, in their order."""
+    results, asked = [None] * len(chains), {}
+
+    def advance(i, answer):
+        try:
+            asked[i] = chains[i].send(answer)
+        except StopIteration as stop:
+            results[i] = stop.value
+            asked.pop(i, None)
+
+    for i in range(len(chains)):
+        advance(i, None)
+    while asked:
+        going = [(i, len(asked[i])) for i in asked]
+        answers, at = (yield [x0s for i, _ in going for x0s in asked[i]]), 0
+        for i, n in going:
+            advance(i, answers[at:at + n])
+            at += n
+    return results
 
 
 def _rounds(k: int):
@@ -434,11 +604,12 @@ def _distinct(found: list) -> list:
     return out
 
 
-def _hop(uset, estimate, quantity, peak: LocalMax, scale: float) -> list:
+def _hop(uset, quantity, peak: LocalMax):
     """Reflection hops from a local maximum: restart from the points that mirror one coordinate
     the quantity depends on (:meth:`UncertainSet.coordinates`), ``x_i -> 1 - x_i`` (a coordinate at
     a joint or velocity limit goes to the opposite one), move to the best maximum reached while it
-    is higher, and return every run made.
+    is higher, and return every run made (a generator, as :func:`_refinement`: it yields the starts
+    of each local maximization and is sent their results).
 
     The terms of Lemma 3 peak at corners of the velocity box (Gamma is quadratic in v), so two
     local maxima often differ in the sign of a velocity, which no local search crosses.
@@ -447,7 +618,7 @@ def _hop(uset, estimate, quantity, peak: LocalMax, scale: float) -> list:
     while True:
         mirrored = np.repeat(peak.x[None, :], len(free), axis=0)
         mirrored[np.arange(len(free)), free] = 1.0 - peak.x[free]
-        step = local_maxima(uset, estimate, quantity, mirrored, scale)
+        [step] = yield [mirrored]
         runs += step
         top = max(step, key=lambda r: r.value)
         if top.value <= peak.value + AGREE * abs(peak.value):
@@ -493,6 +664,7 @@ class Extremes:
         """Merge one :func:`chunk_record`; its NaN values (padding of a short last chunk in a
         store) are not samples and are dropped."""
         valid = ~np.isnan(record["alpha"])
+        valid = slice(None) if valid.all() else valid        # a full chunk: views, not copies
         self._count(record["alpha"][valid], record["sym_deficit"][valid])
         for name in TERM_NAMES:
             vals = record[name][valid]
@@ -577,15 +749,17 @@ class LemmaBounds:
 def bounds_from_extremes(uset: UncertainSet, estimate, ext: Extremes, n_starts: int | None = None,
                          hops: int = HOPS, progress: bool | None = None) -> LemmaBounds:
     """Refine every sampled supremum in ``ext`` by :func:`refine` from its ``n_starts`` worst
-    samples (None: all ``ext.k``) and ``hops`` reflection hops.
+    samples (None: all ``ext.k``) and ``hops`` reflection hops, all quantities together
+    (:func:`refine_together`).
 
     ``progress``: a bar over the quantities (None: on a terminal only).
     """
-    est = as_estimate(estimate)
+    est, sup = as_estimate(estimate), {}
+    starts = {name: ext.points[name][:n_starts] for name in TERM_NAMES}
+    sampled = {name: float(ext.values[name][0]) for name in TERM_NAMES}
     with progress_bar(len(TERM_NAMES), "refine", "sup", progress) as bar:
-        sup = {}
-        for name in TERM_NAMES:
-            sup[name] = refine(uset, est, name, ext.points[name][:n_starts], float(ext.values[name][0]), hops)
+        for name, supremum in refine_together(uset, est, starts, sampled, hops):
+            sup[name] = supremum
             bar.update()
     fail = ext.values["alpha"] >= 1.0
     q, _, m = uset.states(ext.points["alpha"][fail])
