@@ -20,7 +20,14 @@ import pytest
 
 from coop_pin import kernels
 from coop_pin.control.position_impedance import FEEDFORWARDS
-from coop_pin.dynamics import compiled, constrained_dynamics, gauss_batch, gauss_dynamics, stack_for
+from coop_pin.dynamics import (
+    compiled,
+    constrained_dynamics,
+    dynamics_derivatives_batch,
+    gauss_batch,
+    gauss_dynamics,
+    stack_for,
+)
 from coop_pin.model.errors import SingularPoseError
 from coop_pin.robust.model_errors import ModelErrorTerms
 from coop_pin.sim.simulator import Simulator
@@ -264,6 +271,24 @@ def test_empty_batches_give_empty_results(system, panda):
     assert got.wrenches.shape == (0, 2, 6)
     terms = core.lemma3_terms(panda.model, None, None, 1.0, None, np.zeros((0, 7)), np.zeros((0, 7)), np.zeros(0), 2)
     assert terms.terms.shape == (len(core.LEMMA3_TERMS), 0) and terms.status.shape == (0,)
+
+
+@needs_core
+def test_a_batch_of_one_state_keeps_its_axis(system, panda):
+    """B = 1: every batched result is (1, ...), as the reference's (eigenpy would make a one-row
+    matrix a 1-D array)."""
+    q = np.concatenate(system.q0)[None]
+    z = np.zeros_like(q)
+    with kernels.reference("gauss_batch", "derivatives_batch"):
+        refs = gauss_batch(system, q, z, z), dynamics_derivatives_batch(system, q, z, z)
+    for got, ref in zip((gauss_batch(system, q, z, z), dynamics_derivatives_batch(system, q, z, z)), refs):
+        assert [np.shape(getattr(got, f.name)) for f in fields(got)] == [np.shape(getattr(ref, f.name))
+                                                                          for f in fields(ref)]
+    one = core.lemma3_terms(panda.model, None, None, 1.0, None, PANDA_Q[None], 0 * PANDA_Q[None], np.zeros(0), 1)
+    assert one.terms.shape == (len(core.LEMMA3_TERMS), 1)
+    assert all(a.shape[0] == 1 and a.ndim == 2 for a in core.lemma3_models(panda.model, None, panda.model, 0.0,
+                                                                          panda.model, PANDA_Q[None],
+                                                                          0 * PANDA_Q[None], np.zeros(0)))
 
 
 @needs_core

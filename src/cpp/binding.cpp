@@ -84,6 +84,19 @@ namespace
       badArgument(where, arg, "has non-finite entries, finite values expected");
   }
 
+  /// `m` as a numpy array of shape (rows, cols) whatever its sizes (eigenpy's conversion makes a
+  /// matrix of one row or one column a 1-D array: a batch of one state would lose its axis).
+  bp::object array2d(const coop_pin::RowMatrixXd & m)
+  {
+    npy_intp shape[2] = {npy_intp(m.rows()), npy_intp(m.cols())};
+    PyObject * a = eigenpy::call_PyArray_SimpleNew(2, shape, NPY_DOUBLE);
+    if (a == nullptr)
+      bp::throw_error_already_set();
+    if (m.size() > 0)
+      std::memcpy(PyArray_DATA(reinterpret_cast<PyArrayObject *>(a)), m.data(), sizeof(double) * std::size_t(m.size()));
+    return bp::object(bp::handle<>(a));
+  }
+
   /// A frame index of model.
   void requireFrame(const char * where, const char * arg, const pinocchio::Model & model, long frame)
   {
@@ -646,7 +659,7 @@ namespace
         coop_pin::gaussDynamicsBatch(model_, chain_, options(alpha, beta, baumgarte, Eigen::VectorXd()),
                                      {Q, V, T, W, threads}, out);
       }
-      return BatchSolution({bp::object(out.ddq), bp::object(out.a_o), bp::object(out.h), bp::object(out.h_o),
+      return BatchSolution({array2d(out.ddq), array2d(out.a_o), array2d(out.h), array2d(out.h_o),
                             bp::object(Eigen::VectorXi(out.status))});
     }
 
@@ -663,9 +676,8 @@ namespace
         coop_pin::gaussDerivativesBatch(model_, chain_, options(alpha, beta, baumgarte, Eigen::VectorXd()),
                                         {Q, V, T, W, threads}, out);
       }
-      return DerivativesBatchSolution({bp::object(out.ddq), bp::object(out.a_o), bp::object(out.h),
-                                       bp::object(out.ddq_dx), bp::object(out.h_dx), bp::object(out.a_o_dx),
-                                       bp::object(Eigen::VectorXi(out.status))});
+      return DerivativesBatchSolution({array2d(out.ddq), array2d(out.a_o), array2d(out.h), array2d(out.ddq_dx),
+                                       array2d(out.h_dx), array2d(out.a_o_dx), bp::object(Eigen::VectorXi(out.status))});
     }
 
   private:
@@ -945,19 +957,6 @@ namespace
     if (!std::isfinite(c))
       badArgument(where, "c", "is not finite");
     return models;
-  }
-
-  /// `m` as a numpy array of shape (rows, cols) whatever its sizes (eigenpy's conversion makes a
-  /// matrix of one row or one column a 1-D array: a batch of one sample would lose its axis).
-  bp::object array2d(const coop_pin::RowMatrixXd & m)
-  {
-    npy_intp shape[2] = {npy_intp(m.rows()), npy_intp(m.cols())};
-    PyObject * a = eigenpy::call_PyArray_SimpleNew(2, shape, NPY_DOUBLE);
-    if (a == nullptr)
-      bp::throw_error_already_set();
-    if (m.size() > 0)
-      std::memcpy(PyArray_DATA(reinterpret_cast<PyArrayObject *>(a)), m.data(), sizeof(double) * std::size_t(m.size()));
-    return bp::object(bp::handle<>(a));
   }
 
   /// lemma3Terms -> Lemma3Solution (terms, status); each argument checked before any work.
