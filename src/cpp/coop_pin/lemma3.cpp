@@ -260,6 +260,13 @@ namespace coop_pin
           est_chain.emplace(*m.estimate, bodies.estimate);
         if (m.gamma && m.gamma != m.estimate)
           gam_chain.emplace(*m.gamma, bodies.gamma);
+        if (!m.estimate) // Lambda_hat = c I and Gamma_hat = 0 are every block's: written once
+          for (int i = 0; i < N; ++i)
+            for (int j = 0; j < N; ++j)
+              std::fill(std::begin(block.Lh[i][j]), std::end(block.Lh[i][j]), i == j ? m.c : 0.);
+        if (!m.gamma)
+          for (auto & row : block.Gh)
+            std::fill(std::begin(row), std::end(row), 0.);
       }
 
       pinocchio::Data lo;
@@ -282,21 +289,27 @@ namespace coop_pin
       block.set(s, data, v);
     }
 
-    /// The kinematics of one sample (ws.q, ws.v set) into lane s of the workspace's blocks: true_lo's,
-    /// and the estimate's and gamma model's where they are their own.
+    /// Sample k (row k of Q, V, t) into lane s of the workspace: its kinematics (true_lo's, and the
+    /// estimate's and gamma model's where they are their own) and its payload fraction.
     template<int N>
-    void sampleKinematics(const Lemma3Models & m, int s, Workspace<N> & ws)
+    void loadSample(const Lemma3Models & m, const Eigen::Ref<const RowMatrixXd> & Q,
+                    const Eigen::Ref<const RowMatrixXd> & V, const Eigen::Ref<const Eigen::VectorXd> & t,
+                    Eigen::Index k, int s, Workspace<N> & ws)
     {
+      ws.q = Q.row(k).transpose();
+      ws.v = V.row(k).transpose();
       jointJacobians(*m.true_lo, ws.q, ws.v, s, ws.lo, ws.lo_block);
       if (ws.est)
         jointJacobians(*m.estimate, ws.q, ws.v, s, *ws.est, ws.est_block);
       if (ws.gam)
         jointJacobians(*m.gamma, ws.q, ws.v, s, *ws.gam, ws.gam_block);
+      ws.t[s] = m.true_hi ? t(k) : 0.;
     }
 
     /// Lambda, Gamma (true, at the lanes' payload fractions ws.t) and Lambda_hat, Gamma_hat of every
     /// lane into ws.block (robust/sweep.py UncertainSet.true_model, robust/uncertain_models.py);
     /// Gamma = rnea(q, v, 0). One kinematic pass serves every model that shares true_lo's kinematics.
+    /// Without an estimate or gamma model, Lambda_hat = c I and Gamma_hat = 0 stay as the Workspace wrote them.
     template<int N>
     void blockModels(const Lemma3Models & m, const Bodies & bodies, bool portable, Workspace<N> & ws)
     {
@@ -315,13 +328,6 @@ namespace coop_pin
           copy.passes(*ws.gam_chain, 0, bodies.dP, ws.t, ws.gam ? ws.gam_block : ws.lo_block,
                       static_cast<decltype(&b.L)>(nullptr), b.Gh);
       });
-      if (!m.estimate)
-        for (int i = 0; i < N; ++i)
-          for (int j = 0; j < N; ++j)
-            std::fill(std::begin(b.Lh[i][j]), std::end(b.Lh[i][j]), i == j ? m.c : 0.);
-      if (!m.gamma)
-        for (auto & row : b.Gh)
-          std::fill(std::begin(row), std::end(row), 0.);
     }
 
     /// Samples [begin, end) into their columns of out and their status, with this thread's own
@@ -336,26 +342,23 @@ namespace coop_pin
       bool portable, Eigen::Index begin, Eigen::Index end, RowMatrixXd & out, Eigen::VectorXi & status)
     {
       Workspace<N> ws(m, bodies);
-      double r[LEMMA3_TERM_COUNT][BLOCK];
       constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+      double r[LEMMA3_TERM_COUNT][BLOCK]; // NaN once: rows blockTerms writes it writes in every block
+      for (auto & row : r)
+        std::fill(std::begin(row), std::end(row), nan);
       for (Eigen::Index k0 = begin; k0 < end; k0 += BLOCK)
       {
         const int lanes = int(std::min<Eigen::Index>(BLOCK, end - k0));
         for (int s = 0; s < lanes; ++s)
           try
           {
-            ws.q = Q.row(k0 + s).transpose();
-            ws.v = V.row(k0 + s).transpose();
-            sampleKinematics(m, s, ws);
-            ws.t[s] = m.true_hi ? t(k0 + s) : 0.;
+            loadSample(m, Q, V, t, k0 + s, s, ws);
           }
           catch (...)
           {
             status[k0 + s] = LEMMA3_FAILED;
           }
         blockModels(m, bodies, portable, ws);
-        for (auto & row : r)
-          std::fill(std::begin(row), std::end(row), nan);
         onCopy(portable, [&](auto copy) { copy.terms(ws.block, eigenvalues, r); });
         for (int s = 0; s < lanes; ++s)
         {
@@ -456,12 +459,7 @@ namespace coop_pin
       {
         const int lanes = int(std::min<Eigen::Index>(BLOCK, B - k0));
         for (int s = 0; s < lanes; ++s)
-        {
-          ws.q = Q.row(k0 + s).transpose();
-          ws.v = V.row(k0 + s).transpose();
-          sampleKinematics(m, s, ws);
-          ws.t[s] = m.true_hi ? t(k0 + s) : 0.;
-        }
+          loadSample(m, Q, V, t, k0 + s, s, ws);
         blockModels(m, bodies, false, ws);
         for (int s = 0; s < lanes; ++s)
           for (int i = 0; i < N; ++i)

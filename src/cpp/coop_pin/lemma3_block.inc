@@ -453,19 +453,24 @@ template<int N, int M, int K>
 void extremeEigenvalues(const Tridiagonals<N, K> & T, const Wanted (&wanted)[M], double (&x)[M])
 {
   constexpr double tol = 2. * std::numeric_limits<double>::epsilon();
-  double lo[K], hi[K], dmin[K], dmax[K]; // per matrix: Gershgorin's interval, the diagonal's extremes
+  double lo[K], hi[K]; // per matrix: Gershgorin's interval
   for (int m = 0; m < K; ++m)
   {
-    lo[m] = hi[m] = dmin[m] = dmax[m] = T.d[0][m];
+    lo[m] = hi[m] = T.d[0][m];
     for (int k = 0; k < N; ++k)
     {
       const double r = std::abs(T.e[k][m]) + (k > 0 ? std::abs(T.e[k - 1][m]) : 0.);
       lo[m] = std::min(lo[m], T.d[k][m] - r);
       hi[m] = std::max(hi[m], T.d[k][m] + r);
-      dmin[m] = std::min(dmin[m], T.d[k][m]);
-      dmax[m] = std::max(dmax[m], T.d[k][m]);
     }
   }
+  const auto diagonal = [&T](int m, bool largest) // the diagonal's largest or smallest entry of matrix m
+  {
+    double x = T.d[0][m];
+    for (int k = 0; k < N; ++k)
+      x = largest ? std::max(x, T.d[k][m]) : std::min(x, T.d[k][m]);
+    return x;
+  };
   double d[N][M], e2[N][M], y[M], scale[M], dir[M], outside[M];
   double beaten[M]; // by wanted index: what the rival's side reaches at least (-inf: no rival)
   int slot[M], na = 0; // the runs still iterating: positions 0 .. na-1, slot[p] their index in wanted
@@ -474,7 +479,7 @@ void extremeEigenvalues(const Tridiagonals<N, K> & T, const Wanted (&wanted)[M],
     const int m = wanted[s].matrix;
     // the rival's eigenvalue lies beyond the diagonal's extreme on its side (d(k) = e_k^T T e_k)
     beaten[s] = wanted[s].rival < 0 ? -std::numeric_limits<double>::infinity()
-                                    : wanted[wanted[s].rival].reach(wanted[s].largest ? dmin[m] : dmax[m]);
+                                    : wanted[wanted[s].rival].reach(diagonal(m, !wanted[s].largest));
     const double sc = std::max(std::abs(lo[m]), std::abs(hi[m]));
     if (!(sc > 0.)) // the zero matrix, or one with a NaN
     {

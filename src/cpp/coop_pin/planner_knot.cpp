@@ -232,12 +232,14 @@ namespace coop_pin
     {
       const Eigen::SelfAdjointEigenSolver<Gram> eig(C, vectors ? Eigen::ComputeEigenvectors : Eigen::EigenvaluesOnly);
       const double sigma = std::sqrt(std::max(eig.eigenvalues()(0), 0.));
-      if (vectors && J.cols() >= 6)
+      if (!vectors)
+        return sigma;
+      if constexpr (Gram::RowsAtCompileTime == 6) // J J^T
       {
         u = eig.eigenvectors().col(0);
         v.noalias() = J.transpose() * u / sigma;
       }
-      else if (vectors)
+      else // J^T J
       {
         v = eig.eigenvectors().col(0);
         u.noalias() = J * v / sigma;
