@@ -53,7 +53,7 @@ from coop_pin import kernels  # noqa: E402
 from coop_pin.experiments.campaigns import lemma3_spec, run_campaign, sweep_store_bounds  # noqa: E402
 from coop_pin.model.arm import Arm  # noqa: E402
 from coop_pin.robust import nominal_estimate  # noqa: E402
-from coop_pin.robust.compiled_terms import compiled_terms  # noqa: E402
+from coop_pin.robust.compiled_terms import compiled_terms, estimate_models  # noqa: E402
 from coop_pin.robust.model_errors import error_terms  # noqa: E402
 from coop_pin.robust.sweep import (  # noqa: E402
     UncertainSet,
@@ -101,7 +101,7 @@ def chunk_side_by_side(uset: UncertainSet, B: int) -> dict:
     L, G = uset.true_model(q, v, m)
     Lh, Gh = est.inertia(q), est.nonlinear(q, v)
     qc, vc, tc = (np.ascontiguousarray(a, dtype=float) for a in (q, v, t))
-    models = (uset.ends[0].model, uset.ends[1].model, arm.model, 0.0, arm.model)   # true_lo, true_hi, estimate, c, gamma
+    models = (uset.ends[0].model, uset.ends[1].model, *estimate_models(est))   # true_lo, true_hi, estimate, c, gamma
     fns = {"reference": lambda: uset.reference_terms(est, x),
            "reference: crba loop (2 true models + estimate)": lambda: [batch_inertia(a, q) for a in (*uset.ends, arm)],
            "reference: rneaInParallel, 1 thread (3 models)": lambda: [batch_nonlinear(a, q, v, 1)

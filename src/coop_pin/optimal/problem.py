@@ -299,14 +299,15 @@ def plan_task(system, task, dt=0.01, weights: CostWeights | None = None, grasp_w
     u0 = standing_torques(system, np.concatenate(system.q0))
     nv = problem.runningModels[0].differential.nu
     solver, report = solve(problem, max_iter, progress, u0)
-    if (sigma := sigma_min(system, np.array(solver.xs)[:, :nv])) < SIGMA_MARGIN / 2:
+    xs = np.array(solver.xs)
+    if (sigma := sigma_min(system, xs[:, :nv])) < SIGMA_MARGIN / 2:
         first = report
         solver, report = solve(problem, max_iter, progress, u0, DAMPED_REGULARIZATION)
         iters, elapsed = first.iterations + report.iterations, first.solve_time + report.solve_time
         report = replace(report, iterations=iters, solve_time=elapsed, time_per_iteration=elapsed / max(iters, 1),
                          restarted=True)
-        sigma = sigma_min(system, np.array(solver.xs)[:, :nv])
-    xs = np.array(solver.xs)
+        xs = np.array(solver.xs)
+        sigma = sigma_min(system, xs[:, :nv])
     poses = np.array([_xyzquat(system, x[:nv]) for x in xs])
     meta = {**scenario_meta(system), "task": task.name, "task_T": float(task.T), "dt": float(dt),
             "weights": asdict(weights), "baumgarte": None if baumgarte is None else list(baumgarte),

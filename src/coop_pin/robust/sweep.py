@@ -406,14 +406,14 @@ class _Run:
         self.before_f = (self.MEMORY, self.y, *bounds)
         self.after_f = (self.g, 0.0, 0.1 * GRADIENT_TOL, *work, self.task, *saved, self.LINE_SEARCH, line_task)
         self.iterations, self.trace, self.evaluated, self.going = 0, [], None, False
+        self.core = _lbfgsb_core()
 
     def advance(self) -> bool:
         """Run the core to its next request: True when it asks for the objective at ``y`` (a point
         not yet evaluated), False once it has stopped. Raises RuntimeError where the core refuses
         the problem (its ERROR task)."""
-        core = _lbfgsb_core()
         while True:
-            core.setulb(*self.before_f, self.f, *self.after_f)
+            self.core.setulb(*self.before_f, self.f, *self.after_f)
             task = self.task.item(0)
             if task == 3:                          # FG: f and g at y
                 if self.y.tolist() != self.evaluated:     # lists of floats: compared by value, as ==
@@ -492,10 +492,9 @@ def refine(uset: UncertainSet, estimate: Estimate, quantity: str, starts: np.nda
     """
     search, answers = _refinement(uset, quantity, starts, sampled, hops), None
     while True:
-        try:
-            requests = search.send(answers)
-        except StopIteration as stop:
-            return stop.value
+        done, requests = _step(search, answers)
+        if done:
+            return requests
         answers = [local_maxima(uset, estimate, quantity, x0s, _scale(sampled)) for x0s in requests]
 
 
@@ -508,10 +507,9 @@ def refine_together(uset: UncertainSet, estimate: Estimate, starts: dict, sample
     lockstep, answers, finished = _Lockstep(uset, estimate), {}, []
 
     def advance(name):
-        try:
-            requests = searches[name].send(answers.pop(name, None))
-        except StopIteration as stop:
-            finished.append((name, stop.value))
+        done, requests = _step(searches[name], answers.pop(name, None))
+        if done:
+            finished.append((name, requests))
             return
         answers[name] = [None] * len(requests)
         for i, x0s in enumerate(requests):
@@ -526,6 +524,15 @@ def refine_together(uset: UncertainSet, estimate: Estimate, starts: dict, sample
             answers[name][i] = maxima
             if all(a is not None for a in answers[name]):
                 advance(name)
+
+
+def _step(generator, answer):
+    """Send ``answer`` to a generator of the refinement: ``(False, its next requests)``, or
+    ``(True, its return value)`` once it has stopped."""
+    try:
+        return False, generator.send(answer)
+    except StopIteration as stop:
+        return True, stop.value
 
 
 def _scale(sampled: float) -> float:
@@ -569,11 +576,12 @@ def _side_by_side(chains: list):
     results, asked = [None] * len(chains), {}
 
     def advance(i, answer):
-        try:
-            asked[i] = chains[i].send(answer)
-        except StopIteration as stop:
-            results[i] = stop.value
+        done, out = _step(chains[i], answer)
+        if done:
+            results[i] = out
             asked.pop(i, None)
+        else:
+            asked[i] = out
 
     for i in range(len(chains)):
         advance(i, None)

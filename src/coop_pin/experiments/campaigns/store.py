@@ -104,11 +104,6 @@ def open_store(path, mode: str = "r+") -> zarr.Group:
     return group
 
 
-def store_spec(path) -> CampaignSpec:
-    """The spec of the campaign store at ``path``."""
-    return CampaignSpec.from_dict(open_store(path, mode="r").attrs[ATTR]["spec"])
-
-
 def check_layout(path, group: zarr.Group, shapes: dict) -> None:
     """FileFormatError unless the store's results per job are ``shapes`` (name -> shape), the layout
     this coop_pin writes for its kind: a store of an older layout is neither resumed nor read."""
